@@ -1,0 +1,104 @@
+cmake_minimum_required(VERSION 3.18)
+project(flatrate VERSION 0.1.0 LANGUAGES C CXX
+        DESCRIPTION "Inversion-based direct position control and trajectory following for multicopters")
+
+# --- language and build type ------------------------------------------------------------
+# C++17 everywhere: Debian's Simbody 3.7 headers fail under C++20 (DESIGN.md 4.6). The
+# core headers are also tested under C++20 by a dedicated test target.
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_C_STANDARD 11)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+# Release is -O2 (not CMake's default -O3): the flight code is measured at -O2.
+set(CMAKE_CXX_FLAGS_RELEASE "-O2 -DNDEBUG" CACHE STRING "" FORCE)
+set(CMAKE_C_FLAGS_RELEASE "-O2 -DNDEBUG" CACHE STRING "" FORCE)
+set(CMAKE_CXX_VISIBILITY_PRESET hidden)
+set(CMAKE_VISIBILITY_INLINES_HIDDEN ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+# --- options ----------------------------------------------------------------------------
+option(FLATRATE_BUILD_PLANT "Build the Simbody plant and the LCM bridge (flatrate::plant)" ON)
+option(FLATRATE_BUILD_EXAMPLES "Build the example programs" ON)
+option(FLATRATE_BUILD_TESTS "Build the tests (GoogleTest, run by ctest)" ON)
+option(FLATRATE_BUILD_BENCH "Build the benchmarks (Google Benchmark)" OFF)
+set(FLATRATE_SANITIZE "" CACHE STRING "Sanitizers for the whole build, e.g. address,undefined")
+
+if(FLATRATE_SANITIZE)
+  add_compile_options(-fsanitize=${FLATRATE_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${FLATRATE_SANITIZE})
+endif()
+
+# Warnings as errors for the project's own code. Dependencies come in through imported
+# targets, whose include directories CMake marks as SYSTEM, so their warnings stay out.
+function(flatrate_warnings target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Werror)
+endfunction()
+
+# Every file that includes Simbody headers must be compiled with NDEBUG undefined: Debian's
+# Simbody 3.7 was built without NDEBUG and mixing the two crashes (DESIGN.md 4.6). The
+# -UNDEBUG comes after CMAKE_CXX_FLAGS_RELEASE's -DNDEBUG on the command line, so it wins
+# in Release builds too.
+function(flatrate_use_simbody target)
+  target_link_libraries(${target} PRIVATE ${Simbody_LIBRARIES})
+  target_compile_options(${target} PRIVATE -UNDEBUG)
+endfunction()
+
+# --- dependencies -------------------------------------------------------------------------
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+
+# --- core: header-only, Eigen only --------------------------------------------------------
+add_library(flatrate INTERFACE)
+add_library(flatrate::flatrate ALIAS flatrate)
+target_include_directories(flatrate INTERFACE
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(flatrate INTERFACE Eigen3::Eigen)
+target_compile_features(flatrate INTERFACE cxx_std_17)
+
+# --- compiled parts (src/) ----------------------------------------------------------------
+add_subdirectory(src)
+
+# --- plant (Simbody, LCM) -----------------------------------------------------------------
+if(FLATRATE_BUILD_PLANT)
+  add_subdirectory(plant)
+endif()
+
+if(FLATRATE_BUILD_EXAMPLES)
+  add_subdirectory(examples)
+endif()
+
+if(FLATRATE_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+if(FLATRATE_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
+
+# --- install and package config -----------------------------------------------------------
+set(FLATRATE_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/flatrate)
+install(DIRECTORY include/flatrate DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(TARGETS flatrate EXPORT flatrateTargets)
+install(EXPORT flatrateTargets NAMESPACE flatrate:: DESTINATION ${FLATRATE_CMAKE_DIR})
+foreach(component IN LISTS FLATRATE_EXPORTED_COMPONENTS)
+  install(EXPORT flatrate-${component}Targets NAMESPACE flatrate:: DESTINATION ${FLATRATE_CMAKE_DIR})
+endforeach()
+configure_package_config_file(cmake/flatrateConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/flatrateConfig.cmake
+  INSTALL_DESTINATION ${FLATRATE_CMAKE_DIR})
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/flatrateConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion ARCH_INDEPENDENT)
+install(FILES
+  ${CMAKE_CURRENT_BINARY_DIR}/flatrateConfig.cmake
+  ${CMAKE_CURRENT_BINARY_DIR}/flatrateConfigVersion.cmake
+  cmake/FindLCM.cmake
+  DESTINATION ${FLATRATE_CMAKE_DIR})

@@ -1,0 +1,13 @@
+# Benchmarks: Google Benchmark programs and plain programs for callgrind. Never run by ctest.
+find_package(benchmark REQUIRED)
+function(flatrate_add_bench name source)
+  add_executable(${name} ${source})
+  target_link_libraries(${name} PRIVATE flatrate::flatrate ${ARGN})
+  target_compile_definitions(${name} PRIVATE
+    FLATRATE_MODELS_DIR="${PROJECT_SOURCE_DIR}/examples/models")
+  flatrate_warnings(${name})
+endfunction()
+
+# --- trajectory (issue 3) ---
+# --- controller (issue 4) ---
+# --- plant (issue 5) ---

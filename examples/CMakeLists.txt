@@ -1,0 +1,15 @@
+# Example programs: one idea each. Installed as flatrate-<name>.
+# flatrate_add_example(<name> <source> [LIBS...]) -> executable flatrate-<name>
+function(flatrate_add_example name source)
+  add_executable(flatrate-${name} ${source})
+  target_link_libraries(flatrate-${name} PRIVATE flatrate::flatrate ${ARGN})
+  target_compile_definitions(flatrate-${name} PRIVATE
+    FLATRATE_MODELS_DIR="${PROJECT_SOURCE_DIR}/examples/models")
+  flatrate_warnings(flatrate-${name})
+  install(TARGETS flatrate-${name} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endfunction()
+
+# --- trajectory (issue 3) ---
+# --- controller, allocation, URDF (issue 4) ---
+# --- plant (issue 5) ---
+# --- flight (issue 6) ---

@@ -1,0 +1,109 @@
+// flatrate — status codes and heap-free messages shared by the whole library.
+//
+// The core never throws and never prints (DESIGN.md section 3). Every fallible
+// function returns a Status, or a result struct that carries one, together with a
+// Message that says what was wrong and where.
+#pragma once
+
+#include <cstdarg>
+#include <cstdio>
+#include <cstring>
+
+namespace flatrate {
+
+/// Outcome of a library call. Zero is success; negative values are errors (the C
+/// ABI returns these integers unchanged); positive values are warnings: the call
+/// produced a usable, bounded result but something was limited (for example a
+/// saturated actuator).
+enum class Status : int {
+  kOk = 0,                ///< success
+  kLimited = 1,           ///< usable result, but an input or output was limited
+  kInvalidArgument = -1,  ///< bad input from the caller (NaN, negative limit, ...)
+  kInfeasible = -2,       ///< the problem has no solution as posed
+  kNotConverged = -3,     ///< an iteration stopped before meeting its tolerance
+  kNumericalError = -4,   ///< ill-conditioned or singular where it must not be
+  kIoError = -5,          ///< a file could not be read or written
+  kParseError = -6,       ///< a file was read but its content is malformed
+  kNotAvailable = -7,     ///< the feature is not compiled in or not applicable
+  kInternalError = -99,   ///< a broken invariant or an unexpected exception
+};
+
+/// True for kOk and for warnings (kLimited): the result may be used.
+constexpr bool usable(Status s) { return static_cast<int>(s) >= 0; }
+
+/// Short, static name of a status (never null).
+inline const char* status_name(Status s) {
+  switch (s) {
+    case Status::kOk: return "ok";
+    case Status::kLimited: return "limited";
+    case Status::kInvalidArgument: return "invalid argument";
+    case Status::kInfeasible: return "infeasible";
+    case Status::kNotConverged: return "not converged";
+    case Status::kNumericalError: return "numerical error";
+    case Status::kIoError: return "i/o error";
+    case Status::kParseError: return "parse error";
+    case Status::kNotAvailable: return "not available";
+    case Status::kInternalError: return "internal error";
+  }
+  return "unknown status";
+}
+
+/// A fixed-capacity, heap-free text buffer for error messages. Formatting only
+/// happens on the error path; the success path leaves it empty.
+class Message {
+ public:
+  static constexpr int kCapacity = 256;
+
+  Message() { text_[0] = '\0'; }
+
+  /// printf-style formatting; the text is truncated to kCapacity - 1 characters.
+#if defined(__GNUC__)
+  __attribute__((format(printf, 2, 3)))
+#endif
+  void
+  set(const char* format, ...) {
+    va_list args;
+    va_start(args, format);
+    std::vsnprintf(text_, kCapacity, format, args);
+    va_end(args);
+  }
+
+  void clear() { text_[0] = '\0'; }
+  bool empty() const { return text_[0] == '\0'; }
+  const char* c_str() const { return text_; }
+
+ private:
+  char text_[kCapacity];
+};
+
+/// A status with its message: what fallible functions return when they have no
+/// other result to carry.
+struct Error {
+  Status status = Status::kOk;
+  Message message;
+
+  bool ok() const { return status == Status::kOk; }
+  explicit operator bool() const { return usable(status); }
+};
+
+/// Build an Error in one expression: `return make_error(Status::kInvalidArgument,
+/// "waypoint %d is not finite", i);`
+#if defined(__GNUC__)
+__attribute__((format(printf, 2, 3)))
+#endif
+inline Error
+make_error(Status status, const char* format, ...) {
+  Error e;
+  e.status = status;
+  char buffer[Message::kCapacity];
+  va_list args;
+  va_start(args, format);
+  std::vsnprintf(buffer, sizeof(buffer), format, args);
+  va_end(args);
+  e.message.set("%s", buffer);
+  return e;
+}
+
+inline Error ok_error() { return Error{}; }
+
+}  // namespace flatrate

@@ -1,0 +1,42 @@
+# Compiled parts of flatrate. Each library is exported as an optional component of the
+# package (find_package(flatrate COMPONENTS urdf fit c plant)).
+set(FLATRATE_EXPORTED_COMPONENTS "" CACHE INTERNAL "")
+macro(flatrate_export component target)
+  install(TARGETS ${target} EXPORT flatrate-${component}Targets
+    LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+    ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+    RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  set(FLATRATE_EXPORTED_COMPONENTS ${FLATRATE_EXPORTED_COMPONENTS} ${component} CACHE INTERNAL "")
+endmacro()
+
+# --- flatrate::urdf — vehicles from URDF (urdfdom + tinyxml2 for the plugin blocks) ------
+find_package(urdfdom REQUIRED)
+find_package(tinyxml2 REQUIRED)
+add_library(flatrate_urdf STATIC urdf_geometry.cpp)
+add_library(flatrate::urdf ALIAS flatrate_urdf)
+set_target_properties(flatrate_urdf PROPERTIES EXPORT_NAME urdf)
+target_link_libraries(flatrate_urdf PUBLIC flatrate::flatrate
+  PRIVATE urdfdom::urdfdom_model tinyxml2::tinyxml2)
+flatrate_warnings(flatrate_urdf)
+flatrate_export(urdf flatrate_urdf)
+
+# --- flatrate::fit — batch parameter fitting (Ceres) ----------------------------------------
+find_package(Ceres REQUIRED)
+add_library(flatrate_fit STATIC fit.cpp)
+add_library(flatrate::fit ALIAS flatrate_fit)
+set_target_properties(flatrate_fit PROPERTIES EXPORT_NAME fit)
+target_link_libraries(flatrate_fit PUBLIC flatrate::flatrate PRIVATE Ceres::ceres)
+flatrate_warnings(flatrate_fit)
+flatrate_export(fit flatrate_fit)
+
+# --- flatrate::c — the C ABI (flatrate.h), a shared library any language can load --------
+# The plant adds its simulation functions (flatrate_sim.h) to this same library from
+# plant/ (DESIGN.md section 2); this file never includes plant code.
+add_library(flatrate_c SHARED c_api.cpp)
+add_library(flatrate::c ALIAS flatrate_c)
+set_target_properties(flatrate_c PROPERTIES EXPORT_NAME c OUTPUT_NAME flatrate_c
+  VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+target_compile_definitions(flatrate_c PRIVATE FLATRATE_C_BUILDING FLATRATE_VERSION_STRING="${PROJECT_VERSION}")
+target_link_libraries(flatrate_c PUBLIC flatrate::flatrate)
+flatrate_warnings(flatrate_c)
+flatrate_export(c flatrate_c)

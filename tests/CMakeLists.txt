@@ -1,0 +1,45 @@
+# Tests, run by ctest. One tests/<area>/<header>_test.cpp per public header; each area
+# has its own CMakeLists.txt (so areas can grow without touching each other).
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# Randomized tests read their case count from FLATRATE_TEST_CASES (default set per test).
+# flatrate_add_gtest(<name> SOURCES <files...> [LIBS <targets...>] [SIMBODY])
+function(flatrate_add_gtest name)
+  cmake_parse_arguments(ARG "SIMBODY" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE flatrate::flatrate GTest::gtest GTest::gtest_main ${ARG_LIBS})
+  target_compile_definitions(${name} PRIVATE
+    FLATRATE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    FLATRATE_MODELS_DIR="${PROJECT_SOURCE_DIR}/examples/models")
+  flatrate_warnings(${name})
+  if(ARG_SIMBODY)
+    flatrate_use_simbody(${name})
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
+    PROPERTIES LABELS unit)
+endfunction()
+
+file(GLOB _flatrate_test_areas LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/*)
+foreach(_area IN LISTS _flatrate_test_areas)
+  if(IS_DIRECTORY ${_area} AND EXISTS ${_area}/CMakeLists.txt)
+    get_filename_component(_name ${_area} NAME)
+    if(NOT _name STREQUAL "consumer")  # the consumer is its own project, built by a test
+      if(_name STREQUAL "plant" AND NOT FLATRATE_BUILD_PLANT)
+        continue()
+      endif()
+      add_subdirectory(${_name})
+    endif()
+  endif()
+endforeach()
+
+# The installed package must serve a consumer that has only Eigen: install this build into
+# a scratch prefix, then configure and build tests/consumer against it alone.
+add_test(NAME consumer_find_package
+  COMMAND ${CMAKE_COMMAND}
+    -DFLATRATE_BUILD_DIR=${PROJECT_BINARY_DIR}
+    -DCONSUMER_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+    -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_work
+    -DGENERATOR=${CMAKE_GENERATOR}
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
+set_tests_properties(consumer_find_package PROPERTIES LABELS integration TIMEOUT 600)
