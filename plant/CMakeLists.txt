@@ -3,7 +3,7 @@
 # (flatrate_use_simbody): Debian's Simbody 3.7 was built without NDEBUG.
 find_package(Simbody REQUIRED)
 add_library(flatrate_plant STATIC
-  src/simbody_check.cpp)
+  src/multirotor_plant.cpp)
 add_library(flatrate::plant ALIAS flatrate_plant)
 set_target_properties(flatrate_plant PROPERTIES EXPORT_NAME plant)
 target_include_directories(flatrate_plant PUBLIC
