@@ -2,11 +2,16 @@
 // Newton-Euler model from the same geometry, motor lag, sensors, determinism, bad input.
 #include "flatrate/plant/multirotor_plant.hpp"
 
+#include "flatrate/urdf.hpp"
+
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
+#include <limits>
+#include <string>
 #include <random>
 #include <vector>
 
@@ -204,8 +209,9 @@ TEST(MultirotorPlant, AccelerationsMatchNewtonEuler) {
     EXPECT_LT((t.a_W - a.a_W).norm(), 1e-9) << "case " << c;
     EXPECT_LT((t.dw_B - a.dw_B).norm(), 1e-9) << "case " << c;
   }
-  RecordProperty("worst_a_W_error", std::to_string(worst_a));
-  RecordProperty("worst_dw_B_error", std::to_string(worst_dw));
+  char buf[96];
+  std::snprintf(buf, sizeof(buf), "%.3e %.3e", worst_a, worst_dw);
+  RecordProperty("worst_errors_a_W_dw_B", buf);
 }
 
 // First-order lag with separate up/down constants: n(t) = c + (n0 - c) exp(-t/tau).
@@ -558,10 +564,43 @@ TEST(MultirotorPlant, AllIntegratorsRun) {
   }
 }
 
-// Plants from URDF: a missing file is reported, not thrown.
-TEST(MultirotorPlant, FromUrdfMissingFile) {
-  std::unique_ptr<fp::MultirotorPlant> p;
-  const flatrate::Error e = fp::from_urdf("/nonexistent/vehicle.urdf", ideal_config(), &p);
-  EXPECT_FALSE(e.ok());
-  EXPECT_EQ(p, nullptr);
+// Plants from URDF: the shipped FireFly is the same vehicle as make_firefly() and hovers.
+TEST(MultirotorPlant, FromUrdfFireFly) {
+  std::unique_ptr<fp::MultirotorPlant> plant;
+  const flatrate::Error e = fp::from_urdf(FLATRATE_MODELS_DIR "/firefly.urdf", ideal_config(), &plant);
+  ASSERT_TRUE(e.ok()) << e.message.c_str();
+  const RotorGeometryD& g = plant->geometry();
+  const RotorGeometryD ref = flatrate::make_firefly<double>();
+  ASSERT_EQ(g.num_rotors, 6);
+  EXPECT_NEAR(g.mass, ref.mass, 1e-9);
+  const fp::PlantState s = hover_state(g);
+  ASSERT_TRUE(plant->reset(s).ok());
+  for (int k = 0; k < 2000; ++k) plant->step(s.rotor_speeds.data(), 6);
+  EXPECT_LT((plant->truth().p_W - s.p_W).norm(), 1e-6);
+}
+
+// A URDF the loader rejects, and a missing file: the loader's error comes back, no plant.
+TEST(MultirotorPlant, FromUrdfRejected) {
+  const std::string path = ::testing::TempDir() + "/flatrate_plant_no_rotors.urdf";
+  {
+    std::FILE* f = std::fopen(path.c_str(), "w");
+    ASSERT_NE(f, nullptr);
+    std::fputs(
+        "<robot name=\"brick\"><link name=\"base_link\"><inertial><mass value=\"1\"/>"
+        "<inertia ixx=\"0.01\" iyy=\"0.01\" izz=\"0.01\" ixy=\"0\" ixz=\"0\" iyz=\"0\"/>"
+        "</inertial></link></robot>\n",
+        f);
+    std::fclose(f);
+  }
+  for (const std::string& p : {path, std::string("/nonexistent/vehicle.urdf")}) {
+    std::unique_ptr<fp::MultirotorPlant> plant;
+    flatrate::RotorGeometryD g;
+    const flatrate::Error loader = flatrate::load_urdf_geometry(p, &g);
+    const flatrate::Error e = fp::from_urdf(p, ideal_config(), &plant);
+    EXPECT_FALSE(e.ok()) << p;
+    EXPECT_EQ(e.status, loader.status) << p;
+    EXPECT_STREQ(e.message.c_str(), loader.message.c_str());
+    EXPECT_EQ(plant, nullptr);
+  }
+  std::remove(path.c_str());
 }
