@@ -1,0 +1,1 @@
+flatrate_add_gtest(parameters_test SOURCES thrust_estimator_test.cpp rate_gain_ekf_test.cpp)
