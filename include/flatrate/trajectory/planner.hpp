@@ -1,0 +1,247 @@
+// flatrate — time allocation (paper eq 26-27) around the fixed-time solve: initial
+// times from the straight-line distance, the paper's per-segment rescaling (the same
+// factor for all axes of a segment), damped so that it cannot run away, then one
+// uniform scaling of all segments that makes the limits hold by construction, then a
+// certificate from exact maxima (roots, not sampling). docs/trajectory.md explains why
+// the literal iteration diverges and why this one converges.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "flatrate/status.hpp"
+#include "flatrate/trajectory/problem.hpp"
+#include "flatrate/trajectory/solver.hpp"
+#include "flatrate/trajectory/trajectory.hpp"
+
+namespace flatrate {
+namespace trajectory {
+
+/// Limits on the derivatives of position; zero (or negative... rejected) means none.
+/// By default they bound the Euclidean norm over x, y, z; per_axis bounds each axis.
+template <class Scalar = double>
+struct Limits {
+  Scalar velocity = Scalar(0);      ///< [m/s], 0 = unlimited
+  Scalar acceleration = Scalar(0);  ///< [m/s^2]
+  Scalar jerk = Scalar(0);          ///< [m/s^3]
+  Scalar snap = Scalar(0);          ///< [m/s^4]
+  bool per_axis = false;            ///< limit |x|, |y|, |z| separately instead of the norm
+
+  /// Limit of derivative k = 1..4 (0 when unlimited).
+  Scalar of(int k) const {
+    switch (k) {
+      case 1: return velocity;
+      case 2: return acceleration;
+      case 3: return jerk;
+      case 4: return snap;
+    }
+    return Scalar(0);
+  }
+  bool any() const { return velocity > 0 || acceleration > 0 || jerk > 0 || snap > 0; }
+};
+
+/// Options of the time allocation.
+template <class Scalar = double>
+struct PlanOptions {
+  int max_iterations = 12;             ///< per-segment rescaling iterations (eq 27), before the uniform step
+  Scalar damping = Scalar(0.5);        ///< exponent beta of the per-segment factor, T <- T s^beta (1 = literal eq 27)
+  Scalar balance_tol = Scalar(0.02);   ///< stop the per-segment phase when all factors are within this of each other
+  Scalar tolerance = Scalar(1e-9);     ///< certificate: max <= limit (1 + tolerance)
+  bool reduce_total_time = false;      ///< shorten segments one by one while the certified limits still hold
+  int reduce_sweeps = 3;               ///< sweeps of the total-time reduction
+};
+
+/// Result of planning: the trajectory and what was achieved.
+template <int N, class Scalar = double>
+struct PlanResult {
+  Status status = Status::kOk;       ///< kOk, or why not
+  Message message;                   ///< what went wrong (empty on success)
+  Trajectory<N, Scalar> trajectory;  ///< the certified trajectory (valid when usable(status))
+  Scalar kkt_residual = Scalar(0);   ///< of the final solve (relative)
+  Scalar cost = Scalar(0);           ///< eq (23) of the final solve, all dimensions
+  int iterations = 0;                ///< solves performed by the time allocation
+  /// Exact maxima of the norm (or per-axis max) of derivatives 1..4 (index 0 unused).
+  Scalar max_value[5] = {0, 0, 0, 0, 0};
+  bool ok() const { return status == Status::kOk; }
+};
+
+/// Exact max of derivative k over segment m under the limit's metric (norm or per axis).
+template <int N, class Scalar>
+Scalar limited_max(const Trajectory<N, Scalar>& tr, int m, int k, bool per_axis) {
+  if (!per_axis) return tr.max_norm_segment(m, k).value;
+  Scalar best = Scalar(0);
+  for (int d = 0; d < std::min(tr.dims(), 3); ++d) best = std::max(best, tr.max_abs_segment(m, d, k).value);
+  return best;
+}
+
+/// Per-segment time factor of eq (26)-(27): max over limited k of (max_k / limit_k)^(1/k);
+/// a segment with this factor applied has its most critical derivative exactly at its limit.
+template <int N, class Scalar>
+Scalar segment_factor(const Trajectory<N, Scalar>& tr, int m, const Limits<Scalar>& lim) {
+  Scalar s = Scalar(0);
+  for (int k = 1; k <= 4; ++k) {
+    const Scalar L = lim.of(k);
+    if (!(L > Scalar(0))) continue;
+    const Scalar c = limited_max(tr, m, k, lim.per_axis) / L;  // eq (26)
+    s = std::max(s, std::pow(c, Scalar(1) / Scalar(k)));       // eq (27)
+  }
+  return s;
+}
+
+/// Initial segment times: straight-line distance (x, y, z) at the speed limit with an
+/// acceleration ramp (trapezoid, or triangle when the segment is too short to reach
+/// vmax). Fails when two consecutive waypoints coincide (names the index).
+template <class Scalar>
+Error initial_times(const Problem<Scalar>& pb, const Limits<Scalar>& lim, std::vector<Scalar>& times) {
+  const int M = pb.num_segments();
+  times.assign(static_cast<std::size_t>(M), Scalar(1));
+  const int n3 = std::min(pb.dims, 3);
+  for (int m = 0; m < M; ++m) {
+    Scalar d2 = Scalar(0);
+    for (int d = 0; d < n3; ++d) {
+      const Scalar dx = pb.vertices[static_cast<std::size_t>(m + 1)].value(d, 0) -
+                        pb.vertices[static_cast<std::size_t>(m)].value(d, 0);
+      d2 += dx * dx;
+    }
+    const Scalar dist = std::sqrt(d2);
+    if (!(dist > Scalar(0)))
+      return make_error(Status::kInvalidArgument,
+                        "waypoints %d and %d are identical: give segment times (--times) or remove one", m, m + 1);
+    const Scalar v = lim.velocity, a = lim.acceleration;
+    Scalar T;
+    if (v > Scalar(0) && a > Scalar(0)) {
+      T = (dist >= v * v / a) ? dist / v + v / a : Scalar(2) * std::sqrt(dist / a);
+    } else if (v > Scalar(0)) {
+      T = dist / v;
+    } else if (a > Scalar(0)) {
+      T = Scalar(2) * std::sqrt(dist / a);
+    } else {
+      T = dist;  // 1 m/s; the rescaling below fixes it
+    }
+    times[static_cast<std::size_t>(m)] = T;
+  }
+  return ok_error();
+}
+
+/// Plan with time allocation (eq 26-27). Requires positions fixed at every vertex
+/// (the distances give the initial times) and at least one positive limit.
+template <int N, class Scalar = double>
+PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
+                           const PlanOptions<Scalar>& opt = PlanOptions<Scalar>()) {
+  PlanResult<N, Scalar> res;
+  auto fail = [&](const Error& e) {
+    res.status = e.status;
+    res.message = e.message;
+    return res;
+  };
+  {
+    Error e = validate<N>(pb);
+    if (!e.ok()) return fail(e);
+  }
+  for (int k = 1; k <= 4; ++k) {
+    const Scalar L = lim.of(k);
+    if (L < Scalar(0) || !std::isfinite(L))
+      return fail(make_error(Status::kInvalidArgument, "limit on derivative %d must be positive, got %g", k,
+                             static_cast<double>(L)));
+  }
+  if (!lim.any())
+    return fail(make_error(Status::kInvalidArgument, "time allocation needs at least one positive limit"));
+  for (int i = 0; i < static_cast<int>(pb.vertices.size()); ++i)
+    for (int d = 0; d < std::min(pb.dims, 3); ++d)
+      if (!pb.vertices[static_cast<std::size_t>(i)].is_fixed(d, 0))
+        return fail(make_error(Status::kInvalidArgument,
+                               "time allocation needs the position of waypoint %d (dimension %d) fixed", i, d));
+  std::vector<Scalar> times;
+  {
+    Error e = initial_times(pb, lim, times);
+    if (!e.ok()) return fail(e);
+  }
+  const int M = pb.num_segments();
+  SolveResult<N, Scalar> sol;
+  std::vector<Scalar> s(static_cast<std::size_t>(M));
+  auto solve_now = [&]() {
+    sol = solve<N, Scalar>(pb, times);
+    ++res.iterations;
+    return sol.ok();
+  };
+  auto factors = [&](Scalar& smin, Scalar& smax) {
+    smin = Scalar(INFINITY);
+    smax = Scalar(0);
+    for (int m = 0; m < M; ++m) {
+      s[static_cast<std::size_t>(m)] = segment_factor(sol.trajectory, m, lim);
+      smin = std::min(smin, s[static_cast<std::size_t>(m)]);
+      smax = std::max(smax, s[static_cast<std::size_t>(m)]);
+    }
+  };
+  // Phase 1: damped per-segment rescaling (eq 27 with T <- T s^beta, factor clamped).
+  Scalar smin = 0, smax = 0;
+  for (int it = 0; it < opt.max_iterations; ++it) {
+    if (!solve_now()) {
+      res.status = sol.status;
+      res.message = sol.message;
+      return res;
+    }
+    factors(smin, smax);
+    if (!(smax > Scalar(0)) || !std::isfinite(smax)) break;
+    if (smax <= smin * (Scalar(1) + opt.balance_tol)) break;
+    for (int m = 0; m < M; ++m) {
+      // Relative to the most critical segment: balancing only; the uniform step sets the scale.
+      Scalar f = std::pow(s[static_cast<std::size_t>(m)] / smax, opt.damping);
+      f = std::min(std::max(f, Scalar(0.5)), Scalar(2));
+      times[static_cast<std::size_t>(m)] *= f;
+    }
+  }
+  // Phase 2: uniform scaling by alpha = max_m s_m: derivative k scales by alpha^-k, so every
+  // limit holds and the most critical one is active. Exact when the fixed values are
+  // positions and zeros; otherwise repeat with a re-solve.
+  for (int rep = 0; rep < 8; ++rep) {
+    if (!solve_now()) {
+      res.status = sol.status;
+      res.message = sol.message;
+      return res;
+    }
+    factors(smin, smax);
+    if (!(smax > Scalar(0)) || !std::isfinite(smax)) break;
+    if (std::abs(smax - Scalar(1)) <= opt.tolerance * Scalar(0.1)) break;
+    for (Scalar& T : times) T *= smax;
+  }
+  // Optional: shorten segments one at a time while the certificate still holds.
+  if (opt.reduce_total_time) {
+    for (int sweep = 0; sweep < opt.reduce_sweeps; ++sweep) {
+      for (int m = 0; m < M; ++m) {
+        const Scalar T0 = times[static_cast<std::size_t>(m)];
+        times[static_cast<std::size_t>(m)] = T0 * Scalar(0.9);
+        SolveResult<N, Scalar> trial = solve<N, Scalar>(pb, times);
+        ++res.iterations;
+        bool fine = trial.ok();
+        for (int q = 0; fine && q < M; ++q)
+          if (segment_factor(trial.trajectory, q, lim) > Scalar(1) + opt.tolerance) fine = false;
+        if (fine) {
+          sol = trial;
+        } else {
+          times[static_cast<std::size_t>(m)] = T0;
+        }
+      }
+    }
+  }
+  // Certificate from exact maxima.
+  res.trajectory = sol.trajectory;
+  res.kkt_residual = sol.kkt_residual;
+  res.cost = sol.cost;
+  for (int k = 1; k <= 4; ++k) {
+    Scalar mx = Scalar(0);
+    for (int m = 0; m < M; ++m) mx = std::max(mx, limited_max(res.trajectory, m, k, lim.per_axis));
+    res.max_value[k] = mx;
+    const Scalar L = lim.of(k);
+    if (L > Scalar(0) && mx > L * (Scalar(1) + opt.tolerance)) {
+      res.status = Status::kNotConverged;
+      res.message.set("time allocation did not certify the limit on derivative %d: max %.6g > %.6g", k,
+                      static_cast<double>(mx), static_cast<double>(L));
+    }
+  }
+  return res;
+}
+
+}  // namespace trajectory
+}  // namespace flatrate

@@ -1,0 +1,344 @@
+// flatrate — a piecewise-polynomial trajectory: M segments, each with its own duration
+// T_m and one polynomial of order N per dimension (x, y, z and optionally yaw), eq (22).
+//
+// Coefficients are stored in normalized time tau = t / T_m in [0, 1]; a derivative k in
+// seconds is T_m^-k times the derivative in tau. This keeps the coefficients of a 1 ms
+// segment and of a 1000 s segment equally well scaled (docs/trajectory.md).
+#pragma once
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "flatrate/polynomial.hpp"
+
+namespace flatrate {
+namespace trajectory {
+
+/// Largest number of dimensions of a trajectory: x, y, z, yaw.
+constexpr int kMaxDims = 4;
+
+/// One sample of a trajectory at time t: the flat outputs and their derivatives.
+template <class Scalar = double>
+struct Sample {
+  using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
+  Scalar t = Scalar(0);             ///< time since the start of the trajectory [s]
+  Vector3 p = Vector3::Zero();      ///< position [m]
+  Vector3 v = Vector3::Zero();      ///< velocity [m/s]
+  Vector3 a = Vector3::Zero();      ///< acceleration [m/s^2]
+  Vector3 j = Vector3::Zero();      ///< jerk [m/s^3]
+  Vector3 s = Vector3::Zero();      ///< snap [m/s^4]
+  Scalar yaw = Scalar(0);           ///< yaw [rad] (0 when the trajectory has no yaw axis)
+  Scalar yaw_rate = Scalar(0);      ///< yaw rate [rad/s]
+};
+
+/// A multi-segment polynomial trajectory of order N.
+template <int N, class Scalar = double>
+class Trajectory {
+ public:
+  using Poly = Polynomial<N, Scalar>;
+  using Coefficients = typename Poly::Coefficients;
+  using VectorX = Eigen::Matrix<Scalar, Eigen::Dynamic, 1>;
+
+  Trajectory() = default;
+
+  /// An all-zero trajectory of `dims` dimensions with the given segment durations [s].
+  Trajectory(int dims, const std::vector<Scalar>& times) { reset(dims, times); }
+
+  void reset(int dims, const std::vector<Scalar>& times) {
+    dims_ = dims;
+    times_ = times;
+    polys_.assign(times.size() * static_cast<std::size_t>(dims), Poly());
+    update_starts();
+  }
+
+  int dims() const { return dims_; }
+  int num_segments() const { return static_cast<int>(times_.size()); }
+  bool empty() const { return times_.empty(); }
+  /// Duration of segment m [s].
+  Scalar segment_time(int m) const { return times_[static_cast<std::size_t>(m)]; }
+  const std::vector<Scalar>& segment_times() const { return times_; }
+  /// Start time of segment m [s]; segment_start(M) is the total time.
+  Scalar segment_start(int m) const { return starts_[static_cast<std::size_t>(m)]; }
+  Scalar total_time() const { return starts_.empty() ? Scalar(0) : starts_.back(); }
+
+  /// The polynomial of segment m, dimension d, in normalized time tau in [0, 1].
+  const Poly& normalized(int m, int d) const { return polys_[pi(m, d)]; }
+  Poly& normalized(int m, int d) { return polys_[pi(m, d)]; }
+
+  /// Coefficients of segment m, dimension d in seconds: ascending powers of local time
+  /// t in [0, T_m] (c_i = c_hat_i / T_m^i). For export; evaluation uses tau.
+  Coefficients coefficients_seconds(int m, int d) const {
+    Coefficients c = normalized(m, d).coefficients();
+    const Scalar inv = Scalar(1) / segment_time(m);
+    Scalar f = Scalar(1);
+    for (int i = 0; i <= N; ++i, f *= inv) c(i) *= f;
+    return c;
+  }
+
+  /// Segment that contains time t (clamped to the trajectory) and the local time in it.
+  int locate(Scalar t, Scalar* local = nullptr) const {
+    const int M = num_segments();
+    int m = 0;
+    if (t >= starts_.back()) {
+      m = M - 1;
+    } else if (t > Scalar(0)) {
+      m = static_cast<int>(std::upper_bound(starts_.begin(), starts_.end(), t) - starts_.begin()) - 1;
+      m = std::min(std::max(m, 0), M - 1);
+    }
+    if (local) *local = std::min(std::max(t - segment_start(m), Scalar(0)), segment_time(m));
+    return m;
+  }
+
+  /// Derivative k of dimension d at local time t in segment m [unit/s^k].
+  Scalar evaluate_segment(int m, int d, Scalar t_local, int k) const {
+    const Scalar T = segment_time(m);
+    return normalized(m, d).evaluate(t_local / T, k) / std::pow(T, Scalar(k));
+  }
+
+  /// Derivative k of dimension d at time t (clamped to [0, total_time()]).
+  Scalar evaluate(Scalar t, int d, int k) const {
+    Scalar tl;
+    const int m = locate(t, &tl);
+    return evaluate_segment(m, d, tl, k);
+  }
+
+  /// Derivative k of all dimensions at time t.
+  VectorX evaluate_all(Scalar t, int k = 0) const {
+    VectorX out(dims_);
+    Scalar tl;
+    const int m = locate(t, &tl);
+    for (int d = 0; d < dims_; ++d) out(d) = evaluate_segment(m, d, tl, k);
+    return out;
+  }
+
+  /// The full sample (p, v, a, j, snap; yaw and yaw rate when dims() == 4) at time t.
+  Sample<Scalar> sample(Scalar t) const {
+    Sample<Scalar> s;
+    s.t = t;
+    Scalar tl;
+    const int m = locate(t, &tl);
+    const Scalar T = segment_time(m);
+    const Scalar tau = tl / T;
+    const int n3 = std::min(dims_, 3);
+    for (int d = 0; d < n3; ++d) {
+      const Poly& p = normalized(m, d);
+      Scalar inv = Scalar(1);
+      s.p(d) = p.evaluate(tau, 0);
+      inv /= T;
+      s.v(d) = p.evaluate(tau, 1) * inv;
+      inv /= T;
+      s.a(d) = p.evaluate(tau, 2) * inv;
+      inv /= T;
+      s.j(d) = p.evaluate(tau, 3) * inv;
+      inv /= T;
+      s.s(d) = p.evaluate(tau, 4) * inv;
+    }
+    if (dims_ >= 4) {
+      s.yaw = normalized(m, 3).evaluate(tau, 0);
+      s.yaw_rate = normalized(m, 3).evaluate(tau, 1) / T;
+    }
+    return s;
+  }
+
+  /// Batch sampling: `count` samples at t0, t0 + dt, ... appended to out.
+  void sample(Scalar t0, Scalar dt, int count, std::vector<Sample<Scalar>>& out) const {
+    out.reserve(out.size() + static_cast<std::size_t>(std::max(count, 0)));
+    for (int i = 0; i < count; ++i) out.push_back(sample(t0 + dt * Scalar(i)));
+  }
+
+  /// Exact maximum over segment m of the Euclidean norm of derivative k over the
+  /// position axes (x, y, z: the first min(dims, 3) dimensions) [unit/s^k].
+  Extremum<Scalar> max_norm_segment(int m, int k) const {
+    const int n3 = std::min(dims_, 3);
+    Extremum<Scalar> e = max_norm<N, Scalar>(&polys_[pi(m, 0)], n3, k, Scalar(0), Scalar(1));
+    const Scalar T = segment_time(m);
+    e.value /= std::pow(T, Scalar(k));
+    e.t = segment_start(m) + e.t * T;
+    return e;
+  }
+
+  /// Exact maximum over segment m of |derivative k of dimension d| [unit/s^k].
+  Extremum<Scalar> max_abs_segment(int m, int d, int k) const {
+    Extremum<Scalar> e = normalized(m, d).max_abs(k, Scalar(0), Scalar(1));
+    const Scalar T = segment_time(m);
+    e.value /= std::pow(T, Scalar(k));
+    e.t = segment_start(m) + e.t * T;
+    return e;
+  }
+
+  /// Exact maximum over the whole trajectory of the norm of derivative k (x, y, z).
+  Extremum<Scalar> max_norm_all(int k) const {
+    Extremum<Scalar> best;
+    for (int m = 0; m < num_segments(); ++m) {
+      const Extremum<Scalar> e = max_norm_segment(m, k);
+      if (m == 0 || e.value > best.value) best = e;
+    }
+    return best;
+  }
+
+  /// Integral of the squared derivative o over the trajectory, summed over the
+  /// dimensions in [d0, d1) (eq 23).
+  Scalar cost(int o, int d0 = 0, int d1 = -1) const {
+    if (d1 < 0) d1 = dims_;
+    Scalar total = Scalar(0);
+    for (int m = 0; m < num_segments(); ++m) {
+      const Scalar w = std::pow(segment_time(m), Scalar(1 - 2 * o));
+      for (int d = d0; d < d1; ++d) {
+        const Coefficients& c = normalized(m, d).coefficients();
+        Scalar s = Scalar(0);
+        for (int i = o; i <= N; ++i)
+          for (int j = o; j <= N; ++j)
+            s += c(i) * c(j) * Poly::falling(i, o) * Poly::falling(j, o) / Scalar(i + j - 2 * o + 1);
+        total += w * s;
+      }
+    }
+    return total;
+  }
+
+  /// Stretch time by alpha > 0: t -> alpha t. Derivative k scales by exactly alpha^-k
+  /// (normalized coefficients are unchanged).
+  void scale_time(Scalar alpha) {
+    for (Scalar& T : times_) T *= alpha;
+    update_starts();
+  }
+
+  /// Set the duration of segment m, keeping its normalized polynomial.
+  void set_segment_time(int m, Scalar T) {
+    times_[static_cast<std::size_t>(m)] = T;
+    update_starts();
+  }
+
+  /// Append `other` (same dims) after this trajectory. Continuity at the junction is
+  /// the caller's business (e.g. other starts where this one ends).
+  bool append(const Trajectory& other) {
+    if (empty()) {
+      *this = other;
+      return true;
+    }
+    if (other.dims_ != dims_) return false;
+    times_.insert(times_.end(), other.times_.begin(), other.times_.end());
+    polys_.insert(polys_.end(), other.polys_.begin(), other.polys_.end());
+    update_starts();
+    return true;
+  }
+
+  /// Split at time t (0 < t < total_time()) into [0, t] and [t, total]; the segment
+  /// containing t is cut in two (its normalized polynomials re-parametrized exactly).
+  bool split(Scalar t, Trajectory& before, Trajectory& after) const {
+    if (!(t > Scalar(0) && t < total_time())) return false;
+    Scalar tl;
+    const int m = locate(t, &tl);
+    const Scalar T = segment_time(m);
+    const Scalar r = tl / T;
+    std::vector<Scalar> tb(times_.begin(), times_.begin() + m);
+    std::vector<Scalar> ta(times_.begin() + m + 1, times_.end());
+    const bool cut_inside = tl > Scalar(0);
+    if (cut_inside) tb.push_back(tl);
+    ta.insert(ta.begin(), T - tl);
+    before.reset(dims_, tb);
+    after.reset(dims_, ta);
+    for (int k = 0; k < m; ++k)
+      for (int d = 0; d < dims_; ++d) before.normalized(k, d) = normalized(k, d);
+    for (int k = m + 1; k < num_segments(); ++k)
+      for (int d = 0; d < dims_; ++d) after.normalized(k - m, d) = normalized(k, d);
+    for (int d = 0; d < dims_; ++d) {
+      const Poly& p = normalized(m, d);
+      Coefficients lo, hi;
+      Scalar rp = Scalar(1), qp = Scalar(1), fact = Scalar(1);
+      for (int i = 0; i <= N; ++i) {
+        if (i > 0) fact *= Scalar(i);
+        lo(i) = p.coefficients()(i) * rp;        // p(r s), s in [0, 1]
+        hi(i) = p.evaluate(r, i) / fact * qp;    // p(r + (1 - r) s): Taylor at r
+        rp *= r;
+        qp *= (Scalar(1) - r);
+      }
+      if (cut_inside) before.normalized(m, d) = Poly(lo);
+      after.normalized(0, d) = Poly(hi);
+    }
+    return true;
+  }
+
+ private:
+  std::size_t pi(int m, int d) const {
+    return static_cast<std::size_t>(m) * static_cast<std::size_t>(dims_) + static_cast<std::size_t>(d);
+  }
+  void update_starts() {
+    starts_.assign(times_.size() + 1, Scalar(0));
+    for (std::size_t m = 0; m < times_.size(); ++m) starts_[m + 1] = starts_[m] + times_[m];
+  }
+
+  int dims_ = 0;
+  std::vector<Scalar> times_;
+  std::vector<Scalar> starts_{Scalar(0)};
+  std::vector<Poly> polys_;
+};
+
+/// CSV of samples every dt seconds (and at the end): t, p, v, a, j, snap (x y z each),
+/// then yaw, yaw_rate when the trajectory has a yaw axis. One header line.
+template <int N, class Scalar>
+std::string to_csv(const Trajectory<N, Scalar>& traj, Scalar dt) {
+  std::string out = "t,px,py,pz,vx,vy,vz,ax,ay,az,jx,jy,jz,sx,sy,sz";
+  const bool yaw = traj.dims() >= 4;
+  if (yaw) out += ",yaw,yaw_rate";
+  out += "\n";
+  char buf[64];
+  auto put = [&](Scalar v, bool last) {
+    std::snprintf(buf, sizeof(buf), "%.17g%s", static_cast<double>(v), last ? "\n" : ",");
+    out += buf;
+  };
+  const Scalar total = traj.total_time();
+  const long count = (dt > Scalar(0)) ? static_cast<long>(std::floor(total / dt + Scalar(1e-9))) + 1 : 1;
+  for (long i = 0; i <= count; ++i) {
+    Scalar t = dt * Scalar(i);
+    if (i == count) {
+      if (t - dt >= total - Scalar(1e-12) * total) break;
+      t = total;
+    }
+    if (t > total) t = total;
+    const Sample<Scalar> s = traj.sample(t);
+    put(s.t, false);
+    const Eigen::Matrix<Scalar, 3, 1>* vs[5] = {&s.p, &s.v, &s.a, &s.j, &s.s};
+    for (int q = 0; q < 5; ++q)
+      for (int d = 0; d < 3; ++d) put((*vs[q])(d), !yaw && q == 4 && d == 2);
+    if (yaw) {
+      put(s.yaw, false);
+      put(s.yaw_rate, true);
+    }
+  }
+  return out;
+}
+
+/// JSON object {"segment_times": [...], "coefficients": [[[c0..cN] per dim] per segment]},
+/// coefficients in seconds (ascending powers of local t), full precision.
+template <int N, class Scalar>
+std::string to_json(const Trajectory<N, Scalar>& traj) {
+  std::string out = "{\"segment_times\": [";
+  char buf[40];
+  for (int m = 0; m < traj.num_segments(); ++m) {
+    std::snprintf(buf, sizeof(buf), "%s%.17g", m ? ", " : "", static_cast<double>(traj.segment_time(m)));
+    out += buf;
+  }
+  out += "], \"coefficients\": [";
+  for (int m = 0; m < traj.num_segments(); ++m) {
+    out += m ? ", [" : "[";
+    for (int d = 0; d < traj.dims(); ++d) {
+      out += d ? ", [" : "[";
+      const auto c = traj.coefficients_seconds(m, d);
+      for (int i = 0; i <= N; ++i) {
+        std::snprintf(buf, sizeof(buf), "%s%.17g", i ? ", " : "", static_cast<double>(c(i)));
+        out += buf;
+      }
+      out += "]";
+    }
+    out += "]";
+  }
+  out += "]}";
+  return out;
+}
+
+}  // namespace trajectory
+}  // namespace flatrate

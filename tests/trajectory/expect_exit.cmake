@@ -1,0 +1,15 @@
+# Run PROG with ARGS (a ;-list) and require exit code EXPECT and, for errors, exactly one
+# line on stderr and nothing on stdout.
+separate_arguments(_args UNIX_COMMAND "${ARGS}")
+execute_process(COMMAND ${PROG} ${_args} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(NOT rc EQUAL EXPECT)
+  message(FATAL_ERROR "exit code ${rc}, expected ${EXPECT}; stderr: ${err}")
+endif()
+if(EXPECT EQUAL 2)
+  string(STRIP "${err}" err_stripped)
+  string(FIND "${err_stripped}" "\n" nl)
+  if(err_stripped STREQUAL "" OR NOT nl EQUAL -1 OR NOT out STREQUAL "")
+    message(FATAL_ERROR "expected one line on stderr and empty stdout, got stderr '${err}' stdout '${out}'")
+  endif()
+  message(STATUS "stderr: ${err_stripped}")
+endif()

@@ -1,0 +1,339 @@
+// Tests of include/flatrate/trajectory/solver.hpp and problem.hpp: the banded KKT solve
+// against a dense reference, stationarity, continuity, conditioning over durations from
+// 1 ms to 1000 s and mixed over 4 decades, and the bad-input table of issue 3.
+#include "flatrate/trajectory/solver.hpp"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <cstdlib>
+#include <cstring>
+#include <random>
+
+namespace {
+
+using namespace flatrate;
+using namespace flatrate::trajectory;
+using MatX = Eigen::MatrixXd;
+
+int test_cases(int fallback) {
+  const char* env = std::getenv("FLATRATE_TEST_CASES");
+  return env ? std::max(1, std::atoi(env)) : fallback;
+}
+
+MatX random_waypoints(std::mt19937& rng, int dims, int count, double step = 2.0) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  MatX w(dims, count);
+  w.col(0).setZero();
+  for (int i = 1; i < count; ++i)
+    for (int d = 0; d < dims; ++d) w(d, i) = w(d, i - 1) + step * u(rng);
+  return w;
+}
+
+std::vector<double> random_times(std::mt19937& rng, int M, double lo, double hi) {
+  std::uniform_real_distribution<double> u(std::log(lo), std::log(hi));
+  std::vector<double> t;
+  for (int m = 0; m < M; ++m) t.push_back(std::exp(u(rng)));
+  return t;
+}
+
+// Worst waypoint and continuity errors over all knots and derivatives 0..K, relative to the size of the
+// terms summed when evaluating the derivative from the coefficients on either side.
+template <int N>
+double continuity_error(const Trajectory<N>& tr, int K) {
+  double worst = 0;
+  for (int m = 0; m + 1 < tr.num_segments(); ++m) {
+    const double Ta = tr.segment_time(m), Tb = tr.segment_time(m + 1);
+    for (int d = 0; d < tr.dims(); ++d) {
+      const auto& ca = tr.normalized(m, d).coefficients();
+      const auto& cb = tr.normalized(m + 1, d).coefficients();
+      for (int j = 0; j <= K; ++j) {
+        double va = 0, ta = 0;
+        for (int i = j; i <= N; ++i) {
+          va += ca(i) * Polynomial<N>::falling(i, j);
+          ta += std::abs(ca(i) * Polynomial<N>::falling(i, j));
+        }
+        va /= std::pow(Ta, j);
+        ta /= std::pow(Ta, j);
+        const double vb = cb(j) * Polynomial<N>::falling(j, j) / std::pow(Tb, j);
+        const double scale = ta + std::abs(vb);
+        if (scale > 0) worst = std::max(worst, std::abs(va - vb) / scale);
+      }
+    }
+  }
+  return worst;
+}
+
+template <int N>
+double waypoint_error(const Trajectory<N>& tr, const MatX& w) {
+  double worst = 0;
+  for (int i = 0; i < w.cols(); ++i)
+    for (int d = 0; d < w.rows(); ++d) {
+      const int m = std::min(i, tr.num_segments() - 1);
+      const double tau = (i == tr.num_segments()) ? 1.0 : 0.0;
+      const auto& c = tr.normalized(m, d).coefficients();
+      const double v = tr.normalized(m, d).evaluate(tau, 0);
+      double terms = std::abs(w(d, i));
+      for (int q = 0; q <= N; ++q) terms += std::abs(c(q)) * std::pow(tau, q);
+      worst = std::max(worst, std::abs(v - w(d, i)) / terms);
+    }
+  return worst;
+}
+
+template <class T>
+struct SolverTest : ::testing::Test {};
+template <int n>
+struct Order {
+  static constexpr int N = n;
+};
+using Orders = ::testing::Types<Order<7>, Order<9>, Order<11>>;
+TYPED_TEST_SUITE(SolverTest, Orders);
+
+TYPED_TEST(SolverTest, EqualsDenseReferenceAndIsStationary) {
+  constexpr int N = TypeParam::N;
+  std::mt19937 rng(1000 + N);
+  const int cases = test_cases(6);
+  for (int n = 0; n < cases; ++n) {
+    // Velocity cost (o = 1) only for N = 7: with N >> 2o-1 the monomial-basis KKT has a
+    // condition number near 1/eps and neither solve is meaningful to 1e-6.
+    for (int o = (N == 7 ? 1 : 2); o <= 4; ++o) {
+      // K up to 2o: beyond that the low-order costs get extremely ill-conditioned in
+      // the monomial basis (the optimum tends to a spline of lower order).
+      const int K = std::min({N - 1, 2 + n % 4, 2 * o});
+      const int M = 2 + n % 5;
+      const MatX w = random_waypoints(rng, 3, M + 1);
+      const Problem<double> pb = make_waypoint_problem<double>(w, static_cast<Cost>(o), K);
+      const std::vector<double> times = random_times(rng, M, 0.5, 3.0);
+      const SolveResult<N> res = solve<N>(pb, times);
+      ASSERT_TRUE(res.ok()) << res.message.c_str();
+      EXPECT_LT(res.kkt_residual, 1e-12);
+      for (int d = 0; d < 3; ++d) {
+        MatX Kd;
+        Eigen::VectorXd b;
+        std::vector<int> off;
+        assemble_dense_kkt<N>(pb, times, d, Kd, b, off);
+        const Eigen::VectorXd x = Kd.fullPivLu().solve(b);
+        // The high coefficients of a high-order polynomial are weakly determined (the
+        // cost matrix is Hilbert-like), so compare the functions, not the coefficients:
+        // the cost, and every derivative up to K sampled along each segment, relative to
+        // its range. Velocity and acceleration costs with N >> 2o-1 are badly conditioned
+        // (the optimum tends to a spline of lower order), so the functions are compared
+        // loosely for o = 2 and only through the cost for o = 1.
+        Trajectory<N> ref_tr(1, times), got_tr(1, times);
+        for (int m = 0; m < M; ++m) {
+          for (int i = 0; i <= N; ++i) ref_tr.normalized(m, 0).coefficients()(i) = x(off[m] + i);
+          got_tr.normalized(m, 0) = res.trajectory.normalized(m, d);
+        }
+        // Both are approximate at the level of the problem's conditioning; the banded
+        // solve must not be worse than the dense one by more than round-off.
+        EXPECT_NEAR(got_tr.cost(o), ref_tr.cost(o), 1e-8 * ref_tr.cost(o)) << "o=" << o;
+        for (int m = 0; m < M && o >= 2; ++m) {
+          const Polynomial<N>& ref = ref_tr.normalized(m, 0);
+          const Polynomial<N>& got = got_tr.normalized(m, 0);
+          // derivatives up to o are what the cost pins down; above o the cost is flat
+          // in near-null directions of the Hilbert-like Q and both solves drift apart
+          for (int k = 0; k <= std::min(K, o); ++k) {
+            const double range = ref.max_abs(k, 0.0, 1.0).value + 1e-300;
+            for (int s = 0; s <= 20; ++s)
+              EXPECT_NEAR(got.evaluate(s / 20.0, k), ref.evaluate(s / 20.0, k), (o <= 2 ? 1e-6 : 1e-8) * range)
+                  << "m=" << m << " k=" << k << " o=" << o;
+          }
+        }
+        // Stationarity, independent of the KKT scaling: the gradient of the unscaled
+        // cost sum_m T_m^(1-2o) c' Q c is orthogonal to every feasible direction.
+        std::vector<bool> is_c(Kd.rows(), false);
+        for (int m = 0; m < M; ++m)
+          for (int i = 0; i <= N; ++i) is_c[off[m] + i] = true;
+        std::vector<int> crow;
+        for (int r = 0; r < Kd.rows(); ++r)
+          if (!is_c[r]) crow.push_back(r);
+        MatX A(crow.size(), M * (N + 1));
+        for (std::size_t r = 0; r < crow.size(); ++r)
+          for (int m = 0; m < M; ++m)
+            for (int i = 0; i <= N; ++i) A(r, m * (N + 1) + i) = Kd(crow[r], off[m] + i);
+        const MatX Z = A.fullPivLu().kernel();
+        Eigen::VectorXd g(M * (N + 1));
+        for (int m = 0; m < M; ++m) {
+          Eigen::VectorXd c(N + 1);
+          for (int i = 0; i <= N; ++i) c(i) = res.trajectory.normalized(m, d).coefficients()(i);
+          MatX Q = MatX::Zero(N + 1, N + 1);
+          for (int i = o; i <= N; ++i)
+            for (int l = o; l <= N; ++l)
+              Q(i, l) = Polynomial<N>::falling(i, o) * Polynomial<N>::falling(l, o) / (i + l - 2 * o + 1);
+          g.segment(m * (N + 1), N + 1) = 2 * std::pow(times[m], 1 - 2 * o) * Q * c;
+        }
+        if (Z.cols() > 0 && Z.norm() > 0) {
+          const Eigen::VectorXd zg = Z.transpose() * g;
+          EXPECT_LE(zg.norm(), 1e-8 * (g.norm() + 1) * Z.norm()) << "N=" << N << " o=" << o << " K=" << K;
+        }
+      }
+      EXPECT_LE(continuity_error(res.trajectory, K), 1e-10);
+      EXPECT_LE(waypoint_error(res.trajectory, w), 1e-10);
+      // The optimum's cost is not above a perturbed feasible solution (checked via the
+      // reported cost against the closed form of the trajectory).
+      EXPECT_NEAR(res.cost, res.trajectory.cost(o), 1e-9 * res.cost);
+    }
+  }
+}
+
+TYPED_TEST(SolverTest, ConditioningOverDurations) {
+  constexpr int N = TypeParam::N;
+  std::mt19937 rng(77 + N);
+  const int K = 4;
+  struct Range {
+    double lo, hi;
+  };
+  for (const Range r : {Range{1e-3, 1e-3}, Range{1e3, 1e3}, Range{1e-3, 2e-3}, Range{500.0, 1000.0},
+                        Range{1e-2, 1e2}, Range{1e-1, 1e3}, Range{1e-3, 1e1}}) {
+    for (int n = 0; n < test_cases(3); ++n) {
+      const int M = 12;
+      const MatX w = random_waypoints(rng, 3, M + 1);
+      const Problem<double> pb = make_waypoint_problem<double>(w, Cost::kSnap, K);
+      std::vector<double> times = random_times(rng, M, r.lo, r.hi);
+      if (r.hi / r.lo >= 1e4) {  // make sure both ends of the 4 decades occur
+        times[1] = r.lo;
+        times[2] = r.hi;
+        times[5] = r.lo;
+        times[6] = r.lo;
+        times[7] = r.hi;
+      }
+      const SolveResult<N> res = solve<N>(pb, times);
+      ASSERT_TRUE(res.ok()) << res.message.c_str() << " " << r.lo << ".." << r.hi;
+      EXPECT_LE(res.kkt_residual, 1e-12) << r.lo << ".." << r.hi;
+      EXPECT_LE(continuity_error(res.trajectory, K), 1e-9) << r.lo << ".." << r.hi;
+      EXPECT_LE(waypoint_error(res.trajectory, w), 1e-9) << r.lo << ".." << r.hi;
+    }
+  }
+}
+
+TYPED_TEST(SolverTest, YawAxisSharesTheSolveAndIsUnwrapped) {
+  constexpr int N = TypeParam::N;
+  MatX w(4, 4);
+  w << 0, 1, 2, 3,  //
+      0, 0, 1, 1,   //
+      0, 0, 0, 1,   //
+      3.0, -3.0, 3.0, -3.0;  // crosses +-pi: unwrapped to 3, 2pi-3, ...
+  const Problem<double> pb = make_waypoint_problem<double>(w, Cost::kSnap, 4);
+  const SolveResult<N> res = solve<N>(pb, {1.0, 1.0, 1.0});
+  ASSERT_TRUE(res.ok());
+  const double two_pi = 2 * 3.14159265358979323846;
+  EXPECT_NEAR(res.trajectory.sample(1.0).yaw, -3.0 + two_pi, 1e-9);
+  EXPECT_NEAR(res.trajectory.sample(2.0).yaw, 3.0, 1e-9);
+  EXPECT_NEAR(res.trajectory.sample(3.0).yaw, -3.0 + two_pi, 1e-9);
+  // Every step of the unwrapped yaw is less than pi.
+  EXPECT_LT(std::abs(res.trajectory.sample(1.0).yaw - res.trajectory.sample(0.0).yaw), 3.1416);
+}
+
+// ---- bad input ----------------------------------------------------------------------
+bool mentions(const Message& m, const char* what) { return std::strstr(m.c_str(), what) != nullptr; }
+
+TEST(SolverBadInput, FewerThanTwoWaypoints) {
+  const Problem<double> pb = make_waypoint_problem<double>(MatX::Zero(3, 1));
+  const auto res = solve<7>(pb, {});
+  EXPECT_EQ(res.status, Status::kInvalidArgument);
+  EXPECT_TRUE(mentions(res.message, "at least 2 waypoints")) << res.message.c_str();
+}
+
+TEST(SolverBadInput, NanAndInfNameTheWaypoint) {
+  for (double bad : {std::nan(""), double(INFINITY), -double(INFINITY)}) {
+    MatX w = MatX::Zero(3, 4);
+    w(0, 1) = 1;
+    w(0, 3) = 3;
+    w(1, 2) = bad;
+    const auto res = solve<7>(make_waypoint_problem<double>(w), {1.0, 1.0, 1.0});
+    EXPECT_EQ(res.status, Status::kInvalidArgument);
+    EXPECT_TRUE(mentions(res.message, "waypoint 2, dimension 1")) << res.message.c_str();
+    EXPECT_TRUE(mentions(res.message, "not finite"));
+  }
+}
+
+TEST(SolverBadInput, NonPositiveOrNonFiniteTimesNameTheSegment) {
+  MatX w = MatX::Zero(3, 4);
+  w(0, 1) = 1;
+  w(0, 2) = 2;
+  for (double bad : {0.0, -1.0, std::nan(""), double(INFINITY)}) {
+    const auto res = solve<7>(make_waypoint_problem<double>(w), {1.0, bad, 1.0});
+    EXPECT_EQ(res.status, Status::kInvalidArgument);
+    EXPECT_TRUE(mentions(res.message, "segment time 1")) << res.message.c_str();
+  }
+  const auto res = solve<7>(make_waypoint_problem<double>(w), {1.0, 1.0});
+  EXPECT_EQ(res.status, Status::kInvalidArgument);
+  EXPECT_TRUE(mentions(res.message, "need 3 segment times")) << res.message.c_str();
+}
+
+TEST(SolverBadInput, OrderTooSmallForTheConstraints) {
+  MatX w = MatX::Zero(3, 3);
+  w(0, 1) = 1;
+  // snap cost needs N >= 7
+  auto r1 = solve<5>(make_waypoint_problem<double>(w, Cost::kSnap, 4), {1.0, 1.0});
+  EXPECT_EQ(r1.status, Status::kInvalidArgument);
+  EXPECT_TRUE(mentions(r1.message, "N=5 too small for cost")) << r1.message.c_str();
+  // continuity K = 7 needs N > 7
+  auto r2 = solve<7>(make_waypoint_problem<double>(w, Cost::kSnap, 7), {1.0, 1.0});
+  EXPECT_EQ(r2.status, Status::kInvalidArgument);
+  EXPECT_TRUE(mentions(r2.message, "too small for continuity K=7")) << r2.message.c_str();
+  // a vertex fixing derivative 9 of an order-7 polynomial
+  Problem<double> pb = make_waypoint_problem<double>(w, Cost::kSnap, 4);
+  pb.vertices[0].fix(0, 9, 0.0);
+  auto r3 = solve<7>(pb, {1.0, 1.0});
+  EXPECT_EQ(r3.status, Status::kInvalidArgument);
+  EXPECT_TRUE(mentions(r3.message, "waypoint 0 fixes derivative 9")) << r3.message.c_str();
+}
+
+TEST(SolverBadInput, MoreFixedValuesThanUnknowns) {
+  MatX w = MatX::Zero(3, 3);
+  w(0, 1) = 1;
+  w(0, 2) = 2;
+  Problem<double> pb = make_waypoint_problem<double>(w, Cost::kSnap, 6, 6);  // rest up to derivative 6
+  pb.vertices[1].fix(0, 1, 0.5);
+  pb.vertices[1].fix(0, 2, 0.0);
+  auto res = solve<7>(pb, {1.0, 1.0});
+  EXPECT_EQ(res.status, Status::kInfeasible);
+  EXPECT_TRUE(mentions(res.message, "more constraints")) << res.message.c_str();
+  EXPECT_TRUE(mentions(res.message, "dimension 0"));
+}
+
+TEST(SolverBadInput, ContradictingConstraints) {
+  // An interior vertex fixing a derivative above the continuity order.
+  MatX w = MatX::Zero(1, 3);
+  w(0, 1) = 1;
+  w(0, 2) = 2;
+  Problem<double> pb = make_waypoint_problem<double>(w, Cost::kJerk, 2);
+  pb.vertices[1].fix(0, 4, 1.0);
+  auto r1 = solve<7>(pb, {1.0, 1.0});
+  EXPECT_EQ(r1.status, Status::kInvalidArgument);
+  EXPECT_TRUE(mentions(r1.message, "waypoint 1 fixes derivative 4 above the continuity")) << r1.message.c_str();
+  // The 7th derivative of an order-7 polynomial is constant: fixing it to different
+  // values at both ends of one segment contradicts (the KKT is singular).
+  MatX w1(1, 2);
+  w1 << 0, 1;
+  Problem<double> p2 = make_waypoint_problem<double>(w1, Cost::kSnap, 4, 0);
+  p2.vertices[0].fix(0, 7, 1.0);
+  p2.vertices[1].fix(0, 7, 2.0);
+  auto r2 = solve<7>(p2, {1.0});
+  EXPECT_EQ(r2.status, Status::kInfeasible);
+  EXPECT_TRUE(mentions(r2.message, "singular near segment 0")) << r2.message.c_str();
+  EXPECT_TRUE(mentions(r2.message, "contradicting"));
+  // No position fixed anywhere: the cost leaves a free direction.
+  Problem<double> p3 = make_waypoint_problem<double>(w, Cost::kSnap, 4);
+  for (auto& v : p3.vertices) v.release(0, 0);
+  auto r3 = solve<7>(p3, {1.0, 1.0});
+  EXPECT_EQ(r3.status, Status::kInfeasible);
+  EXPECT_TRUE(mentions(r3.message, "singular")) << r3.message.c_str();
+}
+
+TEST(SolverBadInput, IdenticalWaypointsWithFixedTimesAreFine) {
+  // With given times, a repeated waypoint is a legitimate stop-and-go; time allocation
+  // rejects it instead (planner_test).
+  MatX w = MatX::Zero(3, 4);
+  w(0, 1) = 1;
+  w(0, 2) = 1;
+  w(0, 3) = 2;
+  const auto res = solve<7>(make_waypoint_problem<double>(w), {1.0, 1.0, 1.0});
+  ASSERT_TRUE(res.ok()) << res.message.c_str();
+  EXPECT_NEAR(res.trajectory.evaluate(1.0, 0, 0), 1.0, 1e-12);
+  EXPECT_NEAR(res.trajectory.evaluate(2.0, 0, 0), 1.0, 1e-12);
+  EXPECT_LE(continuity_error(res.trajectory, 4), 1e-12);
+}
+
+}  // namespace
