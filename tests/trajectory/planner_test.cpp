@@ -1,1 +1,242 @@
+// Tests of include/flatrate/trajectory/planner.hpp: time allocation (eq 26-27) on the
+// paper's square (Fig. 7), the divergence of the literal iteration and the convergence of
+// ours, certified limits with one active, random cases, and bad input.
+#include "flatrate/trajectory/planner.hpp"
+
 #include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <cstring>
+#include <random>
+
+namespace {
+
+using namespace flatrate;
+using namespace flatrate::trajectory;
+using MatX = Eigen::MatrixXd;
+
+int test_cases(int fallback) {
+  const char* env = std::getenv("FLATRATE_TEST_CASES");
+  return env ? std::max(1, std::atoi(env)) : fallback;
+}
+
+MatX paper_square() {
+  MatX w(3, 5);
+  w << 0, 1.5, 1.5, 0, 0,  //
+      0, 0, 1.5, 1.5, 0,   //
+      0, 0, 0, 0, 0;
+  return w;
+}
+
+Limits<double> square_limits() {
+  Limits<double> lim;
+  lim.velocity = 2.0;
+  lim.acceleration = 2.5;
+  return lim;
+}
+
+template <int N>
+double path_length(const Trajectory<N>& tr, int samples = 20000) {
+  double len = 0;
+  Eigen::Vector3d prev = tr.sample(0.0).p;
+  for (int i = 1; i <= samples; ++i) {
+    const Eigen::Vector3d p = tr.sample(tr.total_time() * i / samples).p;
+    len += (p - prev).norm();
+    prev = p;
+  }
+  return len;
+}
+
+// Local extrema of the x-jerk along the path: sign changes of the x-snap inside segments
+// (snap is continuous for K = 4, so none are lost or doubled at the knots).
+template <int N>
+int x_jerk_extrema(const Trajectory<N>& tr) {
+  int count = 0;
+  for (int m = 0; m < tr.num_segments(); ++m) count += tr.normalized(m, 0).extrema(3, 0.0, 1.0).size;
+  return count;
+}
+
+template <int N>
+void expect_certified(const PlanResult<N>& r, const Limits<double>& lim, double active_band = 0.02) {
+  ASSERT_TRUE(r.ok()) << r.message.c_str();
+  bool active = false;
+  for (int k = 1; k <= 4; ++k) {
+    const double L = lim.of(k);
+    if (L <= 0) continue;
+    // exact maxima from roots, and a dense sampling that must not exceed them
+    double exact = 0, sampled = 0;
+    const auto& tr = r.trajectory;
+    for (int m = 0; m < tr.num_segments(); ++m) exact = std::max(exact, limited_max(tr, m, k, lim.per_axis));
+    for (int i = 0; i <= 4000; ++i) {
+      const auto s = tr.sample(tr.total_time() * i / 4000);
+      const Eigen::Vector3d* v[5] = {&s.p, &s.v, &s.a, &s.j, &s.s};
+      sampled = std::max(sampled, lim.per_axis ? v[k]->cwiseAbs().maxCoeff() : v[k]->norm());
+    }
+    EXPECT_DOUBLE_EQ(exact, r.max_value[k]);
+    EXPECT_LE(exact, L * (1 + 1e-9)) << "k=" << k;
+    EXPECT_LE(sampled, exact * (1 + 1e-12)) << "k=" << k;
+    if (exact >= L * (1 - active_band)) active = true;
+  }
+  EXPECT_TRUE(active) << "no limit is active within " << active_band;
+}
+
+TEST(PaperSquare, CostsOrderPathLengthPeakSpeedAndJerkOscillation) {
+  // Fig. 7: four corners of a 1.5 m square, start and end at the origin at rest, N = 11,
+  // K = 4, times from the allocator with v <= 2 m/s, a <= 2.5 m/s^2.
+  const Limits<double> lim = square_limits();
+  double len[5] = {0}, vpeak[5] = {0};
+  int ext[5] = {0};
+  for (int o = 2; o <= 4; ++o) {
+    const Problem<double> pb = make_waypoint_problem<double>(paper_square(), static_cast<Cost>(o), 4);
+    const PlanResult<11> r = plan<11>(pb, lim);
+    expect_certified(r, lim);
+    len[o] = path_length(r.trajectory);
+    vpeak[o] = r.max_value[1];
+    ext[o] = x_jerk_extrema(r.trajectory);
+    EXPECT_LT(r.iterations, 20);
+    EXPECT_LT(r.kkt_residual, 1e-12);
+  }
+  // Path length: acceleration < jerk < snap. Measured 6.419 / 6.889 / 7.529 m (an
+  // independent solve with uniform times found 6.48 / 6.89 / 7.53).
+  EXPECT_LT(len[2], len[3]);
+  EXPECT_LT(len[3], len[4]);
+  EXPECT_NEAR(len[2], 6.419, 0.01);
+  EXPECT_NEAR(len[3], 6.889, 0.01);
+  EXPECT_NEAR(len[4], 7.529, 0.01);
+  // Peak speed: snap 1.860 m/s against acceleration 1.448 m/s, ratio 1.285. Both are
+  // acceleration-limited (2.5 m/s^2 active, speed limit not reached): the min-acceleration
+  // path cuts the corners and spreads its acceleration over the whole lap, while the
+  // min-snap path swings wide and goes straighter through each side, so with the same
+  // acceleration limit it reaches a higher speed. The paper's "twice as high" came with
+  // its own limits and times; with these limits the band is 1.25-1.32.
+  const double ratio = vpeak[4] / vpeak[2];
+  EXPECT_GT(ratio, 1.25);
+  EXPECT_LT(ratio, 1.32);
+  EXPECT_NEAR(vpeak[2], 1.448, 0.005);
+  EXPECT_NEAR(vpeak[4], 1.860, 0.005);
+  // The x-jerk oscillates more with acceleration cost: 27 local extrema against 5
+  // (the independent solve: 27 against 5).
+  EXPECT_EQ(ext[2], 27);
+  EXPECT_EQ(ext[4], 5);
+  EXPECT_GT(ext[2], ext[3]);
+}
+
+TEST(PaperSquare, LiteralIterationDivergesOursConverges) {
+  const Limits<double> lim = square_limits();
+  const Problem<double> pb = make_waypoint_problem<double>(paper_square(), Cost::kSnap, 4);
+  // The literal eq (27), T_m <- T_m c^(1/o) per segment, applied 10 times: the middle
+  // segments run away (measured: 1535 s after 10 solves, overflow after 13).
+  std::vector<double> times;
+  ASSERT_TRUE(initial_times(pb, lim, times).ok());
+  for (int it = 0; it < 10; ++it) {
+    const SolveResult<11> s = solve<11>(pb, times);
+    ASSERT_TRUE(s.ok()) << s.message.c_str();
+    for (int m = 0; m < 4; ++m) times[m] *= segment_factor(s.trajectory, m, lim);
+  }
+  EXPECT_GT(times[1], 1000.0);
+  EXPECT_LT(times[0], 3.0);
+  // Ours: damped descent on the certified total time, then the uniform scaling.
+  const PlanResult<11> r = plan<11>(pb, lim);
+  expect_certified(r, lim);
+  for (int m = 0; m < 4; ++m) {
+    EXPECT_GT(r.trajectory.segment_time(m), 1.0);
+    EXPECT_LT(r.trajectory.segment_time(m), 2.5);
+  }
+  EXPECT_NEAR(r.trajectory.total_time(), 6.9955, 1e-3);  // measured
+  // Literal but damped (beta = 1) still must not diverge: the descent check refuses.
+  PlanOptions<double> opt;
+  opt.damping = 1.0;
+  const PlanResult<11> r1 = plan<11>(pb, lim, opt);
+  expect_certified(r1, lim);
+  EXPECT_LT(r1.trajectory.total_time(), 8.0);
+}
+
+template <class T>
+struct PlannerOrders : ::testing::Test {};
+template <int n>
+struct Order {
+  static constexpr int N = n;
+};
+using Orders = ::testing::Types<Order<7>, Order<9>, Order<11>>;
+TYPED_TEST_SUITE(PlannerOrders, Orders);
+
+TYPED_TEST(PlannerOrders, RandomWaypointsAllLimitsCertified) {
+  constexpr int N = TypeParam::N;
+  std::mt19937 rng(500 + N);
+  std::uniform_real_distribution<double> u(-2.0, 2.0);
+  for (int n = 0; n < test_cases(4); ++n) {
+    const int M = 3 + n % 5;
+    MatX w(3, M + 1);
+    w.col(0).setZero();
+    for (int i = 1; i <= M; ++i) w.col(i) = w.col(i - 1) + Eigen::Vector3d(u(rng), u(rng), 0.3 * u(rng));
+    Limits<double> lim;
+    lim.velocity = 1.5 + n % 3;
+    lim.acceleration = 3.0;
+    lim.jerk = (n % 2) ? 10.0 : 0.0;
+    lim.snap = (n % 3 == 0) ? 60.0 : 0.0;
+    lim.per_axis = (n % 4 == 3);
+    const Cost cost = static_cast<Cost>(3 + n % 2);  // jerk or snap
+    const Problem<double> pb = make_waypoint_problem<double>(w, cost, 4);
+    const PlanResult<N> r = plan<N>(pb, lim);
+    expect_certified(r, lim);
+  }
+}
+
+TEST(Planner, NonzeroFixedDerivativesAreCertifiedByReSolving) {
+  MatX w = paper_square();
+  Problem<double> pb = make_waypoint_problem<double>(w, Cost::kSnap, 4);
+  pb.vertices[2].fix(0, 1, -0.5);  // pass the far corner with a prescribed x-velocity
+  const PlanResult<11> r = plan<11>(pb, square_limits());
+  expect_certified(r, square_limits());
+  const double t2 = r.trajectory.segment_start(2);
+  EXPECT_NEAR(r.trajectory.evaluate(t2, 0, 1), -0.5, 1e-9);
+}
+
+TEST(Planner, TotalTimeReductionKeepsTheCertificate) {
+  const Problem<double> pb = make_waypoint_problem<double>(paper_square(), Cost::kAcceleration, 4);
+  const PlanResult<11> base = plan<11>(pb, square_limits());
+  PlanOptions<double> opt;
+  opt.reduce_total_time = true;
+  const PlanResult<11> fast = plan<11>(pb, square_limits(), opt);
+  expect_certified(fast, square_limits());
+  EXPECT_LE(fast.trajectory.total_time(), base.trajectory.total_time() * (1 + 1e-12));
+}
+
+bool mentions(const Message& m, const char* what) { return std::strstr(m.c_str(), what) != nullptr; }
+
+TEST(PlannerBadInput, IdenticalConsecutiveWaypointsNameTheIndex) {
+  MatX w = paper_square();
+  w.col(3) = w.col(2);
+  const auto r = plan<7>(make_waypoint_problem<double>(w), square_limits());
+  EXPECT_EQ(r.status, Status::kInvalidArgument);
+  EXPECT_TRUE(mentions(r.message, "waypoints 2 and 3 are identical")) << r.message.c_str();
+}
+
+TEST(PlannerBadInput, NonPositiveOrMissingLimits) {
+  const Problem<double> pb = make_waypoint_problem<double>(paper_square());
+  Limits<double> lim = square_limits();
+  lim.acceleration = -1;
+  auto r = plan<7>(pb, lim);
+  EXPECT_EQ(r.status, Status::kInvalidArgument);
+  EXPECT_TRUE(mentions(r.message, "limit on derivative 2")) << r.message.c_str();
+  lim.acceleration = std::nan("");
+  r = plan<7>(pb, lim);
+  EXPECT_EQ(r.status, Status::kInvalidArgument);
+  EXPECT_TRUE(mentions(r.message, "limit on derivative 2")) << r.message.c_str();
+  r = plan<7>(pb, Limits<double>());
+  EXPECT_EQ(r.status, Status::kInvalidArgument);
+  EXPECT_TRUE(mentions(r.message, "at least one positive limit")) << r.message.c_str();
+}
+
+TEST(PlannerBadInput, ProblemErrorsPassThrough) {
+  MatX w = paper_square();
+  w(2, 4) = INFINITY;
+  const auto r = plan<7>(make_waypoint_problem<double>(w), square_limits());
+  EXPECT_EQ(r.status, Status::kInvalidArgument);
+  EXPECT_TRUE(mentions(r.message, "waypoint 4, dimension 2")) << r.message.c_str();
+  const auto r2 = plan<7>(make_waypoint_problem<double>(MatX::Zero(3, 1)), square_limits());
+  EXPECT_EQ(r2.status, Status::kInvalidArgument);
+  EXPECT_TRUE(mentions(r2.message, "at least 2 waypoints")) << r2.message.c_str();
+}
+
+}  // namespace

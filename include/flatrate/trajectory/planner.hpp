@@ -158,53 +158,87 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
     if (!e.ok()) return fail(e);
   }
   const int M = pb.num_segments();
+  // Uniform time scaling is exact (derivative k scales by alpha^-k, the optimum of the
+  // scaled problem is the scaled optimum) when every fixed derivative k >= 1 is zero.
+  bool scalable = true;
+  for (const Vertex<Scalar>& v : pb.vertices)
+    for (int d = 0; d < pb.dims; ++d)
+      for (int k = 1; k <= kMaxVertexDerivative; ++k)
+        if (v.is_fixed(d, k) && v.value(d, k) != Scalar(0)) scalable = false;
   SolveResult<N, Scalar> sol;
   std::vector<Scalar> s(static_cast<std::size_t>(M));
-  auto solve_now = [&]() {
-    sol = solve<N, Scalar>(pb, times);
-    ++res.iterations;
-    return sol.ok();
-  };
-  auto factors = [&](Scalar& smin, Scalar& smax) {
-    smin = Scalar(INFINITY);
-    smax = Scalar(0);
-    for (int m = 0; m < M; ++m) {
-      s[static_cast<std::size_t>(m)] = segment_factor(sol.trajectory, m, lim);
-      smin = std::min(smin, s[static_cast<std::size_t>(m)]);
-      smax = std::max(smax, s[static_cast<std::size_t>(m)]);
-    }
-  };
-  // Phase 1: damped per-segment rescaling (eq 27 with T <- T s^beta, factor clamped).
   Scalar smin = 0, smax = 0;
-  for (int it = 0; it < opt.max_iterations; ++it) {
-    if (!solve_now()) {
-      res.status = sol.status;
-      res.message = sol.message;
-      return res;
+  auto solve_at = [&](const std::vector<Scalar>& t, SolveResult<N, Scalar>& out, std::vector<Scalar>& f,
+                      Scalar& fmin, Scalar& fmax) {
+    out = solve<N, Scalar>(pb, t);
+    ++res.iterations;
+    if (!out.ok()) return false;
+    fmin = Scalar(INFINITY);
+    fmax = Scalar(0);
+    for (int m = 0; m < M; ++m) {
+      f[static_cast<std::size_t>(m)] = segment_factor(out.trajectory, m, lim);
+      fmin = std::min(fmin, f[static_cast<std::size_t>(m)]);
+      fmax = std::max(fmax, f[static_cast<std::size_t>(m)]);
     }
-    factors(smin, smax);
-    if (!(smax > Scalar(0)) || !std::isfinite(smax)) break;
+    return std::isfinite(fmax) && fmax > Scalar(0);
+  };
+  auto sum = [](const std::vector<Scalar>& t) {
+    Scalar x = Scalar(0);
+    for (Scalar v : t) x += v;
+    return x;
+  };
+  if (!solve_at(times, sol, s, smin, smax)) {
+    if (sol.ok()) return fail(make_error(Status::kNumericalError, "trajectory has no finite extrema"));
+    res.status = sol.status;
+    res.message = sol.message;
+    return res;
+  }
+  // Phase 1: per-segment rescaling of eq (27), relative to the most critical segment (the
+  // uniform step below sets the scale), damped (T <- T (s_m / s_max)^beta) and accepted
+  // only when it lowers the certified total time alpha * sum(T): a descent, so it cannot
+  // run away the way the literal iteration does (docs/trajectory.md).
+  Scalar best_total = smax * sum(times);
+  Scalar beta = opt.damping;
+  std::vector<Scalar> cand(times.size()), sc(s.size());
+  SolveResult<N, Scalar> sol_c;
+  for (int it = 0; it < opt.max_iterations; ++it) {
     if (smax <= smin * (Scalar(1) + opt.balance_tol)) break;
     for (int m = 0; m < M; ++m) {
-      // Relative to the most critical segment: balancing only; the uniform step sets the scale.
-      Scalar f = std::pow(s[static_cast<std::size_t>(m)] / smax, opt.damping);
+      Scalar f = std::pow(s[static_cast<std::size_t>(m)] / smax, beta);
       f = std::min(std::max(f, Scalar(0.5)), Scalar(2));
-      times[static_cast<std::size_t>(m)] *= f;
+      cand[static_cast<std::size_t>(m)] = times[static_cast<std::size_t>(m)] * f;
+    }
+    Scalar cmin = 0, cmax = 0;
+    if (!solve_at(cand, sol_c, sc, cmin, cmax)) break;
+    const Scalar total = cmax * sum(cand);
+    if (total < best_total * (Scalar(1) - Scalar(1e-9))) {
+      times = cand;
+      sol = sol_c;
+      s = sc;
+      smin = cmin;
+      smax = cmax;
+      best_total = total;
+    } else {
+      beta *= Scalar(0.5);
+      if (beta < Scalar(1.0 / 32)) break;
     }
   }
-  // Phase 2: uniform scaling by alpha = max_m s_m: derivative k scales by alpha^-k, so every
-  // limit holds and the most critical one is active. Exact when the fixed values are
-  // positions and zeros; otherwise repeat with a re-solve.
-  for (int rep = 0; rep < 8; ++rep) {
-    if (!solve_now()) {
-      res.status = sol.status;
-      res.message = sol.message;
-      return res;
-    }
-    factors(smin, smax);
-    if (!(smax > Scalar(0)) || !std::isfinite(smax)) break;
-    if (std::abs(smax - Scalar(1)) <= opt.tolerance * Scalar(0.1)) break;
+  // Phase 2: uniform scaling by alpha = max_m s_m: every limit holds, the most critical one
+  // is active. Exact by construction when scalable (no re-solve, so no solver round-off);
+  // otherwise re-solve and repeat.
+  if (scalable) {
     for (Scalar& T : times) T *= smax;
+    sol.trajectory.scale_time(smax);
+    sol.cost = sol.trajectory.cost(pb.cost_order());
+  } else {
+    for (int rep = 0; rep < 8 && std::abs(smax - Scalar(1)) > opt.tolerance * Scalar(0.5); ++rep) {
+      for (Scalar& T : times) T *= smax;
+      if (!solve_at(times, sol, s, smin, smax)) {
+        res.status = sol.ok() ? Status::kNumericalError : sol.status;
+        res.message = sol.message;
+        return res;
+      }
+    }
   }
   // Optional: shorten segments one at a time while the certificate still holds.
   if (opt.reduce_total_time) {
