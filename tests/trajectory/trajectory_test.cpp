@@ -1,1 +1,124 @@
+// Tests of include/flatrate/trajectory/trajectory.hpp: sampling against the coefficients
+// in seconds, exact time scaling, split and append, batch sampling, CSV and JSON export.
+#include "flatrate/trajectory/trajectory.hpp"
+
 #include <gtest/gtest.h>
+
+#include "flatrate/trajectory/solver.hpp"
+
+namespace {
+
+using namespace flatrate::trajectory;
+using MatX = Eigen::MatrixXd;
+
+SolveResult<9> example() {
+  MatX w(4, 4);
+  w << 0, 1, 2, 2.5,  //
+      0, 1, 0, -1,    //
+      0, 0.5, 1, 1,   //
+      0, 1, 2, 1;
+  return solve<9>(make_waypoint_problem<double>(w, Cost::kSnap, 4), {0.7, 1.3, 2.0});
+}
+
+TEST(Trajectory, SampleMatchesCoefficientsInSecondsAndFiniteDifferences) {
+  const auto r = example();
+  ASSERT_TRUE(r.ok());
+  const auto& tr = r.trajectory;
+  for (double t : {0.0, 0.3, 0.7, 1.1, 2.0, 3.5, 4.0}) {
+    const auto s = tr.sample(t);
+    double tl;
+    const int m = tr.locate(t, &tl);
+    for (int d = 0; d < 3; ++d) {
+      const auto c = tr.coefficients_seconds(m, d);
+      double p = 0, v = 0;
+      for (int i = 0; i <= 9; ++i) {
+        p += c(i) * std::pow(tl, i);
+        if (i) v += i * c(i) * std::pow(tl, i - 1);
+      }
+      EXPECT_NEAR(s.p(d), p, 1e-12);
+      EXPECT_NEAR(s.v(d), v, 1e-10);
+    }
+    if (t > 0.01 && t < 3.99) {
+      const double h = 1e-6;
+      const auto sp = tr.sample(t + h), sm = tr.sample(t - h);
+      EXPECT_NEAR((sp.a - sm.a).norm() / (2 * h), s.j.norm(), 1e-4 * (1 + s.j.norm()));
+      EXPECT_NEAR((sp.yaw - sm.yaw) / (2 * h), s.yaw_rate, 1e-6);
+    }
+  }
+  EXPECT_DOUBLE_EQ(tr.total_time(), 4.0);
+  EXPECT_EQ(tr.sample(-1.0).p, tr.sample(0.0).p);  // clamped
+  EXPECT_EQ(tr.sample(9.0).p, tr.sample(4.0).p);
+}
+
+TEST(Trajectory, TimeScalingScalesDerivativeKByAlphaToTheMinusK) {
+  const auto r = example();
+  auto scaled = r.trajectory;
+  const double alpha = 1.7;
+  scaled.scale_time(alpha);
+  EXPECT_NEAR(scaled.total_time(), alpha * 4.0, 1e-12);
+  for (int k = 1; k <= 4; ++k)
+    for (int m = 0; m < 3; ++m)
+      EXPECT_NEAR(scaled.max_norm_segment(m, k).value,
+                  r.trajectory.max_norm_segment(m, k).value * std::pow(alpha, -k),
+                  1e-12 * r.trajectory.max_norm_segment(m, k).value);
+  const auto a = r.trajectory.sample(1.2), b = scaled.sample(1.2 * alpha);
+  EXPECT_NEAR((a.p - b.p).norm(), 0, 1e-12);
+  EXPECT_NEAR((a.a / (alpha * alpha) - b.a).norm(), 0, 1e-10);
+}
+
+TEST(Trajectory, SplitAndAppendReproduceTheOriginal) {
+  const auto& tr = example().trajectory;
+  Trajectory<9> before, after;
+  ASSERT_TRUE(tr.split(1.5, before, after));
+  EXPECT_EQ(before.num_segments(), 2);
+  EXPECT_EQ(after.num_segments(), 2);
+  EXPECT_NEAR(before.total_time(), 1.5, 1e-12);
+  EXPECT_NEAR(after.total_time(), 2.5, 1e-12);
+  Trajectory<9> joined = before;
+  ASSERT_TRUE(joined.append(after));
+  EXPECT_EQ(joined.num_segments(), 4);
+  for (double t = 0; t <= 4.0; t += 0.05) {
+    const auto a = tr.sample(t), b = joined.sample(t);
+    EXPECT_NEAR((a.p - b.p).norm(), 0, 1e-10) << t;
+    EXPECT_NEAR((a.v - b.v).norm(), 0, 1e-9) << t;
+    EXPECT_NEAR((a.s - b.s).norm(), 0, 1e-6 * (1 + a.s.norm())) << t;
+    EXPECT_NEAR(a.yaw, b.yaw, 1e-10);
+  }
+  EXPECT_FALSE(tr.split(0.0, before, after));
+  EXPECT_FALSE(tr.split(4.0, before, after));
+  Trajectory<9> other(3, {1.0});
+  EXPECT_FALSE(joined.append(other));  // dims differ
+}
+
+TEST(Trajectory, BatchSamplingAndExports) {
+  const auto& tr = example().trajectory;
+  std::vector<Sample<double>> out;
+  tr.sample(0.0, 0.5, 9, out);
+  ASSERT_EQ(out.size(), 9u);
+  EXPECT_DOUBLE_EQ(out[8].t, 4.0);
+  EXPECT_EQ(out[3].p, tr.sample(1.5).p);
+  const std::string csv = to_csv(tr, 0.5);
+  EXPECT_EQ(csv.rfind("t,px,py,pz,vx,vy,vz,ax,ay,az,jx,jy,jz,sx,sy,sz,yaw,yaw_rate\n", 0), 0u);
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 1 + 9);
+  const std::string json = to_json(tr);
+  EXPECT_EQ(json.rfind("{\"segment_times\": [0.69999999999999996, 1.3, 2]", 0), 0u) << json.substr(0, 80);
+  EXPECT_EQ(std::count(json.begin(), json.end(), '['), 2 + 3 + 3 * 4);
+  // full precision: the first position coefficient of segment 1 reads back exactly
+  char buf[40];
+  std::snprintf(buf, sizeof(buf), "%.17g", tr.coefficients_seconds(1, 0)(0));
+  EXPECT_NE(json.find(buf), std::string::npos);
+}
+
+TEST(Trajectory, CostMatchesNumericalIntegration) {
+  const auto& tr = example().trajectory;
+  double integral = 0;
+  const int n = 40000;
+  for (int i = 0; i < n; ++i) {
+    const double t = (i + 0.5) * tr.total_time() / n;
+    integral += tr.sample(t).s.squaredNorm() + std::pow(tr.evaluate(t, 3, 4), 2);
+  }
+  integral *= tr.total_time() / n;
+  EXPECT_NEAR(tr.cost(4), integral, 1e-5 * integral);
+}
+
+}  // namespace
