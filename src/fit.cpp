@@ -1,5 +1,300 @@
-// Placeholder until the batch fit lands; replaced in the same session.
-#include "flatrate/status.hpp"
+// flatrate — batch fit of the lumped parameters k = [k_wx, k_wy, k_wz, k_T] (eq 18) over
+// a recorded flight, with Ceres. The model and the residuals are derived in
+// docs/estimation.md, section 5.
+#include "flatrate/fit.hpp"
+
+#include <ceres/ceres.h>
+
+#include <cmath>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "flatrate/estimation/thrust_estimator.hpp"
+
 namespace flatrate {
-int fit_placeholder() { return 0; }
+
+Error FitOptions::validate() const {
+  const double pos[] = {sigma_gyro, sigma_accel, window};
+  const char* names[] = {"sigma_gyro", "sigma_accel", "window"};
+  for (int i = 0; i < 3; ++i)
+    if (!(std::isfinite(pos[i]) && pos[i] > 0))
+      return make_error(Status::kInvalidArgument, "fit options: %s must be positive and finite, got %g", names[i], pos[i]);
+  if (!(std::isfinite(sigma_m) && sigma_m >= 0))
+    return make_error(Status::kInvalidArgument, "fit options: sigma_m must be non-negative and finite, got %g", sigma_m);
+  if (max_iterations <= 0)
+    return make_error(Status::kInvalidArgument, "fit options: max_iterations must be positive, got %d", max_iterations);
+  const bool all_zero = (k_initial.array() == 0.0).all();
+  const bool all_pos = k_initial.allFinite() && (k_initial.array() > 0.0).all();
+  if (!all_zero && !all_pos)
+    return make_error(Status::kInvalidArgument, "fit options: k_initial must be all zero (automatic) or all positive");
+  return ok_error();
+}
+
+namespace {
+
+const char* const kAxisName[4] = {"k_wx", "k_wy", "k_wz", "k_T"};
+
+// Output-error residual of the three rate axes at one sample (docs/estimation.md E9):
+//   r = (w_meas - (w0_window + k_w .* B)) / sigma_gyro,  B = integral of A_{1..3} n^2 dt
+// from the window start. k_w = theta(0..2) .* k_ref (theta ~ 1: well-scaled unknowns).
+// The rotor speed noise integrated into B (variance V, white-noise approximation) enters
+// through k, as for the thrust: the weight is 1 / sqrt(sigma_gyro^2 + k^2 V).
+struct RateResidual {
+  RateResidual(const Eigen::Vector3d& w, const Eigen::Vector3d& B, const Eigen::Vector3d& V,
+               const Eigen::Vector4d& k_ref, double sg2)
+      : w_(w), B_(B), V_(V), k_ref_(k_ref), sg2_(sg2) {}
+  template <class T>
+  bool operator()(const T* theta, const T* w0, T* r) const {
+    for (int a = 0; a < 3; ++a) {
+      const T k = theta[a] * T(k_ref_(a));
+      r[a] = (T(w_(a)) - (w0[a] + k * T(B_(a)))) / sqrt(T(sg2_) + k * k * T(V_(a)));
+    }
+    return true;
+  }
+  Eigen::Vector3d w_, B_, V_;
+  Eigen::Vector4d k_ref_;
+  double sg2_;
+};
+
+// Profile-likelihood residual of the thrust (docs/estimation.md E4, heteroscedastic):
+//   r = (a_z - k_T f) / sqrt(sigma_a^2 + k_T^2 var_f),  f = A_4 n^2 de-biased.
+struct ThrustResidual {
+  ThrustResidual(double a, double f, double var_f, double k_ref, double sa2)
+      : a_(a), f_(f), var_f_(var_f), k_ref_(k_ref), sa2_(sa2) {}
+  template <class T>
+  bool operator()(const T* theta, T* r) const {
+    const T k = theta[3] * T(k_ref_);
+    r[0] = (T(a_) - k * T(f_)) / sqrt(T(sa2_) + k * k * T(var_f_));
+    return true;
+  }
+  double a_, f_, var_f_, k_ref_, sa2_;
+};
+
+FitResult fail(Status s, const Error& e) {
+  FitResult r;
+  r.status = s;
+  r.message = e.message;
+  return r;
+}
+
+Error check_finite(const Eigen::MatrixXd& m, const char* name) {
+  for (Eigen::Index j = 0; j < m.cols(); ++j)
+    for (Eigen::Index i = 0; i < m.rows(); ++i)
+      if (!std::isfinite(m(i, j)))
+        return make_error(Status::kInvalidArgument, "log: %s(%ld, %ld) is not finite", name, static_cast<long>(i),
+                          static_cast<long>(j));
+  return ok_error();
+}
+
+Error validate_log(const FlightLog& log) {
+  const Eigen::Index N = log.t.size();
+  if (N == 0) return make_error(Status::kInvalidArgument, "log: no samples (t is empty)");
+  if (N < 3) return make_error(Status::kInvalidArgument, "log: need at least 3 samples, have %ld", static_cast<long>(N));
+  if (log.w_B.rows() != N)
+    return make_error(Status::kInvalidArgument, "log: length mismatch: t has %ld samples, w_B has %ld rows",
+                      static_cast<long>(N), static_cast<long>(log.w_B.rows()));
+  if (log.a_z.size() != N)
+    return make_error(Status::kInvalidArgument, "log: length mismatch: t has %ld samples, a_z has %ld",
+                      static_cast<long>(N), static_cast<long>(log.a_z.size()));
+  if (log.rotor_speeds.rows() != N)
+    return make_error(Status::kInvalidArgument, "log: length mismatch: t has %ld samples, rotor_speeds has %ld rows",
+                      static_cast<long>(N), static_cast<long>(log.rotor_speeds.rows()));
+  const Eigen::Index r = log.rotor_speeds.cols();
+  if (r == 0) return make_error(Status::kInvalidArgument, "log: rotor_speeds has no columns (no rotors)");
+  if (log.allocation.rows() != 4 || log.allocation.cols() != r)
+    return make_error(Status::kInvalidArgument, "log: allocation must be 4 x %ld (rotors), got %ld x %ld",
+                      static_cast<long>(r), static_cast<long>(log.allocation.rows()),
+                      static_cast<long>(log.allocation.cols()));
+  Error e = check_finite(log.t, "t");
+  if (e.ok()) e = check_finite(log.w_B, "w_B");
+  if (e.ok()) e = check_finite(log.a_z, "a_z");
+  if (e.ok()) e = check_finite(log.rotor_speeds, "rotor_speeds");
+  if (e.ok()) e = check_finite(log.allocation, "allocation");
+  if (!e.ok()) return e;
+  for (Eigen::Index i = 1; i < N; ++i)
+    if (!(log.t(i) > log.t(i - 1)))
+      return make_error(Status::kInvalidArgument, "log: t must be strictly increasing, t(%ld) = %g after %g",
+                        static_cast<long>(i), log.t(i), log.t(i - 1));
+  for (Eigen::Index i = 0; i < N; ++i)
+    for (Eigen::Index j = 0; j < r; ++j)
+      if (log.rotor_speeds(i, j) < 0)
+        return make_error(Status::kInvalidArgument, "log: rotor_speeds(%ld, %ld) = %g is negative", static_cast<long>(i),
+                          static_cast<long>(j), log.rotor_speeds(i, j));
+  return ok_error();
+}
+
+}  // namespace
+
+FitResult fit_lumped_parameters(const FlightLog& log, const FitOptions& options) {
+  {
+    Error e = options.validate();
+    if (!e.ok()) return fail(e.status, e);
+    e = validate_log(log);
+    if (!e.ok()) return fail(e.status, e);
+  }
+  const Eigen::Index N = log.t.size();
+  const int R = static_cast<int>(log.rotor_speeds.cols());
+  const double sm = options.sigma_m;
+
+  // De-biased inputs u_i = A (n^2 - sigma_m^2) per sample, and the variance of the thrust
+  // row (eq 19 propagated; thrust_estimator.hpp).
+  Eigen::MatrixXd u(N, 4);
+  Eigen::MatrixXd var_u(N, 4);
+  for (Eigen::Index i = 0; i < N; ++i) {
+    Eigen::VectorXd n2(R), var_n2(R);
+    for (int j = 0; j < R; ++j) {
+      const SquaredSpeedMoments<double> q = squared_speed_moments(log.rotor_speeds(i, j), sm);
+      n2(j) = log.rotor_speeds(i, j) * log.rotor_speeds(i, j) - q.bias;
+      var_n2(j) = q.variance;
+    }
+    u.row(i) = (log.allocation * n2).transpose();
+    var_u.row(i) = (log.allocation.array().square().matrix() * var_n2).transpose();
+  }
+
+  // Windows: consecutive samples with floor((t - t0) / window) equal; a window of one
+  // sample carries no rate information and is merged into the previous one.
+  std::vector<Eigen::Index> start;  // first sample of each window
+  for (Eigen::Index i = 0; i < N; ++i) {
+    const long w = static_cast<long>(std::floor((log.t(i) - log.t(0)) / options.window));
+    if (start.empty() || w != static_cast<long>(std::floor((log.t(start.back()) - log.t(0)) / options.window)))
+      start.push_back(i);
+  }
+  if (start.size() > 1 && N - start.back() < 2) start.pop_back();
+  for (std::size_t w = 1; w < start.size();) {
+    if (start[w] - start[w - 1] < 2)
+      start.erase(start.begin() + static_cast<long>(w));
+    else
+      ++w;
+  }
+  const int W = static_cast<int>(start.size());
+
+  // Integrated inputs B from each window start (zero-order hold: u_i acts on [t_i, t_i+1]).
+  Eigen::MatrixX3d B(N, 3), V(N, 3);
+  std::vector<int> window_of(static_cast<std::size_t>(N));
+  Eigen::Vector3d excitation = Eigen::Vector3d::Zero();
+  {
+    int w = 0;
+    for (Eigen::Index i = 0; i < N; ++i) {
+      if (w + 1 < W && i == start[static_cast<std::size_t>(w + 1)]) ++w;
+      window_of[static_cast<std::size_t>(i)] = w;
+      if (i == start[static_cast<std::size_t>(w)]) {
+        B.row(i).setZero();
+        V.row(i).setZero();
+      } else {
+        const double dt = log.t(i) - log.t(i - 1);
+        B.row(i) = B.row(i - 1) + dt * u.row(i - 1).head<3>();
+        V.row(i) = V.row(i - 1) + dt * dt * var_u.row(i - 1).head<3>();
+      }
+      excitation += B.row(i).transpose().cwiseAbs2();
+    }
+  }
+  for (int a = 0; a < 3; ++a)
+    if (!(excitation(a) > 0))
+      return fail(Status::kNumericalError,
+                  make_error(Status::kNumericalError, "fit: axis %d is not excited (row A_%d n^2 is zero over the log), "
+                             "%s is not observable", a + 1, a + 1, kAxisName[a]));
+
+  // Initial guess: least squares on finite differences (rates) and the ratio of sums (thrust).
+  Eigen::Vector4d k_ref = options.k_initial;
+  if ((k_ref.array() == 0.0).all()) {
+    Eigen::Vector3d num = Eigen::Vector3d::Zero(), den = Eigen::Vector3d::Zero();
+    double sa = 0, sf = 0;
+    for (Eigen::Index i = 0; i + 1 < N; ++i) {
+      const double dt = log.t(i + 1) - log.t(i);
+      const Eigen::Vector3d dw = (log.w_B.row(i + 1) - log.w_B.row(i)).transpose();
+      const Eigen::Vector3d g = dt * u.row(i).head<3>().transpose();
+      num += dw.cwiseProduct(g);
+      den += g.cwiseAbs2();
+    }
+    for (Eigen::Index i = 0; i < N; ++i) {
+      sa += log.a_z(i);
+      sf += u(i, 3);
+    }
+    for (int a = 0; a < 3; ++a) k_ref(a) = num(a) / den(a);
+    k_ref(3) = sa / sf;
+    for (int a = 0; a < 4; ++a)
+      if (!(std::isfinite(k_ref(a)) && k_ref(a) > 0))
+        return fail(Status::kNumericalError,
+                    make_error(Status::kNumericalError,
+                               "fit: the initial guess of %s is %g (not positive); the log does not show the expected "
+                               "sign of response; pass FitOptions::k_initial to override",
+                               kAxisName[a], k_ref(a)));
+  }
+
+  // Unknowns: theta (k = theta .* k_ref) and one initial rate per window.
+  double theta[4] = {1, 1, 1, 1};
+  std::vector<double> w0(static_cast<std::size_t>(3 * W));
+  for (int w = 0; w < W; ++w)
+    for (int a = 0; a < 3; ++a)
+      w0[static_cast<std::size_t>(3 * w + a)] = log.w_B(start[static_cast<std::size_t>(w)], a);
+
+  ceres::Problem problem;
+  problem.AddParameterBlock(theta, 4);
+  for (int w = 0; w < W; ++w) problem.AddParameterBlock(&w0[static_cast<std::size_t>(3 * w)], 3);
+  const double sg2 = options.sigma_gyro * options.sigma_gyro;
+  const double sa2 = options.sigma_accel * options.sigma_accel;
+  for (Eigen::Index i = 0; i < N; ++i) {
+    const int w = window_of[static_cast<std::size_t>(i)];
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<RateResidual, 3, 4, 3>(
+                                 new RateResidual(log.w_B.row(i).transpose(), B.row(i).transpose(), V.row(i).transpose(), k_ref, sg2)),
+                             nullptr, theta, &w0[static_cast<std::size_t>(3 * w)]);
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<ThrustResidual, 1, 4>(
+                                 new ThrustResidual(log.a_z(i), u(i, 3), var_u(i, 3), k_ref(3), sa2)),
+                             nullptr, theta);
+  }
+
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_SCHUR;  // eliminates the per-window rates
+  so.max_num_iterations = options.max_iterations;
+  so.logging_type = ceres::SILENT;
+  so.minimizer_progress_to_stdout = false;
+  so.num_threads = 1;
+  so.function_tolerance = 1e-10;
+  so.parameter_tolerance = 1e-10;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+
+  FitResult result;
+  result.iterations = static_cast<int>(summary.iterations.size());
+  result.windows = W;
+  result.initial_cost = summary.initial_cost;
+  result.final_cost = summary.final_cost;
+  if (!summary.IsSolutionUsable()) {
+    result.status = Status::kNumericalError;
+    result.message.set("fit: solver failed: %s", summary.message.c_str());
+    return result;
+  }
+  for (int a = 0; a < 4; ++a) result.k(a) = theta[a] * k_ref(a);
+
+  ceres::Covariance::Options co;
+  co.algorithm_type = ceres::SPARSE_QR;
+  co.num_threads = 1;
+  ceres::Covariance covariance(co);
+  std::vector<std::pair<const double*, const double*>> blocks{{theta, theta}};
+  if (!covariance.Compute(blocks, &problem)) {
+    result.status = Status::kNumericalError;
+    result.message.set("fit: covariance is rank deficient: some parameter is not observable from this log");
+    return result;
+  }
+  double cov_theta[16];
+  covariance.GetCovarianceBlock(theta, theta, cov_theta);
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) result.covariance(r, c) = cov_theta[4 * r + c] * k_ref(r) * k_ref(c);
+  result.sigma = result.covariance.diagonal().cwiseMax(0.0).cwiseSqrt();
+  if (!result.k.allFinite() || !result.covariance.allFinite()) {
+    result.status = Status::kNumericalError;
+    result.message.set("fit: non-finite estimate or covariance");
+    return result;
+  }
+  if (summary.termination_type == ceres::CONVERGENCE) {
+    result.status = Status::kOk;
+  } else {
+    result.status = Status::kNotConverged;
+    result.message.set("fit: stopped after %d iterations without meeting the tolerances (%s)", result.iterations,
+                       summary.message.c_str());
+  }
+  return result;
+}
+
 }  // namespace flatrate

@@ -1,0 +1,70 @@
+// flatrate — batch fit of the lumped parameters k over a recorded flight (flatrate::fit,
+// Ceres). Paper Sec. III-D, eq (18)-(21); docs/estimation.md, section 5.
+//
+// Not part of the header-only core: link flatrate::fit. No Ceres type appears here.
+#pragma once
+
+#include <Eigen/Core>
+
+#include "flatrate/status.hpp"
+
+namespace flatrate {
+
+/// A recorded flight, N samples. Rotor speeds are the readings (quantized, eq 19), held
+/// from one sample to the next (zero-order hold). Everything bias-corrected already.
+struct FlightLog {
+  Eigen::VectorXd t;             ///< N sample times [s], strictly increasing
+  Eigen::MatrixX3d w_B;          ///< N x 3 gyro readings, body frame [rad/s]
+  Eigen::VectorXd a_z;           ///< N accelerometer readings along z_B [m/s^2]
+  Eigen::MatrixXd rotor_speeds;  ///< N x r rotor speed readings [rad/s]
+  /// 4 x r allocation matrix A of eq (15) (the eq 16 factors removed): rows map n^2 to
+  /// roll, pitch, yaw and thrust; row i times diag(k) gives u_i (eq 18).
+  Eigen::MatrixXd allocation;
+};
+
+/// Noise model and settings of fit_lumped_parameters().
+struct FitOptions {
+  double sigma_gyro = 0.0107;   ///< gyro noise per sample [rad/s] (ADIS16448 at 1 kHz)
+  double sigma_accel = 0.126;   ///< accelerometer noise per sample [m/s^2] (ADIS16448 at 1 kHz)
+  double sigma_m = 1.53417;     ///< rotor speed reading noise [rad/s], eq (19) with c_rpm = 50.75
+  /// Length of the windows over which the rates are integrated from a free initial rate
+  /// [s] (output-error model, docs/estimation.md 5). Quantized rotor speed readings give
+  /// input errors that are correlated over many samples; the fit treats them as white, which
+  /// holds over short windows. 0.05 s keeps the returned covariance honest on FireFly-like
+  /// data (tested); 0.25 s and more make it optimistic by 2-6x.
+  double window = 0.05;
+  int max_iterations = 50;      ///< Levenberg-Marquardt iterations
+  /// Initial k = [k_wx, k_wy, k_wz, k_T]; all zero (default) means: start from a
+  /// finite-difference least-squares guess computed from the log itself.
+  Eigen::Vector4d k_initial = Eigen::Vector4d::Zero();
+
+  /// Positive, finite noise levels and window; k_initial zero or all positive.
+  Error validate() const;
+};
+
+/// Result of fit_lumped_parameters(): the estimate, its covariance, and how it went.
+struct FitResult {
+  /// kOk; kNotConverged (iteration limit: k and covariance are filled in but not final);
+  /// or an error (k not valid).
+  Status status = Status::kNotAvailable;
+  Message message;                        ///< what was wrong (empty when kOk)
+  Eigen::Vector4d k = Eigen::Vector4d::Zero();           ///< [k_wx, k_wy, k_wz, k_T] (eq 18)
+  Eigen::Matrix4d covariance = Eigen::Matrix4d::Zero();  ///< of k (ceres::Covariance), marginal over the nuisance rates
+  Eigen::Vector4d sigma = Eigen::Vector4d::Zero();       ///< sqrt of the covariance diagonal
+  int iterations = 0;                     ///< solver iterations
+  int windows = 0;                        ///< rate windows used
+  double final_cost = 0.0;                ///< 1/2 sum of squared weighted residuals
+  double initial_cost = 0.0;              ///< the same at the start
+};
+
+/// Fit k to a log by weighted least squares (Ceres, Levenberg-Marquardt): the rate axes by
+/// an output-error model per window (w_i = w_0,window + k_w * integral of A_i n^2 dt,
+/// weighted by 1/sqrt(sigma_gyro^2 + k_w^2 Var[integral]), eq 20 with zero-order hold), the
+/// thrust by the profile likelihood of the two-noisy-measurements model of
+/// thrust_estimator.hpp ((a_z - k_T f)^2 / (sigma_a^2 + k_T^2 sigma_f^2)). Returns the
+/// covariance of k from ceres::Covariance. Bad input (empty, NaN, length mismatch,
+/// non-increasing time, bad options) gives kInvalidArgument with a message; an
+/// unexcited axis gives kNumericalError (covariance rank deficient).
+FitResult fit_lumped_parameters(const FlightLog& log, const FitOptions& options = FitOptions{});
+
+}  // namespace flatrate
