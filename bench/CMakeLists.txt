@@ -9,5 +9,6 @@ function(flatrate_add_bench name source)
 endfunction()
 
 # --- trajectory (issue 3) ---
+flatrate_add_bench(trajectory_bench trajectory_bench.cpp benchmark::benchmark)
 # --- controller (issue 4) ---
 # --- plant (issue 5) ---

@@ -48,6 +48,8 @@ class Kkt {
     int seg;
     int j;      // derivative
     int vertex;
+    Scalar sa = Scalar(1), sb = Scalar(1);  // continuity: (min T / T_a)^j, (min T / T_b)^j
+    Scalar wa = Scalar(1), wb = Scalar(1);  // multiplier column scale in the rows of seg, seg + 1
   };
 
   Kkt(const Problem<Scalar>& pb, const std::vector<Scalar>& times, int dim) : pb_(pb), times_(times), dim_(dim) {
@@ -105,6 +107,24 @@ class Kkt {
       }
     }
     n_ = n;
+    // Scales, computed once (the emit passes run several times per solve).
+    std::vector<Scalar> ls(static_cast<std::size_t>(M_));
+    for (int m = 0; m < M_; ++m) ls[static_cast<std::size_t>(m)] = lam_scale(m);
+    for (Row& row : rows_) {
+      if (row.kind == 2) {
+        const Scalar Ta = times_[static_cast<std::size_t>(row.seg)];
+        const Scalar Tb = times_[static_cast<std::size_t>(row.seg + 1)];
+        const Scalar mn = std::min(Ta, Tb);
+        row.sa = ipow(mn / Ta, row.j);
+        row.sb = ipow(mn / Tb, row.j);
+        // Column scaling of this multiplier: the larger of its two stationarity
+        // entries' scales becomes 1.
+        const Scalar la = ls[static_cast<std::size_t>(row.seg)], lb = ls[static_cast<std::size_t>(row.seg + 1)];
+        const Scalar sigma = std::max(la, lb);
+        row.wa = la / sigma;
+        row.wb = lb / sigma;
+      }
+    }
     block_.assign(static_cast<std::size_t>(n), 0);
     int id = 0;
     for (int k = 0; k <= M_; ++k) {
@@ -134,27 +154,25 @@ class Kkt {
     for (std::size_t r = 0; r < rows_.size(); ++r) {
       const Row& row = rows_[r];
       const int ri = row_index_[r];
-      // Column scaling of this multiplier: the larger of its two stationarity
-      // entries' scales becomes 1.
-      const Scalar sigma = (row.kind == 2) ? std::max(lam_scale(row.seg), lam_scale(row.seg + 1)) : lam_scale(row.seg);
-      auto put = [&](int seg, int i, Scalar a) {
-        const int col = c_off_[static_cast<std::size_t>(seg)] + i;
-        e(ri, col, a);
-        e(col, ri, a * (lam_scale(seg) / sigma));
-      };
       const int j = row.j;
+      const int ca = c_off_[static_cast<std::size_t>(row.seg)];
       if (row.kind == 0) {
-        put(row.seg, j, Scalar(1));
+        e(ri, ca + j, Scalar(1));
+        e(ca + j, ri, Scalar(1));
       } else if (row.kind == 1) {
-        for (int i = j; i < D; ++i) put(row.seg, i, binom_(i, j));
+        for (int i = j; i < D; ++i) {
+          e(ri, ca + i, binom_(i, j));
+          e(ca + i, ri, binom_(i, j));
+        }
       } else {
-        const Scalar Ta = times_[static_cast<std::size_t>(row.seg)];
-        const Scalar Tb = times_[static_cast<std::size_t>(row.seg + 1)];
-        const Scalar mn = std::min(Ta, Tb);
-        const Scalar sa = std::pow(mn / Ta, Scalar(j));
-        const Scalar sb = std::pow(mn / Tb, Scalar(j));
-        for (int i = j; i < D; ++i) put(row.seg, i, binom_(i, j) * sa);
-        put(row.seg + 1, j, -sb);
+        for (int i = j; i < D; ++i) {
+          const Scalar a = binom_(i, j) * row.sa;
+          e(ri, ca + i, a);
+          e(ca + i, ri, a * row.wa);
+        }
+        const int cb = c_off_[static_cast<std::size_t>(row.seg + 1)];
+        e(ri, cb + j, -row.sb);
+        e(cb + j, ri, -row.sb * row.wb);
       }
     }
     // Cost blocks (eq 23), stationarity rows scaled by T_m^(2o-1) relative to tref.
@@ -180,6 +198,11 @@ class Kkt {
  private:
   // lambda enters the stationarity rows of segment m as A' lambda / (2 w_m), with
   // w_m = (T_m / tref)^(1-2o): the cost block itself is then Q_hat, O(1).
+  static Scalar ipow(Scalar x, int k) {
+    Scalar r = Scalar(1);
+    for (int i = 0; i < k; ++i) r *= x;
+    return r;
+  }
   Scalar lam_scale(int m) const {
     return std::pow(times_[static_cast<std::size_t>(m)] / tref_, Scalar(2 * o_ - 1));
   }
@@ -306,7 +329,7 @@ SolveResult<N, Scalar> solve(const Problem<Scalar>& pb, const std::vector<Scalar
       return worst;
     };
     Scalar rel = residual();
-    for (int step = 0; step < 4 && rel > Scalar(1e-15); ++step) {
+    for (int step = 0; step < 3 && rel > Scalar(1e-13); ++step) {
       std::vector<Scalar> dx = r;
       lu.solve(dx.data(), ng);
       const std::vector<Scalar> x_old = x;
