@@ -12,3 +12,6 @@ endfunction()
 flatrate_add_bench(trajectory_bench trajectory_bench.cpp benchmark::benchmark)
 # --- controller (issue 4) ---
 # --- plant (issue 5) ---
+if(TARGET flatrate::plant)
+  flatrate_add_bench(plant_bench plant_bench.cpp flatrate::plant benchmark::benchmark)
+endif()
