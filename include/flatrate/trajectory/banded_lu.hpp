@@ -64,15 +64,20 @@ class BandedLu {
 
   /// Factor in place. Returns -1 on success, or the first column whose pivot is below
   /// rel_tol times that column's largest original entry (numerically singular).
-  int factor(Scalar rel_tol) {
+  /// colmax_in, when given, holds those largest entries (saves a pass over the matrix).
+  int factor(Scalar rel_tol, const std::vector<Scalar>* colmax_in = nullptr) {
     min_ratio_ = std::numeric_limits<Scalar>::infinity();
-    std::vector<Scalar> colmax(static_cast<std::size_t>(n_), Scalar(0));
-    for (int i = 0; i < n_; ++i) {
-      const int c0 = std::max(0, i - kl_);
-      const int c1 = std::min(n_ - 1, i + ku_);
-      for (int c = c0; c <= c1; ++c)
-        colmax[static_cast<std::size_t>(c)] = std::max(colmax[static_cast<std::size_t>(c)], std::abs(data_[index(i, c)]));
+    std::vector<Scalar> own;
+    if (!colmax_in) {
+      own.assign(static_cast<std::size_t>(n_), Scalar(0));
+      for (int i = 0; i < n_; ++i) {
+        const int c0 = std::max(0, i - kl_);
+        const int c1 = std::min(n_ - 1, i + ku_);
+        for (int c = c0; c <= c1; ++c)
+          own[static_cast<std::size_t>(c)] = std::max(own[static_cast<std::size_t>(c)], std::abs(data_[index(i, c)]));
+      }
     }
+    const std::vector<Scalar>& colmax = colmax_in ? *colmax_in : own;
     for (int j = 0; j < n_; ++j) {
       const int rmax = std::min(n_ - 1, j + kl_);
       int p = j;

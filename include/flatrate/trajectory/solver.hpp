@@ -268,7 +268,12 @@ SolveResult<N, Scalar> solve(const Problem<Scalar>& pb, const std::vector<Scalar
     });
     BandedLu<Scalar> lu;
     lu.resize(n, kl, ku);
-    kkt.emit([&](int r, int c, Scalar v) { lu.at(r, c) += v; });
+    std::vector<Scalar> colmax(static_cast<std::size_t>(n), Scalar(0));
+    kkt.emit([&](int r, int c, Scalar v) {
+      lu.at(r, c) += v;
+      Scalar& cm = colmax[static_cast<std::size_t>(c)];
+      cm = std::max(cm, std::abs(v));
+    });
     std::vector<Scalar> b(static_cast<std::size_t>(n) * static_cast<std::size_t>(ng));
     for (int g = 0; g < ng; ++g) kkt.rhs(group[g], b.data(), ng, g);
     const std::vector<Scalar> b0 = b;
@@ -276,7 +281,7 @@ SolveResult<N, Scalar> solve(const Problem<Scalar>& pb, const std::vector<Scalar
     // column (legitimate with durations mixed over decades: the time scales enter the
     // pivots as (T_a / T_b)^(2o-1)), the same pattern factored with unit durations, where
     // the scales are gone and a rank deficiency shows as a round-off-level pivot.
-    int bad = lu.factor(Scalar(0));
+    int bad = lu.factor(Scalar(0), &colmax);
     if (bad < 0 && lu.min_pivot_ratio() < Scalar(1e-13)) {
       const std::vector<Scalar> unit(times.size(), Scalar(1));
       detail::Kkt<N, Scalar> kkt1(pb, unit, d0);
