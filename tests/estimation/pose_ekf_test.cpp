@@ -1,0 +1,500 @@
+// Tests of include/flatrate/estimation/pose_ekf.hpp against the self-contained truth
+// simulation in pose_ekf_sim.hpp (smooth 3D flight, ADIS16448 IMU, 20 Hz pose with σ = 1 cm
+// and 50 ms latency). Bounds are measured values with margin; see each test.
+#include "flatrate/estimation/pose_ekf.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <memory>
+#include <vector>
+
+#include "pose_ekf_sim.hpp"
+
+namespace flatrate {
+namespace {
+
+using test::Mat3;
+using test::Quat;
+using test::SimConfig;
+using test::SimResult;
+using test::StepRecord;
+using test::Vec3;
+
+// ---------------------------------------------------------------------------------------
+// Sanity of the truth simulation itself: the analytic body rate and acceleration match
+// finite differences of the analytic attitude and velocity.
+TEST(PoseEkfTruthSim, AnalyticDerivativesMatchFiniteDifferences) {
+  const test::TruthTrajectory traj(3);
+  const double h = 1e-5;
+  for (double t : {0.0, 1.3, 4.7, 9.1}) {
+    const test::Truth a = traj.at(t - h), b = traj.at(t + h), c = traj.at(t);
+    const Vec3 w_fd = test::log_q(a.q_WB.conjugate() * b.q_WB) / (2 * h);
+    EXPECT_LT((w_fd - c.w_B).norm(), 1e-6) << "t = " << t;
+    EXPECT_LT(((b.v_W - a.v_W) / (2 * h) - c.a_W).norm(), 1e-6);
+    EXPECT_LT(((b.p_W - a.p_W) / (2 * h) - c.v_W).norm(), 1e-6);
+    EXPECT_LT((c.q_WB * c.f_B - c.a_W - 9.81 * Vec3::UnitZ()).norm(), 1e-12);
+  }
+}
+
+// ---------------------------------------------------------------------------------------
+// The error-state transition matrix is the derivative of the discrete nominal step:
+// perturb the nominal state along each error coordinate, propagate, and difference.
+TEST(PoseEkfTransition, MatchesFiniteDifferencesOfNominalStep) {
+  using Ekf = PoseEkf<double, 4>;
+  Ekf::Nominal x;
+  x.p_W = Vec3(0.3, -1.2, 2.0);
+  x.v_W = Vec3(1.1, 0.4, -0.3);
+  x.q_WB = Quat(Eigen::AngleAxisd(0.7, Vec3(0.3, -0.5, 0.8).normalized()));
+  x.b_w = Vec3(0.01, -0.02, 0.005);
+  x.b_a = Vec3(0.1, 0.05, -0.2);
+  const Vec3 w_m(0.8, -1.5, 2.0), f_m(0.5, -0.7, 9.9);
+  const double g = 9.81;
+  for (double dt : {1e-3, 1e-2}) {
+    const Ekf::Covariance F = Ekf::transition(x, w_m, f_m, dt);
+    auto perturb = [](const Ekf::Nominal& n, const Eigen::Matrix<double, 15, 1>& d) {
+      Ekf::Nominal y = n;
+      y.p_W += d.segment<3>(0);
+      y.v_W += d.segment<3>(3);
+      y.q_WB = (n.q_WB * test::exp_q(d.segment<3>(6))).normalized();
+      y.b_w += d.segment<3>(9);
+      y.b_a += d.segment<3>(12);
+      return y;
+    };
+    auto diff = [](const Ekf::Nominal& a, const Ekf::Nominal& b) {
+      Eigen::Matrix<double, 15, 1> d;
+      d.segment<3>(0) = a.p_W - b.p_W;
+      d.segment<3>(3) = a.v_W - b.v_W;
+      d.segment<3>(6) = test::log_q(b.q_WB.conjugate() * a.q_WB);
+      d.segment<3>(9) = a.b_w - b.b_w;
+      d.segment<3>(12) = a.b_a - b.b_a;
+      return d;
+    };
+    const Ekf::Nominal y0 = Ekf::propagate_nominal(x, w_m, f_m, dt, g);
+    const double eps = 1e-6;
+    Ekf::Covariance F_fd;
+    for (int j = 0; j < 15; ++j) {
+      Eigen::Matrix<double, 15, 1> d = Eigen::Matrix<double, 15, 1>::Zero();
+      d(j) = eps;
+      const Ekf::Nominal yp = Ekf::propagate_nominal(perturb(x, d), w_m, f_m, dt, g);
+      const Ekf::Nominal ym = Ekf::propagate_nominal(perturb(x, -d), w_m, f_m, dt, g);
+      F_fd.col(j) = (diff(yp, y0) - diff(ym, y0)) / (2 * eps);
+    }
+    // The only approximation left is the first-order right Jacobian of the gyro-bias
+    // columns, O(|ω dt|²·dt); everything else is exact up to finite-difference error.
+    const double tol = 1e-8 + 2.0 * dt * dt * dt * 10.0;
+    EXPECT_LT((F - F_fd).cwiseAbs().maxCoeff(), tol) << "dt = " << dt << "\n"
+                                                     << (F - F_fd);
+  }
+}
+
+// ---------------------------------------------------------------------------------------
+template <class Scalar>
+class PoseEkfTyped : public ::testing::Test {
+ protected:
+  using Ekf = PoseEkf<Scalar>;
+  std::unique_ptr<Ekf> make() { return std::make_unique<Ekf>(); }
+  // float needs looser bounds only where round-off shows
+  static constexpr bool kFloat = sizeof(Scalar) == 4;
+};
+using Scalars = ::testing::Types<double, float>;
+TYPED_TEST_SUITE(PoseEkfTyped, Scalars);
+
+// After 5 s of convergence the estimate tracks the truth of a 20 s flight.
+TYPED_TEST(PoseEkfTyped, ConvergesAndTracksTruth) {
+  const int runs = test::test_cases(3);
+  double worst[7] = {0, 0, 0, 0, 0, 0, 0};
+  for (int i = 0; i < runs; ++i) {
+    auto ekf = this->make();
+    SimConfig cfg;
+    cfg.seed = 100 + i;
+    const SimResult r = test::simulate(cfg, *ekf);
+    // a 99.9 % gate drops about 1 in 1000 good measurements: allow 1 % + 1 of them
+    EXPECT_LE(r.outliers, r.applied / 100 + 1) << "seed " << cfg.seed;
+    EXPECT_EQ(r.other_rejections, 0) << "seed " << cfg.seed;
+    const double e[7] = {
+        test::rms(r, 5.0, [](const StepRecord& s) { return s.e_p; }),
+        test::rms(r, 5.0, [](const StepRecord& s) { return s.e_v; }),
+        test::rms(r, 5.0, [](const StepRecord& s) { return s.e_th; }),
+        test::rms(r, 10.0, [](const StepRecord& s) { return s.e_bw; }),
+        test::rms(r, 10.0, [](const StepRecord& s) { return s.e_ba; }),
+        test::rms(r, 5.0, [](const StepRecord& s) { return s.e_w; }),
+        test::rms(r, 5.0, [](const StepRecord& s) { return s.e_a; }),
+    };
+    for (int j = 0; j < 7; ++j) worst[j] = std::max(worst[j], e[j]);
+  }
+  std::printf("[pose_ekf] worst RMS over %d runs: p %.4f m, v %.4f m/s, att %.5f rad, "
+              "b_w %.2e rad/s, b_a %.4f m/s^2, w_B %.4f rad/s, a_W %.4f m/s^2\n",
+              runs, worst[0], worst[1], worst[2], worst[3], worst[4], worst[5], worst[6]);
+  EXPECT_LT(worst[0], 0.012);   // position [m]; worst of 20 seeds measured 0.0096
+  EXPECT_LT(worst[1], 0.030);   // velocity [m/s]
+  EXPECT_LT(worst[2], 0.010);   // attitude [rad]
+  EXPECT_LT(worst[3], 2.0e-3);  // gyro bias [rad/s]
+  EXPECT_LT(worst[4], 0.05);    // accel bias [m/s^2]
+  // The bias-corrected IMU outputs cannot beat the white noise of one sample,
+  // √3·density·√rate (0.0186 rad/s and 0.219 m/s² for the ADIS16448 at 1 kHz); they
+  // must stay within 10 % of that floor (the bias error adds little).
+  const SimConfig c;
+  const double floor_w = std::sqrt(3.0) * c.gyro_density / std::sqrt(c.imu_dt);
+  const double floor_a = std::sqrt(3.0) * c.accel_density / std::sqrt(c.imu_dt);
+  EXPECT_LT(worst[5], 1.10 * floor_w);  // w_B vs the true body rate [rad/s]
+  EXPECT_LT(worst[6], 1.10 * floor_a);  // a_W vs the true acceleration [m/s^2]
+}
+
+// NEES of position and attitude, averaged over M seeded runs at instants every 0.5 s,
+// must lie inside the two-sided 95 % χ²(3M)/M bounds (Bar-Shalom's consistency test).
+TYPED_TEST(PoseEkfTyped, NeesConsistentOverRuns) {
+  const int runs = test::test_cases(8);
+  const double duration = 15.0;
+  const int instants = 25;  // t = 3.0, 3.5, ..., 15.0
+  std::vector<double> nees_p(instants, 0.0), nees_th(instants, 0.0);
+  for (int i = 0; i < runs; ++i) {
+    auto ekf = this->make();
+    SimConfig cfg;
+    cfg.seed = 200 + i;
+    cfg.duration = duration;
+    const SimResult r = test::simulate(cfg, *ekf);
+    for (int j = 0; j < instants; ++j) {
+      const int k = static_cast<int>(std::lround((3.0 + 0.5 * j) / cfg.imu_dt)) - 1;
+      nees_p[j] += r.steps[k].nees_p / runs;
+      nees_th[j] += r.steps[k].nees_th / runs;
+    }
+  }
+  const double lo = test::chi2_quantile(3.0 * runs, -1.959964) / runs;
+  const double hi = test::chi2_quantile(3.0 * runs, 1.959964) / runs;
+  int inside_p = 0, inside_th = 0;
+  double mean_p = 0, mean_th = 0;
+  for (int j = 0; j < instants; ++j) {
+    inside_p += (nees_p[j] >= lo && nees_p[j] <= hi);
+    inside_th += (nees_th[j] >= lo && nees_th[j] <= hi);
+    mean_p += nees_p[j] / instants;
+    mean_th += nees_th[j] / instants;
+  }
+  std::printf("[pose_ekf] NEES over %d runs: position mean %.2f, attitude mean %.2f "
+              "(expected 3, 95%% band [%.2f, %.2f]); instants inside: %d/%d, %d/%d\n",
+              runs, mean_p, mean_th, lo, hi, inside_p, instants, inside_th, instants);
+  // 95 % of instants should fall inside; the instants are correlated, so allow 80 %.
+  EXPECT_GE(inside_p, static_cast<int>(0.8 * instants));
+  EXPECT_GE(inside_th, static_cast<int>(0.8 * instants));
+  EXPECT_GT(mean_p, lo);
+  EXPECT_LT(mean_p, hi);
+  EXPECT_GT(mean_th, lo);
+  EXPECT_LT(mean_th, hi);
+}
+
+// A 2 s pose dropout: prediction alone, covariance grows at every IMU step, the error
+// stays within a few σ (NEES consistent), and the filter re-converges afterwards.
+TYPED_TEST(PoseEkfTyped, SurvivesTwoSecondDropout) {
+  const int runs = test::test_cases(4);
+  const double t0 = 8.0, t1 = 10.0;  // captures in [t0, t1) are lost
+  double worst_ratio = 0, growth_sum = 0, nees_sum = 0, after_rms_worst = 0;
+  int nees_n = 0;
+  for (int i = 0; i < runs; ++i) {
+    auto ekf = this->make();
+    SimConfig cfg;
+    cfg.seed = 300 + i;
+    cfg.duration = 14.0;
+    cfg.dropout_start = t0;
+    cfg.dropout_end = t1;
+    const SimResult r = test::simulate(cfg, *ekf);
+    // the last update before the gap is delivered at t0 (captured at t0 - 50 ms); the
+    // first after it at t1 + 50 ms: in between only predictions run
+    const double gap_from = t0 + 0.0005, gap_to = t1 + 0.05 - 0.0005;
+    const StepRecord* prev = nullptr;
+    double trace_before = 0, trace_end = 0;
+    for (const StepRecord& s : r.steps) {
+      if (s.t < gap_from || s.t > gap_to) continue;
+      if (prev != nullptr) {
+        ASSERT_GT(s.trace_pp, prev->trace_pp) << "seed " << cfg.seed << " t " << s.t;
+        ASSERT_GT(s.trace_all, prev->trace_all) << "seed " << cfg.seed << " t " << s.t;
+      } else {
+        trace_before = s.trace_pp;
+      }
+      trace_end = s.trace_pp;
+      for (int a = 0; a < 3; ++a) {
+        worst_ratio = std::max(worst_ratio, std::abs(s.e_p[a]) / s.sigma_p[a]);
+      }
+      nees_sum += s.nees_p;
+      ++nees_n;
+      prev = &s;
+    }
+    growth_sum += std::sqrt(trace_end / trace_before) / runs;
+    after_rms_worst =
+        std::max(after_rms_worst, test::rms(r, t1 + 1.5, [](const StepRecord& s) { return s.e_p; }));
+    // covariance back to its pre-dropout size
+    const StepRecord& last = r.steps.back();
+    EXPECT_LT(last.trace_pp, 1.5 * trace_before) << "seed " << cfg.seed;
+  }
+  std::printf("[pose_ekf] 2 s dropout over %d runs: position σ grows %.1fx on average, "
+              "worst |e|/σ %.2f, mean NEES_p during gap %.2f, RMS after re-convergence "
+              "%.4f m\n",
+              runs, growth_sum, worst_ratio, nees_sum / nees_n, after_rms_worst);
+  EXPECT_GT(growth_sum, 3.0);     // the position σ really grows (measured ≈ see log)
+  EXPECT_LT(worst_ratio, 4.0);    // error within 4σ per axis at every step
+  EXPECT_LT(nees_sum / nees_n, 6.0);  // time-averaged NEES near its mean of 3
+  EXPECT_LT(after_rms_worst, 0.012);  // back to the no-dropout level (worst 0.0096 m)
+}
+
+// With 50 ms latency, fusing at the capture time (buffer + re-propagation) beats fusing
+// the same measurements as if they were current.
+TYPED_TEST(PoseEkfTyped, LatencyCompensationBeatsNaive) {
+  const int runs = test::test_cases(3);
+  double comp_p = 0, naive_p = 0, comp_th = 0, naive_th = 0;
+  for (int i = 0; i < runs; ++i) {
+    SimConfig cfg;
+    cfg.seed = 400 + i;
+    cfg.duration = 12.0;
+    cfg.latency_samples = 50;
+    cfg.gate_pose = std::numeric_limits<double>::infinity();  // compare fusion, not gating
+    auto a = this->make();
+    const SimResult ra = test::simulate(cfg, *a);
+    cfg.stamp_as_current = true;
+    auto b = this->make();
+    const SimResult rb = test::simulate(cfg, *b);
+    EXPECT_EQ(ra.applied, rb.applied);
+    comp_p += test::rms(ra, 4.0, [](const StepRecord& s) { return s.e_p; }) / runs;
+    naive_p += test::rms(rb, 4.0, [](const StepRecord& s) { return s.e_p; }) / runs;
+    comp_th += test::rms(ra, 4.0, [](const StepRecord& s) { return s.e_th; }) / runs;
+    naive_th += test::rms(rb, 4.0, [](const StepRecord& s) { return s.e_th; }) / runs;
+  }
+  std::printf("[pose_ekf] 50 ms latency: RMS position %.4f m compensated vs %.4f m naive "
+              "(%.1fx), attitude %.5f vs %.5f rad\n",
+              comp_p, naive_p, naive_p / comp_p, comp_th, naive_th);
+  EXPECT_LT(comp_p, 0.5 * naive_p);
+  EXPECT_LT(comp_th, naive_th);
+}
+
+// Position-only updates (no attitude measurement): attitude and biases become observable
+// through the accelerations of the flight.
+TYPED_TEST(PoseEkfTyped, PositionOnlyUpdatesConverge) {
+  const int runs = test::test_cases(3);
+  double worst_p = 0, worst_v = 0, worst_th = 0;
+  for (int i = 0; i < runs; ++i) {
+    auto ekf = this->make();
+    SimConfig cfg;
+    cfg.seed = 500 + i;
+    cfg.duration = 20.0;
+    cfg.position_only = true;
+    const SimResult r = test::simulate(cfg, *ekf);
+    // a 99.9 % gate drops about 1 in 1000 good measurements: allow 1 % + 1 of them
+    EXPECT_LE(r.outliers, r.applied / 100 + 1) << "seed " << cfg.seed;
+    EXPECT_EQ(r.other_rejections, 0) << "seed " << cfg.seed;
+    worst_p = std::max(worst_p, test::rms(r, 5.0, [](const StepRecord& s) { return s.e_p; }));
+    worst_v = std::max(worst_v, test::rms(r, 5.0, [](const StepRecord& s) { return s.e_v; }));
+    worst_th = std::max(worst_th, test::rms(r, 10.0, [](const StepRecord& s) { return s.e_th; }));
+  }
+  std::printf("[pose_ekf] position-only, worst RMS over %d runs: p %.4f m, v %.4f m/s, "
+              "att %.5f rad\n",
+              runs, worst_p, worst_v, worst_th);
+  EXPECT_LT(worst_p, 0.012);
+  EXPECT_LT(worst_v, 0.040);
+  EXPECT_LT(worst_th, 0.030);
+}
+
+// ---------------------------------------------------------------------------------------
+// Helpers for the state-unchanged checks.
+template <class Ekf>
+struct Snapshot {
+  typename Ekf::Nominal x;
+  typename Ekf::Covariance P;
+  double t;
+  int size;
+  explicit Snapshot(const Ekf& e)
+      : x(e.nominal()), P(e.covariance()), t(e.time()), size(e.buffer_size()) {}
+  bool same(const Ekf& e) const {
+    const auto& y = e.nominal();
+    return (x.p_W.array() == y.p_W.array()).all() && (x.v_W.array() == y.v_W.array()).all() &&
+           (x.q_WB.coeffs().array() == y.q_WB.coeffs().array()).all() &&
+           (x.b_w.array() == y.b_w.array()).all() && (x.b_a.array() == y.b_a.array()).all() &&
+           (P.array() == e.covariance().array()).all() && t == e.time() &&
+           size == e.buffer_size();
+  }
+};
+
+// Converge on a short flight, then present a 1 m jump: the gate rejects it, reports the
+// distance, and leaves the state untouched; a plausible measurement is still accepted.
+TYPED_TEST(PoseEkfTyped, OutlierGateRejectsOneMetreJump) {
+  using Ekf = typename TestFixture::Ekf;
+  using S = TypeParam;
+  using V3 = typename Ekf::Vector3;
+  auto ekf = this->make();
+  SimConfig cfg;
+  cfg.seed = 600;
+  cfg.duration = 6.0;
+  test::simulate(cfg, *ekf);
+  const Snapshot<Ekf> snap(*ekf);
+  const V3 p = ekf->nominal().p_W;
+  const auto q = ekf->nominal().q_WB;
+  const double t = ekf->time() - 0.02;  // a delayed one, to exercise the buffer too
+  auto r = ekf->update_pose(p + V3(S(1), S(0), S(0)), q, t);
+  EXPECT_EQ(r.verdict, PoseEkfVerdict::kRejectedOutlier);
+  EXPECT_EQ(r.status, Status::kLimited);
+  EXPECT_FALSE(r.applied());
+  EXPECT_GT(r.mahalanobis_sq, r.gate);
+  EXPECT_GT(r.mahalanobis_sq, S(1000));  // (1 m / ~1 cm)² ≈ 10⁴
+  EXPECT_FALSE(r.message.empty());
+  EXPECT_TRUE(snap.same(*ekf));
+  auto rp = ekf->update_position(p + V3(S(0), S(0), S(-1)), t);
+  EXPECT_EQ(rp.verdict, PoseEkfVerdict::kRejectedOutlier);
+  EXPECT_TRUE(snap.same(*ekf));
+  // a measurement 5 mm off is inside the gate and fused
+  auto ok = ekf->update_pose(ekf->nominal().p_W + V3(S(0.005), S(0), S(0)), q, ekf->time());
+  EXPECT_TRUE(ok.applied()) << ok.message.c_str();
+  EXPECT_EQ(ok.status, Status::kOk);
+  EXPECT_LT(ok.mahalanobis_sq, ok.gate);
+  // with the gate disabled the jump would be fused: the gate is what rejected it
+  typename Ekf::Options o = ekf->options();
+  o.gate_chi2_pose = std::numeric_limits<S>::infinity();
+  ASSERT_TRUE(ekf->set_options(o).ok());
+  auto forced = ekf->update_pose(ekf->nominal().p_W + V3(S(1), S(0), S(0)), q, ekf->time());
+  EXPECT_TRUE(forced.applied());
+}
+
+// Bad input of every kind returns a Status with a message and changes nothing.
+TYPED_TEST(PoseEkfTyped, BadInputLeavesStateUnchanged) {
+  using Ekf = typename TestFixture::Ekf;
+  using S = TypeParam;
+  using V3 = typename Ekf::Vector3;
+  using Q = typename Ekf::Quaternion;
+  auto ekf = this->make();
+  SimConfig cfg;
+  cfg.seed = 700;
+  cfg.duration = 1.0;
+  test::simulate(cfg, *ekf);
+  const Snapshot<Ekf> snap(*ekf);
+  const S nan = std::numeric_limits<S>::quiet_NaN();
+  const S inf = std::numeric_limits<S>::infinity();
+  const V3 w(S(0.1), S(0), S(0)), f(S(0), S(0), S(9.81));
+  auto expect_invalid = [&](const Error& e, const char* what) {
+    EXPECT_EQ(e.status, Status::kInvalidArgument) << what;
+    EXPECT_FALSE(e.message.empty()) << what;
+    EXPECT_TRUE(snap.same(*ekf)) << what;
+  };
+  expect_invalid(ekf->predict(V3(nan, S(0), S(0)), f, S(1e-3)), "NaN rate");
+  expect_invalid(ekf->predict(w, V3(S(0), inf, S(0)), S(1e-3)), "inf force");
+  expect_invalid(ekf->predict(w, f, S(0)), "dt = 0");
+  expect_invalid(ekf->predict(w, f, S(-1e-3)), "dt < 0");
+  expect_invalid(ekf->predict(w, f, nan), "dt NaN");
+  expect_invalid(ekf->predict(w, f, S(1)), "dt > max_imu_dt");
+  // finite but absurd: the covariance would overflow
+  const S huge = sizeof(S) == 4 ? S(1e30) : S(1e200);
+  const Error big = ekf->predict(w, V3(huge, S(0), S(0)), S(1e-3));
+  EXPECT_EQ(big.status, Status::kNumericalError);
+  EXPECT_TRUE(snap.same(*ekf));
+
+  const V3 p = ekf->nominal().p_W;
+  const Q q = ekf->nominal().q_WB;
+  const double t = ekf->time();
+  auto expect_rejected = [&](const PoseEkfUpdateResult<S>& r, const char* what) {
+    EXPECT_EQ(r.status, Status::kInvalidArgument) << what;
+    EXPECT_EQ(r.verdict, PoseEkfVerdict::kRejectedInvalid) << what;
+    EXPECT_FALSE(r.message.empty()) << what;
+    EXPECT_TRUE(snap.same(*ekf)) << what;
+  };
+  expect_rejected(ekf->update_pose(V3(nan, S(0), S(0)), q, t), "NaN position");
+  expect_rejected(ekf->update_pose(p, Q(nan, S(0), S(0), S(0)), t), "NaN quaternion");
+  expect_rejected(ekf->update_pose(p, Q(S(0), S(0), S(0), S(0)), t), "zero quaternion");
+  expect_rejected(ekf->update_pose(p, Q(S(2), S(0), S(0), S(0)), t), "non-unit quaternion");
+  expect_rejected(ekf->update_pose(p, q, std::numeric_limits<double>::quiet_NaN()), "NaN t");
+  expect_rejected(ekf->update_pose(p, q, t + 0.01), "future stamp");
+  expect_rejected(ekf->update_position(V3(S(0), S(0), inf), t), "inf position");
+
+  // bad options and initial states are refused and change nothing
+  typename Ekf::Options o;
+  o.accel_noise_density = S(-1);
+  expect_invalid(ekf->set_options(o), "negative density");
+  expect_invalid(ekf->initialize(o, typename Ekf::InitialState{}), "initialize, bad options");
+  o = typename Ekf::Options{};
+  o.gate_chi2_pose = S(0);
+  expect_invalid(ekf->set_options(o), "zero gate");
+  o = typename Ekf::Options{};
+  o.position_sigma = nan;
+  expect_invalid(ekf->set_options(o), "NaN sigma");
+  typename Ekf::InitialState init;
+  init.q_WB = Q(S(0), S(0), S(0), S(0));
+  expect_invalid(ekf->initialize(typename Ekf::Options{}, init), "zero initial quaternion");
+  init = typename Ekf::InitialState{};
+  init.sigma_attitude = S(0);
+  expect_invalid(ekf->initialize(typename Ekf::Options{}, init), "zero initial sigma");
+  const auto est = ekf->estimate();
+  EXPECT_TRUE(est.p_W.allFinite() && est.a_W.allFinite() && est.w_B.allFinite());
+}
+
+// The latency buffer: full after kCapacity samples; a measurement older than it is
+// rejected as too old, one older than the last fused one as out of order.
+TYPED_TEST(PoseEkfTyped, BufferLimitsAndOrdering) {
+  using S = TypeParam;
+  using Ekf = PoseEkf<S, 32>;
+  using V3 = typename Ekf::Vector3;
+  Ekf ekf;
+  const V3 w = V3::Zero(), f(S(0), S(0), S(9.81));
+  EXPECT_EQ(ekf.buffer_size(), 1);
+  for (int i = 0; i < 100; ++i) ASSERT_TRUE(ekf.predict(w, f, S(1e-3)).ok());
+  EXPECT_EQ(ekf.buffer_size(), 32);
+  EXPECT_NEAR(ekf.time(), 0.1, 1e-6);
+  EXPECT_NEAR(ekf.oldest_time(), 0.1 - 31e-3, 1e-6);
+  const V3 p = ekf.nominal().p_W;
+  const Snapshot<Ekf> snap(ekf);
+  auto old = ekf.update_position(p, ekf.oldest_time() - 0.002);
+  EXPECT_EQ(old.verdict, PoseEkfVerdict::kRejectedTooOld);
+  EXPECT_EQ(old.status, Status::kNotAvailable);
+  EXPECT_TRUE(snap.same(ekf));
+  auto oldest = ekf.update_position(p, ekf.oldest_time());
+  EXPECT_TRUE(oldest.applied()) << oldest.message.c_str();
+  EXPECT_EQ(oldest.samples_back, 31);
+  auto mid = ekf.update_position(p, ekf.time() - 0.010);
+  EXPECT_TRUE(mid.applied());
+  EXPECT_EQ(mid.samples_back, 10);
+  const Snapshot<Ekf> snap2(ekf);
+  auto back = ekf.update_position(p, ekf.time() - 0.020);
+  EXPECT_EQ(back.verdict, PoseEkfVerdict::kRejectedOutOfOrder);
+  EXPECT_EQ(back.status, Status::kNotAvailable);
+  EXPECT_TRUE(snap2.same(ekf));
+  // at rest, with exact measurements, the filter stays at rest
+  EXPECT_LT(ekf.estimate().a_W.norm(), 1e-4);
+  EXPECT_LT(ekf.nominal().v_W.norm(), 1e-4);
+}
+
+// Applying a delayed measurement at its capture time and re-propagating gives exactly
+// the state of a filter that saw it on time (same IMU samples).
+TYPED_TEST(PoseEkfTyped, DelayedFusionEqualsOnTimeFusion) {
+  using S = TypeParam;
+  using Ekf = PoseEkf<S, 64>;
+  using V3 = typename Ekf::Vector3;
+  using Q = typename Ekf::Quaternion;
+  const test::TruthTrajectory traj(11);
+  typename Ekf::InitialState init;
+  const test::Truth t0 = traj.at(0.0);
+  init.p_W = t0.p_W.template cast<S>();
+  init.v_W = t0.v_W.template cast<S>();
+  init.q_WB = Q(t0.q_WB.template cast<S>());
+  Ekf on_time, delayed;
+  ASSERT_TRUE(on_time.initialize(typename Ekf::Options{}, init).ok());
+  ASSERT_TRUE(delayed.initialize(typename Ekf::Options{}, init).ok());
+  const double dt = 1e-3;
+  const test::Truth z = traj.at(0.02);
+  const V3 zp = (z.p_W + Vec3(0.01, -0.02, 0.005)).template cast<S>();
+  const Q zq = Q(z.q_WB.template cast<S>());
+  for (int k = 0; k < 50; ++k) {
+    const test::Truth m = traj.at((k + 0.5) * dt);
+    const V3 w = m.w_B.template cast<S>(), f = m.f_B.template cast<S>();
+    ASSERT_TRUE(on_time.predict(w, f, S(dt)).ok());
+    ASSERT_TRUE(delayed.predict(w, f, S(dt)).ok());
+    if (k + 1 == 20) {
+      ASSERT_TRUE(on_time.update_pose(zp, zq, on_time.time()).applied());
+    }
+  }
+  auto r = delayed.update_pose(zp, zq, 0.02);
+  ASSERT_TRUE(r.applied());
+  EXPECT_EQ(r.samples_back, 30);
+  const S tol = sizeof(S) == 4 ? S(1e-5) : S(1e-12);
+  EXPECT_LT((on_time.nominal().p_W - delayed.nominal().p_W).norm(), tol);
+  EXPECT_LT((on_time.nominal().v_W - delayed.nominal().v_W).norm(), tol);
+  EXPECT_LT((on_time.covariance() - delayed.covariance()).cwiseAbs().maxCoeff(),
+            tol * on_time.covariance().cwiseAbs().maxCoeff());
+}
+
+}  // namespace
+}  // namespace flatrate
