@@ -109,6 +109,14 @@ TEST(Trajectory, BatchSamplingAndExports) {
   EXPECT_NE(json.find(buf), std::string::npos);
 }
 
+TEST(Trajectory, EmptyTrajectoryEvaluatesToZero) {
+  const Trajectory<7> empty;
+  EXPECT_TRUE(empty.empty());
+  EXPECT_EQ(empty.sample(1.0).p, Eigen::Vector3d::Zero());
+  EXPECT_EQ(empty.evaluate(1.0, 0, 0), 0.0);
+  EXPECT_EQ(empty.total_time(), 0.0);
+}
+
 TEST(Trajectory, CostMatchesNumericalIntegration) {
   const auto& tr = example().trajectory;
   double integral = 0;

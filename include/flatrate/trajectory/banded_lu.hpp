@@ -9,6 +9,7 @@
 // the fill-in of row interchanges), so the elimination updates are contiguous runs.
 #pragma once
 
+#include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
@@ -107,7 +108,9 @@ class BandedLu {
         if (rr[0] == Scalar(0)) continue;
         const Scalar l = rr[0] * inv;
         rr[0] = l;
-        for (int c = 1; c <= len; ++c) rr[c] -= l * rj[c];
+        // Explicitly vectorized (Eigen packets): the compiler cannot prove rr and rj apart.
+        Eigen::Map<Eigen::Matrix<Scalar, Eigen::Dynamic, 1>>(rr + 1, len) -=
+            l * Eigen::Map<const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>>(rj + 1, len);
       }
     }
     factored_ = true;

@@ -18,7 +18,7 @@
 namespace flatrate {
 namespace trajectory {
 
-/// Limits on the derivatives of position; zero (or negative... rejected) means none.
+/// Limits on the derivatives of position; zero means none, negative or NaN is rejected.
 /// By default they bound the Euclidean norm over x, y, z; per_axis bounds each axis.
 template <class Scalar = double>
 struct Limits {

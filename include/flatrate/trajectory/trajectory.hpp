@@ -80,9 +80,14 @@ class Trajectory {
   }
 
   /// Segment that contains time t (clamped to the trajectory) and the local time in it.
+  /// Precondition: !empty() (the evaluation functions return zeros for an empty one).
   int locate(Scalar t, Scalar* local = nullptr) const {
     const int M = num_segments();
     int m = 0;
+    if (M == 0) {
+      if (local) *local = Scalar(0);
+      return 0;
+    }
     if (t >= starts_.back()) {
       m = M - 1;
     } else if (t > Scalar(0)) {
@@ -101,6 +106,7 @@ class Trajectory {
 
   /// Derivative k of dimension d at time t (clamped to [0, total_time()]).
   Scalar evaluate(Scalar t, int d, int k) const {
+    if (empty()) return Scalar(0);
     Scalar tl;
     const int m = locate(t, &tl);
     return evaluate_segment(m, d, tl, k);
@@ -108,7 +114,8 @@ class Trajectory {
 
   /// Derivative k of all dimensions at time t.
   VectorX evaluate_all(Scalar t, int k = 0) const {
-    VectorX out(dims_);
+    VectorX out = VectorX::Zero(dims_);
+    if (empty()) return out;
     Scalar tl;
     const int m = locate(t, &tl);
     for (int d = 0; d < dims_; ++d) out(d) = evaluate_segment(m, d, tl, k);
@@ -119,6 +126,7 @@ class Trajectory {
   Sample<Scalar> sample(Scalar t) const {
     Sample<Scalar> s;
     s.t = t;
+    if (empty()) return s;
     Scalar tl;
     const int m = locate(t, &tl);
     const Scalar T = segment_time(m);
