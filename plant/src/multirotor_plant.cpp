@@ -20,23 +20,30 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kTimeEps = 1e-9;  // tolerance when comparing tick times [s]
 
-// Layout of the plant's one discrete variable (a SimTK::Vector), for N rotors:
-//   [0, N)        n0: rotor speeds at the start of the tick [rad/s]
-//   [N, 2N)       held commands [rad/s]
-//   [2N, 3N)      thrust factor (1 = healthy, fault fraction otherwise)
-//   3N            t0: start time of the tick [s]
-//   3N+1 .. 3N+3  air velocity in W, held over the tick [m/s]
-// Holding commands in a discrete state variable (not in a plain member) is what keeps
-// the integrators' cached derivatives consistent (DESIGN.md 4.6): writing it
-// invalidates Stage::Dynamics and the integrator is re-initialized from there.
+// The plant's inputs live in two Simbody discrete state variables (SimTK::Vector), never
+// in plain members (DESIGN.md 4.6: a plain member gives the integrators stale derivatives).
+// For N rotors:
+//  motor variable:  [0, N) n0, rotor speeds at the start of the tick [rad/s];
+//                   [N, 2N) held commands [rad/s]; 2N: t0, start time of the tick [s].
+//  environment variable: [0, N) thrust factor (1 = healthy, fault fraction otherwise);
+//                   N .. N+2: air velocity in W, held over the tick [m/s].
+// Writing the motor variable at a tick boundary does not change the forces at that
+// instant: the exact lag n(t) = c + (n0 - c) exp(-(t - t0)/tau) is continuous and n0 is
+// the speed at t0 (docs/plant.md). So it is allocated to invalidate only Stage::Report,
+// and the derivatives the integrator holds for t0 stay valid (saves one full Simbody
+// realization per tick); every later stage evaluation has a new time, which invalidates
+// Stage::Time and above, so calcForce reads the new commands. The environment variable
+// does change the forces at t0; it invalidates Stage::Dynamics, is written only when a
+// value changes, and is followed by Integrator::reinitialize(Stage::Dynamics).
 struct Layout {
   int n;
   int n0(int i) const { return i; }
   int cmd(int i) const { return n + i; }
-  int factor(int i) const { return 2 * n + i; }
-  int t0() const { return 3 * n; }
-  int wind(int k) const { return 3 * n + 1 + k; }
-  int size() const { return 3 * n + 4; }
+  int t0() const { return 2 * n; }
+  int motor_size() const { return 2 * n + 1; }
+  int factor(int i) const { return i; }
+  int wind(int k) const { return n + k; }
+  int env_size() const { return n + 3; }
 };
 
 // First-order motor lag solved exactly for a command held since t0 (docs/plant.md):
@@ -108,21 +115,28 @@ class VehicleForces : public SimTK::Force::Custom::Implementation {
   }
 
   void realizeTopology(SimTK::State& state) const override {
-    SimTK::Vector init(layout_.size(), 0.0);
-    for (int i = 0; i < layout_.n; ++i) init[layout_.factor(i)] = 1.0;
-    index_ = forces_.allocateDiscreteVariable(state, SimTK::Stage::Dynamics,
-                                              new SimTK::Value<SimTK::Vector>(init));
+    index_motor_ = forces_.allocateDiscreteVariable(
+        state, SimTK::Stage::Report, new SimTK::Value<SimTK::Vector>(SimTK::Vector(layout_.motor_size(), 0.0)));
+    SimTK::Vector env(layout_.env_size(), 0.0);
+    for (int i = 0; i < layout_.n; ++i) env[layout_.factor(i)] = 1.0;
+    index_env_ = forces_.allocateDiscreteVariable(state, SimTK::Stage::Dynamics,
+                                                  new SimTK::Value<SimTK::Vector>(env));
   }
 
-  SimTK::DiscreteVariableIndex index() const { return index_; }
   const Layout& layout() const { return layout_; }
   const RotorData& rotor(int i) const { return rotors_[static_cast<std::size_t>(i)]; }
 
-  const SimTK::Vector& vars(const SimTK::State& s) const {
-    return SimTK::Value<SimTK::Vector>::downcast(forces_.getDiscreteVariable(s, index_)).get();
+  const SimTK::Vector& motor(const SimTK::State& s) const {
+    return SimTK::Value<SimTK::Vector>::downcast(forces_.getDiscreteVariable(s, index_motor_)).get();
   }
-  SimTK::Vector& upd_vars(SimTK::State& s) const {
-    return SimTK::Value<SimTK::Vector>::updDowncast(forces_.updDiscreteVariable(s, index_)).upd();
+  SimTK::Vector& upd_motor(SimTK::State& s) const {
+    return SimTK::Value<SimTK::Vector>::updDowncast(forces_.updDiscreteVariable(s, index_motor_)).upd();
+  }
+  const SimTK::Vector& env(const SimTK::State& s) const {
+    return SimTK::Value<SimTK::Vector>::downcast(forces_.getDiscreteVariable(s, index_env_)).get();
+  }
+  SimTK::Vector& upd_env(SimTK::State& s) const {
+    return SimTK::Value<SimTK::Vector>::updDowncast(forces_.updDiscreteVariable(s, index_env_)).upd();
   }
 
   /// Rotor speed i at time t from the held discrete variables.
@@ -133,12 +147,13 @@ class VehicleForces : public SimTK::Force::Custom::Implementation {
 
   void calcForce(const SimTK::State& state, SimTK::Vector_<SimTK::SpatialVec>& body_forces,
                  SimTK::Vector_<SimTK::Vec3>&, SimTK::Vector&) const override {
-    const SimTK::Vector& v = vars(state);
+    const SimTK::Vector& v = motor(state);
+    const SimTK::Vector& e = env(state);
     const double t = state.getTime();
     const SimTK::Rotation& R_WB = body_.getBodyRotation(state);
     const SimTK::Vec3& v_W = body_.getBodyOriginVelocity(state);
     const SimTK::Vec3& w_W = body_.getBodyAngularVelocity(state);
-    const SimTK::Vec3 wind_W(v[layout_.wind(0)], v[layout_.wind(1)], v[layout_.wind(2)]);
+    const SimTK::Vec3 wind_W(e[layout_.wind(0)], e[layout_.wind(1)], e[layout_.wind(2)]);
     const SimTK::Vec3 w_B = ~R_WB * w_W;
     const SimTK::Vec3 v_air_B = ~R_WB * (v_W - wind_W);  // airspeed of the CoM, body frame
 
@@ -146,7 +161,7 @@ class VehicleForces : public SimTK::Force::Custom::Implementation {
     for (int i = 0; i < layout_.n; ++i) {
       const RotorData& r = rotors_[static_cast<std::size_t>(i)];
       const double n = speed(v, i, t);
-      const double thrust = v[layout_.factor(i)] * r.k_n * n * n;  // F = k_n n^2 (eq 15)
+      const double thrust = e[layout_.factor(i)] * r.k_n * n * n;  // F = k_n n^2 (eq 15)
       SimTK::Vec3 f = thrust * r.axis_B;
       M_B += r.k_m_signed * thrust * r.axis_B;  // reaction moment -spin k_m F
       if (rotor_drag_ != 0.0) {
@@ -206,7 +221,7 @@ class VehicleForces : public SimTK::Force::Custom::Implementation {
   std::vector<SimTK::Vec3> contacts_;
   bool inertia_corrected_ = false;
   SimTK::Mat33 I_, I_inv_, I_sim_;  // true inertia, its inverse, Simbody's inertia [kg m^2]
-  mutable SimTK::DiscreteVariableIndex index_;
+  mutable SimTK::DiscreteVariableIndex index_motor_, index_env_;
 };
 
 // First-order Gauss-Markov bias: b <- phi b + sigma_b w (ImuConfig doc).
@@ -446,18 +461,19 @@ struct MultirotorPlant::Impl {
     body.setQToFitTransform(state, Transform(R_WB, to_simtk(s0.p_W)));
     body.setUToFitVelocity(state, SpatialVec(R_WB * to_simtk(s0.w_B), to_simtk(s0.v_W)));
     const Layout& L = vehicle->layout();
-    Vector& v = vehicle->upd_vars(state);
+    Vector& v = vehicle->upd_motor(state);
+    Vector& e = vehicle->upd_env(state);
     for (int i = 0; i < n; ++i) {
       const RotorD& r = geometry.rotor(i);
       const double speed = std::min(std::max(s0.rotor_speeds[static_cast<std::size_t>(i)], r.n_min), r.n_max);
       v[L.n0(i)] = speed;
       v[L.cmd(i)] = speed;
-      v[L.factor(i)] = 1.0;
+      e[L.factor(i)] = 1.0;
       last_cmd[static_cast<std::size_t>(i)] = speed;
     }
     v[L.t0()] = 0.0;
     const Eigen::Vector3d w = wind_at(0.0);
-    for (int k = 0; k < 3; ++k) v[L.wind(k)] = w[k];
+    for (int k = 0; k < 3; ++k) e[L.wind(k)] = w[k];
     integrator->initialize(state);
     return ok_error();
   }
@@ -477,10 +493,11 @@ struct MultirotorPlant::Impl {
     g.a_W = to_eigen(body.getBodyOriginAcceleration(s));
     // d/dt(R w_B) = R dw_B + R (w_B x w_B) = R dw_B: the body-frame derivative is R^T b_W.
     g.dw_B = to_eigen(~R_WB * body.getBodyAngularAcceleration(s));
-    const Vector& v = vehicle->vars(s);
+    const Vector& v = vehicle->motor(s);
     for (int i = 0; i < n; ++i) g.rotor_speeds[static_cast<std::size_t>(i)] = vehicle->speed(v, i, g.t);
     const Layout& L = vehicle->layout();
-    g.wind_W = Eigen::Vector3d(v[L.wind(0)], v[L.wind(1)], v[L.wind(2)]);
+    const Vector& e = vehicle->env(s);
+    g.wind_W = Eigen::Vector3d(e[L.wind(0)], e[L.wind(1)], e[L.wind(2)]);
     g.gyro_bias = gyro_bias;
     g.accel_bias = accel_bias;
     return g;
@@ -614,20 +631,29 @@ struct MultirotorPlant::Impl {
     State& s = integrator->updAdvancedState();
     const Layout& L = vehicle->layout();
     {
-      const Vector& old = vehicle->vars(s);
+      const Vector& old = vehicle->motor(s);
       std::array<double, kMaxRotors> n_now{};
       for (int i = 0; i < n; ++i) n_now[static_cast<std::size_t>(i)] = vehicle->speed(old, i, t_now);
-      Vector& v = vehicle->upd_vars(s);
+      Vector& v = vehicle->upd_motor(s);  // invalidates Stage::Report only (see Layout)
       for (int i = 0; i < n; ++i) {
         const auto k = static_cast<std::size_t>(i);
         v[L.n0(i)] = n_now[k];
         v[L.cmd(i)] = cmd[k];
-        v[L.factor(i)] = factor[k];
       }
       v[L.t0()] = t_now;
-      for (int k = 0; k < 3; ++k) v[L.wind(k)] = wind[k];
     }
-    integrator->reinitialize(Stage::Dynamics, false);
+    bool env_changed = false;
+    {
+      const Vector& e = vehicle->env(s);
+      for (int i = 0; i < n; ++i) env_changed |= e[L.factor(i)] != factor[static_cast<std::size_t>(i)];
+      for (int k = 0; k < 3; ++k) env_changed |= e[L.wind(k)] != wind[k];
+    }
+    if (env_changed) {
+      Vector& e = vehicle->upd_env(s);
+      for (int i = 0; i < n; ++i) e[L.factor(i)] = factor[static_cast<std::size_t>(i)];
+      for (int k = 0; k < 3; ++k) e[L.wind(k)] = wind[k];
+      integrator->reinitialize(Stage::Dynamics, false);
+    }
     const double t_end = t_now + dt;
     for (;;) {
       const Integrator::SuccessfulStepStatus st = integrator->stepTo(t_end);
