@@ -329,6 +329,22 @@ TEST(Urdf, RotorsOnArmLinksComposeTransforms) {
   }
 }
 
+TEST(Urdf, LinksOnOtherJointsCountAtZeroPosition) {
+  // RotorS attaches its IMU link with a revolute joint with zero limits: its mass belongs to
+  // the vehicle, evaluated at the joint's zero position.
+  std::string text = quad(kAlternating);
+  text.insert(text.rfind("</robot>"),
+              "<joint name=\"imu_joint\" type=\"revolute\"><origin xyz=\"0 0 -0.1\"/><axis xyz=\"1 0 0\"/>"
+              "<limit lower=\"0\" upper=\"0\" effort=\"0\" velocity=\"0\"/><parent link=\"base_link\"/>"
+              "<child link=\"imu_link\"/></joint><link name=\"imu_link\">" +
+                  inertial(0.015, 1e-5, 1e-5, 1e-5) + "</link>");
+  RotorGeometryD g;
+  const Error err = parse_urdf_geometry(text, &g);
+  ASSERT_TRUE(err.ok()) << err.message.c_str();
+  EXPECT_NEAR(g.mass, 1.0 + 4 * 0.005 + 0.015, 1e-12);
+  EXPECT_NEAR(g.p_com_root.z(), (4 * 0.005 * 0.03 - 0.015 * 0.1) / g.mass, 1e-12);
+}
+
 // --- bad input: one test each -----------------------------------------------------------
 TEST(UrdfErrors, FileMissing) {
   RotorGeometryD g;
