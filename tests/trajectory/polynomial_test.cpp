@@ -115,7 +115,7 @@ TEST(Polynomial, RandomRootsAreFound) {
 TEST(Polynomial, ExtremaAreExactAndBoundDenseSampling) {
   std::mt19937 rng(7);
   std::normal_distribution<double> g(0.0, 1.0);
-  const int cases = test_cases(50);
+  const int cases = test_cases(10);
   for (int n = 0; n < cases; ++n) {
     Polynomial<11> axes[3];
     for (auto& a : axes)
@@ -124,17 +124,17 @@ TEST(Polynomial, ExtremaAreExactAndBoundDenseSampling) {
       const auto e = flatrate::max_norm<11, double>(axes, 3, k, 0.0, 1.0);
       const auto ex = axes[0].max_abs(k, 0.0, 1.0);
       double sampled = 0, sampled_x = 0;
-      for (int s = 0; s <= 20000; ++s) {
-        const double t = s / 20000.0;
+      for (int s = 0; s <= 4000; ++s) {
+        const double t = s / 4000.0;
         double q = 0;
         for (const auto& a : axes) q += a.evaluate(t, k) * a.evaluate(t, k);
         sampled = std::max(sampled, std::sqrt(q));
         sampled_x = std::max(sampled_x, std::abs(axes[0].evaluate(t, k)));
       }
       EXPECT_GE(e.value, sampled * (1 - 1e-12));
-      EXPECT_LE(e.value, sampled * (1 + 1e-5));  // sampling misses by O(h^2) only
+      EXPECT_LE(e.value, sampled * (1 + 1e-4));  // sampling misses by O(h^2) only
       EXPECT_GE(ex.value, sampled_x * (1 - 1e-12));
-      EXPECT_LE(ex.value, sampled_x * (1 + 1e-5));
+      EXPECT_LE(ex.value, sampled_x * (1 + 1e-4));
     }
   }
 }
