@@ -14,3 +14,6 @@ flatrate_add_example(plan plan.cpp)
 # --- controller, allocation, URDF (issue 4) ---
 # --- plant (issue 5) ---
 # --- flight (issue 6) ---
+if(TARGET flatrate::plant)
+  flatrate_add_example(fly fly.cpp flatrate::plant)
+endif()

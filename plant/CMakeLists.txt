@@ -3,7 +3,8 @@
 # (flatrate_use_simbody): Debian's Simbody 3.7 was built without NDEBUG.
 find_package(Simbody REQUIRED)
 add_library(flatrate_plant STATIC
-  src/multirotor_plant.cpp)
+  src/multirotor_plant.cpp
+  src/flight.cpp src/flight_baselines.cpp)
 add_library(flatrate::plant ALIAS flatrate_plant)
 set_target_properties(flatrate_plant PROPERTIES EXPORT_NAME plant)
 target_include_directories(flatrate_plant PUBLIC
