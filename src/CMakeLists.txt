@@ -32,11 +32,15 @@ flatrate_export(fit flatrate_fit)
 # --- flatrate::c — the C ABI (flatrate.h), a shared library any language can load --------
 # The plant adds its simulation functions (flatrate_sim.h) to this same library from
 # plant/ (DESIGN.md section 2); this file never includes plant code.
-add_library(flatrate_c SHARED c_api.cpp)
+add_library(flatrate_c SHARED c_api.cpp c_api_trajectory.cpp c_api_vehicle.cpp)
 add_library(flatrate::c ALIAS flatrate_c)
 set_target_properties(flatrate_c PROPERTIES EXPORT_NAME c OUTPUT_NAME flatrate_c
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
 target_compile_definitions(flatrate_c PRIVATE FLATRATE_C_BUILDING FLATRATE_VERSION_STRING="${PROJECT_VERSION}")
-target_link_libraries(flatrate_c PUBLIC flatrate::flatrate)
+# flatrate::urdf (static, PIC) is linked in privately: vehicles from URDF need no extra
+# library at the caller's side.
+target_link_libraries(flatrate_c PUBLIC flatrate::flatrate PRIVATE flatrate::urdf)
+target_link_options(flatrate_c PRIVATE "LINKER:--version-script=${CMAKE_CURRENT_SOURCE_DIR}/c_api_exports.map")
+set_property(TARGET flatrate_c APPEND PROPERTY LINK_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/c_api_exports.map)
 flatrate_warnings(flatrate_c)
 flatrate_export(c flatrate_c)

@@ -1,17 +1,40 @@
-/* flatrate — the C ABI (library flatrate_c, CMake target flatrate::c).
+/* flatrate — the C ABI (library flatrate_c, CMake target flatrate::c). docs/c_api.md.
  *
  * Callable from C, Python (ctypes) or any language with a C FFI. Conventions:
  *  - every function returns an int status: 0 ok, 1 a usable but limited result,
  *    negative an error (the values of flatrate::Status);
- *  - after a failing call, flatrate_last_error() returns a message saying what was
- *    wrong (per thread, valid until the next call on that thread);
- *  - objects are opaque handles created by flatrate_X_create and released by
- *    flatrate_X_destroy; arrays are passed as pointer + length;
+ *  - after a call that returns non-zero, flatrate_last_error() returns a message saying
+ *    what was wrong or limited (per thread, valid until the next call on that thread);
+ *  - on an error (negative status) no output is written, with one documented exception
+ *    (flatrate_controller_step always writes a safe command);
+ *  - objects are opaque handles created by a flatrate_X_create/_plan/_load function and
+ *    released by flatrate_X_destroy (NULL is accepted and ignored); arrays are passed as
+ *    pointer + length, matrices row-major;
+ *  - every struct starts with `uint64_t struct_size`, which the caller sets to
+ *    sizeof(the struct) (the _init functions do it). The library rejects a size it does
+ *    not know (FLATRATE_INVALID_ARGUMENT), so a caller built against another header
+ *    version fails loudly instead of reading garbage. Later versions will only append
+ *    fields and keep accepting the sizes of earlier ones;
  *  - nothing here throws, prints or aborts: every C++ exception is caught at the
  *    boundary and reported as FLATRATE_INTERNAL_ERROR.
+ *
+ * Ownership: a handle owns everything it holds; no function keeps a pointer passed to
+ * it after returning (waypoints, options, paths are copied). A controller copies the
+ * vehicle it is created for: the vehicle may be destroyed first.
+ *
+ * Thread safety: the library has no global mutable state except the per-thread last
+ * error. A trajectory is immutable after planning, so its query and sampling functions
+ * may run concurrently on one handle. Vehicle and controller handles may be used from
+ * any thread, but from one at a time (flatrate_vehicle_allocate and the controller
+ * functions modify the handle); distinct handles are independent.
+ *
+ * Units SI, rotor speeds in rad/s, thrust mass-normalized [m/s^2]; world frame z-up,
+ * body frame x forward / y left / z up; quaternions Hamilton, stored w, x, y, z.
  */
 #ifndef FLATRATE_FLATRATE_H
 #define FLATRATE_FLATRATE_H
+
+#include <stdint.h>
 
 #if defined(FLATRATE_C_BUILDING)
 #define FLATRATE_API __attribute__((visibility("default")))
@@ -35,14 +58,308 @@ extern "C" {
 #define FLATRATE_NOT_AVAILABLE (-7)
 #define FLATRATE_INTERNAL_ERROR (-99)
 
+/* Version of this C interface; bumped whenever a function or struct changes. */
+#define FLATRATE_ABI_VERSION 1
+
+/* Largest number of rotors of a vehicle (flatrate::kMaxRotors). */
+#define FLATRATE_MAX_ROTORS 16
+
 /* Library version as "MAJOR.MINOR.PATCH" (static storage, never null). */
 FLATRATE_API const char* flatrate_version(void);
 
-/* Message of the last failing call on this thread ("" if none; never null). */
+/* FLATRATE_ABI_VERSION of the library that is loaded (compare with the header's). */
+FLATRATE_API int flatrate_abi_version(void);
+
+/* Message of the last non-zero call on this thread ("" if none; never null). */
 FLATRATE_API const char* flatrate_last_error(void);
 
 /* Short name of a status code (static storage, never null). */
 FLATRATE_API const char* flatrate_status_name(int status);
+
+/* ======================================================================================
+ * Trajectory (paper Sec. IV): minimum-derivative piecewise polynomials through waypoints.
+ * ====================================================================================== */
+
+typedef struct flatrate_trajectory flatrate_trajectory;
+
+/* Cost derivative of eq (23). */
+#define FLATRATE_COST_VELOCITY 1
+#define FLATRATE_COST_ACCELERATION 2
+#define FLATRATE_COST_JERK 3
+#define FLATRATE_COST_SNAP 4
+
+/* Options of flatrate_trajectory_plan. Initialize with flatrate_plan_options_init. */
+typedef struct flatrate_plan_options {
+  uint64_t struct_size;       /* sizeof(flatrate_plan_options) */
+  int32_t cost;               /* FLATRATE_COST_*, default snap */
+  int32_t order;              /* polynomial order N: 7, 9 or 11 (default 11, the paper's) */
+  int32_t continuity;         /* K: derivatives 0..K continuous at inner waypoints (default 4) */
+  int32_t rest;               /* derivatives 1..rest zero at start and end; -1 (default): cost - 1 */
+  double max_velocity;        /* limits for the time allocation (eq 26-27); 0 = none [m/s] */
+  double max_acceleration;    /* [m/s^2] */
+  double max_jerk;            /* [m/s^3] */
+  double max_snap;            /* [m/s^4] */
+  int32_t per_axis;           /* non-zero: limits bound |x|, |y|, |z| instead of the norm */
+  int32_t reduce_total_time;  /* non-zero: shorten segments while the limits still hold */
+  /* Fixed segment durations [s], num_waypoints - 1 of them, or NULL (default) for the time
+   * allocation from the limits (then at least one limit must be positive). Copied. */
+  const double* segment_times;
+  int64_t num_segment_times;  /* length of segment_times */
+} flatrate_plan_options;
+
+/* Fill *options with the defaults (and struct_size). */
+FLATRATE_API int flatrate_plan_options_init(flatrate_plan_options* options);
+
+/* Plan through num_waypoints waypoints (>= 2), given row-major as num_waypoints x dims
+ * doubles, dims = 3 (x, y, z [m]) or 4 (x, y, z, yaw [rad]; yaw is unwrapped). Positions
+ * are fixed at every waypoint, the start and end at rest. options may be NULL (defaults,
+ * which have no limit: then it fails, give limits or segment times). On success *out is a
+ * new handle (release with flatrate_trajectory_destroy); on error *out is untouched.
+ * Errors: INVALID_ARGUMENT (NULL, NaN, < 2 waypoints, bad dims/order/options, identical
+ * consecutive waypoints without segment times), INFEASIBLE, NUMERICAL_ERROR,
+ * NOT_CONVERGED (the limits could not be certified). */
+FLATRATE_API int flatrate_trajectory_plan(const double* waypoints, int64_t num_waypoints, int32_t dims,
+                                          const flatrate_plan_options* options, flatrate_trajectory** out);
+
+/* Release a trajectory (NULL: nothing). Returns FLATRATE_OK. */
+FLATRATE_API int flatrate_trajectory_destroy(flatrate_trajectory* trajectory);
+
+/* What planning achieved. */
+typedef struct flatrate_trajectory_info {
+  uint64_t struct_size;     /* sizeof(flatrate_trajectory_info) */
+  double total_time;        /* [s] */
+  int32_t num_segments;     /* M = num_waypoints - 1 */
+  int32_t dims;             /* 3 or 4 */
+  int32_t order;            /* N */
+  int32_t cost_derivative;  /* o of eq (23) */
+  double cost;              /* eq (23), summed over all dimensions */
+  double kkt_residual;      /* relative residual of the final KKT solve */
+  int32_t iterations;       /* solves done (1 with fixed segment times) */
+  int32_t reserved;         /* 0 */
+  /* Exact maxima over the trajectory of the Euclidean norm over x, y, z of velocity,
+   * acceleration, jerk and snap (roots, not sampling) [m/s^k], k = 1..4 at index k - 1. */
+  double max_norm[4];
+} flatrate_trajectory_info;
+
+FLATRATE_API int flatrate_trajectory_get_info(const flatrate_trajectory* trajectory, flatrate_trajectory_info* info);
+
+/* Copy the M segment durations [s] into out (capacity >= M, else INVALID_ARGUMENT). */
+FLATRATE_API int flatrate_trajectory_segment_times(const flatrate_trajectory* trajectory, double* out,
+                                                   int64_t capacity);
+
+/* Coefficients c_0..c_N of segment m, dimension d, in seconds of local time:
+ * x(t) = sum_i c_i t^i, t in [0, T_m]. capacity >= order + 1. */
+FLATRATE_API int flatrate_trajectory_coefficients(const flatrate_trajectory* trajectory, int32_t segment,
+                                                  int32_t dim, double* out, int64_t capacity);
+
+/* One sample: the flat outputs and their derivatives. */
+typedef struct flatrate_sample {
+  uint64_t struct_size; /* sizeof(flatrate_sample) */
+  double t;             /* [s] */
+  double p[3];          /* position [m] */
+  double v[3];          /* velocity [m/s] */
+  double a[3];          /* acceleration [m/s^2] */
+  double j[3];          /* jerk [m/s^3] */
+  double snap[3];       /* snap [m/s^4] */
+  double yaw;           /* [rad], 0 without a yaw dimension */
+  double yaw_rate;      /* [rad/s] */
+} flatrate_sample;
+
+/* Columns of a batch-sampled row: t, p[3], v[3], a[3], j[3], snap[3], yaw, yaw_rate. */
+#define FLATRATE_SAMPLE_COLUMNS 18
+
+/* Sample at time t [s] (finite; clamped to [0, total_time]). */
+FLATRATE_API int flatrate_trajectory_sample(const flatrate_trajectory* trajectory, double t, flatrate_sample* out);
+
+/* Sample count times t0 + i dt into out, row-major count x FLATRATE_SAMPLE_COLUMNS
+ * (capacity = number of doubles, >= count * FLATRATE_SAMPLE_COLUMNS). count >= 0. */
+FLATRATE_API int flatrate_trajectory_sample_uniform(const flatrate_trajectory* trajectory, double t0, double dt,
+                                                    int64_t count, double* out, int64_t capacity);
+
+/* Sample at the count times in times[] (all finite), rows as above. */
+FLATRATE_API int flatrate_trajectory_sample_times(const flatrate_trajectory* trajectory, const double* times,
+                                                  int64_t count, double* out, int64_t capacity);
+
+/* ======================================================================================
+ * Vehicle: rotor geometry, allocation matrix (eq 15-18) and control allocation (eq 17).
+ * ====================================================================================== */
+
+typedef struct flatrate_vehicle flatrate_vehicle;
+
+/* The AscTec FireFly hexacopter (the paper's vehicle, as RotorS models it). */
+FLATRATE_API int flatrate_vehicle_create_firefly(flatrate_vehicle** out);
+
+/* Load a vehicle from a URDF file (docs/urdf.md). IO_ERROR: unreadable file; PARSE_ERROR:
+ * malformed; INVALID_ARGUMENT: physically wrong; INFEASIBLE: rotors without authority. */
+FLATRATE_API int flatrate_vehicle_load_urdf(const char* path, flatrate_vehicle** out);
+
+/* The same from URDF text (NUL-terminated) in memory. */
+FLATRATE_API int flatrate_vehicle_parse_urdf(const char* xml, flatrate_vehicle** out);
+
+FLATRATE_API int flatrate_vehicle_destroy(flatrate_vehicle* vehicle);
+
+typedef struct flatrate_vehicle_info {
+  uint64_t struct_size;   /* sizeof(flatrate_vehicle_info) */
+  double mass;            /* [kg] */
+  double inertia[9];      /* about the CoM, body frame, row-major [kg m^2] */
+  int32_t num_rotors;     /* 1..FLATRATE_MAX_ROTORS */
+  int32_t reserved;       /* 0 */
+  double arm_length;      /* mean horizontal arm length l of eq (16) [m] */
+  /* Lumped parameters k = [k_wx, k_wy, k_wz, k_T] of eq (18): u_i = diag(k) A n^2. */
+  double lumped_k[4];
+} flatrate_vehicle_info;
+
+FLATRATE_API int flatrate_vehicle_get_info(const flatrate_vehicle* vehicle, flatrate_vehicle_info* info);
+
+typedef struct flatrate_rotor {
+  uint64_t struct_size; /* sizeof(flatrate_rotor) */
+  double p_B[3];        /* hub position relative to the CoM, body frame [m] */
+  double axis_B[3];     /* unit thrust axis, body frame */
+  int32_t spin;         /* +1 counter-clockwise seen from above, -1 clockwise */
+  int32_t reserved;     /* 0 */
+  double k_n;           /* thrust constant, F = k_n n^2 [N/(rad/s)^2] */
+  double k_m;           /* moment constant, M = k_m F [m] */
+  double n_min, n_max;  /* commandable speed range [rad/s] */
+  double tau_up, tau_down; /* motor time constants [s] */
+} flatrate_rotor;
+
+/* Rotor index (0-based, < num_rotors). */
+FLATRATE_API int flatrate_vehicle_get_rotor(const flatrate_vehicle* vehicle, int32_t index, flatrate_rotor* out);
+
+/* The dimensionless allocation matrix A of eq (15) (4 x num_rotors, row-major; rows roll,
+ * pitch, yaw, thrust), capacity >= 4 * num_rotors. */
+FLATRATE_API int flatrate_vehicle_allocation_matrix(const flatrate_vehicle* vehicle, double* out, int64_t capacity);
+
+/* The control effectiveness B (4 x num_rotors, row-major): u_i = [w_dot; T] = B n^2 exactly
+ * for any inertia (B = diag(J^-1, 1/m) W; equals diag(k) A for a diagonal inertia). */
+FLATRATE_API int flatrate_vehicle_effectiveness(const flatrate_vehicle* vehicle, double* out, int64_t capacity);
+
+/* Rotor speeds [rad/s] that hold hover (u_i = [0, 0, 0, g], all rotors working),
+ * capacity >= num_rotors. LIMITED if hover saturates a rotor. */
+FLATRATE_API int flatrate_vehicle_hover_speeds(const flatrate_vehicle* vehicle, double* out, int64_t capacity);
+
+/* Axis bits of flatrate_allocation.saturated / .dropped (flatrate::AxisBit). */
+#define FLATRATE_AXIS_ROLL 1u
+#define FLATRATE_AXIS_PITCH 2u
+#define FLATRATE_AXIS_YAW 4u
+#define FLATRATE_AXIS_THRUST 8u
+
+typedef struct flatrate_allocation {
+  uint64_t struct_size;  /* sizeof(flatrate_allocation) */
+  double achieved[4];    /* u_i the speeds produce (model): [w_dot [rad/s^2]; T [m/s^2]] */
+  uint32_t saturated;    /* FLATRATE_AXIS_* reduced by rotor speed limits */
+  uint32_t dropped;      /* FLATRATE_AXIS_* without authority after failures */
+  int32_t status;        /* the same value the call returns */
+  int32_t reserved;      /* 0 */
+} flatrate_allocation;
+
+/* Allocation of eq (17) with saturation and failures: u_i = [w_dot_x, w_dot_y, w_dot_z
+ * [rad/s^2], T [m/s^2]] (finite) to rotor speeds n_out[num_rotors] [rad/s]
+ * (n_capacity >= num_rotors; failed rotors get 0). failure_mask bit i set: rotor i
+ * (0-based) has failed; a new mask recomputes the pseudo-inverse (then cached in the
+ * handle). result may be NULL. Returns OK, LIMITED (saturated or dropped axes; the
+ * speeds are usable), or INFEASIBLE when the remaining rotors cannot make thrust. */
+FLATRATE_API int flatrate_vehicle_allocate(flatrate_vehicle* vehicle, const double u_i[4], uint32_t failure_mask,
+                                           double* n_out, int64_t n_capacity, flatrate_allocation* result);
+
+/* ======================================================================================
+ * Controller: the inversion-based position controller (eq 9-14), the rate loop and the
+ * allocation, from a reference and a state estimate to rotor speeds, in one step.
+ * ====================================================================================== */
+
+typedef struct flatrate_controller flatrate_controller;
+
+typedef struct flatrate_controller_options {
+  uint64_t struct_size;        /* sizeof(flatrate_controller_options) */
+  /* Pole placement (docs/control.md): acceleration channel s^2 + 2 zeta w s + w^2, jerk
+   * channel (s^2 + 2 zeta w s + w^2)(s + alpha w). Defaults 3 rad/s, 0.9; 4 rad/s, 0.8, 1. */
+  double acceleration_bandwidth; /* [rad/s] > 0 */
+  double acceleration_damping;   /* > 0 */
+  double jerk_bandwidth;         /* [rad/s] > 0 */
+  double jerk_damping;           /* > 0 */
+  double jerk_real_pole;         /* alpha > 0 */
+  double yaw_gain;               /* yaw P gain [1/s] >= 0 (default 2) */
+  double yaw_integral_gain;      /* yaw I gain [1/s^2] >= 0 (default 0) */
+  double rate_gain[3];           /* rate loop P gains per body axis [1/s] >= 0 (default 20, 20, 10) */
+  double thrust_min;             /* [m/s^2] (default 0.5) */
+  double thrust_max;             /* [m/s^2] (default 4 g) */
+} flatrate_controller_options;
+
+FLATRATE_API int flatrate_controller_options_init(flatrate_controller_options* options);
+
+/* A controller for a vehicle (copied), with options (NULL: defaults). */
+FLATRATE_API int flatrate_controller_create(const flatrate_vehicle* vehicle, const flatrate_controller_options* options,
+                                            flatrate_controller** out);
+
+FLATRATE_API int flatrate_controller_destroy(flatrate_controller* controller);
+
+/* Clear the controller's memory (the yaw integrator). */
+FLATRATE_API int flatrate_controller_reset(flatrate_controller* controller);
+
+/* Mark rotors as failed for the allocation (bit i: rotor i, 0-based). Returns OK, LIMITED
+ * (axes dropped) or INFEASIBLE. */
+FLATRATE_API int flatrate_controller_set_failure_mask(flatrate_controller* controller, uint32_t failure_mask);
+
+/* The reference (flat outputs), e.g. from flatrate_trajectory_sample. */
+typedef struct flatrate_reference {
+  uint64_t struct_size;    /* sizeof(flatrate_reference) */
+  double p[3];             /* position, W [m] */
+  double v[3];             /* velocity, W [m/s] */
+  double a[3];             /* acceleration, W, without gravity [m/s^2] */
+  double j[3];             /* jerk, W [m/s^3] */
+  double snap[3];          /* snap, W [m/s^4] */
+  double yaw;              /* [rad] */
+  double yaw_rate;         /* [rad/s] */
+  double yaw_acceleration; /* [rad/s^2] */
+} flatrate_reference;
+
+/* Fill a reference from a trajectory sample (yaw_acceleration 0). */
+FLATRATE_API int flatrate_reference_from_sample(const flatrate_sample* sample, flatrate_reference* out);
+
+/* The state estimate. */
+typedef struct flatrate_state {
+  uint64_t struct_size; /* sizeof(flatrate_state) */
+  double p_W[3];        /* position of the CoM, W [m] */
+  double v_W[3];        /* velocity, W [m/s] */
+  double q_WB[4];       /* attitude, Hamilton quaternion w, x, y, z (normalized inside) */
+  double a_W[3];        /* measured acceleration, W, gravity removed (0 at rest) [m/s^2] */
+  double w_B[3];        /* angular velocity, body frame [rad/s] */
+} flatrate_state;
+
+/* Control flags (flatrate::ControlFlag) in flatrate_command.flags. */
+#define FLATRATE_FLAG_NON_FINITE_REFERENCE 1u
+#define FLATRATE_FLAG_NON_FINITE_STATE 2u
+#define FLATRATE_FLAG_INVALID_ATTITUDE 4u
+#define FLATRATE_FLAG_THRUST_LIMITED 8u
+#define FLATRATE_FLAG_RATE_LIMITED 16u
+#define FLATRATE_FLAG_NOT_CONFIGURED 32u
+#define FLATRATE_FLAG_NON_FINITE_OUTPUT 64u
+#define FLATRATE_FLAG_YAW_INTEGRATOR_LIMITED 128u
+
+typedef struct flatrate_command {
+  uint64_t struct_size;            /* sizeof(flatrate_command) */
+  double n[FLATRATE_MAX_ROTORS];   /* rotor speed commands [rad/s]; the first num_rotors are used */
+  int32_t num_rotors;
+  int32_t status;                  /* the value the step returned */
+  double thrust;                   /* mass-normalized collective thrust command (eq 13) [m/s^2] */
+  double w_B[3];                   /* body-rate command (eq 14, 8) [rad/s] */
+  double u_i[4];                   /* rate-loop output [w_dot [rad/s^2]; T [m/s^2]] asked of the allocation */
+  double achieved[4];              /* u_i the rotor speeds produce (model) */
+  uint32_t flags;                  /* FLATRATE_FLAG_* of the outer and rate loops */
+  uint32_t saturated;              /* FLATRATE_AXIS_* limited by the allocation */
+  uint32_t dropped;                /* FLATRATE_AXIS_* dropped after rotor failures */
+  uint32_t reserved;               /* 0 */
+} flatrate_command;
+
+/* One control step: reference and state to rotor speeds. dt [s] is the time since the
+ * last step (yaw integrator only). Returns OK, LIMITED (thrust/rate/saturation limits hit,
+ * the command is usable), or INVALID_ARGUMENT for a non-finite reference or state or a
+ * zero quaternion. Exception to the no-output-on-error rule: whenever controller and out
+ * are valid and struct sizes match, *out is written, on invalid input with the safe command
+ * (zero body rates, thrust g, allocated) and flags saying why — a flight loop needs a
+ * command every tick. */
+FLATRATE_API int flatrate_controller_step(flatrate_controller* controller, const flatrate_reference* reference,
+                                          const flatrate_state* state, double dt, flatrate_command* out);
 
 #ifdef __cplusplus
 } /* extern "C" */

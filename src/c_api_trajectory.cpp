@@ -1,0 +1,302 @@
+// flatrate — the C ABI: trajectories (flatrate.h, "Trajectory"). The handle holds one
+// Trajectory<N> for N = 7, 9 or 11 behind a small virtual interface.
+#include <Eigen/Core>
+#include <cmath>
+#include <memory>
+#include <vector>
+
+#include "c_api_internal.hpp"
+#include "flatrate/flatrate.h"
+#include "flatrate/trajectory/planner.hpp"
+
+namespace tj = flatrate::trajectory;
+using flatrate::Status;
+namespace capi = flatrate::c_api;
+
+struct flatrate_trajectory {
+  virtual ~flatrate_trajectory() = default;
+  virtual tj::Sample<double> sample(double t) const = 0;
+  virtual int num_segments() const = 0;
+  virtual int dims() const = 0;
+  virtual double total_time() const = 0;
+  virtual double segment_time(int m) const = 0;
+  virtual void coefficients(int m, int d, double* out) const = 0;
+
+  int order = 11;
+  int cost_derivative = 4;
+  double cost = 0;
+  double kkt_residual = 0;
+  int iterations = 0;
+  double max_norm[4] = {0, 0, 0, 0};
+};
+
+namespace {
+
+template <int N>
+struct TrajectoryN final : flatrate_trajectory {
+  tj::Trajectory<N> tr;
+  tj::Sample<double> sample(double t) const override { return tr.sample(t); }
+  int num_segments() const override { return tr.num_segments(); }
+  int dims() const override { return tr.dims(); }
+  double total_time() const override { return tr.total_time(); }
+  double segment_time(int m) const override { return tr.segment_time(m); }
+  void coefficients(int m, int d, double* out) const override {
+    const auto c = tr.coefficients_seconds(m, d);
+    for (int i = 0; i <= N; ++i) out[i] = c(i);
+  }
+};
+
+template <int N>
+int plan_n(const tj::Problem<double>& pb, const flatrate_plan_options& o, flatrate_trajectory** out) {
+  auto h = std::make_unique<TrajectoryN<N>>();
+  if (o.segment_times != nullptr) {
+    const std::vector<double> times(o.segment_times, o.segment_times + o.num_segment_times);
+    const tj::SolveResult<N> r = tj::solve<N>(pb, times);
+    if (!r.ok()) return capi::report(r.status, r.message.c_str());
+    h->tr = r.trajectory;
+    h->kkt_residual = r.kkt_residual;
+    h->cost = r.cost;
+    h->iterations = 1;
+  } else {
+    tj::Limits<double> lim;
+    lim.velocity = o.max_velocity;
+    lim.acceleration = o.max_acceleration;
+    lim.jerk = o.max_jerk;
+    lim.snap = o.max_snap;
+    lim.per_axis = o.per_axis != 0;
+    tj::PlanOptions<double> popt;
+    popt.reduce_total_time = o.reduce_total_time != 0;
+    const tj::PlanResult<N> r = tj::plan<N>(pb, lim, popt);
+    if (!r.ok()) return capi::report(r.status, r.message.c_str());
+    h->tr = r.trajectory;
+    h->kkt_residual = r.kkt_residual;
+    h->cost = r.cost;
+    h->iterations = r.iterations;
+  }
+  h->order = N;
+  h->cost_derivative = pb.cost_order();
+  for (int k = 1; k <= 4; ++k) h->max_norm[k - 1] = h->tr.max_norm_all(k).value;
+  *out = h.release();
+  return capi::report(Status::kOk, "");
+}
+
+void write_row(const tj::Sample<double>& s, double* row) {
+  row[0] = s.t;
+  for (int i = 0; i < 3; ++i) {
+    row[1 + i] = s.p(i);
+    row[4 + i] = s.v(i);
+    row[7 + i] = s.a(i);
+    row[10 + i] = s.j(i);
+    row[13 + i] = s.s(i);
+  }
+  row[16] = s.yaw;
+  row[17] = s.yaw_rate;
+}
+
+int check_batch(const char* fn, int64_t count, double* out, int64_t capacity) {
+  if (count < 0) return capi::fail(Status::kInvalidArgument, "%s: count must be >= 0, got %lld", fn,
+                                   static_cast<long long>(count));
+  if (count > 0 && out == nullptr) return capi::null_argument(fn, "out");
+  if (count > capacity / FLATRATE_SAMPLE_COLUMNS)
+    return capi::fail(Status::kInvalidArgument, "%s: out holds %lld doubles, %lld samples need %lld", fn,
+                      static_cast<long long>(capacity), static_cast<long long>(count),
+                      static_cast<long long>(count) * FLATRATE_SAMPLE_COLUMNS);
+  return 0;
+}
+
+}  // namespace
+
+extern "C" {
+
+FLATRATE_API int flatrate_plan_options_init(flatrate_plan_options* options) {
+  return capi::guarded([&] {
+    FLATRATE_C_REQUIRE_PTR("flatrate_plan_options_init", options);
+    *options = flatrate_plan_options{};
+    options->struct_size = sizeof(flatrate_plan_options);
+    options->cost = FLATRATE_COST_SNAP;
+    options->order = 11;
+    options->continuity = 4;
+    options->rest = -1;
+    return capi::report(Status::kOk, "");
+  });
+}
+
+FLATRATE_API int flatrate_trajectory_plan(const double* waypoints, int64_t num_waypoints, int32_t dims,
+                                          const flatrate_plan_options* options, flatrate_trajectory** out) {
+  return capi::guarded([&] {
+    const char* fn = "flatrate_trajectory_plan";
+    FLATRATE_C_REQUIRE_PTR(fn, out);
+    FLATRATE_C_REQUIRE_PTR(fn, waypoints);
+    flatrate_plan_options o;
+    flatrate_plan_options_init(&o);
+    if (options) {
+      FLATRATE_C_REQUIRE_SIZE(fn, flatrate_plan_options, options);
+      o = *options;
+    }
+    if (dims != 3 && dims != 4)
+      return capi::fail(Status::kInvalidArgument, "%s: dims must be 3 (x, y, z) or 4 (x, y, z, yaw), got %d", fn,
+                        static_cast<int>(dims));
+    if (num_waypoints < 2)
+      return capi::fail(Status::kInvalidArgument, "%s: need at least 2 waypoints, got %lld", fn,
+                        static_cast<long long>(num_waypoints));
+    if (num_waypoints > 1000000)
+      return capi::fail(Status::kInvalidArgument, "%s: %lld waypoints is more than the 1000000 supported", fn,
+                        static_cast<long long>(num_waypoints));
+    for (int64_t i = 0; i < num_waypoints; ++i)
+      for (int d = 0; d < dims; ++d)
+        if (!std::isfinite(waypoints[i * dims + d]))
+          return capi::fail(Status::kInvalidArgument, "%s: waypoint %lld, coordinate %d is not finite", fn,
+                            static_cast<long long>(i), d);
+    if (o.cost < 1 || o.cost > 4)
+      return capi::fail(Status::kInvalidArgument, "%s: cost must be 1..4 (velocity..snap), got %d", fn,
+                        static_cast<int>(o.cost));
+    if (o.order != 7 && o.order != 9 && o.order != 11)
+      return capi::fail(Status::kInvalidArgument, "%s: order must be 7, 9 or 11, got %d", fn,
+                        static_cast<int>(o.order));
+    if (o.rest < -1 || o.rest > tj::kMaxVertexDerivative)
+      return capi::fail(Status::kInvalidArgument, "%s: rest must be -1 (default) or 0..%d, got %d", fn,
+                        tj::kMaxVertexDerivative, static_cast<int>(o.rest));
+    if (o.segment_times != nullptr) {
+      if (o.num_segment_times != num_waypoints - 1)
+        return capi::fail(Status::kInvalidArgument, "%s: need %lld segment times for %lld waypoints, got %lld", fn,
+                          static_cast<long long>(num_waypoints - 1), static_cast<long long>(num_waypoints),
+                          static_cast<long long>(o.num_segment_times));
+    } else if (o.num_segment_times != 0) {
+      return capi::fail(Status::kInvalidArgument, "%s: num_segment_times is %lld but segment_times is NULL", fn,
+                        static_cast<long long>(o.num_segment_times));
+    }
+    const int n = static_cast<int>(num_waypoints);
+    Eigen::MatrixXd w(dims, n);
+    for (int i = 0; i < n; ++i)
+      for (int d = 0; d < dims; ++d) w(d, i) = waypoints[static_cast<int64_t>(i) * dims + d];
+    const tj::Problem<double> pb =
+        tj::make_waypoint_problem<double>(w, static_cast<tj::Cost>(o.cost), o.continuity, o.rest);
+    switch (o.order) {
+      case 7: return plan_n<7>(pb, o, out);
+      case 9: return plan_n<9>(pb, o, out);
+      default: return plan_n<11>(pb, o, out);
+    }
+  });
+}
+
+FLATRATE_API int flatrate_trajectory_destroy(flatrate_trajectory* trajectory) {
+  return capi::guarded([&] {
+    delete trajectory;
+    return capi::report(Status::kOk, "");
+  });
+}
+
+FLATRATE_API int flatrate_trajectory_get_info(const flatrate_trajectory* trajectory, flatrate_trajectory_info* info) {
+  return capi::guarded([&] {
+    const char* fn = "flatrate_trajectory_get_info";
+    FLATRATE_C_REQUIRE_PTR(fn, trajectory);
+    FLATRATE_C_REQUIRE_PTR(fn, info);
+    FLATRATE_C_REQUIRE_SIZE(fn, flatrate_trajectory_info, info);
+    flatrate_trajectory_info r{};
+    r.struct_size = sizeof(r);
+    r.total_time = trajectory->total_time();
+    r.num_segments = trajectory->num_segments();
+    r.dims = trajectory->dims();
+    r.order = trajectory->order;
+    r.cost_derivative = trajectory->cost_derivative;
+    r.cost = trajectory->cost;
+    r.kkt_residual = trajectory->kkt_residual;
+    r.iterations = trajectory->iterations;
+    for (int k = 0; k < 4; ++k) r.max_norm[k] = trajectory->max_norm[k];
+    *info = r;
+    return capi::report(Status::kOk, "");
+  });
+}
+
+FLATRATE_API int flatrate_trajectory_segment_times(const flatrate_trajectory* trajectory, double* out,
+                                                   int64_t capacity) {
+  return capi::guarded([&] {
+    const char* fn = "flatrate_trajectory_segment_times";
+    FLATRATE_C_REQUIRE_PTR(fn, trajectory);
+    FLATRATE_C_REQUIRE_PTR(fn, out);
+    const int M = trajectory->num_segments();
+    if (capacity < M)
+      return capi::fail(Status::kInvalidArgument, "%s: out holds %lld doubles, need %d", fn,
+                        static_cast<long long>(capacity), M);
+    for (int m = 0; m < M; ++m) out[m] = trajectory->segment_time(m);
+    return capi::report(Status::kOk, "");
+  });
+}
+
+FLATRATE_API int flatrate_trajectory_coefficients(const flatrate_trajectory* trajectory, int32_t segment,
+                                                  int32_t dim, double* out, int64_t capacity) {
+  return capi::guarded([&] {
+    const char* fn = "flatrate_trajectory_coefficients";
+    FLATRATE_C_REQUIRE_PTR(fn, trajectory);
+    FLATRATE_C_REQUIRE_PTR(fn, out);
+    if (segment < 0 || segment >= trajectory->num_segments())
+      return capi::fail(Status::kInvalidArgument, "%s: segment %d out of range 0..%d", fn,
+                        static_cast<int>(segment), trajectory->num_segments() - 1);
+    if (dim < 0 || dim >= trajectory->dims())
+      return capi::fail(Status::kInvalidArgument, "%s: dimension %d out of range 0..%d", fn, static_cast<int>(dim),
+                        trajectory->dims() - 1);
+    if (capacity < trajectory->order + 1)
+      return capi::fail(Status::kInvalidArgument, "%s: out holds %lld doubles, order %d needs %d", fn,
+                        static_cast<long long>(capacity), trajectory->order, trajectory->order + 1);
+    trajectory->coefficients(segment, dim, out);
+    return capi::report(Status::kOk, "");
+  });
+}
+
+FLATRATE_API int flatrate_trajectory_sample(const flatrate_trajectory* trajectory, double t, flatrate_sample* out) {
+  return capi::guarded([&] {
+    const char* fn = "flatrate_trajectory_sample";
+    FLATRATE_C_REQUIRE_PTR(fn, trajectory);
+    FLATRATE_C_REQUIRE_PTR(fn, out);
+    FLATRATE_C_REQUIRE_SIZE(fn, flatrate_sample, out);
+    if (!std::isfinite(t)) return capi::fail(Status::kInvalidArgument, "%s: t is not finite", fn);
+    const tj::Sample<double> s = trajectory->sample(t);
+    double row[FLATRATE_SAMPLE_COLUMNS];
+    write_row(s, row);
+    flatrate_sample r{};
+    r.struct_size = sizeof(r);
+    r.t = row[0];
+    for (int i = 0; i < 3; ++i) {
+      r.p[i] = row[1 + i];
+      r.v[i] = row[4 + i];
+      r.a[i] = row[7 + i];
+      r.j[i] = row[10 + i];
+      r.snap[i] = row[13 + i];
+    }
+    r.yaw = row[16];
+    r.yaw_rate = row[17];
+    *out = r;
+    return capi::report(Status::kOk, "");
+  });
+}
+
+FLATRATE_API int flatrate_trajectory_sample_uniform(const flatrate_trajectory* trajectory, double t0, double dt,
+                                                    int64_t count, double* out, int64_t capacity) {
+  return capi::guarded([&] {
+    const char* fn = "flatrate_trajectory_sample_uniform";
+    FLATRATE_C_REQUIRE_PTR(fn, trajectory);
+    if (const int rc = check_batch(fn, count, out, capacity)) return rc;
+    if (!std::isfinite(t0) || !std::isfinite(dt))
+      return capi::fail(Status::kInvalidArgument, "%s: t0 and dt must be finite", fn);
+    for (int64_t i = 0; i < count; ++i)
+      write_row(trajectory->sample(t0 + dt * static_cast<double>(i)), out + i * FLATRATE_SAMPLE_COLUMNS);
+    return capi::report(Status::kOk, "");
+  });
+}
+
+FLATRATE_API int flatrate_trajectory_sample_times(const flatrate_trajectory* trajectory, const double* times,
+                                                  int64_t count, double* out, int64_t capacity) {
+  return capi::guarded([&] {
+    const char* fn = "flatrate_trajectory_sample_times";
+    FLATRATE_C_REQUIRE_PTR(fn, trajectory);
+    if (const int rc = check_batch(fn, count, out, capacity)) return rc;
+    if (count > 0 && times == nullptr) return capi::null_argument(fn, "times");
+    for (int64_t i = 0; i < count; ++i)
+      if (!std::isfinite(times[i]))
+        return capi::fail(Status::kInvalidArgument, "%s: times[%lld] is not finite", fn, static_cast<long long>(i));
+    for (int64_t i = 0; i < count; ++i) write_row(trajectory->sample(times[i]), out + i * FLATRATE_SAMPLE_COLUMNS);
+    return capi::report(Status::kOk, "");
+  });
+}
+
+}  // extern "C"
