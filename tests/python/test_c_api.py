@@ -353,3 +353,15 @@ def test_closed_loop_follows_the_paper_square_on_the_inverted_model():
     # measured: 1.8 mm max after 3 s, 0.8 um after the final 2 s hover
     assert err[3000:].max() < 5e-3, err[3000:].max()
     assert err[-1] < 1e-4, err[-1]
+
+
+def test_one_trajectory_sampled_from_several_threads_gives_the_serial_result():
+    # ctypes releases the GIL during the call: the samples really run concurrently.
+    from concurrent.futures import ThreadPoolExecutor
+    tr = flatrate.Trajectory.plan(SQUARE, vmax=2.0, amax=2.5)
+    chunks = np.array_split(np.linspace(0, tr.total_time, 40000), 8)
+    serial = [tr.sample_times(t) for t in chunks]
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        parallel = list(pool.map(tr.sample_times, chunks))
+    for a, b in zip(serial, parallel):
+        assert np.array_equal(a, b)
