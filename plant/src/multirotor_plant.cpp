@@ -56,8 +56,10 @@ inline double lagged_speed(double n0, double c, double dt, double tau_up, double
 SimTK::Vec3 to_simtk(const Eigen::Vector3d& v) { return SimTK::Vec3(v.x(), v.y(), v.z()); }
 Eigen::Vector3d to_eigen(const SimTK::Vec3& v) { return Eigen::Vector3d(v[0], v[1], v[2]); }
 
-// All rotor, drag, wind and ground forces in one Force::Custom (one virtual call per
-// evaluation; DESIGN.md performance note).
+// Gravity and all rotor, drag, wind and ground forces in one Force::Custom (one virtual
+// call per evaluation; DESIGN.md performance note). Gravity is here rather than in a
+// Force::Gravity element: that element cost ~3 % of a tick (its own cache and per-body
+// loop) for the single term -m g e_z at the centre of mass, which adds no moment.
 class VehicleForces : public SimTK::Force::Custom::Implementation {
  public:
   struct RotorData {
@@ -80,6 +82,7 @@ class VehicleForces : public SimTK::Force::Custom::Implementation {
       d.tau_down = r.tau_down;
       rotors_.push_back(d);
     }
+    gravity_W_ = SimTK::Vec3(0.0, 0.0, g.mass * -c.gravity);  // what Force::Gravity applied
     rotor_drag_ = c.drag.rotor_drag;
     body_linear_ = to_simtk(c.drag.body_linear_B);
     body_quadratic_ = c.drag.body_quadratic;
@@ -203,7 +206,7 @@ class VehicleForces : public SimTK::Force::Custom::Implementation {
       const SimTK::Vec3 dw_B = I_inv_ * (M_true_B - SimTK::cross(w_B, I_ * w_B));
       M_W = R_WB * (I_sim_ * dw_B + SimTK::cross(w_B, I_sim_ * w_B));
     }
-    body_forces[body_.getMobilizedBodyIndex()] += SimTK::SpatialVec(M_W, F_W);
+    body_forces[body_.getMobilizedBodyIndex()] += SimTK::SpatialVec(M_W, F_W + gravity_W_);
   }
 
   SimTK::Real calcPotentialEnergy(const SimTK::State&) const override { return 0.0; }
@@ -213,6 +216,7 @@ class VehicleForces : public SimTK::Force::Custom::Implementation {
   SimTK::MobilizedBody body_;
   Layout layout_;
   std::vector<RotorData> rotors_;
+  SimTK::Vec3 gravity_W_{0.0};  // -m g e_z [N], applied at the centre of mass
   double rotor_drag_ = 0.0;
   SimTK::Vec3 body_linear_{0.0};
   double body_quadratic_ = 0.0;
@@ -253,6 +257,7 @@ const char* integrator_name(IntegratorType type) {
     case IntegratorType::kSemiExplicitEuler2: return "SemiExplicitEuler2";
     case IntegratorType::kVerlet: return "Verlet";
     case IntegratorType::kCPodes: return "CPodes";
+    case IntegratorType::kHeun: return "Heun";
   }
   return "unknown";
 }
@@ -272,10 +277,12 @@ void WindConfig::set_dryden_low_altitude(double altitude_m, double w20_mps) {
 
 Error PlantConfig::validate(int num_rotors) const {
   const int type = static_cast<int>(integrator);
-  if (type < 0 || type > static_cast<int>(IntegratorType::kCPodes))
+  if (type < 0 || type > static_cast<int>(IntegratorType::kHeun))
     return make_error(Status::kInvalidArgument, "plant: unknown integrator %d", type);
   if (integrator == IntegratorType::kCPodes && fixed_step)
     return make_error(Status::kInvalidArgument, "plant: CPodes is error-controlled only; set fixed_step = false");
+  if (integrator == IntegratorType::kHeun && !fixed_step)
+    return make_error(Status::kInvalidArgument, "plant: Heun is fixed-step only; set fixed_step = true");
   if (!positive_finite(step_size))
     return make_error(Status::kInvalidArgument, "plant: step_size must be positive and finite, got %g", step_size);
   if (!positive_finite(accuracy))
@@ -353,8 +360,16 @@ struct MultirotorPlant::Impl {
   SimTK::GeneralForceSubsystem forces{system};
   SimTK::MobilizedBody::Free body;
   const VehicleForces* vehicle = nullptr;  // owned by the Force::Custom handle
-  std::unique_ptr<SimTK::Integrator> integrator;
+  std::unique_ptr<SimTK::Integrator> integrator;  // null for IntegratorType::kHeun
   double fixed_step = 0.0;
+  // IntegratorType::kHeun: the plant owns the state and steps it (heun_step).
+  bool direct = false;
+  SimTK::State direct_state;
+  SimTK::Vector y0_, f0_, y1_;  // scratch, sized once: no allocation per tick
+  int quat_q = -1;              // index of the free body's quaternion in q (-1: none)
+
+  const SimTK::State& state() const { return direct ? direct_state : integrator->getState(); }
+  SimTK::State& upd_state() { return direct ? direct_state : integrator->updAdvancedState(); }
 
   // Random streams (separate so that enabling one sensor does not change another).
   std::mt19937_64 rng_gust, rng_imu, rng_pose;
@@ -377,7 +392,6 @@ struct MultirotorPlant::Impl {
     const Inertia inertia(J(0, 0), J(1, 1), J(2, 2), J(0, 1), J(0, 2), J(1, 2));
     Body::Rigid rigid(MassProperties(geometry.mass, Vec3(0), inertia));  // body origin = CoM
     body = MobilizedBody::Free(matter.Ground(), Transform(), rigid, Transform());
-    Force::Gravity(forces, matter, -ZAxis, config.gravity);
     if (config.ground.enabled && config.ground.contact_points_B.empty()) {
       for (double sx : {1.0, -1.0})
         for (double sy : {1.0, -1.0}) config.ground.contact_points_B.emplace_back(0.12 * sx, 0.12 * sy, -0.1);
@@ -387,6 +401,11 @@ struct MultirotorPlant::Impl {
     Force::Custom(forces, impl);
     system.realizeTopology();
 
+    if (config.integrator == IntegratorType::kHeun) {
+      direct = true;
+      fixed_step = config.step_size;
+      return ok_error();
+    }
     switch (config.integrator) {
       case IntegratorType::kRungeKuttaMerson: integrator.reset(new RungeKuttaMersonIntegrator(system)); break;
       case IntegratorType::kRungeKutta3: integrator.reset(new RungeKutta3Integrator(system)); break;
@@ -399,6 +418,7 @@ struct MultirotorPlant::Impl {
       case IntegratorType::kSemiExplicitEuler2: integrator.reset(new SemiExplicitEuler2Integrator(system)); break;
       case IntegratorType::kVerlet: integrator.reset(new VerletIntegrator(system)); break;
       case IntegratorType::kCPodes: integrator.reset(new CPodesIntegrator(system)); break;
+      case IntegratorType::kHeun: break;  // handled above
     }
     // Steps must end exactly on the ticks: we write the advanced state between ticks.
     integrator->setAllowInterpolation(false);
@@ -474,14 +494,74 @@ struct MultirotorPlant::Impl {
     v[L.t0()] = 0.0;
     const Eigen::Vector3d w = wind_at(0.0);
     for (int k = 0; k < 3; ++k) e[L.wind(k)] = w[k];
-    integrator->initialize(state);
+    if (direct) {
+      direct_state = state;
+      system.realize(direct_state, Stage::Acceleration);
+      const int ny = direct_state.getNY();
+      y0_.resize(ny);
+      f0_.resize(ny);
+      y1_.resize(ny);
+      // Free mobilizer, quaternion mode: q = (q0 q1 q2 q3, p_x p_y p_z) (4 + 3 coordinates).
+      quat_q = body.getNumQ(direct_state) == 7 ? int(body.getFirstQIndex(direct_state)) : -1;
+    } else {
+      integrator->initialize(state);
+    }
     return ok_error();
+  }
+
+  /// One explicit trapezoid (Heun) step of h on Simbody's state derivatives:
+  /// y1 = y0 + h/2 (f(t0, y0) + f(t0 + h, y0 + h f(t0, y0))), then the quaternion is
+  /// normalized (what Simbody's integrators do by projection). f(t0, y0) is the previous
+  /// step's end-of-tick realization (the command write invalidates only Stage::Report), so
+  /// each step costs one realization here plus the one truth() asks for at the end.
+  /// Returns false if the state became non-finite.
+  bool heun_step(double h) {
+    using namespace SimTK;
+    State& s = direct_state;
+    system.realize(s, Stage::Acceleration);  // no-op unless wind/faults changed
+    const int ny = s.getNY();
+    const double t0 = s.getTime();
+    // Element access through raw pointers: Vector::operator[] is an out-of-line call here.
+    double* y0 = y0_.updContiguousScalarData();
+    double* f0 = f0_.updContiguousScalarData();
+    double* y1 = y1_.updContiguousScalarData();
+    {
+      const double* y = s.getY().getContiguousScalarData();
+      const double* f = s.getYDot().getContiguousScalarData();
+      for (int i = 0; i < ny; ++i) {
+        y0[i] = y[i];
+        f0[i] = f[i];
+      }
+    }
+    s.setTime(t0 + h);
+    {
+      double* y = s.updY().updContiguousScalarData();
+      for (int i = 0; i < ny; ++i) y[i] = y0[i] + h * f0[i];
+    }
+    system.realize(s, Stage::Acceleration);
+    {
+      const double* f1 = s.getYDot().getContiguousScalarData();
+      for (int i = 0; i < ny; ++i) y1[i] = y0[i] + 0.5 * h * (f0[i] + f1[i]);
+    }
+    bool finite = true;
+    for (int i = 0; i < ny; ++i) finite = finite && std::isfinite(y1[i]);
+    if (quat_q >= 0 && finite) {
+      double norm2 = 0.0;
+      for (int k = 0; k < 4; ++k) norm2 += y1[quat_q + k] * y1[quat_q + k];
+      const double inv = 1.0 / std::sqrt(norm2);
+      for (int k = 0; k < 4; ++k) y1[quat_q + k] *= inv;
+    }
+    {
+      double* y = s.updY().updContiguousScalarData();
+      for (int i = 0; i < ny; ++i) y[i] = y1[i];
+    }
+    return finite;
   }
 
   GroundTruth truth() const {
     using namespace SimTK;
-    const State& s = integrator->getState();
-    system.realize(s, Stage::Acceleration);  // no-op when the integrator already did it
+    const State& s = state();
+    system.realize(s, Stage::Acceleration);  // no-op when already done
     GroundTruth g;
     g.t = s.getTime();
     const Rotation& R_WB = body.getBodyRotation(s);
@@ -583,12 +663,12 @@ struct MultirotorPlant::Impl {
       out.truth = truth();
       return out;
     }
-    if (config.fixed_step && dt != fixed_step) {
+    if (!direct && config.fixed_step && dt != fixed_step) {
       integrator->setFixedStepSize(dt);
       fixed_step = dt;
     }
     using namespace SimTK;
-    const double t_now = integrator->getTime();
+    const double t_now = state().getTime();
     // Held commands: non-finite values are replaced (NaN: previous command, +-inf: the
     // limit) and reported; finite values are clamped to [n_min, n_max].
     std::array<double, kMaxRotors> cmd{};
@@ -628,7 +708,7 @@ struct MultirotorPlant::Impl {
     advance_gust(dt);
     const Eigen::Vector3d wind = wind_at(t_now);
 
-    State& s = integrator->updAdvancedState();
+    State& s = upd_state();
     const Layout& L = vehicle->layout();
     {
       const Vector& old = vehicle->motor(s);
@@ -652,9 +732,18 @@ struct MultirotorPlant::Impl {
       Vector& e = vehicle->upd_env(s);
       for (int i = 0; i < n; ++i) e[L.factor(i)] = factor[static_cast<std::size_t>(i)];
       for (int k = 0; k < 3; ++k) e[L.wind(k)] = wind[k];
-      integrator->reinitialize(Stage::Dynamics, false);
+      if (!direct) integrator->reinitialize(Stage::Dynamics, false);
     }
     const double t_end = t_now + dt;
+    if (direct) {
+      if (!heun_step(dt)) {
+        out.status = Status::kInternalError;
+        out.message.set("plant step: state became non-finite at t = %g (Heun)", t_end);
+      }
+      out.truth = truth();
+      if (out.status != Status::kInternalError) sample_sensors(&out);
+      return out;
+    }
     for (;;) {
       const Integrator::SuccessfulStepStatus st = integrator->stepTo(t_end);
       if (integrator->getTime() >= t_end - 1e-12) break;
@@ -731,7 +820,7 @@ StepOutput MultirotorPlant::step(const Eigen::VectorXd& commands) {
 }
 
 GroundTruth MultirotorPlant::truth() const { return impl_->truth(); }
-double MultirotorPlant::time() const { return impl_->integrator->getTime(); }
+double MultirotorPlant::time() const { return impl_->state().getTime(); }
 int MultirotorPlant::num_rotors() const { return impl_->n; }
 const RotorGeometryD& MultirotorPlant::geometry() const { return impl_->geometry; }
 const PlantConfig& MultirotorPlant::config() const { return impl_->config; }

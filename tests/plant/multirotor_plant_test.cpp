@@ -564,6 +564,55 @@ TEST(MultirotorPlant, AllIntegratorsRun) {
   }
 }
 
+// kHeun (the plant's own explicit trapezoid on Simbody's derivatives) is the formula of
+// Simbody's RungeKutta2Integrator at a fixed step: same trajectory to round-off, with drag,
+// gusts, a wind step, a fault and commands changing every tick; it is fixed-step only.
+TEST(MultirotorPlant, HeunMatchesRungeKutta2) {
+  const RotorGeometryD g = flatrate::make_firefly<double>();
+  fp::PlantConfig cfg;  // defaults: drag and sensors on
+  cfg.wind.steady_W = Vector3d(1.0, -0.5, 0.0);
+  cfg.wind.gust_sigma_W = Vector3d(0.5, 0.5, 0.2);
+  cfg.wind.step_W = Vector3d(0.0, 2.0, 0.0);
+  cfg.wind.step_time = 0.3;
+  cfg.faults.push_back(fp::RotorFault{2, 0.6, false, 0.5});
+  cfg.integrator = fp::IntegratorType::kRungeKutta2;
+  auto rk2 = make_plant(g, cfg);
+  cfg.integrator = fp::IntegratorType::kHeun;
+  auto heun = make_plant(g, cfg);
+  ASSERT_NE(rk2, nullptr);
+  ASSERT_NE(heun, nullptr);
+  EXPECT_STREQ(fp::integrator_name(fp::IntegratorType::kHeun), "Heun");
+  fp::PlantState s = hover_state(g, Vector3d(0, 0, 2));
+  s.w_B = Vector3d(0.3, -0.2, 0.5);
+  ASSERT_TRUE(rk2->reset(s).ok());
+  ASSERT_TRUE(heun->reset(s).ok());
+  std::vector<double> cmd = hover_speeds(g);
+  double max_dp = 0.0, max_dq = 0.0, max_da = 0.0;
+  for (int k = 0; k < 1000; ++k) {
+    for (int i = 0; i < g.num_rotors; ++i)
+      cmd[static_cast<std::size_t>(i)] = hover_speeds(g)[static_cast<std::size_t>(i)] + 40.0 * std::sin(0.01 * k * (i + 1));
+    const fp::StepOutput a = rk2->step(cmd.data(), g.num_rotors);
+    const fp::StepOutput b = heun->step(cmd.data(), g.num_rotors);
+    ASSERT_EQ(a.status, Status::kOk);
+    ASSERT_EQ(b.status, Status::kOk) << b.message.c_str();
+    EXPECT_EQ(a.truth.t, b.truth.t);
+    max_dp = std::max(max_dp, (a.truth.p_W - b.truth.p_W).norm());
+    max_dq = std::max(max_dq, a.truth.q_WB.angularDistance(b.truth.q_WB));
+    max_da = std::max(max_da, (a.truth.a_W - b.truth.a_W).norm());
+    ASSERT_EQ(a.has_imu, b.has_imu);
+    ASSERT_EQ(a.has_pose, b.has_pose);
+  }
+  std::printf("Heun vs RK2 over 1 s: |dp| %.3g m, dq %.3g rad, |da| %.3g m/s^2\n", max_dp, max_dq, max_da);
+  EXPECT_GT((heun->truth().p_W - s.p_W).norm(), 0.1);  // it did move
+  EXPECT_LT(max_dp, 1e-12);  // measured 1.8e-15 m
+  EXPECT_LT(max_dq, 1e-12);  // measured 2.4e-15 rad
+  EXPECT_LT(max_da, 1e-10);  // measured 1.7e-14 m/s^2
+  EXPECT_EQ(heun->time(), rk2->time());
+  cfg.fixed_step = false;
+  std::unique_ptr<fp::MultirotorPlant> p;
+  EXPECT_FALSE(fp::MultirotorPlant::create(g, cfg, &p).ok());
+}
+
 // Plants from URDF: the shipped FireFly is the same vehicle as make_firefly() and hovers.
 TEST(MultirotorPlant, FromUrdfFireFly) {
   std::unique_ptr<fp::MultirotorPlant> plant;

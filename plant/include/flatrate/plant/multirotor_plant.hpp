@@ -29,7 +29,8 @@
 namespace flatrate {
 namespace plant {
 
-/// Simbody integrators the plant can advance with.
+/// Integrators the plant can advance with: Simbody's, and kHeun (the plant's own fixed
+/// step on Simbody's state derivatives; the fastest that meets issue 5's accuracy).
 enum class IntegratorType : int {
   kRungeKuttaMerson = 0,  ///< 4th order, 5 stages (Simbody RungeKuttaMersonIntegrator)
   kRungeKutta3,           ///< 3rd order (RungeKutta3Integrator)
@@ -40,6 +41,11 @@ enum class IntegratorType : int {
   kSemiExplicitEuler2,    ///< SemiExplicitEuler2Integrator
   kVerlet,                ///< VerletIntegrator
   kCPodes,                ///< variable-order BDF (CPodesIntegrator); error-controlled only
+  /// 2nd order explicit trapezoid (Heun) stepped by the plant itself: two Simbody
+  /// realizations per tick (the end-of-tick one is also the next tick's first stage), no
+  /// Simbody Integrator (no error norm, no step bookkeeping); quaternion normalized after
+  /// every step as Simbody's projection does. Fixed step only (docs/plant.md).
+  kHeun,
 };
 
 /// Short static name of an integrator (never null).
