@@ -112,6 +112,8 @@ def _plan_cli():
      dict(cost="acceleration", order=7, continuity=3, segment_times=[1, 2, 1.5, 1])),
     (np.array([[0, 0, 1, 0], [2, 1, 1.5, 1.0], [3, -1, 2, -2.5]]), ["--vmax", "1", "--amax", "2", "--reduce-time"],
      dict(vmax=1.0, amax=2.0, reduce_total_time=True)),
+    (SQUARE, ["--per-axis", "--vmax", "1.2", "--smax", "50", "--rest", "2"],
+     dict(per_axis=True, vmax=1.2, smax=50.0, rest=2)),
 ])
 def test_equals_the_cpp_planner_flatrate_plan(tmp_path, waypoints, args, kwargs):
     exe = _plan_cli()
