@@ -516,6 +516,17 @@ Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metr
       yaw_free = yaw_free_allocation(allocator, &yaw_free_P);
     }
 
+    // Yaw given up (yaw_free_allocation): every controller gets the current heading as its
+    // yaw reference, so none fights a yaw error it cannot correct. The geometric SE(3) error
+    // e_R and the cascade's attitude error otherwise mix the growing yaw error into roll and
+    // pitch as the vehicle spins; the inversion controller's yaw command would only be dropped.
+    if (yaw_free) {
+      const Matrix3d R_est = state.q_WB.normalized().toRotationMatrix();
+      ref.yaw = std::atan2(R_est(1, 0), R_est(0, 0));
+      ref.yaw_rate = 0.0;
+      ref.yaw_acceleration = 0.0;
+    }
+
     // controller -> u_i -> rotor speeds
     RateThrustCommandD rc;
     VirtualCommandD vc;

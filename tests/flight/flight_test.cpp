@@ -231,3 +231,18 @@ TEST(Flight, UserWaypoints) {
   EXPECT_EQ(fp::fly(cfg, &bad).status, Status::kParseError);
   std::remove(path.c_str());
 }
+
+// Without sensor noise the tracking error is what the controller's structure leaves: here the
+// inversion controller's feed-forward of jerk (and its rate-level command) must beat the SE(3)
+// baseline by the 0.7x on the square (measured about 0.3x).
+TEST(Flight, InversionBeatsSe3WithoutNoise) {
+  fp::FlightConfig cfg = config("square-snap");
+  cfg.noise = false;
+  const fp::FlightMetrics inv = fly_ok(cfg);
+  cfg.controller = fp::ControllerType::kSe3;
+  const fp::FlightMetrics se3 = fly_ok(cfg);
+  EXPECT_FALSE(inv.crashed);
+  EXPECT_FALSE(se3.crashed);
+  EXPECT_GT(se3.rms_position_error, 1e-4);
+  EXPECT_LE(inv.rms_position_error, 0.7 * se3.rms_position_error);
+}

@@ -69,9 +69,9 @@ struct FlightGains {
   // --- inversion (eq 11): pole placement per channel (control/gain_design.hpp) -------------
   double jerk_omega = 4.0;   ///< jerk channel: (s^2 + 2 zeta w s + w^2)(s + alpha w) [rad/s]
   double jerk_zeta = 0.8;    ///< jerk channel damping
-  double jerk_alpha = 1.0;   ///< jerk channel real pole / omega
-  double accel_omega = 3.0;  ///< acceleration channel s^2 + 2 zeta w s + w^2 [rad/s]
-  double accel_zeta = 0.9;   ///< acceleration channel damping
+  double jerk_alpha = 2.0;   ///< jerk channel real pole / omega
+  double accel_omega = 4.0;  ///< acceleration channel s^2 + 2 zeta w s + w^2 [rad/s]
+  double accel_zeta = 0.8;   ///< acceleration channel damping
   double k_a_a = 0.0;        ///< u_a on the acceleration error [1]
   double yaw_p = 2.0;        ///< yaw P gain [1/s]
   double rate_kp_xy = 20.0;  ///< rate loop roll/pitch [1/s]
@@ -86,8 +86,8 @@ struct FlightGains {
   double cas_k_vp = 6.4;   ///< velocity P [1/s]
   double cas_k_vi = 1.0;   ///< velocity I [1/s^2]
   double cas_k_vd = 0.0;   ///< velocity D (on the acceleration error) [1]
-  double cas_k_att = 10.0; ///< attitude P [1/s]
-  double cas_k_wp = 20.0;  ///< rate P [1/s]
+  double cas_k_att = 15.0; ///< attitude P [1/s]
+  double cas_k_wp = 30.0;  ///< rate P [1/s]
   double cas_k_wi = 2.0;   ///< rate I [1/s^2]
   double cas_k_wd = 0.0;   ///< rate D [1]
 
