@@ -95,6 +95,21 @@ flatrate::Error apply_mask(flatrate::AllocatorD& a, uint32_t mask) {
   return a.set_failure_mask(mask);
 }
 
+// Lumped parameters (or, for NULL, the geometry's) on an allocator.
+int set_lumped(const char* fn, flatrate::AllocatorD& a, const double* k) {
+  flatrate::Error e;
+  if (k == nullptr) {
+    e = a.use_geometry_parameters();
+  } else {
+    if (!finite_array(k, 4) || !(k[0] > 0 && k[1] > 0 && k[2] > 0 && k[3] > 0))
+      return capi::fail(Status::kInvalidArgument, "%s: lumped parameters must be positive and finite, got [%g, %g, %g, %g]",
+                        fn, k[0], k[1], k[2], k[3]);
+    e = a.set_lumped_parameters(Vector4(k[0], k[1], k[2], k[3]));
+  }
+  if (e.ok()) return capi::report(Status::kOk, "");
+  return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
+}
+
 }  // namespace
 
 extern "C" {
@@ -260,6 +275,13 @@ FLATRATE_API int flatrate_vehicle_allocate(flatrate_vehicle* vehicle, const doub
   });
 }
 
+FLATRATE_API int flatrate_vehicle_set_lumped_parameters(flatrate_vehicle* vehicle, const double k[4]) {
+  return capi::guarded([&] {
+    FLATRATE_C_REQUIRE_PTR("flatrate_vehicle_set_lumped_parameters", vehicle);
+    return set_lumped("flatrate_vehicle_set_lumped_parameters", vehicle->allocator, k);
+  });
+}
+
 // --- controller ----------------------------------------------------------------------------
 
 FLATRATE_API int flatrate_controller_options_init(flatrate_controller_options* options) {
@@ -355,6 +377,13 @@ FLATRATE_API int flatrate_controller_set_failure_mask(flatrate_controller* contr
     const flatrate::Error e = controller->allocator.set_failure_mask(failure_mask);
     if (e.ok()) return capi::report(Status::kOk, "");
     return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
+  });
+}
+
+FLATRATE_API int flatrate_controller_set_lumped_parameters(flatrate_controller* controller, const double k[4]) {
+  return capi::guarded([&] {
+    FLATRATE_C_REQUIRE_PTR("flatrate_controller_set_lumped_parameters", controller);
+    return set_lumped("flatrate_controller_set_lumped_parameters", controller->allocator, k);
   });
 }
 

@@ -262,6 +262,12 @@ typedef struct flatrate_allocation {
 FLATRATE_API int flatrate_vehicle_allocate(flatrate_vehicle* vehicle, const double u_i[4], uint32_t failure_mask,
                                            double* n_out, int64_t n_capacity, flatrate_allocation* result);
 
+/* Run the allocation on lumped parameters k = [k_wx, k_wy, k_wz, k_T] of eq (18) (each
+ * positive and finite), e.g. estimated in flight (paper Sec. III-D): B = diag(k) A. k NULL:
+ * back to the geometry's own parameters. The failure mask is kept.
+ * flatrate_vehicle_hover_speeds and the matrices always use the geometry. */
+FLATRATE_API int flatrate_vehicle_set_lumped_parameters(flatrate_vehicle* vehicle, const double k[4]);
+
 /* ======================================================================================
  * Controller: the inversion-based position controller (eq 9-14), the rate loop and the
  * allocation, from a reference and a state estimate to rotor speeds, in one step.
@@ -287,7 +293,8 @@ typedef struct flatrate_controller_options {
 
 FLATRATE_API int flatrate_controller_options_init(flatrate_controller_options* options);
 
-/* A controller for a vehicle (copied), with options (NULL: defaults). */
+/* A controller for a vehicle's geometry (copied; the vehicle's failure mask and lumped
+ * parameters are not: set them on the controller), with options (NULL: defaults). */
 FLATRATE_API int flatrate_controller_create(const flatrate_vehicle* vehicle, const flatrate_controller_options* options,
                                             flatrate_controller** out);
 
@@ -299,6 +306,9 @@ FLATRATE_API int flatrate_controller_reset(flatrate_controller* controller);
 /* Mark rotors as failed for the allocation (bit i: rotor i, 0-based). Returns OK, LIMITED
  * (axes dropped) or INFEASIBLE. */
 FLATRATE_API int flatrate_controller_set_failure_mask(flatrate_controller* controller, uint32_t failure_mask);
+
+/* The same for the controller's allocation (see flatrate_vehicle_set_lumped_parameters). */
+FLATRATE_API int flatrate_controller_set_lumped_parameters(flatrate_controller* controller, const double k[4]);
 
 /* The reference (flat outputs), e.g. from flatrate_trajectory_sample. */
 typedef struct flatrate_reference {

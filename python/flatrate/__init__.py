@@ -167,6 +167,8 @@ def _declare(lib):
         "flatrate_vehicle_effectiveness": (c_int, [c_void_p, _P, c_int64]),
         "flatrate_vehicle_hover_speeds": (c_int, [c_void_p, _P, c_int64]),
         "flatrate_vehicle_allocate": (c_int, [c_void_p, _P, c_uint32, _P, c_int64, POINTER(_Allocation)]),
+        "flatrate_vehicle_set_lumped_parameters": (c_int, [c_void_p, _P]),
+        "flatrate_controller_set_lumped_parameters": (c_int, [c_void_p, _P]),
         "flatrate_controller_options_init": (c_int, [POINTER(_ControllerOptions)]),
         "flatrate_controller_create": (c_int, [c_void_p, POINTER(_ControllerOptions), POINTER(c_void_p)]),
         "flatrate_controller_destroy": (c_int, [c_void_p]),
@@ -433,6 +435,11 @@ class Vehicle(_Handle):
         check(library().flatrate_vehicle_hover_speeds(self.handle, _ptr(out), out.size))
         return out
 
+    def set_lumped_parameters(self, k=None) -> int:
+        """Allocate on k = [k_wx, k_wy, k_wz, k_T] (eq 18); None: the geometry's own."""
+        kk = None if k is None else _vec(k, 4, "k")
+        return check(library().flatrate_vehicle_set_lumped_parameters(self.handle, None if kk is None else _ptr(kk)))
+
     def allocate(self, u_i, failure_mask: int = 0) -> Allocation:
         """Rotor speeds for u_i = [w_dot_x, w_dot_y, w_dot_z, T]; bit i of failure_mask: rotor i failed."""
         u = _vec(u_i, 4, "u_i")
@@ -486,6 +493,12 @@ class Controller(_Handle):
 
     def set_failure_mask(self, mask: int) -> int:
         return check(library().flatrate_controller_set_failure_mask(self.handle, int(mask)))
+
+    def set_lumped_parameters(self, k=None) -> int:
+        """Allocate on k = [k_wx, k_wy, k_wz, k_T] (eq 18), e.g. estimated; None: the geometry's."""
+        kk = None if k is None else _vec(k, 4, "k")
+        return check(library().flatrate_controller_set_lumped_parameters(self.handle,
+                                                                         None if kk is None else _ptr(kk)))
 
     @staticmethod
     def _reference(ref) -> _Reference:

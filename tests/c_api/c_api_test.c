@@ -393,6 +393,30 @@ static void test_vehicle_firefly(void) {
   CHECK(flatrate_vehicle_allocate(v, u_hover, 0, n, 6, &res) == FLATRATE_OK);
   CHECK_NEAR(n[0], sqrt(1.53 * kG / (6 * 8.54858e-6)), 1e-9);
 
+  /* lumped parameters (eq 18): twice the geometry's k halves n^2 for the same u_i */
+  double k2[4];
+  for (int i = 0; i < 4; ++i) k2[i] = 2 * info.lumped_k[i];
+  CHECK(flatrate_vehicle_set_lumped_parameters(v, k2) == FLATRATE_OK);
+  CHECK(flatrate_vehicle_allocate(v, u_hover, 0, n, 6, &res) == FLATRATE_OK);
+  for (int i = 0; i < 6; ++i) CHECK_NEAR(n[i], sqrt(1.53 * kG / (6 * 8.54858e-6)) / sqrt(2), 1e-9);
+  CHECK(flatrate_vehicle_allocate(v, u, 0, n, 6, &res) == FLATRATE_OK);
+  for (int row = 0; row < 4; ++row) {
+    double y = 0; /* the allocation's model is now diag(k2) A */
+    for (int i = 0; i < 6; ++i) y += k2[row] * A[row * 6 + i] * n[i] * n[i];
+    CHECK_NEAR(y, u[row], 1e-9 * (1 + fabs(u[row])));
+  }
+  double hv[6];
+  CHECK(flatrate_vehicle_hover_speeds(v, hv, 6) == FLATRATE_OK); /* always the geometry */
+  CHECK_NEAR(hv[0], sqrt(1.53 * kG / (6 * 8.54858e-6)), 1e-9);
+  k2[2] = 0;
+  CHECK_ERROR(flatrate_vehicle_set_lumped_parameters(v, k2), FLATRATE_INVALID_ARGUMENT, "positive");
+  k2[2] = NAN;
+  CHECK_ERROR(flatrate_vehicle_set_lumped_parameters(v, k2), FLATRATE_INVALID_ARGUMENT, "positive");
+  CHECK_ERROR(flatrate_vehicle_set_lumped_parameters(NULL, k2), FLATRATE_INVALID_ARGUMENT, "NULL");
+  CHECK(flatrate_vehicle_set_lumped_parameters(v, NULL) == FLATRATE_OK); /* back to the geometry */
+  CHECK(flatrate_vehicle_allocate(v, u_hover, 0, n, 6, &res) == FLATRATE_OK);
+  CHECK_NEAR(n[0], sqrt(1.53 * kG / (6 * 8.54858e-6)), 1e-9);
+
   /* bad input; outputs untouched */
   n[0] = -1;
   res.achieved[0] = -1;
@@ -590,6 +614,28 @@ static void test_controller(void) {
   CHECK_ERROR(flatrate_controller_set_failure_mask(ctl, 0x40), FLATRATE_INVALID_ARGUMENT, "failure_mask");
   CHECK(flatrate_controller_set_failure_mask(ctl, 0) == FLATRATE_OK);
   CHECK_ERROR(flatrate_controller_set_failure_mask(NULL, 0), FLATRATE_INVALID_ARGUMENT, "NULL");
+  /* lumped parameters on the controller's allocation */
+  {
+    flatrate_vehicle* ff = NULL;
+    CHECK(flatrate_vehicle_create_firefly(&ff) == FLATRATE_OK);
+    flatrate_vehicle_info vi;
+    vi.struct_size = sizeof vi;
+    CHECK(flatrate_vehicle_get_info(ff, &vi) == FLATRATE_OK);
+    flatrate_vehicle_destroy(ff);
+    double k4[4];
+    for (int i = 0; i < 4; ++i) k4[i] = 4 * vi.lumped_k[i];
+    CHECK(flatrate_controller_set_lumped_parameters(ctl, k4) == FLATRATE_OK);
+    st = hover_state();
+    ref = zero_reference();
+    CHECK(flatrate_controller_step(ctl, &ref, &st, 0.001, &cmd) == FLATRATE_OK);
+    for (int i = 0; i < 6; ++i) CHECK_NEAR(cmd.n[i], hover[i] / 2, 1e-9);
+    k4[0] = -1;
+    CHECK_ERROR(flatrate_controller_set_lumped_parameters(ctl, k4), FLATRATE_INVALID_ARGUMENT, "positive");
+    CHECK_ERROR(flatrate_controller_set_lumped_parameters(NULL, k4), FLATRATE_INVALID_ARGUMENT, "NULL");
+    CHECK(flatrate_controller_set_lumped_parameters(ctl, NULL) == FLATRATE_OK);
+    CHECK(flatrate_controller_step(ctl, &ref, &st, 0.001, &cmd) == FLATRATE_OK);
+    for (int i = 0; i < 6; ++i) CHECK_NEAR(cmd.n[i], hover[i], 1e-9);
+  }
   CHECK(flatrate_controller_reset(ctl) == FLATRATE_OK);
   CHECK_ERROR(flatrate_controller_reset(NULL), FLATRATE_INVALID_ARGUMENT, "NULL");
   CHECK(flatrate_controller_destroy(ctl) == FLATRATE_OK);

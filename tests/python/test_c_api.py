@@ -249,6 +249,21 @@ def test_allocation_failures_and_bad_input():
     np.testing.assert_allclose(v.allocate([0, 0, 0, G]).n, v.hover_speeds, rtol=1e-12)
 
 
+def test_lumped_parameters_scale_the_speeds():
+    v = flatrate.Vehicle.firefly()
+    hover = v.hover_speeds
+    v.set_lumped_parameters(3 * v.lumped_k)  # eq (18): n^2 scales with 1 / k_T
+    np.testing.assert_allclose(v.allocate([0, 0, 0, G]).n, hover / math.sqrt(3), rtol=1e-12)
+    c = flatrate.Controller(v)  # a new controller starts on the geometry
+    np.testing.assert_allclose(c.step({}, {}, 1e-3).n, hover, rtol=1e-12)
+    c.set_lumped_parameters(0.5 * v.lumped_k)
+    np.testing.assert_allclose(c.step({}, {}, 1e-3).n, hover * math.sqrt(2), rtol=1e-12)
+    with pytest.raises(flatrate.FlatrateError, match="positive"):
+        c.set_lumped_parameters([1, 1, 0, 1])
+    v.set_lumped_parameters(None)
+    np.testing.assert_allclose(v.allocate([0, 0, 0, G]).n, hover, rtol=1e-12)
+
+
 def test_urdf_firefly_is_the_builtin_firefly_and_quadrotor_hovers():
     ff = flatrate.Vehicle.firefly()
     u = flatrate.Vehicle.from_urdf(MODELS / "firefly.urdf")
