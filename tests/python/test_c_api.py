@@ -382,3 +382,13 @@ def test_one_trajectory_sampled_from_several_threads_gives_the_serial_result():
         parallel = list(pool.map(tr.sample_times, chunks))
     for a, b in zip(serial, parallel):
         assert np.array_equal(a, b)
+
+
+def test_sampling_outside_the_trajectory_clamps_the_time():
+    tr = flatrate.Trajectory.plan(SQUARE, vmax=2.0, amax=2.5)
+    T = tr.total_time
+    rows = tr.sample_times([-1.0, 0.0, T, T + 5.0])
+    assert rows[0, 0] == -1.0 and rows[3, 0] == T + 5.0  # t is reported as asked
+    np.testing.assert_array_equal(rows[0, 1:], rows[1, 1:])
+    np.testing.assert_allclose(rows[3, 1:], rows[2, 1:], atol=1e-9)  # round-off of the local time at T
+    np.testing.assert_allclose(rows[3, 1:4], SQUARE[-1], atol=1e-9)
