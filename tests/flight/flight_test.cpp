@@ -69,12 +69,13 @@ TEST(Flight, DiagonalHeightError) {
   EXPECT_GT(m.max_tilt, 0.1);     // the attitude really changes (> 5.7 deg)
   EXPECT_LE(m.max_speed, 2.0 + 1e-3);  // planner limits of the flight
   EXPECT_GT(m.max_speed, 1.0);
-  // no bound in the issue: measured 1.27 cm RMS / 2.14 cm max (seed 1), margin ~1.5x
+  // no bound in the issue: measured 1.14 cm RMS / 2.06 cm max (seed 1), margin ~1.7x
   EXPECT_LE(m.rms_position_error, 0.02);
   EXPECT_LE(m.max_position_error, 0.035);
 }
 
-// Fig. 7/8: the 1.5 m square, minimum snap. No bound in the issue: measured 1.37 cm RMS.
+// Fig. 7/8: the 1.5 m square, minimum snap. No bound in the issue: measured 1.20 cm RMS,
+// 2.06 cm max (seed 1).
 TEST(Flight, SquareSnap) {
   const fp::FlightMetrics m = fly_ok(config("square-snap"));
   EXPECT_FALSE(m.crashed) << m.crash_reason;
@@ -99,7 +100,7 @@ TEST(Flight, RotorFailure) {
 }
 
 // 2 s without pose during the diagonal flight: the EKF integrates the IMU alone. No bound in
-// the issue: measured 1.44 cm RMS; no crash and the error stays within a few cm.
+// the issue: measured 1.29 cm RMS, 2.06 cm max (seed 1); no crash, the error within a few cm.
 TEST(Flight, PoseDropout) {
   const fp::FlightMetrics m = fly_ok(config("dropout"));
   EXPECT_FALSE(m.crashed) << m.crash_reason;
@@ -117,7 +118,8 @@ TEST(Flight, Se3BaselineHovers) {
 }
 
 // Issue 6 target "on every scenario inversion RMS <= 0.7x SE(3)" is missed on the slow
-// scenarios (docs/flight.md explains why); kept disabled so the miss stays visible.
+// scenarios (square-snap: 0.85 at seed 1; docs/flight.md explains why); kept disabled so the
+// miss stays visible.
 TEST(Flight, DISABLED_InversionBeatsSe3ByThirtyPercentOnSquare) {
   const fp::FlightMetrics inv = fly_ok(config("square-snap"));
   const fp::FlightMetrics se3 = fly_ok(config("square-snap", fp::ControllerType::kSe3));
@@ -234,7 +236,7 @@ TEST(Flight, UserWaypoints) {
 
 // Without sensor noise the tracking error is what the controller's structure leaves: here the
 // inversion controller's feed-forward of jerk (and its rate-level command) must beat the SE(3)
-// baseline by the issue's 0.7x on the square (measured about 0.3x).
+// baseline by the issue's 0.7x on the square (measured 0.19x).
 TEST(Flight, InversionBeatsSe3WithoutNoise) {
   fp::FlightConfig cfg = config("square-snap");
   cfg.noise = false;
