@@ -1,3 +1,29 @@
 # Closed-loop flight tests (issue 6): the runner flies the paper's experiments on the Simbody
 # plant. flight.hpp includes no Simbody header, so no SIMBODY flag is needed.
 flatrate_add_gtest(flight_test SOURCES flight_test.cpp LIBS flatrate::plant)
+
+# The command line: a short flight prints the issue's JSON keys; bad input exits 2 with one
+# clear line on stderr, never a crash.
+if(TARGET flatrate-fly)
+  set(_urdf ${PROJECT_SOURCE_DIR}/examples/models/firefly.urdf)
+  function(flight_cli_test name rc regex)
+    add_test(NAME ${name} COMMAND ${CMAKE_COMMAND} -DFLY=$<TARGET_FILE:flatrate-fly>
+      "-DARGS=${ARGN}" -DEXPECT_RC=${rc} "-DEXPECT_REGEX=${regex}"
+      -P ${CMAKE_CURRENT_SOURCE_DIR}/run_fly_cli.cmake)
+    set_tests_properties(${name} PROPERTIES LABELS unit TIMEOUT 60)
+  endfunction()
+  flight_cli_test(flight_cli_hover 0
+    "\"rms_position_error\": [0-9.e-]+, \"max_position_error\".*\"rms_position_error_xyz\": \\[.*\"crashed\": false"
+    --urdf ${_urdf} --scenario hover --duration 2 --seed 3)
+  flight_cli_test(flight_cli_rotor_failure 0 "\"altitude_loss\".*\"lateral_deviation\".*\"recovery_time\""
+    --urdf ${_urdf} --scenario rotor-failure --duration 3)
+  flight_cli_test(flight_cli_missing_urdf 2 "flatrate-fly: .*/nonexistent/x.urdf"
+    --urdf /nonexistent/x.urdf --scenario hover)
+  flight_cli_test(flight_cli_unknown_scenario 2 "flatrate-fly: unknown scenario 'barrel-roll'"
+    --urdf ${_urdf} --scenario barrel-roll)
+  flight_cli_test(flight_cli_unknown_controller 2 "flatrate-fly: unknown controller 'pid'"
+    --urdf ${_urdf} --scenario hover --controller pid)
+  flight_cli_test(flight_cli_bad_duration 2 "flatrate-fly: bad duration '-3'"
+    --urdf ${_urdf} --scenario hover --duration -3)
+  flight_cli_test(flight_cli_no_urdf 2 "flatrate-fly: --urdf is required" --scenario hover)
+endif()

@@ -61,6 +61,17 @@ TEST(Flight, HoverWithoutNoise) {
   EXPECT_LE(m.rms_position_error, 0.005);
 }
 
+// The noise-free hover has nothing to reject (its error is round-off), so hold a moving
+// flight to the same 0.5 cm as well: the diagonal without noise (measured 0.14 cm).
+TEST(Flight, DiagonalWithoutNoise) {
+  fp::FlightConfig cfg = config("diagonal");
+  cfg.noise = false;
+  const fp::FlightMetrics m = fly_ok(cfg);
+  EXPECT_FALSE(m.crashed) << m.crash_reason;
+  EXPECT_GT(m.max_tilt, 0.1);
+  EXPECT_LE(m.rms_position_error, 0.005);
+}
+
 // Fig. 6: the 3 m diagonal flight; the height error stays within 2 cm while the attitude changes.
 TEST(Flight, DiagonalHeightError) {
   const fp::FlightMetrics m = fly_ok(config("diagonal"));
