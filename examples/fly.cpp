@@ -3,10 +3,11 @@
 //
 //   flatrate-fly --urdf FILE --scenario NAME [--seed S] [--noise paper|none] [--wind SPEED]
 //                [--duration S] [--controller inversion|se3|cascade] [--out DIR]
-//                [--waypoints FILE] [--gain NAME=VALUE ...] [--truth-state]
+//                [--waypoints FILE] [--gain NAME=VALUE ...] [--truth-state] [--truth-inertial]
 //
 // --gain overrides one field of flatrate::plant::FlightGains (for tuning, see docs/flight.md);
-// --truth-state feeds the controller the true state instead of the EKF's (debugging only).
+// --truth-state feeds the controller the true state instead of the EKF's, --truth-inertial only
+// the true acceleration and body rates (debugging only).
 // --out DIR writes DIR/<scenario>_<controller>.csv (the flight log). Errors: exit 2 with one
 // line on stderr.
 #include <cerrno>
@@ -37,7 +38,7 @@ bool parse_double(const char* s, double* out) {
 const char* kUsage =
     "usage: flatrate-fly --urdf FILE --scenario NAME [--seed S] [--noise paper|none] [--wind SPEED] "
     "[--duration S] [--controller inversion|se3|cascade] [--out DIR] [--waypoints FILE] [--gain NAME=VALUE] "
-    "[--truth-state]";
+    "[--truth-state] [--truth-inertial]";
 
 }  // namespace
 
@@ -57,6 +58,10 @@ int main(int argc, char** argv) {
     }
     if (a == "--truth-state") {
       cfg.use_truth_state = true;
+      continue;
+    }
+    if (a == "--truth-inertial") {
+      cfg.use_truth_inertial = true;
       continue;
     }
     if (i + 1 >= argc) return fail("option " + a + " needs a value (" + kUsage + ")");

@@ -491,6 +491,10 @@ Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metr
       state.q_WB = est.q_WB;
       state.a_W = est.a_W;
       state.w_B = est.w_B;
+      if (cfg.use_truth_inertial) {
+        state.a_W = tr.a_W;
+        state.w_B = tr.w_B;
+      }
     }
 
     // reference (held at the ends)

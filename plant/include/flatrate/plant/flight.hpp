@@ -58,6 +58,9 @@ struct FlightConfig {
   std::string log_path;    ///< CSV log file; empty: no log
   int log_decimation = 10; ///< log every n-th tick (10: 100 Hz)
   bool use_truth_state = false;  ///< debugging only: feed the controller the true state
+  /// Debugging only: the true acceleration a_W and rates w_B, the rest from the EKF
+  /// (separates the accelerometer/gyro noise path from the pose noise path, docs/flight.md).
+  bool use_truth_inertial = false;
   double pose_latency = 0.0;     ///< delay of the pose measurements [s]
 };
 
