@@ -12,6 +12,7 @@ endfunction()
 # --- trajectory (issue 3) ---
 flatrate_add_example(plan plan.cpp)
 # --- controller, allocation, URDF (issue 4) ---
+flatrate_add_example(vehicle vehicle.cpp flatrate::urdf)
 # --- plant (issue 5) ---
 # --- flight (issue 6) ---
 if(TARGET flatrate::plant)

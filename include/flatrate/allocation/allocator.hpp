@@ -1,0 +1,533 @@
+// flatrate — control allocation: rotor speeds from u_i = [w_dot; T] (paper eq 17,
+// DESIGN.md 4.3; derivation and saturation strategy in docs/control.md).
+//
+//   n^2 = A^+ K^-1 I u_i   (eq 17)  ==  B^+ u_i with B = diag(k) A, the effectiveness
+//
+// The pseudo-inverse is computed once per configuration (geometry, lumped parameters,
+// failure mask) by SVD, with a rank and condition check; allocate() is a matrix-vector
+// product and a square root per rotor when it fits; the saturation path solves at most
+// seven tiny LPs on the stack. No heap, no transcendental call on either path.
+//
+// Failures: set_failure_mask() removes any subset of rotors and recomputes. When the
+// remaining rotors cannot control all four axes (rank, or condition above
+// max_condition) axes are dropped in priority order, yaw first, then one of roll/pitch,
+// then both; thrust is never dropped while any rotor can lift. Dropped axes are reported.
+//
+// Saturation: every n^2 stays in [n_min^2, n_max^2] (never negative). When B^+ u_i leaves
+// that box, the whole box is searched (the null space of the kept axes too), by small
+// linear programs in priority order: roll/pitch first (scaled together, direction kept,
+// only when no thrust and no yaw can give them), then thrust (moved as little as needed:
+// at full thrust it is lowered), then yaw (the nearest feasible value: yaw gives first).
+// The achieved u_i and the saturated axes are reported. docs/allocation.md.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/SVD>
+#include <algorithm>
+#include <cstdint>
+#include <limits>
+
+#include "flatrate/allocation/allocation_matrix.hpp"
+#include "flatrate/allocation/rotor_geometry.hpp"
+#include "flatrate/control/math.hpp"
+#include "flatrate/control/types.hpp"
+#include "flatrate/status.hpp"
+
+namespace flatrate {
+
+/// Bits naming the axes of u_i in `saturated` and `dropped`.
+enum AxisBit : std::uint32_t {
+  kAxisRoll = 1u << 0,    ///< w_dot_x
+  kAxisPitch = 1u << 1,   ///< w_dot_y
+  kAxisYaw = 1u << 2,     ///< w_dot_z
+  kAxisThrust = 1u << 3,  ///< T
+  kAxesAll = 15u,
+};
+
+/// Options of the allocator.
+template <class Scalar = double>
+struct AllocatorOptions {
+  /// Largest accepted condition number of the (dimensionless) allocation matrix of the
+  /// axes kept; above it axes are dropped instead of amplified into huge gains.
+  Scalar max_condition = Scalar(50);
+};
+
+/// Result of one allocation. `n` has one entry per rotor of the geometry [rad/s]; failed
+/// rotors get 0.
+template <class Scalar = double, int Rotors = Eigen::Dynamic>
+struct AllocationResult {
+  static constexpr int kCapacity = Rotors == Eigen::Dynamic ? kMaxRotors : Rotors;
+  using Speeds = Eigen::Matrix<Scalar, Rotors, 1, Eigen::ColMajor, kCapacity, 1>;
+  Speeds n;                                   ///< rotor speed commands [rad/s]
+  VirtualInput<Scalar> achieved = VirtualInput<Scalar>::Zero();  ///< u_i the speeds produce (model)
+  std::uint32_t saturated = 0;                ///< AxisBit: axes reduced by saturation
+  std::uint32_t dropped = 0;                  ///< AxisBit: axes without authority (failures)
+  Status status = Status::kOk;  ///< kOk; kLimited (saturated/dropped); kInvalidArgument (non-finite
+                                ///< u_i, treated as 0); kNotAvailable (not configured); kInfeasible
+};
+
+/// The allocator of eq (17). Rotors is the number of rotors when fixed at compile time
+/// (faster), or Eigen::Dynamic (default) for up to kMaxRotors at run time.
+template <class Scalar = double, int Rotors = Eigen::Dynamic>
+class Allocator {
+ public:
+  static constexpr int kCapacity = Rotors == Eigen::Dynamic ? kMaxRotors : Rotors;
+  using Vector4 = Eigen::Matrix<Scalar, 4, 1>;
+  using Matrix = Eigen::Matrix<Scalar, 4, Rotors, Eigen::ColMajor, 4, kCapacity>;
+  using Inverse = Eigen::Matrix<Scalar, Rotors, 4, Eigen::ColMajor, kCapacity, 4>;
+  using Result = AllocationResult<Scalar, Rotors>;
+  using Options = AllocatorOptions<Scalar>;
+
+  Allocator() = default;
+
+  /// Configure from a geometry (validated), running on the geometry's own parameters
+  /// (B = diag(J^-1, 1/m) W, exact for any inertia). kInfeasible when no rotor set of
+  /// the geometry can even control thrust; kInvalidArgument for a bad geometry or a
+  /// rotor count that differs from a fixed Rotors.
+  Error set_geometry(const RotorGeometry<Scalar>& g, const Options& options = Options()) {
+    Error e = validate(g);
+    if (!e.ok()) return e;
+    if (Rotors != Eigen::Dynamic && g.num_rotors != Rotors)
+      return make_error(Status::kInvalidArgument, "allocator built for %d rotors, geometry has %d", Rotors,
+                        g.num_rotors);
+    if (!(options.max_condition > Scalar(1) && math::finite(options.max_condition)))
+      return make_error(Status::kInvalidArgument, "allocator: max_condition must be finite and > 1");
+    options_ = options;
+    num_ = g.num_rotors;
+    A_ = allocation_matrix(g);
+    B_geometry_ = control_effectiveness(g);
+    k_geometry_ = lumped_parameters(g);
+    for (int i = 0; i < num_; ++i) {
+      lo_nominal_(i) = g.rotor(i).n_min * g.rotor(i).n_min;
+      hi_nominal_(i) = g.rotor(i).n_max * g.rotor(i).n_max;
+    }
+    use_lumped_ = false;
+    k_ = k_geometry_;
+    failed_ = 0;
+    configured_ = true;
+    return recompute();
+  }
+
+  /// Run on lumped parameters k = [k_wx, k_wy, k_wz, k_T] (eq 18), e.g. estimated in
+  /// flight: B = diag(k) A, inertia taken as diagonal as in the paper. Each k > 0.
+  Error set_lumped_parameters(const Vector4& k) {
+    if (!configured_) return make_error(Status::kNotAvailable, "allocator: set a geometry first");
+    if (!detail::all_finite(k) || (k.array() <= Scalar(0)).any())
+      return make_error(Status::kInvalidArgument, "allocator: lumped parameters must be positive and finite");
+    k_ = k;
+    use_lumped_ = true;
+    return recompute();
+  }
+
+  /// Back to the geometry's own parameters.
+  Error use_geometry_parameters() {
+    if (!configured_) return make_error(Status::kNotAvailable, "allocator: set a geometry first");
+    use_lumped_ = false;
+    k_ = k_geometry_;
+    return recompute();
+  }
+
+  /// Mark rotors as failed: bit i set = rotor i+1 removed (any subset). Recomputes the
+  /// pseudo-inverse and the dropped axes. kLimited when axes had to be dropped,
+  /// kInfeasible when not even thrust is left.
+  Error set_failure_mask(std::uint32_t failed) {
+    if (!configured_) return make_error(Status::kNotAvailable, "allocator: set a geometry first");
+    failed_ = failed & ((num_ >= 32 ? 0u : (1u << num_)) - 1u);
+    return recompute();
+  }
+
+  bool configured() const { return configured_; }
+  int num_rotors() const { return num_; }
+  std::uint32_t failure_mask() const { return failed_; }
+  std::uint32_t dropped_axes() const { return dropped_; }
+  /// The lumped parameters in use (eq 18).
+  const Vector4& lumped() const { return k_; }
+  /// The effectiveness in use: u_i = effectiveness() n^2 (failed rotors' columns zero).
+  const Matrix& effectiveness() const { return B_; }
+  /// The pseudo-inverse in use: n^2 = pseudo_inverse() u_i before saturation.
+  const Inverse& pseudo_inverse() const { return P_; }
+  /// Condition number of the dimensionless matrix of the axes kept.
+  Scalar condition() const { return condition_; }
+
+  /// Rotor speeds for u_i = [w_dot [rad/s^2]; T [m/s^2]]. No heap, no transcendental call.
+  Result allocate(const Vector4& u_in) const {
+    Result res;
+    res.n.setZero(num_);
+    if (!configured_) {
+      res.status = Status::kNotAvailable;
+      res.dropped = kAxesAll;
+      return res;
+    }
+    Vector4 u = u_in;
+    bool bad_input = false;
+    for (int a = 0; a < 4; ++a)
+      if (!math::finite(u(a))) {
+        u(a) = Scalar(0);
+        bad_input = true;
+      }
+    Scalar n2[kCapacity];
+    bool fits = true;
+    for (int i = 0; i < num_; ++i) {  // n^2 = B^+ u_i (eq 17)
+      n2[i] = P_(i, 0) * u(0) + P_(i, 1) * u(1) + P_(i, 2) * u(2) + P_(i, 3) * u(3);
+      fits = fits && n2[i] >= lo_(i) && n2[i] <= hi_(i);
+    }
+    std::uint32_t saturated = 0;
+    if (!fits && !infeasible_) saturated = desaturate(u, n2);
+    if (!fits && infeasible_)
+      for (int i = 0; i < num_; ++i) n2[i] = Scalar(0);
+    for (int i = 0; i < num_; ++i) res.n(i) = math::safe_sqrt(n2[i]);
+    // achieved u_i = B n^2 (eq 18 with the parameters in use). Unsaturated with all four
+    // axes kept, B B^+ = I (full row rank), so it is u_i itself up to round-off.
+    if (fits && dropped_ == 0u) {
+      res.achieved = u;
+    } else {
+      Vector4 achieved = Vector4::Zero();
+      for (int i = 0; i < num_; ++i) achieved += B_.col(i) * n2[i];
+      res.achieved = achieved;
+    }
+    res.saturated = saturated;
+    res.dropped = dropped_;
+    if (bad_input)
+      res.status = Status::kInvalidArgument;
+    else if (infeasible_)
+      res.status = Status::kInfeasible;
+    else
+      res.status = (saturated | dropped_) != 0u ? Status::kLimited : Status::kOk;
+    return res;
+  }
+
+ private:
+  using Speeds = Eigen::Matrix<Scalar, Rotors, 1, Eigen::ColMajor, kCapacity, 1>;
+
+  // --- the slow path: prioritized allocation by small linear programs -------------------
+  //
+  // When B^+ u_i leaves the box [lo, hi], the null space of the kept axes is used as well:
+  // every stage is a linear program over n^2 in the box (lp_solve below), in priority order
+  //   1. roll/pitch: the largest alpha in [0, 1] such that alpha (u_roll, u_pitch) is
+  //      produced exactly (direction kept), thrust and yaw free;
+  //   2. thrust: the demanded T when feasible with those roll/pitch, else the nearest
+  //      feasible T (the largest or the smallest one: "as little as needed");
+  //   3. yaw: the demanded yaw when feasible with roll/pitch/thrust fixed, else the nearest
+  //      feasible yaw; then a feasible n^2 producing exactly these four values.
+  // Rows are the dimensionless An = diag(k)^-1 B scaled to max |entry| 1, n^2 scaled by the
+  // largest n_max^2, so tolerances are relative. docs/allocation.md.
+
+  static constexpr int kLpCols = kCapacity + 1;  // rotors + alpha
+  static constexpr int kLpAll = kLpCols + 4;     // + artificials
+
+  struct Lp {
+    int k = 0;  // equality rows
+    int n = 0;  // structural variables
+    Scalar E[4][kLpCols];
+    Scalar f[4];
+    Scalar lo[kLpCols], hi[kLpCols], c[kLpCols];
+    Scalar x[kLpAll];
+  };
+
+  static Scalar lp_tol() { return Scalar(1000) * std::numeric_limits<Scalar>::epsilon(); }
+
+  // Bounded-variable primal simplex on a dense tableau, two phases, Bland's rule (no
+  // cycling): maximize c.x subject to E x = f, lo <= x <= hi. False when infeasible (phase 1
+  // residual above tolerance) or after the iteration cap. No heap, no library call.
+  static bool lp_solve(Lp* lp) {
+    const int k = lp->k, n = lp->n, N = n + k;
+    Scalar T[4][kLpAll];
+    Scalar l[kLpAll], u[kLpAll], c[kLpAll];
+    int basis[4];
+    const Scalar big = std::numeric_limits<Scalar>::max();
+    const Scalar eps = Scalar(100) * std::numeric_limits<Scalar>::epsilon();
+    for (int j = 0; j < n; ++j) {
+      l[j] = lp->lo[j];
+      u[j] = lp->hi[j];
+      lp->x[j] = l[j];
+    }
+    Scalar fscale = Scalar(1);
+    for (int i = 0; i < k; ++i) {
+      Scalar r = lp->f[i];
+      for (int j = 0; j < n; ++j) r -= lp->E[i][j] * l[j];
+      const Scalar s = r >= Scalar(0) ? Scalar(1) : Scalar(-1);
+      for (int j = 0; j < n; ++j) T[i][j] = s * lp->E[i][j];
+      for (int a = 0; a < k; ++a) T[i][n + a] = a == i ? Scalar(1) : Scalar(0);
+      l[n + i] = Scalar(0);
+      u[n + i] = big;
+      lp->x[n + i] = s * r;
+      basis[i] = n + i;
+      fscale = std::max(fscale, s * r);
+    }
+    auto run = [&]() -> bool {
+      for (int iter = 0; iter < 50 * (N + 1); ++iter) {
+        int enter = -1;
+        Scalar dir = Scalar(0);
+        for (int j = 0; j < N && enter < 0; ++j) {
+          bool basic = false;
+          for (int i = 0; i < k; ++i) basic = basic || basis[i] == j;
+          if (basic || !(u[j] > l[j])) continue;
+          Scalar d = c[j];
+          for (int i = 0; i < k; ++i) d -= c[basis[i]] * T[i][j];
+          if (d > eps && lp->x[j] < u[j]) {
+            enter = j;
+            dir = Scalar(1);
+          } else if (d < -eps && lp->x[j] > l[j]) {
+            enter = j;
+            dir = Scalar(-1);
+          }
+        }
+        if (enter < 0) return true;  // optimal
+        Scalar t = u[enter] - l[enter];
+        int leave = -1;
+        bool leave_upper = false;
+        for (int i = 0; i < k; ++i) {
+          const Scalar a = dir * T[i][enter];
+          const int b = basis[i];
+          Scalar lim = big;
+          if (a > eps)
+            lim = (lp->x[b] - l[b]) / a;
+          else if (a < -eps && u[b] < big)
+            lim = (u[b] - lp->x[b]) / -a;
+          else
+            continue;
+          if (lim < Scalar(0)) lim = Scalar(0);
+          if (lim < t || (lim == t && leave >= 0 && b < basis[leave])) {
+            t = lim;
+            leave = i;
+            leave_upper = a < Scalar(0);
+          }
+        }
+        if (!(t < big)) return false;  // unbounded: cannot happen in a box
+        lp->x[enter] += dir * t;
+        for (int i = 0; i < k; ++i) lp->x[basis[i]] -= dir * t * T[i][enter];
+        if (leave < 0) {  // bound flip
+          lp->x[enter] = dir > Scalar(0) ? u[enter] : l[enter];
+          continue;
+        }
+        const int out = basis[leave];
+        lp->x[out] = leave_upper ? u[out] : l[out];
+        const Scalar pv = T[leave][enter];
+        for (int j = 0; j < N; ++j) T[leave][j] /= pv;
+        for (int i = 0; i < k; ++i) {
+          if (i == leave) continue;
+          const Scalar m = T[i][enter];
+          if (m != Scalar(0))
+            for (int j = 0; j < N; ++j) T[i][j] -= m * T[leave][j];
+        }
+        basis[leave] = enter;
+      }
+      return false;
+    };
+    // phase 1: drive the artificials to zero
+    for (int j = 0; j < N; ++j) c[j] = j < n ? Scalar(0) : Scalar(-1);
+    if (!run()) return false;
+    Scalar residual = Scalar(0);
+    for (int i = 0; i < k; ++i) residual += lp->x[n + i];
+    if (!(residual <= lp_tol() * fscale)) return false;
+    for (int i = 0; i < k; ++i) u[n + i] = Scalar(0);  // artificials stay at zero
+    // phase 2
+    for (int j = 0; j < N; ++j) c[j] = j < n ? lp->c[j] : Scalar(0);
+    if (!run()) return false;
+    for (int j = 0; j < n; ++j) lp->x[j] = math::clamp(lp->x[j], l[j], u[j]);
+    return true;
+  }
+
+  // An LP over the scaled n^2 with equality rows for the given axes and targets (u_i
+  // units), maximizing sense * (axis `objective` of B n^2) when objective >= 0. With
+  // alpha_targets, one more variable alpha in [0, 1] is maximized and the rows read
+  // B_a n^2 = alpha * target_a. Returns false when infeasible.
+  bool lp_stage(int rows, const int* axes, const Scalar* targets, bool alpha_rows, int objective, Scalar sense,
+                Lp* lp) const {
+    lp->k = rows;
+    lp->n = num_ + (alpha_rows ? 1 : 0);
+    for (int i = 0; i < num_; ++i) {
+      lp->lo[i] = lo_(i) / n2_scale_;
+      lp->hi[i] = hi_(i) / n2_scale_;
+      lp->c[i] = objective >= 0 ? sense * An_(objective, i) * n2_scale_ * row_scale_(objective) : Scalar(0);
+    }
+    for (int r = 0; r < rows; ++r) {
+      const int a = axes[r];
+      // row a of An x n2_scale, normalized to max |entry| 1; n^2 = n2_scale * x
+      for (int i = 0; i < num_; ++i) lp->E[r][i] = An_(a, i) * n2_scale_ * row_scale_(a);
+      const Scalar f = targets[r] / k_(a) * row_scale_(a);
+      if (alpha_rows) {
+        lp->E[r][num_] = -f;
+        lp->f[r] = Scalar(0);
+      } else {
+        lp->f[r] = f;
+      }
+    }
+    if (alpha_rows) {
+      lp->lo[num_] = Scalar(0);
+      lp->hi[num_] = Scalar(1);
+      lp->c[num_] = Scalar(1);
+    }
+    return lp_solve(lp);
+  }
+
+  // The value of axis a of u_i = B n^2 at the LP's point.
+  Scalar lp_value(const Lp& lp, int a) const {
+    Scalar v = Scalar(0);
+    for (int i = 0; i < num_; ++i) v += B_(a, i) * lp.x[i] * n2_scale_;
+    return v;
+  }
+
+  // Nearest feasible value of axis `a` to `want`, with the rows already fixed. Leaves a
+  // feasible point for the result in *lp. False when not even the fixed rows are feasible.
+  bool nearest(int rows, int* axes, Scalar* targets, int a, Scalar want, Scalar* got, Lp* lp) const {
+    axes[rows] = a;
+    targets[rows] = want;
+    if (lp_stage(rows + 1, axes, targets, false, -1, Scalar(1), lp)) {
+      *got = want;
+      return true;
+    }
+    if (!lp_stage(rows, axes, targets, false, a, Scalar(1), lp)) return false;
+    Scalar v = lp_value(*lp, a);
+    if (!(v < want)) {
+      if (!lp_stage(rows, axes, targets, false, a, Scalar(-1), lp)) return false;
+      v = lp_value(*lp, a);
+      if (!(v > want)) v = want;  // inside [min, max] after all (round-off at the edge)
+    }
+    *got = v;
+    targets[rows] = v;
+    return true;
+  }
+
+  // The slow path (see above). Writes n2, returns the saturated axes.
+  std::uint32_t desaturate(const Vector4& u, Scalar* n2) const {
+    const std::uint32_t keep = kAxesAll & ~dropped_;
+    int axes[4];
+    Scalar targets[4];
+    int rows = 0;
+    for (int a = 0; a < 2; ++a)
+      if ((keep >> a) & 1u) {
+        axes[rows] = a;
+        targets[rows++] = u(a);
+      }
+    Lp lp;
+    std::uint32_t saturated = 0;
+    bool ok = true;
+    // 1. roll/pitch, direction kept
+    Scalar alpha = Scalar(1);
+    bool rp_demand = false;
+    for (int r = 0; r < rows; ++r) rp_demand = rp_demand || targets[r] != Scalar(0);
+    if (rp_demand) {
+      ok = lp_stage(rows, axes, targets, true, -1, Scalar(1), &lp);
+      alpha = ok ? lp.x[num_] : Scalar(0);
+      if (alpha >= Scalar(1) - lp_tol()) alpha = Scalar(1);
+      if (alpha < Scalar(1)) {
+        for (int r = 0; r < rows; ++r) {
+          if (targets[r] != Scalar(0)) saturated |= 1u << axes[r];
+          targets[r] *= alpha;
+        }
+      }
+    }
+    // 2. thrust, 3. yaw, then a point producing exactly what was decided
+    Scalar T = u(3), y = u(2);
+    ok = ok && nearest(rows, axes, targets, 3, u(3), &T, &lp);
+    if (ok && T != u(3)) saturated |= kAxisThrust;
+    if (ok) ++rows;
+    if (ok && (keep & kAxisYaw)) {
+      ok = nearest(rows, axes, targets, 2, u(2), &y, &lp);
+      if (ok && y != u(2)) saturated |= kAxisYaw;
+      if (ok) ++rows;
+    }
+    if (ok) {
+      Lp exact;
+      if (lp_stage(rows, axes, targets, false, -1, Scalar(1), &exact)) lp = exact;
+    }
+    if (ok) {
+      for (int i = 0; i < num_; ++i) n2[i] = math::clamp(lp.x[i] * n2_scale_, lo_(i), hi_(i));
+      return saturated;
+    }
+    // Not expected (the box always holds a point): clamp the pseudo-inverse solution.
+    for (int i = 0; i < num_; ++i) {
+      Scalar v = Scalar(0);
+      for (int a = 0; a < 4; ++a) v += P_(i, a) * u(a);
+      n2[i] = math::clamp(v, lo_(i), hi_(i));
+    }
+    return kAxesAll & keep;
+  }
+
+  // Pseudo-inverse, rank/condition check and axis dropping for the current k and mask.
+  Error recompute() {
+    using Dyn = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kMaxRotors, 4>;
+    // The matrix u_i = B n^2 in use, and its dimensionless form An = diag(k)^-1 B whose
+    // singular values decide the rank (rows of the same scale, entries O(1)).
+    Matrix B(4, num_);
+    if (use_lumped_)
+      B = k_.asDiagonal() * A_;
+    else
+      B = B_geometry_;
+    for (int i = 0; i < num_; ++i) {
+      const bool failed = (failed_ >> i) & 1u;
+      if (failed) B.col(i).setZero();
+      lo_(i) = failed ? Scalar(0) : lo_nominal_(i);
+      hi_(i) = failed ? Scalar(0) : hi_nominal_(i);
+    }
+    const Matrix An = k_.cwiseInverse().asDiagonal() * B;
+    An_ = An;
+    n2_scale_ = Scalar(0);
+    for (int i = 0; i < num_; ++i) n2_scale_ = std::max(n2_scale_, hi_(i));
+    if (!(n2_scale_ > Scalar(0))) n2_scale_ = Scalar(1);
+    for (int a = 0; a < 4; ++a) {
+      const Scalar m = An.row(a).cwiseAbs().maxCoeff() * n2_scale_;
+      row_scale_(a) = m > Scalar(0) ? Scalar(1) / m : Scalar(1);
+    }
+    // Candidate axis sets in priority order (rows of u_i kept).
+    static constexpr std::uint32_t kCandidates[5] = {kAxesAll, kAxisRoll | kAxisPitch | kAxisThrust,
+                                                     kAxisRoll | kAxisThrust, kAxisPitch | kAxisThrust,
+                                                     kAxisThrust};
+    B_ = B;
+    P_.setZero(num_, 4);
+    infeasible_ = true;
+    dropped_ = kAxesAll;
+    condition_ = std::numeric_limits<Scalar>::infinity();
+    for (std::uint32_t keep : kCandidates) {
+      int rows[4];
+      int m = 0;
+      for (int a = 0; a < 4; ++a)
+        if ((keep >> a) & 1u) rows[m++] = a;
+      Dyn At(num_, m);  // transpose of the kept rows: num_ x m
+      for (int c = 0; c < m; ++c) At.col(c) = An.row(rows[c]).transpose();
+      Eigen::JacobiSVD<Dyn> svd(At, Eigen::ComputeThinU | Eigen::ComputeThinV);
+      const auto& sv = svd.singularValues();
+      const Scalar s_max = sv(0), s_min = sv(m - 1);
+      if (!(s_max > Scalar(1e-9)) || !(s_min * options_.max_condition >= s_max)) continue;
+      // (An_kept)^+ = (At^+)^T = U S^-1 V^T
+      Dyn pinv = svd.matrixU() * sv.cwiseInverse().asDiagonal() * svd.matrixV().transpose();  // num_ x m
+      for (int c = 0; c < m; ++c) P_.col(rows[c]) = pinv.col(c) / k_(rows[c]);
+      dropped_ = kAxesAll & ~keep;
+      condition_ = s_max / s_min;
+      infeasible_ = false;
+      break;
+    }
+    if (infeasible_)
+      return make_error(Status::kInfeasible, "allocator: the remaining rotors cannot produce thrust");
+    if (dropped_ != 0u)
+      return make_error(Status::kLimited, "allocator: axes dropped (mask 0x%x) after rotor failure (mask 0x%x)",
+                        dropped_, failed_);
+    return ok_error();
+  }
+
+  Options options_;
+  int num_ = 0;
+  bool configured_ = false;
+  bool use_lumped_ = false;
+  bool infeasible_ = false;
+  std::uint32_t failed_ = 0;
+  std::uint32_t dropped_ = kAxesAll;
+  Matrix A_;           // eq (15), dimensionless
+  Matrix B_geometry_;  // diag(J^-1, 1/m) W
+  Matrix B_;           // in use (failed columns zero)
+  Inverse P_;          // B_^+ with dropped axes' columns zero
+  Vector4 k_geometry_ = Vector4::Zero();
+  Vector4 k_ = Vector4::Ones();
+  Speeds lo_nominal_ = Speeds::Zero(kCapacity), hi_nominal_ = Speeds::Zero(kCapacity);
+  Speeds lo_ = Speeds::Zero(kCapacity), hi_ = Speeds::Zero(kCapacity);
+  Scalar condition_ = Scalar(0);
+  Matrix An_;                                   // diag(k)^-1 B_, dimensionless
+  Vector4 row_scale_ = Vector4::Ones();         // 1 / max |An_ row| n2_scale_ (slow path)
+  Scalar n2_scale_ = Scalar(1);                 // largest n_max^2 (slow path)
+};
+
+using AllocatorD = Allocator<double>;
+using AllocatorF = Allocator<float>;
+
+}  // namespace flatrate

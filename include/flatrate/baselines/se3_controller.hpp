@@ -1,0 +1,156 @@
+// flatrate — COMPARISON CONTROLLER, not the library's controller: the geometric tracking
+// controller on SE(3) of T. Lee, M. Leok, N. H. McClamroch, "Geometric Tracking Control of a
+// Quadrotor UAV on SE(3)", CDC 2010, written from the paper for the benchmarks (bench/) and
+// the flight examples. It is held to the same rules as the library's controller (finite,
+// bounded output for any input; no heap) and ends in the same u_i = [w_dot; T] as the rate
+// loop, so that the same Allocator runs after it.
+//
+// In this library's z-up world (Lee et al. use z down) with the paper's symbols:
+//   F_d  = -k_x e_x - k_v e_v + g e_z + a_d              (desired force per unit mass)
+//   b3d  = F_d / |F_d|, b1d = [cos psi_d, sin psi_d, 0]
+//   b2d  = b3d x b1d / |b3d x b1d|, R_d = [b2d x b3d, b2d, b3d]
+//   f    = F_d . R e3                                   (Lee eq 15, per unit mass)
+//   e_R  = 1/2 vee(R_d' R - R' R_d), e_W = W - R' R_d W_d (Lee eq 10-11)
+//   M    = -k_R e_R - k_W e_W + W x J W - J (W^ R' R_d W_d - R' R_d W_d_dot)   (Lee eq 16)
+// The attitude gains are taken per unit inertia (M = J(-k_R e_R - k_W e_W) + ...), and the
+// output is w_dot = J^-1 M so that the allocator, which realizes the torque J w_dot, applies
+// M. W_d comes from the reference jerk through the flat map (the same as eq 5-6 with R_d),
+// W_d_dot is taken as zero: the comparison is of the control laws as usually flown.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/LU>
+
+#include "flatrate/control/math.hpp"
+#include "flatrate/control/types.hpp"
+#include "flatrate/status.hpp"
+
+namespace flatrate {
+namespace baselines {
+
+/// Gains of the SE(3) controller (Lee et al. 2010), per unit mass / unit inertia.
+template <class Scalar = double>
+struct Se3Gains {
+  Scalar k_x = Scalar(6);      ///< position [1/s^2]
+  Scalar k_v = Scalar(4.5);    ///< velocity [1/s]
+  Scalar k_R = Scalar(60);     ///< attitude [1/s^2]
+  Scalar k_W = Scalar(14);     ///< angular velocity [1/s]
+  Scalar thrust_min = Scalar(0.5);           ///< [m/s^2]
+  Scalar thrust_max = Scalar(4 * kGravity);  ///< [m/s^2]
+  Scalar w_dot_max = Scalar(200);            ///< per axis [rad/s^2]
+  Scalar gravity = Scalar(kGravity);
+};
+
+/// The geometric SE(3) tracking controller of Lee, Leok, McClamroch (2010).
+template <class Scalar = double>
+class Se3Controller {
+ public:
+  using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
+  using Matrix3 = Eigen::Matrix<Scalar, 3, 3>;
+  using Gains = Se3Gains<Scalar>;
+
+  Se3Controller() { set_inertia(Matrix3::Identity()); }
+
+  /// The vehicle's inertia about its CoM [kg m^2] (symmetric positive definite).
+  Error set_inertia(const Matrix3& J) {
+    if (!J.allFinite() || !(J.determinant() > Scalar(0)))
+      return make_error(Status::kInvalidArgument, "se3: inertia must be finite and positive definite");
+    J_ = J;
+    J_inv_ = J.inverse();
+    return ok_error();
+  }
+
+  /// Check and take gains (finite, positive, thrust range ordered).
+  Error set_gains(const Gains& g) {
+    const Scalar v[8] = {g.k_x, g.k_v, g.k_R, g.k_W, g.thrust_min, g.thrust_max, g.w_dot_max, g.gravity};
+    for (Scalar x : v)
+      if (!(math::finite(x) && x > Scalar(0))) return make_error(Status::kInvalidArgument, "se3: gains must be positive");
+    if (!(g.thrust_max > g.thrust_min)) return make_error(Status::kInvalidArgument, "se3: thrust range empty");
+    gains_ = g;
+    return ok_error();
+  }
+  const Gains& gains() const { return gains_; }
+
+  /// One step: u_i = [w_dot; T] for the allocator. dt is unused (the law is static).
+  VirtualCommand<Scalar> update(const FlatReference<Scalar>& ref, const VehicleState<Scalar>& state, Scalar /*dt*/) {
+    VirtualCommand<Scalar> out;
+    const Scalar g = gains_.gravity;
+    out.u_i << 0, 0, 0, g;
+    Matrix3 R;
+    const bool ref_ok = detail::all_finite(ref.p) && detail::all_finite(ref.v) && detail::all_finite(ref.a) &&
+                        detail::all_finite(ref.j) && math::finite(ref.yaw) && math::finite(ref.yaw_rate);
+    const bool state_ok = detail::all_finite(state.p_W) && detail::all_finite(state.v_W) && detail::all_finite(state.w_B);
+    const bool att_ok = detail::rotation_from_quaternion(state.q_WB, &R);
+    if (!(ref_ok && state_ok && att_ok)) {
+      out.status = Status::kInvalidArgument;
+      out.flags = (ref_ok ? 0u : kFlagNonFiniteReference) | (state_ok ? 0u : kFlagNonFiniteState) |
+                  (att_ok ? 0u : kFlagInvalidAttitude);
+      return out;
+    }
+    std::uint32_t flags = kFlagNone;
+    const Vector3 e_x = state.p_W - ref.p;
+    const Vector3 e_v = state.v_W - ref.v;
+    const Vector3 F = -gains_.k_x * e_x - gains_.k_v * e_v + g * Vector3::UnitZ() + ref.a;
+    using std::sqrt;
+    const Scalar F_norm = sqrt(F.squaredNorm());
+    Vector3 b3d = F_norm > Scalar(1e-6) ? Vector3(F / F_norm) : Vector3(Vector3::UnitZ());
+    const Vector3 b1d(math::cos(ref.yaw), math::sin(ref.yaw), Scalar(0));
+    Vector3 b2d = b3d.cross(b1d);
+    const Scalar b2_norm = sqrt(b2d.squaredNorm());
+    if (b2_norm > Scalar(1e-6)) {
+      b2d /= b2_norm;
+    } else {  // b3d along b1d: keep the current body y axis direction
+      b2d = b3d.cross(R.col(0).cross(b3d));
+      const Scalar n = sqrt(b2d.squaredNorm());
+      b2d = n > Scalar(1e-6) ? Vector3(b2d / n) : Vector3(Vector3::UnitY());
+    }
+    Matrix3 R_d;
+    R_d << b2d.cross(b3d), b2d, b3d;
+    // Thrust: F projected on the current b3 (Lee eq 15).
+    Scalar T = F.dot(R.col(2));
+    if (!(T >= gains_.thrust_min)) {
+      T = gains_.thrust_min;
+      flags |= kFlagThrustLimited;
+    } else if (T > gains_.thrust_max) {
+      T = gains_.thrust_max;
+      flags |= kFlagThrustLimited;
+    }
+    // Desired angular velocity from the reference jerk through the flat map (eq 5-6, 8 with R_d).
+    const Scalar inv_F = Scalar(1) / (F_norm > gains_.thrust_min ? F_norm : gains_.thrust_min);
+    const Vector3 W_d(-b2d.dot(ref.j) * inv_F, R_d.col(0).dot(ref.j) * inv_F, ref.yaw_rate * b3d.z());
+    // Lee eq 10-11, 16.
+    const Matrix3 X = R_d.transpose() * R;  // R_d' R
+    const Vector3 e_R = Scalar(0.5) * Vector3(X(2, 1) - X(1, 2), X(0, 2) - X(2, 0), X(1, 0) - X(0, 1));
+    const Vector3 W_d_B = X.transpose() * W_d;  // R' R_d W_d
+    const Vector3& W = state.w_B;
+    const Vector3 e_W = W - W_d_B;
+    Vector3 w_dot = -gains_.k_R * e_R - gains_.k_W * e_W + J_inv_ * W.cross(J_ * W) - W.cross(W_d_B);
+    const Scalar m = gains_.w_dot_max;
+    for (int i = 0; i < 3; ++i)
+      if (!(w_dot(i) <= m && w_dot(i) >= -m)) {
+        w_dot(i) = math::clamp(w_dot(i), -m, m);
+        flags |= kFlagRateLimited;
+      }
+    out.u_i << w_dot, T;
+    if (!detail::all_finite(out.u_i)) {
+      out.u_i << 0, 0, 0, g;
+      out.status = Status::kInvalidArgument;
+      out.flags = flags | kFlagNonFiniteOutput;
+      return out;
+    }
+    out.flags = flags;
+    out.status = flags == kFlagNone ? Status::kOk : Status::kLimited;
+    return out;
+  }
+
+ private:
+  Gains gains_;
+  Matrix3 J_ = Matrix3::Identity();
+  Matrix3 J_inv_ = Matrix3::Identity();
+};
+
+using Se3ControllerD = Se3Controller<double>;
+using Se3ControllerF = Se3Controller<float>;
+
+}  // namespace baselines
+}  // namespace flatrate

@@ -1,0 +1,84 @@
+// flatrate — the few elementary functions the control path uses, in one place.
+//
+// DESIGN.md section 3 promises exactly one transcendental call per control step (the
+// atan2 of the yaw error). Every transcendental function the control, allocation and
+// baseline code calls goes through this shim, so that a test build can count the calls:
+// define FLATRATE_TRANSCENDENTAL_HOOK() before including any flatrate header (the tests
+// increment a counter in it). sqrt is not counted: it is a single instruction on every
+// FPU the library targets. The tests also wrap the libm symbols at link time, so a call
+// that bypasses this shim is caught as well.
+#pragma once
+
+#include <cmath>
+
+#ifndef FLATRATE_TRANSCENDENTAL_HOOK
+/// Called once per transcendental function evaluation; empty unless a test defines it.
+#define FLATRATE_TRANSCENDENTAL_HOOK() ((void)0)
+#endif
+
+namespace flatrate {
+namespace math {
+
+/// Four-quadrant arctangent of y / x [rad], in (-pi, pi]; atan2(0, 0) = 0.
+template <class Scalar>
+inline Scalar atan2(Scalar y, Scalar x) {
+  FLATRATE_TRANSCENDENTAL_HOOK();
+  using std::atan2;
+  return atan2(y, x);
+}
+
+/// Sine [rad in]. Counted like every transcendental call.
+template <class Scalar>
+inline Scalar sin(Scalar x) {
+  FLATRATE_TRANSCENDENTAL_HOOK();
+  using std::sin;
+  return sin(x);
+}
+
+/// Cosine [rad in]. Counted like every transcendental call.
+template <class Scalar>
+inline Scalar cos(Scalar x) {
+  FLATRATE_TRANSCENDENTAL_HOOK();
+  using std::cos;
+  return cos(x);
+}
+
+/// Square root of max(x, 0): never NaN for a finite or +inf argument. Not counted.
+template <class Scalar>
+inline Scalar safe_sqrt(Scalar x) {
+  using std::sqrt;
+  return x > Scalar(0) ? sqrt(x) : Scalar(0);
+}
+
+/// x clamped to [lo, hi]; a NaN x gives lo (so a clamp is also a NaN guard).
+template <class Scalar>
+inline Scalar clamp(Scalar x, Scalar lo, Scalar hi) {
+  return x > lo ? (x < hi ? x : hi) : lo;
+}
+
+/// True when x is finite (not NaN, not +-inf), without a library call.
+template <class Scalar>
+inline bool finite(Scalar x) {
+  return (x - x) == Scalar(0);
+}
+
+constexpr double kPi = 3.14159265358979323846;
+
+/// Angle wrapped into [-pi, pi] by arithmetic only (no fmod, no floor). Valid for
+/// |x| < 1e15; larger or non-finite inputs give 0.
+template <class Scalar>
+inline Scalar wrap_angle(Scalar x) {
+  const Scalar two_pi = Scalar(2 * kPi);
+  const Scalar pi = Scalar(kPi);
+  if (!(x < Scalar(1e15) && x > Scalar(-1e15))) return Scalar(0);
+  if (x > pi || x < -pi) {
+    const long long turns = static_cast<long long>(x / two_pi);  // truncation toward zero
+    x -= static_cast<Scalar>(turns) * two_pi;
+    if (x > pi) x -= two_pi;
+    if (x < -pi) x += two_pi;
+  }
+  return x;
+}
+
+}  // namespace math
+}  // namespace flatrate

@@ -1,0 +1,241 @@
+// flatrate — the outer loop: direct rate control by dynamic inversion (paper Sec. III-A,
+// III-B, eq 5-14; DESIGN.md 4.2).
+//
+// Per world axis a state feedback on the errors of [p, v, a] gives the pseudo commands u_a
+// (acceleration) and u_j (jerk) (eq 9-11), plus the feed-forward a_ref, j_ref (eq 12). The
+// inversion turns them into the vehicle commands
+//   T   = z_B . (u_a + g e_z)                  (eq 13, as DESIGN.md writes it)
+//   w_x = -y_B . u_j / T,  w_y = x_B . u_j / T (eq 14)
+//   w_z = psi_dot z_W . z_B                     (eq 8)
+// with psi_dot from a P(I) yaw controller plus the reference yaw rate. The yaw error is the
+// one transcendental call of the whole control step (an atan2). Every input and every
+// division is guarded: the command is finite and bounded for any input.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+
+#include "flatrate/control/gain_design.hpp"
+#include "flatrate/control/math.hpp"
+#include "flatrate/control/types.hpp"
+#include "flatrate/status.hpp"
+
+namespace flatrate {
+
+/// Gains of the outer loop: per world axis (x, y, z) on the errors of [p, v, a] for each
+/// pseudo command (eq 11), and the yaw P(I) controller.
+template <class Scalar = double>
+struct PositionGains {
+  using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
+  Vector3 k_p_a = Vector3::Zero();  ///< u_a on position error [1/s^2]
+  Vector3 k_v_a = Vector3::Zero();  ///< u_a on velocity error [1/s]
+  Vector3 k_a_a = Vector3::Zero();  ///< u_a on acceleration error [1]; keep |k| < 1 (one-step loop)
+  Vector3 k_p_j = Vector3::Zero();  ///< u_j on position error [1/s^3]
+  Vector3 k_v_j = Vector3::Zero();  ///< u_j on velocity error [1/s^2]
+  Vector3 k_a_j = Vector3::Zero();  ///< u_j on acceleration error [1/s]
+  Scalar k_yaw = Scalar(0);         ///< yaw P gain [1/s]
+  Scalar k_yaw_i = Scalar(0);       ///< yaw I gain [1/s^2]
+
+  /// The same gains on all three axes from one design per channel (gain_design.hpp).
+  static PositionGains from_channels(const ChannelGains<Scalar>& acceleration, const ChannelGains<Scalar>& jerk,
+                                     Scalar k_yaw, Scalar k_yaw_i = Scalar(0)) {
+    PositionGains g;
+    g.k_p_a.setConstant(acceleration.k_p);
+    g.k_v_a.setConstant(acceleration.k_v);
+    g.k_a_a.setConstant(acceleration.k_a);
+    g.k_p_j.setConstant(jerk.k_p);
+    g.k_v_j.setConstant(jerk.k_v);
+    g.k_a_j.setConstant(jerk.k_a);
+    g.k_yaw = k_yaw;
+    g.k_yaw_i = k_yaw_i;
+    return g;
+  }
+
+  /// Defaults (docs/control.md): jerk channel omega = 4 rad/s, zeta = 0.8, real pole at
+  /// omega; acceleration channel omega = 3 rad/s, zeta = 0.9; yaw P = 2/s, I = 0.
+  static PositionGains defaults() {
+    return from_channels(place_acceleration_channel<Scalar>(Scalar(3), Scalar(0.9)).gains,
+                         place_jerk_channel<Scalar>(Scalar(4), Scalar(0.8), Scalar(1)).gains, Scalar(2));
+  }
+};
+
+/// Limits of the outer loop. The thrust range also bounds the divisions of eq (14).
+template <class Scalar = double>
+struct PositionLimits {
+  Scalar thrust_min = Scalar(0.5);              ///< lowest thrust command [m/s^2], > 0
+  Scalar thrust_max = Scalar(4 * kGravity);     ///< highest thrust command [m/s^2]
+  Scalar rate_max_xy = Scalar(10);              ///< |w_x|, |w_y| bound [rad/s]
+  Scalar rate_max_z = Scalar(4);                ///< |w_z| bound [rad/s]
+  Scalar yaw_integral_max = Scalar(1);          ///< |integral of yaw error| bound [rad s]
+  Scalar angular_acceleration_ff_max = Scalar(100);  ///< |w_dot_ff| bound per axis [rad/s^2]
+  Scalar gravity = Scalar(kGravity);            ///< [m/s^2]
+  bool angular_acceleration_feedforward = true;  ///< emit w_dot_B_ff from snap and yaw accel.
+};
+
+/// The inversion-based position controller (outer loop). Construct, set gains (checked),
+/// then call update() at the control rate. update() never allocates, never throws and
+/// calls exactly one transcendental function.
+template <class Scalar = double>
+class PositionController {
+ public:
+  using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
+  using Matrix3 = Eigen::Matrix<Scalar, 3, 3>;
+  using Gains = PositionGains<Scalar>;
+  using Limits = PositionLimits<Scalar>;
+  using Command = RateThrustCommand<Scalar>;
+
+  /// Default gains and limits (PositionGains::defaults()).
+  PositionController() : gains_(Gains::defaults()) {}
+
+  /// Check and take gains: every gain finite and >= 0, else kInvalidArgument and the
+  /// previous gains stay.
+  Error set_gains(const Gains& g) {
+    const Vector3* v[6] = {&g.k_p_a, &g.k_v_a, &g.k_a_a, &g.k_p_j, &g.k_v_j, &g.k_a_j};
+    const char* names[6] = {"k_p_a", "k_v_a", "k_a_a", "k_p_j", "k_v_j", "k_a_j"};
+    for (int i = 0; i < 6; ++i)
+      if (!detail::all_finite(*v[i]) || (v[i]->array() < Scalar(0)).any())
+        return make_error(Status::kInvalidArgument, "position gains: %s must be finite and >= 0", names[i]);
+    if (!(math::finite(g.k_yaw) && g.k_yaw >= 0 && math::finite(g.k_yaw_i) && g.k_yaw_i >= 0))
+      return make_error(Status::kInvalidArgument, "position gains: yaw gains must be finite and >= 0");
+    gains_ = g;
+    return ok_error();
+  }
+
+  /// Check and take limits: 0 < thrust_min < thrust_max, positive finite bounds.
+  Error set_limits(const Limits& l) {
+    if (!(math::finite(l.thrust_min) && math::finite(l.thrust_max) && l.thrust_min > Scalar(1e-3) &&
+          l.thrust_max > l.thrust_min))
+      return make_error(Status::kInvalidArgument, "position limits: need 1e-3 < thrust_min < thrust_max");
+    if (!(detail::positive_finite(l.rate_max_xy) && detail::positive_finite(l.rate_max_z) &&
+          detail::positive_finite(l.yaw_integral_max) && detail::positive_finite(l.angular_acceleration_ff_max) &&
+          detail::positive_finite(l.gravity)))
+      return make_error(Status::kInvalidArgument, "position limits: bounds and gravity must be positive and finite");
+    limits_ = l;
+    return ok_error();
+  }
+
+  const Gains& gains() const { return gains_; }
+  const Limits& limits() const { return limits_; }
+
+  /// Clear the yaw integrator.
+  void reset() { yaw_integral_ = Scalar(0); }
+
+  /// One outer-loop step. dt [s] is the time since the last call (for the yaw integrator;
+  /// a non-finite or negative dt freezes it). Always returns a finite, bounded command:
+  /// with a non-finite reference or state, or a zero quaternion, a safe command (zero
+  /// rates, thrust g, status kInvalidArgument) with flags saying why.
+  Command update(const FlatReference<Scalar>& ref, const VehicleState<Scalar>& state, Scalar dt) {
+    Command cmd;
+    const Scalar g = limits_.gravity;
+    cmd.thrust = g;
+    // --- guard the inputs ---------------------------------------------------------------
+    const bool ref_ok = detail::all_finite(ref.p) && detail::all_finite(ref.v) && detail::all_finite(ref.a) &&
+                        detail::all_finite(ref.j) && detail::all_finite(ref.snap) &&
+                        math::finite(ref.yaw_rate) && math::finite(ref.yaw_acceleration) &&
+                        ref.yaw < Scalar(1e6) && ref.yaw > Scalar(-1e6);
+    const bool state_ok = detail::all_finite(state.p_W) && detail::all_finite(state.v_W) &&
+                          detail::all_finite(state.a_W) && detail::all_finite(state.w_B);
+    Matrix3 R_WB;
+    const bool att_ok = detail::rotation_from_quaternion(state.q_WB, &R_WB);
+    if (!(ref_ok && state_ok && att_ok)) {
+      cmd.status = Status::kInvalidArgument;
+      cmd.flags = (ref_ok ? 0u : kFlagNonFiniteReference) | (state_ok ? 0u : kFlagNonFiniteState) |
+                  (att_ok ? 0u : kFlagInvalidAttitude);
+      return cmd;
+    }
+    const auto x_B = R_WB.col(0);
+    const auto y_B = R_WB.col(1);
+    const auto z_B = R_WB.col(2);
+
+    // --- eq (11)-(12): per-axis state feedback plus feed-forward ------------------------
+    const Vector3 e_p = ref.p - state.p_W;
+    const Vector3 e_v = ref.v - state.v_W;
+    const Vector3 e_a = ref.a - state.a_W;
+    const Vector3 u_a = ref.a + gains_.k_p_a.cwiseProduct(e_p) + gains_.k_v_a.cwiseProduct(e_v) +
+                        gains_.k_a_a.cwiseProduct(e_a);
+    const Vector3 u_j = ref.j + gains_.k_p_j.cwiseProduct(e_p) + gains_.k_v_j.cwiseProduct(e_v) +
+                        gains_.k_a_j.cwiseProduct(e_a);
+
+    // --- eq (13): thrust along z_B -----------------------------------------------------
+    Scalar T = z_B.dot(u_a) + g * z_B.z();
+    std::uint32_t flags = kFlagNone;
+    if (!(T >= limits_.thrust_min)) {  // also catches NaN
+      T = limits_.thrust_min;
+      flags |= kFlagThrustLimited;
+    } else if (T > limits_.thrust_max) {
+      T = limits_.thrust_max;
+      flags |= kFlagThrustLimited;
+    }
+    const Scalar inv_T = Scalar(1) / T;  // T >= thrust_min > 0
+
+    // --- eq (14): roll and pitch rates from the jerk command ------------------------------
+    Scalar w_x = -y_B.dot(u_j) * inv_T;
+    Scalar w_y = x_B.dot(u_j) * inv_T;
+
+    // --- yaw P(I) and eq (8) ---------------------------------------------------------------
+    // Heading of x_B in the horizontal plane: the one atan2 of the control step.
+    const Scalar yaw = math::atan2(R_WB(1, 0), R_WB(0, 0));
+    const Scalar e_yaw = math::wrap_angle(ref.yaw - yaw);
+    if (dt > Scalar(0) && dt < Scalar(1) && gains_.k_yaw_i > Scalar(0)) {
+      yaw_integral_ += e_yaw * dt;
+      if (yaw_integral_ > limits_.yaw_integral_max) {
+        yaw_integral_ = limits_.yaw_integral_max;
+        flags |= kFlagYawIntegratorLimited;
+      } else if (yaw_integral_ < -limits_.yaw_integral_max) {
+        yaw_integral_ = -limits_.yaw_integral_max;
+        flags |= kFlagYawIntegratorLimited;
+      }
+    }
+    const Scalar yaw_rate = ref.yaw_rate + gains_.k_yaw * e_yaw + gains_.k_yaw_i * yaw_integral_;
+    Scalar w_z = yaw_rate * z_B.z();  // eq (8): psi_dot z_W . z_B
+
+    // --- bound the rates -----------------------------------------------------------------
+    const Scalar rxy = limits_.rate_max_xy, rz = limits_.rate_max_z;
+    if (!(w_x <= rxy && w_x >= -rxy) || !(w_y <= rxy && w_y >= -rxy) || !(w_z <= rz && w_z >= -rz)) {
+      w_x = math::clamp(w_x, -rxy, rxy);
+      w_y = math::clamp(w_y, -rxy, rxy);
+      w_z = math::clamp(w_z, -rz, rz);
+      flags |= kFlagRateLimited;
+    }
+    cmd.w_B << w_x, w_y, w_z;
+    cmd.thrust = T;
+
+    // --- angular-acceleration feed-forward (derivative of eq 4 and eq 8) -------------------
+    // With h = R' j / T: T w_dot_y = x_B.s - T w_x w_z - 2 T_dot w_y,
+    //                    T w_dot_x = -y_B.s + T w_y w_z - 2 T_dot w_x, T_dot = z_B.j (eq 7),
+    // and w_dot_z = psi_ddot z_B.z + psi_dot (R20 w_y - R21 w_x). docs/control.md.
+    if (limits_.angular_acceleration_feedforward) {
+      const Scalar T_dot = z_B.dot(u_j);
+      const Scalar s_x = x_B.dot(ref.snap), s_y = y_B.dot(ref.snap);
+      const Scalar amax = limits_.angular_acceleration_ff_max;
+      const Scalar wd_x = (-s_y - Scalar(2) * T_dot * w_x) * inv_T + w_y * w_z;
+      const Scalar wd_y = (s_x - Scalar(2) * T_dot * w_y) * inv_T - w_x * w_z;
+      const Scalar wd_z = ref.yaw_acceleration * z_B.z() + yaw_rate * (R_WB(2, 0) * w_y - R_WB(2, 1) * w_x);
+      cmd.w_dot_B_ff << math::clamp(wd_x, -amax, amax), math::clamp(wd_y, -amax, amax),
+          math::clamp(wd_z, -amax, amax);
+    }
+
+    // --- last line of defence: an overflow in a finite input ------------------------------
+    if (!(detail::all_finite(cmd.w_B) && math::finite(cmd.thrust) && detail::all_finite(cmd.w_dot_B_ff))) {
+      cmd.w_B.setZero();
+      cmd.w_dot_B_ff.setZero();
+      cmd.thrust = g;
+      cmd.status = Status::kInvalidArgument;
+      cmd.flags = flags | kFlagNonFiniteOutput;
+      return cmd;
+    }
+    cmd.flags = flags;
+    cmd.status = flags == kFlagNone ? Status::kOk : Status::kLimited;
+    return cmd;
+  }
+
+ private:
+  Gains gains_;
+  Limits limits_;
+  Scalar yaw_integral_ = Scalar(0);  // [rad s]
+};
+
+using PositionControllerD = PositionController<double>;
+using PositionControllerF = PositionController<float>;
+
+}  // namespace flatrate

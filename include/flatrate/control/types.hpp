@@ -1,0 +1,120 @@
+// flatrate — what the controllers read and write: the flat reference, the state
+// estimate it is compared with, and the command handed to the rate loop.
+//
+// Frames and units follow DESIGN.md section 3: world W z-up, body B x forward / y left /
+// z up, thrust mass-normalized [m/s^2], angular velocity in body coordinates [rad/s].
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <cstdint>
+
+#include "flatrate/control/math.hpp"
+#include "flatrate/status.hpp"
+
+namespace flatrate {
+
+/// Standard gravity used by all controllers [m/s^2] (DESIGN.md section 3).
+constexpr double kGravity = 9.81;
+
+/// One sample of a flat-output reference trajectory (paper Sec. IV): position and its
+/// first four derivatives in W, yaw and its first two derivatives.
+template <class Scalar = double>
+struct FlatReference {
+  using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
+  Vector3 p = Vector3::Zero();     ///< position, W [m]
+  Vector3 v = Vector3::Zero();     ///< velocity, W [m/s]
+  Vector3 a = Vector3::Zero();     ///< acceleration, W, gravity not included [m/s^2]
+  Vector3 j = Vector3::Zero();     ///< jerk, W [m/s^3]
+  Vector3 snap = Vector3::Zero();  ///< snap, W [m/s^4] (angular-acceleration feed-forward)
+  Scalar yaw = Scalar(0);               ///< heading [rad], any finite value (wrapped inside)
+  Scalar yaw_rate = Scalar(0);          ///< [rad/s]
+  Scalar yaw_acceleration = Scalar(0);  ///< [rad/s^2]
+};
+
+/// The state estimate the controllers compare with the reference (paper Sec. II-A, III-B).
+template <class Scalar = double>
+struct VehicleState {
+  using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
+  using Quaternion = Eigen::Quaternion<Scalar>;
+  Vector3 p_W = Vector3::Zero();  ///< position of the CoM, W [m]
+  Vector3 v_W = Vector3::Zero();  ///< velocity, W [m/s]
+  /// Attitude, Hamilton quaternion rotating B into W. Need not be exactly unit: it is
+  /// normalized inside; a zero or non-finite quaternion is reported, never used.
+  Quaternion q_WB = Quaternion::Identity();
+  /// Measured acceleration, W, bias-corrected accelerometer rotated into W with gravity
+  /// removed (at rest it is zero) [m/s^2].
+  Vector3 a_W = Vector3::Zero();
+  Vector3 w_B = Vector3::Zero();  ///< angular velocity, body frame [rad/s]
+};
+
+/// Bits of `flags` in the commands and results of the control path.
+enum ControlFlag : std::uint32_t {
+  kFlagNone = 0,
+  kFlagNonFiniteReference = 1u << 0,  ///< the reference had NaN/inf or |yaw| too large
+  kFlagNonFiniteState = 1u << 1,      ///< the state had NaN/inf
+  kFlagInvalidAttitude = 1u << 2,     ///< zero or non-finite quaternion
+  kFlagThrustLimited = 1u << 3,       ///< thrust was clamped to [thrust_min, thrust_max]
+  kFlagRateLimited = 1u << 4,         ///< a body rate was clamped to its limit
+  kFlagNotConfigured = 1u << 5,       ///< gains or geometry never set successfully
+  kFlagNonFiniteOutput = 1u << 6,     ///< an intermediate overflowed; safe command sent
+  kFlagYawIntegratorLimited = 1u << 7,  ///< the yaw integrator hit its bound
+};
+
+/// Output of an outer loop and input of the rate loop: body rates and mass-normalized
+/// thrust (paper eq 13-14). Always finite, whatever the inputs.
+template <class Scalar = double>
+struct RateThrustCommand {
+  using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
+  Vector3 w_B = Vector3::Zero();         ///< commanded body rates [rad/s]
+  Vector3 w_dot_B_ff = Vector3::Zero();  ///< angular-acceleration feed-forward [rad/s^2]
+  Scalar thrust = Scalar(kGravity);      ///< mass-normalized collective thrust [m/s^2]
+  Status status = Status::kOk;           ///< kOk, kLimited, or kInvalidArgument (safe command)
+  std::uint32_t flags = kFlagNone;       ///< ControlFlag bits
+};
+
+/// The virtual input of the allocation, u_i = [w_dot_B; T] (paper eq 15): angular
+/// acceleration [rad/s^2] and mass-normalized thrust [m/s^2].
+template <class Scalar = double>
+using VirtualInput = Eigen::Matrix<Scalar, 4, 1>;
+
+/// Output of the rate loop (and of the baselines): u_i for the allocator.
+template <class Scalar = double>
+struct VirtualCommand {
+  VirtualInput<Scalar> u_i = VirtualInput<Scalar>(Scalar(0), Scalar(0), Scalar(0), Scalar(kGravity));
+  Status status = Status::kOk;      ///< kOk, kLimited, or kInvalidArgument (safe command)
+  std::uint32_t flags = kFlagNone;  ///< ControlFlag bits
+};
+
+namespace detail {
+
+/// Finite check of a fixed-size Eigen expression without library calls.
+template <class Derived>
+inline bool all_finite(const Eigen::MatrixBase<Derived>& m) {
+  using Scalar = typename Derived::Scalar;
+  return ((m - m).array() == Scalar(0)).all();
+}
+
+/// Normalized rotation matrix from a possibly non-unit quaternion; identity and false
+/// when the quaternion is zero, tiny or non-finite.
+template <class Scalar>
+inline bool rotation_from_quaternion(const Eigen::Quaternion<Scalar>& q, Eigen::Matrix<Scalar, 3, 3>* R) {
+  const Scalar n2 = q.coeffs().squaredNorm();
+  if (!(n2 > Scalar(1e-12) && n2 < Scalar(1e12))) {  // also false for NaN
+    R->setIdentity();
+    return false;
+  }
+  // R = (1/|q|^2) * (the unnormalized quaternion-to-matrix formula): one division, no sqrt.
+  const Scalar s = Scalar(2) / n2;
+  const Scalar w = q.w(), x = q.x(), y = q.y(), z = q.z();
+  const Scalar xx = s * x * x, yy = s * y * y, zz = s * z * z;
+  const Scalar xy = s * x * y, xz = s * x * z, yz = s * y * z;
+  const Scalar wx = s * w * x, wy = s * w * y, wz = s * w * z;
+  (*R) << Scalar(1) - (yy + zz), xy - wz, xz + wy,  //
+      xy + wz, Scalar(1) - (xx + zz), yz - wx,      //
+      xz - wy, yz + wx, Scalar(1) - (xx + yy);
+  return true;
+}
+
+}  // namespace detail
+}  // namespace flatrate

@@ -1,0 +1,88 @@
+#include <gtest/gtest.h>
+
+#include <limits>
+#include <random>
+
+#include "flatrate/allocation/rotor_geometry.hpp"
+#include "flatrate/baselines/cascaded_controller.hpp"
+#include "flatrate/baselines/se3_controller.hpp"
+#include "test_util.hpp"
+
+namespace flatrate {
+namespace {
+
+template <class Scalar>
+class BaselinesTest : public ::testing::Test {};
+using Scalars = ::testing::Types<float, double>;
+TYPED_TEST_SUITE(BaselinesTest, Scalars);
+
+TYPED_TEST(BaselinesTest, HoverEquilibriumGivesGravity) {
+  using S = TypeParam;
+  baselines::Se3Controller<S> se3;
+  baselines::CascadedController<S> cas;
+  const VirtualCommand<S> a = se3.update(FlatReference<S>(), VehicleState<S>(), S(0.001));
+  const VirtualCommand<S> b = cas.update(FlatReference<S>(), VehicleState<S>(), S(0.001));
+  for (const auto* u : {&a, &b}) {
+    EXPECT_EQ(u->status, Status::kOk);
+    EXPECT_NEAR(u->u_i(3), S(kGravity), 1e-5);
+    EXPECT_NEAR(u->u_i.template head<3>().norm(), 0.0, 1e-5);
+  }
+}
+
+TYPED_TEST(BaselinesTest, Se3AttitudeErrorRestoresLevel) {
+  using S = TypeParam;
+  baselines::Se3Controller<S> se3;
+  VehicleState<S> s;
+  s.q_WB = Eigen::Quaternion<S>(Eigen::AngleAxis<S>(S(0.2), Eigen::Matrix<S, 3, 1>::UnitX()));
+  const VirtualCommand<S> u = se3.update(FlatReference<S>(), s, S(0.001));
+  EXPECT_LT(u.u_i(0), S(0));  // rolled +x: accelerate back
+  EXPECT_NEAR(u.u_i(0), -se3.gains().k_R * std::sin(0.2), 1e-4);  // e_R = sin(angle) axis
+}
+
+TYPED_TEST(BaselinesTest, NonFiniteAndRandomInputsStayFinite) {
+  using S = TypeParam;
+  baselines::Se3Controller<S> se3;
+  baselines::CascadedController<S> cas;
+  ASSERT_TRUE(se3.set_inertia(make_firefly<double>().inertia.cast<S>()).ok());
+  const S nan = std::numeric_limits<S>::quiet_NaN();
+  VehicleState<S> s;
+  s.q_WB.coeffs().setZero();
+  for (int pass = 0; pass < 3; ++pass) {
+    FlatReference<S> r;
+    VehicleState<S> st;
+    if (pass == 0) st = s;
+    if (pass == 1) r.p.x() = nan;
+    if (pass == 2) st.w_B.z() = std::numeric_limits<S>::infinity();
+    for (const VirtualCommand<S>& u : {se3.update(r, st, S(0.001)), cas.update(r, st, S(0.001))}) {
+      EXPECT_EQ(u.status, Status::kInvalidArgument);
+      EXPECT_TRUE(u.u_i.allFinite());
+    }
+  }
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> uni(-1, 1), ex(-30, 30);
+  const int n = testing_util::test_cases(1000);
+  for (int i = 0; i < n; ++i) {
+    const double sc = (i % 2) ? std::pow(10.0, ex(rng)) : 5.0;
+    auto rnd = [&]() { return Eigen::Matrix<S, 3, 1>(S(uni(rng) * sc), S(uni(rng) * sc), S(uni(rng) * sc)); };
+    FlatReference<S> r;
+    VehicleState<S> st;
+    r.p = rnd(); r.v = rnd(); r.a = rnd(); r.j = rnd(); r.yaw = S(uni(rng) * 10); r.yaw_rate = S(uni(rng));
+    st.p_W = rnd(); st.v_W = rnd(); st.a_W = rnd(); st.w_B = rnd();
+    st.q_WB.coeffs() << S(uni(rng)), S(uni(rng)), S(uni(rng)), S(uni(rng));
+    const VirtualCommand<S> a = se3.update(r, st, S(0.001));
+    const VirtualCommand<S> b = cas.update(r, st, S(0.001));
+    ASSERT_TRUE(a.u_i.allFinite()) << i;
+    ASSERT_TRUE(b.u_i.allFinite()) << i;
+    EXPECT_GE(a.u_i(3), se3.gains().thrust_min);
+    EXPECT_LE(b.u_i(3), cas.gains().thrust_max);
+  }
+  typename baselines::Se3Controller<S>::Gains g;
+  g.k_R = nan;
+  EXPECT_EQ(se3.set_gains(g).status, Status::kInvalidArgument);
+  typename baselines::CascadedController<S>::Gains cg;
+  cg.k_wp(1) = -1;
+  EXPECT_EQ(cas.set_gains(cg).status, Status::kInvalidArgument);
+}
+
+}  // namespace
+}  // namespace flatrate

@@ -1,0 +1,116 @@
+// Closed-loop checks on the library's own model: a rigid body (with the gyroscopic term
+// the allocation model leaves out) flown by each controller through the rate loop (where
+// it has one) and the same Allocator, FireFly geometry. Not the Simbody plant: this checks
+// the control laws and their signs, fast.
+#include <gtest/gtest.h>
+
+#include "flatrate/allocation/allocator.hpp"
+#include "flatrate/baselines/cascaded_controller.hpp"
+#include "flatrate/baselines/se3_controller.hpp"
+#include "flatrate/control/position_controller.hpp"
+#include "flatrate/control/rate_controller.hpp"
+#include "test_util.hpp"
+
+namespace flatrate {
+namespace {
+
+enum class Kind { kInversion, kSe3, kCascade };
+
+struct Body {
+  Eigen::Vector3d p = Eigen::Vector3d::Zero(), v = Eigen::Vector3d::Zero(), w = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d a = Eigen::Vector3d::Zero();
+};
+
+template <class S>
+struct Loop {
+  PositionController<S> pc;
+  RateController<S> rc;
+  baselines::Se3Controller<S> se3;
+  baselines::CascadedController<S> cas;
+  Allocator<S> alloc;
+  RotorGeometryD geometry = make_firefly<double>();
+  Kind kind;
+
+  explicit Loop(Kind k) : kind(k) {
+    EXPECT_TRUE(alloc.set_geometry(geometry.cast<S>()).ok());
+    EXPECT_TRUE(se3.set_inertia(geometry.inertia.cast<S>()).ok());
+  }
+
+  // One 1 kHz step: controller, allocation, then the rigid body (semi-implicit Euler).
+  AllocationResult<S> step(const FlatReference<double>& r, Body* b, double dt) {
+    VehicleState<S> s;
+    s.p_W = b->p.cast<S>();
+    s.v_W = b->v.cast<S>();
+    s.a_W = b->a.cast<S>();
+    s.w_B = b->w.cast<S>();
+    s.q_WB = Eigen::Quaterniond(b->R).cast<S>();
+    const FlatReference<S> rs = testing_util::cast_reference<S>(r);
+    VirtualCommand<S> u;
+    switch (kind) {
+      case Kind::kInversion: u = rc.update(pc.update(rs, s, S(dt)), s.w_B); break;
+      case Kind::kSe3: u = se3.update(rs, s, S(dt)); break;
+      case Kind::kCascade: u = cas.update(rs, s, S(dt)); break;
+    }
+    const AllocationResult<S> res = alloc.allocate(u.u_i);
+    const Eigen::Vector4d ach = res.achieved.template cast<double>();
+    const Eigen::Matrix3d& J = geometry.inertia;
+    const Eigen::Vector3d w_dot = ach.head<3>() - J.inverse() * b->w.cross(J * b->w);
+    b->a = ach(3) * b->R.col(2) - kGravity * Eigen::Vector3d::UnitZ();
+    b->v += b->a * dt;
+    b->p += b->v * dt;
+    b->w += w_dot * dt;
+    const double wn = b->w.norm();
+    if (wn > 0) b->R = (b->R * Eigen::AngleAxisd(wn * dt, b->w / wn).toRotationMatrix()).eval();
+    return res;
+  }
+};
+
+template <class Scalar>
+class ClosedLoopTest : public ::testing::Test {};
+using Scalars = ::testing::Types<float, double>;
+TYPED_TEST_SUITE(ClosedLoopTest, Scalars);
+
+TYPED_TEST(ClosedLoopTest, EveryControllerReturnsToHoverFromAnOffset) {
+  using S = TypeParam;
+  for (Kind k : {Kind::kInversion, Kind::kSe3, Kind::kCascade}) {
+    Loop<S> loop(k);
+    Body b;
+    b.p << 1.0, -0.8, 0.5;
+    b.R = Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 1, 0).normalized()).toRotationMatrix();
+    FlatReference<double> r;
+    r.yaw = 0.4;
+    for (int i = 0; i < 8000; ++i) {
+      const AllocationResult<S> res = loop.step(r, &b, 0.001);
+      ASSERT_TRUE(res.n.allFinite());
+    }
+    EXPECT_LT(b.p.norm(), 0.02) << "controller " << static_cast<int>(k);
+    EXPECT_LT(b.v.norm(), 0.02) << "controller " << static_cast<int>(k);
+    const double yaw = std::atan2(b.R(1, 0), b.R(0, 0));
+    EXPECT_NEAR(yaw, 0.4, 0.02) << "controller " << static_cast<int>(k);
+  }
+}
+
+// Started on the reference, the inversion controller follows an aggressive sine (up to
+// ~3 m/s^2) closely: the feed-forward of eq (12)-(14) does the work.
+TYPED_TEST(ClosedLoopTest, InversionTracksTrajectoryWithFeedForward) {
+  using S = TypeParam;
+  testing_util::SineReference traj;
+  Loop<S> loop(Kind::kInversion);
+  Body b;
+  const FlatReference<double> r0 = traj.at(0);
+  b.p = r0.p;
+  b.v = r0.v;
+  b.a = r0.a;
+  b.R = testing_util::flat_attitude(r0);
+  double max_err = 0;
+  for (int i = 0; i < 6000; ++i) {
+    const double t = i * 0.001;
+    loop.step(traj.at(t), &b, 0.001);
+    max_err = std::max(max_err, (b.p - traj.at(t + 0.001).p).norm());
+  }
+  EXPECT_LT(max_err, 0.05);
+}
+
+}  // namespace
+}  // namespace flatrate

@@ -1,0 +1,264 @@
+#include "flatrate/control/position_controller.hpp"
+
+#include <gtest/gtest.h>
+
+#include <limits>
+#include <random>
+
+#include "test_util.hpp"
+
+namespace flatrate {
+namespace {
+
+using testing_util::cast_reference;
+using testing_util::finite_command;
+using testing_util::flat_attitude;
+using testing_util::state_on;
+using testing_util::tol;
+
+template <class Scalar>
+class PositionControllerTest : public ::testing::Test {};
+using Scalars = ::testing::Types<float, double>;
+TYPED_TEST_SUITE(PositionControllerTest, Scalars);
+
+TYPED_TEST(PositionControllerTest, HoverAtRestGivesGravityAndZeroRates) {
+  using S = TypeParam;
+  PositionController<S> pc;
+  const RateThrustCommand<S> c = pc.update(FlatReference<S>(), VehicleState<S>(), S(0.001));
+  EXPECT_EQ(c.status, Status::kOk);
+  EXPECT_EQ(c.flags, kFlagNone);
+  EXPECT_NEAR(c.thrust, S(kGravity), 1e-5);
+  EXPECT_NEAR(c.w_B.norm(), 0.0, 1e-7);
+  EXPECT_NEAR(c.w_dot_B_ff.norm(), 0.0, 1e-7);
+}
+
+// Along a reference with the attitude from flatness and the state exactly on it, the
+// feed-forward reproduces the flat model (eq 2-7): T z_B - g e_z = a_ref, and w_x, w_y
+// equal the body rates of the flat attitude (finite differences of R), so that the jerk
+// R (w x T e_z) + T_dot z_B built from them equals j_ref.
+TYPED_TEST(PositionControllerTest, InversionReproducesFlatModel) {
+  using S = TypeParam;
+  testing_util::SineReference traj;
+  PositionGains<S> gains = PositionGains<S>::defaults();
+  gains.k_yaw = 0;  // eq (8) only; the measured yaw of a tilted body differs from psi_ref
+  PositionController<S> pc;
+  ASSERT_TRUE(pc.set_gains(gains).ok());
+  const double h = 1e-5;
+  for (double t = 0.0; t < 6.0; t += 0.37) {
+    const FlatReference<double> r = traj.at(t);
+    const Eigen::Matrix3d R = flat_attitude(r);
+    const RateThrustCommand<S> c = pc.update(cast_reference<S>(r), state_on<S>(r, R), S(0.001));
+    ASSERT_EQ(c.status, Status::kOk) << "t=" << t << " flags=" << c.flags;
+    // eq (2)
+    const Eigen::Vector3d a_model = double(c.thrust) * R.col(2) - kGravity * Eigen::Vector3d::UnitZ();
+    EXPECT_LT((a_model - r.a).norm(), 20 * tol<S>() * (1 + r.a.norm())) << "t=" << t;
+    // body rates of the flat attitude by central differences
+    const Eigen::Matrix3d Rp = flat_attitude(traj.at(t + h)), Rm = flat_attitude(traj.at(t - h));
+    const Eigen::Matrix3d Wx = R.transpose() * (Rp - Rm) / (2 * h);
+    const Eigen::Vector3d w_true(Wx(2, 1), Wx(0, 2), Wx(1, 0));
+    EXPECT_NEAR(c.w_B.x(), w_true.x(), 1e-6 + 50 * tol<S>()) << "t=" << t;
+    EXPECT_NEAR(c.w_B.y(), w_true.y(), 1e-6 + 50 * tol<S>()) << "t=" << t;
+    // jerk rebuilt from the commanded rates (eq 3)
+    const double T = double(c.thrust);
+    const auto Tp = (traj.at(t + h).a + kGravity * Eigen::Vector3d::UnitZ()).norm();
+    const auto Tm = (traj.at(t - h).a + kGravity * Eigen::Vector3d::UnitZ()).norm();
+    const Eigen::Vector3d w_cmd = c.w_B.template cast<double>();
+    const Eigen::Vector3d j_rebuilt = R * w_cmd.cross(Eigen::Vector3d(0, 0, T)) + (Tp - Tm) / (2 * h) * R.col(2);
+    EXPECT_LT((j_rebuilt - r.j).norm(), 1e-5 + 200 * tol<S>() * (1 + r.j.norm())) << "t=" << t;
+    // eq (8)
+    EXPECT_NEAR(c.w_B.z(), r.yaw_rate * R(2, 2), 1e-6 + 10 * tol<S>());
+  }
+}
+
+// In the x-z plane with zero yaw, w_x = w_z = 0 exactly and the angular-acceleration
+// feed-forward must equal the time derivative of w_y (finite differences).
+TYPED_TEST(PositionControllerTest, AngularAccelerationFeedForwardIsDerivativeOfRates) {
+  using S = TypeParam;
+  testing_util::SineReference traj;
+  traj.planar_xz = true;
+  PositionController<S> pc;
+  const double h = 1e-4;
+  for (double t = 0.1; t < 6.0; t += 0.41) {
+    auto cmd_at = [&](double tt) {
+      const FlatReference<double> r = traj.at(tt);
+      return pc.update(cast_reference<S>(r), state_on<S>(r, flat_attitude(r)), S(0));
+    };
+    const RateThrustCommand<S> c = cmd_at(t), cp = cmd_at(t + h), cm = cmd_at(t - h);
+    ASSERT_EQ(c.status, Status::kOk);
+    EXPECT_NEAR(c.w_B.x(), 0.0, 1e-6);
+    EXPECT_NEAR(c.w_B.z(), 0.0, 1e-6);
+    const double wdy = (double(cp.w_B.y()) - double(cm.w_B.y())) / (2 * h);
+    const double ftol = sizeof(S) == 4 ? 2e-2 : 1e-6;
+    EXPECT_NEAR(c.w_dot_B_ff.y(), wdy, ftol * (1 + std::abs(wdy))) << "t=" << t;
+  }
+}
+
+TYPED_TEST(PositionControllerTest, ErrorFeedbackPushesTowardsReference) {
+  using S = TypeParam;
+  PositionController<S> pc;
+  VehicleState<S> s;
+  FlatReference<S> r;
+  r.p << S(0.5), S(0), S(0.2);  // ahead in x, above
+  const RateThrustCommand<S> c = pc.update(r, s, S(0.001));
+  EXPECT_GT(c.thrust, S(kGravity));  // climb
+  EXPECT_GT(c.w_B.y(), S(0));        // pitch so that z_B tilts towards +x
+  EXPECT_NEAR(c.w_B.x(), 0.0, 1e-6);
+  r.p << S(0), S(0.5), S(0);  // to the left: roll negative tilts z_B towards +y
+  EXPECT_LT(pc.update(r, s, S(0.001)).w_B.x(), S(0));
+}
+
+TYPED_TEST(PositionControllerTest, YawErrorTakesTheShortWayAndWraps) {
+  using S = TypeParam;
+  PositionController<S> pc;
+  VehicleState<S> s;
+  const double psi = -3.04;  // close to -pi
+  s.q_WB = Eigen::Quaternion<S>(Eigen::AngleAxis<S>(S(psi), Eigen::Matrix<S, 3, 1>::UnitZ()));
+  FlatReference<S> r;
+  r.yaw = S(3.04);  // the short way is -0.2 rad... through +-pi: error = 3.04-(-3.04)-2pi = -0.203
+  const S k = pc.gains().k_yaw;
+  RateThrustCommand<S> c = pc.update(r, s, S(0.001));
+  EXPECT_NEAR(c.w_B.z(), k * S(6.08 - 2 * M_PI), 1e-4);
+  r.yaw = S(3.04 + 20 * M_PI);  // same heading, many turns away
+  c = pc.update(r, s, S(0.001));
+  EXPECT_NEAR(c.w_B.z(), k * S(6.08 - 2 * M_PI), sizeof(S) == 4 ? 2e-3 : 1e-9);
+}
+
+TYPED_TEST(PositionControllerTest, YawIntegratorIsBounded) {
+  using S = TypeParam;
+  PositionController<S> pc;
+  PositionGains<S> g = PositionGains<S>::defaults();
+  g.k_yaw_i = S(1);
+  ASSERT_TRUE(pc.set_gains(g).ok());
+  FlatReference<S> r;
+  r.yaw = S(1);
+  RateThrustCommand<S> c;
+  for (int i = 0; i < 5000; ++i) c = pc.update(r, VehicleState<S>(), S(0.01));
+  EXPECT_TRUE(c.flags & kFlagYawIntegratorLimited);
+  EXPECT_NEAR(c.w_B.z(), g.k_yaw * 1 + 1 * pc.limits().yaw_integral_max, 1e-4);
+  pc.reset();
+  EXPECT_NEAR(pc.update(r, VehicleState<S>(), S(0)).w_B.z(), g.k_yaw, 1e-5);
+}
+
+// Non-finite reference or state, zero or NaN quaternion: safe command and a status.
+TYPED_TEST(PositionControllerTest, NonFiniteInputsGiveSafeCommand) {
+  using S = TypeParam;
+  const S bad[3] = {std::numeric_limits<S>::quiet_NaN(), std::numeric_limits<S>::infinity(),
+                    -std::numeric_limits<S>::infinity()};
+  PositionController<S> pc;
+  for (S b : bad) {
+    for (int field = 0; field < 13; ++field) {
+      for (int k = 0; k < 3; ++k) {
+        FlatReference<S> r;
+        VehicleState<S> s;
+        switch (field) {
+          case 0: r.p(k) = b; break;
+          case 1: r.v(k) = b; break;
+          case 2: r.a(k) = b; break;
+          case 3: r.j(k) = b; break;
+          case 4: r.snap(k) = b; break;
+          case 5: r.yaw = b; break;
+          case 6: r.yaw_rate = b; break;
+          case 7: r.yaw_acceleration = b; break;
+          case 8: s.p_W(k) = b; break;
+          case 9: s.v_W(k) = b; break;
+          case 10: s.a_W(k) = b; break;
+          case 11: s.w_B(k) = b; break;
+          case 12: s.q_WB.coeffs()(k) = b; break;
+        }
+        const RateThrustCommand<S> c = pc.update(r, s, S(0.001));
+        EXPECT_TRUE(finite_command(c)) << "field " << field;
+        EXPECT_EQ(c.status, Status::kInvalidArgument) << "field " << field;
+        EXPECT_NE(c.flags, 0u);
+        EXPECT_EQ(c.thrust, S(kGravity));
+        EXPECT_EQ(c.w_B.norm(), S(0));
+      }
+    }
+  }
+  VehicleState<S> s;
+  s.q_WB.coeffs().setZero();
+  const RateThrustCommand<S> c = pc.update(FlatReference<S>(), s, S(0.001));
+  EXPECT_EQ(c.status, Status::kInvalidArgument);
+  EXPECT_TRUE(c.flags & kFlagInvalidAttitude);
+  EXPECT_TRUE(finite_command(c));
+  // the controller recovers at once
+  EXPECT_EQ(pc.update(FlatReference<S>(), VehicleState<S>(), S(0.001)).status, Status::kOk);
+}
+
+// Upside down (T <= 0) and free fall (T = 0): thrust floor, bounded rates, kLimited.
+TYPED_TEST(PositionControllerTest, NonPositiveThrustIsBounded) {
+  using S = TypeParam;
+  PositionController<S> pc;
+  VehicleState<S> s;
+  s.q_WB = Eigen::Quaternion<S>(Eigen::AngleAxis<S>(S(M_PI), Eigen::Matrix<S, 3, 1>::UnitX()));
+  FlatReference<S> r;
+  r.j << S(3), S(-2), S(0);
+  RateThrustCommand<S> c = pc.update(r, s, S(0.001));
+  EXPECT_EQ(c.status, Status::kLimited);
+  EXPECT_TRUE(c.flags & kFlagThrustLimited);
+  EXPECT_EQ(c.thrust, pc.limits().thrust_min);
+  EXPECT_TRUE(finite_command(c));
+  EXPECT_LE(c.w_B.cwiseAbs().maxCoeff(), pc.limits().rate_max_xy);
+  // free fall: a_ref = -g e_z, level attitude, large jerk demand
+  FlatReference<S> f;
+  f.a << 0, 0, S(-kGravity);
+  f.j << S(100), S(100), S(0);
+  c = pc.update(f, VehicleState<S>(), S(0.001));
+  EXPECT_TRUE(c.flags & kFlagThrustLimited);
+  EXPECT_TRUE(c.flags & kFlagRateLimited);
+  EXPECT_TRUE(finite_command(c));
+  EXPECT_LE(std::abs(c.w_B.x()), pc.limits().rate_max_xy);
+}
+
+TYPED_TEST(PositionControllerTest, NonFiniteOrNegativeGainsAreRejected) {
+  using S = TypeParam;
+  PositionController<S> pc;
+  const PositionGains<S> before = pc.gains();
+  PositionGains<S> g = before;
+  g.k_v_j.y() = std::numeric_limits<S>::quiet_NaN();
+  const Error e = pc.set_gains(g);
+  EXPECT_EQ(e.status, Status::kInvalidArgument);
+  EXPECT_NE(std::string(e.message.c_str()).find("k_v_j"), std::string::npos);
+  g = before;
+  g.k_yaw = -1;
+  EXPECT_EQ(pc.set_gains(g).status, Status::kInvalidArgument);
+  g = before;
+  g.k_p_a.x() = std::numeric_limits<S>::infinity();
+  EXPECT_EQ(pc.set_gains(g).status, Status::kInvalidArgument);
+  EXPECT_EQ(pc.gains().k_v_j, before.k_v_j);
+  FlatReference<S> r;
+  r.p << 1, 2, 3;
+  EXPECT_TRUE(finite_command(pc.update(r, VehicleState<S>(), S(0.001))));
+  PositionLimits<S> l;
+  l.thrust_min = 0;
+  EXPECT_EQ(pc.set_limits(l).status, Status::kInvalidArgument);
+}
+
+// Random and extreme (finite) inputs: always finite, always within the limits.
+TYPED_TEST(PositionControllerTest, RandomAndExtremeInputsStayBounded) {
+  using S = TypeParam;
+  std::mt19937 rng(42);
+  std::uniform_real_distribution<double> uni(-1, 1), ex(-30, 30);
+  PositionController<S> pc;
+  const int n = testing_util::test_cases(2000);
+  for (int i = 0; i < n; ++i) {
+    const double scale = std::pow(10.0, ex(rng));  // 1e-30 .. 1e30
+    FlatReference<S> r;
+    VehicleState<S> s;
+    auto rnd = [&](double sc) { return Eigen::Matrix<S, 3, 1>(S(uni(rng) * sc), S(uni(rng) * sc), S(uni(rng) * sc)); };
+    const double sc = (i % 3 == 0) ? scale : 10.0;
+    r.p = rnd(sc); r.v = rnd(sc); r.a = rnd(sc); r.j = rnd(sc); r.snap = rnd(sc);
+    r.yaw = S(uni(rng) * 100); r.yaw_rate = S(uni(rng) * sc); r.yaw_acceleration = S(uni(rng) * sc);
+    s.p_W = rnd(sc); s.v_W = rnd(sc); s.a_W = rnd(sc); s.w_B = rnd(sc);
+    s.q_WB.coeffs() << S(uni(rng) * sc), S(uni(rng) * sc), S(uni(rng) * sc), S(uni(rng) * sc);
+    const RateThrustCommand<S> c = pc.update(r, s, S(0.001));
+    ASSERT_TRUE(finite_command(c)) << "case " << i;
+    EXPECT_LE(c.thrust, pc.limits().thrust_max);
+    EXPECT_GE(c.thrust, pc.limits().thrust_min);
+    EXPECT_LE(std::abs(c.w_B.x()), pc.limits().rate_max_xy);
+    EXPECT_LE(std::abs(c.w_B.z()), pc.limits().rate_max_z);
+    EXPECT_LE(c.w_dot_B_ff.cwiseAbs().maxCoeff(), pc.limits().angular_acceleration_ff_max);
+  }
+}
+
+}  // namespace
+}  // namespace flatrate
