@@ -152,37 +152,39 @@ class Allocator {
   /// Rotor speeds for u_i = [w_dot [rad/s^2]; T [m/s^2]]. No heap, no transcendental call.
   Result allocate(const Vector4& u_in) const {
     Result res;
-    res.n.setZero(num_);
+    const int n = Rotors == Eigen::Dynamic ? num_ : Rotors;  // a constant when fixed
     if (!configured_) {
+      res.n.setZero(n);
       res.status = Status::kNotAvailable;
       res.dropped = kAxesAll;
       return res;
     }
+    res.n.resize(n);
     Vector4 u = u_in;
     bool bad_input = false;
-    for (int a = 0; a < 4; ++a)
-      if (!math::finite(u(a))) {
-        u(a) = Scalar(0);
-        bad_input = true;
-      }
+    if (!(detail::nan_probe(u) == Scalar(0))) {
+      for (int a = 0; a < 4; ++a)
+        if (!math::finite(u(a))) u(a) = Scalar(0);
+      bad_input = true;
+    }
     Scalar n2[kCapacity];
     bool fits = true;
-    for (int i = 0; i < num_; ++i) {  // n^2 = B^+ u_i (eq 17)
+    for (int i = 0; i < n; ++i) {  // n^2 = B^+ u_i (eq 17)
       n2[i] = P_(i, 0) * u(0) + P_(i, 1) * u(1) + P_(i, 2) * u(2) + P_(i, 3) * u(3);
-      fits = fits && n2[i] >= lo_(i) && n2[i] <= hi_(i);
+      fits &= (n2[i] >= lo_(i)) & (n2[i] <= hi_(i));
     }
     std::uint32_t saturated = 0;
     if (!fits && !infeasible_) saturated = desaturate(u, n2);
     if (!fits && infeasible_)
-      for (int i = 0; i < num_; ++i) n2[i] = Scalar(0);
-    for (int i = 0; i < num_; ++i) res.n(i) = math::safe_sqrt(n2[i]);
+      for (int i = 0; i < n; ++i) n2[i] = Scalar(0);
+    for (int i = 0; i < n; ++i) res.n(i) = math::safe_sqrt(n2[i]);
     // achieved u_i = B n^2 (eq 18 with the parameters in use). Unsaturated with all four
     // axes kept, B B^+ = I (full row rank), so it is u_i itself up to round-off.
     if (fits && dropped_ == 0u) {
       res.achieved = u;
     } else {
       Vector4 achieved = Vector4::Zero();
-      for (int i = 0; i < num_; ++i) achieved += B_.col(i) * n2[i];
+      for (int i = 0; i < n; ++i) achieved += B_.col(i) * n2[i];
       res.achieved = achieved;
     }
     res.saturated = saturated;

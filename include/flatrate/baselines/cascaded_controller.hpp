@@ -83,7 +83,7 @@ class CascadedController {
   VirtualCommand<Scalar> update(const FlatReference<Scalar>& ref, const VehicleState<Scalar>& state, Scalar dt) {
     VirtualCommand<Scalar> out;
     const Scalar g = gains_.gravity;
-    out.u_i << 0, 0, 0, g;
+    out.u_i = VirtualInput<Scalar>(Scalar(0), Scalar(0), Scalar(0), g);
     Matrix3 R;
     const bool ref_ok = detail::all_finite(ref.p) && detail::all_finite(ref.v) && detail::all_finite(ref.a) &&
                         math::finite(ref.yaw) && math::finite(ref.yaw_rate);
@@ -136,7 +136,9 @@ class CascadedController {
     const Scalar y_n = sqrt(y_d.squaredNorm());
     y_d = y_n > Scalar(1e-6) ? Vector3(y_d / y_n) : Vector3(R.col(1));
     Matrix3 R_d;
-    R_d << y_d.cross(z_d), y_d, z_d;
+    R_d.col(0) = y_d.cross(z_d);
+    R_d.col(1) = y_d;
+    R_d.col(2) = z_d;
     // Quaternion attitude error, P control -> rate set-point.
     const Quaternion q_d(R_d);
     Quaternion q = state.q_WB;
@@ -165,9 +167,9 @@ class CascadedController {
         w_dot(i) = math::clamp(w_dot(i), -gains_.w_dot_max, gains_.w_dot_max);
         flags |= kFlagRateLimited;
       }
-    out.u_i << w_dot, T;
+    out.u_i = VirtualInput<Scalar>(w_dot(0), w_dot(1), w_dot(2), T);
     if (!detail::all_finite(out.u_i)) {
-      out.u_i << 0, 0, 0, g;
+      out.u_i = VirtualInput<Scalar>(Scalar(0), Scalar(0), Scalar(0), g);
       reset();
       out.status = Status::kInvalidArgument;
       out.flags = flags | kFlagNonFiniteOutput;

@@ -75,7 +75,7 @@ class Se3Controller {
   VirtualCommand<Scalar> update(const FlatReference<Scalar>& ref, const VehicleState<Scalar>& state, Scalar /*dt*/) {
     VirtualCommand<Scalar> out;
     const Scalar g = gains_.gravity;
-    out.u_i << 0, 0, 0, g;
+    out.u_i = VirtualInput<Scalar>(Scalar(0), Scalar(0), Scalar(0), g);
     Matrix3 R;
     const bool ref_ok = detail::all_finite(ref.p) && detail::all_finite(ref.v) && detail::all_finite(ref.a) &&
                         detail::all_finite(ref.j) && math::finite(ref.yaw) && math::finite(ref.yaw_rate);
@@ -105,7 +105,9 @@ class Se3Controller {
       b2d = n > Scalar(1e-6) ? Vector3(b2d / n) : Vector3(Vector3::UnitY());
     }
     Matrix3 R_d;
-    R_d << b2d.cross(b3d), b2d, b3d;
+    R_d.col(0) = b2d.cross(b3d);
+    R_d.col(1) = b2d;
+    R_d.col(2) = b3d;
     // Thrust: F projected on the current b3 (Lee eq 15).
     Scalar T = F.dot(R.col(2));
     if (!(T >= gains_.thrust_min)) {
@@ -131,9 +133,9 @@ class Se3Controller {
         w_dot(i) = math::clamp(w_dot(i), -m, m);
         flags |= kFlagRateLimited;
       }
-    out.u_i << w_dot, T;
+    out.u_i = VirtualInput<Scalar>(w_dot(0), w_dot(1), w_dot(2), T);
     if (!detail::all_finite(out.u_i)) {
-      out.u_i << 0, 0, 0, g;
+      out.u_i = VirtualInput<Scalar>(Scalar(0), Scalar(0), Scalar(0), g);
       out.status = Status::kInvalidArgument;
       out.flags = flags | kFlagNonFiniteOutput;
       return out;

@@ -129,12 +129,22 @@ class PositionController {
     const Scalar g = limits_.gravity;
     cmd.thrust = g;
     // --- guard the inputs ---------------------------------------------------------------
-    const bool ref_ok = detail::all_finite(ref.p) && detail::all_finite(ref.v) && detail::all_finite(ref.a) &&
-                        detail::all_finite(ref.j) && detail::all_finite(ref.snap) &&
-                        math::finite(ref.yaw_rate) && math::finite(ref.yaw_acceleration) &&
-                        ref.yaw < Scalar(1e6) && ref.yaw > Scalar(-1e6);
-    const bool state_ok = detail::all_finite(state.p_W) && detail::all_finite(state.v_W) &&
-                          detail::all_finite(state.a_W) && detail::all_finite(state.w_B);
+    // One branch for the common case: the sum of (x - x) over every input is 0 iff all are
+    // finite; only when it is not are the culprits sorted out.
+    const Scalar probe = detail::nan_probe(ref.p) + detail::nan_probe(ref.v) + detail::nan_probe(ref.a) +
+                         detail::nan_probe(ref.j) + detail::nan_probe(ref.snap) +
+                         (ref.yaw_rate - ref.yaw_rate) + (ref.yaw_acceleration - ref.yaw_acceleration) +
+                         detail::nan_probe(state.p_W) + detail::nan_probe(state.v_W) +
+                         detail::nan_probe(state.a_W) + detail::nan_probe(state.w_B);
+    bool ref_ok = ref.yaw < Scalar(1e6) && ref.yaw > Scalar(-1e6);
+    bool state_ok = true;
+    if (!(probe == Scalar(0))) {
+      ref_ok = ref_ok && detail::all_finite(ref.p) && detail::all_finite(ref.v) && detail::all_finite(ref.a) &&
+               detail::all_finite(ref.j) && detail::all_finite(ref.snap) && math::finite(ref.yaw_rate) &&
+               math::finite(ref.yaw_acceleration);
+      state_ok = detail::all_finite(state.p_W) && detail::all_finite(state.v_W) && detail::all_finite(state.a_W) &&
+                 detail::all_finite(state.w_B);
+    }
     Matrix3 R_WB;
     const bool att_ok = detail::rotation_from_quaternion(state.q_WB, &R_WB);
     if (!(ref_ok && state_ok && att_ok)) {
@@ -197,7 +207,7 @@ class PositionController {
       w_z = math::clamp(w_z, -rz, rz);
       flags |= kFlagRateLimited;
     }
-    cmd.w_B << w_x, w_y, w_z;
+    cmd.w_B = Vector3(w_x, w_y, w_z);
     cmd.thrust = T;
 
     // --- angular-acceleration feed-forward (derivative of eq 4 and eq 8) -------------------
@@ -211,12 +221,12 @@ class PositionController {
       const Scalar wd_x = (-s_y - Scalar(2) * T_dot * w_x) * inv_T + w_y * w_z;
       const Scalar wd_y = (s_x - Scalar(2) * T_dot * w_y) * inv_T - w_x * w_z;
       const Scalar wd_z = ref.yaw_acceleration * z_B.z() + yaw_rate * (R_WB(2, 0) * w_y - R_WB(2, 1) * w_x);
-      cmd.w_dot_B_ff << math::clamp(wd_x, -amax, amax), math::clamp(wd_y, -amax, amax),
-          math::clamp(wd_z, -amax, amax);
+      cmd.w_dot_B_ff = Vector3(math::clamp(wd_x, -amax, amax), math::clamp(wd_y, -amax, amax),
+                               math::clamp(wd_z, -amax, amax));
     }
 
     // --- last line of defence: an overflow in a finite input ------------------------------
-    if (!(detail::all_finite(cmd.w_B) && math::finite(cmd.thrust) && detail::all_finite(cmd.w_dot_B_ff))) {
+    if (!(detail::nan_probe(cmd.w_B) + (cmd.thrust - cmd.thrust) + detail::nan_probe(cmd.w_dot_B_ff) == Scalar(0))) {
       cmd.w_B.setZero();
       cmd.w_dot_B_ff.setZero();
       cmd.thrust = g;

@@ -48,7 +48,7 @@ class RateController {
   /// [rad/s], plus a feed-forward. Non-finite inputs give zero (flagged through *flags).
   Vector3 angular_acceleration(const Vector3& w_cmd, const Vector3& w_B, const Vector3& w_dot_ff,
                                std::uint32_t* flags) const {
-    if (!(detail::all_finite(w_cmd) && detail::all_finite(w_B) && detail::all_finite(w_dot_ff))) {
+    if (!(detail::nan_probe(w_cmd) + detail::nan_probe(w_B) + detail::nan_probe(w_dot_ff) == Scalar(0))) {
       *flags |= kFlagNonFiniteState;
       return Vector3::Zero();
     }
@@ -75,7 +75,7 @@ class RateController {
       T = Scalar(0);
       flags |= kFlagNonFiniteReference;
     }
-    out.u_i << w_dot, T;
+    out.u_i = VirtualInput<Scalar>(w_dot(0), w_dot(1), w_dot(2), T);
     out.flags = flags;
     if (!usable(cmd.status) || (flags & (kFlagNonFiniteState | kFlagNonFiniteReference)) != 0u)
       out.status = Status::kInvalidArgument;

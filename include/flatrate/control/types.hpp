@@ -95,6 +95,13 @@ inline bool all_finite(const Eigen::MatrixBase<Derived>& m) {
   return ((m - m).array() == Scalar(0)).all();
 }
 
+/// 0 when every entry is finite, NaN otherwise ((x - x) is 0 or NaN, and a sum of zeros
+/// cannot overflow): many inputs are checked with one branch at the end.
+template <class Derived>
+inline typename Derived::Scalar nan_probe(const Eigen::MatrixBase<Derived>& m) {
+  return (m - m).sum();
+}
+
 /// Normalized rotation matrix from a possibly non-unit quaternion; identity and false
 /// when the quaternion is zero, tiny or non-finite.
 template <class Scalar>
@@ -110,9 +117,16 @@ inline bool rotation_from_quaternion(const Eigen::Quaternion<Scalar>& q, Eigen::
   const Scalar xx = s * x * x, yy = s * y * y, zz = s * z * z;
   const Scalar xy = s * x * y, xz = s * x * z, yz = s * y * z;
   const Scalar wx = s * w * x, wy = s * w * y, wz = s * w * z;
-  (*R) << Scalar(1) - (yy + zz), xy - wz, xz + wy,  //
-      xy + wz, Scalar(1) - (xx + zz), yz - wx,      //
-      xz - wy, yz + wx, Scalar(1) - (xx + yy);
+  Eigen::Matrix<Scalar, 3, 3>& M = *R;
+  M(0, 0) = Scalar(1) - (yy + zz);
+  M(0, 1) = xy - wz;
+  M(0, 2) = xz + wy;
+  M(1, 0) = xy + wz;
+  M(1, 1) = Scalar(1) - (xx + zz);
+  M(1, 2) = yz - wx;
+  M(2, 0) = xz - wy;
+  M(2, 1) = yz + wx;
+  M(2, 2) = Scalar(1) - (xx + yy);
   return true;
 }
 
