@@ -11,6 +11,9 @@ endfunction()
 # --- trajectory (issue 3) ---
 flatrate_add_bench(trajectory_bench trajectory_bench.cpp benchmark::benchmark)
 # --- controller (issue 4) ---
+# step_cost: plain program for callgrind (scripts/callgrind-step-cost); controller_bench: ns/step.
+flatrate_add_bench(step_cost step_cost.cpp flatrate::urdf)
+flatrate_add_bench(controller_bench controller_bench.cpp flatrate::urdf benchmark::benchmark)
 # --- plant (issue 5) ---
 if(TARGET flatrate::plant)
   flatrate_add_bench(plant_bench plant_bench.cpp flatrate::plant benchmark::benchmark)

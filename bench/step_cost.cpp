@@ -1,0 +1,152 @@
+// step_cost --controller inversion|se3|cascade --steps N [--model FILE.urdf] [--dynamic]
+//
+// A plain program for counting instructions per full control step with callgrind
+// (scripts/callgrind-step-cost): builds the FireFly from examples/models/firefly.urdf and
+// runs N full steps (outer loop + rate loop + allocation for the inversion controller;
+// the baseline's own law + the same allocation for se3 / cascade) against a changing
+// reference and state. The inputs are a table of 256 (reference, state) pairs built once
+// before the loop, so the cost that grows with N is the control step and the loop only;
+// running it for two N and dividing the difference removes start-up (URDF loading, table).
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include <Eigen/Geometry>
+
+#include "flatrate/allocation/allocator.hpp"
+#include "flatrate/baselines/cascaded_controller.hpp"
+#include "flatrate/baselines/se3_controller.hpp"
+#include "flatrate/control/position_controller.hpp"
+#include "flatrate/control/rate_controller.hpp"
+#include "flatrate/urdf.hpp"
+
+namespace {
+
+using namespace flatrate;
+
+constexpr int kTable = 256;
+
+// A smooth 3D figure with a slowly turning heading, sampled at 1 kHz, and a state that is
+// near it (see below): every term is active, the allocation does not saturate.
+void make_table(std::vector<FlatReference<double>>* refs, std::vector<VehicleState<double>>* states) {
+  refs->resize(kTable);
+  states->resize(kTable);
+  for (int i = 0; i < kTable; ++i) {
+    const double t = 0.001 * 37 * i;  // spread over ~9.5 s of the figure
+    FlatReference<double>& r = (*refs)[static_cast<std::size_t>(i)];
+    const double w[3] = {1.3, 1.7, 2.1}, A[3] = {1.2, 0.8, 0.5};
+    for (int k = 0; k < 3; ++k) {
+      const double s = std::sin(w[k] * t), c = std::cos(w[k] * t), w2 = w[k] * w[k];
+      r.p(k) = A[k] * s;
+      r.v(k) = A[k] * w[k] * c;
+      r.a(k) = -A[k] * w2 * s;
+      r.j(k) = -A[k] * w2 * w[k] * c;
+      r.snap(k) = A[k] * w2 * w2 * s;
+    }
+    r.yaw = 0.6 * std::sin(0.9 * t);
+    r.yaw_rate = 0.54 * std::cos(0.9 * t);
+    r.yaw_acceleration = -0.486 * std::sin(0.9 * t);
+    // The state near the reference: attitude from flatness (z_B along a + g e_z, heading
+    // yaw; Mellinger & Kumar 2011) tilted by ~1 deg, body rates from eq (14) and (8) plus
+    // a little, position/velocity/acceleration a few cm, cm/s, cm/s^2 off.
+    VehicleState<double>& s = (*states)[static_cast<std::size_t>(i)];
+    const Eigen::Vector3d z = (r.a + 9.81 * Eigen::Vector3d::UnitZ()).normalized();
+    const Eigen::Vector3d y = z.cross(Eigen::Vector3d(std::cos(r.yaw), std::sin(r.yaw), 0.0)).normalized();
+    Eigen::Matrix3d R;
+    R << y.cross(z), y, z;
+    const double T = z.dot(r.a + 9.81 * Eigen::Vector3d::UnitZ());
+    const Eigen::Vector3d w_flat(-R.col(1).dot(r.j) / T, R.col(0).dot(r.j) / T, r.yaw_rate * R(2, 2));
+    s.p_W = r.p + Eigen::Vector3d(0.03 * std::sin(3.0 * t), -0.02, 0.01 * std::cos(2.0 * t));
+    s.v_W = r.v + Eigen::Vector3d(0.05, 0.02 * std::sin(t), -0.03);
+    s.a_W = r.a + Eigen::Vector3d(0.1 * std::cos(t), 0.05, -0.1);
+    s.q_WB = Eigen::Quaterniond(R * Eigen::AngleAxisd(0.02 * std::sin(t), Eigen::Vector3d::UnitX()) *
+                                Eigen::AngleAxisd(0.015 * std::cos(t), Eigen::Vector3d::UnitY()));
+    s.w_B = w_flat + Eigen::Vector3d(0.05 * std::sin(2 * t), -0.03, 0.02 * std::cos(t));
+  }
+}
+
+int usage(const char* why) {
+  std::fprintf(stderr, "step_cost: %s (usage: step_cost --controller inversion|se3|cascade --steps N [--model F] [--dynamic])\n", why);
+  return 2;
+}
+
+// N full steps with allocator type Alloc (fixed size 6 for the FireFly by default, the
+// runtime-sized one with --dynamic).
+template <class Alloc>
+int run(const RotorGeometryD& g, const std::string& controller, long steps,
+        const std::vector<FlatReference<double>>& refs, const std::vector<VehicleState<double>>& states) {
+  Alloc alloc;
+  if (!alloc.set_geometry(g).ok()) return usage("allocator rejected the geometry");
+  PositionController<double> pc;
+  RateController<double> rc;
+  baselines::Se3Controller<double> se3;
+  baselines::CascadedController<double> cas;
+  se3.set_inertia(g.inertia);
+
+  const int which = controller == "inversion" ? 0 : controller == "se3" ? 1 : 2;
+  double sink = 0;
+  long saturated = 0;
+  const double dt = 0.001;
+  for (long i = 0; i < steps; ++i) {
+    const std::size_t k = static_cast<std::size_t>(i & (kTable - 1));
+    const FlatReference<double>& r = refs[k];
+    const VehicleState<double>& s = states[k];
+    if (k == 0) {  // the table does not respond to the commands: integrators restart with it
+      pc.reset();
+      cas.reset();
+    }
+    VirtualInput<double> u;
+    if (which == 0)
+      u = rc.update(pc.update(r, s, dt), s.w_B).u_i;
+    else if (which == 1)
+      u = se3.update(r, s, dt).u_i;
+    else
+      u = cas.update(r, s, dt).u_i;
+    const auto res = alloc.allocate(u);
+    sink += res.n(0);
+    saturated += res.saturated != 0u;
+  }
+  std::printf("%s steps %ld saturated %ld checksum %.17g\n", controller.c_str(), steps, saturated, sink);
+  return std::isfinite(sink) ? 0 : 1;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string controller = "inversion";
+  long steps = 1000;
+  bool dynamic = false;
+  std::string model = std::string(FLATRATE_MODELS_DIR) + "/firefly.urdf";
+  for (int i = 1; i < argc; ++i) {
+    if (std::strcmp(argv[i], "--controller") == 0 && i + 1 < argc)
+      controller = argv[++i];
+    else if (std::strcmp(argv[i], "--steps") == 0 && i + 1 < argc)
+      steps = std::strtol(argv[++i], nullptr, 10);
+    else if (std::strcmp(argv[i], "--dynamic") == 0)
+      dynamic = true;
+    else if (std::strcmp(argv[i], "--model") == 0 && i + 1 < argc)
+      model = argv[++i];
+    else
+      return usage("bad argument");
+  }
+  if (steps < 0) return usage("--steps must be >= 0");
+  if (controller != "inversion" && controller != "se3" && controller != "cascade") return usage("unknown controller");
+
+  RotorGeometryD g;
+  const Error loaded = load_urdf_geometry(model, &g);
+  if (!loaded.ok()) {
+    std::fprintf(stderr, "step_cost: %s\n", loaded.message.c_str());
+    return 2;
+  }
+  if (!dynamic && g.num_rotors != 6) return usage("the fixed-size allocator is for 6 rotors; use --dynamic");
+
+  std::vector<FlatReference<double>> refs;
+  std::vector<VehicleState<double>> states;
+  make_table(&refs, &states);
+
+  return dynamic ? run<Allocator<double>>(g, controller, steps, refs, states)
+                 : run<Allocator<double, 6>>(g, controller, steps, refs, states);
+}
