@@ -38,8 +38,10 @@ endif()
 
 # Warnings as errors for the project's own code. Dependencies come in through imported
 # targets, whose include directories CMake marks as SYSTEM, so their warnings stay out.
+# -Wno-psabi: GCC's note that passing std::complex<float> changed ABI in GCC 4.4 is about
+# compilers older than anything that builds C++17, and it drowns real diagnostics.
 function(flatrate_warnings target)
-  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Werror)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Werror -Wno-psabi)
 endfunction()
 
 # Every file that includes Simbody headers must be compiled with NDEBUG undefined: Debian's
