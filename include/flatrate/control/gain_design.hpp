@@ -15,9 +15,10 @@
 #pragma once
 
 #include <Eigen/Core>
-#include <Eigen/Eigenvalues>
 #include <Eigen/LU>
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <complex>
 #include <limits>
 
@@ -83,24 +84,82 @@ Eigen::Matrix<Scalar, 2, 2> acceleration_channel_closed_loop(const ChannelGains<
   return M;
 }
 
-/// Closed-loop poles of the jerk channel (eigenvalues of the matrix above).
+namespace detail {
+/// Roots of s^2 + b s + c (real b, c) in the form without cancellation (the larger real
+/// root from the quadratic formula, the other from Vieta's c = r0 r1).
+template <class Scalar>
+void quadratic_roots(Scalar b, Scalar c, std::complex<Scalar>* r) {
+  using std::sqrt;
+  const Scalar disc = b * b - Scalar(4) * c;
+  if (disc >= Scalar(0)) {
+    const Scalar q = Scalar(-0.5) * (b + std::copysign(sqrt(disc), b));
+    r[0] = std::complex<Scalar>(q, Scalar(0));
+    r[1] = std::complex<Scalar>(q != Scalar(0) ? c / q : Scalar(0), Scalar(0));
+  } else {
+    const Scalar im = Scalar(0.5) * sqrt(-disc);
+    r[0] = std::complex<Scalar>(Scalar(-0.5) * b, im);
+    r[1] = std::complex<Scalar>(Scalar(-0.5) * b, -im);
+  }
+}
+
+/// Roots of s^3 + a s^2 + b s + c: the real root that every real cubic has, by Newton's
+/// method safeguarded with bisection inside the Cauchy bound |s| <= 1 + max(|a|, |b|, |c|),
+/// then the quadratic left after deflation, s^2 + (a + r) s + (b + r (a + r)). Closed form
+/// instead of an eigenvalue solver for the companion matrix: the same roots, and the header
+/// compiles in a fraction of the time.
+template <class Scalar>
+void cubic_roots(Scalar a, Scalar b, Scalar c, std::complex<Scalar>* r) {
+  using std::abs;
+  const auto f = [&](Scalar x) { return ((x + a) * x + b) * x + c; };
+  Scalar lo = -(Scalar(1) + std::max(abs(a), std::max(abs(b), abs(c))));
+  Scalar hi = -lo;  // f(lo) < 0 < f(hi)
+  Scalar x = Scalar(0);
+  for (int it = 0; it < 200; ++it) {
+    const Scalar fx = f(x);
+    if (fx == Scalar(0)) break;
+    if (fx < Scalar(0)) lo = x; else hi = x;
+    const Scalar dfx = (Scalar(3) * x + Scalar(2) * a) * x + b;
+    Scalar next = dfx != Scalar(0) ? x - fx / dfx : Scalar(0.5) * (lo + hi);
+    if (!(next > lo && next < hi)) next = Scalar(0.5) * (lo + hi);  // Newton left the bracket
+    if (next == x || hi - lo <= Scalar(4) * std::numeric_limits<Scalar>::epsilon() * abs(x)) {
+      x = next;
+      break;
+    }
+    x = next;
+  }
+  r[0] = std::complex<Scalar>(x, Scalar(0));
+  const Scalar q1 = a + x;
+  quadratic_roots(q1, b + x * q1, r + 1);
+}
+}  // namespace detail
+
+/// Closed-loop poles of the jerk channel (eigenvalues of the matrix above, the roots of
+/// s^3 + k_a s^2 + k_v s + k_p). Non-finite gains give NaN poles.
 template <class Scalar>
 ChannelPoles<Scalar> jerk_channel_poles(const ChannelGains<Scalar>& k) {
   ChannelPoles<Scalar> p;
   p.count = 3;
-  Eigen::EigenSolver<Eigen::Matrix<Scalar, 3, 3>> es(jerk_channel_closed_loop(k), false);
-  for (int i = 0; i < 3; ++i) p.poles[static_cast<std::size_t>(i)] = es.eigenvalues()(i);
+  if (!(math::finite(k.k_p) && math::finite(k.k_v) && math::finite(k.k_a))) {
+    const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
+    for (auto& z : p.poles) z = std::complex<Scalar>(nan, nan);
+    return p;
+  }
+  detail::cubic_roots(k.k_a, k.k_v, k.k_p, p.poles.data());
   detail::sort_poles(&p);
   return p;
 }
 
-/// Closed-loop poles of the acceleration channel.
+/// Closed-loop poles of the acceleration channel (roots of s^2 + k_v s + k_p).
 template <class Scalar>
 ChannelPoles<Scalar> acceleration_channel_poles(const ChannelGains<Scalar>& k) {
   ChannelPoles<Scalar> p;
   p.count = 2;
-  Eigen::EigenSolver<Eigen::Matrix<Scalar, 2, 2>> es(acceleration_channel_closed_loop(k), false);
-  for (int i = 0; i < 2; ++i) p.poles[static_cast<std::size_t>(i)] = es.eigenvalues()(i);
+  if (!(math::finite(k.k_p) && math::finite(k.k_v))) {
+    const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
+    for (auto& z : p.poles) z = std::complex<Scalar>(nan, nan);
+    return p;
+  }
+  detail::quadratic_roots(k.k_v, k.k_p, p.poles.data());
   detail::sort_poles(&p);
   return p;
 }
