@@ -293,3 +293,285 @@ TEST(Allocator, FloatSaturationMatchesDouble) {
 
 }  // namespace
 }  // namespace flatrate
+
+// ---- least-squares tie-break on the saturated path (docs/allocation.md) ---------------------
+namespace flatrate {
+namespace {
+
+// Dense reference in the test (heap, any size): the minimum of |x - p|^2 over
+// {lo <= x <= hi, E x = f} by enumerating every pattern (each rotor at lo, at hi or free)
+// and solving the equality-constrained least squares on the free ones. Units: n^2.
+Eigen::VectorXd reference_tie_break(const Eigen::MatrixXd& E, const Eigen::VectorXd& f, const Eigen::VectorXd& p,
+                                    const Eigen::VectorXd& lo, const Eigen::VectorXd& hi) {
+  const int n = static_cast<int>(p.size());
+  int combos = 1;
+  for (int i = 0; i < n; ++i) combos *= 3;
+  const double scale = hi.maxCoeff();
+  double best = std::numeric_limits<double>::infinity();
+  Eigen::VectorXd best_x = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::quiet_NaN());
+  for (int c = 0; c < combos; ++c) {
+    Eigen::VectorXd x = p;
+    std::vector<int> free_idx;
+    int code = c;
+    bool skip = false;
+    for (int i = 0; i < n; ++i, code /= 3) {
+      const int s = code % 3;
+      if (!(hi(i) > lo(i)) && s != 0) skip = true;
+      if (s == 0) x(i) = lo(i);
+      if (s == 1) x(i) = hi(i);
+      if (s == 2) free_idx.push_back(i);
+    }
+    if (skip) continue;
+    Eigen::VectorXd r = f - E * x;  // with the free ones at p
+    if (!free_idx.empty()) {
+      Eigen::MatrixXd EF(E.rows(), static_cast<int>(free_idx.size()));
+      for (int k = 0; k < EF.cols(); ++k) EF.col(k) = E.col(free_idx[k]);
+      const Eigen::VectorXd dx = EF.completeOrthogonalDecomposition().solve(r);  // minimum norm
+      for (int k = 0; k < EF.cols(); ++k) x(free_idx[k]) += dx(k);
+    }
+    if ((E * x - f).norm() > 1e-9 * (1 + f.norm())) continue;
+    bool in = true;
+    for (int i = 0; i < n; ++i) in = in && x(i) >= lo(i) - 1e-9 * scale && x(i) <= hi(i) + 1e-9 * scale;
+    if (!in) continue;
+    const double cost = (x - p).squaredNorm();
+    if (cost < best) {
+      best = cost;
+      best_x = x;
+    }
+  }
+  return best_x;
+}
+
+struct TieBreakCase {
+  Eigen::VectorXd n2, p, lo, hi, f;
+  Eigen::MatrixXd E;  // rows of the kept axes of B
+};
+
+TieBreakCase tie_break_case(const AllocatorD& alloc, const RotorGeometryD& g, const Eigen::Vector4d& u,
+                            const AllocationResult<double>& r) {
+  TieBreakCase c;
+  const int n = g.num_rotors;
+  c.n2 = r.n.array().square();
+  c.p = alloc.pseudo_inverse() * u;
+  c.lo.resize(n);
+  c.hi.resize(n);
+  for (int i = 0; i < n; ++i) {
+    const bool failed = (alloc.failure_mask() >> i) & 1u;
+    c.lo(i) = failed ? 0.0 : g.rotor(i).n_min * g.rotor(i).n_min;
+    c.hi(i) = failed ? 0.0 : g.rotor(i).n_max * g.rotor(i).n_max;
+  }
+  std::vector<int> kept;
+  for (int a = 0; a < 4; ++a)
+    if (!((alloc.dropped_axes() >> a) & 1u)) kept.push_back(a);
+  c.E.resize(static_cast<int>(kept.size()), n);
+  for (int k = 0; k < c.E.rows(); ++k) c.E.row(k) = alloc.effectiveness().row(kept[k]);
+  c.f = c.E * c.n2;
+  return c;
+}
+
+// (1) the tie-break keeps the LP's achieved u_i; (2) its point is the minimum-distance one
+// (KKT on the bounds, and equal to the dense enumeration); random saturated demands, all
+// FireFly masks used in the failure tests, every geometry.
+TEST(Allocator, TieBreakKeepsAchievedAndIsTheClosestPoint) {
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<double> uni(-1, 1);
+  struct Config {
+    std::string name;
+    RotorGeometryD g;
+    std::uint32_t mask;
+  };
+  std::vector<Config> configs;
+  for (const auto& named : all_geometries()) configs.push_back({named.first, named.second, 0u});
+  for (std::uint32_t mask : {1u, 2u, 4u, 9u, 18u}) configs.push_back({"firefly", make_firefly<double>(), mask});
+  const int n_cases = test_cases(60);
+  int checked = 0;
+  for (const Config& cfg : configs) {
+    const RotorGeometryD& g = cfg.g;
+    AllocatorD ls, lp;
+    AllocatorOptions<double> off;
+    off.least_squares_tie_break = false;
+    ASSERT_TRUE(ls.set_geometry(g).ok());
+    ASSERT_TRUE(lp.set_geometry(g, off).ok());
+    ls.set_failure_mask(cfg.mask);
+    lp.set_failure_mask(cfg.mask);
+    const double T_max = thrust_max(g);
+    for (int k = 0; k < n_cases; ++k) {
+      const Eigen::Vector4d u(60 * uni(rng), 60 * uni(rng), 10 * uni(rng), T_max * (0.5 + 0.5 * uni(rng)));
+      const AllocationResult<double> r = ls.allocate(u);
+      const AllocationResult<double> v = lp.allocate(u);
+      expect_in_range(r, g, cfg.mask);
+      EXPECT_EQ(r.saturated, v.saturated);
+      EXPECT_EQ(r.status, v.status);
+      EXPECT_FALSE(v.tie_break);
+      const TieBreakCase c = tie_break_case(ls, g, u, r);
+      const bool fits = ((c.p - c.lo).array() >= 0).all() && ((c.hi - c.p).array() >= 0).all();
+      if (fits) {  // the fast path: B^+ u_i itself, no tie-break
+        EXPECT_FALSE(r.tie_break);
+        EXPECT_EQ(r.saturated, 0u);
+        continue;
+      }
+      ASSERT_TRUE(r.tie_break) << cfg.name << " mask " << cfg.mask << " u " << u.transpose();
+      ++checked;
+      // (1) the same achieved u_i as the LP vertex on the kept axes (1e-9 relative)
+      for (int a = 0; a < 4; ++a) {
+        if ((ls.dropped_axes() >> a) & 1u) continue;
+        const double sc = a == 3 ? T_max : 1.0 + std::abs(v.achieved(a));
+        EXPECT_NEAR(r.achieved(a), v.achieved(a), 1e-9 * sc) << cfg.name << " axis " << a << " u " << u.transpose();
+      }
+      // (2a) KKT: gradient x - p = E^T lambda + mu, mu >= 0 at lo, <= 0 at hi, 0 when free
+      const double scale = c.hi.maxCoeff();
+      const double tol = 1e-7 * scale;
+      std::vector<int> free_idx;
+      for (int i = 0; i < g.num_rotors; ++i)
+        if (c.n2(i) > c.lo(i) + tol && c.n2(i) < c.hi(i) - tol) free_idx.push_back(i);
+      const Eigen::VectorXd grad = c.n2 - c.p;
+      Eigen::VectorXd lambda = Eigen::VectorXd::Zero(c.E.rows());
+      bool unique_lambda = false;  // the free columns of E have full row rank
+      if (!free_idx.empty()) {
+        Eigen::MatrixXd EFt(static_cast<int>(free_idx.size()), c.E.rows());
+        Eigen::VectorXd gF(static_cast<int>(free_idx.size()));
+        for (int k2 = 0; k2 < EFt.rows(); ++k2) {
+          EFt.row(k2) = c.E.col(free_idx[k2]).transpose();
+          gF(k2) = grad(free_idx[k2]);
+        }
+        const Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod(EFt);
+        lambda = cod.solve(gF);
+        Eigen::JacobiSVD<Eigen::MatrixXd> svd(EFt);
+        const auto sv = svd.singularValues();
+        unique_lambda = sv.size() == c.E.rows() && sv(sv.size() - 1) > 1e-3 * sv(0);
+        EXPECT_LT((EFt * lambda - gF).cwiseAbs().maxCoeff(), 1e-6 * scale) << cfg.name << " u " << u.transpose();
+      }
+      // (2b) the dense reference: the same point (the minimum is unique)
+      const Eigen::VectorXd ref = reference_tie_break(c.E, c.f, c.p, c.lo, c.hi);
+      ASSERT_TRUE(ref.allFinite());
+      EXPECT_LT((c.n2 - ref).cwiseAbs().maxCoeff(), 1e-6 * scale)
+          << cfg.name << " mask " << cfg.mask << " u " << u.transpose() << "\n n2 " << c.n2.transpose()
+          << "\n ref " << ref.transpose();
+      EXPECT_LE((c.n2 - c.p).squaredNorm(), (ref - c.p).squaredNorm() * (1 + 1e-9) + 1e-9 * scale * scale);
+      // the multiplier signs where the reference has them (on the bounds, not degenerate)
+      const Eigen::VectorXd mu = grad - c.E.transpose() * lambda;
+      if (unique_lambda)
+        for (int i = 0; i < g.num_rotors; ++i) {
+          if (!(c.hi(i) > c.lo(i))) continue;
+          if (c.n2(i) <= c.lo(i) + tol) {
+            EXPECT_GE(mu(i), -1e-6 * scale) << cfg.name << " rotor " << i;
+          }
+          if (c.n2(i) >= c.hi(i) - tol) {
+            EXPECT_LE(mu(i), 1e-6 * scale) << cfg.name << " rotor " << i;
+          }
+        }
+    }
+  }
+  EXPECT_GT(checked, 100);
+}
+
+// (3) continuity: a roll sweep through the saturation region in 1000 steps, and hover with
+// rotor 1 failed under small perturbations: the speeds move by O(step), while the LP vertex
+// jumps.
+TEST(Allocator, TieBreakIsContinuousInTheDemand) {
+  const RotorGeometryD g = make_firefly<double>();
+  const double T_max = thrust_max(g);
+  AllocatorD ls, lp;
+  AllocatorOptions<double> off;
+  off.least_squares_tie_break = false;
+  ASSERT_TRUE(ls.set_geometry(g).ok());
+  ASSERT_TRUE(lp.set_geometry(g, off).ok());
+  auto sweep = [&](const char* name, auto demand, int steps, double* max_dn2_ls, double* max_dn2_lp,
+                   double* max_dn_ls, double* max_dn_lp, int* saturated) {
+    Eigen::VectorXd prev_ls, prev_lp;
+    *max_dn2_ls = *max_dn2_lp = *max_dn_ls = *max_dn_lp = 0;
+    *saturated = 0;
+    for (int k = 0; k <= steps; ++k) {
+      const Eigen::Vector4d u = demand(k);
+      const AllocationResult<double> r = ls.allocate(u), v = lp.allocate(u);
+      expect_in_range(r, g, ls.failure_mask());
+      *saturated += r.tie_break;  // the slow path ran and the tie-break converged
+      if (r.saturated) {
+        EXPECT_TRUE(r.tie_break) << name << " step " << k;
+      }
+      const Eigen::VectorXd a = r.n, b = v.n;
+      if (k > 0) {
+        *max_dn2_ls = std::max(*max_dn2_ls, (a.array().square() - prev_ls.array().square()).abs().maxCoeff());
+        *max_dn2_lp = std::max(*max_dn2_lp, (b.array().square() - prev_lp.array().square()).abs().maxCoeff());
+        *max_dn_ls = std::max(*max_dn_ls, (a - prev_ls).cwiseAbs().maxCoeff());
+        *max_dn_lp = std::max(*max_dn_lp, (b - prev_lp).cwiseAbs().maxCoeff());
+      }
+      prev_ls = a;
+      prev_lp = b;
+    }
+  };
+  double dn2_ls, dn2_lp, dn_ls, dn_lp;
+  int sat;
+  // roll 0 -> 80 rad/s^2 at 0.8 T_max with some yaw: 0.08 rad/s^2 per step
+  const int steps = 1000;
+  sweep(
+      "roll", [&](int k) { return Eigen::Vector4d(80.0 * k / steps, 0, 2.0, 0.8 * T_max); }, steps, &dn2_ls, &dn2_lp,
+      &dn_ls, &dn_lp, &sat);
+  std::printf("roll sweep (%d of %d saturated): max |dn| per step %.3f rad/s (LP vertex %.3f), max |dn^2| %.1f (LP %.1f)\n",
+              sat, steps + 1, dn_ls, dn_lp, dn2_ls, dn2_lp);
+  EXPECT_GT(sat, 300);
+  // n^2 is Lipschitz in u: |d n^2| per step below 2x the largest |B^+| gain times the step
+  const double gain = (ls.pseudo_inverse().cwiseAbs() * Eigen::Vector4d(0.08, 0, 0, 0)).maxCoeff();
+  EXPECT_LT(dn2_ls, 20 * gain) << "gain " << gain;
+  // |dn| <= sqrt(|dn^2|): near n = 0 the square root is steeper than the step, never a jump
+  EXPECT_LT(dn_ls, 30.0);
+  // rotor 1 failed, roll -10 -> 10 rad/s^2 at hover: 0.02 rad/s^2 per step
+  ASSERT_TRUE(usable(ls.set_failure_mask(1u).status));
+  ASSERT_TRUE(usable(lp.set_failure_mask(1u).status));
+  sweep(
+      "failed roll", [&](int k) { return Eigen::Vector4d(-10.0 + 20.0 * k / steps, 0, 0, kGravity); }, steps,
+      &dn2_ls, &dn2_lp, &dn_ls, &dn_lp, &sat);
+  std::printf("rotor 1 failed, roll sweep at hover (%d of %d on the slow path): max |dn| %.3f rad/s (LP vertex %.3f), max |dn^2| %.1f (LP %.1f)\n",
+              sat, steps + 1, dn_ls, dn_lp, dn2_ls, dn2_lp);
+  EXPECT_GT(sat, 900);
+  const double gain1 = (ls.pseudo_inverse().cwiseAbs() * Eigen::Vector4d(0.02, 0, 0, 0)).maxCoeff();
+  EXPECT_LT(dn2_ls, 20 * gain1) << "gain " << gain1;
+  EXPECT_LT(dn_ls, 15.0);  // rotor 4 leaving n = 0: |dn| = sqrt(|dn^2|) there
+  // rotor 1 failed, hover with small perturbations (1e-3 rad/s^2, 1e-3 m/s^2 per step)
+  sweep(
+      "failed", [&](int k) {
+        const double s = 1e-3 * k;
+        return Eigen::Vector4d(0.3 * s, -0.2 * s, 0.1 * s, kGravity + 0.5 * s);
+      },
+      steps, &dn2_ls, &dn2_lp, &dn_ls, &dn_lp, &sat);
+  std::printf("rotor 1 failed, perturbed hover (%d of %d on the slow path): max |dn| %.3f rad/s (LP vertex %.3f), max |dn^2| %.1f (LP %.1f)\n",
+              sat, steps + 1, dn_ls, dn_lp, dn2_ls, dn2_lp);
+  EXPECT_GT(sat, 900);
+  EXPECT_LT(dn2_ls, 100.0);
+  EXPECT_LT(dn_ls, 5.0);
+}
+
+// (4) FireFly hover with rotor 1 failed: the LP vertex is [0, 838, 419, 0, 838, 419]; the
+// tie-break gives the speeds closest to the pseudo-inverse ones, as even as the
+// constraints allow.
+TEST(Allocator, TieBreakFireflyHoverRotorOneFailed) {
+  const RotorGeometryD g = make_firefly<double>();
+  AllocatorD ls, lp;
+  AllocatorOptions<double> off;
+  off.least_squares_tie_break = false;
+  ASSERT_TRUE(ls.set_geometry(g).ok());
+  ASSERT_TRUE(lp.set_geometry(g, off).ok());
+  ls.set_failure_mask(1u);
+  lp.set_failure_mask(1u);
+  const AllocationResult<double> r = ls.allocate(hover()), v = lp.allocate(hover());
+  std::printf("hover, rotor 1 failed: tie-break n = [%.1f %.1f %.1f %.1f %.1f %.1f] rad/s, LP vertex [%.1f %.1f %.1f %.1f %.1f %.1f]\n",
+              r.n(0), r.n(1), r.n(2), r.n(3), r.n(4), r.n(5), v.n(0), v.n(1), v.n(2), v.n(3), v.n(4), v.n(5));
+  expect_in_range(r, g, 1u);
+  ASSERT_TRUE(r.tie_break);  // B^+ u_i does not fit (rotor 4 would need n^2 < 0)
+  EXPECT_LT((r.achieved - v.achieved).cwiseAbs().maxCoeff(), 1e-9 * kGravity);
+  EXPECT_NEAR(r.achieved(3), kGravity, 1e-9);
+  const TieBreakCase c = tie_break_case(ls, g, hover(), r);
+  const Eigen::VectorXd ref = reference_tie_break(c.E, c.f, c.p, c.lo, c.hi);
+  EXPECT_LT((c.n2 - ref).cwiseAbs().maxCoeff(), 1e-6 * c.hi.maxCoeff());
+  // more even than the vertex: a lower largest speed and a smaller spread
+  double max_ls = 0, max_lp = 0;
+  for (int i = 1; i < 6; ++i) {
+    max_ls = std::max(max_ls, r.n(i));
+    max_lp = std::max(max_lp, v.n(i));
+  }
+  EXPECT_LT(max_ls, max_lp);
+  EXPECT_LT(max_ls, 838.0 * (1 - 1e-3));  // off the limit
+}
+
+}  // namespace
+}  // namespace flatrate

@@ -18,7 +18,9 @@
 // linear programs in priority order: roll/pitch first (scaled together, direction kept,
 // only when no thrust and no yaw can give them), then thrust (moved as little as needed:
 // at full thrust it is lowered), then yaw (the nearest feasible value: yaw gives first).
-// The achieved u_i and the saturated axes are reported. docs/allocation.md.
+// The achieved u_i and the saturated axes are reported. Among all n^2 producing that u_i
+// the one closest to B^+ u_i (eq 17) is taken (a small box-constrained least-squares
+// problem, tie_break below), not the LP's extreme vertex. docs/allocation.md.
 #pragma once
 
 #include <Eigen/Core>
@@ -50,6 +52,10 @@ struct AllocatorOptions {
   /// Largest accepted condition number of the (dimensionless) allocation matrix of the
   /// axes kept; above it axes are dropped instead of amplified into huge gains.
   Scalar max_condition = Scalar(50);
+  /// Saturated path: among all n^2 that produce the u_i the priority LPs decided, take the
+  /// one closest (least squares) to the pseudo-inverse solution B^+ u_i (eq 17) instead of
+  /// the LP vertex (unique and continuous in the demand). false: the LP vertex.
+  bool least_squares_tie_break = true;
 };
 
 /// Result of one allocation. `n` has one entry per rotor of the geometry [rad/s]; failed
@@ -62,6 +68,11 @@ struct AllocationResult {
   VirtualInput<Scalar> achieved = VirtualInput<Scalar>::Zero();  ///< u_i the speeds produce (model)
   std::uint32_t saturated = 0;                ///< AxisBit: axes reduced by saturation
   std::uint32_t dropped = 0;                  ///< AxisBit: axes without authority (failures)
+  /// Saturated path only: true when the least-squares tie-break converged (the speeds are
+  /// the point closest to B^+ u_i); false when it did not (or is switched off): the LP
+  /// vertex, which produces the same u_i. False on the fast path (B^+ u_i fits the box);
+  /// the slow path can end with nothing saturated (the null space sufficed).
+  bool tie_break = false;
   Status status = Status::kOk;  ///< kOk; kLimited (saturated/dropped); kInvalidArgument (non-finite
                                 ///< u_i, treated as 0); kNotAvailable (not configured); kInfeasible
 };
@@ -174,7 +185,7 @@ class Allocator {
       fits &= (n2[i] >= lo_(i)) & (n2[i] <= hi_(i));
     }
     std::uint32_t saturated = 0;
-    if (!fits && !infeasible_) saturated = desaturate(u, n2);
+    if (!fits && !infeasible_) saturated = desaturate(u, n2, &res.tie_break);
     if (!fits && infeasible_)
       for (int i = 0; i < n; ++i) n2[i] = Scalar(0);
     for (int i = 0; i < n; ++i) res.n(i) = math::safe_sqrt(n2[i]);
@@ -391,8 +402,130 @@ class Allocator {
     return true;
   }
 
-  // The slow path (see above). Writes n2, returns the saturated axes.
-  std::uint32_t desaturate(const Vector4& u, Scalar* n2) const {
+  // Tie-break among all n^2 that produce the decided u_i (docs/allocation.md). The LP
+  // vertex x (scaled n^2) is one point of  F = {x in [lo, hi] : E x = E x_vertex},  E the
+  // scaled rows of An (eq 15/16, diag(k) An = B, eq 18) of the fixed axes. Returns in x the
+  // unique point of F closest to p = B^+ u_i / n2_scale (eq 17):
+  //   min 1/2 |x - p|^2   s.t.   E x = E x_vertex,  lo <= x <= hi   (strictly convex),
+  // by a primal active-set method on the bounds, started at the vertex (feasible): on the
+  // free variables the step is the projection of -(x - p) onto the null space of E's free
+  // columns (Gram-Schmidt over <= 4 rows, no sqrt), cut at the first bound it hits (that
+  // bound joins the working set); at a stationary point the bound whose multiplier has
+  // the wrong sign is dropped, and with none the KKT conditions hold: done. Failed rotors
+  // (lo = hi = 0) never leave. Every step stays in F, so the u_i is the vertex's to
+  // round-off. False after the iteration cap (x is then left unchanged).
+  bool tie_break(int rows, const int* axes, const Scalar* p, Scalar* x_io) const {
+    const int n = num_;
+    const Scalar tol = lp_tol();
+    Scalar l[kCapacity], h[kCapacity], x[kCapacity], g[kCapacity], d[kCapacity];
+    bool fixed[kCapacity];  // the working set
+    for (int i = 0; i < n; ++i) {
+      l[i] = lo_(i) / n2_scale_;
+      h[i] = hi_(i) / n2_scale_;
+      x[i] = math::clamp(x_io[i], l[i], h[i]);
+      fixed[i] = true;
+      if (!(h[i] > l[i]))
+        x[i] = l[i];
+      else if (x[i] <= l[i] + tol)
+        x[i] = l[i];
+      else if (x[i] >= h[i] - tol)
+        x[i] = h[i];
+      else
+        fixed[i] = false;
+    }
+    Scalar E[4][kCapacity];
+    for (int r = 0; r < rows; ++r)
+      for (int i = 0; i < n; ++i) E[r][i] = An_(axes[r], i) * n2_scale_ * row_scale_(axes[r]);
+    const int max_iter = 4 * n + 16;
+    for (int iter = 0; iter < max_iter; ++iter) {
+      // Rows Q orthogonal on the free columns, spanning E's rows restricted to them; the
+      // same combinations on every column, so Q^T c below is E^T lambda.
+      Scalar Q[4][kCapacity], qq[4];
+      int m = 0;
+      for (int r = 0; r < rows; ++r) {
+        Scalar e2 = Scalar(0);
+        for (int i = 0; i < n; ++i) {
+          Q[m][i] = E[r][i];
+          if (!fixed[i]) e2 += E[r][i] * E[r][i];
+        }
+        for (int pass = 0; pass < 2; ++pass)  // twice: orthogonal to round-off
+          for (int s = 0; s < m; ++s) {
+            Scalar dot = Scalar(0);
+            for (int i = 0; i < n; ++i)
+              if (!fixed[i]) dot += Q[m][i] * Q[s][i];
+            const Scalar cs = dot / qq[s];
+            for (int i = 0; i < n; ++i) Q[m][i] -= cs * Q[s][i];
+          }
+        Scalar q2 = Scalar(0);
+        for (int i = 0; i < n; ++i)
+          if (!fixed[i]) q2 += Q[m][i] * Q[m][i];
+        if (q2 > tol * tol * e2 && q2 > Scalar(0)) qq[m++] = q2;  // else dependent on F: skip
+      }
+      // gradient g = x - p; c = least-squares multipliers of the equality rows on F
+      Scalar c[4];
+      for (int i = 0; i < n; ++i) g[i] = x[i] - p[i];
+      for (int s = 0; s < m; ++s) {
+        Scalar dot = Scalar(0);
+        for (int i = 0; i < n; ++i)
+          if (!fixed[i]) dot += Q[s][i] * g[i];
+        c[s] = dot / qq[s];
+      }
+      Scalar dmax = Scalar(0);
+      for (int i = 0; i < n; ++i) {
+        Scalar r = g[i];
+        for (int s = 0; s < m; ++s) r -= c[s] * Q[s][i];
+        d[i] = fixed[i] ? Scalar(0) : -r;  // on the bounds: r is the bound's multiplier
+        if (fixed[i]) g[i] = r;
+        dmax = std::max(dmax, d[i] < Scalar(0) ? -d[i] : d[i]);
+      }
+      if (dmax <= tol) {
+        // stationary on the face: multipliers of the bounds (>= 0 at lo, <= 0 at hi)
+        int drop = -1;
+        Scalar worst = -tol;
+        for (int i = 0; i < n; ++i) {
+          if (!fixed[i] || !(h[i] > l[i])) continue;
+          const Scalar mu = x[i] <= l[i] ? g[i] : -g[i];
+          if (mu < worst) {
+            worst = mu;
+            drop = i;
+          }
+        }
+        if (drop < 0) {  // KKT hold: the minimum
+          for (int i = 0; i < n; ++i) x_io[i] = x[i];
+          return true;
+        }
+        fixed[drop] = false;
+        continue;
+      }
+      Scalar t = Scalar(1);
+      int block = -1;
+      for (int i = 0; i < n; ++i) {
+        if (fixed[i]) continue;
+        Scalar ti = t;
+        if (d[i] < Scalar(0))
+          ti = (l[i] - x[i]) / d[i];
+        else if (d[i] > Scalar(0))
+          ti = (h[i] - x[i]) / d[i];
+        if (ti < t) {
+          t = std::max(ti, Scalar(0));
+          block = i;
+        }
+      }
+      for (int i = 0; i < n; ++i)
+        if (!fixed[i]) x[i] = math::clamp(x[i] + t * d[i], l[i], h[i]);
+      if (block >= 0) {
+        x[block] = d[block] < Scalar(0) ? l[block] : h[block];
+        fixed[block] = true;
+      }
+    }
+    return false;
+  }
+
+  // The slow path (see above). Writes n2 (B^+ u_i on entry), returns the saturated axes;
+  // *tie tells whether the least-squares tie-break converged.
+  std::uint32_t desaturate(const Vector4& u, Scalar* n2, bool* tie) const {
+    Scalar p[kCapacity];  // B^+ u_i (eq 17), scaled like the LPs' variables
+    for (int i = 0; i < num_; ++i) p[i] = n2[i] / n2_scale_;
     const std::uint32_t keep = kAxesAll & ~dropped_;
     int axes[4];
     Scalar targets[4];
@@ -435,7 +568,10 @@ class Allocator {
       if (lp_stage(rows, axes, targets, false, -1, Scalar(1), &exact)) lp = exact;
     }
     if (ok) {
-      for (int i = 0; i < num_; ++i) n2[i] = math::clamp(lp.x[i] * n2_scale_, lo_(i), hi_(i));
+      Scalar x[kCapacity];
+      for (int i = 0; i < num_; ++i) x[i] = lp.x[i];
+      if (options_.least_squares_tie_break) *tie = tie_break(rows, axes, p, x);
+      for (int i = 0; i < num_; ++i) n2[i] = math::clamp(x[i] * n2_scale_, lo_(i), hi_(i));
       return saturated;
     }
     // Not expected (the box always holds a point): clamp the pseudo-inverse solution.
