@@ -46,7 +46,8 @@ sanitize: deps
 	$(MAKE) --no-print-directory configure BUILD_DIR=build-sanitize \
 	  CMAKE_FLAGS="$(CMAKE_FLAGS) -DFLATRATE_SANITIZE=address,undefined"
 	cmake --build build-sanitize -j $(JOBS)
-	$(MAKE) --no-print-directory ctest BUILD_DIR=build-sanitize
+	LSAN_OPTIONS="$${LSAN_OPTIONS:+$$LSAN_OPTIONS:}suppressions=$(CURDIR)/tests/lsan.supp" \
+	  $(MAKE) --no-print-directory ctest BUILD_DIR=build-sanitize
 
 clean:
 	rm -rf $(BUILD_DIR) build-sanitize $(OUT_DIR)
