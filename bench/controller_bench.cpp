@@ -19,12 +19,13 @@
 #include "flatrate/control/position_controller.hpp"
 #include "flatrate/control/rate_controller.hpp"
 #include "flatrate/urdf.hpp"
+#include "step_inputs.hpp"
 
 namespace {
 
 using namespace flatrate;
 
-constexpr int kTable = 256;
+constexpr int kTable = bench::kStepTable;
 
 struct Inputs {
   RotorGeometryD geometry;
@@ -32,7 +33,7 @@ struct Inputs {
   std::vector<VehicleState<double>> states;
 };
 
-// The same figure and offsets as bench/step_cost.cpp.
+// The FireFly and the table of bench/step_inputs.hpp.
 const Inputs& inputs() {
   static const Inputs in = [] {
     Inputs r;
@@ -41,37 +42,7 @@ const Inputs& inputs() {
       std::fprintf(stderr, "controller_bench: cannot load %s\n", path.c_str());
       std::abort();
     }
-    r.refs.resize(kTable);
-    r.states.resize(kTable);
-    for (int i = 0; i < kTable; ++i) {
-      const double t = 0.001 * 37 * i;
-      FlatReference<double>& f = r.refs[static_cast<std::size_t>(i)];
-      const double w[3] = {1.3, 1.7, 2.1}, A[3] = {1.2, 0.8, 0.5};
-      for (int k = 0; k < 3; ++k) {
-        const double s = std::sin(w[k] * t), c = std::cos(w[k] * t), w2 = w[k] * w[k];
-        f.p(k) = A[k] * s;
-        f.v(k) = A[k] * w[k] * c;
-        f.a(k) = -A[k] * w2 * s;
-        f.j(k) = -A[k] * w2 * w[k] * c;
-        f.snap(k) = A[k] * w2 * w2 * s;
-      }
-      f.yaw = 0.6 * std::sin(0.9 * t);
-      f.yaw_rate = 0.54 * std::cos(0.9 * t);
-      f.yaw_acceleration = -0.486 * std::sin(0.9 * t);
-      VehicleState<double>& s = r.states[static_cast<std::size_t>(i)];
-      const Eigen::Vector3d z = (f.a + 9.81 * Eigen::Vector3d::UnitZ()).normalized();
-      const Eigen::Vector3d y = z.cross(Eigen::Vector3d(std::cos(f.yaw), std::sin(f.yaw), 0.0)).normalized();
-      Eigen::Matrix3d R;
-      R << y.cross(z), y, z;
-      const double T = z.dot(f.a + 9.81 * Eigen::Vector3d::UnitZ());
-      const Eigen::Vector3d w_flat(-R.col(1).dot(f.j) / T, R.col(0).dot(f.j) / T, f.yaw_rate * R(2, 2));
-      s.p_W = f.p + Eigen::Vector3d(0.03 * std::sin(3.0 * t), -0.02, 0.01 * std::cos(2.0 * t));
-      s.v_W = f.v + Eigen::Vector3d(0.05, 0.02 * std::sin(t), -0.03);
-      s.a_W = f.a + Eigen::Vector3d(0.1 * std::cos(t), 0.05, -0.1);
-      s.q_WB = Eigen::Quaterniond(R * Eigen::AngleAxisd(0.02 * std::sin(t), Eigen::Vector3d::UnitX()) *
-                                  Eigen::AngleAxisd(0.015 * std::cos(t), Eigen::Vector3d::UnitY()));
-      s.w_B = w_flat + Eigen::Vector3d(0.05 * std::sin(2 * t), -0.03, 0.02 * std::cos(t));
-    }
+    bench::make_step_table(&r.refs, &r.states);
     return r;
   }();
   return in;

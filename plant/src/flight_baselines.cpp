@@ -40,9 +40,12 @@ Error FlightGains::set(const std::string& name, double value) {
 
 namespace {
 
-class Se3Baseline : public BaselineController {
+// A comparison controller ends in u_i directly (no rate loop): the runner's rate/thrust
+// record gets zero rates and the thrust row.
+template <class Controller>
+class Baseline : public BaselineController {
  public:
-  baselines::Se3ControllerD c;
+  Controller c;
   VirtualCommand<double> update(const FlatReference<double>& ref, const VehicleState<double>& state, double dt,
                                 RateThrustCommand<double>* rc) override {
     const VirtualCommand<double> v = c.update(ref, state, dt);
@@ -51,18 +54,8 @@ class Se3Baseline : public BaselineController {
     return v;
   }
 };
-
-class CascadeBaseline : public BaselineController {
- public:
-  baselines::CascadedControllerD c;
-  VirtualCommand<double> update(const FlatReference<double>& ref, const VehicleState<double>& state, double dt,
-                                RateThrustCommand<double>* rc) override {
-    const VirtualCommand<double> v = c.update(ref, state, dt);
-    rc->w_B.setZero();
-    rc->thrust = v.u_i(3);
-    return v;
-  }
-};
+using Se3Baseline = Baseline<baselines::Se3ControllerD>;
+using CascadeBaseline = Baseline<baselines::CascadedControllerD>;
 
 double thrust_max_of(const RotorGeometryD& g) {
   double t = 0.0;
