@@ -100,7 +100,7 @@ int main(int argc, char** argv) {
       double x = 0.0;
       if (eq == std::string::npos || !parse_double(kv.c_str() + eq + 1, &x))
         return fail("bad --gain '" + kv + "' (NAME=VALUE)");
-      const flatrate::Error e = gains.set(kv.substr(0, eq), x);
+      const flatrate::Error e = gains.set(kv.substr(0, eq).c_str(), x);
       if (!e.ok()) return fail(e.message.c_str());
     } else if (a == "--waypoints") {
       cfg.waypoints_file = v;

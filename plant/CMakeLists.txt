@@ -4,7 +4,7 @@
 find_package(Simbody REQUIRED)
 add_library(flatrate_plant STATIC
   src/multirotor_plant.cpp
-  src/flight.cpp src/flight_baselines.cpp)
+  src/scenario.cpp src/world.cpp src/flight_metrics.cpp src/flight_log.cpp src/flight.cpp)
 add_library(flatrate::plant ALIAS flatrate_plant)
 set_target_properties(flatrate_plant PROPERTIES EXPORT_NAME plant)
 target_include_directories(flatrate_plant PUBLIC
@@ -12,7 +12,23 @@ target_include_directories(flatrate_plant PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(flatrate_plant PUBLIC flatrate::flatrate flatrate::urdf)
 target_compile_options(flatrate_plant PRIVATE -UNDEBUG)
+target_compile_definitions(flatrate_plant PRIVATE
+  FLATRATE_EXAMPLES_DATA_DIR="${PROJECT_SOURCE_DIR}/examples/data")
 target_link_libraries(flatrate_plant PRIVATE ${Simbody_LIBRARIES})
 flatrate_warnings(flatrate_plant)
 install(DIRECTORY include/flatrate DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 flatrate_export(plant flatrate_plant)
+
+# --- flatrate::sim — the simulation C ABI (include/flatrate/flatrate_sim.h), a shared library
+# beside libflatrate_c (DESIGN.md section 2: libflatrate_c never includes plant code).
+add_library(flatrate_sim SHARED src/c_api_sim.cpp)
+add_library(flatrate::sim ALIAS flatrate_sim)
+set_target_properties(flatrate_sim PROPERTIES EXPORT_NAME sim OUTPUT_NAME flatrate_sim
+  VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR} POSITION_INDEPENDENT_CODE ON)
+target_compile_definitions(flatrate_sim PRIVATE FLATRATE_SIM_BUILDING)
+target_link_libraries(flatrate_sim PRIVATE flatrate::plant ${Simbody_LIBRARIES})
+target_compile_options(flatrate_sim PRIVATE -UNDEBUG)
+target_link_options(flatrate_sim PRIVATE "LINKER:--version-script=${CMAKE_CURRENT_SOURCE_DIR}/src/sim_exports.map")
+set_property(TARGET flatrate_sim APPEND PROPERTY LINK_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/sim_exports.map)
+flatrate_warnings(flatrate_sim)
+flatrate_export(sim flatrate_sim)

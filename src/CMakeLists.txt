@@ -32,7 +32,7 @@ flatrate_export(fit flatrate_fit)
 # --- flatrate::c — the C ABI (flatrate.h), a shared library any language can load --------
 # The plant adds its simulation functions (flatrate_sim.h) to this same library from
 # plant/ (DESIGN.md section 2); this file never includes plant code.
-add_library(flatrate_c SHARED c_api.cpp c_api_trajectory.cpp c_api_vehicle.cpp)
+add_library(flatrate_c SHARED c_api.cpp c_api_trajectory.cpp c_api_vehicle.cpp c_api_autopilot.cpp)
 add_library(flatrate::c ALIAS flatrate_c)
 set_target_properties(flatrate_c PROPERTIES EXPORT_NAME c OUTPUT_NAME flatrate_c
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})

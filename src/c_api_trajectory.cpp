@@ -21,6 +21,8 @@ struct flatrate_trajectory {
   virtual double total_time() const = 0;
   virtual double segment_time(int m) const = 0;
   virtual void coefficients(int m, int d, double* out) const = 0;
+  /// A deep copy (the autopilot keeps its own, c_api_autopilot.cpp).
+  virtual flatrate_trajectory* clone() const = 0;
 
   int order = 11;
   int cost_derivative = 4;
@@ -44,6 +46,7 @@ struct TrajectoryN final : flatrate_trajectory {
     const auto c = tr.coefficients_seconds(m, d);
     for (int i = 0; i <= N; ++i) out[i] = c(i);
   }
+  flatrate_trajectory* clone() const override { return new TrajectoryN(*this); }
 };
 
 template <int N>
@@ -300,3 +303,17 @@ FLATRATE_API int flatrate_trajectory_sample_times(const flatrate_trajectory* tra
 }
 
 }  // extern "C"
+
+// --- for the autopilot (c_api_trajectory_share.hpp) ------------------------------------------
+namespace flatrate {
+namespace c_api {
+
+std::shared_ptr<const flatrate_trajectory> share_trajectory(const flatrate_trajectory* t) {
+  return std::shared_ptr<const flatrate_trajectory>(t->clone());
+}
+trajectory::Sample<double> sample_trajectory(const flatrate_trajectory& t, double time) { return t.sample(time); }
+double trajectory_total_time(const flatrate_trajectory& t) { return t.total_time(); }
+int trajectory_dims(const flatrate_trajectory& t) { return t.dims(); }
+
+}  // namespace c_api
+}  // namespace flatrate

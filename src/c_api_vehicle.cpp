@@ -9,6 +9,7 @@
 #include "flatrate/allocation/allocation_matrix.hpp"
 #include "flatrate/allocation/allocator.hpp"
 #include "flatrate/allocation/rotor_geometry.hpp"
+#include "flatrate/control/controller_gains.hpp"
 #include "flatrate/control/gain_design.hpp"
 #include "flatrate/control/position_controller.hpp"
 #include "flatrate/control/rate_controller.hpp"
@@ -289,16 +290,18 @@ FLATRATE_API int flatrate_controller_options_init(flatrate_controller_options* o
     FLATRATE_C_REQUIRE_PTR("flatrate_controller_options_init", options);
     flatrate_controller_options o{};
     o.struct_size = sizeof(o);
-    // The defaults of PositionGains::defaults() and RateGains (docs/control.md).
-    o.acceleration_bandwidth = 3;
-    o.acceleration_damping = 0.9;
-    o.jerk_bandwidth = 4;
-    o.jerk_damping = 0.8;
-    o.jerk_real_pole = 1;
-    o.yaw_gain = 2;
+    // The tuned defaults (control/controller_gains.hpp, the one source; docs/flight.md).
+    const flatrate::ControllerGains k;
+    o.acceleration_bandwidth = k.accel_omega;
+    o.acceleration_damping = k.accel_zeta;
+    o.jerk_bandwidth = k.jerk_omega;
+    o.jerk_damping = k.jerk_zeta;
+    o.jerk_real_pole = k.jerk_alpha;
+    o.yaw_gain = k.yaw_p;
     o.yaw_integral_gain = 0;
-    const flatrate::RateGains<double> rg;
-    for (int i = 0; i < 3; ++i) o.rate_gain[i] = rg.k_w(i);
+    o.rate_gain[0] = k.rate_kp_xy;
+    o.rate_gain[1] = k.rate_kp_xy;
+    o.rate_gain[2] = k.rate_kp_z;
     const flatrate::PositionLimits<double> pl;
     o.thrust_min = pl.thrust_min;
     o.thrust_max = pl.thrust_max;
@@ -493,3 +496,10 @@ FLATRATE_API int flatrate_controller_step(flatrate_controller* controller, const
 }
 
 }  // extern "C"
+
+namespace flatrate {
+namespace c_api {
+/// The geometry of a vehicle handle, for the autopilot (c_api_autopilot.cpp).
+const RotorGeometryD* vehicle_geometry(const flatrate_vehicle* v) { return v == nullptr ? nullptr : &v->geometry; }
+}  // namespace c_api
+}  // namespace flatrate

@@ -278,7 +278,8 @@ typedef struct flatrate_controller flatrate_controller;
 typedef struct flatrate_controller_options {
   uint64_t struct_size;        /* sizeof(flatrate_controller_options) */
   /* Pole placement (docs/control.md): acceleration channel s^2 + 2 zeta w s + w^2, jerk
-   * channel (s^2 + 2 zeta w s + w^2)(s + alpha w). Defaults 3 rad/s, 0.9; 4 rad/s, 0.8, 1. */
+   * channel (s^2 + 2 zeta w s + w^2)(s + alpha w). Defaults (the tuned gains of
+   * docs/flight.md): 4 rad/s, 0.8; 4 rad/s, 0.8, 2. */
   double acceleration_bandwidth; /* [rad/s] > 0 */
   double acceleration_damping;   /* > 0 */
   double jerk_bandwidth;         /* [rad/s] > 0 */
@@ -370,6 +371,140 @@ typedef struct flatrate_command {
  * command every tick. */
 FLATRATE_API int flatrate_controller_step(flatrate_controller* controller, const flatrate_reference* reference,
                                           const flatrate_state* state, double dt, flatrate_command* out);
+
+/* ======================================================================================
+ * Autopilot: the onboard stack as one unit (issue 9; the paper's Fig. 3): the pose EKF
+ * (IMU prediction, pose updates), the reference (a trajectory or a hold point), the outer
+ * loop (inversion eq 9-14, SE(3) or cascade), the rate loop, the allocation (eq 15-17) with
+ * rotor-failure handling, and the modes. Feed it sensor events as they arrive and call
+ * flatrate_autopilot_tick at the control rate. docs/c_api.md, include/flatrate/autopilot/.
+ * ====================================================================================== */
+
+typedef struct flatrate_autopilot flatrate_autopilot;
+
+/* Outer loops. */
+#define FLATRATE_OUTER_LOOP_INVERSION 0
+#define FLATRATE_OUTER_LOOP_SE3 1
+#define FLATRATE_OUTER_LOOP_CASCADE 2
+
+/* Modes (flatrate::AutopilotMode). */
+#define FLATRATE_MODE_WAITING 0          /* no converged estimate: rotors idle at n_min */
+#define FLATRATE_MODE_TRACKING 1         /* following the trajectory */
+#define FLATRATE_MODE_HOLDING 2          /* holding a point */
+#define FLATRATE_MODE_DEGRADED_HOLD 3    /* no pose for pose_timeout: holding on the IMU alone */
+#define FLATRATE_MODE_DEGRADED_DESCENT 4 /* no pose for descent_timeout: controlled descent */
+#define FLATRATE_MODE_ROTOR_FAILURE 5    /* a rotor failed: flying on the others */
+
+/* Autopilot flags (flatrate::AutopilotFlag) in flatrate_autopilot_output.autopilot_flags. */
+#define FLATRATE_AP_NOT_CONFIGURED 1u
+#define FLATRATE_AP_NO_ESTIMATE 2u
+#define FLATRATE_AP_POSE_STALE 4u
+#define FLATRATE_AP_ROTOR_FAILED 8u
+#define FLATRATE_AP_YAW_DROPPED 16u
+#define FLATRATE_AP_SATURATED 32u
+#define FLATRATE_AP_REJECTED_INPUT 64u
+#define FLATRATE_AP_TIME_NOT_INCREASING 128u
+#define FLATRATE_AP_NO_TRAJECTORY 256u
+#define FLATRATE_AP_TRAJECTORY_FINISHED 512u
+#define FLATRATE_AP_INFEASIBLE 1024u
+#define FLATRATE_AP_FAILURE_DETECTED 2048u
+
+/* The gains of every outer loop, by the names of docs/flight.md (flatrate::ControllerGains;
+ * defaults: the tuned values there). */
+typedef struct flatrate_gains {
+  double jerk_omega, jerk_zeta, jerk_alpha;  /* inversion jerk channel [rad/s], [1], [1] */
+  double accel_omega, accel_zeta;            /* inversion acceleration channel [rad/s], [1] */
+  double k_a_a;                              /* u_a on the acceleration error [1] */
+  double yaw_p;                              /* yaw P gain [1/s] */
+  double rate_kp_xy, rate_kp_z;              /* rate loop [1/s] */
+  double se3_k_x, se3_k_v, se3_k_R, se3_k_W; /* SE(3) [1/s^2], [1/s], [1/s^2], [1/s] */
+  double cas_k_p, cas_k_vp, cas_k_vi, cas_k_vd, cas_k_att, cas_k_wp, cas_k_wi, cas_k_wd; /* cascade */
+} flatrate_gains;
+
+typedef struct flatrate_autopilot_options {
+  uint64_t struct_size;          /* sizeof(flatrate_autopilot_options) */
+  int32_t outer_loop;            /* FLATRATE_OUTER_LOOP_* (default inversion) */
+  int32_t detect_rotor_failures; /* non-zero (default): mark a rotor failed from its measured speed */
+  flatrate_gains gains;
+  /* EKF sensor model (defaults: the ADIS16448 IMU and a 1 cm / 0.01 rad pose, the paper's) */
+  double position_sigma;         /* [m] */
+  double attitude_sigma;         /* [rad] */
+  double gyro_noise_density;     /* [rad/s/sqrt(Hz)] */
+  double accel_noise_density;    /* [m/s^2/sqrt(Hz)] */
+  double gyro_bias_random_walk;  /* [rad/s^2/sqrt(Hz)] */
+  double accel_bias_random_walk; /* [m/s^3/sqrt(Hz)] */
+  double pose_timeout;           /* no pose for this long: degraded hold [s] (default 0.5) */
+  double descent_timeout;        /* no pose for this long: controlled descent [s] (default 5) */
+  double descent_rate;           /* [m/s] (default 0.5) */
+  double failure_speed_fraction; /* measured below this fraction of the command ... (0.5) */
+  double failure_detection_time; /* ... for this long: the rotor has failed [s] (0.05) */
+} flatrate_autopilot_options;
+
+FLATRATE_API int flatrate_autopilot_options_init(flatrate_autopilot_options* options);
+
+/* An autopilot for a vehicle's geometry (copied), with options (NULL: defaults). It waits
+ * (FLATRATE_MODE_WAITING, rotors idle) until flatrate_autopilot_initialize or a first pose
+ * after a first IMU sample starts its estimate. */
+FLATRATE_API int flatrate_autopilot_create(const flatrate_vehicle* vehicle, const flatrate_autopilot_options* options,
+                                           flatrate_autopilot** out);
+FLATRATE_API int flatrate_autopilot_destroy(flatrate_autopilot* autopilot);
+
+/* Start the estimate at a known state at time t [s]: position p_W [m], attitude q_WB (w, x,
+ * y, z), velocity v_W [m/s] (NULL: at rest). */
+FLATRATE_API int flatrate_autopilot_initialize(flatrate_autopilot* autopilot, double t, const double p_W[3],
+                                               const double q_WB[4], const double v_W[3]);
+
+/* Sensor events. Each returns OK, LIMITED (usable: a gated pose outlier, a bridged IMU gap,
+ * a failure just detected), or a negative status when the event was rejected (non-finite
+ * values, time not increasing, a rotor count that is not the vehicle's): rejected events are
+ * counted and flagged in the next tick's output, and never reach the controller. */
+FLATRATE_API int flatrate_autopilot_imu(flatrate_autopilot* autopilot, double t, const double w_B[3],
+                                        const double f_B[3]);
+FLATRATE_API int flatrate_autopilot_pose(flatrate_autopilot* autopilot, double t_sample, const double p_W[3],
+                                         const double q_WB[4]);
+FLATRATE_API int flatrate_autopilot_position(flatrate_autopilot* autopilot, double t_sample, const double p_W[3]);
+FLATRATE_API int flatrate_autopilot_rotor_speeds(flatrate_autopilot* autopilot, double t, const double* n,
+                                                 int64_t num_rotors);
+
+/* What to fly: a trajectory (copied) whose time 0 is t_start on the autopilot's clock, or a
+ * point p_W [m] with heading yaw [rad]. */
+FLATRATE_API int flatrate_autopilot_follow(flatrate_autopilot* autopilot, const flatrate_trajectory* trajectory,
+                                           double t_start);
+FLATRATE_API int flatrate_autopilot_hold(flatrate_autopilot* autopilot, const double p_W[3], double yaw);
+
+/* Rotors known to have failed (bit i: rotor i, 0-based). INVALID_ARGUMENT (nothing changes)
+ * for bits beyond the vehicle's rotors; LIMITED when axes were given up; INFEASIBLE when no
+ * rotor set is left that can make thrust. */
+FLATRATE_API int flatrate_autopilot_set_failure_mask(flatrate_autopilot* autopilot, uint32_t failure_mask);
+
+typedef struct flatrate_autopilot_output {
+  uint64_t struct_size;           /* sizeof(flatrate_autopilot_output) */
+  double n[FLATRATE_MAX_ROTORS];  /* rotor speed commands [rad/s]; the first num_rotors are used */
+  int32_t num_rotors;
+  int32_t mode;                   /* FLATRATE_MODE_* */
+  int32_t status;                 /* the value the tick returned */
+  uint32_t flags;                 /* FLATRATE_FLAG_* of the outer and rate loops */
+  uint32_t autopilot_flags;       /* FLATRATE_AP_* */
+  uint32_t saturated;             /* FLATRATE_AXIS_* limited by the allocation */
+  uint32_t dropped;               /* FLATRATE_AXIS_* given up after rotor failures */
+  uint32_t failure_mask;          /* rotors treated as failed */
+  double thrust;                  /* mass-normalized collective thrust command [m/s^2] */
+  double w_B[3];                  /* body-rate command [rad/s] (baselines: 0) */
+  double u_i[4];                  /* asked of the allocation [w_dot; T] */
+  double achieved[4];             /* what the rotor speeds produce (model) */
+  double p_ref[3], v_ref[3], a_ref[3], j_ref[3]; /* the reference flown [m, m/s, m/s^2, m/s^3] */
+  double yaw_ref;                 /* [rad] (the heading itself when yaw is given up) */
+  double p_est[3], v_est[3];      /* the estimate the controller saw [m, m/s] */
+  double q_est[4];                /* w, x, y, z */
+  uint64_t rejected_events;       /* events rejected since create */
+  char reason[96];                /* why this mode (NUL-terminated, truncated) */
+} flatrate_autopilot_output;
+
+/* One control step at time t [s]. Whenever autopilot and out are valid (and the struct size
+ * is accepted) *out is written, also on a negative status: WAITING (NOT_AVAILABLE, rotors
+ * idle), INFEASIBLE (all commands 0), INVALID_ARGUMENT (a safe command). Returns OK or
+ * LIMITED (a limit, a saturation, a degraded mode or a failure: the command is usable). */
+FLATRATE_API int flatrate_autopilot_tick(flatrate_autopilot* autopilot, double t, flatrate_autopilot_output* out);
 
 #ifdef __cplusplus
 } /* extern "C" */

@@ -537,3 +537,7 @@ class Controller(_Handle):
             err.command = cmd
             raise err
         return cmd
+
+# The onboard stack and the simulation (their own modules; sim loads libflatrate_sim on use).
+from .autopilot import Autopilot, AutopilotOutput  # noqa: E402
+from . import sim  # noqa: E402

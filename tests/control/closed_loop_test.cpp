@@ -1,6 +1,7 @@
 // Closed-loop checks on the library's own model: a rigid body (with the gyroscopic term
-// the allocation model leaves out) flown by each controller through the rate loop (where
-// it has one) and the same Allocator, FireFly geometry. Not the Simbody plant: this checks
+// the allocation model leaves out) driven by the wrench of the rotor speeds the Allocator
+// commands, flown by each controller through the rate loop (where it has one), FireFly
+// geometry. Not the Simbody plant: this checks
 // the control laws and their signs, fast.
 #include <gtest/gtest.h>
 
@@ -53,10 +54,21 @@ struct Loop {
       case Kind::kCascade: u = cas.update(rs, s, S(dt)); break;
     }
     const AllocationResult<S> res = alloc.allocate(u.u_i);
-    const Eigen::Vector4d ach = res.achieved.template cast<double>();
+    // The body is driven by the wrench of the commanded rotor speeds, computed here from the
+    // geometry alone (thrust k_n n^2 along each axis, its moment arm, the reaction moment
+    // -spin k_m F; eq 15-16 generalised), not by the allocator's `achieved`: a wrong
+    // allocation makes the flight fail.
+    Eigen::Vector3d F_B = Eigen::Vector3d::Zero(), tau_B = Eigen::Vector3d::Zero();
+    for (int i = 0; i < geometry.num_rotors; ++i) {
+      const Rotor<double>& r = geometry.rotor(i);
+      const double n = static_cast<double>(res.n(i));
+      const Eigen::Vector3d f = r.k_n * n * n * r.axis_B;
+      F_B += f;
+      tau_B += r.p_B.cross(f) - r.spin * r.k_m * f;
+    }
     const Eigen::Matrix3d& J = geometry.inertia;
-    const Eigen::Vector3d w_dot = ach.head<3>() - J.inverse() * b->w.cross(J * b->w);
-    b->a = ach(3) * b->R.col(2) - kGravity * Eigen::Vector3d::UnitZ();
+    const Eigen::Vector3d w_dot = J.inverse() * (tau_B - b->w.cross(J * b->w));
+    b->a = b->R * F_B / geometry.mass - kGravity * Eigen::Vector3d::UnitZ();
     b->v += b->a * dt;
     b->p += b->v * dt;
     b->w += w_dot * dt;

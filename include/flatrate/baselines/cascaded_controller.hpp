@@ -131,7 +131,9 @@ class CascadedController {
       T = gains_.thrust_max;
       flags |= kFlagThrustLimited;
     }
-    const Vector3 x_c(math::cos(ref.yaw), math::sin(ref.yaw), Scalar(0));
+    const Vector3 x_c = ref.follow_heading ? detail::heading_direction(R)
+                                           : Vector3(math::cos(ref.yaw), math::sin(ref.yaw), Scalar(0));
+    const Scalar yaw_rate_ref = ref.follow_heading ? Scalar(0) : ref.yaw_rate;
     Vector3 y_d = z_d.cross(x_c);
     const Scalar y_n = sqrt(y_d.squaredNorm());
     y_d = y_n > Scalar(1e-6) ? Vector3(y_d / y_n) : Vector3(R.col(1));
@@ -145,7 +147,7 @@ class CascadedController {
     q.coeffs() /= sqrt(q.coeffs().squaredNorm());
     const Quaternion q_e = q.conjugate() * q_d;
     const Scalar sgn = q_e.w() >= Scalar(0) ? Scalar(2) : Scalar(-2);
-    Vector3 w_sp = sgn * gains_.k_att.cwiseProduct(q_e.vec()) + ref.yaw_rate * R.row(2).transpose();
+    Vector3 w_sp = sgn * gains_.k_att.cwiseProduct(q_e.vec()) + yaw_rate_ref * R.row(2).transpose();
     for (int i = 0; i < 3; ++i)
       if (!(w_sp(i) <= gains_.rate_max && w_sp(i) >= -gains_.rate_max)) {
         w_sp(i) = math::clamp(w_sp(i), -gains_.rate_max, gains_.rate_max);

@@ -94,7 +94,10 @@ class Se3Controller {
     using std::sqrt;
     const Scalar F_norm = sqrt(F.squaredNorm());
     Vector3 b3d = F_norm > Scalar(1e-6) ? Vector3(F / F_norm) : Vector3(Vector3::UnitZ());
-    const Vector3 b1d(math::cos(ref.yaw), math::sin(ref.yaw), Scalar(0));
+    // The desired heading: the reference yaw, or the current heading (ref.follow_heading).
+    const Vector3 b1d = ref.follow_heading ? detail::heading_direction(R)
+                                           : Vector3(math::cos(ref.yaw), math::sin(ref.yaw), Scalar(0));
+    const Scalar yaw_rate_ref = ref.follow_heading ? Scalar(0) : ref.yaw_rate;
     Vector3 b2d = b3d.cross(b1d);
     const Scalar b2_norm = sqrt(b2d.squaredNorm());
     if (b2_norm > Scalar(1e-6)) {
@@ -119,7 +122,7 @@ class Se3Controller {
     }
     // Desired angular velocity from the reference jerk through the flat map (eq 5-6, 8 with R_d).
     const Scalar inv_F = Scalar(1) / (F_norm > gains_.thrust_min ? F_norm : gains_.thrust_min);
-    const Vector3 W_d(-b2d.dot(ref.j) * inv_F, R_d.col(0).dot(ref.j) * inv_F, ref.yaw_rate * b3d.z());
+    const Vector3 W_d(-b2d.dot(ref.j) * inv_F, R_d.col(0).dot(ref.j) * inv_F, yaw_rate_ref * b3d.z());
     // Lee eq 10-11, 16.
     const Matrix3 X = R_d.transpose() * R;  // R_d' R
     const Vector3 e_R = Scalar(0.5) * Vector3(X(2, 1) - X(1, 2), X(0, 2) - X(2, 0), X(1, 0) - X(0, 1));

@@ -15,6 +15,7 @@
 #include <Eigen/Core>
 #include <cstdint>
 
+#include "flatrate/control/controller_gains.hpp"
 #include "flatrate/control/gain_design.hpp"
 #include "flatrate/control/math.hpp"
 #include "flatrate/control/types.hpp"
@@ -51,12 +52,20 @@ struct PositionGains {
     return g;
   }
 
-  /// Defaults (docs/control.md): jerk channel omega = 4 rad/s, zeta = 0.8, real pole at
-  /// omega; acceleration channel omega = 3 rad/s, zeta = 0.9; yaw P = 2/s, I = 0.
-  static PositionGains defaults() {
-    return from_channels(place_acceleration_channel<Scalar>(Scalar(3), Scalar(0.9)).gains,
-                         place_jerk_channel<Scalar>(Scalar(4), Scalar(0.8), Scalar(1)).gains, Scalar(2));
+  /// The gains of a ControllerGains set (pole placement per channel, yaw P; k_a_a as given).
+  static PositionGains from(const ControllerGains& k) {
+    PositionGains g = from_channels(
+        place_acceleration_channel<Scalar>(Scalar(k.accel_omega), Scalar(k.accel_zeta)).gains,
+        place_jerk_channel<Scalar>(Scalar(k.jerk_omega), Scalar(k.jerk_zeta), Scalar(k.jerk_alpha)).gains,
+        Scalar(k.yaw_p));
+    g.k_a_a.setConstant(Scalar(k.k_a_a));
+    return g;
   }
+
+  /// The tuned defaults of docs/flight.md (control/controller_gains.hpp, the one source):
+  /// jerk channel omega = 4 rad/s, zeta = 0.8, real pole at 2 omega; acceleration channel
+  /// omega = 4 rad/s, zeta = 0.8; yaw P = 2/s, I = 0.
+  static PositionGains defaults() { return from(ControllerGains()); }
 };
 
 /// Limits of the outer loop. The thrust range also bounds the divisions of eq (14).
@@ -184,9 +193,10 @@ class PositionController {
 
     // --- yaw P(I) and eq (8) ---------------------------------------------------------------
     // Heading of x_B in the horizontal plane: the one atan2 of the control step.
-    const Scalar yaw = math::atan2(R_WB(1, 0), R_WB(0, 0));
-    const Scalar e_yaw = math::wrap_angle(ref.yaw - yaw);
-    if (dt > Scalar(0) && dt < Scalar(1) && gains_.k_yaw_i > Scalar(0)) {
+    // With ref.follow_heading the reference heading is the current one: no yaw error, no
+    // call.
+    const Scalar e_yaw = ref.follow_heading ? Scalar(0) : math::wrap_angle(ref.yaw - math::atan2(R_WB(1, 0), R_WB(0, 0)));
+    if (!ref.follow_heading && dt > Scalar(0) && dt < Scalar(1) && gains_.k_yaw_i > Scalar(0)) {
       yaw_integral_ += e_yaw * dt;
       if (yaw_integral_ > limits_.yaw_integral_max) {
         yaw_integral_ = limits_.yaw_integral_max;
@@ -196,7 +206,8 @@ class PositionController {
         flags |= kFlagYawIntegratorLimited;
       }
     }
-    const Scalar yaw_rate = ref.yaw_rate + gains_.k_yaw * e_yaw + gains_.k_yaw_i * yaw_integral_;
+    const Scalar yaw_rate =
+        ref.follow_heading ? Scalar(0) : ref.yaw_rate + gains_.k_yaw * e_yaw + gains_.k_yaw_i * yaw_integral_;
     Scalar w_z = yaw_rate * z_B.z();  // eq (8): psi_dot z_W . z_B
 
     // --- bound the rates -----------------------------------------------------------------
@@ -220,7 +231,8 @@ class PositionController {
       const Scalar amax = limits_.angular_acceleration_ff_max;
       const Scalar wd_x = (-s_y - Scalar(2) * T_dot * w_x) * inv_T + w_y * w_z;
       const Scalar wd_y = (s_x - Scalar(2) * T_dot * w_y) * inv_T - w_x * w_z;
-      const Scalar wd_z = ref.yaw_acceleration * z_B.z() + yaw_rate * (R_WB(2, 0) * w_y - R_WB(2, 1) * w_x);
+      const Scalar yaw_acc = ref.follow_heading ? Scalar(0) : ref.yaw_acceleration;
+      const Scalar wd_z = yaw_acc * z_B.z() + yaw_rate * (R_WB(2, 0) * w_y - R_WB(2, 1) * w_x);
       cmd.w_dot_B_ff = Vector3(math::clamp(wd_x, -amax, amax), math::clamp(wd_y, -amax, amax),
                                math::clamp(wd_z, -amax, amax));
     }

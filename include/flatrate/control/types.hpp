@@ -30,6 +30,10 @@ struct FlatReference {
   Scalar yaw = Scalar(0);               ///< heading [rad], any finite value (wrapped inside)
   Scalar yaw_rate = Scalar(0);          ///< [rad/s]
   Scalar yaw_acceleration = Scalar(0);  ///< [rad/s^2]
+  /// Yaw is not controlled (e.g. given up by the allocation after a rotor failure): every
+  /// outer loop then follows the vehicle's current heading, and yaw, yaw_rate and
+  /// yaw_acceleration are ignored (issue 9). No extra transcendental call.
+  bool follow_heading = false;
 };
 
 /// The state estimate the controllers compare with the reference (paper Sec. II-A, III-B).
@@ -128,6 +132,24 @@ inline bool rotation_from_quaternion(const Eigen::Quaternion<Scalar>& q, Eigen::
   M(2, 1) = yz + wx;
   M(2, 2) = Scalar(1) - (xx + yy);
   return true;
+}
+
+/// The body x axis projected on the horizontal plane and normalized: the direction of the
+/// current heading (cos yaw, sin yaw, 0) without a transcendental call. Straight up or
+/// down (|x_B . e_z| ~ 1) it falls back to the projection of -z_B or +z_B (the direction the
+/// nose would tip), and to e_x when even that is degenerate.
+template <class Scalar>
+inline Eigen::Matrix<Scalar, 3, 1> heading_direction(const Eigen::Matrix<Scalar, 3, 3>& R_WB) {
+  using std::sqrt;
+  Eigen::Matrix<Scalar, 3, 1> h(R_WB(0, 0), R_WB(1, 0), Scalar(0));
+  Scalar n2 = h.squaredNorm();
+  if (!(n2 > Scalar(1e-12))) {
+    const Scalar s = R_WB(2, 0) > Scalar(0) ? Scalar(-1) : Scalar(1);
+    h = Eigen::Matrix<Scalar, 3, 1>(s * R_WB(0, 2), s * R_WB(1, 2), Scalar(0));
+    n2 = h.squaredNorm();
+    if (!(n2 > Scalar(1e-12))) return Eigen::Matrix<Scalar, 3, 1>::UnitX();
+  }
+  return h / sqrt(n2);
 }
 
 }  // namespace detail

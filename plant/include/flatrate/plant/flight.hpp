@@ -1,16 +1,16 @@
 // flatrate — the closed-loop flight runner (issue 6, DESIGN.md section 1).
 //
 // One call flies a vehicle from a URDF through one of the paper's experiments (Sec. V) on
-// the Simbody plant:
+// the Simbody plant. fly() composes the parts, each with one job:
 //
-//   plant (1 kHz) ──IMU 1 kHz, pose 20 Hz──► PoseEkf ──p, v, R, a_W, w_B──► outer loop
-//   outer loop (inversion eq 9-14 | SE(3) | cascade) ──► rate loop ──u_i──► Allocator (eq 17)
-//   ──► rotor speed commands ──► plant (held over the next tick)
+//   Scenario (scenario.hpp: data + timed events) ─► World (world.hpp: plant, sensors, faults)
+//   World ──IMU 1 kHz, pose 20 Hz, rotor speeds──► Autopilot (autopilot/autopilot.hpp: EKF,
+//   reference, outer loop, rate loop, allocation, failure handling) ──rotor speeds──► World
+//   FlightScorer (flight_metrics.hpp) and the CSV log watch truth and the autopilot's output.
 //
 // Every stage runs once per plant tick (1 kHz). The controllers see the EKF's estimate,
-// never the truth (FlightConfig::use_truth_state exists for debugging only). The runner
-// logs truth, estimate, reference, commands and rotor speeds to CSV and computes the
-// metrics of issue 6. Like the plant header, this one includes no Simbody header.
+// never the truth (FlightConfig::use_truth_state exists for debugging only). Like the plant
+// header, this one includes no Simbody header.
 #pragma once
 
 #include <Eigen/Core>
@@ -19,27 +19,22 @@
 #include <string>
 #include <vector>
 
+#include "flatrate/autopilot/outer_loop.hpp"
+#include "flatrate/control/controller_gains.hpp"
+#include "flatrate/plant/flight_metrics.hpp"
+#include "flatrate/plant/scenario.hpp"
 #include "flatrate/status.hpp"
 
 namespace flatrate {
 namespace plant {
 
-/// Which outer loop flies the vehicle.
-enum class ControllerType : int {
-  kInversion = 0,  ///< the paper's inversion-based direct rate controller (eq 9-14) + P rate loop
-  kSe3,            ///< geometric tracking on SE(3), Lee, Leok, McClamroch, CDC 2010
-  kCascade,        ///< cascaded position -> attitude -> rate PID (the usual alternative)
-};
+/// Which outer loop flies the vehicle (the Autopilot's OuterLoopType).
+using ControllerType = OuterLoopType;
 
 /// "inversion", "se3" or "cascade".
 const char* controller_name(ControllerType type);
 /// Parse a controller name; kInvalidArgument for an unknown one.
 Error parse_controller(const std::string& name, ControllerType* type);
-
-/// Names of the built-in scenarios, in the order of the paper's Sec. V, then the extra ones:
-/// hover, diagonal, square-acceleration, square-jerk, square-snap, fast, fast3d, outdoor,
-/// rotor-failure, gust, dropout.
-const std::vector<std::string>& scenario_names();
 
 /// What to fly and how. Negative numbers mean "the scenario's default".
 struct FlightConfig {
@@ -64,65 +59,9 @@ struct FlightConfig {
   double pose_latency = 0.0;     ///< delay of the pose measurements [s]
 };
 
-/// The gains every controller runs with. Every controller is described by the same two
-/// numbers, a translational bandwidth and an inner-loop (attitude/rate) bandwidth, mapped
-/// onto its own gains; docs/flight.md says how each pair was chosen (the same grid search
-/// for every controller).
-struct FlightGains {
-  // --- inversion (eq 11): pole placement per channel (control/gain_design.hpp) -------------
-  double jerk_omega = 4.0;   ///< jerk channel: (s^2 + 2 zeta w s + w^2)(s + alpha w) [rad/s]
-  double jerk_zeta = 0.8;    ///< jerk channel damping
-  double jerk_alpha = 2.0;   ///< jerk channel real pole / omega
-  double accel_omega = 4.0;  ///< acceleration channel s^2 + 2 zeta w s + w^2 [rad/s]
-  double accel_zeta = 0.8;   ///< acceleration channel damping
-  double k_a_a = 0.0;        ///< u_a on the acceleration error [1]
-  double yaw_p = 2.0;        ///< yaw P gain [1/s]
-  double rate_kp_xy = 20.0;  ///< rate loop roll/pitch [1/s]
-  double rate_kp_z = 10.0;   ///< rate loop yaw [1/s]
-  // --- SE(3), Lee et al. 2010 (baselines/se3_controller.hpp) --------------------------------
-  double se3_k_x = 16.0;  ///< position [1/s^2]
-  double se3_k_v = 6.4;   ///< velocity [1/s]
-  double se3_k_R = 400.0; ///< attitude [1/s^2]
-  double se3_k_W = 32.0;  ///< angular velocity [1/s]
-  // --- cascade (baselines/cascaded_controller.hpp) ------------------------------------------
-  double cas_k_p = 2.5;    ///< position P [1/s]
-  double cas_k_vp = 6.4;   ///< velocity P [1/s]
-  double cas_k_vi = 1.0;   ///< velocity I [1/s^2]
-  double cas_k_vd = 0.0;   ///< velocity D (on the acceleration error) [1]
-  double cas_k_att = 15.0; ///< attitude P [1/s]
-  double cas_k_wp = 30.0;  ///< rate P [1/s]
-  double cas_k_wi = 2.0;   ///< rate I [1/s^2]
-  double cas_k_wd = 0.0;   ///< rate D [1]
-
-  /// Set one gain by its field name ("jerk_omega", "se3_k_R", ...); kInvalidArgument for an
-  /// unknown name or a non-finite value.
-  Error set(const std::string& name, double value);
-};
-
-/// What issue 6 asks of every flight. Errors are truth minus reference over the measured part.
-struct FlightMetrics {
-  double rms_position_error = 0;               ///< sqrt(mean |e_p|^2) [m]
-  double max_position_error = 0;               ///< max |e_p| [m]
-  std::array<double, 3> rms_position_error_xyz{};  ///< per axis [m]
-  double max_z_error = 0;                      ///< max |e_z| [m]
-  /// RMS of the angle between the true attitude and the one the reference's acceleration
-  /// and yaw imply (z_B along a_ref + g e_z, Mellinger & Kumar 2011) [rad].
-  double rms_attitude_error = 0;
-  /// Max over time and rotors of the commanded speed over the rotor's n_max (1 = at the limit).
-  double max_rotor_saturation = 0;
-  double duration = 0;                         ///< measured flight time [s]
-  bool crashed = false;  ///< |e_p| > 1 m, an unplanned ground hit, or a non-finite value
-  std::string crash_reason;                    ///< empty when not crashed
-  double rms_estimation_error = 0;             ///< sqrt(mean |p_est - p_true|^2) [m]
-  double max_speed = 0;                        ///< max |v_ref| [m/s]
-  double max_tilt = 0;                         ///< max angle of z_B from vertical [rad]
-  // rotor-failure and gust scenarios (disturbance at t_event; zero otherwise)
-  bool has_event = false;          ///< true when the scenario has a failure or a gust
-  double altitude_loss = 0;        ///< max(z_ref - z) after the event [m]
-  double lateral_deviation = 0;    ///< max horizontal error after the event [m]
-  double recovery_time = 0;        ///< from the event until |e_p| stays < 0.1 m [s]; -1: never
-  double event_time = 0;           ///< time of the event, from the start of the measured part [s]
-};
+/// The gains every controller runs with: the core's ControllerGains, the one source of the
+/// tuned defaults (control/controller_gains.hpp; docs/flight.md says how they were chosen).
+using FlightGains = ControllerGains;
 
 /// Fly one scenario. kInvalidArgument for an unknown scenario or a bad option, the loader's
 /// errors for a bad URDF, kInfeasible when the trajectory cannot be planned, kIoError when the

@@ -1,0 +1,705 @@
+// flatrate — the onboard stack as one embeddable unit (issue 9; the paper's Fig. 3, DESIGN.md 1):
+//
+//   on_imu ──► PoseEkf prediction (Sec. II-A, 1 kHz)        on_pose / on_position ──► EKF update
+//   on_rotor_speeds ──► rotor-failure detection (measured speed far below the command)
+//   follow(trajectory) / hold(p, yaw) ──► FlatReference (Sec. IV)
+//   tick(t): estimate ─► mode ─► reference ─► outer loop (eq 9-14 | SE(3) | cascade)
+//            ─► rate loop ─► u_i ─► Allocator (eq 15-17; yaw given up when a failure demands it)
+//            ─► rotor speeds
+//
+// Used the way an autopilot's scheduler calls it: sensor events as they arrive, tick() at the
+// control rate. No heap allocation in any on_* call or in tick(), no exceptions, deterministic
+// (the same calls give the same outputs, bit for bit). Size: dominated by the EKF's IMU buffer
+// (about 0.5 MB for double with the default 256 samples): construct it once (static storage
+// or the heap) and reuse it.
+//
+// Modes (AutopilotMode), each with a defined command and a reason in the output:
+//   kWaiting          no converged estimate yet (never initialized, or the IMU stream broke):
+//                     every rotor at its idle speed n_min;
+//   kTracking         following the trajectory given to follow();
+//   kHolding          holding a point (hold(), the end of a trajectory, no trajectory, or after
+//                     a pose outage ended);
+//   kDegradedHold     no pose fused for longer than pose_timeout: hold the position estimated
+//                     when it began, on the IMU alone;
+//   kDegradedDescent  no pose for longer than descent_timeout: descend at descent_rate;
+//   kRotorFailure     a rotor is marked failed (set_failure_mask or detected): the reference is
+//                     still flown, yaw is given up when the allocation must (follow_heading);
+//                     all rotors failed: every command 0, status kInfeasible.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <cstdint>
+
+#include "flatrate/allocation/allocator.hpp"
+#include "flatrate/allocation/rotor_geometry.hpp"
+#include "flatrate/autopilot/outer_loop.hpp"
+#include "flatrate/control/controller_gains.hpp"
+#include "flatrate/control/math.hpp"
+#include "flatrate/control/types.hpp"
+#include "flatrate/estimation/pose_ekf.hpp"
+#include "flatrate/status.hpp"
+#include "flatrate/trajectory/trajectory.hpp"
+
+namespace flatrate {
+
+/// What the Autopilot is doing (see the file comment for the command of each).
+enum class AutopilotMode : int {
+  kWaiting = 0,
+  kTracking = 1,
+  kHolding = 2,
+  kDegradedHold = 3,
+  kDegradedDescent = 4,
+  kRotorFailure = 5,
+};
+
+/// Short static name of a mode ("waiting", "tracking", ...).
+inline const char* autopilot_mode_name(AutopilotMode m) {
+  switch (m) {
+    case AutopilotMode::kWaiting: return "waiting";
+    case AutopilotMode::kTracking: return "tracking";
+    case AutopilotMode::kHolding: return "holding";
+    case AutopilotMode::kDegradedHold: return "degraded-hold";
+    case AutopilotMode::kDegradedDescent: return "degraded-descent";
+    case AutopilotMode::kRotorFailure: return "rotor-failure";
+  }
+  return "unknown";
+}
+
+/// Bits of AutopilotOutput::autopilot_flags (the control flags stay in `flags`).
+enum AutopilotFlag : std::uint32_t {
+  kApNone = 0,
+  kApNotConfigured = 1u << 0,        ///< configure() never succeeded
+  kApNoEstimate = 1u << 1,           ///< the estimate is not (yet) usable
+  kApPoseStale = 1u << 2,            ///< no pose fused for longer than pose_timeout
+  kApRotorFailed = 1u << 3,          ///< failure mask non-zero
+  kApYawDropped = 1u << 4,           ///< the allocation gave up yaw: the heading is followed
+  kApSaturated = 1u << 5,            ///< the allocation saturated an axis
+  kApRejectedInput = 1u << 6,        ///< an event since the last tick was rejected (see counters)
+  kApTimeNotIncreasing = 1u << 7,    ///< tick time not after the previous tick: dt = 0 used
+  kApNoTrajectory = 1u << 8,         ///< nothing to fly was given: holding the current position
+  kApTrajectoryFinished = 1u << 9,   ///< past the end of the trajectory: holding its end
+  kApInfeasible = 1u << 10,          ///< no rotor set left that can make thrust
+  kApFailureDetected = 1u << 11,     ///< a rotor failure was detected from rotor speeds
+};
+
+/// Options of the Autopilot. validate() says what is wrong.
+template <class Scalar = double>
+struct AutopilotOptions {
+  OuterLoopType outer_loop = OuterLoopType::kInversion;  ///< inversion (default), SE(3) or cascade
+  ControllerGains gains;                 ///< tuned defaults of docs/flight.md
+  AllocatorOptions<Scalar> allocation;   ///< the allocator's options
+  PoseEkfOptions<Scalar> ekf;            ///< noise model and gates of the pose EKF
+  /// Initial uncertainty when the estimate starts from a pose (on_pose before initialize())
+  /// or from initialize() [m], [m/s], [rad] per axis.
+  Scalar initial_sigma_position = Scalar(0.05);
+  Scalar initial_sigma_velocity = Scalar(0.05);
+  Scalar initial_sigma_attitude = Scalar(0.05);
+  /// The estimate counts as converged when the largest position standard deviation of the
+  /// EKF is at most this [m].
+  Scalar converged_sigma_position = Scalar(0.1);
+  double pose_timeout = 0.5;     ///< no pose fused for this long: kDegradedHold [s]
+  double descent_timeout = 5.0;  ///< no pose for this long: kDegradedDescent [s] (> pose_timeout)
+  Scalar descent_rate = Scalar(0.5);  ///< sink rate of the controlled descent [m/s]
+  /// Rotor failure detection from on_rotor_speeds: rotor i is marked failed once its measured
+  /// speed has stayed below failure_speed_fraction of its command for failure_detection_time
+  /// while the command was at least twice its idle speed. false: only set_failure_mask().
+  bool detect_rotor_failures = true;
+  Scalar failure_speed_fraction = Scalar(0.5);
+  double failure_detection_time = 0.05;  ///< [s]
+  /// Largest IMU gap bridged by repeating the last sample (in steps of ekf.max_imu_dt); a
+  /// longer gap drops the estimate (kWaiting until a pose restarts it) [s].
+  double max_imu_gap = 1.0;
+
+  Error validate() const {
+    Error e = ekf.validate();
+    if (!e.ok()) return e;
+    const Scalar s[4] = {initial_sigma_position, initial_sigma_velocity, initial_sigma_attitude,
+                         converged_sigma_position};
+    for (Scalar v : s)
+      if (!(math::finite(v) && v > Scalar(0)))
+        return make_error(Status::kInvalidArgument, "autopilot options: sigmas must be positive and finite");
+    if (!(math::finite(pose_timeout) && pose_timeout > 0 && math::finite(descent_timeout) &&
+          descent_timeout > pose_timeout))
+      return make_error(Status::kInvalidArgument, "autopilot options: need 0 < pose_timeout < descent_timeout");
+    if (!(math::finite(descent_rate) && descent_rate > Scalar(0) && descent_rate <= Scalar(5)))
+      return make_error(Status::kInvalidArgument, "autopilot options: descent_rate must be in (0, 5] m/s");
+    if (!(math::finite(failure_speed_fraction) && failure_speed_fraction > Scalar(0) &&
+          failure_speed_fraction < Scalar(1)))
+      return make_error(Status::kInvalidArgument, "autopilot options: failure_speed_fraction must be in (0, 1)");
+    if (!(math::finite(failure_detection_time) && failure_detection_time > 0 && failure_detection_time <= 10))
+      return make_error(Status::kInvalidArgument, "autopilot options: failure_detection_time must be in (0, 10] s");
+    if (!(math::finite(max_imu_gap) && max_imu_gap > 0 && max_imu_gap <= 10))
+      return make_error(Status::kInvalidArgument, "autopilot options: max_imu_gap must be in (0, 10] s");
+    for (int i = 0; i < ControllerGains::kCount; ++i) {
+      double v = 0;
+      gains.get(ControllerGains::name(i), &v);
+      if (!(math::finite(v) && v >= 0))
+        return make_error(Status::kInvalidArgument, "autopilot options: gain %s must be finite and >= 0",
+                          ControllerGains::name(i));
+    }
+    return ok_error();
+  }
+};
+
+/// What one tick produces. Always finite: every rotor command is in [0, n_max].
+template <class Scalar = double, int Rotors = Eigen::Dynamic>
+struct AutopilotOutput {
+  static constexpr int kCapacity = Rotors == Eigen::Dynamic ? kMaxRotors : Rotors;
+  using Speeds = Eigen::Matrix<Scalar, Rotors, 1, Eigen::ColMajor, kCapacity, 1>;
+  Speeds n;                              ///< rotor speed commands [rad/s] (failed rotors 0)
+  AutopilotMode mode = AutopilotMode::kWaiting;
+  const char* reason = "";               ///< why this mode (static storage, never null)
+  /// kOk; kLimited (a limit, a saturation, a degraded mode or a failure: usable); kNotAvailable
+  /// (waiting: idle command); kInfeasible (no rotor left); kInvalidArgument (a safe command).
+  Status status = Status::kNotAvailable;
+  std::uint32_t flags = kFlagNone;       ///< ControlFlag bits of the outer and rate loops
+  std::uint32_t autopilot_flags = kApNone;  ///< AutopilotFlag bits
+  std::uint32_t saturated = 0;           ///< AxisBit: axes reduced by the allocation
+  std::uint32_t dropped = 0;             ///< AxisBit: axes given up (failures)
+  std::uint32_t failure_mask = 0;        ///< rotors treated as failed (bit i: rotor i+1)
+  RateThrustCommand<Scalar> rate_thrust; ///< body rates and thrust (eq 13-14)
+  VirtualInput<Scalar> u_i = VirtualInput<Scalar>::Zero();       ///< asked of the allocation
+  VirtualInput<Scalar> achieved = VirtualInput<Scalar>::Zero();  ///< what the speeds produce (model)
+  FlatReference<Scalar> reference;       ///< the reference flown this tick
+  VehicleState<Scalar> state;            ///< the estimate the controller saw
+};
+
+/// Counters of the inputs (for status messages and the LCM bridge's rejected_messages).
+struct AutopilotCounters {
+  std::uint64_t imu = 0, imu_rejected = 0;
+  std::uint64_t poses = 0, poses_fused = 0, poses_rejected = 0;
+  std::uint64_t rotor_speeds = 0, rotor_speeds_rejected = 0;
+  std::uint64_t ticks = 0;
+};
+
+/// The onboard stack. Scalar float or double; Rotors the rotor count when fixed at compile
+/// time, or Eigen::Dynamic (default) for up to kMaxRotors.
+template <class Scalar = double, int Rotors = Eigen::Dynamic>
+class Autopilot {
+ public:
+  using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
+  using Quaternion = Eigen::Quaternion<Scalar>;
+  using Options = AutopilotOptions<Scalar>;
+  using Output = AutopilotOutput<Scalar, Rotors>;
+  using Ekf = PoseEkf<Scalar>;
+  static constexpr int kCapacity = Output::kCapacity;
+
+  Autopilot() = default;
+  Autopilot(const Autopilot&) = delete;
+  Autopilot& operator=(const Autopilot&) = delete;
+
+  /// Configure for a vehicle (validated) with options. Resets everything: the estimate, the
+  /// reference (none), the failure mask. On error nothing changes.
+  Error configure(const RotorGeometry<Scalar>& geometry, const Options& options = Options()) {
+    Error e = options.validate();
+    if (!e.ok()) return e;
+    Allocator<Scalar, Rotors> allocator;
+    e = allocator.set_geometry(geometry, options.allocation);
+    if (!usable(e.status)) return e;
+    e = outer_.configure(options.outer_loop, geometry, options.gains);
+    if (!e.ok()) return e;
+    allocator_ = allocator;
+    options_ = options;
+    geometry_ = geometry;
+    num_ = geometry.num_rotors;
+    configured_ = true;
+    estimate_ok_ = false;
+    have_imu_ = false;
+    have_tick_ = false;
+    follow_ = false;
+    hold_set_ = false;
+    pose_gap_ = false;
+    descent_ = false;
+    detected_ = 0;
+    failure_mask_ = 0;
+    rejected_since_tick_ = false;
+    counters_ = AutopilotCounters();
+    for (int i = 0; i < kMaxRotors; ++i) {
+      below_since_[i] = -1.0;
+      last_n_cmd_[i] = Scalar(0);
+    }
+    outer_.reset();
+    return ok_error();
+  }
+
+  bool configured() const { return configured_; }
+  const Options& options() const { return options_; }
+  int num_rotors() const { return num_; }
+
+  /// Start the estimate at a known state at time t (sigmas from the options).
+  Error initialize(double t, const Vector3& p_W, const Quaternion& q_WB, const Vector3& v_W = Vector3::Zero()) {
+    if (!configured_) return make_error(Status::kNotAvailable, "autopilot: configure() first");
+    if (!math::finite(t)) return make_error(Status::kInvalidArgument, "autopilot: initialize: time not finite");
+    PoseEkfInitialState<Scalar> init;
+    init.t = t;
+    init.p_W = p_W;
+    init.v_W = v_W;
+    init.q_WB = q_WB;
+    init.sigma_position = options_.initial_sigma_position;
+    init.sigma_velocity = options_.initial_sigma_velocity;
+    init.sigma_attitude = options_.initial_sigma_attitude;
+    Error e = ekf_.initialize(options_.ekf, init);
+    if (!e.ok()) return e;
+    estimate_ok_ = true;
+    converged_once_ = false;
+    last_imu_t_ = t;
+    have_imu_ = true;
+    last_pose_t_ = t;
+    return ok_error();
+  }
+
+  /// An IMU sample: body rate w_B [rad/s] and specific force f_B [m/s^2] at time t [s].
+  /// kInvalidArgument (rejected, counted) for non-finite values or a time not after the last
+  /// sample; kLimited for a gap bridged by repeating this sample; kNotAvailable when the gap
+  /// was too long and the estimate was dropped.
+  Status on_imu(double t, const Vector3& w_B, const Vector3& f_B) {
+    ++counters_.imu;
+    if (!configured_) return reject_imu();
+    if (!(math::finite(t) && detail::nan_probe(w_B) + detail::nan_probe(f_B) == Scalar(0))) return reject_imu();
+    if (have_imu_ && !(t > last_imu_t_)) return reject_imu();
+    if (!estimate_ok_) {  // nothing to propagate yet: remember the time
+      last_imu_t_ = t;
+      have_imu_ = true;
+      return Status::kNotAvailable;
+    }
+    const double gap = t - last_imu_t_;
+    const double max_dt = static_cast<double>(options_.ekf.max_imu_dt);
+    if (gap > options_.max_imu_gap) {
+      estimate_ok_ = false;  // kWaiting until a pose restarts the filter
+      last_imu_t_ = t;
+      return Status::kNotAvailable;
+    }
+    Status st = Status::kOk;
+    int steps = 1;
+    if (gap > max_dt) {
+      steps = static_cast<int>(gap / max_dt) + 1;
+      st = Status::kLimited;
+    }
+    const Scalar dt = static_cast<Scalar>(gap / steps);
+    for (int k = 0; k < steps; ++k) {
+      const Error e = ekf_.predict(w_B, f_B, dt);
+      if (!e.ok()) {
+        estimate_ok_ = false;
+        last_imu_t_ = t;
+        ++counters_.imu_rejected;
+        rejected_since_tick_ = true;
+        return e.status;
+      }
+    }
+    last_imu_t_ = t;
+    return st;
+  }
+
+  /// A pose measured at t_sample [s] (motion capture; may arrive late): position p_W [m] and
+  /// attitude q_WB. Before any estimate exists it starts the filter there (at rest).
+  /// kOk when fused; kLimited for a gated outlier; negative (rejected, counted) for bad input,
+  /// an out-of-order or too old sample.
+  Status on_pose(double t_sample, const Vector3& p_W, const Quaternion& q_WB) {
+    ++counters_.poses;
+    if (!configured_ || !math::finite(t_sample)) return reject_pose(Status::kInvalidArgument);
+    if (!estimate_ok_) {
+      if (!have_imu_) return reject_pose(Status::kNotAvailable);  // no clock yet: wait for the IMU
+      const Error e = initialize(last_imu_t_, p_W, q_WB);
+      if (!e.ok()) return reject_pose(e.status);
+      ++counters_.poses_fused;
+      return Status::kOk;
+    }
+    const PoseEkfUpdateResult<Scalar> r = ekf_.update_pose(p_W, q_WB, t_sample);
+    return pose_result(r, t_sample);
+  }
+
+  /// A position-only measurement at t_sample [s]. Needs a running estimate (kNotAvailable
+  /// before: a position cannot start the attitude).
+  Status on_position(double t_sample, const Vector3& p_W) {
+    ++counters_.poses;
+    if (!configured_ || !math::finite(t_sample)) return reject_pose(Status::kInvalidArgument);
+    if (!estimate_ok_) return reject_pose(Status::kNotAvailable);
+    const PoseEkfUpdateResult<Scalar> r = ekf_.update_position(p_W, t_sample);
+    return pose_result(r, t_sample);
+  }
+
+  /// Measured rotor speeds [rad/s] at t (num must equal the rotor count): rotor-failure
+  /// detection (options.detect_rotor_failures). kInvalidArgument (rejected, counted) for a
+  /// wrong count or non-finite or negative values; kLimited when a failure was detected now.
+  Status on_rotor_speeds(double t, const Scalar* n, int num) {
+    ++counters_.rotor_speeds;
+    if (!configured_ || n == nullptr || num != num_ || !math::finite(t)) return reject_speeds();
+    for (int i = 0; i < num; ++i)
+      if (!(math::finite(n[i]) && n[i] >= Scalar(0))) return reject_speeds();
+    if (!options_.detect_rotor_failures || !have_tick_) return Status::kOk;
+    std::uint32_t found = 0;
+    for (int i = 0; i < num_; ++i) {
+      if ((failure_mask_ >> i) & 1u) continue;
+      const Scalar cmd = last_n_cmd_[i];
+      const bool low = cmd >= Scalar(2) * geometry_.rotor(i).n_min && cmd > Scalar(0) &&
+                       n[i] < options_.failure_speed_fraction * cmd;
+      if (!low) {
+        below_since_[i] = -1.0;
+        continue;
+      }
+      if (below_since_[i] < 0.0) below_since_[i] = t;
+      if (t - below_since_[i] >= options_.failure_detection_time) found |= 1u << i;
+    }
+    if (found == 0u) return Status::kOk;
+    detected_ |= found;
+    apply_failure_mask(failure_mask_ | found);
+    return Status::kLimited;
+  }
+
+  /// Fly a trajectory: its time 0 is t_start [s] on the autopilot's clock. Before t_start the
+  /// reference holds the trajectory's start, after its end the end. Only a pointer is kept:
+  /// the trajectory must stay alive and unchanged until the next follow() or hold(). Three
+  /// dimensions: the yaw reference stays what it was (0, or the last hold()'s); four: its yaw.
+  template <int N>
+  Error follow(const trajectory::Trajectory<N, Scalar>& trajectory, double t_start) {
+    if (trajectory.empty() || trajectory.dims() < 3)
+      return make_error(Status::kInvalidArgument, "autopilot: follow: empty trajectory or fewer than 3 dimensions");
+    return follow(&sample_thunk<N>, &trajectory, trajectory.total_time(), trajectory.dims() >= 4, t_start);
+  }
+
+  /// A reference source: the sample (p, v, a, j, snap, yaw, yaw rate) of `context` at time t
+  /// in [0, duration]. Must not allocate, throw or block (it runs inside tick()).
+  using Sampler = trajectory::Sample<Scalar> (*)(const void* context, Scalar t);
+
+  /// Fly any reference source over [0, duration] [s] starting at t_start on the autopilot's
+  /// clock (as follow(trajectory) does). has_yaw: take yaw from the samples. The context must
+  /// stay valid until the next follow() or hold().
+  Error follow(Sampler sampler, const void* context, Scalar duration, bool has_yaw, double t_start) {
+    if (!configured_) return make_error(Status::kNotAvailable, "autopilot: configure() first");
+    if (sampler == nullptr) return make_error(Status::kInvalidArgument, "autopilot: follow: no sampler");
+    if (!math::finite(t_start) || !(math::finite(duration) && duration >= Scalar(0)))
+      return make_error(Status::kInvalidArgument, "autopilot: follow: start time or duration not finite");
+    const trajectory::Sample<Scalar> s0 = sampler(context, Scalar(0));
+    const trajectory::Sample<Scalar> s1 = sampler(context, duration);
+    if (!(detail::nan_probe(s0.p) + detail::nan_probe(s1.p) + (s0.yaw - s0.yaw) == Scalar(0)))
+      return make_error(Status::kInvalidArgument, "autopilot: follow: trajectory not finite");
+    trajectory_ = context;
+    sample_ = sampler;
+    traj_duration_ = duration;
+    traj_has_yaw_ = has_yaw;
+    t_start_ = t_start;
+    follow_ = true;
+    hold_set_ = false;
+    return ok_error();
+  }
+
+  /// Hold position p_W [m] with heading yaw [rad] (ends any trajectory).
+  Error hold(const Vector3& p_W, Scalar yaw) {
+    if (!configured_) return make_error(Status::kNotAvailable, "autopilot: configure() first");
+    if (!(detail::nan_probe(p_W) == Scalar(0) && math::finite(yaw) && yaw < Scalar(1e6) && yaw > Scalar(-1e6)))
+      return make_error(Status::kInvalidArgument, "autopilot: hold: point or yaw not finite");
+    hold_p_ = p_W;
+    yaw_ = yaw;
+    hold_set_ = true;
+    follow_ = false;
+    trajectory_ = nullptr;
+    return ok_error();
+  }
+
+  /// Rotors known to have failed (bit i: rotor i+1); 0 clears. kInvalidArgument (nothing
+  /// changes) for bits naming rotors the vehicle does not have; kLimited when axes were
+  /// given up; kInfeasible when no rotor set is left that can make thrust.
+  Error set_failure_mask(std::uint32_t mask) {
+    if (!configured_) return make_error(Status::kNotAvailable, "autopilot: configure() first");
+    const std::uint32_t valid = num_ >= 32 ? ~0u : ((1u << num_) - 1u);
+    if ((mask & ~valid) != 0u)
+      return make_error(Status::kInvalidArgument, "autopilot: failure mask 0x%x names rotors beyond the %d of the vehicle",
+                        mask, num_);
+    return apply_failure_mask(mask);
+  }
+
+  std::uint32_t failure_mask() const { return failure_mask_; }
+  /// Rotors the autopilot found failed from their speeds (subset of failure_mask()).
+  std::uint32_t detected_failures() const { return detected_; }
+  const AutopilotCounters& counters() const { return counters_; }
+  const Allocator<Scalar, Rotors>& allocator() const { return allocator_; }
+  const Ekf& ekf() const { return ekf_; }
+  /// True when the EKF runs and its position uncertainty is below converged_sigma_position.
+  bool estimate_converged() const { return estimate_ok_ && converged(); }
+  /// True when the EKF runs and has converged since it started (what tick() requires).
+  bool estimate_usable() const { return estimate_ok_ && (converged_once_ || converged()); }
+  /// The estimate in the controllers' form (meaningful when estimate_converged()).
+  VehicleState<Scalar> estimate() const {
+    VehicleState<Scalar> s;
+    const PoseEkfEstimate<Scalar> e = ekf_.estimate();
+    s.p_W = e.p_W;
+    s.v_W = e.v_W;
+    s.q_WB = e.q_WB;
+    s.a_W = e.a_W;
+    s.w_B = e.w_B;
+    return s;
+  }
+
+  /// One control step at time t [s] on the EKF's estimate.
+  Output tick(double t) { return step(t, nullptr); }
+
+  /// One control step on a state the caller supplies (an external estimator, or debugging
+  /// with the truth): the EKF is bypassed and the estimate modes (waiting, degraded) are not
+  /// entered; everything else is the same.
+  Output tick(double t, const VehicleState<Scalar>& external) { return step(t, &external); }
+
+ private:
+  template <int N>
+  static trajectory::Sample<Scalar> sample_thunk(const void* p, Scalar t) {
+    return static_cast<const trajectory::Trajectory<N, Scalar>*>(p)->sample(t);
+  }
+
+  Status reject_imu() {
+    ++counters_.imu_rejected;
+    rejected_since_tick_ = true;
+    return Status::kInvalidArgument;
+  }
+  Status reject_pose(Status s) {
+    ++counters_.poses_rejected;
+    rejected_since_tick_ = true;
+    return s;
+  }
+  Status reject_speeds() {
+    ++counters_.rotor_speeds_rejected;
+    rejected_since_tick_ = true;
+    return Status::kInvalidArgument;
+  }
+
+  Status pose_result(const PoseEkfUpdateResult<Scalar>& r, double t_sample) {
+    if (r.applied()) {
+      ++counters_.poses_fused;
+      if (t_sample > last_pose_t_) last_pose_t_ = t_sample;
+      return Status::kOk;
+    }
+    if (r.verdict == PoseEkfVerdict::kRejectedOutlier) return Status::kLimited;  // gated: a usable outcome
+    return reject_pose(r.status);
+  }
+
+  Error apply_failure_mask(std::uint32_t mask) {
+    const Error e = allocator_.set_failure_mask(mask);
+    failure_mask_ = mask;
+    below_since_reset();
+    return e;
+  }
+  void below_since_reset() {
+    for (int i = 0; i < kMaxRotors; ++i) below_since_[i] = -1.0;
+  }
+
+  bool converged() const {
+    const auto& P = ekf_.covariance();
+    Scalar m = P(0, 0);
+    if (P(1, 1) > m) m = P(1, 1);
+    if (P(2, 2) > m) m = P(2, 2);
+    const Scalar s = options_.converged_sigma_position;
+    return m <= s * s;  // false for NaN
+  }
+
+  // Idle: every live rotor at n_min (the motors armed, no lift to speak of).
+  void idle(Output* out) const {
+    out->n.setZero(num_);
+    for (int i = 0; i < num_; ++i) out->n(i) = ((failure_mask_ >> i) & 1u) ? Scalar(0) : geometry_.rotor(i).n_min;
+    out->u_i.setZero();
+    out->achieved.setZero();
+  }
+
+  Output step(double t, const VehicleState<Scalar>* external) {
+    Output out;
+    out.failure_mask = failure_mask_;
+    if (!configured_) {
+      out.n.setZero(Rotors == Eigen::Dynamic ? 0 : kCapacity);
+      out.reason = "not configured";
+      out.status = Status::kNotAvailable;
+      out.autopilot_flags = kApNotConfigured;
+      out.flags = kFlagNotConfigured;
+      return out;
+    }
+    ++counters_.ticks;
+    std::uint32_t apf = rejected_since_tick_ ? kApRejectedInput : kApNone;
+    rejected_since_tick_ = false;
+    // --- time ------------------------------------------------------------------------------
+    Scalar dt = Scalar(0);
+    if (!math::finite(t)) {
+      apf |= kApTimeNotIncreasing;
+      t = have_tick_ ? last_tick_t_ : 0.0;
+    } else if (have_tick_ && !(t > last_tick_t_)) {
+      apf |= kApTimeNotIncreasing;
+    } else if (have_tick_) {
+      const double d = t - last_tick_t_;
+      dt = d < 1.0 ? static_cast<Scalar>(d) : Scalar(0);
+    }
+    if (!(apf & kApTimeNotIncreasing) || !have_tick_) {
+      last_tick_t_ = t;
+      have_tick_ = true;
+    }
+    // --- the estimate ----------------------------------------------------------------------
+    VehicleState<Scalar> state;
+    if (external != nullptr) {
+      state = *external;
+    } else {
+      // Converged once, the estimate stays in use when its uncertainty grows (a pose outage):
+      // the degraded modes below handle that; waiting is for the start only.
+      if (estimate_ok_ && !converged_once_) converged_once_ = converged();
+      if (!(estimate_ok_ && converged_once_)) {
+        idle(&out);
+        out.mode = AutopilotMode::kWaiting;
+        out.reason = estimate_ok_ ? "waiting for a converged estimate" : "waiting for an estimate (no pose yet)";
+        out.status = Status::kNotAvailable;
+        out.autopilot_flags = apf | kApNoEstimate;
+        remember(out);
+        return out;
+      }
+      state = estimate();
+    }
+    out.state = state;
+    // --- mode and reference ----------------------------------------------------------------
+    AutopilotMode mode = AutopilotMode::kTracking;
+    const char* reason = "tracking the trajectory";
+    const double pose_age = t - last_pose_t_;
+    const bool stale = external == nullptr && pose_age > options_.pose_timeout;
+    if (stale && !pose_gap_) {  // the outage begins: hold where the estimate is now
+      pose_gap_ = true;
+      descent_ = false;
+      hold_p_ = state.p_W;
+      hold_set_ = true;
+      follow_ = false;
+      trajectory_ = nullptr;
+    } else if (!stale && pose_gap_) {  // poses are back: keep holding that point
+      pose_gap_ = false;
+      descent_ = false;
+    }
+    FlatReference<Scalar> ref;
+    ref.yaw = yaw_;
+    if (stale && pose_age > options_.descent_timeout) {
+      if (!descent_) {
+        descent_ = true;
+        descent_start_ = t;
+      }
+      mode = AutopilotMode::kDegradedDescent;
+      reason = "no pose for longer than descent_timeout: controlled descent on the IMU alone";
+      apf |= kApPoseStale;
+      ref.p = hold_p_ - Vector3::UnitZ() * (options_.descent_rate * static_cast<Scalar>(t - descent_start_));
+      ref.v = -Vector3::UnitZ() * options_.descent_rate;
+    } else if (stale) {
+      mode = AutopilotMode::kDegradedHold;
+      reason = "no pose for longer than pose_timeout: holding on the IMU alone";
+      apf |= kApPoseStale;
+      ref.p = hold_p_;
+    } else if (follow_) {
+      const Scalar tau = static_cast<Scalar>(t - t_start_);
+      const bool inside = tau > Scalar(0) && tau < traj_duration_;
+      const trajectory::Sample<Scalar> s =
+          sample_(trajectory_, tau > Scalar(0) ? (tau < traj_duration_ ? tau : traj_duration_) : Scalar(0));
+      ref.p = s.p;
+      if (inside) {
+        ref.v = s.v;
+        ref.a = s.a;
+        ref.j = s.j;
+        ref.snap = s.s;
+        if (traj_has_yaw_) ref.yaw_rate = s.yaw_rate;
+      }
+      if (traj_has_yaw_) ref.yaw = s.yaw;
+      if (!(tau < traj_duration_)) {
+        mode = AutopilotMode::kHolding;
+        reason = "trajectory finished: holding its end";
+        apf |= kApTrajectoryFinished;
+      } else if (!inside) {
+        reason = "waiting for the trajectory's start time: holding its start";
+      }
+    } else if (hold_set_) {
+      mode = AutopilotMode::kHolding;
+      reason = pose_gap_ ? "holding" : "holding";
+      ref.p = hold_p_;
+    } else {  // nothing given: hold where we are
+      hold_p_ = state.p_W;
+      hold_set_ = true;
+      mode = AutopilotMode::kHolding;
+      reason = "no trajectory: holding the current position";
+      apf |= kApNoTrajectory;
+      ref.p = hold_p_;
+    }
+    const bool yaw_dropped = (allocator_.dropped_axes() & kAxisYaw) != 0u;
+    if (yaw_dropped) {
+      ref.follow_heading = true;
+      apf |= kApYawDropped;
+    }
+    if (failure_mask_ != 0u) {
+      apf |= kApRotorFailed;
+      if (detected_ != 0u) apf |= kApFailureDetected;
+      if (mode == AutopilotMode::kTracking || mode == AutopilotMode::kHolding) {
+        mode = AutopilotMode::kRotorFailure;
+        reason = yaw_dropped ? "rotor failure: yaw given up, flying the reference on the heading"
+                             : "rotor failure: flying the reference on the remaining rotors";
+      }
+    }
+    out.reference = ref;
+    // --- outer loop, rate loop, allocation ------------------------------------------------
+    const OuterLoopOutput<Scalar> c = outer_.update(ref, state, dt);
+    out.rate_thrust = c.rate_thrust;
+    out.u_i = c.virtual_input.u_i;
+    out.flags = c.virtual_input.flags | c.rate_thrust.flags;
+    const AllocationResult<Scalar, Rotors> a = allocator_.allocate(c.virtual_input.u_i);
+    out.n = a.n;
+    out.achieved = a.achieved;
+    out.saturated = a.saturated;
+    out.dropped = a.dropped;
+    if (a.saturated != 0u) apf |= kApSaturated;
+    out.mode = mode;
+    out.reason = reason;
+    Status st = c.virtual_input.status;
+    if (a.status == Status::kInfeasible) {
+      out.n.setZero(num_);
+      apf |= kApInfeasible;
+      out.reason = "every rotor set left is unable to make thrust: all commands 0";
+      st = Status::kInfeasible;
+    } else if (usable(st)) {
+      const bool limited = st == Status::kLimited || a.status == Status::kLimited ||
+                           (apf & (kApPoseStale | kApRotorFailed | kApTimeNotIncreasing | kApRejectedInput)) != 0u;
+      st = limited ? Status::kLimited : Status::kOk;
+    }
+    out.status = st;
+    out.autopilot_flags = apf;
+    remember(out);
+    return out;
+  }
+
+  void remember(const Output& out) {
+    for (int i = 0; i < num_; ++i) last_n_cmd_[i] = out.n(i);
+  }
+
+  Options options_;
+  RotorGeometry<Scalar> geometry_;
+  int num_ = 0;
+  bool configured_ = false;
+  Ekf ekf_;
+  OuterLoop<Scalar> outer_;
+  Allocator<Scalar, Rotors> allocator_;
+  // estimate
+  bool estimate_ok_ = false;
+  bool converged_once_ = false;  // the estimate reached converged_sigma_position since it started
+  bool have_imu_ = false;
+  double last_imu_t_ = 0.0;
+  double last_pose_t_ = 0.0;
+  bool pose_gap_ = false;
+  bool descent_ = false;
+  double descent_start_ = 0.0;
+  // reference
+  const void* trajectory_ = nullptr;
+  Sampler sample_ = nullptr;
+  Scalar traj_duration_ = Scalar(0);
+  bool traj_has_yaw_ = false;
+  double t_start_ = 0.0;
+  bool follow_ = false;
+  bool hold_set_ = false;
+  Vector3 hold_p_ = Vector3::Zero();
+  Scalar yaw_ = Scalar(0);
+  // time and failures
+  bool have_tick_ = false;
+  double last_tick_t_ = 0.0;
+  std::uint32_t failure_mask_ = 0;
+  std::uint32_t detected_ = 0;
+  double below_since_[kMaxRotors] = {};
+  Scalar last_n_cmd_[kMaxRotors] = {};
+  bool rejected_since_tick_ = false;
+  AutopilotCounters counters_;
+};
+
+using AutopilotD = Autopilot<double>;
+using AutopilotF = Autopilot<float>;
+
+}  // namespace flatrate

@@ -1,0 +1,197 @@
+// flatrate — the outer loops behind one interface (issue 9): reference and state estimate in,
+// the allocation's virtual input u_i = [w_dot; T] out.
+//
+//   kInversion (default): the paper's inversion controller (eq 9-14) and the P rate loop
+//                         (Sec. III-C) -> u_i;
+//   kSe3:                 geometric tracking on SE(3) (Lee, Leok, McClamroch 2010) -> u_i;
+//   kCascade:             cascaded position -> attitude -> rate PID -> u_i.
+//
+// All three are held by value (no heap, no virtual call); the type is chosen at configure()
+// time and update() dispatches in this one place. Gains come from ControllerGains, the one
+// source of the tuned defaults (control/controller_gains.hpp).
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+
+#include "flatrate/allocation/rotor_geometry.hpp"
+#include "flatrate/baselines/cascaded_controller.hpp"
+#include "flatrate/baselines/se3_controller.hpp"
+#include "flatrate/control/controller_gains.hpp"
+#include "flatrate/control/position_controller.hpp"
+#include "flatrate/control/rate_controller.hpp"
+#include "flatrate/control/types.hpp"
+#include "flatrate/status.hpp"
+
+namespace flatrate {
+
+/// Which outer loop flies the vehicle.
+enum class OuterLoopType : int {
+  kInversion = 0,  ///< the paper's inversion-based direct rate controller (eq 9-14) + P rate loop
+  kSe3 = 1,        ///< geometric tracking on SE(3), Lee, Leok, McClamroch, CDC 2010
+  kCascade = 2,    ///< cascaded position -> attitude -> rate PID (the usual alternative)
+};
+
+/// "inversion", "se3" or "cascade" (static storage; "unknown" otherwise).
+inline const char* outer_loop_name(OuterLoopType t) {
+  switch (t) {
+    case OuterLoopType::kInversion: return "inversion";
+    case OuterLoopType::kSe3: return "se3";
+    case OuterLoopType::kCascade: return "cascade";
+  }
+  return "unknown";
+}
+
+/// Parse "inversion", "se3" or "cascade"; false for anything else (*t unchanged).
+inline bool parse_outer_loop(const char* name, OuterLoopType* t) {
+  if (name == nullptr) return false;
+  for (OuterLoopType c : {OuterLoopType::kInversion, OuterLoopType::kSe3, OuterLoopType::kCascade})
+    if (std::strcmp(name, outer_loop_name(c)) == 0) {
+      *t = c;
+      return true;
+    }
+  return false;
+}
+
+/// What one outer-loop step produces.
+template <class Scalar = double>
+struct OuterLoopOutput {
+  /// Body-rate and thrust command (eq 13-14) for the inversion; the baselines end in u_i
+  /// directly and report zero rates and their thrust row here.
+  RateThrustCommand<Scalar> rate_thrust;
+  VirtualCommand<Scalar> virtual_input;  ///< u_i = [w_dot; T] for the allocation (eq 15)
+};
+
+/// The three outer loops behind one interface.
+template <class Scalar = double>
+class OuterLoop {
+ public:
+  using Reference = FlatReference<Scalar>;
+  using State = VehicleState<Scalar>;
+  using Output = OuterLoopOutput<Scalar>;
+
+  /// Configure for a vehicle: the gains of `type` from `gains`, thrust limited to what all
+  /// rotors at n_max give. kInvalidArgument for a bad geometry or gains (nothing changes).
+  Error configure(OuterLoopType type, const RotorGeometry<Scalar>& geometry, const ControllerGains& gains) {
+    Error e = validate(geometry);
+    if (!e.ok()) return e;
+    Scalar thrust_max = Scalar(0);  // all rotors at n_max [m/s^2]
+    for (int i = 0; i < geometry.num_rotors; ++i)
+      thrust_max += geometry.rotor(i).k_n * geometry.rotor(i).n_max * geometry.rotor(i).n_max;
+    thrust_max /= geometry.mass;
+    switch (type) {
+      case OuterLoopType::kInversion: {
+        PositionController<Scalar> pc;
+        e = pc.set_gains(PositionGains<Scalar>::from(gains));
+        if (!e.ok()) return e;
+        PositionLimits<Scalar> pl;
+        pl.thrust_max = thrust_max > Scalar(2) * pl.thrust_min ? thrust_max : Scalar(2) * pl.thrust_min;
+        e = pc.set_limits(pl);
+        if (!e.ok()) return e;
+        RateController<Scalar> rc;
+        RateGains<Scalar> rg;
+        rg.k_w = Eigen::Matrix<Scalar, 3, 1>(Scalar(gains.rate_kp_xy), Scalar(gains.rate_kp_xy), Scalar(gains.rate_kp_z));
+        e = rc.set_gains(rg);
+        if (!e.ok()) return e;
+        inversion_ = pc;
+        rate_ = rc;
+        break;
+      }
+      case OuterLoopType::kSe3: {
+        baselines::Se3Controller<Scalar> c;
+        e = c.set_inertia(geometry.inertia);
+        if (!e.ok()) return e;
+        baselines::Se3Gains<Scalar> g;
+        g.k_x = Scalar(gains.se3_k_x);
+        g.k_v = Scalar(gains.se3_k_v);
+        g.k_R = Scalar(gains.se3_k_R);
+        g.k_W = Scalar(gains.se3_k_W);
+        g.thrust_max = thrust_max > Scalar(2) * g.thrust_min ? thrust_max : Scalar(2) * g.thrust_min;
+        e = c.set_gains(g);
+        if (!e.ok()) return e;
+        se3_ = c;
+        break;
+      }
+      case OuterLoopType::kCascade: {
+        using V3 = Eigen::Matrix<Scalar, 3, 1>;
+        baselines::CascadedController<Scalar> c;
+        baselines::CascadedGains<Scalar> g;
+        g.k_p.setConstant(Scalar(gains.cas_k_p));
+        g.k_vp.setConstant(Scalar(gains.cas_k_vp));
+        g.k_vi.setConstant(Scalar(gains.cas_k_vi));
+        g.k_vd.setConstant(Scalar(gains.cas_k_vd));
+        const Scalar half(0.5);
+        g.k_att = V3(Scalar(gains.cas_k_att), Scalar(gains.cas_k_att), half * Scalar(gains.cas_k_att));
+        g.k_wp = V3(Scalar(gains.cas_k_wp), Scalar(gains.cas_k_wp), half * Scalar(gains.cas_k_wp));
+        g.k_wi = V3(Scalar(gains.cas_k_wi), Scalar(gains.cas_k_wi), half * Scalar(gains.cas_k_wi));
+        g.k_wd = V3(Scalar(gains.cas_k_wd), Scalar(gains.cas_k_wd), Scalar(0));
+        g.thrust_max = thrust_max > Scalar(2) * g.thrust_min ? thrust_max : Scalar(2) * g.thrust_min;
+        e = c.set_gains(g);
+        if (!e.ok()) return e;
+        cascade_ = c;
+        break;
+      }
+      default:
+        return make_error(Status::kInvalidArgument, "outer loop: unknown type %d", static_cast<int>(type));
+    }
+    type_ = type;
+    configured_ = true;
+    return ok_error();
+  }
+
+  bool configured() const { return configured_; }
+  OuterLoopType type() const { return type_; }
+
+  /// Clear the controllers' memory (yaw integrator, PID integrators).
+  void reset() {
+    inversion_.reset();
+    cascade_.reset();
+  }
+
+  /// One step at the control rate; dt [s] since the last step (integrators; <= 0 freezes
+  /// them). Always finite (each controller guards its inputs); not configured: hover
+  /// thrust and zero angular acceleration with kFlagNotConfigured.
+  Output update(const Reference& ref, const State& state, Scalar dt) {
+    Output out;
+    if (!configured_) {
+      out.rate_thrust.status = Status::kNotAvailable;
+      out.rate_thrust.flags = kFlagNotConfigured;
+      out.virtual_input.status = Status::kNotAvailable;
+      out.virtual_input.flags = kFlagNotConfigured;
+      return out;
+    }
+    switch (type_) {
+      case OuterLoopType::kInversion:
+        out.rate_thrust = inversion_.update(ref, state, dt);
+        out.virtual_input = rate_.update(out.rate_thrust, state.w_B);
+        break;
+      case OuterLoopType::kSe3:
+        out.virtual_input = se3_.update(ref, state, dt);
+        finish_baseline(&out);
+        break;
+      case OuterLoopType::kCascade:
+        out.virtual_input = cascade_.update(ref, state, dt);
+        finish_baseline(&out);
+        break;
+    }
+    return out;
+  }
+
+ private:
+  // The baselines end in u_i: the rate/thrust record gets zero rates and the thrust row.
+  static void finish_baseline(Output* out) {
+    out->rate_thrust.w_B.setZero();
+    out->rate_thrust.thrust = out->virtual_input.u_i(3);
+    out->rate_thrust.status = out->virtual_input.status;
+    out->rate_thrust.flags = out->virtual_input.flags;
+  }
+
+  OuterLoopType type_ = OuterLoopType::kInversion;
+  bool configured_ = false;
+  PositionController<Scalar> inversion_;
+  RateController<Scalar> rate_;
+  baselines::Se3Controller<Scalar> se3_;
+  baselines::CascadedController<Scalar> cascade_;
+};
+
+}  // namespace flatrate

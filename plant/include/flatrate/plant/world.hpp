@@ -1,0 +1,66 @@
+// flatrate — the world a flight happens in: the Simbody plant, its sensors and the scenario's
+// faults (wind step, rotor stop, pose dropout), built from the same geometry the autopilot
+// flies with. Issue 9 part 4; the plant itself is multirotor_plant.hpp. No Simbody header.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "flatrate/allocation/rotor_geometry.hpp"
+#include "flatrate/plant/multirotor_plant.hpp"
+#include "flatrate/plant/scenario.hpp"
+#include "flatrate/status.hpp"
+
+namespace flatrate {
+namespace plant {
+
+/// How the world is set up. Event times here are absolute [s] on the plant's clock.
+struct WorldConfig {
+  bool noise = true;         ///< the paper's sensor noise (pose 20 Hz sigma 1 cm, IMU, biases); false: none
+  std::uint64_t seed = 1;    ///< seeds sensors and gusts
+  double pose_latency = 0.0; ///< delay of the pose measurements [s], in [0, 0.2]
+  double wind_speed = 0.0;   ///< steady wind along +x [m/s] with Dryden gusts (w20 = speed)
+  double altitude = 1.0;     ///< altitude for the Dryden intensities [m]
+  double gust_airspeed = 2.0;  ///< airspeed for the gust correlation time [m/s]
+  double rotor_drag = 8.06428e-5;  ///< RotorS quadrotor value (REFERENCES.md) [N/(rad/s)/(m/s)]
+  bool ground = true;        ///< spring-damper ground contact at z = 0
+  std::vector<ScenarioEvent> events;  ///< at absolute times
+};
+
+/// The plant plus the faults that are not physics (pose dropouts).
+class World {
+ public:
+  /// Build a world; on failure *out is empty and the error says why.
+  static Error create(const RotorGeometryD& geometry, const WorldConfig& config, std::unique_ptr<World>* out);
+
+  /// Restart at t = 0 hovering at p_W: level, at rest, every rotor at the speed of the
+  /// geometry's hover allocation (eq 17 for u_i = [0, 0, 0, g]).
+  Error reset_hover(const Eigen::Vector3d& p_W);
+  /// Restart at t = 0 from any state.
+  Error reset(const PlantState& state);
+  /// The state of the last reset.
+  const PlantState& initial_state() const { return initial_; }
+
+  /// One tick with the rotor speed commands [rad/s] (num = rotor count). Poses that fall in a
+  /// dropout window are not delivered (has_pose false).
+  StepOutput step(const double* commands, int num);
+
+  /// True when a pose at time t would be dropped.
+  bool pose_dropped(double t) const;
+
+  const MultirotorPlant& plant() const { return *plant_; }
+  const WorldConfig& config() const { return config_; }
+  double time() const { return plant_->time(); }
+  int num_rotors() const { return plant_->num_rotors(); }
+
+ private:
+  World() = default;
+  WorldConfig config_;
+  std::unique_ptr<MultirotorPlant> plant_;
+  PlantState initial_;
+};
+
+}  // namespace plant
+}  // namespace flatrate

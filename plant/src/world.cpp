@@ -1,0 +1,106 @@
+// flatrate — the world of a flight (plant/include/flatrate/plant/world.hpp).
+#include "flatrate/plant/world.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "flatrate/allocation/allocator.hpp"
+#include "flatrate/control/types.hpp"
+
+namespace flatrate {
+namespace plant {
+
+Error World::create(const RotorGeometryD& geometry, const WorldConfig& c, std::unique_ptr<World>* out) {
+  out->reset();
+  if (!(std::isfinite(c.wind_speed) && c.wind_speed >= 0.0 && c.wind_speed <= 30.0))
+    return make_error(Status::kInvalidArgument, "wind speed must be in [0, 30] m/s");
+  if (!(std::isfinite(c.pose_latency) && c.pose_latency >= 0.0 && c.pose_latency <= 0.2))
+    return make_error(Status::kInvalidArgument, "pose latency must be in [0, 0.2] s");
+  if (!(std::isfinite(c.altitude) && std::isfinite(c.gust_airspeed) && c.gust_airspeed > 0.0))
+    return make_error(Status::kInvalidArgument, "world: altitude and gust airspeed must be finite (airspeed > 0)");
+  PlantConfig pc;
+  pc.seed = c.seed;
+  pc.sensor_noise = c.noise;
+  pc.pose.rate = 20.0;  // paper Sec. V: Vicon reduced to 20 Hz, sigma = 1 cm
+  pc.pose.sigma_position = 0.01;
+  pc.pose.sigma_attitude = 0.01;
+  pc.pose.latency = c.pose_latency;
+  pc.drag.rotor_drag = c.rotor_drag;
+  pc.ground.enabled = c.ground;
+  if (c.wind_speed > 0.0) {
+    pc.wind.steady_W = Eigen::Vector3d(c.wind_speed, 0, 0);
+    pc.wind.set_dryden_low_altitude(c.altitude, c.wind_speed);
+    pc.wind.gust_airspeed = c.gust_airspeed;
+  }
+  bool have_step = false;
+  for (const ScenarioEvent& e : c.events) {
+    if (!(std::isfinite(e.time) && e.time >= 0.0))
+      return make_error(Status::kInvalidArgument, "world: event time must be finite and >= 0");
+    switch (e.type) {
+      case ScenarioEvent::Type::kWindStep:
+        if (have_step) return make_error(Status::kInvalidArgument, "world: at most one wind step");
+        if (!e.wind_W.allFinite() || e.wind_W.norm() > 30.0)
+          return make_error(Status::kInvalidArgument, "world: wind step must be finite and at most 30 m/s");
+        pc.wind.step_time = e.time;
+        pc.wind.step_W = e.wind_W;
+        have_step = true;
+        break;
+      case ScenarioEvent::Type::kRotorStop: {
+        if (e.rotor < 0 || e.rotor >= geometry.num_rotors)
+          return make_error(Status::kInvalidArgument, "world: rotor %d of a stop event does not exist (%d rotors)",
+                            e.rotor, geometry.num_rotors);
+        RotorFault f;
+        f.rotor = e.rotor;
+        f.time = e.time;
+        f.stop = true;
+        pc.faults.push_back(f);
+        break;
+      }
+      case ScenarioEvent::Type::kPoseDropout:
+        if (!(std::isfinite(e.length) && e.length > 0.0))
+          return make_error(Status::kInvalidArgument, "world: a pose dropout needs a finite length > 0");
+        break;
+      default:
+        return make_error(Status::kInvalidArgument, "world: unknown event type %d", static_cast<int>(e.type));
+    }
+  }
+  std::unique_ptr<World> w(new World());
+  w->config_ = c;
+  Error e = MultirotorPlant::create(geometry, pc, &w->plant_);
+  if (!e.ok()) return e;
+  *out = std::move(w);
+  return ok_error();
+}
+
+Error World::reset_hover(const Eigen::Vector3d& p_W) {
+  if (!p_W.allFinite()) return make_error(Status::kInvalidArgument, "world: hover point not finite");
+  PlantState s;
+  s.p_W = p_W;
+  AllocatorD a;
+  Error e = a.set_geometry(plant_->geometry());
+  if (!usable(e.status)) return e;
+  const AllocationResult<double> r = a.allocate(Eigen::Vector4d(0, 0, 0, kGravity));
+  for (int i = 0; i < plant_->num_rotors(); ++i) s.rotor_speeds[static_cast<std::size_t>(i)] = r.n(i);
+  return reset(s);
+}
+
+Error World::reset(const PlantState& state) {
+  Error e = plant_->reset(state);
+  if (e.ok()) initial_ = state;
+  return e;
+}
+
+bool World::pose_dropped(double t) const {
+  for (const ScenarioEvent& e : config_.events)
+    if (e.type == ScenarioEvent::Type::kPoseDropout && t >= e.time && t < e.time + e.length) return true;
+  return false;
+}
+
+StepOutput World::step(const double* commands, int num) {
+  StepOutput out = plant_->step(commands, num);
+  if (out.has_pose && pose_dropped(out.truth.t)) out.has_pose = false;
+  return out;
+}
+
+}  // namespace plant
+}  // namespace flatrate

@@ -1,0 +1,211 @@
+"""flatrate.Autopilot — the onboard stack as one unit, over flatrate_autopilot_* (flatrate.h).
+
+    ap = flatrate.Autopilot(flatrate.Vehicle.from_urdf("examples/models/firefly.urdf"))
+    ap.initialize(0.0, p_W, q_WB)          # or: the first pose after an IMU sample
+    ap.follow(trajectory, t_start=5.0)     # or ap.hold(p, yaw)
+    every tick: ap.imu(t, gyro, accel); ap.pose(t_sample, p, q) when one arrives;
+                ap.rotor_speeds(t, n) when measured; out = ap.tick(t); send out.n
+
+Rejected events (NaN, time not increasing, a wrong rotor count) return their negative status
+instead of raising: a flight loop goes on, and the next tick's flags say so. Bad calls
+(wrong types, a failure mask naming rotors the vehicle does not have) raise.
+"""
+from __future__ import annotations
+
+import ctypes
+from ctypes import POINTER, byref, c_char, c_double, c_int, c_int32, c_int64, c_uint32, c_uint64, c_void_p
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import FlatrateError, Trajectory, Vehicle, _Handle, _new, _ptr, _vec, check, last_error, library
+
+OUTER_LOOPS = {"inversion": 0, "se3": 1, "cascade": 2}
+MODES = ("waiting", "tracking", "holding", "degraded-hold", "degraded-descent", "rotor-failure")
+AP_FLAGS = {
+    "not_configured": 1, "no_estimate": 2, "pose_stale": 4, "rotor_failed": 8, "yaw_dropped": 16,
+    "saturated": 32, "rejected_input": 64, "time_not_increasing": 128, "no_trajectory": 256,
+    "trajectory_finished": 512, "infeasible": 1024, "failure_detected": 2048,
+}
+GAIN_NAMES = ("jerk_omega", "jerk_zeta", "jerk_alpha", "accel_omega", "accel_zeta", "k_a_a", "yaw_p",
+              "rate_kp_xy", "rate_kp_z", "se3_k_x", "se3_k_v", "se3_k_R", "se3_k_W", "cas_k_p", "cas_k_vp",
+              "cas_k_vi", "cas_k_vd", "cas_k_att", "cas_k_wp", "cas_k_wi", "cas_k_wd")
+_P = POINTER(c_double)
+
+
+def _d(n):
+    return c_double * n
+
+
+class _Gains(ctypes.Structure):
+    _fields_ = [(name, c_double) for name in GAIN_NAMES]
+
+
+class _AutopilotOptions(ctypes.Structure):
+    _fields_ = [("struct_size", c_uint64), ("outer_loop", c_int32), ("detect_rotor_failures", c_int32),
+                ("gains", _Gains), ("position_sigma", c_double), ("attitude_sigma", c_double),
+                ("gyro_noise_density", c_double), ("accel_noise_density", c_double),
+                ("gyro_bias_random_walk", c_double), ("accel_bias_random_walk", c_double),
+                ("pose_timeout", c_double), ("descent_timeout", c_double), ("descent_rate", c_double),
+                ("failure_speed_fraction", c_double), ("failure_detection_time", c_double)]
+
+
+class _AutopilotOutput(ctypes.Structure):
+    _fields_ = [("struct_size", c_uint64), ("n", _d(16)), ("num_rotors", c_int32), ("mode", c_int32),
+                ("status", c_int32), ("flags", c_uint32), ("autopilot_flags", c_uint32), ("saturated", c_uint32),
+                ("dropped", c_uint32), ("failure_mask", c_uint32), ("thrust", c_double), ("w_B", _d(3)),
+                ("u_i", _d(4)), ("achieved", _d(4)), ("p_ref", _d(3)), ("v_ref", _d(3)), ("a_ref", _d(3)),
+                ("j_ref", _d(3)), ("yaw_ref", c_double), ("p_est", _d(3)), ("v_est", _d(3)), ("q_est", _d(4)),
+                ("rejected_events", c_uint64), ("reason", c_char * 96)]
+
+
+_declared = False
+
+
+def _declare():
+    global _declared
+    if _declared:
+        return library()
+    lib = library()
+    sigs = {
+        "flatrate_autopilot_options_init": (c_int, [POINTER(_AutopilotOptions)]),
+        "flatrate_autopilot_create": (c_int, [c_void_p, POINTER(_AutopilotOptions), POINTER(c_void_p)]),
+        "flatrate_autopilot_destroy": (c_int, [c_void_p]),
+        "flatrate_autopilot_initialize": (c_int, [c_void_p, c_double, _P, _P, _P]),
+        "flatrate_autopilot_imu": (c_int, [c_void_p, c_double, _P, _P]),
+        "flatrate_autopilot_pose": (c_int, [c_void_p, c_double, _P, _P]),
+        "flatrate_autopilot_position": (c_int, [c_void_p, c_double, _P]),
+        "flatrate_autopilot_rotor_speeds": (c_int, [c_void_p, c_double, _P, c_int64]),
+        "flatrate_autopilot_follow": (c_int, [c_void_p, c_void_p, c_double]),
+        "flatrate_autopilot_hold": (c_int, [c_void_p, _P, c_double]),
+        "flatrate_autopilot_set_failure_mask": (c_int, [c_void_p, c_uint32]),
+        "flatrate_autopilot_tick": (c_int, [c_void_p, c_double, POINTER(_AutopilotOutput)]),
+    }
+    for name, (res, args) in sigs.items():
+        f = getattr(lib, name)
+        f.restype = res
+        f.argtypes = args
+    _declared = True
+    return lib
+
+
+@dataclass
+class AutopilotOutput:
+    n: np.ndarray          # rotor speed commands [rad/s]
+    mode: str              # one of MODES
+    reason: str
+    status: int
+    flags: int             # FLATRATE_FLAG_* of the outer and rate loops
+    autopilot_flags: int   # AP_FLAGS bits
+    saturated: int
+    dropped: int
+    failure_mask: int
+    thrust: float
+    w_B: np.ndarray
+    u_i: np.ndarray
+    achieved: np.ndarray
+    p_ref: np.ndarray
+    v_ref: np.ndarray
+    a_ref: np.ndarray
+    yaw_ref: float
+    p_est: np.ndarray
+    v_est: np.ndarray
+    q_est: np.ndarray
+    rejected_events: int
+
+    def has(self, flag: str) -> bool:
+        """True when the autopilot flag `flag` (a key of AP_FLAGS) is set."""
+        return bool(self.autopilot_flags & AP_FLAGS[flag])
+
+
+def _mask(mask) -> int:
+    if isinstance(mask, bool) or not isinstance(mask, (int, np.integer)):
+        raise TypeError("failure_mask must be an int")
+    mask = int(mask)
+    if mask < 0 or mask >= 1 << 32:
+        raise ValueError(f"failure_mask {mask:#x} does not fit 32 bits (bit i = rotor i)")
+    return mask
+
+
+class Autopilot(_Handle):
+    """The onboard stack (EKF + reference + outer loop + rate loop + allocation + failure handling).
+
+    Keyword options: controller ("inversion", "se3", "cascade"), detect_rotor_failures (bool),
+    gains (dict of GAIN_NAMES), and the flatrate_autopilot_options fields by name
+    (position_sigma, pose_timeout, descent_timeout, descent_rate, ...)."""
+
+    _destroy = "flatrate_autopilot_destroy"
+
+    def __init__(self, vehicle: Vehicle, *, controller: str = "inversion", gains: dict | None = None, **options):
+        lib = _declare()
+        o = _AutopilotOptions()
+        check(lib.flatrate_autopilot_options_init(byref(o)))
+        if controller not in OUTER_LOOPS:
+            raise ValueError(f"unknown controller {controller!r} (inversion, se3, cascade)")
+        o.outer_loop = OUTER_LOOPS[controller]
+        for k, v in (gains or {}).items():
+            if k not in GAIN_NAMES:
+                raise TypeError(f"unknown gain {k!r}")
+            setattr(o.gains, k, float(v))
+        fields = dict(_AutopilotOptions._fields_)
+        for k, v in options.items():
+            if k == "detect_rotor_failures":
+                o.detect_rotor_failures = 1 if v else 0
+            elif k in fields and k not in ("struct_size", "outer_loop", "gains"):
+                setattr(o, k, float(v))
+            else:
+                raise TypeError(f"unknown autopilot option {k!r}")
+        h = c_void_p()
+        check(lib.flatrate_autopilot_create(vehicle.handle, byref(o), byref(h)))
+        super().__init__(h)
+        self.num_rotors = vehicle.num_rotors
+        self._trajectory = None
+
+    def initialize(self, t: float, p_W, q_WB, v_W=None) -> int:
+        """Start the estimate at a known state (q_WB as w, x, y, z)."""
+        p, q = _vec(p_W, 3, "p_W"), _vec(q_WB, 4, "q_WB")
+        v = None if v_W is None else _vec(v_W, 3, "v_W")
+        return check(_declare().flatrate_autopilot_initialize(self.handle, float(t), _ptr(p), _ptr(q),
+                                                              None if v is None else _ptr(v)))
+
+    def imu(self, t: float, gyro, accel) -> int:
+        """An IMU sample: body rate [rad/s] and specific force [m/s^2]. Returns the status (negative: rejected)."""
+        w, f = _vec(gyro, 3, "gyro"), _vec(accel, 3, "accel")
+        return _declare().flatrate_autopilot_imu(self.handle, float(t), _ptr(w), _ptr(f))
+
+    def pose(self, t_sample: float, p_W, q_WB) -> int:
+        p, q = _vec(p_W, 3, "p_W"), _vec(q_WB, 4, "q_WB")
+        return _declare().flatrate_autopilot_pose(self.handle, float(t_sample), _ptr(p), _ptr(q))
+
+    def position(self, t_sample: float, p_W) -> int:
+        p = _vec(p_W, 3, "p_W")
+        return _declare().flatrate_autopilot_position(self.handle, float(t_sample), _ptr(p))
+
+    def rotor_speeds(self, t: float, n) -> int:
+        a = np.ascontiguousarray(n, dtype=np.float64).reshape(-1)
+        return _declare().flatrate_autopilot_rotor_speeds(self.handle, float(t), _ptr(a), a.size)
+
+    def follow(self, trajectory: Trajectory, t_start: float) -> int:
+        """Fly a trajectory (copied by the library) whose time 0 is t_start."""
+        return check(_declare().flatrate_autopilot_follow(self.handle, trajectory.handle, float(t_start)))
+
+    def hold(self, p_W, yaw: float = 0.0) -> int:
+        p = _vec(p_W, 3, "p_W")
+        return check(_declare().flatrate_autopilot_hold(self.handle, _ptr(p), float(yaw)))
+
+    def set_failure_mask(self, mask: int) -> int:
+        """Rotors known to have failed (bit i: rotor i). Raises for bits beyond the vehicle's rotors."""
+        return check(_declare().flatrate_autopilot_set_failure_mask(self.handle, _mask(mask)))
+
+    def tick(self, t: float) -> AutopilotOutput:
+        """One control step. Never raises for a flight condition: the status and mode say what happened."""
+        r = _new(_AutopilotOutput)
+        st = _declare().flatrate_autopilot_tick(self.handle, float(t), byref(r))
+        if r.struct_size != ctypes.sizeof(_AutopilotOutput) or r.num_rotors != self.num_rotors:
+            raise FlatrateError(st, last_error())  # not written: a bad call, not a flight condition
+        return AutopilotOutput(
+            np.array(r.n[:r.num_rotors]), MODES[r.mode] if 0 <= r.mode < len(MODES) else str(r.mode),
+            r.reason.decode(errors="replace"), st, r.flags, r.autopilot_flags, r.saturated, r.dropped,
+            r.failure_mask, r.thrust, np.array(r.w_B[:]), np.array(r.u_i[:]), np.array(r.achieved[:]),
+            np.array(r.p_ref[:]), np.array(r.v_ref[:]), np.array(r.a_ref[:]), r.yaw_ref, np.array(r.p_est[:]),
+            np.array(r.v_est[:]), np.array(r.q_est[:]), r.rejected_events)

@@ -1,0 +1,242 @@
+"""flatrate.sim — the Simbody plant and whole flights from Python, over libflatrate_sim
+(include/flatrate/flatrate_sim.h).
+
+    w = flatrate.sim.World("examples/models/firefly.urdf", noise=True, seed=1)
+    w.reset_hover([0, 0, 1]); r = w.step(n)   # sensors of the tick and the truth
+    metrics = flatrate.sim.fly("hover", urdf="examples/models/firefly.urdf", seed=1)
+
+The library is found through FLATRATE_SIM_LIB, or in the build tree (FLATRATE_BUILD_DIR or
+build/, file plant/libflatrate_sim.so). fly() returns the metrics as a dict parsed from the
+same JSON flatrate-fly prints (fly(..., raw=True) returns the JSON text itself).
+"""
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+from ctypes import POINTER, byref, c_char, c_char_p, c_double, c_int, c_int32, c_int64, c_uint64, c_void_p
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import FlatrateError, _REPO, _new, _ptr, _vec
+
+MAX_ROTOR_STOPS = 4
+_P = POINTER(c_double)
+
+
+def _d(n):
+    return c_double * n
+
+
+class _WorldOptions(ctypes.Structure):
+    _fields_ = [("struct_size", c_uint64), ("noise", c_int32), ("ground", c_int32), ("seed", c_uint64),
+                ("wind_speed", c_double), ("altitude", c_double), ("gust_airspeed", c_double),
+                ("pose_latency", c_double), ("wind_step_time", c_double), ("wind_step", _d(3)),
+                ("num_rotor_stops", c_int32), ("reserved", c_int32), ("stop_rotor", c_int32 * MAX_ROTOR_STOPS),
+                ("stop_time", _d(MAX_ROTOR_STOPS)), ("dropout_time", c_double), ("dropout_length", c_double)]
+
+
+class _Readings(ctypes.Structure):
+    _fields_ = [("struct_size", c_uint64), ("t", c_double), ("num_rotors", c_int32), ("has_imu", c_int32),
+                ("has_pose", c_int32), ("has_rotor_speeds", c_int32), ("imu_t", c_double), ("gyro", _d(3)),
+                ("accel", _d(3)), ("pose_t_sample", c_double), ("pose_p", _d(3)), ("pose_q", _d(4)),
+                ("rotor_speed_t", c_double), ("rotor_speeds", _d(16)), ("p_W", _d(3)), ("v_W", _d(3)),
+                ("q_WB", _d(4)), ("w_B", _d(3)), ("a_W", _d(3)), ("wind_W", _d(3)), ("n", _d(16))]
+
+
+class _FlightConfig(ctypes.Structure):
+    _fields_ = [("struct_size", c_uint64), ("urdf_path", c_char_p), ("scenario", c_char_p),
+                ("waypoints_file", c_char_p), ("log_path", c_char_p), ("controller", c_int32), ("noise", c_int32),
+                ("seed", c_uint64), ("wind_speed", c_double), ("duration", c_double), ("settle_time", c_double),
+                ("pose_latency", c_double), ("log_decimation", c_int32), ("reserved", c_int32)]
+
+
+class _Metrics(ctypes.Structure):
+    _fields_ = [("struct_size", c_uint64), ("rms_position_error", c_double), ("max_position_error", c_double),
+                ("rms_position_error_xyz", _d(3)), ("max_z_error", c_double), ("rms_attitude_error", c_double),
+                ("max_rotor_saturation", c_double), ("duration", c_double), ("rms_estimation_error", c_double),
+                ("max_speed", c_double), ("max_tilt", c_double), ("event_time", c_double),
+                ("altitude_loss", c_double), ("lateral_deviation", c_double), ("recovery_time", c_double),
+                ("crashed", c_int32), ("has_event", c_int32), ("crash_reason", c_char * 64), ("json", c_char * 2048)]
+
+
+_lib = None
+
+
+def _find_library() -> str:
+    env = os.environ.get("FLATRATE_SIM_LIB")
+    if env:
+        return env
+    build = os.environ.get("FLATRATE_BUILD_DIR", str(_REPO / "build"))
+    candidate = Path(build) / "plant" / "libflatrate_sim.so"
+    if candidate.exists():
+        return str(candidate)
+    raise OSError("libflatrate_sim.so not found: set FLATRATE_SIM_LIB or build the project (make test)")
+
+
+def library() -> ctypes.CDLL:
+    """The loaded simulation library, with argument and result types declared."""
+    global _lib
+    if _lib is None:
+        lib = ctypes.CDLL(_find_library())
+        sigs = {
+            "flatrate_sim_last_error": (c_char_p, []),
+            "flatrate_sim_world_options_init": (c_int, [POINTER(_WorldOptions)]),
+            "flatrate_sim_world_create": (c_int, [c_char_p, POINTER(_WorldOptions), POINTER(c_void_p)]),
+            "flatrate_sim_world_destroy": (c_int, [c_void_p]),
+            "flatrate_sim_world_reset_hover": (c_int, [c_void_p, _P]),
+            "flatrate_sim_world_step": (c_int, [c_void_p, _P, c_int64, POINTER(_Readings)]),
+            "flatrate_sim_world_truth": (c_int, [c_void_p, POINTER(_Readings)]),
+            "flatrate_sim_flight_config_init": (c_int, [POINTER(_FlightConfig)]),
+            "flatrate_sim_fly": (c_int, [POINTER(_FlightConfig), POINTER(_Metrics)]),
+        }
+        for name, (res, args) in sigs.items():
+            f = getattr(lib, name)
+            f.restype = res
+            f.argtypes = args
+        _lib = lib
+    return _lib
+
+
+def check(status: int) -> int:
+    if status < 0:
+        raise FlatrateError(status, library().flatrate_sim_last_error().decode())
+    return status
+
+
+@dataclass
+class Readings:
+    """One tick of the world: the sensors that produced a sample (None otherwise) and the truth."""
+    t: float
+    imu: tuple | None            # (t, gyro[3], accel[3])
+    pose: tuple | None           # (t_sample, p[3], q[4] w, x, y, z)
+    rotor_speeds: tuple | None   # (t, n[num_rotors]) measured, quantized (eq 19)
+    p_W: np.ndarray
+    v_W: np.ndarray
+    q_WB: np.ndarray
+    w_B: np.ndarray
+    a_W: np.ndarray
+    wind_W: np.ndarray
+    n: np.ndarray                # actual rotor speeds
+
+
+def _readings(r: _Readings) -> Readings:
+    nr = r.num_rotors
+    return Readings(
+        r.t,
+        (r.imu_t, np.array(r.gyro[:]), np.array(r.accel[:])) if r.has_imu else None,
+        (r.pose_t_sample, np.array(r.pose_p[:]), np.array(r.pose_q[:])) if r.has_pose else None,
+        (r.rotor_speed_t, np.array(r.rotor_speeds[:nr])) if r.has_rotor_speeds else None,
+        np.array(r.p_W[:]), np.array(r.v_W[:]), np.array(r.q_WB[:]), np.array(r.w_B[:]), np.array(r.a_W[:]),
+        np.array(r.wind_W[:]), np.array(r.n[:nr]))
+
+
+class World:
+    """The Simbody plant with its sensors, wind and faults (flatrate_sim_world).
+
+    Keyword options: noise (bool), ground (bool), seed, wind_speed, altitude, gust_airspeed,
+    pose_latency, wind_step=(time, [wx, wy, wz]), rotor_stops=[(rotor, time), ...],
+    dropout=(time, length)."""
+
+    def __init__(self, urdf, *, wind_step=None, rotor_stops=(), dropout=None, **options):
+        lib = library()
+        o = _WorldOptions()
+        check(lib.flatrate_sim_world_options_init(byref(o)))
+        for k, v in options.items():
+            if k in ("noise", "ground"):
+                setattr(o, k, 1 if v else 0)
+            elif k == "seed":
+                if int(v) < 0 or int(v) >= 1 << 64:
+                    raise ValueError("seed must fit 64 bits")
+                o.seed = int(v)
+            elif k in ("wind_speed", "altitude", "gust_airspeed", "pose_latency"):
+                setattr(o, k, float(v))
+            else:
+                raise TypeError(f"unknown world option {k!r}")
+        if wind_step is not None:
+            o.wind_step_time = float(wind_step[0])
+            o.wind_step[:] = [float(x) for x in _vec(wind_step[1], 3, "wind_step")]
+        stops = list(rotor_stops)
+        if len(stops) > MAX_ROTOR_STOPS:
+            raise ValueError(f"at most {MAX_ROTOR_STOPS} rotor stops")
+        o.num_rotor_stops = len(stops)
+        for i, (rotor, time) in enumerate(stops):
+            o.stop_rotor[i] = int(rotor)
+            o.stop_time[i] = float(time)
+        if dropout is not None:
+            o.dropout_time, o.dropout_length = float(dropout[0]), float(dropout[1])
+        h = c_void_p()
+        check(lib.flatrate_sim_world_create(str(urdf).encode(), byref(o), byref(h)))
+        self._h = h
+        self.num_rotors = self.truth().n.size
+
+    def close(self):
+        h, self._h = getattr(self, "_h", None), None
+        if h is not None and h.value is not None and _lib is not None:
+            _lib.flatrate_sim_world_destroy(h)
+
+    def __del__(self):
+        self.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    @property
+    def handle(self):
+        if self._h is None:
+            raise ValueError("World is closed")
+        return self._h
+
+    def reset_hover(self, p_W) -> None:
+        """Restart at t = 0 hovering at p_W, rotors at their hover speeds."""
+        p = _vec(p_W, 3, "p_W")
+        check(library().flatrate_sim_world_reset_hover(self.handle, _ptr(p)))
+
+    def step(self, n) -> Readings:
+        """One 1 ms tick with the rotor speed commands n [rad/s] held over it."""
+        a = np.ascontiguousarray(n, dtype=np.float64).reshape(-1)
+        r = _new(_Readings)
+        check(library().flatrate_sim_world_step(self.handle, _ptr(a), a.size, byref(r)))
+        return _readings(r)
+
+    def truth(self) -> Readings:
+        r = _new(_Readings)
+        check(library().flatrate_sim_world_truth(self.handle, byref(r)))
+        return _readings(r)
+
+
+CONTROLLERS = {"inversion": 0, "se3": 1, "cascade": 2}
+
+
+def fly(scenario: str = "hover", *, urdf=None, controller: str = "inversion", seed: int = 1, noise: bool = True,
+        wind_speed: float = -1.0, duration: float = -1.0, settle_time: float = -1.0, pose_latency: float = 0.0,
+        waypoints=None, log=None, log_decimation: int = 10, raw: bool = False):
+    """Fly a scenario with flatrate's Autopilot on the Simbody plant, as flatrate-fly does.
+
+    Returns the metrics as a dict (the JSON flatrate-fly prints; raw=True: that JSON text).
+    urdf defaults to the FireFly of examples/models."""
+    lib = library()
+    if controller not in CONTROLLERS:
+        raise ValueError(f"unknown controller {controller!r} (inversion, se3, cascade)")
+    c = _FlightConfig()
+    check(lib.flatrate_sim_flight_config_init(byref(c)))
+    keep = [str(urdf or _REPO / "examples" / "models" / "firefly.urdf").encode(), str(scenario).encode(),
+            None if waypoints is None else str(waypoints).encode(), None if log is None else str(log).encode()]
+    c.urdf_path, c.scenario, c.waypoints_file, c.log_path = keep
+    c.controller = CONTROLLERS[controller]
+    c.noise = 1 if noise else 0
+    if int(seed) < 0 or int(seed) >= 1 << 64:
+        raise ValueError("seed must fit 64 bits")
+    c.seed = int(seed)
+    c.wind_speed, c.duration, c.settle_time, c.pose_latency = (float(wind_speed), float(duration),
+                                                              float(settle_time), float(pose_latency))
+    c.log_decimation = int(log_decimation)
+    m = _new(_Metrics)
+    check(lib.flatrate_sim_fly(byref(c), byref(m)))
+    text = m.json.decode()
+    return text if raw else json.loads(text)

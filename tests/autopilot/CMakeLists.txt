@@ -1,0 +1,7 @@
+# Autopilot tests (issue 9): modes, events, bad input, rotor failure, float and double, and the
+# no-heap guarantee of the on_* calls and tick() (counting, as the control guarantees do).
+flatrate_add_gtest(autopilot_test SOURCES autopilot_test.cpp outer_loop_test.cpp)
+
+flatrate_add_gtest(autopilot_no_heap_test SOURCES autopilot_no_heap_test.cpp)
+target_link_options(autopilot_no_heap_test PRIVATE
+  "LINKER:--wrap=malloc,--wrap=calloc,--wrap=realloc,--wrap=free,--wrap=aligned_alloc,--wrap=posix_memalign")

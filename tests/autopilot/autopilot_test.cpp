@@ -1,0 +1,386 @@
+// Autopilot (include/flatrate/autopilot/autopilot.hpp, issue 9): modes, events, bad input and
+// rotor failure, flown on a rigid body driven by the wrench of the commanded rotor speeds
+// (body_sim.hpp: independent of the allocator's model of what it achieved), float and double.
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <limits>
+#include <memory>
+
+#include "body_sim.hpp"
+#include "flatrate/autopilot/autopilot.hpp"
+#include "flatrate/control/position_controller.hpp"
+#include "flatrate/control/rate_controller.hpp"
+#include "flatrate/trajectory/planner.hpp"
+
+namespace flatrate {
+namespace {
+
+using testing_util::BodySim;
+constexpr double kDt = 1e-3;
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+/// Hover speeds of the geometry (eq 17 for u_i = [0, 0, 0, g]).
+template <class S>
+Eigen::Matrix<double, Eigen::Dynamic, 1> hover_speeds(const RotorGeometryD& g) {
+  Allocator<double> a;
+  EXPECT_TRUE(a.set_geometry(g).ok());
+  return a.allocate(Eigen::Vector4d(0, 0, 0, kGravity)).n.template cast<double>();
+}
+
+/// A sim and an autopilot flying it: IMU every tick, a pose every 50 ms (while poses_on),
+/// rotor speeds every tick.
+template <class S>
+struct Flight {
+  using AP = Autopilot<S>;
+  RotorGeometryD g = make_firefly<double>();
+  BodySim body{g};
+  std::unique_ptr<AP> ap = std::make_unique<AP>();
+  Eigen::Matrix<double, Eigen::Dynamic, 1> n_cmd;
+  bool poses_on = true;
+  bool rotor_speeds_on = true;
+  long k = 0;
+  AutopilotOutput<S> out;
+
+  explicit Flight(AutopilotOptions<S> o = AutopilotOptions<S>(), bool init = true) {
+    EXPECT_TRUE(ap->configure(g.cast<S>(), o).ok());
+    n_cmd = hover_speeds<S>(g);
+    for (int i = 0; i < g.num_rotors; ++i) body.n[i] = n_cmd(i);
+    if (init) {
+      EXPECT_TRUE(ap->initialize(0.0, body.p.cast<S>(), body.q().cast<S>()).ok());
+    }
+  }
+
+  void tick() {
+    body.step(n_cmd, kDt);
+    ++k;
+    const double t = static_cast<double>(k) * kDt;
+    ap->on_imu(t, body.w.cast<S>(), body.f_B().cast<S>());
+    if (poses_on && k % 50 == 0) ap->on_pose(t, body.p.cast<S>(), body.q().cast<S>());
+    if (rotor_speeds_on) {
+      S n[kMaxRotors];
+      for (int i = 0; i < g.num_rotors; ++i) n[i] = S(body.n[i]);
+      ap->on_rotor_speeds(t, n, g.num_rotors);
+    }
+    out = ap->tick(t);
+    ASSERT_TRUE(out.n.allFinite());
+    for (int i = 0; i < g.num_rotors; ++i) n_cmd(i) = static_cast<double>(out.n(i));
+  }
+  void fly(double seconds) {
+    const long n = static_cast<long>(seconds / kDt + 0.5);
+    for (long i = 0; i < n; ++i) tick();
+  }
+  double t() const { return static_cast<double>(k) * kDt; }
+};
+
+template <class S>
+class AutopilotTest : public ::testing::Test {};
+using Scalars = ::testing::Types<float, double>;
+TYPED_TEST_SUITE(AutopilotTest, Scalars);
+
+TYPED_TEST(AutopilotTest, WaitsWithRotorsIdleUntilAnEstimateExists) {
+  using S = TypeParam;
+  Flight<S> f(AutopilotOptions<S>(), /*init=*/false);
+  f.poses_on = false;
+  f.rotor_speeds_on = false;
+  f.ap->on_imu(0.001, Eigen::Matrix<S, 3, 1>::Zero(), Eigen::Matrix<S, 3, 1>(0, 0, S(kGravity)));
+  const AutopilotOutput<S> o = f.ap->tick(0.001);
+  EXPECT_EQ(o.mode, AutopilotMode::kWaiting);
+  EXPECT_EQ(o.status, Status::kNotAvailable);
+  EXPECT_TRUE(o.autopilot_flags & kApNoEstimate);
+  for (int i = 0; i < f.g.num_rotors; ++i) EXPECT_EQ(static_cast<double>(o.n(i)), f.g.rotor(i).n_min);
+  EXPECT_GT(std::strlen(o.reason), 0u);
+  // The first pose starts the estimate; with nothing to fly it holds where it is.
+  EXPECT_EQ(f.ap->on_pose(0.001, Eigen::Matrix<S, 3, 1>(S(0.5), S(-0.25), S(1)), Eigen::Quaternion<S>::Identity()),
+            Status::kOk);
+  f.ap->on_imu(0.002, Eigen::Matrix<S, 3, 1>::Zero(), Eigen::Matrix<S, 3, 1>(0, 0, S(kGravity)));
+  const AutopilotOutput<S> h = f.ap->tick(0.002);
+  EXPECT_EQ(h.mode, AutopilotMode::kHolding);
+  EXPECT_TRUE(h.autopilot_flags & kApNoTrajectory);
+  EXPECT_NEAR(static_cast<double>(h.reference.p.x()), 0.5, 1e-5);
+  EXPECT_NEAR(static_cast<double>(h.reference.p.y()), -0.25, 1e-5);
+}
+
+TYPED_TEST(AutopilotTest, HoldsAPointFromAnOffset) {
+  using S = TypeParam;
+  Flight<S> f;
+  const Eigen::Vector3d target(0.3, -0.2, 1.2);
+  ASSERT_TRUE(f.ap->hold(target.cast<S>(), S(0.5)).ok());
+  f.fly(8.0);
+  EXPECT_EQ(f.out.mode, AutopilotMode::kHolding);
+  EXPECT_LT((f.body.p - target).norm(), 0.01);
+  EXPECT_NEAR(std::atan2(f.body.R(1, 0), f.body.R(0, 0)), 0.5, 0.01);
+  EXPECT_LT(f.body.v.norm(), 0.01);
+  EXPECT_EQ(f.ap->failure_mask(), 0u);  // no false failure detection
+}
+
+TEST(Autopilot, TracksAPlannedTrajectoryThenHoldsItsEnd) {
+  Flight<double> f;
+  Eigen::Matrix<double, 3, 3> W;
+  W << 0, 1.5, 2.0, 0, 0.5, 1.5, 1, 1.3, 1;
+  const auto pb = trajectory::make_waypoint_problem<double>(W, trajectory::Cost::kSnap);
+  trajectory::Limits<double> lim;
+  lim.velocity = 1.5;
+  lim.acceleration = 2.0;
+  const auto pr = trajectory::plan<11, double>(pb, lim);
+  ASSERT_TRUE(usable(pr.status)) << pr.message.c_str();
+  const trajectory::Trajectory<11, double>& traj = pr.trajectory;
+  const double t0 = 0.5, T = pr.trajectory.total_time();
+  ASSERT_TRUE(f.ap->follow(traj, t0).ok());
+  double sum2 = 0;
+  long n = 0;
+  bool saw_tracking = false;
+  while (f.t() < t0 + T + 2.0) {
+    f.tick();
+    const double tau = f.t() - t0;
+    const auto s = pr.trajectory.sample(std::max(0.0, std::min(tau, T)));
+    // the reference is the trajectory's sample (held at the ends)
+    ASSERT_LT((f.out.reference.p - s.p).norm(), 1e-12);
+    if (tau > 0 && tau < T) {
+      saw_tracking = saw_tracking || f.out.mode == AutopilotMode::kTracking;
+      sum2 += (f.body.p - s.p).squaredNorm();
+      ++n;
+    }
+  }
+  EXPECT_TRUE(saw_tracking);
+  EXPECT_LT(std::sqrt(sum2 / n), 0.02);
+  EXPECT_EQ(f.out.mode, AutopilotMode::kHolding);
+  EXPECT_TRUE(f.out.autopilot_flags & kApTrajectoryFinished);
+  EXPECT_LT((f.body.p - W.col(2)).norm(), 0.01);
+  EXPECT_EQ(f.ap->failure_mask(), 0u);
+}
+
+TYPED_TEST(AutopilotTest, PoseOutageHoldsThenDescendsThenHoldsWhenPosesReturn) {
+  using S = TypeParam;
+  AutopilotOptions<S> o;
+  o.pose_timeout = 0.5;
+  o.descent_timeout = 2.0;
+  o.descent_rate = S(0.4);
+  Flight<S> f(o);
+  ASSERT_TRUE(f.ap->hold(Eigen::Matrix<S, 3, 1>(0, 0, S(1.5)), S(0)).ok());
+  f.fly(4.0);
+  f.poses_on = false;
+  const double t_off = f.t();  // last pose fused at t_off
+  // until pose_timeout: still holding
+  f.fly(0.45);
+  EXPECT_EQ(f.out.mode, AutopilotMode::kHolding);
+  f.fly(0.1);
+  ASSERT_EQ(f.out.mode, AutopilotMode::kDegradedHold);
+  EXPECT_TRUE(f.out.autopilot_flags & kApPoseStale);
+  EXPECT_EQ(f.out.status, Status::kLimited);
+  const Eigen::Vector3d held = f.out.reference.p.template cast<double>();
+  EXPECT_LT((held - Eigen::Vector3d(0, 0, 1.5)).norm(), 0.02);  // where it was
+  f.fly(1.0);
+  EXPECT_EQ(f.out.mode, AutopilotMode::kDegradedHold);
+  EXPECT_LT((f.out.reference.p.template cast<double>() - held).norm(), 1e-6);
+  // descent: v_ref = -rate e_z, z_ref = held.z - rate (t - t_descent)
+  while (f.t() <= t_off + 2.0 + 1e-9) f.tick();
+  ASSERT_EQ(f.out.mode, AutopilotMode::kDegradedDescent);
+  const double t_d = f.t();
+  f.fly(1.0);
+  EXPECT_EQ(f.out.mode, AutopilotMode::kDegradedDescent);
+  EXPECT_NEAR(static_cast<double>(f.out.reference.v.z()), -0.4, 1e-6);
+  EXPECT_NEAR(static_cast<double>(f.out.reference.p.z()), held.z() - 0.4 * (f.t() - t_d), 2e-3);
+  EXPECT_NEAR(f.body.v.z(), -0.4, 0.05);  // the vehicle descends at the rate
+  // poses are back: hold where the reference was, no jump back into the old plan
+  f.poses_on = true;
+  f.fly(0.2);
+  EXPECT_EQ(f.out.mode, AutopilotMode::kHolding);
+  EXPECT_NEAR(static_cast<double>(f.out.reference.p.x()), held.x(), 1e-6);
+}
+
+TYPED_TEST(AutopilotTest, DetectsAStoppedRotorFromItsSpeedAndKeepsFlying) {
+  using S = TypeParam;
+  Flight<S> f;
+  ASSERT_TRUE(f.ap->hold(Eigen::Matrix<S, 3, 1>(0, 0, S(1)), S(0)).ok());
+  f.fly(1.0);
+  ASSERT_EQ(f.ap->failure_mask(), 0u);
+  f.body.stopped = 1u << 3;  // rotor 4 stops
+  const double t_stop = f.t();
+  double t_detect = -1;
+  double z_min = 10, lateral = 0;
+  while (f.t() < t_stop + 5.0) {
+    f.tick();
+    if (t_detect < 0 && f.ap->failure_mask() != 0u) t_detect = f.t();
+    if (f.t() > t_stop) {
+      z_min = std::min(z_min, f.body.p.z());
+      lateral = std::max(lateral, f.body.p.template head<2>().norm());
+    }
+  }
+  ASSERT_GT(t_detect, 0);
+  EXPECT_EQ(f.ap->failure_mask(), 1u << 3);
+  EXPECT_EQ(f.ap->detected_failures(), 1u << 3);
+  // spin-down (tau_down) below half the command, then the detection time
+  EXPECT_GE(t_detect - t_stop, 0.05);
+  EXPECT_LE(t_detect - t_stop, 0.15);
+  EXPECT_EQ(f.out.mode, AutopilotMode::kRotorFailure);
+  EXPECT_TRUE(f.out.autopilot_flags & kApRotorFailed);
+  EXPECT_TRUE(f.out.autopilot_flags & kApFailureDetected);
+  EXPECT_EQ(static_cast<double>(f.out.n(3)), 0.0);
+  // A PNPNPN hexacopter without a rotor cannot hold zero yaw moment with margin: yaw is given
+  // up and the heading followed (issue 9 part 2), and it still holds position.
+  EXPECT_TRUE(f.out.dropped & kAxisYaw);
+  EXPECT_TRUE(f.out.autopilot_flags & kApYawDropped);
+  EXPECT_TRUE(f.out.reference.follow_heading);
+  EXPECT_GT(z_min, 1.0 - 0.1);
+  EXPECT_LT(lateral, 0.1);
+}
+
+TYPED_TEST(AutopilotTest, BadEventsAreRejectedCountedAndTheCommandStaysFinite) {
+  using S = TypeParam;
+  using V3 = Eigen::Matrix<S, 3, 1>;
+  Flight<S> f;
+  f.fly(0.2);
+  const S nan = std::numeric_limits<S>::quiet_NaN(), inf = std::numeric_limits<S>::infinity();
+  const double t = f.t();
+  // IMU: NaN, Inf, the same time again, a time in the past
+  EXPECT_EQ(f.ap->on_imu(t + 1e-3, V3(nan, 0, 0), V3(0, 0, S(9.81))), Status::kInvalidArgument);
+  EXPECT_EQ(f.ap->on_imu(t + 1e-3, V3(0, 0, 0), V3(0, inf, S(9.81))), Status::kInvalidArgument);
+  EXPECT_EQ(f.ap->on_imu(t, V3(0, 0, 0), V3(0, 0, S(9.81))), Status::kInvalidArgument);
+  EXPECT_EQ(f.ap->on_imu(t - 0.5, V3(0, 0, 0), V3(0, 0, S(9.81))), Status::kInvalidArgument);
+  EXPECT_EQ(f.ap->on_imu(kNaN, V3(0, 0, 0), V3(0, 0, S(9.81))), Status::kInvalidArgument);
+  EXPECT_EQ(f.ap->counters().imu_rejected, 5u);
+  // pose: NaN, zero quaternion, NaN time, from the future
+  EXPECT_LT(static_cast<int>(f.ap->on_pose(t, V3(nan, 0, 1), Eigen::Quaternion<S>::Identity())), 0);
+  EXPECT_LT(static_cast<int>(f.ap->on_pose(t, V3(0, 0, 1), Eigen::Quaternion<S>(0, 0, 0, 0))), 0);
+  EXPECT_LT(static_cast<int>(f.ap->on_pose(kNaN, V3(0, 0, 1), Eigen::Quaternion<S>::Identity())), 0);
+  EXPECT_LT(static_cast<int>(f.ap->on_pose(t + 10.0, V3(0, 0, 1), Eigen::Quaternion<S>::Identity())), 0);
+  EXPECT_LT(static_cast<int>(f.ap->on_position(t, V3(0, inf, 1))), 0);
+  EXPECT_EQ(f.ap->counters().poses_rejected, 5u);
+  // rotor speeds: wrong count, NaN, negative, NULL
+  S n[kMaxRotors] = {};
+  for (int i = 0; i < 6; ++i) n[i] = S(500);
+  EXPECT_EQ(f.ap->on_rotor_speeds(t, n, 4), Status::kInvalidArgument);
+  n[2] = nan;
+  EXPECT_EQ(f.ap->on_rotor_speeds(t, n, 6), Status::kInvalidArgument);
+  n[2] = S(-1);
+  EXPECT_EQ(f.ap->on_rotor_speeds(t, n, 6), Status::kInvalidArgument);
+  EXPECT_EQ(f.ap->on_rotor_speeds(t, nullptr, 6), Status::kInvalidArgument);
+  EXPECT_EQ(f.ap->counters().rotor_speeds_rejected, 4u);
+  // the next tick says inputs were rejected, and flies on
+  f.tick();
+  EXPECT_TRUE(f.out.autopilot_flags & kApRejectedInput);
+  EXPECT_EQ(f.out.status, Status::kLimited);
+  f.tick();
+  EXPECT_FALSE(f.out.autopilot_flags & kApRejectedInput);
+  // tick: the same time twice, backwards, NaN: dt = 0, flagged, finite
+  const double tt = f.t();
+  for (double bad : {tt, tt - 1.0, kNaN}) {
+    const AutopilotOutput<S> o = f.ap->tick(bad);
+    EXPECT_TRUE(o.autopilot_flags & kApTimeNotIncreasing);
+    EXPECT_TRUE(o.n.allFinite());
+    EXPECT_TRUE(usable(o.status));
+  }
+  f.fly(1.0);
+  EXPECT_LT((f.body.p - Eigen::Vector3d(0, 0, 1)).norm(), 0.01);  // nothing of it reached the vehicle
+}
+
+TYPED_TEST(AutopilotTest, BadCallsGetAStatusAndChangeNothing) {
+  using S = TypeParam;
+  Flight<S> f;
+  EXPECT_EQ(f.ap->set_failure_mask(1u << 6).status, Status::kInvalidArgument);  // FireFly has 6 rotors
+  EXPECT_EQ(f.ap->set_failure_mask(1u << 31).status, Status::kInvalidArgument);
+  EXPECT_EQ(f.ap->failure_mask(), 0u);
+  EXPECT_EQ(f.ap->hold(Eigen::Matrix<S, 3, 1>(S(kNaN), 0, 1), S(0)).status, Status::kInvalidArgument);
+  EXPECT_EQ(f.ap->hold(Eigen::Matrix<S, 3, 1>(0, 0, 1), S(kNaN)).status, Status::kInvalidArgument);
+  trajectory::Trajectory<11, S> empty;
+  EXPECT_EQ(f.ap->follow(empty, 0.0).status, Status::kInvalidArgument);
+  trajectory::Trajectory<11, S> one(3, std::vector<S>{S(1)});
+  EXPECT_EQ(f.ap->follow(one, kNaN).status, Status::kInvalidArgument);
+  // options
+  AutopilotOptions<S> o;
+  o.descent_timeout = o.pose_timeout;
+  Autopilot<S> b;
+  EXPECT_EQ(b.configure(f.g.template cast<S>(), o).status, Status::kInvalidArgument);
+  o = AutopilotOptions<S>();
+  o.gains.jerk_omega = -1;
+  EXPECT_EQ(b.configure(f.g.template cast<S>(), o).status, Status::kInvalidArgument);
+  RotorGeometry<S> bad = f.g.template cast<S>();
+  bad.mass = S(0);
+  EXPECT_LT(static_cast<int>(b.configure(bad).status), 0);
+  EXPECT_FALSE(b.configured());
+  // not configured: every call refuses, tick says so
+  EXPECT_EQ(b.on_imu(0.001, Eigen::Matrix<S, 3, 1>::Zero(), Eigen::Matrix<S, 3, 1>::Zero()), Status::kInvalidArgument);
+  const AutopilotOutput<S> nc = b.tick(0.001);
+  EXPECT_EQ(nc.status, Status::kNotAvailable);
+  EXPECT_TRUE(nc.autopilot_flags & kApNotConfigured);
+}
+
+TYPED_TEST(AutopilotTest, FailingEveryRotorGivesZeroCommandsAndInfeasible) {
+  using S = TypeParam;
+  Flight<S> f;
+  f.fly(0.1);
+  EXPECT_EQ(f.ap->set_failure_mask(0x3fu).status, Status::kInfeasible);
+  f.rotor_speeds_on = false;
+  f.tick();
+  EXPECT_EQ(f.out.status, Status::kInfeasible);
+  EXPECT_TRUE(f.out.autopilot_flags & kApInfeasible);
+  for (int i = 0; i < 6; ++i) EXPECT_EQ(static_cast<double>(f.out.n(i)), 0.0);
+  // and back
+  EXPECT_TRUE(usable(f.ap->set_failure_mask(0u).status));
+  f.tick();
+  EXPECT_TRUE(usable(f.out.status));
+  EXPECT_GT(static_cast<double>(f.out.n(0)), 100.0);
+}
+
+TEST(Autopilot, DeterministicBitForBit) {
+  Flight<double> a, b;
+  ASSERT_TRUE(a.ap->hold(Eigen::Vector3d(0.2, 0.1, 1.1), 0.3).ok());
+  ASSERT_TRUE(b.ap->hold(Eigen::Vector3d(0.2, 0.1, 1.1), 0.3).ok());
+  for (int i = 0; i < 2000; ++i) {
+    a.tick();
+    b.tick();
+    ASSERT_EQ(std::memcmp(a.out.n.data(), b.out.n.data(), sizeof(double) * 6), 0) << "tick " << i;
+  }
+}
+
+// The Autopilot is the composition of the paper's parts: the same events through a PoseEkf,
+// the PositionController (eq 9-14), the RateController and the Allocator (eq 17), wired by
+// hand, give the same rotor speeds to the last bit.
+TEST(Autopilot, EqualsThePartsComposedByHand) {
+  Flight<double> f;
+  const Eigen::Vector3d target(0.4, 0.0, 1.2);
+  ASSERT_TRUE(f.ap->hold(target, 0.2).ok());
+  const AutopilotOptions<double> o;
+  auto ekf = std::make_unique<PoseEkf<double>>();
+  PoseEkfInitialState<double> init;
+  init.p_W = f.body.p;
+  init.q_WB = f.body.q();
+  init.sigma_position = init.sigma_velocity = init.sigma_attitude = 0.05;
+  ASSERT_TRUE(ekf->initialize(o.ekf, init).ok());
+  PositionController<double> pc;
+  ASSERT_TRUE(pc.set_gains(PositionGains<double>::from(o.gains)).ok());
+  PositionLimits<double> pl;
+  double tmax = 0;
+  for (int i = 0; i < 6; ++i) tmax += f.g.rotor(i).k_n * f.g.rotor(i).n_max * f.g.rotor(i).n_max;
+  pl.thrust_max = tmax / f.g.mass;
+  ASSERT_TRUE(pc.set_limits(pl).ok());
+  RateController<double> rc;
+  Allocator<double> alloc;
+  ASSERT_TRUE(alloc.set_geometry(f.g).ok());
+  double last_t = 0;
+  for (int i = 0; i < 1500; ++i) {
+    f.tick();
+    const double t = f.t();
+    ASSERT_TRUE(ekf->predict(f.body.w, f.body.f_B(), t - last_t).ok());
+    if (f.k % 50 == 0) ekf->update_pose(f.body.p, f.body.q(), t);
+    const PoseEkfEstimate<double> e = ekf->estimate();
+    VehicleState<double> s;
+    s.p_W = e.p_W;
+    s.v_W = e.v_W;
+    s.q_WB = e.q_WB;
+    s.a_W = e.a_W;
+    s.w_B = e.w_B;
+    FlatReference<double> r;
+    r.p = target;
+    r.yaw = 0.2;
+    const double dt = i == 0 ? 0.0 : t - last_t;
+    const auto u = rc.update(pc.update(r, s, dt), s.w_B);
+    const auto n = alloc.allocate(u.u_i).n;
+    last_t = t;
+    for (int j = 0; j < 6; ++j) ASSERT_EQ(f.out.n(j), n(j)) << "tick " << i << " rotor " << j;
+  }
+}
+
+}  // namespace
+}  // namespace flatrate

@@ -1,0 +1,171 @@
+"""flatrate.Autopilot and flatrate.sim (issue 9) through ctypes: the onboard stack flying the
+Simbody plant from Python, bad input, and sim.fly() against flatrate-fly, bit for bit.
+
+Run as `make pytest` does (FLATRATE_C_LIB, FLATRATE_BUILD_DIR set). The flight tests need the
+plant (libflatrate_sim, flatrate-fly): skipped only when the build has none."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(REPO / "python"))
+
+import flatrate  # noqa: E402
+from flatrate import sim  # noqa: E402
+
+FIREFLY = REPO / "examples" / "models" / "firefly.urdf"
+
+
+def _build_dir() -> Path:
+    import os
+    return Path(os.environ.get("FLATRATE_BUILD_DIR", REPO / "build"))
+
+
+def _have_sim() -> bool:
+    try:
+        sim.library()
+        return True
+    except OSError:
+        return False
+
+
+needs_sim = pytest.mark.skipif(not _have_sim(), reason="built without the plant (libflatrate_sim)")
+
+
+def test_autopilot_waits_with_idle_rotors_then_holds_where_the_first_pose_was():
+    v = flatrate.Vehicle.from_urdf(FIREFLY)
+    ap = flatrate.Autopilot(v)
+    out = ap.tick(0.001)
+    assert out.mode == "waiting" and out.status == flatrate.NOT_AVAILABLE and out.has("no_estimate")
+    n_min = np.array([r["n_min"] for r in v.rotors])
+    np.testing.assert_array_equal(out.n, n_min)
+    assert ap.imu(0.001, [0, 0, 0], [0, 0, 9.81]) == flatrate.NOT_AVAILABLE  # time remembered
+    assert ap.pose(0.001, [0.3, -0.2, 1.0], [1, 0, 0, 0]) == flatrate.OK
+    assert ap.imu(0.002, [0, 0, 0], [0, 0, 9.81]) == flatrate.OK
+    out = ap.tick(0.002)
+    assert out.mode == "holding" and out.has("no_trajectory")
+    np.testing.assert_allclose(out.p_ref, [0.3, -0.2, 1.0], atol=1e-9)
+    assert np.all(np.isfinite(out.n)) and np.all(out.n > 0)
+
+
+def test_autopilot_bad_input_gets_a_status_and_a_finite_command():
+    v = flatrate.Vehicle.firefly()
+    ap = flatrate.Autopilot(v)
+    ap.initialize(0.0, [0, 0, 1], [1, 0, 0, 0])
+    nan = float("nan")
+    assert ap.imu(0.001, [nan, 0, 0], [0, 0, 9.81]) == flatrate.INVALID_ARGUMENT
+    assert ap.imu(0.001, [0, 0, 0], [0, 0, 9.81]) == flatrate.OK
+    assert ap.imu(0.001, [0, 0, 0], [0, 0, 9.81]) == flatrate.INVALID_ARGUMENT  # duplicate time
+    assert ap.imu(0.0005, [0, 0, 0], [0, 0, 9.81]) == flatrate.INVALID_ARGUMENT  # backwards
+    assert ap.pose(0.001, [0, 0, float("inf")], [1, 0, 0, 0]) < 0
+    assert ap.rotor_speeds(0.001, [500.0] * 4) == flatrate.INVALID_ARGUMENT
+    out = ap.tick(0.001)
+    assert out.has("rejected_input") and out.rejected_events == 5
+    assert np.all(np.isfinite(out.n))
+    for bad in (0.001, 0.0, nan):  # tick time not increasing
+        o = ap.tick(bad)
+        assert o.has("time_not_increasing") and np.all(np.isfinite(o.n))
+    with pytest.raises(flatrate.FlatrateError) as e:
+        ap.set_failure_mask(1 << 6)
+    assert e.value.status == flatrate.INVALID_ARGUMENT
+    for mask in (1 << 40, 2 ** 32 + 1, -1):
+        with pytest.raises(ValueError):
+            ap.set_failure_mask(mask)
+    with pytest.raises(flatrate.FlatrateError) as e:
+        ap.set_failure_mask(0x3F)
+    assert e.value.status == flatrate.INFEASIBLE
+    o = ap.tick(0.002)
+    assert o.status == flatrate.INFEASIBLE and np.all(o.n == 0)
+    with pytest.raises(ValueError):
+        flatrate.Autopilot(v, controller="pid")
+    with pytest.raises(TypeError):
+        flatrate.Autopilot(v, gains={"nope": 1})
+    with pytest.raises(flatrate.FlatrateError):
+        flatrate.Autopilot(v, pose_timeout=10.0, descent_timeout=1.0)
+
+
+@needs_sim
+def test_sim_fly_equals_flatrate_fly_bit_for_bit():
+    fly = _build_dir() / "examples" / "flatrate-fly"
+    if not fly.exists():
+        pytest.skip("flatrate-fly not built")
+    for scenario, controller in (("hover", "inversion"), ("diagonal", "se3"), ("rotor-failure", "inversion")):
+        args = [str(fly), "--urdf", str(FIREFLY), "--scenario", scenario, "--controller", controller, "--seed", "1"]
+        if scenario == "hover":
+            args += ["--duration", "10"]
+        cli = subprocess.run(args, check=True, capture_output=True, text=True).stdout.strip()
+        py = sim.fly(scenario, urdf=FIREFLY, controller=controller, seed=1,
+                     duration=10.0 if scenario == "hover" else -1.0, raw=True)
+        assert py == cli
+        m = json.loads(py)
+        assert m["scenario"] == scenario and not m["crashed"]
+
+
+@needs_sim
+def test_sim_fly_bad_input():
+    with pytest.raises(flatrate.FlatrateError) as e:
+        sim.fly("loop-the-loop", urdf=FIREFLY)
+    assert e.value.status == flatrate.INVALID_ARGUMENT and "unknown scenario" in e.value.message
+    with pytest.raises(flatrate.FlatrateError):
+        sim.fly("hover", urdf="/nonexistent.urdf")
+    with pytest.raises(ValueError):
+        sim.fly("hover", urdf=FIREFLY, controller="pid")
+    with pytest.raises(flatrate.FlatrateError):
+        sim.fly("hover", urdf=FIREFLY, duration=1e-9)
+    with pytest.raises(flatrate.FlatrateError):
+        sim.World(FIREFLY, wind_speed=99)
+    with pytest.raises(TypeError):
+        sim.World(FIREFLY, colour="red")
+
+
+@needs_sim
+def test_python_autopilot_flies_the_plant_through_a_rotor_failure():
+    """World + Autopilot composed in Python at 1 kHz: rotor 1 stops at 2 s; detected from the
+    rotor speeds; the vehicle stays within 0.1 m (the runner's numbers)."""
+    v = flatrate.Vehicle.from_urdf(FIREFLY)
+    ap = flatrate.Autopilot(v)
+    w = sim.World(FIREFLY, seed=2, rotor_stops=[(0, 2.0)])
+    p0 = np.array([0.0, 0.0, 2.0])
+    w.reset_hover(p0)
+    ap.initialize(0.0, p0, [1, 0, 0, 0])
+    ap.hold(p0, 0.0)
+    n = w.truth().n
+    alt_loss = lateral = 0.0
+    t_detect = None
+    for _ in range(6000):
+        r = w.step(n)
+        if r.imu:
+            ap.imu(*r.imu)
+        if r.pose:
+            ap.pose(*r.pose)
+        if r.rotor_speeds:
+            ap.rotor_speeds(*r.rotor_speeds)
+        out = ap.tick(r.t)
+        n = out.n
+        if t_detect is None and out.failure_mask:
+            t_detect = r.t
+        if r.t >= 2.0:
+            alt_loss = max(alt_loss, p0[2] - r.p_W[2])
+            lateral = max(lateral, float(np.hypot(r.p_W[0], r.p_W[1])))
+    assert out.mode == "rotor-failure" and out.failure_mask == 1 and out.has("failure_detected")
+    assert 2.0 < t_detect < 2.2
+    assert out.dropped & flatrate.AXIS_YAW
+    assert alt_loss < 0.1 and lateral < 0.1
+
+
+@needs_sim
+def test_world_exact_sensors_read_the_truth():
+    w = sim.World(FIREFLY, noise=False)
+    w.reset_hover([1.0, 2.0, 3.0])
+    t0 = w.truth()
+    np.testing.assert_allclose(t0.p_W, [1, 2, 3])
+    r = w.step(t0.n)
+    assert r.imu is not None and abs(r.t - 0.001) < 1e-12
+    np.testing.assert_allclose(r.imu[1], r.w_B, atol=1e-12)  # exact gyro
+    np.testing.assert_allclose(r.imu[2][2], 9.81, atol=1e-3)  # hover: specific force = g
+    with pytest.raises(flatrate.FlatrateError):
+        w.step([500.0] * 4)

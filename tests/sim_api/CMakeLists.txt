@@ -1,0 +1,9 @@
+# The Autopilot's C ABI (libflatrate_c) and the simulation C ABI (libflatrate_sim), called from
+# plain C: the onboard stack flying the Simbody plant through C only (issue 9).
+add_executable(sim_api_test sim_api_test.c)
+target_link_libraries(sim_api_test PRIVATE flatrate::c flatrate::sim m)
+target_compile_options(sim_api_test PRIVATE -Wall -Wextra -Wpedantic -Werror)
+set_target_properties(sim_api_test PROPERTIES C_STANDARD 11 C_STANDARD_REQUIRED ON)
+target_compile_definitions(sim_api_test PRIVATE FLATRATE_MODELS_DIR="${PROJECT_SOURCE_DIR}/examples/models")
+add_test(NAME sim_api_from_c COMMAND sim_api_test)
+set_tests_properties(sim_api_from_c PROPERTIES LABELS integration TIMEOUT 300)
