@@ -14,6 +14,8 @@ flatrate_add_bench(trajectory_bench trajectory_bench.cpp benchmark::benchmark)
 # step_cost: plain program for callgrind (scripts/callgrind-step-cost); controller_bench: ns/step.
 flatrate_add_bench(step_cost step_cost.cpp flatrate::urdf)
 flatrate_add_bench(controller_bench controller_bench.cpp flatrate::urdf benchmark::benchmark)
+# --- autopilot (issue 9): instructions per tick with callgrind (scripts/callgrind-autopilot) ---
+flatrate_add_bench(autopilot_cost autopilot_cost.cpp flatrate::urdf)
 # --- plant (issue 5) ---
 if(TARGET flatrate::plant)
   flatrate_add_bench(plant_bench plant_bench.cpp flatrate::plant benchmark::benchmark)

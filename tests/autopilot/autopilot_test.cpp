@@ -172,7 +172,7 @@ TYPED_TEST(AutopilotTest, PoseOutageHoldsThenDescendsThenHoldsWhenPosesReturn) {
   EXPECT_LT((held - Eigen::Vector3d(0, 0, 1.5)).norm(), 0.02);  // where it was
   f.fly(1.0);
   EXPECT_EQ(f.out.mode, AutopilotMode::kDegradedHold);
-  EXPECT_LT((f.out.reference.p.template cast<double>() - held).norm(), 1e-6);
+  EXPECT_LT((f.out.reference.p.template cast<double>() - held).norm(), 1e-4);
   // descent: v_ref = -rate e_z, z_ref = held.z - rate (t - t_descent)
   while (f.t() <= t_off + 2.0 + 1e-9) f.tick();
   ASSERT_EQ(f.out.mode, AutopilotMode::kDegradedDescent);
@@ -187,6 +187,40 @@ TYPED_TEST(AutopilotTest, PoseOutageHoldsThenDescendsThenHoldsWhenPosesReturn) {
   f.fly(0.2);
   EXPECT_EQ(f.out.mode, AutopilotMode::kHolding);
   EXPECT_NEAR(static_cast<double>(f.out.reference.p.x()), held.x(), 1e-6);
+}
+
+// A pose outage at speed: the reference brakes from the estimated velocity at
+// brake_acceleration (no velocity step) and stops at p0 + v0 |v0| / (2 a).
+TEST(Autopilot, PoseOutageAtSpeedBrakesSmoothlyToAStop) {
+  Flight<double> f;
+  Eigen::Matrix<double, 3, 2> W;
+  W << 0, 6, 0, 0, 1, 1;
+  const auto pb = trajectory::make_waypoint_problem<double>(W, trajectory::Cost::kSnap);
+  trajectory::Limits<double> lim;
+  lim.velocity = 1.5;
+  lim.acceleration = 2.0;
+  const auto pr = trajectory::plan<11, double>(pb, lim);
+  ASSERT_TRUE(usable(pr.status));
+  ASSERT_TRUE(f.ap->follow(pr.trajectory, 0.2).ok());
+  while (f.body.v.x() < 1.2) f.tick();
+  f.poses_on = false;
+  AutopilotOutput<double> last_tracking = f.out;
+  while (f.out.mode == AutopilotMode::kTracking) {
+    last_tracking = f.out;
+    f.tick();
+  }
+  ASSERT_EQ(f.out.mode, AutopilotMode::kDegradedHold);
+  const Eigen::Vector3d v0 = f.out.state.v_W, p0 = f.out.state.p_W;
+  // continuous velocity: the braking reference starts at the estimated velocity
+  EXPECT_LT((f.out.reference.v - last_tracking.reference.v).norm(), 0.1);
+  EXPECT_NEAR(f.out.reference.a.norm(), 2.0, 1e-9);
+  const Eigen::Vector3d stop = p0 + v0 * v0.norm() / (2.0 * 2.0);
+  f.fly(3.0);
+  EXPECT_EQ(f.out.mode, AutopilotMode::kDegradedHold);
+  EXPECT_LT((f.out.reference.p - stop).norm(), 1e-9);
+  EXPECT_EQ(f.out.reference.v.norm(), 0.0);
+  EXPECT_LT((f.body.p - stop).norm(), 0.05);
+  EXPECT_LT(f.body.v.norm(), 0.05);
 }
 
 TYPED_TEST(AutopilotTest, DetectsAStoppedRotorFromItsSpeedAndKeepsFlying) {

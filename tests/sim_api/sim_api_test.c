@@ -258,7 +258,8 @@ static void test_fly(void) {
   c.settle_time = 0.5;
   CHECK(flatrate_sim_fly(&c, &m) == FLATRATE_OK);
   CHECK(m.crashed == 0 && fabs(m.duration - 1.0) < 1e-9 && m.rms_position_error > 0 && m.rms_position_error < 0.05);
-  CHECK(strncmp(m.json, "{\"scenario\": \"hover\", \"controller\": \"inversion\"", 48) == 0);
+  const char* head = "{\"scenario\": \"hover\", \"controller\": \"inversion\"";
+  CHECK(strncmp(m.json, head, strlen(head)) == 0);
 }
 
 int main(void) {

@@ -101,6 +101,9 @@ struct AutopilotOptions {
   double pose_timeout = 0.5;     ///< no pose fused for this long: kDegradedHold [s]
   double descent_timeout = 5.0;  ///< no pose for this long: kDegradedDescent [s] (> pose_timeout)
   Scalar descent_rate = Scalar(0.5);  ///< sink rate of the controlled descent [m/s]
+  /// Deceleration when a pose outage begins: the reference brakes from the estimated velocity
+  /// to a stop at this rate, then holds there [m/s^2].
+  Scalar brake_acceleration = Scalar(2);
   /// Rotor failure detection from on_rotor_speeds: rotor i is marked failed once its measured
   /// speed has stayed below failure_speed_fraction of its command for failure_detection_time
   /// while the command was at least twice its idle speed. false: only set_failure_mask().
@@ -124,6 +127,8 @@ struct AutopilotOptions {
       return make_error(Status::kInvalidArgument, "autopilot options: need 0 < pose_timeout < descent_timeout");
     if (!(math::finite(descent_rate) && descent_rate > Scalar(0) && descent_rate <= Scalar(5)))
       return make_error(Status::kInvalidArgument, "autopilot options: descent_rate must be in (0, 5] m/s");
+    if (!(math::finite(brake_acceleration) && brake_acceleration >= Scalar(0.1) && brake_acceleration <= Scalar(20)))
+      return make_error(Status::kInvalidArgument, "autopilot options: brake_acceleration must be in [0.1, 20] m/s^2");
     if (!(math::finite(failure_speed_fraction) && failure_speed_fraction > Scalar(0) &&
           failure_speed_fraction < Scalar(1)))
       return make_error(Status::kInvalidArgument, "autopilot options: failure_speed_fraction must be in (0, 1)");
@@ -390,6 +395,7 @@ class Autopilot {
     if (!(detail::nan_probe(p_W) == Scalar(0) && math::finite(yaw) && yaw < Scalar(1e6) && yaw > Scalar(-1e6)))
       return make_error(Status::kInvalidArgument, "autopilot: hold: point or yaw not finite");
     hold_p_ = p_W;
+    brake_T_ = Scalar(0);
     yaw_ = yaw;
     hold_set_ = true;
     follow_ = false;
@@ -552,10 +558,10 @@ class Autopilot {
     const char* reason = "tracking the trajectory";
     const double pose_age = t - last_pose_t_;
     const bool stale = external == nullptr && pose_age > options_.pose_timeout;
-    if (stale && !pose_gap_) {  // the outage begins: hold where the estimate is now
+    if (stale && !pose_gap_) {  // the outage begins: brake to a stop, then hold there
       pose_gap_ = true;
       descent_ = false;
-      hold_p_ = state.p_W;
+      start_braking(t, state);
       hold_set_ = true;
       follow_ = false;
       trajectory_ = nullptr;
@@ -579,7 +585,7 @@ class Autopilot {
       mode = AutopilotMode::kDegradedHold;
       reason = "no pose for longer than pose_timeout: holding on the IMU alone";
       apf |= kApPoseStale;
-      ref.p = hold_p_;
+      braking_reference(t, &ref);
     } else if (follow_) {
       const Scalar tau = static_cast<Scalar>(t - t_start_);
       const bool inside = tau > Scalar(0) && tau < traj_duration_;
@@ -603,10 +609,11 @@ class Autopilot {
       }
     } else if (hold_set_) {
       mode = AutopilotMode::kHolding;
-      reason = pose_gap_ ? "holding" : "holding";
-      ref.p = hold_p_;
+      reason = "holding";
+      braking_reference(t, &ref);  // the hold point (after a braking phase still under way)
     } else {  // nothing given: hold where we are
       hold_p_ = state.p_W;
+      brake_T_ = Scalar(0);
       hold_set_ = true;
       mode = AutopilotMode::kHolding;
       reason = "no trajectory: holding the current position";
@@ -658,6 +665,29 @@ class Autopilot {
     return out;
   }
 
+  // Braking (entering a degraded hold): from the estimated p0, v0 decelerate at
+  // options.brake_acceleration along -v0 to a stop at p0 + v0 T / 2, T = |v0| / a; then hold.
+  // The reference velocity is continuous (no step from |v0| to 0).
+  void start_braking(double t, const VehicleState<Scalar>& s) {
+    using std::sqrt;
+    const Scalar speed = sqrt(s.v_W.squaredNorm());
+    brake_t0_ = t;
+    brake_v0_ = s.v_W;
+    brake_T_ = speed / options_.brake_acceleration;
+    hold_p_ = s.p_W + brake_v0_ * (brake_T_ * Scalar(0.5));
+    brake_p0_ = s.p_W;
+  }
+  void braking_reference(double t, FlatReference<Scalar>* ref) const {
+    const Scalar tau = static_cast<Scalar>(t - brake_t0_);
+    if (brake_T_ > Scalar(0) && tau >= Scalar(0) && tau < brake_T_) {
+      ref->p = brake_p0_ + brake_v0_ * (tau - tau * tau / (Scalar(2) * brake_T_));
+      ref->v = brake_v0_ * (Scalar(1) - tau / brake_T_);
+      ref->a = -brake_v0_ / brake_T_;
+    } else {
+      ref->p = hold_p_;
+    }
+  }
+
   void remember(const Output& out) {
     for (int i = 0; i < num_; ++i) last_n_cmd_[i] = out.n(i);
   }
@@ -687,6 +717,9 @@ class Autopilot {
   bool follow_ = false;
   bool hold_set_ = false;
   Vector3 hold_p_ = Vector3::Zero();
+  Vector3 brake_p0_ = Vector3::Zero(), brake_v0_ = Vector3::Zero();
+  Scalar brake_T_ = Scalar(0);  // 0: no braking phase
+  double brake_t0_ = 0.0;
   Scalar yaw_ = Scalar(0);
   // time and failures
   bool have_tick_ = false;
