@@ -30,6 +30,8 @@
 #include <limits>
 
 #include "flatrate/allocation/allocation_matrix.hpp"
+#include "flatrate/allocation/detail/box_least_squares.hpp"
+#include "flatrate/allocation/detail/lp.hpp"
 #include "flatrate/allocation/rotor_geometry.hpp"
 #include "flatrate/control/math.hpp"
 #include "flatrate/control/types.hpp"
@@ -215,7 +217,7 @@ class Allocator {
   // --- the slow path: prioritized allocation by small linear programs -------------------
   //
   // When B^+ u_i leaves the box [lo, hi], the null space of the kept axes is used as well:
-  // every stage is a linear program over n^2 in the box (lp_solve below), in priority order
+  // every stage is a linear program over n^2 in the box (detail::lp_solve), in priority order
   //   1. roll/pitch: the largest alpha in [0, 1] such that alpha (u_roll, u_pitch) is
   //      produced exactly (direction kept), thrust and yaw free;
   //   2. thrust: the demanded T when feasible with those roll/pitch, else the nearest
@@ -226,156 +228,48 @@ class Allocator {
   // largest n_max^2, so tolerances are relative. docs/allocation.md.
 
   static constexpr int kLpCols = kCapacity + 1;  // rotors + alpha
-  static constexpr int kLpAll = kLpCols + 4;     // + artificials
+  using Lp = detail::LinearProgram<Scalar, 4, kLpCols>;
+  using LpSolution = detail::LpSolution<Scalar, kLpCols>;
 
-  struct Lp {
-    int k = 0;  // equality rows
-    int n = 0;  // structural variables
-    Scalar E[4][kLpCols];
-    Scalar f[4];
-    Scalar lo[kLpCols], hi[kLpCols], c[kLpCols];
-    Scalar x[kLpAll];
-  };
-
-  static Scalar lp_tol() { return Scalar(1000) * std::numeric_limits<Scalar>::epsilon(); }
-
-  // Bounded-variable primal simplex on a dense tableau, two phases, Bland's rule (no
-  // cycling): maximize c.x subject to E x = f, lo <= x <= hi. False when infeasible (phase 1
-  // residual above tolerance) or after the iteration cap. No heap, no library call.
-  static bool lp_solve(Lp* lp) {
-    const int k = lp->k, n = lp->n, N = n + k;
-    Scalar T[4][kLpAll];
-    Scalar l[kLpAll], u[kLpAll], c[kLpAll];
-    int basis[4];
-    const Scalar big = std::numeric_limits<Scalar>::max();
-    const Scalar eps = Scalar(100) * std::numeric_limits<Scalar>::epsilon();
-    for (int j = 0; j < n; ++j) {
-      l[j] = lp->lo[j];
-      u[j] = lp->hi[j];
-      lp->x[j] = l[j];
-    }
-    Scalar fscale = Scalar(1);
-    for (int i = 0; i < k; ++i) {
-      Scalar r = lp->f[i];
-      for (int j = 0; j < n; ++j) r -= lp->E[i][j] * l[j];
-      const Scalar s = r >= Scalar(0) ? Scalar(1) : Scalar(-1);
-      for (int j = 0; j < n; ++j) T[i][j] = s * lp->E[i][j];
-      for (int a = 0; a < k; ++a) T[i][n + a] = a == i ? Scalar(1) : Scalar(0);
-      l[n + i] = Scalar(0);
-      u[n + i] = big;
-      lp->x[n + i] = s * r;
-      basis[i] = n + i;
-      fscale = std::max(fscale, s * r);
-    }
-    auto run = [&]() -> bool {
-      for (int iter = 0; iter < 50 * (N + 1); ++iter) {
-        int enter = -1;
-        Scalar dir = Scalar(0);
-        for (int j = 0; j < N && enter < 0; ++j) {
-          bool basic = false;
-          for (int i = 0; i < k; ++i) basic = basic || basis[i] == j;
-          if (basic || !(u[j] > l[j])) continue;
-          Scalar d = c[j];
-          for (int i = 0; i < k; ++i) d -= c[basis[i]] * T[i][j];
-          if (d > eps && lp->x[j] < u[j]) {
-            enter = j;
-            dir = Scalar(1);
-          } else if (d < -eps && lp->x[j] > l[j]) {
-            enter = j;
-            dir = Scalar(-1);
-          }
-        }
-        if (enter < 0) return true;  // optimal
-        Scalar t = u[enter] - l[enter];
-        int leave = -1;
-        bool leave_upper = false;
-        for (int i = 0; i < k; ++i) {
-          const Scalar a = dir * T[i][enter];
-          const int b = basis[i];
-          Scalar lim = big;
-          if (a > eps)
-            lim = (lp->x[b] - l[b]) / a;
-          else if (a < -eps && u[b] < big)
-            lim = (u[b] - lp->x[b]) / -a;
-          else
-            continue;
-          if (lim < Scalar(0)) lim = Scalar(0);
-          if (lim < t || (lim == t && leave >= 0 && b < basis[leave])) {
-            t = lim;
-            leave = i;
-            leave_upper = a < Scalar(0);
-          }
-        }
-        if (!(t < big)) return false;  // unbounded: cannot happen in a box
-        lp->x[enter] += dir * t;
-        for (int i = 0; i < k; ++i) lp->x[basis[i]] -= dir * t * T[i][enter];
-        if (leave < 0) {  // bound flip
-          lp->x[enter] = dir > Scalar(0) ? u[enter] : l[enter];
-          continue;
-        }
-        const int out = basis[leave];
-        lp->x[out] = leave_upper ? u[out] : l[out];
-        const Scalar pv = T[leave][enter];
-        for (int j = 0; j < N; ++j) T[leave][j] /= pv;
-        for (int i = 0; i < k; ++i) {
-          if (i == leave) continue;
-          const Scalar m = T[i][enter];
-          if (m != Scalar(0))
-            for (int j = 0; j < N; ++j) T[i][j] -= m * T[leave][j];
-        }
-        basis[leave] = enter;
-      }
-      return false;
-    };
-    // phase 1: drive the artificials to zero
-    for (int j = 0; j < N; ++j) c[j] = j < n ? Scalar(0) : Scalar(-1);
-    if (!run()) return false;
-    Scalar residual = Scalar(0);
-    for (int i = 0; i < k; ++i) residual += lp->x[n + i];
-    if (!(residual <= lp_tol() * fscale)) return false;
-    for (int i = 0; i < k; ++i) u[n + i] = Scalar(0);  // artificials stay at zero
-    // phase 2
-    for (int j = 0; j < N; ++j) c[j] = j < n ? lp->c[j] : Scalar(0);
-    if (!run()) return false;
-    for (int j = 0; j < n; ++j) lp->x[j] = math::clamp(lp->x[j], l[j], u[j]);
-    return true;
-  }
+  static Scalar lp_tol() { return detail::lp_default_tolerance<Scalar>(); }
 
   // An LP over the scaled n^2 with equality rows for the given axes and targets (u_i
   // units), maximizing sense * (axis `objective` of B n^2) when objective >= 0. With
   // alpha_targets, one more variable alpha in [0, 1] is maximized and the rows read
   // B_a n^2 = alpha * target_a. Returns false when infeasible.
   bool lp_stage(int rows, const int* axes, const Scalar* targets, bool alpha_rows, int objective, Scalar sense,
-                Lp* lp) const {
-    lp->k = rows;
-    lp->n = num_ + (alpha_rows ? 1 : 0);
+                LpSolution* out) const {
+    Lp lp;
+    lp.rows = rows;
+    lp.cols = num_ + (alpha_rows ? 1 : 0);
     for (int i = 0; i < num_; ++i) {
-      lp->lo[i] = lo_(i) / n2_scale_;
-      lp->hi[i] = hi_(i) / n2_scale_;
-      lp->c[i] = objective >= 0 ? sense * An_(objective, i) * n2_scale_ * row_scale_(objective) : Scalar(0);
+      lp.lo[i] = lo_(i) / n2_scale_;
+      lp.hi[i] = hi_(i) / n2_scale_;
+      lp.c[i] = objective >= 0 ? sense * An_(objective, i) * n2_scale_ * row_scale_(objective) : Scalar(0);
     }
     for (int r = 0; r < rows; ++r) {
       const int a = axes[r];
       // row a of An x n2_scale, normalized to max |entry| 1; n^2 = n2_scale * x
-      for (int i = 0; i < num_; ++i) lp->E[r][i] = An_(a, i) * n2_scale_ * row_scale_(a);
+      for (int i = 0; i < num_; ++i) lp.E[r][i] = An_(a, i) * n2_scale_ * row_scale_(a);
       const Scalar f = targets[r] / k_(a) * row_scale_(a);
       if (alpha_rows) {
-        lp->E[r][num_] = -f;
-        lp->f[r] = Scalar(0);
+        lp.E[r][num_] = -f;
+        lp.f[r] = Scalar(0);
       } else {
-        lp->f[r] = f;
+        lp.f[r] = f;
       }
     }
     if (alpha_rows) {
-      lp->lo[num_] = Scalar(0);
-      lp->hi[num_] = Scalar(1);
-      lp->c[num_] = Scalar(1);
+      lp.lo[num_] = Scalar(0);
+      lp.hi[num_] = Scalar(1);
+      lp.c[num_] = Scalar(1);
     }
-    return lp_solve(lp);
+    *out = detail::lp_solve(lp, lp_tol());
+    return out->status == detail::LpStatus::kOptimal;
   }
 
   // The value of axis a of u_i = B n^2 at the LP's point.
-  Scalar lp_value(const Lp& lp, int a) const {
+  Scalar lp_value(const LpSolution& lp, int a) const {
     Scalar v = Scalar(0);
     for (int i = 0; i < num_; ++i) v += B_(a, i) * lp.x[i] * n2_scale_;
     return v;
@@ -383,7 +277,7 @@ class Allocator {
 
   // Nearest feasible value of axis `a` to `want`, with the rows already fixed. Leaves a
   // feasible point for the result in *lp. False when not even the fixed rows are feasible.
-  bool nearest(int rows, int* axes, Scalar* targets, int a, Scalar want, Scalar* got, Lp* lp) const {
+  bool nearest(int rows, int* axes, Scalar* targets, int a, Scalar want, Scalar* got, LpSolution* lp) const {
     axes[rows] = a;
     targets[rows] = want;
     if (lp_stage(rows + 1, axes, targets, false, -1, Scalar(1), lp)) {
@@ -407,118 +301,25 @@ class Allocator {
   // scaled rows of An (eq 15/16, diag(k) An = B, eq 18) of the fixed axes. Returns in x the
   // unique point of F closest to p = B^+ u_i / n2_scale (eq 17):
   //   min 1/2 |x - p|^2   s.t.   E x = E x_vertex,  lo <= x <= hi   (strictly convex),
-  // by a primal active-set method on the bounds, started at the vertex (feasible): on the
-  // free variables the step is the projection of -(x - p) onto the null space of E's free
-  // columns (Gram-Schmidt over <= 4 rows, no sqrt), cut at the first bound it hits (that
-  // bound joins the working set); at a stationary point the bound whose multiplier has
-  // the wrong sign is dropped, and with none the KKT conditions hold: done. Failed rotors
-  // (lo = hi = 0) never leave. Every step stays in F, so the u_i is the vertex's to
-  // round-off. False after the iteration cap (x is then left unchanged).
+  // by detail::box_least_squares (primal active set on the bounds, started at the vertex;
+  // failed rotors, lo = hi = 0, never leave). False after its iteration cap (4 n + 16);
+  // x is then left unchanged.
   bool tie_break(int rows, const int* axes, const Scalar* p, Scalar* x_io) const {
     const int n = num_;
-    const Scalar tol = lp_tol();
-    Scalar l[kCapacity], h[kCapacity], x[kCapacity], g[kCapacity], d[kCapacity];
-    bool fixed[kCapacity];  // the working set
+    detail::BoxLeastSquares<Scalar, 4, kCapacity> q;
+    q.rows = rows;
+    q.cols = n;
     for (int i = 0; i < n; ++i) {
-      l[i] = lo_(i) / n2_scale_;
-      h[i] = hi_(i) / n2_scale_;
-      x[i] = math::clamp(x_io[i], l[i], h[i]);
-      fixed[i] = true;
-      if (!(h[i] > l[i]))
-        x[i] = l[i];
-      else if (x[i] <= l[i] + tol)
-        x[i] = l[i];
-      else if (x[i] >= h[i] - tol)
-        x[i] = h[i];
-      else
-        fixed[i] = false;
+      q.lo[i] = lo_(i) / n2_scale_;
+      q.hi[i] = hi_(i) / n2_scale_;
+      q.p[i] = p[i];
     }
-    Scalar E[4][kCapacity];
     for (int r = 0; r < rows; ++r)
-      for (int i = 0; i < n; ++i) E[r][i] = An_(axes[r], i) * n2_scale_ * row_scale_(axes[r]);
-    const int max_iter = 4 * n + 16;
-    for (int iter = 0; iter < max_iter; ++iter) {
-      // Rows Q orthogonal on the free columns, spanning E's rows restricted to them; the
-      // same combinations on every column, so Q^T c below is E^T lambda.
-      Scalar Q[4][kCapacity], qq[4];
-      int m = 0;
-      for (int r = 0; r < rows; ++r) {
-        Scalar e2 = Scalar(0);
-        for (int i = 0; i < n; ++i) {
-          Q[m][i] = E[r][i];
-          if (!fixed[i]) e2 += E[r][i] * E[r][i];
-        }
-        for (int pass = 0; pass < 2; ++pass)  // twice: orthogonal to round-off
-          for (int s = 0; s < m; ++s) {
-            Scalar dot = Scalar(0);
-            for (int i = 0; i < n; ++i)
-              if (!fixed[i]) dot += Q[m][i] * Q[s][i];
-            const Scalar cs = dot / qq[s];
-            for (int i = 0; i < n; ++i) Q[m][i] -= cs * Q[s][i];
-          }
-        Scalar q2 = Scalar(0);
-        for (int i = 0; i < n; ++i)
-          if (!fixed[i]) q2 += Q[m][i] * Q[m][i];
-        if (q2 > tol * tol * e2 && q2 > Scalar(0)) qq[m++] = q2;  // else dependent on F: skip
-      }
-      // gradient g = x - p; c = least-squares multipliers of the equality rows on F
-      Scalar c[4];
-      for (int i = 0; i < n; ++i) g[i] = x[i] - p[i];
-      for (int s = 0; s < m; ++s) {
-        Scalar dot = Scalar(0);
-        for (int i = 0; i < n; ++i)
-          if (!fixed[i]) dot += Q[s][i] * g[i];
-        c[s] = dot / qq[s];
-      }
-      Scalar dmax = Scalar(0);
-      for (int i = 0; i < n; ++i) {
-        Scalar r = g[i];
-        for (int s = 0; s < m; ++s) r -= c[s] * Q[s][i];
-        d[i] = fixed[i] ? Scalar(0) : -r;  // on the bounds: r is the bound's multiplier
-        if (fixed[i]) g[i] = r;
-        dmax = std::max(dmax, d[i] < Scalar(0) ? -d[i] : d[i]);
-      }
-      if (dmax <= tol) {
-        // stationary on the face: multipliers of the bounds (>= 0 at lo, <= 0 at hi)
-        int drop = -1;
-        Scalar worst = -tol;
-        for (int i = 0; i < n; ++i) {
-          if (!fixed[i] || !(h[i] > l[i])) continue;
-          const Scalar mu = x[i] <= l[i] ? g[i] : -g[i];
-          if (mu < worst) {
-            worst = mu;
-            drop = i;
-          }
-        }
-        if (drop < 0) {  // KKT hold: the minimum
-          for (int i = 0; i < n; ++i) x_io[i] = x[i];
-          return true;
-        }
-        fixed[drop] = false;
-        continue;
-      }
-      Scalar t = Scalar(1);
-      int block = -1;
-      for (int i = 0; i < n; ++i) {
-        if (fixed[i]) continue;
-        Scalar ti = t;
-        if (d[i] < Scalar(0))
-          ti = (l[i] - x[i]) / d[i];
-        else if (d[i] > Scalar(0))
-          ti = (h[i] - x[i]) / d[i];
-        if (ti < t) {
-          t = std::max(ti, Scalar(0));
-          block = i;
-        }
-      }
-      for (int i = 0; i < n; ++i)
-        if (!fixed[i]) x[i] = math::clamp(x[i] + t * d[i], l[i], h[i]);
-      if (block >= 0) {
-        x[block] = d[block] < Scalar(0) ? l[block] : h[block];
-        fixed[block] = true;
-      }
-    }
-    return false;
+      for (int i = 0; i < n; ++i) q.E[r][i] = An_(axes[r], i) * n2_scale_ * row_scale_(axes[r]);
+    const detail::BoxLsSolution<Scalar, kCapacity> sol = detail::box_least_squares(q, x_io, lp_tol(), 4 * n + 16);
+    if (sol.status != detail::BoxLsStatus::kOptimal) return false;
+    for (int i = 0; i < n; ++i) x_io[i] = sol.x[i];
+    return true;
   }
 
   // The slow path (see above). Writes n2 (B^+ u_i on entry), returns the saturated axes;
@@ -535,7 +336,7 @@ class Allocator {
         axes[rows] = a;
         targets[rows++] = u(a);
       }
-    Lp lp;
+    LpSolution lp;
     std::uint32_t saturated = 0;
     bool ok = true;
     // 1. roll/pitch, direction kept
@@ -564,7 +365,7 @@ class Allocator {
       if (ok) ++rows;
     }
     if (ok) {
-      Lp exact;
+      LpSolution exact;
       if (lp_stage(rows, axes, targets, false, -1, Scalar(1), &exact)) lp = exact;
     }
     if (ok) {
