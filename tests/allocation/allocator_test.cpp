@@ -472,9 +472,14 @@ TEST(Allocator, TieBreakIsContinuousInTheDemand) {
   const RotorGeometryD g = make_firefly<double>();
   const double T_max = thrust_max(g);
   AllocatorD ls, lp;
-  AllocatorOptions<double> off;
+  // all four axes kept after the failure (hover margin check off), so that the failed
+  // hover below needs the slow path; by default yaw is dropped there
+  // (allocator_hover_margin_test.cpp)
+  AllocatorOptions<double> on, off;
+  on.min_hover_margin = 0;
+  off.min_hover_margin = 0;
   off.least_squares_tie_break = false;
-  ASSERT_TRUE(ls.set_geometry(g).ok());
+  ASSERT_TRUE(ls.set_geometry(g, on).ok());
   ASSERT_TRUE(lp.set_geometry(g, off).ok());
   auto sweep = [&](const char* name, auto demand, int steps, double* max_dn2_ls, double* max_dn2_lp,
                    double* max_dn_ls, double* max_dn_lp, int* saturated) {
@@ -515,11 +520,13 @@ TEST(Allocator, TieBreakIsContinuousInTheDemand) {
   EXPECT_LT(dn2_ls, 20 * gain) << "gain " << gain;
   // |dn| <= sqrt(|dn^2|): near n = 0 the square root is steeper than the step, never a jump
   EXPECT_LT(dn_ls, 30.0);
-  // rotor 1 failed, roll -10 -> 10 rad/s^2 at hover: 0.02 rad/s^2 per step
+  // rotor 1 failed, roll 0 -> 20 rad/s^2 at hover: 0.02 rad/s^2 per step. Positive roll
+  // needs rotor 4 below n = 0 in B^+ u_i, so the whole sweep is on the slow path (negative
+  // roll fits: the fast path; the crossing is in allocator_hover_margin_test.cpp)
   ASSERT_TRUE(usable(ls.set_failure_mask(1u).status));
   ASSERT_TRUE(usable(lp.set_failure_mask(1u).status));
   sweep(
-      "failed roll", [&](int k) { return Eigen::Vector4d(-10.0 + 20.0 * k / steps, 0, 0, kGravity); }, steps,
+      "failed roll", [&](int k) { return Eigen::Vector4d(20.0 * k / steps, 0, 0, kGravity); }, steps,
       &dn2_ls, &dn2_lp, &dn_ls, &dn_lp, &sat);
   std::printf("rotor 1 failed, roll sweep at hover (%d of %d on the slow path): max |dn| %.3f rad/s (LP vertex %.3f), max |dn^2| %.1f (LP %.1f)\n",
               sat, steps + 1, dn_ls, dn_lp, dn2_ls, dn2_lp);
@@ -527,10 +534,11 @@ TEST(Allocator, TieBreakIsContinuousInTheDemand) {
   const double gain1 = (ls.pseudo_inverse().cwiseAbs() * Eigen::Vector4d(0.02, 0, 0, 0)).maxCoeff();
   EXPECT_LT(dn2_ls, 20 * gain1) << "gain " << gain1;
   EXPECT_LT(dn_ls, 15.0);  // rotor 4 leaving n = 0: |dn| = sqrt(|dn^2|) there
-  // rotor 1 failed, hover with small perturbations (1e-3 rad/s^2, 1e-3 m/s^2 per step)
+  // rotor 1 failed, hover with small perturbations (1e-3 rad/s^2, 1e-3 m/s^2 per step), in
+  // the direction that needs rotor 4 below n = 0 (slow path; the other one fits)
   sweep(
       "failed", [&](int k) {
-        const double s = 1e-3 * k;
+        const double s = -1e-3 * k;
         return Eigen::Vector4d(0.3 * s, -0.2 * s, 0.1 * s, kGravity + 0.5 * s);
       },
       steps, &dn2_ls, &dn2_lp, &dn_ls, &dn_lp, &sat);
@@ -547,9 +555,13 @@ TEST(Allocator, TieBreakIsContinuousInTheDemand) {
 TEST(Allocator, TieBreakFireflyHoverRotorOneFailed) {
   const RotorGeometryD g = make_firefly<double>();
   AllocatorD ls, lp;
-  AllocatorOptions<double> off;
+  // all four axes kept (hover margin check off): the case the tie-break was built for;
+  // by default yaw is dropped here (allocator_hover_margin_test.cpp)
+  AllocatorOptions<double> on, off;
+  on.min_hover_margin = 0;
+  off.min_hover_margin = 0;
   off.least_squares_tie_break = false;
-  ASSERT_TRUE(ls.set_geometry(g).ok());
+  ASSERT_TRUE(ls.set_geometry(g, on).ok());
   ASSERT_TRUE(lp.set_geometry(g, off).ok());
   ls.set_failure_mask(1u);
   lp.set_failure_mask(1u);

@@ -58,6 +58,18 @@ struct AllocatorOptions {
   /// one closest (least squares) to the pseudo-inverse solution B^+ u_i (eq 17) instead of
   /// the LP vertex (unique and continuous in the demand). false: the LP vertex.
   bool least_squares_tie_break = true;
+  /// Give up yaw when holding zero yaw moment at hover leaves less than this rotor margin
+  /// (and giving yaw up raises it). The margin of an axis set is the largest s such that
+  /// some n^2 with  B_kept n^2 = [0, 0, (0,) hover_thrust]  has every live rotor at least
+  /// s (n_max^2 - n_min^2) away from both of its limits (a small LP, computed per
+  /// configuration; 0.5 = all at mid range, 0 = some rotor on a limit, < 0 = beyond).
+  /// Dimensionless, in n^2 (the roll/pitch authority left at hover is linear in it).
+  /// The FireFly minus any one rotor has 0 with yaw (the opposite rotor must stop) and
+  /// 0.28 without; intact vehicles 0.25 or more. <= 0 switches the check off (yaw is then
+  /// only dropped for rank or condition, max_condition). Must be < 0.5.
+  Scalar min_hover_margin = Scalar(0.1);
+  /// The hover thrust of the margin check [m/s^2, mass-normalized like u_i(3)].
+  Scalar hover_thrust = Scalar(kGravity);
 };
 
 /// Result of one allocation. `n` has one entry per rotor of the geometry [rad/s]; failed
@@ -105,6 +117,10 @@ class Allocator {
                         g.num_rotors);
     if (!(options.max_condition > Scalar(1) && math::finite(options.max_condition)))
       return make_error(Status::kInvalidArgument, "allocator: max_condition must be finite and > 1");
+    if (!(options.min_hover_margin < Scalar(0.5) && math::finite(options.min_hover_margin)))
+      return make_error(Status::kInvalidArgument, "allocator: min_hover_margin must be finite and < 0.5");
+    if (!(options.hover_thrust > Scalar(0) && math::finite(options.hover_thrust)))
+      return make_error(Status::kInvalidArgument, "allocator: hover_thrust must be finite and > 0");
     options_ = options;
     num_ = g.num_rotors;
     A_ = allocation_matrix(g);
@@ -161,6 +177,17 @@ class Allocator {
   const Inverse& pseudo_inverse() const { return P_; }
   /// Condition number of the dimensionless matrix of the axes kept.
   Scalar condition() const { return condition_; }
+  /// Hover margin (AllocatorOptions::min_hover_margin) of the axes kept, in [-1, 0.5]:
+  /// the best any allocation of hover with those axes can do; -1 also when even one full
+  /// range beyond the limits is not enough (or the rows cannot give the hover thrust).
+  Scalar hover_margin() const { return hover_margin_; }
+  /// Hover margin with zero yaw moment held (all four axes), computed whatever is kept.
+  Scalar hover_margin_zero_yaw() const { return hover_margin_yaw_; }
+  /// True when yaw was given up for the hover margin (not for rank or condition).
+  bool yaw_dropped_for_hover() const { return yaw_dropped_for_hover_; }
+  /// The outcome of the last configuration call (set_geometry, set_failure_mask, ...),
+  /// with its message: why axes were dropped.
+  const Error& configuration_status() const { return configuration_; }
 
   /// Rotor speeds for u_i = [w_dot [rad/s^2]; T [m/s^2]]. No heap, no transcendental call.
   Result allocate(const Vector4& u_in) const {
@@ -418,7 +445,9 @@ class Allocator {
     infeasible_ = true;
     dropped_ = kAxesAll;
     condition_ = std::numeric_limits<Scalar>::infinity();
-    for (std::uint32_t keep : kCandidates) {
+    yaw_dropped_for_hover_ = false;
+    // The rank and condition check of one candidate; on success it becomes the one in use.
+    auto take = [&](std::uint32_t keep) -> bool {
       int rows[4];
       int m = 0;
       for (int a = 0; a < 4; ++a)
@@ -428,21 +457,116 @@ class Allocator {
       Eigen::JacobiSVD<Dyn> svd(At, Eigen::ComputeThinU | Eigen::ComputeThinV);
       const auto& sv = svd.singularValues();
       const Scalar s_max = sv(0), s_min = sv(m - 1);
-      if (!(s_max > Scalar(1e-9)) || !(s_min * options_.max_condition >= s_max)) continue;
+      if (!(s_max > Scalar(1e-9)) || !(s_min * options_.max_condition >= s_max)) return false;
       // (An_kept)^+ = (At^+)^T = U S^-1 V^T
       Dyn pinv = svd.matrixU() * sv.cwiseInverse().asDiagonal() * svd.matrixV().transpose();  // num_ x m
+      P_.setZero(num_, 4);
       for (int c = 0; c < m; ++c) P_.col(rows[c]) = pinv.col(c) / k_(rows[c]);
+      // A failed rotor's row is zero in exact arithmetic (its column of An is); the SVD
+      // leaves round-off there (1e-12), which would put B^+ u_i outside the failed rotor's
+      // [0, 0] box on every call and send each allocation down the slow path.
+      for (int i = 0; i < num_; ++i)
+        if ((failed_ >> i) & 1u) P_.row(i).setZero();
       dropped_ = kAxesAll & ~keep;
       condition_ = s_max / s_min;
       infeasible_ = false;
-      break;
+      return true;
+    };
+    for (std::uint32_t keep : kCandidates)
+      if (take(keep)) break;
+    if (infeasible_) {
+      hover_margin_ = hover_margin_yaw_ = Scalar(-1);
+      configuration_ = make_error(Status::kInfeasible, "allocator: the remaining rotors cannot produce thrust");
+      return configuration_;
     }
-    if (infeasible_)
-      return make_error(Status::kInfeasible, "allocator: the remaining rotors cannot produce thrust");
-    if (dropped_ != 0u)
-      return make_error(Status::kLimited, "allocator: axes dropped (mask 0x%x) after rotor failure (mask 0x%x)",
-                        dropped_, failed_);
-    return ok_error();
+    // Yaw for the hover margin (docs/allocation.md): when all four axes passed the rank
+    // check but zero yaw moment at hover leaves less than min_hover_margin, and giving yaw
+    // up buys margin, keep roll, pitch and thrust (their pseudo-inverse) instead.
+    constexpr std::uint32_t kRpt = kAxisRoll | kAxisPitch | kAxisThrust;
+    hover_margin_yaw_ = hover_margin_of(kAxesAll);
+    hover_margin_ = dropped_ == 0u ? hover_margin_yaw_ : hover_margin_of(kAxesAll & ~dropped_);
+    const Scalar gain_tol = Scalar(1e-4);  // round-off of the two LPs (float too)
+    if (dropped_ == 0u && options_.min_hover_margin > Scalar(0) && hover_margin_yaw_ < options_.min_hover_margin) {
+      const Scalar m3 = hover_margin_of(kRpt);
+      if (m3 >= Scalar(0) && m3 > hover_margin_yaw_ + gain_tol) {
+        const Scalar condition4 = condition_;
+        Inverse P4 = P_;
+        if (take(kRpt)) {
+          hover_margin_ = m3;
+          yaw_dropped_for_hover_ = true;
+        } else {  // roll, pitch, thrust alone ill-conditioned: stay with all four
+          P_ = P4;
+          condition_ = condition4;
+          dropped_ = 0u;
+        }
+      }
+    }
+    if (yaw_dropped_for_hover_)
+      configuration_ = make_error(Status::kLimited,
+                                  "allocator: yaw dropped (failure mask 0x%x): zero yaw moment at hover leaves a rotor "
+                                  "margin of %.3f < min_hover_margin %.3f; without yaw %.3f",
+                                  failed_, static_cast<double>(hover_margin_yaw_),
+                                  static_cast<double>(options_.min_hover_margin), static_cast<double>(hover_margin_));
+    else if (dropped_ != 0u)
+      configuration_ = make_error(Status::kLimited, "allocator: axes dropped (mask 0x%x) after rotor failure (mask 0x%x)",
+                                  dropped_, failed_);
+    else
+      configuration_ = ok_error();
+    return configuration_;
+  }
+
+  // Hover margin of the axis set `keep` (AllocatorOptions::min_hover_margin): an LP over
+  // the live rotors' normalized n^2, x_i = lo_i + d_i (s + p_i), d_i = hi_i - lo_i:
+  //   maximize s  s.t.  sum_i E_a,i d_i p_i + (sum_i E_a,i d_i) s = f_a - sum_i E_a,i lo_i
+  //                     (the kept axes a, f = [0, 0, 0, hover_thrust] scaled as lp_stage),
+  //                     p_i + q_i + 2 s = 1   (x_i <= hi_i - s d_i),
+  //                     p_i, q_i in [0, 3],  s in [-1, 1/2]
+  // (p_i >= 0 is x_i >= lo_i + s d_i). -1 when infeasible (or not solved).
+  Scalar hover_margin_of(std::uint32_t keep) const {
+    detail::LinearProgram<Scalar, 4 + kCapacity, 2 * kCapacity + 1> lp;
+    int live[kCapacity];
+    int L = 0;
+    for (int i = 0; i < num_; ++i)
+      if (hi_(i) > lo_(i)) live[L++] = i;
+    if (L == 0) return Scalar(-1);
+    int m = 0;
+    const int s_col = 2 * L;
+    lp.cols = 2 * L + 1;
+    for (int a = 0; a < 4; ++a) {
+      if (!((keep >> a) & 1u)) continue;
+      Scalar f = a == 3 ? options_.hover_thrust / k_(a) * row_scale_(a) : Scalar(0);
+      Scalar sum = Scalar(0);
+      for (int j = 0; j < L; ++j) {
+        const int i = live[j];
+        const Scalar e = An_(a, i) * n2_scale_ * row_scale_(a);
+        const Scalar d = (hi_(i) - lo_(i)) / n2_scale_;
+        lp.E[m][j] = e * d;
+        lp.E[m][L + j] = Scalar(0);
+        sum += e * d;
+        f -= e * lo_(i) / n2_scale_;
+      }
+      lp.E[m][s_col] = sum;
+      lp.f[m] = f;
+      ++m;
+    }
+    for (int j = 0; j < L; ++j, ++m) {
+      for (int c = 0; c < lp.cols; ++c) lp.E[m][c] = Scalar(0);
+      lp.E[m][j] = Scalar(1);
+      lp.E[m][L + j] = Scalar(1);
+      lp.E[m][s_col] = Scalar(2);
+      lp.f[m] = Scalar(1);
+    }
+    lp.rows = m;
+    for (int c = 0; c < 2 * L; ++c) {
+      lp.lo[c] = Scalar(0);
+      lp.hi[c] = Scalar(3);
+      lp.c[c] = Scalar(0);
+    }
+    lp.lo[s_col] = Scalar(-1);
+    lp.hi[s_col] = Scalar(0.5);
+    lp.c[s_col] = Scalar(1);
+    const auto sol = detail::lp_solve(lp, lp_tol());
+    return sol.status == detail::LpStatus::kOptimal ? sol.x[s_col] : Scalar(-1);
   }
 
   Options options_;
@@ -464,6 +588,10 @@ class Allocator {
   Matrix An_;                                   // diag(k)^-1 B_, dimensionless
   Vector4 row_scale_ = Vector4::Ones();         // 1 / max |An_ row| n2_scale_ (slow path)
   Scalar n2_scale_ = Scalar(1);                 // largest n_max^2 (slow path)
+  Scalar hover_margin_ = Scalar(-1);            // of the axes kept
+  Scalar hover_margin_yaw_ = Scalar(-1);        // with zero yaw moment held
+  bool yaw_dropped_for_hover_ = false;
+  Error configuration_ = make_error(Status::kNotAvailable, "allocator: no geometry");
 };
 
 using AllocatorD = Allocator<double>;

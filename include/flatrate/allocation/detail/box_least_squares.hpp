@@ -112,7 +112,7 @@ BoxLsSolution<Scalar, MaxCols> box_least_squares(const BoxLeastSquares<Scalar, M
       if (q2 > tol * tol * e2 && q2 > Scalar(0)) qq[m++] = q2;  // else dependent on F: skip
     }
     // gradient g = x - p; c = least-squares multipliers of the equality rows on F
-    Scalar c[MaxRows];
+    Scalar c[MaxRows] = {};
     for (int i = 0; i < n; ++i) g[i] = x[i] - q.p[i];
     for (int s = 0; s < m; ++s) {
       Scalar dot = Scalar(0);
