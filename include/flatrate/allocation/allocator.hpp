@@ -6,12 +6,18 @@
 // The pseudo-inverse is computed once per configuration (geometry, lumped parameters,
 // failure mask) by SVD, with a rank and condition check; allocate() is a matrix-vector
 // product and a square root per rotor when it fits; the saturation path solves at most
-// seven tiny LPs on the stack. No heap, no transcendental call on either path.
+// seven tiny LPs on the stack (detail/lp.hpp; tie-break: detail/box_least_squares.hpp).
+// No heap, no transcendental call on either path.
 //
 // Failures: set_failure_mask() removes any subset of rotors and recomputes. When the
 // remaining rotors cannot control all four axes (rank, or condition above
 // max_condition) axes are dropped in priority order, yaw first, then one of roll/pitch,
-// then both; thrust is never dropped while any rotor can lift. Dropped axes are reported.
+// then both; thrust is never dropped while any rotor can lift. Yaw is also given up when
+// holding zero yaw moment at hover leaves the live rotors less than min_hover_margin of
+// their range from the limits and giving yaw up buys margin (an LP per configuration,
+// hover_margin_of): the FireFly (PNPNPN) minus any one rotor needs the opposite rotor at
+// n = 0 to hover without yaw moment (Michieletto, Ryll, Franchi, ICRA 2017), so it keeps
+// roll, pitch and thrust (their pseudo-inverse) instead. Dropped axes are reported.
 //
 // Saturation: every n^2 stays in [n_min^2, n_max^2] (never negative). When B^+ u_i leaves
 // that box, the whole box is searched (the null space of the kept axes too), by small
@@ -157,8 +163,11 @@ class Allocator {
   }
 
   /// Mark rotors as failed: bit i set = rotor i+1 removed (any subset). Recomputes the
-  /// pseudo-inverse and the dropped axes. kLimited when axes had to be dropped,
-  /// kInfeasible when not even thrust is left.
+  /// pseudo-inverse, the dropped axes and the hover margin (yaw is dropped when it leaves
+  /// less than AllocatorOptions::min_hover_margin, see there). kLimited when axes had to
+  /// be dropped (the message says why), kInfeasible when not even thrust is left. No heap;
+  /// an SVD per candidate axis set and up to three small LPs (~90k instructions for the
+  /// FireFly), so callable in flight when a failure is detected.
   Error set_failure_mask(std::uint32_t failed) {
     if (!configured_) return make_error(Status::kNotAvailable, "allocator: set a geometry first");
     failed_ = failed & ((num_ >= 32 ? 0u : (1u << num_)) - 1u);
