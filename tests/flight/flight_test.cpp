@@ -110,13 +110,83 @@ TEST(Flight, RotorFailure) {
   EXPECT_GT(m.max_position_error, 0.0);
 }
 
-// 2 s without pose during the diagonal flight: the EKF integrates the IMU alone. No bound in
-// the issue: measured 1.29 cm RMS, 2.06 cm max (seed 1); no crash, the error within a few cm.
-TEST(Flight, PoseDropout) {
+// The same failure, every controller: the library handles it (issue 9): the Autopilot detects
+// the stopped rotor from its speed readings, the Allocator gives yaw up, the outer loops follow
+// the heading. The issue-6 target: never beyond 0.1 m. The log's mode column (5 = rotor
+// failure) shows the autopilot knew, and when.
+TEST(Flight, RotorFailureHandledByTheLibraryEveryController) {
+  for (fp::ControllerType c : {fp::ControllerType::kInversion, fp::ControllerType::kSe3, fp::ControllerType::kCascade}) {
+    fp::FlightConfig cfg = config("rotor-failure", c);
+    cfg.duration = 6.0;
+    cfg.log_decimation = 1;
+    cfg.log_path = ::testing::TempDir() + "flight_test_failure.csv";
+    const fp::FlightMetrics m = fly_ok(cfg);
+    EXPECT_FALSE(m.crashed) << m.crash_reason;
+    EXPECT_LE(m.altitude_loss, 0.1) << fp::controller_name(c);
+    EXPECT_LE(m.lateral_deviation, 0.1) << fp::controller_name(c);
+    std::ifstream in(cfg.log_path);
+    std::string header, row;
+    ASSERT_TRUE(static_cast<bool>(std::getline(in, header)));
+    // the column index of "mode"
+    int col = 0, mode_col = -1;
+    for (std::size_t a = 0, b; a <= header.size(); a = b + 1, ++col) {
+      b = header.find(',', a);
+      if (b == std::string::npos) b = header.size();
+      if (header.compare(a, b - a, "mode") == 0) mode_col = col;
+    }
+    ASSERT_GE(mode_col, 0);
+    double t_detect = -1.0;
+    while (std::getline(in, row)) {
+      std::stringstream ss(row);
+      std::string cell;
+      double t = 0;
+      for (int i = 0; std::getline(ss, cell, ','); ++i) {
+        if (i == 0) t = std::stod(cell);
+        if (i == mode_col && cell == "5" && t_detect < 0) t_detect = t;
+      }
+    }
+    // settle 5 s + the event at 2 s; the FireFly's rotor spins down with tau 25 ms
+    EXPECT_GT(t_detect, 7.0 + 0.04) << fp::controller_name(c);
+    EXPECT_LT(t_detect, 7.0 + 0.15) << fp::controller_name(c);
+    std::remove(cfg.log_path.c_str());
+  }
+}
+
+// 2 s without pose during the diagonal flight: after pose_timeout (0.5 s) the autopilot brakes
+// from its estimated velocity to a stop and holds on the IMU alone, and holds there when poses
+// return (docs/autopilot.md). No bound in the issue: measured (seed 1, commit of issue 9)
+// 2.68 cm RMS, 7.98 cm max for the inversion (the braking reference starts with a 2 m/s^2
+// acceleration step); no crash, the error within 10 cm.
+TEST(Flight, PoseDropoutBrakesAndHolds) {
   const fp::FlightMetrics m = fly_ok(config("dropout"));
   EXPECT_FALSE(m.crashed) << m.crash_reason;
-  EXPECT_LE(m.rms_position_error, 0.025);
-  EXPECT_LE(m.max_position_error, 0.06);
+  EXPECT_LE(m.rms_position_error, 0.035);
+  EXPECT_LE(m.max_position_error, 0.10);
+}
+
+// Output that cannot be written is an error, never a truncated log with success (issue 13 #3):
+// /dev/full accepts the open and fails every write.
+TEST(Flight, LogWriteFailureIsAnError) {
+  fp::FlightConfig cfg = config("hover");
+  cfg.duration = 0.5;
+  cfg.settle_time = 0.1;
+  cfg.log_path = "/dev/full";
+  fp::FlightMetrics m;
+  const flatrate::Error e = fp::fly(cfg, &m);
+  EXPECT_EQ(e.status, Status::kIoError) << e.message.c_str();
+  EXPECT_NE(std::string(e.message.c_str()).find("incomplete"), std::string::npos) << e.message.c_str();
+}
+
+// A measured part shorter than a tick has no samples: refused, not an RMS of 0 (issue 13 #14).
+TEST(Flight, DurationShorterThanATickIsRefused) {
+  fp::FlightConfig cfg = config("hover");
+  fp::FlightMetrics m;
+  for (double d : {1e-9, 0.0, 0.005}) {
+    cfg.duration = d;
+    const flatrate::Error e = fp::fly(cfg, &m);
+    EXPECT_EQ(e.status, Status::kInvalidArgument) << d;
+    EXPECT_NE(std::string(e.message.c_str()).find("duration"), std::string::npos) << e.message.c_str();
+  }
 }
 
 // The SE(3) baseline flies the same hover (a sanity check of the comparison, not a race).
