@@ -10,7 +10,7 @@ function(flatrate_add_example name source)
 endfunction()
 
 # --- trajectory (issue 3) ---
-flatrate_add_example(plan plan.cpp)
+flatrate_add_example(plan plan.cpp flatrate::urdf)  # the waypoint reader (flatrate/waypoints.hpp)
 # --- controller, allocation, URDF (issue 4) ---
 flatrate_add_example(vehicle vehicle.cpp flatrate::urdf)
 # --- plant (issue 5) ---

@@ -6,11 +6,17 @@
 //                 [--per-axis] [--reduce-time] [--times t1,...,tM] [--sample DT FILE]
 //
 // Waypoints: one per line, "x,y,z" or "x,y,z,yaw", '#' starts a comment; stdin when no
-// file (or "-") is given. With --times the segment durations are fixed and no time
-// allocation is done; otherwise the limits drive eq (26)-(27). Errors: exit code 2 and
-// one line on stderr.
+// file (or "-") is given (flatrate/waypoints.hpp reads them). With --times the segment
+// durations are fixed and no time allocation is done; otherwise the limits drive eq
+// (26)-(27). --sample writes at most kMaxSampleRows rows (a smaller DT is refused).
+// Errors: exit code 2 and one line on stderr, nothing on stdout — also when the plan's
+// numbers are not finite or when the output (the JSON or the --sample file) cannot be
+// written completely (a full disk, a file-size limit).
+#include <cerrno>
 #include <chrono>
+#include <climits>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -18,6 +24,7 @@
 #include <vector>
 
 #include "flatrate/trajectory/planner.hpp"
+#include "flatrate/waypoints.hpp"
 
 namespace {
 
@@ -37,11 +44,20 @@ struct Options {
   bool reduce = false;
 };
 
+// Most rows --sample writes (about 350 bytes each: a 1000 s trajectory at 1 ms).
+constexpr double kMaxSampleRows = 1e6;
+
 [[noreturn]] void die(const char* fmt, const char* a = "", const char* b = "") {
   std::fprintf(stderr, "flatrate-plan: ");
   std::fprintf(stderr, fmt, a, b);
   std::fprintf(stderr, "\n");
   std::exit(2);
+}
+
+// Write all of `data` to f and flush it; false on any error (short write, ENOSPC, EFBIG).
+bool write_all(FILE* f, const std::string& data) {
+  if (!data.empty() && std::fwrite(data.data(), 1, data.size(), f) != data.size()) return false;
+  return std::fflush(f) == 0 && !std::ferror(f);
 }
 
 double parse_number(const char* s, const char* what) {
@@ -51,10 +67,17 @@ double parse_number(const char* s, const char* what) {
   return v;
 }
 
-int parse_int(const char* s, const char* what) {
+// An integer in [lo, hi]; anything else (including values beyond long) is refused, never
+// wrapped.
+int parse_int(const char* s, const char* what, long lo, long hi) {
   char* end = nullptr;
+  errno = 0;
   const long v = std::strtol(s, &end, 10);
   if (end == s || *end != '\0') die("%s: not an integer: '%s'", what, s);
+  if (errno == ERANGE || v < lo || v > hi) {
+    std::fprintf(stderr, "flatrate-plan: %s must be in %ld..%ld, got %s\n", what, lo, hi, s);
+    std::exit(2);
+  }
   return static_cast<int>(v);
 }
 
@@ -90,13 +113,12 @@ Options parse_args(int argc, char** argv) {
       else if (v == "snap") o.cost = Cost::kSnap;
       else die("--cost must be velocity, acceleration, jerk or snap, got '%s'", v.c_str());
     } else if (a == "--order") {
-      o.order = parse_int(value(), "--order");
+      o.order = parse_int(value(), "--order", 7, 11);
       if (o.order != 7 && o.order != 9 && o.order != 11) die("--order must be 7, 9 or 11, got %s", argv[i]);
     } else if (a == "--continuity") {
-      o.continuity = parse_int(value(), "--continuity");
+      o.continuity = parse_int(value(), "--continuity", 0, kMaxVertexDerivative);
     } else if (a == "--rest") {
-      o.rest = parse_int(value(), "--rest");
-      if (o.rest < 0) die("--rest must be >= 0, got %s", argv[i]);
+      o.rest = parse_int(value(), "--rest", 0, kMaxVertexDerivative);
     } else if (a == "--vmax" || a == "--amax" || a == "--jmax" || a == "--smax") {
       const double v = parse_number(value(), a.c_str());
       if (!(v > 0) || !std::isfinite(v)) die("%s must be positive and finite, got %s", a.c_str(), argv[i]);
@@ -130,34 +152,9 @@ Options parse_args(int argc, char** argv) {
 }
 
 Eigen::MatrixXd read_waypoints(const char* path) {
-  FILE* f = stdin;
-  if (path && std::strcmp(path, "-") != 0) {
-    f = std::fopen(path, "r");
-    if (!f) die("cannot open %s", path);
-  }
-  std::vector<std::vector<double>> rows;
-  std::string line;
-  int lineno = 0;
-  char buf[4096];
-  while (std::fgets(buf, sizeof(buf), f)) {
-    line = buf;
-    ++lineno;
-    const std::size_t hash = line.find('#');
-    if (hash != std::string::npos) line.resize(hash);
-    if (line.find_first_not_of(" \t\r\n") == std::string::npos) continue;
-    while (!line.empty() && (line.back() == '\n' || line.back() == '\r')) line.pop_back();
-    const std::string where = "line " + std::to_string(lineno);
-    std::vector<double> v = split_numbers(line, where.c_str());
-    if (v.size() != 3 && v.size() != 4) die("%s: expected x,y,z or x,y,z,yaw", where.c_str());
-    if (!rows.empty() && v.size() != rows.front().size())
-      die("%s: every waypoint needs the same number of fields", where.c_str());
-    rows.push_back(v);
-  }
-  if (f != stdin) std::fclose(f);
-  const int dims = rows.empty() ? 3 : static_cast<int>(rows.front().size());
-  Eigen::MatrixXd w(dims, static_cast<int>(rows.size()));
-  for (std::size_t i = 0; i < rows.size(); ++i)
-    for (int d = 0; d < dims; ++d) w(d, static_cast<int>(i)) = rows[i][static_cast<std::size_t>(d)];
+  Eigen::MatrixXd w;
+  const Error e = read_waypoints_csv(path ? path : "-", &w);
+  if (!e.ok()) die("%s", e.message.c_str());
   return w;
 }
 
@@ -194,12 +191,33 @@ int run(const Options& o, const Eigen::MatrixXd& w) {
     iterations = r.iterations;
   }
   const double us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+  // Every number printed must be finite: a null in the JSON is a wrong answer, not a plan.
+  {
+    bool finite = std::isfinite(tr.total_time()) && std::isfinite(cost) && std::isfinite(kkt);
+    for (int m = 0; m < tr.num_segments(); ++m) {
+      finite = finite && std::isfinite(tr.segment_time(m));
+      for (int d = 0; d < tr.dims(); ++d) finite = finite && tr.coefficients_seconds(m, d).allFinite();
+    }
+    for (int k = 1; k <= 4; ++k) finite = finite && std::isfinite(tr.max_norm_all(k).value);
+    if (!finite)
+      die("numerical error: the plan's numbers are not finite (total time %s s; limits too large or too "
+          "small for double precision?)", num(tr.total_time()).c_str());
+  }
   if (o.sample_file) {
+    const double rows = std::floor(tr.total_time() / o.sample_dt) + 2;
+    if (!(rows <= kMaxSampleRows)) {
+      std::fprintf(stderr,
+                   "flatrate-plan: --sample %g over %.6g s gives %.3g rows, more than the %.0f allowed; use DT >= %.3g\n",
+                   o.sample_dt, tr.total_time(), rows, kMaxSampleRows, tr.total_time() / (kMaxSampleRows - 2));
+      std::exit(2);
+    }
     FILE* f = std::fopen(o.sample_file, "w");
-    if (!f) die("cannot write %s", o.sample_file);
+    if (!f) die("cannot write %s: %s", o.sample_file, std::strerror(errno));
     const std::string csv = to_csv(tr, o.sample_dt);
-    std::fwrite(csv.data(), 1, csv.size(), f);
-    if (std::fclose(f) != 0) die("cannot write %s", o.sample_file);
+    const bool written = write_all(f, csv);
+    const int saved = errno;
+    if (std::fclose(f) != 0 || !written)
+      die("cannot write %s: %s (the file is incomplete)", o.sample_file, std::strerror(written ? errno : saved));
   }
   std::string out = "{\"segment_times\": [";
   for (int m = 0; m < tr.num_segments(); ++m) out += (m ? ", " : "") + num(tr.segment_time(m));
@@ -223,13 +241,15 @@ int run(const Options& o, const Eigen::MatrixXd& w) {
   out += "}, \"kkt_residual\": " + num(kkt);
   out += ", \"iterations\": " + std::to_string(iterations);
   out += ", \"solve_time_us\": " + num(us) + "}\n";
-  std::fwrite(out.data(), 1, out.size(), stdout);
+  if (!write_all(stdout, out)) die("cannot write the JSON to standard output: %s", std::strerror(errno));
   return 0;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
+  // A file-size limit (ulimit -f) must give a short write and a message, not SIGXFSZ.
+  std::signal(SIGXFSZ, SIG_IGN);
   const Options o = parse_args(argc, argv);
   const Eigen::MatrixXd w = read_waypoints(o.input);
   switch (o.order) {

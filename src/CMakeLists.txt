@@ -9,10 +9,11 @@ macro(flatrate_export component target)
   set(FLATRATE_EXPORTED_COMPONENTS ${FLATRATE_EXPORTED_COMPONENTS} ${component} CACHE INTERNAL "")
 endmacro()
 
-# --- flatrate::urdf — vehicles from URDF (urdfdom + tinyxml2 for the plugin blocks) ------
+# --- flatrate::urdf — the file loaders: vehicles from URDF (urdfdom + tinyxml2 for the
+# plugin blocks) and the waypoint CSV reader (flatrate/waypoints.hpp, no extra dependency).
 find_package(urdfdom REQUIRED)
 find_package(tinyxml2 REQUIRED)
-add_library(flatrate_urdf STATIC urdf_geometry.cpp)
+add_library(flatrate_urdf STATIC urdf_geometry.cpp waypoints.cpp)
 add_library(flatrate::urdf ALIAS flatrate_urdf)
 set_target_properties(flatrate_urdf PROPERTIES EXPORT_NAME urdf)
 target_link_libraries(flatrate_urdf PUBLIC flatrate::flatrate

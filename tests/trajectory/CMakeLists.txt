@@ -22,3 +22,38 @@ if(TARGET flatrate-plan)
   set_tests_properties(flatrate_plan_square flatrate_plan_fixed_times PROPERTIES
     LABELS unit PASS_REGULAR_EXPRESSION "\"segment_times\"")
 endif()
+
+# flatrate-plan bad input (issue 13, findings 1-5): plan_cli_check.cmake.
+if(TARGET flatrate-plan)
+  function(flatrate_plan_cli_test name)
+    cmake_parse_arguments(ARG "" "RC;ERR;SEGMENTS;INPUT;STDOUT_FILE;ULIMIT_F" "ARGS" ${ARGN})
+    string(REPLACE ";" "^^" args "${ARG_ARGS}")
+    set(defs -DPROG=$<TARGET_FILE:flatrate-plan> "-DARGS=${args}" -DEXPECT_RC=${ARG_RC}
+      -DWORK=${CMAKE_CURRENT_BINARY_DIR}/plan_cli)
+    foreach(k ERR SEGMENTS INPUT STDOUT_FILE ULIMIT_F)
+      if(DEFINED ARG_${k})
+        list(APPEND defs "-D${k}=${ARG_${k}}")
+      endif()
+    endforeach()
+    list(TRANSFORM defs REPLACE "^-DERR=" "-DEXPECT_ERR=")
+    add_test(NAME plan_cli_${name} COMMAND ${CMAKE_COMMAND} ${defs} -P ${CMAKE_CURRENT_SOURCE_DIR}/plan_cli_check.cmake)
+    set_tests_properties(plan_cli_${name} PROPERTIES LABELS unit TIMEOUT 150)
+  endfunction()
+  set(_square ${CMAKE_CURRENT_SOURCE_DIR}/data/square.csv)
+  flatrate_plan_cli_test(long_comment_line INPUT long_comment ARGS --vmax 2 RC 0 SEGMENTS 2)        # 1
+  flatrate_plan_cli_test(long_data_line INPUT long_line ARGS --vmax 2 RC 0 SEGMENTS 2)              # 1
+  flatrate_plan_cli_test(crlf INPUT crlf ARGS --vmax 2 RC 0 SEGMENTS 2)
+  flatrate_plan_cli_test(sample_tiny_dt ARGS ${_square} --vmax 2 --sample 1e-9 ${CMAKE_CURRENT_BINARY_DIR}/plan_cli/tiny.csv
+    RC 2 ERR "--sample 1e-09 .* more than the 1000000 allowed")                                        # 2
+  flatrate_plan_cli_test(sample_full_disk ARGS ${_square} --vmax 2 --sample 0.01 /dev/full
+    RC 2 ERR "cannot write /dev/full")                                                                 # 3
+  flatrate_plan_cli_test(sample_file_size_limit ULIMIT_F 4 ARGS ${_square} --vmax 2 --sample 0.001
+    ${CMAKE_CURRENT_BINARY_DIR}/plan_cli/limited.csv RC 2 ERR "cannot write .*limited.csv")             # 3
+  flatrate_plan_cli_test(json_full_disk STDOUT_FILE /dev/full ARGS ${_square} --vmax 2
+    RC 2 ERR "cannot write the JSON")                                                                  # 3
+  flatrate_plan_cli_test(vmax_huge ARGS ${_square} --vmax 1e300 RC 2 ERR "not finite")                 # 4
+  flatrate_plan_cli_test(order_wraps ARGS ${_square} --vmax 2 --order 4294967307 RC 2 ERR "--order must be in 7..11")  # 5
+  flatrate_plan_cli_test(continuity_wraps ARGS ${_square} --vmax 2 --continuity 4294967300 RC 2
+    ERR "--continuity must be in 0..11")                                                               # 5
+  flatrate_plan_cli_test(rest_wraps ARGS ${_square} --vmax 2 --rest 4294967297 RC 2 ERR "--rest must be in 0..11")    # 5
+endif()
