@@ -28,6 +28,9 @@
 #include <urdf_model/model.h>
 #include <urdf_parser/urdf_parser.h>
 
+#include "flatrate/control/types.hpp"  // kGravity
+#include "parse_number.hpp"
+
 namespace flatrate {
 namespace {
 
@@ -92,18 +95,12 @@ struct RotorSpec {
   double drag = 0.0, rolling = 0.0;
 };
 
-// Strict number parsing: the whole text must be one finite-or-not double.
-bool parse_double(const char* text, double* out) {
-  if (text == nullptr) return false;
-  while (*text == ' ' || *text == '\t' || *text == '\n' || *text == '\r') ++text;
-  if (*text == '\0') return false;
-  char* end = nullptr;
-  errno = 0;
-  const double v = std::strtod(text, &end);
-  while (*end == ' ' || *end == '\t' || *end == '\n' || *end == '\r') ++end;
-  if (*end != '\0') return false;
-  *out = v;
-  return true;
+// Strict number parsing: the whole text must be one finite double, read in the C locale
+// whatever LC_NUMERIC the host process set (std::from_chars). NaN and inf are refused:
+// NaN would otherwise read as "not given" and take a default.
+detail::NumberParse parse_double(const char* text, double* out) {
+  if (text == nullptr) return detail::NumberParse::kNotANumber;
+  return detail::parse_finite_double(text, out);
 }
 
 std::string trimmed(const char* text) {
@@ -152,9 +149,10 @@ Error read_motor_plugin(const tinyxml2::XMLElement* plugin, RotorSpec* spec) {
   for (const Field& f : fields) {
     const char* t = text_of(f.tag);
     if (t == nullptr) continue;
-    if (!parse_double(t, f.value))
-      return make_error(Status::kParseError, "motor-model plugin for joint '%s' (line %d): <%s> is not a number: '%s'",
-                        spec->joint.c_str(), line, f.tag, t);
+    const detail::NumberParse p = parse_double(t, f.value);
+    if (p != detail::NumberParse::kOk)
+      return make_error(Status::kParseError, "motor-model plugin for joint '%s' (line %d): <%s> %s: '%s'",
+                        spec->joint.c_str(), line, f.tag, detail::number_parse_problem(p), t);
   }
   if (const char* t = text_of("turningDirection")) {
     spec->spin = parse_spin(trimmed(t));
@@ -165,7 +163,7 @@ Error read_motor_plugin(const tinyxml2::XMLElement* plugin, RotorSpec* spec) {
   }
   if (const char* t = text_of("motorNumber")) {
     double v = 0;
-    if (!parse_double(t, &v) || v < 0 || v != std::floor(v))
+    if (parse_double(t, &v) != detail::NumberParse::kOk || v < 0 || v > 1e6 || v != std::floor(v))
       return make_error(Status::kParseError, "motor-model plugin for joint '%s' (line %d): bad <motorNumber> '%s'",
                         spec->joint.c_str(), line, t);
     spec->index = static_cast<int>(v);
@@ -193,9 +191,10 @@ Error read_flatrate_rotor(const tinyxml2::XMLElement* e, RotorSpec* spec) {
   for (const Field& f : fields) {
     const char* t = e->Attribute(f.name);
     if (t == nullptr) continue;
-    if (!parse_double(t, f.value))
-      return make_error(Status::kParseError, "flatrate:rotor for joint '%s' (line %d): %s is not a number: '%s'",
-                        spec->joint.c_str(), line, f.name, t);
+    const detail::NumberParse p = parse_double(t, f.value);
+    if (p != detail::NumberParse::kOk)
+      return make_error(Status::kParseError, "flatrate:rotor for joint '%s' (line %d): %s %s: '%s'",
+                        spec->joint.c_str(), line, f.name, detail::number_parse_problem(p), t);
   }
   if (const char* t = e->Attribute("spin")) {
     spec->spin = parse_spin(trimmed(t));
@@ -205,7 +204,7 @@ Error read_flatrate_rotor(const tinyxml2::XMLElement* e, RotorSpec* spec) {
   }
   if (const char* t = e->Attribute("index")) {
     double v = 0;
-    if (!parse_double(t, &v) || v < 0 || v != std::floor(v))
+    if (parse_double(t, &v) != detail::NumberParse::kOk || v < 0 || v > 1e6 || v != std::floor(v))
       return make_error(Status::kParseError, "flatrate:rotor for joint '%s' (line %d): bad index '%s'",
                         spec->joint.c_str(), line, t);
     spec->index = static_cast<int>(v);
@@ -258,6 +257,44 @@ Error collect_rotor_specs(const tinyxml2::XMLElement* root, std::map<std::string
   return ok_error();
 }
 
+// Every <link><inertial> of the robot, checked before urdfdom sees it: urdfdom drops or
+// ignores an inertial whose numbers it cannot read ("nan", "heavy") instead of failing,
+// and docs/urdf.md promises an error naming the link.
+Error check_inertials(const tinyxml2::XMLElement* robot) {
+  for (const tinyxml2::XMLElement* link = robot->FirstChildElement("link"); link;
+       link = link->NextSiblingElement("link")) {
+    const char* name = link->Attribute("name");
+    const char* lname = name ? name : "(unnamed)";
+    for (const tinyxml2::XMLElement* in = link->FirstChildElement("inertial"); in;
+         in = in->NextSiblingElement("inertial")) {
+      struct Number {
+        const tinyxml2::XMLElement* element;
+        const char* attribute;
+      };
+      std::vector<Number> numbers;
+      if (const tinyxml2::XMLElement* m = in->FirstChildElement("mass")) numbers.push_back({m, "value"});
+      if (const tinyxml2::XMLElement* i = in->FirstChildElement("inertia"))
+        for (const char* a : {"ixx", "ixy", "ixz", "iyy", "iyz", "izz"}) numbers.push_back({i, a});
+      for (const Number& n : numbers) {
+        const char* text = n.element->Attribute(n.attribute);
+        if (text == nullptr) continue;  // urdfdom reports missing attributes itself
+        double v = 0;
+        const detail::NumberParse p = parse_double(text, &v);
+        if (p == detail::NumberParse::kOk) {
+          if (std::strcmp(n.element->Name(), "mass") == 0 && v < 0)
+            return make_error(Status::kInvalidArgument, "link '%s' (line %d): mass must be non-negative, got %g",
+                              lname, n.element->GetLineNum(), v);
+          continue;
+        }
+        return make_error(p == detail::NumberParse::kNotANumber ? Status::kParseError : Status::kInvalidArgument,
+                          "link '%s' (line %d): <%s %s> %s: '%s'", lname, n.element->GetLineNum(),
+                          n.element->Name(), n.attribute, detail::number_parse_problem(p), text);
+      }
+    }
+  }
+  return ok_error();
+}
+
 // A rotor found in the kinematic tree.
 struct TreeRotor {
   std::string joint, link;
@@ -303,6 +340,11 @@ Error parse_urdf_vehicle(const std::string& xml, UrdfVehicle* vehicle) {
   if (robot == nullptr || std::strcmp(robot->Name(), "robot") != 0)
     return make_error(Status::kParseError, "URDF root element must be <robot>, got <%s>",
                       robot ? robot->Name() : "(none)");
+
+  {
+    Error err = check_inertials(robot);
+    if (!err.ok()) return err;
+  }
 
   // 2. The URDF model (links, joints, inertials) from urdfdom.
   urdf::ModelInterfaceSharedPtr model;
@@ -497,6 +539,23 @@ Error parse_urdf_vehicle(const std::string& xml, UrdfVehicle* vehicle) {
                       "the %d rotors cannot control roll, pitch, yaw and thrust: the 4 x %d map [moments; thrust] "
                       "has rank %d",
                       g.num_rotors, g.num_rotors, rank);
+
+  // 10. Lift: some rotor must push along +z_B (rank 4 also holds when every thrust axis
+  //     points down, and then no rotor speed holds the vehicle up). A vehicle that pushes
+  //     up but less than its weight loads: flatrate_vehicle_hover_speeds reports LIMITED.
+  {
+    double lift = 0.0;  // at n_max [N]
+    for (int j = 0; j < g.num_rotors; ++j) {
+      const RotorD& r = g.rotor(j);
+      lift += r.k_n * r.n_max * r.n_max * std::max(0.0, r.axis_B.z());
+    }
+    const double weight = mass * kGravity;
+    if (!(lift > 1e-6 * weight))
+      return make_error(Status::kInfeasible,
+                        "the rotors cannot lift the vehicle: no thrust axis points up (+z_B, body z is up); "
+                        "%d of %d point down or sideways, at n_max they push %.3g N up against a weight of %.3g N",
+                        g.num_rotors, g.num_rotors, lift, weight);
+  }
 
   Error err = validate(g);
   if (!err.ok()) return err;

@@ -1,4 +1,5 @@
 flatrate_add_gtest(urdf_test SOURCES urdf_test.cpp LIBS flatrate::urdf)
+flatrate_add_gtest(waypoints_test SOURCES waypoints_test.cpp LIBS flatrate::urdf)
 
 # flatrate-vehicle (issue 4): JSON values and exit codes, through run_vehicle.cmake.
 # Expected FireFly values, by hand from examples/models/firefly.urdf (docs/allocation.md):

@@ -4,9 +4,13 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <clocale>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <string>
+
+#include "comma_locale.hpp"
 
 namespace flatrate {
 namespace {
@@ -468,6 +472,131 @@ TEST(UrdfErrors, BadTurningDirection) {
 TEST(UrdfErrors, NullOutput) {
   EXPECT_EQ(parse_urdf_geometry(quad(kAlternating), nullptr).status, Status::kInvalidArgument);
   EXPECT_EQ(load_urdf_vehicle(kModels + "/firefly.urdf", nullptr).status, Status::kInvalidArgument);
+}
+
+// --- issue 13: bad numbers, rotors that cannot lift, the host's locale -------------------
+
+// `text` with the first occurrence of `from` replaced by `to` (which must exist).
+std::string replaced(std::string text, const std::string& from, const std::string& to) {
+  const std::size_t at = text.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  if (at != std::string::npos) text.replace(at, from.size(), to);
+  return text;
+}
+
+TEST(UrdfErrors, MassThatIsNotAFiniteNumberIsAnError) {
+  // docs/urdf.md: a link with non-finite mass or inertia is an error naming the link. The
+  // base link is the first <mass>; urdfdom alone drops it or ignores it (finding 7).
+  const std::string good = quad(kAlternating);
+  RotorGeometryD g;
+  ASSERT_TRUE(parse_urdf_geometry(good, &g).ok());
+  for (const char* bad : {"nan", "NaN", "inf", "-inf", "1e999"}) {
+    RotorGeometryD h;
+    const Error err = parse_urdf_geometry(replaced(good, "<mass value=\"1\"", std::string("<mass value=\"") + bad + "\""), &h);
+    EXPECT_FALSE(err.ok()) << bad;
+    EXPECT_TRUE(contains(err, "base_link") && contains(err, "mass")) << bad << ": " << err.message.c_str();
+    EXPECT_EQ(h.num_rotors, 0) << bad;
+  }
+  const Error garbage = parse_urdf_geometry(replaced(good, "<mass value=\"1\"", "<mass value=\"heavy\""), &g);
+  EXPECT_EQ(garbage.status, Status::kParseError);
+  EXPECT_TRUE(contains(garbage, "base_link") && contains(garbage, "heavy")) << garbage.message.c_str();
+  // A rotor link's mass too (the rotors' 5 g are part of the assembly).
+  const Error rotor = parse_urdf_geometry(replaced(good, "<mass value=\"0.0050000000000000001\"", "<mass value=\"nan\""), &g);
+  EXPECT_EQ(rotor.status, Status::kInvalidArgument);
+  EXPECT_TRUE(contains(rotor, "rotor_0")) << rotor.message.c_str();
+}
+
+TEST(UrdfErrors, InertiaThatIsNotAFiniteNumberIsAnError) {
+  const std::string good = quad(kAlternating);
+  for (const char* attr : {"ixx", "ixy", "iyy", "izz"}) {
+    const std::string from = std::string(attr) + "=\"" + (attr[1] == 'x' && attr[2] == 'y' ? "0" : attr[1] == 'z' ? "0.040000000000000001" : "0.02") + "\"";
+    RotorGeometryD g;
+    const Error err = parse_urdf_geometry(replaced(good, from, std::string(attr) + "=\"nan\""), &g);
+    EXPECT_EQ(err.status, Status::kInvalidArgument) << attr << ": " << err.message.c_str();
+    EXPECT_TRUE(contains(err, "base_link") && contains(err, attr)) << err.message.c_str();
+  }
+}
+
+TEST(UrdfErrors, RotorsThatCannotLiftAreAnError) {
+  // Every thrust axis pointing down (finding 8): full rank, but no thrust along +z_B.
+  // (A vehicle that pushes up but less than its weight loads; hover then reports LIMITED.)
+  std::string down = quad(kAlternating);
+  for (int i = 0; i < 4; ++i) down = replaced(down, "<axis xyz=\"0 0 1\"/>", "<axis xyz=\"0 0 -1\"/>");
+  RotorGeometryD g;
+  Error err = parse_urdf_geometry(down, &g);
+  EXPECT_EQ(err.status, Status::kInfeasible);
+  EXPECT_TRUE(contains(err, "cannot lift") && contains(err, "down") && contains(err, "4 of 4")) << err.message.c_str();
+  EXPECT_EQ(g.num_rotors, 0);
+  // Two rotors (an opposite pair) up, two down: the pair that points up lifts, so it loads.
+  std::string mixed = quad(kAlternating);
+  mixed = replaced(mixed, "<axis xyz=\"0 0 1\"/>", "<axis xyz=\"0 0 -1\"/>");  // rotor 0
+  mixed = replaced(mixed, "<axis xyz=\"0 0 1\"/>", "<axis xyz=\"0 0 X\"/>");   // rotor 1 stays
+  mixed = replaced(mixed, "<axis xyz=\"0 0 1\"/>", "<axis xyz=\"0 0 -1\"/>");  // rotor 2
+  mixed = replaced(mixed, "<axis xyz=\"0 0 X\"/>", "<axis xyz=\"0 0 1\"/>");
+  const Error m = parse_urdf_geometry(mixed, &g);
+  EXPECT_TRUE(m.status != Status::kInfeasible || !contains(m, "cannot lift")) << m.message.c_str();
+}
+
+TEST(UrdfErrors, TimeConstantThatIsNotAFiniteNumberIsAnError) {
+  // tau_up="nan" used to mean "not given" and took the default (finding 9).
+  std::string body = base();
+  const double a = 0.2 / std::sqrt(2.0);
+  const double xy[4][2] = {{a, a}, {-a, a}, {-a, -a}, {a, -a}};
+  for (int i = 0; i < 4; ++i) body += rotor_joint(i, xy[i][0], xy[i][1], 0.03);
+  for (const char* field : {"tau_up", "tau_down", "n_min", "k_n"}) {
+    std::string text = body;
+    for (int i = 0; i < 4; ++i) {
+      std::string r = flatrate_rotor(i, kAlternating[i]);
+      if (i == 2) {
+        if (std::string(field) == "k_n")
+          r = replaced(r, "k_n=\"8.54858e-6\"", "k_n=\"nan\"");
+        else
+          r = replaced(r, "/>", std::string(" ") + field + "=\"nan\"/>");
+      }
+      text += r;
+    }
+    RotorGeometryD g;
+    const Error err = parse_urdf_geometry(robot(text), &g);
+    EXPECT_EQ(err.status, Status::kParseError) << field << ": " << err.message.c_str();
+    EXPECT_TRUE(contains(err, "rotor_2_joint") && contains(err, field) && contains(err, "finite")) << err.message.c_str();
+  }
+  // The same in a RotorS block.
+  std::string rotors = quad(kAlternating, true);
+  rotors = replaced(rotors, "<timeConstantUp>0.0125</timeConstantUp>", "<timeConstantUp>nan</timeConstantUp>");
+  RotorGeometryD g;
+  const Error err = parse_urdf_geometry(rotors, &g);
+  EXPECT_EQ(err.status, Status::kParseError);
+  EXPECT_TRUE(contains(err, "rotor_0_joint") && contains(err, "timeConstantUp")) << err.message.c_str();
+}
+
+TEST(Urdf, ShippedModelsLoadUnderACommaDecimalLocale) {
+  // A host process (autopilot, GUI) may set LC_NUMERIC to a locale whose decimal point is
+  // a comma; strtod then reads "8.54858e-06" as 8 (finding 11).
+  std::vector<RotorGeometryD> reference;
+  const char* models[] = {"firefly", "quadrotor_x", "quadrotor_plus", "hexacopter_tilted"};
+  for (const char* m : models) {
+    RotorGeometryD g;
+    ASSERT_TRUE(load_urdf_geometry(kModels + "/" + m + ".urdf", &g).ok()) << m;
+    reference.push_back(g);
+  }
+  std::string why;
+  test::ScopedCommaLocale comma(&why);
+  if (!comma.active()) GTEST_SKIP() << why;
+  ASSERT_STREQ(std::localeconv()->decimal_point, ",");
+  for (std::size_t i = 0; i < reference.size(); ++i) {
+    RotorGeometryD g;
+    const Error err = load_urdf_geometry(kModels + "/" + models[i] + ".urdf", &g);
+    ASSERT_TRUE(err.ok()) << models[i] << ": " << err.message.c_str();
+    EXPECT_EQ(g.mass, reference[i].mass) << models[i];
+    EXPECT_EQ(g.inertia, reference[i].inertia) << models[i];
+    ASSERT_EQ(g.num_rotors, reference[i].num_rotors);
+    for (int j = 0; j < g.num_rotors; ++j) {
+      EXPECT_EQ(g.rotor(j).k_n, reference[i].rotor(j).k_n) << models[i] << " rotor " << j;
+      EXPECT_EQ(g.rotor(j).k_m, reference[i].rotor(j).k_m);
+      EXPECT_EQ(g.rotor(j).tau_up, reference[i].rotor(j).tau_up);
+      EXPECT_EQ(g.rotor(j).p_B, reference[i].rotor(j).p_B);
+    }
+  }
 }
 
 }  // namespace
