@@ -45,13 +45,39 @@ int null_argument(const char* function, const char* what) {
   return fail(Status::kInvalidArgument, "%s: %s is NULL", function, what);
 }
 
-int check_size(const char* function, const char* type, std::uint64_t given, std::uint64_t expected) {
-  if (given == expected) return 0;
+int check_size(const char* function, const char* type, std::uint64_t given, std::uint64_t first,
+               std::uint64_t current) {
+  if (given >= first && given <= current && given % 8 == 0) return 0;
+  if (first == current)
+    return fail(Status::kInvalidArgument,
+                "%s: %s.struct_size is %llu, this library expects %llu (set it to sizeof, or use the _init "
+                "function; header and library versions differ?)",
+                function, type, static_cast<unsigned long long>(given), static_cast<unsigned long long>(current));
   return fail(Status::kInvalidArgument,
-              "%s: %s.struct_size is %llu, this library expects %llu (set it to sizeof, or use the _init "
-              "function; header and library versions differ?)",
-              function, type, static_cast<unsigned long long>(given), static_cast<unsigned long long>(expected));
+              "%s: %s.struct_size is %llu, this library accepts %llu..%llu in steps of 8 (set it to sizeof, or "
+              "use the _init function; a header newer than the library?)",
+              function, type, static_cast<unsigned long long>(given), static_cast<unsigned long long>(first),
+              static_cast<unsigned long long>(current));
 }
+
+int invalid_handle(const char* function, const char* what, const char* type) {
+  return fail(Status::kInvalidArgument,
+              "%s: %s is not a live %s handle (destroyed already, or not made by this library)", function, what,
+              type);
+}
+
+// ABI 0.1: every struct's first size is its size. When a field is appended to a struct,
+// its line here changes to the new size and its FLATRATE_C_STRUCT entry keeps the old one.
+static_assert(sizeof(flatrate_plan_options) == StructInfo<flatrate_plan_options>::first_size, "ABI 0.1");
+static_assert(sizeof(flatrate_trajectory_info) == StructInfo<flatrate_trajectory_info>::first_size, "ABI 0.1");
+static_assert(sizeof(flatrate_sample) == StructInfo<flatrate_sample>::first_size, "ABI 0.1");
+static_assert(sizeof(flatrate_vehicle_info) == StructInfo<flatrate_vehicle_info>::first_size, "ABI 0.1");
+static_assert(sizeof(flatrate_rotor) == StructInfo<flatrate_rotor>::first_size, "ABI 0.1");
+static_assert(sizeof(flatrate_allocation) == StructInfo<flatrate_allocation>::first_size, "ABI 0.1");
+static_assert(sizeof(flatrate_controller_options) == StructInfo<flatrate_controller_options>::first_size, "ABI 0.1");
+static_assert(sizeof(flatrate_reference) == StructInfo<flatrate_reference>::first_size, "ABI 0.1");
+static_assert(sizeof(flatrate_state) == StructInfo<flatrate_state>::first_size, "ABI 0.1");
+static_assert(sizeof(flatrate_command) == StructInfo<flatrate_command>::first_size, "ABI 0.1");
 
 }  // namespace c_api
 }  // namespace flatrate

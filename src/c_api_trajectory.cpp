@@ -13,7 +13,7 @@ namespace tj = flatrate::trajectory;
 using flatrate::Status;
 namespace capi = flatrate::c_api;
 
-struct flatrate_trajectory {
+struct flatrate_trajectory : flatrate::c_api::Handle<flatrate_trajectory> {
   virtual ~flatrate_trajectory() = default;
   virtual tj::Sample<double> sample(double t) const = 0;
   virtual int num_segments() const = 0;
@@ -76,7 +76,18 @@ int plan_n(const tj::Problem<double>& pb, const flatrate_plan_options& o, flatra
   h->order = N;
   h->cost_derivative = pb.cost_order();
   for (int k = 1; k <= 4; ++k) h->max_norm[k - 1] = h->tr.max_norm_all(k).value;
-  *out = h.release();
+  // A plan whose numbers overflowed (limits like 1e300 give segment times near 1e-300)
+  // is not a plan: refuse it rather than hand out infinities.
+  bool finite = std::isfinite(h->cost) && std::isfinite(h->tr.total_time());
+  for (int k = 0; k < 4; ++k) finite = finite && std::isfinite(h->max_norm[k]);
+  for (int m = 0; m < h->tr.num_segments() && finite; ++m)
+    for (int d = 0; d < h->tr.dims(); ++d) finite = finite && h->tr.coefficients_seconds(m, d).allFinite();
+  if (!finite)
+    return capi::fail(Status::kNumericalError,
+                      "flatrate_trajectory_plan: the plan's numbers are not finite (total time %g s, max speed %g; "
+                      "limits too large or too small for double precision?)",
+                      h->tr.total_time(), h->max_norm[0]);
+  *out = capi::publish<flatrate_trajectory>(std::move(h));
   return capi::report(Status::kOk, "");
 }
 
@@ -97,10 +108,11 @@ int check_batch(const char* fn, int64_t count, double* out, int64_t capacity) {
   if (count < 0) return capi::fail(Status::kInvalidArgument, "%s: count must be >= 0, got %lld", fn,
                                    static_cast<long long>(count));
   if (count > 0 && out == nullptr) return capi::null_argument(fn, "out");
+  // count * columns may not fit in int64_t: compare by division and print both factors.
   if (count > capacity / FLATRATE_SAMPLE_COLUMNS)
-    return capi::fail(Status::kInvalidArgument, "%s: out holds %lld doubles, %lld samples need %lld", fn,
+    return capi::fail(Status::kInvalidArgument, "%s: out holds %lld doubles, %lld samples need %lld x %d", fn,
                       static_cast<long long>(capacity), static_cast<long long>(count),
-                      static_cast<long long>(count) * FLATRATE_SAMPLE_COLUMNS);
+                      static_cast<long long>(count), FLATRATE_SAMPLE_COLUMNS);
   return 0;
 }
 
@@ -130,8 +142,8 @@ FLATRATE_API int flatrate_trajectory_plan(const double* waypoints, int64_t num_w
     flatrate_plan_options o;
     flatrate_plan_options_init(&o);
     if (options) {
-      FLATRATE_C_REQUIRE_SIZE(fn, flatrate_plan_options, options);
-      o = *options;
+      FLATRATE_C_REQUIRE_STRUCT(fn, options);
+      o = capi::read_struct(*options, o);
     }
     if (dims != 3 && dims != 4)
       return capi::fail(Status::kInvalidArgument, "%s: dims must be 3 (x, y, z) or 4 (x, y, z, yaw), got %d", fn,
@@ -180,18 +192,15 @@ FLATRATE_API int flatrate_trajectory_plan(const double* waypoints, int64_t num_w
 }
 
 FLATRATE_API int flatrate_trajectory_destroy(flatrate_trajectory* trajectory) {
-  return capi::guarded([&] {
-    delete trajectory;
-    return capi::report(Status::kOk, "");
-  });
+  return capi::guarded(
+      [&] { return capi::destroy_handle("flatrate_trajectory_destroy", "flatrate_trajectory", trajectory); });
 }
 
 FLATRATE_API int flatrate_trajectory_get_info(const flatrate_trajectory* trajectory, flatrate_trajectory_info* info) {
   return capi::guarded([&] {
     const char* fn = "flatrate_trajectory_get_info";
-    FLATRATE_C_REQUIRE_PTR(fn, trajectory);
-    FLATRATE_C_REQUIRE_PTR(fn, info);
-    FLATRATE_C_REQUIRE_SIZE(fn, flatrate_trajectory_info, info);
+    FLATRATE_C_REQUIRE_HANDLE(fn, trajectory);
+    FLATRATE_C_REQUIRE_STRUCT(fn, info);
     flatrate_trajectory_info r{};
     r.struct_size = sizeof(r);
     r.total_time = trajectory->total_time();
@@ -203,7 +212,7 @@ FLATRATE_API int flatrate_trajectory_get_info(const flatrate_trajectory* traject
     r.kkt_residual = trajectory->kkt_residual;
     r.iterations = trajectory->iterations;
     for (int k = 0; k < 4; ++k) r.max_norm[k] = trajectory->max_norm[k];
-    *info = r;
+    capi::write_struct(info, r);
     return capi::report(Status::kOk, "");
   });
 }
@@ -212,7 +221,7 @@ FLATRATE_API int flatrate_trajectory_segment_times(const flatrate_trajectory* tr
                                                    int64_t capacity) {
   return capi::guarded([&] {
     const char* fn = "flatrate_trajectory_segment_times";
-    FLATRATE_C_REQUIRE_PTR(fn, trajectory);
+    FLATRATE_C_REQUIRE_HANDLE(fn, trajectory);
     FLATRATE_C_REQUIRE_PTR(fn, out);
     const int M = trajectory->num_segments();
     if (capacity < M)
@@ -227,7 +236,7 @@ FLATRATE_API int flatrate_trajectory_coefficients(const flatrate_trajectory* tra
                                                   int32_t dim, double* out, int64_t capacity) {
   return capi::guarded([&] {
     const char* fn = "flatrate_trajectory_coefficients";
-    FLATRATE_C_REQUIRE_PTR(fn, trajectory);
+    FLATRATE_C_REQUIRE_HANDLE(fn, trajectory);
     FLATRATE_C_REQUIRE_PTR(fn, out);
     if (segment < 0 || segment >= trajectory->num_segments())
       return capi::fail(Status::kInvalidArgument, "%s: segment %d out of range 0..%d", fn,
@@ -246,9 +255,8 @@ FLATRATE_API int flatrate_trajectory_coefficients(const flatrate_trajectory* tra
 FLATRATE_API int flatrate_trajectory_sample(const flatrate_trajectory* trajectory, double t, flatrate_sample* out) {
   return capi::guarded([&] {
     const char* fn = "flatrate_trajectory_sample";
-    FLATRATE_C_REQUIRE_PTR(fn, trajectory);
-    FLATRATE_C_REQUIRE_PTR(fn, out);
-    FLATRATE_C_REQUIRE_SIZE(fn, flatrate_sample, out);
+    FLATRATE_C_REQUIRE_HANDLE(fn, trajectory);
+    FLATRATE_C_REQUIRE_STRUCT(fn, out);
     if (!std::isfinite(t)) return capi::fail(Status::kInvalidArgument, "%s: t is not finite", fn);
     const tj::Sample<double> s = trajectory->sample(t);
     double row[FLATRATE_SAMPLE_COLUMNS];
@@ -265,7 +273,7 @@ FLATRATE_API int flatrate_trajectory_sample(const flatrate_trajectory* trajector
     }
     r.yaw = row[16];
     r.yaw_rate = row[17];
-    *out = r;
+    capi::write_struct(out, r);
     return capi::report(Status::kOk, "");
   });
 }
@@ -274,7 +282,7 @@ FLATRATE_API int flatrate_trajectory_sample_uniform(const flatrate_trajectory* t
                                                     int64_t count, double* out, int64_t capacity) {
   return capi::guarded([&] {
     const char* fn = "flatrate_trajectory_sample_uniform";
-    FLATRATE_C_REQUIRE_PTR(fn, trajectory);
+    FLATRATE_C_REQUIRE_HANDLE(fn, trajectory);
     if (const int rc = check_batch(fn, count, out, capacity)) return rc;
     if (!std::isfinite(t0) || !std::isfinite(dt))
       return capi::fail(Status::kInvalidArgument, "%s: t0 and dt must be finite", fn);
@@ -288,7 +296,7 @@ FLATRATE_API int flatrate_trajectory_sample_times(const flatrate_trajectory* tra
                                                   int64_t count, double* out, int64_t capacity) {
   return capi::guarded([&] {
     const char* fn = "flatrate_trajectory_sample_times";
-    FLATRATE_C_REQUIRE_PTR(fn, trajectory);
+    FLATRATE_C_REQUIRE_HANDLE(fn, trajectory);
     if (const int rc = check_batch(fn, count, out, capacity)) return rc;
     if (count > 0 && times == nullptr) return capi::null_argument(fn, "times");
     for (int64_t i = 0; i < count; ++i)

@@ -32,12 +32,12 @@ static_assert(FLATRATE_FLAG_NON_FINITE_REFERENCE == flatrate::kFlagNonFiniteRefe
                   FLATRATE_FLAG_YAW_INTEGRATOR_LIMITED == flatrate::kFlagYawIntegratorLimited,
               "control flags");
 
-struct flatrate_vehicle {
+struct flatrate_vehicle : flatrate::c_api::Handle<flatrate_vehicle> {
   flatrate::RotorGeometryD geometry;
   flatrate::AllocatorD allocator;  // failure mask cached: recomputed only when it changes
 };
 
-struct flatrate_controller {
+struct flatrate_controller : flatrate::c_api::Handle<flatrate_controller> {
   flatrate::RotorGeometryD geometry;
   flatrate::PositionControllerD position;
   flatrate::RateControllerD rate;
@@ -54,13 +54,13 @@ int make_vehicle(const char* fn, const flatrate::RotorGeometryD& g, flatrate_veh
   v->geometry = g;
   const flatrate::Error e = v->allocator.set_geometry(g);
   if (!flatrate::usable(e.status)) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
-  *out = v.release();
+  *out = capi::publish(std::move(v));
   return capi::report(Status::kOk, "");
 }
 
 int check_matrix_out(const char* fn, const flatrate_vehicle* vehicle, double* out, int64_t capacity,
                      int64_t per_rotor) {
-  FLATRATE_C_REQUIRE_PTR(fn, vehicle);
+  FLATRATE_C_REQUIRE_HANDLE(fn, vehicle);
   FLATRATE_C_REQUIRE_PTR(fn, out);
   const int64_t need = per_rotor * vehicle->geometry.num_rotors;
   if (capacity < need)
@@ -148,18 +148,14 @@ FLATRATE_API int flatrate_vehicle_parse_urdf(const char* xml, flatrate_vehicle**
 }
 
 FLATRATE_API int flatrate_vehicle_destroy(flatrate_vehicle* vehicle) {
-  return capi::guarded([&] {
-    delete vehicle;
-    return capi::report(Status::kOk, "");
-  });
+  return capi::guarded([&] { return capi::destroy_handle("flatrate_vehicle_destroy", "flatrate_vehicle", vehicle); });
 }
 
 FLATRATE_API int flatrate_vehicle_get_info(const flatrate_vehicle* vehicle, flatrate_vehicle_info* info) {
   return capi::guarded([&] {
     const char* fn = "flatrate_vehicle_get_info";
-    FLATRATE_C_REQUIRE_PTR(fn, vehicle);
-    FLATRATE_C_REQUIRE_PTR(fn, info);
-    FLATRATE_C_REQUIRE_SIZE(fn, flatrate_vehicle_info, info);
+    FLATRATE_C_REQUIRE_HANDLE(fn, vehicle);
+    FLATRATE_C_REQUIRE_STRUCT(fn, info);
     const flatrate::RotorGeometryD& g = vehicle->geometry;
     flatrate_vehicle_info r{};
     r.struct_size = sizeof(r);
@@ -170,7 +166,7 @@ FLATRATE_API int flatrate_vehicle_get_info(const flatrate_vehicle* vehicle, flat
     r.arm_length = flatrate::mean_arm_length(g);
     const Vector4 k = flatrate::lumped_parameters(g);  // eq (18)
     for (int i = 0; i < 4; ++i) r.lumped_k[i] = k(i);
-    *info = r;
+    capi::write_struct(info, r);
     return capi::report(Status::kOk, "");
   });
 }
@@ -178,9 +174,8 @@ FLATRATE_API int flatrate_vehicle_get_info(const flatrate_vehicle* vehicle, flat
 FLATRATE_API int flatrate_vehicle_get_rotor(const flatrate_vehicle* vehicle, int32_t index, flatrate_rotor* out) {
   return capi::guarded([&] {
     const char* fn = "flatrate_vehicle_get_rotor";
-    FLATRATE_C_REQUIRE_PTR(fn, vehicle);
-    FLATRATE_C_REQUIRE_PTR(fn, out);
-    FLATRATE_C_REQUIRE_SIZE(fn, flatrate_rotor, out);
+    FLATRATE_C_REQUIRE_HANDLE(fn, vehicle);
+    FLATRATE_C_REQUIRE_STRUCT(fn, out);
     if (index < 0 || index >= vehicle->geometry.num_rotors)
       return capi::fail(Status::kInvalidArgument, "%s: rotor index %d out of range 0..%d", fn,
                         static_cast<int>(index), vehicle->geometry.num_rotors - 1);
@@ -198,7 +193,7 @@ FLATRATE_API int flatrate_vehicle_get_rotor(const flatrate_vehicle* vehicle, int
     r.n_max = rr.n_max;
     r.tau_up = rr.tau_up;
     r.tau_down = rr.tau_down;
-    *out = r;
+    capi::write_struct(out, r);
     return capi::report(Status::kOk, "");
   });
 }
@@ -241,10 +236,10 @@ FLATRATE_API int flatrate_vehicle_allocate(flatrate_vehicle* vehicle, const doub
                                            double* n_out, int64_t n_capacity, flatrate_allocation* result) {
   return capi::guarded([&] {
     const char* fn = "flatrate_vehicle_allocate";
-    FLATRATE_C_REQUIRE_PTR(fn, vehicle);
+    FLATRATE_C_REQUIRE_HANDLE(fn, vehicle);
     FLATRATE_C_REQUIRE_PTR(fn, u_i);
     FLATRATE_C_REQUIRE_PTR(fn, n_out);
-    if (result) FLATRATE_C_REQUIRE_SIZE(fn, flatrate_allocation, result);
+    if (result) FLATRATE_C_REQUIRE_STRUCT(fn, result);
     const int n = vehicle->geometry.num_rotors;
     if (n_capacity < n)
       return capi::fail(Status::kInvalidArgument, "%s: n_out holds %lld doubles, the vehicle has %d rotors", fn,
@@ -266,7 +261,7 @@ FLATRATE_API int flatrate_vehicle_allocate(flatrate_vehicle* vehicle, const doub
       a.saturated = r.saturated;
       a.dropped = r.dropped;
       a.status = static_cast<int32_t>(r.status);
-      *result = a;
+      capi::write_struct(result, a);
     }
     if (r.status == Status::kLimited)
       return capi::fail(Status::kLimited, "%s: limited (saturated axes 0x%x, dropped axes 0x%x)", fn, r.saturated,
@@ -277,7 +272,7 @@ FLATRATE_API int flatrate_vehicle_allocate(flatrate_vehicle* vehicle, const doub
 
 FLATRATE_API int flatrate_vehicle_set_lumped_parameters(flatrate_vehicle* vehicle, const double k[4]) {
   return capi::guarded([&] {
-    FLATRATE_C_REQUIRE_PTR("flatrate_vehicle_set_lumped_parameters", vehicle);
+    FLATRATE_C_REQUIRE_HANDLE("flatrate_vehicle_set_lumped_parameters", vehicle);
     return set_lumped("flatrate_vehicle_set_lumped_parameters", vehicle->allocator, k);
   });
 }
@@ -311,13 +306,13 @@ FLATRATE_API int flatrate_controller_create(const flatrate_vehicle* vehicle, con
                                             flatrate_controller** out) {
   return capi::guarded([&] {
     const char* fn = "flatrate_controller_create";
-    FLATRATE_C_REQUIRE_PTR(fn, vehicle);
+    FLATRATE_C_REQUIRE_HANDLE(fn, vehicle);
     FLATRATE_C_REQUIRE_PTR(fn, out);
     flatrate_controller_options o;
     flatrate_controller_options_init(&o);
     if (options) {
-      FLATRATE_C_REQUIRE_SIZE(fn, flatrate_controller_options, options);
-      o = *options;
+      FLATRATE_C_REQUIRE_STRUCT(fn, options);
+      o = capi::read_struct(*options, o);
     }
     const auto acc = flatrate::place_acceleration_channel<double>(o.acceleration_bandwidth, o.acceleration_damping);
     if (acc.status != Status::kOk)
@@ -346,21 +341,19 @@ FLATRATE_API int flatrate_controller_create(const flatrate_vehicle* vehicle, con
     if (!e.ok()) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
     e = c->allocator.set_geometry(c->geometry);
     if (!flatrate::usable(e.status)) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
-    *out = c.release();
+    *out = capi::publish(std::move(c));
     return capi::report(Status::kOk, "");
   });
 }
 
 FLATRATE_API int flatrate_controller_destroy(flatrate_controller* controller) {
-  return capi::guarded([&] {
-    delete controller;
-    return capi::report(Status::kOk, "");
-  });
+  return capi::guarded(
+      [&] { return capi::destroy_handle("flatrate_controller_destroy", "flatrate_controller", controller); });
 }
 
 FLATRATE_API int flatrate_controller_reset(flatrate_controller* controller) {
   return capi::guarded([&] {
-    FLATRATE_C_REQUIRE_PTR("flatrate_controller_reset", controller);
+    FLATRATE_C_REQUIRE_HANDLE("flatrate_controller_reset", controller);
     controller->position.reset();
     return capi::report(Status::kOk, "");
   });
@@ -369,7 +362,7 @@ FLATRATE_API int flatrate_controller_reset(flatrate_controller* controller) {
 FLATRATE_API int flatrate_controller_set_failure_mask(flatrate_controller* controller, uint32_t failure_mask) {
   return capi::guarded([&] {
     const char* fn = "flatrate_controller_set_failure_mask";
-    FLATRATE_C_REQUIRE_PTR(fn, controller);
+    FLATRATE_C_REQUIRE_HANDLE(fn, controller);
     const int n = controller->geometry.num_rotors;
     if (n < 32 && (failure_mask >> n) != 0u)
       return capi::fail(Status::kInvalidArgument, "%s: failure_mask 0x%x names rotors beyond the %d of the vehicle",
@@ -382,7 +375,7 @@ FLATRATE_API int flatrate_controller_set_failure_mask(flatrate_controller* contr
 
 FLATRATE_API int flatrate_controller_set_lumped_parameters(flatrate_controller* controller, const double k[4]) {
   return capi::guarded([&] {
-    FLATRATE_C_REQUIRE_PTR("flatrate_controller_set_lumped_parameters", controller);
+    FLATRATE_C_REQUIRE_HANDLE("flatrate_controller_set_lumped_parameters", controller);
     return set_lumped("flatrate_controller_set_lumped_parameters", controller->allocator, k);
   });
 }
@@ -390,10 +383,10 @@ FLATRATE_API int flatrate_controller_set_lumped_parameters(flatrate_controller* 
 FLATRATE_API int flatrate_reference_from_sample(const flatrate_sample* sample, flatrate_reference* out) {
   return capi::guarded([&] {
     const char* fn = "flatrate_reference_from_sample";
-    FLATRATE_C_REQUIRE_PTR(fn, sample);
-    FLATRATE_C_REQUIRE_PTR(fn, out);
-    FLATRATE_C_REQUIRE_SIZE(fn, flatrate_sample, sample);
-    FLATRATE_C_REQUIRE_SIZE(fn, flatrate_reference, out);
+    FLATRATE_C_REQUIRE_STRUCT(fn, sample);
+    FLATRATE_C_REQUIRE_STRUCT(fn, out);
+    const flatrate_sample in = capi::read_struct(*sample, flatrate_sample{});
+    sample = &in;
     flatrate_reference r{};
     r.struct_size = sizeof(r);
     for (int i = 0; i < 3; ++i) {
@@ -406,7 +399,7 @@ FLATRATE_API int flatrate_reference_from_sample(const flatrate_sample* sample, f
     r.yaw = sample->yaw;
     r.yaw_rate = sample->yaw_rate;
     r.yaw_acceleration = 0;
-    *out = r;
+    capi::write_struct(out, r);
     return capi::report(Status::kOk, "");
   });
 }
@@ -415,9 +408,8 @@ FLATRATE_API int flatrate_controller_step(flatrate_controller* controller, const
                                           const flatrate_state* state, double dt, flatrate_command* out) {
   return capi::guarded([&] {
     const char* fn = "flatrate_controller_step";
-    FLATRATE_C_REQUIRE_PTR(fn, controller);
-    FLATRATE_C_REQUIRE_PTR(fn, out);
-    FLATRATE_C_REQUIRE_SIZE(fn, flatrate_command, out);
+    FLATRATE_C_REQUIRE_HANDLE(fn, controller);
+    FLATRATE_C_REQUIRE_STRUCT(fn, out);
     // A NULL reference or state is bad input like a NaN: a safe command is still written.
     flatrate::FlatReference<double> ref;
     flatrate::VehicleState<double> st;
@@ -425,13 +417,25 @@ FLATRATE_API int flatrate_controller_step(flatrate_controller* controller, const
     const char* missing = nullptr;
     if (reference == nullptr) {
       missing = "reference";
-    } else if (reference->struct_size != sizeof(flatrate_reference)) {
-      return capi::check_size(fn, "flatrate_reference", reference->struct_size, sizeof(flatrate_reference));
+    } else if (const int rc = capi::check_struct(fn, reference)) {
+      return rc;
     }
     if (state == nullptr) {
       if (!missing) missing = "state";
-    } else if (state->struct_size != sizeof(flatrate_state)) {
-      return capi::check_size(fn, "flatrate_state", state->struct_size, sizeof(flatrate_state));
+    } else if (const int rc = capi::check_struct(fn, state)) {
+      return rc;
+    }
+    // Callers of an earlier ABI pass shorter structs: the fields they lack take defaults.
+    flatrate_reference ref_in{};
+    flatrate_state state_in{};
+    state_in.q_WB[0] = 1;
+    if (reference) {
+      ref_in = capi::read_struct(*reference, ref_in);
+      reference = &ref_in;
+    }
+    if (state) {
+      state_in = capi::read_struct(*state, state_in);
+      state = &state_in;
     }
     if (reference) {
       ref.p = Eigen::Map<const Eigen::Vector3d>(reference->p);
@@ -483,7 +487,7 @@ FLATRATE_API int flatrate_controller_step(flatrate_controller* controller, const
       for (Status x : stages)
         if (x == Status::kLimited) s = Status::kLimited;
     c.status = static_cast<int32_t>(s);
-    *out = c;
+    capi::write_struct(out, c);
     if (missing) return capi::fail(Status::kInvalidArgument, "%s: %s is NULL (safe command written)", fn, missing);
     if (s == Status::kOk) return capi::report(Status::kOk, "");
     return capi::fail(s, "%s: %s (flags 0x%x, saturated axes 0x%x, dropped axes 0x%x)", fn,

@@ -7,3 +7,19 @@ target_compile_definitions(c_api_test PRIVATE FLATRATE_EXPECTED_VERSION="${PROJE
   FLATRATE_MODELS_DIR="${PROJECT_SOURCE_DIR}/examples/models")
 add_test(NAME c_api_from_c COMMAND c_api_test)
 set_tests_properties(c_api_from_c PROPERTIES LABELS unit)
+
+# Stale, forged and mistyped handles, struct sizes, oversized requests (issue 13).
+add_executable(c_api_bad_input_test c_api_bad_input_test.c)
+target_link_libraries(c_api_bad_input_test PRIVATE flatrate::c m)
+target_compile_options(c_api_bad_input_test PRIVATE -Wall -Wextra -Wpedantic -Werror)
+set_target_properties(c_api_bad_input_test PROPERTIES C_STANDARD 11 C_STANDARD_REQUIRED ON)
+add_test(NAME c_api_bad_input COMMAND c_api_bad_input_test)
+set_tests_properties(c_api_bad_input PROPERTIES LABELS unit)
+
+# The struct-size and handle mechanisms of src/c_api_internal.hpp on this test's own types
+# (src/c_api.cpp compiled in: the shared library hides these C++ symbols).
+flatrate_add_gtest(c_api_internal_test SOURCES c_api_internal_test.cpp ${PROJECT_SOURCE_DIR}/src/c_api.cpp)
+target_include_directories(c_api_internal_test PRIVATE ${PROJECT_SOURCE_DIR}/src)
+target_compile_definitions(c_api_internal_test PRIVATE FLATRATE_VERSION_STRING="test")
+find_package(Threads REQUIRED)
+target_link_libraries(c_api_internal_test PRIVATE Threads::Threads)
