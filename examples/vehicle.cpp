@@ -5,7 +5,9 @@
 // allocation matrix A (eq 15, the eq 16 factors removed), the hover rotor speeds and the
 // rank of the [moments; thrust] map. With --fail, rotors (numbered from 1) are removed and
 // the hover allocation is repeated: hover speeds, dropped axes, achieved u_i.
-// Errors: exit code 2 and a one-line message on stderr.
+// Errors: exit code 2 and a one-line message on stderr. When the failure leaves hover
+// infeasible (no thrust left, e.g. --fail with every rotor), the JSON is still printed
+// (its failure.status says "infeasible") and the exit code is 1, with one line on stderr.
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -182,9 +184,13 @@ int main(int argc, char** argv) {
   std::printf("],\n  \"hover_speeds\": ");
   print_vector(nominal.n, n);
   std::printf(",\n  \"rank\": %d", flatrate::control_rank(g));
+  std::string infeasible;  // why hover is impossible after the failure ("" if it is not)
   if (fail_list != nullptr) {
     const flatrate::Error failed = allocator.set_failure_mask(mask);
     const auto res = allocator.allocate(hover);
+    if (!flatrate::usable(failed.status) || !flatrate::usable(res.status))
+      infeasible = std::string(flatrate::status_name(flatrate::usable(failed.status) ? res.status : failed.status)) +
+                   " (" + (failed.ok() ? "the allocation failed" : failed.message.c_str()) + ")";
     std::printf(",\n  \"failure\": {\n    \"failed\": [");
     bool first = true;
     for (int i = 0; i < n; ++i)
@@ -208,5 +214,10 @@ int main(int argc, char** argv) {
     std::printf("\n  }");
   }
   std::printf("\n}\n");
+  if (std::fflush(stdout) != 0 || std::ferror(stdout)) return fail("cannot write the JSON to standard output");
+  if (!infeasible.empty()) {
+    std::fprintf(stderr, "flatrate-vehicle: hover is %s with rotors %s failed\n", infeasible.c_str(), fail_list);
+    return 1;
+  }
   return 0;
 }

@@ -52,6 +52,9 @@ if(TARGET flatrate-vehicle)
     flatrate_vehicle_test(vehicle_${model}_json ARGS ${PROJECT_SOURCE_DIR}/examples/models/${model}.urdf RC 0
       JSON "rank:4:4|hover_speeds,0:1:100000|k,3:1e-9:1")
   endforeach()
+  # every rotor failed (issue 13, finding 13): the JSON says infeasible and the exit code is 1
+  flatrate_vehicle_test(vehicle_firefly_fail_all ARGS ${_firefly} --fail 1,2,3,4,5,6 RC 1 JSON
+    "failure,status:=infeasible|failure,failed:#6|failure,dropped_axes:#4|failure,hover_speeds,0:0:0")
   # errors: exit code 2, one line on stderr, nothing on stdout
   flatrate_vehicle_test(vehicle_missing_file ARGS ${CMAKE_CURRENT_BINARY_DIR}/no_such.urdf RC 2 ERR "^flatrate-vehicle: .*no_such")
   flatrate_vehicle_test(vehicle_no_file RC 2 ERR "^flatrate-vehicle: no URDF file")
