@@ -15,6 +15,7 @@ when the Python object is collected, or explicitly with close() / a `with` block
 from __future__ import annotations
 
 import ctypes
+import operator
 import os
 from ctypes import POINTER, byref, c_char_p, c_double, c_int, c_int32, c_int64, c_uint32, c_uint64, c_void_p
 from dataclasses import dataclass
@@ -215,6 +216,17 @@ def version() -> str:
 
 def status_name(status: int) -> str:
     return library().flatrate_status_name(int(status)).decode()
+
+
+def _mask(mask) -> int:
+    """A rotor failure mask as the uint32_t the library takes: refused, not cut to 32 bits."""
+    try:
+        m = operator.index(mask)
+    except TypeError:
+        raise TypeError(f"failure_mask must be an integer, got {type(mask).__name__}") from None
+    if not 0 <= m < 1 << 32:
+        raise ValueError(f"failure_mask must be in 0..2**32-1 (bit i: rotor i failed), got {m}")
+    return m
 
 
 def _vec(x, n, name):
@@ -445,7 +457,7 @@ class Vehicle(_Handle):
         u = _vec(u_i, 4, "u_i")
         n = np.empty(self.num_rotors)
         r = _new(_Allocation)
-        st = check(library().flatrate_vehicle_allocate(self.handle, _ptr(u), int(failure_mask), _ptr(n), n.size,
+        st = check(library().flatrate_vehicle_allocate(self.handle, _ptr(u), _mask(failure_mask), _ptr(n), n.size,
                                                        byref(r)))
         return Allocation(n, np.array(r.achieved[:]), r.saturated, r.dropped, st)
 
@@ -492,7 +504,7 @@ class Controller(_Handle):
         check(library().flatrate_controller_reset(self.handle))
 
     def set_failure_mask(self, mask: int) -> int:
-        return check(library().flatrate_controller_set_failure_mask(self.handle, int(mask)))
+        return check(library().flatrate_controller_set_failure_mask(self.handle, _mask(mask)))
 
     def set_lumped_parameters(self, k=None) -> int:
         """Allocate on k = [k_wx, k_wy, k_wz, k_T] (eq 18), e.g. estimated; None: the geometry's."""

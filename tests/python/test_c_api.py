@@ -249,6 +249,23 @@ def test_allocation_failures_and_bad_input():
     np.testing.assert_allclose(v.allocate([0, 0, 0, G]).n, v.hover_speeds, rtol=1e-12)
 
 
+@pytest.mark.parametrize("mask", [1 << 40, 2**32 + 1, 2**32, -1, 2**64 + 8])
+def test_failure_masks_beyond_32_bits_are_refused_not_cut(mask):
+    # Issue 13, finding 10: ctypes' c_uint32 keeps the low 32 bits, so 2**32 + 1 became
+    # "rotor 1 failed" and 1 << 40 "no failure", silently.
+    v = flatrate.Vehicle.firefly()
+    with pytest.raises(ValueError, match="failure_mask must be in 0..2\\*\\*32-1"):
+        v.allocate([0, 0, 0, G], failure_mask=mask)
+    ctl = flatrate.Controller(v)
+    with pytest.raises(ValueError, match="failure_mask"):
+        ctl.set_failure_mask(mask)
+    with pytest.raises(TypeError):
+        v.allocate([0, 0, 0, G], failure_mask=1.5)
+    # The largest valid uint32 still reaches the library (which names the extra rotors).
+    with pytest.raises(flatrate.FlatrateError, match="failure_mask"):
+        v.allocate([0, 0, 0, G], failure_mask=2**32 - 1)
+
+
 def test_lumped_parameters_scale_the_speeds():
     v = flatrate.Vehicle.firefly()
     hover = v.hover_speeds
