@@ -18,6 +18,8 @@
 #include <cmath>
 #include <limits>
 
+#include "flatrate/finite.hpp"  // IEEE 754 semantics required (refuses -ffinite-math-only)
+
 namespace flatrate {
 
 /// A set of at most Capacity real numbers held without heap memory (roots, extrema).

@@ -9,6 +9,8 @@
 #include <cstdio>
 #include <cstring>
 
+#include "flatrate/finite.hpp"  // IEEE 754 semantics required (refuses -ffinite-math-only)
+
 namespace flatrate {
 
 /// Outcome of a library call. Zero is success; negative values are errors (the C

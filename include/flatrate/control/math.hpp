@@ -11,6 +11,8 @@
 
 #include <cmath>
 
+#include "flatrate/finite.hpp"
+
 #ifndef FLATRATE_TRANSCENDENTAL_HOOK
 /// Called once per transcendental function evaluation; empty unless a test defines it.
 #define FLATRATE_TRANSCENDENTAL_HOOK() ((void)0)
@@ -56,10 +58,11 @@ inline Scalar clamp(Scalar x, Scalar lo, Scalar hi) {
   return x > lo ? (x < hi ? x : hi) : lo;
 }
 
-/// True when x is finite (not NaN, not +-inf), without a library call.
+/// True when x is finite (not NaN, not +-inf), without a library call (a bit test that
+/// survives -ffast-math; flatrate/finite.hpp).
 template <class Scalar>
 inline bool finite(Scalar x) {
-  return (x - x) == Scalar(0);
+  return ::flatrate::is_finite(x);
 }
 
 constexpr double kPi = 3.14159265358979323846;

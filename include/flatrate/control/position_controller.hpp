@@ -129,11 +129,11 @@ class PositionController {
     const Scalar g = limits_.gravity;
     cmd.thrust = g;
     // --- guard the inputs ---------------------------------------------------------------
-    // One branch for the common case: the sum of (x - x) over every input is 0 iff all are
+    // One branch for the common case: the sum of nan_probe over every input is 0 iff all are
     // finite; only when it is not are the culprits sorted out.
     const Scalar probe = detail::nan_probe(ref.p) + detail::nan_probe(ref.v) + detail::nan_probe(ref.a) +
                          detail::nan_probe(ref.j) + detail::nan_probe(ref.snap) +
-                         (ref.yaw_rate - ref.yaw_rate) + (ref.yaw_acceleration - ref.yaw_acceleration) +
+                         detail::nan_probe_scalar(ref.yaw_rate) + detail::nan_probe_scalar(ref.yaw_acceleration) +
                          detail::nan_probe(state.p_W) + detail::nan_probe(state.v_W) +
                          detail::nan_probe(state.a_W) + detail::nan_probe(state.w_B);
     bool ref_ok = ref.yaw < Scalar(1e6) && ref.yaw > Scalar(-1e6);
@@ -226,7 +226,7 @@ class PositionController {
     }
 
     // --- last line of defence: an overflow in a finite input ------------------------------
-    if (!(detail::nan_probe(cmd.w_B) + (cmd.thrust - cmd.thrust) + detail::nan_probe(cmd.w_dot_B_ff) == Scalar(0))) {
+    if (!(detail::nan_probe(cmd.w_B) + detail::nan_probe_scalar(cmd.thrust) + detail::nan_probe(cmd.w_dot_B_ff) == Scalar(0))) {
       cmd.w_B.setZero();
       cmd.w_dot_B_ff.setZero();
       cmd.thrust = g;

@@ -8,6 +8,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <cstdint>
+#include <limits>
 
 #include "flatrate/control/math.hpp"
 #include "flatrate/status.hpp"
@@ -92,14 +93,22 @@ namespace detail {
 template <class Derived>
 inline bool all_finite(const Eigen::MatrixBase<Derived>& m) {
   using Scalar = typename Derived::Scalar;
-  return ((m - m).array() == Scalar(0)).all();
+  return m.unaryExpr([](const Scalar& x) { return ::flatrate::is_finite(x); }).all();  // flatrate/finite.hpp
 }
 
-/// 0 when every entry is finite, NaN otherwise ((x - x) is 0 or NaN, and a sum of zeros
-/// cannot overflow): many inputs are checked with one branch at the end.
+/// 0 when every entry is finite, NaN otherwise (a sum of such probes is 0 or NaN): many
+/// inputs are checked with one branch at the end. A bit test per entry (flatrate/finite.hpp):
+/// the former (m - m).sum() was folded to 0 by -fassociative-math (part of -ffast-math).
 template <class Derived>
 inline typename Derived::Scalar nan_probe(const Eigen::MatrixBase<Derived>& m) {
-  return (m - m).sum();
+  using Scalar = typename Derived::Scalar;
+  return all_finite(m) ? Scalar(0) : std::numeric_limits<Scalar>::quiet_NaN();
+}
+
+/// nan_probe of one scalar.
+template <class Scalar>
+inline Scalar nan_probe_scalar(Scalar x) {
+  return ::flatrate::is_finite(x) ? Scalar(0) : std::numeric_limits<Scalar>::quiet_NaN();
 }
 
 /// Normalized rotation matrix from a possibly non-unit quaternion; identity and false
