@@ -7,7 +7,7 @@ JOBS ?= $(shell nproc)
 OUT_DIR ?= out
 PYTHON := $(CURDIR)/.venv/bin/python
 
-.PHONY: all deps configure build demo test ctest pytest bench sanitize clean
+.PHONY: all deps configure build demo test ctest pytest bench sanitize fuzz clean
 
 all: build
 
@@ -48,6 +48,28 @@ sanitize: deps
 	cmake --build build-sanitize -j $(JOBS)
 	LSAN_OPTIONS="$${LSAN_OPTIONS:+$$LSAN_OPTIONS:}suppressions=$(CURDIR)/tests/lsan.supp" \
 	  $(MAKE) --no-print-directory ctest BUILD_DIR=build-sanitize
+
+# libFuzzer (clang, ASan + UBSan) on each target for FUZZ_SECONDS, in its own build
+# (build-fuzz); not part of `make test`. New inputs go to build-fuzz/corpus/<target>,
+# seeds are read from tests/fuzz/corpus/<target>, and a crash is saved there as crash-*
+# so that ctest replays it from then on (commit it with the fix). tests/fuzz/CMakeLists.txt.
+FUZZ_SECONDS ?= 600
+FUZZ_TARGETS ?= waypoints urdf c_api
+FUZZ_FLAGS := -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined -Wno-unknown-warning-option
+fuzz: deps
+	cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=clang \
+	  -DCMAKE_CXX_COMPILER=clang++ -DFLATRATE_BUILD_PLANT=OFF -DFLATRATE_BUILD_FUZZ=ON \
+	  "-DCMAKE_C_FLAGS=$(FUZZ_FLAGS)" "-DCMAKE_CXX_FLAGS=$(FUZZ_FLAGS)" $(CMAKE_FLAGS)
+	cmake --build build-fuzz -j $(JOBS) --target $(addprefix fuzz_,$(FUZZ_TARGETS))
+	@for t in $(FUZZ_TARGETS); do \
+	  mkdir -p build-fuzz/corpus/$$t; \
+	  echo "fuzz: $$t for $(FUZZ_SECONDS) s (log build-fuzz/fuzz_$$t.log)"; \
+	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 build-fuzz/tests/fuzz/fuzz_$$t build-fuzz/corpus/$$t \
+	    tests/fuzz/corpus/$$t -max_total_time=$(FUZZ_SECONDS) -print_final_stats=1 \
+	    -artifact_prefix=$(CURDIR)/tests/fuzz/corpus/$$t/crash- > build-fuzz/fuzz_$$t.log 2>&1 \
+	    || { tail -n 40 build-fuzz/fuzz_$$t.log; echo "fuzz: $$t FAILED (input saved in tests/fuzz/corpus/$$t/)"; exit 1; }; \
+	  grep -E "^#[0-9]+ +DONE" build-fuzz/fuzz_$$t.log; grep -E "stat::(number_of_executed_units|average_exec_per_sec)" build-fuzz/fuzz_$$t.log; \
+	done
 
 clean:
 	rm -rf $(BUILD_DIR) build-sanitize $(OUT_DIR)

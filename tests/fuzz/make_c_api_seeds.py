@@ -1,0 +1,51 @@
+"""Write the seed corpus of fuzz_c_api (tests/fuzz/corpus/c_api/): one input per entry
+point with typical arguments, in the byte layout fuzz_c_api.cpp reads. Run from this
+directory: python3 make_c_api_seeds.py."""
+import struct
+from pathlib import Path
+
+out = Path(__file__).resolve().parent / "corpus" / "c_api"
+out.mkdir(parents=True, exist_ok=True)
+
+
+def num(x):  # Bytes::number(): a byte < 200, then int16 / 256
+    return bytes([0]) + struct.pack("<h", int(round(x * 256)))
+
+
+def raw_double(x):
+    return bytes([255]) + struct.pack("<d", x)
+
+
+def plan(dims, pts, cost=4, order=11, vmax=2.0, amax=2.5, times=None):
+    b = bytes([0, dims == 4, len(pts)])
+    for p in pts:
+        b += b"".join(num(c) for c in p)
+    b += bytes([0])  # struct_size right
+    b += bytes([cost, order - 5, 4, 3 if cost == 4 else 2])
+    b += num(vmax) + num(amax) + bytes([0, 0, 0, 0])
+    if times:
+        b += bytes([1, len(times)]) + b"".join(num(t) for t in times + [0] * (8 - len(times)))
+    else:
+        b += bytes([0])
+    b += bytes([1])  # options given
+    b += b"".join(num(t) for t in [0.1, 1.0, 2.0, 50.0])  # sample times
+    b += struct.pack("<q", 10) + num(0) + num(0.1) + bytes([1])
+    b += bytes([0]) + num(0.5) + bytes([0])
+    return b
+
+
+square = [(0, 0, 1), (1.5, 0, 1), (1.5, 1.5, 1), (0, 1.5, 1), (0, 0, 1)]
+seeds = {
+    "plan_square": plan(3, square),
+    "plan_yaw_fixed_times": plan(4, [(0, 0, 1, 0), (1, 0, 1, 1.5), (2, 1, 1, 3)], cost=3, order=9, times=[1.0, 1.5]),
+    "plan_nan_waypoint": plan(3, [(0, 0, 1), (1, 0, 1)]).replace(num(1.0), raw_double(float("nan")), 1),
+    "allocate_hover": bytes([1]) + num(0) + num(0) + num(0) + num(9.81 / 40) + bytes([0, 0, 0, 1]),
+    "allocate_rotor1_failed": bytes([1]) + num(0.01) + num(0) + num(0.02) + num(9.81 / 40) + bytes([0, 1, 0, 1]),
+    "step_hover": bytes([2, 0]) + num(0) * 17 + num(0) * 12 + num(1) + num(0) * 3 + bytes([0, 0]) + num(0.001) + bytes([0, 0]),
+    "step_nan_state": bytes([2, 0]) + num(0) * 17 + raw_double(float("nan")) + num(0) * 11 + num(1) + num(0) * 3
+    + bytes([0, 0]) + num(0.001) + bytes([0, 0]),
+    "step_null_reference": bytes([2, 4]) + num(0) * 17 + num(0) * 12 + num(1) + num(0) * 3 + bytes([0, 0]) + num(0.001),
+}
+for name, data in seeds.items():
+    (out / name).write_bytes(data)
+print(f"wrote {len(seeds)} seeds to {out}")
