@@ -68,7 +68,7 @@ fuzz: deps
 	    tests/fuzz/corpus/$$t -max_total_time=$(FUZZ_SECONDS) -print_final_stats=1 \
 	    -artifact_prefix=$(CURDIR)/tests/fuzz/corpus/$$t/crash- > build-fuzz/fuzz_$$t.log 2>&1 \
 	    || { tail -n 40 build-fuzz/fuzz_$$t.log; echo "fuzz: $$t FAILED (input saved in tests/fuzz/corpus/$$t/)"; exit 1; }; \
-	  grep -E "^#[0-9]+ +DONE" build-fuzz/fuzz_$$t.log; grep -E "stat::(number_of_executed_units|average_exec_per_sec)" build-fuzz/fuzz_$$t.log; \
+	  grep -E "^#[0-9]+[[:space:]]+DONE" build-fuzz/fuzz_$$t.log; grep -E "stat::(number_of_executed_units|average_exec_per_sec)" build-fuzz/fuzz_$$t.log; \
 	done
 
 clean:
