@@ -1,7 +1,7 @@
 // flatrate — the waypoint CSV reader shared by flatrate-plan and flatrate-fly (compiled
 // in flatrate::urdf, the library of the file loaders; this header needs only Eigen).
 //
-// Format (docs/trajectory.md): one waypoint per line, "x,y,z" or "x,y,z,yaw" [m, rad];
+// Format: one waypoint per line, "x,y,z" or "x,y,z,yaw" [m, rad];
 // fields separated by commas (or semicolons), blanks around fields ignored; a line with
 // no comma or semicolon may separate its fields by blanks ("x y z"). '#' starts a comment
 // that runs to the end of the line. Blank lines are skipped; CRLF line ends are accepted.
