@@ -5,25 +5,29 @@
  *    negative an error (the values of flatrate::Status);
  *  - after a call that returns non-zero, flatrate_last_error() returns a message saying
  *    what was wrong or limited (per thread, valid until the next call on that thread);
- *  - on an error (negative status) no output is written, with one documented exception
- *    (flatrate_controller_step always writes a safe command);
+ *  - on an error (negative status) no output is written, with two documented exceptions
+ *    (flatrate_controller_step and flatrate_autopilot_tick always write a safe command);
  *  - objects are opaque handles created by a flatrate_X_create/_plan/_load function and
- *    released by flatrate_X_destroy (NULL is accepted and ignored); arrays are passed as
- *    pointer + length, matrices row-major;
+ *    released by flatrate_X_destroy (NULL is accepted and ignored); a destroyed, forged or
+ *    mistyped handle is reported as FLATRATE_INVALID_ARGUMENT and never dereferenced
+ *    (except a destroyed handle whose address a new handle of the same type reuses);
+ *    arrays are passed as pointer + length, matrices row-major;
  *  - every struct starts with `uint64_t struct_size`, which the caller sets to
- *    sizeof(the struct) (the _init functions do it). The library rejects a size it does
- *    not know (FLATRATE_INVALID_ARGUMENT), so a caller built against another header
- *    version fails loudly instead of reading garbage. Later versions will only append
- *    fields and keep accepting the sizes of earlier ones;
+ *    sizeof(the struct) (the _init functions do it). The library accepts every size from
+ *    the struct's first published one to its current one (later versions only append
+ *    fields: an older caller's inputs get defaults for the missing fields, its outputs are
+ *    written only up to its size) and rejects any other (FLATRATE_INVALID_ARGUMENT), so a
+ *    caller built against another header version fails loudly instead of reading garbage;
  *  - nothing here throws, prints or aborts: every C++ exception is caught at the
  *    boundary and reported as FLATRATE_INTERNAL_ERROR.
  *
  * Ownership: a handle owns everything it holds; no function keeps a pointer passed to
- * it after returning (waypoints, options, paths are copied). A controller copies the
- * vehicle it is created for: the vehicle may be destroyed first.
+ * it after returning (waypoints, options, paths are copied). A controller or an autopilot
+ * copies the vehicle it is created for (and an autopilot the trajectory it follows): they
+ * may be destroyed first.
  *
- * Thread safety: the library has no global mutable state except the per-thread last
- * error. A trajectory is immutable after planning, so its query and sampling functions
+ * Thread safety: the library's only global mutable state is the per-thread last error
+ * and the registry of live handles (behind a lock). A trajectory is immutable after planning, so its query and sampling functions
  * may run concurrently on one handle. Vehicle and controller handles may be used from
  * any thread, but from one at a time (flatrate_vehicle_allocate and the controller
  * functions modify the handle); distinct handles are independent.

@@ -1,6 +1,6 @@
 // The Autopilot's on_* calls and tick() allocate no heap memory (issue 9): global operator
 // new/delete are replaced and malloc/calloc/realloc/free wrapped at link time, counting
-// (atomics: see tests/control/guarantees_test.cpp for why). Flown through every mode: tracking
+// (tests/control/heap_counting.hpp). Flown through every mode: tracking
 // a hold, rejected events, a pose outage (hold, descent), a detected rotor failure.
 #include <atomic>
 #include <cstddef>
@@ -13,55 +13,7 @@
 #include "body_sim.hpp"
 #include "flatrate/autopilot/autopilot.hpp"
 
-static std::atomic<bool> g_counting{false};
-static std::atomic<long> g_heap_calls{0};
-
-extern "C" {
-void* __real_malloc(std::size_t);
-void* __real_calloc(std::size_t, std::size_t);
-void* __real_realloc(void*, std::size_t);
-void __real_free(void*);
-void* __real_aligned_alloc(std::size_t, std::size_t);
-int __real_posix_memalign(void**, std::size_t, std::size_t);
-void* __wrap_malloc(std::size_t n) {
-  if (g_counting) ++g_heap_calls;
-  return __real_malloc(n);
-}
-void* __wrap_calloc(std::size_t n, std::size_t m) {
-  if (g_counting) ++g_heap_calls;
-  return __real_calloc(n, m);
-}
-void* __wrap_realloc(void* p, std::size_t n) {
-  if (g_counting) ++g_heap_calls;
-  return __real_realloc(p, n);
-}
-void __wrap_free(void* p) {
-  if (g_counting && p != nullptr) ++g_heap_calls;
-  __real_free(p);
-}
-void* __wrap_aligned_alloc(std::size_t a, std::size_t n) {
-  if (g_counting) ++g_heap_calls;
-  return __real_aligned_alloc(a, n);
-}
-int __wrap_posix_memalign(void** p, std::size_t a, std::size_t n) {
-  if (g_counting) ++g_heap_calls;
-  return __real_posix_memalign(p, a, n);
-}
-}
-
-void* operator new(std::size_t n) {
-  if (g_counting) ++g_heap_calls;
-  if (void* p = __real_malloc(n == 0 ? 1 : n)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) { return operator new(n); }
-void operator delete(void* p) noexcept {
-  if (g_counting && p != nullptr) ++g_heap_calls;
-  __real_free(p);
-}
-void operator delete[](void* p) noexcept { operator delete(p); }
-void operator delete(void* p, std::size_t) noexcept { operator delete(p); }
-void operator delete[](void* p, std::size_t) noexcept { operator delete(p); }
+#include "../control/heap_counting.hpp"
 
 namespace flatrate {
 namespace {

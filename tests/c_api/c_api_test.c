@@ -648,7 +648,7 @@ static void test_controller_options(void) {
   if (!v) return;
   flatrate_controller_options o;
   CHECK(flatrate_controller_options_init(&o) == FLATRATE_OK);
-  CHECK(o.struct_size == sizeof o && o.acceleration_bandwidth == 3 && o.jerk_bandwidth == 4);
+  CHECK(o.struct_size == sizeof o && o.acceleration_bandwidth == 4 && o.jerk_bandwidth == 4 && o.jerk_real_pole == 2);
   CHECK(o.rate_gain[0] == 20 && o.rate_gain[2] == 10 && o.yaw_gain == 2);
   o.acceleration_bandwidth = 5;
   o.jerk_bandwidth = 2;

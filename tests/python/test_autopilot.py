@@ -94,12 +94,10 @@ def test_sim_fly_equals_flatrate_fly_bit_for_bit():
     if not fly.exists():
         pytest.skip("flatrate-fly not built")
     for scenario, controller in (("hover", "inversion"), ("diagonal", "se3"), ("rotor-failure", "inversion")):
+        # the whole scenario as flatrate-fly flies it (hover: 60 s), the target
         args = [str(fly), "--urdf", str(FIREFLY), "--scenario", scenario, "--controller", controller, "--seed", "1"]
-        if scenario == "hover":
-            args += ["--duration", "10"]
         cli = subprocess.run(args, check=True, capture_output=True, text=True).stdout.strip()
-        py = sim.fly(scenario, urdf=FIREFLY, controller=controller, seed=1,
-                     duration=10.0 if scenario == "hover" else -1.0, raw=True)
+        py = sim.fly(scenario, urdf=FIREFLY, controller=controller, seed=1, raw=True)
         assert py == cli
         m = json.loads(py)
         assert m["scenario"] == scenario and not m["crashed"]

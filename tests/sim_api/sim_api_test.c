@@ -120,7 +120,11 @@ static void test_autopilot_bad_input(void) {
   CHECK(out.mode == FLATRATE_MODE_TRACKING && fabs(out.p_ref[0]) < 1e-12 && fabs(out.p_ref[2] - 1) < 1e-12);
   CHECK(flatrate_autopilot_destroy(ap) == FLATRATE_OK);
   CHECK(flatrate_autopilot_destroy(NULL) == FLATRATE_OK);
+  /* stale handles: reported, never used */
+  CHECK_ERROR(flatrate_autopilot_tick(ap, 0.006, &out), FLATRATE_INVALID_ARGUMENT, "not a live", flatrate_last_error);
+  CHECK_ERROR(flatrate_autopilot_destroy(ap), FLATRATE_INVALID_ARGUMENT, "not a live", flatrate_last_error);
   CHECK(flatrate_vehicle_destroy(v) == FLATRATE_OK);
+  CHECK_ERROR(flatrate_autopilot_create(v, NULL, &ap), FLATRATE_INVALID_ARGUMENT, "not a live", flatrate_last_error);
 }
 
 static void test_world_bad_input(void) {
@@ -172,6 +176,12 @@ static void test_world_bad_input(void) {
   CHECK(isfinite(r.p_W[2]));
   CHECK(flatrate_sim_world_destroy(w) == FLATRATE_OK);
   CHECK(flatrate_sim_world_destroy(NULL) == FLATRATE_OK);
+  /* a destroyed (stale) handle is reported, never used */
+  CHECK_ERROR(flatrate_sim_world_step(w, n, 6, &r), FLATRATE_INVALID_ARGUMENT, "not a live", flatrate_sim_last_error);
+  CHECK_ERROR(flatrate_sim_world_destroy(w), FLATRATE_INVALID_ARGUMENT, "not a live", flatrate_sim_last_error);
+  int forged = 0;
+  CHECK_ERROR(flatrate_sim_world_truth((const flatrate_sim_world*)&forged, &r), FLATRATE_INVALID_ARGUMENT,
+              "not a live", flatrate_sim_last_error);
 }
 
 /* The Autopilot on the Simbody plant, through C only: paper noise, hover at 2 m, rotor 1 stops

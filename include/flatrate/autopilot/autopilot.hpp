@@ -29,6 +29,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cstdint>
 
 #include "flatrate/allocation/allocator.hpp"
@@ -106,7 +107,8 @@ struct AutopilotOptions {
   Scalar brake_acceleration = Scalar(2);
   /// Rotor failure detection from on_rotor_speeds: rotor i is marked failed once its measured
   /// speed has stayed below failure_speed_fraction of its command for failure_detection_time
-  /// while the command was at least twice its idle speed. false: only set_failure_mask().
+  /// while the command was at least twice its idle speed and a tenth of n_max. false: only
+  /// set_failure_mask().
   bool detect_rotor_failures = true;
   Scalar failure_speed_fraction = Scalar(0.5);
   double failure_detection_time = 0.05;  ///< [s]
@@ -337,8 +339,10 @@ class Autopilot {
     for (int i = 0; i < num_; ++i) {
       if ((failure_mask_ >> i) & 1u) continue;
       const Scalar cmd = last_n_cmd_[i];
-      const bool low = cmd >= Scalar(2) * geometry_.rotor(i).n_min && cmd > Scalar(0) &&
-                       n[i] < options_.failure_speed_fraction * cmd;
+      // Only a command well above idle and above a tenth of n_max is judged: a quantized
+      // reading (eq 19, steps of ~5 rad/s) of a nearly stopped rotor says nothing.
+      const Scalar floor = std::max(Scalar(2) * geometry_.rotor(i).n_min, Scalar(0.1) * geometry_.rotor(i).n_max);
+      const bool low = cmd >= floor && cmd > Scalar(0) && n[i] < options_.failure_speed_fraction * cmd;
       if (!low) {
         below_since_[i] = -1.0;
         continue;
