@@ -87,7 +87,7 @@ struct AllocationResult {
   Speeds n;                                   ///< rotor speed commands [rad/s]
   VirtualInput<Scalar> achieved = VirtualInput<Scalar>::Zero();  ///< u_i the speeds produce (model)
   std::uint32_t saturated = 0;                ///< AxisBit: axes reduced by saturation
-  std::uint32_t dropped = 0;                  ///< AxisBit: axes without authority (failures)
+  std::uint32_t dropped = 0;                  ///< AxisBit: axes given up (failures: rank, condition, hover margin)
   /// Saturated path only: true when the least-squares tie-break converged (the speeds are
   /// the point closest to B^+ u_i); false when it did not (or is switched off): the LP
   /// vertex, which produces the same u_i. False on the fast path (B^+ u_i fits the box);
