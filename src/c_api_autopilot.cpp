@@ -33,12 +33,17 @@ static_assert(FLATRATE_OUTER_LOOP_INVERSION == static_cast<int>(flatrate::OuterL
                   FLATRATE_OUTER_LOOP_CASCADE == static_cast<int>(flatrate::OuterLoopType::kCascade),
               "outer loops");
 
-struct flatrate_autopilot {
+struct flatrate_autopilot : flatrate::c_api::Handle<flatrate_autopilot> {
   flatrate::AutopilotD ap;
   std::shared_ptr<const flatrate_trajectory> trajectory;  // the copy being followed
 };
 
-// The vehicle handle's geometry (c_api_vehicle.cpp).
+static_assert(sizeof(flatrate_autopilot_options) ==
+                  flatrate::c_api::StructInfo<flatrate_autopilot_options>::first_size, "ABI 0.1");
+static_assert(sizeof(flatrate_autopilot_output) ==
+                  flatrate::c_api::StructInfo<flatrate_autopilot_output>::first_size, "ABI 0.1");
+
+// The geometry of a live vehicle handle, nullptr for anything else (c_api_vehicle.cpp).
 namespace flatrate {
 namespace c_api {
 const RotorGeometryD* vehicle_geometry(const flatrate_vehicle* v);
@@ -122,11 +127,11 @@ FLATRATE_API int flatrate_autopilot_create(const flatrate_vehicle* vehicle, cons
     flatrate_autopilot_options o;
     flatrate_autopilot_options_init(&o);
     if (options != nullptr) {
-      FLATRATE_C_REQUIRE_SIZE(fn, flatrate_autopilot_options, options);
-      o = *options;
+      FLATRATE_C_REQUIRE_STRUCT(fn, options);
+      o = capi::read_struct(*options, o);
     }
     const flatrate::RotorGeometryD* g = capi::vehicle_geometry(vehicle);
-    if (g == nullptr) return capi::fail(Status::kInvalidArgument, "%s: not a valid vehicle handle", fn);
+    if (g == nullptr) return capi::invalid_handle(fn, "vehicle", "flatrate_vehicle");
     if (o.outer_loop < 0 || o.outer_loop > 2)
       return capi::fail(Status::kInvalidArgument, "%s: outer_loop %d is not one of FLATRATE_OUTER_LOOP_*", fn,
                         o.outer_loop);
@@ -149,23 +154,21 @@ FLATRATE_API int flatrate_autopilot_create(const flatrate_vehicle* vehicle, cons
     auto a = std::make_unique<flatrate_autopilot>();
     const flatrate::Error e = a->ap.configure(*g, ao);
     if (!e.ok()) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
-    *out = a.release();
+    *out = capi::publish(std::move(a));
     return capi::report(Status::kOk, "");
   });
 }
 
 FLATRATE_API int flatrate_autopilot_destroy(flatrate_autopilot* autopilot) {
-  return capi::guarded([&] {
-    delete autopilot;
-    return capi::report(Status::kOk, "");
-  });
+  return capi::guarded(
+      [&] { return capi::destroy_handle("flatrate_autopilot_destroy", "flatrate_autopilot", autopilot); });
 }
 
 FLATRATE_API int flatrate_autopilot_initialize(flatrate_autopilot* autopilot, double t, const double p_W[3],
                                                const double q_WB[4], const double v_W[3]) {
   return capi::guarded([&] {
     const char* fn = "flatrate_autopilot_initialize";
-    FLATRATE_C_REQUIRE_PTR(fn, autopilot);
+    FLATRATE_C_REQUIRE_HANDLE(fn, autopilot);
     FLATRATE_C_REQUIRE_PTR(fn, p_W);
     FLATRATE_C_REQUIRE_PTR(fn, q_WB);
     const V3 v = v_W != nullptr ? V3(v_W[0], v_W[1], v_W[2]) : V3::Zero();
@@ -180,7 +183,7 @@ FLATRATE_API int flatrate_autopilot_imu(flatrate_autopilot* autopilot, double t,
                                         const double f_B[3]) {
   return capi::guarded([&] {
     const char* fn = "flatrate_autopilot_imu";
-    FLATRATE_C_REQUIRE_PTR(fn, autopilot);
+    FLATRATE_C_REQUIRE_HANDLE(fn, autopilot);
     FLATRATE_C_REQUIRE_PTR(fn, w_B);
     FLATRATE_C_REQUIRE_PTR(fn, f_B);
     return status_of_event(fn, autopilot->ap.on_imu(t, V3(w_B[0], w_B[1], w_B[2]), V3(f_B[0], f_B[1], f_B[2])));
@@ -191,7 +194,7 @@ FLATRATE_API int flatrate_autopilot_pose(flatrate_autopilot* autopilot, double t
                                          const double q_WB[4]) {
   return capi::guarded([&] {
     const char* fn = "flatrate_autopilot_pose";
-    FLATRATE_C_REQUIRE_PTR(fn, autopilot);
+    FLATRATE_C_REQUIRE_HANDLE(fn, autopilot);
     FLATRATE_C_REQUIRE_PTR(fn, p_W);
     FLATRATE_C_REQUIRE_PTR(fn, q_WB);
     return status_of_event(fn, autopilot->ap.on_pose(t_sample, V3(p_W[0], p_W[1], p_W[2]),
@@ -202,7 +205,7 @@ FLATRATE_API int flatrate_autopilot_pose(flatrate_autopilot* autopilot, double t
 FLATRATE_API int flatrate_autopilot_position(flatrate_autopilot* autopilot, double t_sample, const double p_W[3]) {
   return capi::guarded([&] {
     const char* fn = "flatrate_autopilot_position";
-    FLATRATE_C_REQUIRE_PTR(fn, autopilot);
+    FLATRATE_C_REQUIRE_HANDLE(fn, autopilot);
     FLATRATE_C_REQUIRE_PTR(fn, p_W);
     return status_of_event(fn, autopilot->ap.on_position(t_sample, V3(p_W[0], p_W[1], p_W[2])));
   });
@@ -212,7 +215,7 @@ FLATRATE_API int flatrate_autopilot_rotor_speeds(flatrate_autopilot* autopilot, 
                                                  int64_t num_rotors) {
   return capi::guarded([&] {
     const char* fn = "flatrate_autopilot_rotor_speeds";
-    FLATRATE_C_REQUIRE_PTR(fn, autopilot);
+    FLATRATE_C_REQUIRE_HANDLE(fn, autopilot);
     FLATRATE_C_REQUIRE_PTR(fn, n);
     if (num_rotors != autopilot->ap.num_rotors()) {
       autopilot->ap.on_rotor_speeds(t, nullptr, -1);  // counted as rejected
@@ -227,9 +230,10 @@ FLATRATE_API int flatrate_autopilot_follow(flatrate_autopilot* autopilot, const 
                                            double t_start) {
   return capi::guarded([&] {
     const char* fn = "flatrate_autopilot_follow";
-    FLATRATE_C_REQUIRE_PTR(fn, autopilot);
+    FLATRATE_C_REQUIRE_HANDLE(fn, autopilot);
     FLATRATE_C_REQUIRE_PTR(fn, trajectory);
     std::shared_ptr<const flatrate_trajectory> copy = capi::share_trajectory(trajectory);
+    if (!copy) return capi::invalid_handle(fn, "trajectory", "flatrate_trajectory");
     const int dims = capi::trajectory_dims(*copy);
     if (dims < 3) return capi::fail(Status::kInvalidArgument, "%s: the trajectory has %d dimensions, need 3 or 4", fn, dims);
     const flatrate::Error e =
@@ -243,7 +247,7 @@ FLATRATE_API int flatrate_autopilot_follow(flatrate_autopilot* autopilot, const 
 FLATRATE_API int flatrate_autopilot_hold(flatrate_autopilot* autopilot, const double p_W[3], double yaw) {
   return capi::guarded([&] {
     const char* fn = "flatrate_autopilot_hold";
-    FLATRATE_C_REQUIRE_PTR(fn, autopilot);
+    FLATRATE_C_REQUIRE_HANDLE(fn, autopilot);
     FLATRATE_C_REQUIRE_PTR(fn, p_W);
     const flatrate::Error e = autopilot->ap.hold(V3(p_W[0], p_W[1], p_W[2]), yaw);
     if (!e.ok()) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
@@ -255,7 +259,7 @@ FLATRATE_API int flatrate_autopilot_hold(flatrate_autopilot* autopilot, const do
 FLATRATE_API int flatrate_autopilot_set_failure_mask(flatrate_autopilot* autopilot, uint32_t failure_mask) {
   return capi::guarded([&] {
     const char* fn = "flatrate_autopilot_set_failure_mask";
-    FLATRATE_C_REQUIRE_PTR(fn, autopilot);
+    FLATRATE_C_REQUIRE_HANDLE(fn, autopilot);
     const flatrate::Error e = autopilot->ap.set_failure_mask(failure_mask);
     if (!e.ok()) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
     return capi::report(Status::kOk, "");
@@ -265,9 +269,8 @@ FLATRATE_API int flatrate_autopilot_set_failure_mask(flatrate_autopilot* autopil
 FLATRATE_API int flatrate_autopilot_tick(flatrate_autopilot* autopilot, double t, flatrate_autopilot_output* out) {
   return capi::guarded([&] {
     const char* fn = "flatrate_autopilot_tick";
-    FLATRATE_C_REQUIRE_PTR(fn, autopilot);
-    FLATRATE_C_REQUIRE_PTR(fn, out);
-    FLATRATE_C_REQUIRE_SIZE(fn, flatrate_autopilot_output, out);
+    FLATRATE_C_REQUIRE_HANDLE(fn, autopilot);
+    FLATRATE_C_REQUIRE_STRUCT(fn, out);
     const flatrate::AutopilotOutput<double> o = autopilot->ap.tick(t);
     flatrate_autopilot_output r{};
     r.struct_size = sizeof(r);
@@ -305,10 +308,10 @@ FLATRATE_API int flatrate_autopilot_tick(flatrate_autopilot* autopilot, double t
     std::snprintf(r.reason, sizeof r.reason, "%s", o.reason);
     if (!finite_n(r.n, n)) {  // cannot happen (the Autopilot guarantees it): never hand one out
       for (int i = 0; i < n; ++i) r.n[i] = 0.0;
-      *out = r;
+      capi::write_struct(out, r);
       return capi::fail(Status::kInternalError, "%s: non-finite rotor command replaced by 0", fn);
     }
-    *out = r;
+    capi::write_struct(out, r);
     if (o.status == Status::kOk) return capi::report(Status::kOk, "");
     return capi::fail(o.status, "%s: %s (%s)", fn, flatrate::autopilot_mode_name(o.mode), o.reason);
   });

@@ -118,6 +118,8 @@ FLATRATE_C_STRUCT(flatrate_controller_options, 104);
 FLATRATE_C_STRUCT(flatrate_reference, 152);
 FLATRATE_C_STRUCT(flatrate_state, 136);
 FLATRATE_C_STRUCT(flatrate_command, 256);
+FLATRATE_C_STRUCT(flatrate_autopilot_options, 272);
+FLATRATE_C_STRUCT(flatrate_autopilot_output, 552);
 
 // --- handles --------------------------------------------------------------------------------
 
@@ -242,5 +244,6 @@ namespace c_api {
 inline const char* handle_type_name(const flatrate_trajectory*) { return "flatrate_trajectory"; }
 inline const char* handle_type_name(const flatrate_vehicle*) { return "flatrate_vehicle"; }
 inline const char* handle_type_name(const flatrate_controller*) { return "flatrate_controller"; }
+inline const char* handle_type_name(const flatrate_autopilot*) { return "flatrate_autopilot"; }
 }  // namespace c_api
 }  // namespace flatrate

@@ -317,6 +317,7 @@ namespace flatrate {
 namespace c_api {
 
 std::shared_ptr<const flatrate_trajectory> share_trajectory(const flatrate_trajectory* t) {
+  if (t == nullptr || !is_live(t)) return nullptr;  // stale or forged: never dereferenced
   return std::shared_ptr<const flatrate_trajectory>(t->clone());
 }
 trajectory::Sample<double> sample_trajectory(const flatrate_trajectory& t, double time) { return t.sample(time); }

@@ -504,6 +504,8 @@ FLATRATE_API int flatrate_controller_step(flatrate_controller* controller, const
 namespace flatrate {
 namespace c_api {
 /// The geometry of a vehicle handle, for the autopilot (c_api_autopilot.cpp).
-const RotorGeometryD* vehicle_geometry(const flatrate_vehicle* v) { return v == nullptr ? nullptr : &v->geometry; }
+const RotorGeometryD* vehicle_geometry(const flatrate_vehicle* v) {
+  return v != nullptr && is_live(v) ? &v->geometry : nullptr;
+}
 }  // namespace c_api
 }  // namespace flatrate

@@ -7,6 +7,7 @@
 #include <memory>
 #include <string>
 
+#include "../../src/c_api_internal.hpp"  // Handle<>, HandleRegistry (header-only parts)
 #include "flatrate/flatrate_sim.h"
 #include "flatrate/plant/flight.hpp"
 #include "flatrate/plant/world.hpp"
@@ -15,7 +16,7 @@
 using flatrate::Status;
 namespace fp = flatrate::plant;
 
-struct flatrate_sim_world {
+struct flatrate_sim_world : flatrate::c_api::Handle<flatrate_sim_world> {
   std::unique_ptr<fp::World> world;
 };
 
@@ -63,6 +64,17 @@ int bad_size(const char* fn, const char* type, std::uint64_t given, std::uint64_
   do {                         \
     if ((p) == nullptr) return null_argument(fn, #p); \
   } while (0)
+// A live world handle of this library, never dereferenced otherwise (stale, destroyed twice,
+// forged: INVALID_ARGUMENT), as libflatrate_c's handles (src/c_api_internal.hpp).
+#define SIM_REQUIRE_WORLD(fn, w)                                                                  \
+  do {                                                                                            \
+    if ((w) == nullptr) return null_argument(fn, #w);                                             \
+    if (!flatrate::c_api::HandleRegistry<flatrate_sim_world>::instance().live(w))                 \
+      return fail(Status::kInvalidArgument, "%s: %s is not a live flatrate_sim_world handle "     \
+                  "(destroyed already, or not made by this library)", fn, #w);                    \
+  } while (0)
+// ABI 0.1: every struct's first published size is its size; later versions append fields and
+// keep accepting the sizes of earlier ones (docs/c_api.md, "Struct sizes").
 #define SIM_REQUIRE_SIZE(fn, type, p) \
   do {                                \
     if ((p)->struct_size != sizeof(type)) return bad_size(fn, #type, (p)->struct_size, sizeof(type)); \
@@ -166,13 +178,17 @@ FLATRATE_SIM_API int flatrate_sim_world_create(const char* urdf_path, const flat
     auto w = std::make_unique<flatrate_sim_world>();
     e = fp::World::create(g, c, &w->world);
     if (!e.ok()) return fail(e.status, "%s: %s", fn, e.message.c_str());
-    *out = w.release();
+    *out = flatrate::c_api::publish(std::move(w));
     return report(Status::kOk, "");
   });
 }
 
 FLATRATE_SIM_API int flatrate_sim_world_destroy(flatrate_sim_world* world) {
   return guarded([&] {
+    if (world == nullptr) return report(Status::kOk, "");
+    if (!flatrate::c_api::HandleRegistry<flatrate_sim_world>::instance().erase(world))
+      return fail(Status::kInvalidArgument, "flatrate_sim_world_destroy: the handle is not a live flatrate_sim_world "
+                  "(destroyed already, or not made by this library)");
     delete world;
     return report(Status::kOk, "");
   });
@@ -181,7 +197,7 @@ FLATRATE_SIM_API int flatrate_sim_world_destroy(flatrate_sim_world* world) {
 FLATRATE_SIM_API int flatrate_sim_world_reset_hover(flatrate_sim_world* world, const double p_W[3]) {
   return guarded([&] {
     const char* fn = "flatrate_sim_world_reset_hover";
-    SIM_REQUIRE_PTR(fn, world);
+    SIM_REQUIRE_WORLD(fn, world);
     SIM_REQUIRE_PTR(fn, p_W);
     const flatrate::Error e = world->world->reset_hover(Eigen::Vector3d(p_W[0], p_W[1], p_W[2]));
     if (!e.ok()) return fail(e.status, "%s: %s", fn, e.message.c_str());
@@ -193,7 +209,7 @@ FLATRATE_SIM_API int flatrate_sim_world_step(flatrate_sim_world* world, const do
                                              flatrate_sim_readings* out) {
   return guarded([&] {
     const char* fn = "flatrate_sim_world_step";
-    SIM_REQUIRE_PTR(fn, world);
+    SIM_REQUIRE_WORLD(fn, world);
     SIM_REQUIRE_PTR(fn, n);
     SIM_REQUIRE_PTR(fn, out);
     SIM_REQUIRE_SIZE(fn, flatrate_sim_readings, out);
@@ -226,7 +242,7 @@ FLATRATE_SIM_API int flatrate_sim_world_step(flatrate_sim_world* world, const do
 FLATRATE_SIM_API int flatrate_sim_world_truth(const flatrate_sim_world* world, flatrate_sim_readings* out) {
   return guarded([&] {
     const char* fn = "flatrate_sim_world_truth";
-    SIM_REQUIRE_PTR(fn, world);
+    SIM_REQUIRE_WORLD(fn, world);
     SIM_REQUIRE_PTR(fn, out);
     SIM_REQUIRE_SIZE(fn, flatrate_sim_readings, out);
     flatrate_sim_readings r{};

@@ -43,10 +43,12 @@ if(TARGET flatrate-vehicle)
 |failure,hover_speeds,0:0:0|failure,hover_speeds,3:0:0|failure,hover_speeds,1:662.4:662.6|failure,hover_speeds,5:662.4:662.6\
 |failure,achieved,3:9.8099999:9.8100001|failure,achieved,0:-1e-9:1e-9|failure,achieved,1:-1e-9:1e-9")
   # one rotor: all four axes kept, hover exact within the limits (opposite rotor stopped)
+  # rotor 2 failed: a PNPNPN hexacopter cannot hold zero yaw moment at hover with a margin, so
+  # the allocator gives yaw up (issue 9) and every live rotor hovers well inside its range
   flatrate_vehicle_test(vehicle_firefly_fail_one ARGS ${_firefly} --fail=2 RC 0 JSON
-    "failure,dropped_axes:#0|failure,hover_speeds,1:0:0|failure,achieved,3:9.8099999:9.8100001\
-|failure,achieved,0:-1e-9:1e-9|failure,achieved,1:-1e-9:1e-9|failure,achieved,2:-1e-9:1e-9\
-|failure,hover_speeds,0:0:838|failure,hover_speeds,2:0:838|failure,hover_speeds,3:0:838|failure,hover_speeds,4:0:838|failure,hover_speeds,5:0:838")
+    "failure,dropped_axes:#1|failure,dropped_axes,0:=yaw|failure,status:=limited|failure,hover_speeds,1:0:0\
+|failure,achieved,3:9.8099999:9.8100001|failure,achieved,0:-1e-9:1e-9|failure,achieved,1:-1e-9:1e-9\
+|failure,hover_speeds,0:100:838|failure,hover_speeds,2:100:838|failure,hover_speeds,3:100:838|failure,hover_speeds,4:100:838|failure,hover_speeds,5:100:838")
   # every shipped model loads and has full rank
   foreach(model quadrotor_x quadrotor_plus hexacopter_tilted)
     flatrate_vehicle_test(vehicle_${model}_json ARGS ${PROJECT_SOURCE_DIR}/examples/models/${model}.urdf RC 0
