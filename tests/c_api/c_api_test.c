@@ -543,19 +543,20 @@ static void test_controller(void) {
   CHECK_NEAR(cmd.achieved[3], kG, 1e-9);
   for (int i = 6; i < FLATRATE_MAX_ROTORS; ++i) CHECK(cmd.n[i] == 0);
 
-  /* 0.1 m below the reference: T = g + w_a^2 e_z (acceleration channel, default 3 rad/s) */
+  /* 0.1 m below the reference: T = g + w_a^2 e_z (acceleration channel, default 4 rad/s) */
   st.p_W[2] = 0.9;
   CHECK(flatrate_controller_step(ctl, &ref, &st, 0.001, &cmd) == FLATRATE_OK);
-  CHECK_NEAR(cmd.thrust, kG + 9 * 0.1, 1e-12);
+  CHECK_NEAR(cmd.thrust, kG + 16 * 0.1, 1e-12);
   for (int i = 0; i < 6; ++i) CHECK(cmd.n[i] > hover[i]);
-  /* 0.1 m behind in x: w_y = k_p_j e_x / T with k_p_j = alpha w^3 = 64 (eq 14), and the
-   * rate loop asks w_dot_y = 20 w_y (w_B = 0, no feed-forward at zero jerk and snap) */
+  /* 0.1 m behind in x: w_y = k_p_j e_x / T with k_p_j = alpha w^3 = 2 * 4^3 = 128 (eq 14, the
+   * default jerk channel), and the rate loop asks w_dot_y = 20 w_y (w_B = 0, no feed-forward
+   * at zero jerk and snap) */
   st.p_W[2] = 1.0;
   st.p_W[0] = -0.1;
   CHECK(flatrate_controller_step(ctl, &ref, &st, 0.001, &cmd) == FLATRATE_OK);
-  CHECK_NEAR(cmd.w_B[1], 64 * 0.1 / kG, 1e-12);
+  CHECK_NEAR(cmd.w_B[1], 128 * 0.1 / kG, 1e-12);
   CHECK_NEAR(cmd.w_B[0], 0, 1e-12);
-  CHECK_NEAR(cmd.u_i[1], 20 * 64 * 0.1 / kG, 1e-9);
+  CHECK_NEAR(cmd.u_i[1], 20 * 128 * 0.1 / kG, 1e-9);
   CHECK_NEAR(cmd.achieved[1], cmd.u_i[1], 1e-9);
 
   /* non-finite state: INVALID_ARGUMENT, but a safe command (thrust g, hover speeds) */
