@@ -3,7 +3,8 @@
 // A plain program for counting instructions per Autopilot step with callgrind
 // (scripts/callgrind-autopilot): the FireFly from examples/models/firefly.urdf, holding a point,
 // fed a table of 256 IMU samples around hover built once before the loop (and, with --what all,
-// a pose every 50th tick, as the paper's 20 Hz motion capture at 1 kHz). Per iteration:
+// a pose every 50th tick, as the paper's 20 Hz motion capture at 1 kHz), a few mm from the hold point so
+// that nothing saturates (the allocation on its fast path, as in a hover). Per iteration:
 //   tick: Autopilot::tick only (estimate read, mode, reference, inversion outer loop, rate loop,
 //         allocation); imu: on_imu + tick (the EKF prediction too); all: + the pose updates.
 // Running it for two N and dividing the difference removes start-up.
@@ -33,7 +34,7 @@ int run(const RotorGeometryD& g, long ticks, const std::string& what) {
   if (!ap->configure(g).ok()) return usage("autopilot rejected the geometry");
   const Eigen::Vector3d p0(0, 0, 1);
   ap->initialize(0.0, p0, Eigen::Quaterniond::Identity());
-  ap->hold(Eigen::Vector3d(0.05, -0.03, 1.02), 0.1);
+  ap->hold(Eigen::Vector3d(0.005, -0.003, 1.002), 0.01);  // mm off: the fast path, as in flight
   // the input table: small rates and specific forces around hover
   std::vector<Eigen::Vector3d> w(256), f(256);
   for (int k = 0; k < 256; ++k) {
