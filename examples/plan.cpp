@@ -172,7 +172,7 @@ template <int N>
 int run(const Options& o, const Eigen::MatrixXd& w) {
   const Problem<double> pb = make_waypoint_problem<double>(w, o.cost, o.continuity, o.rest);
   Trajectory<N> tr;
-  double kkt = 0, cost = 0;
+  double kkt = 0, cost = 0, error_estimate = 0;
   int iterations = 0;
   const auto t0 = std::chrono::steady_clock::now();
   if (!o.times.empty()) {
@@ -180,6 +180,7 @@ int run(const Options& o, const Eigen::MatrixXd& w) {
     if (!r.ok()) die("%s: %s", status_name(r.status), r.message.c_str());
     tr = r.trajectory;
     kkt = r.kkt_residual;
+    error_estimate = r.error_estimate;
     cost = r.cost;
     iterations = 1;
   } else {
@@ -190,6 +191,7 @@ int run(const Options& o, const Eigen::MatrixXd& w) {
     if (!r.ok()) die("%s: %s", status_name(r.status), r.message.c_str());
     tr = r.trajectory;
     kkt = r.kkt_residual;
+    error_estimate = r.error_estimate;
     cost = r.cost;
     iterations = r.iterations;
   }
@@ -221,6 +223,7 @@ int run(const Options& o, const Eigen::MatrixXd& w) {
   for (int k = 1; k <= 4; ++k)
     out += std::string(k > 1 ? ", " : "") + "\"" + names[k] + "\": " + num(tr.max_norm_all(k).value);
   out += "}, \"kkt_residual\": " + num(kkt);
+  out += ", \"error_estimate\": " + num(error_estimate);
   out += ", \"iterations\": " + std::to_string(iterations);
   out += ", \"solve_time_us\": " + num(us) + "}\n";
   std::fwrite(out.data(), 1, out.size(), stdout);

@@ -11,7 +11,8 @@ if(TARGET flatrate-plan)
   add_test(NAME flatrate_plan_fixed_times
     COMMAND flatrate-plan ${CMAKE_CURRENT_SOURCE_DIR}/data/square.csv --order 7 --cost jerk --times 1,1,1,1)
   foreach(_case IN ITEMS "bad_nan.csv --vmax 2" "square.csv --order 8" "square.csv --vmax -1"
-                        "single.csv --vmax 2" "dup.csv --vmax 2" "square.csv --times 1,0,1,1")
+                        "single.csv --vmax 2" "dup.csv --vmax 2" "square.csv --times 1,0,1,1"
+                        "square.csv --times 1e-3,1e3,1e-3,1e3" "square.csv --order 7 --times 1e-3,1e3,1e-3,1e3")
     string(MAKE_C_IDENTIFIER "${_case}" _id)
     add_test(NAME flatrate_plan_error_${_id}
       COMMAND ${CMAKE_COMMAND} -DPROG=$<TARGET_FILE:flatrate-plan>

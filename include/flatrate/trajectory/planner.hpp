@@ -59,6 +59,7 @@ struct PlanResult {
   Message message;                   ///< what went wrong (empty on success)
   Trajectory<N, Scalar> trajectory;  ///< the certified trajectory (valid when usable(status))
   Scalar kkt_residual = Scalar(0);   ///< of the final solve (relative)
+  Scalar error_estimate = Scalar(0); ///< of the final solve (SolveResult::error_estimate)
   Scalar cost = Scalar(0);           ///< eq (23) of the final solve, all dimensions
   int iterations = 0;                ///< solves performed by the time allocation
   /// Exact maxima of the norm (or per-axis max) of derivatives 1..4 (index 0 unused).
@@ -262,6 +263,7 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
   // Certificate from exact maxima.
   res.trajectory = sol.trajectory;
   res.kkt_residual = sol.kkt_residual;
+  res.error_estimate = sol.error_estimate;
   res.cost = sol.cost;
   for (int k = 1; k <= 4; ++k) {
     Scalar mx = Scalar(0);

@@ -13,6 +13,7 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include "flatrate/status.hpp"
@@ -31,10 +32,28 @@ struct SolveResult {
   Trajectory<N, Scalar> trajectory;   ///< the optimum (valid when usable(status))
   Scalar kkt_residual = Scalar(0);    ///< max over KKT rows of |residual| / (sum of |terms|) (relative)
   Scalar cost = Scalar(0);            ///< eq (23) summed over all dimensions
+  /// Estimated forward error, from extra-precise iterative refinement: max over segments
+  /// and derivatives j = 0..K of the error of derivative j on the segment relative to its
+  /// size there (sup norms over the segment and the dimensions solved together, bounded by
+  /// Bernstein coefficients). Above kAccuracyBound the status is kNumericalError.
+  Scalar error_estimate = Scalar(0);
+  int refinement_steps = 0;           ///< corrections applied by the refinement (all groups)
   bool ok() const { return status == Status::kOk; }
 };
 
+/// Accuracy promised by solve(): the estimated relative error of every segment's
+/// polynomial (SolveResult::error_estimate) is at most this, or the status is kNumericalError.
+constexpr double kAccuracyBound = 1e-6;
+/// Most corrections of the iterative refinement.
+constexpr int kMaxRefinementSteps = 12;
+
 namespace detail {
+
+/// The precision in which residuals are accumulated for the refinement.
+template <class Scalar>
+struct WideOf {
+  using type = long double;
+};
 
 /// The KKT system of one dimension (or of several dimensions sharing the same
 /// fixed/free pattern): layout, assembly through a callback, right-hand sides.
@@ -42,14 +61,17 @@ template <int N, class Scalar>
 class Kkt {
  public:
   static constexpr int D = N + 1;
+  /// Precision in which the scales are computed: emit<Wide>() gives the matrix the
+  /// refinement's residual uses, emit<Scalar>() the same matrix rounded, for the factorization.
+  using Wide = typename WideOf<Scalar>::type;
 
   struct Row {
     int kind;   // 0: fixed at start of segment seg; 1: fixed at end of seg; 2: continuity seg|seg+1
     int seg;
     int j;      // derivative
     int vertex;
-    Scalar sa = Scalar(1), sb = Scalar(1);  // continuity: (min T / T_a)^j, (min T / T_b)^j
-    Scalar wa = Scalar(1), wb = Scalar(1);  // multiplier column scale in the rows of seg, seg + 1
+    Wide sa = Wide(1), sb = Wide(1);  // continuity: (min T / T_a)^j, (min T / T_b)^j
+    Wide wa = Wide(1), wb = Wide(1);  // multiplier column scale in the rows of seg, seg + 1
   };
 
   Kkt(const Problem<Scalar>& pb, const std::vector<Scalar>& times, int dim) : pb_(pb), times_(times), dim_(dim) {
@@ -59,19 +81,19 @@ class Kkt {
     // Q_hat (eq 23 in tau) and binomials.
     for (int i = 0; i < D; ++i)
       for (int j = 0; j < D; ++j)
-        q_(i, j) = (i >= o_ && j >= o_) ? Polynomial<N, Scalar>::falling(i, o_) *
-                                              Polynomial<N, Scalar>::falling(j, o_) / Scalar(i + j - 2 * o_ + 1)
-                                        : Scalar(0);
+        q_(i, j) = (i >= o_ && j >= o_) ? Polynomial<N, Wide>::falling(i, o_) *
+                                              Polynomial<N, Wide>::falling(j, o_) / Wide(i + j - 2 * o_ + 1)
+                                        : Wide(0);
     for (int i = 0; i < D; ++i) {
       binom_(i, 0) = Scalar(1);
       for (int j = 1; j < D; ++j) binom_(i, j) = (j > i) ? Scalar(0) : binom_(i, j - 1) * Scalar(i - j + 1) / Scalar(j);
     }
-    fact_[0] = Scalar(1);
-    for (int j = 1; j < D; ++j) fact_[j] = fact_[j - 1] * Scalar(j);
+    fact_[0] = Wide(1);
+    for (int j = 1; j < D; ++j) fact_[j] = fact_[j - 1] * Wide(j);
     // Reference time for the stationarity row scaling.
-    Scalar tsum = Scalar(0);
-    for (Scalar T : times) tsum += T;
-    tref_ = tsum / Scalar(M_);
+    Wide tsum = Wide(0);
+    for (Scalar T : times) tsum += Wide(T);
+    tref_ = tsum / Wide(M_);
     // Layout.
     lam_off_.resize(static_cast<std::size_t>(M_ + 1));
     c_off_.resize(static_cast<std::size_t>(M_));
@@ -108,19 +130,19 @@ class Kkt {
     }
     n_ = n;
     // Scales, computed once (the emit passes run several times per solve).
-    std::vector<Scalar> ls(static_cast<std::size_t>(M_));
+    std::vector<Wide> ls(static_cast<std::size_t>(M_));
     for (int m = 0; m < M_; ++m) ls[static_cast<std::size_t>(m)] = lam_scale(m);
     for (Row& row : rows_) {
       if (row.kind == 2) {
-        const Scalar Ta = times_[static_cast<std::size_t>(row.seg)];
-        const Scalar Tb = times_[static_cast<std::size_t>(row.seg + 1)];
-        const Scalar mn = std::min(Ta, Tb);
+        const Wide Ta = Wide(times_[static_cast<std::size_t>(row.seg)]);
+        const Wide Tb = Wide(times_[static_cast<std::size_t>(row.seg + 1)]);
+        const Wide mn = std::min(Ta, Tb);
         row.sa = ipow(mn / Ta, row.j);
         row.sb = ipow(mn / Tb, row.j);
         // Column scaling of this multiplier: the larger of its two stationarity
         // entries' scales becomes 1.
-        const Scalar la = ls[static_cast<std::size_t>(row.seg)], lb = ls[static_cast<std::size_t>(row.seg + 1)];
-        const Scalar sigma = std::max(la, lb);
+        const Wide la = ls[static_cast<std::size_t>(row.seg)], lb = ls[static_cast<std::size_t>(row.seg + 1)];
+        const Wide sigma = std::max(la, lb);
         row.wa = la / sigma;
         row.wb = lb / sigma;
       }
@@ -147,8 +169,9 @@ class Kkt {
   int size() const { return n_; }
   int c_offset(int m) const { return c_off_[static_cast<std::size_t>(m)]; }
 
-  /// Emit every nonzero (row, col, value) of the scaled KKT matrix.
-  template <class Emit>
+  /// Emit every nonzero (row, col, value) of the scaled KKT matrix, values in V
+  /// (Scalar, or Wide for the residual of the refinement).
+  template <class V = Scalar, class Emit>
   void emit(Emit&& e) const {
     // Constraint rows and their transposes in the stationarity rows.
     for (std::size_t r = 0; r < rows_.size(); ++r) {
@@ -157,64 +180,65 @@ class Kkt {
       const int j = row.j;
       const int ca = c_off_[static_cast<std::size_t>(row.seg)];
       if (row.kind == 0) {
-        e(ri, ca + j, Scalar(1));
-        e(ca + j, ri, Scalar(1));
+        e(ri, ca + j, V(1));
+        e(ca + j, ri, V(1));
       } else if (row.kind == 1) {
         for (int i = j; i < D; ++i) {
-          e(ri, ca + i, binom_(i, j));
-          e(ca + i, ri, binom_(i, j));
+          e(ri, ca + i, V(binom_(i, j)));
+          e(ca + i, ri, V(binom_(i, j)));
         }
       } else {
         for (int i = j; i < D; ++i) {
-          const Scalar a = binom_(i, j) * row.sa;
-          e(ri, ca + i, a);
-          e(ca + i, ri, a * row.wa);
+          const Wide a = Wide(binom_(i, j)) * row.sa;
+          e(ri, ca + i, V(a));
+          e(ca + i, ri, V(a * row.wa));
         }
         const int cb = c_off_[static_cast<std::size_t>(row.seg + 1)];
-        e(ri, cb + j, -row.sb);
-        e(cb + j, ri, -row.sb * row.wb);
+        e(ri, cb + j, V(-row.sb));
+        e(cb + j, ri, V(-row.sb * row.wb));
       }
     }
     // Cost blocks (eq 23), stationarity rows scaled by T_m^(2o-1) relative to tref.
     for (int m = 0; m < M_; ++m) {
       const int c0 = c_off_[static_cast<std::size_t>(m)];
       for (int i = o_; i < D; ++i)
-        for (int l = o_; l < D; ++l) e(c0 + i, c0 + l, q_(i, l));
+        for (int l = o_; l < D; ++l) e(c0 + i, c0 + l, V(q_(i, l)));
     }
   }
 
-  /// Right-hand side for dimension d into b (stride nrhs, column col).
-  void rhs(int d, Scalar* b, int nrhs, int col) const {
-    for (int i = 0; i < n_; ++i) b[i * nrhs + col] = Scalar(0);
+  /// Right-hand side for dimension d into b (stride nrhs, column col), values in V.
+  template <class V>
+  void rhs(int d, V* b, int nrhs, int col) const {
+    for (int i = 0; i < n_; ++i) b[i * nrhs + col] = V(0);
     for (std::size_t r = 0; r < rows_.size(); ++r) {
       const Row& row = rows_[r];
       if (row.kind == 2) continue;
-      const Scalar T = times_[static_cast<std::size_t>(row.seg)];
-      const Scalar v = pb_.vertices[static_cast<std::size_t>(row.vertex)].value(d, row.j);
-      b[row_index_[r] * nrhs + col] = v * std::pow(T, Scalar(row.j)) / fact_[row.j];
+      const Wide T = Wide(times_[static_cast<std::size_t>(row.seg)]);
+      const Wide v = Wide(pb_.vertices[static_cast<std::size_t>(row.vertex)].value(d, row.j));
+      b[row_index_[r] * nrhs + col] = V(v * ipow(T, row.j) / fact_[row.j]);
     }
   }
 
  private:
   // lambda enters the stationarity rows of segment m as A' lambda / (2 w_m), with
   // w_m = (T_m / tref)^(1-2o): the cost block itself is then Q_hat, O(1).
-  static Scalar ipow(Scalar x, int k) {
-    Scalar r = Scalar(1);
+  static Wide ipow(Wide x, int k) {
+    Wide r = Wide(1);
     for (int i = 0; i < k; ++i) r *= x;
     return r;
   }
-  Scalar lam_scale(int m) const {
-    return std::pow(times_[static_cast<std::size_t>(m)] / tref_, Scalar(2 * o_ - 1));
+  Wide lam_scale(int m) const {
+    return ipow(Wide(times_[static_cast<std::size_t>(m)]) / tref_, 2 * o_ - 1);
   }
 
   const Problem<Scalar>& pb_;
   const std::vector<Scalar>& times_;
   int dim_;
   int M_ = 0, o_ = 0, K_ = 0, n_ = 0;
-  Scalar tref_ = Scalar(1);
-  Eigen::Matrix<Scalar, D, D> q_;
+  Wide tref_ = Wide(1);
+  Eigen::Matrix<Wide, D, D> q_;
   Eigen::Matrix<Scalar, D, D> binom_;
-  Scalar fact_[D];
+  Wide fact_[D];
   std::vector<Row> rows_;
   std::vector<int> row_index_;
   std::vector<int> lam_off_, c_off_;
@@ -276,7 +300,9 @@ SolveResult<N, Scalar> solve(const Problem<Scalar>& pb, const std::vector<Scalar
     });
     std::vector<Scalar> b(static_cast<std::size_t>(n) * static_cast<std::size_t>(ng));
     for (int g = 0; g < ng; ++g) kkt.rhs(group[g], b.data(), ng, g);
-    const std::vector<Scalar> b0 = b;
+    using Wide = typename detail::WideOf<Scalar>::type;
+    std::vector<Wide> b0(b.size());
+    for (int g = 0; g < ng; ++g) kkt.rhs(group[g], b0.data(), ng, g);
     // Singularity: a pivot of exactly zero, or, when a pivot is tiny relative to its
     // column (legitimate with durations mixed over decades: the time scales enter the
     // pivots as (T_a / T_b)^(2o-1)), the same pattern factored with unit durations, where
@@ -304,54 +330,110 @@ SolveResult<N, Scalar> solve(const Problem<Scalar>& pb, const std::vector<Scalar
     }
     std::vector<Scalar> x = b;
     lu.solve(x.data(), ng);
-    // Residual, relative to the size of the terms (each unknown counted at the largest
-    // magnitude of its block, so a row whose exact value is zero is not judged against
-    // round-off), and one step of iterative refinement.
-    std::vector<Scalar> r(b.size()), mag(b.size());
+    // Extra-precise iterative refinement (Demmel, Hida, Kahan, Li, Mukherjee, Riedy 2006,
+    // "Error bounds from extra-precise iterative refinement"): the residual b - A x is
+    // accumulated in Wide (long double) with x kept in Wide, the correction comes from
+    // the double factorization. The size of the corrections estimates the forward error;
+    // a correction that does not shrink means the factorization no longer contracts
+    // (condition near 1 / eps) and the answer is reported as not accurate.
+    std::vector<Wide> xw(x.begin(), x.end()), r(b.size());
+    std::vector<Scalar> mag(b.size()), dx(b.size());
     std::vector<Scalar> bmax(static_cast<std::size_t>(kkt.num_blocks() * ng));
+    // Backward error: max over rows of |residual| / (sum of |terms|), each unknown counted
+    // at the largest magnitude of its block, so a row whose exact value is zero is not
+    // judged against round-off.
     auto residual = [&]() {
       std::fill(bmax.begin(), bmax.end(), Scalar(0));
       for (int i = 0; i < n; ++i)
         for (int g = 0; g < ng; ++g) {
           Scalar& bm = bmax[static_cast<std::size_t>(kkt.block(i) * ng + g)];
-          bm = std::max(bm, std::abs(x[static_cast<std::size_t>(i * ng + g)]));
+          bm = std::max(bm, static_cast<Scalar>(std::abs(xw[static_cast<std::size_t>(i * ng + g)])));
         }
       for (std::size_t i = 0; i < b.size(); ++i) {
         r[i] = b0[i];
-        mag[i] = std::abs(b0[i]);
+        mag[i] = static_cast<Scalar>(std::abs(b0[i]));
       }
-      kkt.emit([&](int row, int c, Scalar v) {
+      kkt.template emit<Wide>([&](int row, int c, Wide v) {
         for (int g = 0; g < ng; ++g) {
-          const Scalar t = v * x[static_cast<std::size_t>(c * ng + g)];
-          r[static_cast<std::size_t>(row * ng + g)] -= t;
+          r[static_cast<std::size_t>(row * ng + g)] -= v * xw[static_cast<std::size_t>(c * ng + g)];
           mag[static_cast<std::size_t>(row * ng + g)] +=
-              std::abs(v) * bmax[static_cast<std::size_t>(kkt.block(c) * ng + g)];
+              static_cast<Scalar>(std::abs(v)) * bmax[static_cast<std::size_t>(kkt.block(c) * ng + g)];
         }
       });
       Scalar worst = Scalar(0);
       for (std::size_t i = 0; i < b.size(); ++i)
-        if (mag[i] > Scalar(0)) worst = std::max(worst, std::abs(r[i]) / mag[i]);
+        if (mag[i] > Scalar(0)) worst = std::max(worst, static_cast<Scalar>(std::abs(r[i])) / mag[i]);
+      return worst;
+    };
+    // Forward error of a correction, in the sup norm on the segment: for every segment,
+    // every derivative j = 0..K and every dimension of the group, max |dc^(j)| over
+    // tau in [0, 1] relative to max |c^(j)| there, both bounded through Bernstein
+    // coefficients (the Bernstein hull: max |p| <= max_k |b_k|, and b of p^(j) are the j-th
+    // differences of b up to a constant factor that cancels). Monomial coefficient sums
+    // would overstate it by up to (3 + 2 sqrt 2)^N for the near-null directions of the
+    // Hilbert-like cost.
+    Eigen::Matrix<Scalar, N + 1, N + 1> to_bern = Eigen::Matrix<Scalar, N + 1, N + 1>::Zero();
+    for (int k = 0; k <= N; ++k)
+      for (int i = 0; i <= k; ++i)
+        to_bern(k, i) = Polynomial<N, Scalar>::falling(k, i) / Polynomial<N, Scalar>::falling(N, i);  // C(k,i)/C(N,i)
+    const int jmax = std::min(pb.continuity, N);
+    auto correction_size = [&]() {
+      Scalar worst = Scalar(0);
+      Eigen::Matrix<Scalar, N + 1, 1> cd, cx, bd, bx;
+      for (int m = 0; m < pb.num_segments(); ++m) {
+        const int off = kkt.c_offset(m);
+        Scalar num[N + 1] = {}, den[N + 1] = {};
+        for (int g = 0; g < ng; ++g) {
+          for (int i = 0; i <= N; ++i) {
+            cd(i) = dx[static_cast<std::size_t>((off + i) * ng + g)];
+            cx(i) = static_cast<Scalar>(xw[static_cast<std::size_t>((off + i) * ng + g)]);
+          }
+          bd.noalias() = to_bern * cd;
+          bx.noalias() = to_bern * cx;
+          for (int j = 0; j <= jmax; ++j) {
+            for (int k = 0; k <= N - j; ++k) {
+              num[j] = std::max(num[j], std::abs(bd(k)));
+              den[j] = std::max(den[j], std::abs(bx(k)));
+            }
+            for (int k = 0; k < N - j; ++k) {  // next derivative: differences
+              bd(k) = bd(k + 1) - bd(k);
+              bx(k) = bx(k + 1) - bx(k);
+            }
+          }
+        }
+        for (int j = 0; j <= jmax; ++j) {
+          if (den[j] > Scalar(0)) worst = std::max(worst, num[j] / den[j]);
+          else if (num[j] > Scalar(0)) worst = Scalar(INFINITY);
+        }
+      }
       return worst;
     };
     Scalar rel = residual();
-    for (int step = 0; step < 3 && rel > Scalar(1e-13); ++step) {
-      std::vector<Scalar> dx = r;
+    Scalar est = Scalar(INFINITY), prev = Scalar(INFINITY);
+    const Scalar eps = std::numeric_limits<Scalar>::epsilon();
+    int steps = 0;
+    for (; steps < kMaxRefinementSteps; ++steps) {
+      for (std::size_t i = 0; i < r.size(); ++i) dx[i] = static_cast<Scalar>(r[i]);
       lu.solve(dx.data(), ng);
-      const std::vector<Scalar> x_old = x;
-      for (std::size_t i = 0; i < x.size(); ++i) x[i] += dx[i];
-      const Scalar rel2 = residual();
-      if (!(rel2 < rel)) {
-        x = x_old;
-        rel = residual();
-        break;
-      }
-      rel = rel2;
+      const Scalar size = correction_size();
+      if (!(size < Scalar(0.5) * prev) && steps > 0) break;  // stalled: the last accepted estimate stands
+      for (std::size_t i = 0; i < xw.size(); ++i) xw[i] += Wide(dx[i]);
+      prev = size;
+      est = size;
+      rel = residual();
+      if (size <= eps && steps > 0) break;  // converged to working precision
     }
+    for (std::size_t i = 0; i < x.size(); ++i) x[i] = static_cast<Scalar>(xw[i]);
     if (!std::isfinite(rel)) {
       res.status = Status::kNumericalError;
       res.message.set("KKT solve produced non-finite values (dimension %d)", d0);
       return res;
     }
+    // The last correction applied bounds the error left before it; the output is rounded
+    // to Scalar on top.
+    est = std::max(est, eps);
+    res.error_estimate = std::max(res.error_estimate, est);
+    res.refinement_steps += steps;
     res.kkt_residual = std::max(res.kkt_residual, rel);
     for (int g = 0; g < ng; ++g)
       for (int m = 0; m < pb.num_segments(); ++m) {
@@ -361,6 +443,16 @@ SolveResult<N, Scalar> solve(const Problem<Scalar>& pb, const std::vector<Scalar
       }
   }
   res.cost = res.trajectory.cost(pb.cost_order());
+  if (!(res.error_estimate <= Scalar(kAccuracyBound))) {
+    // No silent wrong answers (issue 12): the trajectory is kept for inspection, but the
+    // status says it is not accurate and by how much.
+    res.status = Status::kNumericalError;
+    res.message.set(
+        "solution not accurate: estimated relative error %.1e of a segment's derivatives (bound %.0e) after %d "
+        "refinement steps; the durations are too disparate for double precision (KKT residual %.1e)",
+        static_cast<double>(res.error_estimate), kAccuracyBound, res.refinement_steps,
+        static_cast<double>(res.kkt_residual));
+  }
   return res;
 }
 
