@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include "qp_reference.hpp"
+
 #include <cstdlib>
 #include <cstring>
 #include <random>
@@ -82,9 +84,10 @@ void expect_certified(const PlanResult<N>& r, const Limits<double>& lim, double 
 
 TEST(PaperSquare, CostsOrderPathLengthPeakSpeedAndJerkOscillation) {
   // Fig. 7: four corners of a 1.5 m square, start and end at the origin at rest, N = 11,
-  // K = 4, times from the allocator with v <= 2 m/s, a <= 2.5 m/s^2.
+  // K = 4, times from the allocator with v <= 2 m/s, a <= 2.5 m/s^2, the paper's end
+  // conditions (derivatives 1..K zero at both ends, the default since issue 12).
   const Limits<double> lim = square_limits();
-  double len[5] = {0}, vpeak[5] = {0};
+  double len[5] = {0}, vpeak[5] = {0}, total[5] = {0};
   int ext[5] = {0};
   for (int o = 2; o <= 4; ++o) {
     const Problem<double> pb = make_waypoint_problem<double>(paper_square(), static_cast<Cost>(o), 4);
@@ -92,33 +95,59 @@ TEST(PaperSquare, CostsOrderPathLengthPeakSpeedAndJerkOscillation) {
     expect_certified(r, lim);
     len[o] = path_length(r.trajectory);
     vpeak[o] = r.max_value[1];
+    total[o] = r.trajectory.total_time();
     ext[o] = x_jerk_extrema(r.trajectory);
     EXPECT_LT(r.iterations, 20);
     EXPECT_LT(r.kkt_residual, 1e-12);
+    // The same solve in __float128 at the allocated times (independent of the double
+    // KKT): the plan's trajectory is that optimum to the stated accuracy.
+    const auto ref = qp_reference::solve<11, __float128>(pb, r.trajectory.segment_times());
+    EXPECT_LE(qp_reference::true_error(r.trajectory, ref, 4), 1e-6) << "o=" << o;
+    // No step at take-off or landing: acceleration, jerk and snap start and end at zero.
+    for (const double t : {0.0, r.trajectory.total_time()}) {
+      const Sample<double> s = r.trajectory.sample(t);
+      EXPECT_LE(s.v.norm() + s.a.norm() + s.j.norm() + s.s.norm(), 1e-9) << "o=" << o << " t=" << t;
+    }
   }
-  // Path length: acceleration < jerk < snap. Measured 6.419 / 6.889 / 7.529 m (an
-  // independent solve with uniform times found 6.48 / 6.89 / 7.53).
+  // Path length: acceleration < jerk < snap. Measured 6.417 / 6.990 / 7.598 m (with the
+  // pre-issue-12 ends, R = o - 1: 6.419 / 6.889 / 7.529 m).
   EXPECT_LT(len[2], len[3]);
   EXPECT_LT(len[3], len[4]);
-  EXPECT_NEAR(len[2], 6.419, 0.01);
-  EXPECT_NEAR(len[3], 6.889, 0.01);
-  EXPECT_NEAR(len[4], 7.529, 0.01);
-  // Peak speed: snap 1.860 m/s against acceleration 1.448 m/s, ratio 1.285. Both are
+  EXPECT_NEAR(len[2], 6.417, 0.01);
+  EXPECT_NEAR(len[3], 6.990, 0.01);
+  EXPECT_NEAR(len[4], 7.598, 0.01);
+  EXPECT_NEAR(total[2], 6.101, 0.005);
+  EXPECT_NEAR(total[3], 6.050, 0.005);
+  EXPECT_NEAR(total[4], 7.105, 0.005);
+  // Peak speed: snap 1.872 m/s against acceleration 1.347 m/s, ratio 1.39. All three are
   // acceleration-limited (2.5 m/s^2 active, speed limit not reached): the min-acceleration
   // path cuts the corners and spreads its acceleration over the whole lap, while the
   // min-snap path swings wide and goes straighter through each side, so with the same
   // acceleration limit it reaches a higher speed. The paper's "twice as high" came with
-  // its own limits and times; with these limits the band is 1.25-1.32.
+  // its own limits and times.
   const double ratio = vpeak[4] / vpeak[2];
-  EXPECT_GT(ratio, 1.25);
-  EXPECT_LT(ratio, 1.32);
-  EXPECT_NEAR(vpeak[2], 1.448, 0.005);
-  EXPECT_NEAR(vpeak[4], 1.860, 0.005);
-  // The x-jerk oscillates more with acceleration cost: 27 local extrema against 5
-  // (the independent solve: 27 against 5).
+  EXPECT_GT(ratio, 1.35);
+  EXPECT_LT(ratio, 1.43);
+  EXPECT_NEAR(vpeak[2], 1.347, 0.005);
+  EXPECT_NEAR(vpeak[4], 1.872, 0.005);
+  // The x-jerk oscillates more with acceleration cost: 27 local extrema against 12 (jerk)
+  // and 5 (snap).
   EXPECT_EQ(ext[2], 27);
+  EXPECT_EQ(ext[3], 12);
   EXPECT_EQ(ext[4], 5);
-  EXPECT_GT(ext[2], ext[3]);
+}
+
+TEST(PaperSquare, RestOrderKeepsTheChoiceAndShowsTheTakeOffStep) {
+  // With R = o - 1 (the default before issue 12, still available as rest = o - 1 and
+  // flatrate-plan --rest) the acceleration cost starts with a step: 2.50 m/s^2 at t = 0
+  // (the acceleration limit itself), which saturated the rotors at take-off in flight.
+  const Problem<double> pb = make_waypoint_problem<double>(paper_square(), Cost::kAcceleration, 4, 1);
+  EXPECT_FALSE(pb.vertices.front().is_fixed(0, 2));
+  const PlanResult<11> r = plan<11>(pb, square_limits());
+  expect_certified(r, square_limits());
+  EXPECT_NEAR(r.trajectory.sample(0.0).a.norm(), 2.5, 0.01);
+  EXPECT_NEAR(r.trajectory.total_time(), 5.665, 0.005);
+  EXPECT_NEAR(path_length(r.trajectory), 6.419, 0.01);
 }
 
 TEST(PaperSquare, LiteralIterationDivergesOursConverges) {
@@ -142,7 +171,7 @@ TEST(PaperSquare, LiteralIterationDivergesOursConverges) {
     EXPECT_GT(r.trajectory.segment_time(m), 1.0);
     EXPECT_LT(r.trajectory.segment_time(m), 2.5);
   }
-  EXPECT_NEAR(r.trajectory.total_time(), 6.9955, 1e-3);  // measured
+  EXPECT_NEAR(r.trajectory.total_time(), 7.1052, 1e-3);  // measured (6.9955 with R = o - 1)
   // Literal but damped (beta = 1) still must not diverge: the descent check refuses.
   PlanOptions<double> opt;
   opt.damping = 1.0;

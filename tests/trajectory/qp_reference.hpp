@@ -7,7 +7,11 @@
 #pragma once
 #include <vector>
 #include <algorithm>
+#include <Eigen/Core>
+#include <cmath>
+
 #include "flatrate/trajectory/problem.hpp"
+#include "flatrate/trajectory/trajectory.hpp"
 
 namespace qp_reference {
 template <class T> T tabs(T x) { return x < T(0) ? -x : x; }
@@ -139,4 +143,42 @@ Solution<N, T> solve(const flatrate::trajectory::Problem<double>& pb, const std:
   }
   return sol;
 }
+/// Error of a double trajectory against the reference, the measure that
+/// SolveResult::error_estimate promises: per segment and derivative j = 0..K, the sup over
+/// the segment of the error relative to the sup of the derivative, over all dimensions,
+/// each sup bounded through Bernstein coefficients.
+template <int N, class Q>
+double true_error(const flatrate::trajectory::Trajectory<N>& got, const Solution<N, Q>& ref, int K) {
+  Eigen::Matrix<double, N + 1, N + 1> to_bern = Eigen::Matrix<double, N + 1, N + 1>::Zero();
+  for (int k = 0; k <= N; ++k)
+    for (int i = 0; i <= k; ++i) to_bern(k, i) = flatrate::Polynomial<N>::falling(k, i) / flatrate::Polynomial<N>::falling(N, i);
+  double worst = 0;
+  const int dims = got.dims();
+  for (int m = 0; m < got.num_segments(); ++m) {
+    double num[N + 1] = {}, den[N + 1] = {};
+    for (int d = 0; d < dims; ++d) {
+      Eigen::Matrix<double, N + 1, 1> e, c;
+      for (int i = 0; i <= N; ++i) {
+        const Q r = ref.at(m, d, i, dims);
+        e(i) = static_cast<double>(static_cast<Q>(got.normalized(m, d).coefficients()(i)) - r);
+        c(i) = static_cast<double>(r);
+      }
+      Eigen::Matrix<double, N + 1, 1> be = to_bern * e, bc = to_bern * c;
+      for (int j = 0; j <= K; ++j) {
+        for (int k = 0; k <= N - j; ++k) {
+          num[j] = std::max(num[j], std::abs(be(k)));
+          den[j] = std::max(den[j], std::abs(bc(k)));
+        }
+        for (int k = 0; k < N - j; ++k) {
+          be(k) = be(k + 1) - be(k);
+          bc(k) = bc(k + 1) - bc(k);
+        }
+      }
+    }
+    for (int j = 0; j <= K; ++j)
+      if (den[j] > 0) worst = std::max(worst, num[j] / den[j]);
+  }
+  return worst;
+}
+
 }  // namespace qp_reference

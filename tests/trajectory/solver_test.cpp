@@ -104,7 +104,10 @@ TYPED_TEST(SolverTest, EqualsDenseReferenceAndIsStationary) {
       const int K = std::min({N - 1, 2 + n % 4, 2 * o});
       const int M = 2 + n % 5;
       const MatX w = random_waypoints(rng, 3, M + 1);
-      const Problem<double> pb = make_waypoint_problem<double>(w, static_cast<Cost>(o), K);
+      // Ends at rest to o - 1 (the default before issue 12; the tolerances against the
+      // double dense reference were set for it). The default R = K is checked against the
+      // __float128 reference in SolverAccuracy.DefaultEndConditions.
+      const Problem<double> pb = make_waypoint_problem<double>(w, static_cast<Cost>(o), K, o - 1);
       const std::vector<double> times = random_times(rng, M, 0.5, 3.0);
       const SolveResult<N> res = solve<N>(pb, times);
       ASSERT_TRUE(res.ok()) << res.message.c_str();
@@ -242,40 +245,7 @@ TYPED_TEST(SolverTest, YawAxisSharesTheSolveAndIsUnwrapped) {
 // sup over the segment of the error relative to the sup of the derivative, over all
 // dimensions, each sup bounded through Bernstein coefficients.
 using Quad = __float128;
-
-template <int N>
-double true_error(const Trajectory<N>& got, const qp_reference::Solution<N, Quad>& ref, int K) {
-  Eigen::Matrix<double, N + 1, N + 1> to_bern = Eigen::Matrix<double, N + 1, N + 1>::Zero();
-  for (int k = 0; k <= N; ++k)
-    for (int i = 0; i <= k; ++i) to_bern(k, i) = Polynomial<N>::falling(k, i) / Polynomial<N>::falling(N, i);
-  double worst = 0;
-  const int dims = got.dims();
-  for (int m = 0; m < got.num_segments(); ++m) {
-    double num[N + 1] = {}, den[N + 1] = {};
-    for (int d = 0; d < dims; ++d) {
-      Eigen::Matrix<double, N + 1, 1> e, c;
-      for (int i = 0; i <= N; ++i) {
-        const Quad r = ref.at(m, d, i, dims);
-        e(i) = static_cast<double>(static_cast<Quad>(got.normalized(m, d).coefficients()(i)) - r);
-        c(i) = static_cast<double>(r);
-      }
-      Eigen::Matrix<double, N + 1, 1> be = to_bern * e, bc = to_bern * c;
-      for (int j = 0; j <= K; ++j) {
-        for (int k = 0; k <= N - j; ++k) {
-          num[j] = std::max(num[j], std::abs(be(k)));
-          den[j] = std::max(den[j], std::abs(bc(k)));
-        }
-        for (int k = 0; k < N - j; ++k) {
-          be(k) = be(k + 1) - be(k);
-          bc(k) = bc(k + 1) - bc(k);
-        }
-      }
-    }
-    for (int j = 0; j <= K; ++j)
-      if (den[j] > 0) worst = std::max(worst, num[j] / den[j]);
-  }
-  return worst;
-}
+using qp_reference::true_error;
 
 // Random waypoints, steps of 1-3 m in random directions (the benchmark's problem).
 MatX bench_waypoints(int M, unsigned seed) {
@@ -370,6 +340,43 @@ TEST(SolverAccuracy, AccelerationCostAtOrder11AgainstTheReference) {
     EXPECT_LE(err, kAccuracyBound) << "case " << n;
     EXPECT_LE(err, 100 * res.error_estimate) << "case " << n;
     std::printf("N = 11 acceleration, M = %d: estimate %.2e, error %.2e\n", M, res.error_estimate, err);
+  }
+}
+
+TYPED_TEST(SolverTest, DefaultEndConditionsAreThePapers) {
+  // Issue 12, scope 3: by default every derivative up to the continuity order K is zero
+  // at the start and the end (paper Sec. IV, eq 24), checked on the solution, which is
+  // compared with the __float128 reference.
+  constexpr int N = TypeParam::N;
+  std::mt19937 rng(4200 + N);
+  for (int n = 0; n < test_cases(6); ++n) {
+    for (int o = 2; o <= 4; ++o) {
+      const int K = std::min(N - 1, 2 + (n + o) % 4);
+      const int M = 2 + n % 4;
+      if (2 * (K + 1) > (N + 1) + (M - 1) * (N - K - 1)) continue;  // more end conditions than unknowns
+      const MatX w = random_waypoints(rng, 3, M + 1);
+      const Problem<double> pb = make_waypoint_problem<double>(w, static_cast<Cost>(o), K);
+      for (int d = 0; d < 3; ++d)
+        for (int k = 0; k <= K; ++k) {
+          EXPECT_TRUE(pb.vertices.front().is_fixed(d, k));
+          EXPECT_TRUE(pb.vertices.back().is_fixed(d, k));
+        }
+      const std::vector<double> times = random_times(rng, M, 0.5, 3.0);
+      const SolveResult<N> res = solve<N>(pb, times);
+      ASSERT_TRUE(res.ok()) << res.message.c_str();
+      const auto ref = qp_reference::solve<N, __float128>(pb, times);
+      const double err = qp_reference::true_error(res.trajectory, ref, K);
+      EXPECT_LE(err, kAccuracyBound) << "N=" << N << " o=" << o << " K=" << K << " M=" << M;
+      EXPECT_LE(err, 100 * res.error_estimate + 1e-14) << "N=" << N << " o=" << o << " K=" << K << " M=" << M;
+      const double T = res.trajectory.total_time();
+      for (int k = 1; k <= K; ++k) {
+        const double scale = res.trajectory.max_norm_all(k).value;
+        for (int d = 0; d < 3; ++d) {
+          EXPECT_LE(std::abs(res.trajectory.evaluate(0.0, d, k)), 1e-9 * scale) << "k=" << k;
+          EXPECT_LE(std::abs(res.trajectory.evaluate(T, d, k)), 1e-9 * scale) << "k=" << k;
+        }
+      }
+    }
   }
 }
 

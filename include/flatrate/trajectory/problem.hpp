@@ -73,7 +73,11 @@ Scalar wrap_angle(Scalar a) {
 
 /// Build the usual problem from waypoints (one column per waypoint, dims rows: x, y, z
 /// and optionally yaw): positions fixed at every vertex, the start and end at rest
-/// (derivatives 1..rest zero; rest < 0 means o - 1, the default), everything else free.
+/// (derivatives 1..rest zero), everything else free. rest < 0, the default, means the
+/// continuity order K: the paper's end conditions (Sec. IV, eq 24: the position and all
+/// its derivatives given at the start and the end), so that no derivative up to K steps
+/// at take-off or landing. With R = o - 1 (the pre-issue-12 default) the acceleration
+/// cost started with a step of 2.3 m/s^2 in acceleration on the paper's square.
 /// A yaw row (dims == 4) is unwrapped so consecutive yaws differ by at most pi.
 template <class Scalar>
 Problem<Scalar> make_waypoint_problem(const Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>& waypoints,
@@ -82,7 +86,7 @@ Problem<Scalar> make_waypoint_problem(const Eigen::Matrix<Scalar, Eigen::Dynamic
   pb.dims = static_cast<int>(waypoints.rows());
   pb.cost = cost;
   pb.continuity = continuity;
-  if (rest < 0) rest = static_cast<int>(cost) - 1;
+  if (rest < 0) rest = continuity;
   const int n = static_cast<int>(waypoints.cols());
   pb.vertices.resize(static_cast<std::size_t>(n));
   Scalar yaw_prev = Scalar(0);
@@ -150,7 +154,9 @@ Error validate(const Problem<Scalar>& pb, const std::vector<Scalar>* times = nul
     const long unknowns = static_cast<long>(M) * (N + 1);
     if (count > unknowns)
       return make_error(Status::kInfeasible,
-                        "more constraints (%ld) than unknowns (%ld) in dimension %d: raise N or lower K", count,
+                        "more constraints (%ld) than unknowns (%ld) in dimension %d: raise N, or lower K or the "
+                        "derivatives fixed at the ends (rest)",
+                        count,
                         unknowns, d);
   }
   if (times) {
