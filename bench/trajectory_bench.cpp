@@ -1,10 +1,22 @@
-// Trajectory solver benchmark (issue 3): time per segment of the fixed-time KKT solve
-// (assembly, banded factorization, solve for x, y, z, refinement, residual) as the number
-// of segments M grows. Min-snap in 3D, N = 7, continuity 6, ends at rest up to jerk
-// (R = 3): the classic minimum-snap spline. Also N = 11, continuity 4, cost jerk.
+// Trajectory solver benchmark (issues 3 and 12): time per segment of one fixed-time solve
+// (validation, assembly, factorization, solve for x, y, z, extra-precise refinement and
+// error estimate, coefficients and cost out) as the number of segments M grows.
+//   MinSnapN7K6:    min-snap in 3D, N = 7, continuity 6, ends at rest up to jerk (R = 3):
+//                   the classic minimum-snap spline (MINCO's problem); reduced formulation.
+//   MinSnapN7K6Kkt: the same through the general banded KKT (solve_kkt), for the ratio.
+//   PaperN11K4:     the paper's problem, N = 11, K = 4, snap, R = K; reduced formulation.
+//   JerkN11K4:      N = 11, K = 4, jerk cost, R = K; reduced formulation.
 // Random waypoints with 1-3 m steps, times = distance / 2 m/s.
+//
+// For callgrind (instruction counts, independent of the machine load):
+//   trajectory_bench --solve-loop CASE M REPS
+// runs REPS solves of CASE (n7k6, n7k6kkt, paper, jerk) at M segments and exits;
+// (I(REPS2) - I(REPS1)) / ((REPS2 - REPS1) M) is the count per segment (bench/README.md).
 #include <benchmark/benchmark.h>
 
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <random>
 
 #include "flatrate/trajectory/solver.hpp"
@@ -34,33 +46,73 @@ Case make_case(int M, Cost cost, int continuity, int rest) {
   return Case{make_waypoint_problem<double>(w, cost, continuity, rest), times};
 }
 
-template <int N>
+template <int N, bool kKkt>
 void run(benchmark::State& state, Cost cost, int continuity, int rest) {
   const int M = static_cast<int>(state.range(0));
   const Case c = make_case(M, cost, continuity, rest);
-  double residual = 0;
+  double residual = 0, estimate = 0;
+  int formulation = -1;
   for (auto _ : state) {
-    SolveResult<N> r = solve<N>(c.problem, c.times);
+    SolveResult<N> r = kKkt ? solve_kkt<N>(c.problem, c.times) : solve<N>(c.problem, c.times);
     if (!r.ok()) {
       state.SkipWithError(r.message.c_str());
       break;
     }
     residual = r.kkt_residual;
+    estimate = r.error_estimate;
+    formulation = static_cast<int>(r.formulation);
     benchmark::DoNotOptimize(r.trajectory);
   }
   state.SetComplexityN(M);
   state.counters["us_per_segment"] =
       benchmark::Counter(static_cast<double>(M) * 1e-6, benchmark::Counter::kIsIterationInvariantRate |
                                                             benchmark::Counter::kInvert);
-  state.counters["kkt_residual"] = residual;
+  state.counters["residual"] = residual;
+  state.counters["error_estimate"] = estimate;
+  state.counters["reduced"] = formulation;
 }
 
-void BM_MinSnapN7K6(benchmark::State& state) { run<7>(state, Cost::kSnap, 6, 3); }
-void BM_JerkN11K4(benchmark::State& state) { run<11>(state, Cost::kJerk, 4, -1); }
+void BM_MinSnapN7K6(benchmark::State& state) { run<7, false>(state, Cost::kSnap, 6, 3); }
+void BM_MinSnapN7K6Kkt(benchmark::State& state) { run<7, true>(state, Cost::kSnap, 6, 3); }
+void BM_PaperN11K4(benchmark::State& state) { run<11, false>(state, Cost::kSnap, 4, -1); }
+void BM_JerkN11K4(benchmark::State& state) { run<11, false>(state, Cost::kJerk, 4, -1); }
 
 BENCHMARK(BM_MinSnapN7K6)->RangeMultiplier(10)->Range(10, 100000)->Unit(benchmark::kMicrosecond)->Complexity();
+BENCHMARK(BM_MinSnapN7K6Kkt)->RangeMultiplier(10)->Range(10, 100000)->Unit(benchmark::kMicrosecond)->Complexity();
+BENCHMARK(BM_PaperN11K4)->RangeMultiplier(10)->Range(10, 100000)->Unit(benchmark::kMicrosecond)->Complexity();
 BENCHMARK(BM_JerkN11K4)->RangeMultiplier(10)->Range(10, 100000)->Unit(benchmark::kMicrosecond)->Complexity();
+
+template <int N>
+int solve_loop(const Case& c, int reps, bool kkt) {
+  double sink = 0;
+  for (int i = 0; i < reps; ++i) {
+    const SolveResult<N> r = kkt ? solve_kkt<N>(c.problem, c.times) : solve<N>(c.problem, c.times);
+    if (!r.ok()) {
+      std::fprintf(stderr, "solve failed: %s\n", r.message.c_str());
+      return 1;
+    }
+    sink += r.cost;
+  }
+  std::printf("%.17g\n", sink);
+  return 0;
+}
 
 }  // namespace
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  if (argc == 5 && std::strcmp(argv[1], "--solve-loop") == 0) {
+    const std::string which = argv[2];
+    const int M = std::atoi(argv[3]), reps = std::atoi(argv[4]);
+    if (which == "n7k6") return solve_loop<7>(make_case(M, Cost::kSnap, 6, 3), reps, false);
+    if (which == "n7k6kkt") return solve_loop<7>(make_case(M, Cost::kSnap, 6, 3), reps, true);
+    if (which == "paper") return solve_loop<11>(make_case(M, Cost::kSnap, 4, -1), reps, false);
+    if (which == "jerk") return solve_loop<11>(make_case(M, Cost::kJerk, 4, -1), reps, false);
+    std::fprintf(stderr, "unknown case %s\n", which.c_str());
+    return 2;
+  }
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

@@ -380,6 +380,76 @@ TYPED_TEST(SolverTest, DefaultEndConditionsAreThePapers) {
   }
 }
 
+// ---- reduced formulation (issue 12, scope 1) ----------------------------------------
+TEST(ReducedFormulation, CoversThePapersAndMincosPatternsOnly) {
+  std::mt19937 rng(5);
+  const MatX w = random_waypoints(rng, 3, 6);
+  using flatrate::trajectory::detail::reduced_pattern;
+  // The paper's: N = 11, K = 4, snap, ends R = K.
+  EXPECT_TRUE(reduced_pattern<11>(make_waypoint_problem<double>(w, Cost::kSnap, 4)).covered);
+  EXPECT_EQ(reduced_pattern<11>(make_waypoint_problem<double>(w, Cost::kSnap, 4)).S, 4);
+  // MINCO's: N = 7, K = 6, snap, rest to jerk: shared derivatives 1..3 (C6 by itself).
+  EXPECT_TRUE(reduced_pattern<7>(make_waypoint_problem<double>(w, Cost::kSnap, 6, 3)).covered);
+  EXPECT_EQ(reduced_pattern<7>(make_waypoint_problem<double>(w, Cost::kSnap, 6, 3)).S, 3);
+  for (int o = 1; o <= 4; ++o)
+    EXPECT_TRUE(reduced_pattern<11>(make_waypoint_problem<double>(w, static_cast<Cost>(o), 4)).covered) << o;
+  // Not covered: an interior velocity, ends above S, 2(K + 1) > N + 1, dimensions differing.
+  Problem<double> p1 = make_waypoint_problem<double>(w, Cost::kSnap, 4);
+  p1.vertices[2].fix(0, 1, 0.5);
+  EXPECT_FALSE(reduced_pattern<11>(p1).covered);
+  EXPECT_FALSE(reduced_pattern<7>(make_waypoint_problem<double>(w, Cost::kSnap, 4, 4)).covered);
+  EXPECT_FALSE(reduced_pattern<7>(make_waypoint_problem<double>(w, Cost::kJerk, 4, 2)).covered);
+  Problem<double> p2 = make_waypoint_problem<double>(w, Cost::kSnap, 4);
+  p2.vertices[0].release(1, 4);
+  EXPECT_FALSE(reduced_pattern<11>(p2).covered);
+}
+
+TYPED_TEST(SolverTest, ReducedEqualsKktAndTheReference) {
+  // Every covered pattern: solve() takes the reduced formulation; it agrees with the
+  // general banded KKT (solve_kkt) and with the __float128 reference to the stated
+  // accuracy, and its estimate covers its true error.
+  constexpr int N = TypeParam::N;
+  std::mt19937 rng(900 + N);
+  int reduced = 0;
+  for (int n = 0; n < test_cases(8); ++n) {
+    for (int o = 1; o <= 4; ++o) {
+      if (N < 2 * o - 1) continue;
+      const int K = (N == 2 * o - 1) ? 2 * o - 2 : std::min((N - 1) / 2, 2 + n % 3);
+      const int M = 1 + n % 7;
+      const int S = (N == 2 * o - 1) ? o - 1 : K;
+      const int rest = (n % 2) ? S : std::max(1, o - 1 - (n % 3 == 0));
+      if (2 * (K + 1) > N + 1 && S == K) continue;
+      const MatX w = random_waypoints(rng, 3, M + 1);
+      Problem<double> pb = make_waypoint_problem<double>(w, static_cast<Cost>(o), K, std::min(rest, S));
+      if (n % 4 == 1) pb.vertices.back().fix(0, 1, 0.3);  // a given end velocity in x (all dims share it below)
+      if (n % 4 == 1)
+        for (int d = 1; d < 3; ++d) pb.vertices.back().fix(d, 1, -0.2);
+      if (!validate<N>(pb).ok()) continue;
+      const std::vector<double> times = random_times(rng, M, 0.3, 3.0);
+      const SolveResult<N> r = solve<N>(pb, times);
+      const SolveResult<N> k = solve_kkt<N>(pb, times);
+      ASSERT_TRUE(r.ok()) << r.message.c_str() << " N=" << N << " o=" << o << " K=" << K << " M=" << M;
+      ASSERT_TRUE(k.ok()) << k.message.c_str();
+      if (r.formulation == Formulation::kReduced) ++reduced;
+      const auto ref = qp_reference::solve<N, __float128>(pb, times);
+      const double er = qp_reference::true_error(r.trajectory, ref, K);
+      const double ek = qp_reference::true_error(k.trajectory, ref, K);
+      EXPECT_LE(er, kAccuracyBound) << "N=" << N << " o=" << o << " K=" << K << " M=" << M;
+      EXPECT_LE(er, 100 * r.error_estimate + 1e-15) << "N=" << N << " o=" << o << " K=" << K << " M=" << M;
+      EXPECT_LE(ek, kAccuracyBound);
+      EXPECT_NEAR(r.cost, k.cost, 1e-7 * k.cost + 1e-12);
+      for (int m = 0; m < M; ++m)
+        for (int d = 0; d < 3; ++d)
+          for (int s = 0; s <= 8; ++s) {
+            const double t = r.trajectory.segment_start(m) + times[m] * s / 8.0;
+            EXPECT_NEAR(r.trajectory.evaluate(t, d, 0), k.trajectory.evaluate(t, d, 0),
+                        1e-7 * (1 + std::abs(k.trajectory.evaluate(t, d, 0))));
+          }
+    }
+  }
+  EXPECT_GT(reduced, 0) << "the reduced formulation was never selected";
+}
+
 // ---- bad input ----------------------------------------------------------------------
 bool mentions(const Message& m, const char* what) { return std::strstr(m.c_str(), what) != nullptr; }
 

@@ -19,41 +19,14 @@
 #include "flatrate/status.hpp"
 #include "flatrate/trajectory/banded_lu.hpp"
 #include "flatrate/trajectory/problem.hpp"
+#include "flatrate/trajectory/reduced.hpp"
+#include "flatrate/trajectory/solve_result.hpp"
 #include "flatrate/trajectory/trajectory.hpp"
 
 namespace flatrate {
 namespace trajectory {
 
-/// Result of a solve with fixed times.
-template <int N, class Scalar = double>
-struct SolveResult {
-  Status status = Status::kOk;        ///< kOk, or why there is no trajectory
-  Message message;                    ///< what went wrong (empty on success)
-  Trajectory<N, Scalar> trajectory;   ///< the optimum (valid when usable(status))
-  Scalar kkt_residual = Scalar(0);    ///< max over KKT rows of |residual| / (sum of |terms|) (relative)
-  Scalar cost = Scalar(0);            ///< eq (23) summed over all dimensions
-  /// Estimated forward error, from extra-precise iterative refinement: max over segments
-  /// and derivatives j = 0..K of the error of derivative j on the segment relative to its
-  /// size there (sup norms over the segment and the dimensions solved together, bounded by
-  /// Bernstein coefficients). Above kAccuracyBound the status is kNumericalError.
-  Scalar error_estimate = Scalar(0);
-  int refinement_steps = 0;           ///< corrections applied by the refinement (all groups)
-  bool ok() const { return status == Status::kOk; }
-};
-
-/// Accuracy promised by solve(): the estimated relative error of every segment's
-/// polynomial (SolveResult::error_estimate) is at most this, or the status is kNumericalError.
-constexpr double kAccuracyBound = 1e-6;
-/// Most corrections of the iterative refinement.
-constexpr int kMaxRefinementSteps = 12;
-
 namespace detail {
-
-/// The precision in which residuals are accumulated for the refinement.
-template <class Scalar>
-struct WideOf {
-  using type = long double;
-};
 
 /// The KKT system of one dimension (or of several dimensions sharing the same
 /// fixed/free pattern): layout, assembly through a callback, right-hand sides.
@@ -256,11 +229,31 @@ bool same_pattern(const Problem<Scalar>& pb, int a, int b) {
 
 }  // namespace detail
 
-/// Solve the QP of eq (22)-(25) for fixed segment durations `times` [s] (size M).
-/// Dimensions with the same fixed/free pattern share one factorization (multiple
-/// right-hand sides). O(M) time and memory.
+namespace detail {
+
+/// The accuracy verdict shared by both formulations (issue 12: no silent wrong answers).
+template <int N, class Scalar>
+void apply_accuracy_bound(SolveResult<N, Scalar>& res) {
+  if (!res.ok() || res.error_estimate <= Scalar(kAccuracyBound)) return;
+  // The trajectory is kept for inspection, but the status says it is not accurate and by
+  // how much.
+  res.status = Status::kNumericalError;
+  res.message.set(
+      "solution not accurate: estimated relative error %.1e of a segment's derivatives (bound %.0e) after %d "
+      "refinement steps; the durations are too disparate for double precision (residual %.1e)",
+      static_cast<double>(res.error_estimate), kAccuracyBound, res.refinement_steps,
+      static_cast<double>(res.kkt_residual));
+}
+
+}  // namespace detail
+
+/// The general solver: the KKT system of eq (22)-(25) for fixed segment durations
+/// `times` [s] (size M), banded LU with partial pivoting. Any fixed/free pattern.
+/// Dimensions with the same pattern share one factorization (multiple right-hand sides).
+/// O(M) time and memory. solve() uses it for the patterns the reduced formulation does
+/// not cover.
 template <int N, class Scalar = double>
-SolveResult<N, Scalar> solve(const Problem<Scalar>& pb, const std::vector<Scalar>& times) {
+SolveResult<N, Scalar> solve_kkt(const Problem<Scalar>& pb, const std::vector<Scalar>& times) {
   SolveResult<N, Scalar> res;
   {
     Error err = validate<N>(pb, &times);
@@ -443,20 +436,40 @@ SolveResult<N, Scalar> solve(const Problem<Scalar>& pb, const std::vector<Scalar
       }
   }
   res.cost = res.trajectory.cost(pb.cost_order());
-  if (!(res.error_estimate <= Scalar(kAccuracyBound))) {
-    // No silent wrong answers (issue 12): the trajectory is kept for inspection, but the
-    // status says it is not accurate and by how much.
-    res.status = Status::kNumericalError;
-    res.message.set(
-        "solution not accurate: estimated relative error %.1e of a segment's derivatives (bound %.0e) after %d "
-        "refinement steps; the durations are too disparate for double precision (KKT residual %.1e)",
-        static_cast<double>(res.error_estimate), kAccuracyBound, res.refinement_steps,
-        static_cast<double>(res.kkt_residual));
-  }
+  detail::apply_accuracy_bound(res);
   return res;
 }
 
-/// The same KKT as solve() uses, assembled dense (for tests and small M): matrix,
+/// Solve the QP of eq (22)-(25) for fixed segment durations `times` [s] (size M).
+/// Uses the reduced formulation (reduced.hpp: vertex derivatives as unknowns, block
+/// Cholesky, O(M)) when the problem has its pattern — positions fixed at every vertex and
+/// nothing else at interior vertices, the ends fixed from the position up to some
+/// derivative R <= S, the same pattern for all dimensions, 2(S + 1) <= N + 1 — and the
+/// general banded KKT (solve_kkt) otherwise; SolveResult::formulation says which.
+/// Accurate to kAccuracyBound (SolveResult::error_estimate) or kNumericalError.
+template <int N, class Scalar = double>
+SolveResult<N, Scalar> solve(const Problem<Scalar>& pb, const std::vector<Scalar>& times) {
+  const detail::ReducedPattern pat = detail::reduced_pattern<N>(pb);
+  if (!pat.covered) return solve_kkt<N, Scalar>(pb, times);
+  SolveResult<N, Scalar> res;
+  Error err = validate<N>(pb, &times);
+  if (!err.ok()) {
+    res.status = err.status;
+    res.message = err.message;
+    return res;
+  }
+  detail::solve_reduced<N, Scalar>(pb, times, pat, res);
+  if (res.ok() && res.error_estimate <= Scalar(kAccuracyBound)) return res;
+  // Durations disparate enough that the vertex-derivative form loses accuracy (the
+  // long segment's polynomial is a difference of large end terms) or its Cholesky fails:
+  // the general KKT solves the coefficients directly. Keep the more accurate of the two.
+  SolveResult<N, Scalar> kkt = solve_kkt<N, Scalar>(pb, times);
+  if (kkt.ok() || !res.ok() || kkt.error_estimate < res.error_estimate) return kkt;
+  detail::apply_accuracy_bound(res);
+  return res;
+}
+
+/// The same KKT as solve_kkt() uses, assembled dense (for tests and small M): matrix,
 /// right-hand side of dimension d, and the offset of each segment's coefficients.
 template <int N, class Scalar = double>
 void assemble_dense_kkt(const Problem<Scalar>& pb, const std::vector<Scalar>& times, int d,
