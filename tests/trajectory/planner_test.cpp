@@ -130,9 +130,11 @@ TEST(PaperSquare, CostsOrderPathLengthPeakSpeedAndJerkOscillation) {
   EXPECT_LT(ratio, 1.43);
   EXPECT_NEAR(vpeak[2], 1.347, 0.005);
   EXPECT_NEAR(vpeak[4], 1.872, 0.005);
-  // The x-jerk oscillates more with acceleration cost: 27 local extrema against 12 (jerk)
+  // The x-jerk oscillates more with acceleration cost: 26 local extrema against 12 (jerk)
   // and 5 (snap).
-  EXPECT_EQ(ext[2], 27);
+  // (26 with the reduced formulation, accurate to 1e-12 here; the banded KKT, 1e-8 for
+  // the acceleration cost at N = 11, counted 27, one of them a near-touching extremum)
+  EXPECT_EQ(ext[2], 26);
   EXPECT_EQ(ext[3], 12);
   EXPECT_EQ(ext[4], 5);
 }

@@ -425,7 +425,7 @@ void solve_reduced_impl(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
   }
   if (!have_correction) est = Scalar(INFINITY);
   res.error_estimate = std::max(est, eps);
-  res.cost = cost;
+  res.cost = cost;  // sum of T^(1-2o) q' W q: more accurate than Trajectory::cost's monomial sum at N = 11
   res.formulation = Formulation::kReduced;
 }
 
