@@ -35,16 +35,18 @@ int run(const RotorGeometryD& g, long ticks, const std::string& what) {
   const Eigen::Vector3d p0(0, 0, 1);
   ap->initialize(0.0, p0, Eigen::Quaterniond::Identity());
   ap->hold(Eigen::Vector3d(0.005, -0.003, 1.002), 0.01);  // mm off: the fast path, as in flight
-  // the input table: small rates and specific forces around hover
+  // the input table: hover readings with zero-mean noise (the sign alternates every sample),
+  // so that the open-loop estimate stays at the hold point as a hovering vehicle's would
   std::vector<Eigen::Vector3d> w(256), f(256);
   for (int k = 0; k < 256; ++k) {
-    const double s = std::sin(0.0245 * k), c = std::cos(0.031 * k);
-    w[static_cast<std::size_t>(k)] = Eigen::Vector3d(0.02 * s, -0.015 * c, 0.01 * s * c);
-    f[static_cast<std::size_t>(k)] = Eigen::Vector3d(0.05 * c, 0.04 * s, 9.81 + 0.1 * s);
+    const double s = (k & 1) ? -1.0 : 1.0, a = std::sin(0.0245 * k), b = std::cos(0.031 * k);
+    w[static_cast<std::size_t>(k)] = s * Eigen::Vector3d(0.002 * a, -0.0015 * b, 0.001 * a * b);
+    f[static_cast<std::size_t>(k)] = Eigen::Vector3d(0, 0, 9.81) + s * Eigen::Vector3d(0.005 * b, 0.004 * a, 0.01 * a);
   }
+  ap->on_imu(1e-3, w[0], f[0]);  // tick-only runs on this sample's bias-corrected readings
   const bool imu = what != "tick", poses = what == "all";
   double sink = 0;
-  double t = 0.0;
+  double t = 1e-3;
   for (long i = 0; i < ticks; ++i) {
     t += 1e-3;
     const std::size_t k = static_cast<std::size_t>(i & 255);

@@ -13,6 +13,7 @@
 // numbers are not finite or when the output (the JSON or the --sample file) cannot be
 // written completely (a full disk, a file-size limit).
 #include <cerrno>
+#include <algorithm>
 #include <chrono>
 #include <climits>
 #include <cmath>
@@ -204,6 +205,39 @@ int run(const Options& o, const Eigen::MatrixXd& w) {
     if (!finite)
       die("numerical error: the plan's numbers are not finite (total time %s s; limits too large or too "
           "small for double precision?)", num(tr.total_time()).c_str());
+  }
+  // The JSON's coefficients are in seconds (c_i = c_hat_i / T^i). With segments of very
+  // different lengths that representation can lose what the solver got right: evaluated as
+  // printed (in long double), every segment must meet its waypoints, else the output would
+  // be a wrong answer (issue 13, finding 6). The tolerance is 1e-6 of the path's extent.
+  {
+    double extent = 1.0;
+    for (int i = 0; i < w.cols(); ++i) extent = std::max(extent, w.col(i).head(std::min<Eigen::Index>(3, w.rows())).cwiseAbs().maxCoeff());
+    double worst = 0;
+    int worst_m = 0;
+    for (int m = 0; m < tr.num_segments(); ++m)
+      for (int d = 0; d < std::min(tr.dims(), 3); ++d) {
+        const auto c = tr.coefficients_seconds(m, d);
+        const long double T = tr.segment_time(m);
+        long double end = 0;
+        for (int i = N; i >= 0; --i) end = end * T + static_cast<long double>(c(i));  // Horner, as printed
+        const double e0 = std::abs(static_cast<double>(c(0)) - w(d, m));
+        const double e1 = std::abs(static_cast<double>(end - static_cast<long double>(w(d, m + 1))));
+        if (std::max(e0, e1) > worst) {
+          worst = std::max(e0, e1);
+          worst_m = m;
+        }
+      }
+    if (!(worst <= 1e-6 * extent)) {
+      char why[320];
+      std::snprintf(why, sizeof why,
+                    "numerical error: the coefficients in seconds of segment %d miss its waypoints by %.3g m (segment durations "
+                    "%.3g to %.3g s are too different for a monomial in seconds; the solve's own error estimate is "
+                    "%.3g)",
+                    worst_m + 1, worst, *std::min_element(tr.segment_times().begin(), tr.segment_times().end()),
+                    *std::max_element(tr.segment_times().begin(), tr.segment_times().end()), error_estimate);
+      die("%s", why);
+    }
   }
   if (o.sample_file) {
     const double rows = std::floor(tr.total_time() / o.sample_dt) + 2;

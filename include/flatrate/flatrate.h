@@ -98,7 +98,8 @@ typedef struct flatrate_plan_options {
   int32_t cost;               /* FLATRATE_COST_*, default snap */
   int32_t order;              /* polynomial order N: 7, 9 or 11 (default 11, the paper's) */
   int32_t continuity;         /* K: derivatives 0..K continuous at inner waypoints (default 4) */
-  int32_t rest;               /* derivatives 1..rest zero at start and end; -1 (default): cost - 1 */
+  int32_t rest;               /* derivatives 1..rest zero at start and end; -1 (default): continuity
+                               * (the paper's: every derivative up to K at rest, eq 24) */
   double max_velocity;        /* limits for the time allocation (eq 26-27); 0 = none [m/s] */
   double max_acceleration;    /* [m/s^2] */
   double max_jerk;            /* [m/s^3] */

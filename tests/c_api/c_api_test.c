@@ -77,6 +77,7 @@ static void test_trajectory_closed_form(void) {
     flatrate_plan_options o;
     CHECK(flatrate_plan_options_init(&o) == FLATRATE_OK);
     o.order = orders[oi];
+    o.rest = 3; /* rest to jerk: the degree-7 smoothstep (the default is now rest to K) */
     o.segment_times = &T;
     o.num_segment_times = 1;
     flatrate_trajectory* tr = NULL;
@@ -124,6 +125,7 @@ static void test_trajectory_closed_form(void) {
     flatrate_plan_options_init(&o);
     o.cost = FLATRATE_COST_JERK;
     o.order = 9;
+    o.rest = 2; /* rest to acceleration: the quintic */
     o.segment_times = &T2;
     o.num_segment_times = 1;
     flatrate_trajectory* tr = NULL;

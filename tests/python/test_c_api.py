@@ -149,7 +149,7 @@ def test_yaw_is_a_fourth_dimension_and_is_unwrapped():
 def test_single_segment_is_the_rest_to_rest_smoothstep():
     # min-snap rest-to-rest: x = x0 + d (35 s^4 - 84 s^5 + 70 s^6 - 20 s^7), for any order
     for order in (7, 9, 11):
-        tr = flatrate.Trajectory.plan([[0, 0, 0], [1, 2, -1]], order=order, segment_times=[3.0])
+        tr = flatrate.Trajectory.plan([[0, 0, 0], [1, 2, -1]], order=order, rest=3, segment_times=[3.0])
         t = np.linspace(0, 3, 31)
         s = t / 3
         step = 35 * s**4 - 84 * s**5 + 70 * s**6 - 20 * s**7
