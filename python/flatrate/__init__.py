@@ -248,10 +248,16 @@ class _Handle:
     def __init__(self, handle: c_void_p):
         self._h = handle
 
+    @staticmethod
+    def _loaded():
+        """The library that owns this handle type (None once unloaded)."""
+        return _lib
+
     def close(self):
         h, self._h = getattr(self, "_h", None), None
-        if h is not None and h.value is not None and _lib is not None:
-            getattr(_lib, self._destroy)(h)
+        lib = self._loaded()
+        if h is not None and h.value is not None and lib is not None:
+            getattr(lib, self._destroy)(h)
 
     def __del__(self):
         self.close()

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import FlatrateError, _REPO, _new, _ptr, _vec
+from . import FlatrateError, _REPO, _Handle, _new, _ptr, _vec
 
 MAX_ROTOR_STOPS = 4
 _P = POINTER(c_double)
@@ -133,7 +133,7 @@ def _readings(r: _Readings) -> Readings:
         np.array(r.wind_W[:]), np.array(r.n[:nr]))
 
 
-class World:
+class World(_Handle):
     """The Simbody plant with its sensors, wind and faults (flatrate_sim_world).
 
     Keyword options: noise (bool), ground (bool), seed, wind_speed, altitude, gust_airspeed,
@@ -169,28 +169,14 @@ class World:
             o.dropout_time, o.dropout_length = float(dropout[0]), float(dropout[1])
         h = c_void_p()
         check(lib.flatrate_sim_world_create(str(urdf).encode(), byref(o), byref(h)))
-        self._h = h
+        super().__init__(h)
         self.num_rotors = self.truth().n.size
 
-    def close(self):
-        h, self._h = getattr(self, "_h", None), None
-        if h is not None and h.value is not None and _lib is not None:
-            _lib.flatrate_sim_world_destroy(h)
+    _destroy = "flatrate_sim_world_destroy"
 
-    def __del__(self):
-        self.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-    @property
-    def handle(self):
-        if self._h is None:
-            raise ValueError("World is closed")
-        return self._h
+    @staticmethod
+    def _loaded():
+        return _lib  # libflatrate_sim owns the world handles
 
     def reset_hover(self, p_W) -> None:
         """Restart at t = 0 hovering at p_W, rotors at their hover speeds."""
