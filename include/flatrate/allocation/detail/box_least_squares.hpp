@@ -92,7 +92,9 @@ BoxLsSolution<Scalar, MaxCols> box_least_squares(const BoxLeastSquares<Scalar, M
     // same combinations on every column, so Q^T c below is E^T lambda.
     Scalar Q[MaxRows][MaxCols], qq[MaxRows];
     int m = 0;
-    for (int r = 0; r < rows; ++r) {
+    // m <= r always; the m < MaxRows guard says so to the compiler (GCC 12 -O2 with the
+    // sanitizers otherwise warns of Q[m] out of bounds).
+    for (int r = 0; r < rows && m < MaxRows; ++r) {
       Scalar e2 = Scalar(0);
       for (int i = 0; i < n; ++i) {
         Q[m][i] = E[r][i];
