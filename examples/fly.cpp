@@ -4,13 +4,17 @@
 //   flatrate-fly --urdf FILE --scenario NAME [--seed S] [--noise paper|none] [--wind SPEED]
 //                [--duration S] [--controller inversion|se3|cascade] [--out DIR]
 //                [--waypoints FILE] [--gain NAME=VALUE ...] [--truth-state] [--truth-inertial]
+//                [--floor Z|none]
 //
 // --gain overrides one field of flatrate::plant::FlightGains (for tuning, see docs/flight.md);
 // --truth-state feeds the controller the true state instead of the EKF's, --truth-inertial only
 // the true acceleration and body rates (debugging only).
+// --floor: the planned reference must stay above Z [m] (default 0, the ground; certified from
+// the plan's exact extrema, a plan that dips below is refused before flight).
 // --out DIR writes DIR/<scenario>_<controller>.csv (the flight log). Errors: exit 2 with one
 // line on stderr.
 #include <cerrno>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -38,7 +42,7 @@ bool parse_double(const char* s, double* out) {
 const char* kUsage =
     "usage: flatrate-fly --urdf FILE --scenario NAME [--seed S] [--noise paper|none] [--wind SPEED] "
     "[--duration S] [--controller inversion|se3|cascade] [--out DIR] [--waypoints FILE] [--gain NAME=VALUE] "
-    "[--truth-state] [--truth-inertial]";
+    "[--truth-state] [--truth-inertial] [--floor Z|none]";
 
 }  // namespace
 
@@ -104,6 +108,11 @@ int main(int argc, char** argv) {
       if (!e.ok()) return fail(e.message.c_str());
     } else if (a == "--waypoints") {
       cfg.waypoints_file = v;
+    } else if (a == "--floor") {
+      if (std::strcmp(v, "none") == 0)
+        cfg.floor = -INFINITY;
+      else if (!parse_double(v, &cfg.floor) || !std::isfinite(cfg.floor))
+        return fail(std::string("bad floor '") + v + "' (a height in m, or none)");
     } else {
       return fail("unknown option " + a + " (" + kUsage + ")");
     }

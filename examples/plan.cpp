@@ -4,11 +4,14 @@
 //   flatrate-plan [FILE|-] [--cost velocity|acceleration|jerk|snap] [--order 7|9|11]
 //                 [--continuity K] [--rest R] [--vmax V] [--amax A] [--jmax J] [--smax S]
 //                 [--per-axis] [--reduce-time] [--times t1,...,tM] [--sample DT FILE]
+//                 [--floor Z] [--box XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX]
 //
 // Waypoints: one per line, "x,y,z" or "x,y,z,yaw", '#' starts a comment; stdin when no
 // file (or "-") is given (flatrate/waypoints.hpp reads them). With --times the segment
 // durations are fixed and no time allocation is done; otherwise the limits drive eq
-// (26)-(27). --sample writes at most kMaxSampleRows rows (a smaller DT is refused).
+// (26)-(27). --floor / --box: the reference must stay above Z (inside the box), certified
+// from the exact extrema of the position (not sampling); a plan that leaves it is refused
+// (exit 2, the axis, value and time named). --sample writes at most kMaxSampleRows rows (a smaller DT is refused).
 // Errors: exit code 2 and one line on stderr, nothing on stdout — also when the plan's
 // numbers are not finite or when the output (the JSON or the --sample file) cannot be
 // written completely (a full disk, a file-size limit).
@@ -132,6 +135,18 @@ Options parse_args(int argc, char** argv) {
       o.reduce = true;
     } else if (a == "--times") {
       o.times = split_numbers(value(), "--times");
+    } else if (a == "--floor") {
+      o.limits.box.lower[2] = parse_number(value(), "--floor");
+      if (!std::isfinite(o.limits.box.lower[2])) die("--floor must be finite, got %s", argv[i]);
+    } else if (a == "--box") {
+      const std::vector<double> b = split_numbers(value(), "--box");
+      if (b.size() != 6) die("--box needs 6 numbers XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX, got '%s'", argv[i]);
+      for (int d = 0; d < 3; ++d) {
+        o.limits.box.lower[d] = b[static_cast<std::size_t>(d)];
+        o.limits.box.upper[d] = b[static_cast<std::size_t>(d + 3)];
+      }
+      const Error e = o.limits.box.validate();
+      if (!e.ok()) die("--box: %s", e.message.c_str());
     } else if (a == "--sample") {
       o.sample_dt = parse_number(value(), "--sample DT");
       o.sample_file = value();
@@ -140,7 +155,8 @@ Options parse_args(int argc, char** argv) {
       std::printf(
           "usage: flatrate-plan [FILE|-] [--cost velocity|acceleration|jerk|snap] [--order 7|9|11]\n"
           "       [--continuity K] [--rest R] [--vmax V] [--amax A] [--jmax J] [--smax S] [--per-axis]\n"
-          "       [--reduce-time] [--times t1,...,tM] [--sample DT FILE]\n");
+          "       [--reduce-time] [--times t1,...,tM] [--sample DT FILE] [--floor Z]\n"
+          "       [--box XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX]\n");
       std::exit(0);
     } else if (a.size() > 1 && a[0] == '-' && a != "-") {
       die("unknown option %s", a.c_str());
@@ -181,6 +197,8 @@ int run(const Options& o, const Eigen::MatrixXd& w) {
     error_estimate = r.error_estimate;
     cost = r.cost;
     iterations = 1;
+    const Error e = certify_position_box(tr, o.limits.box);
+    if (!e.ok()) die("%s: %s", status_name(e.status), e.message.c_str());
   } else {
     if (!o.limits.any()) die("give limits (--vmax, --amax, --jmax, --smax) or fixed --times");
     PlanOptions<double> opt;
@@ -274,7 +292,12 @@ int run(const Options& o, const Eigen::MatrixXd& w) {
   const char* names[5] = {"", "velocity", "acceleration", "jerk", "snap"};
   for (int k = 1; k <= 4; ++k)
     out += std::string(k > 1 ? ", " : "") + "\"" + names[k] + "\": " + num(tr.max_norm_all(k).value);
-  out += "}, \"kkt_residual\": " + num(kkt);
+  const PositionRange<double> range = position_range(tr);
+  out += "}, \"position_min\": [";
+  for (int d = 0; d < 3; ++d) out += (d ? ", " : "") + num(range.min[d].value);
+  out += "], \"position_max\": [";
+  for (int d = 0; d < 3; ++d) out += (d ? ", " : "") + num(range.max[d].value);
+  out += "], \"kkt_residual\": " + num(kkt);
   out += ", \"error_estimate\": " + num(error_estimate);
   out += ", \"iterations\": " + std::to_string(iterations);
   out += ", \"solve_time_us\": " + num(us) + "}\n";

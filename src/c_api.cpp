@@ -68,8 +68,9 @@ int invalid_handle(const char* function, const char* what, const char* type) {
 
 // ABI 0.1: every struct's first size is its size. When a field is appended to a struct,
 // its line here changes to the new size and its FLATRATE_C_STRUCT entry keeps the old one.
-static_assert(sizeof(flatrate_plan_options) == StructInfo<flatrate_plan_options>::first_size, "ABI 0.1");
-static_assert(sizeof(flatrate_trajectory_info) == StructInfo<flatrate_trajectory_info>::first_size, "ABI 0.1");
+// Appended after ABI 0.1: the position box (plan options) and the position range (info).
+static_assert(sizeof(flatrate_plan_options) == 128, "ABI 0.1 + position box");
+static_assert(sizeof(flatrate_trajectory_info) == 136, "ABI 0.1 + position box");
 static_assert(sizeof(flatrate_sample) == StructInfo<flatrate_sample>::first_size, "ABI 0.1");
 static_assert(sizeof(flatrate_vehicle_info) == StructInfo<flatrate_vehicle_info>::first_size, "ABI 0.1");
 static_assert(sizeof(flatrate_rotor) == StructInfo<flatrate_rotor>::first_size, "ABI 0.1");

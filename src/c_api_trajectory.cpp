@@ -30,6 +30,8 @@ struct flatrate_trajectory : flatrate::c_api::Handle<flatrate_trajectory> {
   double kkt_residual = 0;
   int iterations = 0;
   double max_norm[4] = {0, 0, 0, 0};
+  double position_min[3] = {0, 0, 0};
+  double position_max[3] = {0, 0, 0};
 };
 
 namespace {
@@ -56,6 +58,13 @@ int plan_n(const tj::Problem<double>& pb, const flatrate_plan_options& o, flatra
     const std::vector<double> times(o.segment_times, o.segment_times + o.num_segment_times);
     const tj::SolveResult<N> r = tj::solve<N>(pb, times);
     if (!r.ok()) return capi::report(r.status, r.message.c_str());
+    tj::PositionBox<double> box;
+    for (int d = 0; d < 3; ++d) {
+      box.lower[d] = o.position_lower[d];
+      box.upper[d] = o.position_upper[d];
+    }
+    const flatrate::Error e = tj::certify_position_box(r.trajectory, box);
+    if (!e.ok()) return capi::report(e.status, e.message.c_str());
     h->tr = r.trajectory;
     h->kkt_residual = r.kkt_residual;
     h->cost = r.cost;
@@ -67,6 +76,10 @@ int plan_n(const tj::Problem<double>& pb, const flatrate_plan_options& o, flatra
     lim.jerk = o.max_jerk;
     lim.snap = o.max_snap;
     lim.per_axis = o.per_axis != 0;
+    for (int d = 0; d < 3; ++d) {
+      lim.box.lower[d] = o.position_lower[d];
+      lim.box.upper[d] = o.position_upper[d];
+    }
     tj::PlanOptions<double> popt;
     popt.reduce_total_time = o.reduce_total_time != 0;
     const tj::PlanResult<N> r = tj::plan<N>(pb, lim, popt);
@@ -79,6 +92,11 @@ int plan_n(const tj::Problem<double>& pb, const flatrate_plan_options& o, flatra
   h->order = N;
   h->cost_derivative = pb.cost_order();
   for (int k = 1; k <= 4; ++k) h->max_norm[k - 1] = h->tr.max_norm_all(k).value;
+  const tj::PositionRange<double> range = tj::position_range(h->tr);
+  for (int d = 0; d < 3; ++d) {
+    h->position_min[d] = range.min[d].value;
+    h->position_max[d] = range.max[d].value;
+  }
   // A plan whose numbers overflowed (limits like 1e300 give segment times near 1e-300)
   // is not a plan: refuse it rather than hand out infinities.
   bool finite = std::isfinite(h->cost) && std::isfinite(h->tr.total_time());
@@ -132,6 +150,10 @@ FLATRATE_API int flatrate_plan_options_init(flatrate_plan_options* options) {
     options->order = 11;
     options->continuity = 4;
     options->rest = -1;
+    for (int d = 0; d < 3; ++d) {
+      options->position_lower[d] = -HUGE_VAL;
+      options->position_upper[d] = HUGE_VAL;
+    }
     return capi::report(Status::kOk, "");
   });
 }
@@ -215,6 +237,10 @@ FLATRATE_API int flatrate_trajectory_get_info(const flatrate_trajectory* traject
     r.kkt_residual = trajectory->kkt_residual;
     r.iterations = trajectory->iterations;
     for (int k = 0; k < 4; ++k) r.max_norm[k] = trajectory->max_norm[k];
+    for (int d = 0; d < 3; ++d) {
+      r.position_min[d] = trajectory->position_min[d];
+      r.position_max[d] = trajectory->position_max[d];
+    }
     capi::write_struct(info, r);
     return capi::report(Status::kOk, "");
   });

@@ -110,6 +110,11 @@ typedef struct flatrate_plan_options {
    * allocation from the limits (then at least one limit must be positive). Copied. */
   const double* segment_times;
   int64_t num_segment_times;  /* length of segment_times */
+  /* Appended after ABI 0.1 (struct_size 128): the box the position must stay in, x, y, z [m]; lower[2] is
+   * the floor. Default -INFINITY / +INFINITY (none). Every waypoint must lie inside; a plan
+   * whose exact position extrema leave it fails with INFEASIBLE (axis, value, time named). */
+  double position_lower[3];
+  double position_upper[3];
 } flatrate_plan_options;
 
 /* Fill *options with the defaults (and struct_size). */
@@ -144,6 +149,9 @@ typedef struct flatrate_trajectory_info {
   /* Exact maxima over the trajectory of the Euclidean norm over x, y, z of velocity,
    * acceleration, jerk and snap (roots, not sampling) [m/s^k], k = 1..4 at index k - 1. */
   double max_norm[4];
+  /* Appended after ABI 0.1 (struct_size 136): exact minimum and maximum of x, y, z over the trajectory. */
+  double position_min[3];
+  double position_max[3];
 } flatrate_trajectory_info;
 
 FLATRATE_API int flatrate_trajectory_get_info(const flatrate_trajectory* trajectory, flatrate_trajectory_info* info);

@@ -119,6 +119,8 @@ typedef struct flatrate_sim_flight_config {
   double pose_latency;        /* [s] (default 0) */
   int32_t log_decimation;     /* log every n-th tick (default 10) */
   int32_t reserved;           /* 0 */
+  double floor;               /* the planned reference must stay above this z [m] (default 0, the
+                               * ground; -INFINITY: no check): a plan below it is INFEASIBLE */
 } flatrate_sim_flight_config;
 
 FLATRATE_SIM_API int flatrate_sim_flight_config_init(flatrate_sim_flight_config* config);

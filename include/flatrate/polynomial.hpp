@@ -216,6 +216,20 @@ class Polynomial {
     return e;
   }
 
+  /// The signed minimum (largest = false) or maximum (largest = true) of p^(k) over
+  /// [a, b], exact: the endpoints and the roots of p^(k+1).
+  Extremum<Scalar> extreme(int k, Scalar a, Scalar b, bool largest) const {
+    Extremum<Scalar> e{a, evaluate(a, k)};
+    auto consider = [&](Scalar t) {
+      const Scalar v = evaluate(t, k);
+      if (largest ? v > e.value : v < e.value) e = Extremum<Scalar>{t, v};
+    };
+    consider(b);
+    const Roots r = derivative(k + 1).roots(a, b);
+    for (int i = 0; i < r.size; ++i) consider(r[i]);
+    return e;
+  }
+
   /// i (i-1) ... (i-k+1): the factor of t^(i-k) in the k-th derivative of t^i.
   static Scalar falling(int i, int k) {
     Scalar f = Scalar(1);

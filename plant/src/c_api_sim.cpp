@@ -268,6 +268,7 @@ FLATRATE_SIM_API int flatrate_sim_flight_config_init(flatrate_sim_flight_config*
     c.settle_time = d.settle_time;
     c.pose_latency = d.pose_latency;
     c.log_decimation = d.log_decimation;
+    c.floor = d.floor;
     *config = c;
     return report(Status::kOk, "");
   });
@@ -297,6 +298,7 @@ FLATRATE_SIM_API int flatrate_sim_fly(const flatrate_sim_flight_config* config, 
     c.settle_time = config->settle_time;
     c.pose_latency = config->pose_latency;
     c.log_decimation = config->log_decimation;
+    c.floor = config->floor;
     fp::FlightMetrics m;
     const flatrate::Error e = fp::fly(c, &m);
     if (!e.ok()) return fail(e.status, "%s: %s", fn, e.message.c_str());

@@ -41,19 +41,22 @@ Error scenario_for(const FlightConfig& cfg, Scenario* sc) {
   if (!(cfg.settle_time < 0.0 || (std::isfinite(cfg.settle_time) && cfg.settle_time <= 60.0)))
     return make_error(Status::kInvalidArgument, "settle time must be in [0, 60] s");
   if (cfg.log_decimation < 1) return make_error(Status::kInvalidArgument, "log decimation must be >= 1");
+  if (std::isnan(cfg.floor) || cfg.floor == INFINITY)
+    return make_error(Status::kInvalidArgument, "floor must be a height [m] or -inf (no check)");
   if (!(std::isfinite(cfg.pose_latency) && cfg.pose_latency >= 0.0 && cfg.pose_latency <= 0.2))
     return make_error(Status::kInvalidArgument, "pose latency must be in [0, 0.2] s");
   return ok_error();
 }
 
 /// The scenario's trajectory (Sec. IV), planned with time allocation (eq 26-27).
-Error plan_scenario(const Scenario& sc, TrajectoryD* traj) {
+Error plan_scenario(const Scenario& sc, double floor, TrajectoryD* traj) {
   Eigen::MatrixXd W(3, static_cast<Eigen::Index>(sc.waypoints.size()));
   for (std::size_t i = 0; i < sc.waypoints.size(); ++i) W.col(static_cast<Eigen::Index>(i)) = sc.waypoints[i];
   const trajectory::Problem<double> pb = trajectory::make_waypoint_problem<double>(W, sc.cost);
   trajectory::Limits<double> lim;
   lim.velocity = sc.vmax;
   lim.acceleration = sc.amax;
+  lim.box = trajectory::PositionBox<double>::floor(floor);
   const trajectory::PlanResult<kOrder, double> pr = trajectory::plan<kOrder, double>(pb, lim);
   if (!usable(pr.status)) return make_error(Status::kInfeasible, "trajectory: %s", pr.message.c_str());
   *traj = pr.trajectory;
@@ -135,7 +138,7 @@ Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metr
   if (!e.ok()) return e;
   TrajectoryD traj;
   const bool has_traj = !sc.waypoints.empty();
-  if (has_traj && !(e = plan_scenario(sc, &traj)).ok()) return e;
+  if (has_traj && !(e = plan_scenario(sc, cfg.floor, &traj)).ok()) return e;
   const double settle = cfg.settle_time >= 0.0 ? cfg.settle_time : (cfg.noise ? 5.0 : 1.0);
   const double measured = cfg.duration > 0.0 ? cfg.duration : (has_traj ? traj.total_time() + sc.duration : sc.duration);
   const double t_end = settle + measured;

@@ -67,14 +67,14 @@ class _PlanOptions(ctypes.Structure):
                 ("rest", c_int32), ("max_velocity", c_double), ("max_acceleration", c_double),
                 ("max_jerk", c_double), ("max_snap", c_double), ("per_axis", c_int32),
                 ("reduce_total_time", c_int32), ("segment_times", POINTER(c_double)),
-                ("num_segment_times", c_int64)]
+                ("num_segment_times", c_int64), ("position_lower", _d(3)), ("position_upper", _d(3))]
 
 
 class _TrajectoryInfo(ctypes.Structure):
     _fields_ = [("struct_size", c_uint64), ("total_time", c_double), ("num_segments", c_int32),
                 ("dims", c_int32), ("order", c_int32), ("cost_derivative", c_int32), ("cost", c_double),
                 ("kkt_residual", c_double), ("iterations", c_int32), ("reserved", c_int32),
-                ("max_norm", _d(4))]
+                ("max_norm", _d(4)), ("position_min", _d(3)), ("position_max", _d(3))]
 
 
 class _Sample(ctypes.Structure):
@@ -297,9 +297,12 @@ class Trajectory(_Handle):
 
     @classmethod
     def plan(cls, waypoints, *, cost="snap", order=11, continuity=4, rest=-1, vmax=0.0, amax=0.0, jmax=0.0,
-             smax=0.0, per_axis=False, reduce_total_time=False, segment_times=None) -> "Trajectory":
+             smax=0.0, per_axis=False, reduce_total_time=False, segment_times=None, floor=None,
+             box=None) -> "Trajectory":
         """Plan through waypoints (n x 3, or n x 4 with yaw). Give limits (vmax, amax, jmax,
-        smax; time allocation of eq 26-27) or fixed segment_times (n - 1 durations [s])."""
+        smax; time allocation of eq 26-27) or fixed segment_times (n - 1 durations [s]).
+        floor (z [m]) or box ((xmin, ymin, zmin), (xmax, ymax, zmax)): the position must stay
+        inside, certified from the exact extrema; else FlatrateError (infeasible)."""
         lib = library()
         w = np.ascontiguousarray(waypoints, dtype=np.float64)
         if w.ndim != 2:
@@ -310,6 +313,11 @@ class Trajectory(_Handle):
         o.order, o.continuity, o.rest = int(order), int(continuity), int(rest)
         o.max_velocity, o.max_acceleration, o.max_jerk, o.max_snap = float(vmax), float(amax), float(jmax), float(smax)
         o.per_axis, o.reduce_total_time = int(bool(per_axis)), int(bool(reduce_total_time))
+        if box is not None:
+            lower, upper = (np.asarray(b, dtype=np.float64).reshape(3) for b in box)
+            o.position_lower[:], o.position_upper[:] = list(lower), list(upper)
+        if floor is not None:
+            o.position_lower[2] = max(o.position_lower[2], float(floor))
         times = None
         if segment_times is not None:
             times = np.ascontiguousarray(segment_times, dtype=np.float64).reshape(-1)
@@ -330,7 +338,8 @@ class Trajectory(_Handle):
         i = self._info()
         return {"total_time": i.total_time, "num_segments": i.num_segments, "dims": i.dims, "order": i.order,
                 "cost_derivative": i.cost_derivative, "cost": i.cost, "kkt_residual": i.kkt_residual,
-                "iterations": i.iterations, "max_norm": np.array(i.max_norm[:])}
+                "iterations": i.iterations, "max_norm": np.array(i.max_norm[:]),
+                "position_min": np.array(i.position_min[:]), "position_max": np.array(i.position_max[:])}
 
     total_time = property(lambda self: self._info().total_time, doc="[s]")
     num_segments = property(lambda self: self._info().num_segments)

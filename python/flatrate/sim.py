@@ -50,7 +50,8 @@ class _FlightConfig(ctypes.Structure):
     _fields_ = [("struct_size", c_uint64), ("urdf_path", c_char_p), ("scenario", c_char_p),
                 ("waypoints_file", c_char_p), ("log_path", c_char_p), ("controller", c_int32), ("noise", c_int32),
                 ("seed", c_uint64), ("wind_speed", c_double), ("duration", c_double), ("settle_time", c_double),
-                ("pose_latency", c_double), ("log_decimation", c_int32), ("reserved", c_int32)]
+                ("pose_latency", c_double), ("log_decimation", c_int32), ("reserved", c_int32),
+                ("floor", c_double)]
 
 
 class _Metrics(ctypes.Structure):
@@ -201,11 +202,12 @@ CONTROLLERS = {"inversion": 0, "se3": 1, "cascade": 2}
 
 def fly(scenario: str = "hover", *, urdf=None, controller: str = "inversion", seed: int = 1, noise: bool = True,
         wind_speed: float = -1.0, duration: float = -1.0, settle_time: float = -1.0, pose_latency: float = 0.0,
-        waypoints=None, log=None, log_decimation: int = 10, raw: bool = False):
+        waypoints=None, log=None, log_decimation: int = 10, floor: float = 0.0, raw: bool = False):
     """Fly a scenario with flatrate's Autopilot on the Simbody plant, as flatrate-fly does.
 
     Returns the metrics as a dict (the JSON flatrate-fly prints; raw=True: that JSON text).
-    urdf defaults to the FireFly of examples/models."""
+    urdf defaults to the FireFly of examples/models. floor: the planned reference must stay
+    above it [m] (certified before flight; float('-inf'): no check), else FlatrateError."""
     lib = library()
     if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r} (inversion, se3, cascade)")
@@ -222,6 +224,7 @@ def fly(scenario: str = "hover", *, urdf=None, controller: str = "inversion", se
     c.wind_speed, c.duration, c.settle_time, c.pose_latency = (float(wind_speed), float(duration),
                                                               float(settle_time), float(pose_latency))
     c.log_decimation = int(log_decimation)
+    c.floor = float(floor)
     m = _new(_Metrics)
     check(lib.flatrate_sim_fly(byref(c), byref(m)))
     text = m.json.decode()

@@ -26,4 +26,10 @@ if(TARGET flatrate-fly)
   flight_cli_test(flight_cli_bad_duration 2 "flatrate-fly: bad duration '-3'"
     --urdf ${_urdf} --scenario hover --duration -3)
   flight_cli_test(flight_cli_no_urdf 2 "flatrate-fly: --urdf is required" --scenario hover)
+  # The position floor (issue 13 part 2): a plan that dips below it is refused before flight.
+  set(_dip ${PROJECT_SOURCE_DIR}/tests/trajectory/data/dip.csv)
+  flight_cli_test(flight_cli_floor_refused 2
+    "flatrate-fly: trajectory: the reference leaves the position box: z = -?[0-9.]+ m at t = [0-9.]+ s, below the floor 0.5 m"
+    --urdf ${_urdf} --waypoints ${_dip} --floor 0.5)
+  flight_cli_test(flight_cli_floor_bad 2 "flatrate-fly: bad floor 'nan'" --urdf ${_urdf} --scenario hover --floor nan)
 endif()

@@ -18,6 +18,85 @@
 namespace flatrate {
 namespace trajectory {
 
+/// An axis-aligned box the position must stay in: a floor (lower z), and walls or a ceiling
+/// when wanted. Unbounded (infinite) by default; NaN is rejected, lower <= upper per axis.
+template <class Scalar = double>
+struct PositionBox {
+  Scalar lower[3] = {-Scalar(INFINITY), -Scalar(INFINITY), -Scalar(INFINITY)};  ///< [m]
+  Scalar upper[3] = {Scalar(INFINITY), Scalar(INFINITY), Scalar(INFINITY)};     ///< [m]
+
+  /// Only a floor: z >= z_min.
+  static PositionBox floor(Scalar z_min) {
+    PositionBox b;
+    b.lower[2] = z_min;
+    return b;
+  }
+  /// True when some side is finite.
+  bool any() const {
+    for (int d = 0; d < 3; ++d)
+      if (std::isfinite(lower[d]) || std::isfinite(upper[d])) return true;
+    return false;
+  }
+  /// kInvalidArgument for NaN, +inf lower, -inf upper or lower > upper.
+  Error validate() const {
+    for (int d = 0; d < 3; ++d)
+      if (std::isnan(lower[d]) || std::isnan(upper[d]) || lower[d] > upper[d] || lower[d] == Scalar(INFINITY) ||
+          upper[d] == -Scalar(INFINITY))
+        return make_error(Status::kInvalidArgument, "position box: axis %c needs lower <= upper, got [%g, %g]",
+                          "xyz"[d], static_cast<double>(lower[d]), static_cast<double>(upper[d]));
+    return ok_error();
+  }
+};
+
+/// Exact range of the position of a trajectory (x, y, z: the first min(dims, 3) dimensions)
+/// from the roots of the velocity polynomials, not sampling.
+template <class Scalar>
+struct PositionRange {
+  Extremum<Scalar> min[3];  ///< signed minimum per axis and when [s] (unused axes 0)
+  Extremum<Scalar> max[3];  ///< signed maximum per axis and when [s]
+};
+
+template <int N, class Scalar>
+PositionRange<Scalar> position_range(const Trajectory<N, Scalar>& tr) {
+  PositionRange<Scalar> r;
+  for (int d = 0; d < std::min(tr.dims(), 3); ++d) {
+    r.min[d] = tr.extreme_all(d, false);
+    r.max[d] = tr.extreme_all(d, true);
+  }
+  return r;
+}
+
+/// Certify that a trajectory stays in `box` (exact extrema, with `tolerance` [m] of slack
+/// for round-off). kInfeasible naming the axis, the side, how far and when when it leaves
+/// the box; kInvalidArgument for a bad box. Uniform time scaling does not change the path,
+/// so a plan that leaves the box needs other waypoints (or intermediate ones), not limits.
+template <int N, class Scalar>
+Error certify_position_box(const Trajectory<N, Scalar>& tr, const PositionBox<Scalar>& box,
+                           Scalar tolerance = Scalar(1e-9)) {
+  {
+    Error e = box.validate();
+    if (!e.ok()) return e;
+  }
+  if (!box.any()) return ok_error();
+  const PositionRange<Scalar> r = position_range(tr);
+  for (int d = 0; d < std::min(tr.dims(), 3); ++d) {
+    const char axis = "xyz"[d];
+    if (r.min[d].value < box.lower[d] - tolerance)
+      return make_error(Status::kInfeasible,
+                        "the reference leaves the position box: %c = %.4g m at t = %.4g s, below the %s %.4g m; add "
+                        "or move waypoints there",
+                        axis, static_cast<double>(r.min[d].value), static_cast<double>(r.min[d].t),
+                        d == 2 ? "floor" : "lower bound", static_cast<double>(box.lower[d]));
+    if (r.max[d].value > box.upper[d] + tolerance)
+      return make_error(Status::kInfeasible,
+                        "the reference leaves the position box: %c = %.4g m at t = %.4g s, above the %s %.4g m; add "
+                        "or move waypoints there",
+                        axis, static_cast<double>(r.max[d].value), static_cast<double>(r.max[d].t),
+                        d == 2 ? "ceiling" : "upper bound", static_cast<double>(box.upper[d]));
+  }
+  return ok_error();
+}
+
 /// Limits on the derivatives of position; zero means none, negative or NaN is rejected.
 /// By default they bound the Euclidean norm over x, y, z; per_axis bounds each axis.
 template <class Scalar = double>
@@ -27,6 +106,9 @@ struct Limits {
   Scalar jerk = Scalar(0);          ///< [m/s^3]
   Scalar snap = Scalar(0);          ///< [m/s^4]
   bool per_axis = false;            ///< limit |x|, |y|, |z| separately instead of the norm
+  /// Where the position must stay (a floor, a room): certified from exact extrema after the
+  /// time allocation; unbounded by default. Every waypoint must lie inside it.
+  PositionBox<Scalar> box;
 
   /// Limit of derivative k = 1..4 (0 when unlimited).
   Scalar of(int k) const {
@@ -64,6 +146,8 @@ struct PlanResult {
   int iterations = 0;                ///< solves performed by the time allocation
   /// Exact maxima of the norm (or per-axis max) of derivatives 1..4 (index 0 unused).
   Scalar max_value[5] = {0, 0, 0, 0, 0};
+  /// Exact range of the position (always computed; checked against Limits::box).
+  PositionRange<Scalar> position;
   bool ok() const { return status == Status::kOk; }
 };
 
@@ -148,11 +232,24 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
   }
   if (!lim.any())
     return fail(make_error(Status::kInvalidArgument, "time allocation needs at least one positive limit"));
+  {
+    Error e = lim.box.validate();
+    if (!e.ok()) return fail(e);
+  }
   for (int i = 0; i < static_cast<int>(pb.vertices.size()); ++i)
     for (int d = 0; d < std::min(pb.dims, 3); ++d)
       if (!pb.vertices[static_cast<std::size_t>(i)].is_fixed(d, 0))
         return fail(make_error(Status::kInvalidArgument,
                                "time allocation needs the position of waypoint %d (dimension %d) fixed", i, d));
+  for (int i = 0; i < static_cast<int>(pb.vertices.size()); ++i)
+    for (int d = 0; d < std::min(pb.dims, 3); ++d) {
+      const Scalar x = pb.vertices[static_cast<std::size_t>(i)].value(d, 0);
+      if (x < lim.box.lower[d] || x > lim.box.upper[d])
+        return fail(make_error(Status::kInvalidArgument,
+                               "waypoint %d has %c = %g m, outside the position box [%g, %g]", i, "xyz"[d],
+                               static_cast<double>(x), static_cast<double>(lim.box.lower[d]),
+                               static_cast<double>(lim.box.upper[d])));
+    }
   std::vector<Scalar> times;
   {
     Error e = initial_times(pb, lim, times);
@@ -274,6 +371,14 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
       res.status = Status::kNotConverged;
       res.message.set("time allocation did not certify the limit on derivative %d: max %.6g > %.6g", k,
                       static_cast<double>(mx), static_cast<double>(L));
+    }
+  }
+  res.position = position_range(res.trajectory);
+  if (res.ok()) {
+    const Error e = certify_position_box(res.trajectory, lim.box);
+    if (!e.ok()) {
+      res.status = e.status;
+      res.message = e.message;
     }
   }
   return res;

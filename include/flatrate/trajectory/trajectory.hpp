@@ -178,6 +178,24 @@ class Trajectory {
     return e;
   }
 
+  /// Exact signed minimum (largest = false) or maximum (largest = true) of dimension d's
+  /// value (the position itself, not a derivative) over segment m [unit]; t in seconds.
+  Extremum<Scalar> extreme_segment(int m, int d, bool largest) const {
+    Extremum<Scalar> e = normalized(m, d).extreme(0, Scalar(0), Scalar(1), largest);
+    e.t = segment_start(m) + e.t * segment_time(m);
+    return e;
+  }
+
+  /// Exact signed minimum or maximum of dimension d's value over the whole trajectory.
+  Extremum<Scalar> extreme_all(int d, bool largest) const {
+    Extremum<Scalar> best;
+    for (int m = 0; m < num_segments(); ++m) {
+      const Extremum<Scalar> e = extreme_segment(m, d, largest);
+      if (m == 0 || (largest ? e.value > best.value : e.value < best.value)) best = e;
+    }
+    return best;
+  }
+
   /// Exact maximum over the whole trajectory of the norm of derivative k (x, y, z).
   Extremum<Scalar> max_norm_all(int k) const {
     Extremum<Scalar> best;

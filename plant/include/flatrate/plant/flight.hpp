@@ -57,6 +57,10 @@ struct FlightConfig {
   /// (separates the accelerometer/gyro noise path from the pose noise path, docs/flight.md).
   bool use_truth_inertial = false;
   double pose_latency = 0.0;     ///< delay of the pose measurements [s]
+  /// The planned reference must stay above this height [m]: certified from the exact
+  /// extrema of the plan (trajectory::PositionBox), a plan that dips below is refused
+  /// (kInfeasible) before flight. Default 0: the plant's ground. -inf: no check.
+  double floor = 0.0;
 };
 
 /// The gains every controller runs with: the core's ControllerGains, the one source of the
