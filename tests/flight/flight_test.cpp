@@ -152,6 +152,21 @@ TEST(Flight, RotorFailureHandledByTheLibraryEveryController) {
   }
 }
 
+// Issue 13 part 2: the tilted hexacopter minus rotor 1 can hover with zero yaw moment, with a
+// rotor margin of 0.042. With yaw given up (min_hover_margin 0.1, the former default) it spun
+// up and every controller crashed ~2.2 s after the failure; with yaw kept it flies on.
+TEST(Flight, TiltedHexacopterSurvivesRotorFailure) {
+  for (fp::ControllerType c : {fp::ControllerType::kInversion, fp::ControllerType::kCascade}) {
+    fp::FlightConfig cfg = config("rotor-failure", c);
+    cfg.urdf_path = std::string(FLATRATE_MODELS_DIR) + "/hexacopter_tilted.urdf";
+    cfg.duration = 6.0;
+    const fp::FlightMetrics m = fly_ok(cfg);
+    EXPECT_FALSE(m.crashed) << fp::controller_name(c) << ": " << m.crash_reason;
+    EXPECT_LE(m.altitude_loss, 0.1) << fp::controller_name(c);
+    EXPECT_LE(m.lateral_deviation, 0.2) << fp::controller_name(c);
+  }
+}
+
 // 2 s without pose during the diagonal flight: after pose_timeout (0.5 s) the autopilot brakes
 // from its estimated velocity to a stop and holds on the IMU alone, and holds there when poses
 // return (docs/autopilot.md). No bound in the issue: measured (seed 1, commit of issue 9)

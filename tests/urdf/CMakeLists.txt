@@ -49,6 +49,12 @@ if(TARGET flatrate-vehicle)
     "failure,dropped_axes:#1|failure,dropped_axes,0:=yaw|failure,status:=limited|failure,hover_speeds,1:0:0\
 |failure,achieved,3:9.8099999:9.8100001|failure,achieved,0:-1e-9:1e-9|failure,achieved,1:-1e-9:1e-9\
 |failure,hover_speeds,0:100:838|failure,hover_speeds,2:100:838|failure,hover_speeds,3:100:838|failure,hover_speeds,4:100:838|failure,hover_speeds,5:100:838")
+  # the tilted hexacopter minus rotor 1 can hover with zero yaw moment (rotor margin 0.042 >
+  # min_hover_margin 0.02): yaw is kept, so it does not spin up (issue 13 part 2). Its
+  # pseudo-inverse hover runs rotor 4 slow (49.7 rad/s), inside the range.
+  flatrate_vehicle_test(vehicle_hexacopter_tilted_fail_one ARGS ${PROJECT_SOURCE_DIR}/examples/models/hexacopter_tilted.urdf
+    --fail 1 RC 0 JSON "failure,dropped_axes:#0|failure,achieved,2:-1e-9:1e-9|failure,achieved,3:9.8099999:9.8100001\
+|failure,hover_speeds,0:0:0|failure,hover_speeds,1:100:838|failure,hover_speeds,3:1:838|failure,hover_speeds,5:100:838")
   # every shipped model loads and has full rank
   foreach(model quadrotor_x quadrotor_plus hexacopter_tilted)
     flatrate_vehicle_test(vehicle_${model}_json ARGS ${PROJECT_SOURCE_DIR}/examples/models/${model}.urdf RC 0

@@ -71,9 +71,13 @@ struct AllocatorOptions {
   /// configuration; 0.5 = all at mid range, 0 = some rotor on a limit, < 0 = beyond).
   /// Dimensionless, in n^2 (the roll/pitch authority left at hover is linear in it).
   /// The FireFly minus any one rotor has 0 with yaw (the opposite rotor must stop) and
-  /// 0.28 without; intact vehicles 0.25 or more. <= 0 switches the check off (yaw is then
-  /// only dropped for rank or condition, max_condition). Must be < 0.5.
-  Scalar min_hover_margin = Scalar(0.1);
+  /// 0.28 without; intact vehicles 0.25 or more. The tilted hexacopter minus rotor 1 has
+  /// 0.042 with yaw: kept, it survives with every controller; dropped (the default was 0.1
+  /// before), the yaw acceleration left at hover (4.8 rad/s^2) spins it up and every
+  /// controller crashed (docs/allocation.md). So the default only gives yaw up when zero
+  /// yaw moment leaves (almost) no margin. <= 0 switches the check off (yaw is then only
+  /// dropped for rank or condition, max_condition). Must be < 0.5.
+  Scalar min_hover_margin = Scalar(0.02);
   /// The hover thrust of the margin check [m/s^2, mass-normalized like u_i(3)].
   Scalar hover_thrust = Scalar(kGravity);
 };
