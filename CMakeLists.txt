@@ -68,6 +68,18 @@ target_compile_features(flatrate INTERFACE cxx_std_17)
 # --- compiled parts (src/) ----------------------------------------------------------------
 add_subdirectory(src)
 
+# --- LCM messages (plant/lcm/*.lcm, generated with lcm-gen) -------------------------------
+# Required by the plant (the bridge); without the plant they are built when LCM is found,
+# for the decoders' fuzz target.
+if(FLATRATE_BUILD_PLANT)
+  find_package(LCM REQUIRED)
+else()
+  find_package(LCM QUIET)
+endif()
+if(LCM_FOUND)
+  add_subdirectory(plant/lcm)
+endif()
+
 # --- plant (Simbody, LCM) -----------------------------------------------------------------
 if(FLATRATE_BUILD_PLANT)
   add_subdirectory(plant)

@@ -4,10 +4,14 @@
 //   flatrate-fly --urdf FILE --scenario NAME [--seed S] [--noise paper|none] [--wind SPEED]
 //                [--duration S] [--controller inversion|se3|cascade] [--out DIR]
 //                [--waypoints FILE] [--gain NAME=VALUE ...] [--truth-state] [--truth-inertial]
+//                [--transport direct|lcm] [--url URL] [--prefix P] [--truth FILE]
 //
 // --gain overrides one field of flatrate::plant::FlightGains (for tuning, see docs/flight.md);
 // --truth-state feeds the controller the true state instead of the EKF's, --truth-inertial only
 // the true acceleration and body rates (debugging only).
+// --transport lcm carries sensors and commands as the LCM bridge's messages over --url
+// (default memq://, inside this process; docs/lcm.md): the same flight as the default direct
+// transport, bit for bit. --truth FILE writes the exact truth trace (truth_trace.hpp).
 // --out DIR writes DIR/<scenario>_<controller>.csv (the flight log). Errors: exit 2 with one
 // line on stderr.
 #include <cerrno>
@@ -38,7 +42,7 @@ bool parse_double(const char* s, double* out) {
 const char* kUsage =
     "usage: flatrate-fly --urdf FILE --scenario NAME [--seed S] [--noise paper|none] [--wind SPEED] "
     "[--duration S] [--controller inversion|se3|cascade] [--out DIR] [--waypoints FILE] [--gain NAME=VALUE] "
-    "[--truth-state] [--truth-inertial]";
+    "[--truth-state] [--truth-inertial] [--transport direct|lcm] [--url URL] [--prefix P] [--truth FILE]";
 
 }  // namespace
 
@@ -104,6 +108,14 @@ int main(int argc, char** argv) {
       if (!e.ok()) return fail(e.message.c_str());
     } else if (a == "--waypoints") {
       cfg.waypoints_file = v;
+    } else if (a == "--transport") {
+      cfg.transport = v;
+    } else if (a == "--url") {
+      cfg.lcm_url = v;
+    } else if (a == "--prefix") {
+      cfg.lcm_prefix = v;
+    } else if (a == "--truth") {
+      cfg.truth_path = v;
     } else {
       return fail("unknown option " + a + " (" + kUsage + ")");
     }

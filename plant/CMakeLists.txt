@@ -4,7 +4,8 @@
 find_package(Simbody REQUIRED)
 add_library(flatrate_plant STATIC
   src/multirotor_plant.cpp
-  src/scenario.cpp src/world.cpp src/flight_metrics.cpp src/flight_log.cpp src/flight.cpp)
+  src/scenario.cpp src/world.cpp src/flight_metrics.cpp src/flight_log.cpp src/flight.cpp
+  src/truth_trace.cpp src/lcm_messages.cpp src/transport.cpp src/lcm_transport.cpp)
 add_library(flatrate::plant ALIAS flatrate_plant)
 set_target_properties(flatrate_plant PROPERTIES EXPORT_NAME plant)
 target_include_directories(flatrate_plant PUBLIC
@@ -15,6 +16,8 @@ target_compile_options(flatrate_plant PRIVATE -UNDEBUG)
 target_compile_definitions(flatrate_plant PRIVATE
   FLATRATE_EXAMPLES_DATA_DIR="${PROJECT_SOURCE_DIR}/examples/data")
 target_link_libraries(flatrate_plant PRIVATE ${Simbody_LIBRARIES})
+# The LCM bridge (DESIGN.md 4.7): the generated messages are a build-tree include only.
+target_link_libraries(flatrate_plant PUBLIC LCM::lcm PRIVATE $<BUILD_INTERFACE:flatrate_lcm_messages>)
 flatrate_warnings(flatrate_plant)
 install(DIRECTORY include/flatrate DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 flatrate_export(plant flatrate_plant)

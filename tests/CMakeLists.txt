@@ -25,7 +25,7 @@ foreach(_area IN LISTS _flatrate_test_areas)
   if(IS_DIRECTORY ${_area} AND EXISTS ${_area}/CMakeLists.txt)
     get_filename_component(_name ${_area} NAME)
     if(NOT _name STREQUAL "consumer")  # the consumer is its own project, built by a test
-      if((_name STREQUAL "plant" OR _name STREQUAL "flight" OR _name STREQUAL "sim_api") AND NOT FLATRATE_BUILD_PLANT)
+      if((_name STREQUAL "plant" OR _name STREQUAL "flight" OR _name STREQUAL "sim_api" OR _name STREQUAL "lcm") AND NOT FLATRATE_BUILD_PLANT)
         continue()
       endif()
       add_subdirectory(${_name})

@@ -9,6 +9,8 @@
 #include <memory>
 
 #include "flatrate/autopilot/autopilot.hpp"
+#include "flatrate/plant/transport.hpp"
+#include "flatrate/plant/truth_trace.hpp"
 #include "flatrate/plant/world.hpp"
 #include "flatrate/trajectory/planner.hpp"
 #include "flatrate/urdf.hpp"
@@ -19,8 +21,8 @@ namespace plant {
 
 namespace {
 
-constexpr int kOrder = 11;  // polynomial order of the paper's trajectories (Sec. IV)
-using TrajectoryD = trajectory::Trajectory<kOrder, double>;
+constexpr int kOrder = kFlightOrder;
+using TrajectoryD = FlightTrajectory;
 
 /// The scenario with the configuration's overrides applied, and the options checked.
 Error scenario_for(const FlightConfig& cfg, Scenario* sc) {
@@ -94,15 +96,6 @@ AutopilotOptions<double> autopilot_options(const FlightConfig& cfg, const Flight
   return o;
 }
 
-/// Hand one tick's sensor readings to the autopilot; true when a pose was fused.
-bool feed(AutopilotD& ap, const StepOutput& out) {
-  if (out.has_imu) ap.on_imu(out.imu.t, out.imu.w_B, out.imu.f_B);
-  bool pose_used = false;
-  if (out.has_pose) pose_used = ap.on_pose(out.pose.t_sample, out.pose.p_W, out.pose.q_WB) == Status::kOk;
-  if (out.has_rotor_speeds) ap.on_rotor_speeds(out.rotor_speeds.t, out.rotor_speeds.speeds.data(), out.rotor_speeds.num_rotors);
-  return pose_used;
-}
-
 VehicleState<double> truth_state(const GroundTruth& tr) {
   VehicleState<double> s;
   s.p_W = tr.p_W;
@@ -125,31 +118,56 @@ Error parse_controller(const std::string& name, ControllerType* type) {
 
 Error fly(const FlightConfig& config, FlightMetrics* metrics) { return fly(config, FlightGains(), metrics); }
 
-Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metrics) {
-  *metrics = FlightMetrics();
-  Scenario sc;
+Error prepare_flight(const FlightConfig& cfg, const FlightGains& gains, FlightSetup* f) {
+  Scenario& sc = f->scenario;
   Error e = scenario_for(cfg, &sc);
   if (!e.ok()) return e;
-  RotorGeometryD geometry;  // one URDF for the autopilot's model and the plant
-  e = load_urdf_geometry(cfg.urdf_path, &geometry);
+  e = load_urdf_geometry(cfg.urdf_path, &f->geometry);  // one URDF for the autopilot's model and the plant
   if (!e.ok()) return e;
-  TrajectoryD traj;
-  const bool has_traj = !sc.waypoints.empty();
-  if (has_traj && !(e = plan_scenario(sc, &traj)).ok()) return e;
-  const double settle = cfg.settle_time >= 0.0 ? cfg.settle_time : (cfg.noise ? 5.0 : 1.0);
-  const double measured = cfg.duration > 0.0 ? cfg.duration : (has_traj ? traj.total_time() + sc.duration : sc.duration);
-  const double t_end = settle + measured;
+  f->has_trajectory = !sc.waypoints.empty();
+  if (f->has_trajectory && !(e = plan_scenario(sc, &f->trajectory)).ok()) return e;
+  f->settle = cfg.settle_time >= 0.0 ? cfg.settle_time : (cfg.noise ? 5.0 : 1.0);
+  const double measured =
+      cfg.duration > 0.0 ? cfg.duration : (f->has_trajectory ? f->trajectory.total_time() + sc.duration : sc.duration);
+  f->t_end = f->settle + measured;
+  f->world = world_config(sc, cfg, f->settle);
+  f->autopilot = autopilot_options(cfg, gains);
+  return ok_error();
+}
+
+Error make_world(const FlightSetup& f, std::unique_ptr<World>* world) {
+  Error e = World::create(f.geometry, f.world, world);
+  if (e.ok()) e = (*world)->reset_hover(f.scenario.hover_point);
+  return e;
+}
+
+Error make_autopilot(const FlightSetup& f, AutopilotD* ap) {
+  Error e = ap->configure(f.geometry, f.autopilot);
+  // The world starts level and at rest at the hover point (World::reset_hover).
+  if (e.ok()) e = ap->initialize(0.0, f.scenario.hover_point, Eigen::Quaterniond::Identity());
+  if (e.ok()) e = f.has_trajectory ? ap->follow(f.trajectory, f.settle) : ap->hold(f.scenario.hover_point, 0.0);
+  return e;
+}
+
+Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metrics) {
+  *metrics = FlightMetrics();
+  auto setup = std::make_unique<FlightSetup>();
+  Error e = prepare_flight(cfg, gains, setup.get());
+  if (!e.ok()) return e;
+  const FlightSetup& f = *setup;
+  const Scenario& sc = f.scenario;
+  const RotorGeometryD& geometry = f.geometry;
+  const double settle = f.settle;
+  const double t_end = f.t_end;
 
   std::unique_ptr<World> world;
-  e = World::create(geometry, world_config(sc, cfg, settle), &world);
-  if (!e.ok()) return e;
-  if (!(e = world->reset_hover(sc.hover_point)).ok()) return e;
-
+  if (!(e = make_world(f, &world)).ok()) return e;
   auto ap = std::make_unique<AutopilotD>();
-  if (!(e = ap->configure(geometry, autopilot_options(cfg, gains))).ok()) return e;
-  if (!(e = ap->initialize(0.0, world->initial_state().p_W, world->initial_state().q_WB)).ok()) return e;
-  e = has_traj ? ap->follow(traj, settle) : ap->hold(sc.hover_point, 0.0);
-  if (!e.ok()) return e;
+  if (!(e = make_autopilot(f, ap.get())).ok()) return e;
+  std::unique_ptr<Transport> transport;  // direct, or LCM (memq://: one process)
+  if (!(e = make_transport(cfg.transport, cfg.lcm_url, cfg.lcm_prefix, geometry.num_rotors, &transport)).ok()) return e;
+  WorldLink& world_end = transport->world();
+  OnboardLink& onboard_end = transport->onboard();
 
   FlightScorer::Settings ss;
   ss.measured_from = settle;
@@ -163,6 +181,8 @@ Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metr
   FlightScorer scorer(geometry, ss);
   FlightLog log;
   if (!cfg.log_path.empty() && !(e = log.open(cfg.log_path, geometry.num_rotors)).ok()) return e;
+  TruthTrace trace;
+  if (!cfg.truth_path.empty() && !(e = trace.open(cfg.truth_path)).ok()) return e;
 
   const int nr = geometry.num_rotors;
   double n_cmd[kMaxRotors];
@@ -171,24 +191,37 @@ Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metr
   for (long k = 0; k < ticks; ++k) {
     const StepOutput out = world->step(n_cmd, nr);
     if (!usable(out.status)) return make_error(Status::kInternalError, "plant: %s", out.message.c_str());
-    const bool pose_used = feed(*ap, out);
+    trace.write(out.truth);
+    if (!(e = world_end.send(out)).ok()) return e;
+    SensorDelivery d = onboard_end.receive(*ap, 0.0);
+    if (!d.imu) {  // a tick without an IMU sample: tick on the truth's time, as on the wire
+      d.utime = to_utime(out.truth.t);
+      d.t = from_utime(d.utime);
+    }
+    const bool pose_used = d.pose_used;
     AutopilotOutput<double> o;
     if (cfg.use_truth_state) {
-      o = ap->tick(out.truth.t, truth_state(out.truth));
+      o = ap->tick(d.t, truth_state(out.truth));
     } else if (cfg.use_truth_inertial) {
       VehicleState<double> s = ap->estimate();
       s.a_W = out.truth.a_W;
       s.w_B = out.truth.w_B;
-      o = ap->tick(out.truth.t, s);
+      o = ap->tick(d.t, s);
     } else {
-      o = ap->tick(out.truth.t);
+      o = ap->tick(d.t);
     }
-    for (int i = 0; i < nr; ++i) n_cmd[i] = o.n(i);
+    if (!(e = onboard_end.send(o, d)).ok()) return e;
+    RotorCommand cmd;
+    if (!world_end.receive(0.0, &cmd) || cmd.num_rotors != nr)
+      return make_error(Status::kInternalError, "transport %s: the command of tick %ld did not arrive",
+                        cfg.transport.c_str(), k);
+    for (int i = 0; i < nr; ++i) n_cmd[i] = cmd.n[static_cast<std::size_t>(i)];
     const bool crashed = scorer.add(out.truth, o.state, o.reference, n_cmd, nr);
     if (k % cfg.log_decimation == 0 || crashed) log.write(out.truth, scorer.measured(out.truth.t), pose_used, o);
     if (crashed) break;
   }
   *metrics = scorer.finish(t_end);
+  if (!(e = trace.close()).ok()) return e;
   return log.close();
 }
 

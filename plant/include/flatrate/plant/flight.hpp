@@ -16,13 +16,17 @@
 #include <Eigen/Core>
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
+#include "flatrate/autopilot/autopilot.hpp"
 #include "flatrate/autopilot/outer_loop.hpp"
 #include "flatrate/control/controller_gains.hpp"
 #include "flatrate/plant/flight_metrics.hpp"
 #include "flatrate/plant/scenario.hpp"
+#include "flatrate/plant/world.hpp"
+#include "flatrate/trajectory/trajectory.hpp"
 #include "flatrate/status.hpp"
 
 namespace flatrate {
@@ -57,11 +61,44 @@ struct FlightConfig {
   /// (separates the accelerometer/gyro noise path from the pose noise path, docs/flight.md).
   bool use_truth_inertial = false;
   double pose_latency = 0.0;     ///< delay of the pose measurements [s]
+  /// How the sensors and commands travel (transport.hpp): "direct" (in-process, the
+  /// default) or "lcm" (the bridge's messages over lcm_url; both give the same flight).
+  std::string transport = "direct";
+  std::string lcm_url = "memq://";  ///< for transport "lcm"
+  std::string lcm_prefix;           ///< channel prefix for transport "lcm"
+  /// Truth trace file (truth_trace.hpp; every tick, exact); empty: none.
+  std::string truth_path;
 };
 
 /// The gains every controller runs with: the core's ControllerGains, the one source of the
 /// tuned defaults (control/controller_gains.hpp; docs/flight.md says how they were chosen).
 using FlightGains = ControllerGains;
+
+/// Polynomial order of the scenarios' trajectories (the paper's, Sec. IV).
+constexpr int kFlightOrder = 11;
+using FlightTrajectory = trajectory::Trajectory<kFlightOrder, double>;
+
+/// A flight set up as fly() sets it up: what the world and the autopilot are made of. The
+/// LCM programs (flatrate-sim, flatrate-autopilot) build their half from it.
+struct FlightSetup {
+  Scenario scenario;             ///< with the configuration's overrides
+  RotorGeometryD geometry;       ///< from the URDF: the plant's and the autopilot's model
+  bool has_trajectory = false;   ///< false: hover at scenario.hover_point
+  FlightTrajectory trajectory;   ///< planned (Sec. IV, eq 26-27), starts at `settle`
+  double settle = 0.0;           ///< hover before the measured part [s]
+  double t_end = 0.0;            ///< end of the flight [s]
+  WorldConfig world;             ///< event times shifted by settle
+  AutopilotOptions<double> autopilot;
+};
+
+/// Everything fly() does before its first tick, without building the world or the
+/// autopilot. The errors of fly().
+Error prepare_flight(const FlightConfig& config, const FlightGains& gains, FlightSetup* setup);
+/// The world of a setup, reset to hover at the scenario's point.
+Error make_world(const FlightSetup& setup, std::unique_ptr<World>* world);
+/// Configure the autopilot for a setup, start its estimate at the world's initial state and
+/// give it the scenario's trajectory (or hover point).
+Error make_autopilot(const FlightSetup& setup, AutopilotD* autopilot);
 
 /// Fly one scenario. kInvalidArgument for an unknown scenario or a bad option, the loader's
 /// errors for a bad URDF, kInfeasible when the trajectory cannot be planned, kIoError when the

@@ -1,0 +1,317 @@
+// flatrate — the LCM transport (transport.hpp): the bridge's messages (plant/lcm/*.lcm) over
+// an LCM URL. Every received payload is validated (lcm_messages.hpp) before it is used; a
+// rejected one is counted and dropped, the process keeps running.
+#include <lcm/lcm-cpp.hpp>
+
+#include <chrono>
+#include <deque>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "flatrate/plant/lcm_messages.hpp"
+#include "flatrate/plant/transport.hpp"
+#include "wire.hpp"
+
+namespace flatrate {
+namespace plant {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+/// The channel names under a prefix (docs/lcm.md).
+struct Channels {
+  explicit Channels(const std::string& p)
+      : imu(p + "FLATRATE_IMU"), pose(p + "FLATRATE_POSE"), rotor_speeds(p + "FLATRATE_ROTOR_SPEEDS"),
+        rotor_command(p + "FLATRATE_ROTOR_COMMAND"), state(p + "FLATRATE_STATE"), reference(p + "FLATRATE_REFERENCE"),
+        status(p + "FLATRATE_STATUS"), waypoints(p + "FLATRATE_WAYPOINTS") {}
+  std::string imu, pose, rotor_speeds, rotor_command, state, reference, status, waypoints;
+};
+
+/// One LCM instance, shared by both ends in one process (memq:// needs that).
+struct Bus {
+  explicit Bus(const std::string& url) : lcm(url) {}
+  lcm::LCM lcm;
+};
+
+Error open_bus(const std::string& url, std::shared_ptr<Bus>* out) {
+  auto bus = std::make_shared<Bus>(url);
+  if (!bus->lcm.good()) return make_error(Status::kIoError, "lcm: cannot open '%s'", url.c_str());
+  *out = bus;
+  return ok_error();
+}
+
+/// Handle messages for up to timeout_s, or until done() says so. Returns false on an LCM error.
+template <class Done>
+bool pump(lcm::LCM& lcm, double timeout_s, Done done) {
+  const Clock::time_point end = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(timeout_s));
+  while (!done()) {
+    const double left = std::chrono::duration<double>(end - Clock::now()).count();
+    const int ms = left > 0.0 ? static_cast<int>(left * 1000.0 + 0.999) : 0;
+    const int r = lcm.handleTimeout(ms);
+    if (r < 0) return false;
+    if (r == 0 && ms == 0) break;  // nothing pending and no time left
+    if (r == 0 && Clock::now() >= end) break;
+  }
+  return true;
+}
+
+template <class Msg>
+Error publish(lcm::LCM& lcm, const std::string& channel, const Msg& m, LinkCounters* c) {
+  if (lcm.publish(channel, &m) != 0) return make_error(Status::kIoError, "lcm: publish on %s failed", channel.c_str());
+  ++c->sent;
+  return ok_error();
+}
+
+class LcmWorldLink final : public WorldLink {
+ public:
+  LcmWorldLink(std::shared_ptr<Bus> bus, const std::string& prefix, int num_rotors)
+      : bus_(std::move(bus)), ch_(prefix), validator_(num_rotors) {
+    bus_->lcm.subscribe(ch_.rotor_command, &LcmWorldLink::on_command, this);
+  }
+  Error send(const StepOutput& out) override {
+    wire::make_frame(out, seq_++, &frame_);
+    if (frame_.has_imu) last_imu_ = frame_.imu.utime;
+    return publish_frame();
+  }
+  Error resend() override {
+    ++counters_.resent;
+    return publish_frame();
+  }
+  bool receive(double timeout_s, RotorCommand* cmd) override {
+    got_ = false;
+    answered_ = false;
+    pump(bus_->lcm, timeout_s, [this] { return answered_; });
+    if (!got_) return false;
+    *cmd = newest_;
+    return true;
+  }
+  std::int64_t last_imu_utime() const override { return last_imu_; }
+  const LinkCounters& counters() const override { return counters_; }
+  std::string last_rejection() const override { return validator_.message(); }
+
+ private:
+  // The IMU last: the onboard end ticks on it, with what came before (wire::Deliverer).
+  Error publish_frame() {
+    LinkCounters* c = &counters_;
+    Error e = publish(bus_->lcm, ch_.state, frame_.state, c);
+    if (e.ok() && frame_.has_pose) e = publish(bus_->lcm, ch_.pose, frame_.pose, c);
+    if (e.ok() && frame_.has_speeds) e = publish(bus_->lcm, ch_.rotor_speeds, frame_.speeds, c);
+    if (e.ok() && frame_.has_imu) e = publish(bus_->lcm, ch_.imu, frame_.imu, c);
+    return e;
+  }
+  void on_command(const lcm::ReceiveBuffer* rb, const std::string&) {
+    flatrate::rotor_command_t m;
+    if (validator_.decode(rb->data, rb->data_size, &m) != bridge::Rejection::kAccepted) {
+      ++counters_.rejected;
+      return;
+    }
+    ++counters_.received;
+    newest_ = wire::to_command(m);
+    got_ = true;
+    if (m.answers_utime == last_imu_) answered_ = true;
+  }
+
+  std::shared_ptr<Bus> bus_;
+  Channels ch_;
+  bridge::MessageValidator validator_;
+  wire::SensorFrame frame_;
+  std::int64_t seq_ = 0, last_imu_ = -1;
+  RotorCommand newest_;
+  bool got_ = false, answered_ = false;
+  LinkCounters counters_;
+};
+
+class LcmOnboardLink final : public OnboardLink {
+ public:
+  LcmOnboardLink(std::shared_ptr<Bus> bus, const std::string& prefix, int num_rotors)
+      : bus_(std::move(bus)), ch_(prefix), validator_(num_rotors) {
+    bus_->lcm.subscribe(ch_.imu, &LcmOnboardLink::on_imu, this);
+    bus_->lcm.subscribe(ch_.pose, &LcmOnboardLink::on_pose, this);
+    bus_->lcm.subscribe(ch_.rotor_speeds, &LcmOnboardLink::on_speeds, this);
+    bus_->lcm.subscribe(ch_.waypoints, &LcmOnboardLink::on_waypoints, this);
+  }
+
+  SensorDelivery receive(AutopilotD& ap, double timeout_s) override {
+    pump(bus_->lcm, timeout_s, [this] { return !imus_.empty(); });
+    SensorDelivery d;
+    if (imus_.empty()) return d;
+    const flatrate::imu_t imu = imus_.front();
+    imus_.pop_front();
+    d = deliverer_.deliver(ap, imu);
+    rejected(ap);  // the autopilot's own refusals (times out of order, ...) join the count
+    return d;
+  }
+
+  Error send(const AutopilotOutput<double>& out, const SensorDelivery& answered) override {
+    wire::make_command(out, answered, seq_, &cmd_);
+    have_cmd_ = true;
+    Error e = publish(bus_->lcm, ch_.rotor_command, cmd_, &counters_);
+    flatrate::reference_t ref;
+    wire::make_reference(out, answered.utime, seq_, &ref);
+    if (e.ok()) e = publish(bus_->lcm, ch_.reference, ref, &counters_);
+    ++seq_;
+    const std::int32_t flags = static_cast<std::int32_t>(out.autopilot_flags & 0xffffu) |
+                               (rejected_since_status_ ? flatrate::autopilot_status_t::FLAG_REJECTED_MESSAGE : 0);
+    const int mode = static_cast<int>(out.mode);
+    last_utime_ = answered.utime;
+    last_mode_ = mode;
+    if (e.ok() && (mode != status_mode_ || flags != status_flags_ || answered.utime - status_utime_ >= 20000)) {
+      e = publish_status(answered.utime, mode, flags, out.reason);
+      status_flags_ = flags;
+    }
+    return e;
+  }
+
+  Error report_sensors_lost(double silence_s) override {
+    char text[160];
+    std::snprintf(text, sizeof text, "no IMU sample for %.0f ms: the plant is gone or stalled", silence_s * 1e3);
+    return publish_status(last_utime_, last_mode_, status_flags_ | flatrate::autopilot_status_t::FLAG_SENSORS_LOST, text);
+  }
+
+  bool take_waypoints(WaypointRequest* r) override {
+    if (!have_waypoints_) return false;
+    *r = wire::to_request(waypoints_);
+    have_waypoints_ = false;
+    return true;
+  }
+
+  std::uint64_t rejected(const AutopilotD& ap) const override {
+    const AutopilotCounters& c = ap.counters();
+    ap_rejected_ = c.imu_rejected + c.poses_rejected + c.rotor_speeds_rejected;
+    return counters_.rejected + ap_rejected_;
+  }
+  const LinkCounters& counters() const override { return counters_; }
+  std::string last_rejection() const override { return validator_.message(); }
+
+ private:
+  Error publish_status(std::int64_t utime, int mode, std::int32_t flags, const char* text) {
+    flatrate::autopilot_status_t s;
+    s.utime = utime;
+    s.seq = status_seq_++;
+    s.mode = static_cast<std::int8_t>(mode);
+    s.flags = flags;
+    const std::uint64_t r = counters_.rejected + ap_rejected_;
+    s.rejected_messages = static_cast<std::int32_t>(r > 0x7fffffffu ? 0x7fffffffu : r);
+    s.text = text;
+    status_mode_ = mode;
+    status_utime_ = utime;
+    rejected_since_status_ = false;
+    return publish(bus_->lcm, ch_.status, s, &counters_);
+  }
+
+  template <class Msg>
+  bool accept(const lcm::ReceiveBuffer* rb, Msg* m) {
+    if (validator_.decode(rb->data, rb->data_size, m) != bridge::Rejection::kAccepted) {
+      ++counters_.rejected;
+      rejected_since_status_ = true;
+      return false;
+    }
+    ++counters_.received;
+    return true;
+  }
+  void on_imu(const lcm::ReceiveBuffer* rb, const std::string&) {
+    flatrate::imu_t m;
+    if (!accept(rb, &m)) return;
+    if (m.seq == last_imu_seq_ && m.utime == last_imu_utime_) {  // a lockstep resend: answer again
+      if (have_cmd_ && cmd_.answers_utime == m.utime) {
+        publish(bus_->lcm, ch_.rotor_command, cmd_, &counters_);
+        ++counters_.resent;
+      }
+      return;
+    }
+    last_imu_seq_ = m.seq;
+    last_imu_utime_ = m.utime;
+    imus_.push_back(m);
+  }
+  void on_pose(const lcm::ReceiveBuffer* rb, const std::string&) {
+    flatrate::pose_t m;
+    if (!accept(rb, &m) || (m.seq == last_pose_seq_ && m.utime == last_pose_utime_)) return;
+    last_pose_seq_ = m.seq;
+    last_pose_utime_ = m.utime;
+    deliverer_.add(m);
+  }
+  void on_speeds(const lcm::ReceiveBuffer* rb, const std::string&) {
+    flatrate::rotor_speeds_t m;
+    if (!accept(rb, &m) || (m.seq == last_speeds_seq_ && m.utime == last_speeds_utime_)) return;
+    last_speeds_seq_ = m.seq;
+    last_speeds_utime_ = m.utime;
+    deliverer_.add(m);
+  }
+  void on_waypoints(const lcm::ReceiveBuffer* rb, const std::string&) {
+    flatrate::waypoints_t m;
+    if (!accept(rb, &m)) return;
+    waypoints_ = m;
+    have_waypoints_ = true;
+  }
+
+  std::shared_ptr<Bus> bus_;
+  Channels ch_;
+  bridge::MessageValidator validator_;
+  std::deque<flatrate::imu_t> imus_;
+  wire::Deliverer deliverer_;
+  flatrate::rotor_command_t cmd_;
+  bool have_cmd_ = false;
+  std::int64_t seq_ = 0, status_seq_ = 0;
+  std::int64_t last_imu_seq_ = -1, last_imu_utime_ = -1, last_pose_seq_ = -1, last_pose_utime_ = -1;
+  std::int64_t last_speeds_seq_ = -1, last_speeds_utime_ = -1;
+  std::int64_t last_utime_ = 0, status_utime_ = -1000000000;
+  int last_mode_ = 0, status_mode_ = -1;
+  std::int32_t status_flags_ = -1;
+  bool rejected_since_status_ = false;
+  mutable std::uint64_t ap_rejected_ = 0;  // the autopilot's refusals at the last receive()
+  flatrate::waypoints_t waypoints_;
+  bool have_waypoints_ = false;
+  LinkCounters counters_;
+};
+
+class LcmTransport final : public Transport {
+ public:
+  LcmTransport(std::shared_ptr<Bus> bus, const std::string& prefix, int num_rotors)
+      : world_(bus, prefix, num_rotors), onboard_(bus, prefix, num_rotors) {}
+  WorldLink& world() override { return world_; }
+  OnboardLink& onboard() override { return onboard_; }
+
+ private:
+  LcmWorldLink world_;
+  LcmOnboardLink onboard_;
+};
+
+Error check_rotors(int n) {
+  if (!(n >= 1 && n <= kMaxRotors))
+    return make_error(Status::kInvalidArgument, "transport: rotor count %d not in 1..%d", n, kMaxRotors);
+  return ok_error();
+}
+
+}  // namespace
+
+Error make_lcm_transport(const std::string& url, const std::string& prefix, int num_rotors,
+                         std::unique_ptr<Transport>* out) {
+  std::shared_ptr<Bus> bus;
+  Error e = check_rotors(num_rotors);
+  if (e.ok()) e = open_bus(url, &bus);
+  if (e.ok()) *out = std::make_unique<LcmTransport>(bus, prefix, num_rotors);
+  return e;
+}
+
+Error make_lcm_world_link(const std::string& url, const std::string& prefix, int num_rotors,
+                          std::unique_ptr<WorldLink>* out) {
+  std::shared_ptr<Bus> bus;
+  Error e = check_rotors(num_rotors);
+  if (e.ok()) e = open_bus(url, &bus);
+  if (e.ok()) *out = std::make_unique<LcmWorldLink>(bus, prefix, num_rotors);
+  return e;
+}
+
+Error make_lcm_onboard_link(const std::string& url, const std::string& prefix, int num_rotors,
+                            std::unique_ptr<OnboardLink>* out) {
+  std::shared_ptr<Bus> bus;
+  Error e = check_rotors(num_rotors);
+  if (e.ok()) e = open_bus(url, &bus);
+  if (e.ok()) *out = std::make_unique<LcmOnboardLink>(bus, prefix, num_rotors);
+  return e;
+}
+
+}  // namespace plant
+}  // namespace flatrate

@@ -1,0 +1,23 @@
+# flatrate-fly over the direct transport and over LCM (memq://) must fly the same flight.
+file(MAKE_DIRECTORY ${WORK})
+foreach(_t direct lcm)
+  execute_process(COMMAND ${FLY} --urdf ${URDF} --scenario ${SCENARIO} --seed 5 --duration 2
+      --transport ${_t} --url memq:// --truth ${WORK}/truth_${_t}.txt
+    RESULT_VARIABLE _rc OUTPUT_VARIABLE _out_${_t} ERROR_VARIABLE _err TIMEOUT 50)
+  if(NOT _rc EQUAL 0)
+    message(FATAL_ERROR "flatrate-fly --transport ${_t}: exit ${_rc}: ${_err}")
+  endif()
+endforeach()
+file(READ ${WORK}/truth_direct.txt _a)
+file(READ ${WORK}/truth_lcm.txt _b)
+string(LENGTH "${_a}" _len)
+if(_len LESS 100000)
+  message(FATAL_ERROR "truth trace too short (${_len} bytes)")
+endif()
+if(NOT _a STREQUAL _b)
+  message(FATAL_ERROR "the truth traces differ (${WORK}/truth_direct.txt vs truth_lcm.txt)")
+endif()
+if(NOT _out_direct STREQUAL _out_lcm)
+  message(FATAL_ERROR "the metrics differ:\n${_out_direct}\n${_out_lcm}")
+endif()
+message(STATUS "identical: ${_len} bytes of truth trace; ${_out_lcm}")
