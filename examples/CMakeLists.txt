@@ -17,4 +17,7 @@ flatrate_add_example(vehicle vehicle.cpp flatrate::urdf)
 # --- flight (issue 6) ---
 if(TARGET flatrate::plant)
   flatrate_add_example(fly fly.cpp flatrate::plant)
+  # --- the LCM bridge (issue 10, docs/lcm.md): the plant and the autopilot as processes ---
+  flatrate_add_example(sim sim.cpp flatrate::plant)
+  flatrate_add_example(autopilot autopilot.cpp flatrate::plant)
 endif()

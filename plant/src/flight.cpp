@@ -50,16 +50,7 @@ Error scenario_for(const FlightConfig& cfg, Scenario* sc) {
 
 /// The scenario's trajectory (Sec. IV), planned with time allocation (eq 26-27).
 Error plan_scenario(const Scenario& sc, TrajectoryD* traj) {
-  Eigen::MatrixXd W(3, static_cast<Eigen::Index>(sc.waypoints.size()));
-  for (std::size_t i = 0; i < sc.waypoints.size(); ++i) W.col(static_cast<Eigen::Index>(i)) = sc.waypoints[i];
-  const trajectory::Problem<double> pb = trajectory::make_waypoint_problem<double>(W, sc.cost);
-  trajectory::Limits<double> lim;
-  lim.velocity = sc.vmax;
-  lim.acceleration = sc.amax;
-  const trajectory::PlanResult<kOrder, double> pr = trajectory::plan<kOrder, double>(pb, lim);
-  if (!usable(pr.status)) return make_error(Status::kInfeasible, "trajectory: %s", pr.message.c_str());
-  *traj = pr.trajectory;
-  return ok_error();
+  return plan_flight_trajectory(sc.waypoints, sc.cost, sc.vmax, sc.amax, traj);
 }
 
 /// The world of the scenario; its event times shifted by the settle phase.
@@ -109,6 +100,20 @@ VehicleState<double> truth_state(const GroundTruth& tr) {
 }  // namespace
 
 const char* controller_name(ControllerType type) { return outer_loop_name(type); }
+
+Error plan_flight_trajectory(const std::vector<Eigen::Vector3d>& waypoints, trajectory::Cost cost, double vmax,
+                             double amax, FlightTrajectory* traj) {
+  Eigen::MatrixXd W(3, static_cast<Eigen::Index>(waypoints.size()));
+  for (std::size_t i = 0; i < waypoints.size(); ++i) W.col(static_cast<Eigen::Index>(i)) = waypoints[i];
+  const trajectory::Problem<double> pb = trajectory::make_waypoint_problem<double>(W, cost);
+  trajectory::Limits<double> lim;
+  lim.velocity = vmax;
+  lim.acceleration = amax;
+  const trajectory::PlanResult<kOrder, double> pr = trajectory::plan<kOrder, double>(pb, lim);
+  if (!usable(pr.status)) return make_error(Status::kInfeasible, "trajectory: %s", pr.message.c_str());
+  *traj = pr.trajectory;
+  return ok_error();
+}
 
 Error parse_controller(const std::string& name, ControllerType* type) {
   if (!parse_outer_loop(name.c_str(), type))

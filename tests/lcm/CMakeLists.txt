@@ -15,3 +15,18 @@ if(TARGET flatrate-fly)
     set_tests_properties(lcm_fly_memq_equals_direct_${_scenario} PROPERTIES LABELS integration TIMEOUT 60)
   endforeach()
 endif()
+
+# The two programs as processes: lockstep equals in-process, and the fault table.
+if(TARGET flatrate-sim AND TARGET flatrate-autopilot)
+  find_package(Threads REQUIRED)
+  add_executable(bridge_process_test bridge_process_test.cpp)
+  target_link_libraries(bridge_process_test PRIVATE flatrate::plant flatrate_lcm_messages GTest::gtest GTest::gtest_main Threads::Threads)
+  target_compile_definitions(bridge_process_test PRIVATE
+    FLATRATE_MODELS_DIR="${PROJECT_SOURCE_DIR}/examples/models"
+    FLATRATE_SIM="$<TARGET_FILE:flatrate-sim>" FLATRATE_AUTOPILOT="$<TARGET_FILE:flatrate-autopilot>"
+    FLATRATE_LCM_TEST_DIR="${CMAKE_CURRENT_BINARY_DIR}")
+  add_dependencies(bridge_process_test flatrate-sim flatrate-autopilot)
+  flatrate_warnings(bridge_process_test)
+  gtest_discover_tests(bridge_process_test DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
+    PROPERTIES LABELS integration TIMEOUT 60)
+endif()

@@ -78,6 +78,12 @@ using FlightGains = ControllerGains;
 constexpr int kFlightOrder = 11;
 using FlightTrajectory = trajectory::Trajectory<kFlightOrder, double>;
 
+/// Plan a trajectory through waypoints (Sec. IV, eq 22-27: the cost's derivative, the limits
+/// on |v| [m/s] and |a| [m/s^2], time allocation), starting and ending at rest, as fly() plans
+/// its scenarios. kInfeasible (the planner's message) when it cannot be planned.
+Error plan_flight_trajectory(const std::vector<Eigen::Vector3d>& waypoints, trajectory::Cost cost, double vmax,
+                             double amax, FlightTrajectory* trajectory);
+
 /// A flight set up as fly() sets it up: what the world and the autopilot are made of. The
 /// LCM programs (flatrate-sim, flatrate-autopilot) build their half from it.
 struct FlightSetup {

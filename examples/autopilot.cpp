@@ -1,0 +1,158 @@
+// flatrate-autopilot: the Autopilot (include/flatrate/autopilot/autopilot.hpp) as a process of
+// its own, fed from the LCM bridge's sensor channels (docs/lcm.md, issue 10). It flies the
+// scenario's trajectory (or a waypoint file), or what arrives on FLATRATE_WAYPOINTS, and
+// publishes the rotor commands, the reference and its status.
+//
+//   flatrate-autopilot --urdf FILE --scenario NAME [--seed S] [--noise paper|none]
+//                      [--duration S] [--settle S] [--waypoints FILE] [--controller NAME]
+//                      [--gain NAME=VALUE ...] [--url URL] [--prefix P]
+//                      [--sensor-timeout S] [--exit-after-silence S] [--no-init]
+//
+// It ticks once per IMU sample, on the sample's clock, after handing the autopilot the IMU
+// sample and the poses and rotor speeds that came before it: the order of flatrate-fly, so a
+// lockstep flight with flatrate-sim is the in-process flight. By default its estimate starts
+// where the scenario's world starts (at t = 0, level at the hover point), as in flatrate-fly;
+// --no-init starts it from the first pose instead (any other plant).
+// No IMU sample for --sensor-timeout (wall clock, 0.03 s): a status with FLAG_SENSORS_LOST
+// every 10 ms until samples come again. --exit-after-silence S: stop after S seconds without
+// one (before the first: at least 10 s; 0, the default: never). At the end one JSON line on stdout. Errors: exit 2.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include "bridge_args.hpp"
+#include "flatrate/autopilot/autopilot.hpp"
+#include "flatrate/plant/flight.hpp"
+#include "flatrate/plant/transport.hpp"
+
+namespace {
+
+namespace fp = flatrate::plant;
+using Clock = std::chrono::steady_clock;
+
+int fail(const std::string& msg) {
+  std::fprintf(stderr, "flatrate-autopilot: %s\n", msg.c_str());
+  return 2;
+}
+
+double seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
+
+const char* kUsage =
+    "usage: flatrate-autopilot --urdf FILE --scenario NAME [--seed S] [--noise paper|none] [--duration S] "
+    "[--settle S] [--waypoints FILE] [--controller NAME] [--gain NAME=VALUE] [--url URL] [--prefix P] "
+    "[--sensor-timeout S] [--exit-after-silence S] [--no-init]";
+
+/// Fly the waypoints that arrived, from where the vehicle is now (t [s] on its clock).
+flatrate::Error fly_request(const fp::WaypointRequest& r, double t, flatrate::AutopilotD* ap,
+                            std::unique_ptr<fp::FlightTrajectory>* traj) {
+  std::vector<Eigen::Vector3d> w;
+  const Eigen::Vector3d here = ap->estimate().p_W;
+  w.push_back(here);
+  for (const Eigen::Vector3d& p : r.waypoints)
+    if ((p - w.back()).norm() > 0.01) w.push_back(p);  // the planner needs distinct waypoints
+  if (w.size() < 2) return ap->hold(w.back(), 0.0);
+  auto next = std::make_unique<fp::FlightTrajectory>();
+  flatrate::Error e = fp::plan_flight_trajectory(w, r.cost, r.max_velocity, r.max_acceleration, next.get());
+  if (!e.ok()) return e;
+  e = ap->follow(*next, t);
+  if (e.ok()) *traj = std::move(next);  // the autopilot keeps a pointer: keep it alive
+  return e;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  bridge_args::Common c;
+  double sensor_timeout = 0.03, exit_after = 0.0;
+  bool init = true;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--help" || a == "-h") {
+      std::printf("%s\n", kUsage);
+      return 0;
+    }
+    std::string err = bridge_args::parse_common(argc, argv, &i, &c);
+    if (err != "?") {
+      if (!err.empty()) return fail(err);
+      continue;
+    }
+    if (a == "--no-init") {
+      init = false;
+      continue;
+    }
+    if (i + 1 >= argc) return fail("unknown option or missing value: " + a + " (" + kUsage + ")");
+    const char* v = argv[++i];
+    err.clear();
+    if (a == "--sensor-timeout") {
+      err = bridge_args::parse_seconds(a, v, &sensor_timeout);
+    } else if (a == "--exit-after-silence") {
+      err = bridge_args::parse_seconds(a, v, &exit_after);
+    } else {
+      err = "unknown option " + a + " (" + kUsage + ")";
+    }
+    if (!err.empty()) return fail(err);
+  }
+  if (c.flight.urdf_path.empty()) return fail(std::string("--urdf is required (") + kUsage + ")");
+
+  // The autopilot fly() would build for the same options.
+  auto setup = std::make_unique<fp::FlightSetup>();
+  flatrate::Error e = fp::prepare_flight(c.flight, c.gains, setup.get());
+  auto ap = std::make_unique<flatrate::AutopilotD>();  // ~0.5 MB: on the heap
+  if (e.ok()) {
+    if (init) {
+      e = fp::make_autopilot(*setup, ap.get());
+    } else {
+      e = ap->configure(setup->geometry, setup->autopilot);
+      if (e.ok()) e = setup->has_trajectory ? ap->follow(setup->trajectory, setup->settle)
+                                            : ap->hold(setup->scenario.hover_point, 0.0);
+    }
+  }
+  std::unique_ptr<fp::OnboardLink> link;
+  if (e.ok()) e = fp::make_lcm_onboard_link(c.url, c.prefix, setup->geometry.num_rotors, &link);
+  if (!e.ok()) return fail(e.message.c_str());
+
+  std::unique_ptr<fp::FlightTrajectory> requested;  // the trajectory of the last waypoints_t
+  Clock::time_point last_imu = Clock::now(), last_report = last_imu;
+  bool have_imu = false;
+  double t_last = 0.0;
+  long ticks = 0, lost_reports = 0;
+  flatrate::AutopilotMode mode = flatrate::AutopilotMode::kWaiting;
+  for (;;) {
+    const fp::SensorDelivery d = link->receive(*ap, 0.005);
+    const Clock::time_point now = Clock::now();
+    if (d.imu) {
+      const flatrate::AutopilotOutput<double> o = ap->tick(d.t);
+      if (!(e = link->send(o, d)).ok()) return fail(e.message.c_str());
+      last_imu = now;
+      have_imu = true;
+      t_last = d.t;
+      mode = o.mode;
+      ++ticks;
+    } else {
+      const double silence = seconds(now - last_imu);
+      if (have_imu && silence > sensor_timeout && seconds(now - last_report) >= 0.01) {
+        if (!(e = link->report_sensors_lost(silence)).ok()) return fail(e.message.c_str());
+        last_report = now;
+        ++lost_reports;
+      }
+      // Before the first sample, the plant may still be starting: give it 10 s.
+      if (exit_after > 0.0 && silence > (have_imu ? exit_after : std::max(exit_after, 10.0))) break;
+    }
+    fp::WaypointRequest r;
+    if (link->take_waypoints(&r)) {
+      e = fly_request(r, t_last, ap.get(), &requested);
+      std::fprintf(stderr, "flatrate-autopilot: %zu waypoints at t = %.3f s: %s\n", r.waypoints.size(), t_last,
+                   e.ok() ? "flying them" : e.message.c_str());
+    }
+  }
+  const fp::LinkCounters& lc = link->counters();
+  std::printf(
+      "{\"ticks\": %ld, \"last_time\": %.6f, \"mode\": \"%s\", \"messages_received\": %llu, \"messages_sent\": %llu, "
+      "\"rejected_messages\": %llu, \"resent_commands\": %llu, \"sensors_lost_reports\": %ld, \"last_rejection\": \"%s\"}\n",
+      ticks, t_last, flatrate::autopilot_mode_name(mode), static_cast<unsigned long long>(lc.received),
+      static_cast<unsigned long long>(lc.sent), static_cast<unsigned long long>(link->rejected(*ap)),
+      static_cast<unsigned long long>(lc.resent), lost_reports, link->last_rejection().c_str());
+  return 0;
+}

@@ -1,0 +1,152 @@
+// flatrate-sim: the Simbody plant with its sensors and the scenario's faults as a process of
+// its own, speaking the LCM bridge's messages (docs/lcm.md, issue 10). It publishes the
+// sensors at their rates and the truth, and flies the rotor commands it receives.
+//
+//   flatrate-sim --urdf FILE --scenario NAME [--seed S] [--noise paper|none] [--wind SPEED]
+//                [--duration S] [--settle S] [--waypoints FILE] [--url URL] [--prefix P]
+//                [--lockstep | --realtime] [--hold S] [--wait S] [--resend S] [--truth FILE]
+//
+// --lockstep (default): each tick advances only when the command answering its IMU sample
+//   has arrived; the tick's messages are sent again every --resend (0.1 s) until it comes,
+//   and after --wait (5 s) without it the run fails (exit 3). Deterministic: the flight is
+//   that of flatrate-fly with the same options, bit for bit.
+// --realtime: the wall clock paces the ticks. The newest command is flown; when none has come
+//   for --hold (0.1 s), the rotors idle (n_min) until commands come again.
+// --truth FILE writes the exact truth trace (truth_trace.hpp). At the end one JSON line on
+// stdout: ticks, times, messages, rejections, and (real time) when the rotors idled.
+// Errors: exit 2 with one line on stderr.
+#include <chrono>
+#include <cstdio>
+#include <memory>
+#include <string>
+#include <thread>
+
+#include "bridge_args.hpp"
+#include "flatrate/plant/flight.hpp"
+#include "flatrate/plant/transport.hpp"
+#include "flatrate/plant/truth_trace.hpp"
+
+namespace {
+
+namespace fp = flatrate::plant;
+using Clock = std::chrono::steady_clock;
+
+int fail(const std::string& msg, int rc = 2) {
+  std::fprintf(stderr, "flatrate-sim: %s\n", msg.c_str());
+  return rc;
+}
+
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+const char* kUsage =
+    "usage: flatrate-sim --urdf FILE --scenario NAME [--seed S] [--noise paper|none] [--wind SPEED] [--duration S] "
+    "[--settle S] [--waypoints FILE] [--url URL] [--prefix P] [--lockstep | --realtime] [--hold S] [--wait S] "
+    "[--resend S] [--truth FILE]";
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  bridge_args::Common c;
+  bool realtime = false;
+  double hold = 0.1, wait = 5.0, resend = 0.1;
+  std::string truth_path;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--help" || a == "-h") {
+      std::printf("%s\n", kUsage);
+      return 0;
+    }
+    std::string err = bridge_args::parse_common(argc, argv, &i, &c);
+    if (err != "?") {
+      if (!err.empty()) return fail(err);
+      continue;
+    }
+    if (a == "--lockstep" || a == "--realtime") {
+      realtime = a == "--realtime";
+      continue;
+    }
+    if (i + 1 >= argc) return fail("unknown option or missing value: " + a + " (" + kUsage + ")");
+    const char* v = argv[++i];
+    err.clear();
+    if (a == "--hold") {
+      err = bridge_args::parse_seconds(a, v, &hold);
+    } else if (a == "--wait") {
+      err = bridge_args::parse_seconds(a, v, &wait);
+    } else if (a == "--resend") {
+      err = bridge_args::parse_seconds(a, v, &resend);
+    } else if (a == "--truth") {
+      truth_path = v;
+    } else {
+      err = "unknown option " + a + " (" + kUsage + ")";
+    }
+    if (!err.empty()) return fail(err);
+  }
+  if (c.flight.urdf_path.empty()) return fail(std::string("--urdf is required (") + kUsage + ")");
+
+  // The world fly() would build for the same options.
+  auto setup = std::make_unique<fp::FlightSetup>();
+  flatrate::Error e = fp::prepare_flight(c.flight, c.gains, setup.get());
+  std::unique_ptr<fp::World> world;
+  if (e.ok()) e = fp::make_world(*setup, &world);
+  std::unique_ptr<fp::WorldLink> link;
+  const int nr = setup->geometry.num_rotors;
+  if (e.ok()) e = fp::make_lcm_world_link(c.url, c.prefix, nr, &link);
+  fp::TruthTrace trace;
+  if (e.ok() && !truth_path.empty()) e = trace.open(truth_path);
+  if (!e.ok()) return fail(e.message.c_str());
+
+  double n[flatrate::kMaxRotors];
+  for (int i = 0; i < nr; ++i) n[i] = world->initial_state().rotor_speeds[static_cast<std::size_t>(i)];
+  const double dt = world->plant().config().step_size;
+  const long ticks = static_cast<long>(std::llround(setup->t_end / dt));
+  const Clock::time_point t0 = Clock::now();
+  double last_command_t = 0.0, idled_t = -1.0;  // sim time [s]
+  bool idle = false;
+  long k = 0;
+  for (; k < ticks; ++k) {
+    const fp::StepOutput out = world->step(n, nr);
+    if (!flatrate::usable(out.status)) return fail(std::string("plant: ") + out.message.c_str());
+    trace.write(out.truth);
+    if (!(e = link->send(out)).ok()) return fail(e.message.c_str());
+    fp::RotorCommand cmd;
+    bool got = false;
+    if (!realtime) {
+      const Clock::time_point w0 = Clock::now();
+      while (!(got = link->receive(resend, &cmd) && cmd.answers_utime == link->last_imu_utime())) {
+        if (since(w0) > wait)
+          return fail("lockstep: no command answering t = " + std::to_string(out.truth.t) + " s within --wait", 3);
+        if (!(e = link->resend()).ok()) return fail(e.message.c_str());
+      }
+    } else {
+      const double left = (k + 1) * dt - since(t0);  // until this tick's end on the wall clock
+      got = link->receive(left > 0.0 ? left : 0.0, &cmd);
+      const double still = (k + 1) * dt - since(t0);
+      if (still > 0.0) std::this_thread::sleep_for(std::chrono::duration<double>(still));
+    }
+    if (got && cmd.num_rotors == nr) {
+      for (int i = 0; i < nr; ++i) n[i] = cmd.n[static_cast<std::size_t>(i)];
+      last_command_t = out.truth.t;
+      if (idle) std::fprintf(stderr, "flatrate-sim: commands again at t = %.3f s\n", out.truth.t);
+      idle = false;
+    } else if (realtime && !idle && out.truth.t - last_command_t > hold) {  // hold the last one, then idle
+      idle = true;
+      idled_t = out.truth.t;
+      for (int i = 0; i < nr; ++i) n[i] = setup->geometry.rotor(i).n_min;
+      std::fprintf(stderr, "flatrate-sim: no command for %.0f ms at t = %.3f s: rotors idle\n", hold * 1e3,
+                   out.truth.t);
+    }
+  }
+  const double wall = since(t0);
+  if (!(e = trace.close()).ok()) return fail(e.message.c_str());
+  const fp::LinkCounters& lc = link->counters();
+  const double sim_t = static_cast<double>(k) * dt;
+  std::printf(
+      "{\"mode\": \"%s\", \"ticks\": %ld, \"sim_time\": %.6f, \"wall_time\": %.6f, \"realtime_factor\": %.4g, "
+      "\"messages_sent\": %llu, \"commands_received\": %llu, \"rejected_messages\": %llu, \"resent_frames\": %llu, "
+      "\"last_command_time\": %.6f, \"idled_at\": %s, \"last_rejection\": \"%s\"}\n",
+      realtime ? "realtime" : "lockstep", k, sim_t, wall, wall > 0.0 ? sim_t / wall : 0.0,
+      static_cast<unsigned long long>(lc.sent), static_cast<unsigned long long>(lc.received),
+      static_cast<unsigned long long>(lc.rejected), static_cast<unsigned long long>(lc.resent), last_command_t,
+      idled_t >= 0.0 ? std::to_string(idled_t).c_str() : "null", link->last_rejection().c_str());
+  return 0;
+}

@@ -1,0 +1,393 @@
+// The LCM bridge's two programs as separate processes (issue 10): flatrate-sim and
+// flatrate-autopilot over udpm (ttl=0: this machine only), each test on its own port and
+// channel prefix. Lockstep flights equal the in-process flight of the same seed exactly
+// (truth traces, hex floats); the fault table: stale poses, the plant killed, the autopilot
+// killed, malformed messages on every channel. Every wait is bounded.
+#include <gtest/gtest.h>
+#include <lcm/lcm-cpp.hpp>
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <limits>
+#include <mutex>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "flatrate/plant/flight.hpp"
+#include "flatrate/plant/lcm_messages.hpp"
+
+extern char** environ;
+
+namespace {
+
+namespace fp = flatrate::plant;
+using Clock = std::chrono::steady_clock;
+
+const std::string kUrdf = FLATRATE_MODELS_DIR "/firefly.urdf";
+
+std::string url(int port) { return "udpm://239.255.76.67:" + std::to_string(port) + "?ttl=0&recv_buf_size=4194304"; }
+
+std::string read_file(const std::string& path) {
+  std::ifstream f(path);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+/// A child process with its stdout in a file.
+struct Child {
+  pid_t pid = -1;
+  std::string out;
+  Child(const std::vector<std::string>& args, const std::string& out_path) : out(out_path) {
+    std::vector<char*> argv;
+    for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, 1, out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    EXPECT_EQ(posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ), 0) << args[0];
+    posix_spawn_file_actions_destroy(&fa);
+  }
+  /// Wait up to timeout_s for the exit; its status code, or -1 (then killed).
+  int wait(double timeout_s) {
+    const Clock::time_point end = Clock::now() + std::chrono::milliseconds(static_cast<int>(timeout_s * 1000));
+    int st = 0;
+    while (Clock::now() < end) {
+      const pid_t r = waitpid(pid, &st, WNOHANG);
+      if (r == pid) {
+        pid = -1;
+        return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    kill_now();
+    return -1;
+  }
+  bool alive() const { return pid > 0 && waitpid(pid, nullptr, WNOHANG) == 0; }
+  void kill_now() {
+    if (pid > 0) {
+      ::kill(pid, SIGKILL);
+      waitpid(pid, nullptr, 0);
+      pid = -1;
+    }
+  }
+  ~Child() { kill_now(); }
+  std::string stdout_text() const { return read_file(out); }
+};
+
+/// A number from a flat JSON line ("key": value); NaN when absent or null.
+double json_number(const std::string& j, const std::string& key) {
+  const std::size_t k = j.find("\"" + key + "\": ");
+  if (k == std::string::npos) return std::numeric_limits<double>::quiet_NaN();
+  const char* p = j.c_str() + k + key.size() + 4;
+  char* end = nullptr;
+  const double v = std::strtod(p, &end);
+  return end == p ? std::numeric_limits<double>::quiet_NaN() : v;
+}
+
+std::vector<std::string> flight_args(const std::string& program, const std::vector<std::string>& extra) {
+  std::vector<std::string> a = {program, "--urdf", kUrdf};
+  a.insert(a.end(), extra.begin(), extra.end());
+  return a;
+}
+
+/// Listens on a URL in a thread: status messages and pose sample times (validated).
+class Listener {
+ public:
+  Listener(const std::string& u, const std::string& prefix) : lcm_(u), prefix_(prefix) {
+    EXPECT_TRUE(lcm_.good());
+    lcm_.subscribe(prefix + "FLATRATE_STATUS", &Listener::on_status, this);
+    lcm_.subscribe(prefix + "FLATRATE_POSE", &Listener::on_pose, this);
+    thread_ = std::thread([this] {
+      while (!stop_) lcm_.handleTimeout(5);
+    });
+  }
+  ~Listener() {
+    stop_ = true;
+    thread_.join();
+  }
+  struct Status {
+    flatrate::autopilot_status_t msg;
+    Clock::time_point received;
+  };
+  std::vector<Status> statuses() {
+    std::lock_guard<std::mutex> l(m_);
+    return statuses_;
+  }
+  std::vector<std::int64_t> pose_samples() {
+    std::lock_guard<std::mutex> l(m_);
+    return poses_;
+  }
+  /// Wait up to timeout_s for a status that satisfies pred; true when one came.
+  template <class Pred>
+  bool wait_for(double timeout_s, Pred pred) {
+    const Clock::time_point end = Clock::now() + std::chrono::milliseconds(static_cast<int>(timeout_s * 1000));
+    while (Clock::now() < end) {
+      for (const Status& s : statuses())
+        if (pred(s)) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+    return false;
+  }
+  void publish_raw(const std::string& channel, const std::vector<unsigned char>& b) {
+    lcm_.publish(prefix_ + channel, b.data(), static_cast<unsigned>(b.size()));
+  }
+
+ private:
+  void on_status(const lcm::ReceiveBuffer* rb, const std::string&) {
+    Status s;
+    s.received = Clock::now();
+    if (validator_.decode(rb->data, rb->data_size, &s.msg) != flatrate::bridge::Rejection::kAccepted) return;
+    std::lock_guard<std::mutex> l(m_);
+    statuses_.push_back(s);
+  }
+  void on_pose(const lcm::ReceiveBuffer* rb, const std::string&) {
+    flatrate::pose_t p;
+    if (validator_.decode(rb->data, rb->data_size, &p) != flatrate::bridge::Rejection::kAccepted) return;
+    std::lock_guard<std::mutex> l(m_);
+    poses_.push_back(p.sample_utime);
+  }
+  lcm::LCM lcm_;
+  std::string prefix_;
+  flatrate::bridge::MessageValidator validator_;
+  std::mutex m_;
+  std::vector<Status> statuses_;
+  std::vector<std::int64_t> poses_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+std::string work(const std::string& name) { return std::string(FLATRATE_LCM_TEST_DIR) + "/" + name; }
+
+/// Two processes in lockstep; the sim's truth trace must be the in-process flight's.
+void expect_lockstep_equals_in_process(const std::string& scenario, int port, const std::vector<std::string>& opts) {
+  const std::string prefix = "T" + std::to_string(port) + "_";
+  std::vector<std::string> common = {"--scenario", scenario, "--seed", "7", "--url", url(port), "--prefix", prefix};
+  common.insert(common.end(), opts.begin(), opts.end());
+  std::vector<std::string> ap_args = common, sim_args = common;
+  ap_args.insert(ap_args.end(), {"--exit-after-silence", "0.3"});
+  sim_args.insert(sim_args.end(), {"--lockstep", "--truth", work(scenario + "_sim_truth.txt")});
+  Child ap(flight_args(FLATRATE_AUTOPILOT, ap_args), work(scenario + "_ap.json"));
+  Child sim(flight_args(FLATRATE_SIM, sim_args), work(scenario + "_sim.json"));
+  ASSERT_EQ(sim.wait(60), 0) << sim.stdout_text();
+  EXPECT_EQ(ap.wait(10), 0) << ap.stdout_text();
+
+  fp::FlightConfig cfg;
+  cfg.urdf_path = kUrdf;
+  cfg.scenario = scenario;
+  cfg.seed = 7;
+  for (std::size_t i = 0; i + 1 < opts.size(); i += 2)
+    if (opts[i] == "--duration") cfg.duration = std::stod(opts[i + 1]);
+  cfg.truth_path = work(scenario + "_fly_truth.txt");
+  fp::FlightMetrics m;
+  ASSERT_TRUE(fp::fly(cfg, &m).ok());
+  const std::string a = read_file(cfg.truth_path), b = read_file(work(scenario + "_sim_truth.txt"));
+  EXPECT_GT(a.size(), 100000u);
+  EXPECT_TRUE(a == b) << "truth traces differ: " << cfg.truth_path;
+  EXPECT_EQ(json_number(sim.stdout_text(), "rejected_messages"), 0.0);
+}
+
+TEST(BridgeProcesses, LockstepHoverEqualsTheInProcessFlight) { expect_lockstep_equals_in_process("hover", 7711, {"--duration", "2"}); }
+
+TEST(BridgeProcesses, LockstepDiagonalEqualsTheInProcessFlight) { expect_lockstep_equals_in_process("diagonal", 7712, {}); }
+
+// Poses stop (the dropout scenario: none from settle + 0.5 s): the autopilot reports its
+// degraded mode within 50 ms (simulation clock, lockstep) of the pose age passing pose_timeout.
+TEST(BridgeProcesses, StalePosesGiveTheDegradedModeWithin50ms) {
+  const int port = 7713;
+  const std::string prefix = "T7713_";
+  Listener l(url(port), prefix);
+  const std::vector<std::string> common = {"--scenario", "dropout", "--settle", "2", "--duration", "1.5",
+                                           "--url", url(port), "--prefix", prefix};
+  std::vector<std::string> ap_args = common, sim_args = common;
+  ap_args.insert(ap_args.end(), {"--exit-after-silence", "0.3"});
+  sim_args.push_back("--lockstep");
+  Child ap(flight_args(FLATRATE_AUTOPILOT, ap_args), work("dropout_ap.json"));
+  Child sim(flight_args(FLATRATE_SIM, sim_args), work("dropout_sim.json"));
+  ASSERT_EQ(sim.wait(30), 0);
+  ASSERT_EQ(ap.wait(10), 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  const std::vector<std::int64_t> poses = l.pose_samples();
+  ASSERT_GT(poses.size(), 20u);
+  std::int64_t last_pose = -1;  // the last pose before the dropout starts at 2.5 s
+  for (std::int64_t t : poses)
+    if (t < 2500000) last_pose = std::max(last_pose, t);
+  std::int64_t degraded = -1;
+  for (const Listener::Status& s : l.statuses())
+    if (s.msg.mode == flatrate::autopilot_status_t::MODE_DEGRADED_HOLD) {
+      degraded = s.msg.utime;
+      EXPECT_NE(s.msg.text.find("pose_timeout"), std::string::npos) << s.msg.text;
+      break;
+    }
+  ASSERT_GE(degraded, 0) << "no degraded status";
+  const flatrate::AutopilotOptions<double> o;
+  const double stale_at = last_pose * 1e-6 + o.pose_timeout;  // the pose age passes the timeout
+  EXPECT_GE(degraded * 1e-6, stale_at - 1e-9);
+  EXPECT_LE(degraded * 1e-6, stale_at + 0.05);
+}
+
+// The plant process dies mid-flight: the autopilot says so (FLAG_SENSORS_LOST) within 50 ms,
+// and keeps running.
+TEST(BridgeProcesses, PlantKilledIsReportedWithin50ms) {
+  const int port = 7714;
+  const std::string prefix = "T7714_";
+  Listener l(url(port), prefix);
+  const std::vector<std::string> common = {"--scenario", "hover", "--settle", "0.5", "--duration", "20",
+                                           "--url", url(port), "--prefix", prefix};
+  std::vector<std::string> sim_args = common;
+  sim_args.push_back("--realtime");
+  Child ap(flight_args(FLATRATE_AUTOPILOT, common), work("killplant_ap.json"));
+  Child sim(flight_args(FLATRATE_SIM, sim_args), work("killplant_sim.json"));
+  // Flying: statuses at 50 Hz without the flag.
+  ASSERT_TRUE(l.wait_for(10, [](const Listener::Status& s) { return s.msg.utime > 300000; }));
+  const Clock::time_point killed = Clock::now();
+  sim.kill_now();
+  ASSERT_TRUE(l.wait_for(2, [](const Listener::Status& s) {
+    return (s.msg.flags & flatrate::autopilot_status_t::FLAG_SENSORS_LOST) != 0;
+  }));
+  Clock::time_point reported = Clock::now();
+  for (const Listener::Status& s : l.statuses())
+    if ((s.msg.flags & flatrate::autopilot_status_t::FLAG_SENSORS_LOST) != 0) {
+      reported = s.received;
+      EXPECT_NE(s.msg.text.find("no IMU sample"), std::string::npos) << s.msg.text;
+      break;
+    }
+  const double latency = std::chrono::duration<double>(reported - killed).count();
+  EXPECT_LE(latency, 0.05);
+  std::printf("plant killed -> reported after %.1f ms\n", latency * 1e3);
+  EXPECT_TRUE(ap.alive());
+}
+
+// The autopilot process dies (real time): the plant holds its last command for the hold time,
+// then idles the rotors.
+TEST(BridgeProcesses, AutopilotKilledThePlantIdlesAfterTheHoldTime) {
+  const int port = 7715;
+  const std::string prefix = "T7715_";
+  Listener l(url(port), prefix);
+  const std::vector<std::string> common = {"--scenario", "hover", "--settle", "0.5", "--duration", "1.0",
+                                           "--url", url(port), "--prefix", prefix};
+  std::vector<std::string> sim_args = common;
+  sim_args.insert(sim_args.end(), {"--realtime", "--hold", "0.1"});
+  Child ap(flight_args(FLATRATE_AUTOPILOT, common), work("killap_ap.json"));
+  Child sim(flight_args(FLATRATE_SIM, sim_args), work("killap_sim.json"));
+  ASSERT_TRUE(l.wait_for(10, [](const Listener::Status& s) { return s.msg.utime > 400000; }));
+  ap.kill_now();
+  ASSERT_EQ(sim.wait(10), 0);
+  const std::string j = sim.stdout_text();
+  const double last = json_number(j, "last_command_time"), idled = json_number(j, "idled_at");
+  ASSERT_TRUE(std::isfinite(idled)) << j;
+  EXPECT_GT(last, 0.4) << j;
+  EXPECT_GE(idled - last, 0.1 - 1e-9) << j;   // held for the hold time ...
+  EXPECT_LE(idled - last, 0.1 + 0.0015) << j;  // ... then idle at the next tick
+}
+
+// Malformed, truncated, wrong-fingerprint, garbage, wrong num_rotors and NaN messages on every
+// channel the two processes listen to: each rejected and counted, the flight unchanged (the
+// lockstep truth equals the in-process flight), both processes finish normally.
+TEST(BridgeProcesses, BadMessagesOnEveryChannelAreRejectedCountedAndChangeNothing) {
+  const int port = 7716;
+  const std::string prefix = "T7716_";
+  Listener l(url(port), prefix);
+  const std::vector<std::string> common = {"--scenario", "hover", "--seed", "9", "--duration", "2",
+                                           "--url", url(port), "--prefix", prefix};
+  std::vector<std::string> ap_args = common, sim_args = common;
+  ap_args.insert(ap_args.end(), {"--exit-after-silence", "0.3"});
+  sim_args.insert(sim_args.end(), {"--lockstep", "--truth", work("bad_sim_truth.txt")});
+  Child ap(flight_args(FLATRATE_AUTOPILOT, ap_args), work("bad_ap.json"));
+  Child sim(flight_args(FLATRATE_SIM, sim_args), work("bad_sim.json"));
+  ASSERT_TRUE(l.wait_for(10, [](const Listener::Status&) { return true; }));  // both are up
+
+  // One valid message of each type to spoil.
+  flatrate::imu_t imu{};
+  imu.utime = 1;
+  imu.accel[2] = 9.81;
+  flatrate::pose_t pose{};
+  pose.utime = 1;
+  pose.orientation[0] = 1;
+  flatrate::rotor_speeds_t speeds{};
+  speeds.utime = 1;
+  speeds.num_rotors = 6;
+  speeds.speed.assign(6, 400.0);
+  flatrate::rotor_command_t cmd{};
+  cmd.utime = 1;
+  cmd.num_rotors = 6;
+  cmd.speed.assign(6, 400.0);
+  flatrate::waypoints_t wp{};
+  wp.num = 1;
+  wp.position = {{0, 0, 1}};
+  wp.max_velocity = 1;
+  wp.max_acceleration = 1;
+  wp.cost = 4;
+  auto enc = [](const auto& m) {
+    std::vector<unsigned char> b(static_cast<std::size_t>(m.getEncodedSize()));
+    m.encode(b.data(), 0, static_cast<int>(b.size()));
+    return b;
+  };
+  const std::vector<unsigned char> garbage = {0xde, 0xad, 0xbe, 0xef, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13};
+  int to_autopilot = 0, to_sim = 0;
+  auto spoil = [&](const std::string& ch, std::vector<unsigned char> good, bool sim_side) {
+    std::vector<unsigned char> truncated(good.begin(), good.end() - 3), longer = good, other = good;
+    longer.push_back(0);
+    other[0] ^= 0x55;  // another fingerprint
+    for (const auto& b : {truncated, longer, other, garbage}) {
+      l.publish_raw(ch, b);
+      ++(sim_side ? to_sim : to_autopilot);
+    }
+  };
+  spoil("FLATRATE_IMU", enc(imu), false);
+  spoil("FLATRATE_POSE", enc(pose), false);
+  spoil("FLATRATE_ROTOR_SPEEDS", enc(speeds), false);
+  spoil("FLATRATE_WAYPOINTS", enc(wp), false);
+  spoil("FLATRATE_ROTOR_COMMAND", enc(cmd), true);
+  // NaN in a field, on each channel; a rotor count that is not the vehicle's.
+  imu.gyro[1] = std::nan("");
+  pose.position[2] = std::nan("");
+  speeds.speed[3] = std::nan("");
+  wp.position[0][0] = std::nan("");
+  cmd.speed[5] = std::nan("");
+  l.publish_raw("FLATRATE_IMU", enc(imu));
+  l.publish_raw("FLATRATE_POSE", enc(pose));
+  l.publish_raw("FLATRATE_ROTOR_SPEEDS", enc(speeds));
+  l.publish_raw("FLATRATE_WAYPOINTS", enc(wp));
+  l.publish_raw("FLATRATE_ROTOR_COMMAND", enc(cmd));
+  to_autopilot += 4;
+  to_sim += 1;
+  speeds.speed.assign(4, 400.0);
+  speeds.num_rotors = 4;
+  cmd.speed.assign(4, 400.0);
+  cmd.num_rotors = 4;
+  l.publish_raw("FLATRATE_ROTOR_SPEEDS", enc(speeds));
+  l.publish_raw("FLATRATE_ROTOR_COMMAND", enc(cmd));
+  to_autopilot += 1;
+  to_sim += 1;
+
+  ASSERT_EQ(sim.wait(30), 0) << sim.stdout_text();
+  ASSERT_EQ(ap.wait(10), 0) << ap.stdout_text();
+  EXPECT_EQ(json_number(sim.stdout_text(), "rejected_messages"), to_sim) << sim.stdout_text();
+  EXPECT_EQ(json_number(ap.stdout_text(), "rejected_messages"), to_autopilot) << ap.stdout_text();
+  const std::vector<Listener::Status> st = l.statuses();
+  ASSERT_FALSE(st.empty());
+  EXPECT_EQ(st.back().msg.rejected_messages, to_autopilot);
+
+  fp::FlightConfig cfg;
+  cfg.urdf_path = kUrdf;
+  cfg.scenario = "hover";
+  cfg.seed = 9;
+  cfg.duration = 2;
+  cfg.truth_path = work("bad_fly_truth.txt");
+  fp::FlightMetrics m;
+  ASSERT_TRUE(fp::fly(cfg, &m).ok());
+  EXPECT_TRUE(read_file(cfg.truth_path) == read_file(work("bad_sim_truth.txt")));
+}
+
+}  // namespace
