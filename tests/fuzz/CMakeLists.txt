@@ -3,6 +3,7 @@
 #   urdf       the URDF loader                  (fuzz_urdf.cpp)
 #   c_api      C entry points taking arrays and structs: plan, sampling, allocate,
 #              controller step, reference_from_sample   (fuzz_c_api.cpp)
+#   lcm        the LCM bridge's decoders and validation (fuzz_lcm.cpp; when LCM is found)
 # Always built: fuzz_replay_<target>, the target with replay_main.cpp and the normal
 # compiler; ctest fuzz_replay_<target> feeds it every file of corpus/<target>/ (the seeds
 # and every crash ever found, which `make fuzz` saves there as crash-*).
@@ -11,6 +12,9 @@
 option(FLATRATE_BUILD_FUZZ "Build the libFuzzer targets (clang; make fuzz)" OFF)
 
 set(_fuzz_targets waypoints urdf c_api)
+if(TARGET flatrate_lcm_messages)
+  list(APPEND _fuzz_targets lcm)
+endif()
 set(_fuzz_c_api_sources ${PROJECT_SOURCE_DIR}/src/c_api.cpp ${PROJECT_SOURCE_DIR}/src/c_api_trajectory.cpp
   ${PROJECT_SOURCE_DIR}/src/c_api_vehicle.cpp)
 
@@ -23,6 +27,11 @@ function(_flatrate_fuzz_setup target name)
     target_sources(${target} PRIVATE ${_fuzz_c_api_sources})
     target_include_directories(${target} PRIVATE ${PROJECT_SOURCE_DIR}/src)
     target_compile_definitions(${target} PRIVATE FLATRATE_C_BUILDING FLATRATE_VERSION_STRING="fuzz")
+  endif()
+  if(name STREQUAL "lcm")  # compiled in, as the C ABI is: the plant library needs Simbody
+    target_sources(${target} PRIVATE ${PROJECT_SOURCE_DIR}/plant/src/lcm_messages.cpp)
+    target_include_directories(${target} PRIVATE ${PROJECT_SOURCE_DIR}/plant/include)
+    target_link_libraries(${target} PRIVATE flatrate_lcm_messages)
   endif()
   flatrate_warnings(${target})
   if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
