@@ -41,7 +41,7 @@ def test_a_python_plant_hovers_with_flatrate_autopilot():
 
     vehicle = flatrate.Vehicle.from_urdf(FIREFLY)
     mass = vehicle.mass
-    k_n = [r["k_n"] for r in vehicle.rotors()]
+    k_n = [r["k_n"] for r in vehicle.rotors]
     n_hover = math.sqrt(mass * G / sum(k_n))
 
     url, prefix = "udpm://239.255.76.67:7720?ttl=0", "PYTEST_"
@@ -56,13 +56,14 @@ def test_a_python_plant_hovers_with_flatrate_autopilot():
         z, vz = 1.0, 0.0                   # the scenario's hover point, at rest
         n = [n_hover * 0.97] * len(k_n)    # a little short of hover: the controller must correct it
         dt = 0.001
-        bus.publish(prefix + "FLATRATE_IMU", b"\x00garbage")  # rejected and counted, nothing else
         for k in range(1, 1501):          # 1.5 s in lockstep with the autopilot
             thrust = sum(kn * ni * ni for kn, ni in zip(k_n, n))
             az = thrust / mass - G
             vz += az * dt
             z += vz * dt
             utime = k * 1000
+            if k == 100:                   # the autopilot listens by now: rejected, counted, nothing else
+                bus.publish(prefix + "FLATRATE_IMU", b"\x00garbage")
             if k % 50 == 0:                # pose at 20 Hz, before the IMU sample it comes with
                 p = pose_t()
                 p.utime = p.sample_utime = utime
