@@ -8,7 +8,7 @@
 The columns are those of flatrate-fly's log (docs/flight.md), one row per FLATRATE_STATE
 message kept (every --decimation-th, 10: 100 Hz at 1 kHz): the truth from state_t, the
 reference from reference_t, the commands from rotor_command_t, the measured speeds from
-rotor_speeds_t, the mode from autopilot_status_t, each the newest at or before the row's time.
+rotor_speeds_t, the mode from autopilot_status_t, each the newest at or before the row's utime.
 What the wire does not carry (the autopilot's estimate, its rate/thrust and u_i) is written as
 nan. `measured` is 1 from --settle seconds on. Needs the generated Python messages
 (FLATRATE_BUILD_DIR/python, or --types DIR) and the PyPI `lcm` package.
@@ -52,9 +52,9 @@ def convert(log_path: Path, csv_path: Path, prefix: str = "", settle: float = 5.
     decoders = {prefix + "FLATRATE_STATE": state_t, prefix + "FLATRATE_REFERENCE": reference_t,
                 prefix + "FLATRATE_ROTOR_COMMAND": rotor_command_t, prefix + "FLATRATE_ROTOR_SPEEDS": rotor_speeds_t,
                 prefix + "FLATRATE_STATUS": autopilot_status_t, prefix + "FLATRATE_POSE": pose_t}
-    newest: dict[str, object] = {}
     states = []
     pose_utimes = set()
+    others: dict[str, list] = {}  # kind -> [(utime, msg)] in log order
     for event in lcm.EventLog(str(log_path), "r"):
         cls = decoders.get(event.channel)
         if cls is None:
@@ -65,18 +65,32 @@ def convert(log_path: Path, csv_path: Path, prefix: str = "", settle: float = 5.
             continue
         kind = event.channel[len(prefix):]
         if kind == "FLATRATE_STATE":
-            states.append((msg, dict(newest)))
+            states.append(msg)
         elif kind == "FLATRATE_POSE":
             pose_utimes.add(msg.utime)
         else:
-            newest[kind] = msg
+            others.setdefault(kind, []).append((msg.utime, msg))
+    for v in others.values():
+        v.sort(key=lambda e: e[0])
+    cursor = {k: 0 for k in others}
+
+    def newest(kind: str, utime: int):
+        """The newest message of a kind at or before utime (the reference and the command of a
+        tick carry its IMU sample's utime)."""
+        v = others.get(kind, [])
+        i = cursor.get(kind, 0)
+        while i < len(v) and v[i][0] <= utime:
+            i += 1
+        cursor[kind] = i
+        return v[i - 1][1] if i > 0 else None
+
     nan = float("nan")
     num = None
     rows = 0
     with csv_path.open("w") as f:
-        for i, (s, ctx) in enumerate(states):
-            ref, cmd = ctx.get("FLATRATE_REFERENCE"), ctx.get("FLATRATE_ROTOR_COMMAND")
-            speeds, status = ctx.get("FLATRATE_ROTOR_SPEEDS"), ctx.get("FLATRATE_STATUS")
+        for i, s in enumerate(states):
+            ref, cmd = newest("FLATRATE_REFERENCE", s.utime), newest("FLATRATE_ROTOR_COMMAND", s.utime)
+            speeds, status = newest("FLATRATE_ROTOR_SPEEDS", s.utime), newest("FLATRATE_STATUS", s.utime)
             if num is None:
                 num = cmd.num_rotors if cmd else (speeds.num_rotors if speeds else 0)
                 f.write(HEAD + "".join(f",n_cmd{k + 1}" for k in range(num)) +

@@ -97,3 +97,44 @@ def test_a_python_plant_hovers_with_flatrate_autopilot():
         out, err = ap.communicate(timeout=10)
     assert ap.returncode == 0, err
     assert '"rejected_messages": 1' in out, out
+
+
+@needs_bridge
+def test_lcmlog_to_csv_writes_the_runners_columns_from_a_log(tmp_path):
+    sys.path.insert(0, str(REPO / "python"))
+    import lcmlog_to_csv
+    from flatrate.reference_t import reference_t
+    from flatrate.rotor_command_t import rotor_command_t
+    from flatrate.state_t import state_t
+
+    log = tmp_path / "f.lcmlog"
+    ev = lcm.EventLog(str(log), "w", overwrite=True)
+    for k in range(1, 31):
+        s = state_t()
+        s.utime, s.seq = k * 1000, k
+        s.position = [0.01 * k, 0.0, 1.0]
+        s.orientation = [1.0, 0.0, 0.0, 0.0]
+        ev.write_event(k * 1000, "FLATRATE_STATE", s.encode())
+        r = reference_t()  # published after the state of its tick, stamped with the tick's time
+        r.utime = k * 1000
+        r.position = [0.02 * k, 0.0, 1.0]
+        ev.write_event(k * 1000 + 1, "FLATRATE_REFERENCE", r.encode())
+        c = rotor_command_t()
+        c.utime = c.answers_utime = k * 1000
+        c.num_rotors, c.speed = 6, [400.0 + k] * 6
+        ev.write_event(k * 1000 + 2, "FLATRATE_ROTOR_COMMAND", c.encode())
+        ev.write_event(k * 1000 + 3, "FLATRATE_ROTOR_COMMAND", b"not a command")  # skipped
+    ev.close()
+    out = tmp_path / "hover_inversion.csv"
+    assert lcmlog_to_csv.convert(log, out, settle=0.015, decimation=10) == 3
+    lines = out.read_text().splitlines()
+    names = lines[0].split(",")
+    assert names[:4] == ["t", "measured", "pose_used", "px"] and names[-1] == "n6" and "n_cmd1" in names
+    rows = [dict(zip(names, line.split(","))) for line in lines[1:]]
+    assert [float(r["t"]) for r in rows] == [0.001, 0.011, 0.021]
+    assert [r["measured"] for r in rows] == ["0", "0", "1"]
+    for k, r in zip((1, 11, 21), rows):  # the reference and command of the same tick
+        assert float(r["px"]) == pytest.approx(0.01 * k)
+        assert float(r["px_ref"]) == pytest.approx(0.02 * k)
+        assert float(r["n_cmd1"]) == 400.0 + k
+        assert r["px_est"] == "nan" and r["n1"] == "nan"
