@@ -13,10 +13,15 @@
 // --realtime: the wall clock paces the ticks. The newest command is flown; when none has come
 //   for --hold (0.1 s), the rotors idle (n_min) until commands come again.
 // --truth FILE writes the exact truth trace (truth_trace.hpp). At the end one JSON line on
-// stdout: ticks, times, messages, rejections, and (real time) when the rotors idled.
+// stdout: ticks, times, messages, rejections, (real time) when the rotors idled, and the
+// command latency (the wall time from publishing a tick's messages, the IMU sample last, to
+// receiving the command that answers it: median and 99th percentile over the ticks answered
+// within their tick; bench/README.md).
 // Errors: exit 2 with one line on stderr.
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <vector>
 #include <memory>
 #include <string>
 #include <thread>
@@ -103,10 +108,14 @@ int main(int argc, char** argv) {
   double last_command_t = 0.0, idled_t = -1.0;  // sim time [s]
   bool idle = false;
   long k = 0;
+  std::vector<double> latency;  // [s], per answered tick
+  latency.reserve(static_cast<std::size_t>(ticks));
   for (; k < ticks; ++k) {
     const fp::StepOutput out = world->step(n, nr);
     if (!flatrate::usable(out.status)) return fail(std::string("plant: ") + out.message.c_str());
     trace.write(out.truth);
+    // Before publishing: on one core the woken receiver may run before send() returns.
+    const Clock::time_point sent = Clock::now();
     if (!(e = link->send(out)).ok()) return fail(e.message.c_str());
     fp::RotorCommand cmd;
     bool got = false;
@@ -123,6 +132,7 @@ int main(int argc, char** argv) {
       const double still = (k + 1) * dt - since(t0);
       if (still > 0.0) std::this_thread::sleep_for(std::chrono::duration<double>(still));
     }
+    if (got && cmd.answers_utime == link->last_imu_utime()) latency.push_back(since(sent));
     if (got && cmd.num_rotors == nr) {
       for (int i = 0; i < nr; ++i) n[i] = cmd.n[static_cast<std::size_t>(i)];
       last_command_t = out.truth.t;
@@ -140,13 +150,22 @@ int main(int argc, char** argv) {
   if (!(e = trace.close()).ok()) return fail(e.message.c_str());
   const fp::LinkCounters& lc = link->counters();
   const double sim_t = static_cast<double>(k) * dt;
+  auto quantile = [&latency](double q) {
+    if (latency.empty()) return 0.0;
+    const std::size_t i = std::min(latency.size() - 1, static_cast<std::size_t>(q * static_cast<double>(latency.size())));
+    std::nth_element(latency.begin(), latency.begin() + static_cast<long>(i), latency.end());
+    return latency[i];
+  };
+  const double lat50 = quantile(0.5), lat99 = quantile(0.99);
   std::printf(
       "{\"mode\": \"%s\", \"ticks\": %ld, \"sim_time\": %.6f, \"wall_time\": %.6f, \"realtime_factor\": %.4g, "
       "\"messages_sent\": %llu, \"commands_received\": %llu, \"rejected_messages\": %llu, \"resent_frames\": %llu, "
-      "\"last_command_time\": %.6f, \"idled_at\": %s, \"last_rejection\": \"%s\"}\n",
+      "\"last_command_time\": %.6f, \"idled_at\": %s, \"latency_median_us\": %.1f, \"latency_p99_us\": %.1f, "
+      "\"last_rejection\": \"%s\"}\n",
       realtime ? "realtime" : "lockstep", k, sim_t, wall, wall > 0.0 ? sim_t / wall : 0.0,
       static_cast<unsigned long long>(lc.sent), static_cast<unsigned long long>(lc.received),
       static_cast<unsigned long long>(lc.rejected), static_cast<unsigned long long>(lc.resent), last_command_t,
-      idled_t >= 0.0 ? std::to_string(idled_t).c_str() : "null", link->last_rejection().c_str());
+      idled_t >= 0.0 ? std::to_string(idled_t).c_str() : "null", lat50 * 1e6, lat99 * 1e6,
+      link->last_rejection().c_str());
   return 0;
 }
