@@ -67,34 +67,15 @@ int main(int argc, char** argv) {
   bridge_args::Common c;
   double sensor_timeout = 0.03, exit_after = 0.0;
   bool init = true;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--help" || a == "-h") {
-      std::printf("%s\n", kUsage);
-      return 0;
-    }
-    std::string err = bridge_args::parse_common(argc, argv, &i, &c);
-    if (err != "?") {
-      if (!err.empty()) return fail(err);
-      continue;
-    }
-    if (a == "--no-init") {
-      init = false;
-      continue;
-    }
-    if (i + 1 >= argc) return fail("unknown option or missing value: " + a + " (" + kUsage + ")");
-    const char* v = argv[++i];
-    err.clear();
-    if (a == "--sensor-timeout") {
-      err = bridge_args::parse_seconds(a, v, &sensor_timeout);
-    } else if (a == "--exit-after-silence") {
-      err = bridge_args::parse_seconds(a, v, &exit_after);
-    } else {
-      err = "unknown option " + a + " (" + kUsage + ")";
-    }
-    if (!err.empty()) return fail(err);
-  }
-  if (c.flight.urdf_path.empty()) return fail(std::string("--urdf is required (") + kUsage + ")");
+  const std::string err = bridge_args::parse(
+      argc, argv, kUsage, &c, {"--no-init"}, [&](const std::string&) { init = false; },
+      [&](const std::string& a, const char* v) -> std::string {
+        if (a == "--sensor-timeout") return bridge_args::parse_seconds(a, v, &sensor_timeout);
+        if (a == "--exit-after-silence") return bridge_args::parse_seconds(a, v, &exit_after);
+        return "?";
+      });
+  if (err == "help") return 0;
+  if (!err.empty()) return fail(err);
 
   // The autopilot fly() would build for the same options.
   auto setup = std::make_unique<fp::FlightSetup>();

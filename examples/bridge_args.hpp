@@ -7,7 +7,9 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <functional>
 #include <string>
+#include <vector>
 
 #include "flatrate/plant/flight.hpp"
 #include "flatrate/plant/transport.hpp"
@@ -91,6 +93,39 @@ inline std::string parse_seconds(const std::string& option, const char* v, doubl
   double x = 0.0;
   if (!number(v, &x) || !(x > 0.0 && x <= 3600.0)) return "bad " + option + " '" + v + "' (0..3600 s)";
   *out = x;
+  return "";
+}
+
+/// Parse the whole command line: the common options, the program's `flags` (no value; `on_flag`
+/// gets the name) and its options with a value (`on_option` gets name and value and returns an
+/// error message, "" when fine, or "?" for an option it does not know). Returns "" when fine,
+/// "help" after printing `usage` for --help, else an error message.
+inline std::string parse(int argc, char** argv, const char* usage, Common* c, const std::vector<std::string>& flags,
+                         const std::function<void(const std::string&)>& on_flag,
+                         const std::function<std::string(const std::string&, const char*)>& on_option) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--help" || a == "-h") {
+      std::printf("%s\n", usage);
+      return "help";
+    }
+    std::string err = parse_common(argc, argv, &i, c);
+    if (err != "?") {
+      if (!err.empty()) return err;
+      continue;
+    }
+    bool flag = false;
+    for (const std::string& f : flags) flag = flag || a == f;
+    if (flag) {
+      on_flag(a);
+      continue;
+    }
+    if (i + 1 >= argc) return "unknown option or missing value: " + a + " (" + usage + ")";
+    err = on_option(a, argv[++i]);
+    if (err == "?") return "unknown option " + a + " (" + usage + ")";
+    if (!err.empty()) return err;
+  }
+  if (c->flight.urdf_path.empty()) return std::string("--urdf is required (") + usage + ")";
   return "";
 }
 

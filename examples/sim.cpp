@@ -55,38 +55,18 @@ int main(int argc, char** argv) {
   bool realtime = false;
   double hold = 0.1, wait = 5.0, resend = 0.1;
   std::string truth_path;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--help" || a == "-h") {
-      std::printf("%s\n", kUsage);
-      return 0;
-    }
-    std::string err = bridge_args::parse_common(argc, argv, &i, &c);
-    if (err != "?") {
-      if (!err.empty()) return fail(err);
-      continue;
-    }
-    if (a == "--lockstep" || a == "--realtime") {
-      realtime = a == "--realtime";
-      continue;
-    }
-    if (i + 1 >= argc) return fail("unknown option or missing value: " + a + " (" + kUsage + ")");
-    const char* v = argv[++i];
-    err.clear();
-    if (a == "--hold") {
-      err = bridge_args::parse_seconds(a, v, &hold);
-    } else if (a == "--wait") {
-      err = bridge_args::parse_seconds(a, v, &wait);
-    } else if (a == "--resend") {
-      err = bridge_args::parse_seconds(a, v, &resend);
-    } else if (a == "--truth") {
-      truth_path = v;
-    } else {
-      err = "unknown option " + a + " (" + kUsage + ")";
-    }
-    if (!err.empty()) return fail(err);
-  }
-  if (c.flight.urdf_path.empty()) return fail(std::string("--urdf is required (") + kUsage + ")");
+  const std::string err = bridge_args::parse(
+      argc, argv, kUsage, &c, {"--lockstep", "--realtime"}, [&](const std::string& f) { realtime = f == "--realtime"; },
+      [&](const std::string& a, const char* v) -> std::string {
+        if (a == "--hold") return bridge_args::parse_seconds(a, v, &hold);
+        if (a == "--wait") return bridge_args::parse_seconds(a, v, &wait);
+        if (a == "--resend") return bridge_args::parse_seconds(a, v, &resend);
+        if (a != "--truth") return "?";
+        truth_path = v;
+        return "";
+      });
+  if (err == "help") return 0;
+  if (!err.empty()) return fail(err);
 
   // The world fly() would build for the same options.
   auto setup = std::make_unique<fp::FlightSetup>();

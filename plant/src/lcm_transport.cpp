@@ -278,39 +278,32 @@ class LcmTransport final : public Transport {
   LcmOnboardLink onboard_;
 };
 
-Error check_rotors(int n) {
-  if (!(n >= 1 && n <= kMaxRotors))
-    return make_error(Status::kInvalidArgument, "transport: rotor count %d not in 1..%d", n, kMaxRotors);
-  return ok_error();
+/// Open the bus and build an end (or both) on it.
+template <class End, class Base>
+Error make_on_bus(const std::string& url, const std::string& prefix, int num_rotors, std::unique_ptr<Base>* out) {
+  if (!(num_rotors >= 1 && num_rotors <= kMaxRotors))
+    return make_error(Status::kInvalidArgument, "transport: rotor count %d not in 1..%d", num_rotors, kMaxRotors);
+  std::shared_ptr<Bus> bus;
+  const Error e = open_bus(url, &bus);
+  if (e.ok()) *out = std::make_unique<End>(bus, prefix, num_rotors);
+  return e;
 }
 
 }  // namespace
 
 Error make_lcm_transport(const std::string& url, const std::string& prefix, int num_rotors,
                          std::unique_ptr<Transport>* out) {
-  std::shared_ptr<Bus> bus;
-  Error e = check_rotors(num_rotors);
-  if (e.ok()) e = open_bus(url, &bus);
-  if (e.ok()) *out = std::make_unique<LcmTransport>(bus, prefix, num_rotors);
-  return e;
+  return make_on_bus<LcmTransport>(url, prefix, num_rotors, out);
 }
 
 Error make_lcm_world_link(const std::string& url, const std::string& prefix, int num_rotors,
                           std::unique_ptr<WorldLink>* out) {
-  std::shared_ptr<Bus> bus;
-  Error e = check_rotors(num_rotors);
-  if (e.ok()) e = open_bus(url, &bus);
-  if (e.ok()) *out = std::make_unique<LcmWorldLink>(bus, prefix, num_rotors);
-  return e;
+  return make_on_bus<LcmWorldLink>(url, prefix, num_rotors, out);
 }
 
 Error make_lcm_onboard_link(const std::string& url, const std::string& prefix, int num_rotors,
                             std::unique_ptr<OnboardLink>* out) {
-  std::shared_ptr<Bus> bus;
-  Error e = check_rotors(num_rotors);
-  if (e.ok()) e = open_bus(url, &bus);
-  if (e.ok()) *out = std::make_unique<LcmOnboardLink>(bus, prefix, num_rotors);
-  return e;
+  return make_on_bus<LcmOnboardLink>(url, prefix, num_rotors, out);
 }
 
 }  // namespace plant

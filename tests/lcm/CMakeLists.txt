@@ -30,3 +30,25 @@ if(TARGET flatrate-sim AND TARGET flatrate-autopilot)
   gtest_discover_tests(bridge_process_test DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
     PROPERTIES LABELS integration TIMEOUT 60)
 endif()
+
+# Bad command lines of the two programs: exit 2 with one clear line, never a hang or a crash.
+if(TARGET flatrate-sim AND TARGET flatrate-autopilot)
+  function(bridge_cli_test name program rc regex)
+    add_test(NAME ${name} COMMAND ${CMAKE_COMMAND} -DFLY=$<TARGET_FILE:${program}>
+      "-DARGS=${ARGN}" -DEXPECT_RC=${rc} "-DEXPECT_REGEX=${regex}"
+      -P ${PROJECT_SOURCE_DIR}/tests/flight/run_fly_cli.cmake)
+    set_tests_properties(${name} PROPERTIES LABELS unit TIMEOUT 30)
+  endfunction()
+  bridge_cli_test(lcm_cli_sim_no_urdf flatrate-sim 2 "flatrate-sim: --urdf is required" --scenario hover)
+  bridge_cli_test(lcm_cli_sim_bad_hold flatrate-sim 2 "flatrate-sim: bad --hold '-1'" --urdf ${_urdf} --hold -1)
+  bridge_cli_test(lcm_cli_sim_bad_url flatrate-sim 2 "flatrate-sim: lcm: cannot open 'bogus://x'"
+    --urdf ${_urdf} --scenario hover --url bogus://x)
+  bridge_cli_test(lcm_cli_sim_no_autopilot flatrate-sim 3 "flatrate-sim: lockstep: no command answering t = 0.001"
+    --urdf ${_urdf} --scenario hover --url udpm://239.255.76.67:7717?ttl=0 --prefix NOBODY_ --wait 0.3)
+  bridge_cli_test(lcm_cli_autopilot_unknown_option flatrate-autopilot 2 "flatrate-autopilot: unknown option --bogus"
+    --urdf ${_urdf} --bogus 1)
+  bridge_cli_test(lcm_cli_autopilot_unknown_scenario flatrate-autopilot 2
+    "flatrate-autopilot: unknown scenario 'barrel-roll'" --urdf ${_urdf} --scenario barrel-roll)
+  bridge_cli_test(lcm_cli_fly_unknown_transport flatrate-fly 2 "flatrate-fly: unknown transport 'carrier-pigeon'"
+    --urdf ${_urdf} --scenario hover --transport carrier-pigeon)
+endif()
