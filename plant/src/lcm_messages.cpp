@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <string>
 
 namespace flatrate {
 namespace bridge {
@@ -93,7 +94,15 @@ bool in_domain(const rotor_speeds_t& m) { return m.utime >= 0 && speeds_ok(m.spe
 bool in_domain(const rotor_command_t& m) { return m.utime >= 0 && m.answers_utime >= 0 && speeds_ok(m.speed); }
 bool in_domain(const state_t& m) { return m.utime >= 0 && quaternion_ok(m.orientation); }
 bool in_domain(const reference_t& m) { return m.utime >= 0; }
-bool in_domain(const autopilot_status_t& m) { return m.utime >= 0 && m.rejected_messages >= 0; }
+// The text: no NUL inside (a C reader, and the encoder, would cut it there).
+bool in_domain(const autopilot_status_t& m) {
+  return m.utime >= 0 && m.rejected_messages >= 0 && m.text.find('\0') == std::string::npos;
+}
+
+// Raw checks the decoder leaves out: a string's terminating NUL (the text is the last field of
+// autopilot_status_t, so its terminator is the last byte).
+bool raw_ok(const void*, const unsigned char*, std::size_t) { return true; }
+bool raw_ok(const autopilot_status_t*, const unsigned char* p, std::size_t n) { return n > 0 && p[n - 1] == 0; }
 bool in_domain(const waypoints_t& m) {
   return m.max_velocity > 0.0 && m.max_acceleration > 0.0 && m.cost >= 1 && m.cost <= 4;
 }
@@ -154,6 +163,7 @@ Rejection MessageValidator::decode_checked(const void* data, std::size_t size, M
   const int used = out->decode(data, 0, static_cast<int>(size));
   if (used < 0) return count(Rejection::kTruncated, type);
   if (static_cast<std::size_t>(used) != size) return count(Rejection::kMalformed, type);
+  if (!raw_ok(out, p, size)) return count(Rejection::kMalformed, type);
   if (!finite_fields(*out)) return count(Rejection::kNonFinite, type);
   if (!in_domain(*out)) return count(Rejection::kOutOfDomain, type);
   return count(Rejection::kAccepted, type);

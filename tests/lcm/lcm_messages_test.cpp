@@ -238,3 +238,29 @@ TEST(LcmMessages, RandomGarbageIsRejectedAndCounted) {
 }
 
 }  // namespace
+
+namespace {
+
+// Found by fuzz_lcm: a status text with a NUL inside, or without its terminating NUL, was
+// accepted (and re-encoded shorter: the encoder stops at the first NUL).
+TEST(LcmMessages, StatusTextWithANulInsideOrWithoutItsTerminatorIsRejected) {
+  MessageValidator v(6);
+  flatrate::autopilot_status_t s;
+  s.utime = 1;
+  s.seq = 1;
+  s.mode = 1;
+  s.flags = 0;
+  s.rejected_messages = 0;
+  s.text = "abcd";
+  auto b = encode(s);
+  flatrate::autopilot_status_t d;
+  ASSERT_EQ(v.decode(b.data(), b.size(), &d), Rejection::kAccepted);
+  auto inside = b;
+  inside[inside.size() - 3] = 0;  // "ab\0d"
+  EXPECT_EQ(v.decode(inside.data(), inside.size(), &d), Rejection::kOutOfDomain);
+  auto unterminated = b;
+  unterminated.back() = 'x';
+  EXPECT_EQ(v.decode(unterminated.data(), unterminated.size(), &d), Rejection::kMalformed);
+}
+
+}  // namespace

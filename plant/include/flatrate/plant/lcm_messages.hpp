@@ -2,14 +2,15 @@
 // docs/lcm.md), in one place: every message a flatrate process receives goes through
 // MessageValidator::decode before any field is used. A message is rejected, and counted by
 // reason, when
-//   - it is shorter than its fields (truncated), or has bytes after them (malformed);
+//   - it is shorter than its fields (truncated), or has bytes after them, or a string without
+//     its terminating NUL (malformed);
 //   - its fingerprint is not the type's (another type, another version of it, garbage);
 //   - a count is out of range (num_rotors not the vehicle's, waypoints not in 1..64, a
 //     string longer than 4 KiB) -- checked before the generated decoder sees it, so a
 //     negative or huge count never reaches a resize();
 //   - any double is NaN or infinite;
 //   - a value is out of its domain (a zero quaternion, negative rotor speeds, planner limits
-//     not positive, cost not 1..4, a negative time).
+//     not positive, cost not 1..4, a negative time, a NUL inside a string).
 // Header of the generated types (lcm-gen, plant/lcm/*.lcm); needs lcm/lcm_coretypes.h only.
 #pragma once
 
