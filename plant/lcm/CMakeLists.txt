@@ -23,3 +23,7 @@ add_library(flatrate_lcm_messages INTERFACE)
 add_dependencies(flatrate_lcm_messages flatrate_lcm_gen)
 # SYSTEM: the generated code is not ours (its warnings stay out of -Werror).
 target_include_directories(flatrate_lcm_messages SYSTEM INTERFACE ${FLATRATE_LCM_CPP_DIR} ${LCM_INCLUDE_DIR})
+# Installed: the generated C++ headers beside flatrate's (lcm_messages.hpp includes them) and
+# the .lcm sources, for users who generate other languages.
+install(DIRECTORY ${FLATRATE_LCM_CPP_DIR}/flatrate DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.hpp")
+install(FILES ${_lcm_files} DESTINATION ${CMAKE_INSTALL_DATADIR}/flatrate/lcm)

@@ -390,4 +390,46 @@ TEST(BridgeProcesses, BadMessagesOnEveryChannelAreRejectedCountedAndChangeNothin
   EXPECT_TRUE(read_file(cfg.truth_path) == read_file(work("bad_sim_truth.txt")));
 }
 
+// A ground station sends waypoints (FLATRATE_WAYPOINTS): the autopilot plans from where it is,
+// flies them (mode tracking, then holding) and the vehicle ends at the last one.
+TEST(BridgeProcesses, WaypointsFromAGroundStationAreFlown) {
+  const int port = 7718;
+  const std::string prefix = "T7718_";
+  Listener l(url(port), prefix);
+  const std::vector<std::string> common = {"--scenario", "hover", "--settle", "0.5", "--duration", "4",
+                                           "--url", url(port), "--prefix", prefix};
+  std::vector<std::string> ap_args = common, sim_args = common;
+  ap_args.insert(ap_args.end(), {"--exit-after-silence", "0.3"});
+  sim_args.insert(sim_args.end(), {"--lockstep", "--truth", work("waypoints_sim_truth.txt")});
+  Child ap(flight_args(FLATRATE_AUTOPILOT, ap_args), work("waypoints_ap.json"));
+  Child sim(flight_args(FLATRATE_SIM, sim_args), work("waypoints_sim.json"));
+  ASSERT_TRUE(l.wait_for(10, [](const Listener::Status&) { return true; }));
+  flatrate::waypoints_t w;
+  w.utime = 0;
+  w.seq = 0;
+  w.num = 2;
+  w.position = {{0.3, 0.0, 1.0}, {0.3, 0.3, 1.2}};
+  w.max_velocity = 1.0;
+  w.max_acceleration = 2.0;
+  w.cost = 4;
+  std::vector<unsigned char> b(static_cast<std::size_t>(w.getEncodedSize()));
+  w.encode(b.data(), 0, static_cast<int>(b.size()));
+  l.publish_raw("FLATRATE_WAYPOINTS", b);
+  ASSERT_EQ(sim.wait(30), 0) << sim.stdout_text();
+  ASSERT_EQ(ap.wait(10), 0) << ap.stdout_text();
+  bool tracked = false;
+  for (const Listener::Status& s : l.statuses()) tracked = tracked || s.msg.mode == flatrate::autopilot_status_t::MODE_TRACKING;
+  EXPECT_TRUE(tracked);
+  EXPECT_EQ(l.statuses().back().msg.mode, flatrate::autopilot_status_t::MODE_HOLDING) << l.statuses().back().msg.text;
+  // The last row of the truth trace: t, then p_W.
+  const std::string trace = read_file(work("waypoints_sim_truth.txt"));
+  const std::size_t last = trace.rfind('\n', trace.size() - 2);
+  std::istringstream row(trace.substr(last + 1));
+  std::string t, px, py, pz;
+  row >> t >> px >> py >> pz;
+  EXPECT_NEAR(std::strtod(px.c_str(), nullptr), 0.3, 0.05);
+  EXPECT_NEAR(std::strtod(py.c_str(), nullptr), 0.3, 0.05);
+  EXPECT_NEAR(std::strtod(pz.c_str(), nullptr), 1.2, 0.05);
+}
+
 }  // namespace
