@@ -4,7 +4,12 @@
 //   flatrate-fly --urdf FILE --scenario NAME [--seed S] [--noise paper|none] [--wind SPEED]
 //                [--duration S] [--controller inversion|se3|cascade] [--out DIR]
 //                [--waypoints FILE] [--gain NAME=VALUE ...] [--truth-state] [--truth-inertial]
+//                [--model-error SPEC]
 //
+// --model-error SPEC flies a plant whose vehicle differs from the URDF the autopilot knows
+// (issue 11; docs/identification.md): "mass=0.2,kn=-0.15,km=0.1,inertia=0.1,tau=0.3,com_x=0.05,
+// tilt=0.02" (fractions; tilt in rad; com in arm lengths) or "random:0.2" (drawn from --seed).
+// Each quantity must lie in [-0.5, 0.5].
 // --gain overrides one field of flatrate::plant::FlightGains (for tuning, see docs/flight.md);
 // --truth-state feeds the controller the true state instead of the EKF's, --truth-inertial only
 // the true acceleration and body rates (debugging only).
@@ -38,7 +43,7 @@ bool parse_double(const char* s, double* out) {
 const char* kUsage =
     "usage: flatrate-fly --urdf FILE --scenario NAME [--seed S] [--noise paper|none] [--wind SPEED] "
     "[--duration S] [--controller inversion|se3|cascade] [--out DIR] [--waypoints FILE] [--gain NAME=VALUE] "
-    "[--truth-state] [--truth-inertial]";
+    "[--truth-state] [--truth-inertial] [--model-error SPEC]";
 
 }  // namespace
 
@@ -102,11 +107,18 @@ int main(int argc, char** argv) {
         return fail("bad --gain '" + kv + "' (NAME=VALUE)");
       const flatrate::Error e = gains.set(kv.substr(0, eq).c_str(), x);
       if (!e.ok()) return fail(e.message.c_str());
+    } else if (a == "--model-error") {
+      cfg.model_error = v;
     } else if (a == "--waypoints") {
       cfg.waypoints_file = v;
     } else {
       return fail("unknown option " + a + " (" + kUsage + ")");
     }
+  }
+  if (!cfg.model_error.empty()) {  // checked before flying: --seed may come after it
+    fp::ModelError me;
+    const flatrate::Error e = fp::parse_model_error(cfg.model_error, cfg.seed, &me);
+    if (!e.ok()) return fail(e.message.c_str());
   }
   if (cfg.urdf_path.empty()) return fail(std::string("--urdf is required (") + kUsage + ")");
   if (cfg.scenario.empty()) cfg.scenario = cfg.waypoints_file.empty() ? "" : "diagonal";

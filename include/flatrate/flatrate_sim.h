@@ -55,6 +55,10 @@ typedef struct flatrate_sim_world_options {
   double stop_time[FLATRATE_SIM_MAX_ROTOR_STOPS];    /* ... at this time [s] */
   double dropout_time;      /* no pose delivered from this time [s]; < 0 (default): none */
   double dropout_length;    /* ... for this long [s] */
+  /* appended in ABI 0.2 (a caller of 0.1 passes struct_size 160 and gets the defaults): */
+  const char* model_error;  /* NULL or "" (default): the plant is the URDF; else a model error SPEC as
+                               flatrate-fly --model-error takes ("mass=0.2,kn=-0.15", "random:0.1"
+                               drawn from seed); each quantity in [-0.5, 0.5], else INVALID_ARGUMENT */
 } flatrate_sim_world_options;
 
 FLATRATE_SIM_API int flatrate_sim_world_options_init(flatrate_sim_world_options* options);
@@ -119,6 +123,9 @@ typedef struct flatrate_sim_flight_config {
   double pose_latency;        /* [s] (default 0) */
   int32_t log_decimation;     /* log every n-th tick (default 10) */
   int32_t reserved;           /* 0 */
+  /* appended in ABI 0.2 (a caller of 0.1 passes struct_size 96 and gets the defaults): */
+  const char* model_error;    /* NULL or "" (default): none; else a model error SPEC (see the world options);
+                                 the autopilot flies the URDF, the plant the URDF with this error */
 } flatrate_sim_flight_config;
 
 FLATRATE_SIM_API int flatrate_sim_flight_config_init(flatrate_sim_flight_config* config);

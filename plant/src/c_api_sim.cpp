@@ -10,6 +10,7 @@
 #include "../../src/c_api_internal.hpp"  // Handle<>, HandleRegistry (header-only parts)
 #include "flatrate/flatrate_sim.h"
 #include "flatrate/plant/flight.hpp"
+#include "flatrate/plant/model_error.hpp"
 #include "flatrate/plant/world.hpp"
 #include "flatrate/urdf.hpp"
 
@@ -80,6 +81,35 @@ int bad_size(const char* fn, const char* type, std::uint64_t given, std::uint64_
     if ((p)->struct_size != sizeof(type)) return bad_size(fn, #type, (p)->struct_size, sizeof(type)); \
   } while (0)
 
+// Input structs that grew: accepted from their first published size (ABI 0.1) up to sizeof, in
+// steps of 8; fields the caller's version lacks keep their defaults (c_api::read_struct).
+constexpr std::uint64_t kWorldOptionsFirstSize = 160;
+constexpr std::uint64_t kFlightConfigFirstSize = 96;
+static_assert(sizeof(flatrate_sim_world_options) == kWorldOptionsFirstSize + 8, "world options layout");
+static_assert(sizeof(flatrate_sim_flight_config) == kFlightConfigFirstSize + 8, "flight config layout");
+
+int bad_size_range(const char* fn, const char* type, std::uint64_t given, std::uint64_t first, std::uint64_t current) {
+  return fail(Status::kInvalidArgument, "%s: %s.struct_size is %llu, this library accepts %llu..%llu in steps of 8 "
+              "(set it with the _init function or sizeof)", fn, type, static_cast<unsigned long long>(given),
+              static_cast<unsigned long long>(first), static_cast<unsigned long long>(current));
+}
+
+#define SIM_REQUIRE_SIZE_FROM(fn, type, p, first)                                                  \
+  do {                                                                                             \
+    const std::uint64_t given_ = (p)->struct_size;                                                 \
+    if (given_ < (first) || given_ > sizeof(type) || given_ % 8 != 0)                              \
+      return bad_size_range(fn, #type, given_, (first), sizeof(type));                             \
+  } while (0)
+
+/// The plant's vehicle: the URDF's geometry with the SPEC's model error (NULL/"": none).
+flatrate::Error plant_geometry(const flatrate::RotorGeometryD& nominal, const char* spec, std::uint64_t seed,
+                               flatrate::RotorGeometryD* out) {
+  fp::ModelError me;
+  flatrate::Error e = fp::parse_model_error(spec != nullptr ? spec : "", seed, &me);
+  if (!e.ok()) return e;
+  return fp::apply_model_error(nominal, me, out);
+}
+
 void copy3(const Eigen::Vector3d& v, double* out) {
   for (int i = 0; i < 3; ++i) out[i] = v(i);
 }
@@ -137,8 +167,8 @@ FLATRATE_SIM_API int flatrate_sim_world_create(const char* urdf_path, const flat
     flatrate_sim_world_options o;
     flatrate_sim_world_options_init(&o);
     if (options != nullptr) {
-      SIM_REQUIRE_SIZE(fn, flatrate_sim_world_options, options);
-      o = *options;
+      SIM_REQUIRE_SIZE_FROM(fn, flatrate_sim_world_options, options, kWorldOptionsFirstSize);
+      o = flatrate::c_api::read_struct(*options, o);
     }
     if (o.num_rotor_stops < 0 || o.num_rotor_stops > FLATRATE_SIM_MAX_ROTOR_STOPS)
       return fail(Status::kInvalidArgument, "%s: num_rotor_stops %d is not in [0, %d]", fn, o.num_rotor_stops,
@@ -175,8 +205,11 @@ FLATRATE_SIM_API int flatrate_sim_world_create(const char* urdf_path, const flat
       ev.length = o.dropout_length;
       c.events.push_back(ev);
     }
+    flatrate::RotorGeometryD plant_g;
+    e = plant_geometry(g, o.model_error, o.seed, &plant_g);
+    if (!e.ok()) return fail(e.status, "%s: %s", fn, e.message.c_str());
     auto w = std::make_unique<flatrate_sim_world>();
-    e = fp::World::create(g, c, &w->world);
+    e = fp::World::create(plant_g, c, &w->world);
     if (!e.ok()) return fail(e.status, "%s: %s", fn, e.message.c_str());
     *out = flatrate::c_api::publish(std::move(w));
     return report(Status::kOk, "");
@@ -278,8 +311,12 @@ FLATRATE_SIM_API int flatrate_sim_fly(const flatrate_sim_flight_config* config, 
     const char* fn = "flatrate_sim_fly";
     SIM_REQUIRE_PTR(fn, config);
     SIM_REQUIRE_PTR(fn, metrics);
-    SIM_REQUIRE_SIZE(fn, flatrate_sim_flight_config, config);
+    SIM_REQUIRE_SIZE_FROM(fn, flatrate_sim_flight_config, config, kFlightConfigFirstSize);
     SIM_REQUIRE_SIZE(fn, flatrate_sim_metrics, metrics);
+    flatrate_sim_flight_config defaults;
+    flatrate_sim_flight_config_init(&defaults);
+    const flatrate_sim_flight_config cfg = flatrate::c_api::read_struct(*config, defaults);
+    config = &cfg;
     if (config->urdf_path == nullptr) return null_argument(fn, "config->urdf_path");
     if (config->controller < 0 || config->controller > 2)
       return fail(Status::kInvalidArgument, "%s: controller %d is not one of FLATRATE_OUTER_LOOP_*", fn,
@@ -297,6 +334,7 @@ FLATRATE_SIM_API int flatrate_sim_fly(const flatrate_sim_flight_config* config, 
     c.settle_time = config->settle_time;
     c.pose_latency = config->pose_latency;
     c.log_decimation = config->log_decimation;
+    if (config->model_error != nullptr) c.model_error = config->model_error;
     fp::FlightMetrics m;
     const flatrate::Error e = fp::fly(c, &m);
     if (!e.ok()) return fail(e.status, "%s: %s", fn, e.message.c_str());

@@ -133,6 +133,10 @@ Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metr
   RotorGeometryD geometry;  // one URDF for the autopilot's model and the plant
   e = load_urdf_geometry(cfg.urdf_path, &geometry);
   if (!e.ok()) return e;
+  RotorGeometryD plant_geometry;  // the URDF with the model error applied (issue 11)
+  ModelError model_error;
+  if (!(e = parse_model_error(cfg.model_error, cfg.seed, &model_error)).ok()) return e;
+  if (!(e = apply_model_error(geometry, model_error, &plant_geometry)).ok()) return e;
   TrajectoryD traj;
   const bool has_traj = !sc.waypoints.empty();
   if (has_traj && !(e = plan_scenario(sc, &traj)).ok()) return e;
@@ -141,7 +145,7 @@ Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metr
   const double t_end = settle + measured;
 
   std::unique_ptr<World> world;
-  e = World::create(geometry, world_config(sc, cfg, settle), &world);
+  e = World::create(plant_geometry, world_config(sc, cfg, settle), &world);
   if (!e.ok()) return e;
   if (!(e = world->reset_hover(sc.hover_point)).ok()) return e;
 
@@ -218,6 +222,8 @@ std::string metrics_json(const FlightConfig& cfg, const FlightMetrics& m) {
                 m.crashed ? "true" : "false", m.crash_reason.c_str(), num(m.rms_estimation_error).c_str(),
                 num(m.max_speed).c_str(), num(m.max_tilt).c_str());
   std::string s(buf);
+  ModelError me;
+  if (parse_model_error(cfg.model_error, cfg.seed, &me).ok() && !me.none()) s += ", \"model_error\": " + model_error_json(me);
   if (m.has_event) {
     std::snprintf(buf, sizeof buf,
                   ", \"event_time\": %s, \"altitude_loss\": %s, \"lateral_deviation\": %s, \"recovery_time\": %s",

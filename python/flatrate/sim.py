@@ -35,7 +35,8 @@ class _WorldOptions(ctypes.Structure):
                 ("wind_speed", c_double), ("altitude", c_double), ("gust_airspeed", c_double),
                 ("pose_latency", c_double), ("wind_step_time", c_double), ("wind_step", _d(3)),
                 ("num_rotor_stops", c_int32), ("reserved", c_int32), ("stop_rotor", c_int32 * MAX_ROTOR_STOPS),
-                ("stop_time", _d(MAX_ROTOR_STOPS)), ("dropout_time", c_double), ("dropout_length", c_double)]
+                ("stop_time", _d(MAX_ROTOR_STOPS)), ("dropout_time", c_double), ("dropout_length", c_double),
+                ("model_error", c_char_p)]
 
 
 class _Readings(ctypes.Structure):
@@ -50,7 +51,8 @@ class _FlightConfig(ctypes.Structure):
     _fields_ = [("struct_size", c_uint64), ("urdf_path", c_char_p), ("scenario", c_char_p),
                 ("waypoints_file", c_char_p), ("log_path", c_char_p), ("controller", c_int32), ("noise", c_int32),
                 ("seed", c_uint64), ("wind_speed", c_double), ("duration", c_double), ("settle_time", c_double),
-                ("pose_latency", c_double), ("log_decimation", c_int32), ("reserved", c_int32)]
+                ("pose_latency", c_double), ("log_decimation", c_int32), ("reserved", c_int32),
+                ("model_error", c_char_p)]
 
 
 class _Metrics(ctypes.Structure):
@@ -138,9 +140,10 @@ class World(_Handle):
 
     Keyword options: noise (bool), ground (bool), seed, wind_speed, altitude, gust_airspeed,
     pose_latency, wind_step=(time, [wx, wy, wz]), rotor_stops=[(rotor, time), ...],
-    dropout=(time, length)."""
+    dropout=(time, length), model_error="mass=0.2,kn=-0.15" (the plant's vehicle differs from
+    the URDF; a SPEC as flatrate-fly --model-error takes, "random:F" drawn from seed)."""
 
-    def __init__(self, urdf, *, wind_step=None, rotor_stops=(), dropout=None, **options):
+    def __init__(self, urdf, *, wind_step=None, rotor_stops=(), dropout=None, model_error=None, **options):
         lib = library()
         o = _WorldOptions()
         check(lib.flatrate_sim_world_options_init(byref(o)))
@@ -167,6 +170,8 @@ class World(_Handle):
             o.stop_time[i] = float(time)
         if dropout is not None:
             o.dropout_time, o.dropout_length = float(dropout[0]), float(dropout[1])
+        spec = None if model_error is None else str(model_error).encode()
+        o.model_error = spec
         h = c_void_p()
         check(lib.flatrate_sim_world_create(str(urdf).encode(), byref(o), byref(h)))
         super().__init__(h)
@@ -201,8 +206,11 @@ CONTROLLERS = {"inversion": 0, "se3": 1, "cascade": 2}
 
 def fly(scenario: str = "hover", *, urdf=None, controller: str = "inversion", seed: int = 1, noise: bool = True,
         wind_speed: float = -1.0, duration: float = -1.0, settle_time: float = -1.0, pose_latency: float = 0.0,
-        waypoints=None, log=None, log_decimation: int = 10, raw: bool = False):
+        waypoints=None, log=None, log_decimation: int = 10, model_error=None, raw: bool = False):
     """Fly a scenario with flatrate's Autopilot on the Simbody plant, as flatrate-fly does.
+
+    model_error: a SPEC as flatrate-fly --model-error takes ("mass=0.2,kn=-0.15", "random:0.1"):
+    the plant's vehicle differs from the URDF the autopilot flies.
 
     Returns the metrics as a dict (the JSON flatrate-fly prints; raw=True: that JSON text).
     urdf defaults to the FireFly of examples/models."""
@@ -212,8 +220,9 @@ def fly(scenario: str = "hover", *, urdf=None, controller: str = "inversion", se
     c = _FlightConfig()
     check(lib.flatrate_sim_flight_config_init(byref(c)))
     keep = [str(urdf or _REPO / "examples" / "models" / "firefly.urdf").encode(), str(scenario).encode(),
-            None if waypoints is None else str(waypoints).encode(), None if log is None else str(log).encode()]
-    c.urdf_path, c.scenario, c.waypoints_file, c.log_path = keep
+            None if waypoints is None else str(waypoints).encode(), None if log is None else str(log).encode(),
+            None if model_error is None else str(model_error).encode()]
+    c.urdf_path, c.scenario, c.waypoints_file, c.log_path, c.model_error = keep
     c.controller = CONTROLLERS[controller]
     c.noise = 1 if noise else 0
     if int(seed) < 0 or int(seed) >= 1 << 64:

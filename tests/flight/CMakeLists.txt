@@ -26,4 +26,12 @@ if(TARGET flatrate-fly)
   flight_cli_test(flight_cli_bad_duration 2 "flatrate-fly: bad duration '-3'"
     --urdf ${_urdf} --scenario hover --duration -3)
   flight_cli_test(flight_cli_no_urdf 2 "flatrate-fly: --urdf is required" --scenario hover)
+  # Model error (issue 11 part 1): out of [-0.5, 0.5] exits 2 naming the quantity; a short
+  # flight with one reports it.
+  flight_cli_test(flight_cli_model_error_range 2 "flatrate-fly: model error: kn = -0.6 is outside \\[-0.5, 0.5\\]"
+    --urdf ${_urdf} --scenario hover --model-error mass=0.1,kn=-0.6)
+  flight_cli_test(flight_cli_model_error_bad_random 2 "flatrate-fly: model error: random:0.9 is outside \\[0, 0.5\\]"
+    --urdf ${_urdf} --scenario hover --model-error random:0.9)
+  flight_cli_test(flight_cli_model_error 0 "\"model_error\": {\"mass\": 0.2, .*\"k_n\": -0.15"
+    --urdf ${_urdf} --scenario hover --duration 1 --noise none --model-error mass=0.2,kn=-0.15)
 endif()

@@ -22,6 +22,7 @@
 #include "flatrate/autopilot/outer_loop.hpp"
 #include "flatrate/control/controller_gains.hpp"
 #include "flatrate/plant/flight_metrics.hpp"
+#include "flatrate/plant/model_error.hpp"
 #include "flatrate/plant/scenario.hpp"
 #include "flatrate/status.hpp"
 
@@ -57,6 +58,10 @@ struct FlightConfig {
   /// (separates the accelerometer/gyro noise path from the pose noise path, docs/flight.md).
   bool use_truth_inertial = false;
   double pose_latency = 0.0;     ///< delay of the pose measurements [s]
+  /// Model error of the plant's vehicle (model_error.hpp, issue 11): a SPEC such as
+  /// "mass=0.2,kn=-0.15" or "random:0.1" (drawn from `seed`); empty: the plant is the URDF.
+  /// The autopilot always flies the URDF as it is.
+  std::string model_error;
 };
 
 /// The gains every controller runs with: the core's ControllerGains, the one source of the
