@@ -18,3 +18,5 @@ flatrate_add_example(vehicle vehicle.cpp flatrate::urdf)
 if(TARGET flatrate::plant)
   flatrate_add_example(fly fly.cpp flatrate::plant)
 endif()
+# --- identification (issue 11) ---
+flatrate_add_example(identify identify.cpp flatrate::fit flatrate::urdf)

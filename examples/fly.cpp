@@ -4,7 +4,11 @@
 //   flatrate-fly --urdf FILE --scenario NAME [--seed S] [--noise paper|none] [--wind SPEED]
 //                [--duration S] [--controller inversion|se3|cascade] [--out DIR]
 //                [--waypoints FILE] [--gain NAME=VALUE ...] [--truth-state] [--truth-inertial]
-//                [--model-error SPEC]
+//                [--model-error SPEC] [--sensor-log FILE] [--k FILE.json]
+//
+// --sensor-log FILE writes the identification readings of the measured part (bias-corrected IMU,
+// quantized rotor speeds, the plant's true k; read by flatrate-identify). --k FILE.json flies
+// with identified lumped parameters k (flatrate-identify's output or {"k": [k_wx, k_wy, k_wz, k_T]}).
 //
 // --model-error SPEC flies a plant whose vehicle differs from the URDF the autopilot knows
 // (issue 11; docs/identification.md): "mass=0.2,kn=-0.15,km=0.1,inertia=0.1,tau=0.3,com_x=0.05,
@@ -22,6 +26,7 @@
 #include <string>
 #include <sys/stat.h>
 
+#include "flatrate/k_file.hpp"
 #include "flatrate/plant/flight.hpp"
 
 namespace {
@@ -43,7 +48,7 @@ bool parse_double(const char* s, double* out) {
 const char* kUsage =
     "usage: flatrate-fly --urdf FILE --scenario NAME [--seed S] [--noise paper|none] [--wind SPEED] "
     "[--duration S] [--controller inversion|se3|cascade] [--out DIR] [--waypoints FILE] [--gain NAME=VALUE] "
-    "[--truth-state] [--truth-inertial] [--model-error SPEC]";
+    "[--truth-state] [--truth-inertial] [--model-error SPEC] [--sensor-log FILE] [--k FILE.json]";
 
 }  // namespace
 
@@ -109,6 +114,11 @@ int main(int argc, char** argv) {
       if (!e.ok()) return fail(e.message.c_str());
     } else if (a == "--model-error") {
       cfg.model_error = v;
+    } else if (a == "--sensor-log") {
+      cfg.sensor_log_path = v;
+    } else if (a == "--k") {
+      const flatrate::Error e = flatrate::read_k_json(v, &cfg.lumped_k);
+      if (!e.ok()) return fail(e.message.c_str());
     } else if (a == "--waypoints") {
       cfg.waypoints_file = v;
     } else {

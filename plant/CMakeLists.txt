@@ -5,7 +5,7 @@ find_package(Simbody REQUIRED)
 add_library(flatrate_plant STATIC
   src/multirotor_plant.cpp
   src/scenario.cpp src/world.cpp src/flight_metrics.cpp src/flight_log.cpp src/flight.cpp
-  src/model_error.cpp)
+  src/model_error.cpp src/sensor_log.cpp)
 add_library(flatrate::plant ALIAS flatrate_plant)
 set_target_properties(flatrate_plant PROPERTIES EXPORT_NAME plant)
 target_include_directories(flatrate_plant PUBLIC

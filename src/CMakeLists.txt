@@ -13,7 +13,7 @@ endmacro()
 # plugin blocks) and the waypoint CSV reader (flatrate/waypoints.hpp, no extra dependency).
 find_package(urdfdom REQUIRED)
 find_package(tinyxml2 REQUIRED)
-add_library(flatrate_urdf STATIC urdf_geometry.cpp waypoints.cpp)
+add_library(flatrate_urdf STATIC urdf_geometry.cpp waypoints.cpp k_file.cpp)
 add_library(flatrate::urdf ALIAS flatrate_urdf)
 set_target_properties(flatrate_urdf PROPERTIES EXPORT_NAME urdf)
 target_link_libraries(flatrate_urdf PUBLIC flatrate::flatrate
@@ -23,7 +23,7 @@ flatrate_export(urdf flatrate_urdf)
 
 # --- flatrate::fit — batch parameter fitting (Ceres) ----------------------------------------
 find_package(Ceres REQUIRED)
-add_library(flatrate_fit STATIC fit.cpp)
+add_library(flatrate_fit STATIC fit.cpp identify.cpp)
 add_library(flatrate::fit ALIAS flatrate_fit)
 set_target_properties(flatrate_fit PROPERTIES EXPORT_NAME fit)
 target_link_libraries(flatrate_fit PUBLIC flatrate::flatrate PRIVATE Ceres::ceres)

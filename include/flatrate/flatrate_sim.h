@@ -126,6 +126,10 @@ typedef struct flatrate_sim_flight_config {
   /* appended in ABI 0.2 (a caller of 0.1 passes struct_size 96 and gets the defaults): */
   const char* model_error;    /* NULL or "" (default): none; else a model error SPEC (see the world options);
                                  the autopilot flies the URDF, the plant the URDF with this error */
+  const char* sensor_log_path; /* NULL or "" (default): none; else the identification readings of the
+                                 measured part (flatrate-fly --sensor-log, docs/identification.md) */
+  double lumped_k[4];         /* all 0 (default): the URDF's k; else identified k = [k_wx, k_wy, k_wz,
+                                 k_T] (eq 18) the autopilot allocates with, each > 0 */
 } flatrate_sim_flight_config;
 
 FLATRATE_SIM_API int flatrate_sim_flight_config_init(flatrate_sim_flight_config* config);

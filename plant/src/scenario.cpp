@@ -29,7 +29,8 @@ const ScenarioEvent* Scenario::disturbance() const {
 const std::vector<std::string>& scenario_names() {
   static const std::vector<std::string> names = {
       "hover",   "diagonal", "square-acceleration", "square-jerk", "square-snap", "fast",
-      "fast3d",  "outdoor",  "rotor-failure",       "gust",        "dropout"};
+      "fast3d",  "outdoor",  "rotor-failure",       "gust",        "dropout",
+      "identify"};
   return names;
 }
 
@@ -111,6 +112,18 @@ Error make_scenario(const std::string& name, Scenario* out) {
     ScenarioEvent e = event(ScenarioEvent::Type::kWindStep, 2.0);
     e.wind_W = Eigen::Vector3d(3.0, 0, 0);
     s.events.push_back(e);
+  } else if (name == "identify") {
+    // Fig. 5: a manual flight with body rates of about +-2 rad/s and a varying thrust; 20 s
+    // at 2 m. Yaw gets what the rotors' moment constant allows without saturating (docs/
+    // identification.md). Distinct frequencies keep the axes apart.
+    s.hover_point = Eigen::Vector3d(0, 0, 2);
+    s.duration = 20.0;
+    s.excitation.enabled = true;
+    s.excitation.amplitude = Eigen::Vector4d(2.0, 2.0, 0.3, 2.0);  // rad/s x3, m/s^2
+    // Hz; no sum or difference of two rate frequencies is the third's (the gyroscopic
+    // coupling w x J w then does not land on an axis' own frequency)
+    s.excitation.frequency = Eigen::Vector4d(1.3, 0.9, 0.5, 0.5);
+    s.excitation.ramp = 1.0;
   } else {
     return make_error(Status::kInvalidArgument, "unknown scenario '%s'", name.c_str());
   }

@@ -52,7 +52,7 @@ class _FlightConfig(ctypes.Structure):
                 ("waypoints_file", c_char_p), ("log_path", c_char_p), ("controller", c_int32), ("noise", c_int32),
                 ("seed", c_uint64), ("wind_speed", c_double), ("duration", c_double), ("settle_time", c_double),
                 ("pose_latency", c_double), ("log_decimation", c_int32), ("reserved", c_int32),
-                ("model_error", c_char_p)]
+                ("model_error", c_char_p), ("sensor_log_path", c_char_p), ("lumped_k", _d(4))]
 
 
 class _Metrics(ctypes.Structure):
@@ -206,11 +206,14 @@ CONTROLLERS = {"inversion": 0, "se3": 1, "cascade": 2}
 
 def fly(scenario: str = "hover", *, urdf=None, controller: str = "inversion", seed: int = 1, noise: bool = True,
         wind_speed: float = -1.0, duration: float = -1.0, settle_time: float = -1.0, pose_latency: float = 0.0,
-        waypoints=None, log=None, log_decimation: int = 10, model_error=None, raw: bool = False):
+        waypoints=None, log=None, log_decimation: int = 10, model_error=None, sensor_log=None, k=None,
+        raw: bool = False):
     """Fly a scenario with flatrate's Autopilot on the Simbody plant, as flatrate-fly does.
 
     model_error: a SPEC as flatrate-fly --model-error takes ("mass=0.2,kn=-0.15", "random:0.1"):
-    the plant's vehicle differs from the URDF the autopilot flies.
+    the plant's vehicle differs from the URDF the autopilot flies. sensor_log: a path for the
+    identification readings (flatrate-fly --sensor-log). k: identified [k_wx, k_wy, k_wz, k_T]
+    (eq 18) to fly with, or the path of flatrate-identify's JSON (its batch k, else ekf / ml).
 
     Returns the metrics as a dict (the JSON flatrate-fly prints; raw=True: that JSON text).
     urdf defaults to the FireFly of examples/models."""
@@ -221,8 +224,11 @@ def fly(scenario: str = "hover", *, urdf=None, controller: str = "inversion", se
     check(lib.flatrate_sim_flight_config_init(byref(c)))
     keep = [str(urdf or _REPO / "examples" / "models" / "firefly.urdf").encode(), str(scenario).encode(),
             None if waypoints is None else str(waypoints).encode(), None if log is None else str(log).encode(),
-            None if model_error is None else str(model_error).encode()]
-    c.urdf_path, c.scenario, c.waypoints_file, c.log_path, c.model_error = keep
+            None if model_error is None else str(model_error).encode(),
+            None if sensor_log is None else str(sensor_log).encode()]
+    c.urdf_path, c.scenario, c.waypoints_file, c.log_path, c.model_error, c.sensor_log_path = keep
+    if k is not None:
+        c.lumped_k[:] = [float(x) for x in (read_k(k) if isinstance(k, (str, os.PathLike)) else _vec(k, 4, "k"))]
     c.controller = CONTROLLERS[controller]
     c.noise = 1 if noise else 0
     if int(seed) < 0 or int(seed) >= 1 << 64:
@@ -235,3 +241,22 @@ def fly(scenario: str = "hover", *, urdf=None, controller: str = "inversion", se
     check(lib.flatrate_sim_fly(byref(c), byref(m)))
     text = m.json.decode()
     return text if raw else json.loads(text)
+
+
+def read_k(path) -> np.ndarray:
+    """k = [k_wx, k_wy, k_wz, k_T] from flatrate-identify's JSON output (the batch k; an axis the
+    batch gave no number takes the ekf / ml one) or from {"k": [...]}. ValueError when one is missing."""
+    with open(path) as f:
+        d = json.load(f)
+    if "batch" in d:
+        k = list(d["batch"].get("k", [None] * 4))
+        for a, name in enumerate(("k_wx", "k_wy", "k_wz")):
+            if k[a] is None:
+                k[a] = d.get("ekf", {}).get(name)
+        if k[3] is None:
+            k[3] = d.get("ml", {}).get("k_T")
+    else:
+        k = d.get("k")
+    if k is None or len(k) != 4 or any(x is None or not x > 0 for x in k):
+        raise ValueError(f"{path}: no positive k_wx, k_wy, k_wz, k_T in it (not identified?)")
+    return np.array(k, dtype=float)

@@ -115,10 +115,24 @@ struct AutopilotOptions {
   /// Largest IMU gap bridged by repeating the last sample (in steps of ekf.max_imu_dt); a
   /// longer gap drops the estimate (kWaiting until a pose restarts it) [s].
   double max_imu_gap = 1.0;
+  /// Lumped parameters k = [k_wx, k_wy, k_wz, k_T] of eq (18) the allocation runs on, e.g.
+  /// identified in flight (flatrate-identify, docs/identification.md); all zero (default): the
+  /// geometry's own (lumped_parameters()). Each > 0 when set.
+  Eigen::Matrix<Scalar, 4, 1> lumped_k = Eigen::Matrix<Scalar, 4, 1>::Zero();
 
   Error validate() const {
     Error e = ekf.validate();
     if (!e.ok()) return e;
+    {
+      bool zero = true, positive = true;
+      for (int i = 0; i < 4; ++i) {
+        zero = zero && lumped_k(i) == Scalar(0);
+        positive = positive && math::finite(lumped_k(i)) && lumped_k(i) > Scalar(0);
+      }
+      if (!zero && !positive)
+        return make_error(Status::kInvalidArgument, "autopilot options: lumped_k must be all zero (the geometry's) or "
+                          "all positive and finite");
+    }
     const Scalar s[4] = {initial_sigma_position, initial_sigma_velocity, initial_sigma_attitude,
                          converged_sigma_position};
     for (Scalar v : s)
@@ -204,6 +218,10 @@ class Autopilot {
     Allocator<Scalar, Rotors> allocator;
     e = allocator.set_geometry(geometry, options.allocation);
     if (!usable(e.status)) return e;
+    if (options.lumped_k(0) > Scalar(0)) {  // identified k (eq 18) instead of the geometry's
+      e = allocator.set_lumped_parameters(options.lumped_k);
+      if (!usable(e.status)) return e;
+    }
     e = outer_.configure(options.outer_loop, geometry, options.gains);
     if (!e.ok()) return e;
     allocator_ = allocator;

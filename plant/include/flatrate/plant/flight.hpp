@@ -62,6 +62,13 @@ struct FlightConfig {
   /// "mass=0.2,kn=-0.15" or "random:0.1" (drawn from `seed`); empty: the plant is the URDF.
   /// The autopilot always flies the URDF as it is.
   std::string model_error;
+  /// Sensor log of the measured part for identification (docs/identification.md: one row per
+  /// IMU sample, bias-corrected gyro and specific force, quantized rotor speeds, the plant's
+  /// true k in the header); empty: none.
+  std::string sensor_log_path;
+  /// Lumped parameters k = [k_wx, k_wy, k_wz, k_T] (eq 18) the autopilot allocates with, e.g.
+  /// identified by flatrate-identify; all zero: the URDF's own.
+  Eigen::Vector4d lumped_k = Eigen::Vector4d::Zero();
 };
 
 /// The gains every controller runs with: the core's ControllerGains, the one source of the

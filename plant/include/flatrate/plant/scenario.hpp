@@ -27,6 +27,20 @@ struct ScenarioEvent {
   double length = 0.0;                               ///< kPoseDropout [s]
 };
 
+/// An excitation like a pilot's for an identification flight (paper Fig. 5, issue 11): the
+/// autopilot follows a manoeuvre about the hover point whose feed-forward makes the body rates
+/// swing as stick commands would. Per axis a sine of frequency f_i: y = -a_x g / W_x^3 sin(W_x t)
+/// (roll rate w_x ~ -j_y / g of amplitude a_x), x = a_y g / W_y^3 sin(W_y t) (pitch rate a_y),
+/// yaw = a_z / W_z sin(W_z t) (yaw rate a_z), z = a_T / W_T^2 sin(W_T t) (thrust swing a_T),
+/// W = 2 pi f, each faded in by a C4-smooth envelope over max(ramp, 1.5 / f_i) seconds.
+struct Excitation {
+  bool enabled = false;
+  /// Roll, pitch, yaw rate amplitudes [rad/s] and the thrust swing [m/s^2].
+  Eigen::Vector4d amplitude = Eigen::Vector4d::Zero();
+  Eigen::Vector4d frequency = Eigen::Vector4d::Ones();  ///< per axis [Hz], > 0
+  double ramp = 1.0;  ///< shortest fade-in time [s], > 0
+};
+
 /// A scenario before the command-line overrides.
 struct Scenario {
   std::string name;
@@ -40,6 +54,7 @@ struct Scenario {
   double duration = 0.0;
   double wind_speed = 0.0;  ///< steady wind along +x with Dryden gusts (w20 = speed) [m/s]
   std::vector<ScenarioEvent> events;
+  Excitation excitation;  ///< the identification flight's (scenario `identify`)
 
   /// The first wind step or rotor stop (the disturbance the recovery metrics refer to), or
   /// nullptr.
@@ -48,7 +63,7 @@ struct Scenario {
 
 /// Names of the built-in scenarios, in the order of the paper's Sec. V, then the extra ones:
 /// hover, diagonal, square-acceleration, square-jerk, square-snap, fast, fast3d, outdoor,
-/// rotor-failure, gust, dropout.
+/// rotor-failure, gust, dropout, identify.
 const std::vector<std::string>& scenario_names();
 
 /// The folder the scenarios' waypoint files are read from: $FLATRATE_DATA_DIR when set, else

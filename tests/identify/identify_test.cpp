@@ -1,0 +1,211 @@
+// Identification on the Simbody plant's data (include/flatrate/identify.hpp, issue 11 parts
+// 3-5): short `identify` flights with the paper's noise, on the FireFly and on a quadrotor,
+// whose plant differs from the URDF (model error), so the truth is not the estimators' starting
+// point. The estimates are asserted against the plant's own k (the sensor log's truth_k, i.e.
+// lumped_parameters of the perturbed geometry), not against the estimators' model.
+#include "flatrate/identify.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <string>
+
+#include "flatrate/allocation/allocation_matrix.hpp"
+#include "flatrate/k_file.hpp"
+#include "flatrate/plant/flight.hpp"
+#include "flatrate/urdf.hpp"
+
+namespace fp = flatrate::plant;
+using flatrate::Status;
+
+namespace {
+
+const std::string kModels = FLATRATE_MODELS_DIR;
+
+std::string tmp(const std::string& name) { return ::testing::TempDir() + "flatrate_identify_" + name; }
+
+/// Fly `scenario` for `duration` s with the paper's noise and a model error; the sensor log's path.
+std::string fly_log(const std::string& urdf, const std::string& scenario, double duration, const std::string& error,
+                    std::uint64_t seed = 1) {
+  fp::FlightConfig c;
+  c.urdf_path = kModels + "/" + urdf;
+  c.scenario = scenario;
+  c.duration = duration;
+  c.seed = seed;
+  c.model_error = error;
+  c.sensor_log_path = tmp(urdf + "_" + scenario + ".csv");
+  fp::FlightMetrics m;
+  const flatrate::Error e = fp::fly(c, &m);
+  EXPECT_TRUE(e.ok()) << e.message.c_str();
+  EXPECT_FALSE(m.crashed) << m.crash_reason;
+  return c.sensor_log_path;
+}
+
+flatrate::RotorGeometryD load(const std::string& urdf) {
+  flatrate::RotorGeometryD g;
+  EXPECT_TRUE(flatrate::load_urdf_geometry(kModels + "/" + urdf, &g).ok());
+  return g;
+}
+
+double rel(double estimate, double truth) { return std::abs(estimate / truth - 1.0); }
+
+void write(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
+
+}  // namespace
+
+// Parts 3-4: 6 s of the identify manoeuvre on a plant 20 % heavier, with 15 % less k_n, 10 %
+// more inertia and k_m than the URDF says; the estimators start from the URDF's k (so 12-30 %
+// off). Targets: each k_w within 5 % after the 3 s (issue 11), k_T within 2 %; the batch fit
+// within 1 % on roll, pitch and thrust (yaw: rotor drag damps it, which eq (20) does not model,
+// see docs/identification.md; bound 4 %).
+class IdentifyOnPlant : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(IdentifyOnPlant, EstimatesMatchThePlantsTruth) {
+  const std::string urdf = GetParam();
+  const std::string path = fly_log(urdf, "identify", 6.0, "mass=0.2,kn=-0.15,inertia=0.1,km=0.1");
+  flatrate::SensorLog log;
+  ASSERT_TRUE(flatrate::read_sensor_log(path, &log).ok());
+  ASSERT_TRUE(log.has_truth);
+  const flatrate::RotorGeometryD g = load(urdf);
+  const Eigen::Vector4d k_urdf = flatrate::lumped_parameters(g);
+  const Eigen::Vector4d& truth = log.truth_k;
+  // the plant really differs: k_w by 0.85 * 1.1 / 1.1 ... closed forms of eq (18) with the errors
+  EXPECT_NEAR(truth(0) / k_urdf(0), 0.85 / 1.1, 1e-7);  // the header holds 9 digits
+  EXPECT_NEAR(truth(2) / k_urdf(2), 0.85 * 1.1 / 1.1, 1e-7);
+  EXPECT_NEAR(truth(3) / k_urdf(3), 0.85 / 1.2, 1e-7);
+  EXPECT_EQ(log.num_rotors, g.num_rotors);
+  EXPECT_NEAR(log.t(log.t.size() - 1) - log.t(0), 6.0, 0.01);
+
+  const flatrate::IdentifyResult r = flatrate::identify(log, g);
+  ASSERT_EQ(r.status, Status::kOk) << r.message.c_str();
+  for (int a = 0; a < 3; ++a) {
+    ASSERT_TRUE(r.ekf[a].valid) << a;
+    EXPECT_LT(rel(r.ekf[a].value, truth(a)), 0.05) << urdf << " axis " << a << ": " << r.ekf[a].value << " vs " << truth(a);
+    EXPECT_GT(r.rate_std[a], a < 2 ? 0.8 : 0.1) << "excitation of axis " << a;
+  }
+  // the trace after 3 s of excitation: every k_w within 5 %
+  for (std::size_t i = 0; i < r.trace.t.size(); ++i) {
+    if (r.trace.t[i] < 3.0) continue;
+    for (int a = 0; a < 3; ++a) {
+      ASSERT_LT(rel(r.trace.k[i](a), truth(a)), 0.05) << urdf << " axis " << a << " at t " << r.trace.t[i];
+    }
+  }
+  ASSERT_TRUE(r.ml.valid);
+  EXPECT_LT(rel(r.ml.value, truth(3)), 0.02) << r.ml.value << " vs " << truth(3);
+  ASSERT_EQ(r.batch_status, Status::kOk) << r.batch_message;
+  for (int a : {0, 1, 3}) EXPECT_LT(rel(r.batch[a].value, truth(a)), 0.01) << urdf << " batch " << a;
+  EXPECT_LT(rel(r.batch[2].value, truth(2)), 0.04) << urdf << " batch yaw";
+  for (int a = 0; a < 4; ++a) EXPECT_GT(r.batch[a].sigma, 0.0);
+
+  // flatrate-identify's JSON round-trips through read_k_json (what flatrate-fly --k reads)
+  const std::string json = tmp(urdf + "_k.json");
+  write(json, flatrate::identify_json(log, r));
+  Eigen::Vector4d k;
+  ASSERT_TRUE(flatrate::read_k_json(json, &k).ok());
+  for (int a = 0; a < 4; ++a) EXPECT_NEAR(k(a), r.batch[a].value, 1e-5 * r.batch[a].value);
+}
+
+INSTANTIATE_TEST_SUITE_P(Models, IdentifyOnPlant, ::testing::Values("firefly.urdf", "quadrotor_x.urdf"));
+
+// Without the gyroscopic correction the roll and pitch estimates are biased by w x J w (the
+// reason for IdentifyOptions::gyroscopic): measured 0.8-1.2 % on the FireFly at these rates (0.3 rad/s yaw),
+// once the yaw rate has come up (the whole 20 s manoeuvre).
+TEST(Identify, GyroscopicCouplingIsRemoved) {
+  const std::string path = fly_log("firefly.urdf", "identify", 20.0, "");
+  flatrate::SensorLog log;
+  ASSERT_TRUE(flatrate::read_sensor_log(path, &log).ok());
+  const flatrate::RotorGeometryD g = load("firefly.urdf");
+  flatrate::IdentifyOptions o;
+  o.batch = false;
+  const flatrate::IdentifyResult with = flatrate::identify(log, g, o);
+  o.gyroscopic = false;
+  const flatrate::IdentifyResult without = flatrate::identify(log, g, o);
+  ASSERT_TRUE(with.ekf[0].valid && without.ekf[0].valid);
+  for (int a = 0; a < 2; ++a) {
+    EXPECT_LT(rel(with.ekf[a].value, log.truth_k(a)), 0.003) << a;
+    EXPECT_GT(rel(without.ekf[a].value, log.truth_k(a)), 0.005) << a;
+    EXPECT_GT(rel(without.ekf[a].value, log.truth_k(a)), 3.0 * rel(with.ekf[a].value, log.truth_k(a))) << a;
+  }
+}
+
+// Part 5, bad input: a hover has no excitation on any rate axis; each is named and given no
+// number, k_T is still identified (a scale needs no variation, ref. [13]).
+TEST(Identify, UnexcitedAxesAreNamedAndGetNoNumber) {
+  const std::string path = fly_log("firefly.urdf", "hover", 3.0, "");
+  flatrate::SensorLog log;
+  ASSERT_TRUE(flatrate::read_sensor_log(path, &log).ok());
+  const flatrate::IdentifyResult r = flatrate::identify(log, load("firefly.urdf"));
+  EXPECT_EQ(r.status, Status::kLimited);
+  const std::string msg = r.message.c_str();
+  for (const char* name : {"k_wx", "k_wy", "k_wz"}) EXPECT_NE(msg.find(name), std::string::npos) << msg;
+  for (int a = 0; a < 3; ++a) EXPECT_FALSE(r.ekf[a].valid);
+  EXPECT_TRUE(r.ml.valid);
+  EXPECT_LT(rel(r.ml.value, log.truth_k(3)), 0.02);
+  const std::string json = flatrate::identify_json(log, r);
+  EXPECT_NE(json.find("\"k_wx\": null, \"k_wy\": null, \"k_wz\": null"), std::string::npos) << json;
+  EXPECT_NE(json.find("\"unobservable\": [\"k_wx\", \"k_wy\", \"k_wz\"]"), std::string::npos) << json;
+}
+
+TEST(Identify, BadLogsAreRejectedWithTheReason) {
+  flatrate::SensorLog log;
+  const std::string hdr = "# rotors 4\nt,wx,wy,wz,fx,fy,fz,n1,n2,n3,n4\n";
+  struct Case {
+    const char* name;
+    std::string text;
+    Status status;
+    const char* words;
+  } cases[] = {
+      {"empty", "", Status::kInvalidArgument, "has no data rows"},
+      {"header_only", hdr, Status::kInvalidArgument, "has no data rows"},
+      {"all_nan", hdr + "0,nan,0,0,0,0,9.8,1,1,1,1\n", Status::kInvalidArgument, "every row holds NaN"},
+      {"bad_header", "t,wx,wy\n0,0,0\n", Status::kParseError, ":1: expected the column header"},
+      {"columns", hdr + "0,0,0,0,0,0,9.8,1,1,1\n", Status::kParseError, ":3: 10 fields, the header has 11"},
+      {"garbage", hdr + "0,0,0,0,0,0,9.8,1,1,1,x1\n", Status::kParseError, ":3: 'x1' is not a number"},
+      {"time", hdr + "0.1,0,0,0,0,0,9.8,1,1,1,1\n0.1,0,0,0,0,0,9.8,1,1,1,1\n", Status::kParseError, ":4: time 0.1 does not increase"},
+      {"truth", "# truth_k 1 2\n" + hdr, Status::kParseError, ":1: '# truth_k' needs 4 numbers"},
+  };
+  for (const Case& c : cases) {
+    const std::string path = tmp(std::string(c.name) + ".csv");
+    write(path, c.text);
+    const flatrate::Error e = flatrate::read_sensor_log(path, &log);
+    EXPECT_EQ(e.status, c.status) << c.name << ": " << e.message.c_str();
+    EXPECT_NE(std::string(e.message.c_str()).find(c.words), std::string::npos) << c.name << ": " << e.message.c_str();
+  }
+  EXPECT_EQ(flatrate::read_sensor_log(tmp("does_not_exist.csv"), &log).status, Status::kIoError);
+
+  // NaN rows are skipped and counted; the rest is read.
+  std::string text = hdr;
+  for (int i = 0; i < 10; ++i) {
+    char row[128];
+    std::snprintf(row, sizeof row, "%g,%s,0,0,0,0,9.8,500,500,500,500\n", 0.001 * i, i == 4 || i == 7 ? "nan" : "0");
+    text += row;
+  }
+  write(tmp("nan.csv"), text);
+  ASSERT_TRUE(flatrate::read_sensor_log(tmp("nan.csv"), &log).ok());
+  EXPECT_EQ(log.skipped_rows, 2);
+  EXPECT_EQ(log.first_skipped_line, 7);
+  EXPECT_EQ(log.t.size(), 8);
+  EXPECT_EQ(log.num_rotors, 4);
+  // too short, and a rotor count the URDF does not have
+  flatrate::IdentifyResult r = flatrate::identify(log, load("quadrotor_x.urdf"));
+  EXPECT_EQ(r.status, Status::kInvalidArgument);
+  EXPECT_NE(std::string(r.message.c_str()).find("too short: 8 samples"), std::string::npos) << r.message.c_str();
+  r = flatrate::identify(log, load("firefly.urdf"));
+  EXPECT_EQ(r.status, Status::kInvalidArgument);
+  EXPECT_NE(std::string(r.message.c_str()).find("4 rotor columns, the URDF's vehicle 6 rotors"), std::string::npos);
+
+  // k files
+  Eigen::Vector4d k;
+  write(tmp("k1.json"), "{\"k\": [1e-5, 2e-5, 3e-6, 7e-6]}");
+  ASSERT_TRUE(flatrate::read_k_json(tmp("k1.json"), &k).ok());
+  EXPECT_EQ(k, Eigen::Vector4d(1e-5, 2e-5, 3e-6, 7e-6));
+  write(tmp("k2.json"), "{\"k\": [1e-5, -2e-5, 3e-6, 7e-6]}");
+  EXPECT_EQ(flatrate::read_k_json(tmp("k2.json"), &k).status, Status::kInvalidArgument);
+  write(tmp("k3.json"), "{\"ekf\": {\"k_wx\": 1e-5, \"k_wy\": 2e-5, \"k_wz\": null}, \"ml\": {\"k_T\": 7e-6}, "
+                        "\"batch\": {\"k\": [null, null, null, null]}}");
+  const flatrate::Error e = flatrate::read_k_json(tmp("k3.json"), &k);
+  EXPECT_EQ(e.status, Status::kParseError);
+  EXPECT_NE(std::string(e.message.c_str()).find("no number for k_wz"), std::string::npos) << e.message.c_str();
+}
