@@ -19,4 +19,6 @@ flatrate_add_bench(autopilot_cost autopilot_cost.cpp flatrate::urdf)
 # --- plant (issue 5) ---
 if(TARGET flatrate::plant)
   flatrate_add_bench(plant_bench plant_bench.cpp flatrate::plant benchmark::benchmark)
+  # --- identification targets over seeded plant flights (issue 11): a plain program ---
+  flatrate_add_bench(identify_bench identify_bench.cpp flatrate::fit flatrate::plant)
 endif()

@@ -93,3 +93,24 @@ def test_callers_of_abi_0_1_pass_the_old_struct_sizes_and_get_no_model_error():
     c.duration, c.settle_time, c.noise, c.struct_size = 0.1, 0.0, 0, 96
     m = sim._new(sim._Metrics)
     assert lib.flatrate_sim_fly(ctypes.byref(c), ctypes.byref(m)) == 0
+
+
+@needs_sim
+def test_fly_with_k_the_urdfs_own_k_changes_nothing_and_bad_k_raises(tmp_path):
+    """flatrate.sim.fly(k=...) sets the autopilot's lumped parameters (eq 18). The URDF's own k
+    (the FireFly's inertia is diagonal) flies the same flight as no k; a wrong one does not."""
+    v = flatrate.Vehicle.from_urdf(FIREFLY)
+    k = v.lumped_k
+    base = sim.fly("hover", urdf=FIREFLY, noise=False, duration=2.0, settle_time=0.5, model_error="kn=-0.1")
+    same = sim.fly("hover", urdf=FIREFLY, noise=False, duration=2.0, settle_time=0.5, model_error="kn=-0.1", k=k)
+    assert same["rms_position_error"] == pytest.approx(base["rms_position_error"], rel=1e-6, abs=1e-9)
+    p = tmp_path / "k.json"
+    p.write_text('{"k": [%r, %r, %r, %r]}' % tuple(float(x) for x in k * [1, 1, 1, 0.9]))  # k_T 10 % low: the k_n error
+    fixed = sim.fly("hover", urdf=FIREFLY, noise=False, duration=2.0, settle_time=0.5, model_error="kn=-0.1", k=str(p))
+    assert fixed["max_z_error"] < 0.5 * base["max_z_error"]
+    with pytest.raises(flatrate.FlatrateError) as e:
+        sim.fly("hover", urdf=FIREFLY, duration=0.1, settle_time=0.0, k=[1e-5, -1e-5, 1e-6, 1e-6])
+    assert "lumped_k" in e.value.message
+    p.write_text('{"ekf": {"k_wx": 1e-5, "k_wy": null, "k_wz": 1e-6}, "ml": {"k_T": 7e-6}, "batch": {"k": [null, null, null, null]}}')
+    with pytest.raises(ValueError):
+        sim.read_k(p)
