@@ -39,7 +39,7 @@ struct flatrate_autopilot : flatrate::c_api::Handle<flatrate_autopilot> {
 };
 
 static_assert(sizeof(flatrate_autopilot_options) ==
-                  flatrate::c_api::StructInfo<flatrate_autopilot_options>::first_size, "ABI 0.1");
+                  flatrate::c_api::StructInfo<flatrate_autopilot_options>::first_size + 32, "ABI 0.2: + lumped_k");
 static_assert(sizeof(flatrate_autopilot_output) ==
                   flatrate::c_api::StructInfo<flatrate_autopilot_output>::first_size, "ABI 0.1");
 
@@ -151,6 +151,7 @@ FLATRATE_API int flatrate_autopilot_create(const flatrate_vehicle* vehicle, cons
     ao.descent_rate = o.descent_rate;
     ao.failure_speed_fraction = o.failure_speed_fraction;
     ao.failure_detection_time = o.failure_detection_time;
+    ao.lumped_k = Eigen::Vector4d(o.lumped_k[0], o.lumped_k[1], o.lumped_k[2], o.lumped_k[3]);
     auto a = std::make_unique<flatrate_autopilot>();
     const flatrate::Error e = a->ap.configure(*g, ao);
     if (!e.ok()) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());

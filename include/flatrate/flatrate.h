@@ -443,6 +443,9 @@ typedef struct flatrate_autopilot_options {
   double descent_rate;           /* [m/s] (default 0.5) */
   double failure_speed_fraction; /* measured below this fraction of the command ... (0.5) */
   double failure_detection_time; /* ... for this long: the rotor has failed [s] (0.05) */
+  /* appended in ABI 0.2 (callers of 0.1 pass struct_size 272 and get the default): */
+  double lumped_k[4];            /* all 0 (default): the vehicle's own k; else identified k = [k_wx, k_wy,
+                                    k_wz, k_T] (eq 18, flatrate-identify) the allocation runs on, each > 0 */
 } flatrate_autopilot_options;
 
 FLATRATE_API int flatrate_autopilot_options_init(flatrate_autopilot_options* options);

@@ -47,7 +47,8 @@ class _AutopilotOptions(ctypes.Structure):
                 ("gyro_noise_density", c_double), ("accel_noise_density", c_double),
                 ("gyro_bias_random_walk", c_double), ("accel_bias_random_walk", c_double),
                 ("pose_timeout", c_double), ("descent_timeout", c_double), ("descent_rate", c_double),
-                ("failure_speed_fraction", c_double), ("failure_detection_time", c_double)]
+                ("failure_speed_fraction", c_double), ("failure_detection_time", c_double),
+                ("lumped_k", _d(4))]
 
 
 class _AutopilotOutput(ctypes.Structure):
@@ -151,6 +152,8 @@ class Autopilot(_Handle):
         for k, v in options.items():
             if k == "detect_rotor_failures":
                 o.detect_rotor_failures = 1 if v else 0
+            elif k == "lumped_k":  # identified k (eq 18), e.g. flatrate.sim.read_k("k.json")
+                o.lumped_k[:] = [float(x) for x in _vec(v, 4, "lumped_k")]
             elif k in fields and k not in ("struct_size", "outer_loop", "gains"):
                 setattr(o, k, float(v))
             else:

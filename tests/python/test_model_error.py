@@ -114,3 +114,24 @@ def test_fly_with_k_the_urdfs_own_k_changes_nothing_and_bad_k_raises(tmp_path):
     p.write_text('{"ekf": {"k_wx": 1e-5, "k_wy": null, "k_wz": 1e-6}, "ml": {"k_T": 7e-6}, "batch": {"k": [null, null, null, null]}}')
     with pytest.raises(ValueError):
         sim.read_k(p)
+
+
+@needs_sim
+def test_python_autopilot_takes_identified_k():
+    """flatrate.Autopilot(lumped_k=...) (flatrate_autopilot_options.lumped_k, ABI 0.2): its
+    allocation runs on the given k; a k_T 10 % low asks for 1/0.9 of the squared hover speeds."""
+    v = flatrate.Vehicle.from_urdf(FIREFLY)
+    k = v.lumped_k
+    outs = []
+    for kk in (None, k * [1, 1, 1, 0.9]):
+        ap = flatrate.Autopilot(v) if kk is None else flatrate.Autopilot(v, lumped_k=kk)
+        ap.initialize(0.0, [0, 0, 1], [1, 0, 0, 0])
+        ap.hold([0, 0, 1], 0.0)
+        for i in range(1, 30):
+            t = 1e-3 * i
+            ap.imu(t, [0, 0, 0], [0, 0, 9.81])
+            out = ap.tick(t)
+        outs.append(np.array(out.n))
+    np.testing.assert_allclose(outs[1] ** 2 / outs[0] ** 2, 1 / 0.9, rtol=2e-3)
+    with pytest.raises(flatrate.FlatrateError):
+        flatrate.Autopilot(v, lumped_k=[1e-5, 0, 1e-6, 1e-6])
