@@ -21,3 +21,5 @@ if(TARGET flatrate::plant)
   flatrate_add_example(sim sim.cpp flatrate::plant)
   flatrate_add_example(autopilot autopilot.cpp flatrate::plant)
 endif()
+# --- identification (issue 11) ---
+flatrate_add_example(identify identify.cpp flatrate::fit flatrate::urdf)

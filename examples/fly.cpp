@@ -5,7 +5,16 @@
 //                [--duration S] [--controller inversion|se3|cascade] [--out DIR]
 //                [--waypoints FILE] [--gain NAME=VALUE ...] [--truth-state] [--truth-inertial]
 //                [--floor Z|none] [--transport direct|lcm] [--url URL] [--prefix P] [--truth FILE]
+//                [--model-error SPEC] [--sensor-log FILE] [--k FILE.json]
 //
+// --sensor-log FILE writes the identification readings of the measured part (bias-corrected IMU,
+// quantized rotor speeds, the plant's true k; read by flatrate-identify). --k FILE.json flies
+// with identified lumped parameters k (flatrate-identify's output or {"k": [k_wx, k_wy, k_wz, k_T]}).
+//
+// --model-error SPEC flies a plant whose vehicle differs from the URDF the autopilot knows
+// (issue 11; docs/identification.md): "mass=0.2,kn=-0.15,km=0.1,inertia=0.1,tau=0.3,com_x=0.05,
+// tilt=0.02" (fractions; tilt in rad; com in arm lengths) or "random:0.2" (drawn from --seed).
+// Each quantity must lie in [-0.5, 0.5].
 // --gain overrides one field of flatrate::plant::FlightGains (for tuning, see docs/flight.md);
 // --truth-state feeds the controller the true state instead of the EKF's, --truth-inertial only
 // the true acceleration and body rates (debugging only).
@@ -24,6 +33,7 @@
 #include <string>
 #include <sys/stat.h>
 
+#include "flatrate/k_file.hpp"
 #include "flatrate/plant/flight.hpp"
 
 namespace {
@@ -46,7 +56,7 @@ const char* kUsage =
     "usage: flatrate-fly --urdf FILE --scenario NAME [--seed S] [--noise paper|none] [--wind SPEED] "
     "[--duration S] [--controller inversion|se3|cascade] [--out DIR] [--waypoints FILE] [--gain NAME=VALUE] "
     "[--truth-state] [--truth-inertial] [--floor Z|none] [--transport direct|lcm] [--url URL] [--prefix P] "
-    "[--truth FILE]";
+    "[--truth FILE] [--model-error SPEC] [--sensor-log FILE] [--k FILE.json]";
 
 }  // namespace
 
@@ -110,6 +120,13 @@ int main(int argc, char** argv) {
         return fail("bad --gain '" + kv + "' (NAME=VALUE)");
       const flatrate::Error e = gains.set(kv.substr(0, eq).c_str(), x);
       if (!e.ok()) return fail(e.message.c_str());
+    } else if (a == "--model-error") {
+      cfg.model_error = v;
+    } else if (a == "--sensor-log") {
+      cfg.sensor_log_path = v;
+    } else if (a == "--k") {
+      const flatrate::Error e = flatrate::read_k_json(v, &cfg.lumped_k);
+      if (!e.ok()) return fail(e.message.c_str());
     } else if (a == "--waypoints") {
       cfg.waypoints_file = v;
     } else if (a == "--floor") {
@@ -128,6 +145,11 @@ int main(int argc, char** argv) {
     } else {
       return fail("unknown option " + a + " (" + kUsage + ")");
     }
+  }
+  if (!cfg.model_error.empty()) {  // checked before flying: --seed may come after it
+    fp::ModelError me;
+    const flatrate::Error e = fp::parse_model_error(cfg.model_error, cfg.seed, &me);
+    if (!e.ok()) return fail(e.message.c_str());
   }
   if (cfg.urdf_path.empty()) return fail(std::string("--urdf is required (") + kUsage + ")");
   if (cfg.scenario.empty()) cfg.scenario = cfg.waypoints_file.empty() ? "" : "diagonal";

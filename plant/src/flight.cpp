@@ -14,7 +14,9 @@
 #include "flatrate/plant/world.hpp"
 #include "flatrate/trajectory/planner.hpp"
 #include "flatrate/urdf.hpp"
+#include "flatrate/allocation/allocation_matrix.hpp"
 #include "flight_log.hpp"
+#include "sensor_log.hpp"
 
 namespace flatrate {
 namespace plant {
@@ -55,6 +57,13 @@ Error plan_scenario(const Scenario& sc, double floor, TrajectoryD* traj) {
   return plan_flight_trajectory(sc.waypoints, sc.cost, sc.vmax, sc.amax, floor, traj);
 }
 
+/// The sensors' noise per sample as the plant makes it (ImuConfig densities times sqrt(rate));
+/// small positive values without noise (the estimators need a positive sigma).
+void sensor_sigmas(const PlantConfig& pc, bool noise, double* sigma_gyro, double* sigma_accel) {
+  *sigma_gyro = noise ? pc.imu.gyro_noise_density * std::sqrt(pc.imu.rate) : 1e-4;
+  *sigma_accel = noise ? pc.imu.accel_noise_density * std::sqrt(pc.imu.rate) : 1e-3;
+}
+
 /// The world of the scenario; its event times shifted by the settle phase.
 WorldConfig world_config(const Scenario& sc, const FlightConfig& cfg, double settle) {
   WorldConfig w;
@@ -78,6 +87,7 @@ AutopilotOptions<double> autopilot_options(const FlightConfig& cfg, const Flight
   o.outer_loop = cfg.controller;
   o.gains = gains;
   o.ekf.gravity = kGravity;
+  o.lumped_k = cfg.lumped_k;
   if (!cfg.noise) {
     o.ekf.position_sigma = 1e-3;
     o.ekf.attitude_sigma = 1e-3;
@@ -132,29 +142,40 @@ Error prepare_flight(const FlightConfig& cfg, const FlightGains& gains, FlightSe
   if (!e.ok()) return e;
   e = load_urdf_geometry(cfg.urdf_path, &f->geometry);  // one URDF for the autopilot's model and the plant
   if (!e.ok()) return e;
+  // the plant's vehicle: the URDF with the model error applied (issue 11)
+  if (!(e = parse_model_error(cfg.model_error, cfg.seed, &f->model_error)).ok()) return e;
+  if (!(e = apply_model_error(f->geometry, f->model_error, &f->plant_geometry)).ok()) return e;
   f->has_trajectory = !sc.waypoints.empty();
   if (f->has_trajectory && !(e = plan_scenario(sc, cfg.floor, &f->trajectory)).ok()) return e;
   f->settle = cfg.settle_time >= 0.0 ? cfg.settle_time : (cfg.noise ? 5.0 : 1.0);
   const double measured =
       cfg.duration > 0.0 ? cfg.duration : (f->has_trajectory ? f->trajectory.total_time() + sc.duration : sc.duration);
   f->t_end = f->settle + measured;
+  f->excitation = excitation_reference(sc.excitation, sc.hover_point);
   f->world = world_config(sc, cfg, f->settle);
   f->autopilot = autopilot_options(cfg, gains);
   return ok_error();
 }
 
 Error make_world(const FlightSetup& f, std::unique_ptr<World>* world) {
-  Error e = World::create(f.geometry, f.world, world);
+  Error e = World::create(f.plant_geometry, f.world, world);
   if (e.ok()) e = (*world)->reset_hover(f.scenario.hover_point);
   return e;
 }
 
 Error make_autopilot(const FlightSetup& f, AutopilotD* ap) {
-  Error e = ap->configure(f.geometry, f.autopilot);
   // The world starts level and at rest at the hover point (World::reset_hover).
-  if (e.ok()) e = ap->initialize(0.0, f.scenario.hover_point, Eigen::Quaterniond::Identity());
-  if (e.ok()) e = f.has_trajectory ? ap->follow(f.trajectory, f.settle) : ap->hold(f.scenario.hover_point, 0.0);
-  return e;
+  return make_autopilot(f, f.scenario.hover_point, Eigen::Quaterniond::Identity(), ap);
+}
+
+Error make_autopilot(const FlightSetup& f, const Eigen::Vector3d& p_W, const Eigen::Quaterniond& q_WB,
+                     AutopilotD* ap) {
+  Error e = ap->configure(f.geometry, f.autopilot);
+  if (e.ok()) e = ap->initialize(0.0, p_W, q_WB);
+  if (!e.ok()) return e;
+  if (f.scenario.excitation.enabled)  // the identification manoeuvre (issue 11), from the end of the settle phase
+    return ap->follow(&ExcitationReference::sample, &f.excitation, f.t_end - f.settle, true, f.settle);
+  return f.has_trajectory ? ap->follow(f.trajectory, f.settle) : ap->hold(f.scenario.hover_point, 0.0);
 }
 
 Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metrics) {
@@ -171,7 +192,7 @@ Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metr
   std::unique_ptr<World> world;
   if (!(e = make_world(f, &world)).ok()) return e;
   auto ap = std::make_unique<AutopilotD>();
-  if (!(e = make_autopilot(f, ap.get())).ok()) return e;
+  if (!(e = make_autopilot(f, world->initial_state().p_W, world->initial_state().q_WB, ap.get())).ok()) return e;
   std::unique_ptr<Transport> transport;  // direct, or LCM (memq://: one process)
   if (!(e = make_transport(cfg.transport, cfg.lcm_url, cfg.lcm_prefix, geometry.num_rotors, &transport)).ok()) return e;
   WorldLink& world_end = transport->world();
@@ -191,6 +212,15 @@ Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metr
   if (!cfg.log_path.empty() && !(e = log.open(cfg.log_path, geometry.num_rotors)).ok()) return e;
   TruthTrace trace;
   if (!cfg.truth_path.empty() && !(e = trace.open(cfg.truth_path)).ok()) return e;
+  SensorLogWriter sensor_log;  // identification readings (issue 11); truth k of the plant's vehicle
+  if (!cfg.sensor_log_path.empty()) {
+    double sg = 0.0, sa = 0.0;
+    sensor_sigmas(world->plant().config(), cfg.noise, &sg, &sa);
+    e = sensor_log.open(cfg.sensor_log_path, geometry.num_rotors, world->plant().config().rotor_speed.c_rpm, sg, sa,
+                        lumped_parameters(f.plant_geometry));
+    if (!e.ok()) return e;
+  }
+  double n_read[kMaxRotors] = {};  // the newest rotor speed readings (eq 19)
 
   const int nr = geometry.num_rotors;
   double n_cmd[kMaxRotors];
@@ -224,12 +254,20 @@ Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metr
       return make_error(Status::kInternalError, "transport %s: the command of tick %ld did not arrive",
                         cfg.transport.c_str(), k);
     for (int i = 0; i < nr; ++i) n_cmd[i] = cmd.n[static_cast<std::size_t>(i)];
+    const double t_measured = out.truth.t - settle;
+    if (out.has_rotor_speeds)
+      for (int i = 0; i < nr; ++i) n_read[i] = out.rotor_speeds.speeds[static_cast<std::size_t>(i)];
+    if (sensor_log.is_open() && out.has_imu && t_measured >= 0.0) {
+      const PoseEkfEstimate<double> est = ap->ekf().estimate();  // bias-corrected, as Sec. III-D assumes
+      sensor_log.write(out.imu.t, out.imu.w_B - est.b_w, out.imu.f_B - est.b_a, n_read);
+    }
     const bool crashed = scorer.add(out.truth, o.state, o.reference, n_cmd, nr);
     if (k % cfg.log_decimation == 0 || crashed) log.write(out.truth, scorer.measured(out.truth.t), pose_used, o);
     if (crashed) break;
   }
   *metrics = scorer.finish(t_end);
   if (!(e = trace.close()).ok()) return e;
+  if (!(e = sensor_log.close()).ok()) return e;
   return log.close();
 }
 
@@ -259,6 +297,8 @@ std::string metrics_json(const FlightConfig& cfg, const FlightMetrics& m) {
                 m.crashed ? "true" : "false", m.crash_reason.c_str(), num(m.rms_estimation_error).c_str(),
                 num(m.max_speed).c_str(), num(m.max_tilt).c_str());
   std::string s(buf);
+  ModelError me;
+  if (parse_model_error(cfg.model_error, cfg.seed, &me).ok() && !me.none()) s += ", \"model_error\": " + model_error_json(me);
   if (m.has_event) {
     std::snprintf(buf, sizeof buf,
                   ", \"event_time\": %s, \"altitude_loss\": %s, \"lateral_deviation\": %s, \"recovery_time\": %s",

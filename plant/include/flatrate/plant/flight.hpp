@@ -23,7 +23,9 @@
 #include "flatrate/autopilot/autopilot.hpp"
 #include "flatrate/autopilot/outer_loop.hpp"
 #include "flatrate/control/controller_gains.hpp"
+#include "flatrate/plant/excitation_reference.hpp"
 #include "flatrate/plant/flight_metrics.hpp"
+#include "flatrate/plant/model_error.hpp"
 #include "flatrate/plant/scenario.hpp"
 #include "flatrate/plant/world.hpp"
 #include "flatrate/trajectory/trajectory.hpp"
@@ -72,6 +74,17 @@ struct FlightConfig {
   std::string lcm_prefix;           ///< channel prefix for transport "lcm"
   /// Truth trace file (truth_trace.hpp; every tick, exact); empty: none.
   std::string truth_path;
+  /// Model error of the plant's vehicle (model_error.hpp, issue 11): a SPEC such as
+  /// "mass=0.2,kn=-0.15" or "random:0.1" (drawn from `seed`); empty: the plant is the URDF.
+  /// The autopilot always flies the URDF as it is.
+  std::string model_error;
+  /// Sensor log of the measured part for identification (docs/identification.md: one row per
+  /// IMU sample, bias-corrected gyro and specific force, quantized rotor speeds, the plant's
+  /// true k in the header); empty: none.
+  std::string sensor_log_path;
+  /// Lumped parameters k = [k_wx, k_wy, k_wz, k_T] (eq 18) the autopilot allocates with, e.g.
+  /// identified by flatrate-identify; all zero: the URDF's own.
+  Eigen::Vector4d lumped_k = Eigen::Vector4d::Zero();
 };
 
 /// The gains every controller runs with: the core's ControllerGains, the one source of the
@@ -93,9 +106,15 @@ Error plan_flight_trajectory(const std::vector<Eigen::Vector3d>& waypoints, traj
 /// LCM programs (flatrate-sim, flatrate-autopilot) build their half from it.
 struct FlightSetup {
   Scenario scenario;             ///< with the configuration's overrides
-  RotorGeometryD geometry;       ///< from the URDF: the plant's and the autopilot's model
+  RotorGeometryD geometry;       ///< from the URDF: the autopilot's model
+  /// The plant's vehicle: the URDF with FlightConfig::model_error applied (issue 11; equal to
+  /// `geometry` without one).
+  RotorGeometryD plant_geometry;
+  ModelError model_error;        ///< what was applied
   bool has_trajectory = false;   ///< false: hover at scenario.hover_point
   FlightTrajectory trajectory;   ///< planned (Sec. IV, eq 26-27), starts at `settle`
+  /// The identification manoeuvre when scenario.excitation.enabled (flown from `settle`).
+  ExcitationReference excitation;
   double settle = 0.0;           ///< hover before the measured part [s]
   double t_end = 0.0;            ///< end of the flight [s]
   WorldConfig world;             ///< event times shifted by settle
@@ -107,9 +126,13 @@ struct FlightSetup {
 Error prepare_flight(const FlightConfig& config, const FlightGains& gains, FlightSetup* setup);
 /// The world of a setup, reset to hover at the scenario's point.
 Error make_world(const FlightSetup& setup, std::unique_ptr<World>* world);
-/// Configure the autopilot for a setup, start its estimate at the world's initial state and
-/// give it the scenario's trajectory (or hover point).
+/// Configure the autopilot for a setup, start its estimate at p_W, q_WB (the world's initial
+/// state; the hover point, level, when not given) and give it the scenario's trajectory, its
+/// identification manoeuvre or its hover point. `setup` must outlive the autopilot's flight
+/// (it follows setup.trajectory or setup.excitation).
 Error make_autopilot(const FlightSetup& setup, AutopilotD* autopilot);
+Error make_autopilot(const FlightSetup& setup, const Eigen::Vector3d& p_W, const Eigen::Quaterniond& q_WB,
+                     AutopilotD* autopilot);
 
 /// Fly one scenario. kInvalidArgument for an unknown scenario or a bad option, the loader's
 /// errors for a bad URDF, kInfeasible when the trajectory cannot be planned, kIoError when the
