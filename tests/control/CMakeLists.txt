@@ -2,6 +2,7 @@
 # guarantees of the control path (no heap, one transcendental call, no NaN).
 flatrate_add_gtest(control_test SOURCES
   position_controller_test.cpp
+  heading_test.cpp
   gain_design_test.cpp
   rate_controller_test.cpp
   baselines_test.cpp

@@ -12,7 +12,8 @@ namespace {
 
 using testing_util::cast_reference;
 using testing_util::finite_command;
-using testing_util::flat_attitude;
+using testing_util::body_rates_fd;
+using testing_util::flat_attitude_heading;
 using testing_util::state_on;
 using testing_util::tol;
 
@@ -32,32 +33,32 @@ TYPED_TEST(PositionControllerTest, HoverAtRestGivesGravityAndZeroRates) {
   EXPECT_NEAR(c.w_dot_B_ff.norm(), 0.0, 1e-7);
 }
 
-// Along a reference with the attitude from flatness and the state exactly on it, the
-// feed-forward reproduces the flat model (eq 2-7): T z_B - g e_z = a_ref, and w_x, w_y
-// equal the body rates of the flat attitude (finite differences of R), so that the jerk
-// R (w x T e_z) + T_dot z_B built from them equals j_ref.
+// Along a reference with the attitude from flatness (heading atan2(R_10, R_00) = yaw_ref) and
+// the state exactly on it, the feed-forward reproduces the flat model (eq 2-7):
+// T z_B - g e_z = a_ref, and all three commanded rates equal the body rates of the flat
+// attitude (central differences of R), so that the jerk R (w x T e_z) + T_dot z_B built from
+// them equals j_ref. w_z is where the paper's eq (8), psi_dot z_W.z_B, is only approximate:
+// on this reference it is off by up to 0.15 rad/s (checked below), the exact map is not.
 TYPED_TEST(PositionControllerTest, InversionReproducesFlatModel) {
   using S = TypeParam;
   testing_util::SineReference traj;
-  PositionGains<S> gains = PositionGains<S>::defaults();
-  gains.k_yaw = 0;  // eq (8) only; the measured yaw of a tilted body differs from psi_ref
-  PositionController<S> pc;
-  ASSERT_TRUE(pc.set_gains(gains).ok());
+  PositionController<S> pc;  // default gains: on the reference every error is zero
   const double h = 1e-5;
+  double worst_eq8 = 0;
   for (double t = 0.0; t < 6.0; t += 0.37) {
     const FlatReference<double> r = traj.at(t);
-    const Eigen::Matrix3d R = flat_attitude(r);
+    const Eigen::Matrix3d R = flat_attitude_heading(r);
     const RateThrustCommand<S> c = pc.update(cast_reference<S>(r), state_on<S>(r, R), S(0.001));
     ASSERT_EQ(c.status, Status::kOk) << "t=" << t << " flags=" << c.flags;
     // eq (2)
     const Eigen::Vector3d a_model = double(c.thrust) * R.col(2) - kGravity * Eigen::Vector3d::UnitZ();
     EXPECT_LT((a_model - r.a).norm(), 20 * tol<S>() * (1 + r.a.norm())) << "t=" << t;
     // body rates of the flat attitude by central differences
-    const Eigen::Matrix3d Rp = flat_attitude(traj.at(t + h)), Rm = flat_attitude(traj.at(t - h));
-    const Eigen::Matrix3d Wx = R.transpose() * (Rp - Rm) / (2 * h);
-    const Eigen::Vector3d w_true(Wx(2, 1), Wx(0, 2), Wx(1, 0));
+    const Eigen::Vector3d w_true =
+        body_rates_fd([&](double tt) { return flat_attitude_heading(traj.at(tt)); }, t, h);
     EXPECT_NEAR(c.w_B.x(), w_true.x(), 1e-6 + 50 * tol<S>()) << "t=" << t;
     EXPECT_NEAR(c.w_B.y(), w_true.y(), 1e-6 + 50 * tol<S>()) << "t=" << t;
+    EXPECT_NEAR(c.w_B.z(), w_true.z(), 1e-6 + 50 * tol<S>()) << "t=" << t;
     // jerk rebuilt from the commanded rates (eq 3)
     const double T = double(c.thrust);
     const auto Tp = (traj.at(t + h).a + kGravity * Eigen::Vector3d::UnitZ()).norm();
@@ -65,31 +66,31 @@ TYPED_TEST(PositionControllerTest, InversionReproducesFlatModel) {
     const Eigen::Vector3d w_cmd = c.w_B.template cast<double>();
     const Eigen::Vector3d j_rebuilt = R * w_cmd.cross(Eigen::Vector3d(0, 0, T)) + (Tp - Tm) / (2 * h) * R.col(2);
     EXPECT_LT((j_rebuilt - r.j).norm(), 1e-5 + 200 * tol<S>() * (1 + r.j.norm())) << "t=" << t;
-    // eq (8)
-    EXPECT_NEAR(c.w_B.z(), r.yaw_rate * R(2, 2), 1e-6 + 10 * tol<S>());
+    worst_eq8 = std::max(worst_eq8, std::abs(r.yaw_rate * R(2, 2) - w_true.z()));
   }
+  EXPECT_GT(worst_eq8, 0.1);  // the reference exercises what eq (8) leaves out
 }
 
-// In the x-z plane with zero yaw, w_x = w_z = 0 exactly and the angular-acceleration
-// feed-forward must equal the time derivative of w_y (finite differences).
+// On the 3D reference with its yaw, the state exactly on it: the angular-acceleration
+// feed-forward equals the time derivative of the commanded rates (central differences), on
+// all three axes (w_dot_z through the exact heading rate).
 TYPED_TEST(PositionControllerTest, AngularAccelerationFeedForwardIsDerivativeOfRates) {
   using S = TypeParam;
   testing_util::SineReference traj;
-  traj.planar_xz = true;
   PositionController<S> pc;
-  const double h = 1e-4;
+  const double h = sizeof(S) == 4 ? 1e-2 : 1e-4;
   for (double t = 0.1; t < 6.0; t += 0.41) {
     auto cmd_at = [&](double tt) {
       const FlatReference<double> r = traj.at(tt);
-      return pc.update(cast_reference<S>(r), state_on<S>(r, flat_attitude(r)), S(0));
+      return pc.update(cast_reference<S>(r), state_on<S>(r, flat_attitude_heading(r)), S(0));
     };
     const RateThrustCommand<S> c = cmd_at(t), cp = cmd_at(t + h), cm = cmd_at(t - h);
     ASSERT_EQ(c.status, Status::kOk);
-    EXPECT_NEAR(c.w_B.x(), 0.0, 1e-6);
-    EXPECT_NEAR(c.w_B.z(), 0.0, 1e-6);
-    const double wdy = (double(cp.w_B.y()) - double(cm.w_B.y())) / (2 * h);
     const double ftol = sizeof(S) == 4 ? 2e-2 : 1e-6;
-    EXPECT_NEAR(c.w_dot_B_ff.y(), wdy, ftol * (1 + std::abs(wdy))) << "t=" << t;
+    for (int k = 0; k < 3; ++k) {
+      const double wd = (double(cp.w_B(k)) - double(cm.w_B(k))) / (2 * h);
+      EXPECT_NEAR(c.w_dot_B_ff(k), wd, ftol * (1 + std::abs(wd))) << "t=" << t << " axis " << k;
+    }
   }
 }
 

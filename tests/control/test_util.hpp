@@ -57,6 +57,27 @@ inline Eigen::Matrix3d flat_attitude(const FlatReference<double>& r) {
   return R;
 }
 
+/// Attitude from flatness with the position controller's heading: z_B along a + g e_z and
+/// the projection of x_B on the horizontal plane along [cos yaw, sin yaw, 0], so that
+/// atan2(R_10, R_00) = yaw. Built here from its definition, independently of
+/// control/heading.hpp: x_B is the unit vector normal to z_B in the vertical plane through
+/// the heading, e_z x heading being that plane's normal.
+inline Eigen::Matrix3d flat_attitude_heading(const FlatReference<double>& r) {
+  const Eigen::Vector3d z = (r.a + kGravity * Eigen::Vector3d::UnitZ()).normalized();
+  const Eigen::Vector3d n = Eigen::Vector3d::UnitZ().cross(Eigen::Vector3d(std::cos(r.yaw), std::sin(r.yaw), 0.0));
+  const Eigen::Vector3d x = n.cross(z).normalized();
+  Eigen::Matrix3d R;
+  R << x, z.cross(x), z;
+  return R;
+}
+
+/// Body rates of an attitude path by central differences: vee(R(t)' (R(t+h) - R(t-h)) / 2h).
+template <class AttitudeAt>
+Eigen::Vector3d body_rates_fd(const AttitudeAt& R_at, double t, double h) {
+  const Eigen::Matrix3d W = R_at(t).transpose() * (R_at(t + h) - R_at(t - h)) / (2 * h);
+  return Eigen::Vector3d(0.5 * (W(2, 1) - W(1, 2)), 0.5 * (W(0, 2) - W(2, 0)), 0.5 * (W(1, 0) - W(0, 1)));
+}
+
 /// The state that sits exactly on the reference (measured acceleration = reference).
 template <class Scalar>
 VehicleState<Scalar> state_on(const FlatReference<double>& r, const Eigen::Matrix3d& R) {

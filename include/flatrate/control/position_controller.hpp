@@ -6,8 +6,9 @@
 // inversion turns them into the vehicle commands
 //   T   = z_B . (u_a + g e_z)                  (eq 13, as DESIGN.md writes it)
 //   w_x = -y_B . u_j / T,  w_y = x_B . u_j / T (eq 14)
-//   w_z = psi_dot z_W . z_B                     (eq 8)
-// with psi_dot from a P(I) yaw controller plus the reference yaw rate. The yaw error is the
+//   w_z = (psi_dot (1 - R_20^2) - w_y R_21) / R_22  (exact; the paper's eq 8, w_z = psi_dot
+//                                                z_W . z_B, is its level-flight approximation)
+// with psi_dot from a P(I) yaw controller plus the reference yaw rate (control/heading.hpp). The yaw error is the
 // one transcendental call of the whole control step (an atan2). Every input and every
 // division is guarded: the command is finite and bounded for any input.
 #pragma once
@@ -17,6 +18,7 @@
 
 #include "flatrate/control/controller_gains.hpp"
 #include "flatrate/control/gain_design.hpp"
+#include "flatrate/control/heading.hpp"
 #include "flatrate/control/math.hpp"
 #include "flatrate/control/types.hpp"
 #include "flatrate/status.hpp"
@@ -191,7 +193,7 @@ class PositionController {
     Scalar w_x = -y_B.dot(u_j) * inv_T;
     Scalar w_y = x_B.dot(u_j) * inv_T;
 
-    // --- yaw P(I) and eq (8) ---------------------------------------------------------------
+    // --- yaw P(I) and the heading rate (exact form of eq 8, control/heading.hpp) -------------
     // Heading of x_B in the horizontal plane: the one atan2 of the control step.
     // With ref.follow_heading the reference heading is the current one: no yaw error, no
     // call.
@@ -208,23 +210,27 @@ class PositionController {
     }
     const Scalar yaw_rate =
         ref.follow_heading ? Scalar(0) : ref.yaw_rate + gains_.k_yaw * e_yaw + gains_.k_yaw_i * yaw_integral_;
-    Scalar w_z = yaw_rate * z_B.z();  // eq (8): psi_dot z_W . z_B
-
-    // --- bound the rates -----------------------------------------------------------------
+    // --- bound the rates; w_z from the bounded w_y (what is commanded) -------------------------
     const Scalar rxy = limits_.rate_max_xy, rz = limits_.rate_max_z;
-    if (!(w_x <= rxy && w_x >= -rxy) || !(w_y <= rxy && w_y >= -rxy) || !(w_z <= rz && w_z >= -rz)) {
+    if (!(w_x <= rxy && w_x >= -rxy) || !(w_y <= rxy && w_y >= -rxy)) {
       w_x = math::clamp(w_x, -rxy, rxy);
       w_y = math::clamp(w_y, -rxy, rxy);
+      flags |= kFlagRateLimited;
+    }
+    // The paper's eq (8), w_z = psi_dot z_W . z_B, leaves out how the pitch rate turns the
+    // heading; the exact map (heading_body_rate) keeps it, at the cost of one division.
+    Scalar w_z = heading_body_rate<Scalar>(R_WB, yaw_rate, w_y);
+    if (!(w_z <= rz && w_z >= -rz)) {
       w_z = math::clamp(w_z, -rz, rz);
       flags |= kFlagRateLimited;
     }
     cmd.w_B = Vector3(w_x, w_y, w_z);
     cmd.thrust = T;
 
-    // --- angular-acceleration feed-forward (derivative of eq 4 and eq 8) -------------------
+    // --- angular-acceleration feed-forward (derivative of eq 4 and of the heading rate) ------
     // With h = R' j / T: T w_dot_y = x_B.s - T w_x w_z - 2 T_dot w_y,
     //                    T w_dot_x = -y_B.s + T w_y w_z - 2 T_dot w_x, T_dot = z_B.j (eq 7),
-    // and w_dot_z = psi_ddot z_B.z + psi_dot (R20 w_y - R21 w_x). docs/control.md.
+    // and w_dot_z the derivative of heading_body_rate (heading_body_acceleration). docs/control.md.
     if (limits_.angular_acceleration_feedforward) {
       const Scalar T_dot = z_B.dot(u_j);
       const Scalar s_x = x_B.dot(ref.snap), s_y = y_B.dot(ref.snap);
@@ -232,7 +238,7 @@ class PositionController {
       const Scalar wd_x = (-s_y - Scalar(2) * T_dot * w_x) * inv_T + w_y * w_z;
       const Scalar wd_y = (s_x - Scalar(2) * T_dot * w_y) * inv_T - w_x * w_z;
       const Scalar yaw_acc = ref.follow_heading ? Scalar(0) : ref.yaw_acceleration;
-      const Scalar wd_z = yaw_acc * z_B.z() + yaw_rate * (R_WB(2, 0) * w_y - R_WB(2, 1) * w_x);
+      const Scalar wd_z = heading_body_acceleration<Scalar>(R_WB, Vector3(w_x, w_y, w_z), yaw_rate, yaw_acc, wd_y);
       cmd.w_dot_B_ff = Vector3(math::clamp(wd_x, -amax, amax), math::clamp(wd_y, -amax, amax),
                                math::clamp(wd_z, -amax, amax));
     }
