@@ -30,6 +30,7 @@ Error scenario_for(const FlightConfig& cfg, Scenario* sc) {
     e = read_waypoints(cfg.waypoints_file, &sc->waypoints);
     if (!e.ok()) return e;
     sc->hover_point = sc->waypoints.front();
+    sc->has_circle = false;
     if (sc->duration > 10.0 || sc->duration <= 0.0) sc->duration = 2.0;
   }
   if (!std::isfinite(cfg.wind_speed) || cfg.wind_speed > 30.0)
@@ -137,7 +138,8 @@ Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metr
   const bool has_traj = !sc.waypoints.empty();
   if (has_traj && !(e = plan_scenario(sc, &traj)).ok()) return e;
   const double settle = cfg.settle_time >= 0.0 ? cfg.settle_time : (cfg.noise ? 5.0 : 1.0);
-  const double measured = cfg.duration > 0.0 ? cfg.duration : (has_traj ? traj.total_time() + sc.duration : sc.duration);
+  const double reference_time = has_traj ? traj.total_time() : (sc.has_circle ? sc.circle.duration() : 0.0);
+  const double measured = cfg.duration > 0.0 ? cfg.duration : reference_time + sc.duration;
   const double t_end = settle + measured;
 
   std::unique_ptr<World> world;
@@ -148,7 +150,12 @@ Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metr
   auto ap = std::make_unique<AutopilotD>();
   if (!(e = ap->configure(geometry, autopilot_options(cfg, gains))).ok()) return e;
   if (!(e = ap->initialize(0.0, world->initial_state().p_W, world->initial_state().q_WB)).ok()) return e;
-  e = has_traj ? ap->follow(traj, settle) : ap->hold(sc.hover_point, 0.0);
+  if (has_traj)
+    e = ap->follow(traj, settle);
+  else if (sc.has_circle)
+    e = ap->follow(&trajectory::Circle<double>::sample_thunk, &sc.circle, sc.circle.duration(), true, settle);
+  else
+    e = ap->hold(sc.hover_point, 0.0);
   if (!e.ok()) return e;
 
   FlightScorer::Settings ss;
@@ -209,14 +216,15 @@ std::string metrics_json(const FlightConfig& cfg, const FlightMetrics& m) {
                 "\"rms_position_error_xyz\": [%s, %s, %s], \"max_z_error\": %s, "
                 "\"rms_attitude_error\": %s, \"max_rotor_saturation\": %s, \"duration\": %s, "
                 "\"crashed\": %s, \"crash_reason\": \"%s\", \"rms_estimation_error\": %s, "
-                "\"max_speed\": %s, \"max_tilt\": %s",
+                "\"max_speed\": %s, \"max_tilt\": %s, \"rms_heading_error\": %s, \"mean_z_error_last_10s\": %s",
                 scenario.c_str(), controller_name(cfg.controller), static_cast<unsigned long long>(cfg.seed),
                 cfg.noise ? "paper" : "none", num(m.rms_position_error).c_str(), num(m.max_position_error).c_str(),
                 num(m.rms_position_error_xyz[0]).c_str(), num(m.rms_position_error_xyz[1]).c_str(),
                 num(m.rms_position_error_xyz[2]).c_str(), num(m.max_z_error).c_str(),
                 num(m.rms_attitude_error).c_str(), num(m.max_rotor_saturation).c_str(), num(m.duration).c_str(),
                 m.crashed ? "true" : "false", m.crash_reason.c_str(), num(m.rms_estimation_error).c_str(),
-                num(m.max_speed).c_str(), num(m.max_tilt).c_str());
+                num(m.max_speed).c_str(), num(m.max_tilt).c_str(), num(m.rms_heading_error).c_str(),
+                num(m.mean_z_error_last_10s).c_str());
   std::string s(buf);
   if (m.has_event) {
     std::snprintf(buf, sizeof buf,

@@ -74,6 +74,9 @@ bool FlightScorer::add(const GroundTruth& tr, const VehicleState<double>& est, c
     const Matrix3d Rd = reference_attitude(ref.a, yaw_ref, s_.gravity);
     const double ea = rotation_angle(Rd.transpose() * R);
     sum_a2_ += ea * ea;
+    const double eh = std::remainder(std::atan2(R(1, 0), R(0, 0)) - yaw_ref, 2.0 * M_PI);
+    sum_h2_ += eh * eh;
+    e_z_.push_back(e_p.z());
     sum_est2_ += (est.p_W - tr.p_W).squaredNorm();
     for (int i = 0; i < nr; ++i)
       if (!(i == s_.stopped_rotor && t >= s_.event_time))
@@ -95,6 +98,11 @@ FlightMetrics FlightScorer::finish(double t_end) const {
   m.rms_position_error = std::sqrt(sum_e2_ / nc);
   for (int a = 0; a < 3; ++a) m.rms_position_error_xyz[static_cast<std::size_t>(a)] = std::sqrt(sum_e2_xyz_(a) / nc);
   m.rms_attitude_error = std::sqrt(sum_a2_ / nc);
+  m.rms_heading_error = std::sqrt(sum_h2_ / nc);
+  const std::size_t tail = std::min(e_z_.size(), static_cast<std::size_t>(std::llround(10.0 / s_.dt)));
+  double sum_z = 0;
+  for (std::size_t i = e_z_.size() - tail; i < e_z_.size(); ++i) sum_z += e_z_[i];
+  m.mean_z_error_last_10s = tail > 0 ? sum_z / static_cast<double>(tail) : 0.0;
   m.rms_estimation_error = std::sqrt(sum_est2_ / nc);
   m.duration = static_cast<double>(count_) * s_.dt;
   if (m.has_event) {

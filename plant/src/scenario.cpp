@@ -29,7 +29,7 @@ const ScenarioEvent* Scenario::disturbance() const {
 const std::vector<std::string>& scenario_names() {
   static const std::vector<std::string> names = {
       "hover",   "diagonal", "square-acceleration", "square-jerk", "square-snap", "fast",
-      "fast3d",  "outdoor",  "rotor-failure",       "gust",        "dropout"};
+      "fast3d",  "outdoor",  "rotor-failure",       "gust",        "dropout",     "circle"};
   return names;
 }
 
@@ -111,6 +111,19 @@ Error make_scenario(const std::string& name, Scenario* out) {
     ScenarioEvent e = event(ScenarioEvent::Type::kWindStep, 2.0);
     e.wind_W = Eigen::Vector3d(3.0, 0, 0);
     s.events.push_back(e);
+  } else if (name == "circle") {
+    // Issue 11 part 5: 1.5 m radius at 4.3 m/s (a = 12.3 m/s^2, about 51 deg of tilt), constant
+    // yaw; 3 s speed ramps around 8 s at full speed, then 2 s of hover at the end.
+    s.has_circle = true;
+    s.circle.center = Eigen::Vector3d(0, 0, 1.5);
+    s.circle.radius = 1.5;
+    s.circle.speed = 4.3;
+    s.circle.ramp_time = 3.0;
+    s.circle.cruise_time = 8.0;
+    s.circle.yaw = 0.0;
+    s.hover_point = s.circle.start();
+    s.vmax = 4.3;
+    s.duration = 2.0;
   } else {
     return make_error(Status::kInvalidArgument, "unknown scenario '%s'", name.c_str());
   }

@@ -2,7 +2,7 @@
 flatrate_add_gtest(polynomial_test SOURCES polynomial_test.cpp)
 flatrate_add_gtest(trajectory_solver_test SOURCES solver_test.cpp)
 flatrate_add_gtest(trajectory_planner_test SOURCES planner_test.cpp)
-flatrate_add_gtest(trajectory_test SOURCES trajectory_test.cpp)
+flatrate_add_gtest(trajectory_test SOURCES trajectory_test.cpp circle_test.cpp)
 
 # flatrate-plan end to end: a small CSV must plan (exit 0), bad input must exit 2.
 if(TARGET flatrate-plan)

@@ -6,6 +6,7 @@
 #include <array>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "flatrate/allocation/rotor_geometry.hpp"
 #include "flatrate/control/types.hpp"
@@ -25,6 +26,12 @@ struct FlightMetrics {
   double rms_attitude_error = 0;
   /// Max over time and live rotors of the commanded speed over the rotor's n_max (1 = at the limit).
   double max_rotor_saturation = 0;
+  /// RMS of the heading error: the reference yaw against the true heading atan2(R_10, R_00)
+  /// (the direction of x_B projected on the horizontal plane), wrapped to (-pi, pi] [rad].
+  double rms_heading_error = 0;
+  /// Mean of the height error z - z_ref over the last 10 s of the measured part (all of it
+  /// when shorter): the steady error a wrong model or a steady wind leaves [m].
+  double mean_z_error_last_10s = 0;
   double duration = 0;                         ///< measured flight time [s]
   bool crashed = false;  ///< |e_p| > 1 m, an unplanned ground hit, or a non-finite value
   std::string crash_reason;                    ///< empty when not crashed
@@ -69,7 +76,8 @@ class FlightScorer {
   RotorGeometryD geometry_;
   Settings s_;
   FlightMetrics m_;
-  double sum_e2_ = 0, sum_a2_ = 0, sum_est2_ = 0;
+  double sum_e2_ = 0, sum_a2_ = 0, sum_est2_ = 0, sum_h2_ = 0;
+  std::vector<double> e_z_;  // z - z_ref per measured tick
   Eigen::Vector3d sum_e2_xyz_ = Eigen::Vector3d::Zero();
   long count_ = 0;
   double last_outside_ = -1.0;  // last time after the event with |e_p| >= 0.1 m

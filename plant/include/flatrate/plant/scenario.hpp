@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "flatrate/status.hpp"
+#include "flatrate/trajectory/circle.hpp"
 #include "flatrate/trajectory/problem.hpp"
 
 namespace flatrate {
@@ -40,6 +41,10 @@ struct Scenario {
   double duration = 0.0;
   double wind_speed = 0.0;  ///< steady wind along +x with Dryden gusts (w20 = speed) [m/s]
   std::vector<ScenarioEvent> events;
+  /// has_circle: fly the closed-form `circle` instead of waypoints (trajectory/circle.hpp);
+  /// the measured time is the circle's duration plus `duration` of hover at its end.
+  bool has_circle = false;
+  trajectory::Circle<double> circle;
 
   /// The first wind step or rotor stop (the disturbance the recovery metrics refer to), or
   /// nullptr.
@@ -48,7 +53,7 @@ struct Scenario {
 
 /// Names of the built-in scenarios, in the order of the paper's Sec. V, then the extra ones:
 /// hover, diagonal, square-acceleration, square-jerk, square-snap, fast, fast3d, outdoor,
-/// rotor-failure, gust, dropout.
+/// rotor-failure, gust, dropout, circle.
 const std::vector<std::string>& scenario_names();
 
 /// The folder the scenarios' waypoint files are read from: $FLATRATE_DATA_DIR when set, else
