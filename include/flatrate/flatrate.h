@@ -424,6 +424,8 @@ typedef struct flatrate_gains {
   double rate_kp_xy, rate_kp_z;              /* rate loop [1/s] */
   double se3_k_x, se3_k_v, se3_k_R, se3_k_W; /* SE(3) [1/s^2], [1/s], [1/s^2], [1/s] */
   double cas_k_p, cas_k_vp, cas_k_vi, cas_k_vd, cas_k_att, cas_k_wp, cas_k_wi, cas_k_wd; /* cascade */
+  double accel_k_i;                          /* inversion: u_a,z on the integral of the height error [1/s^3] */
+  double se3_k_i;                            /* SE(3): integral of the position error [1/s^3] */
 } flatrate_gains;
 
 typedef struct flatrate_autopilot_options {

@@ -11,6 +11,7 @@
 #include "flatrate/autopilot/autopilot.hpp"
 #include "flatrate/control/position_controller.hpp"
 #include "flatrate/control/rate_controller.hpp"
+#include "flatrate/trajectory/circle.hpp"
 #include "flatrate/trajectory/planner.hpp"
 
 namespace flatrate {
@@ -112,6 +113,89 @@ TYPED_TEST(AutopilotTest, HoldsAPointFromAnOffset) {
   EXPECT_NEAR(std::atan2(f.body.R(1, 0), f.body.R(0, 0)), 0.5, 0.01);
   EXPECT_LT(f.body.v.norm(), 0.01);
   EXPECT_EQ(f.ap->failure_mask(), 0u);  // no false failure detection
+}
+
+// Issue 11 part 2. The body the autopilot flies differs from the model it was configured
+// with: `mass_factor` times heavier, rotors `k_n_factor` times the thrust constant, and a
+// constant horizontal push (a steady wind's drag, which eq 13's projection z_B . (u_a + g e_z)
+// under-compensates once the body tilts against it). The mean height error over the last 5 s
+// of a 20 s hold.
+double mean_height_error(double accel_k_i, double mass_factor, double k_n_factor, const Eigen::Vector3d& a_ext) {
+  AutopilotOptions<double> o;
+  o.gains.accel_k_i = accel_k_i;
+  Flight<double> f(o);
+  f.body.g.mass *= mass_factor;
+  for (int i = 0; i < f.body.g.num_rotors; ++i) f.body.g.rotor(i).k_n *= k_n_factor;
+  f.body.a_ext = a_ext;
+  const Eigen::Vector3d target(0, 0, 1);
+  EXPECT_TRUE(f.ap->hold(target, 0.0).ok());
+  f.fly(15.0);
+  double sum = 0;
+  long n = 0;
+  while (f.t() < 20.0 - 0.5 * kDt) {
+    f.tick();
+    sum += f.body.p.z() - target.z();
+    ++n;
+  }
+  EXPECT_LT((f.body.p - target).head<2>().norm(), 0.01);  // horizontally none without integral
+  return sum / static_cast<double>(n);
+}
+
+TEST(Autopilot, DefaultIntegralActionLeavesNoSteadyHeightErrorUnderModelErrorAndPush) {
+  const double k_i = ControllerGains().accel_k_i;
+  ASSERT_GT(k_i, 0.0);
+  const Eigen::Vector3d none = Eigen::Vector3d::Zero(), push(1.5, 0, 0);
+  struct Case {
+    double mass, k_n;
+    Eigen::Vector3d a_ext;
+  };
+  for (const Case& c : {Case{1.2, 0.85, none}, Case{0.8, 1.15, none}, Case{1.0, 1.0, push}, Case{1.2, 0.85, push}}) {
+    EXPECT_LT(std::abs(mean_height_error(k_i, c.mass, c.k_n, c.a_ext)), 2e-3)
+        << "mass x" << c.mass << " k_n x" << c.k_n << " push " << c.a_ext.x();
+    // without the integral the same case leaves a steady error (what the default fixes)
+    EXPECT_GT(std::abs(mean_height_error(0.0, c.mass, c.k_n, c.a_ext)), 5e-3)
+        << "mass x" << c.mass << " k_n x" << c.k_n << " push " << c.a_ext.x();
+  }
+}
+
+// Issue 11 part 5: the circle scenario's reference (1.5 m radius, 4.3 m/s, 51 deg of tilt,
+// constant yaw 0), its speed-up ramp and 3 s at full speed, on the exact body sim. Holding the
+// heading atan2(R_10, R_00) there takes a yaw acceleration of up to 9.7 rad/s^2 (docs/flight.md),
+// J_z w_dot_z = 0.95 N m on the FireFly, about five times what its rotors' moment constant
+// gives at 1.6 g: here the vehicle has a moment constant ten times the FireFly's, so the yaw
+// axis does not saturate and the heading rate map alone decides. Target: <= 0.05 rad RMS
+// (with the paper's eq 8 for w_z the pitch rate's coupling, about 2.8 rad/s, is left to the
+// yaw P loop: errors of the order of 1 rad).
+TEST(Autopilot, CircleHoldsTheHeadingWhenTheYawAxisHasTheAuthority) {
+  RotorGeometryD g = make_firefly<double>();
+  for (int i = 0; i < g.num_rotors; ++i) g.rotor(i).k_m *= 10.0;
+  Flight<double> f(AutopilotOptions<double>(), false);
+  ASSERT_TRUE(f.ap->configure(g, AutopilotOptions<double>()).ok());
+  f.g = g;
+  f.body = BodySim(g);
+  trajectory::Circle<double> circle;
+  circle.center = Eigen::Vector3d(0, 0, 1);
+  circle.cruise_time = 3.0;
+  f.body.p = circle.start();
+  f.n_cmd = hover_speeds<double>(g);
+  for (int i = 0; i < g.num_rotors; ++i) f.body.n[i] = f.n_cmd(i);
+  ASSERT_TRUE(f.ap->initialize(0.0, f.body.p, f.body.q()).ok());
+  const double t0 = 0.5;
+  ASSERT_TRUE(f.ap->follow(&trajectory::Circle<double>::sample_thunk, &circle, 2 * circle.ramp_time, true, t0).ok());
+  double sum_h2 = 0, sum_p2 = 0, max_tilt = 0;
+  long n = 0;
+  while (f.t() < t0 + 2 * circle.ramp_time) {
+    f.tick();
+    if (f.t() < t0) continue;
+    const double heading = std::atan2(f.body.R(1, 0), f.body.R(0, 0));
+    sum_h2 += heading * heading;
+    sum_p2 += (f.body.p - circle.sample(f.t() - t0).p).squaredNorm();
+    max_tilt = std::max(max_tilt, std::acos(f.body.R(2, 2)));
+    ++n;
+  }
+  EXPECT_GT(max_tilt, 0.85);  // the flight reached the tilt it is about
+  EXPECT_LE(std::sqrt(sum_h2 / n), 0.05);
+  EXPECT_LE(std::sqrt(sum_p2 / n), 0.05);
 }
 
 TEST(Autopilot, TracksAPlannedTrajectoryThenHoldsItsEnd) {

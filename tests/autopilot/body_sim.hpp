@@ -21,6 +21,7 @@ struct BodySim {
   Eigen::Vector3d a = Eigen::Vector3d::Zero();  // last acceleration, W [m/s^2]
   double n[kMaxRotors] = {};                    // actual rotor speeds [rad/s]
   std::uint32_t stopped = 0;                    // rotors that do not turn
+  Eigen::Vector3d a_ext = Eigen::Vector3d::Zero();  // external acceleration, W (a steady push) [m/s^2]
   double t = 0.0;
 
   explicit BodySim(const RotorGeometryD& geometry) : g(geometry) {}
@@ -44,7 +45,7 @@ struct BodySim {
     }
     const Eigen::Matrix3d& J = g.inertia;
     const Eigen::Vector3d w_dot = J.inverse() * (tau_B - w.cross(J * w));
-    a = R * F_B / g.mass - kGravity * Eigen::Vector3d::UnitZ();
+    a = R * F_B / g.mass - kGravity * Eigen::Vector3d::UnitZ() + a_ext;
     v += a * dt;
     p += v * dt;
     w += w_dot * dt;

@@ -39,6 +39,52 @@ TYPED_TEST(BaselinesTest, Se3AttitudeErrorRestoresLevel) {
   EXPECT_NEAR(u.u_i(0), -se3.gains().k_R * std::sin(0.2), 1e-4);  // e_R = sin(angle) axis
 }
 
+// On the sine reference with its yaw, the state exactly on it: attitude from flatness with the
+// library's heading (atan2(R_10, R_00) = yaw, built in test_util from its definition) and the
+// body rates of that attitude by central differences. SE(3) must see no attitude and no rate
+// error there: with unit inertia its angular acceleration is zero, its thrust |a + g e_z|.
+// (Lee et al.'s own b2d = b3d x b1d construction fails this: its x axis leaves the heading.)
+TYPED_TEST(BaselinesTest, Se3SeesNoErrorOnTheFlatReference) {
+  using S = TypeParam;
+  testing_util::SineReference traj;
+  baselines::Se3Controller<S> se3;  // unit inertia
+  for (double t = 0.0; t < 6.0; t += 0.37) {
+    const FlatReference<double> r = traj.at(t);
+    VehicleState<S> st = testing_util::state_on<S>(r, testing_util::flat_attitude_heading(r));
+    const Eigen::Vector3d w_fd =
+        testing_util::body_rates_fd([&](double tt) { return testing_util::flat_attitude_heading(traj.at(tt)); }, t, 1e-5);
+    st.w_B = w_fd.cast<S>();
+    const VirtualCommand<S> u = se3.update(testing_util::cast_reference<S>(r), st, S(0.001));
+    ASSERT_EQ(u.status, Status::kOk) << "t=" << t;
+    const double tol = sizeof(S) == 4 ? 2e-2 : 1e-4;
+    EXPECT_LT(u.u_i.template head<3>().template cast<double>().norm(), tol) << "t=" << t;
+    EXPECT_NEAR(u.u_i(3), (r.a + kGravity * Eigen::Vector3d::UnitZ()).norm(), 100 * testing_util::tol<S>() * 10);
+  }
+}
+
+// The SE(3) integral (k_i, 0 by default): a constant height error ramps the thrust at
+// k_i e per second until the bound integral_max; reset() clears it.
+TYPED_TEST(BaselinesTest, Se3IntegralRampsAndIsBounded) {
+  using S = TypeParam;
+  baselines::Se3Controller<S> se3;
+  typename baselines::Se3Controller<S>::Gains g;
+  g.k_i = S(2);
+  ASSERT_TRUE(se3.set_gains(g).ok());
+  FlatReference<S> r;
+  r.p.z() = S(0.1);  // 10 cm above the vehicle
+  const S T0 = se3.update(r, VehicleState<S>(), S(0)).u_i(3);
+  EXPECT_NEAR(T0, S(kGravity) + g.k_x * S(0.1), 1e-4);
+  S T = T0;
+  for (int i = 0; i < 1000; ++i) T = se3.update(r, VehicleState<S>(), S(0.001)).u_i(3);
+  EXPECT_NEAR(T - T0, S(2 * 0.1 * 1.0), 1e-3);  // k_i e t
+  for (int i = 0; i < 100000; ++i) T = se3.update(r, VehicleState<S>(), S(0.01)).u_i(3);
+  EXPECT_NEAR(T - T0, g.integral_max, 1e-3);
+  se3.reset();
+  EXPECT_NEAR(se3.update(r, VehicleState<S>(), S(0)).u_i(3), T0, 1e-5);
+  g.k_i = S(-1);
+  EXPECT_EQ(se3.set_gains(g).status, Status::kInvalidArgument);
+}
+
 TYPED_TEST(BaselinesTest, NonFiniteAndRandomInputsStayFinite) {
   using S = TypeParam;
   baselines::Se3Controller<S> se3;

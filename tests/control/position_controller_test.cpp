@@ -140,6 +140,35 @@ TYPED_TEST(PositionControllerTest, YawIntegratorIsBounded) {
   EXPECT_NEAR(pc.update(r, VehicleState<S>(), S(0)).w_B.z(), g.k_yaw, 1e-5);
 }
 
+// Integral action on the position error (k_i_a): a constant height error ramps the thrust at
+// k_i e per second, up to position_integral_max; frozen while the thrust is limited; reset()
+// clears it. Horizontal gains 0: a horizontal error adds nothing.
+TYPED_TEST(PositionControllerTest, PositionIntegralRampsIsBoundedAndFreezesWhenLimited) {
+  using S = TypeParam;
+  PositionController<S> pc;
+  PositionGains<S> g = PositionGains<S>::defaults();
+  g.k_i_a = Eigen::Matrix<S, 3, 1>(S(0), S(0), S(4));
+  ASSERT_TRUE(pc.set_gains(g).ok());
+  FlatReference<S> r;
+  r.p << S(0.05), S(0), S(0.1);
+  const S T0 = pc.update(r, VehicleState<S>(), S(0)).thrust;
+  S T = T0;
+  for (int i = 0; i < 500; ++i) T = pc.update(r, VehicleState<S>(), S(0.001)).thrust;
+  // the last step's integral is applied from the next step on: 499 steps of 4 * 0.1 * dt
+  EXPECT_NEAR(T - T0, S(4 * 0.1 * 0.499), 2e-3);
+  EXPECT_NEAR(pc.position_integral_term().x(), 0.0, 0.0);
+  for (int i = 0; i < 100000; ++i) pc.update(r, VehicleState<S>(), S(0.01));
+  EXPECT_NEAR(pc.position_integral_term().z(), pc.limits().position_integral_max, 1e-4);
+  pc.reset();
+  EXPECT_EQ(pc.position_integral_term().norm(), S(0));
+  // thrust at its upper limit: the integral does not wind up
+  r.p.z() = S(100);
+  for (int i = 0; i < 1000; ++i) EXPECT_TRUE(pc.update(r, VehicleState<S>(), S(0.001)).flags & kFlagThrustLimited);
+  EXPECT_EQ(pc.position_integral_term().norm(), S(0));
+  g.k_i_a.z() = S(-1);
+  EXPECT_EQ(pc.set_gains(g).status, Status::kInvalidArgument);
+}
+
 // Non-finite reference or state, zero or NaN quaternion: safe command and a status.
 TYPED_TEST(PositionControllerTest, NonFiniteInputsGiveSafeCommand) {
   using S = TypeParam;

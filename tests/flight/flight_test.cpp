@@ -320,3 +320,45 @@ TEST(Flight, InversionBeatsSe3WithoutNoise) {
   EXPECT_GT(se3.rms_position_error, 1e-4);
   EXPECT_LE(inv.rms_position_error, 0.7 * se3.rms_position_error);
 }
+
+// Issue 11 part 5: the `circle` scenario (1.5 m radius, 4.3 m/s, about 51 deg of tilt,
+// constant yaw), cut to its speed-up ramp and 3 s at full speed, inversion against SE(3) on
+// the same plant, noise and seed. Target: position RMS <= 0.7x SE(3)'s. The heading target
+// (<= 0.05 rad RMS) is not reachable on the FireFly: holding the heading there takes up to
+// 9.7 rad/s^2 of yaw acceleration, about five times what its rotors give at 1.6 g, and the
+// allocator gives up yaw first (docs/flight.md); Autopilot.CircleHoldsTheHeadingWhenTheYawAxis-
+// HasTheAuthority asserts it where the vehicle can. Here the inversion's heading error must
+// not exceed SE(3)'s.
+TEST(Flight, CircleInversionAgainstSe3) {
+  fp::FlightConfig cfg = config("circle");
+  cfg.duration = 6.0;
+  const fp::FlightMetrics inv = fly_ok(cfg);
+  cfg.controller = fp::ControllerType::kSe3;
+  const fp::FlightMetrics se3 = fly_ok(cfg);
+  EXPECT_FALSE(inv.crashed) << inv.crash_reason;
+  EXPECT_FALSE(se3.crashed) << se3.crash_reason;
+  EXPECT_GT(inv.max_tilt, 0.85);  // the flight did reach the tilt it is about
+  EXPECT_LE(inv.rms_position_error, 0.7 * se3.rms_position_error);
+  EXPECT_LE(inv.rms_heading_error, se3.rms_heading_error);
+}
+
+// Issue 11 part 2: the plant's FireFly 20 % heavier and its rotors' thrust constant 15 % low
+// (the autopilot flies the URDF's values), in hover and in a steady 3 m/s wind (the gust
+// scenario's step, flown 30 s: its last 10 s are steady). Target: |mean z error| <= 2 mm
+// over the last 10 s. Without the integral action (accel_k_i = 0) the same flights sit
+// centimetres low, which the second half checks.
+TEST(Flight, ModelErrorLeavesNoSteadyHeightError) {
+  for (const char* scenario : {"hover", "gust"}) {
+    fp::FlightConfig cfg = config(scenario);
+    cfg.model_error = "mass=0.2,kn=-0.15";
+    cfg.duration = std::string(scenario) == "hover" ? 20.0 : 30.0;
+    fp::FlightMetrics m;
+    ASSERT_TRUE(fp::fly(cfg, &m).ok());
+    EXPECT_FALSE(m.crashed) << scenario << ": " << m.crash_reason;
+    EXPECT_LE(std::abs(m.mean_z_error_last_10s), 0.002) << scenario;
+    flatrate::ControllerGains no_integral;
+    no_integral.accel_k_i = 0.0;
+    ASSERT_TRUE(fp::fly(cfg, no_integral, &m).ok());
+    EXPECT_GT(std::abs(m.mean_z_error_last_10s), 0.01) << scenario;
+  }
+}

@@ -106,6 +106,7 @@ class OuterLoop {
         g.k_v = Scalar(gains.se3_k_v);
         g.k_R = Scalar(gains.se3_k_R);
         g.k_W = Scalar(gains.se3_k_W);
+        g.k_i = Scalar(gains.se3_k_i);
         g.thrust_max = thrust_max > Scalar(2) * g.thrust_min ? thrust_max : Scalar(2) * g.thrust_min;
         e = c.set_gains(g);
         if (!e.ok()) return e;
@@ -145,6 +146,7 @@ class OuterLoop {
   /// Clear the controllers' memory (yaw integrator, PID integrators).
   void reset() {
     inversion_.reset();
+    se3_.reset();
     cascade_.reset();
   }
 

@@ -8,7 +8,9 @@
 //   v_sp  = v_ref + K_p (p_ref - p)                        (clamped to v_max)
 //   a_sp  = a_ref + K_vp e_v + K_vi int e_v + K_vd (a_ref - a)   e_v = v_sp - v
 //   F     = a_sp + g e_z (tilt limited), z_d = F / |F|, T = F . z_B
-//   R_d   = [y_d x z_d, y_d, z_d], y_d = z_d x [cos psi, sin psi, 0] / |.|
+//   R_d   = the attitude with thrust axis z_d whose x axis has the heading psi
+//           (control/heading.hpp; the common y_d = z_d x [cos psi, sin psi, 0] / |.| leaves the
+//           heading psi when the body tilts sideways)
 //   q_e   = q^-1 q_d,  w_sp = 2 K_att sign(q_e.w) vec(q_e) + psi_dot_ref z_W in B
 //   w_dot = K_wp (w_sp - w) + K_wi int (w_sp - w) - K_wd d w / dt
 #pragma once
@@ -16,6 +18,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include "flatrate/control/heading.hpp"
 #include "flatrate/control/math.hpp"
 #include "flatrate/control/types.hpp"
 #include "flatrate/status.hpp"
@@ -134,13 +137,10 @@ class CascadedController {
     const Vector3 x_c = ref.follow_heading ? detail::heading_direction(R)
                                            : Vector3(math::cos(ref.yaw), math::sin(ref.yaw), Scalar(0));
     const Scalar yaw_rate_ref = ref.follow_heading ? Scalar(0) : ref.yaw_rate;
-    Vector3 y_d = z_d.cross(x_c);
-    const Scalar y_n = sqrt(y_d.squaredNorm());
-    y_d = y_n > Scalar(1e-6) ? Vector3(y_d / y_n) : Vector3(R.col(1));
+    // The attitude whose x axis has the heading of x_c (control/heading.hpp), the heading the
+    // library measures; degenerate (z_d normal to the heading plane): x_B from the current one.
     Matrix3 R_d;
-    R_d.col(0) = y_d.cross(z_d);
-    R_d.col(1) = y_d;
-    R_d.col(2) = z_d;
+    heading_attitude<Scalar>(z_d, x_c, Vector3(R.col(0)), &R_d);
     // Quaternion attitude error, P control -> rate set-point.
     const Quaternion q_d(R_d);
     Quaternion q = state.q_WB;

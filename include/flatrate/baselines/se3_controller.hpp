@@ -6,21 +6,27 @@
 // loop, so that the same Allocator runs after it.
 //
 // In this library's z-up world (Lee et al. use z down) with the paper's symbols:
-//   F_d  = -k_x e_x - k_v e_v + g e_z + a_d              (desired force per unit mass)
+//   F_d  = -k_x e_x - k_v e_v - k_i int e_x + g e_z + a_d  (desired force per unit mass; the
+//          integral term, 0 by default, is the usual addition for model error and wind)
 //   b3d  = F_d / |F_d|, b1d = [cos psi_d, sin psi_d, 0]
-//   b2d  = b3d x b1d / |b3d x b1d|, R_d = [b2d x b3d, b2d, b3d]
+//   R_d  = the attitude with thrust axis b3d whose x axis has the heading psi_d
+//          (control/heading.hpp: b1 = normalize((e_z x b1d) x b3d), the heading the library
+//          measures and scores; Lee et al. take b2d = normalize(b3d x b1d) instead, whose
+//          x axis leaves psi_d when the body tilts sideways: 0.4 rad at 51 deg of tilt)
 //   f    = F_d . R e3                                   (Lee eq 15, per unit mass)
 //   e_R  = 1/2 vee(R_d' R - R' R_d), e_W = W - R' R_d W_d (Lee eq 10-11)
 //   M    = -k_R e_R - k_W e_W + W x J W - J (W^ R' R_d W_d - R' R_d W_d_dot)   (Lee eq 16)
 // The attitude gains are taken per unit inertia (M = J(-k_R e_R - k_W e_W) + ...), and the
 // output is w_dot = J^-1 M so that the allocator, which realizes the torque J w_dot, applies
-// M. W_d comes from the reference jerk through the flat map (the same as eq 5-6 with R_d),
-// W_d_dot is taken as zero: the comparison is of the control laws as usually flown.
+// M. W_d comes from the reference jerk through the flat map (the same as eq 5-6 with R_d, and
+// the exact heading rate for its z component), W_d_dot is taken as zero: the comparison is of
+// the control laws as usually flown.
 #pragma once
 
 #include <Eigen/Core>
 #include <Eigen/LU>
 
+#include "flatrate/control/heading.hpp"
 #include "flatrate/control/math.hpp"
 #include "flatrate/control/types.hpp"
 #include "flatrate/status.hpp"
@@ -35,6 +41,8 @@ struct Se3Gains {
   Scalar k_v = Scalar(4.5);    ///< velocity [1/s]
   Scalar k_R = Scalar(60);     ///< attitude [1/s^2]
   Scalar k_W = Scalar(14);     ///< angular velocity [1/s]
+  Scalar k_i = Scalar(0);      ///< integral of the position error [1/s^3], >= 0 (0: none)
+  Scalar integral_max = Scalar(0.5 * kGravity);  ///< bound per axis on k_i int e_x [m/s^2]
   Scalar thrust_min = Scalar(0.5);           ///< [m/s^2]
   Scalar thrust_max = Scalar(4 * kGravity);  ///< [m/s^2]
   Scalar w_dot_max = Scalar(200);            ///< per axis [rad/s^2]
@@ -65,14 +73,20 @@ class Se3Controller {
     const Scalar v[8] = {g.k_x, g.k_v, g.k_R, g.k_W, g.thrust_min, g.thrust_max, g.w_dot_max, g.gravity};
     for (Scalar x : v)
       if (!(math::finite(x) && x > Scalar(0))) return make_error(Status::kInvalidArgument, "se3: gains must be positive");
+    if (!(math::finite(g.k_i) && g.k_i >= Scalar(0) && math::finite(g.integral_max) && g.integral_max > Scalar(0)))
+      return make_error(Status::kInvalidArgument, "se3: k_i must be finite and >= 0, integral_max positive");
     if (!(g.thrust_max > g.thrust_min)) return make_error(Status::kInvalidArgument, "se3: thrust range empty");
     gains_ = g;
     return ok_error();
   }
   const Gains& gains() const { return gains_; }
 
-  /// One step: u_i = [w_dot; T] for the allocator. dt is unused (the law is static).
-  VirtualCommand<Scalar> update(const FlatReference<Scalar>& ref, const VehicleState<Scalar>& state, Scalar /*dt*/) {
+  /// Clear the position integrator.
+  void reset() { integral_.setZero(); }
+
+  /// One step: u_i = [w_dot; T] for the allocator. dt [s] advances the position integrator
+  /// (k_i > 0; a non-finite, negative or >= 1 s dt freezes it).
+  VirtualCommand<Scalar> update(const FlatReference<Scalar>& ref, const VehicleState<Scalar>& state, Scalar dt) {
     VirtualCommand<Scalar> out;
     const Scalar g = gains_.gravity;
     out.u_i = VirtualInput<Scalar>(Scalar(0), Scalar(0), Scalar(0), g);
@@ -90,7 +104,11 @@ class Se3Controller {
     std::uint32_t flags = kFlagNone;
     const Vector3 e_x = state.p_W - ref.p;
     const Vector3 e_v = state.v_W - ref.v;
-    const Vector3 F = -gains_.k_x * e_x - gains_.k_v * e_v + g * Vector3::UnitZ() + ref.a;
+    if (gains_.k_i > Scalar(0) && dt > Scalar(0) && dt < Scalar(1)) {
+      const Scalar m = gains_.integral_max;
+      integral_ = (integral_ + gains_.k_i * dt * e_x).cwiseMax(-m).cwiseMin(m);
+    }
+    const Vector3 F = -gains_.k_x * e_x - gains_.k_v * e_v - integral_ + g * Vector3::UnitZ() + ref.a;
     using std::sqrt;
     const Scalar F_norm = sqrt(F.squaredNorm());
     Vector3 b3d = F_norm > Scalar(1e-6) ? Vector3(F / F_norm) : Vector3(Vector3::UnitZ());
@@ -98,19 +116,9 @@ class Se3Controller {
     const Vector3 b1d = ref.follow_heading ? detail::heading_direction(R)
                                            : Vector3(math::cos(ref.yaw), math::sin(ref.yaw), Scalar(0));
     const Scalar yaw_rate_ref = ref.follow_heading ? Scalar(0) : ref.yaw_rate;
-    Vector3 b2d = b3d.cross(b1d);
-    const Scalar b2_norm = sqrt(b2d.squaredNorm());
-    if (b2_norm > Scalar(1e-6)) {
-      b2d /= b2_norm;
-    } else {  // b3d along b1d: keep the current body y axis direction
-      b2d = b3d.cross(R.col(0).cross(b3d));
-      const Scalar n = sqrt(b2d.squaredNorm());
-      b2d = n > Scalar(1e-6) ? Vector3(b2d / n) : Vector3(Vector3::UnitY());
-    }
-    Matrix3 R_d;
-    R_d.col(0) = b2d.cross(b3d);
-    R_d.col(1) = b2d;
-    R_d.col(2) = b3d;
+    Matrix3 R_d;  // degenerate (b3d normal to the heading plane): x_B kept from the current attitude
+    heading_attitude<Scalar>(b3d, b1d, Vector3(R.col(0)), &R_d);
+    const auto b2d = R_d.col(1);
     // Thrust: F projected on the current b3 (Lee eq 15).
     Scalar T = F.dot(R.col(2));
     if (!(T >= gains_.thrust_min)) {
@@ -122,7 +130,8 @@ class Se3Controller {
     }
     // Desired angular velocity from the reference jerk through the flat map (eq 5-6, 8 with R_d).
     const Scalar inv_F = Scalar(1) / (F_norm > gains_.thrust_min ? F_norm : gains_.thrust_min);
-    const Vector3 W_d(-b2d.dot(ref.j) * inv_F, R_d.col(0).dot(ref.j) * inv_F, yaw_rate_ref * b3d.z());
+    const Scalar W_dy = R_d.col(0).dot(ref.j) * inv_F;
+    const Vector3 W_d(-b2d.dot(ref.j) * inv_F, W_dy, heading_body_rate<Scalar>(R_d, yaw_rate_ref, W_dy));
     // Lee eq 10-11, 16.
     const Matrix3 X = R_d.transpose() * R;  // R_d' R
     const Vector3 e_R = Scalar(0.5) * Vector3(X(2, 1) - X(1, 2), X(0, 2) - X(2, 0), X(1, 0) - X(0, 1));
@@ -152,6 +161,7 @@ class Se3Controller {
   Gains gains_;
   Matrix3 J_ = Matrix3::Identity();
   Matrix3 J_inv_ = Matrix3::Identity();
+  Vector3 integral_ = Vector3::Zero();  // k_i int e_x [m/s^2]
 };
 
 using Se3ControllerD = Se3Controller<double>;

@@ -25,6 +25,7 @@ struct ControllerGains {
   double accel_omega = 4.0;  ///< acceleration channel s^2 + 2 zeta w s + w^2 [rad/s]
   double accel_zeta = 0.8;   ///< acceleration channel damping
   double k_a_a = 0.0;        ///< u_a on the acceleration error [1]
+  double accel_k_i = 16.0;   ///< u_a,z on the integral of the height error [1/s^3] (docs/flight.md)
   double yaw_p = 2.0;        ///< yaw P gain [1/s]
   double rate_kp_xy = 20.0;  ///< rate loop roll/pitch [1/s]
   double rate_kp_z = 10.0;   ///< rate loop yaw [1/s]
@@ -33,6 +34,7 @@ struct ControllerGains {
   double se3_k_v = 6.4;    ///< velocity [1/s]
   double se3_k_R = 400.0;  ///< attitude [1/s^2]
   double se3_k_W = 32.0;   ///< angular velocity [1/s]
+  double se3_k_i = 0.0;    ///< integral of the position error [1/s^3] (0: Lee et al. as published)
   // --- cascade (baselines/cascaded_controller.hpp) ------------------------------------------
   double cas_k_p = 2.5;     ///< position P [1/s]
   double cas_k_vp = 6.4;    ///< velocity P [1/s]
@@ -62,12 +64,12 @@ struct ControllerGains {
   }
 
   /// Number of named gains, and the name of the i-th (for listings; nullptr past the end).
-  static constexpr int kCount = 21;
+  static constexpr int kCount = 23;
   static const char* name(int i) {
     static const char* const names[kCount] = {
         "jerk_omega", "jerk_zeta", "jerk_alpha", "accel_omega", "accel_zeta", "k_a_a",    "yaw_p",
         "rate_kp_xy", "rate_kp_z", "se3_k_x",    "se3_k_v",     "se3_k_R",    "se3_k_W",  "cas_k_p",
-        "cas_k_vp",   "cas_k_vi",  "cas_k_vd",   "cas_k_att",   "cas_k_wp",   "cas_k_wi", "cas_k_wd"};
+        "cas_k_vp",   "cas_k_vi",  "cas_k_vd",   "cas_k_att",   "cas_k_wp",   "cas_k_wi", "cas_k_wd", "accel_k_i", "se3_k_i"};
     return i >= 0 && i < kCount ? names[i] : nullptr;
   }
 
@@ -77,7 +79,7 @@ struct ControllerGains {
     double* const fields[kCount] = {&jerk_omega, &jerk_zeta, &jerk_alpha, &accel_omega, &accel_zeta, &k_a_a,
                                     &yaw_p,      &rate_kp_xy, &rate_kp_z, &se3_k_x,     &se3_k_v,    &se3_k_R,
                                     &se3_k_W,    &cas_k_p,    &cas_k_vp,  &cas_k_vi,    &cas_k_vd,   &cas_k_att,
-                                    &cas_k_wp,   &cas_k_wi,   &cas_k_wd};
+                                    &cas_k_wp,   &cas_k_wi,   &cas_k_wd,   &accel_k_i, &se3_k_i};
     for (int i = 0; i < kCount; ++i)
       if (std::strcmp(n, name(i)) == 0) return fields[i];
     return nullptr;

@@ -36,6 +36,9 @@ struct PositionGains {
   Vector3 k_p_j = Vector3::Zero();  ///< u_j on position error [1/s^3]
   Vector3 k_v_j = Vector3::Zero();  ///< u_j on velocity error [1/s^2]
   Vector3 k_a_j = Vector3::Zero();  ///< u_j on acceleration error [1/s]
+  /// u_a on the integral of the position error [1/s^3] (integral action against a wrong
+  /// mass or thrust constant and a steady wind; 0: none). docs/control.md.
+  Vector3 k_i_a = Vector3::Zero();
   Scalar k_yaw = Scalar(0);         ///< yaw P gain [1/s]
   Scalar k_yaw_i = Scalar(0);       ///< yaw I gain [1/s^2]
 
@@ -54,13 +57,16 @@ struct PositionGains {
     return g;
   }
 
-  /// The gains of a ControllerGains set (pole placement per channel, yaw P; k_a_a as given).
+  /// The gains of a ControllerGains set (pole placement per channel, yaw P; k_a_a as given;
+  /// the integral gain accel_k_i on the height axis only: horizontally the jerk channel already
+  /// has no steady error, eq 11 with zero e_v, e_a).
   static PositionGains from(const ControllerGains& k) {
     PositionGains g = from_channels(
         place_acceleration_channel<Scalar>(Scalar(k.accel_omega), Scalar(k.accel_zeta)).gains,
         place_jerk_channel<Scalar>(Scalar(k.jerk_omega), Scalar(k.jerk_zeta), Scalar(k.jerk_alpha)).gains,
         Scalar(k.yaw_p));
     g.k_a_a.setConstant(Scalar(k.k_a_a));
+    g.k_i_a = Vector3(Scalar(0), Scalar(0), Scalar(k.accel_k_i));
     return g;
   }
 
@@ -78,6 +84,9 @@ struct PositionLimits {
   Scalar rate_max_xy = Scalar(10);              ///< |w_x|, |w_y| bound [rad/s]
   Scalar rate_max_z = Scalar(4);                ///< |w_z| bound [rad/s]
   Scalar yaw_integral_max = Scalar(1);          ///< |integral of yaw error| bound [rad s]
+  /// Bound on each axis of the integral term k_i_a * int e_p [m/s^2] (anti-windup; 0.5 g
+  /// covers a thrust shortfall of a third: 20 % mass and 15 % k_T error together).
+  Scalar position_integral_max = Scalar(0.5 * kGravity);
   Scalar angular_acceleration_ff_max = Scalar(100);  ///< |w_dot_ff| bound per axis [rad/s^2]
   Scalar gravity = Scalar(kGravity);            ///< [m/s^2]
   bool angular_acceleration_feedforward = true;  ///< emit w_dot_B_ff from snap and yaw accel.
@@ -101,9 +110,9 @@ class PositionController {
   /// Check and take gains: every gain finite and >= 0, else kInvalidArgument and the
   /// previous gains stay.
   Error set_gains(const Gains& g) {
-    const Vector3* v[6] = {&g.k_p_a, &g.k_v_a, &g.k_a_a, &g.k_p_j, &g.k_v_j, &g.k_a_j};
-    const char* names[6] = {"k_p_a", "k_v_a", "k_a_a", "k_p_j", "k_v_j", "k_a_j"};
-    for (int i = 0; i < 6; ++i)
+    const Vector3* v[7] = {&g.k_p_a, &g.k_v_a, &g.k_a_a, &g.k_p_j, &g.k_v_j, &g.k_a_j, &g.k_i_a};
+    const char* names[7] = {"k_p_a", "k_v_a", "k_a_a", "k_p_j", "k_v_j", "k_a_j", "k_i_a"};
+    for (int i = 0; i < 7; ++i)
       if (!detail::all_finite(*v[i]) || (v[i]->array() < Scalar(0)).any())
         return make_error(Status::kInvalidArgument, "position gains: %s must be finite and >= 0", names[i]);
     if (!(math::finite(g.k_yaw) && g.k_yaw >= 0 && math::finite(g.k_yaw_i) && g.k_yaw_i >= 0))
@@ -118,7 +127,8 @@ class PositionController {
           l.thrust_max > l.thrust_min))
       return make_error(Status::kInvalidArgument, "position limits: need 1e-3 < thrust_min < thrust_max");
     if (!(detail::positive_finite(l.rate_max_xy) && detail::positive_finite(l.rate_max_z) &&
-          detail::positive_finite(l.yaw_integral_max) && detail::positive_finite(l.angular_acceleration_ff_max) &&
+          detail::positive_finite(l.yaw_integral_max) && detail::positive_finite(l.position_integral_max) &&
+          detail::positive_finite(l.angular_acceleration_ff_max) &&
           detail::positive_finite(l.gravity)))
       return make_error(Status::kInvalidArgument, "position limits: bounds and gravity must be positive and finite");
     limits_ = l;
@@ -128,11 +138,17 @@ class PositionController {
   const Gains& gains() const { return gains_; }
   const Limits& limits() const { return limits_; }
 
-  /// Clear the yaw integrator.
-  void reset() { yaw_integral_ = Scalar(0); }
+  /// Clear the integrators (yaw, position).
+  void reset() {
+    yaw_integral_ = Scalar(0);
+    position_integral_.setZero();
+  }
 
-  /// One outer-loop step. dt [s] is the time since the last call (for the yaw integrator;
-  /// a non-finite or negative dt freezes it). Always returns a finite, bounded command:
+  /// The integral term k_i_a * int e_p currently added to u_a [m/s^2].
+  Vector3 position_integral_term() const { return position_integral_; }
+
+  /// One outer-loop step. dt [s] is the time since the last call (for the integrators; a
+  /// non-finite, negative or >= 1 s dt freezes them). Always returns a finite, bounded command:
   /// with a non-finite reference or state, or a zero quaternion, a safe command (zero
   /// rates, thrust g, status kInvalidArgument) with flags saying why.
   Command update(const FlatReference<Scalar>& ref, const VehicleState<Scalar>& state, Scalar dt) {
@@ -173,7 +189,7 @@ class PositionController {
     const Vector3 e_v = ref.v - state.v_W;
     const Vector3 e_a = ref.a - state.a_W;
     const Vector3 u_a = ref.a + gains_.k_p_a.cwiseProduct(e_p) + gains_.k_v_a.cwiseProduct(e_v) +
-                        gains_.k_a_a.cwiseProduct(e_a);
+                        gains_.k_a_a.cwiseProduct(e_a) + position_integral_;
     const Vector3 u_j = ref.j + gains_.k_p_j.cwiseProduct(e_p) + gains_.k_v_j.cwiseProduct(e_v) +
                         gains_.k_a_j.cwiseProduct(e_a);
 
@@ -188,6 +204,20 @@ class PositionController {
       flags |= kFlagThrustLimited;
     }
     const Scalar inv_T = Scalar(1) / T;  // T >= thrust_min > 0
+
+    // --- integral action on the position error (held in u_a units, k_i_a * int e_p) ---------
+    // Frozen while the thrust is limited (no windup against the rotors' range) and bounded
+    // per axis by position_integral_max. A wrong mass or k_T scales the achieved thrust, and
+    // in a steady wind eq (13)'s projection z_B . (u_a + g e_z) falls short of the tilted
+    // thrust the drag needs: both leave a steady height error that this removes.
+    if (dt > Scalar(0) && dt < Scalar(1) && !(flags & kFlagThrustLimited)) {
+      const Scalar imax = limits_.position_integral_max;
+      for (int k = 0; k < 3; ++k) {
+        if (gains_.k_i_a(k) == Scalar(0)) continue;
+        const Scalar v = position_integral_(k) + gains_.k_i_a(k) * e_p(k) * dt;
+        position_integral_(k) = v > imax ? imax : (v < -imax ? -imax : v);
+      }
+    }
 
     // --- eq (14): roll and pitch rates from the jerk command ------------------------------
     Scalar w_x = -y_B.dot(u_j) * inv_T;
@@ -218,8 +248,15 @@ class PositionController {
       flags |= kFlagRateLimited;
     }
     // The paper's eq (8), w_z = psi_dot z_W . z_B, leaves out how the pitch rate turns the
-    // heading; the exact map (heading_body_rate) keeps it, at the cost of one division.
-    Scalar w_z = heading_body_rate<Scalar>(R_WB, yaw_rate, w_y);
+    // heading; the exact map (heading_body_rate) keeps it, at the cost of one division. The
+    // coupling is fed forward from the reference's pitch rate x_B . j_ref / T (eq 6 with the
+    // reference jerk): the feedback part of w_y (noisy through e_a) would turn into yaw
+    // activity, which the rotors' asymmetric spin-up/down lag turns into thrust noise (on
+    // `fast3d` with the paper's noise the z error grew from 0.56 to 0.93 cm RMS with the full
+    // w_y). The heading error the feedback part leaves is the yaw P loop's. On the reference
+    // (zero errors) both are the same, and the map is exact.
+    const Scalar w_y_ff = math::clamp(x_B.dot(ref.j) * inv_T, -rxy, rxy);
+    Scalar w_z = heading_body_rate<Scalar>(R_WB, yaw_rate, w_y_ff);
     if (!(w_z <= rz && w_z >= -rz)) {
       w_z = math::clamp(w_z, -rz, rz);
       flags |= kFlagRateLimited;
@@ -238,7 +275,7 @@ class PositionController {
       const Scalar wd_x = (-s_y - Scalar(2) * T_dot * w_x) * inv_T + w_y * w_z;
       const Scalar wd_y = (s_x - Scalar(2) * T_dot * w_y) * inv_T - w_x * w_z;
       const Scalar yaw_acc = ref.follow_heading ? Scalar(0) : ref.yaw_acceleration;
-      const Scalar wd_z = heading_body_acceleration<Scalar>(R_WB, Vector3(w_x, w_y, w_z), yaw_rate, yaw_acc, wd_y);
+      const Scalar wd_z = heading_body_acceleration<Scalar>(R_WB, Vector3(w_x, w_y_ff, w_z), yaw_rate, yaw_acc, wd_y);
       cmd.w_dot_B_ff = Vector3(math::clamp(wd_x, -amax, amax), math::clamp(wd_y, -amax, amax),
                                math::clamp(wd_z, -amax, amax));
     }
@@ -261,6 +298,7 @@ class PositionController {
   Gains gains_;
   Limits limits_;
   Scalar yaw_integral_ = Scalar(0);  // [rad s]
+  Vector3 position_integral_ = Vector3::Zero();  // k_i_a * int e_p [m/s^2]
 };
 
 using PositionControllerD = PositionController<double>;
