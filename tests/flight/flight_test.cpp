@@ -343,11 +343,14 @@ TEST(Flight, CircleInversionAgainstSe3) {
 // Issue 11 part 2: the plant's FireFly 20 % heavier and its rotors' thrust constant 15 % low
 // (the autopilot flies the URDF's values), in hover and in a steady 3 m/s wind (the gust
 // scenario's step, flown 30 s: its last 10 s are steady). Target: |mean z error| <= 2 mm
-// over the last 10 s. Without the integral action (accel_k_i = 0) the same flights sit
+// over the last 10 s. Without sensor noise: with the paper's noise the 10 s mean of the true
+// height is set by the EKF's height estimate (+-2 mm over seeds 1-5, docs/flight.md), not by
+// the controller. Without the integral action (accel_k_i = 0) the same flights sit
 // centimetres low, which the second half checks.
 TEST(Flight, ModelErrorLeavesNoSteadyHeightError) {
   for (const char* scenario : {"hover", "gust"}) {
     fp::FlightConfig cfg = config(scenario);
+    cfg.noise = false;
     cfg.model_error = "mass=0.2,kn=-0.15";
     cfg.duration = std::string(scenario) == "hover" ? 20.0 : 30.0;
     fp::FlightMetrics m;
