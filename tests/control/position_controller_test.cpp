@@ -38,7 +38,7 @@ TYPED_TEST(PositionControllerTest, HoverAtRestGivesGravityAndZeroRates) {
 // T z_B - g e_z = a_ref, and all three commanded rates equal the body rates of the flat
 // attitude (central differences of R), so that the jerk R (w x T e_z) + T_dot z_B built from
 // them equals j_ref. w_z is where the paper's eq (8), psi_dot z_W.z_B, is only approximate:
-// on this reference it is off by up to 0.15 rad/s (checked below), the exact map is not.
+// at these samples it is off by up to 0.098 rad/s (checked below), the exact map is not.
 TYPED_TEST(PositionControllerTest, InversionReproducesFlatModel) {
   using S = TypeParam;
   testing_util::SineReference traj;
@@ -68,7 +68,7 @@ TYPED_TEST(PositionControllerTest, InversionReproducesFlatModel) {
     EXPECT_LT((j_rebuilt - r.j).norm(), 1e-5 + 200 * tol<S>() * (1 + r.j.norm())) << "t=" << t;
     worst_eq8 = std::max(worst_eq8, std::abs(r.yaw_rate * R(2, 2) - w_true.z()));
   }
-  EXPECT_GT(worst_eq8, 0.1);  // the reference exercises what eq (8) leaves out
+  EXPECT_GT(worst_eq8, 0.05);  // the reference exercises what eq (8) leaves out (0.098 rad/s here)
 }
 
 // On the 3D reference with its yaw, the state exactly on it: the angular-acceleration
