@@ -34,6 +34,7 @@ Error scenario_for(const FlightConfig& cfg, Scenario* sc) {
     e = read_waypoints(cfg.waypoints_file, &sc->waypoints);
     if (!e.ok()) return e;
     sc->hover_point = sc->waypoints.front();
+    sc->has_circle = false;
     if (sc->duration > 10.0 || sc->duration <= 0.0) sc->duration = 2.0;
   }
   if (!std::isfinite(cfg.wind_speed) || cfg.wind_speed > 30.0)
@@ -148,8 +149,9 @@ Error prepare_flight(const FlightConfig& cfg, const FlightGains& gains, FlightSe
   f->has_trajectory = !sc.waypoints.empty();
   if (f->has_trajectory && !(e = plan_scenario(sc, cfg.floor, &f->trajectory)).ok()) return e;
   f->settle = cfg.settle_time >= 0.0 ? cfg.settle_time : (cfg.noise ? 5.0 : 1.0);
-  const double measured =
-      cfg.duration > 0.0 ? cfg.duration : (f->has_trajectory ? f->trajectory.total_time() + sc.duration : sc.duration);
+  const double reference_time =
+      f->has_trajectory ? f->trajectory.total_time() : (sc.has_circle ? sc.circle.duration() : 0.0);
+  const double measured = cfg.duration > 0.0 ? cfg.duration : reference_time + sc.duration;
   f->t_end = f->settle + measured;
   f->excitation = excitation_reference(sc.excitation, sc.hover_point);
   f->world = world_config(sc, cfg, f->settle);
@@ -175,7 +177,11 @@ Error make_autopilot(const FlightSetup& f, const Eigen::Vector3d& p_W, const Eig
   if (!e.ok()) return e;
   if (f.scenario.excitation.enabled)  // the identification manoeuvre (issue 11), from the end of the settle phase
     return ap->follow(&ExcitationReference::sample, &f.excitation, f.t_end - f.settle, true, f.settle);
-  return f.has_trajectory ? ap->follow(f.trajectory, f.settle) : ap->hold(f.scenario.hover_point, 0.0);
+  if (f.has_trajectory) return ap->follow(f.trajectory, f.settle);
+  if (f.scenario.has_circle)  // the closed-form circle (issue 11 part 5)
+    return ap->follow(&trajectory::Circle<double>::sample_thunk, &f.scenario.circle, f.scenario.circle.duration(), true,
+                      f.settle);
+  return ap->hold(f.scenario.hover_point, 0.0);
 }
 
 Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metrics) {
@@ -288,14 +294,15 @@ std::string metrics_json(const FlightConfig& cfg, const FlightMetrics& m) {
                 "\"rms_position_error_xyz\": [%s, %s, %s], \"max_z_error\": %s, "
                 "\"rms_attitude_error\": %s, \"max_rotor_saturation\": %s, \"duration\": %s, "
                 "\"crashed\": %s, \"crash_reason\": \"%s\", \"rms_estimation_error\": %s, "
-                "\"max_speed\": %s, \"max_tilt\": %s",
+                "\"max_speed\": %s, \"max_tilt\": %s, \"rms_heading_error\": %s, \"mean_z_error_last_10s\": %s",
                 scenario.c_str(), controller_name(cfg.controller), static_cast<unsigned long long>(cfg.seed),
                 cfg.noise ? "paper" : "none", num(m.rms_position_error).c_str(), num(m.max_position_error).c_str(),
                 num(m.rms_position_error_xyz[0]).c_str(), num(m.rms_position_error_xyz[1]).c_str(),
                 num(m.rms_position_error_xyz[2]).c_str(), num(m.max_z_error).c_str(),
                 num(m.rms_attitude_error).c_str(), num(m.max_rotor_saturation).c_str(), num(m.duration).c_str(),
                 m.crashed ? "true" : "false", m.crash_reason.c_str(), num(m.rms_estimation_error).c_str(),
-                num(m.max_speed).c_str(), num(m.max_tilt).c_str());
+                num(m.max_speed).c_str(), num(m.max_tilt).c_str(), num(m.rms_heading_error).c_str(),
+                num(m.mean_z_error_last_10s).c_str());
   std::string s(buf);
   ModelError me;
   if (parse_model_error(cfg.model_error, cfg.seed, &me).ok() && !me.none()) s += ", \"model_error\": " + model_error_json(me);

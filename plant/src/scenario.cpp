@@ -30,7 +30,7 @@ const std::vector<std::string>& scenario_names() {
   static const std::vector<std::string> names = {
       "hover",   "diagonal", "square-acceleration", "square-jerk", "square-snap", "fast",
       "fast3d",  "outdoor",  "rotor-failure",       "gust",        "dropout",
-      "identify"};
+      "identify", "circle"};
   return names;
 }
 
@@ -124,6 +124,19 @@ Error make_scenario(const std::string& name, Scenario* out) {
     // coupling w x J w then does not land on an axis' own frequency)
     s.excitation.frequency = Eigen::Vector4d(1.3, 0.9, 0.5, 0.5);
     s.excitation.ramp = 1.0;
+  } else if (name == "circle") {
+    // Issue 11 part 5: 1.5 m radius at 4.3 m/s (a = 12.3 m/s^2, about 51 deg of tilt), constant
+    // yaw; 3 s speed ramps around 8 s at full speed, then 2 s of hover at the end.
+    s.has_circle = true;
+    s.circle.center = Eigen::Vector3d(0, 0, 1.5);
+    s.circle.radius = 1.5;
+    s.circle.speed = 4.3;
+    s.circle.ramp_time = 3.0;
+    s.circle.cruise_time = 8.0;
+    s.circle.yaw = 0.0;
+    s.hover_point = s.circle.start();
+    s.vmax = 4.3;
+    s.duration = 2.0;
   } else {
     return make_error(Status::kInvalidArgument, "unknown scenario '%s'", name.c_str());
   }
