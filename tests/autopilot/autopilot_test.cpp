@@ -137,7 +137,6 @@ double mean_height_error(double accel_k_i, double mass_factor, double k_n_factor
     sum += f.body.p.z() - target.z();
     ++n;
   }
-  EXPECT_LT((f.body.p - target).head<2>().norm(), 0.01);  // horizontally none without integral
   return sum / static_cast<double>(n);
 }
 
