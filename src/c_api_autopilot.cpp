@@ -39,7 +39,7 @@ struct flatrate_autopilot : flatrate::c_api::Handle<flatrate_autopilot> {
 };
 
 static_assert(sizeof(flatrate_autopilot_options) ==
-                  flatrate::c_api::StructInfo<flatrate_autopilot_options>::first_size + 32, "ABI 0.2: + lumped_k");
+                  flatrate::c_api::StructInfo<flatrate_autopilot_options>::first_size, "gains + lumped_k");
 static_assert(sizeof(flatrate_autopilot_output) ==
                   flatrate::c_api::StructInfo<flatrate_autopilot_output>::first_size, "ABI 0.1");
 

@@ -118,7 +118,10 @@ FLATRATE_C_STRUCT(flatrate_controller_options, 104);
 FLATRATE_C_STRUCT(flatrate_reference, 152);
 FLATRATE_C_STRUCT(flatrate_state, 136);
 FLATRATE_C_STRUCT(flatrate_command, 256);
-FLATRATE_C_STRUCT(flatrate_autopilot_options, 272);
+// flatrate_gains grew in the middle of flatrate_autopilot_options (accel_k_i, se3_k_i, issue
+// 11): the earlier 272- and 304-byte layouts cannot be read field by field, so they are
+// refused (a clear struct_size error) instead of misread; the first size starts over.
+FLATRATE_C_STRUCT(flatrate_autopilot_options, 320);
 FLATRATE_C_STRUCT(flatrate_autopilot_output, 552);
 
 // --- handles --------------------------------------------------------------------------------
