@@ -273,7 +273,10 @@ TYPED_TEST(AutopilotTest, BadEventsAreRejectedCountedAndTheCommandStaysFinite) {
   EXPECT_EQ(f.ap->on_imu(t, V3(0, 0, 0), V3(0, 0, S(9.81))), Status::kInvalidArgument);
   EXPECT_EQ(f.ap->on_imu(t - 0.5, V3(0, 0, 0), V3(0, 0, S(9.81))), Status::kInvalidArgument);
   EXPECT_EQ(f.ap->on_imu(kNaN, V3(0, 0, 0), V3(0, 0, S(9.81))), Status::kInvalidArgument);
-  EXPECT_EQ(f.ap->counters().imu_rejected, 5u);
+  // beyond the IMU's range (max_gyro 35 rad/s, max_specific_force 160 m/s^2): corrupt
+  EXPECT_EQ(f.ap->on_imu(t + 1e-3, V3(0, S(-36), 0), V3(0, 0, S(9.81))), Status::kInvalidArgument);
+  EXPECT_EQ(f.ap->on_imu(t + 1e-3, V3(0, 0, 0), V3(0, 0, S(1e30))), Status::kInvalidArgument);
+  EXPECT_EQ(f.ap->counters().imu_rejected, 7u);
   // pose: NaN, zero quaternion, NaN time, from the future
   EXPECT_LT(static_cast<int>(f.ap->on_pose(t, V3(nan, 0, 1), Eigen::Quaternion<S>::Identity())), 0);
   EXPECT_LT(static_cast<int>(f.ap->on_pose(t, V3(0, 0, 1), Eigen::Quaternion<S>(0, 0, 0, 0))), 0);

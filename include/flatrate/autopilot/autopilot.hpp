@@ -115,6 +115,11 @@ struct AutopilotOptions {
   /// Largest IMU gap bridged by repeating the last sample (in steps of ekf.max_imu_dt); a
   /// longer gap drops the estimate (kWaiting until a pose restarts it) [s].
   double max_imu_gap = 1.0;
+  /// IMU samples beyond these magnitudes on any axis are rejected (counted) as implausible:
+  /// beyond the full scale of the usual MEMS IMUs (2000 deg/s, 16 g), a reading there is a
+  /// corrupt sample, not a state (a gyro reading of 1e300 rad/s otherwise reached the EKF).
+  Scalar max_gyro = Scalar(35);             ///< [rad/s]
+  Scalar max_specific_force = Scalar(160);  ///< [m/s^2]
 
   Error validate() const {
     Error e = ekf.validate();
@@ -138,6 +143,10 @@ struct AutopilotOptions {
       return make_error(Status::kInvalidArgument, "autopilot options: failure_detection_time must be in (0, 10] s");
     if (!(math::finite(max_imu_gap) && max_imu_gap > 0 && max_imu_gap <= 10))
       return make_error(Status::kInvalidArgument, "autopilot options: max_imu_gap must be in (0, 10] s");
+    if (!(math::finite(max_gyro) && max_gyro > Scalar(0) && math::finite(max_specific_force) &&
+          max_specific_force > Scalar(0)))
+      return make_error(Status::kInvalidArgument,
+                        "autopilot options: max_gyro and max_specific_force must be positive and finite");
     for (int i = 0; i < ControllerGains::kCount; ++i) {
       double v = 0;
       gains.get(ControllerGains::name(i), &v);
@@ -257,13 +266,15 @@ class Autopilot {
   }
 
   /// An IMU sample: body rate w_B [rad/s] and specific force f_B [m/s^2] at time t [s].
-  /// kInvalidArgument (rejected, counted) for non-finite values or a time not after the last
-  /// sample; kLimited for a gap bridged by repeating this sample; kNotAvailable when the gap
+  /// kInvalidArgument (rejected, counted) for non-finite values, values beyond max_gyro /
+  /// max_specific_force, or a time not after the last sample; kLimited for a gap bridged by repeating this sample; kNotAvailable when the gap
   /// was too long and the estimate was dropped.
   Status on_imu(double t, const Vector3& w_B, const Vector3& f_B) {
     ++counters_.imu;
     if (!configured_) return reject_imu();
     if (!(math::finite(t) && detail::nan_probe(w_B) + detail::nan_probe(f_B) == Scalar(0))) return reject_imu();
+    if (!(w_B.cwiseAbs().maxCoeff() <= options_.max_gyro && f_B.cwiseAbs().maxCoeff() <= options_.max_specific_force))
+      return reject_imu();  // beyond the sensor's range: corrupt
     if (have_imu_ && !(t > last_imu_t_)) return reject_imu();
     if (!estimate_ok_) {  // nothing to propagate yet: remember the time
       last_imu_t_ = t;
