@@ -40,8 +40,16 @@ endif()
 # targets, whose include directories CMake marks as SYSTEM, so their warnings stay out.
 # -Wno-psabi: GCC's note that passing std::complex<float> changed ABI in GCC 4.4 is about
 # compilers older than anything that builds C++17, and it drowns real diagnostics.
+# Under the sanitizers (FLATRATE_SANITIZE, `make sanitize`) the warnings stay on but are not
+# errors: the instrumentation makes GCC's flow-based warnings (-Warray-bounds,
+# -Wmaybe-uninitialized, -Wstringop-overflow) fire on correct code, as GCC's manual warns
+# (CI failed once on a -Warray-bounds in box_least_squares.hpp that -O2 alone does not
+# raise). The normal build, which `make test` runs first, keeps -Werror.
 function(flatrate_warnings target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Werror -Wno-psabi)
+  if(FLATRATE_SANITIZE)
+    target_compile_options(${target} PRIVATE -Wno-error)
+  endif()
 endfunction()
 
 # Every file that includes Simbody headers must be compiled with NDEBUG undefined: Debian's

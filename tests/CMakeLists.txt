@@ -5,8 +5,15 @@ include(GoogleTest)
 
 # Randomized tests read their case count from FLATRATE_TEST_CASES (default set per test).
 # flatrate_add_gtest(<name> SOURCES <files...> [LIBS <targets...>] [SIMBODY])
+# NOT_SANITIZED: left out of the sanitizer build (FLATRATE_SANITIZE, `make sanitize`): the
+# long-compiling tests of pure fixed-size math and of the no-heap guarantees, whose code the
+# sanitizers still see through the other tests (planner and solver through the C ABI, fuzz
+# replay, flight and position-box tests). Keeps CI's second build short.
 function(flatrate_add_gtest name)
-  cmake_parse_arguments(ARG "SIMBODY" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "SIMBODY;NOT_SANITIZED" "" "SOURCES;LIBS" ${ARGN})
+  if(ARG_NOT_SANITIZED AND FLATRATE_SANITIZE)
+    return()
+  endif()
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE flatrate::flatrate GTest::gtest GTest::gtest_main ${ARG_LIBS})
   target_compile_definitions(${name} PRIVATE

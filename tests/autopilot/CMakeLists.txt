@@ -2,6 +2,8 @@
 # no-heap guarantee of the on_* calls and tick() (counting, as the control guarantees do).
 flatrate_add_gtest(autopilot_test SOURCES autopilot_test.cpp outer_loop_test.cpp)
 
-flatrate_add_gtest(autopilot_no_heap_test SOURCES autopilot_no_heap_test.cpp)
-target_link_options(autopilot_no_heap_test PRIVATE
-  "LINKER:--wrap=malloc,--wrap=calloc,--wrap=realloc,--wrap=free,--wrap=aligned_alloc,--wrap=posix_memalign")
+flatrate_add_gtest(autopilot_no_heap_test SOURCES autopilot_no_heap_test.cpp NOT_SANITIZED)
+if(TARGET autopilot_no_heap_test)
+  target_link_options(autopilot_no_heap_test PRIVATE
+    "LINKER:--wrap=malloc,--wrap=calloc,--wrap=realloc,--wrap=free,--wrap=aligned_alloc,--wrap=posix_memalign")
+endif()

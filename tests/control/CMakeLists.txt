@@ -19,7 +19,11 @@ target_link_options(control_guarantees_test PRIVATE
 
 # The control and allocation headers compile with -fno-exceptions -fno-rtti under C++17
 # and C++20 (a plain program that also runs every component once, float and double).
+# (Not in the sanitizer build: a compile check, the other tests run the same components.)
 foreach(std 17 20)
+  if(FLATRATE_SANITIZE)
+    break()
+  endif()
   add_executable(control_headers_cxx${std} headers_compile_check.cpp)
   target_link_libraries(control_headers_cxx${std} PRIVATE flatrate::flatrate)
   set_target_properties(control_headers_cxx${std} PROPERTIES CXX_STANDARD ${std} CXX_STANDARD_REQUIRED ON)

@@ -14,12 +14,15 @@ set(_fuzz_targets waypoints urdf c_api)
 set(_fuzz_c_api_sources ${PROJECT_SOURCE_DIR}/src/c_api.cpp ${PROJECT_SOURCE_DIR}/src/c_api_trajectory.cpp
   ${PROJECT_SOURCE_DIR}/src/c_api_vehicle.cpp)
 
-# The C ABI is compiled into its fuzz target (not linked as the shared library) so that
-# the sanitizers and the coverage instrumentation see it.
+# The C ABI is compiled into its libFuzzer target (not linked as the shared library) so that
+# the coverage instrumentation sees it. The replay links libflatrate_c: built with the same
+# flags (and sanitizers, in the sanitizer build), and not compiled a second time.
 function(_flatrate_fuzz_setup target name)
   target_link_libraries(${target} PRIVATE flatrate::flatrate flatrate::urdf)
   target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-  if(name STREQUAL "c_api")
+  if(name STREQUAL "c_api" AND target MATCHES "^fuzz_replay_")
+    target_link_libraries(${target} PRIVATE flatrate::c)
+  elseif(name STREQUAL "c_api")
     target_sources(${target} PRIVATE ${_fuzz_c_api_sources})
     target_include_directories(${target} PRIVATE ${PROJECT_SOURCE_DIR}/src)
     target_compile_definitions(${target} PRIVATE FLATRATE_C_BUILDING FLATRATE_VERSION_STRING="fuzz")
