@@ -20,18 +20,6 @@ namespace {
 
 const char* const kName[4] = {"k_wx", "k_wy", "k_wz", "k_T"};
 
-/// Split a CSV line at commas (blanks around fields allowed).
-std::vector<std::string_view> split(std::string_view line) {
-  std::vector<std::string_view> f;
-  std::size_t pos = 0;
-  while (true) {
-    const std::size_t c = line.find(',', pos);
-    f.push_back(detail::trim_blanks(line.substr(pos, c == std::string_view::npos ? std::string_view::npos : c - pos)));
-    if (c == std::string_view::npos) break;
-    pos = c + 1;
-  }
-  return f;
-}
 
 /// "# key v1 v2 ..." header lines.
 Error parse_header(const std::string& line, long lineno, const std::string& path, SensorLog* log) {
@@ -79,7 +67,7 @@ Error read_sensor_log(const std::string& path, SensorLog* out) {
       if (!e.ok()) return e;
       continue;
     }
-    const std::vector<std::string_view> f = split(line);
+    const std::vector<std::string_view> f = detail::split_commas(line);
     if (columns == 0) {  // the column header: t,wx,wy,wz,fx,fy,fz,n1..nr
       const char* expect[] = {"t", "wx", "wy", "wz", "fx", "fy", "fz"};
       bool ok = f.size() >= 8;

@@ -15,18 +15,6 @@ namespace {
 
 const char* const kName[4] = {"k_wx", "k_wy", "k_wz", "k_T"};
 
-/// Split at commas, blanks around fields removed.
-std::vector<std::string_view> split(std::string_view line) {
-  std::vector<std::string_view> f;
-  std::size_t pos = 0;
-  while (true) {
-    const std::size_t c = line.find(',', pos);
-    f.push_back(detail::trim_blanks(line.substr(pos, c == std::string_view::npos ? std::string_view::npos : c - pos)));
-    if (c == std::string_view::npos) break;
-    pos = c + 1;
-  }
-  return f;
-}
 
 }  // namespace
 
@@ -45,7 +33,7 @@ bool find_array(const std::string& text, const std::string& key, std::size_t fro
   if (end == std::string::npos) return false;
   out->clear();
   present->clear();
-  for (std::string_view f : split(std::string_view(text).substr(p + 1, end - p - 1))) {
+  for (std::string_view f : detail::split_commas(std::string_view(text).substr(p + 1, end - p - 1))) {
     double v = 0.0;
     if (f == "null") {
       out->push_back(0.0);

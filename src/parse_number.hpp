@@ -6,6 +6,7 @@
 #include <charconv>
 #include <cmath>
 #include <string_view>
+#include <vector>
 #include <system_error>
 
 namespace flatrate {
@@ -19,6 +20,20 @@ inline std::string_view trim_blanks(std::string_view text) {
   while (!text.empty() && is_blank(text.front())) text.remove_prefix(1);
   while (!text.empty() && is_blank(text.back())) text.remove_suffix(1);
   return text;
+}
+
+/// The fields of `line` between commas, each without its surrounding blanks ("a, b" gives
+/// "a", "b"; an empty line gives one empty field).
+inline std::vector<std::string_view> split_commas(std::string_view line) {
+  std::vector<std::string_view> f;
+  std::size_t pos = 0;
+  while (true) {
+    const std::size_t c = line.find(',', pos);
+    f.push_back(trim_blanks(line.substr(pos, c == std::string_view::npos ? std::string_view::npos : c - pos)));
+    if (c == std::string_view::npos) break;
+    pos = c + 1;
+  }
+  return f;
 }
 
 /// Outcome of parse_finite_double.

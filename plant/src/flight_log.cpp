@@ -1,6 +1,8 @@
 // flatrate — the CSV flight log (flight_log.hpp).
 #include "flight_log.hpp"
 
+#include "checked_file.hpp"
+
 #include <cerrno>
 #include <cstring>
 
@@ -57,18 +59,7 @@ void FlightLog::write(const GroundTruth& tr, bool measured, bool pose_used, cons
   if (std::fprintf(f, "\n") < 0) failed_ = true;
 }
 
-Error FlightLog::close() {
-  if (file_ == nullptr) return ok_error();
-  const bool write_error = failed_ || std::ferror(file_) != 0;
-  const int flush = std::fflush(file_);
-  const int err = errno;
-  const int closed = std::fclose(file_);
-  file_ = nullptr;
-  if (write_error || flush != 0 || closed != 0)
-    return make_error(Status::kIoError, "writing log '%s' failed (%s): the log is incomplete", path_.c_str(),
-                      std::strerror(err != 0 ? err : EIO));
-  return ok_error();
-}
+Error FlightLog::close() { return close_checked_file(&file_, failed_, path_, "log"); }
 
 }  // namespace plant
 }  // namespace flatrate

@@ -1,6 +1,8 @@
 // flatrate — the sensor log of an identification flight (sensor_log.hpp).
 #include "sensor_log.hpp"
 
+#include "checked_file.hpp"
+
 #include <cerrno>
 #include <cstring>
 
@@ -35,18 +37,7 @@ void SensorLogWriter::write(double t, const Eigen::Vector3d& w, const Eigen::Vec
   if (std::fprintf(file_, "\n") < 0) failed_ = true;
 }
 
-Error SensorLogWriter::close() {
-  if (file_ == nullptr) return ok_error();
-  const bool write_error = failed_ || std::ferror(file_) != 0;
-  const int flush = std::fflush(file_);
-  const int err = errno;
-  const int closed = std::fclose(file_);
-  file_ = nullptr;
-  if (write_error || flush != 0 || closed != 0)
-    return make_error(Status::kIoError, "writing sensor log '%s' failed (%s): the log is incomplete", path_.c_str(),
-                      std::strerror(err != 0 ? err : EIO));
-  return ok_error();
-}
+Error SensorLogWriter::close() { return close_checked_file(&file_, failed_, path_, "sensor log"); }
 
 }  // namespace plant
 }  // namespace flatrate
