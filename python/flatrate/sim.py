@@ -103,6 +103,15 @@ def library() -> ctypes.CDLL:
     return _lib
 
 
+def available() -> bool:
+    """True when libflatrate_sim can be loaded (a build with the plant)."""
+    try:
+        library()
+        return True
+    except OSError:
+        return False
+
+
 def check(status: int) -> int:
     if status < 0:
         raise FlatrateError(status, library().flatrate_sim_last_error().decode())

@@ -25,15 +25,7 @@ def _build_dir() -> Path:
     return Path(os.environ.get("FLATRATE_BUILD_DIR", REPO / "build"))
 
 
-def _have_sim() -> bool:
-    try:
-        sim.library()
-        return True
-    except OSError:
-        return False
-
-
-needs_sim = pytest.mark.skipif(not _have_sim(), reason="built without the plant (libflatrate_sim)")
+needs_sim = pytest.mark.skipif(not sim.available(), reason="built without the plant (libflatrate_sim)")
 
 
 def test_autopilot_waits_with_idle_rotors_then_holds_where_the_first_pose_was():

@@ -15,15 +15,7 @@ import flatrate  # noqa: E402
 from flatrate import campaign, sim  # noqa: E402
 
 
-def _have_sim() -> bool:
-    try:
-        sim.library()
-        return True
-    except OSError:
-        return False
-
-
-needs_sim = pytest.mark.skipif(not _have_sim(), reason="built without the plant (libflatrate_sim)")
+needs_sim = pytest.mark.skipif(not sim.available(), reason="built without the plant (libflatrate_sim)")
 
 
 def test_clopper_pearson_zero_and_all_successes_have_closed_forms():

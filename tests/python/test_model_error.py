@@ -19,15 +19,7 @@ FIREFLY = REPO / "examples" / "models" / "firefly.urdf"
 QUAD = REPO / "examples" / "models" / "quadrotor_x.urdf"
 
 
-def _have_sim() -> bool:
-    try:
-        sim.library()
-        return True
-    except OSError:
-        return False
-
-
-needs_sim = pytest.mark.skipif(not _have_sim(), reason="built without the plant (libflatrate_sim)")
+needs_sim = pytest.mark.skipif(not sim.available(), reason="built without the plant (libflatrate_sim)")
 
 
 @needs_sim
