@@ -29,6 +29,13 @@ struct Channels {
   std::string imu, pose, rotor_speeds, rotor_command, state, reference, status, waypoints;
 };
 
+// Handlers are subscribed as plain functions (LCM::subscribeFunction), not with LCM's
+// member-function subscribe: that one calls `(subs->handler->*subs->handlerMethod)(...)`, and
+// GCC 12 with -fsanitize=vptr (part of -fsanitize=undefined, `make sanitize`) miscompiles a
+// call through a pointer to member on a member of a pointer: it checks and reads the object at
+// a wrong address, so the sanitizer build aborted in the first dispatched message (docs/lcm.md
+// has the eight-line reproduction without LCM; clang, and GCC without vptr, are correct).
+
 /// One LCM instance, shared by both ends in one process (memq:// needs that).
 struct Bus {
   explicit Bus(const std::string& url) : lcm(url) {}
@@ -68,7 +75,9 @@ class LcmWorldLink final : public WorldLink {
  public:
   LcmWorldLink(std::shared_ptr<Bus> bus, const std::string& prefix, int num_rotors)
       : bus_(std::move(bus)), ch_(prefix), validator_(num_rotors) {
-    bus_->lcm.subscribe(ch_.rotor_command, &LcmWorldLink::on_command, this);
+    bus_->lcm.subscribeFunction(
+        ch_.rotor_command, +[](const lcm::ReceiveBuffer* rb, const std::string&, LcmWorldLink* l) { l->on_command(rb); },
+        this);
   }
   Error send(const StepOutput& out) override {
     wire::make_frame(out, seq_++, &frame_);
@@ -101,7 +110,7 @@ class LcmWorldLink final : public WorldLink {
     if (e.ok() && frame_.has_imu) e = publish(bus_->lcm, ch_.imu, frame_.imu, c);
     return e;
   }
-  void on_command(const lcm::ReceiveBuffer* rb, const std::string&) {
+  void on_command(const lcm::ReceiveBuffer* rb) {
     flatrate::rotor_command_t m;
     if (validator_.decode(rb->data, rb->data_size, &m) != bridge::Rejection::kAccepted) {
       ++counters_.rejected;
@@ -127,10 +136,15 @@ class LcmOnboardLink final : public OnboardLink {
  public:
   LcmOnboardLink(std::shared_ptr<Bus> bus, const std::string& prefix, int num_rotors)
       : bus_(std::move(bus)), ch_(prefix), validator_(num_rotors) {
-    bus_->lcm.subscribe(ch_.imu, &LcmOnboardLink::on_imu, this);
-    bus_->lcm.subscribe(ch_.pose, &LcmOnboardLink::on_pose, this);
-    bus_->lcm.subscribe(ch_.rotor_speeds, &LcmOnboardLink::on_speeds, this);
-    bus_->lcm.subscribe(ch_.waypoints, &LcmOnboardLink::on_waypoints, this);
+    using Rb = lcm::ReceiveBuffer;
+    using Self = LcmOnboardLink;
+    lcm::LCM& lcm = bus_->lcm;
+    lcm.subscribeFunction(ch_.imu, +[](const Rb* rb, const std::string&, Self* l) { l->on_imu(rb); }, this);
+    lcm.subscribeFunction(ch_.pose, +[](const Rb* rb, const std::string&, Self* l) { l->on_pose(rb); }, this);
+    lcm.subscribeFunction(
+        ch_.rotor_speeds, +[](const Rb* rb, const std::string&, Self* l) { l->on_speeds(rb); }, this);
+    lcm.subscribeFunction(
+        ch_.waypoints, +[](const Rb* rb, const std::string&, Self* l) { l->on_waypoints(rb); }, this);
   }
 
   SensorDelivery receive(AutopilotD& ap, double timeout_s) override {
@@ -211,7 +225,7 @@ class LcmOnboardLink final : public OnboardLink {
     ++counters_.received;
     return true;
   }
-  void on_imu(const lcm::ReceiveBuffer* rb, const std::string&) {
+  void on_imu(const lcm::ReceiveBuffer* rb) {
     flatrate::imu_t m;
     if (!accept(rb, &m)) return;
     if (m.seq == last_imu_seq_ && m.utime == last_imu_utime_) {  // a lockstep resend: answer again
@@ -225,21 +239,21 @@ class LcmOnboardLink final : public OnboardLink {
     last_imu_utime_ = m.utime;
     imus_.push_back(m);
   }
-  void on_pose(const lcm::ReceiveBuffer* rb, const std::string&) {
+  void on_pose(const lcm::ReceiveBuffer* rb) {
     flatrate::pose_t m;
     if (!accept(rb, &m) || (m.seq == last_pose_seq_ && m.utime == last_pose_utime_)) return;
     last_pose_seq_ = m.seq;
     last_pose_utime_ = m.utime;
     deliverer_.add(m);
   }
-  void on_speeds(const lcm::ReceiveBuffer* rb, const std::string&) {
+  void on_speeds(const lcm::ReceiveBuffer* rb) {
     flatrate::rotor_speeds_t m;
     if (!accept(rb, &m) || (m.seq == last_speeds_seq_ && m.utime == last_speeds_utime_)) return;
     last_speeds_seq_ = m.seq;
     last_speeds_utime_ = m.utime;
     deliverer_.add(m);
   }
-  void on_waypoints(const lcm::ReceiveBuffer* rb, const std::string&) {
+  void on_waypoints(const lcm::ReceiveBuffer* rb) {
     flatrate::waypoints_t m;
     if (!accept(rb, &m)) return;
     waypoints_ = m;

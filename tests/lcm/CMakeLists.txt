@@ -5,16 +5,12 @@
 flatrate_add_gtest(lcm_messages_test SOURCES lcm_messages_test.cpp LIBS flatrate::plant flatrate_lcm_messages)
 
 set(_urdf ${PROJECT_SOURCE_DIR}/examples/models/firefly.urdf)
-# OPEN FINDING (2026-12-16): built with -fsanitize=undefined, every flight over LCM (memq or
-# udpm) aborts in the first dispatched message: UBSan's vptr check reports that the
-# subscription object LCM's header creates (lcm-cpp-impl.hpp:108, LCMMHUntypedSubscription::
-# cb_func) "does not point to an object of that type" (an invalid vptr). Not diagnosed yet: it
-# may be a use after free of the subscriptions (ours or LCM's) or a false positive of the
-# vptr check. Until it is, the flying LCM tests below are left out of the sanitizer build;
-# the message tests, the CLI tests and the fuzz replay of the decoders still run under it.
+# These run under the sanitizers too. They once aborted there: GCC 12's vptr check miscompiles
+# LCM's member-function subscribe, so the bridge subscribes plain functions
+# (plant/src/lcm_transport.cpp, docs/lcm.md).
 # flatrate-fly --transport lcm (memq://, one process) flies the same flight as the direct
 # transport: the truth traces are equal byte for byte (hex floats), and so are the metrics.
-if(TARGET flatrate-fly AND NOT FLATRATE_SANITIZE)
+if(TARGET flatrate-fly)
   foreach(_scenario hover diagonal)
     add_test(NAME lcm_fly_memq_equals_direct_${_scenario}
       COMMAND ${CMAKE_COMMAND} -DFLY=$<TARGET_FILE:flatrate-fly> -DURDF=${_urdf} -DSCENARIO=${_scenario}
@@ -24,7 +20,7 @@ if(TARGET flatrate-fly AND NOT FLATRATE_SANITIZE)
 endif()
 
 # The two programs as processes: lockstep equals in-process, and the fault table.
-if(TARGET flatrate-sim AND TARGET flatrate-autopilot AND NOT FLATRATE_SANITIZE)
+if(TARGET flatrate-sim AND TARGET flatrate-autopilot)
   find_package(Threads REQUIRED)
   add_executable(bridge_process_test bridge_process_test.cpp)
   target_link_libraries(bridge_process_test PRIVATE flatrate::plant flatrate_lcm_messages GTest::gtest GTest::gtest_main Threads::Threads)

@@ -106,8 +106,13 @@ class Listener {
  public:
   Listener(const std::string& u, const std::string& prefix) : lcm_(u), prefix_(prefix) {
     EXPECT_TRUE(lcm_.good());
-    lcm_.subscribe(prefix + "FLATRATE_STATUS", &Listener::on_status, this);
-    lcm_.subscribe(prefix + "FLATRATE_POSE", &Listener::on_pose, this);
+    // Plain functions, not LCM's member-function subscribe (GCC 12's vptr sanitizer
+    // miscompiles that one: plant/src/lcm_transport.cpp, docs/lcm.md).
+    using Rb = lcm::ReceiveBuffer;
+    lcm_.subscribeFunction(
+        prefix + "FLATRATE_STATUS", +[](const Rb* rb, const std::string&, Listener* l) { l->on_status(rb); }, this);
+    lcm_.subscribeFunction(
+        prefix + "FLATRATE_POSE", +[](const Rb* rb, const std::string&, Listener* l) { l->on_pose(rb); }, this);
     thread_ = std::thread([this] {
       while (!stop_) lcm_.handleTimeout(5);
     });
@@ -144,14 +149,14 @@ class Listener {
   }
 
  private:
-  void on_status(const lcm::ReceiveBuffer* rb, const std::string&) {
+  void on_status(const lcm::ReceiveBuffer* rb) {
     Status s;
     s.received = Clock::now();
     if (validator_.decode(rb->data, rb->data_size, &s.msg) != flatrate::bridge::Rejection::kAccepted) return;
     std::lock_guard<std::mutex> l(m_);
     statuses_.push_back(s);
   }
-  void on_pose(const lcm::ReceiveBuffer* rb, const std::string&) {
+  void on_pose(const lcm::ReceiveBuffer* rb) {
     flatrate::pose_t p;
     if (validator_.decode(rb->data, rb->data_size, &p) != flatrate::bridge::Rejection::kAccepted) return;
     std::lock_guard<std::mutex> l(m_);
