@@ -26,7 +26,24 @@ find_package(Ceres REQUIRED)
 add_library(flatrate_fit STATIC fit.cpp identify.cpp)
 add_library(flatrate::fit ALIAS flatrate_fit)
 set_target_properties(flatrate_fit PROPERTIES EXPORT_NAME fit)
-target_link_libraries(flatrate_fit PUBLIC flatrate::flatrate PRIVATE Ceres::ceres)
+# Debian's Ceres package config imports only libceres.a, whose objects carry their own
+# instances of Eigen's templates (JacobiSVD, ...), built without ASan. Under ASan, Eigen uses its
+# hand-made aligned allocator instead of malloc (Eigen/src/Core/util/Memory.h: no
+# EIGEN_GLIBC_MALLOC_ALREADY_ALIGNED with __SANITIZE_ADDRESS__), so a binary that links both
+# keeps one copy of each template for both: Ceres's allocates with malloc, ours frees with
+# Eigen's hand-made free, which reads the 8 bytes before the block (ASan's heap-buffer-overflow
+# in identify_test, inside control_rank). The sanitizer build therefore links libceres.so, where
+# Ceres's instances stay inside Ceres.
+if(FLATRATE_SANITIZE MATCHES "address")
+  find_library(FLATRATE_CERES_SHARED NAMES libceres.so ceres)
+  if(NOT FLATRATE_CERES_SHARED)
+    message(FATAL_ERROR "FLATRATE_SANITIZE=${FLATRATE_SANITIZE} needs the shared libceres.so (see the comment above)")
+  endif()
+  target_include_directories(flatrate_fit SYSTEM PRIVATE $<TARGET_PROPERTY:Ceres::ceres,INTERFACE_INCLUDE_DIRECTORIES>)
+  target_link_libraries(flatrate_fit PUBLIC flatrate::flatrate PRIVATE ${FLATRATE_CERES_SHARED} glog::glog gflags)
+else()
+  target_link_libraries(flatrate_fit PUBLIC flatrate::flatrate PRIVATE Ceres::ceres)
+endif()
 flatrate_warnings(flatrate_fit)
 flatrate_export(fit flatrate_fit)
 

@@ -1,13 +1,9 @@
 # Identification of k (issue 11 parts 3-5): the estimators on the Simbody plant's logs, against
 # the plant's truth, and bad input for flatrate-identify.
 if(TARGET flatrate::plant)
-# OPEN FINDING (2026-12-16): under ASan this binary reports a heap-buffer-overflow, an 8-byte
-# read just before a JacobiSVD<MatrixXd> allocation inside control_rank() (src/
-# urdf_geometry.cpp) while loading a URDF; the same loader passes under ASan in sim_api_test
-# and flatrate-identify. Suspected: Eigen template instances interposed from libceres (this
-# binary links flatrate::fit and flatrate::plant together). Not diagnosed yet: left out of the
-# sanitizer build until it is (NOT_SANITIZED); it passes in `make test`.
-  flatrate_add_gtest(identify_test SOURCES identify_test.cpp LIBS flatrate::fit flatrate::plant NOT_SANITIZED)
+# Runs under the sanitizers too; it once failed there because libceres.a's Eigen instances
+# mixed with ours (src/CMakeLists.txt says why the sanitizer build links libceres.so).
+  flatrate_add_gtest(identify_test SOURCES identify_test.cpp LIBS flatrate::fit flatrate::plant)
 endif()
 if(TARGET flatrate-identify AND TARGET flatrate-fly)
   set(_dir ${CMAKE_CURRENT_BINARY_DIR}/cli)
