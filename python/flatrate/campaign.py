@@ -47,13 +47,15 @@ from . import FlatrateError, _REPO
 VEHICLES = ("firefly", "hexacopter_tilted", "quadrotor_x", "quadrotor_plus")
 HEXACOPTERS = ("firefly", "hexacopter_tilted")
 CONTROLLERS = ("inversion", "se3", "cascade")
-WIND_BANDS = ((0.0, 5.0), (5.0, 10.0), (10.0, 15.0 + 1e-9))
+WIND_BANDS = ((0.0, 5.0), (5.0, 10.0), (10.0, 15.0 + 1e-9), (15.0 + 1e-9, 20.0), (20.0, 25.0 + 1e-9),
+              (25.0 + 1e-9, 30.0 + 1e-9))
 
 
 @dataclass
 class CampaignSpec:
     """What a campaign draws from. Defaults: the envelope of issue 13 part 4."""
     seed: int = 1
+    wind_min: float = 0.0            # [m/s]
     wind_max: float = 15.0           # [m/s]
     latency_max: float = 0.05        # [s]
     dropout_fraction: float = 0.25
@@ -93,7 +95,7 @@ def draw(spec: CampaignSpec, index: int, attempt: int = 0) -> Flight:
     r = _rng(spec, index)
     vehicle = spec.vehicles[int(r.integers(len(spec.vehicles)))]
     controller = spec.controllers[int(r.integers(len(spec.controllers)))]
-    wind = float(r.uniform(0.0, spec.wind_max))
+    wind = float(r.uniform(spec.wind_min, spec.wind_max))
     latency = float(r.uniform(0.0, spec.latency_max))
     u = float(r.uniform())
     if vehicle in HEXACOPTERS and u < spec.failure_fraction:
@@ -134,7 +136,18 @@ def _fly(flight: Flight, spec: CampaignSpec, log=None) -> dict:
 
 
 def replay_command(spec: CampaignSpec, index: int) -> str:
-    return f"python -m flatrate.campaign replay --seed {spec.seed} --index {index}"
+    """The command that flies flight `index` again: it names every option that differs from
+    the default, since they all change what is drawn or how it is flown."""
+    d = CampaignSpec()
+    extra = ""
+    for opt, attr in (("--wind-min", "wind_min"), ("--wind-max", "wind_max"), ("--model-error", "model_error"),
+                      ("--floor", "floor"), ("--duration", "duration")):
+        if getattr(spec, attr) != getattr(d, attr):
+            extra += f" {opt} {getattr(spec, attr):g}"
+    for opt, attr in (("--vehicles", "vehicles"), ("--controllers", "controllers")):
+        if tuple(getattr(spec, attr)) != tuple(getattr(d, attr)):
+            extra += f" {opt} {','.join(getattr(spec, attr))}"
+    return f"python -m flatrate.campaign replay --seed {spec.seed}{extra} --index {index}"
 
 
 ROW_KEYS = ("index", "seed", "vehicle", "controller", "scenario", "wind", "latency", "model_error",
@@ -266,8 +279,8 @@ def clopper_pearson(x: int, n: int, confidence: float = 0.95) -> tuple:
 def wind_band(w: float) -> str:
     for lo, hi in WIND_BANDS:
         if lo <= w < hi:
-            return f"{lo:g}-{min(hi, 15):g}"
-    return f">{WIND_BANDS[-1][1]:g}"
+            return f"{lo:.0f}-{hi:.0f}"
+    return f">{WIND_BANDS[-1][1]:.0f}"
 
 
 def summarize(rows: list) -> dict:
@@ -343,8 +356,19 @@ def figure(rows: list, path) -> None:
 
 # --- command line -------------------------------------------------------------------------------
 def _spec_from(args) -> CampaignSpec:
-    return CampaignSpec(seed=args.seed, wind_max=args.wind_max, model_error=args.model_error, floor=args.floor,
-                        duration=args.duration)
+    def names(text, allowed, what):
+        got = tuple(x for x in text.split(",") if x)
+        bad = [x for x in got if x not in allowed]
+        if not got or bad:
+            raise SystemExit(f"flatrate-campaign: unknown {what} {', '.join(bad) or repr(text)} "
+                             f"(choose from {', '.join(allowed)})")
+        return got
+    if not (0.0 <= args.wind_min <= args.wind_max):
+        raise SystemExit(f"flatrate-campaign: need 0 <= --wind-min <= --wind-max, got {args.wind_min}, {args.wind_max}")
+    return CampaignSpec(seed=args.seed, wind_min=args.wind_min, wind_max=args.wind_max, model_error=args.model_error,
+                        floor=args.floor, duration=args.duration,
+                        vehicles=names(args.vehicles, VEHICLES, "vehicle"),
+                        controllers=names(args.controllers, CONTROLLERS, "controller"))
 
 
 def main(argv=None) -> int:
@@ -353,7 +377,10 @@ def main(argv=None) -> int:
     for name in ("run", "replay"):
         q = sub.add_parser(name)
         q.add_argument("--seed", type=int, default=1)
+        q.add_argument("--wind-min", type=float, default=0.0)
         q.add_argument("--wind-max", type=float, default=15.0)
+        q.add_argument("--vehicles", default=",".join(VEHICLES), help="comma-separated")
+        q.add_argument("--controllers", default=",".join(CONTROLLERS), help="comma-separated")
         q.add_argument("--model-error", type=float, default=0.0)
         q.add_argument("--floor", type=float, default=0.5)
         q.add_argument("--duration", type=float, default=2.0)

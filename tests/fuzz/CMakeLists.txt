@@ -2,7 +2,8 @@
 #   waypoints  the waypoint CSV reader          (fuzz_waypoints.cpp)
 #   urdf       the URDF loader                  (fuzz_urdf.cpp)
 #   c_api      C entry points taking arrays and structs: plan, sampling, allocate,
-#              controller step, reference_from_sample   (fuzz_c_api.cpp)
+#              controller step, reference_from_sample, the Autopilot's events and
+#              ticks                                    (fuzz_c_api.cpp)
 #   lcm        the LCM bridge's decoders and validation (fuzz_lcm.cpp; when LCM is found)
 # Always built: fuzz_replay_<target>, the target with replay_main.cpp and the normal
 # compiler; ctest fuzz_replay_<target> feeds it every file of corpus/<target>/ (the seeds
@@ -16,7 +17,7 @@ if(TARGET flatrate_lcm_messages)
   list(APPEND _fuzz_targets lcm)
 endif()
 set(_fuzz_c_api_sources ${PROJECT_SOURCE_DIR}/src/c_api.cpp ${PROJECT_SOURCE_DIR}/src/c_api_trajectory.cpp
-  ${PROJECT_SOURCE_DIR}/src/c_api_vehicle.cpp)
+  ${PROJECT_SOURCE_DIR}/src/c_api_vehicle.cpp ${PROJECT_SOURCE_DIR}/src/c_api_autopilot.cpp)
 
 # The C ABI is compiled into its libFuzzer target (not linked as the shared library) so that
 # the coverage instrumentation sees it. The replay links libflatrate_c: built with the same

@@ -46,6 +46,28 @@ seeds = {
     + bytes([0, 0]) + num(0.001) + bytes([0, 0]),
     "step_null_reference": bytes([2, 4]) + num(0) * 17 + num(0) * 12 + num(1) + num(0) * 3 + bytes([0, 0]) + num(0.001),
 }
+
+
+def autopilot_hover(ticks=150, outer=0, extra=b""):
+    """Initialize at (0, 0, 1), then per millisecond an IMU sample at hover, a pose every
+    20th step, and a tick; `extra` (events) comes after the first 50 steps."""
+    zero3 = num(0) * 3
+    b = bytes([3, outer]) + bytes([7, 1]) + zero3 + num(0) * 4
+    for i in range(ticks):
+        b += bytes([0, 1]) + zero3 + zero3
+        if i % 20 == 0:
+            b += bytes([1, 0]) + zero3 + num(0) * 4
+        b += bytes([8, 0, 0])
+        if i == 50:
+            b += extra
+    return b
+
+
+seeds["autopilot_hover"] = autopilot_hover()
+seeds["autopilot_follow_se3"] = autopilot_hover(outer=1, extra=bytes([5, 0]) + num(0.1))
+seeds["autopilot_rotor_failure"] = autopilot_hover(extra=bytes([6, 0, 0, 1]))
+seeds["autopilot_nan_imu"] = autopilot_hover(extra=bytes([0, 1]) + raw_double(float("nan")) + num(0) * 5)
+seeds["autopilot_time_backwards"] = autopilot_hover(extra=bytes([8, 255]) + num(-1.0) + bytes([0]))
 for name, data in seeds.items():
     (out / name).write_bytes(data)
 print(f"wrote {len(seeds)} seeds to {out}")

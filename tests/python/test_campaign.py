@@ -63,6 +63,48 @@ def test_draw_is_deterministic_per_flight_and_inside_the_envelope():
     assert {s for _, _, s in seen} == {"diagonal", "dropout", "rotor-failure"}
 
 
+def test_wind_band_vehicles_and_controllers_can_be_narrowed():
+    spec = campaign.CampaignSpec(seed=3, wind_min=20.0, wind_max=25.0, vehicles=("firefly",),
+                                 controllers=("inversion", "se3"))
+    winds = [campaign.draw(spec, i).wind for i in range(200)]
+    assert min(winds) >= 20.0 and max(winds) <= 25.0 and max(winds) - min(winds) > 4.0
+    assert {campaign.draw(spec, i).vehicle for i in range(50)} == {"firefly"}
+    assert {campaign.draw(spec, i).controller for i in range(50)} == {"inversion", "se3"}
+    # wind_min = 0 draws what the default spec draws (the same stream)
+    assert campaign.draw(campaign.CampaignSpec(seed=3, wind_min=0.0), 5) == campaign.draw(campaign.CampaignSpec(seed=3), 5)
+    assert campaign.wind_band(22.0) == "20-25" and campaign.wind_band(12.0) == "10-15"
+    assert campaign.wind_band(15.0) == "10-15" and campaign.wind_band(31.0) == ">30"
+
+
+def test_the_replay_command_draws_the_same_flight():
+    spec = campaign.CampaignSpec(seed=3, wind_min=20.0, wind_max=25.0, vehicles=("firefly",),
+                                 controllers=("inversion", "se3"), floor=0.25)
+    cmd = campaign.replay_command(spec, 17).split()
+    assert cmd[:4] == ["python", "-m", "flatrate.campaign", "replay"]
+    args = cmd[4:]
+    parsed = {}
+    p = __import__("argparse").ArgumentParser()
+    for opt in ("--seed", "--index", "--wind-min", "--wind-max", "--model-error", "--floor", "--duration"):
+        p.add_argument(opt, type=float)
+    p.add_argument("--vehicles")
+    p.add_argument("--controllers")
+    parsed = p.parse_args(args)
+    assert parsed.seed == 3 and parsed.index == 17 and parsed.wind_min == 20 and parsed.wind_max == 25
+    assert parsed.floor == 0.25 and parsed.vehicles == "firefly" and parsed.controllers == "inversion,se3"
+    assert campaign.replay_command(campaign.CampaignSpec(seed=3), 2) == "python -m flatrate.campaign replay --seed 3 --index 2"
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--vehicles", "firefly,blimp"], "unknown vehicle blimp"),
+    (["--controllers", "pid"], "unknown controller pid"),
+    (["--wind-min", "10", "--wind-max", "5"], "need 0 <= --wind-min <= --wind-max"),
+])
+def test_bad_campaign_options_are_refused_with_the_reason(args, message, capsys):
+    with pytest.raises(SystemExit) as e:
+        campaign.main(["run", "-n", "1", *args])
+    assert message in str(e.value)
+
+
 def test_plan_floor_through_the_c_abi():
     w = np.array([[0, 0, 2.5], [0.6, 0, 0.5], [4, 0, 0.5]])
     free = flatrate.Trajectory.plan(w, vmax=2, amax=2.5)
