@@ -6,6 +6,7 @@
 #include <cstring>
 #include <limits>
 #include <memory>
+#include <type_traits>
 
 #include "body_sim.hpp"
 #include "flatrate/autopilot/autopilot.hpp"
@@ -113,6 +114,75 @@ TYPED_TEST(AutopilotTest, HoldsAPointFromAnOffset) {
   EXPECT_NEAR(std::atan2(f.body.R(1, 0), f.body.R(0, 0)), 0.5, 0.01);
   EXPECT_LT(f.body.v.norm(), 0.01);
   EXPECT_EQ(f.ap->failure_mask(), 0u);  // no false failure detection
+}
+
+// A hold() point 7 m away (the hostile-input finding of issue 13: the reference used to step
+// there, so the vehicle flew off at its limits). The reference now brakes, then follows a
+// trapezoidal speed profile along the line: speed <= approach_speed, |a| <= brake_acceleration,
+// arriving at L / V + V / A (closed form); the body follows it and stops at the point.
+TYPED_TEST(AutopilotTest, AFarHoldPointIsApproachedAtBoundedSpeedNotStepped) {
+  using S = TypeParam;
+  const double tol = std::is_same<S, float>::value ? 1e-4 : 1e-9;
+  AutopilotOptions<S> o;
+  Flight<S> f(o);
+  f.fly(0.5);
+  const Eigen::Vector3d target(6, -3, 2);
+  const double L = (target - f.body.p).norm(), V = 1.0, A = 2.0;  // the defaults
+  ASSERT_TRUE(f.ap->hold(target.cast<S>(), S(0)).ok());
+  const double t0 = f.t();
+  const double T = L / V + V / A;
+  Eigen::Vector3d last_p = f.body.p;
+  double max_ref_speed = 0, max_ref_accel = 0, max_body_speed = 0, max_step = 0, t_arrive = -1;
+  bool said_approaching = false;
+  while (f.t() < t0 + T + 4.0) {
+    f.tick();
+    const Eigen::Vector3d p = f.out.reference.p.template cast<double>();
+    max_ref_speed = std::max(max_ref_speed, f.out.reference.v.template cast<double>().norm());
+    max_ref_accel = std::max(max_ref_accel, f.out.reference.a.template cast<double>().norm());
+    max_body_speed = std::max(max_body_speed, f.body.v.norm());
+    if (f.t() > t0 + 1.5 * kDt) max_step = std::max(max_step, (p - last_p).norm());
+    if (t_arrive < 0 && (p - target).norm() < 1e-6) t_arrive = f.t();
+    said_approaching = said_approaching || std::strstr(f.out.reason, "approaching") != nullptr;
+    last_p = p;
+    ASSERT_EQ(f.out.mode, AutopilotMode::kHolding);
+  }
+  EXPECT_TRUE(said_approaching);
+  EXPECT_LE(max_ref_speed, V * (1 + tol));
+  EXPECT_LE(max_ref_accel, A * (1 + tol));
+  EXPECT_LE(max_step, V * kDt * (1 + 1e-3));  // continuous: no jump of the reference
+  EXPECT_NEAR(t_arrive - t0, T, 0.02);        // the braking phase from a hover is ~0
+  EXPECT_LT(max_body_speed, 1.25 * V);
+  EXPECT_LT((f.body.p - target).norm(), 0.02);
+  EXPECT_LT(f.body.v.norm(), 0.02);
+
+  // The same hold with the approach switched off is the old step: the body is flung at
+  // several times the speed (what the bound above guards against).
+  AutopilotOptions<S> step;
+  step.approach_distance = S(100);
+  Flight<S> g(step);
+  g.fly(0.5);
+  ASSERT_TRUE(g.ap->hold(target.cast<S>(), S(0)).ok());
+  g.tick();
+  EXPECT_LT((g.out.reference.p.template cast<double>() - target).norm(), 1e-5);
+  double fastest = 0;
+  for (int i = 0; i < 3000; ++i) {
+    g.tick();
+    fastest = std::max(fastest, g.body.v.norm());
+  }
+  EXPECT_GT(fastest, 2.0 * V);
+}
+
+TEST(Autopilot, ApproachOptionsAreValidated) {
+  AutopilotOptions<double> o;
+  o.approach_speed = 0;
+  EXPECT_EQ(o.validate().status, Status::kInvalidArgument);
+  o = AutopilotOptions<double>();
+  o.approach_distance = -1;
+  EXPECT_EQ(o.validate().status, Status::kInvalidArgument);
+  o = AutopilotOptions<double>();
+  o.approach_speed = kNaN;
+  EXPECT_EQ(o.validate().status, Status::kInvalidArgument);
+  EXPECT_TRUE(AutopilotOptions<double>().validate().ok());
 }
 
 // Issue 11 part 2. The body the autopilot flies differs from the model it was configured

@@ -105,6 +105,13 @@ struct AutopilotOptions {
   /// Deceleration when a pose outage begins: the reference brakes from the estimated velocity
   /// to a stop at this rate, then holds there [m/s^2].
   Scalar brake_acceleration = Scalar(2);
+  /// hold() of a point farther than approach_distance from the estimate is not a step of the
+  /// reference (which would fly the vehicle there at its limits): the reference brakes to a
+  /// stop at brake_acceleration, then travels the straight line to the point at up to
+  /// approach_speed, accelerating and stopping at brake_acceleration (a trapezoidal speed
+  /// profile). Nearer points, e.g. a stream of setpoints, are stepped to as given [m], [m/s].
+  Scalar approach_distance = Scalar(0.5);
+  Scalar approach_speed = Scalar(1);
   /// Rotor failure detection from on_rotor_speeds: rotor i is marked failed once its measured
   /// speed has stayed below failure_speed_fraction of its command for failure_detection_time
   /// while the command was at least twice its idle speed and a tenth of n_max. false: only
@@ -150,6 +157,10 @@ struct AutopilotOptions {
       return make_error(Status::kInvalidArgument, "autopilot options: descent_rate must be in (0, 5] m/s");
     if (!(math::finite(brake_acceleration) && brake_acceleration >= Scalar(0.1) && brake_acceleration <= Scalar(20)))
       return make_error(Status::kInvalidArgument, "autopilot options: brake_acceleration must be in [0.1, 20] m/s^2");
+    if (!(math::finite(approach_distance) && approach_distance >= Scalar(0) && math::finite(approach_speed) &&
+          approach_speed >= Scalar(0.05) && approach_speed <= Scalar(20)))
+      return make_error(Status::kInvalidArgument,
+                        "autopilot options: need approach_distance >= 0 and approach_speed in [0.05, 20] m/s");
     if (!(math::finite(failure_speed_fraction) && failure_speed_fraction > Scalar(0) &&
           failure_speed_fraction < Scalar(1)))
       return make_error(Status::kInvalidArgument, "autopilot options: failure_speed_fraction must be in (0, 1)");
@@ -243,6 +254,8 @@ class Autopilot {
     have_tick_ = false;
     follow_ = false;
     hold_set_ = false;
+    approach_pending_ = false;
+    approach_L_ = Scalar(0);
     pose_gap_ = false;
     descent_ = false;
     detected_ = 0;
@@ -419,16 +432,22 @@ class Autopilot {
     t_start_ = t_start;
     follow_ = true;
     hold_set_ = false;
+    approach_pending_ = false;
+    approach_L_ = Scalar(0);
     return ok_error();
   }
 
-  /// Hold position p_W [m] with heading yaw [rad] (ends any trajectory).
+  /// Hold position p_W [m] with heading yaw [rad] (ends any trajectory). A point farther than
+  /// options.approach_distance from the estimate at the next tick is approached at bounded
+  /// speed and acceleration (AutopilotOptions::approach_speed), not stepped to.
   Error hold(const Vector3& p_W, Scalar yaw) {
     if (!configured_) return make_error(Status::kNotAvailable, "autopilot: configure() first");
     if (!(detail::nan_probe(p_W) == Scalar(0) && math::finite(yaw) && yaw < Scalar(1e6) && yaw > Scalar(-1e6)))
       return make_error(Status::kInvalidArgument, "autopilot: hold: point or yaw not finite");
     hold_p_ = p_W;
     brake_T_ = Scalar(0);
+    approach_L_ = Scalar(0);
+    approach_pending_ = true;  // near or far: decided at the next tick, from the estimate
     yaw_ = yaw;
     hold_set_ = true;
     follow_ = false;
@@ -643,7 +662,13 @@ class Autopilot {
     } else if (hold_set_) {
       mode = AutopilotMode::kHolding;
       reason = "holding";
-      braking_reference(t, &ref);  // the hold point (after a braking phase still under way)
+      if (approach_pending_) {  // a new hold(): step to a near point, approach a far one
+        approach_pending_ = false;
+        if ((hold_p_ - state.p_W).squaredNorm() > options_.approach_distance * options_.approach_distance)
+          start_approach(t, state);
+      }
+      if (approaching(t)) reason = "approaching the hold point (approach_speed, brake_acceleration)";
+      braking_reference(t, &ref);  // the hold point, after a braking phase or an approach under way
     } else {  // nothing given: hold where we are
       hold_p_ = state.p_W;
       brake_T_ = Scalar(0);
@@ -709,6 +734,33 @@ class Autopilot {
     brake_T_ = speed / options_.brake_acceleration;
     hold_p_ = s.p_W + brake_v0_ * (brake_T_ * Scalar(0.5));
     brake_p0_ = s.p_W;
+    approach_pending_ = false;
+    approach_L_ = Scalar(0);
+  }
+
+  // Approach (hold() of a far point): brake from the estimated state as start_braking does,
+  // then the line from the stop point to the target with a trapezoidal speed profile: speed
+  // V = min(approach_speed, sqrt(L A)), ramps of V / A at A = brake_acceleration, a cruise of
+  // L / V - V / A between them.
+  void start_approach(double t, const VehicleState<Scalar>& s) {
+    using std::sqrt;
+    approach_pending_ = false;
+    const Vector3 target = hold_p_;
+    start_braking(t, s);  // sets hold_p_ to the stop point
+    approach_p0_ = hold_p_;
+    hold_p_ = target;
+    const Vector3 d = target - approach_p0_;
+    approach_L_ = sqrt(d.squaredNorm());
+    if (!(approach_L_ > Scalar(0))) {
+      approach_L_ = Scalar(0);
+      return;
+    }
+    approach_dir_ = d / approach_L_;
+    const Scalar A = options_.brake_acceleration;
+    const Scalar v_peak = sqrt(approach_L_ * A);
+    approach_V_ = v_peak < options_.approach_speed ? v_peak : options_.approach_speed;
+    approach_Ta_ = approach_V_ / A;
+    approach_T_ = approach_L_ / approach_V_ + approach_Ta_;  // 2 Ta + cruise
   }
   void braking_reference(double t, FlatReference<Scalar>* ref) const {
     const Scalar tau = static_cast<Scalar>(t - brake_t0_);
@@ -716,9 +768,35 @@ class Autopilot {
       ref->p = brake_p0_ + brake_v0_ * (tau - tau * tau / (Scalar(2) * brake_T_));
       ref->v = brake_v0_ * (Scalar(1) - tau / brake_T_);
       ref->a = -brake_v0_ / brake_T_;
-    } else {
-      ref->p = hold_p_;
+      return;
     }
+    const Scalar ta = tau - brake_T_;  // time into the approach
+    if (approach_L_ > Scalar(0) && ta < approach_T_) {
+      const Scalar A = options_.brake_acceleration, V = approach_V_, Ta = approach_Ta_, T = approach_T_;
+      Scalar x, v, a;
+      if (ta < Ta) {  // speeding up
+        x = Scalar(0.5) * A * ta * ta;
+        v = A * ta;
+        a = A;
+      } else if (ta < T - Ta) {  // cruise
+        x = Scalar(0.5) * V * Ta + V * (ta - Ta);
+        v = V;
+        a = Scalar(0);
+      } else {  // stopping
+        const Scalar r = T - ta;
+        x = approach_L_ - Scalar(0.5) * A * r * r;
+        v = A * r;
+        a = -A;
+      }
+      ref->p = approach_p0_ + approach_dir_ * x;
+      ref->v = approach_dir_ * v;
+      ref->a = approach_dir_ * a;
+      return;
+    }
+    ref->p = hold_p_;
+  }
+  bool approaching(double t) const {
+    return approach_L_ > Scalar(0) && static_cast<Scalar>(t - brake_t0_) - brake_T_ < approach_T_;
   }
 
   void remember(const Output& out) {
@@ -753,6 +831,10 @@ class Autopilot {
   Vector3 brake_p0_ = Vector3::Zero(), brake_v0_ = Vector3::Zero();
   Scalar brake_T_ = Scalar(0);  // 0: no braking phase
   double brake_t0_ = 0.0;
+  bool approach_pending_ = false;        // hold() given, near or far not decided yet
+  Vector3 approach_p0_ = Vector3::Zero(), approach_dir_ = Vector3::UnitX();
+  Scalar approach_L_ = Scalar(0);        // 0: no approach
+  Scalar approach_V_ = Scalar(0), approach_Ta_ = Scalar(0), approach_T_ = Scalar(0);
   Scalar yaw_ = Scalar(0);
   // time and failures
   bool have_tick_ = false;
