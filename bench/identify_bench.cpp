@@ -15,6 +15,8 @@
 #include <string>
 #include <vector>
 
+#include <unistd.h>
+
 #include "flatrate/identify.hpp"
 #include "flatrate/plant/flight.hpp"
 #include "flatrate/urdf.hpp"
@@ -54,6 +56,10 @@ int main(int argc, char** argv) {
   const char* names[4] = {"k_wx", "k_wy", "k_wz", "k_T"};
   std::vector<double> settle_time[3], err3[3], err_end[3], ml10, ml_end, batch_err[4], batch_z[4];
   int within3[3] = {0, 0, 0}, ml_within10 = 0, batch_within1[4] = {0, 0, 0, 0}, covered[4] = {0, 0, 0, 0};
+  // the same logs fitted without the nuisance parameters (yaw damping, accelerometer bias)
+  std::vector<double> plain_err[4], plain_z[4];
+  int plain_within1[4] = {0, 0, 0, 0}, plain_covered[4] = {0, 0, 0, 0};
+  std::vector<double> damping, bias;
   std::vector<double> rms_ident, rms_true, rms_urdf;
   int done = 0;
   for (int seed = 1; seed <= runs; ++seed) {
@@ -63,7 +69,7 @@ int main(int argc, char** argv) {
     c.duration = duration;
     c.seed = static_cast<std::uint64_t>(seed);
     c.model_error = "random:0.2,com_x=0,com_y=0,com_z=0,tilt=0";  // scale errors: the truth k is exact
-    c.sensor_log_path = "/tmp/flatrate_identify_bench.csv";
+    c.sensor_log_path = "/tmp/flatrate_identify_bench_" + std::to_string(static_cast<long>(getpid())) + ".csv";
     fp::FlightMetrics m;
     if (!fp::fly(c, &m).ok() || m.crashed) {
       std::printf("seed %d: flight failed (%s)\n", seed, m.crash_reason.c_str());
@@ -109,6 +115,22 @@ int main(int argc, char** argv) {
       if (std::abs(e / truth(a)) <= 0.01) ++batch_within1[a];
       if (std::abs(e) <= 3.0 * r.batch[a].sigma) ++covered[a];
     }
+    if (r.batch_yaw_damping.valid) damping.push_back(r.batch_yaw_damping.value);
+    if (r.batch_accel_bias.valid) bias.push_back(r.batch_accel_bias.value);
+    {
+      flatrate::IdentifyOptions po = o;
+      po.batch_yaw_damping = po.batch_accel_bias = false;
+      po.trace_interval = 0.0;
+      const flatrate::IdentifyResult p = flatrate::identify(log, g, po);
+      if (p.batch_status == flatrate::Status::kOk)
+        for (int a = 0; a < 4; ++a) {
+          const double e = p.batch[a].value - truth(a);
+          plain_err[a].push_back(e / truth(a));
+          plain_z[a].push_back(e / p.batch[a].sigma);
+          if (std::abs(e / truth(a)) <= 0.01) ++plain_within1[a];
+          if (std::abs(e) <= 3.0 * p.batch[a].sigma) ++plain_covered[a];
+        }
+    }
     if (seed <= fast) {
       fp::FlightConfig f;
       f.urdf_path = urdf;
@@ -148,6 +170,18 @@ int main(int argc, char** argv) {
     std::printf("| %s | %d / %zu | %d / %zu | %+.3f %% / %.3f %% | %.2f |\n", names[a], batch_within1[a], batch_err[a].size(),
                 covered[a], batch_err[a].size(), 100 * median(batch_err[a]), 100 * max_abs(batch_err[a]), median(za));
   }
+  std::printf("\nnuisance parameters: yaw damping d_z median %.4f 1/s (range %.4f .. %.4f), accelerometer bias b_z "
+              "median %+.2e m/s^2 (max |.| %.2e)\n", median(damping),
+              damping.empty() ? 0.0 : *std::min_element(damping.begin(), damping.end()),
+              damping.empty() ? 0.0 : *std::max_element(damping.begin(), damping.end()), median(bias), max_abs(bias));
+  std::printf("\n| batch without the nuisance parameters | within 1 %% | truth inside 3 sigma | error median / max |abs| | |error| / sigma median |\n|---|---:|---:|---:|---:|\n");
+  for (int a = 0; a < 4; ++a) {
+    std::vector<double> za;
+    for (double z : plain_z[a]) za.push_back(std::abs(z));
+    std::printf("| %s | %d / %zu | %d / %zu | %+.3f %% / %.3f %% | %.2f |\n", names[a], plain_within1[a], plain_err[a].size(),
+                plain_covered[a], plain_err[a].size(), 100 * median(plain_err[a]), 100 * max_abs(plain_err[a]), median(za));
+  }
+  std::fflush(stdout);
   if (!rms_true.empty()) {
     std::printf("\n`fast` with model error, %zu seeds, RMS position error [cm]:\n\n| seed | identified k | true k | URDF k | identified / true |\n|---:|---:|---:|---:|---:|\n", rms_true.size());
     std::vector<double> ratio;

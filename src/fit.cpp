@@ -5,6 +5,7 @@
 
 #include <ceres/ceres.h>
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <string>
@@ -36,36 +37,43 @@ namespace {
 const char* const kAxisName[4] = {"k_wx", "k_wy", "k_wz", "k_T"};
 
 // Output-error residual of the three rate axes at one sample (docs/estimation.md E9):
-//   r = (w_meas - (w0_window + k_w .* B)) / sigma_gyro,  B = integral of A_{1..3} n^2 dt
-// from the window start. k_w = theta(0..2) .* k_ref (theta ~ 1: well-scaled unknowns).
-// The rotor speed noise integrated into B (variance V, white-noise approximation) enters
-// through k, as for the thrust: the weight is 1 / sqrt(sigma_gyro^2 + k^2 V).
+//   r = (w_meas - (w0_window + k_w .* B - [0, 0, d_z C_z])) / sigma_gyro,
+//   B = integral of A_{1..3} n^2 dt from the window start, C_z = integral of the measured
+//   yaw rate from the window start (docs/identification.md, "Yaw damping": eq 20 for yaw
+//   plus the nuisance term -d_z w_z). k_w = theta(0..2) .* k_ref (theta ~ 1: well-scaled
+//   unknowns). The rotor speed noise integrated into B (variance V, white-noise
+//   approximation) enters through k, as for the thrust: the weight is 1 / sqrt(sigma_gyro^2 + k^2 V).
 struct RateResidual {
-  RateResidual(const Eigen::Vector3d& w, const Eigen::Vector3d& B, const Eigen::Vector3d& V,
+  RateResidual(const Eigen::Vector3d& w, const Eigen::Vector3d& B, const Eigen::Vector3d& V, double C_z,
                const Eigen::Vector4d& k_ref, double sg2)
-      : w_(w), B_(B), V_(V), k_ref_(k_ref), sg2_(sg2) {}
+      : w_(w), B_(B), V_(V), C_z_(C_z), k_ref_(k_ref), sg2_(sg2) {}
   template <class T>
-  bool operator()(const T* theta, const T* w0, T* r) const {
+  bool operator()(const T* theta, const T* w0, const T* d_z, T* r) const {
     for (int a = 0; a < 3; ++a) {
       const T k = theta[a] * T(k_ref_(a));
-      r[a] = (T(w_(a)) - (w0[a] + k * T(B_(a)))) / sqrt(T(sg2_) + k * k * T(V_(a)));
+      T model = w0[a] + k * T(B_(a));
+      if (a == 2) model -= d_z[0] * T(C_z_);
+      r[a] = (T(w_(a)) - model) / sqrt(T(sg2_) + k * k * T(V_(a)));
     }
     return true;
   }
   Eigen::Vector3d w_, B_, V_;
+  double C_z_;
   Eigen::Vector4d k_ref_;
   double sg2_;
 };
 
 // Profile-likelihood residual of the thrust (docs/estimation.md E4, heteroscedastic):
-//   r = (a_z - k_T f) / sqrt(sigma_a^2 + k_T^2 var_f),  f = A_4 n^2 de-biased.
+//   r = (a_z - b_z - k_T f) / sqrt(sigma_a^2 + k_T^2 var_f),  f = A_4 n^2 de-biased,
+// b_z the accelerometer bias left in the log (a nuisance parameter; docs/identification.md,
+// "The sigma of k_T").
 struct ThrustResidual {
   ThrustResidual(double a, double f, double var_f, double k_ref, double sa2)
       : a_(a), f_(f), var_f_(var_f), k_ref_(k_ref), sa2_(sa2) {}
   template <class T>
-  bool operator()(const T* theta, T* r) const {
+  bool operator()(const T* theta, const T* b_z, T* r) const {
     const T k = theta[3] * T(k_ref_);
-    r[0] = (T(a_) - k * T(f_)) / sqrt(T(sa2_) + k * k * T(var_f_));
+    r[0] = (T(a_) - b_z[0] - k * T(f_)) / sqrt(T(sa2_) + k * k * T(var_f_));
     return true;
   }
   double a_, f_, var_f_, k_ref_, sa2_;
@@ -171,6 +179,7 @@ FitResult fit_lumped_parameters(const FlightLog& log, const FitOptions& options)
 
   // Integrated inputs B from each window start (zero-order hold: u_i acts on [t_i, t_i+1]).
   Eigen::MatrixX3d B(N, 3), V(N, 3);
+  Eigen::VectorXd C_z(N);  // integral of the measured yaw rate (trapezoid) from the window start
   std::vector<int> window_of(static_cast<std::size_t>(N));
   Eigen::Vector3d excitation = Eigen::Vector3d::Zero();
   {
@@ -181,10 +190,12 @@ FitResult fit_lumped_parameters(const FlightLog& log, const FitOptions& options)
       if (i == start[static_cast<std::size_t>(w)]) {
         B.row(i).setZero();
         V.row(i).setZero();
+        C_z(i) = 0.0;
       } else {
         const double dt = log.t(i) - log.t(i - 1);
         B.row(i) = B.row(i - 1) + dt * u.row(i - 1).head<3>();
         V.row(i) = V.row(i - 1) + dt * dt * var_u.row(i - 1).head<3>();
+        C_z(i) = C_z(i - 1) + 0.5 * dt * (log.w_B(i - 1, 2) + log.w_B(i, 2));
       }
       excitation += B.row(i).transpose().cwiseAbs2();
     }
@@ -229,19 +240,28 @@ FitResult fit_lumped_parameters(const FlightLog& log, const FitOptions& options)
     for (int a = 0; a < 3; ++a)
       w0[static_cast<std::size_t>(3 * w + a)] = log.w_B(start[static_cast<std::size_t>(w)], a);
 
+  double d_z = 0.0;  // yaw damping [1/s], nuisance
+  double b_z = 0.0;  // accelerometer bias along z_B [m/s^2], nuisance
   ceres::Problem problem;
   problem.AddParameterBlock(theta, 4);
+  problem.AddParameterBlock(&d_z, 1);
+  problem.AddParameterBlock(&b_z, 1);
+  if (options.yaw_damping)
+    problem.SetParameterLowerBound(&d_z, 0, 0.0);  // drag damps, it never drives
+  else
+    problem.SetParameterBlockConstant(&d_z);
+  if (!options.accel_bias) problem.SetParameterBlockConstant(&b_z);
   for (int w = 0; w < W; ++w) problem.AddParameterBlock(&w0[static_cast<std::size_t>(3 * w)], 3);
   const double sg2 = options.sigma_gyro * options.sigma_gyro;
   const double sa2 = options.sigma_accel * options.sigma_accel;
   for (Eigen::Index i = 0; i < N; ++i) {
     const int w = window_of[static_cast<std::size_t>(i)];
-    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<RateResidual, 3, 4, 3>(
-                                 new RateResidual(log.w_B.row(i).transpose(), B.row(i).transpose(), V.row(i).transpose(), k_ref, sg2)),
-                             nullptr, theta, &w0[static_cast<std::size_t>(3 * w)]);
-    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<ThrustResidual, 1, 4>(
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<RateResidual, 3, 4, 3, 1>(new RateResidual(
+                                 log.w_B.row(i).transpose(), B.row(i).transpose(), V.row(i).transpose(), C_z(i), k_ref, sg2)),
+                             nullptr, theta, &w0[static_cast<std::size_t>(3 * w)], &d_z);
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<ThrustResidual, 1, 4, 1>(
                                  new ThrustResidual(log.a_z(i), u(i, 3), var_u(i, 3), k_ref(3), sa2)),
-                             nullptr, theta);
+                             nullptr, theta, &b_z);
   }
 
   ceres::Solver::Options so;
@@ -272,6 +292,8 @@ FitResult fit_lumped_parameters(const FlightLog& log, const FitOptions& options)
   co.num_threads = 1;
   ceres::Covariance covariance(co);
   std::vector<std::pair<const double*, const double*>> blocks{{theta, theta}};
+  if (options.yaw_damping) blocks.emplace_back(&d_z, &d_z);
+  if (options.accel_bias) blocks.emplace_back(&b_z, &b_z);
   if (!covariance.Compute(blocks, &problem)) {
     result.status = Status::kNumericalError;
     result.message.set("fit: covariance is rank deficient: some parameter is not observable from this log");
@@ -282,6 +304,18 @@ FitResult fit_lumped_parameters(const FlightLog& log, const FitOptions& options)
   for (int r = 0; r < 4; ++r)
     for (int c = 0; c < 4; ++c) result.covariance(r, c) = cov_theta[4 * r + c] * k_ref(r) * k_ref(c);
   result.sigma = result.covariance.diagonal().cwiseMax(0.0).cwiseSqrt();
+  result.yaw_damping = d_z;
+  result.accel_bias = b_z;
+  if (options.yaw_damping) {
+    double v = 0;
+    covariance.GetCovarianceBlock(&d_z, &d_z, &v);
+    result.yaw_damping_sigma = std::sqrt(std::max(v, 0.0));
+  }
+  if (options.accel_bias) {
+    double v = 0;
+    covariance.GetCovarianceBlock(&b_z, &b_z, &v);
+    result.accel_bias_sigma = std::sqrt(std::max(v, 0.0));
+  }
   if (!result.k.allFinite() || !result.covariance.allFinite()) {
     result.status = Status::kNumericalError;
     result.message.set("fit: non-finite estimate or covariance");

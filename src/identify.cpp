@@ -258,12 +258,17 @@ IdentifyResult identify(const SensorLog& log, const RotorGeometryD& geometry, co
     fo.sigma_gyro = log.sigma_gyro;
     fo.sigma_accel = log.sigma_accel;
     fo.sigma_m = sigma_m;
+    fo.yaw_damping = o.batch_yaw_damping;
+    fo.accel_bias = o.batch_accel_bias;
     fo.k_initial = k0;  // an unexcited axis leaves the covariance rank deficient: kNumericalError
     const FitResult f = fit_lumped_parameters(fl, fo);
     r.batch_status = f.status;
     r.batch_message = f.message.c_str();
-    if (f.status == Status::kOk)
+    if (f.status == Status::kOk) {
       for (int a = 0; a < 4; ++a) r.batch[a] = {a == 3 || r.excited[a], f.k(a), f.sigma(a)};
+      r.batch_yaw_damping = {o.batch_yaw_damping && r.excited[2], f.yaw_damping, f.yaw_damping_sigma};
+      r.batch_accel_bias = {o.batch_accel_bias, f.accel_bias, f.accel_bias_sigma};
+    }
   }
   if (unexcited.empty()) {
     r.status = Status::kOk;
@@ -308,7 +313,12 @@ std::string identify_json(const SensorLog& log, const IdentifyResult& r) {
   for (int a = 0; a < 4; ++a) s += std::string(a ? ", " : "") + est(r.batch[a]);
   s += "], \"sigma\": [";
   for (int a = 0; a < 4; ++a) s += std::string(a ? ", " : "") + sig(r.batch[a]);
-  s += "], \"status\": \"" + std::string(status_name(r.batch_status)) + "\"";
+  s += "]";
+  if (r.batch_yaw_damping.valid)
+    s += ", \"yaw_damping\": " + est(r.batch_yaw_damping) + ", \"yaw_damping_sigma\": " + sig(r.batch_yaw_damping);
+  if (r.batch_accel_bias.valid)
+    s += ", \"accel_bias\": " + est(r.batch_accel_bias) + ", \"accel_bias_sigma\": " + sig(r.batch_accel_bias);
+  s += ", \"status\": \"" + std::string(status_name(r.batch_status)) + "\"";
   if (!r.batch_message.empty()) s += ", \"message\": \"" + escape(r.batch_message) + "\"";
   s += "}";
   if (log.has_truth)

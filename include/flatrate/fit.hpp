@@ -33,6 +33,15 @@ struct FitOptions {
   /// holds over short windows. 0.05 s keeps the returned covariance honest on FireFly-like
   /// data (tested); 0.25 s and more make it optimistic by 2-6x.
   double window = 0.05;
+  /// Estimate a yaw damping d_z >= 0 [1/s] with k_wz: w_z' = k_wz A_3 n^2 - d_z w_z (rotor
+  /// drag makes a yaw rate a drag moment; eq 20 has no such term). A nuisance parameter,
+  /// reported in FitResult::yaw_damping, not part of k. docs/identification.md, "Yaw damping".
+  bool yaw_damping = true;
+  /// Estimate a constant accelerometer bias b_z [m/s^2] with k_T: a_z = k_T A_4 n^2 + b_z
+  /// (the log's accelerometer is corrected by an EKF's bias estimate whose error the white
+  /// noise model does not carry). A nuisance parameter, reported in FitResult::accel_bias; it
+  /// makes sigma(k_T) include the bias' uncertainty. docs/identification.md, "The sigma of k_T".
+  bool accel_bias = true;
   int max_iterations = 50;      ///< Levenberg-Marquardt iterations
   /// Initial k = [k_wx, k_wy, k_wz, k_T]; all zero (default) means: start from a
   /// finite-difference least-squares guess computed from the log itself.
@@ -51,6 +60,10 @@ struct FitResult {
   Eigen::Vector4d k = Eigen::Vector4d::Zero();           ///< [k_wx, k_wy, k_wz, k_T] (eq 18)
   Eigen::Matrix4d covariance = Eigen::Matrix4d::Zero();  ///< of k (ceres::Covariance), marginal over the nuisance rates
   Eigen::Vector4d sigma = Eigen::Vector4d::Zero();       ///< sqrt of the covariance diagonal
+  double yaw_damping = 0.0;               ///< fitted d_z [1/s] (FitOptions::yaw_damping; else 0)
+  double yaw_damping_sigma = 0.0;         ///< its sigma [1/s] (ceres::Covariance)
+  double accel_bias = 0.0;                ///< fitted b_z [m/s^2] (FitOptions::accel_bias; else 0)
+  double accel_bias_sigma = 0.0;          ///< its sigma [m/s^2]
   int iterations = 0;                     ///< solver iterations
   int windows = 0;                        ///< rate windows used
   double final_cost = 0.0;                ///< 1/2 sum of squared weighted residuals
@@ -61,7 +74,8 @@ struct FitResult {
 /// an output-error model per window (w_i = w_0,window + k_w * integral of A_i n^2 dt,
 /// weighted by 1/sqrt(sigma_gyro^2 + k_w^2 Var[integral]), eq 20 with zero-order hold), the
 /// thrust by the profile likelihood of the two-noisy-measurements model of
-/// thrust_estimator.hpp ((a_z - k_T f)^2 / (sigma_a^2 + k_T^2 sigma_f^2)). Returns the
+/// thrust_estimator.hpp ((a_z - b_z - k_T f)^2 / (sigma_a^2 + k_T^2 sigma_f^2)), with the
+/// nuisance parameters d_z (yaw damping) and b_z (accelerometer bias) of FitOptions. Returns the
 /// covariance of k from ceres::Covariance. Bad input (empty, NaN, length mismatch,
 /// non-increasing time, bad options) gives kInvalidArgument with a message; an
 /// unexcited axis gives kNumericalError (covariance rank deficient).

@@ -61,6 +61,10 @@ struct IdentifyOptions {
   double min_rate_std = 0.1;
   double max_relative_sigma = 0.1;
   bool batch = true;           ///< run the Ceres fit (seconds on long logs)
+  /// The batch fit's nuisance parameters (FitOptions::yaw_damping, FitOptions::accel_bias):
+  /// a yaw damping d_z and an accelerometer bias b_z, estimated with k and not reported as k.
+  bool batch_yaw_damping = true;
+  bool batch_accel_bias = true;
   double trace_interval = 0.01; ///< spacing of the recorded estimate history [s]; 0: none
   Error validate() const;
 };
@@ -88,6 +92,8 @@ struct IdentifyResult {
   ParameterEstimate ekf[3];               ///< eq (20-21), k_wx, k_wy, k_wz
   ParameterEstimate ml;                   ///< k_T, ML of ref. [13]
   ParameterEstimate batch[4];             ///< the Ceres fit, sigma from ceres::Covariance
+  ParameterEstimate batch_yaw_damping;    ///< the fit's yaw damping d_z [1/s] (a nuisance, not a k)
+  ParameterEstimate batch_accel_bias;     ///< the fit's accelerometer bias b_z [m/s^2] (a nuisance)
   Status batch_status = Status::kNotAvailable;
   std::string batch_message;
   bool excited[3] = {false, false, false};  ///< per rate axis

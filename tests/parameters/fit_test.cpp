@@ -53,7 +53,9 @@ TEST(Fit, RecoversAllFourParametersWithHonestCovariance) {
     for (int a = 0; a < 4; ++a) {
       // Tolerance from the noise: 4 sigma of the returned covariance.
       EXPECT_NEAR(r.k(a), o.k(a), 4 * r.sigma(a)) << "case " << c << " parameter " << a;
-      EXPECT_LT(r.sigma(a), (a < 3 ? 0.01 : 0.001) * o.k(a)) << "parameter " << a;
+      // k_T: 0.3 %, not the white-noise 0.03 %: with the accelerometer bias free, the mean of
+      // A_4 n^2 no longer informs k_T (closed form: ThrustSigmaWithTheBiasFreeIsTheClosedForm)
+      EXPECT_LT(r.sigma(a), (a < 3 ? 0.01 : 0.003) * o.k(a)) << "parameter " << a;
       sum_z2(a) += std::pow((r.k(a) - o.k(a)) / r.sigma(a), 2);
     }
     // Covariance symmetric positive definite.
@@ -75,7 +77,9 @@ TEST(Fit, ThrustPartAgreesWithTheOnlineMlEstimator) {
   testing_synthetic::SyntheticOptions o;
   o.duration = 2.0;
   const auto L = make_log(42u, o);
-  const FitResult r = fit_lumped_parameters(to_flight_log(L), options_for(o, L));
+  FitOptions f = options_for(o, L);
+  f.accel_bias = false;  // the ML estimator has no bias term: the same model
+  const FitResult r = fit_lumped_parameters(to_flight_log(L), f);
   ASSERT_EQ(r.status, Status::kOk) << r.message.c_str();
   ThrustScaleEstimatorD est(o.sigma_accel, L.sigma_m);
   const Eigen::Matrix<double, 6, 1> row = L.A.row(3).transpose();
@@ -88,6 +92,82 @@ TEST(Fit, ThrustPartAgreesWithTheOnlineMlEstimator) {
   // Same likelihood up to using the per-sample instead of the mean variance of f.
   EXPECT_NEAR(r.k(3), e.k_T, 0.2 * e.sigma);
   EXPECT_NEAR(r.sigma(3), e.sigma, 0.05 * e.sigma);
+}
+
+// sigma(k_T) with the accelerometer bias free: the linear model a = k f + b + e, Var e = s^2,
+// has Var k = s^2 / sum (f_i - mean f)^2 (the bias takes the mean), against the white-noise
+// s^2 / sum f_i^2 without it. s^2 = sigma_a^2 + k^2 Var f (eq 19 propagated, per sample).
+TEST(Fit, ThrustSigmaWithTheBiasFreeIsTheClosedForm) {
+  testing_synthetic::SyntheticOptions o;
+  o.duration = 2.0;
+  const auto L = make_log(44u, o);
+  FitOptions f = options_for(o, L);
+  const FitResult with = fit_lumped_parameters(to_flight_log(L), f);
+  f.accel_bias = false;
+  const FitResult without = fit_lumped_parameters(to_flight_log(L), f);
+  ASSERT_EQ(with.status, Status::kOk) << with.message.c_str();
+  ASSERT_EQ(without.status, Status::kOk) << without.message.c_str();
+  const Eigen::Matrix<double, 6, 1> row = L.A.row(3).transpose();
+  const Eigen::Index N = L.t.size();
+  Eigen::VectorXd fi(N), wi(N);  // de-biased A_4 n^2 and 1 / s_i^2
+  for (Eigen::Index i = 0; i < N; ++i) {
+    double f_sum = 0, var_sum = 0;
+    for (int j = 0; j < 6; ++j) {
+      const SquaredSpeedMoments<double> q = squared_speed_moments(L.n_meas(i, j), L.sigma_m);
+      f_sum += row(j) * (L.n_meas(i, j) * L.n_meas(i, j) - q.bias);
+      var_sum += row(j) * row(j) * q.variance;
+    }
+    fi(i) = f_sum;
+    wi(i) = 1.0 / (o.sigma_accel * o.sigma_accel + o.k(3) * o.k(3) * var_sum);
+  }
+  const double f_mean = (wi.array() * fi.array()).sum() / wi.sum();
+  const double sigma_free = 1.0 / std::sqrt((wi.array() * (fi.array() - f_mean).square()).sum());
+  const double sigma_fixed = 1.0 / std::sqrt((wi.array() * fi.array().square()).sum());
+  EXPECT_NEAR(with.sigma(3), sigma_free, 0.05 * sigma_free);
+  EXPECT_NEAR(without.sigma(3), sigma_fixed, 0.05 * sigma_fixed);
+  EXPECT_GT(with.sigma(3), 3.0 * without.sigma(3));  // the mean of f no longer informs k_T
+  EXPECT_NEAR(with.accel_bias, 0.0, 4 * with.accel_bias_sigma);
+}
+
+// A constant accelerometer error (the bias the EKF left): with b_z estimated the truth is
+// within the returned sigma; with the white-noise model it is outside 3 sigma.
+TEST(Fit, AccelerometerBiasIsEstimatedAndCovered) {
+  testing_synthetic::SyntheticOptions o;
+  o.duration = 4.0;
+  o.accel_bias = 0.01;  // [m/s^2]: 0.1 % of g, ~10 white-noise sigma of k_T over 4 s
+  const auto L = make_log(45u, o);
+  FitOptions f = options_for(o, L);
+  const FitResult with = fit_lumped_parameters(to_flight_log(L), f);
+  f.accel_bias = false;
+  const FitResult without = fit_lumped_parameters(to_flight_log(L), f);
+  ASSERT_EQ(with.status, Status::kOk) << with.message.c_str();
+  ASSERT_EQ(without.status, Status::kOk) << without.message.c_str();
+  EXPECT_NEAR(with.k(3), o.k(3), 3 * with.sigma(3));
+  EXPECT_NEAR(with.accel_bias, o.accel_bias, 3 * with.accel_bias_sigma);
+  EXPECT_GT(std::abs(without.k(3) - o.k(3)), 3 * without.sigma(3));  // outside its 3 sigma
+}
+
+// Yaw damped as the plant's rotor drag damps it (w_z' = k_wz A_3 n^2 - d_z w_z): with d_z
+// estimated, k_wz and d_z come out within their sigma of the synthetic truth; eq (20) alone
+// biases k_wz outside its 3 sigma. Roll and pitch are undamped and unaffected.
+TEST(Fit, YawDampingIsEstimatedAndRemovesTheBiasOfKwz) {
+  testing_synthetic::SyntheticOptions o;
+  o.duration = 4.0;
+  o.yaw_damping = 0.5;  // [1/s]
+  const auto L = make_log(46u, o);
+  FitOptions f = options_for(o, L);
+  const FitResult with = fit_lumped_parameters(to_flight_log(L), f);
+  f.yaw_damping = false;
+  const FitResult without = fit_lumped_parameters(to_flight_log(L), f);
+  ASSERT_EQ(with.status, Status::kOk) << with.message.c_str();
+  ASSERT_EQ(without.status, Status::kOk) << without.message.c_str();
+  std::printf("[ fit ] damped yaw: k_wz error %+.3f %% (sigma %.3f %%), d_z %.4f +- %.4f 1/s; without d_z: %+.3f %% (sigma %.3f %%)\n",
+              100 * (with.k(2) / o.k(2) - 1), 100 * with.sigma(2) / o.k(2), with.yaw_damping, with.yaw_damping_sigma,
+              100 * (without.k(2) / o.k(2) - 1), 100 * without.sigma(2) / o.k(2));
+  EXPECT_NEAR(with.k(2), o.k(2), 3 * with.sigma(2));
+  EXPECT_NEAR(with.yaw_damping, o.yaw_damping, 3 * with.yaw_damping_sigma);
+  EXPECT_GT(std::abs(without.k(2) - o.k(2)), 3 * without.sigma(2));  // outside its 3 sigma
+  for (int a = 0; a < 2; ++a) EXPECT_NEAR(with.k(a), o.k(a), 4 * with.sigma(a)) << "parameter " << a;
 }
 
 TEST(Fit, ExplicitInitialGuessGivesTheSameAnswer) {

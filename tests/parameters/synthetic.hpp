@@ -46,6 +46,8 @@ struct SyntheticOptions {
   Eigen::Vector3d rate_amplitude = Eigen::Vector3d(2.0, 2.0, 1.0);  // [rad/s] (paper Fig. 5: ~ +-2 rad/s)
   double thrust_amplitude = 2.0;  // [m/s^2] around hover
   Eigen::Vector4d k = paper_k();
+  double yaw_damping = 0.0;    // d_z [1/s]: w_z' = k_wz A_3 n^2 - d_z w_z (the plant's rotor drag; 0: eq 20 exactly)
+  double accel_bias = 0.0;     // constant error added to the accelerometer's z reading [m/s^2]
 };
 
 struct SyntheticLog {
@@ -101,8 +103,12 @@ inline SyntheticLog make_log(unsigned seed, const SyntheticOptions& o = Syntheti
     L.t(i) = t;
     L.w_true.row(i) = w.transpose();
     for (int a = 0; a < 3; ++a) L.w_meas(i, a) = w(a) + o.sigma_gyro * gauss(rng);
-    L.a_z(i) = u(3) + o.sigma_accel * gauss(rng);
-    w += o.dt * u.head<3>();  // eq (20), zero-order hold over the step
+    L.a_z(i) = u(3) + o.accel_bias + o.sigma_accel * gauss(rng);
+    // eq (20), zero-order hold over the step; the yaw damping integrated exactly over it
+    const double wz = w(2);
+    w += o.dt * u.head<3>();
+    if (o.yaw_damping > 0)
+      w(2) = wz * std::exp(-o.yaw_damping * o.dt) + u(2) * (1 - std::exp(-o.yaw_damping * o.dt)) / o.yaw_damping;
   }
   return L;
 }
