@@ -131,6 +131,13 @@ int main(int argc, char** argv) {
           if (std::abs(e) <= 3.0 * p.batch[a].sigma) ++plain_covered[a];
         }
     }
+    // one line per seed: batch relative errors and |error| / sigma, with and without the nuisance parameters
+    std::printf("seed %d:", seed);
+    for (int a = 0; a < 4; ++a)
+      if (!batch_err[a].empty() && !plain_err[a].empty())
+        std::printf(" %s %+.3f%% z %.2f (plain %+.3f%% z %.2f)", names[a], 100 * batch_err[a].back(), batch_z[a].back(),
+                    100 * plain_err[a].back(), plain_z[a].back());
+    std::printf(" d_z %.4f b_z %+.2e\n", r.batch_yaw_damping.value, r.batch_accel_bias.value);
     if (seed <= fast) {
       fp::FlightConfig f;
       f.urdf_path = urdf;

@@ -15,6 +15,7 @@
 #include "flatrate/allocation/allocation_matrix.hpp"
 #include "flatrate/k_file.hpp"
 #include "flatrate/plant/flight.hpp"
+#include "flatrate/plant/world.hpp"
 #include "flatrate/urdf.hpp"
 
 namespace fp = flatrate::plant;
@@ -58,8 +59,8 @@ void write(const std::string& path, const std::string& text) { std::ofstream(pat
 // Parts 3-4: 6 s of the identify manoeuvre on a plant 20 % heavier, with 15 % less k_n, 10 %
 // more inertia and k_m than the URDF says; the estimators start from the URDF's k (so 12-30 %
 // off). Targets: each k_w within 5 % after the 3 s (issue 11), k_T within 2 %; the batch fit
-// within 1 % on roll, pitch and thrust (yaw: rotor drag damps it, which eq (20) does not model,
-// see docs/identification.md; bound 4 %).
+// within 1 % on roll, pitch and thrust (yaw: 1.4-1.6 % low on this 6 s flight even with the
+// rotor drag's yaw damping estimated, docs/identification.md "Yaw damping"; bound 4 %).
 class IdentifyOnPlant : public ::testing::TestWithParam<const char*> {};
 
 TEST_P(IdentifyOnPlant, EstimatesMatchThePlantsTruth) {
@@ -98,6 +99,19 @@ TEST_P(IdentifyOnPlant, EstimatesMatchThePlantsTruth) {
   for (int a : {0, 1, 3}) EXPECT_LT(rel(r.batch[a].value, truth(a)), 0.01) << urdf << " batch " << a;
   EXPECT_LT(rel(r.batch[2].value, truth(2)), 0.04) << urdf << " batch yaw";
   for (int a = 0; a < 4; ++a) EXPECT_GT(r.batch[a].sigma, 0.0);
+  // The fitted yaw damping against the plant's physics: a yaw rate w_z moves hub i at
+  // w_z l_i tangentially, its drag c_d n_i w_z l_i gives the moment c_d n_i l_i^2 w_z, so
+  // d_z = c_d sum n_i l_i^2 / J_zz (c_d: the world's rotor drag, which the fit is not told;
+  // n_i: the log's readings averaged; J_zz: the URDF's times 1.1, the model error).
+  double sum_nl2 = 0.0;
+  for (int i = 0; i < g.num_rotors; ++i)
+    sum_nl2 += log.rotor_speeds.col(i).mean() * g.rotor(i).p_B.head<2>().squaredNorm();
+  const double d_plant = fp::WorldConfig{}.rotor_drag * sum_nl2 / (1.1 * g.inertia(2, 2));
+  ASSERT_TRUE(r.batch_yaw_damping.valid);
+  std::printf("[ identify ] %s: yaw damping fitted %.4f +- %.4f 1/s, plant %.4f 1/s; batch k_wz error %+.3f %%\n",
+              urdf.c_str(), r.batch_yaw_damping.value, r.batch_yaw_damping.sigma, d_plant,
+              100 * (r.batch[2].value / truth(2) - 1));
+  EXPECT_NEAR(r.batch_yaw_damping.value, d_plant, 3 * r.batch_yaw_damping.sigma) << urdf;
 
   // flatrate-identify's JSON round-trips through read_k_json (what flatrate-fly --k reads)
   const std::string json = tmp(urdf + "_k.json");
