@@ -153,7 +153,43 @@ struct ReducedBasis {
     Cd = Cw.template cast<double>();
     BCd = BC.template cast<double>();
     BCabs = (to_bern.cwiseAbs() * Cw.cwiseAbs()).template cast<double>();
+    // Per Hermite slot h and derivative j: the Bernstein hull of derivative j of slot h's
+    // polynomial (max_i |Delta^j BC(:, h)|_i, the constant N!/(N-j)! left out as in the
+    // estimate), and the same with |.| accumulated for the rounding of c = Cd q.
+    for (int c = 0; c < H; ++c) {
+      Eigen::Matrix<Wide, D, 1> v = BC.col(c), a = BCabs.col(c).template cast<Wide>();
+      for (int j = 0; j < D; ++j) {
+        Wide gv = 0, ga = 0;
+        for (int i = 0; i < D - j; ++i) {
+          gv = std::max(gv, std::abs(v(i)));
+          ga = std::max(ga, a(i));
+        }
+        slot_hull(j, c) = static_cast<double>(gv);
+        slot_round(j, c) = static_cast<double>(ga);
+        for (int i = 0; i + 1 < D - j; ++i) {
+          v(i) = v(i + 1) - v(i);
+          a(i) = a(i + 1) + a(i);
+        }
+      }
+    }
+    for (int j = 0; j < D; ++j) inv_binom[j] = static_cast<double>(Wide(1) / binom(N, j));
+    // mono_hull(j, i): Bernstein hull of derivative j of tau^i (the same normalization), so
+    // that rounding the stored monomial coefficients by |dc_i| moves derivative j's hull
+    // by at most sum_i mono_hull(j, i) |dc_i|.
+    for (int i = 0; i < D; ++i) {
+      Eigen::Matrix<Wide, D, 1> v = to_bern.col(i);
+      for (int j = 0; j < D; ++j) {
+        Wide gv = 0;
+        for (int k = 0; k < D - j; ++k) gv = std::max(gv, std::abs(v(k)));
+        mono_hull(j, i) = static_cast<double>(gv);
+        for (int k = 0; k + 1 < D - j; ++k) v(k) = v(k + 1) - v(k);
+      }
+    }
   }
+  Eigen::Matrix<double, D, D> mono_hull;  ///< (j, i): hull of derivative j of tau^i
+  Eigen::Matrix<double, D, H> slot_hull;   ///< (j, h): hull of derivative j of slot h's polynomial
+  Eigen::Matrix<double, D, H> slot_round;  ///< the same through |to_bernstein| |Cd| (rounding of c = Cd q)
+  double inv_binom[D];             ///< 1 / C(N, j): Delta^j b_0 = c_j / C(N, j)
 
   static Wide binom(int n, int k) {
     if (k < 0 || k > n) return Wide(0);
@@ -163,10 +199,397 @@ struct ReducedBasis {
   }
 };
 
-/// The reduced solve for shared order S (see the top of this file). Fills res; the
-/// caller has validated pb and times.
+/// The basis for order N, shared order S and cost o, built once per process (long double,
+/// a few hundred microseconds) and reused by every solve.
+template <int N, int S>
+const ReducedBasis<N, S>& reduced_basis(int o) {
+  switch (o) {
+    case 1: { static const ReducedBasis<N, S> b(1); return b; }
+    case 2: { static const ReducedBasis<N, S> b(2); return b; }
+    case 3: { static const ReducedBasis<N, S> b(3); return b; }
+    default: { static const ReducedBasis<N, S> b(4); return b; }
+  }
+}
+
+/// Per-vertex storage of the fast path: the assembled blocks (kept for the residual), the
+/// factorization and the right-hand sides, all dimensions as the columns of one block.
+template <int S, class Scalar>
+struct alignas(16) ReducedVertex {
+  using Block = Eigen::Matrix<Scalar, S, S>;
+  using Rhs = Eigen::Matrix<Scalar, S, kMaxDims, Eigen::RowMajor>;
+  Block A;  ///< diagonal block (vertex k with itself)
+  Block B;  ///< coupling of vertex k with k + 1
+  Block L;  ///< Cholesky factor of the Schur complement at k (lower)
+  Block X;  ///< L_(k-1)^-1 B_(k-1)
+  Rhs b, y, r;
+  Scalar inv_l[S];  ///< 1 / L(j, j)
+};
+
+/// The reduced solve in working precision (Scalar) only, with one refinement step whose
+/// correction estimates the error (the residual in working precision: the correction is of
+/// the size of the error, about cond * eps; Higham, "Accuracy and Stability of Numerical
+/// Algorithms", 2nd ed., sec. 12.1). Returns false, leaving res untouched, when the
+/// Cholesky meets a non-positive pivot or the estimated error exceeds `accept`: the
+/// extra-precise path then decides. Everything is O(M) with fixed-size blocks.
 template <int N, int S, class Scalar>
-void solve_reduced_impl(const Problem<Scalar>& pb, const std::vector<Scalar>& times, const ReducedPattern& pat,
+bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& times, const ReducedPattern& pat,
+                        const ReducedBasis<N, S>& basis, Scalar accept, SolveResult<N, Scalar>& res) {
+  constexpr int H = 2 * (S + 1);
+  constexpr int D = N + 1;
+  constexpr int C = kMaxDims;
+  using V = ReducedVertex<S, Scalar>;
+  using Rhs = typename V::Rhs;
+  const int M = pb.num_segments(), dims = pb.dims, o = pb.cost_order();
+  const Scalar eps = std::numeric_limits<Scalar>::epsilon();
+  std::vector<V, Eigen::aligned_allocator<V>> vx(static_cast<std::size_t>(M + 1));
+  std::vector<Scalar> h(static_cast<std::size_t>(M + 1));
+  Scalar tsum = 0;
+  for (int m = 0; m < M; ++m) tsum += times[static_cast<std::size_t>(m)];
+  const Scalar tref = tsum / Scalar(M);
+  for (int k = 0; k <= M; ++k) {
+    Scalar v = Scalar(INFINITY);
+    if (k > 0) v = times[static_cast<std::size_t>(k - 1)];
+    if (k < M) v = std::min(v, times[static_cast<std::size_t>(k)]);
+    h[static_cast<std::size_t>(k)] = v;
+  }
+  Scalar Wd[H][H];
+  for (int i = 0; i < H; ++i)
+    for (int j = 0; j < H; ++j) Wd[i][j] = static_cast<Scalar>(basis.Wd(i, j));
+  // Known vertex data in the vertex scaling x_kj = h^j f^(j) / j!: positions everywhere,
+  // derivatives 1..rest at the ends (the only vertices with more than a position).
+  auto is_fixed_slot = [&](int k, int j) { return (k == 0 && j <= pat.rest0) || (k == M && j <= pat.restM); };
+  Scalar kend[2][S + 1][C] = {};
+  for (int e = 0; e < 2; ++e) {
+    const int k = e ? M : 0;
+    const Vertex<Scalar>& v = pb.vertices[static_cast<std::size_t>(k)];
+    Scalar hp = 1, fact = 1;
+    for (int j = 1; j <= S; ++j) {
+      hp *= h[static_cast<std::size_t>(k)];
+      fact *= Scalar(j);
+      if (is_fixed_slot(k, j))
+        for (int d = 0; d < dims; ++d) kend[e][j][d] = v.value(d, j) * hp / fact;
+    }
+  }
+  auto position = [&](int k) { return pb.vertices[static_cast<std::size_t>(k)].value.col(0).data(); };
+  // Segment scaling u = sqrt(w) ((T / h_a)^j, (T / h_b)^j), w = (T / tref)^(1-2o): the
+  // segment's block of the reduced cost is E_ij = u_i u_j W_ij (see the top of the file).
+  auto scaling = [&](int m, Scalar* u) {
+    const Scalar T = times[static_cast<std::size_t>(m)];
+    const Scalar ra = T / h[static_cast<std::size_t>(m)], rb = T / h[static_cast<std::size_t>(m + 1)];
+    const Scalar tr = T / tref;
+    Scalar p = tr;
+    for (int i = 1; i < 2 * o - 1; ++i) p *= tr;
+    const Scalar sw = std::sqrt(Scalar(1) / p);
+    Scalar pa = sw, pbb = sw;
+    for (int j = 0; j <= S; ++j) {
+      u[j] = pa;
+      u[S + 1 + j] = pbb;
+      pa *= ra;
+      pbb *= rb;
+    }
+  };
+  // Assembly. kEk accumulates the known part of the cost, sum over segments of k' E k.
+  Scalar kek = 0;
+  for (auto& v : vx) {
+    v.A.setZero();
+    v.b.setZero();
+  }
+  for (int m = 0; m < M; ++m) {
+    Scalar u[H];
+    scaling(m, u);
+    V& va = vx[static_cast<std::size_t>(m)];
+    V& vb = vx[static_cast<std::size_t>(m + 1)];
+    const Scalar* pa = position(m);
+    const Scalar* pbp = position(m + 1);
+    // The known data of this segment: positions, and fixed derivatives at the path's ends.
+    // The cost does not see a constant (E (1, 0.., 1, 0..)' = 0), so the positions enter
+    // as the step pb - pa only: no cancellation between large positions.
+    Scalar kv[H][C] = {};
+    for (int d = 0; d < dims; ++d) kv[S + 1][d] = pbp[d] - pa[d];
+    int nk = 1;  // known slots per side to include: only the positions, except at the ends
+    if (m == 0 || m == M - 1) {
+      nk = S + 1;
+      for (int j = 1; j <= S; ++j)
+        for (int d = 0; d < C; ++d) {
+          if (m == 0) kv[j][d] = kend[0][j][d];
+          if (m == M - 1) kv[S + 1 + j][d] = kend[1][j][d];
+        }
+    }
+    for (int i = 0; i < S; ++i) {
+      const int ia = 1 + i, ib = S + 2 + i;
+      for (int j = 0; j < S; ++j) {
+        const int ja = 1 + j, jb = S + 2 + j;
+        va.A(i, j) += u[ia] * u[ja] * Wd[ia][ja];
+        vb.A(i, j) += u[ib] * u[jb] * Wd[ib][jb];
+        va.B(i, j) = u[ia] * u[jb] * Wd[ia][jb];
+      }
+      // b -= E_(u, known) k
+      Scalar ea[2 * (S + 1)], eb[2 * (S + 1)];
+      for (int l = 0; l < nk; ++l) {
+        ea[l] = u[ia] * u[l] * Wd[ia][l];
+        ea[S + 1 + l] = u[ia] * u[S + 1 + l] * Wd[ia][S + 1 + l];
+        eb[l] = u[ib] * u[l] * Wd[ib][l];
+        eb[S + 1 + l] = u[ib] * u[S + 1 + l] * Wd[ib][S + 1 + l];
+      }
+      for (int d = 0; d < C; ++d) {
+        Scalar sa = 0, sb = 0;
+        for (int l = 0; l < nk; ++l) {
+          sa += ea[l] * kv[l][d] + ea[S + 1 + l] * kv[S + 1 + l][d];
+          sb += eb[l] * kv[l][d] + eb[S + 1 + l] * kv[S + 1 + l][d];
+        }
+        va.b(i, d) -= sa;
+        vb.b(i, d) -= sb;
+      }
+    }
+    // k' E k
+    for (int l1 = 0; l1 < H; ++l1) {
+      if ((l1 % (S + 1)) >= nk) continue;
+      for (int l2 = 0; l2 < H; ++l2) {
+        if ((l2 % (S + 1)) >= nk) continue;
+        const Scalar e = u[l1] * u[l2] * Wd[l1][l2];
+        for (int d = 0; d < dims; ++d) kek += e * kv[l1][d] * kv[l2][d];
+      }
+    }
+  }
+  vx[static_cast<std::size_t>(M)].B.setZero();
+  // Fixed slots at the ends: identity rows, no coupling, zero right-hand side.
+  for (int j = 1; j <= S; ++j)
+    for (int k : {0, M}) {
+      if (!is_fixed_slot(k, j)) continue;
+      V& v = vx[static_cast<std::size_t>(k)];
+      v.A.row(j - 1).setZero();
+      v.A.col(j - 1).setZero();
+      v.A(j - 1, j - 1) = Scalar(1);
+      v.b.row(j - 1).setZero();
+      if (k == 0) v.B.row(j - 1).setZero();
+      if (k == M) vx[static_cast<std::size_t>(M - 1)].B.col(j - 1).setZero();
+    }
+  // Block Cholesky: L_k L_k' = A_k - X_k' X_k, X_k = L_(k-1)^-1 B_(k-1).
+  for (int k = 0; k <= M; ++k) {
+    V& v = vx[static_cast<std::size_t>(k)];
+    v.L = v.A;
+    if (k > 0) {
+      const V& p = vx[static_cast<std::size_t>(k - 1)];
+      for (int c = 0; c < S; ++c)
+        for (int i = 0; i < S; ++i) {
+          Scalar s = p.B(i, c);
+          for (int l = 0; l < i; ++l) s -= p.L(i, l) * v.X(l, c);
+          v.X(i, c) = s * p.inv_l[i];
+        }
+      for (int i = 0; i < S; ++i)
+        for (int j = 0; j <= i; ++j) {
+          Scalar s = 0;
+          for (int l = 0; l < S; ++l) s += v.X(l, i) * v.X(l, j);
+          v.L(i, j) -= s;
+        }
+    }
+    for (int j = 0; j < S; ++j) {
+      Scalar dj = v.L(j, j);
+      for (int l = 0; l < j; ++l) dj -= v.L(j, l) * v.L(j, l);
+      if (!(dj > Scalar(0)) || !std::isfinite(dj)) return false;
+      const Scalar ljj = std::sqrt(dj);
+      v.L(j, j) = ljj;
+      v.inv_l[j] = Scalar(1) / ljj;
+      for (int i = j + 1; i < S; ++i) {
+        Scalar s = v.L(i, j);
+        for (int l = 0; l < j; ++l) s -= v.L(i, l) * v.L(j, l);
+        v.L(i, j) = s * v.inv_l[j];
+      }
+    }
+  }
+  // Block forward and backward substitution in place on the member `which`.
+  auto block_solve = [&](Rhs V::*which) {
+    for (int k = 0; k <= M; ++k) {
+      V& v = vx[static_cast<std::size_t>(k)];
+      Rhs& z = v.*which;
+      if (k > 0) {
+        const Rhs& zp = vx[static_cast<std::size_t>(k - 1)].*which;
+        for (int i = 0; i < S; ++i)
+          for (int l = 0; l < S; ++l)
+            for (int d = 0; d < C; ++d) z(i, d) -= v.X(l, i) * zp(l, d);
+      }
+      for (int i = 0; i < S; ++i) {
+        for (int l = 0; l < i; ++l)
+          for (int d = 0; d < C; ++d) z(i, d) -= v.L(i, l) * z(l, d);
+        for (int d = 0; d < C; ++d) z(i, d) *= v.inv_l[i];
+      }
+    }
+    for (int k = M; k >= 0; --k) {
+      V& v = vx[static_cast<std::size_t>(k)];
+      Rhs& z = v.*which;
+      if (k < M) {
+        const V& n = vx[static_cast<std::size_t>(k + 1)];
+        const Rhs& zn = n.*which;
+        for (int i = 0; i < S; ++i)
+          for (int l = 0; l < S; ++l)
+            for (int d = 0; d < C; ++d) z(i, d) -= n.X(i, l) * zn(l, d);
+      }
+      for (int i = S - 1; i >= 0; --i) {
+        for (int l = i + 1; l < S; ++l)
+          for (int d = 0; d < C; ++d) z(i, d) -= v.L(l, i) * z(l, d);
+        for (int d = 0; d < C; ++d) z(i, d) *= v.inv_l[i];
+      }
+    }
+  };
+  for (auto& v : vx) v.y = v.b;
+  block_solve(&V::y);
+  // One refinement step in working precision: r = b - A y, dy = A^-1 r. Its size
+  // estimates the error of y; the backward error counts each unknown at the largest
+  // magnitude of its block (as solve_kkt does).
+  Scalar backward = 0;
+  for (int k = 0; k <= M; ++k) {
+    V& v = vx[static_cast<std::size_t>(k)];
+    v.r = v.b;
+    Scalar ymax[3][C];
+    for (int d = 0; d < C; ++d) ymax[0][d] = ymax[1][d] = ymax[2][d] = 0;
+    for (int i = 0; i < S; ++i)
+      for (int l = 0; l < S; ++l)
+        for (int d = 0; d < C; ++d) v.r(i, d) -= v.A(i, l) * v.y(l, d);
+    for (int l = 0; l < S; ++l)
+      for (int d = 0; d < C; ++d) ymax[1][d] = std::max(ymax[1][d], std::abs(v.y(l, d)));
+    Scalar ra[S], rp[S], rn[S];
+    for (int i = 0; i < S; ++i) {
+      ra[i] = rp[i] = rn[i] = 0;
+      for (int l = 0; l < S; ++l) ra[i] += std::abs(v.A(i, l));
+    }
+    if (k > 0) {
+      const V& p = vx[static_cast<std::size_t>(k - 1)];
+      for (int i = 0; i < S; ++i)
+        for (int l = 0; l < S; ++l) {
+          rp[i] += std::abs(p.B(l, i));
+          for (int d = 0; d < C; ++d) v.r(i, d) -= p.B(l, i) * p.y(l, d);
+        }
+      for (int l = 0; l < S; ++l)
+        for (int d = 0; d < C; ++d) ymax[0][d] = std::max(ymax[0][d], std::abs(p.y(l, d)));
+    }
+    if (k < M) {
+      const V& n = vx[static_cast<std::size_t>(k + 1)];
+      for (int i = 0; i < S; ++i)
+        for (int l = 0; l < S; ++l) {
+          rn[i] += std::abs(v.B(i, l));
+          for (int d = 0; d < C; ++d) v.r(i, d) -= v.B(i, l) * n.y(l, d);
+        }
+      for (int l = 0; l < S; ++l)
+        for (int d = 0; d < C; ++d) ymax[2][d] = std::max(ymax[2][d], std::abs(n.y(l, d)));
+    }
+    for (int i = 0; i < S; ++i)
+      for (int d = 0; d < dims; ++d) {
+        const Scalar mag = std::abs(v.b(i, d)) + ra[i] * ymax[1][d] + rp[i] * ymax[0][d] + rn[i] * ymax[2][d];
+        if (mag > Scalar(0)) backward = std::max(backward, std::abs(v.r(i, d)) / mag);
+      }
+  }
+  block_solve(&V::r);
+  // y'b for the cost (at the solution, sum_k z' E z = k' E k - y' b), then y += dy.
+  Scalar yb = 0;
+  for (auto& v : vx) {
+    for (int i = 0; i < S; ++i)
+      for (int d = 0; d < dims; ++d) yb += v.y(i, d) * v.b(i, d);
+    v.y += v.r;
+  }
+  // Coefficients out, c = Cw q in normalized time, in long double (a long segment's
+  // polynomial can be a difference of end terms much larger than itself), then rounded.
+  // The error estimate per segment and derivative j = 0..K: the correction's Bernstein
+  // hull (slot_hull), the long double rounding of c = Cw q (slot_round) and the rounding of
+  // the stored coefficients (mono_hull), relative to a lower bound of derivative j's
+  // Bernstein hull on the segment, max(|Delta^j b_0|, |Delta^j b_(N-j)|): its two end values.
+  using Wide = long double;
+  const int jmax = std::min(pb.continuity, N);
+  res.trajectory.reset(dims, times);
+  const Scalar gam_w = Scalar(H + 3) * static_cast<Scalar>(std::numeric_limits<Wide>::epsilon());
+  const Scalar half_eps = Scalar(0.5) * eps;
+  Scalar est = 0;
+  for (int m = 0; m < M; ++m) {
+    Scalar u[H];
+    scaling(m, u);
+    const Scalar sw = u[0];
+    const V& va = vx[static_cast<std::size_t>(m)];
+    const V& vb = vx[static_cast<std::size_t>(m + 1)];
+    const Scalar* pa = position(m);
+    const Scalar* pbp = position(m + 1);
+    Wide q[H][C];
+    Scalar aq[H], adq[H];
+    for (int l = 0; l < H; ++l) aq[l] = adq[l] = 0;
+    for (int d = 0; d < C; ++d) q[0][d] = q[S + 1][d] = 0;
+    for (int d = 0; d < dims; ++d) q[S + 1][d] = Wide(pbp[d]) - Wide(pa[d]);  // relative to pa, as in the assembly
+    const Scalar ka = (m == 0) ? Scalar(1) : Scalar(0), kb = (m == M - 1) ? Scalar(1) : Scalar(0);
+    for (int j = 1; j <= S; ++j) {
+      const Wide fa = Wide(u[j]) / Wide(sw), fb = Wide(u[S + 1 + j]) / Wide(sw);
+      for (int d = 0; d < C; ++d) {
+        q[j][d] = fa * (Wide(va.y(j - 1, d)) + Wide(ka * kend[0][j][d]));
+        q[S + 1 + j][d] = fb * (Wide(vb.y(j - 1, d)) + Wide(kb * kend[1][j][d]));
+      }
+      for (int d = 0; d < dims; ++d) {
+        adq[j] = std::max(adq[j], static_cast<Scalar>(fa) * std::abs(va.r(j - 1, d)));
+        adq[S + 1 + j] = std::max(adq[S + 1 + j], static_cast<Scalar>(fb) * std::abs(vb.r(j - 1, d)));
+      }
+    }
+    for (int l = 0; l < H; ++l)
+      for (int d = 0; d < dims; ++d) aq[l] = std::max(aq[l], static_cast<Scalar>(std::abs(q[l][d])));
+    Scalar cc[D][C], ac[D];
+    for (int i = 0; i <= S; ++i)
+      for (int d = 0; d < C; ++d) cc[i][d] = static_cast<Scalar>(q[i][d]);
+    for (int d = 0; d < dims; ++d) cc[0][d] = pa[d];
+    for (int i = S + 1; i < D; ++i)
+      for (int d = 0; d < C; ++d) {
+        Wide s = 0;
+        for (int l = 0; l < H; ++l) s += basis.Cw(i, l) * q[l][d];
+        cc[i][d] = static_cast<Scalar>(s);
+      }
+    for (int i = 0; i < D; ++i) {
+      ac[i] = 0;
+      for (int d = 0; d < dims; ++d) ac[i] = std::max(ac[i], std::abs(cc[i][d]));
+    }
+    ac[0] = 0;  // c_0 is the waypoint itself, exact
+    for (int d = 0; d < dims; ++d) {
+      auto& c = res.trajectory.normalized(m, d).coefficients();
+      for (int i = 0; i < D; ++i) c(i) = cc[i][d];
+    }
+    for (int j = 0; j <= jmax; ++j) {
+      Scalar num = 0;
+      for (int l = 0; l < H; ++l)
+        num += static_cast<Scalar>(basis.slot_hull(j, l)) * adq[l] + gam_w * static_cast<Scalar>(basis.slot_round(j, l)) * aq[l];
+      for (int i = 0; i < D; ++i) num += half_eps * static_cast<Scalar>(basis.mono_hull(j, i)) * ac[i];
+      Scalar den = 0;
+      for (int d = 0; d < dims; ++d) {
+        Scalar a, b;
+        if (j == 0) {
+          a = pa[d];
+          b = pbp[d];
+        } else if (j <= S) {
+          a = cc[j][d];
+          b = static_cast<Scalar>(q[S + 1 + j][d]);
+        } else {
+          a = cc[j][d];
+          b = 0;
+          Scalar bin = 1;  // C(i, j), i = j, j+1, ...
+          for (int i = j; i < D; ++i) {
+            b += bin * cc[i][d];
+            bin = bin * Scalar(i + 1) / Scalar(i + 1 - j);
+          }
+        }
+        den = std::max(den, std::max(std::abs(a), std::abs(b)));
+      }
+      den *= static_cast<Scalar>(basis.inv_binom[j]);
+      if (!(num <= accept * den)) return false;  // too large, 0/0 or NaN: the precise path decides
+      if (den > Scalar(0)) est = std::max(est, num / den);
+    }
+  }
+  const Scalar cost = std::pow(tref, Scalar(1 - 2 * o)) * (kek - yb);
+  if (!std::isfinite(cost) || !std::isfinite(backward) || !(cost >= Scalar(1e-5) * std::pow(tref, Scalar(1 - 2 * o)) * kek))
+    return false;  // non-finite, or the cost cancels by more than 5 digits: the precise path recomputes it
+  res.kkt_residual = backward;
+  res.refinement_steps = 1;
+  res.error_estimate = std::max(est, eps);
+  res.cost = cost;
+  res.formulation = Formulation::kReduced;
+  return true;
+}
+
+/// The reduced solve for shared order S (see the top of this file), extra precise: the
+/// assembly and the residuals in long double, iterative refinement until the corrections
+/// stall. Fills res; the caller has validated pb and times.
+template <int N, int S, class Scalar>
+void solve_reduced_precise(const Problem<Scalar>& pb, const std::vector<Scalar>& times, const ReducedPattern& pat,
                         SolveResult<N, Scalar>& res) {
   using Basis = ReducedBasis<N, S>;
   constexpr int H = Basis::H;
@@ -177,7 +600,7 @@ void solve_reduced_impl(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
   using VecW = Eigen::Matrix<Wide, S, kMaxDims>;  // one column per dimension
   using Vec = Eigen::Matrix<Scalar, S, kMaxDims>;
   const int M = pb.num_segments(), dims = pb.dims, o = pb.cost_order();
-  const Basis basis(o);
+  const Basis& basis = reduced_basis<N, S>(o);
   const Scalar eps = std::numeric_limits<Scalar>::epsilon();
   // Vertex scales h_k (the shorter neighbouring duration) and the reference time.
   std::vector<Wide> h(static_cast<std::size_t>(M + 1));
@@ -427,6 +850,24 @@ void solve_reduced_impl(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
   res.error_estimate = std::max(est, eps);
   res.cost = cost;  // sum of T^(1-2o) q' W q: more accurate than Trajectory::cost's monomial sum at N = 11
   res.formulation = Formulation::kReduced;
+}
+
+/// Error estimate up to which the working-precision answer is returned without the
+/// extra-precise refinement: three decades inside kAccuracyBound. Measured (bench/README.md):
+/// the estimates of the benchmark problems at M = 1000 are 0.5-1.6e-9 with true errors of
+/// 0.7-2.5e-12 against a __float128 reference; durations alternating 0.5 s / 2 s give 1.7e-8
+/// (true 2.3e-11) and go to the extra-precise path, which reaches 1.5e-13 there.
+constexpr double kFastAccept = 5e-9;
+
+/// The reduced solve for shared order S: the working-precision path when its estimated
+/// error is at most kFastAccept, else the extra-precise one.
+template <int N, int S, class Scalar>
+void solve_reduced_impl(const Problem<Scalar>& pb, const std::vector<Scalar>& times, const ReducedPattern& pat,
+                        SolveResult<N, Scalar>& res) {
+  const ReducedBasis<N, S>& basis = reduced_basis<N, S>(pb.cost_order());
+  if (solve_reduced_fast<N, S, Scalar>(pb, times, pat, basis, Scalar(kFastAccept), res)) return;
+  res = SolveResult<N, Scalar>();
+  solve_reduced_precise<N, S, Scalar>(pb, times, pat, res);
 }
 
 /// Dispatch on the shared order S.
