@@ -129,7 +129,8 @@ Error validate(const Problem<Scalar>& pb, const std::vector<Scalar>* times = nul
   for (int i = 0; i < nv; ++i) {
     const Vertex<Scalar>& v = pb.vertices[static_cast<std::size_t>(i)];
     for (int d = 0; d < pb.dims; ++d) {
-      for (int k = 0; k <= kMaxVertexDerivative; ++k) {
+      // (the loop ends at the highest fixed derivative: one pass for an interior waypoint)
+      for (int k = 0; k <= kMaxVertexDerivative && (v.fixed_mask[d] >> k) != 0u; ++k) {
         if (!v.is_fixed(d, k)) continue;
         if (!std::isfinite(v.value(d, k)))
           return make_error(Status::kInvalidArgument, "waypoint %d, dimension %d, derivative %d is not finite", i,
@@ -148,9 +149,10 @@ Error validate(const Problem<Scalar>& pb, const std::vector<Scalar>* times = nul
   // Count: fixed values plus continuity rows against unknowns, per dimension.
   for (int d = 0; d < pb.dims; ++d) {
     long count = static_cast<long>(M - 1) * (K + 1);
+    const std::uint32_t all = (2u << kMaxVertexDerivative) - 1u;
     for (int i = 0; i < nv; ++i)
-      for (int k = 0; k <= kMaxVertexDerivative; ++k)
-        if (pb.vertices[static_cast<std::size_t>(i)].is_fixed(d, k)) ++count;
+      for (std::uint32_t m = pb.vertices[static_cast<std::size_t>(i)].fixed_mask[d] & all; m != 0u; m &= m - 1u)
+        ++count;  // one per set bit
     const long unknowns = static_cast<long>(M) * (N + 1);
     if (count > unknowns)
       return make_error(Status::kInfeasible,

@@ -215,6 +215,7 @@ const ReducedBasis<N, S>& reduced_basis(int o) {
 /// factorization and the right-hand sides, all dimensions as the columns of one block.
 template <int S, class Scalar>
 struct alignas(16) ReducedVertex {
+  ReducedVertex() {}  // no value-initialization: every member is written before it is read
   using Block = Eigen::Matrix<Scalar, S, S>;
   using Rhs = Eigen::Matrix<Scalar, S, kMaxDims, Eigen::RowMajor>;
   Block A;  ///< diagonal block (vertex k with itself)
@@ -397,38 +398,57 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
       }
     }
   }
-  // Block forward and backward substitution in place on the member `which`.
+  // Block forward and backward substitution in place on the member `which` (local copies:
+  // the blocks of neighbouring vertices would otherwise be reloaded for fear of aliasing).
   auto block_solve = [&](Rhs V::*which) {
+    Scalar z[S][C], zp[S][C];
     for (int k = 0; k <= M; ++k) {
       V& v = vx[static_cast<std::size_t>(k)];
-      Rhs& z = v.*which;
-      if (k > 0) {
-        const Rhs& zp = vx[static_cast<std::size_t>(k - 1)].*which;
-        for (int i = 0; i < S; ++i)
-          for (int l = 0; l < S; ++l)
-            for (int d = 0; d < C; ++d) z(i, d) -= v.X(l, i) * zp(l, d);
-      }
+      const Rhs& zin = v.*which;
+      for (int i = 0; i < S; ++i)
+        for (int d = 0; d < C; ++d) z[i][d] = zin(i, d);
+      if (k > 0)
+        for (int l = 0; l < S; ++l)
+          for (int i = 0; i < S; ++i) {
+            const Scalar x = v.X(l, i);
+            for (int d = 0; d < C; ++d) z[i][d] -= x * zp[l][d];
+          }
       for (int i = 0; i < S; ++i) {
-        for (int l = 0; l < i; ++l)
-          for (int d = 0; d < C; ++d) z(i, d) -= v.L(i, l) * z(l, d);
-        for (int d = 0; d < C; ++d) z(i, d) *= v.inv_l[i];
+        for (int l = 0; l < i; ++l) {
+          const Scalar x = v.L(i, l);
+          for (int d = 0; d < C; ++d) z[i][d] -= x * z[l][d];
+        }
+        const Scalar f = v.inv_l[i];
+        for (int d = 0; d < C; ++d) z[i][d] *= f;
       }
+      Rhs& zout = v.*which;
+      for (int i = 0; i < S; ++i)
+        for (int d = 0; d < C; ++d) zout(i, d) = zp[i][d] = z[i][d];
     }
     for (int k = M; k >= 0; --k) {
       V& v = vx[static_cast<std::size_t>(k)];
-      Rhs& z = v.*which;
+      const Rhs& zin = v.*which;
+      for (int i = 0; i < S; ++i)
+        for (int d = 0; d < C; ++d) z[i][d] = zin(i, d);
       if (k < M) {
         const V& n = vx[static_cast<std::size_t>(k + 1)];
-        const Rhs& zn = n.*which;
         for (int i = 0; i < S; ++i)
-          for (int l = 0; l < S; ++l)
-            for (int d = 0; d < C; ++d) z(i, d) -= n.X(i, l) * zn(l, d);
+          for (int l = 0; l < S; ++l) {
+            const Scalar x = n.X(i, l);
+            for (int d = 0; d < C; ++d) z[i][d] -= x * zp[l][d];
+          }
       }
       for (int i = S - 1; i >= 0; --i) {
-        for (int l = i + 1; l < S; ++l)
-          for (int d = 0; d < C; ++d) z(i, d) -= v.L(l, i) * z(l, d);
-        for (int d = 0; d < C; ++d) z(i, d) *= v.inv_l[i];
+        for (int l = i + 1; l < S; ++l) {
+          const Scalar x = v.L(l, i);
+          for (int d = 0; d < C; ++d) z[i][d] -= x * z[l][d];
+        }
+        const Scalar f = v.inv_l[i];
+        for (int d = 0; d < C; ++d) z[i][d] *= f;
       }
+      Rhs& zout = v.*which;
+      for (int i = 0; i < S; ++i)
+        for (int d = 0; d < C; ++d) zout(i, d) = zp[i][d] = z[i][d];
     }
   };
   for (auto& v : vx) v.y = v.b;
@@ -439,12 +459,19 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
   Scalar backward = 0;
   for (int k = 0; k <= M; ++k) {
     V& v = vx[static_cast<std::size_t>(k)];
-    v.r = v.b;
+    Scalar rr[S][C], yy[S][C];
+    for (int i = 0; i < S; ++i)
+      for (int d = 0; d < C; ++d) {
+        rr[i][d] = v.b(i, d);
+        yy[i][d] = v.y(i, d);
+      }
     Scalar ymax[3][C];
     for (int d = 0; d < C; ++d) ymax[0][d] = ymax[1][d] = ymax[2][d] = 0;
     for (int i = 0; i < S; ++i)
-      for (int l = 0; l < S; ++l)
-        for (int d = 0; d < C; ++d) v.r(i, d) -= v.A(i, l) * v.y(l, d);
+      for (int l = 0; l < S; ++l) {
+        const Scalar a = v.A(i, l);
+        for (int d = 0; d < C; ++d) rr[i][d] -= a * yy[l][d];
+      }
     for (int l = 0; l < S; ++l)
       for (int d = 0; d < C; ++d) ymax[1][d] = std::max(ymax[1][d], std::abs(v.y(l, d)));
     Scalar ra[S], rp[S], rn[S];
@@ -454,29 +481,39 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
     }
     if (k > 0) {
       const V& p = vx[static_cast<std::size_t>(k - 1)];
-      for (int i = 0; i < S; ++i)
-        for (int l = 0; l < S; ++l) {
-          rp[i] += std::abs(p.B(l, i));
-          for (int d = 0; d < C; ++d) v.r(i, d) -= p.B(l, i) * p.y(l, d);
+      for (int l = 0; l < S; ++l) {
+        Scalar yl[C];
+        for (int d = 0; d < C; ++d) yl[d] = p.y(l, d);
+        for (int i = 0; i < S; ++i) {
+          const Scalar bb = p.B(l, i);
+          rp[i] += std::abs(bb);
+          for (int d = 0; d < C; ++d) rr[i][d] -= bb * yl[d];
         }
+      }
       for (int l = 0; l < S; ++l)
         for (int d = 0; d < C; ++d) ymax[0][d] = std::max(ymax[0][d], std::abs(p.y(l, d)));
     }
     if (k < M) {
       const V& n = vx[static_cast<std::size_t>(k + 1)];
-      for (int i = 0; i < S; ++i)
-        for (int l = 0; l < S; ++l) {
-          rn[i] += std::abs(v.B(i, l));
-          for (int d = 0; d < C; ++d) v.r(i, d) -= v.B(i, l) * n.y(l, d);
+      for (int l = 0; l < S; ++l) {
+        Scalar yl[C];
+        for (int d = 0; d < C; ++d) yl[d] = n.y(l, d);
+        for (int i = 0; i < S; ++i) {
+          const Scalar bb = v.B(i, l);
+          rn[i] += std::abs(bb);
+          for (int d = 0; d < C; ++d) rr[i][d] -= bb * yl[d];
         }
+      }
       for (int l = 0; l < S; ++l)
         for (int d = 0; d < C; ++d) ymax[2][d] = std::max(ymax[2][d], std::abs(n.y(l, d)));
     }
     for (int i = 0; i < S; ++i)
       for (int d = 0; d < dims; ++d) {
         const Scalar mag = std::abs(v.b(i, d)) + ra[i] * ymax[1][d] + rp[i] * ymax[0][d] + rn[i] * ymax[2][d];
-        if (mag > Scalar(0)) backward = std::max(backward, std::abs(v.r(i, d)) / mag);
+        if (mag > Scalar(0)) backward = std::max(backward, std::abs(rr[i][d]) / mag);
       }
+    for (int i = 0; i < S; ++i)
+      for (int d = 0; d < C; ++d) v.r(i, d) = rr[i][d];
   }
   block_solve(&V::r);
   // y'b for the cost (at the solution, sum_k z' E z = k' E k - y' b), then y += dy.
@@ -514,7 +551,7 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
     const Scalar ka = (m == 0) ? Scalar(1) : Scalar(0), kb = (m == M - 1) ? Scalar(1) : Scalar(0);
     for (int j = 1; j <= S; ++j) {
       const Wide fa = Wide(u[j]) / Wide(sw), fb = Wide(u[S + 1 + j]) / Wide(sw);
-      for (int d = 0; d < C; ++d) {
+      for (int d = 0; d < dims; ++d) {
         q[j][d] = fa * (Wide(va.y(j - 1, d)) + Wide(ka * kend[0][j][d]));
         q[S + 1 + j][d] = fb * (Wide(vb.y(j - 1, d)) + Wide(kb * kend[1][j][d]));
       }
@@ -527,10 +564,10 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
       for (int d = 0; d < dims; ++d) aq[l] = std::max(aq[l], static_cast<Scalar>(std::abs(q[l][d])));
     Scalar cc[D][C], ac[D];
     for (int i = 0; i <= S; ++i)
-      for (int d = 0; d < C; ++d) cc[i][d] = static_cast<Scalar>(q[i][d]);
+      for (int d = 0; d < dims; ++d) cc[i][d] = static_cast<Scalar>(q[i][d]);
     for (int d = 0; d < dims; ++d) cc[0][d] = pa[d];
     for (int i = S + 1; i < D; ++i)
-      for (int d = 0; d < C; ++d) {
+      for (int d = 0; d < dims; ++d) {
         Wide s = 0;
         for (int l = 0; l < H; ++l) s += basis.Cw(i, l) * q[l][d];
         cc[i][d] = static_cast<Scalar>(s);
@@ -853,11 +890,13 @@ void solve_reduced_precise(const Problem<Scalar>& pb, const std::vector<Scalar>&
 }
 
 /// Error estimate up to which the working-precision answer is returned without the
-/// extra-precise refinement: three decades inside kAccuracyBound. Measured (bench/README.md):
-/// the estimates of the benchmark problems at M = 1000 are 0.5-1.6e-9 with true errors of
-/// 0.7-2.5e-12 against a __float128 reference; durations alternating 0.5 s / 2 s give 1.7e-8
-/// (true 2.3e-11) and go to the extra-precise path, which reaches 1.5e-13 there.
-constexpr double kFastAccept = 5e-9;
+/// extra-precise refinement: two decades inside kAccuracyBound. Measured (bench/README.md):
+/// the benchmark problems (random 1-3 m steps, durations distance / 2 m/s) estimate
+/// 0.6-2e-9 at M = 1000 and 4-5e-9 at M = 100 000 (the estimate is a max over segments of a
+/// bound, so it grows slowly with M), with true errors of 0.7-2.5e-12 at M = 1000 against a
+/// __float128 reference; durations alternating 0.5 s / 2 s estimate 1.7e-8 (true 2.3e-11)
+/// and take the extra-precise path, which reaches 1.5e-13 there.
+constexpr double kFastAccept = 1e-8;
 
 /// The reduced solve for shared order S: the working-precision path when its estimated
 /// error is at most kFastAccept, else the extra-precise one.
