@@ -53,8 +53,18 @@ double path_length(const Trajectory<N>& tr, int samples = 20000) {
 // (snap is continuous for K = 4, so none are lost or doubled at the knots).
 template <int N>
 int x_jerk_extrema(const Trajectory<N>& tr) {
+  // Local extrema of the x-jerk inside the path. At the take-off and the landing the snap
+  // is fixed to zero (R = K = 4), so the x-jerk is stationary there by the boundary
+  // condition; whether the root finder reports that root at tau = 1 of the last segment
+  // depends on the sign of the rounding of snap(1) (measured -6.9e-11 and +9.9e-11 m/s^4
+  // for two solutions that agree to 1e-12), so the two ends are not counted.
   int count = 0;
-  for (int m = 0; m < tr.num_segments(); ++m) count += tr.normalized(m, 0).extrema(3, 0.0, 1.0).size;
+  const int M = tr.num_segments();
+  for (int m = 0; m < M; ++m) {
+    const auto roots = tr.normalized(m, 0).extrema(3, 0.0, 1.0);
+    for (int i = 0; i < roots.size; ++i)
+      if (!((m == 0 && roots[i] < 1e-9) || (m == M - 1 && roots[i] > 1 - 1e-9))) ++count;
+  }
   return count;
 }
 
@@ -130,12 +140,14 @@ TEST(PaperSquare, CostsOrderPathLengthPeakSpeedAndJerkOscillation) {
   EXPECT_LT(ratio, 1.43);
   EXPECT_NEAR(vpeak[2], 1.347, 0.005);
   EXPECT_NEAR(vpeak[4], 1.872, 0.005);
-  // The x-jerk oscillates more with acceleration cost: 26 local extrema against 12 (jerk)
-  // and 5 (snap).
-  // (26 with the reduced formulation, accurate to 1e-12 here; the banded KKT, 1e-8 for
-  // the acceleration cost at N = 11, counted 27, one of them a near-touching extremum)
-  EXPECT_EQ(ext[2], 26);
-  EXPECT_EQ(ext[3], 12);
+  // The x-jerk oscillates more with acceleration cost: 25 local extrema inside the path
+  // against 11 (jerk) and 5 (snap).
+  // (counted with the landing's boundary root included, as before issue 12's fast path,
+  // the counts were 26 / 12 / 5 or 25 / 12 / 5 depending on the rounding of snap at the
+  // landing; the banded KKT, 1e-8 for the acceleration cost at N = 11, counted 27, one of
+  // them a near-touching extremum)
+  EXPECT_EQ(ext[2], 25);
+  EXPECT_EQ(ext[3], 11);
   EXPECT_EQ(ext[4], 5);
 }
 
