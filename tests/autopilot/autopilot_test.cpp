@@ -3,12 +3,16 @@
 // (body_sim.hpp: independent of the allocator's model of what it achieved), float and double.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <limits>
 #include <memory>
+#include <string>
 #include <type_traits>
 
 #include "body_sim.hpp"
+#include "flatrate/allocation/allocation_matrix.hpp"
 #include "flatrate/autopilot/autopilot.hpp"
 #include "flatrate/control/position_controller.hpp"
 #include "flatrate/control/rate_controller.hpp"
@@ -172,6 +176,89 @@ TYPED_TEST(AutopilotTest, AFarHoldPointIsApproachedAtBoundedSpeedNotStepped) {
   EXPECT_GT(fastest, 2.0 * V);
 }
 
+// The roll/pitch rate bound (AutopilotOptions::rate_brake_angle): w_max = sqrt(2 alpha angle)
+// with alpha the smallest of the largest +-roll / +-pitch angular accelerations at hover.
+// alpha here comes from an independent brute-force LP over the rotor-speed box of the exact
+// control effectiveness B (allocation_matrix.hpp): maximize B_axis x subject to B_other x = 0,
+// x_i = n_i^2 in [n_min^2, n_max^2] (thrust and yaw free: roll/pitch come first in eq 17's
+// priorities). The optimum is a vertex: every x_i at a bound but at most one.
+double brute_force_authority(const RotorGeometryD& g) {
+  const auto B = control_effectiveness(g);
+  const int n = g.num_rotors;
+  double alpha = 1e300;
+  for (int axis = 0; axis < 2; ++axis) {
+    for (int sign = -1; sign <= 1; sign += 2) {
+      const int other = 1 - axis;
+      double best = -1e300;
+      for (int free = -1; free < n; ++free) {
+        for (unsigned corner = 0; corner < (1u << n); ++corner) {
+          Eigen::VectorXd x(n);
+          for (int i = 0; i < n; ++i) {
+            const Rotor<double>& r = g.rotor(i);
+            x(i) = (corner >> i) & 1u ? r.n_max * r.n_max : r.n_min * r.n_min;
+          }
+          if (free >= 0) {  // solve B_other x = 0 for x_free
+            if (std::abs(B(other, free)) < 1e-12) continue;
+            x(free) = 0;
+            x(free) = -B.row(other).dot(x) / B(other, free);
+            const Rotor<double>& r = g.rotor(free);
+            if (x(free) < r.n_min * r.n_min - 1e-9 || x(free) > r.n_max * r.n_max + 1e-9) continue;
+          } else if (std::abs(B.row(other).dot(x)) > 1e-9) {
+            continue;
+          }
+          best = std::max(best, sign * B.row(axis).dot(x));
+        }
+      }
+      alpha = std::min(alpha, best);
+    }
+  }
+  return alpha;
+}
+
+TEST(Autopilot, RollPitchRatesAreBoundedByTheBrakingAuthority) {
+  for (const char* name : {"firefly", "x-quadrotor"}) {
+    RotorGeometryD g = make_firefly<double>();
+    if (std::string(name) == "x-quadrotor") {
+      // a symmetric X quadrotor from the FireFly's rotor constants
+      g.num_rotors = 4;
+      for (int i = 0; i < 4; ++i) {
+        const double a = M_PI / 4 + i * M_PI / 2;
+        g.rotor(i) = make_firefly<double>().rotor(i);
+        g.rotor(i).p_B = Eigen::Vector3d(0.2 * std::cos(a), 0.2 * std::sin(a), 0);
+        g.rotor(i).spin = (i % 2) ? -1 : 1;
+      }
+    }
+    const double alpha = brute_force_authority(g);
+    for (double angle : {0.1, 0.25, 1.0, 2.0}) {
+      AutopilotOptions<double> o;
+      o.rate_brake_angle = angle;
+      AutopilotD ap;
+      ASSERT_TRUE(ap.configure(g, o).ok()) << name;
+      EXPECT_NEAR(ap.roll_pitch_authority(), alpha, 1e-6 * alpha) << name;
+      EXPECT_NEAR(ap.rate_limit_xy(), std::min(10.0, std::sqrt(2 * alpha * angle)), 1e-9) << name << " " << angle;
+    }
+  }
+  // The FireFly's: alpha ~ 48 rad/s^2 (pitch), so 10 rad/s would take 1.04 rad to stop; the
+  // default 0.25 rad gives ~4.9 rad/s.
+  AutopilotD ap;
+  ASSERT_TRUE(ap.configure(make_firefly<double>()).ok());
+  EXPECT_GT(ap.rate_limit_xy(), 4.0);
+  EXPECT_LT(ap.rate_limit_xy(), 6.0);
+  // And the commands respect it: a hold 0.45 m away (a step, below approach_distance) with a
+  // strong push on the body.
+  Flight<double> f;
+  f.body.a_ext = Eigen::Vector3d(6, -3, 0);
+  ASSERT_TRUE(f.ap->hold(Eigen::Vector3d(0.3, -0.3, 1.2), 0.0).ok());
+  double w_max = 0;
+  for (int i = 0; i < 3000; ++i) {
+    f.tick();
+    w_max = std::max({w_max, std::abs(f.out.rate_thrust.w_B.x()), std::abs(f.out.rate_thrust.w_B.y())});
+  }
+  EXPECT_LE(w_max, f.ap->rate_limit_xy() * (1 + 1e-12));
+  EXPECT_GT(w_max, 0.5 * f.ap->rate_limit_xy());  // the bound was reached: the check means something
+  EXPECT_LT((f.body.p - Eigen::Vector3d(0.3, -0.3, 1.2)).norm(), 0.05);
+}
+
 TEST(Autopilot, ApproachOptionsAreValidated) {
   AutopilotOptions<double> o;
   o.approach_speed = 0;
@@ -181,6 +268,9 @@ TEST(Autopilot, ApproachOptionsAreValidated) {
   EXPECT_EQ(o.validate().status, Status::kInvalidArgument);
   o = AutopilotOptions<double>();
   o.approach_speed = kNaN;
+  EXPECT_EQ(o.validate().status, Status::kInvalidArgument);
+  o = AutopilotOptions<double>();
+  o.rate_brake_angle = 0;
   EXPECT_EQ(o.validate().status, Status::kInvalidArgument);
   EXPECT_TRUE(AutopilotOptions<double>().validate().ok());
 }

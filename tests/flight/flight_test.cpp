@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -165,6 +166,43 @@ TEST(Flight, TiltedHexacopterSurvivesRotorFailure) {
     EXPECT_LE(m.altitude_loss, 0.1) << fp::controller_name(c);
     EXPECT_LE(m.lateral_deviation, 0.2) << fp::controller_name(c);
   }
+}
+
+// FireFly in strong gusty wind (issue 13 part 2): flights of the campaign beyond its envelope
+// (`flatrate-campaign run --vehicles firefly --controllers inversion,se3 --wind-min 20
+// --wind-max 25 --seed 20`, flights 82 and 167: steady 22.8 / 24.2 m/s with Dryden gusts to
+// ~33 m/s, pose latency 13 / 47 ms) in which the inversion controller, with its roll/pitch rates
+// bounded at 10 rad/s, limit-cycled into the ground ("position error above 1 m" within 2 s:
+// the FireFly brakes at 48 rad/s^2, so 10 rad/s take 60 deg to stop). With the rates bounded by
+// the vehicle's braking authority (AutopilotOptions::rate_brake_angle) both fly; SE(3) flies
+// them at 22-24 cm RMS.
+TEST(Flight, InversionSurvivesStrongGustyWind) {
+  struct Case {
+    const char* waypoints;
+    double wind, latency;
+    std::uint64_t seed;
+  };
+  const Case cases[] = {
+      {"-1.913011, -0.297139, 1.321748\n-0.743425, -1.750451, 2.940039\n1.888383, 0.67357, 1.15083\n"
+       "-1.050508, 1.014912, 1.082756\n", 22.803441, 0.013011, 20000142},
+      {"-1.022346, -0.836376, 1.673084\n-0.704026, 0.951156, 1.999306\n-0.794984, 0.999622, 2.977285\n",
+       24.202184, 0.047188, 20000227},
+  };
+  const std::string path = ::testing::TempDir() + "flight_test_wind_waypoints.csv";
+  for (const Case& c : cases) {
+    std::ofstream(path) << c.waypoints;
+    fp::FlightConfig cfg = config("diagonal");
+    cfg.waypoints_file = path;
+    cfg.wind_speed = c.wind;
+    cfg.pose_latency = c.latency;
+    cfg.seed = c.seed;
+    cfg.duration = 2.0;
+    cfg.floor = 0.5;
+    const fp::FlightMetrics m = fly_ok(cfg);
+    EXPECT_FALSE(m.crashed) << "seed " << c.seed << ": " << m.crash_reason;
+    EXPECT_LE(m.rms_position_error, 0.05) << "seed " << c.seed;
+  }
+  std::remove(path.c_str());
 }
 
 // 2 s without pose during the diagonal flight: after pose_timeout (0.5 s) the autopilot brakes

@@ -112,6 +112,13 @@ struct AutopilotOptions {
   /// profile). Nearer points, e.g. a stream of setpoints, are stepped to as given [m], [m/s].
   Scalar approach_distance = Scalar(0.5);
   Scalar approach_speed = Scalar(1);
+  /// The inversion loop's roll/pitch rate commands are bounded by the rate from which the
+  /// vehicle can brake to rest within this angle: w_max = sqrt(2 alpha rate_brake_angle), alpha
+  /// the smallest roll/pitch angular acceleration the allocation achieves at hover thrust, and
+  /// at most PositionLimits::rate_max_xy (10 rad/s). A rate the rotors cannot stop in time
+  /// overshoots the attitude: in 20-30 m/s gusty wind the FireFly (alpha 48 rad/s^2, 10 rad/s
+  /// take 60 deg to stop) limit-cycled into the ground (docs/control.md) [rad].
+  Scalar rate_brake_angle = Scalar(0.25);
   /// Rotor failure detection from on_rotor_speeds: rotor i is marked failed once its measured
   /// speed has stayed below failure_speed_fraction of its command for failure_detection_time
   /// while the command was at least twice its idle speed and a tenth of n_max. false: only
@@ -157,6 +164,8 @@ struct AutopilotOptions {
       return make_error(Status::kInvalidArgument, "autopilot options: descent_rate must be in (0, 5] m/s");
     if (!(math::finite(brake_acceleration) && brake_acceleration >= Scalar(0.1) && brake_acceleration <= Scalar(20)))
       return make_error(Status::kInvalidArgument, "autopilot options: brake_acceleration must be in [0.1, 20] m/s^2");
+    if (!(math::finite(rate_brake_angle) && rate_brake_angle > Scalar(0) && rate_brake_angle <= Scalar(2)))
+      return make_error(Status::kInvalidArgument, "autopilot options: rate_brake_angle must be in (0, 2] rad");
     if (!(math::finite(approach_distance) && approach_distance >= Scalar(0) && math::finite(approach_speed) &&
           approach_speed >= Scalar(0.05) && approach_speed <= Scalar(20)))
       return make_error(Status::kInvalidArgument,
@@ -242,8 +251,26 @@ class Autopilot {
       e = allocator.set_lumped_parameters(options.lumped_k);
       if (!usable(e.status)) return e;
     }
-    e = outer_.configure(options.outer_loop, geometry, options.gains);
+    // Roll/pitch authority: the smallest angular acceleration the allocation achieves on
+    // +-roll and +-pitch at hover thrust (roll/pitch come before thrust, eq 17 prioritized),
+    // and the rate the vehicle can brake from within rate_brake_angle: w^2 = 2 alpha angle.
+    Scalar alpha = Scalar(-1);
+    for (int axis = 0; axis < 2; ++axis) {
+      for (int sign = -1; sign <= 1; sign += 2) {
+        Eigen::Matrix<Scalar, 4, 1> u(Scalar(0), Scalar(0), Scalar(0), Scalar(kGravity));
+        u(axis) = Scalar(sign) * Scalar(1e4);
+        const Scalar got = Scalar(sign) * allocator.allocate(u).achieved(axis);
+        if (alpha < Scalar(0) || got < alpha) alpha = got;
+      }
+    }
+    const Scalar cap = PositionLimits<Scalar>().rate_max_xy;
+    using std::sqrt;
+    const Scalar w_brake = alpha > Scalar(0) ? sqrt(Scalar(2) * alpha * options.rate_brake_angle) : cap;
+    const Scalar rate_max = w_brake < cap ? w_brake : cap;
+    e = outer_.configure(options.outer_loop, geometry, options.gains, rate_max);
     if (!e.ok()) return e;
+    rate_limit_xy_ = rate_max;
+    roll_pitch_authority_ = alpha;
     allocator_ = allocator;
     options_ = options;
     geometry_ = geometry;
@@ -475,6 +502,11 @@ class Autopilot {
   const Ekf& ekf() const { return ekf_; }
   /// True when the EKF runs and its position uncertainty is below converged_sigma_position.
   bool estimate_converged() const { return estimate_ok_ && converged(); }
+  /// The roll/pitch rate bound of the inversion loop (AutopilotOptions::rate_brake_angle) [rad/s].
+  Scalar rate_limit_xy() const { return rate_limit_xy_; }
+  /// The smallest roll/pitch angular acceleration the allocation achieves at hover [rad/s^2].
+  Scalar roll_pitch_authority() const { return roll_pitch_authority_; }
+
   /// True when the EKF runs and has converged since it started (what tick() requires).
   bool estimate_usable() const { return estimate_ok_ && (converged_once_ || converged()); }
   /// The estimate in the controllers' form (meaningful when estimate_converged()).
@@ -805,6 +837,7 @@ class Autopilot {
 
   Options options_;
   RotorGeometry<Scalar> geometry_;
+  Scalar rate_limit_xy_ = Scalar(0), roll_pitch_authority_ = Scalar(0);
   int num_ = 0;
   bool configured_ = false;
   Ekf ekf_;

@@ -71,8 +71,11 @@ class OuterLoop {
   using Output = OuterLoopOutput<Scalar>;
 
   /// Configure for a vehicle: the gains of `type` from `gains`, thrust limited to what all
-  /// rotors at n_max give. kInvalidArgument for a bad geometry or gains (nothing changes).
-  Error configure(OuterLoopType type, const RotorGeometry<Scalar>& geometry, const ControllerGains& gains) {
+  /// rotors at n_max give; the inversion loop's roll/pitch rates to rate_max_xy [rad/s] (the
+  /// Autopilot passes the vehicle's braking bound, AutopilotOptions::rate_brake_angle).
+  /// kInvalidArgument for a bad geometry, gains or rate bound (nothing changes).
+  Error configure(OuterLoopType type, const RotorGeometry<Scalar>& geometry, const ControllerGains& gains,
+                  Scalar rate_max_xy = PositionLimits<Scalar>().rate_max_xy) {
     Error e = validate(geometry);
     if (!e.ok()) return e;
     Scalar thrust_max = Scalar(0);  // all rotors at n_max [m/s^2]
@@ -86,6 +89,7 @@ class OuterLoop {
         if (!e.ok()) return e;
         PositionLimits<Scalar> pl;
         pl.thrust_max = thrust_max > Scalar(2) * pl.thrust_min ? thrust_max : Scalar(2) * pl.thrust_min;
+        pl.rate_max_xy = rate_max_xy;
         e = pc.set_limits(pl);
         if (!e.ok()) return e;
         RateController<Scalar> rc;
