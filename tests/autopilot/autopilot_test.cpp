@@ -563,6 +563,8 @@ TYPED_TEST(AutopilotTest, BadCallsGetAStatusAndChangeNothing) {
   EXPECT_EQ(f.ap->failure_mask(), 0u);
   EXPECT_EQ(f.ap->hold(Eigen::Matrix<S, 3, 1>(S(kNaN), 0, 1), S(0)).status, Status::kInvalidArgument);
   EXPECT_EQ(f.ap->hold(Eigen::Matrix<S, 3, 1>(0, 0, 1), S(kNaN)).status, Status::kInvalidArgument);
+  EXPECT_EQ(f.ap->hold(Eigen::Matrix<S, 3, 1>(S(2e6), 0, 1), S(0)).status, Status::kInvalidArgument);
+  EXPECT_EQ(f.ap->hold(Eigen::Matrix<S, 3, 1>(0, S(-1e30), 1), S(0)).status, Status::kInvalidArgument);
   trajectory::Trajectory<11, S> empty;
   EXPECT_EQ(f.ap->follow(empty, 0.0).status, Status::kInvalidArgument);
   trajectory::Trajectory<11, S> one(3, std::vector<S>{S(1)});

@@ -234,6 +234,9 @@ class Autopilot {
   using Output = AutopilotOutput<Scalar, Rotors>;
   using Ekf = PoseEkf<Scalar>;
   static constexpr int kCapacity = Output::kCapacity;
+  /// hold() refuses points farther than this from the origin on any axis [m] (1000 km: a
+  /// coordinate beyond it is a corrupt input, and its square would overflow float).
+  static constexpr double kMaxHoldCoordinate = 1e6;
 
   Autopilot() = default;
   Autopilot(const Autopilot&) = delete;
@@ -471,6 +474,9 @@ class Autopilot {
     if (!configured_) return make_error(Status::kNotAvailable, "autopilot: configure() first");
     if (!(detail::nan_probe(p_W) == Scalar(0) && math::finite(yaw) && yaw < Scalar(1e6) && yaw > Scalar(-1e6)))
       return make_error(Status::kInvalidArgument, "autopilot: hold: point or yaw not finite");
+    if (!(p_W.cwiseAbs().maxCoeff() <= Scalar(kMaxHoldCoordinate)))
+      return make_error(Status::kInvalidArgument, "autopilot: hold: point beyond %g m of the origin on an axis",
+                        kMaxHoldCoordinate);
     hold_p_ = p_W;
     brake_T_ = Scalar(0);
     approach_L_ = Scalar(0);
