@@ -214,13 +214,13 @@ void fuzz_autopilot(Bytes& in) {
     const std::uint8_t k = in.byte();
     const std::uint8_t dt = in.byte();
     t = (dt == 255) ? in.number() : t + 1e-3 * (dt % 16);
-    double a[4], b[4], n[6];
+    double a[4], b[4], n[FLATRATE_MAX_ROTORS];  // room for any count the ABI may read
     switch (k % 9) {
       case 0: vec(in, a, 3, nullptr); vec(in, b, 3, kHoverF); check_status(flatrate_autopilot_imu(ap, t, a, b)); break;
       case 1: vec(in, a, 3, kUp); vec(in, b, 4, kLevel); check_status(flatrate_autopilot_pose(ap, t, a, b)); break;
       case 2: vec(in, a, 3, kUp); check_status(flatrate_autopilot_position(ap, t, a)); break;
       case 3: {
-        for (int i = 0; i < 6; ++i) n[i] = kHoverN[i] + 8 * in.number();
+        for (int i = 0; i < FLATRATE_MAX_ROTORS; ++i) n[i] = kHoverN[i % 6] + 8 * in.number();
         const int64_t count = (in.byte() < 240) ? 6 : in.raw<int64_t>();
         check_status(flatrate_autopilot_rotor_speeds(ap, t, (in.byte() == 255) ? nullptr : n, count));
         break;
