@@ -25,7 +25,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <limits>
+#include <type_traits>
 #include <vector>
 
 #include "flatrate/polynomial.hpp"
@@ -185,7 +187,83 @@ struct ReducedBasis {
         for (int k = 0; k + 1 < D - j; ++k) v(k) = v(k + 1) - v(k);
       }
     }
+    // The fast path's tables (plain arrays, laid out for its loops). Rows 0..S of the map
+    // are the identity (c_i = q_i) and are not used; the position slot 0 is taken out.
+    // With no bubbles (R = 0) the map is the two-point Hermite interpolation in the scaled
+    // Taylor data, an integer matrix: kept exact (rounded to the integers), with
+    // 2^map_log2 >= its largest row sum of |entries| (see solve_reduced_fast).
+    map_integral = (R == 0);
+    Wide rowmax = 0;
+    for (int i = 0; i < D; ++i) {
+      Wide row = 0;
+      for (int l = 0; l < H; ++l) {
+        map_w[i][l] = Cw(i, l);
+        map_d[i][l] = static_cast<double>(Cw(i, l));
+        if (i <= S || l == 0) continue;
+        const Wide r = std::round(Cw(i, l));
+        if (std::abs(Cw(i, l) - r) > Wide(1e-12) * std::max(Wide(1), std::abs(r))) map_integral = false;
+        if (map_integral) map_d[i][l] = static_cast<double>(r);
+        row += std::abs(r);
+      }
+      rowmax = std::max(rowmax, row);
+    }
+    map_log2 = 0;
+    while (Wide(std::ldexp(1.0, map_log2)) < rowmax) ++map_log2;
+    if (map_log2 > 20) map_integral = false;
+    for (int j = 0; j < D; ++j)
+      for (int i = 0; i < D; ++i) end_binom[j][i] = i >= j ? static_cast<double>(binom(i, j)) : 0.0;
+    // Estimate coefficients per derivative j (fast path, see solve_reduced_fast), terms:
+    // - |dq_l| (the correction, slots 1..S, S+2..2S+1) through slot_hull;
+    // - |q_l| (slots 1..2S+1) through kappa slot_hull for the rounding of q = (T/h)^j (y +
+    //   known) (at most S + 2 half-ulps), plus, when the map runs in long double, gam
+    //   slot_round for its H-term sums; with the exact map, the rounding of the stored
+    //   coefficients c_i, i > S (each rounded once from the exact sum; c_i = q_i for
+    //   i <= S): half_eps sum_i mono_hull(j, i) |c_i| <= half_eps sum_l (sum_i
+    //   mono_hull(j, i) |map(i, l)|) |q_l|;
+    // - g, the grid of the exact map's split (solve_reduced_fast), through
+    //   H eps 2^map_log2 sum_(i>S) mono_hull(j, i): the rounding of its low part;
+    // - with the long double map, max |c_i| (i = 1..N, c_0 is the waypoint) through
+    //   half_eps mono_hull(j, i): the rounding of the stored coefficients (the bound through
+    //   |map| |q| is loose at N = 11, where the map's entries are large).
+    const double eps_d = std::numeric_limits<double>::epsilon();
+    const double kappa = double(S + 2) * eps_d;
+    const double gam = map_integral ? 0.0 : double(H + 3) * static_cast<double>(std::numeric_limits<Wide>::epsilon());
+    const double mono = 0.5 * eps_d * (1.0 + 1e-10);
+    const double mono_q = map_integral ? mono : 0.0;
+    for (int j = 0; j < D; ++j) {
+      for (int l = 1; l <= S; ++l) {
+        est_coef[l - 1][j] = slot_hull(j, l);
+        est_coef[S + l - 1][j] = slot_hull(j, S + 1 + l);
+      }
+      double lo = 0;
+      for (int i = S + 1; i < D; ++i) lo += mono_hull(j, i);
+      for (int l = 1; l < H; ++l) {
+        double mc = 0;
+        for (int i = 1; i < D; ++i) {
+          if (i <= S) continue;  // c_i = q_i stored as computed
+          mc += mono_hull(j, i) * std::abs(map_d[i][l]);
+        }
+        est_coef[2 * S + l - 1][j] = kappa * slot_hull(j, l) + gam * slot_round(j, l) + mono_q * mc;
+      }
+      est_coef[4 * S + 1][j] = map_integral ? double(H) * eps_d * std::ldexp(1.0, map_log2) * lo : 0.0;
+      est_coef[4 * S + 2][j] = 0.0;
+      for (int i = 1; i < D; ++i) est_coef[4 * S + 2 + i][j] = map_integral ? 0.0 : mono * mono_hull(j, i);
+    }
+    for (int t = 0; t < kEstTerms; ++t)
+      for (int j = 0; j < D; ++j) est_m(j, t) = est_coef[t][j];
+    for (int i = S + 1; i < D; ++i)
+      for (int l = 0; l < H; ++l) map_rows(i - S - 1, l) = l == 0 ? 0.0 : map_d[i][l];
   }
+  static constexpr int kEstTermsExact = 4 * S + 2;  ///< rows of est_coef used with the exact map
+  static constexpr int kEstTerms = 4 * S + 2 + D;   ///< rows of est_coef
+  bool map_integral = false;          ///< map_d holds the exact integer map (R = 0)
+  int map_log2 = 0;                   ///< 2^map_log2 >= max_i sum_(l>=1) |map(i, l)| (rows i > S)
+  double map_d[D][H];                 ///< Cw rounded (to the integers when map_integral), row-major
+  Wide map_w[D][H];                   ///< Cw, row-major
+  double end_binom[D][D];             ///< (j, i): C(i, j), 0 for i < j: p^(j)(1) / j! = sum_i C(i, j) c_i
+  double est_coef[kEstTerms][D];      ///< (term, j): see the constructor
+  Eigen::Matrix<double, D, kEstTerms> est_m;    ///< est_coef as a matrix, (j, term)
+  Eigen::Matrix<double, D - S - 1, H> map_rows;  ///< rows S+1..N of map_d
   Eigen::Matrix<double, D, D> mono_hull;  ///< (j, i): hull of derivative j of tau^i
   Eigen::Matrix<double, D, H> slot_hull;   ///< (j, h): hull of derivative j of slot h's polynomial
   Eigen::Matrix<double, D, H> slot_round;  ///< the same through |to_bernstein| |Cd| (rounding of c = Cd q)
@@ -523,92 +601,147 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
       for (int d = 0; d < dims; ++d) yb += v.y(i, d) * v.b(i, d);
     v.y += v.r;
   }
-  // Coefficients out, c = Cw q in normalized time, in long double (a long segment's
-  // polynomial can be a difference of end terms much larger than itself), then rounded.
+  // Coefficients out, c = map q in normalized time with the positions taken out (q_0 = 0,
+  // q_(S+1) the step, c_0 the waypoint), c_i = q_i for i <= S. A long segment's polynomial
+  // can be a difference of end terms much larger than itself, so the rows i > S are not
+  // summed in plain double: with no bubbles (R = 0) the map is an integer matrix and q is
+  // split exactly, q = qh + ql with qh on a grid g coarse enough that map qh is exact in
+  // double and ql <= g tiny (each c_i is then the correctly rounded sum up to a
+  // negligible ql term; needs IEEE double without -ffast-math); otherwise in long double.
   // The error estimate per segment and derivative j = 0..K: the correction's Bernstein
-  // hull (slot_hull), the long double rounding of c = Cw q (slot_round) and the rounding of
-  // the stored coefficients (mono_hull), relative to a lower bound of derivative j's
+  // hull and the roundings (est_coef), relative to a lower bound of derivative j's
   // Bernstein hull on the segment, max(|Delta^j b_0|, |Delta^j b_(N-j)|): its two end values.
-  using Wide = long double;
+  constexpr bool kExactMap = (2 * (S + 1) == N + 1) && std::is_same<Scalar, double>::value &&
+                             std::numeric_limits<double>::is_iec559;
+  using Map = std::conditional_t<kExactMap, Scalar, long double>;
+  constexpr int NE = kExactMap ? ReducedBasis<N, S>::kEstTermsExact : ReducedBasis<N, S>::kEstTerms;
+  constexpr int NG = 4 * S + 1;  // index of g in the estimate terms
+  if (kExactMap && !basis.map_integral) return false;  // not expected: the precise path decides
+  const Scalar sigma_scale = static_cast<Scalar>(std::ldexp(1.0, basis.map_log2 + 2));
   const int jmax = std::min(pb.continuity, N);
   res.trajectory.reset(dims, times);
-  const Scalar gam_w = Scalar(H + 3) * static_cast<Scalar>(std::numeric_limits<Wide>::epsilon());
-  const Scalar half_eps = Scalar(0.5) * eps;
   Scalar est = 0;
   for (int m = 0; m < M; ++m) {
-    Scalar u[H];
-    scaling(m, u);
-    const Scalar sw = u[0];
+    const Scalar T = times[static_cast<std::size_t>(m)];
+    // (T / h)^j: with the exact map in double from the ratios; otherwise from the scaling
+    // of the assembly, u_j / u_0 in long double (the most consistent with the solved system).
+    Map fac[2][S + 1];
+    if constexpr (kExactMap) {
+      const Scalar ra = T / h[static_cast<std::size_t>(m)], rb = T / h[static_cast<std::size_t>(m + 1)];
+      fac[0][0] = fac[1][0] = 1;
+      for (int j = 1; j <= S; ++j) {
+        fac[0][j] = fac[0][j - 1] * ra;
+        fac[1][j] = fac[1][j - 1] * rb;
+      }
+    } else {
+      Scalar u[H];
+      scaling(m, u);
+      for (int j = 0; j <= S; ++j) {
+        fac[0][j] = Map(u[j]) / Map(u[0]);
+        fac[1][j] = Map(u[S + 1 + j]) / Map(u[0]);
+      }
+    }
     const V& va = vx[static_cast<std::size_t>(m)];
     const V& vb = vx[static_cast<std::size_t>(m + 1)];
     const Scalar* pa = position(m);
     const Scalar* pbp = position(m + 1);
-    Wide q[H][C];
-    Scalar aq[H], adq[H];
-    for (int l = 0; l < H; ++l) aq[l] = adq[l] = 0;
-    for (int d = 0; d < C; ++d) q[0][d] = q[S + 1][d] = 0;
-    for (int d = 0; d < dims; ++d) q[S + 1][d] = Wide(pbp[d]) - Wide(pa[d]);  // relative to pa, as in the assembly
-    const Scalar ka = (m == 0) ? Scalar(1) : Scalar(0), kb = (m == M - 1) ? Scalar(1) : Scalar(0);
+    Map q[H][C];
+    Scalar ev[NE];  // estimate terms (max over dimensions): |dq| on slots 1..S, S+2..2S+1; |q| on slots 1..2S+1; g; |c_i|
+    for (int d = 0; d < C; ++d) q[0][d] = 0;
+    {
+      Scalar s = 0;
+      for (int d = 0; d < C; ++d) {
+        const Scalar step = d < dims ? pbp[d] - pa[d] : Scalar(0);  // as in the assembly
+        q[S + 1][d] = step;
+        s = std::max(s, std::abs(step));
+      }
+      ev[2 * S + S] = s;
+    }
     for (int j = 1; j <= S; ++j) {
-      const Wide fa = Wide(u[j]) / Wide(sw), fb = Wide(u[S + 1 + j]) / Wide(sw);
-      for (int d = 0; d < dims; ++d) {
-        q[j][d] = fa * (Wide(va.y(j - 1, d)) + Wide(ka * kend[0][j][d]));
-        q[S + 1 + j][d] = fb * (Wide(vb.y(j - 1, d)) + Wide(kb * kend[1][j][d]));
+      const Map fa = fac[0][j], fb = fac[1][j];
+      Scalar sa = 0, sb = 0, ta = 0, tb = 0;
+      for (int d = 0; d < C; ++d) {
+        Scalar ya = va.y(j - 1, d), yb = vb.y(j - 1, d);
+        if (m == 0) ya += kend[0][j][d];
+        if (m == M - 1) yb += kend[1][j][d];
+        const Map qa = fa * Map(ya), qb = fb * Map(yb);
+        q[j][d] = qa;
+        q[S + 1 + j][d] = qb;
+        sa = std::max(sa, static_cast<Scalar>(std::abs(qa)));
+        sb = std::max(sb, static_cast<Scalar>(std::abs(qb)));
+        ta = std::max(ta, std::abs(va.r(j - 1, d)));
+        tb = std::max(tb, std::abs(vb.r(j - 1, d)));
       }
-      for (int d = 0; d < dims; ++d) {
-        adq[j] = std::max(adq[j], static_cast<Scalar>(fa) * std::abs(va.r(j - 1, d)));
-        adq[S + 1 + j] = std::max(adq[S + 1 + j], static_cast<Scalar>(fb) * std::abs(vb.r(j - 1, d)));
-      }
+      ev[j - 1] = static_cast<Scalar>(fa) * ta;
+      ev[S + j - 1] = static_cast<Scalar>(fb) * tb;
+      ev[2 * S + j - 1] = sa;
+      ev[2 * S + S + j] = sb;
     }
-    for (int l = 0; l < H; ++l)
-      for (int d = 0; d < dims; ++d) aq[l] = std::max(aq[l], static_cast<Scalar>(std::abs(q[l][d])));
-    Scalar cc[D][C], ac[D];
-    for (int i = 0; i <= S; ++i)
-      for (int d = 0; d < dims; ++d) cc[i][d] = static_cast<Scalar>(q[i][d]);
-    for (int d = 0; d < dims; ++d) cc[0][d] = pa[d];
-    for (int i = S + 1; i < D; ++i)
-      for (int d = 0; d < dims; ++d) {
-        Wide s = 0;
-        for (int l = 0; l < H; ++l) s += basis.Cw(i, l) * q[l][d];
-        cc[i][d] = static_cast<Scalar>(s);
+    Eigen::Matrix<Scalar, D, C, Eigen::RowMajor> cc;
+    for (int d = 0; d < C; ++d) cc(0, d) = d < dims ? pa[d] : Scalar(0);
+    for (int i = 1; i <= S; ++i)
+      for (int d = 0; d < C; ++d) cc(i, d) = static_cast<Scalar>(q[i][d]);
+    ev[NG] = 0;
+    if constexpr (kExactMap) {
+      Scalar qmax = 0;
+      for (int t = 2 * S; t < NG; ++t) qmax = std::max(qmax, ev[t]);
+      if (qmax != Scalar(0) && !(qmax >= Scalar(0x1p-500) && qmax <= Scalar(0x1p500))) return false;
+      // sigma = 2^(E + map_log2 + 2) for 2^E <= qmax < 2^(E+1): qh = (q + sigma) - sigma is
+      // exact (Sterbenz) and a multiple of g = 2^-53 sigma, and every partial sum of map qh
+      // is a multiple of g below 2^53 g: exact in any order. |ql| <= g.
+      std::uint64_t bits;
+      std::memcpy(&bits, &qmax, sizeof bits);
+      bits &= 0x7ff0000000000000ull;
+      Scalar sigma;
+      std::memcpy(&sigma, &bits, sizeof bits);
+      sigma *= sigma_scale;
+      ev[NG] = sigma * Scalar(0x1p-53);
+      Eigen::Matrix<Scalar, H, C, Eigen::RowMajor> qh, ql;
+      for (int l = 0; l < H; ++l)
+        for (int d = 0; d < C; ++d) {
+          const Scalar t = q[l][d] + sigma;
+          qh(l, d) = t - sigma;
+          ql(l, d) = q[l][d] - qh(l, d);
+        }
+      cc.template bottomRows<D - S - 1>().noalias() = basis.map_rows.lazyProduct(qh);
+      cc.template bottomRows<D - S - 1>().noalias() += basis.map_rows.lazyProduct(ql);
+    } else {
+      for (int i = S + 1; i < D; ++i) {
+        Map s[C] = {};
+        for (int l = 1; l < H; ++l) {
+          const Map f = basis.map_w[i][l];
+          for (int d = 0; d < C; ++d) s[d] += f * q[l][d];
+        }
+        for (int d = 0; d < C; ++d) cc(i, d) = static_cast<Scalar>(s[d]);
       }
-    for (int i = 0; i < D; ++i) {
-      ac[i] = 0;
-      for (int d = 0; d < dims; ++d) ac[i] = std::max(ac[i], std::abs(cc[i][d]));
+      ev[NG + 1] = 0;
+      for (int i = 1; i < D; ++i) ev[NG + 1 + i] = cc.row(i).cwiseAbs().maxCoeff();
     }
-    ac[0] = 0;  // c_0 is the waypoint itself, exact
-    for (int d = 0; d < dims; ++d) {
-      auto& c = res.trajectory.normalized(m, d).coefficients();
-      for (int i = 0; i < D; ++i) c(i) = cc[i][d];
+    for (int d = 0; d < dims; ++d) res.trajectory.normalized(m, d).coefficients() = cc.col(d);
+    // Numerators of all derivatives at once, then the end values of derivatives S+1..jmax
+    // at tau = 1 (p^(j)(1) / j!) by a Taylor shift of c to 1, jmax + 1 passes of additions.
+    const Eigen::Matrix<Scalar, D, 1> num =
+        basis.est_m.template leftCols<NE>().template cast<Scalar>().lazyProduct(Eigen::Map<const Eigen::Matrix<Scalar, NE, 1>>(ev));
+    Eigen::Matrix<Scalar, D, C, Eigen::RowMajor> e;
+    if (jmax > S) {
+      e = cc;
+      for (int k = 0; k <= jmax && k < N; ++k)
+        for (int i = N - 1; i >= k; --i) e.row(i) += e.row(i + 1);
     }
     for (int j = 0; j <= jmax; ++j) {
-      Scalar num = 0;
-      for (int l = 0; l < H; ++l)
-        num += static_cast<Scalar>(basis.slot_hull(j, l)) * adq[l] + gam_w * static_cast<Scalar>(basis.slot_round(j, l)) * aq[l];
-      for (int i = 0; i < D; ++i) num += half_eps * static_cast<Scalar>(basis.mono_hull(j, i)) * ac[i];
-      Scalar den = 0;
-      for (int d = 0; d < dims; ++d) {
-        Scalar a, b;
-        if (j == 0) {
-          a = pa[d];
-          b = pbp[d];
-        } else if (j <= S) {
-          a = cc[j][d];
-          b = static_cast<Scalar>(q[S + 1 + j][d]);
-        } else {
-          a = cc[j][d];
-          b = 0;
-          Scalar bin = 1;  // C(i, j), i = j, j+1, ...
-          for (int i = j; i < D; ++i) {
-            b += bin * cc[i][d];
-            bin = bin * Scalar(i + 1) / Scalar(i + 1 - j);
-          }
-        }
-        den = std::max(den, std::max(std::abs(a), std::abs(b)));
+      Scalar den;
+      if (j == 0) {
+        den = cc.row(0).cwiseAbs().maxCoeff();
+        for (int d = 0; d < dims; ++d) den = std::max(den, std::abs(pbp[d]));
+      } else if (j <= S) {
+        den = cc.row(j).cwiseAbs().maxCoeff();
+        for (int d = 0; d < C; ++d) den = std::max(den, static_cast<Scalar>(std::abs(q[S + 1 + j][d])));
+      } else {
+        den = std::max(cc.row(j).cwiseAbs().maxCoeff(), e.row(j).cwiseAbs().maxCoeff());
       }
       den *= static_cast<Scalar>(basis.inv_binom[j]);
-      if (!(num <= accept * den)) return false;  // too large, 0/0 or NaN: the precise path decides
-      if (den > Scalar(0)) est = std::max(est, num / den);
+      if (!(num[j] <= accept * den)) return false;  // too large, 0/0 or NaN: the precise path decides
+      if (den > Scalar(0)) est = std::max(est, num[j] / den);
     }
   }
   const Scalar cost = std::pow(tref, Scalar(1 - 2 * o)) * (kek - yb);
