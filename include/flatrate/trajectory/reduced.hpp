@@ -402,6 +402,24 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
         vb.A(i, j) += u[ib] * u[jb] * Wd[ib][jb];
         va.B(i, j) = u[ia] * u[jb] * Wd[ia][jb];
       }
+    }
+    if (nk == 1) {
+      // Interior segment: the step kv[S+1] is the only known datum (kv[0] = 0), the same
+      // sums as below without their zero terms. b -= E_(u, S+1) step, k' E k.
+      for (int i = 0; i < S; ++i) {
+        const int ia = 1 + i, ib = S + 2 + i;
+        const Scalar ea = u[ia] * u[S + 1] * Wd[ia][S + 1], eb = u[ib] * u[S + 1] * Wd[ib][S + 1];
+        for (int d = 0; d < C; ++d) {
+          va.b(i, d) -= ea * kv[S + 1][d];
+          vb.b(i, d) -= eb * kv[S + 1][d];
+        }
+      }
+      const Scalar e = u[S + 1] * u[S + 1] * Wd[S + 1][S + 1];
+      for (int d = 0; d < dims; ++d) kek += e * kv[S + 1][d] * kv[S + 1][d];
+      continue;
+    }
+    for (int i = 0; i < S; ++i) {
+      const int ia = 1 + i, ib = S + 2 + i;
       // b -= E_(u, known) k
       Scalar ea[2 * (S + 1)], eb[2 * (S + 1)];
       for (int l = 0; l < nk; ++l) {
@@ -477,56 +495,37 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
     }
   }
   // Block forward and backward substitution in place on the member `which` (local copies:
-  // the blocks of neighbouring vertices would otherwise be reloaded for fear of aliasing).
+  // the blocks of neighbouring vertices would otherwise be reloaded for fear of aliasing;
+  // rows of the fixed-size row-major right-hand sides, all dimensions at once).
   auto block_solve = [&](Rhs V::*which) {
-    Scalar z[S][C], zp[S][C];
+    Rhs zp;
     for (int k = 0; k <= M; ++k) {
       V& v = vx[static_cast<std::size_t>(k)];
-      const Rhs& zin = v.*which;
-      for (int i = 0; i < S; ++i)
-        for (int d = 0; d < C; ++d) z[i][d] = zin(i, d);
+      Rhs z = v.*which;
       if (k > 0)
         for (int l = 0; l < S; ++l)
-          for (int i = 0; i < S; ++i) {
-            const Scalar x = v.X(l, i);
-            for (int d = 0; d < C; ++d) z[i][d] -= x * zp[l][d];
-          }
+          for (int i = 0; i < S; ++i) z.row(i) -= v.X(l, i) * zp.row(l);
       for (int i = 0; i < S; ++i) {
-        for (int l = 0; l < i; ++l) {
-          const Scalar x = v.L(i, l);
-          for (int d = 0; d < C; ++d) z[i][d] -= x * z[l][d];
-        }
-        const Scalar f = v.inv_l[i];
-        for (int d = 0; d < C; ++d) z[i][d] *= f;
+        for (int l = 0; l < i; ++l) z.row(i) -= v.L(i, l) * z.row(l);
+        z.row(i) *= v.inv_l[i];
       }
-      Rhs& zout = v.*which;
-      for (int i = 0; i < S; ++i)
-        for (int d = 0; d < C; ++d) zout(i, d) = zp[i][d] = z[i][d];
+      v.*which = z;
+      zp = z;
     }
     for (int k = M; k >= 0; --k) {
       V& v = vx[static_cast<std::size_t>(k)];
-      const Rhs& zin = v.*which;
-      for (int i = 0; i < S; ++i)
-        for (int d = 0; d < C; ++d) z[i][d] = zin(i, d);
+      Rhs z = v.*which;
       if (k < M) {
         const V& n = vx[static_cast<std::size_t>(k + 1)];
         for (int i = 0; i < S; ++i)
-          for (int l = 0; l < S; ++l) {
-            const Scalar x = n.X(i, l);
-            for (int d = 0; d < C; ++d) z[i][d] -= x * zp[l][d];
-          }
+          for (int l = 0; l < S; ++l) z.row(i) -= n.X(i, l) * zp.row(l);
       }
       for (int i = S - 1; i >= 0; --i) {
-        for (int l = i + 1; l < S; ++l) {
-          const Scalar x = v.L(l, i);
-          for (int d = 0; d < C; ++d) z[i][d] -= x * z[l][d];
-        }
-        const Scalar f = v.inv_l[i];
-        for (int d = 0; d < C; ++d) z[i][d] *= f;
+        for (int l = i + 1; l < S; ++l) z.row(i) -= v.L(l, i) * z.row(l);
+        z.row(i) *= v.inv_l[i];
       }
-      Rhs& zout = v.*which;
-      for (int i = 0; i < S; ++i)
-        for (int d = 0; d < C; ++d) zout(i, d) = zp[i][d] = z[i][d];
+      v.*which = z;
+      zp = z;
     }
   };
   for (auto& v : vx) v.y = v.b;
@@ -534,24 +533,20 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
   // One refinement step in working precision: r = b - A y, dy = A^-1 r. Its size
   // estimates the error of y; the backward error counts each unknown at the largest
   // magnitude of its block (as solve_kkt does).
+  using RowC = Eigen::Matrix<Scalar, 1, C>;
+  auto col_max = [](const Rhs& y) {  // max over the rows of |y|, per dimension
+    RowC r = y.row(0).cwiseAbs();
+    for (int l = 1; l < S; ++l) r = r.cwiseMax(y.row(l).cwiseAbs());
+    return r;
+  };
   Scalar backward = 0;
+  RowC ymax_prev = RowC::Zero(), ymax_cur = col_max(vx[0].y), ymax_next = RowC::Zero();
   for (int k = 0; k <= M; ++k) {
     V& v = vx[static_cast<std::size_t>(k)];
-    Scalar rr[S][C], yy[S][C];
+    Rhs rr = v.b;
+    const Rhs yy = v.y;
     for (int i = 0; i < S; ++i)
-      for (int d = 0; d < C; ++d) {
-        rr[i][d] = v.b(i, d);
-        yy[i][d] = v.y(i, d);
-      }
-    Scalar ymax[3][C];
-    for (int d = 0; d < C; ++d) ymax[0][d] = ymax[1][d] = ymax[2][d] = 0;
-    for (int i = 0; i < S; ++i)
-      for (int l = 0; l < S; ++l) {
-        const Scalar a = v.A(i, l);
-        for (int d = 0; d < C; ++d) rr[i][d] -= a * yy[l][d];
-      }
-    for (int l = 0; l < S; ++l)
-      for (int d = 0; d < C; ++d) ymax[1][d] = std::max(ymax[1][d], std::abs(v.y(l, d)));
+      for (int l = 0; l < S; ++l) rr.row(i) -= v.A(i, l) * yy.row(l);
     Scalar ra[S], rp[S], rn[S];
     for (int i = 0; i < S; ++i) {
       ra[i] = rp[i] = rn[i] = 0;
@@ -560,38 +555,36 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
     if (k > 0) {
       const V& p = vx[static_cast<std::size_t>(k - 1)];
       for (int l = 0; l < S; ++l) {
-        Scalar yl[C];
-        for (int d = 0; d < C; ++d) yl[d] = p.y(l, d);
+        const RowC yl = p.y.row(l);
         for (int i = 0; i < S; ++i) {
           const Scalar bb = p.B(l, i);
           rp[i] += std::abs(bb);
-          for (int d = 0; d < C; ++d) rr[i][d] -= bb * yl[d];
+          rr.row(i) -= bb * yl;
         }
       }
-      for (int l = 0; l < S; ++l)
-        for (int d = 0; d < C; ++d) ymax[0][d] = std::max(ymax[0][d], std::abs(p.y(l, d)));
     }
     if (k < M) {
       const V& n = vx[static_cast<std::size_t>(k + 1)];
       for (int l = 0; l < S; ++l) {
-        Scalar yl[C];
-        for (int d = 0; d < C; ++d) yl[d] = n.y(l, d);
+        const RowC yl = n.y.row(l);
         for (int i = 0; i < S; ++i) {
           const Scalar bb = v.B(i, l);
           rn[i] += std::abs(bb);
-          for (int d = 0; d < C; ++d) rr[i][d] -= bb * yl[d];
+          rr.row(i) -= bb * yl;
         }
       }
-      for (int l = 0; l < S; ++l)
-        for (int d = 0; d < C; ++d) ymax[2][d] = std::max(ymax[2][d], std::abs(n.y(l, d)));
+      ymax_next = col_max(n.y);
+    } else {
+      ymax_next.setZero();
     }
     for (int i = 0; i < S; ++i)
       for (int d = 0; d < dims; ++d) {
-        const Scalar mag = std::abs(v.b(i, d)) + ra[i] * ymax[1][d] + rp[i] * ymax[0][d] + rn[i] * ymax[2][d];
-        if (mag > Scalar(0)) backward = std::max(backward, std::abs(rr[i][d]) / mag);
+        const Scalar mag = std::abs(v.b(i, d)) + ra[i] * ymax_cur[d] + rp[i] * ymax_prev[d] + rn[i] * ymax_next[d];
+        if (mag > Scalar(0)) backward = std::max(backward, std::abs(rr(i, d)) / mag);
       }
-    for (int i = 0; i < S; ++i)
-      for (int d = 0; d < C; ++d) v.r(i, d) = rr[i][d];
+    v.r = rr;
+    ymax_prev = ymax_cur;
+    ymax_cur = ymax_next;
   }
   block_solve(&V::r);
   // y'b for the cost (at the solution, sum_k z' E z = k' E k - y' b), then y += dy.
@@ -720,24 +713,28 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
     for (int d = 0; d < dims; ++d) res.trajectory.normalized(m, d).coefficients() = cc.col(d);
     // Numerators of all derivatives at once, then the end values of derivatives S+1..jmax
     // at tau = 1 (p^(j)(1) / j!) by a Taylor shift of c to 1, jmax + 1 passes of additions.
-    const Eigen::Matrix<Scalar, D, 1> num =
-        basis.est_m.template leftCols<NE>().template cast<Scalar>().lazyProduct(Eigen::Map<const Eigen::Matrix<Scalar, NE, 1>>(ev));
+    Eigen::Matrix<Scalar, D, 1> num = basis.est_m.col(0).template cast<Scalar>() * ev[0];
+    for (int t = 1; t < NE; ++t) num += basis.est_m.col(t).template cast<Scalar>() * ev[t];
     Eigen::Matrix<Scalar, D, C, Eigen::RowMajor> e;
     if (jmax > S) {
       e = cc;
       for (int k = 0; k <= jmax && k < N; ++k)
         for (int i = N - 1; i >= k; --i) e.row(i) += e.row(i + 1);
     }
+    auto row_max = [](const Scalar* r) {
+      Scalar a = 0;
+      for (int d = 0; d < C; ++d) a = std::max(a, std::abs(r[d]));
+      return a;
+    };
     for (int j = 0; j <= jmax; ++j) {
       Scalar den;
       if (j == 0) {
-        den = cc.row(0).cwiseAbs().maxCoeff();
-        for (int d = 0; d < dims; ++d) den = std::max(den, std::abs(pbp[d]));
+        den = 0;
+        for (int d = 0; d < dims; ++d) den = std::max(den, std::max(std::abs(pa[d]), std::abs(pbp[d])));
       } else if (j <= S) {
-        den = cc.row(j).cwiseAbs().maxCoeff();
-        for (int d = 0; d < C; ++d) den = std::max(den, static_cast<Scalar>(std::abs(q[S + 1 + j][d])));
+        den = std::max(ev[2 * S + j - 1], ev[3 * S + j]);  // max |q_j|, max |q_(S+1+j)| (c_j = q_j)
       } else {
-        den = std::max(cc.row(j).cwiseAbs().maxCoeff(), e.row(j).cwiseAbs().maxCoeff());
+        den = std::max(row_max(&cc(j, 0)), row_max(&e(j, 0)));
       }
       den *= static_cast<Scalar>(basis.inv_binom[j]);
       if (!(num[j] <= accept * den)) return false;  // too large, 0/0 or NaN: the precise path decides
