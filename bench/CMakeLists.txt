@@ -10,6 +10,9 @@ endfunction()
 
 # --- trajectory (issue 3) ---
 flatrate_add_bench(trajectory_bench trajectory_bench.cpp benchmark::benchmark)
+# C ABI plan cost (issue 12, part 4): a plain C program for callgrind
+add_executable(c_api_plan_cost c_api_plan_cost.c)
+target_link_libraries(c_api_plan_cost PRIVATE flatrate::c m)
 # --- controller (issue 4) ---
 # step_cost: plain program for callgrind (scripts/callgrind-step-cost); controller_bench: ns/step.
 flatrate_add_bench(step_cost step_cost.cpp flatrate::urdf)

@@ -8,9 +8,15 @@
 //   JerkN11K4:      N = 11, K = 4, jerk cost, R = K; reduced formulation.
 // Random waypoints with 1-3 m steps, times = distance / 2 m/s.
 //
+// Time allocation (issue 12, part 2: certified allocation at solve speed), N = 11, K = 4,
+// R = K, v <= 2 m/s, a <= 2.5 m/s^2 (plan(): balancing, uniform scaling, certificate):
+//   PlanSnap:        random 1-3 m steps, snap cost, M = 10 .. 1000
+//   PlanSquare:      the paper's 1.5 m square (Fig. 7); the argument is the cost order 2..4
+//
 // For callgrind (instruction counts, independent of the machine load):
 //   trajectory_bench --solve-loop CASE M REPS
-// runs REPS solves of CASE (n7k6, n7k6kkt, paper, jerk) at M segments and exits;
+// runs REPS solves of CASE (n7k6, n7k6kkt, paper, jerk) at M segments and exits; CASE plan
+// runs REPS plans of PlanSnap at M, CASE square REPS plans of the square with cost order M;
 // (I(REPS2) - I(REPS1)) / ((REPS2 - REPS1) M) is the count per segment (bench/README.md).
 #include <benchmark/benchmark.h>
 
@@ -19,6 +25,7 @@
 #include <cstring>
 #include <random>
 
+#include "flatrate/trajectory/planner.hpp"
 #include "flatrate/trajectory/solver.hpp"
 
 namespace {
@@ -82,6 +89,64 @@ BENCHMARK(BM_MinSnapN7K6Kkt)->RangeMultiplier(10)->Range(10, 100000)->Unit(bench
 BENCHMARK(BM_PaperN11K4)->RangeMultiplier(10)->Range(10, 100000)->Unit(benchmark::kMicrosecond)->Complexity();
 BENCHMARK(BM_JerkN11K4)->RangeMultiplier(10)->Range(10, 100000)->Unit(benchmark::kMicrosecond)->Complexity();
 
+Limits<double> plan_limits() {
+  Limits<double> lim;
+  lim.velocity = 2.0;
+  lim.acceleration = 2.5;
+  return lim;
+}
+
+Problem<double> square_problem(int order) {
+  Eigen::MatrixXd w(3, 5);
+  w << 0, 1.5, 1.5, 0, 0,  //
+      0, 0, 1.5, 1.5, 0,   //
+      0, 0, 0, 0, 0;
+  return make_waypoint_problem<double>(w, static_cast<Cost>(order), 4);
+}
+
+void run_plan(benchmark::State& state, const Problem<double>& pb) {
+  const Limits<double> lim = plan_limits();
+  PlanResult<11> r;
+  for (auto _ : state) {
+    r = plan<11>(pb, lim);
+    if (!r.ok()) {
+      state.SkipWithError(r.message.c_str());
+      break;
+    }
+    benchmark::DoNotOptimize(r.trajectory);
+  }
+  state.counters["iterations"] = r.iterations;
+  state.counters["total_time"] = r.trajectory.total_time();
+  state.counters["v_max"] = r.max_value[1];
+  state.counters["a_max"] = r.max_value[2];
+}
+
+void BM_PlanSnap(benchmark::State& state) {
+  const int M = static_cast<int>(state.range(0));
+  run_plan(state, make_case(M, Cost::kSnap, 4, -1).problem);
+}
+void BM_PlanSquare(benchmark::State& state) { run_plan(state, square_problem(static_cast<int>(state.range(0)))); }
+
+BENCHMARK(BM_PlanSnap)->Arg(10)->Arg(100)->Arg(1000)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_PlanSquare)->DenseRange(2, 4)->Unit(benchmark::kMicrosecond);
+
+int plan_loop(const Problem<double>& pb, int reps) {
+  double sink = 0;
+  for (int i = 0; i < reps; ++i) {
+    const PlanResult<11> r = plan<11>(pb, plan_limits());
+    if (!r.ok()) {
+      std::fprintf(stderr, "plan failed: %s\n", r.message.c_str());
+      return 1;
+    }
+    sink += r.trajectory.total_time();
+    if (i == 0)
+      std::printf("iterations %d total %.9f s v_max %.12g a_max %.12g\n", r.iterations, r.trajectory.total_time(),
+                  r.max_value[1], r.max_value[2]);
+  }
+  std::printf("%.17g\n", sink);
+  return 0;
+}
+
 template <int N>
 int solve_loop(const Case& c, int reps, bool kkt) {
   double sink = 0;
@@ -107,6 +172,8 @@ int main(int argc, char** argv) {
     if (which == "n7k6kkt") return solve_loop<7>(make_case(M, Cost::kSnap, 6, 3), reps, true);
     if (which == "paper") return solve_loop<11>(make_case(M, Cost::kSnap, 4, -1), reps, false);
     if (which == "jerk") return solve_loop<11>(make_case(M, Cost::kJerk, 4, -1), reps, false);
+    if (which == "plan") return plan_loop(make_case(M, Cost::kSnap, 4, -1).problem, reps);
+    if (which == "square") return plan_loop(square_problem(M), reps);  // M is the cost order here
     std::fprintf(stderr, "unknown case %s\n", which.c_str());
     return 2;
   }

@@ -112,7 +112,7 @@ typedef struct flatrate_plan_options {
   int64_t num_segment_times;  /* length of segment_times */
   /* Appended after ABI 0.1 (struct_size 128): the box the position must stay in, x, y, z [m]; lower[2] is
    * the floor. Default -INFINITY / +INFINITY (none). Every waypoint must lie inside; a plan
-   * whose exact position extrema leave it fails with INFEASIBLE (axis, value, time named). */
+   * whose certified position extrema leave it fails with INFEASIBLE (axis, value, time named). */
   double position_lower[3];
   double position_upper[3];
 } flatrate_plan_options;
@@ -146,10 +146,14 @@ typedef struct flatrate_trajectory_info {
   double kkt_residual;      /* relative residual of the final KKT solve */
   int32_t iterations;       /* solves done (1 with fixed segment times) */
   int32_t reserved;         /* 0 */
-  /* Exact maxima over the trajectory of the Euclidean norm over x, y, z of velocity,
-   * acceleration, jerk and snap (roots, not sampling) [m/s^k], k = 1..4 at index k - 1. */
+  /* Maxima over the trajectory of the Euclidean norm over x, y, z of velocity,
+   * acceleration, jerk and snap [m/s^k], k = 1..4 at index k - 1: certified upper bounds
+   * (Bernstein bounds, not sampling), above the true maxima by at most 1e-12 relative plus
+   * round-off. */
   double max_norm[4];
-  /* Appended after ABI 0.1 (struct_size 136): exact minimum and maximum of x, y, z over the trajectory. */
+  /* Appended after ABI 0.1 (struct_size 136): minimum and maximum of x, y, z over the trajectory,
+   * certified on the safe side (min <= the true minimum, max >= the true maximum, within 1e-12
+   * relative plus round-off). */
   double position_min[3];
   double position_max[3];
 } flatrate_trajectory_info;

@@ -275,4 +275,356 @@ Extremum<Scalar> max_norm(const Polynomial<N, Scalar>* axes, int dims, int k, Sc
   return e;
 }
 
+
+// ---------------------------------------------------------------------------------------
+// Certified maxima on [0, 1] without root finding (issue 12, part 2): the Bernstein form
+// and branch and bound. The Bernstein coefficients of g on an interval enclose g there
+// (their max is an upper bound, the end coefficients are values of g). An interval is
+// discarded when its bound cannot beat the best value found (within rtol), and closed in
+// one step when its coefficients prove g concave (a Newton search for the top, then a
+// Taylor bound) or convex (the top is at an end); otherwise it is halved (de Casteljau).
+// Every bound carries a bound on its rounding error, so the upper bound returned is
+// >= the true maximum of the polynomial the coefficients represent. docs/trajectory.md,
+// section 4.
+
+namespace detail {
+
+/// Ascending monomial coefficients on [0, 1] (n of them) to the Bernstein coefficients of
+/// degree n - 1, in place: b_j = sum_{i <= j} C(j, i) / C(n - 1, i) a_i, computed as a
+/// division by C(n - 1, i) and n - 1 Pascal sweeps. The weights are <= 1, so the rounding
+/// error of each b_j is at most (n + 1) eps sum |a_i|.
+template <class Scalar>
+inline void monomial_to_bernstein(Scalar* c, int n) {
+  const int D = n - 1;
+  Scalar binom = Scalar(1);
+  for (int i = 1; i <= D; ++i) {
+    binom = binom * Scalar(D - i + 1) / Scalar(i);
+    c[i] /= binom;
+  }
+  for (int r = 1; r <= D; ++r)
+    for (int j = D; j >= r; --j) c[j] += c[j - 1];
+}
+
+/// g and its first two derivatives at a point, with bounds on the rounding errors of g, g'.
+template <class Scalar>
+struct Jet {
+  Scalar g = Scalar(0), dg = Scalar(0), ddg = Scalar(0);
+  Scalar eg = Scalar(0), edg = Scalar(0);
+};
+
+/// Polynomials f_0..f_{dims-1} (ascending monomial coefficients on [0, 1], n each, n <= Cap)
+/// and the evaluation of g = sign f_0 (dims = 1, signed) or g = sum_d f_d^2 (squared norm).
+template <int Cap, class Scalar>
+struct FlatFunction {
+  int dims = 0;
+  int n = 0;
+  bool squared = false;
+  Scalar sign = Scalar(1);
+  std::array<std::array<Scalar, Cap>, 3> f{};
+  std::array<Scalar, 3> f_abs{}, df_abs{};  ///< sum |f_i|, sum i |f_i| (bounds on [0, 1])
+
+  void finish() {
+    for (int d = 0; d < dims; ++d) {
+      f_abs[static_cast<std::size_t>(d)] = df_abs[static_cast<std::size_t>(d)] = Scalar(0);
+      for (int i = 0; i < n; ++i) {
+        const Scalar x = std::abs(f[static_cast<std::size_t>(d)][static_cast<std::size_t>(i)]);
+        f_abs[static_cast<std::size_t>(d)] += x;
+        df_abs[static_cast<std::size_t>(d)] += Scalar(i) * x;
+      }
+    }
+  }
+
+  Jet<Scalar> operator()(Scalar t) const {
+    const Scalar eps = std::numeric_limits<Scalar>::epsilon();
+    const Scalar rho = Scalar(2 * n + 2) * eps;  // Horner on [0, 1], plus the input rounding
+    Jet<Scalar> j;
+    for (int d = 0; d < dims; ++d) {
+      const Scalar* c = f[static_cast<std::size_t>(d)].data();
+      Scalar p = c[n - 1], dp = Scalar(0), ddp = Scalar(0);
+      for (int i = n - 2; i >= 0; --i) {
+        ddp = ddp * t + dp;
+        dp = dp * t + p;
+        p = p * t + c[i];
+      }
+      ddp *= Scalar(2);
+      const Scalar ep = rho * f_abs[static_cast<std::size_t>(d)];
+      const Scalar edp = rho * df_abs[static_cast<std::size_t>(d)];
+      if (squared) {
+        j.g += p * p;
+        j.dg += Scalar(2) * p * dp;
+        j.ddg += Scalar(2) * (dp * dp + p * ddp);
+        j.eg += Scalar(2) * std::abs(p) * ep + ep * ep;
+        j.edg += Scalar(2) * (std::abs(dp) * ep + std::abs(p) * edp + ep * edp);
+      } else {
+        j.g = sign * p;
+        j.dg = sign * dp;
+        j.ddg = sign * ddp;
+        j.eg = ep;
+        j.edg = edp;
+      }
+    }
+    j.eg += Scalar(4) * eps * std::abs(j.g);
+    j.edg += Scalar(4) * eps * std::abs(j.dg);
+    return j;
+  }
+};
+
+/// Running result of a certified maximum search over one or several polynomials.
+template <class Scalar>
+struct MaxSearch {
+  Scalar best = -Scalar(INFINITY);   ///< largest value of g found (attained, up to round-off)
+  Scalar best_t = Scalar(0);         ///< where (in [0, 1] of the call that found it)
+  int best_id = -1;                  ///< which call found it
+  Scalar upper = -Scalar(INFINITY);  ///< certified bound: g <= upper wherever searched
+};
+
+/// Certified maximum over [0, 1] of the function of fn (FlatFunction): its Bernstein
+/// coefficients are built with a bound on their rounding error, then searched by branch
+/// and bound. Intervals whose bound is within rtol * |best| of the best value so far are
+/// not refined. Updates s (best, best_t, best_id = id when this call beats it, upper).
+template <int Cap, int BCap, class Scalar>
+void bernstein_max(const FlatFunction<Cap, Scalar>& fn, Scalar rtol, int id, MaxSearch<Scalar>& s) {
+  constexpr int kMaxDepth = 40;
+  constexpr int kStack = kMaxDepth + 2;
+  const Scalar eps = std::numeric_limits<Scalar>::epsilon();
+  struct Node {
+    Scalar a, h;
+    int depth;
+    std::array<Scalar, BCap> b;
+  };
+  std::array<Node, kStack> stack;
+  // The Bernstein coefficients of g on [0, 1] and the bound m0 on their rounding error.
+  const int q = fn.n - 1;  // degree of each f
+  int D = q;
+  Scalar m0 = Scalar(0), bmax_abs = Scalar(0);
+  Scalar* g = stack[0].b.data();
+  if (!fn.squared) {
+    for (int i = 0; i < fn.n; ++i) g[i] = fn.sign * fn.f[0][static_cast<std::size_t>(i)];
+    monomial_to_bernstein(g, fn.n);
+    m0 = Scalar(q + 3) * eps * fn.f_abs[0];
+  } else {
+    // Each f_d to Bernstein (degree q), then the product in Bernstein form:
+    // g_l = sum_{i + j = l} C(q, i) C(q, j) / C(2q, l) b_i b_j (the weights sum to 1).
+    D = 2 * q;
+    for (int l = 0; l <= D; ++l) g[l] = Scalar(0);
+    std::array<Scalar, Cap> cq{};
+    cq[0] = Scalar(1);
+    for (int i = 1; i <= q; ++i) cq[static_cast<std::size_t>(i)] = cq[static_cast<std::size_t>(i - 1)] * Scalar(q - i + 1) / Scalar(i);
+    for (int d = 0; d < fn.dims; ++d) {
+      std::array<Scalar, Cap> bd = fn.f[static_cast<std::size_t>(d)];
+      monomial_to_bernstein(bd.data(), fn.n);
+      Scalar bm = Scalar(0);
+      for (int i = 0; i <= q; ++i) {
+        bm = std::max(bm, std::abs(bd[static_cast<std::size_t>(i)]));
+        bd[static_cast<std::size_t>(i)] *= cq[static_cast<std::size_t>(i)];
+      }
+      for (int i = 0; i <= q; ++i) {
+        const Scalar bi = bd[static_cast<std::size_t>(i)];
+        g[2 * i] += bi * bi;
+        for (int j = i + 1; j <= q; ++j) g[i + j] += Scalar(2) * bi * bd[static_cast<std::size_t>(j)];
+      }
+      const Scalar ef = Scalar(q + 3) * eps * fn.f_abs[static_cast<std::size_t>(d)];
+      m0 += Scalar(2) * bm * ef + ef * ef + Scalar(q + 4) * eps * bm * bm;
+    }
+    Scalar binom = Scalar(1);  // C(D, l)
+    for (int l = 1; l <= D; ++l) {
+      binom = binom * Scalar(D - l + 1) / Scalar(l);
+      g[l] /= binom;
+    }
+    m0 *= Scalar(1) + Scalar(4) * eps;
+  }
+  for (int l = 0; l <= D; ++l) bmax_abs = std::max(bmax_abs, std::abs(g[l]));
+  m0 += Scalar(2) * eps * bmax_abs;
+  // Each halving averages coefficients bounded by bmax_abs + m0: D roundings at most.
+  const Scalar m_level = Scalar(D + 1) * eps * (bmax_abs + m0);
+  const Scalar curv = Scalar(D) * Scalar(D > 0 ? D - 1 : 0);
+  auto note = [&](Scalar v, Scalar t) {
+    if (v > s.best) {
+      s.best = v;
+      s.best_t = t;
+      s.best_id = id;
+    }
+  };
+  note(g[0], Scalar(0));
+  note(g[D], Scalar(1));
+  if (D == 0) {  // a constant
+    s.upper = std::max(s.upper, g[0] + m0);
+    return;
+  }
+  stack[0].a = Scalar(0);
+  stack[0].h = Scalar(1);
+  stack[0].depth = 0;
+  int top = 1;
+  while (top > 0) {
+    Node& nd = stack[static_cast<std::size_t>(top - 1)];
+    const Scalar* b = nd.b.data();
+    const Scalar m = m0 + m_level * Scalar(nd.depth);
+    Scalar bmax = b[0];
+    for (int i = 1; i <= D; ++i) bmax = std::max(bmax, b[i]);
+    const Scalar hull = bmax + m;
+    // Good enough: within rtol of the best value, or within a few rounding margins (the
+    // margins do not shrink with the interval, so a tighter bound cannot be certified).
+    auto enough = [&]() { return s.best + std::max(rtol * std::abs(s.best), Scalar(8) * m); };
+    const bool can_split = nd.depth < kMaxDepth && top < kStack;
+    if (hull <= enough() || !can_split) {
+      s.upper = std::max(s.upper, hull);
+      --top;
+      continue;
+    }
+    Scalar d2max = Scalar(0), d2min = Scalar(0);
+    if (D >= 2) {
+      d2max = -Scalar(INFINITY);
+      d2min = Scalar(INFINITY);
+      for (int i = 0; i + 2 <= D; ++i) {
+        const Scalar d2 = b[i + 2] - Scalar(2) * b[i + 1] + b[i];
+        d2max = std::max(d2max, d2);
+        d2min = std::min(d2min, d2);
+      }
+    }
+    const Scalar a = nd.a, h = nd.h;
+    if (d2max <= Scalar(0)) {
+      // Concave (up to round-off): the top is where g' = 0, or at an end. For any tau* in
+      // the interval, g(t) <= g(tau*) + g'(tau*) (t - tau*) + (1/2) max g'' (t - tau*)^2,
+      // and max g'' <= D (D - 1) / h^2 * (max second difference + 4 m).
+      // The slopes at the ends have the signs of the end differences of the coefficients.
+      Scalar t = a;
+      Jet<Scalar> jt;
+      if (!(b[1] > b[0])) {
+        jt = fn(t);
+      } else if (!(b[D] < b[D - 1])) {
+        t = a + h;
+        jt = fn(t);
+      } else {
+        // Safeguarded Newton on g' (decreasing here), bisection when a step leaves the
+        // bracket; it starts where the control polygon turns.
+        Scalar lo = a, hi = a + h;
+        int turn = 1;
+        while (turn < D && b[turn + 1] > b[turn]) ++turn;
+        t = a + h * Scalar(turn) / Scalar(D);
+        // Stops when the slope's share of the bound below is within rtol / 4 of g (or at
+        // round-off): the bound holds wherever the search stops, it is only tighter later.
+        Scalar tj = t;
+        for (int it = 0; it < 60; ++it) {
+          jt = fn(t);
+          tj = t;
+          if (std::abs(jt.dg) * h <= Scalar(0.25) * rtol * std::abs(jt.g) || jt.dg == Scalar(0)) break;
+          if (jt.dg > Scalar(0)) {
+            lo = t;
+          } else {
+            hi = t;
+          }
+          Scalar next = (jt.ddg < Scalar(0)) ? t - jt.dg / jt.ddg : Scalar(0.5) * (lo + hi);
+          if (!(next > lo && next < hi)) next = Scalar(0.5) * (lo + hi);
+          if (std::abs(next - t) <= Scalar(2) * eps || hi - lo <= Scalar(4) * eps) break;
+          t = next;
+        }
+        t = tj;  // where jt was evaluated
+      }
+      note(jt.g, t);
+      const Scalar rise = std::max(jt.dg * (a - t), jt.dg * (a + h - t));
+      const Scalar bound = jt.g + jt.eg + std::max(rise, Scalar(0)) + jt.edg * h +
+                           Scalar(0.5) * curv * std::max(Scalar(0), d2max + Scalar(4) * m);
+      if (bound <= enough()) {
+        s.upper = std::max(s.upper, std::min(hull, bound));
+        --top;
+        continue;
+      }
+      // The curvature term's rounding margin is too coarse here: halve, the hull tightens.
+    } else if (d2min >= Scalar(0)) {
+      // Convex (up to round-off): g lies below its chord, whose top is an end value.
+      const Scalar bound =
+          std::max(b[0], b[D]) + m + Scalar(0.125) * curv * std::max(Scalar(0), Scalar(4) * m - d2min);
+      if (bound <= enough()) {
+        s.upper = std::max(s.upper, std::min(hull, bound));
+        --top;
+        continue;
+      }
+    }
+    // Halve by de Casteljau: the left half replaces this node, the right half is pushed.
+    Node& right = stack[static_cast<std::size_t>(top)];
+    std::array<Scalar, BCap> w = nd.b;
+    right.b[static_cast<std::size_t>(D)] = w[static_cast<std::size_t>(D)];
+    for (int r = 1; r <= D; ++r) {
+      for (int i = 0; i + r <= D; ++i)
+        w[static_cast<std::size_t>(i)] = Scalar(0.5) * (w[static_cast<std::size_t>(i)] + w[static_cast<std::size_t>(i + 1)]);
+      nd.b[static_cast<std::size_t>(r)] = w[0];
+      right.b[static_cast<std::size_t>(D - r)] = w[static_cast<std::size_t>(D - r)];
+    }
+    nd.h = right.h = Scalar(0.5) * h;
+    right.a = a + Scalar(0.5) * h;
+    nd.depth = right.depth = nd.depth + 1;
+    note(right.b[0], right.a);
+    ++top;
+  }
+}
+
+}  // namespace detail
+
+/// Adds to `search` the certified max over tau in [0, 1] of the squared Euclidean norm of
+/// the k-th derivatives of axes[0..dims) (dims <= 3), each multiplied by `scale` first.
+/// With a search shared across calls, a call whose bound cannot beat the best so far stops
+/// after one bound: the maximum over many segments costs little more than the worst one.
+template <int N, class Scalar>
+void max_norm_search(const Polynomial<N, Scalar>* axes, int dims, int k, Scalar scale, Scalar rtol, int id,
+                     detail::MaxSearch<Scalar>& search) {
+  detail::FlatFunction<N + 1, Scalar> fn;
+  fn.dims = std::min(dims, 3);
+  fn.n = N - k + 1;
+  fn.squared = true;
+  for (int d = 0; d < fn.dims; ++d)
+    for (int i = 0; i < fn.n; ++i)
+      fn.f[static_cast<std::size_t>(d)][static_cast<std::size_t>(i)] =
+          axes[d].coefficients()(i + k) * Polynomial<N, Scalar>::falling(i + k, k) * scale;
+  fn.finish();
+  detail::bernstein_max<N + 1, 2 * N + 1>(fn, rtol, id, search);
+}
+
+/// Adds to `search` the certified max over tau in [0, 1] of sign * p^(k) * scale.
+template <int N, class Scalar>
+void extreme_search(const Polynomial<N, Scalar>& p, int k, Scalar sign, Scalar scale, Scalar rtol, int id,
+                    detail::MaxSearch<Scalar>& search) {
+  detail::FlatFunction<N + 1, Scalar> fn;
+  fn.dims = 1;
+  fn.n = N - k + 1;
+  fn.sign = sign;
+  for (int i = 0; i < fn.n; ++i)
+    fn.f[0][static_cast<std::size_t>(i)] = p.coefficients()(i + k) * Polynomial<N, Scalar>::falling(i + k, k) * scale;
+  fn.finish();
+  detail::bernstein_max<N + 1, N + 1>(fn, rtol, id, search);
+}
+
+/// Certified max over tau in [0, 1] of the Euclidean norm of the k-th derivatives of
+/// axes[0..dims): value is an upper bound of the true maximum, above it by at most rtol
+/// (relative, on the square) plus round-off; t is where the largest value found lies.
+/// Bernstein bounds and branch and bound, no roots (max_norm() is the root-based one).
+template <int N, class Scalar>
+Extremum<Scalar> max_norm_bound(const Polynomial<N, Scalar>* axes, int dims, int k, Scalar rtol = Scalar(1e-12)) {
+  if (k > N || dims < 1) return Extremum<Scalar>{Scalar(0), Scalar(0)};
+  detail::MaxSearch<Scalar> s;
+  max_norm_search(axes, dims, k, Scalar(1), rtol, 0, s);
+  return Extremum<Scalar>{s.best_t, std::sqrt(std::max(std::max(s.upper, s.best), Scalar(0)))};
+}
+
+/// Certified max |p^(k)| over tau in [0, 1] (value >= the true maximum, within rtol plus
+/// round-off; t where the largest value found lies). Polynomial::max_abs is root-based.
+template <int N, class Scalar>
+Extremum<Scalar> max_abs_bound(const Polynomial<N, Scalar>& p, int k, Scalar rtol = Scalar(1e-12)) {
+  if (k > N) return Extremum<Scalar>{Scalar(0), Scalar(0)};
+  detail::MaxSearch<Scalar> s;
+  extreme_search(p, k, Scalar(1), Scalar(1), rtol, 0, s);
+  extreme_search(p, k, Scalar(-1), Scalar(1), rtol, 1, s);
+  return Extremum<Scalar>{s.best_t, std::max(std::max(s.upper, s.best), Scalar(0))};
+}
+
+/// Certified signed maximum (largest) or minimum of p^(k) over tau in [0, 1]: on the safe
+/// side (>= the maximum, <= the minimum), within rtol plus round-off.
+template <int N, class Scalar>
+Extremum<Scalar> extreme_bound(const Polynomial<N, Scalar>& p, int k, bool largest, Scalar rtol = Scalar(1e-12)) {
+  if (k > N) return Extremum<Scalar>{Scalar(0), Scalar(0)};
+  detail::MaxSearch<Scalar> s;
+  const Scalar sign = largest ? Scalar(1) : Scalar(-1);
+  extreme_search(p, k, sign, Scalar(1), rtol, 0, s);
+  return Extremum<Scalar>{s.best_t, sign * std::max(s.upper, s.best)};
+}
+
 }  // namespace flatrate

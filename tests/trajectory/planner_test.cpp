@@ -75,16 +75,28 @@ void expect_certified(const PlanResult<N>& r, const Limits<double>& lim, double 
   for (int k = 1; k <= 4; ++k) {
     const double L = lim.of(k);
     if (L <= 0) continue;
-    // exact maxima from roots, and a dense sampling that must not exceed them
+    // exact maxima from roots (an independent method: the planner certifies with
+    // Bernstein bounds), and a dense sampling that must not exceed them
     double exact = 0, sampled = 0;
     const auto& tr = r.trajectory;
-    for (int m = 0; m < tr.num_segments(); ++m) exact = std::max(exact, limited_max(tr, m, k, lim.per_axis));
+    for (int m = 0; m < tr.num_segments(); ++m) {
+      double e = 0;
+      if (lim.per_axis) {
+        for (int d = 0; d < 3; ++d) e = std::max(e, tr.normalized(m, d).max_abs(k, 0.0, 1.0).value);
+      } else {
+        e = flatrate::max_norm<N, double>(&tr.normalized(m, 0), 3, k, 0.0, 1.0).value;
+      }
+      exact = std::max(exact, e / std::pow(tr.segment_time(m), k));
+    }
     for (int i = 0; i <= 4000; ++i) {
       const auto s = tr.sample(tr.total_time() * i / 4000);
       const Eigen::Vector3d* v[5] = {&s.p, &s.v, &s.a, &s.j, &s.s};
       sampled = std::max(sampled, lim.per_axis ? v[k]->cwiseAbs().maxCoeff() : v[k]->norm());
     }
-    EXPECT_DOUBLE_EQ(exact, r.max_value[k]);
+    // the reported maximum is a certified upper bound: above the exact one by rtol 1e-10
+    // plus its rounding margin (measured up to 1.6e-9 relative on these plans)
+    EXPECT_GE(r.max_value[k], exact * (1 - 1e-15)) << "k=" << k;
+    EXPECT_LE(r.max_value[k] / exact - 1, 5e-9) << "k=" << k;
     EXPECT_LE(exact, L * (1 + 1e-9)) << "k=" << k;
     EXPECT_LE(sampled, exact * (1 + 1e-12)) << "k=" << k;
     if (exact >= L * (1 - active_band)) active = true;
@@ -126,7 +138,9 @@ TEST(PaperSquare, CostsOrderPathLengthPeakSpeedAndJerkOscillation) {
   EXPECT_NEAR(len[2], 6.417, 0.01);
   EXPECT_NEAR(len[3], 6.990, 0.01);
   EXPECT_NEAR(len[4], 7.598, 0.01);
-  EXPECT_NEAR(total[2], 6.101, 0.005);
+  // Total times 6.091 / 6.050 / 7.105 s (the acceleration cost 6.101 s before issue 12's
+  // faster balancing: its step grows after each accepted one, 6 solves instead of 10).
+  EXPECT_NEAR(total[2], 6.091, 0.005);
   EXPECT_NEAR(total[3], 6.050, 0.005);
   EXPECT_NEAR(total[4], 7.105, 0.005);
   // Peak speed: snap 1.872 m/s against acceleration 1.347 m/s, ratio 1.39. All three are
@@ -160,7 +174,7 @@ TEST(PaperSquare, RestOrderKeepsTheChoiceAndShowsTheTakeOffStep) {
   const PlanResult<11> r = plan<11>(pb, square_limits());
   expect_certified(r, square_limits());
   EXPECT_NEAR(r.trajectory.sample(0.0).a.norm(), 2.5, 0.01);
-  EXPECT_NEAR(r.trajectory.total_time(), 5.665, 0.005);
+  EXPECT_NEAR(r.trajectory.total_time(), 5.649, 0.005);  // 5.665 s before the faster balancing
   EXPECT_NEAR(path_length(r.trajectory), 6.419, 0.01);
 }
 

@@ -4,7 +4,10 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
+#include <cmath>
 #include <cstdlib>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -151,3 +154,139 @@ TEST(Polynomial, LocalExtremaOfADerivative) {
 }
 
 }  // namespace
+
+// ---- Certified maxima from Bernstein bounds (issue 12, part 2) -------------------------
+
+TEST(Bernstein, ConversionMatchesTheBinomialFormula) {
+  // b_j = sum_{i <= j} C(j, i) / C(D, i) a_i, and the end coefficients are p(0), p(1).
+  std::mt19937 rng(3);
+  std::normal_distribution<double> nd;
+  for (int D : {1, 2, 5, 11, 20}) {
+    std::vector<double> a(static_cast<std::size_t>(D + 1)), b;
+    for (double& x : a) x = nd(rng);
+    b = a;
+    flatrate::detail::monomial_to_bernstein(b.data(), D + 1);
+    auto C = [](int n, int k) {
+      double c = 1;
+      for (int i = 1; i <= k; ++i) c = c * (n - k + i) / i;
+      return c;
+    };
+    for (int j = 0; j <= D; ++j) {
+      double ref = 0;
+      for (int i = 0; i <= j; ++i) ref += C(j, i) / C(D, i) * a[static_cast<std::size_t>(i)];
+      EXPECT_NEAR(b[static_cast<std::size_t>(j)], ref, 1e-13 * (1 + std::abs(ref))) << "D=" << D << " j=" << j;
+    }
+    double p1 = 0;
+    for (double x : a) p1 += x;
+    EXPECT_NEAR(b.front(), a.front(), 1e-15);
+    EXPECT_NEAR(b.back(), p1, 1e-13 * (1 + std::abs(p1)));
+  }
+}
+
+// The certified maxima against the root-based exact ones (an independent method) and a
+// dense sampling: never below either, and above the exact one by at most rtol (relative)
+// plus the documented rounding margin, a few hundred eps times the sizes of the
+// coefficients (sum |c_i| of the derivative; its square for the squared norm).
+template <int N>
+void expect_bounds_agree(const std::array<Polynomial<N>, 3>& axes, double rtol, const char* what) {
+  const double eps = std::numeric_limits<double>::epsilon();
+  for (int k = 0; k <= N; ++k) {
+    double size2 = 0;  // sum over axes of (sum_i |c_i of the k-th derivative|)^2
+    std::array<double, 3> size{};
+    for (int d = 0; d < 3; ++d) {
+      const auto c = axes[static_cast<std::size_t>(d)].derivative(k).coefficients();
+      size[static_cast<std::size_t>(d)] = c.cwiseAbs().sum();
+      size2 += size[static_cast<std::size_t>(d)] * size[static_cast<std::size_t>(d)];
+    }
+    const auto exact = flatrate::max_norm<N, double>(axes.data(), 3, k, 0.0, 1.0);
+    const auto bound = flatrate::max_norm_bound<N, double>(axes.data(), 3, k);
+    EXPECT_GE(bound.value, exact.value * (1 - 1e-15)) << what << " k=" << k;
+    // on the square of the norm, where the search works
+    EXPECT_LE(bound.value * bound.value, exact.value * exact.value * (1 + rtol) + 500 * N * eps * size2 + 1e-300)
+        << what << " k=" << k;
+    double sampled = 0;
+    for (int i = 0; i <= 3000; ++i) {
+      double s = 0;
+      for (int d = 0; d < 3; ++d) s += std::pow(axes[static_cast<std::size_t>(d)].evaluate(i / 3000.0, k), 2);
+      sampled = std::max(sampled, std::sqrt(s));
+    }
+    EXPECT_LE(sampled, bound.value * (1 + 1e-14)) << what << " k=" << k;
+    for (int d = 0; d < 3; ++d) {
+      const Polynomial<N>& p = axes[static_cast<std::size_t>(d)];
+      const double margin = 500 * N * eps * size[static_cast<std::size_t>(d)] + 1e-300;
+      const auto ea = p.max_abs(k, 0.0, 1.0);
+      const auto ba = flatrate::max_abs_bound(p, k);
+      EXPECT_GE(ba.value, ea.value * (1 - 1e-15)) << what << " k=" << k;
+      EXPECT_LE(ba.value, ea.value * (1 + rtol) + margin) << what << " k=" << k;
+      for (const bool largest : {false, true}) {
+        const auto ee = p.extreme(k, 0.0, 1.0, largest);
+        const auto be = flatrate::extreme_bound(p, k, largest);
+        const double tol = rtol * std::abs(ee.value) + margin;
+        if (largest) {
+          EXPECT_GE(be.value, ee.value - 1e-15 * std::abs(ee.value)) << what << " k=" << k;
+          EXPECT_LE(be.value, ee.value + tol) << what << " k=" << k;
+        } else {
+          EXPECT_LE(be.value, ee.value + 1e-15 * std::abs(ee.value)) << what << " k=" << k;
+          EXPECT_GE(be.value, ee.value - tol) << what << " k=" << k;
+        }
+        // where the extremum lies: the value there is the extremum (to the tolerance)
+        EXPECT_NEAR(p.evaluate(be.t, k), ee.value, tol + 1e-12 * ea.value) << what << " k=" << k;
+      }
+    }
+  }
+}
+
+TEST(Bernstein, CertifiedMaximaAgreeWithRootsOnRandomPolynomials) {
+  std::mt19937 rng(11);
+  std::normal_distribution<double> nd;
+  const int cases = test_cases(300);
+  for (int c = 0; c < cases; ++c) {
+    std::array<Polynomial<11>, 3> a11;
+    std::array<Polynomial<7>, 3> a7;
+    for (auto& p : a11)
+      for (int i = 0; i <= 11; ++i) p.coefficients()(i) = nd(rng) * std::pow(2.0, -0.4 * i) * (c % 3 ? 1.0 : 1e5);
+    for (auto& p : a7)
+      for (int i = 0; i <= 7; ++i) p.coefficients()(i) = nd(rng);
+    expect_bounds_agree(a11, 1e-9, "N=11");
+    expect_bounds_agree(a7, 1e-9, "N=7");
+  }
+}
+
+TEST(Bernstein, EqualRipplesDoubleRootsAndScaling) {
+  // The shifted Chebyshev polynomial T_11(2 t - 1): twelve equal maxima of |p| = 1 (the
+  // worst case for pruning: no interval can be discarded early), in all three axes.
+  std::array<Polynomial<11>, 3> cheb;
+  {
+    // T_{n+1}(x) = 2 x T_n(x) - T_{n-1}(x), with x = 2 t - 1
+    std::vector<std::vector<double>> T(12, std::vector<double>(12, 0.0));
+    T[0][0] = 1;
+    T[1][0] = -1;
+    T[1][1] = 2;
+    for (int n = 1; n < 11; ++n)
+      for (int i = 0; i <= 11; ++i) {
+        double v = -2 * T[n][i] - T[n - 1][i];
+        if (i > 0) v += 4 * T[n][i - 1];
+        T[n + 1][i] = v;
+      }
+    for (int i = 0; i <= 11; ++i) cheb[0].coefficients()(i) = T[11][i];
+    cheb[1] = cheb[2] = Polynomial<11>();
+  }
+  // Its monomial coefficients sum (in absolute value) to 1.3e8, so the stored polynomial
+  // is known to about 1e-7 only and the certified bound carries a margin of that size.
+  EXPECT_EQ(cheb[0].coefficients().cwiseAbs().sum(), 131836323.0);
+  EXPECT_NEAR(flatrate::max_abs_bound(cheb[0], 0).value, 1.0, 1e-5);
+  EXPECT_GE(flatrate::max_abs_bound(cheb[0], 0).value, 1.0 - 1e-12);
+  expect_bounds_agree(cheb, 1e-9, "Chebyshev");
+  // (t - 0.3)^2 (t - 0.8)^2 scaled by 1e+-150: touching zeros, maxima at 0, 0.55 and 1.
+  for (const double scale : {1e-150, 1.0, 1e150}) {
+    const Polynomial<11> p = from_roots<11>({0.3, 0.3, 0.8, 0.8}, scale);
+    std::array<Polynomial<11>, 3> axes{p, Polynomial<11>(), Polynomial<11>()};
+    expect_bounds_agree(axes, 1e-9, "double roots");
+  }
+  // A constant, and zero: every derivative's maximum is 0 (and the value's is the constant).
+  std::array<Polynomial<11>, 3> flat;
+  flat[0].coefficients()(0) = 2.5;
+  EXPECT_GE((flatrate::max_norm_bound<11, double>(flat.data(), 3, 0).value), 2.5);
+  EXPECT_LE((flatrate::max_norm_bound<11, double>(flat.data(), 3, 0).value), 2.5 * (1 + 1e-13));
+  for (int k = 1; k <= 11; ++k) EXPECT_EQ((flatrate::max_norm_bound<11, double>(flat.data(), 3, k).value), 0.0);
+}

@@ -2,7 +2,7 @@
 // times from the straight-line distance, the paper's per-segment rescaling (the same
 // factor for all axes of a segment), damped so that it cannot run away, then one
 // uniform scaling of all segments that makes the limits hold by construction, then a
-// certificate from exact maxima (roots, not sampling). docs/trajectory.md explains why
+// certificate from certified maxima (Bernstein bounds, not sampling). docs/trajectory.md explains why
 // the literal iteration diverges and why this one converges.
 #pragma once
 
@@ -48,8 +48,8 @@ struct PositionBox {
   }
 };
 
-/// Exact range of the position of a trajectory (x, y, z: the first min(dims, 3) dimensions)
-/// from the roots of the velocity polynomials, not sampling.
+/// Certified range of the position of a trajectory (x, y, z: the first min(dims, 3) dimensions)
+/// from Bernstein bounds on the position polynomials (on the safe side), not sampling.
 template <class Scalar>
 struct PositionRange {
   Extremum<Scalar> min[3];  ///< signed minimum per axis and when [s] (unused axes 0)
@@ -128,6 +128,8 @@ template <class Scalar = double>
 struct PlanOptions {
   int max_iterations = 12;             ///< per-segment rescaling iterations (eq 27), before the uniform step
   Scalar damping = Scalar(0.5);        ///< exponent beta of the per-segment factor, T <- T s^beta (1 = literal eq 27)
+  Scalar damping_growth = Scalar(1.5); ///< beta grows by this after an accepted step (capped at 1), halves after a rejected one
+  int max_rejections = 3;              ///< stop balancing after this many rejected steps in a row
   Scalar balance_tol = Scalar(0.02);   ///< stop the per-segment phase when all factors are within this of each other
   Scalar tolerance = Scalar(1e-9);     ///< certificate: max <= limit (1 + tolerance)
   bool reduce_total_time = false;      ///< shorten segments one by one while the certified limits still hold
@@ -144,32 +146,92 @@ struct PlanResult {
   Scalar error_estimate = Scalar(0); ///< of the final solve (SolveResult::error_estimate)
   Scalar cost = Scalar(0);           ///< eq (23) of the final solve, all dimensions
   int iterations = 0;                ///< solves performed by the time allocation
-  /// Exact maxima of the norm (or per-axis max) of derivatives 1..4 (index 0 unused).
+  /// Certified maxima (upper bounds, within 1e-10 relative) of the norm (or per-axis max) of derivatives 1..4 (index 0 unused).
   Scalar max_value[5] = {0, 0, 0, 0, 0};
-  /// Exact range of the position (always computed; checked against Limits::box).
+  /// Certified range of the position (always computed; checked against Limits::box).
   PositionRange<Scalar> position;
   bool ok() const { return status == Status::kOk; }
 };
 
-/// Exact max of derivative k over segment m under the limit's metric (norm or per axis).
+/// Max of derivative k over segment m under the limit's metric (norm or per axis),
+/// certified: an upper bound of the true maximum, above it by at most about rtol / 2
+/// (relative) plus round-off (Bernstein bounds, Trajectory::max_norm_segment).
 template <int N, class Scalar>
-Scalar limited_max(const Trajectory<N, Scalar>& tr, int m, int k, bool per_axis) {
-  if (!per_axis) return tr.max_norm_segment(m, k).value;
+Scalar limited_max(const Trajectory<N, Scalar>& tr, int m, int k, bool per_axis, Scalar rtol = Scalar(1e-12)) {
+  if (!per_axis) return tr.max_norm_segment(m, k, rtol).value;
   Scalar best = Scalar(0);
-  for (int d = 0; d < std::min(tr.dims(), 3); ++d) best = std::max(best, tr.max_abs_segment(m, d, k).value);
+  for (int d = 0; d < std::min(tr.dims(), 3); ++d) best = std::max(best, tr.max_abs_segment(m, d, k, rtol).value);
   return best;
+}
+
+/// Adds segment m's derivative k under the limit's metric to a certified search: the
+/// squared norm, or each axis's signed values both ways (per_axis), in seconds.
+template <int N, class Scalar>
+void limited_search(const Trajectory<N, Scalar>& tr, int m, int k, bool per_axis, Scalar rtol,
+                    ::flatrate::detail::MaxSearch<Scalar>& search) {
+  const int n3 = std::min(tr.dims(), 3);
+  const Scalar scale = Scalar(1) / std::pow(tr.segment_time(m), Scalar(k));
+  if (per_axis) {
+    for (int d = 0; d < n3; ++d)
+      for (const Scalar sign : {Scalar(1), Scalar(-1)}) extreme_search(tr.normalized(m, d), k, sign, scale, rtol, m, search);
+  } else {
+    max_norm_search<N, Scalar>(&tr.normalized(m, 0), n3, k, scale, rtol, m, search);
+  }
+}
+
+/// The maximum a search certified, under the limit's metric (undoing the square of the norm).
+template <class Scalar>
+Scalar limited_top(const ::flatrate::detail::MaxSearch<Scalar>& search, bool per_axis) {
+  const Scalar top = std::max(std::max(search.upper, search.best), Scalar(0));
+  return per_axis ? top : std::sqrt(top);
+}
+
+/// Max of derivative k over the whole trajectory under the limit's metric, certified like
+/// limited_max. Segments (and axes) that cannot beat the best value so far are discarded
+/// after one Bernstein bound, so this costs little more than the worst segment.
+template <int N, class Scalar>
+Scalar limited_max_all(const Trajectory<N, Scalar>& tr, int k, bool per_axis, Scalar rtol = Scalar(1e-12)) {
+  ::flatrate::detail::MaxSearch<Scalar> search;
+  for (int m = 0; m < tr.num_segments(); ++m) limited_search(tr, m, k, per_axis, rtol, search);
+  return tr.empty() ? Scalar(0) : limited_top(search, per_axis);
 }
 
 /// Per-segment time factor of eq (26)-(27): max over limited k of (max_k / limit_k)^(1/k);
 /// a segment with this factor applied has its most critical derivative exactly at its limit.
+/// Certified like limited_max; a derivative that cannot raise the factor found so far is
+/// discarded after its first Bernstein bounds.
 template <int N, class Scalar>
-Scalar segment_factor(const Trajectory<N, Scalar>& tr, int m, const Limits<Scalar>& lim) {
+Scalar segment_factor(const Trajectory<N, Scalar>& tr, int m, const Limits<Scalar>& lim, Scalar rtol = Scalar(1e-12)) {
   Scalar s = Scalar(0);
   for (int k = 1; k <= 4; ++k) {
     const Scalar L = lim.of(k);
     if (!(L > Scalar(0))) continue;
-    const Scalar c = limited_max(tr, m, k, lim.per_axis) / L;  // eq (26)
-    s = std::max(s, std::pow(c, Scalar(1) / Scalar(k)));       // eq (27)
+    // Below max_k = L s^k derivative k does not matter: start the search's best there.
+    ::flatrate::detail::MaxSearch<Scalar> search;
+    const Scalar floor = L * std::pow(s, Scalar(k));
+    search.best = lim.per_axis ? floor : floor * floor;
+    limited_search(tr, m, k, lim.per_axis, rtol, search);
+    const Scalar c = limited_top(search, lim.per_axis) / L;  // eq (26)
+    s = std::max(s, std::pow(c, Scalar(1) / Scalar(k)));   // eq (27)
+  }
+  return s;
+}
+
+/// The factor of the whole trajectory, max_m segment_factor (certified, rtol as there):
+/// the uniform time scale that puts the most critical derivative exactly at its limit.
+/// One search per derivative over all segments, so a segment (or a derivative) that cannot
+/// raise the factor found so far is discarded after its first bounds.
+template <int N, class Scalar>
+Scalar trajectory_factor(const Trajectory<N, Scalar>& tr, const Limits<Scalar>& lim, Scalar rtol = Scalar(1e-12)) {
+  Scalar s = Scalar(0);
+  for (int k = 1; k <= 4; ++k) {
+    const Scalar L = lim.of(k);
+    if (!(L > Scalar(0))) continue;
+    ::flatrate::detail::MaxSearch<Scalar> search;
+    const Scalar floor = L * std::pow(s, Scalar(k));
+    search.best = lim.per_axis ? floor : floor * floor;
+    for (int m = 0; m < tr.num_segments(); ++m) limited_search(tr, m, k, lim.per_axis, rtol, search);
+    s = std::max(s, std::pow(limited_top(search, lim.per_axis) / L, Scalar(1) / Scalar(k)));
   }
   return s;
 }
@@ -266,6 +328,11 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
   SolveResult<N, Scalar> sol;
   std::vector<Scalar> s(static_cast<std::size_t>(M));
   Scalar smin = 0, smax = 0;
+  // The balancing phase needs the per-segment factors only to steer (the uniform step
+  // and the certificate below use tight bounds): their maxima are refined to 1e-4
+  // (relative, on the square), which prunes most of the Bernstein search.
+  const Scalar balance_rtol = Scalar(1e-4);
+  const Scalar tight_rtol = std::min(Scalar(0.1) * opt.tolerance, Scalar(1e-10));
   auto solve_at = [&](const std::vector<Scalar>& t, SolveResult<N, Scalar>& out, std::vector<Scalar>& f,
                       Scalar& fmin, Scalar& fmax) {
     out = solve<N, Scalar>(pb, t);
@@ -274,7 +341,7 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
     fmin = Scalar(INFINITY);
     fmax = Scalar(0);
     for (int m = 0; m < M; ++m) {
-      f[static_cast<std::size_t>(m)] = segment_factor(out.trajectory, m, lim);
+      f[static_cast<std::size_t>(m)] = segment_factor(out.trajectory, m, lim, balance_rtol);
       fmin = std::min(fmin, f[static_cast<std::size_t>(m)]);
       fmax = std::max(fmax, f[static_cast<std::size_t>(m)]);
     }
@@ -297,6 +364,7 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
   // run away the way the literal iteration does (docs/trajectory.md).
   Scalar best_total = smax * sum(times);
   Scalar beta = opt.damping;
+  int rejections = 0;
   std::vector<Scalar> cand(times.size()), sc(s.size());
   SolveResult<N, Scalar> sol_c;
   for (int it = 0; it < opt.max_iterations; ++it) {
@@ -310,32 +378,41 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
     if (!solve_at(cand, sol_c, sc, cmin, cmax)) break;
     const Scalar total = cmax * sum(cand);
     if (total < best_total * (Scalar(1) - Scalar(1e-9))) {
-      times = cand;
-      sol = sol_c;
-      s = sc;
+      times.swap(cand);
+      std::swap(sol, sol_c);
+      s.swap(sc);
       smin = cmin;
       smax = cmax;
       best_total = total;
+      beta = std::min(Scalar(1), beta * opt.damping_growth);
+      rejections = 0;
     } else {
       beta *= Scalar(0.5);
-      if (beta < Scalar(1.0 / 32)) break;
+      if (++rejections >= opt.max_rejections) break;
     }
   }
-  // Phase 2: uniform scaling by alpha = max_m s_m: every limit holds, the most critical one
-  // is active. Exact by construction when scalable (no re-solve, so no solver round-off);
+  // Phase 2: uniform scaling by alpha = the certified factor of the whole trajectory
+  // (tight bounds, pruned across segments): every limit holds, the most critical one is
+  // active. Exact by construction when scalable (no re-solve, so no solver round-off);
   // otherwise re-solve and repeat.
+  Scalar alpha = trajectory_factor(sol.trajectory, lim, tight_rtol);
   if (scalable) {
-    for (Scalar& T : times) T *= smax;
-    sol.trajectory.scale_time(smax);
+    for (Scalar& T : times) T *= alpha;
+    sol.trajectory.scale_time(alpha);
     sol.cost = sol.trajectory.cost(pb.cost_order());
   } else {
-    for (int rep = 0; rep < 8 && std::abs(smax - Scalar(1)) > opt.tolerance * Scalar(0.5); ++rep) {
-      for (Scalar& T : times) T *= smax;
-      if (!solve_at(times, sol, s, smin, smax)) {
-        res.status = sol.ok() ? Status::kNumericalError : sol.status;
+    for (int rep = 0; rep < 8 && std::abs(alpha - Scalar(1)) > opt.tolerance * Scalar(0.5); ++rep) {
+      for (Scalar& T : times) T *= alpha;
+      sol = solve<N, Scalar>(pb, times);
+      ++res.iterations;
+      if (!sol.ok()) {
+        res.status = sol.status;
         res.message = sol.message;
         return res;
       }
+      alpha = trajectory_factor(sol.trajectory, lim, tight_rtol);
+      if (!(std::isfinite(alpha) && alpha > Scalar(0)))
+        return fail(make_error(Status::kNumericalError, "trajectory has no finite extrema"));
     }
   }
   // Optional: shorten segments one at a time while the certificate still holds.
@@ -346,9 +423,7 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
         times[static_cast<std::size_t>(m)] = T0 * Scalar(0.9);
         SolveResult<N, Scalar> trial = solve<N, Scalar>(pb, times);
         ++res.iterations;
-        bool fine = trial.ok();
-        for (int q = 0; fine && q < M; ++q)
-          if (segment_factor(trial.trajectory, q, lim) > Scalar(1) + opt.tolerance) fine = false;
+        const bool fine = trial.ok() && trajectory_factor(trial.trajectory, lim, tight_rtol) <= Scalar(1) + opt.tolerance;
         if (fine) {
           sol = trial;
         } else {
@@ -357,14 +432,13 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
       }
     }
   }
-  // Certificate from exact maxima.
+  // Certificate from certified maxima (upper bounds within tight_rtol of the true ones).
   res.trajectory = sol.trajectory;
   res.kkt_residual = sol.kkt_residual;
   res.error_estimate = sol.error_estimate;
   res.cost = sol.cost;
   for (int k = 1; k <= 4; ++k) {
-    Scalar mx = Scalar(0);
-    for (int m = 0; m < M; ++m) mx = std::max(mx, limited_max(res.trajectory, m, k, lim.per_axis));
+    const Scalar mx = limited_max_all(res.trajectory, k, lim.per_axis, tight_rtol);
     res.max_value[k] = mx;
     const Scalar L = lim.of(k);
     if (L > Scalar(0) && mx > L * (Scalar(1) + opt.tolerance)) {

@@ -8,6 +8,7 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -158,52 +159,55 @@ class Trajectory {
     for (int i = 0; i < count; ++i) out.push_back(sample(t0 + dt * Scalar(i)));
   }
 
-  /// Exact maximum over segment m of the Euclidean norm of derivative k over the
-  /// position axes (x, y, z: the first min(dims, 3) dimensions) [unit/s^k].
-  Extremum<Scalar> max_norm_segment(int m, int k) const {
+  /// Maximum over segment m of the Euclidean norm of derivative k over the position axes
+  /// (x, y, z: the first min(dims, 3) dimensions) [unit/s^k], certified: value is an upper
+  /// bound of the true maximum, above it by at most rtol (relative) plus round-off
+  /// (max_norm_bound: Bernstein bounds, no sampling).
+  Extremum<Scalar> max_norm_segment(int m, int k, Scalar rtol = Scalar(1e-12)) const {
     const int n3 = std::min(dims_, 3);
-    Extremum<Scalar> e = max_norm<N, Scalar>(&polys_[pi(m, 0)], n3, k, Scalar(0), Scalar(1));
-    const Scalar T = segment_time(m);
-    e.value /= std::pow(T, Scalar(k));
-    e.t = segment_start(m) + e.t * T;
-    return e;
+    Extremum<Scalar> e = max_norm_bound<N, Scalar>(&polys_[pi(m, 0)], n3, k, rtol);
+    return to_seconds(m, k, e);
   }
 
-  /// Exact maximum over segment m of |derivative k of dimension d| [unit/s^k].
-  Extremum<Scalar> max_abs_segment(int m, int d, int k) const {
-    Extremum<Scalar> e = normalized(m, d).max_abs(k, Scalar(0), Scalar(1));
-    const Scalar T = segment_time(m);
-    e.value /= std::pow(T, Scalar(k));
-    e.t = segment_start(m) + e.t * T;
-    return e;
+  /// Maximum over segment m of |derivative k of dimension d| [unit/s^k], certified like
+  /// max_norm_segment (value >= the true maximum, within rtol plus round-off).
+  Extremum<Scalar> max_abs_segment(int m, int d, int k, Scalar rtol = Scalar(1e-12)) const {
+    return to_seconds(m, k, max_abs_bound(normalized(m, d), k, rtol));
   }
 
-  /// Exact signed minimum (largest = false) or maximum (largest = true) of dimension d's
-  /// value (the position itself, not a derivative) over segment m [unit]; t in seconds.
-  Extremum<Scalar> extreme_segment(int m, int d, bool largest) const {
-    Extremum<Scalar> e = normalized(m, d).extreme(0, Scalar(0), Scalar(1), largest);
-    e.t = segment_start(m) + e.t * segment_time(m);
-    return e;
+  /// Signed minimum (largest = false) or maximum (largest = true) of dimension d's value
+  /// (the position itself, not a derivative) over segment m [unit]; t in seconds. Certified
+  /// on the safe side: the value is <= the true minimum, >= the true maximum, within
+  /// rtol plus round-off.
+  Extremum<Scalar> extreme_segment(int m, int d, bool largest, Scalar rtol = Scalar(1e-12)) const {
+    return to_seconds(m, 0, extreme_bound(normalized(m, d), 0, largest, rtol));
   }
 
-  /// Exact signed minimum or maximum of dimension d's value over the whole trajectory.
-  Extremum<Scalar> extreme_all(int d, bool largest) const {
-    Extremum<Scalar> best;
-    for (int m = 0; m < num_segments(); ++m) {
-      const Extremum<Scalar> e = extreme_segment(m, d, largest);
-      if (m == 0 || (largest ? e.value > best.value : e.value < best.value)) best = e;
-    }
-    return best;
+  /// Signed minimum or maximum of dimension d's value over the whole trajectory (certified
+  /// on the safe side, like extreme_segment). Segments that cannot beat the best value so
+  /// far are discarded after one bound.
+  Extremum<Scalar> extreme_all(int d, bool largest, Scalar rtol = Scalar(1e-12)) const {
+    const Scalar sign = largest ? Scalar(1) : Scalar(-1);
+    ::flatrate::detail::MaxSearch<Scalar> s;
+    for (int m = 0; m < num_segments(); ++m) extreme_search(normalized(m, d), 0, sign, Scalar(1), rtol, m, s);
+    if (s.best_id < 0) return Extremum<Scalar>{};
+    return to_seconds(s.best_id, 0, Extremum<Scalar>{s.best_t, sign * std::max(s.upper, s.best)});
   }
 
-  /// Exact maximum over the whole trajectory of the norm of derivative k (x, y, z).
-  Extremum<Scalar> max_norm_all(int k) const {
-    Extremum<Scalar> best;
-    for (int m = 0; m < num_segments(); ++m) {
-      const Extremum<Scalar> e = max_norm_segment(m, k);
-      if (m == 0 || e.value > best.value) best = e;
-    }
-    return best;
+  /// Maximum over the whole trajectory of the norm of derivative k (x, y, z), certified
+  /// like max_norm_segment. Segments that cannot beat the best value so far are discarded
+  /// after one bound, so this costs little more than the worst segment alone.
+  Extremum<Scalar> max_norm_all(int k, Scalar rtol = Scalar(1e-12)) const {
+    const int M = num_segments();
+    if (M == 0 || k > N) return Extremum<Scalar>{};
+    const int n3 = std::min(dims_, 3);
+    // The search runs in normalized time on each segment's derivative scaled by T^-k.
+    ::flatrate::detail::MaxSearch<Scalar> s;
+    for (int m = 0; m < M; ++m)
+      max_norm_search<N, Scalar>(&polys_[pi(m, 0)], n3, k, Scalar(1) / std::pow(segment_time(m), Scalar(k)), rtol, m,
+                                 s);
+    const Scalar v = std::sqrt(std::max(std::max(s.upper, s.best), Scalar(0)));
+    return Extremum<Scalar>{segment_start(s.best_id) + s.best_t * segment_time(s.best_id), v};
   }
 
   /// Integral of the squared derivative o over the trajectory, summed over the
@@ -289,6 +293,13 @@ class Trajectory {
   }
 
  private:
+  /// An extremum of derivative k found in normalized time on segment m, in seconds.
+  Extremum<Scalar> to_seconds(int m, int k, Extremum<Scalar> e) const {
+    const Scalar T = segment_time(m);
+    if (k > 0) e.value /= std::pow(T, Scalar(k));
+    e.t = segment_start(m) + e.t * T;
+    return e;
+  }
   std::size_t pi(int m, int d) const {
     return static_cast<std::size_t>(m) * static_cast<std::size_t>(dims_) + static_cast<std::size_t>(d);
   }
