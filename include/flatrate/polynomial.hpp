@@ -369,7 +369,8 @@ struct FlatFunction {
   }
 };
 
-/// Running result of a certified maximum search over one or several polynomials.
+/// Running result of a certified maximum search over one or several polynomials. upper and
+/// best are NaN once an input was not finite (then nothing is certified), and stay NaN.
 template <class Scalar>
 struct MaxSearch {
   Scalar best = -Scalar(INFINITY);   ///< largest value of g found (attained, up to round-off)
@@ -387,6 +388,9 @@ void bernstein_max(const FlatFunction<Cap, Scalar>& fn, Scalar rtol, int id, Max
   constexpr int kMaxDepth = 40;
   constexpr int kStack = kMaxDepth + 2;
   const Scalar eps = std::numeric_limits<Scalar>::epsilon();
+  // A search that met a non-finite input certifies nothing: stop (NaN would also keep every
+  // interval from being closed, and the halving would run to the depth limit everywhere).
+  if (std::isnan(s.upper) || std::isnan(s.best)) return;
   struct Node {
     Scalar a, h;
     int depth;
@@ -411,7 +415,8 @@ void bernstein_max(const FlatFunction<Cap, Scalar>& fn, Scalar rtol, int id, Max
     cq[0] = Scalar(1);
     for (int i = 1; i <= q; ++i) cq[static_cast<std::size_t>(i)] = cq[static_cast<std::size_t>(i - 1)] * Scalar(q - i + 1) / Scalar(i);
     for (int d = 0; d < fn.dims; ++d) {
-      std::array<Scalar, Cap> bd = fn.f[static_cast<std::size_t>(d)];
+      std::array<Scalar, Cap> bd{};
+      for (int i = 0; i <= q; ++i) bd[static_cast<std::size_t>(i)] = fn.f[static_cast<std::size_t>(d)][static_cast<std::size_t>(i)];
       monomial_to_bernstein(bd.data(), fn.n);
       Scalar bm = Scalar(0);
       for (int i = 0; i <= q; ++i) {
@@ -433,7 +438,17 @@ void bernstein_max(const FlatFunction<Cap, Scalar>& fn, Scalar rtol, int id, Max
     }
     m0 *= Scalar(1) + Scalar(4) * eps;
   }
-  for (int l = 0; l <= D; ++l) bmax_abs = std::max(bmax_abs, std::abs(g[l]));
+  Scalar finite_check = m0;
+  for (int l = 0; l <= D; ++l) {
+    bmax_abs = std::max(bmax_abs, std::abs(g[l]));
+    finite_check += std::abs(g[l]);
+  }
+  if (!std::isfinite(finite_check)) {
+    // A coefficient is NaN or infinite (or the bound overflows): no maximum can be certified;
+    // NaN sticks in upper (std::max keeps its first argument when a comparison fails).
+    s.upper = s.best = std::numeric_limits<Scalar>::quiet_NaN();
+    return;
+  }
   m0 += Scalar(2) * eps * bmax_abs;
   // Each halving averages coefficients bounded by bmax_abs + m0: D roundings at most.
   const Scalar m_level = Scalar(D + 1) * eps * (bmax_abs + m0);
@@ -542,7 +557,8 @@ void bernstein_max(const FlatFunction<Cap, Scalar>& fn, Scalar rtol, int id, Max
     }
     // Halve by de Casteljau: the left half replaces this node, the right half is pushed.
     Node& right = stack[static_cast<std::size_t>(top)];
-    std::array<Scalar, BCap> w = nd.b;
+    std::array<Scalar, BCap> w{};  // only 0..D are used
+    for (int i = 0; i <= D; ++i) w[static_cast<std::size_t>(i)] = b[i];
     right.b[static_cast<std::size_t>(D)] = w[static_cast<std::size_t>(D)];
     for (int r = 1; r <= D; ++r) {
       for (int i = 0; i + r <= D; ++i)

@@ -309,7 +309,7 @@ class Trajectory(_Handle):
         """Plan through waypoints (n x 3, or n x 4 with yaw). Give limits (vmax, amax, jmax,
         smax; time allocation of eq 26-27) or fixed segment_times (n - 1 durations [s]).
         floor (z [m]) or box ((xmin, ymin, zmin), (xmax, ymax, zmax)): the position must stay
-        inside, certified from the exact extrema; else FlatrateError (infeasible)."""
+        inside, certified from Bernstein bounds on the extrema; else FlatrateError (infeasible)."""
         lib = library()
         w = np.ascontiguousarray(waypoints, dtype=np.float64)
         if w.ndim != 2:
@@ -356,7 +356,7 @@ class Trajectory(_Handle):
     kkt_residual = property(lambda self: self._info().kkt_residual)
     iterations = property(lambda self: self._info().iterations)
     max_norm = property(lambda self: np.array(self._info().max_norm[:]),
-                        doc="exact max norm of velocity, acceleration, jerk, snap")
+                        doc="certified max norm (an upper bound) of velocity, acceleration, jerk, snap")
 
     @property
     def segment_times(self) -> np.ndarray:

@@ -14,7 +14,7 @@ index, so serial and Dask runs give identical files. Each flight draws:
 * a vehicle (examples/models: FireFly, tilted hexacopter, quadrotor X and +) and a controller
   (inversion, SE(3), cascade);
 * 3-5 random waypoints in a box (x, y in [-2, 2] m, z in [1, 3] m); the planned reference must
-  stay above the floor (default 0.5 m, certified from the plan's exact extrema before flight:
+  stay above the floor (default 0.5 m, certified from bounds on the plan's extrema before flight:
   a plan below it is redrawn, at most 20 times, and counted in `redraws`);
 * steady wind 0-15 m/s along +x with Dryden gusts (w20 = the speed);
 * pose latency 0-50 ms, and a pose dropout (2 s) in a quarter of the flights;

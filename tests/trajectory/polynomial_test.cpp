@@ -290,3 +290,22 @@ TEST(Bernstein, EqualRipplesDoubleRootsAndScaling) {
   EXPECT_LE((flatrate::max_norm_bound<11, double>(flat.data(), 3, 0).value), 2.5 * (1 + 1e-13));
   for (int k = 1; k <= 11; ++k) EXPECT_EQ((flatrate::max_norm_bound<11, double>(flat.data(), 3, k).value), 0.0);
 }
+
+TEST(Bernstein, NonFiniteCoefficientsGiveNaNNotAMaximum) {
+  // A NaN or an infinite coefficient certifies nothing: the bounds are NaN (callers test
+  // isfinite), never a number taken from the other axes or segments.
+  for (const double bad : {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity()}) {
+    std::array<Polynomial<7>, 3> axes;
+    for (auto& p : axes)
+      for (int i = 0; i <= 7; ++i) p.coefficients()(i) = 0.1 * (i + 1);
+    axes[1].coefficients()(3) = bad;
+    EXPECT_TRUE(std::isnan((flatrate::max_norm_bound<7, double>(axes.data(), 3, 1).value)));
+    EXPECT_TRUE(std::isnan(flatrate::max_abs_bound(axes[1], 1).value));
+    EXPECT_TRUE(std::isnan(flatrate::extreme_bound(axes[1], 0, true).value));
+    // a shared search stays NaN after a good polynomial follows
+    flatrate::detail::MaxSearch<double> s;
+    flatrate::max_norm_search<7, double>(axes.data(), 3, 1, 1.0, 1e-12, 0, s);
+    flatrate::max_norm_search<7, double>(axes.data() + 2, 1, 1, 1.0, 1e-12, 1, s);
+    EXPECT_TRUE(std::isnan(std::max(std::max(s.upper, s.best), 0.0)));
+  }
+}

@@ -4,6 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
+
 #include "flatrate/trajectory/solver.hpp"
 
 namespace {
@@ -130,3 +133,23 @@ TEST(Trajectory, CostMatchesNumericalIntegration) {
 }
 
 }  // namespace
+
+TEST(Trajectory, CertifiedMaximaOverSegmentsEqualTheWorstSegmentAndPropagateNaN) {
+  // Three segments of x = t^3 (normalized), durations 1, 0.5, 2 s: the speed peaks at the
+  // end of each segment at 3 / T, so the maximum over the trajectory is segment 1's 6 m/s
+  // at t = 1.5 s; the shared search must find it although it drops segments early.
+  Trajectory<7> tr(3, {1.0, 0.5, 2.0});
+  for (int m = 0; m < 3; ++m) tr.normalized(m, 0).coefficients()(3) = 1.0;
+  const auto e = tr.max_norm_all(1);
+  EXPECT_NEAR(e.value, 6.0, 1e-12);
+  EXPECT_GE(e.value, 6.0);
+  EXPECT_NEAR(e.t, 1.5, 1e-9);
+  const auto top = tr.extreme_all(0, true);
+  EXPECT_GE(top.value, 1.0);
+  EXPECT_NEAR(top.value, 1.0, 1e-12);
+  // A NaN in any one segment: the maximum is NaN, not the other segments' value.
+  tr.normalized(2, 1).coefficients()(2) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_TRUE(std::isnan(tr.max_norm_all(1).value));
+  tr.normalized(2, 0).coefficients()(1) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_TRUE(std::isnan(tr.extreme_all(0, true).value));
+}

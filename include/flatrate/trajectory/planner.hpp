@@ -231,7 +231,9 @@ Scalar trajectory_factor(const Trajectory<N, Scalar>& tr, const Limits<Scalar>& 
     const Scalar floor = L * std::pow(s, Scalar(k));
     search.best = lim.per_axis ? floor : floor * floor;
     for (int m = 0; m < tr.num_segments(); ++m) limited_search(tr, m, k, lim.per_axis, rtol, search);
-    s = std::max(s, std::pow(limited_top(search, lim.per_axis) / L, Scalar(1) / Scalar(k)));
+    const Scalar f = std::pow(limited_top(search, lim.per_axis) / L, Scalar(1) / Scalar(k));
+    if (std::isnan(f)) return f;  // a non-finite coefficient: nothing certified (plan() refuses it)
+    s = std::max(s, f);
   }
   return s;
 }
@@ -396,6 +398,8 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
   // active. Exact by construction when scalable (no re-solve, so no solver round-off);
   // otherwise re-solve and repeat.
   Scalar alpha = trajectory_factor(sol.trajectory, lim, tight_rtol);
+  if (!(std::isfinite(alpha) && alpha > Scalar(0)))
+    return fail(make_error(Status::kNumericalError, "trajectory has no finite extrema"));
   if (scalable) {
     for (Scalar& T : times) T *= alpha;
     sol.trajectory.scale_time(alpha);

@@ -190,8 +190,9 @@ class Trajectory {
     const Scalar sign = largest ? Scalar(1) : Scalar(-1);
     ::flatrate::detail::MaxSearch<Scalar> s;
     for (int m = 0; m < num_segments(); ++m) extreme_search(normalized(m, d), 0, sign, Scalar(1), rtol, m, s);
-    if (s.best_id < 0) return Extremum<Scalar>{};
-    return to_seconds(s.best_id, 0, Extremum<Scalar>{s.best_t, sign * std::max(s.upper, s.best)});
+    if (num_segments() == 0) return Extremum<Scalar>{};
+    // NaN (from a search that met a non-finite coefficient) propagates: nothing certified.
+    return to_seconds(std::max(s.best_id, 0), 0, Extremum<Scalar>{s.best_t, sign * std::max(s.upper, s.best)});
   }
 
   /// Maximum over the whole trajectory of the norm of derivative k (x, y, z), certified
@@ -206,8 +207,10 @@ class Trajectory {
     for (int m = 0; m < M; ++m)
       max_norm_search<N, Scalar>(&polys_[pi(m, 0)], n3, k, Scalar(1) / std::pow(segment_time(m), Scalar(k)), rtol, m,
                                  s);
+    // NaN (from a search that met a non-finite coefficient) propagates: nothing certified.
     const Scalar v = std::sqrt(std::max(std::max(s.upper, s.best), Scalar(0)));
-    return Extremum<Scalar>{segment_start(s.best_id) + s.best_t * segment_time(s.best_id), v};
+    const int m = std::max(s.best_id, 0);
+    return Extremum<Scalar>{segment_start(m) + s.best_t * segment_time(m), v};
   }
 
   /// Integral of the squared derivative o over the trajectory, summed over the
