@@ -399,7 +399,8 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
   // otherwise re-solve and repeat.
   Scalar alpha = trajectory_factor(sol.trajectory, lim, tight_rtol);
   if (!(std::isfinite(alpha) && alpha > Scalar(0)))
-    return fail(make_error(Status::kNumericalError, "trajectory has no finite extrema"));
+    return fail(make_error(Status::kNumericalError,
+                           "the plan's maxima are not finite (limits too large or too small for double precision?)"));
   if (scalable) {
     for (Scalar& T : times) T *= alpha;
     sol.trajectory.scale_time(alpha);
