@@ -196,12 +196,12 @@ Scalar limited_max_all(const Trajectory<N, Scalar>& tr, int k, bool per_axis, Sc
   return tr.empty() ? Scalar(0) : limited_top(search, per_axis);
 }
 
-/// Per-segment time factor of eq (26)-(27): max over limited k of (max_k / limit_k)^(1/k);
-/// a segment with this factor applied has its most critical derivative exactly at its limit.
-/// Certified like limited_max; a derivative that cannot raise the factor found so far is
-/// discarded after its first Bernstein bounds.
+/// Time factor of eq (26)-(27) over segments [m0, m1): max over limited k of
+/// (max_k / limit_k)^(1/k), certified like limited_max; NaN when a coefficient is not
+/// finite. One search per derivative over the segments, started at the factor found so
+/// far, so a segment or derivative that cannot raise it is discarded after its first bounds.
 template <int N, class Scalar>
-Scalar segment_factor(const Trajectory<N, Scalar>& tr, int m, const Limits<Scalar>& lim, Scalar rtol = Scalar(1e-12)) {
+Scalar factor_over(const Trajectory<N, Scalar>& tr, int m0, int m1, const Limits<Scalar>& lim, Scalar rtol) {
   Scalar s = Scalar(0);
   for (int k = 1; k <= 4; ++k) {
     const Scalar L = lim.of(k);
@@ -210,32 +210,26 @@ Scalar segment_factor(const Trajectory<N, Scalar>& tr, int m, const Limits<Scala
     ::flatrate::detail::MaxSearch<Scalar> search;
     const Scalar floor = L * std::pow(s, Scalar(k));
     search.best = lim.per_axis ? floor : floor * floor;
-    limited_search(tr, m, k, lim.per_axis, rtol, search);
-    const Scalar c = limited_top(search, lim.per_axis) / L;  // eq (26)
-    s = std::max(s, std::pow(c, Scalar(1) / Scalar(k)));   // eq (27)
-  }
-  return s;
-}
-
-/// The factor of the whole trajectory, max_m segment_factor (certified, rtol as there):
-/// the uniform time scale that puts the most critical derivative exactly at its limit.
-/// One search per derivative over all segments, so a segment (or a derivative) that cannot
-/// raise the factor found so far is discarded after its first bounds.
-template <int N, class Scalar>
-Scalar trajectory_factor(const Trajectory<N, Scalar>& tr, const Limits<Scalar>& lim, Scalar rtol = Scalar(1e-12)) {
-  Scalar s = Scalar(0);
-  for (int k = 1; k <= 4; ++k) {
-    const Scalar L = lim.of(k);
-    if (!(L > Scalar(0))) continue;
-    ::flatrate::detail::MaxSearch<Scalar> search;
-    const Scalar floor = L * std::pow(s, Scalar(k));
-    search.best = lim.per_axis ? floor : floor * floor;
-    for (int m = 0; m < tr.num_segments(); ++m) limited_search(tr, m, k, lim.per_axis, rtol, search);
-    const Scalar f = std::pow(limited_top(search, lim.per_axis) / L, Scalar(1) / Scalar(k));
+    for (int m = m0; m < m1; ++m) limited_search(tr, m, k, lim.per_axis, rtol, search);
+    const Scalar f = std::pow(limited_top(search, lim.per_axis) / L, Scalar(1) / Scalar(k));  // eq (26)-(27)
     if (std::isnan(f)) return f;  // a non-finite coefficient: nothing certified (plan() refuses it)
     s = std::max(s, f);
   }
   return s;
+}
+
+/// Per-segment time factor of eq (26)-(27); a segment with this factor applied has its
+/// most critical derivative exactly at its limit.
+template <int N, class Scalar>
+Scalar segment_factor(const Trajectory<N, Scalar>& tr, int m, const Limits<Scalar>& lim, Scalar rtol = Scalar(1e-12)) {
+  return factor_over(tr, m, m + 1, lim, rtol);
+}
+
+/// The factor of the whole trajectory, max_m segment_factor: the uniform time scale that
+/// puts the most critical derivative exactly at its limit.
+template <int N, class Scalar>
+Scalar trajectory_factor(const Trajectory<N, Scalar>& tr, const Limits<Scalar>& lim, Scalar rtol = Scalar(1e-12)) {
+  return factor_over(tr, 0, tr.num_segments(), lim, rtol);
 }
 
 /// Initial segment times: straight-line distance (x, y, z) at the speed limit with an
