@@ -327,6 +327,10 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
   // The balancing phase needs the per-segment factors only to steer (the uniform step
   // and the certificate below use tight bounds): their maxima are refined to 1e-4
   // (relative, on the square), which prunes most of the Bernstein search.
+  // One message for every way the scale factor can fail to be a positive finite number
+  // (limits so large or so small that the factors underflow or overflow).
+  static constexpr const char* kNotFiniteMessage =
+      "the plan's maxima are not finite (limits too large or too small for double precision?)";
   const Scalar balance_rtol = Scalar(1e-4);
   const Scalar tight_rtol = std::min(Scalar(0.1) * opt.tolerance, Scalar(1e-10));
   auto solve_at = [&](const std::vector<Scalar>& t, SolveResult<N, Scalar>& out, std::vector<Scalar>& f,
@@ -349,7 +353,7 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
     return x;
   };
   if (!solve_at(times, sol, s, smin, smax)) {
-    if (sol.ok()) return fail(make_error(Status::kNumericalError, "trajectory has no finite extrema"));
+    if (sol.ok()) return fail(make_error(Status::kNumericalError, "%s", kNotFiniteMessage));
     res.status = sol.status;
     res.message = sol.message;
     return res;
@@ -393,8 +397,7 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
   // otherwise re-solve and repeat.
   Scalar alpha = trajectory_factor(sol.trajectory, lim, tight_rtol);
   if (!(std::isfinite(alpha) && alpha > Scalar(0)))
-    return fail(make_error(Status::kNumericalError,
-                           "the plan's maxima are not finite (limits too large or too small for double precision?)"));
+    return fail(make_error(Status::kNumericalError, "%s", kNotFiniteMessage));
   if (scalable) {
     for (Scalar& T : times) T *= alpha;
     sol.trajectory.scale_time(alpha);
@@ -411,7 +414,7 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
       }
       alpha = trajectory_factor(sol.trajectory, lim, tight_rtol);
       if (!(std::isfinite(alpha) && alpha > Scalar(0)))
-        return fail(make_error(Status::kNumericalError, "trajectory has no finite extrema"));
+        return fail(make_error(Status::kNumericalError, "%s", kNotFiniteMessage));
     }
   }
   // Optional: shorten segments one at a time while the certificate still holds.
