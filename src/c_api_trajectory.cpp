@@ -3,6 +3,7 @@
 #include <Eigen/Core>
 #include <cmath>
 #include <memory>
+#include <mutex>
 #include <vector>
 
 #include "c_api_internal.hpp"
@@ -24,14 +25,40 @@ struct flatrate_trajectory : flatrate::c_api::Handle<flatrate_trajectory> {
   /// A deep copy (the autopilot keeps its own, c_api_autopilot.cpp).
   virtual flatrate_trajectory* clone() const = 0;
 
+  /// The certified maxima that flatrate_trajectory_get_info reports.
+  struct Extrema {
+    double max_norm[4] = {0, 0, 0, 0};
+    double position_min[3] = {0, 0, 0};
+    double position_max[3] = {0, 0, 0};
+  };
+  /// They cost more than the solve (issue 12: 11 k + 5.8 k instructions per segment at N = 7
+  /// against the solve's 6 k), and most callers plan with fixed durations and never ask: so
+  /// they are certified on the first request. A trajectory is queried from several threads
+  /// at once (flatrate.h, "Thread safety"), hence call_once; the result is deterministic,
+  /// so a copy (clone) starts afresh and computes the same numbers.
+  const Extrema& extrema() const {
+    std::call_once(extrema_cache_.once, [this] { extrema_cache_.value = compute_extrema(); });
+    return extrema_cache_.value;
+  }
+
   int order = 11;
   int cost_derivative = 4;
   double cost = 0;
   double kkt_residual = 0;
   int iterations = 0;
-  double max_norm[4] = {0, 0, 0, 0};
-  double position_min[3] = {0, 0, 0};
-  double position_max[3] = {0, 0, 0};
+
+ protected:
+  virtual Extrema compute_extrema() const = 0;
+
+ private:
+  struct ExtremaCache {
+    std::once_flag once;
+    Extrema value;
+    ExtremaCache() = default;
+    ExtremaCache(const ExtremaCache&) {}  // a copy is not yet computed
+    ExtremaCache& operator=(const ExtremaCache&) = delete;
+  };
+  mutable ExtremaCache extrema_cache_;
 };
 
 namespace {
@@ -49,6 +76,18 @@ struct TrajectoryN final : flatrate_trajectory {
     for (int i = 0; i <= N; ++i) out[i] = c(i);
   }
   flatrate_trajectory* clone() const override { return new TrajectoryN(*this); }
+
+ protected:
+  Extrema compute_extrema() const override {
+    Extrema e;
+    for (int k = 1; k <= 4; ++k) e.max_norm[k - 1] = tr.max_norm_all(k).value;
+    const tj::PositionRange<double> range = tj::position_range(tr);
+    for (int d = 0; d < 3; ++d) {
+      e.position_min[d] = range.min[d].value;
+      e.position_max[d] = range.max[d].value;
+    }
+    return e;
+  }
 };
 
 template <int N>
@@ -91,23 +130,19 @@ int plan_n(const tj::Problem<double>& pb, const flatrate_plan_options& o, flatra
   }
   h->order = N;
   h->cost_derivative = pb.cost_order();
-  for (int k = 1; k <= 4; ++k) h->max_norm[k - 1] = h->tr.max_norm_all(k).value;
-  const tj::PositionRange<double> range = tj::position_range(h->tr);
-  for (int d = 0; d < 3; ++d) {
-    h->position_min[d] = range.min[d].value;
-    h->position_max[d] = range.max[d].value;
-  }
   // A plan whose numbers overflowed (limits like 1e300 give segment times near 1e-300)
-  // is not a plan: refuse it rather than hand out infinities.
+  // is not a plan: refuse it rather than hand out infinities. (The maxima are certified
+  // later, on request: flatrate_trajectory_get_info says if they overflow.)
   bool finite = std::isfinite(h->cost) && std::isfinite(h->tr.total_time());
-  for (int k = 0; k < 4; ++k) finite = finite && std::isfinite(h->max_norm[k]);
+  for (int m = 0; m < h->tr.num_segments() && finite; ++m)
+    finite = std::isfinite(h->tr.segment_time(m)) && h->tr.segment_time(m) > 0;
   for (int m = 0; m < h->tr.num_segments() && finite; ++m)
     for (int d = 0; d < h->tr.dims(); ++d) finite = finite && h->tr.coefficients_seconds(m, d).allFinite();
   if (!finite)
     return capi::fail(Status::kNumericalError,
-                      "flatrate_trajectory_plan: the plan's numbers are not finite (total time %g s, max speed %g; "
+                      "flatrate_trajectory_plan: the plan's numbers are not finite (total time %g s, cost %g; "
                       "limits too large or too small for double precision?)",
-                      h->tr.total_time(), h->max_norm[0]);
+                      h->tr.total_time(), h->cost);
   *out = capi::publish<flatrate_trajectory>(std::move(h));
   return capi::report(Status::kOk, "");
 }
@@ -236,12 +271,23 @@ FLATRATE_API int flatrate_trajectory_get_info(const flatrate_trajectory* traject
     r.cost = trajectory->cost;
     r.kkt_residual = trajectory->kkt_residual;
     r.iterations = trajectory->iterations;
-    for (int k = 0; k < 4; ++k) r.max_norm[k] = trajectory->max_norm[k];
+    const flatrate_trajectory::Extrema& e = trajectory->extrema();
+    bool finite = true;
+    for (int k = 0; k < 4; ++k) {
+      r.max_norm[k] = e.max_norm[k];
+      finite = finite && std::isfinite(e.max_norm[k]);
+    }
     for (int d = 0; d < 3; ++d) {
-      r.position_min[d] = trajectory->position_min[d];
-      r.position_max[d] = trajectory->position_max[d];
+      r.position_min[d] = e.position_min[d];
+      r.position_max[d] = e.position_max[d];
+      finite = finite && std::isfinite(e.position_min[d]) && std::isfinite(e.position_max[d]);
     }
     capi::write_struct(info, r);
+    // Everything is written either way; a maximum that overflowed (or a NaN) is named.
+    if (!finite)
+      return capi::fail(Status::kNumericalError,
+                        "%s: the trajectory's maxima are not finite in double precision (max norms %g, %g, %g, %g)",
+                        fn, r.max_norm[0], r.max_norm[1], r.max_norm[2], r.max_norm[3]);
     return capi::report(Status::kOk, "");
   });
 }

@@ -1,6 +1,7 @@
 # The C ABI compiled and called from plain C (no C++ in this test).
 add_executable(c_api_test c_api_test.c)
-target_link_libraries(c_api_test PRIVATE flatrate::c m)
+find_package(Threads REQUIRED)
+target_link_libraries(c_api_test PRIVATE flatrate::c m Threads::Threads)
 target_compile_options(c_api_test PRIVATE -Wall -Wextra -Wpedantic -Werror)
 set_target_properties(c_api_test PROPERTIES C_STANDARD 11 C_STANDARD_REQUIRED ON)
 target_compile_definitions(c_api_test PRIVATE FLATRATE_EXPECTED_VERSION="${PROJECT_VERSION}"
@@ -21,5 +22,4 @@ set_tests_properties(c_api_bad_input PROPERTIES LABELS unit)
 flatrate_add_gtest(c_api_internal_test SOURCES c_api_internal_test.cpp ${PROJECT_SOURCE_DIR}/src/c_api.cpp)
 target_include_directories(c_api_internal_test PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_compile_definitions(c_api_internal_test PRIVATE FLATRATE_VERSION_STRING="test")
-find_package(Threads REQUIRED)
 target_link_libraries(c_api_internal_test PRIVATE Threads::Threads)

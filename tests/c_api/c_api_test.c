@@ -4,6 +4,7 @@
  * thrusts = m g), u_i = B n^2 when unsaturated, and the controller's gains at hover.
  * Every failed check prints where and what; the test exits 1 if any failed. */
 #include <math.h>
+#include <pthread.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <string.h>
@@ -753,10 +754,74 @@ static void test_reference_from_sample(void) {
   flatrate_trajectory_destroy(tr);
 }
 
+/* --- the maxima are certified on the first get_info, concurrently from several threads -- */
+enum { kInfoThreads = 4 };
+typedef struct {
+  const flatrate_trajectory* tr;
+  pthread_barrier_t* start;
+  int rc;
+  flatrate_trajectory_info info;
+} info_job;
+
+static void* get_info_job(void* arg) {
+  info_job* job = (info_job*)arg;
+  job->info.struct_size = sizeof job->info;
+  pthread_barrier_wait(job->start); /* all threads ask at once: one computes, the rest wait */
+  job->rc = flatrate_trajectory_get_info(job->tr, &job->info);
+  return NULL;
+}
+
+static void test_trajectory_info_from_threads(void) {
+  /* One rest-to-rest segment, min snap: x(t) = w0 + delta smoothstep(t / T), monotone on
+   * each axis, so the position range is [min(w0, w1), max(w0, w1)] and the top speed
+   * 140/64 |delta| / T (at t = T / 2): closed forms, not the library's own numbers. */
+  const double w[2][3] = {{0, 1, 2}, {2, -1, 4}};
+  const double T = 2.5;
+  flatrate_plan_options o;
+  flatrate_plan_options_init(&o);
+  o.rest = 3; /* rest to jerk: the degree-7 smoothstep, as in test_trajectory_closed_form */
+  o.segment_times = &T;
+  o.num_segment_times = 1;
+  flatrate_trajectory* tr = NULL;
+  CHECK(flatrate_trajectory_plan(&w[0][0], 2, 3, &o, &tr) == FLATRATE_OK);
+  if (!tr) return;
+  pthread_barrier_t start;
+  CHECK(pthread_barrier_init(&start, NULL, kInfoThreads) == 0);
+  info_job jobs[kInfoThreads];
+  pthread_t threads[kInfoThreads];
+  for (int i = 0; i < kInfoThreads; ++i) {
+    jobs[i].tr = tr;
+    jobs[i].start = &start;
+    jobs[i].rc = -1;
+    CHECK(pthread_create(&threads[i], NULL, get_info_job, &jobs[i]) == 0);
+  }
+  for (int i = 0; i < kInfoThreads; ++i) CHECK(pthread_join(threads[i], NULL) == 0);
+  pthread_barrier_destroy(&start);
+  const double dist = sqrt(4 + 4 + 4);
+  for (int i = 0; i < kInfoThreads; ++i) {
+    CHECK(jobs[i].rc == FLATRATE_OK);
+    CHECK_NEAR(jobs[i].info.max_norm[0], 140.0 / 64.0 * dist / T, 1e-9);
+    for (int d = 0; d < 3; ++d) {
+      CHECK_NEAR(jobs[i].info.position_min[d], fmin(w[0][d], w[1][d]), 1e-9);
+      CHECK_NEAR(jobs[i].info.position_max[d], fmax(w[0][d], w[1][d]), 1e-9);
+      CHECK(jobs[i].info.position_min[d] <= fmin(w[0][d], w[1][d])); /* certified: on the safe side */
+      CHECK(jobs[i].info.position_max[d] >= fmax(w[0][d], w[1][d]));
+    }
+    /* every thread saw the one computed result */
+    CHECK(memcmp(&jobs[i].info, &jobs[0].info, sizeof jobs[0].info) == 0);
+  }
+  flatrate_trajectory_info again;
+  again.struct_size = sizeof again;
+  CHECK(flatrate_trajectory_get_info(tr, &again) == FLATRATE_OK);
+  CHECK(memcmp(&again, &jobs[0].info, sizeof again) == 0);
+  flatrate_trajectory_destroy(tr);
+}
+
 int main(void) {
   test_version();
   test_trajectory_closed_form();
   test_trajectory_square();
+  test_trajectory_info_from_threads();
   test_trajectory_bad_input();
   test_vehicle_firefly();
   test_vehicle_urdf();
