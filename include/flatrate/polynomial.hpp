@@ -574,6 +574,19 @@ void bernstein_max(const FlatFunction<Cap, Scalar>& fn, Scalar rtol, int id, Max
   }
 }
 
+/// falling(i + k, k) = (i + k)! / i! for i = 0..N - k (the factors of the k-th derivative's
+/// coefficients), by the recurrence f_i = f_{i-1} (i + k) / i: every product and quotient
+/// is an integer well below 2^53 (in double), so each entry equals Polynomial::falling exactly, at one
+/// multiply and divide instead of k multiplies (it was an eighth of a maximum search).
+template <int N, class Scalar>
+inline std::array<Scalar, N + 1> falling_table(int k) {
+  std::array<Scalar, N + 1> f{};
+  f[0] = Polynomial<N, Scalar>::falling(k, k);
+  for (int i = 1; i + k <= N; ++i)
+    f[static_cast<std::size_t>(i)] = f[static_cast<std::size_t>(i - 1)] * Scalar(i + k) / Scalar(i);
+  return f;
+}
+
 }  // namespace detail
 
 /// Adds to `search` the certified max over tau in [0, 1] of the squared Euclidean norm of
@@ -587,10 +600,11 @@ void max_norm_search(const Polynomial<N, Scalar>* axes, int dims, int k, Scalar 
   fn.dims = std::min(dims, 3);
   fn.n = N - k + 1;
   fn.squared = true;
+  const std::array<Scalar, N + 1> fall = detail::falling_table<N, Scalar>(k);
   for (int d = 0; d < fn.dims; ++d)
     for (int i = 0; i < fn.n; ++i)
       fn.f[static_cast<std::size_t>(d)][static_cast<std::size_t>(i)] =
-          axes[d].coefficients()(i + k) * Polynomial<N, Scalar>::falling(i + k, k) * scale;
+          axes[d].coefficients()(i + k) * fall[static_cast<std::size_t>(i)] * scale;
   fn.finish();
   detail::bernstein_max<N + 1, 2 * N + 1>(fn, rtol, id, search);
 }
@@ -603,8 +617,9 @@ void extreme_search(const Polynomial<N, Scalar>& p, int k, Scalar sign, Scalar s
   fn.dims = 1;
   fn.n = N - k + 1;
   fn.sign = sign;
+  const std::array<Scalar, N + 1> fall = detail::falling_table<N, Scalar>(k);
   for (int i = 0; i < fn.n; ++i)
-    fn.f[0][static_cast<std::size_t>(i)] = p.coefficients()(i + k) * Polynomial<N, Scalar>::falling(i + k, k) * scale;
+    fn.f[0][static_cast<std::size_t>(i)] = p.coefficients()(i + k) * fall[static_cast<std::size_t>(i)] * scale;
   fn.finish();
   detail::bernstein_max<N + 1, N + 1>(fn, rtol, id, search);
 }

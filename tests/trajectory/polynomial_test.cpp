@@ -52,6 +52,20 @@ TEST(Polynomial, DerivativesMatchClosedForm) {
   EXPECT_NEAR((p.evaluate(t + h, 3) - p.evaluate(t - h, 3)) / (2 * h), p.evaluate(t, 4), 1e-5);
 }
 
+// The derivative factors the maximum searches use (by a recurrence) are the integers
+// (i + k)! / i!, exactly: compared with products of integers done in 64-bit integers.
+TEST(Polynomial, FallingTableIsExact) {
+  for (int k = 0; k <= 11; ++k) {
+    const std::array<double, 12> f = flatrate::detail::falling_table<11, double>(k);
+    for (int i = 0; i + k <= 11; ++i) {
+      long long ref = 1;
+      for (int j = i + 1; j <= i + k; ++j) ref *= j;
+      EXPECT_EQ(f[static_cast<std::size_t>(i)], static_cast<double>(ref)) << "i=" << i << " k=" << k;
+      EXPECT_EQ(f[static_cast<std::size_t>(i)], Polynomial<11>::falling(i + k, k)) << "i=" << i << " k=" << k;
+    }
+  }
+}
+
 TEST(Polynomial, RootsOfOrder11WithClusteredRoots) {
   const std::vector<double> r = {0.01, 0.02, 0.1, 0.3, 0.31, 0.5, 0.7, 0.71, 0.9, 0.99, 1.5};
   const auto p = from_roots<11>(r);
