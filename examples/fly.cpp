@@ -19,7 +19,7 @@
 // --truth-state feeds the controller the true state instead of the EKF's, --truth-inertial only
 // the true acceleration and body rates (debugging only).
 // --floor: the planned reference must stay above Z [m] (default 0, the ground; certified from
-// the plan's exact extrema, a plan that dips below is refused before flight).
+// Bernstein bounds on the plan's extrema, a plan that dips below is refused before flight).
 // --transport lcm carries sensors and commands as the LCM bridge's messages over --url
 // (default memq://, inside this process; docs/lcm.md): the same flight as the default direct
 // transport, bit for bit. --truth FILE writes the exact truth trace (truth_trace.hpp).

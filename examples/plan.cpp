@@ -10,7 +10,7 @@
 // file (or "-") is given (flatrate/waypoints.hpp reads them). With --times the segment
 // durations are fixed and no time allocation is done; otherwise the limits drive eq
 // (26)-(27). --floor / --box: the reference must stay above Z (inside the box), certified
-// from the exact extrema of the position (not sampling); a plan that leaves it is refused
+// from Bernstein bounds on the position's extrema (not sampling); a plan that leaves it is refused
 // (exit 2, the axis, value and time named). --sample writes at most kMaxSampleRows rows (a smaller DT is refused).
 // Errors: exit code 2 and one line on stderr, nothing on stdout — also when the plan's
 // numbers are not finite or when the output (the JSON or the --sample file) cannot be

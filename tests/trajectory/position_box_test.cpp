@@ -65,7 +65,7 @@ TEST(PositionBox, RangeMatchesDenseSampling) {
     }
   }
   for (int d = 0; d < 3; ++d) {
-    // The exact extremum bounds every sample and is within the sampling error of the best.
+    // The certified extremum bounds every sample and is within the sampling error of the best.
     EXPECT_LE(r.position.min[d].value, smin[d] + 1e-12) << d;
     EXPECT_GE(r.position.min[d].value, smin[d] - 1e-6) << d;
     EXPECT_GE(r.position.max[d].value, smax[d] - 1e-12) << d;

@@ -66,7 +66,7 @@ PositionRange<Scalar> position_range(const Trajectory<N, Scalar>& tr) {
   return r;
 }
 
-/// Certify that a trajectory stays in `box` (exact extrema, with `tolerance` [m] of slack
+/// Certify that a trajectory stays in `box` (certified extrema, position_range, with `tolerance` [m] of slack
 /// for round-off). kInfeasible naming the axis, the side, how far and when when it leaves
 /// the box; kInvalidArgument for a bad box. Uniform time scaling does not change the path,
 /// so a plan that leaves the box needs other waypoints (or intermediate ones), not limits.
@@ -106,7 +106,7 @@ struct Limits {
   Scalar jerk = Scalar(0);          ///< [m/s^3]
   Scalar snap = Scalar(0);          ///< [m/s^4]
   bool per_axis = false;            ///< limit |x|, |y|, |z| separately instead of the norm
-  /// Where the position must stay (a floor, a room): certified from exact extrema after the
+  /// Where the position must stay (a floor, a room): certified from Bernstein bounds after the
   /// time allocation; unbounded by default. Every waypoint must lie inside it.
   PositionBox<Scalar> box;
 
