@@ -7,6 +7,8 @@
 
 #include "qp_reference.hpp"
 
+#include <algorithm>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <random>
@@ -237,6 +239,45 @@ TYPED_TEST(PlannerOrders, RandomWaypointsAllLimitsCertified) {
     const PlanResult<N> r = plan<N>(pb, lim);
     expect_certified(r, lim);
   }
+}
+
+// The balancing phase steers with sampled estimates (steering_factor), not certificates:
+// on every segment of these plans the estimate must lie below the certified factor
+// (segment_factor, Bernstein bounds) and close to it, or the balancing would steer wrong.
+TYPED_TEST(PlannerOrders, SteeringEstimateIsBelowAndNearTheCertifiedFactor) {
+  constexpr int N = TypeParam::N;
+  std::mt19937 rng(900 + N);
+  std::uniform_real_distribution<double> u(-2.0, 2.0);
+  std::vector<double> gaps;
+  for (int n = 0; n < test_cases(12); ++n) {
+    const int M = 3 + n % 5;
+    MatX w(3, M + 1);
+    w.col(0).setZero();
+    for (int i = 1; i <= M; ++i) w.col(i) = w.col(i - 1) + Eigen::Vector3d(u(rng), u(rng), 0.3 * u(rng));
+    Limits<double> lim;
+    lim.velocity = 1.5 + n % 3;
+    lim.acceleration = 3.0;
+    lim.jerk = (n % 2) ? 10.0 : 0.0;
+    lim.snap = (n % 3 == 0) ? 60.0 : 0.0;
+    lim.per_axis = (n % 4 == 3);
+    const Problem<double> pb = make_waypoint_problem<double>(w, static_cast<Cost>(2 + n % 3), 4);
+    std::vector<double> times;
+    ASSERT_TRUE(initial_times(pb, lim, times).ok());
+    const SolveResult<N> s = solve<N>(pb, times);
+    ASSERT_TRUE(s.ok()) << s.message.c_str();
+    for (int m = 0; m < M; ++m) {
+      const double est = steering_factor(s.trajectory, m, lim);
+      const double cert = segment_factor(s.trajectory, m, lim);
+      EXPECT_LE(est, cert * (1 + 1e-12)) << "case " << n << " segment " << m;
+      gaps.push_back(1 - est / cert);
+    }
+  }
+  std::sort(gaps.begin(), gaps.end());
+  const double median = gaps[gaps.size() / 2], worst = gaps.back();
+  std::printf("steering estimate below the certified factor: median %.2e, worst %.2e (%zu segments)\n", median,
+              worst, gaps.size());
+  EXPECT_LT(median, 1e-6);
+  EXPECT_LT(worst, 1e-2);
 }
 
 TEST(Planner, NonzeroFixedDerivativesAreCertifiedByReSolving) {

@@ -225,6 +225,72 @@ Scalar segment_factor(const Trajectory<N, Scalar>& tr, int m, const Limits<Scala
   return factor_over(tr, m, m + 1, lim, rtol);
 }
 
+/// An estimate (not a certificate) of segment m's factor, for steering only: each limited
+/// derivative's metric sampled at 16 points of [0, 1], the best refined by three Newton
+/// steps. A lower bound of segment_factor, close to it unless a peak is narrower than a
+/// sixteenth of the segment; plan() certifies the result with trajectory_factor anyway.
+template <int N, class Scalar>
+Scalar steering_factor(const Trajectory<N, Scalar>& tr, int m, const Limits<Scalar>& lim) {
+  constexpr int kSamples = 16;
+  const int n3 = std::min(tr.dims(), 3);
+  Scalar s = Scalar(0);
+  for (int k = 1; k <= 4; ++k) {
+    const Scalar L = lim.of(k);
+    if (!(L > Scalar(0)) || k > N) continue;
+    const Scalar scale = Scalar(1) / std::pow(tr.segment_time(m), Scalar(k));
+    const std::array<Scalar, N + 1> fall = ::flatrate::detail::falling_table<N, Scalar>(k);
+    const int nd = lim.per_axis ? n3 : 1;
+    Scalar top = Scalar(0);
+    for (int a = 0; a < nd; ++a) {
+      ::flatrate::detail::FlatFunction<N + 1, Scalar> fn;
+      fn.n = N - k + 1;
+      fn.dims = lim.per_axis ? 1 : n3;
+      fn.squared = !lim.per_axis;
+      for (int d = 0; d < fn.dims; ++d) {
+        const auto& c = tr.normalized(m, lim.per_axis ? a : d).coefficients();
+        for (int i = 0; i < fn.n; ++i)
+          fn.f[static_cast<std::size_t>(d)][static_cast<std::size_t>(i)] = c(i + k) * fall[static_cast<std::size_t>(i)] * scale;
+      }
+      // g = |f|^2 (norm) or f^2 (per axis: |f| both ways at once)
+      auto g_at = [&](Scalar t) {
+        Scalar g = Scalar(0);
+        for (int d = 0; d < fn.dims; ++d) {
+          const Scalar* c = fn.f[static_cast<std::size_t>(d)].data();
+          Scalar p = c[fn.n - 1];
+          for (int i = fn.n - 2; i >= 0; --i) p = p * t + c[i];
+          g += p * p;
+        }
+        return g;
+      };
+      Scalar best = Scalar(-1), bt = Scalar(0);
+      for (int j = 0; j < kSamples; ++j) {
+        const Scalar t = Scalar(j) / Scalar(kSamples - 1);
+        const Scalar g = g_at(t);
+        if (g > best) {
+          best = g;
+          bt = t;
+        }
+      }
+      fn.squared = true;  // Newton on the square in both cases
+      Scalar t = bt;
+      for (int it = 0; it < 3; ++it) {
+        const ::flatrate::detail::Jet<Scalar> j = fn(t);
+        if (!(j.ddg < Scalar(0))) break;
+        const Scalar next = std::min(std::max(t - j.dg / j.ddg, Scalar(0)), Scalar(1));
+        const Scalar g = g_at(next);
+        if (!(g > best)) break;
+        best = g;
+        t = next;
+      }
+      top = std::max(top, best);
+    }
+    const Scalar f = std::pow(std::sqrt(top) / L, Scalar(1) / Scalar(k));  // eq (26)-(27)
+    if (std::isnan(f)) return f;
+    s = std::max(s, f);
+  }
+  return s;
+}
+
 /// The factor of the whole trajectory, max_m segment_factor: the uniform time scale that
 /// puts the most critical derivative exactly at its limit.
 template <int N, class Scalar>
@@ -325,13 +391,12 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
   std::vector<Scalar> s(static_cast<std::size_t>(M));
   Scalar smin = 0, smax = 0;
   // The balancing phase needs the per-segment factors only to steer (the uniform step
-  // and the certificate below use tight bounds): their maxima are refined to 1e-4
-  // (relative, on the square), which prunes most of the Bernstein search.
+  // and the certificate below use tight certified bounds): they are estimates from
+  // samples (steering_factor), a tenth of the cost of a Bernstein search.
   // One message for every way the scale factor can fail to be a positive finite number
   // (limits so large or so small that the factors underflow or overflow).
   static constexpr const char* kNotFiniteMessage =
       "the plan's maxima are not finite (limits too large or too small for double precision?)";
-  const Scalar balance_rtol = Scalar(1e-4);
   const Scalar tight_rtol = std::min(Scalar(0.1) * opt.tolerance, Scalar(1e-10));
   auto solve_at = [&](const std::vector<Scalar>& t, SolveResult<N, Scalar>& out, std::vector<Scalar>& f,
                       Scalar& fmin, Scalar& fmax) {
@@ -341,7 +406,7 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
     fmin = Scalar(INFINITY);
     fmax = Scalar(0);
     for (int m = 0; m < M; ++m) {
-      f[static_cast<std::size_t>(m)] = segment_factor(out.trajectory, m, lim, balance_rtol);
+      f[static_cast<std::size_t>(m)] = steering_factor(out.trajectory, m, lim);
       fmin = std::min(fmin, f[static_cast<std::size_t>(m)]);
       fmax = std::max(fmax, f[static_cast<std::size_t>(m)]);
     }
