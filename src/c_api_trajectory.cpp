@@ -272,18 +272,22 @@ FLATRATE_API int flatrate_trajectory_get_info(const flatrate_trajectory* traject
     r.kkt_residual = trajectory->kkt_residual;
     r.iterations = trajectory->iterations;
     const flatrate_trajectory::Extrema& e = trajectory->extrema();
+    // A search that overflowed (the squared norm of a derivative near 1e160 is infinite)
+    // certifies nothing and gives NaN; the struct then says "no bound": +inf for a maximum,
+    // -inf for a minimum, never NaN.
+    auto upper = [](double x) { return std::isnan(x) ? HUGE_VAL : x; };
     bool finite = true;
     for (int k = 0; k < 4; ++k) {
-      r.max_norm[k] = e.max_norm[k];
-      finite = finite && std::isfinite(e.max_norm[k]);
+      r.max_norm[k] = upper(e.max_norm[k]);
+      finite = finite && std::isfinite(r.max_norm[k]);
     }
     for (int d = 0; d < 3; ++d) {
-      r.position_min[d] = e.position_min[d];
-      r.position_max[d] = e.position_max[d];
-      finite = finite && std::isfinite(e.position_min[d]) && std::isfinite(e.position_max[d]);
+      r.position_min[d] = -upper(-e.position_min[d]);
+      r.position_max[d] = upper(e.position_max[d]);
+      finite = finite && std::isfinite(r.position_min[d]) && std::isfinite(r.position_max[d]);
     }
     capi::write_struct(info, r);
-    // Everything is written either way; a maximum that overflowed (or a NaN) is named.
+    // Everything is written either way; a maximum that overflowed is named.
     if (!finite)
       return capi::fail(Status::kNumericalError,
                         "%s: the trajectory's maxima are not finite in double precision (max norms %g, %g, %g, %g)",

@@ -160,8 +160,9 @@ typedef struct flatrate_trajectory_info {
 
 /* The maxima (max_norm, position_min, position_max) are certified on the first call on a
  * handle, not by planning (with fixed durations they cost about twice the plan); later calls,
- * from any thread, copy them. If one is not finite (overflow in double precision), *info is
- * still written in full and the call returns NUMERICAL_ERROR naming them. */
+ * from any thread, copy them. If one overflows double precision (waypoints near 1e100 with
+ * segment times near 1e-20), *info is still written in full, with +inf (-inf for a minimum)
+ * where no bound could be certified, and the call returns NUMERICAL_ERROR naming them. */
 FLATRATE_API int flatrate_trajectory_get_info(const flatrate_trajectory* trajectory, flatrate_trajectory_info* info);
 
 /* Copy the M segment durations [s] into out (capacity >= M, else INVALID_ARGUMENT). */

@@ -134,6 +134,37 @@ static void test_plan_overflow(void) {
   }
 }
 
+/* The maxima are certified on the first get_info. A plan whose numbers are finite can still
+ * have maxima beyond double precision's squares: 1e100 m in 1e-20 s with the velocity cost
+ * (cost 1.6e220, snap coefficients 1e240) has a squared jerk near 1e360. get_info then
+ * writes everything, with +inf where nothing could be certified (never NaN), and says so. */
+static void test_info_overflow(void) {
+  const double w[2][3] = {{0, 0, 0}, {1e100, 0, 0}};
+  const double T = 1e-20;
+  flatrate_plan_options o;
+  flatrate_plan_options_init(&o);
+  o.cost = FLATRATE_COST_VELOCITY;
+  o.order = 7;
+  o.continuity = 3;
+  o.rest = 3;
+  o.segment_times = &T;
+  o.num_segment_times = 1;
+  flatrate_trajectory* tr = NULL;
+  CHECK(flatrate_trajectory_plan(&w[0][0], 2, 3, &o, &tr) == FLATRATE_OK);
+  if (!tr) return;
+  flatrate_trajectory_info info;
+  memset(&info, 0, sizeof info);
+  info.struct_size = sizeof info;
+  CHECK_ERROR(flatrate_trajectory_get_info(tr, &info), FLATRATE_NUMERICAL_ERROR, "maxima are not finite");
+  CHECK(info.total_time == T && info.num_segments == 1 && isfinite(info.cost));
+  /* the top speed is finite: that of the degree-7 smoothstep, 140/64 * 1e100 / 1e-20 */
+  CHECK(fabs(info.max_norm[0] / (140.0 / 64.0 * 1e120) - 1) < 1e-9);
+  for (int k = 0; k < 4; ++k) CHECK(!isnan(info.max_norm[k]) && info.max_norm[k] > 0);
+  CHECK(isinf(info.max_norm[3]));
+  for (int d = 0; d < 3; ++d) CHECK(!isnan(info.position_min[d]) && !isnan(info.position_max[d]));
+  flatrate_trajectory_destroy(tr);
+}
+
 /* Struct sizes: the accepted range is [first published size, sizeof]; today both are
  * sizeof, so one byte or one field more or less is refused, and nothing is written. */
 static void test_struct_sizes(void) {
@@ -185,6 +216,7 @@ int main(void) {
   test_mistyped_handles();
   test_sample_count_overflow();
   test_plan_overflow();
+  test_info_overflow();
   test_struct_sizes();
   test_forged_handles();
   if (failures == 0) printf("c_api_bad_input_test: all %d checks passed\n", checks);

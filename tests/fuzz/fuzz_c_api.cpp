@@ -94,9 +94,15 @@ void fuzz_plan(Bytes& in) {
   FLATRATE_FUZZ_CHECK(tr != nullptr);
   flatrate_trajectory_info info;
   info.struct_size = sizeof info;
-  FLATRATE_FUZZ_CHECK(flatrate_trajectory_get_info(tr, &info) == FLATRATE_OK);
+  // The maxima are certified here, on the first get_info: a plan whose maxima overflow
+  // (waypoints near 1e100 with segment times near 1e-20: the squared snap is 1e360) is
+  // reported as NUMERICAL_ERROR, with the struct still written; otherwise they are finite.
+  const int ri = flatrate_trajectory_get_info(tr, &info);
+  check_status(ri);
+  FLATRATE_FUZZ_CHECK(ri == FLATRATE_OK || ri == FLATRATE_NUMERICAL_ERROR);
   FLATRATE_FUZZ_CHECK(std::isfinite(info.total_time) && info.total_time > 0 && std::isfinite(info.cost));
-  for (double m : info.max_norm) FLATRATE_FUZZ_CHECK(std::isfinite(m) && m >= 0);
+  if (ri == FLATRATE_OK)
+    for (double m : info.max_norm) FLATRATE_FUZZ_CHECK(std::isfinite(m) && m >= 0);
   FLATRATE_FUZZ_CHECK(info.num_segments == n - 1 && info.dims == dims);
   // Sampling at fuzzed times, and a batch.
   double ts[4];
