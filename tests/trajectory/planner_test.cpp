@@ -219,21 +219,34 @@ struct Order {
 using Orders = ::testing::Types<Order<7>, Order<9>, Order<11>>;
 TYPED_TEST_SUITE(PlannerOrders, Orders);
 
+// M random steps from the origin, up to 2 m per horizontal axis and 0.6 m vertically.
+MatX random_steps(std::mt19937& rng, int M) {
+  std::uniform_real_distribution<double> u(-2.0, 2.0);
+  MatX w(3, M + 1);
+  w.col(0).setZero();
+  for (int i = 1; i <= M; ++i) w.col(i) = w.col(i - 1) + Eigen::Vector3d(u(rng), u(rng), 0.3 * u(rng));
+  return w;
+}
+
+// Case n's limits: speed 1.5-3.5 m/s and acceleration 3 m/s^2 always, jerk and snap in
+// some cases, on the norm or (every fourth case) per axis.
+Limits<double> mixed_limits(int n) {
+  Limits<double> lim;
+  lim.velocity = 1.5 + n % 3;
+  lim.acceleration = 3.0;
+  lim.jerk = (n % 2) ? 10.0 : 0.0;
+  lim.snap = (n % 3 == 0) ? 60.0 : 0.0;
+  lim.per_axis = (n % 4 == 3);
+  return lim;
+}
+
 TYPED_TEST(PlannerOrders, RandomWaypointsAllLimitsCertified) {
   constexpr int N = TypeParam::N;
   std::mt19937 rng(500 + N);
-  std::uniform_real_distribution<double> u(-2.0, 2.0);
   for (int n = 0; n < test_cases(4); ++n) {
     const int M = 3 + n % 5;
-    MatX w(3, M + 1);
-    w.col(0).setZero();
-    for (int i = 1; i <= M; ++i) w.col(i) = w.col(i - 1) + Eigen::Vector3d(u(rng), u(rng), 0.3 * u(rng));
-    Limits<double> lim;
-    lim.velocity = 1.5 + n % 3;
-    lim.acceleration = 3.0;
-    lim.jerk = (n % 2) ? 10.0 : 0.0;
-    lim.snap = (n % 3 == 0) ? 60.0 : 0.0;
-    lim.per_axis = (n % 4 == 3);
+    const MatX w = random_steps(rng, M);
+    const Limits<double> lim = mixed_limits(n);
     const Cost cost = static_cast<Cost>(3 + n % 2);  // jerk or snap
     const Problem<double> pb = make_waypoint_problem<double>(w, cost, 4);
     const PlanResult<N> r = plan<N>(pb, lim);
@@ -242,24 +255,16 @@ TYPED_TEST(PlannerOrders, RandomWaypointsAllLimitsCertified) {
 }
 
 // The balancing phase steers with sampled estimates (steering_factor), not certificates:
-// on every segment of these plans the estimate must lie below the certified factor
+// on every segment of these solves the estimate must lie below the certified factor
 // (segment_factor, Bernstein bounds) and close to it, or the balancing would steer wrong.
 TYPED_TEST(PlannerOrders, SteeringEstimateIsBelowAndNearTheCertifiedFactor) {
   constexpr int N = TypeParam::N;
   std::mt19937 rng(900 + N);
-  std::uniform_real_distribution<double> u(-2.0, 2.0);
   std::vector<double> gaps;
   for (int n = 0; n < test_cases(12); ++n) {
     const int M = 3 + n % 5;
-    MatX w(3, M + 1);
-    w.col(0).setZero();
-    for (int i = 1; i <= M; ++i) w.col(i) = w.col(i - 1) + Eigen::Vector3d(u(rng), u(rng), 0.3 * u(rng));
-    Limits<double> lim;
-    lim.velocity = 1.5 + n % 3;
-    lim.acceleration = 3.0;
-    lim.jerk = (n % 2) ? 10.0 : 0.0;
-    lim.snap = (n % 3 == 0) ? 60.0 : 0.0;
-    lim.per_axis = (n % 4 == 3);
+    const MatX w = random_steps(rng, M);
+    const Limits<double> lim = mixed_limits(n);
     const Problem<double> pb = make_waypoint_problem<double>(w, static_cast<Cost>(2 + n % 3), 4);
     std::vector<double> times;
     ASSERT_TRUE(initial_times(pb, lim, times).ok());
