@@ -48,6 +48,13 @@ if(TARGET flatrate-sim AND TARGET flatrate-autopilot)
     --urdf ${_urdf} --scenario hover --url bogus://x)
   bridge_cli_test(lcm_cli_sim_no_autopilot flatrate-sim 3 "flatrate-sim: lockstep: no command answering t = 0.001"
     --urdf ${_urdf} --scenario hover --url udpm://239.255.76.67:7717?ttl=0 --prefix NOBODY_ --wait 0.3)
+  # LCM reads a channel name as a regular expression: '.' in a prefix would hear other prefixes.
+  bridge_cli_test(lcm_cli_sim_bad_prefix flatrate-sim 2
+    "flatrate-sim: transport: prefix 'uav[.]1_' has a character other than letters, digits"
+    --urdf ${_urdf} --scenario hover --url memq:// --prefix uav.1_)
+  bridge_cli_test(lcm_cli_autopilot_long_prefix flatrate-autopilot 2
+    "flatrate-autopilot: transport: prefix 'PPPPPPPPPPPPPPPPPPPPPPPPPPPPPPPPPPPPPPPPPP' longer than 41 characters"
+    --urdf ${_urdf} --scenario hover --url memq:// --prefix PPPPPPPPPPPPPPPPPPPPPPPPPPPPPPPPPPPPPPPPPP)
   bridge_cli_test(lcm_cli_autopilot_unknown_option flatrate-autopilot 2 "flatrate-autopilot: unknown option --bogus"
     --urdf ${_urdf} --bogus 1)
   bridge_cli_test(lcm_cli_autopilot_unknown_scenario flatrate-autopilot 2

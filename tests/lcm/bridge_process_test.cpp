@@ -1,8 +1,9 @@
 // The LCM bridge's two programs as separate processes (issue 10): flatrate-sim and
 // flatrate-autopilot over udpm (ttl=0: this machine only), each test on its own port and
-// channel prefix. Lockstep flights equal the in-process flight of the same seed exactly
-// (truth traces, hex floats); the fault table: stale poses, the plant killed, the autopilot
-// killed, malformed messages on every channel. Every wait is bounded.
+// channel prefix (the port and the process id: prefix_for). Lockstep flights equal the
+// in-process flight of the same seed exactly (truth traces, hex floats); the fault table:
+// stale poses, the plant killed, the autopilot killed, malformed messages on every channel.
+// Every wait is bounded.
 #include <gtest/gtest.h>
 #include <lcm/lcm-cpp.hpp>
 #include <fcntl.h>
@@ -35,7 +36,17 @@ using Clock = std::chrono::steady_clock;
 
 const std::string kUrdf = FLATRATE_MODELS_DIR "/firefly.urdf";
 
+// The autopilot ends this long (wall clock) after the plant's last IMU sample. Long enough that
+// a plant descheduled on a loaded machine (CI, two tests per core, the sanitizers) is not
+// taken for a finished one, which would fail a lockstep flight that is right.
+const char* const kExitAfterSilence = "1";
+
 std::string url(int port) { return "udpm://239.255.76.67:" + std::to_string(port) + "?ttl=0&recv_buf_size=4194304"; }
+
+/// The channel prefix of a test: its port and this process's id. The port keeps the tests of
+/// one ctest run apart; the id keeps apart two runs of the suite at once on one host (two
+/// build trees, CI jobs that share the network namespace), which use the same ports.
+std::string prefix_for(int port) { return "T" + std::to_string(port) + "_" + std::to_string(getpid()) + "_"; }
 
 std::string read_file(const std::string& path) {
   std::ifstream f(path);
@@ -172,15 +183,29 @@ class Listener {
   std::thread thread_;
 };
 
+/// Where two traces part: the first differing line (1-based) and both lines, for the failure
+/// message (a flight that parts says when, and in which field, from the hex floats).
+std::string first_difference(const std::string& a, const std::string& b) {
+  std::istringstream sa(a), sb(b);
+  std::string la, lb;
+  for (long line = 1;; ++line) {
+    const bool ga = static_cast<bool>(std::getline(sa, la)), gb = static_cast<bool>(std::getline(sb, lb));
+    if (!ga && !gb) return "no line (the ends differ)";
+    if (ga != gb || la != lb)
+      return "line " + std::to_string(line) + ":\n  in-process: " + (ga ? la : "(end)") + "\n  processes:  " +
+             (gb ? lb : "(end)");
+  }
+}
+
 std::string work(const std::string& name) { return std::string(FLATRATE_LCM_TEST_DIR) + "/" + name; }
 
 /// Two processes in lockstep; the sim's truth trace must be the in-process flight's.
 void expect_lockstep_equals_in_process(const std::string& scenario, int port, const std::vector<std::string>& opts) {
-  const std::string prefix = "T" + std::to_string(port) + "_";
+  const std::string prefix = prefix_for(port);
   std::vector<std::string> common = {"--scenario", scenario, "--seed", "7", "--url", url(port), "--prefix", prefix};
   common.insert(common.end(), opts.begin(), opts.end());
   std::vector<std::string> ap_args = common, sim_args = common;
-  ap_args.insert(ap_args.end(), {"--exit-after-silence", "0.3"});
+  ap_args.insert(ap_args.end(), {"--exit-after-silence", kExitAfterSilence});
   sim_args.insert(sim_args.end(), {"--lockstep", "--truth", work(scenario + "_sim_truth.txt")});
   Child ap(flight_args(FLATRATE_AUTOPILOT, ap_args), work(scenario + "_ap.json"));
   Child sim(flight_args(FLATRATE_SIM, sim_args), work(scenario + "_sim.json"));
@@ -198,8 +223,10 @@ void expect_lockstep_equals_in_process(const std::string& scenario, int port, co
   ASSERT_TRUE(fp::fly(cfg, &m).ok());
   const std::string a = read_file(cfg.truth_path), b = read_file(work(scenario + "_sim_truth.txt"));
   EXPECT_GT(a.size(), 100000u);
-  EXPECT_TRUE(a == b) << "truth traces differ: " << cfg.truth_path;
-  EXPECT_EQ(json_number(sim.stdout_text(), "rejected_messages"), 0.0);
+  EXPECT_TRUE(a == b) << "truth traces differ: " << cfg.truth_path << " vs the sim's, at " << first_difference(a, b)
+                      << "\nsim: " << sim.stdout_text() << "autopilot: " << ap.stdout_text();
+  EXPECT_EQ(json_number(sim.stdout_text(), "rejected_messages"), 0.0) << sim.stdout_text();
+  EXPECT_EQ(json_number(ap.stdout_text(), "rejected_messages"), 0.0) << ap.stdout_text();
 }
 
 TEST(BridgeProcesses, LockstepHoverEqualsTheInProcessFlight) { expect_lockstep_equals_in_process("hover", 7711, {"--duration", "2"}); }
@@ -210,12 +237,12 @@ TEST(BridgeProcesses, LockstepDiagonalEqualsTheInProcessFlight) { expect_lockste
 // degraded mode within 50 ms (simulation clock, lockstep) of the pose age passing pose_timeout.
 TEST(BridgeProcesses, StalePosesGiveTheDegradedModeWithin50ms) {
   const int port = 7713;
-  const std::string prefix = "T7713_";
+  const std::string prefix = prefix_for(port);
   Listener l(url(port), prefix);
   const std::vector<std::string> common = {"--scenario", "dropout", "--settle", "2", "--duration", "1.5",
                                            "--url", url(port), "--prefix", prefix};
   std::vector<std::string> ap_args = common, sim_args = common;
-  ap_args.insert(ap_args.end(), {"--exit-after-silence", "0.3"});
+  ap_args.insert(ap_args.end(), {"--exit-after-silence", kExitAfterSilence});
   sim_args.push_back("--lockstep");
   Child ap(flight_args(FLATRATE_AUTOPILOT, ap_args), work("dropout_ap.json"));
   Child sim(flight_args(FLATRATE_SIM, sim_args), work("dropout_sim.json"));
@@ -245,7 +272,7 @@ TEST(BridgeProcesses, StalePosesGiveTheDegradedModeWithin50ms) {
 // and keeps running.
 TEST(BridgeProcesses, PlantKilledIsReportedWithin50ms) {
   const int port = 7714;
-  const std::string prefix = "T7714_";
+  const std::string prefix = prefix_for(port);
   Listener l(url(port), prefix);
   const std::vector<std::string> common = {"--scenario", "hover", "--settle", "0.5", "--duration", "20",
                                            "--url", url(port), "--prefix", prefix};
@@ -277,7 +304,7 @@ TEST(BridgeProcesses, PlantKilledIsReportedWithin50ms) {
 // then idles the rotors.
 TEST(BridgeProcesses, AutopilotKilledThePlantIdlesAfterTheHoldTime) {
   const int port = 7715;
-  const std::string prefix = "T7715_";
+  const std::string prefix = prefix_for(port);
   Listener l(url(port), prefix);
   const std::vector<std::string> common = {"--scenario", "hover", "--settle", "0.5", "--duration", "1.0",
                                            "--url", url(port), "--prefix", prefix};
@@ -301,12 +328,12 @@ TEST(BridgeProcesses, AutopilotKilledThePlantIdlesAfterTheHoldTime) {
 // lockstep truth equals the in-process flight), both processes finish normally.
 TEST(BridgeProcesses, BadMessagesOnEveryChannelAreRejectedCountedAndChangeNothing) {
   const int port = 7716;
-  const std::string prefix = "T7716_";
+  const std::string prefix = prefix_for(port);
   Listener l(url(port), prefix);
   const std::vector<std::string> common = {"--scenario", "hover", "--seed", "9", "--duration", "2",
                                            "--url", url(port), "--prefix", prefix};
   std::vector<std::string> ap_args = common, sim_args = common;
-  ap_args.insert(ap_args.end(), {"--exit-after-silence", "0.3"});
+  ap_args.insert(ap_args.end(), {"--exit-after-silence", kExitAfterSilence});
   sim_args.insert(sim_args.end(), {"--lockstep", "--truth", work("bad_sim_truth.txt")});
   Child ap(flight_args(FLATRATE_AUTOPILOT, ap_args), work("bad_ap.json"));
   Child sim(flight_args(FLATRATE_SIM, sim_args), work("bad_sim.json"));
@@ -392,19 +419,20 @@ TEST(BridgeProcesses, BadMessagesOnEveryChannelAreRejectedCountedAndChangeNothin
   cfg.truth_path = work("bad_fly_truth.txt");
   fp::FlightMetrics m;
   ASSERT_TRUE(fp::fly(cfg, &m).ok());
-  EXPECT_TRUE(read_file(cfg.truth_path) == read_file(work("bad_sim_truth.txt")));
+  const std::string a = read_file(cfg.truth_path), b = read_file(work("bad_sim_truth.txt"));
+  EXPECT_TRUE(a == b) << "truth traces differ at " << first_difference(a, b);
 }
 
 // A ground station sends waypoints (FLATRATE_WAYPOINTS): the autopilot plans from where it is,
 // flies them (mode tracking, then holding) and the vehicle ends at the last one.
 TEST(BridgeProcesses, WaypointsFromAGroundStationAreFlown) {
   const int port = 7718;
-  const std::string prefix = "T7718_";
+  const std::string prefix = prefix_for(port);
   Listener l(url(port), prefix);
   const std::vector<std::string> common = {"--scenario", "hover", "--settle", "0.5", "--duration", "4",
                                            "--url", url(port), "--prefix", prefix};
   std::vector<std::string> ap_args = common, sim_args = common;
-  ap_args.insert(ap_args.end(), {"--exit-after-silence", "0.3"});
+  ap_args.insert(ap_args.end(), {"--exit-after-silence", kExitAfterSilence});
   sim_args.insert(sim_args.end(), {"--lockstep", "--truth", work("waypoints_sim_truth.txt")});
   Child ap(flight_args(FLATRATE_AUTOPILOT, ap_args), work("waypoints_ap.json"));
   Child sim(flight_args(FLATRATE_SIM, sim_args), work("waypoints_sim.json"));

@@ -44,13 +44,14 @@ def test_a_python_plant_hovers_with_flatrate_autopilot():
     k_n = [r["k_n"] for r in vehicle.rotors]
     n_hover = math.sqrt(mass * G / sum(k_n))
 
-    url, prefix = "udpm://239.255.76.67:7720?ttl=0", "PYTEST_"
+    # The process id in the prefix: two runs of the suite at once on one host do not hear each other.
+    url, prefix = "udpm://239.255.76.67:7720?ttl=0", "PYTEST_%d_" % os.getpid()
     bus = lcm.LCM(url)
     commands, statuses = [], []
     bus.subscribe(prefix + "FLATRATE_ROTOR_COMMAND", lambda ch, data: commands.append(rotor_command_t.decode(data)))
     bus.subscribe(prefix + "FLATRATE_STATUS", lambda ch, data: statuses.append(autopilot_status_t.decode(data)))
     ap = subprocess.Popen([str(AUTOPILOT), "--urdf", str(FIREFLY), "--scenario", "hover", "--settle", "0",
-                           "--url", url, "--prefix", prefix, "--exit-after-silence", "0.3"],
+                           "--url", url, "--prefix", prefix, "--exit-after-silence", "1"],
                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         z, vz = 1.0, 0.0                   # the scenario's hover point, at rest

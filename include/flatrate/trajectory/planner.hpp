@@ -70,16 +70,17 @@ PositionRange<Scalar> position_range(const Trajectory<N, Scalar>& tr) {
 /// for round-off). kInfeasible naming the axis, the side, how far and when when it leaves
 /// the box; kInvalidArgument for a bad box. Uniform time scaling does not change the path,
 /// so a plan that leaves the box needs other waypoints (or intermediate ones), not limits.
-template <int N, class Scalar>
-Error certify_position_box(const Trajectory<N, Scalar>& tr, const PositionBox<Scalar>& box,
+/// The second form checks a range already certified (`dims` axes of it), as plan() does
+/// with its PlanResult::position, instead of searching the trajectory again.
+template <class Scalar>
+Error certify_position_box(const PositionRange<Scalar>& r, int dims, const PositionBox<Scalar>& box,
                            Scalar tolerance = Scalar(1e-9)) {
   {
     Error e = box.validate();
     if (!e.ok()) return e;
   }
   if (!box.any()) return ok_error();
-  const PositionRange<Scalar> r = position_range(tr);
-  for (int d = 0; d < std::min(tr.dims(), 3); ++d) {
+  for (int d = 0; d < std::min(dims, 3); ++d) {
     const char axis = "xyz"[d];
     if (r.min[d].value < box.lower[d] - tolerance)
       return make_error(Status::kInfeasible,
@@ -95,6 +96,16 @@ Error certify_position_box(const Trajectory<N, Scalar>& tr, const PositionBox<Sc
                         d == 2 ? "ceiling" : "upper bound", static_cast<double>(box.upper[d]));
   }
   return ok_error();
+}
+
+template <int N, class Scalar>
+Error certify_position_box(const Trajectory<N, Scalar>& tr, const PositionBox<Scalar>& box,
+                           Scalar tolerance = Scalar(1e-9)) {
+  {
+    Error e = box.validate();
+    if (!e.ok() || !box.any()) return e;
+  }
+  return certify_position_box(position_range(tr), tr.dims(), box, tolerance);
 }
 
 /// Limits on the derivatives of position; zero means none, negative or NaN is rejected.
@@ -516,7 +527,7 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
   }
   res.position = position_range(res.trajectory);
   if (res.ok()) {
-    const Error e = certify_position_box(res.trajectory, lim.box);
+    const Error e = certify_position_box(res.position, res.trajectory.dims(), lim.box);
     if (!e.ok()) {
       res.status = e.status;
       res.message = e.message;
