@@ -297,9 +297,10 @@ template <class End, class Base>
 Error make_on_bus(const std::string& url, const std::string& prefix, int num_rotors, std::unique_ptr<Base>* out) {
   if (!(num_rotors >= 1 && num_rotors <= kMaxRotors))
     return make_error(Status::kInvalidArgument, "transport: rotor count %d not in 1..%d", num_rotors, kMaxRotors);
-  // LCM reads a subscribed channel name as a regular expression, and caps names at 63
-  // characters: a prefix of other characters could hear channels it does not name.
-  static constexpr std::size_t kMaxPrefix = 63 - sizeof("FLATRATE_ROTOR_COMMAND") + 1;
+  // LCM reads a subscribed channel name as a regular expression, and caps names at
+  // LCM_MAX_CHANNEL_NAME_LENGTH (63) characters: a prefix of other characters could hear
+  // channels it does not name. FLATRATE_ROTOR_COMMAND is the longest name after the prefix.
+  static constexpr std::size_t kMaxPrefix = LCM_MAX_CHANNEL_NAME_LENGTH - (sizeof("FLATRATE_ROTOR_COMMAND") - 1);
   if (prefix.size() > kMaxPrefix)
     return make_error(Status::kInvalidArgument, "transport: prefix '%s' longer than %zu characters", prefix.c_str(),
                       kMaxPrefix);
