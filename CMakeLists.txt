@@ -73,6 +73,23 @@ target_include_directories(flatrate INTERFACE
 target_link_libraries(flatrate INTERFACE Eigen3::Eigen)
 target_compile_features(flatrate INTERFACE cxx_std_17)
 
+# --- explicit instances (build time only) ----------------------------------------------------
+# The planner and the solver for N = 7, 9, 11 in double are compiled once here; a target
+# that calls flatrate_use_instances() takes them from these objects (FLATRATE_EXTERN_TEMPLATES:
+# extern template declarations at the end of solver.hpp and planner.hpp) instead of
+# instantiating them in each of its translation units, where each cost up to a few minutes
+# of GCC time. Nothing changes for header-only users, who do not define the macro. The
+# objects go into each target (an executable, or a library's archive or shared object), so
+# that no installed library depends on one that is not installed.
+add_library(flatrate_instances OBJECT
+  src/instances/trajectory_7.cpp src/instances/trajectory_9.cpp src/instances/trajectory_11.cpp)
+target_link_libraries(flatrate_instances PRIVATE flatrate::flatrate)
+flatrate_warnings(flatrate_instances)
+function(flatrate_use_instances target)
+  target_sources(${target} PRIVATE $<TARGET_OBJECTS:flatrate_instances>)
+  target_compile_definitions(${target} PRIVATE FLATRATE_EXTERN_TEMPLATES)
+endfunction()
+
 # --- compiled parts (src/) ----------------------------------------------------------------
 add_subdirectory(src)
 

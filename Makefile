@@ -42,9 +42,12 @@ bench: deps
 	BUILD_DIR=$(BUILD_DIR) scripts/bench
 
 # The same tests under AddressSanitizer and UndefinedBehaviorSanitizer, in their own build.
+# SANITIZE_AREAS: only these test areas (tests/<area>, comma-separated), e.g. the ones that
+# read outside input, as CI does (.ci/run); all when empty.
+SANITIZE_AREAS ?=
 sanitize: deps
 	$(MAKE) --no-print-directory configure BUILD_DIR=build-sanitize \
-	  CMAKE_FLAGS="$(CMAKE_FLAGS) -DFLATRATE_SANITIZE=address,undefined"
+	  CMAKE_FLAGS="$(CMAKE_FLAGS) -DFLATRATE_SANITIZE=address,undefined -DFLATRATE_TEST_AREAS=$(SANITIZE_AREAS)"
 	cmake --build build-sanitize -j $(JOBS)
 	LSAN_OPTIONS="$${LSAN_OPTIONS:+$$LSAN_OPTIONS:}suppressions=$(CURDIR)/tests/lsan.supp" \
 	  $(MAKE) --no-print-directory ctest BUILD_DIR=build-sanitize

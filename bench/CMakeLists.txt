@@ -6,6 +6,7 @@ function(flatrate_add_bench name source)
   target_compile_definitions(${name} PRIVATE
     FLATRATE_MODELS_DIR="${PROJECT_SOURCE_DIR}/examples/models")
   flatrate_warnings(${name})
+  flatrate_use_instances(${name})
 endfunction()
 
 # --- trajectory (issue 3) ---

@@ -6,6 +6,7 @@ function(flatrate_add_example name source)
   target_compile_definitions(flatrate-${name} PRIVATE
     FLATRATE_MODELS_DIR="${PROJECT_SOURCE_DIR}/examples/models")
   flatrate_warnings(flatrate-${name})
+  flatrate_use_instances(flatrate-${name})
   install(TARGETS flatrate-${name} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endfunction()
 

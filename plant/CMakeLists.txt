@@ -20,6 +20,7 @@ target_link_libraries(flatrate_plant PRIVATE ${Simbody_LIBRARIES})
 # The LCM bridge (DESIGN.md 4.7): the generated messages are a build-tree include only.
 target_link_libraries(flatrate_plant PUBLIC LCM::lcm PRIVATE $<BUILD_INTERFACE:flatrate_lcm_messages>)
 flatrate_warnings(flatrate_plant)
+flatrate_use_instances(flatrate_plant)
 install(DIRECTORY include/flatrate DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 flatrate_export(plant flatrate_plant)
 

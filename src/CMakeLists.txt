@@ -61,4 +61,5 @@ target_link_libraries(flatrate_c PUBLIC flatrate::flatrate PRIVATE flatrate::urd
 target_link_options(flatrate_c PRIVATE "LINKER:--version-script=${CMAKE_CURRENT_SOURCE_DIR}/c_api_exports.map")
 set_property(TARGET flatrate_c APPEND PROPERTY LINK_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/c_api_exports.map)
 flatrate_warnings(flatrate_c)
+flatrate_use_instances(flatrate_c)
 flatrate_export(c flatrate_c)

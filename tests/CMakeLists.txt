@@ -20,6 +20,7 @@ function(flatrate_add_gtest name)
     FLATRATE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     FLATRATE_MODELS_DIR="${PROJECT_SOURCE_DIR}/examples/models")
   flatrate_warnings(${name})
+  flatrate_use_instances(${name})
   if(ARG_SIMBODY)
     flatrate_use_simbody(${name})
   endif()
@@ -27,7 +28,23 @@ function(flatrate_add_gtest name)
     PROPERTIES LABELS unit)
 endfunction()
 
+# FLATRATE_TEST_AREAS: the areas (subdirectories of tests/) to build and run; all when empty.
+# CI's sanitizer pass takes the areas that read outside input (Makefile, SANITIZE_AREAS).
+set(FLATRATE_TEST_AREAS "" CACHE STRING "Test areas (subdirectories of tests/) to build, e.g. c_api,fuzz; empty: all")
+string(REPLACE "," ";" _flatrate_areas "${FLATRATE_TEST_AREAS}")
 file(GLOB _flatrate_test_areas LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/*)
+set(_flatrate_known_areas "")
+foreach(_area IN LISTS _flatrate_test_areas)
+  if(IS_DIRECTORY ${_area} AND EXISTS ${_area}/CMakeLists.txt)
+    get_filename_component(_name ${_area} NAME)
+    list(APPEND _flatrate_known_areas ${_name})
+  endif()
+endforeach()
+foreach(_name IN LISTS _flatrate_areas)
+  if(NOT _name IN_LIST _flatrate_known_areas)
+    message(FATAL_ERROR "FLATRATE_TEST_AREAS: no test area '${_name}' (known: ${_flatrate_known_areas})")
+  endif()
+endforeach()
 foreach(_area IN LISTS _flatrate_test_areas)
   if(IS_DIRECTORY ${_area} AND EXISTS ${_area}/CMakeLists.txt)
     get_filename_component(_name ${_area} NAME)
@@ -35,18 +52,23 @@ foreach(_area IN LISTS _flatrate_test_areas)
       if((_name STREQUAL "plant" OR _name STREQUAL "flight" OR _name STREQUAL "sim_api" OR _name STREQUAL "lcm") AND NOT FLATRATE_BUILD_PLANT)
         continue()
       endif()
+      if(_flatrate_areas AND NOT _name IN_LIST _flatrate_areas)
+        continue()
+      endif()
       add_subdirectory(${_name})
     endif()
   endif()
 endforeach()
 
-# The installed package must serve a consumer that has only Eigen: install this build into
-# a scratch prefix, then configure and build tests/consumer against it alone.
-add_test(NAME consumer_find_package
-  COMMAND ${CMAKE_COMMAND}
-    -DFLATRATE_BUILD_DIR=${PROJECT_BINARY_DIR}
-    -DCONSUMER_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
-    -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_work
-    -DGENERATOR=${CMAKE_GENERATOR}
-    -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
-set_tests_properties(consumer_find_package PROPERTIES LABELS integration TIMEOUT 600)
+if(NOT _flatrate_areas OR "consumer" IN_LIST _flatrate_areas)
+  # The installed package must serve a consumer that has only Eigen: install this build into
+  # a scratch prefix, then configure and build tests/consumer against it alone.
+  add_test(NAME consumer_find_package
+    COMMAND ${CMAKE_COMMAND}
+      -DFLATRATE_BUILD_DIR=${PROJECT_BINARY_DIR}
+      -DCONSUMER_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+      -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_work
+      -DGENERATOR=${CMAKE_GENERATOR}
+      -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
+  set_tests_properties(consumer_find_package PROPERTIES LABELS integration TIMEOUT 600)
+endif()

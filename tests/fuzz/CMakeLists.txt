@@ -38,6 +38,7 @@ function(_flatrate_fuzz_setup target name)
     target_link_libraries(${target} PRIVATE flatrate_lcm_messages)
   endif()
   flatrate_warnings(${target})
+  flatrate_use_instances(${target})
   if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
     # allocator.hpp uses & on bools on purpose (branch-free); clang's -Wall flags it.
     target_compile_options(${target} PRIVATE -Wno-bitwise-instead-of-logical)

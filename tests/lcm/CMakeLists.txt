@@ -30,6 +30,7 @@ if(TARGET flatrate-sim AND TARGET flatrate-autopilot)
     FLATRATE_LCM_TEST_DIR="${CMAKE_CURRENT_BINARY_DIR}")
   add_dependencies(bridge_process_test flatrate-sim flatrate-autopilot)
   flatrate_warnings(bridge_process_test)
+  flatrate_use_instances(bridge_process_test)
   gtest_discover_tests(bridge_process_test DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
     PROPERTIES LABELS integration TIMEOUT 60)
 endif()

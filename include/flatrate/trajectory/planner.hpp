@@ -536,5 +536,15 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
   return res;
 }
 
+// Explicit instances of plan() for N = 7, 9, 11 in double; see the end of solver.hpp.
+#define FLATRATE_TRAJECTORY_PLAN_INSTANCES(EXTERN, N)                                               \
+  EXTERN template PlanResult<N, double> plan<N, double>(const Problem<double>&, const Limits<double>&, \
+                                                        const PlanOptions<double>&);
+#if defined(FLATRATE_EXTERN_TEMPLATES)
+FLATRATE_TRAJECTORY_PLAN_INSTANCES(extern, 7)
+FLATRATE_TRAJECTORY_PLAN_INSTANCES(extern, 9)
+FLATRATE_TRAJECTORY_PLAN_INSTANCES(extern, 11)
+#endif
+
 }  // namespace trajectory
 }  // namespace flatrate
