@@ -70,8 +70,9 @@ PositionRange<Scalar> position_range(const Trajectory<N, Scalar>& tr) {
 /// for round-off). kInfeasible naming the axis, the side, how far and when when it leaves
 /// the box; kInvalidArgument for a bad box. Uniform time scaling does not change the path,
 /// so a plan that leaves the box needs other waypoints (or intermediate ones), not limits.
-/// The second form checks a range already certified (`dims` axes of it), as plan() does
-/// with its PlanResult::position, instead of searching the trajectory again.
+/// This form checks a range already certified (`dims` axes of it), as plan() does with its
+/// PlanResult::position; the next one searches the trajectory for it (unless the box is bad
+/// or unbounded).
 template <class Scalar>
 Error certify_position_box(const PositionRange<Scalar>& r, int dims, const PositionBox<Scalar>& box,
                            Scalar tolerance = Scalar(1e-9)) {

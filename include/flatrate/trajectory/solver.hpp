@@ -487,9 +487,10 @@ void assemble_dense_kkt(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
 
 // Explicit instances (the project's own build). With FLATRATE_EXTERN_TEMPLATES defined, a
 // translation unit takes solve() and solve_kkt() for N = 7, 9, 11 in double from
-// src/instances/trajectory_<N>.cpp instead of compiling them again: each costs tens of
-// seconds of compile time per translation unit (one reduced formulation per shared order S,
-// reduced.hpp). Header-only users define nothing and instantiate what they call, as before.
+// src/instances/trajectory_<N>.cpp instead of compiling them again: each costs minutes of
+// GCC time per translation unit (one reduced formulation per shared order S, reduced.hpp;
+// bench/README.md, build time). Header-only users define nothing and instantiate what they
+// call, as before.
 #define FLATRATE_TRAJECTORY_SOLVE_INSTANCES(EXTERN, N)                                                         \
   EXTERN template SolveResult<N, double> solve<N, double>(const Problem<double>&, const std::vector<double>&); \
   EXTERN template SolveResult<N, double> solve_kkt<N, double>(const Problem<double>&, const std::vector<double>&);
