@@ -80,7 +80,8 @@ target_compile_features(flatrate INTERFACE cxx_std_17)
 # instantiating them in each of its translation units, where each cost up to a few minutes
 # of GCC time. Nothing changes for header-only users, who do not define the macro. The
 # objects go into each target (an executable, or a library's archive or shared object), so
-# that no installed library depends on one that is not installed.
+# that no installed library depends on one that is not installed. One file per order, so
+# that the three (the longest steps of the build) compile in parallel.
 add_library(flatrate_instances OBJECT
   src/instances/trajectory_7.cpp src/instances/trajectory_9.cpp src/instances/trajectory_11.cpp)
 target_link_libraries(flatrate_instances PRIVATE flatrate::flatrate)
