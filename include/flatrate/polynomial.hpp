@@ -391,6 +391,27 @@ void bernstein_max(const FlatFunction<Cap, Scalar>& fn, Scalar rtol, int id, Max
   // A search that met a non-finite input certifies nothing: stop (NaN would also keep every
   // interval from being closed, and the halving would run to the depth limit everywhere).
   if (std::isnan(s.upper) || std::isnan(s.best)) return;
+  // A bound from the monomial coefficients alone (|f| <= sum_i |f_i| on [0, 1]), with its
+  // rounding: a polynomial that cannot beat the best value so far is closed here, before its
+  // Bernstein form is built (most segments of a search over a long trajectory). NaN or
+  // infinite coefficients fail the comparison and go on to the full path, which reports them.
+  {
+    Scalar pre;
+    if (fn.squared) {
+      pre = Scalar(0);
+      for (int d = 0; d < fn.dims; ++d) pre += fn.f_abs[static_cast<std::size_t>(d)] * fn.f_abs[static_cast<std::size_t>(d)];
+      pre *= Scalar(1) + Scalar(2 * fn.n + 8) * eps;
+    } else {
+      const Scalar f0 = fn.sign * fn.f[0][0];
+      Scalar tail = Scalar(0);
+      for (int i = 1; i < fn.n; ++i) tail += std::abs(fn.f[0][static_cast<std::size_t>(i)]);
+      pre = f0 + tail + Scalar(fn.n + 2) * eps * (std::abs(f0) + tail);
+    }
+    if (pre <= s.best) {
+      s.upper = std::max(s.upper, pre);
+      return;
+    }
+  }
   struct Node {
     Scalar a, h;
     int depth;

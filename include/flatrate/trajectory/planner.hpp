@@ -7,6 +7,7 @@
 #pragma once
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <vector>
 
@@ -201,10 +202,14 @@ Scalar limited_top(const ::flatrate::detail::MaxSearch<Scalar>& search, bool per
 /// Max of derivative k over the whole trajectory under the limit's metric, certified like
 /// limited_max. Segments (and axes) that cannot beat the best value so far are discarded
 /// after one Bernstein bound, so this costs little more than the worst segment.
+/// `order`, when given, is the order to visit the segments in (a permutation of 0..M-1,
+/// the likely largest first: the result is the same, the others are closed sooner).
 template <int N, class Scalar>
-Scalar limited_max_all(const Trajectory<N, Scalar>& tr, int k, bool per_axis, Scalar rtol = Scalar(1e-12)) {
+Scalar limited_max_all(const Trajectory<N, Scalar>& tr, int k, bool per_axis, Scalar rtol = Scalar(1e-12),
+                       const std::vector<int>* order = nullptr) {
   ::flatrate::detail::MaxSearch<Scalar> search;
-  for (int m = 0; m < tr.num_segments(); ++m) limited_search(tr, m, k, per_axis, rtol, search);
+  for (int i = 0; i < tr.num_segments(); ++i)
+    limited_search(tr, order ? (*order)[static_cast<std::size_t>(i)] : i, k, per_axis, rtol, search);
   return tr.empty() ? Scalar(0) : limited_top(search, per_axis);
 }
 
@@ -212,8 +217,10 @@ Scalar limited_max_all(const Trajectory<N, Scalar>& tr, int k, bool per_axis, Sc
 /// (max_k / limit_k)^(1/k), certified like limited_max; NaN when a coefficient is not
 /// finite. One search per derivative over the segments, started at the factor found so
 /// far, so a segment or derivative that cannot raise it is discarded after its first bounds.
+/// `order` (optional) visits the segments m0 + order[i - m0] instead, as in limited_max_all.
 template <int N, class Scalar>
-Scalar factor_over(const Trajectory<N, Scalar>& tr, int m0, int m1, const Limits<Scalar>& lim, Scalar rtol) {
+Scalar factor_over(const Trajectory<N, Scalar>& tr, int m0, int m1, const Limits<Scalar>& lim, Scalar rtol,
+                   const std::vector<int>* order = nullptr) {
   Scalar s = Scalar(0);
   for (int k = 1; k <= 4; ++k) {
     const Scalar L = lim.of(k);
@@ -222,7 +229,8 @@ Scalar factor_over(const Trajectory<N, Scalar>& tr, int m0, int m1, const Limits
     ::flatrate::detail::MaxSearch<Scalar> search;
     const Scalar floor = L * std::pow(s, Scalar(k));
     search.best = lim.per_axis ? floor : floor * floor;
-    for (int m = m0; m < m1; ++m) limited_search(tr, m, k, lim.per_axis, rtol, search);
+    for (int i = m0; i < m1; ++i)
+      limited_search(tr, order ? m0 + (*order)[static_cast<std::size_t>(i - m0)] : i, k, lim.per_axis, rtol, search);
     const Scalar f = std::pow(limited_top(search, lim.per_axis) / L, Scalar(1) / Scalar(k));  // eq (26)-(27)
     if (std::isnan(f)) return f;  // a non-finite coefficient: nothing certified (plan() refuses it)
     s = std::max(s, f);
@@ -237,33 +245,83 @@ Scalar segment_factor(const Trajectory<N, Scalar>& tr, int m, const Limits<Scala
   return factor_over(tr, m, m + 1, lim, rtol);
 }
 
+namespace detail {
+
+/// The sample matrices of steering_factor: row j of V[k] holds the factors of the
+/// normalized coefficients c_0..c_N in p^(k)(t_j), t_j = j / (kSamples - 1), so that the
+/// samples of derivative k on all axes are one fixed-size product V[k] C (k = 1..4).
+template <int N, class Scalar>
+struct SteeringTable {
+  static constexpr int kSamples = 16;
+  Eigen::Matrix<Scalar, kSamples, N + 1> V[5];
+  SteeringTable() {
+    for (int k = 0; k <= 4; ++k) {
+      V[k].setZero();
+      for (int j = 0; j < kSamples; ++j) {
+        const Scalar t = Scalar(j) / Scalar(kSamples - 1);
+        Scalar tp = Scalar(1);  // t^(i - k)
+        for (int i = k; i <= N; ++i) {
+          V[k](j, i) = Polynomial<N, Scalar>::falling(i, k) * tp;
+          tp *= t;
+        }
+      }
+    }
+  }
+};
+
+template <int N, class Scalar>
+const SteeringTable<N, Scalar>& steering_table() {
+  static const SteeringTable<N, Scalar> table;
+  return table;
+}
+
+}  // namespace detail
+
 /// An estimate (not a certificate) of segment m's factor, for steering only: each limited
-/// derivative's metric sampled at 16 points of [0, 1], the best refined by three Newton
-/// steps. A lower bound of segment_factor, close to it unless a peak is narrower than a
-/// sixteenth of the segment; plan() certifies the result with trajectory_factor anyway.
+/// derivative's metric sampled at 16 points of [0, 1] (one small matrix product for all
+/// axes), the best refined by three Newton steps. A lower bound of segment_factor, close to
+/// it unless a peak is narrower than a sixteenth of the segment; plan() certifies the
+/// result with trajectory_factor anyway.
 template <int N, class Scalar>
 Scalar steering_factor(const Trajectory<N, Scalar>& tr, int m, const Limits<Scalar>& lim) {
-  constexpr int kSamples = 16;
+  using Table = detail::SteeringTable<N, Scalar>;
+  constexpr int kSamples = Table::kSamples;
+  const Table& table = detail::steering_table<N, Scalar>();
   const int n3 = std::min(tr.dims(), 3);
+  Eigen::Matrix<Scalar, N + 1, 3> coef = Eigen::Matrix<Scalar, N + 1, 3>::Zero();
+  for (int d = 0; d < n3; ++d) coef.col(d) = tr.normalized(m, d).coefficients();
   Scalar s = Scalar(0);
   for (int k = 1; k <= 4; ++k) {
     const Scalar L = lim.of(k);
     if (!(L > Scalar(0)) || k > N) continue;
     const Scalar scale = Scalar(1) / std::pow(tr.segment_time(m), Scalar(k));
+    // Samples of derivative k in normalized time, all axes; the scale is applied to g.
+    const Eigen::Matrix<Scalar, kSamples, 3> samples = table.V[k].lazyProduct(coef);
     const std::array<Scalar, N + 1> fall = ::flatrate::detail::falling_table<N, Scalar>(k);
     const int nd = lim.per_axis ? n3 : 1;
     Scalar top = Scalar(0);
     for (int a = 0; a < nd; ++a) {
+      // g = |f|^2 (norm) or f^2 (per axis: |f| both ways at once), from the samples
+      int bj = 0;
+      Scalar best = Scalar(-1);
+      for (int j = 0; j < kSamples; ++j) {
+        const Scalar g = lim.per_axis ? samples(j, a) * samples(j, a) : samples.row(j).squaredNorm();
+        if (g > best) {
+          best = g;
+          bj = j;
+        }
+      }
+      best *= scale * scale;
       ::flatrate::detail::FlatFunction<N + 1, Scalar> fn;
       fn.n = N - k + 1;
       fn.dims = lim.per_axis ? 1 : n3;
-      fn.squared = !lim.per_axis;
+      fn.squared = true;  // Newton on the square in both cases
       for (int d = 0; d < fn.dims; ++d) {
-        const auto& c = tr.normalized(m, lim.per_axis ? a : d).coefficients();
+        const int col = lim.per_axis ? a : d;
         for (int i = 0; i < fn.n; ++i)
-          fn.f[static_cast<std::size_t>(d)][static_cast<std::size_t>(i)] = c(i + k) * fall[static_cast<std::size_t>(i)] * scale;
+          fn.f[static_cast<std::size_t>(d)][static_cast<std::size_t>(i)] =
+              coef(i + k, col) * fall[static_cast<std::size_t>(i)] * scale;
       }
-      // g = |f|^2 (norm) or f^2 (per axis: |f| both ways at once)
       auto g_at = [&](Scalar t) {
         Scalar g = Scalar(0);
         for (int d = 0; d < fn.dims; ++d) {
@@ -274,17 +332,7 @@ Scalar steering_factor(const Trajectory<N, Scalar>& tr, int m, const Limits<Scal
         }
         return g;
       };
-      Scalar best = Scalar(-1), bt = Scalar(0);
-      for (int j = 0; j < kSamples; ++j) {
-        const Scalar t = Scalar(j) / Scalar(kSamples - 1);
-        const Scalar g = g_at(t);
-        if (g > best) {
-          best = g;
-          bt = t;
-        }
-      }
-      fn.squared = true;  // Newton on the square in both cases
-      Scalar t = bt;
+      Scalar t = Scalar(bj) / Scalar(kSamples - 1);
       for (int it = 0; it < 3; ++it) {
         const ::flatrate::detail::Jet<Scalar> j = fn(t);
         if (!(j.ddg < Scalar(0))) break;
@@ -304,10 +352,11 @@ Scalar steering_factor(const Trajectory<N, Scalar>& tr, int m, const Limits<Scal
 }
 
 /// The factor of the whole trajectory, max_m segment_factor: the uniform time scale that
-/// puts the most critical derivative exactly at its limit.
+/// puts the most critical derivative exactly at its limit. `order`: see limited_max_all.
 template <int N, class Scalar>
-Scalar trajectory_factor(const Trajectory<N, Scalar>& tr, const Limits<Scalar>& lim, Scalar rtol = Scalar(1e-12)) {
-  return factor_over(tr, 0, tr.num_segments(), lim, rtol);
+Scalar trajectory_factor(const Trajectory<N, Scalar>& tr, const Limits<Scalar>& lim, Scalar rtol = Scalar(1e-12),
+                         const std::vector<int>* order = nullptr) {
+  return factor_over(tr, 0, tr.num_segments(), lim, rtol, order);
 }
 
 /// Initial segment times: straight-line distance (x, y, z) at the speed limit with an
@@ -472,7 +521,13 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
   // (tight bounds, pruned across segments): every limit holds, the most critical one is
   // active. Exact by construction when scalable (no re-solve, so no solver round-off);
   // otherwise re-solve and repeat.
-  Scalar alpha = trajectory_factor(sol.trajectory, lim, tight_rtol);
+  // The certified searches visit the segments by decreasing estimate: the most critical
+  // segment first sets the value the others are compared with, so they close sooner.
+  std::vector<int> order(static_cast<std::size_t>(M));
+  for (int m = 0; m < M; ++m) order[static_cast<std::size_t>(m)] = m;
+  std::stable_sort(order.begin(), order.end(),
+                   [&](int i, int j) { return s[static_cast<std::size_t>(i)] > s[static_cast<std::size_t>(j)]; });
+  Scalar alpha = trajectory_factor(sol.trajectory, lim, tight_rtol, &order);
   if (!(std::isfinite(alpha) && alpha > Scalar(0)))
     return fail(make_error(Status::kNumericalError, "%s", kNotFiniteMessage));
   if (scalable) {
@@ -489,7 +544,7 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
         res.message = sol.message;
         return res;
       }
-      alpha = trajectory_factor(sol.trajectory, lim, tight_rtol);
+      alpha = trajectory_factor(sol.trajectory, lim, tight_rtol, &order);
       if (!(std::isfinite(alpha) && alpha > Scalar(0)))
         return fail(make_error(Status::kNumericalError, "%s", kNotFiniteMessage));
     }
@@ -502,7 +557,8 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
         times[static_cast<std::size_t>(m)] = T0 * Scalar(0.9);
         SolveResult<N, Scalar> trial = solve<N, Scalar>(pb, times);
         ++res.iterations;
-        const bool fine = trial.ok() && trajectory_factor(trial.trajectory, lim, tight_rtol) <= Scalar(1) + opt.tolerance;
+        const bool fine =
+            trial.ok() && trajectory_factor(trial.trajectory, lim, tight_rtol, &order) <= Scalar(1) + opt.tolerance;
         if (fine) {
           sol = trial;
         } else {
@@ -517,7 +573,7 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
   res.error_estimate = sol.error_estimate;
   res.cost = sol.cost;
   for (int k = 1; k <= 4; ++k) {
-    const Scalar mx = limited_max_all(res.trajectory, k, lim.per_axis, tight_rtol);
+    const Scalar mx = limited_max_all(res.trajectory, k, lim.per_axis, tight_rtol, &order);
     res.max_value[k] = mx;
     const Scalar L = lim.of(k);
     if (L > Scalar(0) && mx > L * (Scalar(1) + opt.tolerance)) {

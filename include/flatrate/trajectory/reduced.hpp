@@ -36,6 +36,19 @@
 #include "flatrate/trajectory/solve_result.hpp"
 #include "flatrate/trajectory/trajectory.hpp"
 
+// Full unrolling of the fast path's short fixed-trip loops (S, C, H, D: at most a dozen trips).
+// GCC -O2 keeps them as loops, whose counters and address arithmetic were about a third of
+// the block substitutions' instructions; the operations and their order are unchanged.
+#if !defined(FLATRATE_UNROLL)
+#if defined(__clang__)
+#define FLATRATE_UNROLL _Pragma("unroll")
+#elif defined(__GNUC__)
+#define FLATRATE_UNROLL _Pragma("GCC unroll 16")
+#else
+#define FLATRATE_UNROLL
+#endif
+#endif
+
 namespace flatrate {
 namespace trajectory {
 namespace detail {
@@ -332,17 +345,17 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
     h[static_cast<std::size_t>(k)] = v;
   }
   Scalar Wd[H][H];
-  for (int i = 0; i < H; ++i)
-    for (int j = 0; j < H; ++j) Wd[i][j] = static_cast<Scalar>(basis.Wd(i, j));
+  FLATRATE_UNROLL for (int i = 0; i < H; ++i)
+    FLATRATE_UNROLL for (int j = 0; j < H; ++j) Wd[i][j] = static_cast<Scalar>(basis.Wd(i, j));
   // Known vertex data in the vertex scaling x_kj = h^j f^(j) / j!: positions everywhere,
   // derivatives 1..rest at the ends (the only vertices with more than a position).
   auto is_fixed_slot = [&](int k, int j) { return (k == 0 && j <= pat.rest0) || (k == M && j <= pat.restM); };
   Scalar kend[2][S + 1][C] = {};
-  for (int e = 0; e < 2; ++e) {
+  FLATRATE_UNROLL for (int e = 0; e < 2; ++e) {
     const int k = e ? M : 0;
     const Vertex<Scalar>& v = pb.vertices[static_cast<std::size_t>(k)];
     Scalar hp = 1, fact = 1;
-    for (int j = 1; j <= S; ++j) {
+    FLATRATE_UNROLL for (int j = 1; j <= S; ++j) {
       hp *= h[static_cast<std::size_t>(k)];
       fact *= Scalar(j);
       if (is_fixed_slot(k, j))
@@ -360,7 +373,7 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
     for (int i = 1; i < 2 * o - 1; ++i) p *= tr;
     const Scalar sw = std::sqrt(Scalar(1) / p);
     Scalar pa = sw, pbb = sw;
-    for (int j = 0; j <= S; ++j) {
+    FLATRATE_UNROLL for (int j = 0; j <= S; ++j) {
       u[j] = pa;
       u[S + 1 + j] = pbb;
       pa *= ra;
@@ -369,15 +382,15 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
   };
   // Assembly. kEk accumulates the known part of the cost, sum over segments of k' E k.
   Scalar kek = 0;
-  for (auto& v : vx) {
-    v.A.setZero();
-    v.b.setZero();
-  }
+  vx[0].A.setZero();
+  vx[0].b.setZero();
   for (int m = 0; m < M; ++m) {
     Scalar u[H];
     scaling(m, u);
     V& va = vx[static_cast<std::size_t>(m)];
     V& vb = vx[static_cast<std::size_t>(m + 1)];
+    vb.A.setZero();  // vertex m + 1 is first touched here (one pass over vx instead of two)
+    vb.b.setZero();
     const Scalar* pa = position(m);
     const Scalar* pbp = position(m + 1);
     // The known data of this segment: positions, and fixed derivatives at the path's ends.
@@ -388,15 +401,15 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
     int nk = 1;  // known slots per side to include: only the positions, except at the ends
     if (m == 0 || m == M - 1) {
       nk = S + 1;
-      for (int j = 1; j <= S; ++j)
-        for (int d = 0; d < C; ++d) {
+      FLATRATE_UNROLL for (int j = 1; j <= S; ++j)
+        FLATRATE_UNROLL for (int d = 0; d < C; ++d) {
           if (m == 0) kv[j][d] = kend[0][j][d];
           if (m == M - 1) kv[S + 1 + j][d] = kend[1][j][d];
         }
     }
-    for (int i = 0; i < S; ++i) {
+    FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
       const int ia = 1 + i, ib = S + 2 + i;
-      for (int j = 0; j < S; ++j) {
+      FLATRATE_UNROLL for (int j = 0; j < S; ++j) {
         const int ja = 1 + j, jb = S + 2 + j;
         va.A(i, j) += u[ia] * u[ja] * Wd[ia][ja];
         vb.A(i, j) += u[ib] * u[jb] * Wd[ib][jb];
@@ -406,10 +419,10 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
     if (nk == 1) {
       // Interior segment: the step kv[S+1] is the only known datum (kv[0] = 0), the same
       // sums as below without their zero terms. b -= E_(u, S+1) step, k' E k.
-      for (int i = 0; i < S; ++i) {
+      FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
         const int ia = 1 + i, ib = S + 2 + i;
         const Scalar ea = u[ia] * u[S + 1] * Wd[ia][S + 1], eb = u[ib] * u[S + 1] * Wd[ib][S + 1];
-        for (int d = 0; d < C; ++d) {
+        FLATRATE_UNROLL for (int d = 0; d < C; ++d) {
           va.b(i, d) -= ea * kv[S + 1][d];
           vb.b(i, d) -= eb * kv[S + 1][d];
         }
@@ -418,7 +431,7 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
       for (int d = 0; d < dims; ++d) kek += e * kv[S + 1][d] * kv[S + 1][d];
       continue;
     }
-    for (int i = 0; i < S; ++i) {
+    FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
       const int ia = 1 + i, ib = S + 2 + i;
       // b -= E_(u, known) k
       Scalar ea[2 * (S + 1)], eb[2 * (S + 1)];
@@ -428,7 +441,7 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
         eb[l] = u[ib] * u[l] * Wd[ib][l];
         eb[S + 1 + l] = u[ib] * u[S + 1 + l] * Wd[ib][S + 1 + l];
       }
-      for (int d = 0; d < C; ++d) {
+      FLATRATE_UNROLL for (int d = 0; d < C; ++d) {
         Scalar sa = 0, sb = 0;
         for (int l = 0; l < nk; ++l) {
           sa += ea[l] * kv[l][d] + ea[S + 1 + l] * kv[S + 1 + l][d];
@@ -439,9 +452,9 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
       }
     }
     // k' E k
-    for (int l1 = 0; l1 < H; ++l1) {
+    FLATRATE_UNROLL for (int l1 = 0; l1 < H; ++l1) {
       if ((l1 % (S + 1)) >= nk) continue;
-      for (int l2 = 0; l2 < H; ++l2) {
+      FLATRATE_UNROLL for (int l2 = 0; l2 < H; ++l2) {
         if ((l2 % (S + 1)) >= nk) continue;
         const Scalar e = u[l1] * u[l2] * Wd[l1][l2];
         for (int d = 0; d < dims; ++d) kek += e * kv[l1][d] * kv[l2][d];
@@ -450,7 +463,7 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
   }
   vx[static_cast<std::size_t>(M)].B.setZero();
   // Fixed slots at the ends: identity rows, no coupling, zero right-hand side.
-  for (int j = 1; j <= S; ++j)
+  FLATRATE_UNROLL for (int j = 1; j <= S; ++j)
     for (int k : {0, M}) {
       if (!is_fixed_slot(k, j)) continue;
       V& v = vx[static_cast<std::size_t>(k)];
@@ -461,102 +474,106 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
       if (k == 0) v.B.row(j - 1).setZero();
       if (k == M) vx[static_cast<std::size_t>(M - 1)].B.col(j - 1).setZero();
     }
-  // Block Cholesky: L_k L_k' = A_k - X_k' X_k, X_k = L_(k-1)^-1 B_(k-1).
+  // Block forward and backward substitution, one vertex per step, in place on the member
+  // `which` (local copies: the blocks of neighbouring vertices would otherwise be reloaded
+  // for fear of aliasing; rows of the fixed-size row-major right-hand sides, all dimensions
+  // at once). zp carries the previous step's z. The steps run inside the passes that
+  // produce their inputs, so the solve reads vx five times instead of eleven (memory
+  // traffic is what grows with M).
+  auto forward_step = [&](int k, Rhs V::*which, Rhs& zp) {
+    V& v = vx[static_cast<std::size_t>(k)];
+    Rhs z = v.*which;
+    if (k > 0)
+      FLATRATE_UNROLL for (int l = 0; l < S; ++l)
+        FLATRATE_UNROLL for (int i = 0; i < S; ++i) z.row(i) -= v.X(l, i) * zp.row(l);
+    FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
+      FLATRATE_UNROLL for (int l = 0; l < i; ++l) z.row(i) -= v.L(i, l) * z.row(l);
+      z.row(i) *= v.inv_l[i];
+    }
+    v.*which = z;
+    zp = z;
+  };
+  auto backward_step = [&](int k, Rhs V::*which, Rhs& zp) {
+    V& v = vx[static_cast<std::size_t>(k)];
+    Rhs z = v.*which;
+    if (k < M) {
+      const V& n = vx[static_cast<std::size_t>(k + 1)];
+      FLATRATE_UNROLL for (int i = 0; i < S; ++i)
+        FLATRATE_UNROLL for (int l = 0; l < S; ++l) z.row(i) -= n.X(i, l) * zp.row(l);
+    }
+    FLATRATE_UNROLL for (int i = S - 1; i >= 0; --i) {
+      FLATRATE_UNROLL for (int l = i + 1; l < S; ++l) z.row(i) -= v.L(l, i) * z.row(l);
+      z.row(i) *= v.inv_l[i];
+    }
+    v.*which = z;
+    zp = z;
+  };
+  // Block Cholesky: L_k L_k' = A_k - X_k' X_k, X_k = L_(k-1)^-1 B_(k-1); with it the
+  // forward substitution of y = A^-1 b.
+  Rhs zp;
   for (int k = 0; k <= M; ++k) {
     V& v = vx[static_cast<std::size_t>(k)];
     v.L = v.A;
     if (k > 0) {
       const V& p = vx[static_cast<std::size_t>(k - 1)];
-      for (int c = 0; c < S; ++c)
-        for (int i = 0; i < S; ++i) {
+      FLATRATE_UNROLL for (int c = 0; c < S; ++c)
+        FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
           Scalar s = p.B(i, c);
-          for (int l = 0; l < i; ++l) s -= p.L(i, l) * v.X(l, c);
+          FLATRATE_UNROLL for (int l = 0; l < i; ++l) s -= p.L(i, l) * v.X(l, c);
           v.X(i, c) = s * p.inv_l[i];
         }
-      for (int i = 0; i < S; ++i)
-        for (int j = 0; j <= i; ++j) {
+      FLATRATE_UNROLL for (int i = 0; i < S; ++i)
+        FLATRATE_UNROLL for (int j = 0; j <= i; ++j) {
           Scalar s = 0;
-          for (int l = 0; l < S; ++l) s += v.X(l, i) * v.X(l, j);
+          FLATRATE_UNROLL for (int l = 0; l < S; ++l) s += v.X(l, i) * v.X(l, j);
           v.L(i, j) -= s;
         }
     }
-    for (int j = 0; j < S; ++j) {
+    FLATRATE_UNROLL for (int j = 0; j < S; ++j) {
       Scalar dj = v.L(j, j);
-      for (int l = 0; l < j; ++l) dj -= v.L(j, l) * v.L(j, l);
+      FLATRATE_UNROLL for (int l = 0; l < j; ++l) dj -= v.L(j, l) * v.L(j, l);
       if (!(dj > Scalar(0)) || !std::isfinite(dj)) return false;
       const Scalar ljj = std::sqrt(dj);
       v.L(j, j) = ljj;
       v.inv_l[j] = Scalar(1) / ljj;
-      for (int i = j + 1; i < S; ++i) {
+      FLATRATE_UNROLL for (int i = j + 1; i < S; ++i) {
         Scalar s = v.L(i, j);
-        for (int l = 0; l < j; ++l) s -= v.L(i, l) * v.L(j, l);
+        FLATRATE_UNROLL for (int l = 0; l < j; ++l) s -= v.L(i, l) * v.L(j, l);
         v.L(i, j) = s * v.inv_l[j];
       }
     }
+    v.y = v.b;
+    forward_step(k, &V::y, zp);
   }
-  // Block forward and backward substitution in place on the member `which` (local copies:
-  // the blocks of neighbouring vertices would otherwise be reloaded for fear of aliasing;
-  // rows of the fixed-size row-major right-hand sides, all dimensions at once).
-  auto block_solve = [&](Rhs V::*which) {
-    Rhs zp;
-    for (int k = 0; k <= M; ++k) {
-      V& v = vx[static_cast<std::size_t>(k)];
-      Rhs z = v.*which;
-      if (k > 0)
-        for (int l = 0; l < S; ++l)
-          for (int i = 0; i < S; ++i) z.row(i) -= v.X(l, i) * zp.row(l);
-      for (int i = 0; i < S; ++i) {
-        for (int l = 0; l < i; ++l) z.row(i) -= v.L(i, l) * z.row(l);
-        z.row(i) *= v.inv_l[i];
-      }
-      v.*which = z;
-      zp = z;
-    }
-    for (int k = M; k >= 0; --k) {
-      V& v = vx[static_cast<std::size_t>(k)];
-      Rhs z = v.*which;
-      if (k < M) {
-        const V& n = vx[static_cast<std::size_t>(k + 1)];
-        for (int i = 0; i < S; ++i)
-          for (int l = 0; l < S; ++l) z.row(i) -= n.X(i, l) * zp.row(l);
-      }
-      for (int i = S - 1; i >= 0; --i) {
-        for (int l = i + 1; l < S; ++l) z.row(i) -= v.L(l, i) * z.row(l);
-        z.row(i) *= v.inv_l[i];
-      }
-      v.*which = z;
-      zp = z;
-    }
-  };
-  for (auto& v : vx) v.y = v.b;
-  block_solve(&V::y);
+  for (int k = M; k >= 0; --k) backward_step(k, &V::y, zp);
   // One refinement step in working precision: r = b - A y, dy = A^-1 r. Its size
   // estimates the error of y; the backward error counts each unknown at the largest
   // magnitude of its block (as solve_kkt does).
   using RowC = Eigen::Matrix<Scalar, 1, C>;
   auto col_max = [](const Rhs& y) {  // max over the rows of |y|, per dimension
     RowC r = y.row(0).cwiseAbs();
-    for (int l = 1; l < S; ++l) r = r.cwiseMax(y.row(l).cwiseAbs());
+    FLATRATE_UNROLL for (int l = 1; l < S; ++l) r = r.cwiseMax(y.row(l).cwiseAbs());
     return r;
   };
   Scalar backward = 0;
+  Rhs zr;
   RowC ymax_prev = RowC::Zero(), ymax_cur = col_max(vx[0].y), ymax_next = RowC::Zero();
   for (int k = 0; k <= M; ++k) {
     V& v = vx[static_cast<std::size_t>(k)];
     Rhs rr = v.b;
     const Rhs yy = v.y;
-    for (int i = 0; i < S; ++i)
-      for (int l = 0; l < S; ++l) rr.row(i) -= v.A(i, l) * yy.row(l);
+    FLATRATE_UNROLL for (int i = 0; i < S; ++i)
+      FLATRATE_UNROLL for (int l = 0; l < S; ++l) rr.row(i) -= v.A(i, l) * yy.row(l);
     Scalar ra[S], rp[S], rn[S];
-    for (int i = 0; i < S; ++i) {
+    FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
       ra[i] = rp[i] = rn[i] = 0;
-      for (int l = 0; l < S; ++l) ra[i] += std::abs(v.A(i, l));
+      FLATRATE_UNROLL for (int l = 0; l < S; ++l) ra[i] += std::abs(v.A(i, l));
     }
     if (k > 0) {
       const V& p = vx[static_cast<std::size_t>(k - 1)];
-      for (int l = 0; l < S; ++l) {
+      FLATRATE_UNROLL for (int l = 0; l < S; ++l) {
         const RowC yl = p.y.row(l);
-        for (int i = 0; i < S; ++i) {
+        FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
           const Scalar bb = p.B(l, i);
           rp[i] += std::abs(bb);
           rr.row(i) -= bb * yl;
@@ -565,9 +582,9 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
     }
     if (k < M) {
       const V& n = vx[static_cast<std::size_t>(k + 1)];
-      for (int l = 0; l < S; ++l) {
+      FLATRATE_UNROLL for (int l = 0; l < S; ++l) {
         const RowC yl = n.y.row(l);
-        for (int i = 0; i < S; ++i) {
+        FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
           const Scalar bb = v.B(i, l);
           rn[i] += std::abs(bb);
           rr.row(i) -= bb * yl;
@@ -577,22 +594,16 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
     } else {
       ymax_next.setZero();
     }
-    for (int i = 0; i < S; ++i)
-      for (int d = 0; d < dims; ++d) {
-        const Scalar mag = std::abs(v.b(i, d)) + ra[i] * ymax_cur[d] + rp[i] * ymax_prev[d] + rn[i] * ymax_next[d];
-        if (mag > Scalar(0)) backward = std::max(backward, std::abs(rr(i, d)) / mag);
-      }
+    // Per row, all dimensions at once (the padding columns have mag = 0 and are skipped).
+    FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
+      const RowC mag = v.b.row(i).cwiseAbs() + ra[i] * ymax_cur + rp[i] * ymax_prev + rn[i] * ymax_next;
+      const RowC rel = (mag.array() > Scalar(0)).select(rr.row(i).cwiseAbs().array() / mag.array(), Scalar(0));
+      backward = std::max(backward, rel.maxCoeff());
+    }
     v.r = rr;
+    forward_step(k, &V::r, zr);  // the correction's forward substitution, in the same pass
     ymax_prev = ymax_cur;
     ymax_cur = ymax_next;
-  }
-  block_solve(&V::r);
-  // y'b for the cost (at the solution, sum_k z' E z = k' E k - y' b), then y += dy.
-  Scalar yb = 0;
-  for (auto& v : vx) {
-    for (int i = 0; i < S; ++i)
-      for (int d = 0; d < dims; ++d) yb += v.y(i, d) * v.b(i, d);
-    v.y += v.r;
   }
   // Coefficients out, c = map q in normalized time with the positions taken out (q_0 = 0,
   // q_(S+1) the step, c_0 the waypoint), c_i = q_i for i <= S. A long segment's polynomial
@@ -614,7 +625,8 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
   const int jmax = std::min(pb.continuity, N);
   res.trajectory.reset(dims, times);
   Scalar est = 0;
-  for (int m = 0; m < M; ++m) {
+  // Segment m out (vertices m and m + 1 final); false: the precise path decides.
+  auto output_segment = [&](int m) -> bool {
     const Scalar T = times[static_cast<std::size_t>(m)];
     // (T / h)^j: with the exact map in double from the ratios; otherwise from the scaling
     // of the assembly, u_j / u_0 in long double (the most consistent with the solved system).
@@ -622,14 +634,14 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
     if constexpr (kExactMap) {
       const Scalar ra = T / h[static_cast<std::size_t>(m)], rb = T / h[static_cast<std::size_t>(m + 1)];
       fac[0][0] = fac[1][0] = 1;
-      for (int j = 1; j <= S; ++j) {
+      FLATRATE_UNROLL for (int j = 1; j <= S; ++j) {
         fac[0][j] = fac[0][j - 1] * ra;
         fac[1][j] = fac[1][j - 1] * rb;
       }
     } else {
       Scalar u[H];
       scaling(m, u);
-      for (int j = 0; j <= S; ++j) {
+      FLATRATE_UNROLL for (int j = 0; j <= S; ++j) {
         fac[0][j] = Map(u[j]) / Map(u[0]);
         fac[1][j] = Map(u[S + 1 + j]) / Map(u[0]);
       }
@@ -638,46 +650,35 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
     const V& vb = vx[static_cast<std::size_t>(m + 1)];
     const Scalar* pa = position(m);
     const Scalar* pbp = position(m + 1);
-    Map q[H][C];
+    // q by rows (all dimensions at once; the padding columns of y, r and kend are zeros).
+    Eigen::Matrix<Map, H, C, Eigen::RowMajor> q;
     Scalar ev[NE];  // estimate terms (max over dimensions): |dq| on slots 1..S, S+2..2S+1; |q| on slots 1..2S+1; g; |c_i|
-    for (int d = 0; d < C; ++d) q[0][d] = 0;
+    q.row(0).setZero();
     {
-      Scalar s = 0;
-      for (int d = 0; d < C; ++d) {
-        const Scalar step = d < dims ? pbp[d] - pa[d] : Scalar(0);  // as in the assembly
-        q[S + 1][d] = step;
-        s = std::max(s, std::abs(step));
-      }
-      ev[2 * S + S] = s;
+      RowC step = RowC::Zero();
+      for (int d = 0; d < dims; ++d) step[d] = pbp[d] - pa[d];  // as in the assembly
+      q.row(S + 1) = step.template cast<Map>();
+      ev[2 * S + S] = step.cwiseAbs().maxCoeff();
     }
-    for (int j = 1; j <= S; ++j) {
+    FLATRATE_UNROLL for (int j = 1; j <= S; ++j) {
       const Map fa = fac[0][j], fb = fac[1][j];
-      Scalar sa = 0, sb = 0, ta = 0, tb = 0;
-      for (int d = 0; d < C; ++d) {
-        Scalar ya = va.y(j - 1, d), yb = vb.y(j - 1, d);
-        if (m == 0) ya += kend[0][j][d];
-        if (m == M - 1) yb += kend[1][j][d];
-        const Map qa = fa * Map(ya), qb = fb * Map(yb);
-        q[j][d] = qa;
-        q[S + 1 + j][d] = qb;
-        sa = std::max(sa, static_cast<Scalar>(std::abs(qa)));
-        sb = std::max(sb, static_cast<Scalar>(std::abs(qb)));
-        ta = std::max(ta, std::abs(va.r(j - 1, d)));
-        tb = std::max(tb, std::abs(vb.r(j - 1, d)));
-      }
-      ev[j - 1] = static_cast<Scalar>(fa) * ta;
-      ev[S + j - 1] = static_cast<Scalar>(fb) * tb;
-      ev[2 * S + j - 1] = sa;
-      ev[2 * S + S + j] = sb;
+      RowC ya = va.y.row(j - 1), yb = vb.y.row(j - 1);
+      if (m == 0) ya += Eigen::Map<const RowC>(kend[0][j]);
+      if (m == M - 1) yb += Eigen::Map<const RowC>(kend[1][j]);
+      q.row(j) = fa * ya.template cast<Map>();
+      q.row(S + 1 + j) = fb * yb.template cast<Map>();
+      ev[j - 1] = static_cast<Scalar>(fa) * va.r.row(j - 1).cwiseAbs().maxCoeff();
+      ev[S + j - 1] = static_cast<Scalar>(fb) * vb.r.row(j - 1).cwiseAbs().maxCoeff();
+      ev[2 * S + j - 1] = static_cast<Scalar>(q.row(j).cwiseAbs().maxCoeff());
+      ev[2 * S + S + j] = static_cast<Scalar>(q.row(S + 1 + j).cwiseAbs().maxCoeff());
     }
     Eigen::Matrix<Scalar, D, C, Eigen::RowMajor> cc;
-    for (int d = 0; d < C; ++d) cc(0, d) = d < dims ? pa[d] : Scalar(0);
-    for (int i = 1; i <= S; ++i)
-      for (int d = 0; d < C; ++d) cc(i, d) = static_cast<Scalar>(q[i][d]);
+    FLATRATE_UNROLL for (int d = 0; d < C; ++d) cc(0, d) = d < dims ? pa[d] : Scalar(0);
+    cc.template middleRows<S>(1) = q.template middleRows<S>(1).template cast<Scalar>();
     ev[NG] = 0;
     if constexpr (kExactMap) {
       Scalar qmax = 0;
-      for (int t = 2 * S; t < NG; ++t) qmax = std::max(qmax, ev[t]);
+      FLATRATE_UNROLL for (int t = 2 * S; t < NG; ++t) qmax = std::max(qmax, ev[t]);
       if (qmax != Scalar(0) && !(qmax >= Scalar(0x1p-500) && qmax <= Scalar(0x1p500))) return false;
       // sigma = 2^(E + map_log2 + 2) for 2^E <= qmax < 2^(E+1): qh = (q + sigma) - sigma is
       // exact (Sterbenz) and a multiple of g = 2^-53 sigma, and every partial sum of map qh
@@ -690,42 +691,31 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
       sigma *= sigma_scale;
       ev[NG] = sigma * Scalar(0x1p-53);
       Eigen::Matrix<Scalar, H, C, Eigen::RowMajor> qh, ql;
-      for (int l = 0; l < H; ++l)
-        for (int d = 0; d < C; ++d) {
-          const Scalar t = q[l][d] + sigma;
-          qh(l, d) = t - sigma;
-          ql(l, d) = q[l][d] - qh(l, d);
-        }
+      FLATRATE_UNROLL for (int l = 0; l < H; ++l) {
+        const RowC t = q.row(l).array() + sigma;  // stored, then sigma taken off: exact (Sterbenz)
+        qh.row(l) = t.array() - sigma;
+        ql.row(l) = q.row(l) - qh.row(l);
+      }
       cc.template bottomRows<D - S - 1>().noalias() = basis.map_rows.lazyProduct(qh);
       cc.template bottomRows<D - S - 1>().noalias() += basis.map_rows.lazyProduct(ql);
     } else {
-      for (int i = S + 1; i < D; ++i) {
+      FLATRATE_UNROLL for (int i = S + 1; i < D; ++i) {
         Map s[C] = {};
-        for (int l = 1; l < H; ++l) {
+        FLATRATE_UNROLL for (int l = 1; l < H; ++l) {
           const Map f = basis.map_w[i][l];
-          for (int d = 0; d < C; ++d) s[d] += f * q[l][d];
+          FLATRATE_UNROLL for (int d = 0; d < C; ++d) s[d] += f * q(l, d);
         }
-        for (int d = 0; d < C; ++d) cc(i, d) = static_cast<Scalar>(s[d]);
+        FLATRATE_UNROLL for (int d = 0; d < C; ++d) cc(i, d) = static_cast<Scalar>(s[d]);
       }
       ev[NG + 1] = 0;
-      for (int i = 1; i < D; ++i) ev[NG + 1 + i] = cc.row(i).cwiseAbs().maxCoeff();
+      FLATRATE_UNROLL for (int i = 1; i < D; ++i) ev[NG + 1 + i] = cc.row(i).cwiseAbs().maxCoeff();
     }
     for (int d = 0; d < dims; ++d) res.trajectory.normalized(m, d).coefficients() = cc.col(d);
     // Numerators of all derivatives at once, then the end values of derivatives S+1..jmax
     // at tau = 1 (p^(j)(1) / j!) by a Taylor shift of c to 1, jmax + 1 passes of additions.
     Eigen::Matrix<Scalar, D, 1> num = basis.est_m.col(0).template cast<Scalar>() * ev[0];
-    for (int t = 1; t < NE; ++t) num += basis.est_m.col(t).template cast<Scalar>() * ev[t];
-    Eigen::Matrix<Scalar, D, C, Eigen::RowMajor> e;
-    if (jmax > S) {
-      e = cc;
-      for (int k = 0; k <= jmax && k < N; ++k)
-        for (int i = N - 1; i >= k; --i) e.row(i) += e.row(i + 1);
-    }
-    auto row_max = [](const Scalar* r) {
-      Scalar a = 0;
-      for (int d = 0; d < C; ++d) a = std::max(a, std::abs(r[d]));
-      return a;
-    };
+    FLATRATE_UNROLL for (int t = 1; t < NE; ++t) num += basis.est_m.col(t).template cast<Scalar>() * ev[t];
+    auto row_max = [](const auto& r) { return r.cwiseAbs().maxCoeff(); };
     for (int j = 0; j <= jmax; ++j) {
       Scalar den;
       if (j == 0) {
@@ -734,12 +724,28 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
       } else if (j <= S) {
         den = std::max(ev[2 * S + j - 1], ev[3 * S + j]);  // max |q_j|, max |q_(S+1+j)| (c_j = q_j)
       } else {
-        den = std::max(row_max(&cc(j, 0)), row_max(&e(j, 0)));
+        // p^(j)(1) / j! = sum_(i >= j) C(i, j) c_i: derivative j's end value at tau = 1.
+        RowC end = cc.row(j);
+        for (int i = j + 1; i < D; ++i) end += static_cast<Scalar>(basis.end_binom[j][i]) * cc.row(i);
+        den = std::max(row_max(cc.row(j)), row_max(end));
       }
       den *= static_cast<Scalar>(basis.inv_binom[j]);
       if (!(num[j] <= accept * den)) return false;  // too large, 0/0 or NaN: the precise path decides
       if (den > Scalar(0)) est = std::max(est, num[j] / den);
     }
+    return true;
+  };
+  // The correction's backward substitution, from the last vertex to the first; at each
+  // vertex then y'b for the cost (at the solution, sum_k z' E z = k' E k - y' b), y += dy,
+  // and the segment that starts there (its end vertex is final already).
+  Scalar yb = 0;
+  for (int k = M; k >= 0; --k) {
+    backward_step(k, &V::r, zr);
+    V& v = vx[static_cast<std::size_t>(k)];
+    FLATRATE_UNROLL for (int i = 0; i < S; ++i)
+      for (int d = 0; d < dims; ++d) yb += v.y(i, d) * v.b(i, d);
+    v.y += v.r;
+    if (k < M && !output_segment(k)) return false;
   }
   const Scalar cost = std::pow(tref, Scalar(1 - 2 * o)) * (kek - yb);
   if (!std::isfinite(cost) || !std::isfinite(backward) || !(cost >= Scalar(1e-5) * std::pow(tref, Scalar(1 - 2 * o)) * kek))

@@ -189,6 +189,16 @@ class Trajectory {
   Extremum<Scalar> extreme_all(int d, bool largest, Scalar rtol = Scalar(1e-12)) const {
     const Scalar sign = largest ? Scalar(1) : Scalar(-1);
     ::flatrate::detail::MaxSearch<Scalar> s;
+    // Start from the best segment start (p(0) = c_0, attained exactly): most segments then
+    // cannot beat it and are closed by their first bound.
+    for (int m = 0; m < num_segments(); ++m) {
+      const Scalar v = sign * normalized(m, d).coefficients()(0);
+      if (v > s.best) {
+        s.best = v;
+        s.best_t = Scalar(0);
+        s.best_id = m;
+      }
+    }
     for (int m = 0; m < num_segments(); ++m) extreme_search(normalized(m, d), 0, sign, Scalar(1), rtol, m, s);
     if (num_segments() == 0) return Extremum<Scalar>{};
     // NaN (from a search that met a non-finite coefficient) propagates: nothing certified.
