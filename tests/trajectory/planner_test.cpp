@@ -74,9 +74,10 @@ template <int N>
 void expect_certified(const PlanResult<N>& r, const Limits<double>& lim, double active_band = 0.02) {
   ASSERT_TRUE(r.ok()) << r.message.c_str();
   bool active = false;
+  // Every derivative's reported maximum (limited or not: plan() derives them all from the
+  // searches before its uniform scaling) against the exact maxima of the final trajectory.
   for (int k = 1; k <= 4; ++k) {
     const double L = lim.of(k);
-    if (L <= 0) continue;
     // exact maxima from roots (an independent method: the planner certifies with
     // Bernstein bounds), and a dense sampling that must not exceed them
     double exact = 0, sampled = 0;
@@ -99,8 +100,9 @@ void expect_certified(const PlanResult<N>& r, const Limits<double>& lim, double 
     // plus its rounding margin (measured up to 1.6e-9 relative on these plans)
     EXPECT_GE(r.max_value[k], exact * (1 - 1e-15)) << "k=" << k;
     EXPECT_LE(r.max_value[k] / exact - 1, 5e-9) << "k=" << k;
-    EXPECT_LE(exact, L * (1 + 1e-9)) << "k=" << k;
     EXPECT_LE(sampled, exact * (1 + 1e-12)) << "k=" << k;
+    if (L <= 0) continue;
+    EXPECT_LE(exact, L * (1 + 1e-9)) << "k=" << k;
     if (exact >= L * (1 - active_band)) active = true;
   }
   EXPECT_TRUE(active) << "no limit is active within " << active_band;

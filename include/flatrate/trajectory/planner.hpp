@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include "flatrate/status.hpp"
@@ -281,7 +282,8 @@ const SteeringTable<N, Scalar>& steering_table() {
 /// derivative's metric sampled at 16 points of [0, 1] (one small matrix product for all
 /// axes), the best refined by three Newton steps. A lower bound of segment_factor, close to
 /// it unless a peak is narrower than a sixteenth of the segment; plan() certifies the
-/// result with trajectory_factor anyway.
+/// result with trajectory_factor anyway. No rounding bounds are carried (unlike the
+/// certified searches): every value it returns is attained, which is all steering needs.
 template <int N, class Scalar>
 Scalar steering_factor(const Trajectory<N, Scalar>& tr, int m, const Limits<Scalar>& lim) {
   using Table = detail::SteeringTable<N, Scalar>;
@@ -290,14 +292,24 @@ Scalar steering_factor(const Trajectory<N, Scalar>& tr, int m, const Limits<Scal
   const int n3 = std::min(tr.dims(), 3);
   Eigen::Matrix<Scalar, N + 1, 3> coef = Eigen::Matrix<Scalar, N + 1, 3>::Zero();
   for (int d = 0; d < n3; ++d) coef.col(d) = tr.normalized(m, d).coefficients();
+  const Scalar T = tr.segment_time(m);
+  Scalar Tk = Scalar(1);  // T^k, by products (k <= 4)
   Scalar s = Scalar(0);
   for (int k = 1; k <= 4; ++k) {
+    Tk *= T;
     const Scalar L = lim.of(k);
     if (!(L > Scalar(0)) || k > N) continue;
-    const Scalar scale = Scalar(1) / std::pow(tr.segment_time(m), Scalar(k));
-    // Samples of derivative k in normalized time, all axes; the scale is applied to g.
-    const Eigen::Matrix<Scalar, kSamples, 3> samples = table.V[k].lazyProduct(coef);
+    const Scalar scale = Scalar(1) / Tk;
+    // Samples of derivative k in normalized time, all axes (V[k] coef, column by column: the
+    // columns below k of V[k] are zero); the scale is applied to g.
+    Eigen::Matrix<Scalar, kSamples, 3> samples;
+    for (int d = 0; d < 3; ++d) {
+      Eigen::Matrix<Scalar, kSamples, 1> acc = table.V[k].col(N) * coef(N, d);
+      for (int i = N - 1; i >= k; --i) acc += table.V[k].col(i) * coef(i, d);
+      samples.col(d) = acc;
+    }
     const std::array<Scalar, N + 1> fall = ::flatrate::detail::falling_table<N, Scalar>(k);
+    const int n = N - k + 1;  // coefficients of derivative k
     const int nd = lim.per_axis ? n3 : 1;
     Scalar top = Scalar(0);
     for (int a = 0; a < nd; ++a) {
@@ -312,31 +324,43 @@ Scalar steering_factor(const Trajectory<N, Scalar>& tr, int m, const Limits<Scal
         }
       }
       best *= scale * scale;
-      ::flatrate::detail::FlatFunction<N + 1, Scalar> fn;
-      fn.n = N - k + 1;
-      fn.dims = lim.per_axis ? 1 : n3;
-      fn.squared = true;  // Newton on the square in both cases
-      for (int d = 0; d < fn.dims; ++d) {
+      // The scaled derivative's coefficients of the axes in g, for the Newton steps on g.
+      const int dims = lim.per_axis ? 1 : n3;
+      std::array<std::array<Scalar, N + 1>, 3> f{};
+      for (int d = 0; d < dims; ++d) {
         const int col = lim.per_axis ? a : d;
-        for (int i = 0; i < fn.n; ++i)
-          fn.f[static_cast<std::size_t>(d)][static_cast<std::size_t>(i)] =
+        for (int i = 0; i < n; ++i)
+          f[static_cast<std::size_t>(d)][static_cast<std::size_t>(i)] =
               coef(i + k, col) * fall[static_cast<std::size_t>(i)] * scale;
       }
       auto g_at = [&](Scalar t) {
         Scalar g = Scalar(0);
-        for (int d = 0; d < fn.dims; ++d) {
-          const Scalar* c = fn.f[static_cast<std::size_t>(d)].data();
-          Scalar p = c[fn.n - 1];
-          for (int i = fn.n - 2; i >= 0; --i) p = p * t + c[i];
+        for (int d = 0; d < dims; ++d) {
+          const Scalar* c = f[static_cast<std::size_t>(d)].data();
+          Scalar p = c[n - 1];
+          for (int i = n - 2; i >= 0; --i) p = p * t + c[i];
           g += p * p;
         }
         return g;
       };
       Scalar t = Scalar(bj) / Scalar(kSamples - 1);
       for (int it = 0; it < 3; ++it) {
-        const ::flatrate::detail::Jet<Scalar> j = fn(t);
-        if (!(j.ddg < Scalar(0))) break;
-        const Scalar next = std::min(std::max(t - j.dg / j.ddg, Scalar(0)), Scalar(1));
+        // g' and g'' at t (g = sum_d p_d^2), by Horner on p, p' and p''/2
+        Scalar dg = Scalar(0), ddg = Scalar(0);
+        for (int d = 0; d < dims; ++d) {
+          const Scalar* c = f[static_cast<std::size_t>(d)].data();
+          Scalar p = c[n - 1], dp = Scalar(0), ddp = Scalar(0);
+          for (int i = n - 2; i >= 0; --i) {
+            ddp = ddp * t + dp;
+            dp = dp * t + p;
+            p = p * t + c[i];
+          }
+          ddp *= Scalar(2);
+          dg += Scalar(2) * p * dp;
+          ddg += Scalar(2) * (dp * dp + p * ddp);
+        }
+        if (!(ddg < Scalar(0))) break;
+        const Scalar next = std::min(std::max(t - dg / ddg, Scalar(0)), Scalar(1));
         const Scalar g = g_at(next);
         if (!(g > best)) break;
         best = g;
@@ -344,7 +368,8 @@ Scalar steering_factor(const Trajectory<N, Scalar>& tr, int m, const Limits<Scal
       }
       top = std::max(top, best);
     }
-    const Scalar f = std::pow(std::sqrt(top) / L, Scalar(1) / Scalar(k));  // eq (26)-(27)
+    const Scalar r = std::sqrt(top) / L;  // eq (26)-(27): f = r^(1/k)
+    const Scalar f = k == 1 ? r : k == 2 ? std::sqrt(r) : k == 3 ? std::cbrt(r) : std::sqrt(std::sqrt(r));
     if (std::isnan(f)) return f;
     s = std::max(s, f);
   }
@@ -459,17 +484,41 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
   static constexpr const char* kNotFiniteMessage =
       "the plan's maxima are not finite (limits too large or too small for double precision?)";
   const Scalar tight_rtol = std::min(Scalar(0.1) * opt.tolerance, Scalar(1e-10));
+  // Segment indices by decreasing factor (ties in index order).
+  auto by_decreasing = [M](const std::vector<Scalar>& f, std::vector<int>& idx) {
+    idx.resize(static_cast<std::size_t>(M));
+    for (int m = 0; m < M; ++m) idx[static_cast<std::size_t>(m)] = m;
+    std::stable_sort(idx.begin(), idx.end(),
+                     [&f](int i, int j) { return f[static_cast<std::size_t>(i)] > f[static_cast<std::size_t>(j)]; });
+  };
+  // The order in which solve_at estimates the segments: by decreasing factor of the last
+  // accepted solve, where a rejected candidate most likely shows its largest factor first.
+  std::vector<int> visit(static_cast<std::size_t>(M));
+  for (int m = 0; m < M; ++m) visit[static_cast<std::size_t>(m)] = m;
+  // solve_at solves at times t and estimates every segment's factor (f, their range); false
+  // when the solve fails or a factor is not a finite positive number. A candidate is rejected
+  // when fmax t_sum >= reject_at: as soon as one factor shows that, the others are not needed
+  // (fmax can only grow), and solve_at returns false with `rejected` set. The decisions are
+  // those of the full evaluation, at the cost of the factors up to the first that rejects.
   auto solve_at = [&](const std::vector<Scalar>& t, SolveResult<N, Scalar>& out, std::vector<Scalar>& f,
-                      Scalar& fmin, Scalar& fmax) {
+                      Scalar& fmin, Scalar& fmax, Scalar t_sum, Scalar reject_at, bool& rejected) {
+    rejected = false;
     out = solve<N, Scalar>(pb, t);
     ++res.iterations;
     if (!out.ok()) return false;
     fmin = Scalar(INFINITY);
     fmax = Scalar(0);
-    for (int m = 0; m < M; ++m) {
-      f[static_cast<std::size_t>(m)] = steering_factor(out.trajectory, m, lim);
-      fmin = std::min(fmin, f[static_cast<std::size_t>(m)]);
-      fmax = std::max(fmax, f[static_cast<std::size_t>(m)]);
+    for (int i = 0; i < M; ++i) {
+      const int m = visit[static_cast<std::size_t>(i)];
+      const Scalar fm = steering_factor(out.trajectory, m, lim);
+      if (std::isnan(fm)) return false;  // a non-finite coefficient: nothing to steer by
+      f[static_cast<std::size_t>(m)] = fm;
+      fmin = std::min(fmin, fm);
+      fmax = std::max(fmax, fm);
+      if (std::isfinite(fm) && fm * t_sum >= reject_at) {
+        rejected = true;
+        return false;
+      }
     }
     return std::isfinite(fmax) && fmax > Scalar(0);
   };
@@ -478,7 +527,8 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
     for (Scalar v : t) x += v;
     return x;
   };
-  if (!solve_at(times, sol, s, smin, smax)) {
+  bool rejected = false;
+  if (!solve_at(times, sol, s, smin, smax, Scalar(1), Scalar(INFINITY), rejected)) {
     if (sol.ok()) return fail(make_error(Status::kNumericalError, "%s", kNotFiniteMessage));
     res.status = sol.status;
     res.message = sol.message;
@@ -500,16 +550,17 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
       f = std::min(std::max(f, Scalar(0.5)), Scalar(2));
       cand[static_cast<std::size_t>(m)] = times[static_cast<std::size_t>(m)] * f;
     }
+    if (rejections == 0) by_decreasing(s, visit);  // s changed: the likely largest first
     Scalar cmin = 0, cmax = 0;
-    if (!solve_at(cand, sol_c, sc, cmin, cmax)) break;
-    const Scalar total = cmax * sum(cand);
-    if (total < best_total * (Scalar(1) - Scalar(1e-9))) {
+    const Scalar cand_sum = sum(cand), accept_below = best_total * (Scalar(1) - Scalar(1e-9));
+    if (!solve_at(cand, sol_c, sc, cmin, cmax, cand_sum, accept_below, rejected) && !rejected) break;
+    if (!rejected && cmax * cand_sum < accept_below) {
       times.swap(cand);
       std::swap(sol, sol_c);
       s.swap(sc);
       smin = cmin;
       smax = cmax;
-      best_total = total;
+      best_total = cmax * cand_sum;
       beta = std::min(Scalar(1), beta * opt.damping_growth);
       rejections = 0;
     } else {
@@ -523,18 +574,45 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
   // otherwise re-solve and repeat.
   // The certified searches visit the segments by decreasing estimate: the most critical
   // segment first sets the value the others are compared with, so they close sooner.
-  std::vector<int> order(static_cast<std::size_t>(M));
-  for (int m = 0; m < M; ++m) order[static_cast<std::size_t>(m)] = m;
-  std::stable_sort(order.begin(), order.end(),
-                   [&](int i, int j) { return s[static_cast<std::size_t>(i)] > s[static_cast<std::size_t>(j)]; });
-  Scalar alpha = trajectory_factor(sol.trajectory, lim, tight_rtol, &order);
-  if (!(std::isfinite(alpha) && alpha > Scalar(0)))
-    return fail(make_error(Status::kNumericalError, "%s", kNotFiniteMessage));
+  std::vector<int> order;
+  by_decreasing(s, order);
+  // certified: res.max_value holds the certified maxima of the final trajectory (see below).
+  bool certified = false;
+  Scalar alpha;
   if (scalable) {
+    // One set of searches gives both the uniform scale and the certificate: the certified
+    // maximum top_k of every derivative of the balanced trajectory, alpha = max over the limited
+    // k of (top_k / L_k)^(1/k), and the maxima of the scaled trajectory are top_k / alpha^k.
+    // That division is exact in the mathematics: scale_time changes only the durations, the
+    // normalized polynomials stay, so derivative k of every segment is divided by alpha^k. What
+    // is not exact is the rounding of the durations alpha T_m, of the scales 1 / T_m^k in the
+    // searches and of the division: about (2 k + 4) eps relative, covered by kScaleMargin.
+    Scalar top[5] = {0, 0, 0, 0, 0};
+    alpha = Scalar(0);
+    for (int k = 1; k <= 4; ++k) {
+      top[k] = limited_max_all(sol.trajectory, k, lim.per_axis, tight_rtol, &order);
+      const Scalar L = lim.of(k);
+      if (L > Scalar(0)) alpha = std::max(alpha, std::pow(top[k] / L, Scalar(1) / Scalar(k)));  // eq (26)-(27)
+      if (std::isnan(top[k])) alpha = top[k];
+    }
+    if (!(std::isfinite(alpha) && alpha > Scalar(0)))
+      return fail(make_error(Status::kNumericalError, "%s", kNotFiniteMessage));
     for (Scalar& T : times) T *= alpha;
     sol.trajectory.scale_time(alpha);
     sol.cost = sol.trajectory.cost(pb.cost_order());
+    const Scalar kScaleMargin = Scalar(32) * std::numeric_limits<Scalar>::epsilon();
+    Scalar alpha_k = Scalar(1);
+    certified = true;
+    for (int k = 1; k <= 4; ++k) {
+      alpha_k *= alpha;
+      res.max_value[k] = top[k] / alpha_k * (Scalar(1) + kScaleMargin);
+      // alpha^k out of range (limits far from the waypoints' scale): search the result instead
+      if (!(std::isfinite(alpha_k) && alpha_k > Scalar(0))) certified = false;
+    }
   } else {
+    alpha = trajectory_factor(sol.trajectory, lim, tight_rtol, &order);
+    if (!(std::isfinite(alpha) && alpha > Scalar(0)))
+      return fail(make_error(Status::kNumericalError, "%s", kNotFiniteMessage));
     for (int rep = 0; rep < 8 && std::abs(alpha - Scalar(1)) > opt.tolerance * Scalar(0.5); ++rep) {
       for (Scalar& T : times) T *= alpha;
       sol = solve<N, Scalar>(pb, times);
@@ -561,6 +639,7 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
             trial.ok() && trajectory_factor(trial.trajectory, lim, tight_rtol, &order) <= Scalar(1) + opt.tolerance;
         if (fine) {
           sol = trial;
+          certified = false;
         } else {
           times[static_cast<std::size_t>(m)] = T0;
         }
@@ -573,10 +652,10 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
   res.error_estimate = sol.error_estimate;
   res.cost = sol.cost;
   for (int k = 1; k <= 4; ++k) {
-    const Scalar mx = limited_max_all(res.trajectory, k, lim.per_axis, tight_rtol, &order);
-    res.max_value[k] = mx;
+    if (!certified) res.max_value[k] = limited_max_all(res.trajectory, k, lim.per_axis, tight_rtol, &order);
+    const Scalar mx = res.max_value[k];
     const Scalar L = lim.of(k);
-    if (L > Scalar(0) && mx > L * (Scalar(1) + opt.tolerance)) {
+    if (L > Scalar(0) && !(mx <= L * (Scalar(1) + opt.tolerance))) {
       res.status = Status::kNotConverged;
       res.message.set("time allocation did not certify the limit on derivative %d: max %.6g > %.6g", k,
                       static_cast<double>(mx), static_cast<double>(L));

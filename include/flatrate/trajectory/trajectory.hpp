@@ -228,6 +228,8 @@ class Trajectory {
   Scalar cost(int o, int d0 = 0, int d1 = -1) const {
     if (d1 < 0) d1 = dims_;
     Scalar total = Scalar(0);
+    std::array<Scalar, N + 1> fall{};  // falling(i, o): exact integers, computed once
+    for (int i = std::max(o, 0); i <= N; ++i) fall[static_cast<std::size_t>(i)] = Poly::falling(i, o);
     for (int m = 0; m < num_segments(); ++m) {
       const Scalar w = std::pow(segment_time(m), Scalar(1 - 2 * o));
       for (int d = d0; d < d1; ++d) {
@@ -235,7 +237,8 @@ class Trajectory {
         Scalar s = Scalar(0);
         for (int i = o; i <= N; ++i)
           for (int j = o; j <= N; ++j)
-            s += c(i) * c(j) * Poly::falling(i, o) * Poly::falling(j, o) / Scalar(i + j - 2 * o + 1);
+            s += c(i) * c(j) * fall[static_cast<std::size_t>(i)] * fall[static_cast<std::size_t>(j)] /
+                 Scalar(i + j - 2 * o + 1);
         total += w * s;
       }
     }
