@@ -33,6 +33,9 @@ set(FLATRATE_SANITIZE "" CACHE STRING "Sanitizers for the whole build, e.g. addr
 
 if(FLATRATE_SANITIZE)
   add_compile_options(-fsanitize=${FLATRATE_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  # No forced unrolling in the solver under any sanitizer (reduced.hpp: it multiplied the
+  # instrumented compile time of the solver's instances many times over).
+  add_compile_definitions(FLATRATE_UNROLL=)
   add_link_options(-fsanitize=${FLATRATE_SANITIZE})
 endif()
 

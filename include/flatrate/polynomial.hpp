@@ -54,6 +54,20 @@ inline void horner2(const Scalar* c, int n, Scalar x, Scalar& p, Scalar& dp) {
   }
 }
 
+/// Horner evaluation of p, p' and p'' at x; c ascending with n coefficients.
+template <class Scalar>
+inline void horner3(const Scalar* c, int n, Scalar x, Scalar& p, Scalar& dp, Scalar& ddp) {
+  p = c[n - 1];
+  dp = Scalar(0);
+  ddp = Scalar(0);
+  for (int i = n - 2; i >= 0; --i) {
+    ddp = ddp * x + dp;
+    dp = dp * x + p;
+    p = p * x + c[i];
+  }
+  ddp *= Scalar(2);
+}
+
 template <class Scalar>
 inline Scalar horner(const Scalar* c, int n, Scalar x) {
   Scalar p = c[n - 1];
@@ -339,14 +353,8 @@ struct FlatFunction {
     const Scalar rho = Scalar(2 * n + 2) * eps;  // Horner on [0, 1], plus the input rounding
     Jet<Scalar> j;
     for (int d = 0; d < dims; ++d) {
-      const Scalar* c = f[static_cast<std::size_t>(d)].data();
-      Scalar p = c[n - 1], dp = Scalar(0), ddp = Scalar(0);
-      for (int i = n - 2; i >= 0; --i) {
-        ddp = ddp * t + dp;
-        dp = dp * t + p;
-        p = p * t + c[i];
-      }
-      ddp *= Scalar(2);
+      Scalar p, dp, ddp;
+      horner3(f[static_cast<std::size_t>(d)].data(), n, t, p, dp, ddp);
       const Scalar ep = rho * f_abs[static_cast<std::size_t>(d)];
       const Scalar edp = rho * df_abs[static_cast<std::size_t>(d)];
       if (squared) {

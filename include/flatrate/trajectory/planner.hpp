@@ -336,9 +336,7 @@ Scalar steering_factor(const Trajectory<N, Scalar>& tr, int m, const Limits<Scal
       auto g_at = [&](Scalar t) {
         Scalar g = Scalar(0);
         for (int d = 0; d < dims; ++d) {
-          const Scalar* c = f[static_cast<std::size_t>(d)].data();
-          Scalar p = c[n - 1];
-          for (int i = n - 2; i >= 0; --i) p = p * t + c[i];
+          const Scalar p = ::flatrate::detail::horner(f[static_cast<std::size_t>(d)].data(), n, t);
           g += p * p;
         }
         return g;
@@ -348,14 +346,8 @@ Scalar steering_factor(const Trajectory<N, Scalar>& tr, int m, const Limits<Scal
         // g' and g'' at t (g = sum_d p_d^2), by Horner on p, p' and p''/2
         Scalar dg = Scalar(0), ddg = Scalar(0);
         for (int d = 0; d < dims; ++d) {
-          const Scalar* c = f[static_cast<std::size_t>(d)].data();
-          Scalar p = c[n - 1], dp = Scalar(0), ddp = Scalar(0);
-          for (int i = n - 2; i >= 0; --i) {
-            ddp = ddp * t + dp;
-            dp = dp * t + p;
-            p = p * t + c[i];
-          }
-          ddp *= Scalar(2);
+          Scalar p, dp, ddp;
+          ::flatrate::detail::horner3(f[static_cast<std::size_t>(d)].data(), n, t, p, dp, ddp);
           dg += Scalar(2) * p * dp;
           ddg += Scalar(2) * (dp * dp + p * ddp);
         }

@@ -39,6 +39,17 @@
 // Full unrolling of the fast path's short fixed-trip loops (S, C, H, D: at most a dozen trips).
 // GCC -O2 keeps them as loops, whose counters and address arithmetic were about a third of
 // the block substitutions' instructions; the operations and their order are unchanged.
+// Not under AddressSanitizer: instrumented and unrolled, one instance of the solver took GCC 12
+// more than 30 minutes to compile (457 s without the unrolling; bench/README.md, build time).
+// Define FLATRATE_UNROLL (empty) to turn it off elsewhere; `make sanitize` does.
+#if !defined(FLATRATE_UNROLL) && defined(__SANITIZE_ADDRESS__)
+#define FLATRATE_UNROLL
+#endif
+#if !defined(FLATRATE_UNROLL) && defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define FLATRATE_UNROLL
+#endif
+#endif
 #if !defined(FLATRATE_UNROLL)
 #if defined(__clang__)
 #define FLATRATE_UNROLL _Pragma("unroll")
