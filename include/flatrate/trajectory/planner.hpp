@@ -488,7 +488,7 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
   std::vector<int> visit(static_cast<std::size_t>(M));
   for (int m = 0; m < M; ++m) visit[static_cast<std::size_t>(m)] = m;
   // solve_at solves at times t and estimates every segment's factor (f, their range); false
-  // when the solve fails or a factor is not a finite positive number. A candidate is rejected
+  // when the solve fails, a factor is NaN or infinite, or all are zero. A candidate is rejected
   // when fmax t_sum >= reject_at: as soon as one factor shows that, the others are not needed
   // (fmax can only grow), and solve_at returns false with `rejected` set. The decisions are
   // those of the full evaluation, at the cost of the factors up to the first that rejects.
