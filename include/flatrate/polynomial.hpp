@@ -337,14 +337,18 @@ struct FlatFunction {
   std::array<std::array<Scalar, Cap>, 3> f{};
   std::array<Scalar, 3> f_abs{}, df_abs{};  ///< sum |f_i|, sum i |f_i| (bounds on [0, 1])
 
+  /// f_abs (what sum_bound_closes needs); finish() adds df_abs.
+  void finish_sums() {
+    for (int d = 0; d < dims; ++d) {
+      f_abs[static_cast<std::size_t>(d)] = Scalar(0);
+      for (int i = 0; i < n; ++i) f_abs[static_cast<std::size_t>(d)] += std::abs(f[static_cast<std::size_t>(d)][static_cast<std::size_t>(i)]);
+    }
+  }
   void finish() {
     for (int d = 0; d < dims; ++d) {
-      f_abs[static_cast<std::size_t>(d)] = df_abs[static_cast<std::size_t>(d)] = Scalar(0);
-      for (int i = 0; i < n; ++i) {
-        const Scalar x = std::abs(f[static_cast<std::size_t>(d)][static_cast<std::size_t>(i)]);
-        f_abs[static_cast<std::size_t>(d)] += x;
-        df_abs[static_cast<std::size_t>(d)] += Scalar(i) * x;
-      }
+      df_abs[static_cast<std::size_t>(d)] = Scalar(0);
+      for (int i = 0; i < n; ++i)
+        df_abs[static_cast<std::size_t>(d)] += Scalar(i) * std::abs(f[static_cast<std::size_t>(d)][static_cast<std::size_t>(i)]);
     }
   }
 
@@ -387,6 +391,35 @@ struct MaxSearch {
   Scalar upper = -Scalar(INFINITY);  ///< certified bound: g <= upper wherever searched
 };
 
+/// The bound before the Bernstein form: |f| <= sum_i |f_i| on [0, 1] (signed: f_0 + sum_(i>=1)
+/// |f_i|; squared norm: sum_d (sum_i |f_di|)^2), with its rounding. A polynomial that cannot
+/// beat the best value so far is closed here (true: s.upper updated, nothing else to do), before
+/// its Bernstein form is built or its jet bounds are summed: most segments of a search over a
+/// long trajectory. Also true when the search already met a non-finite input (it certifies
+/// nothing more). NaN or infinite coefficients fail the comparison and go on to bernstein_max,
+/// which reports them. Needs fn.finish_sums().
+template <int Cap, class Scalar>
+bool sum_bound_closes(const FlatFunction<Cap, Scalar>& fn, MaxSearch<Scalar>& s) {
+  const Scalar eps = std::numeric_limits<Scalar>::epsilon();
+  if (std::isnan(s.upper) || std::isnan(s.best)) return true;
+  Scalar pre;
+  if (fn.squared) {
+    pre = Scalar(0);
+    for (int d = 0; d < fn.dims; ++d) pre += fn.f_abs[static_cast<std::size_t>(d)] * fn.f_abs[static_cast<std::size_t>(d)];
+    pre *= Scalar(1) + Scalar(2 * fn.n + 8) * eps;
+  } else {
+    const Scalar f0 = fn.sign * fn.f[0][0];
+    Scalar tail = Scalar(0);
+    for (int i = 1; i < fn.n; ++i) tail += std::abs(fn.f[0][static_cast<std::size_t>(i)]);
+    pre = f0 + tail + Scalar(fn.n + 2) * eps * (std::abs(f0) + tail);
+  }
+  if (pre <= s.best) {
+    s.upper = std::max(s.upper, pre);
+    return true;
+  }
+  return false;
+}
+
 /// Certified maximum over [0, 1] of the function of fn (FlatFunction): its Bernstein
 /// coefficients are built with a bound on their rounding error, then searched by branch
 /// and bound. Intervals whose bound is within rtol * |best| of the best value so far are
@@ -399,27 +432,6 @@ void bernstein_max(const FlatFunction<Cap, Scalar>& fn, Scalar rtol, int id, Max
   // A search that met a non-finite input certifies nothing: stop (NaN would also keep every
   // interval from being closed, and the halving would run to the depth limit everywhere).
   if (std::isnan(s.upper) || std::isnan(s.best)) return;
-  // A bound from the monomial coefficients alone (|f| <= sum_i |f_i| on [0, 1]), with its
-  // rounding: a polynomial that cannot beat the best value so far is closed here, before its
-  // Bernstein form is built (most segments of a search over a long trajectory). NaN or
-  // infinite coefficients fail the comparison and go on to the full path, which reports them.
-  {
-    Scalar pre;
-    if (fn.squared) {
-      pre = Scalar(0);
-      for (int d = 0; d < fn.dims; ++d) pre += fn.f_abs[static_cast<std::size_t>(d)] * fn.f_abs[static_cast<std::size_t>(d)];
-      pre *= Scalar(1) + Scalar(2 * fn.n + 8) * eps;
-    } else {
-      const Scalar f0 = fn.sign * fn.f[0][0];
-      Scalar tail = Scalar(0);
-      for (int i = 1; i < fn.n; ++i) tail += std::abs(fn.f[0][static_cast<std::size_t>(i)]);
-      pre = f0 + tail + Scalar(fn.n + 2) * eps * (std::abs(f0) + tail);
-    }
-    if (pre <= s.best) {
-      s.upper = std::max(s.upper, pre);
-      return;
-    }
-  }
   struct Node {
     Scalar a, h;
     int depth;
@@ -440,25 +452,42 @@ void bernstein_max(const FlatFunction<Cap, Scalar>& fn, Scalar rtol, int id, Max
     // g_l = sum_{i + j = l} C(q, i) C(q, j) / C(2q, l) b_i b_j (the weights sum to 1).
     D = 2 * q;
     for (int l = 0; l <= D; ++l) g[l] = Scalar(0);
+    // Each f_d in Bernstein form first: |f_d| <= max_i |b_di| on [0, 1] (plus the rounding ef_d
+    // of the b_di), so g <= sum_d (max_i |b_di| + ef_d)^2. A polynomial that cannot beat the best
+    // value so far by that bound is closed before the product (most segments of a search for a
+    // derivative that is not the critical one). NaN propagates into bm (and fails the test).
+    std::array<std::array<Scalar, Cap>, 3> bd{};
+    std::array<Scalar, 3> bm{}, ef{};
+    Scalar per_axis = Scalar(0);
+    for (int d = 0; d < fn.dims; ++d) {
+      const std::size_t du = static_cast<std::size_t>(d);
+      for (int i = 0; i <= q; ++i) bd[du][static_cast<std::size_t>(i)] = fn.f[du][static_cast<std::size_t>(i)];
+      monomial_to_bernstein(bd[du].data(), fn.n);
+      for (int i = 0; i <= q; ++i) {
+        const Scalar x = std::abs(bd[du][static_cast<std::size_t>(i)]);
+        if (!(x <= bm[du])) bm[du] = x;
+      }
+      ef[du] = Scalar(q + 3) * eps * fn.f_abs[du];
+      per_axis += (bm[du] + ef[du]) * (bm[du] + ef[du]);
+    }
+    per_axis *= Scalar(1) + Scalar(8) * eps;
+    if (per_axis <= s.best) {
+      s.upper = std::max(s.upper, per_axis);
+      return;
+    }
     std::array<Scalar, Cap> cq{};
     cq[0] = Scalar(1);
     for (int i = 1; i <= q; ++i) cq[static_cast<std::size_t>(i)] = cq[static_cast<std::size_t>(i - 1)] * Scalar(q - i + 1) / Scalar(i);
     for (int d = 0; d < fn.dims; ++d) {
-      std::array<Scalar, Cap> bd{};
-      for (int i = 0; i <= q; ++i) bd[static_cast<std::size_t>(i)] = fn.f[static_cast<std::size_t>(d)][static_cast<std::size_t>(i)];
-      monomial_to_bernstein(bd.data(), fn.n);
-      Scalar bm = Scalar(0);
+      const std::size_t du = static_cast<std::size_t>(d);
+      std::array<Scalar, Cap>& b = bd[du];
+      for (int i = 0; i <= q; ++i) b[static_cast<std::size_t>(i)] *= cq[static_cast<std::size_t>(i)];
       for (int i = 0; i <= q; ++i) {
-        bm = std::max(bm, std::abs(bd[static_cast<std::size_t>(i)]));
-        bd[static_cast<std::size_t>(i)] *= cq[static_cast<std::size_t>(i)];
-      }
-      for (int i = 0; i <= q; ++i) {
-        const Scalar bi = bd[static_cast<std::size_t>(i)];
+        const Scalar bi = b[static_cast<std::size_t>(i)];
         g[2 * i] += bi * bi;
-        for (int j = i + 1; j <= q; ++j) g[i + j] += Scalar(2) * bi * bd[static_cast<std::size_t>(j)];
+        for (int j = i + 1; j <= q; ++j) g[i + j] += Scalar(2) * bi * b[static_cast<std::size_t>(j)];
       }
-      const Scalar ef = Scalar(q + 3) * eps * fn.f_abs[static_cast<std::size_t>(d)];
-      m0 += Scalar(2) * bm * ef + ef * ef + Scalar(q + 4) * eps * bm * bm;
+      m0 += Scalar(2) * bm[du] * ef[du] + ef[du] * ef[du] + Scalar(q + 4) * eps * bm[du] * bm[du];
     }
     Scalar binom = Scalar(1);  // C(D, l)
     for (int l = 1; l <= D; ++l) {
@@ -616,6 +645,66 @@ inline std::array<Scalar, N + 1> falling_table(int k) {
   return f;
 }
 
+/// falling_table(k) made once per N and Scalar (a function-local static): the searches and
+/// the steering estimate take it per call. Rows for k = 0..N; for k > N (no derivative left)
+/// a row of zeros, which no caller reads (their loops run over the N - k + 1 <= 0 coefficients).
+template <int N, class Scalar>
+inline const std::array<Scalar, N + 1>& falling_row(int k) {
+  static const std::array<std::array<Scalar, N + 1>, N + 1> rows = [] {
+    std::array<std::array<Scalar, N + 1>, N + 1> r{};
+    for (int j = 0; j <= N; ++j) r[static_cast<std::size_t>(j)] = falling_table<N, Scalar>(j);
+    return r;
+  }();
+  static const std::array<Scalar, N + 1> none{};
+  return (k >= 0 && k <= N) ? rows[static_cast<std::size_t>(k)] : none;
+}
+
+/// Gauss-Legendre rules on [0, 1] with n = 1..Cap points (row n: nodes x and weights w in
+/// 0..n-1), made once per Cap and Scalar: Newton on the Legendre recurrence from the usual
+/// cosine guesses, to round-off. An n-point rule integrates polynomials of degree 2n - 1
+/// exactly.
+template <int Cap, class Scalar>
+struct GaussLegendre {
+  std::array<std::array<Scalar, Cap>, Cap + 1> x{}, w{};
+  GaussLegendre() {
+    using std::abs;
+    using std::cos;
+    const Scalar pi = Scalar(3.14159265358979323846264338327950288L);
+    for (int n = 1; n <= Cap; ++n) {
+      for (int i = 0; i < n; ++i) {
+        Scalar z = cos(pi * (Scalar(i) + Scalar(0.75)) / (Scalar(n) + Scalar(0.5)));
+        // P_n(z) and P_n'(z) by the three-term recurrence
+        auto legendre = [n](Scalar zz, Scalar& pn, Scalar& dpn) {
+          Scalar p0 = Scalar(1), p1 = zz;  // P_0, P_1 -> P_(n-1), P_n
+          for (int j = 2; j <= n; ++j) {
+            const Scalar p2 = (Scalar(2 * j - 1) * zz * p1 - Scalar(j - 1) * p0) / Scalar(j);
+            p0 = p1;
+            p1 = p2;
+          }
+          pn = p1;
+          dpn = Scalar(n) * (zz * p1 - p0) / (zz * zz - Scalar(1));
+        };
+        Scalar pn, dp;
+        for (int it = 0; it < 100; ++it) {
+          legendre(z, pn, dp);
+          const Scalar dz = pn / dp;
+          z -= dz;
+          if (abs(dz) <= Scalar(4) * std::numeric_limits<Scalar>::epsilon()) break;
+        }
+        legendre(z, pn, dp);  // the slope at the node itself (the weight is sensitive to it)
+        x[static_cast<std::size_t>(n)][static_cast<std::size_t>(i)] = (Scalar(1) - z) / Scalar(2);
+        w[static_cast<std::size_t>(n)][static_cast<std::size_t>(i)] = Scalar(1) / ((Scalar(1) - z * z) * dp * dp);
+      }
+    }
+  }
+};
+
+template <int Cap, class Scalar>
+const GaussLegendre<Cap, Scalar>& gauss_legendre() {
+  static const GaussLegendre<Cap, Scalar> rule;
+  return rule;
+}
+
 }  // namespace detail
 
 /// Adds to `search` the certified max over tau in [0, 1] of the squared Euclidean norm of
@@ -629,11 +718,13 @@ void max_norm_search(const Polynomial<N, Scalar>* axes, int dims, int k, Scalar 
   fn.dims = std::min(dims, 3);
   fn.n = N - k + 1;
   fn.squared = true;
-  const std::array<Scalar, N + 1> fall = detail::falling_table<N, Scalar>(k);
+  const std::array<Scalar, N + 1>& fall = detail::falling_row<N, Scalar>(k);
   for (int d = 0; d < fn.dims; ++d)
     for (int i = 0; i < fn.n; ++i)
       fn.f[static_cast<std::size_t>(d)][static_cast<std::size_t>(i)] =
           axes[d].coefficients()(i + k) * fall[static_cast<std::size_t>(i)] * scale;
+  fn.finish_sums();
+  if (detail::sum_bound_closes(fn, search)) return;
   fn.finish();
   detail::bernstein_max<N + 1, 2 * N + 1>(fn, rtol, id, search);
 }
@@ -646,9 +737,11 @@ void extreme_search(const Polynomial<N, Scalar>& p, int k, Scalar sign, Scalar s
   fn.dims = 1;
   fn.n = N - k + 1;
   fn.sign = sign;
-  const std::array<Scalar, N + 1> fall = detail::falling_table<N, Scalar>(k);
+  const std::array<Scalar, N + 1>& fall = detail::falling_row<N, Scalar>(k);
   for (int i = 0; i < fn.n; ++i)
     fn.f[0][static_cast<std::size_t>(i)] = p.coefficients()(i + k) * fall[static_cast<std::size_t>(i)] * scale;
+  fn.finish_sums();
+  if (detail::sum_bound_closes(fn, search)) return;
   fn.finish();
   detail::bernstein_max<N + 1, N + 1>(fn, rtol, id, search);
 }

@@ -12,6 +12,9 @@
 #include <cstdlib>
 #include <cstring>
 #include <random>
+#include <string>
+#include <utility>
+#include <vector>
 
 namespace {
 
@@ -305,6 +308,37 @@ TEST(Planner, TotalTimeReductionKeepsTheCertificate) {
   const PlanResult<11> fast = plan<11>(pb, square_limits(), opt);
   expect_certified(fast, square_limits());
   EXPECT_LE(fast.trajectory.total_time(), base.trajectory.total_time() * (1 + 1e-12));
+}
+
+// The near-end rule (one rejected step ends the balancing when the last accepted step gained
+// under 1 % or the factors are within 10 %) against the three retries it replaces (both options
+// 0): on the paper's square with each cost and on random steps, every plan is certified, none
+// is more than 2 % longer (the bound on the allocated total time), none takes more
+// solves, and together they take fewer.
+TEST(Planner, NearEndRuleSavesSolvesWithinTwoPercentOfTheTotal) {
+  PlanOptions<double> legacy;
+  legacy.near_end_gain = 0;
+  legacy.near_end_range = 0;
+  std::vector<std::pair<Problem<double>, Limits<double>>> cases;
+  for (int o = 2; o <= 4; ++o)
+    cases.emplace_back(make_waypoint_problem<double>(paper_square(), static_cast<Cost>(o), 4), square_limits());
+  std::mt19937 rng(4242);
+  for (int n = 0; n < test_cases(6); ++n)
+    cases.emplace_back(make_waypoint_problem<double>(random_steps(rng, 4 + n % 7), static_cast<Cost>(2 + n % 3), 4),
+                       mixed_limits(n));
+  int solves = 0, solves_legacy = 0;
+  for (std::size_t c = 0; c < cases.size(); ++c) {
+    SCOPED_TRACE("case " + std::to_string(c));
+    const PlanResult<11> r = plan<11>(cases[c].first, cases[c].second);
+    const PlanResult<11> old = plan<11>(cases[c].first, cases[c].second, legacy);
+    expect_certified(r, cases[c].second);
+    ASSERT_TRUE(old.ok()) << old.message.c_str();
+    EXPECT_LE(r.trajectory.total_time(), 1.02 * old.trajectory.total_time());
+    EXPECT_LE(r.iterations, old.iterations);
+    solves += r.iterations;
+    solves_legacy += old.iterations;
+  }
+  EXPECT_LT(solves, solves_legacy);
 }
 
 bool mentions(const Message& m, const char* what) { return std::strstr(m.c_str(), what) != nullptr; }

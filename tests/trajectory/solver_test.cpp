@@ -182,12 +182,26 @@ TYPED_TEST(SolverTest, EqualsDenseReferenceAndIsStationary) {
       }
       EXPECT_LE(continuity_error(res.trajectory, K), 1e-9);
       EXPECT_LE(waypoint_error(res.trajectory, w), 1e-9);
-      // The optimum's cost is not above a perturbed feasible solution (checked via the
-      // reported cost against the closed form of the trajectory).
-      // (Trajectory::cost sums monomial products, which loses digits at N = 11 with low o;
-      // the reduced formulation reports its cost from the condensed form: measured 1.1e-9
-      // relative apart)
-      EXPECT_NEAR(res.cost, res.trajectory.cost(o), 1e-7 * res.cost);
+      // The reported cost is eq (23) of the returned polynomials: against the quadratic form
+      // sum T^(1-2o) c' Q c of their coefficients in __float128 (an independent method; in
+      // double that form loses up to 1e-7 to cancellation at N = 11, and the reduced form's own
+      // k'Ek - y'b differed from it by as much on planned problems).
+      __float128 ref_cost = 0;
+      for (int m = 0; m < M; ++m) {
+        __float128 w = 1;
+        for (int j = 0; j < 2 * o - 1; ++j) w /= static_cast<__float128>(times[m]);
+        for (int d = 0; d < 3; ++d) {
+          const auto& c = res.trajectory.normalized(m, d).coefficients();
+          __float128 sum = 0;
+          for (int i = o; i <= N; ++i)
+            for (int l = o; l <= N; ++l)
+              sum += static_cast<__float128>(c(i)) * c(l) * Polynomial<N>::falling(i, o) * Polynomial<N>::falling(l, o) /
+                     static_cast<__float128>(i + l - 2 * o + 1);
+          ref_cost += w * sum;
+        }
+      }
+      EXPECT_NEAR(res.cost, static_cast<double>(ref_cost), 1e-10 * static_cast<double>(ref_cost))
+          << "N=" << N << " o=" << o << " K=" << K;
     }
   }
 }

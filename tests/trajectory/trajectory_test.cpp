@@ -153,3 +153,53 @@ TEST(Trajectory, CertifiedMaximaOverSegmentsEqualTheWorstSegmentAndPropagateNaN)
   tr.normalized(2, 0).coefficients()(1) = std::numeric_limits<double>::quiet_NaN();
   EXPECT_TRUE(std::isnan(tr.extreme_all(0, true).value));
 }
+
+// The Gauss-Legendre rules of cost(): an n-point rule on [0, 1] integrates t^k exactly for
+// k <= 2n - 1 (to round-off), and its weights are positive and sum to 1.
+TEST(Trajectory, GaussLegendreRulesAreExactToDegree2nMinus1) {
+  const auto& rule = flatrate::detail::gauss_legendre<12, double>();
+  for (int n = 1; n <= 12; ++n) {
+    double wsum = 0;
+    for (int j = 0; j < n; ++j) {
+      EXPECT_GT(rule.w[n][j], 0.0) << "n=" << n;
+      EXPECT_GT(rule.x[n][j], 0.0) << "n=" << n;
+      EXPECT_LT(rule.x[n][j], 1.0) << "n=" << n;
+      wsum += rule.w[n][j];
+    }
+    EXPECT_NEAR(wsum, 1.0, 1e-15) << "n=" << n;
+    for (int k = 0; k <= 2 * n - 1; ++k) {
+      double q = 0;
+      for (int j = 0; j < n; ++j) q += rule.w[n][j] * std::pow(rule.x[n][j], k);
+      EXPECT_NEAR(q, 1.0 / (k + 1), 4e-16) << "n=" << n << " k=" << k;
+    }
+    // and not beyond: t^(2n) comes out short by the rule's remainder (n!)^4 / ((2n + 1) ((2n)!)^2)
+    // on [0, 1] (f^(2n) = (2n)!), a proof that these are the n Gauss points and not others
+    double q = 0;
+    for (int j = 0; j < n; ++j) q += rule.w[n][j] * std::pow(rule.x[n][j], 2 * n);
+    double fact_n = 1, fact_2n = 1;
+    for (int i = 1; i <= n; ++i) fact_n *= i;
+    for (int i = 1; i <= 2 * n; ++i) fact_2n *= i;
+    const double remainder = std::pow(fact_n, 4) / ((2 * n + 1) * fact_2n * fact_2n);
+    EXPECT_NEAR(1.0 / (2 * n + 1) - q, remainder, 1e-6 * remainder + 2e-16) << "n=" << n;
+  }
+}
+
+// cost() of a badly conditioned segment: the acceleration of (t - 1/2)^11 scaled by 4^11
+// (coefficients up to 1e6 with alternating signs, values near t = 1/2 close to 0) has the
+// closed-form integral of its squared acceleration, against which the quadrature must agree to
+// round-off in the values (the quadratic form of the coefficients lost ~1e-7 on such input).
+TEST(Trajectory, CostIsAccurateOnCancellingCoefficients) {
+  Trajectory<11> tr(1, {1.0});
+  // p(t) = (4 (t - 1/2))^11 = 4^11 sum_i C(11, i) t^i (-1/2)^(11 - i): exact in double
+  for (int i = 0; i <= 11; ++i) {
+    double binom = 1;
+    for (int j = 0; j < i; ++j) binom = binom * (11 - j) / (j + 1);
+    tr.normalized(0, 0).coefficients()(i) = std::pow(4.0, 11) * binom * std::pow(-0.5, 11 - i);
+  }
+  // p'' = 110 * 16 (4 (t - 1/2))^9; integral over [0, 1] of p''^2 = (110 * 16)^2 * 4^18 * 2 / (19 * 2^19)
+  const double exact = std::pow(110.0 * 16.0, 2) * std::pow(4.0, 18) * 2.0 / (19.0 * std::pow(2.0, 19));
+  EXPECT_NEAR(tr.cost(2, 0, 1), exact, 1e-12 * exact);
+  // and scaled to T = 2 s: derivative 2 scales by T^-2, dt by T, the cost by T^-3
+  tr.set_segment_time(0, 2.0);
+  EXPECT_NEAR(tr.cost(2, 0, 1), exact / 8.0, 1e-12 * exact / 8.0);
+}

@@ -144,6 +144,11 @@ struct PlanOptions {
   Scalar damping = Scalar(0.5);        ///< exponent beta of the per-segment factor, T <- T s^beta (1 = literal eq 27)
   Scalar damping_growth = Scalar(1.5); ///< beta grows by this after an accepted step (capped at 1), halves after a rejected one
   int max_rejections = 3;              ///< stop balancing after this many rejected steps in a row
+  /// Near the end of the balancing one rejected step ends it (instead of max_rejections): when
+  /// the last accepted step shortened the total by less than near_end_gain (relative), or when
+  /// all factors are within near_end_range of each other. 0 and 0: always max_rejections.
+  Scalar near_end_gain = Scalar(0.01);
+  Scalar near_end_range = Scalar(0.1);
   Scalar balance_tol = Scalar(0.02);   ///< stop the per-segment phase when all factors are within this of each other
   Scalar tolerance = Scalar(1e-9);     ///< certificate: max <= limit (1 + tolerance)
   bool reduce_total_time = false;      ///< shorten segments one by one while the certified limits still hold
@@ -158,7 +163,7 @@ struct PlanResult {
   Trajectory<N, Scalar> trajectory;  ///< the certified trajectory (valid when usable(status))
   Scalar kkt_residual = Scalar(0);   ///< of the final solve (relative)
   Scalar error_estimate = Scalar(0); ///< of the final solve (SolveResult::error_estimate)
-  Scalar cost = Scalar(0);           ///< eq (23) of the final solve, all dimensions
+  Scalar cost = Scalar(0);           ///< eq (23) of the trajectory, all dimensions (Trajectory::cost)
   int iterations = 0;                ///< solves performed by the time allocation
   /// Certified maxima (upper bounds, within 1e-10 relative) of the norm (or per-axis max) of derivatives 1..4 (index 0 unused).
   Scalar max_value[5] = {0, 0, 0, 0, 0};
@@ -184,7 +189,9 @@ template <int N, class Scalar>
 void limited_search(const Trajectory<N, Scalar>& tr, int m, int k, bool per_axis, Scalar rtol,
                     ::flatrate::detail::MaxSearch<Scalar>& search) {
   const int n3 = std::min(tr.dims(), 3);
-  const Scalar scale = Scalar(1) / std::pow(tr.segment_time(m), Scalar(k));
+  Scalar Tk = Scalar(1);  // T^k by products (k <= 4 in plan(); std::pow cost as much as a closed search)
+  for (int j = 0; j < k; ++j) Tk *= tr.segment_time(m);
+  const Scalar scale = Scalar(1) / Tk;
   if (per_axis) {
     for (int d = 0; d < n3; ++d)
       for (const Scalar sign : {Scalar(1), Scalar(-1)}) extreme_search(tr.normalized(m, d), k, sign, scale, rtol, m, search);
@@ -308,7 +315,7 @@ Scalar steering_factor(const Trajectory<N, Scalar>& tr, int m, const Limits<Scal
       for (int i = N - 1; i >= k; --i) acc += table.V[k].col(i) * coef(i, d);
       samples.col(d) = acc;
     }
-    const std::array<Scalar, N + 1> fall = ::flatrate::detail::falling_table<N, Scalar>(k);
+    const std::array<Scalar, N + 1>& fall = ::flatrate::detail::falling_row<N, Scalar>(k);
     const int n = N - k + 1;  // coefficients of derivative k
     const int nd = lim.per_axis ? n3 : 1;
     Scalar top = Scalar(0);
@@ -341,22 +348,31 @@ Scalar steering_factor(const Trajectory<N, Scalar>& tr, int m, const Limits<Scal
         }
         return g;
       };
+      // Three Newton steps on g' from the best sample; a step is kept while it raises g. The
+      // jet at a step's end gives the value that decides it (no separate evaluation of g there),
+      // the last step's end is evaluated alone.
       Scalar t = Scalar(bj) / Scalar(kSamples - 1);
-      for (int it = 0; it < 3; ++it) {
-        // g' and g'' at t (g = sum_d p_d^2), by Horner on p, p' and p''/2
-        Scalar dg = Scalar(0), ddg = Scalar(0);
+      for (int it = 0; it <= 3; ++it) {
+        if (it == 3) {  // the end of the last step
+          const Scalar g = g_at(t);
+          if (g > best) best = g;
+          break;
+        }
+        // g, g' and g'' at t (g = sum_d p_d^2), by Horner on p, p' and p''/2
+        Scalar g = Scalar(0), dg = Scalar(0), ddg = Scalar(0);
         for (int d = 0; d < dims; ++d) {
           Scalar p, dp, ddp;
           ::flatrate::detail::horner3(f[static_cast<std::size_t>(d)].data(), n, t, p, dp, ddp);
+          g += p * p;
           dg += Scalar(2) * p * dp;
           ddg += Scalar(2) * (dp * dp + p * ddp);
         }
+        if (it > 0) {  // t is the end of step it - 1: kept only when it raised g
+          if (!(g > best)) break;
+          best = g;
+        }
         if (!(ddg < Scalar(0))) break;
-        const Scalar next = std::min(std::max(t - dg / ddg, Scalar(0)), Scalar(1));
-        const Scalar g = g_at(next);
-        if (!(g > best)) break;
-        best = g;
-        t = next;
+        t = std::min(std::max(t - dg / ddg, Scalar(0)), Scalar(1));
       }
       top = std::max(top, best);
     }
@@ -495,7 +511,7 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
   auto solve_at = [&](const std::vector<Scalar>& t, SolveResult<N, Scalar>& out, std::vector<Scalar>& f,
                       Scalar& fmin, Scalar& fmax, Scalar t_sum, Scalar reject_at, bool& rejected) {
     rejected = false;
-    out = solve<N, Scalar>(pb, t);
+    out = solve<N, Scalar>(pb, t, false);  // the cost of the result is computed once, at the end
     ++res.iterations;
     if (!out.ok()) return false;
     fmin = Scalar(INFINITY);
@@ -533,6 +549,11 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
   Scalar best_total = smax * sum(times);
   Scalar beta = opt.damping;
   int rejections = 0;
+  // Rejected steps that end the balancing: max_rejections, or one near its end (see PlanOptions;
+  // on 400 random problems the retries there found gains below 0.6 % at the cost of two solves).
+  int allowed = opt.max_rejections;
+  auto near_end_range = [&]() { return smax < smin * (Scalar(1) + opt.near_end_range); };
+  if (near_end_range()) allowed = 1;
   std::vector<Scalar> cand(times.size()), sc(s.size());
   SolveResult<N, Scalar> sol_c;
   for (int it = 0; it < opt.max_iterations; ++it) {
@@ -552,12 +573,14 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
       s.swap(sc);
       smin = cmin;
       smax = cmax;
+      const bool small_gain = cmax * cand_sum > best_total * (Scalar(1) - opt.near_end_gain);
       best_total = cmax * cand_sum;
       beta = std::min(Scalar(1), beta * opt.damping_growth);
       rejections = 0;
+      allowed = (small_gain || near_end_range()) ? 1 : opt.max_rejections;
     } else {
       beta *= Scalar(0.5);
-      if (++rejections >= opt.max_rejections) break;
+      if (++rejections >= std::min(allowed, opt.max_rejections)) break;
     }
   }
   // Phase 2: uniform scaling by alpha = the certified factor of the whole trajectory
@@ -591,7 +614,6 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
       return fail(make_error(Status::kNumericalError, "%s", kNotFiniteMessage));
     for (Scalar& T : times) T *= alpha;
     sol.trajectory.scale_time(alpha);
-    sol.cost = sol.trajectory.cost(pb.cost_order());
     const Scalar kScaleMargin = Scalar(32) * std::numeric_limits<Scalar>::epsilon();
     Scalar alpha_k = Scalar(1);
     certified = true;
@@ -607,7 +629,7 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
       return fail(make_error(Status::kNumericalError, "%s", kNotFiniteMessage));
     for (int rep = 0; rep < 8 && std::abs(alpha - Scalar(1)) > opt.tolerance * Scalar(0.5); ++rep) {
       for (Scalar& T : times) T *= alpha;
-      sol = solve<N, Scalar>(pb, times);
+      sol = solve<N, Scalar>(pb, times, false);
       ++res.iterations;
       if (!sol.ok()) {
         res.status = sol.status;
@@ -625,7 +647,7 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
       for (int m = 0; m < M; ++m) {
         const Scalar T0 = times[static_cast<std::size_t>(m)];
         times[static_cast<std::size_t>(m)] = T0 * Scalar(0.9);
-        SolveResult<N, Scalar> trial = solve<N, Scalar>(pb, times);
+        SolveResult<N, Scalar> trial = solve<N, Scalar>(pb, times, false);
         ++res.iterations;
         const bool fine =
             trial.ok() && trajectory_factor(trial.trajectory, lim, tight_rtol, &order) <= Scalar(1) + opt.tolerance;
@@ -642,7 +664,7 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
   res.trajectory = sol.trajectory;
   res.kkt_residual = sol.kkt_residual;
   res.error_estimate = sol.error_estimate;
-  res.cost = sol.cost;
+  res.cost = res.trajectory.cost(pb.cost_order());  // eq (23) of the certified trajectory
   for (int k = 1; k <= 4; ++k) {
     if (!certified) res.max_value[k] = limited_max_all(res.trajectory, k, lim.per_axis, tight_rtol, &order);
     const Scalar mx = res.max_value[k];

@@ -1032,7 +1032,7 @@ void solve_reduced_precise(const Problem<Scalar>& pb, const std::vector<Scalar>&
   }
   if (!have_correction) est = Scalar(INFINITY);
   res.error_estimate = std::max(est, eps);
-  res.cost = cost;  // sum of T^(1-2o) q' W q: more accurate than Trajectory::cost's monomial sum at N = 11
+  res.cost = cost;  // sum of T^(1-2o) q' W q (solve() reports Trajectory::cost of the coefficients)
   res.formulation = Formulation::kReduced;
 }
 

@@ -447,8 +447,12 @@ SolveResult<N, Scalar> solve_kkt(const Problem<Scalar>& pb, const std::vector<Sc
 /// derivative R <= S, the same pattern for all dimensions, 2(S + 1) <= N + 1 — and the
 /// general banded KKT (solve_kkt) otherwise; SolveResult::formulation says which.
 /// Accurate to kAccuracyBound (SolveResult::error_estimate) or kNumericalError.
+/// SolveResult::cost is eq (23) of the returned polynomials (Trajectory::cost); with
+/// `with_cost` false the reduced formulation leaves its own value there instead, the cost of
+/// its vertex solution (up to 1.5e-7 relative away, bench/README.md), and saves the
+/// quadrature: for callers that do not read it (the time allocation's candidate solves).
 template <int N, class Scalar = double>
-SolveResult<N, Scalar> solve(const Problem<Scalar>& pb, const std::vector<Scalar>& times) {
+SolveResult<N, Scalar> solve(const Problem<Scalar>& pb, const std::vector<Scalar>& times, bool with_cost = true) {
   const detail::ReducedPattern pat = detail::reduced_pattern<N>(pb);
   if (!pat.covered) return solve_kkt<N, Scalar>(pb, times);
   SolveResult<N, Scalar> res;
@@ -459,6 +463,10 @@ SolveResult<N, Scalar> solve(const Problem<Scalar>& pb, const std::vector<Scalar
     return res;
   }
   detail::solve_reduced<N, Scalar>(pb, times, pat, res);
+  // The cost of the returned polynomials (eq 23, by quadrature), as solve_kkt reports it: the
+  // reduced form's own k'Ek - y'b (or q'Wq) is the cost of its vertex solution, and differed
+  // from that of the coefficients by up to 1.5e-7 relative on planned problems (bench/README.md).
+  if (res.ok() && with_cost) res.cost = res.trajectory.cost(pb.cost_order());
   if (res.ok() && res.error_estimate <= Scalar(kAccuracyBound)) return res;
   // Durations disparate enough that the vertex-derivative form loses accuracy (the
   // long segment's polynomial is a difference of large end terms) or its Cholesky fails:
@@ -492,7 +500,7 @@ void assemble_dense_kkt(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
 // bench/README.md, build time). Header-only users define nothing and instantiate what they
 // call, as before.
 #define FLATRATE_TRAJECTORY_SOLVE_INSTANCES(EXTERN, N)                                                         \
-  EXTERN template SolveResult<N, double> solve<N, double>(const Problem<double>&, const std::vector<double>&); \
+  EXTERN template SolveResult<N, double> solve<N, double>(const Problem<double>&, const std::vector<double>&, bool); \
   EXTERN template SolveResult<N, double> solve_kkt<N, double>(const Problem<double>&, const std::vector<double>&);
 #if defined(FLATRATE_EXTERN_TEMPLATES)
 FLATRATE_TRAJECTORY_SOLVE_INSTANCES(extern, 7)

@@ -224,25 +224,20 @@ class Trajectory {
   }
 
   /// Integral of the squared derivative o over the trajectory, summed over the
-  /// dimensions in [d0, d1) (eq 23).
+  /// dimensions in [d0, d1) (eq 23). By Gauss-Legendre quadrature of each segment's derivative
+  /// o in normalized time (N - o + 1 points: exact for its square, of degree 2 (N - o)): a sum
+  /// of positive terms, accurate to round-off in the values of the derivative. The quadratic
+  /// form of the monomial coefficients (sum c_i c_j W_ij) cancels badly: at N = 11 it lost up
+  /// to 2.5e-7 relative on planned trajectories (bench/README.md, issue 12 round 5).
   Scalar cost(int o, int d0 = 0, int d1 = -1) const {
     if (d1 < 0) d1 = dims_;
-    Scalar total = Scalar(0);
-    std::array<Scalar, N + 1> fall{};  // falling(i, o): exact integers, computed once
-    for (int i = std::max(o, 0); i <= N; ++i) fall[static_cast<std::size_t>(i)] = Poly::falling(i, o);
-    for (int m = 0; m < num_segments(); ++m) {
-      const Scalar w = std::pow(segment_time(m), Scalar(1 - 2 * o));
-      for (int d = d0; d < d1; ++d) {
-        const Coefficients& c = normalized(m, d).coefficients();
-        Scalar s = Scalar(0);
-        for (int i = o; i <= N; ++i)
-          for (int j = o; j <= N; ++j)
-            s += c(i) * c(j) * fall[static_cast<std::size_t>(i)] * fall[static_cast<std::size_t>(j)] /
-                 Scalar(i + j - 2 * o + 1);
-        total += w * s;
-      }
+    switch (o) {  // the quadrature's sizes at compile time for the costs of eq (23) (its loops unroll)
+      case 1: return cost_of_order<1>(1, d0, d1);
+      case 2: return cost_of_order<2>(2, d0, d1);
+      case 3: return cost_of_order<3>(3, d0, d1);
+      case 4: return cost_of_order<4>(4, d0, d1);
+      default: return cost_of_order<-1>(std::max(o, 0), d0, d1);
     }
-    return total;
   }
 
   /// Stretch time by alpha > 0: t -> alpha t. Derivative k scales by exactly alpha^-k
@@ -309,6 +304,43 @@ class Trajectory {
   }
 
  private:
+  /// cost() for derivative o (= O when O >= 0, known at compile time): N - o + 1
+  /// Gauss-Legendre points per segment and dimension.
+  template <int O>
+  Scalar cost_of_order(int o, int d0, int d1) const {
+    if (O >= 0) o = O;
+    Scalar total = Scalar(0);
+    if (o > N) return total;  // no derivative o left
+    const int n = N - o + 1;  // coefficients of derivative o, and points (a constant when O >= 0)
+    const ::flatrate::detail::GaussLegendre<N + 1, Scalar>& rule = ::flatrate::detail::gauss_legendre<N + 1, Scalar>();
+    const std::array<Scalar, N + 1>& x = rule.x[static_cast<std::size_t>(n)];
+    const std::array<Scalar, N + 1>& wq = rule.w[static_cast<std::size_t>(n)];
+    const std::array<Scalar, N + 1>& fall = ::flatrate::detail::falling_row<N, Scalar>(o);
+    for (int m = 0; m < num_segments(); ++m) {
+      const Scalar T = segment_time(m);
+      Scalar w = T;  // T^(1 - 2o), by products
+      if (o > 0) {
+        Scalar Tp = T;
+        for (int j = 1; j < 2 * o - 1; ++j) Tp *= T;
+        w = Scalar(1) / Tp;
+      }
+      for (int d = d0; d < d1; ++d) {
+        const Coefficients& c = normalized(m, d).coefficients();
+        std::array<Scalar, N + 1> f;
+        for (int i = 0; i < n; ++i) f[static_cast<std::size_t>(i)] = c(i + o) * fall[static_cast<std::size_t>(i)];
+        Scalar s = Scalar(0);
+        for (int j = 0; j < n; ++j) {
+          const Scalar t = x[static_cast<std::size_t>(j)];
+          Scalar v = f[static_cast<std::size_t>(n - 1)];
+          for (int i = n - 2; i >= 0; --i) v = v * t + f[static_cast<std::size_t>(i)];
+          s += wq[static_cast<std::size_t>(j)] * v * v;
+        }
+        total += w * s;
+      }
+    }
+    return total;
+  }
+
   /// An extremum of derivative k found in normalized time on segment m, in seconds.
   Extremum<Scalar> to_seconds(int m, int k, Extremum<Scalar> e) const {
     const Scalar T = segment_time(m);
