@@ -68,6 +68,15 @@ inline void horner3(const Scalar* c, int n, Scalar x, Scalar& p, Scalar& dp, Sca
   ddp *= Scalar(2);
 }
 
+/// x^k for k >= 0 by products (k is small wherever it is used: std::pow cost as much as a
+/// search closed by its first bound).
+template <class Scalar>
+inline Scalar power(Scalar x, int k) {
+  Scalar p = Scalar(1);
+  for (int j = 0; j < k; ++j) p *= x;
+  return p;
+}
+
 template <class Scalar>
 inline Scalar horner(const Scalar* c, int n, Scalar x) {
   Scalar p = c[n - 1];
@@ -397,7 +406,7 @@ struct MaxSearch {
 /// its Bernstein form is built or its jet bounds are summed: most segments of a search over a
 /// long trajectory. Also true when the search already met a non-finite input (it certifies
 /// nothing more). NaN or infinite coefficients fail the comparison and go on to bernstein_max,
-/// which reports them. Needs fn.finish_sums().
+/// which reports them. Needs fn.finish_sums() (bernstein_max calls both).
 template <int Cap, class Scalar>
 bool sum_bound_closes(const FlatFunction<Cap, Scalar>& fn, MaxSearch<Scalar>& s) {
   const Scalar eps = std::numeric_limits<Scalar>::epsilon();
@@ -420,18 +429,22 @@ bool sum_bound_closes(const FlatFunction<Cap, Scalar>& fn, MaxSearch<Scalar>& s)
   return false;
 }
 
-/// Certified maximum over [0, 1] of the function of fn (FlatFunction): its Bernstein
-/// coefficients are built with a bound on their rounding error, then searched by branch
-/// and bound. Intervals whose bound is within rtol * |best| of the best value so far are
-/// not refined. Updates s (best, best_t, best_id = id when this call beats it, upper).
+/// Certified maximum over [0, 1] of the function of fn (FlatFunction, its f filled): first
+/// the coefficient-sum bound (sum_bound_closes), then the Bernstein coefficients, built with a
+/// bound on their rounding error and searched by branch and bound. Intervals whose bound is
+/// within rtol * |best| of the best value so far are not refined. Completes fn's sums. Updates
+/// s (best, best_t, best_id = id when this call beats it, upper).
 template <int Cap, int BCap, class Scalar>
-void bernstein_max(const FlatFunction<Cap, Scalar>& fn, Scalar rtol, int id, MaxSearch<Scalar>& s) {
+void bernstein_max(FlatFunction<Cap, Scalar>& fn, Scalar rtol, int id, MaxSearch<Scalar>& s) {
   constexpr int kMaxDepth = 40;
   constexpr int kStack = kMaxDepth + 2;
   const Scalar eps = std::numeric_limits<Scalar>::epsilon();
-  // A search that met a non-finite input certifies nothing: stop (NaN would also keep every
-  // interval from being closed, and the halving would run to the depth limit everywhere).
-  if (std::isnan(s.upper) || std::isnan(s.best)) return;
+  // A search that met a non-finite input certifies nothing (sum_bound_closes stops it: NaN
+  // would also keep every interval from being closed, and the halving would run to the depth
+  // limit everywhere). The jet's derivative bounds only when the search goes on.
+  fn.finish_sums();
+  if (sum_bound_closes(fn, s)) return;
+  fn.finish();
   struct Node {
     Scalar a, h;
     int depth;
@@ -723,9 +736,6 @@ void max_norm_search(const Polynomial<N, Scalar>* axes, int dims, int k, Scalar 
     for (int i = 0; i < fn.n; ++i)
       fn.f[static_cast<std::size_t>(d)][static_cast<std::size_t>(i)] =
           axes[d].coefficients()(i + k) * fall[static_cast<std::size_t>(i)] * scale;
-  fn.finish_sums();
-  if (detail::sum_bound_closes(fn, search)) return;
-  fn.finish();
   detail::bernstein_max<N + 1, 2 * N + 1>(fn, rtol, id, search);
 }
 
@@ -740,9 +750,6 @@ void extreme_search(const Polynomial<N, Scalar>& p, int k, Scalar sign, Scalar s
   const std::array<Scalar, N + 1>& fall = detail::falling_row<N, Scalar>(k);
   for (int i = 0; i < fn.n; ++i)
     fn.f[0][static_cast<std::size_t>(i)] = p.coefficients()(i + k) * fall[static_cast<std::size_t>(i)] * scale;
-  fn.finish_sums();
-  if (detail::sum_bound_closes(fn, search)) return;
-  fn.finish();
   detail::bernstein_max<N + 1, N + 1>(fn, rtol, id, search);
 }
 

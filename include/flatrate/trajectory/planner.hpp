@@ -189,9 +189,7 @@ template <int N, class Scalar>
 void limited_search(const Trajectory<N, Scalar>& tr, int m, int k, bool per_axis, Scalar rtol,
                     ::flatrate::detail::MaxSearch<Scalar>& search) {
   const int n3 = std::min(tr.dims(), 3);
-  Scalar Tk = Scalar(1);  // T^k by products (k <= 4 in plan(); std::pow cost as much as a closed search)
-  for (int j = 0; j < k; ++j) Tk *= tr.segment_time(m);
-  const Scalar scale = Scalar(1) / Tk;
+  const Scalar scale = Scalar(1) / ::flatrate::detail::power(tr.segment_time(m), k);
   if (per_axis) {
     for (int d = 0; d < n3; ++d)
       for (const Scalar sign : {Scalar(1), Scalar(-1)}) extreme_search(tr.normalized(m, d), k, sign, scale, rtol, m, search);
@@ -551,9 +549,8 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
   int rejections = 0;
   // Rejected steps that end the balancing: max_rejections, or one near its end (see PlanOptions;
   // on 400 random problems the retries there found gains below 0.6 % at the cost of two solves).
-  int allowed = opt.max_rejections;
   auto near_end_range = [&]() { return smax < smin * (Scalar(1) + opt.near_end_range); };
-  if (near_end_range()) allowed = 1;
+  bool near_end = near_end_range();
   std::vector<Scalar> cand(times.size()), sc(s.size());
   SolveResult<N, Scalar> sol_c;
   for (int it = 0; it < opt.max_iterations; ++it) {
@@ -577,10 +574,10 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
       best_total = cmax * cand_sum;
       beta = std::min(Scalar(1), beta * opt.damping_growth);
       rejections = 0;
-      allowed = (small_gain || near_end_range()) ? 1 : opt.max_rejections;
+      near_end = small_gain || near_end_range();
     } else {
       beta *= Scalar(0.5);
-      if (++rejections >= std::min(allowed, opt.max_rejections)) break;
+      if (++rejections >= (near_end ? std::min(1, opt.max_rejections) : opt.max_rejections)) break;
     }
   }
   // Phase 2: uniform scaling by alpha = the certified factor of the whole trajectory

@@ -466,14 +466,20 @@ SolveResult<N, Scalar> solve(const Problem<Scalar>& pb, const std::vector<Scalar
   // The cost of the returned polynomials (eq 23, by quadrature), as solve_kkt reports it: the
   // reduced form's own k'Ek - y'b (or q'Wq) is the cost of its vertex solution, and differed
   // from that of the coefficients by up to 1.5e-7 relative on planned problems (bench/README.md).
-  if (res.ok() && with_cost) res.cost = res.trajectory.cost(pb.cost_order());
-  if (res.ok() && res.error_estimate <= Scalar(kAccuracyBound)) return res;
+  auto quadrature_cost = [&]() {
+    if (with_cost) res.cost = res.trajectory.cost(pb.cost_order());
+  };
+  if (res.ok() && res.error_estimate <= Scalar(kAccuracyBound)) {
+    quadrature_cost();
+    return res;
+  }
   // Durations disparate enough that the vertex-derivative form loses accuracy (the
   // long segment's polynomial is a difference of large end terms) or its Cholesky fails:
   // the general KKT solves the coefficients directly. Keep the more accurate of the two.
   SolveResult<N, Scalar> kkt = solve_kkt<N, Scalar>(pb, times);
   if (kkt.ok() || !res.ok() || kkt.error_estimate < res.error_estimate) return kkt;
   detail::apply_accuracy_bound(res);
+  quadrature_cost();
   return res;
 }
 

@@ -318,12 +318,7 @@ class Trajectory {
     const std::array<Scalar, N + 1>& fall = ::flatrate::detail::falling_row<N, Scalar>(o);
     for (int m = 0; m < num_segments(); ++m) {
       const Scalar T = segment_time(m);
-      Scalar w = T;  // T^(1 - 2o), by products
-      if (o > 0) {
-        Scalar Tp = T;
-        for (int j = 1; j < 2 * o - 1; ++j) Tp *= T;
-        w = Scalar(1) / Tp;
-      }
+      const Scalar w = o > 0 ? Scalar(1) / ::flatrate::detail::power(T, 2 * o - 1) : T;  // T^(1 - 2o)
       for (int d = d0; d < d1; ++d) {
         const Coefficients& c = normalized(m, d).coefficients();
         std::array<Scalar, N + 1> f;
