@@ -312,20 +312,51 @@ Extremum<Scalar> max_norm(const Polynomial<N, Scalar>* axes, int dims, int k, Sc
 
 namespace detail {
 
-/// Ascending monomial coefficients on [0, 1] (n of them) to the Bernstein coefficients of
-/// degree n - 1, in place: b_j = sum_{i <= j} C(j, i) / C(n - 1, i) a_i, computed as a
-/// division by C(n - 1, i) and n - 1 Pascal sweeps. The weights are <= 1, so the rounding
-/// error of each b_j is at most (n + 1) eps sum |a_i|.
-template <class Scalar>
-inline void monomial_to_bernstein(Scalar* c, int n) {
-  const int D = n - 1;
-  Scalar binom = Scalar(1);
-  for (int i = 1; i <= D; ++i) {
-    binom = binom * Scalar(D - i + 1) / Scalar(i);
-    c[i] /= binom;
+/// The monomial-to-Bernstein factors on [0, 1] for the degrees D = 0..Cap - 1, and the
+/// binomials C(n, l) for n < 2 Cap, made once per Cap and Scalar (bernstein_tables()):
+/// to_b[D](j, i) = C(j, i) / C(D, i) for i <= j <= D and 0 elsewhere, so that the Bernstein
+/// coefficients of degree D of c_0 + c_1 t + ... + c_D t^D are b = to_b[D] c (c zero beyond
+/// D): one fixed-size product, for all axes at once, instead of D Pascal sweeps and a
+/// division per coefficient. The binomials are exact (integers below 2^24 up to n = 23, the
+/// largest a squared norm of N = 11 needs); each factor is one correctly rounded quotient of
+/// two of them and is <= 1, so each b_j is within (D + 2) eps / 2 sum_i |c_i| (relative
+/// rounding of the factors, the products and D + 1 sums), which the searches' bound
+/// (D + 3) eps sum_i |c_i| covers.
+template <int Cap, class Scalar>
+struct BernsteinTables {
+  std::array<Eigen::Matrix<Scalar, Cap, Cap>, Cap> to_b;
+  std::array<std::array<Scalar, 2 * Cap>, 2 * Cap> binom{};
+  BernsteinTables() {
+    for (std::size_t n = 0; n < 2 * Cap; ++n) {
+      binom[n][0] = Scalar(1);
+      for (std::size_t l = 1; l <= n; ++l) binom[n][l] = binom[n][l - 1] * Scalar(n - l + 1) / Scalar(l);
+    }
+    for (int D = 0; D < Cap; ++D) {
+      Eigen::Matrix<Scalar, Cap, Cap>& t = to_b[static_cast<std::size_t>(D)];
+      t.setZero();
+      for (int j = 0; j <= D; ++j)
+        for (int i = 0; i <= j; ++i)
+          t(j, i) = binom[static_cast<std::size_t>(j)][static_cast<std::size_t>(i)] /
+                    binom[static_cast<std::size_t>(D)][static_cast<std::size_t>(i)];
+    }
   }
-  for (int r = 1; r <= D; ++r)
-    for (int j = D; j >= r; --j) c[j] += c[j - 1];
+};
+
+template <int Cap, class Scalar>
+const BernsteinTables<Cap, Scalar>& bernstein_tables() {
+  static const BernsteinTables<Cap, Scalar> tables;
+  return tables;
+}
+
+/// Ascending monomial coefficients c_0..c_(n-1) on [0, 1] (n <= Cap) to the Bernstein
+/// coefficients b_0..b_(n-1) of degree n - 1 (BernsteinTables, with its rounding bound).
+template <int Cap, class Scalar>
+inline void monomial_to_bernstein(const Scalar* c, int n, Scalar* b) {
+  Eigen::Matrix<Scalar, Cap, 1> v = Eigen::Matrix<Scalar, Cap, 1>::Zero();
+  for (int i = 0; i < n; ++i) v(i) = c[i];
+  const Eigen::Matrix<Scalar, Cap, 1> r =
+      bernstein_tables<Cap, Scalar>().to_b[static_cast<std::size_t>(n - 1)].lazyProduct(v);
+  for (int i = 0; i < n; ++i) b[i] = r(i);
 }
 
 /// g and its first two derivatives at a point, with bounds on the rounding errors of g, g'.
@@ -429,6 +460,11 @@ bool sum_bound_closes(const FlatFunction<Cap, Scalar>& fn, MaxSearch<Scalar>& s)
   return false;
 }
 
+// The branch and bound itself (defined below bernstein_extremes, which shares it).
+template <int Cap, int BCap, class Scalar>
+void bernstein_search(const FlatFunction<Cap, Scalar>& fn, const Scalar* g0, int D, Scalar m0, Scalar rtol,
+                      int id, MaxSearch<Scalar>& s);
+
 /// Certified maximum over [0, 1] of the function of fn (FlatFunction, its f filled): first
 /// the coefficient-sum bound (sum_bound_closes), then the Bernstein coefficients, built with a
 /// bound on their rounding error and searched by branch and bound. Intervals whose bound is
@@ -436,8 +472,6 @@ bool sum_bound_closes(const FlatFunction<Cap, Scalar>& fn, MaxSearch<Scalar>& s)
 /// s (best, best_t, best_id = id when this call beats it, upper).
 template <int Cap, int BCap, class Scalar>
 void bernstein_max(FlatFunction<Cap, Scalar>& fn, Scalar rtol, int id, MaxSearch<Scalar>& s) {
-  constexpr int kMaxDepth = 40;
-  constexpr int kStack = kMaxDepth + 2;
   const Scalar eps = std::numeric_limits<Scalar>::epsilon();
   // A search that met a non-finite input certifies nothing (sum_bound_closes stops it: NaN
   // would also keep every interval from being closed, and the halving would run to the depth
@@ -445,20 +479,16 @@ void bernstein_max(FlatFunction<Cap, Scalar>& fn, Scalar rtol, int id, MaxSearch
   fn.finish_sums();
   if (sum_bound_closes(fn, s)) return;
   fn.finish();
-  struct Node {
-    Scalar a, h;
-    int depth;
-    std::array<Scalar, BCap> b;
-  };
-  std::array<Node, kStack> stack;
   // The Bernstein coefficients of g on [0, 1] and the bound m0 on their rounding error.
   const int q = fn.n - 1;  // degree of each f
   int D = q;
-  Scalar m0 = Scalar(0), bmax_abs = Scalar(0);
-  Scalar* g = stack[0].b.data();
+  Scalar m0 = Scalar(0);
+  std::array<Scalar, BCap> g0;
+  Scalar* g = g0.data();
+  const BernsteinTables<Cap, Scalar>& tab = bernstein_tables<Cap, Scalar>();
   if (!fn.squared) {
-    for (int i = 0; i < fn.n; ++i) g[i] = fn.sign * fn.f[0][static_cast<std::size_t>(i)];
-    monomial_to_bernstein(g, fn.n);
+    monomial_to_bernstein<Cap>(fn.f[0].data(), fn.n, g);
+    for (int i = 0; i < fn.n; ++i) g[i] *= fn.sign;  // exact
     m0 = Scalar(q + 3) * eps * fn.f_abs[0];
   } else {
     // Each f_d to Bernstein (degree q), then the product in Bernstein form:
@@ -469,15 +499,17 @@ void bernstein_max(FlatFunction<Cap, Scalar>& fn, Scalar rtol, int id, MaxSearch
     // of the b_di), so g <= sum_d (max_i |b_di| + ef_d)^2. A polynomial that cannot beat the best
     // value so far by that bound is closed before the product (most segments of a search for a
     // derivative that is not the critical one). NaN propagates into bm (and fails the test).
-    std::array<std::array<Scalar, Cap>, 3> bd{};
+    // All axes in one product with the degree-q table (the rows and columns beyond q are zero).
+    Eigen::Matrix<Scalar, Cap, 3> fa = Eigen::Matrix<Scalar, Cap, 3>::Zero();
+    for (int d = 0; d < fn.dims; ++d)
+      for (int i = 0; i <= q; ++i) fa(i, d) = fn.f[static_cast<std::size_t>(d)][static_cast<std::size_t>(i)];
+    Eigen::Matrix<Scalar, Cap, 3> bd = tab.to_b[static_cast<std::size_t>(q)].lazyProduct(fa);
     std::array<Scalar, 3> bm{}, ef{};
     Scalar per_axis = Scalar(0);
     for (int d = 0; d < fn.dims; ++d) {
       const std::size_t du = static_cast<std::size_t>(d);
-      for (int i = 0; i <= q; ++i) bd[du][static_cast<std::size_t>(i)] = fn.f[du][static_cast<std::size_t>(i)];
-      monomial_to_bernstein(bd[du].data(), fn.n);
       for (int i = 0; i <= q; ++i) {
-        const Scalar x = std::abs(bd[du][static_cast<std::size_t>(i)]);
+        const Scalar x = std::abs(bd(i, d));
         if (!(x <= bm[du])) bm[du] = x;
       }
       ef[du] = Scalar(q + 3) * eps * fn.f_abs[du];
@@ -488,27 +520,70 @@ void bernstein_max(FlatFunction<Cap, Scalar>& fn, Scalar rtol, int id, MaxSearch
       s.upper = std::max(s.upper, per_axis);
       return;
     }
-    std::array<Scalar, Cap> cq{};
-    cq[0] = Scalar(1);
-    for (int i = 1; i <= q; ++i) cq[static_cast<std::size_t>(i)] = cq[static_cast<std::size_t>(i - 1)] * Scalar(q - i + 1) / Scalar(i);
+    const std::array<Scalar, 2 * Cap>& cq = tab.binom[static_cast<std::size_t>(q)];  // C(q, i)
     for (int d = 0; d < fn.dims; ++d) {
       const std::size_t du = static_cast<std::size_t>(d);
-      std::array<Scalar, Cap>& b = bd[du];
-      for (int i = 0; i <= q; ++i) b[static_cast<std::size_t>(i)] *= cq[static_cast<std::size_t>(i)];
+      Scalar* b = bd.col(d).data();
+      for (int i = 0; i <= q; ++i) b[i] *= cq[static_cast<std::size_t>(i)];
       for (int i = 0; i <= q; ++i) {
-        const Scalar bi = b[static_cast<std::size_t>(i)];
+        const Scalar bi = b[i];
         g[2 * i] += bi * bi;
-        for (int j = i + 1; j <= q; ++j) g[i + j] += Scalar(2) * bi * b[static_cast<std::size_t>(j)];
+        for (int j = i + 1; j <= q; ++j) g[i + j] += Scalar(2) * bi * b[j];
       }
       m0 += Scalar(2) * bm[du] * ef[du] + ef[du] * ef[du] + Scalar(q + 4) * eps * bm[du] * bm[du];
     }
-    Scalar binom = Scalar(1);  // C(D, l)
-    for (int l = 1; l <= D; ++l) {
-      binom = binom * Scalar(D - l + 1) / Scalar(l);
-      g[l] /= binom;
-    }
+    const std::array<Scalar, 2 * Cap>& cd = tab.binom[static_cast<std::size_t>(D)];  // C(D, l)
+    for (int l = 1; l <= D; ++l) g[l] /= cd[static_cast<std::size_t>(l)];
     m0 *= Scalar(1) + Scalar(4) * eps;
   }
+  bernstein_search<Cap, BCap>(fn, g, D, m0, rtol, id, s);
+}
+
+/// Both signed extremes over [0, 1] of fn's polynomial (dims = 1, not squared; sign ignored),
+/// as bernstein_max with sign 1 into s_max and sign -1 into s_min would give them (the same
+/// values): one Bernstein form for both (the negation is exact). Completes fn's sums.
+template <int Cap, class Scalar>
+void bernstein_extremes(FlatFunction<Cap, Scalar>& fn, Scalar rtol, int id, MaxSearch<Scalar>& s_max,
+                        MaxSearch<Scalar>& s_min) {
+  const Scalar eps = std::numeric_limits<Scalar>::epsilon();
+  fn.finish_sums();
+  fn.sign = Scalar(1);
+  const bool max_closed = sum_bound_closes(fn, s_max);
+  fn.sign = Scalar(-1);
+  const bool min_closed = sum_bound_closes(fn, s_min);
+  if (max_closed && min_closed) return;
+  fn.finish();
+  std::array<Scalar, Cap> b;
+  monomial_to_bernstein<Cap>(fn.f[0].data(), fn.n, b.data());
+  const Scalar m0 = Scalar(fn.n + 2) * eps * fn.f_abs[0];  // (q + 3) eps sum |f_i|, as bernstein_max
+  if (!max_closed) {
+    fn.sign = Scalar(1);
+    bernstein_search<Cap, Cap>(fn, b.data(), fn.n - 1, m0, rtol, id, s_max);
+  }
+  if (!min_closed) {
+    for (int i = 0; i < fn.n; ++i) b[static_cast<std::size_t>(i)] = -b[static_cast<std::size_t>(i)];
+    fn.sign = Scalar(-1);
+    bernstein_search<Cap, Cap>(fn, b.data(), fn.n - 1, m0, rtol, id, s_min);
+  }
+}
+
+/// The branch and bound of bernstein_max on g's Bernstein coefficients g0[0..D] on [0, 1] (g
+/// as fn evaluates it, its sums complete), whose rounding errors are at most m0.
+template <int Cap, int BCap, class Scalar>
+void bernstein_search(const FlatFunction<Cap, Scalar>& fn, const Scalar* g0, int D, Scalar m0, Scalar rtol,
+                      int id, MaxSearch<Scalar>& s) {
+  constexpr int kMaxDepth = 40;
+  constexpr int kStack = kMaxDepth + 2;
+  const Scalar eps = std::numeric_limits<Scalar>::epsilon();
+  struct Node {
+    Scalar a, h;
+    int depth;
+    std::array<Scalar, BCap> b;
+  };
+  std::array<Node, kStack> stack;
+  Scalar* g = stack[0].b.data();
+  for (int l = 0; l <= D; ++l) g[l] = g0[l];
+  Scalar bmax_abs = Scalar(0);
   Scalar finite_check = m0;
   for (int l = 0; l <= D; ++l) {
     bmax_abs = std::max(bmax_abs, std::abs(g[l]));
@@ -627,15 +702,30 @@ void bernstein_max(FlatFunction<Cap, Scalar>& fn, Scalar rtol, int id, MaxSearch
       }
     }
     // Halve by de Casteljau: the left half replaces this node, the right half is pushed.
+    // The sweeps w_i <- (w_i + w_(i+1)) / 2 run in the right half's coefficients: after sweep r,
+    // entry D - r is final there (later sweeps stop below it) and entry 0 is the left half's
+    // coefficient r. Two sweeps at a time: with a_i = w_i + w_(i+1), sweep r gives a_i / 2 and
+    // sweep r + 1 gives (a_i + a_(i+1)) / 4, the same roundings (halving is exact), half the
+    // loads, stores and loop steps.
     Node& right = stack[static_cast<std::size_t>(top)];
-    std::array<Scalar, BCap> w{};  // only 0..D are used
-    for (int i = 0; i <= D; ++i) w[static_cast<std::size_t>(i)] = b[i];
-    right.b[static_cast<std::size_t>(D)] = w[static_cast<std::size_t>(D)];
-    for (int r = 1; r <= D; ++r) {
-      for (int i = 0; i + r <= D; ++i)
-        w[static_cast<std::size_t>(i)] = Scalar(0.5) * (w[static_cast<std::size_t>(i)] + w[static_cast<std::size_t>(i + 1)]);
-      nd.b[static_cast<std::size_t>(r)] = w[0];
-      right.b[static_cast<std::size_t>(D - r)] = w[static_cast<std::size_t>(D - r)];
+    Scalar* w = right.b.data();
+    for (int i = 0; i <= D; ++i) w[i] = b[i];
+    int r = 1;
+    for (; r < D; r += 2) {
+      const int n = D - r;  // entries 0..n-1 take sweep r + 1's values, entry n keeps sweep r's
+      Scalar a = w[0] + w[1];
+      nd.b[static_cast<std::size_t>(r)] = Scalar(0.5) * a;
+      for (int i = 0; i < n; ++i) {
+        const Scalar a_next = w[i + 1] + w[i + 2];
+        w[i] = Scalar(0.25) * (a + a_next);
+        a = a_next;
+      }
+      w[n] = Scalar(0.5) * a;
+      nd.b[static_cast<std::size_t>(r + 1)] = w[0];
+    }
+    if (r == D) {  // D odd: the last sweep alone
+      w[0] = Scalar(0.5) * (w[0] + w[1]);
+      nd.b[static_cast<std::size_t>(D)] = w[0];
     }
     nd.h = right.h = Scalar(0.5) * h;
     right.a = a + Scalar(0.5) * h;
@@ -751,6 +841,21 @@ void extreme_search(const Polynomial<N, Scalar>& p, int k, Scalar sign, Scalar s
   for (int i = 0; i < fn.n; ++i)
     fn.f[0][static_cast<std::size_t>(i)] = p.coefficients()(i + k) * fall[static_cast<std::size_t>(i)] * scale;
   detail::bernstein_max<N + 1, N + 1>(fn, rtol, id, search);
+}
+
+/// extreme_search both ways at once: the certified max of p^(k) * scale into s_max and of
+/// -p^(k) * scale into s_min (the same values as the two calls), one Bernstein form for both.
+template <int N, class Scalar>
+void extremes_search(const Polynomial<N, Scalar>& p, int k, Scalar scale, Scalar rtol, int id,
+                     detail::MaxSearch<Scalar>& s_max, detail::MaxSearch<Scalar>& s_min) {
+  detail::FlatFunction<N + 1, Scalar> fn;
+  fn.dims = 1;
+  fn.n = N - k + 1;
+  const std::array<Scalar, N + 1>& fall = detail::falling_row<N, Scalar>(k);
+  for (int i = 0; i < fn.n; ++i)
+    fn.f[0][static_cast<std::size_t>(i)] =
+        p.coefficients()(i + k) * fall[static_cast<std::size_t>(i)] * scale;
+  detail::bernstein_extremes(fn, rtol, id, s_max, s_min);
 }
 
 /// Certified max over tau in [0, 1] of the Euclidean norm of the k-th derivatives of

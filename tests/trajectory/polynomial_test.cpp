@@ -172,28 +172,37 @@ TEST(Polynomial, LocalExtremaOfADerivative) {
 // ---- Certified maxima from Bernstein bounds (issue 12, part 2) -------------------------
 
 TEST(Bernstein, ConversionMatchesTheBinomialFormula) {
-  // b_j = sum_{i <= j} C(j, i) / C(D, i) a_i, and the end coefficients are p(0), p(1).
+  // b_j = sum_{i <= j} C(j, i) / C(D, i) a_i (here in long double, the binomials by their
+  // product formula), within the searches' rounding bound (D + 3) eps sum |a_i|; the end
+  // coefficients are p(0) (exactly) and p(1).
+  const double eps = std::numeric_limits<double>::epsilon();
   std::mt19937 rng(3);
   std::normal_distribution<double> nd;
-  for (int D : {1, 2, 5, 11, 20}) {
-    std::vector<double> a(static_cast<std::size_t>(D + 1)), b;
-    for (double& x : a) x = nd(rng);
-    b = a;
-    flatrate::detail::monomial_to_bernstein(b.data(), D + 1);
-    auto C = [](int n, int k) {
-      double c = 1;
-      for (int i = 1; i <= k; ++i) c = c * (n - k + i) / i;
-      return c;
-    };
-    for (int j = 0; j <= D; ++j) {
-      double ref = 0;
-      for (int i = 0; i <= j; ++i) ref += C(j, i) / C(D, i) * a[static_cast<std::size_t>(i)];
-      EXPECT_NEAR(b[static_cast<std::size_t>(j)], ref, 1e-13 * (1 + std::abs(ref))) << "D=" << D << " j=" << j;
+  auto C = [](int n, int k) {
+    long double c = 1;
+    for (int i = 1; i <= k; ++i) c = c * (n - k + i) / i;
+    return c;
+  };
+  for (int D : {0, 1, 2, 5, 11, 20, 23}) {
+    for (double spread : {1.0, 1e3}) {  // 1e3: coefficients of mixed sizes and signs that cancel
+      std::vector<double> a(static_cast<std::size_t>(D + 1)), b(a.size());
+      double size = 0;
+      for (double& x : a) {
+        x = nd(rng) * std::pow(spread, nd(rng));
+        size += std::abs(x);
+      }
+      flatrate::detail::monomial_to_bernstein<24>(a.data(), D + 1, b.data());
+      for (int j = 0; j <= D; ++j) {
+        long double ref = 0;
+        for (int i = 0; i <= j; ++i) ref += C(j, i) / C(D, i) * a[static_cast<std::size_t>(i)];
+        EXPECT_LE(std::abs(b[static_cast<std::size_t>(j)] - static_cast<double>(ref)), (D + 3) * eps * size)
+            << "D=" << D << " j=" << j;
+      }
+      long double p1 = 0;
+      for (double x : a) p1 += x;
+      EXPECT_EQ(b.front(), a.front());
+      EXPECT_LE(std::abs(b.back() - static_cast<double>(p1)), (D + 3) * eps * size);
     }
-    double p1 = 0;
-    for (double x : a) p1 += x;
-    EXPECT_NEAR(b.front(), a.front(), 1e-15);
-    EXPECT_NEAR(b.back(), p1, 1e-13 * (1 + std::abs(p1)));
   }
 }
 

@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
+#include <random>
 #include <string>
 
 #include "flatrate/trajectory/planner.hpp"
@@ -74,6 +76,37 @@ TEST(PositionBox, RangeMatchesDenseSampling) {
   EXPECT_NEAR(r.position.min[2].t, tmin_z, 2 * dt);
   // The case is the one the issue describes: waypoints at >= 0.5 m, the reference lower.
   EXPECT_LT(r.position.min[2].value, 0.5 - 0.01);
+}
+
+// position_range searches both extremes of an axis with one Bernstein form per segment
+// (Trajectory::extremes_all): the same values and times as the two separate searches of
+// extreme_all, on a plan and on random polynomials of mixed sizes and signs.
+TEST(PositionBox, RangeEqualsTheSeparateSearches) {
+  const PlanResult<11> r = plan<11>(make_waypoint_problem<double>(dip_waypoints(), Cost::kSnap), limits());
+  ASSERT_TRUE(r.ok()) << r.message.c_str();
+  std::mt19937 rng(11);
+  std::normal_distribution<double> nd;
+  Trajectory<11> rt(3, {0.7, 1.3, 0.2, 2.5, 1.0});
+  for (int m = 0; m < rt.num_segments(); ++m)
+    for (int d = 0; d < 3; ++d)
+      for (int i = 0; i <= 11; ++i)
+        rt.normalized(m, d).coefficients()(i) = nd(rng) * std::pow(10.0, 2 * nd(rng));
+  for (const Trajectory<11>* tr : {&r.trajectory, static_cast<const Trajectory<11>*>(&rt)}) {
+    const PositionRange<double> range = position_range(*tr);
+    for (int d = 0; d < 3; ++d) {
+      const Extremum<double> lo = tr->extreme_all(d, false), hi = tr->extreme_all(d, true);
+      EXPECT_EQ(range.min[d].value, lo.value) << d;
+      EXPECT_EQ(range.min[d].t, lo.t) << d;
+      EXPECT_EQ(range.max[d].value, hi.value) << d;
+      EXPECT_EQ(range.max[d].t, hi.t) << d;
+    }
+  }
+  // A NaN coefficient: both extremes of that axis are NaN (nothing certified), the others not.
+  rt.normalized(3, 1).coefficients()(4) = std::numeric_limits<double>::quiet_NaN();
+  const PositionRange<double> bad = position_range(rt);
+  EXPECT_TRUE(std::isnan(bad.min[1].value));
+  EXPECT_TRUE(std::isnan(bad.max[1].value));
+  EXPECT_TRUE(std::isfinite(bad.min[0].value) && std::isfinite(bad.max[2].value));
 }
 
 TEST(PositionBox, PlanRefusesAReferenceBelowTheFloor) {

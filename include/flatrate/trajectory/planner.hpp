@@ -61,10 +61,7 @@ struct PositionRange {
 template <int N, class Scalar>
 PositionRange<Scalar> position_range(const Trajectory<N, Scalar>& tr) {
   PositionRange<Scalar> r;
-  for (int d = 0; d < std::min(tr.dims(), 3); ++d) {
-    r.min[d] = tr.extreme_all(d, false);
-    r.max[d] = tr.extreme_all(d, true);
-  }
+  for (int d = 0; d < std::min(tr.dims(), 3); ++d) tr.extremes_all(d, r.min[d], r.max[d]);
   return r;
 }
 
@@ -285,7 +282,7 @@ const SteeringTable<N, Scalar>& steering_table() {
 
 /// An estimate (not a certificate) of segment m's factor, for steering only: each limited
 /// derivative's metric sampled at 16 points of [0, 1] (one small matrix product for all
-/// axes), the best refined by three Newton steps. A lower bound of segment_factor, close to
+/// axes), the best refined by up to three Newton steps. A lower bound of segment_factor, close to
 /// it unless a peak is narrower than a sixteenth of the segment; plan() certifies the
 /// result with trajectory_factor anyway. No rounding bounds are carried (unlike the
 /// certified searches): every value it returns is attained, which is all steering needs.
@@ -346,9 +343,13 @@ Scalar steering_factor(const Trajectory<N, Scalar>& tr, int m, const Limits<Scal
         }
         return g;
       };
-      // Three Newton steps on g' from the best sample; a step is kept while it raises g. The
-      // jet at a step's end gives the value that decides it (no separate evaluation of g there),
-      // the last step's end is evaluated alone.
+      // Up to three Newton steps on g' from the best sample; a step is kept while it raises g.
+      // The jet at a step's end gives the value that decides it (no separate evaluation of g
+      // there), the last step's end is evaluated alone. A step shorter than kShortStep ends the
+      // refinement: Newton's next correction would be of its square, far below what steering
+      // needs (on 400 random plans the totals moved by at most 1.2e-6 relative against three
+      // full steps, no iteration count changed; bench/README.md, round 6).
+      constexpr Scalar kShortStep = Scalar(3e-3);
       Scalar t = Scalar(bj) / Scalar(kSamples - 1);
       for (int it = 0; it <= 3; ++it) {
         if (it == 3) {  // the end of the last step
@@ -370,7 +371,10 @@ Scalar steering_factor(const Trajectory<N, Scalar>& tr, int m, const Limits<Scal
           best = g;
         }
         if (!(ddg < Scalar(0))) break;
-        t = std::min(std::max(t - dg / ddg, Scalar(0)), Scalar(1));
+        const Scalar next = std::min(std::max(t - dg / ddg, Scalar(0)), Scalar(1));
+        const bool short_step = std::abs(next - t) <= kShortStep;
+        t = next;
+        if (short_step) it = 2;  // the next pass evaluates the end of this step alone
       }
       top = std::max(top, best);
     }
@@ -471,6 +475,8 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
     Error e = initial_times(pb, lim, times);
     if (!e.ok()) return fail(e);
   }
+  // The problem is validated (above): its solves check only the durations.
+  const detail::ReducedPattern pattern = detail::reduced_pattern<N>(pb);
   const int M = pb.num_segments();
   // Uniform time scaling is exact (derivative k scales by alpha^-k, the optimum of the
   // scaled problem is the scaled optimum) when every fixed derivative k >= 1 is zero.
@@ -509,7 +515,7 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
   auto solve_at = [&](const std::vector<Scalar>& t, SolveResult<N, Scalar>& out, std::vector<Scalar>& f,
                       Scalar& fmin, Scalar& fmax, Scalar t_sum, Scalar reject_at, bool& rejected) {
     rejected = false;
-    out = solve<N, Scalar>(pb, t, false);  // the cost of the result is computed once, at the end
+    out = detail::solve_validated<N, Scalar>(pb, pattern, t, false);  // the cost: once, at the end
     ++res.iterations;
     if (!out.ok()) return false;
     fmin = Scalar(INFINITY);
@@ -626,7 +632,7 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
       return fail(make_error(Status::kNumericalError, "%s", kNotFiniteMessage));
     for (int rep = 0; rep < 8 && std::abs(alpha - Scalar(1)) > opt.tolerance * Scalar(0.5); ++rep) {
       for (Scalar& T : times) T *= alpha;
-      sol = solve<N, Scalar>(pb, times, false);
+      sol = detail::solve_validated<N, Scalar>(pb, pattern, times, false);
       ++res.iterations;
       if (!sol.ok()) {
         res.status = sol.status;
@@ -644,7 +650,7 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
       for (int m = 0; m < M; ++m) {
         const Scalar T0 = times[static_cast<std::size_t>(m)];
         times[static_cast<std::size_t>(m)] = T0 * Scalar(0.9);
-        SolveResult<N, Scalar> trial = solve<N, Scalar>(pb, times, false);
+        SolveResult<N, Scalar> trial = detail::solve_validated<N, Scalar>(pb, pattern, times, false);
         ++res.iterations;
         const bool fine =
             trial.ok() && trajectory_factor(trial.trajectory, lim, tight_rtol, &order) <= Scalar(1) + opt.tolerance;

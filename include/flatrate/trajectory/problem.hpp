@@ -106,6 +106,24 @@ Problem<Scalar> make_waypoint_problem(const Eigen::Matrix<Scalar, Eigen::Dynamic
   return pb;
 }
 
+/// The segment durations for pb: one per segment, each positive and finite (validate()
+/// checks them after the problem; solve() on a problem validated once, as plan() does, checks
+/// only these).
+template <class Scalar>
+Error validate_times(const Problem<Scalar>& pb, const std::vector<Scalar>& times) {
+  const int M = pb.num_segments();
+  if (static_cast<int>(times.size()) != M)
+    return make_error(Status::kInvalidArgument, "need %d segment times, got %d", M,
+                      static_cast<int>(times.size()));
+  for (int m = 0; m < M; ++m) {
+    const Scalar T = times[static_cast<std::size_t>(m)];
+    if (!(T > Scalar(0)) || !std::isfinite(T))
+      return make_error(Status::kInvalidArgument, "segment time %d must be positive and finite, got %g", m,
+                        static_cast<double>(T));
+  }
+  return ok_error();
+}
+
 /// Check a problem for order N and (optionally) segment times. Names what is wrong:
 /// the waypoint index, dimension, derivative or segment.
 template <int N, class Scalar>
@@ -161,17 +179,7 @@ Error validate(const Problem<Scalar>& pb, const std::vector<Scalar>* times = nul
                         count,
                         unknowns, d);
   }
-  if (times) {
-    if (static_cast<int>(times->size()) != M)
-      return make_error(Status::kInvalidArgument, "need %d segment times, got %d", M,
-                        static_cast<int>(times->size()));
-    for (int m = 0; m < M; ++m) {
-      const Scalar T = (*times)[static_cast<std::size_t>(m)];
-      if (!(T > Scalar(0)) || !std::isfinite(T))
-        return make_error(Status::kInvalidArgument, "segment time %d must be positive and finite, got %g", m,
-                          static_cast<double>(T));
-    }
-  }
+  if (times) return validate_times(pb, *times);
   return ok_error();
 }
 

@@ -373,6 +373,14 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
         for (int d = 0; d < dims; ++d) kend[e][j][d] = v.value(d, j) * hp / fact;
     }
   }
+  // An end with nonzero fixed derivatives needs the full known-data sums of its segment; at
+  // rest (all zero, the default) its segment takes the interior path, whose sums are the same
+  // without their zero terms (bit-identical: the dropped terms are exact zeros).
+  bool end_data[2] = {false, false};
+  FLATRATE_UNROLL for (int e = 0; e < 2; ++e)
+    FLATRATE_UNROLL for (int j = 1; j <= S; ++j)
+      for (int d = 0; d < dims; ++d)
+        if (kend[e][j][d] != Scalar(0)) end_data[e] = true;  // NaN too (validated away before)
   auto position = [&](int k) { return pb.vertices[static_cast<std::size_t>(k)].value.col(0).data(); };
   // Segment scaling u = sqrt(w) ((T / h_a)^j, (T / h_b)^j), w = (T / tref)^(1-2o): the
   // segment's block of the reduced cost is E_ij = u_i u_j W_ij (see the top of the file).
@@ -410,7 +418,7 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
     Scalar kv[H][C] = {};
     for (int d = 0; d < dims; ++d) kv[S + 1][d] = pbp[d] - pa[d];
     int nk = 1;  // known slots per side to include: only the positions, except at the ends
-    if (m == 0 || m == M - 1) {
+    if ((m == 0 && end_data[0]) || (m == M - 1 && end_data[1])) {
       nk = S + 1;
       FLATRATE_UNROLL for (int j = 1; j <= S; ++j)
         FLATRATE_UNROLL for (int d = 0; d < C; ++d) {

@@ -440,29 +440,23 @@ SolveResult<N, Scalar> solve_kkt(const Problem<Scalar>& pb, const std::vector<Sc
   return res;
 }
 
-/// Solve the QP of eq (22)-(25) for fixed segment durations `times` [s] (size M).
-/// Uses the reduced formulation (reduced.hpp: vertex derivatives as unknowns, block
-/// Cholesky, O(M)) when the problem has its pattern — positions fixed at every vertex and
-/// nothing else at interior vertices, the ends fixed from the position up to some
-/// derivative R <= S, the same pattern for all dimensions, 2(S + 1) <= N + 1 — and the
-/// general banded KKT (solve_kkt) otherwise; SolveResult::formulation says which.
-/// Accurate to kAccuracyBound (SolveResult::error_estimate) or kNumericalError.
-/// SolveResult::cost is eq (23) of the returned polynomials (Trajectory::cost); with
-/// `with_cost` false the reduced formulation leaves its own value there instead, the cost of
-/// its vertex solution (up to 1.5e-7 relative away, bench/README.md), and saves the
-/// quadrature: for callers that do not read it (the time allocation's candidate solves).
-template <int N, class Scalar = double>
-SolveResult<N, Scalar> solve(const Problem<Scalar>& pb, const std::vector<Scalar>& times, bool with_cost = true) {
-  const detail::ReducedPattern pat = detail::reduced_pattern<N>(pb);
+namespace detail {
+
+/// solve() on a problem that validate<N>(pb) accepted, with its reduced_pattern<N>(pb): the
+/// durations are still checked (validate_times). plan() validates its problem once and solves
+/// it at many durations; the checks of its waypoints were a tenth of a small solve.
+template <int N, class Scalar>
+SolveResult<N, Scalar> solve_validated(const Problem<Scalar>& pb, const ReducedPattern& pat,
+                                       const std::vector<Scalar>& times, bool with_cost) {
   if (!pat.covered) return solve_kkt<N, Scalar>(pb, times);
   SolveResult<N, Scalar> res;
-  Error err = validate<N>(pb, &times);
+  Error err = validate_times(pb, times);
   if (!err.ok()) {
     res.status = err.status;
     res.message = err.message;
     return res;
   }
-  detail::solve_reduced<N, Scalar>(pb, times, pat, res);
+  solve_reduced<N, Scalar>(pb, times, pat, res);
   // The cost of the returned polynomials (eq 23, by quadrature), as solve_kkt reports it: the
   // reduced form's own k'Ek - y'b (or q'Wq) is the cost of its vertex solution, and differed
   // from that of the coefficients by up to 1.5e-7 relative on planned problems (bench/README.md).
@@ -478,9 +472,36 @@ SolveResult<N, Scalar> solve(const Problem<Scalar>& pb, const std::vector<Scalar
   // the general KKT solves the coefficients directly. Keep the more accurate of the two.
   SolveResult<N, Scalar> kkt = solve_kkt<N, Scalar>(pb, times);
   if (kkt.ok() || !res.ok() || kkt.error_estimate < res.error_estimate) return kkt;
-  detail::apply_accuracy_bound(res);
+  apply_accuracy_bound(res);
   quadrature_cost();
   return res;
+}
+
+}  // namespace detail
+
+/// Solve the QP of eq (22)-(25) for fixed segment durations `times` [s] (size M).
+/// Uses the reduced formulation (reduced.hpp: vertex derivatives as unknowns, block
+/// Cholesky, O(M)) when the problem has its pattern — positions fixed at every vertex and
+/// nothing else at interior vertices, the ends fixed from the position up to some
+/// derivative R <= S, the same pattern for all dimensions, 2(S + 1) <= N + 1 — and the
+/// general banded KKT (solve_kkt) otherwise; SolveResult::formulation says which.
+/// Accurate to kAccuracyBound (SolveResult::error_estimate) or kNumericalError.
+/// SolveResult::cost is eq (23) of the returned polynomials (Trajectory::cost); with
+/// `with_cost` false the reduced formulation leaves its own value there instead, the cost of
+/// its vertex solution (up to 1.5e-7 relative away, bench/README.md), and saves the
+/// quadrature: for callers that do not read it (the time allocation's candidate solves).
+template <int N, class Scalar = double>
+SolveResult<N, Scalar> solve(const Problem<Scalar>& pb, const std::vector<Scalar>& times, bool with_cost = true) {
+  const detail::ReducedPattern pat = detail::reduced_pattern<N>(pb);
+  if (!pat.covered) return solve_kkt<N, Scalar>(pb, times);
+  Error err = validate<N>(pb);  // the problem; solve_validated checks the durations
+  if (!err.ok()) {
+    SolveResult<N, Scalar> res;
+    res.status = err.status;
+    res.message = err.message;
+    return res;
+  }
+  return detail::solve_validated<N, Scalar>(pb, pat, times, with_cost);
 }
 
 /// The same KKT as solve_kkt() uses, assembled dense (for tests and small M): matrix,

@@ -205,6 +205,35 @@ class Trajectory {
     return to_seconds(std::max(s.best_id, 0), 0, Extremum<Scalar>{s.best_t, sign * std::max(s.upper, s.best)});
   }
 
+  /// Both: extreme_all(d, false) in lo and extreme_all(d, true) in hi (the same values), with one
+  /// Bernstein form per segment for the two searches.
+  void extremes_all(int d, Extremum<Scalar>& lo, Extremum<Scalar>& hi, Scalar rtol = Scalar(1e-12)) const {
+    ::flatrate::detail::MaxSearch<Scalar> s_hi, s_lo;  // s_lo: the maximum of -p
+    for (int m = 0; m < num_segments(); ++m) {  // the best segment starts, as extreme_all
+      const Scalar v = normalized(m, d).coefficients()(0);
+      if (v > s_hi.best) {
+        s_hi.best = v;
+        s_hi.best_t = Scalar(0);
+        s_hi.best_id = m;
+      }
+      if (-v > s_lo.best) {
+        s_lo.best = -v;
+        s_lo.best_t = Scalar(0);
+        s_lo.best_id = m;
+      }
+    }
+    for (int m = 0; m < num_segments(); ++m)
+      extremes_search(normalized(m, d), 0, Scalar(1), rtol, m, s_hi, s_lo);
+    if (num_segments() == 0) {
+      lo = hi = Extremum<Scalar>{};
+      return;
+    }
+    hi = to_seconds(std::max(s_hi.best_id, 0), 0,
+                    Extremum<Scalar>{s_hi.best_t, std::max(s_hi.upper, s_hi.best)});
+    lo = to_seconds(std::max(s_lo.best_id, 0), 0,
+                    Extremum<Scalar>{s_lo.best_t, -std::max(s_lo.upper, s_lo.best)});
+  }
+
   /// Maximum over the whole trajectory of the norm of derivative k (x, y, z), certified
   /// like max_norm_segment. Segments that cannot beat the best value so far are discarded
   /// after one bound, so this costs little more than the worst segment alone.
