@@ -460,10 +460,42 @@ bool sum_bound_closes(const FlatFunction<Cap, Scalar>& fn, MaxSearch<Scalar>& s)
   return false;
 }
 
-// The branch and bound itself (defined below bernstein_extremes, which shares it).
+// The branch and bound itself (defined below; bernstein_extremes and bernstein_max share it).
 template <int Cap, int BCap, class Scalar>
 void bernstein_search(const FlatFunction<Cap, Scalar>& fn, const Scalar* g0, int D, Scalar m0, Scalar rtol,
                       int id, MaxSearch<Scalar>& s);
+
+/// The signed extremes over [0, 1] of fn's polynomial (dims = 1, not squared; fn.sign is set
+/// here): the certified max of f into *s_max and of -f into *s_min, either side skipped when
+/// null. One Bernstein form serves both (the negation is exact), so the values are those of
+/// two one-sided searches. Completes fn's sums.
+template <int Cap, class Scalar>
+void bernstein_extremes(FlatFunction<Cap, Scalar>& fn, Scalar rtol, int id, MaxSearch<Scalar>* s_max,
+                        MaxSearch<Scalar>* s_min) {
+  const Scalar eps = std::numeric_limits<Scalar>::epsilon();
+  // A search that met a non-finite input certifies nothing (sum_bound_closes stops it: NaN
+  // would also keep every interval from being closed, and the halving would run to the depth
+  // limit everywhere). The jet's derivative bounds only when a search goes on.
+  fn.finish_sums();
+  fn.sign = Scalar(1);
+  const bool max_closed = !s_max || sum_bound_closes(fn, *s_max);
+  fn.sign = Scalar(-1);
+  const bool min_closed = !s_min || sum_bound_closes(fn, *s_min);
+  if (max_closed && min_closed) return;
+  fn.finish();
+  std::array<Scalar, Cap> b;
+  monomial_to_bernstein<Cap>(fn.f[0].data(), fn.n, b.data());
+  const Scalar m0 = Scalar(fn.n + 2) * eps * fn.f_abs[0];  // (D + 3) eps sum |f_i| (BernsteinTables)
+  if (!max_closed) {
+    fn.sign = Scalar(1);
+    bernstein_search<Cap, Cap>(fn, b.data(), fn.n - 1, m0, rtol, id, *s_max);
+  }
+  if (!min_closed) {
+    for (int i = 0; i < fn.n; ++i) b[static_cast<std::size_t>(i)] = -b[static_cast<std::size_t>(i)];
+    fn.sign = Scalar(-1);
+    bernstein_search<Cap, Cap>(fn, b.data(), fn.n - 1, m0, rtol, id, *s_min);
+  }
+}
 
 /// Certified maximum over [0, 1] of the function of fn (FlatFunction, its f filled): first
 /// the coefficient-sum bound (sum_bound_closes), then the Bernstein coefficients, built with a
@@ -472,99 +504,68 @@ void bernstein_search(const FlatFunction<Cap, Scalar>& fn, const Scalar* g0, int
 /// s (best, best_t, best_id = id when this call beats it, upper).
 template <int Cap, int BCap, class Scalar>
 void bernstein_max(FlatFunction<Cap, Scalar>& fn, Scalar rtol, int id, MaxSearch<Scalar>& s) {
+  if (!fn.squared) {  // sign f: one side of bernstein_extremes
+    const bool largest = fn.sign > Scalar(0);
+    bernstein_extremes(fn, rtol, id, largest ? &s : nullptr, largest ? nullptr : &s);
+    return;
+  }
   const Scalar eps = std::numeric_limits<Scalar>::epsilon();
-  // A search that met a non-finite input certifies nothing (sum_bound_closes stops it: NaN
-  // would also keep every interval from being closed, and the halving would run to the depth
-  // limit everywhere). The jet's derivative bounds only when the search goes on.
+  // As in bernstein_extremes: the coefficient sums first, the jet's derivative bounds only when
+  // the search goes on.
   fn.finish_sums();
   if (sum_bound_closes(fn, s)) return;
   fn.finish();
   // The Bernstein coefficients of g on [0, 1] and the bound m0 on their rounding error.
   const int q = fn.n - 1;  // degree of each f
-  int D = q;
+  const int D = 2 * q;     // degree of g = |f|^2
   Scalar m0 = Scalar(0);
   std::array<Scalar, BCap> g0;
   Scalar* g = g0.data();
   const BernsteinTables<Cap, Scalar>& tab = bernstein_tables<Cap, Scalar>();
-  if (!fn.squared) {
-    monomial_to_bernstein<Cap>(fn.f[0].data(), fn.n, g);
-    for (int i = 0; i < fn.n; ++i) g[i] *= fn.sign;  // exact
-    m0 = Scalar(q + 3) * eps * fn.f_abs[0];
-  } else {
-    // Each f_d to Bernstein (degree q), then the product in Bernstein form:
-    // g_l = sum_{i + j = l} C(q, i) C(q, j) / C(2q, l) b_i b_j (the weights sum to 1).
-    D = 2 * q;
-    for (int l = 0; l <= D; ++l) g[l] = Scalar(0);
-    // Each f_d in Bernstein form first: |f_d| <= max_i |b_di| on [0, 1] (plus the rounding ef_d
-    // of the b_di), so g <= sum_d (max_i |b_di| + ef_d)^2. A polynomial that cannot beat the best
-    // value so far by that bound is closed before the product (most segments of a search for a
-    // derivative that is not the critical one). NaN propagates into bm (and fails the test).
-    // All axes in one product with the degree-q table (the rows and columns beyond q are zero).
-    Eigen::Matrix<Scalar, Cap, 3> fa = Eigen::Matrix<Scalar, Cap, 3>::Zero();
-    for (int d = 0; d < fn.dims; ++d)
-      for (int i = 0; i <= q; ++i) fa(i, d) = fn.f[static_cast<std::size_t>(d)][static_cast<std::size_t>(i)];
-    Eigen::Matrix<Scalar, Cap, 3> bd = tab.to_b[static_cast<std::size_t>(q)].lazyProduct(fa);
-    std::array<Scalar, 3> bm{}, ef{};
-    Scalar per_axis = Scalar(0);
-    for (int d = 0; d < fn.dims; ++d) {
-      const std::size_t du = static_cast<std::size_t>(d);
-      for (int i = 0; i <= q; ++i) {
-        const Scalar x = std::abs(bd(i, d));
-        if (!(x <= bm[du])) bm[du] = x;
-      }
-      ef[du] = Scalar(q + 3) * eps * fn.f_abs[du];
-      per_axis += (bm[du] + ef[du]) * (bm[du] + ef[du]);
+  // Each f_d to Bernstein (degree q), then the product in Bernstein form:
+  // g_l = sum_{i + j = l} C(q, i) C(q, j) / C(2q, l) b_i b_j (the weights sum to 1).
+  for (int l = 0; l <= D; ++l) g[l] = Scalar(0);
+  // Each f_d in Bernstein form first: |f_d| <= max_i |b_di| on [0, 1] (plus the rounding ef_d
+  // of the b_di), so g <= sum_d (max_i |b_di| + ef_d)^2. A polynomial that cannot beat the best
+  // value so far by that bound is closed before the product (most segments of a search for a
+  // derivative that is not the critical one). NaN propagates into bm (and fails the test).
+  // All axes in one product with the degree-q table (the rows and columns beyond q are zero).
+  Eigen::Matrix<Scalar, Cap, 3> fa = Eigen::Matrix<Scalar, Cap, 3>::Zero();
+  for (int d = 0; d < fn.dims; ++d)
+    for (int i = 0; i <= q; ++i) fa(i, d) = fn.f[static_cast<std::size_t>(d)][static_cast<std::size_t>(i)];
+  Eigen::Matrix<Scalar, Cap, 3> bd = tab.to_b[static_cast<std::size_t>(q)].lazyProduct(fa);
+  std::array<Scalar, 3> bm{}, ef{};
+  Scalar per_axis = Scalar(0);
+  for (int d = 0; d < fn.dims; ++d) {
+    const std::size_t du = static_cast<std::size_t>(d);
+    for (int i = 0; i <= q; ++i) {
+      const Scalar x = std::abs(bd(i, d));
+      if (!(x <= bm[du])) bm[du] = x;
     }
-    per_axis *= Scalar(1) + Scalar(8) * eps;
-    if (per_axis <= s.best) {
-      s.upper = std::max(s.upper, per_axis);
-      return;
-    }
-    const std::array<Scalar, 2 * Cap>& cq = tab.binom[static_cast<std::size_t>(q)];  // C(q, i)
-    for (int d = 0; d < fn.dims; ++d) {
-      const std::size_t du = static_cast<std::size_t>(d);
-      Scalar* b = bd.col(d).data();
-      for (int i = 0; i <= q; ++i) b[i] *= cq[static_cast<std::size_t>(i)];
-      for (int i = 0; i <= q; ++i) {
-        const Scalar bi = b[i];
-        g[2 * i] += bi * bi;
-        for (int j = i + 1; j <= q; ++j) g[i + j] += Scalar(2) * bi * b[j];
-      }
-      m0 += Scalar(2) * bm[du] * ef[du] + ef[du] * ef[du] + Scalar(q + 4) * eps * bm[du] * bm[du];
-    }
-    const std::array<Scalar, 2 * Cap>& cd = tab.binom[static_cast<std::size_t>(D)];  // C(D, l)
-    for (int l = 1; l <= D; ++l) g[l] /= cd[static_cast<std::size_t>(l)];
-    m0 *= Scalar(1) + Scalar(4) * eps;
+    ef[du] = Scalar(q + 3) * eps * fn.f_abs[du];
+    per_axis += (bm[du] + ef[du]) * (bm[du] + ef[du]);
   }
+  per_axis *= Scalar(1) + Scalar(8) * eps;
+  if (per_axis <= s.best) {
+    s.upper = std::max(s.upper, per_axis);
+    return;
+  }
+  const std::array<Scalar, 2 * Cap>& cq = tab.binom[static_cast<std::size_t>(q)];  // C(q, i)
+  for (int d = 0; d < fn.dims; ++d) {
+    const std::size_t du = static_cast<std::size_t>(d);
+    Scalar* b = bd.col(d).data();
+    for (int i = 0; i <= q; ++i) b[i] *= cq[static_cast<std::size_t>(i)];
+    for (int i = 0; i <= q; ++i) {
+      const Scalar bi = b[i];
+      g[2 * i] += bi * bi;
+      for (int j = i + 1; j <= q; ++j) g[i + j] += Scalar(2) * bi * b[j];
+    }
+    m0 += Scalar(2) * bm[du] * ef[du] + ef[du] * ef[du] + Scalar(q + 4) * eps * bm[du] * bm[du];
+  }
+  const std::array<Scalar, 2 * Cap>& cd = tab.binom[static_cast<std::size_t>(D)];  // C(D, l)
+  for (int l = 1; l <= D; ++l) g[l] /= cd[static_cast<std::size_t>(l)];
+  m0 *= Scalar(1) + Scalar(4) * eps;
   bernstein_search<Cap, BCap>(fn, g, D, m0, rtol, id, s);
-}
-
-/// Both signed extremes over [0, 1] of fn's polynomial (dims = 1, not squared; sign ignored),
-/// as bernstein_max with sign 1 into s_max and sign -1 into s_min would give them (the same
-/// values): one Bernstein form for both (the negation is exact). Completes fn's sums.
-template <int Cap, class Scalar>
-void bernstein_extremes(FlatFunction<Cap, Scalar>& fn, Scalar rtol, int id, MaxSearch<Scalar>& s_max,
-                        MaxSearch<Scalar>& s_min) {
-  const Scalar eps = std::numeric_limits<Scalar>::epsilon();
-  fn.finish_sums();
-  fn.sign = Scalar(1);
-  const bool max_closed = sum_bound_closes(fn, s_max);
-  fn.sign = Scalar(-1);
-  const bool min_closed = sum_bound_closes(fn, s_min);
-  if (max_closed && min_closed) return;
-  fn.finish();
-  std::array<Scalar, Cap> b;
-  monomial_to_bernstein<Cap>(fn.f[0].data(), fn.n, b.data());
-  const Scalar m0 = Scalar(fn.n + 2) * eps * fn.f_abs[0];  // (q + 3) eps sum |f_i|, as bernstein_max
-  if (!max_closed) {
-    fn.sign = Scalar(1);
-    bernstein_search<Cap, Cap>(fn, b.data(), fn.n - 1, m0, rtol, id, s_max);
-  }
-  if (!min_closed) {
-    for (int i = 0; i < fn.n; ++i) b[static_cast<std::size_t>(i)] = -b[static_cast<std::size_t>(i)];
-    fn.sign = Scalar(-1);
-    bernstein_search<Cap, Cap>(fn, b.data(), fn.n - 1, m0, rtol, id, s_min);
-  }
 }
 
 /// The branch and bound of bernstein_max on g's Bernstein coefficients g0[0..D] on [0, 1] (g
@@ -855,7 +856,7 @@ void extremes_search(const Polynomial<N, Scalar>& p, int k, Scalar scale, Scalar
   for (int i = 0; i < fn.n; ++i)
     fn.f[0][static_cast<std::size_t>(i)] =
         p.coefficients()(i + k) * fall[static_cast<std::size_t>(i)] * scale;
-  detail::bernstein_extremes(fn, rtol, id, s_max, s_min);
+  detail::bernstein_extremes(fn, rtol, id, &s_max, &s_min);
 }
 
 /// Certified max over tau in [0, 1] of the Euclidean norm of the k-th derivatives of
