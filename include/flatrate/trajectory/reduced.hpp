@@ -313,19 +313,26 @@ const ReducedBasis<N, S>& reduced_basis(int o) {
   }
 }
 
-/// Per-vertex storage of the fast path: the assembled blocks (kept for the residual), the
-/// factorization and the right-hand sides, all dimensions as the columns of one block.
+/// Per-vertex storage of the fast path: the factorization and two right-hand sides, all
+/// dimensions as the columns of one block. The assembled blocks are not kept: the residual
+/// recomputes them from the durations (the same products, the same bits). That halves the
+/// storage (320 instead of 600 bytes per vertex at S = 3) and the memory traffic that grows
+/// with M, and keeps M = 100 000 (32 MB) under glibc's 32 MiB ceiling for mmap, above which
+/// every solve would fault in fresh pages (bench/README.md, issue 12 part 2, round 7).
 template <int S, class Scalar>
 struct alignas(16) ReducedVertex {
   ReducedVertex() {}  // no value-initialization: every member is written before it is read
   using Block = Eigen::Matrix<Scalar, S, S>;
   using Rhs = Eigen::Matrix<Scalar, S, kMaxDims, Eigen::RowMajor>;
-  Block A;  ///< diagonal block (vertex k with itself)
-  Block B;  ///< coupling of vertex k with k + 1
-  Block L;  ///< Cholesky factor of the Schur complement at k (lower)
-  Block X;  ///< L_(k-1)^-1 B_(k-1)
-  Rhs b, y, r;
-  Scalar inv_l[S];  ///< 1 / L(j, j)
+  static constexpr int kLower = S * (S - 1) / 2;
+  /// Index of L(i, j), j < i, in `l`.
+  static constexpr int lo(int i, int j) { return i * (i - 1) / 2 + j; }
+  Block X;                            ///< L_(k-1)^-1 B_(k-1)
+  Scalar l[kLower > 0 ? kLower : 1];  ///< strictly lower part of the Cholesky factor L_k, by rows
+  Scalar inv_l[S];                    ///< 1 / L_k(j, j)
+  Scalar sw;                          ///< segment k's weight sqrt(w) (see scaling; in the padding before y)
+  Rhs y;                              ///< the solution: forward, then backward substituted
+  Rhs r;                              ///< the right-hand side b; then the residual and the correction
 };
 
 /// The reduced solve in working precision (Scalar) only, with one refinement step whose
@@ -333,7 +340,10 @@ struct alignas(16) ReducedVertex {
 /// the size of the error, about cond * eps; Higham, "Accuracy and Stability of Numerical
 /// Algorithms", 2nd ed., sec. 12.1). Returns false, leaving res untouched, when the
 /// Cholesky meets a non-positive pivot or the estimated error exceeds `accept`: the
-/// extra-precise path then decides. Everything is O(M) with fixed-size blocks.
+/// extra-precise path then decides. Everything is O(M) with fixed-size blocks, in four
+/// passes over the vertices: assembly, factorization and forward substitution; backward
+/// substitution with the residual; the correction's forward substitution; its backward
+/// substitution with the coefficients out.
 template <int N, int S, class Scalar>
 bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& times, const ReducedPattern& pat,
                         const ReducedBasis<N, S>& basis, Scalar accept, SolveResult<N, Scalar>& res) {
@@ -341,20 +351,22 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
   constexpr int D = N + 1;
   constexpr int C = kMaxDims;
   using V = ReducedVertex<S, Scalar>;
+  using Block = typename V::Block;
   using Rhs = typename V::Rhs;
   const int M = pb.num_segments(), dims = pb.dims, o = pb.cost_order();
   const Scalar eps = std::numeric_limits<Scalar>::epsilon();
   std::vector<V, Eigen::aligned_allocator<V>> vx(static_cast<std::size_t>(M + 1));
-  std::vector<Scalar> h(static_cast<std::size_t>(M + 1));
+  auto T = [&](int m) { return times[static_cast<std::size_t>(m)]; };
   Scalar tsum = 0;
-  for (int m = 0; m < M; ++m) tsum += times[static_cast<std::size_t>(m)];
+  for (int m = 0; m < M; ++m) tsum += T(m);
   const Scalar tref = tsum / Scalar(M);
-  for (int k = 0; k <= M; ++k) {
+  // h_k: the shorter duration next to vertex k.
+  auto hv = [&](int k) {
     Scalar v = Scalar(INFINITY);
-    if (k > 0) v = times[static_cast<std::size_t>(k - 1)];
-    if (k < M) v = std::min(v, times[static_cast<std::size_t>(k)]);
-    h[static_cast<std::size_t>(k)] = v;
-  }
+    if (k > 0) v = T(k - 1);
+    if (k < M) v = std::min(v, T(k));
+    return v;
+  };
   Scalar Wd[H][H];
   FLATRATE_UNROLL for (int i = 0; i < H; ++i)
     FLATRATE_UNROLL for (int j = 0; j < H; ++j) Wd[i][j] = static_cast<Scalar>(basis.Wd(i, j));
@@ -365,9 +377,10 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
   FLATRATE_UNROLL for (int e = 0; e < 2; ++e) {
     const int k = e ? M : 0;
     const Vertex<Scalar>& v = pb.vertices[static_cast<std::size_t>(k)];
+    const Scalar hk = hv(k);
     Scalar hp = 1, fact = 1;
     FLATRATE_UNROLL for (int j = 1; j <= S; ++j) {
-      hp *= h[static_cast<std::size_t>(k)];
+      hp *= hk;
       fact *= Scalar(j);
       if (is_fixed_slot(k, j))
         for (int d = 0; d < dims; ++d) kend[e][j][d] = v.value(d, j) * hp / fact;
@@ -384,13 +397,22 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
   auto position = [&](int k) { return pb.vertices[static_cast<std::size_t>(k)].value.col(0).data(); };
   // Segment scaling u = sqrt(w) ((T / h_a)^j, (T / h_b)^j), w = (T / tref)^(1-2o): the
   // segment's block of the reduced cost is E_ij = u_i u_j W_ij (see the top of the file).
-  auto scaling = [&](int m, Scalar* u) {
-    const Scalar T = times[static_cast<std::size_t>(m)];
-    const Scalar ra = T / h[static_cast<std::size_t>(m)], rb = T / h[static_cast<std::size_t>(m + 1)];
-    const Scalar tr = T / tref;
+  // weight(m) is sqrt(w), computed once per segment by the assembly and kept in vx[m].sw.
+  auto weight = [&](int m) {
+    const Scalar tr = T(m) / tref;
     Scalar p = tr;
     for (int i = 1; i < 2 * o - 1; ++i) p *= tr;
-    const Scalar sw = std::sqrt(Scalar(1) / p);
+    return std::sqrt(Scalar(1) / p);
+  };
+  // T / h at both ends of segment m (h as hv, with the segment's own duration at hand).
+  auto ratios = [&](int m, Scalar& ra, Scalar& rb) {
+    const Scalar Tm = T(m);
+    ra = Tm / (m > 0 ? std::min(T(m - 1), Tm) : Tm);
+    rb = Tm / (m + 1 < M ? std::min(Tm, T(m + 1)) : Tm);
+  };
+  auto scaling = [&](int m, Scalar sw, Scalar* u) {
+    Scalar ra, rb;
+    ratios(m, ra, rb);
     Scalar pa = sw, pbb = sw;
     FLATRATE_UNROLL for (int j = 0; j <= S; ++j) {
       u[j] = pa;
@@ -399,106 +421,47 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
       pbb *= rb;
     }
   };
-  // Assembly. kEk accumulates the known part of the cost, sum over segments of k' E k.
-  Scalar kek = 0;
-  vx[0].A.setZero();
-  vx[0].b.setZero();
-  for (int m = 0; m < M; ++m) {
-    Scalar u[H];
-    scaling(m, u);
-    V& va = vx[static_cast<std::size_t>(m)];
-    V& vb = vx[static_cast<std::size_t>(m + 1)];
-    vb.A.setZero();  // vertex m + 1 is first touched here (one pass over vx instead of two)
-    vb.b.setZero();
-    const Scalar* pa = position(m);
-    const Scalar* pbp = position(m + 1);
-    // The known data of this segment: positions, and fixed derivatives at the path's ends.
-    // The cost does not see a constant (E (1, 0.., 1, 0..)' = 0), so the positions enter
-    // as the step pb - pa only: no cancellation between large positions.
-    Scalar kv[H][C] = {};
-    for (int d = 0; d < dims; ++d) kv[S + 1][d] = pbp[d] - pa[d];
-    int nk = 1;  // known slots per side to include: only the positions, except at the ends
-    if ((m == 0 && end_data[0]) || (m == M - 1 && end_data[1])) {
-      nk = S + 1;
-      FLATRATE_UNROLL for (int j = 1; j <= S; ++j)
-        FLATRATE_UNROLL for (int d = 0; d < C; ++d) {
-          if (m == 0) kv[j][d] = kend[0][j][d];
-          if (m == M - 1) kv[S + 1 + j][d] = kend[1][j][d];
-        }
-    }
-    FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
-      const int ia = 1 + i, ib = S + 2 + i;
-      FLATRATE_UNROLL for (int j = 0; j < S; ++j) {
-        const int ja = 1 + j, jb = S + 2 + j;
-        va.A(i, j) += u[ia] * u[ja] * Wd[ia][ja];
-        vb.A(i, j) += u[ib] * u[jb] * Wd[ib][jb];
-        va.B(i, j) = u[ia] * u[jb] * Wd[ia][jb];
-      }
-    }
-    if (nk == 1) {
-      // Interior segment: the step kv[S+1] is the only known datum (kv[0] = 0), the same
-      // sums as below without their zero terms. b -= E_(u, S+1) step, k' E k.
+  // Segment m's blocks of the reduced matrix from its scaling u: its parts of the diagonal
+  // blocks of vertex m (Aa) and m + 1 (Ab), and the coupling B_m. The assembly and the
+  // residual both call this: the residual sees the matrix that was factored, bit for bit.
+  // W is exactly symmetric (ReducedBasis), so Aa and Ab are computed on and below the
+  // diagonal and mirrored (the same products: u_i u_j W_ij = u_j u_i W_ji).
+  auto segment_blocks = [&](const Scalar* u, Block& Aa, Block& Ab, Block& Bm) {
+    FLATRATE_UNROLL for (int j = 0; j < S; ++j) {
+      const int ja = 1 + j, jb = S + 2 + j;
       FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
         const int ia = 1 + i, ib = S + 2 + i;
-        const Scalar ea = u[ia] * u[S + 1] * Wd[ia][S + 1], eb = u[ib] * u[S + 1] * Wd[ib][S + 1];
-        FLATRATE_UNROLL for (int d = 0; d < C; ++d) {
-          va.b(i, d) -= ea * kv[S + 1][d];
-          vb.b(i, d) -= eb * kv[S + 1][d];
+        if (i >= j) {
+          Aa(i, j) = u[ia] * u[ja] * Wd[ia][ja];
+          Ab(i, j) = u[ib] * u[jb] * Wd[ib][jb];
+        } else {
+          Aa(i, j) = Aa(j, i);
+          Ab(i, j) = Ab(j, i);
         }
-      }
-      const Scalar e = u[S + 1] * u[S + 1] * Wd[S + 1][S + 1];
-      for (int d = 0; d < dims; ++d) kek += e * kv[S + 1][d] * kv[S + 1][d];
-      continue;
-    }
-    FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
-      const int ia = 1 + i, ib = S + 2 + i;
-      // b -= E_(u, known) k
-      Scalar ea[2 * (S + 1)], eb[2 * (S + 1)];
-      for (int l = 0; l < nk; ++l) {
-        ea[l] = u[ia] * u[l] * Wd[ia][l];
-        ea[S + 1 + l] = u[ia] * u[S + 1 + l] * Wd[ia][S + 1 + l];
-        eb[l] = u[ib] * u[l] * Wd[ib][l];
-        eb[S + 1 + l] = u[ib] * u[S + 1 + l] * Wd[ib][S + 1 + l];
-      }
-      FLATRATE_UNROLL for (int d = 0; d < C; ++d) {
-        Scalar sa = 0, sb = 0;
-        for (int l = 0; l < nk; ++l) {
-          sa += ea[l] * kv[l][d] + ea[S + 1 + l] * kv[S + 1 + l][d];
-          sb += eb[l] * kv[l][d] + eb[S + 1 + l] * kv[S + 1 + l][d];
-        }
-        va.b(i, d) -= sa;
-        vb.b(i, d) -= sb;
+        Bm(i, j) = u[ia] * u[jb] * Wd[ia][jb];
       }
     }
-    // k' E k
-    FLATRATE_UNROLL for (int l1 = 0; l1 < H; ++l1) {
-      if ((l1 % (S + 1)) >= nk) continue;
-      FLATRATE_UNROLL for (int l2 = 0; l2 < H; ++l2) {
-        if ((l2 % (S + 1)) >= nk) continue;
-        const Scalar e = u[l1] * u[l2] * Wd[l1][l2];
-        for (int d = 0; d < dims; ++d) kek += e * kv[l1][d] * kv[l2][d];
-      }
-    }
-  }
-  vx[static_cast<std::size_t>(M)].B.setZero();
-  // Fixed slots at the ends: identity rows, no coupling, zero right-hand side.
-  FLATRATE_UNROLL for (int j = 1; j <= S; ++j)
-    for (int k : {0, M}) {
+  };
+  // Fixed slots at the ends: identity rows of A, no coupling (rows of B_0 for the start,
+  // columns of B_(M-1) for the end), zero right-hand side.
+  auto fix_diagonal = [&](int k, Block& A) {
+    FLATRATE_UNROLL for (int j = 1; j <= S; ++j) {
       if (!is_fixed_slot(k, j)) continue;
-      V& v = vx[static_cast<std::size_t>(k)];
-      v.A.row(j - 1).setZero();
-      v.A.col(j - 1).setZero();
-      v.A(j - 1, j - 1) = Scalar(1);
-      v.b.row(j - 1).setZero();
-      if (k == 0) v.B.row(j - 1).setZero();
-      if (k == M) vx[static_cast<std::size_t>(M - 1)].B.col(j - 1).setZero();
+      A.row(j - 1).setZero();
+      A.col(j - 1).setZero();
+      A(j - 1, j - 1) = Scalar(1);
     }
-  // Block forward and backward substitution, one vertex per step, in place on the member
-  // `which` (local copies: the blocks of neighbouring vertices would otherwise be reloaded
-  // for fear of aliasing; rows of the fixed-size row-major right-hand sides, all dimensions
-  // at once). zp carries the previous step's z. The steps run inside the passes that
-  // produce their inputs, so the solve reads vx five times instead of eleven (memory
-  // traffic is what grows with M).
+  };
+  auto fix_coupling = [&](int m, Block& B) {
+    FLATRATE_UNROLL for (int j = 1; j <= S; ++j) {
+      if (m == 0 && is_fixed_slot(0, j)) B.row(j - 1).setZero();
+      if (m == M - 1 && is_fixed_slot(M, j)) B.col(j - 1).setZero();
+    }
+  };
+  // Forward and backward block substitution at vertex k on the member `which`, in place
+  // (local copies: the blocks of neighbouring vertices would otherwise be reloaded for fear
+  // of aliasing; rows of the fixed-size row-major right-hand sides, all dimensions at
+  // once). zp carries the previous step's z.
   auto forward_step = [&](int k, Rhs V::*which, Rhs& zp) {
     V& v = vx[static_cast<std::size_t>(k)];
     Rhs z = v.*which;
@@ -506,7 +469,7 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
       FLATRATE_UNROLL for (int l = 0; l < S; ++l)
         FLATRATE_UNROLL for (int i = 0; i < S; ++i) z.row(i) -= v.X(l, i) * zp.row(l);
     FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
-      FLATRATE_UNROLL for (int l = 0; l < i; ++l) z.row(i) -= v.L(i, l) * z.row(l);
+      FLATRATE_UNROLL for (int l = 0; l < i; ++l) z.row(i) -= v.l[V::lo(i, l)] * z.row(l);
       z.row(i) *= v.inv_l[i];
     }
     v.*which = z;
@@ -521,109 +484,230 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
         FLATRATE_UNROLL for (int l = 0; l < S; ++l) z.row(i) -= n.X(i, l) * zp.row(l);
     }
     FLATRATE_UNROLL for (int i = S - 1; i >= 0; --i) {
-      FLATRATE_UNROLL for (int l = i + 1; l < S; ++l) z.row(i) -= v.L(l, i) * z.row(l);
+      FLATRATE_UNROLL for (int l = i + 1; l < S; ++l) z.row(i) -= v.l[V::lo(l, i)] * z.row(l);
       z.row(i) *= v.inv_l[i];
     }
     v.*which = z;
     zp = z;
   };
-  // Block Cholesky: L_k L_k' = A_k - X_k' X_k, X_k = L_(k-1)^-1 B_(k-1); with it the
-  // forward substitution of y = A^-1 b.
-  Rhs zp;
+  // Pass 1: assembly, block Cholesky L_k L_k' = A_k - X_k' X_k with X_k = L_(k-1)^-1 B_(k-1),
+  // and the forward substitution of y = A^-1 b, one vertex per step: vertex k is complete
+  // once segment k is assembled. kEk accumulates the known part of the cost, sum over
+  // segments of k' E k. Carried from segment k - 1: its part of A_k and b_k, and B_(k-1).
+  Scalar kek = 0;
+  Block Ab_prev = Block::Zero(), B_prev = Block::Zero();
+  Rhs b_next = Rhs::Zero(), zp;
   for (int k = 0; k <= M; ++k) {
     V& v = vx[static_cast<std::size_t>(k)];
-    v.L = v.A;
+    Block A, Aa, Ab, B;
+    Rhs b = b_next;
+    b_next.setZero();
+    if (k < M) {
+      const int m = k;
+      Scalar u[H];
+      v.sw = weight(m);
+      scaling(m, v.sw, u);
+      segment_blocks(u, Aa, Ab, B);
+      A = k > 0 ? Block(Ab_prev + Aa) : Aa;
+      const Scalar* pa = position(m);
+      const Scalar* pbp = position(m + 1);
+      // The known data of this segment: positions, and fixed derivatives at the path's ends.
+      // The cost does not see a constant (E (1, 0.., 1, 0..)' = 0), so the positions enter
+      // as the step pb - pa only: no cancellation between large positions.
+      Scalar step[C] = {};
+      for (int d = 0; d < dims; ++d) step[d] = pbp[d] - pa[d];
+      if ((m == 0 && end_data[0]) || (m == M - 1 && end_data[1])) {
+        Scalar kv[H][C] = {};
+        FLATRATE_UNROLL for (int d = 0; d < C; ++d) kv[S + 1][d] = step[d];
+        FLATRATE_UNROLL for (int j = 1; j <= S; ++j)
+          FLATRATE_UNROLL for (int d = 0; d < C; ++d) {
+            if (m == 0) kv[j][d] = kend[0][j][d];
+            if (m == M - 1) kv[S + 1 + j][d] = kend[1][j][d];
+          }
+        FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
+          const int ia = 1 + i, ib = S + 2 + i;
+          // b -= E_(u, known) k
+          Scalar ea[H], eb[H];
+          FLATRATE_UNROLL for (int l = 0; l < H; ++l) {
+            ea[l] = u[ia] * u[l] * Wd[ia][l];
+            eb[l] = u[ib] * u[l] * Wd[ib][l];
+          }
+          FLATRATE_UNROLL for (int d = 0; d < C; ++d) {
+            Scalar sa = 0, sb = 0;
+            FLATRATE_UNROLL for (int l = 0; l <= S; ++l) {
+              sa += ea[l] * kv[l][d] + ea[S + 1 + l] * kv[S + 1 + l][d];
+              sb += eb[l] * kv[l][d] + eb[S + 1 + l] * kv[S + 1 + l][d];
+            }
+            b(i, d) -= sa;
+            b_next(i, d) -= sb;
+          }
+        }
+        // k' E k
+        FLATRATE_UNROLL for (int l1 = 0; l1 < H; ++l1)
+          FLATRATE_UNROLL for (int l2 = 0; l2 < H; ++l2) {
+            const Scalar e = u[l1] * u[l2] * Wd[l1][l2];
+            for (int d = 0; d < dims; ++d) kek += e * kv[l1][d] * kv[l2][d];
+          }
+      } else {
+        // Interior segment (or an end at rest): the step is the only known datum,
+        // the same sums as above without their zero terms. b -= E_(u, S+1) step, k' E k.
+        FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
+          const int ia = 1 + i, ib = S + 2 + i;
+          const Scalar ea = u[ia] * u[S + 1] * Wd[ia][S + 1], eb = u[ib] * u[S + 1] * Wd[ib][S + 1];
+          FLATRATE_UNROLL for (int d = 0; d < C; ++d) {
+            b(i, d) -= ea * step[d];
+            b_next(i, d) -= eb * step[d];
+          }
+        }
+        const Scalar e = u[S + 1] * u[S + 1] * Wd[S + 1][S + 1];
+        FLATRATE_UNROLL for (int d = 0; d < C; ++d) kek += e * step[d] * step[d];  // padding: + 0
+      }
+      if (m == 0 || m == M - 1) fix_coupling(m, B);
+    } else {
+      A = Ab_prev;
+      Ab.setZero();  // no segment after the last vertex
+      B.setZero();
+    }
+    if (k == 0 || k == M) {
+      fix_diagonal(k, A);
+      FLATRATE_UNROLL for (int j = 1; j <= S; ++j)
+        if (is_fixed_slot(k, j)) b.row(j - 1).setZero();
+    }
+    Block L = A;
     if (k > 0) {
       const V& p = vx[static_cast<std::size_t>(k - 1)];
       FLATRATE_UNROLL for (int c = 0; c < S; ++c)
         FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
-          Scalar s = p.B(i, c);
-          FLATRATE_UNROLL for (int l = 0; l < i; ++l) s -= p.L(i, l) * v.X(l, c);
+          Scalar s = B_prev(i, c);
+          FLATRATE_UNROLL for (int l = 0; l < i; ++l) s -= p.l[V::lo(i, l)] * v.X(l, c);
           v.X(i, c) = s * p.inv_l[i];
         }
       FLATRATE_UNROLL for (int i = 0; i < S; ++i)
         FLATRATE_UNROLL for (int j = 0; j <= i; ++j) {
           Scalar s = 0;
           FLATRATE_UNROLL for (int l = 0; l < S; ++l) s += v.X(l, i) * v.X(l, j);
-          v.L(i, j) -= s;
+          L(i, j) -= s;
         }
     }
     FLATRATE_UNROLL for (int j = 0; j < S; ++j) {
-      Scalar dj = v.L(j, j);
-      FLATRATE_UNROLL for (int l = 0; l < j; ++l) dj -= v.L(j, l) * v.L(j, l);
+      Scalar dj = L(j, j);
+      FLATRATE_UNROLL for (int l = 0; l < j; ++l) dj -= L(j, l) * L(j, l);
       if (!(dj > Scalar(0)) || !std::isfinite(dj)) return false;
       const Scalar ljj = std::sqrt(dj);
-      v.L(j, j) = ljj;
+      L(j, j) = ljj;
       v.inv_l[j] = Scalar(1) / ljj;
       FLATRATE_UNROLL for (int i = j + 1; i < S; ++i) {
-        Scalar s = v.L(i, j);
-        FLATRATE_UNROLL for (int l = 0; l < j; ++l) s -= v.L(i, l) * v.L(j, l);
-        v.L(i, j) = s * v.inv_l[j];
+        Scalar s = L(i, j);
+        FLATRATE_UNROLL for (int l = 0; l < j; ++l) s -= L(i, l) * L(j, l);
+        L(i, j) = s * v.inv_l[j];
       }
     }
-    v.y = v.b;
+    FLATRATE_UNROLL for (int i = 1; i < S; ++i)
+      FLATRATE_UNROLL for (int l = 0; l < i; ++l) v.l[V::lo(i, l)] = L(i, l);
+    v.r = b;
+    v.y = b;
     forward_step(k, &V::y, zp);
+    Ab_prev = Ab;
+    B_prev = B;
   }
-  for (int k = M; k >= 0; --k) backward_step(k, &V::y, zp);
-  // One refinement step in working precision: r = b - A y, dy = A^-1 r. Its size
-  // estimates the error of y; the backward error counts each unknown at the largest
-  // magnitude of its block (as solve_kkt does).
+  // Pass 2: the backward substitution, from the last vertex to the first. Once y_k is final,
+  // vertex k + 1 has all its neighbours: its residual r = b - A y (one refinement step in
+  // working precision: its correction estimates the error of y), its part of y'b for the
+  // cost (at the solution, sum_k z' E z = k' E k - y' b), and its backward error, which
+  // counts each unknown at the largest magnitude of its block (as solve_kkt does). The
+  // residual's blocks are recomputed from the durations; carried from vertex k + 1: the
+  // part of A_(k+1) from segment k + 1, and B_(k+1).
   using RowC = Eigen::Matrix<Scalar, 1, C>;
   auto col_max = [](const Rhs& y) {  // max over the rows of |y|, per dimension
     RowC r = y.row(0).cwiseAbs();
     FLATRATE_UNROLL for (int l = 1; l < S; ++l) r = r.cwiseMax(y.row(l).cwiseAbs());
     return r;
   };
-  Scalar backward = 0;
-  Rhs zr;
-  RowC ymax_prev = RowC::Zero(), ymax_cur = col_max(vx[0].y), ymax_next = RowC::Zero();
-  for (int k = 0; k <= M; ++k) {
+  Scalar backward = 0, yb = 0;
+  // The residual of vertex k from A_k, B_(k-1) (k > 0) and B_k (k < M); ymax: col_max of
+  // y_(k-1), y_k, y_(k+1) (zero where there is none). The residual replaces b_k in r.
+  auto residual = [&](int k, const Block& A, const Block& Bp, const Block& Bn, const RowC* ymax) {
     V& v = vx[static_cast<std::size_t>(k)];
-    Rhs rr = v.b;
-    const Rhs yy = v.y;
+    const Rhs b = v.r, yy = v.y;
+    FLATRATE_UNROLL for (int i = 0; i < S; ++i)  // the padding columns add exact zeros
+      FLATRATE_UNROLL for (int d = 0; d < C; ++d) yb += yy(i, d) * b(i, d);
+    Rhs rr = b;
     FLATRATE_UNROLL for (int i = 0; i < S; ++i)
-      FLATRATE_UNROLL for (int l = 0; l < S; ++l) rr.row(i) -= v.A(i, l) * yy.row(l);
+      FLATRATE_UNROLL for (int l = 0; l < S; ++l) rr.row(i) -= A(i, l) * yy.row(l);
     Scalar ra[S], rp[S], rn[S];
     FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
       ra[i] = rp[i] = rn[i] = 0;
-      FLATRATE_UNROLL for (int l = 0; l < S; ++l) ra[i] += std::abs(v.A(i, l));
+      FLATRATE_UNROLL for (int l = 0; l < S; ++l) ra[i] += std::abs(A(i, l));
     }
     if (k > 0) {
-      const V& p = vx[static_cast<std::size_t>(k - 1)];
+      const Rhs& yp = vx[static_cast<std::size_t>(k - 1)].y;
       FLATRATE_UNROLL for (int l = 0; l < S; ++l) {
-        const RowC yl = p.y.row(l);
+        const RowC yl = yp.row(l);
         FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
-          const Scalar bb = p.B(l, i);
+          const Scalar bb = Bp(l, i);
           rp[i] += std::abs(bb);
           rr.row(i) -= bb * yl;
         }
       }
     }
     if (k < M) {
-      const V& n = vx[static_cast<std::size_t>(k + 1)];
+      const Rhs& yn = vx[static_cast<std::size_t>(k + 1)].y;
       FLATRATE_UNROLL for (int l = 0; l < S; ++l) {
-        const RowC yl = n.y.row(l);
+        const RowC yl = yn.row(l);
         FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
-          const Scalar bb = v.B(i, l);
+          const Scalar bb = Bn(i, l);
           rn[i] += std::abs(bb);
           rr.row(i) -= bb * yl;
         }
       }
-      ymax_next = col_max(n.y);
-    } else {
-      ymax_next.setZero();
     }
     // Per row, all dimensions at once (the padding columns have mag = 0 and are skipped).
     FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
-      const RowC mag = v.b.row(i).cwiseAbs() + ra[i] * ymax_cur + rp[i] * ymax_prev + rn[i] * ymax_next;
+      const RowC mag = b.row(i).cwiseAbs() + ra[i] * ymax[1] + rp[i] * ymax[0] + rn[i] * ymax[2];
       const RowC rel = (mag.array() > Scalar(0)).select(rr.row(i).cwiseAbs().array() / mag.array(), Scalar(0));
       backward = std::max(backward, rel.maxCoeff());
     }
     v.r = rr;
-    forward_step(k, &V::r, zr);  // the correction's forward substitution, in the same pass
-    ymax_prev = ymax_cur;
-    ymax_cur = ymax_next;
+  };
+  {
+    // Step k: y_k final (k >= 0), then the residual of vertex k + 1; k = -1 closes with vertex 0.
+    // Aa[c], Bc[c] with c = k & 1: segment k's part of A_k and its coupling B_k; the other
+    // slot holds segment k + 1's.
+    Block Aa[2] = {Block::Zero(), Block::Zero()}, Bc[2] = {Block::Zero(), Block::Zero()};
+    RowC ymax[3] = {RowC::Zero(), RowC::Zero(), RowC::Zero()};  // col_max of y_k, y_(k+1), y_(k+2)
+    for (int k = M; k >= -1; --k) {
+      ymax[2] = ymax[1];
+      ymax[1] = ymax[0];
+      ymax[0].setZero();
+      if (k >= 0) {
+        backward_step(k, &V::y, zp);
+        ymax[0] = col_max(vx[static_cast<std::size_t>(k)].y);
+      }
+      if (k == M) continue;
+      const int c = k & 1, n = c ^ 1;
+      Block A;
+      if (k >= 0) {
+        Scalar u[H];
+        Block Ab;
+        scaling(k, vx[static_cast<std::size_t>(k)].sw, u);
+        segment_blocks(u, Aa[c], Ab, Bc[c]);
+        if (k == 0 || k == M - 1) fix_coupling(k, Bc[c]);
+        if (k + 1 < M) {
+          A = Ab + Aa[n];
+        } else {
+          A = Ab;
+          fix_diagonal(M, A);
+        }
+      } else {
+        A = Aa[n];
+        fix_diagonal(0, A);
+      }
+      residual(k + 1, A, Bc[c], Bc[n], ymax);
+    }
   }
+  // Pass 3: the correction's forward substitution.
+  Rhs zr;
+  for (int k = 0; k <= M; ++k) forward_step(k, &V::r, zr);
   // Coefficients out, c = map q in normalized time with the positions taken out (q_0 = 0,
   // q_(S+1) the step, c_0 the waypoint), c_i = q_i for i <= S. A long segment's polynomial
   // can be a difference of end terms much larger than itself, so the rows i > S are not
@@ -646,12 +730,14 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
   Scalar est = 0;
   // Segment m out (vertices m and m + 1 final); false: the precise path decides.
   auto output_segment = [&](int m) -> bool {
-    const Scalar T = times[static_cast<std::size_t>(m)];
     // (T / h)^j: with the exact map in double from the ratios; otherwise from the scaling
     // of the assembly, u_j / u_0 in long double (the most consistent with the solved system).
+    const V& va = vx[static_cast<std::size_t>(m)];
+    const V& vb = vx[static_cast<std::size_t>(m + 1)];
     Map fac[2][S + 1];
     if constexpr (kExactMap) {
-      const Scalar ra = T / h[static_cast<std::size_t>(m)], rb = T / h[static_cast<std::size_t>(m + 1)];
+      Scalar ra, rb;
+      ratios(m, ra, rb);
       fac[0][0] = fac[1][0] = 1;
       FLATRATE_UNROLL for (int j = 1; j <= S; ++j) {
         fac[0][j] = fac[0][j - 1] * ra;
@@ -659,14 +745,12 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
       }
     } else {
       Scalar u[H];
-      scaling(m, u);
+      scaling(m, va.sw, u);
       FLATRATE_UNROLL for (int j = 0; j <= S; ++j) {
         fac[0][j] = Map(u[j]) / Map(u[0]);
         fac[1][j] = Map(u[S + 1 + j]) / Map(u[0]);
       }
     }
-    const V& va = vx[static_cast<std::size_t>(m)];
-    const V& vb = vx[static_cast<std::size_t>(m + 1)];
     const Scalar* pa = position(m);
     const Scalar* pbp = position(m + 1);
     // q by rows (all dimensions at once; the padding columns of y, r and kend are zeros).
@@ -754,15 +838,11 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
     }
     return true;
   };
-  // The correction's backward substitution, from the last vertex to the first; at each
-  // vertex then y'b for the cost (at the solution, sum_k z' E z = k' E k - y' b), y += dy,
-  // and the segment that starts there (its end vertex is final already).
-  Scalar yb = 0;
+  // Pass 4: the correction's backward substitution, from the last vertex to the first; at
+  // each vertex then y += dy, and the segment that starts there (its end vertex is final).
   for (int k = M; k >= 0; --k) {
     backward_step(k, &V::r, zr);
     V& v = vx[static_cast<std::size_t>(k)];
-    FLATRATE_UNROLL for (int i = 0; i < S; ++i)
-      for (int d = 0; d < dims; ++d) yb += v.y(i, d) * v.b(i, d);
     v.y += v.r;
     if (k < M && !output_segment(k)) return false;
   }
