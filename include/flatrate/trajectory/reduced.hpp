@@ -671,7 +671,7 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
   };
   {
     // Step k: y_k final (k >= 0), then the residual of vertex k + 1; k = -1 closes with vertex 0.
-    // Aa[c], Bc[c] with c = k & 1: segment k's part of A_k and its coupling B_k; the other
+    // Aa[c], Bc[c] with c the parity of k: segment k's part of A_k and its coupling B_k; the other
     // slot holds segment k + 1's.
     Block Aa[2] = {Block::Zero(), Block::Zero()}, Bc[2] = {Block::Zero(), Block::Zero()};
     RowC ymax[3] = {RowC::Zero(), RowC::Zero(), RowC::Zero()};  // col_max of y_k, y_(k+1), y_(k+2)
@@ -684,7 +684,7 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
         ymax[0] = col_max(vx[static_cast<std::size_t>(k)].y);
       }
       if (k == M) continue;
-      const int c = k & 1, n = c ^ 1;
+      const int c = (k + 2) & 1, n = c ^ 1;  // k + 2 >= 1: the parity of k without a negative operand
       Block A;
       if (k >= 0) {
         Scalar u[H];
