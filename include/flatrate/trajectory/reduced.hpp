@@ -360,13 +360,6 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
   Scalar tsum = 0;
   for (int m = 0; m < M; ++m) tsum += T(m);
   const Scalar tref = tsum / Scalar(M);
-  // h_k: the shorter duration next to vertex k.
-  auto hv = [&](int k) {
-    Scalar v = Scalar(INFINITY);
-    if (k > 0) v = T(k - 1);
-    if (k < M) v = std::min(v, T(k));
-    return v;
-  };
   Scalar Wd[H][H];
   FLATRATE_UNROLL for (int i = 0; i < H; ++i)
     FLATRATE_UNROLL for (int j = 0; j < H; ++j) Wd[i][j] = static_cast<Scalar>(basis.Wd(i, j));
@@ -377,7 +370,7 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
   FLATRATE_UNROLL for (int e = 0; e < 2; ++e) {
     const int k = e ? M : 0;
     const Vertex<Scalar>& v = pb.vertices[static_cast<std::size_t>(k)];
-    const Scalar hk = hv(k);
+    const Scalar hk = e ? T(M - 1) : T(0);  // h at an end: its one segment's duration
     Scalar hp = 1, fact = 1;
     FLATRATE_UNROLL for (int j = 1; j <= S; ++j) {
       hp *= hk;
@@ -404,7 +397,7 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
     for (int i = 1; i < 2 * o - 1; ++i) p *= tr;
     return std::sqrt(Scalar(1) / p);
   };
-  // T / h at both ends of segment m (h as hv, with the segment's own duration at hand).
+  // T / h at both ends of segment m, h_k the shorter duration next to vertex k.
   auto ratios = [&](int m, Scalar& ra, Scalar& rb) {
     const Scalar Tm = T(m);
     ra = Tm / (m > 0 ? std::min(T(m - 1), Tm) : Tm);
