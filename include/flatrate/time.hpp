@@ -1,0 +1,75 @@
+// flatrate — time on the onboard clock: integer microseconds (issue 23).
+//
+// A flight controller counts time in integer ticks. A float offset in seconds loses its 1 ms
+// resolution after about 1e4 s of uptime (float has 24 bits of mantissa), and a double is a
+// software library call on a Cortex-M4F. So the onboard stack (Autopilot, PoseEkf) keeps
+// every time stamp as a signed 64-bit count of microseconds: exact differences, 292,000
+// years of range, and only integer operations in the hot path. Durations handed to the
+// filters are the difference of two stamps converted once to the Scalar type (diff_seconds).
+//
+// Host code that thinks in seconds converts at the boundary with Time::from_seconds (which
+// rounds to the nearest microsecond and uses double: keep it out of firmware hot paths).
+#pragma once
+
+#include <cstdint>
+
+#include "flatrate/finite.hpp"
+
+namespace flatrate {
+
+/// A time stamp or a duration on the onboard clock, in integer microseconds.
+struct Time {
+  std::int64_t us = 0;  ///< microseconds
+
+  constexpr Time() = default;
+  constexpr explicit Time(std::int64_t microseconds) : us(microseconds) {}
+
+  /// Largest magnitude from_seconds accepts (about 292 years; beyond it, or NaN, it fails).
+  static constexpr double kMaxSeconds = 9.2e12;
+
+  /// From seconds, rounded to the nearest microsecond. False (and *out unchanged) for a
+  /// non-finite value or one beyond kMaxSeconds. Host helper: uses double arithmetic.
+  static bool from_seconds(double seconds, Time* out) {
+    if (!(is_finite(seconds) && seconds <= kMaxSeconds && seconds >= -kMaxSeconds)) return false;
+    const double x = seconds * 1e6;
+    out->us = static_cast<std::int64_t>(x < 0 ? x - 0.5 : x + 0.5);
+    return true;
+  }
+  /// In seconds (host helper: double).
+  constexpr double seconds() const { return static_cast<double>(us) * 1e-6; }
+
+  friend constexpr bool operator<(Time a, Time b) { return a.us < b.us; }
+  friend constexpr bool operator>(Time a, Time b) { return a.us > b.us; }
+  friend constexpr bool operator<=(Time a, Time b) { return a.us <= b.us; }
+  friend constexpr bool operator>=(Time a, Time b) { return a.us >= b.us; }
+  friend constexpr bool operator==(Time a, Time b) { return a.us == b.us; }
+  friend constexpr bool operator!=(Time a, Time b) { return a.us != b.us; }
+  friend constexpr Time operator+(Time a, Time b) { return Time(a.us + b.us); }
+  friend constexpr Time operator-(Time a, Time b) { return Time(a.us - b.us); }
+};
+
+/// Microseconds as a Time (reads better at call sites: micros(1000)).
+constexpr Time micros(std::int64_t us) { return Time(us); }
+
+/// (a - b) in seconds as Scalar, computed from the integer difference. The difference is
+/// clamped to +-2^31 - 1 us (about 35 minutes) before the conversion, so that a float build
+/// converts a 32-bit integer (one instruction on an FPU) rather than a 64-bit one; callers
+/// use it for short intervals (sample periods, ages) and check longer spans in integers.
+template <class Scalar>
+inline Scalar diff_seconds(Time a, Time b) {
+  std::int64_t d = a.us - b.us;
+  constexpr std::int64_t kMax = 2147483647;
+  if (d > kMax) d = kMax;
+  if (d < -kMax) d = -kMax;
+  return static_cast<Scalar>(static_cast<std::int32_t>(d)) / Scalar(1000000);
+}
+
+/// (a - b) in seconds as Scalar for spans longer than diff_seconds covers (a trajectory's
+/// time since its start): a 64-bit conversion (a software helper on a 32-bit core, but no
+/// double-precision arithmetic).
+template <class Scalar>
+inline Scalar span_seconds(Time a, Time b) {
+  return static_cast<Scalar>(a.us - b.us) / Scalar(1000000);
+}
+
+}  // namespace flatrate
