@@ -70,6 +70,15 @@ class Message {
     va_end(args);
   }
 
+  /// Copy a plain text (no formatting: no vsnprintf, so safe in a flight controller's hot
+  /// path, where newlib's printf family may reach malloc); truncated to kCapacity - 1.
+  void assign(const char* text) {
+    int i = 0;
+    if (text != nullptr)
+      for (; i < kCapacity - 1 && text[i] != '\0'; ++i) text_[i] = text[i];
+    text_[i] = '\0';
+  }
+
   void clear() { text_[0] = '\0'; }
   bool empty() const { return text_[0] == '\0'; }
   const char* c_str() const { return text_; }
@@ -107,5 +116,15 @@ make_error(Status status, const char* format, ...) {
 }
 
 inline Error ok_error() { return Error{}; }
+
+/// An Error with a fixed text, without formatting: what the onboard hot paths (Autopilot
+/// on_imu / on_pose / tick, PoseEkf) return, so that no printf-family function is reachable
+/// from them (docs/embedded.md).
+inline Error error_text(Status status, const char* text) {
+  Error e;
+  e.status = status;
+  e.message.assign(text);
+  return e;
+}
 
 }  // namespace flatrate

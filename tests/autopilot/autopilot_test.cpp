@@ -644,7 +644,10 @@ TEST(Autopilot, EqualsThePartsComposedByHand) {
   for (int i = 0; i < 1500; ++i) {
     f.tick();
     const double t = f.t();
-    ASSERT_TRUE(ekf->predict(f.body.w, f.body.f_B(), t - last_t).ok());
+    // the Autopilot's clock is integer microseconds: periods and dt are differences of those
+    Time now, before;
+    ASSERT_TRUE(Time::from_seconds(t, &now) && Time::from_seconds(last_t, &before));
+    ASSERT_TRUE(ekf->predict(f.body.w, f.body.f_B(), now - before).ok());
     if (f.k % 50 == 0) ekf->update_pose(f.body.p, f.body.q(), t);
     const PoseEkfEstimate<double> e = ekf->estimate();
     VehicleState<double> s;
@@ -656,7 +659,7 @@ TEST(Autopilot, EqualsThePartsComposedByHand) {
     FlatReference<double> r;
     r.p = target;
     r.yaw = 0.2;
-    const double dt = i == 0 ? 0.0 : t - last_t;
+    const double dt = i == 0 ? 0.0 : diff_seconds<double>(now, before);
     const auto u = rc.update(pc.update(r, s, dt), s.w_B);
     const auto n = alloc.allocate(u.u_i).n;
     last_t = t;

@@ -77,7 +77,9 @@ TYPED_TEST(PoseEkfNoHeap, PredictAndUpdatesDoNotAllocate) {
   init.p_W = t0.p_W.template cast<S>();
   init.v_W = t0.v_W.template cast<S>();
   init.q_WB = Q(t0.q_WB.template cast<S>());
-  ASSERT_TRUE(ekf->initialize(typename Ekf::Options{}, init).ok());
+  typename Ekf::Options options;
+  options.pose_latency = S(0.05);  // the poses below are 50 ms late
+  ASSERT_TRUE(ekf->initialize(options, init).ok());
   std::mt19937_64 rng(9);
   std::normal_distribution<double> N(0.0, 1.0);
 
@@ -97,9 +99,9 @@ TYPED_TEST(PoseEkfNoHeap, PredictAndUpdatesDoNotAllocate) {
       const bool pose = ((k + 1) / 50) % 2 == 0;
       const auto r = pose ? ekf->update_pose(zp, zq, tc) : ekf->update_position(zp, tc);
       applied += r.applied();
-      // the rejection paths (they format a message) must not allocate either
+      // the rejection paths must not allocate either
       if ((k + 1) % 500 == 0) {
-        outliers += ekf->update_position(zp + V3(S(1), S(0), S(0)), ekf->time()).verdict ==
+        outliers += ekf->update_position(zp + V3(S(1), S(0), S(0)), tc).verdict ==
                     PoseEkfVerdict::kRejectedOutlier;
         invalid += !ekf->predict(V3(std::numeric_limits<S>::quiet_NaN(), S(0), S(0)),
                                  f.template cast<S>(), S(dt))

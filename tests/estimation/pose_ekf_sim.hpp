@@ -140,6 +140,9 @@ struct SimConfig {
   int latency_samples = 50;      // delivery delay (50 ms)
   bool position_only = false;    // use update_position instead of update_pose
   bool stamp_as_current = false;  // naive: pass the delivery time as the capture time
+  // tell the filter the latency (PoseEkfOptions::pose_latency); false: it learns it, and
+  // refuses the first late measurement as too old
+  bool tell_latency = true;
   double dropout_start = -1.0;   // captures in [start, end) are dropped
   double dropout_end = -1.0;
   double position_sigma = 0.01;  // [m]
@@ -159,6 +162,7 @@ struct SimConfig {
 struct StepRecord {
   double t = 0;
   Vec3 e_p, e_v, e_th, e_bw, e_ba;
+  Vec3 eh_p;  // position error of the filter's state at its horizon (what sigma_p is of)
   double nees_p = 0, nees_th = 0;
   double trace_pp = 0, trace_all = 0;
   Vec3 sigma_p;
@@ -194,8 +198,9 @@ SimResult simulate(const SimConfig& cfg, PoseEkf<Scalar, C>& ekf) {
   opt.gyro_bias_random_walk = Scalar(cfg.gyro_rw);
   opt.accel_noise_density = Scalar(cfg.accel_density);
   opt.accel_bias_random_walk = Scalar(cfg.accel_rw);
+  if (cfg.tell_latency && !cfg.stamp_as_current) opt.pose_latency = Scalar(cfg.latency_samples * cfg.imu_dt);
   typename Ekf::InitialState init;
-  init.t = 0.0;
+  init.t = Time(0);
   init.p_W = (t0.p_W + cfg.init_sigma_position * randn3()).template cast<Scalar>();
   init.v_W = (t0.v_W + cfg.init_sigma_velocity * randn3()).template cast<Scalar>();
   init.q_WB = (t0.q_WB * exp_q(cfg.init_sigma_attitude * randn3())).template cast<Scalar>();
@@ -213,6 +218,7 @@ SimResult simulate(const SimConfig& cfg, PoseEkf<Scalar, C>& ekf) {
     Quat q;
   };
   std::deque<Pending> queue;
+  std::vector<Truth> truth_at;  // truth_at[k]: the truth at (k + 1) dt, for the horizon's errors
   SimResult out;
   const int n = static_cast<int>(std::lround(cfg.duration / cfg.imu_dt));
   out.steps.reserve(n);
@@ -231,6 +237,7 @@ SimResult simulate(const SimConfig& cfg, PoseEkf<Scalar, C>& ekf) {
     ekf.predict(w_m.template cast<Scalar>(), f_m.template cast<Scalar>(), Scalar(cfg.imu_dt));
     const double t1 = (k + 1) * cfg.imu_dt;
     const Truth tr = traj.at(t1);
+    truth_at.push_back(tr);
     if ((k + 1) % cfg.meas_every == 0 && !(t1 >= cfg.dropout_start && t1 < cfg.dropout_end)) {
       Pending m;
       m.deliver_at = k + 1 + cfg.latency_samples;
@@ -241,17 +248,11 @@ SimResult simulate(const SimConfig& cfg, PoseEkf<Scalar, C>& ekf) {
     }
     while (!queue.empty() && queue.front().deliver_at <= k + 1) {
       const Pending& m = queue.front();
-      const double stamp = cfg.stamp_as_current ? ekf.time() : m.t_capture;
-      PoseEkfUpdateResult<Scalar> r =
-          cfg.position_only ? ekf.update_position(m.p.template cast<Scalar>(), stamp)
-                            : ekf.update_pose(m.p.template cast<Scalar>(), Q(m.q.template cast<Scalar>()), stamp);
-      if (r.applied()) {
-        ++out.applied;
-      } else if (r.verdict == PoseEkfVerdict::kRejectedOutlier) {
-        ++out.outliers;
-      } else {
-        ++out.other_rejections;
-      }
+      const Time stamp = cfg.stamp_as_current ? ekf.time() : Time(std::llround(m.t_capture * 1e6));
+      if (cfg.position_only)
+        ekf.update_position(m.p.template cast<Scalar>(), stamp);
+      else
+        ekf.update_pose(m.p.template cast<Scalar>(), Q(m.q.template cast<Scalar>()), stamp);
       queue.pop_front();
     }
     StepRecord s;
@@ -263,8 +264,16 @@ SimResult simulate(const SimConfig& cfg, PoseEkf<Scalar, C>& ekf) {
     s.e_th = log_q(x.q_WB.template cast<double>().conjugate() * tr.q_WB);
     s.e_bw = b_w - x.b_w.template cast<double>();
     s.e_ba = b_a - x.b_a.template cast<double>();
-    s.nees_p = s.e_p.dot(P.block<3, 3>(0, 0).ldlt().solve(s.e_p));
-    s.nees_th = s.e_th.dot(P.block<3, 3>(6, 6).ldlt().solve(s.e_th));
+    // NEES of the filter proper: its state at the horizon against the truth at that time
+    // (the covariance is the horizon's; the front adds the prediction since)
+    const auto& xh = ekf.horizon_nominal();
+    const long kh = std::lround(ekf.horizon_time().seconds() / cfg.imu_dt) - 1;
+    const Truth th = kh >= 0 ? truth_at[static_cast<std::size_t>(kh)] : t0;
+    const Vec3 eh_p = th.p_W - xh.p_W.template cast<double>();
+    const Vec3 eh_th = log_q(xh.q_WB.template cast<double>().conjugate() * th.q_WB);
+    s.eh_p = eh_p;
+    s.nees_p = eh_p.dot(P.block<3, 3>(0, 0).ldlt().solve(eh_p));
+    s.nees_th = eh_th.dot(P.block<3, 3>(6, 6).ldlt().solve(eh_th));
     s.trace_pp = P.block<3, 3>(0, 0).trace();
     s.trace_all = P.trace();
     s.sigma_p = P.diagonal().head<3>().cwiseSqrt();
@@ -273,6 +282,10 @@ SimResult simulate(const SimConfig& cfg, PoseEkf<Scalar, C>& ekf) {
     s.e_a = mid.a_W - est.a_W.template cast<double>();
     out.steps.push_back(s);
   }
+  // what became of the measurements (queued ones are decided when the horizon reaches them)
+  out.applied = static_cast<int>(ekf.counters().fused);
+  out.outliers = static_cast<int>(ekf.counters().gated);
+  out.other_rejections = static_cast<int>(ekf.counters().rejected);
   return out;
 }
 

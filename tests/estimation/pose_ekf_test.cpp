@@ -214,7 +214,7 @@ TYPED_TEST(PoseEkfTyped, SurvivesTwoSecondDropout) {
       }
       trace_end = s.trace_pp;
       for (int a = 0; a < 3; ++a) {
-        worst_ratio = std::max(worst_ratio, std::abs(s.e_p[a]) / s.sigma_p[a]);
+        worst_ratio = std::max(worst_ratio, std::abs(s.eh_p[a]) / s.sigma_p[a]);
       }
       nees_sum += s.nees_p;
       ++nees_n;
@@ -298,18 +298,21 @@ TYPED_TEST(PoseEkfTyped, PositionOnlyUpdatesConverge) {
 template <class Ekf>
 struct Snapshot {
   typename Ekf::Nominal x;
+  typename Ekf::Nominal xh;
   typename Ekf::Covariance P;
-  double t;
-  int size;
+  Time t, th;
+  int size, pending;
   explicit Snapshot(const Ekf& e)
-      : x(e.nominal()), P(e.covariance()), t(e.time()), size(e.buffer_size()) {}
+      : x(e.nominal()), xh(e.horizon_nominal()), P(e.covariance()), t(e.time()), th(e.horizon_time()),
+        size(e.buffered()), pending(e.pending()) {}
+  static bool equal(const typename Ekf::Nominal& a, const typename Ekf::Nominal& b) {
+    return (a.p_W.array() == b.p_W.array()).all() && (a.v_W.array() == b.v_W.array()).all() &&
+           (a.q_WB.coeffs().array() == b.q_WB.coeffs().array()).all() &&
+           (a.b_w.array() == b.b_w.array()).all() && (a.b_a.array() == b.b_a.array()).all();
+  }
   bool same(const Ekf& e) const {
-    const auto& y = e.nominal();
-    return (x.p_W.array() == y.p_W.array()).all() && (x.v_W.array() == y.v_W.array()).all() &&
-           (x.q_WB.coeffs().array() == y.q_WB.coeffs().array()).all() &&
-           (x.b_w.array() == y.b_w.array()).all() && (x.b_a.array() == y.b_a.array()).all() &&
-           (P.array() == e.covariance().array()).all() && t == e.time() &&
-           size == e.buffer_size();
+    return equal(x, e.nominal()) && equal(xh, e.horizon_nominal()) && (P.array() == e.covariance().array()).all() &&
+           t == e.time() && th == e.horizon_time() && size == e.buffered() && pending == e.pending();
   }
 };
 
@@ -327,29 +330,31 @@ TYPED_TEST(PoseEkfTyped, OutlierGateRejectsOneMetreJump) {
   const Snapshot<Ekf> snap(*ekf);
   const V3 p = ekf->nominal().p_W;
   const auto q = ekf->nominal().q_WB;
-  const double t = ekf->time() - 0.02;  // a delayed one, to exercise the buffer too
-  auto r = ekf->update_pose(p + V3(S(1), S(0), S(0)), q, t);
+  // at the filter's horizon (50 ms back: the sim's latency), where a measurement is fused at once
+  const Time t = ekf->horizon_time();
+  auto r = ekf->update_pose(ekf->horizon_nominal().p_W + V3(S(1), S(0), S(0)), q, t);
   EXPECT_EQ(r.verdict, PoseEkfVerdict::kRejectedOutlier);
   EXPECT_EQ(r.status, Status::kLimited);
   EXPECT_FALSE(r.applied());
   EXPECT_GT(r.mahalanobis_sq, r.gate);
   EXPECT_GT(r.mahalanobis_sq, S(1000));  // (1 m / ~1 cm)² ≈ 10⁴
-  EXPECT_FALSE(r.message.empty());
+  EXPECT_STRNE(r.message, "");
   EXPECT_TRUE(snap.same(*ekf));
-  auto rp = ekf->update_position(p + V3(S(0), S(0), S(-1)), t);
+  auto rp = ekf->update_position(ekf->horizon_nominal().p_W + V3(S(0), S(0), S(-1)), t);
   EXPECT_EQ(rp.verdict, PoseEkfVerdict::kRejectedOutlier);
   EXPECT_TRUE(snap.same(*ekf));
   // a measurement 5 mm off is inside the gate and fused
-  auto ok = ekf->update_pose(ekf->nominal().p_W + V3(S(0.005), S(0), S(0)), q, ekf->time());
-  EXPECT_TRUE(ok.applied()) << ok.message.c_str();
+  auto ok = ekf->update_pose(ekf->horizon_nominal().p_W + V3(S(0.005), S(0), S(0)), ekf->horizon_nominal().q_WB, t);
+  EXPECT_TRUE(ok.applied()) << ok.message;
   EXPECT_EQ(ok.status, Status::kOk);
   EXPECT_LT(ok.mahalanobis_sq, ok.gate);
   // with the gate disabled the jump would be fused: the gate is what rejected it
   typename Ekf::Options o = ekf->options();
   o.gate_chi2_pose = std::numeric_limits<S>::infinity();
   ASSERT_TRUE(ekf->set_options(o).ok());
-  auto forced = ekf->update_pose(ekf->nominal().p_W + V3(S(1), S(0), S(0)), q, ekf->time());
+  auto forced = ekf->update_pose(ekf->horizon_nominal().p_W + V3(S(1), S(0), S(0)), ekf->horizon_nominal().q_WB, t);
   EXPECT_TRUE(forced.applied());
+  (void)p;
 }
 
 // Bad input of every kind returns a Status with a message and changes nothing.
@@ -378,19 +383,21 @@ TYPED_TEST(PoseEkfTyped, BadInputLeavesStateUnchanged) {
   expect_invalid(ekf->predict(w, f, S(-1e-3)), "dt < 0");
   expect_invalid(ekf->predict(w, f, nan), "dt NaN");
   expect_invalid(ekf->predict(w, f, S(1)), "dt > max_imu_dt");
-  // finite but absurd: the covariance would overflow
+  // finite but beyond any sensor: refused before it can overflow the covariance
   const S huge = sizeof(S) == 4 ? S(1e30) : S(1e200);
-  const Error big = ekf->predict(w, V3(huge, S(0), S(0)), S(1e-3));
-  EXPECT_EQ(big.status, Status::kNumericalError);
-  EXPECT_TRUE(snap.same(*ekf));
+  expect_invalid(ekf->predict(w, V3(huge, S(0), S(0)), S(1e-3)), "absurd force");
+  expect_invalid(ekf->predict(V3(S(0), huge, S(0)), f, S(1e-3)), "absurd rate");
+  expect_invalid(ekf->predict(w, f, Time(0)), "dt = 0 us");
+  expect_invalid(ekf->predict(w, f, Time(-5)), "dt < 0 us");
+  expect_invalid(ekf->predict(w, f, Time(200000)), "dt = 0.2 s > max_imu_dt");
 
   const V3 p = ekf->nominal().p_W;
   const Q q = ekf->nominal().q_WB;
-  const double t = ekf->time();
+  const Time t = ekf->time();
   auto expect_rejected = [&](const PoseEkfUpdateResult<S>& r, const char* what) {
     EXPECT_EQ(r.status, Status::kInvalidArgument) << what;
     EXPECT_EQ(r.verdict, PoseEkfVerdict::kRejectedInvalid) << what;
-    EXPECT_FALSE(r.message.empty()) << what;
+    EXPECT_STRNE(r.message, "") << what;
     EXPECT_TRUE(snap.same(*ekf)) << what;
   };
   expect_rejected(ekf->update_pose(V3(nan, S(0), S(0)), q, t), "NaN position");
@@ -398,7 +405,8 @@ TYPED_TEST(PoseEkfTyped, BadInputLeavesStateUnchanged) {
   expect_rejected(ekf->update_pose(p, Q(S(0), S(0), S(0), S(0)), t), "zero quaternion");
   expect_rejected(ekf->update_pose(p, Q(S(2), S(0), S(0), S(0)), t), "non-unit quaternion");
   expect_rejected(ekf->update_pose(p, q, std::numeric_limits<double>::quiet_NaN()), "NaN t");
-  expect_rejected(ekf->update_pose(p, q, t + 0.01), "future stamp");
+  expect_rejected(ekf->update_pose(p, q, t + Time(10000)), "future stamp");
+  expect_rejected(ekf->update_pose(p, q, std::numeric_limits<double>::infinity()), "inf t");
   expect_rejected(ekf->update_position(V3(S(0), S(0), inf), t), "inf position");
 
   // bad options and initial states are refused and change nothing
@@ -422,78 +430,162 @@ TYPED_TEST(PoseEkfTyped, BadInputLeavesStateUnchanged) {
   EXPECT_TRUE(est.p_W.allFinite() && est.a_W.allFinite() && est.w_B.allFinite());
 }
 
-// The latency buffer: full after kCapacity samples; a measurement older than it is
-// rejected as too old, one older than the last fused one as out of order.
-TYPED_TEST(PoseEkfTyped, BufferLimitsAndOrdering) {
+// The covariance step by blocks (propagate_covariance) against the dense Φ P Φᵀ + Q_d, with
+// Φ from transition() and Q_d the step of a zero covariance, on random states and samples.
+TYPED_TEST(PoseEkfTyped, CovarianceByBlocksEqualsDenseProduct) {
   using S = TypeParam;
-  using Ekf = PoseEkf<S, 32>;
+  using Ekf = typename TestFixture::Ekf;
+  using V3 = typename Ekf::Vector3;
+  using Cov = typename Ekf::Covariance;
+  std::mt19937 rng(41);
+  std::normal_distribution<double> N(0.0, 1.0);
+  auto r3 = [&](double s) { return V3(S(s * N(rng)), S(s * N(rng)), S(s * N(rng))); };
+  const int cases = test::test_cases(50);
+  double worst = 0;
+  for (int c = 0; c < cases; ++c) {
+    typename Ekf::Nominal x;
+    x.p_W = r3(1);
+    x.v_W = r3(2);
+    x.q_WB = typename Ekf::Quaternion(S(N(rng)), S(N(rng)), S(N(rng)), S(N(rng))).normalized();
+    x.b_w = r3(0.01);
+    x.b_a = r3(0.1);
+    const V3 w = r3(2), f = r3(5) + V3(S(0), S(0), S(9.81));
+    const S dt = S(c % 2 == 0 ? 1e-3 : 2.5e-3);
+    Eigen::Matrix<double, 15, 15> A = Eigen::Matrix<double, 15, 15>::Random();
+    Cov P0 = (A * A.transpose() * 1e-2 + Eigen::Matrix<double, 15, 15>::Identity() * 1e-4).template cast<S>();
+    P0 = (S(0.5) * (P0 + P0.transpose())).eval();  // exactly symmetric
+    Cov blocks = P0;
+    Ekf::propagate_covariance(x, w, f, dt, typename Ekf::Options{}, blocks);
+    Cov Q = Cov::Zero();
+    Ekf::propagate_covariance(x, w, f, dt, typename Ekf::Options{}, Q);
+    const Eigen::Matrix<double, 15, 15> F = Ekf::transition(x, w, f, dt).template cast<double>();
+    const Eigen::Matrix<double, 15, 15> dense = F * P0.template cast<double>() * F.transpose() + Q.template cast<double>();
+    const double err = (blocks.template cast<double>() - dense).cwiseAbs().maxCoeff() / dense.cwiseAbs().maxCoeff();
+    worst = std::max(worst, err);
+    EXPECT_EQ(blocks, blocks.transpose()) << "case " << c;  // exactly symmetric
+  }
+  EXPECT_LT(worst, this->kFloat ? 1e-5 : 1e-13);
+}
+
+// The horizon: with no latency it is the front; a measurement later than any before is
+// refused as too old, and teaches the horizon to wait that long; then late measurements are
+// fused at once at their capture time, earlier-stamped ones refused as out of order, one
+// between horizon and front queued and fused as the horizon reaches it, and a full queue
+// refuses the next. The state never changes on a refusal.
+TYPED_TEST(PoseEkfTyped, HorizonLearnsLatencyQueuesAndRefuses) {
+  using S = TypeParam;
+  using Ekf = PoseEkf<S, 32, 2>;
   using V3 = typename Ekf::Vector3;
   Ekf ekf;
   const V3 w = V3::Zero(), f(S(0), S(0), S(9.81));
-  EXPECT_EQ(ekf.buffer_size(), 1);
   for (int i = 0; i < 100; ++i) ASSERT_TRUE(ekf.predict(w, f, S(1e-3)).ok());
-  EXPECT_EQ(ekf.buffer_size(), 32);
-  EXPECT_NEAR(ekf.time(), 0.1, 1e-6);
-  EXPECT_NEAR(ekf.oldest_time(), 0.1 - 31e-3, 1e-6);
+  EXPECT_EQ(ekf.time(), Time(100000));
+  EXPECT_EQ(ekf.horizon_time(), ekf.time());  // no latency: the horizon is the front
+  EXPECT_EQ(ekf.buffered(), 0);
   const V3 p = ekf.nominal().p_W;
   const Snapshot<Ekf> snap(ekf);
-  auto old = ekf.update_position(p, ekf.oldest_time() - 0.002);
-  EXPECT_EQ(old.verdict, PoseEkfVerdict::kRejectedTooOld);
-  EXPECT_EQ(old.status, Status::kNotAvailable);
+  auto first = ekf.update_position(p, ekf.time() - Time(10000));
+  EXPECT_EQ(first.verdict, PoseEkfVerdict::kRejectedTooOld);
+  EXPECT_EQ(first.status, Status::kNotAvailable);
   EXPECT_TRUE(snap.same(ekf));
-  auto oldest = ekf.update_position(p, ekf.oldest_time());
-  EXPECT_TRUE(oldest.applied()) << oldest.message.c_str();
-  EXPECT_EQ(oldest.samples_back, 31);
-  auto mid = ekf.update_position(p, ekf.time() - 0.010);
-  EXPECT_TRUE(mid.applied());
-  EXPECT_EQ(mid.samples_back, 10);
+  EXPECT_EQ(ekf.lag(), 10000);
+  for (int i = 0; i < 20; ++i) ASSERT_TRUE(ekf.predict(w, f, S(1e-3)).ok());
+  EXPECT_EQ(ekf.buffered(), 10);  // the horizon waits 10 ms behind
+  EXPECT_EQ(ekf.horizon_time(), ekf.time() - Time(10000));
+  auto late = ekf.update_position(p, ekf.time() - Time(10000));
+  EXPECT_TRUE(late.applied()) << late.message;
+  EXPECT_EQ(late.samples_back, 10);
+  EXPECT_EQ(ekf.last_fused_time(), ekf.time() - Time(10000));
   const Snapshot<Ekf> snap2(ekf);
-  auto back = ekf.update_position(p, ekf.time() - 0.020);
+  auto back = ekf.update_position(p, ekf.time() - Time(12000));
   EXPECT_EQ(back.verdict, PoseEkfVerdict::kRejectedOutOfOrder);
-  EXPECT_EQ(back.status, Status::kNotAvailable);
   EXPECT_TRUE(snap2.same(ekf));
+  // 2 ms late while the horizon waits 10 ms behind: queued, fused a few samples later
+  auto ahead = ekf.update_position(p, ekf.time() - Time(2000));
+  EXPECT_EQ(ahead.verdict, PoseEkfVerdict::kQueued);
+  EXPECT_EQ(ekf.pending(), 1);
+  const std::uint64_t fused = ekf.counters().fused;
+  for (int i = 0; i < 4; ++i) ASSERT_TRUE(ekf.predict(w, f, S(1e-3)).ok());
+  EXPECT_EQ(ekf.pending(), 0);
+  EXPECT_EQ(ekf.counters().fused, fused + 1);
+  EXPECT_EQ(ekf.last_fused_time(), ekf.time() - Time(6000));
+  // the queue holds 2: two more ahead of the horizon fill it, a third is refused
+  EXPECT_EQ(ekf.update_position(p, ekf.time()).verdict, PoseEkfVerdict::kQueued);
+  EXPECT_EQ(ekf.update_position(p, ekf.time()).verdict, PoseEkfVerdict::kQueued);
+  const Snapshot<Ekf> snap3(ekf);
+  auto full = ekf.update_position(p, ekf.time());
+  EXPECT_EQ(full.verdict, PoseEkfVerdict::kRejectedQueueFull);
+  EXPECT_EQ(full.status, Status::kNotAvailable);
+  EXPECT_TRUE(snap3.same(ekf));
+  // older than every kept sample
+  for (int i = 0; i < 40; ++i) ASSERT_TRUE(ekf.predict(w, f, S(1e-3)).ok());
+  EXPECT_EQ(ekf.pending(), 0);
+  EXPECT_EQ(ekf.update_position(p, ekf.time() - Time(40000)).verdict, PoseEkfVerdict::kRejectedTooOld);
   // at rest, with exact measurements, the filter stays at rest
   EXPECT_LT(ekf.estimate().a_W.norm(), 1e-4);
   EXPECT_LT(ekf.nominal().v_W.norm(), 1e-4);
 }
 
-// Applying a delayed measurement at its capture time and re-propagating gives exactly
-// the state of a filter that saw it on time (same IMU samples).
+// A filter that receives the poses `latency` late (and is told so) ends in exactly the state
+// of one that saw them on time (same IMU samples): its front equals the other's, its
+// covariance (at its horizon) the other's at the same instant. 30 ms: the front is
+// re-propagated within the fusing call; 250 ms: over ceil(250 / 31) calls.
 TYPED_TEST(PoseEkfTyped, DelayedFusionEqualsOnTimeFusion) {
   using S = TypeParam;
-  using Ekf = PoseEkf<S, 64>;
+  using Ekf = typename TestFixture::Ekf;
   using V3 = typename Ekf::Vector3;
   using Q = typename Ekf::Quaternion;
   const test::TruthTrajectory traj(11);
-  typename Ekf::InitialState init;
-  const test::Truth t0 = traj.at(0.0);
-  init.p_W = t0.p_W.template cast<S>();
-  init.v_W = t0.v_W.template cast<S>();
-  init.q_WB = Q(t0.q_WB.template cast<S>());
-  Ekf on_time, delayed;
-  ASSERT_TRUE(on_time.initialize(typename Ekf::Options{}, init).ok());
-  ASSERT_TRUE(delayed.initialize(typename Ekf::Options{}, init).ok());
-  const double dt = 1e-3;
-  const test::Truth z = traj.at(0.02);
-  const V3 zp = (z.p_W + Vec3(0.01, -0.02, 0.005)).template cast<S>();
-  const Q zq = Q(z.q_WB.template cast<S>());
-  for (int k = 0; k < 50; ++k) {
-    const test::Truth m = traj.at((k + 0.5) * dt);
-    const V3 w = m.w_B.template cast<S>(), f = m.f_B.template cast<S>();
-    ASSERT_TRUE(on_time.predict(w, f, S(dt)).ok());
-    ASSERT_TRUE(delayed.predict(w, f, S(dt)).ok());
-    if (k + 1 == 20) {
-      ASSERT_TRUE(on_time.update_pose(zp, zq, on_time.time()).applied());
+  std::mt19937 rng(5);
+  std::normal_distribution<double> N(0.0, 1.0);
+  for (const int latency : {30, 250}) {
+    typename Ekf::InitialState init;
+    const test::Truth t0 = traj.at(0.0);
+    init.p_W = t0.p_W.template cast<S>();
+    init.v_W = t0.v_W.template cast<S>();
+    init.q_WB = Q(t0.q_WB.template cast<S>());
+    typename Ekf::Options late_options;
+    late_options.pose_latency = S(latency * 1e-3);
+    auto on_time = std::make_unique<Ekf>(), delayed = std::make_unique<Ekf>();
+    ASSERT_TRUE(on_time->initialize(typename Ekf::Options{}, init).ok());
+    ASSERT_TRUE(delayed->initialize(late_options, init).ok());
+    struct Pose {
+      int k;
+      V3 p;
+      Q q;
+    };
+    std::vector<Pose> poses;
+    std::vector<typename Ekf::Covariance> history;
+    const int n = 1000 + latency + 40;
+    std::size_t next = 0;
+    for (int k = 1; k <= n; ++k) {
+      const test::Truth m = traj.at((k - 0.5) * 1e-3);
+      const V3 w = m.w_B.template cast<S>(), f = m.f_B.template cast<S>();
+      ASSERT_TRUE(on_time->predict(w, f, Time(1000)).ok());
+      ASSERT_TRUE(delayed->predict(w, f, Time(1000)).ok());
+      if (k % 50 == 0 && k <= 1000) {
+        const test::Truth z = traj.at(k * 1e-3);
+        poses.push_back({k, (z.p_W + 0.01 * Vec3(N(rng), N(rng), N(rng))).template cast<S>(),
+                         Q(z.q_WB.template cast<S>())});
+        ASSERT_TRUE(on_time->update_pose(poses.back().p, poses.back().q, Time(k * 1000)).applied());
+      }
+      while (next < poses.size() && poses[next].k + latency <= k) {
+        const auto r = delayed->update_pose(poses[next].p, poses[next].q, Time(poses[next].k * 1000));
+        ASSERT_TRUE(r.applied()) << "latency " << latency << " k " << k << ": " << r.message;
+        EXPECT_EQ(r.samples_back, latency);
+        ++next;
+      }
+      history.push_back(on_time->covariance());
     }
+    EXPECT_EQ(delayed->horizon_time(), delayed->time() - Time(latency * 1000));
+    const S tol = sizeof(S) == 4 ? S(2e-5) : S(1e-11);
+    EXPECT_LT((on_time->nominal().p_W - delayed->nominal().p_W).norm(), tol) << latency;
+    EXPECT_LT((on_time->nominal().v_W - delayed->nominal().v_W).norm(), tol) << latency;
+    EXPECT_LT((on_time->nominal().q_WB.coeffs() - delayed->nominal().q_WB.coeffs()).norm(), tol) << latency;
+    const auto& P_then = history[history.size() - 1 - static_cast<std::size_t>(latency)];
+    EXPECT_LT((P_then - delayed->covariance()).cwiseAbs().maxCoeff(), tol * P_then.cwiseAbs().maxCoeff())
+        << latency;
   }
-  auto r = delayed.update_pose(zp, zq, 0.02);
-  ASSERT_TRUE(r.applied());
-  EXPECT_EQ(r.samples_back, 30);
-  const S tol = sizeof(S) == 4 ? S(1e-5) : S(1e-12);
-  EXPECT_LT((on_time.nominal().p_W - delayed.nominal().p_W).norm(), tol);
-  EXPECT_LT((on_time.nominal().v_W - delayed.nominal().v_W).norm(), tol);
-  EXPECT_LT((on_time.covariance() - delayed.covariance()).cwiseAbs().maxCoeff(),
-            tol * on_time.covariance().cwiseAbs().maxCoeff());
 }
 
 }  // namespace

@@ -8,10 +8,13 @@
 //            ─► rotor speeds
 //
 // Used the way an autopilot's scheduler calls it: sensor events as they arrive, tick() at the
-// control rate. No heap allocation in any on_* call or in tick(), no exceptions, deterministic
-// (the same calls give the same outputs, bit for bit). Size: dominated by the EKF's IMU buffer
-// (about 0.5 MB for double with the default 256 samples): construct it once (static storage
-// or the heap) and reuse it.
+// control rate. No heap allocation in any on_* call or in tick(), no exceptions, no formatted
+// text on those paths, deterministic (the same calls give the same outputs, bit for bit).
+// Time is integer microseconds (flatrate::Time, flatrate/time.hpp); the double-second
+// overloads are host conveniences. Size: the EKF keeps 256 IMU samples (255 ms of pose
+// latency at 1 kHz) and one covariance: about 12 KB for float (docs/embedded.md).
+// The estimator is a template parameter: Autopilot<Scalar, Rotors, ExternalEstimator> holds
+// no EKF and flies on the caller's estimate (tick(t, state)).
 //
 // Modes (AutopilotMode), each with a defined command and a reason in the output:
 //   kWaiting          no converged estimate yet (never initialized, or the IMU stream broke):
@@ -40,7 +43,10 @@
 #include "flatrate/control/types.hpp"
 #include "flatrate/estimation/pose_ekf.hpp"
 #include "flatrate/status.hpp"
+#include "flatrate/time.hpp"
 #include "flatrate/trajectory/trajectory.hpp"
+
+#include <type_traits>
 
 namespace flatrate {
 
@@ -223,16 +229,24 @@ struct AutopilotCounters {
   std::uint64_t ticks = 0;
 };
 
+/// The estimator slot of an Autopilot whose caller brings the estimate (tick(t, state)): it
+/// holds nothing, so the Autopilot carries no EKF memory; on_imu / on_pose / on_position
+/// return kNotAvailable.
+struct ExternalEstimator {};
+
 /// The onboard stack. Scalar float or double; Rotors the rotor count when fixed at compile
-/// time, or Eigen::Dynamic (default) for up to kMaxRotors.
-template <class Scalar = double, int Rotors = Eigen::Dynamic>
+/// time, or Eigen::Dynamic (default) for up to kMaxRotors; Estimator the pose EKF (default) or
+/// ExternalEstimator.
+template <class Scalar = double, int Rotors = Eigen::Dynamic, class Estimator = PoseEkf<Scalar>>
 class Autopilot {
  public:
   using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
   using Quaternion = Eigen::Quaternion<Scalar>;
   using Options = AutopilotOptions<Scalar>;
   using Output = AutopilotOutput<Scalar, Rotors>;
-  using Ekf = PoseEkf<Scalar>;
+  using Ekf = Estimator;
+  /// True when the Autopilot runs its own EKF.
+  static constexpr bool kHasEkf = !std::is_same<Estimator, ExternalEstimator>::value;
   static constexpr int kCapacity = Output::kCapacity;
   /// hold() refuses points farther than this from the origin on any axis [m] (1000 km: a
   /// coordinate beyond it is a corrupt input, and its square would overflow float).
@@ -272,6 +286,19 @@ class Autopilot {
     const Scalar rate_max = w_brake < cap ? w_brake : cap;
     e = outer_.configure(options.outer_loop, geometry, options.gains, rate_max);
     if (!e.ok()) return e;
+    if constexpr (kHasEkf) {
+      e = ekf_.set_options(options.ekf);  // validated once here; restart() in flight re-checks nothing
+      if (!e.ok()) return e;
+    }
+    max_imu_dt_us_ = static_cast<std::int64_t>(static_cast<double>(options.ekf.max_imu_dt) * 1e6);
+    if (max_imu_dt_us_ < 1) max_imu_dt_us_ = 1;
+    initialized_at_ = Time(0);
+    initial_poses_ = 0;
+    // The time options in integer microseconds (validated above: finite, bounded).
+    Time::from_seconds(options.pose_timeout, &pose_timeout_);
+    Time::from_seconds(options.descent_timeout, &descent_timeout_);
+    Time::from_seconds(options.failure_detection_time, &failure_detection_time_);
+    Time::from_seconds(options.max_imu_gap, &max_imu_gap_);
     rate_limit_xy_ = rate_max;
     roll_pitch_authority_ = alpha;
     allocator_ = allocator;
@@ -293,7 +320,7 @@ class Autopilot {
     rejected_since_tick_ = false;
     counters_ = AutopilotCounters();
     for (int i = 0; i < kMaxRotors; ++i) {
-      below_since_[i] = -1.0;
+      below_since_[i] = kNever;
       last_n_cmd_[i] = Scalar(0);
     }
     outer_.reset();
@@ -305,105 +332,135 @@ class Autopilot {
   int num_rotors() const { return num_; }
 
   /// Start the estimate at a known state at time t (sigmas from the options).
+  Error initialize(Time t, const Vector3& p_W, const Quaternion& q_WB, const Vector3& v_W = Vector3::Zero()) {
+    if (!configured_) return error_text(Status::kNotAvailable, "autopilot: configure() first");
+    if constexpr (!kHasEkf) {
+      return error_text(Status::kNotAvailable, "autopilot: initialize: no EKF (ExternalEstimator)");
+    } else {
+      PoseEkfInitialState<Scalar> init;
+      init.t = t;
+      init.p_W = p_W;
+      init.v_W = v_W;
+      init.q_WB = q_WB;
+      init.sigma_position = options_.initial_sigma_position;
+      init.sigma_velocity = options_.initial_sigma_velocity;
+      init.sigma_attitude = options_.initial_sigma_attitude;
+      Error e = ekf_.restart(init);  // the options were validated by configure()
+      if (!e.ok()) return e;
+      estimate_ok_ = true;
+      converged_once_ = false;
+      last_imu_t_ = t;
+      have_imu_ = true;
+      initialized_at_ = t;
+      return ok_error();
+    }
+  }
+  /// initialize() with t in seconds (host convenience).
   Error initialize(double t, const Vector3& p_W, const Quaternion& q_WB, const Vector3& v_W = Vector3::Zero()) {
-    if (!configured_) return make_error(Status::kNotAvailable, "autopilot: configure() first");
-    if (!math::finite(t)) return make_error(Status::kInvalidArgument, "autopilot: initialize: time not finite");
-    PoseEkfInitialState<Scalar> init;
-    init.t = t;
-    init.p_W = p_W;
-    init.v_W = v_W;
-    init.q_WB = q_WB;
-    init.sigma_position = options_.initial_sigma_position;
-    init.sigma_velocity = options_.initial_sigma_velocity;
-    init.sigma_attitude = options_.initial_sigma_attitude;
-    Error e = ekf_.initialize(options_.ekf, init);
-    if (!e.ok()) return e;
-    estimate_ok_ = true;
-    converged_once_ = false;
-    last_imu_t_ = t;
-    have_imu_ = true;
-    last_pose_t_ = t;
-    return ok_error();
+    Time tt;
+    if (!Time::from_seconds(t, &tt))
+      return error_text(Status::kInvalidArgument, "autopilot: initialize: time not finite");
+    return initialize(tt, p_W, q_WB, v_W);
   }
 
   /// An IMU sample: body rate w_B [rad/s] and specific force f_B [m/s^2] at time t [s].
   /// kInvalidArgument (rejected, counted) for non-finite values, values beyond max_gyro /
   /// max_specific_force, or a time not after the last sample; kLimited for a gap bridged by repeating this sample; kNotAvailable when the gap
   /// was too long and the estimate was dropped.
-  Status on_imu(double t, const Vector3& w_B, const Vector3& f_B) {
+  Status on_imu(Time t, const Vector3& w_B, const Vector3& f_B) {
     ++counters_.imu;
     if (!configured_) return reject_imu();
-    if (!(math::finite(t) && detail::nan_probe(w_B) + detail::nan_probe(f_B) == Scalar(0))) return reject_imu();
-    if (!(w_B.cwiseAbs().maxCoeff() <= options_.max_gyro && f_B.cwiseAbs().maxCoeff() <= options_.max_specific_force))
-      return reject_imu();  // beyond the sensor's range: corrupt
-    if (have_imu_ && !(t > last_imu_t_)) return reject_imu();
-    if (!estimate_ok_) {  // nothing to propagate yet: remember the time
-      last_imu_t_ = t;
-      have_imu_ = true;
+    if constexpr (!kHasEkf) {
       return Status::kNotAvailable;
-    }
-    const double gap = t - last_imu_t_;
-    const double max_dt = static_cast<double>(options_.ekf.max_imu_dt);
-    if (gap > options_.max_imu_gap) {
-      estimate_ok_ = false;  // kWaiting until a pose restarts the filter
-      last_imu_t_ = t;
-      return Status::kNotAvailable;
-    }
-    Status st = Status::kOk;
-    int steps = 1;
-    if (gap > max_dt) {
-      steps = static_cast<int>(gap / max_dt) + 1;
-      st = Status::kLimited;
-    }
-    const Scalar dt = static_cast<Scalar>(gap / steps);
-    for (int k = 0; k < steps; ++k) {
-      const Error e = ekf_.predict(w_B, f_B, dt);
-      if (!e.ok()) {
-        estimate_ok_ = false;
+    } else {
+      if (!(t.us != kInvalidTime && detail::nan_probe(w_B) + detail::nan_probe(f_B) == Scalar(0))) return reject_imu();
+      if (!(w_B.cwiseAbs().maxCoeff() <= options_.max_gyro && f_B.cwiseAbs().maxCoeff() <= options_.max_specific_force))
+        return reject_imu();  // beyond the sensor's range: corrupt
+      if (have_imu_ && !(t > last_imu_t_)) return reject_imu();
+      if (!estimate_ok_) {  // nothing to propagate yet: remember the time
         last_imu_t_ = t;
-        ++counters_.imu_rejected;
-        rejected_since_tick_ = true;
-        return e.status;
+        have_imu_ = true;
+        return Status::kNotAvailable;
       }
+      const std::int64_t gap = t.us - last_imu_t_.us;
+      if (gap > max_imu_gap_.us) {
+        estimate_ok_ = false;  // kWaiting until a pose restarts the filter
+        last_imu_t_ = t;
+        return Status::kNotAvailable;
+      }
+      // A gap longer than the EKF's max_imu_dt is bridged by repeating this sample in equal
+      // steps (integer microseconds: the last step takes the remainder).
+      Status st = Status::kOk;
+      std::int64_t steps = 1;
+      if (gap > max_imu_dt_us_) {
+        steps = gap / max_imu_dt_us_ + 1;
+        st = Status::kLimited;
+      }
+      const std::int64_t step_us = gap / steps;
+      for (std::int64_t k = 0; k < steps; ++k) {
+        const Time dt(k + 1 < steps ? step_us : gap - step_us * (steps - 1));
+        const Error e = ekf_.predict(w_B, f_B, dt);
+        if (!e.ok()) {
+          estimate_ok_ = false;
+          last_imu_t_ = t;
+          ++counters_.imu_rejected;
+          rejected_since_tick_ = true;
+          return e.status;
+        }
+      }
+      last_imu_t_ = t;
+      return st;
     }
-    last_imu_t_ = t;
-    return st;
   }
+  /// on_imu() with t in seconds (host convenience; a non-finite t is rejected).
+  Status on_imu(double t, const Vector3& w_B, const Vector3& f_B) { return on_imu(from_seconds(t), w_B, f_B); }
 
   /// A pose measured at t_sample [s] (motion capture; may arrive late): position p_W [m] and
   /// attitude q_WB. Before any estimate exists it starts the filter there (at rest).
   /// kOk when fused; kLimited for a gated outlier; negative (rejected, counted) for bad input,
   /// an out-of-order or too old sample.
-  Status on_pose(double t_sample, const Vector3& p_W, const Quaternion& q_WB) {
+  Status on_pose(Time t_sample, const Vector3& p_W, const Quaternion& q_WB) {
     ++counters_.poses;
-    if (!configured_ || !math::finite(t_sample)) return reject_pose(Status::kInvalidArgument);
-    if (!estimate_ok_) {
-      if (!have_imu_) return reject_pose(Status::kNotAvailable);  // no clock yet: wait for the IMU
-      const Error e = initialize(last_imu_t_, p_W, q_WB);
-      if (!e.ok()) return reject_pose(e.status);
-      ++counters_.poses_fused;
-      return Status::kOk;
+    if (!configured_ || t_sample.us == kInvalidTime) return reject_pose(Status::kInvalidArgument);
+    if constexpr (!kHasEkf) {
+      return Status::kNotAvailable;
+    } else {
+      if (!estimate_ok_) {
+        if (!have_imu_) return reject_pose(Status::kNotAvailable);  // no clock yet: wait for the IMU
+        const Error e = initialize(last_imu_t_, p_W, q_WB);
+        if (!e.ok()) return reject_pose(e.status);
+        ++initial_poses_;
+        return Status::kOk;
+      }
+      return pose_result(ekf_.update_pose(p_W, q_WB, t_sample));
     }
-    const PoseEkfUpdateResult<Scalar> r = ekf_.update_pose(p_W, q_WB, t_sample);
-    return pose_result(r, t_sample);
+  }
+  /// on_pose() with t_sample in seconds (host convenience).
+  Status on_pose(double t_sample, const Vector3& p_W, const Quaternion& q_WB) {
+    return on_pose(from_seconds(t_sample), p_W, q_WB);
   }
 
-  /// A position-only measurement at t_sample [s]. Needs a running estimate (kNotAvailable
+  /// A position-only measurement at t_sample. Needs a running estimate (kNotAvailable
   /// before: a position cannot start the attitude).
-  Status on_position(double t_sample, const Vector3& p_W) {
+  Status on_position(Time t_sample, const Vector3& p_W) {
     ++counters_.poses;
-    if (!configured_ || !math::finite(t_sample)) return reject_pose(Status::kInvalidArgument);
-    if (!estimate_ok_) return reject_pose(Status::kNotAvailable);
-    const PoseEkfUpdateResult<Scalar> r = ekf_.update_position(p_W, t_sample);
-    return pose_result(r, t_sample);
+    if (!configured_ || t_sample.us == kInvalidTime) return reject_pose(Status::kInvalidArgument);
+    if constexpr (!kHasEkf) {
+      return Status::kNotAvailable;
+    } else {
+      if (!estimate_ok_) return reject_pose(Status::kNotAvailable);
+      return pose_result(ekf_.update_position(p_W, t_sample));
+    }
   }
+  /// on_position() with t_sample in seconds (host convenience).
+  Status on_position(double t_sample, const Vector3& p_W) { return on_position(from_seconds(t_sample), p_W); }
 
   /// Measured rotor speeds [rad/s] at t (num must equal the rotor count): rotor-failure
   /// detection (options.detect_rotor_failures). kInvalidArgument (rejected, counted) for a
   /// wrong count or non-finite or negative values; kLimited when a failure was detected now.
-  Status on_rotor_speeds(double t, const Scalar* n, int num) {
+  Status on_rotor_speeds(Time t, const Scalar* n, int num) {
     ++counters_.rotor_speeds;
-    if (!configured_ || n == nullptr || num != num_ || !math::finite(t)) return reject_speeds();
+    if (!configured_ || n == nullptr || num != num_ || t.us == kInvalidTime) return reject_speeds();
     for (int i = 0; i < num; ++i)
       if (!(math::finite(n[i]) && n[i] >= Scalar(0))) return reject_speeds();
     if (!options_.detect_rotor_failures || !have_tick_) return Status::kOk;
@@ -416,27 +473,34 @@ class Autopilot {
       const Scalar floor = std::max(Scalar(2) * geometry_.rotor(i).n_min, Scalar(0.1) * geometry_.rotor(i).n_max);
       const bool low = cmd >= floor && cmd > Scalar(0) && n[i] < options_.failure_speed_fraction * cmd;
       if (!low) {
-        below_since_[i] = -1.0;
+        below_since_[i] = kNever;
         continue;
       }
-      if (below_since_[i] < 0.0) below_since_[i] = t;
-      if (t - below_since_[i] >= options_.failure_detection_time) found |= 1u << i;
+      if (below_since_[i] == kNever) below_since_[i] = t.us;
+      if (t.us - below_since_[i] >= failure_detection_time_.us) found |= 1u << i;
     }
     if (found == 0u) return Status::kOk;
     detected_ |= found;
     apply_failure_mask(failure_mask_ | found);
     return Status::kLimited;
   }
+  /// on_rotor_speeds() with t in seconds (host convenience).
+  Status on_rotor_speeds(double t, const Scalar* n, int num) { return on_rotor_speeds(from_seconds(t), n, num); }
 
   /// Fly a trajectory: its time 0 is t_start [s] on the autopilot's clock. Before t_start the
   /// reference holds the trajectory's start, after its end the end. Only a pointer is kept:
   /// the trajectory must stay alive and unchanged until the next follow() or hold(). Three
   /// dimensions: the yaw reference stays what it was (0, or the last hold()'s); four: its yaw.
   template <int N>
-  Error follow(const trajectory::Trajectory<N, Scalar>& trajectory, double t_start) {
+  Error follow(const trajectory::Trajectory<N, Scalar>& trajectory, Time t_start) {
     if (trajectory.empty() || trajectory.dims() < 3)
-      return make_error(Status::kInvalidArgument, "autopilot: follow: empty trajectory or fewer than 3 dimensions");
+      return error_text(Status::kInvalidArgument, "autopilot: follow: empty trajectory or fewer than 3 dimensions");
     return follow(&sample_thunk<N>, &trajectory, trajectory.total_time(), trajectory.dims() >= 4, t_start);
+  }
+  /// follow() with t_start in seconds (host convenience).
+  template <int N>
+  Error follow(const trajectory::Trajectory<N, Scalar>& trajectory, double t_start) {
+    return follow(trajectory, from_seconds(t_start));
   }
 
   /// A reference source: the sample (p, v, a, j, snap, yaw, yaw rate) of `context` at time t
@@ -446,15 +510,15 @@ class Autopilot {
   /// Fly any reference source over [0, duration] [s] starting at t_start on the autopilot's
   /// clock (as follow(trajectory) does). has_yaw: take yaw from the samples. The context must
   /// stay valid until the next follow() or hold().
-  Error follow(Sampler sampler, const void* context, Scalar duration, bool has_yaw, double t_start) {
-    if (!configured_) return make_error(Status::kNotAvailable, "autopilot: configure() first");
-    if (sampler == nullptr) return make_error(Status::kInvalidArgument, "autopilot: follow: no sampler");
-    if (!math::finite(t_start) || !(math::finite(duration) && duration >= Scalar(0)))
-      return make_error(Status::kInvalidArgument, "autopilot: follow: start time or duration not finite");
+  Error follow(Sampler sampler, const void* context, Scalar duration, bool has_yaw, Time t_start) {
+    if (!configured_) return error_text(Status::kNotAvailable, "autopilot: configure() first");
+    if (sampler == nullptr) return error_text(Status::kInvalidArgument, "autopilot: follow: no sampler");
+    if (t_start.us == kInvalidTime || !(math::finite(duration) && duration >= Scalar(0)))
+      return error_text(Status::kInvalidArgument, "autopilot: follow: start time or duration not finite");
     const trajectory::Sample<Scalar> s0 = sampler(context, Scalar(0));
     const trajectory::Sample<Scalar> s1 = sampler(context, duration);
     if (!(detail::nan_probe(s0.p) + detail::nan_probe(s1.p) + (s0.yaw - s0.yaw) == Scalar(0)))
-      return make_error(Status::kInvalidArgument, "autopilot: follow: trajectory not finite");
+      return error_text(Status::kInvalidArgument, "autopilot: follow: trajectory not finite");
     trajectory_ = context;
     sample_ = sampler;
     traj_duration_ = duration;
@@ -465,6 +529,10 @@ class Autopilot {
     approach_pending_ = false;
     approach_L_ = Scalar(0);
     return ok_error();
+  }
+  /// follow(sampler, ...) with t_start in seconds (host convenience).
+  Error follow(Sampler sampler, const void* context, Scalar duration, bool has_yaw, double t_start) {
+    return follow(sampler, context, duration, has_yaw, from_seconds(t_start));
   }
 
   /// Hold position p_W [m] with heading yaw [rad] (ends any trajectory). A point farther than
@@ -503,11 +571,22 @@ class Autopilot {
   std::uint32_t failure_mask() const { return failure_mask_; }
   /// Rotors the autopilot found failed from their speeds (subset of failure_mask()).
   std::uint32_t detected_failures() const { return detected_; }
-  const AutopilotCounters& counters() const { return counters_; }
+  /// The counters; poses_fused includes the poses the EKF fused after queuing them.
+  AutopilotCounters counters() const {
+    AutopilotCounters c = counters_;
+    c.poses_fused = initial_poses_;
+    if constexpr (kHasEkf) c.poses_fused += ekf_.counters().fused;
+    return c;
+  }
   const Allocator<Scalar, Rotors>& allocator() const { return allocator_; }
   const Ekf& ekf() const { return ekf_; }
   /// True when the EKF runs and its position uncertainty is below converged_sigma_position.
   bool estimate_converged() const { return estimate_ok_ && converged(); }
+  /// Capture time of the newest pose the EKF fused (its start counts as one).
+  Time last_pose_time() const {
+    if constexpr (kHasEkf) return ekf_.last_fused_time() > initialized_at_ ? ekf_.last_fused_time() : initialized_at_;
+    return initialized_at_;
+  }
   /// The roll/pitch rate bound of the inversion loop (AutopilotOptions::rate_brake_angle) [rad/s].
   Scalar rate_limit_xy() const { return rate_limit_xy_; }
   /// The smallest roll/pitch angular acceleration the allocation achieves at hover [rad/s^2].
@@ -518,22 +597,28 @@ class Autopilot {
   /// The estimate in the controllers' form (meaningful when estimate_converged()).
   VehicleState<Scalar> estimate() const {
     VehicleState<Scalar> s;
-    const PoseEkfEstimate<Scalar> e = ekf_.estimate();
-    s.p_W = e.p_W;
-    s.v_W = e.v_W;
-    s.q_WB = e.q_WB;
-    s.a_W = e.a_W;
-    s.w_B = e.w_B;
+    if constexpr (kHasEkf) {
+      const PoseEkfEstimate<Scalar> e = ekf_.estimate();
+      s.p_W = e.p_W;
+      s.v_W = e.v_W;
+      s.q_WB = e.q_WB;
+      s.a_W = e.a_W;
+      s.w_B = e.w_B;
+    }
     return s;
   }
 
-  /// One control step at time t [s] on the EKF's estimate.
-  Output tick(double t) { return step(t, nullptr); }
+  /// One control step at time t on the EKF's estimate (ExternalEstimator: waiting).
+  Output tick(Time t) { return step(t, nullptr); }
 
   /// One control step on a state the caller supplies (an external estimator, or debugging
   /// with the truth): the EKF is bypassed and the estimate modes (waiting, degraded) are not
   /// entered; everything else is the same.
-  Output tick(double t, const VehicleState<Scalar>& external) { return step(t, &external); }
+  Output tick(Time t, const VehicleState<Scalar>& external) { return step(t, &external); }
+
+  /// tick() with t in seconds (host conveniences; a non-finite t counts as time not increasing).
+  Output tick(double t) { return step(from_seconds(t), nullptr); }
+  Output tick(double t, const VehicleState<Scalar>& external) { return step(from_seconds(t), &external); }
 
  private:
   template <int N>
@@ -557,12 +642,19 @@ class Autopilot {
     return Status::kInvalidArgument;
   }
 
-  Status pose_result(const PoseEkfUpdateResult<Scalar>& r, double t_sample) {
-    if (r.applied()) {
-      ++counters_.poses_fused;
-      if (t_sample > last_pose_t_) last_pose_t_ = t_sample;
-      return Status::kOk;
-    }
+  // The "invalid" time of the double-second overloads (a NaN or out-of-range t) and the
+  // "never" of the failure detection.
+  static constexpr std::int64_t kInvalidTime = INT64_MIN;
+  static constexpr std::int64_t kNever = INT64_MIN;
+  static Time from_seconds(double t) {
+    Time tt(kInvalidTime);
+    Time::from_seconds(t, &tt);
+    return tt;
+  }
+
+  // The EKF's verdict as the event's status: applied or queued kOk, gated kLimited.
+  Status pose_result(const PoseEkfUpdateResult<Scalar>& r) {
+    if (r.applied() || r.verdict == PoseEkfVerdict::kQueued) return Status::kOk;
     if (r.verdict == PoseEkfVerdict::kRejectedOutlier) return Status::kLimited;  // gated: a usable outcome
     return reject_pose(r.status);
   }
@@ -574,16 +666,20 @@ class Autopilot {
     return e;
   }
   void below_since_reset() {
-    for (int i = 0; i < kMaxRotors; ++i) below_since_[i] = -1.0;
+    for (int i = 0; i < kMaxRotors; ++i) below_since_[i] = kNever;
   }
 
   bool converged() const {
-    const auto& P = ekf_.covariance();
-    Scalar m = P(0, 0);
-    if (P(1, 1) > m) m = P(1, 1);
-    if (P(2, 2) > m) m = P(2, 2);
-    const Scalar s = options_.converged_sigma_position;
-    return m <= s * s;  // false for NaN
+    if constexpr (!kHasEkf) {
+      return false;
+    } else {
+      const auto& P = ekf_.covariance();  // at the EKF's horizon: the filter proper
+      Scalar m = P(0, 0);
+      if (P(1, 1) > m) m = P(1, 1);
+      if (P(2, 2) > m) m = P(2, 2);
+      const Scalar s = options_.converged_sigma_position;
+      return m <= s * s;  // false for NaN
+    }
   }
 
   // Idle: every live rotor at n_min (the motors armed, no lift to speak of).
@@ -594,7 +690,7 @@ class Autopilot {
     out->achieved.setZero();
   }
 
-  Output step(double t, const VehicleState<Scalar>* external) {
+  Output step(Time t, const VehicleState<Scalar>* external) {
     Output out;
     out.failure_mask = failure_mask_;
     if (!configured_) {
@@ -610,14 +706,14 @@ class Autopilot {
     rejected_since_tick_ = false;
     // --- time ------------------------------------------------------------------------------
     Scalar dt = Scalar(0);
-    if (!math::finite(t)) {
+    if (t.us == kInvalidTime) {
       apf |= kApTimeNotIncreasing;
-      t = have_tick_ ? last_tick_t_ : 0.0;
+      t = have_tick_ ? last_tick_t_ : Time(0);
     } else if (have_tick_ && !(t > last_tick_t_)) {
       apf |= kApTimeNotIncreasing;
     } else if (have_tick_) {
-      const double d = t - last_tick_t_;
-      dt = d < 1.0 ? static_cast<Scalar>(d) : Scalar(0);
+      const std::int64_t d = t.us - last_tick_t_.us;
+      dt = d < 1000000 ? diff_seconds<Scalar>(t, last_tick_t_) : Scalar(0);  // a gap of 1 s or more: no integration
     }
     if (!(apf & kApTimeNotIncreasing) || !have_tick_) {
       last_tick_t_ = t;
@@ -646,8 +742,8 @@ class Autopilot {
     // --- mode and reference ----------------------------------------------------------------
     AutopilotMode mode = AutopilotMode::kTracking;
     const char* reason = "tracking the trajectory";
-    const double pose_age = t - last_pose_t_;
-    const bool stale = external == nullptr && pose_age > options_.pose_timeout;
+    const std::int64_t pose_age = t.us - last_pose_time().us;
+    const bool stale = external == nullptr && pose_age > pose_timeout_.us;
     if (stale && !pose_gap_) {  // the outage begins: brake to a stop, then hold there
       pose_gap_ = true;
       descent_ = false;
@@ -661,7 +757,7 @@ class Autopilot {
     }
     FlatReference<Scalar> ref;
     ref.yaw = yaw_;
-    if (stale && pose_age > options_.descent_timeout) {
+    if (stale && pose_age > descent_timeout_.us) {
       if (!descent_) {
         descent_ = true;
         descent_start_ = t;
@@ -669,7 +765,7 @@ class Autopilot {
       mode = AutopilotMode::kDegradedDescent;
       reason = "no pose for longer than descent_timeout: controlled descent on the IMU alone";
       apf |= kApPoseStale;
-      ref.p = hold_p_ - Vector3::UnitZ() * (options_.descent_rate * static_cast<Scalar>(t - descent_start_));
+      ref.p = hold_p_ - Vector3::UnitZ() * (options_.descent_rate * span_seconds<Scalar>(t, descent_start_));
       ref.v = -Vector3::UnitZ() * options_.descent_rate;
     } else if (stale) {
       mode = AutopilotMode::kDegradedHold;
@@ -677,7 +773,7 @@ class Autopilot {
       apf |= kApPoseStale;
       braking_reference(t, &ref);
     } else if (follow_) {
-      const Scalar tau = static_cast<Scalar>(t - t_start_);
+      const Scalar tau = span_seconds<Scalar>(t, t_start_);
       const bool inside = tau > Scalar(0) && tau < traj_duration_;
       const trajectory::Sample<Scalar> s =
           sample_(trajectory_, tau > Scalar(0) ? (tau < traj_duration_ ? tau : traj_duration_) : Scalar(0));
@@ -764,7 +860,7 @@ class Autopilot {
   // Braking (entering a degraded hold): from the estimated p0, v0 decelerate at
   // options.brake_acceleration along -v0 to a stop at p0 + v0 T / 2, T = |v0| / a; then hold.
   // The reference velocity is continuous (no step from |v0| to 0).
-  void start_braking(double t, const VehicleState<Scalar>& s) {
+  void start_braking(Time t, const VehicleState<Scalar>& s) {
     using std::sqrt;
     const Scalar speed = sqrt(s.v_W.squaredNorm());
     brake_t0_ = t;
@@ -780,7 +876,7 @@ class Autopilot {
   // then the line from the stop point to the target with a trapezoidal speed profile: speed
   // V = min(approach_speed, sqrt(L A)), ramps of V / A at A = brake_acceleration, a cruise of
   // L / V - V / A between them.
-  void start_approach(double t, const VehicleState<Scalar>& s) {
+  void start_approach(Time t, const VehicleState<Scalar>& s) {
     using std::sqrt;
     approach_pending_ = false;
     const Vector3 target = hold_p_;
@@ -800,8 +896,8 @@ class Autopilot {
     approach_Ta_ = approach_V_ / A;
     approach_T_ = approach_L_ / approach_V_ + approach_Ta_;  // 2 Ta + cruise
   }
-  void braking_reference(double t, FlatReference<Scalar>* ref) const {
-    const Scalar tau = static_cast<Scalar>(t - brake_t0_);
+  void braking_reference(Time t, FlatReference<Scalar>* ref) const {
+    const Scalar tau = span_seconds<Scalar>(t, brake_t0_);
     if (brake_T_ > Scalar(0) && tau >= Scalar(0) && tau < brake_T_) {
       ref->p = brake_p0_ + brake_v0_ * (tau - tau * tau / (Scalar(2) * brake_T_));
       ref->v = brake_v0_ * (Scalar(1) - tau / brake_T_);
@@ -833,8 +929,8 @@ class Autopilot {
     }
     ref->p = hold_p_;
   }
-  bool approaching(double t) const {
-    return approach_L_ > Scalar(0) && static_cast<Scalar>(t - brake_t0_) - brake_T_ < approach_T_;
+  bool approaching(Time t) const {
+    return approach_L_ > Scalar(0) && span_seconds<Scalar>(t, brake_t0_) - brake_T_ < approach_T_;
   }
 
   void remember(const Output& out) {
@@ -846,30 +942,34 @@ class Autopilot {
   Scalar rate_limit_xy_ = Scalar(0), roll_pitch_authority_ = Scalar(0);
   int num_ = 0;
   bool configured_ = false;
-  Ekf ekf_;
+  Estimator ekf_;  // the pose EKF, or nothing (ExternalEstimator)
   OuterLoop<Scalar> outer_;
   Allocator<Scalar, Rotors> allocator_;
   // estimate
   bool estimate_ok_ = false;
   bool converged_once_ = false;  // the estimate reached converged_sigma_position since it started
   bool have_imu_ = false;
-  double last_imu_t_ = 0.0;
-  double last_pose_t_ = 0.0;
+  Time last_imu_t_;
+  Time initialized_at_;          // when the estimate (re)started: counts as a pose
+  std::uint64_t initial_poses_ = 0;  // poses that started the estimate
   bool pose_gap_ = false;
   bool descent_ = false;
-  double descent_start_ = 0.0;
+  Time descent_start_;
+  // the time options in microseconds (configure)
+  Time pose_timeout_, descent_timeout_, failure_detection_time_, max_imu_gap_;
+  std::int64_t max_imu_dt_us_ = 100000;
   // reference
   const void* trajectory_ = nullptr;
   Sampler sample_ = nullptr;
   Scalar traj_duration_ = Scalar(0);
   bool traj_has_yaw_ = false;
-  double t_start_ = 0.0;
+  Time t_start_;
   bool follow_ = false;
   bool hold_set_ = false;
   Vector3 hold_p_ = Vector3::Zero();
   Vector3 brake_p0_ = Vector3::Zero(), brake_v0_ = Vector3::Zero();
   Scalar brake_T_ = Scalar(0);  // 0: no braking phase
-  double brake_t0_ = 0.0;
+  Time brake_t0_;
   bool approach_pending_ = false;        // hold() given, near or far not decided yet
   Vector3 approach_p0_ = Vector3::Zero(), approach_dir_ = Vector3::UnitX();
   Scalar approach_L_ = Scalar(0);        // 0: no approach
@@ -877,10 +977,10 @@ class Autopilot {
   Scalar yaw_ = Scalar(0);
   // time and failures
   bool have_tick_ = false;
-  double last_tick_t_ = 0.0;
+  Time last_tick_t_;
   std::uint32_t failure_mask_ = 0;
   std::uint32_t detected_ = 0;
-  double below_since_[kMaxRotors] = {};
+  std::int64_t below_since_[kMaxRotors] = {};
   Scalar last_n_cmd_[kMaxRotors] = {};
   bool rejected_since_tick_ = false;
   AutopilotCounters counters_;

@@ -1,4 +1,4 @@
-// flatrate — error-state (indirect) EKF for pose + IMU fusion.
+// flatrate — error-state (indirect) EKF for pose + IMU fusion, sized for a flight controller.
 //
 // Nominal state (paper eq (1), Achtelik et al. IROS 2013, Sec. II-A):
 //   x = [p_W, v_W, q_WB, b_w, b_a]
@@ -8,23 +8,42 @@
 // self-calibration for an autonomous MAV", ICRA 2012 (the paper's reference [3]), reduced to
 // the part of the state the controller needs. The error-state equations follow the
 // derivation in J. Solà, "Quaternion kinematics for the error-state Kalman filter", 2017
-// (local attitude error, Sec. 5 and 7 there); docs/estimation_pose_ekf.md summarises it.
+// (local attitude error, Sec. 5 and 7 there); docs/estimation.md summarises it.
 //
-// Header-only, Eigen only, fixed-size types: predict() and the update functions never
-// allocate heap memory, never throw and never print.
+// Delayed measurements (issue 23, part 5): a delayed-horizon filter with an output
+// predictor, in the spirit of PX4's EKF2, but with a horizon that follows the measured delay:
+//   - the filter proper (nominal state and covariance) lives at the *horizon*, which trails
+//     the newest IMU sample by the largest latency of the recent measurements;
+//   - the IMU samples between the horizon and now are kept (6 scalars each, no covariance);
+//   - a measurement is queued until the horizon reaches its capture time (the nearest IMU
+//     sample), then fused there, exactly as if it had arrived on time;
+//   - the *front* (what the controller reads) is the horizon's nominal state propagated
+//     through the kept samples. After a fusion it is re-propagated, at most kShadowSteps
+//     samples per call so that no single call costs more than a bounded amount.
+// With the measurements' latency constant, every measurement is fused when it arrives, at its
+// capture time: the filter of the 256-covariance buffer it replaces, with a 15x15 covariance
+// in all instead of one per IMU sample. With no latency the horizon is the front.
+//
+// Covariance propagation exploits the block structure of Φ (propagate_covariance): 33
+// products of 3x3 blocks instead of two 15x15 products. The updates select their rows (H is a
+// selection) and use a hand-written Cholesky factorization: no general matrix product, no
+// Eigen solver, no function-local statics.
+//
+// Header-only, Eigen only, fixed-size types: no heap, no exceptions, no printing, no
+// formatting in predict() and the update functions (error texts are fixed strings), time as
+// integer microseconds (flatrate/time.hpp): nothing in double precision in a float build.
 #pragma once
 
-#include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
 #include <array>
 #include <cmath>
-#include <cstdarg>
-#include <cstdio>
+#include <cstdint>
 #include <limits>
 
 #include "flatrate/status.hpp"
+#include "flatrate/time.hpp"
 
 namespace flatrate {
 
@@ -58,6 +77,11 @@ struct PoseEkfOptions {
   Scalar max_imu_dt = Scalar(0.1);
   /// Accepted deviation of a quaternion's norm from 1 (it is normalised afterwards).
   Scalar quaternion_norm_tolerance = Scalar(1e-3);
+  /// Expected latency of the measurements [s]: the filter's horizon stays at least this far
+  /// behind the newest IMU sample from the start. 0 (default): it learns the latency from the
+  /// measurements, and the first one later than any before is refused as too old. At most
+  /// the kept samples' span (PoseEkf's kImuCapacity periods); in [0, 10].
+  Scalar pose_latency = Scalar(0);
 
   /// kOk, or kInvalidArgument naming the first field that is negative, zero where it
   /// must be positive, or not finite.
@@ -67,7 +91,7 @@ struct PoseEkfOptions {
     const char* nonneg_names[] = {"gyro_noise_density", "gyro_bias_random_walk",
                                   "accel_noise_density", "accel_bias_random_walk", "gravity"};
     for (int i = 0; i < 5; ++i) {
-      if (!std::isfinite(nonneg[i]) || nonneg[i] < Scalar(0)) {
+      if (!is_finite(nonneg[i]) || nonneg[i] < Scalar(0)) {
         return make_error(Status::kInvalidArgument,
                           "PoseEkfOptions.%s = %g must be finite and >= 0", nonneg_names[i],
                           static_cast<double>(nonneg[i]));
@@ -77,18 +101,24 @@ struct PoseEkfOptions {
     const char* pos_names[] = {"position_sigma", "attitude_sigma", "max_imu_dt",
                                "quaternion_norm_tolerance"};
     for (int i = 0; i < 4; ++i) {
-      if (!std::isfinite(pos[i]) || !(pos[i] > Scalar(0))) {
+      if (!is_finite(pos[i]) || !(pos[i] > Scalar(0))) {
         return make_error(Status::kInvalidArgument,
                           "PoseEkfOptions.%s = %g must be finite and > 0", pos_names[i],
                           static_cast<double>(pos[i]));
       }
     }
-    if (std::isnan(gate_chi2_pose) || !(gate_chi2_pose > Scalar(0))) {
+    if (!(is_finite(pose_latency) && pose_latency >= Scalar(0) && pose_latency <= Scalar(10)))
+      return make_error(Status::kInvalidArgument, "PoseEkfOptions.pose_latency = %g must be in [0, 10] s",
+                        static_cast<double>(pose_latency));
+    if (!(max_imu_dt <= Scalar(1)))
+      return make_error(Status::kInvalidArgument, "PoseEkfOptions.max_imu_dt = %g must be <= 1 s",
+                        static_cast<double>(max_imu_dt));
+    if (gate_chi2_pose != gate_chi2_pose || !(gate_chi2_pose > Scalar(0))) {
       return make_error(Status::kInvalidArgument,
                         "PoseEkfOptions.gate_chi2_pose = %g must be > 0 (or +inf)",
                         static_cast<double>(gate_chi2_pose));
     }
-    if (std::isnan(gate_chi2_position) || !(gate_chi2_position > Scalar(0))) {
+    if (gate_chi2_position != gate_chi2_position || !(gate_chi2_position > Scalar(0))) {
       return make_error(Status::kInvalidArgument,
                         "PoseEkfOptions.gate_chi2_position = %g must be > 0 (or +inf)",
                         static_cast<double>(gate_chi2_position));
@@ -101,7 +131,7 @@ struct PoseEkfOptions {
 template <class Scalar>
 struct PoseEkfInitialState {
   using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
-  double t = 0.0;                                                   ///< time [s]
+  Time t;                                                           ///< time [us]
   Vector3 p_W = Vector3::Zero();                                    ///< position [m]
   Vector3 v_W = Vector3::Zero();                                    ///< velocity [m/s]
   Eigen::Quaternion<Scalar> q_WB = Eigen::Quaternion<Scalar>::Identity();  ///< attitude
@@ -118,38 +148,48 @@ struct PoseEkfInitialState {
 
 /// What happened to a measurement handed to PoseEkf::update_pose / update_position.
 enum class PoseEkfVerdict : int {
-  kApplied = 0,          ///< fused (at its capture time, then re-propagated to now)
+  kApplied = 0,          ///< fused (at its capture time, the front re-propagated to now)
   kRejectedOutlier,      ///< innovation failed the chi-square gate; state unchanged
-  kRejectedTooOld,       ///< captured before the oldest buffered state; state unchanged
-  kRejectedOutOfOrder,   ///< captured before an already fused measurement; state unchanged
+  kRejectedTooOld,       ///< captured before the filter's horizon (or the kept samples); unchanged
+  kRejectedOutOfOrder,   ///< captured before an already received measurement; unchanged
   kRejectedInvalid,      ///< bad input or numerical failure; state unchanged
+  kQueued,               ///< accepted: fused once the horizon reaches its capture time
+  kRejectedQueueFull,    ///< too many measurements waiting for the horizon; not kept
 };
 
 /// Result of a measurement update.
-/// status: kOk when applied; kLimited for a gated outlier (a usable outcome: the filter
-/// goes on without it); kNotAvailable for a measurement too old or out of order;
-/// kInvalidArgument for bad input (non-finite values, bad quaternion, future stamp);
-/// kNumericalError if the innovation covariance was not positive definite.
+/// status: kOk when applied or queued; kLimited for a gated outlier (a usable outcome: the
+/// filter goes on without it); kNotAvailable for a measurement too old, out of order or
+/// beyond the queue; kInvalidArgument for bad input (non-finite values, bad quaternion,
+/// future stamp); kNumericalError if the innovation covariance was not positive definite.
 template <class Scalar>
 struct PoseEkfUpdateResult {
   Status status = Status::kOk;  ///< see above
-  Message message;              ///< empty when applied
+  const char* message = "";     ///< why it was not applied (static text; empty when applied)
   PoseEkfVerdict verdict = PoseEkfVerdict::kApplied;  ///< what happened
   /// Squared Mahalanobis distance r^T S^-1 r of the innovation (NaN if not computed).
   Scalar mahalanobis_sq = std::numeric_limits<Scalar>::quiet_NaN();
   Scalar gate = Scalar(0);  ///< the chi-square threshold it was compared with
-  /// How many IMU samples back from the newest state the measurement was applied.
+  /// How many IMU samples back from the newest state the measurement was fused.
   int samples_back = 0;
 
   /// True when the measurement was fused.
   bool applied() const { return verdict == PoseEkfVerdict::kApplied; }
 };
 
+/// What became of the measurements (queued ones are decided later, when the horizon
+/// reaches them).
+struct PoseEkfCounters {
+  std::uint64_t fused = 0;     ///< fused into the filter
+  std::uint64_t gated = 0;     ///< rejected by the chi-square gate
+  std::uint64_t rejected = 0;  ///< refused (bad input, too old, out of order, queue full, numerical)
+};
+
 /// The estimate as the position controller consumes it (paper Sec. II-C, III-A).
 template <class Scalar>
 struct PoseEkfEstimate {
   using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
-  double t = 0.0;          ///< time of the newest IMU sample [s]
+  Time t;                  ///< time of the newest IMU sample [us]
   Vector3 p_W;             ///< position of the IMU in W [m]
   Vector3 v_W;             ///< velocity in W [m/s]
   Eigen::Quaternion<Scalar> q_WB;  ///< attitude (Hamilton, unit)
@@ -200,6 +240,49 @@ Eigen::Matrix<Scalar, 3, 1> quat_log(const Eigen::Quaternion<Scalar>& q_in) {
   return (Scalar(2) * std::atan2(n, q.w()) / n) * u;
 }
 
+/// In-place Cholesky factorization S = L Lᵀ of a small symmetric matrix (lower triangle
+/// read and overwritten with L; the strict upper triangle is left alone). False when S is
+/// not positive definite (or not finite).
+template <class Scalar, int M>
+bool cholesky(Eigen::Matrix<Scalar, M, M>& S) {
+  for (int j = 0; j < M; ++j) {
+    Scalar d = S(j, j);
+    for (int k = 0; k < j; ++k) d -= S(j, k) * S(j, k);
+    if (!(d > Scalar(0)) || !is_finite(d)) return false;
+    const Scalar l = std::sqrt(d);
+    S(j, j) = l;
+    const Scalar inv = Scalar(1) / l;
+    for (int i = j + 1; i < M; ++i) {
+      Scalar s = S(i, j);
+      for (int k = 0; k < j; ++k) s -= S(i, k) * S(j, k);
+      S(i, j) = s * inv;
+    }
+  }
+  return true;
+}
+
+/// Solve L y = b in place (L lower triangular, from cholesky), for C right-hand sides.
+template <class Scalar, int M, int C>
+void forward_substitute(const Eigen::Matrix<Scalar, M, M>& L, Eigen::Matrix<Scalar, M, C>& B) {
+  for (int c = 0; c < C; ++c)
+    for (int i = 0; i < M; ++i) {
+      Scalar s = B(i, c);
+      for (int k = 0; k < i; ++k) s -= L(i, k) * B(k, c);
+      B(i, c) = s / L(i, i);
+    }
+}
+
+/// Solve Lᵀ x = y in place.
+template <class Scalar, int M, int C>
+void backward_substitute(const Eigen::Matrix<Scalar, M, M>& L, Eigen::Matrix<Scalar, M, C>& B) {
+  for (int c = 0; c < C; ++c)
+    for (int i = M - 1; i >= 0; --i) {
+      Scalar s = B(i, c);
+      for (int k = i + 1; k < M; ++k) s -= L(k, i) * B(k, c);
+      B(i, c) = s / L(i, i);
+    }
+}
+
 }  // namespace pose_ekf_detail
 
 /// Error-state EKF fusing a 1 kHz IMU with pose (position + attitude) or position-only
@@ -212,22 +295,23 @@ Eigen::Matrix<Scalar, 3, 1> quat_log(const Eigen::Quaternion<Scalar>& q_in) {
 /// q̇ = ½ q ⊗ [0, ω_m - b_w]. Error state (15): δx = [δp, δv, δθ, δb_w, δb_a], with the
 /// attitude error local (body frame): q_true = q ⊗ Exp(δθ).
 ///
-/// Latency: the filter keeps a ring buffer of the last `kBufferCapacity` IMU samples, each
-/// with the nominal state and covariance after it. A measurement stamped with its capture
-/// time is applied to the buffered state nearest to that time; the states and
-/// covariances after it are then re-propagated through the stored IMU samples to the
-/// newest one. Measurements must arrive in capture-time order (an older one than the last
-/// fused is rejected as out of order); one older than the buffer is rejected as too old.
+/// Latency (see the file comment): the IMU samples of the last kImuCapacity periods are
+/// kept, not the states; a measurement may be captured up to that long before the newest
+/// sample. Measurements must arrive in capture-time order (an older one than the last
+/// received is rejected as out of order); one older than the horizon is rejected as too
+/// old (the horizon follows the largest latency of the last 8 measurements, so that happens
+/// only when the latency jumps up).
 ///
-/// Size: about kBufferCapacity · (15² + 30) scalars (≈ 0.5 MB for double and the default
-/// 256); construct it once (static storage or the heap) and reuse it.
+/// Size: kImuCapacity · (6 scalars + 4 bytes) + a 15x15 covariance + kQueueCapacity pending
+/// measurements: about 9 KB for float and the default 256 samples (255 ms at 1 kHz).
 ///
 /// \tparam Scalar float or double.
-/// \tparam kBufferCapacity number of IMU samples kept for delayed measurements; the
-///         default 256 covers 256 ms of latency at 1 kHz.
-template <class Scalar, int kBufferCapacity = 256>
+/// \tparam kImuCapacity IMU samples kept for delayed measurements (256: 255 ms at 1 kHz).
+/// \tparam kQueueCapacity measurements that may wait for the horizon at once.
+template <class Scalar, int kImuCapacity = 256, int kQueueCapacity = 8>
 class PoseEkf {
-  static_assert(kBufferCapacity >= 2, "the buffer needs at least two entries");
+  static_assert(kImuCapacity >= 2, "keep at least two IMU samples");
+  static_assert(kQueueCapacity >= 1, "the queue needs at least one entry");
 
  public:
   static constexpr int kErrorDim = 15;  ///< dimension of the error state
@@ -236,7 +320,12 @@ class PoseEkf {
   static constexpr int kTheta = 6;      ///< index of δθ (local attitude error)
   static constexpr int kBw = 9;         ///< index of δb_w
   static constexpr int kBa = 12;        ///< index of δb_a
-  static constexpr int kCapacity = kBufferCapacity;  ///< buffer capacity [IMU samples]
+  static constexpr int kCapacity = kImuCapacity;  ///< IMU samples kept [samples]
+  /// Largest number of samples the front is re-propagated by in one call after a fusion.
+  static constexpr int kShadowSteps = 32;
+  /// Largest number of horizon steps (covariance propagations) in one call beyond the one
+  /// the new sample brings: how fast the horizon catches up when the latency drops.
+  static constexpr int kCatchUpSteps = 2;
 
   using Vector3 = Eigen::Matrix<Scalar, 3, 1>;                   ///< 3-vector
   using Matrix3 = Eigen::Matrix<Scalar, 3, 3>;                   ///< 3×3 matrix
@@ -259,14 +348,28 @@ class PoseEkf {
   /// Default options, state at rest at the origin with the default initial uncertainty.
   PoseEkf() { reset_unchecked(InitialState{}); }
 
-  /// Validate options and the initial state, then restart the filter from it (the buffer
-  /// is emptied). On error nothing changes.
+  /// Validate options and the initial state, then restart the filter from it (the kept
+  /// samples and the queue are emptied). On error nothing changes.
   Error initialize(const Options& options, const InitialState& init) {
     Error e = options.validate();
     if (!e.ok()) return e;
-    e = check_initial(init, options.quaternion_norm_tolerance);
-    if (!e.ok()) return e;
+    if (!initial_ok(init, options.quaternion_norm_tolerance))
+      return error_text(Status::kInvalidArgument,
+                        "PoseEkf::initialize: initial state not finite, quaternion norm not 1, or a sigma not "
+                        "positive and finite");
     options_ = options;
+    min_lag_us_ = lag_of(options);
+    reset_unchecked(init);
+    return ok_error();
+  }
+
+  /// Restart from an initial state with the options in use (validated before): what a
+  /// flight controller calls in flight (no formatting on any path). On error nothing changes.
+  Error restart(const InitialState& init) {
+    if (!initial_ok(init, options_.quaternion_norm_tolerance))
+      return error_text(Status::kInvalidArgument,
+                        "PoseEkf::restart: initial state not finite, quaternion norm not 1, or a sigma not "
+                        "positive and finite");
     reset_unchecked(init);
     return ok_error();
   }
@@ -277,124 +380,168 @@ class PoseEkf {
     Error e = options.validate();
     if (!e.ok()) return e;
     options_ = options;
+    min_lag_us_ = lag_of(options);
+    if (lag_us_ < min_lag_us_) lag_us_ = min_lag_us_;
     return ok_error();
   }
 
-  /// IMU prediction over one sample period (Sec. II-C: at the IMU rate).
-  /// \param w_m measured angular rate, body frame [rad/s]
-  /// \param f_m measured specific force, body frame [m/s²]
-  /// \param dt  time since the previous sample [s], 0 < dt <= options.max_imu_dt
-  /// The sample is held constant over the period ending at the new time time() + dt.
-  /// Returns kInvalidArgument (state unchanged) for non-finite input or a bad dt, and
-  /// kNumericalError (state unchanged) if the result would not be finite.
+  /// IMU prediction over one sample period dt (Sec. II-C: at the IMU rate): the sample
+  /// (w_m [rad/s], f_m [m/s²], body frame) is held over (time(), time() + dt].
+  /// 0 < dt <= options.max_imu_dt. Returns kInvalidArgument (state unchanged) for
+  /// non-finite input, a bad dt, or a sample beyond 1e4 rad/s or 1e5 m/s² (no IMU reads
+  /// that), and kNumericalError (state unchanged) if the result would not be finite.
+  Error predict(const Vector3& w_m, const Vector3& f_m, Time dt) {
+    if (!all_finite(w_m) || !all_finite(f_m))
+      return error_text(Status::kInvalidArgument, "PoseEkf::predict: IMU sample not finite");
+    if (!(w_m.cwiseAbs().maxCoeff() <= Scalar(1e4) && f_m.cwiseAbs().maxCoeff() <= Scalar(1e5)))
+      return error_text(Status::kInvalidArgument, "PoseEkf::predict: IMU sample beyond any sensor's range");
+    const Scalar dts = diff_seconds<Scalar>(dt, Time(0));
+    if (!(dt.us > 0) || !(dts <= options_.max_imu_dt))
+      return error_text(Status::kInvalidArgument, "PoseEkf::predict: dt must be in (0, max_imu_dt]");
+    // The horizon is the front (no latency, nothing kept or pending): one full step.
+    if (count_ == 0 && shadow_ < 0 && queue_count_ == 0 && lag_us_ == 0) {
+      Nominal x = horizon_;
+      Covariance P = P_;
+      step_full(x, P, w_m, f_m, dts);
+      if (!finite(x) || !all_finite(P))
+        return error_text(Status::kNumericalError, "PoseEkf::predict: propagation overflowed");
+      horizon_ = x;
+      P_ = P;
+      t_horizon_ = t_horizon_ + dt;
+      front_ = x;
+      t_front_ = t_horizon_;
+      w_front_ = w_m;
+      f_front_ = f_m;
+      last_dt_us_ = static_cast<std::int32_t>(dt.us);
+      return ok_error();
+    }
+    // The general case: keep the sample, move the front, then the horizon.
+    // The front moves on with every sample, also while its re-propagation after a fusion
+    // (the shadow) is under way: until the shadow has caught up it is the best there is.
+    const Nominal xf = step_nominal(front_, w_m, f_m, dts);
+    if (!finite(xf)) return error_text(Status::kNumericalError, "PoseEkf::predict: propagation overflowed");
+    if (count_ == kImuCapacity) {  // full: the horizon must move on (measurements older get refused)
+      advance_horizon(0);          // a measurement due at the horizon first
+      if (count_ == kImuCapacity) step_horizon();
+    }
+    Sample& s = ring_[(head_ + count_) % kImuCapacity];
+    s.w_m = w_m;
+    s.f_m = f_m;
+    s.dt_us = static_cast<std::int32_t>(dt.us);
+    ++count_;
+    front_ = xf;
+    t_front_ = t_front_ + dt;
+    w_front_ = w_m;
+    f_front_ = f_m;
+    advance_shadow();
+    advance_horizon(1 + kCatchUpSteps);
+    return ok_error();
+  }
+
+  /// predict() with dt in seconds (rounded to the microsecond).
   Error predict(const Vector3& w_m, const Vector3& f_m, Scalar dt) {
-    if (!w_m.allFinite() || !f_m.allFinite()) {
-      return make_error(Status::kInvalidArgument, "PoseEkf::predict: IMU sample not finite");
-    }
-    if (!std::isfinite(dt) || !(dt > Scalar(0)) || dt > options_.max_imu_dt) {
-      return make_error(Status::kInvalidArgument,
-                        "PoseEkf::predict: dt = %g s must be in (0, %g]",
-                        static_cast<double>(dt), static_cast<double>(options_.max_imu_dt));
-    }
-    Entry next;
-    propagate(buffer_[head_], w_m, f_m, dt, next);
-    if (!finite(next)) {
-      return make_error(Status::kNumericalError,
-                        "PoseEkf::predict: propagation overflowed (IMU sample too large?)");
-    }
-    head_ = (head_ + 1) % kBufferCapacity;
-    buffer_[head_] = next;
-    if (size_ < kBufferCapacity) ++size_;
-    return ok_error();
+    if (!is_finite(dt) || !(dt > Scalar(0)) || !(dt <= options_.max_imu_dt))
+      return error_text(Status::kInvalidArgument, "PoseEkf::predict: dt must be in (0, max_imu_dt]");
+    const std::int32_t us = static_cast<std::int32_t>(dt * Scalar(1e6) + Scalar(0.5));
+    return predict(w_m, f_m, Time(us > 0 ? us : 1));
   }
 
-  /// Pose update: position p_W [m] and attitude q_WB measured at capture time t [s]
-  /// (same clock as time()). Noise: options.position_sigma, options.attitude_sigma.
-  UpdateResult update_pose(const Vector3& p_W, const Quaternion& q_WB, double t) {
+  /// Pose update: position p_W [m] and attitude q_WB measured at capture time t (same
+  /// clock as time()). Noise: options.position_sigma, options.attitude_sigma.
+  UpdateResult update_pose(const Vector3& p_W, const Quaternion& q_WB, Time t) {
     UpdateResult result;
-    if (!p_W.allFinite() || !q_WB.coeffs().allFinite()) {
+    if (!all_finite(p_W) || !all_finite(q_WB.coeffs()))
       return reject(result, PoseEkfVerdict::kRejectedInvalid, Status::kInvalidArgument,
                     "PoseEkf::update_pose: measurement not finite");
-    }
     const Scalar qn = q_WB.norm();
-    if (!(std::abs(qn - Scalar(1)) <= options_.quaternion_norm_tolerance)) {
+    if (!(std::abs(qn - Scalar(1)) <= options_.quaternion_norm_tolerance))
       return reject(result, PoseEkfVerdict::kRejectedInvalid, Status::kInvalidArgument,
-                    "PoseEkf::update_pose: quaternion norm %g is not 1 (tolerance %g)",
-                    static_cast<double>(qn),
-                    static_cast<double>(options_.quaternion_norm_tolerance));
-    }
-    int index = 0;
-    if (!locate(t, result, index)) return result;
-    const Entry& e = buffer_[index];
-    const Quaternion q_meas(q_WB.coeffs() / qn);
-    Eigen::Matrix<Scalar, 6, 1> r;
-    r.template head<3>() = p_W - e.x.p_W;
-    // local attitude residual: q_meas = q ⊗ Exp(δθ)
-    r.template tail<3>() = pose_ekf_detail::quat_log(Quaternion(e.x.q_WB.conjugate() * q_meas));
-    Eigen::Matrix<Scalar, 6, 1> var;
-    var.template head<3>().setConstant(options_.position_sigma * options_.position_sigma);
-    var.template tail<3>().setConstant(options_.attitude_sigma * options_.attitude_sigma);
-    const int sel[6] = {kP, kP + 1, kP + 2, kTheta, kTheta + 1, kTheta + 2};
-    return fuse<6>(index, r, var, sel, options_.gate_chi2_pose, result);
+                    "PoseEkf::update_pose: quaternion norm is not 1 (quaternion_norm_tolerance)");
+    return receive(t, p_W, Quaternion(q_WB.coeffs() / qn), true, result);
   }
 
-  /// Position-only update: p_W [m] measured at capture time t [s], noise
-  /// options.position_sigma.
-  UpdateResult update_position(const Vector3& p_W, double t) {
+  /// Position-only update: p_W [m] measured at capture time t, noise options.position_sigma.
+  UpdateResult update_position(const Vector3& p_W, Time t) {
     UpdateResult result;
-    if (!p_W.allFinite()) {
+    if (!all_finite(p_W))
       return reject(result, PoseEkfVerdict::kRejectedInvalid, Status::kInvalidArgument,
                     "PoseEkf::update_position: measurement not finite");
-    }
-    int index = 0;
-    if (!locate(t, result, index)) return result;
-    const Vector3 r = p_W - buffer_[index].x.p_W;
-    Vector3 var;
-    var.setConstant(options_.position_sigma * options_.position_sigma);
-    const int sel[3] = {kP, kP + 1, kP + 2};
-    return fuse<3>(index, r, var, sel, options_.gate_chi2_position, result);
+    return receive(t, p_W, Quaternion::Identity(), false, result);
   }
 
-  /// The newest estimate with the bias-corrected IMU readings the controller needs.
+  /// Host conveniences: the capture time in seconds (double; a non-finite time is rejected).
+  UpdateResult update_pose(const Vector3& p_W, const Quaternion& q_WB, double t_seconds) {
+    Time t;
+    if (!Time::from_seconds(t_seconds, &t)) return invalid_time();
+    return update_pose(p_W, q_WB, t);
+  }
+  UpdateResult update_position(const Vector3& p_W, double t_seconds) {
+    Time t;
+    if (!Time::from_seconds(t_seconds, &t)) return invalid_time();
+    return update_position(p_W, t);
+  }
+
+  /// The newest estimate (the front) with the bias-corrected IMU readings the controller
+  /// needs.
   Estimate estimate() const {
-    const Entry& e = buffer_[head_];
     Estimate out;
-    out.t = e.t;
-    out.p_W = e.x.p_W;
-    out.v_W = e.x.v_W;
-    out.q_WB = e.x.q_WB;
-    out.R_WB = e.x.q_WB.toRotationMatrix();
-    out.w_B = e.w_m - e.x.b_w;
-    out.a_W = out.R_WB * (e.f_m - e.x.b_a) - options_.gravity * Vector3::UnitZ();
-    out.b_w = e.x.b_w;
-    out.b_a = e.x.b_a;
+    out.t = t_front_;
+    out.p_W = front_.p_W;
+    out.v_W = front_.v_W;
+    out.q_WB = front_.q_WB;
+    out.R_WB = front_.q_WB.toRotationMatrix();
+    out.w_B = w_front_ - front_.b_w;
+    out.a_W = out.R_WB * (f_front_ - front_.b_a) - options_.gravity * Vector3::UnitZ();
+    out.b_w = front_.b_w;
+    out.b_a = front_.b_a;
     return out;
   }
 
-  /// Nominal state at the newest IMU sample.
-  const Nominal& nominal() const { return buffer_[head_].x; }
-  /// Error-state covariance at the newest IMU sample (order: δp δv δθ δb_w δb_a).
-  const Covariance& covariance() const { return buffer_[head_].P; }
-  /// Time of the newest IMU sample [s].
-  double time() const { return buffer_[head_].t; }
-  /// Time of the oldest buffered state [s]: measurements captured (much) earlier are
-  /// rejected as too old.
-  double oldest_time() const { return buffer_[oldest_index()].t; }
-  /// Number of buffered states (1 after initialize, at most kBufferCapacity).
-  int buffer_size() const { return size_; }
+  /// Nominal state at the newest IMU sample (the front).
+  const Nominal& nominal() const { return front_; }
+  /// Nominal state of the filter at horizon_time().
+  const Nominal& horizon_nominal() const { return horizon_; }
+  /// Error-state covariance of the filter, at horizon_time() (order: δp δv δθ δb_w δb_a).
+  const Covariance& covariance() const { return P_; }
+  /// Time of the newest IMU sample.
+  Time time() const { return t_front_; }
+  /// Time of the filter's state (the horizon): time() minus the kept samples.
+  Time horizon_time() const { return t_horizon_; }
+  /// The oldest capture time a measurement can have now: the horizon, less half a period.
+  Time oldest_time() const { return Time(t_horizon_.us - half_period_us()); }
+  /// IMU samples kept between the horizon and the newest sample (0 .. kImuCapacity).
+  int buffered() const { return count_; }
+  /// Measurements waiting for the horizon.
+  int pending() const { return queue_count_; }
+  /// The horizon's current lag target: the largest latency of the last 8 measurements, at
+  /// least options.pose_latency [us].
+  std::int32_t lag() const { return lag_us_; }
+  /// Capture time of the newest fused measurement (Time(INT64_MIN) before any).
+  Time last_fused_time() const { return last_fused_; }
+  /// What became of the measurements so far.
+  const PoseEkfCounters& counters() const { return counters_; }
   /// The options in use.
   const Options& options() const { return options_; }
 
   /// Error-state transition matrix Φ of one IMU period (first and leading second-order
-  /// terms of exp(A dt), see docs/estimation_pose_ekf.md), for nominal state x, IMU
-  /// sample (w_m, f_m) and period dt. Exposed for tests against finite differences.
+  /// terms of exp(A dt), see docs/estimation.md), for nominal state x, IMU sample (w_m, f_m)
+  /// and period dt, as a dense matrix: for tests against finite differences and against
+  /// propagate_covariance.
   static Covariance transition(const Nominal& x, const Vector3& w_m, const Vector3& f_m,
                                Scalar dt) {
-    const Vector3 w = w_m - x.b_w;
-    const Vector3 f = f_m - x.b_a;
-    const Matrix3 R0 = x.q_WB.toRotationMatrix();
-    const Matrix3 dR = pose_ekf_detail::quat_exp<Scalar>(w * dt).toRotationMatrix();
-    return transition_impl(R0, dR, f, w, dt);
+    const Blocks b = blocks(x, w_m, f_m, dt);
+    const Matrix3 I = Matrix3::Identity();
+    Covariance F = Covariance::Identity();
+    F.template block<3, 3>(kP, kV) = I * dt;
+    F.template block<3, 3>(kP, kTheta) = b.Fvt * (Scalar(0.5) * dt);
+    F.template block<3, 3>(kP, kBw) = b.Fvg * (Scalar(0.5) * dt);
+    F.template block<3, 3>(kP, kBa) = b.Fva * (Scalar(0.5) * dt);
+    F.template block<3, 3>(kV, kTheta) = b.Fvt;
+    F.template block<3, 3>(kV, kBw) = b.Fvg;
+    F.template block<3, 3>(kV, kBa) = b.Fva;
+    F.template block<3, 3>(kTheta, kTheta) = b.Ftt;
+    F.template block<3, 3>(kTheta, kBw) = b.Ftg;
+    return F;
   }
 
   /// Nominal propagation over one IMU period (what predict() does to the state), exposed
@@ -409,41 +556,68 @@ class PoseEkf {
     return nominal_step(x, dq, R0, R0 * dR, f, dt, gravity);
   }
 
+  /// The covariance step P <- Φ P Φᵀ + Q_d of one IMU period from nominal state x, by the
+  /// blocks of Φ (docs/estimation.md, "Covariance by blocks"): the rows of δp are
+  /// e_p + (dt/2)(e_v + Φ_v), so 33 products of 3x3 blocks give the upper block triangle.
+  /// Exposed for the test against the dense product Φ P Φᵀ.
+  static void propagate_covariance(const Nominal& x, const Vector3& w_m, const Vector3& f_m, Scalar dt,
+                                   const Options& o, Covariance& P) {
+    const Blocks b = blocks(x, w_m, f_m, dt);
+    covariance_step(b, dt, o, P);
+  }
+
  private:
-  struct Entry {
-    double t = 0.0;             // time after the IMU sample [s]
-    Nominal x;                  // nominal state at t (posterior if a measurement was fused)
-    Covariance P = Covariance::Identity();
-    Vector3 w_m = Vector3::Zero();  // IMU sample that led to this entry
+  struct Sample {
+    Vector3 w_m = Vector3::Zero();  // IMU sample that ends at its time
     Vector3 f_m = Vector3::Zero();
-    Scalar dt = Scalar(0);          // its period (0 for the initial entry)
+    std::int32_t dt_us = 0;         // its period
+  };
+  struct Pending {
+    Time t;
+    Vector3 p = Vector3::Zero();
+    Quaternion q = Quaternion::Identity();
+    bool attitude = false;
+  };
+  // The non-identity blocks of Φ (transition): rows δv and δθ; the row δp follows from δv.
+  struct Blocks {
+    Matrix3 R0, R1, dR;
+    Quaternion dq;
+    Vector3 f;                    // f_m - b_a
+    Matrix3 Fvt, Fvg, Fva;        // ∂δv+/∂δθ, ∂δv+/∂δb_w, ∂δv+/∂δb_a
+    Matrix3 Ftt, Ftg;             // ∂δθ+/∂δθ = dRᵀ, ∂δθ+/∂δb_w = -J_r dt
   };
 
-  // Φ = ∂(discrete nominal step)/∂δx, derived for the trapezoidal step below
-  // (docs/estimation_pose_ekf.md, "Transition"). R1 = R0 dR.
-  static Covariance transition_impl(const Matrix3& R0, const Matrix3& dR, const Vector3& f,
-                                    const Vector3& w, Scalar dt) {
+  template <class Derived>
+  static bool all_finite(const Eigen::MatrixBase<Derived>& m) {
+    for (int j = 0; j < m.cols(); ++j)
+      for (int i = 0; i < m.rows(); ++i)
+        if (!is_finite(m(i, j))) return false;
+    return true;
+  }
+
+  // Φ = ∂(discrete nominal step)/∂δx for the trapezoidal step below
+  // (docs/estimation.md, "Transition"). R1 = R0 dR.
+  static Blocks blocks(const Nominal& x, const Vector3& w_m, const Vector3& f_m, Scalar dt) {
     using pose_ekf_detail::skew;
+    Blocks b;
+    const Vector3 w = w_m - x.b_w;
+    b.f = f_m - x.b_a;
+    b.dq = pose_ekf_detail::quat_exp<Scalar>(w * dt);
+    b.R0 = x.q_WB.toRotationMatrix();
+    b.dR = b.dq.toRotationMatrix();
+    b.R1 = b.R0 * b.dR;
     const Matrix3 I = Matrix3::Identity();
-    const Matrix3 R1 = R0 * dR;
-    const Matrix3 Rm = Scalar(0.5) * (R0 + R1);
     // ∂a_W/∂δθ for a_W = ½ (R0 + R0 dR) f with R0 -> R0 Exp(δθ)
-    const Matrix3 A = Scalar(-0.5) * R0 * (skew<Scalar>(f) + skew<Scalar>(dR * f));
+    const Matrix3 A = Scalar(-0.5) * b.R0 * (skew<Scalar>(b.f) + skew<Scalar>(b.dR * b.f));
     // ∂a_W/∂δb_w: only R1 depends on the gyro bias, through dR = Exp((ω_m - b_w) dt)
     const Matrix3 Jr = I - Scalar(0.5) * dt * skew<Scalar>(w);  // right Jacobian, 1st order
-    const Matrix3 B = Scalar(0.5) * R1 * skew<Scalar>(f) * Jr * dt;
-    const Scalar dt2 = dt * dt / Scalar(2);
-    Covariance F = Covariance::Identity();
-    F.template block<3, 3>(kP, kV) = I * dt;
-    F.template block<3, 3>(kP, kTheta) = A * dt2;
-    F.template block<3, 3>(kP, kBw) = B * dt2;
-    F.template block<3, 3>(kP, kBa) = -Rm * dt2;
-    F.template block<3, 3>(kV, kTheta) = A * dt;
-    F.template block<3, 3>(kV, kBw) = B * dt;
-    F.template block<3, 3>(kV, kBa) = -Rm * dt;
-    F.template block<3, 3>(kTheta, kTheta) = dR.transpose();  // Exp(-ω dt)
-    F.template block<3, 3>(kTheta, kBw) = -Jr * dt;
-    return F;
+    const Matrix3 B = Scalar(0.5) * b.R1 * skew<Scalar>(b.f) * Jr * dt;
+    b.Fvt = A * dt;
+    b.Fvg = B * dt;
+    b.Fva = (Scalar(-0.5) * dt) * (b.R0 + b.R1);
+    b.Ftt = b.dR.transpose();  // Exp(-ω dt)
+    b.Ftg = -Jr * dt;
+    return b;
   }
 
   static Nominal nominal_step(const Nominal& x, const Quaternion& dq, const Matrix3& R0,
@@ -457,31 +631,77 @@ class PoseEkf {
     return y;
   }
 
-  void propagate(const Entry& a, const Vector3& w_m, const Vector3& f_m, Scalar dt,
-                 Entry& b) const {
-    const Vector3 w = w_m - a.x.b_w;
-    const Vector3 f = f_m - a.x.b_a;
-    const Quaternion dq = pose_ekf_detail::quat_exp<Scalar>(w * dt);
-    const Matrix3 R0 = a.x.q_WB.toRotationMatrix();
-    const Matrix3 dR = dq.toRotationMatrix();
-    b.x = nominal_step(a.x, dq, R0, R0 * dR, f, dt, options_.gravity);
-    const Covariance F = transition_impl(R0, dR, f, w, dt);
-    Covariance P = F * a.P * F.transpose();
-    add_process_noise(R0, dt, P);
-    b.P = Scalar(0.5) * (P + P.transpose());
-    b.t = a.t + static_cast<double>(dt);
-    b.w_m = w_m;
-    b.f_m = f_m;
-    b.dt = dt;
+  Nominal step_nominal(const Nominal& x, const Vector3& w_m, const Vector3& f_m, Scalar dt) const {
+    return propagate_nominal(x, w_m, f_m, dt, options_.gravity);
+  }
+
+  // Nominal and covariance together (shared rotation matrices).
+  void step_full(Nominal& x, Covariance& P, const Vector3& w_m, const Vector3& f_m, Scalar dt) const {
+    const Blocks b = blocks(x, w_m, f_m, dt);
+    covariance_step(b, dt, options_, P);
+    x = nominal_step(x, b.dq, b.R0, b.R1, b.f, dt, options_.gravity);
+  }
+
+  // P <- Φ P Φᵀ + Q_d by blocks (see propagate_covariance). With M = Φ P and N = M Φᵀ:
+  //   M_v = P_v + Fvt P_θ + Fvg P_g + Fva P_a,  M_p = P_p + (dt/2)(P_v + M_v),
+  //   M_θ = Ftt P_θ + Ftg P_g,                  M_g = P_g, M_a = P_a,
+  //   N_iv = M_iv + M_iθ Fvtᵀ + M_ig Fvgᵀ + M_ia Fvaᵀ,   N_ip = M_ip + (dt/2)(M_iv + N_iv),
+  //   N_iθ = M_iθ Fttᵀ + M_ig Ftgᵀ,             N_ig = M_ig, N_ia = M_ia;
+  // only the blocks i <= j are formed, the rest mirrored.
+  static void covariance_step(const Blocks& b, Scalar dt, const Options& o, Covariance& P) {
+    enum { p = 0, v = 3, t = 6, g = 9, a = 12 };
+    auto blk = [&P](int i, int j) { return P.template block<3, 3>(i, j); };
+    const Scalar h = Scalar(0.5) * dt;
+    // M rows v (all five columns) and θ (columns θ, g, a); M row p from them.
+    Matrix3 Mv[5], Mt[3], Mp[5];
+    const int col[5] = {p, v, t, g, a};
+    for (int c = 0; c < 5; ++c) {
+      const int j = col[c];
+      Mv[c] = blk(v, j) + b.Fvt * blk(t, j) + b.Fvg * blk(g, j) + b.Fva * blk(a, j);
+      Mp[c] = blk(p, j) + h * (blk(v, j) + Mv[c]);
+    }
+    for (int c = 2; c < 5; ++c) {
+      const int j = col[c];
+      Mt[c - 2] = b.Ftt * blk(t, j) + b.Ftg * blk(g, j);
+    }
+    // N, upper block triangle.
+    const Matrix3 Nvv = Mv[1] + Mv[2] * b.Fvt.transpose() + Mv[3] * b.Fvg.transpose() + Mv[4] * b.Fva.transpose();
+    const Matrix3 Npv = Mp[1] + Mp[2] * b.Fvt.transpose() + Mp[3] * b.Fvg.transpose() + Mp[4] * b.Fva.transpose();
+    const Matrix3 Npp = Mp[0] + h * (Mp[1] + Npv);
+    const Matrix3 Npt = Mp[2] * b.Ftt.transpose() + Mp[3] * b.Ftg.transpose();
+    const Matrix3 Nvt = Mv[2] * b.Ftt.transpose() + Mv[3] * b.Ftg.transpose();
+    const Matrix3 Ntt = Mt[0] * b.Ftt.transpose() + Mt[1] * b.Ftg.transpose();
+    // write back: diagonal blocks symmetrized, off-diagonal ones mirrored
+    auto put = [&P](int i, int j, const Matrix3& X) {
+      P.template block<3, 3>(i, j) = X;
+      P.template block<3, 3>(j, i) = X.transpose();
+    };
+    auto put_diag = [&P](int i, const Matrix3& X) {
+      P.template block<3, 3>(i, i) = Scalar(0.5) * (X + X.transpose());
+    };
+    put_diag(p, Npp);
+    put(p, v, Npv);
+    put(p, t, Npt);
+    put(p, g, Mp[3]);
+    put(p, a, Mp[4]);
+    put_diag(v, Nvv);
+    put(v, t, Nvt);
+    put(v, g, Mv[3]);
+    put(v, a, Mv[4]);
+    put_diag(t, Ntt);
+    put(t, g, Mt[1]);
+    put(t, a, Mt[2]);
+    // (g, g), (g, a), (a, a) are unchanged by Φ
+    add_process_noise(b.R0, dt, o, P);
   }
 
   // Q_d = ∫_0^dt Φ(τ) G Q_c Gᵀ Φ(τ)ᵀ dτ to leading order in dt for every block (the
-  // chains δv→δp, δb_w→δθ and δb_a→δv), docs/estimation_pose_ekf.md.
-  void add_process_noise(const Matrix3& R0, Scalar dt, Covariance& P) const {
-    const Scalar sa2 = options_.accel_noise_density * options_.accel_noise_density;
-    const Scalar sg2 = options_.gyro_noise_density * options_.gyro_noise_density;
-    const Scalar sbg2 = options_.gyro_bias_random_walk * options_.gyro_bias_random_walk;
-    const Scalar sba2 = options_.accel_bias_random_walk * options_.accel_bias_random_walk;
+  // chains δv→δp, δb_w→δθ and δb_a→δv), docs/estimation.md.
+  static void add_process_noise(const Matrix3& R0, Scalar dt, const Options& o, Covariance& P) {
+    const Scalar sa2 = o.accel_noise_density * o.accel_noise_density;
+    const Scalar sg2 = o.gyro_noise_density * o.gyro_noise_density;
+    const Scalar sbg2 = o.gyro_bias_random_walk * o.gyro_bias_random_walk;
+    const Scalar sba2 = o.accel_bias_random_walk * o.accel_bias_random_walk;
     const Scalar dt2 = dt * dt / Scalar(2);
     const Scalar dt3 = dt * dt * dt / Scalar(3);
     for (int i = 0; i < 3; ++i) {
@@ -500,205 +720,382 @@ class PoseEkf {
     P.template block<3, 3>(kBa, kV) += Qvb.transpose();
   }
 
-  static bool finite(const Entry& e) {
-    return e.x.p_W.allFinite() && e.x.v_W.allFinite() && e.x.q_WB.coeffs().allFinite() &&
-           e.x.b_w.allFinite() && e.x.b_a.allFinite() && e.P.allFinite();
+  static bool finite(const Nominal& x) {
+    return all_finite(x.p_W) && all_finite(x.v_W) && all_finite(x.q_WB.coeffs()) && all_finite(x.b_w) &&
+           all_finite(x.b_a);
   }
 
-  int oldest_index() const {
-    return (head_ - (size_ - 1) + kBufferCapacity) % kBufferCapacity;
-  }
-
-  static Error check_initial(const InitialState& s, Scalar tolerance) {
-    if (!std::isfinite(s.t) || !s.p_W.allFinite() || !s.v_W.allFinite() ||
-        !s.q_WB.coeffs().allFinite() || !s.b_w.allFinite() || !s.b_a.allFinite()) {
-      return make_error(Status::kInvalidArgument, "PoseEkf::initialize: state not finite");
-    }
-    const Scalar qn = s.q_WB.norm();
-    if (!(std::abs(qn - Scalar(1)) <= tolerance)) {
-      return make_error(Status::kInvalidArgument,
-                        "PoseEkf::initialize: quaternion norm %g is not 1",
-                        static_cast<double>(qn));
-    }
-    const Scalar sig[] = {s.sigma_position, s.sigma_velocity, s.sigma_attitude,
-                          s.sigma_gyro_bias, s.sigma_accel_bias};
-    for (Scalar v : sig) {
-      if (!std::isfinite(v) || !(v > Scalar(0))) {
-        return make_error(Status::kInvalidArgument,
-                          "PoseEkf::initialize: initial sigma %g must be finite and > 0",
-                          static_cast<double>(v));
-      }
-    }
-    return ok_error();
+  static bool initial_ok(const InitialState& s, Scalar tolerance) {
+    if (!all_finite(s.p_W) || !all_finite(s.v_W) || !all_finite(s.q_WB.coeffs()) || !all_finite(s.b_w) ||
+        !all_finite(s.b_a))
+      return false;
+    if (!(std::abs(s.q_WB.norm() - Scalar(1)) <= tolerance)) return false;
+    const Scalar sig[] = {s.sigma_position, s.sigma_velocity, s.sigma_attitude, s.sigma_gyro_bias,
+                          s.sigma_accel_bias};
+    for (Scalar v : sig)
+      if (!is_finite(v) || !(v > Scalar(0))) return false;
+    return true;
   }
 
   void reset_unchecked(const InitialState& s) {
-    Entry& e = buffer_[0];
-    e.t = s.t;
-    e.x.p_W = s.p_W;
-    e.x.v_W = s.v_W;
-    e.x.q_WB = Quaternion(s.q_WB.coeffs() / s.q_WB.norm());
-    e.x.b_w = s.b_w;
-    e.x.b_a = s.b_a;
+    horizon_.p_W = s.p_W;
+    horizon_.v_W = s.v_W;
+    horizon_.q_WB = Quaternion(s.q_WB.coeffs() / s.q_WB.norm());
+    horizon_.b_w = s.b_w;
+    horizon_.b_a = s.b_a;
     Eigen::Matrix<Scalar, kErrorDim, 1> d;
     d.template segment<3>(kP).setConstant(s.sigma_position * s.sigma_position);
     d.template segment<3>(kV).setConstant(s.sigma_velocity * s.sigma_velocity);
     d.template segment<3>(kTheta).setConstant(s.sigma_attitude * s.sigma_attitude);
     d.template segment<3>(kBw).setConstant(s.sigma_gyro_bias * s.sigma_gyro_bias);
     d.template segment<3>(kBa).setConstant(s.sigma_accel_bias * s.sigma_accel_bias);
-    e.P = d.asDiagonal();
+    P_ = d.asDiagonal();
+    t_horizon_ = s.t;
+    front_ = horizon_;
+    t_front_ = s.t;
     // an IMU "sample" consistent with rest, so estimate() reads w_B = 0, a_W = 0
-    e.w_m = e.x.b_w;
-    e.f_m = e.x.q_WB.conjugate() * (options_.gravity * Vector3::UnitZ()) + e.x.b_a;
-    e.dt = Scalar(0);
+    w_front_ = horizon_.b_w;
+    f_front_ = horizon_.q_WB.conjugate() * (options_.gravity * Vector3::UnitZ()) + horizon_.b_a;
     head_ = 0;
-    size_ = 1;
-    last_fused_t_ = -std::numeric_limits<double>::infinity();
+    count_ = 0;
+    shadow_ = -1;
+    queue_head_ = 0;
+    queue_count_ = 0;
+    last_fused_ = Time(std::numeric_limits<std::int64_t>::min());
+    last_received_ = last_fused_;
+    last_dt_us_ = 0;
+    for (std::int32_t& l : latencies_) l = 0;
+    latency_next_ = 0;
+    lag_us_ = min_lag_us_;
   }
 
-#if defined(__GNUC__)
-  __attribute__((format(printf, 4, 5)))
-#endif
-  static UpdateResult&
-  reject(UpdateResult& r, PoseEkfVerdict verdict, Status status, const char* fmt, ...) {
+  static UpdateResult& reject(UpdateResult& r, PoseEkfVerdict verdict, Status status, const char* text) {
     r.verdict = verdict;
     r.status = status;
-    char buffer[Message::kCapacity];
-    va_list args;
-    va_start(args, fmt);
-    std::vsnprintf(buffer, sizeof(buffer), fmt, args);
-    va_end(args);
-    r.message.set("%s", buffer);
+    r.message = text;
     return r;
   }
-
-  // Find the buffered state nearest to capture time t. False (with `result` filled) if
-  // the measurement cannot be applied.
-  bool locate(double t, UpdateResult& result, int& index) const {
-    if (!std::isfinite(t)) {
-      reject(result, PoseEkfVerdict::kRejectedInvalid, Status::kInvalidArgument,
-             "PoseEkf: measurement time not finite");
-      return false;
-    }
-    const Entry& newest = buffer_[head_];
-    // half an IMU period of slack either side (nearest-sample association)
-    const double half = 0.5 * static_cast<double>(newest.dt > Scalar(0) ? newest.dt
-                                                                          : options_.max_imu_dt);
-    if (t > newest.t + half) {
-      reject(result, PoseEkfVerdict::kRejectedInvalid, Status::kInvalidArgument,
-             "PoseEkf: measurement stamped %.6f s, after the newest IMU sample %.6f s", t,
-             newest.t);
-      return false;
-    }
-    int k = head_;
-    int back = 0;
-    while (back + 1 < size_) {
-      const int prev = (k - 1 + kBufferCapacity) % kBufferCapacity;
-      if (std::abs(buffer_[prev].t - t) > std::abs(buffer_[k].t - t)) break;
-      k = prev;
-      ++back;
-    }
-    const Entry& found = buffer_[k];
-    const double tol = half;
-    if (back + 1 == size_ && t < found.t - tol) {
-      reject(result, PoseEkfVerdict::kRejectedTooOld, Status::kNotAvailable,
-             "PoseEkf: measurement stamped %.6f s is older than the buffer (from %.6f s)", t,
-             found.t);
-      return false;
-    }
-    if (found.t < last_fused_t_) {
-      reject(result, PoseEkfVerdict::kRejectedOutOfOrder, Status::kNotAvailable,
-             "PoseEkf: measurement stamped %.6f s is older than the last fused one (%.6f s)",
-             t, last_fused_t_);
-      return false;
-    }
-    result.samples_back = back;
-    index = k;
-    return true;
+  UpdateResult invalid_time() {
+    UpdateResult r;
+    ++counters_.rejected;
+    return reject(r, PoseEkfVerdict::kRejectedInvalid, Status::kInvalidArgument, "PoseEkf: measurement time not finite");
   }
 
-  // Gate, fuse at buffer entry `index`, re-propagate to the newest entry.
-  template <int M>
-  UpdateResult& fuse(int index, const Eigen::Matrix<Scalar, M, 1>& r,
-                     const Eigen::Matrix<Scalar, M, 1>& var, const int (&sel)[M], Scalar gate,
-                     UpdateResult& result) {
-    using MatM = Eigen::Matrix<Scalar, M, M>;
-    using MatMN = Eigen::Matrix<Scalar, M, kErrorDim>;
-    Entry& e = buffer_[index];
-    result.gate = gate;
-    MatMN H = MatMN::Zero();
-    for (int i = 0; i < M; ++i) H(i, sel[i]) = Scalar(1);
-    const MatMN HP = H * e.P;
-    MatM S = HP * H.transpose();
-    S.diagonal() += var;
-    const Eigen::LLT<MatM> llt(S);
-    if (llt.info() != Eigen::Success) {
-      return reject(result, PoseEkfVerdict::kRejectedInvalid, Status::kNumericalError,
-                    "PoseEkf: innovation covariance not positive definite");
+  // Half an IMU period of slack either side (nearest-sample association); before the
+  // first sample, half of max_imu_dt.
+  std::int64_t half_period_us() const {
+    if (count_ > 0) return ring_[(head_ + count_ - 1) % kImuCapacity].dt_us / 2;
+    if (last_dt_us_ > 0) return last_dt_us_ / 2;
+    return static_cast<std::int64_t>(options_.max_imu_dt * Scalar(5e5));
+  }
+
+  // A measurement arrives: check its time, queue it, let the horizon reach it.
+  UpdateResult& receive(Time t, const Vector3& p, const Quaternion& q, bool attitude, UpdateResult& result) {
+    const std::int64_t half = half_period_us();
+    if (t.us > t_front_.us + half) {
+      ++counters_.rejected;
+      return reject(result, PoseEkfVerdict::kRejectedInvalid, Status::kInvalidArgument,
+                    "PoseEkf: measurement stamped after the newest IMU sample");
     }
-    const Eigen::Matrix<Scalar, M, 1> Sinv_r = llt.solve(r);
-    const Scalar d2 = r.dot(Sinv_r);
-    result.mahalanobis_sq = d2;
-    if (!std::isfinite(d2)) {
-      return reject(result, PoseEkfVerdict::kRejectedInvalid, Status::kNumericalError,
-                    "PoseEkf: innovation distance not finite");
+    if (t < last_received_) {
+      ++counters_.rejected;
+      return reject(result, PoseEkfVerdict::kRejectedOutOfOrder, Status::kNotAvailable,
+                    "PoseEkf: measurement stamped before one already received");
     }
-    if (d2 > gate) {
-      return reject(result, PoseEkfVerdict::kRejectedOutlier, Status::kLimited,
-                    "PoseEkf: outlier, squared Mahalanobis distance %g > gate %g",
-                    static_cast<double>(d2), static_cast<double>(gate));
+    remember_latency(t);  // also when too old: the horizon waits longer for the next ones
+    if (t.us < t_horizon_.us - half) {
+      ++counters_.rejected;
+      return reject(result, PoseEkfVerdict::kRejectedTooOld, Status::kNotAvailable,
+                    "PoseEkf: measurement stamped before the filter's horizon (latency above the kept samples or "
+                    "the recent ones)");
     }
-    // K = P Hᵀ S⁻¹ = (S⁻¹ H P)ᵀ
-    const Eigen::Matrix<Scalar, kErrorDim, M> K = llt.solve(HP).transpose();
-    const Eigen::Matrix<Scalar, kErrorDim, 1> dx = K * r;
-    // Joseph form: P = (I - K H) P (I - K H)ᵀ + K Rm Kᵀ
-    const Covariance IKH = Covariance::Identity() - K * H;
-    Covariance P = IKH * e.P * IKH.transpose() + K * var.asDiagonal() * K.transpose();
-    // Injection (Solà 2017 Sec. 6.2) and reset Jacobian G = I - ½[δθ]× on the attitude
-    // block (Sec. 6.3)
-    const Vector3 dth = dx.template segment<3>(kTheta);
-    Covariance G = Covariance::Identity();
-    G.template block<3, 3>(kTheta, kTheta) -= Scalar(0.5) * pose_ekf_detail::skew<Scalar>(dth);
-    P = (G * P * G.transpose()).eval();
-    Entry updated = e;
-    updated.x.p_W += dx.template segment<3>(kP);
-    updated.x.v_W += dx.template segment<3>(kV);
-    updated.x.q_WB = (e.x.q_WB * pose_ekf_detail::quat_exp<Scalar>(dth)).normalized();
-    updated.x.b_w += dx.template segment<3>(kBw);
-    updated.x.b_a += dx.template segment<3>(kBa);
-    updated.P = Scalar(0.5) * (P + P.transpose());
-    if (!finite(updated)) {
-      return reject(result, PoseEkfVerdict::kRejectedInvalid, Status::kNumericalError,
-                    "PoseEkf: update not finite");
+    if (queue_count_ == kQueueCapacity) {
+      ++counters_.rejected;
+      return reject(result, PoseEkfVerdict::kRejectedQueueFull, Status::kNotAvailable,
+                    "PoseEkf: too many measurements waiting for the horizon");
     }
-    e = updated;
-    last_fused_t_ = e.t;
-    // re-propagate the newer states through their stored IMU samples
-    int k = index;
-    while (k != head_) {
-      const int next = (k + 1) % kBufferCapacity;
-      Entry& b = buffer_[next];
-      const Vector3 w_m = b.w_m;
-      const Vector3 f_m = b.f_m;
-      const Scalar dt = b.dt;
-      propagate(buffer_[k], w_m, f_m, dt, b);
-      k = next;
+    Pending& m = queue_[(queue_head_ + queue_count_) % kQueueCapacity];
+    m.t = t;
+    m.p = p;
+    m.q = q;
+    m.attitude = attitude;
+    ++queue_count_;
+    last_received_ = t;
+    // Fused now when the horizon is at (or a step or two from) its nearest sample, as with a
+    // constant latency; else it waits in the queue and predict() fuses it later. Only when
+    // it is the one measurement waiting is the outcome this call's to report.
+    UpdateResult fused;
+    fused_now_ = false;
+    last_result_ = queue_count_ == 1 ? &fused : nullptr;
+    advance_horizon(kCatchUpSteps);
+    last_result_ = nullptr;
+    if (fused_now_) {
+      fused_now_ = false;
+      result = fused;
+      return result;
     }
-    result.verdict = PoseEkfVerdict::kApplied;
+    result.verdict = PoseEkfVerdict::kQueued;
     result.status = Status::kOk;
+    result.message = "";
     return result;
   }
 
+  void remember_latency(Time t) {
+    std::int64_t l = t_front_.us - t.us;
+    if (l < 0) l = 0;
+    const std::int64_t cap = 2000000000;
+    latencies_[latency_next_] = static_cast<std::int32_t>(l < cap ? l : cap);
+    latency_next_ = (latency_next_ + 1) % kLatencyWindow;
+    std::int32_t m = 0;
+    for (std::int32_t x : latencies_) m = x > m ? x : m;
+    lag_us_ = m > min_lag_us_ ? m : min_lag_us_;
+  }
+
+  // The horizon moves to the next kept sample: nominal and covariance. False (nothing
+  // changes) when the result would not be finite.
+  bool step_horizon() {
+    const Sample& s = ring_[head_];
+    Nominal x = horizon_;
+    Covariance P = P_;
+    const Scalar dt = diff_seconds<Scalar>(Time(s.dt_us), Time(0));
+    step_full(x, P, s.w_m, s.f_m, dt);
+    if (!finite(x) || !all_finite(P)) {
+      // drop the sample from the horizon's path (covariance kept): a corrupt sample must
+      // not stop the filter; the front already refused non-finite results
+      head_ = (head_ + 1) % kImuCapacity;
+      --count_;
+      t_horizon_ = t_horizon_ + Time(s.dt_us);
+      if (shadow_ > 0) --shadow_;
+      return false;
+    }
+    horizon_ = x;
+    P_ = P;
+    t_horizon_ = t_horizon_ + Time(s.dt_us);
+    last_dt_us_ = s.dt_us;
+    head_ = (head_ + 1) % kImuCapacity;
+    --count_;
+    if (shadow_ > 0)
+      --shadow_;
+    else if (shadow_ == 0)
+      shadow_state_ = horizon_;  // the shadow was at the horizon: it restarts from the new one
+    if (count_ == 0) {  // the horizon is the front again (the same samples, the newest fusion)
+      shadow_ = -1;
+      front_ = horizon_;
+    }
+    return true;
+  }
+
+  // Advance the horizon toward time() - lag(), fusing each queued measurement at its nearest
+  // sample; at most max_steps covariance steps and one fusion per call.
+  void advance_horizon(int max_steps) {
+    std::int64_t target = t_front_.us - lag_us_;
+    if (last_received_.us > target) target = last_received_.us;
+    int steps = 0;
+    bool fused = false;
+    for (;;) {
+      if (queue_count_ > 0 && !fused) {
+        const Pending& m = queue_[queue_head_];
+        const std::int64_t next_dt = count_ > 0 ? ring_[head_].dt_us : 0;
+        // nearest sample: |m.t - t_h| <= |m.t - (t_h + dt)|
+        const bool nearest = count_ == 0 || 2 * (m.t.us - t_horizon_.us) <= next_dt;
+        if (nearest) {
+          fuse(m);
+          queue_head_ = (queue_head_ + 1) % kQueueCapacity;
+          --queue_count_;
+          fused = true;
+          continue;
+        }
+      }
+      if (steps >= max_steps || count_ == 0) break;
+      const std::int64_t t_next = t_horizon_.us + ring_[head_].dt_us;
+      const bool needed = queue_count_ > 0;  // a measurement beyond: its nearest sample is ahead
+      if (t_next > target && !needed) break;
+      if (fused && needed) break;  // one fusion per call; the next waits for the next call
+      step_horizon();
+      ++steps;
+    }
+  }
+
+  // The front re-propagated from the horizon after a fusion: kShadowSteps samples per call.
+  void advance_shadow() {
+    if (shadow_ < 0) return;
+    for (int k = 0; k < kShadowSteps && shadow_ < count_; ++k, ++shadow_) {
+      const Sample& s = ring_[(head_ + shadow_) % kImuCapacity];
+      shadow_state_ = step_nominal(shadow_state_, s.w_m, s.f_m, diff_seconds<Scalar>(Time(s.dt_us), Time(0)));
+    }
+    if (shadow_ == count_) {
+      front_ = shadow_state_;
+      shadow_ = -1;
+    }
+  }
+
+  // Gate and fuse a measurement at the horizon (its nearest sample), then start the front's
+  // re-propagation.
+  void fuse(const Pending& m) {
+    UpdateResult r;
+    r.samples_back = count_;
+    if (m.attitude) {
+      Eigen::Matrix<Scalar, 6, 1> res, var;
+      res.template head<3>() = m.p - horizon_.p_W;
+      // local attitude residual: q_meas = q ⊗ Exp(δθ)
+      res.template tail<3>() = pose_ekf_detail::quat_log(Quaternion(horizon_.q_WB.conjugate() * m.q));
+      var.template head<3>().setConstant(options_.position_sigma * options_.position_sigma);
+      var.template tail<3>().setConstant(options_.attitude_sigma * options_.attitude_sigma);
+      const int sel[6] = {kP, kP + 1, kP + 2, kTheta, kTheta + 1, kTheta + 2};
+      update<6>(res, var, sel, options_.gate_chi2_pose, r);
+    } else {
+      const Vector3 res = m.p - horizon_.p_W;
+      Vector3 var;
+      var.setConstant(options_.position_sigma * options_.position_sigma);
+      const int sel[3] = {kP, kP + 1, kP + 2};
+      update<3>(res, var, sel, options_.gate_chi2_position, r);
+    }
+    if (r.applied()) {
+      ++counters_.fused;
+      last_fused_ = m.t;
+      if (count_ == 0) {
+        front_ = horizon_;
+        shadow_ = -1;
+      } else {
+        shadow_state_ = horizon_;
+        shadow_ = 0;
+        advance_shadow();
+      }
+    } else if (r.verdict == PoseEkfVerdict::kRejectedOutlier) {
+      ++counters_.gated;
+    } else {
+      ++counters_.rejected;
+    }
+    if (last_result_ != nullptr) {
+      *last_result_ = r;
+      fused_now_ = true;
+    }
+  }
+
+  // The Kalman update with H selecting the error-state entries sel (position, attitude):
+  // S = P_ss + R, K = P_·s S⁻¹, Joseph form (I - K H) P (I - K H)ᵀ + K R Kᵀ, the injection
+  // and the reset Jacobian G = I - ½[δθ]× (Solà 2017, Sec. 6.2-6.3).
+  template <int M>
+  void update(const Eigen::Matrix<Scalar, M, 1>& r, const Eigen::Matrix<Scalar, M, 1>& var, const int (&sel)[M],
+              Scalar gate, UpdateResult& result) {
+    using MatM = Eigen::Matrix<Scalar, M, M>;
+    result.gate = gate;
+    MatM L;
+    for (int i = 0; i < M; ++i)
+      for (int j = 0; j < M; ++j) L(i, j) = P_(sel[i], sel[j]);
+    L.diagonal() += var;
+    if (!pose_ekf_detail::cholesky<Scalar, M>(L)) {
+      reject(result, PoseEkfVerdict::kRejectedInvalid, Status::kNumericalError,
+             "PoseEkf: innovation covariance not positive definite");
+      return;
+    }
+    Eigen::Matrix<Scalar, M, 1> y = r;  // L y = r: d² = |y|²
+    pose_ekf_detail::forward_substitute<Scalar, M, 1>(L, y);
+    const Scalar d2 = y.squaredNorm();
+    result.mahalanobis_sq = d2;
+    if (!is_finite(d2)) {
+      reject(result, PoseEkfVerdict::kRejectedInvalid, Status::kNumericalError,
+             "PoseEkf: innovation distance not finite");
+      return;
+    }
+    if (d2 > gate) {
+      reject(result, PoseEkfVerdict::kRejectedOutlier, Status::kLimited,
+             "PoseEkf: outlier, squared Mahalanobis distance above the gate");
+      return;
+    }
+    // Kᵀ = S⁻¹ H P (M x 15), by the two triangular solves
+    Eigen::Matrix<Scalar, M, kErrorDim> Kt;
+    for (int i = 0; i < M; ++i) Kt.row(i) = P_.row(sel[i]);
+    pose_ekf_detail::forward_substitute<Scalar, M, kErrorDim>(L, Kt);
+    pose_ekf_detail::backward_substitute<Scalar, M, kErrorDim>(L, Kt);
+    Eigen::Matrix<Scalar, kErrorDim, 1> dx = Eigen::Matrix<Scalar, kErrorDim, 1>::Zero();
+    for (int i = 0; i < M; ++i) dx += Kt.row(i).transpose() * r(i);
+    // Joseph form. X = (I - K H) P = P - K (H P); then X (I - K H)ᵀ = X - (X Hᵀ) Kᵀ.
+    Covariance X = P_;
+    for (int i = 0; i < kErrorDim; ++i)
+      for (int j = 0; j < kErrorDim; ++j) {
+        Scalar s = X(i, j);
+        for (int k = 0; k < M; ++k) s -= Kt(k, i) * P_(sel[k], j);
+        X(i, j) = s;
+      }
+    Covariance Pn;
+    for (int i = 0; i < kErrorDim; ++i)
+      for (int j = i; j < kErrorDim; ++j) {
+        Scalar s = X(i, j);
+        for (int k = 0; k < M; ++k) s += Kt(k, i) * (var(k) * Kt(k, j)) - X(i, sel[k]) * Kt(k, j);
+        Pn(i, j) = s;
+      }
+    // Reset Jacobian on the attitude block: P <- G P Gᵀ, G = I except G_θθ.
+    const Vector3 dth = dx.template segment<3>(kTheta);
+    const Matrix3 Gtt = Matrix3::Identity() - Scalar(0.5) * pose_ekf_detail::skew<Scalar>(dth);
+    for (int i = 0; i < kErrorDim; ++i)
+      for (int j = 0; j < i; ++j) Pn(i, j) = Pn(j, i);
+    for (int j = 0; j < kErrorDim; ++j) {  // rows θ: G_θθ P_θ·
+      const Vector3 c = Gtt * Pn.template block<3, 1>(kTheta, j);
+      Pn.template block<3, 1>(kTheta, j) = c;
+    }
+    for (int i = 0; i < kErrorDim; ++i) {  // columns θ: P_·θ G_θθᵀ
+      const Eigen::Matrix<Scalar, 1, 3> rrow = Pn.template block<1, 3>(i, kTheta) * Gtt.transpose();
+      Pn.template block<1, 3>(i, kTheta) = rrow;
+    }
+    for (int i = 0; i < kErrorDim; ++i)  // symmetric to round-off: take the mean
+      for (int j = 0; j < i; ++j) {
+        const Scalar m = Scalar(0.5) * (Pn(i, j) + Pn(j, i));
+        Pn(i, j) = m;
+        Pn(j, i) = m;
+      }
+    Nominal x = horizon_;
+    x.p_W += dx.template segment<3>(kP);
+    x.v_W += dx.template segment<3>(kV);
+    x.q_WB = (horizon_.q_WB * pose_ekf_detail::quat_exp<Scalar>(dth)).normalized();
+    x.b_w += dx.template segment<3>(kBw);
+    x.b_a += dx.template segment<3>(kBa);
+    if (!finite(x) || !all_finite(Pn)) {
+      reject(result, PoseEkfVerdict::kRejectedInvalid, Status::kNumericalError, "PoseEkf: update not finite");
+      return;
+    }
+    horizon_ = x;
+    P_ = Pn;
+    result.verdict = PoseEkfVerdict::kApplied;
+    result.status = Status::kOk;
+    result.message = "";
+  }
+
+  static constexpr int kLatencyWindow = 8;
+  static std::int32_t lag_of(const Options& o) { return static_cast<std::int32_t>(o.pose_latency * Scalar(1e6)); }
+
   Options options_;
-  std::array<Entry, kBufferCapacity> buffer_;
-  int head_ = 0;  // newest entry
-  int size_ = 1;  // valid entries, ending at head_
-  double last_fused_t_ = -std::numeric_limits<double>::infinity();
+  // the filter, at the horizon
+  Nominal horizon_;
+  Covariance P_ = Covariance::Identity();
+  Time t_horizon_;
+  std::int32_t last_dt_us_ = 0;  // period of the last sample the horizon took (0: none yet)
+  // the front (what the controller reads) and its newest sample
+  Nominal front_;
+  Time t_front_;
+  Vector3 w_front_ = Vector3::Zero(), f_front_ = Vector3::Zero();
+  // the front's re-propagation after a fusion: -1 none, else samples past the horizon done
+  Nominal shadow_state_;
+  int shadow_ = -1;
+  // IMU samples kept after the horizon: count_ of them from head_
+  std::array<Sample, kImuCapacity> ring_;
+  int head_ = 0, count_ = 0;
+  // measurements waiting for the horizon
+  std::array<Pending, kQueueCapacity> queue_;
+  int queue_head_ = 0, queue_count_ = 0;
+  Time last_fused_, last_received_;
+  std::array<std::int32_t, kLatencyWindow> latencies_{};
+  int latency_next_ = 0;
+  std::int32_t lag_us_ = 0;
+  std::int32_t min_lag_us_ = 0;  // options.pose_latency
+  PoseEkfCounters counters_;
+  UpdateResult* last_result_ = nullptr;  // where fuse() reports during receive()
+  bool fused_now_ = false;
 };
 
-/// Double-precision filter with the default 256-sample buffer.
+/// Double-precision filter with the default 256-sample IMU history.
 using PoseEkfD = PoseEkf<double>;
-/// Single-precision filter with the default 256-sample buffer.
+/// Single-precision filter with the default 256-sample IMU history.
 using PoseEkfF = PoseEkf<float>;
 
 }  // namespace flatrate
