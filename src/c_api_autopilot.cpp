@@ -257,6 +257,30 @@ FLATRATE_API int flatrate_autopilot_hold(flatrate_autopilot* autopilot, const do
   });
 }
 
+FLATRATE_API int flatrate_autopilot_set_reference(flatrate_autopilot* autopilot, double t,
+                                                  const flatrate_reference* reference) {
+  return capi::guarded([&] {
+    const char* fn = "flatrate_autopilot_set_reference";
+    FLATRATE_C_REQUIRE_HANDLE(fn, autopilot);
+    FLATRATE_C_REQUIRE_STRUCT(fn, reference);
+    const flatrate_reference in = capi::read_struct(*reference, flatrate_reference{});
+    flatrate::FlatReference<double> r;
+    r.p = V3(in.p[0], in.p[1], in.p[2]);
+    r.v = V3(in.v[0], in.v[1], in.v[2]);
+    r.a = V3(in.a[0], in.a[1], in.a[2]);
+    r.j = V3(in.j[0], in.j[1], in.j[2]);
+    r.snap = V3(in.snap[0], in.snap[1], in.snap[2]);
+    r.yaw = in.yaw;
+    r.yaw_rate = in.yaw_rate;
+    r.yaw_acceleration = in.yaw_acceleration;
+    if (!std::isfinite(t)) return capi::fail(Status::kInvalidArgument, "%s: t is not finite", fn);
+    const flatrate::Error e = autopilot->ap.set_reference(t, r);
+    if (!e.ok()) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
+    autopilot->trajectory.reset();
+    return capi::report(Status::kOk, "");
+  });
+}
+
 FLATRATE_API int flatrate_autopilot_set_failure_mask(flatrate_autopilot* autopilot, uint32_t failure_mask) {
   return capi::guarded([&] {
     const char* fn = "flatrate_autopilot_set_failure_mask";

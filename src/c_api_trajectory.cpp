@@ -147,14 +147,14 @@ int plan_n(const tj::Problem<double>& pb, const flatrate_plan_options& o, flatra
   return capi::report(Status::kOk, "");
 }
 
-void write_row(const tj::Sample<double>& s, double* row) {
-  row[0] = s.t;
+void write_row(double t, const tj::Sample<double>& s, double* row) {
+  row[0] = t;
   for (int i = 0; i < 3; ++i) {
     row[1 + i] = s.p(i);
     row[4 + i] = s.v(i);
     row[7 + i] = s.a(i);
     row[10 + i] = s.j(i);
-    row[13 + i] = s.s(i);
+    row[13 + i] = s.snap(i);
   }
   row[16] = s.yaw;
   row[17] = s.yaw_rate;
@@ -339,7 +339,7 @@ FLATRATE_API int flatrate_trajectory_sample(const flatrate_trajectory* trajector
     if (!std::isfinite(t)) return capi::fail(Status::kInvalidArgument, "%s: t is not finite", fn);
     const tj::Sample<double> s = trajectory->sample(t);
     double row[FLATRATE_SAMPLE_COLUMNS];
-    write_row(s, row);
+    write_row(t, s, row);
     flatrate_sample r{};
     r.struct_size = sizeof(r);
     r.t = row[0];
@@ -365,8 +365,10 @@ FLATRATE_API int flatrate_trajectory_sample_uniform(const flatrate_trajectory* t
     if (const int rc = check_batch(fn, count, out, capacity)) return rc;
     if (!std::isfinite(t0) || !std::isfinite(dt))
       return capi::fail(Status::kInvalidArgument, "%s: t0 and dt must be finite", fn);
-    for (int64_t i = 0; i < count; ++i)
-      write_row(trajectory->sample(t0 + dt * static_cast<double>(i)), out + i * FLATRATE_SAMPLE_COLUMNS);
+    for (int64_t i = 0; i < count; ++i) {
+      const double ti = t0 + dt * static_cast<double>(i);
+      write_row(ti, trajectory->sample(ti), out + i * FLATRATE_SAMPLE_COLUMNS);
+    }
     return capi::report(Status::kOk, "");
   });
 }
@@ -381,7 +383,7 @@ FLATRATE_API int flatrate_trajectory_sample_times(const flatrate_trajectory* tra
     for (int64_t i = 0; i < count; ++i)
       if (!std::isfinite(times[i]))
         return capi::fail(Status::kInvalidArgument, "%s: times[%lld] is not finite", fn, static_cast<long long>(i));
-    for (int64_t i = 0; i < count; ++i) write_row(trajectory->sample(times[i]), out + i * FLATRATE_SAMPLE_COLUMNS);
+    for (int64_t i = 0; i < count; ++i) write_row(times[i], trajectory->sample(times[i]), out + i * FLATRATE_SAMPLE_COLUMNS);
     return capi::report(Status::kOk, "");
   });
 }

@@ -499,6 +499,16 @@ FLATRATE_API int flatrate_autopilot_follow(flatrate_autopilot* autopilot, const 
                                            double t_start);
 FLATRATE_API int flatrate_autopilot_hold(flatrate_autopilot* autopilot, const double p_W[3], double yaw);
 
+/* Fly a reference the caller supplies (another planner, a ground station, a setpoint stream),
+ * valid from time t [s] on the autopilot's clock: p, v, a, j, snap, yaw, yaw_rate and
+ * yaw_acceleration are flown as given until the next call (every tick, or slower). When none
+ * arrives for 0.1 s (AutopilotOptions::reference_timeout), the reference brakes from the last
+ * one's position and velocity to a stop and holds there. Ends a trajectory or a hold; follow
+ * or hold end it. INVALID_ARGUMENT (nothing changes) for a NULL or wrongly sized reference, a
+ * non-finite field or t, a position beyond 1e6 m, or t before the previous reference's. */
+FLATRATE_API int flatrate_autopilot_set_reference(flatrate_autopilot* autopilot, double t,
+                                                  const flatrate_reference* reference);
+
 /* Rotors known to have failed (bit i: rotor i, 0-based). INVALID_ARGUMENT (nothing changes)
  * for bits beyond the vehicle's rotors; LIMITED when axes were given up; INFEASIBLE when no
  * rotor set is left that can make thrust. */

@@ -669,3 +669,177 @@ TEST(Autopilot, EqualsThePartsComposedByHand) {
 
 }  // namespace
 }  // namespace flatrate
+
+namespace flatrate {
+namespace {
+
+// A caller's reference stream (set_reference every tick along a circle in closed form): the
+// vehicle tracks it; the reference flown is the one given, field for field; when the stream
+// stops, the reference brakes from the last one's position and velocity at
+// brake_acceleration (velocity continuous, linear in time) to the stop point p + v T / 2 and
+// holds there.
+TEST(Autopilot, FliesTheCallersReferenceThenBrakesToAHoldWhenItStops) {
+  Flight<double> f;
+  const double r = 0.5, w = 1.5, zc = 1.0;  // circle radius [m], rate [rad/s], height [m]
+  const Eigen::Vector3d c = f.body.p + Eigen::Vector3d(-r, 0, zc - f.body.p.z());
+  auto circle = [&](double t) {
+    FlatReference<double> ref;
+    const double a = w * t, s = std::sin(a), co = std::cos(a);
+    ref.p = c + Eigen::Vector3d(r * co, r * s, 0);
+    ref.v = Eigen::Vector3d(-r * w * s, r * w * co, 0);
+    ref.a = Eigen::Vector3d(-r * w * w * co, -r * w * w * s, 0);
+    ref.j = Eigen::Vector3d(r * w * w * w * s, -r * w * w * w * co, 0);
+    ref.snap = Eigen::Vector3d(r * w * w * w * w * co, r * w * w * w * w * s, 0);
+    ref.yaw = 0.1;
+    return ref;
+  };
+  // fly to the circle's start first
+  ASSERT_TRUE(f.ap->hold(circle(0).p, 0.1).ok());
+  f.fly(4.0);
+  double err2 = 0;
+  int n = 0;
+  const double t0 = f.t();
+  for (int i = 0; i < 6000; ++i) {
+    const double tau = f.t() + kDt - t0;
+    const FlatReference<double> ref = circle(tau);
+    ASSERT_TRUE(f.ap->set_reference(f.t() + kDt, ref).ok());
+    f.tick();
+    ASSERT_EQ(f.out.mode, AutopilotMode::kTracking) << i;
+    EXPECT_STREQ(f.out.reason, "following the caller's reference");
+    ASSERT_EQ(f.out.reference.p, ref.p);
+    ASSERT_EQ(f.out.reference.snap, ref.snap);
+    ASSERT_EQ(f.out.reference.yaw, ref.yaw);
+    if (i >= 2000) {
+      err2 += (f.body.p - ref.p).squaredNorm();
+      ++n;
+    }
+  }
+  EXPECT_LT(std::sqrt(err2 / n), 0.02);  // tracks the stream (measured: see the log)
+  std::printf("[autopilot] caller's circle r %.1f m at %.2f m/s: RMS %.4f m\n", r, r * w, std::sqrt(err2 / n));
+  // The stream stops: within the timeout the last reference is flown, then braking.
+  const FlatReference<double> last = circle(f.t() - t0);
+  f.tick();
+  EXPECT_STREQ(f.out.reason, "following the caller's reference");
+  const AutopilotOptions<double> o;
+  f.fly(o.reference_timeout);
+  EXPECT_EQ(f.out.mode, AutopilotMode::kHolding);
+  const double A = o.brake_acceleration;
+  const double T = last.v.norm() / A;
+  Eigen::Vector3d v_prev = f.out.reference.v;
+  for (int i = 0; i < static_cast<int>(T / kDt) + 200; ++i) {
+    f.tick();
+    const Eigen::Vector3d dv = f.out.reference.v - v_prev;
+    EXPECT_LE(dv.norm(), A * kDt * (1 + 1e-9) + 1e-12) << i;  // continuous, bounded deceleration
+    v_prev = f.out.reference.v;
+  }
+  EXPECT_EQ(f.out.reference.v, Eigen::Vector3d::Zero());
+  // the stop point of a braking from the last reference's state (p + v T/2), +- one tick of travel
+  const Eigen::Vector3d stop = last.p + last.v * (T / 2);
+  EXPECT_LT((f.out.reference.p - stop).norm(), last.v.norm() * 2 * kDt + 1e-9);
+  EXPECT_EQ(f.out.reference.yaw, last.yaw);
+}
+
+// Bad references are refused with a status and change nothing: the reference flown stays.
+TEST(Autopilot, BadCallersReferencesAreRefused) {
+  Flight<double> f;
+  FlatReference<double> ref;
+  ref.p = f.body.p;
+  ASSERT_TRUE(f.ap->set_reference(f.t(), ref).ok());
+  f.tick();
+  const Eigen::Vector3d flown = f.out.reference.p;
+  auto refused = [&](FlatReference<double> bad, double t, const char* what) {
+    const Error e = f.ap->set_reference(t, bad);
+    EXPECT_EQ(e.status, Status::kInvalidArgument) << what;
+    EXPECT_GT(std::strlen(e.message.c_str()), 0u) << what;
+  };
+  FlatReference<double> b = ref;
+  b.v.x() = kNaN;
+  refused(b, f.t(), "NaN velocity");
+  b = ref;
+  b.snap.z() = std::numeric_limits<double>::infinity();
+  refused(b, f.t(), "inf snap");
+  b = ref;
+  b.yaw_acceleration = kNaN;
+  refused(b, f.t(), "NaN yaw acceleration");
+  b = ref;
+  b.p.x() = 2e6;
+  refused(b, f.t(), "beyond 1e6 m");
+  refused(ref, f.t() - 0.5, "time going backwards");
+  refused(ref, kNaN, "NaN time");
+  f.tick();
+  EXPECT_EQ(f.out.reference.p, flown);
+  Autopilot<double> unconfigured;
+  EXPECT_EQ(unconfigured.set_reference(0.0, ref).status, Status::kNotAvailable);
+}
+
+// An Autopilot with an ExternalEstimator holds no EKF (a tenth of the size), refuses sensor
+// events, and flies the caller's state exactly as the EKF Autopilot does on the same state.
+TEST(Autopilot, ExternalEstimatorHoldsNoEkfAndFliesTheSame) {
+  using External = Autopilot<double, Eigen::Dynamic, ExternalEstimator>;
+  static_assert(sizeof(External) < sizeof(Autopilot<double>) / 3, "no EKF memory");
+  std::printf("[autopilot] sizeof Autopilot<double>: %zu B, with ExternalEstimator %zu B\n", sizeof(Autopilot<double>),
+              sizeof(External));
+  Flight<double> f;
+  auto ext = std::make_unique<External>();
+  ASSERT_TRUE(ext->configure(f.g, AutopilotOptions<double>()).ok());
+  EXPECT_EQ(ext->on_imu(0.001, Eigen::Vector3d::Zero(), Eigen::Vector3d(0, 0, kGravity)), Status::kNotAvailable);
+  EXPECT_EQ(ext->on_pose(0.001, Eigen::Vector3d::Zero(), Eigen::Quaterniond::Identity()), Status::kNotAvailable);
+  EXPECT_EQ(ext->tick(0.001).mode, AutopilotMode::kWaiting);  // no estimate of its own
+  const Eigen::Vector3d target = f.body.p + Eigen::Vector3d(0.3, -0.2, 0.4);
+  ASSERT_TRUE(f.ap->hold(target, 0.3).ok());
+  ASSERT_TRUE(ext->hold(target, 0.3).ok());
+  for (int i = 0; i < 2000; ++i) {
+    f.body.step(f.n_cmd, kDt);
+    ++f.k;
+    VehicleState<double> s;
+    s.p_W = f.body.p;
+    s.v_W = f.body.v;
+    s.q_WB = f.body.q();
+    s.w_B = f.body.w;
+    s.a_W = f.body.q() * f.body.f_B() - Eigen::Vector3d(0, 0, kGravity);  // a perfect accelerometer
+    const auto a = f.ap->tick(f.t(), s);
+    const auto b = ext->tick(f.t(), s);
+    for (int j = 0; j < f.g.num_rotors; ++j) ASSERT_EQ(a.n(j), b.n(j)) << i;
+    for (int j = 0; j < f.g.num_rotors; ++j) f.n_cmd(j) = a.n(j);
+  }
+  EXPECT_LT((f.body.p - target).norm(), 0.05);
+}
+
+// Poses 250 ms late through the Autopilot (told the latency): the flight holds as well as with
+// poses on time, and no pose is refused.
+TEST(Autopilot, PosesLateBy250MsAreFusedAtTheirCaptureTime) {
+  AutopilotOptions<double> o;
+  o.ekf.pose_latency = 0.25;
+  Flight<double> f(o);
+  f.poses_on = false;
+  const Eigen::Vector3d target = f.body.p + Eigen::Vector3d(0.5, 0.2, 0.3);
+  ASSERT_TRUE(f.ap->hold(target, 0.0).ok());
+  struct Pose {
+    double t;
+    Eigen::Vector3d p;
+    Eigen::Quaterniond q;
+  };
+  std::vector<Pose> sent;
+  std::size_t next = 0;
+  double err2 = 0;
+  int n = 0;
+  for (int i = 0; i < 8000; ++i) {
+    f.tick();
+    if (f.k % 50 == 0) sent.push_back({f.t(), f.body.p, f.body.q()});
+    while (next < sent.size() && sent[next].t + 0.25 <= f.t() + 1e-9) {
+      EXPECT_EQ(f.ap->on_pose(sent[next].t, sent[next].p, sent[next].q), Status::kOk) << i;
+      ++next;
+    }
+    if (i > 4000) {
+      err2 += (f.body.p - target).squaredNorm();
+      ++n;
+    }
+  }
+  EXPECT_EQ(f.ap->counters().poses_rejected, 0u);
+  EXPECT_EQ(f.ap->counters().poses_fused, next);  // every pose sent (the start was initialize())
+  EXPECT_NE(f.out.mode, AutopilotMode::kDegradedHold);
+  EXPECT_LT(std::sqrt(err2 / n), 0.01);
+}
+
+}  // namespace
+}  // namespace flatrate

@@ -118,6 +118,47 @@ static void test_autopilot_bad_input(void) {
   CHECK(flatrate_autopilot_imu(ap, 0.005, w, f) == FLATRATE_OK);
   CHECK(flatrate_autopilot_tick(ap, 0.005, &out) >= 0);
   CHECK(out.mode == FLATRATE_MODE_TRACKING && fabs(out.p_ref[0]) < 1e-12 && fabs(out.p_ref[2] - 1) < 1e-12);
+  /* the caller's reference (set_reference): the table of bad input, then it is flown as given */
+  flatrate_reference ref;
+  memset(&ref, 0, sizeof ref);
+  ref.struct_size = sizeof ref;
+  ref.p[0] = 0.25;
+  ref.p[2] = 1.5;
+  ref.v[0] = 0.5;
+  ref.yaw = 0.3;
+  CHECK_ERROR(flatrate_autopilot_set_reference(NULL, 0.006, &ref), FLATRATE_INVALID_ARGUMENT, "autopilot",
+              flatrate_last_error);
+  CHECK_ERROR(flatrate_autopilot_set_reference(ap, 0.006, NULL), FLATRATE_INVALID_ARGUMENT, "reference",
+              flatrate_last_error);
+  ref.struct_size = 12;
+  CHECK_ERROR(flatrate_autopilot_set_reference(ap, 0.006, &ref), FLATRATE_INVALID_ARGUMENT, "struct_size",
+              flatrate_last_error);
+  ref.struct_size = sizeof ref;
+  ref.snap[1] = NAN;
+  CHECK_ERROR(flatrate_autopilot_set_reference(ap, 0.006, &ref), FLATRATE_INVALID_ARGUMENT, "not finite",
+              flatrate_last_error);
+  ref.snap[1] = 0;
+  ref.yaw_rate = INFINITY;
+  CHECK_ERROR(flatrate_autopilot_set_reference(ap, 0.006, &ref), FLATRATE_INVALID_ARGUMENT, "not finite",
+              flatrate_last_error);
+  ref.yaw_rate = 0;
+  CHECK_ERROR(flatrate_autopilot_set_reference(ap, NAN, &ref), FLATRATE_INVALID_ARGUMENT, "not finite",
+              flatrate_last_error);
+  CHECK(flatrate_autopilot_tick(ap, 0.006, &out) >= 0);
+  CHECK(out.mode == FLATRATE_MODE_TRACKING && fabs(out.p_ref[0]) < 1e-12); /* still the trajectory */
+  CHECK(flatrate_autopilot_set_reference(ap, 0.007, &ref) == FLATRATE_OK);
+  CHECK_ERROR(flatrate_autopilot_set_reference(ap, 0.0065, &ref), FLATRATE_INVALID_ARGUMENT, "before",
+              flatrate_last_error);
+  CHECK(flatrate_autopilot_imu(ap, 0.007, w, f) == FLATRATE_OK);
+  CHECK(flatrate_autopilot_tick(ap, 0.007, &out) >= 0);
+  CHECK(out.mode == FLATRATE_MODE_TRACKING && out.p_ref[0] == 0.25 && out.p_ref[2] == 1.5 && out.v_ref[0] == 0.5 &&
+        out.yaw_ref == 0.3);
+  CHECK(strstr(out.reason, "caller's reference") != NULL);
+  /* no new reference for longer than the timeout (0.1 s): braking from the last one, then a hold */
+  CHECK(flatrate_autopilot_imu(ap, 0.2, w, f) >= 0);
+  CHECK(flatrate_autopilot_tick(ap, 0.2, &out) >= 0);
+  CHECK(out.mode == FLATRATE_MODE_HOLDING && strstr(out.reason, "stopped coming") != NULL);
+  CHECK(fabs(out.v_ref[0] - 0.5) < 1e-12 && out.p_ref[0] == 0.25); /* the braking starts at the last state */
   CHECK(flatrate_autopilot_destroy(ap) == FLATRATE_OK);
   CHECK(flatrate_autopilot_destroy(NULL) == FLATRATE_OK);
   /* stale handles: reported, never used */

@@ -22,11 +22,11 @@ TEST(Circle, DerivativesMatchFiniteDifferences) {
   const double h = 1e-5;
   for (double t = 0.05; t < c.duration(); t += 0.173) {
     const Sample<double> s = c.sample(t), p = c.sample(t + h), m = c.sample(t - h);
-    const double scale = 1 + s.s.norm();
+    const double scale = 1 + s.snap.norm();
     EXPECT_LT(((p.p - m.p) / (2 * h) - s.v).norm(), 1e-6 * scale) << "t=" << t;
     EXPECT_LT(((p.v - m.v) / (2 * h) - s.a).norm(), 1e-6 * scale) << "t=" << t;
     EXPECT_LT(((p.a - m.a) / (2 * h) - s.j).norm(), 1e-5 * scale) << "t=" << t;
-    EXPECT_LT(((p.j - m.j) / (2 * h) - s.s).norm(), 1e-5 * scale) << "t=" << t;
+    EXPECT_LT(((p.j - m.j) / (2 * h) - s.snap).norm(), 1e-5 * scale) << "t=" << t;
   }
 }
 
@@ -50,7 +50,7 @@ TEST(Circle, RestAtTheEndsAndContinuousJoints) {
   const Sample<double> s0 = c.sample(0), s1 = c.sample(c.duration());
   EXPECT_LT((s0.p - c.start()).norm(), 1e-12);
   for (const Sample<double>& s : {s0, s1}) {
-    EXPECT_LT(s.v.norm() + s.a.norm() + s.j.norm() + s.s.norm(), 1e-12);
+    EXPECT_LT(s.v.norm() + s.a.norm() + s.j.norm() + s.snap.norm(), 1e-12);
     EXPECT_NEAR((s.p - c.center).norm(), c.radius, 1e-12);
   }
   const double e = 1e-9;
@@ -60,7 +60,7 @@ TEST(Circle, RestAtTheEndsAndContinuousJoints) {
     EXPECT_LT((a.v - b.v).norm(), 1e-7);
     EXPECT_LT((a.a - b.a).norm(), 1e-7);
     EXPECT_LT((a.j - b.j).norm(), 1e-6);
-    EXPECT_LT((a.s - b.s).norm(), 1e-5);
+    EXPECT_LT((a.snap - b.snap).norm(), 1e-5);
   }
   // clamped outside [0, duration]
   EXPECT_LT((c.sample(-1).p - s0.p).norm(), 1e-15);

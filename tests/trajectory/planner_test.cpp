@@ -96,7 +96,7 @@ void expect_certified(const PlanResult<N>& r, const Limits<double>& lim, double 
     }
     for (int i = 0; i <= 4000; ++i) {
       const auto s = tr.sample(tr.total_time() * i / 4000);
-      const Eigen::Vector3d* v[5] = {&s.p, &s.v, &s.a, &s.j, &s.s};
+      const Eigen::Vector3d* v[5] = {&s.p, &s.v, &s.a, &s.j, &s.snap};
       sampled = std::max(sampled, lim.per_axis ? v[k]->cwiseAbs().maxCoeff() : v[k]->norm());
     }
     // the reported maximum is a certified upper bound: above the exact one by rtol 1e-10
@@ -135,7 +135,7 @@ TEST(PaperSquare, CostsOrderPathLengthPeakSpeedAndJerkOscillation) {
     // No step at take-off or landing: acceleration, jerk and snap start and end at zero.
     for (const double t : {0.0, r.trajectory.total_time()}) {
       const Sample<double> s = r.trajectory.sample(t);
-      EXPECT_LE(s.v.norm() + s.a.norm() + s.j.norm() + s.s.norm(), 1e-9) << "o=" << o << " t=" << t;
+      EXPECT_LE(s.v.norm() + s.a.norm() + s.j.norm() + s.snap.norm(), 1e-9) << "o=" << o << " t=" << t;
     }
   }
   // Path length: acceleration < jerk < snap. Measured 6.417 / 6.990 / 7.598 m (with the

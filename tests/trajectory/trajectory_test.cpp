@@ -84,7 +84,7 @@ TEST(Trajectory, SplitAndAppendReproduceTheOriginal) {
     const auto a = tr.sample(t), b = joined.sample(t);
     EXPECT_NEAR((a.p - b.p).norm(), 0, 1e-10) << t;
     EXPECT_NEAR((a.v - b.v).norm(), 0, 1e-9) << t;
-    EXPECT_NEAR((a.s - b.s).norm(), 0, 1e-6 * (1 + a.s.norm())) << t;
+    EXPECT_NEAR((a.snap - b.snap).norm(), 0, 1e-6 * (1 + a.snap.norm())) << t;
     EXPECT_NEAR(a.yaw, b.yaw, 1e-10);
   }
   EXPECT_FALSE(tr.split(0.0, before, after));
@@ -126,7 +126,7 @@ TEST(Trajectory, CostMatchesNumericalIntegration) {
   const int n = 40000;
   for (int i = 0; i < n; ++i) {
     const double t = (i + 0.5) * tr.total_time() / n;
-    integral += tr.sample(t).s.squaredNorm() + std::pow(tr.evaluate(t, 3, 4), 2);
+    integral += tr.sample(t).snap.squaredNorm() + std::pow(tr.evaluate(t, 3, 4), 2);
   }
   integral *= tr.total_time() / n;
   EXPECT_NEAR(tr.cost(4), integral, 1e-5 * integral);

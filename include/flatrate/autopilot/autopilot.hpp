@@ -106,6 +106,8 @@ struct AutopilotOptions {
   /// EKF is at most this [m].
   Scalar converged_sigma_position = Scalar(0.1);
   double pose_timeout = 0.5;     ///< no pose fused for this long: kDegradedHold [s]
+  /// set_reference(): no new reference for this long: brake to a stop and hold [s], (0, 10].
+  double reference_timeout = 0.1;
   double descent_timeout = 5.0;  ///< no pose for this long: kDegradedDescent [s] (> pose_timeout)
   Scalar descent_rate = Scalar(0.5);  ///< sink rate of the controlled descent [m/s]
   /// Deceleration when a pose outage begins: the reference brakes from the estimated velocity
@@ -166,6 +168,8 @@ struct AutopilotOptions {
     if (!(math::finite(pose_timeout) && pose_timeout > 0 && math::finite(descent_timeout) &&
           descent_timeout > pose_timeout))
       return make_error(Status::kInvalidArgument, "autopilot options: need 0 < pose_timeout < descent_timeout");
+    if (!(math::finite(reference_timeout) && reference_timeout > 0 && reference_timeout <= 10))
+      return make_error(Status::kInvalidArgument, "autopilot options: reference_timeout must be in (0, 10] s");
     if (!(math::finite(descent_rate) && descent_rate > Scalar(0) && descent_rate <= Scalar(5)))
       return make_error(Status::kInvalidArgument, "autopilot options: descent_rate must be in (0, 5] m/s");
     if (!(math::finite(brake_acceleration) && brake_acceleration >= Scalar(0.1) && brake_acceleration <= Scalar(20)))
@@ -299,6 +303,7 @@ class Autopilot {
     Time::from_seconds(options.descent_timeout, &descent_timeout_);
     Time::from_seconds(options.failure_detection_time, &failure_detection_time_);
     Time::from_seconds(options.max_imu_gap, &max_imu_gap_);
+    Time::from_seconds(options.reference_timeout, &reference_timeout_);
     rate_limit_xy_ = rate_max;
     roll_pitch_authority_ = alpha;
     allocator_ = allocator;
@@ -310,6 +315,7 @@ class Autopilot {
     have_imu_ = false;
     have_tick_ = false;
     follow_ = false;
+    stream_ = false;
     hold_set_ = false;
     approach_pending_ = false;
     approach_L_ = Scalar(0);
@@ -525,6 +531,7 @@ class Autopilot {
     traj_has_yaw_ = has_yaw;
     t_start_ = t_start;
     follow_ = true;
+    stream_ = false;
     hold_set_ = false;
     approach_pending_ = false;
     approach_L_ = Scalar(0);
@@ -552,8 +559,48 @@ class Autopilot {
     yaw_ = yaw;
     hold_set_ = true;
     follow_ = false;
+    stream_ = false;
     trajectory_ = nullptr;
     return ok_error();
+  }
+
+  /// Fly a reference the caller supplies, e.g. a setpoint stream from another planner or a
+  /// ground station, valid from time t: p, v, a, j, snap, yaw, yaw rate and yaw acceleration
+  /// are flown as given until the next set_reference(). Ends a trajectory or a hold. When no
+  /// new one arrives within options.reference_timeout, the reference brakes from the last
+  /// one's position and velocity to a stop (at brake_acceleration) and holds there, as when a
+  /// pose outage begins. kInvalidArgument (nothing changes) for a non-finite field, a
+  /// position beyond kMaxHoldCoordinate, or a time before the previous reference's;
+  /// kNotAvailable before configure().
+  Error set_reference(Time t, const FlatReference<Scalar>& reference) {
+    if (!configured_) return error_text(Status::kNotAvailable, "autopilot: configure() first");
+    const FlatReference<Scalar>& r = reference;
+    if (t.us == kInvalidTime)
+      return error_text(Status::kInvalidArgument, "autopilot: set_reference: time not finite");
+    if (!(detail::nan_probe(r.p) + detail::nan_probe(r.v) + detail::nan_probe(r.a) + detail::nan_probe(r.j) +
+              detail::nan_probe(r.snap) + detail::nan_probe_scalar(r.yaw) + detail::nan_probe_scalar(r.yaw_rate) +
+              detail::nan_probe_scalar(r.yaw_acceleration) ==
+          Scalar(0)))
+      return error_text(Status::kInvalidArgument, "autopilot: set_reference: reference not finite");
+    if (!(r.p.cwiseAbs().maxCoeff() <= Scalar(kMaxHoldCoordinate) && r.yaw < Scalar(1e6) && r.yaw > Scalar(-1e6)))
+      return error_text(Status::kInvalidArgument,
+                        "autopilot: set_reference: position beyond 1e6 m of the origin or |yaw| >= 1e6 rad");
+    if (stream_ && t < stream_t_)
+      return error_text(Status::kInvalidArgument, "autopilot: set_reference: time before the previous reference's");
+    stream_ref_ = r;
+    stream_t_ = t;
+    stream_ = true;
+    follow_ = false;
+    trajectory_ = nullptr;
+    hold_set_ = false;
+    approach_pending_ = false;
+    approach_L_ = Scalar(0);
+    brake_T_ = Scalar(0);
+    return ok_error();
+  }
+  /// set_reference() with t in seconds (host convenience).
+  Error set_reference(double t, const FlatReference<Scalar>& reference) {
+    return set_reference(from_seconds(t), reference);
   }
 
   /// Rotors known to have failed (bit i: rotor i+1); 0 clears. kInvalidArgument (nothing
@@ -750,6 +797,7 @@ class Autopilot {
       start_braking(t, state);
       hold_set_ = true;
       follow_ = false;
+      stream_ = false;
       trajectory_ = nullptr;
     } else if (!stale && pose_gap_) {  // poses are back: keep holding that point
       pose_gap_ = false;
@@ -775,17 +823,23 @@ class Autopilot {
     } else if (follow_) {
       const Scalar tau = span_seconds<Scalar>(t, t_start_);
       const bool inside = tau > Scalar(0) && tau < traj_duration_;
-      const trajectory::Sample<Scalar> s =
-          sample_(trajectory_, tau > Scalar(0) ? (tau < traj_duration_ ? tau : traj_duration_) : Scalar(0));
-      ref.p = s.p;
-      if (inside) {
-        ref.v = s.v;
-        ref.a = s.a;
-        ref.j = s.j;
-        ref.snap = s.s;
-        if (traj_has_yaw_) ref.yaw_rate = s.yaw_rate;
+      // The trajectory's sample is the reference (one type, no conversion); before the start
+      // and after the end it holds that end at rest.
+      ref = sample_(trajectory_, tau > Scalar(0) ? (tau < traj_duration_ ? tau : traj_duration_) : Scalar(0));
+      if (!inside) {
+        ref.v.setZero();
+        ref.a.setZero();
+        ref.j.setZero();
+        ref.snap.setZero();
+        ref.yaw_rate = Scalar(0);
+        ref.yaw_acceleration = Scalar(0);
       }
-      if (traj_has_yaw_) ref.yaw = s.yaw;
+      if (!traj_has_yaw_) {
+        ref.yaw = yaw_;
+        ref.yaw_rate = Scalar(0);
+        ref.yaw_acceleration = Scalar(0);
+      }
+      ref.follow_heading = false;
       if (!(tau < traj_duration_)) {
         mode = AutopilotMode::kHolding;
         reason = "trajectory finished: holding its end";
@@ -793,6 +847,22 @@ class Autopilot {
       } else if (!inside) {
         reason = "waiting for the trajectory's start time: holding its start";
       }
+    } else if (stream_ && t.us - stream_t_.us <= reference_timeout_.us) {
+      ref = stream_ref_;  // the caller's reference, as given (set_reference)
+      ref.follow_heading = false;
+      reason = "following the caller's reference";
+    } else if (stream_) {  // it stopped coming: brake from its last state to a stop, hold there
+      stream_ = false;
+      VehicleState<Scalar> last;
+      last.p_W = stream_ref_.p;
+      last.v_W = stream_ref_.v;
+      start_braking(t, last);
+      hold_set_ = true;
+      yaw_ = stream_ref_.yaw;
+      ref.yaw = yaw_;
+      mode = AutopilotMode::kHolding;
+      reason = "the caller's reference stopped coming: braking to a hold";
+      braking_reference(t, &ref);
     } else if (hold_set_) {
       mode = AutopilotMode::kHolding;
       reason = "holding";
@@ -971,6 +1041,10 @@ class Autopilot {
   Scalar brake_T_ = Scalar(0);  // 0: no braking phase
   Time brake_t0_;
   bool approach_pending_ = false;        // hold() given, near or far not decided yet
+  bool stream_ = false;                  // set_reference(): the caller's reference is flown
+  Time stream_t_;
+  FlatReference<Scalar> stream_ref_;
+  Time reference_timeout_;
   Vector3 approach_p0_ = Vector3::Zero(), approach_dir_ = Vector3::UnitX();
   Scalar approach_L_ = Scalar(0);        // 0: no approach
   Scalar approach_V_ = Scalar(0), approach_Ta_ = Scalar(0), approach_T_ = Scalar(0);

@@ -90,12 +90,11 @@ struct Circle {
     const Scalar sr = w1 * w1 * w1 * w1 - Scalar(4) * w1 * w3 - Scalar(3) * w2 * w2, si = w4 - Scalar(6) * w1 * w1 * w2;
     auto rot = [&](Scalar re, Scalar im) { return Vector3(radius * (c * re - s * im), radius * (s * re + c * im), Scalar(0)); };
     Sample<Scalar> out;
-    out.t = t;
     out.p = center + rot(Scalar(1), Scalar(0));
     out.v = rot(vr, vi);
     out.a = rot(ar, ai);
     out.j = rot(jr, ji);
-    out.s = rot(sr, si);
+    out.snap = rot(sr, si);
     out.yaw = yaw;
     out.yaw_rate = Scalar(0);
     return out;

@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "flatrate/control/types.hpp"
 #include "flatrate/polynomial.hpp"
 
 namespace flatrate {
@@ -22,19 +23,11 @@ namespace trajectory {
 /// Largest number of dimensions of a trajectory: x, y, z, yaw.
 constexpr int kMaxDims = 4;
 
-/// One sample of a trajectory at time t: the flat outputs and their derivatives.
+/// One sample of a trajectory: the flat outputs and their derivatives (p, v, a, j, snap; yaw
+/// and yaw rate, 0 when the trajectory has no yaw axis). The same type the controllers take
+/// (one shape per concept, issue 23 part 6): a sample is flown as it is, with no conversion.
 template <class Scalar = double>
-struct Sample {
-  using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
-  Scalar t = Scalar(0);             ///< time since the start of the trajectory [s]
-  Vector3 p = Vector3::Zero();      ///< position [m]
-  Vector3 v = Vector3::Zero();      ///< velocity [m/s]
-  Vector3 a = Vector3::Zero();      ///< acceleration [m/s^2]
-  Vector3 j = Vector3::Zero();      ///< jerk [m/s^3]
-  Vector3 s = Vector3::Zero();      ///< snap [m/s^4]
-  Scalar yaw = Scalar(0);           ///< yaw [rad] (0 when the trajectory has no yaw axis)
-  Scalar yaw_rate = Scalar(0);      ///< yaw rate [rad/s]
-};
+using Sample = FlatReference<Scalar>;
 
 /// A multi-segment polynomial trajectory of order N.
 template <int N, class Scalar = double>
@@ -126,7 +119,6 @@ class Trajectory {
   /// The full sample (p, v, a, j, snap; yaw and yaw rate when dims() == 4) at time t.
   Sample<Scalar> sample(Scalar t) const {
     Sample<Scalar> s;
-    s.t = t;
     if (empty()) return s;
     Scalar tl;
     const int m = locate(t, &tl);
@@ -144,7 +136,7 @@ class Trajectory {
       inv /= T;
       s.j(d) = p.evaluate(tau, 3) * inv;
       inv /= T;
-      s.s(d) = p.evaluate(tau, 4) * inv;
+      s.snap(d) = p.evaluate(tau, 4) * inv;
     }
     if (dims_ >= 4) {
       s.yaw = normalized(m, 3).evaluate(tau, 0);
@@ -409,8 +401,8 @@ std::string to_csv(const Trajectory<N, Scalar>& traj, Scalar dt) {
     }
     if (t > total) t = total;
     const Sample<Scalar> s = traj.sample(t);
-    put(s.t, false);
-    const Eigen::Matrix<Scalar, 3, 1>* vs[5] = {&s.p, &s.v, &s.a, &s.j, &s.s};
+    put(t, false);
+    const Eigen::Matrix<Scalar, 3, 1>* vs[5] = {&s.p, &s.v, &s.a, &s.j, &s.snap};
     for (int q = 0; q < 5; ++q)
       for (int d = 0; d < 3; ++d) put((*vs[q])(d), !yaw && q == 4 && d == 2);
     if (yaw) {

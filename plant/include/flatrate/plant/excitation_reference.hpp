@@ -69,12 +69,11 @@ struct ExcitationReference {
     r.axis(2, t, e[2], psi);
     r.axis(3, t, e[3], z);
     trajectory::Sample<double> s;
-    s.t = t;
     s.p = r.p0 + Eigen::Vector3d(x[0], y[0], z[0]);
     s.v = Eigen::Vector3d(x[1], y[1], z[1]);
     s.a = Eigen::Vector3d(x[2], y[2], z[2]);
     s.j = Eigen::Vector3d(x[3], y[3], z[3]);
-    s.s = Eigen::Vector3d(x[4], y[4], z[4]);
+    s.snap = Eigen::Vector3d(x[4], y[4], z[4]);
     s.yaw = psi[0];
     s.yaw_rate = psi[1];
     return s;
