@@ -1,0 +1,74 @@
+# flatrate firmware replay (issue 23 part 7; docs/embedded.md): the onboard stack on recorded
+# flights, for a Cortex-M4F (with cmake/arm-none-eabi-cortex-m4f.cmake) or for the host (without).
+# Standalone: needs only the compiler and Eigen's headers, not the project's build.
+#   make firmware-check        (everything: scripts/firmware-check)
+cmake_minimum_required(VERSION 3.16)
+project(flatrate_firmware CXX ASM)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+# on: -ffp-contract=fast (the compiler may fuse a*b+c into one FMA: VFMA on the M4F);
+# off: -ffp-contract=off (every product rounded: bit-identical to the host float build).
+set(FW_FP_CONTRACT off CACHE STRING "floating-point contraction: off or fast")
+set(EIGEN3_INCLUDE_DIR /usr/include/eigen3 CACHE PATH "Eigen's headers")
+
+# on: sinf, cosf, sincosf, atan2f from portable_math.cpp in both builds (the same bits on both);
+# off: the C library's (newlib's on the target, glibc's on the host: they differ in the last bit).
+option(FW_PORTABLE_MATH "link portable_math.cpp's float sin/cos/atan2 into both builds" ON)
+
+# The same language flags on both builds (the host's must not differ in what the code means).
+set(FW_FLAGS -O2 -DNDEBUG -ffp-contract=${FW_FP_CONTRACT} -fno-math-errno -fno-exceptions -fno-rtti -Wall -Wextra)
+set(CMAKE_CXX_FLAGS_RELEASE "")
+
+set(sources replay.cpp autopilot_calls.cpp data/blobs.S)
+if(FW_PORTABLE_MATH)
+  list(APPEND sources portable_math.cpp)
+endif()
+set(FW_TARGET OFF)
+if(CMAKE_SYSTEM_PROCESSOR STREQUAL "arm")
+  set(FW_TARGET ON)
+endif()
+
+function(fw_common target)
+  target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  # The core as system headers: its warnings are the lead's (docs/embedded.md lists the ones arm32 shows).
+  target_include_directories(${target} SYSTEM PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../include)
+  target_include_directories(${target} SYSTEM PRIVATE ${EIGEN3_INCLUDE_DIR})
+  target_compile_options(${target} PRIVATE $<$<COMPILE_LANGUAGE:CXX>:${FW_FLAGS}>
+                         $<$<COMPILE_LANGUAGE:ASM>:-Wa,-I${CMAKE_CURRENT_SOURCE_DIR}/data>)
+  set_source_files_properties(data/blobs.S PROPERTIES OBJECT_DEPENDS
+                              "${CMAKE_CURRENT_SOURCE_DIR}/data/firefly.bin;${CMAKE_CURRENT_SOURCE_DIR}/data/quad.bin")
+endfunction()
+
+if(FW_TARGET)
+  # One set of objects, linked twice: the qemu map (run) and the STM32F405 map (must fit).
+  add_library(fw_objects OBJECT ${sources} target/startup_m4.cpp target/platform_m4.cpp)
+  fw_common(fw_objects)
+  # -fstack-usage: per-function frames (.su) for scripts/firmware-static-check; -fcallgraph-info
+  # is not used (GCC 12's output needs -flto-free single units to name callees across files).
+  target_compile_options(fw_objects PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-fstack-usage>)
+  foreach(map mps2_an386 stm32f405)
+    set(elf flatrate-fw-${map}.elf)
+    add_executable(${elf} $<TARGET_OBJECTS:fw_objects>)
+    set_target_properties(${elf} PROPERTIES LINKER_LANGUAGE CXX)
+    target_link_options(${elf} PRIVATE -T${CMAKE_CURRENT_SOURCE_DIR}/linker/${map}.ld
+                        -L${CMAKE_CURRENT_SOURCE_DIR}/linker -Wl,-Map=${CMAKE_CURRENT_BINARY_DIR}/${map}.map
+                        -Wl,--print-memory-usage)
+    set_target_properties(${elf} PROPERTIES LINK_DEPENDS
+                          "${CMAKE_CURRENT_SOURCE_DIR}/linker/${map}.ld;${CMAKE_CURRENT_SOURCE_DIR}/linker/sections.ld")
+  endforeach()
+  # The F405 link is allowed to fail (an overflow is a finding, shown by scripts/firmware-check).
+  set_target_properties(flatrate-fw-stm32f405.elf PROPERTIES EXCLUDE_FROM_ALL ON)
+else()
+  add_executable(flatrate-fw-host ${sources} host/platform_host.cpp)
+  fw_common(flatrate-fw-host)
+  # Eigen has no SIMD for the M4 (scalar code); on x86 its SSE packets would sum products and
+  # reductions in another order. The host build takes the scalar path too, so that both compute
+  # the same operations in the same order.
+  target_compile_definitions(flatrate-fw-host PRIVATE EIGEN_DONT_VECTORIZE)
+endif()
