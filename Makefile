@@ -5,9 +5,10 @@ BUILD_TYPE ?= Release
 CMAKE_FLAGS ?=
 JOBS ?= $(shell nproc)
 OUT_DIR ?= out
+FW_BUILD_DIR ?= build-fw
 PYTHON := $(CURDIR)/.venv/bin/python
 
-.PHONY: all deps configure build demo test ctest pytest bench sanitize fuzz clean
+.PHONY: all deps configure build demo test ctest pytest bench sanitize fuzz firmware-check clean
 
 all: build
 
@@ -40,6 +41,14 @@ bench: deps
 	$(MAKE) --no-print-directory configure CMAKE_FLAGS="$(CMAKE_FLAGS) -DFLATRATE_BUILD_BENCH=ON"
 	cmake --build $(BUILD_DIR) -j $(JOBS)
 	BUILD_DIR=$(BUILD_DIR) scripts/bench
+
+# The onboard stack cross-compiled for a Cortex-M4F and run in qemu on recorded flights, compared
+# tick for tick with the same program built for the host, plus the static checks of the linked
+# program and the table of sizes and instruction counts (scripts/firmware-check, docs/embedded.md).
+# Needs no project build. Non-zero on disagreement or a forbidden symbol (FW_STRICT=1: also on a
+# missed size/stack/cost target).
+firmware-check:
+	FW_BUILD_DIR=$(FW_BUILD_DIR) scripts/firmware-check
 
 # The same tests under AddressSanitizer and UndefinedBehaviorSanitizer, in their own build.
 # SANITIZE_AREAS: only these test areas (tests/<area>, comma-separated), e.g. the ones that
@@ -75,4 +84,4 @@ fuzz: deps
 	done
 
 clean:
-	rm -rf $(BUILD_DIR) build-sanitize $(OUT_DIR)
+	rm -rf $(BUILD_DIR) build-sanitize $(FW_BUILD_DIR) $(OUT_DIR)

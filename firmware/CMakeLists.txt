@@ -52,6 +52,12 @@ if(FW_TARGET)
   # -fstack-usage: per-function frames (.su) for scripts/firmware-static-check; -fcallgraph-info
   # is not used (GCC 12's output needs -flto-free single units to name callees across files).
   target_compile_options(fw_objects PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-fstack-usage>)
+  # -g: call sites map to file:line, with their inlining, for the static check's report (no
+  # effect on the code; about 40 % more compile time, so the check's second build goes without).
+  option(FW_DEBUG_INFO "compile with -g (file:line of call sites for scripts/firmware-static-check)" ON)
+  if(FW_DEBUG_INFO)
+    target_compile_options(fw_objects PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-g>)
+  endif()
   foreach(map mps2_an386 stm32f405)
     set(elf flatrate-fw-${map}.elf)
     add_executable(${elf} $<TARGET_OBJECTS:fw_objects>)
@@ -65,7 +71,7 @@ if(FW_TARGET)
   # The F405 link is allowed to fail (an overflow is a finding, shown by scripts/firmware-check).
   set_target_properties(flatrate-fw-stm32f405.elf PROPERTIES EXCLUDE_FROM_ALL ON)
 else()
-  add_executable(flatrate-fw-host ${sources} host/platform_host.cpp)
+  add_executable(flatrate-fw-host ${sources} host/platform_host.cpp host/sizes.cpp)
   fw_common(flatrate-fw-host)
   # Eigen has no SIMD for the M4 (scalar code); on x86 its SSE packets would sum products and
   # reductions in another order. The host build takes the scalar path too, so that both compute

@@ -9,9 +9,15 @@ SECTIONS
   {
     KEEP(*(.vectors))
     *(.text .text.*)
-    *(.rodata .rodata.*)
     KEEP(*(.init))
     KEEP(*(.fini))
+    . = ALIGN(4);
+  } > CODE
+
+  /* constants and the recorded flights (not code: .text is the program's code alone) */
+  .rodata : ALIGN(4)
+  {
+    *(.rodata .rodata.*)
     . = ALIGN(4);
   } > CODE
 
