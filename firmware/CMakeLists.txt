@@ -77,4 +77,7 @@ else()
   # reductions in another order. The host build takes the scalar path too, so that both compute
   # the same operations in the same order.
   target_compile_definitions(flatrate-fw-host PRIVATE EIGEN_DONT_VECTORIZE)
+  # The fixed-size sampler against the library's Trajectory::sample on the recorded plans.
+  add_executable(flatrate-fw-sampler-check host/sampler_check.cpp)
+  fw_common(flatrate-fw-sampler-check)
 endif()
