@@ -25,6 +25,22 @@ option(FW_PORTABLE_MATH "link portable_math.cpp's float sin/cos/atan2 into both 
 set(FW_FLAGS -O2 -DNDEBUG -ffp-contract=${FW_FP_CONTRACT} -fno-math-errno -fno-exceptions -fno-rtti -Wall -Wextra)
 set(CMAKE_CXX_FLAGS_RELEASE "")
 
+# Which time the Autopilot's API takes (api_time.hpp): integer microseconds (flatrate::Time) once
+# on_imu takes one, double seconds before. Re-checked whenever autopilot.hpp changes.
+set(FW_AUTOPILOT_HEADER ${CMAKE_CURRENT_SOURCE_DIR}/../include/flatrate/autopilot/autopilot.hpp)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${FW_AUTOPILOT_HEADER})
+file(STRINGS ${FW_AUTOPILOT_HEADER} fw_time_api REGEX "on_imu\\([ ]*(flatrate::)?Time[ ,)]")
+if(fw_time_api)
+  set(FW_INTEGER_TIME 1)
+else()
+  set(FW_INTEGER_TIME 0)
+endif()
+if(FW_INTEGER_TIME)
+  message(STATUS "flatrate firmware: the Autopilot takes flatrate::Time (integer microseconds)")
+else()
+  message(STATUS "flatrate firmware: the Autopilot takes double seconds")
+endif()
+
 set(sources replay.cpp autopilot_calls.cpp data/blobs.S)
 if(FW_PORTABLE_MATH)
   list(APPEND sources portable_math.cpp)
@@ -39,6 +55,7 @@ function(fw_common target)
   # The core as system headers: its warnings are the lead's (docs/embedded.md lists the ones arm32 shows).
   target_include_directories(${target} SYSTEM PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../include)
   target_include_directories(${target} SYSTEM PRIVATE ${EIGEN3_INCLUDE_DIR})
+  target_compile_definitions(${target} PRIVATE FW_INTEGER_TIME=${FW_INTEGER_TIME})
   target_compile_options(${target} PRIVATE $<$<COMPILE_LANGUAGE:CXX>:${FW_FLAGS}>
                          $<$<COMPILE_LANGUAGE:ASM>:-Wa,-I${CMAKE_CURRENT_SOURCE_DIR}/data>)
   set_source_files_properties(data/blobs.S PROPERTIES OBJECT_DEPENDS
