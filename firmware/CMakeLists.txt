@@ -27,7 +27,8 @@ set(CMAKE_CXX_FLAGS_RELEASE "")
 
 # Which time the Autopilot's API takes (api_time.hpp): integer microseconds (flatrate::Time) once
 # on_imu takes one, double seconds before. Re-checked whenever autopilot.hpp changes.
-set(FW_AUTOPILOT_HEADER ${CMAKE_CURRENT_SOURCE_DIR}/../include/flatrate/autopilot/autopilot.hpp)
+set(FW_FLATRATE_INCLUDE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../include CACHE PATH "flatrate's headers (default: this tree's)")
+set(FW_AUTOPILOT_HEADER ${FW_FLATRATE_INCLUDE_DIR}/flatrate/autopilot/autopilot.hpp)
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${FW_AUTOPILOT_HEADER})
 file(STRINGS ${FW_AUTOPILOT_HEADER} fw_time_api REGEX "on_imu\\([ ]*(flatrate::)?Time[ ,)]")
 if(fw_time_api)
@@ -53,7 +54,7 @@ endif()
 function(fw_common target)
   target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   # The core as system headers: its warnings are the lead's (docs/embedded.md lists the ones arm32 shows).
-  target_include_directories(${target} SYSTEM PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../include)
+  target_include_directories(${target} SYSTEM PRIVATE ${FW_FLATRATE_INCLUDE_DIR})
   target_include_directories(${target} SYSTEM PRIVATE ${EIGEN3_INCLUDE_DIR})
   target_compile_definitions(${target} PRIVATE FW_INTEGER_TIME=${FW_INTEGER_TIME})
   target_compile_options(${target} PRIVATE $<$<COMPILE_LANGUAGE:CXX>:${FW_FLAGS}>
