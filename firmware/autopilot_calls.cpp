@@ -2,6 +2,8 @@
 #include "autopilot_calls.hpp"
 
 #include <new>
+#include <type_traits>
+#include <utility>
 
 #include <flatrate/autopilot/autopilot.hpp>
 
@@ -126,6 +128,19 @@ FW_NOINLINE int fw_on_rotor_speeds4(fw::ApiTime t, const float* n, int num) {
 FW_NOINLINE void fw_tick4(fw::ApiTime t, fw::TickResult* out) { fw::tick<4>(t, out); }
 
 unsigned fw_autopilot_storage_bytes() { return fw::kStorage; }
+// The parts of the 6-rotor autopilot (through its public types and accessors).
+unsigned fw_sizeof_part(int part) {
+  using Ap = fw::Ap6;
+  switch (part) {
+    case 0: return sizeof(std::decay_t<decltype(std::declval<const Ap&>().ekf())>);
+    case 1: return sizeof(std::decay_t<decltype(std::declval<const Ap&>().allocator())>);
+    case 2: return sizeof(Ap::Options);
+    case 3: return sizeof(flatrate::RotorGeometry<float>);
+    case 4: return sizeof(Ap::Output);
+    case 5: return sizeof(fw::Trajectory);
+    default: return 0;
+  }
+}
 unsigned fw_sizeof_autopilot6() { return sizeof(fw::Ap6); }
 unsigned fw_sizeof_autopilot4() { return sizeof(fw::Ap4); }
 }

@@ -50,4 +50,7 @@ void fw_tick4(fw::ApiTime t, fw::TickResult* out);
 unsigned fw_autopilot_storage_bytes();
 unsigned fw_sizeof_autopilot6();
 unsigned fw_sizeof_autopilot4();
+/// Sizes of the parts of Autopilot<float, 6>: 0 the EKF, 1 the allocator, 2 the options, 3 the
+/// geometry, 4 a tick's Output, 5 the replay's fixed-size trajectory (8 segments, order 11).
+unsigned fw_sizeof_part(int part);
 }

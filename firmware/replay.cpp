@@ -232,6 +232,13 @@ int main() {
   put_u64(fw_sizeof_autopilot4());
   put(" storage=");
   put_u64(fw_autopilot_storage_bytes());
+  const char* parts[6] = {"ekf", "allocator", "options", "geometry", "output", "trajectory"};
+  for (int i = 0; i < 6; ++i) {
+    put(" sizeof_");
+    put(parts[i]);
+    put("=");
+    put_u64(fw_sizeof_part(i));
+  }
   put("\n");
   const Calls c6 = {fw_configure6, fw_hold6,  fw_follow6, fw_on_imu6, fw_on_pose6, fw_on_rotor_speeds6,
                     fw_tick6};
