@@ -59,9 +59,13 @@ flatrate::RotorGeometry<float> quad_geometry() {
   return g;
 }
 
+// pose_latency_us: the EKF's expected pose latency (PoseEkfOptions::pose_latency; 0: the
+// default, learnt from the measurements).
 template <int R>
-int configure(const flatrate::RotorGeometry<float>& g) {
-  return static_cast<int>(make<R>().configure(g).status);
+int configure(const flatrate::RotorGeometry<float>& g, int pose_latency_us) {
+  typename flatrate::Autopilot<float, R>::Options options;
+  options.ekf.pose_latency = static_cast<float>(pose_latency_us) * 1e-6f;
+  return static_cast<int>(make<R>().configure(g, options).status);
 }
 
 template <int R>
@@ -107,7 +111,9 @@ void tick(ApiTime t, TickResult* out) {
 #define FW_NOINLINE __attribute__((noinline, used))
 
 extern "C" {
-FW_NOINLINE int fw_configure6() { return fw::configure<6>(flatrate::make_firefly<float>()); }
+FW_NOINLINE int fw_configure6(int pose_latency_us) {
+  return fw::configure<6>(flatrate::make_firefly<float>(), pose_latency_us);
+}
 FW_NOINLINE int fw_hold6(const float p[3], float yaw) { return fw::hold<6>(p, yaw); }
 FW_NOINLINE int fw_follow6(const void* tr, float d, fw::ApiTime t0) { return fw::follow<6>(tr, d, t0); }
 FW_NOINLINE int fw_on_imu6(fw::ApiTime t, const float w[3], const float f[3]) { return fw::on_imu<6>(t, w, f); }
@@ -117,7 +123,7 @@ FW_NOINLINE int fw_on_rotor_speeds6(fw::ApiTime t, const float* n, int num) {
 }
 FW_NOINLINE void fw_tick6(fw::ApiTime t, fw::TickResult* out) { fw::tick<6>(t, out); }
 
-FW_NOINLINE int fw_configure4() { return fw::configure<4>(fw::quad_geometry()); }
+FW_NOINLINE int fw_configure4(int pose_latency_us) { return fw::configure<4>(fw::quad_geometry(), pose_latency_us); }
 FW_NOINLINE int fw_hold4(const float p[3], float yaw) { return fw::hold<4>(p, yaw); }
 FW_NOINLINE int fw_follow4(const void* tr, float d, fw::ApiTime t0) { return fw::follow<4>(tr, d, t0); }
 FW_NOINLINE int fw_on_imu4(fw::ApiTime t, const float w[3], const float f[3]) { return fw::on_imu<4>(t, w, f); }

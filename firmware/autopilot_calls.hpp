@@ -30,7 +30,7 @@ struct VehicleRecord;
 
 extern "C" {
 // 6 rotors (FireFly)
-int fw_configure6();
+int fw_configure6(int pose_latency_us);  // 0: the EKF's default latency handling
 int fw_hold6(const float p_W[3], float yaw);
 int fw_follow6(const void* trajectory, float duration, fw::ApiTime t_start);
 int fw_on_imu6(fw::ApiTime t, const float w_B[3], const float f_B[3]);
@@ -38,7 +38,7 @@ int fw_on_pose6(fw::ApiTime t_sample, const float p_W[3], const float q_WB[4]);
 int fw_on_rotor_speeds6(fw::ApiTime t, const float* n, int num);
 void fw_tick6(fw::ApiTime t, fw::TickResult* out);
 // 4 rotors (quadrotor_x.urdf)
-int fw_configure4();
+int fw_configure4(int pose_latency_us);
 int fw_hold4(const float p_W[3], float yaw);
 int fw_follow4(const void* trajectory, float duration, fw::ApiTime t_start);
 int fw_on_imu4(fw::ApiTime t, const float w_B[3], const float f_B[3]);

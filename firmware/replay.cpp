@@ -25,7 +25,7 @@ namespace {
 
 /// The entry points of one vehicle.
 struct Calls {
-  int (*configure)();
+  int (*configure)(int);
   int (*hold)(const float*, float);
   int (*follow)(const void*, float, ApiTime);
   int (*on_imu)(ApiTime, const float*, const float*);
@@ -51,6 +51,7 @@ struct Cost {
 
 struct Flight {
   const char* name;
+  int pose_latency_us;  // the EKF's expected pose latency option (0: default)
   int rotors;
   int ticks;
   int follow_tick;
@@ -91,7 +92,7 @@ inline std::uint32_t net(std::uint32_t a, std::uint32_t b) {
 
 int run(const Flight& f, const Calls& calls) {
   int failures = 0;
-  if (calls.configure() != 0) {
+  if (calls.configure(f.pose_latency_us) != 0) {
     put("E ");
     put(f.name);
     put(" configure failed\n");
@@ -99,7 +100,7 @@ int run(const Flight& f, const Calls& calls) {
   }
   calls.hold(f.hold, 0.0f);
   trajectory.set(f.segments, f.segment_times, f.coefficients);
-  Cost imu, speeds, pose, pose20, pose250, tick, loop, loop_pose;
+  Cost imu, speeds, pose, pose20, pose250, tick, loop, loop_pose, loop_core;
   std::uint64_t fused = 0, pose_rejected = 0, saturated_ticks = 0, failure_ticks = 0, late250_fused = 0;
   std::uint64_t modes[6] = {};
   int next_pose = 0;
@@ -112,12 +113,14 @@ int run(const Flight& f, const Calls& calls) {
       put("E follow failed\n");
       ++failures;
     }
-    std::uint32_t loop_cost = 0;
+    std::uint32_t loop_cost = 0;  // everything of this tick
+    std::uint32_t core_cost = 0;  // the IMU sample, the poses and tick() (not the speeds)
     std::uint32_t c0 = counter_now();
     calls.on_imu(t, w, a);
     std::uint32_t c1 = counter_now();
     imu.add(net(c0, c1), k);
     loop_cost += net(c0, c1);
+    core_cost += net(c0, c1);
     c0 = counter_now();
     calls.on_rotor_speeds(t, n, f.rotors);
     c1 = counter_now();
@@ -136,6 +139,7 @@ int run(const Flight& f, const Calls& calls) {
       if (late_us == 20000) pose20.add(c, k);
       if (late_us == 250000) pose250.add(c, k);
       loop_cost += c;
+      core_cost += c;
       had_pose = true;
       if (st == 0) {
         ++fused;
@@ -150,7 +154,9 @@ int run(const Flight& f, const Calls& calls) {
     c1 = counter_now();
     tick.add(net(c0, c1), k);
     loop_cost += net(c0, c1);
+    core_cost += net(c0, c1);
     loop.add(loop_cost, k);
+    loop_core.add(core_cost, k);
     if (had_pose) loop_pose.add(loop_cost, k);
     saturated_ticks += r.saturated != 0u;
     failure_ticks += r.failure_mask != 0u;
@@ -202,6 +208,7 @@ int run(const Flight& f, const Calls& calls) {
     put_cost(f.name, "tick", tick);
     put_cost(f.name, "loop", loop);
     put_cost(f.name, "loop_with_pose", loop_pose);
+    put_cost(f.name, "loop_imu_pose_tick", loop_core);
   }
   return failures;
 }
@@ -246,35 +253,30 @@ int main() {
                     fw_tick4};
   namespace ff = fwdata::firefly;
   namespace qd = fwdata::quad;
-  const Flight firefly = {"firefly",
-                          ff::kRotors,
-                          ff::kTicks,
-                          ff::kFollowTick,
-                          ff::kHold,
-                          {fw_blob_firefly, fw_blob_firefly_end, ff::kRotors},
-                          ff::kPoseRecords,
-                          ff::kPoses,
-                          ff::kSegments,
-                          ff::kSegmentTimes,
-                          ff::kCoefficients};
-  const Flight quad = {"quad",
-                       qd::kRotors,
-                       qd::kTicks,
-                       qd::kFollowTick,
-                       qd::kHold,
-                       {fw_blob_quad, fw_blob_quad_end, qd::kRotors},
-                       qd::kPoseRecords,
-                       qd::kPoses,
-                       qd::kSegments,
-                       qd::kSegmentTimes,
-                       qd::kCoefficients};
+  // Each flight twice: the EKF's default latency handling (the horizon learns the latency
+  // from the poses; a jump to a larger one is refused as too old), and the horizon kept 250 ms
+  // behind (PoseEkfOptions::pose_latency), which can fuse every pose of the recording.
+  const Flight flights[4] = {
+      {"firefly", 0, ff::kRotors, ff::kTicks, ff::kFollowTick, ff::kHold,
+       {fw_blob_firefly, fw_blob_firefly_end, ff::kRotors}, ff::kPoseRecords, ff::kPoses, ff::kSegments,
+       ff::kSegmentTimes, ff::kCoefficients},
+      {"quad", 0, qd::kRotors, qd::kTicks, qd::kFollowTick, qd::kHold, {fw_blob_quad, fw_blob_quad_end, qd::kRotors},
+       qd::kPoseRecords, qd::kPoses, qd::kSegments, qd::kSegmentTimes, qd::kCoefficients},
+      {"firefly-L250", 250000, ff::kRotors, ff::kTicks, ff::kFollowTick, ff::kHold,
+       {fw_blob_firefly, fw_blob_firefly_end, ff::kRotors}, ff::kPoseRecords, ff::kPoses, ff::kSegments,
+       ff::kSegmentTimes, ff::kCoefficients},
+      {"quad-L250", 250000, qd::kRotors, qd::kTicks, qd::kFollowTick, qd::kHold,
+       {fw_blob_quad, fw_blob_quad_end, qd::kRotors}, qd::kPoseRecords, qd::kPoses, qd::kSegments,
+       qd::kSegmentTimes, qd::kCoefficients},
+  };
   int failures = 0;
-  if (firefly.records.count() != ff::kTicks || quad.records.count() != qd::kTicks) {
-    put("E recorded data and headers disagree\n");
-    return 2;
+  for (const Flight& f : flights) {
+    if (f.records.count() != f.ticks) {
+      put("E recorded data and headers disagree\n");
+      return 2;
+    }
+    failures += run(f, f.rotors == 6 ? c6 : c4);
   }
-  failures += run(firefly, c6);
-  failures += run(quad, c4);
   if (counter_available()) {
     put("M stack_high_water=");
     put_u64(stack_high_water());
