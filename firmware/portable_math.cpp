@@ -1,9 +1,8 @@
 // flatrate firmware replay — sinf, cosf, sincosf and atan2f in plain float arithmetic, linked
 // into both builds (FW_PORTABLE_MATH, on by default) in place of the C library's.
 //
-// Why: the core calls std::sin, std::cos (the EKF's rotation-vector exponential, pose_ekf.hpp
-// 185-186) and std::atan2 (its logarithm, pose_ekf.hpp 200; the yaw error, position_controller.hpp
-// 230) on float. newlib's float versions and glibc's differ in the last bit for some arguments,
+// Why: the core calls std::sin, std::cos (the EKF's rotation-vector exponential) and std::atan2
+// (its logarithm; the yaw error, position_controller.hpp) on float. newlib's float versions and glibc's differ in the last bit for some arguments,
 // so the target and the host cannot print the same bits with their own libraries, whatever the
 // compiler does. With one implementation made only of float +, -, *, / (every one rounded the same
 // on the M4F's FPU and on x86's SSE when contraction is off), both builds compute the same bits.
