@@ -2,9 +2,9 @@
 // into both builds (FW_PORTABLE_MATH, on by default) in place of the C library's.
 //
 // Why: the core calls std::sin, std::cos (the EKF's rotation-vector exponential) and std::atan2
-// (its logarithm; the yaw error, position_controller.hpp) on float. newlib's float versions and glibc's differ in the last bit for some arguments,
-// so the target and the host cannot print the same bits with their own libraries, whatever the
-// compiler does. With one implementation made only of float +, -, *, / (every one rounded the same
+// (its logarithm; the yaw error, position_controller.hpp) on float. newlib's float versions and
+// glibc's differ in the last bit for some arguments, so the target and the host cannot print the
+// same bits with their own libraries, whatever the compiler does. With one implementation made only of float +, -, *, / (every one rounded the same
 // on the M4F's FPU and on x86's SSE when contraction is off), both builds compute the same bits.
 // With FW_PORTABLE_MATH=OFF the libraries' are used and scripts/firmware-compare reports the
 // difference in ulps.
