@@ -45,7 +45,7 @@ class FixedTrajectory {
 
   Sample at(float t) const {
     Sample s;
-    s.t = t;
+
     if (segments_ == 0) return s;
     int m = 0;
     while (m + 1 < segments_ && t >= starts_[m + 1]) ++m;
@@ -63,7 +63,7 @@ class FixedTrajectory {
       s.v(d) = out[1];
       s.a(d) = out[2];
       s.j(d) = out[3];
-      s.s(d) = out[4];
+      s.snap(d) = out[4];
     }
     return s;
   }

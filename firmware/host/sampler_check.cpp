@@ -37,8 +37,8 @@ int check(const char* name, const float (&times)[M], const float (&c)[M][3][12])
   }
   double scale[5] = {}, err[5] = {};
   for (std::size_t k = 0; k < ts.size(); ++k) {
-    const Eigen::Vector3f* x[5] = {&a[k].p, &a[k].v, &a[k].a, &a[k].j, &a[k].s};
-    const Eigen::Vector3f* y[5] = {&b[k].p, &b[k].v, &b[k].a, &b[k].j, &b[k].s};
+    const Eigen::Vector3f* x[5] = {&a[k].p, &a[k].v, &a[k].a, &a[k].j, &a[k].snap};
+    const Eigen::Vector3f* y[5] = {&b[k].p, &b[k].v, &b[k].a, &b[k].j, &b[k].snap};
     for (int q = 0; q < 5; ++q) {
       scale[q] = std::max(scale[q], static_cast<double>(y[q]->cwiseAbs().maxCoeff()));
       err[q] = std::max(err[q], static_cast<double>((*x[q] - *y[q]).cwiseAbs().maxCoeff()));

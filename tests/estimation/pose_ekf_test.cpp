@@ -528,8 +528,8 @@ TYPED_TEST(PoseEkfTyped, HorizonLearnsLatencyQueuesAndRefuses) {
 
 // A filter that receives the poses `latency` late (and is told so) ends in exactly the state
 // of one that saw them on time (same IMU samples): its front equals the other's, its
-// covariance (at its horizon) the other's at the same instant. 30 ms: the front is
-// re-propagated within the fusing call; 250 ms: over ceil(250 / 31) calls.
+// covariance (at its horizon) the other's at the same instant. The front is re-propagated
+// kShadowSteps samples per call after each fusion (30 ms: 5 calls; 250 ms: 36).
 TYPED_TEST(PoseEkfTyped, DelayedFusionEqualsOnTimeFusion) {
   using S = TypeParam;
   using Ekf = typename TestFixture::Ekf;

@@ -396,15 +396,19 @@ class Autopilot {
       }
       // A gap longer than the EKF's max_imu_dt is bridged by repeating this sample in equal
       // steps (integer microseconds: the last step takes the remainder).
+      // gap <= max_imu_gap (<= 10 s): 32-bit arithmetic (a 64-bit division is a library call
+      // on a 32-bit core).
+      const std::int32_t gap32 = static_cast<std::int32_t>(gap);
+      const std::int32_t max_dt = static_cast<std::int32_t>(max_imu_dt_us_);
       Status st = Status::kOk;
-      std::int64_t steps = 1;
-      if (gap > max_imu_dt_us_) {
-        steps = gap / max_imu_dt_us_ + 1;
+      std::int32_t steps = 1, step_us = gap32;
+      if (gap32 > max_dt) {
+        steps = gap32 / max_dt + 1;
+        step_us = gap32 / steps;
         st = Status::kLimited;
       }
-      const std::int64_t step_us = gap / steps;
-      for (std::int64_t k = 0; k < steps; ++k) {
-        const Time dt(k + 1 < steps ? step_us : gap - step_us * (steps - 1));
+      for (std::int32_t k = 0; k < steps; ++k) {
+        const Time dt(k + 1 < steps ? step_us : gap32 - step_us * (steps - 1));
         const Error e = ekf_.predict(w_B, f_B, dt);
         if (!e.ok()) {
           estimate_ok_ = false;

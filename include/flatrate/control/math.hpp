@@ -10,6 +10,7 @@
 #pragma once
 
 #include <cmath>
+#include <cstdint>
 
 #include "flatrate/finite.hpp"
 
@@ -68,14 +69,20 @@ inline bool finite(Scalar x) {
 constexpr double kPi = 3.14159265358979323846;
 
 /// Angle wrapped into [-pi, pi] by arithmetic only (no fmod, no floor). Valid for
-/// |x| < 1e15; larger or non-finite inputs give 0.
+/// |x| < 1e15; larger or non-finite inputs give 0. The whole turns are removed in 32-bit
+/// integer steps (at most 2^30 turns each, two steps cover 1e15 rad): a 64-bit conversion
+/// would be a software helper on a 32-bit core (libgcc's __aeabi_f2lz goes through double).
 template <class Scalar>
 inline Scalar wrap_angle(Scalar x) {
   const Scalar two_pi = Scalar(2 * kPi);
   const Scalar pi = Scalar(kPi);
   if (!(x < Scalar(1e15) && x > Scalar(-1e15))) return Scalar(0);
-  if (x > pi || x < -pi) {
-    const long long turns = static_cast<long long>(x / two_pi);  // truncation toward zero
+  const Scalar max_turns = Scalar(1073741824);  // 2^30
+  for (int pass = 0; pass < 3 && (x > pi || x < -pi); ++pass) {
+    Scalar t = x / two_pi;  // truncated toward zero below
+    if (t > max_turns) t = max_turns;
+    if (t < -max_turns) t = -max_turns;
+    const std::int32_t turns = static_cast<std::int32_t>(t);
     x -= static_cast<Scalar>(turns) * two_pi;
     if (x > pi) x -= two_pi;
     if (x < -pi) x += two_pi;

@@ -322,7 +322,7 @@ class PoseEkf {
   static constexpr int kBa = 12;        ///< index of δb_a
   static constexpr int kCapacity = kImuCapacity;  ///< IMU samples kept [samples]
   /// Largest number of samples the front is re-propagated by in one call after a fusion.
-  static constexpr int kShadowSteps = 32;
+  static constexpr int kShadowSteps = 8;
   /// Largest number of horizon steps (covariance propagations) in one call beyond the one
   /// the new sample brings: how fast the horizon catches up when the latency drops.
   static constexpr int kCatchUpSteps = 2;
@@ -786,7 +786,7 @@ class PoseEkf {
   std::int64_t half_period_us() const {
     if (count_ > 0) return ring_[(head_ + count_ - 1) % kImuCapacity].dt_us / 2;
     if (last_dt_us_ > 0) return last_dt_us_ / 2;
-    return static_cast<std::int64_t>(options_.max_imu_dt * Scalar(5e5));
+    return static_cast<std::int32_t>(options_.max_imu_dt * Scalar(5e5));  // <= 1 s: fits 32 bits
   }
 
   // A measurement arrives: check its time, queue it, let the horizon reach it.
@@ -1004,32 +1004,35 @@ class PoseEkf {
       return;
     }
     // Kᵀ = S⁻¹ H P (M x 15), by the two triangular solves
-    Eigen::Matrix<Scalar, M, kErrorDim> Kt;
-    for (int i = 0; i < M; ++i) Kt.row(i) = P_.row(sel[i]);
+    Eigen::Matrix<Scalar, M, kErrorDim> HP, Kt;
+    for (int i = 0; i < M; ++i) HP.row(i) = P_.row(sel[i]);
+    Kt = HP;
     pose_ekf_detail::forward_substitute<Scalar, M, kErrorDim>(L, Kt);
     pose_ekf_detail::backward_substitute<Scalar, M, kErrorDim>(L, Kt);
     Eigen::Matrix<Scalar, kErrorDim, 1> dx = Eigen::Matrix<Scalar, kErrorDim, 1>::Zero();
     for (int i = 0; i < M; ++i) dx += Kt.row(i).transpose() * r(i);
-    // Joseph form. X = (I - K H) P = P - K (H P); then X (I - K H)ᵀ = X - (X Hᵀ) Kᵀ.
-    Covariance X = P_;
-    for (int i = 0; i < kErrorDim; ++i)
+    // Joseph form (I - K H) P (I - K H)ᵀ + K R Kᵀ, expanded for a selection H:
+    //   P - K (H P) - (K (H P))ᵀ + K S Kᵀ,  S = H P Hᵀ + R,  K S Kᵀ = Ktᵀ (S Kt).
+    // For any gain K' = K + E it is the covariance of that gain's estimate, P - K H P + E S Eᵀ
+    // (the Joseph form's robustness), and it is formed symmetric, upper triangle mirrored.
+    Eigen::Matrix<Scalar, M, kErrorDim> SKt;  // S Kt (= H P up to round-off)
+    for (int i = 0; i < M; ++i)
       for (int j = 0; j < kErrorDim; ++j) {
-        Scalar s = X(i, j);
-        for (int k = 0; k < M; ++k) s -= Kt(k, i) * P_(sel[k], j);
-        X(i, j) = s;
+        Scalar v = var(i) * Kt(i, j);
+        for (int k = 0; k < M; ++k) v += P_(sel[i], sel[k]) * Kt(k, j);
+        SKt(i, j) = v;
       }
     Covariance Pn;
     for (int i = 0; i < kErrorDim; ++i)
       for (int j = i; j < kErrorDim; ++j) {
-        Scalar s = X(i, j);
-        for (int k = 0; k < M; ++k) s += Kt(k, i) * (var(k) * Kt(k, j)) - X(i, sel[k]) * Kt(k, j);
-        Pn(i, j) = s;
+        Scalar v = P_(i, j);
+        for (int k = 0; k < M; ++k) v += Kt(k, i) * (SKt(k, j) - HP(k, j)) - HP(k, i) * Kt(k, j);
+        Pn(i, j) = v;
+        Pn(j, i) = v;
       }
     // Reset Jacobian on the attitude block: P <- G P Gᵀ, G = I except G_θθ.
     const Vector3 dth = dx.template segment<3>(kTheta);
     const Matrix3 Gtt = Matrix3::Identity() - Scalar(0.5) * pose_ekf_detail::skew<Scalar>(dth);
-    for (int i = 0; i < kErrorDim; ++i)
-      for (int j = 0; j < i; ++j) Pn(i, j) = Pn(j, i);
     for (int j = 0; j < kErrorDim; ++j) {  // rows θ: G_θθ P_θ·
       const Vector3 c = Gtt * Pn.template block<3, 1>(kTheta, j);
       Pn.template block<3, 1>(kTheta, j) = c;
@@ -1062,7 +1065,7 @@ class PoseEkf {
   }
 
   static constexpr int kLatencyWindow = 8;
-  static std::int32_t lag_of(const Options& o) { return static_cast<std::int32_t>(o.pose_latency * Scalar(1e6)); }
+  static std::int32_t lag_of(const Options& o) { return static_cast<std::int32_t>(o.pose_latency * Scalar(1e6)); }  // <= 10 s
 
   Options options_;
   // the filter, at the horizon
