@@ -68,14 +68,15 @@ int invalid_handle(const char* function, const char* what, const char* type) {
 
 // ABI 0.1: every struct's first size is its size. When a field is appended to a struct,
 // its line here changes to the new size and its FLATRATE_C_STRUCT entry keeps the old one.
-// Appended after ABI 0.1: the position box (plan options) and the position range (info).
+// Appended after ABI 0.1: the position box (plan options) and the position range (info); the
+// outer loop, rate_brake_angle and gains of the controller options (issue 23).
 static_assert(sizeof(flatrate_plan_options) == 128, "ABI 0.1 + position box");
 static_assert(sizeof(flatrate_trajectory_info) == 136, "ABI 0.1 + position box");
 static_assert(sizeof(flatrate_sample) == StructInfo<flatrate_sample>::first_size, "ABI 0.1");
 static_assert(sizeof(flatrate_vehicle_info) == StructInfo<flatrate_vehicle_info>::first_size, "ABI 0.1");
 static_assert(sizeof(flatrate_rotor) == StructInfo<flatrate_rotor>::first_size, "ABI 0.1");
 static_assert(sizeof(flatrate_allocation) == StructInfo<flatrate_allocation>::first_size, "ABI 0.1");
-static_assert(sizeof(flatrate_controller_options) == StructInfo<flatrate_controller_options>::first_size, "ABI 0.1");
+static_assert(sizeof(flatrate_controller_options) == 304, "ABI 0.1 + outer loop, rate_brake_angle, gains");
 static_assert(sizeof(flatrate_reference) == StructInfo<flatrate_reference>::first_size, "ABI 0.1");
 static_assert(sizeof(flatrate_state) == StructInfo<flatrate_state>::first_size, "ABI 0.1");
 static_assert(sizeof(flatrate_command) == StructInfo<flatrate_command>::first_size, "ABI 0.1");

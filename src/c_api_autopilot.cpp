@@ -3,6 +3,7 @@
 #include <cstring>
 #include <memory>
 
+#include "c_api_gains.hpp"
 #include "c_api_internal.hpp"
 #include "c_api_trajectory_share.hpp"
 #include "flatrate/autopilot/autopilot.hpp"
@@ -54,26 +55,7 @@ namespace {
 
 using V3 = Eigen::Vector3d;
 
-// The gains <-> flatrate_gains, field by field in the order of flatrate.h.
-void to_c(const flatrate::ControllerGains& k, flatrate_gains* g) {
-  double* out = &g->jerk_omega;
-  for (int i = 0; i < flatrate::ControllerGains::kCount; ++i) k.get(flatrate::ControllerGains::name(i), out + i);
-}
-flatrate::ControllerGains from_c(const flatrate_gains& g) {
-  flatrate::ControllerGains k;
-  const double* in = &g.jerk_omega;
-  for (int i = 0; i < flatrate::ControllerGains::kCount; ++i)
-    k.set(flatrate::ControllerGains::name(i), in[i]);  // a non-finite value keeps the default:
-  return k;                                           // checked by validate() below
-}
-static_assert(sizeof(flatrate_gains) == flatrate::ControllerGains::kCount * sizeof(double), "flatrate_gains layout");
-
-bool gains_finite(const flatrate_gains& g) {
-  const double* in = &g.jerk_omega;
-  for (int i = 0; i < flatrate::ControllerGains::kCount; ++i)
-    if (!std::isfinite(in[i])) return false;
-  return true;
-}
+using flatrate::c_api::gains_finite;
 
 bool finite_n(const double* v, int n) {
   for (int i = 0; i < n; ++i)
@@ -101,7 +83,7 @@ FLATRATE_API int flatrate_autopilot_options_init(flatrate_autopilot_options* opt
     o.struct_size = sizeof(o);
     o.outer_loop = static_cast<int32_t>(d.outer_loop);
     o.detect_rotor_failures = d.detect_rotor_failures ? 1 : 0;
-    to_c(d.gains, &o.gains);
+    capi::gains_to_c(d.gains, &o.gains);
     o.position_sigma = d.ekf.position_sigma;
     o.attitude_sigma = d.ekf.attitude_sigma;
     o.gyro_noise_density = d.ekf.gyro_noise_density;
@@ -139,7 +121,7 @@ FLATRATE_API int flatrate_autopilot_create(const flatrate_vehicle* vehicle, cons
     flatrate::AutopilotOptions<double> ao;
     ao.outer_loop = static_cast<flatrate::OuterLoopType>(o.outer_loop);
     ao.detect_rotor_failures = o.detect_rotor_failures != 0;
-    ao.gains = from_c(o.gains);
+    ao.gains = capi::gains_from_c(o.gains);
     ao.ekf.position_sigma = o.position_sigma;
     ao.ekf.attitude_sigma = o.attitude_sigma;
     ao.ekf.gyro_noise_density = o.gyro_noise_density;

@@ -1,18 +1,19 @@
-// flatrate — the C ABI: vehicles (geometry, allocation) and controllers (outer loop, rate
-// loop, allocation in one step). flatrate.h, "Vehicle" and "Controller".
+// flatrate — the C ABI: vehicles (the vehicle model, allocation) and controllers (a thin door
+// to the one control chain, autopilot/control_chain.hpp). flatrate.h, "Vehicle" and "Controller".
 #include <cmath>
 #include <cstring>
 #include <memory>
 #include <string>
 
+#include "c_api_gains.hpp"
 #include "c_api_internal.hpp"
 #include "flatrate/allocation/allocation_matrix.hpp"
 #include "flatrate/allocation/allocator.hpp"
 #include "flatrate/allocation/rotor_geometry.hpp"
+#include "flatrate/allocation/vehicle_model.hpp"
+#include "flatrate/autopilot/control_chain.hpp"
 #include "flatrate/control/controller_gains.hpp"
 #include "flatrate/control/gain_design.hpp"
-#include "flatrate/control/position_controller.hpp"
-#include "flatrate/control/rate_controller.hpp"
 #include "flatrate/flatrate.h"
 #include "flatrate/urdf.hpp"
 
@@ -34,26 +35,24 @@ static_assert(FLATRATE_FLAG_NON_FINITE_REFERENCE == flatrate::kFlagNonFiniteRefe
               "control flags");
 
 struct flatrate_vehicle : flatrate::c_api::Handle<flatrate_vehicle> {
-  flatrate::RotorGeometryD geometry;
+  flatrate::VehicleModelD model;   // the vehicle, derived once (default options)
   flatrate::AllocatorD allocator;  // failure mask cached: recomputed only when it changes
 };
 
 struct flatrate_controller : flatrate::c_api::Handle<flatrate_controller> {
-  flatrate::RotorGeometryD geometry;
-  flatrate::PositionControllerD position;
-  flatrate::RateControllerD rate;
-  flatrate::AllocatorD allocator;
+  flatrate::ControlChainD chain;  // the Autopilot's chain, on a copy of the vehicle's model
 };
 
 namespace {
 
 using Vector4 = Eigen::Matrix<double, 4, 1>;
 
-// A vehicle handle from a geometry (validated by the allocator).
+// A vehicle handle from a geometry (validated once, by the model).
 int make_vehicle(const char* fn, const flatrate::RotorGeometryD& g, flatrate_vehicle** out) {
   auto v = std::make_unique<flatrate_vehicle>();
-  v->geometry = g;
-  const flatrate::Error e = v->allocator.set_geometry(g);
+  flatrate::Error e = v->model.build(g);
+  if (!flatrate::usable(e.status)) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
+  e = v->allocator.configure(v->model.nominal(), v->model.options().allocation);
   if (!flatrate::usable(e.status)) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
   *out = capi::publish(std::move(v));
   return capi::report(Status::kOk, "");
@@ -63,7 +62,7 @@ int check_matrix_out(const char* fn, const flatrate_vehicle* vehicle, double* ou
                      int64_t per_rotor) {
   FLATRATE_C_REQUIRE_HANDLE(fn, vehicle);
   FLATRATE_C_REQUIRE_PTR(fn, out);
-  const int64_t need = per_rotor * vehicle->geometry.num_rotors;
+  const int64_t need = per_rotor * vehicle->model.num_rotors();
   if (capacity < need)
     return capi::fail(Status::kInvalidArgument, "%s: out holds %lld doubles, need %lld", fn,
                       static_cast<long long>(capacity), static_cast<long long>(need));
@@ -96,8 +95,9 @@ flatrate::Error apply_mask(flatrate::AllocatorD& a, uint32_t mask) {
   return a.set_failure_mask(mask);
 }
 
-// Lumped parameters (or, for NULL, the geometry's) on an allocator.
-int set_lumped(const char* fn, flatrate::AllocatorD& a, const double* k) {
+// Lumped parameters (or, for NULL, the geometry's) on an allocator or a control chain.
+template <class Target>
+int set_lumped(const char* fn, Target& a, const double* k) {
   flatrate::Error e;
   if (k == nullptr) {
     e = a.use_geometry_parameters();
@@ -157,7 +157,7 @@ FLATRATE_API int flatrate_vehicle_get_info(const flatrate_vehicle* vehicle, flat
     const char* fn = "flatrate_vehicle_get_info";
     FLATRATE_C_REQUIRE_HANDLE(fn, vehicle);
     FLATRATE_C_REQUIRE_STRUCT(fn, info);
-    const flatrate::RotorGeometryD& g = vehicle->geometry;
+    const flatrate::RotorGeometryD& g = vehicle->model.geometry();
     flatrate_vehicle_info r{};
     r.struct_size = sizeof(r);
     r.mass = g.mass;
@@ -177,10 +177,10 @@ FLATRATE_API int flatrate_vehicle_get_rotor(const flatrate_vehicle* vehicle, int
     const char* fn = "flatrate_vehicle_get_rotor";
     FLATRATE_C_REQUIRE_HANDLE(fn, vehicle);
     FLATRATE_C_REQUIRE_STRUCT(fn, out);
-    if (index < 0 || index >= vehicle->geometry.num_rotors)
+    if (index < 0 || index >= vehicle->model.geometry().num_rotors)
       return capi::fail(Status::kInvalidArgument, "%s: rotor index %d out of range 0..%d", fn,
-                        static_cast<int>(index), vehicle->geometry.num_rotors - 1);
-    const flatrate::RotorD& rr = vehicle->geometry.rotor(index);
+                        static_cast<int>(index), vehicle->model.geometry().num_rotors - 1);
+    const flatrate::RotorD& rr = vehicle->model.geometry().rotor(index);
     flatrate_rotor r{};
     r.struct_size = sizeof(r);
     for (int i = 0; i < 3; ++i) {
@@ -202,7 +202,7 @@ FLATRATE_API int flatrate_vehicle_get_rotor(const flatrate_vehicle* vehicle, int
 FLATRATE_API int flatrate_vehicle_allocation_matrix(const flatrate_vehicle* vehicle, double* out, int64_t capacity) {
   return capi::guarded([&] {
     if (const int rc = check_matrix_out("flatrate_vehicle_allocation_matrix", vehicle, out, capacity, 4)) return rc;
-    write_row_major(flatrate::allocation_matrix(vehicle->geometry), out);  // eq (15)
+    write_row_major(flatrate::allocation_matrix(vehicle->model.geometry()), out);  // eq (15)
     return capi::report(Status::kOk, "");
   });
 }
@@ -210,7 +210,7 @@ FLATRATE_API int flatrate_vehicle_allocation_matrix(const flatrate_vehicle* vehi
 FLATRATE_API int flatrate_vehicle_effectiveness(const flatrate_vehicle* vehicle, double* out, int64_t capacity) {
   return capi::guarded([&] {
     if (const int rc = check_matrix_out("flatrate_vehicle_effectiveness", vehicle, out, capacity, 4)) return rc;
-    write_row_major(flatrate::control_effectiveness(vehicle->geometry), out);
+    write_row_major(flatrate::control_effectiveness(vehicle->model.geometry()), out);
     return capi::report(Status::kOk, "");
   });
 }
@@ -219,16 +219,11 @@ FLATRATE_API int flatrate_vehicle_hover_speeds(const flatrate_vehicle* vehicle, 
   return capi::guarded([&] {
     const char* fn = "flatrate_vehicle_hover_speeds";
     if (const int rc = check_matrix_out(fn, vehicle, out, capacity, 1)) return rc;
-    // A fresh allocator: the handle's may carry a failure mask.
-    flatrate::AllocatorD a;
-    const flatrate::Error e = a.set_geometry(vehicle->geometry);
-    if (!flatrate::usable(e.status)) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
-    const auto r = a.allocate(Vector4(0, 0, 0, flatrate::kGravity));
-    if (!flatrate::usable(r.status))
-      return capi::fail(r.status, "%s: allocation failed (%s)", fn, flatrate::status_name(r.status));
-    for (int i = 0; i < vehicle->geometry.num_rotors; ++i) out[i] = r.n(i);
-    if (r.status == Status::kLimited)
-      return capi::fail(Status::kLimited, "%s: hover saturates the rotors (saturated axes 0x%x)", fn, r.saturated);
+    // The model's (no failure, the geometry's parameters; the handle's allocator may carry a mask).
+    const flatrate::VehicleModelD& m = vehicle->model;
+    for (int i = 0; i < m.num_rotors(); ++i) out[i] = m.hover_speeds()(i);
+    if (m.hover_status() == Status::kLimited)
+      return capi::fail(Status::kLimited, "%s: hover saturates the rotors (saturated axes 0x%x)", fn, m.hover_saturated());
     return capi::report(Status::kOk, "");
   });
 }
@@ -241,7 +236,7 @@ FLATRATE_API int flatrate_vehicle_allocate(flatrate_vehicle* vehicle, const doub
     FLATRATE_C_REQUIRE_PTR(fn, u_i);
     FLATRATE_C_REQUIRE_PTR(fn, n_out);
     if (result) FLATRATE_C_REQUIRE_STRUCT(fn, result);
-    const int n = vehicle->geometry.num_rotors;
+    const int n = vehicle->model.geometry().num_rotors;
     if (n_capacity < n)
       return capi::fail(Status::kInvalidArgument, "%s: n_out holds %lld doubles, the vehicle has %d rotors", fn,
                         static_cast<long long>(n_capacity), n);
@@ -285,7 +280,8 @@ FLATRATE_API int flatrate_controller_options_init(flatrate_controller_options* o
     FLATRATE_C_REQUIRE_PTR("flatrate_controller_options_init", options);
     flatrate_controller_options o{};
     o.struct_size = sizeof(o);
-    // The tuned defaults (control/controller_gains.hpp, the one source; docs/flight.md).
+    // The tuned defaults (control/controller_gains.hpp, the one source; docs/flight.md), and
+    // the chain's settings and the model's options at their defaults: the Autopilot's.
     const flatrate::ControllerGains k;
     o.acceleration_bandwidth = k.accel_omega;
     o.acceleration_damping = k.accel_zeta;
@@ -293,17 +289,56 @@ FLATRATE_API int flatrate_controller_options_init(flatrate_controller_options* o
     o.jerk_damping = k.jerk_zeta;
     o.jerk_real_pole = k.jerk_alpha;
     o.yaw_gain = k.yaw_p;
-    o.yaw_integral_gain = 0;
+    const flatrate::OuterLoopSettings<double> settings;
+    o.yaw_integral_gain = settings.yaw_integral_gain;
     o.rate_gain[0] = k.rate_kp_xy;
     o.rate_gain[1] = k.rate_kp_xy;
     o.rate_gain[2] = k.rate_kp_z;
-    const flatrate::PositionLimits<double> pl;
-    o.thrust_min = pl.thrust_min;
-    o.thrust_max = pl.thrust_max;
+    o.thrust_min = flatrate::PositionLimits<double>().thrust_min;
+    o.thrust_max = settings.thrust_max;  // 0: every rotor at n_max (the model's)
+    o.outer_loop = static_cast<int32_t>(flatrate::OuterLoopType::kInversion);
+    o.rate_brake_angle = flatrate::VehicleModelOptions<double>().rate_brake_angle;
+    capi::gains_to_c(k, &o.gains);
     *options = o;
     return capi::report(Status::kOk, "");
   });
 }
+
+namespace {
+
+// The options' first fields onto the gains (flatrate.h): the one changed from its default
+// wins; both changed to different values is an error (0, else the reported status).
+int merge_legacy_gains(const char* fn, const flatrate_controller_options& o, flatrate::ControllerGains* k) {
+  const flatrate::ControllerGains d;
+  struct Pair {
+    const char* legacy;
+    double legacy_value;
+    const char* gain;
+  };
+  const Pair pairs[] = {{"acceleration_bandwidth", o.acceleration_bandwidth, "accel_omega"},
+                        {"acceleration_damping", o.acceleration_damping, "accel_zeta"},
+                        {"jerk_bandwidth", o.jerk_bandwidth, "jerk_omega"},
+                        {"jerk_damping", o.jerk_damping, "jerk_zeta"},
+                        {"jerk_real_pole", o.jerk_real_pole, "jerk_alpha"},
+                        {"yaw_gain", o.yaw_gain, "yaw_p"},
+                        {"rate_gain[0]", o.rate_gain[0], "rate_kp_xy"},
+                        {"rate_gain[2]", o.rate_gain[2], "rate_kp_z"}};
+  for (const Pair& p : pairs) {
+    double def = 0, given = 0;
+    d.get(p.gain, &def);
+    k->get(p.gain, &given);
+    if (!std::isfinite(p.legacy_value))
+      return capi::fail(Status::kInvalidArgument, "%s: %s must be finite, got %g", fn, p.legacy, p.legacy_value);
+    if (p.legacy_value == def) continue;  // the gain (changed or not) stands
+    if (given != def && given != p.legacy_value)
+      return capi::fail(Status::kInvalidArgument, "%s: %s = %g and gains.%s = %g disagree (set one of them)", fn,
+                        p.legacy, p.legacy_value, p.gain, given);
+    k->set(p.gain, p.legacy_value);
+  }
+  return 0;
+}
+
+}  // namespace
 
 FLATRATE_API int flatrate_controller_create(const flatrate_vehicle* vehicle, const flatrate_controller_options* options,
                                             flatrate_controller** out) {
@@ -317,33 +352,48 @@ FLATRATE_API int flatrate_controller_create(const flatrate_vehicle* vehicle, con
       FLATRATE_C_REQUIRE_STRUCT(fn, options);
       o = capi::read_struct(*options, o);
     }
-    const auto acc = flatrate::place_acceleration_channel<double>(o.acceleration_bandwidth, o.acceleration_damping);
-    if (acc.status != Status::kOk)
-      return capi::fail(Status::kInvalidArgument,
-                        "%s: acceleration_bandwidth and acceleration_damping must be positive and finite, got %g, %g",
-                        fn, o.acceleration_bandwidth, o.acceleration_damping);
-    const auto jerk = flatrate::place_jerk_channel<double>(o.jerk_bandwidth, o.jerk_damping, o.jerk_real_pole);
-    if (jerk.status != Status::kOk)
-      return capi::fail(Status::kInvalidArgument,
-                        "%s: jerk_bandwidth, jerk_damping and jerk_real_pole must be positive and finite, got %g, "
-                        "%g, %g",
-                        fn, o.jerk_bandwidth, o.jerk_damping, o.jerk_real_pole);
+    if (o.outer_loop < 0 || o.outer_loop > 2)
+      return capi::fail(Status::kInvalidArgument, "%s: outer_loop %d is not one of FLATRATE_OUTER_LOOP_*", fn,
+                        o.outer_loop);
+    if (!capi::gains_finite(o.gains)) return capi::fail(Status::kInvalidArgument, "%s: every gain must be finite", fn);
+    flatrate::ControlChainOptions<double> co;
+    co.outer_loop = static_cast<flatrate::OuterLoopType>(o.outer_loop);
+    co.gains = capi::gains_from_c(o.gains);
+    if (const int rc = merge_legacy_gains(fn, o, &co.gains)) return rc;
+    const flatrate::ControllerGains& k = co.gains;
+    if (co.outer_loop == flatrate::OuterLoopType::kInversion) {
+      const auto acc = flatrate::place_acceleration_channel<double>(k.accel_omega, k.accel_zeta);
+      if (acc.status != Status::kOk)
+        return capi::fail(Status::kInvalidArgument,
+                          "%s: acceleration_bandwidth and acceleration_damping must be positive and finite, got %g, %g",
+                          fn, k.accel_omega, k.accel_zeta);
+      const auto jerk = flatrate::place_jerk_channel<double>(k.jerk_omega, k.jerk_zeta, k.jerk_alpha);
+      if (jerk.status != Status::kOk)
+        return capi::fail(Status::kInvalidArgument,
+                          "%s: jerk_bandwidth, jerk_damping and jerk_real_pole must be positive and finite, got %g, "
+                          "%g, %g",
+                          fn, k.jerk_omega, k.jerk_zeta, k.jerk_alpha);
+    }
+    if (!(std::isfinite(o.rate_gain[1]) && o.rate_gain[1] >= 0))
+      return capi::fail(Status::kInvalidArgument, "%s: rate_gain[1] (the rate loop's pitch k_w) must be finite and >= 0, got %g", fn, o.rate_gain[1]);
+    co.settings.yaw_integral_gain = o.yaw_integral_gain;
+    co.settings.rate_kp_y = o.rate_gain[1] == o.rate_gain[0] ? -1.0 : o.rate_gain[1];
+    if (!(std::isfinite(o.thrust_min) && o.thrust_min > 1e-3))
+      return capi::fail(Status::kInvalidArgument, "%s: thrust_min must be finite and > 1e-3, got %g", fn, o.thrust_min);
+    if (!(std::isfinite(o.thrust_max) && (o.thrust_max == 0 || o.thrust_max > o.thrust_min)))
+      return capi::fail(Status::kInvalidArgument, "%s: thrust_max must be 0 (the rotors') or > thrust_min, got %g", fn,
+                        o.thrust_max);
+    co.settings.thrust_min = o.thrust_min;
+    co.settings.thrust_max = o.thrust_max;
+    // The vehicle's model with this rate_brake_angle (the geometry is not validated again).
+    flatrate::VehicleModelD model = vehicle->model;
+    flatrate::VehicleModelOptions<double> mo = model.options();
+    mo.rate_brake_angle = o.rate_brake_angle;
+    flatrate::Error e = model.set_options(mo);
+    if (!e.ok()) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
     auto c = std::make_unique<flatrate_controller>();
-    c->geometry = vehicle->geometry;
-    flatrate::Error e = c->position.set_gains(flatrate::PositionGains<double>::from_channels(
-        acc.gains, jerk.gains, o.yaw_gain, o.yaw_integral_gain));
+    e = c->chain.configure(model, co);
     if (!e.ok()) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
-    flatrate::PositionLimits<double> lim;
-    lim.thrust_min = o.thrust_min;
-    lim.thrust_max = o.thrust_max;
-    e = c->position.set_limits(lim);
-    if (!e.ok()) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
-    flatrate::RateGains<double> rg;
-    rg.k_w << o.rate_gain[0], o.rate_gain[1], o.rate_gain[2];
-    e = c->rate.set_gains(rg);
-    if (!e.ok()) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
-    e = c->allocator.set_geometry(c->geometry);
-    if (!flatrate::usable(e.status)) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
     *out = capi::publish(std::move(c));
     return capi::report(Status::kOk, "");
   });
@@ -357,7 +407,7 @@ FLATRATE_API int flatrate_controller_destroy(flatrate_controller* controller) {
 FLATRATE_API int flatrate_controller_reset(flatrate_controller* controller) {
   return capi::guarded([&] {
     FLATRATE_C_REQUIRE_HANDLE("flatrate_controller_reset", controller);
-    controller->position.reset();
+    controller->chain.reset();
     return capi::report(Status::kOk, "");
   });
 }
@@ -366,11 +416,7 @@ FLATRATE_API int flatrate_controller_set_failure_mask(flatrate_controller* contr
   return capi::guarded([&] {
     const char* fn = "flatrate_controller_set_failure_mask";
     FLATRATE_C_REQUIRE_HANDLE(fn, controller);
-    const int n = controller->geometry.num_rotors;
-    if (n < 32 && (failure_mask >> n) != 0u)
-      return capi::fail(Status::kInvalidArgument, "%s: failure_mask 0x%x names rotors beyond the %d of the vehicle",
-                        fn, failure_mask, n);
-    const flatrate::Error e = controller->allocator.set_failure_mask(failure_mask);
+    const flatrate::Error e = controller->chain.set_failure_mask(failure_mask);
     if (e.ok()) return capi::report(Status::kOk, "");
     return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
   });
@@ -379,7 +425,7 @@ FLATRATE_API int flatrate_controller_set_failure_mask(flatrate_controller* contr
 FLATRATE_API int flatrate_controller_set_lumped_parameters(flatrate_controller* controller, const double k[4]) {
   return capi::guarded([&] {
     FLATRATE_C_REQUIRE_HANDLE("flatrate_controller_set_lumped_parameters", controller);
-    return set_lumped("flatrate_controller_set_lumped_parameters", controller->allocator, k);
+    return set_lumped("flatrate_controller_set_lumped_parameters", controller->chain, k);
   });
 }
 
@@ -461,41 +507,32 @@ FLATRATE_API int flatrate_controller_step(flatrate_controller* controller, const
     } else {
       st.p_W.setConstant(nan);
     }
-    const flatrate::RateThrustCommand<double> cmd = controller->position.update(ref, st, dt);
-    // The rate loop sees the measured rate only when it is usable (else zero feedback).
-    const Eigen::Vector3d w_B = flatrate::detail::all_finite(st.w_B) ? st.w_B : Eigen::Vector3d::Zero();
-    const flatrate::VirtualCommand<double> vc = controller->rate.update(cmd, w_B);
-    const auto alloc = controller->allocator.allocate(vc.u_i);
+    const flatrate::ControlChainOutput<double> r = controller->chain.step(ref, st, dt);
 
     flatrate_command c{};
     c.struct_size = sizeof(c);
-    const int n = controller->geometry.num_rotors;
+    const int n = controller->chain.model().num_rotors();
     c.num_rotors = n;
-    for (int i = 0; i < n; ++i) c.n[i] = alloc.n(i);
-    c.thrust = cmd.thrust;
-    for (int i = 0; i < 3; ++i) c.w_B[i] = cmd.w_B(i);
+    for (int i = 0; i < n; ++i) c.n[i] = r.n(i);
+    c.thrust = r.rate_thrust.thrust;
+    for (int i = 0; i < 3; ++i) c.w_B[i] = r.rate_thrust.w_B(i);
     for (int i = 0; i < 4; ++i) {
-      c.u_i[i] = vc.u_i(i);
-      c.achieved[i] = alloc.achieved(i);
+      c.u_i[i] = r.u_i(i);
+      c.achieved[i] = r.achieved(i);
     }
-    c.flags = vc.flags;
-    c.saturated = alloc.saturated;
-    c.dropped = alloc.dropped;
-    // Worst of the three stages: any error wins, then a limit.
-    Status s = Status::kOk;
-    const Status stages[3] = {cmd.status, vc.status, alloc.status};
-    for (Status x : stages)
-      if (!flatrate::usable(x) && flatrate::usable(s)) s = x;
-    if (flatrate::usable(s))
-      for (Status x : stages)
-        if (x == Status::kLimited) s = Status::kLimited;
+    c.flags = r.flags;
+    c.saturated = r.saturated;
+    c.dropped = r.dropped;
+    const Status s = r.status;  // the chain's one rule
     c.status = static_cast<int32_t>(s);
     capi::write_struct(out, c);
     if (missing) return capi::fail(Status::kInvalidArgument, "%s: %s is NULL (safe command written)", fn, missing);
     if (s == Status::kOk) return capi::report(Status::kOk, "");
     return capi::fail(s, "%s: %s (flags 0x%x, saturated axes 0x%x, dropped axes 0x%x)", fn,
-                      s == Status::kLimited ? "limited" : "invalid input, safe command written", c.flags,
-                      c.saturated, c.dropped);
+                      s == Status::kLimited      ? "limited"
+                      : s == Status::kInfeasible ? "no rotor set left can make thrust, all commands 0"
+                                                 : "invalid input, safe command written",
+                      c.flags, c.saturated, c.dropped);
   });
 }
 
@@ -505,7 +542,7 @@ namespace flatrate {
 namespace c_api {
 /// The geometry of a vehicle handle, for the autopilot (c_api_autopilot.cpp).
 const RotorGeometryD* vehicle_geometry(const flatrate_vehicle* v) {
-  return v != nullptr && is_live(v) ? &v->geometry : nullptr;
+  return v != nullptr && is_live(v) ? &v->model.geometry() : nullptr;
 }
 }  // namespace c_api
 }  // namespace flatrate

@@ -291,17 +291,45 @@ FLATRATE_API int flatrate_vehicle_allocate(flatrate_vehicle* vehicle, const doub
 FLATRATE_API int flatrate_vehicle_set_lumped_parameters(flatrate_vehicle* vehicle, const double k[4]);
 
 /* ======================================================================================
- * Controller: the inversion-based position controller (eq 9-14), the rate loop and the
- * allocation, from a reference and a state estimate to rotor speeds, in one step.
+ * Controller: the control chain alone (include/flatrate/autopilot/control_chain.hpp), for a
+ * caller with their own estimator: the outer loop (inversion eq 9-14, SE(3) or cascade), the
+ * rate loop and the allocation (eq 15-17, with rotor-failure handling), from a reference and
+ * a state estimate to rotor speeds in one step. The same chain, with the same defaults, as
+ * the Autopilot's (height integral, braking rate bound, thrust limits from the rotors):
+ * fed the same reference and state it gives bit-identical rotor commands.
  * ====================================================================================== */
 
 typedef struct flatrate_controller flatrate_controller;
 
+/* Outer loops. */
+#define FLATRATE_OUTER_LOOP_INVERSION 0
+#define FLATRATE_OUTER_LOOP_SE3 1
+#define FLATRATE_OUTER_LOOP_CASCADE 2
+
+/* The gains of every outer loop, by the names of docs/flight.md (flatrate::ControllerGains;
+ * defaults: the tuned values there). */
+typedef struct flatrate_gains {
+  double jerk_omega, jerk_zeta, jerk_alpha;  /* inversion jerk channel [rad/s], [1], [1] */
+  double accel_omega, accel_zeta;            /* inversion acceleration channel [rad/s], [1] */
+  double k_a_a;                              /* u_a on the acceleration error [1] */
+  double yaw_p;                              /* yaw P gain [1/s] */
+  double rate_kp_xy, rate_kp_z;              /* rate loop [1/s] */
+  double se3_k_x, se3_k_v, se3_k_R, se3_k_W; /* SE(3) [1/s^2], [1/s], [1/s^2], [1/s] */
+  double cas_k_p, cas_k_vp, cas_k_vi, cas_k_vd, cas_k_att, cas_k_wp, cas_k_wi, cas_k_wd; /* cascade */
+  double accel_k_i;                          /* inversion: u_a,z on the integral of the height error [1/s^3] */
+  double se3_k_i;                            /* SE(3): integral of the position error [1/s^3] */
+} flatrate_gains;
+
 typedef struct flatrate_controller_options {
   uint64_t struct_size;        /* sizeof(flatrate_controller_options) */
-  /* Pole placement (docs/control.md): acceleration channel s^2 + 2 zeta w s + w^2, jerk
-   * channel (s^2 + 2 zeta w s + w^2)(s + alpha w). Defaults (the tuned gains of
-   * docs/flight.md): 4 rad/s, 0.8; 4 rad/s, 0.8, 2. */
+  /* The inversion's gains by their first names; each is the same as a field of `gains` below
+   * (acceleration_bandwidth = gains.accel_omega, acceleration_damping = accel_zeta,
+   * jerk_bandwidth = jerk_omega, jerk_damping = jerk_zeta, jerk_real_pole = jerk_alpha,
+   * yaw_gain = yaw_p, rate_gain[0] = rate_kp_xy, rate_gain[2] = rate_kp_z). Set either one:
+   * the one changed from its default is taken; both changed to different values is
+   * INVALID_ARGUMENT. Pole placement (docs/control.md): acceleration channel
+   * s^2 + 2 zeta w s + w^2, jerk channel (s^2 + 2 zeta w s + w^2)(s + alpha w). Defaults (the
+   * tuned gains of docs/flight.md): 4 rad/s, 0.8; 4 rad/s, 0.8, 2. */
   double acceleration_bandwidth; /* [rad/s] > 0 */
   double acceleration_damping;   /* > 0 */
   double jerk_bandwidth;         /* [rad/s] > 0 */
@@ -311,7 +339,13 @@ typedef struct flatrate_controller_options {
   double yaw_integral_gain;      /* yaw I gain [1/s^2] >= 0 (default 0) */
   double rate_gain[3];           /* rate loop P gains per body axis [1/s] >= 0 (default 20, 20, 10) */
   double thrust_min;             /* [m/s^2] (default 0.5) */
-  double thrust_max;             /* [m/s^2] (default 4 g) */
+  double thrust_max;             /* [m/s^2]; 0 (default): every rotor at n_max (before issue 23: 4 g) */
+  /* Appended after ABI 0.1 (issue 23; callers built before pass struct_size 104 and get the defaults): */
+  int32_t outer_loop;            /* FLATRATE_OUTER_LOOP_* (default inversion) */
+  int32_t reserved;              /* 0 */
+  double rate_brake_angle;       /* roll/pitch rates bounded by what the rotors stop within this
+                                    angle, sqrt(2 alpha angle), at most 10 rad/s [rad] (default 0.25) */
+  flatrate_gains gains;          /* every gain (defaults: the Autopilot's, e.g. accel_k_i = 16) */
 } flatrate_controller_options;
 
 FLATRATE_API int flatrate_controller_options_init(flatrate_controller_options* options);
@@ -323,14 +357,16 @@ FLATRATE_API int flatrate_controller_create(const flatrate_vehicle* vehicle, con
 
 FLATRATE_API int flatrate_controller_destroy(flatrate_controller* controller);
 
-/* Clear the controller's memory (the yaw integrator). */
+/* Clear the controller's memory (the integrators: height, yaw; the baselines' PIDs). */
 FLATRATE_API int flatrate_controller_reset(flatrate_controller* controller);
 
 /* Mark rotors as failed for the allocation (bit i: rotor i, 0-based). Returns OK, LIMITED
  * (axes dropped) or INFEASIBLE. */
 FLATRATE_API int flatrate_controller_set_failure_mask(flatrate_controller* controller, uint32_t failure_mask);
 
-/* The same for the controller's allocation (see flatrate_vehicle_set_lumped_parameters). */
+/* Run the controller on lumped parameters k (see flatrate_vehicle_set_lumped_parameters; NULL:
+ * the geometry's): the allocation and the braking rate bound (the authority depends on k)
+ * follow them, as the Autopilot's lumped_k option does. The failure mask is kept. */
 FLATRATE_API int flatrate_controller_set_lumped_parameters(flatrate_controller* controller, const double k[4]);
 
 /* The reference (flat outputs), e.g. from flatrate_trajectory_sample. */
@@ -385,9 +421,12 @@ typedef struct flatrate_command {
 } flatrate_command;
 
 /* One control step: reference and state to rotor speeds. dt [s] is the time since the
- * last step (yaw integrator only). Returns OK, LIMITED (thrust/rate/saturation limits hit,
- * the command is usable), or INVALID_ARGUMENT for a non-finite reference or state or a
- * zero quaternion. Exception to the no-output-on-error rule: whenever controller and out
+ * last step (the integrators; <= 0 or >= 1 freezes them). When the allocation has given yaw
+ * up (a rotor failure), the heading is followed (no yaw control). Returns the chain's one
+ * status rule (flatrate::ControlChainOutput::status): OK; LIMITED (thrust/rate/saturation
+ * limits hit or axes dropped, the command is usable); INVALID_ARGUMENT for a non-finite
+ * reference or state or a zero quaternion; INFEASIBLE when no rotor set is left that can make
+ * thrust (all commands 0). Exception to the no-output-on-error rule: whenever controller and out
  * are valid and struct sizes match, *out is written, on invalid input with the safe command
  * (zero body rates, thrust g, allocated) and flags saying why — a flight loop needs a
  * command every tick. */
@@ -403,11 +442,6 @@ FLATRATE_API int flatrate_controller_step(flatrate_controller* controller, const
  * ====================================================================================== */
 
 typedef struct flatrate_autopilot flatrate_autopilot;
-
-/* Outer loops. */
-#define FLATRATE_OUTER_LOOP_INVERSION 0
-#define FLATRATE_OUTER_LOOP_SE3 1
-#define FLATRATE_OUTER_LOOP_CASCADE 2
 
 /* Modes (flatrate::AutopilotMode). */
 #define FLATRATE_MODE_WAITING 0          /* no converged estimate: rotors idle at n_min */
@@ -430,20 +464,6 @@ typedef struct flatrate_autopilot flatrate_autopilot;
 #define FLATRATE_AP_TRAJECTORY_FINISHED 512u
 #define FLATRATE_AP_INFEASIBLE 1024u
 #define FLATRATE_AP_FAILURE_DETECTED 2048u
-
-/* The gains of every outer loop, by the names of docs/flight.md (flatrate::ControllerGains;
- * defaults: the tuned values there). */
-typedef struct flatrate_gains {
-  double jerk_omega, jerk_zeta, jerk_alpha;  /* inversion jerk channel [rad/s], [1], [1] */
-  double accel_omega, accel_zeta;            /* inversion acceleration channel [rad/s], [1] */
-  double k_a_a;                              /* u_a on the acceleration error [1] */
-  double yaw_p;                              /* yaw P gain [1/s] */
-  double rate_kp_xy, rate_kp_z;              /* rate loop [1/s] */
-  double se3_k_x, se3_k_v, se3_k_R, se3_k_W; /* SE(3) [1/s^2], [1/s], [1/s^2], [1/s] */
-  double cas_k_p, cas_k_vp, cas_k_vi, cas_k_vd, cas_k_att, cas_k_wp, cas_k_wi, cas_k_wd; /* cascade */
-  double accel_k_i;                          /* inversion: u_a,z on the integral of the height error [1/s^3] */
-  double se3_k_i;                            /* SE(3): integral of the position error [1/s^3] */
-} flatrate_gains;
 
 typedef struct flatrate_autopilot_options {
   uint64_t struct_size;          /* sizeof(flatrate_autopilot_options) */

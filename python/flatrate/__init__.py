@@ -105,11 +105,22 @@ class _Allocation(ctypes.Structure):
                 ("status", c_int32), ("reserved", c_int32)]
 
 
+OUTER_LOOPS = {"inversion": 0, "se3": 1, "cascade": 2}
+GAIN_NAMES = ("jerk_omega", "jerk_zeta", "jerk_alpha", "accel_omega", "accel_zeta", "k_a_a", "yaw_p",
+              "rate_kp_xy", "rate_kp_z", "se3_k_x", "se3_k_v", "se3_k_R", "se3_k_W", "cas_k_p", "cas_k_vp",
+              "cas_k_vi", "cas_k_vd", "cas_k_att", "cas_k_wp", "cas_k_wi", "cas_k_wd", "accel_k_i", "se3_k_i")
+
+
+class _Gains(ctypes.Structure):  # flatrate_gains
+    _fields_ = [(name, c_double) for name in GAIN_NAMES]
+
+
 class _ControllerOptions(ctypes.Structure):
     _fields_ = [("struct_size", c_uint64), ("acceleration_bandwidth", c_double),
                 ("acceleration_damping", c_double), ("jerk_bandwidth", c_double), ("jerk_damping", c_double),
                 ("jerk_real_pole", c_double), ("yaw_gain", c_double), ("yaw_integral_gain", c_double),
-                ("rate_gain", _d(3)), ("thrust_min", c_double), ("thrust_max", c_double)]
+                ("rate_gain", _d(3)), ("thrust_min", c_double), ("thrust_max", c_double),
+                ("outer_loop", c_int32), ("reserved", c_int32), ("rate_brake_angle", c_double), ("gains", _Gains)]
 
 
 class _Reference(ctypes.Structure):
@@ -499,22 +510,32 @@ class Command:
 
 
 class Controller(_Handle):
-    """Position controller + rate loop + allocation for a vehicle (flatrate_controller).
+    """The control chain for a vehicle (flatrate_controller): outer loop + rate loop + allocation,
+    with the Autopilot's defaults (height integral, braking rate bound, thrust from the rotors).
 
-    Keyword options (flatrate_controller_options): acceleration_bandwidth, acceleration_damping,
-    jerk_bandwidth, jerk_damping, jerk_real_pole, yaw_gain, yaw_integral_gain, rate_gain (3),
-    thrust_min, thrust_max."""
+    Keyword options: controller ("inversion", "se3", "cascade"), gains (dict of GAIN_NAMES), and
+    the flatrate_controller_options fields by name: rate_brake_angle, thrust_min, thrust_max
+    (0: the rotors'), yaw_integral_gain, rate_gain (3), and the first names of inversion gains
+    (acceleration_bandwidth, acceleration_damping, jerk_bandwidth, jerk_damping, jerk_real_pole,
+    yaw_gain; the same as gains accel_omega, ..., yaw_p)."""
 
     _destroy = "flatrate_controller_destroy"
 
-    def __init__(self, vehicle: Vehicle, **options):
+    def __init__(self, vehicle: Vehicle, *, controller: str = "inversion", gains: dict | None = None, **options):
         lib = library()
         o = _ControllerOptions()
         check(lib.flatrate_controller_options_init(byref(o)))
+        if controller not in OUTER_LOOPS:
+            raise ValueError(f"unknown controller {controller!r} (inversion, se3, cascade)")
+        o.outer_loop = OUTER_LOOPS[controller]
+        for k, v in (gains or {}).items():
+            if k not in GAIN_NAMES:
+                raise TypeError(f"unknown gain {k!r}")
+            setattr(o.gains, k, float(v))
         for k, v in options.items():
             if k == "rate_gain":
                 o.rate_gain[:] = [float(x) for x in _vec(v, 3, "rate_gain")]
-            elif k in dict(_ControllerOptions._fields_) and k != "struct_size":
+            elif k in dict(_ControllerOptions._fields_) and k not in ("struct_size", "outer_loop", "reserved", "gains"):
                 setattr(o, k, float(v))
             else:
                 raise TypeError(f"unknown controller option {k!r}")

@@ -18,27 +18,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import FlatrateError, Trajectory, Vehicle, _Handle, _new, _ptr, _vec, check, last_error, library
+from . import (GAIN_NAMES, OUTER_LOOPS, FlatrateError, Trajectory, Vehicle, _Gains, _Handle, _new, _ptr, _vec,  # noqa: F401
+               check, last_error, library)
 
-OUTER_LOOPS = {"inversion": 0, "se3": 1, "cascade": 2}
 MODES = ("waiting", "tracking", "holding", "degraded-hold", "degraded-descent", "rotor-failure")
 AP_FLAGS = {
     "not_configured": 1, "no_estimate": 2, "pose_stale": 4, "rotor_failed": 8, "yaw_dropped": 16,
     "saturated": 32, "rejected_input": 64, "time_not_increasing": 128, "no_trajectory": 256,
     "trajectory_finished": 512, "infeasible": 1024, "failure_detected": 2048,
 }
-GAIN_NAMES = ("jerk_omega", "jerk_zeta", "jerk_alpha", "accel_omega", "accel_zeta", "k_a_a", "yaw_p",
-              "rate_kp_xy", "rate_kp_z", "se3_k_x", "se3_k_v", "se3_k_R", "se3_k_W", "cas_k_p", "cas_k_vp",
-              "cas_k_vi", "cas_k_vd", "cas_k_att", "cas_k_wp", "cas_k_wi", "cas_k_wd", "accel_k_i", "se3_k_i")
 _P = POINTER(c_double)
 
 
 def _d(n):
     return c_double * n
-
-
-class _Gains(ctypes.Structure):
-    _fields_ = [(name, c_double) for name in GAIN_NAMES]
 
 
 class _AutopilotOptions(ctypes.Structure):

@@ -23,3 +23,6 @@ flatrate_add_gtest(c_api_internal_test SOURCES c_api_internal_test.cpp ${PROJECT
 target_include_directories(c_api_internal_test PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_compile_definitions(c_api_internal_test PRIVATE FLATRATE_VERSION_STRING="test")
 target_link_libraries(c_api_internal_test PRIVATE Threads::Threads)
+
+# The C controller and the Autopilot over one flight: bit-identical rotor commands (issue 23).
+flatrate_add_gtest(c_api_chain_test SOURCES controller_chain_test.cpp LIBS flatrate::c)

@@ -526,6 +526,20 @@ static void test_controller(void) {
   if (!v) return;
   double hover[6];
   flatrate_vehicle_hover_speeds(v, hover, 6);
+  /* the thrust limit: every rotor at n_max, sum k_n n_max^2 / m [m/s^2] (the Autopilot's) */
+  double thrust_max = 0;
+  {
+    flatrate_vehicle_info vi;
+    vi.struct_size = sizeof vi;
+    CHECK(flatrate_vehicle_get_info(v, &vi) == FLATRATE_OK);
+    for (int i = 0; i < vi.num_rotors; ++i) {
+      flatrate_rotor r;
+      r.struct_size = sizeof r;
+      CHECK(flatrate_vehicle_get_rotor(v, i, &r) == FLATRATE_OK);
+      thrust_max += r.k_n * r.n_max * r.n_max;
+    }
+    thrust_max /= vi.mass;
+  }
   flatrate_controller* ctl = NULL;
   CHECK(flatrate_controller_create(v, NULL, &ctl) == FLATRATE_OK);
   if (!ctl) return;
@@ -553,13 +567,16 @@ static void test_controller(void) {
   for (int i = 0; i < 6; ++i) CHECK(cmd.n[i] > hover[i]);
   /* 0.1 m behind in x: w_y = k_p_j e_x / T with k_p_j = alpha w^3 = 2 * 4^3 = 128 (eq 14, the
    * default jerk channel), and the rate loop asks w_dot_y = 20 w_y (w_B = 0, no feed-forward
-   * at zero jerk and snap) */
+   * at zero jerk and snap). T holds the height integral of the step before (the default
+   * accel_k_i = 16/s^3, as the Autopilot's): 16 * 0.1 m * 0.001 s on u_a,z. */
+  const double T_int = kG + 16 * 0.1 * 0.001;
   st.p_W[2] = 1.0;
   st.p_W[0] = -0.1;
   CHECK(flatrate_controller_step(ctl, &ref, &st, 0.001, &cmd) == FLATRATE_OK);
-  CHECK_NEAR(cmd.w_B[1], 128 * 0.1 / kG, 1e-12);
+  CHECK_NEAR(cmd.thrust, T_int, 1e-12);
+  CHECK_NEAR(cmd.w_B[1], 128 * 0.1 / T_int, 1e-12);
   CHECK_NEAR(cmd.w_B[0], 0, 1e-12);
-  CHECK_NEAR(cmd.u_i[1], 20 * 128 * 0.1 / kG, 1e-9);
+  CHECK_NEAR(cmd.u_i[1], 20 * 128 * 0.1 / T_int, 1e-9);
   CHECK_NEAR(cmd.achieved[1], cmd.u_i[1], 1e-9);
 
   /* non-finite state: INVALID_ARGUMENT, but a safe command (thrust g, hover speeds) */
@@ -599,14 +616,16 @@ static void test_controller(void) {
   CHECK(cmd.thrust == -5);
   cmd.struct_size = sizeof cmd;
 
-  /* saturation: far below the reference the thrust is limited (4 g default) */
+  /* saturation: far below the reference the thrust is limited (every rotor at n_max) */
   st = hover_state();
   st.p_W[2] = -100;
   CHECK(flatrate_controller_step(ctl, &ref, &st, 0.001, &cmd) == FLATRATE_LIMITED);
-  CHECK((cmd.flags & FLATRATE_FLAG_THRUST_LIMITED) != 0 && cmd.thrust == 4 * kG);
+  CHECK((cmd.flags & FLATRATE_FLAG_THRUST_LIMITED) != 0);
+  CHECK_NEAR(cmd.thrust, thrust_max, 1e-12);
   for (int i = 0; i < 6; ++i) CHECK(cmd.n[i] <= 838 + 1e-9);
 
-  /* failure mask: rotor 3 (index 2) off */
+  /* failure mask: rotor 3 (index 2) off (integrators cleared: the hover state is the reference) */
+  CHECK(flatrate_controller_reset(ctl) == FLATRATE_OK);
   st = hover_state();
   const int rc = flatrate_controller_set_failure_mask(ctl, 1u << 2);
   CHECK(rc == FLATRATE_OK || rc == FLATRATE_LIMITED);
@@ -629,6 +648,7 @@ static void test_controller(void) {
     double k4[4];
     for (int i = 0; i < 4; ++i) k4[i] = 4 * vi.lumped_k[i];
     CHECK(flatrate_controller_set_lumped_parameters(ctl, k4) == FLATRATE_OK);
+    CHECK(flatrate_controller_reset(ctl) == FLATRATE_OK);
     st = hover_state();
     ref = zero_reference();
     CHECK(flatrate_controller_step(ctl, &ref, &st, 0.001, &cmd) == FLATRATE_OK);

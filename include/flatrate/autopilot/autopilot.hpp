@@ -34,6 +34,7 @@
 
 #include "flatrate/allocation/allocator.hpp"
 #include "flatrate/allocation/rotor_geometry.hpp"
+#include "flatrate/autopilot/control_chain.hpp"
 #include "flatrate/autopilot/outer_loop.hpp"
 #include "flatrate/control/controller_gains.hpp"
 #include "flatrate/control/math.hpp"
@@ -247,34 +248,19 @@ class Autopilot {
   Error configure(const RotorGeometry<Scalar>& geometry, const Options& options = Options()) {
     Error e = options.validate();
     if (!e.ok()) return e;
-    Allocator<Scalar, Rotors> allocator;
-    e = allocator.set_geometry(geometry, options.allocation);
+    // The vehicle, derived once (VehicleModel), and the one control chain on it.
+    VehicleModelOptions<Scalar> vehicle;
+    vehicle.allocation = options.allocation;
+    vehicle.lumped_k = options.lumped_k;
+    vehicle.rate_brake_angle = options.rate_brake_angle;
+    VehicleModel<Scalar, Rotors> model;
+    e = model.build(geometry, vehicle);
     if (!usable(e.status)) return e;
-    if (options.lumped_k(0) > Scalar(0)) {  // identified k (eq 18) instead of the geometry's
-      e = allocator.set_lumped_parameters(options.lumped_k);
-      if (!usable(e.status)) return e;
-    }
-    // Roll/pitch authority: the smallest angular acceleration the allocation achieves on
-    // +-roll and +-pitch at hover thrust (roll/pitch come before thrust, eq 17 prioritized),
-    // and the rate the vehicle can brake from within rate_brake_angle: w^2 = 2 alpha angle.
-    Scalar alpha = Scalar(-1);
-    for (int axis = 0; axis < 2; ++axis) {
-      for (int sign = -1; sign <= 1; sign += 2) {
-        Eigen::Matrix<Scalar, 4, 1> u(Scalar(0), Scalar(0), Scalar(0), Scalar(kGravity));
-        u(axis) = Scalar(sign) * Scalar(1e4);
-        const Scalar got = Scalar(sign) * allocator.allocate(u).achieved(axis);
-        if (alpha < Scalar(0) || got < alpha) alpha = got;
-      }
-    }
-    const Scalar cap = PositionLimits<Scalar>().rate_max_xy;
-    using std::sqrt;
-    const Scalar w_brake = alpha > Scalar(0) ? sqrt(Scalar(2) * alpha * options.rate_brake_angle) : cap;
-    const Scalar rate_max = w_brake < cap ? w_brake : cap;
-    e = outer_.configure(options.outer_loop, geometry, options.gains, rate_max);
+    ControlChainOptions<Scalar> chain;
+    chain.outer_loop = options.outer_loop;
+    chain.gains = options.gains;
+    e = chain_.configure(model, chain);
     if (!e.ok()) return e;
-    rate_limit_xy_ = rate_max;
-    roll_pitch_authority_ = alpha;
-    allocator_ = allocator;
     options_ = options;
     geometry_ = geometry;
     num_ = geometry.num_rotors;
@@ -296,7 +282,7 @@ class Autopilot {
       below_since_[i] = -1.0;
       last_n_cmd_[i] = Scalar(0);
     }
-    outer_.reset();
+    chain_.reset();
     return ok_error();
   }
 
@@ -504,14 +490,16 @@ class Autopilot {
   /// Rotors the autopilot found failed from their speeds (subset of failure_mask()).
   std::uint32_t detected_failures() const { return detected_; }
   const AutopilotCounters& counters() const { return counters_; }
-  const Allocator<Scalar, Rotors>& allocator() const { return allocator_; }
+  const Allocator<Scalar, Rotors>& allocator() const { return chain_.allocator(); }
+  /// The control chain (outer loop, rate loop, allocation) and its vehicle model.
+  const ControlChain<Scalar, Rotors>& chain() const { return chain_; }
   const Ekf& ekf() const { return ekf_; }
   /// True when the EKF runs and its position uncertainty is below converged_sigma_position.
   bool estimate_converged() const { return estimate_ok_ && converged(); }
   /// The roll/pitch rate bound of the inversion loop (AutopilotOptions::rate_brake_angle) [rad/s].
-  Scalar rate_limit_xy() const { return rate_limit_xy_; }
+  Scalar rate_limit_xy() const { return chain_.rate_limit_xy(); }
   /// The smallest roll/pitch angular acceleration the allocation achieves at hover [rad/s^2].
-  Scalar roll_pitch_authority() const { return roll_pitch_authority_; }
+  Scalar roll_pitch_authority() const { return chain_.roll_pitch_authority(); }
 
   /// True when the EKF runs and has converged since it started (what tick() requires).
   bool estimate_usable() const { return estimate_ok_ && (converged_once_ || converged()); }
@@ -568,7 +556,7 @@ class Autopilot {
   }
 
   Error apply_failure_mask(std::uint32_t mask) {
-    const Error e = allocator_.set_failure_mask(mask);
+    const Error e = chain_.set_failure_mask(mask);
     failure_mask_ = mask;
     below_since_reset();
     return e;
@@ -716,7 +704,7 @@ class Autopilot {
       apf |= kApNoTrajectory;
       ref.p = hold_p_;
     }
-    const bool yaw_dropped = (allocator_.dropped_axes() & kAxisYaw) != 0u;
+    const bool yaw_dropped = (chain_.allocator().dropped_axes() & kAxisYaw) != 0u;
     if (yaw_dropped) {
       ref.follow_heading = true;
       apf |= kApYawDropped;
@@ -731,29 +719,25 @@ class Autopilot {
       }
     }
     out.reference = ref;
-    // --- outer loop, rate loop, allocation ------------------------------------------------
-    const OuterLoopOutput<Scalar> c = outer_.update(ref, state, dt);
+    // --- outer loop, rate loop, allocation: the one chain ----------------------------------
+    const ControlChainOutput<Scalar, Rotors> c = chain_.step(ref, state, dt);
+    out.n = c.n;
     out.rate_thrust = c.rate_thrust;
-    out.u_i = c.virtual_input.u_i;
-    out.flags = c.virtual_input.flags | c.rate_thrust.flags;
-    const AllocationResult<Scalar, Rotors> a = allocator_.allocate(c.virtual_input.u_i);
-    out.n = a.n;
-    out.achieved = a.achieved;
-    out.saturated = a.saturated;
-    out.dropped = a.dropped;
-    if (a.saturated != 0u) apf |= kApSaturated;
+    out.u_i = c.u_i;
+    out.achieved = c.achieved;
+    out.flags = c.flags;
+    out.saturated = c.saturated;
+    out.dropped = c.dropped;
+    if (c.saturated != 0u) apf |= kApSaturated;
     out.mode = mode;
     out.reason = reason;
-    Status st = c.virtual_input.status;
-    if (a.status == Status::kInfeasible) {
-      out.n.setZero(num_);
+    Status st = c.status;  // the chain's rule, then the autopilot's own limits
+    if (st == Status::kInfeasible) {
       apf |= kApInfeasible;
       out.reason = "every rotor set left is unable to make thrust: all commands 0";
-      st = Status::kInfeasible;
-    } else if (usable(st)) {
-      const bool limited = st == Status::kLimited || a.status == Status::kLimited ||
-                           (apf & (kApPoseStale | kApRotorFailed | kApTimeNotIncreasing | kApRejectedInput)) != 0u;
-      st = limited ? Status::kLimited : Status::kOk;
+    } else if (usable(st) &&
+               (apf & (kApPoseStale | kApRotorFailed | kApTimeNotIncreasing | kApRejectedInput)) != 0u) {
+      st = Status::kLimited;
     }
     out.status = st;
     out.autopilot_flags = apf;
@@ -843,12 +827,10 @@ class Autopilot {
 
   Options options_;
   RotorGeometry<Scalar> geometry_;
-  Scalar rate_limit_xy_ = Scalar(0), roll_pitch_authority_ = Scalar(0);
   int num_ = 0;
   bool configured_ = false;
   Ekf ekf_;
-  OuterLoop<Scalar> outer_;
-  Allocator<Scalar, Rotors> allocator_;
+  ControlChain<Scalar, Rotors> chain_;  // outer loop, rate loop, allocation on the vehicle model
   // estimate
   bool estimate_ok_ = false;
   bool converged_once_ = false;  // the estimate reached converged_sigma_position since it started

@@ -15,6 +15,7 @@
 #include <cstdint>
 
 #include "flatrate/allocation/rotor_geometry.hpp"
+#include "flatrate/allocation/vehicle_model.hpp"
 #include "flatrate/baselines/cascaded_controller.hpp"
 #include "flatrate/baselines/se3_controller.hpp"
 #include "flatrate/control/controller_gains.hpp"
@@ -62,6 +63,18 @@ struct OuterLoopOutput {
   VirtualCommand<Scalar> virtual_input;  ///< u_i = [w_dot; T] for the allocation (eq 15)
 };
 
+/// Optional settings of the outer loops beyond ControllerGains (the C ABI's controller options
+/// map onto them; the Autopilot leaves them at their defaults).
+template <class Scalar = double>
+struct OuterLoopSettings {
+  Scalar thrust_min = Scalar(0);  ///< lowest thrust command [m/s^2]; 0: each controller's default (0.5)
+  Scalar thrust_max = Scalar(0);  ///< highest thrust command [m/s^2]; 0: the vehicle's (all rotors at n_max)
+  Scalar yaw_integral_gain = Scalar(0);  ///< inversion: yaw I gain [1/s^2] (PositionGains::k_yaw_i)
+  /// inversion: the rate loop's pitch gain [1/s]; negative: ControllerGains::rate_kp_xy (roll and
+  /// pitch the same)
+  Scalar rate_kp_y = Scalar(-1);
+};
+
 /// The three outer loops behind one interface.
 template <class Scalar = double>
 class OuterLoop {
@@ -70,31 +83,64 @@ class OuterLoop {
   using State = VehicleState<Scalar>;
   using Output = OuterLoopOutput<Scalar>;
 
-  /// Configure for a vehicle: the gains of `type` from `gains`, thrust limited to what all
-  /// rotors at n_max give; the inversion loop's roll/pitch rates to rate_max_xy [rad/s] (the
-  /// Autopilot passes the vehicle's braking bound, AutopilotOptions::rate_brake_angle).
-  /// kInvalidArgument for a bad geometry, gains or rate bound (nothing changes).
+  /// Configure for a vehicle model: the gains of `type` from `gains`, thrust limited to what all
+  /// rotors at n_max give (VehicleModel::thrust_max), the inversion loop's roll/pitch rates to
+  /// the model's braking bound (VehicleModel::rate_max_xy): the Autopilot's behaviour for a
+  /// caller with their own estimator. kInvalidArgument for an unbuilt model or bad gains
+  /// (nothing changes).
+  template <int Rotors>
+  Error configure(OuterLoopType type, const VehicleModel<Scalar, Rotors>& model, const ControllerGains& gains,
+                  const OuterLoopSettings<Scalar>& settings = OuterLoopSettings<Scalar>()) {
+    if (!model.built()) return make_error(Status::kInvalidArgument, "outer loop: the vehicle model is not built");
+    return configure_parts(type, model.geometry().inertia, model.thrust_max(), model.rate_max_xy(), gains, settings);
+  }
+
+  /// Configure for a geometry (validated here) without a model: as above, but the roll/pitch
+  /// rates bounded by rate_max_xy [rad/s] as given (default PositionLimits::rate_max_xy, not
+  /// the braking bound; prefer the model overload). kInvalidArgument for a bad geometry, gains
+  /// or rate bound (nothing changes).
   Error configure(OuterLoopType type, const RotorGeometry<Scalar>& geometry, const ControllerGains& gains,
                   Scalar rate_max_xy = PositionLimits<Scalar>().rate_max_xy) {
     Error e = validate(geometry);
     if (!e.ok()) return e;
-    Scalar thrust_max = Scalar(0);  // all rotors at n_max [m/s^2]
-    for (int i = 0; i < geometry.num_rotors; ++i)
-      thrust_max += geometry.rotor(i).k_n * geometry.rotor(i).n_max * geometry.rotor(i).n_max;
-    thrust_max /= geometry.mass;
+    return configure_parts(type, geometry.inertia, max_thrust(geometry), rate_max_xy, gains, OuterLoopSettings<Scalar>());
+  }
+
+  /// A new roll/pitch rate bound for the inversion loop [rad/s] (> 0), keeping its memory.
+  Error set_rate_max_xy(Scalar rate_max_xy) {
+    if (!configured_) return make_error(Status::kNotAvailable, "outer loop: configure() first");
+    PositionLimits<Scalar> pl = inversion_.limits();
+    pl.rate_max_xy = rate_max_xy;
+    return inversion_.set_limits(pl);
+  }
+
+ private:
+  Error configure_parts(OuterLoopType type, const Eigen::Matrix<Scalar, 3, 3>& inertia, Scalar thrust_max,
+                        Scalar rate_max_xy, const ControllerGains& gains, const OuterLoopSettings<Scalar>& settings) {
+    Error e;
+    // The thrust range of each controller: its default thrust_min (or the setting), thrust_max
+    // the vehicle's (at least twice thrust_min) or the setting.
+    auto range = [&](Scalar* t_min, Scalar* t_max) {
+      if (settings.thrust_min > Scalar(0)) *t_min = settings.thrust_min;
+      *t_max = settings.thrust_max > Scalar(0) ? settings.thrust_max
+                                               : (thrust_max > Scalar(2) * *t_min ? thrust_max : Scalar(2) * *t_min);
+    };
     switch (type) {
       case OuterLoopType::kInversion: {
         PositionController<Scalar> pc;
-        e = pc.set_gains(PositionGains<Scalar>::from(gains));
+        PositionGains<Scalar> pg = PositionGains<Scalar>::from(gains);
+        pg.k_yaw_i = settings.yaw_integral_gain;
+        e = pc.set_gains(pg);
         if (!e.ok()) return e;
         PositionLimits<Scalar> pl;
-        pl.thrust_max = thrust_max > Scalar(2) * pl.thrust_min ? thrust_max : Scalar(2) * pl.thrust_min;
+        range(&pl.thrust_min, &pl.thrust_max);
         pl.rate_max_xy = rate_max_xy;
         e = pc.set_limits(pl);
         if (!e.ok()) return e;
         RateController<Scalar> rc;
         RateGains<Scalar> rg;
-        rg.k_w = Eigen::Matrix<Scalar, 3, 1>(Scalar(gains.rate_kp_xy), Scalar(gains.rate_kp_xy), Scalar(gains.rate_kp_z));
+        const Scalar kp_y = settings.rate_kp_y >= Scalar(0) ? settings.rate_kp_y : Scalar(gains.rate_kp_xy);
+        rg.k_w = Eigen::Matrix<Scalar, 3, 1>(Scalar(gains.rate_kp_xy), kp_y, Scalar(gains.rate_kp_z));
         e = rc.set_gains(rg);
         if (!e.ok()) return e;
         inversion_ = pc;
@@ -103,7 +149,7 @@ class OuterLoop {
       }
       case OuterLoopType::kSe3: {
         baselines::Se3Controller<Scalar> c;
-        e = c.set_inertia(geometry.inertia);
+        e = c.set_inertia(inertia);
         if (!e.ok()) return e;
         baselines::Se3Gains<Scalar> g;
         g.k_x = Scalar(gains.se3_k_x);
@@ -111,7 +157,7 @@ class OuterLoop {
         g.k_R = Scalar(gains.se3_k_R);
         g.k_W = Scalar(gains.se3_k_W);
         g.k_i = Scalar(gains.se3_k_i);
-        g.thrust_max = thrust_max > Scalar(2) * g.thrust_min ? thrust_max : Scalar(2) * g.thrust_min;
+        range(&g.thrust_min, &g.thrust_max);
         e = c.set_gains(g);
         if (!e.ok()) return e;
         se3_ = c;
@@ -130,7 +176,7 @@ class OuterLoop {
         g.k_wp = V3(Scalar(gains.cas_k_wp), Scalar(gains.cas_k_wp), half * Scalar(gains.cas_k_wp));
         g.k_wi = V3(Scalar(gains.cas_k_wi), Scalar(gains.cas_k_wi), half * Scalar(gains.cas_k_wi));
         g.k_wd = V3(Scalar(gains.cas_k_wd), Scalar(gains.cas_k_wd), Scalar(0));
-        g.thrust_max = thrust_max > Scalar(2) * g.thrust_min ? thrust_max : Scalar(2) * g.thrust_min;
+        range(&g.thrust_min, &g.thrust_max);
         e = c.set_gains(g);
         if (!e.ok()) return e;
         cascade_ = c;
@@ -144,6 +190,7 @@ class OuterLoop {
     return ok_error();
   }
 
+ public:
   bool configured() const { return configured_; }
   OuterLoopType type() const { return type_; }
 

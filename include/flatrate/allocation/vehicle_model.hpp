@@ -1,0 +1,219 @@
+// flatrate — the vehicle model, built once (issue 23, part 1; Pinocchio's Model/Data split):
+// everything the onboard stack needs to know about a vehicle, derived from its validated
+// RotorGeometry in one place, and read by the outer loop, the rate loop, the allocation, the
+// Autopilot, the C ABI and the world (none of them re-derives a vehicle quantity):
+//
+//   the nominal effectiveness  A (eq 15), B = diag(J^-1, 1/m) W, k (eq 18), the n^2 box
+//                              (effectiveness.hpp; the pseudo-inverse per failure mask is
+//                              computed on demand by the Allocator, the model's workspace);
+//   the thrust limit           T_max = sum_i k_n,i n_max,i^2 / m  [m/s^2] (all rotors at n_max);
+//   the hover speeds           n at u_i = [0, 0, 0, g] on the geometry's own parameters (eq 17);
+//   the authority              alpha_rp = the smallest of the angular accelerations the
+//                              allocation achieves on +-roll and +-pitch when asked for far
+//                              more at hover thrust (roll/pitch come first, eq 17 prioritized),
+//                              alpha_yaw the same on +-yaw [rad/s^2], with the k in use;
+//   the roll/pitch rate bound  w_max = min(sqrt(2 alpha_rp rate_brake_angle), rate_cap): the
+//                              rate from which the vehicle can brake to rest within
+//                              rate_brake_angle (w^2 = 2 alpha angle) [rad/s].
+//
+// Building costs a few SVDs and LPs (configuration time, no heap); reading it costs nothing.
+#pragma once
+
+#include <Eigen/Core>
+#include <cmath>
+
+#include "flatrate/allocation/allocator.hpp"
+#include "flatrate/allocation/effectiveness.hpp"
+#include "flatrate/allocation/rotor_geometry.hpp"
+#include "flatrate/control/math.hpp"
+#include "flatrate/control/types.hpp"
+#include "flatrate/status.hpp"
+
+namespace flatrate {
+
+/// Mass-normalized thrust with every rotor at n_max [m/s^2] (a validated geometry).
+template <class Scalar>
+Scalar max_thrust(const RotorGeometry<Scalar>& g) {
+  Scalar thrust_max = Scalar(0);
+  for (int i = 0; i < g.num_rotors; ++i) thrust_max += g.rotor(i).k_n * g.rotor(i).n_max * g.rotor(i).n_max;
+  return thrust_max / g.mass;
+}
+
+/// What a VehicleModel is built with besides the geometry. validate() says what is wrong.
+template <class Scalar = double>
+struct VehicleModelOptions {
+  using Vector4 = Eigen::Matrix<Scalar, 4, 1>;
+  AllocatorOptions<Scalar> allocation;  ///< the allocator's options (policy and method)
+  /// Lumped parameters k = [k_wx, k_wy, k_wz, k_T] of eq (18) the allocation runs on, e.g.
+  /// identified in flight (docs/identification.md); all zero (default): the geometry's own.
+  /// Each > 0 when set.
+  Vector4 lumped_k = Vector4::Zero();
+  /// The roll/pitch rate bound w_max = sqrt(2 alpha rate_brake_angle): the rate from which the
+  /// vehicle brakes to rest within this angle at its roll/pitch authority alpha. A rate the
+  /// rotors cannot stop in time overshoots the attitude: in 20-30 m/s gusty wind the FireFly
+  /// (alpha 48 rad/s^2, 10 rad/s take 60 deg to stop) limit-cycled into the ground
+  /// (docs/control.md) [rad], in (0, 2].
+  Scalar rate_brake_angle = Scalar(0.25);
+  /// Upper end of the rate bound [rad/s] (PositionLimits::rate_max_xy's default).
+  Scalar rate_cap = Scalar(10);
+
+  /// True when lumped_k is set (not all zero).
+  bool uses_lumped() const { return lumped_k(0) > Scalar(0); }
+
+  Error validate() const {
+    Error e = allocation.validate();
+    if (!e.ok()) return e;
+    bool zero = true, positive = true;
+    for (int i = 0; i < 4; ++i) {
+      zero = zero && lumped_k(i) == Scalar(0);
+      positive = positive && math::finite(lumped_k(i)) && lumped_k(i) > Scalar(0);
+    }
+    if (!zero && !positive)
+      return make_error(Status::kInvalidArgument,
+                        "vehicle model: lumped_k must be all zero (the geometry's) or all positive and finite");
+    if (!(math::finite(rate_brake_angle) && rate_brake_angle > Scalar(0) && rate_brake_angle <= Scalar(2)))
+      return make_error(Status::kInvalidArgument, "vehicle model: rate_brake_angle must be in (0, 2] rad");
+    if (!(math::finite(rate_cap) && rate_cap > Scalar(0)))
+      return make_error(Status::kInvalidArgument, "vehicle model: rate_cap must be positive and finite");
+    return ok_error();
+  }
+};
+
+/// A vehicle, derived once (see the file comment). Rotors: the rotor count when fixed at
+/// compile time, or Eigen::Dynamic (default) for up to kMaxRotors. Copyable, no heap.
+template <class Scalar = double, int Rotors = Eigen::Dynamic>
+class VehicleModel {
+ public:
+  using Nominal = NominalEffectiveness<Scalar, Rotors>;
+  static constexpr int kCapacity = Nominal::kCapacity;
+  using Vector4 = Eigen::Matrix<Scalar, 4, 1>;
+  using Speeds = typename Nominal::Speeds;
+  using Options = VehicleModelOptions<Scalar>;
+
+  VehicleModel() = default;
+
+  /// Build from a geometry (validated here, the one place) and options. kInvalidArgument for
+  /// a bad geometry, bad options or a rotor count that differs from a fixed Rotors;
+  /// kInfeasible when no rotor set can even control thrust. On error nothing changes.
+  Error build(const RotorGeometry<Scalar>& geometry, const Options& options = Options()) {
+    Error e = options.validate();
+    if (!e.ok()) return e;
+    e = validate(geometry);
+    if (!e.ok()) return e;
+    Nominal nominal;
+    e = make_nominal_effectiveness(geometry, &nominal);
+    if (!e.ok()) return e;
+    VehicleModel m;
+    m.geometry_ = geometry;
+    m.nominal_ = nominal;
+    e = m.derive(options);
+    if (!usable(e.status)) return e;
+    *this = m;
+    return ok_error();
+  }
+
+  /// The same geometry with other options (lumped parameters, rate_brake_angle, allocator
+  /// options): re-derives everything that depends on them, not the geometry (not validated
+  /// again). kNotAvailable before build(); kInvalidArgument for bad options (nothing changes).
+  Error set_options(const Options& options) {
+    if (!built_) return make_error(Status::kNotAvailable, "vehicle model: build() first");
+    Error e = options.validate();
+    if (!e.ok()) return e;
+    VehicleModel m = *this;
+    e = m.derive(options);
+    if (!usable(e.status)) return e;
+    *this = m;
+    return ok_error();
+  }
+
+  /// set_options() with other lumped parameters k (eq 18; all zero: the geometry's own).
+  Error set_lumped_parameters(const Vector4& k) {
+    Options o = options_;
+    o.lumped_k = k;
+    return set_options(o);
+  }
+
+  bool built() const { return built_; }
+  int num_rotors() const { return nominal_.num; }
+  /// The validated geometry it was built from.
+  const RotorGeometry<Scalar>& geometry() const { return geometry_; }
+  const Options& options() const { return options_; }
+  /// The nominal effectiveness (A, B, k of the geometry, the n^2 box).
+  const Nominal& nominal() const { return nominal_; }
+  /// Thrust with every rotor at n_max [m/s^2] (the outer loops' thrust limit).
+  Scalar thrust_max() const { return thrust_max_; }
+  /// Rotor speeds at hover, geometry's parameters, no failure [rad/s].
+  const Speeds& hover_speeds() const { return hover_speeds_; }
+  /// kOk, or kLimited when hover saturates the rotors (hover_saturated() says which axes).
+  Status hover_status() const { return hover_status_; }
+  std::uint32_t hover_saturated() const { return hover_saturated_; }
+  /// The smallest roll/pitch angular acceleration the allocation achieves at hover [rad/s^2].
+  Scalar roll_pitch_authority() const { return roll_pitch_authority_; }
+  /// The smallest yaw angular acceleration the allocation achieves at hover [rad/s^2].
+  Scalar yaw_authority() const { return yaw_authority_; }
+  /// The roll/pitch rate bound w_max (VehicleModelOptions::rate_brake_angle) [rad/s].
+  Scalar rate_max_xy() const { return rate_max_xy_; }
+
+ private:
+  // Everything after the geometry and its nominal effectiveness, for options o (validated).
+  Error derive(const Options& o) {
+    Allocator<Scalar, Rotors> allocator;
+    Error e = allocator.configure(nominal_, o.allocation);
+    if (!usable(e.status)) return e;
+    // Hover on the geometry's own parameters (what the plant flies), eq (17).
+    const AllocationResult<Scalar, Rotors> hover =
+        allocator.allocate(Vector4(Scalar(0), Scalar(0), Scalar(0), Scalar(kGravity)));
+    if (o.uses_lumped()) {  // identified k (eq 18) instead of the geometry's
+      e = allocator.set_lumped_parameters(o.lumped_k);
+      if (!usable(e.status)) return e;
+    }
+    // Authority: what the allocation achieves when asked for far more on one axis at hover
+    // thrust (+-1e4 rad/s^2; the priority LPs scale the axis down to what the box allows).
+    const Scalar alpha = authority(allocator, 0, 2);
+    // Rate bound: the rate the vehicle can brake from within rate_brake_angle, w^2 = 2 alpha angle.
+    using std::sqrt;
+    const Scalar cap = o.rate_cap;
+    const Scalar w_brake = alpha > Scalar(0) ? sqrt(Scalar(2) * alpha * o.rate_brake_angle) : cap;
+    options_ = o;
+    thrust_max_ = max_thrust(geometry_);
+    hover_speeds_ = hover.n;
+    hover_status_ = hover.status;
+    hover_saturated_ = hover.saturated;
+    roll_pitch_authority_ = alpha;
+    yaw_authority_ = authority(allocator, 2, 3);
+    rate_max_xy_ = w_brake < cap ? w_brake : cap;
+    built_ = true;
+    return ok_error();
+  }
+
+  // The smallest |achieved| on +-axis for axes in [first, last), asked for 1e4 at hover thrust.
+  static Scalar authority(const Allocator<Scalar, Rotors>& allocator, int first, int last) {
+    Scalar alpha = Scalar(-1);
+    for (int axis = first; axis < last; ++axis) {
+      for (int sign = -1; sign <= 1; sign += 2) {
+        Vector4 u(Scalar(0), Scalar(0), Scalar(0), Scalar(kGravity));
+        u(axis) = Scalar(sign) * Scalar(1e4);
+        const Scalar got = Scalar(sign) * allocator.allocate(u).achieved(axis);
+        if (alpha < Scalar(0) || got < alpha) alpha = got;
+      }
+    }
+    return alpha;
+  }
+
+  RotorGeometry<Scalar> geometry_;
+  Options options_;
+  Nominal nominal_;
+  Scalar thrust_max_ = Scalar(0);
+  Speeds hover_speeds_ = Speeds::Zero(kCapacity);
+  Status hover_status_ = Status::kNotAvailable;
+  std::uint32_t hover_saturated_ = 0;
+  Scalar roll_pitch_authority_ = Scalar(0);
+  Scalar yaw_authority_ = Scalar(0);
+  Scalar rate_max_xy_ = Scalar(0);
+  bool built_ = false;
+};
+
+using VehicleModelD = VehicleModel<double>;
+using VehicleModelF = VehicleModel<float>;
+
+}  // namespace flatrate

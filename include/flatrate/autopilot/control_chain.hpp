@@ -1,0 +1,227 @@
+// flatrate — the one control chain (issue 23, part 3): outer loop -> rate loop -> allocation,
+// configured from a VehicleModel, the same object in every entry point (the Autopilot, the C
+// ABI's flatrate_controller_*, Python's Controller, a firmware with its own estimator):
+//
+//   reference, state ─► OuterLoop (inversion eq 9-14 + rate loop Sec. III-C | SE(3) | cascade)
+//                    ─► u_i = [w_dot; T] ─► Allocator (eq 15-17: effectiveness | method | policy)
+//                    ─► rotor speeds n, achieved u_i, saturated and dropped axes, one status
+//
+// The vehicle's quantities come from the model (thrust limits, the roll/pitch rate bound), so a
+// C++ user with their own estimator gets the Autopilot's behaviour with this alone. When the
+// allocation has given yaw up (a rotor failure, the policy's hover-margin rule), the outer loop
+// follows the current heading (FlatReference::follow_heading) instead of fighting for a yaw it
+// cannot have. step() allocates no heap memory and calls one transcendental function (the
+// inversion's atan2).
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+
+#include "flatrate/allocation/allocator.hpp"
+#include "flatrate/allocation/vehicle_model.hpp"
+#include "flatrate/autopilot/outer_loop.hpp"
+#include "flatrate/control/controller_gains.hpp"
+#include "flatrate/control/math.hpp"
+#include "flatrate/control/types.hpp"
+#include "flatrate/status.hpp"
+
+namespace flatrate {
+
+/// What the chain flies with besides the vehicle model. validate() says what is wrong.
+template <class Scalar = double>
+struct ControlChainOptions {
+  OuterLoopType outer_loop = OuterLoopType::kInversion;  ///< inversion (default), SE(3) or cascade
+  ControllerGains gains;                                  ///< tuned defaults of docs/flight.md
+  OuterLoopSettings<Scalar> settings;                     ///< optional limits and extra gains
+
+  Error validate() const {
+    for (int i = 0; i < ControllerGains::kCount; ++i) {
+      double v = 0;
+      gains.get(ControllerGains::name(i), &v);
+      if (!(math::finite(v) && v >= 0))
+        return make_error(Status::kInvalidArgument, "control chain: gain %s must be finite and >= 0",
+                          ControllerGains::name(i));
+    }
+    const Scalar s[3] = {settings.thrust_min, settings.thrust_max, settings.yaw_integral_gain};
+    for (Scalar v : s)
+      if (!(math::finite(v) && v >= Scalar(0)))
+        return make_error(Status::kInvalidArgument,
+                          "control chain: thrust_min, thrust_max and yaw_integral_gain must be finite and >= 0");
+    if (!math::finite(settings.rate_kp_y))
+      return make_error(Status::kInvalidArgument, "control chain: rate_kp_y must be finite");
+    return ok_error();
+  }
+};
+
+/// What one step produces. Always finite; every rotor command in [0, n_max].
+template <class Scalar = double, int Rotors = Eigen::Dynamic>
+struct ControlChainOutput {
+  static constexpr int kCapacity = Rotors == Eigen::Dynamic ? kMaxRotors : Rotors;
+  using Speeds = Eigen::Matrix<Scalar, Rotors, 1, Eigen::ColMajor, kCapacity, 1>;
+  Speeds n;                               ///< rotor speed commands [rad/s] (failed rotors 0)
+  RateThrustCommand<Scalar> rate_thrust;  ///< body rates and thrust (eq 13-14; baselines: 0 rates)
+  VirtualInput<Scalar> u_i = VirtualInput<Scalar>::Zero();       ///< asked of the allocation
+  VirtualInput<Scalar> achieved = VirtualInput<Scalar>::Zero();  ///< what the speeds produce (model)
+  std::uint32_t flags = kFlagNone;        ///< ControlFlag bits of the outer and rate loops
+  std::uint32_t saturated = 0;            ///< AxisBit: axes reduced by the allocation
+  std::uint32_t dropped = 0;              ///< AxisBit: axes given up (failures)
+  /// The one rule: kInfeasible when no rotor set can make thrust (all commands 0); else the
+  /// loops' error (kInvalidArgument: a safe command from a non-finite or invalid input); else
+  /// the allocation's error; else kLimited when a loop or the allocation hit a limit
+  /// (thrust, rate, saturation, dropped axes); else kOk. kNotAvailable when not configured.
+  Status status = Status::kNotAvailable;
+};
+
+/// The control chain. Scalar float or double; Rotors the rotor count when fixed at compile
+/// time, or Eigen::Dynamic (default) for up to kMaxRotors.
+template <class Scalar = double, int Rotors = Eigen::Dynamic>
+class ControlChain {
+ public:
+  using Vector4 = Eigen::Matrix<Scalar, 4, 1>;
+  using Model = VehicleModel<Scalar, Rotors>;
+  using Options = ControlChainOptions<Scalar>;
+  using Output = ControlChainOutput<Scalar, Rotors>;
+
+  ControlChain() = default;
+
+  /// Configure for a built model (copied) with options: the outer loop from the gains, the
+  /// model's thrust limit and rate bound, the allocation from the model's effectiveness, its
+  /// allocator options and lumped parameters, no failure. Clears the loops' memory. On error
+  /// nothing changes.
+  Error configure(const Model& model, const Options& options = Options()) {
+    if (!model.built()) return make_error(Status::kInvalidArgument, "control chain: the vehicle model is not built");
+    Error e = options.validate();
+    if (!e.ok()) return e;
+    OuterLoop<Scalar> outer;
+    e = outer.configure(options.outer_loop, model, options.gains, options.settings);
+    if (!e.ok()) return e;
+    Allocator<Scalar, Rotors> allocator;
+    e = allocator.configure(model.nominal(), model.options().allocation);
+    if (!usable(e.status)) return e;
+    if (model.options().uses_lumped()) {
+      e = allocator.set_lumped_parameters(model.options().lumped_k);
+      if (!usable(e.status)) return e;
+    }
+    model_ = model;
+    options_ = options;
+    outer_ = outer;
+    allocator_ = allocator;
+    configured_ = true;
+    return ok_error();
+  }
+
+  bool configured() const { return configured_; }
+  const Model& model() const { return model_; }
+  const Options& options() const { return options_; }
+  const OuterLoop<Scalar>& outer_loop() const { return outer_; }
+  const Allocator<Scalar, Rotors>& allocator() const { return allocator_; }
+  /// The roll/pitch rate bound of the inversion loop (the model's) [rad/s].
+  Scalar rate_limit_xy() const { return model_.rate_max_xy(); }
+  /// The smallest roll/pitch angular acceleration the allocation achieves at hover [rad/s^2].
+  Scalar roll_pitch_authority() const { return model_.roll_pitch_authority(); }
+
+  /// Clear the loops' memory (integrators); the failure mask and parameters stay.
+  void reset() { outer_.reset(); }
+
+  /// Rotors known to have failed (bit i: rotor i+1); 0 clears. kInvalidArgument (nothing
+  /// changes) for bits beyond the vehicle's rotors; kLimited when axes were given up (the
+  /// message says why); kInfeasible when no rotor set is left that can make thrust.
+  Error set_failure_mask(std::uint32_t mask) {
+    if (!configured_) return make_error(Status::kNotAvailable, "control chain: configure() first");
+    const int num = model_.num_rotors();
+    const std::uint32_t valid = num >= 32 ? ~0u : ((1u << num) - 1u);
+    if ((mask & ~valid) != 0u)
+      return make_error(Status::kInvalidArgument, "control chain: failure mask 0x%x names rotors beyond the %d of the vehicle",
+                        mask, num);
+    return allocator_.set_failure_mask(mask);
+  }
+
+  /// Run on lumped parameters k = [k_wx, k_wy, k_wz, k_T] (eq 18, each > 0), e.g. identified
+  /// in flight: the model re-derives its authority and rate bound for them (the outer loop
+  /// takes the new bound, keeping its memory), the allocation runs on B = diag(k) A. The
+  /// failure mask stays. On error nothing changes.
+  Error set_lumped_parameters(const Vector4& k) {
+    if (!configured_) return make_error(Status::kNotAvailable, "control chain: configure() first");
+    if (!detail::all_finite(k) || (k.array() <= Scalar(0)).any())
+      return make_error(Status::kInvalidArgument, "control chain: lumped parameters must be positive and finite");
+    return change_parameters(k);
+  }
+
+  /// Back to the geometry's own parameters (as set_lumped_parameters otherwise).
+  Error use_geometry_parameters() {
+    if (!configured_) return make_error(Status::kNotAvailable, "control chain: configure() first");
+    return change_parameters(Vector4::Zero());
+  }
+
+  /// One step: reference and state estimate to rotor speeds. dt [s] since the last step (the
+  /// integrators; <= 0 or >= 1 freezes them). No heap, one transcendental call (inversion).
+  Output step(const FlatReference<Scalar>& reference, const VehicleState<Scalar>& state, Scalar dt) {
+    Output out;
+    if (!configured_) {
+      out.n.setZero(Rotors == Eigen::Dynamic ? 0 : Output::kCapacity);
+      out.flags = kFlagNotConfigured;
+      out.rate_thrust.status = Status::kNotAvailable;
+      out.rate_thrust.flags = kFlagNotConfigured;
+      return out;
+    }
+    // Yaw given up by the allocation: follow the current heading (no yaw error to fight for).
+    const OuterLoopOutput<Scalar> c = (allocator_.dropped_axes() & kAxisYaw) != 0u && !reference.follow_heading
+                                          ? outer_.update(heading_followed(reference), state, dt)
+                                          : outer_.update(reference, state, dt);
+    const AllocationResult<Scalar, Rotors> a = allocator_.allocate(c.virtual_input.u_i);
+    out.n = a.n;
+    out.rate_thrust = c.rate_thrust;
+    out.u_i = c.virtual_input.u_i;
+    out.achieved = a.achieved;
+    out.flags = c.virtual_input.flags | c.rate_thrust.flags;
+    out.saturated = a.saturated;
+    out.dropped = a.dropped;
+    // The one rule for the status (ControlChainOutput::status).
+    Status st = c.virtual_input.status;
+    if (a.status == Status::kInfeasible) {
+      out.n.setZero(model_.num_rotors());
+      st = Status::kInfeasible;
+    } else if (usable(st)) {
+      st = !usable(a.status) ? a.status
+                             : (st == Status::kLimited || a.status == Status::kLimited ? Status::kLimited : Status::kOk);
+    }
+    out.status = st;
+    return out;
+  }
+
+ private:
+  static FlatReference<Scalar> heading_followed(const FlatReference<Scalar>& r) {
+    FlatReference<Scalar> f = r;
+    f.follow_heading = true;
+    return f;
+  }
+
+  Error change_parameters(const Vector4& k) {
+    Model model = model_;
+    Error e = model.set_lumped_parameters(k);
+    if (!e.ok()) return e;
+    Allocator<Scalar, Rotors> allocator = allocator_;
+    e = model.options().uses_lumped() ? allocator.set_lumped_parameters(k) : allocator.use_geometry_parameters();
+    if (!usable(e.status)) return e;
+    OuterLoop<Scalar> outer = outer_;
+    if (options_.outer_loop == OuterLoopType::kInversion) {
+      const Error r = outer.set_rate_max_xy(model.rate_max_xy());
+      if (!r.ok()) return r;
+    }
+    model_ = model;
+    allocator_ = allocator;
+    outer_ = outer;
+    return e;
+  }
+
+  Model model_;
+  Options options_;
+  OuterLoop<Scalar> outer_;
+  Allocator<Scalar, Rotors> allocator_;
+  bool configured_ = false;
+};
+
+using ControlChainD = ControlChain<double>;
+using ControlChainF = ControlChain<float>;
+
+}  // namespace flatrate
