@@ -4,7 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "flatrate/allocation/allocator.hpp"
+#include "flatrate/allocation/vehicle_model.hpp"
 #include "flatrate/control/types.hpp"
 
 namespace flatrate {
@@ -68,6 +68,8 @@ Error World::create(const RotorGeometryD& geometry, const WorldConfig& c, std::u
   w->config_ = c;
   Error e = MultirotorPlant::create(geometry, pc, &w->plant_);
   if (!e.ok()) return e;
+  e = w->model_.build(w->plant_->geometry());
+  if (!usable(e.status)) return e;
   *out = std::move(w);
   return ok_error();
 }
@@ -76,11 +78,7 @@ Error World::reset_hover(const Eigen::Vector3d& p_W) {
   if (!p_W.allFinite()) return make_error(Status::kInvalidArgument, "world: hover point not finite");
   PlantState s;
   s.p_W = p_W;
-  AllocatorD a;
-  Error e = a.set_geometry(plant_->geometry());
-  if (!usable(e.status)) return e;
-  const AllocationResult<double> r = a.allocate(Eigen::Vector4d(0, 0, 0, kGravity));
-  for (int i = 0; i < plant_->num_rotors(); ++i) s.rotor_speeds[static_cast<std::size_t>(i)] = r.n(i);
+  for (int i = 0; i < plant_->num_rotors(); ++i) s.rotor_speeds[static_cast<std::size_t>(i)] = model_.hover_speeds()(i);
   return reset(s);
 }
 

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "flatrate/allocation/rotor_geometry.hpp"
+#include "flatrate/allocation/vehicle_model.hpp"
 #include "flatrate/plant/multirotor_plant.hpp"
 #include "flatrate/plant/scenario.hpp"
 #include "flatrate/status.hpp"
@@ -59,6 +60,7 @@ class World {
   World() = default;
   WorldConfig config_;
   std::unique_ptr<MultirotorPlant> plant_;
+  VehicleModelD model_;  // the vehicle, derived once: its hover speeds
   PlantState initial_;
 };
 
