@@ -1,6 +1,6 @@
 # Autopilot tests (issue 9): modes, events, bad input, rotor failure, float and double, and the
 # no-heap guarantee of the on_* calls and tick() (counting, as the control guarantees do).
-flatrate_add_gtest(autopilot_test SOURCES autopilot_test.cpp outer_loop_test.cpp)
+flatrate_add_gtest(autopilot_test SOURCES autopilot_test.cpp outer_loop_test.cpp control_chain_test.cpp)
 
 flatrate_add_gtest(autopilot_no_heap_test SOURCES autopilot_no_heap_test.cpp NOT_SANITIZED)
 if(TARGET autopilot_no_heap_test)

@@ -1,0 +1,127 @@
+// The control chain alone (autopilot/control_chain.hpp), float and double: the Autopilot's
+// rotor commands for the same external state, the model's rate bound, yaw given up after a
+// failure (the heading followed), the status rule at its ends.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+
+#include "flatrate/autopilot/autopilot.hpp"
+#include "flatrate/autopilot/control_chain.hpp"
+
+namespace flatrate {
+namespace {
+
+template <class S>
+class ControlChainTyped : public ::testing::Test {};
+using Scalars = ::testing::Types<float, double>;
+TYPED_TEST_SUITE(ControlChainTyped, Scalars);
+
+template <class S>
+VehicleState<S> state_at(int k) {
+  VehicleState<S> x;
+  const double t = 1e-3 * k;
+  x.p_W = Eigen::Matrix<S, 3, 1>(S(0.2 * std::sin(3 * t)), S(-0.1), S(1.0 + 0.05 * std::cos(2 * t)));
+  x.v_W = Eigen::Matrix<S, 3, 1>(S(0.1), S(0.05 * std::sin(t)), S(0));
+  x.q_WB = Eigen::Quaternion<S>(Eigen::AngleAxis<S>(S(0.3), Eigen::Matrix<S, 3, 1>::UnitZ()) *
+                                Eigen::AngleAxis<S>(S(0.05 * std::sin(t)), Eigen::Matrix<S, 3, 1>::UnitX()));
+  x.w_B = Eigen::Matrix<S, 3, 1>(S(0.1 * std::cos(t)), S(0), S(0.02));
+  return x;
+}
+
+TYPED_TEST(ControlChainTyped, EqualsTheAutopilotOnTheSameState) {
+  using S = TypeParam;
+  const RotorGeometry<S> g = make_firefly<S>();
+  Autopilot<S, 6> ap;
+  ASSERT_TRUE(ap.configure(g).ok());
+  const Eigen::Matrix<S, 3, 1> hold(S(0), S(0), S(1));
+  ASSERT_TRUE(ap.hold(hold, S(0)).ok());
+  VehicleModel<S, 6> model;
+  ASSERT_TRUE(model.build(g).ok());
+  ControlChain<S, 6> chain;
+  ASSERT_TRUE(chain.configure(model).ok());
+  EXPECT_EQ(chain.rate_limit_xy(), ap.rate_limit_xy());
+  FlatReference<S> ref;
+  ref.p = hold;
+  for (int k = 0; k < 400; ++k) {
+    if (k == 200) {
+      ASSERT_EQ(ap.set_failure_mask(2u).status, Status::kLimited);
+      ASSERT_EQ(chain.set_failure_mask(2u).status, Status::kLimited);
+    }
+    const VehicleState<S> x = state_at<S>(k);
+    const auto out = ap.tick(1e-3 * k, x);
+    const auto c = chain.step(ref, x, k == 0 ? S(0) : static_cast<S>(1e-3 * k - 1e-3 * (k - 1)));
+    for (int i = 0; i < 6; ++i) ASSERT_EQ(std::memcmp(&c.n(i), &out.n(i), sizeof(S)), 0) << k << " " << i;
+    ASSERT_EQ(c.flags, out.flags);
+    ASSERT_EQ(c.dropped, out.dropped);
+  }
+}
+
+TYPED_TEST(ControlChainTyped, RatesStayWithinTheModelsBound) {
+  using S = TypeParam;
+  VehicleModel<S> model;
+  ASSERT_TRUE(model.build(make_firefly<S>()).ok());
+  ControlChain<S> chain;
+  ASSERT_TRUE(chain.configure(model).ok());
+  FlatReference<S> ref;
+  ref.p = Eigen::Matrix<S, 3, 1>(S(3), S(-2), S(1));  // far: the jerk channel asks for more
+  VehicleState<S> x;
+  x.p_W = Eigen::Matrix<S, 3, 1>(S(0), S(0), S(1));
+  const auto c = chain.step(ref, x, S(0.001));
+  const S w = model.rate_max_xy();
+  EXPECT_LT(w, S(6));  // FireFly: ~4.9 rad/s, well below the 10 rad/s cap
+  EXPECT_LE(std::abs(c.rate_thrust.w_B.x()), w);
+  EXPECT_LE(std::abs(c.rate_thrust.w_B.y()), w);
+  EXPECT_GE(std::max(std::abs(c.rate_thrust.w_B.x()), std::abs(c.rate_thrust.w_B.y())), S(0.999) * w);
+  EXPECT_TRUE(c.flags & kFlagRateLimited);
+  EXPECT_EQ(c.status, Status::kLimited);
+}
+
+TYPED_TEST(ControlChainTyped, AfterAFailureTheHeadingIsFollowed) {
+  using S = TypeParam;
+  VehicleModel<S> model;
+  ASSERT_TRUE(model.build(make_firefly<S>()).ok());
+  ControlChain<S> a, b;
+  ASSERT_TRUE(a.configure(model).ok());
+  ASSERT_TRUE(b.configure(model).ok());
+  ASSERT_EQ(a.set_failure_mask(1u).status, Status::kLimited);  // the FireFly gives yaw up
+  ASSERT_EQ(b.set_failure_mask(1u).status, Status::kLimited);
+  FlatReference<S> r0, r1;
+  r0.p = r1.p = Eigen::Matrix<S, 3, 1>(S(0), S(0), S(1));
+  r1.yaw = S(1.2);  // a yaw error the chain must not fight for
+  const VehicleState<S> x = state_at<S>(10);
+  const auto c0 = a.step(r0, x, S(0.001)), c1 = b.step(r1, x, S(0.001));
+  EXPECT_TRUE(c0.dropped & kAxisYaw);
+  for (int i = 0; i < 6; ++i) EXPECT_EQ(c0.n(i), c1.n(i));
+  EXPECT_EQ(c0.n(0), S(0));
+}
+
+TYPED_TEST(ControlChainTyped, StatusAtTheEnds) {
+  using S = TypeParam;
+  ControlChain<S> chain;
+  VehicleState<S> x;
+  FlatReference<S> ref;
+  const auto nc = chain.step(ref, x, S(0.001));
+  EXPECT_EQ(nc.status, Status::kNotAvailable);
+  EXPECT_TRUE(nc.flags & kFlagNotConfigured);
+  EXPECT_EQ(chain.configure(VehicleModel<S>()).status, Status::kInvalidArgument);  // not built
+  VehicleModel<S> model;
+  ASSERT_TRUE(model.build(make_firefly<S>()).ok());
+  ControlChainOptions<S> o;
+  o.gains.accel_k_i = -1;
+  EXPECT_EQ(chain.configure(model, o).status, Status::kInvalidArgument);
+  ASSERT_TRUE(chain.configure(model).ok());
+  EXPECT_EQ(chain.set_failure_mask(1u << 6).status, Status::kInvalidArgument);  // beyond the 6 rotors
+  x.v_W.x() = std::numeric_limits<S>::quiet_NaN();
+  const auto bad = chain.step(ref, x, S(0.001));
+  EXPECT_EQ(bad.status, Status::kInvalidArgument);
+  EXPECT_TRUE(bad.n.allFinite());
+  x.v_W.x() = S(0);
+  ASSERT_EQ(chain.set_failure_mask(63u).status, Status::kInfeasible);
+  const auto none = chain.step(ref, x, S(0.001));
+  EXPECT_EQ(none.status, Status::kInfeasible);
+  EXPECT_EQ(none.n.cwiseAbs().maxCoeff(), S(0));
+}
+
+}  // namespace
+}  // namespace flatrate
