@@ -6,6 +6,8 @@
 #include "flatrate/allocation/allocation_matrix.hpp"
 #include "flatrate/allocation/allocator.hpp"
 #include "flatrate/allocation/rotor_geometry.hpp"
+#include "flatrate/allocation/vehicle_model.hpp"
+#include "flatrate/autopilot/control_chain.hpp"
 #include "flatrate/baselines/cascaded_controller.hpp"
 #include "flatrate/baselines/se3_controller.hpp"
 #include "flatrate/control/gain_design.hpp"
@@ -33,7 +35,11 @@ bool run() {
   const auto b = alloc6.allocate(se3.update(r, s, S(0.001)).u_i);
   const auto c = alloc6.allocate(cas.update(r, s, S(0.001)).u_i);
   const GainDesign<S> d = lqr_jerk_channel<S>(S(10), S(1), S(0), S(1));
-  return a.n.allFinite() && b.n.allFinite() && c.n.allFinite() && d.status == Status::kOk &&
+  VehicleModel<S, 6> model;
+  ControlChain<S, 6> chain;
+  if (!model.build(g).ok() || !chain.configure(model).ok()) return false;
+  const auto e = chain.step(r, s, S(0.001));
+  return a.n.allFinite() && b.n.allFinite() && c.n.allFinite() && e.n.allFinite() && d.status == Status::kOk &&
          allocation_matrix(g).allFinite();
 }
 

@@ -164,13 +164,14 @@ class Allocator {
     res.n.resize(n);
     Vector4 u = u_in;
     bool bad_input = false;
-    if (!(detail::nan_probe(u) == Scalar(0))) {
+    if (!detail::all_finite_of<Scalar>(u)) {
       for (int a = 0; a < 4; ++a)
         if (!math::finite(u(a))) u(a) = Scalar(0);
       bad_input = true;
     }
     Scalar n2[kCapacity];
     bool fits = true;
+    FLATRATE_UNROLL
     for (int i = 0; i < n; ++i) {  // n^2 = B^+ u_i (eq 17)
       n2[i] = P_(i, 0) * u(0) + P_(i, 1) * u(1) + P_(i, 2) * u(2) + P_(i, 3) * u(3);
       fits &= (n2[i] >= eff_.lo(i)) & (n2[i] <= eff_.hi(i));
@@ -182,6 +183,7 @@ class Allocator {
                                                                  &res.tie_break);
     if (!fits && infeasible_)
       for (int i = 0; i < n; ++i) n2[i] = Scalar(0);
+    FLATRATE_UNROLL
     for (int i = 0; i < n; ++i) res.n(i) = math::safe_sqrt(n2[i]);
     // achieved u_i = B n^2 (eq 18 with the parameters in use). Unsaturated with all four
     // axes kept, B B^+ = I (full row rank), so it is u_i itself up to round-off.

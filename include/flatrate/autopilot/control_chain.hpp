@@ -156,8 +156,8 @@ class ControlChain {
   /// One step: reference and state estimate to rotor speeds. dt [s] since the last step (the
   /// integrators; <= 0 or >= 1 freezes them). No heap, one transcendental call (inversion).
   Output step(const FlatReference<Scalar>& reference, const VehicleState<Scalar>& state, Scalar dt) {
-    Output out;
     if (!configured_) {
+      Output out;
       out.n.setZero(Rotors == Eigen::Dynamic ? 0 : Output::kCapacity);
       out.flags = kFlagNotConfigured;
       out.rate_thrust.status = Status::kNotAvailable;
@@ -166,34 +166,30 @@ class ControlChain {
     }
     // Yaw given up by the allocation: follow the current heading (no yaw error to fight for).
     const OuterLoopOutput<Scalar> c = (allocator_.dropped_axes() & kAxisYaw) != 0u && !reference.follow_heading
-                                          ? outer_.update(heading_followed(reference), state, dt)
+                                          ? update_following_heading(reference, state, dt)
                                           : outer_.update(reference, state, dt);
     const AllocationResult<Scalar, Rotors> a = allocator_.allocate(c.virtual_input.u_i);
-    out.n = a.n;
-    out.rate_thrust = c.rate_thrust;
-    out.u_i = c.virtual_input.u_i;
-    out.achieved = a.achieved;
-    out.flags = c.virtual_input.flags | c.rate_thrust.flags;
-    out.saturated = a.saturated;
-    out.dropped = a.dropped;
     // The one rule for the status (ControlChainOutput::status).
     Status st = c.virtual_input.status;
     if (a.status == Status::kInfeasible) {
-      out.n.setZero(model_.num_rotors());
       st = Status::kInfeasible;
     } else if (usable(st)) {
       st = !usable(a.status) ? a.status
                              : (st == Status::kLimited || a.status == Status::kLimited ? Status::kLimited : Status::kOk);
     }
-    out.status = st;
+    Output out{a.n,       c.rate_thrust, c.virtual_input.u_i, a.achieved, c.virtual_input.flags | c.rate_thrust.flags,
+               a.saturated, a.dropped,   st};
+    if (st == Status::kInfeasible) out.n.setZero(model_.num_rotors());
     return out;
   }
 
  private:
-  static FlatReference<Scalar> heading_followed(const FlatReference<Scalar>& r) {
-    FlatReference<Scalar> f = r;
-    f.follow_heading = true;
-    return f;
+  // The outer loop on the reference with follow_heading set (yaw given up by the allocation).
+  OuterLoopOutput<Scalar> update_following_heading(const FlatReference<Scalar>& reference,
+                                                   const VehicleState<Scalar>& state, Scalar dt) {
+    FlatReference<Scalar> followed = reference;
+    followed.follow_heading = true;
+    return outer_.update(followed, state, dt);
   }
 
   Error change_parameters(const Vector4& k) {

@@ -205,6 +205,12 @@ class OuterLoop {
   /// them). Always finite (each controller guards its inputs); not configured: hover
   /// thrust and zero angular acceleration with kFlagNotConfigured.
   Output update(const Reference& ref, const State& state, Scalar dt) {
+    if (configured_ && type_ == OuterLoopType::kInversion) {
+      const RateThrustCommand<Scalar> rt = inversion_.update(ref, state, dt);
+      // A usable command comes from inputs the outer loop checked (state.w_B among them) and
+      // passed its output guard: the rate loop need not check them again.
+      return Output{rt, usable(rt.status) ? rate_.update_checked(rt, state.w_B) : rate_.update(rt, state.w_B)};
+    }
     Output out;
     if (!configured_) {
       out.rate_thrust.status = Status::kNotAvailable;
@@ -214,9 +220,7 @@ class OuterLoop {
       return out;
     }
     switch (type_) {
-      case OuterLoopType::kInversion:
-        out.rate_thrust = inversion_.update(ref, state, dt);
-        out.virtual_input = rate_.update(out.rate_thrust, state.w_B);
+      case OuterLoopType::kInversion:  // above
         break;
       case OuterLoopType::kSe3:
         out.virtual_input = se3_.update(ref, state, dt);

@@ -18,6 +18,17 @@
 #define FLATRATE_TRANSCENDENTAL_HOOK() ((void)0)
 #endif
 
+/// Asks the compiler to unroll the loop that follows over the rotors or the axes (a fixed
+/// count at compile time, or a small run-time one): the loop overhead of the control step's
+/// short loops was a tenth of the step at -O2, which does not unroll by itself.
+#if defined(__clang__)
+#define FLATRATE_UNROLL _Pragma("unroll 16")
+#elif defined(__GNUC__)
+#define FLATRATE_UNROLL _Pragma("GCC unroll 16")
+#else
+#define FLATRATE_UNROLL
+#endif
+
 namespace flatrate {
 namespace math {
 

@@ -188,10 +188,14 @@ class PositionController {
     const Vector3 e_p = ref.p - state.p_W;
     const Vector3 e_v = ref.v - state.v_W;
     const Vector3 e_a = ref.a - state.a_W;
-    const Vector3 u_a = ref.a + gains_.k_p_a.cwiseProduct(e_p) + gains_.k_v_a.cwiseProduct(e_v) +
-                        gains_.k_a_a.cwiseProduct(e_a) + position_integral_;
-    const Vector3 u_j = ref.j + gains_.k_p_j.cwiseProduct(e_p) + gains_.k_v_j.cwiseProduct(e_v) +
-                        gains_.k_a_j.cwiseProduct(e_a);
+    // per axis, summed left to right: u_a = a_ref + k_p_a e_p + k_v_a e_v + k_a_a e_a + integral
+    Vector3 u_a, u_j;
+    FLATRATE_UNROLL
+    for (int k = 0; k < 3; ++k) {
+      u_a(k) = ref.a(k) + gains_.k_p_a(k) * e_p(k) + gains_.k_v_a(k) * e_v(k) + gains_.k_a_a(k) * e_a(k) +
+               position_integral_(k);
+      u_j(k) = ref.j(k) + gains_.k_p_j(k) * e_p(k) + gains_.k_v_j(k) * e_v(k) + gains_.k_a_j(k) * e_a(k);
+    }
 
     // --- eq (13): thrust along z_B -----------------------------------------------------
     Scalar T = z_B.dot(u_a) + g * z_B.z();
@@ -212,6 +216,7 @@ class PositionController {
     // thrust the drag needs: both leave a steady height error that this removes.
     if (dt > Scalar(0) && dt < Scalar(1) && !(flags & kFlagThrustLimited)) {
       const Scalar imax = limits_.position_integral_max;
+      FLATRATE_UNROLL
       for (int k = 0; k < 3; ++k) {
         if (gains_.k_i_a(k) == Scalar(0)) continue;
         const Scalar v = position_integral_(k) + gains_.k_i_a(k) * e_p(k) * dt;

@@ -48,19 +48,11 @@ class RateController {
   /// [rad/s], plus a feed-forward. Non-finite inputs give zero (flagged through *flags).
   Vector3 angular_acceleration(const Vector3& w_cmd, const Vector3& w_B, const Vector3& w_dot_ff,
                                std::uint32_t* flags) const {
-    if (!(detail::nan_probe(w_cmd) + detail::nan_probe(w_B) + detail::nan_probe(w_dot_ff) == Scalar(0))) {
+    if (!detail::all_finite_of<Scalar>(w_cmd, w_B, w_dot_ff)) {
       *flags |= kFlagNonFiniteState;
       return Vector3::Zero();
     }
-    Vector3 w_dot = gains_.k_w.cwiseProduct(w_cmd - w_B) + w_dot_ff;
-    for (int i = 0; i < 3; ++i) {
-      const Scalar m = gains_.w_dot_max(i);
-      if (!(w_dot(i) <= m && w_dot(i) >= -m)) {
-        w_dot(i) = math::clamp(w_dot(i), -m, m);
-        *flags |= kFlagRateLimited;
-      }
-    }
-    return w_dot;
+    return limited_acceleration(w_cmd, w_B, w_dot_ff, flags);
   }
 
   /// One rate-loop step: u_i = [K_w (w_cmd - w_B) + w_dot_ff; T] from an outer-loop
@@ -84,7 +76,36 @@ class RateController {
     return out;
   }
 
+ /// update() for a command known to be good: a usable status, every entry finite, thrust >=
+  /// 0, and a finite w_B (what the PositionController returns with a usable status for a state
+  /// it accepted, whose w_B it checked). The same result as update() for such inputs, without
+  /// checking them again (the control chain's hot path, OuterLoop::update).
+  VirtualCommand<Scalar> update_checked(const RateThrustCommand<Scalar>& cmd, const Vector3& w_B) const {
+    VirtualCommand<Scalar> out;
+    std::uint32_t flags = cmd.flags;
+    const Vector3 w_dot = limited_acceleration(cmd.w_B, w_B, cmd.w_dot_B_ff, &flags);
+    out.u_i = VirtualInput<Scalar>(w_dot(0), w_dot(1), w_dot(2), cmd.thrust);
+    out.flags = flags;
+    out.status = flags == kFlagNone ? Status::kOk : Status::kLimited;
+    return out;
+  }
+
  private:
+  // w_dot = K_w (w_cmd - w_B) + w_dot_ff, each axis bounded by w_dot_max (flagged).
+  Vector3 limited_acceleration(const Vector3& w_cmd, const Vector3& w_B, const Vector3& w_dot_ff,
+                               std::uint32_t* flags) const {
+    Vector3 w_dot = gains_.k_w.cwiseProduct(w_cmd - w_B) + w_dot_ff;
+    FLATRATE_UNROLL
+    for (int i = 0; i < 3; ++i) {
+      const Scalar m = gains_.w_dot_max(i);
+      if (!(w_dot(i) <= m && w_dot(i) >= -m)) {
+        w_dot(i) = math::clamp(w_dot(i), -m, m);
+        *flags |= kFlagRateLimited;
+      }
+    }
+    return w_dot;
+  }
+
   Gains gains_;
 };
 

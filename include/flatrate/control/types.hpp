@@ -8,6 +8,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 
 #include "flatrate/control/math.hpp"
@@ -107,6 +108,51 @@ template <class Derived>
 inline typename Derived::Scalar nan_probe(const Eigen::MatrixBase<Derived>& m) {
   using Scalar = typename Derived::Scalar;
   return all_finite(m) ? Scalar(0) : std::numeric_limits<Scalar>::quiet_NaN();
+}
+
+/// A finiteness test over many entries with one branch at the end and none per entry (the
+/// control step's input and output guards). An IEEE 754 entry is non-finite iff its exponent
+/// field is all ones E, i.e. iff (bits & E) + (lowest exponent bit) carries into the sign bit
+/// (binary64: E = 0x7FF0..., 2^52, bit 63; binary32: 0x7F800000, 2^23, bit 31); the sums are
+/// OR-ed. A bit test, so it survives -ffast-math like flatrate::is_finite.
+template <class Scalar>
+struct FiniteAccumulator {  // other scalar types: flatrate::is_finite per entry
+  bool all = true;
+  void add(const Scalar& x) { all = all && ::flatrate::is_finite(x); }
+  bool ok() const { return all; }
+};
+// The bit test of one IEEE 754 format: Bits the same-size unsigned integer, kExponent the
+// exponent field, kLowest its lowest bit; the carry lands in the top bit.
+template <class Real, class Bits, Bits kExponent, Bits kLowest>
+struct ExponentAccumulator {
+  Bits acc = 0;
+  void add(Real x) {
+    Bits b;
+    std::memcpy(&b, &x, sizeof b);
+    acc |= (b & kExponent) + kLowest;
+  }
+  bool ok() const { return (acc >> (8 * sizeof(Bits) - 1)) == 0u; }
+};
+template <>
+struct FiniteAccumulator<double>
+    : ExponentAccumulator<double, std::uint64_t, 0x7FF0000000000000ull, (std::uint64_t{1} << 52)> {};
+template <>
+struct FiniteAccumulator<float> : ExponentAccumulator<float, std::uint32_t, 0x7F800000u, (std::uint32_t{1} << 23)> {};
+
+/// True when every entry of every argument (fixed-size Eigen vectors or scalars) is finite.
+template <class Scalar>
+inline void finite_add(FiniteAccumulator<Scalar>* f, const Scalar& x) {
+  f->add(x);
+}
+template <class Scalar, class Derived>
+inline void finite_add(FiniteAccumulator<Scalar>* f, const Eigen::MatrixBase<Derived>& m) {
+  for (Eigen::Index i = 0; i < m.size(); ++i) f->add(m.coeff(i));
+}
+template <class Scalar, class... Args>
+inline bool all_finite_of(const Args&... args) {
+  FiniteAccumulator<Scalar> f;
+  (finite_add(&f, args), ...);
+  return f.ok();
 }
 
 /// nan_probe of one scalar.
