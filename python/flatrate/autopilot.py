@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import (GAIN_NAMES, OUTER_LOOPS, FlatrateError, Trajectory, Vehicle, _Gains, _Handle, _new, _ptr, _vec,  # noqa: F401
+from . import (GAIN_NAMES, OUTER_LOOPS, Controller, FlatrateError, Trajectory, Vehicle, _Gains, _Handle, _new, _ptr, _Reference, _vec,  # noqa: F401
                check, last_error, library)
 
 MODES = ("waiting", "tracking", "holding", "degraded-hold", "degraded-descent", "rotor-failure")
@@ -72,6 +72,7 @@ def _declare():
         "flatrate_autopilot_rotor_speeds": (c_int, [c_void_p, c_double, _P, c_int64]),
         "flatrate_autopilot_follow": (c_int, [c_void_p, c_void_p, c_double]),
         "flatrate_autopilot_hold": (c_int, [c_void_p, _P, c_double]),
+        "flatrate_autopilot_set_reference": (c_int, [c_void_p, c_double, POINTER(_Reference)]),
         "flatrate_autopilot_set_failure_mask": (c_int, [c_void_p, c_uint32]),
         "flatrate_autopilot_tick": (c_int, [c_void_p, c_double, POINTER(_AutopilotOutput)]),
     }
@@ -188,6 +189,15 @@ class Autopilot(_Handle):
     def hold(self, p_W, yaw: float = 0.0) -> int:
         p = _vec(p_W, 3, "p_W")
         return check(_declare().flatrate_autopilot_hold(self.handle, _ptr(p), float(yaw)))
+
+    def set_reference(self, t: float, reference) -> int:
+        """Fly a reference the caller supplies (a dict or object with p, v, a, j, snap, yaw, yaw_rate,
+        yaw_acceleration; missing fields 0), valid from time t [s], e.g. a setpoint stream every
+        tick. When none arrives for reference_timeout (0.1 s), the reference brakes from the last
+        one's position and velocity to a stop and holds there. Raises for a non-finite field or t,
+        a position beyond 1e6 m, or t before the previous reference's."""
+        r = Controller._reference(reference)
+        return check(_declare().flatrate_autopilot_set_reference(self.handle, float(t), byref(r)))
 
     def set_failure_mask(self, mask: int) -> int:
         """Rotors known to have failed (bit i: rotor i). Raises for bits beyond the vehicle's rotors."""

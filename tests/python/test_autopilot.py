@@ -44,6 +44,30 @@ def test_autopilot_waits_with_idle_rotors_then_holds_where_the_first_pose_was():
     assert np.all(np.isfinite(out.n)) and np.all(out.n > 0)
 
 
+def test_autopilot_flies_the_callers_reference_then_brakes_when_it_stops():
+    v = flatrate.Vehicle.firefly()
+    ap = flatrate.Autopilot(v)
+    ap.initialize(0.0, [0, 0, 1], [1, 0, 0, 0])
+    ref = {"p": [0.1, 0.0, 1.0], "v": [0.4, 0.0, 0.0], "yaw": 0.2}
+    ap.set_reference(0.001, ref)
+    ap.imu(0.001, [0, 0, 0], [0, 0, 9.81])
+    out = ap.tick(0.001)
+    assert out.mode == "tracking" and "caller's reference" in out.reason
+    np.testing.assert_array_equal(out.p_ref, [0.1, 0.0, 1.0])
+    np.testing.assert_array_equal(out.v_ref, [0.4, 0.0, 0.0])
+    assert out.yaw_ref == 0.2
+    with pytest.raises(flatrate.FlatrateError):
+        ap.set_reference(0.002, {"p": [0, float("nan"), 1]})
+    with pytest.raises(flatrate.FlatrateError):
+        ap.set_reference(0.0005, ref)  # before the previous one
+    # none for longer than 0.1 s: braking from the last reference (velocity 0.4 m/s) to a hold
+    for k in range(2, 160):
+        ap.imu(k * 1e-3, [0, 0, 0], [0, 0, 9.81])
+        out = ap.tick(k * 1e-3)
+    assert out.mode == "holding" and "stopped coming" in out.reason
+    assert 0.0 < out.v_ref[0] < 0.4 and out.p_ref[0] > 0.1
+
+
 def test_autopilot_bad_input_gets_a_status_and_a_finite_command():
     v = flatrate.Vehicle.firefly()
     ap = flatrate.Autopilot(v)

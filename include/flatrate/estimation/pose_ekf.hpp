@@ -400,15 +400,11 @@ class PoseEkf {
       return error_text(Status::kInvalidArgument, "PoseEkf::predict: dt must be in (0, max_imu_dt]");
     // The horizon is the front (no latency, nothing kept or pending): one full step.
     if (count_ == 0 && shadow_ < 0 && queue_count_ == 0 && lag_us_ == 0) {
-      Nominal x = horizon_;
-      Covariance P = P_;
-      step_full(x, P, w_m, f_m, dts);
-      if (!finite(x) || !all_finite(P))
-        return error_text(Status::kNumericalError, "PoseEkf::predict: propagation overflowed");
-      horizon_ = x;
-      P_ = P;
+      if (!step_full(horizon_, P_, w_m, f_m, dts))
+        return error_text(Status::kNumericalError,
+                          "PoseEkf::predict: propagation not finite, or the covariance has diverged");
       t_horizon_ = t_horizon_ + dt;
-      front_ = x;
+      front_ = horizon_;
       t_front_ = t_horizon_;
       w_front_ = w_m;
       f_front_ = f_m;
@@ -416,6 +412,9 @@ class PoseEkf {
       return ok_error();
     }
     // The general case: keep the sample, move the front, then the horizon.
+    for (int i = 0; i < kErrorDim; ++i)
+      if (!(P_(i, i) <= Scalar(kMaxVariance)))
+        return error_text(Status::kNumericalError, "PoseEkf::predict: the covariance has diverged");
     // The front moves on with every sample, also while its re-propagation after a fusion
     // (the shadow) is under way: until the shadow has caught up it is the best there is.
     const Nominal xf = step_nominal(front_, w_m, f_m, dts);
@@ -635,12 +634,21 @@ class PoseEkf {
     return propagate_nominal(x, w_m, f_m, dt, options_.gravity);
   }
 
-  // Nominal and covariance together (shared rotation matrices).
-  void step_full(Nominal& x, Covariance& P, const Vector3& w_m, const Vector3& f_m, Scalar dt) const {
+  // Nominal and covariance together (shared rotation matrices), in place. False (nothing
+  // changes) when the nominal result is not finite or the covariance has diverged (a variance
+  // above kMaxVariance): below it, one step of a bounded sample (predict() refuses larger
+  // ones) cannot overflow, so the covariance is stepped in place with no copy to fall back on.
+  bool step_full(Nominal& x, Covariance& P, const Vector3& w_m, const Vector3& f_m, Scalar dt) const {
+    for (int i = 0; i < kErrorDim; ++i)
+      if (!(P(i, i) <= Scalar(kMaxVariance))) return false;  // also NaN
     const Blocks b = blocks(x, w_m, f_m, dt);
+    const Nominal y = nominal_step(x, b.dq, b.R0, b.R1, b.f, dt, options_.gravity);
+    if (!finite(y)) return false;
     covariance_step(b, dt, options_, P);
-    x = nominal_step(x, b.dq, b.R0, b.R1, b.f, dt, options_.gravity);
+    x = y;
+    return true;
   }
+  static constexpr double kMaxVariance = 1e20;  // [m^2 ...]: a filter beyond it has diverged
 
   // P <- Φ P Φᵀ + Q_d by blocks (see propagate_covariance). With M = Φ P and N = M Φᵀ:
   //   M_v = P_v + Fvt P_θ + Fvg P_g + Fva P_a,  M_p = P_p + (dt/2)(P_v + M_v),
@@ -657,20 +665,23 @@ class PoseEkf {
     const int col[5] = {p, v, t, g, a};
     for (int c = 0; c < 5; ++c) {
       const int j = col[c];
-      Mv[c] = blk(v, j) + b.Fvt * blk(t, j) + b.Fvg * blk(g, j) + b.Fva * blk(a, j);
+      Mv[c] = blk(v, j) + b.Fvt.lazyProduct(blk(t, j)) + b.Fvg.lazyProduct(blk(g, j)) + b.Fva.lazyProduct(blk(a, j));
       Mp[c] = blk(p, j) + h * (blk(v, j) + Mv[c]);
     }
     for (int c = 2; c < 5; ++c) {
       const int j = col[c];
-      Mt[c - 2] = b.Ftt * blk(t, j) + b.Ftg * blk(g, j);
+      Mt[c - 2] = b.Ftt.lazyProduct(blk(t, j)) + b.Ftg.lazyProduct(blk(g, j));
     }
     // N, upper block triangle.
-    const Matrix3 Nvv = Mv[1] + Mv[2] * b.Fvt.transpose() + Mv[3] * b.Fvg.transpose() + Mv[4] * b.Fva.transpose();
-    const Matrix3 Npv = Mp[1] + Mp[2] * b.Fvt.transpose() + Mp[3] * b.Fvg.transpose() + Mp[4] * b.Fva.transpose();
+    // (lazyProduct: the 3x3 products evaluated inline, coefficient by coefficient)
+    const Matrix3 Nvv = Mv[1] + Mv[2].lazyProduct(b.Fvt.transpose()) + Mv[3].lazyProduct(b.Fvg.transpose()) +
+                        Mv[4].lazyProduct(b.Fva.transpose());
+    const Matrix3 Npv = Mp[1] + Mp[2].lazyProduct(b.Fvt.transpose()) + Mp[3].lazyProduct(b.Fvg.transpose()) +
+                        Mp[4].lazyProduct(b.Fva.transpose());
     const Matrix3 Npp = Mp[0] + h * (Mp[1] + Npv);
-    const Matrix3 Npt = Mp[2] * b.Ftt.transpose() + Mp[3] * b.Ftg.transpose();
-    const Matrix3 Nvt = Mv[2] * b.Ftt.transpose() + Mv[3] * b.Ftg.transpose();
-    const Matrix3 Ntt = Mt[0] * b.Ftt.transpose() + Mt[1] * b.Ftg.transpose();
+    const Matrix3 Npt = Mp[2].lazyProduct(b.Ftt.transpose()) + Mp[3].lazyProduct(b.Ftg.transpose());
+    const Matrix3 Nvt = Mv[2].lazyProduct(b.Ftt.transpose()) + Mv[3].lazyProduct(b.Ftg.transpose());
+    const Matrix3 Ntt = Mt[0].lazyProduct(b.Ftt.transpose()) + Mt[1].lazyProduct(b.Ftg.transpose());
     // write back: diagonal blocks symmetrized, off-diagonal ones mirrored
     auto put = [&P](int i, int j, const Matrix3& X) {
       P.template block<3, 3>(i, j) = X;
@@ -855,11 +866,8 @@ class PoseEkf {
   // changes) when the result would not be finite.
   bool step_horizon() {
     const Sample& s = ring_[head_];
-    Nominal x = horizon_;
-    Covariance P = P_;
     const Scalar dt = diff_seconds<Scalar>(Time(s.dt_us), Time(0));
-    step_full(x, P, s.w_m, s.f_m, dt);
-    if (!finite(x) || !all_finite(P)) {
+    if (!step_full(horizon_, P_, s.w_m, s.f_m, dt)) {
       // drop the sample from the horizon's path (covariance kept): a corrupt sample must
       // not stop the filter; the front already refused non-finite results
       head_ = (head_ + 1) % kImuCapacity;
@@ -868,8 +876,6 @@ class PoseEkf {
       if (shadow_ > 0) --shadow_;
       return false;
     }
-    horizon_ = x;
-    P_ = P;
     t_horizon_ = t_horizon_ + Time(s.dt_us);
     last_dt_us_ = s.dt_us;
     head_ = (head_ + 1) % kImuCapacity;
