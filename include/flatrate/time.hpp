@@ -3,12 +3,14 @@
 // A flight controller counts time in integer ticks. A float offset in seconds loses its 1 ms
 // resolution after about 1e4 s of uptime (float has 24 bits of mantissa), and a double is a
 // software library call on a Cortex-M4F. So the onboard stack (Autopilot, PoseEkf) keeps
-// every time stamp as a signed 64-bit count of microseconds: exact differences, 292,000
-// years of range, and only integer operations in the hot path. Durations handed to the
+// every time stamp as a signed 64-bit count of microseconds: exact differences, and only
+// integer operations in the hot path. Durations handed to the
 // filters are the difference of two stamps converted once to the Scalar type (diff_seconds).
 //
 // Host code that thinks in seconds converts at the boundary with Time::from_seconds (which
-// rounds to the nearest microsecond and uses double: keep it out of firmware hot paths).
+// rounds to the nearest microsecond and uses double: keep it out of firmware hot paths). The
+// integer stamps themselves are the caller's: the Autopilot and the EKF take differences of
+// them, so a firmware clock should stay within +-1e17 us (kMaxSeconds) as from_seconds does.
 #pragma once
 
 #include <cstdint>
@@ -24,8 +26,10 @@ struct Time {
   constexpr Time() = default;
   constexpr explicit Time(std::int64_t microseconds) : us(microseconds) {}
 
-  /// Largest magnitude from_seconds accepts (about 292 years; beyond it, or NaN, it fails).
-  static constexpr double kMaxSeconds = 9.2e12;
+  /// Largest magnitude from_seconds accepts [s] (about 3 000 years: an LCM utime since 1970 is
+  /// 1.8e9 s; beyond it, or NaN, it fails). Stamps within it are at most 2e17 us apart, so every
+  /// difference the onboard code forms stays far from int64 overflow (9.2e18).
+  static constexpr double kMaxSeconds = 1e11;
 
   /// From seconds, rounded to the nearest microsecond. False (and *out unchanged) for a
   /// non-finite value or one beyond kMaxSeconds. Host helper: uses double arithmetic.

@@ -326,6 +326,7 @@ class Autopilot {
   /// Start the estimate at a known state at time t (sigmas from the options).
   Error initialize(Time t, const Vector3& p_W, const Quaternion& q_WB, const Vector3& v_W = Vector3::Zero()) {
     if (!configured_) return error_text(Status::kNotAvailable, "autopilot: configure() first");
+    if (!valid_time(t)) return error_text(Status::kInvalidArgument, "autopilot: initialize: time out of range");
     if constexpr (!kHasEkf) {
       return error_text(Status::kNotAvailable, "autopilot: initialize: no EKF (ExternalEstimator)");
     } else {
@@ -365,7 +366,7 @@ class Autopilot {
     if constexpr (!kHasEkf) {
       return Status::kNotAvailable;
     } else {
-      if (!(t.us != kInvalidTime && detail::nan_probe(w_B) + detail::nan_probe(f_B) == Scalar(0))) return reject_imu();
+      if (!(valid_time(t) && detail::nan_probe(w_B) + detail::nan_probe(f_B) == Scalar(0))) return reject_imu();
       if (!(w_B.cwiseAbs().maxCoeff() <= options_.max_gyro && f_B.cwiseAbs().maxCoeff() <= options_.max_specific_force))
         return reject_imu();  // beyond the sensor's range: corrupt
       if (have_imu_ && !(t > last_imu_t_)) return reject_imu();
@@ -417,7 +418,7 @@ class Autopilot {
   /// an out-of-order or too old sample.
   Status on_pose(Time t_sample, const Vector3& p_W, const Quaternion& q_WB) {
     ++counters_.poses;
-    if (!configured_ || t_sample.us == kInvalidTime) return reject_pose(Status::kInvalidArgument);
+    if (!configured_ || !valid_time(t_sample)) return reject_pose(Status::kInvalidArgument);
     if constexpr (!kHasEkf) {
       return Status::kNotAvailable;
     } else {
@@ -440,7 +441,7 @@ class Autopilot {
   /// before: a position cannot start the attitude).
   Status on_position(Time t_sample, const Vector3& p_W) {
     ++counters_.poses;
-    if (!configured_ || t_sample.us == kInvalidTime) return reject_pose(Status::kInvalidArgument);
+    if (!configured_ || !valid_time(t_sample)) return reject_pose(Status::kInvalidArgument);
     if constexpr (!kHasEkf) {
       return Status::kNotAvailable;
     } else {
@@ -456,7 +457,7 @@ class Autopilot {
   /// wrong count or non-finite or negative values; kLimited when a failure was detected now.
   Status on_rotor_speeds(Time t, const Scalar* n, int num) {
     ++counters_.rotor_speeds;
-    if (!configured_ || n == nullptr || num != num_ || t.us == kInvalidTime) return reject_speeds();
+    if (!configured_ || n == nullptr || num != num_ || !valid_time(t)) return reject_speeds();
     for (int i = 0; i < num; ++i)
       if (!(math::finite(n[i]) && n[i] >= Scalar(0))) return reject_speeds();
     if (!options_.detect_rotor_failures || !have_tick_) return Status::kOk;
@@ -509,7 +510,7 @@ class Autopilot {
   Error follow(Sampler sampler, const void* context, Scalar duration, bool has_yaw, Time t_start) {
     if (!configured_) return error_text(Status::kNotAvailable, "autopilot: configure() first");
     if (sampler == nullptr) return error_text(Status::kInvalidArgument, "autopilot: follow: no sampler");
-    if (t_start.us == kInvalidTime || !(math::finite(duration) && duration >= Scalar(0)))
+    if (!valid_time(t_start) || !(math::finite(duration) && duration >= Scalar(0)))
       return error_text(Status::kInvalidArgument, "autopilot: follow: start time or duration not finite");
     const trajectory::Sample<Scalar> s0 = sampler(context, Scalar(0));
     const trajectory::Sample<Scalar> s1 = sampler(context, duration);
@@ -565,7 +566,7 @@ class Autopilot {
   Error set_reference(Time t, const FlatReference<Scalar>& reference) {
     if (!configured_) return error_text(Status::kNotAvailable, "autopilot: configure() first");
     const FlatReference<Scalar>& r = reference;
-    if (t.us == kInvalidTime)
+    if (!valid_time(t))
       return error_text(Status::kInvalidArgument, "autopilot: set_reference: time not finite");
     if (!(detail::nan_probe(r.p) + detail::nan_probe(r.v) + detail::nan_probe(r.a) + detail::nan_probe(r.j) +
               detail::nan_probe(r.snap) + detail::nan_probe_scalar(r.yaw) + detail::nan_probe_scalar(r.yaw_rate) +
@@ -685,6 +686,9 @@ class Autopilot {
   // "never" of the failure detection.
   static constexpr std::int64_t kInvalidTime = INT64_MIN;
   static constexpr std::int64_t kNever = INT64_MIN;
+  // A stamp the onboard arithmetic can take differences of (|t| <= Time::kMaxSeconds).
+  static bool valid_time(Time t) { return t.us >= -kMaxTimeUs && t.us <= kMaxTimeUs; }
+  static constexpr std::int64_t kMaxTimeUs = static_cast<std::int64_t>(Time::kMaxSeconds * 1e6);
   static Time from_seconds(double t) {
     Time tt(kInvalidTime);
     Time::from_seconds(t, &tt);
@@ -745,7 +749,7 @@ class Autopilot {
     rejected_since_tick_ = false;
     // --- time ------------------------------------------------------------------------------
     Scalar dt = Scalar(0);
-    if (t.us == kInvalidTime) {
+    if (!valid_time(t)) {
       apf |= kApTimeNotIncreasing;
       t = have_tick_ ? last_tick_t_ : Time(0);
     } else if (have_tick_ && !(t > last_tick_t_)) {

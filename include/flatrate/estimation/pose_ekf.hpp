@@ -803,6 +803,12 @@ class PoseEkf {
   // A measurement arrives: check its time, queue it, let the horizon reach it.
   UpdateResult& receive(Time t, const Vector3& p, const Quaternion& q, bool attitude, UpdateResult& result) {
     const std::int64_t half = half_period_us();
+    constexpr std::int64_t kMaxUs = static_cast<std::int64_t>(Time::kMaxSeconds * 1e6);
+    if (!(t.us >= -kMaxUs && t.us <= kMaxUs)) {
+      ++counters_.rejected;
+      return reject(result, PoseEkfVerdict::kRejectedInvalid, Status::kInvalidArgument,
+                    "PoseEkf: measurement time out of range");
+    }
     if (t.us > t_front_.us + half) {
       ++counters_.rejected;
       return reject(result, PoseEkfVerdict::kRejectedInvalid, Status::kInvalidArgument,
