@@ -776,7 +776,7 @@ TEST(Autopilot, BadCallersReferencesAreRefused) {
 // events, and flies the caller's state exactly as the EKF Autopilot does on the same state.
 TEST(Autopilot, ExternalEstimatorHoldsNoEkfAndFliesTheSame) {
   using External = Autopilot<double, Eigen::Dynamic, ExternalEstimator>;
-  static_assert(sizeof(External) < sizeof(Autopilot<double>) / 3, "no EKF memory");
+  static_assert(sizeof(Autopilot<double>) - sizeof(External) >= sizeof(PoseEkf<double>), "no EKF memory");
   std::printf("[autopilot] sizeof Autopilot<double>: %zu B, with ExternalEstimator %zu B\n", sizeof(Autopilot<double>),
               sizeof(External));
   Flight<double> f;

@@ -50,7 +50,8 @@ TYPED_TEST(ControlChainTyped, EqualsTheAutopilotOnTheSameState) {
     }
     const VehicleState<S> x = state_at<S>(k);
     const auto out = ap.tick(1e-3 * k, x);
-    const auto c = chain.step(ref, x, k == 0 ? S(0) : static_cast<S>(1e-3 * k - 1e-3 * (k - 1)));
+    // dt as the Autopilot forms it: the difference of its integer-microsecond stamps
+    const auto c = chain.step(ref, x, k == 0 ? S(0) : diff_seconds<S>(Time(1000 * k), Time(1000 * (k - 1))));
     for (int i = 0; i < 6; ++i) ASSERT_EQ(std::memcmp(&c.n(i), &out.n(i), sizeof(S)), 0) << k << " " << i;
     ASSERT_EQ(c.flags, out.flags);
     ASSERT_EQ(c.dropped, out.dropped);

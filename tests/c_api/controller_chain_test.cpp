@@ -40,7 +40,7 @@ struct CController {
       r.v[k] = inside ? s.v(k) : 0.0;
       r.a[k] = inside ? s.a(k) : 0.0;
       r.j[k] = inside ? s.j(k) : 0.0;
-      r.snap[k] = inside ? s.s(k) : 0.0;
+      r.snap[k] = inside ? s.snap(k) : 0.0;
     }
     flatrate_state st{};
     st.struct_size = sizeof st;
@@ -86,7 +86,7 @@ TEST(ControllerChain, CControllerAndAutopilotGiveBitIdenticalCommandsOverAFlight
   body.p = Eigen::Vector3d(0.0, 0.0, 0.98);  // 2 cm below the start: the height integral works
   const double t_push = t0 + 0.4 * T, t_fail = t0 + 0.7 * T, t_end = t0 + T + 1.5;
   long ticks = 0, saturated = 0, after_failure = 0, differ_other = 0, limited = 0;
-  double t_prev = 0;
+
   for (long k = 0;; ++k) {
     const double t = 1e-3 * static_cast<double>(k);
     if (t > t_end) break;
@@ -106,10 +106,14 @@ TEST(ControllerChain, CControllerAndAutopilotGiveBitIdenticalCommandsOverAFlight
     x.w_B = body.w;
     const AutopilotD::Output out = ap.tick(t, x);
     // The reference the Autopilot flies (its sample, held at the ends; a 3D trajectory: yaw 0).
-    const double tau = t - t0;
+    // (its clock: integer microseconds, the time since the start as their difference)
+    Time start;
+    ASSERT_TRUE(Time::from_seconds(t0, &start));
+    const double tau = span_seconds<double>(Time(1000 * k), start);
     const bool inside = tau > 0 && tau < T;
     const auto s = traj.sample(tau > 0 ? (tau < T ? tau : T) : 0.0);
-    const double dt = k == 0 ? 0.0 : t - t_prev;
+    // dt as the Autopilot forms it: the difference of its integer-microsecond stamps
+    const double dt = k == 0 ? 0.0 : diff_seconds<double>(Time(1000 * k), Time(1000 * (k - 1)));
     flatrate_command c{}, o{};
     const int rc = same.step(s, inside, x, dt, &c);
     other.step(s, inside, x, dt, &o);
@@ -133,7 +137,7 @@ TEST(ControllerChain, CControllerAndAutopilotGiveBitIdenticalCommandsOverAFlight
     saturated += out.saturated != 0u;
     after_failure += out.failure_mask != 0u;
     ++ticks;
-    t_prev = t;
+
     body.step(out.n, 1e-3);
   }
   // The flight had what the test is about, and the vehicle flew it (no crash).

@@ -61,11 +61,14 @@ def test_autopilot_flies_the_callers_reference_then_brakes_when_it_stops():
     with pytest.raises(flatrate.FlatrateError):
         ap.set_reference(0.0005, ref)  # before the previous one
     # none for longer than 0.1 s: braking from the last reference (velocity 0.4 m/s) to a hold
+    reasons = []
     for k in range(2, 160):
         ap.imu(k * 1e-3, [0, 0, 0], [0, 0, 9.81])
         out = ap.tick(k * 1e-3)
-    assert out.mode == "holding" and "stopped coming" in out.reason
-    assert 0.0 < out.v_ref[0] < 0.4 and out.p_ref[0] > 0.1
+        reasons.append(out.reason)
+    assert any("stopped coming" in r for r in reasons)  # said when the braking begins
+    assert out.mode == "holding"
+    assert 0.0 < out.v_ref[0] < 0.4 and out.p_ref[0] > 0.1  # braking from the last reference
 
 
 def test_autopilot_bad_input_gets_a_status_and_a_finite_command():

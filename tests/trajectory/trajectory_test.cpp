@@ -98,7 +98,7 @@ TEST(Trajectory, BatchSamplingAndExports) {
   std::vector<Sample<double>> out;
   tr.sample(0.0, 0.5, 9, out);
   ASSERT_EQ(out.size(), 9u);
-  EXPECT_DOUBLE_EQ(out[8].t, 4.0);
+  EXPECT_EQ(out[8].p, tr.sample(4.0).p);  // the 9th sample is at t0 + 8 dt
   EXPECT_EQ(out[3].p, tr.sample(1.5).p);
   const std::string csv = to_csv(tr, 0.5);
   EXPECT_EQ(csv.rfind("t,px,py,pz,vx,vy,vz,ax,ay,az,jx,jy,jz,sx,sy,sz,yaw,yaw_rate\n", 0), 0u);
