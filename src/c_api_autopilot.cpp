@@ -40,7 +40,8 @@ struct flatrate_autopilot : flatrate::c_api::Handle<flatrate_autopilot> {
 };
 
 static_assert(sizeof(flatrate_autopilot_options) ==
-                  flatrate::c_api::StructInfo<flatrate_autopilot_options>::first_size, "gains + lumped_k");
+                  flatrate::c_api::StructInfo<flatrate_autopilot_options>::first_size + 2 * sizeof(double),
+              "ABI 0.2 + reference_timeout, pose_latency");
 static_assert(sizeof(flatrate_autopilot_output) ==
                   flatrate::c_api::StructInfo<flatrate_autopilot_output>::first_size, "ABI 0.1");
 
@@ -95,6 +96,8 @@ FLATRATE_API int flatrate_autopilot_options_init(flatrate_autopilot_options* opt
     o.descent_rate = d.descent_rate;
     o.failure_speed_fraction = d.failure_speed_fraction;
     o.failure_detection_time = d.failure_detection_time;
+    o.reference_timeout = d.reference_timeout;
+    o.pose_latency = d.ekf.pose_latency;
     *options = o;
     return capi::report(Status::kOk, "");
   });
@@ -134,6 +137,8 @@ FLATRATE_API int flatrate_autopilot_create(const flatrate_vehicle* vehicle, cons
     ao.failure_speed_fraction = o.failure_speed_fraction;
     ao.failure_detection_time = o.failure_detection_time;
     ao.lumped_k = Eigen::Vector4d(o.lumped_k[0], o.lumped_k[1], o.lumped_k[2], o.lumped_k[3]);
+    ao.reference_timeout = o.reference_timeout;
+    ao.ekf.pose_latency = o.pose_latency;
     auto a = std::make_unique<flatrate_autopilot>();
     const flatrate::Error e = a->ap.configure(*g, ao);
     if (!e.ok()) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());

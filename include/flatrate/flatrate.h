@@ -485,6 +485,12 @@ typedef struct flatrate_autopilot_options {
   /* appended in ABI 0.2 (callers of 0.1 pass struct_size 272 and get the default): */
   double lumped_k[4];            /* all 0 (default): the vehicle's own k; else identified k = [k_wx, k_wy,
                                     k_wz, k_T] (eq 18, flatrate-identify) the allocation runs on, each > 0 */
+  /* appended in ABI 0.3 (callers of 0.2 pass struct_size 320 and get the defaults): */
+  double reference_timeout;      /* flatrate_autopilot_set_reference: none for this long: brake to a hold
+                                    [s], (0, 10] (default 0.1) */
+  double pose_latency;           /* expected latency of the poses [s], [0, 10]: the EKF's horizon waits at
+                                    least this long (default 0: learned from the poses, and the first one
+                                    later than any before is refused as too old); up to 0.255 s are kept */
 } flatrate_autopilot_options;
 
 FLATRATE_API int flatrate_autopilot_options_init(flatrate_autopilot_options* options);

@@ -41,7 +41,7 @@ class _AutopilotOptions(ctypes.Structure):
                 ("gyro_bias_random_walk", c_double), ("accel_bias_random_walk", c_double),
                 ("pose_timeout", c_double), ("descent_timeout", c_double), ("descent_rate", c_double),
                 ("failure_speed_fraction", c_double), ("failure_detection_time", c_double),
-                ("lumped_k", _d(4))]
+                ("lumped_k", _d(4)), ("reference_timeout", c_double), ("pose_latency", c_double)]
 
 
 class _AutopilotOutput(ctypes.Structure):

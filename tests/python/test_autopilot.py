@@ -71,6 +71,19 @@ def test_autopilot_flies_the_callers_reference_then_brakes_when_it_stops():
     assert 0.0 < out.v_ref[0] < 0.4 and out.p_ref[0] > 0.1  # braking from the last reference
 
 
+def test_autopilot_takes_the_pose_latency_and_refuses_a_bad_one():
+    v = flatrate.Vehicle.firefly()
+    ap = flatrate.Autopilot(v, pose_latency=0.05)
+    ap.initialize(0.0, [0, 0, 1], [1, 0, 0, 0])
+    for k in range(1, 101):
+        assert ap.imu(k * 1e-3, [0, 0, 0], [0, 0, 9.81]) == flatrate.OK
+    # a pose captured 50 ms ago is fused at once: the horizon waited for it (0: refused as too old)
+    assert ap.pose(0.05, [0, 0, 1], [1, 0, 0, 0]) == flatrate.OK
+    assert ap.tick(0.1).rejected_events == 0
+    with pytest.raises(flatrate.FlatrateError):
+        flatrate.Autopilot(v, pose_latency=-1.0)
+
+
 def test_autopilot_bad_input_gets_a_status_and_a_finite_command():
     v = flatrate.Vehicle.firefly()
     ap = flatrate.Autopilot(v)

@@ -55,6 +55,19 @@ static void test_autopilot_bad_input(void) {
   o.descent_timeout = 0.1; /* below pose_timeout */
   CHECK_ERROR(flatrate_autopilot_create(v, &o, &ap), FLATRATE_INVALID_ARGUMENT, "timeout", flatrate_last_error);
   CHECK(ap == NULL);
+  /* ABI 0.3's fields: the latency the EKF's horizon waits for, and the reference timeout */
+  flatrate_autopilot_options_init(&o);
+  CHECK(o.reference_timeout == 0.1 && o.pose_latency == 0.0);
+  o.pose_latency = -0.1;
+  CHECK_ERROR(flatrate_autopilot_create(v, &o, &ap), FLATRATE_INVALID_ARGUMENT, "pose_latency", flatrate_last_error);
+  flatrate_autopilot_options_init(&o);
+  o.reference_timeout = 0;
+  CHECK_ERROR(flatrate_autopilot_create(v, &o, &ap), FLATRATE_INVALID_ARGUMENT, "reference_timeout",
+              flatrate_last_error);
+  flatrate_autopilot_options_init(&o);
+  o.struct_size = 320; /* an ABI 0.2 caller: accepted, the new fields at their defaults */
+  CHECK(flatrate_autopilot_create(v, &o, &ap) == FLATRATE_OK);
+  CHECK(flatrate_autopilot_destroy(ap) == FLATRATE_OK);
   CHECK(flatrate_autopilot_create(v, NULL, &ap) == FLATRATE_OK && ap != NULL);
 
   /* waiting: idle command, NOT_AVAILABLE, the output written */
