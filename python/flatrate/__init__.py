@@ -509,6 +509,18 @@ class Command:
     status: int
 
 
+def _set_chain(o, controller: str, gains: dict | None) -> None:
+    """The outer loop and the gains of a controller's or an autopilot's options struct (the same
+    control chain behind both)."""
+    if controller not in OUTER_LOOPS:
+        raise ValueError(f"unknown controller {controller!r} (inversion, se3, cascade)")
+    o.outer_loop = OUTER_LOOPS[controller]
+    for k, v in (gains or {}).items():
+        if k not in GAIN_NAMES:
+            raise TypeError(f"unknown gain {k!r}")
+        setattr(o.gains, k, float(v))
+
+
 class Controller(_Handle):
     """The control chain for a vehicle (flatrate_controller): outer loop + rate loop + allocation,
     with the Autopilot's defaults (height integral, braking rate bound, thrust from the rotors).
@@ -525,13 +537,7 @@ class Controller(_Handle):
         lib = library()
         o = _ControllerOptions()
         check(lib.flatrate_controller_options_init(byref(o)))
-        if controller not in OUTER_LOOPS:
-            raise ValueError(f"unknown controller {controller!r} (inversion, se3, cascade)")
-        o.outer_loop = OUTER_LOOPS[controller]
-        for k, v in (gains or {}).items():
-            if k not in GAIN_NAMES:
-                raise TypeError(f"unknown gain {k!r}")
-            setattr(o.gains, k, float(v))
+        _set_chain(o, controller, gains)
         for k, v in options.items():
             if k == "rate_gain":
                 o.rate_gain[:] = [float(x) for x in _vec(v, 3, "rate_gain")]

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import (GAIN_NAMES, OUTER_LOOPS, Controller, FlatrateError, Trajectory, Vehicle, _Gains, _Handle, _new, _ptr, _Reference, _vec,  # noqa: F401
+from . import (GAIN_NAMES, OUTER_LOOPS, Controller, FlatrateError, Trajectory, Vehicle, _Gains, _Handle, _new, _ptr, _Reference, _set_chain, _vec,  # noqa: F401
                check, last_error, library)
 
 MODES = ("waiting", "tracking", "holding", "degraded-hold", "degraded-descent", "rotor-failure")
@@ -135,13 +135,7 @@ class Autopilot(_Handle):
         lib = _declare()
         o = _AutopilotOptions()
         check(lib.flatrate_autopilot_options_init(byref(o)))
-        if controller not in OUTER_LOOPS:
-            raise ValueError(f"unknown controller {controller!r} (inversion, se3, cascade)")
-        o.outer_loop = OUTER_LOOPS[controller]
-        for k, v in (gains or {}).items():
-            if k not in GAIN_NAMES:
-                raise TypeError(f"unknown gain {k!r}")
-            setattr(o.gains, k, float(v))
+        _set_chain(o, controller, gains)
         fields = dict(_AutopilotOptions._fields_)
         for k, v in options.items():
             if k == "detect_rotor_failures":

@@ -150,19 +150,29 @@ struct AutopilotOptions {
   Scalar max_gyro = Scalar(35);             ///< [rad/s]
   Scalar max_specific_force = Scalar(160);  ///< [m/s^2]
 
+  /// The vehicle model's part of these options (what configure() builds the model from).
+  VehicleModelOptions<Scalar> vehicle() const {
+    VehicleModelOptions<Scalar> v;
+    v.allocation = allocation;
+    v.lumped_k = lumped_k;
+    v.rate_brake_angle = rate_brake_angle;
+    return v;
+  }
+  /// The control chain's part (outer loop and gains).
+  ControlChainOptions<Scalar> chain() const {
+    ControlChainOptions<Scalar> c;
+    c.outer_loop = outer_loop;
+    c.gains = gains;
+    return c;
+  }
+
   Error validate() const {
     Error e = ekf.validate();
     if (!e.ok()) return e;
-    {
-      bool zero = true, positive = true;
-      for (int i = 0; i < 4; ++i) {
-        zero = zero && lumped_k(i) == Scalar(0);
-        positive = positive && math::finite(lumped_k(i)) && lumped_k(i) > Scalar(0);
-      }
-      if (!zero && !positive)
-        return make_error(Status::kInvalidArgument, "autopilot options: lumped_k must be all zero (the geometry's) or "
-                          "all positive and finite");
-    }
+    e = vehicle().validate();  // the allocation options, lumped_k, rate_brake_angle
+    if (!e.ok()) return e;
+    e = chain().validate();  // every gain finite and >= 0
+    if (!e.ok()) return e;
     const Scalar s[4] = {initial_sigma_position, initial_sigma_velocity, initial_sigma_attitude,
                          converged_sigma_position};
     for (Scalar v : s)
@@ -177,8 +187,6 @@ struct AutopilotOptions {
       return make_error(Status::kInvalidArgument, "autopilot options: descent_rate must be in (0, 5] m/s");
     if (!(math::finite(brake_acceleration) && brake_acceleration >= Scalar(0.1) && brake_acceleration <= Scalar(20)))
       return make_error(Status::kInvalidArgument, "autopilot options: brake_acceleration must be in [0.1, 20] m/s^2");
-    if (!(math::finite(rate_brake_angle) && rate_brake_angle > Scalar(0) && rate_brake_angle <= Scalar(2)))
-      return make_error(Status::kInvalidArgument, "autopilot options: rate_brake_angle must be in (0, 2] rad");
     if (!(math::finite(approach_distance) && approach_distance >= Scalar(0) && math::finite(approach_speed) &&
           approach_speed >= Scalar(0.05) && approach_speed <= Scalar(20)))
       return make_error(Status::kInvalidArgument,
@@ -194,13 +202,6 @@ struct AutopilotOptions {
           max_specific_force > Scalar(0)))
       return make_error(Status::kInvalidArgument,
                         "autopilot options: max_gyro and max_specific_force must be positive and finite");
-    for (int i = 0; i < ControllerGains::kCount; ++i) {
-      double v = 0;
-      gains.get(ControllerGains::name(i), &v);
-      if (!(math::finite(v) && v >= 0))
-        return make_error(Status::kInvalidArgument, "autopilot options: gain %s must be finite and >= 0",
-                          ControllerGains::name(i));
-    }
     return ok_error();
   }
 };
@@ -269,17 +270,10 @@ class Autopilot {
     Error e = options.validate();
     if (!e.ok()) return e;
     // The vehicle, derived once (VehicleModel), and the one control chain on it.
-    VehicleModelOptions<Scalar> vehicle;
-    vehicle.allocation = options.allocation;
-    vehicle.lumped_k = options.lumped_k;
-    vehicle.rate_brake_angle = options.rate_brake_angle;
     VehicleModel<Scalar, Rotors> model;
-    e = model.build(geometry, vehicle);
+    e = model.build(geometry, options.vehicle());
     if (!usable(e.status)) return e;
-    ControlChainOptions<Scalar> chain;
-    chain.outer_loop = options.outer_loop;
-    chain.gains = options.gains;
-    e = chain_.configure(model, chain);
+    e = chain_.configure(model, options.chain());
     if (!e.ok()) return e;
     if constexpr (kHasEkf) {
       e = ekf_.set_options(options.ekf);  // validated once here; restart() in flight re-checks nothing
