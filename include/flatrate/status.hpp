@@ -8,6 +8,7 @@
 #include <cstdarg>
 #include <cstdio>
 #include <cstring>
+#include <limits>
 
 #include "flatrate/finite.hpp"  // IEEE 754 semantics required (refuses -ffinite-math-only)
 
@@ -79,11 +80,93 @@ class Message {
     text_[i] = '\0';
   }
 
+  /// Append a plain text, an integer, a hexadecimal or a fixed-point number, without the
+  /// printf family (heap-free with newlib too: its printf's float conversion allocates), for
+  /// messages built where a flight controller runs (a rotor failure found in flight). The
+  /// text is truncated to kCapacity - 1 characters.
+  Message& append(const char* text) {
+    int n = length();
+    if (text != nullptr)
+      for (; n < kCapacity - 1 && *text != '\0'; ++text) text_[n++] = *text;
+    text_[n] = '\0';
+    return *this;
+  }
+  Message& append_int(int value) {
+    char digits[12];
+    int k = 0;
+    // in unsigned arithmetic: -INT_MIN overflows int
+    unsigned u = value < 0 ? 0u - static_cast<unsigned>(value) : static_cast<unsigned>(value);
+    do {
+      digits[k++] = static_cast<char>('0' + u % 10u);
+      u /= 10u;
+    } while (u != 0u);
+    if (value < 0) digits[k++] = '-';
+    return append_reversed(digits, k);
+  }
+  Message& append_hex(unsigned value) {  // "0x" and lower-case digits, as printf's %#x
+    char digits[10];
+    int k = 0;
+    do {
+      digits[k++] = "0123456789abcdef"[value & 15u];
+      value >>= 4;
+    } while (value != 0u);
+    digits[k++] = 'x';
+    digits[k++] = '0';
+    return append_reversed(digits, k);
+  }
+  /// `decimals` (0..6) digits after the point, rounded half away from zero, as printf's %.Nf
+  /// for |value| < 1e9; "nan", "inf", "-inf", or "1e9+" / "-1e9+" beyond. In the value's own
+  /// type, 32-bit integers only (no double or 64-bit helper on a single-precision FPU).
+  template <class T>
+  Message& append_fixed(T value, int decimals) {
+    if (!(value == value)) return append("nan");
+    const bool negative = value < T(0);
+    T a = negative ? -value : value;
+    if (a > T(1e9)) {
+      const bool inf = !(a <= std::numeric_limits<T>::max());
+      return append(negative ? (inf ? "-inf" : "-1e9+") : (inf ? "inf" : "1e9+"));
+    }
+    if (decimals < 0) decimals = 0;
+    if (decimals > 6) decimals = 6;
+    unsigned scale = 1u;
+    for (int i = 0; i < decimals; ++i) scale *= 10u;
+    unsigned whole = static_cast<unsigned>(a);
+    unsigned fraction = static_cast<unsigned>((a - T(whole)) * T(scale) + T(0.5));
+    if (fraction >= scale) {  // rounded up into the next integer
+      fraction -= scale;
+      ++whole;
+    }
+    if (negative && (whole != 0u || fraction != 0u)) append("-");
+    char digits[12];
+    int k = 0;
+    do {
+      digits[k++] = static_cast<char>('0' + whole % 10u);
+      whole /= 10u;
+    } while (whole != 0u);
+    append_reversed(digits, k);
+    if (decimals == 0) return *this;
+    k = 0;
+    for (int i = 0; i < decimals; ++i, fraction /= 10u) digits[k++] = static_cast<char>('0' + fraction % 10u);
+    append(".");
+    return append_reversed(digits, k);
+  }
+  int length() const {
+    int n = 0;
+    while (n < kCapacity - 1 && text_[n] != '\0') ++n;
+    return n;
+  }
+
   void clear() { text_[0] = '\0'; }
   bool empty() const { return text_[0] == '\0'; }
   const char* c_str() const { return text_; }
 
  private:
+  Message& append_reversed(const char* digits, int k) {
+    char forward[13];
+    for (int i = 0; i < k; ++i) forward[i] = digits[k - 1 - i];
+    forward[k] = '\0';
+    return append(forward);
+  }
   char text_[kCapacity];
 };
 

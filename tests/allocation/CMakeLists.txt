@@ -6,3 +6,4 @@ flatrate_add_gtest(allocation_test SOURCES allocation_matrix_test.cpp allocator_
                    LIBS flatrate::urdf)
 flatrate_add_gtest(allocation_lp_test SOURCES lp_test.cpp)
 flatrate_add_gtest(allocation_box_least_squares_test SOURCES box_least_squares_test.cpp)
+flatrate_add_gtest(allocation_column_svd_test SOURCES column_svd_test.cpp)

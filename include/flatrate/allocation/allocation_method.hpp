@@ -1,7 +1,8 @@
 // flatrate — control allocation, part 2 of 3: the method (paper eq 17; docs/allocation.md).
 //
 //   n^2 = B^+ u_i                                             (eq 17, the pseudo-inverse)
-// computed per axis set by SVD of the dimensionless rows An, with a rank and condition check
+// computed per axis set by a thin SVD of the dimensionless rows An (one-sided Jacobi,
+// detail/column_svd.hpp), with a rank and condition check
 // (pseudo_inverse). When B^+ u_i leaves the box [lo, hi] of the rotors, desaturate() searches
 // the whole box (the null space of the kept axes too) by small linear programs on the stack
 // (detail/lp.hpp), in the order a SaturationPriority (allocation_policy.hpp) names, and takes
@@ -12,10 +13,10 @@
 #pragma once
 
 #include <Eigen/Core>
-#include <Eigen/SVD>
 #include <cstdint>
 
 #include "flatrate/allocation/detail/box_least_squares.hpp"
+#include "flatrate/allocation/detail/column_svd.hpp"
 #include "flatrate/allocation/detail/lp.hpp"
 #include "flatrate/allocation/effectiveness.hpp"
 #include "flatrate/control/math.hpp"
@@ -41,23 +42,33 @@ template <class Scalar, int Rotors>
 bool pseudo_inverse(const Effectiveness<Scalar, Rotors>& e, std::uint32_t keep, Scalar max_condition,
                     Eigen::Matrix<Scalar, Rotors, 4, Eigen::ColMajor, Effectiveness<Scalar, Rotors>::kCapacity, 4>* P,
                     Scalar* condition) {
-  using Dyn = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kMaxRotors, 4>;
   const int num = e.num;
   int rows[4];
   int m = 0;
   for (int a = 0; a < 4; ++a)
     if ((keep >> a) & 1u) rows[m++] = a;
-  Dyn At(num, m);  // transpose of the kept rows: num x m
-  for (int c = 0; c < m; ++c) At.col(c) = e.An.row(rows[c]).transpose();
-  Eigen::JacobiSVD<Dyn> svd(At, Eigen::ComputeThinU | Eigen::ComputeThinV);
-  const auto& sv = svd.singularValues();
-  const Scalar s_max = sv(0), s_min = sv(m - 1);
+  Eigen::Matrix<Scalar, Effectiveness<Scalar, Rotors>::kCapacity, 4> W;  // At = An's kept rows, transposed: num x m
+  for (int c = 0; c < m; ++c)
+    for (int i = 0; i < num; ++i) W(i, c) = e.An(rows[c], i);
+  Eigen::Matrix<Scalar, 4, 4> V;
+  Eigen::Matrix<Scalar, 4, 1> sv;
+  if (!detail::column_svd<Scalar>(W, num, m, V, sv)) return false;  // At V = W = U S
+  Scalar s_max = sv(0), s_min = sv(0);
+  for (int k = 1; k < m; ++k) {
+    s_max = sv(k) > s_max ? sv(k) : s_max;
+    s_min = sv(k) < s_min ? sv(k) : s_min;
+  }
   if (!(s_max > Scalar(1e-9)) || !(s_min * max_condition >= s_max)) return false;
-  // (An_kept)^+ = (At^+)^T = U S^-1 V^T
-  Dyn pinv = svd.matrixU() * sv.cwiseInverse().asDiagonal() * svd.matrixV().transpose();  // num x m
+  // (An_kept)^+ = (At^+)^T = U S^-1 V^T = W S^-2 V^T  (num x m)
   P->setZero(num, 4);
-  for (int c = 0; c < m; ++c) P->col(rows[c]) = pinv.col(c) / e.k(rows[c]);
-  // A failed rotor's row is zero in exact arithmetic (its column of An is); the SVD leaves
+  for (int c = 0; c < m; ++c) {
+    const int a = rows[c];
+    for (int k = 0; k < m; ++k) {
+      const Scalar f = V(c, k) / (sv(k) * sv(k) * e.k(a));
+      for (int i = 0; i < num; ++i) (*P)(i, a) += W(i, k) * f;
+    }
+  }
+  // A failed rotor's row is zero in exact arithmetic (its column of An is); the rotations leave
   // round-off there (1e-12), which would put B^+ u_i outside the failed rotor's [0, 0] box
   // on every call and send each allocation down the slow path.
   for (int i = 0; i < num; ++i)

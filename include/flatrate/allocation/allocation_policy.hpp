@@ -100,7 +100,7 @@ AxisChoice<Scalar, Rotors> choose_axes(const Effectiveness<Scalar, Rotors>& e, c
       break;
     }
   if (c.infeasible) {
-    c.status = make_error(Status::kInfeasible, "allocator: the remaining rotors cannot produce thrust");
+    c.status = error_text(Status::kInfeasible, "allocator: the remaining rotors cannot produce thrust");
     return c;
   }
   // Yaw for the hover margin (docs/allocation.md): when all four axes passed the rank check
@@ -121,17 +121,19 @@ AxisChoice<Scalar, Rotors> choose_axes(const Effectiveness<Scalar, Rotors>& e, c
       c.yaw_dropped_for_hover = true;
     }
   }
-  if (c.yaw_dropped_for_hover)
-    c.status = make_error(Status::kLimited,
-                          "allocator: yaw dropped (failure mask 0x%x): zero yaw moment at hover leaves a rotor "
-                          "margin of %.3f < min_hover_margin %.3f; without yaw %.3f",
-                          e.failed, static_cast<double>(c.hover_margin_zero_yaw),
-                          static_cast<double>(options.min_hover_margin), static_cast<double>(c.hover_margin));
-  else if (c.dropped != 0u)
-    c.status = make_error(Status::kLimited, "allocator: axes dropped (mask 0x%x) after rotor failure (mask 0x%x)",
-                          c.dropped, e.failed);
-  else
-    c.status = ok_error();
+  // the messages without the printf family: this runs in flight when a failure is found
+  if (c.yaw_dropped_for_hover) {
+    c.status.status = Status::kLimited;
+    c.status.message.append("allocator: yaw dropped (failure mask ").append_hex(e.failed);
+    c.status.message.append("): zero yaw moment at hover leaves a rotor margin of ");
+    c.status.message.append_fixed(c.hover_margin_zero_yaw, 3).append(" < min_hover_margin ");
+    c.status.message.append_fixed(options.min_hover_margin, 3).append("; without yaw ");
+    c.status.message.append_fixed(c.hover_margin, 3);
+  } else if (c.dropped != 0u) {
+    c.status.status = Status::kLimited;
+    c.status.message.append("allocator: axes dropped (mask ").append_hex(c.dropped);
+    c.status.message.append(") after rotor failure (mask ").append_hex(e.failed).append(")");
+  }  // else kOk, as constructed
   return c;
 }
 

@@ -120,7 +120,7 @@ class Allocator {
   /// thrust is left. No heap; an SVD per candidate axis set and up to three small LPs (~90k
   /// instructions for the FireFly), so callable in flight when a failure is detected.
   Error set_failure_mask(std::uint32_t failed) {
-    if (!configured_) return make_error(Status::kNotAvailable, "allocator: set a geometry first");
+    if (!configured_) return error_text(Status::kNotAvailable, "allocator: set a geometry first");
     failed_ = failed & ((num_ >= 32 ? 0u : (1u << num_)) - 1u);
     return recompute();
   }

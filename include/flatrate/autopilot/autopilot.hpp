@@ -594,11 +594,10 @@ class Autopilot {
   /// changes) for bits naming rotors the vehicle does not have; kLimited when axes were
   /// given up; kInfeasible when no rotor set is left that can make thrust.
   Error set_failure_mask(std::uint32_t mask) {
-    if (!configured_) return make_error(Status::kNotAvailable, "autopilot: configure() first");
+    if (!configured_) return error_text(Status::kNotAvailable, "autopilot: configure() first");
     const std::uint32_t valid = num_ >= 32 ? ~0u : ((1u << num_) - 1u);
     if ((mask & ~valid) != 0u)
-      return make_error(Status::kInvalidArgument, "autopilot: failure mask 0x%x names rotors beyond the %d of the vehicle",
-                        mask, num_);
+      return failure_mask_beyond("autopilot", mask, num_);
     return apply_failure_mask(mask);
   }
 

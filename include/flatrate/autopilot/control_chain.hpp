@@ -27,6 +27,16 @@
 
 namespace flatrate {
 
+/// "<who>: failure mask 0x.. names rotors beyond the N of the vehicle", built without the
+/// printf family (set_failure_mask is reachable in flight, docs/embedded.md).
+inline Error failure_mask_beyond(const char* who, std::uint32_t mask, int num) {
+  Error e;
+  e.status = Status::kInvalidArgument;
+  e.message.append(who).append(": failure mask ").append_hex(mask).append(" names rotors beyond the ");
+  e.message.append_int(num).append(" of the vehicle");
+  return e;
+}
+
 /// What the chain flies with besides the vehicle model. validate() says what is wrong.
 template <class Scalar = double>
 struct ControlChainOptions {
@@ -127,12 +137,11 @@ class ControlChain {
   /// changes) for bits beyond the vehicle's rotors; kLimited when axes were given up (the
   /// message says why); kInfeasible when no rotor set is left that can make thrust.
   Error set_failure_mask(std::uint32_t mask) {
-    if (!configured_) return make_error(Status::kNotAvailable, "control chain: configure() first");
+    if (!configured_) return error_text(Status::kNotAvailable, "control chain: configure() first");
     const int num = model_.num_rotors();
     const std::uint32_t valid = num >= 32 ? ~0u : ((1u << num) - 1u);
     if ((mask & ~valid) != 0u)
-      return make_error(Status::kInvalidArgument, "control chain: failure mask 0x%x names rotors beyond the %d of the vehicle",
-                        mask, num);
+      return failure_mask_beyond("control chain", mask, num);
     return allocator_.set_failure_mask(mask);
   }
 
