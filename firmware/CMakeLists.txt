@@ -21,8 +21,12 @@ set(EIGEN3_INCLUDE_DIR /usr/include/eigen3 CACHE PATH "Eigen's headers")
 # off: the C library's (newlib's on the target, glibc's on the host: they differ in the last bit).
 option(FW_PORTABLE_MATH "link portable_math.cpp's float sin/cos/atan2 into both builds" ON)
 
+# Optimization level: -O2 (the measured default) or -Os (smaller code, more instructions;
+# docs/embedded.md has both).
+set(FW_OPT -O2 CACHE STRING "optimization level: -O2 or -Os")
+
 # The same language flags on both builds (the host's must not differ in what the code means).
-set(FW_FLAGS -O2 -DNDEBUG -ffp-contract=${FW_FP_CONTRACT} -fno-math-errno -fno-exceptions -fno-rtti -Wall -Wextra)
+set(FW_FLAGS ${FW_OPT} -DNDEBUG -ffp-contract=${FW_FP_CONTRACT} -fno-math-errno -fno-exceptions -fno-rtti -Wall -Wextra)
 set(CMAKE_CXX_FLAGS_RELEASE "")
 
 # Which time the Autopilot's API takes (api_time.hpp): integer microseconds (flatrate::Time) once

@@ -153,6 +153,7 @@ struct SimConfig {
   double init_sigma_attitude = 0.02;
   double gate_pose = 22.458;
   double gate_position = 16.266;
+  int covariance_stride = 4;     // PoseEkfOptions::covariance_stride (its default)
   // IMU (ADIS16448, REFERENCES.md)
   double gyro_density = 3.39e-4, gyro_rw = 3.88e-5, gyro_turn_on = 8.7e-3;
   double accel_density = 4.0e-3, accel_rw = 6.0e-3, accel_turn_on = 0.196;
@@ -194,6 +195,7 @@ SimResult simulate(const SimConfig& cfg, PoseEkf<Scalar, C>& ekf) {
   opt.attitude_sigma = Scalar(cfg.attitude_sigma);
   opt.gate_chi2_pose = Scalar(cfg.gate_pose);
   opt.gate_chi2_position = Scalar(cfg.gate_position);
+  opt.covariance_stride = cfg.covariance_stride;
   opt.gyro_noise_density = Scalar(cfg.gyro_density);
   opt.gyro_bias_random_walk = Scalar(cfg.gyro_rw);
   opt.accel_noise_density = Scalar(cfg.accel_density);

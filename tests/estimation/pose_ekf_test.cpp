@@ -184,7 +184,8 @@ TYPED_TEST(PoseEkfTyped, NeesConsistentOverRuns) {
   EXPECT_LT(mean_th, hi);
 }
 
-// A 2 s pose dropout: prediction alone, covariance grows at every IMU step, the error
+// A 2 s pose dropout: prediction alone, covariance grows at every covariance step (each
+// covariance_stride IMU samples; never shrinks in between), the error
 // stays within a few σ (NEES consistent), and the filter re-converges afterwards.
 TYPED_TEST(PoseEkfTyped, SurvivesTwoSecondDropout) {
   const int runs = test::test_cases(4);
@@ -202,15 +203,23 @@ TYPED_TEST(PoseEkfTyped, SurvivesTwoSecondDropout) {
     // the last update before the gap is delivered at t0 (captured at t0 - 50 ms); the
     // first after it at t1 + 50 ms: in between only predictions run
     const double gap_from = t0 + 0.0005, gap_to = t1 + 0.05 - 0.0005;
-    const StepRecord* prev = nullptr;
+    const int stride = ekf->options().covariance_stride;
+    std::vector<const StepRecord*> gap;
     double trace_before = 0, trace_end = 0;
     for (const StepRecord& s : r.steps) {
       if (s.t < gap_from || s.t > gap_to) continue;
+      gap.push_back(&s);
+      const StepRecord* prev = gap.size() >= 2 ? gap[gap.size() - 2] : nullptr;
+      const StepRecord* run_ago = gap.size() > static_cast<std::size_t>(stride) ? gap[gap.size() - 1 - stride] : nullptr;
       if (prev != nullptr) {
-        ASSERT_GT(s.trace_pp, prev->trace_pp) << "seed " << cfg.seed << " t " << s.t;
-        ASSERT_GT(s.trace_all, prev->trace_all) << "seed " << cfg.seed << " t " << s.t;
+        ASSERT_GE(s.trace_pp, prev->trace_pp) << "seed " << cfg.seed << " t " << s.t;
+        ASSERT_GE(s.trace_all, prev->trace_all) << "seed " << cfg.seed << " t " << s.t;
       } else {
         trace_before = s.trace_pp;
+      }
+      if (run_ago != nullptr) {
+        ASSERT_GT(s.trace_pp, run_ago->trace_pp) << "seed " << cfg.seed << " t " << s.t;
+        ASSERT_GT(s.trace_all, run_ago->trace_all) << "seed " << cfg.seed << " t " << s.t;
       }
       trace_end = s.trace_pp;
       for (int a = 0; a < 3; ++a) {
@@ -218,7 +227,6 @@ TYPED_TEST(PoseEkfTyped, SurvivesTwoSecondDropout) {
       }
       nees_sum += s.nees_p;
       ++nees_n;
-      prev = &s;
     }
     growth_sum += std::sqrt(trace_end / trace_before) / runs;
     after_rms_worst =
@@ -465,6 +473,168 @@ TYPED_TEST(PoseEkfTyped, CovarianceByBlocksEqualsDenseProduct) {
     EXPECT_EQ(blocks, blocks.transpose()) << "case " << c;  // exactly symmetric
   }
   EXPECT_LT(worst, this->kFloat ? 1e-5 : 1e-13);
+}
+
+// The covariance steps once per run of covariance_stride samples, the nominal state with
+// every sample: after 4 samples of a stride-4 filter P is one block step (Φ, Q_d) over the 4
+// periods with the samples' mean rate and specific force (propagate_covariance, checked
+// against the dense Φ P Φᵀ above), and before that P has not moved. A fusion mid-run steps
+// the covariance to the fusion's sample first.
+TYPED_TEST(PoseEkfTyped, CovarianceStepsOncePerRunOfSamples) {
+  using S = TypeParam;
+  using Ekf = typename TestFixture::Ekf;
+  using V3 = typename Ekf::Vector3;
+  using Cov = typename Ekf::Covariance;
+  typename Ekf::Options o;
+  EXPECT_EQ(o.covariance_stride, 4);
+  o.covariance_stride = 0;
+  EXPECT_EQ(o.validate().status, Status::kInvalidArgument);
+  EXPECT_NE(std::string(o.validate().message.c_str()).find("covariance_stride"), std::string::npos);
+  o.covariance_stride = 17;
+  EXPECT_EQ(o.validate().status, Status::kInvalidArgument);
+  o.covariance_stride = 4;
+  typename Ekf::InitialState init;
+  init.v_W = V3(S(1), S(-0.5), S(0.2));
+  init.q_WB = typename Ekf::Quaternion(S(0.9), S(0.1), S(-0.2), S(0.3)).normalized();
+  init.b_w = V3(S(0.01), S(-0.02), S(0.005));
+  init.b_a = V3(S(0.1), S(0.05), S(-0.1));
+  Ekf ekf;
+  ASSERT_TRUE(ekf.initialize(o, init).ok());
+  const Cov P0 = ekf.covariance();
+  const typename Ekf::Nominal x0 = ekf.horizon_nominal();
+  typename Ekf::Nominal x = x0;
+  V3 w_sum = V3::Zero(), f_sum = V3::Zero();
+  const S dt = S(1e-3);
+  for (int k = 0; k < 4; ++k) {
+    const V3 w(S(0.1 * k), S(-0.2), S(0.3 + 0.05 * k));
+    const V3 f(S(0.5), S(0.1 * k), S(9.81 + 0.2 * k));
+    ASSERT_TRUE(ekf.predict(w, f, Time(1000)).ok());
+    x = Ekf::propagate_nominal(x, w, f, dt, o.gravity);
+    w_sum += w * dt;
+    f_sum += f * dt;
+    EXPECT_EQ(ekf.horizon_nominal().p_W, x.p_W) << k;  // the nominal: every sample, exactly
+    EXPECT_EQ(ekf.horizon_nominal().q_WB.coeffs(), x.q_WB.coeffs()) << k;
+    if (k < 3) {
+      EXPECT_EQ(ekf.covariance(), P0) << k;
+      EXPECT_EQ(ekf.covariance_time().us, 0) << k;
+    }
+  }
+  Cov expected = P0;
+  const S T = S(4e-3);
+  Ekf::propagate_covariance(x0, w_sum * (S(1) / T), f_sum * (S(1) / T), T, o, expected);
+  const double err = (ekf.covariance() - expected).template cast<double>().cwiseAbs().maxCoeff() /
+                     expected.template cast<double>().cwiseAbs().maxCoeff();
+  EXPECT_LT(err, this->kFloat ? 1e-6 : 1e-14);
+  EXPECT_EQ(ekf.covariance_time().us, 4000);
+  // two more samples, then a pose at the newest sample: the covariance first steps over the two
+  for (int k = 0; k < 2; ++k) ASSERT_TRUE(ekf.predict(V3(S(0), S(0), S(0.1)), V3(S(0), S(0), S(9.81)), Time(1000)).ok());
+  EXPECT_EQ(ekf.covariance_time().us, 4000);
+  const S var_before = ekf.covariance()(0, 0);
+  const auto r = ekf.update_pose(ekf.nominal().p_W, ekf.nominal().q_WB, Time(6000));
+  EXPECT_TRUE(r.applied());
+  EXPECT_EQ(ekf.covariance_time().us, ekf.horizon_time().us);
+  EXPECT_EQ(ekf.horizon_time().us, 6000);
+  EXPECT_LT(ekf.covariance()(0, 0), var_before);
+}
+
+// One pose update against the textbook EKF update written out densely in double: H selects
+// δp and δθ, K = P Hᵀ (H P Hᵀ + R)⁻¹, δx = K r, the Joseph product form
+// (I - K H) P (I - K H)ᵀ + K R Kᵀ, then the reset G P Gᵀ with G_θθ = I - ½[δθ]× (Solà 2017,
+// Sec. 6.2-6.3) and the injection q ⊗ Exp(δθ) (Eigen's AngleAxis). The prior P is full:
+// correlations from 300 predictions along a turning, accelerating path.
+TYPED_TEST(PoseEkfTyped, PoseUpdateEqualsTheTextbookUpdate) {
+  using S = TypeParam;
+  using Ekf = typename TestFixture::Ekf;
+  using V3 = typename Ekf::Vector3;
+  using Md = Eigen::Matrix<double, 15, 15>;
+  typename Ekf::Options o;
+  o.covariance_stride = 1;
+  typename Ekf::InitialState init;
+  init.sigma_position = S(0.05);
+  init.sigma_attitude = S(0.03);
+  Ekf ekf;
+  ASSERT_TRUE(ekf.initialize(o, init).ok());
+  for (int k = 0; k < 300; ++k) {
+    const double t = 1e-3 * k;
+    const V3 w(S(0.3 * std::sin(3 * t)), S(-0.2), S(0.5));
+    const V3 f(S(1.0 + std::cos(2 * t)), S(0.4), S(9.81 + 0.5 * std::sin(t)));
+    ASSERT_TRUE(ekf.predict(w, f, Time(1000)).ok());
+  }
+  const Md P = ekf.covariance().template cast<double>();
+  const auto x0 = ekf.horizon_nominal();
+  const Eigen::Vector3d dp(0.01, 0.02, -0.03), dth(0.01, -0.02, 0.015);
+  const Eigen::Quaterniond q0 = x0.q_WB.template cast<double>();
+  const Eigen::Quaterniond qm = q0 * Eigen::Quaterniond(Eigen::AngleAxisd(dth.norm(), dth.normalized()));
+  const auto res = ekf.update_pose((x0.p_W.template cast<double>() + dp).template cast<S>(), qm.template cast<S>(),
+                                   ekf.time());
+  ASSERT_TRUE(res.applied());
+  Eigen::Matrix<double, 6, 15> H = Eigen::Matrix<double, 6, 15>::Zero();
+  for (int i = 0; i < 3; ++i) {
+    H(i, Ekf::kP + i) = 1;
+    H(3 + i, Ekf::kTheta + i) = 1;
+  }
+  Eigen::Matrix<double, 6, 1> r;
+  r << dp, dth;
+  Eigen::Matrix<double, 6, 6> R = Eigen::Matrix<double, 6, 6>::Zero();
+  R.diagonal() << Eigen::Vector3d::Constant(0.01 * 0.01), Eigen::Vector3d::Constant(0.01 * 0.01);
+  const Eigen::Matrix<double, 6, 6> Sm = H * P * H.transpose() + R;
+  const Eigen::Matrix<double, 15, 6> K = P * H.transpose() * Sm.inverse();
+  const Eigen::Matrix<double, 15, 1> dx = K * r;
+  const Md A = Md::Identity() - K * H;
+  const Md Pj = A * P * A.transpose() + K * R * K.transpose();
+  Md G = Md::Identity();
+  const Eigen::Vector3d e = dx.segment<3>(Ekf::kTheta);
+  Eigen::Matrix3d sk;
+  sk << 0, -e.z(), e.y(), e.z(), 0, -e.x(), -e.y(), e.x(), 0;
+  G.block<3, 3>(Ekf::kTheta, Ekf::kTheta) -= 0.5 * sk;
+  const Md expected = G * Pj * G.transpose();
+  const Md got = ekf.covariance().template cast<double>();
+  const double tol = this->kFloat ? 2e-4 : 1e-10;  // relative to the largest entry
+  EXPECT_LT((got - expected).cwiseAbs().maxCoeff() / expected.cwiseAbs().maxCoeff(), tol);
+  EXPECT_EQ(got, got.transpose());
+  const auto x1 = ekf.horizon_nominal();
+  EXPECT_LT((x1.p_W.template cast<double>() - (x0.p_W.template cast<double>() + dx.segment<3>(Ekf::kP))).norm(),
+            this->kFloat ? 1e-6 : 1e-14);
+  EXPECT_LT((x1.v_W.template cast<double>() - (x0.v_W.template cast<double>() + dx.segment<3>(Ekf::kV))).norm(),
+            this->kFloat ? 1e-5 : 1e-13);
+  const Eigen::Quaterniond q1 = q0 * Eigen::Quaterniond(Eigen::AngleAxisd(e.norm(), e.normalized()));
+  EXPECT_LT(q1.angularDistance(x1.q_WB.template cast<double>()), this->kFloat ? 1e-6 : 1e-13);
+  EXPECT_LT((x1.b_w.template cast<double>() - (x0.b_w.template cast<double>() + dx.segment<3>(Ekf::kBw))).norm(),
+            this->kFloat ? 1e-6 : 1e-14);
+}
+
+// Stride 4 against the covariance stepped with every sample, on the same simulated flights:
+// the state estimates agree far inside their own errors, and so do the filter's sigmas.
+TYPED_TEST(PoseEkfTyped, CovarianceStrideKeepsTheEstimate) {
+  double worst_rel_rms = 0, worst_sigma = 0;
+  for (int i = 0; i < test::test_cases(3); ++i) {
+    test::SimConfig a;
+    a.seed = 700 + i;
+    a.duration = 10.0;
+    test::SimConfig b = a;
+    a.covariance_stride = 1;
+    auto ea = this->make();
+    auto eb = this->make();
+    const test::SimResult ra = test::simulate(a, *ea);
+    const test::SimResult rb = test::simulate(b, *eb);
+    ASSERT_EQ(ra.steps.size(), rb.steps.size());
+    EXPECT_EQ(ra.applied, rb.applied);
+    const double rms_a = test::rms(ra, 3.0, [](const test::StepRecord& s) { return s.e_p; });
+    double d2 = 0;
+    int n = 0;
+    for (std::size_t k = 0; k < ra.steps.size(); ++k) {
+      if (ra.steps[k].t < 3.0) continue;
+      d2 += (ra.steps[k].e_p - rb.steps[k].e_p).squaredNorm();
+      ++n;
+      for (int c = 0; c < 3; ++c)
+        worst_sigma = std::max(worst_sigma, std::abs(rb.steps[k].sigma_p[c] / ra.steps[k].sigma_p[c] - 1.0));
+    }
+    worst_rel_rms = std::max(worst_rel_rms, std::sqrt(d2 / n) / rms_a);
+  }
+  std::printf("[pose_ekf] stride 4 vs 1: estimate difference %.2e of the RMS error, sigma_p within %.2e\n",
+              worst_rel_rms, worst_sigma);
+  EXPECT_LT(worst_rel_rms, 0.02);
+  EXPECT_LT(worst_sigma, 0.01);
 }
 
 // The horizon: with no latency it is the front; a measurement later than any before is

@@ -8,10 +8,10 @@
 //            ─► rotor speeds
 //
 // Used the way an autopilot's scheduler calls it: sensor events as they arrive, tick() at the
-// control rate. No heap allocation in any on_* call or in tick(), no exceptions, no formatted
-// text in on_imu, on_pose and tick (a failure detected in on_rotor_speeds recomputes the
-// allocation, which formats its status), deterministic (the same calls give the same outputs,
-// bit for bit).
+// control rate. No heap allocation in any on_* call or in tick(), no exceptions, no printf-family
+// formatting in any of them (a failure detected in on_rotor_speeds recomputes the allocation,
+// whose messages are built by Message::append*), deterministic (the same calls give the same
+// outputs, bit for bit).
 // Time is integer microseconds (flatrate::Time, flatrate/time.hpp); the double-second
 // overloads are host conveniences. Size: the EKF keeps 256 IMU samples (255 ms of pose
 // latency at 1 kHz) and one covariance: Autopilot<float, 6> is about 14 KB (docs/embedded.md).

@@ -19,15 +19,18 @@
 //     sample), then fused there, exactly as if it had arrived on time;
 //   - the *front* (what the controller reads) is the horizon's nominal state propagated
 //     through the kept samples. After a fusion it is re-propagated, at most kShadowSteps
-//     samples per call so that no single call costs more than a bounded amount.
+//     samples per predict() from the next one on, so that no single call costs more than a
+//     bounded amount;
+//   - the covariance steps once per run of covariance_stride samples (Φ and Q_d over the run),
+//     the nominal state with every sample.
 // With the measurements' latency constant, every measurement is fused when it arrives, at its
 // capture time: the filter of the 256-covariance buffer it replaces, with a 15x15 covariance
 // in all instead of one per IMU sample. With no latency the horizon is the front.
 //
 // Covariance propagation exploits the block structure of Φ (propagate_covariance): 33
 // products of 3x3 blocks instead of two 15x15 products. The updates select their rows (H is a
-// selection) and use a hand-written Cholesky factorization: no general matrix product, no
-// Eigen solver, no function-local statics.
+// selection), use a hand-written Cholesky factorization and the symmetric form P - Wᵀ W: no
+// general matrix product, no Eigen solver, no function-local statics.
 //
 // Header-only, Eigen only, fixed-size types: no heap, no exceptions, no printing, no
 // formatting in predict() and the update functions (error texts are fixed strings), time as
@@ -82,6 +85,13 @@ struct PoseEkfOptions {
   /// measurements, and the first one later than any before is refused as too old. At most
   /// the kept samples' span (PoseEkf's kImuCapacity periods); in [0, 10].
   Scalar pose_latency = Scalar(0);
+  /// IMU samples per covariance step [samples], in [1, 16]. The nominal state is propagated
+  /// with every sample (Sec. II-C); the covariance takes one step of Φ and Q_d over each run of
+  /// this many samples, with their mean rate and specific force (and always up to the sample a
+  /// measurement is fused at), as PX4's EKF2 runs its covariance below the IMU rate. 4 at
+  /// 1 kHz: a 4 ms step, whose linearization error is far below the noise it propagates
+  /// (docs/estimation.md §7, the before/after table in bench/README.md); 1: every sample.
+  int covariance_stride = 4;
 
   /// kOk, or kInvalidArgument naming the first field that is negative, zero where it
   /// must be positive, or not finite.
@@ -110,6 +120,9 @@ struct PoseEkfOptions {
     if (!(is_finite(pose_latency) && pose_latency >= Scalar(0) && pose_latency <= Scalar(10)))
       return make_error(Status::kInvalidArgument, "PoseEkfOptions.pose_latency = %g must be in [0, 10] s",
                         static_cast<double>(pose_latency));
+    if (!(covariance_stride >= 1 && covariance_stride <= 16))
+      return make_error(Status::kInvalidArgument, "PoseEkfOptions.covariance_stride = %d must be in [1, 16] samples",
+                        covariance_stride);
     if (!(max_imu_dt <= Scalar(1)))
       return make_error(Status::kInvalidArgument, "PoseEkfOptions.max_imu_dt = %g must be <= 1 s",
                         static_cast<double>(max_imu_dt));
@@ -261,25 +274,17 @@ bool cholesky(Eigen::Matrix<Scalar, M, M>& S) {
   return true;
 }
 
-/// Solve L y = b in place (L lower triangular, from cholesky), for C right-hand sides.
+/// Solve L y = b in place (L lower triangular, from cholesky), for C right-hand sides (one
+/// division per row, not per entry).
 template <class Scalar, int M, int C>
 void forward_substitute(const Eigen::Matrix<Scalar, M, M>& L, Eigen::Matrix<Scalar, M, C>& B) {
+  Scalar inv[M];
+  for (int i = 0; i < M; ++i) inv[i] = Scalar(1) / L(i, i);
   for (int c = 0; c < C; ++c)
     for (int i = 0; i < M; ++i) {
       Scalar s = B(i, c);
       for (int k = 0; k < i; ++k) s -= L(i, k) * B(k, c);
-      B(i, c) = s / L(i, i);
-    }
-}
-
-/// Solve Lᵀ x = y in place.
-template <class Scalar, int M, int C>
-void backward_substitute(const Eigen::Matrix<Scalar, M, M>& L, Eigen::Matrix<Scalar, M, C>& B) {
-  for (int c = 0; c < C; ++c)
-    for (int i = M - 1; i >= 0; --i) {
-      Scalar s = B(i, c);
-      for (int k = i + 1; k < M; ++k) s -= L(k, i) * B(k, c);
-      B(i, c) = s / L(i, i);
+      B(i, c) = s * inv[i];
     }
 }
 
@@ -400,7 +405,7 @@ class PoseEkf {
       return error_text(Status::kInvalidArgument, "PoseEkf::predict: dt must be in (0, max_imu_dt]");
     // The horizon is the front (no latency, nothing kept or pending): one full step.
     if (count_ == 0 && shadow_ < 0 && queue_count_ == 0 && lag_us_ == 0) {
-      if (!step_full(horizon_, P_, w_m, f_m, dts))
+      if (!horizon_take(w_m, f_m, static_cast<std::int32_t>(dt.us)))
         return error_text(Status::kNumericalError,
                           "PoseEkf::predict: propagation not finite, or the covariance has diverged");
       t_horizon_ = t_horizon_ + dt;
@@ -500,8 +505,12 @@ class PoseEkf {
   const Nominal& nominal() const { return front_; }
   /// Nominal state of the filter at horizon_time().
   const Nominal& horizon_nominal() const { return horizon_; }
-  /// Error-state covariance of the filter, at horizon_time() (order: δp δv δθ δb_w δb_a).
+  /// Error-state covariance of the filter (order: δp δv δθ δb_w δb_a), at horizon_time()
+  /// less the samples of the covariance's current run (at most covariance_stride - 1;
+  /// covariance_time()).
   const Covariance& covariance() const { return P_; }
+  /// The time the covariance is at: horizon_time() less the run not yet stepped over.
+  Time covariance_time() const { return Time(t_horizon_.us - (run_count_ > 0 ? run_us_ : 0)); }
   /// Time of the newest IMU sample.
   Time time() const { return t_front_; }
   /// Time of the filter's state (the horizon): time() minus the kept samples.
@@ -634,19 +643,43 @@ class PoseEkf {
     return propagate_nominal(x, w_m, f_m, dt, options_.gravity);
   }
 
-  // Nominal and covariance together (shared rotation matrices), in place. False (nothing
-  // changes) when the nominal result is not finite or the covariance has diverged (a variance
-  // above kMaxVariance): below it, one step of a bounded sample (predict() refuses larger
-  // ones) cannot overflow, so the covariance is stepped in place with no copy to fall back on.
-  bool step_full(Nominal& x, Covariance& P, const Vector3& w_m, const Vector3& f_m, Scalar dt) const {
+  // The horizon takes one sample: its nominal state steps now, the covariance joins the run
+  // of samples it steps over (options_.covariance_stride of them; flush_covariance). False
+  // (nothing changes) when the nominal result is not finite or the covariance has diverged
+  // (a variance above kMaxVariance): below it, one step of a run of bounded samples
+  // (predict() refuses larger ones) cannot overflow, so the covariance is stepped in place.
+  bool horizon_take(const Vector3& w_m, const Vector3& f_m, std::int32_t dt_us) {
     for (int i = 0; i < kErrorDim; ++i)
-      if (!(P(i, i) <= Scalar(kMaxVariance))) return false;  // also NaN
-    const Blocks b = blocks(x, w_m, f_m, dt);
-    const Nominal y = nominal_step(x, b.dq, b.R0, b.R1, b.f, dt, options_.gravity);
+      if (!(P_(i, i) <= Scalar(kMaxVariance))) return false;  // also NaN
+    const Scalar dt = diff_seconds<Scalar>(Time(dt_us), Time(0));
+    const Nominal y = propagate_nominal(horizon_, w_m, f_m, dt, options_.gravity);
     if (!finite(y)) return false;
-    covariance_step(b, dt, options_, P);
-    x = y;
+    if (run_count_ == 0) {
+      run_start_ = horizon_;
+      run_w_dt_.setZero();
+      run_f_dt_.setZero();
+      run_us_ = 0;
+    }
+    run_w_dt_ += w_m * dt;
+    run_f_dt_ += f_m * dt;
+    run_us_ += dt_us;
+    ++run_count_;
+    horizon_ = y;
+    if (run_count_ >= options_.covariance_stride) flush_covariance();
     return true;
+  }
+
+  // The covariance steps over the run of samples the horizon took since the last step: Φ and
+  // Q_d of one period T (the run's span) from the state at its start, with the run's mean
+  // rate and specific force (the same trapezoidal linearization as one sample, docs/
+  // estimation.md §7). Before a fusion and whenever the run is full.
+  void flush_covariance() {
+    if (run_count_ == 0) return;
+    const Scalar T = diff_seconds<Scalar>(Time(run_us_), Time(0));
+    const Scalar inv_T = Scalar(1) / T;
+    const Blocks b = blocks(run_start_, run_w_dt_ * inv_T, run_f_dt_ * inv_T, T);
+    covariance_step(b, T, options_, P_);
+    run_count_ = 0;
   }
   static constexpr double kMaxVariance = 1e20;  // [m^2 ...]: a filter beyond it has diverged
 
@@ -775,6 +808,7 @@ class PoseEkf {
     last_fused_ = Time(std::numeric_limits<std::int64_t>::min());
     last_received_ = last_fused_;
     last_dt_us_ = 0;
+    run_count_ = 0;
     for (std::int32_t& l : latencies_) l = 0;
     latency_next_ = 0;
     lag_us_ = min_lag_us_;
@@ -872,8 +906,7 @@ class PoseEkf {
   // changes) when the result would not be finite.
   bool step_horizon() {
     const Sample& s = ring_[head_];
-    const Scalar dt = diff_seconds<Scalar>(Time(s.dt_us), Time(0));
-    if (!step_full(horizon_, P_, s.w_m, s.f_m, dt)) {
+    if (!horizon_take(s.w_m, s.f_m, s.dt_us)) {
       // drop the sample from the horizon's path (covariance kept): a corrupt sample must
       // not stop the filter; the front already refused non-finite results
       head_ = (head_ + 1) % kImuCapacity;
@@ -898,31 +931,34 @@ class PoseEkf {
   }
 
   // Advance the horizon toward time() - lag(), fusing each queued measurement at its nearest
-  // sample; at most max_steps covariance steps and one fusion per call.
+  // sample; at most max_steps horizon steps per call, none after a fusion, and a fusion only
+  // after at most one step.
   void advance_horizon(int max_steps) {
     std::int64_t target = t_front_.us - lag_us_;
     if (last_received_.us > target) target = last_received_.us;
     int steps = 0;
-    bool fused = false;
     for (;;) {
-      if (queue_count_ > 0 && !fused) {
+      if (queue_count_ > 0) {
         const Pending& m = queue_[queue_head_];
         const std::int64_t next_dt = count_ > 0 ? ring_[head_].dt_us : 0;
         // nearest sample: |m.t - t_h| <= |m.t - (t_h + dt)|
         const bool nearest = count_ == 0 || 2 * (m.t.us - t_horizon_.us) <= next_dt;
         if (nearest) {
+          // a fusion after more than one step waits for the next call, where it comes first:
+          // a call pays for catching up or for a fusion, not both (the worst call)
+          if (steps > 1) break;
           fuse(m);
           queue_head_ = (queue_head_ + 1) % kQueueCapacity;
           --queue_count_;
-          fused = true;
-          continue;
+          // one fusion and no more steps in this call (the worst call: docs/embedded.md); the
+          // next calls catch up (kCatchUpSteps)
+          break;
         }
       }
       if (steps >= max_steps || count_ == 0) break;
       const std::int64_t t_next = t_horizon_.us + ring_[head_].dt_us;
       const bool needed = queue_count_ > 0;  // a measurement beyond: its nearest sample is ahead
       if (t_next > target && !needed) break;
-      if (fused && needed) break;  // one fusion per call; the next waits for the next call
       step_horizon();
       ++steps;
     }
@@ -944,6 +980,7 @@ class PoseEkf {
   // Gate and fuse a measurement at the horizon (its nearest sample), then start the front's
   // re-propagation.
   void fuse(const Pending& m) {
+    flush_covariance();  // the covariance up to the horizon's sample
     UpdateResult r;
     r.samples_back = count_;
     if (m.attitude) {
@@ -969,9 +1006,10 @@ class PoseEkf {
         front_ = horizon_;
         shadow_ = -1;
       } else {
+        // the re-propagation starts with the next sample (predict), not in the fusion's own
+        // call: a call never pays for both (the worst tick, docs/embedded.md)
         shadow_state_ = horizon_;
         shadow_ = 0;
-        advance_shadow();
       }
     } else if (r.verdict == PoseEkfVerdict::kRejectedOutlier) {
       ++counters_.gated;
@@ -985,8 +1023,8 @@ class PoseEkf {
   }
 
   // The Kalman update with H selecting the error-state entries sel (position, attitude):
-  // S = P_ss + R, K = P_·s S⁻¹, Joseph form (I - K H) P (I - K H)ᵀ + K R Kᵀ, the injection
-  // and the reset Jacobian G = I - ½[δθ]× (Solà 2017, Sec. 6.2-6.3).
+  // S = P_ss + R, K = P_·s S⁻¹, P <- P - K H P in the symmetric form P - Wᵀ W (below), the
+  // injection and the reset Jacobian G = I - ½[δθ]× (Solà 2017, Sec. 6.2-6.3).
   template <int M>
   void update(const Eigen::Matrix<Scalar, M, 1>& r, const Eigen::Matrix<Scalar, M, 1>& var, const int (&sel)[M],
               Scalar gate, UpdateResult& result) {
@@ -1015,30 +1053,26 @@ class PoseEkf {
              "PoseEkf: outlier, squared Mahalanobis distance above the gate");
       return;
     }
-    // Kᵀ = S⁻¹ H P (M x 15), by the two triangular solves
-    Eigen::Matrix<Scalar, M, kErrorDim> HP, Kt;
-    for (int i = 0; i < M; ++i) HP.row(i) = P_.row(sel[i]);
-    Kt = HP;
-    pose_ekf_detail::forward_substitute<Scalar, M, kErrorDim>(L, Kt);
-    pose_ekf_detail::backward_substitute<Scalar, M, kErrorDim>(L, Kt);
-    Eigen::Matrix<Scalar, kErrorDim, 1> dx = Eigen::Matrix<Scalar, kErrorDim, 1>::Zero();
-    for (int i = 0; i < M; ++i) dx += Kt.row(i).transpose() * r(i);
-    // Joseph form (I - K H) P (I - K H)ᵀ + K R Kᵀ, expanded for a selection H:
-    //   P - K (H P) - (K (H P))ᵀ + K S Kᵀ,  S = H P Hᵀ + R,  K S Kᵀ = Ktᵀ (S Kt).
-    // For any gain K' = K + E it is the covariance of that gain's estimate, P - K H P + E S Eᵀ
-    // (the Joseph form's robustness), and it is formed symmetric, upper triangle mirrored.
-    Eigen::Matrix<Scalar, M, kErrorDim> SKt;  // S Kt (= H P up to round-off)
-    for (int i = 0; i < M; ++i)
-      for (int j = 0; j < kErrorDim; ++j) {
-        Scalar v = var(i) * Kt(i, j);
-        for (int k = 0; k < M; ++k) v += P_(sel[i], sel[k]) * Kt(k, j);
-        SKt(i, j) = v;
-      }
+    // With S = L Lᵀ and W = L⁻¹ H P (M x 15, one triangular solve): the gain K = P Hᵀ S⁻¹ =
+    // Wᵀ L⁻¹, so the correction K r = Wᵀ y and the posterior P - K H P = P - Wᵀ W, formed
+    // symmetric (upper triangle, mirrored) in M multiply-adds per entry. The expanded Joseph
+    // form this replaces (P - K H P - (K H P)ᵀ + K S Kᵀ) cost three times as much and cancels
+    // its O(P) terms to the same O(R) result, so it had the same round-off; W's own round-off
+    // enters as for any symmetric form (tests: against the dense textbook update in double).
+    Eigen::Matrix<Scalar, M, kErrorDim> W;
+    for (int i = 0; i < M; ++i) W.row(i) = P_.row(sel[i]);
+    pose_ekf_detail::forward_substitute<Scalar, M, kErrorDim>(L, W);
+    Eigen::Matrix<Scalar, kErrorDim, 1> dx;
+    for (int j = 0; j < kErrorDim; ++j) {
+      Scalar v = Scalar(0);
+      for (int k = 0; k < M; ++k) v += W(k, j) * y(k);
+      dx(j) = v;
+    }
     Covariance Pn;
-    for (int i = 0; i < kErrorDim; ++i)
-      for (int j = i; j < kErrorDim; ++j) {
+    for (int j = 0; j < kErrorDim; ++j)
+      for (int i = 0; i <= j; ++i) {
         Scalar v = P_(i, j);
-        for (int k = 0; k < M; ++k) v += Kt(k, i) * (SKt(k, j) - HP(k, j)) - HP(k, i) * Kt(k, j);
+        for (int k = 0; k < M; ++k) v -= W(k, i) * W(k, j);
         Pn(i, j) = v;
         Pn(j, i) = v;
       }
@@ -1083,6 +1117,11 @@ class PoseEkf {
   // the filter, at the horizon
   Nominal horizon_;
   Covariance P_ = Covariance::Identity();
+  // the run of samples the horizon took since the covariance's last step (flush_covariance)
+  Nominal run_start_;
+  Vector3 run_w_dt_ = Vector3::Zero(), run_f_dt_ = Vector3::Zero();
+  std::int32_t run_us_ = 0;
+  int run_count_ = 0;
   Time t_horizon_;
   std::int32_t last_dt_us_ = 0;  // period of the last sample the horizon took (0: none yet)
   // the front (what the controller reads) and its newest sample
