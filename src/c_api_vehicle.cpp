@@ -84,14 +84,7 @@ bool finite_array(const double* x, int n) {
 // Set a failure mask on an allocator only when it changes; the Error of the change.
 flatrate::Error apply_mask(flatrate::AllocatorD& a, uint32_t mask) {
   const uint32_t valid = a.num_rotors() >= 32 ? ~0u : ((1u << a.num_rotors()) - 1u);
-  if ((mask & valid) == a.failure_mask()) {
-    if (a.dropped_axes() == flatrate::kAxesAll)
-      return flatrate::make_error(Status::kInfeasible, "allocator: the remaining rotors cannot produce thrust");
-    if (a.dropped_axes() != 0u)
-      return flatrate::make_error(Status::kLimited, "allocator: axes dropped (mask 0x%x) after rotor failure (mask 0x%x)",
-                                  a.dropped_axes(), a.failure_mask());
-    return flatrate::ok_error();
-  }
+  if ((mask & valid) == a.failure_mask()) return a.configuration_status();  // what that mask's recompute said
   return a.set_failure_mask(mask);
 }
 

@@ -146,12 +146,18 @@ TEST(Allocator, HoverMarginClosedForms) {
     ASSERT_TRUE(alloc.set_geometry(g, heavy).ok()) << named.first;
     EXPECT_NEAR(alloc.hover_margin(), 0.05, 1e-9) << named.first;
     EXPECT_EQ(alloc.dropped_axes(), 0u) << named.first;
-    // beyond the maximum thrust: hover infeasible with or without yaw, nothing dropped
+    // beyond the maximum thrust: hover infeasible with or without yaw, nothing dropped, and
+    // the configuration says so (kInfeasible, kept: allocate() does its best and says it too)
     heavy.hover_thrust = 1.1 * T_max;  // the uniform hover is 0.1 T_max / (T_max - T_min) beyond
-    ASSERT_TRUE(alloc.set_geometry(g, heavy).ok()) << named.first;
+    const Error e = alloc.set_geometry(g, heavy);
+    EXPECT_EQ(e.status, Status::kInfeasible) << named.first;
+    EXPECT_NE(std::string(e.message.c_str()).find("cannot hover"), std::string::npos) << e.message.c_str();
     EXPECT_NEAR(alloc.hover_margin(), -0.1 * T_max / (T_max - T_min), 1e-9) << named.first;
     EXPECT_LT(alloc.hover_margin(), 0.0);
     EXPECT_EQ(alloc.dropped_axes(), 0u) << named.first;
+    const AllocationResult<double> all_out = alloc.allocate(Eigen::Vector4d(0, 0, 0, heavy.hover_thrust));
+    EXPECT_EQ(all_out.status, Status::kInfeasible) << named.first;
+    for (int i = 0; i < g.num_rotors; ++i) EXPECT_NEAR(all_out.n(i), g.rotor(i).n_max, 1e-6) << named.first;
   }
   AllocatorD alloc;
   ASSERT_TRUE(alloc.set_geometry(make_firefly<double>()).ok());
@@ -169,7 +175,9 @@ TEST(Allocator, HoverMarginClosedForms) {
 }
 
 // Every intact vehicle (built in and shipped URDF) keeps yaw and its hover is exact,
-// yaw demand included; the quadrotors minus one rotor drop yaw for rank, as before.
+// yaw demand included; the quadrotors minus one rotor drop yaw for rank, as before, and cannot
+// hover: zero roll and pitch moment needs the rotor opposite the failed one below its idle
+// speed n_min (the closed form: T_opposite = 0, so its margin is -n_min^2 / (n_max^2 - n_min^2)).
 TEST(Allocator, IntactVehiclesKeepYaw) {
   std::vector<std::pair<std::string, RotorGeometryD>> list = test_geometries::built_in();
   std::error_code ec;
@@ -195,11 +203,46 @@ TEST(Allocator, IntactVehiclesKeepYaw) {
   }
   AllocatorD quad;
   ASSERT_TRUE(quad.set_geometry(test_geometries::quad_x()).ok());
+  const RotorGeometryD quad_g = test_geometries::quad_x();
+  const Rotor<double>& r0 = quad_g.rotor(0);
+  const double idle = r0.n_min * r0.n_min / (r0.n_max * r0.n_max - r0.n_min * r0.n_min);
   for (int k = 0; k < 4; ++k) {
-    EXPECT_EQ(quad.set_failure_mask(1u << k).status, Status::kLimited);
+    EXPECT_EQ(quad.set_failure_mask(1u << k).status, r0.n_min > 0 ? Status::kInfeasible : Status::kLimited);
+    EXPECT_NEAR(quad.hover_margin(), -idle, 1e-9) << k;
     EXPECT_EQ(quad.dropped_axes(), static_cast<std::uint32_t>(kAxisYaw));
     EXPECT_FALSE(quad.yaw_dropped_for_hover());  // rank: three rotors cannot hold yaw at all
   }
+}
+
+// A vehicle that cannot hover after a failure is infeasible (issue 27, N2), not "limited":
+// the FireFly without rotors 1 and 2 has at most 7.85 m/s^2 of thrust with zero moments
+// (rotors 3 and 6 flat out: the closed form 2 k_n n_max^2 / m), and without rotors 1-3 no zero
+// roll/pitch moment at hover thrust at all. The mask is in use all the same and allocate()
+// does its best, saying kInfeasible. A pair of opposite rotors (1 and 4) leaves a hover.
+TEST(Allocator, FailureThatCannotHoverIsInfeasible) {
+  const RotorGeometryD g = make_firefly<double>();
+  AllocatorD alloc;
+  ASSERT_TRUE(alloc.set_geometry(g).ok());
+  const Error two = alloc.set_failure_mask(0x3u);
+  EXPECT_EQ(two.status, Status::kInfeasible);
+  EXPECT_NE(std::string(two.message.c_str()).find("cannot hover"), std::string::npos) << two.message.c_str();
+  EXPECT_EQ(alloc.configuration_status().status, Status::kInfeasible);
+  EXPECT_EQ(alloc.failure_mask(), 0x3u);
+  EXPECT_LT(alloc.hover_margin(), 0.0);
+  const AllocationResult<double> r = alloc.allocate(Eigen::Vector4d(0, 0, 0, kGravity));
+  EXPECT_EQ(r.status, Status::kInfeasible);
+  const double T_best = 2 * g.rotor(2).k_n * g.rotor(2).n_max * g.rotor(2).n_max / g.mass;
+  EXPECT_NEAR(r.achieved(3), T_best, 1e-6 * T_best);  // as much thrust as zero moments allow
+  EXPECT_LT(r.achieved(3), kGravity);
+  const Error three = alloc.set_failure_mask(0x7u);
+  EXPECT_EQ(three.status, Status::kInfeasible);
+  EXPECT_EQ(alloc.allocate(Eigen::Vector4d(0, 0, 0, kGravity)).status, Status::kInfeasible);
+  const Error pair = alloc.set_failure_mask(0x9u);
+  EXPECT_EQ(pair.status, Status::kLimited) << pair.message.c_str();
+  const AllocationResult<double> p = alloc.allocate(Eigen::Vector4d(0, 0, 0, kGravity));
+  EXPECT_EQ(p.status, Status::kLimited);
+  EXPECT_NEAR(p.achieved(3), kGravity, 1e-9);
+  EXPECT_EQ(alloc.set_failure_mask(0).status, Status::kOk);
 }
 
 // min_hover_margin <= 0 switches the check off: the FireFly minus rotor 1 then keeps all

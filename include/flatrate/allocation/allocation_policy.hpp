@@ -84,6 +84,7 @@ struct AxisChoice {
   Scalar hover_margin = Scalar(-1);       ///< of the axes kept
   Scalar hover_margin_zero_yaw = Scalar(-1);  ///< with zero yaw moment held
   bool yaw_dropped_for_hover = false;
+  bool cannot_hover = false;          ///< no allocation of hover within the rotors' range
   Error status;                       ///< kOk, kLimited (axes dropped: why), kInfeasible
 };
 
@@ -121,8 +122,19 @@ AxisChoice<Scalar, Rotors> choose_axes(const Effectiveness<Scalar, Rotors>& e, c
       c.yaw_dropped_for_hover = true;
     }
   }
+  // Hover impossible with the axes kept: no n^2 within the rotors' range gives the hover
+  // thrust with zero kept moments (margin below 0: a rotor beyond a limit; -1: no solution at
+  // all, e.g. the FireFly without rotors 1-3, or thrust short of the weight, 7.8 of 9.81 m/s^2
+  // without rotors 1 and 2). Still allocated as well as it can be (the controlled fall of a
+  // vehicle that lost too much), but kInfeasible: nothing may take it for a flyable vehicle.
+  c.cannot_hover = c.hover_margin < -gain_tol;
   // the messages without the printf family: this runs in flight when a failure is found
-  if (c.yaw_dropped_for_hover) {
+  if (c.cannot_hover) {
+    c.status.status = Status::kInfeasible;
+    c.status.message.append("allocator: the rotors left cannot hover (failure mask ").append_hex(e.failed);
+    c.status.message.append("): hover thrust with zero moments needs a rotor beyond its range (rotor margin ");
+    c.status.message.append_fixed(c.hover_margin, 3).append(" < 0)");
+  } else if (c.yaw_dropped_for_hover) {
     c.status.status = Status::kLimited;
     c.status.message.append("allocator: yaw dropped (failure mask ").append_hex(e.failed);
     c.status.message.append("): zero yaw moment at hover leaves a rotor margin of ");

@@ -49,6 +49,7 @@ struct AllocationResult {
   bool tie_break = false;
   Status status = Status::kOk;  ///< kOk; kLimited (saturated/dropped); kInvalidArgument (non-finite
                                 ///< u_i, treated as 0); kNotAvailable (not configured); kInfeasible
+                                ///< (no thrust: n = 0; or hover impossible: n as well as it can)
 };
 
 /// The allocator of eq (17). Rotors is the number of rotors when fixed at compile time
@@ -67,7 +68,8 @@ class Allocator {
 
   /// Configure from a geometry (validated here), running on the geometry's own parameters
   /// (B = diag(J^-1, 1/m) W, exact for any inertia). kInfeasible when no rotor set of
-  /// the geometry can even control thrust; kInvalidArgument for a bad geometry or a
+  /// the geometry can even control thrust, or the rotors cannot hover (hover_margin() < 0:
+  /// the configuration stays, allocate() does its best and says kInfeasible); kInvalidArgument for a bad geometry or a
   /// rotor count that differs from a fixed Rotors.
   Error set_geometry(const RotorGeometry<Scalar>& g, const Options& options = Options()) {
     Error e = validate(g);
@@ -117,7 +119,8 @@ class Allocator {
   /// effectiveness, the pseudo-inverse, the dropped axes and the hover margin (the policy:
   /// yaw is dropped when it leaves less than AllocatorOptions::min_hover_margin, see there).
   /// kLimited when axes had to be dropped (the message says why), kInfeasible when not even
-  /// thrust is left. No heap; an SVD per candidate axis set and up to three small LPs (~90k
+  /// thrust is left or the rotors left cannot hover (the mask is in use all the same, and
+  /// allocate() does its best). No heap; an SVD per candidate axis set and up to three small LPs (~90k
   /// instructions for the FireFly), so callable in flight when a failure is detected.
   Error set_failure_mask(std::uint32_t failed) {
     if (!configured_) return error_text(Status::kNotAvailable, "allocator: set a geometry first");
@@ -198,7 +201,7 @@ class Allocator {
     res.dropped = dropped_;
     if (bad_input)
       res.status = Status::kInvalidArgument;
-    else if (infeasible_)
+    else if (infeasible_ || cannot_hover_)  // no thrust, or not enough to hover: best effort
       res.status = Status::kInfeasible;
     else
       res.status = (saturated | dropped_) != 0u ? Status::kLimited : Status::kOk;
@@ -212,6 +215,7 @@ class Allocator {
     P_ = c.P;
     dropped_ = c.dropped;
     infeasible_ = c.infeasible;
+    cannot_hover_ = c.cannot_hover;
     condition_ = c.condition;
     hover_margin_ = c.hover_margin;
     hover_margin_yaw_ = c.hover_margin_zero_yaw;
@@ -225,6 +229,7 @@ class Allocator {
   bool configured_ = false;
   bool use_lumped_ = false;
   bool infeasible_ = false;
+  bool cannot_hover_ = false;  // the axes kept cannot hold hover within the rotors' range
   std::uint32_t failed_ = 0;
   std::uint32_t dropped_ = kAxesAll;
   NominalEffectiveness<Scalar, Rotors> nominal_;
