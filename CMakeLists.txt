@@ -145,3 +145,35 @@ install(FILES
   ${CMAKE_CURRENT_BINARY_DIR}/flatrateConfigVersion.cmake
   cmake/FindLCM.cmake
   DESTINATION ${FLATRATE_CMAKE_DIR})
+
+# --- the Python wheel (pyproject.toml, scikit-build-core; docs/python.md) -------------------
+# Component `python`, installed only when asked for by name (EXCLUDE_FROM_ALL: a plain
+# `cmake --install` never puts these in <prefix>/flatrate). Destinations are relative to the
+# wheel's platlib, so everything lands inside the package: flatrate/lib holds the two C
+# libraries, flatrate/bin the command-line programs (run through flatrate._cli's console
+# scripts), flatrate/models the URDF vehicles, and the LCM message types join the package.
+# $ORIGIN-relative RPATHs: the package finds its own libraries wherever it is installed.
+set(FLATRATE_PY_TARGETS flatrate_c)
+if(TARGET flatrate_sim)
+  list(APPEND FLATRATE_PY_TARGETS flatrate_sim)
+endif()
+set_target_properties(${FLATRATE_PY_TARGETS} PROPERTIES INSTALL_RPATH "$ORIGIN")
+install(TARGETS ${FLATRATE_PY_TARGETS} LIBRARY DESTINATION flatrate/lib NAMELINK_SKIP
+  COMPONENT python EXCLUDE_FROM_ALL)
+set(FLATRATE_PY_PROGRAMS "")
+foreach(name fly sim autopilot plan vehicle identify)
+  if(TARGET flatrate-${name})
+    list(APPEND FLATRATE_PY_PROGRAMS flatrate-${name})
+  endif()
+endforeach()
+if(FLATRATE_PY_PROGRAMS)
+  set_target_properties(${FLATRATE_PY_PROGRAMS} PROPERTIES INSTALL_RPATH "$ORIGIN/../lib")
+  install(TARGETS ${FLATRATE_PY_PROGRAMS} RUNTIME DESTINATION flatrate/bin COMPONENT python EXCLUDE_FROM_ALL)
+endif()
+install(DIRECTORY examples/models/ DESTINATION flatrate/models COMPONENT python EXCLUDE_FROM_ALL
+  FILES_MATCHING PATTERN "*.urdf")
+if(DEFINED FLATRATE_LCM_PYTHON_DIR)
+  # lcm-gen's own flatrate/__init__.py would replace the package's: only the types.
+  install(DIRECTORY ${FLATRATE_LCM_PYTHON_DIR}/flatrate/ DESTINATION flatrate COMPONENT python
+    EXCLUDE_FROM_ALL FILES_MATCHING PATTERN "*_t.py")
+endif()

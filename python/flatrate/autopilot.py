@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import (GAIN_NAMES, OUTER_LOOPS, Controller, FlatrateError, Trajectory, Vehicle, _Gains, _Handle, _new, _ptr, _Reference, _set_chain, _vec,  # noqa: F401
-               check, last_error, library)
+from . import (Controller, FlatrateError, Trajectory, Vehicle, _float, _Gains, _Handle, _mask, _new, _ptr,
+               _Reference, _set_chain, _vec, check, last_error, library)
 
 MODES = ("waiting", "tracking", "holding", "degraded-hold", "degraded-descent", "rotor-failure")
 AP_FLAGS = {
@@ -113,13 +113,7 @@ class AutopilotOutput:
         return bool(self.autopilot_flags & AP_FLAGS[flag])
 
 
-def _mask(mask) -> int:
-    if isinstance(mask, bool) or not isinstance(mask, (int, np.integer)):
-        raise TypeError("failure_mask must be an int")
-    mask = int(mask)
-    if mask < 0 or mask >= 1 << 32:
-        raise ValueError(f"failure_mask {mask:#x} does not fit 32 bits (bit i = rotor i)")
-    return mask
+_OPTION_FLOATS = tuple(k for k, t in _AutopilotOptions._fields_ if t is c_double)
 
 
 class Autopilot(_Handle):
@@ -132,25 +126,33 @@ class Autopilot(_Handle):
     _destroy = "flatrate_autopilot_destroy"
 
     def __init__(self, vehicle: Vehicle, *, controller: str = "inversion", gains: dict | None = None, **options):
+        """The onboard stack for `vehicle`, in mode waiting until initialize() or a first pose.
+        Options as in the class docstring; lumped_k: identified [k_wx, k_wy, k_wz, k_T] (eq 18).
+        ValueError for an unknown controller, TypeError for an unknown option (the message names
+        the valid ones), FlatrateError for a value the library refuses."""
         lib = _declare()
         o = _AutopilotOptions()
         check(lib.flatrate_autopilot_options_init(byref(o)))
         _set_chain(o, controller, gains)
-        fields = dict(_AutopilotOptions._fields_)
         for k, v in options.items():
             if k == "detect_rotor_failures":
                 o.detect_rotor_failures = 1 if v else 0
             elif k == "lumped_k":  # identified k (eq 18), e.g. flatrate.sim.read_k("k.json")
                 o.lumped_k[:] = [float(x) for x in _vec(v, 4, "lumped_k")]
-            elif k in fields and k not in ("struct_size", "outer_loop", "gains"):
-                setattr(o, k, float(v))
+            elif k in _OPTION_FLOATS:
+                setattr(o, k, _float(v, k))
             else:
-                raise TypeError(f"unknown autopilot option {k!r}")
+                raise TypeError(f"unknown autopilot option {k!r} (valid: controller, gains, detect_rotor_failures, "
+                                f"lumped_k, {', '.join(_OPTION_FLOATS)})")
         h = c_void_p()
         check(lib.flatrate_autopilot_create(vehicle.handle, byref(o), byref(h)))
         super().__init__(h)
         self.num_rotors = vehicle.num_rotors
+        self.controller = controller
         self._trajectory = None
+
+    def _describe(self) -> str:
+        return f"{self.controller} outer loop, {self.num_rotors} rotors"
 
     def initialize(self, t: float, p_W, q_WB, v_W=None) -> int:
         """Start the estimate at a known state (q_WB as w, x, y, z)."""
@@ -165,14 +167,17 @@ class Autopilot(_Handle):
         return _declare().flatrate_autopilot_imu(self.handle, float(t), _ptr(w), _ptr(f))
 
     def pose(self, t_sample: float, p_W, q_WB) -> int:
+        """A pose measurement taken at t_sample [s] (it may arrive late): position [m], q_WB (w, x, y, z)."""
         p, q = _vec(p_W, 3, "p_W"), _vec(q_WB, 4, "q_WB")
         return _declare().flatrate_autopilot_pose(self.handle, float(t_sample), _ptr(p), _ptr(q))
 
     def position(self, t_sample: float, p_W) -> int:
+        """A position-only measurement taken at t_sample [s] [m]."""
         p = _vec(p_W, 3, "p_W")
         return _declare().flatrate_autopilot_position(self.handle, float(t_sample), _ptr(p))
 
     def rotor_speeds(self, t: float, n) -> int:
+        """Measured rotor speeds [rad/s] at t [s] (for failure detection); one per rotor."""
         a = np.ascontiguousarray(n, dtype=np.float64).reshape(-1)
         return _declare().flatrate_autopilot_rotor_speeds(self.handle, float(t), _ptr(a), a.size)
 
@@ -181,6 +186,7 @@ class Autopilot(_Handle):
         return check(_declare().flatrate_autopilot_follow(self.handle, trajectory.handle, float(t_start)))
 
     def hold(self, p_W, yaw: float = 0.0) -> int:
+        """Fly to p_W [m] and hold there with heading yaw [rad]."""
         p = _vec(p_W, 3, "p_W")
         return check(_declare().flatrate_autopilot_hold(self.handle, _ptr(p), float(yaw)))
 

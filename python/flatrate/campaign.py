@@ -1,11 +1,15 @@
 """flatrate.campaign — Monte Carlo flight campaigns over flatrate.sim, serial or on Dask
 (issue 13 part 4).
 
-    python -m flatrate.campaign run -n 200 --out out/campaign.csv            # serial
-    python -m flatrate.campaign run -n 3000 --workers 2 --out out/c.csv     # Dask LocalCluster
-    python -m flatrate.campaign run -n 3000 --scheduler tcp://host:8786     # an existing cluster
-    python -m flatrate.campaign report out/campaign.csv --figure out/campaign.png
-    python -m flatrate.campaign replay --seed 1 --index 17                   # one flight again
+    flatrate-campaign run -n 200 --out out/campaign.csv            # serial, in this process
+    flatrate-campaign run -n 3000 --workers 2 --out out/c.csv     # Dask LocalCluster (the campaign extra)
+    flatrate-campaign run -n 3000 --scheduler tcp://host:8786     # an existing cluster
+    flatrate-campaign report out/campaign.csv --figure out/campaign.png
+    flatrate-campaign replay --seed 1 --index 17                   # one flight again
+
+(`python -m flatrate.campaign` is the same program.) Every option is checked before a flight
+flies: a bad one exits 2 with one line. A run shows its progress (a bar on a terminal, a count
+line otherwise), and exits 1 when any flight ended in an error (the summary says how many).
 
 Every flight is drawn from (campaign seed, flight index) alone, so a flight is the same
 whether it runs serially, on any Dask worker, or alone with `replay`; the rows are sorted by
@@ -25,13 +29,15 @@ index, so serial and Dask runs give identical files. Each flight draws:
 
 A row per flight: the draw, the metrics flatrate-fly prints, `crashed`, `crash_reason`, and a
 `replay` command. `report` gives the crash rate with its 95 % Clopper-Pearson interval and the
-error distribution (median, 95th percentile, max) per vehicle, controller and wind band.
+error distribution (median, 95th percentile, max) per controller, vehicle and wind band; a
+flight that crashed before its measured part has no error (NaN), and counts as a crash.
 """
 from __future__ import annotations
 
 import argparse
 import csv
 import inspect
+import io
 import math
 import os
 import sys
@@ -42,13 +48,17 @@ from pathlib import Path
 
 import numpy as np
 
-from . import FlatrateError, _REPO
+from . import FlatrateError, model
 
 VEHICLES = ("firefly", "hexacopter_tilted", "quadrotor_x", "quadrotor_plus")
 HEXACOPTERS = ("firefly", "hexacopter_tilted")
 CONTROLLERS = ("inversion", "se3", "cascade")
 WIND_BANDS = ((0.0, 5.0), (5.0, 10.0), (10.0, 15.0 + 1e-9), (15.0 + 1e-9, 20.0), (20.0, 25.0 + 1e-9),
               (25.0 + 1e-9, 30.0 + 1e-9))
+WIND_LIMIT = 30.0       # [m/s], the plant's (flatrate_sim_world_options.wind_speed)
+MODEL_ERROR_LIMIT = 0.5  # the plant's bound on each model error fraction
+DURATION_RANGE = (0.01, 3600.0)  # [s], the flight runner's
+SEED_BASE = 1_000_003   # the plant's seed of flight i: seed * SEED_BASE + i (must fit 64 bits)
 
 
 @dataclass
@@ -118,7 +128,7 @@ def draw(spec: CampaignSpec, index: int, attempt: int = 0) -> Flight:
 
 
 def _urdf(vehicle: str) -> str:
-    return str(_REPO / "examples" / "models" / f"{vehicle}.urdf")
+    return model(vehicle)
 
 
 def _fly(flight: Flight, spec: CampaignSpec, log=None) -> dict:
@@ -128,7 +138,7 @@ def _fly(flight: Flight, spec: CampaignSpec, log=None) -> dict:
         wp.write_text("".join(f"{x:.6f}, {y:.6f}, {z:.6f}\n" for x, y, z in flight.waypoints))
         kwargs = dict(urdf=_urdf(flight.vehicle), controller=flight.controller, seed=flight.seed,
                       noise=spec.noise, wind_speed=flight.wind, duration=spec.duration,
-                      settle_time=spec.settle_time,
+                      settle_time=None if spec.settle_time < 0 else spec.settle_time,
                       pose_latency=flight.latency, waypoints=wp, floor=spec.floor, log=log)
         if flight.model_error and "model_error" in inspect.signature(sim.fly).parameters:
             kwargs["model_error"] = f"random:{flight.model_error}"
@@ -147,7 +157,7 @@ def replay_command(spec: CampaignSpec, index: int) -> str:
     for opt, attr in (("--vehicles", "vehicles"), ("--controllers", "controllers")):
         if tuple(getattr(spec, attr)) != tuple(getattr(d, attr)):
             extra += f" {opt} {','.join(getattr(spec, attr))}"
-    return f"python -m flatrate.campaign replay --seed {spec.seed}{extra} --index {index}"
+    return f"flatrate-campaign replay --seed {spec.seed}{extra} --index {index}"
 
 
 ROW_KEYS = ("index", "seed", "vehicle", "controller", "scenario", "wind", "latency", "model_error",
@@ -188,32 +198,99 @@ def _run_batch(spec_dict: dict, indices: list) -> list:
     return [run_one(spec, i) for i in indices]
 
 
-def run(spec: CampaignSpec, n: int, *, first: int = 0, workers: int = 0, scheduler: str | None = None,
-        batch: int = 8) -> list:
-    """Fly flights first .. first + n - 1. workers = 0 and no scheduler: in this process;
-    otherwise on Dask (a LocalCluster of `workers` one-thread processes, or the cluster at
-    `scheduler`), in batches of `batch` flights. Rows sorted by index."""
-    indices = list(range(first, first + n))
-    if not workers and not scheduler:
-        rows = [run_one(spec, i) for i in indices]
-    else:
+def batch_size(n: int, workers: int) -> int:
+    """Flights per Dask task: about 4 tasks per worker, so that the last ones finish together,
+    between 1 and 32 flights (a flight takes about 0.7 s: a task of 1 s or more keeps the
+    scheduler's overhead, a few ms a task, below 1 %)."""
+    return max(1, min(32, math.ceil(n / (4 * max(1, workers)))))
+
+
+class Progress:
+    """Flights done: a tqdm bar when `stream` is a terminal and tqdm is installed, else a count
+    line at every tenth of the way (and the last); `quiet` shows nothing."""
+
+    def __init__(self, total: int, stream=None, quiet: bool = False):
+        self.total, self.done, self.stream, self.quiet = total, 0, stream or sys.stderr, quiet
+        self._bar, self._next = None, 0
+        if not quiet and getattr(self.stream, "isatty", lambda: False)():
+            try:
+                from tqdm import tqdm
+                self._bar = tqdm(total=total, unit="flight", file=self.stream)
+            except ImportError:
+                pass
+
+    def update(self, k: int = 1) -> None:
+        self.done += k
+        if self.quiet:
+            return
+        if self._bar is not None:
+            self._bar.update(k)
+        elif self.done >= self._next or self.done == self.total:
+            print(f"flatrate-campaign: {self.done}/{self.total} flights", file=self.stream, flush=True)
+            self._next = self.done + max(1, self.total // 10)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+
+def _client(workers: int, scheduler: str | None, dashboard: bool):
+    """A Dask client: on the cluster at `scheduler`, or on a LocalCluster of `workers` one-thread
+    processes. ValueError when Dask is missing or the scheduler does not answer."""
+    try:
         from dask.distributed import Client, LocalCluster
-        cluster = None
-        if scheduler:
-            client = Client(scheduler)
-        else:
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
-            client = Client(cluster)
+    except ImportError:
+        raise ValueError("more than one worker needs Dask: pip install 'flatrate[campaign]'") from None
+    if scheduler:
         try:
+            return Client(scheduler, timeout="10s"), None
+        except (OSError, TimeoutError, ValueError, TypeError) as e:
+            raise ValueError(f"no Dask scheduler at {scheduler!r}: {e}") from None
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                           dashboard_address=":8787" if dashboard else None)
+    client = Client(cluster)
+    if dashboard:
+        print(f"flatrate-campaign: Dask dashboard at {client.dashboard_link}", file=sys.stderr, flush=True)
+    return client, cluster
+
+
+def run(spec: CampaignSpec, n: int, *, first: int = 0, workers: int = 1, scheduler: str | None = None,
+        batch: int | None = None, progress: Progress | None = None, dashboard: bool = False) -> list:
+    """Fly flights first .. first + n - 1. workers = 1 and no scheduler: in this process;
+    otherwise on Dask (a LocalCluster of `workers` one-thread processes, or the cluster at
+    `scheduler`), in batches of `batch` flights (default: batch_size(n, workers)). Rows sorted
+    by index. ValueError for workers < 1, or when Dask is needed and missing."""
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+    progress = progress or Progress(n, quiet=True)
+    indices = list(range(first, first + n))
+    rows = []
+    if workers == 1 and not scheduler:
+        for i in indices:
+            rows.append(run_one(spec, i))
+            progress.update()
+    else:
+        client, cluster = _client(workers, scheduler, dashboard)
+        from dask.distributed import as_completed
+        try:
+            if scheduler:
+                try:
+                    client.wait_for_workers(1, timeout=10)
+                except (TimeoutError, OSError):
+                    raise ValueError(f"the Dask scheduler at {scheduler!r} has no workers (waited 10 s)") from None
+            size = batch or batch_size(n, workers if not scheduler else max(1, len(client.scheduler_info()["workers"])))
             sd = asdict(spec)
-            futures = [client.submit(_run_batch, sd, indices[i:i + batch], pure=False)
-                       for i in range(0, len(indices), batch)]
-            rows = [r for fut in futures for r in fut.result()]
+            futures = [client.submit(_run_batch, sd, indices[i:i + size], pure=False)
+                       for i in range(0, len(indices), size)]
+            for fut in as_completed(futures):
+                part = fut.result()
+                rows.extend(part)
+                progress.update(len(part))
         finally:
             client.close()
             if cluster is not None:
                 cluster.close()
+    progress.close()
     rows.sort(key=lambda r: r["index"])
     return rows
 
@@ -231,14 +308,25 @@ def write_rows(rows: list, path) -> None:
 
 
 def read_rows(path) -> list:
-    with open(path, newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    for r in rows:
-        for k in ("index", "seed", "num_waypoints", "redraws", "crashed"):
-            r[k] = int(r[k])
-        for k in ("wind", "latency", "model_error", "rms_position_error", "max_position_error",
-                  "rms_attitude_error", "max_rotor_saturation", "max_tilt", "altitude_loss"):
-            r[k] = float(r[k])
+    """The rows of a campaign CSV (write_rows). ValueError naming the file and what is wrong."""
+    try:
+        with open(path, newline="") as fh:
+            rows = list(csv.DictReader(fh))
+    except OSError as e:
+        raise ValueError(f"cannot read {path}: {e.strerror or e}") from None
+    except (csv.Error, UnicodeDecodeError) as e:
+        raise ValueError(f"{path} is not a campaign CSV: {e}") from None
+    if rows and set(ROW_KEYS) - set(rows[0]):
+        raise ValueError(f"{path} is not a campaign CSV: no column {', '.join(sorted(set(ROW_KEYS) - set(rows[0])))}")
+    for line, r in enumerate(rows, start=2):
+        try:
+            for k in ("index", "seed", "num_waypoints", "redraws", "crashed"):
+                r[k] = int(r[k])
+            for k in ("wind", "latency", "model_error", "rms_position_error", "max_position_error",
+                      "rms_attitude_error", "max_rotor_saturation", "max_tilt", "altitude_loss"):
+                r[k] = float(r[k])
+        except (TypeError, ValueError):
+            raise ValueError(f"{path}:{line}: a short or damaged row") from None
     return rows
 
 
@@ -277,15 +365,27 @@ def clopper_pearson(x: int, n: int, confidence: float = 0.95) -> tuple:
 
 
 def wind_band(w: float) -> str:
+    """The band of a wind speed, "0-5", "5-10", ...; "n/a" for NaN, ">30" above the plant's limit."""
+    if w != w:
+        return "n/a"
     for lo, hi in WIND_BANDS:
         if lo <= w < hi:
             return f"{lo:.0f}-{hi:.0f}"
     return f">{WIND_BANDS[-1][1]:.0f}"
 
 
+def _band_order(band: str) -> float:
+    """Sort key of a wind band: its lower bound (numbers, not strings: 5-10 before 10-15)."""
+    if band == "n/a":
+        return math.inf
+    return float(band.lstrip(">").split("-")[0]) + (0.5 if band.startswith(">") else 0.0)
+
+
 def summarize(rows: list) -> dict:
-    """Crash rate (with its 95 % interval) over the flights flown, and the RMS error
-    distribution of the flights that did not crash, per vehicle, controller and wind band."""
+    """Crash rate (with its 95 % interval) over the flights flown, and per controller, vehicle
+    and wind band (in that order, bands by number): n, crashes, and the RMS error's median,
+    95th percentile and max over the flights that did not crash and have an error (a flight
+    that crashed before its measured part has none: NaN)."""
     flown = [r for r in rows if r["status"] == "ok"]
     errors = [r for r in rows if r["status"] != "ok"]
     crashes = sum(r["crashed"] for r in flown)
@@ -297,12 +397,13 @@ def summarize(rows: list) -> dict:
         out["crash_rate_95"] = [lo, hi]
     groups = {}
     for r in flown:
-        groups.setdefault((r["vehicle"], r["controller"], wind_band(r["wind"])), []).append(r)
+        groups.setdefault((r["controller"], r["vehicle"], wind_band(r["wind"])), []).append(r)
     table = []
-    for key in sorted(groups):
+    for key in sorted(groups, key=lambda k: (k[0], k[1], _band_order(k[2]))):
         g = groups[key]
-        e = np.array([r["rms_position_error"] for r in g if not r["crashed"]])
-        row = {"vehicle": key[0], "controller": key[1], "wind": key[2], "n": len(g),
+        e = np.array([r["rms_position_error"] for r in g
+                      if not r["crashed"] and math.isfinite(r["rms_position_error"])])
+        row = {"controller": key[0], "vehicle": key[1], "wind": key[2], "n": len(g),
                "crashes": sum(r["crashed"] for r in g)}
         if e.size:
             row.update(median=float(np.median(e)), p95=float(np.percentile(e, 95)), max=float(e.max()))
@@ -312,36 +413,41 @@ def summarize(rows: list) -> dict:
 
 
 def report_text(s: dict) -> str:
+    """The summary as text: totals, the crash rate, and the markdown table of the groups."""
     lines = [f"flights {s['flights']}, flown {s['flown']}, errors {s['errors']}, crashes {s['crashes']}, "
              f"plans redrawn for the floor {s['redraws']}"]
     if "crash_rate" in s:
         lo, hi = s["crash_rate_95"]
         lines.append(f"crash rate {100 * s['crash_rate']:.3f} % (95 % Clopper-Pearson {100 * lo:.3f} - "
                      f"{100 * hi:.3f} %)")
-    lines.append("| vehicle | controller | wind [m/s] | n | crashes | RMS median [cm] | 95th [cm] | max [cm] |")
+    lines.append("| controller | vehicle | wind [m/s] | n | crashes | RMS median [cm] | 95th [cm] | max [cm] |")
     lines.append("|---|---|---|---|---|---|---|---|")
     for g in s["groups"]:
         def cm(k):
             return f"{100 * g[k]:.2f}" if k in g else "-"
-        lines.append(f"| {g['vehicle']} | {g['controller']} | {g['wind']} | {g['n']} | {g['crashes']} | "
+        lines.append(f"| {g['controller']} | {g['vehicle']} | {g['wind']} | {g['n']} | {g['crashes']} | "
                      f"{cm('median')} | {cm('p95')} | {cm('max')} |")
     return "\n".join(lines)
 
 
-def figure(rows: list, path) -> None:
+def figure(rows: list, path):
+    """RMS error against wind, one panel per controller, all panels on the same axes (x: crashed;
+    a crash with no measured error is drawn at the bottom of the axis)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     flown = [r for r in rows if r["status"] == "ok"]
-    fig, axes = plt.subplots(1, len(CONTROLLERS), figsize=(4 * len(CONTROLLERS), 3.6), sharey=True)
+    fig, axes = plt.subplots(1, len(CONTROLLERS), figsize=(4 * len(CONTROLLERS), 3.6), sharex=True, sharey=True)
     for ax, c in zip(np.atleast_1d(axes), CONTROLLERS):
         for v in VEHICLES:
             g = [r for r in flown if r["controller"] == c and r["vehicle"] == v]
-            ok = [r for r in g if not r["crashed"]]
+            ok = [r for r in g if not r["crashed"] and math.isfinite(r["rms_position_error"])]
             ax.scatter([r["wind"] for r in ok], [100 * r["rms_position_error"] for r in ok], s=8, label=v)
             bad = [r for r in g if r["crashed"]]
             if bad:
-                ax.scatter([r["wind"] for r in bad], [100 * max(r["rms_position_error"], 1e-3) for r in bad],
+                ax.scatter([r["wind"] for r in bad],
+                           [100 * max(r["rms_position_error"], 1e-3) if math.isfinite(r["rms_position_error"])
+                            else 1e-1 for r in bad],
                            marker="x", color="k", s=20)
         ax.set_title(c)
         ax.set_xlabel("wind [m/s]")
@@ -350,76 +456,219 @@ def figure(rows: list, path) -> None:
     np.atleast_1d(axes)[0].set_ylabel("RMS position error [cm] (x: crashed)")
     np.atleast_1d(axes)[0].legend(fontsize=7)
     fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
+    # Rendered in memory and written here: matplotlib's own writer lets a failed write pass
+    # (a full disk gave a truncated file and exit 0).
+    path = Path(path)
+    buf = io.BytesIO()
+    fig.savefig(buf, format=path.suffix.lstrip(".").lower() or "png", dpi=120)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "wb") as fh:
+        fh.write(buf.getvalue())
+    return fig
 
 
 # --- command line -------------------------------------------------------------------------------
-def _spec_from(args) -> CampaignSpec:
+class UsageError(Exception):
+    """A bad option: exit 2 with one line."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse's own errors: one line, exit 2, like ours
+        raise UsageError(message)
+
+
+def _finite(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
+    return v
+
+
+def _spec_from(args, last_index: int) -> CampaignSpec:
+    """The spec of the options, every one checked (UsageError naming the option and its range)."""
     def names(text, allowed, what):
         got = tuple(x for x in text.split(",") if x)
         bad = [x for x in got if x not in allowed]
         if not got or bad:
-            raise SystemExit(f"flatrate-campaign: unknown {what} {', '.join(bad) or repr(text)} "
-                             f"(choose from {', '.join(allowed)})")
+            raise UsageError(f"unknown {what} {', '.join(bad) or repr(text)} (valid: {', '.join(allowed)})")
         return got
-    if not (0.0 <= args.wind_min <= args.wind_max):
-        raise SystemExit(f"flatrate-campaign: need 0 <= --wind-min <= --wind-max, got {args.wind_min}, {args.wind_max}")
+    if not 0 <= args.seed <= ((1 << 64) - 1 - last_index) // SEED_BASE:
+        raise UsageError(f"--seed must be in 0..{((1 << 64) - 1 - last_index) // SEED_BASE} (the plant's seeds "
+                         f"seed * {SEED_BASE} + index fit 64 bits), got {args.seed}")
+    if not 0.0 <= args.wind_min <= args.wind_max <= WIND_LIMIT:
+        raise UsageError(f"need 0 <= --wind-min <= --wind-max <= {WIND_LIMIT:g} m/s, got {args.wind_min:g}, "
+                         f"{args.wind_max:g}")
+    if not 0.0 <= args.model_error <= MODEL_ERROR_LIMIT:
+        raise UsageError(f"--model-error must be in [0, {MODEL_ERROR_LIMIT:g}] (a fraction), got {args.model_error:g}")
+    if not DURATION_RANGE[0] <= args.duration <= DURATION_RANGE[1]:
+        raise UsageError(f"--duration must be in [{DURATION_RANGE[0]:g}, {DURATION_RANGE[1]:g}] s, got {args.duration:g}")
+    if not spec_floor_ok(args.floor):
+        raise UsageError(f"--floor must be below the waypoint box's bottom ({CampaignSpec.box_lo[2]:g} m), "
+                         f"got {args.floor:g}")
     return CampaignSpec(seed=args.seed, wind_min=args.wind_min, wind_max=args.wind_max, model_error=args.model_error,
                         floor=args.floor, duration=args.duration,
                         vehicles=names(args.vehicles, VEHICLES, "vehicle"),
                         controllers=names(args.controllers, CONTROLLERS, "controller"))
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="flatrate-campaign", description=__doc__.split("\n\n")[0])
-    sub = p.add_subparsers(dest="cmd", required=True)
-    for name in ("run", "replay"):
-        q = sub.add_parser(name)
-        q.add_argument("--seed", type=int, default=1)
-        q.add_argument("--wind-min", type=float, default=0.0)
-        q.add_argument("--wind-max", type=float, default=15.0)
-        q.add_argument("--vehicles", default=",".join(VEHICLES), help="comma-separated")
-        q.add_argument("--controllers", default=",".join(CONTROLLERS), help="comma-separated")
-        q.add_argument("--model-error", type=float, default=0.0)
-        q.add_argument("--floor", type=float, default=0.5)
-        q.add_argument("--duration", type=float, default=2.0)
+def spec_floor_ok(floor: float) -> bool:
+    """A floor the draws can keep: below the lowest waypoint the box allows."""
+    return floor < CampaignSpec.box_lo[2]
+
+
+def _parser() -> _Parser:
+    p = _Parser(prog="flatrate-campaign", description=__doc__.split("\n\n")[0])
+    sub = p.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
+    for name, what in (("run", "fly a campaign, write its CSV and print its report"),
+                       ("replay", "fly one flight of a campaign again")):
+        q = sub.add_parser(name, help=what, description=what)
+        q.add_argument("--seed", type=int, default=1, help="campaign seed (default 1)")
+        q.add_argument("--wind-min", type=_finite, default=0.0, help="lowest steady wind [m/s] (default 0)")
+        q.add_argument("--wind-max", type=_finite, default=15.0,
+                       help=f"highest steady wind [m/s] (default 15, at most {WIND_LIMIT:g})")
+        q.add_argument("--vehicles", default=",".join(VEHICLES), help=f"comma-separated (default {','.join(VEHICLES)})")
+        q.add_argument("--controllers", default=",".join(CONTROLLERS),
+                       help=f"comma-separated (default {','.join(CONTROLLERS)})")
+        q.add_argument("--model-error", type=_finite, default=0.0,
+                       help=f"largest model error, a fraction (default 0, at most {MODEL_ERROR_LIMIT:g})")
+        q.add_argument("--floor", type=_finite, default=0.5, help="the reference stays above it [m] (default 0.5)")
+        q.add_argument("--duration", type=_finite, default=2.0,
+                       help=f"hover measured after the trajectory [s] (default 2, {DURATION_RANGE[0]:g}..{DURATION_RANGE[1]:g})")
     r = sub.choices["run"]
-    r.add_argument("-n", type=int, default=100)
-    r.add_argument("--first", type=int, default=0)
-    r.add_argument("--workers", type=int, default=0, help="Dask LocalCluster workers (0: serial)")
-    r.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
-    r.add_argument("--out", default="out/campaign.csv")
-    sub.choices["replay"].add_argument("--index", type=int, required=True)
-    sub.choices["replay"].add_argument("--log", default=None, help="write the flight's CSV log here")
-    rep = sub.add_parser("report")
+    r.add_argument("-n", type=int, default=100, help="number of flights (default 100)")
+    r.add_argument("--first", type=int, default=0, help="index of the first flight (default 0)")
+    r.add_argument("--workers", type=int, default=1,
+                   help="1 (default): serial, in this process; more: a Dask LocalCluster of that many processes")
+    r.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler (tcp://host:port)")
+    r.add_argument("--dashboard", action="store_true", help="start the Dask dashboard (:8787) and print its link")
+    r.add_argument("--quiet", action="store_true", help="no progress display")
+    r.add_argument("--out", default="out/campaign.csv", help="the CSV of the flights (default out/campaign.csv)")
+    rp = sub.choices["replay"]
+    rp.add_argument("--index", type=int, required=True, help="the flight's index (>= 0)")
+    rp.add_argument("--log", default=None, help="write the flight's CSV log here")
+    rep = sub.add_parser("report", help="the report of a campaign CSV", description="the report of a campaign CSV")
     rep.add_argument("csv")
-    rep.add_argument("--figure", default=None)
-    args = p.parse_args(argv)
+    rep.add_argument("--figure", default=None, help="write the error-against-wind figure here (PNG, PDF, ...)")
+    return p
+
+
+def _check_run_args(args) -> None:
+    if args.n < 1:
+        raise UsageError(f"-n must be >= 1, got {args.n}")
+    if args.first < 0:
+        raise UsageError(f"--first must be >= 0, got {args.first}")
+    if args.workers < 1:
+        raise UsageError(f"--workers must be >= 1 (1: serial), got {args.workers}")
+    if args.scheduler is not None and "://" not in args.scheduler:
+        raise UsageError(f"--scheduler must be an address such as tcp://host:8786, got {args.scheduler!r}")
+    if (args.workers > 1 or args.scheduler) and not _have_dask():
+        raise UsageError(f"{'--scheduler' if args.scheduler else f'--workers {args.workers}'} needs Dask: "
+                         f"pip install 'flatrate[campaign]'")
+
+
+def _have_dask() -> bool:
+    try:
+        import dask.distributed  # noqa: F401
+        return True
+    except ImportError:
+        return False
+
+
+def _run_cli(args) -> int:
+    _check_run_args(args)
+    spec = _spec_from(args, args.first + args.n - 1)
+    _check_library()
+    out = Path(args.out)
+    try:  # before flying: a folder that cannot be written is known at once
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with open(out, "a"):
+            pass
+    except OSError as e:
+        raise UsageError(f"cannot write --out {args.out}: {e.strerror or e}") from None
+    workers = args.workers
+    print(f"flatrate-campaign: {args.n} flights, "
+          + (f"on the Dask scheduler {args.scheduler}" if args.scheduler else
+             "serial" if workers == 1 else f"{workers} Dask workers, {batch_size(args.n, workers)} flights a task"),
+          file=sys.stderr, flush=True)
+    t0 = time.monotonic()
+    try:
+        rows = run(spec, args.n, first=args.first, workers=workers, scheduler=args.scheduler,
+                   progress=Progress(args.n, quiet=args.quiet), dashboard=args.dashboard)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    dt = time.monotonic() - t0
+    write_rows(rows, out)
+    s = summarize(rows)
+    print(report_text(s))
+    print(f"{len(rows)} flights in {dt:.1f} s: {len(rows) / dt:.3f} flights/s -> {args.out}")
+    if s["errors"]:
+        first = next(r for r in rows if r["status"] != "ok")
+        print(f"flatrate-campaign: {s['errors']} of {len(rows)} flights ended in an error (the first, flight "
+              f"{first['index']}: {first['crash_reason']})", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _check_library() -> None:
+    from . import sim
+    try:
+        sim.library()
+    except OSError as e:
+        raise UsageError(str(e)) from None
+
+
+def main(argv=None) -> int:
+    """flatrate-campaign: run / replay / report (--help). Exit 0, 1 when a flight or a write
+    failed, 2 for a bad option (one line on stderr)."""
+    try:
+        code = _main(argv)
+        sys.stdout.flush()
+        return code
+    except UsageError as e:
+        print(f"flatrate-campaign: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:  # a write that failed: a full disk, a closed pipe
+        print(f"flatrate-campaign: {e.strerror or e}{': ' + str(e.filename) if e.filename else ''}", file=sys.stderr)
+        _drop_stdout()
+        return 1
+
+
+def _drop_stdout() -> None:
+    """After a failed write to stdout: what is still buffered goes nowhere, so that the
+    interpreter's own flush at exit cannot fail a second time (and turn the exit code to 120)."""
+    try:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+def _main(argv) -> int:
+    args = _parser().parse_args(argv)
     if args.cmd == "run":
-        if args.n <= 0:
-            p.error("-n must be positive")
-        spec = _spec_from(args)
-        t0 = time.monotonic()
-        rows = run(spec, args.n, first=args.first, workers=args.workers, scheduler=args.scheduler)
-        dt = time.monotonic() - t0
-        write_rows(rows, args.out)
-        print(report_text(summarize(rows)))
-        print(f"{len(rows)} flights in {dt:.1f} s: {len(rows) / dt:.3f} flights/s -> {args.out}")
-        return 0
+        return _run_cli(args)
     if args.cmd == "replay":
-        spec = _spec_from(args)
+        if args.index < 0:
+            raise UsageError(f"--index must be >= 0, got {args.index}")
+        spec = _spec_from(args, args.index)
+        _check_library()
         row = run_one(spec, args.index)
         f = draw(spec, args.index, row["redraws"])
         print({**asdict(f), **row})
         if args.log:
             _fly(f, spec, log=args.log)
-        return 0
-    rows = read_rows(args.csv)
-    print(report_text(summarize(rows)))
+        return 0 if row["status"] == "ok" else 1
+    try:
+        rows = read_rows(args.csv)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    s = summarize(rows)
+    print(report_text(s))
     if args.figure:
         figure(rows, args.figure)
-    return 0
+    return 1 if s["errors"] else 0
 
 
 if __name__ == "__main__":

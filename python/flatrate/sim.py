@@ -1,13 +1,14 @@
 """flatrate.sim — the Simbody plant and whole flights from Python, over libflatrate_sim
 (include/flatrate/flatrate_sim.h).
 
-    w = flatrate.sim.World("examples/models/firefly.urdf", noise=True, seed=1)
+    w = flatrate.sim.World(flatrate.model("firefly"), noise=True, seed=1)
     w.reset_hover([0, 0, 1]); r = w.step(n)   # sensors of the tick and the truth
-    metrics = flatrate.sim.fly("hover", urdf="examples/models/firefly.urdf", seed=1)
+    metrics = flatrate.sim.fly("hover", seed=1)   # the FireFly unless urdf= names another
 
-The library is found through FLATRATE_SIM_LIB, or in the build tree (FLATRATE_BUILD_DIR or
-build/, file plant/libflatrate_sim.so). fly() returns the metrics as a dict parsed from the
-same JSON flatrate-fly prints (fly(..., raw=True) returns the JSON text itself).
+The library is the package's own lib/libflatrate_sim.so, unless FLATRATE_SIM_LIB (a file) or
+FLATRATE_BUILD_DIR (a build tree, plant/libflatrate_sim.so) says otherwise (flatrate's module
+docstring). fly() returns the metrics as a dict parsed from the same JSON flatrate-fly prints
+(fly(..., raw=True) returns the JSON text itself).
 """
 from __future__ import annotations
 
@@ -20,7 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import FlatrateError, _REPO, _Handle, _new, _ptr, _vec
+from . import (INT32, UINT64, FlatrateError, _bundled_lib, _choice, _cstr, _find_file, _float, _Handle, _int, _new,
+               _ptr, _vec, model)
 
 MAX_ROTOR_STOPS = 4
 _P = POINTER(c_double)
@@ -69,14 +71,8 @@ _lib = None
 
 
 def _find_library() -> str:
-    env = os.environ.get("FLATRATE_SIM_LIB")
-    if env:
-        return env
-    build = os.environ.get("FLATRATE_BUILD_DIR", str(_REPO / "build"))
-    candidate = Path(build) / "plant" / "libflatrate_sim.so"
-    if candidate.exists():
-        return str(candidate)
-    raise OSError("libflatrate_sim.so not found: set FLATRATE_SIM_LIB or build the project (make test)")
+    return _find_file("FLATRATE_SIM_LIB", "plant/libflatrate_sim.so", _bundled_lib("libflatrate_sim"),
+                      "libflatrate_sim")
 
 
 def library() -> ctypes.CDLL:
@@ -113,6 +109,7 @@ def available() -> bool:
 
 
 def check(status: int) -> int:
+    """Raise FlatrateError (with the simulation library's message) for a negative status."""
     if status < 0:
         raise FlatrateError(status, library().flatrate_sim_last_error().decode())
     return status
@@ -148,12 +145,17 @@ def _readings(r: _Readings) -> Readings:
 class World(_Handle):
     """The Simbody plant with its sensors, wind and faults (flatrate_sim_world).
 
-    Keyword options: noise (bool), ground (bool), seed, wind_speed, altitude, gust_airspeed,
-    pose_latency, wind_step=(time, [wx, wy, wz]), rotor_stops=[(rotor, time), ...],
-    dropout=(time, length), model_error="mass=0.2,kn=-0.15" (the plant's vehicle differs from
-    the URDF; a SPEC as flatrate-fly --model-error takes, "random:F" drawn from seed)."""
+    urdf: the vehicle's file (default: the bundled FireFly, flatrate.model()). Keyword options:
+    noise (bool), ground (bool), seed (0..2**64-1), wind_speed [m/s], altitude (> 0, for the
+    Dryden intensities) [m], gust_airspeed (> 0) [m/s], pose_latency [s],
+    wind_step=(time, [wx, wy, wz]), rotor_stops=[(rotor, time), ...], dropout=(time, length),
+    model_error="mass=0.2,kn=-0.15" (the plant's vehicle differs from the URDF; a SPEC as
+    flatrate-fly --model-error takes, "random:F" drawn from seed). Event times must be finite
+    and >= 0; a bad value raises ValueError before the library is called."""
 
-    def __init__(self, urdf, *, wind_step=None, rotor_stops=(), dropout=None, model_error=None, **options):
+    def __init__(self, urdf=None, *, wind_step=None, rotor_stops=(), dropout=None, model_error=None, **options):
+        """A world for the vehicle of `urdf`, at rest at the origin until reset_hover(); the
+        options are the class docstring's."""
         lib = library()
         o = _WorldOptions()
         check(lib.flatrate_sim_world_options_init(byref(o)))
@@ -161,31 +163,42 @@ class World(_Handle):
             if k in ("noise", "ground"):
                 setattr(o, k, 1 if v else 0)
             elif k == "seed":
-                if int(v) < 0 or int(v) >= 1 << 64:
-                    raise ValueError("seed must fit 64 bits")
-                o.seed = int(v)
-            elif k in ("wind_speed", "altitude", "gust_airspeed", "pose_latency"):
-                setattr(o, k, float(v))
+                o.seed = _int(v, "seed", *UINT64)
+            elif k in ("wind_speed", "pose_latency"):
+                setattr(o, k, _float(v, k))
+            elif k in ("altitude", "gust_airspeed"):
+                x = _float(v, k)
+                if not x > 0:
+                    raise ValueError(f"{k} must be > 0 (the Dryden gust model's), got {x}")
+                setattr(o, k, x)
             else:
-                raise TypeError(f"unknown world option {k!r}")
+                raise TypeError(f"unknown world option {k!r} (valid: noise, ground, seed, wind_speed, altitude, "
+                                f"gust_airspeed, pose_latency, wind_step, rotor_stops, dropout, model_error)")
         if wind_step is not None:
-            o.wind_step_time = float(wind_step[0])
-            o.wind_step[:] = [float(x) for x in _vec(wind_step[1], 3, "wind_step")]
+            o.wind_step_time = _event_time(wind_step[0], "wind_step time")
+            o.wind_step[:] = [_float(x, "wind_step") for x in _vec(wind_step[1], 3, "wind_step")]
         stops = list(rotor_stops)
         if len(stops) > MAX_ROTOR_STOPS:
-            raise ValueError(f"at most {MAX_ROTOR_STOPS} rotor stops")
+            raise ValueError(f"at most {MAX_ROTOR_STOPS} rotor stops, got {len(stops)}")
         o.num_rotor_stops = len(stops)
         for i, (rotor, time) in enumerate(stops):
-            o.stop_rotor[i] = int(rotor)
-            o.stop_time[i] = float(time)
+            o.stop_rotor[i] = _int(rotor, "rotor_stops rotor", 0, INT32[1], " (0-based)")
+            o.stop_time[i] = _event_time(time, "rotor_stops time")
         if dropout is not None:
-            o.dropout_time, o.dropout_length = float(dropout[0]), float(dropout[1])
-        spec = None if model_error is None else str(model_error).encode()
-        o.model_error = spec
+            o.dropout_time = _event_time(dropout[0], "dropout time")
+            o.dropout_length = _float(dropout[1], "dropout length")
+            if not o.dropout_length > 0:
+                raise ValueError(f"dropout length must be > 0 [s], got {o.dropout_length}")
+        o.model_error = None if model_error is None else _cstr(model_error, "model_error")
+        self.urdf = str(urdf if urdf is not None else model())
+        self.ground = bool(o.ground)
         h = c_void_p()
-        check(lib.flatrate_sim_world_create(str(urdf).encode(), byref(o), byref(h)))
+        check(lib.flatrate_sim_world_create(_cstr(self.urdf, "urdf"), byref(o), byref(h)))
         super().__init__(h)
         self.num_rotors = self.truth().n.size
+
+    def _describe(self) -> str:
+        return f"{Path(self.urdf).name}, {self.num_rotors} rotors, t = {self.truth().t:.3f} s"
 
     _destroy = "flatrate_sim_world_destroy"
 
@@ -194,8 +207,15 @@ class World(_Handle):
         return _lib  # libflatrate_sim owns the world handles
 
     def reset_hover(self, p_W) -> None:
-        """Restart at t = 0 hovering at p_W, rotors at their hover speeds."""
+        """Restart at t = 0 hovering at p_W [m], rotors at their hover speeds. With the ground
+        on, p_W[2] must be > 0 (ValueError): a vehicle started at or below the ground would
+        be thrown out of it by the contact springs."""
         p = _vec(p_W, 3, "p_W")
+        if not np.all(np.isfinite(p)):
+            raise ValueError(f"p_W must be finite, got {p.tolist()}")
+        if self.ground and not p[2] > 0:
+            raise ValueError(f"p_W[2] = {p[2]} m is not above the ground (z = 0); start higher or "
+                             f"create the World with ground=False")
         check(library().flatrate_sim_world_reset_hover(self.handle, _ptr(p)))
 
     def step(self, n) -> Readings:
@@ -206,6 +226,7 @@ class World(_Handle):
         return _readings(r)
 
     def truth(self) -> Readings:
+        """The truth now (the sensor fields None)."""
         r = _new(_Readings)
         check(library().flatrate_sim_world_truth(self.handle, byref(r)))
         return _readings(r)
@@ -214,10 +235,28 @@ class World(_Handle):
 CONTROLLERS = {"inversion": 0, "se3": 1, "cascade": 2}
 
 
+def _event_time(t, name: str) -> float:
+    """An event's time [s]: finite and >= 0 (a NaN would silently mean "no event")."""
+    x = _float(t, name)
+    if x < 0:
+        raise ValueError(f"{name} must be >= 0 [s], got {x}")
+    return x
+
+
+def _optional(value, name: str, lo: float, hi: float) -> float:
+    """None: -1, the library's "the scenario's default"; else a finite value in [lo, hi]."""
+    if value is None:
+        return -1.0
+    x = _float(value, name)
+    if not lo <= x <= hi:
+        raise ValueError(f"{name} must be in [{lo:g}, {hi:g}], got {x} (None: the scenario's default)")
+    return x
+
+
 def fly(scenario: str = "hover", *, urdf=None, controller: str = "inversion", seed: int = 1, noise: bool = True,
-        wind_speed: float = -1.0, duration: float = -1.0, settle_time: float = -1.0, pose_latency: float = 0.0,
-        waypoints=None, log=None, log_decimation: int = 10, model_error=None, sensor_log=None, k=None,
-        floor: float = 0.0, raw: bool = False):
+        wind_speed: float | None = None, duration: float | None = None, settle_time: float | None = None,
+        pose_latency: float = 0.0, waypoints=None, log=None, log_decimation: int = 10, model_error=None,
+        sensor_log=None, k=None, floor: float = 0.0, raw: bool = False):
     """Fly a scenario with flatrate's Autopilot on the Simbody plant, as flatrate-fly does.
 
     model_error: a SPEC as flatrate-fly --model-error takes ("mass=0.2,kn=-0.15", "random:0.1"):
@@ -225,34 +264,48 @@ def fly(scenario: str = "hover", *, urdf=None, controller: str = "inversion", se
     identification readings (flatrate-fly --sensor-log). k: identified [k_wx, k_wy, k_wz, k_T]
     (eq 18) to fly with, or the path of flatrate-identify's JSON (its batch k, else ekf / ml).
 
+    wind_speed [m/s], duration (the measured part) [s], settle_time [s]: None (default) takes
+    the scenario's. log_decimation: log every n-th tick (1..1000000).
+
     Returns the metrics as a dict (the JSON flatrate-fly prints; raw=True: that JSON text).
-    urdf defaults to the FireFly of examples/models. floor: the planned reference must stay
-    above it [m] (certified before flight; float('-inf'): no check), else FlatrateError."""
+    urdf defaults to the bundled FireFly (flatrate.model()). floor: the planned reference must
+    stay above it [m] (certified before flight; float('-inf'): no check), else FlatrateError.
+    A bad argument raises ValueError or TypeError before the library is called."""
     lib = library()
-    if controller not in CONTROLLERS:
-        raise ValueError(f"unknown controller {controller!r} (inversion, se3, cascade)")
     c = _FlightConfig()
     check(lib.flatrate_sim_flight_config_init(byref(c)))
-    keep = [str(urdf or _REPO / "examples" / "models" / "firefly.urdf").encode(), str(scenario).encode(),
-            None if waypoints is None else str(waypoints).encode(), None if log is None else str(log).encode(),
-            None if model_error is None else str(model_error).encode(),
-            None if sensor_log is None else str(sensor_log).encode()]
+    keep = [_cstr(urdf if urdf is not None else model(), "urdf"), _cstr(scenario, "scenario"),
+            None if waypoints is None else _cstr(waypoints, "waypoints"),
+            None if log is None else _cstr(log, "log"),
+            None if model_error is None else _cstr(model_error, "model_error"),
+            None if sensor_log is None else _cstr(sensor_log, "sensor_log")]
     c.urdf_path, c.scenario, c.waypoints_file, c.log_path, c.model_error, c.sensor_log_path = keep
     if k is not None:
         c.lumped_k[:] = [float(x) for x in (read_k(k) if isinstance(k, (str, os.PathLike)) else _vec(k, 4, "k"))]
-    c.controller = CONTROLLERS[controller]
+    c.controller = _choice(controller, "controller", CONTROLLERS)
     c.noise = 1 if noise else 0
-    if int(seed) < 0 or int(seed) >= 1 << 64:
-        raise ValueError("seed must fit 64 bits")
-    c.seed = int(seed)
-    c.wind_speed, c.duration, c.settle_time, c.pose_latency = (float(wind_speed), float(duration),
-                                                              float(settle_time), float(pose_latency))
-    c.log_decimation = int(log_decimation)
-    c.floor = float(floor)
+    c.seed = _int(seed, "seed", *UINT64)
+    c.wind_speed = _optional(wind_speed, "wind_speed", 0.0, 30.0)
+    c.duration = _optional(duration, "duration", 0.01, 3600.0)
+    c.settle_time = _optional(settle_time, "settle_time", 0.0, 60.0)
+    c.pose_latency = _float(pose_latency, "pose_latency")
+    c.log_decimation = _int(log_decimation, "log_decimation", 1, 1_000_000)
+    c.floor = _float(floor, "floor", finite=False)
+    if c.floor == float("inf"):
+        raise ValueError(f"floor must be a height [m] or float('-inf') (no check), got {c.floor}")
     m = _new(_Metrics)
     check(lib.flatrate_sim_fly(byref(c), byref(m)))
     text = m.json.decode()
-    return text if raw else json.loads(text)
+    if raw:
+        return text
+    # null in the JSON is a metric that has no value (e.g. nothing measured before a crash): NaN.
+    return {key: _nan_for_null(v) for key, v in json.loads(text).items()}
+
+
+def _nan_for_null(v):
+    if v is None:
+        return float("nan")
+    return [_nan_for_null(x) for x in v] if isinstance(v, list) else v
 
 
 def read_k(path) -> np.ndarray:
