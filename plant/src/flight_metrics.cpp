@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace flatrate {
 namespace plant {
@@ -105,6 +106,14 @@ FlightMetrics FlightScorer::finish(double t_end) const {
   m.mean_z_error_last_10s = tail > 0 ? sum_z / static_cast<double>(tail) : 0.0;
   m.rms_estimation_error = std::sqrt(sum_est2_ / nc);
   m.duration = static_cast<double>(count_) * s_.dt;
+  if (count_ == 0) {
+    // Nothing measured (a crash before the measured part): no error is known, and a 0 would
+    // read as a perfect flight (issue 24). NaN here, null in the JSON.
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    m.rms_position_error = m.max_position_error = m.max_z_error = m.rms_attitude_error = nan;
+    m.rms_heading_error = m.mean_z_error_last_10s = m.rms_estimation_error = nan;
+    for (double& x : m.rms_position_error_xyz) x = nan;
+  }
   if (m.has_event) {
     if (m.crashed)
       m.recovery_time = -1.0;

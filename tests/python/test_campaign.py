@@ -80,8 +80,8 @@ def test_the_replay_command_draws_the_same_flight():
     spec = campaign.CampaignSpec(seed=3, wind_min=20.0, wind_max=25.0, vehicles=("firefly",),
                                  controllers=("inversion", "se3"), floor=0.25)
     cmd = campaign.replay_command(spec, 17).split()
-    assert cmd[:4] == ["python", "-m", "flatrate.campaign", "replay"]
-    args = cmd[4:]
+    assert cmd[:2] == ["flatrate-campaign", "replay"]
+    args = cmd[2:]
     parsed = {}
     p = __import__("argparse").ArgumentParser()
     for opt in ("--seed", "--index", "--wind-min", "--wind-max", "--model-error", "--floor", "--duration"):
@@ -91,7 +91,7 @@ def test_the_replay_command_draws_the_same_flight():
     parsed = p.parse_args(args)
     assert parsed.seed == 3 and parsed.index == 17 and parsed.wind_min == 20 and parsed.wind_max == 25
     assert parsed.floor == 0.25 and parsed.vehicles == "firefly" and parsed.controllers == "inversion,se3"
-    assert campaign.replay_command(campaign.CampaignSpec(seed=3), 2) == "python -m flatrate.campaign replay --seed 3 --index 2"
+    assert campaign.replay_command(campaign.CampaignSpec(seed=3), 2) == "flatrate-campaign replay --seed 3 --index 2"
 
 
 @pytest.mark.parametrize("args, message", [
@@ -100,9 +100,8 @@ def test_the_replay_command_draws_the_same_flight():
     (["--wind-min", "10", "--wind-max", "5"], "need 0 <= --wind-min <= --wind-max"),
 ])
 def test_bad_campaign_options_are_refused_with_the_reason(args, message, capsys):
-    with pytest.raises(SystemExit) as e:
-        campaign.main(["run", "-n", "1", *args])
-    assert message in str(e.value)
+    assert campaign.main(["run", "-n", "1", *args]) == 2
+    assert message in capsys.readouterr().err
 
 
 def test_plan_floor_through_the_c_abi():
