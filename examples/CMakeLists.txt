@@ -3,8 +3,9 @@
 function(flatrate_add_example name source)
   add_executable(flatrate-${name} ${source})
   target_link_libraries(flatrate-${name} PRIVATE flatrate::flatrate ${ARGN})
-  target_compile_definitions(flatrate-${name} PRIVATE
-    FLATRATE_MODELS_DIR="${PROJECT_SOURCE_DIR}/examples/models")
+  target_compile_definitions(flatrate-${name} PRIVATE FLATRATE_VERSION="${PROJECT_VERSION}")
+  # cli.hpp (the option table of every program) parses numbers with src/parse_number.hpp.
+  target_include_directories(flatrate-${name} PRIVATE ${PROJECT_SOURCE_DIR}/src)
   flatrate_warnings(flatrate-${name})
   flatrate_use_instances(flatrate-${name})
   install(TARGETS flatrate-${name} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

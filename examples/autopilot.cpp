@@ -7,6 +7,7 @@
 //                      [--duration S] [--settle S] [--waypoints FILE] [--controller NAME]
 //                      [--gain NAME=VALUE ...] [--url URL] [--prefix P]
 //                      [--sensor-timeout S] [--exit-after-silence S] [--no-init]
+//   (--help lists every option with its meaning, range and default: examples/cli.hpp)
 //
 // It ticks once per IMU sample, on the sample's clock, after handing the autopilot the IMU
 // sample and the poses and rotor speeds that came before it: the order of flatrate-fly, so a
@@ -22,7 +23,7 @@
 #include <memory>
 #include <string>
 
-#include "bridge_args.hpp"
+#include "flight_options.hpp"
 #include "flatrate/autopilot/autopilot.hpp"
 #include "flatrate/plant/flight.hpp"
 #include "flatrate/plant/transport.hpp"
@@ -32,17 +33,7 @@ namespace {
 namespace fp = flatrate::plant;
 using Clock = std::chrono::steady_clock;
 
-int fail(const std::string& msg) {
-  std::fprintf(stderr, "flatrate-autopilot: %s\n", msg.c_str());
-  return 2;
-}
-
 double seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
-
-const char* kUsage =
-    "usage: flatrate-autopilot --urdf FILE --scenario NAME [--seed S] [--noise paper|none] [--duration S] "
-    "[--settle S] [--waypoints FILE] [--controller NAME] [--gain NAME=VALUE] [--url URL] [--prefix P] "
-    "[--sensor-timeout S] [--exit-after-silence S] [--no-init]";
 
 /// Fly the waypoints that arrived, from where the vehicle is now (t [s] on its clock).
 flatrate::Error fly_request(const fp::WaypointRequest& r, double t, flatrate::AutopilotD* ap,
@@ -64,22 +55,30 @@ flatrate::Error fly_request(const fp::WaypointRequest& r, double t, flatrate::Au
 }  // namespace
 
 int main(int argc, char** argv) {
-  bridge_args::Common c;
+  fp::FlightConfig flight;
+  fp::FlightGains gains;
+  std::string url = fp::kDefaultLcmUrl, prefix;
   double sensor_timeout = 0.03, exit_after = 0.0;
   bool init = true;
-  const std::string err = bridge_args::parse(
-      argc, argv, kUsage, &c, {"--no-init"}, [&](const std::string&) { init = false; },
-      [&](const std::string& a, const char* v) -> std::string {
-        if (a == "--sensor-timeout") return bridge_args::parse_seconds(a, v, &sensor_timeout);
-        if (a == "--exit-after-silence") return bridge_args::parse_seconds(a, v, &exit_after);
-        return "?";
-      });
-  if (err == "help") return 0;
-  if (!err.empty()) return fail(err);
+  cli::Parser p("flatrate-autopilot",
+                "The Autopilot as a process of its own, fed from the LCM bridge's sensor channels (docs/lcm.md): it "
+                "flies the scenario (or --waypoints, or what arrives on FLATRATE_WAYPOINTS) and publishes the rotor "
+                "commands, the reference and its status. At the end one JSON line. Errors: exit 2, one line.");
+  flight_options::add(&p, &flight, &gains, flight_options::kControl);
+  flight_options::add_lcm(&p, &url, &prefix, fp::kDefaultLcmUrl);
+  p.real("--sensor-timeout", "S", "report sensors lost after this long without an IMU sample (wall clock)", "0.03",
+         "s", 0.0, 3600.0, &sensor_timeout, true);
+  p.real("--exit-after-silence", "S",
+         "stop after this long without an IMU sample; before the first sample it waits at least 10 s (the plant "
+         "may still be starting)", "0: never", "s", 0.0, 3600.0, &exit_after);
+  p.flag("--no-init", "start the estimate from the first pose, not from the scenario's start", [&] { init = false; });
+  if (const int rc = p.parse(argc, argv); rc >= 0) return rc;
+  if (const std::string err = flight_options::check(flight); !err.empty()) return p.fail(err);
+  auto fail = [&p](const std::string& msg) { return p.fail(msg); };
 
   // The autopilot fly() would build for the same options.
   auto setup = std::make_unique<fp::FlightSetup>();
-  flatrate::Error e = fp::prepare_flight(c.flight, c.gains, setup.get());
+  flatrate::Error e = fp::prepare_flight(flight, gains, setup.get());
   auto ap = std::make_unique<flatrate::AutopilotD>();  // ~0.5 MB: on the heap
   if (e.ok()) {
     if (init) {
@@ -91,7 +90,7 @@ int main(int argc, char** argv) {
     }
   }
   std::unique_ptr<fp::OnboardLink> link;
-  if (e.ok()) e = fp::make_lcm_onboard_link(c.url, c.prefix, setup->geometry.num_rotors, &link);
+  if (e.ok()) e = fp::make_lcm_onboard_link(url, prefix, setup->geometry.num_rotors, &link);
   if (!e.ok()) return fail(e.message.c_str());
 
   std::unique_ptr<fp::FlightTrajectory> requested;  // the trajectory of the last waypoints_t
@@ -135,5 +134,5 @@ int main(int argc, char** argv) {
       ticks, t_last, flatrate::autopilot_mode_name(mode), static_cast<unsigned long long>(lc.received),
       static_cast<unsigned long long>(lc.sent), static_cast<unsigned long long>(link->rejected(*ap)),
       static_cast<unsigned long long>(lc.resent), lost_reports, link->last_rejection().c_str());
-  return 0;
+  return cli::finish(p);
 }

@@ -1,132 +1,86 @@
-// flatrate — the command line shared by the LCM bridge's programs (flatrate-sim,
-// flatrate-autopilot; docs/lcm.md): the flight's options (as flatrate-fly's), the LCM URL and
-// channel prefix, and program-specific flags handed back to the caller.
+// flatrate — the flight's options, shared by flatrate-fly, flatrate-sim and flatrate-autopilot
+// (rows of cli.hpp's table): each program adds the parts it uses, so that an option a program
+// would ignore (flatrate-sim --controller, flatrate-autopilot --wind) is refused as unknown.
+// The ranges are the flight runner's (plant/src/flight.cpp, scenario_for), the same everywhere.
 #pragma once
 
-#include <cerrno>
-#include <cstdio>
-#include <cstdlib>
-#include <cstring>
-#include <functional>
 #include <string>
-#include <vector>
 
+#include "cli.hpp"
 #include "flatrate/plant/flight.hpp"
-#include "flatrate/plant/transport.hpp"
+#include "flatrate/plant/scenario.hpp"
 
-namespace bridge_args {
+namespace flight_options {
 
-/// strtod of the whole string; false for junk or a non-finite number.
-inline bool number(const char* s, double* out) {
-  char* end = nullptr;
-  errno = 0;
-  const double v = std::strtod(s, &end);
-  if (errno != 0 || end == s || *end != '\0' || !(v == v) || v > 1e300 || v < -1e300) return false;
-  *out = v;
-  return true;
-}
-
-/// The options both programs take.
-struct Common {
-  flatrate::plant::FlightConfig flight;
-  flatrate::plant::FlightGains gains;
-  std::string url = flatrate::plant::kDefaultLcmUrl;
-  std::string prefix;
+enum Parts : unsigned {
+  kPlant = 1,    ///< what the world needs: --wind, --model-error
+  kControl = 2,  ///< what the autopilot needs: --controller, --gain
 };
 
-/// Parse option argv[*i] (and its value) into *c; "" when it was one of the common options,
-/// "?" when it is not (the caller tries its own), else an error message.
-inline std::string parse_common(int argc, char** argv, int* i, Common* c) {
+/// The options of a flight: scenario, vehicle, seed, noise, times, waypoints, and `parts`.
+inline void add(cli::Parser* p, flatrate::plant::FlightConfig* c, flatrate::plant::FlightGains* gains,
+                unsigned parts) {
   namespace fp = flatrate::plant;
-  const std::string a = argv[*i];
-  static const char* const kWithValue[] = {"--urdf", "--scenario", "--seed", "--noise", "--wind", "--duration",
-                                           "--settle", "--controller", "--waypoints", "--gain", "--url", "--prefix"};
-  bool known = false;
-  for (const char* k : kWithValue) known = known || a == k;
-  if (!known) return "?";
-  if (*i + 1 >= argc) return "option " + a + " needs a value";
-  const char* v = argv[++*i];
-  double x = 0.0;
-  if (a == "--urdf") {
-    c->flight.urdf_path = v;
-  } else if (a == "--scenario") {
-    c->flight.scenario = v;
-  } else if (a == "--seed") {
-    char* end = nullptr;
-    errno = 0;
-    const unsigned long long s = std::strtoull(v, &end, 10);
-    if (errno != 0 || end == v || *end != '\0' || v[0] == '-') return std::string("bad seed '") + v + "'";
-    c->flight.seed = s;
-  } else if (a == "--noise") {
-    if (std::strcmp(v, "paper") != 0 && std::strcmp(v, "none") != 0) return std::string("bad noise '") + v + "' (paper or none)";
-    c->flight.noise = std::strcmp(v, "paper") == 0;
-  } else if (a == "--wind") {
-    if (!number(v, &x) || !(x >= 0.0 && x <= 30.0)) return std::string("bad wind speed '") + v + "' (0..30 m/s)";
-    c->flight.wind_speed = x;
-  } else if (a == "--duration") {
-    if (!number(v, &x) || !(x > 0.0 && x <= 3600.0)) return std::string("bad duration '") + v + "' (0..3600 s)";
-    c->flight.duration = x;
-  } else if (a == "--settle") {
-    if (!number(v, &x) || !(x >= 0.0 && x <= 60.0)) return std::string("bad settle time '") + v + "' (0..60 s)";
-    c->flight.settle_time = x;
-  } else if (a == "--controller") {
-    const flatrate::Error e = fp::parse_controller(v, &c->flight.controller);
-    if (!e.ok()) return e.message.c_str();
-  } else if (a == "--waypoints") {
-    c->flight.waypoints_file = v;
-  } else if (a == "--gain") {
-    const std::string kv = v;
-    const std::size_t eq = kv.find('=');
-    if (eq == std::string::npos || !number(kv.c_str() + eq + 1, &x)) return "bad --gain '" + kv + "' (NAME=VALUE)";
-    const flatrate::Error e = c->gains.set(kv.substr(0, eq).c_str(), x);
-    if (!e.ok()) return e.message.c_str();
-  } else if (a == "--url") {
-    c->url = v;
-  } else if (a == "--prefix") {
-    c->prefix = v;
+  std::string scenarios;
+  for (const std::string& s : fp::scenario_names()) scenarios += (scenarios.empty() ? "" : ", ") + s;
+  p->text("--urdf", "FILE", "the vehicle (required; the console script also takes a bundled model's name)", "",
+          &c->urdf_path);
+  p->text("--scenario", "NAME", "the experiment: " + scenarios, "diagonal with --waypoints", &c->scenario);
+  p->seed("--seed", "sensor noise, gusts and random model errors", "1", &c->seed);
+  p->choice("--noise", "the paper's sensor noise, or exact sensors", "paper", {"paper", "none"},
+            [c](int i) { c->noise = i == 0; });
+  p->real("--duration", "S", "the measured part", "the scenario's", "s", 0.01, 3600.0, &c->duration);
+  p->real("--settle", "S", "hover before the measured part (the EKF converges)", "5 with noise, 1 without", "s",
+          0.0, 60.0, &c->settle_time);
+  p->text("--waypoints", "FILE", "fly these waypoints (x,y,z per line) instead of the scenario's", "", &c->waypoints_file);
+  if (parts & kPlant) {
+    p->real("--wind", "SPEED", "steady wind along +x with Dryden gusts", "the scenario's", "m/s", 0.0, 30.0,
+            &c->wind_speed);
+    p->add({"--model-error", "SPEC",
+            "the plant's vehicle differs from the URDF: mass=0.2,kn=-0.15,km=,inertia=,tau=,com_x=,tilt= or random:F",
+            "none", "", "each in [-0.5, 0.5]", [c](const char* v) -> std::string {
+              fp::ModelError me;  // checked against the seed given so far; main checks again at the end
+              const flatrate::Error e = fp::parse_model_error(v, c->seed, &me);
+              if (!e.ok()) return std::string(e.message.c_str());
+              c->model_error = v;
+              return std::string();
+            }});
+  }
+  if (parts & kControl) {
+    p->add({"--controller", "inversion|se3|cascade", "the outer loop", "inversion", "", "",
+            [c](const char* v) -> std::string {
+              const flatrate::Error e = fp::parse_controller(v, &c->controller);
+              return e.ok() ? std::string() : std::string(e.message.c_str());
+            }});
+    p->add({"--gain", "NAME=VALUE", "override one gain of FlightGains (docs/flight.md); repeatable", "", "", "",
+            [gains](const char* v) -> std::string {
+              const std::string kv = v;
+              const std::size_t eq = kv.find('=');
+              double x = 0.0;
+              if (eq == std::string::npos || !cli::number(kv.c_str() + eq + 1, &x))
+                return "bad --gain '" + kv + "' (NAME=VALUE)";
+              const flatrate::Error e = gains->set(kv.substr(0, eq).c_str(), x);
+              return e.ok() ? std::string() : std::string(e.message.c_str());
+            }});
+  }
+}
+
+/// The bridge's LCM options (flatrate-sim, flatrate-autopilot, flatrate-fly --transport lcm).
+inline void add_lcm(cli::Parser* p, std::string* url, std::string* prefix, const std::string& url_default) {
+  p->text("--url", "URL", "the LCM URL", url_default, url);
+  p->text("--prefix", "P", "prefix of the channel names", "none", prefix);
+}
+
+/// After parsing: the checks that need every option (--urdf given; the model error against the
+/// final --seed). "" when fine.
+inline std::string check(const flatrate::plant::FlightConfig& c) {
+  if (c.urdf_path.empty()) return "--urdf is required";
+  if (!c.model_error.empty()) {
+    flatrate::plant::ModelError me;
+    const flatrate::Error e = flatrate::plant::parse_model_error(c.model_error, c.seed, &me);
+    if (!e.ok()) return std::string(e.message.c_str());
   }
   return "";
 }
 
-/// A time option's value [s] in (0, 3600].
-inline std::string parse_seconds(const std::string& option, const char* v, double* out) {
-  double x = 0.0;
-  if (!number(v, &x) || !(x > 0.0 && x <= 3600.0)) return "bad " + option + " '" + v + "' (0..3600 s)";
-  *out = x;
-  return "";
-}
-
-/// Parse the whole command line: the common options, the program's `flags` (no value; `on_flag`
-/// gets the name) and its options with a value (`on_option` gets name and value and returns an
-/// error message, "" when fine, or "?" for an option it does not know). Returns "" when fine,
-/// "help" after printing `usage` for --help, else an error message.
-inline std::string parse(int argc, char** argv, const char* usage, Common* c, const std::vector<std::string>& flags,
-                         const std::function<void(const std::string&)>& on_flag,
-                         const std::function<std::string(const std::string&, const char*)>& on_option) {
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--help" || a == "-h") {
-      std::printf("%s\n", usage);
-      return "help";
-    }
-    std::string err = parse_common(argc, argv, &i, c);
-    if (err != "?") {
-      if (!err.empty()) return err;
-      continue;
-    }
-    bool flag = false;
-    for (const std::string& f : flags) flag = flag || a == f;
-    if (flag) {
-      on_flag(a);
-      continue;
-    }
-    if (i + 1 >= argc) return "unknown option or missing value: " + a + " (" + usage + ")";
-    err = on_option(a, argv[++i]);
-    if (err == "?") return "unknown option " + a + " (" + usage + ")";
-    if (!err.empty()) return err;
-  }
-  if (c->flight.urdf_path.empty()) return std::string("--urdf is required (") + usage + ")";
-  return "";
-}
-
-}  // namespace bridge_args
+}  // namespace flight_options

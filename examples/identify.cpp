@@ -4,6 +4,7 @@
 // ceres::Covariance) and truth (when the log comes from the plant). docs/identification.md.
 //
 //   flatrate-identify LOG.csv --urdf FILE [--initial-scale S] [--trace FILE.csv] [--no-batch]
+//   (--help lists the options with their meaning, range and default: examples/cli.hpp)
 //
 // --initial-scale S starts the estimators from S times the URDF's k (default 1); --trace writes
 // the online estimates every 10 ms (t, k and sigma per parameter: the Fig. 5 picture, plotted by
@@ -14,87 +15,63 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <string>
+#include <vector>
 
 #include "flatrate/allocation/allocation_matrix.hpp"
 #include "flatrate/identify.hpp"
 #include "flatrate/urdf.hpp"
-
-namespace {
-
-int fail(const std::string& msg) {
-  std::fprintf(stderr, "flatrate-identify: %s\n", msg.c_str());
-  return 2;
-}
-
-const char* kUsage = "usage: flatrate-identify LOG.csv --urdf FILE [--initial-scale S] [--trace FILE.csv] [--no-batch]";
-
-}  // namespace
+#include "cli.hpp"
 
 int main(int argc, char** argv) {
-  std::string log_path, urdf, trace_path;
+  std::string urdf, trace_path;
   double scale = 1.0;
   bool batch = true;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--help" || a == "-h") {
-      std::printf("%s\n", kUsage);
-      return 0;
-    }
-    if (a == "--no-batch") {
-      batch = false;
-      continue;
-    }
-    if (a.rfind("--", 0) == 0) {
-      if (i + 1 >= argc) return fail("option " + a + " needs a value (" + kUsage + ")");
-      const char* v = argv[++i];
-      if (a == "--urdf") {
-        urdf = v;
-      } else if (a == "--trace") {
-        trace_path = v;
-      } else if (a == "--initial-scale") {
-        char* end = nullptr;
-        errno = 0;
-        scale = std::strtod(v, &end);
-        if (errno != 0 || end == v || *end != '\0' || !(scale > 0.0 && scale < 100.0))
-          return fail(std::string("bad initial scale '") + v + "' (a number in (0, 100))");
-      } else {
-        return fail("unknown option " + a + " (" + kUsage + ")");
-      }
-      continue;
-    }
-    if (!log_path.empty()) return fail("one log only (" + std::string(kUsage) + ")");
-    log_path = a;
-  }
-  if (log_path.empty()) return fail(std::string("a sensor log is required (") + kUsage + ")");
-  if (urdf.empty()) return fail(std::string("--urdf is required (") + kUsage + ")");
+  cli::Parser p("flatrate-identify",
+                "Identify k = [k_wx, k_wy, k_wz, k_T] (eq 18) from a sensor log (flatrate-fly --sensor-log) and "
+                "print one JSON object.\nExit 0: all identified; 1: an axis was not excited (named on stderr); "
+                "2: bad input.",
+                "LOG.csv");
+  p.text("--urdf", "FILE", "the vehicle the log was flown with (required)", "", &urdf);
+  p.real("--initial-scale", "S", "start the estimators from S times the URDF's k", "1", "", 0.0, 100.0, &scale,
+         true);
+  p.text("--trace", "FILE.csv", "write the online estimates every 10 ms (Fig. 5)", "none", &trace_path);
+  p.flag("--no-batch", "skip the batch (Ceres) fit", [&] { batch = false; });
+  std::vector<std::string> logs;
+  if (const int rc = p.parse(argc, argv, &logs); rc >= 0) return rc;
+  if (logs.size() != 1) return p.fail(logs.empty() ? "a sensor log is required (LOG.csv)" : "one log only");
+  const std::string& log_path = logs.front();
+  if (urdf.empty()) return p.fail("--urdf is required");
   flatrate::RotorGeometryD g;
   flatrate::Error e = flatrate::load_urdf_geometry(urdf, &g);
-  if (!e.ok()) return fail(e.message.c_str());
+  if (!e.ok()) return p.fail(e.message.c_str());
   flatrate::SensorLog log;
   e = flatrate::read_sensor_log(log_path, &log);
-  if (!e.ok()) return fail(e.message.c_str());
+  if (!e.ok()) return p.fail(e.message.c_str());
   flatrate::IdentifyOptions o;
   o.k_initial = scale * flatrate::lumped_parameters(g);
   o.batch = batch;
   o.trace_interval = trace_path.empty() ? 0.0 : 0.01;
   const flatrate::IdentifyResult r = flatrate::identify(log, g, o);
-  if (!flatrate::usable(r.status)) return fail(r.message.c_str());
+  if (!flatrate::usable(r.status)) return p.fail(r.message.c_str());
   if (log.skipped_rows > 0)
     std::fprintf(stderr, "flatrate-identify: skipped %ld rows holding NaN or inf (the first on line %ld)\n",
                  log.skipped_rows, log.first_skipped_line);
   if (!trace_path.empty()) {
     std::FILE* f = std::fopen(trace_path.c_str(), "w");
-    if (f == nullptr) return fail("cannot write trace '" + trace_path + "'");
+    if (f == nullptr) return p.fail("cannot write trace '" + trace_path + "': " + std::strerror(errno));
     std::fprintf(f, "t,k_wx,sigma_wx,k_wy,sigma_wy,k_wz,sigma_wz,k_T,sigma_T\n");
     for (std::size_t i = 0; i < r.trace.t.size(); ++i) {
       std::fprintf(f, "%.4f", r.trace.t[i]);
       for (int a = 0; a < 4; ++a) std::fprintf(f, ",%.6g,%.6g", r.trace.k[i](a), r.trace.sigma[i](a));
       std::fprintf(f, "\n");
     }
-    if (std::fclose(f) != 0) return fail("writing trace '" + trace_path + "' failed");
+    const bool written = !std::ferror(f);
+    if (std::fclose(f) != 0 || !written) return p.fail("writing trace '" + trace_path + "' failed: " + std::strerror(errno));
   }
   std::printf("%s\n", flatrate::identify_json(log, r).c_str());
+  if (p.finish_stdout(0) != 0) return 1;
   if (r.status != flatrate::Status::kOk) {
     std::fprintf(stderr, "flatrate-identify: %s\n", r.message.c_str());
     return 1;

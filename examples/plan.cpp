@@ -24,11 +24,13 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <limits>
 #include <string>
 #include <vector>
 
 #include "flatrate/trajectory/planner.hpp"
 #include "flatrate/waypoints.hpp"
+#include "cli.hpp"
 
 namespace {
 
@@ -36,7 +38,7 @@ using namespace flatrate;
 using namespace flatrate::trajectory;
 
 struct Options {
-  const char* input = nullptr;
+  std::string input = "-";
   Cost cost = Cost::kSnap;
   int order = 11;
   int continuity = 4;
@@ -44,7 +46,7 @@ struct Options {
   Limits<double> limits;
   std::vector<double> times;
   double sample_dt = 0;
-  const char* sample_file = nullptr;
+  std::string sample_file;
   bool reduce = false;
 };
 
@@ -64,113 +66,88 @@ bool write_all(FILE* f, const std::string& data) {
   return std::fflush(f) == 0 && !std::ferror(f);
 }
 
-double parse_number(const char* s, const char* what) {
-  char* end = nullptr;
-  const double v = std::strtod(s, &end);
-  if (end == s || *end != '\0') die("%s: not a number: '%s'", what, s);
-  return v;
-}
-
-// An integer in [lo, hi]; anything else (including values beyond long) is refused, never
-// wrapped.
-int parse_int(const char* s, const char* what, long lo, long hi) {
-  char* end = nullptr;
-  errno = 0;
-  const long v = std::strtol(s, &end, 10);
-  if (end == s || *end != '\0') die("%s: not an integer: '%s'", what, s);
-  if (errno == ERANGE || v < lo || v > hi) {
-    std::fprintf(stderr, "flatrate-plan: %s must be in %ld..%ld, got %s\n", what, lo, hi, s);
-    std::exit(2);
-  }
-  return static_cast<int>(v);
-}
-
-std::vector<double> split_numbers(const std::string& text, const char* what) {
-  std::vector<double> out;
+// A comma-separated list of finite numbers (C locale, cli::number).
+bool split_numbers(const std::string& text, std::vector<double>* out) {
+  out->clear();
   std::size_t pos = 0;
   while (pos <= text.size()) {
     std::size_t comma = text.find(',', pos);
     if (comma == std::string::npos) comma = text.size();
-    std::string field = text.substr(pos, comma - pos);
-    const std::size_t a = field.find_first_not_of(" \t\r");
-    const std::size_t b = field.find_last_not_of(" \t\r");
-    field = (a == std::string::npos) ? std::string() : field.substr(a, b - a + 1);
-    out.push_back(parse_number(field.c_str(), what));
+    double v = 0;
+    if (!cli::number(text.substr(pos, comma - pos).c_str(), &v)) return false;
+    out->push_back(v);
     pos = comma + 1;
   }
-  return out;
+  return true;
 }
 
 Options parse_args(int argc, char** argv) {
   Options o;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> const char* {
-      if (i + 1 >= argc) die("option %s needs a value", a.c_str());
-      return argv[++i];
-    };
-    if (a == "--cost") {
-      const std::string v = value();
-      if (v == "velocity") o.cost = Cost::kVelocity;
-      else if (v == "acceleration") o.cost = Cost::kAcceleration;
-      else if (v == "jerk") o.cost = Cost::kJerk;
-      else if (v == "snap") o.cost = Cost::kSnap;
-      else die("--cost must be velocity, acceleration, jerk or snap, got '%s'", v.c_str());
-    } else if (a == "--order") {
-      o.order = parse_int(value(), "--order", 7, 11);
-      if (o.order != 7 && o.order != 9 && o.order != 11) die("--order must be 7, 9 or 11, got %s", argv[i]);
-    } else if (a == "--continuity") {
-      o.continuity = parse_int(value(), "--continuity", 0, kMaxVertexDerivative);
-    } else if (a == "--rest") {
-      o.rest = parse_int(value(), "--rest", 0, kMaxVertexDerivative);
-    } else if (a == "--vmax" || a == "--amax" || a == "--jmax" || a == "--smax") {
-      const double v = parse_number(value(), a.c_str());
-      if (!(v > 0) || !std::isfinite(v)) die("%s must be positive and finite, got %s", a.c_str(), argv[i]);
-      (a == "--vmax" ? o.limits.velocity : a == "--amax" ? o.limits.acceleration
-                                         : a == "--jmax" ? o.limits.jerk
-                                                         : o.limits.snap) = v;
-    } else if (a == "--per-axis") {
-      o.limits.per_axis = true;
-    } else if (a == "--reduce-time") {
-      o.reduce = true;
-    } else if (a == "--times") {
-      o.times = split_numbers(value(), "--times");
-    } else if (a == "--floor") {
-      o.limits.box.lower[2] = parse_number(value(), "--floor");
-      if (!std::isfinite(o.limits.box.lower[2])) die("--floor must be finite, got %s", argv[i]);
-    } else if (a == "--box") {
-      const std::vector<double> b = split_numbers(value(), "--box");
-      if (b.size() != 6) die("--box needs 6 numbers XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX, got '%s'", argv[i]);
-      for (int d = 0; d < 3; ++d) {
-        o.limits.box.lower[d] = b[static_cast<std::size_t>(d)];
-        o.limits.box.upper[d] = b[static_cast<std::size_t>(d + 3)];
-      }
-      const Error e = o.limits.box.validate();
-      if (!e.ok()) die("--box: %s", e.message.c_str());
-    } else if (a == "--sample") {
-      o.sample_dt = parse_number(value(), "--sample DT");
-      o.sample_file = value();
-      if (!(o.sample_dt > 0) || !std::isfinite(o.sample_dt)) die("--sample DT must be positive, got %s", argv[i - 1]);
-    } else if (a == "-h" || a == "--help") {
-      std::printf(
-          "usage: flatrate-plan [FILE|-] [--cost velocity|acceleration|jerk|snap] [--order 7|9|11]\n"
-          "       [--continuity K] [--rest R] [--vmax V] [--amax A] [--jmax J] [--smax S] [--per-axis]\n"
-          "       [--reduce-time] [--times t1,...,tM] [--sample DT FILE] [--floor Z]\n"
-          "       [--box XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX]\n");
-      std::exit(0);
-    } else if (a.size() > 1 && a[0] == '-' && a != "-") {
-      die("unknown option %s", a.c_str());
-    } else {
-      if (o.input) die("more than one input file: %s", a.c_str());
-      o.input = argv[i];
-    }
-  }
+  cli::Parser p("flatrate-plan",
+                "Plan a minimum-derivative trajectory through waypoints (paper Sec. IV) and print it as one JSON "
+                "object. Waypoints: x,y,z or x,y,z,yaw per line, '#' comments; stdin without FILE. Errors: exit 2, "
+                "one line on stderr, nothing on stdout.",
+                "[FILE|-]");
+  p.choice("--cost", "the derivative whose integral is minimized (eq 23)", "snap",
+           {"velocity", "acceleration", "jerk", "snap"}, [&o](int i) {
+             const Cost c[4] = {Cost::kVelocity, Cost::kAcceleration, Cost::kJerk, Cost::kSnap};
+             o.cost = c[i];
+           });
+  p.add({"--order", "7|9|11", "polynomial order N (eq 22)", "11", "", "", [&o](const char* v) -> std::string {
+           long long x = 0;
+           if (!cli::integer(v, 7, 11, &x) || x % 2 == 0) return std::string("--order must be 7, 9 or 11, got '") + v + "'";
+           o.order = static_cast<int>(x);
+           return "";
+         }});
+  p.integer("--continuity", "K", "derivatives continuous at the waypoints", "4 (snap)", 0, kMaxVertexDerivative,
+            [&o](long long x) { o.continuity = static_cast<int>(x); });
+  p.integer("--rest", "R", "derivatives fixed to 0 at the start and the end", "all up to the continuity", 0,
+            kMaxVertexDerivative, [&o](long long x) { o.rest = static_cast<int>(x); });
+  const double inf = std::numeric_limits<double>::infinity();
+  p.real("--vmax", "V", "speed limit (time allocation, eq 26-27)", "none", "m/s", 0.0, inf, &o.limits.velocity, true);
+  p.real("--amax", "A", "acceleration limit", "none", "m/s^2", 0.0, inf, &o.limits.acceleration, true);
+  p.real("--jmax", "J", "jerk limit", "none", "m/s^3", 0.0, inf, &o.limits.jerk, true);
+  p.real("--smax", "S", "snap limit", "none", "m/s^4", 0.0, inf, &o.limits.snap, true);
+  p.flag("--per-axis", "limits per axis, not on the Euclidean norm", [&o] { o.limits.per_axis = true; });
+  p.flag("--reduce-time", "also shorten segments whose limits are not reached", [&o] { o.reduce = true; });
+  p.add({"--times", "t1,...,tM", "fixed segment durations (no time allocation)", "", "s", "",
+         [&o](const char* v) -> std::string {
+           if (!split_numbers(v, &o.times)) return std::string("--times: a list of finite numbers, got '") + v + "'";
+           return "";
+         }});
+  cli::Option sample{"--sample", "DT FILE", "write the trajectory sampled every DT seconds to FILE (CSV)", "", "s",
+                     "(0, inf)", nullptr};
+  sample.set2 = [&o](const char* dt, const char* file) -> std::string {
+    if (!cli::number(dt, &o.sample_dt) || !(o.sample_dt > 0))
+      return std::string("--sample DT must be a positive number of seconds, got '") + dt + "'";
+    o.sample_file = file;
+    return "";
+  };
+  p.add(sample);
+  p.real("--floor", "Z", "the position must stay above Z (certified, Bernstein bounds)", "none", "m", -inf, inf,
+         &o.limits.box.lower[2]);
+  p.add({"--box", "XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX", "the position must stay inside (certified)", "none", "m", "",
+         [&o](const char* v) -> std::string {
+           std::vector<double> b;
+           if (!split_numbers(v, &b) || b.size() != 6)
+             return std::string("--box needs 6 numbers XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX, got '") + v + "'";
+           for (int d = 0; d < 3; ++d) {
+             o.limits.box.lower[d] = b[static_cast<std::size_t>(d)];
+             o.limits.box.upper[d] = b[static_cast<std::size_t>(d + 3)];
+           }
+           const Error e = o.limits.box.validate();
+           return e.ok() ? std::string() : "--box: " + std::string(e.message.c_str());
+         }});
+  std::vector<std::string> inputs;
+  if (const int rc = p.parse(argc, argv, &inputs); rc >= 0) std::exit(rc);
+  if (inputs.size() > 1) die("more than one input file: %s", inputs[1].c_str());
+  if (!inputs.empty()) o.input = inputs.front();
   return o;
 }
 
-Eigen::MatrixXd read_waypoints(const char* path) {
+Eigen::MatrixXd read_waypoints(const std::string& path) {
   Eigen::MatrixXd w;
-  const Error e = read_waypoints_csv(path ? path : "-", &w);
+  const Error e = read_waypoints_csv(path, &w);
   if (!e.ok()) die("%s", e.message.c_str());
   return w;
 }
@@ -257,7 +234,7 @@ int run(const Options& o, const Eigen::MatrixXd& w) {
       die("%s", why);
     }
   }
-  if (o.sample_file) {
+  if (!o.sample_file.empty()) {
     const double rows = std::floor(tr.total_time() / o.sample_dt) + 2;
     if (!(rows <= kMaxSampleRows)) {
       std::fprintf(stderr,
@@ -265,13 +242,13 @@ int run(const Options& o, const Eigen::MatrixXd& w) {
                    o.sample_dt, tr.total_time(), rows, kMaxSampleRows, tr.total_time() / (kMaxSampleRows - 2));
       std::exit(2);
     }
-    FILE* f = std::fopen(o.sample_file, "w");
-    if (!f) die("cannot write %s: %s", o.sample_file, std::strerror(errno));
+    FILE* f = std::fopen(o.sample_file.c_str(), "w");
+    if (!f) die("cannot write %s: %s", o.sample_file.c_str(), std::strerror(errno));
     const std::string csv = to_csv(tr, o.sample_dt);
     const bool written = write_all(f, csv);
     const int saved = errno;
     if (std::fclose(f) != 0 || !written)
-      die("cannot write %s: %s (the file is incomplete)", o.sample_file, std::strerror(written ? errno : saved));
+      die("cannot write %s: %s (the file is incomplete)", o.sample_file.c_str(), std::strerror(written ? errno : saved));
   }
   std::string out = "{\"segment_times\": [";
   for (int m = 0; m < tr.num_segments(); ++m) out += (m ? ", " : "") + num(tr.segment_time(m));

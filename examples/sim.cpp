@@ -5,6 +5,8 @@
 //   flatrate-sim --urdf FILE --scenario NAME [--seed S] [--noise paper|none] [--wind SPEED]
 //                [--duration S] [--settle S] [--waypoints FILE] [--url URL] [--prefix P]
 //                [--lockstep | --realtime] [--hold S] [--wait S] [--resend S] [--truth FILE]
+//                [--model-error SPEC]
+//   (--help lists every option with its meaning, range and default: examples/cli.hpp)
 //
 // --lockstep (default): each tick advances only when the command answering its IMU sample
 //   has arrived; the tick's messages are sent again every --resend (0.1 s) until it comes,
@@ -26,7 +28,7 @@
 #include <string>
 #include <thread>
 
-#include "bridge_args.hpp"
+#include "flight_options.hpp"
 #include "flatrate/plant/flight.hpp"
 #include "flatrate/plant/transport.hpp"
 #include "flatrate/plant/truth_trace.hpp"
@@ -36,46 +38,47 @@ namespace {
 namespace fp = flatrate::plant;
 using Clock = std::chrono::steady_clock;
 
-int fail(const std::string& msg, int rc = 2) {
-  std::fprintf(stderr, "flatrate-sim: %s\n", msg.c_str());
-  return rc;
-}
-
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-
-const char* kUsage =
-    "usage: flatrate-sim --urdf FILE --scenario NAME [--seed S] [--noise paper|none] [--wind SPEED] [--duration S] "
-    "[--settle S] [--waypoints FILE] [--url URL] [--prefix P] [--lockstep | --realtime] [--hold S] [--wait S] "
-    "[--resend S] [--truth FILE]";
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  bridge_args::Common c;
+  fp::FlightConfig flight;
+  fp::FlightGains gains;
+  std::string url = fp::kDefaultLcmUrl, prefix;
   bool realtime = false;
   double hold = 0.1, wait = 5.0, resend = 0.1;
   std::string truth_path;
-  const std::string err = bridge_args::parse(
-      argc, argv, kUsage, &c, {"--lockstep", "--realtime"}, [&](const std::string& f) { realtime = f == "--realtime"; },
-      [&](const std::string& a, const char* v) -> std::string {
-        if (a == "--hold") return bridge_args::parse_seconds(a, v, &hold);
-        if (a == "--wait") return bridge_args::parse_seconds(a, v, &wait);
-        if (a == "--resend") return bridge_args::parse_seconds(a, v, &resend);
-        if (a != "--truth") return "?";
-        truth_path = v;
-        return "";
-      });
-  if (err == "help") return 0;
-  if (!err.empty()) return fail(err);
+  cli::Parser p("flatrate-sim",
+                "The Simbody plant with its sensors and the scenario's faults as a process of its own, speaking the "
+                "LCM bridge's messages (docs/lcm.md). At the end: the link's counters and latencies, one JSON line. "
+                "Errors: exit 2 (3: lockstep timed out), one line on stderr.");
+  flight_options::add(&p, &flight, &gains, flight_options::kPlant);
+  flight_options::add_lcm(&p, &url, &prefix, fp::kDefaultLcmUrl);
+  p.flag("--lockstep", "each tick waits for the command answering it: deterministic (the default)",
+         [&] { realtime = false; });
+  p.flag("--realtime", "the wall clock paces the ticks", [&] { realtime = true; });
+  p.real("--hold", "S", "realtime: idle the rotors after this long without a command", "0.1", "s", 0.0, 3600.0, &hold,
+         true);
+  p.real("--wait", "S", "lockstep: fail after this long without the command", "5", "s", 0.0, 3600.0, &wait, true);
+  p.real("--resend", "S", "lockstep: send the tick's messages again this often", "0.1", "s", 0.0, 3600.0, &resend,
+         true);
+  p.text("--truth", "FILE", "write the exact truth trace", "none", &truth_path);
+  if (const int rc = p.parse(argc, argv); rc >= 0) return rc;
+  if (const std::string err = flight_options::check(flight); !err.empty()) return p.fail(err);
+  auto fail = [&p](const std::string& msg, int rc = 2) {
+    p.fail(msg);
+    return rc;
+  };
 
   // The world fly() would build for the same options.
   auto setup = std::make_unique<fp::FlightSetup>();
-  flatrate::Error e = fp::prepare_flight(c.flight, c.gains, setup.get());
+  flatrate::Error e = fp::prepare_flight(flight, gains, setup.get());
   std::unique_ptr<fp::World> world;
   if (e.ok()) e = fp::make_world(*setup, &world);
   std::unique_ptr<fp::WorldLink> link;
   const int nr = setup->geometry.num_rotors;
-  if (e.ok()) e = fp::make_lcm_world_link(c.url, c.prefix, nr, &link);
+  if (e.ok()) e = fp::make_lcm_world_link(url, prefix, nr, &link);
   fp::TruthTrace trace;
   if (e.ok() && !truth_path.empty()) e = trace.open(truth_path);
   if (!e.ok()) return fail(e.message.c_str());
@@ -147,5 +150,5 @@ int main(int argc, char** argv) {
       static_cast<unsigned long long>(lc.rejected), static_cast<unsigned long long>(lc.resent), last_command_t,
       idled_t >= 0.0 ? std::to_string(idled_t).c_str() : "null", lat50 * 1e6, lat99 * 1e6,
       link->last_rejection().c_str());
-  return 0;
+  return cli::finish(p);
 }

@@ -1,4 +1,4 @@
-// flatrate-vehicle FILE.urdf [--fail i,j,...]
+// flatrate-vehicle FILE.urdf [--fail i,j,...]   (--help: every option; examples/cli.hpp)
 //
 // Inspect a vehicle as a user would before flying it: load the URDF (docs/urdf.md), print
 // one JSON object with its mass, inertia, rotors, lumped parameters k (eq 18), the
@@ -19,6 +19,7 @@
 #include "flatrate/allocation/allocation_matrix.hpp"
 #include "flatrate/allocation/allocator.hpp"
 #include "flatrate/urdf.hpp"
+#include "cli.hpp"
 
 namespace {
 
@@ -85,9 +86,8 @@ bool parse_fail_list(const char* text, int num_rotors, std::uint32_t* mask, std:
   while (pos <= s.size()) {
     const std::size_t comma = s.find(',', pos);
     const std::string item = s.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
-    char* end = nullptr;
-    const long v = std::strtol(item.c_str(), &end, 10);
-    if (item.empty() || end == nullptr || *end != '\0') {
+    long long v = 0;
+    if (!cli::integer(item.c_str(), 0, 1000, &v)) {
       *error = "--fail: '" + item + "' is not a rotor number";
       return false;
     }
@@ -105,26 +105,26 @@ bool parse_fail_list(const char* text, int num_rotors, std::uint32_t* mask, std:
 }  // namespace
 
 int main(int argc, char** argv) {
-  const char* path = nullptr;
-  const char* fail_list = nullptr;
-  for (int i = 1; i < argc; ++i) {
-    if (std::strcmp(argv[i], "--fail") == 0) {
-      if (i + 1 >= argc) return fail("--fail needs a list of rotor numbers, e.g. --fail 1,4");
-      fail_list = argv[++i];
-    } else if (std::strncmp(argv[i], "--fail=", 7) == 0) {
-      fail_list = argv[i] + 7;
-    } else if (std::strcmp(argv[i], "--help") == 0 || std::strcmp(argv[i], "-h") == 0) {
-      std::printf("usage: flatrate-vehicle FILE.urdf [--fail i,j,...]\n");
-      return 0;
-    } else if (argv[i][0] == '-' && argv[i][1] != '\0') {
-      return fail(std::string("unknown option '") + argv[i] + "' (usage: flatrate-vehicle FILE.urdf [--fail i,j,...])");
-    } else if (path == nullptr) {
-      path = argv[i];
-    } else {
-      return fail("more than one URDF file given");
-    }
-  }
-  if (path == nullptr) return fail("no URDF file given (usage: flatrate-vehicle FILE.urdf [--fail i,j,...])");
+  std::string path_text, fail_text;
+  bool have_fail = false;
+  cli::Parser p("flatrate-vehicle",
+                "Inspect a vehicle before flying it: print its mass, inertia, rotors, k (eq 18), allocation matrix "
+                "(eq 15), hover speeds and rank as one JSON object. Exit 2: bad input; 1: hover is infeasible with "
+                "the failed rotors (the JSON is printed).",
+                "FILE.urdf");
+  p.add({"--fail", "i,j,...", "rotors (numbered from 1) removed; the hover allocation is repeated without them", "none",
+         "", "", [&](const char* v) -> std::string {
+           fail_text = v;
+           have_fail = true;
+           return "";
+         }});
+  std::vector<std::string> files;
+  if (const int rc = p.parse(argc, argv, &files); rc >= 0) return rc;
+  if (files.empty()) return fail("no URDF file given (FILE.urdf; --help lists the options)");
+  if (files.size() > 1) return fail("more than one URDF file given");
+  path_text = files.front();
+  const char* path = path_text.c_str();
+  const char* fail_list = have_fail ? fail_text.c_str() : nullptr;
 
   flatrate::RotorGeometryD g;
   const flatrate::Error loaded = flatrate::load_urdf_geometry(path, &g);
@@ -214,7 +214,7 @@ int main(int argc, char** argv) {
     std::printf("\n  }");
   }
   std::printf("\n}\n");
-  if (std::fflush(stdout) != 0 || std::ferror(stdout)) return fail("cannot write the JSON to standard output");
+  if (p.finish_stdout(0) != 0) return 1;
   if (!infeasible.empty()) {
     std::fprintf(stderr, "flatrate-vehicle: hover is %s with rotors %s failed\n", infeasible.c_str(), fail_list);
     return 1;

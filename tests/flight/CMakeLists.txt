@@ -23,7 +23,7 @@ if(TARGET flatrate-fly)
     --urdf ${_urdf} --scenario barrel-roll)
   flight_cli_test(flight_cli_unknown_controller 2 "flatrate-fly: unknown controller 'pid'"
     --urdf ${_urdf} --scenario hover --controller pid)
-  flight_cli_test(flight_cli_bad_duration 2 "flatrate-fly: bad duration '-3'"
+  flight_cli_test(flight_cli_bad_duration 2 "flatrate-fly: --duration must be in \\[0.01, 3600\\] s, got -3"
     --urdf ${_urdf} --scenario hover --duration -3)
   flight_cli_test(flight_cli_no_urdf 2 "flatrate-fly: --urdf is required" --scenario hover)
   # The position floor (issue 13 part 2): a plan that dips below it is refused before flight.
@@ -31,7 +31,7 @@ if(TARGET flatrate-fly)
   flight_cli_test(flight_cli_floor_refused 2
     "flatrate-fly: trajectory: the reference leaves the position box: z = -?[0-9.]+ m at t = [0-9.]+ s, below the floor 0.5 m"
     --urdf ${_urdf} --waypoints ${_dip} --floor 0.5)
-  flight_cli_test(flight_cli_floor_bad 2 "flatrate-fly: bad floor 'nan'" --urdf ${_urdf} --scenario hover --floor nan)
+  flight_cli_test(flight_cli_floor_bad 2 "flatrate-fly: --floor: a height in m or none, got 'nan'" --urdf ${_urdf} --scenario hover --floor nan)
   # Model error (issue 11 part 1): out of [-0.5, 0.5] exits 2 naming the quantity; a short
   # flight with one reports it.
   flight_cli_test(flight_cli_model_error_range 2 "flatrate-fly: model error: kn = -0.6 is outside \\[-0.5, 0.5\\]"

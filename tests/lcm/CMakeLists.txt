@@ -44,7 +44,7 @@ if(TARGET flatrate-sim AND TARGET flatrate-autopilot)
     set_tests_properties(${name} PROPERTIES LABELS unit TIMEOUT 30)
   endfunction()
   bridge_cli_test(lcm_cli_sim_no_urdf flatrate-sim 2 "flatrate-sim: --urdf is required" --scenario hover)
-  bridge_cli_test(lcm_cli_sim_bad_hold flatrate-sim 2 "flatrate-sim: bad --hold '-1'" --urdf ${_urdf} --hold -1)
+  bridge_cli_test(lcm_cli_sim_bad_hold flatrate-sim 2 "flatrate-sim: --hold must be in \\(0, 3600\\] s, got -1" --urdf ${_urdf} --hold -1)
   bridge_cli_test(lcm_cli_sim_bad_url flatrate-sim 2 "flatrate-sim: lcm: cannot open 'bogus://x'"
     --urdf ${_urdf} --scenario hover --url bogus://x)
   bridge_cli_test(lcm_cli_sim_no_autopilot flatrate-sim 3 "flatrate-sim: lockstep: no command answering t = 0.001"

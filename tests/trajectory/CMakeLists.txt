@@ -54,9 +54,9 @@ if(TARGET flatrate-plan)
   flatrate_plan_cli_test(json_full_disk STDOUT_FILE /dev/full ARGS ${_square} --vmax 2
     RC 2 ERR "cannot write the JSON")                                                                  # 3
   flatrate_plan_cli_test(vmax_huge ARGS ${_square} --vmax 1e300 RC 2 ERR "not finite")                 # 4
-  flatrate_plan_cli_test(order_wraps ARGS ${_square} --vmax 2 --order 4294967307 RC 2 ERR "--order must be in 7..11")  # 5
+  flatrate_plan_cli_test(order_wraps ARGS ${_square} --vmax 2 --order 4294967307 RC 2 ERR "--order must be 7, 9 or 11")  # 5
   flatrate_plan_cli_test(continuity_wraps ARGS ${_square} --vmax 2 --continuity 4294967300 RC 2
-    ERR "--continuity must be in 0..11")                                                               # 5
+    ERR "--continuity must be an integer in 0..11")                                                               # 5
   set(_dip ${CMAKE_CURRENT_SOURCE_DIR}/data/dip.csv)
   flatrate_plan_cli_test(floor_refused ARGS ${_dip} --vmax 2 --amax 2.5 --floor 0.5 RC 2
     ERR "infeasible: the reference leaves the position box: z = -?[0-9.e-]+ m at t = [0-9.]+ s, below the floor 0.5 m")
@@ -64,5 +64,5 @@ if(TARGET flatrate-plan)
   flatrate_plan_cli_test(floor_met ARGS ${_dip} --vmax 2 --amax 2.5 --floor -0.2 RC 0 SEGMENTS 2)  # z min -0.165
   flatrate_plan_cli_test(box_bad ARGS ${_dip} --vmax 2 --box 0,0,0,1,1 RC 2 ERR "--box needs 6 numbers")
   flatrate_plan_cli_test(box_inverted ARGS ${_dip} --vmax 2 --box 5,-1,0,-1,1,3 RC 2 ERR "axis x needs lower <= upper")
-  flatrate_plan_cli_test(rest_wraps ARGS ${_square} --vmax 2 --rest 4294967297 RC 2 ERR "--rest must be in 0..11")    # 5
+  flatrate_plan_cli_test(rest_wraps ARGS ${_square} --vmax 2 --rest 4294967297 RC 2 ERR "--rest must be an integer in 0..11")    # 5
 endif()
