@@ -8,7 +8,7 @@ OUT_DIR ?= out
 FW_BUILD_DIR ?= build-fw
 PYTHON := $(CURDIR)/.venv/bin/python
 
-.PHONY: all deps configure build demo test ctest pytest bench sanitize fuzz firmware-check clean
+.PHONY: all deps configure build demo test ctest pytest wheel-check bench sanitize fuzz firmware-check clean
 
 all: build
 
@@ -33,6 +33,12 @@ pytest:
 test: build
 	$(MAKE) --no-print-directory ctest
 	$(MAKE) --no-print-directory pytest
+
+# The Python package as a user installs it (docs/python.md): the wheel built from $(BUILD_DIR)
+# (nothing recompiled; fails if anything is), installed into a fresh venv and run from an empty
+# folder with a clean environment. About 35 s after `make build` (numpy and Dask from the index).
+wheel-check:
+	BUILD_DIR=$(BUILD_DIR) scripts/wheel-check
 
 demo: build
 	BUILD_DIR=$(BUILD_DIR) OUT_DIR=$(OUT_DIR) PYTHON=$(PYTHON) scripts/demo
