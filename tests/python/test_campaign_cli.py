@@ -38,7 +38,9 @@ needs_sim = pytest.mark.skipif(not sim.available(), reason="built without the pl
     (["replay", "--index", "-1"], "--index must be >= 0, got -1"),
     (["report", "/nonexistent/c.csv"], "cannot read /nonexistent/c.csv: No such file or directory"),
 ])
-def test_bad_options_exit_2_with_one_line(args, message, capsys):
+def test_bad_options_exit_2_with_one_line(args, message, capsys, tmp_path):
+    if args[0] == "run":  # one flight at most, should an option slip through
+        args = ["run", "-n", "1", "--out", str(tmp_path / "c.csv"), *args[1:]]
     assert campaign.main(args) == 2
     err = capsys.readouterr().err
     assert err.startswith("flatrate-campaign: ") and len(err.strip().splitlines()) == 1, err
