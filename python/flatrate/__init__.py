@@ -535,12 +535,11 @@ class Trajectory(_Handle):
     def sample_uniform(self, dt: float, t0: float = 0.0, count: int | None = None) -> np.ndarray:
         """count samples t0, t0 + dt, ...; by default up to and including total_time."""
         if count is None:
-            count = int(np.floor((self.total_time - t0) / dt + 1e-9)) + 1
+            count = max(0, int(np.floor((self.total_time - t0) / dt + 1e-9)) + 1)
         count = _int(count, "count", 0, INT64[1])
         out = np.empty((count, len(SAMPLE_COLUMNS)))
-        check(library().flatrate_trajectory_sample_uniform(self.handle, float(t0), float(dt),
-                                                           _int(count, "count", 0, INT64[1]),
-                                                           _ptr(out), out.size))
+        check(library().flatrate_trajectory_sample_uniform(self.handle, float(t0), float(dt), count, _ptr(out),
+                                                           out.size))
         return out
 
 
