@@ -109,7 +109,8 @@ Options parse_args(int argc, char** argv) {
   p.real("--jmax", "J", "jerk limit", "none", "m/s^3", 0.0, inf, &o.limits.jerk, true);
   p.real("--smax", "S", "snap limit", "none", "m/s^4", 0.0, inf, &o.limits.snap, true);
   p.flag("--per-axis", "limits per axis, not on the Euclidean norm", [&o] { o.limits.per_axis = true; });
-  p.flag("--reduce-time", "also shorten segments whose limits are not reached", [&o] { o.reduce = true; });
+  p.flag("--reduce-time", "then shorten segments one by one while the certified limits still hold",
+         [&o] { o.reduce = true; });
   p.add({"--times", "t1,...,tM", "fixed segment durations (no time allocation)", "", "s", "",
          [&o](const char* v) -> std::string {
            if (!split_numbers(v, &o.times)) return std::string("--times: a list of finite numbers, got '") + v + "'";

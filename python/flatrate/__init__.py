@@ -316,7 +316,7 @@ UINT32 = (0, (1 << 32) - 1)
 UINT64 = (0, (1 << 64) - 1)
 
 
-def _int(value, name: str, lo: int, hi: int, meaning: str = "") -> int:
+def _int(value, name: str, lo: int, hi: int, meaning: str = "", shown: str = "") -> int:
     """An integer argument checked before ctypes sees it: ctypes would cut 2**32 + 7 to 7 and
     9.7 to 9. TypeError for a non-integer (a bool included), ValueError outside [lo, hi]."""
     if isinstance(value, bool):
@@ -326,13 +326,13 @@ def _int(value, name: str, lo: int, hi: int, meaning: str = "") -> int:
     except TypeError:
         raise TypeError(f"{name} must be an integer, got {type(value).__name__} {value!r}") from None
     if not lo <= v <= hi:
-        raise ValueError(f"{name} must be in {lo}..{hi}{meaning}, got {v}")
+        raise ValueError(f"{name} must be in {shown or f'{lo}..{hi}'}{meaning}, got {v}")
     return v
 
 
 def _mask(mask) -> int:
     """A rotor failure mask as the uint32_t the library takes: refused, not cut to 32 bits."""
-    return _int(mask, "failure_mask", *UINT32, " (bit i: rotor i failed)")
+    return _int(mask, "failure_mask", *UINT32, " (bit i: rotor i failed)", shown="0..2**32-1")
 
 
 def _float(value, name: str, *, finite: bool = True) -> float:

@@ -144,7 +144,7 @@ def test_sim_fly_bad_input():
         sim.fly("hover", urdf="/nonexistent.urdf")
     with pytest.raises(ValueError):
         sim.fly("hover", urdf=FIREFLY, controller="pid")
-    with pytest.raises(flatrate.FlatrateError):
+    with pytest.raises(ValueError, match=r"duration must be in \[0.01, 3600\]"):  # refused before the library
         sim.fly("hover", urdf=FIREFLY, duration=1e-9)
     with pytest.raises(flatrate.FlatrateError):
         sim.World(FIREFLY, wind_speed=99)
