@@ -176,8 +176,8 @@ def run_one(spec: CampaignSpec, index: int) -> dict:
             m = _fly(f, spec)
             status, reason = "ok", m.get("crash_reason", "")
             break
-        except FlatrateError as e:
-            if "position box" in str(e) and redraws < 20:
+        except (FlatrateError, ValueError) as e:  # the library's refusal, or sim.fly's own check
+            if isinstance(e, FlatrateError) and "position box" in str(e) and redraws < 20:
                 redraws += 1
                 continue
             m, status, reason = {}, "error", str(e)

@@ -167,3 +167,10 @@ def test_report_to_a_full_device_exits_1_with_a_message(tmp_path):
         r = subprocess.run([sys.executable, "-m", "flatrate.campaign", "report", str(p)], stdout=full,
                            stderr=subprocess.PIPE, text=True, cwd=REPO / "python")
     assert r.returncode == 1 and "No space left on device" in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+@needs_sim
+def test_a_spec_built_in_python_beyond_the_plant_gives_error_rows_not_a_traceback():
+    row = campaign.run_one(campaign.CampaignSpec(wind_min=40.0, wind_max=40.0), 0)
+    assert row["status"] == "error" and "wind_speed must be in [0, 30]" in row["crash_reason"]
+    assert math.isnan(row["rms_position_error"])
