@@ -112,7 +112,10 @@ int main(int argc, char** argv) {
       ++ticks;
     } else {
       const double silence = seconds(now - last_imu);
-      if (have_imu && silence > sensor_timeout && seconds(now - last_report) >= 0.01) {
+      // After the flight's last tick the plant is done, not lost: no report (issue 24 part 6;
+      // every normal run used to end with about 90 of them).
+      const bool flight_over = t_last >= setup->t_end - 0.002;
+      if (have_imu && !flight_over && silence > sensor_timeout && seconds(now - last_report) >= 0.01) {
         if (!(e = link->report_sensors_lost(silence)).ok()) return fail(e.message.c_str());
         last_report = now;
         ++lost_reports;

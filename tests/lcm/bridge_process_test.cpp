@@ -227,6 +227,8 @@ void expect_lockstep_equals_in_process(const std::string& scenario, int port, co
                       << "\nsim: " << sim.stdout_text() << "autopilot: " << ap.stdout_text();
   EXPECT_EQ(json_number(sim.stdout_text(), "rejected_messages"), 0.0) << sim.stdout_text();
   EXPECT_EQ(json_number(ap.stdout_text(), "rejected_messages"), 0.0) << ap.stdout_text();
+  // The plant ending with the flight is not a lost plant (issue 24 part 6).
+  EXPECT_EQ(json_number(ap.stdout_text(), "sensors_lost_reports"), 0.0) << ap.stdout_text();
 }
 
 TEST(BridgeProcesses, LockstepHoverEqualsTheInProcessFlight) { expect_lockstep_equals_in_process("hover", 7711, {"--duration", "2"}); }
