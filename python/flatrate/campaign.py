@@ -296,15 +296,20 @@ def run(spec: CampaignSpec, n: int, *, first: int = 0, workers: int = 1, schedul
 
 
 def write_rows(rows: list, path) -> None:
+    """The rows as CSV, flushed to the disk; OSError naming the file when any write fails."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=ROW_KEYS)
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items()})
-        fh.flush()
-        os.fsync(fh.fileno())
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=ROW_KEYS)
+            w.writeheader()
+            for r in rows:
+                w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items()})
+            fh.flush()
+            if path.is_file():
+                os.fsync(fh.fileno())
+    except OSError as e:
+        raise OSError(e.errno, f"cannot write {path}: {e.strerror or e}") from None
 
 
 def read_rows(path) -> list:

@@ -174,3 +174,9 @@ def test_a_spec_built_in_python_beyond_the_plant_gives_error_rows_not_a_tracebac
     row = campaign.run_one(campaign.CampaignSpec(wind_min=40.0, wind_max=40.0), 0)
     assert row["status"] == "error" and "wind_speed must be in [0, 30]" in row["crash_reason"]
     assert math.isnan(row["rms_position_error"])
+
+
+@needs_sim
+def test_out_onto_a_full_device_exits_1_naming_the_file(capsys):
+    assert campaign.main(["run", "-n", "1", "--duration", "0.2", "--quiet", "--out", "/dev/full"]) == 1
+    assert capsys.readouterr().err.splitlines()[-1] == "flatrate-campaign: cannot write /dev/full: No space left on device"
