@@ -1,0 +1,86 @@
+// flatrate — the flight's options, shared by flatrate-fly, flatrate-sim and flatrate-autopilot
+// (rows of cli.hpp's table): each program adds the parts it uses, so that an option a program
+// would ignore (flatrate-sim --controller, flatrate-autopilot --wind) is refused as unknown.
+// The ranges are the flight runner's (plant/src/flight.cpp, scenario_for), the same everywhere.
+#pragma once
+
+#include <string>
+
+#include "cli.hpp"
+#include "flatrate/plant/flight.hpp"
+#include "flatrate/plant/scenario.hpp"
+
+namespace flight_options {
+
+enum Parts : unsigned {
+  kPlant = 1,    ///< what the world needs: --wind, --model-error
+  kControl = 2,  ///< what the autopilot needs: --controller, --gain
+};
+
+/// The options of a flight: scenario, vehicle, seed, noise, times, waypoints, and `parts`.
+inline void add(cli::Parser* p, flatrate::plant::FlightConfig* c, flatrate::plant::FlightGains* gains,
+                unsigned parts) {
+  namespace fp = flatrate::plant;
+  std::string scenarios;
+  for (const std::string& s : fp::scenario_names()) scenarios += (scenarios.empty() ? "" : ", ") + s;
+  p->text("--urdf", "FILE", "the vehicle (required; the console script also takes a bundled model's name)", "",
+          &c->urdf_path);
+  p->text("--scenario", "NAME", "the experiment: " + scenarios, "diagonal with --waypoints", &c->scenario);
+  p->seed("--seed", "sensor noise, gusts and random model errors", "1", &c->seed);
+  p->choice("--noise", "the paper's sensor noise, or exact sensors", "paper", {"paper", "none"},
+            [c](int i) { c->noise = i == 0; });
+  p->real("--duration", "S", "the measured part", "the scenario's", "s", 0.01, 3600.0, &c->duration);
+  p->real("--settle", "S", "hover before the measured part (the EKF converges)", "5 with noise, 1 without", "s",
+          0.0, 60.0, &c->settle_time);
+  p->text("--waypoints", "FILE", "fly these waypoints (x,y,z per line) instead of the scenario's", "", &c->waypoints_file);
+  if (parts & kPlant) {
+    p->real("--wind", "SPEED", "steady wind along +x with Dryden gusts", "the scenario's", "m/s", 0.0, 30.0,
+            &c->wind_speed);
+    p->add({"--model-error", "SPEC",
+            "the plant's vehicle differs from the URDF: mass=0.2,kn=-0.15,km=,inertia=,tau=,com_x=,tilt= or random:F",
+            "none", "", "each in [-0.5, 0.5]", [c](const char* v) -> std::string {
+              fp::ModelError me;  // checked against the seed given so far; main checks again at the end
+              const flatrate::Error e = fp::parse_model_error(v, c->seed, &me);
+              if (!e.ok()) return std::string(e.message.c_str());
+              c->model_error = v;
+              return std::string();
+            }});
+  }
+  if (parts & kControl) {
+    p->add({"--controller", "inversion|se3|cascade", "the outer loop", "inversion", "", "",
+            [c](const char* v) -> std::string {
+              const flatrate::Error e = fp::parse_controller(v, &c->controller);
+              return e.ok() ? std::string() : std::string(e.message.c_str());
+            }});
+    p->add({"--gain", "NAME=VALUE", "override one gain of FlightGains (docs/flight.md); repeatable", "", "", "",
+            [gains](const char* v) -> std::string {
+              const std::string kv = v;
+              const std::size_t eq = kv.find('=');
+              double x = 0.0;
+              if (eq == std::string::npos || !cli::number(kv.c_str() + eq + 1, &x))
+                return "bad --gain '" + kv + "' (NAME=VALUE)";
+              const flatrate::Error e = gains->set(kv.substr(0, eq).c_str(), x);
+              return e.ok() ? std::string() : std::string(e.message.c_str());
+            }});
+  }
+}
+
+/// The bridge's LCM options (flatrate-sim, flatrate-autopilot, flatrate-fly --transport lcm).
+inline void add_lcm(cli::Parser* p, std::string* url, std::string* prefix, const std::string& url_default) {
+  p->text("--url", "URL", "the LCM URL", url_default, url);
+  p->text("--prefix", "P", "prefix of the channel names", "none", prefix);
+}
+
+/// After parsing: the checks that need every option (--urdf given; the model error against the
+/// final --seed). "" when fine.
+inline std::string check(const flatrate::plant::FlightConfig& c) {
+  if (c.urdf_path.empty()) return "--urdf is required";
+  if (!c.model_error.empty()) {
+    flatrate::plant::ModelError me;
+    const flatrate::Error e = flatrate::plant::parse_model_error(c.model_error, c.seed, &me);
+    if (!e.ok()) return std::string(e.message.c_str());
+  }
+  return "";
+}
+
+}  // namespace flight_options
