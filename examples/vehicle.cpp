@@ -6,7 +6,8 @@
 // rank of the [moments; thrust] map. With --fail, rotors (numbered from 1) are removed and
 // the hover allocation is repeated: hover speeds, dropped axes, achieved u_i.
 // Errors: exit code 2 and a one-line message on stderr. When the failure leaves hover
-// infeasible (no thrust left, e.g. --fail with every rotor), the JSON is still printed
+// infeasible (no thrust left, e.g. --fail with every rotor, or too little to hover, e.g. the
+// FireFly's --fail 1,2: 7.85 of 9.81 m/s^2), the JSON is still printed
 // (its failure.status says "infeasible") and the exit code is 1, with one line on stderr.
 #include <cmath>
 #include <cstdint>

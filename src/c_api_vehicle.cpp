@@ -215,6 +215,9 @@ FLATRATE_API int flatrate_vehicle_hover_speeds(const flatrate_vehicle* vehicle, 
     // The model's (no failure, the geometry's parameters; the handle's allocator may carry a mask).
     const flatrate::VehicleModelD& m = vehicle->model;
     for (int i = 0; i < m.num_rotors(); ++i) out[i] = m.hover_speeds()(i);
+    if (m.hover_status() == Status::kInfeasible)
+      return capi::fail(Status::kInfeasible, "%s: the vehicle cannot hover: these are the most its rotors do with zero "
+                        "moments", fn);
     if (m.hover_status() == Status::kLimited)
       return capi::fail(Status::kLimited, "%s: hover saturates the rotors (saturated axes 0x%x)", fn, m.hover_saturated());
     return capi::report(Status::kOk, "");

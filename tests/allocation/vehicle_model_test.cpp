@@ -82,5 +82,19 @@ TEST(VehicleModel, BadInputIsRefusedAndNothingChanges) {
   EXPECT_NEAR(f.rate_max_xy(), w, 1e-4 * w);
 }
 
+// A vehicle heavier than its rotors lift is still built (the plant flies it and falls), with
+// hover_status() kInfeasible and every rotor flat out in hover_speeds(): the closed form for
+// the FireFly at three times its mass (6 k_n n_max^2 / m = 0.79 g).
+TEST(VehicleModel, AVehicleThatCannotHoverIsBuiltAndSaysSo) {
+  RotorGeometryD g = make_firefly<double>();
+  g.mass *= 3.0;
+  VehicleModelD m;
+  const Error e = m.build(g);
+  ASSERT_TRUE(e.ok()) << e.message.c_str();
+  EXPECT_EQ(m.hover_status(), Status::kInfeasible);
+  for (int i = 0; i < g.num_rotors; ++i) EXPECT_NEAR(m.hover_speeds()(i), g.rotor(i).n_max, 1e-6) << i;
+  EXPECT_LT(m.thrust_max(), kGravity);
+}
+
 }  // namespace
 }  // namespace flatrate

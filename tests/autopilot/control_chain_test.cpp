@@ -3,6 +3,8 @@
 // failure (the heading followed), the status rule at its ends.
 #include <gtest/gtest.h>
 
+#include <string>
+
 #include <cmath>
 #include <cstring>
 
@@ -122,6 +124,27 @@ TYPED_TEST(ControlChainTyped, StatusAtTheEnds) {
   const auto none = chain.step(ref, x, S(0.001));
   EXPECT_EQ(none.status, Status::kInfeasible);
   EXPECT_EQ(none.n.cwiseAbs().maxCoeff(), S(0));
+  // rotors 1 and 2 failed: 7.85 of 9.81 m/s^2 left (issue 27, N2). The mask is in use, every
+  // step says kInfeasible, and the rotors left still push (the best they can do)
+  EXPECT_EQ(chain.set_failure_mask(3u).status, Status::kInfeasible);
+  EXPECT_EQ(chain.allocator().failure_mask(), 3u);
+  x.q_WB.setIdentity();
+  ref.p = x.p_W;
+  const auto weak = chain.step(ref, x, S(0.001));
+  EXPECT_EQ(weak.status, Status::kInfeasible);
+  EXPECT_GT(weak.n.maxCoeff(), S(0));
+  EXPECT_EQ(weak.n(0), S(0));
+  EXPECT_EQ(weak.n(1), S(0));
+  // a vehicle model that cannot hover at all (three times the mass) is refused by the chain
+  RotorGeometry<S> heavy = make_firefly<S>();
+  heavy.mass *= S(3);
+  VehicleModel<S> overloaded;
+  ASSERT_TRUE(overloaded.build(heavy).ok());
+  ControlChain<S> other;
+  const Error e = other.configure(overloaded);
+  EXPECT_EQ(e.status, Status::kInfeasible);
+  EXPECT_NE(std::string(e.message.c_str()).find("cannot hover"), std::string::npos) << e.message.c_str();
+  EXPECT_FALSE(other.configured());
 }
 
 }  // namespace

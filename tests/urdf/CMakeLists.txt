@@ -42,6 +42,12 @@ if(TARGET flatrate-vehicle)
     "failure,failed:#2|failure,dropped_axes:#1|failure,dropped_axes,0:=yaw|failure,status:=limited\
 |failure,hover_speeds,0:0:0|failure,hover_speeds,3:0:0|failure,hover_speeds,1:662.4:662.6|failure,hover_speeds,5:662.4:662.6\
 |failure,achieved,3:9.8099999:9.8100001|failure,achieved,0:-1e-9:1e-9|failure,achieved,1:-1e-9:1e-9")
+  # rotors 1 and 2: 7.85 of 9.81 m/s^2 of thrust with zero moments, and rotors 1-3: no zero
+  # roll/pitch moment at hover at all. Neither can hover: infeasible, exit 1 (issue 27, N2),
+  # the JSON printed all the same with the best the rotors left can do
+  flatrate_vehicle_test(vehicle_firefly_fail_two_adjacent ARGS ${_firefly} --fail 1,2 RC 1 JSON
+    "failure,status:=infeasible|failure,achieved,3:7.84:7.86|failure,achieved,0:-1e-9:1e-9|failure,achieved,1:-1e-9:1e-9")
+  flatrate_vehicle_test(vehicle_firefly_fail_three ARGS ${_firefly} --fail 1,2,3 RC 1 JSON "failure,status:=infeasible")
   # one rotor: all four axes kept, hover exact within the limits (opposite rotor stopped)
   # rotor 2 failed: a PNPNPN hexacopter cannot hold zero yaw moment at hover with a margin, so
   # the allocator gives yaw up (issue 9) and every live rotor hovers well inside its range

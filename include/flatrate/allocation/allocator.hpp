@@ -146,6 +146,9 @@ class Allocator {
   /// the best any allocation of hover with those axes can do; -1 also when even one full
   /// range beyond the limits is not enough (or the rows cannot give the hover thrust).
   Scalar hover_margin() const { return hover_margin_; }
+  /// True when the axes kept cannot hold hover within the rotors' range (hover_margin() < 0):
+  /// the configuration calls said kInfeasible, and allocate() does its best and says so too.
+  bool cannot_hover() const { return cannot_hover_; }
   /// Hover margin with zero yaw moment held (all four axes), computed whatever is kept.
   Scalar hover_margin_zero_yaw() const { return hover_margin_yaw_; }
   /// True when yaw was given up for the hover margin (not for rank or condition).

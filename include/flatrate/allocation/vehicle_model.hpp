@@ -94,7 +94,8 @@ class VehicleModel {
 
   /// Build from a geometry (validated here, the one place) and options. kInvalidArgument for
   /// a bad geometry, bad options or a rotor count that differs from a fixed Rotors;
-  /// kInfeasible when no rotor set can even control thrust. On error nothing changes.
+  /// kInfeasible when no rotor set can even control thrust (a vehicle that cannot hover is
+  /// built: hover_status()). On error nothing changes.
   Error build(const RotorGeometry<Scalar>& geometry, const Options& options = Options()) {
     Error e = options.validate();
     if (!e.ok()) return e;
@@ -144,7 +145,8 @@ class VehicleModel {
   Scalar thrust_max() const { return thrust_max_; }
   /// Rotor speeds at hover, geometry's parameters, no failure [rad/s].
   const Speeds& hover_speeds() const { return hover_speeds_; }
-  /// kOk, or kLimited when hover saturates the rotors (hover_saturated() says which axes).
+  /// kOk, kLimited when hover saturates the rotors (hover_saturated() says which axes), or
+  /// kInfeasible when the rotors cannot hover at all (hover_speeds() is then their best).
   Status hover_status() const { return hover_status_; }
   std::uint32_t hover_saturated() const { return hover_saturated_; }
   /// The smallest roll/pitch angular acceleration the allocation achieves at hover [rad/s^2].
@@ -159,13 +161,15 @@ class VehicleModel {
   Error derive(const Options& o) {
     Allocator<Scalar, Rotors> allocator;
     Error e = allocator.configure(nominal_, o.allocation);
-    if (!usable(e.status)) return e;
+    // A vehicle that cannot hover (heavier than its rotors lift) is still a vehicle: the
+    // plant flies it (and falls), hover_status() says kInfeasible; the control chain refuses it.
+    if (!usable(e.status) && !allocator.cannot_hover()) return e;
     // Hover on the geometry's own parameters (what the plant flies), eq (17).
     const AllocationResult<Scalar, Rotors> hover =
         allocator.allocate(Vector4(Scalar(0), Scalar(0), Scalar(0), Scalar(kGravity)));
     if (o.uses_lumped()) {  // identified k (eq 18) instead of the geometry's
       e = allocator.set_lumped_parameters(o.lumped_k);
-      if (!usable(e.status)) return e;
+      if (!usable(e.status) && !allocator.cannot_hover()) return e;
     }
     // Authority: what the allocation achieves when asked for far more on one axis at hover
     // thrust (+-1e4 rad/s^2; the priority LPs scale the axis down to what the box allows).

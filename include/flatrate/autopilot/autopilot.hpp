@@ -29,7 +29,8 @@
 //   kDegradedDescent  no pose for longer than descent_timeout: descend at descent_rate;
 //   kRotorFailure     a rotor is marked failed (set_failure_mask or detected): the reference is
 //                     still flown, yaw is given up when the allocation must (follow_heading);
-//                     all rotors failed: every command 0, status kInfeasible.
+//                     all rotors failed: every command 0, status kInfeasible; a failure the
+//                     vehicle cannot hover after: the best the rotors left can do, kInfeasible.
 #pragma once
 
 #include <Eigen/Core>
@@ -592,7 +593,8 @@ class Autopilot {
 
   /// Rotors known to have failed (bit i: rotor i+1); 0 clears. kInvalidArgument (nothing
   /// changes) for bits naming rotors the vehicle does not have; kLimited when axes were
-  /// given up; kInfeasible when no rotor set is left that can make thrust.
+  /// given up; kInfeasible when no rotor set is left that can make thrust, or the rotors left
+  /// cannot hover (the mask is in use all the same: the ticks say kInfeasible).
   Error set_failure_mask(std::uint32_t mask) {
     if (!configured_) return error_text(Status::kNotAvailable, "autopilot: configure() first");
     const std::uint32_t valid = num_ >= 32 ? ~0u : ((1u << num_) - 1u);
@@ -903,7 +905,9 @@ class Autopilot {
     Status st = c.status;  // the chain's rule, then the autopilot's own limits
     if (st == Status::kInfeasible) {
       apf |= kApInfeasible;
-      out.reason = "every rotor set left is unable to make thrust: all commands 0";
+      out.reason = chain_.allocator().cannot_hover()
+                       ? "the rotors left cannot hover: the commands are the most they can do, a controlled fall"
+                       : "every rotor set left is unable to make thrust: all commands 0";
     } else if (usable(st) &&
                (apf & (kApPoseStale | kApRotorFailed | kApTimeNotIncreasing | kApRejectedInput)) != 0u) {
       st = Status::kLimited;

@@ -75,7 +75,8 @@ struct ControlChainOutput {
   std::uint32_t flags = kFlagNone;        ///< ControlFlag bits of the outer and rate loops
   std::uint32_t saturated = 0;            ///< AxisBit: axes reduced by the allocation
   std::uint32_t dropped = 0;              ///< AxisBit: axes given up (failures)
-  /// The one rule: kInfeasible when no rotor set can make thrust (all commands 0); else the
+  /// The one rule: kInfeasible when no rotor set can make thrust (all commands 0) or the
+  /// rotors left cannot hover (the commands are their best); else the
   /// loops' error (kInvalidArgument: a safe command from a non-finite or invalid input); else
   /// the allocation's error; else kLimited when a loop or the allocation hit a limit
   /// (thrust, rate, saturation, dropped axes); else kOk. kNotAvailable when not configured.
@@ -135,7 +136,8 @@ class ControlChain {
 
   /// Rotors known to have failed (bit i: rotor i+1); 0 clears. kInvalidArgument (nothing
   /// changes) for bits beyond the vehicle's rotors; kLimited when axes were given up (the
-  /// message says why); kInfeasible when no rotor set is left that can make thrust.
+  /// message says why); kInfeasible when no rotor set is left that can make thrust, or the
+  /// rotors left cannot hover (the mask is in use all the same).
   Error set_failure_mask(std::uint32_t mask) {
     if (!configured_) return error_text(Status::kNotAvailable, "control chain: configure() first");
     const int num = model_.num_rotors();
@@ -188,7 +190,8 @@ class ControlChain {
     }
     Output out{a.n,       c.rate_thrust, c.virtual_input.u_i, a.achieved, c.virtual_input.flags | c.rate_thrust.flags,
                a.saturated, a.dropped,   st};
-    if (st == Status::kInfeasible) out.n.setZero(model_.num_rotors());
+    // kInfeasible: no thrust left (the allocation's n is 0) or no hover left (its n is the best
+    // the rotors left can do, a fall as controlled as they allow: not cut)
     return out;
   }
 
