@@ -15,11 +15,18 @@
 //
 // For callgrind (instruction counts, independent of the machine load):
 //   trajectory_bench --solve-loop CASE M REPS
-// runs REPS solves of CASE (n7k6, n7k6kkt, paper, jerk) at M segments and exits; CASE plan
+// runs REPS solves of CASE (n7k6, n7k6kkt, paper, jerk; n7k6ws and n7k6u with one workspace,
+// durations distance / 2 m/s and U[0.5, 2] s) at M segments and exits; CASE plan
 // runs REPS plans of PlanSnap at M, CASE square REPS plans of the square with cost order M;
 // (I(REPS2) - I(REPS1)) / ((REPS2 - REPS1) M) is the count per segment (bench/README.md).
+//   trajectory_bench --durations u|log|alt M SEEDS [1]   fast path kept, estimate, true error
+//   trajectory_bench --faults M REPS                      page faults with and without a workspace
 #include <benchmark/benchmark.h>
 
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -27,6 +34,7 @@
 
 #include "flatrate/trajectory/planner.hpp"
 #include "flatrate/trajectory/solver.hpp"
+#include "../tests/trajectory/qp_reference.hpp"  // the __float128 reference (--durations ... 1)
 
 namespace {
 
@@ -162,13 +170,122 @@ int solve_loop(const Case& c, int reps, bool kkt) {
   return 0;
 }
 
+// Issue 25, parts 1 and 3. MINCO's problem (N = 7, K = 6, rest to jerk), random 1-3 m steps
+// (waypoint seed 1000 + seed, as tests/trajectory/solver_test.cpp), durations of a kind:
+// "u" uniform in [0.5, 2] s, "log" log-uniform in [0.01, 100] s, "alt" alternating 1 ms / 10 s.
+Case seeded_case(int M, unsigned seed, const std::string& kind) {
+  std::mt19937 rng(1000 + seed);
+  std::uniform_real_distribution<double> step(1.0, 3.0), unit(-1.0, 1.0);
+  Eigen::MatrixXd w(3, M + 1);
+  w.col(0).setZero();
+  for (int i = 1; i <= M; ++i) {
+    const Eigen::Vector3d dir(unit(rng), unit(rng), unit(rng));
+    w.col(i) = w.col(i - 1) + step(rng) * dir.normalized();
+  }
+  std::mt19937 trng(seed * 7919u + 17u);
+  std::uniform_real_distribution<double> u(0.5, 2.0), lu(std::log(0.01), std::log(100.0));
+  std::vector<double> times;
+  for (int m = 0; m < M; ++m)
+    times.push_back(kind == "u" ? u(trng) : kind == "log" ? std::exp(lu(trng)) : (m % 2 ? 10.0 : 1e-3));
+  return Case{make_waypoint_problem<double>(w, Cost::kSnap, 6, 3), times};
+}
+
+// --durations KIND M SEEDS [REF]: per seed the status, whether the fast path answered (one
+// refinement step, reduced), the estimate, and with REF = 1 the true error against the
+// __float128 reference of the tests (slow: seconds per 1000 segments). Then the summary.
+int durations(const std::string& kind, int M, int seeds, bool ref) {
+  int kept = 0, ok = 0;
+  double est_max = 0, err_max = 0, under = 0;
+  SolveWorkspace ws;
+  SolveResult<7> r;
+  for (int seed = 0; seed < seeds; ++seed) {
+    const Case c = seeded_case(M, static_cast<unsigned>(seed), kind);
+    solve<7>(c.problem, c.times, ws, r);
+    const bool fast = r.formulation == Formulation::kReduced && r.refinement_steps == 1;
+    kept += fast;
+    ok += r.ok();
+    est_max = std::max(est_max, r.error_estimate);
+    std::printf("%s M %d seed %d: %s, %s, estimate %.2e", kind.c_str(), M, seed, status_name(r.status),
+                fast ? "fast" : "refused", r.error_estimate);
+    if (ref) {
+      const auto q = qp_reference::solve<7, __float128>(c.problem, c.times);
+      const double err = qp_reference::true_error(r.trajectory, q, 6);
+      err_max = std::max(err_max, err);
+      if (err > r.error_estimate) ++under;
+      std::printf(", true error %.2e%s", err, err > r.error_estimate ? " ABOVE THE ESTIMATE" : "");
+    }
+    std::printf("\n");
+  }
+  std::printf("%s M %d: fast path %d/%d, ok %d/%d, estimate <= %.2e", kind.c_str(), M, kept, seeds, ok, seeds, est_max);
+  if (ref) std::printf(", true error <= %.2e, estimate below the error %g times", err_max, under);
+  std::printf("\n");
+  return 0;
+}
+
+// --faults M REPS: minor page faults (getrusage) and the median time per segment of REPS solves
+// after a first one, with a SolveWorkspace and without (MINCO's problem, durations distance / 2).
+int faults(int M, int reps) {
+  const Case c = make_case(M, Cost::kSnap, 6, 3);
+  auto minor = []() {
+    rusage u;
+    getrusage(RUSAGE_SELF, &u);
+    return static_cast<long>(u.ru_minflt);
+  };
+  for (const bool with_ws : {true, false}) {
+    SolveWorkspace ws;
+    SolveResult<7> r;
+    solve<7>(c.problem, c.times, ws, r);
+    std::vector<double> us;
+    us.reserve(static_cast<std::size_t>(reps));  // no fault of the bench's own in the loop
+    const long f0 = minor();
+    for (int i = 0; i < reps; ++i) {
+      const auto t0 = std::chrono::steady_clock::now();
+      if (with_ws) {
+        solve<7>(c.problem, c.times, ws, r);
+      } else {
+        r = solve<7>(c.problem, c.times);
+      }
+      us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count() / M);
+      if (!r.ok()) return 1;
+    }
+    const long f1 = minor();
+    std::nth_element(us.begin(), us.begin() + reps / 2, us.end());
+    std::printf("M %d %s: %ld minor faults in %d solves after the first, median %.3f us/segment, fast %d\n", M,
+                with_ws ? "with a workspace" : "without", f1 - f0, reps, us[static_cast<std::size_t>(reps / 2)],
+                r.refinement_steps == 1);
+  }
+  return 0;
+}
+
+// REPS solves with one workspace into one result (issue 25, part 3).
+int solve_loop_ws(const Case& c, int reps) {
+  double sink = 0;
+  SolveWorkspace ws;
+  SolveResult<7> r;
+  for (int i = 0; i < reps; ++i) {
+    solve<7>(c.problem, c.times, ws, r);
+    if (!r.ok()) {
+      std::fprintf(stderr, "solve failed: %s\n", r.message.c_str());
+      return 1;
+    }
+    sink += r.cost;
+  }
+  std::printf("%.17g\n", sink);
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
+  if ((argc == 5 || argc == 6) && std::strcmp(argv[1], "--durations") == 0)
+    return durations(argv[2], std::atoi(argv[3]), std::atoi(argv[4]), argc == 6 && std::atoi(argv[5]) != 0);
+  if (argc == 4 && std::strcmp(argv[1], "--faults") == 0) return faults(std::atoi(argv[2]), std::atoi(argv[3]));
   if (argc == 5 && std::strcmp(argv[1], "--solve-loop") == 0) {
     const std::string which = argv[2];
     const int M = std::atoi(argv[3]), reps = std::atoi(argv[4]);
     if (which == "n7k6") return solve_loop<7>(make_case(M, Cost::kSnap, 6, 3), reps, false);
+    if (which == "n7k6ws") return solve_loop_ws(make_case(M, Cost::kSnap, 6, 3), reps);
+    if (which == "n7k6u") return solve_loop_ws(seeded_case(M, 0, "u"), reps);  // U[0.5, 2] s, seed 0
     if (which == "n7k6kkt") return solve_loop<7>(make_case(M, Cost::kSnap, 6, 3), reps, true);
     if (which == "paper") return solve_loop<11>(make_case(M, Cost::kSnap, 4, -1), reps, false);
     if (which == "jerk") return solve_loop<11>(make_case(M, Cost::kJerk, 4, -1), reps, false);

@@ -95,7 +95,11 @@ int plan_n(const tj::Problem<double>& pb, const flatrate_plan_options& o, flatra
   auto h = std::make_unique<TrajectoryN<N>>();
   if (o.segment_times != nullptr) {
     const std::vector<double> times(o.segment_times, o.segment_times + o.num_segment_times);
-    const tj::SolveResult<N> r = tj::solve<N>(pb, times);
+    // One vertex storage per thread and order, kept between calls (issue 25, part 3): a caller
+    // that plans again and again at a size does not allocate or fault it in again.
+    static thread_local tj::SolveWorkspace ws;
+    tj::SolveResult<N> r;
+    tj::solve<N>(pb, times, ws, r);
     if (!r.ok()) return capi::report(r.status, r.message.c_str());
     tj::PositionBox<double> box;
     for (int d = 0; d < 3; ++d) {

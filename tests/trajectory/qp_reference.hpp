@@ -144,11 +144,67 @@ Solution<N, T> solve(const flatrate::trajectory::Problem<double>& pb, const std:
   return sol;
 }
 /// Error of a double trajectory against the reference, the measure that
-/// SolveResult::error_estimate promises: per segment and derivative j = 0..K, the sup over
+/// SolveResult::error_estimate promises on the fast path (issue 25, part 1; the fallbacks'
+/// per-segment measure is at least this for j >= 1): per derivative j = 0..K, the sup
+/// over the path of the error relative to the sup over the path of the derivative, in
+/// physical units (a segment's normalized values times T^-j), over all dimensions, each sup
+/// through Bernstein coefficients (the error's from above, the derivative's within the
+/// Bernstein hull's factor); positions against the extent of the reference path (sampled at
+/// 33 points per segment).
+template <int N, class Q>
+double true_error(const flatrate::trajectory::Trajectory<N>& got, const Solution<N, Q>& ref, int K) {
+  Eigen::Matrix<double, N + 1, N + 1> to_bern = Eigen::Matrix<double, N + 1, N + 1>::Zero();
+  for (int k = 0; k <= N; ++k)
+    for (int i = 0; i <= k; ++i) to_bern(k, i) = flatrate::Polynomial<N>::falling(k, i) / flatrate::Polynomial<N>::falling(N, i);
+  const int dims = got.dims(), M = got.num_segments();
+  double num[N + 1] = {}, den[N + 1] = {};
+  std::vector<double> lo(dims, 1e300), hi(dims, -1e300);
+  for (int m = 0; m < M; ++m) {
+    const double T = got.segment_time(m);
+    for (int d = 0; d < dims; ++d) {
+      Eigen::Matrix<double, N + 1, 1> e, c;
+      for (int i = 0; i <= N; ++i) {
+        const Q r = ref.at(m, d, i, dims);
+        e(i) = static_cast<double>(static_cast<Q>(got.normalized(m, d).coefficients()(i)) - r);
+        c(i) = static_cast<double>(r);
+      }
+      for (int k = 0; k <= 32; ++k) {  // the extent of the path, sampled
+        const Q tau = Q(k) / Q(32);
+        Q p = Q(0);
+        for (int i = N; i >= 0; --i) p = p * tau + ref.at(m, d, i, dims);
+        lo[d] = std::min(lo[d], static_cast<double>(p));
+        hi[d] = std::max(hi[d], static_cast<double>(p));
+      }
+      Eigen::Matrix<double, N + 1, 1> be = to_bern * e, bc = to_bern * c;
+      double f = 1;
+      for (int j = 0; j <= K; ++j) {
+        for (int k = 0; k <= N - j; ++k) {
+          num[j] = std::max(num[j], std::abs(be(k)) * f);
+          den[j] = std::max(den[j], std::abs(bc(k)) * f);
+        }
+        for (int k = 0; k < N - j; ++k) {
+          be(k) = be(k + 1) - be(k);
+          bc(k) = bc(k + 1) - bc(k);
+        }
+        f /= T;
+      }
+    }
+  }
+  den[0] = 0;
+  for (int d = 0; d < dims; ++d) den[0] = std::max(den[0], hi[d] - lo[d]);
+  double worst = 0;
+  for (int j = 0; j <= K; ++j)
+    if (den[j] > 0) worst = std::max(worst, num[j] / den[j]);
+  return worst;
+}
+
+/// Error of a double trajectory against the reference in the per-segment measure that
+/// SolveResult::error_estimate promises from the fallbacks (the extra-precise reduced path,
+/// solve_kkt): per segment and derivative j = 0..K, the sup over
 /// the segment of the error relative to the sup of the derivative, over all dimensions,
 /// each sup bounded through Bernstein coefficients.
 template <int N, class Q>
-double true_error(const flatrate::trajectory::Trajectory<N>& got, const Solution<N, Q>& ref, int K) {
+double segment_error(const flatrate::trajectory::Trajectory<N>& got, const Solution<N, Q>& ref, int K) {
   Eigen::Matrix<double, N + 1, N + 1> to_bern = Eigen::Matrix<double, N + 1, N + 1>::Zero();
   for (int k = 0; k <= N; ++k)
     for (int i = 0; i <= k; ++i) to_bern(k, i) = flatrate::Polynomial<N>::falling(k, i) / flatrate::Polynomial<N>::falling(N, i);

@@ -258,11 +258,20 @@ TYPED_TEST(SolverTest, YawAxisSharesTheSolveAndIsUnwrapped) {
 
 // ---- no silent wrong answers (issue 12) ---------------------------------------------
 // The reference solves the same QP in __float128 (qp_reference.hpp). The error measure is
-// the one SolveResult::error_estimate promises: per segment and derivative j = 0..K, the
-// sup over the segment of the error relative to the sup of the derivative, over all
-// dimensions, each sup bounded through Bernstein coefficients.
+// the one SolveResult::error_estimate promises (issue 25): per derivative j = 0..K, the sup
+// over the path of the error relative to the sup over the path of the derivative, in
+// physical units, over all dimensions, each sup bounded through Bernstein coefficients;
+// positions against the waypoints' span.
 using Quad = __float128;
 using qp_reference::true_error;
+
+// The error in the measure the result promises: the path's from the fast path (one
+// refinement step, reduced), per segment from the fallbacks (SolveResult::error_estimate).
+template <int N>
+double promised_error(const SolveResult<N>& res, const qp_reference::Solution<N, Quad>& ref, int K) {
+  const bool fast = res.formulation == Formulation::kReduced && res.refinement_steps == 1;
+  return fast ? true_error(res.trajectory, ref, K) : qp_reference::segment_error(res.trajectory, ref, K);
+}
 
 // Random waypoints, steps of 1-3 m in random directions (the benchmark's problem).
 MatX bench_waypoints(int M, unsigned seed) {
@@ -332,9 +341,42 @@ TEST(SolverAccuracy, MixedDurationsWithinDoublePrecisionAreAccurate) {
     const SolveResult<7> res = solve<7>(pb, times);
     ASSERT_TRUE(res.ok()) << res.message.c_str() << " " << c.a << "/" << c.b;
     const auto ref = qp_reference::solve<7, Quad>(pb, times);
-    const double err = true_error(res.trajectory, ref, 6);
+    const double err = promised_error(res, ref, 6);
     EXPECT_LE(err, 1e-12) << c.a << "/" << c.b;
     EXPECT_LE(err, 100 * res.error_estimate) << c.a << "/" << c.b;
+  }
+}
+
+TEST(SolverAccuracy, RandomDurationsKeepTheFastPathWithAnEstimateAboveTheError) {
+  // Issue 25, part 1: MINCO's problem (N = 7, K = 6, rest to jerk) with durations uniform in
+  // [0.5, 2] s. On main the per-segment estimate (0.1-7.5e-9 at M = 1000 against true errors
+  // near 1e-13) refused the fast path for 2 of 6 seeds at M = 1000, 12 of 20 at M = 10 000
+  // (bench/README.md). Now every seed keeps it (one refinement step, reduced), the estimate
+  // covers the true error against the __float128 reference, and both are far inside 1e-9.
+  // Seeds: FLATRATE_TEST_CASES at M = 1000 (default 3), 20 at M = 100; bench/ runs 20 seeds
+  // at M = 1e3, 1e4 and 1e5.
+  struct Size {
+    int M, seeds;
+  };
+  for (const Size sz : {Size{100, 20}, Size{1000, test_cases(3)}}) {
+    for (int seed = 0; seed < sz.seeds; ++seed) {
+      const int M = sz.M;
+      const Problem<double> pb = make_waypoint_problem<double>(bench_waypoints(M, 1000 + seed), Cost::kSnap, 6, 3);
+      std::mt19937 rng(static_cast<unsigned>(seed) * 7919u + 17u);
+      std::uniform_real_distribution<double> u(0.5, 2.0);
+      std::vector<double> times;
+      for (int m = 0; m < M; ++m) times.push_back(u(rng));
+      const SolveResult<7> res = solve<7>(pb, times);
+      ASSERT_TRUE(res.ok()) << res.message.c_str();
+      EXPECT_EQ(res.formulation, Formulation::kReduced);
+      EXPECT_EQ(res.refinement_steps, 1) << "M = " << M << " seed " << seed << ": the fast path was refused, estimate "
+                                         << res.error_estimate;
+      const auto ref = qp_reference::solve<7, Quad>(pb, times);
+      const double err = true_error(res.trajectory, ref, 6);
+      EXPECT_LE(err, res.error_estimate) << "M = " << M << " seed " << seed << ": the estimate is below the error";
+      EXPECT_LE(err, 1e-11) << "M = " << M << " seed " << seed;
+      EXPECT_LE(res.error_estimate, 1e-8) << "M = " << M << " seed " << seed;
+    }
   }
 }
 
@@ -351,7 +393,7 @@ TEST(SolverAccuracy, AccelerationCostAtOrder11AgainstTheReference) {
     const SolveResult<11> res = solve<11>(pb, times);
     ASSERT_TRUE(res.ok()) << res.message.c_str();
     const auto ref = qp_reference::solve<11, Quad>(pb, times);
-    const double err = true_error(res.trajectory, ref, K);
+    const double err = promised_error(res, ref, K);
     // Issue 12's target is 1e-9 here; the banded monomial KKT reaches 5e-9 .. 4e-8
     // (measured, printed below), which the estimate reports and the bound covers.
     EXPECT_LE(err, kAccuracyBound) << "case " << n;
@@ -449,8 +491,8 @@ TYPED_TEST(SolverTest, ReducedEqualsKktAndTheReference) {
       ASSERT_TRUE(k.ok()) << k.message.c_str();
       if (r.formulation == Formulation::kReduced) ++reduced;
       const auto ref = qp_reference::solve<N, __float128>(pb, times);
-      const double er = qp_reference::true_error(r.trajectory, ref, K);
-      const double ek = qp_reference::true_error(k.trajectory, ref, K);
+      const double er = promised_error(r, ref, K);
+      const double ek = qp_reference::segment_error(k.trajectory, ref, K);  // solve_kkt: per segment
       EXPECT_LE(er, kAccuracyBound) << "N=" << N << " o=" << o << " K=" << K << " M=" << M;
       EXPECT_LE(er, 100 * r.error_estimate + 1e-15) << "N=" << N << " o=" << o << " K=" << K << " M=" << M;
       EXPECT_LE(ek, kAccuracyBound);

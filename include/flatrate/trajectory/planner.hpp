@@ -486,6 +486,7 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
       for (int k = 1; k <= kMaxVertexDerivative; ++k)
         if (v.is_fixed(d, k) && v.value(d, k) != Scalar(0)) scalable = false;
   SolveResult<N, Scalar> sol;
+  SolveWorkspace ws;  // one vertex storage for all the iterations' solves (issue 25, part 3)
   std::vector<Scalar> s(static_cast<std::size_t>(M));
   Scalar smin = 0, smax = 0;
   // The balancing phase needs the per-segment factors only to steer (the uniform step
@@ -515,7 +516,7 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
   auto solve_at = [&](const std::vector<Scalar>& t, SolveResult<N, Scalar>& out, std::vector<Scalar>& f,
                       Scalar& fmin, Scalar& fmax, Scalar t_sum, Scalar reject_at, bool& rejected) {
     rejected = false;
-    out = detail::solve_validated<N, Scalar>(pb, pattern, t, false);  // the cost: once, at the end
+    detail::solve_validated_into<N, Scalar>(pb, pattern, t, false, ws, out);  // the cost: once, at the end
     ++res.iterations;
     if (!out.ok()) return false;
     fmin = Scalar(INFINITY);
@@ -632,7 +633,7 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
       return fail(make_error(Status::kNumericalError, "%s", kNotFiniteMessage));
     for (int rep = 0; rep < 8 && std::abs(alpha - Scalar(1)) > opt.tolerance * Scalar(0.5); ++rep) {
       for (Scalar& T : times) T *= alpha;
-      sol = detail::solve_validated<N, Scalar>(pb, pattern, times, false);
+      detail::solve_validated_into<N, Scalar>(pb, pattern, times, false, ws, sol);
       ++res.iterations;
       if (!sol.ok()) {
         res.status = sol.status;
@@ -646,11 +647,12 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
   }
   // Optional: shorten segments one at a time while the certificate still holds.
   if (opt.reduce_total_time) {
+    SolveResult<N, Scalar> trial;
     for (int sweep = 0; sweep < opt.reduce_sweeps; ++sweep) {
       for (int m = 0; m < M; ++m) {
         const Scalar T0 = times[static_cast<std::size_t>(m)];
         times[static_cast<std::size_t>(m)] = T0 * Scalar(0.9);
-        SolveResult<N, Scalar> trial = detail::solve_validated<N, Scalar>(pb, pattern, times, false);
+        detail::solve_validated_into<N, Scalar>(pb, pattern, times, false, ws, trial);
         ++res.iterations;
         const bool fine =
             trial.ok() && trajectory_factor(trial.trajectory, lim, tight_rtol, &order) <= Scalar(1) + opt.tolerance;

@@ -35,6 +35,7 @@
 #include "flatrate/trajectory/problem.hpp"
 #include "flatrate/trajectory/solve_result.hpp"
 #include "flatrate/trajectory/trajectory.hpp"
+#include "flatrate/trajectory/workspace.hpp"
 
 // Full unrolling of the fast path's short fixed-trip loops (S, C, H, D: at most a dozen trips).
 // GCC -O2 keeps them as loops, whose counters and address arithmetic were about a third of
@@ -58,6 +59,19 @@
 #else
 #define FLATRATE_UNROLL
 #endif
+#endif
+
+// The fast path's passes (ReducedFastSolve) are member functions called once each; GCC does
+// not inline such functions of a class template by itself, and out of line the object escapes,
+// so every store into the vertex storage makes it reload the object's tables (7.9 % more
+// instructions than the one function of before, measured). Forced inline, the passes compile
+// as one function, as the lambdas they replace did; output_segment alone stays out of line
+// (as its lambda was): all inlined, the function took 6.8 % more, with it out of line 2.4 %
+// fewer (callgrind, bench/README.md, issue 25 part 4).
+#if defined(__GNUC__) || defined(__clang__)
+#define FLATRATE_PASS __attribute__((always_inline)) inline
+#else
+#define FLATRATE_PASS inline
 #endif
 
 namespace flatrate {
@@ -338,72 +352,97 @@ struct alignas(16) ReducedVertex {
 /// The reduced solve in working precision (Scalar) only, with one refinement step whose
 /// correction estimates the error (the residual in working precision: the correction is of
 /// the size of the error, about cond * eps; Higham, "Accuracy and Stability of Numerical
-/// Algorithms", 2nd ed., sec. 12.1). Returns false, leaving res untouched, when the
+/// Algorithms", 2nd ed., sec. 12.1). run() returns false, leaving res untouched, when the
 /// Cholesky meets a non-positive pivot or the estimated error exceeds `accept`: the
 /// extra-precise path then decides. Everything is O(M) with fixed-size blocks, in four
-/// passes over the vertices: assembly, factorization and forward substitution; backward
-/// substitution with the residual; the correction's forward substitution; its backward
-/// substitution with the coefficients out.
+/// named passes over the vertices (issue 25, part 4): factor_forward (assembly,
+/// factorization and forward substitution), backward_residual (backward substitution with
+/// the residual), correction_forward (the correction's forward substitution) and
+/// correction_backward_out (its backward substitution with the coefficients out). The
+/// vertex storage comes from a SolveWorkspace.
 template <int N, int S, class Scalar>
-bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& times, const ReducedPattern& pat,
-                        const ReducedBasis<N, S>& basis, Scalar accept, SolveResult<N, Scalar>& res) {
-  constexpr int H = 2 * (S + 1);
-  constexpr int D = N + 1;
-  constexpr int C = kMaxDims;
+class ReducedFastSolve {
+ public:
+  static constexpr int H = 2 * (S + 1);
+  static constexpr int D = N + 1;
+  static constexpr int C = kMaxDims;
   using V = ReducedVertex<S, Scalar>;
   using Block = typename V::Block;
   using Rhs = typename V::Rhs;
-  const int M = pb.num_segments(), dims = pb.dims, o = pb.cost_order();
-  const Scalar eps = std::numeric_limits<Scalar>::epsilon();
-  std::vector<V, Eigen::aligned_allocator<V>> vx(static_cast<std::size_t>(M + 1));
-  auto T = [&](int m) { return times[static_cast<std::size_t>(m)]; };
-  Scalar tsum = 0;
-  for (int m = 0; m < M; ++m) tsum += T(m);
-  const Scalar tref = tsum / Scalar(M);
-  Scalar Wd[H][H];
-  FLATRATE_UNROLL for (int i = 0; i < H; ++i)
-    FLATRATE_UNROLL for (int j = 0; j < H; ++j) Wd[i][j] = static_cast<Scalar>(basis.Wd(i, j));
-  // Known vertex data in the vertex scaling x_kj = h^j f^(j) / j!: positions everywhere,
-  // derivatives 1..rest at the ends (the only vertices with more than a position).
-  auto is_fixed_slot = [&](int k, int j) { return (k == 0 && j <= pat.rest0) || (k == M && j <= pat.restM); };
-  Scalar kend[2][S + 1][C] = {};
-  FLATRATE_UNROLL for (int e = 0; e < 2; ++e) {
-    const int k = e ? M : 0;
-    const Vertex<Scalar>& v = pb.vertices[static_cast<std::size_t>(k)];
-    const Scalar hk = e ? T(M - 1) : T(0);  // h at an end: its one segment's duration
-    Scalar hp = 1, fact = 1;
-    FLATRATE_UNROLL for (int j = 1; j <= S; ++j) {
-      hp *= hk;
-      fact *= Scalar(j);
-      if (is_fixed_slot(k, j))
-        for (int d = 0; d < dims; ++d) kend[e][j][d] = v.value(d, j) * hp / fact;
+  using RowC = Eigen::Matrix<Scalar, 1, C>;
+
+  FLATRATE_PASS ReducedFastSolve(const Problem<Scalar>& pb, const std::vector<Scalar>& times, const ReducedPattern& pat,
+                   const ReducedBasis<N, S>& basis, SolveWorkspace& ws)
+      : pb_(pb), times_(times), pat_(pat), basis_(basis), M_(pb.num_segments()), dims_(pb.dims),
+        o_(pb.cost_order()) {
+    vx_ = ws.storage<V>(static_cast<std::size_t>(M_ + 1));
+    setup();
+  }
+
+  FLATRATE_PASS bool run(Scalar accept, SolveResult<N, Scalar>& res) {
+    if (!factor_forward()) return false;
+    backward_residual();
+    correction_forward();
+    return correction_backward_out(accept, res) && finish(res);
+  }
+
+ private:
+  FLATRATE_PASS Scalar T(int m) const { return times_[static_cast<std::size_t>(m)]; }
+  FLATRATE_PASS V& vertex(int k) { return vx_[static_cast<std::size_t>(k)]; }
+  FLATRATE_PASS const Scalar* position(int k) const { return pb_.vertices[static_cast<std::size_t>(k)].value.col(0).data(); }
+  FLATRATE_PASS bool is_fixed_slot(int k, int j) const { return (k == 0 && j <= pat_.rest0) || (k == M_ && j <= pat_.restM); }
+
+  // The reference time, W in Scalar, and the known end data in the vertex scaling
+  // x_kj = h^j f^(j) / j!: positions everywhere, derivatives 1..rest at the ends (the only
+  // vertices with more than a position).
+  FLATRATE_PASS void setup() {
+    Scalar tsum = 0;
+    for (int m = 0; m < M_; ++m) tsum += T(m);
+    tref_ = tsum / Scalar(M_);
+    FLATRATE_UNROLL for (int i = 0; i < H; ++i)
+      FLATRATE_UNROLL for (int j = 0; j < H; ++j) Wd_[i][j] = static_cast<Scalar>(basis_.Wd(i, j));
+    FLATRATE_UNROLL for (int e = 0; e < 2; ++e)
+      FLATRATE_UNROLL for (int j = 0; j <= S; ++j)
+        FLATRATE_UNROLL for (int d = 0; d < C; ++d) kend_[e][j][d] = 0;
+    FLATRATE_UNROLL for (int e = 0; e < 2; ++e) {
+      const int k = e ? M_ : 0;
+      const Vertex<Scalar>& v = pb_.vertices[static_cast<std::size_t>(k)];
+      const Scalar hk = e ? T(M_ - 1) : T(0);  // h at an end: its one segment's duration
+      Scalar hp = 1, fact = 1;
+      FLATRATE_UNROLL for (int j = 1; j <= S; ++j) {
+        hp *= hk;
+        fact *= Scalar(j);
+        if (is_fixed_slot(k, j))
+          for (int d = 0; d < dims_; ++d) kend_[e][j][d] = v.value(d, j) * hp / fact;
+      }
+    }
+    // An end with nonzero fixed derivatives needs the full known-data sums of its segment; at
+    // rest (all zero, the default) its segment takes the interior path, whose sums are the
+    // same without their zero terms (bit-identical: the dropped terms are exact zeros).
+    FLATRATE_UNROLL for (int e = 0; e < 2; ++e) {
+      end_data_[e] = false;
+      FLATRATE_UNROLL for (int j = 1; j <= S; ++j)
+        for (int d = 0; d < dims_; ++d)
+          if (kend_[e][j][d] != Scalar(0)) end_data_[e] = true;  // NaN too (validated away before)
     }
   }
-  // An end with nonzero fixed derivatives needs the full known-data sums of its segment; at
-  // rest (all zero, the default) its segment takes the interior path, whose sums are the same
-  // without their zero terms (bit-identical: the dropped terms are exact zeros).
-  bool end_data[2] = {false, false};
-  FLATRATE_UNROLL for (int e = 0; e < 2; ++e)
-    FLATRATE_UNROLL for (int j = 1; j <= S; ++j)
-      for (int d = 0; d < dims; ++d)
-        if (kend[e][j][d] != Scalar(0)) end_data[e] = true;  // NaN too (validated away before)
-  auto position = [&](int k) { return pb.vertices[static_cast<std::size_t>(k)].value.col(0).data(); };
+
   // Segment scaling u = sqrt(w) ((T / h_a)^j, (T / h_b)^j), w = (T / tref)^(1-2o): the
   // segment's block of the reduced cost is E_ij = u_i u_j W_ij (see the top of the file).
   // weight(m) is sqrt(w), computed once per segment by the assembly and kept in vx[m].sw.
-  auto weight = [&](int m) {
-    const Scalar tr = T(m) / tref;
+  FLATRATE_PASS Scalar weight(int m) const {
+    const Scalar tr = T(m) / tref_;
     Scalar p = tr;
-    for (int i = 1; i < 2 * o - 1; ++i) p *= tr;
+    for (int i = 1; i < 2 * o_ - 1; ++i) p *= tr;
     return std::sqrt(Scalar(1) / p);
-  };
+  }
   // T / h at both ends of segment m, h_k the shorter duration next to vertex k.
-  auto ratios = [&](int m, Scalar& ra, Scalar& rb) {
+  FLATRATE_PASS void ratios(int m, Scalar& ra, Scalar& rb) const {
     const Scalar Tm = T(m);
     ra = Tm / (m > 0 ? std::min(T(m - 1), Tm) : Tm);
-    rb = Tm / (m + 1 < M ? std::min(Tm, T(m + 1)) : Tm);
-  };
-  auto scaling = [&](int m, Scalar sw, Scalar* u) {
+    rb = Tm / (m + 1 < M_ ? std::min(Tm, T(m + 1)) : Tm);
+  }
+  FLATRATE_PASS void scaling(int m, Scalar sw, Scalar* u) const {
     Scalar ra, rb;
     ratios(m, ra, rb);
     Scalar pa = sw, pbb = sw;
@@ -413,50 +452,50 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
       pa *= ra;
       pbb *= rb;
     }
-  };
+  }
   // Segment m's blocks of the reduced matrix from its scaling u: its parts of the diagonal
   // blocks of vertex m (Aa) and m + 1 (Ab), and the coupling B_m. The assembly and the
   // residual both call this: the residual sees the matrix that was factored, bit for bit.
   // W is exactly symmetric (ReducedBasis), so Aa and Ab are computed on and below the
   // diagonal and mirrored (the same products: u_i u_j W_ij = u_j u_i W_ji).
-  auto segment_blocks = [&](const Scalar* u, Block& Aa, Block& Ab, Block& Bm) {
+  FLATRATE_PASS void segment_blocks(const Scalar* u, Block& Aa, Block& Ab, Block& Bm) const {
     FLATRATE_UNROLL for (int j = 0; j < S; ++j) {
       const int ja = 1 + j, jb = S + 2 + j;
       FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
         const int ia = 1 + i, ib = S + 2 + i;
         if (i >= j) {
-          Aa(i, j) = u[ia] * u[ja] * Wd[ia][ja];
-          Ab(i, j) = u[ib] * u[jb] * Wd[ib][jb];
+          Aa(i, j) = u[ia] * u[ja] * Wd_[ia][ja];
+          Ab(i, j) = u[ib] * u[jb] * Wd_[ib][jb];
         } else {
           Aa(i, j) = Aa(j, i);
           Ab(i, j) = Ab(j, i);
         }
-        Bm(i, j) = u[ia] * u[jb] * Wd[ia][jb];
+        Bm(i, j) = u[ia] * u[jb] * Wd_[ia][jb];
       }
     }
-  };
+  }
   // Fixed slots at the ends: identity rows of A, no coupling (rows of B_0 for the start,
   // columns of B_(M-1) for the end), zero right-hand side.
-  auto fix_diagonal = [&](int k, Block& A) {
+  FLATRATE_PASS void fix_diagonal(int k, Block& A) const {
     FLATRATE_UNROLL for (int j = 1; j <= S; ++j) {
       if (!is_fixed_slot(k, j)) continue;
       A.row(j - 1).setZero();
       A.col(j - 1).setZero();
       A(j - 1, j - 1) = Scalar(1);
     }
-  };
-  auto fix_coupling = [&](int m, Block& B) {
+  }
+  FLATRATE_PASS void fix_coupling(int m, Block& B) const {
     FLATRATE_UNROLL for (int j = 1; j <= S; ++j) {
       if (m == 0 && is_fixed_slot(0, j)) B.row(j - 1).setZero();
-      if (m == M - 1 && is_fixed_slot(M, j)) B.col(j - 1).setZero();
+      if (m == M_ - 1 && is_fixed_slot(M_, j)) B.col(j - 1).setZero();
     }
-  };
+  }
   // Forward and backward block substitution at vertex k on the member `which`, in place
   // (local copies: the blocks of neighbouring vertices would otherwise be reloaded for fear
   // of aliasing; rows of the fixed-size row-major right-hand sides, all dimensions at
   // once). zp carries the previous step's z.
-  auto forward_step = [&](int k, Rhs V::*which, Rhs& zp) {
-    V& v = vx[static_cast<std::size_t>(k)];
+  FLATRATE_PASS void forward_step(int k, Rhs V::*which, Rhs& zp) {
+    V& v = vertex(k);
     Rhs z = v.*which;
     if (k > 0)
       FLATRATE_UNROLL for (int l = 0; l < S; ++l)
@@ -467,12 +506,12 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
     }
     v.*which = z;
     zp = z;
-  };
-  auto backward_step = [&](int k, Rhs V::*which, Rhs& zp) {
-    V& v = vx[static_cast<std::size_t>(k)];
+  }
+  FLATRATE_PASS void backward_step(int k, Rhs V::*which, Rhs& zp) {
+    V& v = vertex(k);
     Rhs z = v.*which;
-    if (k < M) {
-      const V& n = vx[static_cast<std::size_t>(k + 1)];
+    if (k < M_) {
+      const V& n = vertex(k + 1);
       FLATRATE_UNROLL for (int i = 0; i < S; ++i)
         FLATRATE_UNROLL for (int l = 0; l < S; ++l) z.row(i) -= n.X(i, l) * zp.row(l);
     }
@@ -482,93 +521,72 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
     }
     v.*which = z;
     zp = z;
-  };
-  // Pass 1: assembly, block Cholesky L_k L_k' = A_k - X_k' X_k with X_k = L_(k-1)^-1 B_(k-1),
-  // and the forward substitution of y = A^-1 b, one vertex per step: vertex k is complete
-  // once segment k is assembled. kEk accumulates the known part of the cost, sum over
-  // segments of k' E k. Carried from segment k - 1: its part of A_k and b_k, and B_(k-1).
-  Scalar kek = 0;
-  Block Ab_prev = Block::Zero(), B_prev = Block::Zero();
-  Rhs b_next = Rhs::Zero(), zp;
-  for (int k = 0; k <= M; ++k) {
-    V& v = vx[static_cast<std::size_t>(k)];
-    Block A, Aa, Ab, B;
-    Rhs b = b_next;
-    b_next.setZero();
-    if (k < M) {
-      const int m = k;
-      Scalar u[H];
-      v.sw = weight(m);
-      scaling(m, v.sw, u);
-      segment_blocks(u, Aa, Ab, B);
-      A = k > 0 ? Block(Ab_prev + Aa) : Aa;
-      const Scalar* pa = position(m);
-      const Scalar* pbp = position(m + 1);
-      // The known data of this segment: positions, and fixed derivatives at the path's ends.
-      // The cost does not see a constant (E (1, 0.., 1, 0..)' = 0), so the positions enter
-      // as the step pb - pa only: no cancellation between large positions.
-      Scalar step[C] = {};
-      for (int d = 0; d < dims; ++d) step[d] = pbp[d] - pa[d];
-      if ((m == 0 && end_data[0]) || (m == M - 1 && end_data[1])) {
-        Scalar kv[H][C] = {};
-        FLATRATE_UNROLL for (int d = 0; d < C; ++d) kv[S + 1][d] = step[d];
-        FLATRATE_UNROLL for (int j = 1; j <= S; ++j)
-          FLATRATE_UNROLL for (int d = 0; d < C; ++d) {
-            if (m == 0) kv[j][d] = kend[0][j][d];
-            if (m == M - 1) kv[S + 1 + j][d] = kend[1][j][d];
-          }
-        FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
-          const int ia = 1 + i, ib = S + 2 + i;
-          // b -= E_(u, known) k
-          Scalar ea[H], eb[H];
-          FLATRATE_UNROLL for (int l = 0; l < H; ++l) {
-            ea[l] = u[ia] * u[l] * Wd[ia][l];
-            eb[l] = u[ib] * u[l] * Wd[ib][l];
-          }
-          FLATRATE_UNROLL for (int d = 0; d < C; ++d) {
-            Scalar sa = 0, sb = 0;
-            FLATRATE_UNROLL for (int l = 0; l <= S; ++l) {
-              sa += ea[l] * kv[l][d] + ea[S + 1 + l] * kv[S + 1 + l][d];
-              sb += eb[l] * kv[l][d] + eb[S + 1 + l] * kv[S + 1 + l][d];
-            }
-            b(i, d) -= sa;
-            b_next(i, d) -= sb;
-          }
-        }
-        // k' E k
-        FLATRATE_UNROLL for (int l1 = 0; l1 < H; ++l1)
-          FLATRATE_UNROLL for (int l2 = 0; l2 < H; ++l2) {
-            const Scalar e = u[l1] * u[l2] * Wd[l1][l2];
-            for (int d = 0; d < dims; ++d) kek += e * kv[l1][d] * kv[l2][d];
-          }
-      } else {
-        // Interior segment (or an end at rest): the step is the only known datum,
-        // the same sums as above without their zero terms. b -= E_(u, S+1) step, k' E k.
-        FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
-          const int ia = 1 + i, ib = S + 2 + i;
-          const Scalar ea = u[ia] * u[S + 1] * Wd[ia][S + 1], eb = u[ib] * u[S + 1] * Wd[ib][S + 1];
-          FLATRATE_UNROLL for (int d = 0; d < C; ++d) {
-            b(i, d) -= ea * step[d];
-            b_next(i, d) -= eb * step[d];
-          }
-        }
-        const Scalar e = u[S + 1] * u[S + 1] * Wd[S + 1][S + 1];
-        FLATRATE_UNROLL for (int d = 0; d < C; ++d) kek += e * step[d] * step[d];  // padding: + 0
-      }
-      if (m == 0 || m == M - 1) fix_coupling(m, B);
-    } else {
-      A = Ab_prev;
-      Ab.setZero();  // no segment after the last vertex
-      B.setZero();
-    }
-    if (k == 0 || k == M) {
-      fix_diagonal(k, A);
+  }
+
+  // Segment m's known data (positions, and fixed derivatives at the path's ends) into the
+  // right-hand sides b (vertex m) and b_next (vertex m + 1), and its part k' E k of the
+  // known cost into kek_. The cost does not see a constant (E (1, 0.., 1, 0..)' = 0), so the
+  // positions enter as the step pb - pa only: no cancellation between large positions.
+  FLATRATE_PASS void known_data(int m, const Scalar* u, Rhs& b, Rhs& b_next) {
+    const Scalar* pa = position(m);
+    const Scalar* pbp = position(m + 1);
+    Scalar step[C] = {};
+    for (int d = 0; d < dims_; ++d) step[d] = pbp[d] - pa[d];
+    if ((m == 0 && end_data_[0]) || (m == M_ - 1 && end_data_[1])) {
+      Scalar kv[H][C] = {};
+      FLATRATE_UNROLL for (int d = 0; d < C; ++d) kv[S + 1][d] = step[d];
       FLATRATE_UNROLL for (int j = 1; j <= S; ++j)
-        if (is_fixed_slot(k, j)) b.row(j - 1).setZero();
+        FLATRATE_UNROLL for (int d = 0; d < C; ++d) {
+          if (m == 0) kv[j][d] = kend_[0][j][d];
+          if (m == M_ - 1) kv[S + 1 + j][d] = kend_[1][j][d];
+        }
+      FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
+        const int ia = 1 + i, ib = S + 2 + i;
+        // b -= E_(u, known) k
+        Scalar ea[H], eb[H];
+        FLATRATE_UNROLL for (int l = 0; l < H; ++l) {
+          ea[l] = u[ia] * u[l] * Wd_[ia][l];
+          eb[l] = u[ib] * u[l] * Wd_[ib][l];
+        }
+        FLATRATE_UNROLL for (int d = 0; d < C; ++d) {
+          Scalar sa = 0, sb = 0;
+          FLATRATE_UNROLL for (int l = 0; l <= S; ++l) {
+            sa += ea[l] * kv[l][d] + ea[S + 1 + l] * kv[S + 1 + l][d];
+            sb += eb[l] * kv[l][d] + eb[S + 1 + l] * kv[S + 1 + l][d];
+          }
+          b(i, d) -= sa;
+          b_next(i, d) -= sb;
+        }
+      }
+      // k' E k
+      FLATRATE_UNROLL for (int l1 = 0; l1 < H; ++l1)
+        FLATRATE_UNROLL for (int l2 = 0; l2 < H; ++l2) {
+          const Scalar e = u[l1] * u[l2] * Wd_[l1][l2];
+          for (int d = 0; d < dims_; ++d) kek_ += e * kv[l1][d] * kv[l2][d];
+        }
+    } else {
+      // Interior segment (or an end at rest): the step is the only known datum,
+      // the same sums as above without their zero terms. b -= E_(u, S+1) step, k' E k.
+      FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
+        const int ia = 1 + i, ib = S + 2 + i;
+        const Scalar ea = u[ia] * u[S + 1] * Wd_[ia][S + 1], eb = u[ib] * u[S + 1] * Wd_[ib][S + 1];
+        FLATRATE_UNROLL for (int d = 0; d < C; ++d) {
+          b(i, d) -= ea * step[d];
+          b_next(i, d) -= eb * step[d];
+        }
+      }
+      const Scalar e = u[S + 1] * u[S + 1] * Wd_[S + 1][S + 1];
+      FLATRATE_UNROLL for (int d = 0; d < C; ++d) kek_ += e * step[d] * step[d];  // padding: + 0
     }
+  }
+
+  // Vertex k's Cholesky factor L_k L_k' = A - X_k' X_k, X_k = L_(k-1)^-1 B_prev, into vx[k];
+  // false at a non-positive or non-finite pivot.
+  FLATRATE_PASS bool factor_vertex(int k, const Block& A, const Block& B_prev) {
+    V& v = vertex(k);
     Block L = A;
     if (k > 0) {
-      const V& p = vx[static_cast<std::size_t>(k - 1)];
+      const V& p = vertex(k - 1);
       FLATRATE_UNROLL for (int c = 0; c < S; ++c)
         FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
           Scalar s = B_prev(i, c);
@@ -597,33 +615,65 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
     }
     FLATRATE_UNROLL for (int i = 1; i < S; ++i)
       FLATRATE_UNROLL for (int l = 0; l < i; ++l) v.l[V::lo(i, l)] = L(i, l);
-    v.r = b;
-    v.y = b;
-    forward_step(k, &V::y, zp);
-    Ab_prev = Ab;
-    B_prev = B;
+    return true;
   }
-  // Pass 2: the backward substitution, from the last vertex to the first. Once y_k is final,
-  // vertex k + 1 has all its neighbours: its residual r = b - A y (one refinement step in
-  // working precision: its correction estimates the error of y), its part of y'b for the
-  // cost (at the solution, sum_k z' E z = k' E k - y' b), and its backward error, which
-  // counts each unknown at the largest magnitude of its block (as solve_kkt does). The
-  // residual's blocks are recomputed from the durations; carried from vertex k + 1: the
-  // part of A_(k+1) from segment k + 1, and B_(k+1).
-  using RowC = Eigen::Matrix<Scalar, 1, C>;
-  auto col_max = [](const Rhs& y) {  // max over the rows of |y|, per dimension
+
+  // Pass 1: assembly, block Cholesky and the forward substitution of y = A^-1 b, one vertex
+  // per step: vertex k is complete once segment k is assembled. kek_ accumulates the known
+  // part of the cost, sum over segments of k' E k. Carried from segment k - 1: its part of
+  // A_k and b_k, and B_(k-1).
+  FLATRATE_PASS bool factor_forward() {
+    kek_ = 0;
+    Block Ab_prev = Block::Zero(), B_prev = Block::Zero();
+    Rhs b_next = Rhs::Zero(), zp = Rhs::Zero();
+    for (int k = 0; k <= M_; ++k) {
+      V& v = vertex(k);
+      Block A, Aa, Ab, B;
+      Rhs b = b_next;
+      b_next.setZero();
+      if (k < M_) {
+        const int m = k;
+        Scalar u[H];
+        v.sw = weight(m);
+        scaling(m, v.sw, u);
+        segment_blocks(u, Aa, Ab, B);
+        A = k > 0 ? Block(Ab_prev + Aa) : Aa;
+        known_data(m, u, b, b_next);
+        if (m == 0 || m == M_ - 1) fix_coupling(m, B);
+      } else {
+        A = Ab_prev;
+        Ab.setZero();  // no segment after the last vertex
+        B.setZero();
+      }
+      if (k == 0 || k == M_) {
+        fix_diagonal(k, A);
+        FLATRATE_UNROLL for (int j = 1; j <= S; ++j)
+          if (is_fixed_slot(k, j)) b.row(j - 1).setZero();
+      }
+      if (!factor_vertex(k, A, B_prev)) return false;
+      v.r = b;
+      v.y = b;
+      forward_step(k, &V::y, zp);
+      Ab_prev = Ab;
+      B_prev = B;
+    }
+    zp_ = zp;
+    return true;
+  }
+
+  FLATRATE_PASS static RowC col_max(const Rhs& y) {  // max over the rows of |y|, per dimension
     RowC r = y.row(0).cwiseAbs();
     FLATRATE_UNROLL for (int l = 1; l < S; ++l) r = r.cwiseMax(y.row(l).cwiseAbs());
     return r;
-  };
-  Scalar backward = 0, yb = 0;
+  }
   // The residual of vertex k from A_k, B_(k-1) (k > 0) and B_k (k < M); ymax: col_max of
-  // y_(k-1), y_k, y_(k+1) (zero where there is none). The residual replaces b_k in r.
-  auto residual = [&](int k, const Block& A, const Block& Bp, const Block& Bn, const RowC* ymax) {
-    V& v = vx[static_cast<std::size_t>(k)];
+  // y_(k-1), y_k, y_(k+1) (zero where there is none). The residual replaces b_k in r; its
+  // part of y'b goes to yb_, its backward error to backward_.
+  FLATRATE_PASS void residual(int k, const Block& A, const Block& Bp, const Block& Bn, const RowC* ymax) {
+    V& v = vertex(k);
     const Rhs b = v.r, yy = v.y;
     FLATRATE_UNROLL for (int i = 0; i < S; ++i)  // the padding columns add exact zeros
-      FLATRATE_UNROLL for (int d = 0; d < C; ++d) yb += yy(i, d) * b(i, d);
+      FLATRATE_UNROLL for (int d = 0; d < C; ++d) yb_ += yy(i, d) * b(i, d);
     Rhs rr = b;
     FLATRATE_UNROLL for (int i = 0; i < S; ++i)
       FLATRATE_UNROLL for (int l = 0; l < S; ++l) rr.row(i) -= A(i, l) * yy.row(l);
@@ -633,7 +683,7 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
       FLATRATE_UNROLL for (int l = 0; l < S; ++l) ra[i] += std::abs(A(i, l));
     }
     if (k > 0) {
-      const Rhs& yp = vx[static_cast<std::size_t>(k - 1)].y;
+      const Rhs& yp = vertex(k - 1).y;
       FLATRATE_UNROLL for (int l = 0; l < S; ++l) {
         const RowC yl = yp.row(l);
         FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
@@ -643,8 +693,8 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
         }
       }
     }
-    if (k < M) {
-      const Rhs& yn = vx[static_cast<std::size_t>(k + 1)].y;
+    if (k < M_) {
+      const Rhs& yn = vertex(k + 1).y;
       FLATRATE_UNROLL for (int l = 0; l < S; ++l) {
         const RowC yl = yn.row(l);
         FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
@@ -658,38 +708,49 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
     FLATRATE_UNROLL for (int i = 0; i < S; ++i) {
       const RowC mag = b.row(i).cwiseAbs() + ra[i] * ymax[1] + rp[i] * ymax[0] + rn[i] * ymax[2];
       const RowC rel = (mag.array() > Scalar(0)).select(rr.row(i).cwiseAbs().array() / mag.array(), Scalar(0));
-      backward = std::max(backward, rel.maxCoeff());
+      backward_ = std::max(backward_, rel.maxCoeff());
     }
     v.r = rr;
-  };
-  {
+  }
+
+  // Pass 2: the backward substitution, from the last vertex to the first. Once y_k is final,
+  // vertex k + 1 has all its neighbours: its residual r = b - A y (one refinement step in
+  // working precision: its correction estimates the error of y), its part of y'b for the
+  // cost (at the solution, sum_k z' E z = k' E k - y' b), and its backward error, which
+  // counts each unknown at the largest magnitude of its block (as solve_kkt does). The
+  // residual's blocks are recomputed from the durations; carried from vertex k + 1: the
+  // part of A_(k+1) from segment k + 1, and B_(k+1).
+  FLATRATE_PASS void backward_residual() {
+    backward_ = 0;
+    yb_ = 0;
+    Rhs zp = zp_;
     // Step k: y_k final (k >= 0), then the residual of vertex k + 1; k = -1 closes with vertex 0.
     // Aa[c], Bc[c] with c the parity of k: segment k's part of A_k and its coupling B_k; the other
     // slot holds segment k + 1's.
     Block Aa[2] = {Block::Zero(), Block::Zero()}, Bc[2] = {Block::Zero(), Block::Zero()};
     RowC ymax[3] = {RowC::Zero(), RowC::Zero(), RowC::Zero()};  // col_max of y_k, y_(k+1), y_(k+2)
-    for (int k = M; k >= -1; --k) {
+    for (int k = M_; k >= -1; --k) {
       ymax[2] = ymax[1];
       ymax[1] = ymax[0];
       ymax[0].setZero();
       if (k >= 0) {
         backward_step(k, &V::y, zp);
-        ymax[0] = col_max(vx[static_cast<std::size_t>(k)].y);
+        ymax[0] = col_max(vertex(k).y);
       }
-      if (k == M) continue;
+      if (k == M_) continue;
       const int c = (k + 2) & 1, n = c ^ 1;  // k + 2 >= 1: the parity of k without a negative operand
       Block A;
       if (k >= 0) {
         Scalar u[H];
         Block Ab;
-        scaling(k, vx[static_cast<std::size_t>(k)].sw, u);
+        scaling(k, vertex(k).sw, u);
         segment_blocks(u, Aa[c], Ab, Bc[c]);
-        if (k == 0 || k == M - 1) fix_coupling(k, Bc[c]);
-        if (k + 1 < M) {
+        if (k == 0 || k == M_ - 1) fix_coupling(k, Bc[c]);
+        if (k + 1 < M_) {
           A = Ab + Aa[n];
         } else {
           A = Ab;
-          fix_diagonal(M, A);
+          fix_diagonal(M_, A);
         }
       } else {
         A = Aa[n];
@@ -698,9 +759,13 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
       residual(k + 1, A, Bc[c], Bc[n], ymax);
     }
   }
+
   // Pass 3: the correction's forward substitution.
-  Rhs zr;
-  for (int k = 0; k <= M; ++k) forward_step(k, &V::r, zr);
+  FLATRATE_PASS void correction_forward() {
+    zr_.setZero();
+    for (int k = 0; k <= M_; ++k) forward_step(k, &V::r, zr_);
+  }
+
   // Coefficients out, c = map q in normalized time with the positions taken out (q_0 = 0,
   // q_(S+1) the step, c_0 the waypoint), c_i = q_i for i <= S. A long segment's polynomial
   // can be a difference of end terms much larger than itself, so the rows i > S are not
@@ -711,22 +776,22 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
   // The error estimate per segment and derivative j = 0..K: the correction's Bernstein
   // hull and the roundings (est_coef), relative to a lower bound of derivative j's
   // Bernstein hull on the segment, max(|Delta^j b_0|, |Delta^j b_(N-j)|): its two end values.
-  constexpr bool kExactMap = (2 * (S + 1) == N + 1) && std::is_same<Scalar, double>::value &&
-                             std::numeric_limits<double>::is_iec559;
+  static constexpr bool kExactMap = (2 * (S + 1) == N + 1) && std::is_same<Scalar, double>::value &&
+                                    std::numeric_limits<double>::is_iec559;
   using Map = std::conditional_t<kExactMap, Scalar, long double>;
-  constexpr int NE = kExactMap ? ReducedBasis<N, S>::kEstTermsExact : ReducedBasis<N, S>::kEstTerms;
-  constexpr int NG = 4 * S + 1;  // index of g in the estimate terms
-  if (kExactMap && !basis.map_integral) return false;  // not expected: the precise path decides
-  const Scalar sigma_scale = static_cast<Scalar>(std::ldexp(1.0, basis.map_log2 + 2));
-  const int jmax = std::min(pb.continuity, N);
-  res.trajectory.reset(dims, times);
-  Scalar est = 0;
-  // Segment m out (vertices m and m + 1 final); false: the precise path decides.
-  auto output_segment = [&](int m) -> bool {
+  static constexpr int NE = kExactMap ? ReducedBasis<N, S>::kEstTermsExact : ReducedBasis<N, S>::kEstTerms;
+  static constexpr int NG = 4 * S + 1;  // index of g in the estimate terms
+  using Q = Eigen::Matrix<Map, H, C, Eigen::RowMajor>;
+  using Coef = Eigen::Matrix<Scalar, D, C, Eigen::RowMajor>;
+
+  // Segment m's normalized end data q by rows (all dimensions at once; the padding columns
+  // of y, r and kend are zeros), its first S + 1 coefficients, and the estimate terms ev
+  // (max over dimensions): |dq| on slots 1..S, S+2..2S+1; |q| on slots 1..2S+1.
+  FLATRATE_PASS void segment_data(int m, Q& q, Coef& cc, Scalar* ev) const {
     // (T / h)^j: with the exact map in double from the ratios; otherwise from the scaling
     // of the assembly, u_j / u_0 in long double (the most consistent with the solved system).
-    const V& va = vx[static_cast<std::size_t>(m)];
-    const V& vb = vx[static_cast<std::size_t>(m + 1)];
+    const V& va = vx_[static_cast<std::size_t>(m)];
+    const V& vb = vx_[static_cast<std::size_t>(m + 1)];
     Map fac[2][S + 1];
     if constexpr (kExactMap) {
       Scalar ra, rb;
@@ -746,21 +811,18 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
     }
     const Scalar* pa = position(m);
     const Scalar* pbp = position(m + 1);
-    // q by rows (all dimensions at once; the padding columns of y, r and kend are zeros).
-    Eigen::Matrix<Map, H, C, Eigen::RowMajor> q;
-    Scalar ev[NE];  // estimate terms (max over dimensions): |dq| on slots 1..S, S+2..2S+1; |q| on slots 1..2S+1; g; |c_i|
     q.row(0).setZero();
     {
       RowC step = RowC::Zero();
-      for (int d = 0; d < dims; ++d) step[d] = pbp[d] - pa[d];  // as in the assembly
+      for (int d = 0; d < dims_; ++d) step[d] = pbp[d] - pa[d];  // as in the assembly
       q.row(S + 1) = step.template cast<Map>();
       ev[2 * S + S] = step.cwiseAbs().maxCoeff();
     }
     FLATRATE_UNROLL for (int j = 1; j <= S; ++j) {
       const Map fa = fac[0][j], fb = fac[1][j];
       RowC ya = va.y.row(j - 1), yb = vb.y.row(j - 1);
-      if (m == 0) ya += Eigen::Map<const RowC>(kend[0][j]);
-      if (m == M - 1) yb += Eigen::Map<const RowC>(kend[1][j]);
+      if (m == 0) ya += Eigen::Map<const RowC>(kend_[0][j]);
+      if (m == M_ - 1) yb += Eigen::Map<const RowC>(kend_[1][j]);
       q.row(j) = fa * ya.template cast<Map>();
       q.row(S + 1 + j) = fb * yb.template cast<Map>();
       ev[j - 1] = static_cast<Scalar>(fa) * va.r.row(j - 1).cwiseAbs().maxCoeff();
@@ -768,9 +830,14 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
       ev[2 * S + j - 1] = static_cast<Scalar>(q.row(j).cwiseAbs().maxCoeff());
       ev[2 * S + S + j] = static_cast<Scalar>(q.row(S + 1 + j).cwiseAbs().maxCoeff());
     }
-    Eigen::Matrix<Scalar, D, C, Eigen::RowMajor> cc;
-    FLATRATE_UNROLL for (int d = 0; d < C; ++d) cc(0, d) = d < dims ? pa[d] : Scalar(0);
+    FLATRATE_UNROLL for (int d = 0; d < C; ++d) cc(0, d) = d < dims_ ? pa[d] : Scalar(0);
     cc.template middleRows<S>(1) = q.template middleRows<S>(1).template cast<Scalar>();
+  }
+
+  // The rows S+1..N of the coefficients, c = map q (see above), with their estimate terms:
+  // g (the exact map's grid) or max |c_i| (the long double map). False: q out of the exact
+  // split's range, the precise path decides.
+  FLATRATE_PASS bool map_out(const Q& q, Coef& cc, Scalar* ev) const {
     ev[NG] = 0;
     if constexpr (kExactMap) {
       Scalar qmax = 0;
@@ -784,7 +851,7 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
       bits &= 0x7ff0000000000000ull;
       Scalar sigma;
       std::memcpy(&sigma, &bits, sizeof bits);
-      sigma *= sigma_scale;
+      sigma *= sigma_scale_;
       ev[NG] = sigma * Scalar(0x1p-53);
       Eigen::Matrix<Scalar, H, C, Eigen::RowMajor> qh, ql;
       FLATRATE_UNROLL for (int l = 0; l < H; ++l) {
@@ -792,13 +859,13 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
         qh.row(l) = t.array() - sigma;
         ql.row(l) = q.row(l) - qh.row(l);
       }
-      cc.template bottomRows<D - S - 1>().noalias() = basis.map_rows.lazyProduct(qh);
-      cc.template bottomRows<D - S - 1>().noalias() += basis.map_rows.lazyProduct(ql);
+      cc.template bottomRows<D - S - 1>().noalias() = basis_.map_rows.lazyProduct(qh);
+      cc.template bottomRows<D - S - 1>().noalias() += basis_.map_rows.lazyProduct(ql);
     } else {
       FLATRATE_UNROLL for (int i = S + 1; i < D; ++i) {
         Map s[C] = {};
         FLATRATE_UNROLL for (int l = 1; l < H; ++l) {
-          const Map f = basis.map_w[i][l];
+          const Map f = basis_.map_w[i][l];
           FLATRATE_UNROLL for (int d = 0; d < C; ++d) s[d] += f * q(l, d);
         }
         FLATRATE_UNROLL for (int d = 0; d < C; ++d) cc(i, d) = static_cast<Scalar>(s[d]);
@@ -806,48 +873,107 @@ bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
       ev[NG + 1] = 0;
       FLATRATE_UNROLL for (int i = 1; i < D; ++i) ev[NG + 1 + i] = cc.row(i).cwiseAbs().maxCoeff();
     }
-    for (int d = 0; d < dims; ++d) res.trajectory.normalized(m, d).coefficients() = cc.col(d);
-    // Numerators of all derivatives at once, then the end values of derivatives S+1..jmax
-    // at tau = 1 (p^(j)(1) / j!) by a Taylor shift of c to 1, jmax + 1 passes of additions.
-    Eigen::Matrix<Scalar, D, 1> num = basis.est_m.col(0).template cast<Scalar>() * ev[0];
-    FLATRATE_UNROLL for (int t = 1; t < NE; ++t) num += basis.est_m.col(t).template cast<Scalar>() * ev[t];
+    return true;
+  }
+
+  // The estimate of segment m from its terms ev: numerators of all derivatives at once, then
+  // the end values of derivatives S+1..jmax at tau = 1 (p^(j)(1) / j!) by a Taylor shift of
+  // c to 1, jmax + 1 passes of additions; both into the path's measure (PathError), with
+  // the segment's end and midpoint for the extent of the positions.
+  FLATRATE_PASS void estimate(int m, const Coef& cc, const Scalar* ev) {
+    using Arr = typename PathError<Scalar, D>::Arr;
+    Arr num = basis_.est_m.col(0).template cast<Scalar>().array() * ev[0];
+    FLATRATE_UNROLL for (int t = 1; t < NE; ++t) num += basis_.est_m.col(t).template cast<Scalar>().array() * ev[t];
     auto row_max = [](const auto& r) { return r.cwiseAbs().maxCoeff(); };
-    for (int j = 0; j <= jmax; ++j) {
-      Scalar den;
-      if (j == 0) {
-        den = 0;
-        for (int d = 0; d < dims; ++d) den = std::max(den, std::max(std::abs(pa[d]), std::abs(pbp[d])));
-      } else if (j <= S) {
-        den = std::max(ev[2 * S + j - 1], ev[3 * S + j]);  // max |q_j|, max |q_(S+1+j)| (c_j = q_j)
+    Arr den = Arr::Zero();
+    for (int j = 1; j <= jmax_; ++j) {
+      Scalar dj;
+      if (j <= S) {
+        dj = std::max(ev[2 * S + j - 1], ev[3 * S + j]);  // max |q_j|, max |q_(S+1+j)| (c_j = q_j)
       } else {
         // p^(j)(1) / j! = sum_(i >= j) C(i, j) c_i: derivative j's end value at tau = 1.
         RowC end = cc.row(j);
-        for (int i = j + 1; i < D; ++i) end += static_cast<Scalar>(basis.end_binom[j][i]) * cc.row(i);
-        den = std::max(row_max(cc.row(j)), row_max(end));
+        for (int i = j + 1; i < D; ++i) end += static_cast<Scalar>(basis_.end_binom[j][i]) * cc.row(i);
+        dj = std::max(row_max(cc.row(j)), row_max(end));
       }
-      den *= static_cast<Scalar>(basis.inv_binom[j]);
-      if (!(num[j] <= accept * den)) return false;  // too large, 0/0 or NaN: the precise path decides
-      if (den > Scalar(0)) est = std::max(est, num[j] / den);
+      den[j] = dj * static_cast<Scalar>(basis_.inv_binom[j]);
     }
+    err_.add_segment(T(m), num, den);
+    err_.add_position(position(m + 1));
+    RowC mid = cc.row(D - 1);  // p(1/2) by Horner: a point of the path's extent
+    for (int i = D - 2; i >= 0; --i) mid = Scalar(0.5) * mid + cc.row(i);
+    err_.add_position(mid.data());
+  }
+
+  // Segment m out (vertices m and m + 1 final); false: the precise path decides.
+  bool output_segment(int m, SolveResult<N, Scalar>& res) {
+    Q q;
+    Coef cc;
+    Scalar ev[NE];  // estimate terms: see segment_data and map_out
+    segment_data(m, q, cc, ev);
+    if (!map_out(q, cc, ev)) return false;
+    for (int d = 0; d < dims_; ++d) res.trajectory.normalized(m, d).coefficients() = cc.col(d);
+    estimate(m, cc, ev);
     return true;
-  };
+  }
+
   // Pass 4: the correction's backward substitution, from the last vertex to the first; at
   // each vertex then y += dy, and the segment that starts there (its end vertex is final).
-  for (int k = M; k >= 0; --k) {
-    backward_step(k, &V::r, zr);
-    V& v = vx[static_cast<std::size_t>(k)];
-    v.y += v.r;
-    if (k < M && !output_segment(k)) return false;
+  FLATRATE_PASS bool correction_backward_out(Scalar accept, SolveResult<N, Scalar>& res) {
+    if (kExactMap && !basis_.map_integral) return false;  // not expected: the precise path decides
+    sigma_scale_ = static_cast<Scalar>(std::ldexp(1.0, basis_.map_log2 + 2));
+    jmax_ = std::min(pb_.continuity, N);
+    res.trajectory.reset(dims_, times_);
+    err_ = PathError<Scalar, D>();
+    err_.add_position(position(0));
+    for (int k = M_; k >= 0; --k) {
+      backward_step(k, &V::r, zr_);
+      V& v = vertex(k);
+      v.y += v.r;
+      if (k < M_ && !output_segment(k, res)) return false;
+    }
+    est_ = err_.value(jmax_, dims_);
+    return est_ <= accept;  // too large, 0/0 or NaN: the precise path decides
   }
-  const Scalar cost = std::pow(tref, Scalar(1 - 2 * o)) * (kek - yb);
-  if (!std::isfinite(cost) || !std::isfinite(backward) || !(cost >= Scalar(1e-5) * std::pow(tref, Scalar(1 - 2 * o)) * kek))
-    return false;  // non-finite, or the cost cancels by more than 5 digits: the precise path recomputes it
-  res.kkt_residual = backward;
-  res.refinement_steps = 1;
-  res.error_estimate = std::max(est, eps);
-  res.cost = cost;
-  res.formulation = Formulation::kReduced;
-  return true;
+
+  // The cost from the known part and y'b, and the result's fields.
+  FLATRATE_PASS bool finish(SolveResult<N, Scalar>& res) const {
+    const Scalar eps = std::numeric_limits<Scalar>::epsilon();
+    const Scalar cost = std::pow(tref_, Scalar(1 - 2 * o_)) * (kek_ - yb_);
+    if (!std::isfinite(cost) || !std::isfinite(backward_) ||
+        !(cost >= Scalar(1e-5) * std::pow(tref_, Scalar(1 - 2 * o_)) * kek_))
+      return false;  // non-finite, or the cost cancels by more than 5 digits: the precise path recomputes it
+    res.kkt_residual = backward_;
+    res.refinement_steps = 1;
+    res.error_estimate = std::max(est_, eps);
+    res.cost = cost;
+    res.formulation = Formulation::kReduced;
+    return true;
+  }
+
+  const Problem<Scalar>& pb_;
+  const std::vector<Scalar>& times_;
+  const ReducedPattern& pat_;
+  const ReducedBasis<N, S>& basis_;
+  const int M_, dims_, o_;
+  V* vx_ = nullptr;
+  Scalar tref_ = 0;
+  Scalar Wd_[H][H];
+  Scalar kend_[2][S + 1][C];
+  bool end_data_[2] = {false, false};
+  Scalar kek_ = 0, yb_ = 0, backward_ = 0, est_ = 0, sigma_scale_ = 1;
+  PathError<Scalar, D> err_;
+  int jmax_ = 0;
+  Rhs zp_, zr_;
+};
+
+/// The fast reduced solve (ReducedFastSolve) with the vertex storage of ws.
+template <int N, int S, class Scalar>
+bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& times, const ReducedPattern& pat,
+                        const ReducedBasis<N, S>& basis, Scalar accept, SolveWorkspace& ws,
+                        SolveResult<N, Scalar>& res) {
+  ReducedFastSolve<N, S, Scalar> solve(pb, times, pat, basis, ws);
+  return solve.run(accept, res);
 }
 
 /// The reduced solve for shared order S (see the top of this file), extra precise: the
@@ -1130,9 +1256,9 @@ constexpr double kFastAccept = 1e-8;
 /// error is at most kFastAccept, else the extra-precise one.
 template <int N, int S, class Scalar>
 void solve_reduced_impl(const Problem<Scalar>& pb, const std::vector<Scalar>& times, const ReducedPattern& pat,
-                        SolveResult<N, Scalar>& res) {
+                        SolveWorkspace& ws, SolveResult<N, Scalar>& res) {
   const ReducedBasis<N, S>& basis = reduced_basis<N, S>(pb.cost_order());
-  if (solve_reduced_fast<N, S, Scalar>(pb, times, pat, basis, Scalar(kFastAccept), res)) return;
+  if (solve_reduced_fast<N, S, Scalar>(pb, times, pat, basis, Scalar(kFastAccept), ws, res)) return;
   res = SolveResult<N, Scalar>();
   solve_reduced_precise<N, S, Scalar>(pb, times, pat, res);
 }
@@ -1140,13 +1266,13 @@ void solve_reduced_impl(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
 /// Dispatch on the shared order S.
 template <int N, class Scalar>
 void solve_reduced(const Problem<Scalar>& pb, const std::vector<Scalar>& times, const ReducedPattern& pat,
-                   SolveResult<N, Scalar>& res) {
+                   SolveWorkspace& ws, SolveResult<N, Scalar>& res) {
   switch (pat.S) {
-    case 1: if constexpr (2 * 2 <= N + 1) solve_reduced_impl<N, 1>(pb, times, pat, res); break;
-    case 2: if constexpr (2 * 3 <= N + 1) solve_reduced_impl<N, 2>(pb, times, pat, res); break;
-    case 3: if constexpr (2 * 4 <= N + 1) solve_reduced_impl<N, 3>(pb, times, pat, res); break;
-    case 4: if constexpr (2 * 5 <= N + 1) solve_reduced_impl<N, 4>(pb, times, pat, res); break;
-    case 5: if constexpr (2 * 6 <= N + 1) solve_reduced_impl<N, 5>(pb, times, pat, res); break;
+    case 1: if constexpr (2 * 2 <= N + 1) solve_reduced_impl<N, 1>(pb, times, pat, ws, res); break;
+    case 2: if constexpr (2 * 3 <= N + 1) solve_reduced_impl<N, 2>(pb, times, pat, ws, res); break;
+    case 3: if constexpr (2 * 4 <= N + 1) solve_reduced_impl<N, 3>(pb, times, pat, ws, res); break;
+    case 4: if constexpr (2 * 5 <= N + 1) solve_reduced_impl<N, 4>(pb, times, pat, ws, res); break;
+    case 5: if constexpr (2 * 6 <= N + 1) solve_reduced_impl<N, 5>(pb, times, pat, ws, res); break;
     default: break;
   }
 }

@@ -3,7 +3,13 @@
 // and the accuracy they promise (docs/trajectory.md, "Accuracy").
 #pragma once
 
+#include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
 #include "flatrate/status.hpp"
+#include "flatrate/trajectory/problem.hpp"
 #include "flatrate/trajectory/trajectory.hpp"
 
 namespace flatrate {
@@ -23,10 +29,16 @@ struct SolveResult {
   Trajectory<N, Scalar> trajectory;   ///< the optimum (valid when usable(status))
   Scalar kkt_residual = Scalar(0);    ///< max over KKT rows of |residual| / (sum of |terms|) (relative)
   Scalar cost = Scalar(0);            ///< eq (23) summed over all dimensions
-  /// Estimated forward error, from extra-precise iterative refinement: max over segments
-  /// and derivatives j = 0..K of the error of derivative j on the segment relative to its
-  /// size there (sup norms over the segment and the dimensions solved together, bounded by
-  /// Bernstein coefficients). Above kAccuracyBound the status is kNumericalError.
+  /// Estimated forward error. From the reduced formulation's fast path (refinement_steps
+  /// == 1; issue 25, part 1) in the path measure: max over derivatives j = 0..K of the error of
+  /// derivative j over the whole path relative to the derivative's size over the path, both
+  /// sup norms over time and the dimensions solved together, in physical units (a segment's
+  /// normalized values times T^-j), the error bounded from above and the size from below
+  /// through Bernstein coefficients and end values; the position scale is the path's extent
+  /// (bounded from below by the waypoints and the segments' midpoints). From the fallbacks
+  /// (the extra-precise reduced path, solve_kkt) per segment: max over segments and j of the
+  /// error of derivative j on the segment relative to its size there, which for j >= 1 is at
+  /// least the path measure. Above kAccuracyBound the status is kNumericalError.
   Scalar error_estimate = Scalar(0);
   int refinement_steps = 0;           ///< corrections applied by the refinement (all groups)
   Formulation formulation = Formulation::kBandedKkt;  ///< which solver ran
@@ -40,6 +52,56 @@ constexpr double kAccuracyBound = 1e-6;
 constexpr int kMaxRefinementSteps = 12;
 
 namespace detail {
+
+/// The path measure of SolveResult::error_estimate, accumulated segment by segment: per
+/// derivative j, the largest error bound and the largest lower bound of the derivative's size,
+/// each a segment's normalized (tau) value times T^-j. Positions (j = 0) are measured against
+/// the extent of the points given to add_position (the waypoints and the segments' midpoints:
+/// a lower bound of the path's extent), or against their size when they all coincide.
+template <class Scalar, int D>
+struct PathError {
+  using Arr = Eigen::Array<Scalar, D, 1>;
+  using Pos = Eigen::Array<Scalar, kMaxDims, 1>;
+  Arr num = Arr::Zero(), den = Arr::Zero();
+  Arr sum = Arr::Zero();  ///< of the scaled error bounds: not finite when one is not
+  Pos lo = Pos::Constant(std::numeric_limits<Scalar>::infinity());
+  Pos hi = Pos::Constant(-std::numeric_limits<Scalar>::infinity());
+  /// A waypoint (kMaxDims values; those beyond the problem's dimensions are not read out).
+  void add_position(const Scalar* p) {
+    const Pos v = Eigen::Map<const Pos>(p);
+    lo = lo.min(v);
+    hi = hi.max(v);
+  }
+  /// Segment of duration T: e[j], s[j] the bound of derivative j's error and the lower bound
+  /// of its size there, in the same normalized units (s[0] is not used).
+  void add_segment(Scalar T, const Arr& e, const Arr& s) {
+    Arr f;
+    f[0] = Scalar(1);
+    const Scalar tinv = Scalar(1) / T;
+    for (int j = 1; j < D; ++j) f[j] = f[j - 1] * tinv;
+    const Arr ef = e * f;
+    num = num.max(ef);
+    den = den.max(s * f);
+    sum += ef;
+  }
+  /// The estimate over derivatives 0..jmax (infinite when an error is not finite or has no
+  /// size to compare with).
+  Scalar value(int jmax, int dims) const {
+    if (!sum.head(jmax + 1).allFinite()) return std::numeric_limits<Scalar>::infinity();
+    Scalar span = Scalar(0), pos = Scalar(0);
+    for (int d = 0; d < dims; ++d) {
+      span = std::max(span, hi[d] - lo[d]);
+      pos = std::max(pos, std::max(std::abs(lo[d]), std::abs(hi[d])));
+    }
+    Scalar est = Scalar(0);
+    for (int j = 0; j <= jmax; ++j) {
+      const Scalar dj = j > 0 ? den[j] : (span > Scalar(0) ? span : pos);
+      if (dj > Scalar(0)) est = std::max(est, num[j] / dj);
+      else if (num[j] > Scalar(0)) return std::numeric_limits<Scalar>::infinity();
+    }
+    return est;
+  }
+};
 
 /// The precision in which residuals are accumulated for the refinement.
 template <class Scalar>

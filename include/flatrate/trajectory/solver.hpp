@@ -442,21 +442,31 @@ SolveResult<N, Scalar> solve_kkt(const Problem<Scalar>& pb, const std::vector<Sc
 
 namespace detail {
 
-/// solve() on a problem that validate<N>(pb) accepted, with its reduced_pattern<N>(pb): the
-/// durations are still checked (validate_times). plan() validates its problem once and solves
-/// it at many durations; the checks of its waypoints were a tenth of a small solve.
+/// solve() on a problem that validate<N>(pb) accepted, with its reduced_pattern<N>(pb), into
+/// res with the storage of ws (the durations are still checked, validate_times). plan()
+/// validates its problem once and solves it at many durations; the checks of its waypoints
+/// were a tenth of a small solve. res keeps its trajectory's storage when the fast reduced
+/// path answers (issue 25, part 3).
 template <int N, class Scalar>
-SolveResult<N, Scalar> solve_validated(const Problem<Scalar>& pb, const ReducedPattern& pat,
-                                       const std::vector<Scalar>& times, bool with_cost) {
-  if (!pat.covered) return solve_kkt<N, Scalar>(pb, times);
-  SolveResult<N, Scalar> res;
+void solve_validated_into(const Problem<Scalar>& pb, const ReducedPattern& pat, const std::vector<Scalar>& times,
+                          bool with_cost, SolveWorkspace& ws, SolveResult<N, Scalar>& res) {
+  if (!pat.covered) {
+    res = solve_kkt<N, Scalar>(pb, times);
+    return;
+  }
+  res.status = Status::kOk;
+  res.message = Message();
+  res.kkt_residual = res.cost = res.error_estimate = Scalar(0);
+  res.refinement_steps = 0;
+  res.formulation = Formulation::kBandedKkt;
   Error err = validate_times(pb, times);
   if (!err.ok()) {
+    res = SolveResult<N, Scalar>();
     res.status = err.status;
     res.message = err.message;
-    return res;
+    return;
   }
-  solve_reduced<N, Scalar>(pb, times, pat, res);
+  solve_reduced<N, Scalar>(pb, times, pat, ws, res);
   // The cost of the returned polynomials (eq 23, by quadrature), as solve_kkt reports it: the
   // reduced form's own k'Ek - y'b (or q'Wq) is the cost of its vertex solution, and differed
   // from that of the coefficients by up to 1.5e-7 relative on planned problems (bench/README.md).
@@ -465,15 +475,27 @@ SolveResult<N, Scalar> solve_validated(const Problem<Scalar>& pb, const ReducedP
   };
   if (res.ok() && res.error_estimate <= Scalar(kAccuracyBound)) {
     quadrature_cost();
-    return res;
+    return;
   }
   // Durations disparate enough that the vertex-derivative form loses accuracy (the
   // long segment's polynomial is a difference of large end terms) or its Cholesky fails:
   // the general KKT solves the coefficients directly. Keep the more accurate of the two.
   SolveResult<N, Scalar> kkt = solve_kkt<N, Scalar>(pb, times);
-  if (kkt.ok() || !res.ok() || kkt.error_estimate < res.error_estimate) return kkt;
+  if (kkt.ok() || !res.ok() || kkt.error_estimate < res.error_estimate) {
+    res = std::move(kkt);
+    return;
+  }
   apply_accuracy_bound(res);
   quadrature_cost();
+}
+
+/// solve_validated_into with storage of its own.
+template <int N, class Scalar>
+SolveResult<N, Scalar> solve_validated(const Problem<Scalar>& pb, const ReducedPattern& pat,
+                                       const std::vector<Scalar>& times, bool with_cost) {
+  SolveWorkspace ws;
+  SolveResult<N, Scalar> res;
+  solve_validated_into<N, Scalar>(pb, pat, times, with_cost, ws, res);
   return res;
 }
 
@@ -490,18 +512,34 @@ SolveResult<N, Scalar> solve_validated(const Problem<Scalar>& pb, const ReducedP
 /// `with_cost` false the reduced formulation leaves its own value there instead, the cost of
 /// its vertex solution (up to 1.5e-7 relative away, bench/README.md), and saves the
 /// quadrature: for callers that do not read it (the time allocation's candidate solves).
+/// This form writes into res and keeps its storage, and the fast path's vertex storage in ws:
+/// after a first solve of a given size, another with the same ws and res allocates nothing
+/// when the fast path answers (SolveResult::refinement_steps == 1; issue 25, part 3).
 template <int N, class Scalar = double>
-SolveResult<N, Scalar> solve(const Problem<Scalar>& pb, const std::vector<Scalar>& times, bool with_cost = true) {
+void solve(const Problem<Scalar>& pb, const std::vector<Scalar>& times, SolveWorkspace& ws,
+           SolveResult<N, Scalar>& res, bool with_cost = true) {
   const detail::ReducedPattern pat = detail::reduced_pattern<N>(pb);
-  if (!pat.covered) return solve_kkt<N, Scalar>(pb, times);
-  Error err = validate<N>(pb);  // the problem; solve_validated checks the durations
+  if (!pat.covered) {
+    res = solve_kkt<N, Scalar>(pb, times);
+    return;
+  }
+  Error err = validate<N>(pb);  // the problem; solve_validated_into checks the durations
   if (!err.ok()) {
-    SolveResult<N, Scalar> res;
+    res = SolveResult<N, Scalar>();
     res.status = err.status;
     res.message = err.message;
-    return res;
+    return;
   }
-  return detail::solve_validated<N, Scalar>(pb, pat, times, with_cost);
+  detail::solve_validated_into<N, Scalar>(pb, pat, times, with_cost, ws, res);
+}
+
+/// solve() with storage of its own (one allocation of the vertex storage per call).
+template <int N, class Scalar = double>
+SolveResult<N, Scalar> solve(const Problem<Scalar>& pb, const std::vector<Scalar>& times, bool with_cost = true) {
+  SolveWorkspace ws;
+  SolveResult<N, Scalar> res;
+  solve<N, Scalar>(pb, times, ws, res, with_cost);
+  return res;
 }
 
 /// The same KKT as solve_kkt() uses, assembled dense (for tests and small M): matrix,
@@ -528,6 +566,8 @@ void assemble_dense_kkt(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
 // call, as before.
 #define FLATRATE_TRAJECTORY_SOLVE_INSTANCES(EXTERN, N)                                                         \
   EXTERN template SolveResult<N, double> solve<N, double>(const Problem<double>&, const std::vector<double>&, bool); \
+  EXTERN template void solve<N, double>(const Problem<double>&, const std::vector<double>&, SolveWorkspace&,         \
+                                        SolveResult<N, double>&, bool);                                             \
   EXTERN template SolveResult<N, double> solve_kkt<N, double>(const Problem<double>&, const std::vector<double>&);
 #if defined(FLATRATE_EXTERN_TEMPLATES)
 FLATRATE_TRAJECTORY_SOLVE_INSTANCES(extern, 7)
