@@ -209,7 +209,8 @@ int durations(const std::string& kind, int M, int seeds, bool ref) {
                 fast ? "fast" : "refused", r.error_estimate);
     if (ref) {
       const auto q = qp_reference::solve<7, __float128>(c.problem, c.times);
-      const double err = qp_reference::true_error(r.trajectory, q, 6);
+      // in the measure the result promises: the path's from the fast path, per segment from the fallbacks
+      const double err = fast ? qp_reference::true_error(r.trajectory, q, 6) : qp_reference::segment_error(r.trajectory, q, 6);
       err_max = std::max(err_max, err);
       if (err > r.error_estimate) ++under;
       std::printf(", true error %.2e%s", err, err > r.error_estimate ? " ABOVE THE ESTIMATE" : "");

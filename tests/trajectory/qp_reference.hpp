@@ -144,8 +144,8 @@ Solution<N, T> solve(const flatrate::trajectory::Problem<double>& pb, const std:
   return sol;
 }
 /// Error of a double trajectory against the reference, the measure that
-/// SolveResult::error_estimate promises on the fast path (issue 25, part 1; the fallbacks'
-/// per-segment measure is at least this for j >= 1): per derivative j = 0..K, the sup
+/// SolveResult::error_estimate promises on the fast path (issue 25, part 1; the fallbacks
+/// promise segment_error below): per derivative j = 0..K, the sup
 /// over the path of the error relative to the sup over the path of the derivative, in
 /// physical units (a segment's normalized values times T^-j), over all dimensions, each sup
 /// through Bernstein coefficients (the error's from above, the derivative's within the

@@ -389,8 +389,12 @@ class ReducedFastSolve {
  private:
   FLATRATE_PASS Scalar T(int m) const { return times_[static_cast<std::size_t>(m)]; }
   FLATRATE_PASS V& vertex(int k) { return vx_[static_cast<std::size_t>(k)]; }
-  FLATRATE_PASS const Scalar* position(int k) const { return pb_.vertices[static_cast<std::size_t>(k)].value.col(0).data(); }
-  FLATRATE_PASS bool is_fixed_slot(int k, int j) const { return (k == 0 && j <= pat_.rest0) || (k == M_ && j <= pat_.restM); }
+  FLATRATE_PASS const Scalar* position(int k) const {
+    return pb_.vertices[static_cast<std::size_t>(k)].value.col(0).data();
+  }
+  FLATRATE_PASS bool is_fixed_slot(int k, int j) const {
+    return (k == 0 && j <= pat_.rest0) || (k == M_ && j <= pat_.restM);
+  }
 
   // The reference time, W in Scalar, and the known end data in the vertex scaling
   // x_kj = h^j f^(j) / j!: positions everywhere, derivatives 1..rest at the ends (the only
@@ -773,9 +777,10 @@ class ReducedFastSolve {
   // split exactly, q = qh + ql with qh on a grid g coarse enough that map qh is exact in
   // double and ql <= g tiny (each c_i is then the correctly rounded sum up to a
   // negligible ql term; needs IEEE double without -ffast-math); otherwise in long double.
-  // The error estimate per segment and derivative j = 0..K: the correction's Bernstein
-  // hull and the roundings (est_coef), relative to a lower bound of derivative j's
-  // Bernstein hull on the segment, max(|Delta^j b_0|, |Delta^j b_(N-j)|): its two end values.
+  // The error estimate per derivative j = 0..K over the path (PathError, issue 25): the
+  // correction's Bernstein hull and the roundings (est_coef), over the largest lower bound of
+  // derivative j's Bernstein hull, max(|Delta^j b_0|, |Delta^j b_(N-j)|) (its two end values),
+  // both in physical units.
   static constexpr bool kExactMap = (2 * (S + 1) == N + 1) && std::is_same<Scalar, double>::value &&
                                     std::numeric_limits<double>::is_iec559;
   using Map = std::conditional_t<kExactMap, Scalar, long double>;
@@ -1244,12 +1249,11 @@ void solve_reduced_precise(const Problem<Scalar>& pb, const std::vector<Scalar>&
 }
 
 /// Error estimate up to which the working-precision answer is returned without the
-/// extra-precise refinement: two decades inside kAccuracyBound. Measured (bench/README.md):
-/// the benchmark problems (random 1-3 m steps, durations distance / 2 m/s) estimate
-/// 0.6-2e-9 at M = 1000 and 4-5e-9 at M = 100 000 (the estimate is a max over segments of a
-/// bound, so it grows slowly with M), with true errors of 0.7-2.5e-12 at M = 1000 against a
-/// __float128 reference; durations alternating 0.5 s / 2 s estimate 1.7e-8 (true 2.3e-11)
-/// and take the extra-precise path, which reaches 1.5e-13 there.
+/// extra-precise refinement: two decades inside kAccuracyBound. Measured with the path
+/// measure (issue 25, bench/README.md): durations uniform in [0.5, 2] s estimate 5-8e-10 at
+/// M = 100 .. 100 000 (20 seeds each, all kept), true errors at most 6.8e-13 against a
+/// __float128 reference. With the per-segment measure of before, the same durations estimated
+/// up to 7.5e-9 at M = 1000 and took the extra-precise path for 2 of 6 seeds there.
 constexpr double kFastAccept = 1e-8;
 
 /// The reduced solve for shared order S: the working-precision path when its estimated

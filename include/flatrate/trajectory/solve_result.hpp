@@ -36,9 +36,9 @@ struct SolveResult {
   /// normalized values times T^-j), the error bounded from above and the size from below
   /// through Bernstein coefficients and end values; the position scale is the path's extent
   /// (bounded from below by the waypoints and the segments' midpoints). From the fallbacks
-  /// (the extra-precise reduced path, solve_kkt) per segment: max over segments and j of the
-  /// error of derivative j on the segment relative to its size there, which for j >= 1 is at
-  /// least the path measure. Above kAccuracyBound the status is kNumericalError.
+  /// (the extra-precise reduced path, solve_kkt) per segment, as before issue 25: max over
+  /// segments and j of the error of derivative j on the segment relative to its size there.
+  /// Above kAccuracyBound the status is kNumericalError.
   Scalar error_estimate = Scalar(0);
   int refinement_steps = 0;           ///< corrections applied by the refinement (all groups)
   Formulation formulation = Formulation::kBandedKkt;  ///< which solver ran

@@ -489,16 +489,6 @@ void solve_validated_into(const Problem<Scalar>& pb, const ReducedPattern& pat, 
   quadrature_cost();
 }
 
-/// solve_validated_into with storage of its own.
-template <int N, class Scalar>
-SolveResult<N, Scalar> solve_validated(const Problem<Scalar>& pb, const ReducedPattern& pat,
-                                       const std::vector<Scalar>& times, bool with_cost) {
-  SolveWorkspace ws;
-  SolveResult<N, Scalar> res;
-  solve_validated_into<N, Scalar>(pb, pat, times, with_cost, ws, res);
-  return res;
-}
-
 }  // namespace detail
 
 /// Solve the QP of eq (22)-(25) for fixed segment durations `times` [s] (size M).
