@@ -2,6 +2,7 @@
 // Trajectory<N> for N = 7, 9 or 11 behind a small virtual interface.
 #include <Eigen/Core>
 #include <cmath>
+#include <cstddef>
 #include <memory>
 #include <mutex>
 #include <vector>
@@ -96,10 +97,13 @@ int plan_n(const tj::Problem<double>& pb, const flatrate_plan_options& o, flatra
   if (o.segment_times != nullptr) {
     const std::vector<double> times(o.segment_times, o.segment_times + o.num_segment_times);
     // One vertex storage per thread and order, kept between calls (issue 25, part 3): a caller
-    // that plans again and again at a size does not allocate or fault it in again.
+    // that plans again and again at a size does not allocate or fault it in again. Beyond
+    // 64 MiB (about 200 000 segments at N = 7) it is given back after the solve, so that one
+    // huge plan does not keep its memory for the life of the thread.
     static thread_local tj::SolveWorkspace ws;
     tj::SolveResult<N> r;
     tj::solve<N>(pb, times, ws, r);
+    if (ws.capacity_bytes() > (std::size_t(64) << 20)) ws.release();
     if (!r.ok()) return capi::report(r.status, r.message.c_str());
     tj::PositionBox<double> box;
     for (int d = 0; d < 3; ++d) {
