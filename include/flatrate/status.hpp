@@ -92,27 +92,12 @@ class Message {
     return *this;
   }
   Message& append_int(int value) {
-    char digits[12];
-    int k = 0;
+    if (value < 0) append("-");
     // in unsigned arithmetic: -INT_MIN overflows int
-    unsigned u = value < 0 ? 0u - static_cast<unsigned>(value) : static_cast<unsigned>(value);
-    do {
-      digits[k++] = static_cast<char>('0' + u % 10u);
-      u /= 10u;
-    } while (u != 0u);
-    if (value < 0) digits[k++] = '-';
-    return append_reversed(digits, k);
+    return append_digits(value < 0 ? 0u - static_cast<unsigned>(value) : static_cast<unsigned>(value), 10u, 1);
   }
-  Message& append_hex(unsigned value) {  // "0x" and lower-case digits, as printf's %#x
-    char digits[10];
-    int k = 0;
-    do {
-      digits[k++] = "0123456789abcdef"[value & 15u];
-      value >>= 4;
-    } while (value != 0u);
-    digits[k++] = 'x';
-    digits[k++] = '0';
-    return append_reversed(digits, k);
+  Message& append_hex(unsigned value) {  // "0x" and lower-case digits, as printf's "0x%x"
+    return append("0x").append_digits(value, 16u, 1);
   }
   /// `decimals` (0..6) digits after the point, rounded half away from zero, as printf's %.Nf
   /// for |value| < 1e9; "nan", "inf", "-inf", or "1e9+" / "-1e9+" beyond. In the value's own
@@ -137,18 +122,9 @@ class Message {
       ++whole;
     }
     if (negative && (whole != 0u || fraction != 0u)) append("-");
-    char digits[12];
-    int k = 0;
-    do {
-      digits[k++] = static_cast<char>('0' + whole % 10u);
-      whole /= 10u;
-    } while (whole != 0u);
-    append_reversed(digits, k);
+    append_digits(whole, 10u, 1);
     if (decimals == 0) return *this;
-    k = 0;
-    for (int i = 0; i < decimals; ++i, fraction /= 10u) digits[k++] = static_cast<char>('0' + fraction % 10u);
-    append(".");
-    return append_reversed(digits, k);
+    return append(".").append_digits(fraction, 10u, decimals);
   }
   int length() const {
     int n = 0;
@@ -161,9 +137,16 @@ class Message {
   const char* c_str() const { return text_; }
 
  private:
-  Message& append_reversed(const char* digits, int k) {
-    char forward[13];
-    for (int i = 0; i < k; ++i) forward[i] = digits[k - 1 - i];
+  // u in base 2..16, at least min_digits digits (zero-padded; at most 32)
+  Message& append_digits(unsigned u, unsigned base, int min_digits) {
+    char reversed[33];
+    int k = 0;
+    do {
+      reversed[k++] = "0123456789abcdef"[u % base];
+      u /= base;
+    } while ((u != 0u || k < min_digits) && k < 32);
+    char forward[33];
+    for (int i = 0; i < k; ++i) forward[i] = reversed[k - 1 - i];
     forward[k] = '\0';
     return append(forward);
   }

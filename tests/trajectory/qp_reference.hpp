@@ -143,6 +143,44 @@ Solution<N, T> solve(const flatrate::trajectory::Problem<double>& pb, const std:
   }
   return sol;
 }
+
+// The power-to-Bernstein map of degree N: Bernstein coefficients = to_bern * power ones.
+template <int N>
+Eigen::Matrix<double, N + 1, N + 1> bernstein_matrix() {
+  Eigen::Matrix<double, N + 1, N + 1> to_bern = Eigen::Matrix<double, N + 1, N + 1>::Zero();
+  for (int k = 0; k <= N; ++k)
+    for (int i = 0; i <= k; ++i) to_bern(k, i) = flatrate::Polynomial<N>::falling(k, i) / flatrate::Polynomial<N>::falling(N, i);
+  return to_bern;
+}
+
+// Segment m, dimension d: for derivatives j = 0..K, num[j] and den[j] grow to the Bernstein
+// bounds of the error's and the reference's j-th derivative in normalized time, times
+// scale^j (1 / T for physical units, 1 to stay normalized).
+template <int N, class Q>
+void accumulate_sups(const flatrate::trajectory::Trajectory<N>& got, const Solution<N, Q>& ref, int m, int d, int K,
+                     double scale, const Eigen::Matrix<double, N + 1, N + 1>& to_bern, double* num, double* den) {
+  const int dims = got.dims();
+  Eigen::Matrix<double, N + 1, 1> e, c;
+  for (int i = 0; i <= N; ++i) {
+    const Q r = ref.at(m, d, i, dims);
+    e(i) = static_cast<double>(static_cast<Q>(got.normalized(m, d).coefficients()(i)) - r);
+    c(i) = static_cast<double>(r);
+  }
+  Eigen::Matrix<double, N + 1, 1> be = to_bern * e, bc = to_bern * c;
+  double f = 1;
+  for (int j = 0; j <= K; ++j) {
+    for (int k = 0; k <= N - j; ++k) {
+      num[j] = std::max(num[j], std::abs(be(k)) * f);
+      den[j] = std::max(den[j], std::abs(bc(k)) * f);
+    }
+    for (int k = 0; k < N - j; ++k) {
+      be(k) = be(k + 1) - be(k);
+      bc(k) = bc(k + 1) - bc(k);
+    }
+    f *= scale;
+  }
+}
+
 /// Error of a double trajectory against the reference, the measure that
 /// SolveResult::error_estimate promises on the fast path (issue 25, part 1; the fallbacks
 /// promise segment_error below): per derivative j = 0..K, the sup
@@ -153,21 +191,12 @@ Solution<N, T> solve(const flatrate::trajectory::Problem<double>& pb, const std:
 /// 33 points per segment).
 template <int N, class Q>
 double true_error(const flatrate::trajectory::Trajectory<N>& got, const Solution<N, Q>& ref, int K) {
-  Eigen::Matrix<double, N + 1, N + 1> to_bern = Eigen::Matrix<double, N + 1, N + 1>::Zero();
-  for (int k = 0; k <= N; ++k)
-    for (int i = 0; i <= k; ++i) to_bern(k, i) = flatrate::Polynomial<N>::falling(k, i) / flatrate::Polynomial<N>::falling(N, i);
+  const Eigen::Matrix<double, N + 1, N + 1> to_bern = bernstein_matrix<N>();
   const int dims = got.dims(), M = got.num_segments();
   double num[N + 1] = {}, den[N + 1] = {};
   std::vector<double> lo(dims, 1e300), hi(dims, -1e300);
   for (int m = 0; m < M; ++m) {
-    const double T = got.segment_time(m);
     for (int d = 0; d < dims; ++d) {
-      Eigen::Matrix<double, N + 1, 1> e, c;
-      for (int i = 0; i <= N; ++i) {
-        const Q r = ref.at(m, d, i, dims);
-        e(i) = static_cast<double>(static_cast<Q>(got.normalized(m, d).coefficients()(i)) - r);
-        c(i) = static_cast<double>(r);
-      }
       for (int k = 0; k <= 32; ++k) {  // the extent of the path, sampled
         const Q tau = Q(k) / Q(32);
         Q p = Q(0);
@@ -175,19 +204,7 @@ double true_error(const flatrate::trajectory::Trajectory<N>& got, const Solution
         lo[d] = std::min(lo[d], static_cast<double>(p));
         hi[d] = std::max(hi[d], static_cast<double>(p));
       }
-      Eigen::Matrix<double, N + 1, 1> be = to_bern * e, bc = to_bern * c;
-      double f = 1;
-      for (int j = 0; j <= K; ++j) {
-        for (int k = 0; k <= N - j; ++k) {
-          num[j] = std::max(num[j], std::abs(be(k)) * f);
-          den[j] = std::max(den[j], std::abs(bc(k)) * f);
-        }
-        for (int k = 0; k < N - j; ++k) {
-          be(k) = be(k + 1) - be(k);
-          bc(k) = bc(k + 1) - bc(k);
-        }
-        f /= T;
-      }
+      accumulate_sups(got, ref, m, d, K, 1.0 / got.segment_time(m), to_bern, num, den);
     }
   }
   den[0] = 0;
@@ -205,32 +222,11 @@ double true_error(const flatrate::trajectory::Trajectory<N>& got, const Solution
 /// each sup bounded through Bernstein coefficients.
 template <int N, class Q>
 double segment_error(const flatrate::trajectory::Trajectory<N>& got, const Solution<N, Q>& ref, int K) {
-  Eigen::Matrix<double, N + 1, N + 1> to_bern = Eigen::Matrix<double, N + 1, N + 1>::Zero();
-  for (int k = 0; k <= N; ++k)
-    for (int i = 0; i <= k; ++i) to_bern(k, i) = flatrate::Polynomial<N>::falling(k, i) / flatrate::Polynomial<N>::falling(N, i);
+  const Eigen::Matrix<double, N + 1, N + 1> to_bern = bernstein_matrix<N>();
   double worst = 0;
-  const int dims = got.dims();
   for (int m = 0; m < got.num_segments(); ++m) {
     double num[N + 1] = {}, den[N + 1] = {};
-    for (int d = 0; d < dims; ++d) {
-      Eigen::Matrix<double, N + 1, 1> e, c;
-      for (int i = 0; i <= N; ++i) {
-        const Q r = ref.at(m, d, i, dims);
-        e(i) = static_cast<double>(static_cast<Q>(got.normalized(m, d).coefficients()(i)) - r);
-        c(i) = static_cast<double>(r);
-      }
-      Eigen::Matrix<double, N + 1, 1> be = to_bern * e, bc = to_bern * c;
-      for (int j = 0; j <= K; ++j) {
-        for (int k = 0; k <= N - j; ++k) {
-          num[j] = std::max(num[j], std::abs(be(k)));
-          den[j] = std::max(den[j], std::abs(bc(k)));
-        }
-        for (int k = 0; k < N - j; ++k) {
-          be(k) = be(k + 1) - be(k);
-          bc(k) = bc(k + 1) - bc(k);
-        }
-      }
-    }
+    for (int d = 0; d < got.dims(); ++d) accumulate_sups(got, ref, m, d, K, 1.0, to_bern, num, den);
     for (int j = 0; j <= K; ++j)
       if (den[j] > 0) worst = std::max(worst, num[j] / den[j]);
   }
