@@ -6,7 +6,8 @@ flatrate_add_gtest(control_test SOURCES
   gain_design_test.cpp
   rate_controller_test.cpp
   baselines_test.cpp
-  closed_loop_test.cpp)
+  closed_loop_test.cpp
+  math_atan2_test.cpp)
 
 # The guarantees: global operator new/delete replaced and malloc/calloc/realloc/free and
 # the libm transcendental functions wrapped at link time, all counting.

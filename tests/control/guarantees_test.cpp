@@ -164,7 +164,8 @@ TYPED_TEST(GuaranteesTest, NoHeapAndOneTranscendentalPerFullStep) {
     });
     EXPECT_EQ(c.heap, 0) << "mask " << mask;
     EXPECT_EQ(c.hook, steps) << "mask " << mask;  // exactly one per full step
-    EXPECT_EQ(c.libm, steps) << "mask " << mask;
+    // float and double take the library's own atan2 (math::detail::atan2_ieee): no libm call
+    EXPECT_EQ(c.libm, 0) << "mask " << mask;
   }
   EXPECT_NE(saturated, 0u);  // the saturation path was exercised inside the window
   EXPECT_TRUE(std::isfinite(sink));

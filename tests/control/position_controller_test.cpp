@@ -214,6 +214,31 @@ TYPED_TEST(PositionControllerTest, NonFiniteInputsGiveSafeCommand) {
   EXPECT_EQ(pc.update(FlatReference<S>(), VehicleState<S>(), S(0.001)).status, Status::kOk);
 }
 
+// Finite inputs whose difference overflows (|p| near the largest finite value): the error
+// is infinite, and the step ends in the safe command with kFlagNonFiniteOutput instead of a
+// command clamped from an infinity. The integrators are left as they were.
+TYPED_TEST(PositionControllerTest, FiniteInputsThatOverflowGiveTheSafeCommand) {
+  using S = TypeParam;
+  const S big = std::numeric_limits<S>::max() / S(2) * S(1.5);  // 0.75 of the largest
+  for (int k = 0; k < 3; ++k) {
+    PositionController<S> pc;
+    FlatReference<S> r;
+    VehicleState<S> s;
+    r.p(k) = big;
+    s.p_W(k) = -big;  // e_p(k) = 1.5 max: +inf
+    const RateThrustCommand<S> c = pc.update(r, s, S(0.001));
+    EXPECT_EQ(c.status, Status::kInvalidArgument) << "axis " << k;
+    EXPECT_TRUE(c.flags & kFlagNonFiniteOutput) << "axis " << k;
+    EXPECT_FALSE(c.flags & (kFlagNonFiniteReference | kFlagNonFiniteState)) << "axis " << k;
+    EXPECT_EQ(c.thrust, S(kGravity));
+    EXPECT_EQ(c.w_B.norm(), S(0));
+    EXPECT_EQ(c.w_dot_B_ff.norm(), S(0));
+    EXPECT_EQ(pc.position_integral_term().norm(), S(0)) << "axis " << k;
+    // and the next ordinary step is an ordinary command
+    EXPECT_EQ(pc.update(FlatReference<S>(), VehicleState<S>(), S(0.001)).status, Status::kOk);
+  }
+}
+
 // Upside down (T <= 0) and free fall (T = 0): thrust floor, bounded rates, kLimited.
 TYPED_TEST(PositionControllerTest, NonPositiveThrustIsBounded) {
   using S = TypeParam;

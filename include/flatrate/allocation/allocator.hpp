@@ -175,13 +175,14 @@ class Allocator {
         if (!math::finite(u(a))) u(a) = Scalar(0);
       bad_input = true;
     }
-    Scalar n2[kCapacity];
+    // n^2 = B^+ u_i (eq 17): Eigen's lazy product runs down P's columns in packets, each entry
+    // summed left to right as P(i, 0) u_0 + ... + P(i, 3) u_3.
+    Eigen::Matrix<Scalar, Rotors, 1, Eigen::ColMajor, kCapacity, 1> n2v;
+    n2v.noalias() = P_.lazyProduct(u);
+    Scalar* const n2 = n2v.data();
     bool fits = true;
     FLATRATE_UNROLL
-    for (int i = 0; i < n; ++i) {  // n^2 = B^+ u_i (eq 17)
-      n2[i] = P_(i, 0) * u(0) + P_(i, 1) * u(1) + P_(i, 2) * u(2) + P_(i, 3) * u(3);
-      fits &= (n2[i] >= eff_.lo(i)) & (n2[i] <= eff_.hi(i));
-    }
+    for (int i = 0; i < n; ++i) fits &= (n2[i] >= eff_.lo(i)) & (n2[i] <= eff_.hi(i));
     std::uint32_t saturated = 0;
     if (!fits && !infeasible_)  // the method's slow path, in the policy's order
       saturated = allocation::Desaturation<Scalar, Rotors>::run(eff_, P_, kAxesAll & ~dropped_, kSaturationPriority,

@@ -11,6 +11,8 @@
 
 #include <cmath>
 #include <cstdint>
+#include <limits>
+#include <type_traits>
 
 #include "flatrate/finite.hpp"
 
@@ -33,12 +35,97 @@
 namespace flatrate {
 namespace math {
 
-/// Four-quadrant arctangent of y / x [rad], in (-pi, pi]; atan2(0, 0) = 0.
+namespace detail {
+
+// atan2 in plain IEEE arithmetic for float and double (no library call, no table search, no
+// branch on the common path): the control step's one transcendental function, about 40
+// instructions where glibc's atan2 with its errno wrapper takes 137 (bench/README.md,
+// "Controller step cost"). The same bits on every IEEE 754 target with the same contraction
+// setting, so the M4F and the host agree without a portable libm.
+//
+// Reduction: z = min(|x|, |y|) / max(|x|, |y|) in [0, 1]; t = j / 8 the nearest of nine
+// points (j = round(8 z), exact in binary), and
+//   atan z = atan t + atan u,   u = (z - t) / (1 + z t),   |u| <= 1/16,
+// so the Taylor series of atan u converges fast: the first term left out, u^17/17 (double) or
+// u^7/7 (float), is below 2^-68 and 2^-31 of u. atan(j / 8) is tabled, rounded to nearest
+// from a 50-digit value. Then atan2 = atan z, pi/2 - atan z (|y| > |x|), pi minus that
+// (x < 0 or x = -0), with y's sign. Special values as C99 F.9.1.4: NaN in, NaN out; atan2(+-0,
+// +0) = +-0, atan2(+-0, -0) = +-pi; infinities by their quadrant. Measured error against
+// long double atan2l over 10^6 arguments in each of several ranges: within 2 ulp
+// (tests/control/math_atan2_test.cpp).
+template <class Real>
+struct AtanTable {
+  static constexpr Real c[9] = {Real(0.0L),
+                                Real(0.12435499454676143503L),
+                                Real(0.24497866312686415417L),
+                                Real(0.35877067027057222040L),
+                                Real(0.46364760900080611621L),
+                                Real(0.55859931534356243597L),
+                                Real(0.64350110879328438680L),
+                                Real(0.71882999962162450542L),
+                                Real(0.78539816339744830962L)};
+};
+
+// atan u, |u| <= 1/16: u - u^3/3 + u^5/5 - ..., Horner in u^2 from the last kept term.
+inline double atan_small(double u) {
+  const double u2 = u * u;
+  double p = -1.0 / 15.0;
+  p = p * u2 + 1.0 / 13.0;
+  p = p * u2 - 1.0 / 11.0;
+  p = p * u2 + 1.0 / 9.0;
+  p = p * u2 - 1.0 / 7.0;
+  p = p * u2 + 1.0 / 5.0;
+  p = p * u2 - 1.0 / 3.0;
+  return u + u * (u2 * p);
+}
+inline float atan_small(float u) {
+  const float u2 = u * u;
+  float p = 1.0f / 5.0f;
+  p = p * u2 - 1.0f / 3.0f;
+  return u + u * (u2 * p);
+}
+
+template <class Real>
+inline Real atan2_ieee(Real y, Real x) {
+  const Real pi = Real(3.14159265358979323846L), half_pi = Real(1.57079632679489661923L);
+  const Real ax = std::fabs(x), ay = std::fabs(y);  // a bit mask, inlined (no library call)
+  const Real inf = std::numeric_limits<Real>::infinity();
+  const bool neg_x = std::signbit(x), neg_y = std::signbit(y);
+  Real a;
+  if (ax < inf && ay < inf && (ax > Real(0) || ay > Real(0))) {  // finite, not both zero
+    const bool steep = ay > ax;
+    const Real z = steep ? ax / ay : ay / ax;  // in [0, 1]
+    const int j = static_cast<int>(z * Real(8) + Real(0.5));  // 0..8, round to nearest
+    const Real t = static_cast<Real>(j) * Real(0.125);
+    a = AtanTable<Real>::c[j] + atan_small((z - t) / (Real(1) + z * t));
+    if (steep) a = half_pi - a;
+  } else if (!(ax == ax) || !(ay == ay)) {  // NaN
+    return x + y;
+  } else if (ax == inf && ay == inf) {
+    a = Real(0.78539816339744830962L);
+  } else if (ay == inf) {
+    a = half_pi;
+  } else {  // x infinite and y finite, or both zero
+    a = Real(0);
+  }
+  if (neg_x) a = pi - a;
+  return neg_y ? -a : a;
+}
+
+}  // namespace detail
+
+/// Four-quadrant arctangent of y / x [rad], in [-pi, pi], with C99's signed zeros (atan2(+0,
+/// +0) = +0, atan2(+0, -0) = pi). float and double: detail::atan2_ieee (no library call,
+/// within 2 ulp); other scalar types (long double, ceres::Jet) their own atan2 found by ADL.
 template <class Scalar>
 inline Scalar atan2(Scalar y, Scalar x) {
   FLATRATE_TRANSCENDENTAL_HOOK();
-  using std::atan2;
-  return atan2(y, x);
+  if constexpr (std::is_same_v<Scalar, double> || std::is_same_v<Scalar, float>) {
+    return detail::atan2_ieee(y, x);
+  } else {
+    using std::atan2;
+    return atan2(y, x);
+  }
 }
 
 /// Sine [rad in]. Counted like every transcendental call.

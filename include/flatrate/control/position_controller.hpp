@@ -155,31 +155,8 @@ class PositionController {
     Command cmd;
     const Scalar g = limits_.gravity;
     cmd.thrust = g;
-    // --- guard the inputs ---------------------------------------------------------------
-    // One branch for the common case: the sum of nan_probe over every input is 0 iff all are
-    // finite; only when it is not are the culprits sorted out.
-    const Scalar probe = detail::nan_probe(ref.p) + detail::nan_probe(ref.v) + detail::nan_probe(ref.a) +
-                         detail::nan_probe(ref.j) + detail::nan_probe(ref.snap) +
-                         detail::nan_probe_scalar(ref.yaw_rate) + detail::nan_probe_scalar(ref.yaw_acceleration) +
-                         detail::nan_probe(state.p_W) + detail::nan_probe(state.v_W) +
-                         detail::nan_probe(state.a_W) + detail::nan_probe(state.w_B);
-    bool ref_ok = ref.yaw < Scalar(1e6) && ref.yaw > Scalar(-1e6);
-    bool state_ok = true;
-    if (!(probe == Scalar(0))) {
-      ref_ok = ref_ok && detail::all_finite(ref.p) && detail::all_finite(ref.v) && detail::all_finite(ref.a) &&
-               detail::all_finite(ref.j) && detail::all_finite(ref.snap) && math::finite(ref.yaw_rate) &&
-               math::finite(ref.yaw_acceleration);
-      state_ok = detail::all_finite(state.p_W) && detail::all_finite(state.v_W) && detail::all_finite(state.a_W) &&
-                 detail::all_finite(state.w_B);
-    }
     Matrix3 R_WB;
-    const bool att_ok = detail::rotation_from_quaternion(state.q_WB, &R_WB);
-    if (!(ref_ok && state_ok && att_ok)) {
-      cmd.status = Status::kInvalidArgument;
-      cmd.flags = (ref_ok ? 0u : kFlagNonFiniteReference) | (state_ok ? 0u : kFlagNonFiniteState) |
-                  (att_ok ? 0u : kFlagInvalidAttitude);
-      return cmd;
-    }
+    const bool att_ok = detail::rotation_from_quaternion(state.q_WB, &R_WB);  // checks q
     const auto x_B = R_WB.col(0);
     const auto y_B = R_WB.col(1);
     const auto z_B = R_WB.col(2);
@@ -197,13 +174,44 @@ class PositionController {
       u_j(k) = ref.j(k) + gains_.k_p_j(k) * e_p(k) + gains_.k_v_j(k) * e_v(k) + gains_.k_a_j(k) * e_a(k);
     }
 
+    // --- guard the inputs ---------------------------------------------------------------
+    // One branch for the common case. u_a and u_j are finite iff p, v, a, j of the reference
+    // and p_W, v_W, a_W of the state all are (or a product overflowed): a NaN or an infinity
+    // reaches every sum it enters, also through a zero gain (0 * inf is NaN), and no flag
+    // short of -ffinite-math-only (refused, flatrate/finite.hpp) may fold that away. So 14
+    // probes stand for 29 inputs; only when one fails are the culprits sorted out.
+    const Scalar probe = detail::nan_probe(u_a) + detail::nan_probe(u_j) + detail::nan_probe(ref.snap) +
+                         detail::nan_probe_scalar(ref.yaw_rate) + detail::nan_probe_scalar(ref.yaw_acceleration) +
+                         detail::nan_probe(state.w_B);
+    bool ref_ok = ref.yaw < Scalar(1e6) && ref.yaw > Scalar(-1e6);
+    bool state_ok = true;
+    if (!(probe == Scalar(0))) {  // a non-finite input, or finite ones that overflowed
+      ref_ok = ref_ok && detail::all_finite(ref.p) && detail::all_finite(ref.v) && detail::all_finite(ref.a) &&
+               detail::all_finite(ref.j) && detail::all_finite(ref.snap) && math::finite(ref.yaw_rate) &&
+               math::finite(ref.yaw_acceleration);
+      state_ok = detail::all_finite(state.p_W) && detail::all_finite(state.v_W) && detail::all_finite(state.a_W) &&
+                 detail::all_finite(state.w_B);
+    }
+    if (!(ref_ok && state_ok && att_ok)) {
+      cmd.status = Status::kInvalidArgument;
+      cmd.flags = (ref_ok ? 0u : kFlagNonFiniteReference) | (state_ok ? 0u : kFlagNonFiniteState) |
+                  (att_ok ? 0u : kFlagInvalidAttitude);
+      return cmd;
+    }
+    // From here every input is finite. A value can still overflow to inf or NaN (finite inputs
+    // near 1e308); each bounded quantity below is checked where it leaves its bound, off the
+    // common path, and such a step ends in the safe command with kFlagNonFiniteOutput.
+    bool overflow = false;
+
     // --- eq (13): thrust along z_B -----------------------------------------------------
     Scalar T = z_B.dot(u_a) + g * z_B.z();
     std::uint32_t flags = kFlagNone;
     if (!(T >= limits_.thrust_min)) {  // also catches NaN
+      overflow = !math::finite(T);
       T = limits_.thrust_min;
       flags |= kFlagThrustLimited;
     } else if (T > limits_.thrust_max) {
+      overflow = !math::finite(T);
       T = limits_.thrust_max;
       flags |= kFlagThrustLimited;
     }
@@ -220,7 +228,7 @@ class PositionController {
       for (int k = 0; k < 3; ++k) {
         if (gains_.k_i_a(k) == Scalar(0)) continue;
         const Scalar v = position_integral_(k) + gains_.k_i_a(k) * e_p(k) * dt;
-        position_integral_(k) = v > imax ? imax : (v < -imax ? -imax : v);
+        position_integral_(k) = v > imax ? imax : (v < -imax ? -imax : v);  // inf bounded too
       }
     }
 
@@ -248,6 +256,7 @@ class PositionController {
     // --- bound the rates; w_z from the bounded w_y (what is commanded) -------------------------
     const Scalar rxy = limits_.rate_max_xy, rz = limits_.rate_max_z;
     if (!(w_x <= rxy && w_x >= -rxy) || !(w_y <= rxy && w_y >= -rxy)) {
+      overflow = overflow || !(math::finite(w_x) && math::finite(w_y));
       w_x = math::clamp(w_x, -rxy, rxy);
       w_y = math::clamp(w_y, -rxy, rxy);
       flags |= kFlagRateLimited;
@@ -260,9 +269,14 @@ class PositionController {
     // `fast3d` with the paper's noise the z error grew from 0.56 to 0.93 cm RMS with the full
     // w_y). The heading error the feedback part leaves is the yaw P loop's. On the reference
     // (zero errors) both are the same, and the map is exact.
-    const Scalar w_y_ff = math::clamp(x_B.dot(ref.j) * inv_T, -rxy, rxy);
+    Scalar w_y_ff = x_B.dot(ref.j) * inv_T;
+    if (!(w_y_ff <= rxy && w_y_ff >= -rxy)) {
+      overflow = overflow || !math::finite(w_y_ff);
+      w_y_ff = math::clamp(w_y_ff, -rxy, rxy);
+    }
     Scalar w_z = heading_body_rate<Scalar>(R_WB, yaw_rate, w_y_ff);
     if (!(w_z <= rz && w_z >= -rz)) {
+      overflow = overflow || !math::finite(w_z);
       w_z = math::clamp(w_z, -rz, rz);
       flags |= kFlagRateLimited;
     }
@@ -277,16 +291,21 @@ class PositionController {
       const Scalar T_dot = z_B.dot(u_j);
       const Scalar s_x = x_B.dot(ref.snap), s_y = y_B.dot(ref.snap);
       const Scalar amax = limits_.angular_acceleration_ff_max;
-      const Scalar wd_x = (-s_y - Scalar(2) * T_dot * w_x) * inv_T + w_y * w_z;
-      const Scalar wd_y = (s_x - Scalar(2) * T_dot * w_y) * inv_T - w_x * w_z;
+      Scalar wd_x = (-s_y - Scalar(2) * T_dot * w_x) * inv_T + w_y * w_z;
+      Scalar wd_y = (s_x - Scalar(2) * T_dot * w_y) * inv_T - w_x * w_z;
       const Scalar yaw_acc = ref.follow_heading ? Scalar(0) : ref.yaw_acceleration;
-      const Scalar wd_z = heading_body_acceleration<Scalar>(R_WB, Vector3(w_x, w_y_ff, w_z), yaw_rate, yaw_acc, wd_y);
-      cmd.w_dot_B_ff = Vector3(math::clamp(wd_x, -amax, amax), math::clamp(wd_y, -amax, amax),
-                               math::clamp(wd_z, -amax, amax));
+      Scalar wd_z = heading_body_acceleration<Scalar>(R_WB, Vector3(w_x, w_y_ff, w_z), yaw_rate, yaw_acc, wd_y);
+      if (!(wd_x <= amax && wd_x >= -amax && wd_y <= amax && wd_y >= -amax && wd_z <= amax && wd_z >= -amax)) {
+        overflow = overflow || !(math::finite(wd_x) && math::finite(wd_y) && math::finite(wd_z));
+        wd_x = math::clamp(wd_x, -amax, amax);
+        wd_y = math::clamp(wd_y, -amax, amax);
+        wd_z = math::clamp(wd_z, -amax, amax);
+      }
+      cmd.w_dot_B_ff = Vector3(wd_x, wd_y, wd_z);
     }
 
     // --- last line of defence: an overflow in a finite input ------------------------------
-    if (!(detail::nan_probe(cmd.w_B) + detail::nan_probe_scalar(cmd.thrust) + detail::nan_probe(cmd.w_dot_B_ff) == Scalar(0))) {
+    if (overflow) {
       cmd.w_B.setZero();
       cmd.w_dot_B_ff.setZero();
       cmd.thrust = g;

@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <cstring>
 #include <limits>
+#include <utility>
 
 #include "flatrate/control/math.hpp"
 #include "flatrate/status.hpp"
@@ -139,6 +140,12 @@ struct FiniteAccumulator<double>
 template <>
 struct FiniteAccumulator<float> : ExponentAccumulator<float, std::uint32_t, 0x7F800000u, (std::uint32_t{1} << 23)> {};
 
+template <class Scalar, class Derived, int... I>
+inline void finite_add_fixed(FiniteAccumulator<Scalar>* f, const Eigen::MatrixBase<Derived>& m,
+                             std::integer_sequence<int, I...>) {
+  (f->add(m.coeff(I)), ...);
+}
+
 /// True when every entry of every argument (fixed-size Eigen vectors or scalars) is finite.
 template <class Scalar>
 inline void finite_add(FiniteAccumulator<Scalar>* f, const Scalar& x) {
@@ -146,7 +153,11 @@ inline void finite_add(FiniteAccumulator<Scalar>* f, const Scalar& x) {
 }
 template <class Scalar, class Derived>
 inline void finite_add(FiniteAccumulator<Scalar>* f, const Eigen::MatrixBase<Derived>& m) {
-  for (Eigen::Index i = 0; i < m.size(); ++i) f->add(m.coeff(i));
+  if constexpr (Derived::SizeAtCompileTime != Eigen::Dynamic) {  // unrolled (-O2 leaves it a loop)
+    finite_add_fixed(f, m, std::make_integer_sequence<int, Derived::SizeAtCompileTime>());
+  } else {
+    for (Eigen::Index i = 0; i < m.size(); ++i) f->add(m.coeff(i));
+  }
 }
 template <class Scalar, class... Args>
 inline bool all_finite_of(const Args&... args) {
