@@ -12,6 +12,14 @@
 
 #include "flatrate/finite.hpp"  // IEEE 754 semantics required (refuses -ffinite-math-only)
 
+/// Marks a configuration-time function (configure, build, validate): GCC and clang optimize it
+/// for size and place it apart from the hot code (.text.unlikely). Never on a per-tick path.
+#if defined(__GNUC__)
+#define FLATRATE_COLD __attribute__((cold))
+#else
+#define FLATRATE_COLD
+#endif
+
 namespace flatrate {
 
 /// Outcome of a library call. Zero is success; negative values are errors (the C
@@ -166,7 +174,7 @@ struct Error {
 /// Build an Error in one expression: `return make_error(Status::kInvalidArgument,
 /// "waypoint %d is not finite", i);`
 #if defined(__GNUC__)
-__attribute__((format(printf, 2, 3)))
+__attribute__((format(printf, 2, 3), cold))
 #endif
 inline Error
 make_error(Status status, const char* format, ...) {

@@ -53,7 +53,7 @@ struct AllocatorOptions {
   Scalar hover_thrust = Scalar(kGravity);
 
   /// kInvalidArgument with the reason when an option is out of range.
-  Error validate() const {
+  FLATRATE_COLD Error validate() const {
     if (!(max_condition > Scalar(1) && math::finite(max_condition)))
       return make_error(Status::kInvalidArgument, "allocator: max_condition must be finite and > 1");
     if (!(min_hover_margin < Scalar(0.5) && math::finite(min_hover_margin)))

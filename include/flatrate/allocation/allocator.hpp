@@ -71,7 +71,7 @@ class Allocator {
   /// the geometry can even control thrust, or the rotors cannot hover (hover_margin() < 0:
   /// the configuration stays, allocate() does its best and says kInfeasible); kInvalidArgument for a bad geometry or a
   /// rotor count that differs from a fixed Rotors.
-  Error set_geometry(const RotorGeometry<Scalar>& g, const Options& options = Options()) {
+  FLATRATE_COLD Error set_geometry(const RotorGeometry<Scalar>& g, const Options& options = Options()) {
     Error e = validate(g);
     if (!e.ok()) return e;
     NominalEffectiveness<Scalar, Rotors> nominal;
@@ -83,7 +83,7 @@ class Allocator {
   /// Configure from the nominal effectiveness of a validated geometry (what a VehicleModel
   /// holds: the geometry is not validated again), on the geometry's own parameters.
   /// kInvalidArgument for bad options; kInfeasible as set_geometry.
-  Error configure(const NominalEffectiveness<Scalar, Rotors>& nominal, const Options& options = Options()) {
+  FLATRATE_COLD Error configure(const NominalEffectiveness<Scalar, Rotors>& nominal, const Options& options = Options()) {
     Error e = options.validate();
     if (!e.ok()) return e;
     options_ = options;

@@ -100,7 +100,7 @@ bool finite3(const Eigen::Matrix<Scalar, 3, 1>& v) {
 /// 0 <= n_min < n_max. Says which rotor and which field is wrong. Whether the
 /// rotors can control all four axes is the allocator's check (rank), not this one.
 template <class Scalar>
-Error validate(const RotorGeometry<Scalar>& g) {
+FLATRATE_COLD Error validate(const RotorGeometry<Scalar>& g) {
   using std::abs;
   using std::isfinite;
   if (!(isfinite(g.mass) && g.mass > Scalar(0)))

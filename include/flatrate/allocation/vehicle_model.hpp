@@ -60,7 +60,7 @@ struct VehicleModelOptions {
   /// True when lumped_k is set (not all zero).
   bool uses_lumped() const { return lumped_k(0) > Scalar(0); }
 
-  Error validate() const {
+  FLATRATE_COLD Error validate() const {
     Error e = allocation.validate();
     if (!e.ok()) return e;
     bool zero = true, positive = true;
@@ -96,7 +96,7 @@ class VehicleModel {
   /// a bad geometry, bad options or a rotor count that differs from a fixed Rotors;
   /// kInfeasible when no rotor set can even control thrust (a vehicle that cannot hover is
   /// built: hover_status()). On error nothing changes.
-  Error build(const RotorGeometry<Scalar>& geometry, const Options& options = Options()) {
+  FLATRATE_COLD Error build(const RotorGeometry<Scalar>& geometry, const Options& options = Options()) {
     Error e = options.validate();
     if (!e.ok()) return e;
     e = validate(geometry);
@@ -116,7 +116,7 @@ class VehicleModel {
   /// The same geometry with other options (lumped parameters, rate_brake_angle, allocator
   /// options): re-derives everything that depends on them, not the geometry (not validated
   /// again). kNotAvailable before build(); kInvalidArgument for bad options (nothing changes).
-  Error set_options(const Options& options) {
+  FLATRATE_COLD Error set_options(const Options& options) {
     if (!built_) return make_error(Status::kNotAvailable, "vehicle model: build() first");
     Error e = options.validate();
     if (!e.ok()) return e;
@@ -158,7 +158,7 @@ class VehicleModel {
 
  private:
   // Everything after the geometry and its nominal effectiveness, for options o (validated).
-  Error derive(const Options& o) {
+  FLATRATE_COLD Error derive(const Options& o) {
     Allocator<Scalar, Rotors> allocator;
     Error e = allocator.configure(nominal_, o.allocation);
     // A vehicle that cannot hover (heavier than its rotors lift) is still a vehicle: the

@@ -167,7 +167,7 @@ struct AutopilotOptions {
     return c;
   }
 
-  Error validate() const {
+  FLATRATE_COLD Error validate() const {
     Error e = ekf.validate();
     if (!e.ok()) return e;
     e = vehicle().validate();  // the allocation options, lumped_k, rate_brake_angle
@@ -267,7 +267,7 @@ class Autopilot {
 
   /// Configure for a vehicle (validated) with options. Resets everything: the estimate, the
   /// reference (none), the failure mask. On error nothing changes.
-  Error configure(const RotorGeometry<Scalar>& geometry, const Options& options = Options()) {
+  FLATRATE_COLD Error configure(const RotorGeometry<Scalar>& geometry, const Options& options = Options()) {
     Error e = options.validate();
     if (!e.ok()) return e;
     // The vehicle, derived once (VehicleModel), and the one control chain on it.

@@ -44,7 +44,7 @@ struct ControlChainOptions {
   ControllerGains gains;                                  ///< tuned defaults of docs/flight.md
   OuterLoopSettings<Scalar> settings;                     ///< optional limits and extra gains
 
-  Error validate() const {
+  FLATRATE_COLD Error validate() const {
     for (int i = 0; i < ControllerGains::kCount; ++i) {
       double v = 0;
       gains.get(ControllerGains::name(i), &v);
@@ -99,7 +99,7 @@ class ControlChain {
   /// model's thrust limit and rate bound, the allocation from the model's effectiveness, its
   /// allocator options and lumped parameters, no failure. Clears the loops' memory. On error
   /// nothing changes.
-  Error configure(const Model& model, const Options& options = Options()) {
+  FLATRATE_COLD Error configure(const Model& model, const Options& options = Options()) {
     if (!model.built()) return make_error(Status::kInvalidArgument, "control chain: the vehicle model is not built");
     Error e = options.validate();
     if (!e.ok()) return e;

@@ -89,7 +89,7 @@ class OuterLoop {
   /// caller with their own estimator. kInvalidArgument for an unbuilt model or bad gains
   /// (nothing changes).
   template <int Rotors>
-  Error configure(OuterLoopType type, const VehicleModel<Scalar, Rotors>& model, const ControllerGains& gains,
+  FLATRATE_COLD Error configure(OuterLoopType type, const VehicleModel<Scalar, Rotors>& model, const ControllerGains& gains,
                   const OuterLoopSettings<Scalar>& settings = OuterLoopSettings<Scalar>()) {
     if (!model.built()) return make_error(Status::kInvalidArgument, "outer loop: the vehicle model is not built");
     return configure_parts(type, model.geometry().inertia, model.thrust_max(), model.rate_max_xy(), gains, settings);
@@ -99,7 +99,7 @@ class OuterLoop {
   /// rates bounded by rate_max_xy [rad/s] as given (default PositionLimits::rate_max_xy, not
   /// the braking bound; prefer the model overload). kInvalidArgument for a bad geometry, gains
   /// or rate bound (nothing changes).
-  Error configure(OuterLoopType type, const RotorGeometry<Scalar>& geometry, const ControllerGains& gains,
+  FLATRATE_COLD Error configure(OuterLoopType type, const RotorGeometry<Scalar>& geometry, const ControllerGains& gains,
                   Scalar rate_max_xy = PositionLimits<Scalar>().rate_max_xy) {
     Error e = validate(geometry);
     if (!e.ok()) return e;
@@ -115,7 +115,7 @@ class OuterLoop {
   }
 
  private:
-  Error configure_parts(OuterLoopType type, const Eigen::Matrix<Scalar, 3, 3>& inertia, Scalar thrust_max,
+  FLATRATE_COLD Error configure_parts(OuterLoopType type, const Eigen::Matrix<Scalar, 3, 3>& inertia, Scalar thrust_max,
                         Scalar rate_max_xy, const ControllerGains& gains, const OuterLoopSettings<Scalar>& settings) {
     Error e;
     // The thrust range of each controller: its default thrust_min (or the setting), thrust_max

@@ -95,7 +95,7 @@ struct PoseEkfOptions {
 
   /// kOk, or kInvalidArgument naming the first field that is negative, zero where it
   /// must be positive, or not finite.
-  Error validate() const {
+  FLATRATE_COLD Error validate() const {
     const Scalar nonneg[] = {gyro_noise_density, gyro_bias_random_walk, accel_noise_density,
                              accel_bias_random_walk, gravity};
     const char* nonneg_names[] = {"gyro_noise_density", "gyro_bias_random_walk",
@@ -351,7 +351,7 @@ class PoseEkf {
   };
 
   /// Default options, state at rest at the origin with the default initial uncertainty.
-  PoseEkf() { reset_unchecked(InitialState{}); }
+  FLATRATE_COLD PoseEkf() { reset_unchecked(InitialState{}); }
 
   /// Validate options and the initial state, then restart the filter from it (the kept
   /// samples and the queue are emptied). On error nothing changes.
@@ -381,7 +381,7 @@ class PoseEkf {
 
   /// Replace the options (noise, gates) without touching the state. On error nothing
   /// changes.
-  Error set_options(const Options& options) {
+  FLATRATE_COLD Error set_options(const Options& options) {
     Error e = options.validate();
     if (!e.ok()) return e;
     options_ = options;
