@@ -67,29 +67,54 @@ struct LpSolution {
   int iterations = 0;            ///< pivots and bound flips, both phases
 };
 
-/// Solve `lp` (see the file comment). `tol`: feasibility tolerance (lp_default_tolerance).
-/// Nonbasic variables start at their lower bound, at the upper one when there is no lower,
-/// at 0 when free. A pure function: no state, no heap; the tableau (MaxRows x
-/// (MaxCols + MaxRows)) lives on the stack.
-template <class Scalar, int MaxRows, int MaxCols>
-LpSolution<Scalar, MaxCols> lp_solve(const LinearProgram<Scalar, MaxRows, MaxCols>& lp,
-                                     Scalar tol = lp_default_tolerance<Scalar>()) {
-  constexpr int kAll = MaxCols + MaxRows;
-  LpSolution<Scalar, MaxCols> sol;
+/// The problem and the solver's scratch as pointers with strides: lp_solve_view() is the one
+/// body of the simplex for every capacity, so a program with several LP sizes holds its code
+/// once per scalar type (issue 23: four sizes were four copies, 9 KB on the Cortex-M4F).
+template <class Scalar>
+struct LpView {
+  int rows = 0, cols = 0;
+  const Scalar* E = nullptr;  ///< E[r * e_stride + j]
+  int e_stride = 0;
+  const Scalar *f = nullptr, *lo = nullptr, *hi = nullptr, *c = nullptr;
+};
+template <class Scalar>
+struct LpScratch {
+  Scalar* T = nullptr;  ///< rows x (cols + rows), T[i * t_stride + j]
+  int t_stride = 0;
+  Scalar *l = nullptr, *u = nullptr, *c = nullptr, *x = nullptr;  ///< cols + rows each
+  unsigned char* is_basic = nullptr;                               ///< cols + rows
+  int* basis = nullptr;                                            ///< rows
+  Scalar* c_basis = nullptr;                                       ///< rows: c[basis[i]]
+};
+
+#if defined(__GNUC__)
+#define FLATRATE_NOINLINE __attribute__((noinline))
+#else
+#define FLATRATE_NOINLINE
+#endif
+
+/// The simplex of lp_solve() on a view (sizes already checked against the storage): x_out
+/// (cols entries), the objective and the iteration count written for every status but
+/// kInvalidArgument, which leaves x_out at 0.
+template <class Scalar>
+FLATRATE_NOINLINE LpStatus lp_solve_view(const LpView<Scalar>& lp, const LpScratch<Scalar>& w, Scalar tol,
+                                         Scalar* x_out, Scalar* objective, int* iterations_out) {
   const int k = lp.rows, n = lp.cols, N = n + k;
-  if (!(k >= 0 && k <= MaxRows && n >= 0 && n <= MaxCols)) return sol;
+  const int es = lp.e_stride, ts = w.t_stride;
   const Scalar big = lp_infinity<Scalar>();
-  for (int j = 0; j < n; ++j) sol.x[j] = Scalar(0);
+  for (int j = 0; j < n; ++j) x_out[j] = Scalar(0);
   for (int j = 0; j < n; ++j)
-    if (!(lp.lo[j] <= lp.hi[j]) || !(lp.c[j] == lp.c[j])) return sol;  // also NaN
+    if (!(lp.lo[j] <= lp.hi[j]) || !(lp.c[j] == lp.c[j])) return LpStatus::kInvalidArgument;  // also NaN
   for (int i = 0; i < k; ++i) {
-    if (!(lp.f[i] == lp.f[i])) return sol;
+    if (!(lp.f[i] == lp.f[i])) return LpStatus::kInvalidArgument;
     for (int j = 0; j < n; ++j)
-      if (!(lp.E[i][j] == lp.E[i][j])) return sol;
+      if (!(lp.E[i * es + j] == lp.E[i * es + j])) return LpStatus::kInvalidArgument;
   }
-  Scalar T[MaxRows][kAll];
-  Scalar l[kAll], u[kAll], c[kAll], x[kAll];
-  int basis[MaxRows];
+  Scalar* const T = w.T;
+  Scalar *const l = w.l, *const u = w.u, *const c = w.c, *const x = w.x;
+  int* const basis = w.basis;
+  unsigned char* const is_basic = w.is_basic;
+  Scalar* const cb = w.c_basis;
   const Scalar eps = Scalar(100) * std::numeric_limits<Scalar>::epsilon();
   for (int j = 0; j < n; ++j) {
     l[j] = lp.lo[j] <= -big ? -big : lp.lo[j];
@@ -99,28 +124,28 @@ LpSolution<Scalar, MaxCols> lp_solve(const LinearProgram<Scalar, MaxRows, MaxCol
   Scalar fscale = Scalar(1);
   for (int i = 0; i < k; ++i) {
     Scalar r = lp.f[i];
-    for (int j = 0; j < n; ++j) r -= lp.E[i][j] * x[j];
+    for (int j = 0; j < n; ++j) r -= lp.E[i * es + j] * x[j];
     const Scalar s = r >= Scalar(0) ? Scalar(1) : Scalar(-1);
-    for (int j = 0; j < n; ++j) T[i][j] = s * lp.E[i][j];
-    for (int a = 0; a < k; ++a) T[i][n + a] = a == i ? Scalar(1) : Scalar(0);
+    for (int j = 0; j < n; ++j) T[i * ts + j] = s * lp.E[i * es + j];
+    for (int a = 0; a < k; ++a) T[i * ts + n + a] = a == i ? Scalar(1) : Scalar(0);
     l[n + i] = Scalar(0);
     u[n + i] = big;
     x[n + i] = s * r;
     basis[i] = n + i;
     fscale = std::max(fscale, s * r);
   }
+  for (int j = 0; j < N; ++j) is_basic[j] = j >= n;
   int iterations = 0;
   // One simplex phase on the objective c; kOptimal, kUnbounded or kIterationLimit.
   auto run = [&]() -> LpStatus {
+    for (int i = 0; i < k; ++i) cb[i] = c[basis[i]];
     for (int iter = 0; iter < 50 * (N + 1); ++iter) {
       int enter = -1;
       Scalar dir = Scalar(0);
       for (int j = 0; j < N && enter < 0; ++j) {  // Bland: the first improving column
-        bool basic = false;
-        for (int i = 0; i < k; ++i) basic = basic || basis[i] == j;
-        if (basic || !(u[j] > l[j])) continue;
-        Scalar d = c[j];
-        for (int i = 0; i < k; ++i) d -= c[basis[i]] * T[i][j];
+        if (is_basic[j] || !(u[j] > l[j])) continue;
+        Scalar d = c[j];  // the reduced cost c_j - c_B^T T_j
+        for (int i = 0; i < k; ++i) d -= cb[i] * T[i * ts + j];
         if (d > eps && x[j] < u[j]) {
           enter = j;
           dir = Scalar(1);
@@ -137,7 +162,7 @@ LpSolution<Scalar, MaxCols> lp_solve(const LinearProgram<Scalar, MaxRows, MaxCol
       int leave = -1;
       bool leave_upper = false;
       for (int i = 0; i < k; ++i) {
-        const Scalar a = dir * T[i][enter];
+        const Scalar a = dir * T[i * ts + enter];
         const int b = basis[i];
         Scalar lim = big;
         if (a > eps) {
@@ -157,34 +182,38 @@ LpSolution<Scalar, MaxCols> lp_solve(const LinearProgram<Scalar, MaxRows, MaxCol
       }
       if (!(t < big)) return LpStatus::kUnbounded;
       x[enter] += dir * t;
-      for (int i = 0; i < k; ++i) x[basis[i]] -= dir * t * T[i][enter];
+      for (int i = 0; i < k; ++i) x[basis[i]] -= dir * t * T[i * ts + enter];
       if (leave < 0) {  // bound flip
         x[enter] = dir > Scalar(0) ? u[enter] : l[enter];
         continue;
       }
       const int out = basis[leave];
       x[out] = leave_upper ? u[out] : l[out];
-      const Scalar pv = T[leave][enter];
-      for (int j = 0; j < N; ++j) T[leave][j] /= pv;
+      Scalar* const pivot_row = T + leave * ts;
+      const Scalar pv = pivot_row[enter];
+      for (int j = 0; j < N; ++j) pivot_row[j] /= pv;
       for (int i = 0; i < k; ++i) {
         if (i == leave) continue;
-        const Scalar m = T[i][enter];
+        Scalar* const row = T + i * ts;
+        const Scalar m = row[enter];
         if (m != Scalar(0))
-          for (int j = 0; j < N; ++j) T[i][j] -= m * T[leave][j];
+          for (int j = 0; j < N; ++j) row[j] -= m * pivot_row[j];
       }
+      is_basic[out] = 0;
+      is_basic[enter] = 1;
       basis[leave] = enter;
+      cb[leave] = c[enter];
     }
     return LpStatus::kIterationLimit;
   };
   auto finish = [&](LpStatus status) {
-    sol.status = status;
-    sol.iterations = iterations;
-    sol.objective = Scalar(0);
+    *iterations_out = iterations;
+    *objective = Scalar(0);
     for (int j = 0; j < n; ++j) {
-      sol.x[j] = math::clamp(x[j], l[j], u[j]);
-      sol.objective += lp.c[j] * sol.x[j];
+      x_out[j] = math::clamp(x[j], l[j], u[j]);
+      *objective += lp.c[j] * x_out[j];
     }
-    return sol;
+    return status;
   };
   // phase 1: drive the artificials to zero (maximize minus their sum)
   for (int j = 0; j < N; ++j) c[j] = j < n ? Scalar(0) : Scalar(-1);
@@ -197,6 +226,43 @@ LpSolution<Scalar, MaxCols> lp_solve(const LinearProgram<Scalar, MaxRows, MaxCol
   // phase 2
   for (int j = 0; j < N; ++j) c[j] = j < n ? lp.c[j] : Scalar(0);
   return finish(run());
+}
+
+/// Solve `lp` (see the file comment). `tol`: feasibility tolerance (lp_default_tolerance).
+/// Nonbasic variables start at their lower bound, at the upper one when there is no lower,
+/// at 0 when free. A pure function: no state, no heap; the tableau (MaxRows x
+/// (MaxCols + MaxRows)) lives on the stack; the simplex itself is lp_solve_view().
+template <class Scalar, int MaxRows, int MaxCols>
+LpSolution<Scalar, MaxCols> lp_solve(const LinearProgram<Scalar, MaxRows, MaxCols>& lp,
+                                     Scalar tol = lp_default_tolerance<Scalar>()) {
+  constexpr int kAll = MaxCols + MaxRows;
+  LpSolution<Scalar, MaxCols> sol;
+  if (!(lp.rows >= 0 && lp.rows <= MaxRows && lp.cols >= 0 && lp.cols <= MaxCols)) return sol;
+  Scalar T[MaxRows][kAll];
+  Scalar l[kAll], u[kAll], c[kAll], x[kAll], c_basis[MaxRows];
+  unsigned char is_basic[kAll];
+  int basis[MaxRows];
+  LpView<Scalar> view;
+  view.rows = lp.rows;
+  view.cols = lp.cols;
+  view.E = &lp.E[0][0];
+  view.e_stride = MaxCols;
+  view.f = lp.f;
+  view.lo = lp.lo;
+  view.hi = lp.hi;
+  view.c = lp.c;
+  LpScratch<Scalar> w;
+  w.T = &T[0][0];
+  w.t_stride = kAll;
+  w.l = l;
+  w.u = u;
+  w.c = c;
+  w.x = x;
+  w.basis = basis;
+  w.is_basic = is_basic;
+  w.c_basis = c_basis;
+  sol.status = lp_solve_view(view, w, tol, sol.x, &sol.objective, &sol.iterations);
+  return sol;
 }
 
 }  // namespace detail
