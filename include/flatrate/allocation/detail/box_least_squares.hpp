@@ -52,29 +52,51 @@ struct BoxLsSolution {
   int iterations = 0;
 };
 
-/// Solve `q` from the feasible start `x0` (cols entries; E x0 defines the equalities; it is
-/// clamped into the box, and entries within tol of a bound are put on it). `tol`: the
-/// stationarity and multiplier tolerance and the rank threshold of the free rows;
-/// `max_iterations`: the cap (each iteration moves to a bound, releases one, or ends).
-template <class Scalar, int MaxRows, int MaxCols>
-BoxLsSolution<Scalar, MaxCols> box_least_squares(const BoxLeastSquares<Scalar, MaxRows, MaxCols>& q, const Scalar* x0,
-                                                 Scalar tol, int max_iterations) {
-  BoxLsSolution<Scalar, MaxCols> sol;
-  const int rows = q.rows, n = q.cols;
-  if (!(rows >= 0 && rows <= MaxRows && n >= 0 && n <= MaxCols)) return sol;
-  for (int i = 0; i < n; ++i) sol.x[i] = Scalar(0);
+/// The problem and the scratch as pointers with strides: box_least_squares_view() is the one
+/// body for every capacity (issue 23: one copy of the code per scalar type in a program with
+/// several rotor counts).
+template <class Scalar>
+struct BoxLsView {
+  int rows = 0, cols = 0;
+  const Scalar* E = nullptr;  ///< E[r * e_stride + i]
+  int e_stride = 0;
+  const Scalar *p = nullptr, *lo = nullptr, *hi = nullptr;
+};
+template <class Scalar>
+struct BoxLsScratch {
+  Scalar* Q = nullptr;  ///< rows x cols, Q[s * q_stride + i]
+  int q_stride = 0;
+  Scalar *qq = nullptr, *c = nullptr;              ///< rows each
+  Scalar *x = nullptr, *g = nullptr, *d = nullptr;  ///< cols each
+  bool* fixed = nullptr;                            ///< cols: the working set
+};
+
+#if defined(__GNUC__)
+#define FLATRATE_BOXLS_NOINLINE __attribute__((noinline))
+#else
+#define FLATRATE_BOXLS_NOINLINE
+#endif
+
+/// box_least_squares() on a view (sizes already checked against the storage): x_out (cols
+/// entries) and the iteration count written; see box_least_squares().
+template <class Scalar>
+FLATRATE_BOXLS_NOINLINE BoxLsStatus box_least_squares_view(const BoxLsView<Scalar>& q, const BoxLsScratch<Scalar>& w,
+                                                           const Scalar* x0, Scalar tol, int max_iterations,
+                                                           Scalar* x_out, int* iterations) {
+  const int rows = q.rows, n = q.cols, es = q.e_stride, qs = w.q_stride;
+  for (int i = 0; i < n; ++i) x_out[i] = Scalar(0);
   for (int i = 0; i < n; ++i)
-    if (!(q.lo[i] <= q.hi[i]) || !(q.p[i] == q.p[i]) || !(x0[i] == x0[i])) return sol;
+    if (!(q.lo[i] <= q.hi[i]) || !(q.p[i] == q.p[i]) || !(x0[i] == x0[i])) return BoxLsStatus::kInvalidArgument;
   for (int r = 0; r < rows; ++r)
     for (int i = 0; i < n; ++i)
-      if (!(q.E[r][i] == q.E[r][i])) return sol;
+      if (!(q.E[r * es + i] == q.E[r * es + i])) return BoxLsStatus::kInvalidArgument;
   const Scalar* l = q.lo;
   const Scalar* h = q.hi;
-  Scalar x[MaxCols], g[MaxCols], d[MaxCols];
-  bool fixed[MaxCols];  // the working set
+  Scalar *const x = w.x, *const g = w.g, *const d = w.d;
+  bool* const fixed = w.fixed;
   for (int i = 0; i < n; ++i) {
     x[i] = math::clamp(x0[i], l[i], h[i]);
-    sol.x[i] = x[i];
+    x_out[i] = x[i];
     fixed[i] = true;
     if (!(h[i] > l[i]))
       x[i] = l[i];
@@ -85,47 +107,48 @@ BoxLsSolution<Scalar, MaxCols> box_least_squares(const BoxLeastSquares<Scalar, M
     else
       fixed[i] = false;
   }
-  const auto& E = q.E;
+  Scalar *const Q = w.Q, *const qq = w.qq, *const c = w.c;
   for (int iter = 0; iter < max_iterations; ++iter) {
-    sol.iterations = iter + 1;
+    *iterations = iter + 1;
     // Rows Q orthogonal on the free columns, spanning E's rows restricted to them; the
     // same combinations on every column, so Q^T c below is E^T lambda.
-    Scalar Q[MaxRows][MaxCols], qq[MaxRows];
     int m = 0;
-    // m <= r always; the m < MaxRows guard says so to the compiler (GCC 12 -O2 with the
-    // sanitizers otherwise warns of Q[m] out of bounds).
-    for (int r = 0; r < rows && m < MaxRows; ++r) {
+    for (int r = 0; r < rows; ++r) {
+      const Scalar* const Er = q.E + r * es;
+      Scalar* const Qm = Q + m * qs;
       Scalar e2 = Scalar(0);
       for (int i = 0; i < n; ++i) {
-        Q[m][i] = E[r][i];
-        if (!fixed[i]) e2 += E[r][i] * E[r][i];
+        Qm[i] = Er[i];
+        if (!fixed[i]) e2 += Er[i] * Er[i];
       }
       for (int pass = 0; pass < 2; ++pass)  // twice: orthogonal to round-off
         for (int s = 0; s < m; ++s) {
+          const Scalar* const Qs = Q + s * qs;
           Scalar dot = Scalar(0);
           for (int i = 0; i < n; ++i)
-            if (!fixed[i]) dot += Q[m][i] * Q[s][i];
+            if (!fixed[i]) dot += Qm[i] * Qs[i];
           const Scalar cs = dot / qq[s];
-          for (int i = 0; i < n; ++i) Q[m][i] -= cs * Q[s][i];
+          for (int i = 0; i < n; ++i) Qm[i] -= cs * Qs[i];
         }
       Scalar q2 = Scalar(0);
       for (int i = 0; i < n; ++i)
-        if (!fixed[i]) q2 += Q[m][i] * Q[m][i];
+        if (!fixed[i]) q2 += Qm[i] * Qm[i];
       if (q2 > tol * tol * e2 && q2 > Scalar(0)) qq[m++] = q2;  // else dependent on F: skip
     }
     // gradient g = x - p; c = least-squares multipliers of the equality rows on F
-    Scalar c[MaxRows] = {};
+    for (int s = 0; s < rows; ++s) c[s] = Scalar(0);
     for (int i = 0; i < n; ++i) g[i] = x[i] - q.p[i];
     for (int s = 0; s < m; ++s) {
+      const Scalar* const Qs = Q + s * qs;
       Scalar dot = Scalar(0);
       for (int i = 0; i < n; ++i)
-        if (!fixed[i]) dot += Q[s][i] * g[i];
+        if (!fixed[i]) dot += Qs[i] * g[i];
       c[s] = dot / qq[s];
     }
     Scalar dmax = Scalar(0);
     for (int i = 0; i < n; ++i) {
       Scalar r = g[i];
-      for (int s = 0; s < m; ++s) r -= c[s] * Q[s][i];
+      for (int s = 0; s < m; ++s) r -= c[s] * Q[s * qs + i];
       d[i] = fixed[i] ? Scalar(0) : -r;  // on the bounds: r is the bound's multiplier
       if (fixed[i]) g[i] = r;
       dmax = std::max(dmax, d[i] < Scalar(0) ? -d[i] : d[i]);
@@ -143,9 +166,8 @@ BoxLsSolution<Scalar, MaxCols> box_least_squares(const BoxLeastSquares<Scalar, M
         }
       }
       if (drop < 0) {  // KKT hold: the minimum
-        for (int i = 0; i < n; ++i) sol.x[i] = x[i];
-        sol.status = BoxLsStatus::kOptimal;
-        return sol;
+        for (int i = 0; i < n; ++i) x_out[i] = x[i];
+        return BoxLsStatus::kOptimal;
       }
       fixed[drop] = false;
       continue;
@@ -171,7 +193,39 @@ BoxLsSolution<Scalar, MaxCols> box_least_squares(const BoxLeastSquares<Scalar, M
       fixed[block] = true;
     }
   }
-  sol.status = BoxLsStatus::kIterationLimit;
+  return BoxLsStatus::kIterationLimit;
+}
+
+/// Solve `q` from the feasible start `x0` (cols entries; E x0 defines the equalities; it is
+/// clamped into the box, and entries within tol of a bound are put on it). `tol`: the
+/// stationarity and multiplier tolerance and the rank threshold of the free rows;
+/// `max_iterations`: the cap (each iteration moves to a bound, releases one, or ends).
+template <class Scalar, int MaxRows, int MaxCols>
+BoxLsSolution<Scalar, MaxCols> box_least_squares(const BoxLeastSquares<Scalar, MaxRows, MaxCols>& q, const Scalar* x0,
+                                                 Scalar tol, int max_iterations) {
+  BoxLsSolution<Scalar, MaxCols> sol;
+  if (!(q.rows >= 0 && q.rows <= MaxRows && q.cols >= 0 && q.cols <= MaxCols)) return sol;
+  Scalar Q[MaxRows][MaxCols], qq[MaxRows], c[MaxRows];
+  Scalar x[MaxCols], g[MaxCols], d[MaxCols];
+  bool fixed[MaxCols];
+  BoxLsView<Scalar> view;
+  view.rows = q.rows;
+  view.cols = q.cols;
+  view.E = &q.E[0][0];
+  view.e_stride = MaxCols;
+  view.p = q.p;
+  view.lo = q.lo;
+  view.hi = q.hi;
+  BoxLsScratch<Scalar> w;
+  w.Q = &Q[0][0];
+  w.q_stride = MaxCols;
+  w.qq = qq;
+  w.c = c;
+  w.x = x;
+  w.g = g;
+  w.d = d;
+  w.fixed = fixed;
+  sol.status = box_least_squares_view(view, w, x0, tol, max_iterations, sol.x, &sol.iterations);
   return sol;
 }
 
