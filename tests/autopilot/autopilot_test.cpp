@@ -45,6 +45,8 @@ struct Flight {
   Eigen::Matrix<double, Eigen::Dynamic, 1> n_cmd;
   bool poses_on = true;
   bool rotor_speeds_on = true;
+  bool imu_on = true;
+  double clock_offset = 0.0;  // added to every time the autopilot is given (a clock jump) [s]
   long k = 0;
   AutopilotOutput<S> out;
 
@@ -60,8 +62,8 @@ struct Flight {
   void tick() {
     body.step(n_cmd, kDt);
     ++k;
-    const double t = static_cast<double>(k) * kDt;
-    ap->on_imu(t, body.w.cast<S>(), body.f_B().cast<S>());
+    const double t = static_cast<double>(k) * kDt + clock_offset;
+    if (imu_on) ap->on_imu(t, body.w.cast<S>(), body.f_B().cast<S>());
     if (poses_on && k % 50 == 0) ap->on_pose(t, body.p.cast<S>(), body.q().cast<S>());
     if (rotor_speeds_on) {
       S n[kMaxRotors];
@@ -77,6 +79,7 @@ struct Flight {
     for (long i = 0; i < n; ++i) tick();
   }
   double t() const { return static_cast<double>(k) * kDt; }
+  double clock() const { return t() + clock_offset; }  // the autopilot's clock [s]
 };
 
 template <class S>
@@ -839,6 +842,171 @@ TEST(Autopilot, PosesLateBy250MsAreFusedAtTheirCaptureTime) {
   EXPECT_EQ(f.ap->counters().poses_fused, next);  // every pose sent (the start was initialize())
   EXPECT_NE(f.out.mode, AutopilotMode::kDegradedHold);
   EXPECT_LT(std::sqrt(err2 / n), 0.01);
+}
+
+
+// --- time over a link and the IMU watchdog (issue 27, N10) ---------------------------------
+
+// One IMU sample stamped 1e6 s ahead (and one at the largest stamp there is) used to move the
+// autopilot's clock: every real sample after it was refused as "not after the last", the
+// estimate froze and the flight with it. Now it is refused and counted, the tick on it runs at
+// the previous tick's time, and the real samples that follow fly on: the body (BodySim, not
+// the estimate) stays at the hold point.
+TYPED_TEST(AutopilotTest, OneFutureStampedImuSampleIsRefusedAndCannotFreezeTheEstimate) {
+  using S = TypeParam;
+  using V3 = Eigen::Matrix<S, 3, 1>;
+  Flight<S> f;
+  const Eigen::Vector3d target(0, 0, 1.2);
+  ASSERT_TRUE(f.ap->hold(target.cast<S>(), S(0)).ok());
+  f.fly(3.0);
+  const V3 g(0, 0, S(kGravity));
+  for (const Time bogus : {Time(f.ap->imu_time().us + 1000000000000), Time(INT64_MAX)}) {
+    EXPECT_EQ(f.ap->on_imu(bogus, V3::Zero(), g), Status::kInvalidArgument);
+    // the flight loop ticks on the sample's stamp: that tick runs at the previous one's time
+    const AutopilotOutput<S> o = f.ap->tick(bogus);
+    EXPECT_TRUE(o.autopilot_flags & kApRejectedInput);
+    EXPECT_TRUE(o.autopilot_flags & kApTimeNotIncreasing);
+    EXPECT_NE(o.mode, AutopilotMode::kWaiting);
+    f.fly(2.0);
+    EXPECT_EQ(f.out.mode, AutopilotMode::kHolding);
+    EXPECT_FALSE(f.out.autopilot_flags & (kApRejectedInput | kApClockJump | kApImuStale));
+  }
+  const AutopilotCounters c = f.ap->counters();
+  EXPECT_EQ(c.imu_rejected, 2u);   // the two bogus samples, none of the real ones
+  EXPECT_EQ(c.time_rejected, 1u);  // INT64_MAX is no time at all (invalid), 1e6 s ahead is
+  EXPECT_EQ(c.clock_resyncs, 0u);
+  EXPECT_NEAR(f.ap->imu_time().seconds(), f.t(), 1e-6);
+  EXPECT_LT((f.body.p - target).norm(), 0.01);
+  EXPECT_LT(f.body.v.norm(), 0.01);
+  // a pose and rotor speeds from the future are refused too (counted, nothing fused)
+  const double t = f.t();
+  EXPECT_LT(static_cast<int>(f.ap->on_pose(t + 1e6, V3(0, 0, 5), Eigen::Quaternion<S>::Identity())), 0);
+  S n[kMaxRotors] = {};
+  EXPECT_EQ(f.ap->on_rotor_speeds(t + 1e6, n, f.g.num_rotors), Status::kInvalidArgument);
+  EXPECT_EQ(f.ap->counters().time_rejected, 3u);
+  f.fly(1.0);
+  EXPECT_EQ(f.ap->failure_mask(), 0u);
+  EXPECT_LT((f.body.p - target).norm(), 0.01);
+}
+
+// A legitimate jump of the sender's clock (forward by 1000 s, then back by 2000 s: a plant
+// restarted): clock_resync_samples consistent samples on the new clock restart the estimate
+// there, the tick says so (kApClockResync), and the vehicle keeps holding where it was.
+TYPED_TEST(AutopilotTest, AClockJumpIsTakenAfterARunOfConsistentSamples) {
+  using S = TypeParam;
+  Flight<S> f;
+  const Eigen::Vector3d target(0.2, 0, 1.0);
+  ASSERT_TRUE(f.ap->hold(target.cast<S>(), S(0)).ok());
+  f.fly(3.0);
+  const int n = f.ap->options().clock_resync_samples;
+  for (const double jump : {1000.0, -2000.0}) {
+    const std::uint64_t resyncs = f.ap->counters().clock_resyncs;
+    const std::uint64_t rejected = f.ap->counters().imu_rejected;
+    f.clock_offset += jump;
+    for (int i = 1; i < n; ++i) {
+      f.tick();
+      EXPECT_TRUE(f.out.autopilot_flags & kApClockJump) << i;
+      EXPECT_FALSE(f.out.autopilot_flags & kApClockResync) << i;
+    }
+    f.tick();  // the n-th: the new clock
+    EXPECT_TRUE(f.out.autopilot_flags & kApClockResync);
+    EXPECT_EQ(f.out.status, Status::kLimited);
+    EXPECT_EQ(f.ap->counters().clock_resyncs, resyncs + 1);
+    EXPECT_EQ(f.ap->counters().imu_rejected, rejected + static_cast<std::uint64_t>(n - 1));
+    EXPECT_NEAR(f.ap->imu_time().seconds(), f.clock(), 1e-6);
+    f.tick();
+    EXPECT_FALSE(f.out.autopilot_flags & (kApClockResync | kApClockJump | kApRejectedInput));
+    f.fly(3.0);
+    EXPECT_EQ(f.out.mode, AutopilotMode::kHolding);
+    EXPECT_EQ(f.out.status, Status::kOk);
+    EXPECT_LT((f.body.p - target).norm(), 0.02);  // it held where it was, through the jump
+    EXPECT_LT(f.body.v.norm(), 0.02);
+  }
+}
+
+// The watchdog: no IMU sample accepted for 50 ms (imu_timeout) while the ticks go on: a
+// controlled descent, said in the mode and flags, open loop on the vehicle model; when samples
+// come back it brakes to a hold.
+TYPED_TEST(AutopilotTest, NoImuFor50MsGivesTheControlledDescentUntilSamplesReturn) {
+  using S = TypeParam;
+  Flight<S> f;
+  ASSERT_TRUE(f.ap->hold(Eigen::Matrix<S, 3, 1>(0, 0, S(2)), S(0)).ok());
+  f.fly(4.0);
+  ASSERT_LT((f.body.p - Eigen::Vector3d(0, 0, 2)).norm(), 0.01);
+  f.imu_on = false;
+  f.fly(0.049);
+  EXPECT_EQ(f.out.mode, AutopilotMode::kHolding);
+  f.fly(0.002);
+  ASSERT_EQ(f.out.mode, AutopilotMode::kDegradedDescent);
+  EXPECT_TRUE(f.out.autopilot_flags & kApImuStale);
+  EXPECT_EQ(f.out.status, Status::kLimited);
+  EXPECT_NE(std::string(f.out.reason).find("IMU"), std::string::npos);
+  // 0.25 s to reach descent_rate at brake_acceleration (0.5 / 2), then it sinks at 0.5 m/s
+  f.fly(0.7);
+  EXPECT_EQ(f.out.mode, AutopilotMode::kDegradedDescent);
+  EXPECT_NEAR(f.body.v.z(), -0.5, 0.05);
+  EXPECT_LT(f.body.v.template head<2>().norm(), 0.05);
+  // samples are back (a 0.75 s gap: bridged after the run that confirms it): brake, hold
+  f.imu_on = true;
+  f.fly(2.0);
+  EXPECT_EQ(f.out.mode, AutopilotMode::kHolding);
+  EXPECT_FALSE(f.out.autopilot_flags & kApImuStale);
+  f.fly(3.0);
+  EXPECT_LT(f.body.v.norm(), 0.02);
+  EXPECT_GT(f.body.p.z(), 1.2);
+}
+
+// --- the floor (issue 27, N9) --------------------------------------------------------------
+
+TYPED_TEST(AutopilotTest, HoldsAndReferencesBelowTheFloorAreRefused) {
+  using S = TypeParam;
+  using V3 = Eigen::Matrix<S, 3, 1>;
+  Flight<S> f;
+  f.fly(0.1);
+  EXPECT_EQ(static_cast<double>(f.ap->options().floor), 0.0);  // the ground of a z-up world
+  const Error e = f.ap->hold(V3(0, 0, S(-10)), S(0));
+  EXPECT_EQ(e.status, Status::kInvalidArgument);
+  EXPECT_NE(std::string(e.message.c_str()).find("below the floor"), std::string::npos) << e.message.c_str();
+  EXPECT_EQ(f.ap->hold(V3(0, 0, S(-1e-3)), S(0)).status, Status::kInvalidArgument);
+  FlatReference<S> r;
+  r.p = V3(0, 0, S(-0.5));
+  EXPECT_EQ(f.ap->set_reference(f.t(), r).status, Status::kInvalidArgument);
+  // a trajectory that ends below the floor
+  trajectory::Trajectory<11, S> down(3, std::vector<S>{S(2)});
+  down.normalized(0, 2).coefficients()(0) = S(1);
+  down.normalized(0, 2).coefficients()(1) = S(-2);  // z = 1 - 2 tau = 1 - t: -1 at t = 2
+  EXPECT_EQ(f.ap->follow(down, f.t()).status, Status::kInvalidArgument);
+  // nothing of it reached the vehicle: it holds where it was
+  f.fly(1.0);
+  EXPECT_EQ(f.out.mode, AutopilotMode::kHolding);
+  EXPECT_LT((f.body.p - Eigen::Vector3d(0, 0, 1)).norm(), 0.01);
+  // on the floor is allowed; a lower floor (or none) allows lower points
+  EXPECT_TRUE(f.ap->hold(V3(0, 0, 0), S(0)).ok());
+  AutopilotOptions<S> o;
+  o.floor = -std::numeric_limits<S>::infinity();
+  Flight<S> g(o);
+  EXPECT_TRUE(g.ap->hold(V3(0, 0, S(-10)), S(0)).ok());
+  o.floor = std::numeric_limits<S>::quiet_NaN();
+  Autopilot<S> b;
+  EXPECT_EQ(b.configure(f.g.template cast<S>(), o).status, Status::kInvalidArgument);
+}
+
+TEST(Autopilot, TimeAndWatchdogOptionsAreValidated) {
+  const RotorGeometryD g = make_firefly<double>();
+  Autopilot<double> a;
+  for (double bad : {0.0, -1.0, 11.0, kNaN}) {
+    AutopilotOptions<double> o;
+    o.max_time_jump = bad;
+    EXPECT_EQ(a.configure(g, o).status, Status::kInvalidArgument) << bad;
+    o = AutopilotOptions<double>();
+    o.imu_timeout = bad;
+    EXPECT_EQ(a.configure(g, o).status, Status::kInvalidArgument) << bad;
+  }
+  for (int bad : {0, -1, 1001}) {
+    AutopilotOptions<double> o;
+    o.clock_resync_samples = bad;
+    EXPECT_EQ(a.configure(g, o).status, Status::kInvalidArgument) << bad;
+  }
 }
 
 }  // namespace

@@ -26,7 +26,10 @@
 //                     a pose outage ended);
 //   kDegradedHold     no pose fused for longer than pose_timeout: hold the position estimated
 //                     when it began, on the IMU alone;
-//   kDegradedDescent  no pose for longer than descent_timeout: descend at descent_rate;
+//   kDegradedDescent  no pose for longer than descent_timeout: descend at descent_rate; or no
+//                     IMU sample accepted for longer than imu_timeout (the watchdog,
+//                     kApImuStale): an open-loop descent on the vehicle model (no estimate
+//                     can be propagated), until samples are accepted again;
 //   kRotorFailure     a rotor is marked failed (set_failure_mask or detected): the reference is
 //                     still flown, yaw is given up when the allocation must (follow_heading);
 //                     all rotors failed: every command 0, status kInfeasible; a failure the
@@ -92,6 +95,15 @@ enum AutopilotFlag : std::uint32_t {
   kApTrajectoryFinished = 1u << 9,   ///< past the end of the trajectory: holding its end
   kApInfeasible = 1u << 10,          ///< no rotor set left that can make thrust
   kApFailureDetected = 1u << 11,     ///< a rotor failure was detected from rotor speeds
+  /// An input since the last tick, or this tick's own time, was stamped more than
+  /// max_time_jump away from the IMU clock (the newest accepted IMU sample): refused, or the
+  /// tick ran at its last good time.
+  kApClockJump = 1u << 12,
+  /// The IMU clock was restarted (clock_resync_samples consistent samples on a new clock):
+  /// the estimate restarted there from the current one, braking to a hold.
+  kApClockResync = 1u << 13,
+  /// No IMU sample accepted for longer than imu_timeout: the watchdog's controlled descent.
+  kApImuStale = 1u << 14,
 };
 
 /// Options of the Autopilot. validate() says what is wrong.
@@ -150,6 +162,22 @@ struct AutopilotOptions {
   /// corrupt sample, not a state (a gyro reading of 1e300 rad/s otherwise reached the EKF).
   Scalar max_gyro = Scalar(35);             ///< [rad/s]
   Scalar max_specific_force = Scalar(160);  ///< [m/s^2]
+  /// Time over a link (issue 27, N10): an IMU sample stamped more than max_time_jump after
+  /// the newest accepted one, or not after it, is refused (counted in imu_rejected and
+  /// time_rejected), and so are poses and rotor speeds stamped more than this ahead of
+  /// it: one future stamp can never move the clock. A legitimate jump of the sender's clock
+  /// (forward or back) is taken once clock_resync_samples refused samples in a row are
+  /// consistent with each other (each after the previous by at most ekf.max_imu_dt): the
+  /// estimate restarts there from the current one (kApClockResync) [s], (0, 10].
+  double max_time_jump = 0.5;
+  int clock_resync_samples = 10;  ///< [1, 1000]
+  /// Watchdog: no IMU sample accepted for longer than this: kDegradedDescent (kApImuStale),
+  /// open loop, until samples are accepted again [s], (0, 10].
+  double imu_timeout = 0.05;
+  /// hold(), set_reference() and follow() refuse points below this height (a trajectory: its
+  /// start and end; the planner certifies the rest, plan_flight_trajectory's floor) [m];
+  /// -infinity: no check. The default is the ground of a z-up world.
+  Scalar floor = Scalar(0);
 
   /// The vehicle model's part of these options (what configure() builds the model from).
   VehicleModelOptions<Scalar> vehicle() const {
@@ -203,6 +231,14 @@ struct AutopilotOptions {
           max_specific_force > Scalar(0)))
       return make_error(Status::kInvalidArgument,
                         "autopilot options: max_gyro and max_specific_force must be positive and finite");
+    if (!(math::finite(max_time_jump) && max_time_jump > 0 && max_time_jump <= 10))
+      return make_error(Status::kInvalidArgument, "autopilot options: max_time_jump must be in (0, 10] s");
+    if (!(clock_resync_samples >= 1 && clock_resync_samples <= 1000))
+      return make_error(Status::kInvalidArgument, "autopilot options: clock_resync_samples must be in 1..1000");
+    if (!(math::finite(imu_timeout) && imu_timeout > 0 && imu_timeout <= 10))
+      return make_error(Status::kInvalidArgument, "autopilot options: imu_timeout must be in (0, 10] s");
+    if (!(floor < Scalar(1e6)))  // NaN (false) or above any hold point: refused
+      return make_error(Status::kInvalidArgument, "autopilot options: floor must be below 1e6 m or -infinity");
     return ok_error();
   }
 };
@@ -236,6 +272,11 @@ struct AutopilotCounters {
   std::uint64_t poses = 0, poses_fused = 0, poses_rejected = 0;
   std::uint64_t rotor_speeds = 0, rotor_speeds_rejected = 0;
   std::uint64_t ticks = 0;
+  /// Inputs refused for their time stamp (part of the *_rejected above): an IMU sample not
+  /// after the newest accepted one or more than max_time_jump after it, a pose or rotor
+  /// speeds more than max_time_jump ahead of it.
+  std::uint64_t time_rejected = 0;
+  std::uint64_t clock_resyncs = 0;  ///< restarts of the IMU clock (kApClockResync)
 };
 
 /// The estimator slot of an Autopilot whose caller brings the estimate (tick(t, state)): it
@@ -290,6 +331,13 @@ class Autopilot {
     Time::from_seconds(options.failure_detection_time, &failure_detection_time_);
     Time::from_seconds(options.max_imu_gap, &max_imu_gap_);
     Time::from_seconds(options.reference_timeout, &reference_timeout_);
+    Time::from_seconds(options.max_time_jump, &max_time_jump_);
+    Time::from_seconds(options.imu_timeout, &imu_timeout_);
+    resync_run_ = 0;
+    resynced_ = false;
+    clock_jump_ = false;
+    imu_gap_ = false;
+    imu_back_ = false;
     options_ = options;
     geometry_ = geometry;
     num_ = geometry.num_rotors;
@@ -366,12 +414,28 @@ class Autopilot {
       if (!(valid_time(t) && detail::nan_probe(w_B) + detail::nan_probe(f_B) == Scalar(0))) return reject_imu();
       if (!(w_B.cwiseAbs().maxCoeff() <= options_.max_gyro && f_B.cwiseAbs().maxCoeff() <= options_.max_specific_force))
         return reject_imu();  // beyond the sensor's range: corrupt
-      if (have_imu_ && !(t > last_imu_t_)) return reject_imu();
+      // Time: after the newest accepted sample by at most max_time_jump, or refused; a run
+      // of refused samples consistent with each other is a new clock (resync_clock).
+      bool resync = false;
+      if (have_imu_ && !(t > last_imu_t_ && t.us - last_imu_t_.us <= max_time_jump_.us)) {
+        const bool consistent = resync_run_ > 0 && t > resync_last_ && t.us - resync_last_.us <= max_imu_dt_us_;
+        resync_run_ = consistent ? resync_run_ + 1 : 1;
+        resync_last_ = t;
+        if (resync_run_ < options_.clock_resync_samples) {
+          ++counters_.time_rejected;
+          clock_jump_ = true;
+          return reject_imu();
+        }
+        resync = true;
+      }
+      resync_run_ = 0;
+      if (resync && !(t > last_imu_t_ && t.us - last_imu_t_.us <= max_imu_gap_.us)) return resync_clock(t);
       if (!estimate_ok_) {  // nothing to propagate yet: remember the time
         last_imu_t_ = t;
         have_imu_ = true;
         return Status::kNotAvailable;
       }
+      if (imu_gap_) return restart_after_imu_gap(t);  // the watchdog's descent was flown
       const std::int64_t gap = t.us - last_imu_t_.us;
       if (gap > max_imu_gap_.us) {
         estimate_ok_ = false;  // kWaiting until a pose restarts the filter
@@ -416,6 +480,7 @@ class Autopilot {
   Status on_pose(Time t_sample, const Vector3& p_W, const Quaternion& q_WB) {
     ++counters_.poses;
     if (!configured_ || !valid_time(t_sample)) return reject_pose(Status::kInvalidArgument);
+    if (ahead_of_clock(t_sample)) return reject_pose(Status::kInvalidArgument);
     if constexpr (!kHasEkf) {
       return Status::kNotAvailable;
     } else {
@@ -439,6 +504,7 @@ class Autopilot {
   Status on_position(Time t_sample, const Vector3& p_W) {
     ++counters_.poses;
     if (!configured_ || !valid_time(t_sample)) return reject_pose(Status::kInvalidArgument);
+    if (ahead_of_clock(t_sample)) return reject_pose(Status::kInvalidArgument);
     if constexpr (!kHasEkf) {
       return Status::kNotAvailable;
     } else {
@@ -455,6 +521,7 @@ class Autopilot {
   Status on_rotor_speeds(Time t, const Scalar* n, int num) {
     ++counters_.rotor_speeds;
     if (!configured_ || n == nullptr || num != num_ || !valid_time(t)) return reject_speeds();
+    if (ahead_of_clock(t)) return reject_speeds();
     for (int i = 0; i < num; ++i)
       if (!(math::finite(n[i]) && n[i] >= Scalar(0))) return reject_speeds();
     if (!options_.detect_rotor_failures || !have_tick_) return Status::kOk;
@@ -513,6 +580,11 @@ class Autopilot {
     const trajectory::Sample<Scalar> s1 = sampler(context, duration);
     if (!(detail::nan_probe(s0.p) + detail::nan_probe(s1.p) + (s0.yaw - s0.yaw) == Scalar(0)))
       return error_text(Status::kInvalidArgument, "autopilot: follow: trajectory not finite");
+    if (!(s0.p.cwiseAbs().maxCoeff() <= Scalar(kMaxHoldCoordinate) &&
+          s1.p.cwiseAbs().maxCoeff() <= Scalar(kMaxHoldCoordinate)))
+      return error_text(Status::kInvalidArgument, "autopilot: follow: trajectory ends beyond 1e6 m of the origin");
+    if (!(s0.p.z() >= options_.floor && s1.p.z() >= options_.floor))
+      return error_text(Status::kInvalidArgument, "autopilot: follow: trajectory starts or ends below the floor");
     trajectory_ = context;
     sample_ = sampler;
     traj_duration_ = duration;
@@ -540,6 +612,9 @@ class Autopilot {
     if (!(p_W.cwiseAbs().maxCoeff() <= Scalar(kMaxHoldCoordinate)))
       return make_error(Status::kInvalidArgument, "autopilot: hold: point beyond %g m of the origin on an axis",
                         kMaxHoldCoordinate);
+    if (!(p_W.z() >= options_.floor))
+      return make_error(Status::kInvalidArgument, "autopilot: hold: z = %g m is below the floor (%g m)",
+                        static_cast<double>(p_W.z()), static_cast<double>(options_.floor));
     hold_p_ = p_W;
     brake_T_ = Scalar(0);
     approach_L_ = Scalar(0);
@@ -573,6 +648,8 @@ class Autopilot {
     if (!(r.p.cwiseAbs().maxCoeff() <= Scalar(kMaxHoldCoordinate) && r.yaw < Scalar(1e6) && r.yaw > Scalar(-1e6)))
       return error_text(Status::kInvalidArgument,
                         "autopilot: set_reference: position beyond 1e6 m of the origin or |yaw| >= 1e6 rad");
+    if (!(r.p.z() >= options_.floor))
+      return error_text(Status::kInvalidArgument, "autopilot: set_reference: position below the floor");
     if (stream_ && t < stream_t_)
       return error_text(Status::kInvalidArgument, "autopilot: set_reference: time before the previous reference's");
     stream_ref_ = r;
@@ -624,6 +701,9 @@ class Autopilot {
     if constexpr (kHasEkf) return ekf_.last_fused_time() > initialized_at_ ? ekf_.last_fused_time() : initialized_at_;
     return initialized_at_;
   }
+  /// The IMU clock: the time of the newest accepted IMU sample (or of initialize()); Time(0)
+  /// before the first. The LCM autopilot's status and waypoint plans run on it.
+  Time imu_time() const { return have_imu_ ? last_imu_t_ : Time(0); }
   /// The roll/pitch rate bound of the inversion loop (AutopilotOptions::rate_brake_angle) [rad/s].
   Scalar rate_limit_xy() const { return chain_.rate_limit_xy(); }
   /// The smallest roll/pitch angular acceleration the allocation achieves at hover [rad/s^2].
@@ -677,6 +757,96 @@ class Autopilot {
     ++counters_.rotor_speeds_rejected;
     rejected_since_tick_ = true;
     return Status::kInvalidArgument;
+  }
+
+  // An event stamped more than max_time_jump ahead of the IMU clock (counted as such; the
+  // caller counts the rejection itself).
+  bool ahead_of_clock(Time t) {
+    if (!(have_imu_ && t.us - last_imu_t_.us > max_time_jump_.us)) return false;
+    ++counters_.time_rejected;
+    clock_jump_ = true;
+    return true;
+  }
+
+  // The watchdog's open-loop descent at time t: position, velocity, acceleration of the
+  // vehicle model (down at brake_acceleration to descent_rate, then at that rate).
+  void descent_profile(Time t, Vector3* p, Vector3* v, Vector3* a) const {
+    const Scalar A = options_.brake_acceleration, V = options_.descent_rate, Ta = V / A;
+    const Scalar tau = span_seconds<Scalar>(t, imu_gap_t0_);
+    const bool ramp = tau < Ta;
+    const Scalar z = ramp ? -Scalar(0.5) * A * tau * tau : -Scalar(0.5) * V * Ta - V * (tau - Ta);
+    *p = imu_gap_p0_ + Vector3::UnitZ() * z;
+    *v = -Vector3::UnitZ() * (ramp ? A * tau : V);
+    *a = ramp ? Vector3(-Vector3::UnitZ() * A) : Vector3::Zero();
+  }
+
+  // IMU samples are back after the watchdog's descent: bridging the gap with this sample would
+  // be a guess the poses could not correct (the EKF gates them). The EKF restarts at t where
+  // the descent's model put the vehicle, with wide position and velocity uncertainty (1 m,
+  // 1 m/s: the next pose is fused, not gated), its attitude and biases kept.
+  Status restart_after_imu_gap(Time t) {
+    last_imu_t_ = t;
+    imu_gap_ = false;
+    imu_back_ = true;  // the next tick brakes to a hold
+    if constexpr (kHasEkf) {
+      const PoseEkfEstimate<Scalar> e = ekf_.estimate();
+      Vector3 a;
+      PoseEkfInitialState<Scalar> init;
+      init.t = t;
+      descent_profile(t, &init.p_W, &init.v_W, &a);
+      init.q_WB = e.q_WB;
+      init.b_w = e.b_w;
+      init.b_a = e.b_a;
+      init.sigma_position = Scalar(1);
+      init.sigma_velocity = Scalar(1);
+      init.sigma_attitude = Scalar(0.2);
+      if (!ekf_.restart(init).ok()) {
+        estimate_ok_ = false;  // kWaiting until a pose restarts it
+        return Status::kNotAvailable;
+      }
+      initialized_at_ = t;
+    }
+    return Status::kLimited;
+  }
+
+  // The IMU clock restarts at t (a run of consistent samples on a new clock, on_imu): the EKF
+  // restarts there from its current estimate, the reference brakes to a hold (a trajectory or
+  // a stream on the old clock means nothing on the new one), the tick clock starts again.
+  Status resync_clock(Time t) {
+    ++counters_.clock_resyncs;
+    resynced_ = true;
+    last_imu_t_ = t;
+    have_imu_ = true;
+    have_tick_ = false;
+    below_since_reset();
+    if (!estimate_ok_) return Status::kNotAvailable;
+    if constexpr (kHasEkf) {
+      const PoseEkfEstimate<Scalar> e = ekf_.estimate();
+      PoseEkfInitialState<Scalar> init;
+      init.t = t;
+      init.p_W = e.p_W;
+      init.v_W = e.v_W;
+      init.q_WB = e.q_WB;
+      init.b_w = e.b_w;
+      init.b_a = e.b_a;
+      init.sigma_position = options_.initial_sigma_position;
+      init.sigma_velocity = options_.initial_sigma_velocity;
+      init.sigma_attitude = options_.initial_sigma_attitude;
+      if (!ekf_.restart(init).ok()) {
+        estimate_ok_ = false;  // kWaiting until a pose restarts it
+        return Status::kNotAvailable;
+      }
+      initialized_at_ = t;  // counts as a pose: no degraded mode from the old clock's poses
+      start_braking(t, estimate());
+      hold_set_ = true;
+      follow_ = false;
+      stream_ = false;
+      trajectory_ = nullptr;
+      pose_gap_ = false;
+      descent_ = false;
+      imu_gap_ = false;
+    }
+    return Status::kLimited;
   }
 
   // The "invalid" time of the double-second overloads (a NaN or out-of-range t) and the
@@ -744,7 +914,21 @@ class Autopilot {
     ++counters_.ticks;
     std::uint32_t apf = rejected_since_tick_ ? kApRejectedInput : kApNone;
     rejected_since_tick_ = false;
+    if (clock_jump_) apf |= kApClockJump;
+    if (resynced_) apf |= kApClockResync;
+    clock_jump_ = false;
+    resynced_ = false;
     // --- time ------------------------------------------------------------------------------
+    // The IMU clock rules (max_time_jump): a tick more than that ahead of both the IMU clock
+    // and the previous tick (a tick on a refused future stamp), or behind the IMU clock by
+    // more, runs at the previous tick's time. Ticks that go on while the IMU is silent stay
+    // near the previous one and are kept (the watchdog's descent runs on them).
+    if (kHasEkf && external == nullptr && have_imu_ && valid_time(t) &&
+        ((t.us - last_imu_t_.us > max_time_jump_.us && (!have_tick_ || t.us - last_tick_t_.us > max_time_jump_.us)) ||
+         last_imu_t_.us - t.us > max_time_jump_.us)) {
+      apf |= kApClockJump | kApTimeNotIncreasing;
+      t = have_tick_ ? last_tick_t_ : last_imu_t_;
+    }
     Scalar dt = Scalar(0);
     if (!valid_time(t)) {
       apf |= kApTimeNotIncreasing;
@@ -779,6 +963,21 @@ class Autopilot {
       state = estimate();
     }
     out.state = state;
+    // --- the IMU watchdog ------------------------------------------------------------------
+    const bool imu_stale = kHasEkf && external == nullptr && t.us - last_imu_t_.us > imu_timeout_.us;
+    if (imu_stale && !imu_gap_) {  // the descent starts where the vehicle was estimated
+      imu_gap_ = true;
+      imu_gap_t0_ = t;
+      imu_gap_p0_ = state.p_W;
+    } else if (!imu_stale && (imu_gap_ || imu_back_)) {  // samples are back (the EKF restarted): brake, hold
+      imu_gap_ = false;
+      imu_back_ = false;
+      start_braking(t, state);
+      hold_set_ = true;
+      follow_ = false;
+      stream_ = false;
+      trajectory_ = nullptr;
+    }
     // --- mode and reference ----------------------------------------------------------------
     AutopilotMode mode = AutopilotMode::kTracking;
     const char* reason = "tracking the trajectory";
@@ -798,7 +997,20 @@ class Autopilot {
     }
     FlatReference<Scalar> ref;
     ref.yaw = yaw_;
-    if (stale && pose_age > descent_timeout_.us) {
+    if (imu_stale) {
+      // No estimate can be propagated: sink open loop on the vehicle model. The reference
+      // accelerates down at brake_acceleration to descent_rate, then sinks at it; the chain is
+      // given the reference as the state (no feedback error, zero body rates), so it commands
+      // the reference's feed-forward thrust along the last estimated attitude.
+      mode = AutopilotMode::kDegradedDescent;
+      reason = "no IMU sample accepted for longer than imu_timeout: open-loop controlled descent";
+      apf |= kApImuStale;
+      descent_profile(t, &ref.p, &ref.v, &ref.a);
+      state.p_W = ref.p;
+      state.v_W = ref.v;
+      state.a_W = ref.a;
+      state.w_B.setZero();
+    } else if (stale && pose_age > descent_timeout_.us) {
       if (!descent_) {
         descent_ = true;
         descent_start_ = t;
@@ -889,6 +1101,8 @@ class Autopilot {
                              : "rotor failure: flying the reference on the remaining rotors";
       }
     }
+    if ((apf & kApClockResync) != 0u && mode == AutopilotMode::kHolding)
+      reason = "the IMU clock jumped: the estimate restarted on the new clock, braking to a hold";
     out.reference = ref;
     // --- outer loop, rate loop, allocation: the one chain ----------------------------------
     const ControlChainOutput<Scalar, Rotors> c = chain_.step(ref, state, dt);
@@ -908,8 +1122,8 @@ class Autopilot {
       out.reason = chain_.allocator().cannot_hover()
                        ? "the rotors left cannot hover: the commands are the most they can do, a controlled fall"
                        : "every rotor set left is unable to make thrust: all commands 0";
-    } else if (usable(st) &&
-               (apf & (kApPoseStale | kApRotorFailed | kApTimeNotIncreasing | kApRejectedInput)) != 0u) {
+    } else if (usable(st) && (apf & (kApPoseStale | kApRotorFailed | kApTimeNotIncreasing | kApRejectedInput |
+                                     kApClockJump | kApClockResync | kApImuStale)) != 0u) {
       st = Status::kLimited;
     }
     out.status = st;
@@ -1017,6 +1231,16 @@ class Autopilot {
   // the time options in microseconds (configure)
   Time pose_timeout_, descent_timeout_, failure_detection_time_, max_imu_gap_;
   std::int64_t max_imu_dt_us_ = 100000;
+  // the IMU clock's rules (max_time_jump, clock_resync_samples, imu_timeout)
+  Time max_time_jump_, imu_timeout_;
+  int resync_run_ = 0;       // consecutive refused samples consistent with each other
+  Time resync_last_;         // the newest of them
+  bool resynced_ = false;    // the clock restarted since the last tick
+  bool clock_jump_ = false;  // an input was refused for its stamp since the last tick
+  bool imu_gap_ = false;     // the watchdog's descent is under way
+  bool imu_back_ = false;    // samples came back after it: the next tick brakes to a hold
+  Time imu_gap_t0_;
+  Vector3 imu_gap_p0_ = Vector3::Zero();
   // reference
   const void* trajectory_ = nullptr;
   Sampler sample_ = nullptr;
