@@ -27,7 +27,9 @@ static_assert(FLATRATE_AP_NOT_CONFIGURED == flatrate::kApNotConfigured && FLATRA
                   FLATRATE_AP_NO_TRAJECTORY == flatrate::kApNoTrajectory &&
                   FLATRATE_AP_TRAJECTORY_FINISHED == flatrate::kApTrajectoryFinished &&
                   FLATRATE_AP_INFEASIBLE == flatrate::kApInfeasible &&
-                  FLATRATE_AP_FAILURE_DETECTED == flatrate::kApFailureDetected,
+                  FLATRATE_AP_FAILURE_DETECTED == flatrate::kApFailureDetected &&
+                  FLATRATE_AP_CLOCK_JUMP == flatrate::kApClockJump &&
+                  FLATRATE_AP_CLOCK_RESYNC == flatrate::kApClockResync && FLATRATE_AP_IMU_STALE == flatrate::kApImuStale,
               "autopilot flags");
 static_assert(FLATRATE_OUTER_LOOP_INVERSION == static_cast<int>(flatrate::OuterLoopType::kInversion) &&
                   FLATRATE_OUTER_LOOP_SE3 == static_cast<int>(flatrate::OuterLoopType::kSe3) &&
@@ -40,8 +42,8 @@ struct flatrate_autopilot : flatrate::c_api::Handle<flatrate_autopilot> {
 };
 
 static_assert(sizeof(flatrate_autopilot_options) ==
-                  flatrate::c_api::StructInfo<flatrate_autopilot_options>::first_size + 2 * sizeof(double),
-              "ABI 0.2 + reference_timeout, pose_latency");
+                  flatrate::c_api::StructInfo<flatrate_autopilot_options>::first_size + 5 * sizeof(double),
+              "ABI 0.2 + reference_timeout, pose_latency (0.3) + floor, max_time_jump, imu_timeout (0.4)");
 static_assert(sizeof(flatrate_autopilot_output) ==
                   flatrate::c_api::StructInfo<flatrate_autopilot_output>::first_size, "ABI 0.1");
 
@@ -98,6 +100,9 @@ FLATRATE_API int flatrate_autopilot_options_init(flatrate_autopilot_options* opt
     o.failure_detection_time = d.failure_detection_time;
     o.reference_timeout = d.reference_timeout;
     o.pose_latency = d.ekf.pose_latency;
+    o.floor = d.floor;
+    o.max_time_jump = d.max_time_jump;
+    o.imu_timeout = d.imu_timeout;
     *options = o;
     return capi::report(Status::kOk, "");
   });
@@ -139,6 +144,9 @@ FLATRATE_API int flatrate_autopilot_create(const flatrate_vehicle* vehicle, cons
     ao.lumped_k = Eigen::Vector4d(o.lumped_k[0], o.lumped_k[1], o.lumped_k[2], o.lumped_k[3]);
     ao.reference_timeout = o.reference_timeout;
     ao.ekf.pose_latency = o.pose_latency;
+    ao.floor = o.floor;
+    ao.max_time_jump = o.max_time_jump;
+    ao.imu_timeout = o.imu_timeout;
     auto a = std::make_unique<flatrate_autopilot>();
     const flatrate::Error e = a->ap.configure(*g, ao);
     if (!e.ok()) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());

@@ -464,6 +464,9 @@ typedef struct flatrate_autopilot flatrate_autopilot;
 #define FLATRATE_AP_TRAJECTORY_FINISHED 512u
 #define FLATRATE_AP_INFEASIBLE 1024u
 #define FLATRATE_AP_FAILURE_DETECTED 2048u
+#define FLATRATE_AP_CLOCK_JUMP 4096u     /* an input (or the tick) stamped beyond max_time_jump of the IMU clock */
+#define FLATRATE_AP_CLOCK_RESYNC 8192u   /* the IMU clock restarted on a run of consistent samples */
+#define FLATRATE_AP_IMU_STALE 16384u     /* no IMU sample accepted for imu_timeout: controlled descent */
 
 typedef struct flatrate_autopilot_options {
   uint64_t struct_size;          /* sizeof(flatrate_autopilot_options) */
@@ -491,6 +494,14 @@ typedef struct flatrate_autopilot_options {
   double pose_latency;           /* expected latency of the poses [s], [0, 10]: the EKF's horizon waits at
                                     least this long (default 0: learned from the poses, and the first one
                                     later than any before is refused as too old); up to 0.255 s are kept */
+  /* appended in ABI 0.4 (callers of 0.3 pass struct_size 336 and get the defaults): */
+  double floor;                  /* hold, set_reference and follow refuse points below this z [m]
+                                    (default 0, the ground; -INFINITY: no check) */
+  double max_time_jump;          /* an IMU sample more than this after the newest accepted one (or not
+                                    after it), a pose or rotor speeds more than this ahead of it, are
+                                    refused [s], (0, 10] (default 0.5) */
+  double imu_timeout;            /* no IMU sample accepted for this long: controlled descent [s], (0, 10]
+                                    (default 0.05) */
 } flatrate_autopilot_options;
 
 FLATRATE_API int flatrate_autopilot_options_init(flatrate_autopilot_options* options);

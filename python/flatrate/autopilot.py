@@ -26,6 +26,7 @@ AP_FLAGS = {
     "not_configured": 1, "no_estimate": 2, "pose_stale": 4, "rotor_failed": 8, "yaw_dropped": 16,
     "saturated": 32, "rejected_input": 64, "time_not_increasing": 128, "no_trajectory": 256,
     "trajectory_finished": 512, "infeasible": 1024, "failure_detected": 2048,
+    "clock_jump": 4096, "clock_resync": 8192, "imu_stale": 16384,
 }
 _P = POINTER(c_double)
 
@@ -41,7 +42,8 @@ class _AutopilotOptions(ctypes.Structure):
                 ("gyro_bias_random_walk", c_double), ("accel_bias_random_walk", c_double),
                 ("pose_timeout", c_double), ("descent_timeout", c_double), ("descent_rate", c_double),
                 ("failure_speed_fraction", c_double), ("failure_detection_time", c_double),
-                ("lumped_k", _d(4)), ("reference_timeout", c_double), ("pose_latency", c_double)]
+                ("lumped_k", _d(4)), ("reference_timeout", c_double), ("pose_latency", c_double),
+                ("floor", c_double), ("max_time_jump", c_double), ("imu_timeout", c_double)]
 
 
 class _AutopilotOutput(ctypes.Structure):
@@ -140,7 +142,7 @@ class Autopilot(_Handle):
             elif k == "lumped_k":  # identified k (eq 18), e.g. flatrate.sim.read_k("k.json")
                 o.lumped_k[:] = [float(x) for x in _vec(v, 4, "lumped_k")]
             elif k in _OPTION_FLOATS:
-                setattr(o, k, _float(v, k))
+                setattr(o, k, _float(v, k, finite=k != "floor"))  # floor: -inf is "no floor"
             else:
                 raise TypeError(f"unknown autopilot option {k!r} (valid: controller, gains, detect_rotor_failures, "
                                 f"lumped_k, {', '.join(_OPTION_FLOATS)})")
@@ -186,7 +188,9 @@ class Autopilot(_Handle):
         return check(_declare().flatrate_autopilot_follow(self.handle, trajectory.handle, float(t_start)))
 
     def hold(self, p_W, yaw: float = 0.0) -> int:
-        """Fly to p_W [m] and hold there with heading yaw [rad]."""
+        """Fly to p_W [m] and hold there with heading yaw [rad]. Raises FlatrateError
+        (INVALID_ARGUMENT) for a point below the floor (option floor, default 0 m), beyond 1e6 m,
+        or not finite; the autopilot keeps what it was flying."""
         p = _vec(p_W, 3, "p_W")
         return check(_declare().flatrate_autopilot_hold(self.handle, _ptr(p), float(yaw)))
 

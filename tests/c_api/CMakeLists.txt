@@ -26,3 +26,11 @@ target_link_libraries(c_api_internal_test PRIVATE Threads::Threads)
 
 # The C controller and the Autopilot over one flight: bit-identical rotor commands (issue 23).
 flatrate_add_gtest(c_api_chain_test SOURCES controller_chain_test.cpp LIBS flatrate::c)
+
+# The Autopilot's floor and IMU clock through the C ABI, as plain C (issue 27, N9 and N10).
+add_executable(c_api_autopilot_floor_test c_api_autopilot_floor_test.c)
+target_link_libraries(c_api_autopilot_floor_test PRIVATE flatrate::c m)
+target_compile_options(c_api_autopilot_floor_test PRIVATE -Wall -Wextra -Wpedantic -Werror)
+set_target_properties(c_api_autopilot_floor_test PROPERTIES C_STANDARD 11 C_STANDARD_REQUIRED ON)
+add_test(NAME c_api_autopilot_floor COMMAND c_api_autopilot_floor_test)
+set_tests_properties(c_api_autopilot_floor PROPERTIES LABELS unit)

@@ -84,6 +84,46 @@ def test_autopilot_takes_the_pose_latency_and_refuses_a_bad_one():
         flatrate.Autopilot(v, pose_latency=-1.0)
 
 
+def test_autopilot_refuses_a_hold_below_the_floor():
+    """Issue 27, N9: hold([0, 0, -10]) used to return OK and descend into the ground."""
+    v = flatrate.Vehicle.firefly()
+    ap = flatrate.Autopilot(v)
+    ap.initialize(0.0, [0, 0, 1], [1, 0, 0, 0])
+    with pytest.raises(flatrate.FlatrateError) as e:
+        ap.hold([0, 0, -10])
+    assert e.value.status == flatrate.INVALID_ARGUMENT and "below the floor" in str(e.value)
+    with pytest.raises(flatrate.FlatrateError):
+        ap.set_reference(0.001, {"p": [0, 0, -0.5]})
+    assert ap.hold([0, 0, 0]) == flatrate.OK  # on the floor is allowed
+    low = flatrate.Autopilot(v, floor=-20.0)
+    assert low.hold([0, 0, -10]) == flatrate.OK
+    assert flatrate.Autopilot(v, floor=float("-inf")).hold([0, 0, -1e5]) == flatrate.OK
+    with pytest.raises(ValueError):
+        flatrate.Autopilot(v, floor=float("nan"))
+
+
+def test_autopilot_a_future_stamped_imu_sample_cannot_freeze_it():
+    """Issue 27, N10: one sample stamped 1e6 s ahead used to make every real one after it a
+    refused "time not increasing" sample; now it alone is refused, the stream goes on."""
+    v = flatrate.Vehicle.firefly()
+    ap = flatrate.Autopilot(v)
+    ap.initialize(0.0, [0, 0, 1], [1, 0, 0, 0])
+    for k in range(1, 101):
+        assert ap.imu(k * 1e-3, [0, 0, 0], [0, 0, 9.81]) == flatrate.OK
+        ap.tick(k * 1e-3)
+    assert ap.imu(1e6, [0, 0, 0], [0, 0, 9.81]) == flatrate.INVALID_ARGUMENT
+    o = ap.tick(1e6)
+    assert o.has("clock_jump") and o.has("time_not_increasing") and o.rejected_events == 1
+    for k in range(101, 201):
+        assert ap.imu(k * 1e-3, [0, 0, 0], [0, 0, 9.81]) == flatrate.OK
+        o = ap.tick(k * 1e-3)
+    assert o.mode == "holding" and o.status == flatrate.OK and o.rejected_events == 1
+    # the watchdog: no IMU sample for more than 50 ms while ticking: controlled descent
+    for k in range(201, 262):
+        o = ap.tick(k * 1e-3)
+    assert o.mode == "degraded-descent" and o.has("imu_stale") and "IMU" in o.reason
+
+
 def test_autopilot_bad_input_gets_a_status_and_a_finite_command():
     v = flatrate.Vehicle.firefly()
     ap = flatrate.Autopilot(v)
