@@ -35,9 +35,20 @@ using Clock = std::chrono::steady_clock;
 
 double seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
 
-/// Fly the waypoints that arrived, from where the vehicle is now (t [s] on its clock).
-flatrate::Error fly_request(const fp::WaypointRequest& r, double t, flatrate::AutopilotD* ap,
+/// Fly the waypoints that arrived, from where the vehicle is now (t [s] on its clock), with
+/// the plan certified above `floor` [m]. Waypoints below the floor or beyond the autopilot's
+/// coordinate range (1e6 m) are refused before planning, with the waypoint named.
+flatrate::Error fly_request(const fp::WaypointRequest& r, double t, double floor, flatrate::AutopilotD* ap,
                             std::unique_ptr<fp::FlightTrajectory>* traj) {
+  for (std::size_t i = 0; i < r.waypoints.size(); ++i) {
+    const Eigen::Vector3d& p = r.waypoints[i];
+    if (!(p.cwiseAbs().maxCoeff() <= flatrate::AutopilotD::kMaxHoldCoordinate))
+      return flatrate::make_error(flatrate::Status::kInvalidArgument, "waypoint %zu is beyond %g m of the origin",
+                                  i + 1, flatrate::AutopilotD::kMaxHoldCoordinate);
+    if (!(p.z() >= floor))
+      return flatrate::make_error(flatrate::Status::kInvalidArgument,
+                                  "waypoint %zu: z = %g m is below the floor (%g m)", i + 1, p.z(), floor);
+  }
   std::vector<Eigen::Vector3d> w;
   const Eigen::Vector3d here = ap->estimate().p_W;
   w.push_back(here);
@@ -45,7 +56,7 @@ flatrate::Error fly_request(const fp::WaypointRequest& r, double t, flatrate::Au
     if ((p - w.back()).norm() > 0.01) w.push_back(p);  // the planner needs distinct waypoints
   if (w.size() < 2) return ap->hold(w.back(), 0.0);
   auto next = std::make_unique<fp::FlightTrajectory>();
-  flatrate::Error e = fp::plan_flight_trajectory(w, r.cost, r.max_velocity, r.max_acceleration, 0.0, next.get());
+  flatrate::Error e = fp::plan_flight_trajectory(w, r.cost, r.max_velocity, r.max_acceleration, floor, next.get());
   if (!e.ok()) return e;
   e = ap->follow(*next, t);
   if (e.ok()) *traj = std::move(next);  // the autopilot keeps a pointer: keep it alive
@@ -79,6 +90,7 @@ int main(int argc, char** argv) {
   // The autopilot fly() would build for the same options.
   auto setup = std::make_unique<fp::FlightSetup>();
   flatrate::Error e = fp::prepare_flight(flight, gains, setup.get());
+  setup->autopilot.floor = flight.floor;  // holds and references below it are refused
   auto ap = std::make_unique<flatrate::AutopilotD>();  // ~0.5 MB: on the heap
   if (e.ok()) {
     if (init) {
@@ -107,7 +119,7 @@ int main(int argc, char** argv) {
       if (!(e = link->send(o, d)).ok()) return fail(e.message.c_str());
       last_imu = now;
       have_imu = true;
-      t_last = d.t;
+      t_last = ap->imu_time().seconds();  // the autopilot's clock: a refused stamp does not move it
       mode = o.mode;
       ++ticks;
     } else {
@@ -125,9 +137,12 @@ int main(int argc, char** argv) {
     }
     fp::WaypointRequest r;
     if (link->take_waypoints(&r)) {
-      e = fly_request(r, t_last, ap.get(), &requested);
+      e = fly_request(r, t_last, flight.floor, ap.get(), &requested);
       std::fprintf(stderr, "flatrate-autopilot: %zu waypoints at t = %.3f s: %s\n", r.waypoints.size(), t_last,
                    e.ok() ? "flying them" : e.message.c_str());
+      // A refusal is a rejected message, with its reason in the status on the bus (issue 27, N11).
+      if (!e.ok() && !(e = link->report_refused(std::string("waypoints refused: ") + e.message.c_str())).ok())
+        return fail(e.message.c_str());
     }
   }
   const fp::LinkCounters& lc = link->counters();

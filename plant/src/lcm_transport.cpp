@@ -155,6 +155,9 @@ class LcmOnboardLink final : public OnboardLink {
     imus_.pop_front();
     d = deliverer_.deliver(ap, imu);
     rejected(ap);  // the autopilot's own refusals (times out of order, ...) join the count
+    // The status runs on the autopilot's clock (its newest accepted IMU sample), not on the
+    // stamp of this message: a refused future stamp must not stop the 50 Hz statuses.
+    clock_us_ = ap.imu_time().us;
     return d;
   }
 
@@ -169,10 +172,12 @@ class LcmOnboardLink final : public OnboardLink {
     const std::int32_t flags = static_cast<std::int32_t>(out.autopilot_flags & 0xffffu) |
                                (rejected_since_status_ ? flatrate::autopilot_status_t::FLAG_REJECTED_MESSAGE : 0);
     const int mode = static_cast<int>(out.mode);
-    last_utime_ = answered.utime;
+    last_utime_ = clock_us_;
     last_mode_ = mode;
-    if (e.ok() && (mode != status_mode_ || flags != status_flags_ || answered.utime - status_utime_ >= 20000)) {
-      e = publish_status(answered.utime, mode, flags, out.reason);
+    last_reason_ = out.reason;
+    if (e.ok() && (mode != status_mode_ || flags != status_flags_ || clock_us_ - status_utime_ >= 20000 ||
+                   clock_us_ < status_utime_)) {
+      e = publish_status(clock_us_, mode, flags, out.reason);
       status_flags_ = flags;
     }
     return e;
@@ -182,6 +187,15 @@ class LcmOnboardLink final : public OnboardLink {
     char text[160];
     std::snprintf(text, sizeof text, "no IMU sample for %.0f ms: the plant is gone or stalled", silence_s * 1e3);
     return publish_status(last_utime_, last_mode_, status_flags_ | flatrate::autopilot_status_t::FLAG_SENSORS_LOST, text);
+  }
+
+  Error report_refused(const std::string& why) override {
+    ++counters_.rejected;
+    note_ = why;
+    note_utime_ = last_utime_;
+    return publish_status(last_utime_, last_mode_,
+                          (status_flags_ < 0 ? 0 : status_flags_) | flatrate::autopilot_status_t::FLAG_REJECTED_MESSAGE,
+                          last_reason_);
   }
 
   bool take_waypoints(WaypointRequest* r) override {
@@ -209,6 +223,10 @@ class LcmOnboardLink final : public OnboardLink {
     const std::uint64_t r = counters_.rejected + ap_rejected_;
     s.rejected_messages = static_cast<std::int32_t>(r > 0x7fffffffu ? 0x7fffffffu : r);
     s.text = text;
+    // A refusal's note (report_refused) rides along for a second of the autopilot's clock.
+    if (!note_.empty() && utime >= note_utime_ && utime - note_utime_ < 1000000) s.text += "; " + note_;
+    if (s.text.size() > static_cast<std::size_t>(bridge::kMaxStringBytes) - 1)
+      s.text.resize(static_cast<std::size_t>(bridge::kMaxStringBytes) - 1);
     status_mode_ = mode;
     status_utime_ = utime;
     rejected_since_status_ = false;
@@ -272,6 +290,10 @@ class LcmOnboardLink final : public OnboardLink {
   std::int64_t last_speeds_seq_ = -1, last_speeds_utime_ = -1;
   std::int64_t last_utime_ = 0, status_utime_ = -1000000000;
   int last_mode_ = 0, status_mode_ = -1;
+  std::int64_t clock_us_ = 0;       // the autopilot's clock at the last receive() [us]
+  const char* last_reason_ = "";    // the last tick's reason (static storage)
+  std::string note_;                // the last refusal (report_refused)
+  std::int64_t note_utime_ = 0;
   std::int32_t status_flags_ = -1;
   bool rejected_since_status_ = false;
   mutable std::uint64_t ap_rejected_ = 0;  // the autopilot's refusals at the last receive()

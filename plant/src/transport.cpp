@@ -164,9 +164,13 @@ class DirectTransport final : public Transport, public WorldLink, public Onboard
   }
   Error report_sensors_lost(double) override { return ok_error(); }
   bool take_waypoints(WaypointRequest*) override { return false; }
+  Error report_refused(const std::string&) override {
+    ++counters_.rejected;
+    return ok_error();
+  }
   std::uint64_t rejected(const AutopilotD& ap) const override {
     const AutopilotCounters& c = ap.counters();
-    return c.imu_rejected + c.poses_rejected + c.rotor_speeds_rejected;
+    return counters_.rejected + c.imu_rejected + c.poses_rejected + c.rotor_speeds_rejected;
   }
 
   const LinkCounters& counters() const override { return counters_; }

@@ -12,6 +12,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -465,6 +466,144 @@ TEST(BridgeProcesses, WaypointsFromAGroundStationAreFlown) {
   EXPECT_NEAR(std::strtod(px.c_str(), nullptr), 0.3, 0.05);
   EXPECT_NEAR(std::strtod(py.c_str(), nullptr), 0.3, 0.05);
   EXPECT_NEAR(std::strtod(pz.c_str(), nullptr), 1.2, 0.05);
+}
+
+
+/// The last row of a truth trace: t, then p_W [m].
+Eigen::Vector3d last_truth_position(const std::string& path) {
+  const std::string trace = read_file(path);
+  const std::size_t last = trace.rfind('\n', trace.size() - 2);
+  std::istringstream row(trace.substr(last + 1));
+  std::string t, px, py, pz;
+  row >> t >> px >> py >> pz;
+  return Eigen::Vector3d(std::strtod(px.c_str(), nullptr), std::strtod(py.c_str(), nullptr),
+                         std::strtod(pz.c_str(), nullptr));
+}
+
+template <class Msg>
+std::vector<unsigned char> encode(const Msg& m) {
+  std::vector<unsigned char> b(static_cast<std::size_t>(m.getEncodedSize()));
+  m.encode(b.data(), 0, static_cast<int>(b.size()));
+  return b;
+}
+
+// Issue 27, N10: one IMU sample stamped 1e6 s ahead, then one at INT64_MAX, in the middle of a
+// lockstep hover. Both pass the validator (a time >= 0) and are refused by the autopilot's
+// clock (counted: rejected_messages 2), the real samples after them fly on: the flight ends
+// where the in-process flight of the same seed ends (within 1 mm; the two extra ticks at the
+// previous tick's time may change the last bits), and the last status is "holding" on the
+// plant's clock, not waiting and not 1e6 s away. Before the fix the vehicle sank and never
+// recovered.
+TEST(BridgeProcesses, AFutureStampedImuSampleIsRefusedAndTheFlightGoesOn) {
+  const int port = 7721;
+  const std::string prefix = prefix_for(port);
+  Listener l(url(port), prefix);
+  const std::vector<std::string> common = {"--scenario", "hover", "--seed", "5", "--settle", "1", "--duration",
+                                           "3", "--url", url(port), "--prefix", prefix};
+  std::vector<std::string> ap_args = common, sim_args = common;
+  ap_args.insert(ap_args.end(), {"--exit-after-silence", kExitAfterSilence});
+  sim_args.insert(sim_args.end(), {"--lockstep", "--truth", work("future_sim_truth.txt")});
+  Child ap(flight_args(FLATRATE_AUTOPILOT, ap_args), work("future_ap.json"));
+  Child sim(flight_args(FLATRATE_SIM, sim_args), work("future_sim.json"));
+  ASSERT_TRUE(l.wait_for(10, [](const Listener::Status& s) { return s.msg.utime > 500000; }));
+  flatrate::imu_t imu{};
+  imu.seq = 1 << 30;
+  imu.accel[2] = 9.81;
+  imu.utime = 1000000000000;  // 1e6 s
+  l.publish_raw("FLATRATE_IMU", encode(imu));
+  ASSERT_TRUE(l.wait_for(5, [](const Listener::Status& s) { return (s.msg.flags & flatrate::kApClockJump) != 0; }));
+  imu.seq += 1;
+  imu.utime = std::numeric_limits<std::int64_t>::max();
+  l.publish_raw("FLATRATE_IMU", encode(imu));
+  ASSERT_EQ(sim.wait(30), 0) << sim.stdout_text();
+  ASSERT_EQ(ap.wait(10), 0) << ap.stdout_text();
+  EXPECT_EQ(json_number(ap.stdout_text(), "rejected_messages"), 2.0) << ap.stdout_text();
+  EXPECT_NEAR(json_number(ap.stdout_text(), "last_time"), 4.0, 0.01) << ap.stdout_text();  // settle + duration
+  const std::vector<Listener::Status> st = l.statuses();
+  ASSERT_FALSE(st.empty());
+  EXPECT_EQ(st.back().msg.mode, flatrate::autopilot_status_t::MODE_HOLDING) << st.back().msg.text;
+  EXPECT_NEAR(st.back().msg.utime * 1e-6, 4.0, 0.03);  // the statuses ran at 50 Hz to the end
+  std::int64_t latest = 0;
+  for (const Listener::Status& s : st) latest = std::max(latest, s.msg.utime);
+  EXPECT_LE(latest, 4000000);  // the plant's clock throughout, never the refused stamps
+
+  fp::FlightConfig cfg;
+  cfg.urdf_path = kUrdf;
+  cfg.scenario = "hover";
+  cfg.seed = 5;
+  cfg.settle_time = 1;
+  cfg.duration = 3;
+  cfg.truth_path = work("future_fly_truth.txt");
+  fp::FlightMetrics m;
+  ASSERT_TRUE(fp::fly(cfg, &m).ok());
+  const Eigen::Vector3d a = last_truth_position(cfg.truth_path), b = last_truth_position(work("future_sim_truth.txt"));
+  EXPECT_LT((a - b).norm(), 1e-3) << a.transpose() << " vs " << b.transpose();
+}
+
+// Issue 27, N11: waypoints the autopilot cannot fly (underground, at 1e7 m and 1e300 m,
+// limits of 1e-300 m/s) are rejected messages: counted in rejected_messages, each with a
+// status at once carrying FLAG_REJECTED_MESSAGE and "waypoints refused: ..." in its text; the
+// vehicle keeps holding the scenario's hover point: the flight is the in-process flight, bit
+// for bit (nothing of the refused requests reached the autopilot).
+TEST(BridgeProcesses, RefusedWaypointsAreRejectedMessagesWithTheirReasonInTheStatus) {
+  const int port = 7722;
+  const std::string prefix = prefix_for(port);
+  Listener l(url(port), prefix);
+  const std::vector<std::string> common = {"--scenario", "hover", "--seed", "9", "--settle", "0.5", "--duration",
+                                           "3", "--url", url(port), "--prefix", prefix};
+  std::vector<std::string> ap_args = common, sim_args = common;
+  ap_args.insert(ap_args.end(), {"--exit-after-silence", kExitAfterSilence});
+  sim_args.insert(sim_args.end(), {"--lockstep", "--truth", work("refused_sim_truth.txt")});
+  Child ap(flight_args(FLATRATE_AUTOPILOT, ap_args), work("refused_ap.json"));
+  Child sim(flight_args(FLATRATE_SIM, sim_args), work("refused_sim.json"));
+  ASSERT_TRUE(l.wait_for(10, [](const Listener::Status& s) { return s.msg.utime > 300000; }));
+  flatrate::waypoints_t w;
+  w.utime = 0;
+  w.seq = 0;
+  w.num = 2;
+  w.max_velocity = 1.0;
+  w.max_acceleration = 2.0;
+  w.cost = 4;
+  struct Case {
+    std::vector<std::vector<double>> p;
+    double vmax;
+    const char* word;  // in the status text
+  };
+  const std::vector<Case> cases = {{{{0.3, 0, 1}, {0.3, 0, -5}}, 1.0, "below the floor"},
+                                   {{{0.3, 0, 1}, {0.3, 0, 1e7}}, 1.0, "beyond"},
+                                   {{{0.3, 0, 1}, {0.3, 0, 1e300}}, 1.0, "beyond"},
+                                   {{{0.3, 0, 1}, {0.3, 0.3, 1.2}}, 1e-300, "waypoints refused"}};
+  int sent = 0;
+  for (const Case& c : cases) {
+    w.position = c.p;
+    w.max_velocity = c.vmax;
+    l.publish_raw("FLATRATE_WAYPOINTS", encode(w));
+    ++sent;
+    const std::string word = c.word;
+    EXPECT_TRUE(l.wait_for(5, [&](const Listener::Status& s) {
+      return s.msg.rejected_messages == sent && (s.msg.flags & flatrate::autopilot_status_t::FLAG_REJECTED_MESSAGE) &&
+             s.msg.text.find("waypoints refused") != std::string::npos && s.msg.text.find(word) != std::string::npos;
+    })) << "case " << sent << ": no status saying '" << word << "'";
+  }
+  ASSERT_EQ(sim.wait(30), 0) << sim.stdout_text();
+  ASSERT_EQ(ap.wait(10), 0) << ap.stdout_text();
+  EXPECT_EQ(json_number(ap.stdout_text(), "rejected_messages"), sent) << ap.stdout_text();
+  const std::vector<Listener::Status> st = l.statuses();
+  ASSERT_FALSE(st.empty());
+  EXPECT_EQ(st.back().msg.rejected_messages, sent);
+  EXPECT_EQ(st.back().msg.mode, flatrate::autopilot_status_t::MODE_HOLDING) << st.back().msg.text;
+  for (const Listener::Status& s : st) EXPECT_NE(s.msg.mode, flatrate::autopilot_status_t::MODE_TRACKING);
+  fp::FlightConfig cfg;
+  cfg.urdf_path = kUrdf;
+  cfg.scenario = "hover";
+  cfg.seed = 9;
+  cfg.settle_time = 0.5;
+  cfg.duration = 3;
+  cfg.truth_path = work("refused_fly_truth.txt");
+  fp::FlightMetrics m;
+  ASSERT_TRUE(fp::fly(cfg, &m).ok());
+  const std::string a = read_file(cfg.truth_path), b = read_file(work("refused_sim_truth.txt"));
+  EXPECT_TRUE(a == b) << "truth traces differ at " << first_difference(a, b);
 }
 
 }  // namespace

@@ -106,6 +106,10 @@ class OnboardLink {
   virtual Error report_sensors_lost(double silence_s) = 0;
   /// Waypoints that arrived since the last call (true: *request filled).
   virtual bool take_waypoints(WaypointRequest* request) = 0;
+  /// A message the onboard side refused after the validator had passed it (waypoints the
+  /// autopilot cannot fly): counted with the rejected messages, and `why` goes into the
+  /// status text on the bus (a status at once, the note in those of the next second).
+  virtual Error report_refused(const std::string& why) = 0;
   /// Messages refused so far (the validator's and the autopilot's): autopilot_status_t's
   /// rejected_messages.
   virtual std::uint64_t rejected(const AutopilotD& autopilot) const = 0;
