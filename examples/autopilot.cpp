@@ -15,7 +15,9 @@
 // where the scenario's world starts (at t = 0, level at the hover point), as in flatrate-fly;
 // --no-init starts it from the first pose instead (any other plant).
 // No IMU sample for --sensor-timeout (wall clock, 0.03 s): a status with FLAG_SENSORS_LOST
-// every 10 ms until samples come again. --exit-after-silence S: stop after S seconds without
+// every 10 ms until samples come again. IMU messages that come but are all refused by the
+// validator for the autopilot's imu_timeout (50 ms): it ticks on the wall clock (the IMU clock
+// plus the silence), so its watchdog flies the controlled descent (issue 27). --exit-after-silence S: stop after S seconds without
 // one (before the first: at least 10 s; 0, the default: never). At the end one JSON line on stdout. Errors: exit 2.
 #include <algorithm>
 #include <chrono>
@@ -109,7 +111,8 @@ int main(int argc, char** argv) {
   Clock::time_point last_imu = Clock::now(), last_report = last_imu;
   bool have_imu = false;
   double t_last = 0.0;
-  long ticks = 0, lost_reports = 0;
+  std::uint64_t rejected_at_imu = 0;  // the validator's rejections when the last IMU sample came
+  long ticks = 0, lost_reports = 0, watchdog_ticks = 0;
   flatrate::AutopilotMode mode = flatrate::AutopilotMode::kWaiting;
   for (;;) {
     const fp::SensorDelivery d = link->receive(*ap, 0.005);
@@ -120,10 +123,25 @@ int main(int argc, char** argv) {
       last_imu = now;
       have_imu = true;
       t_last = ap->imu_time().seconds();  // the autopilot's clock: a refused stamp does not move it
+      rejected_at_imu = link->counters().rejected;
       mode = o.mode;
       ++ticks;
     } else {
       const double silence = seconds(now - last_imu);
+      // IMU messages that keep coming but are all refused by the validator (NaN, garbage): tick
+      // on the wall clock, so that the autopilot's watchdog (imu_timeout) flies its controlled
+      // descent and says so, instead of leaving the plant without commands. Never in a clean
+      // lockstep flight: nothing is rejected there, and a stalled plant sends nothing.
+      if (have_imu && silence > ap->options().imu_timeout && link->counters().rejected > rejected_at_imu) {
+        fp::SensorDelivery w;
+        w.imu = true;
+        w.t = t_last + silence;
+        w.utime = fp::to_utime(w.t);
+        const flatrate::AutopilotOutput<double> o = ap->tick(w.t);
+        if (!(e = link->send(o, w)).ok()) return fail(e.message.c_str());
+        mode = o.mode;
+        ++watchdog_ticks;
+      }
       // After the flight's last tick the plant is done, not lost: no report (issue 24 part 6;
       // every normal run used to end with about 90 of them).
       const bool flight_over = t_last >= setup->t_end - 0.002;
@@ -148,9 +166,10 @@ int main(int argc, char** argv) {
   const fp::LinkCounters& lc = link->counters();
   std::printf(
       "{\"ticks\": %ld, \"last_time\": %.6f, \"mode\": \"%s\", \"messages_received\": %llu, \"messages_sent\": %llu, "
-      "\"rejected_messages\": %llu, \"resent_commands\": %llu, \"sensors_lost_reports\": %ld, \"last_rejection\": \"%s\"}\n",
+      "\"rejected_messages\": %llu, \"resent_commands\": %llu, \"sensors_lost_reports\": %ld, \"watchdog_ticks\": %ld, "
+      "\"last_rejection\": \"%s\"}\n",
       ticks, t_last, flatrate::autopilot_mode_name(mode), static_cast<unsigned long long>(lc.received),
       static_cast<unsigned long long>(lc.sent), static_cast<unsigned long long>(link->rejected(*ap)),
-      static_cast<unsigned long long>(lc.resent), lost_reports, link->last_rejection().c_str());
+      static_cast<unsigned long long>(lc.resent), lost_reports, watchdog_ticks, link->last_rejection().c_str());
   return cli::finish(p);
 }

@@ -19,6 +19,7 @@
 #include <cstring>
 #include <fstream>
 #include <limits>
+#include <memory>
 #include <mutex>
 #include <sstream>
 #include <string>
@@ -604,6 +605,84 @@ TEST(BridgeProcesses, RefusedWaypointsAreRejectedMessagesWithTheirReasonInTheSta
   ASSERT_TRUE(fp::fly(cfg, &m).ok());
   const std::string a = read_file(cfg.truth_path), b = read_file(work("refused_sim_truth.txt"));
   EXPECT_TRUE(a == b) << "truth traces differ at " << first_difference(a, b);
+}
+
+
+// The IMU watchdog over the bridge (issue 27): the test is the plant, in real time. Valid IMU
+// samples (and poses at the hover point) for 0.3 s, then 0.2 s of IMU samples with a NaN
+// (every one rejected by the validator), then valid ones again. While they are refused the
+// autopilot ticks on the wall clock and its watchdog flies the controlled descent, said in the
+// status (MODE_DEGRADED_DESCENT, kApImuStale) within 100 ms of wall time; when samples come back
+// it brakes to a hold.
+TEST(BridgeProcesses, RefusedImuSamplesGiveTheWatchdogsDescentThenAHold) {
+  const int port = 7723;
+  const std::string prefix = prefix_for(port);
+  Listener l(url(port), prefix);
+  fp::FlightConfig cfg;
+  cfg.urdf_path = kUrdf;
+  cfg.scenario = "hover";
+  fp::FlightGains gains;
+  auto setup = std::make_unique<fp::FlightSetup>();
+  ASSERT_TRUE(fp::prepare_flight(cfg, gains, setup.get()).ok());
+  const Eigen::Vector3d hover = setup->scenario.hover_point;
+  const std::vector<std::string> args = {"--scenario", "hover", "--settle", "0", "--duration", "30", "--url",
+                                         url(port), "--prefix", prefix, "--exit-after-silence", "0.5"};
+  Child ap(flight_args(FLATRATE_AUTOPILOT, args), work("watchdog_ap.json"));
+  flatrate::imu_t imu{};
+  imu.accel[2] = 9.81;
+  flatrate::pose_t pose{};
+  pose.orientation[0] = 1;
+  for (int i = 0; i < 3; ++i) pose.position[i] = hover(i);
+  std::int64_t k = 0;
+  int nan_sent = 0;
+  // one sample per millisecond of wall time, for `ms` of them
+  auto send = [&](int ms, bool valid) {
+    const Clock::time_point start = Clock::now();
+    for (int i = 0; i < ms; ++i) {
+      ++k;
+      if (valid && k % 50 == 0) {
+        pose.utime = pose.sample_utime = k * 1000;
+        pose.seq = k;
+        l.publish_raw("FLATRATE_POSE", encode(pose));
+      }
+      imu.utime = k * 1000;
+      imu.seq = k;
+      imu.gyro[0] = valid ? 0.0 : std::nan("");
+      l.publish_raw("FLATRATE_IMU", encode(imu));
+      if (!valid) ++nan_sent;
+      std::this_thread::sleep_until(start + std::chrono::milliseconds(i + 1));
+    }
+  };
+  // the autopilot may still be starting: valid samples until it answers, then 0.3 s more
+  for (int tries = 0; tries < 100 && l.statuses().empty(); ++tries) send(100, true);
+  ASSERT_FALSE(l.statuses().empty()) << "the autopilot never answered";
+  send(300, true);
+  const Clock::time_point refused_from = Clock::now();
+  send(200, false);
+  send(1000, true);
+  ap.wait(5);
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  const std::vector<Listener::Status> st = l.statuses();
+  bool descent = false, held_after = false;
+  Clock::time_point descent_at{};
+  for (const Listener::Status& s : st) {
+    const bool stale = (s.msg.flags & flatrate::kApImuStale) != 0;
+    if (!descent && s.received > refused_from && stale &&
+        s.msg.mode == flatrate::autopilot_status_t::MODE_DEGRADED_DESCENT) {
+      descent = true;
+      descent_at = s.received;
+      EXPECT_NE(s.msg.text.find("IMU"), std::string::npos) << s.msg.text;
+    }
+    if (descent && !stale && s.msg.mode == flatrate::autopilot_status_t::MODE_HOLDING) held_after = true;
+  }
+  ASSERT_TRUE(descent) << "no watchdog descent in the statuses";
+  const double latency = std::chrono::duration<double>(descent_at - refused_from).count();
+  EXPECT_LE(latency, 0.1);
+  std::printf("IMU refused -> watchdog descent in the status after %.1f ms\n", latency * 1e3);
+  EXPECT_TRUE(held_after) << "no hold after the samples came back; last: " << st.back().msg.text;
+  EXPECT_EQ(st.back().msg.mode, flatrate::autopilot_status_t::MODE_HOLDING) << st.back().msg.text;
+  EXPECT_EQ(json_number(ap.stdout_text(), "rejected_messages"), nan_sent) << ap.stdout_text();
+  EXPECT_GT(json_number(ap.stdout_text(), "watchdog_ticks"), 0.0) << ap.stdout_text();
 }
 
 }  // namespace
