@@ -17,8 +17,9 @@
 // No IMU sample for --sensor-timeout (wall clock, 0.03 s): a status with FLAG_SENSORS_LOST
 // every 10 ms until samples come again. IMU messages that come but are all refused by the
 // validator for the autopilot's imu_timeout (50 ms): it ticks on the wall clock (the IMU clock
-// plus the silence), so its watchdog flies the controlled descent (issue 27). --exit-after-silence S: stop after S seconds without
-// one (before the first: at least 10 s; 0, the default: never). At the end one JSON line on stdout. Errors: exit 2.
+// plus the silence), so its watchdog flies the controlled descent (issue 27).
+// --exit-after-silence S: stop after S seconds without an IMU sample (before the first: at least
+// 10 s; 0, the default: never). At the end one JSON line on stdout. Errors: exit 2.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
