@@ -15,8 +15,11 @@
 // where the scenario's world starts (at t = 0, level at the hover point), as in flatrate-fly;
 // --no-init starts it from the first pose instead (any other plant).
 // No IMU sample for --sensor-timeout (wall clock, 0.03 s): a status with FLAG_SENSORS_LOST
-// every 10 ms until samples come again. --exit-after-silence S: stop after S seconds without
-// one (before the first: at least 10 s; 0, the default: never). At the end one JSON line on stdout. Errors: exit 2.
+// every 10 ms until samples come again. IMU messages that come but are all refused by the
+// validator for the autopilot's imu_timeout (50 ms): it ticks on the wall clock (the IMU clock
+// plus the silence), so its watchdog flies the controlled descent (issue 27).
+// --exit-after-silence S: stop after S seconds without an IMU sample (before the first: at least
+// 10 s; 0, the default: never). At the end one JSON line on stdout. Errors: exit 2.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -35,9 +38,20 @@ using Clock = std::chrono::steady_clock;
 
 double seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
 
-/// Fly the waypoints that arrived, from where the vehicle is now (t [s] on its clock).
-flatrate::Error fly_request(const fp::WaypointRequest& r, double t, flatrate::AutopilotD* ap,
+/// Fly the waypoints that arrived, from where the vehicle is now (t [s] on its clock), with
+/// the plan certified above `floor` [m]. Waypoints below the floor or beyond the autopilot's
+/// coordinate range (1e6 m) are refused before planning, with the waypoint named.
+flatrate::Error fly_request(const fp::WaypointRequest& r, double t, double floor, flatrate::AutopilotD* ap,
                             std::unique_ptr<fp::FlightTrajectory>* traj) {
+  for (std::size_t i = 0; i < r.waypoints.size(); ++i) {
+    const Eigen::Vector3d& p = r.waypoints[i];
+    if (!(p.cwiseAbs().maxCoeff() <= flatrate::AutopilotD::kMaxHoldCoordinate))
+      return flatrate::make_error(flatrate::Status::kInvalidArgument, "waypoint %zu is beyond %g m of the origin",
+                                  i + 1, flatrate::AutopilotD::kMaxHoldCoordinate);
+    if (!(p.z() >= floor))
+      return flatrate::make_error(flatrate::Status::kInvalidArgument,
+                                  "waypoint %zu: z = %g m is below the floor (%g m)", i + 1, p.z(), floor);
+  }
   std::vector<Eigen::Vector3d> w;
   const Eigen::Vector3d here = ap->estimate().p_W;
   w.push_back(here);
@@ -45,7 +59,7 @@ flatrate::Error fly_request(const fp::WaypointRequest& r, double t, flatrate::Au
     if ((p - w.back()).norm() > 0.01) w.push_back(p);  // the planner needs distinct waypoints
   if (w.size() < 2) return ap->hold(w.back(), 0.0);
   auto next = std::make_unique<fp::FlightTrajectory>();
-  flatrate::Error e = fp::plan_flight_trajectory(w, r.cost, r.max_velocity, r.max_acceleration, 0.0, next.get());
+  flatrate::Error e = fp::plan_flight_trajectory(w, r.cost, r.max_velocity, r.max_acceleration, floor, next.get());
   if (!e.ok()) return e;
   e = ap->follow(*next, t);
   if (e.ok()) *traj = std::move(next);  // the autopilot keeps a pointer: keep it alive
@@ -79,6 +93,7 @@ int main(int argc, char** argv) {
   // The autopilot fly() would build for the same options.
   auto setup = std::make_unique<fp::FlightSetup>();
   flatrate::Error e = fp::prepare_flight(flight, gains, setup.get());
+  setup->autopilot.floor = flight.floor;  // holds and references below it are refused
   auto ap = std::make_unique<flatrate::AutopilotD>();  // ~0.5 MB: on the heap
   if (e.ok()) {
     if (init) {
@@ -97,7 +112,8 @@ int main(int argc, char** argv) {
   Clock::time_point last_imu = Clock::now(), last_report = last_imu;
   bool have_imu = false;
   double t_last = 0.0;
-  long ticks = 0, lost_reports = 0;
+  std::uint64_t rejected_at_imu = 0;  // the validator's rejections when the last IMU sample came
+  long ticks = 0, lost_reports = 0, watchdog_ticks = 0;
   flatrate::AutopilotMode mode = flatrate::AutopilotMode::kWaiting;
   for (;;) {
     const fp::SensorDelivery d = link->receive(*ap, 0.005);
@@ -107,11 +123,26 @@ int main(int argc, char** argv) {
       if (!(e = link->send(o, d)).ok()) return fail(e.message.c_str());
       last_imu = now;
       have_imu = true;
-      t_last = d.t;
+      t_last = ap->imu_time().seconds();  // the autopilot's clock: a refused stamp does not move it
+      rejected_at_imu = link->counters().rejected;
       mode = o.mode;
       ++ticks;
     } else {
       const double silence = seconds(now - last_imu);
+      // IMU messages that keep coming but are all refused by the validator (NaN, garbage): tick
+      // on the wall clock, so that the autopilot's watchdog (imu_timeout) flies its controlled
+      // descent and says so, instead of leaving the plant without commands. Never in a clean
+      // lockstep flight: nothing is rejected there, and a stalled plant sends nothing.
+      if (have_imu && silence > ap->options().imu_timeout && link->counters().rejected > rejected_at_imu) {
+        fp::SensorDelivery w;
+        w.imu = true;
+        w.t = t_last + silence;
+        w.utime = fp::to_utime(w.t);
+        const flatrate::AutopilotOutput<double> o = ap->tick(w.t);
+        if (!(e = link->send(o, w)).ok()) return fail(e.message.c_str());
+        mode = o.mode;
+        ++watchdog_ticks;
+      }
       // After the flight's last tick the plant is done, not lost: no report (issue 24 part 6;
       // every normal run used to end with about 90 of them).
       const bool flight_over = t_last >= setup->t_end - 0.002;
@@ -125,17 +156,21 @@ int main(int argc, char** argv) {
     }
     fp::WaypointRequest r;
     if (link->take_waypoints(&r)) {
-      e = fly_request(r, t_last, ap.get(), &requested);
+      e = fly_request(r, t_last, flight.floor, ap.get(), &requested);
       std::fprintf(stderr, "flatrate-autopilot: %zu waypoints at t = %.3f s: %s\n", r.waypoints.size(), t_last,
                    e.ok() ? "flying them" : e.message.c_str());
+      // A refusal is a rejected message, with its reason in the status on the bus (issue 27, N11).
+      if (!e.ok() && !(e = link->report_refused(std::string("waypoints refused: ") + e.message.c_str())).ok())
+        return fail(e.message.c_str());
     }
   }
   const fp::LinkCounters& lc = link->counters();
   std::printf(
       "{\"ticks\": %ld, \"last_time\": %.6f, \"mode\": \"%s\", \"messages_received\": %llu, \"messages_sent\": %llu, "
-      "\"rejected_messages\": %llu, \"resent_commands\": %llu, \"sensors_lost_reports\": %ld, \"last_rejection\": \"%s\"}\n",
+      "\"rejected_messages\": %llu, \"resent_commands\": %llu, \"sensors_lost_reports\": %ld, \"watchdog_ticks\": %ld, "
+      "\"last_rejection\": \"%s\"}\n",
       ticks, t_last, flatrate::autopilot_mode_name(mode), static_cast<unsigned long long>(lc.received),
       static_cast<unsigned long long>(lc.sent), static_cast<unsigned long long>(link->rejected(*ap)),
-      static_cast<unsigned long long>(lc.resent), lost_reports, link->last_rejection().c_str());
+      static_cast<unsigned long long>(lc.resent), lost_reports, watchdog_ticks, link->last_rejection().c_str());
   return cli::finish(p);
 }
