@@ -37,22 +37,21 @@ namespace math {
 
 namespace detail {
 
-// atan2 in plain IEEE arithmetic for float and double (no library call, no table search, no
-// branch on the common path): the control step's one transcendental function, about 40
-// instructions where glibc's atan2 with its errno wrapper takes 137 (bench/README.md,
-// "Controller step cost"). The same bits on every IEEE 754 target with the same contraction
+// atan2 in plain IEEE arithmetic for float and double (no library call, no table search): the
+// control step's one transcendental function, about 35 instructions where glibc's atan2 with
+// its errno wrapper takes 137 (bench/README.md, "Controller step cost"). The same bits on every IEEE 754 target with the same contraction
 // setting, so the M4F and the host agree without a portable libm.
 //
 // Reduction: z = min(|x|, |y|) / max(|x|, |y|) in [0, 1]; t = j / 8 the nearest of nine
 // points (j = round(8 z), exact in binary), and
 //   atan z = atan t + atan u,   u = (z - t) / (1 + z t),   |u| <= 1/16,
 // so the Taylor series of atan u converges fast: the first term left out, u^17/17 (double) or
-// u^7/7 (float), is below 2^-68 and 2^-31 of u. atan(j / 8) is tabled, rounded to nearest
+// u^7/7 (float), is below 2^-68 and 2^-26 of u. atan(j / 8) is tabled, rounded to nearest
 // from a 50-digit value. Then atan2 = atan z, pi/2 - atan z (|y| > |x|), pi minus that
 // (x < 0 or x = -0), with y's sign. Special values as C99 F.9.1.4: NaN in, NaN out; atan2(+-0,
 // +0) = +-0, atan2(+-0, -0) = +-pi; infinities by their quadrant. Measured error against
-// long double atan2l over 10^6 arguments in each of several ranges: within 2 ulp
-// (tests/control/math_atan2_test.cpp).
+// long double atan2l over 1.6 million arguments in four ranges: within 3 ulp, 2.7 at worst (a
+// shallow angle between two tabled points; tests/control/math_atan2_test.cpp).
 template <class Real>
 struct AtanTable {
   static constexpr Real c[9] = {Real(0.0L),
@@ -116,7 +115,7 @@ inline Real atan2_ieee(Real y, Real x) {
 
 /// Four-quadrant arctangent of y / x [rad], in [-pi, pi], with C99's signed zeros (atan2(+0,
 /// +0) = +0, atan2(+0, -0) = pi). float and double: detail::atan2_ieee (no library call,
-/// within 2 ulp); other scalar types (long double, ceres::Jet) their own atan2 found by ADL.
+/// within 3 ulp); other scalar types (long double, ceres::Jet) their own atan2 found by ADL.
 template <class Scalar>
 inline Scalar atan2(Scalar y, Scalar x) {
   FLATRATE_TRANSCENDENTAL_HOOK();
