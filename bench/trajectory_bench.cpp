@@ -15,8 +15,9 @@
 //
 // For callgrind (instruction counts, independent of the machine load):
 //   trajectory_bench --solve-loop CASE M REPS
-// runs REPS solves of CASE (n7k6, n7k6kkt, paper, jerk; n7k6ws and n7k6u with one workspace,
-// durations distance / 2 m/s and U[0.5, 2] s) at M segments and exits; CASE plan
+// runs REPS solves of CASE (n7k6, n7k6kkt, paper, jerk; n7k6ws, n7k6u, n7k6log and n7k6alt with
+// one workspace, durations distance / 2 m/s, U[0.5, 2] s, log-uniform [0.01, 100] s and
+// 1 ms / 10 s) at M segments and exits; CASE plan
 // runs REPS plans of PlanSnap at M, CASE square REPS plans of the square with cost order M;
 // (I(REPS2) - I(REPS1)) / ((REPS2 - REPS1) M) is the count per segment (bench/README.md).
 //   trajectory_bench --durations u|log|alt M SEEDS [1]   fast path kept, estimate, true error
@@ -194,31 +195,40 @@ Case seeded_case(int M, unsigned seed, const std::string& kind) {
 // refinement step, reduced), the estimate, and with REF = 1 the true error against the
 // __float128 reference of the tests (slow: seconds per 1000 segments). Then the summary.
 int durations(const std::string& kind, int M, int seeds, bool ref) {
-  int kept = 0, ok = 0;
-  double est_max = 0, err_max = 0, under = 0;
+  int kept = 0, dd = 0, ok = 0, dd_steps = 0;
+  double est_max = 0, err_max = 0, under = 0, ratio_min = 1e300;
   SolveWorkspace ws;
   SolveResult<7> r;
   for (int seed = 0; seed < seeds; ++seed) {
     const Case c = seeded_case(M, static_cast<unsigned>(seed), kind);
     solve<7>(c.problem, c.times, ws, r);
     const bool fast = r.formulation == Formulation::kReduced && r.refinement_steps == 1;
+    const bool refined = r.formulation == Formulation::kReduced && r.path_measure && r.refinement_steps > 1;
     kept += fast;
+    dd += refined;
+    if (refined) dd_steps = std::max(dd_steps, r.refinement_steps - 1);
     ok += r.ok();
     est_max = std::max(est_max, r.error_estimate);
     std::printf("%s M %d seed %d: %s, %s, estimate %.2e", kind.c_str(), M, seed, status_name(r.status),
-                fast ? "fast" : "refused", r.error_estimate);
+                fast ? "fast" : refined ? "double-double refinement" : "fallback", r.error_estimate);
+    if (refined) std::printf(" (%d steps)", r.refinement_steps - 1);
     if (ref) {
       const auto q = qp_reference::solve<7, __float128>(c.problem, c.times);
-      // in the measure the result promises: the path's from the fast path, per segment from the fallbacks
-      const double err = fast ? qp_reference::true_error(r.trajectory, q, 6) : qp_reference::segment_error(r.trajectory, q, 6);
+      // in the measure the result promises: the path's from the fast path and its double-double
+      // refinement, per segment from the fallbacks
+      const double err = r.path_measure ? qp_reference::true_error(r.trajectory, q, 6) : qp_reference::segment_error(r.trajectory, q, 6);
       err_max = std::max(err_max, err);
       if (err > r.error_estimate) ++under;
+      if (err > 0) ratio_min = std::min(ratio_min, r.error_estimate / err);
       std::printf(", true error %.2e%s", err, err > r.error_estimate ? " ABOVE THE ESTIMATE" : "");
     }
     std::printf("\n");
   }
-  std::printf("%s M %d: fast path %d/%d, ok %d/%d, estimate <= %.2e", kind.c_str(), M, kept, seeds, ok, seeds, est_max);
-  if (ref) std::printf(", true error <= %.2e, estimate below the error %g times", err_max, under);
+  std::printf("%s M %d: fast path %d/%d, double-double refinement %d/%d (at most %d steps), ok %d/%d, estimate <= %.2e",
+              kind.c_str(), M, kept, seeds, dd, seeds, dd_steps, ok, seeds, est_max);
+  if (ref)
+    std::printf(", true error <= %.2e, estimate below the error %g times, estimate / error >= %.2g", err_max, under,
+                ratio_min);
   std::printf("\n");
   return 0;
 }
@@ -287,6 +297,8 @@ int main(int argc, char** argv) {
     if (which == "n7k6") return solve_loop<7>(make_case(M, Cost::kSnap, 6, 3), reps, false);
     if (which == "n7k6ws") return solve_loop_ws(make_case(M, Cost::kSnap, 6, 3), reps);
     if (which == "n7k6u") return solve_loop_ws(seeded_case(M, 0, "u"), reps);  // U[0.5, 2] s, seed 0
+    if (which == "n7k6log") return solve_loop_ws(seeded_case(M, 0, "log"), reps);  // log-uniform, seed 0
+    if (which == "n7k6alt") return solve_loop_ws(seeded_case(M, 0, "alt"), reps);  // 1 ms / 10 s
     if (which == "n7k6kkt") return solve_loop<7>(make_case(M, Cost::kSnap, 6, 3), reps, true);
     if (which == "paper") return solve_loop<11>(make_case(M, Cost::kSnap, 4, -1), reps, false);
     if (which == "jerk") return solve_loop<11>(make_case(M, Cost::kJerk, 4, -1), reps, false);

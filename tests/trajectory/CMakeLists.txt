@@ -4,6 +4,7 @@ flatrate_add_gtest(trajectory_solver_test SOURCES solver_test.cpp NOT_SANITIZED)
 flatrate_add_gtest(trajectory_planner_test SOURCES planner_test.cpp NOT_SANITIZED)
 flatrate_add_gtest(trajectory_test SOURCES trajectory_test.cpp circle_test.cpp)
 flatrate_add_gtest(trajectory_position_box_test SOURCES position_box_test.cpp)
+flatrate_add_gtest(trajectory_double_double_test SOURCES double_double_test.cpp)
 # The workspace (issue 25, part 3): no heap call after the first solve of a size, counted by
 # replacing operator new and wrapping malloc and its relatives (tests/control/heap_counting.hpp).
 flatrate_add_gtest(trajectory_workspace_test SOURCES solver_workspace_test.cpp NOT_SANITIZED)

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include "double_quad.hpp"
 #include "qp_reference.hpp"
 
 #include <Eigen/Dense>
@@ -265,12 +266,11 @@ TYPED_TEST(SolverTest, YawAxisSharesTheSolveAndIsUnwrapped) {
 using Quad = __float128;
 using qp_reference::true_error;
 
-// The error in the measure the result promises: the path's from the fast path (one
-// refinement step, reduced), per segment from the fallbacks (SolveResult::error_estimate).
+// The error in the measure the result promises: the path's from the fast path and its
+// double-double refinement (SolveResult::path_measure), per segment from the fallbacks.
 template <int N>
 double promised_error(const SolveResult<N>& res, const qp_reference::Solution<N, Quad>& ref, int K) {
-  const bool fast = res.formulation == Formulation::kReduced && res.refinement_steps == 1;
-  return fast ? true_error(res.trajectory, ref, K) : qp_reference::segment_error(res.trajectory, ref, K);
+  return res.path_measure ? true_error(res.trajectory, ref, K) : qp_reference::segment_error(res.trajectory, ref, K);
 }
 
 // Random waypoints, steps of 1-3 m in random directions (the benchmark's problem).
@@ -301,30 +301,142 @@ TEST(SolverAccuracy, ReferenceIsAccurate) {
   EXPECT_LT(worst, 1e-15);
 }
 
-TEST(SolverAccuracy, AlternatingMillisecondAndTenSecondSegmentsAreAccurateOrFlagged) {
-  // Issue 12: minimum snap, N = 7, K = 6, rest to jerk, M = 1000, durations alternating
-  // 0.001 s and 10 s. Before the fix: status ok, kkt_residual 2.8e-7, derivatives wrong by
-  // up to 84 % of their size. Now: accurate to the stated bound, or kNumericalError with
-  // the estimate in the message.
-  const int M = 1000;
-  const Problem<double> pb = make_waypoint_problem<double>(bench_waypoints(M, 12345), Cost::kSnap, 6, 3);
-  std::vector<double> times;
-  for (int m = 0; m < M; ++m) times.push_back(m % 2 == 0 ? 1e-3 : 10.0);
-  const SolveResult<7> res = solve<7>(pb, times);
-  const auto ref = qp_reference::solve<7, Quad>(pb, times);
-  ASSERT_LT(static_cast<double>(ref.residual), 1e-28);
-  const double err = true_error(res.trajectory, ref, 6);
-  if (res.ok()) {
-    EXPECT_LE(err, kAccuracyBound) << "status ok but the solution is wrong";
-    EXPECT_LE(res.error_estimate, kAccuracyBound);
-  } else {
-    EXPECT_EQ(res.status, Status::kNumericalError);
-    EXPECT_TRUE(std::strstr(res.message.c_str(), "estimated relative error") != nullptr) << res.message.c_str();
-    EXPECT_GT(res.error_estimate, kAccuracyBound);
-    EXPECT_GT(err, kAccuracyBound) << "flagged, but the solution was accurate";
+// The largest miss of a waypoint by the trajectory's end values at tau = 0 and 1 (the stored
+// coefficients summed exactly in __float128), relative to the path's position span (its
+// extent over the dimensions, sampled at 33 points per segment), as issue 25 states the target.
+template <int N>
+double waypoint_miss_over_span(const Trajectory<N>& tr, const MatX& w) {
+  double span = 0, worst = 0;
+  for (int d = 0; d < w.rows(); ++d) {
+    double lo = w(d, 0), hi = w(d, 0);
+    for (int m = 0; m < tr.num_segments(); ++m)
+      for (int k = 0; k <= 32; ++k) {
+        const double p = tr.normalized(m, d).evaluate(k / 32.0, 0);
+        lo = std::min(lo, p);
+        hi = std::max(hi, p);
+      }
+    span = std::max(span, hi - lo);
   }
-  std::printf("alternating 1 ms / 10 s, M = %d: status %s, estimate %.2e, error against the reference %.2e\n", M,
-              status_name(res.status), res.error_estimate, err);
+  for (int m = 0; m < tr.num_segments(); ++m)
+    for (int d = 0; d < w.rows(); ++d) {
+      const auto& c = tr.normalized(m, d).coefficients();
+      Quad end = 0;
+      for (int i = 0; i <= N; ++i) end += static_cast<Quad>(c(i));
+      worst = std::max(worst, std::abs(c(0) - w(d, m)));
+      worst = std::max(worst, std::abs(static_cast<double>(end - static_cast<Quad>(w(d, m + 1)))));
+    }
+  return worst / span;
+}
+
+std::vector<double> alternating(int M, double a, double b) {
+  std::vector<double> times;
+  for (int m = 0; m < M; ++m) times.push_back(m % 2 == 0 ? a : b);
+  return times;
+}
+
+TEST(SolverAccuracy, ReferenceIsAccurateOnAlternatingDurations) {
+  // Issue 25, part 2: the __float128 reference against the 68-digit one (double_quad.hpp, the
+  // same KKT in another arithmetic) on 1 ms / 10 s, M = 30: they agree to 1e-28 of each
+  // segment's coefficients (1e-31 measured), so the __float128 reference may judge the
+  // M = 1000 case below.
+  const int M = 30;
+  const Problem<double> pb = make_waypoint_problem<double>(bench_waypoints(M, 12345), Cost::kSnap, 6, 3);
+  const std::vector<double> times = alternating(M, 1e-3, 10.0);
+  const auto rq = qp_reference::solve<7, Quad>(pb, times);
+  const auto rd = qp_reference::solve<7, qp_reference::DoubleQuad>(pb, times);
+  EXPECT_LT(static_cast<double>(rd.residual), 1e-60);
+  double worst = 0;
+  for (int m = 0; m < M; ++m)
+    for (int d = 0; d < 3; ++d) {
+      double size = 0, diff = 0;
+      for (int i = 0; i <= 7; ++i) {
+        const qp_reference::DoubleQuad c = rd.at(m, d, i, 3);
+        size = std::max(size, std::abs(static_cast<double>(c)));
+        diff = std::max(diff, std::abs(static_cast<double>(c - qp_reference::DoubleQuad(rq.at(m, d, i, 3), 0))));
+      }
+      worst = std::max(worst, diff / size);
+    }
+  EXPECT_LT(worst, 1e-28);
+  std::printf("__float128 reference against the 68-digit one, 1 ms / 10 s, M = %d: %.2e\n", M, worst);
+}
+
+TEST(SolverAccuracy, AlternatingMillisecondAndTenSecondSegmentsAreAccurate) {
+  // Issues 12 and 25: minimum snap, N = 7, K = 6, rest to jerk, durations alternating 0.001 s
+  // and 10 s. Issue 12 made it kNumericalError instead of a silent 84 % error; with the
+  // double-double refinement (reduced.hpp, part 2) it is ok: the path within 1e-9 of the
+  // references (68 digits at M = 30, __float128 at M = 1000) in the path measure, the estimate
+  // at or above that error, the waypoints hit to 1e-12 of the path's position span.
+  for (const int M : {30, 1000}) {
+    const MatX w = bench_waypoints(M, 12345);
+    const Problem<double> pb = make_waypoint_problem<double>(w, Cost::kSnap, 6, 3);
+    const std::vector<double> times = alternating(M, 1e-3, 10.0);
+    const SolveResult<7> res = solve<7>(pb, times);
+    ASSERT_TRUE(res.ok()) << res.message.c_str();
+    EXPECT_EQ(res.formulation, Formulation::kReduced);
+    EXPECT_TRUE(res.path_measure);
+    double err;
+    if (M <= 30) {
+      err = true_error(res.trajectory, qp_reference::solve<7, qp_reference::DoubleQuad>(pb, times), 6);
+    } else {
+      const auto ref = qp_reference::solve<7, Quad>(pb, times);
+      ASSERT_LT(static_cast<double>(ref.residual), 1e-28);
+      err = true_error(res.trajectory, ref, 6);
+    }
+    EXPECT_LE(err, 1e-9) << "M = " << M;
+    EXPECT_LE(err, res.error_estimate) << "M = " << M << ": the estimate is below the error";
+    EXPECT_LE(waypoint_miss_over_span(res.trajectory, w), 1e-12) << "M = " << M;
+    std::printf("alternating 1 ms / 10 s, M = %d: %d refinement steps, estimate %.2e, error %.2e, waypoints %.1e\n", M,
+                res.refinement_steps, res.error_estimate, err, waypoint_miss_over_span(res.trajectory, w));
+  }
+}
+
+TEST(SolverAccuracy, LogUniformDurationsAreAccurate) {
+  // Issue 25: durations log-uniform in [0.01, 100] s, M = 1000 (main: kNumericalError with
+  // an estimate of 1.75 where the error was 8e-6). Now ok through the double-double
+  // refinement, within 1e-9 of the __float128 reference in the path measure, the estimate at
+  // or above the error, the waypoints hit to 1e-12 of the position span. Seeds: FLATRATE_TEST_CASES
+  // (default 2); bench/ runs 20 at M = 100 .. 1e5.
+  const int M = 1000;
+  for (int seed = 0; seed < test_cases(2); ++seed) {
+    const MatX w = bench_waypoints(M, 1000 + seed);
+    const Problem<double> pb = make_waypoint_problem<double>(w, Cost::kSnap, 6, 3);
+    std::mt19937 rng(static_cast<unsigned>(seed) * 7919u + 17u);
+    std::uniform_real_distribution<double> lu(std::log(0.01), std::log(100.0));
+    std::vector<double> times;
+    for (int m = 0; m < M; ++m) times.push_back(std::exp(lu(rng)));
+    const SolveResult<7> res = solve<7>(pb, times);
+    ASSERT_TRUE(res.ok()) << res.message.c_str();
+    EXPECT_TRUE(res.path_measure);
+    const double err = true_error(res.trajectory, qp_reference::solve<7, Quad>(pb, times), 6);
+    EXPECT_LE(err, 1e-9) << "seed " << seed;
+    EXPECT_LE(err, res.error_estimate) << "seed " << seed << ": the estimate is below the error";
+    EXPECT_LE(res.error_estimate, 1e-8) << "seed " << seed;
+    EXPECT_LE(waypoint_miss_over_span(res.trajectory, w), 1e-12) << "seed " << seed;
+    std::printf("log-uniform, M = %d, seed %d: %d refinement steps, estimate %.2e, error %.2e, waypoints %.1e\n", M,
+                seed, res.refinement_steps, res.error_estimate, err, waypoint_miss_over_span(res.trajectory, w));
+  }
+}
+
+TEST(SolverAccuracy, ContinuityOverFourDecadesAtOrder11) {
+  // Issue 25: the paper's problem (N = 11, K = 4, snap), M = 8, durations log-uniform in
+  // [0.01, 100] s with both ends next to each other twice; main reached 5.0e-9 term-relative
+  // at the knots, the KKT solve of issue 12 kept it at 1e-9. 20 seeds (FLATRATE_TEST_CASES
+  // more).
+  for (int seed = 0; seed < std::max(20, test_cases(20)); ++seed) {
+    std::mt19937 rng(static_cast<unsigned>(seed));
+    const int M = 8;
+    const MatX w = random_waypoints(rng, 3, M + 1);
+    std::vector<double> times = random_times(rng, M, 0.01, 100.0);
+    times[1] = 0.01;
+    times[2] = 100.0;
+    times[5] = 0.01;
+    times[6] = 100.0;
+    const Problem<double> pb = make_waypoint_problem<double>(w, Cost::kSnap, 4);
+    const SolveResult<11> res = solve<11>(pb, times);
+    ASSERT_TRUE(res.ok()) << res.message.c_str() << " seed " << seed;
+    EXPECT_LE(continuity_error(res.trajectory, 4), 1e-9) << "seed " << seed;
+    EXPECT_LE(waypoint_error(res.trajectory, w), 1e-9) << "seed " << seed;
+  }
 }
 
 TEST(SolverAccuracy, MixedDurationsWithinDoublePrecisionAreAccurate) {

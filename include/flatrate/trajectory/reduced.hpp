@@ -32,6 +32,7 @@
 
 #include "flatrate/polynomial.hpp"
 #include "flatrate/status.hpp"
+#include "flatrate/trajectory/double_double.hpp"
 #include "flatrate/trajectory/problem.hpp"
 #include "flatrate/trajectory/solve_result.hpp"
 #include "flatrate/trajectory/trajectory.hpp"
@@ -72,6 +73,14 @@
 #define FLATRATE_PASS __attribute__((always_inline)) inline
 #else
 #define FLATRATE_PASS inline
+#endif
+
+// The double-double refinement (ReducedFastSolve::refine_dd) stays out of line: inlined into
+// run(), it would share the fast path's function and its register allocation.
+#if defined(__GNUC__) || defined(__clang__)
+#define FLATRATE_COLD __attribute__((noinline, cold))
+#else
+#define FLATRATE_COLD
 #endif
 
 namespace flatrate {
@@ -291,6 +300,7 @@ struct ReducedBasis {
       for (int j = 0; j < D; ++j) est_m(j, t) = est_coef[t][j];
     for (int i = S + 1; i < D; ++i)
       for (int l = 0; l < H; ++l) map_rows(i - S - 1, l) = l == 0 ? 0.0 : map_d[i][l];
+    condensed_cost_dd(o);
   }
   static constexpr int kEstTermsExact = 4 * S + 2;  ///< rows of est_coef used with the exact map
   static constexpr int kEstTerms = 4 * S + 2 + D;   ///< rows of est_coef
@@ -306,6 +316,109 @@ struct ReducedBasis {
   Eigen::Matrix<double, D, H> slot_hull;   ///< (j, h): hull of derivative j of slot h's polynomial
   Eigen::Matrix<double, D, H> slot_round;  ///< the same through |to_bernstein| |Cd| (rounding of c = Cd q)
   double inv_binom[D];             ///< 1 / C(N, j): Delta^j b_0 = c_j / C(N, j)
+
+  /// W in double-double (issue 25, part 2), for the refinement's residual: a short segment's
+  /// cost has near-null directions (the polynomials of degree < o that vanish at both ends)
+  /// that only its long neighbours resolve, at 1e-13 of its own stiffness for 1 ms next to
+  /// 10 s. W rounded to double or long double moves those directions by more than that
+  /// (1e-16 or 1e-19 of the stiffness: up to 1e-3 / 1e-6 relative in the answer), W here by
+  /// about 1e-30. The same construction as above (Bernstein end data, Gram matrix, bubbles
+  /// condensed out by Gaussian elimination on the positive definite Q_zz) in DoubleDouble.
+  DoubleDouble Wdd[H][H];
+  DoubleDouble Cdd[D][H];  ///< the coefficient map c = Cdd q in double-double
+  DoubleDouble Yz[R > 0 ? R : 1][H];  ///< Qzz^-1 Qzh (the optimal bubbles are -Yz q)
+
+  void condensed_cost_dd(int o) {
+    using DD = DoubleDouble;
+    auto bin = [](int n, int k) {  // exact integers (C(22, 11) < 2^53)
+      double r = 1;
+      for (int i = 1; i <= k; ++i) r = r * double(n - k + i) / double(i);
+      return std::round(r);
+    };
+    DD P[D][D];
+    for (int r = 0; r < D; ++r)
+      for (int c = 0; c < D; ++c) P[r][c] = DD(0);
+    for (int j = 0; j <= S; ++j)
+      for (int i = 0; i <= j; ++i) {
+        const DD f = DD(bin(j, i)) / DD(bin(N, i));
+        P[j][i] = f;
+        P[N - j][S + 1 + R + i] = (i % 2) ? -f : f;
+      }
+    for (int l = 0; l < R; ++l) P[S + 1 + l][S + 1 + l] = DD(1);
+    const int n = N - o;
+    // Dp = Delta^o P (rows 0..n), then Qu = f^2 Dp' G Dp.
+    DD Dp[D][D], GDp[D][D], Qu[D][D];
+    for (int i = 0; i <= n; ++i)
+      for (int c = 0; c < D; ++c) {
+        DD s = DD(0);
+        for (int k = 0; k <= o; ++k) s += P[i + k][c] * (((o - k) % 2 ? -1.0 : 1.0) * bin(o, k));
+        Dp[i][c] = s;
+      }
+    for (int i = 0; i <= n; ++i)
+      for (int c = 0; c < D; ++c) {
+        DD s = DD(0);
+        for (int k = 0; k <= n; ++k)
+          s += Dp[k][c] * (DD(bin(n, i) * bin(n, k)) / DD(double(2 * n + 1) * bin(2 * n, i + k)));
+        GDp[i][c] = s;
+      }
+    double f = 1;
+    for (int i = 0; i < o; ++i) f *= double(N - i);
+    for (int r = 0; r < D; ++r)
+      for (int c = 0; c < D; ++c) {
+        DD s = DD(0);
+        for (int i = 0; i <= n; ++i) s += Dp[i][r] * GDp[i][c];
+        Qu[r][c] = s * (f * f);
+      }
+    auto uidx = [](int h) { return h <= S ? h : h + R; };
+    for (int r = 0; r < H; ++r)
+      for (int c = 0; c < H; ++c) Wdd[r][c] = Qu[uidx(r)][uidx(c)];
+    if constexpr (R > 0) {
+      // Zm = -Qzz^-1 Qzh by Gaussian elimination (Qzz positive definite: no pivoting), then
+      // W += Qzh' Zm.
+      DD Z[R][R];
+      auto& Y = Yz;
+      for (int r = 0; r < R; ++r) {
+        for (int c = 0; c < R; ++c) Z[r][c] = Qu[S + 1 + r][S + 1 + c];
+        for (int c = 0; c < H; ++c) Y[r][c] = Qu[S + 1 + r][uidx(c)];
+      }
+      for (int p = 0; p < R; ++p)
+        for (int r = p + 1; r < R; ++r) {
+          const DD l = Z[r][p] / Z[p][p];
+          for (int c = p; c < R; ++c) Z[r][c] -= l * Z[p][c];
+          for (int c = 0; c < H; ++c) Y[r][c] -= l * Y[p][c];
+        }
+      for (int p = R - 1; p >= 0; --p)
+        for (int c = 0; c < H; ++c) {
+          DD s = Y[p][c];
+          for (int k = p + 1; k < R; ++k) s -= Z[p][k] * Y[k][c];
+          Y[p][c] = s / Z[p][p];  // now (Qzz^-1 Qzh)(p, c)
+        }
+      for (int r = 0; r < H; ++r)
+        for (int c = 0; c < H; ++c) {
+          DD s = DD(0);
+          for (int k = 0; k < R; ++k) s += Qu[S + 1 + k][uidx(r)] * Y[k][c];
+          Wdd[r][c] -= s;
+        }
+    }
+    for (int r = 0; r < H; ++r)
+      for (int c = 0; c < r; ++c) Wdd[r][c] = Wdd[c][r];  // exactly symmetric
+    // The coefficient map in double-double: Bernstein coefficients of the optimum from q,
+    // BC = P_h + P_bubbles Zm, then to monomials, c_i = sum_(k<=i) C(N,i) C(i,k) (-1)^(i-k) b_k.
+    DD BC[D][H];
+    for (int r = 0; r < D; ++r)
+      for (int c = 0; c < H; ++c) {
+        DD v = P[r][uidx(c)];
+        if constexpr (R > 0)
+          for (int l = 0; l < R; ++l) v -= P[r][S + 1 + l] * Yz[l][c];
+        BC[r][c] = v;
+      }
+    for (int i = 0; i < D; ++i)
+      for (int c = 0; c < H; ++c) {
+        DD v = DD(0);
+        for (int k = 0; k <= i; ++k) v += BC[k][c] * (bin(N, i) * bin(i, k) * (((i - k) % 2) ? -1.0 : 1.0));
+        Cdd[i][c] = v;
+      }
+  }
 
   static Wide binom(int n, int k) {
     if (k < 0 || k > n) return Wide(0);
@@ -373,7 +486,7 @@ class ReducedFastSolve {
 
   FLATRATE_PASS ReducedFastSolve(const Problem<Scalar>& pb, const std::vector<Scalar>& times, const ReducedPattern& pat,
                    const ReducedBasis<N, S>& basis, SolveWorkspace& ws)
-      : pb_(pb), times_(times), pat_(pat), basis_(basis), M_(pb.num_segments()), dims_(pb.dims),
+      : pb_(pb), times_(times), pat_(pat), basis_(basis), ws_(ws), M_(pb.num_segments()), dims_(pb.dims),
         o_(pb.cost_order()) {
     vx_ = ws.storage<V>(static_cast<std::size_t>(M_ + 1));
     setup();
@@ -383,7 +496,8 @@ class ReducedFastSolve {
     if (!factor_forward()) return false;
     backward_residual();
     correction_forward();
-    return correction_backward_out(accept, res) && finish(res);
+    if (correction_backward_out(accept, res) && finish(res)) return true;
+    return refine_dd(accept, res);
   }
 
  private:
@@ -941,6 +1055,363 @@ class ReducedFastSolve {
     return est_ <= accept;  // too large, 0/0 or NaN: the precise path decides
   }
 
+  // ---- The refinement in double-double (issue 25, parts 1 and 2) ----
+  // With durations far apart (1 ms next to 10 s, or log-uniform over four decades) the
+  // reduced matrix is ill-conditioned whatever the diagonal scaling of the unknowns (Cholesky
+  // does not depend on it): a short segment's cost leaves the polynomials of degree < o that
+  // vanish at its ends (t(1 - t), t^2(1 - t) for snap) to its long neighbours, whose stiffness
+  // there is 1e-13 of the short one's at 1 ms / 10 s (the Jacobi-scaled matrix's condition
+  // number 1e14, from M = 7 to 41, computed in 80 digits). A residual in double has errors of
+  // eps times the short segment's terms, so its correction stalls at cond * eps. Here the
+  // residual is computed in double-double from the durations, the known data and
+  // ReducedBasis::Wdd (W itself to 1e-30), the corrections from the double factorization
+  // (mixed-precision iterative refinement: it converges while cond * eps < 1 and reaches the
+  // accuracy of the residual; Higham, "Accuracy and Stability of Numerical Algorithms", 2nd
+  // ed., sec. 12.1; Moler 1967). The unknowns are kept in double-double between the steps.
+  using DD = DoubleDouble;
+  struct VertexDD {
+    DD y[S][C];
+  };
+  static constexpr int kMaxDdSteps = 8;
+  static constexpr double kDdTarget = 1e-10;  ///< the refinement stops at this estimate
+
+  // The residual r = b - A y of yd in double-double: per segment the negative gradient of its
+  // cost, -w u .* (Wdd (u .* z)), u = (T / h)^j at both ends, w = (T / tref)^(1-2o), z the
+  // segment's end data (the step of the positions, the unknowns, the fixed end derivatives),
+  // rounded into vx[k].r (0 on fixed slots); backward_ gets the largest |r| over its row's
+  // magnitude.
+  void residual_dd(const VertexDD* yd, const DD (&kend)[2][S + 1][C], DD tref) {
+    DD acc[2][S][C];
+    Scalar mag[2][S][C];
+    for (int e = 0; e < 2; ++e)
+      for (int i = 0; i < S; ++i)
+        for (int d = 0; d < C; ++d) {
+          acc[e][i][d] = DD(0);
+          mag[e][i][d] = 0;
+        }
+    backward_ = 0;
+    auto out = [&](int k, int e) {  // vertex k's residual is complete
+      V& v = vertex(k);
+      for (int i = 0; i < S; ++i)
+        for (int d = 0; d < C; ++d) {
+          const bool fixed = is_fixed_slot(k, i + 1) || d >= dims_;
+          v.r(i, d) = fixed ? Scalar(0) : static_cast<Scalar>(acc[e][i][d]);
+          if (!fixed && mag[e][i][d] > 0)
+            backward_ = std::max(backward_, std::abs(v.r(i, d)) / mag[e][i][d]);
+          acc[e][i][d] = DD(0);
+          mag[e][i][d] = 0;
+        }
+    };
+    for (int m = 0; m < M_; ++m) {
+      const int a = m & 1, b = a ^ 1;  // accumulators of vertex m and m + 1
+      const Scalar Tm = T(m);
+      const Scalar ha = m > 0 ? std::min(T(m - 1), Tm) : Tm, hb = m + 1 < M_ ? std::min(Tm, T(m + 1)) : Tm;
+      const DD ra = DD(Tm) / DD(ha), rb = DD(Tm) / DD(hb), tr = DD(Tm) / tref;
+      DD pw = tr;
+      for (int i = 1; i < 2 * o_ - 1; ++i) pw *= tr;
+      const DD w = DD(1) / pw;
+      DD u[H];
+      u[0] = u[S + 1] = DD(1);
+      for (int j = 1; j <= S; ++j) {
+        u[j] = u[j - 1] * ra;
+        u[S + 1 + j] = u[S + j] * rb;
+      }
+      const Scalar* pa = position(m);
+      const Scalar* pbp = position(m + 1);
+      DD sz[H][C];
+      for (int d = 0; d < C; ++d) {
+        sz[0][d] = DD(0);
+        sz[S + 1][d] = d < dims_ ? two_sum(pbp[d], -pa[d]) : DD(0);  // the step, exactly
+      }
+      for (int j = 1; j <= S; ++j)
+        for (int d = 0; d < C; ++d) {
+          DD za = yd[m].y[j - 1][d], zb = yd[m + 1].y[j - 1][d];
+          if (m == 0) za += kend[0][j][d];
+          if (m == M_ - 1) zb += kend[1][j][d];
+          sz[j][d] = u[j] * za;
+          sz[S + 1 + j][d] = u[S + 1 + j] * zb;
+        }
+      for (int i = 1; i < H; ++i) {
+        if (i == S + 1) continue;  // position rows: no unknown
+        DD g[C];
+        Scalar gm[C];
+        for (int d = 0; d < C; ++d) {
+          g[d] = DD(0);
+          gm[d] = 0;
+        }
+        for (int l = 0; l < H; ++l) {
+          const DD& wl = basis_.Wdd[i][l];
+          for (int d = 0; d < dims_; ++d) {
+            g[d] = mul_add(g[d], wl, sz[l][d]);
+            gm[d] += std::abs(wl.hi * sz[l][d].hi);
+          }
+        }
+        const DD wu = w * u[i];
+        const int e = i <= S ? a : b, row = i <= S ? i - 1 : i - S - 2;
+        for (int d = 0; d < dims_; ++d) {
+          acc[e][row][d] = mul_add(acc[e][row][d], -wu, g[d]);
+          mag[e][row][d] += std::abs(wu.hi) * gm[d];
+        }
+      }
+      out(m, a);
+    }
+    out(M_, M_ & 1);
+  }
+
+  // Segment m out from the double-double unknowns yd (the refinement's): q = (T / h)^j (yd +
+  // known) and c = Cdd q in double-double, each coefficient rounded once. The estimate per
+  // derivative j over the path (PathError, as the fast path's): the last correction through
+  // slot_hull, the rounding of q (2^-100 |q|) through slot_hull, and the rounding of the
+  // coefficients c_1..c_N (half an ulp each) through mono_hull; no term of eps |q| is left,
+  // which bounded the fast path at 1e-8 where a short segment's end data are much larger than
+  // its high derivatives (log-uniform durations).
+  void output_segment_dd(int m, const VertexDD* yd, const DD (&kend)[2][S + 1][C], bool with_cost,
+                         SolveResult<N, Scalar>& res) {
+    const V& va = vertex(m);
+    const V& vb = vertex(m + 1);
+    const Scalar Tm = T(m);
+    const Scalar ha = m > 0 ? std::min(T(m - 1), Tm) : Tm, hb = m + 1 < M_ ? std::min(Tm, T(m + 1)) : Tm;
+    const DD ra = DD(Tm) / DD(ha), rb = DD(Tm) / DD(hb);
+    const Scalar* pa = position(m);
+    const Scalar* pbp = position(m + 1);
+    DD q[H][C];
+    Scalar qabs[H] = {}, dq[H] = {};
+    DD fa = DD(1), fb = DD(1);
+    for (int d = 0; d < C; ++d) {
+      q[0][d] = DD(0);
+      q[S + 1][d] = d < dims_ ? two_sum(pbp[d], -pa[d]) : DD(0);
+      qabs[S + 1] = std::max(qabs[S + 1], std::abs(q[S + 1][d].hi));
+    }
+    for (int j = 1; j <= S; ++j) {
+      fa *= ra;
+      fb *= rb;
+      for (int d = 0; d < C; ++d) {
+        DD za = yd[m].y[j - 1][d], zb = yd[m + 1].y[j - 1][d];
+        if (m == 0) za += kend[0][j][d];
+        if (m == M_ - 1) zb += kend[1][j][d];
+        q[j][d] = fa * za;
+        q[S + 1 + j][d] = fb * zb;
+        qabs[j] = std::max(qabs[j], std::abs(q[j][d].hi));
+        qabs[S + 1 + j] = std::max(qabs[S + 1 + j], std::abs(q[S + 1 + j][d].hi));
+        dq[j] = std::max(dq[j], std::abs(fa.hi * va.r(j - 1, d)));
+        dq[S + 1 + j] = std::max(dq[S + 1 + j], std::abs(fb.hi * vb.r(j - 1, d)));
+      }
+    }
+    Coef cc;
+    cc.setZero();
+    for (int d = 0; d < dims_; ++d) {
+      cc(0, d) = pa[d];
+      for (int i = 1; i <= S; ++i) cc(i, d) = static_cast<Scalar>(q[i][d]);  // c_i = q_i
+      for (int i = S + 1; i < D; ++i) {
+        DD v = DD(0);
+        if (basis_.map_integral) {  // the exact integer map (R = 0): products by doubles
+          for (int l = 1; l < H; ++l) v = mul_add(v, q[l][d], basis_.map_d[i][l]);
+        } else {
+          for (int l = 1; l < H; ++l) v = mul_add(v, basis_.Cdd[i][l], q[l][d]);
+        }
+        cc(i, d) = static_cast<Scalar>(v);
+      }
+    }
+    // The end waypoint: the rounded coefficients' sum misses it by up to half an ulp of the
+    // largest (1 ms / 10 s: coefficients up to 1e13, misses up to 1e-3 m on a path whose
+    // extent is 3e10 m). The miss (the sum in double-double) goes into c_1 when that changes
+    // c_1 by at most 2^-40 of itself (the start velocity then moves by less than the knots'
+    // continuity measure sees), else into the largest coefficient (a change of a few ulps).
+    Scalar shift[D] = {};
+    for (int d = 0; d < dims_; ++d) {
+      DD e = DD(0);
+      for (int i = 0; i < D; ++i) e += cc(i, d);
+      const Scalar miss = static_cast<Scalar>(DD(pbp[d]) - e);
+      int at = 1;
+      if (!(std::abs(miss) <= Scalar(0x1p-40) * std::abs(cc(1, d))))
+        for (int i = 2; i < D; ++i)
+          if (std::abs(cc(i, d)) > std::abs(cc(at, d))) at = i;
+      cc(at, d) += miss;
+      shift[at] = std::max(shift[at], std::abs(miss));
+    }
+    for (int d = 0; d < dims_; ++d) res.trajectory.normalized(m, d).coefficients() = cc.col(d);
+    if (with_cost) {
+      // T^(1-2o) int_0^1 (p^(o))^2 from the coefficients c_o..c_N alone (eq 23): the
+      // polynomials of degree < o that the short segments leave free do not enter, so the
+      // sum has no cancellation of the size of q.
+      Scalar cs = 0;
+      for (int d = 0; d < dims_; ++d)
+        for (int i = o_; i < D; ++i)
+          for (int l = o_; l < D; ++l)
+            cs += cc(i, d) * cc(l, d) * Polynomial<N, Scalar>::falling(i, o_) * Polynomial<N, Scalar>::falling(l, o_) /
+                  Scalar(i + l - 2 * o_ + 1);
+      cost_ += std::pow(Tm, Scalar(1 - 2 * o_)) * cs;
+    }
+    using Arr = typename PathError<Scalar, D>::Arr;
+    Arr num = Arr::Zero(), den = Arr::Zero();
+    const Scalar half_eps = Scalar(0.5) * std::numeric_limits<Scalar>::epsilon() * Scalar(1 + 1e-10);
+    const Scalar dd_round = Scalar(0x1p-100);
+    Arr corr = Arr::Zero();  // the correction's part of num
+    for (int j = 0; j <= jmax_; ++j) {
+      Scalar e = 0, ec = 0;
+      for (int l = 1; l < H; ++l) {
+        ec += Scalar(basis_.slot_hull(j, l)) * dq[l];
+        e += Scalar(basis_.slot_hull(j, l)) * dd_round * qabs[l];
+      }
+      corr[j] = ec;
+      e += ec;
+      for (int i = 1; i < D; ++i) e += half_eps * Scalar(basis_.mono_hull(j, i)) * cc.row(i).cwiseAbs().maxCoeff();
+      for (int i = 1; i < D; ++i) e += Scalar(basis_.mono_hull(j, i)) * shift[i];
+      num[j] = e;
+      if (j > 0) {
+        RowC end = cc.row(j);
+        for (int i = j + 1; i < D; ++i) end += static_cast<Scalar>(basis_.end_binom[j][i]) * cc.row(i);
+        den[j] = std::max(cc.row(j).cwiseAbs().maxCoeff(), end.cwiseAbs().maxCoeff()) *
+                 static_cast<Scalar>(basis_.inv_binom[j]);
+      }
+    }
+    err_.add_position(pbp);
+    round_.add_position(pbp);
+    // Lower bounds of the sizes at tau = k / 4 too (the positions' extent, |p^(j)(tau)| / j!
+    // by a Taylor shift of c to tau): a long segment next to short ones can be much larger
+    // inside than at its ends (1 ms / 10 s: velocities 1e10 inside, 3e5 m/s at the ends).
+    for (int k = 1; k < 4; ++k) {
+      const Scalar tau = Scalar(k) / Scalar(4);
+      Coef t = cc;
+      for (int r = 0; r < D - 1; ++r)
+        for (int i = D - 2; i >= r; --i) t.row(i) += tau * t.row(i + 1);
+      err_.add_position(t.row(0).data());
+      round_.add_position(t.row(0).data());
+      for (int j = 1; j <= jmax_; ++j)
+        den[j] = std::max(den[j], t.row(j).cwiseAbs().maxCoeff() * static_cast<Scalar>(basis_.inv_binom[j]));
+    }
+    err_.add_segment(Tm, num, den);
+    round_.add_segment(Tm, num - corr, den);
+  }
+
+  void output_all_dd(const VertexDD* yd, const DD (&kend)[2][S + 1][C], bool with_cost, SolveResult<N, Scalar>& res) {
+    res.trajectory.reset(dims_, times_);
+    err_ = PathError<Scalar, D>();
+    err_.add_position(position(0));
+    round_ = err_;
+    cost_ = 0;
+    for (int m = M_ - 1; m >= 0; --m) output_segment_dd(m, yd, kend, with_cost, res);
+    est_ = err_.value(jmax_, dims_);
+  }
+
+  // The correction's part of the estimate alone (the first terms of output_segment_dd), in
+  // double from y's last correction r, against the sizes den of the last output: the
+  // refinement's stopping test between two outputs.
+  Scalar correction_indicator(const typename PathError<Scalar, D>::Arr& den) {
+    Scalar worst = 0;
+    for (int m = 0; m < M_; ++m) {
+      Scalar ra, rb;
+      ratios(m, ra, rb);
+      const V& va = vertex(m);
+      const V& vb = vertex(m + 1);
+      Scalar dq[H] = {};
+      Scalar fa = 1, fb = 1;
+      for (int j = 1; j <= S; ++j) {
+        fa *= ra;
+        fb *= rb;
+        for (int d = 0; d < dims_; ++d) {
+          dq[j] = std::max(dq[j], fa * std::abs(va.r(j - 1, d)));
+          dq[S + 1 + j] = std::max(dq[S + 1 + j], fb * std::abs(vb.r(j - 1, d)));
+        }
+      }
+      const Scalar tinv = Scalar(1) / T(m);
+      Scalar f = 1;
+      for (int j = 0; j <= jmax_; ++j) {
+        Scalar e = 0;
+        for (int l = 1; l < H; ++l) e += Scalar(basis_.slot_hull(j, l)) * dq[l];
+        if (den[j] > 0) worst = std::max(worst, e * f / den[j]);
+        f *= tinv;
+      }
+    }
+    return worst;
+  }
+
+  // After the fast path refused its answer (estimate above accept) with a factorization that
+  // succeeded: corrections from residuals in double-double until the path's estimate (the
+  // last correction's, plus the roundings of the output) no longer halves, at most
+  // kMaxDdSteps. Accepted when the estimate is at most accept.
+  FLATRATE_COLD bool refine_dd(Scalar accept, SolveResult<N, Scalar>& res) {
+    if constexpr (!std::is_same<Scalar, double>::value) {
+      (void)accept;
+      (void)res;
+      return false;
+    } else {
+      VertexDD* yd = ws_.template storage<VertexDD, 1>(static_cast<std::size_t>(M_ + 1));
+      for (int k = 0; k <= M_; ++k)
+        for (int i = 0; i < S; ++i)
+          for (int d = 0; d < C; ++d) yd[k].y[i][d] = DD(vertex(k).y(i, d));
+      DD tsum = DD(0);
+      for (int m = 0; m < M_; ++m) tsum += T(m);
+      const DD tref = tsum / DD(Scalar(M_));
+      DD kend[2][S + 1][C];
+      for (int e = 0; e < 2; ++e) {
+        const int k = e ? M_ : 0;
+        const Vertex<Scalar>& v = pb_.vertices[static_cast<std::size_t>(k)];
+        const Scalar hk = e ? T(M_ - 1) : T(0);
+        DD hp = DD(1);
+        double fact = 1;
+        for (int j = 0; j <= S; ++j) {
+          if (j > 0) {
+            hp = hp * hk;
+            fact *= double(j);
+          }
+          for (int d = 0; d < C; ++d)
+            kend[e][j][d] = (j > 0 && d < dims_ && is_fixed_slot(k, j)) ? hp * v.value(d, j) / DD(fact) : DD(0);
+        }
+      }
+      sigma_scale_ = static_cast<Scalar>(std::ldexp(1.0, basis_.map_log2 + 2));
+      jmax_ = std::min(pb_.continuity, N);
+      // The stopping test: the correction's part of the estimate (correction_indicator)
+      // against the sizes of a first output, until it is below kDdTarget or a tenth of the
+      // roundings' part, or stops halving; then the output and the full estimate.
+      using Arr = typename PathError<Scalar, D>::Arr;
+      Arr den = Arr::Zero();
+      Scalar floor = 0, prev = std::numeric_limits<Scalar>::infinity();
+      int steps = 0;
+      while (steps < kMaxDdSteps) {
+        residual_dd(yd, kend, tref);
+        Rhs zp = Rhs::Zero();
+        for (int k = 0; k <= M_; ++k) forward_step(k, &V::r, zp);
+        zp.setZero();
+        for (int k = M_; k >= 0; --k) {
+          backward_step(k, &V::r, zp);
+          V& v = vertex(k);
+          for (int i = 0; i < S; ++i)
+            for (int d = 0; d < C; ++d) {
+              yd[k].y[i][d] += v.r(i, d);
+              v.y(i, d) = static_cast<Scalar>(yd[k].y[i][d]);
+            }
+        }
+        ++steps;
+        Scalar ind;
+        if (steps == 1) {
+          output_all_dd(yd, kend, false, res);
+          den = err_.den;
+          den[0] = err_.span(dims_);
+          floor = round_.value(jmax_, dims_);
+          ind = err_.value(jmax_, dims_);
+        } else {
+          ind = correction_indicator(den);
+        }
+        if (!(ind < Scalar(0.5) * prev)) break;  // stalled (or not finite)
+        prev = ind;
+        if (ind <= Scalar(kDdTarget) || ind <= Scalar(0.1) * floor) break;
+      }
+      output_all_dd(yd, kend, true, res);
+      if (!(est_ <= accept)) return false;
+      const Scalar eps = std::numeric_limits<Scalar>::epsilon();
+      const Scalar c = cost_;
+      if (!std::isfinite(c) || !std::isfinite(backward_)) return false;
+      res.kkt_residual = backward_;
+      res.refinement_steps = 1 + steps;
+      res.path_measure = true;
+      res.error_estimate = std::max(est_, eps);
+      res.cost = c;
+      res.formulation = Formulation::kReduced;
+      return true;
+    }
+  }
+
   // The cost from the known part and y'b, and the result's fields.
   FLATRATE_PASS bool finish(SolveResult<N, Scalar>& res) const {
     const Scalar eps = std::numeric_limits<Scalar>::epsilon();
@@ -950,6 +1421,7 @@ class ReducedFastSolve {
       return false;  // non-finite, or the cost cancels by more than 5 digits: the precise path recomputes it
     res.kkt_residual = backward_;
     res.refinement_steps = 1;
+    res.path_measure = true;
     res.error_estimate = std::max(est_, eps);
     res.cost = cost;
     res.formulation = Formulation::kReduced;
@@ -960,6 +1432,7 @@ class ReducedFastSolve {
   const std::vector<Scalar>& times_;
   const ReducedPattern& pat_;
   const ReducedBasis<N, S>& basis_;
+  SolveWorkspace& ws_;
   const int M_, dims_, o_;
   V* vx_ = nullptr;
   Scalar tref_ = 0;
@@ -968,6 +1441,8 @@ class ReducedFastSolve {
   bool end_data_[2] = {false, false};
   Scalar kek_ = 0, yb_ = 0, backward_ = 0, est_ = 0, sigma_scale_ = 1;
   PathError<Scalar, D> err_;
+  PathError<Scalar, D> round_;  // the double-double output's rounding terms alone
+  Scalar cost_ = 0;
   int jmax_ = 0;
   Rhs zp_, zr_;
 };

@@ -29,18 +29,24 @@ struct SolveResult {
   Trajectory<N, Scalar> trajectory;   ///< the optimum (valid when usable(status))
   Scalar kkt_residual = Scalar(0);    ///< max over KKT rows of |residual| / (sum of |terms|) (relative)
   Scalar cost = Scalar(0);            ///< eq (23) summed over all dimensions
-  /// Estimated forward error. From the reduced formulation's fast path (refinement_steps
-  /// == 1; issue 25, part 1) in the path measure: max over derivatives j = 0..K of the error of
+  /// Estimated forward error. From the reduced formulation's fast path and its
+  /// double-double refinement (path_measure; issue 25, parts 1 and 2) in the path measure: max over derivatives j = 0..K of the error of
   /// derivative j over the whole path relative to the derivative's size over the path, both
   /// sup norms over time and the dimensions solved together, in physical units (a segment's
   /// normalized values times T^-j), the error bounded from above and the size from below
   /// through Bernstein coefficients and end values; the position scale is the path's extent
-  /// (bounded from below by the waypoints and the segments' midpoints). From the fallbacks
+  /// (bounded from below by the waypoints and the segments' midpoints, or at tau = k / 4
+  /// after the double-double refinement). From the fallbacks
   /// (the extra-precise reduced path, solve_kkt) per segment, as before issue 25: max over
   /// segments and j of the error of derivative j on the segment relative to its size there.
   /// Above kAccuracyBound the status is kNumericalError.
   Scalar error_estimate = Scalar(0);
-  int refinement_steps = 0;           ///< corrections applied by the refinement (all groups)
+  /// Corrections applied by the refinement (all groups): 1 on the reduced fast path, 1 + the
+  /// double-double steps after it (reduced.hpp), more on the fallbacks.
+  int refinement_steps = 0;
+  /// error_estimate is in the path measure (the reduced fast path and its double-double
+  /// refinement), not per segment (the fallbacks).
+  bool path_measure = false;
   Formulation formulation = Formulation::kBandedKkt;  ///< which solver ran
   bool ok() const { return status == Status::kOk; }
 };
@@ -86,16 +92,22 @@ struct PathError {
   }
   /// The estimate over derivatives 0..jmax (infinite when an error is not finite or has no
   /// size to compare with).
-  Scalar value(int jmax, int dims) const {
-    if (!sum.head(jmax + 1).allFinite()) return std::numeric_limits<Scalar>::infinity();
-    Scalar span = Scalar(0), pos = Scalar(0);
+  /// The positions' scale: the extent seen over the dimensions (or the largest |position|
+  /// when the path stays at one point).
+  Scalar span(int dims) const {
+    Scalar ext = Scalar(0), pos = Scalar(0);
     for (int d = 0; d < dims; ++d) {
-      span = std::max(span, hi[d] - lo[d]);
+      ext = std::max(ext, hi[d] - lo[d]);
       pos = std::max(pos, std::max(std::abs(lo[d]), std::abs(hi[d])));
     }
+    return ext > Scalar(0) ? ext : pos;
+  }
+  Scalar value(int jmax, int dims) const {
+    if (!sum.head(jmax + 1).allFinite()) return std::numeric_limits<Scalar>::infinity();
+    const Scalar scale0 = span(dims);
     Scalar est = Scalar(0);
     for (int j = 0; j <= jmax; ++j) {
-      const Scalar dj = j > 0 ? den[j] : (span > Scalar(0) ? span : pos);
+      const Scalar dj = j > 0 ? den[j] : scale0;
       if (dj > Scalar(0)) est = std::max(est, num[j] / dj);
       else if (num[j] > Scalar(0)) return std::numeric_limits<Scalar>::infinity();
     }

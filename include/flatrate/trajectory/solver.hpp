@@ -458,6 +458,7 @@ void solve_validated_into(const Problem<Scalar>& pb, const ReducedPattern& pat, 
   res.message = Message();
   res.kkt_residual = res.cost = res.error_estimate = Scalar(0);
   res.refinement_steps = 0;
+  res.path_measure = false;
   res.formulation = Formulation::kBandedKkt;
   Error err = validate_times(pb, times);
   if (!err.ok()) {

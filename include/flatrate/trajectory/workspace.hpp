@@ -21,26 +21,32 @@ class SolveWorkspace {
   /// Storage for n objects of type V, valid until the next call. V must be trivially
   /// destructible, with an alignment of at most 16 bytes; its default constructor runs on
   /// every element (the fast path's ReducedVertex has an empty one).
-  template <class V>
+  /// Slot 1 is a second, independent buffer (the double-double refinement's unknowns).
+  template <class V, int Slot = 0>
   V* storage(std::size_t n) {
+    static_assert(Slot == 0 || Slot == 1, "SolveWorkspace: slots 0 and 1");
+    std::vector<Chunk>& buf = bufs_[Slot];
     static_assert(alignof(V) <= alignof(Chunk), "SolveWorkspace: alignment above 16 bytes");
     static_assert(std::is_trivially_destructible<V>::value, "SolveWorkspace: V is never destroyed");
     const std::size_t chunks = (n * sizeof(V) + sizeof(Chunk) - 1) / sizeof(Chunk);
-    if (buf_.size() < chunks) buf_.resize(chunks);
-    V* p = reinterpret_cast<V*>(buf_.data());
+    if (buf.size() < chunks) buf.resize(chunks);
+    V* p = reinterpret_cast<V*>(buf.data());
     for (std::size_t i = 0; i < n; ++i) ::new (static_cast<void*>(p + i)) V;
     return p;
   }
   /// Bytes held.
-  std::size_t capacity_bytes() const { return buf_.size() * sizeof(Chunk); }
+  std::size_t capacity_bytes() const { return (bufs_[0].size() + bufs_[1].size()) * sizeof(Chunk); }
   /// Gives the storage back.
-  void release() { std::vector<Chunk>().swap(buf_); }
+  void release() {
+    std::vector<Chunk>().swap(bufs_[0]);
+    std::vector<Chunk>().swap(bufs_[1]);
+  }
 
  private:
   struct alignas(16) Chunk {
     unsigned char bytes[16];
   };
-  std::vector<Chunk> buf_;
+  std::vector<Chunk> bufs_[2];
 };
 
 }  // namespace trajectory
