@@ -15,8 +15,9 @@
 // unknowns, solved by block Cholesky with Eigen's fixed-size LLT in O(M), all dimensions
 // as right-hand sides of one factorization. W and the coefficient map are computed in
 // long double in the Bernstein basis (end data and bubbles are then explicit and the cost
-// Gram matrix well conditioned), never through the Hilbert-like monomial cost matrix.
-// docs/trajectory.md, "Reduced formulation".
+// Gram matrix well conditioned), never through the Hilbert-like monomial cost matrix; W and
+// the map also in double-double, for the refinement of durations far apart (issue 25,
+// ReducedFastSolve::refine_dd). docs/trajectory.md, "Reduced formulation".
 #pragma once
 
 #include <Eigen/Cholesky>
@@ -465,9 +466,10 @@ struct alignas(16) ReducedVertex {
 /// The reduced solve in working precision (Scalar) only, with one refinement step whose
 /// correction estimates the error (the residual in working precision: the correction is of
 /// the size of the error, about cond * eps; Higham, "Accuracy and Stability of Numerical
-/// Algorithms", 2nd ed., sec. 12.1). run() returns false, leaving res untouched, when the
-/// Cholesky meets a non-positive pivot or the estimated error exceeds `accept`: the
-/// extra-precise path then decides. Everything is O(M) with fixed-size blocks, in four
+/// Algorithms", 2nd ed., sec. 12.1). When the estimated error exceeds `accept`, refine_dd
+/// refines with residuals in double-double (issue 25, parts 1 and 2). run() returns false
+/// when the Cholesky meets a non-positive pivot or that refinement does not reach `accept`:
+/// the extra-precise path then decides (res is reset by the caller). Everything is O(M) with fixed-size blocks, in four
 /// named passes over the vertices (issue 25, part 4): factor_forward (assembly,
 /// factorization and forward substitution), backward_residual (backward substitution with
 /// the residual), correction_forward (the correction's forward substitution) and
