@@ -79,9 +79,9 @@
 // The double-double refinement (ReducedFastSolve::refine_dd) stays out of line: inlined into
 // run(), it would share the fast path's function and its register allocation.
 #if defined(__GNUC__) || defined(__clang__)
-#define FLATRATE_COLD __attribute__((noinline, cold))
+#define FLATRATE_REFINE_OUT_OF_LINE __attribute__((noinline, cold))
 #else
-#define FLATRATE_COLD
+#define FLATRATE_REFINE_OUT_OF_LINE
 #endif
 
 namespace flatrate {
@@ -1332,7 +1332,7 @@ class ReducedFastSolve {
   // succeeded: corrections from residuals in double-double until the path's estimate (the
   // last correction's, plus the roundings of the output) no longer halves, at most
   // kMaxDdSteps. Accepted when the estimate is at most accept.
-  FLATRATE_COLD bool refine_dd(Scalar accept, SolveResult<N, Scalar>& res) {
+  FLATRATE_REFINE_OUT_OF_LINE bool refine_dd(Scalar accept, SolveResult<N, Scalar>& res) {
     if constexpr (!std::is_same<Scalar, double>::value) {
       (void)accept;
       (void)res;
