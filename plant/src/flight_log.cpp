@@ -10,7 +10,9 @@ namespace flatrate {
 namespace plant {
 
 FlightLog::~FlightLog() {
-  if (file_ != nullptr) std::fclose(file_);
+  if (file_ == nullptr) return;
+  text_.flush(file_);
+  std::fclose(file_);
 }
 
 Error FlightLog::open(const std::string& path, int num_rotors) {
@@ -37,29 +39,48 @@ Error FlightLog::open(const std::string& path, int num_rotors) {
 
 void FlightLog::write(const GroundTruth& tr, bool measured, bool pose_used, const AutopilotOutput<double>& out) {
   if (file_ == nullptr) return;
-  std::FILE* f = file_;
+  TextBuffer& b = text_;
   const Eigen::Quaterniond q = tr.q_WB.normalized();
-  auto v3 = [f](const Eigen::Vector3d& v) { std::fprintf(f, ",%.6g,%.6g,%.6g", v.x(), v.y(), v.z()); };
-  auto q4 = [f](const Eigen::Quaterniond& qq) {
-    std::fprintf(f, ",%.6g,%.6g,%.6g,%.6g", qq.w(), qq.x(), qq.y(), qq.z());
+  auto g = [&b](double x) {  // ",%.6g"
+    b.put(',');
+    b.general(x, 6);
   };
+  auto v3 = [&g](const Eigen::Vector3d& v) { g(v.x()), g(v.y()), g(v.z()); };
+  auto q4 = [&g](const Eigen::Quaterniond& qq) { g(qq.w()), g(qq.x()), g(qq.y()), g(qq.z()); };
   const VehicleState<double>& est = out.state;
   const FlatReference<double>& ref = out.reference;
-  std::fprintf(f, "%.4f,%d,%d", tr.t, measured ? 1 : 0, pose_used ? 1 : 0);
+  b.fixed(tr.t, 4);  // "%.4f,%d,%d"
+  b.put(',');
+  b.integer(measured ? 1 : 0);
+  b.put(',');
+  b.integer(pose_used ? 1 : 0);
   v3(tr.p_W), v3(tr.v_W), q4(q), v3(tr.w_B), v3(tr.a_W);
   v3(est.p_W), v3(est.v_W), q4(est.q_WB), v3(est.w_B), v3(est.a_W);
   v3(ref.p), v3(ref.v), v3(ref.a), v3(ref.j);
-  std::fprintf(f, ",%.6g", ref.yaw);
+  g(ref.yaw);
   v3(out.rate_thrust.w_B);
-  std::fprintf(f, ",%.6g,%.6g,%.6g,%.6g,%.6g", out.rate_thrust.thrust, out.u_i(0), out.u_i(1), out.u_i(2), out.u_i(3));
+  g(out.rate_thrust.thrust), g(out.u_i(0)), g(out.u_i(1)), g(out.u_i(2)), g(out.u_i(3));
   v3(tr.wind_W);
-  std::fprintf(f, ",%u,%d", out.saturated, static_cast<int>(out.mode));
-  for (int i = 0; i < num_rotors_; ++i) std::fprintf(f, ",%.5g", out.n(i));
-  for (int i = 0; i < num_rotors_; ++i) std::fprintf(f, ",%.5g", tr.rotor_speeds[static_cast<std::size_t>(i)]);
-  if (std::fprintf(f, "\n") < 0) failed_ = true;
+  b.put(',');  // ",%u,%d"
+  b.integer(out.saturated);
+  b.put(',');
+  b.integer(static_cast<int>(out.mode));
+  for (int i = 0; i < num_rotors_; ++i) {  // ",%.5g"
+    b.put(',');
+    b.general(out.n(i), 5);
+  }
+  for (int i = 0; i < num_rotors_; ++i) {
+    b.put(',');
+    b.general(tr.rotor_speeds[static_cast<std::size_t>(i)], 5);
+  }
+  b.put('\n');
+  if (!b.flush_if_full(file_)) failed_ = true;
 }
 
-Error FlightLog::close() { return close_checked_file(&file_, failed_, path_, "log"); }
+Error FlightLog::close() {
+  if (file_ != nullptr && !text_.flush(file_)) failed_ = true;
+  return close_checked_file(&file_, failed_, path_, "log");
+}
 
 }  // namespace plant
 }  // namespace flatrate

@@ -10,7 +10,9 @@ namespace flatrate {
 namespace plant {
 
 SensorLogWriter::~SensorLogWriter() {
-  if (file_ != nullptr) std::fclose(file_);
+  if (file_ == nullptr) return;
+  text_.flush(file_);
+  std::fclose(file_);
 }
 
 Error SensorLogWriter::open(const std::string& path, int num_rotors, double c_rpm, double sigma_gyro,
@@ -32,12 +34,24 @@ Error SensorLogWriter::open(const std::string& path, int num_rotors, double c_rp
 
 void SensorLogWriter::write(double t, const Eigen::Vector3d& w, const Eigen::Vector3d& f, const double* n) {
   if (file_ == nullptr) return;
-  std::fprintf(file_, "%.4f,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g", t, w.x(), w.y(), w.z(), f.x(), f.y(), f.z());
-  for (int i = 0; i < num_rotors_; ++i) std::fprintf(file_, ",%.9g", n[i]);
-  if (std::fprintf(file_, "\n") < 0) failed_ = true;
+  TextBuffer& b = text_;
+  b.fixed(t, 4);  // "%.4f", then ",%.9g" each
+  for (double x : {w.x(), w.y(), w.z(), f.x(), f.y(), f.z()}) {
+    b.put(',');
+    b.general(x, 9);
+  }
+  for (int i = 0; i < num_rotors_; ++i) {
+    b.put(',');
+    b.general(n[i], 9);
+  }
+  b.put('\n');
+  if (!b.flush_if_full(file_)) failed_ = true;
 }
 
-Error SensorLogWriter::close() { return close_checked_file(&file_, failed_, path_, "sensor log"); }
+Error SensorLogWriter::close() {
+  if (file_ != nullptr && !text_.flush(file_)) failed_ = true;
+  return close_checked_file(&file_, failed_, path_, "sensor log");
+}
 
 }  // namespace plant
 }  // namespace flatrate

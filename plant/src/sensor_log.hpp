@@ -9,6 +9,7 @@
 #include <string>
 
 #include "flatrate/status.hpp"
+#include "text_buffer.hpp"
 
 namespace flatrate {
 namespace plant {
@@ -35,6 +36,7 @@ class SensorLogWriter {
   std::string path_;
   int num_rotors_ = 0;
   bool failed_ = false;
+  TextBuffer text_;  // rows not yet written (a block at a time)
 };
 
 }  // namespace plant

@@ -4,11 +4,17 @@
 #include <cerrno>
 #include <cstring>
 
+#include "text_buffer.hpp"
+
 namespace flatrate {
 namespace plant {
 
+TruthTrace::TruthTrace() : text_(new TextBuffer()) {}
+
 TruthTrace::~TruthTrace() {
-  if (file_ != nullptr) std::fclose(file_);
+  if (file_ == nullptr) return;
+  text_->flush(file_);
+  std::fclose(file_);
 }
 
 Error TruthTrace::open(const std::string& path) {
@@ -24,12 +30,17 @@ void TruthTrace::write(const GroundTruth& g) {
   const double v[17] = {g.t,       g.p_W.x(),  g.p_W.y(),  g.p_W.z(),  g.v_W.x(), g.v_W.y(),
                         g.v_W.z(), g.q_WB.w(), g.q_WB.x(), g.q_WB.y(), g.q_WB.z(), g.w_B.x(),
                         g.w_B.y(), g.w_B.z(),  g.a_W.x(),  g.a_W.y(),  g.a_W.z()};
-  for (int i = 0; i < 17; ++i)
-    if (std::fprintf(file_, i == 16 ? "%a\n" : "%a ", v[i]) < 0) failed_ = true;
+  TextBuffer& b = *text_;
+  for (int i = 0; i < 17; ++i) {  // "%a " ... "%a\n"
+    b.hex(v[i]);
+    b.put(i == 16 ? '\n' : ' ');
+  }
+  if (!b.flush_if_full(file_)) failed_ = true;
 }
 
 Error TruthTrace::close() {
   if (file_ == nullptr) return ok_error();
+  if (!text_->flush(file_)) failed_ = true;
   const bool bad = std::fclose(file_) != 0 || failed_;
   file_ = nullptr;
   if (bad) return make_error(Status::kIoError, "truth trace: writing %s failed", path_.c_str());

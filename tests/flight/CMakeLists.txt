@@ -1,6 +1,6 @@
 # Closed-loop flight tests (issue 6): the runner flies the paper's experiments on the Simbody
 # plant. flight.hpp includes no Simbody header, so no SIMBODY flag is needed.
-flatrate_add_gtest(flight_test SOURCES flight_test.cpp LIBS flatrate::plant)
+flatrate_add_gtest(flight_test SOURCES flight_test.cpp text_buffer_test.cpp LIBS flatrate::plant)
 
 # The command line: a short flight prints the issue's JSON keys; bad input exits 2 with one
 # clear line on stderr, never a crash.

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdio>
+#include <memory>
 #include <string>
 
 #include "flatrate/plant/multirotor_plant.hpp"
@@ -13,10 +14,12 @@
 namespace flatrate {
 namespace plant {
 
+class TextBuffer;  // plant/src/text_buffer.hpp
+
 /// Writes the truth trace; every write checked (close() reports a failure).
 class TruthTrace {
  public:
-  TruthTrace() = default;
+  TruthTrace();
   TruthTrace(const TruthTrace&) = delete;
   TruthTrace& operator=(const TruthTrace&) = delete;
   ~TruthTrace();
@@ -31,6 +34,7 @@ class TruthTrace {
   std::FILE* file_ = nullptr;
   std::string path_;
   bool failed_ = false;
+  std::unique_ptr<TextBuffer> text_;  // rows not yet written (a block at a time)
 };
 
 }  // namespace plant
