@@ -13,7 +13,7 @@
 namespace flight_options {
 
 enum Parts : unsigned {
-  kPlant = 1,    ///< what the world needs: --wind, --model-error
+  kPlant = 1,    ///< what the world needs: --wind, --model-error, --integrator, --accuracy
   kControl = 2,  ///< what the autopilot needs: --controller, --gain
 };
 
@@ -45,6 +45,16 @@ inline void add(cli::Parser* p, flatrate::plant::FlightConfig* c, flatrate::plan
               c->model_error = v;
               return std::string();
             }});
+    std::string integrators;
+    for (int i = 0; i <= static_cast<int>(fp::kLastIntegrator); ++i)
+      integrators += std::string(integrators.empty() ? "" : "|") + fp::integrator_name(static_cast<fp::IntegratorType>(i));
+    p->add({"--integrator", "NAME", "how the plant advances (docs/plant.md; case-insensitive): " + integrators,
+            fp::integrator_name(fp::kFlightIntegrator), "", "", [c](const char* v) -> std::string {
+              if (!fp::parse_integrator(v, &c->integrator)) return std::string("unknown integrator '") + v + "'";
+              return std::string();
+            }});
+    p->real("--accuracy", "A", "error-controlled integration with this relative accuracy (0: fixed 1 ms steps)", "0",
+            "", 0.0, 0.1, &c->integrator_accuracy);
   }
   if (parts & kControl) {
     p->add({"--controller", "inversion|se3|cascade", "the outer loop", "inversion", "", "",

@@ -6,6 +6,7 @@
 //                [--waypoints FILE] [--gain NAME=VALUE ...] [--truth-state] [--truth-inertial]
 //                [--floor Z|none] [--transport direct|lcm] [--url URL] [--prefix P] [--truth FILE]
 //                [--model-error SPEC] [--sensor-log FILE] [--k FILE.json] [--settle S]
+//                [--integrator NAME] [--accuracy A]
 //   (--help lists every option with its meaning, range and default: examples/cli.hpp)
 //
 // --sensor-log FILE writes the identification readings of the measured part (bias-corrected IMU,
@@ -19,6 +20,9 @@
 // --gain overrides one field of flatrate::plant::FlightGains (for tuning, see docs/flight.md);
 // --truth-state feeds the controller the true state instead of the EKF's, --truth-inertial only
 // the true acceleration and body rates (debugging only).
+// --integrator NAME: how the plant advances (default AdamsBashforth2, fixed 1 ms steps;
+// docs/plant.md); --accuracy A: error control for Simbody's integrators (the tight reference:
+// --integrator RungeKuttaMerson --accuracy 1e-10).
 // --floor: the planned reference must stay above Z [m] (default 0, the ground; certified from
 // Bernstein bounds on the plan's extrema, a plan that dips below is refused before flight).
 // --transport lcm carries sensors and commands as the LCM bridge's messages over --url

@@ -5,7 +5,7 @@
 //   flatrate-sim --urdf FILE --scenario NAME [--seed S] [--noise paper|none] [--wind SPEED]
 //                [--duration S] [--settle S] [--waypoints FILE] [--url URL] [--prefix P]
 //                [--lockstep | --realtime] [--hold S] [--wait S] [--resend S] [--truth FILE]
-//                [--model-error SPEC]
+//                [--model-error SPEC] [--integrator NAME] [--accuracy A]
 //   (--help lists every option with its meaning, range and default: examples/cli.hpp)
 //
 // --lockstep (default): each tick advances only when the command answering its IMU sample

@@ -68,6 +68,8 @@ void sensor_sigmas(const PlantConfig& pc, bool noise, double* sigma_gyro, double
 /// The world of the scenario; its event times shifted by the settle phase.
 WorldConfig world_config(const Scenario& sc, const FlightConfig& cfg, double settle) {
   WorldConfig w;
+  w.integrator = cfg.integrator;
+  w.accuracy = cfg.integrator_accuracy;
   w.noise = cfg.noise;
   w.seed = cfg.seed;
   w.pose_latency = cfg.pose_latency;

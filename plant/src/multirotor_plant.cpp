@@ -3,6 +3,7 @@
 #include "flatrate/plant/multirotor_plant.hpp"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <deque>
 #include <exception>
@@ -258,8 +259,27 @@ const char* integrator_name(IntegratorType type) {
     case IntegratorType::kVerlet: return "Verlet";
     case IntegratorType::kCPodes: return "CPodes";
     case IntegratorType::kHeun: return "Heun";
+    case IntegratorType::kAdamsBashforth2: return "AdamsBashforth2";
   }
   return "unknown";
+}
+
+bool parse_integrator(const char* name, IntegratorType* type) {
+  if (name == nullptr) return false;
+  for (int i = 0; i <= static_cast<int>(kLastIntegrator); ++i) {
+    const auto t = static_cast<IntegratorType>(i);
+    const char* a = integrator_name(t);
+    const char* b = name;
+    while (*a != '\0' && std::tolower(static_cast<unsigned char>(*a)) == std::tolower(static_cast<unsigned char>(*b))) {
+      ++a;
+      ++b;
+    }
+    if (*a == '\0' && *b == '\0') {
+      *type = t;
+      return true;
+    }
+  }
+  return false;
 }
 
 void WindConfig::set_dryden_low_altitude(double altitude_m, double w20_mps) {
@@ -277,12 +297,13 @@ void WindConfig::set_dryden_low_altitude(double altitude_m, double w20_mps) {
 
 Error PlantConfig::validate(int num_rotors) const {
   const int type = static_cast<int>(integrator);
-  if (type < 0 || type > static_cast<int>(IntegratorType::kHeun))
+  if (type < 0 || type > static_cast<int>(kLastIntegrator))
     return make_error(Status::kInvalidArgument, "plant: unknown integrator %d", type);
   if (integrator == IntegratorType::kCPodes && fixed_step)
     return make_error(Status::kInvalidArgument, "plant: CPodes is error-controlled only; set fixed_step = false");
-  if (integrator == IntegratorType::kHeun && !fixed_step)
-    return make_error(Status::kInvalidArgument, "plant: Heun is fixed-step only; set fixed_step = true");
+  if ((integrator == IntegratorType::kHeun || integrator == IntegratorType::kAdamsBashforth2) && !fixed_step)
+    return make_error(Status::kInvalidArgument, "plant: %s is fixed-step only; set fixed_step = true",
+                      integrator_name(integrator));
   if (!positive_finite(step_size))
     return make_error(Status::kInvalidArgument, "plant: step_size must be positive and finite, got %g", step_size);
   if (!positive_finite(accuracy))
@@ -360,10 +381,14 @@ struct MultirotorPlant::Impl {
   SimTK::GeneralForceSubsystem forces{system};
   SimTK::MobilizedBody::Free body;
   const VehicleForces* vehicle = nullptr;  // owned by the Force::Custom handle
-  std::unique_ptr<SimTK::Integrator> integrator;  // null for IntegratorType::kHeun
+  std::unique_ptr<SimTK::Integrator> integrator;  // null for kHeun and kAdamsBashforth2
   double fixed_step = 0.0;
-  // IntegratorType::kHeun: the plant owns the state and steps it (heun_step).
+  // kHeun, kAdamsBashforth2: the plant owns the state and steps it (direct_step).
   bool direct = false;
+  bool multistep = false;    // kAdamsBashforth2
+  bool have_previous = false;  // fp_ holds f(t-1, y-1) of the same smooth history (ab2_step)
+  double previous_h = 0.0;   // the step that led from y-1 to y0 [s]
+  SimTK::Vector fp_;         // f(t-1, y-1), kAdamsBashforth2
   SimTK::State direct_state;
   SimTK::Vector y0_, f0_, y1_;  // scratch, sized once: no allocation per tick
   int quat_q = -1;              // index of the free body's quaternion in q (-1: none)
@@ -401,8 +426,9 @@ struct MultirotorPlant::Impl {
     Force::Custom(forces, impl);
     system.realizeTopology();
 
-    if (config.integrator == IntegratorType::kHeun) {
+    if (config.integrator == IntegratorType::kHeun || config.integrator == IntegratorType::kAdamsBashforth2) {
       direct = true;
+      multistep = config.integrator == IntegratorType::kAdamsBashforth2;
       fixed_step = config.step_size;
       return ok_error();
     }
@@ -418,7 +444,8 @@ struct MultirotorPlant::Impl {
       case IntegratorType::kSemiExplicitEuler2: integrator.reset(new SemiExplicitEuler2Integrator(system)); break;
       case IntegratorType::kVerlet: integrator.reset(new VerletIntegrator(system)); break;
       case IntegratorType::kCPodes: integrator.reset(new CPodesIntegrator(system)); break;
-      case IntegratorType::kHeun: break;  // handled above
+      case IntegratorType::kHeun:
+      case IntegratorType::kAdamsBashforth2: break;  // handled above
     }
     // Steps must end exactly on the ticks: we write the advanced state between ticks.
     integrator->setAllowInterpolation(false);
@@ -501,6 +528,8 @@ struct MultirotorPlant::Impl {
       y0_.resize(ny);
       f0_.resize(ny);
       y1_.resize(ny);
+      fp_.resize(ny);
+      have_previous = false;
       // Free mobilizer, quaternion mode: q = (q0 q1 q2 q3, p_x p_y p_z) (4 + 3 coordinates).
       quat_q = body.getNumQ(direct_state) == 7 ? int(body.getFirstQIndex(direct_state)) : -1;
     } else {
@@ -509,13 +538,18 @@ struct MultirotorPlant::Impl {
     return ok_error();
   }
 
-  /// One explicit trapezoid (Heun) step of h on Simbody's state derivatives:
-  /// y1 = y0 + h/2 (f(t0, y0) + f(t0 + h, y0 + h f(t0, y0))), then the quaternion is
-  /// normalized (what Simbody's integrators do by projection). f(t0, y0) is the previous
-  /// step's end-of-tick realization (the command write invalidates only Stage::Report), so
-  /// each step costs one realization here plus the one truth() asks for at the end.
-  /// Returns false if the state became non-finite.
-  bool heun_step(double h) {
+  /// One step of h of the plant's own fixed-step schemes on Simbody's state derivatives
+  /// (y = (q, u), f = State::getYDot() after realize(Stage::Acceleration)):
+  ///  - Heun (explicit trapezoid): y1 = y0 + h/2 (f(t0, y0) + f(t0 + h, y0 + h f(t0, y0)));
+  ///  - Adams-Bashforth 2 (kAdamsBashforth2 once started): y1 = y0 + h (3/2 f0 - 1/2 f-1),
+  ///    with f-1 = f(t0 - h, y-1) kept from the previous step; a Heun step instead when there
+  ///    is no such f-1 of the same smooth history (`restart`: wind or faults changed at t0, so
+  ///    f jumped there; the first step after a reset; a changed h).
+  /// Then the quaternion is normalized (what Simbody's integrators do by projection).
+  /// f(t0, y0) is the previous step's end-of-tick realization (the command write invalidates
+  /// only Stage::Report), so a step costs one realization here (Heun; none for AB2) plus the
+  /// one truth() asks for at the end. Returns false if the state became non-finite.
+  bool direct_step(double h, bool restart) {
     using namespace SimTK;
     State& s = direct_state;
     system.realize(s, Stage::Acceleration);  // no-op unless wind/faults changed
@@ -525,6 +559,7 @@ struct MultirotorPlant::Impl {
     double* y0 = y0_.updContiguousScalarData();
     double* f0 = f0_.updContiguousScalarData();
     double* y1 = y1_.updContiguousScalarData();
+    double* fp = multistep ? fp_.updContiguousScalarData() : nullptr;
     {
       const double* y = s.getY().getContiguousScalarData();
       const double* f = s.getYDot().getContiguousScalarData();
@@ -533,15 +568,23 @@ struct MultirotorPlant::Impl {
         f0[i] = f[i];
       }
     }
+    const bool adams_bashforth = multistep && have_previous && !restart && h == previous_h;
     s.setTime(t0 + h);
-    {
-      double* y = s.updY().updContiguousScalarData();
-      for (int i = 0; i < ny; ++i) y[i] = y0[i] + h * f0[i];
-    }
-    system.realize(s, Stage::Acceleration);
-    {
+    if (adams_bashforth) {
+      for (int i = 0; i < ny; ++i) y1[i] = y0[i] + h * (1.5 * f0[i] - 0.5 * fp[i]);
+    } else {
+      {
+        double* y = s.updY().updContiguousScalarData();
+        for (int i = 0; i < ny; ++i) y[i] = y0[i] + h * f0[i];
+      }
+      system.realize(s, Stage::Acceleration);
       const double* f1 = s.getYDot().getContiguousScalarData();
       for (int i = 0; i < ny; ++i) y1[i] = y0[i] + 0.5 * h * (f0[i] + f1[i]);
+    }
+    if (multistep) {
+      for (int i = 0; i < ny; ++i) fp[i] = f0[i];
+      have_previous = true;
+      previous_h = h;
     }
     bool finite = true;
     for (int i = 0; i < ny; ++i) finite = finite && std::isfinite(y1[i]);
@@ -736,9 +779,9 @@ struct MultirotorPlant::Impl {
     }
     const double t_end = t_now + dt;
     if (direct) {
-      if (!heun_step(dt)) {
+      if (!direct_step(dt, env_changed)) {
         out.status = Status::kInternalError;
-        out.message.set("plant step: state became non-finite at t = %g (Heun)", t_end);
+        out.message.set("plant step: state became non-finite at t = %g (%s)", t_end, integrator_name(config.integrator));
       }
       out.truth = truth();
       if (out.status != Status::kInternalError) sample_sensors(&out);

@@ -18,7 +18,12 @@ Error World::create(const RotorGeometryD& geometry, const WorldConfig& c, std::u
     return make_error(Status::kInvalidArgument, "pose latency must be in [0, 0.2] s");
   if (!(std::isfinite(c.altitude) && std::isfinite(c.gust_airspeed) && c.gust_airspeed > 0.0))
     return make_error(Status::kInvalidArgument, "world: altitude and gust airspeed must be finite (airspeed > 0)");
+  if (!(std::isfinite(c.accuracy) && c.accuracy >= 0.0 && c.accuracy < 1.0))
+    return make_error(Status::kInvalidArgument, "world: integrator accuracy must be 0 (fixed step) or in (0, 1)");
   PlantConfig pc;
+  pc.integrator = c.integrator;
+  pc.fixed_step = c.accuracy == 0.0;
+  if (c.accuracy > 0.0) pc.accuracy = c.accuracy;
   pc.seed = c.seed;
   pc.sensor_noise = c.noise;
   pc.pose.rate = 20.0;  // paper Sec. V: Vicon reduced to 20 Hz, sigma = 1 cm

@@ -10,9 +10,11 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
 
 namespace fp = flatrate::plant;
 using flatrate::Status;
@@ -414,5 +416,63 @@ TEST(Flight, ModelErrorLeavesNoSteadyHeightError) {
     no_integral.accel_k_i = 0.0;
     ASSERT_TRUE(fp::fly(cfg, no_integral, &m).ok());
     EXPECT_GT(std::abs(m.mean_z_error_last_10s), 0.01) << scenario;
+  }
+}
+
+namespace {
+
+// Positions p_W of every tick of a truth trace (truth_trace.hpp: t px py pz ... as hex floats).
+std::vector<Eigen::Vector4d> read_truth_positions(const std::string& path) {
+  std::vector<Eigen::Vector4d> rows;
+  std::ifstream in(path);
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream ls(line);
+    std::string t, x, y, z;
+    ls >> t >> x >> y >> z;
+    rows.emplace_back(std::strtod(t.c_str(), nullptr), std::strtod(x.c_str(), nullptr),
+                      std::strtod(y.c_str(), nullptr), std::strtod(z.c_str(), nullptr));
+  }
+  return rows;
+}
+
+}  // namespace
+
+// Issue 27 part 7: the flights' default integrator (kFlightIntegrator, fixed 1 ms steps) stays
+// within 1 mm of a tight reference (RungeKuttaMerson with error control at 1e-10, landing on
+// every tick) 10 s into the measured part of a wind-step flight and a rotor-failure flight,
+// paper noise, the same seed (the noise streams do not depend on the integrator). The 1 mm is
+// the issue's spec; bench/README.md has the measured errors (about 1e-3 mm) for more flights.
+TEST(Flight, DefaultIntegratorWithinAMillimetreOfATightReference) {
+  for (const char* scenario : {"gust", "rotor-failure"}) {
+    fp::FlightConfig cfg = config(scenario);
+    cfg.duration = 10.0;
+    cfg.truth_path = ::testing::TempDir() + "flight_test_default_integrator.txt";
+    fp::FlightConfig ref = cfg;
+    ref.integrator = fp::IntegratorType::kRungeKuttaMerson;
+    ref.integrator_accuracy = 1e-10;
+    ref.truth_path = ::testing::TempDir() + "flight_test_reference_integrator.txt";
+    const fp::FlightMetrics m = fly_ok(cfg);
+    const fp::FlightMetrics mr = fly_ok(ref);
+    EXPECT_FALSE(m.crashed) << scenario << ": " << m.crash_reason;
+    EXPECT_FALSE(mr.crashed) << scenario << ": " << mr.crash_reason;
+    const std::vector<Eigen::Vector4d> a = read_truth_positions(cfg.truth_path);
+    const std::vector<Eigen::Vector4d> b = read_truth_positions(ref.truth_path);
+    std::remove(cfg.truth_path.c_str());
+    std::remove(ref.truth_path.c_str());
+    ASSERT_EQ(a.size(), 15000u) << scenario;  // settle 5 s + 10 s at 1 kHz
+    ASSERT_EQ(b.size(), a.size()) << scenario;
+    EXPECT_EQ(a.back()(0), b.back()(0)) << scenario;  // the same tick
+    EXPECT_NEAR(a.back()(0), 15.0, 1e-9) << scenario;
+    const double err = (a.back().tail<3>() - b.back().tail<3>()).norm();
+    double err_max = 0.0;
+    for (std::size_t i = 0; i < a.size(); ++i) err_max = std::max(err_max, (a[i].tail<3>() - b[i].tail<3>()).norm());
+    std::printf("%s: default integrator %s vs RungeKuttaMerson 1e-10: |dp| %.3g mm at 15 s, %.3g mm max\n", scenario,
+                fp::integrator_name(cfg.integrator), err * 1e3, err_max * 1e3);
+    EXPECT_LE(err, 1e-3) << scenario;
+    EXPECT_GT(err_max, 0.0) << scenario;  // two different integrations were compared
+    // the flights are the same flight: the metrics agree far below their own size
+    EXPECT_NEAR(m.rms_position_error, mr.rms_position_error, 1e-5) << scenario;
   }
 }

@@ -548,7 +548,7 @@ TEST(MultirotorPlant, BadInputIsRejected) {
 // Every integrator runs the free fall; second order and better are exact for it.
 TEST(MultirotorPlant, AllIntegratorsRun) {
   const RotorGeometryD g = flatrate::make_firefly<double>();
-  for (int type = 0; type <= static_cast<int>(fp::IntegratorType::kCPodes); ++type) {
+  for (int type = 0; type <= static_cast<int>(fp::kLastIntegrator); ++type) {
     fp::PlantConfig cfg = ideal_config();
     cfg.integrator = static_cast<fp::IntegratorType>(type);
     cfg.fixed_step = cfg.integrator != fp::IntegratorType::kCPodes;
@@ -608,6 +608,75 @@ TEST(MultirotorPlant, HeunMatchesRungeKutta2) {
   EXPECT_LT(max_dq, 1e-12);  // measured 2.4e-15 rad
   EXPECT_LT(max_da, 1e-10);  // measured 1.7e-14 m/s^2
   EXPECT_EQ(heun->time(), rk2->time());
+  cfg.fixed_step = false;
+  std::unique_ptr<fp::MultirotorPlant> p;
+  EXPECT_FALSE(fp::MultirotorPlant::create(g, cfg, &p).ok());
+}
+
+// kAdamsBashforth2 (the flights' default, world.hpp) is second order: against a tight
+// reference (RungeKuttaMerson, error control 1e-12, landing on every tick) with the same
+// commands, halving the tick divides its position error after 1 s by about 4, with drag, a
+// wind step and a rotor fault in the flight. Those change f at a tick; were the 2-step formula
+// not restarted there (a Heun step), each would leave an O(h^2) error and the ratio would be
+// about 2. Names and validation: fixed-step only, parse_integrator finds it.
+TEST(MultirotorPlant, AdamsBashforth2IsSecondOrderAndRestartsAtJumps) {
+  const RotorGeometryD g = flatrate::make_firefly<double>();
+  auto flight_error = [&g](double h) {
+    fp::PlantConfig cfg;  // drag and sensors on
+    cfg.drag.rotor_drag = 8.06428e-5;
+    cfg.step_size = h;
+    cfg.wind.steady_W = Vector3d(1.0, -0.5, 0.0);
+    cfg.wind.step_W = Vector3d(0.0, 3.0, 0.0);
+    cfg.wind.step_time = 0.3;
+    cfg.faults.push_back(fp::RotorFault{2, 0.6, false, 0.5});
+    cfg.integrator = fp::IntegratorType::kAdamsBashforth2;
+    auto ab2 = make_plant(g, cfg);
+    cfg.integrator = fp::IntegratorType::kRungeKuttaMerson;
+    cfg.fixed_step = false;
+    cfg.accuracy = 1e-12;
+    auto ref = make_plant(g, cfg);
+    EXPECT_NE(ab2, nullptr);
+    EXPECT_NE(ref, nullptr);
+    if (ab2 == nullptr || ref == nullptr) return 0.0;
+    fp::PlantState s = hover_state(g, Vector3d(0, 0, 2));
+    s.w_B = Vector3d(0.3, -0.2, 0.5);
+    EXPECT_TRUE(ab2->reset(s).ok());
+    EXPECT_TRUE(ref->reset(s).ok());
+    std::vector<double> cmd = hover_speeds(g);
+    const long ticks = std::lround(1.0 / h);
+    for (long k = 0; k < ticks; ++k) {
+      const double t = static_cast<double>(k) * h;
+      for (int i = 0; i < g.num_rotors; ++i)
+        cmd[static_cast<std::size_t>(i)] = hover_speeds(g)[static_cast<std::size_t>(i)] + 40.0 * std::sin(10.0 * t * (i + 1));
+      const fp::StepOutput a = ab2->step(cmd.data(), g.num_rotors);
+      const fp::StepOutput b = ref->step(cmd.data(), g.num_rotors);
+      EXPECT_EQ(a.status, Status::kOk) << a.message.c_str();
+      EXPECT_EQ(b.status, Status::kOk) << b.message.c_str();
+    }
+    EXPECT_NEAR(ab2->time(), 1.0, 1e-9);
+    EXPECT_GT((ref->truth().p_W - s.p_W).norm(), 0.1);  // it did move
+    return (ab2->truth().p_W - ref->truth().p_W).norm();
+  };
+  const double e1 = flight_error(1e-3), e2 = flight_error(5e-4);
+  std::printf("AdamsBashforth2 vs RungeKuttaMerson 1e-12 after 1 s: %.3g m (1 ms), %.3g m (0.5 ms), ratio %.2f\n", e1,
+              e2, e1 / e2);
+  EXPECT_LT(e1, 1e-5);
+  EXPECT_GT(e2, 0.0);
+  EXPECT_GT(e1 / e2, 3.0);
+  EXPECT_LT(e1 / e2, 5.0);
+
+  EXPECT_STREQ(fp::integrator_name(fp::IntegratorType::kAdamsBashforth2), "AdamsBashforth2");
+  fp::IntegratorType type = fp::IntegratorType::kRungeKuttaMerson;
+  EXPECT_TRUE(fp::parse_integrator("adamsbashforth2", &type));
+  EXPECT_EQ(type, fp::IntegratorType::kAdamsBashforth2);
+  EXPECT_TRUE(fp::parse_integrator("Heun", &type));
+  EXPECT_EQ(type, fp::IntegratorType::kHeun);
+  EXPECT_FALSE(fp::parse_integrator("Heun2", &type));
+  EXPECT_FALSE(fp::parse_integrator("", &type));
+  EXPECT_FALSE(fp::parse_integrator(nullptr, &type));
+  EXPECT_EQ(type, fp::IntegratorType::kHeun);  // untouched by a failed parse
+  fp::PlantConfig cfg;
+  cfg.integrator = fp::IntegratorType::kAdamsBashforth2;
   cfg.fixed_step = false;
   std::unique_ptr<fp::MultirotorPlant> p;
   EXPECT_FALSE(fp::MultirotorPlant::create(g, cfg, &p).ok());

@@ -85,6 +85,13 @@ struct FlightConfig {
   /// Lumped parameters k = [k_wx, k_wy, k_wz, k_T] (eq 18) the autopilot allocates with, e.g.
   /// identified by flatrate-identify; all zero: the URDF's own.
   Eigen::Vector4d lumped_k = Eigen::Vector4d::Zero();
+  /// How the plant advances (WorldConfig::integrator; default kFlightIntegrator, the plant's
+  /// fixed-step Adams-Bashforth 2). flatrate-sim takes the same option (--integrator), so the
+  /// LCM programs fly the same plant as fly() does.
+  IntegratorType integrator = kFlightIntegrator;
+  /// 0: fixed steps of one tick; > 0: error control with this relative accuracy (a tight
+  /// reference: RungeKuttaMerson at 1e-10; WorldConfig::accuracy).
+  double integrator_accuracy = 0.0;
 };
 
 /// The gains every controller runs with: the core's ControllerGains, the one source of the

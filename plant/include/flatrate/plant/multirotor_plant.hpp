@@ -46,10 +46,24 @@ enum class IntegratorType : int {
   /// Simbody Integrator (no error norm, no step bookkeeping); quaternion normalized after
   /// every step as Simbody's projection does. Fixed step only (docs/plant.md).
   kHeun,
+  /// 2nd order, 2-step Adams-Bashforth stepped by the plant itself:
+  /// y1 = y0 + h (3/2 f(t0, y0) - 1/2 f(t-1, y-1)), one Simbody realization per tick (the
+  /// end-of-tick one, which truth() needs anyway). A Heun step starts it and restarts it
+  /// whenever the previous derivative does not belong to the same smooth history: after a
+  /// reset, a changed step, a changed wind or rotor fault. Quaternion normalized after every
+  /// step. Fixed step only (docs/plant.md).
+  kAdamsBashforth2,
 };
+
+/// The last IntegratorType (for loops over all of them).
+constexpr IntegratorType kLastIntegrator = IntegratorType::kAdamsBashforth2;
 
 /// Short static name of an integrator (never null).
 const char* integrator_name(IntegratorType type);
+
+/// The integrator whose integrator_name() is `name` (case-insensitive); false (and *type
+/// untouched) for an unknown or null name.
+bool parse_integrator(const char* name, IntegratorType* type);
 
 /// Aerodynamic drag (REFERENCES.md, "Aerodynamics commonly used in multicopter simulators").
 struct DragConfig {

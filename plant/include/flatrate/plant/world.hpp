@@ -17,8 +17,22 @@
 namespace flatrate {
 namespace plant {
 
+/// The flights' integrator (issue 27 part 7): the plant's own fixed-step 2-step
+/// Adams-Bashforth at the 1 ms tick, one Simbody realization per tick (restarted by a Heun
+/// step where the wind or a fault changes), within 1 mm of a tight reference 10 s into the
+/// measured part of the hover, fast, gust, rotor-failure and outdoor flights (about 1e-3 mm;
+/// bench/README.md, test Flight.DefaultIntegratorWithinAMillimetreOfATightReference), about
+/// 1.7x the speed of kHeun and 5x that of RungeKuttaMerson. PlantConfig keeps
+/// RungeKuttaMerson as the plant's own default.
+constexpr IntegratorType kFlightIntegrator = IntegratorType::kAdamsBashforth2;
+
 /// How the world is set up. Event times here are absolute [s] on the plant's clock.
 struct WorldConfig {
+  IntegratorType integrator = kFlightIntegrator;  ///< how the plant advances (multirotor_plant.hpp)
+  /// 0: fixed steps of one tick; > 0: error control with this relative accuracy, landing on
+  /// every tick (Simbody's integrators only: kHeun and kAdamsBashforth2 are fixed-step;
+  /// kCPodes needs it).
+  double accuracy = 0.0;
   bool noise = true;         ///< the paper's sensor noise (pose 20 Hz sigma 1 cm, IMU, biases); false: none
   std::uint64_t seed = 1;    ///< seeds sensors and gusts
   double pose_latency = 0.0; ///< delay of the pose measurements [s], in [0, 0.2]
