@@ -143,16 +143,17 @@ class VehicleForces : public SimTK::Force::Custom::Implementation {
     return SimTK::Value<SimTK::Vector>::updDowncast(forces_.updDiscreteVariable(s, index_env_)).upd();
   }
 
-  /// Rotor speed i at time t from the held discrete variables.
-  double speed(const SimTK::Vector& v, int i, double t) const {
+  /// Rotor speed i at time t from the held discrete variables (v: the motor variable's
+  /// elements; raw pointers because Vector::operator[] is an out-of-line call).
+  double speed(const double* v, int i, double t) const {
     const RotorData& r = rotors_[static_cast<std::size_t>(i)];
     return lagged_speed(v[layout_.n0(i)], v[layout_.cmd(i)], t - v[layout_.t0()], r.tau_up, r.tau_down);
   }
 
   void calcForce(const SimTK::State& state, SimTK::Vector_<SimTK::SpatialVec>& body_forces,
                  SimTK::Vector_<SimTK::Vec3>&, SimTK::Vector&) const override {
-    const SimTK::Vector& v = motor(state);
-    const SimTK::Vector& e = env(state);
+    const double* v = motor(state).getContiguousScalarData();
+    const double* e = env(state).getContiguousScalarData();
     const double t = state.getTime();
     const SimTK::Rotation& R_WB = body_.getBodyRotation(state);
     const SimTK::Vec3& v_W = body_.getBodyOriginVelocity(state);
@@ -616,10 +617,10 @@ struct MultirotorPlant::Impl {
     g.a_W = to_eigen(body.getBodyOriginAcceleration(s));
     // d/dt(R w_B) = R dw_B + R (w_B x w_B) = R dw_B: the body-frame derivative is R^T b_W.
     g.dw_B = to_eigen(~R_WB * body.getBodyAngularAcceleration(s));
-    const Vector& v = vehicle->motor(s);
+    const double* v = vehicle->motor(s).getContiguousScalarData();
     for (int i = 0; i < n; ++i) g.rotor_speeds[static_cast<std::size_t>(i)] = vehicle->speed(v, i, g.t);
     const Layout& L = vehicle->layout();
-    const Vector& e = vehicle->env(s);
+    const double* e = vehicle->env(s).getContiguousScalarData();
     g.wind_W = Eigen::Vector3d(e[L.wind(0)], e[L.wind(1)], e[L.wind(2)]);
     g.gyro_bias = gyro_bias;
     g.accel_bias = accel_bias;
@@ -754,10 +755,10 @@ struct MultirotorPlant::Impl {
     State& s = upd_state();
     const Layout& L = vehicle->layout();
     {
-      const Vector& old = vehicle->motor(s);
+      const double* old = vehicle->motor(s).getContiguousScalarData();
       std::array<double, kMaxRotors> n_now{};
       for (int i = 0; i < n; ++i) n_now[static_cast<std::size_t>(i)] = vehicle->speed(old, i, t_now);
-      Vector& v = vehicle->upd_motor(s);  // invalidates Stage::Report only (see Layout)
+      double* v = vehicle->upd_motor(s).updContiguousScalarData();  // invalidates Stage::Report only (see Layout)
       for (int i = 0; i < n; ++i) {
         const auto k = static_cast<std::size_t>(i);
         v[L.n0(i)] = n_now[k];
@@ -767,12 +768,12 @@ struct MultirotorPlant::Impl {
     }
     bool env_changed = false;
     {
-      const Vector& e = vehicle->env(s);
+      const double* e = vehicle->env(s).getContiguousScalarData();
       for (int i = 0; i < n; ++i) env_changed |= e[L.factor(i)] != factor[static_cast<std::size_t>(i)];
       for (int k = 0; k < 3; ++k) env_changed |= e[L.wind(k)] != wind[k];
     }
     if (env_changed) {
-      Vector& e = vehicle->upd_env(s);
+      double* e = vehicle->upd_env(s).updContiguousScalarData();
       for (int i = 0; i < n; ++i) e[L.factor(i)] = factor[static_cast<std::size_t>(i)];
       for (int k = 0; k < 3; ++k) e[L.wind(k)] = wind[k];
       if (!direct) integrator->reinitialize(Stage::Dynamics, false);
