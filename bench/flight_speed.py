@@ -13,6 +13,8 @@ accuracy: each scenario (hover, fast, gust, rotor-failure, outdoor) flown with e
 speed: the whole flatrate-fly process without --out (URDF, planning, flight, JSON), wall time
   per run; median of --runs runs per integrator, runs interleaved so that the machine's load
   hits every integrator alike; real-time factor = simulated time / median wall time.
+  --baseline EXE adds a row for another flatrate-fly binary with its default integrator
+  (e.g. one built from the commit before the change).
 """
 import argparse
 import math
@@ -60,6 +62,8 @@ def errors(a, b):
 
 
 def integrator_args(name):
+    if name == "baseline":
+        return []
     if name.startswith("RungeKuttaMerson@"):
         return ["--integrator", "RungeKuttaMerson", "--accuracy", name.split("@")[1]]
     return ["--integrator", name]
@@ -84,7 +88,7 @@ def accuracy(opts):
 
 def speed(opts):
     scenarios = opts.scenarios.split(",")
-    ints = opts.integrators.split(",")
+    ints = opts.integrators.split(",") + (["baseline"] if opts.baseline else [])
     print("| scenario | integrator | simulated [s] | median wall [s] (runs) | real-time factor | ratio to first |")
     print("|---|---|---:|---:|---:|---:|")
     for sc in scenarios:
@@ -92,7 +96,7 @@ def speed(opts):
         sim = {}
         for _ in range(opts.runs):
             for n in ints:
-                w, out = fly(opts.fly, sc, integrator_args(n))
+                w, out = fly(opts.baseline if n == "baseline" else opts.fly, sc, integrator_args(n))
                 walls[n].append(w)
                 dur = float(out.split('"duration": ')[1].split(",")[0])
                 sim[n] = dur + SETTLE
@@ -110,6 +114,7 @@ def main():
     p.add_argument("--integrators", default=None)
     p.add_argument("--scenarios", default=None)
     p.add_argument("--runs", type=int, default=5)
+    p.add_argument("--baseline", default=None, help="speed: another flatrate-fly binary, its default integrator")
     opts = p.parse_args()
     if opts.what == "accuracy":
         opts.integrators = opts.integrators or "Heun,AdamsBashforth2"

@@ -123,6 +123,7 @@ const Variant kVariants[] = {
     {fp::IntegratorType::kRungeKuttaMerson, false, 1e-6, "RKMerson_acc1e-6"},
     {fp::IntegratorType::kCPodes, false, 1e-6, "CPodes_acc1e-6"},
     {fp::IntegratorType::kHeun, true, 1e-6, "Heun_fixed"},
+    {fp::IntegratorType::kAdamsBashforth2, true, 1e-6, "AdamsBashforth2_fixed"},
 };
 
 fp::PlantConfig config_for(const Variant& v, bool sensors) {

@@ -20,6 +20,10 @@ Error World::create(const RotorGeometryD& geometry, const WorldConfig& c, std::u
     return make_error(Status::kInvalidArgument, "world: altitude and gust airspeed must be finite (airspeed > 0)");
   if (!(std::isfinite(c.accuracy) && c.accuracy >= 0.0 && c.accuracy < 1.0))
     return make_error(Status::kInvalidArgument, "world: integrator accuracy must be 0 (fixed step) or in (0, 1)");
+  if (c.accuracy > 0.0 && (c.integrator == IntegratorType::kHeun || c.integrator == IntegratorType::kAdamsBashforth2))
+    return make_error(Status::kInvalidArgument,
+                      "world: %s steps at the fixed tick; an accuracy (error control) is for Simbody's integrators",
+                      integrator_name(c.integrator));
   PlantConfig pc;
   pc.integrator = c.integrator;
   pc.fixed_step = c.accuracy == 0.0;

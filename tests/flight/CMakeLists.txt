@@ -26,6 +26,17 @@ if(TARGET flatrate-fly)
   flight_cli_test(flight_cli_bad_duration 2 "flatrate-fly: --duration must be in \\[0.01, 3600\\] s, got -3"
     --urdf ${_urdf} --scenario hover --duration -3)
   flight_cli_test(flight_cli_no_urdf 2 "flatrate-fly: --urdf is required" --scenario hover)
+  # The integrator (issue 27 part 7): any by name, case-insensitive; error control only for
+  # Simbody's; an unknown name exits 2.
+  flight_cli_test(flight_cli_integrator_heun 0 "\"rms_position_error\": [0-9.e-]+.*\"crashed\": false"
+    --urdf ${_urdf} --scenario hover --duration 1 --settle 0.5 --integrator heun)
+  flight_cli_test(flight_cli_integrator_error_controlled 0 "\"rms_position_error\": [0-9.e-]+.*\"crashed\": false"
+    --urdf ${_urdf} --scenario hover --duration 1 --settle 0.5 --integrator RungeKuttaMerson --accuracy 1e-8)
+  flight_cli_test(flight_cli_integrator_unknown 2 "flatrate-fly: unknown integrator 'Euler4'"
+    --urdf ${_urdf} --scenario hover --integrator Euler4)
+  flight_cli_test(flight_cli_integrator_fixed_step_only 2
+    "flatrate-fly: world: AdamsBashforth2 steps at the fixed tick; an accuracy \\(error control\\) is for Simbody's integrators"
+    --urdf ${_urdf} --scenario hover --accuracy 1e-8)
   # The position floor (issue 13 part 2): a plan that dips below it is refused before flight.
   set(_dip ${PROJECT_SOURCE_DIR}/tests/trajectory/data/dip.csv)
   flight_cli_test(flight_cli_floor_refused 2

@@ -36,7 +36,10 @@ std::string fly_log(const std::string& urdf, const std::string& scenario, double
   c.duration = duration;
   c.seed = seed;
   c.model_error = error;
-  c.sensor_log_path = tmp(urdf + "_" + scenario + ".csv");
+  // One file per flight: ctest runs tests in parallel, and two tests flying the same vehicle
+  // and scenario into one path read each other's half-written logs.
+  c.sensor_log_path = tmp(urdf + "_" + scenario + "_" + std::to_string(std::lround(duration * 1e3)) + "ms_seed" +
+                          std::to_string(seed) + ".csv");
   fp::FlightMetrics m;
   const flatrate::Error e = fp::fly(c, &m);
   EXPECT_TRUE(e.ok()) << e.message.c_str();
