@@ -29,8 +29,9 @@
 namespace flatrate {
 namespace plant {
 
-/// Integrators the plant can advance with: Simbody's, and kHeun (the plant's own fixed
-/// step on Simbody's state derivatives; the fastest that meets issue 5's accuracy).
+/// Integrators the plant can advance with: Simbody's, and kHeun and kAdamsBashforth2 (the
+/// plant's own fixed steps on Simbody's state derivatives; kAdamsBashforth2, one realization
+/// per tick, is what flights use: kFlightIntegrator in world.hpp).
 enum class IntegratorType : int {
   kRungeKuttaMerson = 0,  ///< 4th order, 5 stages (Simbody RungeKuttaMersonIntegrator)
   kRungeKutta3,           ///< 3rd order (RungeKutta3Integrator)
