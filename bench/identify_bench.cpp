@@ -80,6 +80,10 @@ int main(int argc, char** argv) {
     const Eigen::Vector4d truth = log.truth_k;
     flatrate::IdentifyOptions o;
     o.k_initial = 1.3 * truth;  // 30 % wrong
+    // The random model error puts the truth up to 1.8x the URDF's k, so this start lies up to
+    // 2.3x from it: beyond IdentifyOptions::max_factor (2), which identify() refuses. The bench
+    // measures convergence from 30 % off, so it widens the factor.
+    o.max_factor = 3.0;
     const flatrate::IdentifyResult r = flatrate::identify(log, g, o);
     if (!flatrate::usable(r.status)) {
       std::printf("seed %d: %s\n", seed, r.message.c_str());

@@ -9,8 +9,9 @@
 // --initial-scale S starts the estimators from S times the URDF's k (default 1); --trace writes
 // the online estimates every 10 ms (t, k and sigma per parameter: the Fig. 5 picture, plotted by
 // python/plot_identification.py). Exit 0: every parameter identified; 1: the JSON is printed but
-// an axis was not excited (named on stderr, no number given for it); 2: bad input, one line on
-// stderr.
+// some parameter has no number (not excited, no thrust, an estimate more than a factor 2 from
+// its start: the URDF does not fit the log) or the batch fit failed, named on stderr; 2: bad
+// input (a start more than a factor 2 from the URDF's k among it), one line on stderr.
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -30,12 +31,14 @@ int main(int argc, char** argv) {
   bool batch = true;
   cli::Parser p("flatrate-identify",
                 "Identify k = [k_wx, k_wy, k_wz, k_T] (eq 18) from a sensor log (flatrate-fly --sensor-log) and "
-                "print one JSON object.\nExit 0: all identified; 1: an axis was not excited (named on stderr); "
-                "2: bad input.",
+                "print one JSON object.\nExit 0: all identified; 1: some parameter not identified or the batch fit "
+                "failed (named on stderr); 2: bad input.",
                 "LOG.csv");
   p.text("--urdf", "FILE", "the vehicle the log was flown with (required)", "", &urdf);
-  p.real("--initial-scale", "S", "start the estimators from S times the URDF's k", "1", "", 0.0, 100.0, &scale,
-         true);
+  // the range is the factor identify() checks the estimators to reach (IdentifyOptions::max_factor)
+  const double factor = flatrate::IdentifyOptions{}.max_factor;
+  p.real("--initial-scale", "S", "start the estimators from S times the URDF's k", "1", "", 1.0 / factor, factor,
+         &scale);
   p.text("--trace", "FILE.csv", "write the online estimates every 10 ms (Fig. 5)", "none", &trace_path);
   p.flag("--no-batch", "skip the batch (Ceres) fit", [&] { batch = false; });
   std::vector<std::string> logs;

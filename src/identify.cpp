@@ -4,6 +4,7 @@
 #include <Eigen/Geometry>  // cross() in allocation_matrix.hpp, which includes only Core
 #include <algorithm>
 #include <cmath>
+#include <cstdarg>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -19,6 +20,22 @@ namespace flatrate {
 namespace {
 
 const char* const kName[4] = {"k_wx", "k_wy", "k_wz", "k_T"};
+
+/// Specific force beyond which an accelerometer reading is not a multicopter's flight
+/// (100 g) [m/s^2]: k_T is then not identified.
+constexpr double kMaxSpecificForce = 1e3;
+
+#if defined(__GNUC__)
+__attribute__((format(printf, 1, 2)))
+#endif
+std::string format(const char* f, ...) {
+  char buf[512];
+  va_list args;
+  va_start(args, f);
+  std::vsnprintf(buf, sizeof buf, f, args);
+  va_end(args);
+  return buf;
+}
 
 
 /// "# key v1 v2 ..." header lines.
@@ -105,6 +122,10 @@ Error read_sensor_log(const std::string& path, SensorLog* out) {
       if (log.skipped_rows++ == 0) log.first_skipped_line = lineno;
       continue;
     }
+    for (int j = 7; j < columns; ++j)
+      if (rows[base + static_cast<std::size_t>(j)] < 0.0)
+        return make_error(Status::kParseError, "%s:%ld: rotor speed n%d = %g is negative", path.c_str(), lineno, j - 6,
+                          rows[base + static_cast<std::size_t>(j)]);
     const std::size_t n = base / static_cast<std::size_t>(columns);
     if (n > 0 && !(rows[base] > rows[base - static_cast<std::size_t>(columns)]))
       return make_error(Status::kParseError, "%s:%ld: time %g does not increase (previous row %g)", path.c_str(), lineno,
@@ -132,6 +153,8 @@ Error IdentifyOptions::validate() const {
   for (double v : pos)
     if (!(std::isfinite(v) && v > 0.0))
       return make_error(Status::kInvalidArgument, "identify: sigma_k0_fraction, min_rate_std, max_relative_sigma must be > 0");
+  if (!(std::isfinite(max_factor) && max_factor > 1.0))
+    return make_error(Status::kInvalidArgument, "identify: max_factor must be > 1 and finite, got %g", max_factor);
   if (!(std::isfinite(q_omega) && q_omega >= 0.0 && std::isfinite(trace_interval) && trace_interval >= 0.0))
     return make_error(Status::kInvalidArgument, "identify: q_omega and trace_interval must be >= 0");
   return ok_error();
@@ -143,21 +166,21 @@ IdentifyResult identify(const SensorLog& log, const RotorGeometryD& geometry, co
   if (e.ok()) e = validate(geometry);
   if (!e.ok()) {
     r.status = e.status;
-    r.message = e.message;
+    r.message = e.message.c_str();
     return r;
   }
   const Eigen::Index N = log.t.size();
   const int nr = log.num_rotors;
   if (nr != geometry.num_rotors) {
     r.status = Status::kInvalidArgument;
-    r.message.set("the log has %d rotor columns, the URDF's vehicle %d rotors", nr, geometry.num_rotors);
+    r.message = format("the log has %d rotor columns, the URDF's vehicle %d rotors", nr, geometry.num_rotors);
     return r;
   }
   r.samples = static_cast<long>(N);
   r.duration = N > 0 ? log.t(N - 1) - log.t(0) : 0.0;
   if (N < 100 || r.duration < 0.5) {
     r.status = Status::kInvalidArgument;
-    r.message.set("the log is too short: %ld samples over %.3g s (need at least 100 samples and 0.5 s)", r.samples,
+    r.message = format("the log is too short: %ld samples over %.3g s (need at least 100 samples and 0.5 s)", r.samples,
                   r.duration);
     return r;
   }
@@ -179,7 +202,18 @@ IdentifyResult identify(const SensorLog& log, const RotorGeometryD& geometry, co
       w.row(i) -= c.transpose();
     }
   }
-  const Eigen::Vector4d k0 = (o.k_initial.array() > 0.0).all() ? o.k_initial : lumped_parameters(geometry);
+  const Eigen::Vector4d k_urdf = lumped_parameters(geometry);
+  const Eigen::Vector4d k0 = (o.k_initial.array() > 0.0).all() ? o.k_initial : k_urdf;
+  for (int a = 0; a < 4; ++a) {
+    const double ratio = k0(a) / k_urdf(a);
+    if (!(ratio >= 1.0 / o.max_factor && ratio <= o.max_factor)) {
+      r.status = Status::kInvalidArgument;
+      r.message = format("the start %s = %g is %.3g x the URDF's %g; the estimators are checked to reach a k within a "
+                    "factor %g of their start, so start within [1/%g, %g] x the URDF's k (--initial-scale)",
+                    kName[a], k0(a), ratio, k_urdf(a), o.max_factor, o.max_factor, o.max_factor);
+      return r;
+    }
+  }
   const double sigma_m = rotor_speed_sigma(log.c_rpm);
 
   // Online estimators, sample by sample (eq 20-21 and the ML of ref. [13]).
@@ -229,24 +263,76 @@ IdentifyResult identify(const SensorLog& log, const RotorGeometryD& geometry, co
       next_trace += o.trace_interval;
     }
   }
-  std::string unexcited;
+  // Acceptance of one estimate: positive, a positive finite sigma below max_relative_sigma of
+  // it, and within max_factor of its start (farther than the EKF's prior reaches, or the
+  // URDF is not the vehicle that flew). Empty: accepted; otherwise why not.
+  auto refusal = [&](int a, double k, double sigma) -> std::string {
+    char buf[200];
+    if (!(std::isfinite(k) && k > 0.0)) {
+      std::snprintf(buf, sizeof buf, "the estimate %.3g is not positive", k);
+    } else if (!(std::isfinite(sigma) && sigma > 0.0)) {
+      std::snprintf(buf, sizeof buf, "its sigma %.3g is not positive", sigma);
+    } else if (!(sigma / k <= o.max_relative_sigma)) {
+      std::snprintf(buf, sizeof buf, "relative sigma %.2g above %.2g", sigma / k, o.max_relative_sigma);
+    } else if (!(k / k0(a) >= 1.0 / o.max_factor && k / k0(a) <= o.max_factor)) {
+      std::snprintf(buf, sizeof buf,
+                    "the estimate %.3g is %.3g x its start %.3g, beyond the factor %g: the start or the URDF does not "
+                    "fit the vehicle that flew", k, k / k0(a), k0(a), o.max_factor);
+    } else {
+      return std::string();
+    }
+    return buf;
+  };
+  std::string unexcited, refused;
+  auto add = [](std::string* list, const char* name, const std::string& why) {
+    *list += std::string(list->empty() ? "" : "; ") + name + " (" + why + ")";
+  };
   for (int a = 0; a < 3; ++a) {
     const Eigen::VectorXd wa = log.w_B.col(a);
     r.rate_std[a] = std::sqrt((wa.array() - wa.mean()).square().sum() / static_cast<double>(N - 1));
     const double rel = ekf[a].sigma_k() / std::abs(ekf[a].k());
-    r.excited[a] = r.rate_std[a] >= o.min_rate_std && rel <= o.max_relative_sigma && ekf[a].k() > 0.0;
-    if (r.excited[a]) {
-      r.ekf[a] = {true, ekf[a].k(), ekf[a].sigma_k()};
-    } else {
+    if (r.rate_std[a] < o.min_rate_std || !(rel <= o.max_relative_sigma)) {
       char buf[160];
-      std::snprintf(buf, sizeof buf, "%s%s (rate std %.3g rad/s, EKF relative sigma %.2g)", unexcited.empty() ? "" : "; ",
-                    kName[a], r.rate_std[a], rel);
-      unexcited += buf;
+      std::snprintf(buf, sizeof buf, "rate std %.3g rad/s, EKF relative sigma %.2g", r.rate_std[a], rel);
+      add(&unexcited, kName[a], buf);
+      continue;
+    }
+    const std::string why = refusal(a, ekf[a].k(), ekf[a].sigma_k());
+    if (!why.empty()) {
+      add(&refused, kName[a], "EKF: " + why);
+      continue;
+    }
+    r.excited[a] = r.identified[a] = true;
+    r.ekf[a] = {true, ekf[a].k(), ekf[a].sigma_k()};
+  }
+  {
+    const ThrustScaleResult<double> m = ml.estimate();
+    // The thrust measure's mean over the log: zero (or below its de-biasing) when the rotors
+    // do not turn, and then no scale relates it to the accelerometer.
+    double f_mean = 0.0;
+    for (Eigen::Index i = 0; i < N; ++i) f_mean += A.row(3).dot(log.rotor_speeds.row(i).cwiseAbs2());
+    f_mean /= static_cast<double>(N);
+    const double f_z_max = log.f_B.col(2).cwiseAbs().maxCoeff();
+    if (!(f_z_max <= kMaxSpecificForce)) {
+      char buf[160];
+      std::snprintf(buf, sizeof buf, "ML: the accelerometer reads f_z up to %.3g m/s^2, beyond %g m/s^2: not a flight",
+                    f_z_max, kMaxSpecificForce);
+      add(&refused, kName[3], buf);
+    } else if (!(f_mean > 0.0)) {
+      char buf[160];
+      std::snprintf(buf, sizeof buf, "ML: the rotors do not turn (mean A_4 n^2 = %.3g), no thrust to scale", f_mean);
+      add(&refused, kName[3], buf);
+    } else if (m.status != Status::kOk) {
+      add(&refused, kName[3], std::string("ML: ") + m.message.c_str());
+    } else if (const std::string why = refusal(3, m.k_T, m.sigma); !why.empty()) {
+      add(&refused, kName[3], "ML: " + why);
+    } else {
+      r.identified[3] = true;
+      r.ml = {true, m.k_T, m.sigma};
     }
   }
-  const ThrustScaleResult<double> m = ml.estimate();
-  if (m.status == Status::kOk) r.ml = {true, m.k_T, m.sigma};
 
+  std::string batch_problem;
   if (o.batch) {
     FlightLog fl;
     fl.t = log.t;
@@ -265,16 +351,26 @@ IdentifyResult identify(const SensorLog& log, const RotorGeometryD& geometry, co
     r.batch_status = f.status;
     r.batch_message = f.message.c_str();
     if (f.status == Status::kOk) {
-      for (int a = 0; a < 4; ++a) r.batch[a] = {a == 3 || r.excited[a], f.k(a), f.sigma(a)};
+      for (int a = 0; a < 4; ++a) {
+        const std::string why = refusal(a, f.k(a), f.sigma(a));
+        r.batch[a] = {r.identified[a] && why.empty(), f.k(a), f.sigma(a)};
+        if (r.identified[a] && !why.empty()) add(&batch_problem, kName[a], why);
+      }
       r.batch_yaw_damping = {o.batch_yaw_damping && r.excited[2], f.yaw_damping, f.yaw_damping_sigma};
       r.batch_accel_bias = {o.batch_accel_bias, f.accel_bias, f.accel_bias_sigma};
+    } else if (unexcited.empty() && refused.empty()) {
+      batch_problem = std::string(status_name(f.status)) + ": " + f.message.c_str();
     }
   }
-  if (unexcited.empty()) {
+  std::string msg;
+  if (!unexcited.empty()) msg = "not excited, no number given: " + unexcited;
+  if (!refused.empty()) msg += std::string(msg.empty() ? "" : "; ") + "not identified, no number given: " + refused;
+  if (!batch_problem.empty()) msg += std::string(msg.empty() ? "" : "; ") + "batch fit: " + batch_problem;
+  if (msg.empty()) {
     r.status = Status::kOk;
   } else {
     r.status = Status::kLimited;
-    r.message.set("not excited, no number given: %s", unexcited.c_str());
+    r.message = msg;
   }
   return r;
 }
@@ -326,8 +422,8 @@ std::string identify_json(const SensorLog& log, const IdentifyResult& r) {
          num(log.truth_k(3)) + "]";
   s += ", \"unobservable\": [";
   bool first = true;
-  for (int a = 0; a < 3; ++a)
-    if (!r.excited[a]) {
+  for (int a = 0; a < 4; ++a)
+    if (!r.identified[a]) {
       s += std::string(first ? "" : ", ") + "\"" + kName[a] + "\"";
       first = false;
     }

@@ -60,6 +60,14 @@ struct IdentifyOptions {
   /// max_relative_sigma.
   double min_rate_std = 0.1;
   double max_relative_sigma = 0.1;
+  /// How far from its start an estimate may end and still count as identified: every
+  /// estimate (EKF, ML, batch) must lie within [1/max_factor, max_factor] x its start
+  /// (k_initial, or the URDF's k), and k_initial within that factor of the URDF's k. The EKFs'
+  /// prior (sigma_k0_fraction of the start) does not reach farther: started 1000x low they end
+  /// 4-157x off with a sigma of 0.2 % (docs/identification.md). An estimate beyond the factor
+  /// means the start or the URDF is not the vehicle that flew (wrong rotor geometry, a hover
+  /// thrust the URDF's mass and k_n do not give): it is given no number.
+  double max_factor = 2.0;
   bool batch = true;           ///< run the Ceres fit (seconds on long logs)
   /// The batch fit's nuisance parameters (FitOptions::yaw_damping, FitOptions::accel_bias):
   /// a yaw damping d_z and an accelerometer bias b_z, estimated with k and not reported as k.
@@ -85,8 +93,11 @@ struct IdentifyTrace {
 
 /// What identify() found.
 struct IdentifyResult {
-  Status status = Status::kNotAvailable;  ///< kOk; kLimited when an axis is not excited; an error otherwise
-  Message message;                        ///< which axes are not excited, or what went wrong
+  /// kOk: every parameter identified (and the batch fit, when run, succeeded for all four);
+  /// kLimited: some parameter has no number (not excited, or refused by the checks of
+  /// IdentifyOptions), or the batch fit failed; an error otherwise.
+  Status status = Status::kNotAvailable;
+  std::string message;                    ///< which parameters have no number and why, or what went wrong
   long samples = 0;
   double duration = 0.0;                  ///< [s]
   ParameterEstimate ekf[3];               ///< eq (20-21), k_wx, k_wy, k_wz
@@ -96,18 +107,21 @@ struct IdentifyResult {
   ParameterEstimate batch_accel_bias;     ///< the fit's accelerometer bias b_z [m/s^2] (a nuisance)
   Status batch_status = Status::kNotAvailable;
   std::string batch_message;
-  bool excited[3] = {false, false, false};  ///< per rate axis
+  bool excited[3] = {false, false, false};  ///< per rate axis: excited and its EKF estimate accepted
+  bool identified[4] = {false, false, false, false};  ///< per parameter: its online estimate (EKF, ML) accepted
   double rate_std[3] = {0, 0, 0};         ///< measured rate standard deviation per axis [rad/s]
   IdentifyTrace trace;
 };
 
 /// Identify k from a log flown with `geometry` (its allocation matrix A of eq 15 and, unless
 /// options.k_initial is set, its k as the starting guess). kInvalidArgument: rotor count
-/// mismatch, too short a log (< 100 samples or < 0.5 s), bad options.
+/// mismatch, too short a log (< 100 samples or < 0.5 s), bad options, a k_initial more than
+/// options.max_factor from the URDF's k.
 IdentifyResult identify(const SensorLog& log, const RotorGeometryD& geometry, const IdentifyOptions& options = {});
 
 /// The result as one JSON object: keys samples, duration, skipped_rows, ekf, ml, batch,
-/// truth (when the log has one), unobservable (the axes given no number).
+/// truth (when the log has one), unobservable (the parameters whose online estimate was given
+/// no number).
 std::string identify_json(const SensorLog& log, const IdentifyResult& result);
 
 }  // namespace flatrate

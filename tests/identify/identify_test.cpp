@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -36,7 +37,13 @@ std::string fly_log(const std::string& urdf, const std::string& scenario, double
   c.duration = duration;
   c.seed = seed;
   c.model_error = error;
-  c.sensor_log_path = tmp(urdf + "_" + scenario + ".csv");
+  // one file per flight: ctest runs the tests of this file as separate processes, side by side
+  std::string tag = error;
+  for (char& ch : tag)
+    if (!std::isalnum(static_cast<unsigned char>(ch))) ch = '_';
+  c.sensor_log_path =
+      tmp(urdf + "_" + scenario + "_" + std::to_string(static_cast<int>(duration * 1000)) + "ms_" + tag + "_" +
+          std::to_string(seed) + ".csv");
   fp::FlightMetrics m;
   const flatrate::Error e = fp::fly(c, &m);
   EXPECT_TRUE(e.ok()) << e.message.c_str();
@@ -179,6 +186,7 @@ TEST(Identify, BadLogsAreRejectedWithTheReason) {
       {"garbage", hdr + "0,0,0,0,0,0,9.8,1,1,1,x1\n", Status::kParseError, ":3: 'x1' is not a number"},
       {"time", hdr + "0.1,0,0,0,0,0,9.8,1,1,1,1\n0.1,0,0,0,0,0,9.8,1,1,1,1\n", Status::kParseError, ":4: time 0.1 does not increase"},
       {"truth", "# truth_k 1 2\n" + hdr, Status::kParseError, ":1: '# truth_k' needs 4 numbers"},
+      {"negative_speed", hdr + "0,0,0,0,0,0,9.8,1,-1,1,1\n", Status::kParseError, ":3: rotor speed n2 = -1 is negative"},
   };
   for (const Case& c : cases) {
     const std::string path = tmp(std::string(c.name) + ".csv");
@@ -222,4 +230,117 @@ TEST(Identify, BadLogsAreRejectedWithTheReason) {
   const flatrate::Error e = flatrate::read_k_json(tmp("k3.json"), &k);
   EXPECT_EQ(e.status, Status::kParseError);
   EXPECT_NE(std::string(e.message.c_str()).find("no number for k_wz"), std::string::npos) << e.message.c_str();
+}
+
+// Issue 27 N3: the estimators are checked to reach a k a factor max_factor (2) from their start;
+// a start farther than that from the URDF's k is refused before anything is estimated (started
+// 1000x low, the EKFs once ended 4-157x off with a sigma of 0.2 %, and from 1e-300 x with sigma 0).
+// Near the edges of the factor (1.9x off; truth = the URDF's k: no model error) every estimate
+// reaches the plant's truth as from the URDF's own k. (At 2x the truth lies on the edge and an
+// estimate a little beyond it is refused.)
+TEST(Identify, StartsWithinTheStatedFactorReachTheTruthFartherAreRefused) {
+  const std::string path = fly_log("firefly.urdf", "identify", 6.0, "", 3);
+  flatrate::SensorLog log;
+  ASSERT_TRUE(flatrate::read_sensor_log(path, &log).ok());
+  const flatrate::RotorGeometryD g = load("firefly.urdf");
+  const Eigen::Vector4d k_urdf = flatrate::lumped_parameters(g);
+  flatrate::IdentifyOptions o;
+  ASSERT_EQ(o.max_factor, 2.0);  // the factor docs/identification.md and flatrate-identify state
+  for (double scale : {1 / 1.9, 1.9}) {
+    o.k_initial = scale * k_urdf;
+    const flatrate::IdentifyResult r = flatrate::identify(log, g, o);
+    ASSERT_EQ(r.status, Status::kOk) << "scale " << scale << ": " << r.message;
+    for (int a = 0; a < 3; ++a) {
+      ASSERT_TRUE(r.ekf[a].valid);
+      EXPECT_LT(rel(r.ekf[a].value, log.truth_k(a)), 0.05) << "scale " << scale << " axis " << a;
+    }
+    ASSERT_TRUE(r.ml.valid);
+    EXPECT_LT(rel(r.ml.value, log.truth_k(3)), 0.02) << "scale " << scale;
+    for (int a : {0, 1, 3}) EXPECT_LT(rel(r.batch[a].value, log.truth_k(a)), 0.01) << "scale " << scale << " batch " << a;
+    EXPECT_LT(rel(r.batch[2].value, log.truth_k(2)), 0.04) << "scale " << scale << " batch yaw";
+  }
+  for (double scale : {1e-3, 1e-300, 0.49, 2.05, 100.0}) {
+    o.k_initial = scale * k_urdf;
+    const flatrate::IdentifyResult r = flatrate::identify(log, g, o);
+    EXPECT_EQ(r.status, Status::kInvalidArgument) << scale;
+    EXPECT_NE(r.message.find("the start k_wx"), std::string::npos) << r.message;
+    EXPECT_NE(r.message.find("within [1/2, 2] x the URDF's k"), std::string::npos) << r.message;
+    for (int a = 0; a < 3; ++a) EXPECT_FALSE(r.ekf[a].valid);
+  }
+  // one component off is enough
+  o.k_initial = k_urdf;
+  o.k_initial(3) *= 3.0;
+  const flatrate::IdentifyResult r = flatrate::identify(log, g, o);
+  EXPECT_EQ(r.status, Status::kInvalidArgument);
+  EXPECT_NE(r.message.find("the start k_T"), std::string::npos) << r.message;
+  o.max_factor = 1.0;
+  EXPECT_EQ(o.validate().status, Status::kInvalidArgument);
+}
+
+// Issue 27 N4: with no thrust (rotor speeds all 0) or a broken accelerometer (1e200) k_T is not
+// identified; it gets no number, is named and listed as unobservable, and the status is not kOk
+// (flatrate-identify exits 1). The same log as it was identifies all four (the control case).
+TEST(Identify, NoThrustOrABrokenAccelerometerLeaveKTUnidentified) {
+  const std::string path = fly_log("firefly.urdf", "identify", 4.0, "", 4);
+  flatrate::SensorLog log;
+  ASSERT_TRUE(flatrate::read_sensor_log(path, &log).ok());
+  const flatrate::RotorGeometryD g = load("firefly.urdf");
+  const flatrate::IdentifyResult good = flatrate::identify(log, g);
+  ASSERT_EQ(good.status, Status::kOk) << good.message;
+  EXPECT_LT(rel(good.ml.value, log.truth_k(3)), 0.02);
+
+  flatrate::SensorLog still = log;
+  still.rotor_speeds.setZero();
+  flatrate::IdentifyResult r = flatrate::identify(still, g);
+  EXPECT_EQ(r.status, Status::kLimited);
+  EXPECT_FALSE(r.ml.valid);
+  EXPECT_FALSE(r.identified[3]);
+  EXPECT_FALSE(r.batch[3].valid);
+  EXPECT_NE(r.message.find("k_T (ML: the rotors do not turn"), std::string::npos) << r.message;
+  std::string json = flatrate::identify_json(still, r);
+  EXPECT_NE(json.find("\"ml\": {\"k_T\": null, \"sigma\": null}"), std::string::npos) << json;
+  EXPECT_NE(json.find("\"k_T\"]}"), std::string::npos) << json;  // last in "unobservable"
+
+  flatrate::SensorLog broken = log;
+  broken.f_B.col(2).setConstant(1e200);
+  r = flatrate::identify(broken, g);
+  EXPECT_EQ(r.status, Status::kLimited);
+  EXPECT_FALSE(r.ml.valid);
+  EXPECT_FALSE(r.batch[3].valid);
+  EXPECT_NE(r.message.find("not identified, no number given: k_T (ML: the accelerometer reads f_z up to 1e+200 m/s^2"),
+            std::string::npos) << r.message;
+  json = flatrate::identify_json(broken, r);
+  EXPECT_NE(json.find("\"unobservable\": [\"k_T\"]"), std::string::npos) << json;
+  // the rate axes do not depend on the accelerometer
+  for (int a = 0; a < 3; ++a) {
+    ASSERT_TRUE(r.ekf[a].valid) << a;
+    EXPECT_EQ(r.ekf[a].value, good.ekf[a].value) << a;
+  }
+}
+
+// Issue 27 N5: a FireFly log identified with the tilted hexacopter's URDF (the same six rotors,
+// each tilted by 20 deg: another allocation matrix) once exited 0 with k_wz 5.6x off. The yaw
+// row A_3 of the wrong URDF makes the EKF's k_wz end more than the factor 2 from its start: it is
+// refused and named. The same log with the FireFly's URDF identifies all four (the control case).
+TEST(Identify, AUrdfThatDoesNotFitTheLogIsRefused) {
+  const std::string path = fly_log("firefly.urdf", "identify", 6.0, "", 5);
+  flatrate::SensorLog log;
+  ASSERT_TRUE(flatrate::read_sensor_log(path, &log).ok());
+  const flatrate::IdentifyResult right = flatrate::identify(log, load("firefly.urdf"));
+  ASSERT_EQ(right.status, Status::kOk) << right.message;
+  for (int a = 0; a < 3; ++a) EXPECT_LT(rel(right.ekf[a].value, log.truth_k(a)), 0.05) << a;
+
+  const flatrate::RotorGeometryD tilted = load("hexacopter_tilted.urdf");
+  ASSERT_EQ(tilted.num_rotors, log.num_rotors);  // the rotor count cannot tell them apart
+  const flatrate::IdentifyResult r = flatrate::identify(log, tilted);
+  EXPECT_EQ(r.status, Status::kLimited);
+  EXPECT_FALSE(r.ekf[2].valid);
+  EXPECT_FALSE(r.batch[2].valid);
+  EXPECT_NE(r.message.find("k_wz (EKF: the estimate"), std::string::npos) << r.message;
+  EXPECT_NE(r.message.find("beyond the factor 2"), std::string::npos) << r.message;
+  const std::string json = flatrate::identify_json(log, r);
+  EXPECT_NE(json.find("\"k_wz\": null"), std::string::npos) << json;
+  const std::size_t unobservable = json.rfind("\"unobservable\"");
+  ASSERT_NE(unobservable, std::string::npos) << json;
+  EXPECT_NE(json.find("\"k_wz\"", unobservable), std::string::npos) << json;
 }

@@ -1,7 +1,9 @@
 # flatrate-identify on good and bad logs (tests/identify/CMakeLists.txt). CASE picks the log:
 # identify / hover: flown by flatrate-fly (a short identification flight, a hover without
-# excitation); missing, empty, short, nan, garbage, rotors: written or edited here; flyk / badk:
-# flatrate-fly --k with flatrate-identify's output / one without a number for an axis.
+# excitation); missing, empty, short, nan, garbage, rotors, norotors (every rotor speed 0),
+# accel (f_z 1e200): written or edited here; farstart (--initial-scale 1e-3), tilted (the
+# FireFly's log with the tilted hexacopter's URDF): flown and identified with other options;
+# flyk / badk: flatrate-fly --k with flatrate-identify's output / one without a number for an axis.
 file(REMOVE_RECURSE ${DIR})
 file(MAKE_DIRECTORY ${DIR})
 set(ff ${MODELS}/firefly.urdf)
@@ -15,8 +17,15 @@ macro(fly scenario duration)
 endmacro()
 set(log ${DIR}/log.csv)
 set(cmd ${IDENTIFY})
+set(extra "")
 if(CASE STREQUAL "identify")
   fly(identify 4)
+elseif(CASE STREQUAL "farstart")
+  fly(identify 4)
+  set(extra --initial-scale 1e-3)
+elseif(CASE STREQUAL "tilted")
+  fly(identify 4)
+  set(urdf ${MODELS}/hexacopter_tilted.urdf)
 elseif(CASE STREQUAL "hover")
   fly(hover 2)
 elseif(CASE STREQUAL "missing")
@@ -24,7 +33,7 @@ elseif(CASE STREQUAL "missing")
 elseif(CASE STREQUAL "empty")
   set(log ${DIR}/empty.csv)
   file(WRITE ${log} "")
-elseif(CASE STREQUAL "short" OR CASE STREQUAL "nan" OR CASE STREQUAL "garbage" OR CASE STREQUAL "rotors")
+elseif(CASE MATCHES "^(short|nan|garbage|rotors|norotors|accel)$")
   fly(identify 4)
   file(STRINGS ${DIR}/log.csv lines)
   list(LENGTH lines n)
@@ -35,6 +44,10 @@ elseif(CASE STREQUAL "short" OR CASE STREQUAL "nan" OR CASE STREQUAL "garbage" O
   elseif(CASE STREQUAL "garbage")
     set(log ${DIR}/garbage.csv)
     list(TRANSFORM lines REPLACE "^([0-9.]+),[^,]+," "\\1,abc," AT 50)
+  elseif(CASE STREQUAL "norotors")  # data rows (they start with a digit): n1..n6 = 0
+    list(TRANSFORM lines REPLACE "^([^,]*,[^,]*,[^,]*,[^,]*,[^,]*,[^,]*,[^,]*,).*$" "\\10,0,0,0,0,0" REGEX "^[0-9]")
+  elseif(CASE STREQUAL "accel")  # data rows: fz = 1e200
+    list(TRANSFORM lines REPLACE "^([^,]*,[^,]*,[^,]*,[^,]*,[^,]*,[^,]*,)[^,]*," "\\11e200," REGEX "^[0-9]")
   else()
     set(urdf ${MODELS}/quadrotor_x.urdf)
   endif()
@@ -54,7 +67,7 @@ endif()
 if(log STREQUAL "")
   execute_process(COMMAND ${cmd} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
 else()
-  execute_process(COMMAND ${cmd} ${log} --urdf ${urdf} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+  execute_process(COMMAND ${cmd} ${log} --urdf ${urdf} ${extra} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
 endif()
 if(NOT rc STREQUAL EXPECT_RC)
   message(FATAL_ERROR "${CASE}: exit code ${rc}, expected ${EXPECT_RC}\nstdout: ${out}\nstderr: ${err}")

@@ -48,7 +48,7 @@ def test_version_and_unknown_option(name):
             "(0, 3600] s (default: 0.1)"),
     ("autopilot", "  --controller inversion|se3|cascade the outer loop (default: inversion)"),
     ("plan", "  --vmax V                     speed limit (time allocation, eq 26-27), in (0, inf] m/s (default: none)"),
-    ("identify", "  --initial-scale S            start the estimators from S times the URDF's k, in (0, 100] "
+    ("identify", "  --initial-scale S            start the estimators from S times the URDF's k, in [0.5, 2] "
                  "(default: 1)"),
     ("vehicle", "  --fail i,j,...               rotors (numbered from 1) removed; the hover allocation is repeated "
                 "without them (default: none)"),
