@@ -28,6 +28,18 @@ function(flatrate_add_gtest name)
     PROPERTIES LABELS unit)
 endfunction()
 
+# Issue 27 N14: the FireFly made physically impossible, for the tests of the entry points that
+# load a vehicle: <dir>/firefly_impossible_inertia.urdf (the body's izz 0.0977 made 0.3977, 4.9x
+# the sum of the other two principal moments) and <dir>/firefly_tiny_mass.urdf (every link 1e-300 kg).
+function(flatrate_impossible_urdfs dir)
+  file(READ ${PROJECT_SOURCE_DIR}/examples/models/firefly.urdf ff)
+  string(REPLACE "izz=\"0.0977\"" "izz=\"0.3977\"" a "${ff}")
+  file(WRITE ${dir}/firefly_impossible_inertia.urdf "${a}")
+  string(REPLACE "<mass value=\"1.5\"/>" "<mass value=\"1e-300\"/>" b "${ff}")
+  string(REPLACE "<mass value=\"0.005\"/>" "<mass value=\"1e-300\"/>" b "${b}")
+  file(WRITE ${dir}/firefly_tiny_mass.urdf "${b}")
+endfunction()
+
 # FLATRATE_TEST_AREAS: the areas (subdirectories of tests/) to build and run; all when empty.
 # CI's sanitizer pass takes the areas that read outside input (Makefile, SANITIZE_AREAS).
 set(FLATRATE_TEST_AREAS "" CACHE STRING "Test areas (subdirectories of tests/) to build, e.g. c_api,fuzz; empty: all")

@@ -504,6 +504,43 @@ static void test_vehicle_urdf(void) {
   CHECK(v == sentinel);
 }
 
+/* Issue 27 N14: a physically impossible vehicle is refused (INVALID_ARGUMENT, the reason in
+   flatrate_last_error) by both URDF entry points: firefly.urdf with the body's izz 0.0977 made
+   0.3977 (the largest principal moment 4.9x the sum of the other two) or its 1.5 kg made 2e4. */
+static char* read_text(const char* path) {
+  FILE* f = fopen(path, "rb");
+  if (f == NULL) return NULL;
+  static char text[1 << 16];
+  const size_t n = fread(text, 1, sizeof text - 1, f);
+  fclose(f);
+  text[n] = '\0';
+  return text;
+}
+static int replace_same_length(char* text, const char* from, const char* to) {
+  char* at = strstr(text, from);
+  if (at == NULL || strlen(from) != strlen(to)) return 0;
+  memcpy(at, to, strlen(to));
+  return 1;
+}
+static void test_vehicle_impossible_physics(void) {
+  const char* path = FLATRATE_MODELS_DIR "/firefly.urdf";
+  char* xml = read_text(path);
+  CHECK(xml != NULL);
+  if (xml == NULL) return;
+  flatrate_vehicle* v = NULL;
+  CHECK(flatrate_vehicle_parse_urdf(xml, &v) == FLATRATE_OK); /* the control case */
+  flatrate_vehicle_destroy(v);
+  v = NULL;
+  CHECK(replace_same_length(xml, "izz=\"0.0977\"", "izz=\"0.3977\""));
+  CHECK_ERROR(flatrate_vehicle_parse_urdf(xml, &v), FLATRATE_INVALID_ARGUMENT,
+              "not a rigid body's: the largest principal moment exceeds the sum of the other two by over 25 %");
+  CHECK(v == NULL);
+  CHECK(replace_same_length(xml, "izz=\"0.3977\"", "izz=\"0.0977\""));
+  CHECK(replace_same_length(xml, "<mass value=\"1.5\"/>", "<mass value=\"2e4\"/>"));
+  CHECK_ERROR(flatrate_vehicle_parse_urdf(xml, &v), FLATRATE_INVALID_ARGUMENT, "is outside [0.001, 10000] kg");
+  CHECK(v == NULL);
+}
+
 /* --- controller ------------------------------------------------------------------------- */
 
 static flatrate_reference zero_reference(void) {
@@ -845,6 +882,7 @@ int main(void) {
   test_trajectory_bad_input();
   test_vehicle_firefly();
   test_vehicle_urdf();
+  test_vehicle_impossible_physics();
   test_controller();
   test_controller_options();
   test_reference_from_sample();

@@ -2,8 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
 #include <cmath>
 #include <limits>
+#include <random>
 #include <string>
 
 namespace flatrate {
@@ -107,6 +110,74 @@ TEST(RotorGeometry, ValidateNamesWhatIsWrong) {
     g.rotor(4).k_m = nan;
     EXPECT_TRUE(contains(validate(g), "k_m"));
   }
+}
+
+// Issue 27 N14: physically impossible vehicles are refused by validate(), the one check every
+// entry point passes through (URDF loader, VehicleModel, Allocator, the plant). A mass outside
+// [1 g, 10 t] ...
+TEST(RotorGeometry, ValidateRefusesAbsurdMass) {
+  const double inf = std::numeric_limits<double>::infinity();
+  for (double m : {1e-300, 0.99e-3, 1.01e4, 1e300, inf}) {
+    RotorGeometryD g = make_firefly<double>();
+    g.mass = m;
+    const Error e = validate(g);
+    EXPECT_EQ(e.status, Status::kInvalidArgument) << m;
+    EXPECT_TRUE(contains(e, m == inf ? "positive and finite" : "is outside [0.001, 10000] kg")) << e.message.c_str();
+  }
+  for (double m : {1e-3, 1.0, 1e4}) {
+    RotorGeometryD g = make_firefly<double>();
+    g.mass = m;
+    EXPECT_TRUE(validate(g).ok()) << m << ": " << validate(g).message.c_str();
+    EXPECT_TRUE(validate(g.cast<float>()).ok()) << m;
+  }
+}
+
+// ... and an inertia no rigid body has: along principal axes J_1 + J_2 - J_3 = 2 int r_3^2 dm
+// >= 0, so the largest principal moment cannot exceed the sum of the other two; validate()
+// allows kInertiaTriangleSlack (25 %) over it, for RotorS's FireFly (20.7 % over). The decision is
+// checked against the principal moments of an eigen-solver on seeded random rotated inertias.
+TEST(RotorGeometry, ValidateRefusesAnInertiaNoRigidBodyHas) {
+  EXPECT_EQ(kInertiaTriangleSlack, 0.25);
+  {
+    const RotorGeometryD g = make_firefly<double>();
+    const double over = g.inertia(2, 2) / (g.inertia(0, 0) + g.inertia(1, 1)) - 1.0;
+    EXPECT_NEAR(over, 0.2066, 1e-3);  // the FireFly: 20.7 % over, within the slack
+    EXPECT_TRUE(validate(g).ok());
+  }
+  {
+    RotorGeometryD g = make_firefly<double>();
+    g.inertia = Eigen::Vector3d(0.01, 0.01, 0.1).asDiagonal();
+    const Error e = validate(g);
+    EXPECT_EQ(e.status, Status::kInvalidArgument);
+    EXPECT_TRUE(contains(e, "not a rigid body's: the largest principal moment exceeds the sum of the other two by "
+                            "over 25 %"))
+        << e.message.c_str();
+    EXPECT_TRUE(contains(e, "diagonal 0.01, 0.01, 0.1 kg m^2")) << e.message.c_str();
+    EXPECT_EQ(validate(g.cast<float>()).status, Status::kInvalidArgument);
+  }
+  std::mt19937_64 rng(27);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  int refused = 0, accepted = 0;
+  for (int c = 0; c < 400; ++c) {
+    // principal moments: two in [0.01, 0.1], the third up to 2x their sum, on a random axis
+    Eigen::Vector3d J_p(0.01 + 0.09 * u(rng), 0.01 + 0.09 * u(rng), 0.0);
+    J_p(2) = 2.0 * u(rng) * (J_p(0) + J_p(1));
+    if (J_p(2) < 1e-4) J_p(2) = 1e-4;
+    const Eigen::Quaterniond q = Eigen::Quaterniond::UnitRandom();
+    RotorGeometryD g = make_firefly<double>();
+    const Eigen::Matrix3d R = q.toRotationMatrix();
+    g.inertia = R * J_p.asDiagonal() * R.transpose();
+    g.inertia = 0.5 * (g.inertia + g.inertia.transpose()).eval();
+    const Eigen::Vector3d lambda = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(g.inertia).eigenvalues();  // ascending
+    const double excess = lambda(2) / (lambda(0) + lambda(1)) - 1.0;
+    if (std::abs(excess - kInertiaTriangleSlack) < 1e-9) continue;  // on the bound: round-off decides
+    const bool physical = excess <= kInertiaTriangleSlack;
+    EXPECT_EQ(validate(g).ok(), physical) << "case " << c << ": principal moments " << lambda.transpose() << " ("
+                                          << 100 * excess << " % over)";
+    (physical ? accepted : refused)++;
+  }
+  EXPECT_GT(accepted, 100);
+  EXPECT_GT(refused, 100);
 }
 
 }  // namespace

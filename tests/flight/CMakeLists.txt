@@ -26,6 +26,13 @@ if(TARGET flatrate-fly)
   flight_cli_test(flight_cli_bad_duration 2 "flatrate-fly: --duration must be in \\[0.01, 3600\\] s, got -3"
     --urdf ${_urdf} --scenario hover --duration -3)
   flight_cli_test(flight_cli_no_urdf 2 "flatrate-fly: --urdf is required" --scenario hover)
+  # issue 27 N14: a vehicle no rigid body can be is refused before anything flies (1e-300 kg
+  # once crashed at t = 0)
+  flatrate_impossible_urdfs(${CMAKE_CURRENT_BINARY_DIR})
+  flight_cli_test(flight_cli_impossible_inertia 2 "flatrate-fly: .*firefly_impossible_inertia.urdf: vehicle inertia is not a rigid body's"
+    --urdf ${CMAKE_CURRENT_BINARY_DIR}/firefly_impossible_inertia.urdf --scenario hover --duration 1)
+  flight_cli_test(flight_cli_tiny_mass 2 "flatrate-fly: .*firefly_tiny_mass.urdf: vehicle mass 7e-300 kg is outside \\[0.001, 10000\\] kg"
+    --urdf ${CMAKE_CURRENT_BINARY_DIR}/firefly_tiny_mass.urdf --scenario hover --duration 1)
   # The position floor (issue 13 part 2): a plan that dips below it is refused before flight.
   set(_dip ${PROJECT_SOURCE_DIR}/tests/trajectory/data/dip.csv)
   flight_cli_test(flight_cli_floor_refused 2

@@ -193,6 +193,30 @@ def test_bad_sampling_raises():
 
 
 # --- vehicle ---------------------------------------------------------------------------------
+# Issue 27 N14: a vehicle no rigid body can be is refused by Vehicle.from_urdf and
+# from_urdf_string (the core's validate(), through the C ABI) with the reason: the FireFly with
+# its body's izz made 0.3977 (4.9x the sum of the other two principal moments), and with every
+# link at 1e-300 kg (it used to load and crash at t = 0).
+def test_physically_impossible_vehicles_are_refused(tmp_path):
+    xml = (MODELS / "firefly.urdf").read_text()
+    assert flatrate.Vehicle.from_urdf_string(xml).mass == pytest.approx(1.53)  # the control case
+    bad_inertia = xml.replace('izz="0.0977"', 'izz="0.3977"')
+    tiny = xml.replace('<mass value="1.5"/>', '<mass value="1e-300"/>').replace('<mass value="0.005"/>',
+                                                                                '<mass value="1e-300"/>')
+    assert bad_inertia != xml and tiny.count("1e-300") == 7
+    for text, words in ((bad_inertia, "not a rigid body's: the largest principal moment exceeds the sum of the "
+                                      "other two by over 25 %"),
+                        (tiny, "vehicle mass 7e-300 kg is outside [0.001, 10000] kg")):
+        with pytest.raises(flatrate.FlatrateError) as e:
+            flatrate.Vehicle.from_urdf_string(text)
+        assert e.value.status == -1 and words in str(e.value)
+        path = tmp_path / "v.urdf"
+        path.write_text(text)
+        with pytest.raises(flatrate.FlatrateError) as e:
+            flatrate.Vehicle.from_urdf(path)
+        assert e.value.status == -1 and words in str(e.value)
+
+
 def test_firefly_hover_eq15_and_eq18():
     v = flatrate.Vehicle.firefly()
     assert v.num_rotors == 6 and math.isclose(v.mass, 1.53)

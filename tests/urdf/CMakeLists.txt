@@ -78,4 +78,10 @@ if(TARGET flatrate-vehicle)
   flatrate_vehicle_test(vehicle_fail_empty_item ARGS ${_firefly} --fail 1,,2 RC 2 ERR "is not a rotor number")
   flatrate_vehicle_test(vehicle_fail_missing_list ARGS ${_firefly} --fail RC 2 ERR "option --fail needs a value")
   flatrate_vehicle_test(vehicle_unknown_option ARGS ${_firefly} --bogus RC 2 ERR "unknown option")
+  # issue 27 N14: a vehicle no rigid body can be (validate(), rotor_geometry.hpp)
+  flatrate_impossible_urdfs(${CMAKE_CURRENT_BINARY_DIR})
+  flatrate_vehicle_test(vehicle_impossible_inertia ARGS ${CMAKE_CURRENT_BINARY_DIR}/firefly_impossible_inertia.urdf
+    RC 2 ERR "^flatrate-vehicle: .*firefly_impossible_inertia.urdf: vehicle inertia is not a rigid body's: the largest principal moment exceeds the sum of the other two by over 25 %")
+  flatrate_vehicle_test(vehicle_tiny_mass ARGS ${CMAKE_CURRENT_BINARY_DIR}/firefly_tiny_mass.urdf
+    RC 2 ERR "^flatrate-vehicle: .*firefly_tiny_mass.urdf: vehicle mass 7e-300 kg is outside \\[0.001, 10000\\] kg")
 endif()

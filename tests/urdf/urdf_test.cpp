@@ -599,5 +599,45 @@ TEST(Urdf, ShippedModelsLoadUnderACommaDecimalLocale) {
   }
 }
 
+// Issue 27 N14: the loader refuses a vehicle no rigid body can be (validate() of
+// rotor_geometry.hpp, the check every entry point shares): an assembly inertia whose largest
+// principal moment exceeds the sum of the other two by over 25 %, and a total mass outside
+// [1 g, 10 t]. The same URDF with a physical body loads (the control case).
+TEST(UrdfErrors, PhysicallyImpossibleVehiclesAreAnError) {
+  RotorGeometryD g;
+  const std::string good = quad(kAlternating);
+  ASSERT_TRUE(parse_urdf_geometry(good, &g).ok());
+  auto replaced = [&](const std::string& from, const std::string& to) {
+    std::string x = good;
+    std::size_t at = 0, n = 0;
+    while ((at = x.find(from, at)) != std::string::npos) {
+      x.replace(at, from.size(), to);
+      at += to.size();
+      ++n;
+    }
+    EXPECT_GT(n, 0u) << from;
+    return x;
+  };
+  // body diag(0.01, 0.01, 0.1): with the rotors (0.02 kg at 0.2 m) about 0.0104 + 0.0104 < 0.1008
+  Error e = parse_urdf_geometry(replaced(inertial(1.0, 0.02, 0.02, 0.04), inertial(1.0, 0.01, 0.01, 0.1)), &g);
+  EXPECT_EQ(e.status, Status::kInvalidArgument);
+  EXPECT_NE(std::string(e.message.c_str()).find("not a rigid body's: the largest principal moment exceeds"),
+            std::string::npos) << e.message.c_str();
+  // a body within the bound (J_3 = 1.2 (J_1 + J_2)) loads
+  EXPECT_TRUE(parse_urdf_geometry(replaced(inertial(1.0, 0.02, 0.02, 0.04), inertial(1.0, 0.02, 0.02, 0.048)), &g).ok());
+  // 1e-300 kg everywhere, and 20 t
+  std::string tiny = replaced(inertial(1.0, 0.02, 0.02, 0.04), inertial(1e-300, 0.02, 0.02, 0.04));
+  const std::string rotor_mass = "<mass value=\"" + num(0.005) + "\"/>";
+  for (std::size_t at; (at = tiny.find(rotor_mass)) != std::string::npos;)
+    tiny.replace(at, rotor_mass.size(), "<mass value=\"1e-300\"/>");
+  e = parse_urdf_geometry(tiny, &g);
+  EXPECT_EQ(e.status, Status::kInvalidArgument);
+  EXPECT_NE(std::string(e.message.c_str()).find("vehicle mass 5e-300 kg is outside [0.001, 10000] kg"),
+            std::string::npos) << e.message.c_str();
+  e = parse_urdf_geometry(replaced(inertial(1.0, 0.02, 0.02, 0.04), inertial(2e4, 0.02, 0.02, 0.04)), &g);
+  EXPECT_EQ(e.status, Status::kInvalidArgument);
+  EXPECT_NE(std::string(e.message.c_str()).find("is outside [0.001, 10000] kg"), std::string::npos) << e.message.c_str();
+}
+
 }  // namespace
 }  // namespace flatrate

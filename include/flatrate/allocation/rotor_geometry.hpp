@@ -19,6 +19,20 @@ namespace flatrate {
 /// geometry (and everything built from it) lives without heap memory.
 constexpr int kMaxRotors = 16;
 
+/// The range of vehicle masses validate() accepts [kg]: below a gram or above ten tonnes a
+/// "multicopter" is a typing error (mass 1e-300 once loaded and crashed at t = 0), and the
+/// plant's fixed step and the controller's limits are not made for it.
+constexpr double kMinVehicleMass = 1e-3;
+constexpr double kMaxVehicleMass = 1e4;
+
+/// How far validate() lets the largest principal moment of inertia exceed the sum of the
+/// other two (the triangle inequality J_3 <= J_1 + J_2 of every rigid body: along principal
+/// axes J_1 + J_2 - J_3 = 2 * integral of r_3^2 dm >= 0). RotorS's FireFly, the paper's
+/// vehicle, exceeds it by 21 % (diag(0.0347563, 0.0458929, 0.0977) kg m^2 for the body, 20.7 %
+/// with the rotors; docs/plant.md says how the plant flies it), so the bound is J_3 <= 1.25 (J_1 + J_2):
+/// it refuses inertias far from any rigid body, not that one.
+constexpr double kInertiaTriangleSlack = 0.25;
+
 /// One rotor: where it is, where it pushes, how it spins and its constants.
 template <class Scalar = double>
 struct Rotor {
@@ -95,8 +109,8 @@ bool finite3(const Eigen::Matrix<Scalar, 3, 1>& v) {
 }
 }  // namespace detail
 
-/// Check a geometry for physical sense: positive mass, symmetric positive-definite
-/// inertia, at least one rotor, unit axes, spins of +-1, positive constants and
+/// Check a geometry for physical sense: a finite mass in [kMinVehicleMass, kMaxVehicleMass],
+/// symmetric positive-definite inertia, at least one rotor, unit axes, spins of +-1, positive constants and
 /// 0 <= n_min < n_max. Says which rotor and which field is wrong. Whether the
 /// rotors can control all four axes is the allocator's check (rank), not this one.
 template <class Scalar>
@@ -106,6 +120,9 @@ FLATRATE_COLD Error validate(const RotorGeometry<Scalar>& g) {
   if (!(isfinite(g.mass) && g.mass > Scalar(0)))
     return make_error(Status::kInvalidArgument, "vehicle mass must be positive and finite, got %g",
                       static_cast<double>(g.mass));
+  if (!(g.mass >= Scalar(kMinVehicleMass) && g.mass <= Scalar(kMaxVehicleMass)))
+    return make_error(Status::kInvalidArgument, "vehicle mass %g kg is outside [%g, %g] kg",
+                      static_cast<double>(g.mass), kMinVehicleMass, kMaxVehicleMass);
   if (!g.inertia.allFinite())
     return make_error(Status::kInvalidArgument, "vehicle inertia is not finite");
   const Scalar asym = (g.inertia - g.inertia.transpose()).cwiseAbs().maxCoeff();
@@ -120,6 +137,26 @@ FLATRATE_COLD Error validate(const RotorGeometry<Scalar>& g) {
                     J(0, 2) * (J(1, 0) * J(2, 1) - J(1, 1) * J(2, 0));
   if (!(m1 > Scalar(0) && m2 > Scalar(0) && m3 > Scalar(0)))
     return make_error(Status::kInvalidArgument, "vehicle inertia is not positive definite");
+  {
+    // J_max <= (1 + s)(trace - J_max)  <=>  J_max <= c trace, c = (1 + s) / (2 + s)  <=>
+    // M = c trace I - J positive semidefinite: every principal minor >= 0 (with round-off slack).
+    const Scalar c = Scalar((1.0 + kInertiaTriangleSlack) / (2.0 + kInertiaTriangleSlack));
+    const Scalar t = c * J.trace();
+    const Eigen::Matrix<Scalar, 3, 3> M = Eigen::Matrix<Scalar, 3, 3>::Identity() * t - J;
+    const Scalar eps = Scalar(64) * Eigen::NumTraits<Scalar>::epsilon();
+    bool psd = M.diagonal().minCoeff() >= -eps * t;
+    for (int i = 0; i < 3 && psd; ++i) {
+      const int a = (i + 1) % 3, b = (i + 2) % 3;
+      psd = M(a, a) * M(b, b) - M(a, b) * M(b, a) >= -eps * t * t;
+    }
+    if (psd) psd = M.determinant() >= -eps * t * t * t;
+    if (!psd)
+      return make_error(Status::kInvalidArgument,
+                        "vehicle inertia is not a rigid body's: the largest principal moment exceeds the sum of "
+                        "the other two by over %g %% (diagonal %g, %g, %g kg m^2)",
+                        100.0 * kInertiaTriangleSlack, static_cast<double>(J(0, 0)), static_cast<double>(J(1, 1)),
+                        static_cast<double>(J(2, 2)));
+  }
   if (g.num_rotors <= 0)
     return make_error(Status::kInvalidArgument, "vehicle has no rotors");
   if (g.num_rotors > kMaxRotors)
