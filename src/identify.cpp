@@ -180,8 +180,8 @@ IdentifyResult identify(const SensorLog& log, const RotorGeometryD& geometry, co
   r.duration = N > 0 ? log.t(N - 1) - log.t(0) : 0.0;
   if (N < 100 || r.duration < 0.5) {
     r.status = Status::kInvalidArgument;
-    r.message = format("the log is too short: %ld samples over %.3g s (need at least 100 samples and 0.5 s)", r.samples,
-                  r.duration);
+    r.message = format("the log is too short: %ld samples over %.3g s (need at least 100 samples and 0.5 s)",
+                       r.samples, r.duration);
     return r;
   }
   const AllocationMatrix<double> A = allocation_matrix(geometry);
@@ -208,9 +208,10 @@ IdentifyResult identify(const SensorLog& log, const RotorGeometryD& geometry, co
     const double ratio = k0(a) / k_urdf(a);
     if (!(ratio >= 1.0 / o.max_factor && ratio <= o.max_factor)) {
       r.status = Status::kInvalidArgument;
-      r.message = format("the start %s = %g is %.3g x the URDF's %g; the estimators are checked to reach a k within a "
-                    "factor %g of their start, so start within [1/%g, %g] x the URDF's k (--initial-scale)",
-                    kName[a], k0(a), ratio, k_urdf(a), o.max_factor, o.max_factor, o.max_factor);
+      r.message = format("the start %s = %g is %.3g x the URDF's %g; the estimators are checked to reach a k "
+                         "within a factor %g of their start, so start within [1/%g, %g] x the URDF's k "
+                         "(--initial-scale)",
+                         kName[a], k0(a), ratio, k_urdf(a), o.max_factor, o.max_factor, o.max_factor);
       return r;
     }
   }
