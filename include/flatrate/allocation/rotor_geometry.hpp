@@ -149,7 +149,11 @@ FLATRATE_COLD Error validate(const RotorGeometry<Scalar>& g) {
       const int a = (i + 1) % 3, b = (i + 2) % 3;
       psd = M(a, a) * M(b, b) - M(a, b) * M(b, a) >= -eps * t * t;
     }
-    if (psd) psd = M.determinant() >= -eps * t * t * t;
+    // the determinant by cofactors: this header includes only Eigen/Core (no LU's determinant())
+    const Scalar det = M(0, 0) * (M(1, 1) * M(2, 2) - M(1, 2) * M(2, 1)) -
+                       M(0, 1) * (M(1, 0) * M(2, 2) - M(1, 2) * M(2, 0)) +
+                       M(0, 2) * (M(1, 0) * M(2, 1) - M(1, 1) * M(2, 0));
+    if (psd) psd = det >= -eps * t * t * t;
     if (!psd)
       return make_error(Status::kInvalidArgument,
                         "vehicle inertia is not a rigid body's: the largest principal moment exceeds the sum of "
