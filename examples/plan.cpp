@@ -5,13 +5,17 @@
 //                 [--continuity K] [--rest R] [--vmax V] [--amax A] [--jmax J] [--smax S]
 //                 [--per-axis] [--reduce-time] [--times t1,...,tM] [--sample DT FILE]
 //                 [--floor Z] [--box XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX]
+//                 [--start-velocity VX,VY,VZ[,YAW]] [--start-acceleration ...] [--start-jerk ...]
+//                 [--start-snap ...]
 //
 // Waypoints: one per line, "x,y,z" or "x,y,z,yaw", '#' starts a comment; stdin when no
 // file (or "-") is given (flatrate/waypoints.hpp reads them). With --times the segment
 // durations are fixed and no time allocation is done; otherwise the limits drive eq
 // (26)-(27). --floor / --box: the reference must stay above Z (inside the box), certified
 // from Bernstein bounds on the position's extrema (not sampling); a plan that leaves it is refused
-// (exit 2, the axis, value and time named). --sample writes at most kMaxSampleRows rows (a smaller DT is refused).
+// (exit 2, the axis, value and time named). --start-*: replan from a state in flight (issue 25
+// part 5): the first waypoint starts with these derivatives (x, y, z and, with a yaw column,
+// yaw), the ones not given 0; a start beyond a limit is refused. --sample writes at most kMaxSampleRows rows (a smaller DT is refused).
 // Errors: exit code 2 and one line on stderr, nothing on stdout — also when the plan's
 // numbers are not finite or when the output (the JSON or the --sample file) cannot be
 // written completely (a full disk, a file-size limit).
@@ -44,6 +48,9 @@ struct Options {
   int continuity = 4;
   int rest = -1;
   Limits<double> limits;
+  StartState<double> start;  // --start-*: derivatives 1..4 of the first waypoint
+  bool has_start = false;
+  bool start_has_yaw = false;
   std::vector<double> times;
   double sample_dt = 0;
   std::string sample_file;
@@ -139,6 +146,20 @@ Options parse_args(int argc, char** argv) {
            const Error e = o.limits.box.validate();
            return e.ok() ? std::string() : "--box: " + std::string(e.message.c_str());
          }});
+  static const char* const kStartNames[4] = {"velocity", "acceleration", "jerk", "snap"};
+  static const char* const kStartUnits[4] = {"m/s", "m/s^2", "m/s^3", "m/s^4"};
+  for (int k = 1; k <= 4; ++k)
+    p.add({std::string("--start-") + kStartNames[k - 1], "X,Y,Z[,YAW]",
+           std::string("replan from a state: the first waypoint's ") + kStartNames[k - 1] + " (yaw's with a yaw column)",
+           "0 (from rest)", kStartUnits[k - 1], "", [&o, k](const char* v) -> std::string {
+             std::vector<double> x;
+             if (!split_numbers(v, &x) || (x.size() != 3 && x.size() != 4))
+               return std::string("--start-") + kStartNames[k - 1] + " needs 3 or 4 finite numbers, got '" + v + "'";
+             for (std::size_t d = 0; d < x.size(); ++d) o.start.derivative(static_cast<int>(d), k - 1) = x[d];
+             o.has_start = true;
+             o.start_has_yaw = o.start_has_yaw || x.size() == 4;
+             return "";
+           }});
   std::vector<std::string> inputs;
   if (const int rc = p.parse(argc, argv, &inputs); rc >= 0) std::exit(rc);
   if (inputs.size() > 1) die("more than one input file: %s", inputs[1].c_str());
@@ -162,7 +183,12 @@ std::string num(double v) {
 
 template <int N>
 int run(const Options& o, const Eigen::MatrixXd& w) {
-  const Problem<double> pb = make_waypoint_problem<double>(w, o.cost, o.continuity, o.rest);
+  Problem<double> pb = make_waypoint_problem<double>(w, o.cost, o.continuity, o.rest);
+  if (o.has_start) {
+    if (o.start_has_yaw && pb.dims < 4) die("--start-*: a yaw derivative was given but the waypoints have no yaw column");
+    const Error e = fix_start_state(pb, o.start);
+    if (!e.ok()) die("%s: %s", status_name(e.status), e.message.c_str());
+  }
   Trajectory<N> tr;
   double kkt = 0, cost = 0, error_estimate = 0;
   int iterations = 0;

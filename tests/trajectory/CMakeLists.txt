@@ -5,6 +5,7 @@ flatrate_add_gtest(trajectory_planner_test SOURCES planner_test.cpp NOT_SANITIZE
 flatrate_add_gtest(trajectory_test SOURCES trajectory_test.cpp circle_test.cpp)
 flatrate_add_gtest(trajectory_position_box_test SOURCES position_box_test.cpp)
 flatrate_add_gtest(trajectory_double_double_test SOURCES double_double_test.cpp)
+flatrate_add_gtest(trajectory_replan_test SOURCES replan_test.cpp NOT_SANITIZED)
 # The workspace (issue 25, part 3): no heap call after the first solve of a size, counted by
 # replacing operator new and wrapping malloc and its relatives (tests/control/heap_counting.hpp).
 flatrate_add_gtest(trajectory_workspace_test SOURCES solver_workspace_test.cpp NOT_SANITIZED)
@@ -29,7 +30,21 @@ if(TARGET flatrate-plan)
         -P ${CMAKE_CURRENT_SOURCE_DIR}/expect_exit.cmake)
     set_tests_properties(flatrate_plan_error_${_id} PROPERTIES LABELS unit)
   endforeach()
-  set_tests_properties(flatrate_plan_square flatrate_plan_fixed_times PROPERTIES
+  # replanning from a state (issue 25 part 5): in motion it plans; beyond the limit it is refused
+  add_test(NAME flatrate_plan_start_state
+    COMMAND flatrate-plan ${CMAKE_CURRENT_SOURCE_DIR}/data/square.csv --vmax 2 --amax 2.5 --start-velocity 1,0.5,0
+            --start-acceleration 0.5,0,0)
+  add_test(NAME flatrate_plan_error_start_beyond_the_limit
+    COMMAND ${CMAKE_COMMAND} -DPROG=$<TARGET_FILE:flatrate-plan>
+      "-DARGS=${CMAKE_CURRENT_SOURCE_DIR}/data/square.csv --vmax 2 --start-velocity 3,0,0" -DEXPECT=2
+      -P ${CMAKE_CURRENT_SOURCE_DIR}/expect_exit.cmake)
+  add_test(NAME flatrate_plan_error_start_yaw_without_a_yaw_column
+    COMMAND ${CMAKE_COMMAND} -DPROG=$<TARGET_FILE:flatrate-plan>
+      "-DARGS=${CMAKE_CURRENT_SOURCE_DIR}/data/square.csv --vmax 2 --start-velocity 1,0,0,0.5" -DEXPECT=2
+      -P ${CMAKE_CURRENT_SOURCE_DIR}/expect_exit.cmake)
+  set_tests_properties(flatrate_plan_error_start_beyond_the_limit flatrate_plan_error_start_yaw_without_a_yaw_column
+    PROPERTIES LABELS unit)
+  set_tests_properties(flatrate_plan_square flatrate_plan_fixed_times flatrate_plan_start_state PROPERTIES
     LABELS unit PASS_REGULAR_EXPRESSION "\"segment_times\"")
 endif()
 

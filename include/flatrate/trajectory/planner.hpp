@@ -394,9 +394,52 @@ Scalar trajectory_factor(const Trajectory<N, Scalar>& tr, const Limits<Scalar>& 
   return factor_over(tr, 0, tr.num_segments(), lim, rtol, order);
 }
 
+/// The distance a vertex's fixed velocity needs to stop at the acceleration limit (|v|^2 / 2a,
+/// or |v| times 1 s without one); 0 at rest.
+template <class Scalar>
+Scalar stopping_distance(const Vertex<Scalar>& v, int n3, const Limits<Scalar>& lim) {
+  Scalar v2 = Scalar(0);
+  for (int d = 0; d < n3; ++d)
+    if (v.is_fixed(d, 1)) v2 += v.value(d, 1) * v.value(d, 1);
+  if (!(v2 > Scalar(0))) return Scalar(0);
+  return lim.acceleration > Scalar(0) ? v2 / (Scalar(2) * lim.acceleration) : std::sqrt(v2);
+}
+
+/// A derivative k = 1..4 that a vertex fixes (a start state to replan from) above its limit:
+/// no time allocation satisfies it, since scaling time leaves fixed values as they are.
+/// kInfeasible naming the vertex and the derivative; the norm over the fixed x, y, z
+/// components (or each axis with per_axis) against limit (1 + tolerance).
+template <class Scalar>
+Error check_fixed_derivatives(const Problem<Scalar>& pb, const Limits<Scalar>& lim, Scalar tolerance) {
+  static const char* const kNames[5] = {"position", "velocity", "acceleration", "jerk", "snap"};
+  static const char* const kUnits[5] = {"m", "m/s", "m/s^2", "m/s^3", "m/s^4"};
+  const int n3 = std::min(pb.dims, 3);
+  for (int i = 0; i < static_cast<int>(pb.vertices.size()); ++i) {
+    const Vertex<Scalar>& v = pb.vertices[static_cast<std::size_t>(i)];
+    for (int k = 1; k <= 4; ++k) {
+      const Scalar L = lim.of(k);
+      if (!(L > Scalar(0))) continue;
+      Scalar norm2 = Scalar(0), worst = Scalar(0);
+      for (int d = 0; d < n3; ++d)
+        if (v.is_fixed(d, k)) {
+          norm2 += v.value(d, k) * v.value(d, k);
+          worst = std::max(worst, std::abs(v.value(d, k)));
+        }
+      const Scalar value = lim.per_axis ? worst : std::sqrt(norm2);
+      if (value > L * (Scalar(1) + tolerance))
+        return make_error(Status::kInfeasible,
+                          "waypoint %d fixes the %s at %g %s%s, above the limit %g: no time allocation can satisfy "
+                          "it (a start state beyond the limits?)",
+                          i, kNames[k], static_cast<double>(value), kUnits[k], lim.per_axis ? " on an axis" : "",
+                          static_cast<double>(L));
+    }
+  }
+  return ok_error();
+}
+
 /// Initial segment times: straight-line distance (x, y, z) at the speed limit with an
 /// acceleration ramp (trapezoid, or triangle when the segment is too short to reach
-/// vmax). Fails when two consecutive waypoints coincide (names the index).
+/// vmax). Fails when two consecutive waypoints coincide and the first is at rest (names the index).
 template <class Scalar>
 Error initial_times(const Problem<Scalar>& pb, const Limits<Scalar>& lim, std::vector<Scalar>& times) {
   const int M = pb.num_segments();
@@ -409,7 +452,10 @@ Error initial_times(const Problem<Scalar>& pb, const Limits<Scalar>& lim, std::v
                         pb.vertices[static_cast<std::size_t>(m)].value(d, 0);
       d2 += dx * dx;
     }
-    const Scalar dist = std::sqrt(d2);
+    Scalar dist = std::sqrt(d2);
+    // Replanning (issue 25 part 5): a start in motion may have to go out and come back to the
+    // same point; the way out is about the stopping distance of its velocity.
+    if (!(dist > Scalar(0))) dist = stopping_distance(pb.vertices[static_cast<std::size_t>(m)], n3, lim);
     if (!(dist > Scalar(0)))
       return make_error(Status::kInvalidArgument,
                         "waypoints %d and %d are identical: give segment times (--times) or remove one", m, m + 1);
@@ -428,6 +474,122 @@ Error initial_times(const Problem<Scalar>& pb, const Limits<Scalar>& lim, std::v
   }
   return ok_error();
 }
+
+namespace detail {
+
+/// The uniform time scale for a problem with fixed non-zero derivatives (a start state to
+/// replan from, issue 25 part 5). Scaling time then no longer scales every derivative (the
+/// fixed ones stay), so trajectory_factor is not exact and iterating it can stop short of the
+/// limits or run away: a longer trajectory does not always help, as a fixed acceleration held
+/// over a longer time drives the velocity up, so the factor f(s) of the times scaled by s falls,
+/// then rises again, and its feasible window can be narrow. The search: f on the grid
+/// s0 2^(j/4), j = -12..24 (1/8x to 64x; s0: the scalable estimate), up to the first grid point
+/// with f <= 1, or else a golden-section search for the minimum around the grid's smallest f; then bisection (to 1e-4) of the smallest feasible scale from the
+/// infeasible point on its left. On success `times` and `sol` are those of that scale,
+/// certified; kInfeasible when no scale satisfies the limits (the derivative furthest above
+/// its limit named), or the solver's error. solve(times, out) solves the problem at `times`.
+template <int N, class Scalar, class Solve>
+Error scale_into_limits(Solve&& solve, const Limits<Scalar>& lim, Scalar rtol, const std::vector<int>* order,
+                        Scalar s0, std::vector<Scalar>& times, SolveResult<N, Scalar>& sol) {
+  const std::vector<Scalar> base = times;
+  std::vector<Scalar> t(base.size());
+  SolveResult<N, Scalar> trial, last_ok;
+  Error failure = ok_error();
+  // f(s): the factor at scale s; +inf where the maxima overflow (too long or too short), NaN
+  // when the solve failed (then `failure` says why)
+  auto factor_at = [&](Scalar s, SolveResult<N, Scalar>& out) {
+    for (std::size_t m = 0; m < base.size(); ++m) t[m] = base[m] * s;
+    solve(t, out);
+    if (!out.ok()) {
+      failure = Error{out.status, out.message};
+      return Scalar(NAN);
+    }
+    const Scalar f = trajectory_factor(out.trajectory, lim, rtol, order);
+    return std::isfinite(f) ? f : Scalar(INFINITY);
+  };
+  if (!(std::isfinite(s0) && s0 > Scalar(0))) s0 = Scalar(1);
+  constexpr int kLo = -12, kHi = 24;  // quarter octaves
+  const Scalar step = std::log(Scalar(2)) / Scalar(4);
+  Scalar grid_f[kHi - kLo + 1];
+  int best = 0, first_ok = -1;
+  for (int j = kLo; j <= kHi && first_ok < 0; ++j) {
+    const Scalar f = factor_at(s0 * std::exp(step * Scalar(j)), trial);
+    if (std::isnan(f)) return failure;
+    grid_f[j - kLo] = f;
+    if (f < grid_f[best]) best = j - kLo;
+    if (f <= Scalar(1)) {
+      first_ok = j - kLo;
+      std::swap(sol, trial);
+    } else {
+      std::swap(last_ok, trial);  // the last solved (for the message)
+    }
+  }
+  Scalar hi = Scalar(0), lo = Scalar(0);
+  if (first_ok >= 0) {
+    hi = s0 * std::exp(step * Scalar(first_ok + kLo));
+    lo = first_ok > 0 ? hi * std::exp(-step) : Scalar(0);
+  } else {  // the minimum lies within a grid step of the smallest f
+    const Scalar g = Scalar(0.6180339887498949);
+    Scalar a = std::log(s0) + Scalar(best + kLo - 1) * step;
+    Scalar b = a + Scalar(2) * step;
+    for (int it = 0; it < 24 && hi == Scalar(0); ++it) {
+      const Scalar c = b - g * (b - a), d = a + g * (b - a);
+      const Scalar fc = factor_at(std::exp(c), trial);
+      if (std::isnan(fc)) return failure;
+      if (fc <= Scalar(1)) {
+        hi = std::exp(c);
+        lo = std::exp(a);
+        std::swap(sol, trial);
+        break;
+      }
+      const Scalar fd = factor_at(std::exp(d), trial);
+      if (std::isnan(fd)) return failure;
+      if (fd <= Scalar(1)) {
+        hi = std::exp(d);
+        lo = std::exp(c);
+        std::swap(sol, trial);
+        break;
+      }
+      std::swap(last_ok, trial);
+      if (fc < fd) b = d; else a = c;
+    }
+  }
+  if (hi == Scalar(0)) {
+    int worst = 1;
+    Scalar ratio = Scalar(0);
+    if (last_ok.ok())
+      for (int k = 1; k <= 4; ++k)
+        if (lim.of(k) > Scalar(0)) {
+          const Scalar r = limited_max_all(last_ok.trajectory, k, lim.per_axis, rtol, order) / lim.of(k);
+          if (r > ratio) {
+            ratio = r;
+            worst = k;
+          }
+        }
+    static const char* const kNames[5] = {"", "velocity", "acceleration", "jerk", "snap"};
+    return make_error(Status::kInfeasible,
+                      "the fixed derivatives (a start state?) keep the %s above its limit at every time scale "
+                      "(at least %.4g times the limit; plan from a state within the limits, or with more room)",
+                      kNames[worst], static_cast<double>(std::max(ratio, Scalar(1))));
+  }
+  // bisect: the smallest feasible scale above lo (f(lo) > 1 or lo = 0)
+  if (lo == Scalar(0)) lo = hi * std::exp(-step);
+  while (hi > lo * (Scalar(1) + Scalar(1e-4))) {
+    const Scalar mid = std::sqrt(lo * hi);
+    const Scalar f = factor_at(mid, trial);
+    if (std::isnan(f)) break;  // keep the certified upper end
+    if (f <= Scalar(1)) {
+      hi = mid;
+      std::swap(sol, trial);
+    } else {
+      lo = mid;
+    }
+  }
+  for (std::size_t m = 0; m < base.size(); ++m) times[m] = base[m] * hi;
+  return ok_error();
+}
+
+}  // namespace detail
 
 /// Plan with time allocation (eq 26-27). Requires positions fixed at every vertex
 /// (the distances give the initial times) and at least one positive limit.
@@ -470,6 +632,10 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
                                static_cast<double>(x), static_cast<double>(lim.box.lower[d]),
                                static_cast<double>(lim.box.upper[d])));
     }
+  {
+    Error e = check_fixed_derivatives(pb, lim, opt.tolerance);
+    if (!e.ok()) return fail(e);
+  }
   std::vector<Scalar> times;
   {
     Error e = initial_times(pb, lim, times);
@@ -628,9 +794,16 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
       if (!(std::isfinite(alpha_k) && alpha_k > Scalar(0))) certified = false;
     }
   } else {
+    // Fixed non-zero derivatives: re-solve at the scaled times until the factor is 1. That
+    // converges when the fixed values are small against the path's (the earlier behaviour); a
+    // start state to replan from (issue 25 part 5) can make it stop short or run away, and
+    // then the scale is searched from the balanced times (detail::scale_into_limits).
+    const std::vector<Scalar> balanced = times;
+    const SolveResult<N, Scalar> balanced_sol = sol;
     alpha = trajectory_factor(sol.trajectory, lim, tight_rtol, &order);
     if (!(std::isfinite(alpha) && alpha > Scalar(0)))
       return fail(make_error(Status::kNumericalError, "%s", kNotFiniteMessage));
+    const Scalar alpha0 = alpha;
     for (int rep = 0; rep < 8 && std::abs(alpha - Scalar(1)) > opt.tolerance * Scalar(0.5); ++rep) {
       for (Scalar& T : times) T *= alpha;
       detail::solve_validated_into<N, Scalar>(pb, pattern, times, false, ws, sol);
@@ -641,8 +814,17 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
         return res;
       }
       alpha = trajectory_factor(sol.trajectory, lim, tight_rtol, &order);
-      if (!(std::isfinite(alpha) && alpha > Scalar(0)))
-        return fail(make_error(Status::kNumericalError, "%s", kNotFiniteMessage));
+      if (!(std::isfinite(alpha) && alpha > Scalar(0))) break;
+    }
+    if (!(alpha <= Scalar(1) + opt.tolerance * Scalar(0.5))) {  // stopped above a limit, or ran away
+      times = balanced;
+      sol = balanced_sol;
+      auto solve_times = [&](const std::vector<Scalar>& t, SolveResult<N, Scalar>& out) {
+        detail::solve_validated_into<N, Scalar>(pb, pattern, t, false, ws, out);
+        ++res.iterations;
+      };
+      const Error e = detail::scale_into_limits<N, Scalar>(solve_times, lim, tight_rtol, &order, alpha0, times, sol);
+      if (!e.ok()) return fail(e);
     }
   }
   // Optional: shorten segments one at a time while the certificate still holds.

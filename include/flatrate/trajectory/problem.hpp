@@ -4,6 +4,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <vector>
@@ -104,6 +105,66 @@ Problem<Scalar> make_waypoint_problem(const Eigen::Matrix<Scalar, Eigen::Dynamic
     }
   }
   return pb;
+}
+
+/// The state to plan from when replanning in flight (issue 25 part 5): derivatives 1..4
+/// (velocity, acceleration, jerk, snap) of each dimension at the first vertex; the position is
+/// the first waypoint. A reference sample carries yaw only to its acceleration: `known(d)` says
+/// how many derivatives of dimension d are given (from_sample: 4 for x, y, z and 2 for yaw).
+template <class Scalar = double>
+struct StartState {
+  /// derivative(d, k - 1): derivative k of dimension d [unit/s^k].
+  Eigen::Matrix<Scalar, kMaxDims, 4> derivative = Eigen::Matrix<Scalar, kMaxDims, 4>::Zero();
+  int known_derivatives[kMaxDims] = {4, 4, 4, 4};
+
+  int known(int d) const { return known_derivatives[d]; }
+
+  /// The state of a reference sample (a trajectory's, or Autopilot::reference_at's).
+  static StartState from_sample(const Sample<Scalar>& s) {
+    StartState st;
+    for (int d = 0; d < 3; ++d) {
+      st.derivative(d, 0) = s.v(d);
+      st.derivative(d, 1) = s.a(d);
+      st.derivative(d, 2) = s.j(d);
+      st.derivative(d, 3) = s.snap(d);
+    }
+    st.derivative(3, 0) = s.yaw_rate;
+    st.derivative(3, 1) = s.yaw_acceleration;
+    st.known_derivatives[3] = 2;
+    return st;
+  }
+};
+
+/// Plan from a state instead of rest (issue 25 part 5): the first vertex's derivatives
+/// 1..min(K, known) of every dimension are fixed to `start`, its higher derivatives are free, so
+/// that a trajectory handed over at that state continues the old one with no step in any
+/// derivative up to min(K, 4) (snap with the default K = 4). The rest of the problem (the
+/// waypoints, the end at rest) is unchanged. kInvalidArgument (pb unchanged) for a problem
+/// without vertices, a non-finite derivative, or a known count outside 0..4.
+template <class Scalar>
+Error fix_start_state(Problem<Scalar>& pb, const StartState<Scalar>& start) {
+  static const char* const kNames[4] = {"velocity", "acceleration", "jerk", "snap"};
+  if (pb.vertices.empty()) return make_error(Status::kInvalidArgument, "start state: the problem has no vertices");
+  for (int d = 0; d < pb.dims && d < kMaxDims; ++d) {
+    if (start.known(d) < 0 || start.known(d) > 4)
+      return make_error(Status::kInvalidArgument, "start state: dimension %d gives %d derivatives, 0..4 allowed", d,
+                        start.known(d));
+    for (int k = 1; k <= start.known(d); ++k)
+      if (!std::isfinite(start.derivative(d, k - 1)))
+        return make_error(Status::kInvalidArgument, "start state: the %s of dimension %d is not finite",
+                          kNames[k - 1], d);
+  }
+  Vertex<Scalar>& v0 = pb.vertices.front();
+  for (int d = 0; d < pb.dims && d < kMaxDims; ++d) {
+    const int fixed = std::min(pb.continuity, start.known(d));
+    for (int k = 1; k <= kMaxVertexDerivative; ++k) {
+      if (k <= fixed)
+        v0.fix(d, k, start.derivative(d, k - 1));
+      else
+        v0.release(d, k);
+    }
+  }
+  return ok_error();
 }
 
 /// The segment durations for pb: one per segment, each positive and finite (validate()
