@@ -742,6 +742,85 @@ TEST(Autopilot, FliesTheCallersReferenceThenBrakesToAHoldWhenItStops) {
   EXPECT_EQ(f.out.reference.yaw, last.yaw);
 }
 
+// Replanning in flight (issue 25 part 5): at t_h the autopilot hands over to a trajectory
+// planned from reference_at(t_h) to a new goal. The reference flown continues with no step up
+// to snap, and the rotor commands at the hand-over change by no more than the largest
+// tick-to-tick change of the same flight without one (the issue's target).
+TEST(Autopilot, HandsOverToATrajectoryPlannedFromItsReferenceWithoutAStep) {
+  Eigen::Matrix<double, 3, 3> W;
+  W << 0, 1.5, 2.0, 0, 0.5, 1.5, 1, 1.3, 1;
+  trajectory::Limits<double> lim;
+  lim.velocity = 1.5;
+  lim.acceleration = 2.0;
+  const auto first = trajectory::plan<11, double>(trajectory::make_waypoint_problem<double>(W), lim);
+  ASSERT_TRUE(first.ok()) << first.message.c_str();
+  const double t0 = 0.5, T = first.trajectory.total_time();
+  auto max_step = [](const Eigen::VectorXd& a, const Eigen::VectorXd& b) { return (a - b).cwiseAbs().maxCoeff(); };
+  // The same flight without a hand-over: the largest tick-to-tick change of the commands.
+  double largest = 0;
+  {
+    Flight<double> f;
+    ASSERT_TRUE(f.ap->follow(first.trajectory, t0).ok());
+    Eigen::VectorXd prev = f.n_cmd;
+    while (f.t() < t0 + T + 1.0) {
+      f.tick();
+      largest = std::max(largest, max_step(f.n_cmd, prev));
+      prev = f.n_cmd;
+    }
+  }
+  for (double frac : {0.3, 0.55, 0.8}) {
+    Flight<double> f;
+    ASSERT_TRUE(f.ap->follow(first.trajectory, t0).ok());
+    const double t_h = t0 + frac * T;
+    while (f.t() + kDt < t_h - 1e-9) f.tick();
+    trajectory::Sample<double> s;
+    // refused before it: outside the trajectory, before the last tick, a hold
+    EXPECT_EQ(f.ap->reference_at(t0 - 0.1, &s).status, Status::kInvalidArgument);
+    EXPECT_EQ(f.ap->reference_at(t0 + T + 0.1, &s).status, Status::kInvalidArgument);
+    ASSERT_TRUE(f.ap->reference_at(f.t() + kDt, &s).ok());
+    const Eigen::Vector3d goal(-0.5, 1.0, 1.4);
+    Eigen::Matrix<double, 3, 2> W2;
+    W2.col(0) = s.p;
+    W2.col(1) = goal;
+    auto pb = trajectory::make_waypoint_problem<double>(W2);
+    ASSERT_TRUE(trajectory::fix_start_state(pb, trajectory::StartState<double>::from_sample(s)).ok());
+    const auto next = trajectory::plan<11, double>(pb, lim);
+    ASSERT_TRUE(next.ok()) << next.message.c_str();
+    // a trajectory that starts at rest where the reference is: its velocity steps
+    const auto rest = trajectory::plan<11, double>(trajectory::make_waypoint_problem<double>(W2), lim);
+    ASSERT_TRUE(rest.ok());
+    const Error stepped = f.ap->handover(rest.trajectory, f.t() + kDt);
+    EXPECT_EQ(stepped.status, Status::kInvalidArgument);
+    EXPECT_NE(std::string(stepped.message.c_str()).find("velocity"), std::string::npos) << stepped.message.c_str();
+    EXPECT_EQ(f.ap->handover(next.trajectory, f.t() - kDt).status, Status::kInvalidArgument);  // before the last tick
+    EXPECT_EQ(f.ap->handover(next.trajectory, t0 + T + 1.0).status, Status::kInvalidArgument);  // after the end
+    ASSERT_TRUE(f.ap->handover(next.trajectory, f.t() + kDt).ok());
+    const Eigen::VectorXd before = f.n_cmd;
+    f.tick();
+    const double jump = max_step(f.n_cmd, before);
+    EXPECT_LE(jump, largest) << "hand-over at " << frac << " of the trajectory";
+    // the reference flown at t_h is both trajectories' sample there
+    const trajectory::Sample<double> old_s = first.trajectory.sample(f.t() - t0);
+    EXPECT_LT((f.out.reference.p - old_s.p).norm(), 1e-9);
+    EXPECT_LT((f.out.reference.v - old_s.v).norm(), 1e-9);
+    EXPECT_LT((f.out.reference.a - old_s.a).norm(), 1e-9);
+    EXPECT_LT((f.out.reference.j - old_s.j).norm(), 1e-8);
+    EXPECT_LT((f.out.reference.snap - old_s.snap).norm(), 1e-7);
+    std::printf("[autopilot] hand-over at %.2f of the trajectory: command step %.3f rad/s, largest without %.3f\n",
+                frac, jump, largest);
+    while (f.t() < t_h + next.trajectory.total_time() + 2.0) f.tick();
+    EXPECT_EQ(f.out.mode, AutopilotMode::kHolding);
+    EXPECT_LT((f.body.p - goal).norm(), 0.01);
+  }
+  // nothing to hand over from
+  Flight<double> h;
+  ASSERT_TRUE(h.ap->hold(Eigen::Vector3d(0, 0, 1), 0.0).ok());
+  h.tick();
+  trajectory::Sample<double> s;
+  EXPECT_EQ(h.ap->reference_at(h.t(), &s).status, Status::kNotAvailable);
+  EXPECT_EQ(h.ap->handover(first.trajectory, h.t() + kDt).status, Status::kNotAvailable);
+}
+
 // Bad references are refused with a status and change nothing: the reference flown stays.
 TEST(Autopilot, BadCallersReferencesAreRefused) {
   Flight<double> f;

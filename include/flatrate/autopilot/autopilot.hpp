@@ -39,7 +39,9 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
+#include <limits>
 
 #include "flatrate/allocation/allocator.hpp"
 #include "flatrate/allocation/rotor_geometry.hpp"
@@ -346,6 +348,7 @@ class Autopilot {
     have_imu_ = false;
     have_tick_ = false;
     follow_ = false;
+    pending_ = false;
     stream_ = false;
     hold_set_ = false;
     approach_pending_ = false;
@@ -591,6 +594,7 @@ class Autopilot {
     traj_has_yaw_ = has_yaw;
     t_start_ = t_start;
     follow_ = true;
+    pending_ = false;
     stream_ = false;
     hold_set_ = false;
     approach_pending_ = false;
@@ -600,6 +604,120 @@ class Autopilot {
   /// follow(sampler, ...) with t_start in seconds (host convenience).
   Error follow(Sampler sampler, const void* context, Scalar duration, bool has_yaw, double t_start) {
     return follow(sampler, context, duration, has_yaw, from_seconds(t_start));
+  }
+
+  /// Replanning in flight (issue 25 part 5): the reference of the trajectory being followed at
+  /// time t on the autopilot's clock, p, v, a, j, snap and yaw with its rate and acceleration
+  /// (a three-dimensional trajectory: the held yaw at rest). Plan the next trajectory from it
+  /// (trajectory::StartState::from_sample, fix_start_state) and give it to handover(). The
+  /// trajectory's own sample, also while a degraded mode flies something else.
+  /// kNotAvailable when no trajectory is followed (a hold, the caller's reference);
+  /// kInvalidArgument for t outside [t_start, t_start + duration] of the trajectory.
+  Error reference_at(Time t, trajectory::Sample<Scalar>* out) const {
+    if (!follow_ || sample_ == nullptr)
+      return error_text(Status::kNotAvailable, "autopilot: reference_at: no trajectory is being followed");
+    if (!valid_time(t)) return error_text(Status::kInvalidArgument, "autopilot: reference_at: time not finite");
+    const bool next = pending_ && t.us >= pending_t_.us;  // after a pending hand-over: the new trajectory's
+    const Scalar tau = span_seconds<Scalar>(t, next ? pending_t_ : t_start_);
+    if (!(tau >= Scalar(0) && tau <= (next ? pending_duration_ : traj_duration_)))
+      return error_text(Status::kInvalidArgument,
+                        "autopilot: reference_at: time outside the current trajectory [t_start, t_start + duration]");
+    trajectory::Sample<Scalar> s = next ? pending_sampler_(pending_context_, tau) : sample_(trajectory_, tau);
+    if (!(next ? pending_has_yaw_ : traj_has_yaw_)) {
+      s.yaw = yaw_;
+      s.yaw_rate = Scalar(0);
+      s.yaw_acceleration = Scalar(0);
+    }
+    s.follow_heading = false;
+    *out = s;
+    return ok_error();
+  }
+  /// reference_at() with t in seconds (host convenience).
+  Error reference_at(double t, trajectory::Sample<Scalar>* out) const { return reference_at(from_seconds(t), out); }
+
+  /// Hand over from the trajectory being followed to `next` at time t: next's time 0 is t on
+  /// the autopilot's clock, and it must start at reference_at(t), so that no derivative up to
+  /// snap (and yaw to its acceleration) steps (issue 25 part 5). The current trajectory is
+  /// flown until t, the new one from the first tick at or after t (a hand-over ahead of time,
+  /// e.g. one planned while the vehicle flies on, waits: handover_pending()). kInvalidArgument,
+  /// and the current trajectory goes on, when t is outside it or before the last tick (the
+  /// reference has moved on), when next's start differs from reference_at(t) by more than about
+  /// 1e-6 relative in a derivative (named), or when another hand-over is pending before t (a
+  /// pending one after t is replaced); kNotAvailable when no trajectory is followed (use
+  /// follow()). Only pointers are kept: both trajectories must stay alive and unchanged until
+  /// the hand-over has happened and the next follow(), handover() or hold().
+  template <int N>
+  Error handover(const trajectory::Trajectory<N, Scalar>& next, Time t) {
+    if (next.empty() || next.dims() < 3)
+      return error_text(Status::kInvalidArgument, "autopilot: handover: empty trajectory or fewer than 3 dimensions");
+    return handover(&sample_thunk<N>, &next, next.total_time(), next.dims() >= 4, t);
+  }
+  /// handover() with t in seconds (host convenience).
+  template <int N>
+  Error handover(const trajectory::Trajectory<N, Scalar>& next, double t) {
+    return handover(next, from_seconds(t));
+  }
+  /// handover() of any reference source (see follow(sampler, ...)).
+  Error handover(Sampler sampler, const void* context, Scalar duration, bool has_yaw, Time t) {
+    if (sampler == nullptr) return error_text(Status::kInvalidArgument, "autopilot: handover: no sampler");
+    trajectory::Sample<Scalar> now;
+    {
+      const Error e = reference_at(t, &now);
+      if (!e.ok()) {
+        if (e.status == Status::kInvalidArgument)
+          return error_text(Status::kInvalidArgument,
+                            "autopilot: handover: time not finite or outside the current trajectory");
+        return error_text(e.status, "autopilot: handover: no trajectory is being followed (use follow())");
+      }
+    }
+    if (have_tick_ && t.us < last_tick_t_.us)
+      return error_text(Status::kInvalidArgument,
+                        "autopilot: handover: time before the last tick (the reference has moved on)");
+    if (!(math::finite(duration) && duration >= Scalar(0)))
+      return error_text(Status::kInvalidArgument, "autopilot: handover: duration not finite");
+    const trajectory::Sample<Scalar> s = sampler(context, Scalar(0));
+    const Scalar tol = std::max(Scalar(1e-6), Scalar(64) * std::numeric_limits<Scalar>::epsilon());
+    auto differs = [tol](const Vector3& a, const Vector3& b) {
+      return !((a - b).norm() <= tol * (Scalar(1) + b.norm()));
+    };
+    auto differs1 = [tol](Scalar a, Scalar b) { return !(std::abs(a - b) <= tol * (Scalar(1) + std::abs(b))); };
+    const char* step = nullptr;
+    if (differs(s.p, now.p)) step = "position";
+    else if (differs(s.v, now.v)) step = "velocity";
+    else if (differs(s.a, now.a)) step = "acceleration";
+    else if (differs(s.j, now.j)) step = "jerk";
+    else if (differs(s.snap, now.snap)) step = "snap";
+    else if (has_yaw && (differs1(s.yaw, now.yaw) || differs1(s.yaw_rate, now.yaw_rate) ||
+                         differs1(s.yaw_acceleration, now.yaw_acceleration)))
+      step = "yaw";
+    if (step != nullptr)
+      return make_error(Status::kInvalidArgument,
+                        "autopilot: handover: the new trajectory does not start at the reference at t: its %s "
+                        "steps (plan it from reference_at(t))",
+                        step);
+    const trajectory::Sample<Scalar> s1 = sampler(context, duration);
+    if (!(detail::nan_probe(s1.p) == Scalar(0) && s1.p.cwiseAbs().maxCoeff() <= Scalar(kMaxHoldCoordinate)))
+      return error_text(Status::kInvalidArgument, "autopilot: handover: the trajectory ends beyond 1e6 m or not finite");
+    if (!(s1.p.z() >= options_.floor))
+      return error_text(Status::kInvalidArgument, "autopilot: handover: the trajectory ends below the floor");
+    if (pending_ && t.us >= pending_t_.us)
+      return error_text(Status::kInvalidArgument,
+                        "autopilot: handover: another hand-over is pending at an earlier time; hand over after it");
+    // The current trajectory is flown up to t, the new one from the first tick at or after t.
+    pending_ = true;
+    pending_context_ = context;
+    pending_sampler_ = sampler;
+    pending_duration_ = duration;
+    pending_has_yaw_ = has_yaw;
+    pending_t_ = t;
+    return ok_error();
+  }
+  /// True from a handover() until the first tick at or after its time (both trajectories must
+  /// stay alive until then).
+  bool handover_pending() const { return pending_; }
+  /// handover(sampler, ...) with t in seconds (host convenience).
+  Error handover(Sampler sampler, const void* context, Scalar duration, bool has_yaw, double t) {
+    return handover(sampler, context, duration, has_yaw, from_seconds(t));
   }
 
   /// Hold position p_W [m] with heading yaw [rad] (ends any trajectory). A point farther than
@@ -622,6 +740,7 @@ class Autopilot {
     yaw_ = yaw;
     hold_set_ = true;
     follow_ = false;
+    pending_ = false;
     stream_ = false;
     trajectory_ = nullptr;
     return ok_error();
@@ -656,6 +775,7 @@ class Autopilot {
     stream_t_ = t;
     stream_ = true;
     follow_ = false;
+    pending_ = false;
     trajectory_ = nullptr;
     hold_set_ = false;
     approach_pending_ = false;
@@ -995,6 +1115,15 @@ class Autopilot {
       pose_gap_ = false;
       descent_ = false;
     }
+    if (pending_ && !follow_) pending_ = false;  // the trajectory ended (an outage, a restart): none to hand over from
+    if (pending_ && t.us >= pending_t_.us) {     // handover(): the new trajectory from its time on
+      pending_ = false;
+      trajectory_ = pending_context_;
+      sample_ = pending_sampler_;
+      traj_duration_ = pending_duration_;
+      traj_has_yaw_ = pending_has_yaw_;
+      t_start_ = pending_t_;
+    }
     FlatReference<Scalar> ref;
     ref.yaw = yaw_;
     if (imu_stale) {
@@ -1027,7 +1156,7 @@ class Autopilot {
       braking_reference(t, &ref);
     } else if (follow_) {
       const Scalar tau = span_seconds<Scalar>(t, t_start_);
-      const bool inside = tau > Scalar(0) && tau < traj_duration_;
+      const bool inside = tau >= Scalar(0) && tau < traj_duration_;  // at tau = 0 its own derivatives (a hand-over)
       // The trajectory's sample is the reference (one type, no conversion); before the start
       // and after the end it holds that end at rest.
       ref = sample_(trajectory_, tau > Scalar(0) ? (tau < traj_duration_ ? tau : traj_duration_) : Scalar(0));
@@ -1248,6 +1377,13 @@ class Autopilot {
   bool traj_has_yaw_ = false;
   Time t_start_;
   bool follow_ = false;
+  // a hand-over (handover()) due at pending_t_: the trajectory followed from then on
+  bool pending_ = false;
+  const void* pending_context_ = nullptr;
+  Sampler pending_sampler_ = nullptr;
+  Scalar pending_duration_ = Scalar(0);
+  bool pending_has_yaw_ = false;
+  Time pending_t_;
   bool hold_set_ = false;
   Vector3 hold_p_ = Vector3::Zero();
   Vector3 brake_p0_ = Vector3::Zero(), brake_v0_ = Vector3::Zero();
