@@ -38,7 +38,8 @@ static_assert(FLATRATE_OUTER_LOOP_INVERSION == static_cast<int>(flatrate::OuterL
 
 struct flatrate_autopilot : flatrate::c_api::Handle<flatrate_autopilot> {
   flatrate::AutopilotD ap;
-  std::shared_ptr<const flatrate_trajectory> trajectory;  // the copy being followed
+  std::shared_ptr<const flatrate_trajectory> trajectory;  // the copy being followed (or handed over to)
+  std::shared_ptr<const flatrate_trajectory> previous;    // the one followed until a hand-over happens
 };
 
 static_assert(sizeof(flatrate_autopilot_options) ==
@@ -236,6 +237,54 @@ FLATRATE_API int flatrate_autopilot_follow(flatrate_autopilot* autopilot, const 
         autopilot->ap.follow(&sample_handle, copy.get(), capi::trajectory_total_time(*copy), dims >= 4, t_start);
     if (!e.ok()) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
     autopilot->trajectory = std::move(copy);
+    autopilot->previous.reset();
+    return capi::report(Status::kOk, "");
+  });
+}
+
+FLATRATE_API int flatrate_autopilot_reference_at(const flatrate_autopilot* autopilot, double t,
+                                                 flatrate_reference* out) {
+  return capi::guarded([&] {
+    const char* fn = "flatrate_autopilot_reference_at";
+    FLATRATE_C_REQUIRE_HANDLE(fn, autopilot);
+    FLATRATE_C_REQUIRE_STRUCT(fn, out);
+    flatrate::trajectory::Sample<double> s;
+    const flatrate::Error e = autopilot->ap.reference_at(t, &s);
+    if (!e.ok()) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
+    flatrate_reference r{};
+    r.struct_size = sizeof(r);
+    for (int i = 0; i < 3; ++i) {
+      r.p[i] = s.p(i);
+      r.v[i] = s.v(i);
+      r.a[i] = s.a(i);
+      r.j[i] = s.j(i);
+      r.snap[i] = s.snap(i);
+    }
+    r.yaw = s.yaw;
+    r.yaw_rate = s.yaw_rate;
+    r.yaw_acceleration = s.yaw_acceleration;
+    capi::write_struct(out, r);
+    return capi::report(Status::kOk, "");
+  });
+}
+
+FLATRATE_API int flatrate_autopilot_handover(flatrate_autopilot* autopilot, const flatrate_trajectory* trajectory,
+                                             double t) {
+  return capi::guarded([&] {
+    const char* fn = "flatrate_autopilot_handover";
+    FLATRATE_C_REQUIRE_HANDLE(fn, autopilot);
+    FLATRATE_C_REQUIRE_PTR(fn, trajectory);
+    std::shared_ptr<const flatrate_trajectory> copy = capi::share_trajectory(trajectory);
+    if (!copy) return capi::invalid_handle(fn, "trajectory", "flatrate_trajectory");
+    const int dims = capi::trajectory_dims(*copy);
+    if (dims < 3) return capi::fail(Status::kInvalidArgument, "%s: the trajectory has %d dimensions, need 3 or 4", fn, dims);
+    // A pending hand-over that this one replaces: the trajectory flown until then is `previous`.
+    const bool replaces_pending = autopilot->ap.handover_pending();
+    const flatrate::Error e = autopilot->ap.handover(&sample_handle, copy.get(), capi::trajectory_total_time(*copy),
+                                                     dims >= 4, t);
+    if (!e.ok()) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
+    if (!replaces_pending) autopilot->previous = std::move(autopilot->trajectory);  // flown until t
+    autopilot->trajectory = std::move(copy);
     return capi::report(Status::kOk, "");
   });
 }
@@ -248,6 +297,7 @@ FLATRATE_API int flatrate_autopilot_hold(flatrate_autopilot* autopilot, const do
     const flatrate::Error e = autopilot->ap.hold(V3(p_W[0], p_W[1], p_W[2]), yaw);
     if (!e.ok()) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
     autopilot->trajectory.reset();
+    autopilot->previous.reset();
     return capi::report(Status::kOk, "");
   });
 }
@@ -272,6 +322,7 @@ FLATRATE_API int flatrate_autopilot_set_reference(flatrate_autopilot* autopilot,
     const flatrate::Error e = autopilot->ap.set_reference(t, r);
     if (!e.ok()) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
     autopilot->trajectory.reset();
+    autopilot->previous.reset();
     return capi::report(Status::kOk, "");
   });
 }

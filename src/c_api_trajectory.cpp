@@ -249,13 +249,64 @@ FLATRATE_API int flatrate_trajectory_plan(const double* waypoints, int64_t num_w
     Eigen::MatrixXd w(dims, n);
     for (int i = 0; i < n; ++i)
       for (int d = 0; d < dims; ++d) w(d, i) = waypoints[static_cast<int64_t>(i) * dims + d];
-    const tj::Problem<double> pb =
-        tj::make_waypoint_problem<double>(w, static_cast<tj::Cost>(o.cost), o.continuity, o.rest);
+    tj::Problem<double> pb = tj::make_waypoint_problem<double>(w, static_cast<tj::Cost>(o.cost), o.continuity, o.rest);
+    if (o.start_given != 0) {  // replanning from a state (issue 25 part 5)
+      tj::StartState<double> st;
+      for (int d = 0; d < 4; ++d) {
+        int known = 0;
+        for (int k = 1; k <= 4; ++k) {
+          const double x = o.start_state[4 * d + k - 1];
+          if (std::isnan(x)) continue;
+          if (known != k - 1)
+            return capi::fail(Status::kInvalidArgument,
+                              "%s: start_state[%d] (dimension %d, derivative %d) follows a NaN (free): only the "
+                              "highest derivatives of a dimension can be left free",
+                              fn, 4 * d + k - 1, d, k);
+          if (!std::isfinite(x))
+            return capi::fail(Status::kInvalidArgument, "%s: start_state[%d] (dimension %d, derivative %d) is not finite",
+                              fn, 4 * d + k - 1, d, k);
+          st.derivative(d, k - 1) = x;
+          known = k;
+        }
+        st.known_derivatives[d] = known;
+      }
+      const flatrate::Error e = tj::fix_start_state(pb, st);
+      if (!e.ok()) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
+    }
     switch (o.order) {
       case 7: return plan_n<7>(pb, o, out);
       case 9: return plan_n<9>(pb, o, out);
       default: return plan_n<11>(pb, o, out);
     }
+  });
+}
+
+FLATRATE_API int flatrate_plan_options_set_start(flatrate_plan_options* options, const flatrate_reference* reference) {
+  return capi::guarded([&] {
+    const char* fn = "flatrate_plan_options_set_start";
+    FLATRATE_C_REQUIRE_STRUCT(fn, options);
+    FLATRATE_C_REQUIRE_STRUCT(fn, reference);
+    if (options->struct_size < sizeof(flatrate_plan_options))
+      return capi::fail(Status::kInvalidArgument, "%s: options is an ABI %s struct (%llu bytes) without a start state", fn,
+                        "< 0.5", static_cast<unsigned long long>(options->struct_size));
+    const flatrate_reference r = capi::read_struct(*reference, flatrate_reference{});
+    double st[16];
+    for (int d = 0; d < 3; ++d) {
+      st[4 * d + 0] = r.v[d];
+      st[4 * d + 1] = r.a[d];
+      st[4 * d + 2] = r.j[d];
+      st[4 * d + 3] = r.snap[d];
+    }
+    st[12] = r.yaw_rate;
+    st[13] = r.yaw_acceleration;
+    for (int i = 0; i < 14; ++i)
+      if (!std::isfinite(st[i]))
+        return capi::fail(Status::kInvalidArgument, "%s: the reference's derivatives are not finite", fn);
+    st[14] = NAN;  // a reference has no yaw jerk and snap: free
+    st[15] = NAN;
+    for (int i = 0; i < 16; ++i) options->start_state[i] = st[i];
+    options->start_given = 1;
+    return capi::report(Status::kOk, "");
   });
 }
 
@@ -360,6 +411,7 @@ FLATRATE_API int flatrate_trajectory_sample(const flatrate_trajectory* trajector
     }
     r.yaw = row[16];
     r.yaw_rate = row[17];
+    r.yaw_acceleration = s.yaw_acceleration;
     capi::write_struct(out, r);
     return capi::report(Status::kOk, "");
   });

@@ -443,7 +443,7 @@ FLATRATE_API int flatrate_reference_from_sample(const flatrate_sample* sample, f
     }
     r.yaw = sample->yaw;
     r.yaw_rate = sample->yaw_rate;
-    r.yaw_acceleration = 0;
+    r.yaw_acceleration = sample->yaw_acceleration;  // 0 from an ABI < 0.5 caller's sample
     capi::write_struct(out, r);
     return capi::report(Status::kOk, "");
   });

@@ -115,6 +115,17 @@ typedef struct flatrate_plan_options {
    * whose certified position extrema leave it fails with INFEASIBLE (axis, value, time named). */
   double position_lower[3];
   double position_upper[3];
+  /* Appended in ABI 0.5 (struct_size 264; callers of 0.4 pass 128 and plan from rest): replanning
+   * from a state in flight (issue 25 part 5). start_given non-zero: the first waypoint is not at
+   * rest but has derivatives 1..4 start_state[4 * d + k - 1] (d = 0..3: x, y, z, yaw; k = 1..4:
+   * velocity, acceleration, jerk, snap [unit/s^k]), fixed up to min(continuity, 4); a NaN leaves
+   * that derivative and the ones above it free (only trailing NaNs per dimension; yaw from a
+   * flatrate_reference has no jerk and snap: flatrate_plan_options_set_start fills them NaN).
+   * A derivative above its limit is INFEASIBLE (named); one kept above it at every time scale
+   * by the others, too. Default 0: from rest. */
+  double start_state[16];
+  int32_t start_given;
+  int32_t reserved0; /* 0 */
 } flatrate_plan_options;
 
 /* Fill *options with the defaults (and struct_size). */
@@ -122,11 +133,13 @@ FLATRATE_API int flatrate_plan_options_init(flatrate_plan_options* options);
 
 /* Plan through num_waypoints waypoints (>= 2), given row-major as num_waypoints x dims
  * doubles, dims = 3 (x, y, z [m]) or 4 (x, y, z, yaw [rad]; yaw is unwrapped). Positions
- * are fixed at every waypoint, the start and end at rest. options may be NULL (defaults,
+ * are fixed at every waypoint, the start and end at rest (the start: options->start_state when
+ * start_given, for replanning in flight). options may be NULL (defaults,
  * which have no limit: then it fails, give limits or segment times). On success *out is a
  * new handle (release with flatrate_trajectory_destroy); on error *out is untouched.
  * Errors: INVALID_ARGUMENT (NULL, NaN, < 2 waypoints, bad dims/order/options, identical
- * consecutive waypoints without segment times), INFEASIBLE, NUMERICAL_ERROR,
+ * consecutive waypoints without segment times, a start_state with a NaN before a number or
+ * an infinity), INFEASIBLE (also: a start state beyond the limits, named), NUMERICAL_ERROR,
  * NOT_CONVERGED (the limits could not be certified). */
 FLATRATE_API int flatrate_trajectory_plan(const double* waypoints, int64_t num_waypoints, int32_t dims,
                                           const flatrate_plan_options* options, flatrate_trajectory** out);
@@ -185,6 +198,7 @@ typedef struct flatrate_sample {
   double snap[3];       /* snap [m/s^4] */
   double yaw;           /* [rad], 0 without a yaw dimension */
   double yaw_rate;      /* [rad/s] */
+  double yaw_acceleration; /* [rad/s^2] (appended in ABI 0.5: a 0.4 caller's 152 bytes lack it) */
 } flatrate_sample;
 
 /* Columns of a batch-sampled row: t, p[3], v[3], a[3], j[3], snap[3], yaw, yaw_rate. */
@@ -382,8 +396,14 @@ typedef struct flatrate_reference {
   double yaw_acceleration; /* [rad/s^2] */
 } flatrate_reference;
 
-/* Fill a reference from a trajectory sample (yaw_acceleration 0). */
+/* Fill a reference from a trajectory sample (yaw_acceleration 0 from an ABI < 0.5 sample). */
 FLATRATE_API int flatrate_reference_from_sample(const flatrate_sample* sample, flatrate_reference* out);
+
+/* Plan from the state of `reference` (e.g. flatrate_autopilot_reference_at's): sets start_given
+ * and start_state from its v, a, j, snap, yaw_rate and yaw_acceleration (yaw's jerk and snap
+ * NaN: free). The first waypoint should be reference->p (and yaw). INVALID_ARGUMENT for NULL
+ * pointers or a non-finite field (options unchanged). */
+FLATRATE_API int flatrate_plan_options_set_start(flatrate_plan_options* options, const flatrate_reference* reference);
 
 /* The state estimate. */
 typedef struct flatrate_state {
@@ -535,6 +555,22 @@ FLATRATE_API int flatrate_autopilot_rotor_speeds(flatrate_autopilot* autopilot, 
 FLATRATE_API int flatrate_autopilot_follow(flatrate_autopilot* autopilot, const flatrate_trajectory* trajectory,
                                            double t_start);
 FLATRATE_API int flatrate_autopilot_hold(flatrate_autopilot* autopilot, const double p_W[3], double yaw);
+
+/* Replanning in flight (issue 25 part 5): the reference of the trajectory being followed at time
+ * t [s] on the autopilot's clock (out: p, v, a, j, snap, yaw, yaw_rate, yaw_acceleration; a
+ * three-dimensional trajectory: the held yaw at rest). Plan the next trajectory from it
+ * (flatrate_plan_options_set_start, first waypoint out->p) and hand it over at t.
+ * NOT_AVAILABLE when no trajectory is followed; INVALID_ARGUMENT for t outside
+ * [t_start, t_start + duration] of the trajectory (out untouched). */
+FLATRATE_API int flatrate_autopilot_reference_at(const flatrate_autopilot* autopilot, double t,
+                                                 flatrate_reference* out);
+/* Hand over to `trajectory` (copied) at time t: its time 0 is t, and it must start at
+ * flatrate_autopilot_reference_at(t), so no derivative up to snap steps. INVALID_ARGUMENT (the
+ * current trajectory goes on) for t outside it or before the last tick, or a trajectory that
+ * does not start at the reference at t (the derivative that steps is named); NOT_AVAILABLE when
+ * no trajectory is followed (use flatrate_autopilot_follow). */
+FLATRATE_API int flatrate_autopilot_handover(flatrate_autopilot* autopilot, const flatrate_trajectory* trajectory,
+                                             double t);
 
 /* Fly a reference the caller supplies (another planner, a ground station, a setpoint stream),
  * valid from time t [s] on the autopilot's clock: p, v, a, j, snap, yaw, yaw_rate and

@@ -153,7 +153,8 @@ class _PlanOptions(ctypes.Structure):
                 ("rest", c_int32), ("max_velocity", c_double), ("max_acceleration", c_double),
                 ("max_jerk", c_double), ("max_snap", c_double), ("per_axis", c_int32),
                 ("reduce_total_time", c_int32), ("segment_times", POINTER(c_double)),
-                ("num_segment_times", c_int64), ("position_lower", _d(3)), ("position_upper", _d(3))]
+                ("num_segment_times", c_int64), ("position_lower", _d(3)), ("position_upper", _d(3)),
+                ("start_state", _d(16)), ("start_given", c_int32), ("reserved0", c_int32)]
 
 
 class _TrajectoryInfo(ctypes.Structure):
@@ -165,7 +166,8 @@ class _TrajectoryInfo(ctypes.Structure):
 
 class _Sample(ctypes.Structure):
     _fields_ = [("struct_size", c_uint64), ("t", c_double), ("p", _d(3)), ("v", _d(3)), ("a", _d(3)),
-                ("j", _d(3)), ("snap", _d(3)), ("yaw", c_double), ("yaw_rate", c_double)]
+                ("j", _d(3)), ("snap", _d(3)), ("yaw", c_double), ("yaw_rate", c_double),
+                ("yaw_acceleration", c_double)]
 
 
 class _VehicleInfo(ctypes.Structure):
@@ -432,6 +434,22 @@ class Sample:
     yaw_acceleration: float = 0.0
 
 
+def _start_state(start) -> np.ndarray:
+    """The 16 numbers of flatrate_plan_options.start_state from a Sample or a (3 | 4) x 4 array."""
+    if isinstance(start, Sample):
+        st = np.full((4, 4), np.nan)
+        st[:3] = np.column_stack([start.v, start.a, start.j, start.snap])
+        st[3, :2] = start.yaw_rate, start.yaw_acceleration
+        return st.reshape(16)
+    a = np.asarray(start, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] != 4 or a.shape[0] not in (3, 4):
+        raise ValueError("start must be a Sample or a 3 x 4 or 4 x 4 array (x, y, z[, yaw] by velocity, "
+                         f"acceleration, jerk, snap), got shape {a.shape}")
+    st = np.zeros((4, 4))
+    st[:a.shape[0]] = a
+    return st.reshape(16)
+
+
 class Trajectory(_Handle):
     """A planned minimum-derivative trajectory (flatrate_trajectory)."""
 
@@ -440,11 +458,16 @@ class Trajectory(_Handle):
     @classmethod
     def plan(cls, waypoints, *, cost="snap", order=11, continuity=4, rest=-1, vmax=0.0, amax=0.0, jmax=0.0,
              smax=0.0, per_axis=False, reduce_total_time=False, segment_times=None, floor=None,
-             box=None) -> "Trajectory":
+             box=None, start=None) -> "Trajectory":
         """Plan through waypoints (n x 3, or n x 4 with yaw). Give limits (vmax, amax, jmax,
         smax; time allocation of eq 26-27) or fixed segment_times (n - 1 durations [s]).
         floor (z [m]) or box ((xmin, ymin, zmin), (xmax, ymax, zmax)): the position must stay
-        inside, certified from Bernstein bounds on the extrema; else FlatrateError (infeasible)."""
+        inside, certified from Bernstein bounds on the extrema; else FlatrateError (infeasible).
+        start: replan from a state in flight instead of rest (issue 25 part 5): a Sample (e.g.
+        Autopilot.reference_at(t) or Trajectory.sample(t); the first waypoint should be its p),
+        or an array of 3 or 4 rows (x, y, z, yaw) by 4 columns (velocity, acceleration, jerk,
+        snap), NaN for a free derivative (only the highest of a row), a missing yaw row at rest.
+        Its derivatives up to min(continuity, 4) are fixed; one above a limit is infeasible."""
         lib = library()
         w = np.ascontiguousarray(waypoints, dtype=np.float64)
         if w.ndim != 2:
@@ -465,6 +488,9 @@ class Trajectory(_Handle):
             o.position_lower[:], o.position_upper[:] = list(lower), list(upper)
         if floor is not None:
             o.position_lower[2] = max(o.position_lower[2], float(floor))
+        if start is not None:
+            o.start_state[:] = list(_start_state(start))
+            o.start_given = 1
         times = None
         if segment_times is not None:
             times = np.ascontiguousarray(segment_times, dtype=np.float64).reshape(-1)
@@ -523,7 +549,7 @@ class Trajectory(_Handle):
         s = _new(_Sample)
         check(library().flatrate_trajectory_sample(self.handle, float(t), byref(s)))
         return Sample(s.t, np.array(s.p[:]), np.array(s.v[:]), np.array(s.a[:]), np.array(s.j[:]),
-                      np.array(s.snap[:]), s.yaw, s.yaw_rate)
+                      np.array(s.snap[:]), s.yaw, s.yaw_rate, s.yaw_acceleration)
 
     def sample_times(self, times) -> np.ndarray:
         """Samples at the given times: an array (len(times), 18), columns SAMPLE_COLUMNS."""

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import (Controller, FlatrateError, Trajectory, Vehicle, _float, _Gains, _Handle, _mask, _new, _ptr,
+from . import (Controller, FlatrateError, Sample, Trajectory, Vehicle, _float, _Gains, _Handle, _mask, _new, _ptr,
                _Reference, _set_chain, _vec, check, last_error, library)
 
 MODES = ("waiting", "tracking", "holding", "degraded-hold", "degraded-descent", "rotor-failure")
@@ -74,6 +74,8 @@ def _declare():
         "flatrate_autopilot_rotor_speeds": (c_int, [c_void_p, c_double, _P, c_int64]),
         "flatrate_autopilot_follow": (c_int, [c_void_p, c_void_p, c_double]),
         "flatrate_autopilot_hold": (c_int, [c_void_p, _P, c_double]),
+        "flatrate_autopilot_reference_at": (c_int, [c_void_p, c_double, POINTER(_Reference)]),
+        "flatrate_autopilot_handover": (c_int, [c_void_p, c_void_p, c_double]),
         "flatrate_autopilot_set_reference": (c_int, [c_void_p, c_double, POINTER(_Reference)]),
         "flatrate_autopilot_set_failure_mask": (c_int, [c_void_p, c_uint32]),
         "flatrate_autopilot_tick": (c_int, [c_void_p, c_double, POINTER(_AutopilotOutput)]),
@@ -186,6 +188,23 @@ class Autopilot(_Handle):
     def follow(self, trajectory: Trajectory, t_start: float) -> int:
         """Fly a trajectory (copied by the library) whose time 0 is t_start."""
         return check(_declare().flatrate_autopilot_follow(self.handle, trajectory.handle, float(t_start)))
+
+    def reference_at(self, t: float) -> Sample:
+        """Replanning in flight: the reference of the trajectory being followed at time t [s] on the
+        autopilot's clock, the state to plan the next one from (Trajectory.plan(..., start=...),
+        first waypoint its p), then handover(next, t). Raises FlatrateError: NOT_AVAILABLE when no
+        trajectory is followed, INVALID_ARGUMENT for t outside it."""
+        r = _new(_Reference)
+        check(_declare().flatrate_autopilot_reference_at(self.handle, float(t), byref(r)))
+        return Sample(float(t), np.array(r.p[:]), np.array(r.v[:]), np.array(r.a[:]), np.array(r.j[:]),
+                      np.array(r.snap[:]), r.yaw, r.yaw_rate, r.yaw_acceleration)
+
+    def handover(self, trajectory: Trajectory, t: float) -> int:
+        """Hand over to trajectory (copied) at time t: its time 0 is t, and it must start at
+        reference_at(t), so that no derivative up to snap steps. Raises FlatrateError
+        (INVALID_ARGUMENT, naming the derivative that steps) and keeps the current trajectory for t
+        outside it or before the last tick, or a trajectory not planned from reference_at(t)."""
+        return check(_declare().flatrate_autopilot_handover(self.handle, trajectory.handle, float(t)))
 
     def hold(self, p_W, yaw: float = 0.0) -> int:
         """Fly to p_W [m] and hold there with heading yaw [rad]. Raises FlatrateError

@@ -34,3 +34,11 @@ target_compile_options(c_api_autopilot_floor_test PRIVATE -Wall -Wextra -Wpedant
 set_target_properties(c_api_autopilot_floor_test PROPERTIES C_STANDARD 11 C_STANDARD_REQUIRED ON)
 add_test(NAME c_api_autopilot_floor COMMAND c_api_autopilot_floor_test)
 set_tests_properties(c_api_autopilot_floor PROPERTIES LABELS unit)
+
+# Replanning in flight through the C ABI, as plain C (issue 25 part 5).
+add_executable(c_api_replan_test c_api_replan_test.c)
+target_link_libraries(c_api_replan_test PRIVATE flatrate::c m)
+target_compile_options(c_api_replan_test PRIVATE -Wall -Wextra -Wpedantic -Werror)
+set_target_properties(c_api_replan_test PROPERTIES C_STANDARD 11 C_STANDARD_REQUIRED ON)
+add_test(NAME c_api_replan COMMAND c_api_replan_test)
+set_tests_properties(c_api_replan PROPERTIES LABELS unit)

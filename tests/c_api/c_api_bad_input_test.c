@@ -165,15 +165,21 @@ static void test_info_overflow(void) {
   flatrate_trajectory_destroy(tr);
 }
 
-/* Struct sizes: the accepted range is [first published size, sizeof]; today both are
- * sizeof, so one byte or one field more or less is refused, and nothing is written. */
+/* Struct sizes: the accepted range is [first published size, sizeof]: one field more than
+ * sizeof, one less than the first size (flatrate_sample: 152 bytes in ABI 0.1, 160 since 0.5
+ * appended yaw_acceleration) or a size that is not a multiple of 8 is refused, and nothing is
+ * written; a 0.4 caller's 152 bytes are written up to its size only. */
 static void test_struct_sizes(void) {
   flatrate_trajectory* tr = plan_square();
   flatrate_sample s;
   memset(&s, 0, sizeof s);
   s.struct_size = sizeof s;
   CHECK(flatrate_trajectory_sample(tr, 0.5, &s) == FLATRATE_OK && s.struct_size == sizeof s);
-  const uint64_t bad[4] = {sizeof s + 8, sizeof s - 8, sizeof s + 1, 0};
+  CHECK(sizeof s == 160);
+  s.struct_size = 152;
+  s.yaw_acceleration = -7;
+  CHECK(flatrate_trajectory_sample(tr, 0.5, &s) == FLATRATE_OK && s.struct_size == 152 && s.yaw_acceleration == -7);
+  const uint64_t bad[4] = {sizeof s + 8, 144, sizeof s + 1, 0};
   for (int i = 0; i < 4; ++i) {
     s.struct_size = bad[i];
     s.t = -5;

@@ -230,7 +230,7 @@ static void test_trajectory_square(void) {
   CHECK_ERROR(flatrate_trajectory_sample(tr, NAN, &smp), FLATRATE_INVALID_ARGUMENT, "t is not finite");
   CHECK_ERROR(flatrate_trajectory_sample(tr, 0, NULL), FLATRATE_INVALID_ARGUMENT, "out is NULL");
   CHECK_ERROR(flatrate_trajectory_sample(NULL, 0, &smp), FLATRATE_INVALID_ARGUMENT, "trajectory is NULL");
-  smp.struct_size = sizeof smp - 8;
+  smp.struct_size = 152 - 8; /* below the first published size (ABI 0.1's 152 bytes) */
   CHECK_ERROR(flatrate_trajectory_sample(tr, 0, &smp), FLATRATE_INVALID_ARGUMENT, "struct_size");
   info.struct_size = 3;
   info.total_time = -1;
