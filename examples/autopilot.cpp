@@ -29,6 +29,7 @@
 #include "flight_options.hpp"
 #include "flatrate/autopilot/autopilot.hpp"
 #include "flatrate/plant/flight.hpp"
+#include "flatrate/plant/replanner.hpp"
 #include "flatrate/plant/transport.hpp"
 
 namespace {
@@ -38,11 +39,18 @@ using Clock = std::chrono::steady_clock;
 
 double seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
 
-/// Fly the waypoints that arrived, from where the vehicle is now (t [s] on its clock), with
-/// the plan certified above `floor` [m]. Waypoints below the floor or beyond the autopilot's
-/// coordinate range (1e6 m) are refused before planning, with the waypoint named.
+/// The trajectories the autopilot flies from waypoints_t: it keeps pointers, so they live here
+/// (the current one, and the one flown until a pending hand-over happens).
+struct Requested {
+  std::unique_ptr<fp::FlightTrajectory> current, previous;
+};
+
+/// Fly the waypoints that arrived, from where the vehicle is now (t [s] on its clock), or with
+/// a start time, from the reference at that time, handed over there (replanning, issue 25
+/// part 5); the plan certified above `floor` [m]. Waypoints below the floor or beyond the
+/// autopilot's coordinate range (1e6 m) are refused before planning, with the waypoint named.
 flatrate::Error fly_request(const fp::WaypointRequest& r, double t, double floor, flatrate::AutopilotD* ap,
-                            std::unique_ptr<fp::FlightTrajectory>* traj) {
+                            Requested* traj) {
   for (std::size_t i = 0; i < r.waypoints.size(); ++i) {
     const Eigen::Vector3d& p = r.waypoints[i];
     if (!(p.cwiseAbs().maxCoeff() <= flatrate::AutopilotD::kMaxHoldCoordinate))
@@ -53,16 +61,30 @@ flatrate::Error fly_request(const fp::WaypointRequest& r, double t, double floor
                                   "waypoint %zu: z = %g m is below the floor (%g m)", i + 1, p.z(), floor);
   }
   std::vector<Eigen::Vector3d> w;
-  const Eigen::Vector3d here = ap->estimate().p_W;
-  w.push_back(here);
+  const bool handover = r.start_utime > 0;
+  flatrate::trajectory::Sample<double> s;
+  if (handover) {
+    const flatrate::Error e = ap->reference_at(fp::from_utime(r.start_utime), &s);
+    if (!e.ok()) return e;
+    w.push_back(s.p);
+  } else {
+    w.push_back(ap->estimate().p_W);
+  }
   for (const Eigen::Vector3d& p : r.waypoints)
     if ((p - w.back()).norm() > 0.01) w.push_back(p);  // the planner needs distinct waypoints
-  if (w.size() < 2) return ap->hold(w.back(), 0.0);
+  const flatrate::trajectory::StartState<double> start = flatrate::trajectory::StartState<double>::from_sample(s);
+  if (w.size() < 2 && !handover) return ap->hold(w.back(), 0.0);
+  if (w.size() < 2) w.push_back(r.waypoints.back());  // in motion at the goal: out and back
   auto next = std::make_unique<fp::FlightTrajectory>();
-  flatrate::Error e = fp::plan_flight_trajectory(w, r.cost, r.max_velocity, r.max_acceleration, floor, next.get());
+  flatrate::Error e = fp::plan_flight_trajectory(w, r.cost, r.max_velocity, r.max_acceleration, floor, next.get(),
+                                                 handover ? &start : nullptr);
   if (!e.ok()) return e;
-  e = ap->follow(*next, t);
-  if (e.ok()) *traj = std::move(next);  // the autopilot keeps a pointer: keep it alive
+  const bool replaces_pending = ap->handover_pending();
+  e = handover ? ap->handover(*next, fp::from_utime(r.start_utime)) : ap->follow(*next, t);
+  if (!e.ok()) return e;
+  if (!handover) traj->previous.reset();
+  else if (!replaces_pending) traj->previous = std::move(traj->current);  // flown until the hand-over
+  traj->current = std::move(next);
   return e;
 }
 
@@ -108,7 +130,8 @@ int main(int argc, char** argv) {
   if (e.ok()) e = fp::make_lcm_onboard_link(url, prefix, setup->geometry.num_rotors, &link);
   if (!e.ok()) return fail(e.message.c_str());
 
-  std::unique_ptr<fp::FlightTrajectory> requested;  // the trajectory of the last waypoints_t
+  Requested requested;  // the trajectories of the waypoints_t messages
+  fp::Replanner replanner(*setup, flight.seed, flight.floor);  // scenario `replan`, as fly() does
   Clock::time_point last_imu = Clock::now(), last_report = last_imu;
   bool have_imu = false;
   double t_last = 0.0;
@@ -119,6 +142,7 @@ int main(int argc, char** argv) {
     const fp::SensorDelivery d = link->receive(*ap, 0.005);
     const Clock::time_point now = Clock::now();
     if (d.imu) {
+      if (!requested.current) replanner.before_tick(d.t, *ap);  // until waypoints arrive on the bus
       const flatrate::AutopilotOutput<double> o = ap->tick(d.t);
       if (!(e = link->send(o, d)).ok()) return fail(e.message.c_str());
       last_imu = now;

@@ -4,7 +4,7 @@
 find_package(Simbody REQUIRED)
 add_library(flatrate_plant STATIC
   src/multirotor_plant.cpp
-  src/scenario.cpp src/world.cpp src/flight_metrics.cpp src/flight_log.cpp src/flight.cpp
+  src/scenario.cpp src/world.cpp src/flight_metrics.cpp src/flight_log.cpp src/flight.cpp src/replanner.cpp
   src/truth_trace.cpp src/lcm_messages.cpp src/transport.cpp src/lcm_transport.cpp
   src/model_error.cpp src/sensor_log.cpp)
 add_library(flatrate::plant ALIAS flatrate_plant)

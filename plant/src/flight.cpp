@@ -9,6 +9,7 @@
 #include <memory>
 
 #include "flatrate/autopilot/autopilot.hpp"
+#include "flatrate/plant/replanner.hpp"
 #include "flatrate/plant/transport.hpp"
 #include "flatrate/plant/truth_trace.hpp"
 #include "flatrate/plant/world.hpp"
@@ -117,10 +118,15 @@ VehicleState<double> truth_state(const GroundTruth& tr) {
 const char* controller_name(ControllerType type) { return outer_loop_name(type); }
 
 Error plan_flight_trajectory(const std::vector<Eigen::Vector3d>& waypoints, trajectory::Cost cost, double vmax,
-                             double amax, double floor, FlightTrajectory* traj) {
+                             double amax, double floor, FlightTrajectory* traj,
+                             const trajectory::StartState<double>* start) {
   Eigen::MatrixXd W(3, static_cast<Eigen::Index>(waypoints.size()));
   for (std::size_t i = 0; i < waypoints.size(); ++i) W.col(static_cast<Eigen::Index>(i)) = waypoints[i];
-  const trajectory::Problem<double> pb = trajectory::make_waypoint_problem<double>(W, cost);
+  trajectory::Problem<double> pb = trajectory::make_waypoint_problem<double>(W, cost);
+  if (start != nullptr) {
+    const Error e = trajectory::fix_start_state(pb, *start);
+    if (!e.ok()) return e;
+  }
   trajectory::Limits<double> lim;
   lim.velocity = vmax;
   lim.acceleration = amax;
@@ -151,8 +157,9 @@ Error prepare_flight(const FlightConfig& cfg, const FlightGains& gains, FlightSe
   f->has_trajectory = !sc.waypoints.empty();
   if (f->has_trajectory && !(e = plan_scenario(sc, cfg.floor, &f->trajectory)).ok()) return e;
   f->settle = cfg.settle_time >= 0.0 ? cfg.settle_time : (cfg.noise ? 5.0 : 1.0);
-  const double reference_time =
-      f->has_trajectory ? f->trajectory.total_time() : (sc.has_circle ? sc.circle.duration() : 0.0);
+  const double reference_time = sc.replan_period > 0.0 && f->has_trajectory ? sc.replan_until  // then `duration`
+                                : f->has_trajectory ? f->trajectory.total_time()
+                                : (sc.has_circle ? sc.circle.duration() : 0.0);
   const double measured = cfg.duration > 0.0 ? cfg.duration : reference_time + sc.duration;
   f->t_end = f->settle + measured;
   f->excitation = excitation_reference(sc.excitation, sc.hover_point);
@@ -229,6 +236,7 @@ Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metr
     if (!e.ok()) return e;
   }
   double n_read[kMaxRotors] = {};  // the newest rotor speed readings (eq 19)
+  Replanner replanner(f, cfg.seed, cfg.floor);  // the `replan` scenario's goal changes (issue 25)
 
   const int nr = geometry.num_rotors;
   double n_cmd[kMaxRotors];
@@ -245,6 +253,7 @@ Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metr
       d.t = from_utime(d.utime);
     }
     const bool pose_used = d.pose_used;
+    replanner.before_tick(d.t, *ap);
     AutopilotOutput<double> o;
     if (cfg.use_truth_state) {
       o = ap->tick(d.t, truth_state(out.truth));
@@ -274,6 +283,10 @@ Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metr
     if (crashed) break;
   }
   *metrics = scorer.finish(t_end);
+  if (replanner.active()) {
+    metrics->replans = replanner.replans();
+    metrics->replans_refused = replanner.refused();
+  }
   if (!(e = trace.close()).ok()) return e;
   if (!(e = sensor_log.close()).ok()) return e;
   return log.close();
@@ -308,6 +321,10 @@ std::string metrics_json(const FlightConfig& cfg, const FlightMetrics& m) {
   std::string s(buf);
   ModelError me;
   if (parse_model_error(cfg.model_error, cfg.seed, &me).ok() && !me.none()) s += ", \"model_error\": " + model_error_json(me);
+  if (m.replans >= 0) {
+    std::snprintf(buf, sizeof buf, ", \"replans\": %d, \"replans_refused\": %d", m.replans, m.replans_refused);
+    s += buf;
+  }
   if (m.has_event) {
     std::snprintf(buf, sizeof buf,
                   ", \"event_time\": %s, \"altitude_loss\": %s, \"lateral_deviation\": %s, \"recovery_time\": %s",

@@ -104,7 +104,7 @@ bool in_domain(const autopilot_status_t& m) {
 bool raw_ok(const void*, const unsigned char*, std::size_t) { return true; }
 bool raw_ok(const autopilot_status_t*, const unsigned char* p, std::size_t n) { return n > 0 && p[n - 1] == 0; }
 bool in_domain(const waypoints_t& m) {
-  return m.max_velocity > 0.0 && m.max_acceleration > 0.0 && m.cost >= 1 && m.cost <= 4;
+  return m.max_velocity > 0.0 && m.max_acceleration > 0.0 && m.cost >= 1 && m.cost <= 4 && m.start_utime >= 0;
 }
 
 const char* type_name(const imu_t*) { return "imu_t"; }

@@ -30,7 +30,7 @@ const std::vector<std::string>& scenario_names() {
   static const std::vector<std::string> names = {
       "hover",   "diagonal", "square-acceleration", "square-jerk", "square-snap", "fast",
       "fast3d",  "outdoor",  "rotor-failure",       "gust",        "dropout",
-      "identify", "circle"};
+      "identify", "circle",   "replan"};
   return names;
 }
 
@@ -107,6 +107,17 @@ Error make_scenario(const std::string& name, Scenario* out) {
     ScenarioEvent e = event(ScenarioEvent::Type::kRotorStop, 2.0);
     e.rotor = 0;
     s.events.push_back(e);
+  } else if (name == "replan") {
+    // A local planner's use (issue 25 part 5): a new goal every 0.5 s for 10 s, each planned
+    // from the reference in flight, inside a 4 x 4 x 1 m box at 1-2 m; then the last
+    // trajectory ends and the vehicle hovers (6 s of measured time after the last goal).
+    s.hover_point = Eigen::Vector3d(0, 0, 1.5);
+    s.waypoints = {s.hover_point, Eigen::Vector3d(1.0, 0.5, 1.5)};
+    s.replan_period = 0.5;
+    s.replan_until = 10.0;
+    s.goal_lower = Eigen::Vector3d(-2, -2, 1);
+    s.goal_upper = Eigen::Vector3d(2, 2, 2);
+    s.duration = 6.0;
   } else if (name == "gust") {
     s.duration = 10.0;
     ScenarioEvent e = event(ScenarioEvent::Type::kWindStep, 2.0);

@@ -100,6 +100,7 @@ WaypointRequest to_request(const flatrate::waypoints_t& m) {
   r.max_velocity = m.max_velocity;
   r.max_acceleration = m.max_acceleration;
   r.cost = static_cast<trajectory::Cost>(m.cost);
+  r.start_utime = m.start_utime;
   return r;
 }
 

@@ -155,6 +155,73 @@ TEST(Flight, RotorFailureHandledByTheLibraryEveryController) {
   }
 }
 
+// Replanning in flight (issue 25 part 5): the `replan` scenario, a new goal every 0.5 s for
+// 10 s, each planned from the autopilot's reference and handed over there, with the paper's
+// noise on the FireFly and the X quadrotor. Each of the 20 goals is handed over or refused (a
+// turn the limits cannot make from the state there: INFEASIBLE, the flight goes on with the
+// current trajectory); most are handed over; the tracking is within the issue's 2 cm RMS; and at
+// each scheduled tick the rotor commands change by no more than the largest tick-to-tick change
+// at the flight's other ticks.
+TEST(Flight, ReplanEveryHalfSecondTracksAndHandsOverWithoutAStep) {
+  for (const char* model : {"firefly.urdf", "quadrotor_x.urdf"}) {
+    fp::FlightConfig cfg = config("replan");
+    cfg.urdf_path = std::string(FLATRATE_MODELS_DIR) + "/" + model;
+    cfg.log_decimation = 1;
+    cfg.log_path = ::testing::TempDir() + "flight_test_replan.csv";
+    const fp::FlightMetrics m = fly_ok(cfg);
+    EXPECT_FALSE(m.crashed) << model << ": " << m.crash_reason;
+    EXPECT_EQ(m.replans + m.replans_refused, 20) << model;
+    EXPECT_GE(m.replans, 10) << model;
+    EXPECT_LE(m.rms_position_error, 0.02) << model;
+    // the commands' tick-to-tick change, at the hand-overs (settle 5 s + 0.5 k) and elsewhere
+    std::ifstream in(cfg.log_path);
+    std::string header, row;
+    ASSERT_TRUE(static_cast<bool>(std::getline(in, header)));
+    int col = 0, first_n = -1, num_n = 0;
+    for (std::size_t a = 0, b; a <= header.size(); a = b + 1, ++col) {
+      b = header.find(',', a);
+      if (b == std::string::npos) b = header.size();
+      if (header.compare(a, 5, "n_cmd") == 0) {
+        if (first_n < 0) first_n = col;
+        ++num_n;
+      }
+    }
+    ASSERT_GT(num_n, 0);
+    std::vector<double> prev;
+    double at_handover = 0, elsewhere = 0;
+    int handovers_seen = 0;
+    while (std::getline(in, row)) {
+      std::stringstream ss(row);
+      std::string cell;
+      double t = 0;
+      std::vector<double> n;
+      for (int i = 0; std::getline(ss, cell, ','); ++i) {
+        if (i == 0) t = std::stod(cell);
+        if (i >= first_n && i < first_n + num_n) n.push_back(std::stod(cell));
+      }
+      if (!prev.empty() && t > 5.0) {
+        double step = 0;
+        for (int i = 0; i < num_n; ++i) step = std::max(step, std::abs(n[i] - prev[i]));
+        const double k = (t - 5.0) / 0.5;
+        const bool handover = std::abs(k - std::round(k)) * 0.5 < 0.5e-3 && std::round(k) >= 1 && std::round(k) <= 20;
+        if (handover) {
+          at_handover = std::max(at_handover, step);
+          ++handovers_seen;
+        } else {
+          elsewhere = std::max(elsewhere, step);
+        }
+      }
+      prev = n;
+    }
+    EXPECT_EQ(handovers_seen, 20) << model;
+    EXPECT_LE(at_handover, elsewhere) << model;
+    std::printf("[flight] replan %s: RMS %.4f m, %d hand-overs, %d refused, largest command step at one %.2f rad/s, "
+                "elsewhere %.2f rad/s\n",
+                model, m.rms_position_error, m.replans, m.replans_refused, at_handover, elsewhere);
+    std::remove(cfg.log_path.c_str());
+  }
+}
+
 // Issue 13 part 2: the tilted hexacopter minus rotor 1 can hover with zero yaw moment, with a
 // rotor margin of 0.042. With yaw given up (min_hover_margin 0.1, the former default) it spun
 // up and every controller crashed ~2.2 s after the failure; with yaw kept it flies on.

@@ -236,6 +236,10 @@ void expect_lockstep_equals_in_process(const std::string& scenario, int port, co
 TEST(BridgeProcesses, LockstepHoverEqualsTheInProcessFlight) { expect_lockstep_equals_in_process("hover", 7711, {"--duration", "2"}); }
 
 TEST(BridgeProcesses, LockstepDiagonalEqualsTheInProcessFlight) { expect_lockstep_equals_in_process("diagonal", 7712, {}); }
+// The `replan` scenario's hand-overs (issue 25 part 5) happen in flatrate-autopilot as in fly().
+TEST(BridgeProcesses, LockstepReplanEqualsTheInProcessFlight) {
+  expect_lockstep_equals_in_process("replan", 7725, {"--duration", "2.5"});
+}
 
 // Poses stop (the dropout scenario: none from settle + 0.5 s): the autopilot reports its
 // degraded mode within 50 ms (simulation clock, lockstep) of the pose age passing pose_timeout.
@@ -539,6 +543,53 @@ TEST(BridgeProcesses, AFutureStampedImuSampleIsRefusedAndTheFlightGoesOn) {
   ASSERT_TRUE(fp::fly(cfg, &m).ok());
   const Eigen::Vector3d a = last_truth_position(cfg.truth_path), b = last_truth_position(work("future_sim_truth.txt"));
   EXPECT_LT((a - b).norm(), 1e-3) << a.transpose() << " vs " << b.transpose();
+}
+
+// Replanning over LCM (issue 25 part 5): a local planner sends waypoints_t with a start time
+// 2 s into the flight, while the autopilot flies the diagonal (from 0.5 s): the new plan starts
+// at the reference there and is handed over then (the message arrives long before, so the test
+// does not depend on wall time). No message is refused, the autopilot tracks, and the vehicle
+// ends at the new goal, not the diagonal's end.
+TEST(BridgeProcesses, WaypointsWithAStartTimeAreHandedOverInFlight) {
+  const int port = 7724;
+  const std::string prefix = prefix_for(port);
+  Listener l(url(port), prefix);
+  const std::vector<std::string> common = {"--scenario", "diagonal", "--settle", "0.5", "--duration", "8",
+                                           "--url", url(port), "--prefix", prefix};
+  std::vector<std::string> ap_args = common, sim_args = common;
+  ap_args.insert(ap_args.end(), {"--exit-after-silence", kExitAfterSilence});
+  sim_args.insert(sim_args.end(), {"--lockstep", "--truth", work("handover_sim_truth.txt")});
+  Child ap(flight_args(FLATRATE_AUTOPILOT, ap_args), work("handover_ap.json"));
+  Child sim(flight_args(FLATRATE_SIM, sim_args), work("handover_sim.json"));
+  ASSERT_TRUE(l.wait_for(10, [](const Listener::Status&) { return true; }));
+  flatrate::waypoints_t w;
+  w.utime = 0;
+  w.seq = 0;
+  w.num = 1;
+  w.position = {{2.0, 1.5, 1.3}};  // a turn the diagonal's limits allow from its state at 2 s
+  w.max_velocity = 2.0;
+  w.max_acceleration = 2.5;
+  w.cost = 4;
+  w.start_utime = 2000000;
+  std::vector<unsigned char> b(static_cast<std::size_t>(w.getEncodedSize()));
+  w.encode(b.data(), 0, static_cast<int>(b.size()));
+  l.publish_raw("FLATRATE_WAYPOINTS", b);
+  ASSERT_EQ(sim.wait(60), 0) << sim.stdout_text();
+  ASSERT_EQ(ap.wait(10), 0) << ap.stdout_text();
+  EXPECT_EQ(json_number(ap.stdout_text(), "rejected_messages"), 0.0) << ap.stdout_text();
+  bool tracked_after = false;
+  for (const Listener::Status& s : l.statuses())
+    tracked_after = tracked_after || (s.msg.utime > 2000000 && s.msg.mode == flatrate::autopilot_status_t::MODE_TRACKING);
+  EXPECT_TRUE(tracked_after);
+  EXPECT_EQ(l.statuses().back().msg.mode, flatrate::autopilot_status_t::MODE_HOLDING) << l.statuses().back().msg.text;
+  const std::string trace = read_file(work("handover_sim_truth.txt"));
+  const std::size_t last = trace.rfind('\n', trace.size() - 2);
+  std::istringstream row(trace.substr(last + 1));
+  std::string t, px, py, pz;
+  row >> t >> px >> py >> pz;
+  EXPECT_NEAR(std::strtod(px.c_str(), nullptr), 2.0, 0.05);
+  EXPECT_NEAR(std::strtod(py.c_str(), nullptr), 1.5, 0.05);
+  EXPECT_NEAR(std::strtod(pz.c_str(), nullptr), 1.3, 0.05);
 }
 
 // Issue 27, N11: waypoints the autopilot cannot fly (underground, at 1e7 m and 1e300 m,

@@ -28,6 +28,7 @@
 #include "flatrate/plant/model_error.hpp"
 #include "flatrate/plant/scenario.hpp"
 #include "flatrate/plant/world.hpp"
+#include "flatrate/trajectory/problem.hpp"
 #include "flatrate/trajectory/trajectory.hpp"
 #include "flatrate/status.hpp"
 
@@ -105,9 +106,11 @@ using FlightTrajectory = trajectory::Trajectory<kFlightOrder, double>;
 /// Plan a trajectory through waypoints (Sec. IV, eq 22-27: the cost's derivative, the limits
 /// on |v| [m/s] and |a| [m/s^2], time allocation), starting and ending at rest, as fly() plans
 /// its scenarios; the reference certified above `floor` [m] (-inf: no check). kInfeasible (the
-/// planner's message) when it cannot be planned or dips below the floor.
+/// planner's message) when it cannot be planned or dips below the floor. `start`: replan from
+/// that state at the first waypoint instead of rest (issue 25 part 5; fix_start_state).
 Error plan_flight_trajectory(const std::vector<Eigen::Vector3d>& waypoints, trajectory::Cost cost, double vmax,
-                             double amax, double floor, FlightTrajectory* trajectory);
+                             double amax, double floor, FlightTrajectory* trajectory,
+                             const trajectory::StartState<double>* start = nullptr);
 
 /// A flight set up as fly() sets it up: what the world and the autopilot are made of. The
 /// LCM programs (flatrate-sim, flatrate-autopilot) build their half from it.

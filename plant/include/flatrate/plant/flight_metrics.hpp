@@ -43,6 +43,10 @@ struct FlightMetrics {
   double altitude_loss = 0;        ///< max(z_ref - z) after the event [m]
   double lateral_deviation = 0;    ///< max horizontal error after the event [m]
   double recovery_time = 0;        ///< from the event until |e_p| stays < 0.1 m [s]; -1: never
+  /// Replanning in flight (scenario `replan`; -1 for other scenarios): hand-overs made, and
+  /// goals refused (not plannable from the reference, or not handed over).
+  int replans = -1;
+  int replans_refused = -1;
   double event_time = 0;           ///< time of the event, from the start of the measured part [s]
 };
 

@@ -60,6 +60,14 @@ struct Scenario {
   /// the measured time is the circle's duration plus `duration` of hover at its end.
   bool has_circle = false;
   trajectory::Circle<double> circle;
+  /// Replanning in flight (scenario `replan`, issue 25 part 5; plant/replanner.hpp): every
+  /// replan_period seconds of the measured part until replan_until, a new goal drawn from the
+  /// flight's seed uniformly in [goal_lower, goal_upper], planned from the autopilot's
+  /// reference there and handed over. 0: no replanning. The measured time is replan_until
+  /// plus `duration` (the last trajectory and a hover).
+  double replan_period = 0.0;
+  double replan_until = 0.0;
+  Eigen::Vector3d goal_lower = Eigen::Vector3d::Zero(), goal_upper = Eigen::Vector3d::Zero();
 
   /// The first wind step or rotor stop (the disturbance the recovery metrics refer to), or
   /// nullptr.
@@ -68,7 +76,7 @@ struct Scenario {
 
 /// Names of the built-in scenarios, in the order of the paper's Sec. V, then the extra ones:
 /// hover, diagonal, square-acceleration, square-jerk, square-snap, fast, fast3d, outdoor,
-/// rotor-failure, gust, dropout, identify, circle.
+/// rotor-failure, gust, dropout, identify, circle, replan.
 const std::vector<std::string>& scenario_names();
 
 /// The folder the scenarios' waypoint files are read from: $FLATRATE_DATA_DIR when set, else

@@ -63,6 +63,9 @@ struct WaypointRequest {
   double max_velocity = 2.0;               ///< [m/s]
   double max_acceleration = 2.5;           ///< [m/s^2]
   trajectory::Cost cost = trajectory::Cost::kSnap;
+  /// 0: plan from the estimate now; > 0: replan from the reference at this time [us] and hand
+  /// over there (waypoints_t.start_utime, issue 25 part 5).
+  std::int64_t start_utime = 0;
 };
 
 /// Message counts of one end (for the programs' summaries and the bench).
