@@ -208,9 +208,9 @@ IdentifyResult identify(const SensorLog& log, const RotorGeometryD& geometry, co
     const double ratio = k0(a) / k_urdf(a);
     if (!(ratio >= 1.0 / o.max_factor && ratio <= o.max_factor)) {
       r.status = Status::kInvalidArgument;
-      r.message = format("the start %s = %g is %.3g x the URDF's %g; the estimators are checked to reach a k "
-                         "within a factor %g of their start, so start within [1/%g, %g] x the URDF's k "
-                         "(--initial-scale)",
+      r.message = format("the start %s = %g is %.3g x the URDF's %g; the EKFs' prior does not reach farther than "
+                         "a factor %g (every estimate is checked against the URDF's k with it), so start within "
+                         "[1/%g, %g] x the URDF's k (--initial-scale)",
                          kName[a], k0(a), ratio, k_urdf(a), o.max_factor, o.max_factor, o.max_factor);
       return r;
     }
@@ -265,8 +265,10 @@ IdentifyResult identify(const SensorLog& log, const RotorGeometryD& geometry, co
     }
   }
   // Acceptance of one estimate: positive, a positive finite sigma below max_relative_sigma of
-  // it, and within max_factor of its start (farther than the EKF's prior reaches, or the
-  // URDF is not the vehicle that flew). Empty: accepted; otherwise why not.
+  // it, and within max_factor of the URDF's k (farther, the URDF is not the vehicle that flew:
+  // another rotor geometry, a hover thrust its mass and k_n do not give). Against the URDF, not
+  // the start: a start at 1/2 of a right URDF that reaches the truth is 2x from its start.
+  // Empty: accepted; otherwise why not.
   auto refusal = [&](int a, double k, double sigma) -> std::string {
     char buf[200];
     if (!(std::isfinite(k) && k > 0.0)) {
@@ -275,10 +277,10 @@ IdentifyResult identify(const SensorLog& log, const RotorGeometryD& geometry, co
       std::snprintf(buf, sizeof buf, "its sigma %.3g is not positive", sigma);
     } else if (!(sigma / k <= o.max_relative_sigma)) {
       std::snprintf(buf, sizeof buf, "relative sigma %.2g above %.2g", sigma / k, o.max_relative_sigma);
-    } else if (!(k / k0(a) >= 1.0 / o.max_factor && k / k0(a) <= o.max_factor)) {
+    } else if (!(k / k_urdf(a) >= 1.0 / o.max_factor && k / k_urdf(a) <= o.max_factor)) {
       std::snprintf(buf, sizeof buf,
-                    "the estimate %.3g is %.3g x its start %.3g, beyond the factor %g: the start or the URDF does not "
-                    "fit the vehicle that flew", k, k / k0(a), k0(a), o.max_factor);
+                    "the estimate %.3g is %.3g x the URDF's %.3g, beyond the factor %g: the URDF does not fit the "
+                    "vehicle that flew", k, k / k_urdf(a), k_urdf(a), o.max_factor);
     } else {
       return std::string();
     }

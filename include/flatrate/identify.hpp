@@ -60,13 +60,13 @@ struct IdentifyOptions {
   /// max_relative_sigma.
   double min_rate_std = 0.1;
   double max_relative_sigma = 0.1;
-  /// How far from its start an estimate may end and still count as identified: every
-  /// estimate (EKF, ML, batch) must lie within [1/max_factor, max_factor] x its start
-  /// (k_initial, or the URDF's k), and k_initial within that factor of the URDF's k. The EKFs'
-  /// prior (sigma_k0_fraction of the start) does not reach farther: started 1000x low they end
-  /// 4-157x off with a sigma of 0.2 % (docs/identification.md). An estimate beyond the factor
-  /// means the start or the URDF is not the vehicle that flew (wrong rotor geometry, a hover
-  /// thrust the URDF's mass and k_n do not give): it is given no number.
+  /// How far from the URDF's k an estimate may end and still count as identified: every
+  /// estimate (EKF, ML, batch) must lie within [1/max_factor, max_factor] x the URDF's k, and
+  /// the start k_initial within that factor of it too. The EKFs' prior (sigma_k0_fraction of
+  /// the start) does not reach farther: started 1000x low they end 4-157x off with a sigma of
+  /// 0.2 % (docs/identification.md). An estimate beyond the factor means the URDF is not the
+  /// vehicle that flew (wrong rotor geometry, a hover thrust the URDF's mass and k_n do not
+  /// give): it is given no number.
   double max_factor = 2.0;
   bool batch = true;           ///< run the Ceres fit (seconds on long logs)
   /// The batch fit's nuisance parameters (FitOptions::yaw_damping, FitOptions::accel_bias):

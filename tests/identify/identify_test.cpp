@@ -232,12 +232,11 @@ TEST(Identify, BadLogsAreRejectedWithTheReason) {
   EXPECT_NE(std::string(e.message.c_str()).find("no number for k_wz"), std::string::npos) << e.message.c_str();
 }
 
-// Issue 27 N3: the estimators are checked to reach a k a factor max_factor (2) from their start;
-// a start farther than that from the URDF's k is refused before anything is estimated (started
-// 1000x low, the EKFs once ended 4-157x off with a sigma of 0.2 %, and from 1e-300 x with sigma 0).
-// Near the edges of the factor (1.9x off; truth = the URDF's k: no model error) every estimate
-// reaches the plant's truth as from the URDF's own k. (At 2x the truth lies on the edge and an
-// estimate a little beyond it is refused.)
+// Issue 27 N3: every estimate is checked to lie within a factor max_factor (2) of the URDF's k,
+// and a start farther than that from it is refused before anything is estimated (started 1000x
+// low, the EKFs once ended 4-157x off with a sigma of 0.2 %, and from 1e-300 x with sigma 0).
+// At the edges of the factor (1.9x and 2x off; truth = the URDF's k: no model error) every
+// estimate reaches the plant's truth as from the URDF's own k.
 TEST(Identify, StartsWithinTheStatedFactorReachTheTruthFartherAreRefused) {
   const std::string path = fly_log("firefly.urdf", "identify", 6.0, "", 3);
   flatrate::SensorLog log;
@@ -246,7 +245,7 @@ TEST(Identify, StartsWithinTheStatedFactorReachTheTruthFartherAreRefused) {
   const Eigen::Vector4d k_urdf = flatrate::lumped_parameters(g);
   flatrate::IdentifyOptions o;
   ASSERT_EQ(o.max_factor, 2.0);  // the factor docs/identification.md and flatrate-identify state
-  for (double scale : {1 / 1.9, 1.9}) {
+  for (double scale : {0.5, 1 / 1.9, 1.9, 2.0}) {
     o.k_initial = scale * k_urdf;
     const flatrate::IdentifyResult r = flatrate::identify(log, g, o);
     ASSERT_EQ(r.status, Status::kOk) << "scale " << scale << ": " << r.message;
