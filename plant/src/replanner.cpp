@@ -7,6 +7,10 @@
 namespace flatrate {
 namespace plant {
 
+namespace {
+constexpr double kHeadroom = 0.9;  // the replans' limits, first tried, as a fraction of the scenario's
+}  // namespace
+
 Replanner::Replanner(const FlightSetup& setup, std::uint64_t seed, double floor)
     : current_(setup.has_trajectory ? &setup.trajectory : nullptr),
       t_start_(setup.settle),
@@ -44,7 +48,13 @@ void Replanner::before_tick(double t, AutopilotD& ap) {
   }
   FlightTrajectory& next = buffers_[static_cast<std::size_t>(next_buffer_)];
   const trajectory::StartState<double> start = trajectory::StartState<double>::from_sample(s);
-  Error e = plan_flight_trajectory({s.p, goal}, scenario_.cost, scenario_.vmax, scenario_.amax, floor_, &next, &start);
+  // With headroom first: a plan that keeps 10 % below the limits leaves the next one room to
+  // turn (a start at a limit can rarely be turned on a minimum-snap path, docs/trajectory.md
+  // 5a); when it cannot, the limits themselves.
+  Error e = plan_flight_trajectory({s.p, goal}, scenario_.cost, kHeadroom * scenario_.vmax, kHeadroom * scenario_.amax,
+                                   floor_, &next, &start);
+  if (!e.ok())
+    e = plan_flight_trajectory({s.p, goal}, scenario_.cost, scenario_.vmax, scenario_.amax, floor_, &next, &start);
   if (!e.ok()) {
     ++refused_;
     return;
