@@ -171,7 +171,7 @@ TEST(Flight, ReplanEveryHalfSecondTracksAndHandsOverWithoutAStep) {
     const fp::FlightMetrics m = fly_ok(cfg);
     EXPECT_FALSE(m.crashed) << model << ": " << m.crash_reason;
     EXPECT_EQ(m.replans + m.replans_refused, 20) << model;
-    EXPECT_GE(m.replans, 10) << model;
+    EXPECT_GE(m.replans, 15) << model;  // measured 18 (16 without the replanner's 10 % headroom)
     EXPECT_LE(m.rms_position_error, 0.02) << model;
     // the commands' tick-to-tick change, at the hand-overs (settle 5 s + 0.5 k) and elsewhere
     std::ifstream in(cfg.log_path);
