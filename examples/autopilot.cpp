@@ -47,7 +47,7 @@ struct Requested {
 
 /// Fly the waypoints that arrived, from where the vehicle is now (t [s] on its clock), or with
 /// a start time, from the reference at that time, handed over there (replanning, issue 25
-/// part 5); the plan certified above `floor` [m]. Waypoints below the floor or beyond the
+/// part 5); the plan certified above `floor` [m] (the floor plus its margin). Waypoints below it or beyond the
 /// autopilot's coordinate range (1e6 m) are refused before planning, with the waypoint named.
 flatrate::Error fly_request(const fp::WaypointRequest& r, double t, double floor, flatrate::AutopilotD* ap,
                             Requested* traj) {
@@ -58,7 +58,8 @@ flatrate::Error fly_request(const fp::WaypointRequest& r, double t, double floor
                                   i + 1, flatrate::AutopilotD::kMaxHoldCoordinate);
     if (!(p.z() >= floor))
       return flatrate::make_error(flatrate::Status::kInvalidArgument,
-                                  "waypoint %zu: z = %g m is below the floor (%g m)", i + 1, p.z(), floor);
+                                  "waypoint %zu: z = %g m is below the floor plus its margin (%g m)", i + 1, p.z(),
+                                  floor);
   }
   std::vector<Eigen::Vector3d> w;
   const bool handover = r.start_utime > 0;
@@ -131,7 +132,7 @@ int main(int argc, char** argv) {
   if (!e.ok()) return fail(e.message.c_str());
 
   Requested requested;  // the trajectories of the waypoints_t messages
-  fp::Replanner replanner(*setup, flight.seed, flight.floor);  // scenario `replan`, as fly() does
+  fp::Replanner replanner(*setup, flight.seed, setup->plan_floor);  // scenario `replan`, as fly() does
   Clock::time_point last_imu = Clock::now(), last_report = last_imu;
   bool have_imu = false;
   double t_last = 0.0;
@@ -180,7 +181,7 @@ int main(int argc, char** argv) {
     }
     fp::WaypointRequest r;
     if (link->take_waypoints(&r)) {
-      e = fly_request(r, t_last, flight.floor, ap.get(), &requested);
+      e = fly_request(r, t_last, setup->plan_floor, ap.get(), &requested);
       std::fprintf(stderr, "flatrate-autopilot: %zu waypoints at t = %.3f s: %s\n", r.waypoints.size(), t_last,
                    e.ok() ? "flying them" : e.message.c_str());
       // A refusal is a rejected message, with its reason in the status on the bus (issue 27, N11).

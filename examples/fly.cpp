@@ -4,7 +4,7 @@
 //   flatrate-fly --urdf FILE --scenario NAME [--seed S] [--noise paper|none] [--wind SPEED]
 //                [--duration S] [--controller inversion|se3|cascade] [--out DIR]
 //                [--waypoints FILE] [--gain NAME=VALUE ...] [--truth-state] [--truth-inertial]
-//                [--floor Z|none] [--transport direct|lcm] [--url URL] [--prefix P] [--truth FILE]
+//                [--floor Z|none] [--floor-margin M] [--transport direct|lcm] [--url URL] [--prefix P] [--truth FILE]
 //                [--model-error SPEC] [--sensor-log FILE] [--k FILE.json] [--settle S]
 //                [--integrator NAME] [--accuracy A]
 //   (--help lists every option with its meaning, range and default: examples/cli.hpp)
@@ -62,6 +62,8 @@ int main(int argc, char** argv) {
            if (!cli::number(v, &cfg.floor)) return std::string("--floor: a height in m or none, got '") + v + "'";
            return "";
          }});
+  p.real("--floor-margin", "M", "the planned reference keeps this far above the floor (certified)", "0.3", "m", 0.0,
+         10.0, &cfg.floor_margin);
   p.text("--sensor-log", "FILE", "write the identification readings of the measured part (flatrate-identify)",
          "none", &cfg.sensor_log_path);
   p.add({"--k", "FILE.json", "fly with identified k (flatrate-identify's output or {\"k\": [...]})", "the URDF's",

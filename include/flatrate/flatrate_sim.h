@@ -132,6 +132,8 @@ typedef struct flatrate_sim_flight_config {
                                  k_T] (eq 18) the autopilot allocates with, each > 0 */
   double floor;               /* the planned reference must stay above this z [m] (default 0, the
                                * ground; -INFINITY: no check): a plan below it is INFEASIBLE */
+  double floor_margin;        /* appended (issue 27 part 2): the reference keeps this far above the
+                               * floor [m], in [0, 10] (default 0.3; a shorter caller's struct: 0.3) */
 } flatrate_sim_flight_config;
 
 FLATRATE_SIM_API int flatrate_sim_flight_config_init(flatrate_sim_flight_config* config);

@@ -49,6 +49,8 @@ Error scenario_for(const FlightConfig& cfg, Scenario* sc) {
   if (cfg.log_decimation < 1) return make_error(Status::kInvalidArgument, "log decimation must be >= 1");
   if (std::isnan(cfg.floor) || cfg.floor == INFINITY)
     return make_error(Status::kInvalidArgument, "floor must be a height [m] or -inf (no check)");
+  if (!(std::isfinite(cfg.floor_margin) && cfg.floor_margin >= 0.0 && cfg.floor_margin <= 10.0))
+    return make_error(Status::kInvalidArgument, "floor margin must be in [0, 10] m, got %g", cfg.floor_margin);
   if (!(std::isfinite(cfg.pose_latency) && cfg.pose_latency >= 0.0 && cfg.pose_latency <= 0.2))
     return make_error(Status::kInvalidArgument, "pose latency must be in [0, 0.2] s");
   return ok_error();
@@ -155,7 +157,14 @@ Error prepare_flight(const FlightConfig& cfg, const FlightGains& gains, FlightSe
   if (!(e = parse_model_error(cfg.model_error, cfg.seed, &f->model_error)).ok()) return e;
   if (!(e = apply_model_error(f->geometry, f->model_error, &f->plant_geometry)).ok()) return e;
   f->has_trajectory = !sc.waypoints.empty();
-  if (f->has_trajectory && !(e = plan_scenario(sc, cfg.floor, &f->trajectory)).ok()) return e;
+  f->floor_margin = std::isfinite(cfg.floor) ? cfg.floor_margin : 0.0;
+  f->plan_floor = cfg.floor + f->floor_margin;
+  if (f->has_trajectory && !(e = plan_scenario(sc, f->plan_floor, &f->trajectory)).ok()) {
+    if (f->floor_margin > 0.0 && std::string(e.message.c_str()).find("position box") != std::string::npos)
+      return make_error(e.status, "%s (the floor %g m plus the margin %g m: --floor-margin)", e.message.c_str(),
+                        cfg.floor, f->floor_margin);
+    return e;
+  }
   f->settle = cfg.settle_time >= 0.0 ? cfg.settle_time : (cfg.noise ? 5.0 : 1.0);
   const double reference_time = sc.replan_period > 0.0 && f->has_trajectory ? sc.replan_until  // then `duration`
                                 : f->has_trajectory ? f->trajectory.total_time()
@@ -236,7 +245,7 @@ Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metr
     if (!e.ok()) return e;
   }
   double n_read[kMaxRotors] = {};  // the newest rotor speed readings (eq 19)
-  Replanner replanner(f, cfg.seed, cfg.floor);  // the `replan` scenario's goal changes (issue 25)
+  Replanner replanner(f, cfg.seed, f.plan_floor);  // the `replan` scenario's goal changes (issue 25)
 
   const int nr = geometry.num_rotors;
   double n_cmd[kMaxRotors];

@@ -18,7 +18,7 @@ index, so serial and Dask runs give identical files. Each flight draws:
 * a vehicle (examples/models: FireFly, tilted hexacopter, quadrotor X and +) and a controller
   (inversion, SE(3), cascade);
 * 3-5 random waypoints in a box (x, y in [-2, 2] m, z in [1, 3] m); the planned reference must
-  stay above the floor (default 0.5 m, certified from bounds on the plan's extrema before flight:
+  stay 0.3 m (the floor margin) above the floor (default 0.5 m, certified from bounds on the plan's extrema before flight:
   a plan below it is redrawn, at most 20 times, and counted in `redraws`);
 * steady wind 0-15 m/s along +x with Dryden gusts (w20 = the speed);
 * pose latency 0-50 ms, and a pose dropout (2 s) in a quarter of the flights;
@@ -511,17 +511,21 @@ def _spec_from(args, last_index: int) -> CampaignSpec:
     if not DURATION_RANGE[0] <= args.duration <= DURATION_RANGE[1]:
         raise UsageError(f"--duration must be in [{DURATION_RANGE[0]:g}, {DURATION_RANGE[1]:g}] s, got {args.duration:g}")
     if not spec_floor_ok(args.floor):
-        raise UsageError(f"--floor must be below the waypoint box's bottom ({CampaignSpec.box_lo[2]:g} m), "
-                         f"got {args.floor:g}")
+        raise UsageError(f"--floor must be below the waypoint box's bottom ({CampaignSpec.box_lo[2]:g} m) by more than "
+                         f"the floor margin ({FLOOR_MARGIN:g} m), got {args.floor:g}")
     return CampaignSpec(seed=args.seed, wind_min=args.wind_min, wind_max=args.wind_max, model_error=args.model_error,
                         floor=args.floor, duration=args.duration,
                         vehicles=names(args.vehicles, VEHICLES, "vehicle"),
                         controllers=names(args.controllers, CONTROLLERS, "controller"))
 
 
+# The reference keeps this much above the floor (flatrate.sim.fly's default floor_margin).
+FLOOR_MARGIN = 0.3
+
+
 def spec_floor_ok(floor: float) -> bool:
-    """A floor the draws can keep: below the lowest waypoint the box allows."""
-    return floor < CampaignSpec.box_lo[2]
+    """A floor the draws can keep: the floor plus its margin below the lowest waypoint the box allows."""
+    return floor + FLOOR_MARGIN < CampaignSpec.box_lo[2]
 
 
 def _parser() -> _Parser:

@@ -48,7 +48,16 @@ if(TARGET flatrate-fly)
   set(_dip ${PROJECT_SOURCE_DIR}/tests/trajectory/data/dip.csv)
   flight_cli_test(flight_cli_floor_refused 2
     "flatrate-fly: trajectory: the reference leaves the position box: z = -?[0-9.]+ m at t = [0-9.]+ s, below the floor 0.5 m"
-    --urdf ${_urdf} --waypoints ${_dip} --floor 0.5)
+    --urdf ${_urdf} --waypoints ${_dip} --floor 0.5 --floor-margin 0)
+  # The floor margin (issue 27 part 2): by default the reference keeps 0.3 m above the floor; the
+  # diagonal at 1 m flies above a floor at 0.6 m, not above one at 0.8 m, and says why.
+  flight_cli_test(flight_cli_floor_margin_refused 2
+    "flatrate-fly: trajectory: waypoint 0 has z = 1 m, outside the position box \\[1.1, inf\\] \\(the floor 0.8 m plus the margin 0.3 m: --floor-margin\\)"
+    --urdf ${_urdf} --scenario diagonal --floor 0.8 --duration 1)
+  flight_cli_test(flight_cli_floor_margin_kept 0 "\"crashed\": false"
+    --urdf ${_urdf} --scenario diagonal --floor 0.6 --duration 1 --settle 0.5)
+  flight_cli_test(flight_cli_floor_margin_bad 2 "flatrate-fly: --floor-margin must be in \\[0, 10\\] m, got -1"
+    --urdf ${_urdf} --scenario hover --floor-margin -1)
   flight_cli_test(flight_cli_floor_bad 2 "flatrate-fly: --floor: a height in m or none, got 'nan'" --urdf ${_urdf} --scenario hover --floor nan)
   # Model error (issue 11 part 1): out of [-0.5, 0.5] exits 2 naming the quantity; a short
   # flight with one reports it.

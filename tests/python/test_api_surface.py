@@ -185,6 +185,20 @@ def test_fly_refuses_out_of_range_times_instead_of_flying_the_default():
         sim.fly("hover", floor=math.nan)
     with pytest.raises(ValueError, match="floor must be a height"):
         sim.fly("hover", floor=math.inf)
+    with pytest.raises(ValueError, match=r"floor_margin must be in \[0, 10\] m, got -1.0"):
+        sim.fly("hover", floor_margin=-1)
+
+
+@needs_sim
+def test_fly_keeps_the_reference_a_margin_above_the_floor():
+    """Issue 27 part 2: the diagonal at 1 m is refused above a floor at 0.8 m with the default
+    0.3 m margin (the message names both), and flown with the margin 0 or a floor at 0.6 m."""
+    with pytest.raises(flatrate.FlatrateError) as e:
+        sim.fly("diagonal", floor=0.8, duration=0.5, settle_time=0.2)
+    assert e.value.status == flatrate.INFEASIBLE
+    assert "the floor 0.8 m plus the margin 0.3 m" in str(e.value)
+    assert not sim.fly("diagonal", floor=0.8, floor_margin=0.0, duration=0.5, settle_time=0.2)["crashed"]
+    assert not sim.fly("diagonal", floor=0.6, duration=0.5, settle_time=0.2)["crashed"]
 
 
 # --- where the package finds its parts ----------------------------------------------------------------

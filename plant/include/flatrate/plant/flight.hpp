@@ -68,6 +68,10 @@ struct FlightConfig {
   /// extrema of the plan (trajectory::PositionBox), a plan that dips below is refused
   /// (kInfeasible) before flight. Default 0: the plant's ground. -inf: no check.
   double floor = 0.0;
+  /// The reference keeps at least this much above the floor [m] (issue 27 part 2): the plan is
+  /// certified above floor + floor_margin, so tracking errors and gusts do not meet the ground
+  /// (at 0, three random flights dipped to 0.15 m and hit it). In [0, 10]; 0: the floor itself.
+  double floor_margin = 0.3;
   /// How the sensors and commands travel (transport.hpp): "direct" (in-process, the
   /// default) or "lcm" (the bridge's messages over lcm_url; both give the same flight).
   std::string transport = "direct";
@@ -126,6 +130,10 @@ struct FlightSetup {
   /// The identification manoeuvre when scenario.excitation.enabled (flown from `settle`).
   ExcitationReference excitation;
   double settle = 0.0;           ///< hover before the measured part [s]
+  /// What every plan of the flight is certified above: FlightConfig::floor + floor_margin (-inf
+  /// without a floor). The scenario's trajectory, the replan scenario's and flatrate-autopilot's.
+  double plan_floor = 0.0;
+  double floor_margin = 0.0;     ///< the margin in plan_floor, for the messages
   double t_end = 0.0;            ///< end of the flight [s]
   WorldConfig world;             ///< event times shifted by settle
   AutopilotOptions<double> autopilot;
