@@ -116,7 +116,6 @@ int main(int argc, char** argv) {
   // The autopilot fly() would build for the same options.
   auto setup = std::make_unique<fp::FlightSetup>();
   flatrate::Error e = fp::prepare_flight(flight, gains, setup.get());
-  setup->autopilot.floor = flight.floor;  // holds and references below it are refused
   auto ap = std::make_unique<flatrate::AutopilotD>();  // ~0.5 MB: on the heap
   if (e.ok()) {
     if (init) {

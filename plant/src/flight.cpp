@@ -94,6 +94,7 @@ AutopilotOptions<double> autopilot_options(const FlightConfig& cfg, const Flight
   o.gains = gains;
   o.ekf.gravity = kGravity;
   o.lumped_k = cfg.lumped_k;
+  o.floor = cfg.floor;  // holds and references below it are refused, as in flatrate-autopilot
   if (!cfg.noise) {
     o.ekf.position_sigma = 1e-3;
     o.ekf.attitude_sigma = 1e-3;
