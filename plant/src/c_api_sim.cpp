@@ -170,6 +170,11 @@ FLATRATE_SIM_API int flatrate_sim_world_create(const char* urdf_path, const flat
       SIM_REQUIRE_SIZE_FROM(fn, flatrate_sim_world_options, options, kWorldOptionsFirstSize);
       o = flatrate::c_api::read_struct(*options, o);
     }
+    // "< 0: none" for the optional events; a NaN is neither a time nor "none" (it used to drop the
+    // event without a word).
+    if (std::isnan(o.wind_step_time) || std::isnan(o.dropout_time))
+      return fail(Status::kInvalidArgument, "%s: wind_step_time and dropout_time must be a time >= 0 or < 0 (none), "
+                  "not NaN", fn);
     if (o.num_rotor_stops < 0 || o.num_rotor_stops > FLATRATE_SIM_MAX_ROTOR_STOPS)
       return fail(Status::kInvalidArgument, "%s: num_rotor_stops %d is not in [0, %d]", fn, o.num_rotor_stops,
                   FLATRATE_SIM_MAX_ROTOR_STOPS);

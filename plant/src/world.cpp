@@ -18,6 +18,23 @@ Error World::create(const RotorGeometryD& geometry, const WorldConfig& c, std::u
     return make_error(Status::kInvalidArgument, "pose latency must be in [0, 0.2] s");
   if (!(std::isfinite(c.altitude) && std::isfinite(c.gust_airspeed) && c.gust_airspeed > 0.0))
     return make_error(Status::kInvalidArgument, "world: altitude and gust airspeed must be finite (airspeed > 0)");
+  if (!(c.altitude > 0.0))
+    return make_error(Status::kInvalidArgument, "world: altitude must be > 0 (the Dryden gust model's), got %g",
+                      c.altitude);
+  // Every event, from every caller (the flight runner, the C ABI, Python): a NaN time used to be
+  // dropped or never to happen (issue 24).
+  for (const ScenarioEvent& e : c.events) {
+    if (!(std::isfinite(e.time) && e.time >= 0.0))
+      return make_error(Status::kInvalidArgument, "world: an event time must be finite and >= 0 [s], got %g", e.time);
+    if (e.type == ScenarioEvent::Type::kWindStep && !e.wind_W.allFinite())
+      return make_error(Status::kInvalidArgument, "world: the wind step is not finite");
+    if (e.type == ScenarioEvent::Type::kPoseDropout && !(std::isfinite(e.length) && e.length > 0.0))
+      return make_error(Status::kInvalidArgument, "world: a pose dropout's length must be finite and > 0 [s], got %g",
+                        e.length);
+    if (e.type == ScenarioEvent::Type::kRotorStop && !(e.rotor >= 0 && e.rotor < geometry.num_rotors))
+      return make_error(Status::kInvalidArgument, "world: rotor stop of rotor %d, the vehicle has rotors 0..%d",
+                        e.rotor, geometry.num_rotors - 1);
+  }
   if (!(std::isfinite(c.accuracy) && c.accuracy >= 0.0 && c.accuracy < 1.0))
     return make_error(Status::kInvalidArgument, "world: integrator accuracy must be 0 (fixed step) or in (0, 1)");
   if (c.accuracy > 0.0 && (c.integrator == IntegratorType::kHeun || c.integrator == IntegratorType::kAdamsBashforth2))
@@ -85,6 +102,9 @@ Error World::create(const RotorGeometryD& geometry, const WorldConfig& c, std::u
 
 Error World::reset_hover(const Eigen::Vector3d& p_W) {
   if (!p_W.allFinite()) return make_error(Status::kInvalidArgument, "world: hover point not finite");
+  if (config_.ground && !(p_W.z() > 0.0))
+    return make_error(Status::kInvalidArgument,
+                      "world: hover point z = %g m is at or below the ground (z = 0): start above it", p_W.z());
   PlantState s;
   s.p_W = p_W;
   for (int i = 0; i < plant_->num_rotors(); ++i) s.rotor_speeds[static_cast<std::size_t>(i)] = model_.hover_speeds()(i);

@@ -206,9 +206,35 @@ static void test_world_bad_input(void) {
   CHECK_ERROR(flatrate_sim_world_create(firefly(), &o, &w), FLATRATE_INVALID_ARGUMENT, "num_rotor_stops",
               flatrate_sim_last_error);
   CHECK(w == NULL);
+  /* issue 24: what only Python refused before (an altitude <= 0, NaN event times) */
+  flatrate_sim_world_options_init(&o);
+  o.altitude = 0;
+  CHECK_ERROR(flatrate_sim_world_create(firefly(), &o, &w), FLATRATE_INVALID_ARGUMENT, "altitude must be > 0",
+              flatrate_sim_last_error);
+  flatrate_sim_world_options_init(&o);
+  o.wind_step_time = NAN;
+  CHECK_ERROR(flatrate_sim_world_create(firefly(), &o, &w), FLATRATE_INVALID_ARGUMENT, "not NaN",
+              flatrate_sim_last_error);
+  flatrate_sim_world_options_init(&o);
+  o.num_rotor_stops = 1;
+  o.stop_rotor[0] = 0;
+  o.stop_time[0] = NAN;
+  CHECK_ERROR(flatrate_sim_world_create(firefly(), &o, &w), FLATRATE_INVALID_ARGUMENT, "event time",
+              flatrate_sim_last_error);
+  flatrate_sim_world_options_init(&o);
+  o.dropout_time = 1.0;
+  o.dropout_length = -1.0;
+  CHECK_ERROR(flatrate_sim_world_create(firefly(), &o, &w), FLATRATE_INVALID_ARGUMENT, "dropout",
+              flatrate_sim_last_error);
+  CHECK(w == NULL);
   flatrate_sim_world_options_init(&o);
   o.noise = 0;
   CHECK(flatrate_sim_world_create(firefly(), &o, &w) == FLATRATE_OK);
+  const double below[3] = {0, 0, -0.5}, on[3] = {0, 0, 0};
+  CHECK_ERROR(flatrate_sim_world_reset_hover(w, below), FLATRATE_INVALID_ARGUMENT, "below the ground",
+              flatrate_sim_last_error);
+  CHECK_ERROR(flatrate_sim_world_reset_hover(w, on), FLATRATE_INVALID_ARGUMENT, "below the ground",
+              flatrate_sim_last_error);
   const double p[3] = {0, 0, 1};
   CHECK(flatrate_sim_world_reset_hover(w, p) == FLATRATE_OK);
   flatrate_sim_readings r;
