@@ -21,6 +21,7 @@
 // within their tick; bench/README.md).
 // Errors: exit 2 with one line on stderr.
 #include <algorithm>
+#include <cmath>
 #include <chrono>
 #include <cstdio>
 #include <vector>
@@ -82,6 +83,28 @@ int main(int argc, char** argv) {
   fp::TruthTrace trace;
   if (e.ok() && !truth_path.empty()) e = trace.open(truth_path);
   if (!e.ok()) return fail(e.message.c_str());
+  // The flight's metrics, scored as fly() scores them (issue 24 part 6), against the reference
+  // the autopilot publishes for each tick (reference_t). Tick k is scored at tick k + 1, when its
+  // reference has surely arrived (published right after the command that answers tick k).
+  fp::FlightScorer scorer(setup->geometry, fp::scorer_settings(*setup, *world));
+  fp::GroundTruth pending_truth;
+  std::int64_t pending_utime = -1;
+  double pending_n[flatrate::kMaxRotors] = {};
+  long scored = 0, unscored = 0;
+  auto score_pending = [&] {
+    if (pending_utime < 0) return;
+    flatrate::FlatReference<double> ref;
+    if (link->reference_for(pending_utime, &ref)) {
+      flatrate::VehicleState<double> truth_as_estimate;  // the estimate is not on the bus
+      truth_as_estimate.p_W = pending_truth.p_W;
+      truth_as_estimate.v_W = pending_truth.v_W;
+      scorer.add(pending_truth, truth_as_estimate, ref, pending_n, nr);
+      ++scored;
+    } else {
+      ++unscored;
+    }
+    pending_utime = -1;
+  };
 
   double n[flatrate::kMaxRotors];
   for (int i = 0; i < nr; ++i) n[i] = world->initial_state().rotor_speeds[static_cast<std::size_t>(i)];
@@ -116,6 +139,7 @@ int main(int argc, char** argv) {
       if (still > 0.0) std::this_thread::sleep_for(std::chrono::duration<double>(still));
     }
     if (got && cmd.answers_utime == link->last_imu_utime()) latency.push_back(since(sent));
+    score_pending();  // the previous tick: its reference came before this tick's command
     if (got && cmd.num_rotors == nr) {
       for (int i = 0; i < nr; ++i) n[i] = cmd.n[static_cast<std::size_t>(i)];
       last_command_t = out.truth.t;
@@ -128,9 +152,20 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "flatrate-sim: no command for %.0f ms at t = %.3f s: rotors idle\n", hold * 1e3,
                    out.truth.t);
     }
+    pending_truth = out.truth;  // scored with the command it got (n) and its reference, next tick
+    pending_utime = out.has_imu ? link->last_imu_utime() : -1;
+    for (int i = 0; i < nr; ++i) pending_n[i] = n[i];
   }
+  // the last tick: its reference may still be on its way
+  if (pending_utime >= 0) {
+    fp::RotorCommand ignored;
+    link->receive(0.05, &ignored);
+  }
+  score_pending();
   const double wall = since(t0);
   if (!(e = trace.close()).ok()) return fail(e.message.c_str());
+  fp::FlightMetrics m = scorer.finish(setup->t_end);
+  m.rms_estimation_error = NAN;  // the autopilot's estimate is not on the bus: null in the JSON
   const fp::LinkCounters& lc = link->counters();
   const double sim_t = static_cast<double>(k) * dt;
   auto quantile = [&latency](double q) {
@@ -144,11 +179,11 @@ int main(int argc, char** argv) {
       "{\"mode\": \"%s\", \"ticks\": %ld, \"sim_time\": %.6f, \"wall_time\": %.6f, \"realtime_factor\": %.4g, "
       "\"messages_sent\": %llu, \"commands_received\": %llu, \"rejected_messages\": %llu, \"resent_frames\": %llu, "
       "\"last_command_time\": %.6f, \"idled_at\": %s, \"latency_median_us\": %.1f, \"latency_p99_us\": %.1f, "
-      "\"last_rejection\": \"%s\"}\n",
+      "\"last_rejection\": \"%s\", \"scored_ticks\": %ld, \"unscored_ticks\": %ld, \"metrics\": %s}\n",
       realtime ? "realtime" : "lockstep", k, sim_t, wall, wall > 0.0 ? sim_t / wall : 0.0,
       static_cast<unsigned long long>(lc.sent), static_cast<unsigned long long>(lc.received),
       static_cast<unsigned long long>(lc.rejected), static_cast<unsigned long long>(lc.resent), last_command_t,
       idled_t >= 0.0 ? std::to_string(idled_t).c_str() : "null", lat50 * 1e6, lat99 * 1e6,
-      link->last_rejection().c_str());
+      link->last_rejection().c_str(), scored, unscored, fp::metrics_json(flight, m).c_str());
   return cli::finish(p);
 }

@@ -117,7 +117,8 @@ typedef struct flatrate_plan_options {
   double position_upper[3];
   /* Appended in ABI 0.5 (struct_size 264; callers of 0.4 pass 128 and plan from rest): replanning
    * from a state in flight (issue 25 part 5). start_given non-zero: the first waypoint is not at
-   * rest but has derivatives 1..4 start_state[4 * d + k - 1] (d = 0..3: x, y, z, yaw; k = 1..4:
+   * rest but has derivatives 1..4 start_state[4 * d + k - 1] (d = 0..3: x, y, z, yaw, the yaw row
+   * read only with dims 4; k = 1..4:
    * velocity, acceleration, jerk, snap [unit/s^k]), fixed up to min(continuity, 4); a NaN leaves
    * that derivative and the ones above it free (only trailing NaNs per dimension; yaw from a
    * flatrate_reference has no jerk and snap: flatrate_plan_options_set_start fills them NaN).

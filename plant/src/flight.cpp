@@ -178,6 +178,19 @@ Error prepare_flight(const FlightConfig& cfg, const FlightGains& gains, FlightSe
   return ok_error();
 }
 
+FlightScorer::Settings scorer_settings(const FlightSetup& f, const World& world) {
+  FlightScorer::Settings ss;
+  ss.measured_from = f.settle;
+  ss.dt = world.plant().config().step_size;
+  ss.ground_z = world.plant().config().ground.ground_z;
+  if (const ScenarioEvent* d = f.scenario.disturbance()) {
+    ss.has_event = true;
+    ss.event_time = f.settle + d->time;
+    if (d->type == ScenarioEvent::Type::kRotorStop) ss.stopped_rotor = d->rotor;
+  }
+  return ss;
+}
+
 Error make_world(const FlightSetup& f, std::unique_ptr<World>* world) {
   Error e = World::create(f.plant_geometry, f.world, world);
   if (e.ok()) e = (*world)->reset_hover(f.scenario.hover_point);
@@ -209,7 +222,6 @@ Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metr
   Error e = prepare_flight(cfg, gains, setup.get());
   if (!e.ok()) return e;
   const FlightSetup& f = *setup;
-  const Scenario& sc = f.scenario;
   const RotorGeometryD& geometry = f.geometry;
   const double settle = f.settle;
   const double t_end = f.t_end;
@@ -223,15 +235,7 @@ Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metr
   WorldLink& world_end = transport->world();
   OnboardLink& onboard_end = transport->onboard();
 
-  FlightScorer::Settings ss;
-  ss.measured_from = settle;
-  ss.dt = world->plant().config().step_size;
-  ss.ground_z = world->plant().config().ground.ground_z;
-  if (const ScenarioEvent* d = sc.disturbance()) {
-    ss.has_event = true;
-    ss.event_time = settle + d->time;
-    if (d->type == ScenarioEvent::Type::kRotorStop) ss.stopped_rotor = d->rotor;
-  }
+  const FlightScorer::Settings ss = scorer_settings(f, *world);
   FlightScorer scorer(geometry, ss);
   FlightLog log;
   if (!cfg.log_path.empty() && !(e = log.open(cfg.log_path, geometry.num_rotors)).ok()) return e;

@@ -78,6 +78,17 @@ class LcmWorldLink final : public WorldLink {
     bus_->lcm.subscribeFunction(
         ch_.rotor_command, +[](const lcm::ReceiveBuffer* rb, const std::string&, LcmWorldLink* l) { l->on_command(rb); },
         this);
+    bus_->lcm.subscribeFunction(
+        ch_.reference, +[](const lcm::ReceiveBuffer* rb, const std::string&, LcmWorldLink* l) { l->on_reference(rb); },
+        this);
+  }
+  bool reference_for(std::int64_t utime, FlatReference<double>* ref) const override {
+    for (const Kept& k : refs_)
+      if (k.utime == utime && k.valid) {
+        *ref = k.ref;
+        return true;
+      }
+    return false;
   }
   Error send(const StepOutput& out) override {
     wire::make_frame(out, seq_++, &frame_);
@@ -110,6 +121,26 @@ class LcmWorldLink final : public WorldLink {
     if (e.ok() && frame_.has_imu) e = publish(bus_->lcm, ch_.imu, frame_.imu, c);
     return e;
   }
+  void on_reference(const lcm::ReceiveBuffer* rb) {
+    flatrate::reference_t m;
+    if (validator_.decode(rb->data, rb->data_size, &m) != bridge::Rejection::kAccepted) {
+      ++counters_.rejected;
+      return;
+    }
+    Kept& k = refs_[next_ref_];  // (not counted in `received`: flatrate-sim calls those commands)
+    next_ref_ = (next_ref_ + 1) % refs_.size();
+    k.valid = true;
+    k.utime = m.utime;
+    k.ref = FlatReference<double>();
+    for (int i = 0; i < 3; ++i) {
+      k.ref.p(i) = m.position[i];
+      k.ref.v(i) = m.velocity[i];
+      k.ref.a(i) = m.acceleration[i];
+      k.ref.j(i) = m.jerk[i];
+    }
+    k.ref.yaw = m.yaw;
+    k.ref.yaw_rate = m.yaw_rate;
+  }
   void on_command(const lcm::ReceiveBuffer* rb) {
     flatrate::rotor_command_t m;
     if (validator_.decode(rb->data, rb->data_size, &m) != bridge::Rejection::kAccepted) {
@@ -129,6 +160,13 @@ class LcmWorldLink final : public WorldLink {
   std::int64_t seq_ = 0, last_imu_ = -1;
   RotorCommand newest_;
   bool got_ = false, answered_ = false;
+  struct Kept {
+    bool valid = false;
+    std::int64_t utime = -1;
+    FlatReference<double> ref;
+  };
+  std::array<Kept, 8> refs_{};  // the newest references, by the IMU sample they answer
+  std::size_t next_ref_ = 0;
   LinkCounters counters_;
 };
 

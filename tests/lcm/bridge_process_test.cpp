@@ -231,6 +231,17 @@ void expect_lockstep_equals_in_process(const std::string& scenario, int port, co
   EXPECT_EQ(json_number(ap.stdout_text(), "rejected_messages"), 0.0) << ap.stdout_text();
   // The plant ending with the flight is not a lost plant (issue 24 part 6).
   EXPECT_EQ(json_number(ap.stdout_text(), "sensors_lost_reports"), 0.0) << ap.stdout_text();
+  // flatrate-sim scores the flight from the bus (the autopilot's reference_t) as fly() does
+  // (issue 24 part 6): every tick scored, the same numbers to the JSON's 6 digits.
+  EXPECT_EQ(json_number(sim.stdout_text(), "unscored_ticks"), 0.0) << sim.stdout_text();
+  for (const char* k : {"rms_position_error", "max_position_error", "max_z_error", "max_rotor_saturation"}) {
+    const double got = json_number(sim.stdout_text(), k);
+    const double want = k == std::string("rms_position_error")    ? m.rms_position_error
+                        : k == std::string("max_position_error")  ? m.max_position_error
+                        : k == std::string("max_z_error")         ? m.max_z_error
+                                                                  : m.max_rotor_saturation;
+    EXPECT_NEAR(got, want, 1e-5 * std::abs(want)) << k << "\nsim: " << sim.stdout_text();
+  }
 }
 
 TEST(BridgeProcesses, LockstepHoverEqualsTheInProcessFlight) { expect_lockstep_equals_in_process("hover", 7711, {"--duration", "2"}); }

@@ -142,6 +142,9 @@ struct FlightSetup {
 /// Everything fly() does before its first tick, without building the world or the
 /// autopilot. The errors of fly().
 Error prepare_flight(const FlightConfig& config, const FlightGains& gains, FlightSetup* setup);
+/// How fly() scores a setup's flight in its world (the measured part, the tick, the ground, the
+/// disturbance); flatrate-sim scores the same way from the bus.
+FlightScorer::Settings scorer_settings(const FlightSetup& setup, const World& world);
 /// The world of a setup, reset to hover at the scenario's point.
 Error make_world(const FlightSetup& setup, std::unique_ptr<World>* world);
 /// Configure the autopilot for a setup, start its estimate at p_W, q_WB (the world's initial

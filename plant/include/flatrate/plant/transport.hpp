@@ -90,6 +90,15 @@ class WorldLink {
   virtual bool receive(double timeout_s, RotorCommand* cmd) = 0;
   /// utime of the last IMU sample sent (-1: none yet).
   virtual std::int64_t last_imu_utime() const = 0;
+  /// The reference the autopilot published for the IMU sample of `utime` (LCM: reference_t,
+  /// for flatrate-sim's metrics, issue 24 part 6), if it has arrived (the last 8 are kept);
+  /// false otherwise or when the transport carries none. Its follow_heading and snap are not on
+  /// the wire (false, 0).
+  virtual bool reference_for(std::int64_t utime, FlatReference<double>* ref) const {
+    (void)utime;
+    (void)ref;
+    return false;
+  }
   virtual const LinkCounters& counters() const = 0;
   /// The last rejection in words (empty: none).
   virtual std::string last_rejection() const = 0;
