@@ -18,7 +18,8 @@
 // stdout: ticks, times, messages, rejections, (real time) when the rotors idled, and the
 // command latency (the wall time from publishing a tick's messages, the IMU sample last, to
 // receiving the command that answers it: median and 99th percentile over the ticks answered
-// within their tick; bench/README.md).
+// within their tick; bench/README.md), and the flight's metrics (`metrics`: flatrate-fly's keys,
+// scored against the reference the autopilot publishes; docs/lcm.md).
 // Errors: exit 2 with one line on stderr.
 #include <algorithm>
 #include <cmath>
@@ -52,7 +53,7 @@ int main(int argc, char** argv) {
   std::string truth_path;
   cli::Parser p("flatrate-sim",
                 "The Simbody plant with its sensors and the scenario's faults as a process of its own, speaking the "
-                "LCM bridge's messages (docs/lcm.md). At the end: the link's counters and latencies, one JSON line. "
+                "LCM bridge's messages (docs/lcm.md). At the end: the link's counters and latencies and the flight's metrics, one JSON line. "
                 "Errors: exit 2 (3: lockstep timed out), one line on stderr.");
   flight_options::add(&p, &flight, &gains, flight_options::kPlant);
   flight_options::add_lcm(&p, &url, &prefix, fp::kDefaultLcmUrl);
