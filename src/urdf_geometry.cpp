@@ -295,6 +295,48 @@ Error check_inertials(const tinyxml2::XMLElement* robot) {
   return ok_error();
 }
 
+// The joints' graph, before urdfdom sees it: urdfdom links its tree with shared pointers both
+// ways, so a joint whose child is its own parent or an ancestor makes a cycle of owners that is
+// never freed (the urdf fuzzer's leak, issue 27 part 8), and it reads only the first <parent> and
+// <child> of a joint, so a second one would be ignored without a word. Refused here: a joint
+// without exactly one <parent> and one <child>, a link that is its own parent, a link with two
+// parent joints, and a cycle.
+Error check_joints(const tinyxml2::XMLElement* robot) {
+  std::map<std::string, std::string> parent_of;  // child link -> parent link
+  for (const tinyxml2::XMLElement* j = robot->FirstChildElement("joint"); j; j = j->NextSiblingElement("joint")) {
+    const char* name = j->Attribute("name");
+    const char* jname = name ? name : "(unnamed)";
+    int parents = 0, children = 0;
+    for (const tinyxml2::XMLElement* e = j->FirstChildElement("parent"); e; e = e->NextSiblingElement("parent"))
+      ++parents;
+    for (const tinyxml2::XMLElement* e = j->FirstChildElement("child"); e; e = e->NextSiblingElement("child"))
+      ++children;
+    if (parents != 1 || children != 1)
+      return make_error(Status::kParseError, "joint '%s' (line %d) needs one <parent> and one <child>, has %d and %d",
+                        jname, j->GetLineNum(), parents, children);
+    const char* p = j->FirstChildElement("parent")->Attribute("link");
+    const char* c = j->FirstChildElement("child")->Attribute("link");
+    if (p == nullptr || c == nullptr) continue;  // urdfdom reports a missing link attribute itself
+    if (std::strcmp(p, c) == 0)
+      return make_error(Status::kParseError, "joint '%s' (line %d): link '%s' is its own parent", jname,
+                        j->GetLineNum(), c);
+    if (!parent_of.emplace(c, p).second)
+      return make_error(Status::kParseError, "joint '%s' (line %d): link '%s' already has a parent joint", jname,
+                        j->GetLineNum(), c);
+  }
+  for (const auto& edge : parent_of) {  // walk up from each link: a tree reaches its root
+    std::string at = edge.second;
+    for (std::size_t steps = 0; steps <= parent_of.size(); ++steps) {
+      if (at == edge.first)
+        return make_error(Status::kParseError, "the joints form a cycle through link '%s'", edge.first.c_str());
+      const auto up = parent_of.find(at);
+      if (up == parent_of.end()) break;
+      at = up->second;
+    }
+  }
+  return ok_error();
+}
+
 // A rotor found in the kinematic tree.
 struct TreeRotor {
   std::string joint, link;
@@ -344,6 +386,7 @@ Error parse_urdf_vehicle(const std::string& xml, UrdfVehicle* vehicle) {
   {
     Error err = check_inertials(robot);
     if (!err.ok()) return err;
+    if (!(err = check_joints(robot)).ok()) return err;
   }
 
   // 2. The URDF model (links, joints, inertials) from urdfdom.

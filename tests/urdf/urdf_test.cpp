@@ -639,5 +639,33 @@ TEST(UrdfErrors, PhysicallyImpossibleVehiclesAreAnError) {
   EXPECT_NE(std::string(e.message.c_str()).find("is outside [0.001, 10000] kg"), std::string::npos) << e.message.c_str();
 }
 
+
+// The urdf fuzzer's leak (issue 27 part 8): a joint with a second <child> naming its own parent
+// made urdfdom's tree of shared pointers a cycle that was never freed. Such joint graphs are
+// refused before urdfdom sees them, each with its reason (crash-leak-69892e... in the corpus).
+TEST(UrdfErrors, JointsThatAreNoTreeAreRefusedBeforeUrdfdom) {
+  const std::string good = quad(kAlternating);
+  RotorGeometryD g;
+  ASSERT_TRUE(parse_urdf_geometry(good, &g).ok());
+  struct Case {
+    std::string xml;
+    const char* reason;
+  };
+  const Case cases[] = {
+      {replaced(good, "<child link=\"rotor_2\"/>", "<child link=\"base_link\"/><child link=\"rotor_2\"/>"),
+       "needs one <parent> and one <child>, has 1 and 2"},
+      {replaced(good, "<child link=\"rotor_1\"/>", "<child link=\"base_link\"/>"), "link 'base_link' is its own parent"},
+      {replaced(good, "<child link=\"rotor_3\"/>", "<child link=\"rotor_0\"/>"), "'rotor_0' already has a parent joint"},
+      {replaced(good, "<parent link=\"base_link\"/><child link=\"rotor_0\"/>",
+                "<parent link=\"rotor_1\"/><child link=\"base_link\"/>"),
+       "cycle through link"},
+  };
+  for (const Case& c : cases) {
+    const Error e = parse_urdf_geometry(c.xml, &g);
+    EXPECT_EQ(e.status, Status::kParseError) << c.reason << ": " << e.message.c_str();
+    EXPECT_TRUE(contains(e, c.reason)) << e.message.c_str();
+  }
+}
+
 }  // namespace
 }  // namespace flatrate
