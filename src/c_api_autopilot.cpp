@@ -223,23 +223,34 @@ FLATRATE_API int flatrate_autopilot_rotor_speeds(flatrate_autopilot* autopilot, 
   });
 }
 
+// follow (handover false) and handover share everything but the call and what is kept: a
+// hand-over keeps the trajectory flown until it happens (`previous`), unless it replaces a
+// pending one (then `previous` already is that trajectory).
+static int fly_trajectory(const char* fn, flatrate_autopilot* autopilot, const flatrate_trajectory* trajectory,
+                          double t, bool handover) {
+  FLATRATE_C_REQUIRE_HANDLE(fn, autopilot);
+  FLATRATE_C_REQUIRE_PTR(fn, trajectory);
+  std::shared_ptr<const flatrate_trajectory> copy = capi::share_trajectory(trajectory);
+  if (!copy) return capi::invalid_handle(fn, "trajectory", "flatrate_trajectory");
+  const int dims = capi::trajectory_dims(*copy);
+  if (dims < 3) return capi::fail(Status::kInvalidArgument, "%s: the trajectory has %d dimensions, need 3 or 4", fn, dims);
+  const double duration = capi::trajectory_total_time(*copy);
+  const bool replaces_pending = autopilot->ap.handover_pending();
+  const flatrate::Error e = handover ? autopilot->ap.handover(&sample_handle, copy.get(), duration, dims >= 4, t)
+                                     : autopilot->ap.follow(&sample_handle, copy.get(), duration, dims >= 4, t);
+  if (!e.ok()) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
+  if (!handover)
+    autopilot->previous.reset();
+  else if (!replaces_pending)
+    autopilot->previous = std::move(autopilot->trajectory);  // flown until t
+  autopilot->trajectory = std::move(copy);
+  return capi::report(Status::kOk, "");
+}
+
 FLATRATE_API int flatrate_autopilot_follow(flatrate_autopilot* autopilot, const flatrate_trajectory* trajectory,
                                            double t_start) {
-  return capi::guarded([&] {
-    const char* fn = "flatrate_autopilot_follow";
-    FLATRATE_C_REQUIRE_HANDLE(fn, autopilot);
-    FLATRATE_C_REQUIRE_PTR(fn, trajectory);
-    std::shared_ptr<const flatrate_trajectory> copy = capi::share_trajectory(trajectory);
-    if (!copy) return capi::invalid_handle(fn, "trajectory", "flatrate_trajectory");
-    const int dims = capi::trajectory_dims(*copy);
-    if (dims < 3) return capi::fail(Status::kInvalidArgument, "%s: the trajectory has %d dimensions, need 3 or 4", fn, dims);
-    const flatrate::Error e =
-        autopilot->ap.follow(&sample_handle, copy.get(), capi::trajectory_total_time(*copy), dims >= 4, t_start);
-    if (!e.ok()) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
-    autopilot->trajectory = std::move(copy);
-    autopilot->previous.reset();
-    return capi::report(Status::kOk, "");
-  });
+  return capi::guarded(
+      [&] { return fly_trajectory("flatrate_autopilot_follow", autopilot, trajectory, t_start, false); });
 }
 
 FLATRATE_API int flatrate_autopilot_reference_at(const flatrate_autopilot* autopilot, double t,
@@ -270,23 +281,7 @@ FLATRATE_API int flatrate_autopilot_reference_at(const flatrate_autopilot* autop
 
 FLATRATE_API int flatrate_autopilot_handover(flatrate_autopilot* autopilot, const flatrate_trajectory* trajectory,
                                              double t) {
-  return capi::guarded([&] {
-    const char* fn = "flatrate_autopilot_handover";
-    FLATRATE_C_REQUIRE_HANDLE(fn, autopilot);
-    FLATRATE_C_REQUIRE_PTR(fn, trajectory);
-    std::shared_ptr<const flatrate_trajectory> copy = capi::share_trajectory(trajectory);
-    if (!copy) return capi::invalid_handle(fn, "trajectory", "flatrate_trajectory");
-    const int dims = capi::trajectory_dims(*copy);
-    if (dims < 3) return capi::fail(Status::kInvalidArgument, "%s: the trajectory has %d dimensions, need 3 or 4", fn, dims);
-    // A pending hand-over that this one replaces: the trajectory flown until then is `previous`.
-    const bool replaces_pending = autopilot->ap.handover_pending();
-    const flatrate::Error e = autopilot->ap.handover(&sample_handle, copy.get(), capi::trajectory_total_time(*copy),
-                                                     dims >= 4, t);
-    if (!e.ok()) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
-    if (!replaces_pending) autopilot->previous = std::move(autopilot->trajectory);  // flown until t
-    autopilot->trajectory = std::move(copy);
-    return capi::report(Status::kOk, "");
-  });
+  return capi::guarded([&] { return fly_trajectory("flatrate_autopilot_handover", autopilot, trajectory, t, true); });
 }
 
 FLATRATE_API int flatrate_autopilot_hold(flatrate_autopilot* autopilot, const double p_W[3], double yaw) {
