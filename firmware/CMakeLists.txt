@@ -26,7 +26,8 @@ option(FW_PORTABLE_MATH "link portable_math.cpp's float sin/cos/atan2 into both 
 set(FW_OPT -O2 CACHE STRING "optimization level: -O2 or -Os")
 
 # The same language flags on both builds (the host's must not differ in what the code means).
-set(FW_FLAGS ${FW_OPT} -DNDEBUG -ffp-contract=${FW_FP_CONTRACT} -fno-math-errno -fno-exceptions -fno-rtti -Wall -Wextra)
+# FLATRATE_BASELINES=0: the firmware flies the inversion controller only (outer_loop.hpp).
+set(FW_FLAGS ${FW_OPT} -DNDEBUG -DFLATRATE_BASELINES=0 -ffp-contract=${FW_FP_CONTRACT} -fno-math-errno -fno-exceptions -fno-rtti -Wall -Wextra)
 set(CMAKE_CXX_FLAGS_RELEASE "")
 
 # Which time the Autopilot's API takes (api_time.hpp): integer microseconds (flatrate::Time) once
@@ -47,6 +48,9 @@ else()
 endif()
 
 set(sources replay.cpp autopilot_calls.cpp data/blobs.S)
+# The replay's own code (reading the records, the counters, printing) is not flatrate's and
+# runs outside the measured calls: optimized for size (docs/embedded.md, the .text table).
+set_source_files_properties(replay.cpp PROPERTIES COMPILE_OPTIONS -Os)
 if(FW_PORTABLE_MATH)
   list(APPEND sources portable_math.cpp)
 endif()

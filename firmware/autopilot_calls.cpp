@@ -109,13 +109,16 @@ void tick(ApiTime t, TickResult* out) {
 }  // namespace fw
 
 #define FW_NOINLINE __attribute__((noinline, used))
+// Configuration-time entry points (configure, hold, follow): optimized for size, as the
+// library's own configure-time functions are (FLATRATE_COLD).
+#define FW_COLD __attribute__((noinline, used, cold))
 
 extern "C" {
-FW_NOINLINE int fw_configure6(int pose_latency_us) {
+FW_COLD int fw_configure6(int pose_latency_us) {
   return fw::configure<6>(flatrate::make_firefly<float>(), pose_latency_us);
 }
-FW_NOINLINE int fw_hold6(const float p[3], float yaw) { return fw::hold<6>(p, yaw); }
-FW_NOINLINE int fw_follow6(const void* tr, float d, fw::ApiTime t0) { return fw::follow<6>(tr, d, t0); }
+FW_COLD int fw_hold6(const float p[3], float yaw) { return fw::hold<6>(p, yaw); }
+FW_COLD int fw_follow6(const void* tr, float d, fw::ApiTime t0) { return fw::follow<6>(tr, d, t0); }
 FW_NOINLINE int fw_on_imu6(fw::ApiTime t, const float w[3], const float f[3]) { return fw::on_imu<6>(t, w, f); }
 FW_NOINLINE int fw_on_pose6(fw::ApiTime t, const float p[3], const float q[4]) { return fw::on_pose<6>(t, p, q); }
 FW_NOINLINE int fw_on_rotor_speeds6(fw::ApiTime t, const float* n, int num) {
@@ -123,9 +126,9 @@ FW_NOINLINE int fw_on_rotor_speeds6(fw::ApiTime t, const float* n, int num) {
 }
 FW_NOINLINE void fw_tick6(fw::ApiTime t, fw::TickResult* out) { fw::tick<6>(t, out); }
 
-FW_NOINLINE int fw_configure4(int pose_latency_us) { return fw::configure<4>(fw::quad_geometry(), pose_latency_us); }
-FW_NOINLINE int fw_hold4(const float p[3], float yaw) { return fw::hold<4>(p, yaw); }
-FW_NOINLINE int fw_follow4(const void* tr, float d, fw::ApiTime t0) { return fw::follow<4>(tr, d, t0); }
+FW_COLD int fw_configure4(int pose_latency_us) { return fw::configure<4>(fw::quad_geometry(), pose_latency_us); }
+FW_COLD int fw_hold4(const float p[3], float yaw) { return fw::hold<4>(p, yaw); }
+FW_COLD int fw_follow4(const void* tr, float d, fw::ApiTime t0) { return fw::follow<4>(tr, d, t0); }
 FW_NOINLINE int fw_on_imu4(fw::ApiTime t, const float w[3], const float f[3]) { return fw::on_imu<4>(t, w, f); }
 FW_NOINLINE int fw_on_pose4(fw::ApiTime t, const float p[3], const float q[4]) { return fw::on_pose<4>(t, p, q); }
 FW_NOINLINE int fw_on_rotor_speeds4(fw::ApiTime t, const float* n, int num) {

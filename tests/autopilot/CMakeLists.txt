@@ -7,3 +7,11 @@ if(TARGET autopilot_no_heap_test)
   target_link_options(autopilot_no_heap_test PRIVATE
     "LINKER:--wrap=malloc,--wrap=calloc,--wrap=realloc,--wrap=free,--wrap=aligned_alloc,--wrap=posix_memalign")
 endif()
+
+# The inversion controller alone (FLATRATE_BASELINES=0, as the firmware builds it): its own
+# executable without the library's explicit instances, which carry the baselines.
+add_executable(inversion_only_test inversion_only_test.cpp)
+target_link_libraries(inversion_only_test PRIVATE flatrate::flatrate GTest::gtest GTest::gtest_main)
+target_compile_definitions(inversion_only_test PRIVATE FLATRATE_BASELINES=0)
+flatrate_warnings(inversion_only_test)
+gtest_discover_tests(inversion_only_test DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)

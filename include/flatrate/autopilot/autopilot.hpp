@@ -245,12 +245,10 @@ struct AutopilotOptions {
   }
 };
 
-/// What one tick produces. Always finite: every rotor command is in [0, n_max].
-template <class Scalar = double, int Rotors = Eigen::Dynamic>
-struct AutopilotOutput {
-  static constexpr int kCapacity = Rotors == Eigen::Dynamic ? kMaxRotors : Rotors;
-  using Speeds = Eigen::Matrix<Scalar, Rotors, 1, Eigen::ColMajor, kCapacity, 1>;
-  Speeds n;                              ///< rotor speed commands [rad/s] (failed rotors 0)
+/// What a tick produces besides the rotor commands: the same for every rotor count (the
+/// rotor-count-independent part of the Autopilot fills it, detail::AutopilotCore).
+template <class Scalar = double>
+struct AutopilotReport {
   AutopilotMode mode = AutopilotMode::kWaiting;
   const char* reason = "";               ///< why this mode (static storage, never null)
   /// kOk; kLimited (a limit, a saturation, a degraded mode or a failure: usable); kNotAvailable
@@ -267,6 +265,16 @@ struct AutopilotOutput {
   FlatReference<Scalar> reference;       ///< the reference flown this tick
   VehicleState<Scalar> state;            ///< the estimate the controller saw
 };
+
+/// What one tick produces: the report and the rotor commands. Always finite: every rotor
+/// command is in [0, n_max].
+template <class Scalar = double, int Rotors = Eigen::Dynamic>
+struct AutopilotOutput : AutopilotReport<Scalar> {
+  static constexpr int kCapacity = Rotors == Eigen::Dynamic ? kMaxRotors : Rotors;
+  using Speeds = Eigen::Matrix<Scalar, Rotors, 1, Eigen::ColMajor, kCapacity, 1>;
+  Speeds n;                              ///< rotor speed commands [rad/s] (failed rotors 0)
+};
+
 
 /// Counters of the inputs (for status messages and the LCM bridge's rejected_messages).
 struct AutopilotCounters {
@@ -286,93 +294,37 @@ struct AutopilotCounters {
 /// return kNotAvailable.
 struct ExternalEstimator {};
 
-/// The onboard stack. Scalar float or double; Rotors the rotor count when fixed at compile
-/// time, or Eigen::Dynamic (default) for up to kMaxRotors; Estimator the pose EKF (default) or
-/// ExternalEstimator.
-template <class Scalar = double, int Rotors = Eigen::Dynamic, class Estimator = PoseEkf<Scalar>>
-class Autopilot {
+namespace detail {
+
+/// Everything of the Autopilot that does not depend on the rotor count: the estimator, the
+/// clock rules, the reference (trajectory, hand-over, hold, braking, approach, the caller's
+/// stream), the modes and the rotor-failure detection. Autopilot<Scalar, Rotors, Estimator>
+/// adds the control chain (its allocation is sized by Rotors) on top; firmware that flies
+/// vehicles with different rotor counts links this part once (docs/embedded.md).
+template <class Scalar, class Estimator>
+class AutopilotCore {
  public:
   using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
   using Quaternion = Eigen::Quaternion<Scalar>;
   using Options = AutopilotOptions<Scalar>;
-  using Output = AutopilotOutput<Scalar, Rotors>;
   using Ekf = Estimator;
   /// True when the Autopilot runs its own EKF.
   static constexpr bool kHasEkf = !std::is_same<Estimator, ExternalEstimator>::value;
-  static constexpr int kCapacity = Output::kCapacity;
   /// hold() refuses points farther than this from the origin on any axis [m] (1000 km: a
   /// coordinate beyond it is a corrupt input, and its square would overflow float).
   static constexpr double kMaxHoldCoordinate = 1e6;
 
-  Autopilot() = default;
-  Autopilot(const Autopilot&) = delete;
-  Autopilot& operator=(const Autopilot&) = delete;
-
-  /// Configure for a vehicle (validated) with options. Resets everything: the estimate, the
-  /// reference (none), the failure mask. On error nothing changes.
-  FLATRATE_COLD Error configure(const RotorGeometry<Scalar>& geometry, const Options& options = Options()) {
-    Error e = options.validate();
-    if (!e.ok()) return e;
-    // The vehicle, derived once (VehicleModel), and the one control chain on it.
-    VehicleModel<Scalar, Rotors> model;
-    e = model.build(geometry, options.vehicle());
-    if (!usable(e.status)) return e;
-    e = chain_.configure(model, options.chain());
-    if (!e.ok()) return e;
-    if constexpr (kHasEkf) {
-      e = ekf_.set_options(options.ekf);  // validated once here; restart() in flight re-checks nothing
-      if (!e.ok()) return e;
-    }
-    max_imu_dt_us_ = static_cast<std::int64_t>(static_cast<double>(options.ekf.max_imu_dt) * 1e6);
-    if (max_imu_dt_us_ < 1) max_imu_dt_us_ = 1;
-    initialized_at_ = Time(0);
-    initial_poses_ = 0;
-    // The time options in integer microseconds (validated above: finite, bounded).
-    Time::from_seconds(options.pose_timeout, &pose_timeout_);
-    Time::from_seconds(options.descent_timeout, &descent_timeout_);
-    Time::from_seconds(options.failure_detection_time, &failure_detection_time_);
-    Time::from_seconds(options.max_imu_gap, &max_imu_gap_);
-    Time::from_seconds(options.reference_timeout, &reference_timeout_);
-    Time::from_seconds(options.max_time_jump, &max_time_jump_);
-    Time::from_seconds(options.imu_timeout, &imu_timeout_);
-    resync_run_ = 0;
-    resynced_ = false;
-    clock_jump_ = false;
-    imu_gap_ = false;
-    imu_back_ = false;
-    options_ = options;
-    geometry_ = geometry;
-    num_ = geometry.num_rotors;
-    configured_ = true;
-    estimate_ok_ = false;
-    have_imu_ = false;
-    have_tick_ = false;
-    follow_ = false;
-    pending_ = false;
-    stream_ = false;
-    hold_set_ = false;
-    approach_pending_ = false;
-    approach_L_ = Scalar(0);
-    pose_gap_ = false;
-    descent_ = false;
-    detected_ = 0;
-    failure_mask_ = 0;
-    rejected_since_tick_ = false;
-    counters_ = AutopilotCounters();
-    for (int i = 0; i < kMaxRotors; ++i) {
-      below_since_[i] = kNever;
-      last_n_cmd_[i] = Scalar(0);
-    }
-    chain_.reset();
-    return ok_error();
-  }
+  FLATRATE_COLD AutopilotCore() = default;
+  AutopilotCore(const AutopilotCore&) = delete;
+  AutopilotCore& operator=(const AutopilotCore&) = delete;
 
   bool configured() const { return configured_; }
   const Options& options() const { return options_; }
   int num_rotors() const { return num_; }
 
   /// Start the estimate at a known state at time t (sigmas from the options).
-  Error initialize(Time t, const Vector3& p_W, const Quaternion& q_WB, const Vector3& v_W = Vector3::Zero()) {
+  FLATRATE_COLD Error initialize(Time t, const Vector3& p_W, const Quaternion& q_WB,
+                                 const Vector3& v_W = Vector3::Zero()) {
     if (!configured_) return error_text(Status::kNotAvailable, "autopilot: configure() first");
     if (!valid_time(t)) return error_text(Status::kInvalidArgument, "autopilot: initialize: time out of range");
     if constexpr (!kHasEkf) {
@@ -518,39 +470,6 @@ class Autopilot {
   /// on_position() with t_sample in seconds (host convenience).
   Status on_position(double t_sample, const Vector3& p_W) { return on_position(from_seconds(t_sample), p_W); }
 
-  /// Measured rotor speeds [rad/s] at t (num must equal the rotor count): rotor-failure
-  /// detection (options.detect_rotor_failures). kInvalidArgument (rejected, counted) for a
-  /// wrong count or non-finite or negative values; kLimited when a failure was detected now.
-  Status on_rotor_speeds(Time t, const Scalar* n, int num) {
-    ++counters_.rotor_speeds;
-    if (!configured_ || n == nullptr || num != num_ || !valid_time(t)) return reject_speeds();
-    if (ahead_of_clock(t)) return reject_speeds();
-    for (int i = 0; i < num; ++i)
-      if (!(math::finite(n[i]) && n[i] >= Scalar(0))) return reject_speeds();
-    if (!options_.detect_rotor_failures || !have_tick_) return Status::kOk;
-    std::uint32_t found = 0;
-    for (int i = 0; i < num_; ++i) {
-      if ((failure_mask_ >> i) & 1u) continue;
-      const Scalar cmd = last_n_cmd_[i];
-      // Only a command well above idle and above a tenth of n_max is judged: a quantized
-      // reading (eq 19, steps of ~5 rad/s) of a nearly stopped rotor says nothing.
-      const Scalar floor = std::max(Scalar(2) * geometry_.rotor(i).n_min, Scalar(0.1) * geometry_.rotor(i).n_max);
-      const bool low = cmd >= floor && cmd > Scalar(0) && n[i] < options_.failure_speed_fraction * cmd;
-      if (!low) {
-        below_since_[i] = kNever;
-        continue;
-      }
-      if (below_since_[i] == kNever) below_since_[i] = t.us;
-      if (t.us - below_since_[i] >= failure_detection_time_.us) found |= 1u << i;
-    }
-    if (found == 0u) return Status::kOk;
-    detected_ |= found;
-    apply_failure_mask(failure_mask_ | found);
-    return Status::kLimited;
-  }
-  /// on_rotor_speeds() with t in seconds (host convenience).
-  Status on_rotor_speeds(double t, const Scalar* n, int num) { return on_rotor_speeds(from_seconds(t), n, num); }
-
   /// Fly a trajectory: its time 0 is t_start [s] on the autopilot's clock. Before t_start the
   /// reference holds the trajectory's start, after its end the end. Only a pointer is kept:
   /// the trajectory must stay alive and unchanged until the next follow() or hold(). Three
@@ -574,7 +493,8 @@ class Autopilot {
   /// Fly any reference source over [0, duration] [s] starting at t_start on the autopilot's
   /// clock (as follow(trajectory) does). has_yaw: take yaw from the samples. The context must
   /// stay valid until the next follow() or hold().
-  Error follow(Sampler sampler, const void* context, Scalar duration, bool has_yaw, Time t_start) {
+  FLATRATE_COLD Error follow(Sampler sampler, const void* context, Scalar duration, bool has_yaw,
+                             Time t_start) {
     if (!configured_) return error_text(Status::kNotAvailable, "autopilot: configure() first");
     if (sampler == nullptr) return error_text(Status::kInvalidArgument, "autopilot: follow: no sampler");
     if (!valid_time(t_start) || !(math::finite(duration) && duration >= Scalar(0)))
@@ -658,7 +578,8 @@ class Autopilot {
     return handover(next, from_seconds(t));
   }
   /// handover() of any reference source (see follow(sampler, ...)).
-  Error handover(Sampler sampler, const void* context, Scalar duration, bool has_yaw, Time t) {
+  FLATRATE_COLD Error handover(Sampler sampler, const void* context, Scalar duration, bool has_yaw,
+                               Time t) {
     if (sampler == nullptr) return error_text(Status::kInvalidArgument, "autopilot: handover: no sampler");
     trajectory::Sample<Scalar> now;
     {
@@ -723,7 +644,7 @@ class Autopilot {
   /// Hold position p_W [m] with heading yaw [rad] (ends any trajectory). A point farther than
   /// options.approach_distance from the estimate at the next tick is approached at bounded
   /// speed and acceleration (AutopilotOptions::approach_speed), not stepped to.
-  Error hold(const Vector3& p_W, Scalar yaw) {
+  FLATRATE_COLD Error hold(const Vector3& p_W, Scalar yaw) {
     if (!configured_) return make_error(Status::kNotAvailable, "autopilot: configure() first");
     if (!(detail::nan_probe(p_W) == Scalar(0) && math::finite(yaw) && yaw < Scalar(1e6) && yaw > Scalar(-1e6)))
       return make_error(Status::kInvalidArgument, "autopilot: hold: point or yaw not finite");
@@ -788,18 +709,6 @@ class Autopilot {
     return set_reference(from_seconds(t), reference);
   }
 
-  /// Rotors known to have failed (bit i: rotor i+1); 0 clears. kInvalidArgument (nothing
-  /// changes) for bits naming rotors the vehicle does not have; kLimited when axes were
-  /// given up; kInfeasible when no rotor set is left that can make thrust, or the rotors left
-  /// cannot hover (the mask is in use all the same: the ticks say kInfeasible).
-  Error set_failure_mask(std::uint32_t mask) {
-    if (!configured_) return error_text(Status::kNotAvailable, "autopilot: configure() first");
-    const std::uint32_t valid = num_ >= 32 ? ~0u : ((1u << num_) - 1u);
-    if ((mask & ~valid) != 0u)
-      return failure_mask_beyond("autopilot", mask, num_);
-    return apply_failure_mask(mask);
-  }
-
   std::uint32_t failure_mask() const { return failure_mask_; }
   /// Rotors the autopilot found failed from their speeds (subset of failure_mask()).
   std::uint32_t detected_failures() const { return detected_; }
@@ -810,9 +719,6 @@ class Autopilot {
     if constexpr (kHasEkf) c.poses_fused += ekf_.counters().fused;
     return c;
   }
-  const Allocator<Scalar, Rotors>& allocator() const { return chain_.allocator(); }
-  /// The control chain (outer loop, rate loop, allocation) and its vehicle model.
-  const ControlChain<Scalar, Rotors>& chain() const { return chain_; }
   const Ekf& ekf() const { return ekf_; }
   /// True when the EKF runs and its position uncertainty is below converged_sigma_position.
   bool estimate_converged() const { return estimate_ok_ && converged(); }
@@ -824,11 +730,6 @@ class Autopilot {
   /// The IMU clock: the time of the newest accepted IMU sample (or of initialize()); Time(0)
   /// before the first. The LCM autopilot's status and waypoint plans run on it.
   Time imu_time() const { return have_imu_ ? last_imu_t_ : Time(0); }
-  /// The roll/pitch rate bound of the inversion loop (AutopilotOptions::rate_brake_angle) [rad/s].
-  Scalar rate_limit_xy() const { return chain_.rate_limit_xy(); }
-  /// The smallest roll/pitch angular acceleration the allocation achieves at hover [rad/s^2].
-  Scalar roll_pitch_authority() const { return chain_.roll_pitch_authority(); }
-
   /// True when the EKF runs and has converged since it started (what tick() requires).
   bool estimate_usable() const { return estimate_ok_ && (converged_once_ || converged()); }
   /// The estimate in the controllers' form (meaningful when estimate_converged()).
@@ -845,191 +746,115 @@ class Autopilot {
     return s;
   }
 
-  /// One control step at time t on the EKF's estimate (ExternalEstimator: waiting).
-  Output tick(Time t) { return step(t, nullptr); }
+ protected:
+  ~AutopilotCore() = default;
 
-  /// One control step on a state the caller supplies (an external estimator, or debugging
-  /// with the truth): the EKF is bypassed and the estimate modes (waiting, degraded) are not
-  /// entered; everything else is the same.
-  Output tick(Time t, const VehicleState<Scalar>& external) { return step(t, &external); }
-
-  /// tick() with t in seconds (host conveniences; a non-finite t counts as time not increasing).
-  Output tick(double t) { return step(from_seconds(t), nullptr); }
-  Output tick(double t, const VehicleState<Scalar>& external) { return step(from_seconds(t), &external); }
-
- private:
-  template <int N>
-  static trajectory::Sample<Scalar> sample_thunk(const void* p, Scalar t) {
-    return static_cast<const trajectory::Trajectory<N, Scalar>*>(p)->sample(t);
-  }
-
-  Status reject_imu() {
-    ++counters_.imu_rejected;
-    rejected_since_tick_ = true;
-    return Status::kInvalidArgument;
-  }
-  Status reject_pose(Status s) {
-    ++counters_.poses_rejected;
-    rejected_since_tick_ = true;
-    return s;
-  }
-  Status reject_speeds() {
-    ++counters_.rotor_speeds_rejected;
-    rejected_since_tick_ = true;
-    return Status::kInvalidArgument;
-  }
-
-  // An event stamped more than max_time_jump ahead of the IMU clock (counted as such; the
-  // caller counts the rejection itself).
-  bool ahead_of_clock(Time t) {
-    if (!(have_imu_ && t.us - last_imu_t_.us > max_time_jump_.us)) return false;
-    ++counters_.time_rejected;
-    clock_jump_ = true;
-    return true;
-  }
-
-  // The watchdog's open-loop descent at time t: position, velocity, acceleration of the
-  // vehicle model (down at brake_acceleration to descent_rate, then at that rate).
-  void descent_profile(Time t, Vector3* p, Vector3* v, Vector3* a) const {
-    const Scalar A = options_.brake_acceleration, V = options_.descent_rate, Ta = V / A;
-    const Scalar tau = span_seconds<Scalar>(t, imu_gap_t0_);
-    const bool ramp = tau < Ta;
-    const Scalar z = ramp ? -Scalar(0.5) * A * tau * tau : -Scalar(0.5) * V * Ta - V * (tau - Ta);
-    *p = imu_gap_p0_ + Vector3::UnitZ() * z;
-    *v = -Vector3::UnitZ() * (ramp ? A * tau : V);
-    *a = ramp ? Vector3(-Vector3::UnitZ() * A) : Vector3::Zero();
-  }
-
-  // IMU samples are back after the watchdog's descent: bridging the gap with this sample would
-  // be a guess the poses could not correct (the EKF gates them). The EKF restarts at t where
-  // the descent's model put the vehicle, with wide position and velocity uncertainty (1 m,
-  // 1 m/s: the next pose is fused, not gated), its attitude and biases kept.
-  Status restart_after_imu_gap(Time t) {
-    last_imu_t_ = t;
+  // configure(), after the control chain took the vehicle: the estimator's options, the time
+  // options in integer microseconds, and everything reset (the estimate, the reference, the
+  // failure mask). On error (the EKF's options) nothing of this part changes.
+  FLATRATE_COLD Error configure_core(const RotorGeometry<Scalar>& geometry, const Options& options) {
+    if constexpr (kHasEkf) {
+      // validated once here; restart() in flight re-checks nothing
+      const Error e = ekf_.set_options(options.ekf);
+      if (!e.ok()) return e;
+    }
+    max_imu_dt_us_ = static_cast<std::int64_t>(static_cast<double>(options.ekf.max_imu_dt) * 1e6);
+    if (max_imu_dt_us_ < 1) max_imu_dt_us_ = 1;
+    initialized_at_ = Time(0);
+    initial_poses_ = 0;
+    // The time options in integer microseconds (validated above: finite, bounded).
+    Time::from_seconds(options.pose_timeout, &pose_timeout_);
+    Time::from_seconds(options.descent_timeout, &descent_timeout_);
+    Time::from_seconds(options.failure_detection_time, &failure_detection_time_);
+    Time::from_seconds(options.max_imu_gap, &max_imu_gap_);
+    Time::from_seconds(options.reference_timeout, &reference_timeout_);
+    Time::from_seconds(options.max_time_jump, &max_time_jump_);
+    Time::from_seconds(options.imu_timeout, &imu_timeout_);
+    resync_run_ = 0;
+    resynced_ = false;
+    clock_jump_ = false;
     imu_gap_ = false;
-    imu_back_ = true;  // the next tick brakes to a hold
-    if constexpr (kHasEkf) {
-      const PoseEkfEstimate<Scalar> e = ekf_.estimate();
-      Vector3 a;
-      PoseEkfInitialState<Scalar> init;
-      init.t = t;
-      descent_profile(t, &init.p_W, &init.v_W, &a);
-      init.q_WB = e.q_WB;
-      init.b_w = e.b_w;
-      init.b_a = e.b_a;
-      init.sigma_position = Scalar(1);
-      init.sigma_velocity = Scalar(1);
-      init.sigma_attitude = Scalar(0.2);
-      if (!ekf_.restart(init).ok()) {
-        estimate_ok_ = false;  // kWaiting until a pose restarts it
-        return Status::kNotAvailable;
-      }
-      initialized_at_ = t;
-    }
-    return Status::kLimited;
-  }
-
-  // The IMU clock restarts at t (a run of consistent samples on a new clock, on_imu): the EKF
-  // restarts there from its current estimate, the reference brakes to a hold (a trajectory or
-  // a stream on the old clock means nothing on the new one), the tick clock starts again.
-  Status resync_clock(Time t) {
-    ++counters_.clock_resyncs;
-    resynced_ = true;
-    last_imu_t_ = t;
-    have_imu_ = true;
+    imu_back_ = false;
+    options_ = options;
+    geometry_ = geometry;
+    num_ = geometry.num_rotors;
+    configured_ = true;
+    estimate_ok_ = false;
+    have_imu_ = false;
     have_tick_ = false;
-    below_since_reset();
-    if (!estimate_ok_) return Status::kNotAvailable;
-    if constexpr (kHasEkf) {
-      const PoseEkfEstimate<Scalar> e = ekf_.estimate();
-      PoseEkfInitialState<Scalar> init;
-      init.t = t;
-      init.p_W = e.p_W;
-      init.v_W = e.v_W;
-      init.q_WB = e.q_WB;
-      init.b_w = e.b_w;
-      init.b_a = e.b_a;
-      init.sigma_position = options_.initial_sigma_position;
-      init.sigma_velocity = options_.initial_sigma_velocity;
-      init.sigma_attitude = options_.initial_sigma_attitude;
-      if (!ekf_.restart(init).ok()) {
-        estimate_ok_ = false;  // kWaiting until a pose restarts it
-        return Status::kNotAvailable;
+    follow_ = false;
+    pending_ = false;
+    stream_ = false;
+    hold_set_ = false;
+    approach_pending_ = false;
+    approach_L_ = Scalar(0);
+    pose_gap_ = false;
+    descent_ = false;
+    detected_ = 0;
+    failure_mask_ = 0;
+    rejected_since_tick_ = false;
+    counters_ = AutopilotCounters();
+    for (int i = 0; i < kMaxRotors; ++i) {
+      below_since_[i] = kNever;
+      last_n_cmd_[i] = Scalar(0);
+    }
+    return ok_error();
+  }
+
+  // on_rotor_speeds(): the checks and the detection; *found the rotors found failed now (the
+  // Autopilot applies them to its chain).
+  Status detect_failures(Time t, const Scalar* n, int num, std::uint32_t* found_now) {
+    *found_now = 0;
+    ++counters_.rotor_speeds;
+    if (!configured_ || n == nullptr || num != num_ || !valid_time(t)) return reject_speeds();
+    if (ahead_of_clock(t)) return reject_speeds();
+    for (int i = 0; i < num; ++i)
+      if (!(math::finite(n[i]) && n[i] >= Scalar(0))) return reject_speeds();
+    if (!options_.detect_rotor_failures || !have_tick_) return Status::kOk;
+    std::uint32_t found = 0;
+    for (int i = 0; i < num_; ++i) {
+      if ((failure_mask_ >> i) & 1u) continue;
+      const Scalar cmd = last_n_cmd_[i];
+      // Only a command well above idle and above a tenth of n_max is judged: a quantized
+      // reading (eq 19, steps of ~5 rad/s) of a nearly stopped rotor says nothing.
+      const Scalar floor = std::max(Scalar(2) * geometry_.rotor(i).n_min, Scalar(0.1) * geometry_.rotor(i).n_max);
+      const bool low = cmd >= floor && cmd > Scalar(0) && n[i] < options_.failure_speed_fraction * cmd;
+      if (!low) {
+        below_since_[i] = kNever;
+        continue;
       }
-      initialized_at_ = t;  // counts as a pose: no degraded mode from the old clock's poses
-      start_braking(t, estimate());
-      hold_set_ = true;
-      follow_ = false;
-      stream_ = false;
-      trajectory_ = nullptr;
-      pose_gap_ = false;
-      descent_ = false;
-      imu_gap_ = false;
+      if (below_since_[i] == kNever) below_since_[i] = t.us;
+      if (t.us - below_since_[i] >= failure_detection_time_.us) found |= 1u << i;
     }
-    return Status::kLimited;
+    *found_now = found;
+    return Status::kOk;
   }
 
-  // The "invalid" time of the double-second overloads (a NaN or out-of-range t) and the
-  // "never" of the failure detection.
-  static constexpr std::int64_t kInvalidTime = INT64_MIN;
-  static constexpr std::int64_t kNever = INT64_MIN;
-  // A stamp the onboard arithmetic can take differences of (|t| <= Time::kMaxSeconds).
-  static bool valid_time(Time t) { return t.us >= -kMaxTimeUs && t.us <= kMaxTimeUs; }
-  static constexpr std::int64_t kMaxTimeUs = static_cast<std::int64_t>(Time::kMaxSeconds * 1e6);
-  static Time from_seconds(double t) {
-    Time tt(kInvalidTime);
-    Time::from_seconds(t, &tt);
-    return tt;
-  }
+  // A tick, before and after the control chain (Autopilot::step): prepare_tick() decides the
+  // time, the estimate, the mode and the reference; finish_tick() the status from the chain's.
+  enum class TickStage { kNotConfigured, kWaiting, kFly };
+  struct TickPlan {
+    Scalar dt = Scalar(0);          // since the last tick [s] (0: no integration)
+    VehicleState<Scalar> state;     // what the chain is given
+    FlatReference<Scalar> ref;      // the reference it flies
+    AutopilotMode mode = AutopilotMode::kTracking;
+    const char* reason = "";
+    std::uint32_t apf = kApNone;    // AutopilotFlag bits so far
+  };
 
-  // The EKF's verdict as the event's status: applied or queued kOk, gated kLimited.
-  Status pose_result(const PoseEkfUpdateResult<Scalar>& r) {
-    if (r.applied() || r.verdict == PoseEkfVerdict::kQueued) return Status::kOk;
-    if (r.verdict == PoseEkfVerdict::kRejectedOutlier) return Status::kLimited;  // gated: a usable outcome
-    return reject_pose(r.status);
-  }
-
-  Error apply_failure_mask(std::uint32_t mask) {
-    const Error e = chain_.set_failure_mask(mask);
-    failure_mask_ = mask;
-    below_since_reset();
-    return e;
-  }
-  void below_since_reset() {
-    for (int i = 0; i < kMaxRotors; ++i) below_since_[i] = kNever;
-  }
-
-  bool converged() const {
-    if constexpr (!kHasEkf) {
-      return false;
-    } else {
-      const auto& P = ekf_.covariance();  // at the EKF's horizon: the filter proper
-      Scalar m = P(0, 0);
-      if (P(1, 1) > m) m = P(1, 1);
-      if (P(2, 2) > m) m = P(2, 2);
-      const Scalar s = options_.converged_sigma_position;
-      return m <= s * s;  // false for NaN
-    }
-  }
-
-  // Idle: every live rotor at n_min (the motors armed, no lift to speak of).
-  void idle(Output* out) const {
-    out->n.setZero(num_);
-    for (int i = 0; i < num_; ++i) out->n(i) = ((failure_mask_ >> i) & 1u) ? Scalar(0) : geometry_.rotor(i).n_min;
-    out->u_i.setZero();
-    out->achieved.setZero();
-  }
-
-  Output step(Time t, const VehicleState<Scalar>* external) {
-    Output out;
+  // The chain's allocation has given up the axes `dropped_axes` (AxisBit). kNotConfigured and
+  // kWaiting have filled *out (the Autopilot adds the idle command); kFly has filled
+  // out->failure_mask, state and reference, and *plan.
+  TickStage prepare_tick(Time t, const VehicleState<Scalar>* external, std::uint32_t dropped_axes,
+                         AutopilotReport<Scalar>* report, TickPlan* plan) {
+    AutopilotReport<Scalar>& out = *report;
     out.failure_mask = failure_mask_;
     if (!configured_) {
-      out.n.setZero(Rotors == Eigen::Dynamic ? 0 : kCapacity);
       out.reason = "not configured";
       out.status = Status::kNotAvailable;
       out.autopilot_flags = kApNotConfigured;
       out.flags = kFlagNotConfigured;
-      return out;
+      return TickStage::kNotConfigured;
     }
     ++counters_.ticks;
     std::uint32_t apf = rejected_since_tick_ ? kApRejectedInput : kApNone;
@@ -1072,13 +897,11 @@ class Autopilot {
       // the degraded modes below handle that; waiting is for the start only.
       if (estimate_ok_ && !converged_once_) converged_once_ = converged();
       if (!(estimate_ok_ && converged_once_)) {
-        idle(&out);
         out.mode = AutopilotMode::kWaiting;
         out.reason = estimate_ok_ ? "waiting for a converged estimate" : "waiting for an estimate (no pose yet)";
         out.status = Status::kNotAvailable;
         out.autopilot_flags = apf | kApNoEstimate;
-        remember(out);
-        return out;
+        return TickStage::kWaiting;
       }
       state = estimate();
     }
@@ -1216,7 +1039,7 @@ class Autopilot {
       apf |= kApNoTrajectory;
       ref.p = hold_p_;
     }
-    const bool yaw_dropped = (chain_.allocator().dropped_axes() & kAxisYaw) != 0u;
+    const bool yaw_dropped = (dropped_axes & kAxisYaw) != 0u;
     if (yaw_dropped) {
       ref.follow_heading = true;
       apf |= kApYawDropped;
@@ -1233,22 +1056,28 @@ class Autopilot {
     if ((apf & kApClockResync) != 0u && mode == AutopilotMode::kHolding)
       reason = "the IMU clock jumped: the estimate restarted on the new clock, braking to a hold";
     out.reference = ref;
-    // --- outer loop, rate loop, allocation: the one chain ----------------------------------
-    const ControlChainOutput<Scalar, Rotors> c = chain_.step(ref, state, dt);
-    out.n = c.n;
-    out.rate_thrust = c.rate_thrust;
-    out.u_i = c.u_i;
-    out.achieved = c.achieved;
-    out.flags = c.flags;
-    out.saturated = c.saturated;
-    out.dropped = c.dropped;
-    if (c.saturated != 0u) apf |= kApSaturated;
-    out.mode = mode;
-    out.reason = reason;
-    Status st = c.status;  // the chain's rule, then the autopilot's own limits
+    plan->dt = dt;
+    plan->state = state;
+    plan->ref = ref;
+    plan->mode = mode;
+    plan->reason = reason;
+    plan->apf = apf;
+    return TickStage::kFly;
+  }
+
+  // The tick's status from the chain's (its status and saturated axes; cannot_hover: the
+  // rotors left cannot hover), then the autopilot's own limits.
+  void finish_tick(const TickPlan& plan, Status chain_status, std::uint32_t saturated, bool cannot_hover,
+                   AutopilotReport<Scalar>* report) const {
+    AutopilotReport<Scalar>& out = *report;
+    std::uint32_t apf = plan.apf;
+    if (saturated != 0u) apf |= kApSaturated;
+    out.mode = plan.mode;
+    out.reason = plan.reason;
+    Status st = chain_status;  // the chain's rule, then the autopilot's own limits
     if (st == Status::kInfeasible) {
       apf |= kApInfeasible;
-      out.reason = chain_.allocator().cannot_hover()
+      out.reason = cannot_hover
                        ? "the rotors left cannot hover: the commands are the most they can do, a controlled fall"
                        : "every rotor set left is unable to make thrust: all commands 0";
     } else if (usable(st) && (apf & (kApPoseStale | kApRotorFailed | kApTimeNotIncreasing | kApRejectedInput |
@@ -1257,8 +1086,154 @@ class Autopilot {
     }
     out.status = st;
     out.autopilot_flags = apf;
-    remember(out);
-    return out;
+  }
+
+  template <int N>
+  static trajectory::Sample<Scalar> sample_thunk(const void* p, Scalar t) {
+    return static_cast<const trajectory::Trajectory<N, Scalar>*>(p)->sample(t);
+  }
+
+  Status reject_imu() {
+    ++counters_.imu_rejected;
+    rejected_since_tick_ = true;
+    return Status::kInvalidArgument;
+  }
+  Status reject_pose(Status s) {
+    ++counters_.poses_rejected;
+    rejected_since_tick_ = true;
+    return s;
+  }
+  Status reject_speeds() {
+    ++counters_.rotor_speeds_rejected;
+    rejected_since_tick_ = true;
+    return Status::kInvalidArgument;
+  }
+
+  // An event stamped more than max_time_jump ahead of the IMU clock (counted as such; the
+  // caller counts the rejection itself).
+  bool ahead_of_clock(Time t) {
+    if (!(have_imu_ && t.us - last_imu_t_.us > max_time_jump_.us)) return false;
+    ++counters_.time_rejected;
+    clock_jump_ = true;
+    return true;
+  }
+
+  // The watchdog's open-loop descent at time t: position, velocity, acceleration of the
+  // vehicle model (down at brake_acceleration to descent_rate, then at that rate).
+  void descent_profile(Time t, Vector3* p, Vector3* v, Vector3* a) const {
+    const Scalar A = options_.brake_acceleration, V = options_.descent_rate, Ta = V / A;
+    const Scalar tau = span_seconds<Scalar>(t, imu_gap_t0_);
+    const bool ramp = tau < Ta;
+    const Scalar z = ramp ? -Scalar(0.5) * A * tau * tau : -Scalar(0.5) * V * Ta - V * (tau - Ta);
+    *p = imu_gap_p0_ + Vector3::UnitZ() * z;
+    *v = -Vector3::UnitZ() * (ramp ? A * tau : V);
+    *a = ramp ? Vector3(-Vector3::UnitZ() * A) : Vector3::Zero();
+  }
+
+  // IMU samples are back after the watchdog's descent: bridging the gap with this sample would
+  // be a guess the poses could not correct (the EKF gates them). The EKF restarts at t where
+  // the descent's model put the vehicle, with wide position and velocity uncertainty (1 m,
+  // 1 m/s: the next pose is fused, not gated), its attitude and biases kept.
+  Status restart_after_imu_gap(Time t) {
+    last_imu_t_ = t;
+    imu_gap_ = false;
+    imu_back_ = true;  // the next tick brakes to a hold
+    if constexpr (kHasEkf) {
+      const PoseEkfEstimate<Scalar> e = ekf_.estimate();
+      Vector3 a;
+      PoseEkfInitialState<Scalar> init;
+      init.t = t;
+      descent_profile(t, &init.p_W, &init.v_W, &a);
+      init.q_WB = e.q_WB;
+      init.b_w = e.b_w;
+      init.b_a = e.b_a;
+      init.sigma_position = Scalar(1);
+      init.sigma_velocity = Scalar(1);
+      init.sigma_attitude = Scalar(0.2);
+      if (!ekf_.restart(init).ok()) {
+        estimate_ok_ = false;  // kWaiting until a pose restarts it
+        return Status::kNotAvailable;
+      }
+      initialized_at_ = t;
+    }
+    return Status::kLimited;
+  }
+
+  // The IMU clock restarts at t (a run of consistent samples on a new clock, on_imu): the EKF
+  // restarts there from its current estimate, the reference brakes to a hold (a trajectory or
+  // a stream on the old clock means nothing on the new one), the tick clock starts again.
+  Status resync_clock(Time t) {
+    ++counters_.clock_resyncs;
+    resynced_ = true;
+    last_imu_t_ = t;
+    have_imu_ = true;
+    have_tick_ = false;
+    below_since_reset();
+    if (!estimate_ok_) return Status::kNotAvailable;
+    if constexpr (kHasEkf) {
+      const PoseEkfEstimate<Scalar> e = ekf_.estimate();
+      PoseEkfInitialState<Scalar> init;
+      init.t = t;
+      init.p_W = e.p_W;
+      init.v_W = e.v_W;
+      init.q_WB = e.q_WB;
+      init.b_w = e.b_w;
+      init.b_a = e.b_a;
+      init.sigma_position = options_.initial_sigma_position;
+      init.sigma_velocity = options_.initial_sigma_velocity;
+      init.sigma_attitude = options_.initial_sigma_attitude;
+      if (!ekf_.restart(init).ok()) {
+        estimate_ok_ = false;  // kWaiting until a pose restarts it
+        return Status::kNotAvailable;
+      }
+      initialized_at_ = t;  // counts as a pose: no degraded mode from the old clock's poses
+      start_braking(t, estimate());
+      hold_set_ = true;
+      follow_ = false;
+      stream_ = false;
+      trajectory_ = nullptr;
+      pose_gap_ = false;
+      descent_ = false;
+      imu_gap_ = false;
+    }
+    return Status::kLimited;
+  }
+
+  // The "invalid" time of the double-second overloads (a NaN or out-of-range t) and the
+  // "never" of the failure detection.
+  static constexpr std::int64_t kInvalidTime = INT64_MIN;
+  static constexpr std::int64_t kNever = INT64_MIN;
+  // A stamp the onboard arithmetic can take differences of (|t| <= Time::kMaxSeconds).
+  static bool valid_time(Time t) { return t.us >= -kMaxTimeUs && t.us <= kMaxTimeUs; }
+  static constexpr std::int64_t kMaxTimeUs = static_cast<std::int64_t>(Time::kMaxSeconds * 1e6);
+  static Time from_seconds(double t) {
+    Time tt(kInvalidTime);
+    Time::from_seconds(t, &tt);
+    return tt;
+  }
+
+  // The EKF's verdict as the event's status: applied or queued kOk, gated kLimited.
+  Status pose_result(const PoseEkfUpdateResult<Scalar>& r) {
+    if (r.applied() || r.verdict == PoseEkfVerdict::kQueued) return Status::kOk;
+    if (r.verdict == PoseEkfVerdict::kRejectedOutlier) return Status::kLimited;  // gated: a usable outcome
+    return reject_pose(r.status);
+  }
+
+  void below_since_reset() {
+    for (int i = 0; i < kMaxRotors; ++i) below_since_[i] = kNever;
+  }
+
+  bool converged() const {
+    if constexpr (!kHasEkf) {
+      return false;
+    } else {
+      const auto& P = ekf_.covariance();  // at the EKF's horizon: the filter proper
+      Scalar m = P(0, 0);
+      if (P(1, 1) > m) m = P(1, 1);
+      if (P(2, 2) > m) m = P(2, 2);
+      const Scalar s = options_.converged_sigma_position;
+      return m <= s * s;  // false for NaN
+    }
   }
 
   // Braking (entering a degraded hold): from the estimated p0, v0 decelerate at
@@ -1337,16 +1312,11 @@ class Autopilot {
     return approach_L_ > Scalar(0) && span_seconds<Scalar>(t, brake_t0_) - brake_T_ < approach_T_;
   }
 
-  void remember(const Output& out) {
-    for (int i = 0; i < num_; ++i) last_n_cmd_[i] = out.n(i);
-  }
-
   Options options_;
   RotorGeometry<Scalar> geometry_;
   int num_ = 0;
   bool configured_ = false;
   Estimator ekf_;  // the pose EKF, or nothing (ExternalEstimator)
-  ControlChain<Scalar, Rotors> chain_;  // outer loop, rate loop, allocation on the vehicle model
   // estimate
   bool estimate_ok_ = false;
   bool converged_once_ = false;  // the estimate reached converged_sigma_position since it started
@@ -1408,6 +1378,146 @@ class Autopilot {
   bool rejected_since_tick_ = false;
   AutopilotCounters counters_;
 };
+
+}  // namespace detail
+
+/// The onboard stack. Scalar float or double; Rotors the rotor count when fixed at compile
+/// time, or Eigen::Dynamic (default) for up to kMaxRotors; Estimator the pose EKF (default) or
+/// ExternalEstimator.
+template <class Scalar = double, int Rotors = Eigen::Dynamic, class Estimator = PoseEkf<Scalar>>
+class Autopilot : public detail::AutopilotCore<Scalar, Estimator> {
+  using Core = detail::AutopilotCore<Scalar, Estimator>;
+
+ public:
+  using typename Core::Options;
+  using typename Core::Vector3;
+  using Output = AutopilotOutput<Scalar, Rotors>;
+  static constexpr int kCapacity = Output::kCapacity;
+
+  Autopilot() = default;
+  Autopilot(const Autopilot&) = delete;
+  Autopilot& operator=(const Autopilot&) = delete;
+
+  /// Configure for a vehicle (validated) with options. Resets everything: the estimate, the
+  /// reference (none), the failure mask. On error nothing changes.
+  FLATRATE_COLD Error configure(const RotorGeometry<Scalar>& geometry, const Options& options = Options()) {
+    Error e = options.validate();
+    if (!e.ok()) return e;
+    // The vehicle, derived once (VehicleModel), and the one control chain on it.
+    VehicleModel<Scalar, Rotors> model;
+    e = model.build(geometry, options.vehicle());
+    if (!usable(e.status)) return e;
+    e = chain_.configure(model, options.chain());
+    if (!e.ok()) return e;
+    e = this->configure_core(geometry, options);
+    if (!e.ok()) return e;
+    chain_.reset();
+    return ok_error();
+  }
+
+  /// Measured rotor speeds [rad/s] at t (num must equal the rotor count): rotor-failure
+  /// detection (options.detect_rotor_failures). kInvalidArgument (rejected, counted) for a
+  /// wrong count or non-finite or negative values; kLimited when a failure was detected now.
+  Status on_rotor_speeds(Time t, const Scalar* n, int num) {
+    std::uint32_t found = 0;
+    const Status s = this->detect_failures(t, n, num, &found);
+    if (found == 0u) return s;
+    this->detected_ |= found;
+    apply_failure_mask(this->failure_mask_ | found);
+    return Status::kLimited;
+  }
+  /// on_rotor_speeds() with t in seconds (host convenience).
+  Status on_rotor_speeds(double t, const Scalar* n, int num) {
+    return on_rotor_speeds(Core::from_seconds(t), n, num);
+  }
+
+  /// Rotors known to have failed (bit i: rotor i+1); 0 clears. kInvalidArgument (nothing
+  /// changes) for bits naming rotors the vehicle does not have; kLimited when axes were
+  /// given up; kInfeasible when no rotor set is left that can make thrust, or the rotors left
+  /// cannot hover (the mask is in use all the same: the ticks say kInfeasible).
+  Error set_failure_mask(std::uint32_t mask) {
+    if (!this->configured_) return error_text(Status::kNotAvailable, "autopilot: configure() first");
+    const std::uint32_t valid = this->num_ >= 32 ? ~0u : ((1u << this->num_) - 1u);
+    if ((mask & ~valid) != 0u)
+      return failure_mask_beyond("autopilot", mask, this->num_);
+    return apply_failure_mask(mask);
+  }
+
+  const Allocator<Scalar, Rotors>& allocator() const { return chain_.allocator(); }
+  /// The control chain (outer loop, rate loop, allocation) and its vehicle model.
+  const ControlChain<Scalar, Rotors>& chain() const { return chain_; }
+  /// The roll/pitch rate bound of the inversion loop (AutopilotOptions::rate_brake_angle) [rad/s].
+  Scalar rate_limit_xy() const { return chain_.rate_limit_xy(); }
+  /// The smallest roll/pitch angular acceleration the allocation achieves at hover [rad/s^2].
+  Scalar roll_pitch_authority() const { return chain_.roll_pitch_authority(); }
+
+  /// One control step at time t on the EKF's estimate (ExternalEstimator: waiting).
+  Output tick(Time t) { return step(t, nullptr); }
+
+  /// One control step on a state the caller supplies (an external estimator, or debugging
+  /// with the truth): the EKF is bypassed and the estimate modes (waiting, degraded) are not
+  /// entered; everything else is the same.
+  Output tick(Time t, const VehicleState<Scalar>& external) { return step(t, &external); }
+
+  /// tick() with t in seconds (host conveniences; a non-finite t counts as time not increasing).
+  Output tick(double t) { return step(Core::from_seconds(t), nullptr); }
+  Output tick(double t, const VehicleState<Scalar>& external) {
+    return step(Core::from_seconds(t), &external);
+  }
+
+ private:
+  Error apply_failure_mask(std::uint32_t mask) {
+    const Error e = chain_.set_failure_mask(mask);
+    this->failure_mask_ = mask;
+    this->below_since_reset();
+    return e;
+  }
+
+  // Idle: every live rotor at n_min (the motors armed, no lift to speak of).
+  void idle(Output* out) const {
+    out->n.setZero(this->num_);
+    for (int i = 0; i < this->num_; ++i)
+      out->n(i) = ((this->failure_mask_ >> i) & 1u) ? Scalar(0) : this->geometry_.rotor(i).n_min;
+    out->u_i.setZero();
+    out->achieved.setZero();
+  }
+
+  Output step(Time t, const VehicleState<Scalar>* external) {
+    Output out;
+    typename Core::TickPlan plan;
+    switch (this->prepare_tick(t, external, chain_.allocator().dropped_axes(), &out, &plan)) {
+      case Core::TickStage::kNotConfigured:
+        out.n.setZero(Rotors == Eigen::Dynamic ? 0 : kCapacity);
+        return out;
+      case Core::TickStage::kWaiting:
+        idle(&out);
+        remember(out);
+        return out;
+      case Core::TickStage::kFly:
+        break;
+    }
+    // --- outer loop, rate loop, allocation: the one chain ----------------------------------
+    const ControlChainOutput<Scalar, Rotors> c = chain_.step(plan.ref, plan.state, plan.dt);
+    out.n = c.n;
+    out.rate_thrust = c.rate_thrust;
+    out.u_i = c.u_i;
+    out.achieved = c.achieved;
+    out.flags = c.flags;
+    out.saturated = c.saturated;
+    out.dropped = c.dropped;
+    this->finish_tick(plan, c.status, c.saturated,
+                      c.status == Status::kInfeasible && chain_.allocator().cannot_hover(), &out);
+    remember(out);
+    return out;
+  }
+
+  void remember(const Output& out) {
+    for (int i = 0; i < this->num_; ++i) this->last_n_cmd_[i] = out.n(i);
+  }
+
+  ControlChain<Scalar, Rotors> chain_;  // outer loop, rate loop, allocation on the vehicle model
+};
+
 
 using AutopilotD = Autopilot<double>;
 using AutopilotF = Autopilot<float>;

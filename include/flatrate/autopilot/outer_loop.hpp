@@ -9,15 +9,25 @@
 // All three are held by value (no heap, no virtual call); the type is chosen at configure()
 // time and update() dispatches in this one place. Gains come from ControllerGains, the one
 // source of the tuned defaults (control/controller_gains.hpp).
+//
+// FLATRATE_BASELINES (default 1): 0 builds the inversion controller alone, for firmware that
+// flies only it (docs/embedded.md): SE(3) and the cascade are then neither compiled nor held,
+// and configure() refuses them with kNotAvailable.
 #pragma once
+
+#ifndef FLATRATE_BASELINES
+#define FLATRATE_BASELINES 1
+#endif
 
 #include <Eigen/Core>
 #include <cstdint>
 
 #include "flatrate/allocation/rotor_geometry.hpp"
 #include "flatrate/allocation/vehicle_model.hpp"
+#if FLATRATE_BASELINES
 #include "flatrate/baselines/cascaded_controller.hpp"
 #include "flatrate/baselines/se3_controller.hpp"
+#endif
 #include "flatrate/control/controller_gains.hpp"
 #include "flatrate/control/position_controller.hpp"
 #include "flatrate/control/rate_controller.hpp"
@@ -147,6 +157,7 @@ class OuterLoop {
         rate_ = rc;
         break;
       }
+#if FLATRATE_BASELINES
       case OuterLoopType::kSe3: {
         baselines::Se3Controller<Scalar> c;
         e = c.set_inertia(inertia);
@@ -182,6 +193,13 @@ class OuterLoop {
         cascade_ = c;
         break;
       }
+#else
+      case OuterLoopType::kSe3:
+      case OuterLoopType::kCascade:
+        (void)inertia;
+        return make_error(Status::kNotAvailable, "outer loop: %s is not built in (FLATRATE_BASELINES=0)",
+                          outer_loop_name(type));
+#endif
       default:
         return make_error(Status::kInvalidArgument, "outer loop: unknown type %d", static_cast<int>(type));
     }
@@ -197,8 +215,10 @@ class OuterLoop {
   /// Clear the controllers' memory (yaw integrator, PID integrators).
   void reset() {
     inversion_.reset();
+#if FLATRATE_BASELINES
     se3_.reset();
     cascade_.reset();
+#endif
   }
 
   /// One step at the control rate; dt [s] since the last step (integrators; <= 0 freezes
@@ -222,6 +242,7 @@ class OuterLoop {
     switch (type_) {
       case OuterLoopType::kInversion:  // above
         break;
+#if FLATRATE_BASELINES
       case OuterLoopType::kSe3:
         out.virtual_input = se3_.update(ref, state, dt);
         finish_baseline(&out);
@@ -230,6 +251,10 @@ class OuterLoop {
         out.virtual_input = cascade_.update(ref, state, dt);
         finish_baseline(&out);
         break;
+#else
+      default:  // refused by configure()
+        break;
+#endif
     }
     return out;
   }
@@ -247,8 +272,10 @@ class OuterLoop {
   bool configured_ = false;
   PositionController<Scalar> inversion_;
   RateController<Scalar> rate_;
+#if FLATRATE_BASELINES
   baselines::Se3Controller<Scalar> se3_;
   baselines::CascadedController<Scalar> cascade_;
+#endif
 };
 
 }  // namespace flatrate
