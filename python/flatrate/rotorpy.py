@@ -1,0 +1,259 @@
+"""flatrate inside RotorPy (issue 26 part 5): flatrate's controller and its Autopilot as RotorPy
+controller classes, for RotorPy 3 (https://github.com/spencerfolk/rotorpy; `pip install
+flatrate[rotorpy]`).
+
+    from rotorpy.vehicles.multirotor import Multirotor
+    from rotorpy.vehicles.hummingbird_params import quad_params
+    from flatrate.rotorpy import FlatrateController, FlatrateAutopilot
+
+    # flatrate's control chain on the state RotorPy hands a controller (the truth, or the
+    # motion capture's with use_mocap=True):
+    controller = FlatrateController(quad_params)
+    # the whole onboard stack on RotorPy's IMU and a motion-capture pose; give RotorPy its
+    # sensor tap as the estimator:
+    autopilot = FlatrateAutopilot(quad_params)
+    simulate(world, x0, Multirotor(quad_params), autopilot, trajectory, wind, imu, mocap,
+             autopilot.estimator, t_final, t_step, safety_margin, use_mocap=False)
+
+Both command rotor speeds (RotorPy's 'cmd_motor_speeds' abstraction, the vehicle's default).
+The vehicle comes from RotorPy's parameter dict (vehicle_urdf): mass, inertia, rotor positions
+and directions, k_eta, k_m, the speed range and tau_m. RotorPy's rotor drag, flapping and
+frame drag are not in flatrate's model.
+
+Conventions (checked in tests/python/test_rotorpy.py): both use a z-up world and an x-forward,
+z-up body; RotorPy's quaternions are (x, y, z, w), flatrate's (w, x, y, z); RotorPy's rotor
+direction +1 makes +k_m n^2 of yaw moment, which is flatrate's spin cw (spin -1: the reaction
+moment is -spin k_m F).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import Controller, Vehicle
+from .autopilot import Autopilot
+
+GRAVITY = 9.81
+ACCELERATIONS = ("difference", "model", "dynamics", "zero")
+
+
+def vehicle_urdf(params: dict, name: str = "rotorpy_vehicle") -> str:
+    """A URDF (flatrate's rotor elements, docs/urdf.md) for a RotorPy parameter dict such as
+    rotorpy.vehicles.hummingbird_params.quad_params. The rotors keep RotorPy's order."""
+    def num(key):
+        if key not in params:
+            raise KeyError(f"RotorPy parameters lack {key!r}")
+        v = float(params[key])
+        if not np.isfinite(v):
+            raise ValueError(f"RotorPy parameter {key!r} is not finite: {v}")
+        return v
+
+    positions = params["rotor_pos"]
+    dirs = np.asarray(params["rotor_directions"], dtype=float).reshape(-1)
+    keys = list(positions.keys())
+    if len(keys) != int(params.get("num_rotors", len(keys))) or len(keys) != dirs.size:
+        raise ValueError(f"RotorPy parameters: {len(keys)} rotor positions, {dirs.size} directions, "
+                         f"num_rotors {params.get('num_rotors')}")
+    if np.any(np.abs(np.abs(dirs) - 1.0) > 1e-12):
+        raise ValueError(f"RotorPy rotor_directions must be +1 or -1, got {dirs.tolist()}")
+    k_eta, k_m = num("k_eta"), num("k_m")
+    if not (k_eta > 0 and k_m > 0):
+        raise ValueError(f"RotorPy k_eta and k_m must be positive, got {k_eta}, {k_m}")
+    tau = num("tau_m")
+    out = ['<?xml version="1.0"?>',
+           f'<!-- made by flatrate.rotorpy.vehicle_urdf from RotorPy parameters -->',
+           f'<robot name="{name}" xmlns:flatrate="https://github.com/flatrate/flatrate/urdf">',
+           '  <link name="base_link">', '    <inertial>', '      <origin xyz="0 0 0" rpy="0 0 0"/>',
+           f'      <mass value="{num("mass")!r}"/>',
+           f'      <inertia ixx="{num("Ixx")!r}" ixy="{float(params.get("Ixy", 0.0))!r}" '
+           f'ixz="{float(params.get("Ixz", 0.0))!r}" iyy="{num("Iyy")!r}" '
+           f'iyz="{float(params.get("Iyz", 0.0))!r}" izz="{num("Izz")!r}"/>',
+           '    </inertial>', '  </link>']
+    for i, key in enumerate(keys):
+        p = np.asarray(positions[key], dtype=float).reshape(-1)
+        if p.size != 3 or not np.all(np.isfinite(p)):
+            raise ValueError(f"RotorPy rotor position {key!r} must be 3 finite numbers, got {positions[key]}")
+        out += [f'  <joint name="rotor_{i}_joint" type="continuous">',
+                f'    <origin xyz="{float(p[0])!r} {float(p[1])!r} {float(p[2])!r}" rpy="0 0 0"/>', '    <axis xyz="0 0 1"/>',
+                '    <parent link="base_link"/>', f'    <child link="rotor_{i}"/>', '  </joint>',
+                f'  <link name="rotor_{i}"/>']
+    for i in range(len(keys)):
+        spin = "cw" if dirs[i] > 0 else "ccw"  # +1: +k_m n^2 about z, flatrate's -spin k_m F
+        out.append(f'  <flatrate:rotor joint="rotor_{i}_joint" index="{i}" spin="{spin}" k_n="{k_eta!r}" '
+                   f'k_m="{k_m / k_eta!r}" n_min="{num("rotor_speed_min")!r}" '
+                   f'n_max="{num("rotor_speed_max")!r}" tau_up="{tau!r}" tau_down="{tau!r}"/>')
+    out.append("</robot>")
+    return "\n".join(out) + "\n"
+
+
+def vehicle(params: dict) -> Vehicle:
+    """flatrate's Vehicle for a RotorPy parameter dict (vehicle_urdf)."""
+    return Vehicle.from_urdf_string(vehicle_urdf(params))
+
+
+def _wxyz(q_xyzw) -> np.ndarray:
+    q = np.asarray(q_xyzw, dtype=float).reshape(-1)
+    return np.array([q[3], q[0], q[1], q[2]])
+
+
+def _rotation(q_xyzw) -> np.ndarray:
+    x, y, z, w = (float(c) for c in np.asarray(q_xyzw, dtype=float).reshape(-1))
+    n = x * x + y * y + z * z + w * w
+    s = 2.0 / n if n > 0 else 0.0
+    return np.array([[1 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w)],
+                     [s * (x * y + z * w), 1 - s * (x * x + z * z), s * (y * z - x * w)],
+                     [s * (x * z - y * w), s * (y * z + x * w), 1 - s * (x * x + y * y)]])
+
+
+def _reference(flat: dict) -> dict:
+    z = np.zeros(3)
+    return {"p": flat["x"], "v": flat.get("x_dot", z), "a": flat.get("x_ddot", z), "j": flat.get("x_dddot", z),
+            "snap": flat.get("x_ddddot", z), "yaw": float(flat.get("yaw", 0.0)),
+            "yaw_rate": float(flat.get("yaw_dot", 0.0)), "yaw_acceleration": float(flat.get("yaw_ddot", 0.0))}
+
+
+def _command(n: np.ndarray, k_eta: float, w_B=None) -> dict:
+    """RotorPy's control dict: every key its own controllers return (simulate merges them)."""
+    thrusts = k_eta * n * n
+    return {"cmd_motor_speeds": n, "cmd_motor_thrusts": thrusts, "cmd_thrust": float(np.sum(thrusts)),
+            "cmd_moment": np.zeros(3), "cmd_q": np.array([0.0, 0.0, 0.0, 1.0]),
+            "cmd_w": np.zeros(3) if w_B is None else np.asarray(w_B, dtype=float), "cmd_v": np.zeros(3),
+            "cmd_acc": np.zeros(3)}
+
+
+class FlatrateController:
+    """flatrate's control chain (the inversion controller by default: outer loop, rate loop,
+    allocation; flatrate.Controller) as a RotorPy controller, on the state RotorPy gives.
+
+    The paper's controller feeds back the measured acceleration; RotorPy hands a controller
+    none, so `acceleration` says where it comes from:
+      "difference" (default): (v_k - v_{k-1}) / (t_k - t_{k-1}) of the states given (zero at the
+                   first call): the mean acceleration of the last step, one step late;
+      "model":     the rotors' thrust along the body z axis from the state's rotor_speeds
+                   (RotorPy's true state has them), minus gravity: no drag (what the model knows);
+      "dynamics":  RotorPy's own dynamics, multirotor.statedot(state, last command, dt)['vdot'] with
+                   the Multirotor given as `multirotor`: the perfect acceleration RotorPy's IMU sees;
+      "zero", or a callable (t, state) -> a_W [m/s^2].
+    Other keyword options: those of flatrate.Controller (controller="se3", gains, ...)."""
+
+    def __init__(self, params: dict, *, acceleration="difference", multirotor=None, **options):
+        if not callable(acceleration) and acceleration not in ACCELERATIONS:
+            raise ValueError(f"acceleration must be one of {ACCELERATIONS} or a callable, got {acceleration!r}")
+        if acceleration == "dynamics" and multirotor is None:
+            raise ValueError('acceleration="dynamics" needs the RotorPy Multirotor as multirotor=')
+        self.params = params
+        self.k_eta = float(params["k_eta"])
+        self.mass = float(params["mass"])
+        self.acceleration = acceleration
+        self.multirotor = multirotor
+        self.flatrate_vehicle = vehicle(params)
+        self.chain = Controller(self.flatrate_vehicle, **options)
+        self._t = None
+        self._v = None
+        self._last = None
+        self.last_command = None  # flatrate.Command of the last update
+
+    def _acceleration(self, t: float, state: dict) -> np.ndarray:
+        a = self.acceleration
+        if callable(a):
+            return np.asarray(a(t, state), dtype=float).reshape(3)
+        if a == "zero":
+            return np.zeros(3)
+        if a == "difference":
+            v = np.asarray(state["v"], dtype=float)
+            out = np.zeros(3) if self._t is None or not t > self._t else (v - self._v) / (t - self._t)
+            self._v = v.copy()
+            return out
+        if a == "model":
+            n = np.asarray(state["rotor_speeds"], dtype=float)
+            return _rotation(state["q"])[:, 2] * (self.k_eta * float(np.sum(n * n)) / self.mass) - \
+                np.array([0.0, 0.0, GRAVITY])
+        # "dynamics": RotorPy's, under the command being flown since the last update
+        if self._last is None or self._t is None or not t > self._t:
+            return np.zeros(3)
+        return np.asarray(self.multirotor.statedot(state, self._last, t - self._t)["vdot"], dtype=float)
+
+    def update(self, t: float, state: dict, flat_output: dict) -> dict:
+        a_W = self._acceleration(t, state)
+        dt = 0.0 if self._t is None else max(0.0, t - self._t)
+        s = {"p_W": state["x"], "v_W": state["v"], "q_WB": _wxyz(state["q"]), "a_W": a_W, "w_B": state["w"]}
+        cmd = self.chain.step(_reference(flat_output), s, dt)
+        self._t = t
+        self.last_command = cmd
+        self._last = _command(np.asarray(cmd.n, dtype=float), self.k_eta, cmd.w_B)
+        return self._last
+
+
+class _SensorTap:
+    """RotorPy's estimator slot: keeps the newest IMU sample, motion-capture pose and true rotor
+    speeds for FlatrateAutopilot.update, which runs right after it each step."""
+
+    def __init__(self):
+        self.imu = None
+        self.mocap = None
+        self.rotor_speeds = None
+
+    def step(self, ground_truth_state, controller_command, imu_measurement, mocap_measurement):
+        self.imu = imu_measurement
+        self.mocap = mocap_measurement
+        self.rotor_speeds = ground_truth_state.get("rotor_speeds")
+        return {"filter_state": [], "covariance": []}
+
+
+class FlatrateAutopilot:
+    """flatrate's Autopilot (pose EKF, reference, control chain, failure handling) as a RotorPy
+    controller, on RotorPy's IMU and a motion-capture pose: pass `estimator` (a sensor tap) as
+    RotorPy's estimator. Each update(t, ...) gives the Autopilot the step's IMU sample (time t),
+    the true rotor speeds (rotor_speed_feedback, for its failure detection), a pose every
+    1 / pose_rate s delivered pose_latency s after it was taken, flat_output as its reference
+    (set_reference), and returns its tick's rotor speeds.
+
+    At the first update the estimate starts at the state given there (RotorPy's initial state),
+    as a vehicle placed at a surveyed spot. The floor is off by default (option floor, -inf):
+    RotorPy has no ground. Other keyword options: those of flatrate.Autopilot."""
+
+    def __init__(self, params: dict, *, pose_rate: float = 100.0, pose_latency: float = 0.0,
+                 rotor_speed_feedback: bool = True, **options):
+        if not (np.isfinite(pose_rate) and pose_rate > 0):
+            raise ValueError(f"pose_rate must be positive, got {pose_rate}")
+        if not (np.isfinite(pose_latency) and pose_latency >= 0):
+            raise ValueError(f"pose_latency must be >= 0, got {pose_latency}")
+        options.setdefault("floor", float("-inf"))
+        self.params = params
+        self.k_eta = float(params["k_eta"])
+        self.flatrate_vehicle = vehicle(params)
+        self.autopilot = Autopilot(self.flatrate_vehicle, **options)
+        self.estimator = _SensorTap()
+        self.pose_period = 1.0 / pose_rate
+        self.pose_latency = pose_latency
+        self.rotor_speed_feedback = rotor_speed_feedback
+        self._started = False
+        self._next_pose = 0.0
+        self._queue = []  # (t_sample, p, q_wxyz) taken, not delivered yet
+        self.outputs = []  # flatrate AutopilotOutput of every update
+        self.poses_sent = 0
+        self.poses_refused = 0  # the Autopilot's status < 0 or gated (> 0 and not fused)
+
+    def update(self, t: float, state: dict, flat_output: dict) -> dict:
+        ap = self.autopilot
+        tap = self.estimator
+        if not self._started:
+            ap.initialize(t, state["x"], _wxyz(state["q"]), state["v"])
+            self._started = True
+            self._next_pose = t + self.pose_period
+        else:
+            if tap.imu is not None:
+                ap.imu(t, tap.imu["gyro"], tap.imu["accel"])
+            if self.rotor_speed_feedback and tap.rotor_speeds is not None:
+                ap.rotor_speeds(t, tap.rotor_speeds)
+            if tap.mocap is not None and t >= self._next_pose - 1e-9:
+                self._queue.append((t, np.asarray(tap.mocap["x"], dtype=float), _wxyz(tap.mocap["q"])))
+                self._next_pose += self.pose_period
+            while self._queue and self._queue[0][0] + self.pose_latency <= t + 1e-9:
+                ts, p, q = self._queue.pop(0)
+                st = ap.pose(ts, p, q)
+                self.poses_sent += 1
+                self.poses_refused += st != 0
+        ap.set_reference(t, _reference(flat_output))
+        out = ap.tick(t)
+        self.outputs.append(out)
+        return _command(np.asarray(out.n, dtype=float), self.k_eta, out.w_B)

@@ -1,0 +1,102 @@
+"""flatrate inside RotorPy (issue 26 part 5; python/flatrate/rotorpy.py), when RotorPy is
+installed (scripts/install-deps puts it in .venv; skipped with a message otherwise).
+
+- The vehicle: the effectiveness flatrate derives from RotorPy's parameters equals RotorPy's own
+  wrench map (Multirotor.f_to_TM: thrust and moments per rotor thrust) and its inertia and mass,
+  yaw signs included; the hover speeds are sqrt(m g / (4 k_eta)).
+- Brief flights in RotorPy's plant (its rotor drag, motor lag, IMU and motion capture), against
+  RotorPy's SE3Control on the same seed: in 3 m/s of wind, flatrate's controller on the true state
+  and the Autopilot on the IMU and a 100 Hz pose both hold within 5 cm after the first second,
+  where SE3 (no integrator) sits about 20 cm downwind; the Autopilot fuses every pose.
+- Bad input is refused with the reason. Run as `make pytest` does (FLATRATE_C_LIB set)."""
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(REPO / "python"))
+
+pytest.importorskip("rotorpy", reason="RotorPy is not installed (pip install flatrate[rotorpy])")
+
+from rotorpy.controllers.quadrotor_control import SE3Control  # noqa: E402
+from rotorpy.estimators.nullestimator import NullEstimator  # noqa: E402
+from rotorpy.sensors.external_mocap import MotionCapture  # noqa: E402
+from rotorpy.sensors.imu import Imu  # noqa: E402
+from rotorpy.simulate import simulate  # noqa: E402
+from rotorpy.trajectories.hover_traj import HoverTraj  # noqa: E402
+from rotorpy.vehicles.hummingbird_params import quad_params  # noqa: E402
+from rotorpy.vehicles.multirotor import Multirotor  # noqa: E402
+from rotorpy.wind.default_winds import ConstantWind  # noqa: E402
+from rotorpy.world import World  # noqa: E402
+
+from flatrate import rotorpy as frp  # noqa: E402
+
+RATE = 500
+
+
+def test_the_vehicle_is_rotorpys():
+    """flatrate's effectiveness B (u_i = [w_dot; T/m] = B n^2) against RotorPy's wrench map:
+    [T; M] = f_to_TM (k_eta n^2), so B = diag(J^-1, 1/m) [M rows; T row] k_eta."""
+    v = frp.vehicle(quad_params)
+    assert v.num_rotors == 4
+    mr = Multirotor(quad_params)
+    W = mr.f_to_TM * quad_params["k_eta"]  # rows T, Mx, My, Mz per n^2
+    J = np.array([[quad_params["Ixx"], quad_params["Ixy"], quad_params["Ixz"]],
+                  [quad_params["Ixy"], quad_params["Iyy"], quad_params["Iyz"]],
+                  [quad_params["Ixz"], quad_params["Iyz"], quad_params["Izz"]]])
+    B = np.vstack([np.linalg.solve(J, W[1:4]), W[0:1] / quad_params["mass"]])
+    np.testing.assert_allclose(v.effectiveness, B, rtol=1e-9, atol=1e-12)
+    n_hover = np.sqrt(quad_params["mass"] * 9.81 / (4 * quad_params["k_eta"]))
+    np.testing.assert_allclose(v.hover_speeds, np.full(4, n_hover), rtol=1e-6)
+    rotors = v.rotors
+    assert [r["n_max"] for r in rotors] == [quad_params["rotor_speed_max"]] * 4
+
+
+def test_bad_parameters_and_options_are_refused():
+    bad = dict(quad_params, k_eta=-1.0)
+    with pytest.raises(ValueError, match="k_eta"):
+        frp.vehicle_urdf(bad)
+    bad = dict(quad_params, rotor_directions=np.array([1, -1, 1]))
+    with pytest.raises(ValueError, match="directions"):
+        frp.vehicle_urdf(bad)
+    bad = dict(quad_params, mass=float("nan"))
+    with pytest.raises(ValueError, match="mass"):
+        frp.vehicle_urdf(bad)
+    with pytest.raises(ValueError, match="acceleration"):
+        frp.FlatrateController(quad_params, acceleration="guess")
+    with pytest.raises(ValueError, match="multirotor"):
+        frp.FlatrateController(quad_params, acceleration="dynamics")
+    with pytest.raises(ValueError, match="pose_rate"):
+        frp.FlatrateAutopilot(quad_params, pose_rate=0.0)
+    with pytest.raises(TypeError):
+        frp.FlatrateAutopilot(quad_params, no_such_option=1.0)
+
+
+def _fly(controller, estimator, seconds=2.0, seed=3):
+    np.random.seed(seed)
+    x0 = {"x": np.zeros(3), "v": np.zeros(3), "q": np.array([0.0, 0.0, 0.0, 1.0]), "w": np.zeros(3),
+          "wind": np.zeros(3), "rotor_speeds": np.full(4, 1788.53)}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        out = simulate(World.empty((-5, 5, -5, 5, -5, 5)), x0, Multirotor(quad_params), controller, HoverTraj(),
+                       ConstantWind(3.0, 0.0, 0.0), Imu(sampling_rate=RATE), MotionCapture(sampling_rate=RATE),
+                       estimator, seconds, 1.0 / RATE, 0.25, use_mocap=False, terminate=False)
+    t, state, flat = out[0], out[1], out[3]
+    assert t[-1] >= seconds - 2.0 / RATE, out[8]  # flown to the end, not stopped
+    e = np.linalg.norm(state["x"] - flat["x"], axis=1)
+    return float(np.sqrt(np.mean(e[t >= 1.0] ** 2)))
+
+
+def test_in_wind_flatrate_holds_where_se3_drifts():
+    se3 = _fly(SE3Control(quad_params), NullEstimator())
+    chain = _fly(frp.FlatrateController(quad_params), NullEstimator())
+    ap = frp.FlatrateAutopilot(quad_params)
+    autopilot = _fly(ap, ap.estimator)
+    assert se3 > 0.10, se3  # a PD law without integrator holds off downwind
+    assert chain < 0.05, chain
+    assert autopilot < 0.05, autopilot
+    assert ap.poses_sent >= 190 and ap.poses_refused == 0, (ap.poses_sent, ap.poses_refused)
+    assert {o.mode for o in ap.outputs} == {"tracking"}
