@@ -99,6 +99,52 @@ TYPED_TEST(ControlChainTyped, AfterAFailureTheHeadingIsFollowed) {
   EXPECT_EQ(c0.n(0), S(0));
 }
 
+// After a rotor failure the inversion loop slows to what the rotors left can do (the tilted
+// hexacopter's yaw spin, bench/README.md "A rotor lost at a random time"): its rate bound is the
+// braking rule sqrt(2 alpha 0.25) and its bandwidths scale by sqrt(alpha / alpha_0), with the
+// authorities found here by asking an allocator of our own for +-1e4 rad/s^2 at hover thrust;
+// clearing the mask restores both.
+TYPED_TEST(ControlChainTyped, AfterAFailureTheLoopSlowsToTheRotorsLeft) {
+  using S = TypeParam;
+  VehicleModel<S> model;
+  ASSERT_TRUE(model.build(make_firefly<S>()).ok());
+  auto authority = [&](std::uint32_t mask) {
+    Allocator<S> a;
+    EXPECT_TRUE(usable(a.configure(model.nominal(), model.options().allocation).status));
+    a.set_failure_mask(mask);
+    S best = S(1e30);
+    for (int axis = 0; axis < 2; ++axis)
+      for (int sign = -1; sign <= 1; sign += 2) {
+        Eigen::Matrix<S, 4, 1> u(S(0), S(0), S(0), S(kGravity));
+        u(axis) = S(sign) * S(1e4);
+        best = std::min(best, S(sign) * a.allocate(u).achieved(axis));
+      }
+    return best;
+  };
+  const S a0 = authority(0u), a1 = authority(1u);
+  ASSERT_GT(a0, S(40));
+  ASSERT_LT(a1, S(0.6) * a0);  // the FireFly keeps about half of it
+  ControlChain<S> chain;
+  ASSERT_TRUE(chain.configure(model).ok());
+  EXPECT_EQ(chain.bandwidth_scale(), S(1));
+  EXPECT_NEAR(chain.rate_limit_xy(), std::sqrt(S(2) * a0 * S(0.25)), S(1e-4));
+  ASSERT_EQ(chain.set_failure_mask(1u).status, Status::kLimited);
+  EXPECT_NEAR(chain.bandwidth_scale(), std::sqrt(a1 / a0), S(1e-5));
+  const S w1 = std::sqrt(S(2) * a1 * S(0.25));
+  EXPECT_NEAR(chain.rate_limit_xy(), w1, S(1e-4));
+  FlatReference<S> ref;
+  ref.p = Eigen::Matrix<S, 3, 1>(S(3), S(-2), S(1));  // far: the commanded rates hit the bound
+  VehicleState<S> x;
+  x.p_W = Eigen::Matrix<S, 3, 1>(S(0), S(0), S(1));
+  const auto c = chain.step(ref, x, S(0.001));
+  const S m = std::max(std::abs(c.rate_thrust.w_B.x()), std::abs(c.rate_thrust.w_B.y()));
+  EXPECT_LE(m, w1 * S(1.0001));
+  EXPECT_GE(m, S(0.999) * w1);
+  ASSERT_TRUE(chain.set_failure_mask(0u).ok());
+  EXPECT_EQ(chain.bandwidth_scale(), S(1));
+  EXPECT_EQ(chain.rate_limit_xy(), model.rate_max_xy());
+}
+
 TYPED_TEST(ControlChainTyped, StatusAtTheEnds) {
   using S = TypeParam;
   ControlChain<S> chain;

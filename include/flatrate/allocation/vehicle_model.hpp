@@ -156,6 +156,17 @@ class VehicleModel {
   /// The roll/pitch rate bound w_max (VehicleModelOptions::rate_brake_angle) [rad/s].
   Scalar rate_max_xy() const { return rate_max_xy_; }
 
+  /// The roll/pitch authority of an allocator in another state (a failure mask, other
+  /// parameters) [rad/s^2], as roll_pitch_authority() is found: the allocation asked for
+  /// +-1e4 rad/s^2 on roll and pitch at hover thrust (four saturated allocations: for a
+  /// configuration change, not for every tick).
+  Scalar roll_pitch_authority(const Allocator<Scalar, Rotors>& allocator) const {
+    return authority(allocator, 0, 2);
+  }
+  /// The rate bound's rule at authority alpha [rad/s^2]: the rate the rotors can brake from
+  /// within rate_brake_angle, at most rate_cap [rad/s].
+  Scalar rate_bound(Scalar alpha) const { return brake_rate(alpha, options_); }
+
  private:
   // Everything after the geometry and its nominal effectiveness, for options o (validated).
   FLATRATE_COLD Error derive(const Options& o) {
@@ -174,10 +185,6 @@ class VehicleModel {
     // Authority: what the allocation achieves when asked for far more on one axis at hover
     // thrust (+-1e4 rad/s^2; the priority LPs scale the axis down to what the box allows).
     const Scalar alpha = authority(allocator, 0, 2);
-    // Rate bound: the rate the vehicle can brake from within rate_brake_angle, w^2 = 2 alpha angle.
-    using std::sqrt;
-    const Scalar cap = o.rate_cap;
-    const Scalar w_brake = alpha > Scalar(0) ? sqrt(Scalar(2) * alpha * o.rate_brake_angle) : cap;
     options_ = o;
     thrust_max_ = max_thrust(geometry_);
     hover_speeds_ = hover.n;
@@ -185,9 +192,17 @@ class VehicleModel {
     hover_saturated_ = hover.saturated;
     roll_pitch_authority_ = alpha;
     yaw_authority_ = authority(allocator, 2, 3);
-    rate_max_xy_ = w_brake < cap ? w_brake : cap;
+    rate_max_xy_ = brake_rate(alpha, o);
     built_ = true;
     return ok_error();
+  }
+
+  // Rate bound: the rate the vehicle can brake from within rate_brake_angle at authority alpha,
+  // w^2 = 2 alpha angle, at most rate_cap (also when nothing is left to brake with).
+  static Scalar brake_rate(Scalar alpha, const Options& o) {
+    using std::sqrt;
+    const Scalar w = alpha > Scalar(0) ? sqrt(Scalar(2) * alpha * o.rate_brake_angle) : o.rate_cap;
+    return w < o.rate_cap ? w : o.rate_cap;
   }
 
   // The smallest |achieved| on +-axis for axes in [first, last), asked for 1e4 at hover thrust.

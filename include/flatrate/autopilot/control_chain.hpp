@@ -126,8 +126,14 @@ class ControlChain {
   const Options& options() const { return options_; }
   const OuterLoop<Scalar>& outer_loop() const { return outer_; }
   const Allocator<Scalar, Rotors>& allocator() const { return allocator_; }
-  /// The roll/pitch rate bound of the inversion loop (the model's) [rad/s].
-  Scalar rate_limit_xy() const { return model_.rate_max_xy(); }
+  /// The roll/pitch rate bound of the inversion loop in use [rad/s]: the model's, or after a
+  /// rotor failure the braking rule's for the rotors left (the model's for another outer loop).
+  Scalar rate_limit_xy() const {
+    return outer_.type() == OuterLoopType::kInversion ? outer_.rate_max_xy() : model_.rate_max_xy();
+  }
+  /// The inversion loop's bandwidth scale in use: 1, or after a rotor failure
+  /// sqrt(alpha_left / alpha) (at least 1/4) of the roll/pitch authorities (1 for another loop).
+  Scalar bandwidth_scale() const { return outer_.bandwidth_scale(); }
   /// The smallest roll/pitch angular acceleration the allocation achieves at hover [rad/s^2].
   Scalar roll_pitch_authority() const { return model_.roll_pitch_authority(); }
 
@@ -144,7 +150,9 @@ class ControlChain {
     const std::uint32_t valid = num >= 32 ? ~0u : ((1u << num) - 1u);
     if ((mask & ~valid) != 0u)
       return failure_mask_beyond("control chain", mask, num);
-    return allocator_.set_failure_mask(mask);
+    const Error e = allocator_.set_failure_mask(mask);
+    fit_outer_loop_to_rotors(model_, allocator_, &outer_);
+    return e;
   }
 
   /// Run on lumped parameters k = [k_wx, k_wy, k_wz, k_T] (eq 18, each > 0), e.g. identified
@@ -204,6 +212,29 @@ class ControlChain {
     return outer_.update(followed, state, dt);
   }
 
+  // The inversion loop for the rotors in use: with all of them, the model's rate bound and the
+  // configured bandwidths; after a failure, the braking rule's rate bound at the roll/pitch
+  // authority the rotors left have, and the acceleration and jerk channels' bandwidths scaled
+  // by sqrt(alpha_left / alpha) (at least 1/4): an attitude demand the rotors left can follow.
+  // With the intact vehicle's bandwidth the tilted hexacopter minus a rotor (its yaw authority
+  // 0.76 of 14.3 rad/s^2 at hover) saturated into a yaw spin and crashed in 27 % of random
+  // losses (bench/README.md, "A rotor lost at a random time").
+  static void fit_outer_loop_to_rotors(const Model& model, const Allocator<Scalar, Rotors>& allocator,
+                                       OuterLoop<Scalar>* outer) {
+    if (outer->type() != OuterLoopType::kInversion) return;
+    if (allocator.failure_mask() == 0u) {
+      outer->set_rate_max_xy(model.rate_max_xy());
+      outer->set_bandwidth_scale(Scalar(1));
+      return;
+    }
+    using std::sqrt;
+    const Scalar alpha = model.roll_pitch_authority(allocator), alpha0 = model.roll_pitch_authority();
+    const Scalar ratio = alpha > Scalar(0) && alpha0 > Scalar(0) ? alpha / alpha0 : Scalar(0);
+    const Scalar scale = ratio >= Scalar(1) ? Scalar(1) : (ratio > Scalar(1) / Scalar(16) ? sqrt(ratio) : Scalar(0.25));
+    outer->set_rate_max_xy(model.rate_bound(alpha));
+    outer->set_bandwidth_scale(scale);
+  }
+
   Error change_parameters(const Vector4& k) {
     Model model = model_;
     Error e = model.set_lumped_parameters(k);
@@ -212,10 +243,7 @@ class ControlChain {
     e = model.options().uses_lumped() ? allocator.set_lumped_parameters(k) : allocator.use_geometry_parameters();
     if (!usable(e.status)) return e;
     OuterLoop<Scalar> outer = outer_;
-    if (options_.outer_loop == OuterLoopType::kInversion) {
-      const Error r = outer.set_rate_max_xy(model.rate_max_xy());
-      if (!r.ok()) return r;
-    }
+    fit_outer_loop_to_rotors(model, allocator, &outer);
     model_ = model;
     allocator_ = allocator;
     outer_ = outer;

@@ -116,6 +116,33 @@ class OuterLoop {
     return configure_parts(type, geometry.inertia, max_thrust(geometry), rate_max_xy, gains, OuterLoopSettings<Scalar>());
   }
 
+  /// The inversion loop's acceleration and jerk channel bandwidths (ControllerGains::accel_omega,
+  /// jerk_omega) scaled by s in (0, 1], keeping its memory; 1: the configured gains again (the
+  /// control chain after a rotor failure). With pole placement each gain is a power of omega
+  /// (gain_design.hpp): k_p_a, k_v_a by s^2, s; k_p_j, k_v_j, k_a_j by s^3, s^2, s; k_a_a, the
+  /// integral and yaw gains stay. Float arithmetic only (callable in flight). kNotAvailable for
+  /// another outer loop.
+  Error set_bandwidth_scale(Scalar s) {
+    if (!configured_ || type_ != OuterLoopType::kInversion)
+      return error_text(Status::kNotAvailable, "outer loop: the bandwidth scale is the inversion loop's");
+    if (!(s > Scalar(0) && s <= Scalar(1)))
+      return error_text(Status::kInvalidArgument, "outer loop: the bandwidth scale must be in (0, 1]");
+    PositionGains<Scalar> g = gains0_;
+    const Scalar s2 = s * s;
+    g.k_p_a *= s2;
+    g.k_v_a *= s;
+    g.k_p_j *= s2 * s;
+    g.k_v_j *= s2;
+    g.k_a_j *= s;
+    const Error e = inversion_.set_gains(g);
+    if (e.ok()) bandwidth_scale_ = s;
+    return e;
+  }
+  /// The inversion loop's bandwidth scale in use (1 as configured).
+  Scalar bandwidth_scale() const { return bandwidth_scale_; }
+  /// The inversion loop's roll/pitch rate bound in use [rad/s].
+  Scalar rate_max_xy() const { return inversion_.limits().rate_max_xy; }
+
   /// A new roll/pitch rate bound for the inversion loop [rad/s] (> 0), keeping its memory.
   Error set_rate_max_xy(Scalar rate_max_xy) {
     if (!configured_) return make_error(Status::kNotAvailable, "outer loop: configure() first");
@@ -155,6 +182,7 @@ class OuterLoop {
         if (!e.ok()) return e;
         inversion_ = pc;
         rate_ = rc;
+        gains0_ = pg;
         break;
       }
 #if FLATRATE_BASELINES
@@ -204,6 +232,7 @@ class OuterLoop {
         return make_error(Status::kInvalidArgument, "outer loop: unknown type %d", static_cast<int>(type));
     }
     type_ = type;
+    bandwidth_scale_ = Scalar(1);
     configured_ = true;
     return ok_error();
   }
@@ -270,6 +299,8 @@ class OuterLoop {
 
   OuterLoopType type_ = OuterLoopType::kInversion;
   bool configured_ = false;
+  PositionGains<Scalar> gains0_;        // the inversion's, as configured (set_bandwidth_scale)
+  Scalar bandwidth_scale_ = Scalar(1);
   PositionController<Scalar> inversion_;
   RateController<Scalar> rate_;
 #if FLATRATE_BASELINES
