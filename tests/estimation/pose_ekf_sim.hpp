@@ -157,6 +157,49 @@ struct SimConfig {
   // IMU (ADIS16448, REFERENCES.md)
   double gyro_density = 3.39e-4, gyro_rw = 3.88e-5, gyro_turn_on = 8.7e-3;
   double accel_density = 4.0e-3, accel_rw = 6.0e-3, accel_turn_on = 0.196;
+  // Rotor vibration on the IMU (0: none; its own random stream): per axis, four rotors' tones
+  // at 80-89 Hz (half the variance) and their 2nd harmonics (a quarter) with random phases,
+  // plus white noise (a quarter), at vibration_rms [m/s² RMS] on the accelerometer and
+  // vibration_gyro_ratio times that [rad/s] on the gyroscope (as the plant's model,
+  // plant/include/flatrate/plant/imu_vibration.hpp, but written separately).
+  double vibration_rms = 0.0;
+  double vibration_gyro_ratio = 0.01;
+  double vibration_until = 1e9;  // [s]: none after
+  // the filter's noise adaptation and restart (PoseEkfOptions); their defaults
+  double noise_adaptation_limit = 1e4;
+  int reinit_after_gated = 5;
+};
+
+/// The vibration of SimConfig: sample(t) gives [accelerometer; gyroscope] at time t.
+class SimVibration {
+ public:
+  SimVibration(const SimConfig& cfg) : rms_(cfg.vibration_rms), ratio_(cfg.vibration_gyro_ratio) {
+    std::mt19937_64 rng(cfg.seed * 104729u + 3u);
+    std::uniform_real_distribution<double> U(0.0, 6.283185307179586);
+    for (auto& axis : phase_)
+      for (double& p : axis) p = U(rng);
+    rng_.seed(cfg.seed * 15485863u + 7u);
+  }
+  Eigen::Matrix<double, 6, 1> sample(double t) {
+    Eigen::Matrix<double, 6, 1> v;
+    const double a1 = std::sqrt(2.0 * 0.5 / 4.0), a2 = std::sqrt(2.0 * 0.25 / 4.0), ab = std::sqrt(0.25);
+    for (int a = 0; a < 6; ++a) {
+      double x = 0.0;
+      for (int i = 0; i < 4; ++i) {
+        const double w = 6.283185307179586 * (80.0 + 3.0 * i);  // [rad/s]
+        x += a1 * std::sin(w * t + phase_[a][i]) + a2 * std::sin(2.0 * w * t + phase_[a][4 + i]);
+      }
+      x += ab * N_(rng_);
+      v[a] = x * (a < 3 ? rms_ : rms_ * ratio_);
+    }
+    return v;
+  }
+
+ private:
+  double rms_, ratio_;
+  std::array<std::array<double, 8>, 6> phase_{};
+  std::mt19937_64 rng_;
+  std::normal_distribution<double> N_{0.0, 1.0};
 };
 
 /// Per-IMU-step record of errors (truth - estimate) and covariance summaries.
@@ -200,6 +243,8 @@ SimResult simulate(const SimConfig& cfg, PoseEkf<Scalar, C>& ekf) {
   opt.gyro_bias_random_walk = Scalar(cfg.gyro_rw);
   opt.accel_noise_density = Scalar(cfg.accel_density);
   opt.accel_bias_random_walk = Scalar(cfg.accel_rw);
+  opt.noise_adaptation_limit = Scalar(cfg.noise_adaptation_limit);
+  opt.reinit_after_gated = cfg.reinit_after_gated;
   if (cfg.tell_latency && !cfg.stamp_as_current) opt.pose_latency = Scalar(cfg.latency_samples * cfg.imu_dt);
   typename Ekf::InitialState init;
   init.t = Time(0);
@@ -228,14 +273,20 @@ SimResult simulate(const SimConfig& cfg, PoseEkf<Scalar, C>& ekf) {
   const double sa = cfg.accel_density / std::sqrt(cfg.imu_dt);
   const double sbg = cfg.gyro_rw * std::sqrt(cfg.imu_dt);
   const double sba = cfg.accel_rw * std::sqrt(cfg.imu_dt);
+  SimVibration vibration(cfg);
   for (int k = 0; k < n; ++k) {
     // the IMU sample of period [k dt, (k+1) dt] is the truth at its midpoint (an
     // averaging IMU); the filter holds it constant over the period
     const Truth mid = traj.at((k + 0.5) * cfg.imu_dt);
     b_w += sbg * randn3();
     b_a += sba * randn3();
-    const Vec3 w_m = mid.w_B + b_w + sg * randn3();
-    const Vec3 f_m = mid.f_B + b_a + sa * randn3();
+    Vec3 w_m = mid.w_B + b_w + sg * randn3();
+    Vec3 f_m = mid.f_B + b_a + sa * randn3();
+    if (cfg.vibration_rms > 0.0 && (k + 0.5) * cfg.imu_dt < cfg.vibration_until) {
+      const Eigen::Matrix<double, 6, 1> v = vibration.sample((k + 0.5) * cfg.imu_dt);
+      f_m += v.head<3>();
+      w_m += v.tail<3>();
+    }
     ekf.predict(w_m.template cast<Scalar>(), f_m.template cast<Scalar>(), Scalar(cfg.imu_dt));
     const double t1 = (k + 1) * cfg.imu_dt;
     const Truth tr = traj.at(t1);

@@ -758,5 +758,138 @@ TYPED_TEST(PoseEkfTyped, DelayedFusionEqualsOnTimeFusion) {
   }
 }
 
+// ---------------------------------------------------------------------------------------
+// Rotor vibration (issue 27 part 4, finding N15): 6 m/s² RMS per axis on the accelerometer
+// (0.06 rad/s on the gyroscope), far above the ADIS16448 noise model the filter is given.
+// Without adaptation the gate rejects most poses; with it (the default) at most 5 %, and the
+// position stays within a few centimetres.
+struct VibrationRun {
+  double gated_fraction = 0, rms_p = 0, max_p = 0;
+  std::uint64_t adaptations = 0, reinits = 0;
+  bool adapted_at_end = false;
+  double accel_scale = 1;
+};
+template <class Ekf>
+VibrationRun run_vibration(SimConfig cfg) {
+  auto ekf = std::make_unique<Ekf>();
+  const SimResult r = test::simulate(cfg, *ekf);
+  VibrationRun v;
+  v.gated_fraction = double(r.outliers) / double(r.outliers + r.applied);
+  v.rms_p = test::rms(r, 2.0, [](const StepRecord& s) { return s.e_p; });
+  for (const StepRecord& s : r.steps) v.max_p = std::max(v.max_p, s.e_p.norm());
+  v.adaptations = ekf->counters().adaptations;
+  v.reinits = ekf->counters().reinitialized;
+  v.adapted_at_end = ekf->noise_adapted();
+  v.accel_scale = double(ekf->accel_noise_scale());
+  return v;
+}
+
+TYPED_TEST(PoseEkfTyped, VibrationAdaptsTheNoiseModelInsteadOfRejectingPoses) {
+  using Ekf = typename TestFixture::Ekf;
+  for (int every : {10, 50}) {  // poses at 100 Hz (the issue's motion capture) and 20 Hz (the paper's)
+    for (std::uint64_t seed : {1u, 2u}) {
+      SimConfig cfg;
+      cfg.seed = seed;
+      cfg.duration = 12.0;
+      cfg.meas_every = every;
+      cfg.latency_samples = 20;
+      cfg.vibration_rms = 6.0;
+      const VibrationRun a = run_vibration<Ekf>(cfg);
+      SimConfig off = cfg;  // the filter before: nominal noise model, no restart
+      off.noise_adaptation_limit = 1.0;
+      off.reinit_after_gated = 0;
+      const VibrationRun b = run_vibration<Ekf>(off);
+      std::printf("[pose_ekf] vibration 6 m/s^2, poses every %d ms, seed %d: adapted: gated %.1f %%, RMS p %.4f m, "
+                  "max %.4f m, accel scale %.0f, reinits %d; nominal model: gated %.1f %%, RMS p %.3f m\n",
+                  every, int(seed), 100 * a.gated_fraction, a.rms_p, a.max_p, a.accel_scale, int(a.reinits),
+                  100 * b.gated_fraction, b.rms_p);
+      EXPECT_GT(b.gated_fraction, 0.2) << "the vibration must break the nominal model for this test to mean anything";
+      EXPECT_LE(a.gated_fraction, 0.05) << every << " " << seed;
+      EXPECT_LT(a.rms_p, 0.03) << every << " " << seed;
+      EXPECT_LT(a.max_p, 0.15) << every << " " << seed;
+      EXPECT_GE(a.adaptations, 1u);
+      EXPECT_TRUE(a.adapted_at_end);
+      EXPECT_GT(a.accel_scale, 10.0);
+    }
+  }
+}
+
+// When the vibration stops, the noise model returns to the nominal one (scale exactly 1).
+TYPED_TEST(PoseEkfTyped, AdaptedNoiseModelReturnsToNominalWhenVibrationStops) {
+  using Ekf = typename TestFixture::Ekf;
+  SimConfig cfg;
+  cfg.seed = 3;
+  cfg.duration = 20.0;
+  cfg.meas_every = 10;
+  cfg.latency_samples = 20;
+  cfg.vibration_rms = 6.0;
+  cfg.vibration_until = 8.0;
+  const VibrationRun a = run_vibration<Ekf>(cfg);
+  EXPECT_GE(a.adaptations, 1u);
+  EXPECT_FALSE(a.adapted_at_end);
+  EXPECT_EQ(a.accel_scale, 1.0);
+  EXPECT_LE(a.gated_fraction, 0.05);
+}
+
+// Without vibration the adaptation never engages: the filter is bit for bit the one without it.
+TYPED_TEST(PoseEkfTyped, WithoutVibrationTheAdaptationNeverEngages) {
+  using Ekf = typename TestFixture::Ekf;
+  const int runs = test::test_cases(3);
+  for (int i = 0; i < runs; ++i) {
+    SimConfig cfg;
+    cfg.seed = 700 + i;
+    cfg.duration = 15.0;
+    auto with = std::make_unique<Ekf>(), without = std::make_unique<Ekf>();
+    test::simulate(cfg, *with);
+    SimConfig off = cfg;
+    off.noise_adaptation_limit = 1.0;
+    off.reinit_after_gated = 0;
+    test::simulate(off, *without);
+    EXPECT_EQ(with->counters().adaptations, 0u) << cfg.seed;
+    EXPECT_EQ(with->counters().reinitialized, 0u) << cfg.seed;
+    EXPECT_FALSE(with->noise_adapted());
+    EXPECT_TRUE((with->covariance().array() == without->covariance().array()).all()) << cfg.seed;
+    EXPECT_TRUE((with->nominal().p_W.array() == without->nominal().p_W.array()).all()) << cfg.seed;
+    EXPECT_TRUE((with->nominal().q_WB.coeffs().array() == without->nominal().q_WB.coeffs().array()).all());
+    EXPECT_LT(with->position_nis(), 3.5);
+  }
+}
+
+// With the adaptation off, a run of gated poses restarts position and velocity from the next
+// one: the filter keeps its position (within decimetres) instead of drifting on the IMU.
+TYPED_TEST(PoseEkfTyped, RunOfGatedPosesRestartsFromThePose) {
+  using Ekf = typename TestFixture::Ekf;
+  SimConfig cfg;
+  cfg.seed = 1;
+  cfg.duration = 12.0;
+  cfg.meas_every = 50;
+  cfg.latency_samples = 20;
+  cfg.vibration_rms = 6.0;
+  cfg.noise_adaptation_limit = 1.0;
+  const VibrationRun a = run_vibration<Ekf>(cfg);
+  SimConfig off = cfg;
+  off.reinit_after_gated = 0;
+  const VibrationRun b = run_vibration<Ekf>(off);
+  std::printf("[pose_ekf] vibration, no adaptation: restarts %d, max p %.3f m; neither: max p %.3f m\n",
+              int(a.reinits), a.max_p, b.max_p);
+  EXPECT_GE(a.reinits, 1u);
+  EXPECT_LT(a.max_p, 0.3);
+  EXPECT_GT(b.max_p, 2.0 * a.max_p);
+}
+
+// Bad adaptation options are refused by name.
+TYPED_TEST(PoseEkfTyped, AdaptationOptionsAreValidated) {
+  using S = TypeParam;
+  PoseEkfOptions<S> o;
+  EXPECT_TRUE(o.validate().ok());
+  o.noise_adaptation_limit = S(0.5);
+  EXPECT_NE(std::string(o.validate().message.c_str()).find("noise_adaptation_limit"), std::string::npos);
+  o.noise_adaptation_limit = std::numeric_limits<S>::quiet_NaN();
+  EXPECT_FALSE(o.validate().ok());
+  o = PoseEkfOptions<S>();
+  o.reinit_after_gated = -1;
+  EXPECT_NE(std::string(o.validate().message.c_str()).find("reinit_after_gated"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace flatrate

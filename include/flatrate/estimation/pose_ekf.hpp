@@ -92,6 +92,18 @@ struct PoseEkfOptions {
   /// 1 kHz: a 4 ms step, whose linearization error is far below the noise it propagates
   /// (docs/estimation.md §7, the before/after table in bench/README.md); 1: every sample.
   int covariance_stride = 4;
+  /// Noise adaptation (issue 27 part 4, docs/estimation.md §9): the largest factor the
+  /// accelerometer and gyroscope white-noise variances may be raised by when the pose
+  /// innovations are consistently larger than the noise model explains (rotor vibration on the
+  /// IMU). 1 disables it. Default 1e4: the densities up to 100x (0.4 m/s²/√Hz for the
+  /// ADIS16448 default), in [1, 1e8].
+  Scalar noise_adaptation_limit = Scalar(1e4);
+  /// Consecutive gated measurements after which the next one restarts the position and
+  /// velocity (and, for a pose, the attitude) from it: their covariance is widened to
+  /// 1 m, 1 m/s, 0.2 rad and the measurement fused with the gate open (PoseEkfCounters::
+  /// reinitialized). 0 disables it. Default 5 (a quarter second at 20 Hz: before the
+  /// Autopilot's pose_timeout of 0.5 s), in [0, 1000].
+  int reinit_after_gated = 5;
 
   /// kOk, or kInvalidArgument naming the first field that is negative, zero where it
   /// must be positive, or not finite.
@@ -123,6 +135,12 @@ struct PoseEkfOptions {
     if (!(covariance_stride >= 1 && covariance_stride <= 16))
       return make_error(Status::kInvalidArgument, "PoseEkfOptions.covariance_stride = %d must be in [1, 16] samples",
                         covariance_stride);
+    if (!(noise_adaptation_limit >= Scalar(1) && noise_adaptation_limit <= Scalar(1e8)))
+      return make_error(Status::kInvalidArgument, "PoseEkfOptions.noise_adaptation_limit = %g must be in [1, 1e8]",
+                        static_cast<double>(noise_adaptation_limit));
+    if (!(reinit_after_gated >= 0 && reinit_after_gated <= 1000))
+      return make_error(Status::kInvalidArgument, "PoseEkfOptions.reinit_after_gated = %d must be in [0, 1000]",
+                        reinit_after_gated);
     if (!(max_imu_dt <= Scalar(1)))
       return make_error(Status::kInvalidArgument, "PoseEkfOptions.max_imu_dt = %g must be <= 1 s",
                         static_cast<double>(max_imu_dt));
@@ -196,6 +214,11 @@ struct PoseEkfCounters {
   std::uint64_t fused = 0;     ///< fused into the filter
   std::uint64_t gated = 0;     ///< rejected by the chi-square gate
   std::uint64_t rejected = 0;  ///< refused (bad input, too old, out of order, queue full, numerical)
+  /// Times the noise model was raised from its nominal level (PoseEkf::noise_scale()).
+  std::uint64_t adaptations = 0;
+  /// Measurements that restarted position and velocity after reinit_after_gated gated ones
+  /// (counted in fused as well).
+  std::uint64_t reinitialized = 0;
 };
 
 /// The estimate as the position controller consumes it (paper Sec. II-C, III-A).
@@ -530,6 +553,18 @@ class PoseEkf {
   const PoseEkfCounters& counters() const { return counters_; }
   /// The options in use.
   const Options& options() const { return options_; }
+  /// The factor the accelerometer's white-noise variance is raised by (1: the nominal
+  /// options.accel_noise_density; at most options.noise_adaptation_limit).
+  Scalar accel_noise_scale() const { return accel_scale_; }
+  /// The factor the gyroscope's white-noise variance is raised by (1: nominal).
+  Scalar gyro_noise_scale() const { return gyro_scale_; }
+  /// True while the noise model is raised above the options' (the innovations were
+  /// consistently too large for it; docs/estimation.md §9).
+  bool noise_adapted() const { return accel_scale_ > Scalar(1) || gyro_scale_ > Scalar(1); }
+  /// Mean of the recent position innovations' squared Mahalanobis distance per degree of
+  /// freedom (an exponential average over about kNisWindow measurements; 1 when the noise
+  /// model is right).
+  Scalar position_nis() const { return nis_p_; }
 
   /// Error-state transition matrix Φ of one IMU period (first and leading second-order
   /// terms of exp(A dt), see docs/estimation.md), for nominal state x, IMU sample (w_m, f_m)
@@ -678,7 +713,7 @@ class PoseEkf {
     const Scalar T = diff_seconds<Scalar>(Time(run_us_), Time(0));
     const Scalar inv_T = Scalar(1) / T;
     const Blocks b = blocks(run_start_, run_w_dt_ * inv_T, run_f_dt_ * inv_T, T);
-    covariance_step(b, T, options_, P_);
+    covariance_step(b, T, options_, P_, accel_scale_, gyro_scale_);
     run_count_ = 0;
   }
   static constexpr double kMaxVariance = 1e20;  // [m^2 ...]: a filter beyond it has diverged
@@ -689,7 +724,8 @@ class PoseEkf {
   //   N_iv = M_iv + M_iθ Fvtᵀ + M_ig Fvgᵀ + M_ia Fvaᵀ,   N_ip = M_ip + (dt/2)(M_iv + N_iv),
   //   N_iθ = M_iθ Fttᵀ + M_ig Ftgᵀ,             N_ig = M_ig, N_ia = M_ia;
   // only the blocks i <= j are formed, the rest mirrored.
-  static void covariance_step(const Blocks& b, Scalar dt, const Options& o, Covariance& P) {
+  static void covariance_step(const Blocks& b, Scalar dt, const Options& o, Covariance& P,
+                              Scalar accel_scale = Scalar(1), Scalar gyro_scale = Scalar(1)) {
     enum { p = 0, v = 3, t = 6, g = 9, a = 12 };
     auto blk = [&P](int i, int j) { return P.template block<3, 3>(i, j); };
     const Scalar h = Scalar(0.5) * dt;
@@ -736,14 +772,16 @@ class PoseEkf {
     put(t, g, Mt[1]);
     put(t, a, Mt[2]);
     // (g, g), (g, a), (a, a) are unchanged by Φ
-    add_process_noise(b.R0, dt, o, P);
+    add_process_noise(b.R0, dt, o, P, accel_scale, gyro_scale);
   }
 
   // Q_d = ∫_0^dt Φ(τ) G Q_c Gᵀ Φ(τ)ᵀ dτ to leading order in dt for every block (the
   // chains δv→δp, δb_w→δθ and δb_a→δv), docs/estimation.md.
-  static void add_process_noise(const Matrix3& R0, Scalar dt, const Options& o, Covariance& P) {
-    const Scalar sa2 = o.accel_noise_density * o.accel_noise_density;
-    const Scalar sg2 = o.gyro_noise_density * o.gyro_noise_density;
+  // accel_scale, gyro_scale: the adapted white-noise variances' factors (1: nominal, exact).
+  static void add_process_noise(const Matrix3& R0, Scalar dt, const Options& o, Covariance& P, Scalar accel_scale,
+                                Scalar gyro_scale) {
+    const Scalar sa2 = o.accel_noise_density * o.accel_noise_density * accel_scale;
+    const Scalar sg2 = o.gyro_noise_density * o.gyro_noise_density * gyro_scale;
     const Scalar sbg2 = o.gyro_bias_random_walk * o.gyro_bias_random_walk;
     const Scalar sba2 = o.accel_bias_random_walk * o.accel_bias_random_walk;
     const Scalar dt2 = dt * dt / Scalar(2);
@@ -812,6 +850,11 @@ class PoseEkf {
     for (std::int32_t& l : latencies_) l = 0;
     latency_next_ = 0;
     lag_us_ = min_lag_us_;
+    nis_p_ = Scalar(1);
+    nis_a_ = Scalar(1);
+    accel_scale_ = Scalar(1);
+    gyro_scale_ = Scalar(1);
+    gated_run_ = 0;
   }
 
   static UpdateResult& reject(UpdateResult& r, PoseEkfVerdict verdict, Status status, const char* text) {
@@ -983,22 +1026,19 @@ class PoseEkf {
     flush_covariance();  // the covariance up to the horizon's sample
     UpdateResult r;
     r.samples_back = count_;
-    if (m.attitude) {
-      Eigen::Matrix<Scalar, 6, 1> res, var;
-      res.template head<3>() = m.p - horizon_.p_W;
-      // local attitude residual: q_meas = q ⊗ Exp(δθ)
-      res.template tail<3>() = pose_ekf_detail::quat_log(Quaternion(horizon_.q_WB.conjugate() * m.q));
-      var.template head<3>().setConstant(options_.position_sigma * options_.position_sigma);
-      var.template tail<3>().setConstant(options_.attitude_sigma * options_.attitude_sigma);
-      const int sel[6] = {kP, kP + 1, kP + 2, kTheta, kTheta + 1, kTheta + 2};
-      update<6>(res, var, sel, options_.gate_chi2_pose, r);
-    } else {
-      const Vector3 res = m.p - horizon_.p_W;
-      Vector3 var;
-      var.setConstant(options_.position_sigma * options_.position_sigma);
-      const int sel[3] = {kP, kP + 1, kP + 2};
-      update<3>(res, var, sel, options_.gate_chi2_position, r);
+    Scalar nis_p = Scalar(0);
+    measurement_update(m, m.attitude ? options_.gate_chi2_pose : options_.gate_chi2_position, r, nis_p);
+    if (is_finite(r.mahalanobis_sq)) adapt_noise(nis_p, r.mahalanobis_sq - nis_p, m.attitude);
+    if (r.verdict == PoseEkfVerdict::kRejectedOutlier && options_.reinit_after_gated > 0 &&
+        ++gated_run_ >= options_.reinit_after_gated) {
+      // A run of gated measurements: the filter has lost them (its noise model is wrong, or the
+      // measurements jumped). Restart position and velocity (and attitude) from this one, as
+      // PX4's EKF2 resets its position to a GPS it has rejected for too long.
+      widen_for_reinit(m.attitude);
+      measurement_update(m, std::numeric_limits<Scalar>::infinity(), r, nis_p);
+      if (r.applied()) ++counters_.reinitialized;
     }
+    if (r.verdict != PoseEkfVerdict::kRejectedOutlier) gated_run_ = 0;
     if (r.applied()) {
       ++counters_.fused;
       last_fused_ = m.t;
@@ -1022,12 +1062,76 @@ class PoseEkf {
     }
   }
 
+  // The residual of a pose or position measurement at the horizon and its update with gate;
+  // nis_p: the position part of the squared distance (the first three of L⁻¹ r).
+  void measurement_update(const Pending& m, Scalar gate, UpdateResult& r, Scalar& nis_p) {
+    if (m.attitude) {
+      Eigen::Matrix<Scalar, 6, 1> res, var;
+      res.template head<3>() = m.p - horizon_.p_W;
+      // local attitude residual: q_meas = q ⊗ Exp(δθ)
+      res.template tail<3>() = pose_ekf_detail::quat_log(Quaternion(horizon_.q_WB.conjugate() * m.q));
+      var.template head<3>().setConstant(options_.position_sigma * options_.position_sigma);
+      var.template tail<3>().setConstant(options_.attitude_sigma * options_.attitude_sigma);
+      const int sel[6] = {kP, kP + 1, kP + 2, kTheta, kTheta + 1, kTheta + 2};
+      update<6>(res, var, sel, gate, r, nis_p);
+    } else {
+      const Vector3 res = m.p - horizon_.p_W;
+      Vector3 var;
+      var.setConstant(options_.position_sigma * options_.position_sigma);
+      const int sel[3] = {kP, kP + 1, kP + 2};
+      update<3>(res, var, sel, gate, r, nis_p);
+    }
+  }
+
+  // Noise adaptation (docs/estimation.md §9), once per measurement with a computed distance,
+  // fused or gated. The squared distance splits into a position part (r_pᵀ S_pp⁻¹ r_p, χ²(3)
+  // when the model is right) and the attitude part given the position (χ²(3)): each part per
+  // degree of freedom, clipped at kNisClip, feeds an exponential average (window kNisWindow).
+  // Nominal (scale 1) until that average exceeds kNisOn, which a right model practically never
+  // gives (3 grossly gated measurements in a row); from then on each measurement steps the scale
+  // by 1 + kAdaptGain (ratio - 1), in [1/2, 4] per step, within [1, noise_adaptation_limit]:
+  // raised while the innovations are larger than the model predicts, lowered while smaller,
+  // nominal again (exactly 1) when it would fall below 1.
+  void adapt_noise(Scalar nis_p, Scalar nis_a, bool attitude) {
+    const Scalar limit = options_.noise_adaptation_limit;
+    if (!(limit > Scalar(1))) return;
+    adapt_one(nis_p / Scalar(3), nis_p_, accel_scale_, limit);
+    if (attitude) adapt_one(nis_a / Scalar(3), nis_a_, gyro_scale_, limit);
+  }
+  void adapt_one(Scalar ratio, Scalar& avg, Scalar& scale, Scalar limit) {
+    const Scalar r = ratio < Scalar(kNisClip) ? (ratio > Scalar(0) ? ratio : Scalar(0)) : Scalar(kNisClip);
+    avg += (r - avg) * Scalar(1.0 / kNisWindow);
+    if (scale == Scalar(1)) {
+      if (!(avg > Scalar(kNisOn))) return;
+      ++counters_.adaptations;
+    }
+    Scalar step = Scalar(1) + Scalar(kAdaptGain) * (r - Scalar(1));
+    step = step < Scalar(0.5) ? Scalar(0.5) : (step > Scalar(4) ? Scalar(4) : step);
+    scale *= step;
+    scale = scale < Scalar(1) ? Scalar(1) : (scale > limit ? limit : scale);
+  }
+
+  // Before a restart from a measurement: position and velocity (and attitude) uncorrelated
+  // with the rest, 1 m, 1 m/s, 0.2 rad per axis (as the Autopilot's restart after an IMU gap).
+  void widen_for_reinit(bool attitude) {
+    const int n = attitude ? 9 : 6;
+    for (int i = 0; i < n; ++i) {
+      P_.row(i).setZero();
+      P_.col(i).setZero();
+    }
+    for (int i = 0; i < 3; ++i) {
+      P_(kP + i, kP + i) = Scalar(1);
+      P_(kV + i, kV + i) = Scalar(1);
+      if (attitude) P_(kTheta + i, kTheta + i) = Scalar(0.04);
+    }
+  }
+
   // The Kalman update with H selecting the error-state entries sel (position, attitude):
   // S = P_ss + R, K = P_·s S⁻¹, P <- P - K H P in the symmetric form P - Wᵀ W (below), the
   // injection and the reset Jacobian G = I - ½[δθ]× (Solà 2017, Sec. 6.2-6.3).
   template <int M>
   void update(const Eigen::Matrix<Scalar, M, 1>& r, const Eigen::Matrix<Scalar, M, 1>& var, const int (&sel)[M],
-              Scalar gate, UpdateResult& result) {
+              Scalar gate, UpdateResult& result, Scalar& nis_p) {
     using MatM = Eigen::Matrix<Scalar, M, M>;
     result.gate = gate;
     MatM L;
@@ -1042,6 +1146,7 @@ class PoseEkf {
     Eigen::Matrix<Scalar, M, 1> y = r;  // L y = r: d² = |y|²
     pose_ekf_detail::forward_substitute<Scalar, M, 1>(L, y);
     const Scalar d2 = y.squaredNorm();
+    nis_p = y.template head<3>().squaredNorm();  // sel starts with δp: r_pᵀ S_pp⁻¹ r_p
     result.mahalanobis_sq = d2;
     if (!is_finite(d2)) {
       reject(result, PoseEkfVerdict::kRejectedInvalid, Status::kNumericalError,
@@ -1111,6 +1216,12 @@ class PoseEkf {
   }
 
   static constexpr int kLatencyWindow = 8;
+  // noise adaptation (adapt_noise): averaging window [measurements], clip of one ratio, the
+  // average that starts it, and the step gain
+  static constexpr int kNisWindow = 8;
+  static constexpr double kNisClip = 10.0;
+  static constexpr double kNisOn = 3.5;
+  static constexpr double kAdaptGain = 0.25;
   static std::int32_t lag_of(const Options& o) { return static_cast<std::int32_t>(o.pose_latency * Scalar(1e6)); }  // <= 10 s
 
   Options options_;
@@ -1143,6 +1254,11 @@ class PoseEkf {
   std::int32_t lag_us_ = 0;
   std::int32_t min_lag_us_ = 0;  // options.pose_latency
   PoseEkfCounters counters_;
+  // noise adaptation: averages of the position / attitude NIS per dof, the variance factors,
+  // the gated measurements in a row
+  Scalar nis_p_ = Scalar(1), nis_a_ = Scalar(1);
+  Scalar accel_scale_ = Scalar(1), gyro_scale_ = Scalar(1);
+  int gated_run_ = 0;
   UpdateResult* last_result_ = nullptr;  // where fuse() reports during receive()
   bool fused_now_ = false;
 };
