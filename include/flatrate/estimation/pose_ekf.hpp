@@ -1088,8 +1088,10 @@ class PoseEkf {
   // when the model is right) and the attitude part given the position (χ²(3)): each part per
   // degree of freedom, clipped at kNisClip, feeds an exponential average (window kNisWindow).
   // Nominal (scale 1) until that average exceeds kNisOn, which a right model practically never
-  // gives (3 grossly gated measurements in a row); from then on each measurement steps the scale
-  // by 1 + kAdaptGain (ratio - 1), in [1/2, 4] per step, within [1, noise_adaptation_limit]:
+  // gives (2 grossly gated measurements in a row); from then on each measurement steps the scale
+  // by 1 + kAdaptGain (ratio - 1) (at least 1/2), or by the ratio itself (at most kMaxStep)
+  // from kFastRatio on (3: 3 % of the measurements when the model is right), within
+  // [1, noise_adaptation_limit]:
   // raised while the innovations are larger than the model predicts, lowered while smaller,
   // nominal again (exactly 1) when it would fall below 1.
   void adapt_noise(Scalar nis_p, Scalar nis_a, bool attitude) {
@@ -1106,7 +1108,8 @@ class PoseEkf {
       ++counters_.adaptations;
     }
     Scalar step = Scalar(1) + Scalar(kAdaptGain) * (r - Scalar(1));
-    step = step < Scalar(0.5) ? Scalar(0.5) : (step > Scalar(4) ? Scalar(4) : step);
+    step = step < Scalar(0.5) ? Scalar(0.5) : step;
+    if (r >= Scalar(kFastRatio)) step = r < Scalar(kMaxStep) ? r : Scalar(kMaxStep);  // far off: catch up fast
     scale *= step;
     scale = scale < Scalar(1) ? Scalar(1) : (scale > limit ? limit : scale);
   }
@@ -1220,8 +1223,10 @@ class PoseEkf {
   // average that starts it, and the step gain
   static constexpr int kNisWindow = 8;
   static constexpr double kNisClip = 10.0;
-  static constexpr double kNisOn = 3.5;
+  static constexpr double kNisOn = 3.0;
   static constexpr double kAdaptGain = 0.25;
+  static constexpr double kFastRatio = 3.0;  // from this ratio on the step is the ratio (at most kMaxStep)
+  static constexpr double kMaxStep = 8.0;
   static std::int32_t lag_of(const Options& o) { return static_cast<std::int32_t>(o.pose_latency * Scalar(1e6)); }  // <= 10 s
 
   Options options_;
