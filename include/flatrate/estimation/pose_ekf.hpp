@@ -92,7 +92,7 @@ struct PoseEkfOptions {
   /// 1 kHz: a 4 ms step, whose linearization error is far below the noise it propagates
   /// (docs/estimation.md §7, the before/after table in bench/README.md); 1: every sample.
   int covariance_stride = 4;
-  /// Noise adaptation (issue 27 part 4, docs/estimation.md §9): the largest factor the
+  /// Noise adaptation (issue 27 part 4, docs/estimation.md §8): the largest factor the
   /// accelerometer and gyroscope white-noise variances may be raised by when the pose
   /// innovations are consistently larger than the noise model explains (rotor vibration on the
   /// IMU). 1 disables it. Default 1e4: the densities up to 100x (0.4 m/s²/√Hz for the
@@ -559,7 +559,7 @@ class PoseEkf {
   /// The factor the gyroscope's white-noise variance is raised by (1: nominal).
   Scalar gyro_noise_scale() const { return gyro_scale_; }
   /// True while the noise model is raised above the options' (the innovations were
-  /// consistently too large for it; docs/estimation.md §9).
+  /// consistently too large for it; docs/estimation.md §8).
   bool noise_adapted() const { return accel_scale_ > Scalar(1) || gyro_scale_ > Scalar(1); }
   /// Mean of the recent position innovations' squared Mahalanobis distance per degree of
   /// freedom (an exponential average over about kNisWindow measurements; 1 when the noise
@@ -1026,17 +1026,23 @@ class PoseEkf {
     flush_covariance();  // the covariance up to the horizon's sample
     UpdateResult r;
     r.samples_back = count_;
-    Scalar nis_p = Scalar(0);
-    measurement_update(m, m.attitude ? options_.gate_chi2_pose : options_.gate_chi2_position, r, nis_p);
-    if (is_finite(r.mahalanobis_sq)) adapt_noise(nis_p, r.mahalanobis_sq - nis_p, m.attitude);
-    if (r.verdict == PoseEkfVerdict::kRejectedOutlier && options_.reinit_after_gated > 0 &&
-        ++gated_run_ >= options_.reinit_after_gated) {
+    Scalar gate = m.attitude ? options_.gate_chi2_pose : options_.gate_chi2_position;
+    for (bool restart = false;; restart = true) {  // one call site of the update (code size)
+      Scalar nis_p = Scalar(0);
+      measurement_update(m, gate, r, nis_p);
+      if (restart) {
+        if (r.applied()) ++counters_.reinitialized;
+        break;
+      }
+      if (is_finite(r.mahalanobis_sq)) adapt_noise(nis_p, r.mahalanobis_sq - nis_p, m.attitude);
+      if (!(r.verdict == PoseEkfVerdict::kRejectedOutlier && options_.reinit_after_gated > 0 &&
+            ++gated_run_ >= options_.reinit_after_gated))
+        break;
       // A run of gated measurements: the filter has lost them (its noise model is wrong, or the
       // measurements jumped). Restart position and velocity (and attitude) from this one, as
       // PX4's EKF2 resets its position to a GPS it has rejected for too long.
       widen_for_reinit(m.attitude);
-      measurement_update(m, std::numeric_limits<Scalar>::infinity(), r, nis_p);
-      if (r.applied()) ++counters_.reinitialized;
+      gate = std::numeric_limits<Scalar>::infinity();
     }
     if (r.verdict != PoseEkfVerdict::kRejectedOutlier) gated_run_ = 0;
     if (r.applied()) {
@@ -1083,7 +1089,7 @@ class PoseEkf {
     }
   }
 
-  // Noise adaptation (docs/estimation.md §9), once per measurement with a computed distance,
+  // Noise adaptation (docs/estimation.md §8), once per measurement with a computed distance,
   // fused or gated. The squared distance splits into a position part (r_pᵀ S_pp⁻¹ r_p, χ²(3)
   // when the model is right) and the attitude part given the position (χ²(3)): each part per
   // degree of freedom, clipped at kNisClip, feeds an exponential average (window kNisWindow).
@@ -1116,7 +1122,7 @@ class PoseEkf {
 
   // Before a restart from a measurement: position and velocity (and attitude) uncorrelated
   // with the rest, 1 m, 1 m/s, 0.2 rad per axis (as the Autopilot's restart after an IMU gap).
-  void widen_for_reinit(bool attitude) {
+  FLATRATE_COLD void widen_for_reinit(bool attitude) {
     const int n = attitude ? 9 : 6;
     for (int i = 0; i < n; ++i) {
       P_.row(i).setZero();
