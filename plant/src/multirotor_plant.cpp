@@ -350,6 +350,10 @@ Error PlantConfig::validate(int num_rotors) const {
     for (double x : vals)
       if (!(std::isfinite(x) && x >= 0.0))
         return make_error(Status::kInvalidArgument, "plant: IMU noise parameters must be finite and >= 0");
+    if (!imu.vibration.valid())
+      return make_error(Status::kInvalidArgument,
+                        "plant: IMU vibration needs rms in [0, 1000] m/s^2, gyro_ratio >= 0 and shares in [0, 1] "
+                        "summing to at most 1");
     if (!(imu.gyro_bias_correlation_time > 0.0) || !(imu.accel_bias_correlation_time > 0.0))
       return make_error(Status::kInvalidArgument, "plant: IMU bias correlation times must be > 0 (inf allowed)");
   }
@@ -399,6 +403,7 @@ struct MultirotorPlant::Impl {
 
   // Random streams (separate so that enabling one sensor does not change another).
   std::mt19937_64 rng_gust, rng_imu, rng_pose;
+  ImuVibration vibration;  // its own stream (seed, 4)
   std::normal_distribution<double> normal{0.0, 1.0};
   Eigen::Vector3d gust_W = Eigen::Vector3d::Zero();
   Eigen::Vector3d gyro_bias = Eigen::Vector3d::Zero(), accel_bias = Eigen::Vector3d::Zero();
@@ -500,6 +505,7 @@ struct MultirotorPlant::Impl {
     const double dt_imu = 1.0 / config.imu.rate;
     gyro_bias_model.init(config.imu.gyro_bias_random_walk, config.imu.gyro_bias_correlation_time, dt_imu);
     accel_bias_model.init(config.imu.accel_bias_random_walk, config.imu.accel_bias_correlation_time, dt_imu);
+    vibration.reset(config.imu.vibration, n, config.seed);
     next_imu = next_pose = next_rotor = config.step_size;  // first samples at the first tick
     pose_queue.clear();
 
@@ -649,6 +655,12 @@ struct MultirotorPlant::Impl {
         // sigma_d = density * sqrt(rate) (REFERENCES.md).
         out->imu.w_B += gyro_bias + config.imu.gyro_noise_density * std::sqrt(rate) * randn3(rng_imu);
         out->imu.f_B += accel_bias + config.imu.accel_noise_density * std::sqrt(rate) * randn3(rng_imu);
+      }
+      if (config.imu.vibration.rms > 0.0) {  // rotor vibration at the true rotor speeds
+        Eigen::Vector3d df, dw;
+        vibration.sample(g.rotor_speeds, 1.0 / rate, &df, &dw);
+        out->imu.f_B += df;
+        out->imu.w_B += dw;
       }
       out->truth.gyro_bias = gyro_bias;
       out->truth.accel_bias = accel_bias;

@@ -16,6 +16,9 @@ Error World::create(const RotorGeometryD& geometry, const WorldConfig& c, std::u
     return make_error(Status::kInvalidArgument, "wind speed must be in [0, 30] m/s");
   if (!(std::isfinite(c.pose_latency) && c.pose_latency >= 0.0 && c.pose_latency <= 0.2))
     return make_error(Status::kInvalidArgument, "pose latency must be in [0, 0.2] s");
+  if (!(std::isfinite(c.vibration) && c.vibration >= 0.0 && c.vibration <= 100.0))
+    return make_error(Status::kInvalidArgument, "world: vibration must be in [0, 100] m/s^2 RMS per axis, got %g",
+                      c.vibration);
   if (!(std::isfinite(c.altitude) && std::isfinite(c.gust_airspeed) && c.gust_airspeed > 0.0))
     return make_error(Status::kInvalidArgument, "world: altitude and gust airspeed must be finite (airspeed > 0)");
   if (!(c.altitude > 0.0))
@@ -51,6 +54,7 @@ Error World::create(const RotorGeometryD& geometry, const WorldConfig& c, std::u
   pc.pose.sigma_position = 0.01;
   pc.pose.sigma_attitude = 0.01;
   pc.pose.latency = c.pose_latency;
+  pc.imu.vibration.rms = c.vibration;
   pc.drag.rotor_drag = c.rotor_drag;
   pc.ground.enabled = c.ground;
   if (c.wind_speed > 0.0) {

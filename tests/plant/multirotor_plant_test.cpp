@@ -375,6 +375,75 @@ TEST(MultirotorPlant, SeedReproducibility) {
   EXPECT_EQ(plant->step(s.rotor_speeds.data(), 6).imu.f_B, first);
 }
 
+// Rotor vibration on the IMU (issue 27 part 4): at hover (all rotors at one speed) the
+// added accelerometer signal has the requested RMS per axis, the gyroscope's gyro_ratio of
+// it; the fundamental sits at the rotors' rotation frequency n / 2π (its share of the
+// variance, from the projection on sin/cos at that frequency); the vibration's own stream
+// leaves the other sensors' noise untouched; it is seeded.
+TEST(MultirotorPlant, ImuVibrationAtTheRotorFrequency) {
+  const RotorGeometryD g = flatrate::make_firefly<double>();
+  fp::PlantConfig cfg = ideal_config();
+  cfg.imu.vibration.rms = 6.0;
+  const fp::PlantState s = hover_state(g);
+  const double n = s.rotor_speeds[0];
+  auto run = [&](const fp::PlantConfig& c, std::vector<Vector3d>* acc, std::vector<Vector3d>* gyro,
+                 std::vector<Vector3d>* pose) {
+    auto plant = make_plant(g, c);
+    ASSERT_TRUE(plant->reset(s).ok());
+    for (int k = 0; k < 4000; ++k) {
+      const fp::StepOutput out = plant->step(s.rotor_speeds.data(), 6);
+      if (out.has_imu) {
+        const Vector3d f_true = out.truth.q_WB.conjugate() * (out.truth.a_W + Vector3d(0, 0, kG));
+        acc->push_back(out.imu.f_B - f_true - out.truth.accel_bias);
+        gyro->push_back(out.imu.w_B - out.truth.w_B - out.truth.gyro_bias);
+      }
+      if (out.has_pose) pose->push_back(out.pose.p_W - out.truth.p_W);
+    }
+  };
+  std::vector<Vector3d> acc, gyro, pose;
+  run(cfg, &acc, &gyro, &pose);
+  ASSERT_EQ(acc.size(), 4000u);
+  for (int j = 0; j < 3; ++j) {
+    double sa = 0, sg = 0, c1 = 0, s1 = 0;
+    for (std::size_t k = 0; k < acc.size(); ++k) {
+      sa += acc[k][j] * acc[k][j];
+      sg += gyro[k][j] * gyro[k][j];
+      const double t = 1e-3 * double(k + 1);
+      c1 += acc[k][j] * std::cos(n * t);
+      s1 += acc[k][j] * std::sin(n * t);
+    }
+    const double N = double(acc.size());
+    EXPECT_NEAR(std::sqrt(sa / N), 6.0, 0.3) << j;
+    EXPECT_NEAR(std::sqrt(sg / N), 0.06, 0.003) << j;
+    // amplitude of the fundamental: 2 |Σ x e^{-j n t}| / N; its variance share a²/2 / σ² = 0.5
+    const double a1 = 2.0 * std::hypot(c1, s1) / N;
+    EXPECT_NEAR(a1 * a1 / 2.0 / 36.0, 0.5, 0.05) << j;
+  }
+  // with sensor noise on, the pose noise is the same with and without vibration
+  fp::PlantConfig noisy;
+  noisy.seed = 9;
+  fp::PlantConfig noisy_vib = noisy;
+  noisy_vib.imu.vibration.rms = 3.0;
+  std::vector<Vector3d> a0, g0, p0, a1v, g1, p1;
+  run(noisy, &a0, &g0, &p0);
+  run(noisy_vib, &a1v, &g1, &p1);
+  ASSERT_EQ(p0.size(), p1.size());
+  ASSERT_FALSE(p0.empty());
+  for (std::size_t k = 0; k < p0.size(); ++k) EXPECT_EQ(p0[k], p1[k]) << k;
+  EXPECT_NE(a0[100], a1v[100]);
+  // seeded: the same again
+  std::vector<Vector3d> a2, g2, p2;
+  run(noisy_vib, &a2, &g2, &p2);
+  EXPECT_TRUE(a2 == a1v);
+  // bad configurations are refused
+  fp::PlantConfig bad = ideal_config();
+  bad.imu.vibration.rms = -1.0;
+  EXPECT_FALSE(bad.validate(6).ok());
+  bad.imu.vibration.rms = 1.0;
+  bad.imu.vibration.broadband_share = 0.9;
+  EXPECT_FALSE(bad.validate(6).ok());
+}
+
 // Gusts: stationary std and the wind step.
 TEST(MultirotorPlant, WindGustsAndStep) {
   const RotorGeometryD g = flatrate::make_firefly<double>();

@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "flatrate/allocation/rotor_geometry.hpp"
+#include "flatrate/plant/imu_vibration.hpp"
 #include "flatrate/status.hpp"
 
 namespace flatrate {
@@ -138,6 +139,9 @@ struct ImuConfig {
   double accel_bias_random_walk = 6.0e-3;      ///< [m/s^3/sqrt(Hz)]
   double accel_bias_correlation_time = 300.0;  ///< [s]
   double accel_turn_on_bias_sigma = 0.196;     ///< [m/s^2]
+  /// Rotor vibration added to both sensors (imu_vibration.hpp), also without sensor_noise;
+  /// off by default.
+  VibrationConfig vibration;
 };
 
 /// Pose sensor (motion capture): position and attitude sampled at `rate`, delivered

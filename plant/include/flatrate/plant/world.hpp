@@ -36,6 +36,9 @@ struct WorldConfig {
   bool noise = true;         ///< the paper's sensor noise (pose 20 Hz sigma 1 cm, IMU, biases); false: none
   std::uint64_t seed = 1;    ///< seeds sensors and gusts
   double pose_latency = 0.0; ///< delay of the pose measurements [s], in [0, 0.2]
+  /// Rotor vibration on the IMU, accelerometer RMS per axis [m/s^2] in [0, 100]
+  /// (imu_vibration.hpp; the gyroscope's from VibrationConfig::gyro_ratio); 0: none.
+  double vibration = 0.0;
   double wind_speed = 0.0;   ///< steady wind along +x [m/s] with Dryden gusts (w20 = speed)
   double altitude = 1.0;     ///< altitude for the Dryden intensities [m]
   double gust_airspeed = 2.0;  ///< airspeed for the gust correlation time [m/s]
