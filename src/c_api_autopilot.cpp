@@ -29,7 +29,8 @@ static_assert(FLATRATE_AP_NOT_CONFIGURED == flatrate::kApNotConfigured && FLATRA
                   FLATRATE_AP_INFEASIBLE == flatrate::kApInfeasible &&
                   FLATRATE_AP_FAILURE_DETECTED == flatrate::kApFailureDetected &&
                   FLATRATE_AP_CLOCK_JUMP == flatrate::kApClockJump &&
-                  FLATRATE_AP_CLOCK_RESYNC == flatrate::kApClockResync && FLATRATE_AP_IMU_STALE == flatrate::kApImuStale,
+                  FLATRATE_AP_CLOCK_RESYNC == flatrate::kApClockResync && FLATRATE_AP_IMU_STALE == flatrate::kApImuStale &&
+                  FLATRATE_AP_NOISE_ADAPTED == flatrate::kApNoiseAdapted,
               "autopilot flags");
 static_assert(FLATRATE_OUTER_LOOP_INVERSION == static_cast<int>(flatrate::OuterLoopType::kInversion) &&
                   FLATRATE_OUTER_LOOP_SE3 == static_cast<int>(flatrate::OuterLoopType::kSe3) &&

@@ -488,6 +488,7 @@ typedef struct flatrate_autopilot flatrate_autopilot;
 #define FLATRATE_AP_CLOCK_JUMP 4096u     /* an input (or the tick) stamped beyond max_time_jump of the IMU clock */
 #define FLATRATE_AP_CLOCK_RESYNC 8192u   /* the IMU clock restarted on a run of consistent samples */
 #define FLATRATE_AP_IMU_STALE 16384u     /* no IMU sample accepted for imu_timeout: controlled descent */
+#define FLATRATE_AP_NOISE_ADAPTED 32768u /* the EKF raised its IMU noise model (innovations too large: vibration) */
 
 typedef struct flatrate_autopilot_options {
   uint64_t struct_size;          /* sizeof(flatrate_autopilot_options) */

@@ -26,7 +26,7 @@ AP_FLAGS = {
     "not_configured": 1, "no_estimate": 2, "pose_stale": 4, "rotor_failed": 8, "yaw_dropped": 16,
     "saturated": 32, "rejected_input": 64, "time_not_increasing": 128, "no_trajectory": 256,
     "trajectory_finished": 512, "infeasible": 1024, "failure_detected": 2048,
-    "clock_jump": 4096, "clock_resync": 8192, "imu_stale": 16384,
+    "clock_jump": 4096, "clock_resync": 8192, "imu_stale": 16384, "noise_adapted": 32768,
 }
 _P = POINTER(c_double)
 

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <random>
 #include <cstring>
 #include <limits>
 #include <memory>
@@ -47,6 +48,11 @@ struct Flight {
   bool rotor_speeds_on = true;
   bool imu_on = true;
   double clock_offset = 0.0;  // added to every time the autopilot is given (a clock jump) [s]
+  // rotor-like vibration on the IMU [m/s^2 RMS per axis]: a 85 Hz tone and white noise, half
+  // the variance each; the gyroscope 0.01 (rad/s)/(m/s^2) of it (0: none, nothing drawn)
+  double vibration = 0.0;
+  std::mt19937_64 vib_rng{7};
+  std::normal_distribution<double> vib_n{0.0, 1.0};
   long k = 0;
   AutopilotOutput<S> out;
 
@@ -63,7 +69,16 @@ struct Flight {
     body.step(n_cmd, kDt);
     ++k;
     const double t = static_cast<double>(k) * kDt + clock_offset;
-    if (imu_on) ap->on_imu(t, body.w.cast<S>(), body.f_B().cast<S>());
+    Eigen::Vector3d w_m = body.w, f_m = body.f_B();
+    if (vibration > 0.0) {
+      for (int j = 0; j < 3; ++j) {
+        const double tone = std::sin(2.0 * M_PI * 85.0 * t + 2.1 * j);
+        const double va = vibration * std::sqrt(0.5) * (std::sqrt(2.0) * tone + vib_n(vib_rng));
+        f_m[j] += va;
+        w_m[j] += 0.01 * va;
+      }
+    }
+    if (imu_on) ap->on_imu(t, w_m.cast<S>(), f_m.cast<S>());
     if (poses_on && k % 50 == 0) ap->on_pose(t, body.p.cast<S>(), body.q().cast<S>());
     if (rotor_speeds_on) {
       S n[kMaxRotors];
@@ -86,6 +101,34 @@ template <class S>
 class AutopilotTest : public ::testing::Test {};
 using Scalars = ::testing::Types<float, double>;
 TYPED_TEST_SUITE(AutopilotTest, Scalars);
+
+// Rotor vibration of 6 m/s^2 RMS on the IMU (issue 27 part 4): the EKF raises its noise
+// model instead of gating the poses, the tick says so (kApNoiseAdapted, the status not lowered
+// for it), no degraded mode, and the counters tell the story; without vibration no flag.
+TYPED_TEST(AutopilotTest, VibrationRaisesTheNoiseModelAndKeepsThePoses) {
+  using S = TypeParam;
+  Flight<S> calm;
+  calm.fly(3.0);
+  EXPECT_FALSE(calm.out.autopilot_flags & kApNoiseAdapted);
+  EXPECT_EQ(calm.ap->counters().noise_adaptations, 0u);
+  Flight<S> f;
+  f.vibration = 6.0;
+  bool degraded = false, flagged = false;
+  for (int i = 0; i < 10000; ++i) {
+    f.tick();
+    degraded = degraded || f.out.mode == AutopilotMode::kDegradedHold || f.out.mode == AutopilotMode::kDegradedDescent;
+    flagged = flagged || (f.out.autopilot_flags & kApNoiseAdapted) != 0u;
+  }
+  const AutopilotCounters c = f.ap->counters();
+  EXPECT_TRUE(flagged);
+  EXPECT_TRUE(f.out.autopilot_flags & kApNoiseAdapted);
+  EXPECT_TRUE(f.ap->ekf().noise_adapted());
+  EXPECT_GE(c.noise_adaptations, 1u);
+  EXPECT_FALSE(degraded);
+  EXPECT_LE(double(c.poses_gated), 0.05 * double(c.poses_gated + c.poses_fused)) << c.poses_gated;
+  EXPECT_LT((f.ap->estimate().p_W.template cast<double>() - f.body.p).norm(), 0.1);
+  EXPECT_LT((f.body.p - Eigen::Vector3d(0, 0, 1)).norm(), 0.3);
+}
 
 TYPED_TEST(AutopilotTest, WaitsWithRotorsIdleUntilAnEstimateExists) {
   using S = TypeParam;

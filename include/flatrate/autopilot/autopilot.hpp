@@ -106,6 +106,10 @@ enum AutopilotFlag : std::uint32_t {
   kApClockResync = 1u << 13,
   /// No IMU sample accepted for longer than imu_timeout: the watchdog's controlled descent.
   kApImuStale = 1u << 14,
+  /// The EKF's noise model is raised above its options (PoseEkf::noise_adapted(): the pose
+  /// innovations were consistently too large for it, e.g. rotor vibration on the IMU); the
+  /// status is not lowered for it (docs/autopilot.md).
+  kApNoiseAdapted = 1u << 15,
 };
 
 /// Options of the Autopilot. validate() says what is wrong.
@@ -279,6 +283,13 @@ struct AutopilotCounters {
   /// speeds more than max_time_jump ahead of it.
   std::uint64_t time_rejected = 0;
   std::uint64_t clock_resyncs = 0;  ///< restarts of the IMU clock (kApClockResync)
+  /// Poses (and positions) the EKF's chi-square gate rejected (PoseEkfCounters::gated).
+  std::uint64_t poses_gated = 0;
+  /// Times the EKF raised its noise model (kApNoiseAdapted; PoseEkfCounters::adaptations).
+  std::uint64_t noise_adaptations = 0;
+  /// Poses that restarted the EKF's position and velocity after a run of gated ones
+  /// (PoseEkfCounters::reinitialized; part of poses_fused).
+  std::uint64_t pose_reinits = 0;
 };
 
 /// The estimator slot of an Autopilot whose caller brings the estimate (tick(t, state)): it
@@ -807,7 +818,12 @@ class Autopilot {
   AutopilotCounters counters() const {
     AutopilotCounters c = counters_;
     c.poses_fused = initial_poses_;
-    if constexpr (kHasEkf) c.poses_fused += ekf_.counters().fused;
+    if constexpr (kHasEkf) {
+      c.poses_fused += ekf_.counters().fused;
+      c.poses_gated = ekf_.counters().gated;
+      c.noise_adaptations = ekf_.counters().adaptations;
+      c.pose_reinits = ekf_.counters().reinitialized;
+    }
     return c;
   }
   const Allocator<Scalar, Rotors>& allocator() const { return chain_.allocator(); }
@@ -1243,6 +1259,8 @@ class Autopilot {
     out.saturated = c.saturated;
     out.dropped = c.dropped;
     if (c.saturated != 0u) apf |= kApSaturated;
+    if constexpr (kHasEkf)
+      if (external == nullptr && ekf_.noise_adapted()) apf |= kApNoiseAdapted;
     out.mode = mode;
     out.reason = reason;
     Status st = c.status;  // the chain's rule, then the autopilot's own limits
