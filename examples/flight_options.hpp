@@ -36,6 +36,8 @@ inline void add(cli::Parser* p, flatrate::plant::FlightConfig* c, flatrate::plan
   if (parts & kPlant) {
     p->real("--wind", "SPEED", "steady wind along +x with Dryden gusts", "the scenario's", "m/s", 0.0, 30.0,
             &c->wind_speed);
+    p->real("--vibration", "RMS", "rotor vibration on the IMU: accelerometer RMS per axis (docs/flight.md)", "0", "m/s^2",
+            0.0, 100.0, &c->vibration);
     p->add({"--model-error", "SPEC",
             "the plant's vehicle differs from the URDF: mass=0.2,kn=-0.15,km=,inertia=,tau=,com_x=,tilt= or random:F",
             "none", "", "each in [-0.5, 0.5]", [c](const char* v) -> std::string {
@@ -62,6 +64,8 @@ inline void add(cli::Parser* p, flatrate::plant::FlightConfig* c, flatrate::plan
               const flatrate::Error e = fp::parse_controller(v, &c->controller);
               return e.ok() ? std::string() : std::string(e.message.c_str());
             }});
+    p->choice("--ekf-adaptation", "the EKF adapts its IMU noise model to the innovations (docs/estimation.md)", "on",
+              {"on", "off"}, [c](int i) { c->ekf_adaptation = i == 0; });
     p->add({"--gain", "NAME=VALUE", "override one gain of FlightGains (docs/flight.md); repeatable", "", "", "",
             [gains](const char* v) -> std::string {
               const std::string kv = v;

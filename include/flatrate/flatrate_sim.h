@@ -134,6 +134,9 @@ typedef struct flatrate_sim_flight_config {
                                * ground; -INFINITY: no check): a plan below it is INFEASIBLE */
   double floor_margin;        /* appended (issue 27 part 2): the reference keeps this far above the
                                * floor [m], in [0, 10] (default 0.3; a shorter caller's struct: 0.3) */
+  double vibration;           /* appended (issue 27 part 4): rotor vibration on the IMU, accelerometer
+                               * RMS per axis [m/s^2], in [0, 100] (default 0, none; flatrate-fly
+                               * --vibration; a shorter caller's struct: 0) */
 } flatrate_sim_flight_config;
 
 FLATRATE_SIM_API int flatrate_sim_flight_config_init(flatrate_sim_flight_config* config);

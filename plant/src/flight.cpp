@@ -53,6 +53,8 @@ Error scenario_for(const FlightConfig& cfg, Scenario* sc) {
     return make_error(Status::kInvalidArgument, "floor margin must be in [0, 10] m, got %g", cfg.floor_margin);
   if (!(std::isfinite(cfg.pose_latency) && cfg.pose_latency >= 0.0 && cfg.pose_latency <= 0.2))
     return make_error(Status::kInvalidArgument, "pose latency must be in [0, 0.2] s");
+  if (!(std::isfinite(cfg.vibration) && cfg.vibration >= 0.0 && cfg.vibration <= 100.0))
+    return make_error(Status::kInvalidArgument, "vibration must be in [0, 100] m/s^2 RMS per axis");
   return ok_error();
 }
 
@@ -76,6 +78,7 @@ WorldConfig world_config(const Scenario& sc, const FlightConfig& cfg, double set
   w.noise = cfg.noise;
   w.seed = cfg.seed;
   w.pose_latency = cfg.pose_latency;
+  w.vibration = cfg.vibration;
   w.wind_speed = sc.wind_speed;
   w.altitude = sc.hover_point.z();
   w.gust_airspeed = std::max(sc.vmax, 1.0);
@@ -95,6 +98,10 @@ AutopilotOptions<double> autopilot_options(const FlightConfig& cfg, const Flight
   o.ekf.gravity = kGravity;
   o.lumped_k = cfg.lumped_k;
   o.floor = cfg.floor;  // holds and references below it are refused, as in flatrate-autopilot
+  if (!cfg.ekf_adaptation) {
+    o.ekf.noise_adaptation_limit = 1.0;
+    o.ekf.reinit_after_gated = 0;
+  }
   if (!cfg.noise) {
     o.ekf.position_sigma = 1e-3;
     o.ekf.attitude_sigma = 1e-3;
@@ -256,6 +263,7 @@ Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metr
   double n_cmd[kMaxRotors];
   for (int i = 0; i < nr; ++i) n_cmd[i] = world->initial_state().rotor_speeds[static_cast<std::size_t>(i)];
   const long ticks = static_cast<long>(std::llround(t_end / ss.dt));
+  long degraded_ticks = 0;
   for (long k = 0; k < ticks; ++k) {
     const StepOutput out = world->step(n_cmd, nr);
     if (!usable(out.status)) return make_error(Status::kInternalError, "plant: %s", out.message.c_str());
@@ -292,11 +300,18 @@ Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metr
       const PoseEkfEstimate<double> est = ap->ekf().estimate();  // bias-corrected, as Sec. III-D assumes
       sensor_log.write(out.imu.t, out.imu.w_B - est.b_w, out.imu.f_B - est.b_a, n_read);
     }
+    if (o.mode == AutopilotMode::kDegradedHold || o.mode == AutopilotMode::kDegradedDescent) ++degraded_ticks;
     const bool crashed = scorer.add(out.truth, o.state, o.reference, n_cmd, nr);
     if (k % cfg.log_decimation == 0 || crashed) log.write(out.truth, scorer.measured(out.truth.t), pose_used, o);
     if (crashed) break;
   }
   *metrics = scorer.finish(t_end);
+  const AutopilotCounters c = ap->counters();
+  metrics->poses_fused = static_cast<long>(c.poses_fused);
+  metrics->poses_gated = static_cast<long>(c.poses_gated);
+  metrics->noise_adaptations = static_cast<long>(c.noise_adaptations);
+  metrics->pose_reinits = static_cast<long>(c.pose_reinits);
+  metrics->degraded_time = static_cast<double>(degraded_ticks) * ss.dt;
   if (replanner.active()) {
     metrics->replans = replanner.replans();
     metrics->replans_refused = replanner.refused();
@@ -335,6 +350,15 @@ std::string metrics_json(const FlightConfig& cfg, const FlightMetrics& m) {
   std::string s(buf);
   ModelError me;
   if (parse_model_error(cfg.model_error, cfg.seed, &me).ok() && !me.none()) s += ", \"model_error\": " + model_error_json(me);
+  std::snprintf(buf, sizeof buf,
+                ", \"poses_fused\": %ld, \"poses_gated\": %ld, \"noise_adaptations\": %ld, \"pose_reinits\": %ld, "
+                "\"degraded_time\": %s",
+                m.poses_fused, m.poses_gated, m.noise_adaptations, m.pose_reinits, num(m.degraded_time).c_str());
+  s += buf;
+  if (cfg.vibration > 0.0) {
+    std::snprintf(buf, sizeof buf, ", \"vibration\": %s", num(cfg.vibration).c_str());
+    s += buf;
+  }
   if (m.replans >= 0) {
     std::snprintf(buf, sizeof buf, ", \"replans\": %d, \"replans_refused\": %d", m.replans, m.replans_refused);
     s += buf;

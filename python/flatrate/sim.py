@@ -55,7 +55,7 @@ class _FlightConfig(ctypes.Structure):
                 ("seed", c_uint64), ("wind_speed", c_double), ("duration", c_double), ("settle_time", c_double),
                 ("pose_latency", c_double), ("log_decimation", c_int32), ("reserved", c_int32),
                 ("model_error", c_char_p), ("sensor_log_path", c_char_p), ("lumped_k", _d(4)),
-                ("floor", c_double), ("floor_margin", c_double)]
+                ("floor", c_double), ("floor_margin", c_double), ("vibration", c_double)]
 
 
 class _Metrics(ctypes.Structure):
@@ -256,7 +256,8 @@ def _optional(value, name: str, lo: float, hi: float) -> float:
 def fly(scenario: str = "hover", *, urdf=None, controller: str = "inversion", seed: int = 1, noise: bool = True,
         wind_speed: float | None = None, duration: float | None = None, settle_time: float | None = None,
         pose_latency: float = 0.0, waypoints=None, log=None, log_decimation: int = 10, model_error=None,
-        sensor_log=None, k=None, floor: float = 0.0, floor_margin: float = 0.3, raw: bool = False):
+        sensor_log=None, k=None, floor: float = 0.0, floor_margin: float = 0.3, vibration: float = 0.0,
+        raw: bool = False):
     """Fly a scenario with flatrate's Autopilot on the Simbody plant, as flatrate-fly does.
 
     model_error: a SPEC as flatrate-fly --model-error takes ("mass=0.2,kn=-0.15", "random:0.1"):
@@ -271,6 +272,8 @@ def fly(scenario: str = "hover", *, urdf=None, controller: str = "inversion", se
     urdf defaults to the bundled FireFly (flatrate.model()). floor: the planned reference must
     stay above it [m] (certified before flight; float('-inf'): no check), else FlatrateError;
     floor_margin [m] in [0, 10]: it keeps that much above it (default 0.3, issue 27 part 2).
+    vibration [m/s^2] in [0, 100]: rotor vibration on the IMU, accelerometer RMS per axis
+    (flatrate-fly --vibration; default 0, none; issue 27 part 4).
     A bad argument raises ValueError or TypeError before the library is called."""
     lib = library()
     c = _FlightConfig()
@@ -297,6 +300,9 @@ def fly(scenario: str = "hover", *, urdf=None, controller: str = "inversion", se
     c.floor_margin = _float(floor_margin, "floor_margin")
     if not 0.0 <= c.floor_margin <= 10.0:
         raise ValueError(f"floor_margin must be in [0, 10] m, got {c.floor_margin}")
+    c.vibration = _float(vibration, "vibration")
+    if not 0.0 <= c.vibration <= 100.0:
+        raise ValueError(f"vibration must be in [0, 100] m/s^2 RMS per axis, got {c.vibration}")
     m = _new(_Metrics)
     check(lib.flatrate_sim_fly(byref(c), byref(m)))
     text = m.json.decode()

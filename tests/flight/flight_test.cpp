@@ -54,6 +54,38 @@ TEST(Flight, HoverWithPaperNoise) {
   EXPECT_FALSE(m.has_event);
 }
 
+// Issue 27 part 4 (finding N15): rotor vibration of 6 m/s^2 RMS per axis on the IMU (0.06 rad/s
+// on the gyroscope; plant/include/flatrate/plant/imu_vibration.hpp). The EKF adapts its noise
+// model: at most 5 % of the poses gated (the target; measured 0.3-3.3 %, most at the onset),
+// never a degraded mode, the estimate within 3 cm RMS of the truth (measured 1.2-1.3 cm over
+// seeds 1-3, bench/README.md). The tracking error, 4-5 cm RMS, is the vibration's path through
+// the controller's measured acceleration and rates (bound 10 cm). Without the adaptation the
+// same hover gates most poses and loses its position (the finding).
+TEST(Flight, VibrationKeepsThePosesAndThePosition) {
+  for (const char* sc : {"hover", "diagonal"}) {
+    fp::FlightConfig cfg = config(sc);
+    cfg.vibration = 6.0;
+    if (std::string(sc) == "hover") cfg.duration = 10.0;
+    const fp::FlightMetrics m = fly_ok(cfg);
+    const double gated = double(m.poses_gated) / double(m.poses_gated + m.poses_fused);
+    EXPECT_FALSE(m.crashed) << sc << ": " << m.crash_reason;
+    EXPECT_LE(gated, 0.05) << sc;
+    EXPECT_EQ(m.degraded_time, 0.0) << sc;
+    EXPECT_GE(m.noise_adaptations, 1) << sc;
+    EXPECT_LT(m.rms_estimation_error, 0.03) << sc;
+    EXPECT_LT(m.rms_position_error, 0.10) << sc;
+    EXPECT_GT(m.poses_fused, 150) << sc;
+  }
+  fp::FlightConfig off = config("hover");
+  off.vibration = 6.0;
+  off.duration = 10.0;
+  off.ekf_adaptation = false;
+  const fp::FlightMetrics b = fly_ok(off);
+  EXPECT_GT(double(b.poses_gated) / double(b.poses_gated + b.poses_fused), 0.2);
+  EXPECT_TRUE(b.crashed || b.degraded_time > 0.0);
+  EXPECT_GT(b.rms_estimation_error, 0.1);
+}
+
 // Without noise the hover error must stay below 0.5 cm RMS.
 TEST(Flight, HoverWithoutNoise) {
   fp::FlightConfig cfg = config("hover");

@@ -187,6 +187,18 @@ def test_fly_refuses_out_of_range_times_instead_of_flying_the_default():
         sim.fly("hover", floor=math.inf)
     with pytest.raises(ValueError, match=r"floor_margin must be in \[0, 10\] m, got -1.0"):
         sim.fly("hover", floor_margin=-1)
+    with pytest.raises(ValueError, match=r"vibration must be in \[0, 100\] m/s\^2 RMS per axis, got -1.0"):
+        sim.fly("hover", vibration=-1)
+
+
+@needs_sim
+def test_fly_with_rotor_vibration_adapts_the_ekf_and_keeps_the_poses():
+    """Issue 27 part 4: 6 m/s^2 RMS of rotor vibration on the IMU; the EKF raises its noise model
+    (noise_adaptations), gates at most 5 % of the poses and never goes to a degraded mode."""
+    m = sim.fly("hover", vibration=6.0, duration=2.0)
+    assert m["vibration"] == 6.0 and m["noise_adaptations"] >= 1 and m["degraded_time"] == 0.0
+    assert m["poses_gated"] <= 0.05 * (m["poses_gated"] + m["poses_fused"])
+    assert not m["crashed"] and m["rms_estimation_error"] < 0.03
 
 
 @needs_sim

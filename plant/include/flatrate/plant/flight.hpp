@@ -64,6 +64,13 @@ struct FlightConfig {
   /// (separates the accelerometer/gyro noise path from the pose noise path, docs/flight.md).
   bool use_truth_inertial = false;
   double pose_latency = 0.0;     ///< delay of the pose measurements [s]
+  /// Rotor vibration on the IMU (WorldConfig::vibration): accelerometer RMS per axis [m/s^2],
+  /// in [0, 100]; 0 (default): none.
+  double vibration = 0.0;
+  /// The EKF adapts its IMU noise model and restarts from the pose after a run of gated ones
+  /// (PoseEkfOptions::noise_adaptation_limit, reinit_after_gated; the default). false: the
+  /// nominal model throughout, neither (for comparisons, bench/README.md).
+  bool ekf_adaptation = true;
   /// The planned reference must stay above this height [m]: certified from the exact
   /// extrema of the plan (trajectory::PositionBox), a plan that dips below is refused
   /// (kInfeasible) before flight. Default 0: the plant's ground. -inf: no check.

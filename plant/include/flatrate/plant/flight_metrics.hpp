@@ -48,6 +48,12 @@ struct FlightMetrics {
   int replans = -1;
   int replans_refused = -1;
   double event_time = 0;           ///< time of the event, from the start of the measured part [s]
+  // The estimator over the whole flight (settle included; fly() fills them in):
+  long poses_fused = 0;        ///< poses the EKF fused
+  long poses_gated = 0;        ///< poses its chi-square gate rejected
+  long noise_adaptations = 0;  ///< times it raised its noise model (kApNoiseAdapted)
+  long pose_reinits = 0;       ///< poses that restarted its position and velocity
+  double degraded_time = 0;    ///< time in kDegradedHold or kDegradedDescent [s]
 };
 
 /// Scores a flight tick by tick.
