@@ -287,8 +287,8 @@ struct AutopilotCounters {
   std::uint64_t poses_gated = 0;
   /// Times the EKF raised its noise model (kApNoiseAdapted; PoseEkfCounters::adaptations).
   std::uint64_t noise_adaptations = 0;
-  /// Poses that restarted the EKF's position and velocity after a run of gated ones
-  /// (PoseEkfCounters::reinitialized; part of poses_fused).
+  /// Restarts of the EKF's position and velocity from the next pose after a run of gated
+  /// ones (PoseEkfCounters::reinitialized).
   std::uint64_t pose_reinits = 0;
 };
 

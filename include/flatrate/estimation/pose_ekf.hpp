@@ -99,10 +99,10 @@ struct PoseEkfOptions {
   /// ADIS16448 default), in [1, 1e8].
   Scalar noise_adaptation_limit = Scalar(1e4);
   /// Consecutive gated measurements after which the next one restarts the position and
-  /// velocity (and, for a pose, the attitude) from it: their covariance is widened to
-  /// 1 m, 1 m/s, 0.2 rad and the measurement fused with the gate open (PoseEkfCounters::
-  /// reinitialized). 0 disables it. Default 5 (a quarter second at 20 Hz: before the
-  /// Autopilot's pose_timeout of 0.5 s), in [0, 1000].
+  /// velocity (and, for a pose, the attitude): their covariance is widened to 1 m, 1 m/s,
+  /// 0.2 rad, uncorrelated, so that the next measurement passes the gate and sets them
+  /// (PoseEkfCounters::reinitialized). 0 disables it. Default 5 (a quarter second at 20 Hz:
+  /// the restart comes with the 6th, before the Autopilot's pose_timeout of 0.5 s), in [0, 1000].
   int reinit_after_gated = 5;
 
   /// kOk, or kInvalidArgument naming the first field that is negative, zero where it
@@ -216,8 +216,8 @@ struct PoseEkfCounters {
   std::uint64_t rejected = 0;  ///< refused (bad input, too old, out of order, queue full, numerical)
   /// Times the noise model was raised from its nominal level (PoseEkf::noise_scale()).
   std::uint64_t adaptations = 0;
-  /// Measurements that restarted position and velocity after reinit_after_gated gated ones
-  /// (counted in fused as well).
+  /// Restarts of position and velocity after reinit_after_gated gated measurements in a row
+  /// (their covariance widened; the next measurement sets them).
   std::uint64_t reinitialized = 0;
 };
 
@@ -1026,25 +1026,20 @@ class PoseEkf {
     flush_covariance();  // the covariance up to the horizon's sample
     UpdateResult r;
     r.samples_back = count_;
-    Scalar gate = m.attitude ? options_.gate_chi2_pose : options_.gate_chi2_position;
-    for (bool restart = false;; restart = true) {  // one call site of the update (code size)
-      Scalar nis_p = Scalar(0);
-      measurement_update(m, gate, r, nis_p);
-      if (restart) {
-        if (r.applied()) ++counters_.reinitialized;
-        break;
-      }
-      if (is_finite(r.mahalanobis_sq)) adapt_noise(nis_p, r.mahalanobis_sq - nis_p, m.attitude);
-      if (!(r.verdict == PoseEkfVerdict::kRejectedOutlier && options_.reinit_after_gated > 0 &&
-            ++gated_run_ >= options_.reinit_after_gated))
-        break;
+    Scalar nis_p = Scalar(0);
+    measurement_update(m, m.attitude ? options_.gate_chi2_pose : options_.gate_chi2_position, r, nis_p);
+    if (is_finite(r.mahalanobis_sq)) adapt_noise(nis_p, r.mahalanobis_sq - nis_p, m.attitude);
+    if (r.verdict != PoseEkfVerdict::kRejectedOutlier) {
+      gated_run_ = 0;
+    } else if (options_.reinit_after_gated > 0 && ++gated_run_ >= options_.reinit_after_gated) {
       // A run of gated measurements: the filter has lost them (its noise model is wrong, or the
-      // measurements jumped). Restart position and velocity (and attitude) from this one, as
-      // PX4's EKF2 resets its position to a GPS it has rejected for too long.
+      // measurements jumped). The next one restarts position and velocity (and attitude), as
+      // PX4's EKF2 resets its position to a GPS it has rejected for too long; not this one, so
+      // that no call fuses twice (the worst tick, docs/embedded.md).
       widen_for_reinit(m.attitude);
-      gate = std::numeric_limits<Scalar>::infinity();
+      ++counters_.reinitialized;
+      gated_run_ = 0;
     }
-    if (r.verdict != PoseEkfVerdict::kRejectedOutlier) gated_run_ = 0;
     if (r.applied()) {
       ++counters_.fused;
       last_fused_ = m.t;
@@ -1068,7 +1063,7 @@ class PoseEkf {
     }
   }
 
-  // The residual of a pose or position measurement at the horizon and its update with gate;
+  // The residual of a pose or position measurement at the horizon and its gated update;
   // nis_p: the position part of the squared distance (the first three of L⁻¹ r).
   void measurement_update(const Pending& m, Scalar gate, UpdateResult& r, Scalar& nis_p) {
     if (m.attitude) {
@@ -1120,7 +1115,7 @@ class PoseEkf {
     scale = scale < Scalar(1) ? Scalar(1) : (scale > limit ? limit : scale);
   }
 
-  // Before a restart from a measurement: position and velocity (and attitude) uncorrelated
+  // A restart from the next measurement: position and velocity (and attitude) uncorrelated
   // with the rest, 1 m, 1 m/s, 0.2 rad per axis (as the Autopilot's restart after an IMU gap).
   FLATRATE_COLD void widen_for_reinit(bool attitude) {
     const int n = attitude ? 9 : 6;

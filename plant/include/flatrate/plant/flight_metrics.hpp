@@ -52,7 +52,7 @@ struct FlightMetrics {
   long poses_fused = 0;        ///< poses the EKF fused
   long poses_gated = 0;        ///< poses its chi-square gate rejected
   long noise_adaptations = 0;  ///< times it raised its noise model (kApNoiseAdapted)
-  long pose_reinits = 0;       ///< poses that restarted its position and velocity
+  long pose_reinits = 0;       ///< restarts of its position and velocity from the next pose
   double degraded_time = 0;    ///< time in kDegradedHold or kDegradedDescent [s]
 };
 
