@@ -106,6 +106,10 @@ enum AutopilotFlag : std::uint32_t {
   kApClockResync = 1u << 13,
   /// No IMU sample accepted for longer than imu_timeout: the watchdog's controlled descent.
   kApImuStale = 1u << 14,
+  /// The EKF's noise model is raised above its options (PoseEkf::noise_adapted(): the pose
+  /// innovations were consistently too large for it, e.g. rotor vibration on the IMU); the
+  /// status is not lowered for it (docs/autopilot.md).
+  kApNoiseAdapted = 1u << 15,
 };
 
 /// Options of the Autopilot. validate() says what is wrong.
@@ -287,6 +291,13 @@ struct AutopilotCounters {
   /// speeds more than max_time_jump ahead of it.
   std::uint64_t time_rejected = 0;
   std::uint64_t clock_resyncs = 0;  ///< restarts of the IMU clock (kApClockResync)
+  /// Poses (and positions) the EKF's chi-square gate rejected (PoseEkfCounters::gated).
+  std::uint64_t poses_gated = 0;
+  /// Times the EKF raised its noise model (kApNoiseAdapted; PoseEkfCounters::adaptations).
+  std::uint64_t noise_adaptations = 0;
+  /// Restarts of the EKF's position and velocity from the next pose after a run of gated
+  /// ones (PoseEkfCounters::reinitialized).
+  std::uint64_t pose_reinits = 0;
 };
 
 /// The estimator slot of an Autopilot whose caller brings the estimate (tick(t, state)): it
@@ -716,7 +727,12 @@ class AutopilotCore {
   AutopilotCounters counters() const {
     AutopilotCounters c = counters_;
     c.poses_fused = initial_poses_;
-    if constexpr (kHasEkf) c.poses_fused += ekf_.counters().fused;
+    if constexpr (kHasEkf) {
+      c.poses_fused += ekf_.counters().fused;
+      c.poses_gated = ekf_.counters().gated;
+      c.noise_adaptations = ekf_.counters().adaptations;
+      c.pose_reinits = ekf_.counters().reinitialized;
+    }
     return c;
   }
   const Ekf& ekf() const { return ekf_; }
@@ -1055,6 +1071,8 @@ class AutopilotCore {
     }
     if ((apf & kApClockResync) != 0u && mode == AutopilotMode::kHolding)
       reason = "the IMU clock jumped: the estimate restarted on the new clock, braking to a hold";
+    if constexpr (kHasEkf)
+      if (external == nullptr && ekf_.noise_adapted()) apf |= kApNoiseAdapted;
     out.reference = ref;
     plan->dt = dt;
     plan->state = state;
