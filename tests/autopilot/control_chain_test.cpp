@@ -99,50 +99,71 @@ TYPED_TEST(ControlChainTyped, AfterAFailureTheHeadingIsFollowed) {
   EXPECT_EQ(c0.n(0), S(0));
 }
 
+// The FireFly with its rotors tilted by +-20 deg about their arms (ccw +, cw -), as
+// examples/models/hexacopter_tilted.urdf: axis_B = Rz(arm angle) Rx(tilt) e_z.
+template <class S>
+RotorGeometry<S> tilted_hexacopter() {
+  RotorGeometry<S> g = make_firefly<S>();
+  for (int i = 0; i < g.num_rotors; ++i) {
+    Rotor<S>& r = g.rotors[static_cast<std::size_t>(i)];
+    const S arm = std::atan2(r.p_B.y(), r.p_B.x()), tilt = S(r.spin) * S(20.0 * M_PI / 180.0);
+    r.axis_B = (Eigen::AngleAxis<S>(arm, Eigen::Matrix<S, 3, 1>::UnitZ()) *
+                Eigen::AngleAxis<S>(tilt, Eigen::Matrix<S, 3, 1>::UnitX()) * Eigen::Matrix<S, 3, 1>::UnitZ());
+  }
+  return g;
+}
+
 // After a rotor failure the inversion loop slows to what the rotors left can do (the tilted
 // hexacopter's yaw spin, bench/README.md "A rotor lost at a random time"): its rate bound is the
 // braking rule sqrt(2 alpha 0.25) and its bandwidths scale by sqrt(alpha / alpha_0), with the
-// authorities found here by asking an allocator of our own for +-1e4 rad/s^2 at hover thrust;
-// clearing the mask restores both.
+// authorities found here by asking an allocator of our own for +-1e4 rad/s^2 at hover thrust,
+// whether yaw is kept (the tilted hexacopter) or given up (the FireFly); clearing the mask
+// restores both.
 TYPED_TEST(ControlChainTyped, AfterAFailureTheLoopSlowsToTheRotorsLeft) {
   using S = TypeParam;
-  VehicleModel<S> model;
-  ASSERT_TRUE(model.build(make_firefly<S>()).ok());
-  auto authority = [&](std::uint32_t mask) {
-    Allocator<S> a;
-    EXPECT_TRUE(usable(a.configure(model.nominal(), model.options().allocation).status));
-    a.set_failure_mask(mask);
-    S best = S(1e30);
-    for (int axis = 0; axis < 2; ++axis)
-      for (int sign = -1; sign <= 1; sign += 2) {
-        Eigen::Matrix<S, 4, 1> u(S(0), S(0), S(0), S(kGravity));
-        u(axis) = S(sign) * S(1e4);
-        best = std::min(best, S(sign) * a.allocate(u).achieved(axis));
-      }
-    return best;
-  };
-  const S a0 = authority(0u), a1 = authority(1u);
-  ASSERT_GT(a0, S(40));
-  ASSERT_LT(a1, S(0.6) * a0);  // the FireFly keeps about half of it
-  ControlChain<S> chain;
-  ASSERT_TRUE(chain.configure(model).ok());
-  EXPECT_EQ(chain.bandwidth_scale(), S(1));
-  EXPECT_NEAR(chain.rate_limit_xy(), std::sqrt(S(2) * a0 * S(0.25)), S(1e-4));
-  ASSERT_EQ(chain.set_failure_mask(1u).status, Status::kLimited);
-  EXPECT_NEAR(chain.bandwidth_scale(), std::sqrt(a1 / a0), S(1e-5));
-  const S w1 = std::sqrt(S(2) * a1 * S(0.25));
-  EXPECT_NEAR(chain.rate_limit_xy(), w1, S(1e-4));
-  FlatReference<S> ref;
-  ref.p = Eigen::Matrix<S, 3, 1>(S(3), S(-2), S(1));  // far: the commanded rates hit the bound
-  VehicleState<S> x;
-  x.p_W = Eigen::Matrix<S, 3, 1>(S(0), S(0), S(1));
-  const auto c = chain.step(ref, x, S(0.001));
-  const S m = std::max(std::abs(c.rate_thrust.w_B.x()), std::abs(c.rate_thrust.w_B.y()));
-  EXPECT_LE(m, w1 * S(1.0001));
-  EXPECT_GE(m, S(0.999) * w1);
-  ASSERT_TRUE(chain.set_failure_mask(0u).ok());
-  EXPECT_EQ(chain.bandwidth_scale(), S(1));
-  EXPECT_EQ(chain.rate_limit_xy(), model.rate_max_xy());
+  for (const bool tilted : {true, false}) {
+    SCOPED_TRACE(tilted ? "tilted hexacopter" : "FireFly");
+    VehicleModel<S> model;
+    ASSERT_TRUE(model.build(tilted ? tilted_hexacopter<S>() : make_firefly<S>()).ok());
+    std::uint32_t dropped = 0;
+    auto authority = [&](std::uint32_t mask) {
+      Allocator<S> a;
+      EXPECT_TRUE(usable(a.configure(model.nominal(), model.options().allocation).status));
+      a.set_failure_mask(mask);
+      dropped = a.dropped_axes();
+      S best = S(1e30);
+      for (int axis = 0; axis < 2; ++axis)
+        for (int sign = -1; sign <= 1; sign += 2) {
+          Eigen::Matrix<S, 4, 1> u(S(0), S(0), S(0), S(kGravity));
+          u(axis) = S(sign) * S(1e4);
+          best = std::min(best, S(sign) * a.allocate(u).achieved(axis));
+        }
+      return best;
+    };
+    const S a0 = authority(0u), a1 = authority(1u);
+    ASSERT_EQ((dropped & kAxisYaw) != 0u, !tilted);  // the tilted one keeps yaw, the FireFly gives it up
+    ASSERT_GT(a0, S(40));
+    ASSERT_LT(a1, S(0.75) * a0);
+    ControlChain<S> chain;
+    ASSERT_TRUE(chain.configure(model).ok());
+    EXPECT_EQ(chain.bandwidth_scale(), S(1));
+    EXPECT_NEAR(chain.rate_limit_xy(), std::sqrt(S(2) * a0 * S(0.25)), S(1e-4));
+    ASSERT_TRUE(usable(chain.set_failure_mask(1u).status));
+    EXPECT_NEAR(chain.bandwidth_scale(), std::sqrt(a1 / a0), S(1e-5));
+    const S w1 = std::sqrt(S(2) * a1 * S(0.25));
+    EXPECT_NEAR(chain.rate_limit_xy(), w1, S(1e-4));
+    FlatReference<S> ref;
+    ref.p = Eigen::Matrix<S, 3, 1>(S(3), S(-2), S(1));  // far: the commanded rates hit the bound
+    VehicleState<S> x;
+    x.p_W = Eigen::Matrix<S, 3, 1>(S(0), S(0), S(1));
+    const auto c = chain.step(ref, x, S(0.001));
+    const S m = std::max(std::abs(c.rate_thrust.w_B.x()), std::abs(c.rate_thrust.w_B.y()));
+    EXPECT_LE(m, w1 * S(1.0001));
+    EXPECT_GE(m, S(0.999) * w1);
+    ASSERT_TRUE(chain.set_failure_mask(0u).ok());
+    EXPECT_EQ(chain.bandwidth_scale(), S(1));
+    EXPECT_EQ(chain.rate_limit_xy(), model.rate_max_xy());
+  }
 }
 
 TYPED_TEST(ControlChainTyped, StatusAtTheEnds) {

@@ -215,7 +215,9 @@ class ControlChain {
   // The inversion loop for the rotors in use: with all of them, the model's rate bound and the
   // configured bandwidths; after a failure, the braking rule's rate bound at the roll/pitch
   // authority the rotors left have, and the acceleration and jerk channels' bandwidths scaled
-  // by sqrt(alpha_left / alpha) (at least 1/4): an attitude demand the rotors left can follow.
+  // by sqrt(alpha_left / alpha) (at least 1/4): attitude demands the rotors left can follow,
+  // with room for yaw where it is kept (the tilted hexacopter), and no saturation into a crash
+  // in strong wind where the vehicle spins with yaw given up (the FireFly).
   // With the intact vehicle's bandwidth the tilted hexacopter minus a rotor (its yaw authority
   // 0.76 of 14.3 rad/s^2 at hover) saturated into a yaw spin and crashed in 27 % of random
   // losses (bench/README.md, "A rotor lost at a random time").
@@ -232,6 +234,7 @@ class ControlChain {
     const Scalar ratio = alpha > Scalar(0) && alpha0 > Scalar(0) ? alpha / alpha0 : Scalar(0);
     const Scalar scale = ratio >= Scalar(1) ? Scalar(1) : (ratio > Scalar(1) / Scalar(16) ? sqrt(ratio) : Scalar(0.25));
     outer->set_rate_max_xy(model.rate_bound(alpha));
+    // Yaw given up (the FireFly minus a rotor): nothing to leave room for, the heading is followed.
     outer->set_bandwidth_scale(scale);
   }
 
