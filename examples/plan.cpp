@@ -6,7 +6,8 @@
 //                 [--per-axis] [--reduce-time] [--times t1,...,tM] [--sample DT FILE]
 //                 [--floor Z] [--box XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX]
 //                 [--start-velocity VX,VY,VZ[,YAW]] [--start-acceleration ...] [--start-jerk ...]
-//                 [--start-snap ...]
+//                 [--start-snap ...] [--vehicle URDF [--thrust-margin M] [--rate-margin M]]
+//                 [--thrust-min T] [--thrust-max T] [--body-rate W]
 //
 // Waypoints: one per line, "x,y,z" or "x,y,z,yaw", '#' starts a comment; stdin when no
 // file (or "-") is given (flatrate/waypoints.hpp reads them). With --times the segment
@@ -15,7 +16,11 @@
 // from Bernstein bounds on the position's extrema (not sampling); a plan that leaves it is refused
 // (exit 2, the axis, value and time named). --start-*: replan from a state in flight (issue 25
 // part 5): the first waypoint starts with these derivatives (x, y, z and, with a yaw column,
-// yaw), the ones not given 0; a start beyond a limit is refused. --sample writes at most kMaxSampleRows rows (a smaller DT is refused).
+// yaw), the ones not given 0; a start beyond a limit is refused. --vehicle: the limits the
+// vehicle has (issue 25 part 6), from its model (trajectory/vehicle_limits_model.hpp): the
+// thrust |a + g e_z| in [T_min + M T_max, (1 - M) T_max] and the body rate |j| / |a + g e_z| at
+// most M_w w_max, certified; --thrust-min/--thrust-max/--body-rate give them directly (and
+// override the vehicle's). --sample writes at most kMaxSampleRows rows (a smaller DT is refused).
 // Errors: exit code 2 and one line on stderr, nothing on stdout — also when the plan's
 // numbers are not finite or when the output (the JSON or the --sample file) cannot be
 // written completely (a full disk, a file-size limit).
@@ -33,6 +38,8 @@
 #include <vector>
 
 #include "flatrate/trajectory/planner.hpp"
+#include "flatrate/trajectory/vehicle_limits_model.hpp"
+#include "flatrate/urdf.hpp"
 #include "flatrate/waypoints.hpp"
 #include "cli.hpp"
 
@@ -55,6 +62,9 @@ struct Options {
   double sample_dt = 0;
   std::string sample_file;
   bool reduce = false;
+  std::string vehicle;                    // --vehicle URDF
+  VehicleMargins<double> margins;         // --thrust-margin, --rate-margin
+  double thrust_min = -1, thrust_max = -1, body_rate = -1;  // given directly (-1: not given)
 };
 
 // Most rows --sample writes (about 350 bytes each: a 1000 s trajectory at 1 ms).
@@ -160,8 +170,34 @@ Options parse_args(int argc, char** argv) {
              o.start_has_yaw = o.start_has_yaw || x.size() == 4;
              return "";
            }});
+  p.add({"--vehicle", "URDF", "plan within the thrust range and body rate of this vehicle (certified)", "none", "", "",
+         [&o](const char* v) -> std::string {
+           o.vehicle = v;
+           return "";
+         }});
+  p.real("--thrust-margin", "M", "share of T_max kept for control at both ends of the thrust range (--vehicle)", "0.2",
+         "", 0.0, 0.999, &o.margins.thrust);
+  p.real("--rate-margin", "M", "share of the vehicle's rate bound the reference may use (--vehicle)", "0.5", "", 0.0,
+         1.0, &o.margins.body_rate, true);
+  p.real("--thrust-min", "T", "minimum mass-normalized thrust |a + g e_z|, below g", "none (or the vehicle's)", "m/s^2",
+         0.0, inf, &o.thrust_min);
+  p.real("--thrust-max", "T", "maximum mass-normalized thrust, above g", "none (or the vehicle's)", "m/s^2", 0.0, inf,
+         &o.thrust_max);
+  p.real("--body-rate", "W", "body-rate limit |j| / |a + g e_z|", "none (or the vehicle's)", "rad/s", 0.0, inf,
+         &o.body_rate);
   std::vector<std::string> inputs;
   if (const int rc = p.parse(argc, argv, &inputs); rc >= 0) std::exit(rc);
+  if (!o.vehicle.empty()) {
+    RotorGeometryD geometry;
+    Error e = load_urdf_geometry(o.vehicle, &geometry);
+    VehicleModelD model;
+    if (e.ok()) e = model.build(geometry);
+    if (e.ok()) e = vehicle_limits(model, o.margins, &o.limits.vehicle);
+    if (!e.ok()) die("--vehicle %s: %s", o.vehicle.c_str(), e.message.c_str());
+  }
+  if (o.thrust_min >= 0) o.limits.vehicle.thrust_min = o.thrust_min;
+  if (o.thrust_max >= 0) o.limits.vehicle.thrust_max = o.thrust_max;
+  if (o.body_rate >= 0) o.limits.vehicle.body_rate = o.body_rate;
   if (inputs.size() > 1) die("more than one input file: %s", inputs[1].c_str());
   if (!inputs.empty()) o.input = inputs.front();
   return o;
@@ -192,8 +228,10 @@ int run(const Options& o, const Eigen::MatrixXd& w) {
   Trajectory<N> tr;
   double kkt = 0, cost = 0, error_estimate = 0;
   int iterations = 0;
+  double thrust_range[2] = {0, 0};
   const auto t0 = std::chrono::steady_clock::now();
   if (!o.times.empty()) {
+    if (o.limits.vehicle.any()) die("--vehicle, --thrust-*, --body-rate need the time allocation (no --times)");
     const SolveResult<N> r = solve<N>(pb, o.times);
     if (!r.ok()) die("%s: %s", status_name(r.status), r.message.c_str());
     tr = r.trajectory;
@@ -204,7 +242,7 @@ int run(const Options& o, const Eigen::MatrixXd& w) {
     const Error e = certify_position_box(tr, o.limits.box);
     if (!e.ok()) die("%s: %s", status_name(e.status), e.message.c_str());
   } else {
-    if (!o.limits.any()) die("give limits (--vmax, --amax, --jmax, --smax) or fixed --times");
+    if (!o.limits.any()) die("give limits (--vmax, --amax, --jmax, --smax, --vehicle) or fixed --times");
     PlanOptions<double> opt;
     opt.reduce_total_time = o.reduce;
     const PlanResult<N> r = plan<N>(pb, o.limits, opt);
@@ -214,6 +252,8 @@ int run(const Options& o, const Eigen::MatrixXd& w) {
     error_estimate = r.error_estimate;
     cost = r.cost;
     iterations = r.iterations;
+    thrust_range[0] = r.thrust_range[0];
+    thrust_range[1] = r.thrust_range[1];
   }
   const double us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
   // Every number printed must be finite: a null in the JSON is a wrong answer, not a plan.
@@ -301,6 +341,8 @@ int run(const Options& o, const Eigen::MatrixXd& w) {
   for (int d = 0; d < 3; ++d) out += (d ? ", " : "") + num(range.min[d].value);
   out += "], \"position_max\": [";
   for (int d = 0; d < 3; ++d) out += (d ? ", " : "") + num(range.max[d].value);
+  if (o.limits.vehicle.any())  // the certified thrust range (only with vehicle limits)
+    out += "], \"thrust_range\": [" + num(thrust_range[0]) + ", " + num(thrust_range[1]);
   out += "], \"kkt_residual\": " + num(kkt);
   out += ", \"error_estimate\": " + num(error_estimate);
   out += ", \"iterations\": " + std::to_string(iterations);

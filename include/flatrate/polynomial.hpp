@@ -461,9 +461,9 @@ bool sum_bound_closes(const FlatFunction<Cap, Scalar>& fn, MaxSearch<Scalar>& s)
 }
 
 // The branch and bound itself (defined below; bernstein_extremes and bernstein_max share it).
-template <int Cap, int BCap, class Scalar>
-void bernstein_search(const FlatFunction<Cap, Scalar>& fn, const Scalar* g0, int D, Scalar m0, Scalar rtol,
-                      int id, MaxSearch<Scalar>& s);
+// Fn: FlatFunction<Cap, Scalar>, or any function object with its operator() (a Jet with rounding bounds).
+template <int Cap, int BCap, class Scalar, class Fn>
+void bernstein_search(const Fn& fn, const Scalar* g0, int D, Scalar m0, Scalar rtol, int id, MaxSearch<Scalar>& s);
 
 /// The signed extremes over [0, 1] of fn's polynomial (dims = 1, not squared; fn.sign is set
 /// here): the certified max of f into *s_max and of -f into *s_min, either side skipped when
@@ -570,9 +570,8 @@ void bernstein_max(FlatFunction<Cap, Scalar>& fn, Scalar rtol, int id, MaxSearch
 
 /// The branch and bound of bernstein_max on g's Bernstein coefficients g0[0..D] on [0, 1] (g
 /// as fn evaluates it, its sums complete), whose rounding errors are at most m0.
-template <int Cap, int BCap, class Scalar>
-void bernstein_search(const FlatFunction<Cap, Scalar>& fn, const Scalar* g0, int D, Scalar m0, Scalar rtol,
-                      int id, MaxSearch<Scalar>& s) {
+template <int Cap, int BCap, class Scalar, class Fn>
+void bernstein_search(const Fn& fn, const Scalar* g0, int D, Scalar m0, Scalar rtol, int id, MaxSearch<Scalar>& s) {
   constexpr int kMaxDepth = 40;
   constexpr int kStack = kMaxDepth + 2;
   const Scalar eps = std::numeric_limits<Scalar>::epsilon();

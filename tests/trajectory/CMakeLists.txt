@@ -6,6 +6,7 @@ flatrate_add_gtest(trajectory_test SOURCES trajectory_test.cpp circle_test.cpp)
 flatrate_add_gtest(trajectory_position_box_test SOURCES position_box_test.cpp)
 flatrate_add_gtest(trajectory_double_double_test SOURCES double_double_test.cpp)
 flatrate_add_gtest(trajectory_replan_test SOURCES replan_test.cpp NOT_SANITIZED)
+flatrate_add_gtest(trajectory_vehicle_limits_test SOURCES vehicle_limits_test.cpp NOT_SANITIZED)
 # The workspace (issue 25, part 3): no heap call after the first solve of a size, counted by
 # replacing operator new and wrapping malloc and its relatives (tests/control/heap_counting.hpp).
 flatrate_add_gtest(trajectory_workspace_test SOURCES solver_workspace_test.cpp NOT_SANITIZED)
@@ -88,4 +89,15 @@ if(TARGET flatrate-plan)
   flatrate_plan_cli_test(box_bad ARGS ${_dip} --vmax 2 --box 0,0,0,1,1 RC 2 ERR "--box needs 6 numbers")
   flatrate_plan_cli_test(box_inverted ARGS ${_dip} --vmax 2 --box 5,-1,0,-1,1,3 RC 2 ERR "axis x needs lower <= upper")
   flatrate_plan_cli_test(rest_wraps ARGS ${_square} --vmax 2 --rest 4294967297 RC 2 ERR "--rest must be an integer in 0..11")    # 5
+  # the limits the vehicle has (issue 25 part 6): from a URDF, given directly, and refused
+  set(_firefly ${PROJECT_SOURCE_DIR}/examples/models/firefly.urdf)
+  flatrate_plan_cli_test(vehicle_firefly ARGS ${_square} --vehicle ${_firefly} RC 0 SEGMENTS 4)
+  flatrate_plan_cli_test(vehicle_limits_given ARGS ${_square} --vmax 2 --thrust-max 11 --body-rate 0.5 RC 0 SEGMENTS 4)
+  flatrate_plan_cli_test(vehicle_missing ARGS ${_square} --vehicle /nonexistent.urdf RC 2 ERR "--vehicle /nonexistent.urdf")
+  flatrate_plan_cli_test(vehicle_thrust_below_g ARGS ${_square} --thrust-max 9 RC 2 ERR "infeasible: thrust limit 9 m/s.2")
+  flatrate_plan_cli_test(vehicle_margin_too_big ARGS ${_square} --vehicle ${_firefly} --thrust-margin 0.9 RC 2
+    ERR "--vehicle .*firefly.urdf: vehicle limits: the thrust range .* does not contain g")
+  flatrate_plan_cli_test(vehicle_negative ARGS ${_square} --vmax 2 --body-rate -1 RC 2 ERR "--body-rate must be in")
+  flatrate_plan_cli_test(vehicle_fixed_times ARGS ${_square} --times 1,1,1,1 --thrust-max 12 RC 2
+    ERR "need the time allocation")
 endif()

@@ -7,6 +7,7 @@
 //                              (effectiveness.hpp; the pseudo-inverse per failure mask is
 //                              computed on demand by the Allocator, the model's workspace);
 //   the thrust limit           T_max = sum_i k_n,i n_max,i^2 / m  [m/s^2] (all rotors at n_max);
+//                              T_min the same at n_min (0 for rotors that can stop);
 //   the hover speeds           n at u_i = [0, 0, 0, g] on the geometry's own parameters (eq 17);
 //   the authority              alpha_rp = the smallest of the angular accelerations the
 //                              allocation achieves on +-roll and +-pitch when asked for far
@@ -37,6 +38,15 @@ Scalar max_thrust(const RotorGeometry<Scalar>& g) {
   Scalar thrust_max = Scalar(0);
   for (int i = 0; i < g.num_rotors; ++i) thrust_max += g.rotor(i).k_n * g.rotor(i).n_max * g.rotor(i).n_max;
   return thrust_max / g.mass;
+}
+
+/// Mass-normalized thrust with every rotor at n_min [m/s^2] (a validated geometry; 0 for
+/// rotors that can stop).
+template <class Scalar>
+Scalar min_thrust(const RotorGeometry<Scalar>& g) {
+  Scalar thrust_min = Scalar(0);
+  for (int i = 0; i < g.num_rotors; ++i) thrust_min += g.rotor(i).k_n * g.rotor(i).n_min * g.rotor(i).n_min;
+  return thrust_min / g.mass;
 }
 
 /// What a VehicleModel is built with besides the geometry. validate() says what is wrong.
@@ -143,6 +153,8 @@ class VehicleModel {
   const Nominal& nominal() const { return nominal_; }
   /// Thrust with every rotor at n_max [m/s^2] (the outer loops' thrust limit).
   Scalar thrust_max() const { return thrust_max_; }
+  /// Thrust with every rotor at n_min [m/s^2] (the least the rotors give; 0 when they can stop).
+  Scalar thrust_min() const { return thrust_min_; }
   /// Rotor speeds at hover, geometry's parameters, no failure [rad/s].
   const Speeds& hover_speeds() const { return hover_speeds_; }
   /// kOk, kLimited when hover saturates the rotors (hover_saturated() says which axes), or
@@ -180,6 +192,7 @@ class VehicleModel {
     const Scalar w_brake = alpha > Scalar(0) ? sqrt(Scalar(2) * alpha * o.rate_brake_angle) : cap;
     options_ = o;
     thrust_max_ = max_thrust(geometry_);
+    thrust_min_ = min_thrust(geometry_);
     hover_speeds_ = hover.n;
     hover_status_ = hover.status;
     hover_saturated_ = hover.saturated;
@@ -208,6 +221,7 @@ class VehicleModel {
   Options options_;
   Nominal nominal_;
   Scalar thrust_max_ = Scalar(0);
+  Scalar thrust_min_ = Scalar(0);
   Speeds hover_speeds_ = Speeds::Zero(kCapacity);
   Status hover_status_ = Status::kNotAvailable;
   std::uint32_t hover_saturated_ = 0;

@@ -16,6 +16,7 @@
 #include "flatrate/trajectory/problem.hpp"
 #include "flatrate/trajectory/solver.hpp"
 #include "flatrate/trajectory/trajectory.hpp"
+#include "flatrate/trajectory/vehicle_limits.hpp"
 
 namespace flatrate {
 namespace trajectory {
@@ -120,6 +121,9 @@ struct Limits {
   /// Where the position must stay (a floor, a room): certified from Bernstein bounds after the
   /// time allocation; unbounded by default. Every waypoint must lie inside it.
   PositionBox<Scalar> box;
+  /// What the vehicle has (issue 25 part 6): the thrust range and the body rate, certified
+  /// like the derivative limits (trajectory/vehicle_limits.hpp). None by default.
+  VehicleLimits<Scalar> vehicle;
 
   /// Limit of derivative k = 1..4 (0 when unlimited).
   Scalar of(int k) const {
@@ -131,7 +135,8 @@ struct Limits {
     }
     return Scalar(0);
   }
-  bool any() const { return velocity > 0 || acceleration > 0 || jerk > 0 || snap > 0; }
+  /// True when some limit bounds the time scale (a derivative or a vehicle limit).
+  bool any() const { return velocity > 0 || acceleration > 0 || jerk > 0 || snap > 0 || vehicle.any(); }
 };
 
 /// Options of the time allocation.
@@ -166,6 +171,9 @@ struct PlanResult {
   Scalar max_value[5] = {0, 0, 0, 0, 0};
   /// Certified range of the position (always computed; checked against Limits::box).
   PositionRange<Scalar> position;
+  /// Certified range [min, max] of the mass-normalized thrust |a + g e_z| [m/s^2], computed
+  /// when Limits::vehicle has a limit (else 0, 0).
+  Scalar thrust_range[2] = {0, 0};
   bool ok() const { return status == Status::kOk; }
 };
 
@@ -383,15 +391,22 @@ Scalar steering_factor(const Trajectory<N, Scalar>& tr, int m, const Limits<Scal
     if (std::isnan(f)) return f;
     s = std::max(s, f);
   }
+  if (lim.vehicle.any()) {  // the vehicle's limits, sampled the same way (vehicle_limits.hpp)
+    const Scalar f = vehicle_steering_factor(tr, m, lim.vehicle);
+    if (std::isnan(f)) return f;
+    s = std::max(s, f);
+  }
   return s;
 }
 
 /// The factor of the whole trajectory, max_m segment_factor: the uniform time scale that
-/// puts the most critical derivative exactly at its limit. `order`: see limited_max_all.
+/// puts the most critical derivative exactly at its limit; with vehicle limits, the smallest
+/// scale at or above it where they hold too (vehicle_factor). `order`: see limited_max_all.
 template <int N, class Scalar>
 Scalar trajectory_factor(const Trajectory<N, Scalar>& tr, const Limits<Scalar>& lim, Scalar rtol = Scalar(1e-12),
                          const std::vector<int>* order = nullptr) {
-  return factor_over(tr, 0, tr.num_segments(), lim, rtol, order);
+  const Scalar s = factor_over(tr, 0, tr.num_segments(), lim, rtol, order);
+  return lim.vehicle.any() ? vehicle_factor(tr, lim.vehicle, s, rtol, order) : s;
 }
 
 /// The distance a vertex's fixed velocity needs to stop at the acceleration limit (|v|^2 / 2a,
@@ -405,6 +420,45 @@ Scalar stopping_distance(const Vertex<Scalar>& v, int n3, const Limits<Scalar>& 
   return lim.acceleration > Scalar(0) ? v2 / (Scalar(2) * lim.acceleration) : std::sqrt(v2);
 }
 
+/// A vertex's fixed acceleration (and jerk) against the vehicle limits, which time scaling
+/// cannot change either: kInfeasible when the thrust |a + g e_z| of the fixed components is
+/// above thrust_max (1 + tolerance), or, with x, y, z all fixed, below thrust_min (1 - tolerance),
+/// or |j| / c above body_rate (1 + tolerance) with acceleration and jerk all fixed.
+template <class Scalar>
+Error check_fixed_thrust(const Vertex<Scalar>& v, int i, int n3, const VehicleLimits<Scalar>& vl, Scalar tolerance) {
+  if (!vl.any()) return ok_error();
+  Scalar c2 = Scalar(0), j2 = Scalar(0);
+  bool all_a = n3 == 3, all_j = n3 == 3;
+  for (int d = 0; d < n3; ++d) {
+    if (v.is_fixed(d, 2)) {
+      const Scalar a = v.value(d, 2) + (d == 2 ? Scalar(kGravity) : Scalar(0));
+      c2 += a * a;
+    } else {
+      all_a = false;
+    }
+    if (v.is_fixed(d, 3)) j2 += v.value(d, 3) * v.value(d, 3); else all_j = false;
+  }
+  const Scalar c = std::sqrt(c2);
+  if (vl.thrust_max > Scalar(0) && c > vl.thrust_max * (Scalar(1) + tolerance))
+    return make_error(Status::kInfeasible,
+                      "waypoint %d fixes the acceleration at a thrust of %g m/s^2, above the vehicle's thrust limit "
+                      "%g m/s^2: no time allocation can satisfy it (a start state beyond the limits?)",
+                      i, static_cast<double>(c), static_cast<double>(vl.thrust_max));
+  if (all_a && vl.thrust_min > Scalar(0) && c < vl.thrust_min * (Scalar(1) - tolerance))
+    return make_error(Status::kInfeasible,
+                      "waypoint %d fixes the acceleration at a thrust of %g m/s^2, below the vehicle's minimum thrust "
+                      "%g m/s^2: no time allocation can satisfy it (a start state beyond the limits?)",
+                      i, static_cast<double>(c), static_cast<double>(vl.thrust_min));
+  if (all_a && all_j && vl.body_rate > Scalar(0) && std::sqrt(j2) > vl.body_rate * (Scalar(1) + tolerance) * c)
+    return make_error(Status::kInfeasible,
+                      "waypoint %d fixes the jerk and acceleration at a body rate |j| / c of %g rad/s, above the "
+                      "vehicle's body-rate limit %g rad/s: no time allocation can satisfy it (a start state beyond "
+                      "the limits?)",
+                      i, static_cast<double>(c > Scalar(0) ? std::sqrt(j2) / c : Scalar(INFINITY)),
+                      static_cast<double>(vl.body_rate));
+  return ok_error();
+}
+
 /// A derivative k = 1..4 that a vertex fixes (a start state to replan from) above its limit:
 /// no time allocation satisfies it, since scaling time leaves fixed values as they are.
 /// kInfeasible naming the vertex and the derivative; the norm over the fixed x, y, z
@@ -416,6 +470,8 @@ Error check_fixed_derivatives(const Problem<Scalar>& pb, const Limits<Scalar>& l
   const int n3 = std::min(pb.dims, 3);
   for (int i = 0; i < static_cast<int>(pb.vertices.size()); ++i) {
     const Vertex<Scalar>& v = pb.vertices[static_cast<std::size_t>(i)];
+    const Error e = check_fixed_thrust(v, i, n3, lim.vehicle, tolerance);
+    if (!e.ok()) return e;
     for (int k = 1; k <= 4; ++k) {
       const Scalar L = lim.of(k);
       if (!(L > Scalar(0))) continue;
@@ -459,7 +515,11 @@ Error initial_times(const Problem<Scalar>& pb, const Limits<Scalar>& lim, std::v
     if (!(dist > Scalar(0)))
       return make_error(Status::kInvalidArgument,
                         "waypoints %d and %d are identical: give segment times (--times) or remove one", m, m + 1);
-    const Scalar v = lim.velocity, a = lim.acceleration;
+    // Without an acceleration limit a thrust limit gives the acceleration scale (T_max - g).
+    const Scalar v = lim.velocity;
+    const Scalar a = lim.acceleration > Scalar(0) || !(lim.vehicle.thrust_max > Scalar(0))
+                         ? lim.acceleration
+                         : lim.vehicle.thrust_max - Scalar(kGravity);
     Scalar T;
     if (v > Scalar(0) && a > Scalar(0)) {
       T = (dist >= v * v / a) ? dist / v + v / a : Scalar(2) * std::sqrt(dist / a);
@@ -567,6 +627,10 @@ Error scale_into_limits(Solve&& solve, const Limits<Scalar>& lim, Scalar rtol, c
           }
         }
     static const char* const kNames[5] = {"", "velocity", "acceleration", "jerk", "snap"};
+    if (ratio <= Scalar(1) && lim.vehicle.any())
+      return make_error(Status::kInfeasible,
+                        "the fixed derivatives (a start state?) keep the vehicle limits (thrust, body rate) violated "
+                        "at every time scale (plan from a state within the limits, or with more room)");
     return make_error(Status::kInfeasible,
                       "the fixed derivatives (a start state?) keep the %s above its limit at every time scale "
                       "(at least %.4g times the limit; plan from a state within the limits, or with more room)",
@@ -612,8 +676,23 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
       return fail(make_error(Status::kInvalidArgument, "limit on derivative %d must be positive, got %g", k,
                              static_cast<double>(L)));
   }
+  {
+    Error e = lim.vehicle.validate();  // negative or NaN fields are not any(): checked first
+    if (!e.ok()) return fail(e);
+  }
   if (!lim.any())
     return fail(make_error(Status::kInvalidArgument, "time allocation needs at least one positive limit"));
+  if (lim.vehicle.any()) {
+    if (pb.dims < 3)
+      return fail(make_error(Status::kInvalidArgument,
+                             "vehicle limits (thrust, body rate) need x, y, z: the problem has %d dimensions", pb.dims));
+    Limits<Scalar> rest = lim;
+    rest.vehicle.thrust_min = Scalar(0);
+    if (!rest.any())
+      return fail(make_error(Status::kInvalidArgument,
+                             "a minimum thrust alone does not bound the time scale: give thrust_max, body_rate or a "
+                             "derivative limit too"));
+  }
   {
     Error e = lim.box.validate();
     if (!e.ok()) return fail(e);
@@ -780,6 +859,9 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
       if (L > Scalar(0)) alpha = std::max(alpha, std::pow(top[k] / L, Scalar(1) / Scalar(k)));  // eq (26)-(27)
       if (std::isnan(top[k])) alpha = top[k];
     }
+    // The vehicle limits: the smallest scale at or above alpha where they hold (certified;
+    // scaling by more only divides the maxima above by more).
+    if (lim.vehicle.any()) alpha = vehicle_factor(sol.trajectory, lim.vehicle, alpha, tight_rtol, &order);
     if (!(std::isfinite(alpha) && alpha > Scalar(0)))
       return fail(make_error(Status::kNumericalError, "%s", kNotFiniteMessage));
     for (Scalar& T : times) T *= alpha;
@@ -804,8 +886,16 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
     if (!(std::isfinite(alpha) && alpha > Scalar(0)))
       return fail(make_error(Status::kNumericalError, "%s", kNotFiniteMessage));
     const Scalar alpha0 = alpha;
-    for (int rep = 0; rep < 8 && std::abs(alpha - Scalar(1)) > opt.tolerance * Scalar(0.5); ++rep) {
-      for (Scalar& T : times) T *= alpha;
+    // With vehicle limits the iteration ends on the feasible side (factor in [1 - tol / 2, 1]):
+    // the body rate moves with f^-3 and more, a factor of 1 + tol / 2 could break its certificate.
+    const bool feasible_side = lim.vehicle.any();
+    const Scalar pad = feasible_side ? Scalar(1) + Scalar(0.25) * opt.tolerance : Scalar(1);
+    auto done = [&](Scalar a) {
+      return feasible_side ? (a <= Scalar(1) && a >= Scalar(1) - opt.tolerance * Scalar(0.5))
+                           : std::abs(a - Scalar(1)) <= opt.tolerance * Scalar(0.5);
+    };
+    for (int rep = 0; rep < 8 && !done(alpha); ++rep) {
+      for (Scalar& T : times) T *= feasible_side ? alpha * pad : alpha;
       detail::solve_validated_into<N, Scalar>(pb, pattern, times, false, ws, sol);
       ++res.iterations;
       if (!sol.ok()) {
@@ -816,7 +906,7 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
       alpha = trajectory_factor(sol.trajectory, lim, tight_rtol, &order);
       if (!(std::isfinite(alpha) && alpha > Scalar(0))) break;
     }
-    if (!(alpha <= Scalar(1) + opt.tolerance * Scalar(0.5))) {  // stopped above a limit, or ran away
+    if (!(alpha <= (feasible_side ? Scalar(1) : Scalar(1) + opt.tolerance * Scalar(0.5)))) {  // stopped above a limit, or ran away
       times = balanced;
       sol = balanced_sol;
       auto solve_times = [&](const std::vector<Scalar>& t, SolveResult<N, Scalar>& out) {
@@ -860,6 +950,23 @@ PlanResult<N, Scalar> plan(const Problem<Scalar>& pb, const Limits<Scalar>& lim,
       res.status = Status::kNotConverged;
       res.message.set("time allocation did not certify the limit on derivative %d: max %.6g > %.6g", k,
                       static_cast<double>(mx), static_cast<double>(L));
+    }
+  }
+  if (lim.vehicle.any()) {  // certified on the final trajectory, unpruned (its range is reported)
+    const VehicleCheck<Scalar> c = check_vehicle(res.trajectory, lim.vehicle, Scalar(1), tight_rtol, opt.tolerance, false, &order);
+    res.thrust_range[0] = c.thrust_min;
+    res.thrust_range[1] = c.thrust_max;
+    if (!c.ok && res.ok()) {
+      res.status = Status::kNotConverged;
+      if (c.failed == 0)
+        res.message.set("time allocation did not certify the thrust limit: max %.6g > %.6g m/s^2",
+                        static_cast<double>(c.thrust_max), static_cast<double>(lim.vehicle.thrust_max));
+      else if (c.failed == 1)
+        res.message.set("time allocation did not certify the minimum thrust: min %.6g < %.6g m/s^2",
+                        static_cast<double>(c.thrust_min), static_cast<double>(lim.vehicle.thrust_min));
+      else
+        res.message.set("time allocation did not certify the body-rate limit %.6g rad/s",
+                        static_cast<double>(lim.vehicle.body_rate));
     }
   }
   res.position = position_range(res.trajectory);
