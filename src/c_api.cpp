@@ -70,7 +70,7 @@ int invalid_handle(const char* function, const char* what, const char* type) {
 // its line here changes to the new size and its FLATRATE_C_STRUCT entry keeps the old one.
 // Appended after ABI 0.1: the position box (plan options) and the position range (info); the
 // outer loop, rate_brake_angle and gains of the controller options (issue 23).
-static_assert(sizeof(flatrate_plan_options) == 264, "ABI 0.1 + position box + start state (0.5)");
+static_assert(sizeof(flatrate_plan_options) == 288, "ABI 0.1 + position box + start state (0.5) + vehicle limits (0.6)");
 static_assert(sizeof(flatrate_trajectory_info) == 136, "ABI 0.1 + position box");
 static_assert(sizeof(flatrate_sample) == StructInfo<flatrate_sample>::first_size + 8, "ABI 0.1 + yaw_acceleration (0.5)");
 static_assert(sizeof(flatrate_vehicle_info) == StructInfo<flatrate_vehicle_info>::first_size, "ABI 0.1");

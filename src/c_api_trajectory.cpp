@@ -123,6 +123,9 @@ int plan_n(const tj::Problem<double>& pb, const flatrate_plan_options& o, flatra
     lim.jerk = o.max_jerk;
     lim.snap = o.max_snap;
     lim.per_axis = o.per_axis != 0;
+    lim.vehicle.thrust_min = o.thrust_min;
+    lim.vehicle.thrust_max = o.thrust_max;
+    lim.vehicle.body_rate = o.body_rate_max;
     for (int d = 0; d < 3; ++d) {
       lim.box.lower[d] = o.position_lower[d];
       lim.box.upper[d] = o.position_upper[d];
@@ -236,6 +239,9 @@ FLATRATE_API int flatrate_trajectory_plan(const double* waypoints, int64_t num_w
     if (o.rest < -1 || o.rest > tj::kMaxVertexDerivative)
       return capi::fail(Status::kInvalidArgument, "%s: rest must be -1 (default) or 0..%d, got %d", fn,
                         tj::kMaxVertexDerivative, static_cast<int>(o.rest));
+    if (o.segment_times != nullptr && (o.thrust_min != 0 || o.thrust_max != 0 || o.body_rate_max != 0))
+      return capi::fail(Status::kInvalidArgument,
+                        "%s: thrust_min, thrust_max and body_rate_max need the time allocation (segment_times NULL)", fn);
     if (o.segment_times != nullptr) {
       if (o.num_segment_times != num_waypoints - 1)
         return capi::fail(Status::kInvalidArgument, "%s: need %lld segment times for %lld waypoints, got %lld", fn,

@@ -15,6 +15,7 @@
 #include "flatrate/control/controller_gains.hpp"
 #include "flatrate/control/gain_design.hpp"
 #include "flatrate/flatrate.h"
+#include "flatrate/trajectory/vehicle_limits_model.hpp"
 #include "flatrate/urdf.hpp"
 
 using flatrate::Status;
@@ -258,6 +259,28 @@ FLATRATE_API int flatrate_vehicle_allocate(flatrate_vehicle* vehicle, const doub
     if (r.status == Status::kLimited)
       return capi::fail(Status::kLimited, "%s: limited (saturated axes 0x%x, dropped axes 0x%x)", fn, r.saturated,
                         r.dropped);
+    return capi::report(Status::kOk, "");
+  });
+}
+
+FLATRATE_API int flatrate_plan_options_set_vehicle(flatrate_plan_options* options, const flatrate_vehicle* vehicle,
+                                                   double thrust_margin, double body_rate_margin) {
+  return capi::guarded([&] {
+    const char* fn = "flatrate_plan_options_set_vehicle";
+    FLATRATE_C_REQUIRE_STRUCT(fn, options);
+    FLATRATE_C_REQUIRE_HANDLE(fn, vehicle);
+    if (options->struct_size < sizeof(flatrate_plan_options))
+      return capi::fail(Status::kInvalidArgument, "%s: options is an ABI < 0.6 struct (%llu bytes) without vehicle limits",
+                        fn, static_cast<unsigned long long>(options->struct_size));
+    flatrate::trajectory::VehicleMargins<double> margins;
+    margins.thrust = thrust_margin;
+    margins.body_rate = body_rate_margin;
+    flatrate::trajectory::VehicleLimits<double> vl;
+    const flatrate::Error e = flatrate::trajectory::vehicle_limits(vehicle->model, margins, &vl);
+    if (!e.ok()) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
+    options->thrust_min = vl.thrust_min;
+    options->thrust_max = vl.thrust_max;
+    options->body_rate_max = vl.body_rate;
     return capi::report(Status::kOk, "");
   });
 }

@@ -127,6 +127,17 @@ typedef struct flatrate_plan_options {
   double start_state[16];
   int32_t start_given;
   int32_t reserved0; /* 0 */
+  /* Appended in ABI 0.6 (struct_size 288; callers of 0.5 pass 264 and plan without them): the
+   * limits the vehicle has (issue 25 part 6), certified like the derivative limits: the
+   * mass-normalized thrust |a + g e_z| within [thrust_min, thrust_max] [m/s^2] and the body rate
+   * perpendicular to the thrust, bounded by |j| / |a + g e_z|, at most body_rate_max [rad/s]; 0 =
+   * none (default). flatrate_plan_options_set_vehicle derives them from a vehicle with margins for
+   * control. Negative, NaN or infinite: INVALID_ARGUMENT; thrust_max not above g = 9.81 or
+   * thrust_min not below it: INFEASIBLE (thrust named); thrust_min alone: INVALID_ARGUMENT. Only
+   * with the time allocation (segment_times NULL) and dims >= 3. */
+  double thrust_min;
+  double thrust_max;
+  double body_rate_max;
 } flatrate_plan_options;
 
 /* Fill *options with the defaults (and struct_size). */
@@ -405,6 +416,20 @@ FLATRATE_API int flatrate_reference_from_sample(const flatrate_sample* sample, f
  * NaN: free). The first waypoint should be reference->p (and yaw). INVALID_ARGUMENT for NULL
  * pointers or a non-finite field (options unchanged). */
 FLATRATE_API int flatrate_plan_options_set_start(flatrate_plan_options* options, const flatrate_reference* reference);
+
+/* Default margins of flatrate_plan_options_set_vehicle (flatrate::trajectory::VehicleMargins). */
+#define FLATRATE_THRUST_MARGIN 0.2
+#define FLATRATE_BODY_RATE_MARGIN 0.5
+
+/* Plan within what `vehicle` has (ABI 0.6, issue 25 part 6): sets thrust_min, thrust_max and
+ * body_rate_max from its model, thrust in [T_min + thrust_margin T_max, (1 - thrust_margin) T_max]
+ * (T_max: all rotors at n_max, T_min: at n_min) and body_rate_max = body_rate_margin w_max (the
+ * model's roll/pitch rate bound), the share left to the controller. INVALID_ARGUMENT for NULL, a
+ * dead vehicle, an options struct older than 0.6, thrust_margin outside [0, 1) or
+ * body_rate_margin outside (0, 1]; INFEASIBLE (thrust named) when that range does not contain g
+ * (options unchanged on error). */
+FLATRATE_API int flatrate_plan_options_set_vehicle(flatrate_plan_options* options, const flatrate_vehicle* vehicle,
+                                                   double thrust_margin, double body_rate_margin);
 
 /* The state estimate. */
 typedef struct flatrate_state {

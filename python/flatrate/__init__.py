@@ -154,7 +154,8 @@ class _PlanOptions(ctypes.Structure):
                 ("max_jerk", c_double), ("max_snap", c_double), ("per_axis", c_int32),
                 ("reduce_total_time", c_int32), ("segment_times", POINTER(c_double)),
                 ("num_segment_times", c_int64), ("position_lower", _d(3)), ("position_upper", _d(3)),
-                ("start_state", _d(16)), ("start_given", c_int32), ("reserved0", c_int32)]
+                ("start_state", _d(16)), ("start_given", c_int32), ("reserved0", c_int32),
+                ("thrust_min", c_double), ("thrust_max", c_double), ("body_rate_max", c_double)]
 
 
 class _TrajectoryInfo(ctypes.Structure):
@@ -243,6 +244,7 @@ def _declare(lib):
         "flatrate_status_name": (c_char_p, [c_int]),
         "flatrate_plan_options_init": (c_int, [POINTER(_PlanOptions)]),
         "flatrate_trajectory_plan": (c_int, [_P, c_int64, c_int32, POINTER(_PlanOptions), POINTER(c_void_p)]),
+        "flatrate_plan_options_set_vehicle": (c_int, [POINTER(_PlanOptions), c_void_p, c_double, c_double]),
         "flatrate_trajectory_destroy": (c_int, [c_void_p]),
         "flatrate_trajectory_get_info": (c_int, [c_void_p, POINTER(_TrajectoryInfo)]),
         "flatrate_trajectory_segment_times": (c_int, [c_void_p, _P, c_int64]),
@@ -458,7 +460,8 @@ class Trajectory(_Handle):
     @classmethod
     def plan(cls, waypoints, *, cost="snap", order=11, continuity=4, rest=-1, vmax=0.0, amax=0.0, jmax=0.0,
              smax=0.0, per_axis=False, reduce_total_time=False, segment_times=None, floor=None,
-             box=None, start=None) -> "Trajectory":
+             box=None, start=None, vehicle=None, thrust_margin=0.2, body_rate_margin=0.5, thrust_min=None,
+             thrust_max=None, body_rate_max=None) -> "Trajectory":
         """Plan through waypoints (n x 3, or n x 4 with yaw). Give limits (vmax, amax, jmax,
         smax; time allocation of eq 26-27) or fixed segment_times (n - 1 durations [s]).
         floor (z [m]) or box ((xmin, ymin, zmin), (xmax, ymax, zmax)): the position must stay
@@ -467,7 +470,13 @@ class Trajectory(_Handle):
         Autopilot.reference_at(t) or Trajectory.sample(t); the first waypoint should be its p),
         or an array of 3 or 4 rows (x, y, z, yaw) by 4 columns (velocity, acceleration, jerk,
         snap), NaN for a free derivative (only the highest of a row), a missing yaw row at rest.
-        Its derivatives up to min(continuity, 4) are fixed; one above a limit is infeasible."""
+        Its derivatives up to min(continuity, 4) are fixed; one above a limit is infeasible.
+        vehicle: plan within what a Vehicle has (issue 25 part 6): its mass-normalized thrust
+        |a + g e_z| in [T_min + thrust_margin T_max, (1 - thrust_margin) T_max] and the body rate
+        |j| / |a + g e_z| at most body_rate_margin times its rate bound, certified like the other
+        limits (flatrate_plan_options_set_vehicle). thrust_min, thrust_max [m/s^2] and
+        body_rate_max [rad/s] give them directly (and override the vehicle's); 0 or None: none.
+        A thrust_max not above g (or thrust_min not below it) is infeasible."""
         lib = library()
         w = np.ascontiguousarray(waypoints, dtype=np.float64)
         if w.ndim != 2:
@@ -491,6 +500,18 @@ class Trajectory(_Handle):
         if start is not None:
             o.start_state[:] = list(_start_state(start))
             o.start_given = 1
+        if vehicle is not None:
+            if not isinstance(vehicle, Vehicle):
+                raise TypeError(f"vehicle must be a Vehicle, got {type(vehicle).__name__}")
+            check(lib.flatrate_plan_options_set_vehicle(byref(o), vehicle.handle,
+                                                        _float(thrust_margin, "thrust_margin"),
+                                                        _float(body_rate_margin, "body_rate_margin")))
+        if thrust_min is not None:
+            o.thrust_min = _float(thrust_min, "thrust_min", finite=False)
+        if thrust_max is not None:
+            o.thrust_max = _float(thrust_max, "thrust_max", finite=False)
+        if body_rate_max is not None:
+            o.body_rate_max = _float(body_rate_max, "body_rate_max", finite=False)
         times = None
         if segment_times is not None:
             times = np.ascontiguousarray(segment_times, dtype=np.float64).reshape(-1)

@@ -42,3 +42,11 @@ target_compile_options(c_api_replan_test PRIVATE -Wall -Wextra -Wpedantic -Werro
 set_target_properties(c_api_replan_test PROPERTIES C_STANDARD 11 C_STANDARD_REQUIRED ON)
 add_test(NAME c_api_replan COMMAND c_api_replan_test)
 set_tests_properties(c_api_replan PROPERTIES LABELS unit)
+
+# the limits the vehicle has through the C ABI (issue 25 part 6), plain C
+add_executable(c_api_vehicle_limits_test c_api_vehicle_limits_test.c)
+target_link_libraries(c_api_vehicle_limits_test PRIVATE flatrate::c m)
+target_compile_options(c_api_vehicle_limits_test PRIVATE -Wall -Wextra -Wpedantic -Werror)
+set_target_properties(c_api_vehicle_limits_test PROPERTIES C_STANDARD 11 C_STANDARD_REQUIRED ON)
+add_test(NAME c_api_vehicle_limits COMMAND c_api_vehicle_limits_test)
+set_tests_properties(c_api_vehicle_limits PROPERTIES LABELS unit)
