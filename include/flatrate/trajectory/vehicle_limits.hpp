@@ -116,15 +116,33 @@ Scalar point_factor(const VehicleLimits<Scalar>& vl, Scalar A, Scalar B, Scalar 
     // the largest root of psi(w) = K, bracketed by [lo, hi] with psi(lo) < K <= psi(hi) on
     // [hi, inf) (|a + g w e_z| >= g w / 2 once w >= 2 |a| / g).
     const Scalar K = J / (vl.body_rate * vl.body_rate);
-    const Scalar hi = std::max(Scalar(2) * std::sqrt(A) / g, std::cbrt(Scalar(4) * K / (g * g)));
-    const Scalar c[4] = {-K, A, Scalar(2) * g * B, g * g};
-    Scalar roots[4];
-    const int n = ::flatrate::detail::real_roots<4>(c, 4, std::max(w_lo, Scalar(0)), hi * (Scalar(1) + Scalar(1e-9)), roots);
-    // the largest root, nudged to its feasible side; none above w_lo: w_lo is feasible already
-    Scalar x = n > 0 ? roots[n - 1] : (w_lo > Scalar(0) ? w_lo : hi);
-    auto psi = [&](Scalar v) { return v * (A + Scalar(2) * g * B * v + g * g * v * v); };
-    for (int it = 0; it < 8 && psi(x) < K; ++it) x *= Scalar(1) + Scalar(4) * std::numeric_limits<Scalar>::epsilon() * Scalar(1 << it);
-    w = std::max(w, x);
+    // q(w) = psi(w) - K: q(0) = -K < 0, q >= 0 from hi on. q' = A + 4 g B w + 3 g^2 w^2 has
+    // real roots w- <= w+ (both positive) only when B < 0 and 4 B^2 >= 3 A; then q rises to w-,
+    // falls to w+, rises again. The largest root lies where q rises: in [w+, hi] when q(w+) < 0,
+    // else in [0, w-] (or [0, hi] without critical points), where it is the only one.
+    auto q = [&](Scalar x) { return x * (A + Scalar(2) * g * B * x + g * g * x * x) - K; };
+    Scalar hi = std::max(Scalar(2) * std::sqrt(A) / g, std::cbrt(Scalar(4) * K / (g * g)));
+    Scalar lo = Scalar(0);
+    const Scalar disc = Scalar(16) * g * g * B * B - Scalar(12) * g * g * A;
+    if (B < Scalar(0) && disc >= Scalar(0)) {
+      const Scalar sq = std::sqrt(disc);
+      const Scalar w_plus = (-Scalar(4) * g * B + sq) / (Scalar(6) * g * g);
+      const Scalar w_minus = A / (Scalar(3) * g * g * w_plus);  // product of the roots: A / (3 g^2)
+      if (q(w_plus) < Scalar(0)) lo = std::min(w_plus, hi); else hi = std::min(w_minus, hi);
+    }
+    if (w_lo > lo && w_lo < hi) lo = w_lo;  // known infeasible (q(w_lo) < 0): the root is above
+    // Safeguarded Newton on the rising q in [lo, hi]: hi stays on the feasible side.
+    Scalar x = hi;
+    for (int it = 0; it < 60 && hi - lo > Scalar(4) * std::numeric_limits<Scalar>::epsilon() * hi; ++it) {
+      const Scalar v = q(x);
+      if (v >= Scalar(0)) hi = x; else lo = x;
+      const Scalar dv = A + Scalar(4) * g * B * x + Scalar(3) * g * g * x * x;
+      Scalar next = dv > Scalar(0) ? x - v / dv : Scalar(0.5) * (lo + hi);
+      if (!(next > lo && next < hi)) next = Scalar(0.5) * (lo + hi);
+      if (next == x) break;
+      x = next;
+    }
+    w = std::max(w, hi);
   }
   return std::sqrt(w);
 }
@@ -302,7 +320,8 @@ void signed_squares_search(SignedSquares<N, Scalar>& fn, Scalar rtol, int m, ::f
 /// (detail::SignedSquares, their Bernstein coefficients from the axes' Bernstein forms). With
 /// `floors` the searches start at the limits, so a segment below them closes after its first
 /// bound (what the factor search needs; the reported thrust range is then only bounded by the
-/// limits); without, the range is the certified one. `order`: segments to visit first (as in
+/// limits); without, the range is the certified one (the body rate's search always starts at
+/// its limit). `order`: segments to visit first (as in
 /// limited_max_all), or null.
 template <int N, class Scalar>
 VehicleCheck<Scalar> check_vehicle(const Trajectory<N, Scalar>& tr, const VehicleLimits<Scalar>& vl, Scalar f,
@@ -316,8 +335,8 @@ VehicleCheck<Scalar> check_vehicle(const Trajectory<N, Scalar>& tr, const Vehicl
   if (floors) {
     s_hi.best = vl.thrust_max * vl.thrust_max;
     s_lo.best = -vl.thrust_min * vl.thrust_min;
-    s_rate.best = r2 * g * g;
   }
+  s_rate.best = r2 * g * g;  // its value is not reported: always started at the limit
   const bool want_hi = vl.thrust_max > Scalar(0) || !floors, want_lo = vl.thrust_min > Scalar(0) || !floors,
              want_rate = vl.body_rate > Scalar(0);
   detail::SignedSquares<N, Scalar> fn;
