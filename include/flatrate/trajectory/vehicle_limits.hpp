@@ -131,15 +131,27 @@ Scalar point_factor(const VehicleLimits<Scalar>& vl, Scalar A, Scalar B, Scalar 
       if (q(w_plus) < Scalar(0)) lo = std::min(w_plus, hi); else hi = std::min(w_minus, hi);
     }
     if (w_lo > lo && w_lo < hi) lo = w_lo;  // known infeasible (q(w_lo) < 0): the root is above
-    // Safeguarded Newton on the rising q in [lo, hi]: hi stays on the feasible side.
-    Scalar x = hi;
+    // Safeguarded Newton on the rising q in [lo, hi]: hi stays on the feasible side. It ends
+    // when a step is below 1e-13 of w (the next would be of its square); an end on the
+    // infeasible side (a concave rise is approached from the left) steps 1e-12 past it.
+    // Start at the root of the dominant term, min(K / A, (K / g^2)^(1/3)): an upper bound of the
+    // root when B >= 0 (psi >= A w and >= g^2 w^3 then), a guess otherwise.
+    const Scalar guess = std::min(A > Scalar(0) ? K / A : Scalar(INFINITY), std::cbrt(K / (g * g)));
+    if (B >= Scalar(0) && guess < hi && q(guess) >= Scalar(0)) hi = guess;
+    Scalar x = guess > lo && guess < hi ? guess : hi;
     for (int it = 0; it < 60 && hi - lo > Scalar(4) * std::numeric_limits<Scalar>::epsilon() * hi; ++it) {
       const Scalar v = q(x);
       if (v >= Scalar(0)) hi = x; else lo = x;
       const Scalar dv = A + Scalar(4) * g * B * x + Scalar(3) * g * g * x * x;
+      if (dv > Scalar(0) && std::abs(v) <= Scalar(1e-13) * x * dv) {  // the Newton step is below 1e-13 x
+        if (v < Scalar(0)) {
+          const Scalar c = x * (Scalar(1) + Scalar(1e-12));
+          if (c < hi && q(c) >= Scalar(0)) hi = c;
+        }
+        break;
+      }
       Scalar next = dv > Scalar(0) ? x - v / dv : Scalar(0.5) * (lo + hi);
       if (!(next > lo && next < hi)) next = Scalar(0.5) * (lo + hi);
-      if (next == x) break;
       x = next;
     }
     w = std::max(w, hi);
