@@ -19,6 +19,7 @@
 // one workspace, durations distance / 2 m/s, U[0.5, 2] s, log-uniform [0.01, 100] s and
 // 1 ms / 10 s) at M segments and exits; CASE plan
 // runs REPS plans of PlanSnap at M, CASE square REPS plans of the square with cost order M;
+// plan-firefly, plan-tight, square-firefly, square-tight: the same with vehicle limits;
 // (I(REPS2) - I(REPS1)) / ((REPS2 - REPS1) M) is the count per segment (bench/README.md).
 //   trajectory_bench --durations u|log|alt M SEEDS [1]   fast path kept, estimate, true error
 //   trajectory_bench --faults M REPS                      page faults with and without a workspace
@@ -32,13 +33,16 @@
 #include <cstdlib>
 #include <cstring>
 #include <random>
+#include <string>
 
 #include "flatrate/trajectory/planner.hpp"
 #include "flatrate/trajectory/solver.hpp"
+#include "flatrate/trajectory/vehicle_limits_model.hpp"
 #include "../tests/trajectory/qp_reference.hpp"  // the __float128 reference (--durations ... 1)
 
 namespace {
 
+using namespace flatrate;
 using namespace flatrate::trajectory;
 
 struct Case {
@@ -139,10 +143,28 @@ void BM_PlanSquare(benchmark::State& state) { run_plan(state, square_problem(sta
 BENCHMARK(BM_PlanSnap)->Arg(10)->Arg(100)->Arg(1000)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_PlanSquare)->DenseRange(2, 4)->Unit(benchmark::kMicrosecond);
 
-int plan_loop(const Problem<double>& pb, int reps) {
+// plan_limits() with the limits the vehicle has (issue 25 part 6): "firefly" the FireFly's
+// model with the default margins (thrust in [0.2, 0.8] T_max, body rate 0.5 w_max), "tight"
+// limits that bind (thrust <= 1.15 g, >= 0.85 g, body rate <= 0.8 rad/s).
+Limits<double> vehicle_plan_limits(const std::string& which) {
+  Limits<double> lim = plan_limits();
+  if (which == "firefly") {
+    VehicleModelD model;
+    if (!model.build(make_firefly<double>()).ok() ||
+        !vehicle_limits(model, VehicleMargins<double>(), &lim.vehicle).ok())
+      std::abort();
+  } else {
+    lim.vehicle.thrust_max = 1.15 * kGravity;
+    lim.vehicle.thrust_min = 0.85 * kGravity;
+    lim.vehicle.body_rate = 0.8;
+  }
+  return lim;
+}
+
+int plan_loop(const Problem<double>& pb, int reps, const Limits<double>& lim = plan_limits()) {
   double sink = 0;
   for (int i = 0; i < reps; ++i) {
-    const PlanResult<11> r = plan<11>(pb, plan_limits());
+    const PlanResult<11> r = plan<11>(pb, lim);
     if (!r.ok()) {
       std::fprintf(stderr, "plan failed: %s\n", r.message.c_str());
       return 1;
@@ -304,6 +326,10 @@ int main(int argc, char** argv) {
     if (which == "jerk") return solve_loop<11>(make_case(M, Cost::kJerk, 4, -1), reps, false);
     if (which == "plan") return plan_loop(make_case(M, Cost::kSnap, 4, -1).problem, reps);
     if (which == "square") return plan_loop(square_problem(M), reps);  // M is the cost order here
+    for (const char* v : {"firefly", "tight"}) {  // plan-firefly, square-tight, ...
+      if (which == std::string("plan-") + v) return plan_loop(make_case(M, Cost::kSnap, 4, -1).problem, reps, vehicle_plan_limits(v));
+      if (which == std::string("square-") + v) return plan_loop(square_problem(M), reps, vehicle_plan_limits(v));
+    }
     std::fprintf(stderr, "unknown case %s\n", which.c_str());
     return 2;
   }
