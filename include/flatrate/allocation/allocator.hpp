@@ -93,7 +93,8 @@ class Allocator {
     k_ = nominal.k_geometry;
     failed_ = 0;
     configured_ = true;
-    return recompute();
+    recompute();
+    return configuration_;
   }
 
   /// Run on lumped parameters k = [k_wx, k_wy, k_wz, k_T] (eq 18), e.g. estimated in
@@ -104,7 +105,8 @@ class Allocator {
       return make_error(Status::kInvalidArgument, "allocator: lumped parameters must be positive and finite");
     k_ = k;
     use_lumped_ = true;
-    return recompute();
+    recompute();
+    return configuration_;
   }
 
   /// Back to the geometry's own parameters.
@@ -112,7 +114,8 @@ class Allocator {
     if (!configured_) return make_error(Status::kNotAvailable, "allocator: set a geometry first");
     use_lumped_ = false;
     k_ = nominal_.k_geometry;
-    return recompute();
+    recompute();
+    return configuration_;
   }
 
   /// Mark rotors as failed: bit i set = rotor i+1 removed (any subset). Recomputes the
@@ -124,8 +127,16 @@ class Allocator {
   /// instructions for the FireFly), so callable in flight when a failure is detected.
   Error set_failure_mask(std::uint32_t failed) {
     if (!configured_) return error_text(Status::kNotAvailable, "allocator: set a geometry first");
+    set_failure_mask_status(failed);
+    return configuration_;
+  }
+  /// set_failure_mask() with its status only (the message stays in configuration_status()):
+  /// no error object on the caller's stack, for a failure found in flight.
+  Status set_failure_mask_status(std::uint32_t failed) {
+    if (!configured_) return Status::kNotAvailable;
     failed_ = failed & ((num_ >= 32 ? 0u : (1u << num_)) - 1u);
-    return recompute();
+    recompute();
+    return configuration_.status;
   }
 
   bool configured() const { return configured_; }
@@ -213,7 +224,7 @@ class Allocator {
   }
 
   // The effectiveness for the current k and mask, then the policy's axis choice.
-  Error recompute() {
+  void recompute() {
     eff_ = make_effectiveness(nominal_, k_, use_lumped_, failed_);
     const AxisChoice<Scalar, Rotors> c = choose_axes(eff_, options_);
     P_ = c.P;
@@ -225,7 +236,6 @@ class Allocator {
     hover_margin_yaw_ = c.hover_margin_zero_yaw;
     yaw_dropped_for_hover_ = c.yaw_dropped_for_hover;
     configuration_ = c.status;
-    return configuration_;
   }
 
   Options options_;

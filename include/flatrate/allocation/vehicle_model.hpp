@@ -168,12 +168,17 @@ class VehicleModel {
   /// The roll/pitch rate bound w_max (VehicleModelOptions::rate_brake_angle) [rad/s].
   Scalar rate_max_xy() const { return rate_max_xy_; }
 
-  /// The roll/pitch authority of an allocator in another state (a failure mask, other
-  /// parameters) [rad/s^2], as roll_pitch_authority() is found: the allocation asked for
-  /// +-1e4 rad/s^2 on roll and pitch at hover thrust (four saturated allocations: for a
-  /// configuration change, not for every tick).
-  Scalar roll_pitch_authority(const Allocator<Scalar, Rotors>& allocator) const {
-    return authority(allocator, 0, 2);
+  /// The roll/pitch authority with the rotors of `failed` lost (bit i: rotor i+1) [rad/s^2]:
+  /// for one rotor, found at build() as roll_pitch_authority() is (the allocation with that
+  /// rotor failed asked for +-1e4 rad/s^2 on roll and pitch at hover thrust); for several, the
+  /// smallest of theirs (an upper bound: losing more leaves less); 0: roll_pitch_authority().
+  /// A table lookup: callable in flight (the control chain's failure handling).
+  Scalar roll_pitch_authority(std::uint32_t failed) const {
+    if (failed == 0u) return roll_pitch_authority_;
+    Scalar alpha = roll_pitch_authority_;
+    for (int i = 0; i < nominal_.num; ++i)
+      if (((failed >> i) & 1u) != 0u && single_failure_authority_[i] < alpha) alpha = single_failure_authority_[i];
+    return alpha;
   }
   /// The rate bound's rule at authority alpha [rad/s^2]: the rate the rotors can brake from
   /// within rate_brake_angle, at most rate_cap [rad/s].
@@ -197,6 +202,11 @@ class VehicleModel {
     // Authority: what the allocation achieves when asked for far more on one axis at hover
     // thrust (+-1e4 rad/s^2; the priority LPs scale the axis down to what the box allows).
     const Scalar alpha = authority(allocator, 0, 2);
+    for (int i = 0; i < nominal_.num; ++i) {  // each rotor lost alone
+      Allocator<Scalar, Rotors> failed = allocator;
+      failed.set_failure_mask(1u << i);
+      single_failure_authority_[i] = authority(failed, 0, 2);
+    }
     options_ = o;
     thrust_max_ = max_thrust(geometry_);
     thrust_min_ = min_thrust(geometry_);
@@ -241,6 +251,7 @@ class VehicleModel {
   Status hover_status_ = Status::kNotAvailable;
   std::uint32_t hover_saturated_ = 0;
   Scalar roll_pitch_authority_ = Scalar(0);
+  Scalar single_failure_authority_[kCapacity] = {};  // roll/pitch with rotor i lost
   Scalar yaw_authority_ = Scalar(0);
   Scalar rate_max_xy_ = Scalar(0);
   bool built_ = false;

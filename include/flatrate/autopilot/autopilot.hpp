@@ -1441,7 +1441,9 @@ class Autopilot : public detail::AutopilotCore<Scalar, Estimator> {
     const Status s = this->detect_failures(t, n, num, &found);
     if (found == 0u) return s;
     this->detected_ |= found;
-    apply_failure_mask(this->failure_mask_ | found);
+    chain_.set_failure_mask_status(this->failure_mask_ | found);  // found names only its rotors
+    this->failure_mask_ |= found;
+    this->below_since_reset();
     return Status::kLimited;
   }
   /// on_rotor_speeds() with t in seconds (host convenience).

@@ -150,9 +150,17 @@ class ControlChain {
     const std::uint32_t valid = num >= 32 ? ~0u : ((1u << num) - 1u);
     if ((mask & ~valid) != 0u)
       return failure_mask_beyond("control chain", mask, num);
-    const Error e = allocator_.set_failure_mask(mask);
+    set_failure_mask_status(mask);
+    return allocator_.configuration_status();
+  }
+  /// set_failure_mask() for a mask known to name only the vehicle's rotors, with its status
+  /// only (the message in allocator().configuration_status()): no error object on the stack,
+  /// for a failure found in flight (Autopilot::on_rotor_speeds).
+  Status set_failure_mask_status(std::uint32_t mask) {
+    if (!configured_) return Status::kNotAvailable;
+    const Status st = allocator_.set_failure_mask_status(mask);
     fit_outer_loop_to_rotors(model_, allocator_, &outer_);
-    return e;
+    return st;
   }
 
   /// Run on lumped parameters k = [k_wx, k_wy, k_wz, k_T] (eq 18, each > 0), e.g. identified
@@ -225,17 +233,14 @@ class ControlChain {
                                        OuterLoop<Scalar>* outer) {
     if (outer->type() != OuterLoopType::kInversion) return;
     if (allocator.failure_mask() == 0u) {
-      outer->set_rate_max_xy(model.rate_max_xy());
-      outer->set_bandwidth_scale(Scalar(1));
+      outer->adapt_inversion(model.rate_max_xy(), Scalar(1));
       return;
     }
     using std::sqrt;
-    const Scalar alpha = model.roll_pitch_authority(allocator), alpha0 = model.roll_pitch_authority();
+    const Scalar alpha = model.roll_pitch_authority(allocator.failure_mask()), alpha0 = model.roll_pitch_authority();
     const Scalar ratio = alpha > Scalar(0) && alpha0 > Scalar(0) ? alpha / alpha0 : Scalar(0);
     const Scalar scale = ratio >= Scalar(1) ? Scalar(1) : (ratio > Scalar(1) / Scalar(16) ? sqrt(ratio) : Scalar(0.25));
-    outer->set_rate_max_xy(model.rate_bound(alpha));
-    // Yaw given up (the FireFly minus a rotor): nothing to leave room for, the heading is followed.
-    outer->set_bandwidth_scale(scale);
+    outer->adapt_inversion(model.rate_bound(alpha), scale);
   }
 
   Error change_parameters(const Vector4& k) {

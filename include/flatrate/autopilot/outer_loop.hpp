@@ -127,16 +127,22 @@ class OuterLoop {
       return error_text(Status::kNotAvailable, "outer loop: the bandwidth scale is the inversion loop's");
     if (!(s > Scalar(0) && s <= Scalar(1)))
       return error_text(Status::kInvalidArgument, "outer loop: the bandwidth scale must be in (0, 1]");
-    PositionGains<Scalar> g = gains0_;
-    const Scalar s2 = s * s;
-    g.k_p_a *= s2;
-    g.k_v_a *= s;
-    g.k_p_j *= s2 * s;
-    g.k_v_j *= s2;
-    g.k_a_j *= s;
-    const Error e = inversion_.set_gains(g);
+    const Error e = inversion_.set_gains(scaled_gains(s));
     if (e.ok()) bandwidth_scale_ = s;
     return e;
+  }
+
+  /// After a rotor failure (the control chain): the inversion loop's roll/pitch rate bound
+  /// [rad/s] and bandwidth scale (set_bandwidth_scale) at once, keeping its memory. A bound
+  /// not positive and finite or a scale outside (0, 1] leaves that one as it is; another outer
+  /// loop is left alone. No message is formatted: callable in flight (on_rotor_speeds).
+  void adapt_inversion(Scalar rate_max_xy, Scalar scale) {
+    if (!configured_ || type_ != OuterLoopType::kInversion) return;
+    if (rate_max_xy > Scalar(0) && math::finite(rate_max_xy)) inversion_.set_rate_max_xy_checked(rate_max_xy);
+    if (scale > Scalar(0) && scale <= Scalar(1)) {
+      inversion_.set_gains_checked(scaled_gains(scale));  // scaled copies of the checked gains
+      bandwidth_scale_ = scale;
+    }
   }
   /// The inversion loop's bandwidth scale in use (1 as configured).
   Scalar bandwidth_scale() const { return bandwidth_scale_; }
@@ -152,6 +158,18 @@ class OuterLoop {
   }
 
  private:
+  // The configured inversion gains with both channels' bandwidths scaled by s in (0, 1].
+  PositionGains<Scalar> scaled_gains(Scalar s) const {
+    PositionGains<Scalar> g = gains0_;
+    const Scalar s2 = s * s;
+    g.k_p_a *= s2;
+    g.k_v_a *= s;
+    g.k_p_j *= s2 * s;
+    g.k_v_j *= s2;
+    g.k_a_j *= s;
+    return g;
+  }
+
   FLATRATE_COLD Error configure_parts(OuterLoopType type, const Eigen::Matrix<Scalar, 3, 3>& inertia, Scalar thrust_max,
                         Scalar rate_max_xy, const ControllerGains& gains, const OuterLoopSettings<Scalar>& settings) {
     Error e;

@@ -135,6 +135,12 @@ class PositionController {
     return ok_error();
   }
 
+  /// set_gains() for gains known to pass its checks (scaled copies of checked ones: the
+  /// control chain after a rotor failure): no check, no message formatted (callable in flight).
+  void set_gains_checked(const Gains& g) { gains_ = g; }
+  /// The roll/pitch rate bound, known positive and finite [rad/s] (as set_gains_checked).
+  void set_rate_max_xy_checked(Scalar rate_max_xy) { limits_.rate_max_xy = rate_max_xy; }
+
   const Gains& gains() const { return gains_; }
   const Limits& limits() const { return limits_; }
 
