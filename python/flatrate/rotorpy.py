@@ -60,7 +60,7 @@ def vehicle_urdf(params: dict, name: str = "rotorpy_vehicle") -> str:
         raise ValueError(f"RotorPy k_eta and k_m must be positive, got {k_eta}, {k_m}")
     tau = num("tau_m")
     out = ['<?xml version="1.0"?>',
-           f'<!-- made by flatrate.rotorpy.vehicle_urdf from RotorPy parameters -->',
+           '<!-- made by flatrate.rotorpy.vehicle_urdf from RotorPy parameters -->',
            f'<robot name="{name}" xmlns:flatrate="https://github.com/flatrate/flatrate/urdf">',
            '  <link name="base_link">', '    <inertial>', '      <origin xyz="0 0 0" rpy="0 0 0"/>',
            f'      <mass value="{num("mass")!r}"/>',

@@ -37,22 +37,22 @@ from flatrate import rotorpy as frp  # noqa: E402
 RATE = 500
 
 
-def test_the_vehicle_is_rotorpys():
+@pytest.mark.parametrize("module", ["hummingbird_params", "crazyflie_params", "crazyfliebrushless_params",
+                                    "px4_sihsim_quadx_params"])
+def test_the_vehicle_is_rotorpys(module):
     """flatrate's effectiveness B (u_i = [w_dot; T/m] = B n^2) against RotorPy's wrench map:
-    [T; M] = f_to_TM (k_eta n^2), so B = diag(J^-1, 1/m) [M rows; T row] k_eta."""
-    v = frp.vehicle(quad_params)
+    [T; M] = f_to_TM (k_eta n^2), so B = diag(J^-1, 1/m) [M rows; T row] k_eta, for each of
+    RotorPy's quadrotors (the PX4 one numbers and turns its rotors differently)."""
+    p = __import__(f"rotorpy.vehicles.{module}", fromlist=["quad_params"]).quad_params
+    v = frp.vehicle(p)
     assert v.num_rotors == 4
-    mr = Multirotor(quad_params)
-    W = mr.f_to_TM * quad_params["k_eta"]  # rows T, Mx, My, Mz per n^2
-    J = np.array([[quad_params["Ixx"], quad_params["Ixy"], quad_params["Ixz"]],
-                  [quad_params["Ixy"], quad_params["Iyy"], quad_params["Iyz"]],
-                  [quad_params["Ixz"], quad_params["Iyz"], quad_params["Izz"]]])
-    B = np.vstack([np.linalg.solve(J, W[1:4]), W[0:1] / quad_params["mass"]])
-    np.testing.assert_allclose(v.effectiveness, B, rtol=1e-9, atol=1e-12)
-    n_hover = np.sqrt(quad_params["mass"] * 9.81 / (4 * quad_params["k_eta"]))
+    W = Multirotor(p).f_to_TM * p["k_eta"]  # rows T, Mx, My, Mz per n^2
+    J = np.array([[p["Ixx"], p["Ixy"], p["Ixz"]], [p["Ixy"], p["Iyy"], p["Iyz"]], [p["Ixz"], p["Iyz"], p["Izz"]]])
+    B = np.vstack([np.linalg.solve(J, W[1:4]), W[0:1] / p["mass"]])
+    np.testing.assert_allclose(v.effectiveness, B, rtol=1e-9, atol=1e-12 * np.abs(B).max())
+    n_hover = np.sqrt(p["mass"] * 9.81 / (4 * p["k_eta"]))
     np.testing.assert_allclose(v.hover_speeds, np.full(4, n_hover), rtol=1e-6)
-    rotors = v.rotors
-    assert [r["n_max"] for r in rotors] == [quad_params["rotor_speed_max"]] * 4
+    assert [r["n_max"] for r in v.rotors] == [p["rotor_speed_max"]] * 4
 
 
 def test_bad_parameters_and_options_are_refused():

@@ -116,26 +116,14 @@ class OuterLoop {
     return configure_parts(type, geometry.inertia, max_thrust(geometry), rate_max_xy, gains, OuterLoopSettings<Scalar>());
   }
 
-  /// The inversion loop's acceleration and jerk channel bandwidths (ControllerGains::accel_omega,
-  /// jerk_omega) scaled by s in (0, 1], keeping its memory; 1: the configured gains again (the
-  /// control chain after a rotor failure). With pole placement each gain is a power of omega
-  /// (gain_design.hpp): k_p_a, k_v_a by s^2, s; k_p_j, k_v_j, k_a_j by s^3, s^2, s; k_a_a, the
-  /// integral and yaw gains stay. Float arithmetic only (callable in flight). kNotAvailable for
-  /// another outer loop.
-  Error set_bandwidth_scale(Scalar s) {
-    if (!configured_ || type_ != OuterLoopType::kInversion)
-      return error_text(Status::kNotAvailable, "outer loop: the bandwidth scale is the inversion loop's");
-    if (!(s > Scalar(0) && s <= Scalar(1)))
-      return error_text(Status::kInvalidArgument, "outer loop: the bandwidth scale must be in (0, 1]");
-    const Error e = inversion_.set_gains(scaled_gains(s));
-    if (e.ok()) bandwidth_scale_ = s;
-    return e;
-  }
-
   /// After a rotor failure (the control chain): the inversion loop's roll/pitch rate bound
-  /// [rad/s] and bandwidth scale (set_bandwidth_scale) at once, keeping its memory. A bound
-  /// not positive and finite or a scale outside (0, 1] leaves that one as it is; another outer
-  /// loop is left alone. No message is formatted: callable in flight (on_rotor_speeds).
+  /// [rad/s], and its acceleration and jerk channel bandwidths (ControllerGains::accel_omega,
+  /// jerk_omega) scaled by `scale` in (0, 1] (1: the configured gains again), keeping its
+  /// memory. With pole placement each gain is a power of omega (gain_design.hpp): k_p_a, k_v_a
+  /// scale by s^2, s; k_p_j, k_v_j, k_a_j by s^3, s^2, s; k_a_a, the integral and yaw gains
+  /// stay. A bound not positive and finite or a scale outside (0, 1] leaves that one as it is;
+  /// another outer loop is left alone. Float arithmetic, no message formatted: callable in
+  /// flight (on_rotor_speeds).
   void adapt_inversion(Scalar rate_max_xy, Scalar scale) {
     if (!configured_ || type_ != OuterLoopType::kInversion) return;
     if (rate_max_xy > Scalar(0) && math::finite(rate_max_xy)) inversion_.set_rate_max_xy_checked(rate_max_xy);
@@ -317,7 +305,7 @@ class OuterLoop {
 
   OuterLoopType type_ = OuterLoopType::kInversion;
   bool configured_ = false;
-  PositionGains<Scalar> gains0_;        // the inversion's, as configured (set_bandwidth_scale)
+  PositionGains<Scalar> gains0_;        // the inversion's, as configured (adapt_inversion scales them)
   Scalar bandwidth_scale_ = Scalar(1);
   PositionController<Scalar> inversion_;
   RateController<Scalar> rate_;
