@@ -59,13 +59,15 @@ inline void add(cli::Parser* p, flatrate::plant::FlightConfig* c, flatrate::plan
             "", 0.0, 0.1, &c->integrator_accuracy);
   }
   if (parts & kControl) {
-    p->add({"--controller", "inversion|se3|cascade", "the outer loop", "inversion", "", "",
+    p->add({"--controller", "inversion|se3|cascade|indi", "the outer loop", "inversion", "", "",
             [c](const char* v) -> std::string {
               const flatrate::Error e = fp::parse_controller(v, &c->controller);
               return e.ok() ? std::string() : std::string(e.message.c_str());
             }});
     p->choice("--ekf-adaptation", "the EKF adapts its IMU noise model to the innovations (docs/estimation.md)", "on",
               {"on", "off"}, [c](int i) { c->ekf_adaptation = i == 0; });
+    p->choice("--indi-rotors", "INDI's rotors' side: its motor model of the commands, or corrected by the rotor-speed readings",
+              "model", {"model", "measured"}, [c](int i) { c->indi_measured_rotors = i == 1; });
     p->add({"--gain", "NAME=VALUE", "override one gain of FlightGains (docs/flight.md); repeatable", "", "", "",
             [gains](const char* v) -> std::string {
               const std::string kv = v;

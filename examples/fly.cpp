@@ -2,7 +2,7 @@
 // its metrics as one JSON object on stdout (issue 6, docs/flight.md).
 //
 //   flatrate-fly --urdf FILE --scenario NAME [--seed S] [--noise paper|none] [--wind SPEED]
-//                [--duration S] [--controller inversion|se3|cascade] [--out DIR]
+//                [--duration S] [--controller inversion|se3|cascade|indi] [--out DIR]
 //                [--waypoints FILE] [--gain NAME=VALUE ...] [--truth-state] [--truth-inertial]
 //                [--floor Z|none] [--floor-margin M] [--transport direct|lcm] [--url URL] [--prefix P] [--truth FILE]
 //                [--model-error SPEC] [--sensor-log FILE] [--k FILE.json] [--settle S]

@@ -30,8 +30,8 @@ import numpy as np  # noqa: E402
 
 SCENARIOS = ("hover", "diagonal", "square-acceleration", "square-jerk", "square-snap", "fast", "fast3d",
              "outdoor", "rotor-failure", "gust", "dropout")
-CONTROLLERS = ("inversion", "se3", "cascade")
-CTRL_COLOR = {"inversion": "tab:red", "se3": "tab:blue", "cascade": "tab:green"}
+CONTROLLERS = ("inversion", "se3", "cascade", "indi")
+CTRL_COLOR = {"inversion": "tab:red", "se3": "tab:blue", "cascade": "tab:green", "indi": "tab:purple"}
 COST_COLOR = {"acceleration": "tab:green", "jerk": "tab:blue", "snap": "tab:red"}
 
 
@@ -285,30 +285,34 @@ def metrics_table(flights: Path) -> list[str]:
         "",
         "Truth minus reference over the measured part (after a 5 s settling hover); errors in cm,",
         "attitude error in degrees, max speed is the reference's. `crashed` runs show the metrics up to",
-        "the crash. Ratio = inversion RMS / SE(3) RMS (issue 6 target: ≤ 0.7).",
+        "the crash. Ratios = inversion RMS / SE(3) RMS (issue 6 target: ≤ 0.7) and inversion RMS / INDI",
+        "RMS (issue 26: ≤ 1 with model error; docs/comparison.md).",
         "",
         "| scenario | controller | RMS | max | RMS x/y/z | max z | RMS att [°] | max sat | max speed [m/s] |"
-        " duration [s] | crashed | ratio inv/SE(3) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        " duration [s] | crashed | ratio inv/SE(3) | ratio inv/INDI |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for scen in SCENARIOS:
         for ctrl in CONTROLLERS:
             m = runs.get((scen, ctrl))
             if m is None:
                 continue
-            ratio = ""
-            if ctrl == "inversion" and (scen, "se3") in runs:
-                s = runs[scen, "se3"]
-                ratio = f"{m['rms_position_error'] / s['rms_position_error']:.2f}"
-                if s["crashed"] and not m["crashed"]:
-                    ratio += " (SE(3) crashed)"
+            ratios = []
+            for peer, label in (("se3", "SE(3)"), ("indi", "INDI")):
+                ratio = ""
+                if ctrl == "inversion" and (scen, peer) in runs:
+                    s = runs[scen, peer]
+                    ratio = f"{m['rms_position_error'] / s['rms_position_error']:.2f}"
+                    if s["crashed"] and not m["crashed"]:
+                        ratio += f" ({label} crashed)"
+                ratios.append(ratio)
             xyz = "/".join(f"{100 * v:.2f}" for v in m["rms_position_error_xyz"])
             crashed = ("yes: " + m.get("crash_reason", "")) if m["crashed"] else "no"
             lines.append(
                 f"| {scen} | {ctrl} | {cm(m['rms_position_error'])} | {cm(m['max_position_error'])} | {xyz} | "
                 f"{cm(m['max_z_error'])} | {np.degrees(m['rms_attitude_error']):.2f} | "
                 f"{m['max_rotor_saturation']:.2f} | {m['max_speed']:.2f} | {m['duration']:.1f} | {crashed} | "
-                f"{ratio} |")
+                f"{ratios[0]} | {ratios[1]} |")
     ev = [(s, c) for s in ("rotor-failure", "gust") for c in CONTROLLERS if (s, c) in runs]
     if ev:
         lines += ["", "Disturbance responses (event 2 s into the measured part; target for rotor failure:",
@@ -332,8 +336,9 @@ def metrics_table(flights: Path) -> list[str]:
                   "structure and feed-forward leave. With paper noise the EKF's own position error (RMS est,",
                   "about 0.63 cm for every flight) is a floor no controller can go below: truth = estimate +",
                   "estimation error, and the controller sees only the estimate (docs/flight.md).", "",
-                  "| scenario | inversion | se3 | cascade | ratio inv/SE(3) | RMS est with noise [cm] |",
-                  "|---|---|---|---|---|---|"]
+                  "| scenario | inversion | se3 | cascade | indi | ratio inv/SE(3) | ratio inv/INDI |"
+                  " RMS est with noise [cm] |",
+                  "|---|---|---|---|---|---|---|---|"]
         for scen in SCENARIOS:
             row = [none.get((scen, c)) for c in CONTROLLERS]
             if row[0] is None:
@@ -345,10 +350,10 @@ def metrics_table(flights: Path) -> list[str]:
                 v = 100 * m["rms_position_error"]
                 s = f"{v:.3f}" if v >= 1e-3 else f"{v:.1e}"
                 return s + (" (crashed)" if m["crashed"] else "")
-            ratio = (f"{row[0]['rms_position_error'] / row[1]['rms_position_error']:.2f}"
-                     if row[1] is not None and row[1]["rms_position_error"] > 1e-9 else "–")
+            ratios = [(f"{row[0]['rms_position_error'] / row[k]['rms_position_error']:.2f}"
+                       if row[k] is not None and row[k]["rms_position_error"] > 1e-9 else "–") for k in (1, 3)]
             est = runs.get((scen, "inversion"))
-            lines.append(f"| {scen} | {' | '.join(fmt(m) for m in row)} | {ratio} | "
+            lines.append(f"| {scen} | {' | '.join(fmt(m) for m in row)} | {' | '.join(ratios)} | "
                          f"{cm(est['rms_estimation_error']) if est else '–'} |")
     return lines
 

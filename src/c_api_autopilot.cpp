@@ -34,7 +34,8 @@ static_assert(FLATRATE_AP_NOT_CONFIGURED == flatrate::kApNotConfigured && FLATRA
               "autopilot flags");
 static_assert(FLATRATE_OUTER_LOOP_INVERSION == static_cast<int>(flatrate::OuterLoopType::kInversion) &&
                   FLATRATE_OUTER_LOOP_SE3 == static_cast<int>(flatrate::OuterLoopType::kSe3) &&
-                  FLATRATE_OUTER_LOOP_CASCADE == static_cast<int>(flatrate::OuterLoopType::kCascade),
+                  FLATRATE_OUTER_LOOP_CASCADE == static_cast<int>(flatrate::OuterLoopType::kCascade) &&
+                  FLATRATE_OUTER_LOOP_INDI == static_cast<int>(flatrate::OuterLoopType::kIndi),
               "outer loops");
 
 struct flatrate_autopilot : flatrate::c_api::Handle<flatrate_autopilot> {
@@ -44,8 +45,9 @@ struct flatrate_autopilot : flatrate::c_api::Handle<flatrate_autopilot> {
 };
 
 static_assert(sizeof(flatrate_autopilot_options) ==
-                  flatrate::c_api::StructInfo<flatrate_autopilot_options>::first_size + 5 * sizeof(double),
-              "ABI 0.2 + reference_timeout, pose_latency (0.3) + floor, max_time_jump, imu_timeout (0.4)");
+                  flatrate::c_api::StructInfo<flatrate_autopilot_options>::first_size + 5 * sizeof(double) +
+                      sizeof(flatrate_indi_gains),
+              "ABI 0.2 + reference_timeout, pose_latency (0.3) + floor, max_time_jump, imu_timeout (0.4) + indi (0.7)");
 static_assert(sizeof(flatrate_autopilot_output) ==
                   flatrate::c_api::StructInfo<flatrate_autopilot_output>::first_size, "ABI 0.1");
 
@@ -88,7 +90,7 @@ FLATRATE_API int flatrate_autopilot_options_init(flatrate_autopilot_options* opt
     o.struct_size = sizeof(o);
     o.outer_loop = static_cast<int32_t>(d.outer_loop);
     o.detect_rotor_failures = d.detect_rotor_failures ? 1 : 0;
-    capi::gains_to_c(d.gains, &o.gains);
+    capi::gains_to_c(d.gains, flatrate::OuterLoopSettings<double>().indi_measured_rotors, &o.gains, &o.indi);
     o.position_sigma = d.ekf.position_sigma;
     o.attitude_sigma = d.ekf.attitude_sigma;
     o.gyro_noise_density = d.ekf.gyro_noise_density;
@@ -124,14 +126,15 @@ FLATRATE_API int flatrate_autopilot_create(const flatrate_vehicle* vehicle, cons
     }
     const flatrate::RotorGeometryD* g = capi::vehicle_geometry(vehicle);
     if (g == nullptr) return capi::invalid_handle(fn, "vehicle", "flatrate_vehicle");
-    if (o.outer_loop < 0 || o.outer_loop > 2)
+    if (o.outer_loop < 0 || o.outer_loop > 3)
       return capi::fail(Status::kInvalidArgument, "%s: outer_loop %d is not one of FLATRATE_OUTER_LOOP_*", fn,
                         o.outer_loop);
-    if (!gains_finite(o.gains)) return capi::fail(Status::kInvalidArgument, "%s: every gain must be finite", fn);
+    if (!gains_finite(o.gains, o.indi)) return capi::fail(Status::kInvalidArgument, "%s: every gain must be finite", fn);
     flatrate::AutopilotOptions<double> ao;
     ao.outer_loop = static_cast<flatrate::OuterLoopType>(o.outer_loop);
     ao.detect_rotor_failures = o.detect_rotor_failures != 0;
-    ao.gains = capi::gains_from_c(o.gains);
+    ao.gains = capi::gains_from_c(o.gains, o.indi);
+    ao.indi_measured_rotors = o.indi.measured_rotors != 0;
     ao.ekf.position_sigma = o.position_sigma;
     ao.ekf.attitude_sigma = o.attitude_sigma;
     ao.ekf.gyro_noise_density = o.gyro_noise_density;

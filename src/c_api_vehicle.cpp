@@ -317,7 +317,7 @@ FLATRATE_API int flatrate_controller_options_init(flatrate_controller_options* o
     o.thrust_max = settings.thrust_max;  // 0: every rotor at n_max (the model's)
     o.outer_loop = static_cast<int32_t>(flatrate::OuterLoopType::kInversion);
     o.rate_brake_angle = flatrate::VehicleModelOptions<double>().rate_brake_angle;
-    capi::gains_to_c(k, &o.gains);
+    capi::gains_to_c(k, settings.indi_measured_rotors, &o.gains, &o.indi);
     *options = o;
     return capi::report(Status::kOk, "");
   });
@@ -371,13 +371,15 @@ FLATRATE_API int flatrate_controller_create(const flatrate_vehicle* vehicle, con
       FLATRATE_C_REQUIRE_STRUCT(fn, options);
       o = capi::read_struct(*options, o);
     }
-    if (o.outer_loop < 0 || o.outer_loop > 2)
+    if (o.outer_loop < 0 || o.outer_loop > 3)
       return capi::fail(Status::kInvalidArgument, "%s: outer_loop %d is not one of FLATRATE_OUTER_LOOP_*", fn,
                         o.outer_loop);
-    if (!capi::gains_finite(o.gains)) return capi::fail(Status::kInvalidArgument, "%s: every gain must be finite", fn);
+    if (!capi::gains_finite(o.gains, o.indi))
+      return capi::fail(Status::kInvalidArgument, "%s: every gain must be finite", fn);
     flatrate::ControlChainOptions<double> co;
     co.outer_loop = static_cast<flatrate::OuterLoopType>(o.outer_loop);
-    co.gains = capi::gains_from_c(o.gains);
+    co.gains = capi::gains_from_c(o.gains, o.indi);
+    co.settings.indi_measured_rotors = o.indi.measured_rotors != 0;
     if (const int rc = merge_legacy_gains(fn, o, &co.gains)) return rc;
     const flatrate::ControllerGains& k = co.gains;
     if (co.outer_loop == flatrate::OuterLoopType::kInversion) {
@@ -438,6 +440,22 @@ FLATRATE_API int flatrate_controller_set_failure_mask(flatrate_controller* contr
     const flatrate::Error e = controller->chain.set_failure_mask(failure_mask);
     if (e.ok()) return capi::report(Status::kOk, "");
     return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
+  });
+}
+
+FLATRATE_API int flatrate_controller_rotor_speeds(flatrate_controller* controller, const double* n, int num_rotors) {
+  return capi::guarded([&] {
+    const char* fn = "flatrate_controller_rotor_speeds";
+    FLATRATE_C_REQUIRE_HANDLE(fn, controller);
+    FLATRATE_C_REQUIRE_PTR(fn, n);
+    const int want = controller->chain.model().num_rotors();
+    if (num_rotors != want)
+      return capi::fail(Status::kInvalidArgument, "%s: num_rotors %d, the vehicle has %d", fn, num_rotors, want);
+    for (int i = 0; i < num_rotors; ++i)
+      if (!(std::isfinite(n[i]) && n[i] >= 0))
+        return capi::fail(Status::kInvalidArgument, "%s: rotor %d's speed %g must be finite and >= 0", fn, i, n[i]);
+    controller->chain.observe_rotor_speeds(n, num_rotors);
+    return capi::report(Status::kOk, "");
   });
 }
 

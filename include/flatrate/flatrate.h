@@ -318,7 +318,7 @@ FLATRATE_API int flatrate_vehicle_set_lumped_parameters(flatrate_vehicle* vehicl
 
 /* ======================================================================================
  * Controller: the control chain alone (include/flatrate/autopilot/control_chain.hpp), for a
- * caller with their own estimator: the outer loop (inversion eq 9-14, SE(3) or cascade), the
+ * caller with their own estimator: the outer loop (inversion eq 9-14, SE(3), cascade or INDI), the
  * rate loop and the allocation (eq 15-17, with rotor-failure handling), from a reference and
  * a state estimate to rotor speeds in one step. The same chain, with the same defaults, as
  * the Autopilot's (height integral, braking rate bound, thrust limits from the rotors):
@@ -331,6 +331,7 @@ typedef struct flatrate_controller flatrate_controller;
 #define FLATRATE_OUTER_LOOP_INVERSION 0
 #define FLATRATE_OUTER_LOOP_SE3 1
 #define FLATRATE_OUTER_LOOP_CASCADE 2
+#define FLATRATE_OUTER_LOOP_INDI 3 /* flatness-based INDI (Tal & Karaman 2018/2021); ABI 0.7 */
 
 /* The gains of every outer loop, by the names of docs/flight.md (flatrate::ControllerGains;
  * defaults: the tuned values there). */
@@ -345,6 +346,20 @@ typedef struct flatrate_gains {
   double accel_k_i;                          /* inversion: u_a,z on the integral of the height error [1/s^3] */
   double se3_k_i;                            /* SE(3): integral of the position error [1/s^3] */
 } flatrate_gains;
+
+/* The INDI outer loop's gains and settings (ABI 0.7; flatrate::ControllerGains indi_*, docs/flight.md):
+ * position PD, attitude and body-rate P gains, the cutoff of the second-order low-pass on both
+ * sides of the increments. */
+typedef struct flatrate_indi_gains {
+  double k_p, k_v;           /* position [1/s^2], velocity [1/s] (default 16, 6.4) */
+  double k_att, k_att_z;     /* attitude roll/pitch, yaw [1/s] (default 12.5, 6.25) */
+  double k_rate, k_rate_z;   /* body rate roll/pitch, yaw [1/s] (default 32, 16) */
+  double filter_hz;          /* low-pass cutoff [Hz], (0, 1000] (default 30) */
+  int32_t measured_rotors;   /* non-zero: the rotors' side corrected towards measured rotor speeds where
+                                they are given (flatrate_autopilot_on_rotor_speeds); 0 (default): the
+                                motor model of the achieved commands alone */
+  int32_t reserved;          /* 0 */
+} flatrate_indi_gains;
 
 typedef struct flatrate_controller_options {
   uint64_t struct_size;        /* sizeof(flatrate_controller_options) */
@@ -372,6 +387,8 @@ typedef struct flatrate_controller_options {
   double rate_brake_angle;       /* roll/pitch rates bounded by what the rotors stop within this
                                     angle, sqrt(2 alpha angle), at most 10 rad/s [rad] (default 0.25) */
   flatrate_gains gains;          /* every gain (defaults: the Autopilot's, e.g. accel_k_i = 16) */
+  /* Appended in ABI 0.7 (callers of 0.6 pass struct_size 304 and get the defaults): */
+  flatrate_indi_gains indi;      /* FLATRATE_OUTER_LOOP_INDI's gains */
 } flatrate_controller_options;
 
 FLATRATE_API int flatrate_controller_options_init(flatrate_controller_options* options);
@@ -479,10 +496,16 @@ typedef struct flatrate_command {
 FLATRATE_API int flatrate_controller_step(flatrate_controller* controller, const flatrate_reference* reference,
                                           const flatrate_state* state, double dt, flatrate_command* out);
 
+/* Measured rotor speeds n[num_rotors] [rad/s] (ABI 0.7): with FLATRATE_OUTER_LOOP_INDI and
+ * indi.measured_rotors set, the next step's rotors' side is corrected towards what they make;
+ * the other outer loops ignore them. INVALID_ARGUMENT (nothing changes) for a wrong count or a
+ * non-finite or negative speed. */
+FLATRATE_API int flatrate_controller_rotor_speeds(flatrate_controller* controller, const double* n, int num_rotors);
+
 /* ======================================================================================
  * Autopilot: the onboard stack as one unit (issue 9; the paper's Fig. 3): the pose EKF
  * (IMU prediction, pose updates), the reference (a trajectory or a hold point), the outer
- * loop (inversion eq 9-14, SE(3) or cascade), the rate loop, the allocation (eq 15-17) with
+ * loop (inversion eq 9-14, SE(3), cascade or INDI), the rate loop, the allocation (eq 15-17) with
  * rotor-failure handling, and the modes. Feed it sensor events as they arrive and call
  * flatrate_autopilot_tick at the control rate. docs/c_api.md, include/flatrate/autopilot/.
  * ====================================================================================== */
@@ -549,6 +572,8 @@ typedef struct flatrate_autopilot_options {
                                     refused [s], (0, 10] (default 0.5) */
   double imu_timeout;            /* no IMU sample accepted for this long: controlled descent [s], (0, 10]
                                     (default 0.05) */
+  /* appended in ABI 0.7 (callers of 0.4 pass struct_size 360 and get the defaults): */
+  flatrate_indi_gains indi;      /* FLATRATE_OUTER_LOOP_INDI's gains */
 } flatrate_autopilot_options;
 
 FLATRATE_API int flatrate_autopilot_options_init(flatrate_autopilot_options* options);

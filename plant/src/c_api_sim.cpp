@@ -326,7 +326,7 @@ FLATRATE_SIM_API int flatrate_sim_fly(const flatrate_sim_flight_config* config, 
     const flatrate_sim_flight_config cfg = flatrate::c_api::read_struct(*config, defaults);
     config = &cfg;
     if (config->urdf_path == nullptr) return null_argument(fn, "config->urdf_path");
-    if (config->controller < 0 || config->controller > 2)
+    if (config->controller < 0 || config->controller > 3)
       return fail(Status::kInvalidArgument, "%s: controller %d is not one of FLATRATE_OUTER_LOOP_*", fn,
                   config->controller);
     fp::FlightConfig c;

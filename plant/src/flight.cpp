@@ -98,6 +98,7 @@ AutopilotOptions<double> autopilot_options(const FlightConfig& cfg, const Flight
   o.ekf.gravity = kGravity;
   o.lumped_k = cfg.lumped_k;
   o.floor = cfg.floor;  // holds and references below it are refused, as in flatrate-autopilot
+  o.indi_measured_rotors = cfg.indi_measured_rotors;
   if (!cfg.ekf_adaptation) {
     o.ekf.noise_adaptation_limit = 1.0;
     o.ekf.reinit_after_gated = 0;
@@ -149,7 +150,7 @@ Error plan_flight_trajectory(const std::vector<Eigen::Vector3d>& waypoints, traj
 
 Error parse_controller(const std::string& name, ControllerType* type) {
   if (!parse_outer_loop(name.c_str(), type))
-    return make_error(Status::kInvalidArgument, "unknown controller '%s' (inversion, se3, cascade)", name.c_str());
+    return make_error(Status::kInvalidArgument, "unknown controller '%s' (inversion, se3, cascade, indi)", name.c_str());
   return ok_error();
 }
 

@@ -187,14 +187,21 @@ class _Allocation(ctypes.Structure):
                 ("status", c_int32), ("reserved", c_int32)]
 
 
-OUTER_LOOPS = {"inversion": 0, "se3": 1, "cascade": 2}
+OUTER_LOOPS = {"inversion": 0, "se3": 1, "cascade": 2, "indi": 3}
 GAIN_NAMES = ("jerk_omega", "jerk_zeta", "jerk_alpha", "accel_omega", "accel_zeta", "k_a_a", "yaw_p",
               "rate_kp_xy", "rate_kp_z", "se3_k_x", "se3_k_v", "se3_k_R", "se3_k_W", "cas_k_p", "cas_k_vp",
-              "cas_k_vi", "cas_k_vd", "cas_k_att", "cas_k_wp", "cas_k_wi", "cas_k_wd", "accel_k_i", "se3_k_i")
+              "cas_k_vi", "cas_k_vd", "cas_k_att", "cas_k_wp", "cas_k_wi", "cas_k_wd", "accel_k_i", "se3_k_i",
+              "indi_k_p", "indi_k_v", "indi_k_att", "indi_k_att_z", "indi_k_rate", "indi_k_rate_z", "indi_filter_hz")
+_STRUCT_GAINS = GAIN_NAMES[:23]  # flatrate_gains; the indi_* ones are flatrate_indi_gains (ABI 0.7)
 
 
 class _Gains(ctypes.Structure):  # flatrate_gains
-    _fields_ = [(name, c_double) for name in GAIN_NAMES]
+    _fields_ = [(name, c_double) for name in _STRUCT_GAINS]
+
+
+class _IndiGains(ctypes.Structure):  # flatrate_indi_gains
+    _fields_ = [(name[len("indi_"):], c_double) for name in GAIN_NAMES[23:]] + \
+        [("measured_rotors", c_int32), ("reserved", c_int32)]
 
 
 class _ControllerOptions(ctypes.Structure):
@@ -202,7 +209,8 @@ class _ControllerOptions(ctypes.Structure):
                 ("acceleration_damping", c_double), ("jerk_bandwidth", c_double), ("jerk_damping", c_double),
                 ("jerk_real_pole", c_double), ("yaw_gain", c_double), ("yaw_integral_gain", c_double),
                 ("rate_gain", _d(3)), ("thrust_min", c_double), ("thrust_max", c_double),
-                ("outer_loop", c_int32), ("reserved", c_int32), ("rate_brake_angle", c_double), ("gains", _Gains)]
+                ("outer_loop", c_int32), ("reserved", c_int32), ("rate_brake_angle", c_double), ("gains", _Gains),
+                ("indi", _IndiGains)]
 
 
 class _Reference(ctypes.Structure):
@@ -269,6 +277,7 @@ def _declare(lib):
         "flatrate_controller_destroy": (c_int, [c_void_p]),
         "flatrate_controller_reset": (c_int, [c_void_p]),
         "flatrate_controller_set_failure_mask": (c_int, [c_void_p, c_uint32]),
+        "flatrate_controller_rotor_speeds": (c_int, [c_void_p, _P, c_int]),
         "flatrate_reference_from_sample": (c_int, [POINTER(_Sample), POINTER(_Reference)]),
         "flatrate_controller_step": (c_int, [c_void_p, POINTER(_Reference), POINTER(_State), c_double,
                                              POINTER(_Command)]),
@@ -711,7 +720,10 @@ def _set_chain(o, controller: str, gains: dict | None) -> None:
     for k, v in (gains or {}).items():
         if k not in GAIN_NAMES:
             raise TypeError(f"unknown gain {k!r} (valid: {', '.join(GAIN_NAMES)})")
-        setattr(o.gains, k, _float(v, f"gains[{k!r}]"))
+        if k.startswith("indi_"):
+            setattr(o.indi, k[len("indi_"):], _float(v, f"gains[{k!r}]"))
+        else:
+            setattr(o.gains, k, _float(v, f"gains[{k!r}]"))
 
 
 _CONTROLLER_FLOATS = tuple(k for k, t in _ControllerOptions._fields_ if t is c_double)
@@ -721,7 +733,7 @@ class Controller(_Handle):
     """The control chain for a vehicle (flatrate_controller): outer loop + rate loop + allocation,
     with the Autopilot's defaults (height integral, braking rate bound, thrust from the rotors).
 
-    Keyword options: controller ("inversion", "se3", "cascade"), gains (dict of GAIN_NAMES), and
+    Keyword options: controller ("inversion", "se3", "cascade", "indi"), gains (dict of GAIN_NAMES), and
     the flatrate_controller_options fields by name: rate_brake_angle, thrust_min, thrust_max
     (0: the rotors'), yaw_integral_gain, rate_gain (3), and the first names of inversion gains
     (acceleration_bandwidth, acceleration_damping, jerk_bandwidth, jerk_damping, jerk_real_pole,
@@ -740,10 +752,13 @@ class Controller(_Handle):
         for k, v in options.items():
             if k == "rate_gain":
                 o.rate_gain[:] = [float(x) for x in _vec(v, 3, "rate_gain")]
+            elif k == "indi_measured_rotors":
+                o.indi.measured_rotors = 1 if v else 0
             elif k in _CONTROLLER_FLOATS:
                 setattr(o, k, _float(v, k))
             else:
-                raise TypeError(f"unknown controller option {k!r} (valid: rate_gain, {', '.join(_CONTROLLER_FLOATS)})")
+                raise TypeError(f"unknown controller option {k!r} (valid: rate_gain, indi_measured_rotors, "
+                                f"{', '.join(_CONTROLLER_FLOATS)})")
         h = c_void_p()
         check(lib.flatrate_controller_create(vehicle.handle, byref(o), byref(h)))
         super().__init__(h)
@@ -760,6 +775,13 @@ class Controller(_Handle):
     def set_failure_mask(self, mask: int) -> int:
         """Rotors known to have failed (bit i: rotor i): the allocation flies without them."""
         return check(library().flatrate_controller_set_failure_mask(self.handle, _mask(mask)))
+
+    def rotor_speeds(self, n) -> int:
+        """Measured rotor speeds [rad/s], one per rotor: with controller="indi" and
+        indi_measured_rotors=True its next step's rotors' side is corrected towards what they make
+        (the other controllers ignore them). FlatrateError for a wrong count or a negative speed."""
+        nn = _vec(n, self.num_rotors, "n")
+        return check(library().flatrate_controller_rotor_speeds(self.handle, _ptr(nn), self.num_rotors))
 
     def set_lumped_parameters(self, k=None) -> int:
         """Allocate on k = [k_wx, k_wy, k_wz, k_T] (eq 18), e.g. estimated; None: the geometry's."""

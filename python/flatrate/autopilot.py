@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import (Controller, FlatrateError, Sample, Trajectory, Vehicle, _float, _Gains, _Handle, _mask, _new, _ptr,
-               _Reference, _set_chain, _vec, check, last_error, library)
+from . import (Controller, FlatrateError, Sample, Trajectory, Vehicle, _float, _Gains, _Handle, _IndiGains, _mask,
+               _new, _ptr, _Reference, _set_chain, _vec, check, last_error, library)
 
 MODES = ("waiting", "tracking", "holding", "degraded-hold", "degraded-descent", "rotor-failure")
 AP_FLAGS = {
@@ -43,7 +43,7 @@ class _AutopilotOptions(ctypes.Structure):
                 ("pose_timeout", c_double), ("descent_timeout", c_double), ("descent_rate", c_double),
                 ("failure_speed_fraction", c_double), ("failure_detection_time", c_double),
                 ("lumped_k", _d(4)), ("reference_timeout", c_double), ("pose_latency", c_double),
-                ("floor", c_double), ("max_time_jump", c_double), ("imu_timeout", c_double)]
+                ("floor", c_double), ("max_time_jump", c_double), ("imu_timeout", c_double), ("indi", _IndiGains)]
 
 
 class _AutopilotOutput(ctypes.Structure):
@@ -123,8 +123,9 @@ _OPTION_FLOATS = tuple(k for k, t in _AutopilotOptions._fields_ if t is c_double
 class Autopilot(_Handle):
     """The onboard stack (EKF + reference + outer loop + rate loop + allocation + failure handling).
 
-    Keyword options: controller ("inversion", "se3", "cascade"), detect_rotor_failures (bool),
-    gains (dict of GAIN_NAMES), and the flatrate_autopilot_options fields by name
+    Keyword options: controller ("inversion", "se3", "cascade", "indi"), detect_rotor_failures (bool),
+    indi_measured_rotors (bool: INDI corrects its motor model by the speeds of on_rotor_speeds,
+    default False), gains (dict of GAIN_NAMES), and the flatrate_autopilot_options fields by name
     (position_sigma, pose_timeout, descent_timeout, descent_rate, ...)."""
 
     _destroy = "flatrate_autopilot_destroy"
@@ -141,13 +142,15 @@ class Autopilot(_Handle):
         for k, v in options.items():
             if k == "detect_rotor_failures":
                 o.detect_rotor_failures = 1 if v else 0
+            elif k == "indi_measured_rotors":
+                o.indi.measured_rotors = 1 if v else 0
             elif k == "lumped_k":  # identified k (eq 18), e.g. flatrate.sim.read_k("k.json")
                 o.lumped_k[:] = [float(x) for x in _vec(v, 4, "lumped_k")]
             elif k in _OPTION_FLOATS:
                 setattr(o, k, _float(v, k, finite=k != "floor"))  # floor: -inf is "no floor"
             else:
                 raise TypeError(f"unknown autopilot option {k!r} (valid: controller, gains, detect_rotor_failures, "
-                                f"lumped_k, {', '.join(_OPTION_FLOATS)})")
+                                f"indi_measured_rotors, lumped_k, {', '.join(_OPTION_FLOATS)})")
         h = c_void_p()
         check(lib.flatrate_autopilot_create(vehicle.handle, byref(o), byref(h)))
         super().__init__(h)

@@ -52,7 +52,7 @@ from . import FlatrateError, model
 
 VEHICLES = ("firefly", "hexacopter_tilted", "quadrotor_x", "quadrotor_plus")
 HEXACOPTERS = ("firefly", "hexacopter_tilted")
-CONTROLLERS = ("inversion", "se3", "cascade")
+CONTROLLERS = ("inversion", "se3", "cascade", "indi")
 WIND_BANDS = ((0.0, 5.0), (5.0, 10.0), (10.0, 15.0 + 1e-9), (15.0 + 1e-9, 20.0), (20.0, 25.0 + 1e-9),
               (25.0 + 1e-9, 30.0 + 1e-9))
 WIND_LIMIT = 30.0       # [m/s], the plant's (flatrate_sim_world_options.wind_speed)

@@ -232,7 +232,7 @@ class World(_Handle):
         return _readings(r)
 
 
-CONTROLLERS = {"inversion": 0, "se3": 1, "cascade": 2}
+CONTROLLERS = {"inversion": 0, "se3": 1, "cascade": 2, "indi": 3}
 
 
 def _event_time(t, name: str) -> float:

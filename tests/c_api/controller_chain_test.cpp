@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <limits>
 #include <vector>
 
 #include "../autopilot/body_sim.hpp"
@@ -59,7 +60,9 @@ struct CController {
   }
 };
 
-TEST(ControllerChain, CControllerAndAutopilotGiveBitIdenticalCommandsOverAFlight) {
+// One flight of both with the outer loop `outer` (INDI: fed the body's rotor speeds, read
+// with indi.measured_rotors), and a C controller `other` whose options `differ` changes.
+void fly_both(OuterLoopType outer, void (*differ)(flatrate_controller_options*)) {
   const RotorGeometryD g = make_firefly<double>();
   Eigen::Matrix<double, 3, 3> W;
   W << 0, 1.5, 2.0, 0, 0.5, 1.5, 1, 1.3, 1;
@@ -72,15 +75,22 @@ TEST(ControllerChain, CControllerAndAutopilotGiveBitIdenticalCommandsOverAFlight
   const auto& traj = pr.trajectory;
   const double t0 = 0.2, T = traj.total_time();
 
+  const bool indi = outer == OuterLoopType::kIndi;
+  AutopilotOptions<double> ao;
+  ao.outer_loop = outer;
+  ao.indi_measured_rotors = indi;
   AutopilotD ap;
-  ASSERT_TRUE(ap.configure(g).ok());
+  ASSERT_TRUE(ap.configure(g, ao).ok());
   ASSERT_TRUE(ap.follow(traj, t0).ok());
-  CController same;
-  flatrate_controller_options no_integral;
-  no_integral.struct_size = sizeof no_integral;
-  ASSERT_EQ(flatrate_controller_options_init(&no_integral), FLATRATE_OK);
-  no_integral.gains.accel_k_i = 0;  // the one difference: the C controller before issue 23
-  CController other(&no_integral);
+  flatrate_controller_options so;
+  so.struct_size = sizeof so;
+  ASSERT_EQ(flatrate_controller_options_init(&so), FLATRATE_OK);
+  so.outer_loop = static_cast<int32_t>(outer);
+  so.indi.measured_rotors = indi ? 1 : 0;
+  CController same(&so);
+  flatrate_controller_options changed = so;
+  differ(&changed);  // the one difference
+  CController other(&changed);
 
   testing_util::BodySim body(g);
   body.p = Eigen::Vector3d(0.0, 0.0, 0.98);  // 2 cm below the start: the height integral works
@@ -104,6 +114,11 @@ TEST(ControllerChain, CControllerAndAutopilotGiveBitIdenticalCommandsOverAFlight
     x.q_WB = body.q();
     x.a_W = body.a;
     x.w_B = body.w;
+    if (indi && k > 0) {  // the rotor speeds the body has now, to both
+      ASSERT_EQ(static_cast<int>(ap.on_rotor_speeds(t, body.n, 6)), static_cast<int>(Status::kOk));
+      ASSERT_EQ(flatrate_controller_rotor_speeds(same.controller, body.n, 6), FLATRATE_OK);
+      ASSERT_EQ(flatrate_controller_rotor_speeds(other.controller, body.n, 6), FLATRATE_OK);
+    }
     const AutopilotD::Output out = ap.tick(t, x);
     // The reference the Autopilot flies (its sample, held at the ends; a 3D trajectory: yaw 0).
     // (its clock: integer microseconds, the time since the start as their difference)
@@ -145,9 +160,21 @@ TEST(ControllerChain, CControllerAndAutopilotGiveBitIdenticalCommandsOverAFlight
   EXPECT_GT(after_failure, 500);
   EXPECT_GT(limited, 100);
   EXPECT_LT((body.p - traj.sample(T).p).norm(), 0.3);
-  // The check can fail: without the height integral the commands differ (almost) everywhere.
+  // The check can fail: with the one option changed the commands differ (almost) everywhere.
   EXPECT_GT(differ_other, ticks / 2);
 }
+
+TEST(ControllerChain, CControllerAndAutopilotGiveBitIdenticalCommandsOverAFlight) {
+  // other: without the height integral, the C controller before issue 23
+  fly_both(OuterLoopType::kInversion, [](flatrate_controller_options* o) { o->gains.accel_k_i = 0; });
+}
+
+TEST(ControllerChain, IndiTooWithMeasuredRotorSpeeds) {
+  // other: INDI's filter at another cutoff
+  fly_both(OuterLoopType::kIndi, [](flatrate_controller_options* o) { o->indi.filter_hz = 20; });
+}
+
+
 
 TEST(ControllerChain, OptionsOfEarlierCallersAndTheirNewNamesAgree) {
   // struct_size 104 (before issue 23): the appended fields take their defaults.
@@ -174,6 +201,34 @@ TEST(ControllerChain, OptionsOfEarlierCallersAndTheirNewNamesAgree) {
   flatrate_controller_destroy(c);
   o.outer_loop = 7;
   EXPECT_EQ(flatrate_controller_create(v, &o, &c), FLATRATE_INVALID_ARGUMENT);
+  o.outer_loop = 4;
+  EXPECT_EQ(flatrate_controller_create(v, &o, &c), FLATRATE_INVALID_ARGUMENT);
+  // struct_size 304 (ABI 0.6, before INDI's gains): their defaults; INDI flies on them.
+  flatrate_controller_options o6;
+  o6.struct_size = sizeof o6;
+  ASSERT_EQ(flatrate_controller_options_init(&o6), FLATRATE_OK);
+  EXPECT_EQ(o6.indi.k_rate, 32.0);
+  EXPECT_EQ(o6.indi.measured_rotors, 0);
+  o6.outer_loop = FLATRATE_OUTER_LOOP_INDI;
+  flatrate_controller_options in6 = o6;
+  in6.struct_size = 304;
+  ASSERT_EQ(flatrate_controller_create(v, &in6, &c), FLATRATE_OK) << flatrate_last_error();
+  const double speeds[6] = {500, 500, 500, 500, 500, 500};
+  EXPECT_EQ(flatrate_controller_rotor_speeds(c, speeds, 6), FLATRATE_OK);
+  EXPECT_EQ(flatrate_controller_rotor_speeds(c, speeds, 4), FLATRATE_INVALID_ARGUMENT);
+  EXPECT_EQ(flatrate_controller_rotor_speeds(c, nullptr, 6), FLATRATE_INVALID_ARGUMENT);
+  const double bad[6] = {500, 500, -1, 500, 500, 500};
+  EXPECT_EQ(flatrate_controller_rotor_speeds(c, bad, 6), FLATRATE_INVALID_ARGUMENT);
+  EXPECT_NE(std::strstr(flatrate_last_error(), "rotor 2"), nullptr) << flatrate_last_error();
+  flatrate_controller_destroy(c);
+  EXPECT_EQ(flatrate_controller_rotor_speeds(c, speeds, 6), FLATRATE_INVALID_ARGUMENT);  // destroyed
+  in6 = o6;
+  in6.indi.k_att = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(flatrate_controller_create(v, &in6, &c), FLATRATE_INVALID_ARGUMENT);
+  in6 = o6;
+  in6.indi.filter_hz = 5000;  // beyond (0, 1000] Hz
+  EXPECT_EQ(flatrate_controller_create(v, &in6, &c), FLATRATE_INVALID_ARGUMENT);
+  EXPECT_NE(std::strstr(flatrate_last_error(), "filter_hz"), nullptr) << flatrate_last_error();
   o.outer_loop = FLATRATE_OUTER_LOOP_SE3;
   o.rate_brake_angle = -1;
   EXPECT_EQ(flatrate_controller_create(v, &o, &c), FLATRATE_INVALID_ARGUMENT);

@@ -7,6 +7,7 @@
 
 #include "flatrate/allocation/allocator.hpp"
 #include "flatrate/baselines/cascaded_controller.hpp"
+#include "flatrate/baselines/indi_controller.hpp"
 #include "flatrate/baselines/se3_controller.hpp"
 #include "flatrate/control/position_controller.hpp"
 #include "flatrate/control/rate_controller.hpp"
@@ -15,12 +16,19 @@
 namespace flatrate {
 namespace {
 
-enum class Kind { kInversion, kSe3, kCascade };
+enum class Kind { kInversion, kSe3, kCascade, kIndi };
 
 struct Body {
   Eigen::Vector3d p = Eigen::Vector3d::Zero(), v = Eigen::Vector3d::Zero(), w = Eigen::Vector3d::Zero();
   Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
   Eigen::Vector3d a = Eigen::Vector3d::Zero();
+  // What the controllers do not know: an external force per unit mass (W) and torque (B), a
+  // thrust constant off by a factor, and first-order motor lag of the rotor speeds.
+  Eigen::Vector3d f_ext = Eigen::Vector3d::Zero();
+  Eigen::Vector3d tau_ext = Eigen::Vector3d::Zero();
+  double k_n_scale = 1.0;
+  double motor_tau = 0.0;  // [s]; 0: the speeds are the commands
+  Eigen::VectorXd n;       // the rotors' speeds (with lag)
 };
 
 template <class S>
@@ -29,13 +37,18 @@ struct Loop {
   RateController<S> rc;
   baselines::Se3Controller<S> se3;
   baselines::CascadedController<S> cas;
+  baselines::IndiController<S> indi;
   Allocator<S> alloc;
   RotorGeometryD geometry = make_firefly<double>();
   Kind kind;
 
-  explicit Loop(Kind k) : kind(k) {
+  // INDI's motor model: the body's lag (0 by default, as the body's).
+  explicit Loop(Kind k, double indi_motor_tau = 0.0) : kind(k) {
     EXPECT_TRUE(alloc.set_geometry(geometry.cast<S>()).ok());
     EXPECT_TRUE(se3.set_inertia(geometry.inertia.cast<S>()).ok());
+    typename baselines::IndiController<S>::Gains g;
+    g.motor_tau = S(indi_motor_tau);
+    EXPECT_TRUE(indi.set_gains(g).ok());
   }
 
   // One 1 kHz step: controller, allocation, then the rigid body (semi-implicit Euler).
@@ -52,23 +65,28 @@ struct Loop {
       case Kind::kInversion: u = rc.update(pc.update(rs, s, S(dt)), s.w_B); break;
       case Kind::kSe3: u = se3.update(rs, s, S(dt)); break;
       case Kind::kCascade: u = cas.update(rs, s, S(dt)); break;
+      case Kind::kIndi: u = indi.update(rs, s, S(dt)); break;
     }
     const AllocationResult<S> res = alloc.allocate(u.u_i);
+    indi.observe_applied(res.achieved);
     // The body is driven by the wrench of the commanded rotor speeds, computed here from the
     // geometry alone (thrust k_n n^2 along each axis, its moment arm, the reaction moment
     // -spin k_m F; eq 15-16 generalised), not by the allocator's `achieved`: a wrong
     // allocation makes the flight fail.
-    Eigen::Vector3d F_B = Eigen::Vector3d::Zero(), tau_B = Eigen::Vector3d::Zero();
+    Eigen::Vector3d F_B = Eigen::Vector3d::Zero(), tau_B = b->tau_ext;
+    if (b->n.size() != geometry.num_rotors) b->n = res.n.template cast<double>();
     for (int i = 0; i < geometry.num_rotors; ++i) {
       const Rotor<double>& r = geometry.rotor(i);
-      const double n = static_cast<double>(res.n(i));
-      const Eigen::Vector3d f = r.k_n * n * n * r.axis_B;
+      const double cmd = static_cast<double>(res.n(i));
+      b->n(i) = b->motor_tau > 0 ? b->n(i) + (cmd - b->n(i)) * (1.0 - std::exp(-dt / b->motor_tau)) : cmd;
+      const double n = b->n(i);
+      const Eigen::Vector3d f = b->k_n_scale * r.k_n * n * n * r.axis_B;
       F_B += f;
       tau_B += r.p_B.cross(f) - r.spin * r.k_m * f;
     }
     const Eigen::Matrix3d& J = geometry.inertia;
     const Eigen::Vector3d w_dot = J.inverse() * (tau_B - b->w.cross(J * b->w));
-    b->a = b->R * F_B / geometry.mass - kGravity * Eigen::Vector3d::UnitZ();
+    b->a = b->R * F_B / geometry.mass + b->f_ext - kGravity * Eigen::Vector3d::UnitZ();
     b->v += b->a * dt;
     b->p += b->v * dt;
     b->w += w_dot * dt;
@@ -85,7 +103,7 @@ TYPED_TEST_SUITE(ClosedLoopTest, Scalars);
 
 TYPED_TEST(ClosedLoopTest, EveryControllerReturnsToHoverFromAnOffset) {
   using S = TypeParam;
-  for (Kind k : {Kind::kInversion, Kind::kSe3, Kind::kCascade}) {
+  for (Kind k : {Kind::kInversion, Kind::kSe3, Kind::kCascade, Kind::kIndi}) {
     Loop<S> loop(k);
     Body b;
     b.p << 1.0, -0.8, 0.5;
@@ -122,6 +140,68 @@ TYPED_TEST(ClosedLoopTest, InversionTracksTrajectoryWithFeedForward) {
     max_err = std::max(max_err, (b.p - traj.at(t + 0.001).p).norm());
   }
   EXPECT_LT(max_err, 0.05);
+}
+
+// INDI's point (Tal & Karaman; Smeur et al.): a steady external force and torque, and a thrust
+// constant 20 % low, are removed by the increments without an integrator, where SE(3) without
+// one (Lee et al. as published) keeps the closed-form steady error of a PD law under the force,
+// e = d / k_x.
+TYPED_TEST(ClosedLoopTest, IndiRemovesUnknownForceTorqueAndThrustErrorWithoutAnIntegrator) {
+  using S = TypeParam;
+  const Eigen::Vector3d d(1.5, -1.0, 0.8);  // [m/s^2], W
+  for (Kind k : {Kind::kSe3, Kind::kIndi}) {
+    Loop<S> loop(k);
+    Body b;
+    b.f_ext = d;
+    // [N m], a CoM offset's worth (INDI only: SE(3)'s closed form below is for the force alone)
+    if (k == Kind::kIndi) b.tau_ext = Eigen::Vector3d(0.02, -0.015, 0.01);
+    FlatReference<double> r;
+    for (int i = 0; i < 10000; ++i) ASSERT_TRUE(loop.step(r, &b, 0.001).n.allFinite());
+    if (k == Kind::kIndi) {
+      EXPECT_LT(b.p.norm(), 1e-3) << b.p.transpose();
+      // What it removed is the disturbance: d, plus gravity's share of the thrust error.
+      const Eigen::Matrix<S, 3, 1> f = loop.indi.external_specific_force();
+      EXPECT_NEAR(double(f.x()), d.x(), 0.02);
+      EXPECT_NEAR(double(f.y()), d.y(), 0.02);
+      EXPECT_NEAR(double(f.z()), d.z(), 0.02);
+    } else {
+      // the steady error of the PD law: k_x e = d (the position's own sign convention)
+      const double k_x = double(loop.se3.gains().k_x);
+      EXPECT_NEAR((b.p - d / k_x).norm(), 0.0, 0.02 * d.norm() / k_x) << b.p.transpose();
+    }
+  }
+  Loop<S> loop(Kind::kIndi);
+  Body b;
+  b.k_n_scale = 0.8;
+  b.p << 0.3, 0.2, -0.2;
+  FlatReference<double> r;
+  for (int i = 0; i < 10000; ++i) loop.step(r, &b, 0.001);
+  EXPECT_LT(b.p.norm(), 1e-3) << b.p.transpose();
+}
+
+// With motor lag in the body, INDI's motor model of the same time constant tracks the sine as
+// closely as the inversion does without lag; a model without the lag is worse.
+TYPED_TEST(ClosedLoopTest, IndiTracksTrajectoryThroughMotorLag) {
+  using S = TypeParam;
+  testing_util::SineReference traj;
+  double err[2] = {0, 0};
+  for (int m = 0; m < 2; ++m) {
+    Loop<S> loop(Kind::kIndi, m == 0 ? 0.025 : 0.0);
+    Body b;
+    b.motor_tau = 0.025;
+    const FlatReference<double> r0 = traj.at(0);
+    b.p = r0.p;
+    b.v = r0.v;
+    b.a = r0.a;
+    b.R = testing_util::flat_attitude(r0);
+    for (int i = 0; i < 6000; ++i) {
+      const double t = i * 0.001;
+      ASSERT_TRUE(loop.step(traj.at(t), &b, 0.001).n.allFinite());
+      if (t > 1.0) err[m] = std::max(err[m], (b.p - traj.at(t + 0.001).p).norm());
+    }
+  }
+  EXPECT_LT(err[0], 0.05);
+  EXPECT_LT(err[0], err[1]) << err[0] << " " << err[1];
 }
 
 }  // namespace

@@ -23,6 +23,7 @@ static std::atomic<long> g_hook_calls{0};
 
 #include "flatrate/allocation/allocator.hpp"
 #include "flatrate/baselines/cascaded_controller.hpp"
+#include "flatrate/baselines/indi_controller.hpp"
 #include "flatrate/baselines/se3_controller.hpp"
 #include "flatrate/control/position_controller.hpp"
 #include "flatrate/control/rate_controller.hpp"
@@ -186,6 +187,7 @@ TYPED_TEST(GuaranteesTest, BaselinesDoNotAllocate) {
   using S = TypeParam;
   baselines::Se3Controller<S> se3;
   baselines::CascadedController<S> cas;
+  baselines::IndiController<S> indi;
   Allocator<S, 6> alloc6;
   ASSERT_TRUE(alloc6.set_geometry(make_firefly<S>()).ok());
   ASSERT_TRUE(se3.set_inertia(make_firefly<S>().inertia).ok());
@@ -197,10 +199,13 @@ TYPED_TEST(GuaranteesTest, BaselinesDoNotAllocate) {
     for (int i = 0; i < 100; ++i) {
       sink += double(alloc6.allocate(se3.update(r, s, S(0.001)).u_i).n.sum());
       sink += double(alloc6.allocate(cas.update(r, s, S(0.001)).u_i).n.sum());
+      const AllocationResult<S, 6> a = alloc6.allocate(indi.update(r, s, S(0.001)).u_i);
+      indi.observe_applied(a.achieved);  // its motor model and filters: no exp, no heap
+      sink += double(a.n.sum());
     }
   });
   EXPECT_EQ(c.heap, 0);
-  EXPECT_EQ(c.hook, 400);  // sin and cos of the reference yaw in each
+  EXPECT_EQ(c.hook, 600);  // sin and cos of the reference yaw in each
   EXPECT_TRUE(std::isfinite(sink));
 }
 

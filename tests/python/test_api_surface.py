@@ -86,7 +86,7 @@ def test_a_misspelled_cost_names_the_valid_costs():
 
 def test_unknown_controller_gain_and_model_name_the_valid_ones():
     v = flatrate.Vehicle.firefly()
-    with pytest.raises(ValueError, match="valid: inversion, se3, cascade"):
+    with pytest.raises(ValueError, match="valid: inversion, se3, cascade, indi"):
         flatrate.Controller(v, controller="pid")
     with pytest.raises(TypeError, match="valid: jerk_omega"):
         flatrate.Controller(v, gains={"jerk_omegaa": 1.0})

@@ -357,6 +357,43 @@ def test_controller_gains_follow_the_options():
         flatrate.Controller(v, nonsense=1)
 
 
+def test_indi_controller_closed_form_first_step_and_rotor_speeds():
+    # The first INDI step starts its filters on the inputs: the rotors taken as making what the
+    # accelerometer shows (no external force), so T = g + k_p e_z along z_B (the thrust increment
+    # of baselines/indi_controller.hpp), whatever the other gains.
+    v = flatrate.Vehicle.firefly()
+    c = flatrate.Controller(v, controller="indi", gains={"indi_k_p": 25.0, "indi_k_rate": 40.0})
+    assert "indi outer loop" in repr(c)
+    cmd = c.step({}, {"p_W": [0.0, 0.0, -0.1]}, 1e-3)
+    assert cmd.status == flatrate.OK
+    assert math.isclose(cmd.thrust, G + 25 * 0.1, rel_tol=1e-12)
+    np.testing.assert_allclose(cmd.u_i[:3], 0, atol=1e-12)
+    hover = flatrate.Controller(v, controller="indi")
+    cmd = hover.step({"p": [1, 2, 3]}, {"p_W": [1, 2, 3]}, 1e-3)
+    np.testing.assert_allclose(cmd.n, v.hover_speeds, rtol=1e-12)
+    # Measured rotor speeds: accepted with the right count (the other outer loops ignore them),
+    # refused with a message otherwise.
+    m = flatrate.Controller(v, controller="indi", indi_measured_rotors=True)
+    assert m.rotor_speeds(v.hover_speeds) == flatrate.OK
+    with pytest.raises(ValueError, match="needs 6"):
+        m.rotor_speeds([500.0] * 4)
+    with pytest.raises(flatrate.FlatrateError, match="rotor 1"):
+        m.rotor_speeds([500.0, -1, 500, 500, 500, 500])
+    with pytest.raises(flatrate.FlatrateError, match="filter_hz"):
+        flatrate.Controller(v, controller="indi", gains={"indi_filter_hz": 0.0})
+    with pytest.raises(TypeError, match="indi_k_att"):
+        flatrate.Controller(v, controller="indi", gains={"indi_nonsense": 1.0})
+
+
+def test_indi_flies_the_fast_scenario_in_the_plant():
+    from flatrate import sim
+    if not sim.available():
+        pytest.skip("built without the plant (libflatrate_sim)")
+    m = sim.fly("fast", controller="indi", seed=1, noise=True)
+    assert not m["crashed"]
+    assert m["rms_position_error"] < 0.02, m["rms_position_error"]
+
+
 def test_controller_invalid_input_gives_a_safe_command():
     v = flatrate.Vehicle.firefly()
     c = flatrate.Controller(v)

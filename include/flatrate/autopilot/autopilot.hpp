@@ -154,6 +154,9 @@ struct AutopilotOptions {
   /// while the command was at least twice its idle speed and a tenth of n_max. false: only
   /// set_failure_mask().
   bool detect_rotor_failures = true;
+  /// The INDI outer loop's rotors' side corrected towards the speeds on_rotor_speeds() gives;
+  /// false (default): its motor model of the achieved command alone (OuterLoopSettings).
+  bool indi_measured_rotors = false;
   Scalar failure_speed_fraction = Scalar(0.5);
   double failure_detection_time = 0.05;  ///< [s]
   /// Largest IMU gap bridged by repeating the last sample (in steps of ekf.max_imu_dt); a
@@ -198,6 +201,7 @@ struct AutopilotOptions {
     ControlChainOptions<Scalar> c;
     c.outer_loop = outer_loop;
     c.gains = gains;
+    c.settings.indi_measured_rotors = indi_measured_rotors;
     return c;
   }
 
@@ -1439,6 +1443,7 @@ class Autopilot : public detail::AutopilotCore<Scalar, Estimator> {
   Status on_rotor_speeds(Time t, const Scalar* n, int num) {
     std::uint32_t found = 0;
     const Status s = this->detect_failures(t, n, num, &found);
+    if (s == Status::kOk) chain_.observe_rotor_speeds(n, num);  // INDI's rotors' side (others: no-op)
     if (found == 0u) return s;
     this->detected_ |= found;
     chain_.set_failure_mask_status(this->failure_mask_ | found);  // found names only its rotors

@@ -2,7 +2,7 @@
 // configured from a VehicleModel, the same object in every entry point (the Autopilot, the C
 // ABI's flatrate_controller_*, Python's Controller, a firmware with its own estimator):
 //
-//   reference, state ─► OuterLoop (inversion eq 9-14 + rate loop Sec. III-C | SE(3) | cascade)
+//   reference, state ─► OuterLoop (inversion eq 9-14 + rate loop Sec. III-C | SE(3) | cascade | INDI)
 //                    ─► u_i = [w_dot; T] ─► Allocator (eq 15-17: effectiveness | method | policy)
 //                    ─► rotor speeds n, achieved u_i, saturated and dropped axes, one status
 //
@@ -40,7 +40,7 @@ inline Error failure_mask_beyond(const char* who, std::uint32_t mask, int num) {
 /// What the chain flies with besides the vehicle model. validate() says what is wrong.
 template <class Scalar = double>
 struct ControlChainOptions {
-  OuterLoopType outer_loop = OuterLoopType::kInversion;  ///< inversion (default), SE(3) or cascade
+  OuterLoopType outer_loop = OuterLoopType::kInversion;  ///< inversion (default), SE(3), cascade or INDI
   ControllerGains gains;                                  ///< tuned defaults of docs/flight.md
   OuterLoopSettings<Scalar> settings;                     ///< optional limits and extra gains
 
@@ -180,6 +180,25 @@ class ControlChain {
     return change_parameters(Vector4::Zero());
   }
 
+  /// Measured rotor speeds n [rad/s] (num of them, the vehicle's count): with the INDI outer
+  /// loop (and OuterLoopSettings::indi_measured_rotors) the virtual input they make,
+  /// effectiveness() n^2, is its rotors' side at the next step instead of its motor model.
+  /// Ignored by the other outer loops, and for a wrong count or a non-finite or negative speed.
+  void observe_rotor_speeds(const Scalar* n, int num) {
+#if FLATRATE_BASELINES
+    if (!configured_ || n == nullptr || num != model_.num_rotors() || !outer_.wants_rotor_output()) return;
+    Eigen::Matrix<Scalar, Rotors, 1, Eigen::ColMajor, Output::kCapacity, 1> n2(num);
+    for (int i = 0; i < num; ++i) {
+      if (!(math::finite(n[i]) && n[i] >= Scalar(0))) return;
+      n2(i) = n[i] * n[i];
+    }
+    outer_.observe_rotor_output(allocator_.effectiveness() * n2);
+#else
+    (void)n;
+    (void)num;
+#endif
+  }
+
   /// One step: reference and state estimate to rotor speeds. dt [s] since the last step (the
   /// integrators; <= 0 or >= 1 freezes them). No heap, one transcendental call (inversion).
   Output step(const FlatReference<Scalar>& reference, const VehicleState<Scalar>& state, Scalar dt) {
@@ -196,6 +215,7 @@ class ControlChain {
                                           ? update_following_heading(reference, state, dt)
                                           : outer_.update(reference, state, dt);
     const AllocationResult<Scalar, Rotors> a = allocator_.allocate(c.virtual_input.u_i);
+    outer_.observe_applied(a.achieved);  // INDI's motor model (the other loops ignore it)
     // The one rule for the status (ControlChainOutput::status).
     Status st = c.virtual_input.status;
     if (a.status == Status::kInfeasible) {

@@ -4,14 +4,18 @@
 //   kInversion (default): the paper's inversion controller (eq 9-14) and the P rate loop
 //                         (Sec. III-C) -> u_i;
 //   kSe3:                 geometric tracking on SE(3) (Lee, Leok, McClamroch 2010) -> u_i;
-//   kCascade:             cascaded position -> attitude -> rate PID -> u_i.
+//   kCascade:             cascaded position -> attitude -> rate PID -> u_i;
+//   kIndi:                flatness-based reference with incremental nonlinear dynamic inversion
+//                         on the specific force and the angular acceleration (Tal & Karaman
+//                         2018/2021) -> u_i, fed back what the rotors make (observe_applied,
+//                         observe_rotor_output).
 //
-// All three are held by value (no heap, no virtual call); the type is chosen at configure()
+// All four are held by value (no heap, no virtual call); the type is chosen at configure()
 // time and update() dispatches in this one place. Gains come from ControllerGains, the one
 // source of the tuned defaults (control/controller_gains.hpp).
 //
 // FLATRATE_BASELINES (default 1): 0 builds the inversion controller alone, for firmware that
-// flies only it (docs/embedded.md): SE(3) and the cascade are then neither compiled nor held,
+// flies only it (docs/embedded.md): SE(3), the cascade and INDI are then neither compiled nor held,
 // and configure() refuses them with kNotAvailable.
 #pragma once
 
@@ -26,6 +30,7 @@
 #include "flatrate/allocation/vehicle_model.hpp"
 #if FLATRATE_BASELINES
 #include "flatrate/baselines/cascaded_controller.hpp"
+#include "flatrate/baselines/indi_controller.hpp"
 #include "flatrate/baselines/se3_controller.hpp"
 #endif
 #include "flatrate/control/controller_gains.hpp"
@@ -41,22 +46,25 @@ enum class OuterLoopType : int {
   kInversion = 0,  ///< the paper's inversion-based direct rate controller (eq 9-14) + P rate loop
   kSe3 = 1,        ///< geometric tracking on SE(3), Lee, Leok, McClamroch, CDC 2010
   kCascade = 2,    ///< cascaded position -> attitude -> rate PID (the usual alternative)
+  kIndi = 3,       ///< flatness-based INDI, Tal & Karaman 2018/2021 (baselines/indi_controller.hpp)
 };
 
-/// "inversion", "se3" or "cascade" (static storage; "unknown" otherwise).
+/// "inversion", "se3", "cascade" or "indi" (static storage; "unknown" otherwise).
 inline const char* outer_loop_name(OuterLoopType t) {
   switch (t) {
     case OuterLoopType::kInversion: return "inversion";
     case OuterLoopType::kSe3: return "se3";
     case OuterLoopType::kCascade: return "cascade";
+    case OuterLoopType::kIndi: return "indi";
   }
   return "unknown";
 }
 
-/// Parse "inversion", "se3" or "cascade"; false for anything else (*t unchanged).
+/// Parse "inversion", "se3", "cascade" or "indi"; false for anything else (*t unchanged).
 inline bool parse_outer_loop(const char* name, OuterLoopType* t) {
   if (name == nullptr) return false;
-  for (OuterLoopType c : {OuterLoopType::kInversion, OuterLoopType::kSe3, OuterLoopType::kCascade})
+  for (OuterLoopType c :
+       {OuterLoopType::kInversion, OuterLoopType::kSe3, OuterLoopType::kCascade, OuterLoopType::kIndi})
     if (std::strcmp(name, outer_loop_name(c)) == 0) {
       *t = c;
       return true;
@@ -83,9 +91,14 @@ struct OuterLoopSettings {
   /// inversion: the rate loop's pitch gain [1/s]; negative: ControllerGains::rate_kp_xy (roll and
   /// pitch the same)
   Scalar rate_kp_y = Scalar(-1);
+  /// INDI: its rotors' side corrected towards measured rotor speeds where the vehicle reports
+  /// them (ControlChain::observe_rotor_speeds). false (default): the motor model of the achieved
+  /// command alone; quantized readings (the FireFly's 5.3 rad/s steps, eq 19) in the thrust
+  /// increment limit-cycle the height (bench/README.md, "INDI").
+  bool indi_measured_rotors = false;
 };
 
-/// The three outer loops behind one interface.
+/// The four outer loops behind one interface.
 template <class Scalar = double>
 class OuterLoop {
  public:
@@ -102,7 +115,8 @@ class OuterLoop {
   FLATRATE_COLD Error configure(OuterLoopType type, const VehicleModel<Scalar, Rotors>& model, const ControllerGains& gains,
                   const OuterLoopSettings<Scalar>& settings = OuterLoopSettings<Scalar>()) {
     if (!model.built()) return make_error(Status::kInvalidArgument, "outer loop: the vehicle model is not built");
-    return configure_parts(type, model.geometry().inertia, model.thrust_max(), model.rate_max_xy(), gains, settings);
+    return configure_parts(type, model.geometry().inertia, model.thrust_max(), model.rate_max_xy(),
+                           motor_time_constant(model.geometry()), gains, settings);
   }
 
   /// Configure for a geometry (validated here) without a model: as above, but the roll/pitch
@@ -113,8 +127,47 @@ class OuterLoop {
                   Scalar rate_max_xy = PositionLimits<Scalar>().rate_max_xy) {
     Error e = validate(geometry);
     if (!e.ok()) return e;
-    return configure_parts(type, geometry.inertia, max_thrust(geometry), rate_max_xy, gains, OuterLoopSettings<Scalar>());
+    return configure_parts(type, geometry.inertia, max_thrust(geometry), rate_max_xy, motor_time_constant(geometry),
+                           gains, OuterLoopSettings<Scalar>());
   }
+
+  /// The mean of the rotors' spin-up and spin-down time constants [s] (INDI's motor model).
+  static Scalar motor_time_constant(const RotorGeometry<Scalar>& geometry) {
+    Scalar sum(0);
+    for (int i = 0; i < geometry.num_rotors; ++i) sum += geometry.rotor(i).tau_up + geometry.rotor(i).tau_down;
+    return geometry.num_rotors > 0 ? sum / Scalar(2 * geometry.num_rotors) : Scalar(0);
+  }
+
+  /// What the allocation achieved with the last command, u = [w_dot; T] (INDI's motor model;
+  /// the other outer loops ignore it).
+  void observe_applied(const VirtualInput<Scalar>& u) {
+#if FLATRATE_BASELINES
+    if (type_ == OuterLoopType::kIndi) indi_.observe_applied(u);
+#else
+    (void)u;
+#endif
+  }
+  /// The virtual input of measured rotor speeds (INDI with indi_measured_rotors; the other
+  /// outer loops ignore it).
+  void observe_rotor_output(const VirtualInput<Scalar>& u) {
+#if FLATRATE_BASELINES
+    if (type_ == OuterLoopType::kIndi && measured_rotors_) indi_.observe_rotor_output(u);
+#else
+    (void)u;
+#endif
+  }
+  /// True when the outer loop reads measured rotor speeds (INDI with indi_measured_rotors).
+  bool wants_rotor_output() const {
+#if FLATRATE_BASELINES
+    return configured_ && type_ == OuterLoopType::kIndi && measured_rotors_;
+#else
+    return false;
+#endif
+  }
+#if FLATRATE_BASELINES
+  /// The INDI controller (its filters and what it estimated); meaningful with kIndi.
+  const baselines::IndiController<Scalar>& indi() const { return indi_; }
+#endif
 
   /// After a rotor failure (the control chain): the inversion loop's roll/pitch rate bound
   /// [rad/s], and its acceleration and jerk channel bandwidths (ControllerGains::accel_omega,
@@ -159,7 +212,8 @@ class OuterLoop {
   }
 
   FLATRATE_COLD Error configure_parts(OuterLoopType type, const Eigen::Matrix<Scalar, 3, 3>& inertia, Scalar thrust_max,
-                        Scalar rate_max_xy, const ControllerGains& gains, const OuterLoopSettings<Scalar>& settings) {
+                        Scalar rate_max_xy, Scalar motor_tau, const ControllerGains& gains,
+                        const OuterLoopSettings<Scalar>& settings) {
     Error e;
     // The thrust range of each controller: its default thrust_min (or the setting), thrust_max
     // the vehicle's (at least twice thrust_min) or the setting.
@@ -227,10 +281,31 @@ class OuterLoop {
         cascade_ = c;
         break;
       }
+      case OuterLoopType::kIndi: {
+        baselines::IndiController<Scalar> c;
+        baselines::IndiGains<Scalar> g;
+        g.k_p = Scalar(gains.indi_k_p);
+        g.k_v = Scalar(gains.indi_k_v);
+        g.k_att = Scalar(gains.indi_k_att);
+        g.k_att_z = Scalar(gains.indi_k_att_z);
+        g.k_rate = Scalar(gains.indi_k_rate);
+        g.k_rate_z = Scalar(gains.indi_k_rate_z);
+        g.filter_hz = Scalar(gains.indi_filter_hz);
+        g.motor_tau = motor_tau;
+        g.rate_max_xy = rate_max_xy;
+        range(&g.thrust_min, &g.thrust_max);
+        e = c.set_gains(g);
+        if (!e.ok()) return e;
+        indi_ = c;
+        measured_rotors_ = settings.indi_measured_rotors;
+        break;
+      }
 #else
       case OuterLoopType::kSe3:
       case OuterLoopType::kCascade:
+      case OuterLoopType::kIndi:
         (void)inertia;
+        (void)motor_tau;
         return make_error(Status::kNotAvailable, "outer loop: %s is not built in (FLATRATE_BASELINES=0)",
                           outer_loop_name(type));
 #endif
@@ -253,6 +328,7 @@ class OuterLoop {
 #if FLATRATE_BASELINES
     se3_.reset();
     cascade_.reset();
+    indi_.reset();
 #endif
   }
 
@@ -286,6 +362,10 @@ class OuterLoop {
         out.virtual_input = cascade_.update(ref, state, dt);
         finish_baseline(&out);
         break;
+      case OuterLoopType::kIndi:
+        out.virtual_input = indi_.update(ref, state, dt);
+        finish_baseline(&out);
+        break;
 #else
       default:  // refused by configure()
         break;
@@ -312,6 +392,8 @@ class OuterLoop {
 #if FLATRATE_BASELINES
   baselines::Se3Controller<Scalar> se3_;
   baselines::CascadedController<Scalar> cascade_;
+  baselines::IndiController<Scalar> indi_;
+  bool measured_rotors_ = false;  // INDI: read measured rotor speeds (indi_measured_rotors)
 #endif
 };
 

@@ -14,7 +14,7 @@
 
 namespace flatrate {
 
-/// Gains of the three outer loops (inversion, SE(3), cascade) and of the rate loop, by name.
+/// Gains of the four outer loops (inversion, SE(3), cascade, INDI) and of the rate loop, by name.
 /// Plain doubles: they are design parameters, turned into each controller's Scalar gains by
 /// the Autopilot (autopilot/outer_loop.hpp).
 struct ControllerGains {
@@ -44,6 +44,17 @@ struct ControllerGains {
   double cas_k_wp = 30.0;   ///< rate P [1/s]
   double cas_k_wi = 2.0;    ///< rate I [1/s^2]
   double cas_k_wd = 0.0;    ///< rate D [1]
+  // --- INDI, Tal & Karaman 2018/2021 (baselines/indi_controller.hpp) -------------------------
+  // The same design as SE(3)'s: position s^2 + 2 zeta w s + w^2 at w = 4 rad/s, zeta = 0.8;
+  // roll/pitch attitude k_rate (k_att theta + theta_dot) at w = 20 rad/s, zeta = 0.8
+  // (k_rate = 2 zeta w, k_att = w^2 / k_rate), yaw at half of it.
+  double indi_k_p = 16.0;       ///< position [1/s^2]
+  double indi_k_v = 6.4;        ///< velocity [1/s]
+  double indi_k_att = 12.5;     ///< attitude, roll and pitch [1/s]
+  double indi_k_att_z = 6.25;   ///< attitude, yaw [1/s]
+  double indi_k_rate = 32.0;    ///< body rate, roll and pitch [1/s]
+  double indi_k_rate_z = 16.0;  ///< body rate, yaw [1/s]
+  double indi_filter_hz = 30.0; ///< cutoff of the low-pass on both sides of the increments [Hz]
 
   /// Set one gain by its field name ("jerk_omega", "se3_k_R", ...); kInvalidArgument for an
   /// unknown name or a non-finite value (nothing changes then).
@@ -64,12 +75,13 @@ struct ControllerGains {
   }
 
   /// Number of named gains, and the name of the i-th (for listings; nullptr past the end).
-  static constexpr int kCount = 23;
+  static constexpr int kCount = 30;
   static const char* name(int i) {
     static const char* const names[kCount] = {
         "jerk_omega", "jerk_zeta", "jerk_alpha", "accel_omega", "accel_zeta", "k_a_a",    "yaw_p",
         "rate_kp_xy", "rate_kp_z", "se3_k_x",    "se3_k_v",     "se3_k_R",    "se3_k_W",  "cas_k_p",
-        "cas_k_vp",   "cas_k_vi",  "cas_k_vd",   "cas_k_att",   "cas_k_wp",   "cas_k_wi", "cas_k_wd", "accel_k_i", "se3_k_i"};
+        "cas_k_vp",   "cas_k_vi",  "cas_k_vd",   "cas_k_att",   "cas_k_wp",   "cas_k_wi", "cas_k_wd", "accel_k_i", "se3_k_i",
+        "indi_k_p",   "indi_k_v",  "indi_k_att", "indi_k_att_z", "indi_k_rate", "indi_k_rate_z", "indi_filter_hz"};
     return i >= 0 && i < kCount ? names[i] : nullptr;
   }
 
@@ -79,7 +91,9 @@ struct ControllerGains {
     double* const fields[kCount] = {&jerk_omega, &jerk_zeta, &jerk_alpha, &accel_omega, &accel_zeta, &k_a_a,
                                     &yaw_p,      &rate_kp_xy, &rate_kp_z, &se3_k_x,     &se3_k_v,    &se3_k_R,
                                     &se3_k_W,    &cas_k_p,    &cas_k_vp,  &cas_k_vi,    &cas_k_vd,   &cas_k_att,
-                                    &cas_k_wp,   &cas_k_wi,   &cas_k_wd,   &accel_k_i, &se3_k_i};
+                                    &cas_k_wp,   &cas_k_wi,   &cas_k_wd,   &accel_k_i, &se3_k_i,
+                                    &indi_k_p,   &indi_k_v,   &indi_k_att, &indi_k_att_z, &indi_k_rate,
+                                    &indi_k_rate_z, &indi_filter_hz};
     for (int i = 0; i < kCount; ++i)
       if (std::strcmp(n, name(i)) == 0) return fields[i];
     return nullptr;

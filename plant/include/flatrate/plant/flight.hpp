@@ -38,7 +38,7 @@ namespace plant {
 /// Which outer loop flies the vehicle (the Autopilot's OuterLoopType).
 using ControllerType = OuterLoopType;
 
-/// "inversion", "se3" or "cascade".
+/// "inversion", "se3", "cascade" or "indi".
 const char* controller_name(ControllerType type);
 /// Parse a controller name; kInvalidArgument for an unknown one.
 Error parse_controller(const std::string& name, ControllerType* type);
@@ -71,6 +71,9 @@ struct FlightConfig {
   /// (PoseEkfOptions::noise_adaptation_limit, reinit_after_gated; the default). false: the
   /// nominal model throughout, neither (for comparisons, bench/README.md).
   bool ekf_adaptation = true;
+  /// INDI (controller indi): its rotors' side corrected towards the plant's rotor-speed
+  /// readings (AutopilotOptions::indi_measured_rotors); false (default): its motor model alone.
+  bool indi_measured_rotors = false;
   /// The planned reference must stay above this height [m]: certified from the exact
   /// extrema of the plan (trajectory::PositionBox), a plan that dips below is refused
   /// (kInfeasible) before flight. Default 0: the plant's ground. -inf: no check.
