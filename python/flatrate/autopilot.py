@@ -184,7 +184,8 @@ class Autopilot(_Handle):
         return _declare().flatrate_autopilot_position(self.handle, float(t_sample), _ptr(p))
 
     def rotor_speeds(self, t: float, n) -> int:
-        """Measured rotor speeds [rad/s] at t [s] (for failure detection); one per rotor."""
+        """Measured rotor speeds [rad/s] at t [s], one per rotor: failure detection, and with
+        controller="indi", indi_measured_rotors=True the correction of its motor model."""
         a = np.ascontiguousarray(n, dtype=np.float64).reshape(-1)
         return _declare().flatrate_autopilot_rotor_speeds(self.handle, float(t), _ptr(a), a.size)
 

@@ -1,7 +1,7 @@
 """The README's headline flight table cannot drift from the code (issue 24 part 5): every row is
 flown again here exactly as scripts/demo flies it (FireFly, paper noise, seed 1, each
-controller) and compared to two decimals, the ratio and the diagonal's max z too. With the
-flights' one-realization integrator (issue 27 part 7) the 33 flights take about 11 s."""
+controller) and compared to two decimals, the ratios and the diagonal's max z too. With the
+flights' one-realization integrator (issue 27 part 7) the 44 flights take about 15 s."""
 import re
 import sys
 from pathlib import Path
@@ -43,10 +43,12 @@ def _readme_rows():
 @pytest.mark.parametrize("label", list(ROWS))
 def test_every_readme_row_is_what_the_flights_give(label):
     cells = _readme_rows()[label]
-    flown = {c: sim.fly(ROWS[label], controller=c, seed=1, noise=True) for c in ("inversion", "se3", "cascade")}
+    controllers = ("inversion", "se3", "cascade", "indi")
+    flown = {c: sim.fly(ROWS[label], controller=c, seed=1, noise=True) for c in controllers}
     want = [f"{100 * flown[c]['rms_position_error']:.2f} / {100 * flown[c]['max_position_error']:.2f}"
-            for c in ("inversion", "se3", "cascade")]
-    want.append(f"{flown['inversion']['rms_position_error'] / flown['se3']['rms_position_error']:.2f}")
+            for c in controllers]
+    for peer in ("se3", "indi"):
+        want.append(f"{flown['inversion']['rms_position_error'] / flown[peer]['rms_position_error']:.2f}")
     assert cells == want
     if ROWS[label] == "diagonal":
         max_z = re.search(r"max z ([0-9.]+) cm", label).group(1)
