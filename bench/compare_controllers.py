@@ -221,27 +221,27 @@ VIBRATION_LEVELS = (0.0, 1.0, 3.0, 6.0)  # accelerometer RMS per axis [m/s^2] (P
 VIBRATION_SCENARIOS = ("hover", "fast", "gust", "circle")
 
 
-def vibration_table(exe, tuned, seeds, pool):
+def vibration_table(exe, tuned, seeds, pool, controllers=CONTROLLERS, fly_args=()):
     """Every controller (its tuned gains, or the defaults without a results file) under rotor
     vibration on the plant's IMU (flatrate-fly --vibration, docs/flight.md), paper noise, no
     model error, held-out seeds 1..N: median RMS [cm] and crashes per level."""
     jobs = {}
-    for c in CONTROLLERS:
+    for c in controllers:
         g = tuned[c]["gains"] if tuned else gains_of(c, (1.0,) * FACTORS[c])
         for level in VIBRATION_LEVELS:
             for sc in VIBRATION_SCENARIOS:
                 for seed in range(1, seeds + 1):
-                    extra = ("--vibration", f"{level:g}")
+                    extra = ("--vibration", f"{level:g}") + tuple(fly_args)
                     jobs[pool.submit(fly, exe, c, g, sc, seed, "", extra)] = (c, level, sc)
     cells = {}
     for fut in concurrent.futures.as_completed(jobs):
         cells.setdefault(jobs[fut], []).append(fut.result())
-    print(f"\nRotor vibration on the IMU, {'tuned' if tuned else 'default'} gains, seeds 1..{seeds}: "
-          "median RMS [cm] (crashes)")
+    print(f"\nRotor vibration on the IMU, {'tuned' if tuned else 'default'} gains, seeds 1..{seeds}"
+          f"{', flatrate-fly ' + ' '.join(fly_args) if fly_args else ''}: median RMS [cm] (crashes)")
     print("| scenario | controller | " + " | ".join(f"{v:g} m/s^2" for v in VIBRATION_LEVELS) + " |")
     print("|---|---|" + "---|" * len(VIBRATION_LEVELS))
     for sc in VIBRATION_SCENARIOS:
-        for c in CONTROLLERS:
+        for c in controllers:
             row = []
             for level in VIBRATION_LEVELS:
                 rs = cells[c, level, sc]
@@ -262,6 +262,8 @@ def main():
     ap.add_argument("--figure", default=None)
     ap.add_argument("--vibration", action="store_true",
                     help="fly the vibration table instead (the gains of --report FILE, else the defaults)")
+    ap.add_argument("--controllers", default=",".join(CONTROLLERS), help="--vibration: these (comma-separated)")
+    ap.add_argument("--fly-args", default="", help="--vibration: more flatrate-fly arguments for every flight")
     args = ap.parse_args()
     if args.vibration:
         tuned = None
@@ -269,7 +271,10 @@ def main():
             with open(args.report) as f:
                 tuned = json.load(f)["tuned"]
         with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
-            vibration_table(args.fly, tuned, args.seeds, pool)
+            controllers = tuple(c for c in args.controllers.split(",") if c)
+            if not set(controllers) <= set(CONTROLLERS):
+                sys.exit(f"--controllers: each one of {', '.join(CONTROLLERS)}")
+            vibration_table(args.fly, tuned, args.seeds, pool, controllers, args.fly_args.split())
         return
     if args.report:
         with open(args.report) as f:

@@ -66,6 +66,8 @@ inline void add(cli::Parser* p, flatrate::plant::FlightConfig* c, flatrate::plan
             }});
     p->choice("--ekf-adaptation", "the EKF adapts its IMU noise model to the innovations (docs/estimation.md)", "on",
               {"on", "off"}, [c](int i) { c->ekf_adaptation = i == 0; });
+    p->real("--accel-filter", "HZ", "the inversion loop's low-pass on the measured acceleration (0: off; docs/control.md)",
+            "0", "Hz", 0.0, 1000.0, &c->accel_filter_hz);
     p->choice("--indi-rotors", "INDI's rotors' side: its motor model of the commands, or corrected by the rotor-speed readings",
               "model", {"model", "measured"}, [c](int i) { c->indi_measured_rotors = i == 1; });
     p->add({"--gain", "NAME=VALUE", "override one gain of FlightGains (docs/flight.md); repeatable", "", "", "",

@@ -46,7 +46,7 @@ struct flatrate_autopilot : flatrate::c_api::Handle<flatrate_autopilot> {
 
 static_assert(sizeof(flatrate_autopilot_options) ==
                   flatrate::c_api::StructInfo<flatrate_autopilot_options>::first_size + 5 * sizeof(double) +
-                      sizeof(flatrate_indi_gains),
+                      sizeof(flatrate_indi_gains) + sizeof(double),
               "ABI 0.2 + reference_timeout, pose_latency (0.3) + floor, max_time_jump, imu_timeout (0.4) + indi (0.7)");
 static_assert(sizeof(flatrate_autopilot_output) ==
                   flatrate::c_api::StructInfo<flatrate_autopilot_output>::first_size, "ABI 0.1");
@@ -107,6 +107,7 @@ FLATRATE_API int flatrate_autopilot_options_init(flatrate_autopilot_options* opt
     o.floor = d.floor;
     o.max_time_jump = d.max_time_jump;
     o.imu_timeout = d.imu_timeout;
+    o.accel_filter_hz = d.accel_filter_hz;
     *options = o;
     return capi::report(Status::kOk, "");
   });
@@ -135,6 +136,7 @@ FLATRATE_API int flatrate_autopilot_create(const flatrate_vehicle* vehicle, cons
     ao.detect_rotor_failures = o.detect_rotor_failures != 0;
     ao.gains = capi::gains_from_c(o.gains, o.indi);
     ao.indi_measured_rotors = o.indi.measured_rotors != 0;
+    ao.accel_filter_hz = o.accel_filter_hz;
     ao.ekf.position_sigma = o.position_sigma;
     ao.ekf.attitude_sigma = o.attitude_sigma;
     ao.ekf.gyro_noise_density = o.gyro_noise_density;

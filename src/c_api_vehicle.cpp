@@ -318,6 +318,7 @@ FLATRATE_API int flatrate_controller_options_init(flatrate_controller_options* o
     o.outer_loop = static_cast<int32_t>(flatrate::OuterLoopType::kInversion);
     o.rate_brake_angle = flatrate::VehicleModelOptions<double>().rate_brake_angle;
     capi::gains_to_c(k, settings.indi_measured_rotors, &o.gains, &o.indi);
+    o.accel_filter_hz = settings.accel_filter_hz;
     *options = o;
     return capi::report(Status::kOk, "");
   });
@@ -380,6 +381,7 @@ FLATRATE_API int flatrate_controller_create(const flatrate_vehicle* vehicle, con
     co.outer_loop = static_cast<flatrate::OuterLoopType>(o.outer_loop);
     co.gains = capi::gains_from_c(o.gains, o.indi);
     co.settings.indi_measured_rotors = o.indi.measured_rotors != 0;
+    co.settings.accel_filter_hz = o.accel_filter_hz;
     if (const int rc = merge_legacy_gains(fn, o, &co.gains)) return rc;
     const flatrate::ControllerGains& k = co.gains;
     if (co.outer_loop == flatrate::OuterLoopType::kInversion) {

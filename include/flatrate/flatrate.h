@@ -389,6 +389,8 @@ typedef struct flatrate_controller_options {
   flatrate_gains gains;          /* every gain (defaults: the Autopilot's, e.g. accel_k_i = 16) */
   /* Appended in ABI 0.7 (callers of 0.6 pass struct_size 304 and get the defaults): */
   flatrate_indi_gains indi;      /* FLATRATE_OUTER_LOOP_INDI's gains */
+  double accel_filter_hz;        /* inversion: low-pass on the measured acceleration it feeds back [Hz],
+                                    [0, 1000]; 0: unfiltered (see the default of _init) */
 } flatrate_controller_options;
 
 FLATRATE_API int flatrate_controller_options_init(flatrate_controller_options* options);
@@ -574,6 +576,8 @@ typedef struct flatrate_autopilot_options {
                                     (default 0.05) */
   /* appended in ABI 0.7 (callers of 0.4 pass struct_size 360 and get the defaults): */
   flatrate_indi_gains indi;      /* FLATRATE_OUTER_LOOP_INDI's gains */
+  double accel_filter_hz;        /* inversion: low-pass on the measured acceleration it feeds back [Hz],
+                                    [0, 1000]; 0: unfiltered (see the default of _init) */
 } flatrate_autopilot_options;
 
 FLATRATE_API int flatrate_autopilot_options_init(flatrate_autopilot_options* options);

@@ -210,7 +210,7 @@ class _ControllerOptions(ctypes.Structure):
                 ("jerk_real_pole", c_double), ("yaw_gain", c_double), ("yaw_integral_gain", c_double),
                 ("rate_gain", _d(3)), ("thrust_min", c_double), ("thrust_max", c_double),
                 ("outer_loop", c_int32), ("reserved", c_int32), ("rate_brake_angle", c_double), ("gains", _Gains),
-                ("indi", _IndiGains)]
+                ("indi", _IndiGains), ("accel_filter_hz", c_double)]
 
 
 class _Reference(ctypes.Structure):

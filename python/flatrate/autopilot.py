@@ -43,7 +43,8 @@ class _AutopilotOptions(ctypes.Structure):
                 ("pose_timeout", c_double), ("descent_timeout", c_double), ("descent_rate", c_double),
                 ("failure_speed_fraction", c_double), ("failure_detection_time", c_double),
                 ("lumped_k", _d(4)), ("reference_timeout", c_double), ("pose_latency", c_double),
-                ("floor", c_double), ("max_time_jump", c_double), ("imu_timeout", c_double), ("indi", _IndiGains)]
+                ("floor", c_double), ("max_time_jump", c_double), ("imu_timeout", c_double), ("indi", _IndiGains),
+                ("accel_filter_hz", c_double)]
 
 
 class _AutopilotOutput(ctypes.Structure):

@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "../control/test_util.hpp"
+#include "flatrate/autopilot/control_chain.hpp"
 #include "flatrate/autopilot/outer_loop.hpp"
 
 namespace flatrate {
@@ -100,6 +101,54 @@ TEST(OuterLoop, FollowHeadingEqualsTheCurrentHeadingAsReference) {
       const auto x = a.update(free, s, 0.01), y = b.update(explicit_heading, s, 0.01);
       EXPECT_LT((x.virtual_input.u_i - y.virtual_input.u_i).norm(), 1e-9) << outer_loop_name(type) << " " << i;
     }
+  }
+}
+
+// OuterLoopSettings::accel_filter_hz: the inversion's measured acceleration through a
+// second-order Butterworth low-pass. A steady acceleration passes unchanged (DC gain 1); a
+// 200 Hz one (rotor vibration) reaches the body-rate command attenuated by the filter's gain,
+// in closed form for the bilinear transform: |H| = 1 / sqrt(1 + (f_a / f_c)^4) at the analog
+// frequency f_a = tan(pi f h) / (pi h) that 200 Hz maps to at h = 1 ms.
+TEST(OuterLoop, AccelerometerFilterPassesSteadyAccelerationAndAttenuatesVibration) {
+  const RotorGeometryD g = make_firefly<double>();
+  VehicleModel<double> model;
+  ASSERT_TRUE(usable(model.build(g).status));
+  OuterLoopSettings<double> st;
+  st.accel_filter_hz = 50;
+  const double h = 1e-3, f = 200, pi = 3.14159265358979323846;
+  FlatReference<double> r;
+  r.p = Eigen::Vector3d(0, 0, 1);
+  for (int kind = 0; kind < 2; ++kind) {  // 0: steady, 1: vibration
+    OuterLoop<double> raw, filt;
+    ASSERT_TRUE(raw.configure(OuterLoopType::kInversion, model, ControllerGains()).ok());
+    ASSERT_TRUE(filt.configure(OuterLoopType::kInversion, model, ControllerGains(), st).ok());
+    double lo[2] = {1e9, 1e9}, hi[2] = {-1e9, -1e9}, last[2] = {0, 0};
+    for (int i = 0; i < 1000; ++i) {
+      VehicleState<double> s;
+      s.p_W = r.p;
+      s.a_W.x() = kind == 0 ? 0.5 : 0.5 * std::sin(2 * pi * f * h * i);
+      const double y[2] = {raw.update(r, s, h).rate_thrust.w_B.y(), filt.update(r, s, h).rate_thrust.w_B.y()};
+      for (int k = 0; k < 2; ++k) {
+        last[k] = y[k];
+        if (i < 500) continue;
+        lo[k] = std::min(lo[k], y[k]);
+        hi[k] = std::max(hi[k], y[k]);
+      }
+    }
+    if (kind == 0) {
+      EXPECT_NE(last[0], 0.0);
+      EXPECT_NEAR(last[1], last[0], 1e-9 * std::abs(last[0]));
+    } else {
+      const double fa = std::tan(pi * f * h) / (pi * h);
+      const double gain = 1 / std::sqrt(1 + std::pow(fa / 50, 4));
+      EXPECT_NEAR((hi[1] - lo[1]) / (hi[0] - lo[0]), gain, 0.1 * gain);
+    }
+  }
+  // Out of range: refused by the chain's options
+  ControlChainOptions<double> o;
+  for (double bad : {-1.0, 2000.0, std::nan("")}) {
+    o.settings.accel_filter_hz = bad;
+    EXPECT_EQ(o.validate().status, Status::kInvalidArgument) << bad;
   }
 }
 

@@ -139,7 +139,7 @@ TYPED_TEST(BaselinesTest, IndiFilterFollowsTheSecondOrderClosedForm) {
   using S = TypeParam;
   const double w = 2 * 3.14159265358979323846 * 30, zeta = 0.70710678118654752, h = 1e-4;
   const double wd = w * std::sqrt(1 - zeta * zeta);
-  baselines::SecondOrderLowPass<S, 1> f;
+  SecondOrderLowPass<S, 1> f;
   f.reset(Eigen::Matrix<S, 1, 1>(S(0)));
   const Eigen::Matrix<S, 1, 1> one(S(1));
   double worst_y = 0, worst_dy = 0;
@@ -158,7 +158,7 @@ TYPED_TEST(BaselinesTest, IndiFilterFollowsTheSecondOrderClosedForm) {
   EXPECT_LT(worst_y, tol);
   EXPECT_LT(worst_dy, tol);
   // Any step is stable (A-stable): 1 s steps at 1 kHz cutoff settle on the input.
-  baselines::SecondOrderLowPass<S, 1> g;
+  SecondOrderLowPass<S, 1> g;
   g.reset(Eigen::Matrix<S, 1, 1>(S(0)));
   for (int k = 0; k < 200; ++k) g.step(one, S(2 * 3.14159265 * 1000), S(zeta), S(1));
   EXPECT_NEAR(double(g.y(0)), 1.0, 1e-3);

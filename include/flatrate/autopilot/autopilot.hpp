@@ -157,6 +157,8 @@ struct AutopilotOptions {
   /// The INDI outer loop's rotors' side corrected towards the speeds on_rotor_speeds() gives;
   /// false (default): its motor model of the achieved command alone (OuterLoopSettings).
   bool indi_measured_rotors = false;
+  /// The inversion loop's accelerometer low-pass [Hz] (OuterLoopSettings::accel_filter_hz); 0: off.
+  Scalar accel_filter_hz = Scalar(0);
   Scalar failure_speed_fraction = Scalar(0.5);
   double failure_detection_time = 0.05;  ///< [s]
   /// Largest IMU gap bridged by repeating the last sample (in steps of ekf.max_imu_dt); a
@@ -202,6 +204,7 @@ struct AutopilotOptions {
     c.outer_loop = outer_loop;
     c.gains = gains;
     c.settings.indi_measured_rotors = indi_measured_rotors;
+    c.settings.accel_filter_hz = accel_filter_hz;
     return c;
   }
 

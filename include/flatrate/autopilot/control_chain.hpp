@@ -59,6 +59,9 @@ struct ControlChainOptions {
                           "control chain: thrust_min, thrust_max and yaw_integral_gain must be finite and >= 0");
     if (!math::finite(settings.rate_kp_y))
       return make_error(Status::kInvalidArgument, "control chain: rate_kp_y must be finite");
+    if (!(math::finite(settings.accel_filter_hz) && settings.accel_filter_hz >= Scalar(0) &&
+          settings.accel_filter_hz <= Scalar(1000)))
+      return make_error(Status::kInvalidArgument, "control chain: accel_filter_hz must be in [0, 1000] Hz (0: off)");
     return ok_error();
   }
 };

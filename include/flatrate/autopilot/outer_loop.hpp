@@ -34,6 +34,7 @@
 #include "flatrate/baselines/se3_controller.hpp"
 #endif
 #include "flatrate/control/controller_gains.hpp"
+#include "flatrate/control/low_pass.hpp"
 #include "flatrate/control/position_controller.hpp"
 #include "flatrate/control/rate_controller.hpp"
 #include "flatrate/control/types.hpp"
@@ -96,6 +97,10 @@ struct OuterLoopSettings {
   /// command alone; quantized readings (the FireFly's 5.3 rad/s steps, eq 19) in the thrust
   /// increment limit-cycle the height (bench/README.md, "INDI").
   bool indi_measured_rotors = false;
+  /// inversion: the measured acceleration it feeds back (eq 11's e_a) through a second-order
+  /// Butterworth low-pass at this cutoff [Hz], in (0, 1000]; 0: unfiltered. Rotor vibration on
+  /// the accelerometer (issue 26 part 3) otherwise reaches the jerk channel's body-rate commands.
+  Scalar accel_filter_hz = Scalar(0);
 };
 
 /// The four outer loops behind one interface.
@@ -243,6 +248,8 @@ class OuterLoop {
         inversion_ = pc;
         rate_ = rc;
         gains0_ = pg;
+        accel_filter_w_ = Scalar(2 * 3.14159265358979323846) * settings.accel_filter_hz;
+        accel_started_ = false;
         break;
       }
 #if FLATRATE_BASELINES
@@ -325,6 +332,7 @@ class OuterLoop {
   /// Clear the controllers' memory (yaw integrator, PID integrators).
   void reset() {
     inversion_.reset();
+    accel_started_ = false;
 #if FLATRATE_BASELINES
     se3_.reset();
     cascade_.reset();
@@ -337,7 +345,9 @@ class OuterLoop {
   /// thrust and zero angular acceleration with kFlagNotConfigured.
   Output update(const Reference& ref, const State& state, Scalar dt) {
     if (configured_ && type_ == OuterLoopType::kInversion) {
-      const RateThrustCommand<Scalar> rt = inversion_.update(ref, state, dt);
+      const RateThrustCommand<Scalar> rt =
+          accel_filter_w_ > Scalar(0) ? inversion_.update(ref, filtered_acceleration(state, dt), dt)
+                                      : inversion_.update(ref, state, dt);
       // A usable command comes from inputs the outer loop checked (state.w_B among them) and
       // passed its output guard: the rate loop need not check them again.
       return Output{rt, usable(rt.status) ? rate_.update_checked(rt, state.w_B) : rate_.update(rt, state.w_B)};
@@ -375,6 +385,25 @@ class OuterLoop {
   }
 
  private:
+  // The state with its acceleration through the inversion's low-pass (accel_filter_hz): a step
+  // outside (0, 0.1) s, or the first, starts the filter on the sample; a non-finite sample is
+  // passed on unfiltered (the controller reports it) and restarts the filter.
+  State filtered_acceleration(const State& state, Scalar dt) {
+    State f = state;
+    if (!detail::all_finite(state.a_W)) {
+      accel_started_ = false;
+      return f;
+    }
+    if (accel_started_ && dt > Scalar(0) && dt < Scalar(0.1)) {
+      accel_lpf_.step(state.a_W, accel_filter_w_, Scalar(0.70710678118654752), dt);
+    } else {
+      accel_lpf_.reset(state.a_W);
+      accel_started_ = true;
+    }
+    f.a_W = accel_lpf_.y;
+    return f;
+  }
+
   // The baselines end in u_i: the rate/thrust record gets zero rates and the thrust row.
   static void finish_baseline(Output* out) {
     out->rate_thrust.w_B.setZero();
@@ -389,6 +418,9 @@ class OuterLoop {
   Scalar bandwidth_scale_ = Scalar(1);
   PositionController<Scalar> inversion_;
   RateController<Scalar> rate_;
+  Scalar accel_filter_w_ = Scalar(0);  // the inversion's accelerometer low-pass [rad/s]; 0: off
+  bool accel_started_ = false;
+  SecondOrderLowPass<Scalar, 3> accel_lpf_;
 #if FLATRATE_BASELINES
   baselines::Se3Controller<Scalar> se3_;
   baselines::CascadedController<Scalar> cascade_;

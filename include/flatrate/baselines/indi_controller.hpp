@@ -42,6 +42,7 @@
 #include <cstdint>
 
 #include "flatrate/control/heading.hpp"
+#include "flatrate/control/low_pass.hpp"
 #include "flatrate/control/math.hpp"
 #include "flatrate/control/types.hpp"
 #include "flatrate/status.hpp"
@@ -71,35 +72,6 @@ struct IndiGains {
   Scalar rate_max_z = Scalar(4);    ///< |W_c| bound, yaw [rad/s]
   Scalar w_dot_max = Scalar(200);   ///< |w_dot_c| bound per axis [rad/s^2]
   Scalar gravity = Scalar(kGravity);
-};
-
-/// The second-order low-pass H(s) = w^2 / (s^2 + 2 zeta w s + w^2) on N channels, discretized by
-/// the bilinear transform with the step h of each call (A-stable: any h > 0), holding the output
-/// y and its derivative y' (the filtered derivative INDI needs, without a finite difference).
-template <class Scalar, int N>
-struct SecondOrderLowPass {
-  using Vector = Eigen::Matrix<Scalar, N, 1>;
-  Vector y = Vector::Zero(), y_dot = Vector::Zero(), u_last = Vector::Zero();
-
-  /// Start at rest on u (y = u, y' = 0).
-  void reset(const Vector& u) {
-    y = u;
-    y_dot.setZero();
-    u_last = u;
-  }
-  /// Advance by h [s] > 0 with the new input u (trapezoidal on the input: (u_last + u) / 2).
-  /// With M = I - A h/2, N = I + A h/2, A = [[0, 1], [-w^2, -2 zeta w]], B = [0; w^2]:
-  /// x+ = M^-1 (N x + B h u_mid), M^-1 = [[1 + zeta w h, h/2], [-w^2 h/2, 1]] / det M.
-  void step(const Vector& u, Scalar w, Scalar zeta, Scalar h) {
-    const Scalar hh = Scalar(0.5) * h, w2 = w * w, zwh = zeta * w * h;
-    const Scalar inv_det = Scalar(1) / (Scalar(1) + zwh + w2 * hh * hh);
-    const Vector u_mid = Scalar(0.5) * (u_last + u);
-    const Vector r1 = y + hh * y_dot;
-    const Vector r2 = -w2 * hh * y + (Scalar(1) - zwh) * y_dot + w2 * h * u_mid;
-    y = inv_det * ((Scalar(1) + zwh) * r1 + hh * r2);
-    y_dot = inv_det * (-w2 * hh * r1 + r2);
-    u_last = u;
-  }
 };
 
 /// The flatness-based INDI controller (Tal & Karaman 2018/2021, Smeur et al. 2016).

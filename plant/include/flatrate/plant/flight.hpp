@@ -74,6 +74,8 @@ struct FlightConfig {
   /// INDI (controller indi): its rotors' side corrected towards the plant's rotor-speed
   /// readings (AutopilotOptions::indi_measured_rotors); false (default): its motor model alone.
   bool indi_measured_rotors = false;
+  /// The inversion loop's accelerometer low-pass [Hz] (AutopilotOptions::accel_filter_hz); 0: off.
+  double accel_filter_hz = AutopilotOptions<double>().accel_filter_hz;
   /// The planned reference must stay above this height [m]: certified from the exact
   /// extrema of the plan (trajectory::PositionBox), a plan that dips below is refused
   /// (kInfeasible) before flight. Default 0: the plant's ground. -inf: no check.
