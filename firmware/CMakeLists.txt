@@ -27,7 +27,9 @@ set(FW_OPT -O2 CACHE STRING "optimization level: -O2 or -Os")
 
 # The same language flags on both builds (the host's must not differ in what the code means).
 # FLATRATE_BASELINES=0: the firmware flies the inversion controller only (outer_loop.hpp).
-set(FW_FLAGS ${FW_OPT} -DNDEBUG -DFLATRATE_BASELINES=0 -ffp-contract=${FW_FP_CONTRACT} -fno-math-errno -fno-exceptions -fno-rtti -Wall -Wextra)
+# FLATRATE_NO_PRINTF: make_error and Message::set format with flatrate's own formatter (status.hpp),
+# not newlib's printf family (3 KB of code with malloc behind it).
+set(FW_FLAGS ${FW_OPT} -DNDEBUG -DFLATRATE_BASELINES=0 -DFLATRATE_NO_PRINTF -ffp-contract=${FW_FP_CONTRACT} -fno-math-errno -fno-exceptions -fno-rtti -Wall -Wextra)
 set(CMAKE_CXX_FLAGS_RELEASE "")
 
 # Which time the Autopilot's API takes (api_time.hpp): integer microseconds (flatrate::Time) once

@@ -5,7 +5,10 @@
 // Message that says what was wrong and where.
 #pragma once
 
+#include <cmath>
 #include <cstdarg>
+#include <cstddef>
+#include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <limits>
@@ -59,6 +62,240 @@ inline const char* status_name(Status s) {
   return "unknown status";
 }
 
+namespace detail {
+
+/// printf-style formatting into out[0, capacity) (always terminated; truncated like
+/// vsnprintf) without the C library's printf family: what Message::set and make_error use
+/// where FLATRATE_NO_PRINTF is defined (the firmware build, docs/embedded.md: newlib's printf
+/// is about 3 KB of code with malloc behind it, and its integer-only nano variant prints no
+/// %g at all). Conversions: d i u x c s % with the length modifiers hh h l ll z j t and a
+/// precision (a number or '*'); flags and a width are read and ignored (no message uses
+/// them). e f g of a double argument are computed in float, the arithmetic of a
+/// single-precision FPU: printf's form, up to 6 significant digits within one unit of the
+/// last (the decimal scaling rounds), a 7th within a few, magnitudes beyond float's range as
+/// inf or 0. Integers and texts are exactly printf's (tests/core/status_test.cpp compares).
+class Formatter {
+ public:
+  Formatter(char* out, int capacity) : out_(out), capacity_(capacity) {
+    if (capacity_ > 0) out_[0] = '\0';
+  }
+
+  FLATRATE_COLD void run(const char* f, va_list args) {
+    while (*f != '\0') {
+      if (*f != '%') {
+        put(*f++);
+        continue;
+      }
+      ++f;
+      // flags and a width are read and not applied (flatrate's messages use none)
+      while (*f == '-' || *f == '0' || *f == '#' || *f == '+' || *f == ' ' || (*f >= '1' && *f <= '9') || *f == '*')
+        if (*f++ == '*') (void)va_arg(args, int);
+      int precision = -1;
+      if (*f == '.') {
+        ++f;
+        precision = 0;
+        if (*f == '*') {
+          precision = va_arg(args, int);
+          ++f;
+        } else {
+          while (*f >= '0' && *f <= '9') precision = precision * 10 + (*f++ - '0');
+        }
+      }
+      int length = 0;  // 0 int, 1 long, 2 long long, 3 size_t / ptrdiff_t / intmax_t
+      while (*f == 'h' || *f == 'l' || *f == 'z' || *f == 'j' || *f == 't') {
+        if (*f == 'l') length = length == 1 ? 2 : 1;
+        else if (*f != 'h') length = 3;
+        ++f;
+      }
+      const char c = *f;
+      if (c == '\0') break;
+      ++f;
+      char body[64];  // one converted number (digits, sign, point, exponent)
+      int n = 0;
+      switch (c) {
+        case '%': put('%'); continue;
+        case 'c': put(static_cast<char>(va_arg(args, int))); continue;
+        case 's': {
+          const char* s = va_arg(args, const char*);
+          if (s == nullptr) s = "(null)";
+          for (int i = 0; s[i] != '\0' && (precision < 0 || i < precision); ++i) put(s[i]);
+          continue;
+        }
+        case 'd': case 'i': {
+          long long v = length == 2 ? va_arg(args, long long)
+                        : length == 1 ? va_arg(args, long)
+                        : length == 3 ? static_cast<long long>(va_arg(args, std::ptrdiff_t))
+                                      : va_arg(args, int);
+          if (v < 0) body[n++] = '-';
+          n = integer(body, n, v < 0 ? 0ull - static_cast<unsigned long long>(v) : static_cast<unsigned long long>(v), 10u,
+                      precision);
+          break;
+        }
+        case 'u': case 'x': {
+          const unsigned long long u = length == 2 ? va_arg(args, unsigned long long)
+                                       : length == 1 ? va_arg(args, unsigned long)
+                                       : length == 3 ? static_cast<unsigned long long>(va_arg(args, std::size_t))
+                                                     : va_arg(args, unsigned);
+          n = integer(body, n, u, c == 'u' ? 10u : 16u, precision);
+          break;
+        }
+        case 'e': case 'f': case 'g':
+          n = real(body, static_cast<float>(va_arg(args, double)), c, precision < 0 ? 6 : precision);
+          break;
+        default:  // another conversion: shown as written, its argument not read
+          put('%');
+          put(c);
+          continue;
+      }
+      for (int i = 0; i < n; ++i) put(body[i]);
+    }
+  }
+
+ private:
+  void put(char ch) {
+    if (n_ < capacity_ - 1) {
+      out_[n_++] = ch;
+      out_[n_] = '\0';
+    }
+  }
+  // the digits of u (at least `precision` of them; none for 0 with precision 0) at body[n]
+  FLATRATE_COLD static int integer(char* body, int n, unsigned long long u, unsigned base, int precision) {
+    const char* digits = "0123456789abcdef";
+    char reversed[24];
+    int k = 0;
+    while (u > 0xffffffffull) {  // 64-bit division only for numbers that need it
+      reversed[k++] = digits[u % base];
+      u /= base;
+    }
+    for (unsigned v = static_cast<unsigned>(u); v != 0u; v /= base) reversed[k++] = digits[v % base];
+    if (precision < 0) precision = 1;
+    for (; k < precision && k < 20; ++k) reversed[k] = '0';
+    while (k > 0) body[n++] = reversed[--k];
+    return n;
+  }
+  // v's decimal digits: `significant` (1..9) of them as an integer, and the exponent of the
+  // first, v = d.ddd x 10^exp10 (v > 0 finite). The scaling multiplies by at most six powers
+  // of ten (relative error a few 1e-7).
+  FLATRATE_COLD static void decimal(float v, int significant, unsigned* out, int* exp10) {
+    static constexpr float kUp[6] = {1e1f, 1e2f, 1e4f, 1e8f, 1e16f, 1e32f};
+    static constexpr unsigned kPow[10] = {1u, 10u, 100u, 1000u, 10000u, 100000u, 1000000u, 10000000u, 100000000u,
+                                          1000000000u};
+    int e = 0;
+    float m = v;
+    if (m >= 10.0f) {
+      for (int k = 5; k >= 0; --k)
+        if (m >= kUp[k]) {
+          m /= kUp[k];
+          e += 1 << k;
+        }
+    } else if (m < 1.0f) {
+      for (int k = 5; k >= 0; --k)
+        if (m * kUp[k] < 10.0f) {
+          m *= kUp[k];
+          e -= 1 << k;
+        }
+    }
+    if (m >= 10.0f) {
+      m /= 10.0f;
+      ++e;
+    }
+    if (m < 1.0f) {
+      m *= 10.0f;
+      --e;
+    }
+    const float scaled = m * static_cast<float>(kPow[significant - 1]);
+    unsigned d = static_cast<unsigned>(scaled);
+    const float rest = scaled - static_cast<float>(d);
+    if (rest > 0.5f || (rest == 0.5f && (d & 1u) != 0u)) ++d;  // a tie to even, as printf's
+    if (d >= kPow[significant]) {  // rounded up to the next power of ten
+      d = kPow[significant - 1];
+      ++e;
+    }
+    *out = d;
+    *exp10 = e;
+  }
+  // %e %f %g of v into body (at most 52 characters: precisions are capped at 8 decimals and
+  // 9 significant digits, and a float's integer part has at most 39 digits)
+  FLATRATE_COLD static int real(char* body, float v, char kind, int precision) {
+    int n = 0;
+    if (std::signbit(v)) {
+      body[n++] = '-';
+      v = -v;
+    }
+    if (!(v == v) || v > 3.4028235e38f) {
+      const char* t = !(v == v) ? "nan" : "inf";
+      for (int i = 0; i < 3; ++i) body[n++] = t[i];
+      return n;
+    }
+    if (precision > 8) precision = 8;
+    // v = 0.d (significant digits) x 10^(e + 1): the first digit is that of 10^e
+    int significant = 1, e = 0, decimals = precision;
+    unsigned d = 0u;
+    bool exponential = kind == 'e';
+    if (kind == 'g') {
+      significant = precision == 0 ? 1 : (precision > 9 ? 9 : precision);
+      if (v != 0.0f) decimal(v, significant, &d, &e);
+      exponential = e < -4 || e >= significant;
+      decimals = exponential ? significant - 1 : significant - 1 - e;
+    } else if (kind == 'e') {
+      significant = precision + 1 > 9 ? 9 : precision + 1;
+      if (v != 0.0f) decimal(v, significant, &d, &e);
+    } else if (v != 0.0f) {  // f: the digits down to 10^-precision
+      decimal(v, 9, &d, &e);
+      significant = e + 1 + precision;
+      if (significant < 1) {  // below the last decimal shown: 0, or 1 of it when rounded up
+        float scaled = v;
+        for (int i = 0; i < precision; ++i) scaled *= 10.0f;
+        d = scaled >= 0.5f ? 1u : 0u;
+        e = -precision;
+        significant = 1;
+      } else {
+        if (significant > 9) significant = 9;
+        decimal(v, significant, &d, &e);  // a rounding up moves e: the digits below are 0
+      }
+    }
+    char s[9];
+    for (int i = significant - 1; i >= 0; --i, d /= 10u) s[i] = static_cast<char>('0' + d % 10u);
+    const int top = exponential ? 0 : e;  // the position of s[0]
+    auto digit = [&](int p) -> char {
+      const int i = top - p;
+      return i >= 0 && i < significant ? s[i] : '0';
+    };
+    int last = -decimals;  // the lowest position shown
+    if (kind == 'g')
+      while (last < 0 && digit(last) == '0') ++last;
+    const int first = exponential || e < 0 ? 0 : e;
+    for (int p = first; p >= last; --p) {
+      if (p == -1) body[n++] = '.';
+      body[n++] = digit(p);
+    }
+    if (exponential) {
+      body[n++] = 'e';
+      body[n++] = e < 0 ? '-' : '+';
+      const int x = e < 0 ? -e : e;
+      if (x >= 100) body[n++] = static_cast<char>('0' + x / 100);
+      body[n++] = static_cast<char>('0' + x / 10 % 10);
+      body[n++] = static_cast<char>('0' + x % 10);
+    }
+    return n;
+  }
+
+  char* out_;
+  int capacity_;
+  int n_ = 0;
+};
+
+/// vsnprintf into out (capacity > 0), or detail::Formatter with FLATRATE_NO_PRINTF.
+FLATRATE_COLD inline void format_into(char* out, int capacity, const char* format, va_list args) {
+#if defined(FLATRATE_NO_PRINTF)
+  Formatter(out, capacity).run(format, args);
+#else
+  std::vsnprintf(out, static_cast<std::size_t>(capacity), format, args);
+#endif
+}
+
+}  // namespace detail
+
 /// A fixed-capacity, heap-free text buffer for error messages. Formatting only
 /// happens on the error path; the success path leaves it empty.
 class Message {
@@ -67,7 +304,8 @@ class Message {
 
   Message() { text_[0] = '\0'; }
 
-  /// printf-style formatting; the text is truncated to kCapacity - 1 characters.
+  /// printf-style formatting; the text is truncated to kCapacity - 1 characters. With
+  /// FLATRATE_NO_PRINTF by detail::vformat (below) instead of the C library's vsnprintf.
 #if defined(__GNUC__)
   __attribute__((format(printf, 2, 3)))
 #endif
@@ -75,7 +313,7 @@ class Message {
   set(const char* format, ...) {
     va_list args;
     va_start(args, format);
-    std::vsnprintf(text_, kCapacity, format, args);
+    detail::format_into(text_, kCapacity, format, args);
     va_end(args);
   }
 
@@ -183,9 +421,9 @@ make_error(Status status, const char* format, ...) {
   char buffer[Message::kCapacity];
   va_list args;
   va_start(args, format);
-  std::vsnprintf(buffer, sizeof(buffer), format, args);
+  detail::format_into(buffer, static_cast<int>(sizeof(buffer)), format, args);
   va_end(args);
-  e.message.set("%s", buffer);
+  e.message.assign(buffer);
   return e;
 }
 

@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdarg>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -115,6 +118,76 @@ TEST(Error, ErrorTextIsTakenLiterally) {
   EXPECT_EQ(e.status, Status::kInvalidArgument);
   EXPECT_STREQ(e.message.c_str(), "100% sure, 50%% off");
   EXPECT_STREQ(error_text(Status::kLimited, nullptr).message.c_str(), "");
+}
+
+// detail::Formatter (make_error and Message::set with FLATRATE_NO_PRINTF, the firmware build):
+// integers and texts exactly as printf, e f g within one unit of the last digit (it computes in
+// float), exact ties and short decimals as printf prints them, truncation at the capacity.
+void own_format(char* out, int capacity, const char* format, ...) {
+  va_list args;
+  va_start(args, format);
+  detail::Formatter(out, capacity).run(format, args);
+  va_end(args);
+}
+
+TEST(Formatter, IntegersAndTextsAsPrintf) {
+  char own[256], ref[256];
+  own_format(own, 256, "%d %i %u %x %ld %lld %llu %zu %c %% %.*s|%s|%s", -12, 7, 4000000000u, 0xdeadbeefu, -5L,
+             -9000000000000LL, 18446744073709551615ULL, static_cast<std::size_t>(42), 'q', 3, "abcdef", "", "end");
+  std::snprintf(ref, 256, "%d %i %u %x %ld %lld %llu %zu %c %% %.*s|%s|%s", -12, 7, 4000000000u, 0xdeadbeefu, -5L,
+                -9000000000000LL, 18446744073709551615ULL, static_cast<std::size_t>(42), 'q', 3, "abcdef", "", "end");
+  EXPECT_STREQ(own, ref);
+  const int ints[] = {0, 1, -1, 9, 10, 99, 100, 65535, 2147483647, -2147483647 - 1};
+  for (int v : ints) {
+    own_format(own, 256, "rotor %d of %x", v, static_cast<unsigned>(v));
+    std::snprintf(ref, 256, "rotor %d of %x", v, static_cast<unsigned>(v));
+    EXPECT_STREQ(own, ref);
+  }
+  const std::string longer(400, 'z');
+  own_format(own, 16, "%s%d", longer.c_str(), 5);
+  EXPECT_EQ(std::string(own), std::string(15, 'z'));
+  own_format(own, 256, "%k");  // an unknown conversion stays as written
+  EXPECT_STREQ(own, "%k");
+}
+
+TEST(Formatter, RealsWithinTheLastDigit) {
+  char own[256], ref[256];
+  // short decimals, ties, powers of ten and the special values: exactly printf's
+  const double exact[] = {0.0, 1.0, -1.0, 0.5, 2.5, 0.25, 16.5, 0.1, 0.001, 0.05, 9.81, 10000.0, 1e-4, 123456.0, 1e6, 42.0};
+  for (double d : exact) {
+    const double v = static_cast<double>(static_cast<float>(d));
+    for (const char* f : {"%g", "%.3g", "%.4g", "%.6g", "%.1e", "%.0e", "%.1f", "%.3f", "%f"}) {
+      own_format(own, 256, f, v);
+      std::snprintf(ref, 256, f, v);
+      EXPECT_STREQ(own, ref) << f << " " << v;
+    }
+  }
+  own_format(own, 256, "%g %g %g %f %e", std::numeric_limits<double>::infinity(),
+             -std::numeric_limits<double>::infinity(), std::numeric_limits<double>::quiet_NaN(), 1e-10, 0.0);
+  EXPECT_STREQ(own, "inf -inf nan 0.000000 0.000000e+00");
+  // beyond float's range: inf and 0 (the firmware prints what its float holds)
+  own_format(own, 256, "%g %g", 1e200, 5e-300);
+  EXPECT_STREQ(own, "inf 0");
+  // a sweep over float's range: the same form (printf's choice of %g style, digits, exponent),
+  // the value within one unit of the last digit for up to 6 significant digits, within three
+  // for %e's 7 (float's 24 bits hold about 7.2 decimal digits)
+  std::uint32_t state = 12345u;
+  for (int i = 0; i < 20000; ++i) {
+    state = state * 1664525u + 1013904223u;
+    const double mantissa = 1.0 + static_cast<double>(state >> 8) / 16777216.0 * 9.0;
+    const int exponent = static_cast<int>(state % 61u) - 30;
+    const double v = static_cast<double>(static_cast<float>((i % 2 ? -1.0 : 1.0) * mantissa * std::pow(10.0, exponent)));
+    const char* formats[] = {"%g", "%.4g", "%.6g", "%.3g", "%.1e", "%e"};
+    const int significant[] = {6, 4, 6, 3, 2, 7};
+    const char* f = formats[i % 6];
+    own_format(own, 256, f, v);
+    std::snprintf(ref, 256, f, v);
+    const std::string a(own), b(ref);
+    EXPECT_EQ(a.find('e') == std::string::npos, b.find('e') == std::string::npos) << f << " " << a << " " << b;
+    const double x = std::strtod(own, nullptr), y = std::strtod(ref, nullptr);
+    const double unit = std::pow(10.0, std::floor(std::log10(std::fabs(y))) - significant[i % 6] + 1);
+    EXPECT_LE(std::fabs(x - y), (significant[i % 6] > 6 ? 3.01 : 1.01) * unit) << f << " " << a << " " << b;
+  }
 }
 
 }  // namespace
