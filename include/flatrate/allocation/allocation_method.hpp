@@ -34,22 +34,19 @@ struct SaturationPriority {
 
 namespace allocation {
 
-/// (An_keep)^+ / k for the axes `keep` (AxisBit), in u_i units: n^2 = P u_i; the columns of
-/// axes not kept are zero, and so are the rows of failed rotors. False (P, condition left
-/// unchanged) when the kept rows are rank deficient or their condition number (singular
-/// values of An's kept rows) exceeds max_condition.
-template <class Scalar, int Rotors>
-bool pseudo_inverse(const Effectiveness<Scalar, Rotors>& e, std::uint32_t keep, Scalar max_condition,
-                    Eigen::Matrix<Scalar, Rotors, 4, Eigen::ColMajor, Effectiveness<Scalar, Rotors>::kCapacity, 4>* P,
-                    Scalar* condition) {
+/// pseudo_inverse() on a view: P is num x 4, column-major (entry (i, a) at [i + num a]),
+/// written only when true. Cap: the storage class (capacity_class) of num.
+template <class Scalar, int Cap>
+FLATRATE_NOINLINE bool pseudo_inverse_view(const EffectivenessView<Scalar>& e, std::uint32_t keep, Scalar max_condition,
+                                           Scalar* P, Scalar* condition) {
   const int num = e.num;
   int rows[4];
   int m = 0;
   for (int a = 0; a < 4; ++a)
     if ((keep >> a) & 1u) rows[m++] = a;
-  Eigen::Matrix<Scalar, Effectiveness<Scalar, Rotors>::kCapacity, 4> W;  // At = An's kept rows, transposed: num x m
+  Eigen::Matrix<Scalar, Cap, 4> W;  // At = An's kept rows, transposed: num x m
   for (int c = 0; c < m; ++c)
-    for (int i = 0; i < num; ++i) W(i, c) = e.An(rows[c], i);
+    for (int i = 0; i < num; ++i) W(i, c) = e.an(rows[c], i);
   Eigen::Matrix<Scalar, 4, 4> V;
   Eigen::Matrix<Scalar, 4, 1> sv;
   if (!detail::column_svd<Scalar>(W, num, m, V, sv)) return false;  // At V = W = U S
@@ -60,20 +57,37 @@ bool pseudo_inverse(const Effectiveness<Scalar, Rotors>& e, std::uint32_t keep, 
   }
   if (!(s_max > Scalar(1e-9)) || !(s_min * max_condition >= s_max)) return false;
   // (An_kept)^+ = (At^+)^T = U S^-1 V^T = W S^-2 V^T  (num x m)
-  P->setZero(num, 4);
+  for (int j = 0; j < 4 * num; ++j) P[j] = Scalar(0);
   for (int c = 0; c < m; ++c) {
     const int a = rows[c];
     for (int k = 0; k < m; ++k) {
-      const Scalar f = V(c, k) / (sv(k) * sv(k) * e.k(a));
-      for (int i = 0; i < num; ++i) (*P)(i, a) += W(i, k) * f;
+      const Scalar f = V(c, k) / (sv(k) * sv(k) * e.k[a]);
+      for (int i = 0; i < num; ++i) P[i + num * a] += W(i, k) * f;
     }
   }
   // A failed rotor's row is zero in exact arithmetic (its column of An is); the rotations leave
   // round-off there (1e-12), which would put B^+ u_i outside the failed rotor's [0, 0] box
   // on every call and send each allocation down the slow path.
   for (int i = 0; i < num; ++i)
-    if ((e.failed >> i) & 1u) P->row(i).setZero();
+    if ((e.failed >> i) & 1u)
+      for (int a = 0; a < 4; ++a) P[i + num * a] = Scalar(0);
   *condition = s_max / s_min;
+  return true;
+}
+
+/// (An_keep)^+ / k for the axes `keep` (AxisBit), in u_i units: n^2 = P u_i; the columns of
+/// axes not kept are zero, and so are the rows of failed rotors. False (P, condition left
+/// unchanged) when the kept rows are rank deficient or their condition number (singular
+/// values of An's kept rows) exceeds max_condition.
+template <class Scalar, int Rotors>
+bool pseudo_inverse(const Effectiveness<Scalar, Rotors>& e, std::uint32_t keep, Scalar max_condition,
+                    Eigen::Matrix<Scalar, Rotors, 4, Eigen::ColMajor, Effectiveness<Scalar, Rotors>::kCapacity, 4>* P,
+                    Scalar* condition) {
+  constexpr int kCap = capacity_class(Rotors);
+  Scalar out[4 * kCap];
+  if (!pseudo_inverse_view<Scalar, kCap>(view_of(e), keep, max_condition, out, condition)) return false;
+  P->resize(e.num, 4);
+  for (int j = 0; j < 4 * e.num; ++j) P->data()[j] = out[j];
   return true;
 }
 
@@ -83,31 +97,31 @@ bool pseudo_inverse(const Effectiveness<Scalar, Rotors>& e, std::uint32_t keep, 
 ///                     (the kept axes a, f = [0, 0, 0, hover_thrust] scaled as the stages),
 ///                     p_i + q_i + 2 s = 1   (x_i <= hi_i - s d_i),
 ///                     p_i, q_i in [0, 3],  s in [-1, 1/2]
-/// (p_i >= 0 is x_i >= lo_i + s d_i). -1 when infeasible (or not solved).
-template <class Scalar, int Rotors>
-Scalar hover_margin(const Effectiveness<Scalar, Rotors>& e, std::uint32_t keep, Scalar hover_thrust) {
-  constexpr int kCapacity = Effectiveness<Scalar, Rotors>::kCapacity;
-  detail::LinearProgram<Scalar, 4 + kCapacity, 2 * kCapacity + 1> lp;
-  int live[kCapacity];
+/// (p_i >= 0 is x_i >= lo_i + s d_i). -1 when infeasible (or not solved). On a view, Cap the
+/// storage class of e.num.
+template <class Scalar, int Cap>
+FLATRATE_NOINLINE Scalar hover_margin_view(const EffectivenessView<Scalar>& e, std::uint32_t keep, Scalar hover_thrust) {
+  detail::LinearProgram<Scalar, 4 + Cap, 2 * Cap + 1> lp;
+  int live[Cap];
   int L = 0;
   for (int i = 0; i < e.num; ++i)
-    if (e.hi(i) > e.lo(i)) live[L++] = i;
+    if (e.hi[i] > e.lo[i]) live[L++] = i;
   if (L == 0) return Scalar(-1);
   int m = 0;
   const int s_col = 2 * L;
   lp.cols = 2 * L + 1;
   for (int a = 0; a < 4; ++a) {
     if (!((keep >> a) & 1u)) continue;
-    Scalar f = a == 3 ? hover_thrust / e.k(a) * e.row_scale(a) : Scalar(0);
+    Scalar f = a == 3 ? hover_thrust / e.k[a] * e.row_scale[a] : Scalar(0);
     Scalar sum = Scalar(0);
     for (int j = 0; j < L; ++j) {
       const int i = live[j];
-      const Scalar c = e.An(a, i) * e.n2_scale * e.row_scale(a);
-      const Scalar d = (e.hi(i) - e.lo(i)) / e.n2_scale;
+      const Scalar c = e.an(a, i) * e.n2_scale * e.row_scale[a];
+      const Scalar d = (e.hi[i] - e.lo[i]) / e.n2_scale;
       lp.E[m][j] = c * d;
       lp.E[m][L + j] = Scalar(0);
       sum += c * d;
-      f -= c * e.lo(i) / e.n2_scale;
+      f -= c * e.lo[i] / e.n2_scale;
     }
     lp.E[m][s_col] = sum;
     lp.f[m] = f;
@@ -133,6 +147,12 @@ Scalar hover_margin(const Effectiveness<Scalar, Rotors>& e, std::uint32_t keep, 
   return sol.status == detail::LpStatus::kOptimal ? sol.x[s_col] : Scalar(-1);
 }
 
+/// hover_margin_view() of an Effectiveness.
+template <class Scalar, int Rotors>
+Scalar hover_margin(const Effectiveness<Scalar, Rotors>& e, std::uint32_t keep, Scalar hover_thrust) {
+  return hover_margin_view<Scalar, capacity_class(Rotors)>(view_of(e), keep, hover_thrust);
+}
+
 /// The saturated path: prioritized allocation by small linear programs.
 ///
 /// When B^+ u_i leaves the box [lo, hi], every stage is a linear program over n^2 in the box
@@ -145,19 +165,21 @@ Scalar hover_margin(const Effectiveness<Scalar, Rotors>& e, std::uint32_t keep, 
 ///      feasible yaw), then a feasible n^2 producing exactly these values.
 /// Rows are the dimensionless An scaled to max |entry| 1, n^2 scaled by the largest n_max^2,
 /// so tolerances are relative. docs/allocation.md.
-template <class Scalar, int Rotors>
-class Desaturation {
+/// On a view (Cap: the storage class of e.num, capacity_class; P num x 4 column-major), one
+/// body for every rotor count of a class; Desaturation below is its door for an Effectiveness.
+template <class Scalar, int Cap>
+class DesaturationView {
  public:
-  using Eff = Effectiveness<Scalar, Rotors>;
-  static constexpr int kCapacity = Eff::kCapacity;
+  using Eff = EffectivenessView<Scalar>;
+  static constexpr int kCapacity = Cap;
   using Vector4 = Eigen::Matrix<Scalar, 4, 1>;
-  using Inverse = Eigen::Matrix<Scalar, Rotors, 4, Eigen::ColMajor, kCapacity, 4>;
 
   /// Writes n2 (B^+ u_i on entry, P u), returns the saturated axes (AxisBit) of the kept set
   /// `keep`; *tie tells whether the least-squares tie-break converged (left as it was when
   /// tie_break is false).
-  static std::uint32_t run(const Eff& e, const Inverse& P, std::uint32_t keep, const SaturationPriority& order,
-                           bool tie_break, const Vector4& u, Scalar* n2, bool* tie) {
+  FLATRATE_NOINLINE static std::uint32_t run(const Eff& e, const Scalar* P, std::uint32_t keep,
+                                             const SaturationPriority& order, bool tie_break, const Vector4& u,
+                                             Scalar* n2, bool* tie) {
     const int num = e.num;
     Scalar p[kCapacity];  // B^+ u_i (eq 17), scaled like the LPs' variables
     for (int i = 0; i < num; ++i) p[i] = n2[i] / e.n2_scale;
@@ -205,14 +227,14 @@ class Desaturation {
       Scalar x[kCapacity];
       for (int i = 0; i < num; ++i) x[i] = lp.x[i];
       if (tie_break) *tie = closest(e, rows, axes, p, x);
-      for (int i = 0; i < num; ++i) n2[i] = math::clamp(x[i] * e.n2_scale, e.lo(i), e.hi(i));
+      for (int i = 0; i < num; ++i) n2[i] = math::clamp(x[i] * e.n2_scale, e.lo[i], e.hi[i]);
       return saturated;
     }
     // Not expected (the box always holds a point): clamp the pseudo-inverse solution.
     for (int i = 0; i < num; ++i) {
       Scalar v = Scalar(0);
-      for (int a = 0; a < 4; ++a) v += P(i, a) * u(a);
-      n2[i] = math::clamp(v, e.lo(i), e.hi(i));
+      for (int a = 0; a < 4; ++a) v += P[i + num * a] * u(a);
+      n2[i] = math::clamp(v, e.lo[i], e.hi[i]);
     }
     return kAxesAll & keep;
   }
@@ -235,15 +257,15 @@ class Desaturation {
     lp.rows = rows;
     lp.cols = num + (alpha_rows ? 1 : 0);
     for (int i = 0; i < num; ++i) {
-      lp.lo[i] = e.lo(i) / e.n2_scale;
-      lp.hi[i] = e.hi(i) / e.n2_scale;
-      lp.c[i] = objective >= 0 ? sense * e.An(objective, i) * e.n2_scale * e.row_scale(objective) : Scalar(0);
+      lp.lo[i] = e.lo[i] / e.n2_scale;
+      lp.hi[i] = e.hi[i] / e.n2_scale;
+      lp.c[i] = objective >= 0 ? sense * e.an(objective, i) * e.n2_scale * e.row_scale[objective] : Scalar(0);
     }
     for (int r = 0; r < rows; ++r) {
       const int a = axes[r];
       // row a of An x n2_scale, normalized to max |entry| 1; n^2 = n2_scale * x
-      for (int i = 0; i < num; ++i) lp.E[r][i] = e.An(a, i) * e.n2_scale * e.row_scale(a);
-      const Scalar f = targets[r] / e.k(a) * e.row_scale(a);
+      for (int i = 0; i < num; ++i) lp.E[r][i] = e.an(a, i) * e.n2_scale * e.row_scale[a];
+      const Scalar f = targets[r] / e.k[a] * e.row_scale[a];
       if (alpha_rows) {
         lp.E[r][num] = -f;
         lp.f[r] = Scalar(0);
@@ -263,7 +285,7 @@ class Desaturation {
   // The value of axis a of u_i = B n^2 at the LP's point.
   static Scalar lp_value(const Eff& e, const LpSolution& lp, int a) {
     Scalar v = Scalar(0);
-    for (int i = 0; i < e.num; ++i) v += e.B(a, i) * lp.x[i] * e.n2_scale;
+    for (int i = 0; i < e.num; ++i) v += e.b(a, i) * lp.x[i] * e.n2_scale;
     return v;
   }
 
@@ -303,16 +325,33 @@ class Desaturation {
     q.rows = rows;
     q.cols = n;
     for (int i = 0; i < n; ++i) {
-      q.lo[i] = e.lo(i) / e.n2_scale;
-      q.hi[i] = e.hi(i) / e.n2_scale;
+      q.lo[i] = e.lo[i] / e.n2_scale;
+      q.hi[i] = e.hi[i] / e.n2_scale;
       q.p[i] = p[i];
     }
     for (int r = 0; r < rows; ++r)
-      for (int i = 0; i < n; ++i) q.E[r][i] = e.An(axes[r], i) * e.n2_scale * e.row_scale(axes[r]);
+      for (int i = 0; i < n; ++i) q.E[r][i] = e.an(axes[r], i) * e.n2_scale * e.row_scale[axes[r]];
     const detail::BoxLsSolution<Scalar, kCapacity> sol = detail::box_least_squares(q, x_io, tol(), 4 * n + 16);
     if (sol.status != detail::BoxLsStatus::kOptimal) return false;
     for (int i = 0; i < n; ++i) x_io[i] = sol.x[i];
     return true;
+  }
+};
+
+/// The saturated path of an Effectiveness (DesaturationView on its view).
+template <class Scalar, int Rotors>
+class Desaturation {
+ public:
+  using Eff = Effectiveness<Scalar, Rotors>;
+  static constexpr int kCapacity = Eff::kCapacity;
+  using Vector4 = Eigen::Matrix<Scalar, 4, 1>;
+  using Inverse = Eigen::Matrix<Scalar, Rotors, 4, Eigen::ColMajor, kCapacity, 4>;
+
+  /// DesaturationView::run; P is e.num x 4.
+  static std::uint32_t run(const Eff& e, const Inverse& P, std::uint32_t keep, const SaturationPriority& order,
+                           bool tie_break, const Vector4& u, Scalar* n2, bool* tie) {
+    return DesaturationView<Scalar, capacity_class(Rotors)>::run(view_of(e), P.data(), keep, order, tie_break, u, n2,
+                                                                 tie);
   }
 };
 

@@ -72,12 +72,9 @@ constexpr std::uint32_t kAxisCandidates[5] = {kAxesAll, kAxisRoll | kAxisPitch |
 /// kept), then thrust (moved as little as needed), then yaw (the nearest feasible value).
 constexpr SaturationPriority kSaturationPriority{};
 
-/// What the policy decided for one configuration.
-template <class Scalar = double, int Rotors = Eigen::Dynamic>
-struct AxisChoice {
-  static constexpr int kCapacity = Effectiveness<Scalar, Rotors>::kCapacity;
-  using Inverse = Eigen::Matrix<Scalar, Rotors, 4, Eigen::ColMajor, kCapacity, 4>;
-  Inverse P;                          ///< pseudo-inverse of the kept axes (dropped columns zero)
+/// What the policy decided for one configuration, but the pseudo-inverse.
+template <class Scalar = double>
+struct AxisDecision {
   std::uint32_t dropped = kAxesAll;   ///< AxisBit given up
   bool infeasible = true;             ///< not even thrust can be controlled
   Scalar condition = std::numeric_limits<Scalar>::infinity();
@@ -88,35 +85,45 @@ struct AxisChoice {
   Error status;                       ///< kOk, kLimited (axes dropped: why), kInfeasible
 };
 
+/// What the policy decided for one configuration.
+template <class Scalar = double, int Rotors = Eigen::Dynamic>
+struct AxisChoice : AxisDecision<Scalar> {
+  static constexpr int kCapacity = Effectiveness<Scalar, Rotors>::kCapacity;
+  using Inverse = Eigen::Matrix<Scalar, Rotors, 4, Eigen::ColMajor, kCapacity, 4>;
+  Inverse P;                          ///< pseudo-inverse of the kept axes (dropped columns zero)
+};
+
 /// The policy for an effectiveness in use: rank/condition over kAxisCandidates, then the
 /// hover margin rule (see the file comment).
-template <class Scalar, int Rotors>
-AxisChoice<Scalar, Rotors> choose_axes(const Effectiveness<Scalar, Rotors>& e, const AllocatorOptions<Scalar>& options) {
-  AxisChoice<Scalar, Rotors> c;
-  c.P.setZero(e.num, 4);
+/// On a view (Cap its storage class, capacity_class): P (e.num x 4, column-major, zero on
+/// entry) receives the pseudo-inverse, *out the rest.
+template <class Scalar, int Cap>
+FLATRATE_NOINLINE void choose_axes_view(const EffectivenessView<Scalar>& e, const AllocatorOptions<Scalar>& options,
+                                        Scalar* P, AxisDecision<Scalar>* out) {
+  AxisDecision<Scalar>& c = *out;
   for (std::uint32_t keep : kAxisCandidates)
-    if (allocation::pseudo_inverse(e, keep, options.max_condition, &c.P, &c.condition)) {
+    if (allocation::pseudo_inverse_view<Scalar, Cap>(e, keep, options.max_condition, P, &c.condition)) {
       c.dropped = kAxesAll & ~keep;
       c.infeasible = false;
       break;
     }
   if (c.infeasible) {
     c.status = error_text(Status::kInfeasible, "allocator: the remaining rotors cannot produce thrust");
-    return c;
+    return;
   }
   // Yaw for the hover margin (docs/allocation.md): when all four axes passed the rank check
   // but zero yaw moment at hover leaves less than min_hover_margin, and giving yaw up buys
   // margin, keep roll, pitch and thrust (their pseudo-inverse) instead.
   constexpr std::uint32_t kRpt = kAxisRoll | kAxisPitch | kAxisThrust;
-  c.hover_margin_zero_yaw = allocation::hover_margin(e, kAxesAll, options.hover_thrust);
+  c.hover_margin_zero_yaw = allocation::hover_margin_view<Scalar, Cap>(e, kAxesAll, options.hover_thrust);
   c.hover_margin =
-      c.dropped == 0u ? c.hover_margin_zero_yaw : allocation::hover_margin(e, kAxesAll & ~c.dropped, options.hover_thrust);
+      c.dropped == 0u ? c.hover_margin_zero_yaw : allocation::hover_margin_view<Scalar, Cap>(e, kAxesAll & ~c.dropped, options.hover_thrust);
   const Scalar gain_tol = Scalar(1e-4);  // round-off of the two LPs (float too)
   if (c.dropped == 0u && options.min_hover_margin > Scalar(0) && c.hover_margin_zero_yaw < options.min_hover_margin) {
-    const Scalar m3 = allocation::hover_margin(e, kRpt, options.hover_thrust);
+    const Scalar m3 = allocation::hover_margin_view<Scalar, Cap>(e, kRpt, options.hover_thrust);
     // roll, pitch, thrust alone ill-conditioned: stay with all four
     if (m3 >= Scalar(0) && m3 > c.hover_margin_zero_yaw + gain_tol &&
-        allocation::pseudo_inverse(e, kRpt, options.max_condition, &c.P, &c.condition)) {
+        allocation::pseudo_inverse_view<Scalar, Cap>(e, kRpt, options.max_condition, P, &c.condition)) {
       c.dropped = kAxisYaw;
       c.hover_margin = m3;
       c.yaw_dropped_for_hover = true;
@@ -146,6 +153,14 @@ AxisChoice<Scalar, Rotors> choose_axes(const Effectiveness<Scalar, Rotors>& e, c
     c.status.message.append("allocator: axes dropped (mask ").append_hex(c.dropped);
     c.status.message.append(") after rotor failure (mask ").append_hex(e.failed).append(")");
   }  // else kOk, as constructed
+}
+
+/// The policy for an effectiveness in use (choose_axes_view on its view).
+template <class Scalar, int Rotors>
+AxisChoice<Scalar, Rotors> choose_axes(const Effectiveness<Scalar, Rotors>& e, const AllocatorOptions<Scalar>& options) {
+  AxisChoice<Scalar, Rotors> c;
+  c.P.setZero(e.num, 4);
+  choose_axes_view<Scalar, allocation::capacity_class(Rotors)>(view_of(e), options, c.P.data(), &c);
   return c;
 }
 

@@ -88,39 +88,94 @@ struct Effectiveness {
   Scalar n2_scale = Scalar(1);          ///< largest hi (the LPs' variables)
 };
 
+/// An Effectiveness seen without its compile-time rotor count (pointers into it): what the
+/// allocation's configuration and saturation code takes, so that one body serves every rotor
+/// count (issue 23: a firmware with a quadrotor and a hexacopter held two copies). Matrices are
+/// 4 x num, column-major (entry (a, i) at [a + 4 i]).
+template <class Scalar>
+struct EffectivenessView {
+  int num = 0;
+  std::uint32_t failed = 0;
+  const Scalar* k = nullptr;          ///< 4
+  const Scalar* B = nullptr;          ///< 4 x num
+  const Scalar* An = nullptr;         ///< 4 x num
+  const Scalar* lo = nullptr;         ///< num
+  const Scalar* hi = nullptr;         ///< num
+  const Scalar* row_scale = nullptr;  ///< 4
+  Scalar n2_scale = Scalar(1);
+  Scalar b(int a, int i) const { return B[a + 4 * i]; }
+  Scalar an(int a, int i) const { return An[a + 4 * i]; }
+};
+
+template <class Scalar, int Rotors>
+EffectivenessView<Scalar> view_of(const Effectiveness<Scalar, Rotors>& e) {
+  EffectivenessView<Scalar> v;
+  v.num = e.num;
+  v.failed = e.failed;
+  v.k = e.k.data();
+  v.B = e.B.data();
+  v.An = e.An.data();
+  v.lo = e.lo.data();
+  v.hi = e.hi.data();
+  v.row_scale = e.row_scale.data();
+  v.n2_scale = e.n2_scale;
+  return v;
+}
+
+namespace allocation {
+
+/// The storage capacity (rotors) the rotor-count-independent code is compiled for: one body
+/// for every rotor count up to 6, one for 7 and 8, one up to kMaxRotors (and Eigen::Dynamic).
+constexpr int capacity_class(int rotors) {
+  return rotors == Eigen::Dynamic || rotors > 8 ? kMaxRotors : (rotors > 6 ? 8 : 6);
+}
+
+/// make_effectiveness() on pointers (num rotors; A, B_geometry, B, An 4 x num column-major).
+template <class Scalar>
+FLATRATE_COLD void fill_effectiveness(int num, const Scalar* A, const Scalar* B_geometry, const Scalar* lo_nominal,
+                                      const Scalar* hi_nominal, const Scalar* k, bool lumped, std::uint32_t failed,
+                                      Scalar* B, Scalar* An, Scalar* lo, Scalar* hi, Scalar* row_scale,
+                                      Scalar* n2_scale) {
+  for (int i = 0; i < num; ++i) {
+    const bool f = (failed >> i) & 1u;
+    for (int a = 0; a < 4; ++a) B[a + 4 * i] = f ? Scalar(0) : (lumped ? k[a] * A[a + 4 * i] : B_geometry[a + 4 * i]);
+    lo[i] = f ? Scalar(0) : lo_nominal[i];
+    hi[i] = f ? Scalar(0) : hi_nominal[i];
+  }
+  Scalar inverse_k[4];
+  for (int a = 0; a < 4; ++a) inverse_k[a] = Scalar(1) / k[a];
+  for (int i = 0; i < num; ++i)
+    for (int a = 0; a < 4; ++a) An[a + 4 * i] = inverse_k[a] * B[a + 4 * i];
+  Scalar scale = Scalar(0);
+  for (int i = 0; i < num; ++i) scale = std::max(scale, hi[i]);
+  if (!(scale > Scalar(0))) scale = Scalar(1);
+  *n2_scale = scale;
+  for (int a = 0; a < 4; ++a) {
+    Scalar m = Scalar(0);
+    for (int i = 0; i < num; ++i) m = std::max(m, An[a + 4 * i] < Scalar(0) ? -An[a + 4 * i] : An[a + 4 * i]);
+    m *= scale;
+    row_scale[a] = m > Scalar(0) ? Scalar(1) / m : Scalar(1);
+  }
+}
+
+}  // namespace allocation
+
 /// The effectiveness for k (lumped: B = diag(k) A; else the geometry's B, with k the
 /// geometry's) and the failure mask `failed` (bits beyond the rotors ignored by the caller).
 template <class Scalar, int Rotors>
 Effectiveness<Scalar, Rotors> make_effectiveness(const NominalEffectiveness<Scalar, Rotors>& nominal,
                                                  const Eigen::Matrix<Scalar, 4, 1>& k, bool lumped,
                                                  std::uint32_t failed) {
-  using Matrix = typename Effectiveness<Scalar, Rotors>::Matrix;
   Effectiveness<Scalar, Rotors> e;
   const int num = nominal.num;
   e.num = num;
   e.failed = failed;
   e.k = k;
-  Matrix B(4, num);
-  if (lumped)
-    B = k.asDiagonal() * nominal.A;
-  else
-    B = nominal.B_geometry;
-  for (int i = 0; i < num; ++i) {
-    const bool f = (failed >> i) & 1u;
-    if (f) B.col(i).setZero();
-    e.lo(i) = f ? Scalar(0) : nominal.lo(i);
-    e.hi(i) = f ? Scalar(0) : nominal.hi(i);
-  }
-  const Matrix An = k.cwiseInverse().asDiagonal() * B;
-  e.An = An;
-  e.n2_scale = Scalar(0);
-  for (int i = 0; i < num; ++i) e.n2_scale = std::max(e.n2_scale, e.hi(i));
-  if (!(e.n2_scale > Scalar(0))) e.n2_scale = Scalar(1);
-  for (int a = 0; a < 4; ++a) {
-    const Scalar m = An.row(a).cwiseAbs().maxCoeff() * e.n2_scale;
-    e.row_scale(a) = m > Scalar(0) ? Scalar(1) / m : Scalar(1);
-  }
-  e.B = B;
+  e.B.resize(4, num);
+  e.An.resize(4, num);
+  allocation::fill_effectiveness<Scalar>(num, nominal.A.data(), nominal.B_geometry.data(), nominal.lo.data(),
+                                         nominal.hi.data(), e.k.data(), lumped, failed, e.B.data(), e.An.data(),
+                                         e.lo.data(), e.hi.data(), e.row_scale.data(), &e.n2_scale);
   return e;
 }
 
