@@ -53,6 +53,12 @@ set(sources replay.cpp autopilot_calls.cpp data/blobs.S)
 # The replay's own code (reading the records, the counters, printing) is not flatrate's and
 # runs outside the measured calls: optimized for size (docs/embedded.md, the .text table).
 set_source_files_properties(replay.cpp PROPERTIES COMPILE_OPTIONS -Os)
+# The one file that includes flatrate (autopilot_calls.cpp) as a whole program: its functions
+# but the entry points (externally_visible) are local to it, so GCC propagates "called only from
+# cold code" (configure, hold, follow: FLATRATE_COLD) to the template instances behind them and
+# optimizes those for size (constructors, validation, the vehicle model's derivation). No
+# effect on what the code computes (bit-identical to the host, which is built the same way).
+set_source_files_properties(autopilot_calls.cpp PROPERTIES COMPILE_OPTIONS "-fwhole-program;--param=large-stack-frame-growth=100")
 if(FW_PORTABLE_MATH)
   list(APPEND sources portable_math.cpp)
 endif()

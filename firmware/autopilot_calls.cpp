@@ -108,10 +108,13 @@ void tick(ApiTime t, TickResult* out) {
 }  // namespace
 }  // namespace fw
 
-#define FW_NOINLINE __attribute__((noinline, used))
+// externally_visible: this file is compiled with -fwhole-program (CMakeLists.txt): everything
+// else in it is local to it, so that GCC sees which functions only configuration code calls.
+#define FW_NOINLINE __attribute__((noinline, used, externally_visible))
 // Configuration-time entry points (configure, hold, follow): optimized for size, as the
 // library's own configure-time functions are (FLATRATE_COLD).
-#define FW_COLD __attribute__((noinline, used, cold))
+#define FW_COLD __attribute__((noinline, used, cold, externally_visible))
+#define FW_EXPORT __attribute__((externally_visible))
 
 extern "C" {
 FW_COLD int fw_configure6(int pose_latency_us) {
@@ -136,9 +139,9 @@ FW_NOINLINE int fw_on_rotor_speeds4(fw::ApiTime t, const float* n, int num) {
 }
 FW_NOINLINE void fw_tick4(fw::ApiTime t, fw::TickResult* out) { fw::tick<4>(t, out); }
 
-unsigned fw_autopilot_storage_bytes() { return fw::kStorage; }
+FW_EXPORT unsigned fw_autopilot_storage_bytes() { return fw::kStorage; }
 // The parts of the 6-rotor autopilot (through its public types and accessors).
-unsigned fw_sizeof_part(int part) {
+FW_EXPORT unsigned fw_sizeof_part(int part) {
   using Ap = fw::Ap6;
   switch (part) {
     case 0: return sizeof(std::decay_t<decltype(std::declval<const Ap&>().ekf())>);
@@ -150,6 +153,6 @@ unsigned fw_sizeof_part(int part) {
     default: return 0;
   }
 }
-unsigned fw_sizeof_autopilot6() { return sizeof(fw::Ap6); }
-unsigned fw_sizeof_autopilot4() { return sizeof(fw::Ap4); }
+FW_EXPORT unsigned fw_sizeof_autopilot6() { return sizeof(fw::Ap6); }
+FW_EXPORT unsigned fw_sizeof_autopilot4() { return sizeof(fw::Ap4); }
 }
