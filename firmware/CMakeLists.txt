@@ -58,7 +58,9 @@ set_source_files_properties(replay.cpp PROPERTIES COMPILE_OPTIONS -Os)
 # cold code" (configure, hold, follow: FLATRATE_COLD) to the template instances behind them and
 # optimizes those for size (constructors, validation, the vehicle model's derivation). No
 # effect on what the code computes (bit-identical to the host, which is built the same way).
-set_source_files_properties(autopilot_calls.cpp PROPERTIES COMPILE_OPTIONS "-fwhole-program;--param=large-stack-frame-growth=100")
+# Functions called once get inlined too: PoseEkf::update is kept out of line (pose_ekf.hpp) so
+# that its two sizes' frames do not add up (4 432 B of static stack otherwise).
+set_source_files_properties(autopilot_calls.cpp PROPERTIES COMPILE_OPTIONS -fwhole-program)
 if(FW_PORTABLE_MATH)
   list(APPEND sources portable_math.cpp)
 endif()

@@ -1132,8 +1132,13 @@ class PoseEkf {
 
   // The Kalman update with H selecting the error-state entries sel (position, attitude):
   // S = P_ss + R, K = P_·s S⁻¹, P <- P - K H P in the symmetric form P - Wᵀ W (below), the
-  // injection and the reset Jacobian G = I - ½[δθ]× (Solà 2017, Sec. 6.2-6.3).
+  // injection and the reset Jacobian G = I - ½[δθ]× (Solà 2017, Sec. 6.2-6.3). Never inlined:
+  // its two sizes (position, pose) are alternatives whose 1.5-1.8 KB frames must not add up
+  // in one caller's (the firmware's static stack, docs/embedded.md).
   template <int M>
+#if defined(__GNUC__)
+  __attribute__((noinline))
+#endif
   void update(const Eigen::Matrix<Scalar, M, 1>& r, const Eigen::Matrix<Scalar, M, 1>& var, const int (&sel)[M],
               Scalar gate, UpdateResult& result, Scalar& nis_p) {
     using MatM = Eigen::Matrix<Scalar, M, M>;
