@@ -163,15 +163,21 @@ class Formatter {
     const char* digits = "0123456789abcdef";
     char reversed[24];
     int k = 0;
-    while (u > 0xffffffffull) {  // 64-bit division only for numbers that need it
-      reversed[k++] = digits[u % base];
-      u /= base;
-    }
+    while (u > 0xffffffffull) reversed[k++] = digits[divide(&u, base)];
     for (unsigned v = static_cast<unsigned>(u); v != 0u; v /= base) reversed[k++] = digits[v % base];
     if (precision < 0) precision = 1;
     for (; k < precision && k < 20; ++k) reversed[k] = '0';
     while (k > 0) body[n++] = reversed[--k];
     return n;
+  }
+  // *u /= base, returning the remainder, in 32-bit divisions (base <= 16): a 32-bit MCU has
+  // no 64-bit divide, and libgcc's (__aeabi_uldivmod) is 0.7 KB of code
+  static unsigned divide(unsigned long long* u, unsigned base) {
+    const unsigned hi = static_cast<unsigned>(*u >> 32), lo = static_cast<unsigned>(*u);
+    const unsigned mid = (hi % base) << 16 | lo >> 16;
+    const unsigned low = (mid % base) << 16 | (lo & 0xffffu);
+    *u = static_cast<unsigned long long>(hi / base) << 32 | (mid / base) << 16 | low / base;
+    return low % base;
   }
   // v's decimal digits: `significant` (1..9) of them as an integer, and the exponent of the
   // first, v = d.ddd x 10^exp10 (v > 0 finite). The scaling multiplies by at most six powers
