@@ -14,6 +14,7 @@
 #pragma once
 
 #include <cstdint>
+#include <type_traits>
 
 #include "flatrate/finite.hpp"
 
@@ -68,12 +69,48 @@ inline Scalar diff_seconds(Time a, Time b) {
   return static_cast<Scalar>(static_cast<std::int32_t>(d)) / Scalar(1000000);
 }
 
+namespace detail {
+
+/// static_cast<float>(v), rounded to nearest even as that conversion is, with 32-bit integer
+/// conversions only: a value within int32 converts in one FPU instruction; a larger one is
+/// reduced to its top 24 bits (rounded, with the bits shifted out as sticky) times a power of
+/// two. On a Cortex-M4F the 64-bit conversion is libgcc's __aeabi_l2f, which brings its whole
+/// software single-precision module (1.3 KB of code) into the program.
+inline float int64_to_float(std::int64_t v) {
+  if (v >= -2147483647 - 1 && v <= 2147483647) return static_cast<float>(static_cast<std::int32_t>(v));
+  const bool negative = v < 0;
+  std::uint64_t m = negative ? 0ull - static_cast<std::uint64_t>(v) : static_cast<std::uint64_t>(v);
+  int shift = 0;
+  bool sticky = false;
+  while (m >= (1ull << 25)) {
+    sticky = sticky || (m & 1u) != 0u;
+    m >>= 1;
+    ++shift;
+  }
+  // m in [2^24, 2^25): drop one more bit, rounding to nearest, ties to even
+  const bool half = (m & 1u) != 0u;
+  m >>= 1;
+  ++shift;
+  if (half && (sticky || (m & 1u) != 0u)) ++m;  // m <= 2^24: exact in float
+  float scale = 1.0f;
+  for (int i = 0; i < shift; ++i) scale *= 2.0f;  // exact (shift <= 40)
+  const float r = static_cast<float>(static_cast<std::int32_t>(m)) * scale;
+  return negative ? -r : r;
+}
+
+}  // namespace detail
+
 /// (a - b) in seconds as Scalar for spans longer than diff_seconds covers (a trajectory's
-/// time since its start): a 64-bit conversion (a software helper on a 32-bit core, but no
-/// double-precision arithmetic).
+/// time since its start): a 64-bit conversion (in float without a software helper:
+/// detail::int64_to_float; no double-precision arithmetic).
 template <class Scalar>
 inline Scalar span_seconds(Time a, Time b) {
-  return static_cast<Scalar>(a.us - b.us) / Scalar(1000000);
+  const std::int64_t d = a.us - b.us;
+  if constexpr (std::is_same<Scalar, float>::value) {
+    return detail::int64_to_float(d) / Scalar(1000000);
+  } else {
+    return static_cast<Scalar>(d) / Scalar(1000000);
+  }
 }
 
 }  // namespace flatrate
