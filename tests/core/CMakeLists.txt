@@ -1,4 +1,4 @@
-flatrate_add_gtest(core_test SOURCES status_test.cpp rotor_geometry_test.cpp)
+flatrate_add_gtest(core_test SOURCES status_test.cpp rotor_geometry_test.cpp time_test.cpp)
 
 # -ffast-math (issue 13, finding 16): finite.hpp's bit test; the guards with
 # `-ffast-math -fno-finite-math-only`; plain -ffast-math refused at compile time.
