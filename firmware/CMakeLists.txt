@@ -27,7 +27,9 @@ set(FW_OPT -O2 CACHE STRING "optimization level: -O2 or -Os")
 
 # The same language flags on both builds (the host's must not differ in what the code means).
 # FLATRATE_BASELINES=0: the firmware flies the inversion controller only (outer_loop.hpp).
-set(FW_FLAGS ${FW_OPT} -DNDEBUG -DFLATRATE_BASELINES=0 -ffp-contract=${FW_FP_CONTRACT} -fno-math-errno -fno-exceptions -fno-rtti -Wall -Wextra)
+# FLATRATE_NO_PRINTF: make_error and Message::set format with flatrate's own formatter (status.hpp),
+# not newlib's printf family (3 KB of code with malloc behind it).
+set(FW_FLAGS ${FW_OPT} -DNDEBUG -DFLATRATE_BASELINES=0 -DFLATRATE_NO_PRINTF -ffp-contract=${FW_FP_CONTRACT} -fno-math-errno -fno-exceptions -fno-rtti -Wall -Wextra)
 set(CMAKE_CXX_FLAGS_RELEASE "")
 
 # Which time the Autopilot's API takes (api_time.hpp): integer microseconds (flatrate::Time) once
@@ -51,6 +53,14 @@ set(sources replay.cpp autopilot_calls.cpp data/blobs.S)
 # The replay's own code (reading the records, the counters, printing) is not flatrate's and
 # runs outside the measured calls: optimized for size (docs/embedded.md, the .text table).
 set_source_files_properties(replay.cpp PROPERTIES COMPILE_OPTIONS -Os)
+# The one file that includes flatrate (autopilot_calls.cpp) as a whole program: its functions
+# but the entry points (externally_visible) are local to it, so GCC propagates "called only from
+# cold code" (configure, hold, follow: FLATRATE_COLD) to the template instances behind them and
+# optimizes those for size (constructors, validation, the vehicle model's derivation). No
+# effect on what the code computes (bit-identical to the host, which is built the same way).
+# Functions called once get inlined too: PoseEkf::update is kept out of line (pose_ekf.hpp) so
+# that its two sizes' frames do not add up (4 432 B of static stack otherwise).
+set_source_files_properties(autopilot_calls.cpp PROPERTIES COMPILE_OPTIONS -fwhole-program)
 if(FW_PORTABLE_MATH)
   list(APPEND sources portable_math.cpp)
 endif()
