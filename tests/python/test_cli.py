@@ -46,7 +46,7 @@ def test_version_and_unknown_option(name):
             "scenario's)"),
     ("sim", "  --hold S                     realtime: idle the rotors after this long without a command, in "
             "(0, 3600] s (default: 0.1)"),
-    ("autopilot", "  --controller inversion|se3|cascade the outer loop (default: inversion)"),
+    ("autopilot", "  --controller inversion|se3|cascade|indi the outer loop (default: inversion)"),
     ("plan", "  --vmax V                     speed limit (time allocation, eq 26-27), in (0, inf] m/s (default: none)"),
     ("identify", "  --initial-scale S            start the estimators from S times the URDF's k, in [0.5, 2] "
                  "(default: 1)"),
