@@ -13,8 +13,11 @@ onto a moving reference dominates the first), medians over the seeds, and the ra
   model        the same with the rotors' thrust along z_B minus gravity (no drag: what a model knows)
   autopilot    flatrate.rotorpy.FlatrateAutopilot: the whole onboard stack on RotorPy's IMU
                (500 Hz) and a 100 Hz motion-capture pose, nothing of the truth but the start
+  indi-perfect, indi-autopilot   perfect and autopilot with the INDI outer loop (controller="indi",
+               issue 26 part 1; docs/comparison.md)
 
 Usage: .venv/bin/python bench/rotorpy_compare.py [--seeds 1,2,3] [--seconds 5] [--json OUT]
+       [--controllers se3,perfect,indi-perfect,...]
 (FLATRATE_C_LIB=build/src/libflatrate_c.so when flatrate is not installed). The figures and the
 recipe are in bench/README.md ("RotorPy").
 """
@@ -49,7 +52,7 @@ from rotorpy.world import World  # noqa: E402
 from flatrate.rotorpy import FlatrateAutopilot, FlatrateController  # noqa: E402
 
 RATE = 500
-CONTROLLERS = ("se3", "perfect", "difference", "model", "autopilot")
+CONTROLLERS = ("se3", "perfect", "difference", "model", "autopilot", "indi-perfect", "indi-autopilot")
 
 
 def circle(speed: float, radius: float):
@@ -89,10 +92,12 @@ def fly(controller: str, scenario: str, seed: int, seconds: float) -> dict:
         ctrl = SE3Control(quad_params)
     elif controller == "perfect":
         ctrl = FlatrateController(quad_params, acceleration="dynamics", multirotor=vehicle)
+    elif controller == "indi-perfect":
+        ctrl = FlatrateController(quad_params, acceleration="dynamics", multirotor=vehicle, controller="indi")
     elif controller in ("difference", "model"):
         ctrl = FlatrateController(quad_params, acceleration=controller)
     else:
-        ctrl = FlatrateAutopilot(quad_params)
+        ctrl = FlatrateAutopilot(quad_params, **({"controller": "indi"} if controller == "indi-autopilot" else {}))
         estimator = ctrl.estimator
     # the hover's offset is the error to correct: it starts at the origin; the others on the path
     p0 = np.zeros(3) if scenario.startswith("hover, 0.47") else traj.update(0.0)["x"]
@@ -109,7 +114,7 @@ def fly(controller: str, scenario: str, seed: int, seconds: float) -> dict:
          "rms_cm": 100 * float(np.sqrt(np.mean(e ** 2))),
          "rms_after_1s_cm": 100 * float(np.sqrt(np.mean(e[late] ** 2))) if late.any() else float("nan"),
          "max_cm": 100 * float(np.max(e)), "exit": str(out[8]), "wall_s": wall}
-    if controller == "autopilot":
+    if controller.endswith("autopilot"):
         r["poses_not_fused"] = ctrl.poses_refused
         r["poses"] = ctrl.poses_sent
         r["modes"] = sorted({o.mode for o in ctrl.outputs})
@@ -122,35 +127,40 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--scenarios", default="", help="names' prefixes separated by ';' (default: all)")
     ap.add_argument("--json", default="", help="write every flight's figures here")
+    ap.add_argument("--controllers", default=",".join(CONTROLLERS),
+                    help=f"comma-separated, se3 among them (default: all of {','.join(CONTROLLERS)})")
     a = ap.parse_args()
+    controllers = [c for c in a.controllers.split(",") if c]
+    if "se3" not in controllers or not set(controllers) <= set(CONTROLLERS):
+        ap.error(f"--controllers: some of {', '.join(CONTROLLERS)}, se3 among them (the ratios' reference)")
     seeds = [int(s) for s in a.seeds.split(",") if s]
     names = [n for n in SCENARIOS if not a.scenarios or any(n.startswith(p) for p in a.scenarios.split(";") if p)]
     rows = []
     for name in names:
-        for c in CONTROLLERS:
+        for c in controllers:
             for s in seeds:
                 r = fly(c, name, s, a.seconds)
                 rows.append(r)
                 print(f"# {name:28s} {c:10s} seed {s}: {r['rms_cm']:7.2f} cm, after 1 s {r['rms_after_1s_cm']:7.2f} cm, "
                       f"{r['exit']}, {r['wall_s']:.1f} s" +
                       (f", poses not fused {r['poses_not_fused']}/{r['poses']}, modes {r['modes']}"
-                       if c == "autopilot" else ""), flush=True)
+                       if c.endswith("autopilot") else ""), flush=True)
     if a.json:
         Path(a.json).write_text(json.dumps(rows, indent=1))
     med = {}
     for name in names:
-        for c in CONTROLLERS:
+        for c in controllers:
             rs = [r for r in rows if r["scenario"] == name and r["controller"] == c]
             med[name, c] = (float(np.median([r["rms_cm"] for r in rs])),
                             float(np.median([r["rms_after_1s_cm"] for r in rs])))
     print(f"\nRMS position error [cm], median of seeds {seeds}, {a.seconds:g} s at {RATE} Hz; "
           "whole flight / after 1 s; (ratio to SE3, whole / after 1 s)\n")
-    print("| scenario | " + " | ".join(CONTROLLERS) + " |")
-    print("|---|" + "---:|" * len(CONTROLLERS))
+    print("| scenario | " + " | ".join(controllers) + " |")
+    print("|---|" + "---:|" * len(controllers))
     for name in names:
         s0, s1 = med[name, "se3"]
         cells = []
-        for c in CONTROLLERS:
+        for c in controllers:
             m0, m1 = med[name, c]
             cells.append(f"{m0:.2f} / {m1:.2f}" if c == "se3" else f"{m0:.2f} / {m1:.2f} ({m0 / s0:.2f} / {m1 / s1:.2f})")
         print(f"| {name} | " + " | ".join(cells) + " |")

@@ -1,4 +1,4 @@
-// step_cost --controller chain|inversion|se3|cascade --steps N [--model FILE.urdf] [--dynamic]
+// step_cost --controller chain|inversion|se3|cascade|indi --steps N [--model FILE.urdf] [--dynamic]
 //           [--offset METERS]
 //
 // A plain program for counting instructions per full control step with callgrind
@@ -24,6 +24,7 @@
 #include "flatrate/allocation/vehicle_model.hpp"
 #include "flatrate/autopilot/control_chain.hpp"
 #include "flatrate/baselines/cascaded_controller.hpp"
+#include "flatrate/baselines/indi_controller.hpp"
 #include "flatrate/baselines/se3_controller.hpp"
 #include "flatrate/control/position_controller.hpp"
 #include "flatrate/control/rate_controller.hpp"
@@ -37,7 +38,7 @@ using namespace flatrate;
 constexpr int kTable = bench::kStepTable;
 
 int usage(const char* why) {
-  std::fprintf(stderr, "step_cost: %s (usage: step_cost --controller chain|inversion|se3|cascade --steps N [--model F] [--dynamic] [--offset M])\n", why);
+  std::fprintf(stderr, "step_cost: %s (usage: step_cost --controller chain|inversion|se3|cascade|indi --steps N [--model F] [--dynamic] [--offset M])\n", why);
   return 2;
 }
 
@@ -52,9 +53,14 @@ int run(const RotorGeometryD& g, const std::string& controller, long steps,
   RateController<double> rc;
   baselines::Se3Controller<double> se3;
   baselines::CascadedController<double> cas;
+  baselines::IndiController<double> indi;
   se3.set_inertia(g.inertia);
 
-  const int which = controller == "inversion" ? 0 : controller == "se3" ? 1 : controller == "chain" ? 3 : 2;
+  const int which = controller == "inversion" ? 0
+                    : controller == "se3"     ? 1
+                    : controller == "chain"   ? 3
+                    : controller == "indi"    ? 4
+                                              : 2;
   VehicleModel<double, R> model;
   if (!model.build(g).ok()) return usage("the vehicle model rejected the geometry");
   ControlChain<double, R> chain;
@@ -69,6 +75,7 @@ int run(const RotorGeometryD& g, const std::string& controller, long steps,
     if (k == 0) {  // the table does not respond to the commands: integrators restart with it
       pc.reset();
       cas.reset();
+      indi.reset();
       chain.reset();
     }
     if (which == 3) {
@@ -82,9 +89,12 @@ int run(const RotorGeometryD& g, const std::string& controller, long steps,
       u = rc.update(pc.update(r, s, dt), s.w_B).u_i;
     else if (which == 1)
       u = se3.update(r, s, dt).u_i;
+    else if (which == 4)
+      u = indi.update(r, s, dt).u_i;
     else
       u = cas.update(r, s, dt).u_i;
     const auto res = alloc.allocate(u);
+    if (which == 4) indi.observe_applied(res.achieved);  // INDI's motor model
     sink += res.n(0);
     saturated += res.saturated != 0u;
   }
@@ -115,7 +125,8 @@ int main(int argc, char** argv) {
       return usage("bad argument");
   }
   if (steps < 0) return usage("--steps must be >= 0");
-  if (controller != "inversion" && controller != "se3" && controller != "cascade" && controller != "chain")
+  if (controller != "inversion" && controller != "se3" && controller != "cascade" && controller != "chain" &&
+      controller != "indi")
     return usage("unknown controller");
   if (!std::isfinite(offset)) return usage("--offset must be finite");
 
