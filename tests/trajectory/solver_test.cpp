@@ -417,6 +417,59 @@ TEST(SolverAccuracy, LogUniformDurationsAreAccurate) {
   }
 }
 
+TEST(SolverAccuracy, FarApartDurationsWithMovingEndsAndTheJerkCost) {
+  // Issue 25, the refinement's residual from W's structure (reduced.hpp, residual_dev): the
+  // fixed end derivatives enter it (a start in motion, N = 7 snap), and S = 2 (N = 5, jerk,
+  // K = 4, rest to acceleration) takes the same path. 1 ms / 10 s and log-uniform [0.01, 100] s,
+  // M = 100: ok (through the double-double refinement on 1 ms / 10 s), within 1e-9 of the
+  // __float128 reference in the path measure, the estimate at or above the error.
+  struct Case {
+    int N;
+    const char* durations;
+  };
+  for (const Case c : {Case{7, "alt"}, Case{7, "log"}, Case{5, "alt"}, Case{5, "log"}}) {
+    const int M = 100;
+    const MatX w = bench_waypoints(M, 4242);
+    Problem<double> pb = c.N == 7 ? make_waypoint_problem<double>(w, Cost::kSnap, 6, 3)
+                                  : make_waypoint_problem<double>(w, Cost::kJerk, 4, 2);
+    for (int d = 0; d < 3; ++d) {
+      pb.vertices.front().value(d, 1) = 0.5 * (d + 1);  // start velocity [m/s]
+      pb.vertices.front().value(d, 2) = -0.25 * d;      // start acceleration [m/s^2]
+    }
+    std::vector<double> times;
+    std::mt19937 rng(99);
+    std::uniform_real_distribution<double> lu(std::log(0.01), std::log(100.0));
+    for (int m = 0; m < M; ++m)
+      times.push_back(std::string(c.durations) == "alt" ? (m % 2 ? 10.0 : 1e-3) : std::exp(lu(rng)));
+    double err = 0, est = 0;
+    int steps = 0;
+    if (c.N == 7) {
+      const SolveResult<7> res = solve<7>(pb, times);
+      ASSERT_TRUE(res.ok()) << res.message.c_str() << " N = 7 " << c.durations;
+      EXPECT_EQ(res.formulation, Formulation::kReduced);
+      EXPECT_TRUE(res.path_measure);
+      err = true_error(res.trajectory, qp_reference::solve<7, Quad>(pb, times), 6);
+      est = res.error_estimate;
+      steps = res.refinement_steps;
+    } else {
+      const SolveResult<5> res = solve<5>(pb, times);
+      ASSERT_TRUE(res.ok()) << res.message.c_str() << " N = 5 " << c.durations;
+      EXPECT_EQ(res.formulation, Formulation::kReduced);
+      EXPECT_TRUE(res.path_measure);
+      err = true_error(res.trajectory, qp_reference::solve<5, Quad>(pb, times), 4);
+      est = res.error_estimate;
+      steps = res.refinement_steps;
+    }
+    if (std::string(c.durations) == "alt") {  // (N = 5 on log-uniform keeps the fast path: 6e-11)
+      EXPECT_GT(steps, 1) << "N = " << c.N << " " << c.durations << ": the refinement did not run";
+    }
+    EXPECT_LE(err, 1e-9) << "N = " << c.N << " " << c.durations;
+    EXPECT_LE(err, est) << "N = " << c.N << " " << c.durations << ": the estimate is below the error";
+    std::printf("N = %d, %s, M = %d, moving start: %d refinement steps, estimate %.2e, error %.2e\n", c.N,
+                c.durations, M, steps, est, err);
+  }
+}
+
 TEST(SolverAccuracy, ContinuityOverFourDecadesAtOrder11) {
   // Issue 25: the paper's problem (N = 11, K = 4, snap), M = 8, durations log-uniform in
   // [0.01, 100] s with both ends next to each other twice; main reached 5.0e-9 term-relative

@@ -1070,6 +1070,7 @@ class ReducedFastSolve {
   // (mixed-precision iterative refinement: it converges while cond * eps < 1 and reaches the
   // accuracy of the residual; Higham, "Accuracy and Stability of Numerical Algorithms", 2nd
   // ed., sec. 12.1; Moler 1967). The unknowns are kept in double-double between the steps.
+  // For S = o - 1 the residual is residual_dev (W's structure, half the instructions).
   using DD = DoubleDouble;
   struct VertexDD {
     DD y[S][C];
@@ -1160,6 +1161,137 @@ class ReducedFastSolve {
     out(M_, M_ & 1);
   }
 
+  // The same residual from the structure of W (issue 25, the cost target), for S = o - 1 (MINCO's
+  // family, N = 2o - 1): W's null space is the end data of the polynomials of degree < o, so
+  // W = Sigma' Wbb Sigma with Sigma q = q_b - Shift q_a (Shift_ji = C(i, j): the end data at 1 of
+  // the polynomial of degree S with Taylor data q_a at 0) and Wbb the q_b block of W (W's
+  // quadratic form depends on q only through the deviation d = Sigma q; the selection of q_b is
+  // a right inverse of Sigma). Where a segment is short its d is much smaller than q (the
+  // segment is nearly a polynomial of degree < o), and that cancellation is all the residual
+  // needs in extra precision: d from the double-double q (q = f yd exactly up to 2^-104, the
+  // scaling f = (T / h)^j a fixed double per segment and slot, shared with the output), then
+  // everything in double: Wbb d (relative error eps of |Wbb| |d|, the null space kept exactly),
+  // the gradient Sigma' (Wbb d) (small integers), and the sums at the vertices, whose terms are
+  // all of the size of the forces that balance there. About 1/10 of residual_dd's instructions.
+  void residual_dev(const VertexDD* yd, const DD (&kend)[2][S + 1][C]) {
+    static_assert(S >= 1, "");
+    DD acc[2][S][C];
+    Scalar mag[2][S][C];
+    for (int e = 0; e < 2; ++e)
+      for (int i = 0; i < S; ++i)
+        for (int d = 0; d < C; ++d) {
+          acc[e][i][d] = DD(0);
+          mag[e][i][d] = 0;
+        }
+    backward_ = 0;
+    Scalar Wabs[S + 1];
+    FLATRATE_UNROLL for (int i = 0; i <= S; ++i) {
+      Wabs[i] = 0;
+      FLATRATE_UNROLL for (int l = 0; l <= S; ++l) Wabs[i] += std::abs(basis_.Wdd[S + 1 + i][S + 1 + l].hi);
+    }
+    auto out = [&](int k, int e) {  // vertex k's residual is complete
+      V& v = vertex(k);
+      for (int i = 0; i < S; ++i)
+        for (int d = 0; d < C; ++d) {
+          const bool fixed = is_fixed_slot(k, i + 1) || d >= dims_;
+          v.r(i, d) = fixed ? Scalar(0) : static_cast<Scalar>(acc[e][i][d]);
+          if (!fixed && mag[e][i][d] > 0) backward_ = std::max(backward_, std::abs(v.r(i, d)) / mag[e][i][d]);
+          acc[e][i][d] = DD(0);
+          mag[e][i][d] = 0;
+        }
+    };
+    for (int m = 0; m < M_; ++m) {
+      const int a = m & 1, b = a ^ 1;  // accumulators of vertex m and m + 1
+      Scalar fa[S + 1], fb[S + 1], wa[S + 1], wb[S + 1];
+      dd_factors(m, fa, fb);
+      const Scalar w = dd_weight(m);
+      FLATRATE_UNROLL for (int i = 1; i <= S; ++i) {
+        wa[i] = w * fa[i];
+        wb[i] = -(w * fb[i]);
+      }
+      const Scalar* pa = position(m);
+      const Scalar* pbp = position(m + 1);
+      for (int d = 0; d < dims_; ++d) {
+        DD qa[S + 1], qb[S + 1];
+        qb[0] = two_sum(pbp[d], -pa[d]);  // the step, exactly
+        FLATRATE_UNROLL for (int j = 1; j <= S; ++j) {
+          DD za = yd[m].y[j - 1][d], zb = yd[m + 1].y[j - 1][d];
+          if (m == 0) za += kend[0][j][d];
+          if (m == M_ - 1) zb += kend[1][j][d];
+          qa[j] = za * fa[j];
+          qb[j] = zb * fb[j];
+        }
+        DD dv[S + 1];  // d_j = q_b,j - sum_(i>=j) C(i, j) q_a,i
+        Scalar dabs = 0;
+        FLATRATE_UNROLL for (int j = 0; j <= S; ++j) {
+          DD t = qb[j];
+          FLATRATE_UNROLL for (int i = (j > 0 ? j : 1); i <= S; ++i) {
+            if (kBinom[i][j] == 1.0)
+              t -= qa[i];
+            else
+              t = mul_add(t, qa[i], -kBinom[i][j]);
+          }
+          dv[j] = t;
+          dabs = std::max(dabs, std::abs(t.hi));
+        }
+        DD g[S + 1];  // Wbb d
+        FLATRATE_UNROLL for (int j = 0; j <= S; ++j) {
+          DD t = DD(0);
+          FLATRATE_UNROLL for (int l = 0; l <= S; ++l) t = mul_add(t, basis_.Wdd[S + 1 + j][S + 1 + l], dv[l]);
+          g[j] = t;
+        }
+        FLATRATE_UNROLL for (int i = 1; i <= S; ++i) {
+          DD ga = g[0];  // -(Sigma' g)_a,i = sum_(j<=i) C(i, j) g_j
+          Scalar gam = Wabs[0];
+          FLATRATE_UNROLL for (int j = 1; j <= i; ++j) {
+            if (kBinom[i][j] == 1.0)
+              ga += g[j];
+            else
+              ga = mul_add(ga, g[j], kBinom[i][j]);
+            gam += kBinom[i][j] * Wabs[j];
+          }
+          // r = -grad: + w fa ga on vertex m, - w fb g_i on vertex m + 1
+          acc[a][i - 1][d] = mul_add(acc[a][i - 1][d], ga, wa[i]);
+          acc[b][i - 1][d] = mul_add(acc[b][i - 1][d], g[i], wb[i]);
+          mag[a][i - 1][d] += std::abs(wa[i]) * gam * dabs;
+          mag[b][i - 1][d] += std::abs(wb[i]) * Wabs[i] * dabs;
+        }
+      }
+      out(m, a);
+    }
+    out(M_, M_ & 1);
+  }
+  // The refinement's fixed scaling of segment m's end data, f = (T / h)^j at both ends (from the
+  // double ratios, by repeated products), and its cost weight w = (T / tref)^(1-2o): fixed doubles,
+  // the same in the residual and the output (q = f z exactly), so rounding them only rescales the
+  // unknowns and the segment's weight by a relative eps.
+  void dd_factors(int m, Scalar* fa, Scalar* fb) const {
+    Scalar ra, rb;
+    ratios(m, ra, rb);
+    fa[0] = fb[0] = 1;
+    for (int j = 1; j <= S; ++j) {
+      fa[j] = fa[j - 1] * ra;
+      fb[j] = fb[j - 1] * rb;
+    }
+  }
+  Scalar dd_weight(int m) const {
+    const Scalar tr = T(m) / tref_;
+    Scalar p = tr;
+    for (int i = 1; i < 2 * o_ - 1; ++i) p *= tr;
+    return Scalar(1) / p;
+  }
+  struct BinomTable {
+    double v[S + 1][S + 1];
+    constexpr BinomTable() : v() {
+      for (int i = 0; i <= S; ++i)
+        for (int j = 0; j <= S; ++j) v[i][j] = (j == 0 || j == i) ? 1.0 : (j > i ? 0.0 : 0.0);
+      for (int i = 2; i <= S; ++i)
+        for (int j = 1; j < i; ++j) v[i][j] = v[i - 1][j - 1] + v[i - 1][j];
+    }
+    constexpr const double* operator[](int i) const { return v[i]; }
+  };
+  static constexpr BinomTable kBinom{};
+
   // Segment m out from the double-double unknowns yd (the refinement's): q = (T / h)^j (yd +
   // known) and c = Cdd q in double-double, each coefficient rounded once. The estimate per
   // derivative j over the path (PathError, as the fast path's): the last correction through
@@ -1173,7 +1305,13 @@ class ReducedFastSolve {
     const V& vb = vertex(m + 1);
     const Scalar Tm = T(m);
     const Scalar ha = m > 0 ? std::min(T(m - 1), Tm) : Tm, hb = m + 1 < M_ ? std::min(Tm, T(m + 1)) : Tm;
-    const DD ra = DD(Tm) / DD(ha), rb = DD(Tm) / DD(hb);
+    DD ra = DD(1), rb = DD(1);
+    if (!dev_) {
+      ra = DD(Tm) / DD(ha);
+      rb = DD(Tm) / DD(hb);
+    }
+    Scalar fad[S + 1], fbd[S + 1];  // residual_dev's scaling (the q it solved for)
+    dd_factors(m, fad, fbd);
     const Scalar* pa = position(m);
     const Scalar* pbp = position(m + 1);
     DD q[H][C];
@@ -1185,14 +1323,19 @@ class ReducedFastSolve {
       qabs[S + 1] = std::max(qabs[S + 1], std::abs(q[S + 1][d].hi));
     }
     for (int j = 1; j <= S; ++j) {
-      fa *= ra;
-      fb *= rb;
+      if (dev_) {
+        fa = DD(fad[j]);
+        fb = DD(fbd[j]);
+      } else {
+        fa *= ra;
+        fb *= rb;
+      }
       for (int d = 0; d < C; ++d) {
         DD za = yd[m].y[j - 1][d], zb = yd[m + 1].y[j - 1][d];
         if (m == 0) za += kend[0][j][d];
         if (m == M_ - 1) zb += kend[1][j][d];
-        q[j][d] = fa * za;
-        q[S + 1 + j][d] = fb * zb;
+        q[j][d] = dev_ ? za * fad[j] : fa * za;
+        q[S + 1 + j][d] = dev_ ? zb * fbd[j] : fb * zb;
         qabs[j] = std::max(qabs[j], std::abs(q[j][d].hi));
         qabs[S + 1 + j] = std::max(qabs[S + 1 + j], std::abs(q[S + 1 + j][d].hi));
         dq[j] = std::max(dq[j], std::abs(fa.hi * va.r(j - 1, d)));
@@ -1370,8 +1513,12 @@ class ReducedFastSolve {
       Arr den = Arr::Zero();
       Scalar floor = 0, prev = std::numeric_limits<Scalar>::infinity();
       int steps = 0;
+      dev_ = (o_ == S + 1);
       while (steps < kMaxDdSteps) {
-        residual_dd(yd, kend, tref);
+        if (dev_)
+          residual_dev(yd, kend);
+        else
+          residual_dd(yd, kend, tref);
         Rhs zp = Rhs::Zero();
         for (int k = 0; k <= M_; ++k) forward_step(k, &V::r, zp);
         zp.setZero();
@@ -1446,6 +1593,7 @@ class ReducedFastSolve {
   PathError<Scalar, D> round_;  // the double-double output's rounding terms alone
   Scalar cost_ = 0;
   int jmax_ = 0;
+  bool dev_ = false;  // the refinement's residual from W's structure (residual_dev), S = o - 1
   Rhs zp_, zr_;
 };
 
