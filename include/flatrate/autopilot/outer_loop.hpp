@@ -345,9 +345,9 @@ class OuterLoop {
   /// thrust and zero angular acceleration with kFlagNotConfigured.
   Output update(const Reference& ref, const State& state, Scalar dt) {
     if (configured_ && type_ == OuterLoopType::kInversion) {
-      const RateThrustCommand<Scalar> rt =
-          accel_filter_w_ > Scalar(0) ? inversion_.update(ref, filtered_acceleration(state, dt), dt)
-                                      : inversion_.update(ref, state, dt);
+      // One call site, no copy unless the filter is on (the filtered state is a member).
+      const State& in = accel_filter_w_ > Scalar(0) ? filtered_acceleration(state, dt) : state;
+      const RateThrustCommand<Scalar> rt = inversion_.update(ref, in, dt);
       // A usable command comes from inputs the outer loop checked (state.w_B among them) and
       // passed its output guard: the rate loop need not check them again.
       return Output{rt, usable(rt.status) ? rate_.update_checked(rt, state.w_B) : rate_.update(rt, state.w_B)};
@@ -388,8 +388,9 @@ class OuterLoop {
   // The state with its acceleration through the inversion's low-pass (accel_filter_hz): a step
   // outside (0, 0.1) s, or the first, starts the filter on the sample; a non-finite sample is
   // passed on unfiltered (the controller reports it) and restarts the filter.
-  State filtered_acceleration(const State& state, Scalar dt) {
-    State f = state;
+  const State& filtered_acceleration(const State& state, Scalar dt) {
+    State& f = accel_state_;
+    f = state;
     if (!detail::all_finite(state.a_W)) {
       accel_started_ = false;
       return f;
@@ -421,6 +422,7 @@ class OuterLoop {
   Scalar accel_filter_w_ = Scalar(0);  // the inversion's accelerometer low-pass [rad/s]; 0: off
   bool accel_started_ = false;
   SecondOrderLowPass<Scalar, 3> accel_lpf_;
+  State accel_state_;  // the state with the filtered acceleration (filtered_acceleration)
 #if FLATRATE_BASELINES
   baselines::Se3Controller<Scalar> se3_;
   baselines::CascadedController<Scalar> cascade_;
