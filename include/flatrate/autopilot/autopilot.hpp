@@ -1441,7 +1441,8 @@ class Autopilot : public detail::AutopilotCore<Scalar, Estimator> {
   }
 
   /// Measured rotor speeds [rad/s] at t (num must equal the rotor count): rotor-failure
-  /// detection (options.detect_rotor_failures). kInvalidArgument (rejected, counted) for a
+  /// detection (options.detect_rotor_failures), and with the INDI outer loop and
+  /// options.indi_measured_rotors the correction of its motor model (ControlChain::observe_rotor_speeds). kInvalidArgument (rejected, counted) for a
   /// wrong count or non-finite or negative values; kLimited when a failure was detected now.
   Status on_rotor_speeds(Time t, const Scalar* n, int num) {
     std::uint32_t found = 0;

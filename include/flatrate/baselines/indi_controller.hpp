@@ -120,14 +120,15 @@ class IndiController {
     applied_ = u;
     applied_valid_ = true;
   }
-  /// The virtual input of measured rotor speeds (effectiveness times n^2): the rotors' side of
-  /// the next update() instead of the motor model. Non-finite input is ignored.
+  /// The virtual input of measured rotor speeds (effectiveness times n^2): the next update()
+  /// corrects its motor model towards it below correction_hz (the first update() after a restart
+  /// starts on it). Non-finite input is ignored.
   void observe_rotor_output(const Vector4& u) {
     if (!detail::all_finite(u)) return;
     measured_ = u;
     measured_fresh_ = true;
   }
-  /// True when the last update() used a measured rotor output (false: the motor model).
+  /// True when the last update() had a measured rotor output to correct the motor model with.
   bool used_measured_rotors() const { return used_measured_; }
   /// The filtered external specific force H[a] + g e_z - H[T_r z_B] the last update() removed,
   /// W [m/s^2] (wind, drag, a wrong mass or k_T).
@@ -142,9 +143,9 @@ class IndiController {
     const Scalar g = gains_.gravity;
     out.u_i = VirtualInput<Scalar>(Scalar(0), Scalar(0), Scalar(0), g);
     Matrix3 R;
-    const bool ref_ok = detail::all_finite_of<Scalar>(ref.p, ref.v, ref.a, ref.j, ref.snap, ref.yaw_rate,
-                                                                  ref.yaw_acceleration) &&
-                        ref.yaw < Scalar(1e6) && ref.yaw > Scalar(-1e6);
+    const bool ref_ok =
+        detail::all_finite_of<Scalar>(ref.p, ref.v, ref.a, ref.j, ref.snap, ref.yaw_rate, ref.yaw_acceleration) &&
+        ref.yaw < Scalar(1e6) && ref.yaw > Scalar(-1e6);
     const bool state_ok = detail::all_finite_of<Scalar>(state.p_W, state.v_W, state.a_W, state.w_B);
     const bool att_ok = detail::rotation_from_quaternion(state.q_WB, &R);
     if (!(ref_ok && state_ok && att_ok)) {
