@@ -38,6 +38,20 @@ inline void add(cli::Parser* p, flatrate::plant::FlightConfig* c, flatrate::plan
             &c->wind_speed);
     p->real("--vibration", "RMS", "rotor vibration on the IMU: accelerometer RMS per axis (docs/flight.md)", "0", "m/s^2",
             0.0, 100.0, &c->vibration);
+    p->add({"--fault", "ROTOR@TIME",
+            "rotor ROTOR (0-based, below the vehicle's count) stops TIME s into the measured part, TIME in [0, the "
+            "measured time); any scenario (issue 27 part 6)", "none", "", "", [c](const char* v) -> std::string {
+              const std::string s = v;
+              const std::size_t at = s.find('@');
+              long long rotor = 0;
+              double t = 0.0;
+              if (at == std::string::npos || !cli::integer(s.substr(0, at).c_str(), 0, 1023, &rotor) ||
+                  !cli::number(s.c_str() + at + 1, &t) || t < 0.0)
+                return "--fault must be ROTOR@TIME (a rotor 0.., a finite time >= 0 [s]), got '" + s + "'";
+              c->fault_rotor = static_cast<int>(rotor);  // the runner checks both against the flight
+              c->fault_time = t;
+              return std::string();
+            }});
     p->add({"--model-error", "SPEC",
             "the plant's vehicle differs from the URDF: mass=0.2,kn=-0.15,km=,inertia=,tau=,com_x=,tilt= or random:F",
             "none", "", "each in [-0.5, 0.5]", [c](const char* v) -> std::string {

@@ -137,6 +137,12 @@ typedef struct flatrate_sim_flight_config {
   double vibration;           /* appended (issue 27 part 4): rotor vibration on the IMU, accelerometer
                                * RMS per axis [m/s^2], in [0, 100] (default 0, none; flatrate-fly
                                * --vibration; a shorter caller's struct: 0) */
+  int32_t fault_rotor;        /* appended (issue 27 part 6): this rotor (0-based, below the vehicle's
+                               * count) stops fault_time [s] into the measured part, in any scenario;
+                               * < 0 (default, and a shorter caller's struct): none */
+  int32_t reserved2;          /* 0 */
+  double fault_time;          /* [s] in [0, the measured time), finite; < 0 (default) with no
+                               * fault_rotor; else INVALID_ARGUMENT (flatrate-fly --fault ROTOR@TIME) */
 } flatrate_sim_flight_config;
 
 FLATRATE_SIM_API int flatrate_sim_flight_config_init(flatrate_sim_flight_config* config);

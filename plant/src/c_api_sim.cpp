@@ -86,7 +86,7 @@ int bad_size(const char* fn, const char* type, std::uint64_t given, std::uint64_
 constexpr std::uint64_t kWorldOptionsFirstSize = 160;
 constexpr std::uint64_t kFlightConfigFirstSize = 96;
 static_assert(sizeof(flatrate_sim_world_options) == kWorldOptionsFirstSize + 8, "world options layout");
-static_assert(sizeof(flatrate_sim_flight_config) == kFlightConfigFirstSize + 72, "flight config layout");
+static_assert(sizeof(flatrate_sim_flight_config) == kFlightConfigFirstSize + 88, "flight config layout");
 
 int bad_size_range(const char* fn, const char* type, std::uint64_t given, std::uint64_t first, std::uint64_t current) {
   return fail(Status::kInvalidArgument, "%s: %s.struct_size is %llu, this library accepts %llu..%llu in steps of 8 "
@@ -309,6 +309,8 @@ FLATRATE_SIM_API int flatrate_sim_flight_config_init(flatrate_sim_flight_config*
     c.floor = d.floor;
     c.floor_margin = d.floor_margin;
     c.vibration = d.vibration;
+    c.fault_rotor = d.fault_rotor;
+    c.fault_time = d.fault_time;
     *config = c;
     return report(Status::kOk, "");
   });
@@ -345,6 +347,8 @@ FLATRATE_SIM_API int flatrate_sim_fly(const flatrate_sim_flight_config* config, 
     c.floor = config->floor;
     c.floor_margin = config->floor_margin;
     c.vibration = config->vibration;
+    c.fault_rotor = config->fault_rotor;
+    c.fault_time = config->fault_time;
     if (config->model_error != nullptr) c.model_error = config->model_error;
     if (config->sensor_log_path != nullptr) c.sensor_log_path = config->sensor_log_path;
     c.lumped_k = Eigen::Vector4d(config->lumped_k[0], config->lumped_k[1], config->lumped_k[2], config->lumped_k[3]);

@@ -58,6 +58,32 @@ Error scenario_for(const FlightConfig& cfg, Scenario* sc) {
   return ok_error();
 }
 
+/// The configuration's rotor fault (FlightConfig::fault_rotor, fault_time) checked against the
+/// vehicle and the measured time, and put first among the scenario's events (so that the
+/// recovery metrics refer to it).
+Error add_fault(const FlightConfig& cfg, int num_rotors, double measured, Scenario* sc) {
+  if (std::isnan(cfg.fault_time))
+    return make_error(Status::kInvalidArgument, "fault time must be a time [s] into the measured part, not NaN");
+  if (cfg.fault_rotor < 0) {
+    if (cfg.fault_time >= 0.0)
+      return make_error(Status::kInvalidArgument, "fault time %g s given without a fault rotor", cfg.fault_time);
+    return ok_error();
+  }
+  if (cfg.fault_rotor >= num_rotors)
+    return make_error(Status::kInvalidArgument, "fault rotor %d is beyond the vehicle's %d rotors (0-based: 0..%d)",
+                      cfg.fault_rotor, num_rotors, num_rotors - 1);
+  if (!(std::isfinite(cfg.fault_time) && cfg.fault_time >= 0.0 && cfg.fault_time < measured))
+    return make_error(Status::kInvalidArgument,
+                      "fault time %g s is outside the flight: it must be in [0, %g) s, the measured part", cfg.fault_time,
+                      measured);
+  ScenarioEvent e;
+  e.type = ScenarioEvent::Type::kRotorStop;
+  e.time = cfg.fault_time;
+  e.rotor = cfg.fault_rotor;
+  sc->events.insert(sc->events.begin(), e);
+  return ok_error();
+}
+
 /// The scenario's trajectory (Sec. IV), planned with time allocation (eq 26-27).
 Error plan_scenario(const Scenario& sc, double floor, TrajectoryD* traj) {
   return plan_flight_trajectory(sc.waypoints, sc.cost, sc.vmax, sc.amax, floor, traj);
@@ -181,6 +207,7 @@ Error prepare_flight(const FlightConfig& cfg, const FlightGains& gains, FlightSe
                                 : (sc.has_circle ? sc.circle.duration() : 0.0);
   const double measured = cfg.duration > 0.0 ? cfg.duration : reference_time + sc.duration;
   f->t_end = f->settle + measured;
+  if (!(e = add_fault(cfg, f->geometry.num_rotors, measured, &sc)).ok()) return e;
   f->excitation = excitation_reference(sc.excitation, sc.hover_point);
   f->world = world_config(sc, cfg, f->settle);
   f->autopilot = autopilot_options(cfg, gains);
@@ -265,7 +292,8 @@ Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metr
   double n_cmd[kMaxRotors];
   for (int i = 0; i < nr; ++i) n_cmd[i] = world->initial_state().rotor_speeds[static_cast<std::size_t>(i)];
   const long ticks = static_cast<long>(std::llround(t_end / ss.dt));
-  long degraded_ticks = 0;
+  long degraded_ticks = 0, descent_ticks = 0;
+  AutopilotMode last_mode = AutopilotMode::kWaiting;
   for (long k = 0; k < ticks; ++k) {
     const StepOutput out = world->step(n_cmd, nr);
     if (!usable(out.status)) return make_error(Status::kInternalError, "plant: %s", out.message.c_str());
@@ -303,6 +331,8 @@ Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metr
       sensor_log.write(out.imu.t, out.imu.w_B - est.b_w, out.imu.f_B - est.b_a, n_read);
     }
     if (o.mode == AutopilotMode::kDegradedHold || o.mode == AutopilotMode::kDegradedDescent) ++degraded_ticks;
+    if (o.mode == AutopilotMode::kDegradedDescent) ++descent_ticks;
+    last_mode = o.mode;
     const bool crashed = scorer.add(out.truth, o.state, o.reference, n_cmd, nr);
     if (k % cfg.log_decimation == 0 || crashed) log.write(out.truth, scorer.measured(out.truth.t), pose_used, o);
     if (crashed) break;
@@ -314,6 +344,8 @@ Error fly(const FlightConfig& cfg, const FlightGains& gains, FlightMetrics* metr
   metrics->noise_adaptations = static_cast<long>(c.noise_adaptations);
   metrics->pose_reinits = static_cast<long>(c.pose_reinits);
   metrics->degraded_time = static_cast<double>(degraded_ticks) * ss.dt;
+  metrics->descent_time = static_cast<double>(descent_ticks) * ss.dt;
+  metrics->final_mode = autopilot_mode_name(last_mode);
   if (replanner.active()) {
     metrics->replans = replanner.replans();
     metrics->replans_refused = replanner.refused();
@@ -354,9 +386,16 @@ std::string metrics_json(const FlightConfig& cfg, const FlightMetrics& m) {
   if (parse_model_error(cfg.model_error, cfg.seed, &me).ok() && !me.none()) s += ", \"model_error\": " + model_error_json(me);
   std::snprintf(buf, sizeof buf,
                 ", \"poses_fused\": %ld, \"poses_gated\": %ld, \"noise_adaptations\": %ld, \"pose_reinits\": %ld, "
-                "\"degraded_time\": %s",
-                m.poses_fused, m.poses_gated, m.noise_adaptations, m.pose_reinits, num(m.degraded_time).c_str());
+                "\"degraded_time\": %s, \"descent_time\": %s",
+                m.poses_fused, m.poses_gated, m.noise_adaptations, m.pose_reinits, num(m.degraded_time).c_str(),
+                num(m.descent_time).c_str());
   s += buf;
+  if (!m.final_mode.empty()) s += ", \"final_mode\": \"" + m.final_mode + "\"";
+  if (cfg.fault_rotor >= 0) {
+    std::snprintf(buf, sizeof buf, ", \"fault_rotor\": %d, \"fault_time\": %s", cfg.fault_rotor,
+                  num(cfg.fault_time).c_str());
+    s += buf;
+  }
   if (cfg.vibration > 0.0) {
     std::snprintf(buf, sizeof buf, ", \"vibration\": %s", num(cfg.vibration).c_str());
     s += buf;

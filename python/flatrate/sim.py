@@ -55,7 +55,8 @@ class _FlightConfig(ctypes.Structure):
                 ("seed", c_uint64), ("wind_speed", c_double), ("duration", c_double), ("settle_time", c_double),
                 ("pose_latency", c_double), ("log_decimation", c_int32), ("reserved", c_int32),
                 ("model_error", c_char_p), ("sensor_log_path", c_char_p), ("lumped_k", _d(4)),
-                ("floor", c_double), ("floor_margin", c_double), ("vibration", c_double)]
+                ("floor", c_double), ("floor_margin", c_double), ("vibration", c_double),
+                ("fault_rotor", c_int32), ("reserved2", c_int32), ("fault_time", c_double)]
 
 
 class _Metrics(ctypes.Structure):
@@ -257,7 +258,7 @@ def fly(scenario: str = "hover", *, urdf=None, controller: str = "inversion", se
         wind_speed: float | None = None, duration: float | None = None, settle_time: float | None = None,
         pose_latency: float = 0.0, waypoints=None, log=None, log_decimation: int = 10, model_error=None,
         sensor_log=None, k=None, floor: float = 0.0, floor_margin: float = 0.3, vibration: float = 0.0,
-        raw: bool = False):
+        fault_rotor: int | None = None, fault_time: float | None = None, raw: bool = False):
     """Fly a scenario with flatrate's Autopilot on the Simbody plant, as flatrate-fly does.
 
     model_error: a SPEC as flatrate-fly --model-error takes ("mass=0.2,kn=-0.15", "random:0.1"):
@@ -274,6 +275,11 @@ def fly(scenario: str = "hover", *, urdf=None, controller: str = "inversion", se
     floor_margin [m] in [0, 10]: it keeps that much above it (default 0.3, issue 27 part 2).
     vibration [m/s^2] in [0, 100]: rotor vibration on the IMU, accelerometer RMS per axis
     (flatrate-fly --vibration; default 0, none; issue 27 part 4).
+    fault_rotor, fault_time: rotor fault_rotor (0-based) stops fault_time [s] into the measured
+    part, in any scenario (flatrate-fly --fault ROTOR@TIME; issue 27 part 6); both or neither.
+    The library refuses (FlatrateError) a rotor beyond the vehicle's or a time outside the
+    measured part; the metrics then carry fault_rotor, fault_time and the recovery metrics
+    (event_time, altitude_loss, ...) of the fault.
     A bad argument raises ValueError or TypeError before the library is called."""
     lib = library()
     c = _FlightConfig()
@@ -303,6 +309,12 @@ def fly(scenario: str = "hover", *, urdf=None, controller: str = "inversion", se
     c.vibration = _float(vibration, "vibration")
     if not 0.0 <= c.vibration <= 100.0:
         raise ValueError(f"vibration must be in [0, 100] m/s^2 RMS per axis, got {c.vibration}")
+    if (fault_rotor is None) != (fault_time is None):
+        raise ValueError(f"fault_rotor and fault_time go together (a rotor stops at a time), got fault_rotor="
+                         f"{fault_rotor!r}, fault_time={fault_time!r}")
+    if fault_rotor is not None:
+        c.fault_rotor = _int(fault_rotor, "fault_rotor", 0, INT32[1], " (0-based)")
+        c.fault_time = _event_time(fault_time, "fault_time")
     m = _new(_Metrics)
     check(lib.flatrate_sim_fly(byref(c), byref(m)))
     text = m.json.decode()

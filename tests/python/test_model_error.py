@@ -80,7 +80,7 @@ def test_callers_of_abi_0_1_pass_the_old_struct_sizes_and_get_no_model_error():
     assert b"accepts 160..168" in lib.flatrate_sim_last_error()
     c = sim._FlightConfig()
     sim.check(lib.flatrate_sim_flight_config_init(ctypes.byref(c)))
-    assert c.struct_size == 168  # 96 + model_error, sensor_log_path, lumped_k, floor, floor_margin, vibration
+    assert c.struct_size == 184  # 96 + model_error, sensor_log_path, lumped_k, floor, floor_margin, vibration, fault_rotor + reserved2, fault_time
     c.urdf_path, c.scenario, c.model_error = str(FIREFLY).encode(), b"hover", b"mass=0.7"
     c.duration, c.settle_time, c.noise, c.struct_size = 0.1, 0.0, 0, 96
     m = sim._new(sim._Metrics)

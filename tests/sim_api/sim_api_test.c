@@ -352,11 +352,54 @@ static void test_fly(void) {
   CHECK(strncmp(m.json, head, strlen(head)) == 0);
 }
 
+/* Issue 27 part 6: a rotor fault in any scenario (fault_rotor, fault_time), checked against the
+ * vehicle and the flight, and really flown: the FireFly loses height after it, not without it. */
+static void test_fly_with_a_fault(void) {
+  flatrate_sim_flight_config c;
+  CHECK(flatrate_sim_flight_config_init(&c) == FLATRATE_OK);
+  CHECK(c.fault_rotor < 0 && c.fault_time < 0);
+  flatrate_sim_metrics m;
+  memset(&m, 0, sizeof m);
+  m.struct_size = sizeof m;
+  c.urdf_path = firefly();
+  c.noise = 0;
+  c.settle_time = 0.5;
+  c.duration = 4.0;
+  c.fault_rotor = 6;
+  c.fault_time = 1.0;
+  CHECK_ERROR(flatrate_sim_fly(&c, &m), FLATRATE_INVALID_ARGUMENT, "beyond the vehicle's 6 rotors",
+              flatrate_sim_last_error);
+  c.fault_rotor = 2;
+  c.fault_time = 4.0;
+  CHECK_ERROR(flatrate_sim_fly(&c, &m), FLATRATE_INVALID_ARGUMENT, "outside the flight", flatrate_sim_last_error);
+  c.fault_time = NAN;
+  CHECK_ERROR(flatrate_sim_fly(&c, &m), FLATRATE_INVALID_ARGUMENT, "not NaN", flatrate_sim_last_error);
+  c.fault_rotor = -1;
+  c.fault_time = 1.0;
+  CHECK_ERROR(flatrate_sim_fly(&c, &m), FLATRATE_INVALID_ARGUMENT, "without a fault rotor", flatrate_sim_last_error);
+  /* a caller of the struct before the fault fields: no fault, whatever lies beyond its size */
+  c.struct_size = 168;
+  c.fault_rotor = 99;
+  CHECK(flatrate_sim_fly(&c, &m) == FLATRATE_OK);
+  CHECK(m.has_event == 0 && strstr(m.json, "fault_rotor") == NULL);
+  const double still = m.max_z_error;
+  c.struct_size = sizeof c;
+  c.fault_rotor = 2;
+  c.fault_time = 1.0;
+  CHECK(flatrate_sim_fly(&c, &m) == FLATRATE_OK);
+  CHECK(m.crashed == 0 && m.has_event == 1 && fabs(m.event_time - 1.0) < 1e-9);
+  CHECK(strstr(m.json, "\"fault_rotor\": 2, \"fault_time\": 1") != NULL);
+  CHECK(m.altitude_loss > 0.005 && m.max_z_error > 3.0 * still);
+  printf("a fault through flatrate_sim_fly: altitude loss %.4f m, max z error %.4f m (%.4f m without)\n",
+         m.altitude_loss, m.max_z_error, still);
+}
+
 int main(void) {
   test_autopilot_bad_input();
   test_world_bad_input();
   test_rotor_failure_in_the_plant();
   test_fly();
+  test_fly_with_a_fault();
   printf("%d checks, %d failed\n", checks, failures);
   return failures == 0 ? 0 : 1;
 }

@@ -67,6 +67,13 @@ struct FlightConfig {
   /// Rotor vibration on the IMU (WorldConfig::vibration): accelerometer RMS per axis [m/s^2],
   /// in [0, 100]; 0 (default): none.
   double vibration = 0.0;
+  /// A rotor fault in any scenario (issue 27 part 6): rotor `fault_rotor` (0-based, below the
+  /// vehicle's number of rotors) stops `fault_time` [s] into the measured part, on top of the
+  /// scenario's own events; the recovery metrics (event_time, altitude_loss, ...) then refer to
+  /// it. fault_rotor < 0 (default): none, and fault_time must be < 0 too. fault_time must be
+  /// finite and in [0, the measured time); kInvalidArgument otherwise.
+  int fault_rotor = -1;
+  double fault_time = -1.0;
   /// The EKF adapts its IMU noise model and restarts from the pose after a run of gated ones
   /// (PoseEkfOptions::noise_adaptation_limit, reinit_after_gated; the default). false: the
   /// nominal model throughout, neither (for comparisons, bench/README.md).

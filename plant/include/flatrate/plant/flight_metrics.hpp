@@ -54,6 +54,10 @@ struct FlightMetrics {
   long noise_adaptations = 0;  ///< times it raised its noise model (kApNoiseAdapted)
   long pose_reinits = 0;       ///< restarts of its position and velocity from the next pose
   double degraded_time = 0;    ///< time in kDegradedHold or kDegradedDescent [s]
+  double descent_time = 0;     ///< of degraded_time, the time in kDegradedDescent [s] (issue 27 part 6)
+  /// The autopilot's mode at the last tick flown (autopilot_mode_name: "tracking", "holding",
+  /// "degraded-descent", ...): a flight that ends descending did not finish its mission.
+  std::string final_mode;
 };
 
 /// Scores a flight tick by tick.
