@@ -20,17 +20,23 @@ index, so serial and Dask runs give identical files. Each flight draws:
 * 3-5 random waypoints in a box (x, y in [-2, 2] m, z in [1, 3] m); the planned reference must
   stay 0.3 m (the floor margin) above the floor (default 0.5 m, certified from bounds on the plan's extrema before flight:
   a plan below it is redrawn, at most 20 times, and counted in `redraws`);
-* steady wind 0-15 m/s along +x with Dryden gusts (w20 = the speed);
-* pose latency 0-50 ms, and a pose dropout (2 s) in a quarter of the flights;
-* on the hexacopters, rotor 1 stopping 2 s into the flight in a third of their flights
-  (the quadrotors cannot survive a rotor failure without giving up yaw, not drawn);
+* steady wind 0-25 m/s along +x with Dryden gusts (w20 = the speed);
+* pose latency 0-50 ms;
+* one event: on the hexacopters, in a third of their flights, a random rotor stopping at a
+  random time of the measured part (flatrate.sim.fly's fault_rotor / fault_time; the flight
+  then goes on at least 5 s after the loss); otherwise a pose dropout (2 s) in a quarter of
+  the flights; otherwise none (the quadrotors cannot survive a rotor failure without giving
+  up yaw: outside the envelope, not drawn);
 * model error up to the given fraction when the plant supports it (flatrate.sim.fly's
   model_error; until then none, and the column says 0).
 
-A row per flight: the draw, the metrics flatrate-fly prints, `crashed`, `crash_reason`, and a
-`replay` command. `report` gives the crash rate with its 95 % Clopper-Pearson interval and the
-error distribution (median, 95th percentile, max) per controller, vehicle and wind band; a
-flight that crashed before its measured part has no error (NaN), and counts as a crash.
+A row per flight: the draw, the metrics flatrate-fly prints, `crashed`, `crash_reason`, its
+`outcome` (ok, crash, descent: ended in the autopilot's controlled descent, refused: the runner
+refused it before take-off, error: it failed in flight) and a `replay` command. `report` gives
+the crash rate with its 95 % Clopper-Pearson interval and the error distribution (median, 95th
+percentile, max) per controller, vehicle and wind band, and per event class (rotor loss,
+dropout, none); descents and refusals are counted apart, never as successes; a flight that
+crashed before its measured part has no error (NaN), and counts as a crash.
 """
 from __future__ import annotations
 
@@ -48,10 +54,14 @@ from pathlib import Path
 
 import numpy as np
 
-from . import FlatrateError, model
+from . import INTERNAL_ERROR, FlatrateError, model
 
 VEHICLES = ("firefly", "hexacopter_tilted", "quadrotor_x", "quadrotor_plus")
 HEXACOPTERS = ("firefly", "hexacopter_tilted")
+NUM_ROTORS = {"firefly": 6, "hexacopter_tilted": 6, "quadrotor_x": 4, "quadrotor_plus": 4}  # examples/models
+EVENTS = ("rotor-loss", "dropout", "none")
+OUTCOMES = ("ok", "crash", "descent", "refused", "error")
+VMAX, AMAX = 2.0, 2.5   # the diagonal scenario's planner limits [m/s], [m/s^2], which the flights keep
 CONTROLLERS = ("inversion", "se3", "cascade", "indi")
 WIND_BANDS = ((0.0, 5.0), (5.0, 10.0), (10.0, 15.0 + 1e-9), (15.0 + 1e-9, 20.0), (20.0, 25.0 + 1e-9),
               (25.0 + 1e-9, 30.0 + 1e-9))
@@ -63,13 +73,14 @@ SEED_BASE = 1_000_003   # the plant's seed of flight i: seed * SEED_BASE + i (mu
 
 @dataclass
 class CampaignSpec:
-    """What a campaign draws from. Defaults: the envelope of issue 13 part 4."""
+    """What a campaign draws from. Defaults: the envelope of issue 27 part 6."""
     seed: int = 1
     wind_min: float = 0.0            # [m/s]
-    wind_max: float = 15.0           # [m/s]
+    wind_max: float = 25.0           # [m/s]
     latency_max: float = 0.05        # [s]
     dropout_fraction: float = 0.25
-    failure_fraction: float = 1 / 3  # of the hexacopter flights
+    failure_fraction: float = 1 / 3  # of the hexacopter flights: a random rotor at a random time
+    fault_watch: float = 5.0         # [s] flown at least after a rotor loss (the measured part is extended)
     model_error: float = 0.0         # fraction, when the plant supports it
     floor: float = 0.5               # [m]
     box_lo: tuple = (-2.0, -2.0, 1.0)
@@ -88,11 +99,14 @@ class Flight:
     seed: int                 # the plant's seed
     vehicle: str
     controller: str
-    scenario: str             # diagonal (plain), dropout, rotor-failure: their events
+    scenario: str             # what sim.fly flies: diagonal (its own waypoints given), or dropout
+    event: str = "none"       # rotor-loss, dropout, none
     waypoints: list = field(default_factory=list)
     wind: float = 0.0
     latency: float = 0.0
     model_error: float = 0.0
+    fault_rotor: int = -1     # rotor-loss: the rotor (0-based) that stops ...
+    fault_fraction: float = 0.0  # ... at this fraction of the path and the hover after it
 
 
 def _rng(spec: CampaignSpec, index: int, attempt: int = 0) -> np.random.Generator:
@@ -109,11 +123,15 @@ def draw(spec: CampaignSpec, index: int, attempt: int = 0) -> Flight:
     latency = float(r.uniform(0.0, spec.latency_max))
     u = float(r.uniform())
     if vehicle in HEXACOPTERS and u < spec.failure_fraction:
-        scenario = "rotor-failure"
+        event = "rotor-loss"
     elif float(r.uniform()) < spec.dropout_fraction:
-        scenario = "dropout"
+        event = "dropout"
     else:
-        scenario = "diagonal"
+        event = "none"
+    fault_rotor, fault_fraction = -1, 0.0
+    if event == "rotor-loss":  # drawn last: the draws above are those of the earlier campaigns
+        fault_rotor = int(r.integers(NUM_ROTORS[vehicle]))
+        fault_fraction = float(r.uniform())
     rw = _rng(spec, index, attempt + 1)
     n = int(rw.integers(3, 6))
     lo, hi = np.asarray(spec.box_lo), np.asarray(spec.box_hi)
@@ -123,23 +141,49 @@ def draw(spec: CampaignSpec, index: int, attempt: int = 0) -> Flight:
         while np.linalg.norm(w[i] - w[i - 1]) < 0.5:
             w[i] = lo + (hi - lo) * rw.uniform(size=3)
     return Flight(index=index, seed=int(spec.seed) * 1_000_003 + index, vehicle=vehicle, controller=controller,
-                  scenario=scenario, waypoints=np.round(w, 6).tolist(), wind=round(wind, 6),
-                  latency=round(latency, 6), model_error=spec.model_error)
+                  scenario="dropout" if event == "dropout" else "diagonal", event=event,
+                  waypoints=np.round(w, 6).tolist(), wind=round(wind, 6), latency=round(latency, 6),
+                  model_error=spec.model_error, fault_rotor=fault_rotor, fault_fraction=round(fault_fraction, 6))
 
 
 def _urdf(vehicle: str) -> str:
     return model(vehicle)
 
 
-def _fly(flight: Flight, spec: CampaignSpec, log=None) -> dict:
+def path_time(flight: Flight, spec: CampaignSpec) -> float:
+    """The duration [s] of the flight's planned path, planned as the runner plans it (snap,
+    the diagonal scenario's limits, certified above the floor plus its margin). FlatrateError
+    when it dips below the floor (the caller redraws)."""
+    from . import Trajectory
+    return Trajectory.plan(np.asarray(flight.waypoints, dtype=float), cost="snap", vmax=VMAX, amax=AMAX,
+                           floor=spec.floor + FLOOR_MARGIN).total_time
+
+
+def timing(flight: Flight, spec: CampaignSpec) -> tuple:
+    """(measured time, fault time) of a flight [s]: the path and `spec.duration` of hover after
+    it; a rotor loss at its drawn fraction of that, the measured part then extended to at least
+    `spec.fault_watch` after the loss (a spin-up takes seconds to crash). Fault time -1: none."""
+    measured = path_time(flight, spec) + spec.duration
+    if flight.event != "rotor-loss":
+        return measured, -1.0
+    t_fault = round(flight.fault_fraction * measured, 6)
+    return max(measured, t_fault + spec.fault_watch), t_fault
+
+
+def _fly(flight: Flight, spec: CampaignSpec, log=None, times=None) -> dict:
     from . import sim
+    measured, t_fault = times or timing(flight, spec)
     with tempfile.TemporaryDirectory(prefix="flatrate-campaign-") as tmp:
         wp = Path(tmp) / "waypoints.csv"
         wp.write_text("".join(f"{x:.6f}, {y:.6f}, {z:.6f}\n" for x, y, z in flight.waypoints))
+        # duration is the whole measured part (sim.fly's): the path and the hover after it. Until
+        # issue 27 part 6 the campaign passed spec.duration here, and measured 2 s of the path only.
         kwargs = dict(urdf=_urdf(flight.vehicle), controller=flight.controller, seed=flight.seed,
-                      noise=spec.noise, wind_speed=flight.wind, duration=spec.duration,
+                      noise=spec.noise, wind_speed=flight.wind, duration=measured,
                       settle_time=None if spec.settle_time < 0 else spec.settle_time,
                       pose_latency=flight.latency, waypoints=wp, floor=spec.floor, log=log)
+        if flight.event == "rotor-loss":
+            kwargs.update(fault_rotor=flight.fault_rotor, fault_time=t_fault)
         if flight.model_error and "model_error" in inspect.signature(sim.fly).parameters:
             kwargs["model_error"] = f"random:{flight.model_error}"
         return sim.fly(flight.scenario, **kwargs)
@@ -164,29 +208,63 @@ ROW_KEYS = ("index", "seed", "vehicle", "controller", "scenario", "wind", "laten
             "num_waypoints", "redraws", "status", "crashed", "crash_reason", "rms_position_error",
             "max_position_error", "rms_attitude_error", "max_rotor_saturation", "max_tilt", "altitude_loss",
             "replay")
+# Columns added by issue 27 part 6; a CSV of an earlier campaign lacks them (read_rows derives them).
+ROW_KEYS_6 = ("event", "fault_rotor", "fault_time", "duration", "descent_time", "final_mode", "outcome")
+CSV_KEYS = ROW_KEYS + ROW_KEYS_6
+
+
+def _complete(r: dict) -> dict:
+    """A row of an earlier campaign (without ROW_KEYS_6) with them derived: its event from its
+    scenario (rotor-failure: rotor 0 at 2 s), no descent recorded."""
+    if "outcome" in r:
+        return r
+    failure = r["scenario"] == "rotor-failure"
+    return {**r, "event": {"rotor-failure": "rotor-loss", "dropout": "dropout"}.get(r["scenario"], "none"),
+            "fault_rotor": 0 if failure else -1, "fault_time": 2.0 if failure else -1.0, "duration": math.nan,
+            "descent_time": math.nan, "final_mode": "", "outcome": outcome(r["status"], bool(r["crashed"]), "")}
+
+
+def outcome(status: str, crashed: bool, final_mode: str, internal: bool = False) -> str:
+    """How a flight ended: refused (the runner would not fly it: bad input, no plan), error (it
+    failed in flight: the library's internal error), crash, descent (it ended in the autopilot's
+    controlled descent, kDegradedDescent: landed, not its mission), or ok."""
+    if status != "ok":
+        return "error" if internal else "refused"
+    if crashed:
+        return "crash"
+    return "descent" if final_mode == "degraded-descent" else "ok"
 
 
 def run_one(spec: CampaignSpec, index: int) -> dict:
     """Draw and fly flight `index`; a row. A plan below the floor is redrawn (counted); any
     other refusal is a row with status 'error' and its message (never silently dropped)."""
     redraws = 0
+    times = (float("nan"), -1.0)
+    internal = False
     while True:
         f = draw(spec, index, redraws)
         try:
-            m = _fly(f, spec)
+            times = timing(f, spec)
+            m = _fly(f, spec, times=times)
             status, reason = "ok", m.get("crash_reason", "")
             break
         except (FlatrateError, ValueError) as e:  # the library's refusal, or sim.fly's own check
-            if isinstance(e, FlatrateError) and "position box" in str(e) and redraws < 20:
+            text = str(e)
+            if isinstance(e, FlatrateError) and ("position box" in text or "below the floor" in text) and redraws < 20:
                 redraws += 1
                 continue
-            m, status, reason = {}, "error", str(e)
+            internal = isinstance(e, FlatrateError) and getattr(e, "status", None) == INTERNAL_ERROR
+            m, status, reason = {}, "error", text
             break
+    final_mode = m.get("final_mode", "")
     row = {"index": index, "seed": f.seed, "vehicle": f.vehicle, "controller": f.controller,
            "scenario": f.scenario, "wind": f.wind, "latency": f.latency, "model_error": f.model_error,
            "num_waypoints": len(f.waypoints), "redraws": redraws, "status": status,
            "crashed": int(bool(m.get("crashed", False))), "crash_reason": reason or "",
-           "replay": replay_command(spec, index)}
+           "replay": replay_command(spec, index), "event": f.event, "fault_rotor": f.fault_rotor,
+           "fault_time": times[1], "duration": times[0], "descent_time": m.get("descent_time", float("nan")),
+           "final_mode": final_mode,
+           "outcome": outcome(status, bool(m.get("crashed", False)), final_mode, internal)}
     for k in ("rms_position_error", "max_position_error", "rms_attitude_error", "max_rotor_saturation",
               "max_tilt", "altitude_loss"):
         row[k] = m.get(k, float("nan"))
@@ -301,9 +379,9 @@ def write_rows(rows: list, path) -> None:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         with open(path, "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=ROW_KEYS)
+            w = csv.DictWriter(fh, fieldnames=CSV_KEYS)
             w.writeheader()
-            for r in rows:
+            for r in map(_complete, rows):
                 w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items()})
             fh.flush()
             if path.is_file():
@@ -330,6 +408,14 @@ def read_rows(path) -> list:
             for k in ("wind", "latency", "model_error", "rms_position_error", "max_position_error",
                       "rms_attitude_error", "max_rotor_saturation", "max_tilt", "altitude_loss"):
                 r[k] = float(r[k])
+            if "outcome" in r:
+                r["fault_rotor"] = int(r["fault_rotor"])
+                for k in ("fault_time", "duration", "descent_time"):
+                    r[k] = float(r[k])
+                if r["outcome"] not in OUTCOMES or r["event"] not in EVENTS:
+                    raise ValueError
+            else:
+                rows[line - 2] = r = _complete(r)
         except (TypeError, ValueError):
             raise ValueError(f"{path}:{line}: a short or damaged row") from None
     return rows
@@ -386,52 +472,87 @@ def _band_order(band: str) -> float:
     return float(band.lstrip(">").split("-")[0]) + (0.5 if band.startswith(">") else 0.0)
 
 
-def summarize(rows: list) -> dict:
-    """Crash rate (with its 95 % interval) over the flights flown, and per controller, vehicle
-    and wind band (in that order, bands by number): n, crashes, and the RMS error's median,
-    95th percentile and max over the flights that did not crash and have an error (a flight
-    that crashed before its measured part has none: NaN)."""
-    flown = [r for r in rows if r["status"] == "ok"]
-    errors = [r for r in rows if r["status"] != "ok"]
-    crashes = sum(r["crashed"] for r in flown)
-    out = {"flights": len(rows), "flown": len(flown), "errors": len(errors), "crashes": crashes,
-           "redraws": sum(r["redraws"] for r in rows)}
+def _group(key: tuple, g: list) -> dict:
+    """One row of a report table: the flights of a class by outcome, the crash rate over the
+    flights flown (ok, crash, descent) with its 95 % Clopper-Pearson interval, and the RMS error
+    of the flights that did not crash and have one."""
+    n = {o: sum(1 for r in g if r.get("outcome") == o) for o in OUTCOMES}
+    flown = n["ok"] + n["crash"] + n["descent"]
+    row = dict(key, n=len(g), flown=flown, crashes=n["crash"], descents=n["descent"], refused=n["refused"],
+               errors=n["error"])
     if flown:
-        lo, hi = clopper_pearson(crashes, len(flown))
-        out["crash_rate"] = crashes / len(flown)
-        out["crash_rate_95"] = [lo, hi]
+        row["crash_rate"] = n["crash"] / flown
+        row["crash_rate_95"] = list(clopper_pearson(n["crash"], flown))
+    e = np.array([r["rms_position_error"] for r in g if r.get("outcome") in ("ok", "descent")
+                  and math.isfinite(r["rms_position_error"])])
+    if e.size:
+        row.update(median=float(np.median(e)), p95=float(np.percentile(e, 95)), max=float(e.max()))
+    return row
+
+
+def _table(rows: list, fields: tuple, order) -> list:
     groups = {}
-    for r in flown:
-        groups.setdefault((r["controller"], r["vehicle"], wind_band(r["wind"])), []).append(r)
-    table = []
-    for key in sorted(groups, key=lambda k: (k[0], k[1], _band_order(k[2]))):
-        g = groups[key]
-        e = np.array([r["rms_position_error"] for r in g
-                      if not r["crashed"] and math.isfinite(r["rms_position_error"])])
-        row = {"controller": key[0], "vehicle": key[1], "wind": key[2], "n": len(g),
-               "crashes": sum(r["crashed"] for r in g)}
-        if e.size:
-            row.update(median=float(np.median(e)), p95=float(np.percentile(e, 95)), max=float(e.max()))
-        table.append(row)
-    out["groups"] = table
+    for r in rows:
+        groups.setdefault(tuple(r[f] if f != "wind" else wind_band(r["wind"]) for f in fields), []).append(r)
+    return [_group(tuple(zip(fields, k)), groups[k]) for k in sorted(groups, key=order)]
+
+
+def summarize(rows: list) -> dict:
+    """The campaign's numbers. Outcomes (OUTCOMES): ok, crash, descent (ended in the autopilot's
+    controlled descent), refused (not flown: the runner refused it before take-off), error (failed
+    in flight). The crash rate (95 % Clopper-Pearson interval) is over the flights flown (ok,
+    crash, descent); descents and refusals are counted apart and are never successes. Tables: per
+    controller x vehicle x wind band (`groups`; bands by number), per event class (`events`:
+    rotor-loss, dropout, none) and per event x vehicle x controller (`event_groups`); each row
+    with n, flown, crashes, the interval, descents, refused, errors, and the RMS error's median,
+    95th percentile and max over the flights that did not crash and have an error (a flight that
+    crashed before its measured part has none: NaN)."""
+    rows = [_complete(r) for r in rows]
+    total = _group((), rows) if rows else {"n": 0, "flown": 0, "crashes": 0, "descents": 0, "refused": 0, "errors": 0}
+    out = {"flights": len(rows), "flown": total["flown"], "errors": total["refused"] + total["errors"],
+           "refused": total["refused"], "failed_in_flight": total["errors"], "crashes": total["crashes"],
+           "descents": total["descents"], "redraws": sum(r["redraws"] for r in rows)}
+    if "crash_rate" in total:
+        out["crash_rate"], out["crash_rate_95"] = total["crash_rate"], total["crash_rate_95"]
+    ev = {e: i for i, e in enumerate(EVENTS)}
+    out["groups"] = _table(rows, ("controller", "vehicle", "wind"), lambda k: (k[0], k[1], _band_order(k[2])))
+    out["events"] = _table(rows, ("event",), lambda k: ev.get(k[0], 9))
+    out["event_groups"] = _table(rows, ("event", "vehicle", "controller"), lambda k: (ev.get(k[0], 9), k[1], k[2]))
     return out
 
 
-def report_text(s: dict) -> str:
-    """The summary as text: totals, the crash rate, and the markdown table of the groups."""
-    lines = [f"flights {s['flights']}, flown {s['flown']}, errors {s['errors']}, crashes {s['crashes']}, "
-             f"plans redrawn for the floor {s['redraws']}"]
-    if "crash_rate" in s:
-        lo, hi = s["crash_rate_95"]
-        lines.append(f"crash rate {100 * s['crash_rate']:.3f} % (95 % Clopper-Pearson {100 * lo:.3f} - "
-                     f"{100 * hi:.3f} %)")
-    lines.append("| controller | vehicle | wind [m/s] | n | crashes | RMS median [cm] | 95th [cm] | max [cm] |")
-    lines.append("|---|---|---|---|---|---|---|---|")
-    for g in s["groups"]:
+def _markdown(table: list, fields: tuple) -> list:
+    head = " | ".join({"wind": "wind [m/s]"}.get(f, f) for f in fields)
+    lines = [f"| {head} | n | flown | crashes | crash rate (95 % CP) | descents | refused | errors | "
+             f"RMS median [cm] | 95th [cm] | max [cm] |", "|" + "---|" * (len(fields) + 10)]
+    for g in table:
         def cm(k):
             return f"{100 * g[k]:.2f}" if k in g else "-"
-        lines.append(f"| {g['controller']} | {g['vehicle']} | {g['wind']} | {g['n']} | {g['crashes']} | "
-                     f"{cm('median')} | {cm('p95')} | {cm('max')} |")
+        rate = "-"
+        if "crash_rate" in g:
+            lo, hi = g["crash_rate_95"]
+            rate = f"{100 * g['crash_rate']:.1f} % [{100 * lo:.2f}, {100 * hi:.2f}]"
+        keys = " | ".join(str(g[f]) for f in fields)
+        lines.append(f"| {keys} | {g['n']} | {g['flown']} | {g['crashes']} | {rate} | {g['descents']} | "
+                     f"{g['refused']} | {g['errors']} | {cm('median')} | {cm('p95')} | {cm('max')} |")
+    return lines
+
+
+def report_text(s: dict) -> str:
+    """The summary as text: totals, the crash rate, and the markdown tables (per controller x
+    vehicle x wind band, per event class, per event x vehicle x controller)."""
+    lines = [f"flights {s['flights']}, flown {s['flown']}, crashes {s['crashes']}, controlled descents "
+             f"{s.get('descents', 0)}, refused before take-off {s.get('refused', s['errors'])}, failed in flight "
+             f"{s.get('failed_in_flight', 0)}, plans redrawn for the floor {s['redraws']}"]
+    if "crash_rate" in s:
+        lo, hi = s["crash_rate_95"]
+        lines.append(f"crash rate {100 * s['crash_rate']:.3f} % of the flights flown (95 % Clopper-Pearson "
+                     f"{100 * lo:.3f} - {100 * hi:.3f} %)")
+    for title, key, fields in (("per controller x vehicle x wind band", "groups", ("controller", "vehicle", "wind")),
+                               ("per event class", "events", ("event",)),
+                               ("per event x vehicle x controller", "event_groups", ("event", "vehicle", "controller"))):
+        if key in s:
+            lines += ["", title, ""] + _markdown(s[key], fields)
     return "\n".join(lines)
 
 
@@ -536,8 +657,8 @@ def _parser() -> _Parser:
         q = sub.add_parser(name, help=what, description=what)
         q.add_argument("--seed", type=int, default=1, help="campaign seed (default 1)")
         q.add_argument("--wind-min", type=_finite, default=0.0, help="lowest steady wind [m/s] (default 0)")
-        q.add_argument("--wind-max", type=_finite, default=15.0,
-                       help=f"highest steady wind [m/s] (default 15, at most {WIND_LIMIT:g})")
+        q.add_argument("--wind-max", type=_finite, default=CampaignSpec.wind_max,
+                       help=f"highest steady wind [m/s] (default {CampaignSpec.wind_max:g}, at most {WIND_LIMIT:g})")
         q.add_argument("--vehicles", default=",".join(VEHICLES), help=f"comma-separated (default {','.join(VEHICLES)})")
         q.add_argument("--controllers", default=",".join(CONTROLLERS),
                        help=f"comma-separated (default {','.join(CONTROLLERS)})")

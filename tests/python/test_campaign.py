@@ -49,18 +49,18 @@ def test_draw_is_deterministic_per_flight_and_inside_the_envelope():
     seen = set()
     for i in range(400):
         f = campaign.draw(spec, i)
-        seen.add((f.vehicle, f.controller, f.scenario))
+        seen.add((f.vehicle, f.controller, f.event))
         w = np.array(f.waypoints)
         assert 3 <= len(w) <= 5
         assert np.all(w >= np.array(spec.box_lo) - 1e-9) and np.all(w <= np.array(spec.box_hi) + 1e-9)
         assert np.all(np.linalg.norm(np.diff(w, axis=0), axis=1) >= 0.5)
         assert 0 <= f.wind <= spec.wind_max and 0 <= f.latency <= spec.latency_max
-        if f.scenario == "rotor-failure":
-            assert f.vehicle in campaign.HEXACOPTERS
-    # every vehicle, controller and scenario kind occurs
+        if f.event == "rotor-loss":
+            assert f.vehicle in campaign.HEXACOPTERS and 0 <= f.fault_rotor < 6 and 0 <= f.fault_fraction < 1
+    # every vehicle, controller and event class occurs
     assert {v for v, _, _ in seen} == set(campaign.VEHICLES)
     assert {c for _, c, _ in seen} == set(campaign.CONTROLLERS)
-    assert {s for _, _, s in seen} == {"diagonal", "dropout", "rotor-failure"}
+    assert {e for _, _, e in seen} == {"none", "dropout", "rotor-loss"}
 
 
 def test_wind_band_vehicles_and_controllers_can_be_narrowed():
@@ -77,7 +77,7 @@ def test_wind_band_vehicles_and_controllers_can_be_narrowed():
 
 
 def test_the_replay_command_draws_the_same_flight():
-    spec = campaign.CampaignSpec(seed=3, wind_min=20.0, wind_max=25.0, vehicles=("firefly",),
+    spec = campaign.CampaignSpec(seed=3, wind_min=20.0, wind_max=24.0, vehicles=("firefly",),
                                  controllers=("inversion", "se3"), floor=0.25)
     cmd = campaign.replay_command(spec, 17).split()
     assert cmd[:2] == ["flatrate-campaign", "replay"]
@@ -89,7 +89,7 @@ def test_the_replay_command_draws_the_same_flight():
     p.add_argument("--vehicles")
     p.add_argument("--controllers")
     parsed = p.parse_args(args)
-    assert parsed.seed == 3 and parsed.index == 17 and parsed.wind_min == 20 and parsed.wind_max == 25
+    assert parsed.seed == 3 and parsed.index == 17 and parsed.wind_min == 20 and parsed.wind_max == 24
     assert parsed.floor == 0.25 and parsed.vehicles == "firefly" and parsed.controllers == "inversion,se3"
     assert campaign.replay_command(campaign.CampaignSpec(seed=3), 2) == "flatrate-campaign replay --seed 3 --index 2"
 

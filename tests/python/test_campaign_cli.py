@@ -102,13 +102,16 @@ def test_the_report_groups_by_controller_vehicle_and_numeric_wind_band():
             _row(4, "inversion", "quadrotor_x", 2.0, 0.01), _row(5, "inversion", "firefly", 1.0, 0.0, status="error")]
     s = campaign.summarize(rows)
     keys = [(g["controller"], g["vehicle"], g["wind"]) for g in s["groups"]]
-    assert keys == [("inversion", "quadrotor_x", "0-5"), ("se3", "firefly", "5-10"), ("se3", "firefly", "10-15")]
-    g = s["groups"][1]
+    # the refused flight is a row of its class too (refused 1, flown 0), never a success
+    assert keys == [("inversion", "firefly", "0-5"), ("inversion", "quadrotor_x", "0-5"), ("se3", "firefly", "5-10"),
+                    ("se3", "firefly", "10-15")]
+    assert (s["groups"][0]["refused"], s["groups"][0]["flown"]) == (1, 0)
+    g = s["groups"][2]
     assert (g["n"], g["crashes"]) == (3, 1)
     assert g["median"] == pytest.approx(0.03) and g["p95"] == pytest.approx(0.039) and g["max"] == 0.04
     assert s["errors"] == 1 and s["flown"] == 5 and s["crashes"] == 1
     text = campaign.report_text(s)
-    assert "| se3 | firefly | 5-10 | 3 | 1 | 3.00 | 3.90 | 4.00 |" in text
+    assert "| se3 | firefly | 5-10 | 3 | 3 | 1 | 33.3 % [0.84, 90.57] | 0 | 0 | 0 | 3.00 | 3.90 | 4.00 |" in text
     assert campaign.wind_band(math.nan) == "n/a"
 
 
@@ -127,15 +130,15 @@ def test_the_figure_shares_its_axes(tmp_path):
 def test_a_run_with_errored_flights_exits_1_and_says_how_many(tmp_path, monkeypatch, capsys):
     real = campaign._fly
 
-    def fly(flight, spec, log=None):
+    def fly(flight, spec, log=None, times=None):
         if flight.index == 1:
             raise FlatrateError(-1, "the test's refusal")
-        return real(flight, spec, log)
+        return real(flight, spec, log, times)
     monkeypatch.setattr(campaign, "_fly", fly)
     code = campaign.main(["run", "-n", "2", "--duration", "0.2", "--quiet", "--out", str(tmp_path / "c.csv")])
     out = capsys.readouterr()
     assert code == 1
-    assert "flights 2, flown 1, errors 1" in out.out
+    assert "flights 2, flown 1, crashes 0, controlled descents 0, refused before take-off 1, failed in flight 0" in out.out
     assert "flatrate-campaign: 1 of 2 flights ended in an error (the first, flight 1: the test's refusal" in out.err
     assert [r["status"] for r in campaign.read_rows(tmp_path / "c.csv")] == ["ok", "error"]
 
