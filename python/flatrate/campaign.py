@@ -680,7 +680,7 @@ def _parser() -> _Parser:
     rp.add_argument("--index", type=int, required=True, help="the flight's index (>= 0)")
     rp.add_argument("--log", default=None, help="write the flight's CSV log here")
     rep = sub.add_parser("report", help="the report of a campaign CSV", description="the report of a campaign CSV")
-    rep.add_argument("csv")
+    rep.add_argument("csv", nargs="+", help="one or more campaign CSVs (e.g. the parts of a run split with --first), reported as one")
     rep.add_argument("--figure", default=None, help="write the error-against-wind figure here (PNG, PDF, ...)")
     return p
 
@@ -791,7 +791,7 @@ def _main(argv) -> int:
             _fly(f, spec, log=args.log)
         return 0 if row["status"] == "ok" else 1
     try:
-        rows = read_rows(args.csv)
+        rows = [r for path in args.csv for r in read_rows(path)]
     except ValueError as e:
         raise UsageError(str(e)) from None
     s = summarize(rows)

@@ -178,3 +178,11 @@ def test_a_csv_of_an_earlier_campaign_still_reports(tmp_path):
     campaign.write_rows(rows2, tmp_path / "new.csv")
     back = campaign.read_rows(tmp_path / "new.csv")
     assert back[0]["outcome"] == "descent" and back[0]["event"] == "dropout" and back[0]["fault_time"] == -1.0
+
+
+def test_report_reads_the_parts_of_a_split_run_as_one(tmp_path, capsys):
+    campaign.write_rows([_row(0, "none", "ok"), _row(1, "none", "crash")], tmp_path / "a.csv")
+    campaign.write_rows([_row(2, "rotor-loss", "descent")], tmp_path / "b.csv")
+    assert campaign.main(["report", str(tmp_path / "a.csv"), str(tmp_path / "b.csv")]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("flights 3, flown 3, crashes 1, controlled descents 1, refused before take-off 0")
