@@ -163,6 +163,26 @@ TYPED_TEST(ControlChainTyped, AfterAFailureTheLoopSlowsToTheRotorsLeft) {
     ASSERT_TRUE(chain.set_failure_mask(0u).ok());
     EXPECT_EQ(chain.bandwidth_scale(), S(1));
     EXPECT_EQ(chain.rate_limit_xy(), model.rate_max_xy());
+    // INDI by the same rule on its own loops: attitude and rate gains by s, position by s^2 and s,
+    // its rate bound the braking rule's (without it, 193 of 205 random rotor losses on the
+    // tilted hexacopter crashed in issue 27's campaign).
+    ControlChainOptions<S> io;
+    io.outer_loop = OuterLoopType::kIndi;
+    ControlChain<S> indi;
+    ASSERT_TRUE(indi.configure(model, io).ok());
+    const ControllerGains k;
+    ASSERT_TRUE(usable(indi.set_failure_mask(1u).status));
+    const S s = std::sqrt(a1 / a0);
+    const auto& g = indi.outer_loop().indi().gains();
+    EXPECT_NEAR(indi.bandwidth_scale(), s, S(1e-5));
+    EXPECT_NEAR(g.k_rate, S(k.indi_k_rate) * s, S(1e-3));
+    EXPECT_NEAR(g.k_att_z, S(k.indi_k_att_z) * s, S(1e-4));
+    EXPECT_NEAR(g.k_p, S(k.indi_k_p) * s * s, S(1e-3));
+    EXPECT_NEAR(g.k_v, S(k.indi_k_v) * s, S(1e-4));
+    EXPECT_NEAR(g.rate_max_xy, w1, S(1e-4));
+    ASSERT_TRUE(indi.set_failure_mask(0u).ok());
+    EXPECT_EQ(indi.outer_loop().indi().gains().k_rate, S(k.indi_k_rate));
+    EXPECT_EQ(indi.outer_loop().indi().gains().rate_max_xy, model.rate_max_xy());
   }
 }
 

@@ -248,13 +248,15 @@ class ControlChain {
   // authority the rotors left have, and the acceleration and jerk channels' bandwidths scaled
   // by sqrt(alpha_left / alpha) (at least 1/4): attitude demands the rotors left can follow,
   // with room for yaw where it is kept (the tilted hexacopter), and no saturation into a crash
-  // in strong wind where the vehicle spins with yaw given up (the FireFly).
+  // in strong wind where the vehicle spins with yaw given up (the FireFly). INDI's loops follow
+  // the same rule: with its configured gains it crashed 193 of 205 random rotor losses on the
+  // tilted hexacopter in issue 27's campaign (docs/comparison.md).
   // With the intact vehicle's bandwidth the tilted hexacopter minus a rotor (its yaw authority
   // 0.76 of 14.3 rad/s^2 at hover) saturated into a yaw spin and crashed in 27 % of random
   // losses (bench/README.md, "A rotor lost at a random time").
   static void fit_outer_loop_to_rotors(const Model& model, const Allocator<Scalar, Rotors>& allocator,
                                        OuterLoop<Scalar>* outer) {
-    if (outer->type() != OuterLoopType::kInversion) return;
+    if (outer->type() != OuterLoopType::kInversion && outer->type() != OuterLoopType::kIndi) return;
     if (allocator.failure_mask() == 0u) {
       outer->adapt_inversion(model.rate_max_xy(), Scalar(1));
       return;

@@ -179,10 +179,28 @@ class OuterLoop {
   /// jerk_omega) scaled by `scale` in (0, 1] (1: the configured gains again), keeping its
   /// memory. With pole placement each gain is a power of omega (gain_design.hpp): k_p_a, k_v_a
   /// scale by s^2, s; k_p_j, k_v_j, k_a_j by s^3, s^2, s; k_a_a, the integral and yaw gains
-  /// stay. A bound not positive and finite or a scale outside (0, 1] leaves that one as it is;
-  /// another outer loop is left alone. Float arithmetic, no message formatted: callable in
+  /// stay. A bound not positive and finite or a scale outside (0, 1] leaves that one as it is.
+  /// INDI by the same rule on its loops (attitude and rate gains by s, k_p by s^2, k_v by s,
+  /// its rate bound); SE(3) and the cascade are left alone. Float arithmetic, no message formatted: callable in
   /// flight (on_rotor_speeds).
   void adapt_inversion(Scalar rate_max_xy, Scalar scale) {
+#if FLATRATE_BASELINES
+    if (configured_ && type_ == OuterLoopType::kIndi) {  // INDI: the same rule on its own loops
+      if (scale > Scalar(0) && scale <= Scalar(1)) {
+        baselines::IndiGains<Scalar> g = indi_gains0_;
+        g.k_p *= scale * scale;
+        g.k_v *= scale;
+        g.k_att *= scale;
+        g.k_att_z *= scale;
+        g.k_rate *= scale;
+        g.k_rate_z *= scale;
+        if (rate_max_xy > Scalar(0) && math::finite(rate_max_xy)) g.rate_max_xy = rate_max_xy;
+        indi_.set_gains_checked(g);  // scaled copies of the checked gains
+        bandwidth_scale_ = scale;
+      }
+      return;
+    }
+#endif
     if (!configured_ || type_ != OuterLoopType::kInversion) return;
     if (rate_max_xy > Scalar(0) && math::finite(rate_max_xy)) inversion_.set_rate_max_xy_checked(rate_max_xy);
     if (scale > Scalar(0) && scale <= Scalar(1)) {
@@ -304,6 +322,7 @@ class OuterLoop {
         e = c.set_gains(g);
         if (!e.ok()) return e;
         indi_ = c;
+        indi_gains0_ = g;
         measured_rotors_ = settings.indi_measured_rotors;
         break;
       }
@@ -427,6 +446,7 @@ class OuterLoop {
   baselines::Se3Controller<Scalar> se3_;
   baselines::CascadedController<Scalar> cascade_;
   baselines::IndiController<Scalar> indi_;
+  baselines::IndiGains<Scalar> indi_gains0_;  // as configured (adapt_inversion scales them)
   bool measured_rotors_ = false;  // INDI: read measured rotor speeds (indi_measured_rotors)
 #endif
 };

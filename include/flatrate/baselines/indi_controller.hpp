@@ -105,6 +105,9 @@ class IndiController {
     return ok_error();
   }
   const Gains& gains() const { return gains_; }
+  /// set_gains() for gains known to pass its checks (scaled copies of checked ones: the control
+  /// chain after a rotor failure), keeping the filters and the motor model; no message formatted.
+  void set_gains_checked(const Gains& g) { gains_ = g; }
 
   /// Forget the filters and the motor model: the next update() starts them on its inputs.
   void reset() {
