@@ -464,6 +464,7 @@ TEST(BridgeProcesses, WaypointsFromAGroundStationAreFlown) {
   w.max_velocity = 1.0;
   w.max_acceleration = 2.0;
   w.cost = 4;
+  w.start_utime = 0;  // from the estimate now (unset, it is the stack's garbage)
   std::vector<unsigned char> b(static_cast<std::size_t>(w.getEncodedSize()));
   w.encode(b.data(), 0, static_cast<int>(b.size()));
   l.publish_raw("FLATRATE_WAYPOINTS", b);
@@ -627,6 +628,7 @@ TEST(BridgeProcesses, RefusedWaypointsAreRejectedMessagesWithTheirReasonInTheSta
   w.max_velocity = 1.0;
   w.max_acceleration = 2.0;
   w.cost = 4;
+  w.start_utime = 0;  // from the estimate now (left unset, the stack's garbage was a hand-over time)
   struct Case {
     std::vector<std::vector<double>> p;
     double vmax;
