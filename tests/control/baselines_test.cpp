@@ -12,6 +12,23 @@
 namespace flatrate {
 namespace {
 
+// The random inputs of the sweeps: case i's entries uniform in [-1, 1] times 5, or on odd cases
+// times 10^U(-30, 30) (overflow and underflow on purpose); a random, possibly tiny quaternion.
+template <class S>
+struct RandomInputs {
+  std::mt19937 rng;
+  std::uniform_real_distribution<double> uni{-1, 1}, ex{-30, 30};
+  explicit RandomInputs(unsigned seed) : rng(seed) {}
+  void operator()(int i, FlatReference<S>* r, VehicleState<S>* st) {
+    const double sc = (i % 2) ? std::pow(10.0, ex(rng)) : 5.0;
+    auto rnd = [&]() { return Eigen::Matrix<S, 3, 1>(S(uni(rng) * sc), S(uni(rng) * sc), S(uni(rng) * sc)); };
+    r->p = rnd(); r->v = rnd(); r->a = rnd(); r->j = rnd(); r->snap = rnd();
+    r->yaw = S(uni(rng) * 10); r->yaw_rate = S(uni(rng));
+    st->p_W = rnd(); st->v_W = rnd(); st->a_W = rnd(); st->w_B = rnd();
+    st->q_WB.coeffs() << S(uni(rng)), S(uni(rng)), S(uni(rng)), S(uni(rng));
+  }
+};
+
 template <class Scalar>
 class BaselinesTest : public ::testing::Test {};
 using Scalars = ::testing::Types<float, double>;
@@ -105,17 +122,12 @@ TYPED_TEST(BaselinesTest, NonFiniteAndRandomInputsStayFinite) {
       EXPECT_TRUE(u.u_i.allFinite());
     }
   }
-  std::mt19937 rng(7);
-  std::uniform_real_distribution<double> uni(-1, 1), ex(-30, 30);
+  RandomInputs<S> draw(7);
   const int n = testing_util::test_cases(1000);
   for (int i = 0; i < n; ++i) {
-    const double sc = (i % 2) ? std::pow(10.0, ex(rng)) : 5.0;
-    auto rnd = [&]() { return Eigen::Matrix<S, 3, 1>(S(uni(rng) * sc), S(uni(rng) * sc), S(uni(rng) * sc)); };
     FlatReference<S> r;
     VehicleState<S> st;
-    r.p = rnd(); r.v = rnd(); r.a = rnd(); r.j = rnd(); r.yaw = S(uni(rng) * 10); r.yaw_rate = S(uni(rng));
-    st.p_W = rnd(); st.v_W = rnd(); st.a_W = rnd(); st.w_B = rnd();
-    st.q_WB.coeffs() << S(uni(rng)), S(uni(rng)), S(uni(rng)), S(uni(rng));
+    draw(i, &r, &st);
     const VirtualCommand<S> a = se3.update(r, st, S(0.001));
     const VirtualCommand<S> b = cas.update(r, st, S(0.001));
     ASSERT_TRUE(a.u_i.allFinite()) << i;
@@ -206,24 +218,19 @@ TYPED_TEST(BaselinesTest, IndiStaysFiniteOnNonFiniteAndRandomInputs) {
   }
   indi.observe_applied(Eigen::Matrix<S, 4, 1>::Constant(nan));  // ignored
   indi.observe_rotor_output(Eigen::Matrix<S, 4, 1>::Constant(nan));
-  std::mt19937 rng(11);
-  std::uniform_real_distribution<double> uni(-1, 1), ex(-30, 30);
+  RandomInputs<S> draw(11);
   const int n = testing_util::test_cases(1000);
   for (int i = 0; i < n; ++i) {
-    const double sc = (i % 2) ? std::pow(10.0, ex(rng)) : 5.0;
-    auto rnd = [&]() { return Eigen::Matrix<S, 3, 1>(S(uni(rng) * sc), S(uni(rng) * sc), S(uni(rng) * sc)); };
     FlatReference<S> r;
     VehicleState<S> st;
-    r.p = rnd(); r.v = rnd(); r.a = rnd(); r.j = rnd(); r.snap = rnd(); r.yaw = S(uni(rng) * 10);
-    st.p_W = rnd(); st.v_W = rnd(); st.a_W = rnd(); st.w_B = rnd();
-    st.q_WB.coeffs() << S(uni(rng)), S(uni(rng)), S(uni(rng)), S(uni(rng));
+    draw(i, &r, &st);
     const VirtualCommand<S> u = indi.update(r, st, S(i % 3 == 0 ? 0.001 : 0.01));
     ASSERT_TRUE(u.u_i.allFinite()) << i;
     ASSERT_TRUE(indi.external_specific_force().allFinite()) << i;
     EXPECT_GE(u.u_i(3), indi.gains().thrust_min);
     EXPECT_LE(u.u_i(3), indi.gains().thrust_max);
     Eigen::Matrix<S, 4, 1> applied;
-    applied << rnd(), S(uni(rng) * 40);
+    applied << st.a_W, S(draw.uni(draw.rng) * 40);  // random too, at the case's scale
     indi.observe_applied(applied);
   }
 }

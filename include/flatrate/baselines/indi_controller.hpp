@@ -41,6 +41,7 @@
 #include <Eigen/Core>
 #include <cstdint>
 
+#include "flatrate/baselines/flat_attitude.hpp"
 #include "flatrate/control/heading.hpp"
 #include "flatrate/control/low_pass.hpp"
 #include "flatrate/control/math.hpp"
@@ -186,7 +187,6 @@ class IndiController {
     const Vector3 w_dot_r = rotors.template head<3>();
 
     // --- H on both sides ----------------------------------------------------------------------
-    using std::sqrt;
     if (!stepping) {
       acceleration_.reset(state.a_W);
       thrust_vector_.reset(thrust_vector);
@@ -206,7 +206,6 @@ class IndiController {
     const Vector3 a_c = ref.a + gains_.k_p * (ref.p - state.p_W) + gains_.k_v * (ref.v - state.v_W);
     external_ = acceleration_.y + g * Vector3::UnitZ() - thrust_vector_.y;
     const Vector3 tau_c = a_c + g * Vector3::UnitZ() - external_;
-    const Scalar tau_norm = sqrt(tau_c.squaredNorm());
     Scalar T = tau_c.dot(z_B);
     if (!(T >= gains_.thrust_min)) {
       T = gains_.thrust_min;
@@ -216,25 +215,21 @@ class IndiController {
       flags |= kFlagThrustLimited;
     }
     // --- the attitude asked for, and the flat map's rate and angular-acceleration feed-forward --
-    const Vector3 z_c = tau_norm > Scalar(1e-6) ? Vector3(tau_c / tau_norm) : Vector3(Vector3::UnitZ());
-    const Vector3 heading = ref.follow_heading ? detail::heading_direction(R)
-                                               : Vector3(math::cos(ref.yaw), math::sin(ref.yaw), Scalar(0));
-    const Scalar yaw_rate = ref.follow_heading ? Scalar(0) : ref.yaw_rate;
+    // (flat_attitude.hpp, shared with SE(3))
+    const FlatAttitude<Scalar> fa = flat_attitude<Scalar>(tau_c, ref, R, gains_.thrust_min);
+    const Matrix3& R_c = fa.R_d;
+    const Vector3& W_r = fa.W_d;
+    const Scalar inv_F = fa.inv_F, yaw_rate = fa.yaw_rate;
     const Scalar yaw_acc = ref.follow_heading ? Scalar(0) : ref.yaw_acceleration;
-    Matrix3 R_c;
-    heading_attitude<Scalar>(z_c, heading, Vector3(R.col(0)), &R_c);
-    const Scalar inv_F = Scalar(1) / (tau_norm > gains_.thrust_min ? tau_norm : gains_.thrust_min);
-    const Scalar W_ry = R_c.col(0).dot(ref.j) * inv_F;
-    const Vector3 W_r(-R_c.col(1).dot(ref.j) * inv_F, W_ry, heading_body_rate<Scalar>(R_c, yaw_rate, W_ry));
     // d/dt of W_r (with T_dot = z_c . j): as the inversion's feed-forward (position_controller.hpp)
-    const Scalar T_dot = z_c.dot(ref.j);
+    const Scalar T_dot = R_c.col(2).dot(ref.j);
     const Scalar Wd_x = (-R_c.col(1).dot(ref.snap) - Scalar(2) * T_dot * W_r.x()) * inv_F + W_r.y() * W_r.z();
     const Scalar Wd_y = (R_c.col(0).dot(ref.snap) - Scalar(2) * T_dot * W_r.y()) * inv_F - W_r.x() * W_r.z();
     const Vector3 W_r_dot(Wd_x, Wd_y, heading_body_acceleration<Scalar>(R_c, W_r, yaw_rate, yaw_acc, Wd_y));
 
     // --- attitude -> rates -> angular acceleration asked for -----------------------------------
-    const Matrix3 X = R_c.transpose() * R;  // R_c' R
-    const Vector3 e_R = Scalar(0.5) * Vector3(X(2, 1) - X(1, 2), X(0, 2) - X(2, 0), X(1, 0) - X(0, 1));
+    Matrix3 X;  // R_c' R
+    const Vector3 e_R = attitude_error<Scalar>(R_c, R, &X);
     const Matrix3 Xt = X.transpose();  // R' R_c
     Vector3 W_c = Xt * W_r - Vector3(gains_.k_att * e_R.x(), gains_.k_att * e_R.y(), gains_.k_att_z * e_R.z());
     const Scalar rxy = gains_.rate_max_xy, rz = gains_.rate_max_z;

@@ -26,6 +26,7 @@
 #include <Eigen/Core>
 #include <Eigen/LU>
 
+#include "flatrate/baselines/flat_attitude.hpp"
 #include "flatrate/control/heading.hpp"
 #include "flatrate/control/math.hpp"
 #include "flatrate/control/types.hpp"
@@ -109,16 +110,11 @@ class Se3Controller {
       integral_ = (integral_ + gains_.k_i * dt * e_x).cwiseMax(-m).cwiseMin(m);
     }
     const Vector3 F = -gains_.k_x * e_x - gains_.k_v * e_v - integral_ + g * Vector3::UnitZ() + ref.a;
-    using std::sqrt;
-    const Scalar F_norm = sqrt(F.squaredNorm());
-    Vector3 b3d = F_norm > Scalar(1e-6) ? Vector3(F / F_norm) : Vector3(Vector3::UnitZ());
-    // The desired heading: the reference yaw, or the current heading (ref.follow_heading).
-    const Vector3 b1d = ref.follow_heading ? detail::heading_direction(R)
-                                           : Vector3(math::cos(ref.yaw), math::sin(ref.yaw), Scalar(0));
-    const Scalar yaw_rate_ref = ref.follow_heading ? Scalar(0) : ref.yaw_rate;
-    Matrix3 R_d;  // degenerate (b3d normal to the heading plane): x_B kept from the current attitude
-    heading_attitude<Scalar>(b3d, b1d, Vector3(R.col(0)), &R_d);
-    const auto b2d = R_d.col(1);
+    // R_d and the desired angular velocity from the reference jerk through the flat map (eq 5-6,
+    // 8 with R_d): flat_attitude.hpp, shared with INDI.
+    const FlatAttitude<Scalar> fa = flat_attitude<Scalar>(F, ref, R, gains_.thrust_min);
+    const Matrix3& R_d = fa.R_d;
+    const Vector3& W_d = fa.W_d;
     // Thrust: F projected on the current b3 (Lee eq 15).
     Scalar T = F.dot(R.col(2));
     if (!(T >= gains_.thrust_min)) {
@@ -128,13 +124,9 @@ class Se3Controller {
       T = gains_.thrust_max;
       flags |= kFlagThrustLimited;
     }
-    // Desired angular velocity from the reference jerk through the flat map (eq 5-6, 8 with R_d).
-    const Scalar inv_F = Scalar(1) / (F_norm > gains_.thrust_min ? F_norm : gains_.thrust_min);
-    const Scalar W_dy = R_d.col(0).dot(ref.j) * inv_F;
-    const Vector3 W_d(-b2d.dot(ref.j) * inv_F, W_dy, heading_body_rate<Scalar>(R_d, yaw_rate_ref, W_dy));
     // Lee eq 10-11, 16.
-    const Matrix3 X = R_d.transpose() * R;  // R_d' R
-    const Vector3 e_R = Scalar(0.5) * Vector3(X(2, 1) - X(1, 2), X(0, 2) - X(2, 0), X(1, 0) - X(0, 1));
+    Matrix3 X;  // R_d' R
+    const Vector3 e_R = attitude_error<Scalar>(R_d, R, &X);
     const Vector3 W_d_B = X.transpose() * W_d;  // R' R_d W_d
     const Vector3& W = state.w_B;
     const Vector3 e_W = W - W_d_B;
