@@ -408,10 +408,11 @@ FLATRATE_API int flatrate_controller_create(const flatrate_vehicle* vehicle, con
                         o.thrust_max);
     co.settings.thrust_min = o.thrust_min;
     co.settings.thrust_max = o.thrust_max;
-    // The vehicle's model with this rate_brake_angle (the geometry is not validated again).
+    // The vehicle's model with this rate_brake_angle and the rate loop's lag (the geometry is not validated again).
     flatrate::VehicleModelD model = vehicle->model;
     flatrate::VehicleModelOptions<double> mo = model.options();
     mo.rate_brake_angle = o.rate_brake_angle;
+    mo.rate_brake_delay = co.rate_loop_delay();  // as the Autopilot's (AutopilotOptions::vehicle)
     flatrate::Error e = model.set_options(mo);
     if (!e.ok()) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());
     auto c = std::make_unique<flatrate_controller>();

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <string>
 
 #include "flatrate/allocation/vehicle_model.hpp"
 #include "geometries.hpp"
@@ -42,8 +43,23 @@ TEST(VehicleModel, RateBoundFollowsTheAuthorityAndTheBrakingAngle) {
   EXPECT_GT(alpha, 40.0);  // the FireFly: ~48 rad/s^2 (pitch)
   EXPECT_LT(alpha, 60.0);
   EXPECT_GT(m.yaw_authority(), 0.0);
-  EXPECT_NEAR(m.rate_max_xy(), std::sqrt(2 * alpha * 0.25), 1e-12);
+  // The default rule: braking one rate-loop time constant (1 / 20 s) late, the vehicle stops
+  // within 0.25 rad: w tau + w^2 / (2 alpha) = 0.25 (the defining equation, not the root's form).
+  const double w = m.rate_max_xy();
+  EXPECT_NEAR(w * 0.05 + w * w / (2 * alpha), 0.25, 1e-12);
+  EXPECT_LT(w, std::sqrt(2 * alpha * 0.25));  // a delay lowers the bound
+  EXPECT_GT(w, 2.5);                          // the FireFly: about 3.0 rad/s
   VehicleModelOptions<double> o;
+  o.rate_brake_delay = 0;  // no delay: w^2 = 2 alpha angle
+  ASSERT_TRUE(m.set_options(o).ok());
+  EXPECT_NEAR(m.rate_max_xy(), std::sqrt(2 * alpha * 0.25), 1e-12);
+  o.rate_brake_delay = 0.2;
+  o.rate_brake_angle = 1.0;
+  ASSERT_TRUE(m.set_options(o).ok());
+  EXPECT_NEAR(m.rate_max_xy() * 0.2 + m.rate_max_xy() * m.rate_max_xy() / (2 * alpha), 1.0, 1e-12);
+  EXPECT_NEAR(m.rate_bound(alpha / 4) * 0.2 + m.rate_bound(alpha / 4) * m.rate_bound(alpha / 4) / (alpha / 2), 1.0,
+              1e-12);  // the same rule at another authority (after a rotor failure)
+  o.rate_brake_delay = 0;
   o.rate_brake_angle = 2.0;  // sqrt(2 * 48 * 2) > 10: the cap
   ASSERT_TRUE(m.set_options(o).ok());
   EXPECT_EQ(m.rate_max_xy(), 10.0);
@@ -71,6 +87,13 @@ TEST(VehicleModel, BadInputIsRefusedAndNothingChanges) {
   o = VehicleModelOptions<double>();
   o.rate_brake_angle = 3;
   EXPECT_EQ(m.set_options(o).status, Status::kInvalidArgument);
+  for (double delay : {-1e-3, 1.5, std::nan("")}) {
+    o = VehicleModelOptions<double>();
+    o.rate_brake_delay = delay;
+    const Error e = m.set_options(o);
+    EXPECT_EQ(e.status, Status::kInvalidArgument) << delay;
+    EXPECT_NE(std::string(e.message.c_str()).find("rate_brake_delay"), std::string::npos) << e.message.c_str();
+  }
   o = VehicleModelOptions<double>();
   o.allocation.max_condition = 0.5;
   EXPECT_EQ(m.build(make_firefly<double>(), o).status, Status::kInvalidArgument);

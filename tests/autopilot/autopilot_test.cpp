@@ -222,8 +222,9 @@ TYPED_TEST(AutopilotTest, AFarHoldPointIsApproachedAtBoundedSpeedNotStepped) {
   EXPECT_GT(fastest, 2.0 * V);
 }
 
-// The roll/pitch rate bound (AutopilotOptions::rate_brake_angle): w_max = sqrt(2 alpha angle)
-// with alpha the smallest of the largest +-roll / +-pitch angular accelerations at hover.
+// The roll/pitch rate bound (AutopilotOptions::rate_brake_angle): braking one rate-loop time
+// constant tau = 1 / rate_kp_xy late, the vehicle stops within the angle, w tau + w^2 / (2 alpha)
+// = angle, with alpha the smallest of the largest +-roll / +-pitch angular accelerations at hover.
 // alpha here comes from an independent brute-force LP over the rotor-speed box of the exact
 // control effectiveness B (allocation_matrix.hpp): maximize B_axis x subject to B_other x = 0,
 // x_i = n_i^2 in [n_min^2, n_max^2] (thrust and yaw free: roll/pitch come first in eq 17's
@@ -275,21 +276,26 @@ TEST(Autopilot, RollPitchRatesAreBoundedByTheBrakingAuthority) {
       }
     }
     const double alpha = brute_force_authority(g);
-    for (double angle : {0.1, 0.25, 1.0, 2.0}) {
-      AutopilotOptions<double> o;
-      o.rate_brake_angle = angle;
-      AutopilotD ap;
-      ASSERT_TRUE(ap.configure(g, o).ok()) << name;
-      EXPECT_NEAR(ap.roll_pitch_authority(), alpha, 1e-6 * alpha) << name;
-      EXPECT_NEAR(ap.rate_limit_xy(), std::min(10.0, std::sqrt(2 * alpha * angle)), 1e-9) << name << " " << angle;
+    for (double kp : {20.0, 40.0}) {  // the default rate gain, and a faster rate loop
+      for (double angle : {0.1, 0.25, 1.0, 2.0}) {
+        AutopilotOptions<double> o;
+        o.rate_brake_angle = angle;
+        o.gains.rate_kp_xy = kp;
+        AutopilotD ap;
+        ASSERT_TRUE(ap.configure(g, o).ok()) << name;
+        EXPECT_NEAR(ap.roll_pitch_authority(), alpha, 1e-6 * alpha) << name;
+        const double tau = 1 / kp;  // the quadratic's positive root
+        const double w = alpha * (-tau + std::sqrt(tau * tau + 2 * angle / alpha));
+        EXPECT_NEAR(ap.rate_limit_xy(), std::min(10.0, w), 1e-9) << name << " " << angle << " " << kp;
+      }
     }
   }
-  // The FireFly's: alpha ~ 48 rad/s^2 (pitch), so 10 rad/s would take 1.04 rad to stop; the
-  // default 0.25 rad gives ~4.9 rad/s.
+  // The FireFly's: alpha ~ 48 rad/s^2 (pitch), so 10 rad/s would take 1.04 rad to stop (and
+  // 0.5 rad more while the rate loop turns); the default 0.25 rad gives ~3.0 rad/s.
   AutopilotD ap;
   ASSERT_TRUE(ap.configure(make_firefly<double>()).ok());
-  EXPECT_GT(ap.rate_limit_xy(), 4.0);
-  EXPECT_LT(ap.rate_limit_xy(), 6.0);
+  EXPECT_GT(ap.rate_limit_xy(), 2.5);
+  EXPECT_LT(ap.rate_limit_xy(), 3.5);
   // And the commands respect it: a hold 0.45 m away (a step, below approach_distance) with a
   // strong push on the body.
   Flight<double> f;
@@ -478,8 +484,18 @@ TYPED_TEST(AutopilotTest, PoseOutageHoldsThenDescendsThenHoldsWhenPosesReturn) {
   EXPECT_NEAR(static_cast<double>(f.out.reference.p.x()), held.x(), 1e-6);
 }
 
-// A pose outage at speed: the reference brakes from the estimated velocity at
-// brake_acceleration (no velocity step) and stops at p0 + v0 |v0| / (2 a).
+// The stop distance of a braking from speed s0 whose deceleration ramps up at jerk J to A, then
+// stays at A: the distance at constant A, s0^2 / (2 A), plus what the ramp's T_r = A / J adds,
+// s0 T_r / 2 - A T_r^2 / 24 (integrating the two phases: s0 T_r - A T_r^2 / 6 on the ramp, then
+// (s0 - A T_r / 2)^2 / (2 A)); it needs s0 >= A T_r / 2.
+double ramped_stop_distance(double s0, double A, double J) {
+  const double Tr = A / J;
+  return s0 * s0 / (2 * A) + s0 * Tr / 2 - A * Tr * Tr / 24;
+}
+
+// A pose outage at speed: the reference brakes from the estimated velocity (no velocity step),
+// its deceleration ramping up at g w_max / 2 to brake_acceleration (no acceleration step), and
+// stops where ramped_stop_distance says.
 TEST(Autopilot, PoseOutageAtSpeedBrakesSmoothlyToAStop) {
   Flight<double> f;
   Eigen::Matrix<double, 3, 2> W;
@@ -500,11 +516,26 @@ TEST(Autopilot, PoseOutageAtSpeedBrakesSmoothlyToAStop) {
   }
   ASSERT_EQ(f.out.mode, AutopilotMode::kDegradedHold);
   const Eigen::Vector3d v0 = f.out.state.v_W, p0 = f.out.state.p_W;
-  // continuous velocity: the braking reference starts at the estimated velocity
+  // continuous velocity and acceleration: the braking reference starts at the estimated
+  // velocity, its deceleration at 0 and growing by J per second
+  const double J = 0.5 * kGravity * f.ap->rate_limit_xy();
   EXPECT_LT((f.out.reference.v - last_tracking.reference.v).norm(), 0.1);
-  EXPECT_NEAR(f.out.reference.a.norm(), 2.0, 1e-9);
-  const Eigen::Vector3d stop = p0 + v0 * v0.norm() / (2.0 * 2.0);
-  f.fly(3.0);
+  EXPECT_LE(f.out.reference.a.norm(), J * kDt * (1 + 1e-9));
+  const Eigen::Vector3d stop = p0 + v0.normalized() * ramped_stop_distance(v0.norm(), 2.0, J);
+  double a_max = 0;
+  Eigen::Vector3d a_prev = f.out.reference.a;
+  for (int i = 0; i < 1500; ++i) {
+    f.tick();
+    EXPECT_LE((f.out.reference.a - a_prev).norm(), std::max(J * kDt, 2.0) * (1 + 1e-9)) << i;
+    if (i < 100) {  // the ramp, against the motion
+      EXPECT_LE((f.out.reference.a - a_prev).norm(), J * kDt * (1 + 1e-9)) << i;
+      EXPECT_LT(f.out.reference.v.dot(f.out.reference.a), 0.0) << i;
+    }
+    a_prev = f.out.reference.a;
+    a_max = std::max(a_max, f.out.reference.a.norm());
+  }
+  EXPECT_NEAR(a_max, 2.0, 1e-9);  // brake_acceleration reached
+  f.fly(1.5);
   EXPECT_EQ(f.out.mode, AutopilotMode::kDegradedHold);
   EXPECT_LT((f.out.reference.p - stop).norm(), 1e-9);
   EXPECT_EQ(f.out.reference.v.norm(), 0.0);
@@ -682,6 +713,8 @@ TEST(Autopilot, EqualsThePartsComposedByHand) {
   double tmax = 0;
   for (int i = 0; i < 6; ++i) tmax += f.g.rotor(i).k_n * f.g.rotor(i).n_max * f.g.rotor(i).n_max;
   pl.thrust_max = tmax / f.g.mass;
+  // the braking rule's bound (RollPitchRatesAreBoundedByTheBrakingAuthority checks its value)
+  pl.rate_max_xy = f.ap->rate_limit_xy();
   ASSERT_TRUE(pc.set_limits(pl).ok());
   RateController<double> rc;
   Allocator<double> alloc;
@@ -721,9 +754,9 @@ namespace {
 
 // A caller's reference stream (set_reference every tick along a circle in closed form): the
 // vehicle tracks it; the reference flown is the one given, field for field; when the stream
-// stops, the reference brakes from the last one's position and velocity at
-// brake_acceleration (velocity continuous, linear in time) to the stop point p + v T / 2 and
-// holds there.
+// stops, the reference brakes from the last one's position and velocity (velocity continuous,
+// the deceleration ramping up to brake_acceleration) to the stop point of ramped_stop_distance
+// and holds there.
 TEST(Autopilot, FliesTheCallersReferenceThenBrakesToAHoldWhenItStops) {
   Flight<double> f;
   const double r = 0.5, w = 1.5, zc = 1.0;  // circle radius [m], rate [rad/s], height [m]
@@ -770,7 +803,8 @@ TEST(Autopilot, FliesTheCallersReferenceThenBrakesToAHoldWhenItStops) {
   f.fly(o.reference_timeout);
   EXPECT_EQ(f.out.mode, AutopilotMode::kHolding);
   const double A = o.brake_acceleration;
-  const double T = last.v.norm() / A;
+  const double J = 0.5 * kGravity * f.ap->rate_limit_xy();  // the deceleration's ramp
+  const double T = last.v.norm() / A + A / J / 2;
   Eigen::Vector3d v_prev = f.out.reference.v;
   for (int i = 0; i < static_cast<int>(T / kDt) + 200; ++i) {
     f.tick();
@@ -779,8 +813,8 @@ TEST(Autopilot, FliesTheCallersReferenceThenBrakesToAHoldWhenItStops) {
     v_prev = f.out.reference.v;
   }
   EXPECT_EQ(f.out.reference.v, Eigen::Vector3d::Zero());
-  // the stop point of a braking from the last reference's state (p + v T/2), +- one tick of travel
-  const Eigen::Vector3d stop = last.p + last.v * (T / 2);
+  // the stop point of a braking from the last reference's state, +- two ticks of travel
+  const Eigen::Vector3d stop = last.p + last.v.normalized() * ramped_stop_distance(last.v.norm(), A, J);
   EXPECT_LT((f.out.reference.p - stop).norm(), last.v.norm() * 2 * kDt + 1e-9);
   EXPECT_EQ(f.out.reference.yaw, last.yaw);
 }

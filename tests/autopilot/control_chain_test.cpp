@@ -72,7 +72,7 @@ TYPED_TEST(ControlChainTyped, RatesStayWithinTheModelsBound) {
   x.p_W = Eigen::Matrix<S, 3, 1>(S(0), S(0), S(1));
   const auto c = chain.step(ref, x, S(0.001));
   const S w = model.rate_max_xy();
-  EXPECT_LT(w, S(6));  // FireFly: ~4.9 rad/s, well below the 10 rad/s cap
+  EXPECT_LT(w, S(3.5));  // FireFly: ~3.0 rad/s, well below the 10 rad/s cap
   EXPECT_LE(std::abs(c.rate_thrust.w_B.x()), w);
   EXPECT_LE(std::abs(c.rate_thrust.w_B.y()), w);
   EXPECT_GE(std::max(std::abs(c.rate_thrust.w_B.x()), std::abs(c.rate_thrust.w_B.y())), S(0.999) * w);
@@ -115,7 +115,7 @@ RotorGeometry<S> tilted_hexacopter() {
 
 // After a rotor failure the inversion loop slows to what the rotors left can do (the tilted
 // hexacopter's yaw spin, bench/README.md "A rotor lost at a random time"): its rate bound is the
-// braking rule sqrt(2 alpha 0.25) and its bandwidths scale by sqrt(alpha / alpha_0), with the
+// braking rule (w tau + w^2 / (2 alpha) = 0.25 with tau = 1 / 20 s, the rate loop's lag) and its bandwidths scale by sqrt(alpha / alpha_0), with the
 // authorities found here by asking an allocator of our own for +-1e4 rad/s^2 at hover thrust,
 // whether yaw is kept (the tilted hexacopter) or given up (the FireFly); clearing the mask
 // restores both.
@@ -147,10 +147,12 @@ TYPED_TEST(ControlChainTyped, AfterAFailureTheLoopSlowsToTheRotorsLeft) {
     ControlChain<S> chain;
     ASSERT_TRUE(chain.configure(model).ok());
     EXPECT_EQ(chain.bandwidth_scale(), S(1));
-    EXPECT_NEAR(chain.rate_limit_xy(), std::sqrt(S(2) * a0 * S(0.25)), S(1e-4));
+    // the positive root of w tau + w^2 / (2 alpha) = 0.25, tau = 1 / rate_kp_xy
+    auto brake = [](S alpha) { return alpha * (-S(0.05) + std::sqrt(S(0.05) * S(0.05) + S(0.5) / alpha)); };
+    EXPECT_NEAR(chain.rate_limit_xy(), brake(a0), S(1e-4));
     ASSERT_TRUE(usable(chain.set_failure_mask(1u).status));
     EXPECT_NEAR(chain.bandwidth_scale(), std::sqrt(a1 / a0), S(1e-5));
-    const S w1 = std::sqrt(S(2) * a1 * S(0.25));
+    const S w1 = brake(a1);
     EXPECT_NEAR(chain.rate_limit_xy(), w1, S(1e-4));
     FlatReference<S> ref;
     ref.p = Eigen::Matrix<S, 3, 1>(S(3), S(-2), S(1));  // far: the commanded rates hit the bound

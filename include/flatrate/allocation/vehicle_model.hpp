@@ -13,9 +13,10 @@
 //                              allocation achieves on +-roll and +-pitch when asked for far
 //                              more at hover thrust (roll/pitch come first, eq 17 prioritized),
 //                              alpha_yaw the same on +-yaw [rad/s^2], with the k in use;
-//   the roll/pitch rate bound  w_max = min(sqrt(2 alpha_rp rate_brake_angle), rate_cap): the
-//                              rate from which the vehicle can brake to rest within
-//                              rate_brake_angle (w^2 = 2 alpha angle) [rad/s].
+//   the roll/pitch rate bound  w_max = min(w, rate_cap) with w tau + w^2 / (2 alpha_rp) =
+//                              rate_brake_angle: the rate from which the vehicle can brake to
+//                              rest within rate_brake_angle when its braking starts
+//                              tau = rate_brake_delay late [rad/s].
 //
 // Building costs a few SVDs and LPs (configuration time, no heap); reading it costs nothing.
 #pragma once
@@ -58,12 +59,19 @@ struct VehicleModelOptions {
   /// identified in flight (docs/identification.md); all zero (default): the geometry's own.
   /// Each > 0 when set.
   Vector4 lumped_k = Vector4::Zero();
-  /// The roll/pitch rate bound w_max = sqrt(2 alpha rate_brake_angle): the rate from which the
-  /// vehicle brakes to rest within this angle at its roll/pitch authority alpha. A rate the
-  /// rotors cannot stop in time overshoots the attitude: in 20-30 m/s gusty wind the FireFly
-  /// (alpha 48 rad/s^2, 10 rad/s take 60 deg to stop) limit-cycled into the ground
-  /// (docs/control.md) [rad], in (0, 2].
+  /// The roll/pitch rate bound w_max: the rate from which the vehicle brakes to rest within
+  /// this angle at its roll/pitch authority alpha, braking rate_brake_delay late:
+  /// w tau + w^2 / (2 alpha) = rate_brake_angle. A rate the rotors cannot stop in time
+  /// overshoots the attitude: in 20-30 m/s gusty wind the FireFly (alpha 48 rad/s^2, 10 rad/s
+  /// take 60 deg to stop) limit-cycled into the ground (docs/control.md) [rad], in (0, 2].
   Scalar rate_brake_angle = Scalar(0.25);
+  /// How late the braking starts [s], in [0, 1]: the rate loop's time constant, 1 / its
+  /// proportional gain (the Autopilot and the C controller set it from ControllerGains::
+  /// rate_kp_xy; the default is the default gain's, 1 / 20). A rate command that reverses
+  /// reaches the rotors through that lag; without it (0: the bound of w^2 = 2 alpha angle alone)
+  /// the tilted hexacopter's inversion loop pitched past 80 deg in the onset of a 20-25 m/s wind
+  /// and 17 of 80 such flights crashed (bench/README.md, "The rate bound's braking delay").
+  Scalar rate_brake_delay = Scalar(0.05);
   /// Upper end of the rate bound [rad/s] (PositionLimits::rate_max_xy's default).
   Scalar rate_cap = Scalar(10);
 
@@ -83,6 +91,8 @@ struct VehicleModelOptions {
                         "vehicle model: lumped_k must be all zero (the geometry's) or all positive and finite");
     if (!(math::finite(rate_brake_angle) && rate_brake_angle > Scalar(0) && rate_brake_angle <= Scalar(2)))
       return make_error(Status::kInvalidArgument, "vehicle model: rate_brake_angle must be in (0, 2] rad");
+    if (!(math::finite(rate_brake_delay) && rate_brake_delay >= Scalar(0) && rate_brake_delay <= Scalar(1)))
+      return make_error(Status::kInvalidArgument, "vehicle model: rate_brake_delay must be in [0, 1] s");
     if (!(math::finite(rate_cap) && rate_cap > Scalar(0)))
       return make_error(Status::kInvalidArgument, "vehicle model: rate_cap must be positive and finite");
     return ok_error();
@@ -181,7 +191,7 @@ class VehicleModel {
     return alpha;
   }
   /// The rate bound's rule at authority alpha [rad/s^2]: the rate the rotors can brake from
-  /// within rate_brake_angle, at most rate_cap [rad/s].
+  /// within rate_brake_angle, starting rate_brake_delay late, at most rate_cap [rad/s].
   Scalar rate_bound(Scalar alpha) const { return brake_rate(alpha, options_); }
 
  private:
@@ -220,11 +230,15 @@ class VehicleModel {
     return ok_error();
   }
 
-  // Rate bound: the rate the vehicle can brake from within rate_brake_angle at authority alpha,
-  // w^2 = 2 alpha angle, at most rate_cap (also when nothing is left to brake with).
+  // Rate bound: the rate the vehicle can brake from within rate_brake_angle at authority alpha
+  // when braking starts tau late, the positive root of w tau + w^2 / (2 alpha) = angle:
+  // w = 2 angle / (tau + sqrt(tau^2 + 2 angle / alpha)) (no cancellation; tau = 0 gives
+  // sqrt(2 alpha angle)); at most rate_cap (also when nothing is left to brake with).
   static Scalar brake_rate(Scalar alpha, const Options& o) {
     using std::sqrt;
-    const Scalar w = alpha > Scalar(0) ? sqrt(Scalar(2) * alpha * o.rate_brake_angle) : o.rate_cap;
+    const Scalar tau = o.rate_brake_delay, angle = o.rate_brake_angle;
+    const Scalar w = alpha > Scalar(0) ? Scalar(2) * angle / (tau + sqrt(tau * tau + Scalar(2) * angle / alpha))
+                                       : o.rate_cap;
     return w < o.rate_cap ? w : o.rate_cap;
   }
 

@@ -133,7 +133,9 @@ struct AutopilotOptions {
   double descent_timeout = 5.0;  ///< no pose for this long: kDegradedDescent [s] (> pose_timeout)
   Scalar descent_rate = Scalar(0.5);  ///< sink rate of the controlled descent [m/s]
   /// Deceleration when a pose outage begins: the reference brakes from the estimated velocity
-  /// to a stop at this rate, then holds there [m/s^2].
+  /// to a stop at this rate, then holds there [m/s^2]. The deceleration is reached at a jerk
+  /// of g w_max / 2 (half the roll/pitch rate bound turns the thrust: rate_limit_xy()), not as
+  /// a step, which the rate bound would make the vehicle lag.
   Scalar brake_acceleration = Scalar(2);
   /// hold() of a point farther than approach_distance from the estimate is not a step of the
   /// reference (which would fly the vehicle there at its limits): the reference brakes to a
@@ -143,9 +145,10 @@ struct AutopilotOptions {
   Scalar approach_distance = Scalar(0.5);
   Scalar approach_speed = Scalar(1);
   /// The inversion loop's roll/pitch rate commands are bounded by the rate from which the
-  /// vehicle can brake to rest within this angle: w_max = sqrt(2 alpha rate_brake_angle), alpha
-  /// the smallest roll/pitch angular acceleration the allocation achieves at hover thrust, and
-  /// at most PositionLimits::rate_max_xy (10 rad/s). A rate the rotors cannot stop in time
+  /// vehicle can brake to rest within this angle, its braking starting one rate-loop time
+  /// constant tau = 1 / rate_kp_xy late: w_max tau + w_max^2 / (2 alpha) = rate_brake_angle,
+  /// alpha the smallest roll/pitch angular acceleration the allocation achieves at hover
+  /// thrust, and at most PositionLimits::rate_max_xy (10 rad/s). A rate the rotors cannot stop in time
   /// overshoots the attitude: in 20-30 m/s gusty wind the FireFly (alpha 48 rad/s^2, 10 rad/s
   /// take 60 deg to stop) limit-cycled into the ground (docs/control.md) [rad].
   Scalar rate_brake_angle = Scalar(0.25);
@@ -196,6 +199,7 @@ struct AutopilotOptions {
     v.allocation = allocation;
     v.lumped_k = lumped_k;
     v.rate_brake_angle = rate_brake_angle;
+    v.rate_brake_delay = chain().rate_loop_delay();  // the rate loop's lag (1 / rate_kp_xy)
     return v;
   }
   /// The control chain's part (outer loop and gains).
@@ -1261,16 +1265,29 @@ class AutopilotCore {
     }
   }
 
-  // Braking (entering a degraded hold): from the estimated p0, v0 decelerate at
-  // options.brake_acceleration along -v0 to a stop at p0 + v0 T / 2, T = |v0| / a; then hold.
-  // The reference velocity is continuous (no step from |v0| to 0).
+  // Braking (entering a degraded hold): from the estimated p0, v0 (speed s0) along -v0, the
+  // deceleration ramps up at jerk J = g w_max / 2 to a_p = min(brake_acceleration, sqrt(s0 J))
+  // in T_r = a_p / J, then stays at a_p to the stop; then hold. Speed s0 - J tau^2 / 2 on the
+  // ramp, s1 - a_p (tau - T_r) after it (s1 = s0 - a_p T_r / 2), stop after T_r + s1 / a_p at
+  // x1 + s1^2 / (2 a_p) along v0 (x1 = s0 T_r - J T_r^3 / 6). Velocity and acceleration are
+  // continuous at the start (no step of the acceleration the rate bound would make the vehicle
+  // lag: 8 -> 10 cm behind the reference at the FireFly's 3 rad/s, docs/autopilot.md).
   void start_braking(Time t, const VehicleState<Scalar>& s) {
     using std::sqrt;
     const Scalar speed = sqrt(s.v_W.squaredNorm());
+    const Scalar A = options_.brake_acceleration;
+    const Scalar J = brake_jerk_limit_;  // 0: no ramp (a step to A)
+    const Scalar a_peak = J > Scalar(0) && speed * J < A * A ? sqrt(speed * J) : A;
     brake_t0_ = t;
-    brake_v0_ = s.v_W;
-    brake_T_ = speed / options_.brake_acceleration;
-    hold_p_ = s.p_W + brake_v0_ * (brake_T_ * Scalar(0.5));
+    brake_dir_ = speed > Scalar(0) ? Vector3(s.v_W / speed) : Vector3::Zero();
+    brake_jerk_ = J;
+    brake_a_ = a_peak;
+    brake_Tr_ = J > Scalar(0) ? a_peak / J : Scalar(0);
+    brake_s1_ = speed - Scalar(0.5) * a_peak * brake_Tr_;
+    brake_x1_ = speed * brake_Tr_ - J * brake_Tr_ * brake_Tr_ * brake_Tr_ / Scalar(6);
+    const bool moving = speed > Scalar(0);
+    brake_T_ = moving ? brake_Tr_ + brake_s1_ / a_peak : Scalar(0);
+    hold_p_ = s.p_W + brake_dir_ * (moving ? brake_x1_ + brake_s1_ * brake_s1_ / (Scalar(2) * a_peak) : Scalar(0));
     brake_p0_ = s.p_W;
     approach_pending_ = false;
     approach_L_ = Scalar(0);
@@ -1303,9 +1320,24 @@ class AutopilotCore {
   void braking_reference(Time t, FlatReference<Scalar>* ref) const {
     const Scalar tau = span_seconds<Scalar>(t, brake_t0_);
     if (brake_T_ > Scalar(0) && tau >= Scalar(0) && tau < brake_T_) {
-      ref->p = brake_p0_ + brake_v0_ * (tau - tau * tau / (Scalar(2) * brake_T_));
-      ref->v = brake_v0_ * (Scalar(1) - tau / brake_T_);
-      ref->a = -brake_v0_ / brake_T_;
+      const Scalar s0 = brake_s1_ + Scalar(0.5) * brake_a_ * brake_Tr_;  // the starting speed
+      Scalar x, v, a, j;
+      if (tau < brake_Tr_) {  // the deceleration ramps up
+        x = s0 * tau - brake_jerk_ * tau * tau * tau / Scalar(6);
+        v = s0 - Scalar(0.5) * brake_jerk_ * tau * tau;
+        a = -brake_jerk_ * tau;
+        j = -brake_jerk_;
+      } else {  // constant deceleration to the stop
+        const Scalar r = tau - brake_Tr_;
+        x = brake_x1_ + brake_s1_ * r - Scalar(0.5) * brake_a_ * r * r;
+        v = brake_s1_ - brake_a_ * r;
+        a = -brake_a_;
+        j = Scalar(0);
+      }
+      ref->p = brake_p0_ + brake_dir_ * x;
+      ref->v = brake_dir_ * v;
+      ref->a = brake_dir_ * a;
+      ref->j = brake_dir_ * j;
       return;
     }
     const Scalar ta = tau - brake_T_;  // time into the approach
@@ -1381,8 +1413,12 @@ class AutopilotCore {
   Time pending_t_;
   bool hold_set_ = false;
   Vector3 hold_p_ = Vector3::Zero();
-  Vector3 brake_p0_ = Vector3::Zero(), brake_v0_ = Vector3::Zero();
+  Vector3 brake_p0_ = Vector3::Zero();
   Scalar brake_T_ = Scalar(0);  // 0: no braking phase
+  Vector3 brake_dir_ = Vector3::Zero();  // unit v0 (start_braking's profile)
+  Scalar brake_jerk_limit_ = Scalar(0);  // g w_max / 2, set by the Autopilot from its rate bound
+  Scalar brake_jerk_ = Scalar(0), brake_a_ = Scalar(0), brake_Tr_ = Scalar(0), brake_s1_ = Scalar(0),
+         brake_x1_ = Scalar(0);
   Time brake_t0_;
   bool approach_pending_ = false;        // hold() given, near or far not decided yet
   bool stream_ = false;                  // set_reference(): the caller's reference is flown
@@ -1437,6 +1473,7 @@ class Autopilot : public detail::AutopilotCore<Scalar, Estimator> {
     e = this->configure_core(geometry, options);
     if (!e.ok()) return e;
     chain_.reset();
+    set_brake_jerk();
     return ok_error();
   }
 
@@ -1499,8 +1536,11 @@ class Autopilot : public detail::AutopilotCore<Scalar, Estimator> {
     const Error e = chain_.set_failure_mask(mask);
     this->failure_mask_ = mask;
     this->below_since_reset();
+    set_brake_jerk();  // the rate bound follows the rotors left
     return e;
   }
+  // The braking reference's jerk: half the roll/pitch rate bound turning the thrust g.
+  void set_brake_jerk() { this->brake_jerk_limit_ = Scalar(0.5) * Scalar(kGravity) * chain_.rate_limit_xy(); }
 
   // Idle: every live rotor at n_min (the motors armed, no lift to speak of).
   void idle(Output* out) const {

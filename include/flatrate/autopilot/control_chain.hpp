@@ -44,6 +44,16 @@ struct ControlChainOptions {
   ControllerGains gains;                                  ///< tuned defaults of docs/flight.md
   OuterLoopSettings<Scalar> settings;                     ///< optional limits and extra gains
 
+  /// The rate loop's lag [s]: 1 / the smaller of its roll and pitch gains, at most 1 s. The
+  /// vehicle model's braking rule allows for it (VehicleModelOptions::rate_brake_delay): the
+  /// Autopilot and the C controller build their model with it.
+  Scalar rate_loop_delay() const {
+    const Scalar kx = Scalar(gains.rate_kp_xy);
+    const Scalar ky = settings.rate_kp_y >= Scalar(0) ? settings.rate_kp_y : kx;
+    const Scalar k = kx < ky ? kx : ky;
+    return k > Scalar(1) ? Scalar(1) / k : Scalar(1);  // also a NaN gain (refused by validate())
+  }
+
   FLATRATE_COLD Error validate() const {
     for (int i = 0; i < ControllerGains::kCount; ++i) {
       double v = 0;
