@@ -61,6 +61,8 @@ inline void add(cli::Parser* p, flatrate::plant::FlightConfig* c, flatrate::plan
               c->model_error = v;
               return std::string();
             }});
+    p->real("--rotor-drag", "C", "the plant's rotor drag coefficient c_d (F = -c_d n v_perp; 0: none; for diagnosis)",
+            "8.06428e-5", "N/(rad/s)/(m/s)", 0.0, 0.01, &c->rotor_drag);
     std::string integrators;
     for (int i = 0; i <= static_cast<int>(fp::kLastIntegrator); ++i)
       integrators += std::string(integrators.empty() ? "" : "|") + fp::integrator_name(static_cast<fp::IntegratorType>(i));

@@ -105,6 +105,7 @@ WorldConfig world_config(const Scenario& sc, const FlightConfig& cfg, double set
   w.seed = cfg.seed;
   w.pose_latency = cfg.pose_latency;
   w.vibration = cfg.vibration;
+  w.rotor_drag = cfg.rotor_drag;
   w.wind_speed = sc.wind_speed;
   w.altitude = sc.hover_point.z();
   w.gust_airspeed = std::max(sc.vmax, 1.0);

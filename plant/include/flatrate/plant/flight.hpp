@@ -102,6 +102,10 @@ struct FlightConfig {
   /// "mass=0.2,kn=-0.15" or "random:0.1" (drawn from `seed`); empty: the plant is the URDF.
   /// The autopilot always flies the URDF as it is.
   std::string model_error;
+  /// The plant's rotor drag coefficient c_d [N/(rad/s)/(m/s)] (WorldConfig::rotor_drag, the
+  /// RotorS value by default): a switch for diagnosis, e.g. 0 to fly without rotor drag
+  /// (docs/identification.md, "Yaw bias"). Finite and >= 0.
+  double rotor_drag = 8.06428e-5;
   /// Sensor log of the measured part for identification (docs/identification.md: one row per
   /// IMU sample, bias-corrected gyro and specific force, quantized rotor speeds, the plant's
   /// true k in the header); empty: none.
