@@ -343,12 +343,21 @@ IdentifyResult identify(const SensorLog& log, const RotorGeometryD& geometry, co
     fl.a_z = log.f_B.col(2);
     fl.rotor_speeds = log.rotor_speeds;
     fl.allocation = A;
+    fl.gyro_B = log.w_B;  // the drag terms need the rates themselves, not w with the gyroscopic part removed
+    fl.f_xy = log.f_B.leftCols<2>();  // the rotor drag's yaw moment (FitOptions::rotor_drag_moment)
+    fl.rotor_p_B.resize(3, nr);
+    fl.rotor_axis_B.resize(3, nr);
+    for (int j = 0; j < nr; ++j) {
+      fl.rotor_p_B.col(j) = geometry.rotor(j).p_B;
+      fl.rotor_axis_B.col(j) = geometry.rotor(j).axis_B;
+    }
     FitOptions fo;
     fo.sigma_gyro = log.sigma_gyro;
     fo.sigma_accel = log.sigma_accel;
     fo.sigma_m = sigma_m;
     fo.yaw_damping = o.batch_yaw_damping;
     fo.accel_bias = o.batch_accel_bias;
+    fo.rotor_drag_moment = o.batch_rotor_drag_moment;
     fo.k_initial = k0;  // an unexcited axis leaves the covariance rank deficient: kNumericalError
     const FitResult f = fit_lumped_parameters(fl, fo);
     r.batch_status = f.status;
@@ -361,6 +370,7 @@ IdentifyResult identify(const SensorLog& log, const RotorGeometryD& geometry, co
       }
       r.batch_yaw_damping = {o.batch_yaw_damping && r.excited[2], f.yaw_damping, f.yaw_damping_sigma};
       r.batch_accel_bias = {o.batch_accel_bias, f.accel_bias, f.accel_bias_sigma};
+      r.batch_drag_moment = {f.drag_moment_used && r.excited[2], f.drag_mass_over_inertia, f.drag_mass_over_inertia_sigma};
     } else if (unexcited.empty() && refused.empty()) {
       batch_problem = std::string(status_name(f.status)) + ": " + f.message.c_str();
     }
@@ -417,6 +427,8 @@ std::string identify_json(const SensorLog& log, const IdentifyResult& r) {
     s += ", \"yaw_damping\": " + est(r.batch_yaw_damping) + ", \"yaw_damping_sigma\": " + sig(r.batch_yaw_damping);
   if (r.batch_accel_bias.valid)
     s += ", \"accel_bias\": " + est(r.batch_accel_bias) + ", \"accel_bias_sigma\": " + sig(r.batch_accel_bias);
+  if (r.batch_drag_moment.valid)
+    s += ", \"drag_m_over_jzz\": " + est(r.batch_drag_moment) + ", \"drag_m_over_jzz_sigma\": " + sig(r.batch_drag_moment);
   s += ", \"status\": \"" + std::string(status_name(r.batch_status)) + "\"";
   if (!r.batch_message.empty()) s += ", \"message\": \"" + escape(r.batch_message) + "\"";
   s += "}";

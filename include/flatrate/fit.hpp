@@ -20,6 +20,16 @@ struct FlightLog {
   /// 4 x r allocation matrix A of eq (15) (the eq 16 factors removed): rows map n^2 to
   /// roll, pitch, yaw and thrust; row i times diag(k) gives u_i (eq 18).
   Eigen::MatrixXd allocation;
+  /// Optional, for the rotor drag terms (docs/identification.md, "Yaw bias"):
+  /// N x 2 accelerometer readings along x_B, y_B [m/s^2] (bias-corrected like a_z), and the
+  /// rotors' hub positions relative to the CoM and unit thrust axes, body frame, 3 x r [m].
+  /// All three empty: no rotor drag terms (the yaw model falls back to -d_z w_z).
+  Eigen::MatrixX2d f_xy;
+  /// Optional N x 3 gyro readings [rad/s] for the rate-dependent drag terms, when w_B is not the gyro itself (identify() removes the integrated
+  /// gyroscopic acceleration from w_B, which leaves w_B drifting off the true rates); empty: w_B.
+  Eigen::MatrixX3d gyro_B;
+  Eigen::Matrix3Xd rotor_p_B;
+  Eigen::Matrix3Xd rotor_axis_B;
 };
 
 /// Noise model and settings of fit_lumped_parameters().
@@ -37,6 +47,13 @@ struct FitOptions {
   /// drag makes a yaw rate a drag moment; eq 20 has no such term). A nuisance parameter,
   /// reported in FitResult::yaw_damping, not part of k. docs/identification.md, "Yaw damping".
   bool yaw_damping = true;
+  /// Model the yaw moment of rotor drag F_j = -c_d n_j v_perp,j at the hubs (needs
+  /// FlightLog::f_xy, rotor_p_B, rotor_axis_B; otherwise ignored): the damping part becomes
+  /// -d_z G/G_mean with G = sum_j n_j (p_j x P_j (w x p_j))_z - sum n (c x P (w x c))_z, and the
+  /// moment of the measured drag force m f_perp acting at the speed-weighted hub centroid
+  /// c = sum n_j p_j / sum n_j adds beta (c x f_perp)_z, beta = m / J_zz a second nuisance
+  /// parameter (FitResult::drag_mass_over_inertia). Derivation: docs/identification.md, "Yaw bias".
+  bool rotor_drag_moment = true;
   /// Estimate a constant accelerometer bias b_z [m/s^2] with k_T: a_z = k_T A_4 n^2 + b_z
   /// (the log's accelerometer is corrected by an EKF's bias estimate whose error the white
   /// noise model does not carry). A nuisance parameter, reported in FitResult::accel_bias; it
@@ -62,6 +79,11 @@ struct FitResult {
   Eigen::Vector4d sigma = Eigen::Vector4d::Zero();       ///< sqrt of the covariance diagonal
   double yaw_damping = 0.0;               ///< fitted d_z [1/s] (FitOptions::yaw_damping; else 0)
   double yaw_damping_sigma = 0.0;         ///< its sigma [1/s] (ceres::Covariance)
+  /// fitted beta = m / J_zz [1/m^2] of the drag force's yaw moment (FitOptions::rotor_drag_moment
+  /// with a log that has the drag inputs; else 0), and its sigma
+  double drag_mass_over_inertia = 0.0;
+  double drag_mass_over_inertia_sigma = 0.0;
+  bool drag_moment_used = false;          ///< the yaw model had the rotor drag moment terms
   double accel_bias = 0.0;                ///< fitted b_z [m/s^2] (FitOptions::accel_bias; else 0)
   double accel_bias_sigma = 0.0;          ///< its sigma [m/s^2]
   int iterations = 0;                     ///< solver iterations
@@ -80,5 +102,6 @@ struct FitResult {
 /// non-increasing time, bad options) gives kInvalidArgument with a message; an
 /// unexcited axis gives kNumericalError (covariance rank deficient).
 FitResult fit_lumped_parameters(const FlightLog& log, const FitOptions& options = FitOptions{});
+
 
 }  // namespace flatrate

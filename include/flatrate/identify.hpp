@@ -73,6 +73,10 @@ struct IdentifyOptions {
   /// a yaw damping d_z and an accelerometer bias b_z, estimated with k and not reported as k.
   bool batch_yaw_damping = true;
   bool batch_accel_bias = true;
+  /// The batch fit's rotor drag yaw moment (FitOptions::rotor_drag_moment, with the log's f_x, f_y
+  /// and the URDF's hub positions): removes the 1.1-1.3 % low k_wz bias (docs/identification.md,
+  /// "Yaw bias"); adds the nuisance m / J_zz.
+  bool batch_rotor_drag_moment = true;
   double trace_interval = 0.01; ///< spacing of the recorded estimate history [s]; 0: none
   Error validate() const;
 };
@@ -105,6 +109,7 @@ struct IdentifyResult {
   ParameterEstimate batch[4];             ///< the Ceres fit, sigma from ceres::Covariance
   ParameterEstimate batch_yaw_damping;    ///< the fit's yaw damping d_z [1/s] (a nuisance, not a k)
   ParameterEstimate batch_accel_bias;     ///< the fit's accelerometer bias b_z [m/s^2] (a nuisance)
+  ParameterEstimate batch_drag_moment;    ///< the fit's m / J_zz of the drag force's yaw moment [1/m^2] (a nuisance)
   Status batch_status = Status::kNotAvailable;
   std::string batch_message;
   bool excited[3] = {false, false, false};  ///< per rate axis: excited and its EKF estimate accepted

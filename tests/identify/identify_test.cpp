@@ -30,8 +30,10 @@ std::string tmp(const std::string& name) { return ::testing::TempDir() + "flatra
 
 /// Fly `scenario` for `duration` s with the paper's noise and a model error; the sensor log's path.
 std::string fly_log(const std::string& urdf, const std::string& scenario, double duration, const std::string& error,
-                    std::uint64_t seed = 1) {
+                    std::uint64_t seed = 1, bool noise = true, double rotor_drag = fp::FlightConfig{}.rotor_drag) {
   fp::FlightConfig c;
+  c.noise = noise;
+  c.rotor_drag = rotor_drag;
   c.urdf_path = kModels + "/" + urdf;
   c.scenario = scenario;
   c.duration = duration;
@@ -43,7 +45,7 @@ std::string fly_log(const std::string& urdf, const std::string& scenario, double
     if (!std::isalnum(static_cast<unsigned char>(ch))) ch = '_';
   c.sensor_log_path =
       tmp(urdf + "_" + scenario + "_" + std::to_string(static_cast<int>(duration * 1000)) + "ms_" + tag + "_" +
-          std::to_string(seed) + ".csv");
+          std::to_string(seed) + (noise ? "" : "_exact") + "_cd" + std::to_string(rotor_drag) + ".csv");
   fp::FlightMetrics m;
   const flatrate::Error e = fp::fly(c, &m);
   EXPECT_TRUE(e.ok()) << e.message.c_str();
@@ -149,6 +151,43 @@ TEST(Identify, GyroscopicCouplingIsRemoved) {
     EXPECT_GT(rel(without.ekf[a].value, log.truth_k(a)), 0.005) << a;
     EXPECT_GT(rel(without.ekf[a].value, log.truth_k(a)), 3.0 * rel(with.ekf[a].value, log.truth_k(a))) << a;
   }
+}
+
+// Issue 26 part 2, the k_wz bias: with exact sensors the batch k_wz used to stay 1.1-1.3 % low.
+// Flying the same flight with the plant's rotor drag off (FlightConfig::rotor_drag = 0) made it
+// vanish; the cause is the rotor drag's yaw moment (docs/identification.md, "Yaw bias"), which the
+// fit now models. Truth: the plant's k (the log's truth_k) and its m / J_zz from the model error.
+TEST(Identify, RotorDragYawMomentRemovesTheKwzBias) {
+  const std::string error = "mass=0.2,kn=-0.15,inertia=0.1,km=0.1";
+  const flatrate::RotorGeometryD g = load("firefly.urdf");
+  flatrate::SensorLog with_drag, no_drag;
+  ASSERT_TRUE(flatrate::read_sensor_log(fly_log("firefly.urdf", "identify", 12.0, error, 1, false), &with_drag).ok());
+  ASSERT_TRUE(flatrate::read_sensor_log(fly_log("firefly.urdf", "identify", 12.0, error, 1, false, 0.0), &no_drag).ok());
+  flatrate::IdentifyOptions o;
+  const flatrate::IdentifyResult modelled = flatrate::identify(with_drag, g, o);
+  const flatrate::IdentifyResult drag_off = flatrate::identify(no_drag, g, o);
+  o.batch_rotor_drag_moment = false;
+  const flatrate::IdentifyResult unmodelled = flatrate::identify(with_drag, g, o);
+  for (const flatrate::IdentifyResult* r : {&modelled, &drag_off, &unmodelled})
+    ASSERT_EQ(r->batch_status, Status::kOk) << r->batch_message;
+  const double truth = with_drag.truth_k(2);
+  const double e_modelled = modelled.batch[2].value / truth - 1, e_off = drag_off.batch[2].value / truth - 1,
+               e_unmodelled = unmodelled.batch[2].value / truth - 1;
+  std::printf("[ identify ] exact sensors, batch k_wz error: drag modelled %+.3f %%, plant drag off %+.3f %%, "
+              "drag unmodelled %+.3f %%\n", 100 * e_modelled, 100 * e_off, 100 * e_unmodelled);
+  EXPECT_LT(e_unmodelled, -0.006);              // the old bias is in this log (-0.78 %)
+  EXPECT_LT(std::abs(e_modelled), 0.004);       // and modelled it is gone
+  EXPECT_LT(std::abs(e_modelled - e_off), 0.0015);  // as far as without rotor drag
+  // the nuisance m / J_zz against the plant's: mass 1.2 x, inertia 1.1 x the URDF's
+  ASSERT_TRUE(modelled.batch_drag_moment.valid);
+  const double m_over_j = 1.2 * g.mass / (1.1 * g.inertia(2, 2));
+  EXPECT_NEAR(modelled.batch_drag_moment.value / m_over_j, 1.0, 0.1) << modelled.batch_drag_moment.value;
+  // the hover-equivalent damping against c_d sum n_i l_i^2 / J_zz of the plant
+  double sum_nl2 = 0.0;
+  for (int i = 0; i < g.num_rotors; ++i)
+    sum_nl2 += with_drag.rotor_speeds.col(i).mean() * g.rotor(i).p_B.head<2>().squaredNorm();
+  const double d_plant = fp::FlightConfig{}.rotor_drag * sum_nl2 / (1.1 * g.inertia(2, 2));
+  EXPECT_NEAR(modelled.batch_yaw_damping.value / d_plant, 1.0, 0.05) << modelled.batch_yaw_damping.value;
 }
 
 // Part 5, bad input: a hover has no excitation on any rate axis; each is named and given no
