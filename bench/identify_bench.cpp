@@ -4,7 +4,9 @@
 // +-20 %), identifies k from a 30 % wrong initial guess (1.3 x the plant's truth) and reports:
 //   - per k_w the time from the start of the manoeuvre after which the EKF stays within 5 %,
 //     the fraction of runs within 5 % at 3 s; k_T (ML) within 2 % at 10 s;
-//   - the batch fit's error and whether the truth is inside 3 sigma;
+//   - the batch fit's error and whether the truth is inside 3 sigma, also without the rotor drag
+//     yaw moment (FitOptions::rotor_drag_moment off: the fit before issue 26 part 2);
+//   - the linear drag d_x, d_y, d_z against the plant's c_d sum n / m (d_z: 0);
 //   - for the first F seeds: `fast` flown with the identified k, with the true k, with the URDF's.
 //
 //   identify_bench [--urdf FILE] [--runs N] [--fast F] [--duration S]
@@ -19,6 +21,7 @@
 
 #include "flatrate/identify.hpp"
 #include "flatrate/plant/flight.hpp"
+#include "flatrate/plant/model_error.hpp"
 #include "flatrate/urdf.hpp"
 
 namespace fp = flatrate::plant;
@@ -56,10 +59,12 @@ int main(int argc, char** argv) {
   const char* names[4] = {"k_wx", "k_wy", "k_wz", "k_T"};
   std::vector<double> settle_time[3], err3[3], err_end[3], ml10, ml_end, batch_err[4], batch_z[4];
   int within3[3] = {0, 0, 0}, ml_within10 = 0, batch_within1[4] = {0, 0, 0, 0}, covered[4] = {0, 0, 0, 0};
-  // the same logs fitted without the nuisance parameters (yaw damping, accelerometer bias)
+  // the same logs fitted without the rotor drag yaw moment (the fit before issue 26 part 2)
   std::vector<double> plain_err[4], plain_z[4];
   int plain_within1[4] = {0, 0, 0, 0}, plain_covered[4] = {0, 0, 0, 0};
   std::vector<double> damping, bias;
+  std::vector<double> drag_err[3], drag_z[3];  // d_x, d_y: relative error; d_z: d_z / d_xy truth
+  int drag_covered[3] = {0, 0, 0}, drag_valid[3] = {0, 0, 0}, drag_within5[3] = {0, 0, 0};
   std::vector<double> rms_ident, rms_true, rms_urdf;
   int done = 0;
   for (int seed = 1; seed <= runs; ++seed) {
@@ -77,6 +82,12 @@ int main(int argc, char** argv) {
     }
     flatrate::SensorLog log;
     if (!flatrate::read_sensor_log(c.sensor_log_path, &log).ok()) return 3;
+    fp::ModelError me;
+    if (!fp::parse_model_error(c.model_error, c.seed, &me).ok()) return 3;
+    // the plant's linear drag: a translation moves every hub at v, so d_x = d_y = c_d sum n_i / m
+    double sum_n = 0.0;
+    for (int j = 0; j < log.num_rotors; ++j) sum_n += log.rotor_speeds.col(j).mean();
+    const double d_xy = c.rotor_drag * sum_n / ((1.0 + me.mass) * g.mass);
     const Eigen::Vector4d truth = log.truth_k;
     flatrate::IdentifyOptions o;
     o.k_initial = 1.3 * truth;  // 30 % wrong
@@ -121,9 +132,19 @@ int main(int argc, char** argv) {
     }
     if (r.batch_yaw_damping.valid) damping.push_back(r.batch_yaw_damping.value);
     if (r.batch_accel_bias.valid) bias.push_back(r.batch_accel_bias.value);
+    for (int a = 0; a < 3; ++a) {
+      if (!r.drag[a].valid) continue;
+      ++drag_valid[a];
+      const double truth_d = a < 2 ? d_xy : 0.0;
+      drag_err[a].push_back((r.drag[a].value - truth_d) / d_xy);
+      drag_z[a].push_back((r.drag[a].value - truth_d) / r.drag[a].sigma);
+      if (std::abs(r.drag[a].value - truth_d) <= 3.0 * r.drag[a].sigma) ++drag_covered[a];
+      if (std::abs(r.drag[a].value - truth_d) <= 0.05 * d_xy) ++drag_within5[a];
+    }
     {
       flatrate::IdentifyOptions po = o;
-      po.batch_yaw_damping = po.batch_accel_bias = false;
+      po.batch_rotor_drag_moment = false;
+      po.drag = false;
       po.trace_interval = 0.0;
       const flatrate::IdentifyResult p = flatrate::identify(log, g, po);
       if (p.batch_status == flatrate::Status::kOk)
@@ -139,9 +160,11 @@ int main(int argc, char** argv) {
     std::printf("seed %d:", seed);
     for (int a = 0; a < 4; ++a)
       if (!batch_err[a].empty() && !plain_err[a].empty())
-        std::printf(" %s %+.3f%% z %.2f (plain %+.3f%% z %.2f)", names[a], 100 * batch_err[a].back(), batch_z[a].back(),
+        std::printf(" %s %+.3f%% z %.2f (no drag moment %+.3f%% z %.2f)", names[a], 100 * batch_err[a].back(), batch_z[a].back(),
                     100 * plain_err[a].back(), plain_z[a].back());
-    std::printf(" d_z %.4f b_z %+.2e\n", r.batch_yaw_damping.value, r.batch_accel_bias.value);
+    std::printf(" d_z %.4f b_z %+.2e m/J_zz %.2f drag %.4f %.4f %+.4f (plant %.4f)\n", r.batch_yaw_damping.value,
+                r.batch_accel_bias.value, r.batch_drag_moment.value, r.drag[0].value, r.drag[1].value, r.drag[2].value,
+                d_xy);
     if (seed <= fast) {
       fp::FlightConfig f;
       f.urdf_path = urdf;
@@ -185,7 +208,15 @@ int main(int argc, char** argv) {
               "median %+.2e m/s^2 (max |.| %.2e)\n", median(damping),
               damping.empty() ? 0.0 : *std::min_element(damping.begin(), damping.end()),
               damping.empty() ? 0.0 : *std::max_element(damping.begin(), damping.end()), median(bias), max_abs(bias));
-  std::printf("\n| batch without the nuisance parameters | within 1 %% | truth inside 3 sigma | error median / max |abs| | |error| / sigma median |\n|---|---:|---:|---:|---:|\n");
+  std::printf("\n| drag (plant: d_x = d_y = c_d sum n / m, d_z = 0) | identified | within 5 %% of d_xy | truth inside 3 sigma | error / d_xy median / max |abs| | |error| / sigma median |\n|---|---:|---:|---:|---:|---:|\n");
+  for (int a = 0; a < 3; ++a) {
+    std::vector<double> za;
+    for (double z : drag_z[a]) za.push_back(std::abs(z));
+    std::printf("| d_%c | %d / %d | %d / %d | %d / %d | %+.3f %% / %.3f %% | %.2f |\n", "xyz"[a], drag_valid[a], done,
+                drag_within5[a], drag_valid[a], drag_covered[a], drag_valid[a], 100 * median(drag_err[a]),
+                100 * max_abs(drag_err[a]), median(za));
+  }
+  std::printf("\n| batch without the rotor drag yaw moment (before) | within 1 %% | truth inside 3 sigma | error median / max |abs| | |error| / sigma median |\n|---|---:|---:|---:|---:|\n");
   for (int a = 0; a < 4; ++a) {
     std::vector<double> za;
     for (double z : plain_z[a]) za.push_back(std::abs(z));

@@ -433,4 +433,280 @@ FitResult fit_lumped_parameters(const FlightLog& log, const FitOptions& options)
   return result;
 }
 
+Error DragFitOptions::validate() const {
+  const double pos[] = {sigma_accel, gravity, window, min_velocity_std};
+  const char* names[] = {"sigma_accel", "gravity", "window", "min_velocity_std"};
+  for (int i = 0; i < 4; ++i)
+    if (!(std::isfinite(pos[i]) && pos[i] > 0))
+      return make_error(Status::kInvalidArgument, "drag fit options: %s must be positive and finite, got %g", names[i],
+                        pos[i]);
+  if (!(std::isfinite(sigma_m) && sigma_m >= 0))
+    return make_error(Status::kInvalidArgument, "drag fit options: sigma_m must be non-negative and finite, got %g",
+                      sigma_m);
+  if (max_iterations <= 0)
+    return make_error(Status::kInvalidArgument, "drag fit options: max_iterations must be positive, got %d",
+                      max_iterations);
+  return ok_error();
+}
+
+namespace {
+
+// exp of the skew matrix of phi (Rodrigues).
+Eigen::Matrix3d so3_exp(const Eigen::Vector3d& phi) {
+  const double a = phi.norm();
+  Eigen::Matrix3d K;
+  K << 0, -phi.z(), phi.y(), phi.z(), 0, -phi.x(), -phi.y(), phi.x(), 0;
+  if (a < 1e-9) return Eigen::Matrix3d::Identity() + K;
+  return Eigen::Matrix3d::Identity() + std::sin(a) / a * K + (1 - std::cos(a)) / (a * a) * K * K;
+}
+
+// Accelerometer residual of one sample in a dead-reckoning window (docs/identification.md,
+// "Rotor drag"). Per window the unknowns are the body velocity v0 and the roll and pitch of R_0
+// at its start; the gyro's attitude change dR and the integral P = int dR f dt are data:
+//   v_B = dR^T (v0 + P - g tau gamma),  gamma = R_0^T e_z = (-sin th, sin ph cos th, cos ph cos th),
+//   v_h = v_B + w x c,   r = f - b - k_T A_4 n^2 e_z + D v_h   (f = k_T A_4 n^2 e_z - D v_h + b,
+// the linear drag a = -R D R^T v of Faessler et al. 2018 in body axes, at the rotor plane), the
+// thrust row weighted like ThrustResidual.
+struct DragResidual {
+  DragResidual(const Eigen::Matrix3d& dR, const Eigen::Vector3d& P, double g_tau, const Eigen::Vector3d& wc,
+               const Eigen::Vector3d& f, double u4, double var_u4, double kT_ref, double sa2)
+      : dR_(dR), P_(P), g_tau_(g_tau), wc_(wc), f_(f), u4_(u4), var_u4_(var_u4), kT_ref_(kT_ref), sa2_(sa2) {}
+  template <class T>
+  bool operator()(const T* d, const T* b, const T* theta_T, const T* v0, const T* att, T* r) const {
+    using std::cos;
+    using std::sin;
+    const T gamma[3] = {-sin(att[1]), sin(att[0]) * cos(att[1]), cos(att[0]) * cos(att[1])};
+    T m[3];
+    for (int k = 0; k < 3; ++k) m[k] = v0[k] + T(P_(k)) - T(g_tau_) * gamma[k];
+    T v_h[3];
+    for (int k = 0; k < 3; ++k) v_h[k] = T(dR_(0, k)) * m[0] + T(dR_(1, k)) * m[1] + T(dR_(2, k)) * m[2] + T(wc_(k));
+    const T s_a = T(std::sqrt(sa2_));
+    r[0] = (T(f_(0)) - b[0] + d[0] * v_h[0]) / s_a;
+    r[1] = (T(f_(1)) - b[1] + d[1] * v_h[1]) / s_a;
+    const T k_T = theta_T[0] * T(kT_ref_);
+    r[2] = (T(f_(2)) - b[2] - k_T * T(u4_) + d[2] * v_h[2]) / sqrt(T(sa2_) + k_T * k_T * T(var_u4_));
+    return true;
+  }
+  Eigen::Matrix3d dR_;
+  Eigen::Vector3d P_;
+  double g_tau_;
+  Eigen::Vector3d wc_, f_;
+  double u4_, var_u4_, kT_ref_, sa2_;
+};
+
+// A weak prior on one window's initial velocity and attitude (v0 ~ 0 within sigma_v, roll and
+// pitch within sigma_att of the attitude integrated from a level start). With drag it is far
+// weaker than the data (the velocity is determined to mm/s); without drag nothing else fixes them.
+struct WindowPrior {
+  WindowPrior(double roll, double pitch, double sigma_v, double sigma_att)
+      : roll_(roll), pitch_(pitch), sigma_v_(sigma_v), sigma_att_(sigma_att) {}
+  template <class T>
+  bool operator()(const T* v0, const T* att, T* r) const {
+    for (int k = 0; k < 3; ++k) r[k] = v0[k] / T(sigma_v_);
+    r[3] = (att[0] - T(roll_)) / T(sigma_att_);
+    r[4] = (att[1] - T(pitch_)) / T(sigma_att_);
+    return true;
+  }
+  double roll_, pitch_, sigma_v_, sigma_att_;
+};
+
+DragFitResult drag_fail(Status s, const Error& e) {
+  DragFitResult r;
+  r.status = s;
+  r.message = e.message;
+  return r;
+}
+
+}  // namespace
+
+DragFitResult fit_rotor_drag(const FlightLog& log, const DragFitOptions& options) {
+  constexpr double kPriorVelocity = 1.0;   // [m/s], WindowPrior
+  constexpr double kPriorAttitude = 0.1;   // [rad]
+  {
+    Error e = options.validate();
+    if (!e.ok()) return drag_fail(e.status, e);
+    e = validate_log(log);
+    if (!e.ok()) return drag_fail(e.status, e);
+  }
+  const Eigen::Index N = log.t.size();
+  const int R = static_cast<int>(log.rotor_speeds.cols());
+  if (log.f_xy.rows() != N)
+    return drag_fail(Status::kInvalidArgument,
+                     make_error(Status::kInvalidArgument, "drag fit: the log has no f_xy (the accelerometer's x and y, "
+                                "N x 2), which the drag fit needs"));
+  const Eigen::MatrixX3d& gyro = log.gyro_B.rows() == N ? log.gyro_B : log.w_B;
+  const bool hubs = log.rotor_p_B.cols() == R;
+  const double duration = log.t(N - 1) - log.t(0);
+  const int W = std::max(1, static_cast<int>(std::lround(duration / options.window)));
+
+  // Per sample: f, the de-biased thrust measure and its variance, w x c.
+  std::vector<Eigen::Vector3d> f(static_cast<std::size_t>(N)), wc(static_cast<std::size_t>(N));
+  Eigen::VectorXd u4(N), var_u4(N);
+  double sum_a = 0, sum_u = 0;
+  for (Eigen::Index i = 0; i < N; ++i) {
+    f[static_cast<std::size_t>(i)] = Eigen::Vector3d(log.f_xy(i, 0), log.f_xy(i, 1), log.a_z(i));
+    double u = 0, v = 0, sum_n = 0;
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (int j = 0; j < R; ++j) {
+      const double n = log.rotor_speeds(i, j);
+      const SquaredSpeedMoments<double> q = squared_speed_moments(n, options.sigma_m);
+      u += log.allocation(3, j) * (n * n - q.bias);
+      v += log.allocation(3, j) * log.allocation(3, j) * q.variance;
+      if (hubs) c += n * log.rotor_p_B.col(j);
+      sum_n += n;
+    }
+    if (sum_n > 0) c /= sum_n;
+    u4(i) = u;
+    var_u4(i) = v;
+    wc[static_cast<std::size_t>(i)] = gyro.row(i).transpose().cross(c);
+    sum_a += log.a_z(i);
+    sum_u += u;
+  }
+  const double kT_ref = sum_a / sum_u;
+  if (!(std::isfinite(kT_ref) && kT_ref > 0))
+    return drag_fail(Status::kNumericalError,
+                     make_error(Status::kNumericalError, "drag fit: no thrust in the log (the ratio of a_z to A_4 n^2 "
+                                "is %g), nothing to dead-reckon the velocity against", kT_ref));
+
+  // Dead reckoning per window: dR and P from the window's start; the initial roll and pitch from
+  // the attitude integrated over the whole log from level (the flight starts in hover).
+  std::vector<int> window_of(static_cast<std::size_t>(N));
+  std::vector<Eigen::Matrix3d> dR(static_cast<std::size_t>(N));
+  std::vector<Eigen::Vector3d> P(static_cast<std::size_t>(N));
+  std::vector<double> tau(static_cast<std::size_t>(N));
+  std::vector<double> att(static_cast<std::size_t>(2 * W), 0.0), v0(static_cast<std::size_t>(3 * W), 0.0);
+  {
+    Eigen::Matrix3d R_abs = Eigen::Matrix3d::Identity();
+    int w = -1;
+    Eigen::Index first = 0;
+    for (Eigen::Index i = 0; i < N; ++i) {
+      const std::size_t k = static_cast<std::size_t>(i);
+      if (i > 0) R_abs = R_abs * so3_exp(0.5 * (gyro.row(i - 1) + gyro.row(i)).transpose() * (log.t(i) - log.t(i - 1)));
+      const int wi = std::min(W - 1, static_cast<int>(std::floor((log.t(i) - log.t(0)) / duration * W)));
+      if (wi != w) {
+        w = wi;
+        first = i;
+        const Eigen::Vector3d gamma = R_abs.transpose() * Eigen::Vector3d::UnitZ();
+        att[static_cast<std::size_t>(2 * w)] = std::atan2(gamma.y(), gamma.z());
+        att[static_cast<std::size_t>(2 * w + 1)] = -std::asin(std::max(-1.0, std::min(1.0, gamma.x())));
+        dR[k].setIdentity();
+        P[k].setZero();
+      } else {
+        const double dt = log.t(i) - log.t(i - 1);
+        dR[k] = dR[k - 1] * so3_exp(0.5 * (gyro.row(i - 1) + gyro.row(i)).transpose() * dt);
+        P[k] = P[k - 1] + 0.5 * dt * (dR[k - 1] * f[k - 1] + dR[k] * f[k]);
+      }
+      tau[k] = log.t(i) - log.t(first);
+      window_of[k] = w;
+    }
+  }
+
+  double d[3] = {0.1, 0.1, 0.1};   // [1/s]
+  double b[3] = {0.0, 0.0, 0.0};   // [m/s^2]
+  double theta_T = 1.0;            // k_T = theta_T k_ref
+  ceres::Problem problem;
+  problem.AddParameterBlock(d, 3);
+  problem.AddParameterBlock(b, 3);
+  problem.AddParameterBlock(&theta_T, 1);
+  for (int w = 0; w < W; ++w) {
+    double* v0_w = &v0[static_cast<std::size_t>(3 * w)];
+    double* att_w = &att[static_cast<std::size_t>(2 * w)];
+    problem.AddParameterBlock(v0_w, 3);
+    problem.AddParameterBlock(att_w, 2);
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<WindowPrior, 5, 3, 2>(
+                                 new WindowPrior(att_w[0], att_w[1], kPriorVelocity, kPriorAttitude)),
+                             nullptr, v0_w, att_w);
+  }
+  const double sa2 = options.sigma_accel * options.sigma_accel;
+  for (Eigen::Index i = 0; i < N; ++i) {
+    const std::size_t k = static_cast<std::size_t>(i);
+    const int w = window_of[k];
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<DragResidual, 3, 3, 3, 1, 3, 2>(new DragResidual(
+                                 dR[k], P[k], options.gravity * tau[k], wc[k], f[k], u4(i), var_u4(i), kT_ref, sa2)),
+                             nullptr, d, b, &theta_T, &v0[static_cast<std::size_t>(3 * w)],
+                             &att[static_cast<std::size_t>(2 * w)]);
+  }
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_SCHUR;  // eliminates the per-window velocity and attitude
+  so.max_num_iterations = options.max_iterations;
+  so.logging_type = ceres::SILENT;
+  so.num_threads = 1;
+  so.function_tolerance = 1e-10;
+  so.parameter_tolerance = 1e-10;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+
+  DragFitResult result;
+  result.windows = W;
+  result.iterations = static_cast<int>(summary.iterations.size());
+  if (!summary.IsSolutionUsable()) {
+    result.status = Status::kNumericalError;
+    result.message.set("drag fit: solver failed: %s", summary.message.c_str());
+    return result;
+  }
+  result.d = Eigen::Vector3d(d[0], d[1], d[2]);
+  result.accel_bias = Eigen::Vector3d(b[0], b[1], b[2]);
+  result.k_T = theta_T * kT_ref;
+
+  // The reconstructed rotor-plane velocity: its spread says which axes were excited.
+  {
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero(), sum2 = Eigen::Vector3d::Zero();
+    for (Eigen::Index i = 0; i < N; ++i) {
+      const std::size_t k = static_cast<std::size_t>(i);
+      const std::size_t w = static_cast<std::size_t>(window_of[k]);
+      const double ph = att[2 * w], th = att[2 * w + 1];
+      const Eigen::Vector3d gamma(-std::sin(th), std::sin(ph) * std::cos(th), std::cos(ph) * std::cos(th));
+      const Eigen::Vector3d v =
+          dR[k].transpose() * (Eigen::Vector3d(v0[3 * w], v0[3 * w + 1], v0[3 * w + 2]) + P[k] -
+                               options.gravity * tau[k] * gamma) + wc[k];
+      sum += v;
+      sum2 += v.cwiseAbs2();
+    }
+    const double n = static_cast<double>(N);
+    result.velocity_std = ((sum2 - sum.cwiseAbs2() / n) / (n - 1)).cwiseMax(0.0).cwiseSqrt();
+    for (int a = 0; a < 3; ++a) result.excited[a] = result.velocity_std(a) >= options.min_velocity_std;
+  }
+
+  // Covariance of d (the rank-revealing dense SVD, a pseudo-inverse, if sparse QR finds it
+  // rank deficient).
+  std::vector<std::pair<const double*, const double*>> blocks{{d, d}};
+  ceres::Covariance::Options co;
+  co.algorithm_type = ceres::SPARSE_QR;
+  co.num_threads = 1;
+  bool have_cov = false;
+  {
+    ceres::Covariance covariance(co);
+    if (covariance.Compute(blocks, &problem)) {
+      double cov[9];
+      covariance.GetCovarianceBlock(d, d, cov);
+      for (int a = 0; a < 3; ++a) result.sigma(a) = std::sqrt(std::max(cov[4 * a], 0.0));
+      have_cov = true;
+    }
+  }
+  if (!have_cov) {
+    co.algorithm_type = ceres::DENSE_SVD;
+    co.null_space_rank = -1;
+    ceres::Covariance covariance(co);
+    if (covariance.Compute(blocks, &problem)) {
+      double cov[9];
+      covariance.GetCovarianceBlock(d, d, cov);
+      for (int a = 0; a < 3; ++a) result.sigma(a) = std::sqrt(std::max(cov[4 * a], 0.0));
+      have_cov = true;
+    }
+  }
+  if (!have_cov || !result.d.allFinite() || !result.sigma.allFinite()) {
+    result.status = Status::kNumericalError;
+    result.message.set("drag fit: the covariance of d could not be computed (some drag term is not observable)");
+    return result;
+  }
+  if (summary.termination_type == ceres::CONVERGENCE) {
+    result.status = Status::kOk;
+  } else {
+    result.status = Status::kNotConverged;
+    result.message.set("drag fit: stopped after %d iterations without meeting the tolerances (%s)", result.iterations,
+                       summary.message.c_str());
+  }
+  return result;
+}
+
 }  // namespace flatrate

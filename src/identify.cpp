@@ -157,6 +157,7 @@ Error IdentifyOptions::validate() const {
     return make_error(Status::kInvalidArgument, "identify: max_factor must be > 1 and finite, got %g", max_factor);
   if (!(std::isfinite(q_omega) && q_omega >= 0.0 && std::isfinite(trace_interval) && trace_interval >= 0.0))
     return make_error(Status::kInvalidArgument, "identify: q_omega and trace_interval must be >= 0");
+  if (drag) return drag_fit.validate();
   return ok_error();
 }
 
@@ -374,6 +375,30 @@ IdentifyResult identify(const SensorLog& log, const RotorGeometryD& geometry, co
     } else if (unexcited.empty() && refused.empty()) {
       batch_problem = std::string(status_name(f.status)) + ": " + f.message.c_str();
     }
+    if (o.drag) {
+      DragFitOptions dfo = o.drag_fit;
+      dfo.sigma_accel = log.sigma_accel;  // the log's noise, as for the batch fit
+      dfo.sigma_m = sigma_m;
+      const DragFitResult d = fit_rotor_drag(fl, dfo);
+      r.drag_status = d.status;
+      r.drag_velocity_std = d.velocity_std;
+      static const char* const kDragName[3] = {"d_x", "d_y", "d_z"};
+      if (d.status == Status::kOk) {
+        std::string unexcited_drag;
+        for (int a = 0; a < 3; ++a) {
+          r.drag[a] = {d.excited[a], d.d(a), d.sigma(a)};
+          if (!d.excited[a]) {
+            char buf[160];
+            std::snprintf(buf, sizeof buf, "%s (velocity std %.3g m/s, below %g)", kDragName[a], d.velocity_std(a),
+                          o.drag_fit.min_velocity_std);
+            unexcited_drag += std::string(unexcited_drag.empty() ? "" : "; ") + buf;
+          }
+        }
+        if (!unexcited_drag.empty()) r.drag_message = "drag not excited, no number given: " + unexcited_drag;
+      } else {
+        r.drag_message = std::string("drag fit: ") + status_name(d.status) + ": " + d.message.c_str();
+      }
+    }
   }
   std::string msg;
   if (!unexcited.empty()) msg = "not excited, no number given: " + unexcited;
@@ -432,6 +457,22 @@ std::string identify_json(const SensorLog& log, const IdentifyResult& r) {
   s += ", \"status\": \"" + std::string(status_name(r.batch_status)) + "\"";
   if (!r.batch_message.empty()) s += ", \"message\": \"" + escape(r.batch_message) + "\"";
   s += "}";
+  if (r.drag_status != Status::kNotAvailable) {
+    s += ", \"drag\": {\"d\": [" + est(r.drag[0]) + ", " + est(r.drag[1]) + ", " + est(r.drag[2]) + "], \"sigma\": [" +
+         sig(r.drag[0]) + ", " + sig(r.drag[1]) + ", " + sig(r.drag[2]) + "], \"velocity_std\": [" +
+         num(r.drag_velocity_std(0)) + ", " + num(r.drag_velocity_std(1)) + ", " + num(r.drag_velocity_std(2)) +
+         "], \"status\": \"" + status_name(r.drag_status) + "\", \"unobservable\": [";
+    static const char* const kDragName[3] = {"d_x", "d_y", "d_z"};
+    bool first_d = true;
+    for (int a = 0; a < 3; ++a)
+      if (!r.drag[a].valid) {
+        s += std::string(first_d ? "" : ", ") + "\"" + kDragName[a] + "\"";
+        first_d = false;
+      }
+    s += "]";
+    if (!r.drag_message.empty()) s += ", \"message\": \"" + escape(r.drag_message) + "\"";
+    s += "}";
+  }
   if (log.has_truth)
     s += ", \"truth\": [" + num(log.truth_k(0)) + ", " + num(log.truth_k(1)) + ", " + num(log.truth_k(2)) + ", " +
          num(log.truth_k(3)) + "]";

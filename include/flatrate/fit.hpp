@@ -20,12 +20,13 @@ struct FlightLog {
   /// 4 x r allocation matrix A of eq (15) (the eq 16 factors removed): rows map n^2 to
   /// roll, pitch, yaw and thrust; row i times diag(k) gives u_i (eq 18).
   Eigen::MatrixXd allocation;
-  /// Optional, for the rotor drag terms (docs/identification.md, "Yaw bias"):
+  /// Optional, for the rotor drag terms (docs/identification.md, "Yaw bias" and "Rotor drag"):
   /// N x 2 accelerometer readings along x_B, y_B [m/s^2] (bias-corrected like a_z), and the
   /// rotors' hub positions relative to the CoM and unit thrust axes, body frame, 3 x r [m].
   /// All three empty: no rotor drag terms (the yaw model falls back to -d_z w_z).
   Eigen::MatrixX2d f_xy;
-  /// Optional N x 3 gyro readings [rad/s] for the rate-dependent drag terms, when w_B is not the gyro itself (identify() removes the integrated
+  /// Optional N x 3 gyro readings [rad/s] for the rate-dependent drag terms and the drag fit's
+  /// dead reckoning, when w_B is not the gyro itself (identify() removes the integrated
   /// gyroscopic acceleration from w_B, which leaves w_B drifting off the true rates); empty: w_B.
   Eigen::MatrixX3d gyro_B;
   Eigen::Matrix3Xd rotor_p_B;
@@ -103,5 +104,51 @@ struct FitResult {
 /// unexcited axis gives kNumericalError (covariance rank deficient).
 FitResult fit_lumped_parameters(const FlightLog& log, const FitOptions& options = FitOptions{});
 
+/// Settings of fit_rotor_drag().
+struct DragFitOptions {
+  double sigma_accel = 0.126;   ///< accelerometer noise per sample [m/s^2]
+  double sigma_m = 1.53417;     ///< rotor speed reading noise [rad/s] (eq 19)
+  double gravity = 9.81;        ///< g [m/s^2] (DESIGN.md section 3)
+  /// Length of the windows over which the velocity is dead-reckoned from the IMU, each from its
+  /// own free initial body velocity and roll/pitch [s].
+  /// Longer windows pin the velocity better (exact sensors, the FireFly: d_x 1.6 % low with 2 s,
+  /// 0.4 % with 6 s); the gyro's noise tilts the dead reckoning by ~1e-3 rad over 6 s.
+  double window = 6.0;
+  /// An axis counts as excited when the reconstructed rotor-plane velocity along it has at least
+  /// this standard deviation over the log [m/s]; otherwise its d gets no number.
+  double min_velocity_std = 0.05;
+  int max_iterations = 100;
+  /// Positive, finite noise, gravity, window and threshold; max_iterations > 0.
+  Error validate() const;
+};
+
+/// Result of fit_rotor_drag(): the diagonal D of the linear drag model, mass-normalized.
+struct DragFitResult {
+  Status status = Status::kNotAvailable;  ///< kOk, kNotConverged, or an error
+  Message message;
+  Eigen::Vector3d d = Eigen::Vector3d::Zero();      ///< [d_x, d_y, d_z] [1/s]
+  Eigen::Vector3d sigma = Eigen::Vector3d::Zero();  ///< their sigmas (ceres::Covariance)
+  bool excited[3] = {false, false, false};          ///< per axis: velocity std >= min_velocity_std
+  Eigen::Vector3d velocity_std = Eigen::Vector3d::Zero();  ///< reconstructed rotor-plane velocity std [m/s]
+  Eigen::Vector3d accel_bias = Eigen::Vector3d::Zero();    ///< fitted accelerometer offsets [m/s^2] (nuisance)
+  double k_T = 0.0;                                 ///< the thrust scale fitted with d_z (nuisance here)
+  int windows = 0;
+  int iterations = 0;
+};
+
+/// Linear rotor drag a_drag = -R D R^T v (Faessler, Franchi, Scaramuzza, RA-L 2018: the drag
+/// term of their translational dynamics; equation numbers not checked against the paper here),
+/// D = diag(d_x, d_y, d_z) mass-normalized, from the same log as k: in body axes the
+/// accelerometer reads f = k_T A_4 n^2 e_z - D v_h + b, with v_h = v_B + w x c the velocity of the
+/// speed-weighted hub centroid c = sum n_j p_j / sum n_j (where the plant's and a real rotor's
+/// drag acts) and b a constant offset. The log has no velocity: it is dead-reckoned per window
+/// from the IMU, v_B(t) = dR(t)^T (v_0 + int dR f dt - g (t - t0) R_0^T e_z), dR the gyro's
+/// attitude change since the window start, v_0 and R_0's roll and pitch free per window (with a
+/// weak prior: v_0 ~ 0 within 1 m/s, roll and pitch within 0.1 rad of the gyro's attitude
+/// integrated from a level start, which pins them only where there is no drag to do it).
+/// Needs log.f_xy (N x 2) and, for c, rotor_p_B (empty: c = 0); the gyro is log.gyro_B (empty:
+/// log.w_B). kInvalidArgument on bad input or options; kNumericalError when the solver or the
+/// covariance fails.
+DragFitResult fit_rotor_drag(const FlightLog& log, const DragFitOptions& options = DragFitOptions{});
 
 }  // namespace flatrate

@@ -77,6 +77,10 @@ struct IdentifyOptions {
   /// and the URDF's hub positions): removes the 1.1-1.3 % low k_wz bias (docs/identification.md,
   /// "Yaw bias"); adds the nuisance m / J_zz.
   bool batch_rotor_drag_moment = true;
+  /// Fit the linear rotor drag D = diag(d_x, d_y, d_z) beside k (fit_rotor_drag, with batch; its
+  /// window and excitation threshold in `drag_fit`). docs/identification.md, "Rotor drag".
+  bool drag = true;
+  DragFitOptions drag_fit;
   double trace_interval = 0.01; ///< spacing of the recorded estimate history [s]; 0: none
   Error validate() const;
 };
@@ -112,6 +116,14 @@ struct IdentifyResult {
   ParameterEstimate batch_drag_moment;    ///< the fit's m / J_zz of the drag force's yaw moment [1/m^2] (a nuisance)
   Status batch_status = Status::kNotAvailable;
   std::string batch_message;
+  /// The linear drag d_x, d_y, d_z [1/s] (mass-normalized, Faessler et al. 2018) with sigma from
+  /// ceres::Covariance; valid only when the fit succeeded and the axis was excited (the
+  /// reconstructed velocity's spread >= DragFitOptions::min_velocity_std). A drag without a number
+  /// does not change `status` (k is what identification is for); it is named in drag_message.
+  ParameterEstimate drag[3];
+  Status drag_status = Status::kNotAvailable;
+  std::string drag_message;               ///< the fit's failure, or the axes given no number and why
+  Eigen::Vector3d drag_velocity_std = Eigen::Vector3d::Zero();  ///< [m/s], per body axis
   bool excited[3] = {false, false, false};  ///< per rate axis: excited and its EKF estimate accepted
   bool identified[4] = {false, false, false, false};  ///< per parameter: its online estimate (EKF, ML) accepted
   double rate_std[3] = {0, 0, 0};         ///< measured rate standard deviation per axis [rad/s]
@@ -124,7 +136,7 @@ struct IdentifyResult {
 /// options.max_factor from the URDF's k.
 IdentifyResult identify(const SensorLog& log, const RotorGeometryD& geometry, const IdentifyOptions& options = {});
 
-/// The result as one JSON object: keys samples, duration, skipped_rows, ekf, ml, batch,
+/// The result as one JSON object: keys samples, duration, skipped_rows, ekf, ml, batch, drag,
 /// truth (when the log has one), unobservable (the parameters whose online estimate was given
 /// no number).
 std::string identify_json(const SensorLog& log, const IdentifyResult& result);

@@ -122,6 +122,25 @@ TEST_P(IdentifyOnPlant, EstimatesMatchThePlantsTruth) {
               100 * (r.batch[2].value / truth(2) - 1));
   EXPECT_NEAR(r.batch_yaw_damping.value, d_plant, 3 * r.batch_yaw_damping.sigma) << urdf;
 
+  // Issue 26 part 2: the linear drag D beside k against the plant's physics. A translation v
+  // moves every hub at v, so the drag is -c_d sum n_i v_perp: d_x = d_y = c_d sum n_i / m
+  // (c_d the world's, the fit is not told; n_i the readings averaged; m 1.2 x the URDF's, the
+  // model error). The plant's rotor drag has no part along the rotor axes, and the flights no
+  // body drag: d_z = 0.
+  double sum_n = 0.0;
+  for (int i = 0; i < g.num_rotors; ++i) sum_n += log.rotor_speeds.col(i).mean();
+  const double d_xy = fp::FlightConfig{}.rotor_drag * sum_n / (1.2 * g.mass);
+  ASSERT_EQ(r.drag_status, Status::kOk) << r.drag_message;
+  const double d_truth[3] = {d_xy, d_xy, 0.0};
+  for (int a = 0; a < 3; ++a) {
+    ASSERT_TRUE(r.drag[a].valid) << urdf << " drag axis " << a << ": " << r.drag_message;
+    std::printf("[ identify ] %s: d_%c %.4f +- %.4f 1/s, plant %.4f 1/s\n", urdf.c_str(), "xyz"[a], r.drag[a].value,
+                r.drag[a].sigma, d_truth[a]);
+    EXPECT_NEAR(r.drag[a].value, d_truth[a], 3 * r.drag[a].sigma) << urdf << " drag axis " << a;
+    EXPECT_GT(r.drag[a].sigma, 0.0);
+    EXPECT_LT(r.drag[a].sigma, 0.05 * d_xy) << urdf << " drag axis " << a;  // identified, not just bounded
+  }
+
   // flatrate-identify's JSON round-trips through read_k_json (what flatrate-fly --k reads)
   const std::string json = tmp(urdf + "_k.json");
   write(json, flatrate::identify_json(log, r));
@@ -188,6 +207,22 @@ TEST(Identify, RotorDragYawMomentRemovesTheKwzBias) {
     sum_nl2 += with_drag.rotor_speeds.col(i).mean() * g.rotor(i).p_B.head<2>().squaredNorm();
   const double d_plant = fp::FlightConfig{}.rotor_drag * sum_nl2 / (1.1 * g.inertia(2, 2));
   EXPECT_NEAR(modelled.batch_yaw_damping.value / d_plant, 1.0, 0.05) << modelled.batch_yaw_damping.value;
+
+  // The drag D from the exact-sensor log: d_x = d_y = c_d sum n_i / m of the plant within 1 %
+  // (the fit's systematic error, measured -0.4 % and -0.1 % on the 20 s flight), d_z = 0 within
+  // 2 % of d_x (measured 1.3 %: the thrust row's own unmodelled timing, a small d_z-like term).
+  // Without the plant's rotor drag the fit finds (almost) none.
+  double sum_n = 0.0;
+  for (int i = 0; i < g.num_rotors; ++i) sum_n += with_drag.rotor_speeds.col(i).mean();
+  const double d_xy = fp::FlightConfig{}.rotor_drag * sum_n / (1.2 * g.mass);
+  ASSERT_EQ(modelled.drag_status, Status::kOk) << modelled.drag_message;
+  ASSERT_EQ(drag_off.drag_status, Status::kOk) << drag_off.drag_message;
+  std::printf("[ identify ] exact sensors, drag d = %.4f %.4f %.4f 1/s, plant %.4f %.4f 0; plant drag off: %.2e %.2e %.2e\n",
+              modelled.drag[0].value, modelled.drag[1].value, modelled.drag[2].value, d_xy, d_xy,
+              drag_off.drag[0].value, drag_off.drag[1].value, drag_off.drag[2].value);
+  for (int a = 0; a < 2; ++a) EXPECT_NEAR(modelled.drag[a].value / d_xy, 1.0, 0.01) << a;
+  EXPECT_LT(std::abs(modelled.drag[2].value), 0.02 * d_xy);
+  for (int a = 0; a < 3; ++a) EXPECT_LT(std::abs(drag_off.drag[a].value), 0.01 * d_xy) << a;
 }
 
 // Part 5, bad input: a hover has no excitation on any rate axis; each is named and given no
@@ -206,6 +241,12 @@ TEST(Identify, UnexcitedAxesAreNamedAndGetNoNumber) {
   const std::string json = flatrate::identify_json(log, r);
   EXPECT_NE(json.find("\"k_wx\": null, \"k_wy\": null, \"k_wz\": null"), std::string::npos) << json;
   EXPECT_NE(json.find("\"unobservable\": [\"k_wx\", \"k_wy\", \"k_wz\"]"), std::string::npos) << json;
+  // a hover barely moves: the drag gets no number on any axis, and says why
+  for (int a = 0; a < 3; ++a) EXPECT_FALSE(r.drag[a].valid) << a << ": " << r.drag_velocity_std(a);
+  EXPECT_NE(r.drag_message.find("drag not excited, no number given: d_x (velocity std"), std::string::npos)
+      << r.drag_message;
+  EXPECT_NE(json.find("\"drag\": {\"d\": [null, null, null]"), std::string::npos) << json;
+  EXPECT_NE(json.find("\"unobservable\": [\"d_x\", \"d_y\", \"d_z\"]"), std::string::npos) << json;
 }
 
 TEST(Identify, BadLogsAreRejectedWithTheReason) {

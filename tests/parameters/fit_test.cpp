@@ -268,5 +268,49 @@ TEST_F(FitBadInput, BadOptions) {
   EXPECT_TRUE(contains(r, "k_initial")) << r.message.c_str();
 }
 
+// The rotor drag inputs (FlightLog::f_xy, gyro_B, rotor_p_B, rotor_axis_B) and fit_rotor_drag.
+TEST_F(FitBadInput, DragInputs) {
+  const Eigen::Index N = log_.t.size();
+  const Eigen::Index R = log_.rotor_speeds.cols();
+  log_.f_xy = Eigen::MatrixX2d::Zero(N - 1, 2);
+  FitResult r = fit_lumped_parameters(log_);
+  EXPECT_EQ(r.status, Status::kInvalidArgument);
+  EXPECT_TRUE(contains(r, "length mismatch") && contains(r, "f_xy")) << r.message.c_str();
+  SetUp();
+  log_.f_xy = Eigen::MatrixX2d::Zero(N, 2);
+  log_.f_xy(7, 1) = std::numeric_limits<double>::quiet_NaN();
+  r = fit_lumped_parameters(log_);
+  EXPECT_TRUE(contains(r, "f_xy(7, 1) is not finite")) << r.message.c_str();
+  SetUp();
+  log_.rotor_p_B = Eigen::Matrix3Xd::Zero(3, R - 1);
+  r = fit_lumped_parameters(log_);
+  EXPECT_TRUE(contains(r, "rotor_p_B must be 3 x 6")) << r.message.c_str();
+  SetUp();
+  log_.rotor_axis_B = Eigen::Matrix3Xd::Constant(3, R, 1.0);
+  r = fit_lumped_parameters(log_);
+  EXPECT_EQ(r.status, Status::kInvalidArgument);
+  EXPECT_TRUE(contains(r, "rotor_axis_B column 0 is not a unit vector")) << r.message.c_str();
+  SetUp();
+  log_.gyro_B = Eigen::MatrixX3d::Zero(3, 3);
+  r = fit_lumped_parameters(log_);
+  EXPECT_TRUE(contains(r, "gyro_B")) << r.message.c_str();
+
+  // the drag fit needs f_xy; bad options and a log without thrust are named
+  SetUp();
+  DragFitResult d = fit_rotor_drag(log_);
+  EXPECT_EQ(d.status, Status::kInvalidArgument);
+  EXPECT_NE(std::string(d.message.c_str()).find("no f_xy"), std::string::npos) << d.message.c_str();
+  log_.f_xy = Eigen::MatrixX2d::Zero(N, 2);
+  DragFitOptions o;
+  o.window = -1;
+  d = fit_rotor_drag(log_, o);
+  EXPECT_EQ(d.status, Status::kInvalidArgument);
+  EXPECT_NE(std::string(d.message.c_str()).find("window must be positive"), std::string::npos) << d.message.c_str();
+  log_.rotor_speeds.setZero();
+  d = fit_rotor_drag(log_);
+  EXPECT_EQ(d.status, Status::kNumericalError);
+  EXPECT_NE(std::string(d.message.c_str()).find("no thrust"), std::string::npos) << d.message.c_str();
+}
+
 }  // namespace
 }  // namespace flatrate
