@@ -9,7 +9,7 @@
 //   - the linear drag d_x, d_y, d_z against the plant's c_d sum n / m (d_z: 0);
 //   - for the first F seeds: `fast` flown with the identified k, with the true k, with the URDF's.
 //
-//   identify_bench [--urdf FILE] [--runs N] [--fast F] [--duration S]
+//   identify_bench [--urdf FILE] [--runs N] [--fast F] [--duration S] [--drag-window S]
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -47,12 +47,14 @@ int main(int argc, char** argv) {
   std::string urdf = std::string(FLATRATE_MODELS_DIR) + "/firefly.urdf";
   int runs = 100, fast = 10;
   double duration = 12.0;
+  double drag_window = flatrate::DragFitOptions{}.window;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
     if (a == "--urdf") urdf = argv[i + 1];
     else if (a == "--runs") runs = std::atoi(argv[i + 1]);
     else if (a == "--fast") fast = std::atoi(argv[i + 1]);
     else if (a == "--duration") duration = std::atof(argv[i + 1]);
+    else if (a == "--drag-window") drag_window = std::atof(argv[i + 1]);
   }
   flatrate::RotorGeometryD g;
   if (!flatrate::load_urdf_geometry(urdf, &g).ok()) return 2;
@@ -95,6 +97,7 @@ int main(int argc, char** argv) {
     // 2.3x from it: beyond IdentifyOptions::max_factor (2), which identify() refuses. The bench
     // measures convergence from 30 % off, so it widens the factor.
     o.max_factor = 3.0;
+    o.drag_fit.window = drag_window;
     const flatrate::IdentifyResult r = flatrate::identify(log, g, o);
     if (!flatrate::usable(r.status)) {
       std::printf("seed %d: %s\n", seed, r.message.c_str());

@@ -75,6 +75,8 @@ int main(int argc, char** argv) {
   }
   std::printf("%s\n", flatrate::identify_json(log, r).c_str());
   if (p.finish_stdout(0) != 0) return 1;
+  // the drag's axes without a number: named, the exit status is k's (docs/identification.md, "Rotor drag")
+  if (!r.drag_message.empty()) std::fprintf(stderr, "flatrate-identify: %s\n", r.drag_message.c_str());
   if (r.status != flatrate::Status::kOk) {
     std::fprintf(stderr, "flatrate-identify: %s\n", r.message.c_str());
     return 1;
