@@ -68,8 +68,9 @@ void write(const std::string& path, const std::string& text) { std::ofstream(pat
 // Parts 3-4: 6 s of the identify manoeuvre on a plant 20 % heavier, with 15 % less k_n, 10 %
 // more inertia and k_m than the URDF says; the estimators start from the URDF's k (so 12-30 %
 // off). Targets: each k_w within 5 % after the 3 s (issue 11), k_T within 2 %; the batch fit
-// within 1 % on roll, pitch and thrust (yaw: 1.4-1.6 % low on this 6 s flight even with the
-// rotor drag's yaw damping estimated, docs/identification.md "Yaw damping"; bound 4 %).
+// within 1 % on roll, pitch and thrust (yaw: 1.02 % and 0.83 % low on this short 6 s flight, noise:
+// sigma ~0.5 %; 1.4-1.6 % low before the rotor drag yaw moment was modelled, docs/identification.md
+// "Yaw bias"; bound 2 %, was 4 %).
 class IdentifyOnPlant : public ::testing::TestWithParam<const char*> {};
 
 TEST_P(IdentifyOnPlant, EstimatesMatchThePlantsTruth) {
@@ -106,7 +107,7 @@ TEST_P(IdentifyOnPlant, EstimatesMatchThePlantsTruth) {
   EXPECT_LT(rel(r.ml.value, truth(3)), 0.02) << r.ml.value << " vs " << truth(3);
   ASSERT_EQ(r.batch_status, Status::kOk) << r.batch_message;
   for (int a : {0, 1, 3}) EXPECT_LT(rel(r.batch[a].value, truth(a)), 0.01) << urdf << " batch " << a;
-  EXPECT_LT(rel(r.batch[2].value, truth(2)), 0.04) << urdf << " batch yaw";
+  EXPECT_LT(rel(r.batch[2].value, truth(2)), 0.02) << urdf << " batch yaw";
   for (int a = 0; a < 4; ++a) EXPECT_GT(r.batch[a].sigma, 0.0);
   // The fitted yaw damping against the plant's physics: a yaw rate w_z moves hub i at
   // w_z l_i tangentially, its drag c_d n_i w_z l_i gives the moment c_d n_i l_i^2 w_z, so
