@@ -157,6 +157,7 @@ Error IdentifyOptions::validate() const {
     return make_error(Status::kInvalidArgument, "identify: max_factor must be > 1 and finite, got %g", max_factor);
   if (!(std::isfinite(q_omega) && q_omega >= 0.0 && std::isfinite(trace_interval) && trace_interval >= 0.0))
     return make_error(Status::kInvalidArgument, "identify: q_omega and trace_interval must be >= 0");
+  if (drag) return drag_fit.validate();
   return ok_error();
 }
 
@@ -343,12 +344,21 @@ IdentifyResult identify(const SensorLog& log, const RotorGeometryD& geometry, co
     fl.a_z = log.f_B.col(2);
     fl.rotor_speeds = log.rotor_speeds;
     fl.allocation = A;
+    fl.gyro_B = log.w_B;  // the drag terms need the rates themselves, not w with the gyroscopic part removed
+    fl.f_xy = log.f_B.leftCols<2>();  // the rotor drag's yaw moment (FitOptions::rotor_drag_moment)
+    fl.rotor_p_B.resize(3, nr);
+    fl.rotor_axis_B.resize(3, nr);
+    for (int j = 0; j < nr; ++j) {
+      fl.rotor_p_B.col(j) = geometry.rotor(j).p_B;
+      fl.rotor_axis_B.col(j) = geometry.rotor(j).axis_B;
+    }
     FitOptions fo;
     fo.sigma_gyro = log.sigma_gyro;
     fo.sigma_accel = log.sigma_accel;
     fo.sigma_m = sigma_m;
     fo.yaw_damping = o.batch_yaw_damping;
     fo.accel_bias = o.batch_accel_bias;
+    fo.rotor_drag_moment = o.batch_rotor_drag_moment;
     fo.k_initial = k0;  // an unexcited axis leaves the covariance rank deficient: kNumericalError
     const FitResult f = fit_lumped_parameters(fl, fo);
     r.batch_status = f.status;
@@ -361,8 +371,33 @@ IdentifyResult identify(const SensorLog& log, const RotorGeometryD& geometry, co
       }
       r.batch_yaw_damping = {o.batch_yaw_damping && r.excited[2], f.yaw_damping, f.yaw_damping_sigma};
       r.batch_accel_bias = {o.batch_accel_bias, f.accel_bias, f.accel_bias_sigma};
+      r.batch_drag_moment = {f.drag_moment_used && r.excited[2], f.drag_mass_over_inertia, f.drag_mass_over_inertia_sigma};
     } else if (unexcited.empty() && refused.empty()) {
       batch_problem = std::string(status_name(f.status)) + ": " + f.message.c_str();
+    }
+    if (o.drag) {
+      DragFitOptions dfo = o.drag_fit;
+      dfo.sigma_accel = log.sigma_accel;  // the log's noise, as for the batch fit
+      dfo.sigma_m = sigma_m;
+      const DragFitResult d = fit_rotor_drag(fl, dfo);
+      r.drag_status = d.status;
+      r.drag_velocity_std = d.velocity_std;
+      static const char* const kDragName[3] = {"d_x", "d_y", "d_z"};
+      if (d.status == Status::kOk) {
+        std::string unexcited_drag;
+        for (int a = 0; a < 3; ++a) {
+          r.drag[a] = {d.excited[a], d.d(a), d.sigma(a)};
+          if (!d.excited[a]) {
+            char buf[160];
+            std::snprintf(buf, sizeof buf, "%s (velocity std %.3g m/s, below %g)", kDragName[a], d.velocity_std(a),
+                          o.drag_fit.min_velocity_std);
+            unexcited_drag += std::string(unexcited_drag.empty() ? "" : "; ") + buf;
+          }
+        }
+        if (!unexcited_drag.empty()) r.drag_message = "drag not excited, no number given: " + unexcited_drag;
+      } else {
+        r.drag_message = std::string("drag fit: ") + status_name(d.status) + ": " + d.message.c_str();
+      }
     }
   }
   std::string msg;
@@ -417,9 +452,27 @@ std::string identify_json(const SensorLog& log, const IdentifyResult& r) {
     s += ", \"yaw_damping\": " + est(r.batch_yaw_damping) + ", \"yaw_damping_sigma\": " + sig(r.batch_yaw_damping);
   if (r.batch_accel_bias.valid)
     s += ", \"accel_bias\": " + est(r.batch_accel_bias) + ", \"accel_bias_sigma\": " + sig(r.batch_accel_bias);
+  if (r.batch_drag_moment.valid)
+    s += ", \"drag_m_over_jzz\": " + est(r.batch_drag_moment) + ", \"drag_m_over_jzz_sigma\": " + sig(r.batch_drag_moment);
   s += ", \"status\": \"" + std::string(status_name(r.batch_status)) + "\"";
   if (!r.batch_message.empty()) s += ", \"message\": \"" + escape(r.batch_message) + "\"";
   s += "}";
+  if (r.drag_status != Status::kNotAvailable) {
+    s += ", \"drag\": {\"d\": [" + est(r.drag[0]) + ", " + est(r.drag[1]) + ", " + est(r.drag[2]) + "], \"sigma\": [" +
+         sig(r.drag[0]) + ", " + sig(r.drag[1]) + ", " + sig(r.drag[2]) + "], \"velocity_std\": [" +
+         num(r.drag_velocity_std(0)) + ", " + num(r.drag_velocity_std(1)) + ", " + num(r.drag_velocity_std(2)) +
+         "], \"status\": \"" + status_name(r.drag_status) + "\", \"unobservable\": [";
+    static const char* const kDragName[3] = {"d_x", "d_y", "d_z"};
+    bool first_d = true;
+    for (int a = 0; a < 3; ++a)
+      if (!r.drag[a].valid) {
+        s += std::string(first_d ? "" : ", ") + "\"" + kDragName[a] + "\"";
+        first_d = false;
+      }
+    s += "]";
+    if (!r.drag_message.empty()) s += ", \"message\": \"" + escape(r.drag_message) + "\"";
+    s += "}";
+  }
   if (log.has_truth)
     s += ", \"truth\": [" + num(log.truth_k(0)) + ", " + num(log.truth_k(1)) + ", " + num(log.truth_k(2)) + ", " +
          num(log.truth_k(3)) + "]";

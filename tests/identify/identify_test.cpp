@@ -30,8 +30,10 @@ std::string tmp(const std::string& name) { return ::testing::TempDir() + "flatra
 
 /// Fly `scenario` for `duration` s with the paper's noise and a model error; the sensor log's path.
 std::string fly_log(const std::string& urdf, const std::string& scenario, double duration, const std::string& error,
-                    std::uint64_t seed = 1) {
+                    std::uint64_t seed = 1, bool noise = true, double rotor_drag = fp::FlightConfig{}.rotor_drag) {
   fp::FlightConfig c;
+  c.noise = noise;
+  c.rotor_drag = rotor_drag;
   c.urdf_path = kModels + "/" + urdf;
   c.scenario = scenario;
   c.duration = duration;
@@ -43,7 +45,7 @@ std::string fly_log(const std::string& urdf, const std::string& scenario, double
     if (!std::isalnum(static_cast<unsigned char>(ch))) ch = '_';
   c.sensor_log_path =
       tmp(urdf + "_" + scenario + "_" + std::to_string(static_cast<int>(duration * 1000)) + "ms_" + tag + "_" +
-          std::to_string(seed) + ".csv");
+          std::to_string(seed) + (noise ? "" : "_exact") + "_cd" + std::to_string(rotor_drag) + ".csv");
   fp::FlightMetrics m;
   const flatrate::Error e = fp::fly(c, &m);
   EXPECT_TRUE(e.ok()) << e.message.c_str();
@@ -66,8 +68,9 @@ void write(const std::string& path, const std::string& text) { std::ofstream(pat
 // Parts 3-4: 6 s of the identify manoeuvre on a plant 20 % heavier, with 15 % less k_n, 10 %
 // more inertia and k_m than the URDF says; the estimators start from the URDF's k (so 12-30 %
 // off). Targets: each k_w within 5 % after the 3 s (issue 11), k_T within 2 %; the batch fit
-// within 1 % on roll, pitch and thrust (yaw: 1.4-1.6 % low on this 6 s flight even with the
-// rotor drag's yaw damping estimated, docs/identification.md "Yaw damping"; bound 4 %).
+// within 1 % on roll, pitch and thrust (yaw: 1.02 % and 0.83 % low on this short 6 s flight, noise:
+// sigma ~0.5 %; 1.4-1.6 % low before the rotor drag yaw moment was modelled, docs/identification.md
+// "Yaw bias"; bound 2 %, was 4 %).
 class IdentifyOnPlant : public ::testing::TestWithParam<const char*> {};
 
 TEST_P(IdentifyOnPlant, EstimatesMatchThePlantsTruth) {
@@ -104,7 +107,7 @@ TEST_P(IdentifyOnPlant, EstimatesMatchThePlantsTruth) {
   EXPECT_LT(rel(r.ml.value, truth(3)), 0.02) << r.ml.value << " vs " << truth(3);
   ASSERT_EQ(r.batch_status, Status::kOk) << r.batch_message;
   for (int a : {0, 1, 3}) EXPECT_LT(rel(r.batch[a].value, truth(a)), 0.01) << urdf << " batch " << a;
-  EXPECT_LT(rel(r.batch[2].value, truth(2)), 0.04) << urdf << " batch yaw";
+  EXPECT_LT(rel(r.batch[2].value, truth(2)), 0.02) << urdf << " batch yaw";
   for (int a = 0; a < 4; ++a) EXPECT_GT(r.batch[a].sigma, 0.0);
   // The fitted yaw damping against the plant's physics: a yaw rate w_z moves hub i at
   // w_z l_i tangentially, its drag c_d n_i w_z l_i gives the moment c_d n_i l_i^2 w_z, so
@@ -119,6 +122,25 @@ TEST_P(IdentifyOnPlant, EstimatesMatchThePlantsTruth) {
               urdf.c_str(), r.batch_yaw_damping.value, r.batch_yaw_damping.sigma, d_plant,
               100 * (r.batch[2].value / truth(2) - 1));
   EXPECT_NEAR(r.batch_yaw_damping.value, d_plant, 3 * r.batch_yaw_damping.sigma) << urdf;
+
+  // Issue 26 part 2: the linear drag D beside k against the plant's physics. A translation v
+  // moves every hub at v, so the drag is -c_d sum n_i v_perp: d_x = d_y = c_d sum n_i / m
+  // (c_d the world's, the fit is not told; n_i the readings averaged; m 1.2 x the URDF's, the
+  // model error). The plant's rotor drag has no part along the rotor axes, and the flights no
+  // body drag: d_z = 0.
+  double sum_n = 0.0;
+  for (int i = 0; i < g.num_rotors; ++i) sum_n += log.rotor_speeds.col(i).mean();
+  const double d_xy = fp::FlightConfig{}.rotor_drag * sum_n / (1.2 * g.mass);
+  ASSERT_EQ(r.drag_status, Status::kOk) << r.drag_message;
+  const double d_truth[3] = {d_xy, d_xy, 0.0};
+  for (int a = 0; a < 3; ++a) {
+    ASSERT_TRUE(r.drag[a].valid) << urdf << " drag axis " << a << ": " << r.drag_message;
+    std::printf("[ identify ] %s: d_%c %.4f +- %.4f 1/s, plant %.4f 1/s\n", urdf.c_str(), "xyz"[a], r.drag[a].value,
+                r.drag[a].sigma, d_truth[a]);
+    EXPECT_NEAR(r.drag[a].value, d_truth[a], 3 * r.drag[a].sigma) << urdf << " drag axis " << a;
+    EXPECT_GT(r.drag[a].sigma, 0.0);
+    EXPECT_LT(r.drag[a].sigma, 0.05 * d_xy) << urdf << " drag axis " << a;  // identified, not just bounded
+  }
 
   // flatrate-identify's JSON round-trips through read_k_json (what flatrate-fly --k reads)
   const std::string json = tmp(urdf + "_k.json");
@@ -151,6 +173,59 @@ TEST(Identify, GyroscopicCouplingIsRemoved) {
   }
 }
 
+// Issue 26 part 2, the k_wz bias: with exact sensors the batch k_wz used to stay 1.1-1.3 % low.
+// Flying the same flight with the plant's rotor drag off (FlightConfig::rotor_drag = 0) made it
+// vanish; the cause is the rotor drag's yaw moment (docs/identification.md, "Yaw bias"), which the
+// fit now models. Truth: the plant's k (the log's truth_k) and its m / J_zz from the model error.
+TEST(Identify, RotorDragYawMomentRemovesTheKwzBias) {
+  const std::string error = "mass=0.2,kn=-0.15,inertia=0.1,km=0.1";
+  const flatrate::RotorGeometryD g = load("firefly.urdf");
+  flatrate::SensorLog with_drag, no_drag;
+  ASSERT_TRUE(flatrate::read_sensor_log(fly_log("firefly.urdf", "identify", 12.0, error, 1, false), &with_drag).ok());
+  ASSERT_TRUE(flatrate::read_sensor_log(fly_log("firefly.urdf", "identify", 12.0, error, 1, false, 0.0), &no_drag).ok());
+  flatrate::IdentifyOptions o;
+  const flatrate::IdentifyResult modelled = flatrate::identify(with_drag, g, o);
+  const flatrate::IdentifyResult drag_off = flatrate::identify(no_drag, g, o);
+  o.batch_rotor_drag_moment = false;
+  const flatrate::IdentifyResult unmodelled = flatrate::identify(with_drag, g, o);
+  for (const flatrate::IdentifyResult* r : {&modelled, &drag_off, &unmodelled})
+    ASSERT_EQ(r->batch_status, Status::kOk) << r->batch_message;
+  const double truth = with_drag.truth_k(2);
+  const double e_modelled = modelled.batch[2].value / truth - 1, e_off = drag_off.batch[2].value / truth - 1,
+               e_unmodelled = unmodelled.batch[2].value / truth - 1;
+  std::printf("[ identify ] exact sensors, batch k_wz error: drag modelled %+.3f %%, plant drag off %+.3f %%, "
+              "drag unmodelled %+.3f %%\n", 100 * e_modelled, 100 * e_off, 100 * e_unmodelled);
+  EXPECT_LT(e_unmodelled, -0.006);              // the old bias is in this log (-0.78 %)
+  EXPECT_LT(std::abs(e_modelled), 0.004);       // and modelled it is gone
+  EXPECT_LT(std::abs(e_modelled - e_off), 0.0015);  // as far as without rotor drag
+  // the nuisance m / J_zz against the plant's: mass 1.2 x, inertia 1.1 x the URDF's
+  ASSERT_TRUE(modelled.batch_drag_moment.valid);
+  const double m_over_j = 1.2 * g.mass / (1.1 * g.inertia(2, 2));
+  EXPECT_NEAR(modelled.batch_drag_moment.value / m_over_j, 1.0, 0.1) << modelled.batch_drag_moment.value;
+  // the hover-equivalent damping against c_d sum n_i l_i^2 / J_zz of the plant
+  double sum_nl2 = 0.0;
+  for (int i = 0; i < g.num_rotors; ++i)
+    sum_nl2 += with_drag.rotor_speeds.col(i).mean() * g.rotor(i).p_B.head<2>().squaredNorm();
+  const double d_plant = fp::FlightConfig{}.rotor_drag * sum_nl2 / (1.1 * g.inertia(2, 2));
+  EXPECT_NEAR(modelled.batch_yaw_damping.value / d_plant, 1.0, 0.05) << modelled.batch_yaw_damping.value;
+
+  // The drag D from the exact-sensor log: d_x = d_y = c_d sum n_i / m of the plant within 1 %
+  // (the fit's systematic error, measured -0.4 % and -0.1 % on the 20 s flight), d_z = 0 within
+  // 2 % of d_x (measured 1.3 %: the thrust row's own unmodelled timing, a small d_z-like term).
+  // Without the plant's rotor drag the fit finds (almost) none.
+  double sum_n = 0.0;
+  for (int i = 0; i < g.num_rotors; ++i) sum_n += with_drag.rotor_speeds.col(i).mean();
+  const double d_xy = fp::FlightConfig{}.rotor_drag * sum_n / (1.2 * g.mass);
+  ASSERT_EQ(modelled.drag_status, Status::kOk) << modelled.drag_message;
+  ASSERT_EQ(drag_off.drag_status, Status::kOk) << drag_off.drag_message;
+  std::printf("[ identify ] exact sensors, drag d = %.4f %.4f %.4f 1/s, plant %.4f %.4f 0; plant drag off: %.2e %.2e %.2e\n",
+              modelled.drag[0].value, modelled.drag[1].value, modelled.drag[2].value, d_xy, d_xy,
+              drag_off.drag[0].value, drag_off.drag[1].value, drag_off.drag[2].value);
+  for (int a = 0; a < 2; ++a) EXPECT_NEAR(modelled.drag[a].value / d_xy, 1.0, 0.01) << a;
+  EXPECT_LT(std::abs(modelled.drag[2].value), 0.02 * d_xy);
+  for (int a = 0; a < 3; ++a) EXPECT_LT(std::abs(drag_off.drag[a].value), 0.01 * d_xy) << a;
+}
+
 // Part 5, bad input: a hover has no excitation on any rate axis; each is named and given no
 // number, k_T is still identified (a scale needs no variation, ref. [13]).
 TEST(Identify, UnexcitedAxesAreNamedAndGetNoNumber) {
@@ -167,6 +242,12 @@ TEST(Identify, UnexcitedAxesAreNamedAndGetNoNumber) {
   const std::string json = flatrate::identify_json(log, r);
   EXPECT_NE(json.find("\"k_wx\": null, \"k_wy\": null, \"k_wz\": null"), std::string::npos) << json;
   EXPECT_NE(json.find("\"unobservable\": [\"k_wx\", \"k_wy\", \"k_wz\"]"), std::string::npos) << json;
+  // a hover barely moves: the drag gets no number on any axis, and says why
+  for (int a = 0; a < 3; ++a) EXPECT_FALSE(r.drag[a].valid) << a << ": " << r.drag_velocity_std(a);
+  EXPECT_NE(r.drag_message.find("drag not excited, no number given: d_x (velocity std"), std::string::npos)
+      << r.drag_message;
+  EXPECT_NE(json.find("\"drag\": {\"d\": [null, null, null]"), std::string::npos) << json;
+  EXPECT_NE(json.find("\"unobservable\": [\"d_x\", \"d_y\", \"d_z\"]"), std::string::npos) << json;
 }
 
 TEST(Identify, BadLogsAreRejectedWithTheReason) {
