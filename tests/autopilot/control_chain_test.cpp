@@ -167,14 +167,15 @@ TYPED_TEST(ControlChainTyped, AfterAFailureTheLoopSlowsToTheRotorsLeft) {
     EXPECT_EQ(chain.rate_limit_xy(), model.rate_max_xy());
     // INDI by the same rule on its own loops: attitude and rate gains by s, position by s^2 and s,
     // its rate bound the braking rule's (without it, 193 of 205 random rotor losses on the
-    // tilted hexacopter crashed in issue 27's campaign).
+    // tilted hexacopter crashed in issue 27's campaign); where yaw is kept (the tilted
+    // hexacopter) s is the ratio itself, not its square root (37 of 105 crashed in 15-25 m/s).
     ControlChainOptions<S> io;
     io.outer_loop = OuterLoopType::kIndi;
     ControlChain<S> indi;
     ASSERT_TRUE(indi.configure(model, io).ok());
     const ControllerGains k;
     ASSERT_TRUE(usable(indi.set_failure_mask(1u).status));
-    const S s = std::sqrt(a1 / a0);
+    const S s = tilted ? a1 / a0 : std::sqrt(a1 / a0);
     const auto& g = indi.outer_loop().indi().gains();
     EXPECT_NEAR(indi.bandwidth_scale(), s, S(1e-5));
     EXPECT_NEAR(g.k_rate, S(k.indi_k_rate) * s, S(1e-3));

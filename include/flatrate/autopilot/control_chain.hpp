@@ -259,8 +259,8 @@ class ControlChain {
   // by sqrt(alpha_left / alpha) (at least 1/4): attitude demands the rotors left can follow,
   // with room for yaw where it is kept (the tilted hexacopter), and no saturation into a crash
   // in strong wind where the vehicle spins with yaw given up (the FireFly). INDI's loops follow
-  // the same rule: with its configured gains it crashed 193 of 205 random rotor losses on the
-  // tilted hexacopter in issue 27's campaign (docs/comparison.md).
+  // the same rule, squared: with its configured gains it crashed 193 of 205 random rotor losses
+  // on the tilted hexacopter in issue 27's campaign (docs/comparison.md).
   // With the intact vehicle's bandwidth the tilted hexacopter minus a rotor (its yaw authority
   // 0.76 of 14.3 rad/s^2 at hover) saturated into a yaw spin and crashed in 27 % of random
   // losses (bench/README.md, "A rotor lost at a random time").
@@ -275,7 +275,12 @@ class ControlChain {
     const Scalar alpha = model.roll_pitch_authority(allocator.failure_mask()), alpha0 = model.roll_pitch_authority();
     const Scalar ratio = alpha > Scalar(0) && alpha0 > Scalar(0) ? alpha / alpha0 : Scalar(0);
     const Scalar scale = ratio >= Scalar(1) ? Scalar(1) : (ratio > Scalar(1) / Scalar(16) ? sqrt(ratio) : Scalar(0.25));
-    outer->adapt_inversion(model.rate_bound(alpha), scale);
+    // INDI where yaw is kept (the tilted hexacopter): by the square of it (the ratio itself, at
+    // least 1/16). In 15-25 m/s its loops at sqrt(ratio) crashed 37 of 105 rotor losses on the
+    // tilted hexacopter, 9 at the ratio (bench/README.md, "INDI after a rotor loss in strong
+    // wind"); where yaw is given up (the FireFly) sqrt(ratio) lost none of 218 in 0-25 m/s.
+    const bool square = outer->type() == OuterLoopType::kIndi && (allocator.dropped_axes() & kAxisYaw) == 0u;
+    outer->adapt_inversion(model.rate_bound(alpha), square ? scale * scale : scale);
   }
 
   Error change_parameters(const Vector4& k) {
