@@ -1490,6 +1490,7 @@ class Autopilot : public detail::AutopilotCore<Scalar, Estimator> {
     chain_.set_failure_mask_status(this->failure_mask_ | found);  // found names only its rotors
     this->failure_mask_ |= found;
     this->below_since_reset();
+    set_brake_jerk();  // the rate bound follows the rotors left
     return Status::kLimited;
   }
   /// on_rotor_speeds() with t in seconds (host convenience).
