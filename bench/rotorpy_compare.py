@@ -11,6 +11,8 @@ onto a moving reference dominates the first), medians over the seeds, and the ra
                acceleration (acceleration="dynamics": the Multirotor's statedot)
   difference   the same with the velocity's difference between steps (the default)
   model        the same with the rotors' thrust along z_B minus gravity (no drag: what a model knows)
+  model-drag   the same with RotorPy's rotor drag, frame drag and translational lift on the body
+               velocity added (acceleration="model-drag", issue 26 part 6)
   autopilot    flatrate.rotorpy.FlatrateAutopilot: the whole onboard stack on RotorPy's IMU
                (500 Hz) and a 100 Hz motion-capture pose, nothing of the truth but the start
   indi-perfect, indi-autopilot   perfect and autopilot with the INDI outer loop (controller="indi",
@@ -52,7 +54,7 @@ from rotorpy.world import World  # noqa: E402
 from flatrate.rotorpy import FlatrateAutopilot, FlatrateController  # noqa: E402
 
 RATE = 500
-CONTROLLERS = ("se3", "perfect", "difference", "model", "autopilot", "indi-perfect", "indi-autopilot")
+CONTROLLERS = ("se3", "perfect", "difference", "model", "model-drag", "autopilot", "indi-perfect", "indi-autopilot")
 
 
 def circle(speed: float, radius: float):
@@ -94,7 +96,7 @@ def fly(controller: str, scenario: str, seed: int, seconds: float) -> dict:
         ctrl = FlatrateController(quad_params, acceleration="dynamics", multirotor=vehicle)
     elif controller == "indi-perfect":
         ctrl = FlatrateController(quad_params, acceleration="dynamics", multirotor=vehicle, controller="indi")
-    elif controller in ("difference", "model"):
+    elif controller in ("difference", "model", "model-drag"):
         ctrl = FlatrateController(quad_params, acceleration=controller)
     else:
         ctrl = FlatrateAutopilot(quad_params, **({"controller": "indi"} if controller == "indi-autopilot" else {}))

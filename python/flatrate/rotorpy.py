@@ -33,7 +33,7 @@ from . import Controller, Vehicle
 from .autopilot import Autopilot
 
 GRAVITY = 9.81
-ACCELERATIONS = ("difference", "model", "dynamics", "zero")
+ACCELERATIONS = ("difference", "model", "model-drag", "dynamics", "zero")
 
 
 def vehicle_urdf(params: dict, name: str = "rotorpy_vehicle") -> str:
@@ -130,6 +130,12 @@ class FlatrateController:
                    first call): the mean acceleration of the last step, one step late;
       "model":     the rotors' thrust along the body z axis from the state's rotor_speeds
                    (RotorPy's true state has them), minus gravity: no drag (what the model knows);
+      "model-drag": the same plus the aerodynamics of RotorPy's parameters on the body velocity
+                   v_B = R' v (the controller knows no wind): the rotor drag as Faessler et al.'s
+                   linear drag in the body frame, -(sum n) diag(k_d, k_d, k_z) v_B (RA-L 2018), the
+                   frame's -|v_B| diag(c_Dx, c_Dy, c_Dz) v_B, the translational lift
+                   k_h |v_B,xy|^2 per rotor along z_B; without the hubs' w x r airspeed and flapping
+                   (issue 26 part 6: an acceleration estimate that knows drag);
       "dynamics":  RotorPy's own dynamics, multirotor.statedot(state, last command, dt)['vdot'] with
                    the Multirotor given as `multirotor`: the perfect acceleration RotorPy's IMU sees;
       "zero", or a callable (t, state) -> a_W [m/s^2].
@@ -145,6 +151,14 @@ class FlatrateController:
         self.mass = float(params["mass"])
         self.acceleration = acceleration
         self.multirotor = multirotor
+        if acceleration == "model-drag":
+            aero = {k: float(params.get(k, 0.0)) for k in ("k_d", "k_z", "k_h", "c_Dx", "c_Dy", "c_Dz")}
+            bad = [k for k, v in aero.items() if not (np.isfinite(v) and v >= 0)]
+            if bad:
+                raise ValueError(f"RotorPy parameters {bad} must be finite and >= 0 for acceleration='model-drag'")
+            self._rotor_drag = np.array([aero["k_d"], aero["k_d"], aero["k_z"]])
+            self._frame_drag = np.array([aero["c_Dx"], aero["c_Dy"], aero["c_Dz"]])
+            self._lift = aero["k_h"]
         self.flatrate_vehicle = vehicle(params)
         self.chain = Controller(self.flatrate_vehicle, **options)
         self._t = None
@@ -167,6 +181,13 @@ class FlatrateController:
             n = np.asarray(state["rotor_speeds"], dtype=float)
             return _rotation(state["q"])[:, 2] * (self.k_eta * float(np.sum(n * n)) / self.mass) - \
                 np.array([0.0, 0.0, GRAVITY])
+        if a == "model-drag":
+            n = np.asarray(state["rotor_speeds"], dtype=float)
+            R = _rotation(state["q"])
+            v_B = R.T @ np.asarray(state["v"], dtype=float)
+            f_B = -float(np.sum(n)) * self._rotor_drag * v_B - float(np.linalg.norm(v_B)) * self._frame_drag * v_B
+            f_B[2] += self.k_eta * float(np.sum(n * n)) + n.size * self._lift * float(v_B[0] ** 2 + v_B[1] ** 2)
+            return R @ f_B / self.mass - np.array([0.0, 0.0, GRAVITY])
         # "dynamics": RotorPy's, under the command being flown since the last update
         if self._last is None or self._t is None or not t > self._t:
             return np.zeros(3)

@@ -75,6 +75,32 @@ def test_bad_parameters_and_options_are_refused():
         frp.FlatrateAutopilot(quad_params, no_such_option=1.0)
 
 
+def test_model_drag_acceleration_is_rotorpys_dynamics_without_body_rates():
+    """acceleration="model-drag" against RotorPy's own statedot (vdot) at random states with zero
+    body rates, no wind and no flapping (what it leaves out), and the drag-free "model" off by
+    the drag: the rotor drag, the frame's and the translational lift are RotorPy's."""
+    rng = np.random.default_rng(7)
+    params = dict(quad_params, k_flap=0.0)
+    rotorpy_vehicle = Multirotor(params)
+    ctrl = frp.FlatrateController(params, acceleration="model-drag")
+    plain = frp.FlatrateController(params, acceleration="model")
+    worst = 0.0
+    for _ in range(20):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        n = rng.uniform(500, 1500, size=4)
+        state = {"x": np.zeros(3), "v": rng.uniform(-6, 6, size=3), "q": q, "w": np.zeros(3),
+                 "wind": np.zeros(3), "rotor_speeds": n}
+        # the command is the rotors' own speeds: RotorPy's motor lag then adds nothing
+        vdot = rotorpy_vehicle.statedot(state, {"cmd_motor_speeds": n}, 1e-3)["vdot"]
+        a = ctrl._acceleration(0.0, state)
+        worst = max(worst, float(np.max(np.abs(a - vdot))))
+        assert np.linalg.norm(plain._acceleration(0.0, state) - vdot) > 1e-3  # the drag is there to find
+    assert worst < 1e-9, worst
+    with pytest.raises(ValueError, match="model-drag"):
+        frp.FlatrateController(dict(quad_params, k_d=-1.0), acceleration="model-drag")
+
+
 def _fly(controller, estimator, seconds=2.0, seed=3):
     np.random.seed(seed)
     x0 = {"x": np.zeros(3), "v": np.zeros(3), "q": np.array([0.0, 0.0, 0.0, 1.0]), "w": np.zeros(3),
