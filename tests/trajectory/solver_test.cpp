@@ -421,7 +421,7 @@ TEST(SolverAccuracy, FarApartDurationsWithMovingEndsAndTheJerkCost) {
   // Issue 25, the refinement's residual from W's structure (reduced.hpp, residual_dev): the
   // fixed end derivatives enter it (a start in motion, N = 7 snap), and S = 2 (N = 5, jerk,
   // K = 4, rest to acceleration) takes the same path. 1 ms / 10 s and log-uniform [0.01, 100] s,
-  // M = 100: ok (through the double-double refinement on 1 ms / 10 s), within 1e-9 of the
+  // M = 100: ok (in the paired basis on 1 ms / 10 s, ReducedPairedSolve), within 1e-9 of the
   // __float128 reference in the path measure, the estimate at or above the error.
   struct Case {
     int N;
@@ -460,13 +460,66 @@ TEST(SolverAccuracy, FarApartDurationsWithMovingEndsAndTheJerkCost) {
       est = res.error_estimate;
       steps = res.refinement_steps;
     }
-    if (std::string(c.durations) == "alt") {  // (N = 5 on log-uniform keeps the fast path: 6e-11)
-      EXPECT_GT(steps, 1) << "N = " << c.N << " " << c.durations << ": the refinement did not run";
+    if (std::string(c.durations) == "alt") {  // the paired basis (ReducedPairedSolve): one double step
+      EXPECT_EQ(steps, 1) << "N = " << c.N << " " << c.durations << ": not answered in the paired basis";
     }
     EXPECT_LE(err, 1e-9) << "N = " << c.N << " " << c.durations;
     EXPECT_LE(err, est) << "N = " << c.N << " " << c.durations << ": the estimate is below the error";
     std::printf("N = %d, %s, M = %d, moving start: %d refinement steps, estimate %.2e, error %.2e\n", c.N,
                 c.durations, M, steps, est, err);
+  }
+}
+
+TEST(SolverAccuracy, PairedBasisAgainstTheQuadReference) {
+  // Issue 25, the cost target: the paired basis (reduced.hpp, ReducedPairedSolve) run directly,
+  // whatever its estimate, against the __float128 reference. Its error estimate is never below
+  // the true error, in the path measure; where the estimate is at most kFastAccept the error is
+  // within 1e-9 and the end waypoints are hit to 1e-12 of the span. 1 ms / 10 s (M = 100 and
+  // 1000, where every short segment is paired and the estimate is accepted) and log-uniform
+  // [0.01, 100] s (M = 100, seeds: FLATRATE_TEST_CASES, default 4), N = 7 snap rest to jerk.
+  namespace td = flatrate::trajectory::detail;
+  using Paired = td::ReducedPairedSolve<7, 3>;
+  const auto& basis = td::reduced_basis<7, 3>(4);
+  struct Case {
+    int M;
+    bool alt;
+    unsigned seed;
+  };
+  std::vector<Case> cases = {{100, true, 0}, {1000, true, 1}};
+  for (int s = 0; s < test_cases(4); ++s) cases.push_back({100, false, static_cast<unsigned>(s)});
+  for (const Case& c : cases) {
+    const MatX w = bench_waypoints(c.M, 1000 + c.seed);
+    const Problem<double> pb = make_waypoint_problem<double>(w, Cost::kSnap, 6, 3);
+    std::vector<double> times = alternating(c.M, 1e-3, 10.0);
+    if (!c.alt) {
+      std::mt19937 rng(c.seed * 7919u + 17u);
+      std::uniform_real_distribution<double> lu(std::log(0.01), std::log(100.0));
+      for (double& t : times) t = std::exp(lu(rng));
+    }
+    const td::ReducedPattern pat = td::reduced_pattern<7>(pb);
+    ASSERT_TRUE(Paired::applies(pb, times, pat));
+    SolveWorkspace ws;
+    SolveResult<7> res;
+    Paired paired(pb, times, basis, ws);
+    const bool factored = paired.run(std::numeric_limits<double>::infinity(), res);  // false: not positive definite
+    if (c.alt) {
+      ASSERT_TRUE(factored) << "1 ms / 10 s, M = " << c.M;
+    }
+    if (!factored) continue;
+    const auto ref = qp_reference::solve<7, Quad>(pb, times);
+    const double err = true_error(res.trajectory, ref, 6);
+    EXPECT_LE(err, res.error_estimate) << "M = " << c.M << (c.alt ? " alternating" : " log-uniform") << " seed "
+                                       << c.seed << ": the estimate is below the error";
+    if (c.alt) {
+      EXPECT_LE(res.error_estimate, td::kFastAccept) << "M = " << c.M;
+    }
+    if (res.error_estimate <= td::kFastAccept) {
+      EXPECT_LE(err, 1e-9) << "M = " << c.M << " seed " << c.seed;
+      EXPECT_LE(waypoint_miss_over_span(res.trajectory, w), 1e-12) << "M = " << c.M << " seed " << c.seed;
+    }
+    std::printf("paired basis, %s, M = %d, seed %u: estimate %.2e, error %.2e, waypoints %.1e\n",
+                c.alt ? "1 ms / 10 s" : "log-uniform", c.M, c.seed, res.error_estimate, err,
+                waypoint_miss_over_span(res.trajectory, w));
   }
 }
 

@@ -501,6 +501,16 @@ class ReducedFastSolve {
     if (correction_backward_out(accept, res) && finish(res)) return true;
     return refine_dd(accept, res);
   }
+  /// The double-double refinement from given vertex unknowns instead of the fast path's
+  /// answer (the paired basis's, when its estimate was above accept: issue 25): the factorization
+  /// of this basis, then refine_dd. start(set) calls set(k, x) for the interior vertices.
+  template <class Start>
+  bool refine_from(const Start& start, Scalar accept, SolveResult<N, Scalar>& res) {
+    if (!factor_forward()) return false;
+    for (int k = 0; k <= M_; ++k) vertex(k).y.setZero();
+    start([&](int k, const Rhs& x) { vertex(k).y = x; });
+    return refine_dd(accept, res);
+  }
 
  private:
   FLATRATE_PASS Scalar T(int m) const { return times_[static_cast<std::size_t>(m)]; }
@@ -1597,6 +1607,574 @@ class ReducedFastSolve {
   Rhs zp_, zr_;
 };
 
+/// Per-block storage of the paired solve (ReducedPairedSolve): a block is one interior vertex
+/// (n = S unknowns) or the two vertices of a paired segment (n = 2S).
+template <int S>
+struct alignas(16) PairedBlock {
+  PairedBlock() {}  // no value-initialization: every member is written before it is read
+  static constexpr int NB = 2 * S;
+  using Mat = Eigen::Matrix<double, NB, NB>;
+  using Rhs = Eigen::Matrix<double, NB, kMaxDims, Eigen::RowMajor>;
+  Mat A;   ///< assembled diagonal block (n x n)
+  Mat B;   ///< coupling to the next block (n x n_next)
+  Mat L;   ///< Cholesky factor of the Schur complement, lower
+  Mat X;   ///< L_prev^-1 B_prev (n_prev x n)
+  Rhs b;   ///< right-hand side
+  Rhs y;   ///< the solution
+  Rhs r;   ///< the residual, then the correction
+  double inv[NB];  ///< 1 / L(j, j)
+  int n;   ///< S or 2S
+  int k;   ///< first vertex
+};
+
+/// The reduced solve in a basis that pairs the two vertices of every locally shortest
+/// segment (issue 25, the cost target; bench/README.md, "paired basis"). For S = o - 1 and
+/// a segment m shorter than both neighbours by kPairRatio, W's quadratic form depends on its
+/// end data only through the deviation d = q_b - Shift q_a (residual_dev above) and h = T_m at
+/// both its vertices (q = x), so its unknowns become z = (d_0, x_a2..x_aS, d_1..d_S) with
+/// x_a1 = step - d_0 - x_a2 - .. - x_aS and x_b = d + Shift x_a: its stiffness acts on d
+/// alone (w W_bb), its neighbours' on everything, and no assembled entry sums a stiff and a
+/// soft term. The Jacobi-scaled condition number of 1 ms / 10 s falls from 1e14 to 7e3, so
+/// the double factorization with one double refinement step is accurate. Blocks of S or 2S
+/// unknowns, block-tridiagonal Cholesky; the ends fully fixed (rest0 = restM = S). run()
+/// returns false when the factorization fails or the estimate is above accept (the fast path
+/// and its double-double refinement then decide).
+template <int N, int S>
+class ReducedPairedSolve {
+ public:
+  static constexpr int H = 2 * (S + 1);
+  static constexpr int D = N + 1;
+  static constexpr int C = kMaxDims;
+  static constexpr int NB = 2 * S;
+  static constexpr double kPairRatio = 1.5;  ///< a segment this much shorter than both neighbours is paired
+  static constexpr double kFarApart = 4;     ///< the basis is used when one is this much shorter than both
+  using Blk = PairedBlock<S>;
+  using Mat = typename Blk::Mat;
+  using Rhs = typename Blk::Rhs;
+  using RowC = Eigen::Matrix<double, 1, C>;
+  using Xs = Eigen::Matrix<double, S, C, Eigen::RowMajor>;   // a vertex's x (all dimensions)
+  using Rm = Eigen::Matrix<double, S, NB>;                    // x = R z + s
+  using Coef = Eigen::Matrix<double, D, C, Eigen::RowMajor>;
+
+  /// Whether the paired basis applies: S = o - 1, no bubbles, both ends fully fixed, and a
+  /// segment shorter than both its neighbours by kPairRatio.
+  static bool applies(const Problem<double>& pb, const std::vector<double>& times, const ReducedPattern& pat) {
+    const int M = pb.num_segments();
+    if (2 * (S + 1) != N + 1 || pb.cost_order() != S + 1 || pat.rest0 != S || pat.restM != S) return false;
+    for (int m = 1; m + 1 < M; ++m)
+      if (is_pair(times, m, kFarApart)) return true;
+    return false;
+  }
+
+  ReducedPairedSolve(const Problem<double>& pb, const std::vector<double>& times, const ReducedBasis<N, S>& basis,
+                     SolveWorkspace& ws)
+      : pb_(pb), times_(times), basis_(basis), M_(pb.num_segments()), dims_(pb.dims), o_(pb.cost_order()) {
+    nb_ = 0;
+    for (int k = 1; k < M_; ++k) nb_ += (k + 1 < M_ && is_pair(times_, k)) ? (++k, 1) : 1;
+    bl_ = ws.storage<Blk, 1>(static_cast<std::size_t>(nb_));
+    int b = 0;
+    for (int k = 1; k < M_; ++k, ++b) {
+      bl_[b].k = k;
+      bl_[b].n = (k + 1 < M_ && is_pair(times_, k)) ? NB : S;
+      if (bl_[b].n == NB) ++k;
+    }
+    double tsum = 0;
+    for (int m = 0; m < M_; ++m) tsum += T(m);
+    tref_ = tsum / double(M_);
+    pair_maps();
+  }
+
+  bool run(double accept, SolveResult<N, double>& res) {
+    assemble();
+    factored_ = factor();
+    if (!factored_) return false;
+    for (int b = 0; b < nb_; ++b) bl_[b].y = bl_[b].b;
+    substitute(&Blk::y);
+    residual();
+    substitute(&Blk::r);
+    for (int b = 0; b < nb_; ++b) bl_[b].y += bl_[b].r;
+    return output(accept, res);
+  }
+  /// Whether run() got as far as a factorization (its answer is then the start refine_from takes).
+  bool factored() const { return factored_; }
+  /// f(k, x) for every interior vertex k with its unknowns x (the vertex scaling of
+  /// ReducedFastSolve) from run()'s answer.
+  template <class F>
+  void each_vertex(F&& f) const {
+    for (int b = 0; b < nb_; ++b) {
+      f(bl_[b].k, vertex_data(b, false).x);
+      if (bl_[b].n == NB) f(bl_[b].k + 1, vertex_data(b, true).x);
+    }
+  }
+
+ private:
+  static bool is_pair(const std::vector<double>& t, int m, double ratio = kPairRatio) {
+    const double Tm = t[static_cast<std::size_t>(m)];
+    return ratio * Tm < t[static_cast<std::size_t>(m - 1)] && ratio * Tm < t[static_cast<std::size_t>(m + 1)];
+  }
+  double T(int m) const { return times_[static_cast<std::size_t>(m)]; }
+  const double* position(int k) const { return pb_.vertices[static_cast<std::size_t>(k)].value.col(0).data(); }
+  RowC step(int m) const {
+    RowC s = RowC::Zero();
+    for (int d = 0; d < dims_; ++d) s[d] = position(m + 1)[d] - position(m)[d];
+    return s;
+  }
+  // T / h at both ends of segment m (as ReducedFastSolve::ratios), w = (T / tref)^(1-2o).
+  void ratios(int m, double& ra, double& rb) const {
+    const double Tm = T(m);
+    ra = Tm / (m > 0 ? std::min(T(m - 1), Tm) : Tm);
+    rb = Tm / (m + 1 < M_ ? std::min(Tm, T(m + 1)) : Tm);
+  }
+  double weight(int m) const {
+    const double tr = T(m) / tref_;
+    double p = tr;
+    for (int i = 1; i < 2 * o_ - 1; ++i) p *= tr;
+    return 1.0 / p;
+  }
+  // Index in z of a paired block: d_0 -> 0, x_ai -> i - 1 (i >= 2), d_j -> S - 1 + j.
+  // The first (a) or second (b) vertex of block b as x = R z + s; single blocks: R = I, s = 0.
+  // A pair's R are the same for all pairs (pair_maps); s is the step in row 0 (x_a1, x_b1).
+  void vertex_map(int b, bool second, Rm& R, Xs& s) const {
+    s.setZero();
+    if (bl_[b].n == S) {
+      R.setZero();
+      R.template leftCols<S>().setIdentity();
+      return;
+    }
+    R = second ? Rb_ : Ra_;
+    s.row(0) = step(bl_[b].k);
+  }
+  // x_a1 = -d_0 - x_a2 - .. - x_aS (+ step), x_ai = z_(i-1); x_bj = d_j + sum_(i>=j) C(i, j) x_ai.
+  void pair_maps() {
+    Ra_.setZero();
+    Rb_.setZero();
+    Ra_(0, 0) = -1;
+    for (int i = 2; i <= S; ++i) {
+      Ra_(0, i - 1) = -1;
+      Ra_(i - 1, i - 1) = 1;
+    }
+    for (int j = 1; j <= S; ++j) {
+      Rb_(j - 1, S - 1 + j) = 1;
+      for (int i = j; i <= S; ++i) Rb_.row(j - 1) += binom(i, j) * Ra_.row(i - 1);
+    }
+    for (int i = o_; i < D; ++i)  // the cost's Gram matrix of the monomials c_o..c_N (eq 23)
+      for (int l = o_; l < D; ++l)
+        gram_[i][l] = Polynomial<N, double>::falling(i, o_) * Polynomial<N, double>::falling(l, o_) /
+                      double(i + l - 2 * o_ + 1);
+  }
+  static double binom(int n, int k) {
+    double r = 1;
+    for (int i = 1; i <= k; ++i) r = r * double(n - k + i) / double(i);
+    return r;
+  }
+  // The known end data of vertex 0 or M in the vertex scaling (h = its one segment's duration).
+  Xs end_data(int k) const {
+    Xs s = Xs::Zero();
+    const Vertex<double>& v = pb_.vertices[static_cast<std::size_t>(k)];
+    const double hk = k == 0 ? T(0) : T(M_ - 1);
+    double hp = 1, fact = 1;
+    for (int j = 1; j <= S; ++j) {
+      hp *= hk;
+      fact *= double(j);
+      for (int d = 0; d < dims_; ++d) s(j - 1, d) = v.value(d, j) * hp / fact;
+    }
+    return s;
+  }
+  // Segment m between block ba's last vertex (ba = -1: vertex 0) and block bb's first
+  // (bb = nb: vertex M): E = u u' .* W (u with sqrt(w) folded in), then R' E R into the blocks.
+  void assemble_between(int m, int ba, int bb) {
+    double ra, rb;
+    ratios(m, ra, rb);
+    double u[H];
+    const double sw = std::sqrt(weight(m));
+    double pa = sw, pbb = sw;
+    for (int j = 0; j <= S; ++j) {
+      u[j] = pa;
+      u[S + 1 + j] = pbb;
+      pa *= ra;
+      pbb *= rb;
+    }
+    Eigen::Matrix<double, S, S> Eaa, Eab, Ebb;
+    Eigen::Matrix<double, S, 1> ea0, eb0;
+    for (int i = 0; i < S; ++i) {
+      const int ia = 1 + i, ib = S + 2 + i;
+      ea0(i) = u[ia] * u[S + 1] * basis_.Wd(ia, S + 1);
+      eb0(i) = u[ib] * u[S + 1] * basis_.Wd(ib, S + 1);
+      for (int j = 0; j < S; ++j) {
+        const int ja = 1 + j, jb = S + 2 + j;
+        Eaa(i, j) = u[ia] * u[ja] * basis_.Wd(ia, ja);
+        Ebb(i, j) = u[ib] * u[jb] * basis_.Wd(ib, jb);
+        Eab(i, j) = u[ia] * u[jb] * basis_.Wd(ia, jb);
+      }
+    }
+    Rm Ra, Rb;
+    Xs sa, sb;
+    if (ba >= 0) vertex_map(ba, true, Ra, sa); else { Ra.setZero(); sa = end_data(0); }
+    if (bb < nb_) vertex_map(bb, false, Rb, sb); else { Rb.setZero(); sb = end_data(M_); }
+    const RowC st = step(m);
+    const Xs ga = Eaa * sa + Eab * sb + ea0 * st, gb = Eab.transpose() * sa + Ebb * sb + eb0 * st;
+    // Fixed-size products over the padded width NB (R is zero beyond a block's n columns).
+    if (ba >= 0) {
+      Blk& A = bl_[ba];
+      const Eigen::Matrix<double, NB, S> RtE = Ra.transpose() * Eaa;
+      A.A.noalias() += RtE * Ra;
+      A.b.noalias() -= Ra.transpose() * ga;
+      if (bb < nb_) A.B.noalias() = (Ra.transpose() * Eab) * Rb;
+    }
+    if (bb < nb_) {
+      Blk& B = bl_[bb];
+      const Eigen::Matrix<double, NB, S> RtE = Rb.transpose() * Ebb;
+      B.A.noalias() += RtE * Rb;
+      B.b.noalias() -= Rb.transpose() * gb;
+    }
+  }
+  // The paired segment of block b: w W_bb on d = (z_0, z_S .. z_(2S-1)).
+  void assemble_pair(int b) {
+    const double w = weight(bl_[b].k);
+    for (int i = 0; i <= S; ++i)
+      for (int j = 0; j <= S; ++j)
+        bl_[b].A(i ? S - 1 + i : 0, j ? S - 1 + j : 0) += w * basis_.Wd(S + 1 + i, S + 1 + j);
+  }
+  void assemble() {
+    for (int b = 0; b < nb_; ++b) {
+      bl_[b].A.setZero();
+      bl_[b].B.setZero();
+      bl_[b].b.setZero();
+      if (bl_[b].n == NB) assemble_pair(b);
+    }
+    for (int b = -1; b < nb_; ++b) {
+      const int m = b < 0 ? 0 : bl_[b].k + (bl_[b].n == NB ? 1 : 0);  // the segment after block b
+      assemble_between(m, b, b + 1);
+    }
+  }
+  // Block sizes as compile-time constants for the kernels (S, 2S, or 0 for no neighbour): the
+  // loops then unroll as the fast path's do.
+  template <class F>
+  static void with_size(int n, F&& f) {
+    if (n == S)
+      f(std::integral_constant<int, S>());
+    else if (n == NB)
+      f(std::integral_constant<int, NB>());
+    else
+      f(std::integral_constant<int, 0>());
+  }
+  template <class F>
+  static void with_block_size(int n, F&& f) {  // a block itself: S or 2S
+    if (n == S)
+      f(std::integral_constant<int, S>());
+    else
+      f(std::integral_constant<int, NB>());
+  }
+  int size(int b) const { return b >= 0 && b < nb_ ? bl_[b].n : 0; }
+  // Block Cholesky: L_b L_b' = A_b - X_b' X_b, X_b = L_(b-1)^-1 B_(b-1); inv = 1 / diag(L).
+  template <int n, int np>
+  bool factor_block(Blk& v, const Blk* p) {
+    Mat Ar = v.A;
+    if constexpr (np > 0) {
+      FLATRATE_UNROLL for (int c = 0; c < n; ++c)
+        FLATRATE_UNROLL for (int i = 0; i < np; ++i) {
+          double s = p->B(i, c);
+          FLATRATE_UNROLL for (int l = 0; l < i; ++l) s -= p->L(i, l) * v.X(l, c);
+          v.X(i, c) = s * p->inv[i];
+        }
+      FLATRATE_UNROLL for (int i = 0; i < n; ++i)
+        FLATRATE_UNROLL for (int j = 0; j <= i; ++j) {
+          double s = 0;
+          FLATRATE_UNROLL for (int l = 0; l < np; ++l) s += v.X(l, i) * v.X(l, j);
+          Ar(i, j) -= s;
+        }
+    }
+    FLATRATE_UNROLL for (int j = 0; j < n; ++j) {
+      double dj = Ar(j, j);
+      FLATRATE_UNROLL for (int l = 0; l < j; ++l) dj -= v.L(j, l) * v.L(j, l);
+      if (!(dj > 0) || !std::isfinite(dj)) return false;
+      v.L(j, j) = std::sqrt(dj);
+      v.inv[j] = 1.0 / v.L(j, j);
+      FLATRATE_UNROLL for (int i = j + 1; i < n; ++i) {
+        double s = Ar(i, j);
+        FLATRATE_UNROLL for (int l = 0; l < j; ++l) s -= v.L(i, l) * v.L(j, l);
+        v.L(i, j) = s * v.inv[j];
+      }
+    }
+    return true;
+  }
+  bool factor() {
+    bool ok = true;
+    for (int b = 0; b < nb_ && ok; ++b)
+      with_block_size(size(b), [&](auto n) {
+        with_size(size(b - 1), [&](auto np) { ok = factor_block<n(), np()>(bl_[b], b > 0 ? &bl_[b - 1] : nullptr); });
+      });
+    return ok;
+  }
+  // Forward and backward substitution on the member `which`, in place.
+  template <int n, int np>
+  static void forward_block(Blk& v, const Blk* p, Rhs Blk::*which) {
+    Rhs& z = v.*which;
+    if constexpr (np > 0)
+      FLATRATE_UNROLL for (int i = 0; i < n; ++i)
+        FLATRATE_UNROLL for (int l = 0; l < np; ++l) z.row(i) -= v.X(l, i) * (p->*which).row(l);
+    FLATRATE_UNROLL for (int i = 0; i < n; ++i) {
+      FLATRATE_UNROLL for (int l = 0; l < i; ++l) z.row(i) -= v.L(i, l) * z.row(l);
+      z.row(i) *= v.inv[i];
+    }
+  }
+  template <int n, int nn>
+  static void backward_block(Blk& v, const Blk* nx, Rhs Blk::*which) {
+    Rhs& z = v.*which;
+    if constexpr (nn > 0)
+      FLATRATE_UNROLL for (int i = 0; i < n; ++i)
+        FLATRATE_UNROLL for (int l = 0; l < nn; ++l) z.row(i) -= nx->X(i, l) * (nx->*which).row(l);
+    FLATRATE_UNROLL for (int i = n - 1; i >= 0; --i) {
+      FLATRATE_UNROLL for (int l = i + 1; l < n; ++l) z.row(i) -= v.L(l, i) * z.row(l);
+      z.row(i) *= v.inv[i];
+    }
+  }
+  void substitute(Rhs Blk::*which) {
+    for (int b = 0; b < nb_; ++b)
+      with_block_size(size(b), [&](auto n) {
+        with_size(size(b - 1), [&](auto np) { forward_block<n(), np()>(bl_[b], b > 0 ? &bl_[b - 1] : nullptr, which); });
+      });
+    for (int b = nb_ - 1; b >= 0; --b)
+      with_block_size(size(b), [&](auto n) {
+        with_size(size(b + 1), [&](auto nn) {
+          backward_block<n(), nn()>(bl_[b], b + 1 < nb_ ? &bl_[b + 1] : nullptr, which);
+        });
+      });
+  }
+  // r = b - A y in double (the paired basis's entries are accurate), and the backward error:
+  // |r| over |b| + |A| |y| per row.
+  template <int n, int np, int nn>
+  double residual_block(Blk& v, const Blk* p, const Blk* nx) const {
+    Rhs r = v.b, mag = v.b.cwiseAbs();
+    FLATRATE_UNROLL for (int i = 0; i < n; ++i) {
+      FLATRATE_UNROLL for (int l = 0; l < n; ++l) {
+        r.row(i) -= v.A(i, l) * v.y.row(l);
+        mag.row(i) += std::abs(v.A(i, l)) * v.y.row(l).cwiseAbs();
+      }
+      FLATRATE_UNROLL for (int l = 0; l < np; ++l) {
+        r.row(i) -= p->B(l, i) * p->y.row(l);
+        mag.row(i) += std::abs(p->B(l, i)) * p->y.row(l).cwiseAbs();
+      }
+      FLATRATE_UNROLL for (int l = 0; l < nn; ++l) {
+        r.row(i) -= v.B(i, l) * nx->y.row(l);
+        mag.row(i) += std::abs(v.B(i, l)) * nx->y.row(l).cwiseAbs();
+      }
+    }
+    double back = 0;
+    FLATRATE_UNROLL for (int i = 0; i < n; ++i)
+      for (int d = 0; d < dims_; ++d)
+        if (mag(i, d) > 0) back = std::max(back, std::abs(r(i, d)) / mag(i, d));
+    v.r = r;
+    return back;
+  }
+  void residual() {
+    backward_ = 0;
+    for (int b = 0; b < nb_; ++b)
+      with_block_size(size(b), [&](auto n) {
+        with_size(size(b - 1), [&](auto np) {
+          with_size(size(b + 1), [&](auto nn) {
+            const double back = residual_block<n(), np(), nn()>(bl_[b], b > 0 ? &bl_[b - 1] : nullptr,
+                                                                  b + 1 < nb_ ? &bl_[b + 1] : nullptr);
+            backward_ = std::max(backward_, back);
+          });
+        });
+      });
+  }
+  // A vertex's data for the output: x = R y + s, its last correction R dz, and |R| |y| + |s|
+  // (the size its rounding is relative to). b = -1 and b = nb: the fixed vertices 0 and M.
+  struct EndData {
+    Xs x, dx, mag;
+  };
+  EndData vertex_data(int b, bool second) const {
+    EndData e;
+    if (b < 0 || b >= nb_) {
+      e.x = end_data(b < 0 ? 0 : M_);
+      e.dx.setZero();
+      e.mag = e.x.cwiseAbs();
+      return e;
+    }
+    const Blk& v = bl_[b];
+    if (v.n == S) {
+      e.x = v.y.template topRows<S>();
+      e.dx = v.r.template topRows<S>();
+      e.mag = e.x.cwiseAbs();
+      return e;
+    }
+    const Rm& R = second ? Rb_ : Ra_;
+    Xs s = Xs::Zero();
+    s.row(0) = step(v.k);
+    e.x = R * v.y + s;
+    e.dx = R * v.r;
+    e.mag = R.cwiseAbs() * v.y.cwiseAbs() + s.cwiseAbs();
+    return e;
+  }
+  // Segment m's coefficients from its end data q (H x C, long double map c = Cw q as the fast
+  // path's without the exact split) and the estimate's numerators; or, for a paired segment,
+  // c_1..S = x_a and c_(S+1..N) = Cw (0, d) (c = [x_a; 0] + map(0, d): the polynomial of
+  // degree S with Taylor data x_a plus the deviation, no cancellation). num gets the rounding
+  // of the map (long double sums, each c_i rounded once); the caller adds the rest.
+  void map_coefficients(int m, const Eigen::Matrix<double, H, C, Eigen::RowMajor>& q, Coef& cc) const {
+    cc.setZero();
+    for (int d = 0; d < dims_; ++d) cc(0, d) = position(m)[d];
+    cc.template middleRows<S>(1) = q.template middleRows<S>(1);
+    for (int i = S + 1; i < D; ++i)
+      for (int d = 0; d < dims_; ++d) {
+        long double s = 0;
+        for (int l = 1; l < H; ++l) s += basis_.map_w[i][l] * static_cast<long double>(q(l, d));
+        cc(i, d) = static_cast<double>(s);
+      }
+  }
+  // Segment m out with the numerators num (correction and the roundings of q): the end
+  // waypoint's miss folded in (as output_segment_dd), the map's rounding, the sizes, the cost.
+  void finish_segment(int m, Coef& cc, const double* qround, typename PathError<double, D>::Arr& num,
+                      SolveResult<N, double>& res) {
+    const double* pbp = position(m + 1);
+    double shift[D] = {};
+    for (int d = 0; d < dims_; ++d) {
+      DoubleDouble e = DoubleDouble(0);
+      for (int i = 0; i < D; ++i) e += cc(i, d);
+      const double miss = static_cast<double>(DoubleDouble(pbp[d]) - e);
+      int at = 1;
+      if (!(std::abs(miss) <= 0x1p-40 * std::abs(cc(1, d))))
+        for (int i = 2; i < D; ++i)
+          if (std::abs(cc(i, d)) > std::abs(cc(at, d))) at = i;
+      cc(at, d) += miss;
+      shift[at] = std::max(shift[at], std::abs(miss));
+    }
+    for (int d = 0; d < dims_; ++d) res.trajectory.normalized(m, d).coefficients() = cc.col(d);
+    const double half_eps = 0.5 * std::numeric_limits<double>::epsilon() * (1 + 1e-10);
+    const double gam = double(H + 3) * static_cast<double>(std::numeric_limits<long double>::epsilon());
+    using Arr = typename PathError<double, D>::Arr;
+    double cmax[D];
+    for (int i = 0; i < D; ++i) cmax[i] = half_eps * cc.row(i).cwiseAbs().maxCoeff() + shift[i];
+    Arr den = Arr::Zero();
+    for (int j = 0; j <= jmax_; ++j) {
+      double e = 0;
+      for (int l = 1; l < H; ++l) e += basis_.slot_round(j, l) * qround[l];
+      e *= gam;
+      for (int i = 1; i < D; ++i) e += basis_.mono_hull(j, i) * cmax[i];
+      num[j] += e;
+      if (j > 0) {  // as ReducedFastSolve::estimate: |c_j| and the end value p^(j)(1) / j!
+        RowC end = cc.row(j);
+        for (int i = j + 1; i < D; ++i) end += basis_.end_binom[j][i] * cc.row(i);
+        den[j] = std::max(cc.row(j).cwiseAbs().maxCoeff(), end.cwiseAbs().maxCoeff()) * basis_.inv_binom[j];
+      }
+    }
+    err_.add_position(pbp);
+    // The sizes at tau = 1/2 too (|p^(j)(1/2)| / j!, a Taylor shift of c): a long segment between
+    // short ones is much larger inside than at its ends (output_segment_dd takes tau = k / 4).
+    Coef t = cc;
+    for (int r = 0; r < D - 1; ++r)
+      for (int i = D - 2; i >= r; --i) t.row(i) += 0.5 * t.row(i + 1);
+    err_.add_position(t.row(0).data());
+    for (int j = 1; j <= jmax_; ++j) den[j] = std::max(den[j], t.row(j).cwiseAbs().maxCoeff() * basis_.inv_binom[j]);
+    err_.add_segment(T(m), num, den);
+    double cs = 0;  // T^(1-2o) int_0^1 (p^(o))^2 from c_o..c_N (eq 23), as output_segment_dd
+    for (int i = o_; i < D; ++i)
+      for (int l = o_; l < D; ++l) {
+        double t = 0;
+        for (int d = 0; d < dims_; ++d) t += cc(i, d) * cc(l, d);
+        cs += gram_[i][l] * t;
+      }
+    cost_ += std::pow(T(m), double(1 - 2 * o_)) * cs;
+  }
+  // An unpaired segment between two vertices' data: q = (T / h)^j x (ratios as the fast path).
+  void output_between(int m, const EndData& a, const EndData& b, SolveResult<N, double>& res) {
+    double ra, rb;
+    ratios(m, ra, rb);
+    Eigen::Matrix<double, H, C, Eigen::RowMajor> q;
+    q.row(0).setZero();
+    q.row(S + 1) = step(m);
+    double dq[H] = {}, qm[H] = {};
+    qm[S + 1] = q.row(S + 1).cwiseAbs().maxCoeff();
+    double fa = 1, fb = 1;
+    for (int j = 1; j <= S; ++j) {
+      fa *= ra;
+      fb *= rb;
+      q.row(j) = fa * a.x.row(j - 1);
+      q.row(S + 1 + j) = fb * b.x.row(j - 1);
+      dq[j] = fa * a.dx.row(j - 1).cwiseAbs().maxCoeff();
+      dq[S + 1 + j] = fb * b.dx.row(j - 1).cwiseAbs().maxCoeff();
+      qm[j] = fa * a.mag.row(j - 1).maxCoeff();
+      qm[S + 1 + j] = fb * b.mag.row(j - 1).maxCoeff();
+    }
+    Coef cc;
+    map_coefficients(m, q, cc);
+    const double kappa = double(2 * S + 4) * std::numeric_limits<double>::epsilon();
+    typename PathError<double, D>::Arr num;
+    for (int j = 0; j <= jmax_; ++j) {
+      double e = 0;
+      for (int l = 1; l < H; ++l) e += basis_.slot_hull(j, l) * (dq[l] + kappa * qm[l]);
+      num[j] = e;
+    }
+    for (int j = jmax_ + 1; j < D; ++j) num[j] = 0;
+    finish_segment(m, cc, qm, num, res);
+  }
+  // The paired segment of block b: c = [x_a; 0] + map(0, d).
+  void output_pair(int b, const EndData& a, SolveResult<N, double>& res) {
+    const int m = bl_[b].k;
+    Eigen::Matrix<double, H, C, Eigen::RowMajor> q = Eigen::Matrix<double, H, C, Eigen::RowMajor>::Zero();
+    double dd[H] = {}, qm[H] = {};
+    for (int l = 0; l <= S; ++l) {
+      const int zi = l ? S - 1 + l : 0;
+      q.row(S + 1 + l) = bl_[b].y.row(zi);
+      dd[S + 1 + l] = bl_[b].r.row(zi).cwiseAbs().maxCoeff();
+      qm[S + 1 + l] = q.row(S + 1 + l).cwiseAbs().maxCoeff();
+    }
+    Coef cc;
+    map_coefficients(m, q, cc);
+    cc.template middleRows<S>(1) = a.x;
+    const double kappa = double(2 * S + 4) * std::numeric_limits<double>::epsilon();
+    typename PathError<double, D>::Arr num;
+    for (int j = 0; j <= jmax_; ++j) {
+      double e = 0;
+      for (int l = 0; l <= S; ++l) e += basis_.slot_hull(j, S + 1 + l) * dd[S + 1 + l];
+      for (int i = 1; i <= S; ++i)
+        e += basis_.mono_hull(j, i) * (a.dx.row(i - 1).cwiseAbs().maxCoeff() + kappa * a.mag.row(i - 1).maxCoeff());
+      num[j] = e;
+    }
+    for (int j = jmax_ + 1; j < D; ++j) num[j] = 0;
+    finish_segment(m, cc, qm, num, res);
+  }
+  bool output(double accept, SolveResult<N, double>& res) {
+    jmax_ = std::min(pb_.continuity, N);
+    res.trajectory.reset(dims_, times_);
+    err_ = PathError<double, D>();
+    err_.add_position(position(0));
+    cost_ = 0;
+    EndData left = vertex_data(-1, true);
+    for (int b = 0; b <= nb_; ++b) {
+      const EndData first = vertex_data(b, false);
+      const int m = b < nb_ ? bl_[b].k - 1 : M_ - 1;
+      output_between(m, left, first, res);
+      if (b == nb_) break;
+      if (bl_[b].n == NB) output_pair(b, first, res);
+      left = vertex_data(b, true);
+    }
+    est_ = err_.value(jmax_, dims_);
+    if (!(est_ <= accept) || !std::isfinite(cost_) || !std::isfinite(backward_)) return false;
+    res.kkt_residual = backward_;
+    res.refinement_steps = 1;
+    res.path_measure = true;
+    res.error_estimate = std::max(est_, std::numeric_limits<double>::epsilon());
+    res.cost = cost_;
+    res.formulation = Formulation::kReduced;
+    return true;
+  }
+
+  const Problem<double>& pb_;
+  const std::vector<double>& times_;
+  const ReducedBasis<N, S>& basis_;
+  const int M_, dims_, o_;
+  int nb_ = 0, jmax_ = 0;
+  bool factored_ = false;
+  Blk* bl_ = nullptr;
+  Rm Ra_, Rb_;            // pair_maps
+  double gram_[D][D] = {};  // pair_maps
+  double tref_ = 0, backward_ = 0, est_ = 0, cost_ = 0;
+  PathError<double, D> err_;
+};
+
 /// The fast reduced solve (ReducedFastSolve) with the vertex storage of ws.
 template <int N, int S, class Scalar>
 bool solve_reduced_fast(const Problem<Scalar>& pb, const std::vector<Scalar>& times, const ReducedPattern& pat,
@@ -1887,6 +2465,23 @@ template <int N, int S, class Scalar>
 void solve_reduced_impl(const Problem<Scalar>& pb, const std::vector<Scalar>& times, const ReducedPattern& pat,
                         SolveWorkspace& ws, SolveResult<N, Scalar>& res) {
   const ReducedBasis<N, S>& basis = reduced_basis<N, S>(pb.cost_order());
+  if constexpr (std::is_same<Scalar, double>::value && 2 * (S + 1) == N + 1) {
+    if (ReducedPairedSolve<N, S>::applies(pb, times, pat)) {
+      // Durations far apart: the paired basis; when its estimate is above kFastAccept, the
+      // double-double refinement in the vertex basis from its answer (fewer steps than from the
+      // fast path's), then the precise path.
+      ReducedPairedSolve<N, S> paired(pb, times, basis, ws);
+      if (paired.run(kFastAccept, res)) return;
+      res = SolveResult<N, Scalar>();
+      if (paired.factored()) {
+        ReducedFastSolve<N, S, Scalar> fast(pb, times, pat, basis, ws);
+        if (fast.refine_from([&](const auto& set) { paired.each_vertex(set); }, Scalar(kFastAccept), res)) return;
+        res = SolveResult<N, Scalar>();
+        solve_reduced_precise<N, S, Scalar>(pb, times, pat, res);
+        return;
+      }
+    }
+  }
   if (solve_reduced_fast<N, S, Scalar>(pb, times, pat, basis, Scalar(kFastAccept), ws, res)) return;
   res = SolveResult<N, Scalar>();
   solve_reduced_precise<N, S, Scalar>(pb, times, pat, res);
