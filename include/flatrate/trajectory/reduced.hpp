@@ -1942,28 +1942,34 @@ class ReducedPairedSolve {
       });
   }
   // r = b - A y in double (the paired basis's entries are accurate), and the backward error:
-  // |r| over |b| + |A| |y| per row.
+  // |r| over |b| + |A| |y| per row, each unknown counted at the largest magnitude of its block
+  // (as ReducedFastSolve::residual).
   template <int n, int np, int nn>
   double residual_block(Blk& v, const Blk* p, const Blk* nx) const {
-    Rhs r = v.b, mag = v.b.cwiseAbs();
+    Rhs r = v.b;
+    const RowC ym = v.y.template topRows<n>().cwiseAbs().colwise().maxCoeff();
+    RowC yp = RowC::Zero(), yn = RowC::Zero();
+    if constexpr (np > 0) yp = p->y.template topRows<np>().cwiseAbs().colwise().maxCoeff();
+    if constexpr (nn > 0) yn = nx->y.template topRows<nn>().cwiseAbs().colwise().maxCoeff();
+    double back = 0;
     FLATRATE_UNROLL for (int i = 0; i < n; ++i) {
+      double sa = 0, sp = 0, sn = 0;
       FLATRATE_UNROLL for (int l = 0; l < n; ++l) {
         r.row(i) -= v.A(i, l) * v.y.row(l);
-        mag.row(i) += std::abs(v.A(i, l)) * v.y.row(l).cwiseAbs();
+        sa += std::abs(v.A(i, l));
       }
       FLATRATE_UNROLL for (int l = 0; l < np; ++l) {
         r.row(i) -= p->B(l, i) * p->y.row(l);
-        mag.row(i) += std::abs(p->B(l, i)) * p->y.row(l).cwiseAbs();
+        sp += std::abs(p->B(l, i));
       }
       FLATRATE_UNROLL for (int l = 0; l < nn; ++l) {
         r.row(i) -= v.B(i, l) * nx->y.row(l);
-        mag.row(i) += std::abs(v.B(i, l)) * nx->y.row(l).cwiseAbs();
+        sn += std::abs(v.B(i, l));
       }
-    }
-    double back = 0;
-    FLATRATE_UNROLL for (int i = 0; i < n; ++i)
+      const RowC mag = v.b.row(i).cwiseAbs() + sa * ym + sp * yp + sn * yn;
       for (int d = 0; d < dims_; ++d)
-        if (mag(i, d) > 0) back = std::max(back, std::abs(r(i, d)) / mag(i, d));
+        if (mag[d] > 0) back = std::max(back, std::abs(r(i, d)) / mag[d]);
+    }
     v.r = r;
     return back;
   }
@@ -2076,7 +2082,9 @@ class ReducedPairedSolve {
         for (int d = 0; d < dims_; ++d) t += cc(i, d) * cc(l, d);
         cs += gram_[i][l] * t;
       }
-    cost_ += std::pow(T(m), double(1 - 2 * o_)) * cs;
+    double tp = T(m);  // T^(2o-1)
+    for (int i = 1; i < 2 * o_ - 1; ++i) tp *= T(m);
+    cost_ += cs / tp;
   }
   // An unpaired segment between two vertices' data: q = (T / h)^j x (ratios as the fast path).
   void output_between(int m, const EndData& a, const EndData& b, SolveResult<N, double>& res) {
