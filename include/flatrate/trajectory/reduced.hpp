@@ -17,7 +17,8 @@
 // long double in the Bernstein basis (end data and bubbles are then explicit and the cost
 // Gram matrix well conditioned), never through the Hilbert-like monomial cost matrix; W and
 // the map also in double-double, for the refinement of durations far apart (issue 25,
-// ReducedFastSolve::refine_dd). docs/trajectory.md, "Reduced formulation".
+// ReducedFastSolve::refine_dd), and a basis that pairs the vertices of the short segments for
+// those durations (ReducedPairedSolve). docs/trajectory.md, "Reduced formulation".
 #pragma once
 
 #include <Eigen/Cholesky>
