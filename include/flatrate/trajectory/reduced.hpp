@@ -2052,15 +2052,14 @@ class ReducedPairedSolve {
     const double half_eps = 0.5 * std::numeric_limits<double>::epsilon() * (1 + 1e-10);
     const double gam = double(H + 3) * static_cast<double>(std::numeric_limits<long double>::epsilon());
     using Arr = typename PathError<double, D>::Arr;
-    double cmax[D];
-    for (int i = 0; i < D; ++i) cmax[i] = half_eps * cc.row(i).cwiseAbs().maxCoeff() + shift[i];
+    Eigen::Matrix<double, D, 1> cmax;
+    Eigen::Matrix<double, H, 1> qr;
+    FLATRATE_UNROLL for (int i = 0; i < D; ++i) cmax[i] = i ? half_eps * cc.row(i).cwiseAbs().maxCoeff() + shift[i] : 0.0;
+    FLATRATE_UNROLL for (int l = 0; l < H; ++l) qr[l] = l ? gam * qround[l] : 0.0;
+    // fixed-size products over all derivatives (those above jmax are not read)
+    num += (basis_.slot_round.lazyProduct(qr) + basis_.mono_hull.lazyProduct(cmax)).array();
     Arr den = Arr::Zero();
     for (int j = 0; j <= jmax_; ++j) {
-      double e = 0;
-      for (int l = 1; l < H; ++l) e += basis_.slot_round(j, l) * qround[l];
-      e *= gam;
-      for (int i = 1; i < D; ++i) e += basis_.mono_hull(j, i) * cmax[i];
-      num[j] += e;
       if (j > 0) {  // as ReducedFastSolve::estimate: |c_j| and the end value p^(j)(1) / j!
         RowC end = cc.row(j);
         for (int i = j + 1; i < D; ++i) end += basis_.end_binom[j][i] * cc.row(i);
@@ -2076,13 +2075,9 @@ class ReducedPairedSolve {
     err_.add_position(t.row(0).data());
     for (int j = 1; j <= jmax_; ++j) den[j] = std::max(den[j], t.row(j).cwiseAbs().maxCoeff() * basis_.inv_binom[j]);
     err_.add_segment(T(m), num, den);
-    double cs = 0;  // T^(1-2o) int_0^1 (p^(o))^2 from c_o..c_N (eq 23), as output_segment_dd
-    for (int i = o_; i < D; ++i)
-      for (int l = o_; l < D; ++l) {
-        double t = 0;
-        for (int d = 0; d < dims_; ++d) t += cc(i, d) * cc(l, d);
-        cs += gram_[i][l] * t;
-      }
+    double cs = 0;  // T^(1-2o) int_0^1 (p^(o))^2 from c_o..c_N (eq 23, o = S + 1), as output_segment_dd
+    FLATRATE_UNROLL for (int i = S + 1; i < D; ++i)
+      FLATRATE_UNROLL for (int l = S + 1; l < D; ++l) cs += gram_[i][l] * cc.row(i).dot(cc.row(l));  // padding: 0
     double tp = T(m);  // T^(2o-1)
     for (int i = 1; i < 2 * o_ - 1; ++i) tp *= T(m);
     cost_ += cs / tp;
@@ -2110,13 +2105,9 @@ class ReducedPairedSolve {
     Coef cc;
     map_coefficients(m, q, cc);
     const double kappa = double(2 * S + 4) * std::numeric_limits<double>::epsilon();
-    typename PathError<double, D>::Arr num;
-    for (int j = 0; j <= jmax_; ++j) {
-      double e = 0;
-      for (int l = 1; l < H; ++l) e += basis_.slot_hull(j, l) * (dq[l] + kappa * qm[l]);
-      num[j] = e;
-    }
-    for (int j = jmax_ + 1; j < D; ++j) num[j] = 0;
+    Eigen::Matrix<double, H, 1> t;
+    FLATRATE_UNROLL for (int l = 0; l < H; ++l) t[l] = l ? dq[l] + kappa * qm[l] : 0.0;
+    typename PathError<double, D>::Arr num = basis_.slot_hull.lazyProduct(t).array();
     finish_segment(m, cc, qm, num, res);
   }
   // The paired segment of block b: c = [x_a; 0] + map(0, d).
