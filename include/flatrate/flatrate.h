@@ -385,7 +385,8 @@ typedef struct flatrate_controller_options {
   int32_t outer_loop;            /* FLATRATE_OUTER_LOOP_* (default inversion) */
   int32_t reserved;              /* 0 */
   double rate_brake_angle;       /* roll/pitch rates bounded by what the rotors stop within this
-                                    angle, sqrt(2 alpha angle), at most 10 rad/s [rad] (default 0.25) */
+                                    angle when braking starts 1 / rate_gain late: w with
+                                    w tau + w^2 / (2 alpha) = angle, at most 10 rad/s [rad] (default 0.25) */
   flatrate_gains gains;          /* every gain (defaults: the Autopilot's, e.g. accel_k_i = 16) */
   /* Appended in ABI 0.7 (callers of 0.6 pass struct_size 304 and get the defaults): */
   flatrate_indi_gains indi;      /* FLATRATE_OUTER_LOOP_INDI's gains */
