@@ -259,8 +259,8 @@ class ControlChain {
   // by sqrt(alpha_left / alpha) (at least 1/4): attitude demands the rotors left can follow,
   // with room for yaw where it is kept (the tilted hexacopter), and no saturation into a crash
   // in strong wind where the vehicle spins with yaw given up (the FireFly). INDI's loops follow
-  // the same rule (squared where yaw is kept): with its configured gains it crashed 193 of 205 random rotor losses
-  // on the tilted hexacopter in issue 27's campaign (docs/comparison.md).
+  // the same rule (squared where yaw is kept): with its configured gains it crashed 193 of 205
+  // random rotor losses on the tilted hexacopter in issue 27's campaign (docs/comparison.md).
   // With the intact vehicle's bandwidth the tilted hexacopter minus a rotor (its yaw authority
   // 0.76 of 14.3 rad/s^2 at hover) saturated into a yaw spin and crashed in 27 % of random
   // losses (bench/README.md, "A rotor lost at a random time").
