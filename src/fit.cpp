@@ -199,6 +199,19 @@ YawDragTerms yaw_drag_terms(const FlightLog& log, Eigen::Index i, const Eigen::V
   return y;
 }
 
+// How a Ceres solve ended, onto a result's status and message: kOk when it converged, else
+// kNotConverged with its iterations and Ceres' reason (`what` names the fit).
+template <class Result>
+void set_termination(const ceres::Solver::Summary& summary, const char* what, Result* result) {
+  if (summary.termination_type == ceres::CONVERGENCE) {
+    result->status = Status::kOk;
+    return;
+  }
+  result->status = Status::kNotConverged;
+  result->message.set("%s: stopped after %d iterations without meeting the tolerances (%s)", what,
+                      result->iterations, summary.message.c_str());
+}
+
 }  // namespace
 
 FitResult fit_lumped_parameters(const FlightLog& log, const FitOptions& options) {
@@ -423,13 +436,7 @@ FitResult fit_lumped_parameters(const FlightLog& log, const FitOptions& options)
     result.message.set("fit: non-finite estimate or covariance");
     return result;
   }
-  if (summary.termination_type == ceres::CONVERGENCE) {
-    result.status = Status::kOk;
-  } else {
-    result.status = Status::kNotConverged;
-    result.message.set("fit: stopped after %d iterations without meeting the tolerances (%s)", result.iterations,
-                       summary.message.c_str());
-  }
+  set_termination(summary, "fit", &result);
   return result;
 }
 
@@ -699,13 +706,7 @@ DragFitResult fit_rotor_drag(const FlightLog& log, const DragFitOptions& options
     result.message.set("drag fit: the covariance of d could not be computed (some drag term is not observable)");
     return result;
   }
-  if (summary.termination_type == ceres::CONVERGENCE) {
-    result.status = Status::kOk;
-  } else {
-    result.status = Status::kNotConverged;
-    result.message.set("drag fit: stopped after %d iterations without meeting the tolerances (%s)", result.iterations,
-                       summary.message.c_str());
-  }
+  set_termination(summary, "drag fit", &result);
   return result;
 }
 

@@ -12,6 +12,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <random>
+#include <type_traits>
 
 namespace {
 
@@ -442,24 +443,23 @@ TEST(SolverAccuracy, FarApartDurationsWithMovingEndsAndTheJerkCost) {
     for (int m = 0; m < M; ++m)
       times.push_back(std::string(c.durations) == "alt" ? (m % 2 ? 10.0 : 1e-3) : std::exp(lu(rng)));
     double err = 0, est = 0;
-    int steps = 0;
+    int steps = -1;
+    auto check = [&](auto order) {  // N = order (7 or 5), the reference up to derivative N - 1
+      constexpr int N = decltype(order)::value;
+      const SolveResult<N> res = solve<N>(pb, times);
+      ASSERT_TRUE(res.ok()) << res.message.c_str() << " N = " << N << " " << c.durations;
+      EXPECT_EQ(res.formulation, Formulation::kReduced);
+      EXPECT_TRUE(res.path_measure);
+      err = true_error(res.trajectory, qp_reference::solve<N, Quad>(pb, times), N - 1);
+      est = res.error_estimate;
+      steps = res.refinement_steps;
+    };
     if (c.N == 7) {
-      const SolveResult<7> res = solve<7>(pb, times);
-      ASSERT_TRUE(res.ok()) << res.message.c_str() << " N = 7 " << c.durations;
-      EXPECT_EQ(res.formulation, Formulation::kReduced);
-      EXPECT_TRUE(res.path_measure);
-      err = true_error(res.trajectory, qp_reference::solve<7, Quad>(pb, times), 6);
-      est = res.error_estimate;
-      steps = res.refinement_steps;
+      check(std::integral_constant<int, 7>{});
     } else {
-      const SolveResult<5> res = solve<5>(pb, times);
-      ASSERT_TRUE(res.ok()) << res.message.c_str() << " N = 5 " << c.durations;
-      EXPECT_EQ(res.formulation, Formulation::kReduced);
-      EXPECT_TRUE(res.path_measure);
-      err = true_error(res.trajectory, qp_reference::solve<5, Quad>(pb, times), 4);
-      est = res.error_estimate;
-      steps = res.refinement_steps;
+      check(std::integral_constant<int, 5>{});
     }
+    ASSERT_GE(steps, 0) << "N = " << c.N << " " << c.durations;  // the solve above failed
     if (std::string(c.durations) == "alt") {  // the paired basis (ReducedPairedSolve): one double step
       EXPECT_EQ(steps, 1) << "N = " << c.N << " " << c.durations << ": not answered in the paired basis";
     }
