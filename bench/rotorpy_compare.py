@@ -17,6 +17,9 @@ onto a moving reference dominates the first), medians over the seeds, and the ra
                (500 Hz) and a 100 Hz motion-capture pose, nothing of the truth but the start
   indi-perfect, indi-autopilot   perfect and autopilot with the INDI outer loop (controller="indi",
                issue 26 part 1; docs/comparison.md)
+  drag-perfect, drag-autopilot, drag-indi-autopilot   the same with the rotor drag fed forward
+               (rotor_drag=flatrate.rotorpy.rotor_drag(quad_params): RotorPy's k_d, k_z at hover;
+               issue 26 part 2)
 
 Usage: .venv/bin/python bench/rotorpy_compare.py [--seeds 1,2,3] [--seconds 5] [--json OUT]
        [--controllers se3,perfect,indi-perfect,...]
@@ -51,10 +54,11 @@ from rotorpy.vehicles.multirotor import Multirotor  # noqa: E402
 from rotorpy.wind.default_winds import ConstantWind, NoWind  # noqa: E402
 from rotorpy.world import World  # noqa: E402
 
-from flatrate.rotorpy import FlatrateAutopilot, FlatrateController  # noqa: E402
+from flatrate.rotorpy import FlatrateAutopilot, FlatrateController, rotor_drag  # noqa: E402
 
 RATE = 500
-CONTROLLERS = ("se3", "perfect", "difference", "model", "model-drag", "autopilot", "indi-perfect", "indi-autopilot")
+CONTROLLERS = ("se3", "perfect", "difference", "model", "model-drag", "autopilot", "indi-perfect", "indi-autopilot",
+               "drag-perfect", "drag-autopilot", "drag-indi-autopilot")
 
 
 def circle(speed: float, radius: float):
@@ -63,9 +67,29 @@ def circle(speed: float, radius: float):
                               freq=np.array([f, f, 0.0]))
 
 
+class AtRestAfterTheEnd:
+    """RotorPy's MinSnap holds its last point after the end (t clipped to the last keyframe) with
+    the last segment's snap at that point: 403 m/s^4 on the 2.2 m/s square, with velocity,
+    acceleration and jerk 0. A reference at rest has no snap, and a controller that feeds snap
+    forward (flatrate's angular-acceleration feed-forward, eq 6's derivative) is told to turn
+    at 41 rad/s^2 while holding: on the 2.2 m/s square the vehicle settled 16 cm off the end
+    point. This wrapper gives 0 snap from the end on (every controller flies the same wrapped
+    reference; SE3Control ignores snap)."""
+
+    def __init__(self, traj):
+        self.traj = traj
+        self.t_end = float(traj.t_keyframes[-1])
+
+    def update(self, t):
+        out = self.traj.update(t)
+        if t >= self.t_end:
+            out["x_ddddot"] = np.zeros(3)
+        return out
+
+
 def square(speed: float, side: float = 2.0):
     c = np.array([[0, 0, 0], [side, 0, 0], [side, side, 0], [0, side, 0], [0, 0, 0]], dtype=float)
-    return MinSnap(c, v_avg=speed, v_max=2 * speed, verbose=False)
+    return AtRestAfterTheEnd(MinSnap(c, v_avg=speed, v_max=2 * speed, verbose=False))
 
 
 SCENARIOS = {  # name: (trajectory factory, wind factory)
@@ -90,16 +114,19 @@ def fly(controller: str, scenario: str, seed: int, seconds: float) -> dict:
     traj = make_traj()
     vehicle = Multirotor(quad_params)
     estimator = NullEstimator()
+    label = controller  # drag-X: X with the rotor drag fed forward
+    opts = {"rotor_drag": rotor_drag(quad_params)} if controller.startswith("drag-") else {}
+    controller = controller[len("drag-"):] if controller.startswith("drag-") else controller
+    if controller.startswith("indi-"):
+        opts["controller"] = "indi"
     if controller == "se3":
         ctrl = SE3Control(quad_params)
-    elif controller == "perfect":
-        ctrl = FlatrateController(quad_params, acceleration="dynamics", multirotor=vehicle)
-    elif controller == "indi-perfect":
-        ctrl = FlatrateController(quad_params, acceleration="dynamics", multirotor=vehicle, controller="indi")
+    elif controller in ("perfect", "indi-perfect"):
+        ctrl = FlatrateController(quad_params, acceleration="dynamics", multirotor=vehicle, **opts)
     elif controller in ("difference", "model", "model-drag"):
-        ctrl = FlatrateController(quad_params, acceleration=controller)
+        ctrl = FlatrateController(quad_params, acceleration=controller, **opts)
     else:
-        ctrl = FlatrateAutopilot(quad_params, **({"controller": "indi"} if controller == "indi-autopilot" else {}))
+        ctrl = FlatrateAutopilot(quad_params, **opts)
         estimator = ctrl.estimator
     # the hover's offset is the error to correct: it starts at the origin; the others on the path
     p0 = np.zeros(3) if scenario.startswith("hover, 0.47") else traj.update(0.0)["x"]
@@ -112,7 +139,7 @@ def fly(controller: str, scenario: str, seed: int, seconds: float) -> dict:
     t, state, flat = out[0], out[1], out[3]
     e = np.linalg.norm(state["x"] - flat["x"], axis=1)
     late = t >= 1.0
-    r = {"controller": controller, "scenario": scenario, "seed": seed, "seconds": float(t[-1]),
+    r = {"controller": label, "scenario": scenario, "seed": seed, "seconds": float(t[-1]),
          "rms_cm": 100 * float(np.sqrt(np.mean(e ** 2))),
          "rms_after_1s_cm": 100 * float(np.sqrt(np.mean(e[late] ** 2))) if late.any() else float("nan"),
          "max_cm": 100 * float(np.max(e)), "exit": str(out[8]), "wall_s": wall}

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "cli.hpp"
+#include "flatrate/k_file.hpp"
 #include "flatrate/plant/flight.hpp"
 #include "flatrate/plant/scenario.hpp"
 
@@ -84,6 +85,12 @@ inline void add(cli::Parser* p, flatrate::plant::FlightConfig* c, flatrate::plan
               {"on", "off"}, [c](int i) { c->ekf_adaptation = i == 0; });
     p->real("--accel-filter", "HZ", "the inversion loop's low-pass on the measured acceleration (0: off; docs/control.md)",
             "0", "Hz", 0.0, 1000.0, &c->accel_filter_hz);
+    p->add({"--drag-compensation", "DX,DY,DZ|FILE.json",
+            "the rotor drag d [1/s] every outer loop feeds forward (docs/control.md; flatrate-identify's \"drag\")",
+            "none", "", "", [c](const char* v) -> std::string {
+              const flatrate::Error e = flatrate::parse_drag(v, &c->rotor_drag_feedforward);
+              return e.ok() ? std::string() : std::string(e.message.c_str());
+            }});
     p->choice("--indi-rotors", "INDI's rotors' side: its motor model of the commands, or corrected by the rotor-speed readings",
               "model", {"model", "measured"}, [c](int i) { c->indi_measured_rotors = i == 1; });
     p->add({"--gain", "NAME=VALUE", "override one gain of FlightGains (docs/flight.md); repeatable", "", "", "",

@@ -5,13 +5,16 @@
 //                [--duration S] [--controller inversion|se3|cascade|indi] [--out DIR]
 //                [--waypoints FILE] [--gain NAME=VALUE ...] [--truth-state] [--truth-inertial]
 //                [--floor Z|none] [--floor-margin M] [--transport direct|lcm] [--url URL] [--prefix P] [--truth FILE]
-//                [--model-error SPEC] [--sensor-log FILE] [--k FILE.json] [--settle S]
+//                [--model-error SPEC] [--sensor-log FILE] [--k FILE.json] [--drag-compensation D]
+//                [--settle S]
 //                [--integrator NAME] [--accuracy A]
 //   (--help lists every option with its meaning, range and default: examples/cli.hpp)
 //
 // --sensor-log FILE writes the identification readings of the measured part (bias-corrected IMU,
 // quantized rotor speeds, the plant's true k; read by flatrate-identify). --k FILE.json flies
-// with identified lumped parameters k (flatrate-identify's output or {"k": [k_wx, k_wy, k_wz, k_T]}).
+// with identified lumped parameters k (flatrate-identify's output or {"k": [k_wx, k_wy, k_wz, k_T]});
+// --drag-compensation D the outer loop feeds the rotor drag d forward ("d_x,d_y,d_z" [1/s], or
+// flatrate-identify's output, whose "drag" the batch fit identified from the same log).
 //
 // --model-error SPEC flies a plant whose vehicle differs from the URDF the autopilot knows
 // (issue 11; docs/identification.md): "mass=0.2,kn=-0.15,km=0.1,inertia=0.1,tau=0.3,com_x=0.05,

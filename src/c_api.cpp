@@ -76,8 +76,8 @@ static_assert(sizeof(flatrate_sample) == StructInfo<flatrate_sample>::first_size
 static_assert(sizeof(flatrate_vehicle_info) == StructInfo<flatrate_vehicle_info>::first_size, "ABI 0.1");
 static_assert(sizeof(flatrate_rotor) == StructInfo<flatrate_rotor>::first_size, "ABI 0.1");
 static_assert(sizeof(flatrate_allocation) == StructInfo<flatrate_allocation>::first_size, "ABI 0.1");
-static_assert(sizeof(flatrate_controller_options) == 304 + sizeof(flatrate_indi_gains) + sizeof(double),
-              "ABI 0.1 + outer loop, rate_brake_angle, gains + INDI gains, accel_filter_hz (0.7)");
+static_assert(sizeof(flatrate_controller_options) == 304 + sizeof(flatrate_indi_gains) + 4 * sizeof(double),
+              "ABI 0.1 + outer loop, rate_brake_angle, gains + INDI gains, accel_filter_hz (0.7) + rotor_drag (0.8)");
 static_assert(sizeof(flatrate_reference) == StructInfo<flatrate_reference>::first_size, "ABI 0.1");
 static_assert(sizeof(flatrate_state) == StructInfo<flatrate_state>::first_size, "ABI 0.1");
 static_assert(sizeof(flatrate_command) == StructInfo<flatrate_command>::first_size, "ABI 0.1");

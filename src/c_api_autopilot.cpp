@@ -46,8 +46,9 @@ struct flatrate_autopilot : flatrate::c_api::Handle<flatrate_autopilot> {
 
 static_assert(sizeof(flatrate_autopilot_options) ==
                   flatrate::c_api::StructInfo<flatrate_autopilot_options>::first_size + 5 * sizeof(double) +
-                      sizeof(flatrate_indi_gains) + sizeof(double),
-              "ABI 0.2 + reference_timeout, pose_latency (0.3) + floor, max_time_jump, imu_timeout (0.4) + indi (0.7)");
+                      sizeof(flatrate_indi_gains) + 5 * sizeof(double),
+              "ABI 0.2 + reference_timeout, pose_latency (0.3) + floor, max_time_jump, imu_timeout (0.4) + indi (0.7)"
+              " + rotor_drag, rate_brake_angle (0.8)");
 static_assert(sizeof(flatrate_autopilot_output) ==
                   flatrate::c_api::StructInfo<flatrate_autopilot_output>::first_size, "ABI 0.1");
 
@@ -108,6 +109,8 @@ FLATRATE_API int flatrate_autopilot_options_init(flatrate_autopilot_options* opt
     o.max_time_jump = d.max_time_jump;
     o.imu_timeout = d.imu_timeout;
     o.accel_filter_hz = d.accel_filter_hz;
+    for (int i = 0; i < 3; ++i) o.rotor_drag[i] = d.rotor_drag(i);
+    o.rate_brake_angle = d.rate_brake_angle;
     *options = o;
     return capi::report(Status::kOk, "");
   });
@@ -137,6 +140,8 @@ FLATRATE_API int flatrate_autopilot_create(const flatrate_vehicle* vehicle, cons
     ao.gains = capi::gains_from_c(o.gains, o.indi);
     ao.indi_measured_rotors = o.indi.measured_rotors != 0;
     ao.accel_filter_hz = o.accel_filter_hz;
+    ao.rotor_drag = Eigen::Vector3d(o.rotor_drag[0], o.rotor_drag[1], o.rotor_drag[2]);
+    ao.rate_brake_angle = o.rate_brake_angle;
     ao.ekf.position_sigma = o.position_sigma;
     ao.ekf.attitude_sigma = o.attitude_sigma;
     ao.ekf.gyro_noise_density = o.gyro_noise_density;

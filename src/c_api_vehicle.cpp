@@ -319,6 +319,7 @@ FLATRATE_API int flatrate_controller_options_init(flatrate_controller_options* o
     o.rate_brake_angle = flatrate::VehicleModelOptions<double>().rate_brake_angle;
     capi::gains_to_c(k, settings.indi_measured_rotors, &o.gains, &o.indi);
     o.accel_filter_hz = settings.accel_filter_hz;
+    for (int i = 0; i < 3; ++i) o.rotor_drag[i] = settings.rotor_drag(i);
     *options = o;
     return capi::report(Status::kOk, "");
   });
@@ -382,6 +383,7 @@ FLATRATE_API int flatrate_controller_create(const flatrate_vehicle* vehicle, con
     co.gains = capi::gains_from_c(o.gains, o.indi);
     co.settings.indi_measured_rotors = o.indi.measured_rotors != 0;
     co.settings.accel_filter_hz = o.accel_filter_hz;
+    co.settings.rotor_drag = Eigen::Vector3d(o.rotor_drag[0], o.rotor_drag[1], o.rotor_drag[2]);
     if (const int rc = merge_legacy_gains(fn, o, &co.gains)) return rc;
     const flatrate::ControllerGains& k = co.gains;
     if (co.outer_loop == flatrate::OuterLoopType::kInversion) {

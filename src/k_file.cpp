@@ -99,4 +99,56 @@ Error read_k_json(const std::string& path, Eigen::Vector4d* k) {
   return ok_error();
 }
 
+namespace {
+
+Error check_drag(const std::string& what, const Eigen::Vector3d& d) {
+  if (!(d.array() >= 0.0).all() || !(d.array() <= 100.0).all())  // also NaN
+    return make_error(Status::kInvalidArgument, "%s: every rotor drag d must be in [0, 100] 1/s, got [%g, %g, %g]",
+                      what.c_str(), d(0), d(1), d(2));
+  return ok_error();
+}
+
+}  // namespace
+
+Error read_drag_json(const std::string& path, Eigen::Vector3d* d) {
+  std::ifstream in(path);
+  if (!in) return make_error(Status::kIoError, "cannot read drag file '%s'", path.c_str());
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const std::string text = ss.str();
+  const std::size_t drag = text.find("\"drag\"");
+  if (drag == std::string::npos)
+    return make_error(Status::kParseError, "%s: no \"drag\" (flatrate-identify's output or {\"drag\": [3 numbers]})",
+                      path.c_str());
+  std::vector<double> v;
+  std::vector<bool> have;
+  // flatrate-identify's {"drag": {"d": [...]}} or a bare {"drag": [...]}
+  const bool nested = find_array(text, "d", drag, &v, &have) || find_array(text, "drag", drag, &v, &have);
+  if (!nested || v.size() != 3)
+    return make_error(Status::kParseError, "%s: \"drag\" has no [d_x, d_y, d_z]", path.c_str());
+  const char* const axis[3] = {"d_x", "d_y", "d_z"};
+  for (int a = 0; a < 3; ++a)
+    if (!have[static_cast<std::size_t>(a)])
+      return make_error(Status::kParseError, "%s: no number for %s (not identified: see the drag fit's \"unobservable\")",
+                        path.c_str(), axis[a]);
+  const Eigen::Vector3d out(v[0], v[1], v[2]);
+  Error e = check_drag(path, out);
+  if (!e.ok()) return e;
+  *d = out;
+  return ok_error();
+}
+
+Error parse_drag(const std::string& text, Eigen::Vector3d* d) {
+  const std::vector<std::string_view> f = detail::split_commas(text);
+  if (f.size() != 3) return read_drag_json(text, d);
+  Eigen::Vector3d out;
+  for (int a = 0; a < 3; ++a)
+    if (detail::parse_finite_double(f[static_cast<std::size_t>(a)], &out(a)) != detail::NumberParse::kOk)
+      return make_error(Status::kParseError, "rotor drag: '%s' is not three numbers d_x,d_y,d_z [1/s]", text.c_str());
+  Error e = check_drag("rotor drag", out);
+  if (!e.ok()) return e;
+  *d = out;
+  return ok_error();
+}
+
 }  // namespace flatrate

@@ -392,6 +392,10 @@ typedef struct flatrate_controller_options {
   flatrate_indi_gains indi;      /* FLATRATE_OUTER_LOOP_INDI's gains */
   double accel_filter_hz;        /* inversion: low-pass on the measured acceleration it feeds back [Hz],
                                     [0, 1000]; 0: unfiltered (see the default of _init) */
+  /* Appended in ABI 0.8 (callers of 0.7 pass struct_size 376 and get the default): */
+  double rotor_drag[3];          /* every outer loop: linear rotor drag D = diag(d_x, d_y, d_z) [1/s] fed
+                                    forward (Faessler et al. 2018; flatrate-identify's "drag"), each in
+                                    [0, 100]; 0 (default): none */
 } flatrate_controller_options;
 
 FLATRATE_API int flatrate_controller_options_init(flatrate_controller_options* options);
@@ -579,6 +583,12 @@ typedef struct flatrate_autopilot_options {
   flatrate_indi_gains indi;      /* FLATRATE_OUTER_LOOP_INDI's gains */
   double accel_filter_hz;        /* inversion: low-pass on the measured acceleration it feeds back [Hz],
                                     [0, 1000]; 0: unfiltered (see the default of _init) */
+  /* appended in ABI 0.8 (callers of 0.7 pass struct_size 432 and get the default): */
+  double rotor_drag[3];          /* every outer loop: linear rotor drag D = diag(d_x, d_y, d_z) [1/s] fed
+                                    forward (Faessler et al. 2018; flatrate-identify's "drag"), each in
+                                    [0, 100]; 0 (default): none */
+  double rate_brake_angle;       /* inversion: roll/pitch rates bounded by what the rotors stop within this
+                                    angle, as flatrate_controller_options' (default 0.25 rad; (0, 2]) */
 } flatrate_autopilot_options;
 
 FLATRATE_API int flatrate_autopilot_options_init(flatrate_autopilot_options* options);

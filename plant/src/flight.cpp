@@ -127,6 +127,7 @@ AutopilotOptions<double> autopilot_options(const FlightConfig& cfg, const Flight
   o.floor = cfg.floor;  // holds and references below it are refused, as in flatrate-autopilot
   o.indi_measured_rotors = cfg.indi_measured_rotors;
   o.accel_filter_hz = cfg.accel_filter_hz;
+  o.rotor_drag = cfg.rotor_drag_feedforward;
   if (!cfg.ekf_adaptation) {
     o.ekf.noise_adaptation_limit = 1.0;
     o.ekf.reinit_after_gated = 0;

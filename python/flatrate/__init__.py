@@ -210,7 +210,7 @@ class _ControllerOptions(ctypes.Structure):
                 ("jerk_real_pole", c_double), ("yaw_gain", c_double), ("yaw_integral_gain", c_double),
                 ("rate_gain", _d(3)), ("thrust_min", c_double), ("thrust_max", c_double),
                 ("outer_loop", c_int32), ("reserved", c_int32), ("rate_brake_angle", c_double), ("gains", _Gains),
-                ("indi", _IndiGains), ("accel_filter_hz", c_double)]
+                ("indi", _IndiGains), ("accel_filter_hz", c_double), ("rotor_drag", c_double * 3)]
 
 
 class _Reference(ctypes.Structure):
@@ -735,7 +735,9 @@ class Controller(_Handle):
 
     Keyword options: controller ("inversion", "se3", "cascade", "indi"), gains (dict of GAIN_NAMES), and
     the flatrate_controller_options fields by name: rate_brake_angle, thrust_min, thrust_max
-    (0: the rotors'), yaw_integral_gain, rate_gain (3), and the first names of inversion gains
+    (0: the rotors'), yaw_integral_gain, rate_gain (3), accel_filter_hz, rotor_drag (3: the linear
+    rotor drag d_x, d_y, d_z [1/s] every outer loop feeds forward, e.g. flatrate-identify's "drag";
+    default 0, none), and the first names of inversion gains
     (acceleration_bandwidth, acceleration_damping, jerk_bandwidth, jerk_damping, jerk_real_pole,
     yaw_gain; the same as gains accel_omega, ..., yaw_p)."""
 
@@ -750,14 +752,14 @@ class Controller(_Handle):
         check(lib.flatrate_controller_options_init(byref(o)))
         _set_chain(o, controller, gains)
         for k, v in options.items():
-            if k == "rate_gain":
-                o.rate_gain[:] = [float(x) for x in _vec(v, 3, "rate_gain")]
+            if k in ("rate_gain", "rotor_drag"):
+                getattr(o, k)[:] = [float(x) for x in _vec(v, 3, k)]
             elif k == "indi_measured_rotors":
                 o.indi.measured_rotors = 1 if v else 0
             elif k in _CONTROLLER_FLOATS:
                 setattr(o, k, _float(v, k))
             else:
-                raise TypeError(f"unknown controller option {k!r} (valid: rate_gain, indi_measured_rotors, "
+                raise TypeError(f"unknown controller option {k!r} (valid: rate_gain, rotor_drag, indi_measured_rotors, "
                                 f"{', '.join(_CONTROLLER_FLOATS)})")
         h = c_void_p()
         check(lib.flatrate_controller_create(vehicle.handle, byref(o), byref(h)))

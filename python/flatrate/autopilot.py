@@ -44,7 +44,7 @@ class _AutopilotOptions(ctypes.Structure):
                 ("failure_speed_fraction", c_double), ("failure_detection_time", c_double),
                 ("lumped_k", _d(4)), ("reference_timeout", c_double), ("pose_latency", c_double),
                 ("floor", c_double), ("max_time_jump", c_double), ("imu_timeout", c_double), ("indi", _IndiGains),
-                ("accel_filter_hz", c_double)]
+                ("accel_filter_hz", c_double), ("rotor_drag", _d(3)), ("rate_brake_angle", c_double)]
 
 
 class _AutopilotOutput(ctypes.Structure):
@@ -126,8 +126,10 @@ class Autopilot(_Handle):
 
     Keyword options: controller ("inversion", "se3", "cascade", "indi"), detect_rotor_failures (bool),
     indi_measured_rotors (bool: INDI corrects its motor model by the speeds of on_rotor_speeds,
-    default False), gains (dict of GAIN_NAMES), and the flatrate_autopilot_options fields by name
-    (position_sigma, pose_timeout, descent_timeout, descent_rate, ...)."""
+    default False), gains (dict of GAIN_NAMES), rotor_drag (3: the linear rotor drag d_x, d_y, d_z
+    [1/s] every outer loop feeds forward, e.g. flatrate-identify's "drag"; default 0, none), and the
+    flatrate_autopilot_options fields by name (position_sigma, pose_timeout, descent_timeout,
+    descent_rate, ...)."""
 
     _destroy = "flatrate_autopilot_destroy"
 
@@ -147,11 +149,13 @@ class Autopilot(_Handle):
                 o.indi.measured_rotors = 1 if v else 0
             elif k == "lumped_k":  # identified k (eq 18), e.g. flatrate.sim.read_k("k.json")
                 o.lumped_k[:] = [float(x) for x in _vec(v, 4, "lumped_k")]
+            elif k == "rotor_drag":
+                o.rotor_drag[:] = [float(x) for x in _vec(v, 3, "rotor_drag")]
             elif k in _OPTION_FLOATS:
                 setattr(o, k, _float(v, k, finite=k != "floor"))  # floor: -inf is "no floor"
             else:
                 raise TypeError(f"unknown autopilot option {k!r} (valid: controller, gains, detect_rotor_failures, "
-                                f"indi_measured_rotors, lumped_k, {', '.join(_OPTION_FLOATS)})")
+                                f"indi_measured_rotors, lumped_k, rotor_drag, {', '.join(_OPTION_FLOATS)})")
         h = c_void_p()
         check(lib.flatrate_autopilot_create(vehicle.handle, byref(o), byref(h)))
         super().__init__(h)

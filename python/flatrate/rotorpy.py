@@ -90,6 +90,23 @@ def vehicle(params: dict) -> Vehicle:
     return Vehicle.from_urdf_string(vehicle_urdf(params))
 
 
+def rotor_drag(params: dict) -> np.ndarray:
+    """The linear rotor drag d = [d_x, d_y, d_z] [1/s] of RotorPy's parameters at hover, for the
+    controllers' rotor_drag option (Faessler et al., RA-L 2018): RotorPy's rotor drag is
+    -(sum n) diag(k_d, k_d, k_z) v_B per unit of mass times m, so d = (k_d, k_d, k_z) N n_hover / m
+    with n_hover = sqrt(m g / (N k_eta)). The frame's quadratic drag (c_D) and the translational
+    lift (k_h) are not linear in v and are left out. ValueError for a missing or negative value."""
+    vals = {k: float(params.get(k, 0.0)) for k in ("k_d", "k_z")}
+    vals.update({k: float(params[k]) for k in ("mass", "k_eta", "num_rotors")})
+    bad = [k for k, v in vals.items() if not (np.isfinite(v) and v >= 0)] + \
+        [k for k in ("mass", "k_eta", "num_rotors") if not vals[k] > 0]
+    if bad:
+        raise ValueError(f"RotorPy parameters {sorted(set(bad))} must be finite and >= 0 (mass, k_eta, num_rotors > 0)")
+    m, rotors = vals["mass"], vals["num_rotors"]
+    n_hover = float(np.sqrt(m * GRAVITY / (rotors * vals["k_eta"])))
+    return np.array([vals["k_d"], vals["k_d"], vals["k_z"]]) * rotors * n_hover / m
+
+
 def _wxyz(q_xyzw) -> np.ndarray:
     q = np.asarray(q_xyzw, dtype=float).reshape(-1)
     return np.array([q[3], q[0], q[1], q[2]])

@@ -61,8 +61,10 @@ struct CController {
 };
 
 // One flight of both with the outer loop `outer` (INDI: fed the body's rotor speeds, read
-// with indi.measured_rotors), and a C controller `other` whose options `differ` changes.
-void fly_both(OuterLoopType outer, void (*differ)(flatrate_controller_options*)) {
+// with indi.measured_rotors), and a C controller `other` whose options `differ` changes; both
+// with the rotor drag `drag` fed forward.
+void fly_both(OuterLoopType outer, void (*differ)(flatrate_controller_options*),
+              const Eigen::Vector3d& drag = Eigen::Vector3d::Zero()) {
   const RotorGeometryD g = make_firefly<double>();
   Eigen::Matrix<double, 3, 3> W;
   W << 0, 1.5, 2.0, 0, 0.5, 1.5, 1, 1.3, 1;
@@ -79,6 +81,7 @@ void fly_both(OuterLoopType outer, void (*differ)(flatrate_controller_options*))
   AutopilotOptions<double> ao;
   ao.outer_loop = outer;
   ao.indi_measured_rotors = indi;
+  ao.rotor_drag = drag;
   AutopilotD ap;
   ASSERT_TRUE(ap.configure(g, ao).ok());
   ASSERT_TRUE(ap.follow(traj, t0).ok());
@@ -87,6 +90,7 @@ void fly_both(OuterLoopType outer, void (*differ)(flatrate_controller_options*))
   ASSERT_EQ(flatrate_controller_options_init(&so), FLATRATE_OK);
   so.outer_loop = static_cast<int32_t>(outer);
   so.indi.measured_rotors = indi ? 1 : 0;
+  for (int i = 0; i < 3; ++i) so.rotor_drag[i] = drag(i);
   CController same(&so);
   flatrate_controller_options changed = so;
   differ(&changed);  // the one difference
@@ -172,6 +176,61 @@ TEST(ControllerChain, CControllerAndAutopilotGiveBitIdenticalCommandsOverAFlight
 TEST(ControllerChain, IndiTooWithMeasuredRotorSpeeds) {
   // other: INDI's filter at another cutoff
   fly_both(OuterLoopType::kIndi, [](flatrate_controller_options* o) { o->indi.filter_hz = 20; });
+}
+
+TEST(ControllerChain, RotorDragTooInEveryOuterLoop) {
+  // the rotor drag fed forward (ABI 0.8) reaches both the same way; other: without it
+  const Eigen::Vector3d d(0.2, 0.18, 0.05);
+  auto no_drag = [](flatrate_controller_options* o) { o->rotor_drag[0] = o->rotor_drag[1] = o->rotor_drag[2] = 0; };
+  fly_both(OuterLoopType::kInversion, no_drag, d);
+  fly_both(OuterLoopType::kIndi, no_drag, d);
+  fly_both(OuterLoopType::kSe3, no_drag, d);
+  fly_both(OuterLoopType::kCascade, no_drag, d);
+}
+
+TEST(ControllerChain, RotorDragOptionChecked) {
+  flatrate_vehicle* v = nullptr;
+  ASSERT_EQ(flatrate_vehicle_create_firefly(&v), FLATRATE_OK);
+  flatrate_controller_options o;
+  o.struct_size = sizeof o;
+  ASSERT_EQ(flatrate_controller_options_init(&o), FLATRATE_OK);
+  EXPECT_EQ(o.rotor_drag[0], 0.0);
+  EXPECT_EQ(o.rotor_drag[2], 0.0);
+  flatrate_autopilot_options a;
+  a.struct_size = sizeof a;
+  ASSERT_EQ(flatrate_autopilot_options_init(&a), FLATRATE_OK);
+  EXPECT_EQ(a.rotor_drag[1], 0.0);
+  flatrate_controller* c = nullptr;
+  flatrate_autopilot* ap = nullptr;
+  for (double bad : {-0.1, std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity(), 101.0}) {
+    flatrate_controller_options ob = o;
+    ob.rotor_drag[1] = bad;
+    EXPECT_EQ(flatrate_controller_create(v, &ob, &c), FLATRATE_INVALID_ARGUMENT);
+    EXPECT_NE(std::strstr(flatrate_last_error(), "rotor drag"), nullptr) << flatrate_last_error();
+    flatrate_autopilot_options ab = a;
+    ab.rotor_drag[2] = bad;
+    EXPECT_EQ(flatrate_autopilot_create(v, &ab, &ap), FLATRATE_INVALID_ARGUMENT);
+    EXPECT_NE(std::strstr(flatrate_last_error(), "rotor drag"), nullptr) << flatrate_last_error();
+  }
+  // a 0.7 caller's struct (376 / 432 bytes) ends before rotor_drag: whatever lies beyond is not read
+  flatrate_controller_options o7 = o;
+  o7.rotor_drag[0] = -5;
+  o7.struct_size = 376;
+  ASSERT_EQ(flatrate_controller_create(v, &o7, &c), FLATRATE_OK) << flatrate_last_error();
+  flatrate_controller_destroy(c);
+  flatrate_autopilot_options a7 = a;
+  a7.rotor_drag[0] = -5;
+  a7.rate_brake_angle = -5;
+  a7.struct_size = 432;
+  ASSERT_EQ(flatrate_autopilot_create(v, &a7, &ap), FLATRATE_OK) << flatrate_last_error();
+  flatrate_autopilot_destroy(ap);
+  // the Autopilot's rate_brake_angle (ABI 0.8): 0.25 rad by default, checked as the controller's
+  EXPECT_EQ(a.rate_brake_angle, 0.25);
+  flatrate_autopilot_options ar = a;
+  ar.rate_brake_angle = 3;
+  EXPECT_EQ(flatrate_autopilot_create(v, &ar, &ap), FLATRATE_INVALID_ARGUMENT);
+  EXPECT_NE(std::strstr(flatrate_last_error(), "rate_brake_angle"), nullptr) << flatrate_last_error();
+  flatrate_vehicle_destroy(v);
 }
 
 

@@ -7,6 +7,7 @@ flatrate_add_gtest(control_test SOURCES
   rate_controller_test.cpp
   baselines_test.cpp
   closed_loop_test.cpp
+  rotor_drag_test.cpp
   math_atan2_test.cpp)
 
 # The guarantees: global operator new/delete replaced and malloc/calloc/realloc/free and

@@ -5,6 +5,9 @@
 // the control laws and their signs, fast.
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdio>
+
 #include "flatrate/allocation/allocator.hpp"
 #include "flatrate/baselines/cascaded_controller.hpp"
 #include "flatrate/baselines/indi_controller.hpp"
@@ -28,6 +31,8 @@ struct Body {
   Eigen::Vector3d tau_ext = Eigen::Vector3d::Zero();
   double k_n_scale = 1.0;
   double motor_tau = 0.0;  // [s]; 0: the speeds are the commands
+  // Linear rotor drag a_drag = -R diag(drag) R' v [1/s] (Faessler et al. 2018, eq 2).
+  Eigen::Vector3d drag = Eigen::Vector3d::Zero();
   Eigen::VectorXd n;       // the rotors' speeds (with lag)
 };
 
@@ -41,6 +46,15 @@ struct Loop {
   Allocator<S> alloc;
   RotorGeometryD geometry = make_firefly<double>();
   Kind kind;
+
+  // Every controller told the rotor drag d (control/rotor_drag.hpp).
+  void set_rotor_drag(const Eigen::Vector3d& d) {
+    const Eigen::Matrix<S, 3, 1> ds = d.cast<S>();
+    EXPECT_TRUE(pc.set_rotor_drag(ds).ok());
+    EXPECT_TRUE(se3.set_rotor_drag(ds).ok());
+    EXPECT_TRUE(cas.set_rotor_drag(ds).ok());
+    EXPECT_TRUE(indi.set_rotor_drag(ds).ok());
+  }
 
   // INDI's motor model: the body's lag (0 by default, as the body's).
   explicit Loop(Kind k, double indi_motor_tau = 0.0) : kind(k) {
@@ -86,7 +100,8 @@ struct Loop {
     }
     const Eigen::Matrix3d& J = geometry.inertia;
     const Eigen::Vector3d w_dot = J.inverse() * (tau_B - b->w.cross(J * b->w));
-    b->a = b->R * F_B / geometry.mass + b->f_ext - kGravity * Eigen::Vector3d::UnitZ();
+    const Eigen::Matrix3d D = b->drag.asDiagonal();
+    b->a = b->R * F_B / geometry.mass + b->f_ext - kGravity * Eigen::Vector3d::UnitZ() - b->R * D * b->R.transpose() * b->v;
     b->v += b->a * dt;
     b->p += b->v * dt;
     b->w += w_dot * dt;
@@ -202,6 +217,52 @@ TYPED_TEST(ClosedLoopTest, IndiTracksTrajectoryThroughMotorLag) {
   }
   EXPECT_LT(err[0], 0.05);
   EXPECT_LT(err[0], err[1]) << err[0] << " " << err[1];
+}
+
+// Rotor drag (issue 26 part 2): a body with strong linear drag, d = (0.5, 0.5, 0.2) 1/s (about
+// 3x the FireFly's in our plant), flies the sine (up to 1.6 m/s) started on the reference.
+// Told the true d (control/rotor_drag.hpp), every controller flies it as it flies the body
+// without drag (within 15 %), and the inversion, SE(3) and INDI at most 0.3x their error with
+// the drag not known. The cascade's error is its own lag (6 cm; the drag's damping even
+// lowers it to 5.7): there the feed-forward can only bring back the drag-free flight.
+// Printed: the RMS error after the first second [cm], per controller, no drag / drag not
+// known / drag fed forward (measured: 0.085 / 1.27 / 0.093, 1.49 / 10.0 / 1.40,
+// 6.06 / 5.75 / 5.91, 0.053 / 0.54 / 0.019).
+TYPED_TEST(ClosedLoopTest, RotorDragFeedForwardRemovesTheDragsError) {
+  using S = TypeParam;
+  const Eigen::Vector3d d(0.5, 0.5, 0.2);
+  testing_util::SineReference traj;
+  for (Kind k : {Kind::kInversion, Kind::kSe3, Kind::kCascade, Kind::kIndi}) {
+    double rms[3] = {0, 0, 0};
+    for (int c = 0; c < 3; ++c) {  // 0: no drag, 1: drag not known, 2: fed forward
+      Loop<S> loop(k);
+      if (c == 2) loop.set_rotor_drag(d);
+      Body b;
+      if (c > 0) b.drag = d;
+      const FlatReference<double> r0 = traj.at(0);
+      b.p = r0.p;
+      b.v = r0.v;
+      b.a = r0.a;
+      b.R = testing_util::flat_attitude(r0);
+      double sum = 0;
+      int count = 0;
+      for (int i = 0; i < 8000; ++i) {
+        const double t = i * 0.001;
+        ASSERT_TRUE(loop.step(traj.at(t), &b, 0.001).n.allFinite());
+        if (t >= 1.0) {
+          sum += (b.p - traj.at(t + 0.001).p).squaredNorm();
+          ++count;
+        }
+      }
+      rms[c] = std::sqrt(sum / count);
+    }
+    std::printf("controller %d: RMS %.3f / %.3f / %.3f cm (no drag / unknown / fed forward)\n",
+                static_cast<int>(k), 100 * rms[0], 100 * rms[1], 100 * rms[2]);
+    EXPECT_LT(rms[2], 1.15 * rms[0]) << "controller " << static_cast<int>(k);
+    if (k != Kind::kCascade) {
+      EXPECT_LT(rms[2], 0.3 * rms[1]) << "controller " << static_cast<int>(k);
+    }
+  }
 }
 
 }  // namespace

@@ -148,6 +148,10 @@ TEST_P(IdentifyOnPlant, EstimatesMatchThePlantsTruth) {
   Eigen::Vector4d k;
   ASSERT_TRUE(flatrate::read_k_json(json, &k).ok());
   for (int a = 0; a < 4; ++a) EXPECT_NEAR(k(a), r.batch[a].value, 1e-5 * r.batch[a].value);
+  // ... and its drag through read_drag_json (what flatrate-fly --drag-compensation reads)
+  Eigen::Vector3d d;
+  ASSERT_TRUE(flatrate::read_drag_json(json, &d).ok());
+  for (int a = 0; a < 3; ++a) EXPECT_NEAR(d(a), r.drag[a].value, 1e-5 * d_xy);
 }
 
 INSTANTIATE_TEST_SUITE_P(Models, IdentifyOnPlant, ::testing::Values("firefly.urdf", "quadrotor_x.urdf"));
@@ -311,6 +315,27 @@ TEST(Identify, BadLogsAreRejectedWithTheReason) {
   const flatrate::Error e = flatrate::read_k_json(tmp("k3.json"), &k);
   EXPECT_EQ(e.status, Status::kParseError);
   EXPECT_NE(std::string(e.message.c_str()).find("no number for k_wz"), std::string::npos) << e.message.c_str();
+
+  // drag files and the command line's d_x,d_y,d_z (flatrate-fly --drag-compensation)
+  Eigen::Vector3d d;
+  write(tmp("d1.json"), "{\"drag\": [0.2, 0.25, 0.01]}");
+  ASSERT_TRUE(flatrate::read_drag_json(tmp("d1.json"), &d).ok());
+  EXPECT_EQ(d, Eigen::Vector3d(0.2, 0.25, 0.01));
+  write(tmp("d2.json"), "{\"drag\": {\"d\": [0.17, null, 0.001], \"status\": \"ok\"}}");
+  const flatrate::Error ed = flatrate::read_drag_json(tmp("d2.json"), &d);
+  EXPECT_EQ(ed.status, Status::kParseError);
+  EXPECT_NE(std::string(ed.message.c_str()).find("no number for d_y"), std::string::npos) << ed.message.c_str();
+  EXPECT_EQ(d, Eigen::Vector3d(0.2, 0.25, 0.01));  // unchanged
+  write(tmp("d3.json"), "{\"drag\": [0.2, -0.1, 0]}");
+  EXPECT_EQ(flatrate::read_drag_json(tmp("d3.json"), &d).status, Status::kInvalidArgument);
+  EXPECT_EQ(flatrate::read_drag_json(tmp("k1.json"), &d).status, Status::kParseError);  // no drag in it
+  EXPECT_EQ(flatrate::read_drag_json(tmp("no_such_file.json"), &d).status, Status::kIoError);
+  ASSERT_TRUE(flatrate::parse_drag("0.3,0.3,0", &d).ok());
+  EXPECT_EQ(d, Eigen::Vector3d(0.3, 0.3, 0.0));
+  EXPECT_EQ(flatrate::parse_drag("0.3,x,0", &d).status, Status::kParseError);
+  EXPECT_EQ(flatrate::parse_drag("0.3,nan,0", &d).status, Status::kParseError);
+  EXPECT_EQ(flatrate::parse_drag("0.3,200,0", &d).status, Status::kInvalidArgument);
+  EXPECT_EQ(d, Eigen::Vector3d(0.3, 0.3, 0.0));
 }
 
 // Issue 27 N3: every estimate is checked to lie within a factor max_factor (2) of the URDF's k,

@@ -71,6 +71,22 @@ def test_an_option_the_program_does_not_use_is_refused(name, args):
     assert r.returncode == 2 and r.stderr == f"flatrate-{name}: unknown option {args[0]} (--help lists the options)\n"
 
 
+@pytest.mark.parametrize("name", ["fly", "autopilot"])
+def test_drag_compensation_takes_three_numbers_or_identifys_file(name, tmp_path):
+    """--drag-compensation (issue 26 part 2): "d_x,d_y,d_z" or flatrate-identify's JSON; a bad
+    value, an axis without a number, a missing file are refused (exit 2) with the reason."""
+    bad = [("0.2,x,0", "is not three numbers"), ("0.2,-1,0", "must be in [0, 100]"),
+           (str(tmp_path / "none.json"), "cannot read drag file")]
+    f = tmp_path / "d.json"
+    f.write_text('{"drag": {"d": [0.17, null, 0.0], "status": "ok"}}')
+    bad.append((str(f), "no number for d_y"))
+    for value, message in bad:
+        r = run(name, "--urdf", URDF, "--drag-compensation", value, "--duration", "0.005")
+        assert r.returncode == 2 and message in r.stderr, (value, r.stderr)
+    r = run(name, "--help")
+    assert any(line.startswith("  --drag-compensation DX,DY,DZ|FILE.json") for line in r.stdout.splitlines())
+
+
 @pytest.mark.parametrize("name", ["fly", "sim", "autopilot"])
 def test_the_duration_range_is_the_runners_everywhere(name):
     r = run(name, "--urdf", URDF, "--duration", "0.005")

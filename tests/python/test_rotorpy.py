@@ -32,6 +32,7 @@ from rotorpy.vehicles.multirotor import Multirotor  # noqa: E402
 from rotorpy.wind.default_winds import ConstantWind  # noqa: E402
 from rotorpy.world import World  # noqa: E402
 
+from flatrate import FlatrateError  # noqa: E402
 from flatrate import rotorpy as frp  # noqa: E402
 
 RATE = 500
@@ -99,6 +100,41 @@ def test_model_drag_acceleration_is_rotorpys_dynamics_without_body_rates():
     assert worst < 1e-9, worst
     with pytest.raises(ValueError, match="model-drag"):
         frp.FlatrateController(dict(quad_params, k_d=-1.0), acceleration="model-drag")
+
+
+def test_rotor_drag_is_rotorpys_linear_drag_at_hover():
+    """frp.rotor_drag(params), the controllers' rotor_drag option (issue 26 part 2), against
+    RotorPy's statedot: at the hover speeds, level, without the frame drag, the lift or flapping,
+    the acceleration RotorPy gives a moving vehicle minus the one at rest is -R diag(d) R' v,
+    tilted and turned too. Then the option reaches the thrust, and a bad value is refused."""
+    rng = np.random.default_rng(3)
+    params = dict(quad_params, k_flap=0.0, k_h=0.0, c_Dx=0.0, c_Dy=0.0, c_Dz=0.0)
+    d = frp.rotor_drag(params)
+    assert d[0] == d[1] and d[0] > 0.1 and d[2] > 0.1, d
+    rotorpy_vehicle = Multirotor(params)
+    n = np.full(4, np.sqrt(params["mass"] * 9.81 / (4 * params["k_eta"])))
+    for _ in range(5):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        R = frp._rotation(q)
+        v = rng.uniform(-4, 4, size=3)
+        at = {"x": np.zeros(3), "q": q, "w": np.zeros(3), "wind": np.zeros(3), "rotor_speeds": n}
+        moving = rotorpy_vehicle.statedot(dict(at, v=v), {"cmd_motor_speeds": n}, 1e-3)["vdot"]
+        rest = rotorpy_vehicle.statedot(dict(at, v=np.zeros(3)), {"cmd_motor_speeds": n}, 1e-3)["vdot"]
+        np.testing.assert_allclose(moving - rest, -R @ np.diag(d) @ R.T @ v, rtol=1e-9, atol=1e-12)
+    # the option: on a moving reference the thrust makes the drag's R D R' v too (level: z_B . D v = d_z v_z)
+    ref = {"p": np.zeros(3), "v": np.array([3.0, 0.0, 1.0])}
+    state = {"p_W": np.zeros(3), "v_W": ref["v"], "q_WB": np.array([1.0, 0, 0, 0]), "a_W": np.zeros(3),
+             "w_B": np.zeros(3)}
+    plain = frp.FlatrateController(params, acceleration="zero").chain.step(ref, state, 0.002)
+    drag = frp.FlatrateController(params, acceleration="zero", rotor_drag=d).chain.step(ref, state, 0.002)
+    assert drag.thrust - plain.thrust == pytest.approx(d[2] * 1.0, rel=1e-9)
+    with pytest.raises(FlatrateError, match="rotor drag"):
+        frp.FlatrateController(params, rotor_drag=[0.1, -0.1, 0.0])
+    with pytest.raises(ValueError, match="rotor_drag needs 3"):
+        frp.FlatrateAutopilot(params, rotor_drag=[0.1, 0.1])
+    with pytest.raises(ValueError, match="k_d"):
+        frp.rotor_drag(dict(params, k_d=-1.0))
 
 
 def _fly(controller, estimator, seconds=2.0, seed=3):

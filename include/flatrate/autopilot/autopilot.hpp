@@ -162,6 +162,9 @@ struct AutopilotOptions {
   bool indi_measured_rotors = false;
   /// The inversion loop's accelerometer low-pass [Hz] (OuterLoopSettings::accel_filter_hz); 0: off.
   Scalar accel_filter_hz = Scalar(0);
+  /// The rotor drag D = diag(d) every outer loop feeds forward [1/s] (OuterLoopSettings::
+  /// rotor_drag; flatrate-identify's `drag`); 0 (default): none.
+  Eigen::Matrix<Scalar, 3, 1> rotor_drag = Eigen::Matrix<Scalar, 3, 1>::Zero();
   Scalar failure_speed_fraction = Scalar(0.5);
   double failure_detection_time = 0.05;  ///< [s]
   /// Largest IMU gap bridged by repeating the last sample (in steps of ekf.max_imu_dt); a
@@ -209,6 +212,7 @@ struct AutopilotOptions {
     c.gains = gains;
     c.settings.indi_measured_rotors = indi_measured_rotors;
     c.settings.accel_filter_hz = accel_filter_hz;
+    c.settings.rotor_drag = rotor_drag;
     return c;
   }
 

@@ -22,6 +22,7 @@
 #include "flatrate/autopilot/outer_loop.hpp"
 #include "flatrate/control/controller_gains.hpp"
 #include "flatrate/control/math.hpp"
+#include "flatrate/control/rotor_drag.hpp"
 #include "flatrate/control/types.hpp"
 #include "flatrate/status.hpp"
 
@@ -72,7 +73,7 @@ struct ControlChainOptions {
     if (!(math::finite(settings.accel_filter_hz) && settings.accel_filter_hz >= Scalar(0) &&
           settings.accel_filter_hz <= Scalar(1000)))
       return make_error(Status::kInvalidArgument, "control chain: accel_filter_hz must be in [0, 1000] Hz (0: off)");
-    return ok_error();
+    return check_rotor_drag(settings.rotor_drag, "control chain");
   }
 };
 

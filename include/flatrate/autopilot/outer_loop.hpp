@@ -101,6 +101,10 @@ struct OuterLoopSettings {
   /// Butterworth low-pass at this cutoff [Hz], in (0, 1000]; 0: unfiltered. Rotor vibration on
   /// the accelerometer (issue 26 part 3) otherwise reaches the jerk channel's body-rate commands.
   Scalar accel_filter_hz = Scalar(0);
+  /// Every outer loop: the linear rotor drag D = diag(d_x, d_y, d_z) [1/s] fed forward
+  /// (Faessler et al. 2018, control/rotor_drag.hpp; flatrate-identify's `drag`), each in
+  /// [0, 100]; 0 (default): none, the step bit for bit the one without it.
+  Eigen::Matrix<Scalar, 3, 1> rotor_drag = Eigen::Matrix<Scalar, 3, 1>::Zero();
 };
 
 /// The four outer loops behind one interface.
@@ -257,6 +261,8 @@ class OuterLoop {
         pl.rate_max_xy = rate_max_xy;
         e = pc.set_limits(pl);
         if (!e.ok()) return e;
+        e = pc.set_rotor_drag(settings.rotor_drag);
+        if (!e.ok()) return e;
         RateController<Scalar> rc;
         RateGains<Scalar> rg;
         const Scalar kp_y = settings.rate_kp_y >= Scalar(0) ? settings.rate_kp_y : Scalar(gains.rate_kp_xy);
@@ -284,6 +290,8 @@ class OuterLoop {
         range(&g.thrust_min, &g.thrust_max);
         e = c.set_gains(g);
         if (!e.ok()) return e;
+        e = c.set_rotor_drag(settings.rotor_drag);
+        if (!e.ok()) return e;
         se3_ = c;
         break;
       }
@@ -303,6 +311,8 @@ class OuterLoop {
         range(&g.thrust_min, &g.thrust_max);
         e = c.set_gains(g);
         if (!e.ok()) return e;
+        e = c.set_rotor_drag(settings.rotor_drag);
+        if (!e.ok()) return e;
         cascade_ = c;
         break;
       }
@@ -320,6 +330,8 @@ class OuterLoop {
         g.rate_max_xy = rate_max_xy;
         range(&g.thrust_min, &g.thrust_max);
         e = c.set_gains(g);
+        if (!e.ok()) return e;
+        e = c.set_rotor_drag(settings.rotor_drag);
         if (!e.ok()) return e;
         indi_ = c;
         indi_gains0_ = g;

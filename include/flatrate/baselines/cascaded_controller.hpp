@@ -20,6 +20,7 @@
 
 #include "flatrate/control/heading.hpp"
 #include "flatrate/control/math.hpp"
+#include "flatrate/control/rotor_drag.hpp"
 #include "flatrate/control/types.hpp"
 #include "flatrate/status.hpp"
 
@@ -56,6 +57,10 @@ class CascadedController {
   using Matrix3 = Eigen::Matrix<Scalar, 3, 3>;
   using Quaternion = Eigen::Quaternion<Scalar>;
   using Gains = CascadedGains<Scalar>;
+
+  /// The linear rotor drag D = diag(d) [1/s] fed forward (control/rotor_drag.hpp: the
+  /// acceleration set-point gets R D R' v_ref); 0 (default): none.
+  Error set_rotor_drag(const Vector3& d) { return drag_.set(d, "cascaded"); }
 
   /// Check and take gains: finite, >= 0, positive limits.
   Error set_gains(const Gains& g) {
@@ -112,8 +117,9 @@ class CascadedController {
       v_int_ += e_v * dt;
       v_int_ = v_int_.cwiseMax(-gains_.integral_max).cwiseMin(gains_.integral_max);
     }
-    const Vector3 a_sp = ref.a + gains_.k_vp.cwiseProduct(e_v) + gains_.k_vi.cwiseProduct(v_int_) +
-                         gains_.k_vd.cwiseProduct(ref.a - state.a_W);
+    Vector3 a_sp = ref.a + gains_.k_vp.cwiseProduct(e_v) + gains_.k_vi.cwiseProduct(v_int_) +
+                   gains_.k_vd.cwiseProduct(ref.a - state.a_W);
+    if (drag_.on()) a_sp += drag_.feedforward(R, state.w_B, ref.v, ref.a).a;  // Faessler et al. 2018
     // Attitude from the thrust vector, tilt limited.
     Vector3 F = a_sp + g * Vector3::UnitZ();
     if (!(F.z() > Scalar(0.1) * g)) F.z() = Scalar(0.1) * g;
@@ -188,6 +194,7 @@ class CascadedController {
   Vector3 w_int_ = Vector3::Zero();
   Vector3 w_prev_ = Vector3::Zero();
   bool have_prev_ = false;
+  RotorDrag<Scalar> drag_;  // D fed forward (0: none)
 };
 
 using CascadedControllerD = CascadedController<double>;

@@ -27,10 +27,12 @@ struct FlatAttitude {
 
 /// F the desired force per unit mass (gravity included) [m/s^2], R the current attitude (its
 /// heading with ref.follow_heading, its x axis where the heading is degenerate), thrust_min the
-/// smallest |F| the rates divide by.
+/// smallest |F| the rates divide by, j the thrust vector's jerk feed-forward (ref.j, plus the
+/// rotor drag's derivative where the controller feeds the drag forward) [m/s^3].
 template <class Scalar>
 inline FlatAttitude<Scalar> flat_attitude(const Eigen::Matrix<Scalar, 3, 1>& F, const FlatReference<Scalar>& ref,
-                                          const Eigen::Matrix<Scalar, 3, 3>& R, Scalar thrust_min) {
+                                          const Eigen::Matrix<Scalar, 3, 3>& R, Scalar thrust_min,
+                                          const Eigen::Matrix<Scalar, 3, 1>& j) {
   using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
   using std::sqrt;
   FlatAttitude<Scalar> a;
@@ -43,8 +45,8 @@ inline FlatAttitude<Scalar> flat_attitude(const Eigen::Matrix<Scalar, 3, 1>& F, 
   // degenerate (b3d normal to the heading plane): x_B kept from the current attitude
   heading_attitude<Scalar>(b3d, b1d, Vector3(R.col(0)), &a.R_d);
   a.inv_F = Scalar(1) / (a.F_norm > thrust_min ? a.F_norm : thrust_min);
-  const Scalar W_dy = a.R_d.col(0).dot(ref.j) * a.inv_F;
-  a.W_d = Vector3(-a.R_d.col(1).dot(ref.j) * a.inv_F, W_dy, heading_body_rate<Scalar>(a.R_d, a.yaw_rate, W_dy));
+  const Scalar W_dy = a.R_d.col(0).dot(j) * a.inv_F;
+  a.W_d = Vector3(-a.R_d.col(1).dot(j) * a.inv_F, W_dy, heading_body_rate<Scalar>(a.R_d, a.yaw_rate, W_dy));
   return a;
 }
 

@@ -45,6 +45,7 @@
 #include "flatrate/control/heading.hpp"
 #include "flatrate/control/low_pass.hpp"
 #include "flatrate/control/math.hpp"
+#include "flatrate/control/rotor_drag.hpp"
 #include "flatrate/control/types.hpp"
 #include "flatrate/status.hpp"
 
@@ -83,6 +84,12 @@ class IndiController {
   using Vector4 = Eigen::Matrix<Scalar, 4, 1>;
   using Matrix3 = Eigen::Matrix<Scalar, 3, 3>;
   using Gains = IndiGains<Scalar>;
+
+  /// The linear rotor drag D = diag(d) [1/s] (control/rotor_drag.hpp); 0 (default): none. The
+  /// thrust needs no drag term here: the specific-force increment measures the drag with the
+  /// rest of the external force. Only the flat map's jerk gets the drag's derivative, for the
+  /// body rates and the angular acceleration fed forward.
+  Error set_rotor_drag(const Vector3& d) { return drag_.set(d, "indi"); }
 
   /// Check and take gains (finite; the loop gains and bounds positive, motor_tau >= 0, the
   /// thrust range ordered, the filter's cutoff in (0, 1000] Hz). The filters restart.
@@ -216,13 +223,14 @@ class IndiController {
     }
     // --- the attitude asked for, and the flat map's rate and angular-acceleration feed-forward --
     // (flat_attitude.hpp, shared with SE(3))
-    const FlatAttitude<Scalar> fa = flat_attitude<Scalar>(tau_c, ref, R, gains_.thrust_min);
+    const Vector3 j = drag_.on() ? Vector3(ref.j + drag_.feedforward(R, state.w_B, ref.v, ref.a).j) : ref.j;
+    const FlatAttitude<Scalar> fa = flat_attitude<Scalar>(tau_c, ref, R, gains_.thrust_min, j);
     const Matrix3& R_c = fa.R_d;
     const Vector3& W_r = fa.W_d;
     const Scalar inv_F = fa.inv_F, yaw_rate = fa.yaw_rate;
     const Scalar yaw_acc = ref.follow_heading ? Scalar(0) : ref.yaw_acceleration;
     // d/dt of W_r (with T_dot = z_c . j): as the inversion's feed-forward (position_controller.hpp)
-    const Scalar T_dot = R_c.col(2).dot(ref.j);
+    const Scalar T_dot = R_c.col(2).dot(j);
     const Scalar Wd_x = (-R_c.col(1).dot(ref.snap) - Scalar(2) * T_dot * W_r.x()) * inv_F + W_r.y() * W_r.z();
     const Scalar Wd_y = (R_c.col(0).dot(ref.snap) - Scalar(2) * T_dot * W_r.y()) * inv_F - W_r.x() * W_r.z();
     const Vector3 W_r_dot(Wd_x, Wd_y, heading_body_acceleration<Scalar>(R_c, W_r, yaw_rate, yaw_acc, Wd_y));
@@ -271,6 +279,7 @@ class IndiController {
   Vector4 correction_ = Vector4::Zero();  // measured - model below correction_hz
   Vector3 external_ = Vector3::Zero();
   SecondOrderLowPass<Scalar, 3> acceleration_, thrust_vector_, rate_, w_dot_rotors_;
+  RotorDrag<Scalar> drag_;  // D fed forward into the flat map's jerk (0: none)
 };
 
 using IndiControllerD = IndiController<double>;

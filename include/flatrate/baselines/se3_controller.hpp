@@ -29,6 +29,7 @@
 #include "flatrate/baselines/flat_attitude.hpp"
 #include "flatrate/control/heading.hpp"
 #include "flatrate/control/math.hpp"
+#include "flatrate/control/rotor_drag.hpp"
 #include "flatrate/control/types.hpp"
 #include "flatrate/status.hpp"
 
@@ -68,6 +69,10 @@ class Se3Controller {
     J_inv_ = J.inverse();
     return ok_error();
   }
+
+  /// The linear rotor drag D = diag(d) [1/s] fed forward (control/rotor_drag.hpp: the desired
+  /// force gets R D R' v_ref, the flat map's jerk its derivative); 0 (default): none.
+  Error set_rotor_drag(const Vector3& d) { return drag_.set(d, "se3"); }
 
   /// Check and take gains (finite, positive, thrust range ordered).
   Error set_gains(const Gains& g) {
@@ -109,10 +114,16 @@ class Se3Controller {
       const Scalar m = gains_.integral_max;
       integral_ = (integral_ + gains_.k_i * dt * e_x).cwiseMax(-m).cwiseMin(m);
     }
-    const Vector3 F = -gains_.k_x * e_x - gains_.k_v * e_v - integral_ + g * Vector3::UnitZ() + ref.a;
+    Vector3 F = -gains_.k_x * e_x - gains_.k_v * e_v - integral_ + g * Vector3::UnitZ() + ref.a;
+    Vector3 j = ref.j;
+    if (drag_.on()) {  // Faessler et al. 2018: the thrust also makes the drag's R D R' v_ref
+      const DragFeedForward<Scalar> ff = drag_.feedforward(R, state.w_B, ref.v, ref.a);
+      F += ff.a;
+      j += ff.j;
+    }
     // R_d and the desired angular velocity from the reference jerk through the flat map (eq 5-6,
     // 8 with R_d): flat_attitude.hpp, shared with INDI.
-    const FlatAttitude<Scalar> fa = flat_attitude<Scalar>(F, ref, R, gains_.thrust_min);
+    const FlatAttitude<Scalar> fa = flat_attitude<Scalar>(F, ref, R, gains_.thrust_min, j);
     const Matrix3& R_d = fa.R_d;
     const Vector3& W_d = fa.W_d;
     // Thrust: F projected on the current b3 (Lee eq 15).
@@ -154,6 +165,7 @@ class Se3Controller {
   Matrix3 J_ = Matrix3::Identity();
   Matrix3 J_inv_ = Matrix3::Identity();
   Vector3 integral_ = Vector3::Zero();  // k_i int e_x [m/s^2]
+  RotorDrag<Scalar> drag_;              // D fed forward (0: none)
 };
 
 using Se3ControllerD = Se3Controller<double>;

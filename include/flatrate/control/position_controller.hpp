@@ -20,6 +20,7 @@
 #include "flatrate/control/gain_design.hpp"
 #include "flatrate/control/heading.hpp"
 #include "flatrate/control/math.hpp"
+#include "flatrate/control/rotor_drag.hpp"
 #include "flatrate/control/types.hpp"
 #include "flatrate/status.hpp"
 
@@ -135,6 +136,12 @@ class PositionController {
     return ok_error();
   }
 
+  /// The linear rotor drag D = diag(d) [1/s] fed forward (control/rotor_drag.hpp: u_a gets
+  /// R D R' v_ref, u_j its derivative); 0 (default): none. Each d_i finite in [0, 100], else
+  /// kInvalidArgument and the previous value stays.
+  Error set_rotor_drag(const Vector3& d) { return drag_.set(d, "position controller"); }
+  const Vector3& rotor_drag() const { return drag_.d(); }
+
   /// set_gains() for gains known to pass its checks (scaled copies of checked ones: the
   /// control chain after a rotor failure): no check, no message formatted (callable in flight).
   void set_gains_checked(const Gains& g) { gains_ = g; }
@@ -178,6 +185,14 @@ class PositionController {
       u_a(k) = ref.a(k) + gains_.k_p_a(k) * e_p(k) + gains_.k_v_a(k) * e_v(k) + gains_.k_a_a(k) * e_a(k) +
                position_integral_(k);
       u_j(k) = ref.j(k) + gains_.k_p_j(k) * e_p(k) + gains_.k_v_j(k) * e_v(k) + gains_.k_a_j(k) * e_a(k);
+    }
+    // Rotor drag (Faessler et al. 2018, control/rotor_drag.hpp): the thrust vector also makes
+    // R D R' v_ref, and its rotation the derivative of that. e_a compares with the measured
+    // acceleration, which the drag is part of, so only the pseudo commands get the terms.
+    if (drag_.on()) {
+      const DragFeedForward<Scalar> ff = drag_.feedforward(R_WB, state.w_B, ref.v, ref.a);
+      u_a += ff.a;
+      u_j += ff.j;
     }
 
     // --- guard the inputs ---------------------------------------------------------------
@@ -329,6 +344,7 @@ class PositionController {
   Limits limits_;
   Scalar yaw_integral_ = Scalar(0);  // [rad s]
   Vector3 position_integral_ = Vector3::Zero();  // k_i_a * int e_p [m/s^2]
+  RotorDrag<Scalar> drag_;  // D fed forward (0: none)
 };
 
 using PositionControllerD = PositionController<double>;

@@ -83,6 +83,9 @@ struct FlightConfig {
   bool indi_measured_rotors = false;
   /// The inversion loop's accelerometer low-pass [Hz] (AutopilotOptions::accel_filter_hz); 0: off.
   double accel_filter_hz = AutopilotOptions<double>().accel_filter_hz;
+  /// The rotor drag d [1/s] the autopilot's outer loop feeds forward (AutopilotOptions::
+  /// rotor_drag, e.g. flatrate-identify's "drag"); 0 (default): none.
+  Eigen::Vector3d rotor_drag_feedforward = Eigen::Vector3d::Zero();
   /// The planned reference must stay above this height [m]: certified from the exact
   /// extrema of the plan (trajectory::PositionBox), a plan that dips below is refused
   /// (kInfeasible) before flight. Default 0: the plant's ground. -inf: no check.
