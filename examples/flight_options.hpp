@@ -64,6 +64,12 @@ inline void add(cli::Parser* p, flatrate::plant::FlightConfig* c, flatrate::plan
             }});
     p->real("--rotor-drag", "C", "the plant's rotor drag coefficient c_d (F = -c_d n v_perp; 0: none; for diagnosis)",
             "8.06428e-5", "N/(rad/s)/(m/s)", 0.0, 0.01, &c->rotor_drag);
+    p->real("--imu-filter", "HZ", "the IMU's own low-pass (anti-aliasing, e.g. 98 as an MPU-6000's DLPF; 0: none)", "0",
+            "Hz", 0.0, 499.0, &c->imu_filter_hz);
+    p->real("--imu-delay", "S", "the IMU samples' transport delay, whole samples (0: none)", "0", "s", 0.0, 0.05,
+            &c->imu_delay);
+    p->real("--rotor-speed-delay", "S", "the rotor-speed readings' delay, whole samples (ESC telemetry; 0: none)", "0",
+            "s", 0.0, 0.1, &c->rotor_speed_delay);
     std::string integrators;
     for (int i = 0; i <= static_cast<int>(fp::kLastIntegrator); ++i)
       integrators += std::string(integrators.empty() ? "" : "|") + fp::integrator_name(static_cast<fp::IntegratorType>(i));

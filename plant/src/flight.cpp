@@ -106,6 +106,9 @@ WorldConfig world_config(const Scenario& sc, const FlightConfig& cfg, double set
   w.pose_latency = cfg.pose_latency;
   w.vibration = cfg.vibration;
   w.rotor_drag = cfg.rotor_drag;
+  w.imu_filter_hz = cfg.imu_filter_hz;
+  w.imu_delay = cfg.imu_delay;
+  w.rotor_speed_delay = cfg.rotor_speed_delay;
   w.wind_speed = sc.wind_speed;
   w.altitude = sc.hover_point.z();
   w.gust_airspeed = std::max(sc.vmax, 1.0);
@@ -400,6 +403,11 @@ std::string metrics_json(const FlightConfig& cfg, const FlightMetrics& m) {
   }
   if (cfg.vibration > 0.0) {
     std::snprintf(buf, sizeof buf, ", \"vibration\": %s", num(cfg.vibration).c_str());
+    s += buf;
+  }
+  if (cfg.imu_filter_hz > 0.0 || cfg.imu_delay > 0.0 || cfg.rotor_speed_delay > 0.0) {
+    std::snprintf(buf, sizeof buf, ", \"imu_filter_hz\": %s, \"imu_delay\": %s, \"rotor_speed_delay\": %s",
+                  num(cfg.imu_filter_hz).c_str(), num(cfg.imu_delay).c_str(), num(cfg.rotor_speed_delay).c_str());
     s += buf;
   }
   if (m.replans >= 0) {

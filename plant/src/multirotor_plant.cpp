@@ -11,6 +11,7 @@
 #include <random>
 
 #include "Simbody.h"
+#include "flatrate/control/low_pass.hpp"
 #include "flatrate/urdf.hpp"
 
 namespace flatrate {
@@ -356,6 +357,11 @@ Error PlantConfig::validate(int num_rotors) const {
                         "summing to at most 1");
     if (!(imu.gyro_bias_correlation_time > 0.0) || !(imu.accel_bias_correlation_time > 0.0))
       return make_error(Status::kInvalidArgument, "plant: IMU bias correlation times must be > 0 (inf allowed)");
+    if (!(imu.filter_hz >= 0.0 && imu.filter_hz < 0.5 * imu.rate))  // also NaN
+      return make_error(Status::kInvalidArgument, "plant: IMU filter_hz %g must be in [0, %g) Hz (half the rate; 0: off)",
+                        imu.filter_hz, 0.5 * imu.rate);
+    if (!(imu.delay >= 0.0 && imu.delay <= 0.05))
+      return make_error(Status::kInvalidArgument, "plant: IMU delay %g must be in [0, 0.05] s", imu.delay);
   }
   if (pose.enabled) {
     if (!rate_ok(pose.rate))
@@ -372,6 +378,9 @@ Error PlantConfig::validate(int num_rotors) const {
     if (!positive_finite(rotor_speed.c_rpm) || rotor_speed.min_step < 0 ||
         rotor_speed.max_step < rotor_speed.min_step)
       return make_error(Status::kInvalidArgument, "plant: rotor speed quantization needs c_rpm > 0, 0 <= min <= max");
+    if (!(rotor_speed.delay >= 0.0 && rotor_speed.delay <= 0.1))
+      return make_error(Status::kInvalidArgument, "plant: rotor speed delay %g must be in [0, 0.1] s",
+                        rotor_speed.delay);
   }
   return ok_error();
 }
@@ -410,6 +419,13 @@ struct MultirotorPlant::Impl {
   BiasModel gyro_bias_model, accel_bias_model;
   double next_imu = 0.0, next_pose = 0.0, next_rotor = 0.0;
   std::deque<PoseMeasurement> pose_queue;
+  // The IMU's low-pass (filter_hz; its prewarped analog cutoff w [rad/s]) and the samples and
+  // rotor-speed readings in their delays (ImuConfig::delay, RotorSpeedSensorConfig::delay).
+  SecondOrderLowPass<double, 3> imu_lpf_f, imu_lpf_w;
+  double imu_filter_w = 0.0;
+  bool imu_filter_started = false;
+  std::deque<ImuMeasurement> imu_queue;
+  std::deque<RotorSpeedMeasurement> rotor_queue;
   std::array<double, kMaxRotors> last_cmd{};
 
   Eigen::Vector3d randn3(std::mt19937_64& rng) {
@@ -508,6 +524,12 @@ struct MultirotorPlant::Impl {
     vibration.reset(config.imu.vibration, n, config.seed);
     next_imu = next_pose = next_rotor = config.step_size;  // first samples at the first tick
     pose_queue.clear();
+    imu_queue.clear();
+    rotor_queue.clear();
+    imu_filter_started = false;
+    // prewarped: the bilinear transform puts the analog cutoff w at the digital filter_hz
+    imu_filter_w = config.imu.filter_hz > 0.0 ? 2.0 * config.imu.rate * std::tan(kPi * config.imu.filter_hz / config.imu.rate)
+                                              : 0.0;
 
     State state = system.getDefaultState();
     const Eigen::Quaterniond q = s0.q_WB.normalized();
@@ -662,6 +684,20 @@ struct MultirotorPlant::Impl {
         out->imu.f_B += df;
         out->imu.w_B += dw;
       }
+      if (imu_filter_w > 0.0) {  // the IMU's own low-pass, on everything it measures
+        if (!imu_filter_started) {
+          imu_lpf_f.reset(out->imu.f_B);
+          imu_lpf_w.reset(out->imu.w_B);
+          imu_filter_started = true;
+        } else {
+          const double zeta = 0.70710678118654752;  // Butterworth
+          imu_lpf_f.step(out->imu.f_B, imu_filter_w, zeta, 1.0 / rate);
+          imu_lpf_w.step(out->imu.w_B, imu_filter_w, zeta, 1.0 / rate);
+        }
+        out->imu.f_B = imu_lpf_f.y;
+        out->imu.w_B = imu_lpf_w.y;
+      }
+      out->imu = delayed(&imu_queue, out->imu, config.imu.delay * rate, t);
       out->truth.gyro_bias = gyro_bias;
       out->truth.accel_bias = accel_bias;
     }
@@ -701,7 +737,21 @@ struct MultirotorPlant::Impl {
         out->rotor_speeds.steps[k] = static_cast<int>(s);
         out->rotor_speeds.speeds[k] = double(s) * step;
       }
+      out->rotor_speeds = delayed(&rotor_queue, out->rotor_speeds, config.rotor_speed.delay * config.rotor_speed.rate, t);
     }
+  }
+
+  // A reading through a delay of `samples` (rounded to whole samples): the one measured that many
+  // samples ago, stamped t (the receiver's time); until the delay has filled, the first one.
+  template <class Reading>
+  static Reading delayed(std::deque<Reading>* queue, const Reading& now, double samples, double t) {
+    const auto d = static_cast<std::size_t>(std::lround(samples));
+    if (d == 0) return now;
+    queue->push_back(now);
+    Reading r = queue->front();
+    if (queue->size() > d) queue->pop_front();
+    r.t = t;
+    return r;
   }
 
   StepOutput step(const double* commands, int num, double dt) {

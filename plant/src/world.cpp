@@ -55,6 +55,9 @@ Error World::create(const RotorGeometryD& geometry, const WorldConfig& c, std::u
   pc.pose.sigma_attitude = 0.01;
   pc.pose.latency = c.pose_latency;
   pc.imu.vibration.rms = c.vibration;
+  pc.imu.filter_hz = c.imu_filter_hz;
+  pc.imu.delay = c.imu_delay;
+  pc.rotor_speed.delay = c.rotor_speed_delay;
   pc.drag.rotor_drag = c.rotor_drag;
   pc.ground.enabled = c.ground;
   if (c.wind_speed > 0.0) {

@@ -444,6 +444,97 @@ TEST(MultirotorPlant, ImuVibrationAtTheRotorFrequency) {
   EXPECT_FALSE(bad.validate(6).ok());
 }
 
+// Realistic sensing (issue 26 part 3): the IMU's own low-pass passes the rotor tone at the
+// magnitude of the digital Butterworth, 1 / sqrt(1 + (tan(pi f / fs) / tan(pi fc / fs))^4) (the
+// bilinear transform, prewarped at fc), on the accelerometer and the gyroscope alike; its
+// transport delay and the rotor-speed readings' delay deliver, stamped now, exactly the samples
+// of `delay` earlier; bad values are refused.
+TEST(MultirotorPlant, ImuFilterAndSensorDelays) {
+  const RotorGeometryD g = flatrate::make_firefly<double>();
+  const fp::PlantState s = hover_state(g);
+  const double f_tone = s.rotor_speeds[0] / (2.0 * M_PI);  // about 86 Hz
+  fp::PlantConfig tone = ideal_config();
+  tone.imu.vibration.rms = 3.0;
+  tone.imu.vibration.second_harmonic_share = 0.0;  // the fundamental alone: one tone
+  tone.imu.vibration.broadband_share = 0.0;
+  auto vibration_rms = [&](const fp::PlantConfig& c, Vector3d* acc_rms, Vector3d* gyro_rms) {
+    auto plant = make_plant(g, c);
+    ASSERT_TRUE(plant->reset(s).ok());
+    Vector3d sa = Vector3d::Zero(), sg = Vector3d::Zero();
+    int count = 0;
+    for (int k = 0; k < 4000; ++k) {
+      const fp::StepOutput out = plant->step(s.rotor_speeds.data(), 6);
+      ASSERT_TRUE(out.has_imu);
+      if (k < 200) continue;  // the filter's start
+      const Vector3d f_true = out.truth.q_WB.conjugate() * (out.truth.a_W + Vector3d(0, 0, kG));
+      sa += (out.imu.f_B - f_true).cwiseAbs2();
+      sg += (out.imu.w_B - out.truth.w_B).cwiseAbs2();
+      ++count;
+    }
+    *acc_rms = (sa / count).cwiseSqrt();
+    *gyro_rms = (sg / count).cwiseSqrt();
+  };
+  Vector3d a0, g0;
+  vibration_rms(tone, &a0, &g0);
+  for (double fc : {98.0, 188.0, 42.0}) {
+    fp::PlantConfig filtered = tone;
+    filtered.imu.filter_hz = fc;
+    Vector3d a1, g1;
+    vibration_rms(filtered, &a1, &g1);
+    const double r = std::tan(M_PI * f_tone / 1000.0) / std::tan(M_PI * fc / 1000.0);
+    const double gain = 1.0 / std::sqrt(1.0 + r * r * r * r);
+    for (int j = 0; j < 3; ++j) {
+      EXPECT_NEAR(a1(j) / a0(j), gain, 0.01) << "fc " << fc << " axis " << j;
+      EXPECT_NEAR(g1(j) / g0(j), gain, 0.01) << "fc " << fc << " axis " << j;
+    }
+  }
+
+  // delays: with sensor noise, and the rotors stepped so the readings move
+  fp::PlantConfig plain;
+  plain.seed = 4;
+  fp::PlantConfig delayed = plain;
+  delayed.imu.delay = 0.003;
+  delayed.rotor_speed.delay = 0.012;
+  auto record = [&](const fp::PlantConfig& c, std::vector<fp::ImuMeasurement>* imu,
+                    std::vector<fp::RotorSpeedMeasurement>* rotor) {
+    auto plant = make_plant(g, c);
+    ASSERT_TRUE(plant->reset(s).ok());
+    std::array<double, 6> cmd;
+    for (int k = 0; k < 300; ++k) {
+      for (int i = 0; i < 6; ++i) cmd[static_cast<std::size_t>(i)] = s.rotor_speeds[0] + (k >= 100 ? 60.0 : 0.0);
+      const fp::StepOutput out = plant->step(cmd.data(), 6);
+      ASSERT_TRUE(out.has_imu && out.has_rotor_speeds);
+      imu->push_back(out.imu);
+      rotor->push_back(out.rotor_speeds);
+    }
+  };
+  std::vector<fp::ImuMeasurement> i0, i1;
+  std::vector<fp::RotorSpeedMeasurement> r0, r1;
+  record(plain, &i0, &r0);
+  record(delayed, &i1, &r1);
+  for (std::size_t k = 20; k < i0.size(); ++k) {
+    EXPECT_EQ(i1[k].t, i0[k].t) << k;  // stamped when delivered
+    EXPECT_EQ(i1[k].f_B, i0[k - 3].f_B) << k;
+    EXPECT_EQ(i1[k].w_B, i0[k - 3].w_B) << k;
+    EXPECT_EQ(r1[k].t, r0[k].t) << k;
+    EXPECT_EQ(r1[k].steps, r0[k - 12].steps) << k;
+  }
+  EXPECT_NE(r0[150].steps, r0[100].steps);  // the readings moved: the check can fail
+  for (std::size_t k = 0; k < 3; ++k) EXPECT_EQ(i1[k].f_B, i0[0].f_B) << k;  // until the delay fills: the first
+
+  fp::PlantConfig bad = ideal_config();
+  bad.imu.filter_hz = 500.0;  // not below half the rate
+  EXPECT_FALSE(bad.validate(6).ok());
+  bad.imu.filter_hz = std::nan("");
+  EXPECT_FALSE(bad.validate(6).ok());
+  bad = ideal_config();
+  bad.imu.delay = 0.06;
+  EXPECT_FALSE(bad.validate(6).ok());
+  bad = ideal_config();
+  bad.rotor_speed.delay = -0.001;
+  EXPECT_FALSE(bad.validate(6).ok());
+}
+
 // Gusts: stationary std and the wind step.
 TEST(MultirotorPlant, WindGustsAndStep) {
   const RotorGeometryD g = flatrate::make_firefly<double>();

@@ -109,6 +109,12 @@ struct FlightConfig {
   /// RotorS value by default): a switch for diagnosis, e.g. 0 to fly without rotor drag
   /// (docs/identification.md, "Yaw bias"). Finite and >= 0.
   double rotor_drag = 8.06428e-5;
+  /// Realistic sensing (issue 26 part 3; docs/flight.md, "Realistic sensing"): the IMU's own
+  /// low-pass [Hz] (0: none; below half the IMU rate), its transport delay [s] in [0, 0.05],
+  /// and the rotor-speed readings' delay [s] in [0, 0.1] (WorldConfig); 0: none.
+  double imu_filter_hz = 0.0;
+  double imu_delay = 0.0;
+  double rotor_speed_delay = 0.0;
   /// Sensor log of the measured part for identification (docs/identification.md: one row per
   /// IMU sample, bias-corrected gyro and specific force, quantized rotor speeds, the plant's
   /// true k in the header); empty: none.

@@ -142,6 +142,16 @@ struct ImuConfig {
   /// Rotor vibration added to both sensors (imu_vibration.hpp), also without sensor_noise;
   /// off by default.
   VibrationConfig vibration;
+  /// The IMU's own digital low-pass (its anti-aliasing filter, e.g. the MPU-6000's DLPF at 98 Hz
+  /// with 2.8 ms of delay, or 188 Hz with 1.9 ms; docs/flight.md, "Realistic sensing"): a
+  /// second-order Butterworth at the sample rate on every measured sample (truth, bias, noise
+  /// and vibration together), prewarped so that its -3 dB point is at filter_hz [Hz], below
+  /// rate / 2; 0 (default): none.
+  double filter_hz = 0.0;
+  /// Transport delay of each sample (the bus read, the driver's FIFO) [s], in [0, 0.05], whole
+  /// samples: the sample delivered at a tick, stamped with that tick, was measured `delay`
+  /// earlier (the receiver cannot tell). 0 (default): none.
+  double delay = 0.0;
 };
 
 /// Pose sensor (motion capture): position and attitude sampled at `rate`, delivered
@@ -162,6 +172,10 @@ struct RotorSpeedSensorConfig {
   double c_rpm = 50.75;  ///< rpm per step (eq 19)
   int min_step = 1;
   int max_step = 200;
+  /// Delay of the readings (an ESC's telemetry: about 1 ms for bidirectional DShot, 10-30 ms
+  /// over a telemetry UART) [s], in [0, 0.1], whole samples: the reading delivered at a tick,
+  /// stamped with that tick, is the speed `delay` earlier. 0 (default): none.
+  double delay = 0.0;
 };
 
 /// Everything about a plant except the vehicle.

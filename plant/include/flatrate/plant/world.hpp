@@ -39,6 +39,11 @@ struct WorldConfig {
   /// Rotor vibration on the IMU, accelerometer RMS per axis [m/s^2] in [0, 100]
   /// (imu_vibration.hpp; the gyroscope's from VibrationConfig::gyro_ratio); 0: none.
   double vibration = 0.0;
+  /// The IMU's own low-pass [Hz] and its transport delay [s] (ImuConfig::filter_hz, delay), and
+  /// the rotor-speed readings' delay [s] (RotorSpeedSensorConfig::delay); 0: none.
+  double imu_filter_hz = 0.0;
+  double imu_delay = 0.0;
+  double rotor_speed_delay = 0.0;
   double wind_speed = 0.0;   ///< steady wind along +x [m/s] with Dryden gusts (w20 = speed)
   double altitude = 1.0;     ///< altitude for the Dryden intensities [m]
   double gust_airspeed = 2.0;  ///< airspeed for the gust correlation time [m/s]
