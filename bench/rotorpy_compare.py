@@ -22,7 +22,11 @@ onto a moving reference dominates the first), medians over the seeds, and the ra
                issue 26 part 2)
 
 Usage: .venv/bin/python bench/rotorpy_compare.py [--seeds 1,2,3] [--seconds 5] [--json OUT]
-       [--controllers se3,perfect,indi-perfect,...]
+       [--controllers se3,perfect,indi-perfect,...] [--vibration 0,1,3,6]
+--vibration: the table per vibration level instead, rotor vibration on RotorPy's IMU
+(flatrate.rotorpy.vibrating_imu, the plant's model) at each accelerometer RMS [m/s^2]; the
+controllers on the truth are not affected by it. autopilot-filtered: the Autopilot with its
+50 Hz accelerometer low-pass (accel_filter_hz).
 (FLATRATE_C_LIB=build/src/libflatrate_c.so when flatrate is not installed). The figures and the
 recipe are in bench/README.md ("RotorPy").
 """
@@ -54,11 +58,11 @@ from rotorpy.vehicles.multirotor import Multirotor  # noqa: E402
 from rotorpy.wind.default_winds import ConstantWind, NoWind  # noqa: E402
 from rotorpy.world import World  # noqa: E402
 
-from flatrate.rotorpy import FlatrateAutopilot, FlatrateController, rotor_drag  # noqa: E402
+from flatrate.rotorpy import FlatrateAutopilot, FlatrateController, rotor_drag, vibrating_imu  # noqa: E402
 
 RATE = 500
 CONTROLLERS = ("se3", "perfect", "difference", "model", "model-drag", "autopilot", "indi-perfect", "indi-autopilot",
-               "drag-perfect", "drag-autopilot", "drag-indi-autopilot")
+               "drag-perfect", "drag-autopilot", "drag-indi-autopilot", "autopilot-filtered", "drag-autopilot-filtered")
 
 
 def circle(speed: float, radius: float):
@@ -108,7 +112,7 @@ def start_state(p) -> dict:
             "w": np.zeros(3), "wind": np.zeros(3), "rotor_speeds": np.full(4, 1788.53)}
 
 
-def fly(controller: str, scenario: str, seed: int, seconds: float) -> dict:
+def fly(controller: str, scenario: str, seed: int, seconds: float, vibration: float = 0.0) -> dict:
     make_traj, make_wind = SCENARIOS[scenario]
     np.random.seed(seed)
     traj = make_traj()
@@ -117,6 +121,9 @@ def fly(controller: str, scenario: str, seed: int, seconds: float) -> dict:
     label = controller  # drag-X: X with the rotor drag fed forward
     opts = {"rotor_drag": rotor_drag(quad_params)} if controller.startswith("drag-") else {}
     controller = controller[len("drag-"):] if controller.startswith("drag-") else controller
+    if controller.endswith("-filtered"):
+        opts["accel_filter_hz"] = 50.0
+        controller = controller[: -len("-filtered")]
     if controller.startswith("indi-"):
         opts["controller"] = "indi"
     if controller == "se3":
@@ -132,7 +139,8 @@ def fly(controller: str, scenario: str, seed: int, seconds: float) -> dict:
     p0 = np.zeros(3) if scenario.startswith("hover, 0.47") else traj.update(0.0)["x"]
     world = World.empty((-20, 20, -20, 20, -20, 20))
     t0 = time.perf_counter()
-    out = simulate(world, start_state(p0), vehicle, ctrl, traj, make_wind(), Imu(sampling_rate=RATE),
+    imu = vibrating_imu(vibration, seed=seed, sampling_rate=RATE) if vibration > 0 else Imu(sampling_rate=RATE)
+    out = simulate(world, start_state(p0), vehicle, ctrl, traj, make_wind(), imu,
                    MotionCapture(sampling_rate=RATE), estimator, seconds, 1.0 / RATE, 0.25, use_mocap=False,
                    terminate=False)
     wall = time.perf_counter() - t0
@@ -150,12 +158,35 @@ def fly(controller: str, scenario: str, seed: int, seconds: float) -> dict:
     return r
 
 
+def vibration_table(names, controllers, seeds, seconds, levels) -> int:
+    """RMS after the first second [cm], median of the seeds, per scenario, controller and level
+    (ratio to SE3Control's, which reads no IMU)."""
+    print(f"RMS position error after 1 s [cm], median of seeds {seeds}, {seconds:g} s at {RATE} Hz, rotor "
+          "vibration on RotorPy's IMU (ratio to SE3)\n")
+    print("| scenario | controller | " + " | ".join(f"{v:g} m/s^2" for v in levels) + " |")
+    print("|---|---|" + "---:|" * len(levels))
+    for name in names:
+        se3 = float(np.median([fly("se3", name, s, seconds)["rms_after_1s_cm"] for s in seeds]))
+        print(f"| {name} | se3 | " + " | ".join(f"{se3:.2f}" for _ in levels) + " |", flush=True)
+        for c in (c for c in controllers if c != "se3"):
+            cells = []
+            for v in levels:
+                rs = [fly(c, name, s, seconds, v) for s in seeds]
+                m = float(np.median([r["rms_after_1s_cm"] for r in rs]))
+                lost = sum(r.get("poses_not_fused", 0) for r in rs)
+                cells.append(f"{m:.2f} ({m / se3:.2f})" + (f", {lost} poses not fused" if lost else ""))
+            print(f"| {name} | {c} | " + " | ".join(cells) + " |", flush=True)
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", default="1,2,3")
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--scenarios", default="", help="names' prefixes separated by ';' (default: all)")
     ap.add_argument("--json", default="", help="write every flight's figures here")
+    ap.add_argument("--vibration", default="", help="comma-separated accelerometer RMS levels [m/s^2]: the "
+                    "vibration table instead")
     ap.add_argument("--controllers", default=",".join(CONTROLLERS),
                     help=f"comma-separated, se3 among them (default: all of {','.join(CONTROLLERS)})")
     a = ap.parse_args()
@@ -164,6 +195,8 @@ def main() -> int:
         ap.error(f"--controllers: some of {', '.join(CONTROLLERS)}, se3 among them (the ratios' reference)")
     seeds = [int(s) for s in a.seeds.split(",") if s]
     names = [n for n in SCENARIOS if not a.scenarios or any(n.startswith(p) for p in a.scenarios.split(";") if p)]
+    if a.vibration:
+        return vibration_table(names, controllers, seeds, a.seconds, [float(v) for v in a.vibration.split(",") if v])
     rows = []
     for name in names:
         for c in controllers:

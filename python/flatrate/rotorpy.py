@@ -107,6 +107,59 @@ def rotor_drag(params: dict) -> np.ndarray:
     return np.array([vals["k_d"], vals["k_d"], vals["k_z"]]) * rotors * n_hover / m
 
 
+def vibrating_imu(rms: float, *, seed: int = 0, gyro_ratio: float = 0.01, second_harmonic_share: float = 0.25,
+                  broadband_share: float = 0.25, num_rotors: int = 4, **imu_options):
+    """RotorPy's Imu with rotor vibration added to its noisy measurement (issue 26 part 3), the
+    model of flatrate's plant (plant/include/flatrate/plant/imu_vibration.hpp, docs/flight.md
+    "Rotor vibration"): per axis, sum over the rotors of A1 sin(theta_i + psi1) + A2 sin(2 theta_i +
+    psi2), theta_i integrated from the rotor's true speed, plus a white floor; the variance split
+    into the fundamental, the 2nd harmonic and the floor by the shares; the phases of one axis
+    within +-60 deg of a common one; A1, A2 such that at equal speeds each axis' RMS is `rms`
+    [m/s^2] exactly, the gyroscope's gyro_ratio * rms [rad/s]. The ground-truth measurement
+    (with_noise=False) has none. Seeded by `seed` (its own stream). imu_options: those of
+    RotorPy's Imu (sampling_rate, ...). ValueError for bad values."""
+    from rotorpy.sensors.imu import Imu  # RotorPy is an optional dependency
+
+    vals = (rms, gyro_ratio, second_harmonic_share, broadband_share)
+    if not (all(np.isfinite(v) and v >= 0 for v in vals) and second_harmonic_share + broadband_share <= 1.0
+            and int(num_rotors) >= 1):
+        raise ValueError("vibrating_imu needs rms, gyro_ratio >= 0, shares in [0, 1] summing to at most 1, "
+                         "num_rotors >= 1")
+
+    class VibratingImu(Imu):
+        def __init__(self):
+            super().__init__(**imu_options)
+            rng = np.random.default_rng([int(seed), 4])
+            n = int(num_rotors)
+            shares = (max(0.0, 1.0 - second_harmonic_share - broadband_share), second_harmonic_share)
+            self._phase = np.zeros((6, 2, n))
+            self._amp = np.zeros((6, 2))
+            for a in range(6):
+                sigma = rms if a < 3 else rms * gyro_ratio
+                for h in range(2):
+                    psi = 2 * np.pi * rng.uniform() + (2 * rng.uniform(size=n) - 1) * np.pi / 3
+                    self._phase[a, h] = psi
+                    self._amp[a, h] = sigma * np.sqrt(2 * shares[h]) / abs(np.sum(np.exp(1j * psi)))
+            self._floor = np.array([rms] * 3 + [rms * gyro_ratio] * 3) * np.sqrt(broadband_share)
+            self._rng = rng
+            self._theta = np.zeros(n)
+            self._dt = 1.0 / float(imu_options.get("sampling_rate", 500))  # RotorPy's Imu default: 500 Hz
+
+        def measurement(self, state, acceleration, with_noise=True):
+            out = super().measurement(state, acceleration, with_noise=with_noise)
+            if not with_noise or rms == 0:
+                return out
+            speeds = np.asarray(state.get("rotor_speeds", np.zeros(self._theta.size)), dtype=float)
+            self._theta = np.mod(self._theta + speeds[: self._theta.size] * self._dt, 2 * np.pi)
+            v = np.array([np.sum(self._amp[a, 0] * np.sin(self._theta + self._phase[a, 0]) +
+                                 self._amp[a, 1] * np.sin(2 * self._theta + self._phase[a, 1])) for a in range(6)])
+            v += self._floor * self._rng.standard_normal(6)
+            return {"accel": np.asarray(out["accel"], dtype=float) + v[:3],
+                    "gyro": np.asarray(out["gyro"], dtype=float) + v[3:]}
+
+    return VibratingImu()
+
+
 def _wxyz(q_xyzw) -> np.ndarray:
     q = np.asarray(q_xyzw, dtype=float).reshape(-1)
     return np.array([q[3], q[0], q[1], q[2]])

@@ -137,6 +137,42 @@ def test_rotor_drag_is_rotorpys_linear_drag_at_hover():
         frp.rotor_drag(dict(params, k_d=-1.0))
 
 
+def test_vibrating_imu_has_the_requested_rms_at_the_rotor_frequency():
+    """frp.vibrating_imu (issue 26 part 3, the plant's vibration model on RotorPy's Imu): at equal
+    rotor speeds each accelerometer axis carries the requested RMS, the gyroscope gyro_ratio of
+    it, half the variance at the rotors' frequency n / 2 pi (projection on sin / cos); the
+    ground-truth call has none; seeded."""
+    rate, n, rms = 500, 800.0, 3.0
+    state = {"x": np.zeros(3), "v": np.zeros(3), "q": np.array([0.0, 0.0, 0.0, 1.0]), "w": np.zeros(3),
+             "rotor_speeds": np.full(4, n)}
+    acc = {"vdot": np.zeros(3), "wdot": np.zeros(3)}
+    noise_free = {"initial_bias": np.zeros(3), "noise_density": np.zeros(3), "random_walk": np.zeros(3)}
+
+    def record(seed):
+        imu = frp.vibrating_imu(rms, seed=seed, sampling_rate=rate, accelerometer_params=noise_free,
+                                gyroscope_params=noise_free)
+        a, g = [], []
+        for _ in range(4000):
+            m = imu.measurement(state, acc, with_noise=True)
+            gt = imu.measurement(state, acc, with_noise=False)
+            np.testing.assert_allclose(gt["accel"], [0.0, 0.0, 9.81], atol=1e-9)
+            a.append(np.asarray(m["accel"]) - gt["accel"])
+            g.append(np.asarray(m["gyro"]) - gt["gyro"])
+        return np.array(a), np.array(g)
+
+    a, g = record(5)
+    np.testing.assert_allclose(np.sqrt(np.mean(a ** 2, axis=0)), rms, rtol=0.05)
+    np.testing.assert_allclose(np.sqrt(np.mean(g ** 2, axis=0)), 0.01 * rms, rtol=0.05)
+    t = np.arange(1, 4001) / rate
+    for j in range(3):
+        a1 = 2 * abs(np.sum(a[:, j] * np.exp(-1j * n * t))) / len(t)
+        assert a1 ** 2 / 2 / rms ** 2 == pytest.approx(0.5, abs=0.05)
+    np.testing.assert_array_equal(record(5)[0], a)
+    assert not np.array_equal(record(6)[0], a)
+    with pytest.raises(ValueError, match="vibrating_imu"):
+        frp.vibrating_imu(-1.0)
+
+
 def _fly(controller, estimator, seconds=2.0, seed=3):
     np.random.seed(seed)
     x0 = {"x": np.zeros(3), "v": np.zeros(3), "q": np.array([0.0, 0.0, 0.0, 1.0]), "w": np.zeros(3),
