@@ -6,6 +6,9 @@ results and method in docs/comparison.md, recipe in bench/README.md).
                                [--seeds 10] [--out bench/results/comparison.json] [--figure F.png]
   bench/compare_controllers.py --report bench/results/comparison.json [--figure F.png]
   bench/compare_controllers.py --vibration [--report bench/results/comparison.json] [--seeds 3]
+  bench/compare_controllers.py --fly-args "--imu-filter 98 --imu-delay 0.001 --rotor-speed-delay 0.005
+                               --vibration 1" --onboard-filters --out bench/results/comparison_sensing.json
+      (the same with realistic sensing, docs/flight.md: every flight of the search and the table)
 
 1. Tuning. Each controller's gains come from its design (docs/flight.md, controller_gains.hpp):
    two or three bandwidth factors, each scaling the bandwidth of one loop, its gains following by
@@ -100,7 +103,17 @@ def percentile(xs, q):
     return s[min(len(s) - 1, max(0, math.ceil(q / 100 * len(s)) - 1))]
 
 
-def tune(exe, controller, budget, pool):
+# The onboard filtering each controller uses (--onboard-filters): the inversion's low-pass on the
+# acceleration it feeds back (docs/flight.md, "Rotor vibration"); INDI filters by construction,
+# SE(3) and the cascade read no filtered accelerometer of their own.
+ONBOARD_FILTERS = {"inversion": ("--accel-filter", "50")}
+
+
+def flight_args(controller, fly_args, onboard_filters):
+    return tuple(fly_args) + (ONBOARD_FILTERS.get(controller, ()) if onboard_filters else ())
+
+
+def tune(exe, controller, budget, pool, extra=()):
     rng = random.Random(26)  # the same draws for every controller
     candidates = [tuple(1.0 for _ in range(FACTORS[controller]))]
     for _ in range(budget):
@@ -110,7 +123,7 @@ def tune(exe, controller, budget, pool):
         g = gains_of(controller, f)
         for sc in TRAIN_SCENARIOS:
             for seed in TRAIN_SEEDS:
-                jobs[pool.submit(fly, exe, controller, g, sc, seed, "random:0.2")] = ci
+                jobs[pool.submit(fly, exe, controller, g, sc, seed, "random:0.2", extra)] = ci
     per = [[] for _ in candidates]
     for fut in concurrent.futures.as_completed(jobs):
         per[jobs[fut]].append(fut.result())
@@ -120,15 +133,16 @@ def tune(exe, controller, budget, pool):
             "default_score": scores[0], "candidates": len(candidates)}
 
 
-def evaluate(exe, tuned, seeds, pool):
+def evaluate(exe, tuned, seeds, pool, fly_args=(), onboard_filters=False):
     jobs = {}
     for c in CONTROLLERS:
+        extra = flight_args(c, fly_args, onboard_filters)
         for gains in ("tuned", "default"):
             g = tuned[c]["gains"] if gains == "tuned" else gains_of(c, (1.0,) * FACTORS[c])
             for me in ("", "random:0.2"):
                 for sc in SCENARIOS:
                     for seed in range(1, seeds + 1):
-                        jobs[pool.submit(fly, exe, c, g, sc, seed, me)] = (c, gains, me or "none", sc, seed)
+                        jobs[pool.submit(fly, exe, c, g, sc, seed, me, extra)] = (c, gains, me or "none", sc, seed)
     rows = []
     for fut in concurrent.futures.as_completed(jobs):
         c, gains, me, sc, seed = jobs[fut]
@@ -263,7 +277,10 @@ def main():
     ap.add_argument("--vibration", action="store_true",
                     help="fly the vibration table instead (the gains of --report FILE, else the defaults)")
     ap.add_argument("--controllers", default=",".join(CONTROLLERS), help="--vibration: these (comma-separated)")
-    ap.add_argument("--fly-args", default="", help="--vibration: more flatrate-fly arguments for every flight")
+    ap.add_argument("--fly-args", default="", help="more flatrate-fly arguments for every flight (e.g. the realistic "
+                    "sensing of docs/flight.md: --imu-filter 98 --imu-delay 0.001 --rotor-speed-delay 0.005 --vibration 1)")
+    ap.add_argument("--onboard-filters", action="store_true",
+                    help="each controller with its onboard filtering (ONBOARD_FILTERS: the inversion's --accel-filter 50)")
     args = ap.parse_args()
     if args.vibration:
         tuned = None
@@ -285,10 +302,11 @@ def main():
     with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
         tuned = {}
         for c in CONTROLLERS:
-            tuned[c] = tune(args.fly, c, args.budget, pool)
+            tuned[c] = tune(args.fly, c, args.budget, pool, flight_args(c, args.fly_args.split(), args.onboard_filters))
             print(f"tuned {c}: {tuned[c]['factors']} score {tuned[c]['score']:.5f}", file=sys.stderr, flush=True)
-        rows = evaluate(args.fly, tuned, args.seeds, pool)
+        rows = evaluate(args.fly, tuned, args.seeds, pool, args.fly_args.split(), args.onboard_filters)
     data = {"tuned": tuned, "rows": rows, "budget": args.budget, "seeds": args.seeds,
+            "fly_args": args.fly_args, "onboard_filters": ONBOARD_FILTERS if args.onboard_filters else {},
             "train": {"scenarios": TRAIN_SCENARIOS, "seeds": TRAIN_SEEDS, "model_error": "random:0.2"}}
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
     with open(args.out, "w") as f:
