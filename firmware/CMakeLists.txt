@@ -29,7 +29,9 @@ set(FW_OPT -O2 CACHE STRING "optimization level: -O2 or -Os")
 # FLATRATE_BASELINES=0: the firmware flies the inversion controller only (outer_loop.hpp).
 # FLATRATE_NO_PRINTF: make_error and Message::set format with flatrate's own formatter (status.hpp),
 # not newlib's printf family (3 KB of code with malloc behind it).
-set(FW_FLAGS ${FW_OPT} -DNDEBUG -DFLATRATE_BASELINES=0 -DFLATRATE_NO_PRINTF -ffp-contract=${FW_FP_CONTRACT} -fno-math-errno -fno-exceptions -fno-rtti -Wall -Wextra)
+# -fno-partial-inlining -fno-schedule-insns2: smaller code (1.1 KB) at no cost in instructions
+# (bench/README.md, the .text table); neither changes what is computed.
+set(FW_FLAGS ${FW_OPT} -fno-partial-inlining -fno-schedule-insns2 -DNDEBUG -DFLATRATE_BASELINES=0 -DFLATRATE_NO_PRINTF -ffp-contract=${FW_FP_CONTRACT} -fno-math-errno -fno-exceptions -fno-rtti -Wall -Wextra)
 set(CMAKE_CXX_FLAGS_RELEASE "")
 
 # Which time the Autopilot's API takes (api_time.hpp): integer microseconds (flatrate::Time) once
@@ -83,7 +85,9 @@ endfunction()
 
 if(FW_TARGET)
   # One set of objects, linked twice: the qemu map (run) and the STM32F405 map (must fit).
-  add_library(fw_objects OBJECT ${sources} target/startup_m4.cpp target/platform_m4.cpp)
+  add_library(fw_objects OBJECT ${sources} target/startup_m4.cpp target/platform_m4.cpp target/string_m4.cpp)
+  # small strcmp and strlen in place of newlib's (string_m4.cpp): loops that must stay loops
+  set_source_files_properties(target/string_m4.cpp PROPERTIES COMPILE_OPTIONS "-Os;-fno-builtin;-fno-tree-loop-distribute-patterns")
   fw_common(fw_objects)
   # -fstack-usage: per-function frames (.su) for scripts/firmware-static-check; -fcallgraph-info
   # is not used (GCC 12's output needs -flto-free single units to name callees across files).

@@ -83,10 +83,19 @@ int on_imu(ApiTime t, const float* w, const float* f) {
   return static_cast<int>(ap<R>().on_imu(t, Eigen::Vector3f(w[0], w[1], w[2]), Eigen::Vector3f(f[0], f[1], f[2])));
 }
 
+// on_pose is the rotor-count-independent core's (detail::AutopilotCore, the base of both
+// Autopilots): one out-of-line body for both vehicles.
+using Core = flatrate::detail::AutopilotCore<float, Ap6::Ekf>;
+static_assert(std::is_base_of<Core, Ap6>::value && std::is_base_of<Core, Ap4>::value, "one core for both");
+
+__attribute__((noinline)) int on_pose_core(Core& core, ApiTime t, const float* p, const float* q) {
+  return static_cast<int>(
+      core.on_pose(t, Eigen::Vector3f(p[0], p[1], p[2]), Eigen::Quaternionf(q[0], q[1], q[2], q[3])));
+}
+
 template <int R>
 int on_pose(ApiTime t, const float* p, const float* q) {
-  return static_cast<int>(
-      ap<R>().on_pose(t, Eigen::Vector3f(p[0], p[1], p[2]), Eigen::Quaternionf(q[0], q[1], q[2], q[3])));
+  return on_pose_core(ap<R>(), t, p, q);
 }
 
 template <int R>
