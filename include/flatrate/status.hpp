@@ -23,6 +23,14 @@
 #define FLATRATE_COLD
 #endif
 
+/// Keeps a function out of line: one body shared by its callers (code size), or frames that
+/// must not add up in one caller (stack).
+#if defined(__GNUC__)
+#define FLATRATE_NOINLINE __attribute__((noinline))
+#else
+#define FLATRATE_NOINLINE
+#endif
+
 namespace flatrate {
 
 /// Outcome of a library call. Zero is success; negative values are errors (the C

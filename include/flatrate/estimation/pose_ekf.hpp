@@ -276,19 +276,19 @@ Eigen::Matrix<Scalar, 3, 1> quat_log(const Eigen::Quaternion<Scalar>& q_in) {
   return (Scalar(2) * std::atan2(n, q.w()) / n) * u;
 }
 
-/// In-place Cholesky factorization S = L Lᵀ of a small symmetric matrix (lower triangle
-/// read and overwritten with L; the strict upper triangle is left alone). False when S is
-/// not positive definite (or not finite).
-template <class Scalar, int M>
-bool cholesky(Eigen::Matrix<Scalar, M, M>& S) {
-  for (int j = 0; j < M; ++j) {
+/// In-place Cholesky factorization S = L Lᵀ of the leading m x m block of a small symmetric
+/// matrix (lower triangle read and overwritten with L; the strict upper triangle is left
+/// alone). False when S is not positive definite (or not finite).
+template <class Scalar, int MaxM>
+bool cholesky(Eigen::Matrix<Scalar, MaxM, MaxM>& S, int m) {
+  for (int j = 0; j < m; ++j) {
     Scalar d = S(j, j);
     for (int k = 0; k < j; ++k) d -= S(j, k) * S(j, k);
     if (!(d > Scalar(0)) || !is_finite(d)) return false;
     const Scalar l = std::sqrt(d);
     S(j, j) = l;
     const Scalar inv = Scalar(1) / l;
-    for (int i = j + 1; i < M; ++i) {
+    for (int i = j + 1; i < m; ++i) {
       Scalar s = S(i, j);
       for (int k = 0; k < j; ++k) s -= S(i, k) * S(j, k);
       S(i, j) = s * inv;
@@ -297,14 +297,14 @@ bool cholesky(Eigen::Matrix<Scalar, M, M>& S) {
   return true;
 }
 
-/// Solve L y = b in place (L lower triangular, from cholesky), for C right-hand sides (one
-/// division per row, not per entry).
-template <class Scalar, int M, int C>
-void forward_substitute(const Eigen::Matrix<Scalar, M, M>& L, Eigen::Matrix<Scalar, M, C>& B) {
-  Scalar inv[M];
-  for (int i = 0; i < M; ++i) inv[i] = Scalar(1) / L(i, i);
+/// Solve L y = b in place for the leading m rows (L lower triangular, from cholesky), for C
+/// right-hand sides (one division per row, not per entry).
+template <class Scalar, int MaxM, int C>
+void forward_substitute(const Eigen::Matrix<Scalar, MaxM, MaxM>& L, int m, Eigen::Matrix<Scalar, MaxM, C>& B) {
+  Scalar inv[MaxM];
+  for (int i = 0; i < m; ++i) inv[i] = Scalar(1) / L(i, i);
   for (int c = 0; c < C; ++c)
-    for (int i = 0; i < M; ++i) {
+    for (int i = 0; i < m; ++i) {
       Scalar s = B(i, c);
       for (int k = 0; k < i; ++k) s -= L(i, k) * B(k, c);
       B(i, c) = s * inv[i];
@@ -1074,13 +1074,13 @@ class PoseEkf {
       var.template head<3>().setConstant(options_.position_sigma * options_.position_sigma);
       var.template tail<3>().setConstant(options_.attitude_sigma * options_.attitude_sigma);
       const int sel[6] = {kP, kP + 1, kP + 2, kTheta, kTheta + 1, kTheta + 2};
-      update<6>(res, var, sel, gate, r, nis_p);
+      update(6, res.data(), var.data(), sel, gate, r, nis_p);
     } else {
       const Vector3 res = m.p - horizon_.p_W;
       Vector3 var;
       var.setConstant(options_.position_sigma * options_.position_sigma);
       const int sel[3] = {kP, kP + 1, kP + 2};
-      update<3>(res, var, sel, gate, r, nis_p);
+      update(3, res.data(), var.data(), sel, gate, r, nis_p);
     }
   }
 
@@ -1130,32 +1130,32 @@ class PoseEkf {
     }
   }
 
-  // The Kalman update with H selecting the error-state entries sel (position, attitude):
-  // S = P_ss + R, K = P_·s S⁻¹, P <- P - K H P in the symmetric form P - Wᵀ W (below), the
-  // injection and the reset Jacobian G = I - ½[δθ]× (Solà 2017, Sec. 6.2-6.3). Never inlined:
-  // its two sizes (position, pose) are alternatives whose 1.5-1.8 KB frames must not add up
-  // in one caller's (the firmware's static stack, docs/embedded.md).
-  template <int M>
-#if defined(__GNUC__)
-  __attribute__((noinline))
-#endif
-  void update(const Eigen::Matrix<Scalar, M, 1>& r, const Eigen::Matrix<Scalar, M, 1>& var, const int (&sel)[M],
-              Scalar gate, UpdateResult& result, Scalar& nis_p) {
-    using MatM = Eigen::Matrix<Scalar, M, M>;
+  // The Kalman update with H selecting the m error-state entries sel (position: m = 3, pose:
+  // m = 6, position first), residual r and noise variances var (m each): S = P_ss + R,
+  // K = P_·s S⁻¹, P <- P - K H P in the symmetric form P - Wᵀ W (below), the injection and
+  // the reset Jacobian G = I - ½[δθ]× (Solà 2017, Sec. 6.2-6.3). One body for both sizes
+  // (code size on a microcontroller), on storage for the larger; the squared norms are
+  // Eigen's fixed-size ones, so each size sums as its own fixed-size code did. Never
+  // inlined: its 1.5-1.8 KB frame must not add up with its callers' (the firmware's static
+  // stack, docs/embedded.md).
+  FLATRATE_NOINLINE void update(int m, const Scalar* r, const Scalar* var, const int* sel, Scalar gate,
+                                UpdateResult& result, Scalar& nis_p) {
+    constexpr int kMaxM = 6;
     result.gate = gate;
-    MatM L;
-    for (int i = 0; i < M; ++i)
-      for (int j = 0; j < M; ++j) L(i, j) = P_(sel[i], sel[j]);
-    L.diagonal() += var;
-    if (!pose_ekf_detail::cholesky<Scalar, M>(L)) {
+    Eigen::Matrix<Scalar, kMaxM, kMaxM> L;
+    for (int i = 0; i < m; ++i)
+      for (int j = 0; j < m; ++j) L(i, j) = P_(sel[i], sel[j]);
+    for (int i = 0; i < m; ++i) L(i, i) += var[i];
+    if (!pose_ekf_detail::cholesky(L, m)) {
       reject(result, PoseEkfVerdict::kRejectedInvalid, Status::kNumericalError,
              "PoseEkf: innovation covariance not positive definite");
       return;
     }
-    Eigen::Matrix<Scalar, M, 1> y = r;  // L y = r: d² = |y|²
-    pose_ekf_detail::forward_substitute<Scalar, M, 1>(L, y);
-    const Scalar d2 = y.squaredNorm();
+    Eigen::Matrix<Scalar, kMaxM, 1> y;  // L y = r: d² = |y|²
+    for (int i = 0; i < m; ++i) y(i) = r[i];
+    pose_ekf_detail::forward_substitute(L, m, y);
     nis_p = y.template head<3>().squaredNorm();  // sel starts with δp: r_pᵀ S_pp⁻¹ r_p
+    const Scalar d2 = m == kMaxM ? y.squaredNorm() : nis_p;
     result.mahalanobis_sq = d2;
     if (!is_finite(d2)) {
       reject(result, PoseEkfVerdict::kRejectedInvalid, Status::kNumericalError,
@@ -1173,20 +1173,20 @@ class PoseEkf {
     // form this replaces (P - K H P - (K H P)ᵀ + K S Kᵀ) cost three times as much and cancels
     // its O(P) terms to the same O(R) result, so it had the same round-off; W's own round-off
     // enters as for any symmetric form (tests: against the dense textbook update in double).
-    Eigen::Matrix<Scalar, M, kErrorDim> W;
-    for (int i = 0; i < M; ++i) W.row(i) = P_.row(sel[i]);
-    pose_ekf_detail::forward_substitute<Scalar, M, kErrorDim>(L, W);
+    Eigen::Matrix<Scalar, kMaxM, kErrorDim> W;
+    for (int i = 0; i < m; ++i) W.row(i) = P_.row(sel[i]);
+    pose_ekf_detail::forward_substitute(L, m, W);
     Eigen::Matrix<Scalar, kErrorDim, 1> dx;
     for (int j = 0; j < kErrorDim; ++j) {
       Scalar v = Scalar(0);
-      for (int k = 0; k < M; ++k) v += W(k, j) * y(k);
+      for (int k = 0; k < m; ++k) v += W(k, j) * y(k);
       dx(j) = v;
     }
     Covariance Pn;
     for (int j = 0; j < kErrorDim; ++j)
       for (int i = 0; i <= j; ++i) {
         Scalar v = P_(i, j);
-        for (int k = 0; k < M; ++k) v -= W(k, i) * W(k, j);
+        for (int k = 0; k < m; ++k) v -= W(k, i) * W(k, j);
         Pn(i, j) = v;
         Pn(j, i) = v;
       }
@@ -1238,7 +1238,7 @@ class PoseEkf {
   Options options_;
   // the filter, at the horizon
   Nominal horizon_;
-  Covariance P_ = Covariance::Identity();
+  Covariance P_;  // set by every constructor's reset_unchecked (an initializer here was 0.5 KB of code)
   // the run of samples the horizon took since the covariance's last step (flush_covariance)
   Nominal run_start_;
   Vector3 run_w_dt_ = Vector3::Zero(), run_f_dt_ = Vector3::Zero();

@@ -14,6 +14,7 @@
 #include <limits>
 
 #include "flatrate/control/math.hpp"
+#include "flatrate/status.hpp"
 
 namespace flatrate {
 namespace detail {
@@ -86,12 +87,6 @@ struct LpScratch {
   int* basis = nullptr;                                            ///< rows
   Scalar* c_basis = nullptr;                                       ///< rows: c[basis[i]]
 };
-
-#if defined(__GNUC__)
-#define FLATRATE_NOINLINE __attribute__((noinline))
-#else
-#define FLATRATE_NOINLINE
-#endif
 
 /// The simplex of lp_solve() on a view (sizes already checked against the storage): x_out
 /// (cols entries), the objective and the iteration count written for every status but
