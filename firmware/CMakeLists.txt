@@ -29,9 +29,12 @@ set(FW_OPT -O2 CACHE STRING "optimization level: -O2 or -Os")
 # FLATRATE_BASELINES=0: the firmware flies the inversion controller only (outer_loop.hpp).
 # FLATRATE_NO_PRINTF: make_error and Message::set format with flatrate's own formatter (status.hpp),
 # not newlib's printf family (3 KB of code with malloc behind it).
-# -fno-partial-inlining -fno-schedule-insns2: smaller code (1.1 KB) at no cost in instructions
-# (bench/README.md, the .text table); neither changes what is computed.
-set(FW_FLAGS ${FW_OPT} -fno-partial-inlining -fno-schedule-insns2 -DNDEBUG -DFLATRATE_BASELINES=0 -DFLATRATE_NO_PRINTF -ffp-contract=${FW_FP_CONTRACT} -fno-math-errno -fno-exceptions -fno-rtti -Wall -Wextra)
+# -fno-partial-inlining -fno-schedule-insns2: smaller code (1.1 KB) at no cost in instructions;
+# --param=early-inlining-insns=3 (GCC's -O2 default 6): the early inliner takes fewer of Eigen's
+# small wrappers before the IPA inliner weighs them with the whole program in view (2.6 KB less,
+# about 400 more instructions per 1 kHz loop; bench/README.md, the .text table). None of them
+# changes what is computed.
+set(FW_FLAGS ${FW_OPT} -fno-partial-inlining -fno-schedule-insns2 --param=early-inlining-insns=3 -DNDEBUG -DFLATRATE_BASELINES=0 -DFLATRATE_NO_PRINTF -ffp-contract=${FW_FP_CONTRACT} -fno-math-errno -fno-exceptions -fno-rtti -Wall -Wextra)
 set(CMAKE_CXX_FLAGS_RELEASE "")
 
 # Which time the Autopilot's API takes (api_time.hpp): integer microseconds (flatrate::Time) once
