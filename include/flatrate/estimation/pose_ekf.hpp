@@ -741,16 +741,28 @@ class PoseEkf {
       const int j = col[c];
       Mt[c - 2] = b.Ftt.lazyProduct(blk(t, j)) + b.Ftg.lazyProduct(blk(g, j));
     }
-    // N, upper block triangle.
-    // (lazyProduct: the 3x3 products evaluated inline, coefficient by coefficient)
-    const Matrix3 Nvv = Mv[1] + Mv[2].lazyProduct(b.Fvt.transpose()) + Mv[3].lazyProduct(b.Fvg.transpose()) +
-                        Mv[4].lazyProduct(b.Fva.transpose());
-    const Matrix3 Npv = Mp[1] + Mp[2].lazyProduct(b.Fvt.transpose()) + Mp[3].lazyProduct(b.Fvg.transpose()) +
-                        Mp[4].lazyProduct(b.Fva.transpose());
+    // N, upper block triangle, by loops over the rows that share a formula (the rows p and v
+    // against the column v, the rows p, v, θ against θ), so that each product's code exists
+    // once. (lazyProduct: the 3x3 products evaluated inline, coefficient by coefficient.)
+    Matrix3 Nxv[2];  // Npv, Nvv
+    const Matrix3* const rows_v[2] = {Mp, Mv};
+    for (int r = 0; r < 2; ++r) {
+      const Matrix3* X = rows_v[r];
+      Nxv[r] = X[1] + X[2].lazyProduct(b.Fvt.transpose()) + X[3].lazyProduct(b.Fvg.transpose()) +
+               X[4].lazyProduct(b.Fva.transpose());
+    }
+    Matrix3 Nxt[3];  // Npt, Nvt, Ntt
+    const Matrix3* const rows_t[3] = {Mp + 2, Mv + 2, Mt};
+    for (int r = 0; r < 3; ++r) {
+      const Matrix3* X = rows_t[r];
+      Nxt[r] = X[0].lazyProduct(b.Ftt.transpose()) + X[1].lazyProduct(b.Ftg.transpose());
+    }
+    const Matrix3& Npv = Nxv[0];
+    const Matrix3& Nvv = Nxv[1];
     const Matrix3 Npp = Mp[0] + h * (Mp[1] + Npv);
-    const Matrix3 Npt = Mp[2].lazyProduct(b.Ftt.transpose()) + Mp[3].lazyProduct(b.Ftg.transpose());
-    const Matrix3 Nvt = Mv[2].lazyProduct(b.Ftt.transpose()) + Mv[3].lazyProduct(b.Ftg.transpose());
-    const Matrix3 Ntt = Mt[0].lazyProduct(b.Ftt.transpose()) + Mt[1].lazyProduct(b.Ftg.transpose());
+    const Matrix3& Npt = Nxt[0];
+    const Matrix3& Nvt = Nxt[1];
+    const Matrix3& Ntt = Nxt[2];
     // write back: diagonal blocks symmetrized, off-diagonal ones mirrored
     auto put = [&P](int i, int j, const Matrix3& X) {
       P.template block<3, 3>(i, j) = X;
