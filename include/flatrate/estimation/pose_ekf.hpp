@@ -311,6 +311,17 @@ void forward_substitute(const Eigen::Matrix<Scalar, MaxM, MaxM>& L, int m, Eigen
     }
 }
 
+/// out = A B (3x3, column-major): each coefficient summed as Eigen's unrolled lazy product
+/// of fixed-size 3x3 matrices sums it, a0 b0 + (a1 b1 + a2 b2) (Redux.h: halves), so bit for
+/// bit the inline product. Out of line: one body for the transition's products (code size on
+/// a microcontroller), about 70 instructions more per product than inline.
+template <class Scalar>
+FLATRATE_NOINLINE void product3(const Eigen::Matrix<Scalar, 3, 3>& A, const Eigen::Matrix<Scalar, 3, 3>& B,
+                                Eigen::Matrix<Scalar, 3, 3>& out) {
+  for (int j = 0; j < 3; ++j)
+    for (int i = 0; i < 3; ++i) out(i, j) = A(i, 0) * B(0, j) + (A(i, 1) * B(1, j) + A(i, 2) * B(2, j));
+}
+
 }  // namespace pose_ekf_detail
 
 /// Error-state EKF fusing a 1 kHz IMU with pose (position + attitude) or position-only
@@ -648,13 +659,21 @@ class PoseEkf {
     b.dq = pose_ekf_detail::quat_exp<Scalar>(w * dt);
     b.R0 = x.q_WB.toRotationMatrix();
     b.dR = b.dq.toRotationMatrix();
-    b.R1 = b.R0 * b.dR;
+    // the 3x3 products by pose_ekf_detail::product3, the same sums as the inline expressions
+    // (R1 = R0 dR, A = (-½ R0)(...), B = (((½ R1) [f]x) Jr) dt: Eigen evaluates a product
+    // nested in a product into a temporary first)
+    using pose_ekf_detail::product3;
+    product3<Scalar>(b.R0, b.dR, b.R1);
     const Matrix3 I = Matrix3::Identity();
     // ∂a_W/∂δθ for a_W = ½ (R0 + R0 dR) f with R0 -> R0 Exp(δθ)
-    const Matrix3 A = Scalar(-0.5) * b.R0 * (skew<Scalar>(b.f) + skew<Scalar>(b.dR * b.f));
+    Matrix3 A;
+    product3<Scalar>(Scalar(-0.5) * b.R0, skew<Scalar>(b.f) + skew<Scalar>(b.dR * b.f), A);
     // ∂a_W/∂δb_w: only R1 depends on the gyro bias, through dR = Exp((ω_m - b_w) dt)
     const Matrix3 Jr = I - Scalar(0.5) * dt * skew<Scalar>(w);  // right Jacobian, 1st order
-    const Matrix3 B = Scalar(0.5) * b.R1 * skew<Scalar>(b.f) * Jr * dt;
+    Matrix3 RS, RSJ;
+    product3<Scalar>(Scalar(0.5) * b.R1, skew<Scalar>(b.f), RS);
+    product3<Scalar>(RS, Jr, RSJ);
+    const Matrix3 B = RSJ * dt;
     b.Fvt = A * dt;
     b.Fvg = B * dt;
     b.Fva = (Scalar(-0.5) * dt) * (b.R0 + b.R1);
