@@ -1132,7 +1132,8 @@ class PoseEkf {
     adapt_one(nis_p / Scalar(3), nis_p_, accel_scale_, limit);
     if (attitude) adapt_one(nis_a / Scalar(3), nis_a_, gyro_scale_, limit);
   }
-  void adapt_one(Scalar ratio, Scalar& avg, Scalar& scale, Scalar limit) {
+  // (out of line: one body for the position and the attitude part)
+  FLATRATE_NOINLINE void adapt_one(Scalar ratio, Scalar& avg, Scalar& scale, Scalar limit) {
     const Scalar r = ratio < Scalar(kNisClip) ? (ratio > Scalar(0) ? ratio : Scalar(0)) : Scalar(kNisClip);
     avg += (r - avg) * Scalar(1.0 / kNisWindow);
     if (scale == Scalar(1)) {
