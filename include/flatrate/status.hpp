@@ -398,7 +398,7 @@ class Message {
 
  private:
   // u in base 2..16, at least min_digits digits (zero-padded; at most 32)
-  Message& append_digits(unsigned u, unsigned base, int min_digits) {
+  FLATRATE_NOINLINE Message& append_digits(unsigned u, unsigned base, int min_digits) {
     char reversed[33];
     int k = 0;
     do {

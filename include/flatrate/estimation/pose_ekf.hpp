@@ -838,7 +838,7 @@ class PoseEkf {
            all_finite(x.b_a);
   }
 
-  static bool initial_ok(const InitialState& s, Scalar tolerance) {
+  FLATRATE_NOINLINE static bool initial_ok(const InitialState& s, Scalar tolerance) {
     if (!all_finite(s.p_W) || !all_finite(s.v_W) || !all_finite(s.q_WB.coeffs()) || !all_finite(s.b_w) ||
         !all_finite(s.b_a))
       return false;
