@@ -37,7 +37,7 @@ namespace allocation {
 /// pseudo_inverse() on a view: P is num x 4, column-major (entry (i, a) at [i + num a]),
 /// written only when true. Cap: the storage class (capacity_class) of num.
 template <class Scalar, int Cap>
-FLATRATE_NOINLINE bool pseudo_inverse_view(const EffectivenessView<Scalar>& e, std::uint32_t keep, Scalar max_condition,
+FLATRATE_NOINLINE FLATRATE_COLD bool pseudo_inverse_view(const EffectivenessView<Scalar>& e, std::uint32_t keep, Scalar max_condition,
                                            Scalar* P, Scalar* condition) {
   const int num = e.num;
   int rows[4];
@@ -100,7 +100,7 @@ bool pseudo_inverse(const Effectiveness<Scalar, Rotors>& e, std::uint32_t keep, 
 /// (p_i >= 0 is x_i >= lo_i + s d_i). -1 when infeasible (or not solved). On a view, Cap the
 /// storage class of e.num.
 template <class Scalar, int Cap>
-FLATRATE_NOINLINE Scalar hover_margin_view(const EffectivenessView<Scalar>& e, std::uint32_t keep, Scalar hover_thrust) {
+FLATRATE_NOINLINE FLATRATE_COLD Scalar hover_margin_view(const EffectivenessView<Scalar>& e, std::uint32_t keep, Scalar hover_thrust) {
   detail::LinearProgram<Scalar, 4 + Cap, 2 * Cap + 1> lp;
   int live[Cap];
   int L = 0;

@@ -98,7 +98,7 @@ struct AxisChoice : AxisDecision<Scalar> {
 /// On a view (Cap its storage class, capacity_class): P (e.num x 4, column-major, zero on
 /// entry) receives the pseudo-inverse, *out the rest.
 template <class Scalar, int Cap>
-FLATRATE_NOINLINE void choose_axes_view(const EffectivenessView<Scalar>& e, const AllocatorOptions<Scalar>& options,
+FLATRATE_NOINLINE FLATRATE_COLD void choose_axes_view(const EffectivenessView<Scalar>& e, const AllocatorOptions<Scalar>& options,
                                         Scalar* P, AxisDecision<Scalar>* out) {
   AxisDecision<Scalar>& c = *out;
   for (std::uint32_t keep : kAxisCandidates)

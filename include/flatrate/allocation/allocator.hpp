@@ -224,7 +224,7 @@ class Allocator {
   }
 
   // The effectiveness for the current k and mask, then the policy's axis choice.
-  void recompute() {
+  FLATRATE_COLD void recompute() {
     eff_ = make_effectiveness(nominal_, k_, use_lumped_, failed_);
     const AxisChoice<Scalar, Rotors> c = choose_axes(eff_, options_);
     P_ = c.P;
