@@ -234,7 +234,7 @@ class VehicleModel {
   // when braking starts tau late, the positive root of w tau + w^2 / (2 alpha) = angle:
   // w = 2 angle / (tau + sqrt(tau^2 + 2 angle / alpha)) (no cancellation; tau = 0 gives
   // sqrt(2 alpha angle)); at most rate_cap (also when nothing is left to brake with).
-  static Scalar brake_rate(Scalar alpha, const Options& o) {
+  FLATRATE_NOINLINE static Scalar brake_rate(Scalar alpha, const Options& o) {
     using std::sqrt;
     const Scalar tau = o.rate_brake_delay, angle = o.rate_brake_angle;
     const Scalar w = alpha > Scalar(0) ? Scalar(2) * angle / (tau + sqrt(tau * tau + Scalar(2) * angle / alpha))
