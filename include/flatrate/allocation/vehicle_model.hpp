@@ -212,10 +212,12 @@ class VehicleModel {
     // Authority: what the allocation achieves when asked for far more on one axis at hover
     // thrust (+-1e4 rad/s^2; the priority LPs scale the axis down to what the box allows).
     const Scalar alpha = authority(allocator, 0, 2);
-    for (int i = 0; i < nominal_.num; ++i) {  // each rotor lost alone
-      Allocator<Scalar, Rotors> failed = allocator;
-      failed.set_failure_mask(1u << i);
-      single_failure_authority_[i] = authority(failed, 0, 2);
+    const Scalar alpha_yaw = authority(allocator, 2, 3);
+    // Each rotor lost alone, on the same allocator (no copy: a mask's recompute derives all its
+    // state from the nominal effectiveness, k and the mask).
+    for (int i = 0; i < nominal_.num; ++i) {
+      allocator.set_failure_mask(1u << i);
+      single_failure_authority_[i] = authority(allocator, 0, 2);
     }
     options_ = o;
     thrust_max_ = max_thrust(geometry_);
@@ -224,7 +226,7 @@ class VehicleModel {
     hover_status_ = hover.status;
     hover_saturated_ = hover.saturated;
     roll_pitch_authority_ = alpha;
-    yaw_authority_ = authority(allocator, 2, 3);
+    yaw_authority_ = alpha_yaw;
     rate_max_xy_ = brake_rate(alpha, o);
     built_ = true;
     return ok_error();
