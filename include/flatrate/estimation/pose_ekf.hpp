@@ -322,6 +322,13 @@ FLATRATE_NOINLINE void product3(const Eigen::Matrix<Scalar, 3, 3>& A, const Eige
     for (int i = 0; i < 3; ++i) out(i, j) = A(i, 0) * B(0, j) + (A(i, 1) * B(1, j) + A(i, 2) * B(2, j));
 }
 
+/// q's rotation matrix (Eigen's toRotationMatrix), out of line: one body for the nominal
+/// step, the transition and the estimate (code size on a microcontroller).
+template <class Scalar>
+FLATRATE_NOINLINE Eigen::Matrix<Scalar, 3, 3> rotation_matrix(const Eigen::Quaternion<Scalar>& q) {
+  return q.toRotationMatrix();
+}
+
 }  // namespace pose_ekf_detail
 
 /// Error-state EKF fusing a 1 kHz IMU with pose (position + attitude) or position-only
@@ -527,7 +534,7 @@ class PoseEkf {
     out.p_W = front_.p_W;
     out.v_W = front_.v_W;
     out.q_WB = front_.q_WB;
-    out.R_WB = front_.q_WB.toRotationMatrix();
+    out.R_WB = pose_ekf_detail::rotation_matrix(front_.q_WB);
     out.w_B = w_front_ - front_.b_w;
     out.a_W = out.R_WB * (f_front_ - front_.b_a) - options_.gravity * Vector3::UnitZ();
     out.b_w = front_.b_w;
@@ -605,9 +612,11 @@ class PoseEkf {
     const Vector3 w = w_m - x.b_w;
     const Vector3 f = f_m - x.b_a;
     const Quaternion dq = pose_ekf_detail::quat_exp<Scalar>(w * dt);
-    const Matrix3 R0 = x.q_WB.toRotationMatrix();
-    const Matrix3 dR = dq.toRotationMatrix();
-    return nominal_step(x, dq, R0, R0 * dR, f, dt, gravity);
+    const Matrix3 R0 = pose_ekf_detail::rotation_matrix(x.q_WB);
+    const Matrix3 dR = pose_ekf_detail::rotation_matrix(dq);
+    Matrix3 R1;
+    pose_ekf_detail::product3<Scalar>(R0, dR, R1);  // R0 dR, summed as the inline product
+    return nominal_step(x, dq, R0, R1, f, dt, gravity);
   }
 
   /// The covariance step P <- Φ P Φᵀ + Q_d of one IMU period from nominal state x, by the
@@ -657,8 +666,8 @@ class PoseEkf {
     const Vector3 w = w_m - x.b_w;
     b.f = f_m - x.b_a;
     b.dq = pose_ekf_detail::quat_exp<Scalar>(w * dt);
-    b.R0 = x.q_WB.toRotationMatrix();
-    b.dR = b.dq.toRotationMatrix();
+    b.R0 = pose_ekf_detail::rotation_matrix(x.q_WB);
+    b.dR = pose_ekf_detail::rotation_matrix(b.dq);
     // the 3x3 products by pose_ekf_detail::product3, the same sums as the inline expressions
     // (R1 = R0 dR, A = (-½ R0)(...), B = (((½ R1) [f]x) Jr) dt: Eigen evaluates a product
     // nested in a product into a temporary first)
