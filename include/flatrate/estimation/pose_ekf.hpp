@@ -276,19 +276,19 @@ Eigen::Matrix<Scalar, 3, 1> quat_log(const Eigen::Quaternion<Scalar>& q_in) {
   return (Scalar(2) * std::atan2(n, q.w()) / n) * u;
 }
 
-/// In-place Cholesky factorization S = L Lᵀ of a small symmetric matrix (lower triangle
-/// read and overwritten with L; the strict upper triangle is left alone). False when S is
-/// not positive definite (or not finite).
-template <class Scalar, int M>
-bool cholesky(Eigen::Matrix<Scalar, M, M>& S) {
-  for (int j = 0; j < M; ++j) {
+/// In-place Cholesky factorization S = L Lᵀ of the leading m x m block of a small symmetric
+/// matrix (lower triangle read and overwritten with L; the strict upper triangle is left
+/// alone). False when S is not positive definite (or not finite).
+template <class Scalar, int MaxM>
+bool cholesky(Eigen::Matrix<Scalar, MaxM, MaxM>& S, int m) {
+  for (int j = 0; j < m; ++j) {
     Scalar d = S(j, j);
     for (int k = 0; k < j; ++k) d -= S(j, k) * S(j, k);
     if (!(d > Scalar(0)) || !is_finite(d)) return false;
     const Scalar l = std::sqrt(d);
     S(j, j) = l;
     const Scalar inv = Scalar(1) / l;
-    for (int i = j + 1; i < M; ++i) {
+    for (int i = j + 1; i < m; ++i) {
       Scalar s = S(i, j);
       for (int k = 0; k < j; ++k) s -= S(i, k) * S(j, k);
       S(i, j) = s * inv;
@@ -297,18 +297,36 @@ bool cholesky(Eigen::Matrix<Scalar, M, M>& S) {
   return true;
 }
 
-/// Solve L y = b in place (L lower triangular, from cholesky), for C right-hand sides (one
-/// division per row, not per entry).
-template <class Scalar, int M, int C>
-void forward_substitute(const Eigen::Matrix<Scalar, M, M>& L, Eigen::Matrix<Scalar, M, C>& B) {
-  Scalar inv[M];
-  for (int i = 0; i < M; ++i) inv[i] = Scalar(1) / L(i, i);
+/// Solve L y = b in place for the leading m rows (L lower triangular, from cholesky), for C
+/// right-hand sides (one division per row, not per entry).
+template <class Scalar, int MaxM, int C>
+void forward_substitute(const Eigen::Matrix<Scalar, MaxM, MaxM>& L, int m, Eigen::Matrix<Scalar, MaxM, C>& B) {
+  Scalar inv[MaxM];
+  for (int i = 0; i < m; ++i) inv[i] = Scalar(1) / L(i, i);
   for (int c = 0; c < C; ++c)
-    for (int i = 0; i < M; ++i) {
+    for (int i = 0; i < m; ++i) {
       Scalar s = B(i, c);
       for (int k = 0; k < i; ++k) s -= L(i, k) * B(k, c);
       B(i, c) = s * inv[i];
     }
+}
+
+/// out = A B (3x3, column-major): each coefficient summed as Eigen's unrolled lazy product
+/// of fixed-size 3x3 matrices sums it, a0 b0 + (a1 b1 + a2 b2) (Redux.h: halves), so bit for
+/// bit the inline product. Out of line: one body for the transition's products (code size on
+/// a microcontroller), about 70 instructions more per product than inline.
+template <class Scalar>
+FLATRATE_NOINLINE void product3(const Eigen::Matrix<Scalar, 3, 3>& A, const Eigen::Matrix<Scalar, 3, 3>& B,
+                                Eigen::Matrix<Scalar, 3, 3>& out) {
+  for (int j = 0; j < 3; ++j)
+    for (int i = 0; i < 3; ++i) out(i, j) = A(i, 0) * B(0, j) + (A(i, 1) * B(1, j) + A(i, 2) * B(2, j));
+}
+
+/// q's rotation matrix (Eigen's toRotationMatrix), out of line: one body for the nominal
+/// step, the transition and the estimate (code size on a microcontroller).
+template <class Scalar>
+FLATRATE_NOINLINE Eigen::Matrix<Scalar, 3, 3> rotation_matrix(const Eigen::Quaternion<Scalar>& q) {
+  return q.toRotationMatrix();
 }
 
 }  // namespace pose_ekf_detail
@@ -516,7 +534,7 @@ class PoseEkf {
     out.p_W = front_.p_W;
     out.v_W = front_.v_W;
     out.q_WB = front_.q_WB;
-    out.R_WB = front_.q_WB.toRotationMatrix();
+    out.R_WB = pose_ekf_detail::rotation_matrix(front_.q_WB);
     out.w_B = w_front_ - front_.b_w;
     out.a_W = out.R_WB * (f_front_ - front_.b_a) - options_.gravity * Vector3::UnitZ();
     out.b_w = front_.b_w;
@@ -594,9 +612,11 @@ class PoseEkf {
     const Vector3 w = w_m - x.b_w;
     const Vector3 f = f_m - x.b_a;
     const Quaternion dq = pose_ekf_detail::quat_exp<Scalar>(w * dt);
-    const Matrix3 R0 = x.q_WB.toRotationMatrix();
-    const Matrix3 dR = dq.toRotationMatrix();
-    return nominal_step(x, dq, R0, R0 * dR, f, dt, gravity);
+    const Matrix3 R0 = pose_ekf_detail::rotation_matrix(x.q_WB);
+    const Matrix3 dR = pose_ekf_detail::rotation_matrix(dq);
+    Matrix3 R1;
+    pose_ekf_detail::product3<Scalar>(R0, dR, R1);  // R0 dR, summed as the inline product
+    return nominal_step(x, dq, R0, R1, f, dt, gravity);
   }
 
   /// The covariance step P <- Φ P Φᵀ + Q_d of one IMU period from nominal state x, by the
@@ -646,15 +666,23 @@ class PoseEkf {
     const Vector3 w = w_m - x.b_w;
     b.f = f_m - x.b_a;
     b.dq = pose_ekf_detail::quat_exp<Scalar>(w * dt);
-    b.R0 = x.q_WB.toRotationMatrix();
-    b.dR = b.dq.toRotationMatrix();
-    b.R1 = b.R0 * b.dR;
+    b.R0 = pose_ekf_detail::rotation_matrix(x.q_WB);
+    b.dR = pose_ekf_detail::rotation_matrix(b.dq);
+    // the 3x3 products by pose_ekf_detail::product3, the same sums as the inline expressions
+    // (R1 = R0 dR, A = (-½ R0)(...), B = (((½ R1) [f]x) Jr) dt: Eigen evaluates a product
+    // nested in a product into a temporary first)
+    using pose_ekf_detail::product3;
+    product3<Scalar>(b.R0, b.dR, b.R1);
     const Matrix3 I = Matrix3::Identity();
     // ∂a_W/∂δθ for a_W = ½ (R0 + R0 dR) f with R0 -> R0 Exp(δθ)
-    const Matrix3 A = Scalar(-0.5) * b.R0 * (skew<Scalar>(b.f) + skew<Scalar>(b.dR * b.f));
+    Matrix3 A;
+    product3<Scalar>(Scalar(-0.5) * b.R0, skew<Scalar>(b.f) + skew<Scalar>(b.dR * b.f), A);
     // ∂a_W/∂δb_w: only R1 depends on the gyro bias, through dR = Exp((ω_m - b_w) dt)
     const Matrix3 Jr = I - Scalar(0.5) * dt * skew<Scalar>(w);  // right Jacobian, 1st order
-    const Matrix3 B = Scalar(0.5) * b.R1 * skew<Scalar>(b.f) * Jr * dt;
+    Matrix3 RS, RSJ;
+    product3<Scalar>(Scalar(0.5) * b.R1, skew<Scalar>(b.f), RS);
+    product3<Scalar>(RS, Jr, RSJ);
+    const Matrix3 B = RSJ * dt;
     b.Fvt = A * dt;
     b.Fvg = B * dt;
     b.Fva = (Scalar(-0.5) * dt) * (b.R0 + b.R1);
@@ -741,16 +769,28 @@ class PoseEkf {
       const int j = col[c];
       Mt[c - 2] = b.Ftt.lazyProduct(blk(t, j)) + b.Ftg.lazyProduct(blk(g, j));
     }
-    // N, upper block triangle.
-    // (lazyProduct: the 3x3 products evaluated inline, coefficient by coefficient)
-    const Matrix3 Nvv = Mv[1] + Mv[2].lazyProduct(b.Fvt.transpose()) + Mv[3].lazyProduct(b.Fvg.transpose()) +
-                        Mv[4].lazyProduct(b.Fva.transpose());
-    const Matrix3 Npv = Mp[1] + Mp[2].lazyProduct(b.Fvt.transpose()) + Mp[3].lazyProduct(b.Fvg.transpose()) +
-                        Mp[4].lazyProduct(b.Fva.transpose());
+    // N, upper block triangle, by loops over the rows that share a formula (the rows p and v
+    // against the column v, the rows p, v, θ against θ), so that each product's code exists
+    // once. (lazyProduct: the 3x3 products evaluated inline, coefficient by coefficient.)
+    Matrix3 Nxv[2];  // Npv, Nvv
+    const Matrix3* const rows_v[2] = {Mp, Mv};
+    for (int r = 0; r < 2; ++r) {
+      const Matrix3* X = rows_v[r];
+      Nxv[r] = X[1] + X[2].lazyProduct(b.Fvt.transpose()) + X[3].lazyProduct(b.Fvg.transpose()) +
+               X[4].lazyProduct(b.Fva.transpose());
+    }
+    Matrix3 Nxt[3];  // Npt, Nvt, Ntt
+    const Matrix3* const rows_t[3] = {Mp + 2, Mv + 2, Mt};
+    for (int r = 0; r < 3; ++r) {
+      const Matrix3* X = rows_t[r];
+      Nxt[r] = X[0].lazyProduct(b.Ftt.transpose()) + X[1].lazyProduct(b.Ftg.transpose());
+    }
+    const Matrix3& Npv = Nxv[0];
+    const Matrix3& Nvv = Nxv[1];
     const Matrix3 Npp = Mp[0] + h * (Mp[1] + Npv);
-    const Matrix3 Npt = Mp[2].lazyProduct(b.Ftt.transpose()) + Mp[3].lazyProduct(b.Ftg.transpose());
-    const Matrix3 Nvt = Mv[2].lazyProduct(b.Ftt.transpose()) + Mv[3].lazyProduct(b.Ftg.transpose());
-    const Matrix3 Ntt = Mt[0].lazyProduct(b.Ftt.transpose()) + Mt[1].lazyProduct(b.Ftg.transpose());
+    const Matrix3& Npt = Nxt[0];
+    const Matrix3& Nvt = Nxt[1];
+    const Matrix3& Ntt = Nxt[2];
     // write back: diagonal blocks symmetrized, off-diagonal ones mirrored
     auto put = [&P](int i, int j, const Matrix3& X) {
       P.template block<3, 3>(i, j) = X;
@@ -807,7 +847,7 @@ class PoseEkf {
            all_finite(x.b_a);
   }
 
-  static bool initial_ok(const InitialState& s, Scalar tolerance) {
+  FLATRATE_NOINLINE static bool initial_ok(const InitialState& s, Scalar tolerance) {
     if (!all_finite(s.p_W) || !all_finite(s.v_W) || !all_finite(s.q_WB.coeffs()) || !all_finite(s.b_w) ||
         !all_finite(s.b_a))
       return false;
@@ -1074,13 +1114,13 @@ class PoseEkf {
       var.template head<3>().setConstant(options_.position_sigma * options_.position_sigma);
       var.template tail<3>().setConstant(options_.attitude_sigma * options_.attitude_sigma);
       const int sel[6] = {kP, kP + 1, kP + 2, kTheta, kTheta + 1, kTheta + 2};
-      update<6>(res, var, sel, gate, r, nis_p);
+      update(6, res.data(), var.data(), sel, gate, r, nis_p);
     } else {
       const Vector3 res = m.p - horizon_.p_W;
       Vector3 var;
       var.setConstant(options_.position_sigma * options_.position_sigma);
       const int sel[3] = {kP, kP + 1, kP + 2};
-      update<3>(res, var, sel, gate, r, nis_p);
+      update(3, res.data(), var.data(), sel, gate, r, nis_p);
     }
   }
 
@@ -1101,7 +1141,8 @@ class PoseEkf {
     adapt_one(nis_p / Scalar(3), nis_p_, accel_scale_, limit);
     if (attitude) adapt_one(nis_a / Scalar(3), nis_a_, gyro_scale_, limit);
   }
-  void adapt_one(Scalar ratio, Scalar& avg, Scalar& scale, Scalar limit) {
+  // (out of line: one body for the position and the attitude part)
+  FLATRATE_NOINLINE void adapt_one(Scalar ratio, Scalar& avg, Scalar& scale, Scalar limit) {
     const Scalar r = ratio < Scalar(kNisClip) ? (ratio > Scalar(0) ? ratio : Scalar(0)) : Scalar(kNisClip);
     avg += (r - avg) * Scalar(1.0 / kNisWindow);
     if (scale == Scalar(1)) {
@@ -1130,32 +1171,32 @@ class PoseEkf {
     }
   }
 
-  // The Kalman update with H selecting the error-state entries sel (position, attitude):
-  // S = P_ss + R, K = P_·s S⁻¹, P <- P - K H P in the symmetric form P - Wᵀ W (below), the
-  // injection and the reset Jacobian G = I - ½[δθ]× (Solà 2017, Sec. 6.2-6.3). Never inlined:
-  // its two sizes (position, pose) are alternatives whose 1.5-1.8 KB frames must not add up
-  // in one caller's (the firmware's static stack, docs/embedded.md).
-  template <int M>
-#if defined(__GNUC__)
-  __attribute__((noinline))
-#endif
-  void update(const Eigen::Matrix<Scalar, M, 1>& r, const Eigen::Matrix<Scalar, M, 1>& var, const int (&sel)[M],
-              Scalar gate, UpdateResult& result, Scalar& nis_p) {
-    using MatM = Eigen::Matrix<Scalar, M, M>;
+  // The Kalman update with H selecting the m error-state entries sel (position: m = 3, pose:
+  // m = 6, position first), residual r and noise variances var (m each): S = P_ss + R,
+  // K = P_·s S⁻¹, P <- P - K H P in the symmetric form P - Wᵀ W (below), the injection and
+  // the reset Jacobian G = I - ½[δθ]× (Solà 2017, Sec. 6.2-6.3). One body for both sizes
+  // (code size on a microcontroller), on storage for the larger; the squared norms are
+  // Eigen's fixed-size ones, so each size sums as its own fixed-size code did. Never
+  // inlined: its 1.5-1.8 KB frame must not add up with its callers' (the firmware's static
+  // stack, docs/embedded.md).
+  FLATRATE_NOINLINE void update(int m, const Scalar* r, const Scalar* var, const int* sel, Scalar gate,
+                                UpdateResult& result, Scalar& nis_p) {
+    constexpr int kMaxM = 6;
     result.gate = gate;
-    MatM L;
-    for (int i = 0; i < M; ++i)
-      for (int j = 0; j < M; ++j) L(i, j) = P_(sel[i], sel[j]);
-    L.diagonal() += var;
-    if (!pose_ekf_detail::cholesky<Scalar, M>(L)) {
+    Eigen::Matrix<Scalar, kMaxM, kMaxM> L;
+    for (int i = 0; i < m; ++i)
+      for (int j = 0; j < m; ++j) L(i, j) = P_(sel[i], sel[j]);
+    for (int i = 0; i < m; ++i) L(i, i) += var[i];
+    if (!pose_ekf_detail::cholesky(L, m)) {
       reject(result, PoseEkfVerdict::kRejectedInvalid, Status::kNumericalError,
              "PoseEkf: innovation covariance not positive definite");
       return;
     }
-    Eigen::Matrix<Scalar, M, 1> y = r;  // L y = r: d² = |y|²
-    pose_ekf_detail::forward_substitute<Scalar, M, 1>(L, y);
-    const Scalar d2 = y.squaredNorm();
+    Eigen::Matrix<Scalar, kMaxM, 1> y;  // L y = r: d² = |y|²
+    for (int i = 0; i < m; ++i) y(i) = r[i];
+    pose_ekf_detail::forward_substitute(L, m, y);
     nis_p = y.template head<3>().squaredNorm();  // sel starts with δp: r_pᵀ S_pp⁻¹ r_p
+    const Scalar d2 = m == kMaxM ? y.squaredNorm() : nis_p;
     result.mahalanobis_sq = d2;
     if (!is_finite(d2)) {
       reject(result, PoseEkfVerdict::kRejectedInvalid, Status::kNumericalError,
@@ -1173,20 +1214,20 @@ class PoseEkf {
     // form this replaces (P - K H P - (K H P)ᵀ + K S Kᵀ) cost three times as much and cancels
     // its O(P) terms to the same O(R) result, so it had the same round-off; W's own round-off
     // enters as for any symmetric form (tests: against the dense textbook update in double).
-    Eigen::Matrix<Scalar, M, kErrorDim> W;
-    for (int i = 0; i < M; ++i) W.row(i) = P_.row(sel[i]);
-    pose_ekf_detail::forward_substitute<Scalar, M, kErrorDim>(L, W);
+    Eigen::Matrix<Scalar, kMaxM, kErrorDim> W;
+    for (int i = 0; i < m; ++i) W.row(i) = P_.row(sel[i]);
+    pose_ekf_detail::forward_substitute(L, m, W);
     Eigen::Matrix<Scalar, kErrorDim, 1> dx;
     for (int j = 0; j < kErrorDim; ++j) {
       Scalar v = Scalar(0);
-      for (int k = 0; k < M; ++k) v += W(k, j) * y(k);
+      for (int k = 0; k < m; ++k) v += W(k, j) * y(k);
       dx(j) = v;
     }
     Covariance Pn;
     for (int j = 0; j < kErrorDim; ++j)
       for (int i = 0; i <= j; ++i) {
         Scalar v = P_(i, j);
-        for (int k = 0; k < M; ++k) v -= W(k, i) * W(k, j);
+        for (int k = 0; k < m; ++k) v -= W(k, i) * W(k, j);
         Pn(i, j) = v;
         Pn(j, i) = v;
       }
@@ -1238,7 +1279,7 @@ class PoseEkf {
   Options options_;
   // the filter, at the horizon
   Nominal horizon_;
-  Covariance P_ = Covariance::Identity();
+  Covariance P_;  // set by every constructor's reset_unchecked (an initializer here was 0.5 KB of code)
   // the run of samples the horizon took since the covariance's last step (flush_covariance)
   Nominal run_start_;
   Vector3 run_w_dt_ = Vector3::Zero(), run_f_dt_ = Vector3::Zero();
