@@ -72,7 +72,7 @@ sanitize: deps
 # seeds are read from tests/fuzz/corpus/<target>, and a crash is saved there as crash-*
 # so that ctest replays it from then on (commit it with the fix). tests/fuzz/CMakeLists.txt.
 FUZZ_SECONDS ?= 600
-FUZZ_TARGETS ?= waypoints urdf c_api lcm
+FUZZ_TARGETS ?= waypoints urdf c_api autopilot lcm
 FUZZ_FLAGS := -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined -Wno-unknown-warning-option
 fuzz: deps
 	cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=clang \

@@ -1,9 +1,9 @@
-# Fuzzing (issue 13, part 3). Three targets, each a LLVMFuzzerTestOneInput:
+# Fuzzing (issue 13, part 3). Five targets, each a LLVMFuzzerTestOneInput:
 #   waypoints  the waypoint CSV reader          (fuzz_waypoints.cpp)
 #   urdf       the URDF loader                  (fuzz_urdf.cpp)
 #   c_api      C entry points taking arrays and structs: plan, sampling, allocate,
-#              controller step, reference_from_sample, the Autopilot's events and
-#              ticks                                    (fuzz_c_api.cpp)
+#              controller step, reference_from_sample (fuzz_c_api.cpp)
+#   autopilot  the Autopilot's C events and ticks       (fuzz_autopilot.cpp)
 #   lcm        the LCM bridge's decoders and validation (fuzz_lcm.cpp; when LCM is found)
 # Always built: fuzz_replay_<target>, the target with replay_main.cpp and the normal
 # compiler; ctest fuzz_replay_<target> feeds it every file of corpus/<target>/ (the seeds
@@ -12,7 +12,7 @@
 # fuzz_<target>, linked with -fsanitize=fuzzer,address,undefined.
 option(FLATRATE_BUILD_FUZZ "Build the libFuzzer targets (clang; make fuzz)" OFF)
 
-set(_fuzz_targets waypoints urdf c_api)
+set(_fuzz_targets waypoints urdf c_api autopilot)
 if(TARGET flatrate_lcm_messages)
   list(APPEND _fuzz_targets lcm)
 endif()
@@ -25,9 +25,9 @@ set(_fuzz_c_api_sources ${PROJECT_SOURCE_DIR}/src/c_api.cpp ${PROJECT_SOURCE_DIR
 function(_flatrate_fuzz_setup target name)
   target_link_libraries(${target} PRIVATE flatrate::flatrate flatrate::urdf)
   target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-  if(name STREQUAL "c_api" AND target MATCHES "^fuzz_replay_")
+  if(name MATCHES "^(c_api|autopilot)$" AND target MATCHES "^fuzz_replay_")
     target_link_libraries(${target} PRIVATE flatrate::c)
-  elseif(name STREQUAL "c_api")
+  elseif(name MATCHES "^(c_api|autopilot)$")
     target_sources(${target} PRIVATE ${_fuzz_c_api_sources})
     target_include_directories(${target} PRIVATE ${PROJECT_SOURCE_DIR}/src)
     target_compile_definitions(${target} PRIVATE FLATRATE_C_BUILDING FLATRATE_VERSION_STRING="fuzz")

@@ -2,47 +2,30 @@
 // flatrate_trajectory_plan (waypoint array + options struct) and the sampling functions,
 // flatrate_vehicle_allocate (u_i array + failure mask), flatrate_controller_step
 // (reference and state structs with any bit pattern, any struct_size), and
-// flatrate_reference_from_sample, and the Autopilot's events (a sequence of IMU, pose,
-// position and rotor-speed events, follow, hold, failure masks and ticks, any values and
-// times). The first byte picks the entry point; the rest fills its arguments. Properties: no
-// crash, no sanitizer report; every status is a known one and a non-zero status has a
-// message; outputs are finite whenever the call succeeds; controller_step and
-// autopilot_tick always write a finite command with rotor speeds in [0, n_max] once their
-// handle and output are valid. (There is no C "vehicle from arrays" entry point yet;
-// vehicles come from URDF, fuzzed by fuzz_urdf.)
+// flatrate_reference_from_sample. The first byte picks the entry point; the rest fills its
+// arguments. Properties: no crash, no sanitizer report; every status is a known one and a
+// non-zero status has a message; outputs are finite whenever the call succeeds;
+// controller_step always writes a finite command with rotor speeds in [0, n_max] once its
+// handle and output are valid. The Autopilot's events are fuzz_autopilot.cpp's (a target of
+// their own: creating an autopilot per input costs ~50 calls here). (There is no C "vehicle from
+// arrays" entry point yet; vehicles come from URDF, fuzzed by fuzz_urdf.)
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <initializer_list>
 
 #include "flatrate/flatrate.h"
-#include "fuzz_util.hpp"
+#include "fuzz_c_util.hpp"
 
 namespace {
 
 using flatrate::fuzz::Bytes;
 
-bool known(int rc) {
-  return rc == FLATRATE_OK || rc == FLATRATE_LIMITED || rc == FLATRATE_INVALID_ARGUMENT ||
-         rc == FLATRATE_INFEASIBLE || rc == FLATRATE_NOT_CONVERGED || rc == FLATRATE_NUMERICAL_ERROR ||
-         rc == FLATRATE_PARSE_ERROR || rc == FLATRATE_IO_ERROR || rc == FLATRATE_NOT_AVAILABLE;
-}
+using flatrate::fuzz::check_status;
+using flatrate::fuzz::size_for;
+using flatrate::fuzz::vehicle;
 
-void check_status(int rc) {
-  FLATRATE_FUZZ_CHECK(known(rc));
-  if (rc != FLATRATE_OK) FLATRATE_FUZZ_CHECK(flatrate_last_error()[0] != '\0');
-}
-
-// One FireFly and one controller for the whole run (handles are what callers keep).
-flatrate_vehicle* vehicle() {
-  static flatrate_vehicle* v = [] {
-    flatrate_vehicle* p = nullptr;
-    FLATRATE_FUZZ_CHECK(flatrate_vehicle_create_firefly(&p) == FLATRATE_OK);
-    return p;
-  }();
-  return v;
-}
-
+// One controller for the whole run.
 flatrate_controller* controller() {
   static flatrate_controller* c = [] {
     flatrate_controller* p = nullptr;
@@ -50,14 +33,6 @@ flatrate_controller* controller() {
     return p;
   }();
   return c;
-}
-
-// A struct_size: mostly right, sometimes anything.
-uint64_t size_for(Bytes& in, uint64_t right) {
-  const uint8_t k = in.byte();
-  if (k < 230) return right;
-  if (k < 245) return right - 8 * (k % 4);
-  return in.raw<uint64_t>();
 }
 
 void fuzz_plan(Bytes& in) {
@@ -184,91 +159,14 @@ void fuzz_step(Bytes& in) {
   }
 }
 
-// A trajectory for follow(): planned once, 1 m along x at 1 m height.
-flatrate_trajectory* line() {
-  static flatrate_trajectory* t = [] {
-    const double w[6] = {0, 0, 1, 1, 0, 1};
-    flatrate_plan_options o;
-    flatrate_plan_options_init(&o);
-    o.max_velocity = 1.0;
-    o.max_acceleration = 1.0;
-    flatrate_trajectory* p = nullptr;
-    const int rc = flatrate_trajectory_plan(w, 2, 3, &o, &p);
-    if (rc < 0) std::fprintf(stderr, "fuzz_c_api: planning the line failed: %s\n", flatrate_last_error());
-    FLATRATE_FUZZ_CHECK(rc >= 0);
-    return p;
-  }();
-  return t;
-}
-
-void vec(Bytes& in, double* v, int n, const double* around) {
-  for (int i = 0; i < n; ++i) v[i] = (around ? around[i] : 0.0) + in.number() / 64.0;
-}
-
-// A fresh Autopilot per input (inputs stay independent), then up to 400 events. Time mostly
-// moves forward by 0-15 ms; sometimes it is any number (backwards, repeated, NaN).
-void fuzz_autopilot(Bytes& in) {
-  flatrate_autopilot_options o;
-  flatrate_autopilot_options_init(&o);
-  o.outer_loop = in.byte() % 3;
-  flatrate_autopilot* ap = nullptr;
-  FLATRATE_FUZZ_CHECK(flatrate_autopilot_create(vehicle(), &o, &ap) == FLATRATE_OK);
-  static const double kHoverF[3] = {0, 0, 9.81}, kUp[3] = {0, 0, 1}, kLevel[4] = {1, 0, 0, 0};
-  static const double kHoverN[6] = {550, 550, 550, 550, 550, 550};
-  double t = 0;
-  for (int e = 0; e < 400 && in.left() > 0; ++e) {
-    const std::uint8_t k = in.byte();
-    const std::uint8_t dt = in.byte();
-    t = (dt == 255) ? in.number() : t + 1e-3 * (dt % 16);
-    double a[4], b[4], n[FLATRATE_MAX_ROTORS];  // room for any count the ABI may read
-    switch (k % 9) {
-      case 0: vec(in, a, 3, nullptr); vec(in, b, 3, kHoverF); check_status(flatrate_autopilot_imu(ap, t, a, b)); break;
-      case 1: vec(in, a, 3, kUp); vec(in, b, 4, kLevel); check_status(flatrate_autopilot_pose(ap, t, a, b)); break;
-      case 2: vec(in, a, 3, kUp); check_status(flatrate_autopilot_position(ap, t, a)); break;
-      case 3: {
-        for (int i = 0; i < FLATRATE_MAX_ROTORS; ++i) n[i] = kHoverN[i % 6] + 8 * in.number();
-        const int64_t count = (in.byte() < 240) ? 6 : in.raw<int64_t>();
-        check_status(flatrate_autopilot_rotor_speeds(ap, t, (in.byte() == 255) ? nullptr : n, count));
-        break;
-      }
-      case 4: vec(in, a, 3, kUp); check_status(flatrate_autopilot_hold(ap, a, in.number())); break;
-      case 5: check_status(flatrate_autopilot_follow(ap, line(), t + in.number())); break;
-      case 6: {
-        const uint32_t mask = (in.byte() < 200) ? (in.byte() & 0x3F) : in.raw<uint32_t>();
-        check_status(flatrate_autopilot_set_failure_mask(ap, mask));
-        break;
-      }
-      case 7: vec(in, a, 3, kUp); vec(in, b, 4, kLevel); check_status(flatrate_autopilot_initialize(ap, t, a, b, nullptr)); break;
-      default: {
-        flatrate_autopilot_output out;
-        std::memset(&out, 0xff, sizeof out);
-        out.struct_size = size_for(in, sizeof out);
-        const int rc = flatrate_autopilot_tick(ap, t, &out);
-        check_status(rc);
-        if (out.struct_size == sizeof out) {  // written, also on a negative status
-          FLATRATE_FUZZ_CHECK(out.status == rc && out.num_rotors == 6);
-          FLATRATE_FUZZ_CHECK(out.mode >= FLATRATE_MODE_WAITING && out.mode <= FLATRATE_MODE_ROTOR_FAILURE);
-          FLATRATE_FUZZ_CHECK(std::isfinite(out.thrust) && std::memchr(out.reason, 0, sizeof out.reason) != nullptr);
-          for (int i = 0; i < 3; ++i) FLATRATE_FUZZ_CHECK(std::isfinite(out.w_B[i]));
-          for (int i = 0; i < 6; ++i)
-            FLATRATE_FUZZ_CHECK(std::isfinite(out.n[i]) && out.n[i] >= 0 && out.n[i] <= 838 * (1 + 1e-9));
-        }
-      }
-    }
-  }
-  { flatrate_autopilot_output o2; o2.struct_size = sizeof o2; flatrate_autopilot_tick(ap, t, &o2); std::fprintf(stderr, "events end t=%g mode=%d flags=%u n0=%g rej=%llu %s\n", t, o2.mode, o2.autopilot_flags, o2.n[0], (unsigned long long)o2.rejected_events, o2.reason); }
-  FLATRATE_FUZZ_CHECK(flatrate_autopilot_destroy(ap) == FLATRATE_OK);
-}
-
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   Bytes in(data, size);
-  switch (in.byte() % 4) {
+  switch (in.byte() % 3) {
     case 0: fuzz_plan(in); break;
     case 1: fuzz_allocate(in); break;
-    case 2: fuzz_step(in); break;
-    default: fuzz_autopilot(in); break;
+    default: fuzz_step(in); break;
   }
   return 0;
 }

@@ -1,11 +1,14 @@
-"""Write the seed corpus of fuzz_c_api (tests/fuzz/corpus/c_api/): one input per entry
-point with typical arguments, in the byte layout fuzz_c_api.cpp reads. Run from this
-directory: python3 make_c_api_seeds.py."""
+"""Write the seed corpora of fuzz_c_api (tests/fuzz/corpus/c_api/) and fuzz_autopilot
+(tests/fuzz/corpus/autopilot/): one input per entry point with typical arguments, in the byte
+layouts fuzz_c_api.cpp and fuzz_autopilot.cpp read. Run from this directory:
+python3 make_c_api_seeds.py."""
 import struct
 from pathlib import Path
 
 out = Path(__file__).resolve().parent / "corpus" / "c_api"
-out.mkdir(parents=True, exist_ok=True)
+out_autopilot = out.parent / "autopilot"
+for d in (out, out_autopilot):
+    d.mkdir(parents=True, exist_ok=True)
 
 
 def num(x):  # Bytes::number(): a byte < 200, then int16 / 256
@@ -52,7 +55,7 @@ def autopilot_hover(ticks=150, outer=0, extra=b""):
     """Initialize at (0, 0, 1), then per millisecond an IMU sample at hover, a pose every
     20th step, and a tick; `extra` (events) comes after the first 50 steps."""
     zero3 = num(0) * 3
-    b = bytes([3, outer]) + bytes([7, 1]) + zero3 + num(0) * 4
+    b = bytes([outer]) + bytes([7, 1]) + zero3 + num(0) * 4
     for i in range(ticks):
         b += bytes([0, 1]) + zero3 + zero3
         if i % 20 == 0:
@@ -63,11 +66,14 @@ def autopilot_hover(ticks=150, outer=0, extra=b""):
     return b
 
 
-seeds["autopilot_hover"] = autopilot_hover()
-seeds["autopilot_follow_se3"] = autopilot_hover(outer=1, extra=bytes([5, 0]) + num(0.1))
-seeds["autopilot_rotor_failure"] = autopilot_hover(extra=bytes([6, 0, 0, 1]))
-seeds["autopilot_nan_imu"] = autopilot_hover(extra=bytes([0, 1]) + raw_double(float("nan")) + num(0) * 5)
-seeds["autopilot_time_backwards"] = autopilot_hover(extra=bytes([8, 255]) + num(-1.0) + bytes([0]))
-for name, data in seeds.items():
-    (out / name).write_bytes(data)
-print(f"wrote {len(seeds)} seeds to {out}")
+autopilot_seeds = {
+    "autopilot_hover": autopilot_hover(),
+    "autopilot_follow_se3": autopilot_hover(outer=1, extra=bytes([5, 0]) + num(0.1)),
+    "autopilot_rotor_failure": autopilot_hover(extra=bytes([6, 0, 0, 1])),
+    "autopilot_nan_imu": autopilot_hover(extra=bytes([0, 1]) + raw_double(float("nan")) + num(0) * 5),
+    "autopilot_time_backwards": autopilot_hover(extra=bytes([8, 255]) + num(-1.0) + bytes([0])),
+}
+for d, group in ((out, seeds), (out_autopilot, autopilot_seeds)):
+    for name, data in group.items():
+        (d / name).write_bytes(data)
+    print(f"wrote {len(group)} seeds to {d}")
