@@ -213,6 +213,13 @@ TEST(VehicleLimits, PointFactorMatchesTheInequality) {
     if (f > 1e-6) {
       EXPECT_FALSE(ok_at(f * (1 - 1e-6))) << n;
     }
+    // A known factor f_k the caller takes the maximum with (the steering's kinematic factor):
+    // max(f_k, result) is max(f_k, f) to the bit, at f_k below, at and above f.
+    for (double r : {0.3, 0.9, 1.0, 1.2, 5.0}) {
+      const double fk = r * f;
+      const double fr = trajectory::detail::point_factor(vl, a.squaredNorm(), a.z(), j.squaredNorm(), 0.0, fk * fk);
+      EXPECT_EQ(std::max(fk, fr), std::max(fk, f)) << n << " " << r;
+    }
   }
 }
 

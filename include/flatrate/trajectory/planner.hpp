@@ -392,7 +392,7 @@ Scalar steering_factor(const Trajectory<N, Scalar>& tr, int m, const Limits<Scal
     s = std::max(s, f);
   }
   if (lim.vehicle.any()) {  // the vehicle's limits, sampled the same way (vehicle_limits.hpp)
-    const Scalar f = vehicle_steering_factor(tr, m, lim.vehicle);
+    const Scalar f = vehicle_steering_factor(tr, m, lim.vehicle, s);  // max(s, f): s need not be searched under
     if (std::isnan(f)) return f;
     s = std::max(s, f);
   }

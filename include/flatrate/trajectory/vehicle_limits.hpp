@@ -94,10 +94,14 @@ void vehicle_derivative(const Trajectory<N, Scalar>& tr, int m, int k, Scalar f,
 /// The factor of one point: the smallest f such that the point's thrust and body rate, at time
 /// scale f' >= f, stay within the limits (the branch of slow enough scales, which contains
 /// f = infinity: hover). A = |a|^2, B = a_z, J = |j|^2 of the unscaled trajectory there; w_lo:
-/// a known infeasible f^2 (0 if none) that brackets the body rate's root from below.
-/// docs/trajectory.md derives the closed forms.
+/// a known infeasible f^2 (0 if none) that brackets the body rate's root from below. w_known:
+/// an f^2 the caller takes the maximum with anyway (the segment's kinematic factor squared; 0:
+/// none): where the body rate is feasible there and its psi rises monotonically, the root is
+/// below it and is not searched (the result is then w_known for that limit, and the caller's
+/// maximum the same as with the root). docs/trajectory.md derives the closed forms.
 template <class Scalar>
-Scalar point_factor(const VehicleLimits<Scalar>& vl, Scalar A, Scalar B, Scalar J, Scalar w_lo = Scalar(0)) {
+Scalar point_factor(const VehicleLimits<Scalar>& vl, Scalar A, Scalar B, Scalar J, Scalar w_lo = Scalar(0),
+                    Scalar w_known = Scalar(0)) {
   const Scalar g = Scalar(kGravity);
   Scalar w = Scalar(0);  // f^2
   if (vl.thrust_max > Scalar(0)) {
@@ -121,9 +125,14 @@ Scalar point_factor(const VehicleLimits<Scalar>& vl, Scalar A, Scalar B, Scalar 
     // falls to w+, rises again. The largest root lies where q rises: in [w+, hi] when q(w+) < 0,
     // else in [0, w-] (or [0, hi] without critical points), where it is the only one.
     auto q = [&](Scalar x) { return x * (A + Scalar(2) * g * B * x + g * g * x * x) - K; };
+    const Scalar disc = Scalar(16) * g * g * B * B - Scalar(12) * g * g * A;
+    // q rises monotonically unless B < 0 and disc >= 0: then q(w_known) >= 0 puts the root at or
+    // below w_known, which the caller's maximum covers (the steering's common case: the kinematic
+    // limits bind, the vehicle's do not)
+    if (w_known > Scalar(0) && !(B < Scalar(0) && disc >= Scalar(0)) && q(w_known) >= Scalar(0))
+      return std::sqrt(std::max(w, w_known));
     Scalar hi = std::max(Scalar(2) * std::sqrt(A) / g, std::cbrt(Scalar(4) * K / (g * g)));
     Scalar lo = Scalar(0);
-    const Scalar disc = Scalar(16) * g * g * B * B - Scalar(12) * g * g * A;
     if (B < Scalar(0) && disc >= Scalar(0)) {
       const Scalar sq = std::sqrt(disc);
       const Scalar w_plus = (-Scalar(4) * g * B + sq) / (Scalar(6) * g * g);
@@ -176,9 +185,12 @@ void point_values(const std::array<std::array<Scalar, N + 1>, 3>& acc, const std
 }  // namespace detail
 
 /// An estimate (not a certificate) of the vehicle factor of segment m, for steering: the
-/// largest point_factor of 16 points of [0, 1] (a lower bound of the certified one).
+/// largest point_factor of 16 points of [0, 1] (a lower bound of the certified one). f_known:
+/// a factor the caller takes the maximum with (point_factor's w_known = f_known^2; 0: none):
+/// max(f_known, result) is the same as without it, and cheaper.
 template <int N, class Scalar>
-Scalar vehicle_steering_factor(const Trajectory<N, Scalar>& tr, int m, const VehicleLimits<Scalar>& vl) {
+Scalar vehicle_steering_factor(const Trajectory<N, Scalar>& tr, int m, const VehicleLimits<Scalar>& vl,
+                               Scalar f_known = Scalar(0)) {
   std::array<std::array<Scalar, N + 1>, 3> acc, jerk;
   detail::vehicle_derivative(tr, m, 2, Scalar(1), acc);
   detail::vehicle_derivative(tr, m, 3, Scalar(1), jerk);
@@ -187,7 +199,7 @@ Scalar vehicle_steering_factor(const Trajectory<N, Scalar>& tr, int m, const Veh
   for (int s = 0; s < kSamples; ++s) {
     Scalar A, B, J;
     detail::point_values<N>(acc, jerk, Scalar(s) / Scalar(kSamples - 1), A, B, J);
-    f = std::max(f, detail::point_factor(vl, A, B, J));
+    f = std::max(f, detail::point_factor(vl, A, B, J, Scalar(0), f_known * f_known));
     if (std::isnan(A + J)) return Scalar(NAN);
   }
   return f;
@@ -417,7 +429,7 @@ Scalar vehicle_factor(const Trajectory<N, Scalar>& tr, const VehicleLimits<Scala
                       const std::vector<int>* order = nullptr) {
   if (!vl.any() || tr.empty()) return f_lo;
   Scalar f = f_lo;
-  for (int m = 0; m < tr.num_segments(); ++m) f = std::max(f, vehicle_steering_factor(tr, m, vl));
+  for (int m = 0; m < tr.num_segments(); ++m) f = std::max(f, vehicle_steering_factor(tr, m, vl, f));
   if (!(f > Scalar(0)) || !std::isfinite(f)) return std::isnan(f) ? f : (f > Scalar(0) ? f : Scalar(NAN));
   const Scalar slack = Scalar(4) * rtol;
   std::array<std::array<Scalar, N + 1>, 3> acc, jerk;
