@@ -32,9 +32,10 @@ struct DragFeedForward {
 };
 
 /// The feed-forward above for D = diag(d), attitude R (body to world), measured body rate w_B,
-/// the reference's velocity and acceleration (W). Finite inputs give a finite result.
+/// the reference's velocity and acceleration (W). Finite inputs give a finite result. (Out of
+/// line it made the firmware's .text 144 B larger under -fwhole-program: left inline.)
 template <class Scalar>
-FLATRATE_NOINLINE inline DragFeedForward<Scalar> rotor_drag_feedforward(const Eigen::Matrix<Scalar, 3, 1>& d,
+inline DragFeedForward<Scalar> rotor_drag_feedforward(const Eigen::Matrix<Scalar, 3, 1>& d,
                                                       const Eigen::Matrix<Scalar, 3, 3>& R,
                                                       const Eigen::Matrix<Scalar, 3, 1>& w_B,
                                                       const Eigen::Matrix<Scalar, 3, 1>& v_ref,
