@@ -47,7 +47,7 @@ void vec(Bytes& in, double* v, int n, const double* around) {
 void fuzz_autopilot(Bytes& in) {
   flatrate_autopilot_options o;
   flatrate_autopilot_options_init(&o);
-  o.outer_loop = in.byte() % 3;
+  o.outer_loop = in.byte() % 4;  // FLATRATE_OUTER_LOOP_*: inversion, SE(3), cascade, INDI
   flatrate_autopilot* ap = nullptr;
   FLATRATE_FUZZ_CHECK(flatrate_autopilot_create(vehicle(), &o, &ap) == FLATRATE_OK);
   static const double kHoverF[3] = {0, 0, 9.81}, kUp[3] = {0, 0, 1}, kLevel[4] = {1, 0, 0, 0};

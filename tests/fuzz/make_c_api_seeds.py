@@ -70,6 +70,7 @@ autopilot_seeds = {
     "autopilot_hover": autopilot_hover(),
     "autopilot_follow_se3": autopilot_hover(outer=1, extra=bytes([5, 0]) + num(0.1)),
     "autopilot_rotor_failure": autopilot_hover(extra=bytes([6, 0, 0, 1])),
+    "autopilot_indi_rotor_failure": autopilot_hover(outer=3, extra=bytes([6, 0, 0, 1])),
     "autopilot_nan_imu": autopilot_hover(extra=bytes([0, 1]) + raw_double(float("nan")) + num(0) * 5),
     "autopilot_time_backwards": autopilot_hover(extra=bytes([8, 255]) + num(-1.0) + bytes([0])),
 }
