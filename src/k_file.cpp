@@ -7,6 +7,7 @@
 #include <string_view>
 #include <vector>
 
+#include "flatrate/control/rotor_drag.hpp"
 #include "parse_number.hpp"
 
 namespace flatrate {
@@ -60,14 +61,22 @@ bool find_number(const std::string& text, const std::string& key, std::size_t fr
   return detail::parse_finite_double(std::string_view(text).substr(p, end - p), out) == detail::NumberParse::kOk;
 }
 
+/// The whole file, or kIoError naming it ("cannot read <what> file '<path>'").
+Error read_text(const std::string& path, const char* what, std::string* text) {
+  std::ifstream in(path);
+  if (!in) return make_error(Status::kIoError, "cannot read %s file '%s'", what, path.c_str());
+  std::stringstream ss;
+  ss << in.rdbuf();
+  *text = ss.str();
+  return ok_error();
+}
+
 }  // namespace
 
 Error read_k_json(const std::string& path, Eigen::Vector4d* k) {
-  std::ifstream in(path);
-  if (!in) return make_error(Status::kIoError, "cannot read k file '%s'", path.c_str());
-  std::stringstream ss;
-  ss << in.rdbuf();
-  const std::string text = ss.str();
+  std::string text;
+  Error e = read_text(path, "k", &text);
+  if (!e.ok()) return e;
   std::vector<double> v;
   std::vector<bool> have;
   Eigen::Vector4d out;
@@ -99,23 +108,10 @@ Error read_k_json(const std::string& path, Eigen::Vector4d* k) {
   return ok_error();
 }
 
-namespace {
-
-Error check_drag(const std::string& what, const Eigen::Vector3d& d) {
-  if (!(d.array() >= 0.0).all() || !(d.array() <= 100.0).all())  // also NaN
-    return make_error(Status::kInvalidArgument, "%s: every rotor drag d must be in [0, 100] 1/s, got [%g, %g, %g]",
-                      what.c_str(), d(0), d(1), d(2));
-  return ok_error();
-}
-
-}  // namespace
-
 Error read_drag_json(const std::string& path, Eigen::Vector3d* d) {
-  std::ifstream in(path);
-  if (!in) return make_error(Status::kIoError, "cannot read drag file '%s'", path.c_str());
-  std::stringstream ss;
-  ss << in.rdbuf();
-  const std::string text = ss.str();
+  std::string text;
+  Error e = read_text(path, "drag", &text);
+  if (!e.ok()) return e;
   const std::size_t drag = text.find("\"drag\"");
   if (drag == std::string::npos)
     return make_error(Status::kParseError, "%s: no \"drag\" (flatrate-identify's output or {\"drag\": [3 numbers]})",
@@ -132,7 +128,7 @@ Error read_drag_json(const std::string& path, Eigen::Vector3d* d) {
       return make_error(Status::kParseError, "%s: no number for %s (not identified: see the drag fit's \"unobservable\")",
                         path.c_str(), axis[a]);
   const Eigen::Vector3d out(v[0], v[1], v[2]);
-  Error e = check_drag(path, out);
+  e = check_rotor_drag(out, path.c_str());  // the controllers' own rule (control/rotor_drag.hpp)
   if (!e.ok()) return e;
   *d = out;
   return ok_error();
@@ -145,7 +141,7 @@ Error parse_drag(const std::string& text, Eigen::Vector3d* d) {
   for (int a = 0; a < 3; ++a)
     if (detail::parse_finite_double(f[static_cast<std::size_t>(a)], &out(a)) != detail::NumberParse::kOk)
       return make_error(Status::kParseError, "rotor drag: '%s' is not three numbers d_x,d_y,d_z [1/s]", text.c_str());
-  Error e = check_drag("rotor drag", out);
+  Error e = check_rotor_drag(out, text.c_str());
   if (!e.ok()) return e;
   *d = out;
   return ok_error();

@@ -34,6 +34,14 @@ struct Body {
   // Linear rotor drag a_drag = -R diag(drag) R' v [1/s] (Faessler et al. 2018, eq 2).
   Eigen::Vector3d drag = Eigen::Vector3d::Zero();
   Eigen::VectorXd n;       // the rotors' speeds (with lag)
+
+  // Start on the reference r: its position, velocity, acceleration and flat attitude.
+  void start_on(const FlatReference<double>& r) {
+    p = r.p;
+    v = r.v;
+    a = r.a;
+    R = testing_util::flat_attitude(r);
+  }
 };
 
 template <class S>
@@ -143,11 +151,7 @@ TYPED_TEST(ClosedLoopTest, InversionTracksTrajectoryWithFeedForward) {
   testing_util::SineReference traj;
   Loop<S> loop(Kind::kInversion);
   Body b;
-  const FlatReference<double> r0 = traj.at(0);
-  b.p = r0.p;
-  b.v = r0.v;
-  b.a = r0.a;
-  b.R = testing_util::flat_attitude(r0);
+  b.start_on(traj.at(0));
   double max_err = 0;
   for (int i = 0; i < 6000; ++i) {
     const double t = i * 0.001;
@@ -204,11 +208,7 @@ TYPED_TEST(ClosedLoopTest, IndiTracksTrajectoryThroughMotorLag) {
     Loop<S> loop(Kind::kIndi, m == 0 ? 0.025 : 0.0);
     Body b;
     b.motor_tau = 0.025;
-    const FlatReference<double> r0 = traj.at(0);
-    b.p = r0.p;
-    b.v = r0.v;
-    b.a = r0.a;
-    b.R = testing_util::flat_attitude(r0);
+    b.start_on(traj.at(0));
     for (int i = 0; i < 6000; ++i) {
       const double t = i * 0.001;
       ASSERT_TRUE(loop.step(traj.at(t), &b, 0.001).n.allFinite());
@@ -239,11 +239,7 @@ TYPED_TEST(ClosedLoopTest, RotorDragFeedForwardRemovesTheDragsError) {
       if (c == 2) loop.set_rotor_drag(d);
       Body b;
       if (c > 0) b.drag = d;
-      const FlatReference<double> r0 = traj.at(0);
-      b.p = r0.p;
-      b.v = r0.v;
-      b.a = r0.a;
-      b.R = testing_util::flat_attitude(r0);
+      b.start_on(traj.at(0));
       double sum = 0;
       int count = 0;
       for (int i = 0; i < 8000; ++i) {

@@ -75,7 +75,7 @@ def test_an_option_the_program_does_not_use_is_refused(name, args):
 def test_drag_compensation_takes_three_numbers_or_identifys_file(name, tmp_path):
     """--drag-compensation (issue 26 part 2): "d_x,d_y,d_z" or flatrate-identify's JSON; a bad
     value, an axis without a number, a missing file are refused (exit 2) with the reason."""
-    bad = [("0.2,x,0", "is not three numbers"), ("0.2,-1,0", "must be in [0, 100]"),
+    bad = [("0.2,x,0", "is not three numbers"), ("0.2,-1,0", "0.2,-1,0: rotor drag d must be finite and in [0, 100]"),
            (str(tmp_path / "none.json"), "cannot read drag file")]
     f = tmp_path / "d.json"
     f.write_text('{"drag": {"d": [0.17, null, 0.0], "status": "ok"}}')
