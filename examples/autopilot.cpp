@@ -157,7 +157,7 @@ int main(int argc, char** argv) {
       // on the wall clock, so that the autopilot's watchdog (imu_timeout) flies its controlled
       // descent and says so, instead of leaving the plant without commands. Never in a clean
       // lockstep flight: nothing is rejected there, and a stalled plant sends nothing.
-      if (have_imu && silence > ap->options().imu_timeout && link->counters().rejected > rejected_at_imu) {
+      if (have_imu && silence > ap->options().imu_timeout.seconds() && link->counters().rejected > rejected_at_imu) {
         fp::SensorDelivery w;
         w.imu = true;
         w.t = t_last + silence;

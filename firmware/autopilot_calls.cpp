@@ -68,25 +68,34 @@ int configure(const flatrate::RotorGeometry<float>& g, int pose_latency_us) {
   return static_cast<int>(make<R>().configure(g, options).status);
 }
 
-template <int R>
-int hold(const float* p, float yaw) {
-  return static_cast<int>(ap<R>().hold(Eigen::Vector3f(p[0], p[1], p[2]), yaw).status);
-}
-
-template <int R>
-int follow(const void* trajectory, float duration, ApiTime t_start) {
-  return static_cast<int>(ap<R>().follow(&Trajectory::sample, trajectory, duration, false, t_start).status);
-}
 
 template <int R>
 int on_imu(ApiTime t, const float* w, const float* f) {
   return static_cast<int>(ap<R>().on_imu(t, Eigen::Vector3f(w[0], w[1], w[2]), Eigen::Vector3f(f[0], f[1], f[2])));
 }
 
-// on_pose is the rotor-count-independent core's (detail::AutopilotCore, the base of both
-// Autopilots): one out-of-line body for both vehicles.
+// hold, follow and on_pose are the rotor-count-independent core's (detail::AutopilotCore, the
+// base of both Autopilots): one out-of-line body each for both vehicles.
 using Core = flatrate::detail::AutopilotCore<float, Ap6::Ekf>;
 static_assert(std::is_base_of<Core, Ap6>::value && std::is_base_of<Core, Ap4>::value, "one core for both");
+
+__attribute__((noinline, cold)) int hold_core(Core& core, const float* p, float yaw) {
+  return static_cast<int>(core.hold(Eigen::Vector3f(p[0], p[1], p[2]), yaw).status);
+}
+
+template <int R>
+int hold(const float* p, float yaw) {
+  return hold_core(ap<R>(), p, yaw);
+}
+
+__attribute__((noinline, cold)) int follow_core(Core& core, const void* trajectory, float duration, ApiTime t_start) {
+  return static_cast<int>(core.follow(&Trajectory::sample, trajectory, duration, false, t_start).status);
+}
+
+template <int R>
+int follow(const void* trajectory, float duration, ApiTime t_start) {
+  return follow_core(ap<R>(), trajectory, duration, t_start);
+}
 
 __attribute__((noinline)) int on_pose_core(Core& core, ApiTime t, const float* p, const float* q) {
   return static_cast<int>(

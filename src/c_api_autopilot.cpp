@@ -71,6 +71,10 @@ bool finite_n(const double* v, int n) {
   return true;
 }
 
+// A duration of the C++ options (integer microseconds) in the C struct's seconds, rounded once
+// (0.05 s reads back as the literal 0.05).
+double seconds_of(flatrate::Time t) { return static_cast<double>(t.us) / 1e6; }
+
 flatrate::trajectory::Sample<double> sample_handle(const void* ctx, double t) {
   return capi::sample_trajectory(*static_cast<const flatrate_trajectory*>(ctx), t);
 }
@@ -98,16 +102,16 @@ FLATRATE_API int flatrate_autopilot_options_init(flatrate_autopilot_options* opt
     o.accel_noise_density = d.ekf.accel_noise_density;
     o.gyro_bias_random_walk = d.ekf.gyro_bias_random_walk;
     o.accel_bias_random_walk = d.ekf.accel_bias_random_walk;
-    o.pose_timeout = d.pose_timeout;
-    o.descent_timeout = d.descent_timeout;
+    o.pose_timeout = seconds_of(d.pose_timeout);
+    o.descent_timeout = seconds_of(d.descent_timeout);
     o.descent_rate = d.descent_rate;
     o.failure_speed_fraction = d.failure_speed_fraction;
-    o.failure_detection_time = d.failure_detection_time;
-    o.reference_timeout = d.reference_timeout;
+    o.failure_detection_time = seconds_of(d.failure_detection_time);
+    o.reference_timeout = seconds_of(d.reference_timeout);
     o.pose_latency = d.ekf.pose_latency;
     o.floor = d.floor;
-    o.max_time_jump = d.max_time_jump;
-    o.imu_timeout = d.imu_timeout;
+    o.max_time_jump = seconds_of(d.max_time_jump);
+    o.imu_timeout = seconds_of(d.imu_timeout);
     o.accel_filter_hz = d.accel_filter_hz;
     for (int i = 0; i < 3; ++i) o.rotor_drag[i] = d.rotor_drag(i);
     o.rate_brake_angle = d.rate_brake_angle;
@@ -148,17 +152,26 @@ FLATRATE_API int flatrate_autopilot_create(const flatrate_vehicle* vehicle, cons
     ao.ekf.accel_noise_density = o.accel_noise_density;
     ao.ekf.gyro_bias_random_walk = o.gyro_bias_random_walk;
     ao.ekf.accel_bias_random_walk = o.accel_bias_random_walk;
-    ao.pose_timeout = o.pose_timeout;
-    ao.descent_timeout = o.descent_timeout;
     ao.descent_rate = o.descent_rate;
     ao.failure_speed_fraction = o.failure_speed_fraction;
-    ao.failure_detection_time = o.failure_detection_time;
     ao.lumped_k = Eigen::Vector4d(o.lumped_k[0], o.lumped_k[1], o.lumped_k[2], o.lumped_k[3]);
-    ao.reference_timeout = o.reference_timeout;
     ao.ekf.pose_latency = o.pose_latency;
     ao.floor = o.floor;
-    ao.max_time_jump = o.max_time_jump;
-    ao.imu_timeout = o.imu_timeout;
+    // The durations: seconds here, integer microseconds in the C++ options (rounded to the
+    // nearest; one that rounds to 0 is refused by validate() as out of range).
+    const struct {
+      const char* name;
+      double seconds;
+      flatrate::Time* us;
+    } durations[] = {{"pose_timeout", o.pose_timeout, &ao.pose_timeout},
+                     {"descent_timeout", o.descent_timeout, &ao.descent_timeout},
+                     {"failure_detection_time", o.failure_detection_time, &ao.failure_detection_time},
+                     {"reference_timeout", o.reference_timeout, &ao.reference_timeout},
+                     {"max_time_jump", o.max_time_jump, &ao.max_time_jump},
+                     {"imu_timeout", o.imu_timeout, &ao.imu_timeout}};
+    for (const auto& d : durations)
+      if (!flatrate::Time::from_seconds(d.seconds, d.us))
+        return capi::fail(Status::kInvalidArgument, "%s: %s = %g s must be a finite duration", fn, d.name, d.seconds);
     auto a = std::make_unique<flatrate_autopilot>();
     const flatrate::Error e = a->ap.configure(*g, ao);
     if (!e.ok()) return capi::fail(e.status, "%s: %s", fn, e.message.c_str());

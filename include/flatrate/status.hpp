@@ -423,6 +423,36 @@ struct Error {
   explicit operator bool() const { return usable(status); }
 };
 
+/// A floating-point value as a make_error / Message::set argument for %g: the double of the
+/// same value. A float is widened exactly with integer operations on its bits: the implicit
+/// promotion of a float passed to `...` is libgcc's __aeabi_f2d on a Cortex-M4F, whose object
+/// brings the whole software double addition with it (about 1 KB of code in a float firmware
+/// that does no double arithmetic; docs/embedded.md). tests/core/status_test.cpp compares it
+/// with the cast.
+inline double message_arg(double v) { return v; }
+inline double message_arg(float v) {
+  std::uint32_t f;
+  std::memcpy(&f, &v, sizeof f);
+  const std::uint64_t sign = static_cast<std::uint64_t>(f >> 31) << 63;
+  const std::uint32_t e = (f >> 23) & 0xffu;
+  std::uint64_t m = f & 0x7fffffu;
+  std::uint64_t bits;
+  if (e == 0xffu) {  // infinity, NaN (its payload kept in the top bits)
+    bits = sign | (0x7ffull << 52) | (m << 29);
+  } else if (e != 0u) {  // normal: rebias the exponent (127 -> 1023)
+    bits = sign | (static_cast<std::uint64_t>(e + 896u) << 52) | (m << 29);
+  } else if (m == 0u) {  // +-0
+    bits = sign;
+  } else {  // subnormal float m 2^-149: normal in double, its leading bit at position p
+    int p = 22;
+    while (((m >> p) & 1u) == 0u) --p;
+    bits = sign | (static_cast<std::uint64_t>(p - 149 + 1023) << 52) | ((m << (52 - p)) & ((1ull << 52) - 1u));
+  }
+  double d;
+  std::memcpy(&d, &bits, sizeof d);
+  return d;
+}
+
 /// Build an Error in one expression: `return make_error(Status::kInvalidArgument,
 /// "waypoint %d is not finite", i);`
 #if defined(__GNUC__)

@@ -448,8 +448,8 @@ TEST(Autopilot, TracksAPlannedTrajectoryThenHoldsItsEnd) {
 TYPED_TEST(AutopilotTest, PoseOutageHoldsThenDescendsThenHoldsWhenPosesReturn) {
   using S = TypeParam;
   AutopilotOptions<S> o;
-  o.pose_timeout = 0.5;
-  o.descent_timeout = 2.0;
+  o.pose_timeout = micros(500000);
+  o.descent_timeout = micros(2000000);
   o.descent_rate = S(0.4);
   Flight<S> f(o);
   ASSERT_TRUE(f.ap->hold(Eigen::Matrix<S, 3, 1>(0, 0, S(1.5)), S(0)).ok());
@@ -800,7 +800,7 @@ TEST(Autopilot, FliesTheCallersReferenceThenBrakesToAHoldWhenItStops) {
   f.tick();
   EXPECT_STREQ(f.out.reason, "following the caller's reference");
   const AutopilotOptions<double> o;
-  f.fly(o.reference_timeout);
+  f.fly(o.reference_timeout.seconds());
   EXPECT_EQ(f.out.mode, AutopilotMode::kHolding);
   const double A = o.brake_acceleration;
   const double J = 0.5 * kGravity * f.ap->rate_limit_xy();  // the deceleration's ramp
@@ -1150,13 +1150,15 @@ TYPED_TEST(AutopilotTest, HoldsAndReferencesBelowTheFloorAreRefused) {
 TEST(Autopilot, TimeAndWatchdogOptionsAreValidated) {
   const RotorGeometryD g = make_firefly<double>();
   Autopilot<double> a;
-  for (double bad : {0.0, -1.0, 11.0, kNaN}) {
+  // integer microseconds: zero, negative and above 10 s refused (a NaN cannot be given here;
+  // the C ABI refuses it when it converts seconds, c_api_autopilot_floor_test.c)
+  for (Time bad : {micros(0), micros(-1000000), micros(10000001)}) {
     AutopilotOptions<double> o;
     o.max_time_jump = bad;
-    EXPECT_EQ(a.configure(g, o).status, Status::kInvalidArgument) << bad;
+    EXPECT_EQ(a.configure(g, o).status, Status::kInvalidArgument) << bad.us;
     o = AutopilotOptions<double>();
     o.imu_timeout = bad;
-    EXPECT_EQ(a.configure(g, o).status, Status::kInvalidArgument) << bad;
+    EXPECT_EQ(a.configure(g, o).status, Status::kInvalidArgument) << bad.us;
   }
   for (int bad : {0, -1, 1001}) {
     AutopilotOptions<double> o;

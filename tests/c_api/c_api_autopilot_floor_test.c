@@ -56,6 +56,24 @@ int main(void) {
   flatrate_autopilot_options_init(&o);
   o.imu_timeout = -1.0;
   CHECK(flatrate_autopilot_create(v, &o, &ap) == FLATRATE_INVALID_ARGUMENT);
+  /* seconds to the C++ options' integer microseconds: NaN and infinity named, a duration that
+     rounds to 0 us refused as out of range, one that rounds to 1 us taken */
+  flatrate_autopilot_options_init(&o);
+  o.imu_timeout = NAN;
+  CHECK(flatrate_autopilot_create(v, &o, &ap) == FLATRATE_INVALID_ARGUMENT);
+  CHECK(strstr(flatrate_last_error(), "imu_timeout") != NULL);
+  flatrate_autopilot_options_init(&o);
+  o.pose_timeout = INFINITY;
+  CHECK(flatrate_autopilot_create(v, &o, &ap) == FLATRATE_INVALID_ARGUMENT);
+  CHECK(strstr(flatrate_last_error(), "pose_timeout") != NULL);
+  flatrate_autopilot_options_init(&o);
+  o.failure_detection_time = 4e-7;
+  CHECK(flatrate_autopilot_create(v, &o, &ap) == FLATRATE_INVALID_ARGUMENT);
+  CHECK(strstr(flatrate_last_error(), "failure_detection_time") != NULL);
+  flatrate_autopilot_options_init(&o);
+  o.failure_detection_time = 6e-7;
+  CHECK(flatrate_autopilot_create(v, &o, &ap) == FLATRATE_OK);
+  CHECK(flatrate_autopilot_destroy(ap) == FLATRATE_OK);
   /* an ABI 0.3 caller (no floor field): the default floor applies */
   flatrate_autopilot_options_init(&o);
   o.floor = -INFINITY; /* beyond its struct_size: not read */

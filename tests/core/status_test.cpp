@@ -112,6 +112,35 @@ TEST(Message, AppendTruncatesAtCapacity) {
   EXPECT_EQ(std::strlen(m.c_str()), static_cast<std::size_t>(Message::kCapacity - 1));
 }
 
+// message_arg(float): the exact widening done on the bits (no __aeabi_f2d on a Cortex-M4F)
+// against the language's own conversion, bit for bit: normals, both zeros, subnormals down to
+// the smallest, the extremes, infinities, NaN (a NaN stays a NaN with its sign), and a sweep of
+// bit patterns over every exponent.
+TEST(Message, MessageArgWidensAFloatExactly) {
+  auto bits = [](double d) {
+    std::uint64_t u;
+    std::memcpy(&u, &d, sizeof u);
+    return u;
+  };
+  const float lim_min = std::numeric_limits<float>::min(), denorm = std::numeric_limits<float>::denorm_min();
+  const float cases[] = {0.0f, -0.0f, 1.0f, -1.5f, 0.1f, 3.0e38f, -std::numeric_limits<float>::max(), lim_min,
+                         denorm, -denorm, lim_min / 3.0f, lim_min - denorm, 7.0f * denorm,
+                         std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity()};
+  for (float f : cases) EXPECT_EQ(bits(message_arg(f)), bits(static_cast<double>(f))) << f;
+  for (std::uint32_t u = 1; u < 0x7f800000u; u += 0x00012345u) {
+    for (std::uint32_t s : {0u, 0x80000000u}) {
+      float f;
+      const std::uint32_t v = u | s;
+      std::memcpy(&f, &v, sizeof f);
+      ASSERT_EQ(bits(message_arg(f)), bits(static_cast<double>(f))) << std::hex << v;
+    }
+  }
+  const double nan = message_arg(-std::numeric_limits<float>::quiet_NaN());
+  EXPECT_TRUE(std::isnan(nan));
+  EXPECT_TRUE(std::signbit(nan));
+  EXPECT_EQ(message_arg(2.5), 2.5);  // a double passes through
+}
+
 TEST(Error, ErrorTextIsTakenLiterally) {
   // error_text copies: no formatting, so "%" and "%%" stay as written
   const Error e = error_text(Status::kInvalidArgument, "100% sure, 50%% off");

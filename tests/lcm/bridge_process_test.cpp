@@ -282,7 +282,7 @@ TEST(BridgeProcesses, StalePosesGiveTheDegradedModeWithin50ms) {
     }
   ASSERT_GE(degraded, 0) << "no degraded status";
   const flatrate::AutopilotOptions<double> o;
-  const double stale_at = last_pose * 1e-6 + o.pose_timeout;  // the pose age passes the timeout
+  const double stale_at = last_pose * 1e-6 + o.pose_timeout.seconds();  // the pose age passes the timeout
   EXPECT_GE(degraded * 1e-6, stale_at - 1e-9);
   EXPECT_LE(degraded * 1e-6, stale_at + 0.05);
 }

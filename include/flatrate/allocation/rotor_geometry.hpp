@@ -119,10 +119,10 @@ FLATRATE_COLD Error validate(const RotorGeometry<Scalar>& g) {
   using std::isfinite;
   if (!(isfinite(g.mass) && g.mass > Scalar(0)))
     return make_error(Status::kInvalidArgument, "vehicle mass must be positive and finite, got %g",
-                      static_cast<double>(g.mass));
+                      message_arg(g.mass));
   if (!(g.mass >= Scalar(kMinVehicleMass) && g.mass <= Scalar(kMaxVehicleMass)))
     return make_error(Status::kInvalidArgument, "vehicle mass %g kg is outside [%g, %g] kg",
-                      static_cast<double>(g.mass), kMinVehicleMass, kMaxVehicleMass);
+                      message_arg(g.mass), kMinVehicleMass, kMaxVehicleMass);
   if (!g.inertia.allFinite())
     return make_error(Status::kInvalidArgument, "vehicle inertia is not finite");
   const Scalar asym = (g.inertia - g.inertia.transpose()).cwiseAbs().maxCoeff();
@@ -158,8 +158,8 @@ FLATRATE_COLD Error validate(const RotorGeometry<Scalar>& g) {
       return make_error(Status::kInvalidArgument,
                         "vehicle inertia is not a rigid body's: the largest principal moment exceeds the sum of "
                         "the other two by over %g %% (diagonal %g, %g, %g kg m^2)",
-                        100.0 * kInertiaTriangleSlack, static_cast<double>(J(0, 0)), static_cast<double>(J(1, 1)),
-                        static_cast<double>(J(2, 2)));
+                        100.0 * kInertiaTriangleSlack, message_arg(J(0, 0)), message_arg(J(1, 1)),
+                        message_arg(J(2, 2)));
   }
   if (g.num_rotors <= 0)
     return make_error(Status::kInvalidArgument, "vehicle has no rotors");
@@ -178,14 +178,14 @@ FLATRATE_COLD Error validate(const RotorGeometry<Scalar>& g) {
                         n, r.spin);
     if (!(isfinite(r.k_n) && r.k_n > Scalar(0)))
       return make_error(Status::kInvalidArgument, "rotor %d: thrust constant k_n must be positive, got %g",
-                        n, static_cast<double>(r.k_n));
+                        n, message_arg(r.k_n));
     if (!(isfinite(r.k_m) && r.k_m > Scalar(0)))
       return make_error(Status::kInvalidArgument, "rotor %d: moment constant k_m must be positive, got %g",
-                        n, static_cast<double>(r.k_m));
+                        n, message_arg(r.k_m));
     if (!(isfinite(r.n_min) && isfinite(r.n_max) && r.n_min >= Scalar(0) && r.n_max > r.n_min))
       return make_error(Status::kInvalidArgument,
                         "rotor %d: speed range must satisfy 0 <= n_min < n_max, got [%g, %g]", n,
-                        static_cast<double>(r.n_min), static_cast<double>(r.n_max));
+                        message_arg(r.n_min), message_arg(r.n_max));
     if (!(isfinite(r.tau_up) && isfinite(r.tau_down) && r.tau_up > Scalar(0) && r.tau_down > Scalar(0)))
       return make_error(Status::kInvalidArgument, "rotor %d: motor time constants must be positive", n);
   }

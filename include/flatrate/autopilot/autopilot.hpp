@@ -127,10 +127,14 @@ struct AutopilotOptions {
   /// The estimate counts as converged when the largest position standard deviation of the
   /// EKF is at most this [m].
   Scalar converged_sigma_position = Scalar(0.1);
-  double pose_timeout = 0.5;     ///< no pose fused for this long: kDegradedHold [s]
-  /// set_reference(): no new reference for this long: brake to a stop and hold [s], (0, 10].
-  double reference_timeout = 0.1;
-  double descent_timeout = 5.0;  ///< no pose for this long: kDegradedDescent [s] (> pose_timeout)
+  // The durations below are integer microseconds (flatrate::Time, e.g. micros(500000)): the
+  // onboard clock's unit, checked and compared in integers (no double arithmetic on a
+  // Cortex-M4F). The C ABI and Python take them in seconds and round to the microsecond.
+  Time pose_timeout = micros(500000);  ///< no pose fused for this long: kDegradedHold [us], > 0
+  /// set_reference(): no new reference for this long: brake to a stop and hold [us], (0, 10 s].
+  Time reference_timeout = micros(100000);
+  /// No pose for this long: kDegradedDescent [us] (> pose_timeout).
+  Time descent_timeout = micros(5000000);
   Scalar descent_rate = Scalar(0.5);  ///< sink rate of the controlled descent [m/s]
   /// Deceleration when a pose outage begins: the reference brakes from the estimated velocity
   /// to a stop at this rate, then holds there [m/s^2]. The deceleration is reached at a jerk
@@ -166,10 +170,10 @@ struct AutopilotOptions {
   /// rotor_drag; flatrate-identify's `drag`); 0 (default): none.
   Eigen::Matrix<Scalar, 3, 1> rotor_drag = Eigen::Matrix<Scalar, 3, 1>::Zero();
   Scalar failure_speed_fraction = Scalar(0.5);
-  double failure_detection_time = 0.05;  ///< [s]
+  Time failure_detection_time = micros(50000);  ///< [us], (0, 10 s]
   /// Largest IMU gap bridged by repeating the last sample (in steps of ekf.max_imu_dt); a
-  /// longer gap drops the estimate (kWaiting until a pose restarts it) [s].
-  double max_imu_gap = 1.0;
+  /// longer gap drops the estimate (kWaiting until a pose restarts it) [us], (0, 10 s].
+  Time max_imu_gap = micros(1000000);
   /// Lumped parameters k = [k_wx, k_wy, k_wz, k_T] of eq (18) the allocation runs on, e.g.
   /// identified in flight (flatrate-identify, docs/identification.md); all zero (default): the
   /// geometry's own (lumped_parameters()). Each > 0 when set.
@@ -185,12 +189,12 @@ struct AutopilotOptions {
   /// it: one future stamp can never move the clock. A legitimate jump of the sender's clock
   /// (forward or back) is taken once clock_resync_samples refused samples in a row are
   /// consistent with each other (each after the previous by at most ekf.max_imu_dt): the
-  /// estimate restarts there from the current one (kApClockResync) [s], (0, 10].
-  double max_time_jump = 0.5;
+  /// estimate restarts there from the current one (kApClockResync) [us], (0, 10 s].
+  Time max_time_jump = micros(500000);
   int clock_resync_samples = 10;  ///< [1, 1000]
   /// Watchdog: no IMU sample accepted for longer than this: kDegradedDescent (kApImuStale),
-  /// open loop, until samples are accepted again [s], (0, 10].
-  double imu_timeout = 0.05;
+  /// open loop, until samples are accepted again [us], (0, 10 s].
+  Time imu_timeout = micros(50000);
   /// hold(), set_reference() and follow() refuse points below this height (a trajectory: its
   /// start and end; the planner certifies the rest, plan_flight_trajectory's floor) [m];
   /// -infinity: no check. The default is the ground of a z-up world.
@@ -228,10 +232,10 @@ struct AutopilotOptions {
     for (Scalar v : s)
       if (!(math::finite(v) && v > Scalar(0)))
         return make_error(Status::kInvalidArgument, "autopilot options: sigmas must be positive and finite");
-    if (!(math::finite(pose_timeout) && pose_timeout > 0 && math::finite(descent_timeout) &&
-          descent_timeout > pose_timeout))
+    const Time zero(0), ten_s(10000000);
+    if (!(pose_timeout > zero && descent_timeout > pose_timeout))
       return make_error(Status::kInvalidArgument, "autopilot options: need 0 < pose_timeout < descent_timeout");
-    if (!(math::finite(reference_timeout) && reference_timeout > 0 && reference_timeout <= 10))
+    if (!(reference_timeout > zero && reference_timeout <= ten_s))
       return make_error(Status::kInvalidArgument, "autopilot options: reference_timeout must be in (0, 10] s");
     if (!(math::finite(descent_rate) && descent_rate > Scalar(0) && descent_rate <= Scalar(5)))
       return make_error(Status::kInvalidArgument, "autopilot options: descent_rate must be in (0, 5] m/s");
@@ -244,19 +248,19 @@ struct AutopilotOptions {
     if (!(math::finite(failure_speed_fraction) && failure_speed_fraction > Scalar(0) &&
           failure_speed_fraction < Scalar(1)))
       return make_error(Status::kInvalidArgument, "autopilot options: failure_speed_fraction must be in (0, 1)");
-    if (!(math::finite(failure_detection_time) && failure_detection_time > 0 && failure_detection_time <= 10))
+    if (!(failure_detection_time > zero && failure_detection_time <= ten_s))
       return make_error(Status::kInvalidArgument, "autopilot options: failure_detection_time must be in (0, 10] s");
-    if (!(math::finite(max_imu_gap) && max_imu_gap > 0 && max_imu_gap <= 10))
+    if (!(max_imu_gap > zero && max_imu_gap <= ten_s))
       return make_error(Status::kInvalidArgument, "autopilot options: max_imu_gap must be in (0, 10] s");
     if (!(math::finite(max_gyro) && max_gyro > Scalar(0) && math::finite(max_specific_force) &&
           max_specific_force > Scalar(0)))
       return make_error(Status::kInvalidArgument,
                         "autopilot options: max_gyro and max_specific_force must be positive and finite");
-    if (!(math::finite(max_time_jump) && max_time_jump > 0 && max_time_jump <= 10))
+    if (!(max_time_jump > zero && max_time_jump <= ten_s))
       return make_error(Status::kInvalidArgument, "autopilot options: max_time_jump must be in (0, 10] s");
     if (!(clock_resync_samples >= 1 && clock_resync_samples <= 1000))
       return make_error(Status::kInvalidArgument, "autopilot options: clock_resync_samples must be in 1..1000");
-    if (!(math::finite(imu_timeout) && imu_timeout > 0 && imu_timeout <= 10))
+    if (!(imu_timeout > zero && imu_timeout <= ten_s))
       return make_error(Status::kInvalidArgument, "autopilot options: imu_timeout must be in (0, 10] s");
     if (!(floor < Scalar(1e6)))  // NaN (false) or above any hold point: refused
       return make_error(Status::kInvalidArgument, "autopilot options: floor must be below 1e6 m or -infinity");
@@ -398,7 +402,7 @@ class AutopilotCore {
       // Time: after the newest accepted sample by at most max_time_jump, or refused; a run
       // of refused samples consistent with each other is a new clock (resync_clock).
       bool resync = false;
-      if (have_imu_ && !(t > last_imu_t_ && t.us - last_imu_t_.us <= max_time_jump_.us)) {
+      if (have_imu_ && !(t > last_imu_t_ && t.us - last_imu_t_.us <= options_.max_time_jump.us)) {
         const bool consistent = resync_run_ > 0 && t > resync_last_ && t.us - resync_last_.us <= max_imu_dt_us_;
         resync_run_ = consistent ? resync_run_ + 1 : 1;
         resync_last_ = t;
@@ -410,7 +414,7 @@ class AutopilotCore {
         resync = true;
       }
       resync_run_ = 0;
-      if (resync && !(t > last_imu_t_ && t.us - last_imu_t_.us <= max_imu_gap_.us)) return resync_clock(t);
+      if (resync && !(t > last_imu_t_ && t.us - last_imu_t_.us <= options_.max_imu_gap.us)) return resync_clock(t);
       if (!estimate_ok_) {  // nothing to propagate yet: remember the time
         last_imu_t_ = t;
         have_imu_ = true;
@@ -418,7 +422,7 @@ class AutopilotCore {
       }
       if (imu_gap_) return restart_after_imu_gap(t);  // the watchdog's descent was flown
       const std::int64_t gap = t.us - last_imu_t_.us;
-      if (gap > max_imu_gap_.us) {
+      if (gap > options_.max_imu_gap.us) {
         estimate_ok_ = false;  // kWaiting until a pose restarts the filter
         last_imu_t_ = t;
         return Status::kNotAvailable;
@@ -679,7 +683,7 @@ class AutopilotCore {
                         kMaxHoldCoordinate);
     if (!(p_W.z() >= options_.floor))
       return make_error(Status::kInvalidArgument, "autopilot: hold: z = %g m is below the floor (%g m)",
-                        static_cast<double>(p_W.z()), static_cast<double>(options_.floor));
+                        message_arg(p_W.z()), message_arg(options_.floor));
     hold_p_ = p_W;
     brake_T_ = Scalar(0);
     approach_L_ = Scalar(0);
@@ -789,18 +793,11 @@ class AutopilotCore {
       const Error e = ekf_.set_options(options.ekf);
       if (!e.ok()) return e;
     }
-    max_imu_dt_us_ = static_cast<std::int64_t>(static_cast<double>(options.ekf.max_imu_dt) * 1e6);
+    // max_imu_dt is validated in (0, 1] s: a 32-bit conversion (no double arithmetic)
+    max_imu_dt_us_ = static_cast<std::int32_t>(options.ekf.max_imu_dt * Scalar(1000000));
     if (max_imu_dt_us_ < 1) max_imu_dt_us_ = 1;
     initialized_at_ = Time(0);
     initial_poses_ = 0;
-    // The time options in integer microseconds (validated above: finite, bounded).
-    Time::from_seconds(options.pose_timeout, &pose_timeout_);
-    Time::from_seconds(options.descent_timeout, &descent_timeout_);
-    Time::from_seconds(options.failure_detection_time, &failure_detection_time_);
-    Time::from_seconds(options.max_imu_gap, &max_imu_gap_);
-    Time::from_seconds(options.reference_timeout, &reference_timeout_);
-    Time::from_seconds(options.max_time_jump, &max_time_jump_);
-    Time::from_seconds(options.imu_timeout, &imu_timeout_);
     resync_run_ = 0;
     resynced_ = false;
     clock_jump_ = false;
@@ -855,7 +852,7 @@ class AutopilotCore {
         continue;
       }
       if (below_since_[i] == kNever) below_since_[i] = t.us;
-      if (t.us - below_since_[i] >= failure_detection_time_.us) found |= 1u << i;
+      if (t.us - below_since_[i] >= options_.failure_detection_time.us) found |= 1u << i;
     }
     *found_now = found;
     return Status::kOk;
@@ -900,8 +897,8 @@ class AutopilotCore {
     // more, runs at the previous tick's time. Ticks that go on while the IMU is silent stay
     // near the previous one and are kept (the watchdog's descent runs on them).
     if (kHasEkf && external == nullptr && have_imu_ && valid_time(t) &&
-        ((t.us - last_imu_t_.us > max_time_jump_.us && (!have_tick_ || t.us - last_tick_t_.us > max_time_jump_.us)) ||
-         last_imu_t_.us - t.us > max_time_jump_.us)) {
+        ((t.us - last_imu_t_.us > options_.max_time_jump.us && (!have_tick_ || t.us - last_tick_t_.us > options_.max_time_jump.us)) ||
+         last_imu_t_.us - t.us > options_.max_time_jump.us)) {
       apf |= kApClockJump | kApTimeNotIncreasing;
       t = have_tick_ ? last_tick_t_ : last_imu_t_;
     }
@@ -938,7 +935,7 @@ class AutopilotCore {
     }
     out.state = state;
     // --- the IMU watchdog ------------------------------------------------------------------
-    const bool imu_stale = kHasEkf && external == nullptr && t.us - last_imu_t_.us > imu_timeout_.us;
+    const bool imu_stale = kHasEkf && external == nullptr && t.us - last_imu_t_.us > options_.imu_timeout.us;
     if (imu_stale && !imu_gap_) {  // the descent starts where the vehicle was estimated
       imu_gap_ = true;
       imu_gap_t0_ = t;
@@ -956,7 +953,7 @@ class AutopilotCore {
     AutopilotMode mode = AutopilotMode::kTracking;
     const char* reason = "tracking the trajectory";
     const std::int64_t pose_age = t.us - last_pose_time().us;
-    const bool stale = external == nullptr && pose_age > pose_timeout_.us;
+    const bool stale = external == nullptr && pose_age > options_.pose_timeout.us;
     if (stale && !pose_gap_) {  // the outage begins: brake to a stop, then hold there
       pose_gap_ = true;
       descent_ = false;
@@ -993,7 +990,7 @@ class AutopilotCore {
       state.v_W = ref.v;
       state.a_W = ref.a;
       state.w_B.setZero();
-    } else if (stale && pose_age > descent_timeout_.us) {
+    } else if (stale && pose_age > options_.descent_timeout.us) {
       if (!descent_) {
         descent_ = true;
         descent_start_ = t;
@@ -1035,7 +1032,7 @@ class AutopilotCore {
       } else if (!inside) {
         reason = "waiting for the trajectory's start time: holding its start";
       }
-    } else if (stream_ && t.us - stream_t_.us <= reference_timeout_.us) {
+    } else if (stream_ && t.us - stream_t_.us <= options_.reference_timeout.us) {
       ref = stream_ref_;  // the caller's reference, as given (set_reference)
       ref.follow_heading = false;
       reason = "following the caller's reference";
@@ -1145,7 +1142,7 @@ class AutopilotCore {
   // An event stamped more than max_time_jump ahead of the IMU clock (counted as such; the
   // caller counts the rejection itself).
   bool ahead_of_clock(Time t) {
-    if (!(have_imu_ && t.us - last_imu_t_.us > max_time_jump_.us)) return false;
+    if (!(have_imu_ && t.us - last_imu_t_.us > options_.max_time_jump.us)) return false;
     ++counters_.time_rejected;
     clock_jump_ = true;
     return true;
@@ -1388,11 +1385,8 @@ class AutopilotCore {
   bool pose_gap_ = false;
   bool descent_ = false;
   Time descent_start_;
-  // the time options in microseconds (configure)
-  Time pose_timeout_, descent_timeout_, failure_detection_time_, max_imu_gap_;
-  std::int64_t max_imu_dt_us_ = 100000;
-  // the IMU clock's rules (max_time_jump, clock_resync_samples, imu_timeout)
-  Time max_time_jump_, imu_timeout_;
+  std::int64_t max_imu_dt_us_ = 100000;  // options_.ekf.max_imu_dt in microseconds (configure)
+  // the IMU clock's rules (options_: max_time_jump, clock_resync_samples, imu_timeout)
   int resync_run_ = 0;       // consecutive refused samples consistent with each other
   Time resync_last_;         // the newest of them
   bool resynced_ = false;    // the clock restarted since the last tick
@@ -1428,7 +1422,6 @@ class AutopilotCore {
   bool stream_ = false;                  // set_reference(): the caller's reference is flown
   Time stream_t_;
   FlatReference<Scalar> stream_ref_;
-  Time reference_timeout_;
   Vector3 approach_p0_ = Vector3::Zero(), approach_dir_ = Vector3::UnitX();
   Scalar approach_L_ = Scalar(0);        // 0: no approach
   Scalar approach_V_ = Scalar(0), approach_Ta_ = Scalar(0), approach_T_ = Scalar(0);

@@ -57,9 +57,12 @@ struct ControlChainOptions {
 
   FLATRATE_COLD Error validate() const {
     for (int i = 0; i < ControllerGains::kCount; ++i) {
-      double v = 0;
-      gains.get(ControllerGains::name(i), &v);
-      if (!(math::finite(v) && v >= 0))
+      double d = 0;
+      gains.get(ControllerGains::name(i), &d);
+      // checked as the controllers use it, in Scalar (a float build then needs no software
+      // double comparison): a gain beyond float's range is refused as infinite there
+      const Scalar v = static_cast<Scalar>(d);
+      if (!(math::finite(v) && v >= Scalar(0)))
         return make_error(Status::kInvalidArgument, "control chain: gain %s must be finite and >= 0",
                           ControllerGains::name(i));
     }

@@ -116,7 +116,7 @@ struct PoseEkfOptions {
       if (!is_finite(nonneg[i]) || nonneg[i] < Scalar(0)) {
         return make_error(Status::kInvalidArgument,
                           "PoseEkfOptions.%s = %g must be finite and >= 0", nonneg_names[i],
-                          static_cast<double>(nonneg[i]));
+                          message_arg(nonneg[i]));
       }
     }
     const Scalar pos[] = {position_sigma, attitude_sigma, max_imu_dt, quaternion_norm_tolerance};
@@ -126,33 +126,33 @@ struct PoseEkfOptions {
       if (!is_finite(pos[i]) || !(pos[i] > Scalar(0))) {
         return make_error(Status::kInvalidArgument,
                           "PoseEkfOptions.%s = %g must be finite and > 0", pos_names[i],
-                          static_cast<double>(pos[i]));
+                          message_arg(pos[i]));
       }
     }
     if (!(is_finite(pose_latency) && pose_latency >= Scalar(0) && pose_latency <= Scalar(10)))
       return make_error(Status::kInvalidArgument, "PoseEkfOptions.pose_latency = %g must be in [0, 10] s",
-                        static_cast<double>(pose_latency));
+                        message_arg(pose_latency));
     if (!(covariance_stride >= 1 && covariance_stride <= 16))
       return make_error(Status::kInvalidArgument, "PoseEkfOptions.covariance_stride = %d must be in [1, 16] samples",
                         covariance_stride);
     if (!(noise_adaptation_limit >= Scalar(1) && noise_adaptation_limit <= Scalar(1e8)))
       return make_error(Status::kInvalidArgument, "PoseEkfOptions.noise_adaptation_limit = %g must be in [1, 1e8]",
-                        static_cast<double>(noise_adaptation_limit));
+                        message_arg(noise_adaptation_limit));
     if (!(reinit_after_gated >= 0 && reinit_after_gated <= 1000))
       return make_error(Status::kInvalidArgument, "PoseEkfOptions.reinit_after_gated = %d must be in [0, 1000]",
                         reinit_after_gated);
     if (!(max_imu_dt <= Scalar(1)))
       return make_error(Status::kInvalidArgument, "PoseEkfOptions.max_imu_dt = %g must be <= 1 s",
-                        static_cast<double>(max_imu_dt));
+                        message_arg(max_imu_dt));
     if (gate_chi2_pose != gate_chi2_pose || !(gate_chi2_pose > Scalar(0))) {
       return make_error(Status::kInvalidArgument,
                         "PoseEkfOptions.gate_chi2_pose = %g must be > 0 (or +inf)",
-                        static_cast<double>(gate_chi2_pose));
+                        message_arg(gate_chi2_pose));
     }
     if (gate_chi2_position != gate_chi2_position || !(gate_chi2_position > Scalar(0))) {
       return make_error(Status::kInvalidArgument,
                         "PoseEkfOptions.gate_chi2_position = %g must be > 0 (or +inf)",
-                        static_cast<double>(gate_chi2_position));
+                        message_arg(gate_chi2_position));
     }
     return ok_error();
   }
