@@ -29,12 +29,15 @@ set(FW_OPT -O2 CACHE STRING "optimization level: -O2 or -Os")
 # FLATRATE_BASELINES=0: the firmware flies the inversion controller only (outer_loop.hpp).
 # FLATRATE_NO_PRINTF: make_error and Message::set format with flatrate's own formatter (status.hpp),
 # not newlib's printf family (3 KB of code with malloc behind it).
+# FLATRATE_ROTOR_CAPACITY=6: the replay flies a quadrotor and a hexacopter; the runtime-sized
+# types (the geometry, the Autopilot's control chain) hold 6 rotors, not 16 (rotor_geometry.hpp):
+# 1.1 KB less code, 2.7 KB less RAM per autopilot, the allocation's stack frames for 6 rotors.
 # -fno-partial-inlining -fno-schedule-insns2: smaller code (1.1 KB) at no cost in instructions;
 # --param=early-inlining-insns=3 (GCC's -O2 default 6): the early inliner takes fewer of Eigen's
 # small wrappers before the IPA inliner weighs them with the whole program in view (2.6 KB less,
 # about 400 more instructions per 1 kHz loop; bench/README.md, the .text table). None of them
 # changes what is computed.
-set(FW_FLAGS ${FW_OPT} -fno-partial-inlining -fno-schedule-insns2 --param=early-inlining-insns=3 -DNDEBUG -DFLATRATE_BASELINES=0 -DFLATRATE_NO_PRINTF -ffp-contract=${FW_FP_CONTRACT} -fno-math-errno -fno-exceptions -fno-rtti -Wall -Wextra)
+set(FW_FLAGS ${FW_OPT} -DFLATRATE_ROTOR_CAPACITY=6 -fno-partial-inlining -fno-schedule-insns2 --param=early-inlining-insns=3 -DNDEBUG -DFLATRATE_BASELINES=0 -DFLATRATE_NO_PRINTF -ffp-contract=${FW_FP_CONTRACT} -fno-math-errno -fno-exceptions -fno-rtti -Wall -Wextra)
 set(CMAKE_CXX_FLAGS_RELEASE "")
 
 # Which time the Autopilot's API takes (api_time.hpp): integer microseconds (flatrate::Time) once

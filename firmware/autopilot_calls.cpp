@@ -74,7 +74,7 @@ int on_imu(ApiTime t, const float* w, const float* f) {
   return static_cast<int>(ap<R>().on_imu(t, Eigen::Vector3f(w[0], w[1], w[2]), Eigen::Vector3f(f[0], f[1], f[2])));
 }
 
-// hold, follow and on_pose are the rotor-count-independent core's (detail::AutopilotCore, the
+// hold, follow, on_pose and on_rotor_speeds are the rotor-count-independent core's (detail::AutopilotCore, the
 // base of both Autopilots): one out-of-line body each for both vehicles.
 using Core = flatrate::detail::AutopilotCore<float, Ap6::Ekf>;
 static_assert(std::is_base_of<Core, Ap6>::value && std::is_base_of<Core, Ap4>::value, "one core for both");
@@ -107,9 +107,13 @@ int on_pose(ApiTime t, const float* p, const float* q) {
   return on_pose_core(ap<R>(), t, p, q);
 }
 
+__attribute__((noinline)) int on_rotor_speeds_core(Core& core, ApiTime t, const float* n, int num) {
+  return static_cast<int>(core.on_rotor_speeds(t, n, num));
+}
+
 template <int R>
 int on_rotor_speeds(ApiTime t, const float* n, int num) {
-  return static_cast<int>(ap<R>().on_rotor_speeds(t, n, num));
+  return on_rotor_speeds_core(ap<R>(), t, n, num);
 }
 
 template <int R>

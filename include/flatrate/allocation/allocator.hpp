@@ -192,8 +192,7 @@ class Allocator {
     n2v.noalias() = P_.lazyProduct(u);
     Scalar* const n2 = n2v.data();
     bool fits = true;
-    FLATRATE_UNROLL
-    for (int i = 0; i < n; ++i) fits &= (n2[i] >= eff_.lo(i)) & (n2[i] <= eff_.hi(i));
+    for_each_rotor(n, [&](int i) { fits &= (n2[i] >= eff_.lo(i)) & (n2[i] <= eff_.hi(i)); });
     std::uint32_t saturated = 0;
     if (!fits && !infeasible_)  // the method's slow path, in the policy's order
       saturated = allocation::Desaturation<Scalar, Rotors>::run(eff_, P_, kAxesAll & ~dropped_, kSaturationPriority,
@@ -201,8 +200,7 @@ class Allocator {
                                                                  &res.tie_break);
     if (!fits && infeasible_)
       for (int i = 0; i < n; ++i) n2[i] = Scalar(0);
-    FLATRATE_UNROLL
-    for (int i = 0; i < n; ++i) res.n(i) = math::safe_sqrt(n2[i]);
+    for_each_rotor(n, [&](int i) { res.n(i) = math::safe_sqrt(n2[i]); });
     // achieved u_i = B n^2 (eq 18 with the parameters in use). Unsaturated with all four
     // axes kept, B B^+ = I (full row rank), so it is u_i itself up to round-off.
     if (fits && dropped_ == 0u) {
@@ -221,6 +219,20 @@ class Allocator {
     else
       res.status = (saturated | dropped_) != 0u ? Status::kLimited : Status::kOk;
     return res;
+  }
+
+  // The hot loops over the rotors: unrolled for a fixed count (the loop overhead was a tenth
+  // of the control step); a run-time count stays a loop (unrolled to 16 trips, allocate() was
+  // 3.2 KB of code on a Cortex-M4F, 0.8 KB as a loop; docs/embedded.md).
+  template <class F>
+  static void for_each_rotor(int n, F&& f) {
+    if constexpr (Rotors != Eigen::Dynamic) {
+      (void)n;
+      FLATRATE_UNROLL
+      for (int i = 0; i < Rotors; ++i) f(i);
+    } else {
+      for (int i = 0; i < n; ++i) f(i);
+    }
   }
 
   // The effectiveness for the current k and mask, then the policy's axis choice.

@@ -37,6 +37,8 @@ enum AxisBit : std::uint32_t {
 /// or Eigen::Dynamic for up to kMaxRotors.
 template <class Scalar = double, int Rotors = Eigen::Dynamic>
 struct NominalEffectiveness {
+  static_assert(Rotors == Eigen::Dynamic || (Rotors >= 1 && Rotors <= kMaxRotors),
+                "a fixed rotor count must be within 1..kMaxRotors (FLATRATE_ROTOR_CAPACITY)");
   static constexpr int kCapacity = Rotors == Eigen::Dynamic ? kMaxRotors : Rotors;
   using Vector4 = Eigen::Matrix<Scalar, 4, 1>;
   using Matrix = Eigen::Matrix<Scalar, 4, Rotors, Eigen::ColMajor, 4, kCapacity>;
@@ -125,9 +127,11 @@ EffectivenessView<Scalar> view_of(const Effectiveness<Scalar, Rotors>& e) {
 namespace allocation {
 
 /// The storage capacity (rotors) the rotor-count-independent code is compiled for: one body
-/// for every rotor count up to 6, one for 7 and 8, one up to kMaxRotors (and Eigen::Dynamic).
+/// for every rotor count up to 6, one for 7 and 8, one up to kMaxRotors (and Eigen::Dynamic);
+/// never above kMaxRotors (a build with FLATRATE_ROTOR_CAPACITY 6 has one class).
 constexpr int capacity_class(int rotors) {
-  return rotors == Eigen::Dynamic || rotors > 8 ? kMaxRotors : (rotors > 6 ? 8 : 6);
+  const int c = rotors == Eigen::Dynamic || rotors > 8 ? kMaxRotors : (rotors > 6 ? 8 : 6);
+  return c < kMaxRotors ? c : kMaxRotors;
 }
 
 /// make_effectiveness() on pointers (num rotors; A, B_geometry, B, An 4 x num column-major).

@@ -8,6 +8,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <array>
 #include <cmath>
 
@@ -17,7 +18,17 @@ namespace flatrate {
 
 /// Largest number of rotors a geometry can hold. Storage is fixed so that a
 /// geometry (and everything built from it) lives without heap memory.
-constexpr int kMaxRotors = 16;
+///
+/// FLATRATE_ROTOR_CAPACITY (default 16, the C ABI's FLATRATE_MAX_ROTORS) sets it for a build
+/// that flies smaller airframes only: firmware for quadrotors and hexacopters defines 6, and
+/// every runtime-sized type (RotorGeometry, Allocator<Scalar>, ControlChain<Scalar>, the
+/// Autopilot's chain) then holds, computes and stacks for 6 rotors, not 16 (docs/embedded.md).
+/// Define it the same in every translation unit that includes flatrate, as FLATRATE_BASELINES.
+#ifndef FLATRATE_ROTOR_CAPACITY
+#define FLATRATE_ROTOR_CAPACITY 16
+#endif
+constexpr int kMaxRotors = FLATRATE_ROTOR_CAPACITY;
+static_assert(kMaxRotors >= 4 && kMaxRotors <= 32, "FLATRATE_ROTOR_CAPACITY: 4 to 32 rotors (masks are 32 bits)");
 
 /// The range of vehicle masses validate() accepts [kg]: below a gram or above ten tonnes a
 /// "multicopter" is a typing error (mass 1e-300 once loaded and crashed at t = 0), and the
@@ -123,13 +134,19 @@ FLATRATE_COLD Error validate(const RotorGeometry<Scalar>& g) {
   if (!(g.mass >= Scalar(kMinVehicleMass) && g.mass <= Scalar(kMaxVehicleMass)))
     return make_error(Status::kInvalidArgument, "vehicle mass %g kg is outside [%g, %g] kg",
                       message_arg(g.mass), kMinVehicleMass, kMaxVehicleMass);
-  if (!g.inertia.allFinite())
-    return make_error(Status::kInvalidArgument, "vehicle inertia is not finite");
-  const Scalar asym = (g.inertia - g.inertia.transpose()).cwiseAbs().maxCoeff();
-  if (asym > Scalar(1e-6) * g.inertia.cwiseAbs().maxCoeff())
+  // (the 3 x 3 checks as plain loops: configuration code, compiled for size on a
+  // microcontroller, where Eigen's unrolled expressions were 0.6 KB of it; docs/embedded.md)
+  const auto& J = g.inertia;
+  Scalar asym = Scalar(0), largest = Scalar(0);  // max |J - J^T|, max |J|
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) {
+      if (!isfinite(J(i, j))) return make_error(Status::kInvalidArgument, "vehicle inertia is not finite");
+      asym = std::max(asym, abs(J(i, j) - J(j, i)));
+      largest = std::max(largest, abs(J(i, j)));
+    }
+  if (asym > Scalar(1e-6) * largest)
     return make_error(Status::kInvalidArgument, "vehicle inertia is not symmetric");
   // Sylvester's criterion: leading principal minors positive.
-  const auto& J = g.inertia;
   const Scalar m1 = J(0, 0);
   const Scalar m2 = J(0, 0) * J(1, 1) - J(0, 1) * J(1, 0);
   const Scalar m3 = J(0, 0) * (J(1, 1) * J(2, 2) - J(1, 2) * J(2, 1)) -
@@ -142,17 +159,19 @@ FLATRATE_COLD Error validate(const RotorGeometry<Scalar>& g) {
     // M = c trace I - J positive semidefinite: every principal minor >= 0 (with round-off slack).
     const Scalar c = Scalar((1.0 + kInertiaTriangleSlack) / (2.0 + kInertiaTriangleSlack));
     const Scalar t = c * J.trace();
-    const Eigen::Matrix<Scalar, 3, 3> M = Eigen::Matrix<Scalar, 3, 3>::Identity() * t - J;
+    Scalar M[3][3];
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) M[i][j] = (i == j ? t : Scalar(0)) - J(i, j);
     const Scalar eps = Scalar(64) * Eigen::NumTraits<Scalar>::epsilon();
-    bool psd = M.diagonal().minCoeff() >= -eps * t;
+    bool psd = std::min(M[0][0], std::min(M[1][1], M[2][2])) >= -eps * t;
     for (int i = 0; i < 3 && psd; ++i) {
       const int a = (i + 1) % 3, b = (i + 2) % 3;
-      psd = M(a, a) * M(b, b) - M(a, b) * M(b, a) >= -eps * t * t;
+      psd = M[a][a] * M[b][b] - M[a][b] * M[b][a] >= -eps * t * t;
     }
     // the determinant by cofactors: this header includes only Eigen/Core (no LU's determinant())
-    const Scalar det = M(0, 0) * (M(1, 1) * M(2, 2) - M(1, 2) * M(2, 1)) -
-                       M(0, 1) * (M(1, 0) * M(2, 2) - M(1, 2) * M(2, 0)) +
-                       M(0, 2) * (M(1, 0) * M(2, 1) - M(1, 1) * M(2, 0));
+    const Scalar det = M[0][0] * (M[1][1] * M[2][2] - M[1][2] * M[2][1]) -
+                       M[0][1] * (M[1][0] * M[2][2] - M[1][2] * M[2][0]) +
+                       M[0][2] * (M[1][0] * M[2][1] - M[1][1] * M[2][0]);
     if (psd) psd = det >= -eps * t * t * t;
     if (!psd)
       return make_error(Status::kInvalidArgument,

@@ -329,8 +329,8 @@ namespace detail {
 /// Everything of the Autopilot that does not depend on the rotor count: the estimator, the
 /// clock rules, the reference (trajectory, hand-over, hold, braking, approach, the caller's
 /// stream), the modes and the rotor-failure detection. Autopilot<Scalar, Rotors, Estimator>
-/// adds the control chain (its allocation is sized by Rotors) on top; firmware that flies
-/// vehicles with different rotor counts links this part once (docs/embedded.md).
+/// adds the control chain on top, itself runtime-sized (Autopilot::Chain): firmware that flies
+/// vehicles with different rotor counts links all of it once (docs/embedded.md).
 template <class Scalar, class Estimator>
 class AutopilotCore {
  public:
@@ -338,6 +338,8 @@ class AutopilotCore {
   using Quaternion = Eigen::Quaternion<Scalar>;
   using Options = AutopilotOptions<Scalar>;
   using Ekf = Estimator;
+  /// The control chain: runtime-sized for every Autopilot (see the Autopilot's comment).
+  using Chain = ControlChain<Scalar>;
   /// True when the Autopilot runs its own EKF.
   static constexpr bool kHasEkf = !std::is_same<Estimator, ExternalEstimator>::value;
   /// hold() refuses points farther than this from the origin on any axis [m] (1000 km: a
@@ -351,6 +353,47 @@ class AutopilotCore {
   bool configured() const { return configured_; }
   const Options& options() const { return options_; }
   int num_rotors() const { return num_; }
+
+  /// Measured rotor speeds [rad/s] at t (num must equal the rotor count): rotor-failure
+  /// detection (options.detect_rotor_failures), and with the INDI outer loop and
+  /// options.indi_measured_rotors the correction of its motor model (ControlChain::observe_rotor_speeds). kInvalidArgument (rejected, counted) for a
+  /// wrong count or non-finite or negative values; kLimited when a failure was detected now.
+  Status on_rotor_speeds(Time t, const Scalar* n, int num) {
+    std::uint32_t found = 0;
+    const Status s = detect_failures(t, n, num, &found);
+    if (s == Status::kOk) chain_.observe_rotor_speeds(n, num);  // INDI's rotors' side (others: no-op)
+    if (found == 0u) return s;
+    detected_ |= found;
+    chain_.set_failure_mask_status(failure_mask_ | found);  // found names only its rotors
+    failure_mask_ |= found;
+    below_since_reset();
+    set_brake_jerk();  // the rate bound follows the rotors left
+    return Status::kLimited;
+  }
+  /// on_rotor_speeds() with t in seconds (host convenience).
+  Status on_rotor_speeds(double t, const Scalar* n, int num) {
+    return on_rotor_speeds(from_seconds(t), n, num);
+  }
+
+  /// Rotors known to have failed (bit i: rotor i+1); 0 clears. kInvalidArgument (nothing
+  /// changes) for bits naming rotors the vehicle does not have; kLimited when axes were
+  /// given up; kInfeasible when no rotor set is left that can make thrust, or the rotors left
+  /// cannot hover (the mask is in use all the same: the ticks say kInfeasible).
+  Error set_failure_mask(std::uint32_t mask) {
+    if (!configured_) return error_text(Status::kNotAvailable, "autopilot: configure() first");
+    const std::uint32_t valid = num_ >= 32 ? ~0u : ((1u << num_) - 1u);
+    if ((mask & ~valid) != 0u)
+      return failure_mask_beyond("autopilot", mask, num_);
+    return apply_failure_mask(mask);
+  }
+
+  const Allocator<Scalar>& allocator() const { return chain_.allocator(); }
+  /// The control chain (outer loop, rate loop, allocation) and its vehicle model.
+  const Chain& chain() const { return chain_; }
+  /// The roll/pitch rate bound of the inversion loop (AutopilotOptions::rate_brake_angle) [rad/s].
+  Scalar rate_limit_xy() const { return chain_.rate_limit_xy(); }
+  /// The smallest roll/pitch angular acceleration the allocation achieves at hover [rad/s^2].
+  Scalar roll_pitch_authority() const { return chain_.roll_pitch_authority(); }
 
   /// Start the estimate at a known state at time t (sigmas from the options).
   FLATRATE_COLD Error initialize(Time t, const Vector3& p_W, const Quaternion& q_WB,
@@ -783,6 +826,71 @@ class AutopilotCore {
 
  protected:
   ~AutopilotCore() = default;
+
+  // configure() of an Autopilot for `rotors` rotors (Eigen::Dynamic: any count).
+  FLATRATE_COLD Error configure_chain(const RotorGeometry<Scalar>& geometry, const Options& options, int rotors) {
+    Error e = options.validate();
+    if (!e.ok()) return e;
+    // The vehicle, derived once (VehicleModel), and the one control chain on it.
+    VehicleModel<Scalar> model;
+    e = model.build(geometry, options.vehicle());
+    if (!usable(e.status)) return e;
+    if (rotors != Eigen::Dynamic && model.num_rotors() != rotors)
+      return make_error(Status::kInvalidArgument, "autopilot built for %d rotors, geometry has %d", rotors,
+                        model.num_rotors());
+    e = chain_.configure(model, options.chain());
+    if (!e.ok()) return e;
+    e = configure_core(geometry, options);
+    if (!e.ok()) return e;
+    chain_.reset();
+    set_brake_jerk();
+    return ok_error();
+  }
+
+  Error apply_failure_mask(std::uint32_t mask) {
+    const Error e = chain_.set_failure_mask(mask);
+    failure_mask_ = mask;
+    below_since_reset();
+    set_brake_jerk();  // the rate bound follows the rotors left
+    return e;
+  }
+  // The braking reference's jerk: half the roll/pitch rate bound turning the thrust g.
+  void set_brake_jerk() { brake_jerk_limit_ = Scalar(0.5) * Scalar(kGravity) * chain_.rate_limit_xy(); }
+
+  // One tick (the Autopilot's tick() for every rotor count: one body, out of line): the report
+  // and the rotor speed commands n[0, num_rotors()), which the caller zeroed (not configured:
+  // left so).
+  FLATRATE_NOINLINE void step_into(Time t, const VehicleState<Scalar>* external, AutopilotReport<Scalar>* out,
+                                   Scalar* n) {
+    TickPlan plan;
+    switch (prepare_tick(t, external, chain_.allocator().dropped_axes(), out, &plan)) {
+      case TickStage::kNotConfigured:
+        return;
+      case TickStage::kWaiting:
+        // idle: every live rotor at n_min (the motors armed, no lift to speak of)
+        for (int i = 0; i < num_; ++i) n[i] = ((failure_mask_ >> i) & 1u) ? Scalar(0) : geometry_.rotor(i).n_min;
+        out->u_i.setZero();
+        out->achieved.setZero();
+        remember(n);
+        return;
+      case TickStage::kFly:
+        break;
+    }
+    // --- outer loop, rate loop, allocation: the one chain ----------------------------------
+    const ControlChainOutput<Scalar> c = chain_.step(plan.ref, plan.state, plan.dt);
+    for (int i = 0; i < num_; ++i) n[i] = c.n(i);
+    out->rate_thrust = c.rate_thrust;
+    out->u_i = c.u_i;
+    out->achieved = c.achieved;
+    out->flags = c.flags;
+    out->saturated = c.saturated;
+    out->dropped = c.dropped;
+    finish_tick(plan, c.status, c.saturated, c.status == Status::kInfeasible && chain_.allocator().cannot_hover(), out);
+    remember(n);
+  }
+  void remember(const Scalar* n) {
+    for (int i = 0; i < num_; ++i) last_n_cmd_[i] = n[i];
+  }
 
   // configure(), after the control chain took the vehicle: the estimator's options, the time
   // options in integer microseconds, and everything reset (the estimate, the reference, the
@@ -1374,6 +1482,7 @@ class AutopilotCore {
   RotorGeometry<Scalar> geometry_;
   int num_ = 0;
   bool configured_ = false;
+  Chain chain_;  // outer loop, rate loop, allocation on the vehicle model
   Estimator ekf_;  // the pose EKF, or nothing (ExternalEstimator)
   // estimate
   bool estimate_ok_ = false;
@@ -1440,8 +1549,16 @@ class AutopilotCore {
 }  // namespace detail
 
 /// The onboard stack. Scalar float or double; Rotors the rotor count when fixed at compile
-/// time, or Eigen::Dynamic (default) for up to kMaxRotors; Estimator the pose EKF (default) or
+/// time (the output's size; configure() refuses a geometry with another count), or
+/// Eigen::Dynamic (default) for up to kMaxRotors; Estimator the pose EKF (default) or
 /// ExternalEstimator.
+///
+/// The control chain inside is the runtime-sized one (ControlChain<Scalar>) whatever Rotors is:
+/// Autopilot<float, 4> and Autopilot<float, 6> share every line of the chain's code, the C
+/// ABI's too. Measured (docs/embedded.md, bench/README.md): the Cortex-M4F program with both
+/// vehicles 2.9 KB of code smaller, the 1 kHz loop about 3 % more instructions on x86 and on the
+/// M4F, 1.7 KB more RAM per float autopilot (16-rotor storage). A caller who wants the
+/// fixed-size chain alone uses ControlChain<Scalar, Rotors> directly.
 template <class Scalar = double, int Rotors = Eigen::Dynamic, class Estimator = PoseEkf<Scalar>>
 class Autopilot : public detail::AutopilotCore<Scalar, Estimator> {
   using Core = detail::AutopilotCore<Scalar, Estimator>;
@@ -1459,61 +1576,8 @@ class Autopilot : public detail::AutopilotCore<Scalar, Estimator> {
   /// Configure for a vehicle (validated) with options. Resets everything: the estimate, the
   /// reference (none), the failure mask. On error nothing changes.
   FLATRATE_COLD Error configure(const RotorGeometry<Scalar>& geometry, const Options& options = Options()) {
-    Error e = options.validate();
-    if (!e.ok()) return e;
-    // The vehicle, derived once (VehicleModel), and the one control chain on it.
-    VehicleModel<Scalar, Rotors> model;
-    e = model.build(geometry, options.vehicle());
-    if (!usable(e.status)) return e;
-    e = chain_.configure(model, options.chain());
-    if (!e.ok()) return e;
-    e = this->configure_core(geometry, options);
-    if (!e.ok()) return e;
-    chain_.reset();
-    set_brake_jerk();
-    return ok_error();
+    return this->configure_chain(geometry, options, Rotors);
   }
-
-  /// Measured rotor speeds [rad/s] at t (num must equal the rotor count): rotor-failure
-  /// detection (options.detect_rotor_failures), and with the INDI outer loop and
-  /// options.indi_measured_rotors the correction of its motor model (ControlChain::observe_rotor_speeds). kInvalidArgument (rejected, counted) for a
-  /// wrong count or non-finite or negative values; kLimited when a failure was detected now.
-  Status on_rotor_speeds(Time t, const Scalar* n, int num) {
-    std::uint32_t found = 0;
-    const Status s = this->detect_failures(t, n, num, &found);
-    if (s == Status::kOk) chain_.observe_rotor_speeds(n, num);  // INDI's rotors' side (others: no-op)
-    if (found == 0u) return s;
-    this->detected_ |= found;
-    chain_.set_failure_mask_status(this->failure_mask_ | found);  // found names only its rotors
-    this->failure_mask_ |= found;
-    this->below_since_reset();
-    set_brake_jerk();  // the rate bound follows the rotors left
-    return Status::kLimited;
-  }
-  /// on_rotor_speeds() with t in seconds (host convenience).
-  Status on_rotor_speeds(double t, const Scalar* n, int num) {
-    return on_rotor_speeds(Core::from_seconds(t), n, num);
-  }
-
-  /// Rotors known to have failed (bit i: rotor i+1); 0 clears. kInvalidArgument (nothing
-  /// changes) for bits naming rotors the vehicle does not have; kLimited when axes were
-  /// given up; kInfeasible when no rotor set is left that can make thrust, or the rotors left
-  /// cannot hover (the mask is in use all the same: the ticks say kInfeasible).
-  Error set_failure_mask(std::uint32_t mask) {
-    if (!this->configured_) return error_text(Status::kNotAvailable, "autopilot: configure() first");
-    const std::uint32_t valid = this->num_ >= 32 ? ~0u : ((1u << this->num_) - 1u);
-    if ((mask & ~valid) != 0u)
-      return failure_mask_beyond("autopilot", mask, this->num_);
-    return apply_failure_mask(mask);
-  }
-
-  const Allocator<Scalar, Rotors>& allocator() const { return chain_.allocator(); }
-  /// The control chain (outer loop, rate loop, allocation) and its vehicle model.
-  const ControlChain<Scalar, Rotors>& chain() const { return chain_; }
-  /// The roll/pitch rate bound of the inversion loop (AutopilotOptions::rate_brake_angle) [rad/s].
-  Scalar rate_limit_xy() const { return chain_.rate_limit_xy(); }
-  /// The smallest roll/pitch angular acceleration the allocation achieves at hover [rad/s^2].
-  Scalar roll_pitch_authority() const { return chain_.roll_pitch_authority(); }
 
   /// One control step at time t on the EKF's estimate (ExternalEstimator: waiting).
   Output tick(Time t) { return step(t, nullptr); }
@@ -1530,59 +1594,12 @@ class Autopilot : public detail::AutopilotCore<Scalar, Estimator> {
   }
 
  private:
-  Error apply_failure_mask(std::uint32_t mask) {
-    const Error e = chain_.set_failure_mask(mask);
-    this->failure_mask_ = mask;
-    this->below_since_reset();
-    set_brake_jerk();  // the rate bound follows the rotors left
-    return e;
-  }
-  // The braking reference's jerk: half the roll/pitch rate bound turning the thrust g.
-  void set_brake_jerk() { this->brake_jerk_limit_ = Scalar(0.5) * Scalar(kGravity) * chain_.rate_limit_xy(); }
-
-  // Idle: every live rotor at n_min (the motors armed, no lift to speak of).
-  void idle(Output* out) const {
-    out->n.setZero(this->num_);
-    for (int i = 0; i < this->num_; ++i)
-      out->n(i) = ((this->failure_mask_ >> i) & 1u) ? Scalar(0) : this->geometry_.rotor(i).n_min;
-    out->u_i.setZero();
-    out->achieved.setZero();
-  }
-
   Output step(Time t, const VehicleState<Scalar>* external) {
     Output out;
-    typename Core::TickPlan plan;
-    switch (this->prepare_tick(t, external, chain_.allocator().dropped_axes(), &out, &plan)) {
-      case Core::TickStage::kNotConfigured:
-        out.n.setZero(Rotors == Eigen::Dynamic ? 0 : kCapacity);
-        return out;
-      case Core::TickStage::kWaiting:
-        idle(&out);
-        remember(out);
-        return out;
-      case Core::TickStage::kFly:
-        break;
-    }
-    // --- outer loop, rate loop, allocation: the one chain ----------------------------------
-    const ControlChainOutput<Scalar, Rotors> c = chain_.step(plan.ref, plan.state, plan.dt);
-    out.n = c.n;
-    out.rate_thrust = c.rate_thrust;
-    out.u_i = c.u_i;
-    out.achieved = c.achieved;
-    out.flags = c.flags;
-    out.saturated = c.saturated;
-    out.dropped = c.dropped;
-    this->finish_tick(plan, c.status, c.saturated,
-                      c.status == Status::kInfeasible && chain_.allocator().cannot_hover(), &out);
-    remember(out);
+    out.n.setZero(Rotors == Eigen::Dynamic ? this->num_ : kCapacity);
+    this->step_into(t, external, &out, out.n.data());
     return out;
   }
-
-  void remember(const Output& out) {
-    for (int i = 0; i < this->num_; ++i) this->last_n_cmd_[i] = out.n(i);
-  }
-
-  ControlChain<Scalar, Rotors> chain_;  // outer loop, rate loop, allocation on the vehicle model
 };
 
 
