@@ -181,7 +181,7 @@ class Allocator {
     res.n.resize(n);
     Vector4 u = u_in;
     bool bad_input = false;
-    if (!detail::all_finite_of<Scalar>(u)) {
+    if (FLATRATE_UNLIKELY(!detail::all_finite_of<Scalar>(u))) {
       for (int a = 0; a < 4; ++a)
         if (!math::finite(u(a))) u(a) = Scalar(0);
       bad_input = true;

@@ -1555,10 +1555,11 @@ class AutopilotCore {
 ///
 /// The control chain inside is the runtime-sized one (ControlChain<Scalar>) whatever Rotors is:
 /// Autopilot<float, 4> and Autopilot<float, 6> share every line of the chain's code, the C
-/// ABI's too. Measured (docs/embedded.md, bench/README.md): the Cortex-M4F program with both
-/// vehicles 2.9 KB of code smaller, the 1 kHz loop about 3 % more instructions on x86 and on the
-/// M4F, 1.7 KB more RAM per float autopilot (16-rotor storage). A caller who wants the
-/// fixed-size chain alone uses ControlChain<Scalar, Rotors> directly.
+/// ABI's too. Measured (docs/embedded.md, bench/README.md "`.text` below 64 KiB"): the
+/// Cortex-M4F program with both vehicles 4.8 KB of code smaller; the whole 1 kHz loop 5 % more
+/// instructions on x86 (4 564 -> 4 795, fixed 6 rotors) and 1-3 % more on the M4F; 1.6 KB
+/// more RAM per float autopilot at the default 16-rotor capacity (FLATRATE_ROTOR_CAPACITY 6:
+/// 1 KB less). A caller who wants the fixed-size chain alone uses ControlChain<Scalar, Rotors>.
 template <class Scalar = double, int Rotors = Eigen::Dynamic, class Estimator = PoseEkf<Scalar>>
 class Autopilot : public detail::AutopilotCore<Scalar, Estimator> {
   using Core = detail::AutopilotCore<Scalar, Estimator>;

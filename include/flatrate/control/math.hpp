@@ -32,6 +32,14 @@
 #define FLATRATE_UNROLL
 #endif
 
+/// A branch the control step almost never takes (a fault, an option off by default): laid out
+/// off the straight path. Measured on the control step (bench/README.md), not sprinkled.
+#if defined(__GNUC__)
+#define FLATRATE_UNLIKELY(x) __builtin_expect(!!(x), 0)
+#else
+#define FLATRATE_UNLIKELY(x) (x)
+#endif
+
 namespace flatrate {
 namespace math {
 

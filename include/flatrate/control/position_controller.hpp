@@ -189,11 +189,7 @@ class PositionController {
     // Rotor drag (Faessler et al. 2018, control/rotor_drag.hpp): the thrust vector also makes
     // R D R' v_ref, and its rotation the derivative of that. e_a compares with the measured
     // acceleration, which the drag is part of, so only the pseudo commands get the terms.
-    if (drag_.on()) {
-      const DragFeedForward<Scalar> ff = drag_.feedforward(R_WB, state.w_B, ref.v, ref.a);
-      u_a += ff.a;
-      u_j += ff.j;
-    }
+    if (FLATRATE_UNLIKELY(drag_.on())) add_drag(R_WB, state.w_B, ref, &u_a, &u_j);
 
     // --- guard the inputs ---------------------------------------------------------------
     // One branch for the common case. u_a and u_j are finite iff p, v, a, j of the reference
@@ -206,7 +202,7 @@ class PositionController {
                          detail::nan_probe(state.w_B);
     bool ref_ok = ref.yaw < Scalar(1e6) && ref.yaw > Scalar(-1e6);
     bool state_ok = true;
-    if (!(probe == Scalar(0))) {  // a non-finite input, or finite ones that overflowed
+    if (FLATRATE_UNLIKELY(!(probe == Scalar(0)))) {  // a non-finite input, or finite ones that overflowed
       ref_ok = ref_ok && detail::all_finite(ref.p) && detail::all_finite(ref.v) && detail::all_finite(ref.a) &&
                detail::all_finite(ref.j) && detail::all_finite(ref.snap) && math::finite(ref.yaw_rate) &&
                math::finite(ref.yaw_acceleration);
@@ -340,6 +336,14 @@ class PositionController {
   }
 
  private:
+  // The drag's terms added to the pseudo commands, out of the step's way: inline, even when
+  // not taken, the branch cost the control step 9-12 instructions (bench/README.md).
+  FLATRATE_NOINLINE void add_drag(const Matrix3& R_WB, const Vector3& w_B, const FlatReference<Scalar>& ref,
+                                  Vector3* u_a, Vector3* u_j) const {
+    const DragFeedForward<Scalar> ff = drag_.feedforward(R_WB, w_B, ref.v, ref.a);
+    *u_a += ff.a;
+    *u_j += ff.j;
+  }
   Gains gains_;
   Limits limits_;
   Scalar yaw_integral_ = Scalar(0);  // [rad s]
