@@ -1654,7 +1654,6 @@ class ReducedPairedSolve {
   using Rhs = typename Blk::Rhs;
   using RowC = Eigen::Matrix<double, 1, C>;
   using Xs = Eigen::Matrix<double, S, C, Eigen::RowMajor>;   // a vertex's x (all dimensions)
-  using Rm = Eigen::Matrix<double, S, NB>;                    // x = R z + s
   using Coef = Eigen::Matrix<double, D, C, Eigen::RowMajor>;
 
   /// Whether the paired basis applies: S = o - 1, no bubbles, both ends fully fixed, and a
@@ -1702,9 +1701,11 @@ class ReducedPairedSolve {
   /// ReducedFastSolve) from run()'s answer.
   template <class F>
   void each_vertex(F&& f) const {
+    EndData first, last;
     for (int b = 0; b < nb_; ++b) {
-      f(bl_[b].k, vertex_data(b, false).x);
-      if (bl_[b].n == NB) f(bl_[b].k + 1, vertex_data(b, true).x);
+      block_data(b, first, last);
+      f(bl_[b].k, first.x);
+      if (bl_[b].n == NB) f(bl_[b].k + 1, last.x);
     }
   }
 
@@ -1733,35 +1734,46 @@ class ReducedPairedSolve {
     return 1.0 / p;
   }
   // Index in z of a paired block: d_0 -> 0, x_ai -> i - 1 (i >= 2), d_j -> S - 1 + j.
-  // The first (a) or second (b) vertex of block b as x = R z + s; single blocks: R = I, s = 0.
-  // A pair's R are the same for all pairs (pair_maps); s is the step in row 0 (x_a1, x_b1).
-  void vertex_map(int b, bool second, Rm& R, Xs& s) const {
-    s.setZero();
-    if (bl_[b].n == S) {
-      R.setZero();
-      R.template leftCols<S>().setIdentity();
-      return;
-    }
-    R = second ? Rb_ : Ra_;
-    s.row(0) = step(bl_[b].k);
+  // The first (a) or second (b) vertex of block b as x = R z + s; single blocks: R = [I 0],
+  // s = 0; a pair's first R_a: x_a1 = -d_0 - x_a2 - .. - x_aS (+ step), x_ai = z_(i-1); its
+  // second R_b: x_bj = d_j + sum_(i>=j) C(i, j) x_ai, s the step in row 0 (x_a1, x_b1) for both.
+  // R is not formed: right_map applies it.
+  enum MapKind { kSingle, kFirst, kSecond };
+  MapKind map_kind(int b, bool second) const { return bl_[b].n == S ? kSingle : second ? kSecond : kFirst; }
+  Xs vertex_offset(int b) const {
+    Xs s = Xs::Zero();
+    if (bl_[b].n == NB) s.row(0) = step(bl_[b].k);
+    return s;
   }
-  // x_a1 = -d_0 - x_a2 - .. - x_aS (+ step), x_ai = z_(i-1); x_bj = d_j + sum_(i>=j) C(i, j) x_ai.
+  // X R for R of map_kind (k rows, padded to NB columns: zeros beyond the block's n), from the
+  // structure of R alone: X R_a has the columns -X_0 and X_(i-1) - X_0 (i = 2..S), then zeros;
+  // X R_b = (X Shift) R_a + [0 | X] with Shift(j-1, i-1) = C(i, j) (R_b = Shift R_a + [0 | I]).
+  template <int k>
+  Eigen::Matrix<double, k, NB> right_map(const Eigen::Matrix<double, k, S>& X, MapKind kind) const {
+    Eigen::Matrix<double, k, NB> out;
+    if (kind == kSingle) {
+      out.template leftCols<S>() = X;
+      out.template rightCols<NB - S>().setZero();
+      return out;
+    }
+    Eigen::Matrix<double, k, S> Y;
+    if (kind == kFirst) {
+      Y = X;
+      out.template rightCols<NB - S>().setZero();
+    } else {
+      FLATRATE_UNROLL for (int i = 1; i <= S; ++i) {
+        Y.col(i - 1) = X.col(0) * binom_[i][1];
+        FLATRATE_UNROLL for (int j = 2; j <= i; ++j) Y.col(i - 1) += binom_[i][j] * X.col(j - 1);
+      }
+      out.template rightCols<S>() = X;
+    }
+    out.col(0) = -Y.col(0);
+    FLATRATE_UNROLL for (int i = 2; i <= S; ++i) out.col(i - 1) = Y.col(i - 1) - Y.col(0);
+    return out;
+  }
   void pair_maps() {
-    Ra_.setZero();
-    Rb_.setZero();
-    Ra_(0, 0) = -1;
-    for (int i = 2; i <= S; ++i) {
-      Ra_(0, i - 1) = -1;
-      Ra_(i - 1, i - 1) = 1;
-    }
-    for (int j = 1; j <= S; ++j) {
-      Rb_(j - 1, S - 1 + j) = 1;
-      for (int i = j; i <= S; ++i) Rb_.row(j - 1) += binom(i, j) * Ra_.row(i - 1);
-    }
-    for (int i = o_; i < D; ++i)  // the cost's Gram matrix of the monomials c_o..c_N (eq 23)
-      for (int l = o_; l < D; ++l)
-        gram_[i][l] = Polynomial<N, double>::falling(i, o_) * Polynomial<N, double>::falling(l, o_) /
-                      double(i + l - 2 * o_ + 1);
+    for (int i = 0; i <= S; ++i)
+      for (int j = 0; j <= S; ++j) binom_[i][j] = j <= i ? binom(i, j) : 0.0;
   }
   static double binom(int n, int k) {
     double r = 1;
@@ -1808,25 +1820,31 @@ class ReducedPairedSolve {
         Eab(i, j) = u[ia] * u[jb] * basis_.Wd(ia, jb);
       }
     }
-    Rm Ra, Rb;
     Xs sa, sb;
-    if (ba >= 0) vertex_map(ba, true, Ra, sa); else { Ra.setZero(); sa = end_data(0); }
-    if (bb < nb_) vertex_map(bb, false, Rb, sb); else { Rb.setZero(); sb = end_data(M_); }
+    const MapKind ka = ba >= 0 ? map_kind(ba, true) : kSingle, kb = bb < nb_ ? map_kind(bb, false) : kSingle;
+    if (ba >= 0) sa = vertex_offset(ba); else sa = end_data(0);
+    if (bb < nb_) sb = vertex_offset(bb); else sb = end_data(M_);
     const RowC st = step(m);
-    const Xs ga = Eaa * sa + Eab * sb + ea0 * st, gb = Eab.transpose() * sa + Ebb * sb + eb0 * st;
-    // Fixed-size products over the padded width NB (R is zero beyond a block's n columns).
+    const Xs ga = Eaa.lazyProduct(sa) + Eab.lazyProduct(sb) + ea0 * st;
+    const Xs gb = Eab.transpose().lazyProduct(sa) + Ebb.lazyProduct(sb) + eb0 * st;
+    // R' E R = (right_map(right_map(E)')'), R' g = right_map(g')' (E symmetric per block).
+    using Gt = Eigen::Matrix<double, NB, S>;
+    using Gc = Eigen::Matrix<double, C, S>;
     if (ba >= 0) {
       Blk& A = bl_[ba];
-      const Eigen::Matrix<double, NB, S> RtE = Ra.transpose() * Eaa;
-      A.A.noalias() += RtE * Ra;
-      A.b.noalias() -= Ra.transpose() * ga;
-      if (bb < nb_) A.B.noalias() = (Ra.transpose() * Eab) * Rb;
+      const Gt G = right_map<S>(Eaa, ka).transpose();
+      A.A.noalias() += right_map<NB>(G, ka).transpose();
+      A.b.noalias() -= right_map<C>(Gc(ga.transpose()), ka).transpose();
+      if (bb < nb_) {
+        const Gt Gb = right_map<S>(Eab, kb).transpose();  // (E_ab R_b)'
+        A.B.noalias() = right_map<NB>(Gb, ka).transpose();
+      }
     }
     if (bb < nb_) {
       Blk& B = bl_[bb];
-      const Eigen::Matrix<double, NB, S> RtE = Rb.transpose() * Ebb;
-      B.A.noalias() += RtE * Rb;
-      B.b.noalias() -= Rb.transpose() * gb;
+      const Gt G = right_map<S>(Ebb, kb).transpose();
+      B.A.noalias() += right_map<NB>(G, kb).transpose();
+      B.b.noalias() -= right_map<C>(Gc(gb.transpose()), kb).transpose();
     }
   }
   // The paired segment of block b: w W_bb on d = (z_0, z_S .. z_(2S-1)).
@@ -1987,60 +2005,114 @@ class ReducedPairedSolve {
         });
       });
   }
-  // A vertex's data for the output: x = R y + s, its last correction R dz, and |R| |y| + |s|
-  // (the size its rounding is relative to). b = -1 and b = nb: the fixed vertices 0 and M.
+  // A vertex's data for the output: x = R y + s, its last correction R dz, and a bound of
+  // |R| |y| + |s| (the size its rounding is relative to). b = -1 and b = nb: the fixed
+  // vertices 0 and M. A pair's two vertices from the map of pair_maps written out (no
+  // products with the padded R): x_a1 = step - d_0 - x_a2 - .. - x_aS, x_ai = z_(i-1) (i >= 2),
+  // x_bj = d_j + sum_(i>=j) C(i, j) x_ai; the bound for x_b through the triangle inequality,
+  // |d_j| + sum_(i>=j) C(i, j) (|R_a| |y| + |s|)_i (at least |R_b| |y| + |s_b|, and at least the
+  // magnitude of every partial sum formed, so kappa covers the roundings of these sums).
   struct EndData {
     Xs x, dx, mag;
   };
-  EndData vertex_data(int b, bool second) const {
-    EndData e;
+  void block_data(int b, EndData& first, EndData& last) const {
     if (b < 0 || b >= nb_) {
-      e.x = end_data(b < 0 ? 0 : M_);
-      e.dx.setZero();
-      e.mag = e.x.cwiseAbs();
-      return e;
+      first.x = end_data(b < 0 ? 0 : M_);
+      first.dx.setZero();
+      first.mag = first.x.cwiseAbs();
+      last = first;
+      return;
     }
     const Blk& v = bl_[b];
     if (v.n == S) {
-      e.x = v.y.template topRows<S>();
-      e.dx = v.r.template topRows<S>();
-      e.mag = e.x.cwiseAbs();
-      return e;
+      first.x = v.y.template topRows<S>();
+      first.dx = v.r.template topRows<S>();
+      first.mag = first.x.cwiseAbs();
+      last = first;
+      return;
     }
-    const Rm& R = second ? Rb_ : Ra_;
-    Xs s = Xs::Zero();
-    s.row(0) = step(v.k);
-    e.x = R * v.y + s;
-    e.dx = R * v.r;
-    e.mag = R.cwiseAbs() * v.y.cwiseAbs() + s.cwiseAbs();
-    return e;
-  }
-  // Segment m's coefficients from its end data q (H x C, long double map c = Cw q as the fast
-  // path's without the exact split) and the estimate's numerators; or, for a paired segment,
-  // c_1..S = x_a and c_(S+1..N) = Cw (0, d) (c = [x_a; 0] + map(0, d): the polynomial of
-  // degree S with Taylor data x_a plus the deviation, no cancellation). num gets the rounding
-  // of the map (long double sums, each c_i rounded once); the caller adds the rest.
-  void map_coefficients(int m, const Eigen::Matrix<double, H, C, Eigen::RowMajor>& q, Coef& cc) const {
-    cc.setZero();
-    for (int d = 0; d < dims_; ++d) cc(0, d) = position(m)[d];
-    cc.template middleRows<S>(1) = q.template middleRows<S>(1);
-    for (int i = S + 1; i < D; ++i)
-      for (int d = 0; d < dims_; ++d) {
-        long double s = 0;
-        for (int l = 1; l < H; ++l) s += basis_.map_w[i][l] * static_cast<long double>(q(l, d));
-        cc(i, d) = static_cast<double>(s);
+    const RowC st = step(v.k);
+    first.x.row(0) = st - v.y.row(0);
+    first.dx.row(0) = -v.r.row(0);
+    first.mag.row(0) = st.cwiseAbs() + v.y.row(0).cwiseAbs();
+    FLATRATE_UNROLL for (int i = 2; i <= S; ++i) {
+      first.x.row(0) -= v.y.row(i - 1);
+      first.dx.row(0) -= v.r.row(i - 1);
+      first.mag.row(0) += v.y.row(i - 1).cwiseAbs();
+      first.x.row(i - 1) = v.y.row(i - 1);
+      first.dx.row(i - 1) = v.r.row(i - 1);
+      first.mag.row(i - 1) = v.y.row(i - 1).cwiseAbs();
+    }
+    FLATRATE_UNROLL for (int j = 1; j <= S; ++j) {
+      last.x.row(j - 1) = v.y.row(S - 1 + j);
+      last.dx.row(j - 1) = v.r.row(S - 1 + j);
+      last.mag.row(j - 1) = v.y.row(S - 1 + j).cwiseAbs();
+      FLATRATE_UNROLL for (int i = j; i <= S; ++i) {
+        const double c = binom_[i][j];
+        last.x.row(j - 1) += c * first.x.row(i - 1);
+        last.dx.row(j - 1) += c * first.dx.row(i - 1);
+        last.mag.row(j - 1) += c * first.mag.row(i - 1);
       }
+    }
   }
-  // Segment m out with the numerators num (correction and the roundings of q): the end
-  // waypoint's miss folded in (as output_segment_dd), the map's rounding, the sizes, the cost.
-  void finish_segment(int m, Coef& cc, const double* qround, typename PathError<double, D>::Arr& num,
-                      SolveResult<N, double>& res) {
+  using Q = Eigen::Matrix<double, H, C, Eigen::RowMajor>;
+  // Rows S+1..N of segment m's coefficients, c = map q, by the fast path's exact split
+  // (ReducedFastSolve::map_out; no long double): with no bubbles the map is the integer
+  // two-point Hermite matrix (ReducedBasis::map_integral), q = qh + ql with qh on the grid
+  // g = 2^-53 sigma, sigma = 2^(E + map_log2 + 2) for 2^E <= qmax < 2^(E+1), so that every
+  // partial sum of map qh is exact and |ql| <= g; each c_i is then the correctly rounded sum up
+  // to the rounding of map ql (the estimate's g term). q_0 = 0 (the positions are taken out).
+  // False: qmax out of the split's range (the vertex basis decides).
+  bool map_coefficients(int m, const Q& q, double qmax, Coef& cc, double& g) const {
+    if (qmax != 0 && !(qmax >= 0x1p-500 && qmax <= 0x1p500)) return false;
+    std::uint64_t bits;
+    std::memcpy(&bits, &qmax, sizeof bits);
+    bits &= 0x7ff0000000000000ull;
+    double sigma;
+    std::memcpy(&sigma, &bits, sizeof bits);
+    sigma *= sigma_scale_;
+    g = sigma * 0x1p-53;
+    Q qh, ql;
+    FLATRATE_UNROLL for (int l = 0; l < H; ++l) {
+      const RowC t = q.row(l).array() + sigma;  // stored, then sigma taken off: exact (Sterbenz)
+      qh.row(l) = t.array() - sigma;
+      ql.row(l) = q.row(l) - qh.row(l);
+    }
+    const double* pa = position(m);
+    FLATRATE_UNROLL for (int d = 0; d < C; ++d) cc(0, d) = d < dims_ ? pa[d] : 0.0;
+    cc.template middleRows<S>(1) = q.template middleRows<S>(1);
+    // c_i = map qh (exact) + map ql, as map_out's two products; written out, not through the
+    // same Eigen product as map_out (a second caller of that kernel made the compiler stop
+    // inlining it into the fast path, +7 % instructions there).
+    FLATRATE_UNROLL for (int i = 0; i < D - S - 1; ++i) {
+      RowC sh = basis_.map_rows(i, 1) * qh.row(1), sl = basis_.map_rows(i, 1) * ql.row(1);
+      FLATRATE_UNROLL for (int l = 2; l < H; ++l) {
+        sh += basis_.map_rows(i, l) * qh.row(l);
+        sl += basis_.map_rows(i, l) * ql.row(l);
+      }
+      cc.row(S + 1 + i) = sh + sl;
+    }
+    return true;
+  }
+  // Segment m out with the numerators num (the correction and the roundings of q): the end
+  // waypoint's miss folded in (as output_segment_dd), the rounding of the stored coefficients
+  // and of the split (g), the sizes. The miss from a compensated sum of the coefficients
+  // (Ogita, Rump, Oishi 2005, Sum2: the sum as accurate as in twice the precision, all
+  // dimensions at once), p(1) = sum_i c_i against the waypoint. The cost is not formed here:
+  // solve() reports Trajectory::cost of the coefficients, as for the fast path.
+  void finish_segment(int m, Coef& cc, double g, typename PathError<double, D>::Arr& num, SolveResult<N, double>& res) {
+    using A = Eigen::Array<double, 1, C>;
     const double* pbp = position(m + 1);
+    A hi = cc.row(0).array(), lo = A::Zero();
+    FLATRATE_UNROLL for (int i = 1; i < D; ++i) {
+      const A b = cc.row(i).array(), s = hi + b, bb = s - hi;
+      lo += (hi - (s - bb)) + (b - bb);
+      hi = s;
+    }
+    finite_ = finite_ && hi.isFinite().all();
     double shift[D] = {};
     for (int d = 0; d < dims_; ++d) {
-      DoubleDouble e = DoubleDouble(0);
-      for (int i = 0; i < D; ++i) e += cc(i, d);
-      const double miss = static_cast<double>(DoubleDouble(pbp[d]) - e);
+      const double miss = (pbp[d] - hi[d]) - lo[d];
       int at = 1;
       if (!(std::abs(miss) <= 0x1p-40 * std::abs(cc(1, d))))
         for (int i = 2; i < D; ++i)
@@ -2050,114 +2122,112 @@ class ReducedPairedSolve {
     }
     for (int d = 0; d < dims_; ++d) res.trajectory.normalized(m, d).coefficients() = cc.col(d);
     const double half_eps = 0.5 * std::numeric_limits<double>::epsilon() * (1 + 1e-10);
-    const double gam = double(H + 3) * static_cast<double>(std::numeric_limits<long double>::epsilon());
     using Arr = typename PathError<double, D>::Arr;
     Eigen::Matrix<double, D, 1> cmax;
-    Eigen::Matrix<double, H, 1> qr;
     FLATRATE_UNROLL for (int i = 0; i < D; ++i) cmax[i] = i ? half_eps * cc.row(i).cwiseAbs().maxCoeff() + shift[i] : 0.0;
-    FLATRATE_UNROLL for (int l = 0; l < H; ++l) qr[l] = l ? gam * qround[l] : 0.0;
     // fixed-size products over all derivatives (those above jmax are not read)
-    num += (basis_.slot_round.lazyProduct(qr) + basis_.mono_hull.lazyProduct(cmax)).array();
-    Arr den = Arr::Zero();
-    for (int j = 0; j <= jmax_; ++j) {
-      if (j > 0) {  // as ReducedFastSolve::estimate: |c_j| and the end value p^(j)(1) / j!
-        RowC end = cc.row(j);
-        for (int i = j + 1; i < D; ++i) end += basis_.end_binom[j][i] * cc.row(i);
-        den[j] = std::max(cc.row(j).cwiseAbs().maxCoeff(), end.cwiseAbs().maxCoeff()) * basis_.inv_binom[j];
+    num += basis_.mono_hull.lazyProduct(cmax).array() + basis_.est_m.col(kGridTerm).array() * g;
+    // The sizes (as ReducedFastSolve::estimate): |c_j|, the end value p^(j)(1) / j! and, as a
+    // long segment between short ones is much larger inside than at its ends, |p^(j)(1/2)| / j!
+    // (output_segment_dd takes tau = k / 4); both by Taylor shifts of c (additions, and halvings).
+    Coef t1 = cc, th = cc;
+    FLATRATE_UNROLL for (int r = 0; r < D - 1; ++r)
+      FLATRATE_UNROLL for (int i = D - 2; i >= r; --i) {
+        t1.row(i) += t1.row(i + 1);
+        th.row(i) += 0.5 * th.row(i + 1);
       }
-    }
+    Arr den = Arr::Zero();
+    for (int j = 1; j <= jmax_; ++j)
+      den[j] = std::max(std::max(cc.row(j).cwiseAbs().maxCoeff(), t1.row(j).cwiseAbs().maxCoeff()),
+                        th.row(j).cwiseAbs().maxCoeff()) *
+               basis_.inv_binom[j];
     err_.add_position(pbp);
-    // The sizes at tau = 1/2 too (|p^(j)(1/2)| / j!, a Taylor shift of c): a long segment between
-    // short ones is much larger inside than at its ends (output_segment_dd takes tau = k / 4).
-    Coef t = cc;
-    for (int r = 0; r < D - 1; ++r)
-      for (int i = D - 2; i >= r; --i) t.row(i) += 0.5 * t.row(i + 1);
-    err_.add_position(t.row(0).data());
-    for (int j = 1; j <= jmax_; ++j) den[j] = std::max(den[j], t.row(j).cwiseAbs().maxCoeff() * basis_.inv_binom[j]);
+    err_.add_position(th.row(0).data());
     err_.add_segment(T(m), num, den);
-    double cs = 0;  // T^(1-2o) int_0^1 (p^(o))^2 from c_o..c_N (eq 23, o = S + 1), as output_segment_dd
-    FLATRATE_UNROLL for (int i = S + 1; i < D; ++i)
-      FLATRATE_UNROLL for (int l = S + 1; l < D; ++l) cs += gram_[i][l] * cc.row(i).dot(cc.row(l));  // padding: 0
-    double tp = T(m);  // T^(2o-1)
-    for (int i = 1; i < 2 * o_ - 1; ++i) tp *= T(m);
-    cost_ += cs / tp;
   }
+  static constexpr int kGridTerm = 4 * S + 1;  // the column of g in ReducedBasis::est_m
   // An unpaired segment between two vertices' data: q = (T / h)^j x (ratios as the fast path).
-  void output_between(int m, const EndData& a, const EndData& b, SolveResult<N, double>& res) {
+  bool output_between(int m, const EndData& a, const EndData& b, SolveResult<N, double>& res) {
     double ra, rb;
     ratios(m, ra, rb);
-    Eigen::Matrix<double, H, C, Eigen::RowMajor> q;
+    Q q;
     q.row(0).setZero();
     q.row(S + 1) = step(m);
-    double dq[H] = {}, qm[H] = {};
-    qm[S + 1] = q.row(S + 1).cwiseAbs().maxCoeff();
+    Eigen::Matrix<double, H, 1> t;  // |dq| + kappa |q| per slot, through slot_hull
+    const double kappa = double(2 * S + 4) * std::numeric_limits<double>::epsilon();
+    t[0] = 0;
+    double qmax = q.row(S + 1).cwiseAbs().maxCoeff();
+    t[S + 1] = kappa * qmax;
     double fa = 1, fb = 1;
-    for (int j = 1; j <= S; ++j) {
+    FLATRATE_UNROLL for (int j = 1; j <= S; ++j) {
       fa *= ra;
       fb *= rb;
       q.row(j) = fa * a.x.row(j - 1);
       q.row(S + 1 + j) = fb * b.x.row(j - 1);
-      dq[j] = fa * a.dx.row(j - 1).cwiseAbs().maxCoeff();
-      dq[S + 1 + j] = fb * b.dx.row(j - 1).cwiseAbs().maxCoeff();
-      qm[j] = fa * a.mag.row(j - 1).maxCoeff();
-      qm[S + 1 + j] = fb * b.mag.row(j - 1).maxCoeff();
+      qmax = std::max(qmax, std::max(q.row(j).cwiseAbs().maxCoeff(), q.row(S + 1 + j).cwiseAbs().maxCoeff()));
+      t[j] = fa * (a.dx.row(j - 1).cwiseAbs().maxCoeff() + kappa * a.mag.row(j - 1).maxCoeff());
+      t[S + 1 + j] = fb * (b.dx.row(j - 1).cwiseAbs().maxCoeff() + kappa * b.mag.row(j - 1).maxCoeff());
     }
     Coef cc;
-    map_coefficients(m, q, cc);
-    const double kappa = double(2 * S + 4) * std::numeric_limits<double>::epsilon();
-    Eigen::Matrix<double, H, 1> t;
-    FLATRATE_UNROLL for (int l = 0; l < H; ++l) t[l] = l ? dq[l] + kappa * qm[l] : 0.0;
+    double g;
+    if (!map_coefficients(m, q, qmax, cc, g)) return false;
     typename PathError<double, D>::Arr num = basis_.slot_hull.lazyProduct(t).array();
-    finish_segment(m, cc, qm, num, res);
+    finish_segment(m, cc, g, num, res);
+    return true;
   }
-  // The paired segment of block b: c = [x_a; 0] + map(0, d).
-  void output_pair(int b, const EndData& a, SolveResult<N, double>& res) {
+  // The paired segment of block b: c_1..S = x_a and c_(S+1..N) = map(0, d) (c = [x_a; 0] +
+  // map(0, d): the polynomial of degree S with Taylor data x_a plus the deviation, no
+  // cancellation); d is the block's unknowns themselves (no rounding of q).
+  bool output_pair(int b, const EndData& a, SolveResult<N, double>& res) {
     const int m = bl_[b].k;
-    Eigen::Matrix<double, H, C, Eigen::RowMajor> q = Eigen::Matrix<double, H, C, Eigen::RowMajor>::Zero();
-    double dd[H] = {}, qm[H] = {};
-    for (int l = 0; l <= S; ++l) {
+    Q q;
+    q.template topRows<S + 1>().setZero();
+    Eigen::Matrix<double, H, 1> dd = Eigen::Matrix<double, H, 1>::Zero();
+    double qmax = 0;
+    FLATRATE_UNROLL for (int l = 0; l <= S; ++l) {
       const int zi = l ? S - 1 + l : 0;
       q.row(S + 1 + l) = bl_[b].y.row(zi);
       dd[S + 1 + l] = bl_[b].r.row(zi).cwiseAbs().maxCoeff();
-      qm[S + 1 + l] = q.row(S + 1 + l).cwiseAbs().maxCoeff();
+      qmax = std::max(qmax, q.row(S + 1 + l).cwiseAbs().maxCoeff());
     }
     Coef cc;
-    map_coefficients(m, q, cc);
+    double g;
+    if (!map_coefficients(m, q, qmax, cc, g)) return false;
     cc.template middleRows<S>(1) = a.x;
     const double kappa = double(2 * S + 4) * std::numeric_limits<double>::epsilon();
-    typename PathError<double, D>::Arr num;
-    for (int j = 0; j <= jmax_; ++j) {
-      double e = 0;
-      for (int l = 0; l <= S; ++l) e += basis_.slot_hull(j, S + 1 + l) * dd[S + 1 + l];
-      for (int i = 1; i <= S; ++i)
-        e += basis_.mono_hull(j, i) * (a.dx.row(i - 1).cwiseAbs().maxCoeff() + kappa * a.mag.row(i - 1).maxCoeff());
-      num[j] = e;
-    }
-    for (int j = jmax_ + 1; j < D; ++j) num[j] = 0;
-    finish_segment(m, cc, qm, num, res);
+    Eigen::Matrix<double, D, 1> xe = Eigen::Matrix<double, D, 1>::Zero();  // |dx_a| + kappa |x_a| per c_i
+    FLATRATE_UNROLL for (int i = 1; i <= S; ++i)
+      xe[i] = a.dx.row(i - 1).cwiseAbs().maxCoeff() + kappa * a.mag.row(i - 1).maxCoeff();
+    typename PathError<double, D>::Arr num =
+        basis_.slot_hull.lazyProduct(dd).array() + basis_.mono_hull.lazyProduct(xe).array();
+    finish_segment(m, cc, g, num, res);
+    return true;
   }
   bool output(double accept, SolveResult<N, double>& res) {
+    if (!basis_.map_integral) return false;  // not expected for S = o - 1: the vertex basis decides
+    sigma_scale_ = std::ldexp(1.0, basis_.map_log2 + 2);
     jmax_ = std::min(pb_.continuity, N);
     res.trajectory.reset(dims_, times_);
     err_ = PathError<double, D>();
     err_.add_position(position(0));
-    cost_ = 0;
-    EndData left = vertex_data(-1, true);
+    finite_ = true;
+    EndData left, first, last;
+    block_data(-1, left, last);
     for (int b = 0; b <= nb_; ++b) {
-      const EndData first = vertex_data(b, false);
+      block_data(b, first, last);
       const int m = b < nb_ ? bl_[b].k - 1 : M_ - 1;
-      output_between(m, left, first, res);
+      if (!output_between(m, left, first, res)) return false;
       if (b == nb_) break;
-      if (bl_[b].n == NB) output_pair(b, first, res);
-      left = vertex_data(b, true);
+      if (bl_[b].n == NB && !output_pair(b, first, res)) return false;
+      left = last;
     }
     est_ = err_.value(jmax_, dims_);
-    if (!(est_ <= accept) || !std::isfinite(cost_) || !std::isfinite(backward_)) return false;
+    if (!(est_ <= accept) || !finite_ || !std::isfinite(backward_)) return false;
     res.kkt_residual = backward_;
     res.refinement_steps = 1;
     res.path_measure = true;
     res.error_estimate = std::max(est_, std::numeric_limits<double>::epsilon());
-    res.cost = cost_;
+    res.cost = 0;  // solve() reports Trajectory::cost of the coefficients (as for the fast path)
     res.formulation = Formulation::kReduced;
     return true;
   }
@@ -2169,9 +2239,9 @@ class ReducedPairedSolve {
   int nb_ = 0, jmax_ = 0;
   bool factored_ = false;
   Blk* bl_ = nullptr;
-  Rm Ra_, Rb_;            // pair_maps
-  double gram_[D][D] = {};  // pair_maps
-  double tref_ = 0, backward_ = 0, est_ = 0, cost_ = 0;
+  double binom_[S + 1][S + 1];  // pair_maps: C(i, j)
+  double tref_ = 0, backward_ = 0, est_ = 0, sigma_scale_ = 1;
+  bool finite_ = true;
   PathError<double, D> err_;
 };
 
