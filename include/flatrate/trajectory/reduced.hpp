@@ -505,12 +505,16 @@ class ReducedFastSolve {
   /// The double-double refinement from given vertex unknowns instead of the fast path's
   /// answer (the paired basis's, when its estimate was above accept: issue 25): the factorization
   /// of this basis, then refine_dd. start(set) calls set(k, x) for the interior vertices.
+  /// sizes: the path's sizes per derivative from the start's own output (PathError::den, the
+  /// span in [0]) for the first stopping test, instead of a first double-double output; null:
+  /// that output.
   template <class Start>
-  bool refine_from(const Start& start, Scalar accept, SolveResult<N, Scalar>& res) {
+  bool refine_from(const Start& start, Scalar accept, SolveResult<N, Scalar>& res,
+                   const typename PathError<Scalar, D>::Arr* sizes = nullptr) {
     if (!factor_forward()) return false;
     for (int k = 0; k <= M_; ++k) vertex(k).y.setZero();
     start([&](int k, const Rhs& x) { vertex(k).y = x; });
-    return refine_dd(accept, res);
+    return refine_dd(accept, res, sizes);
   }
 
  private:
@@ -1486,10 +1490,12 @@ class ReducedFastSolve {
   // succeeded: corrections from residuals in double-double until the path's estimate (the
   // last correction's, plus the roundings of the output) no longer halves, at most
   // kMaxDdSteps. Accepted when the estimate is at most accept.
-  FLATRATE_REFINE_OUT_OF_LINE bool refine_dd(Scalar accept, SolveResult<N, Scalar>& res) {
+  FLATRATE_REFINE_OUT_OF_LINE bool refine_dd(Scalar accept, SolveResult<N, Scalar>& res,
+                                              const typename PathError<Scalar, D>::Arr* sizes = nullptr) {
     if constexpr (!std::is_same<Scalar, double>::value) {
       (void)accept;
       (void)res;
+      (void)sizes;
       return false;
     } else {
       VertexDD* yd = ws_.template storage<VertexDD, 1>(static_cast<std::size_t>(M_ + 1));
@@ -1519,7 +1525,11 @@ class ReducedFastSolve {
       jmax_ = std::min(pb_.continuity, N);
       // The stopping test: the correction's part of the estimate (correction_indicator)
       // against the sizes of a first output, until it is below kDdTarget or a tenth of the
-      // roundings' part, or stops halving; then the output and the full estimate.
+      // roundings' part, or stops halving; then the output and the full estimate. With the
+      // sizes given (refine_from: the paired basis's output, its answer within 1e-5 of them),
+      // the first test takes the correction's part against those, and no roundings' part
+      // (floor 0: the test then stops at kDdTarget or when the corrections stall); the
+      // accepted estimate is the final output's either way.
       using Arr = typename PathError<Scalar, D>::Arr;
       Arr den = Arr::Zero();
       Scalar floor = 0, prev = std::numeric_limits<Scalar>::infinity();
@@ -1544,7 +1554,10 @@ class ReducedFastSolve {
         }
         ++steps;
         Scalar ind;
-        if (steps == 1) {
+        if (steps == 1 && sizes != nullptr) {
+          den = *sizes;
+          ind = correction_indicator(den);
+        } else if (steps == 1) {
           output_all_dd(yd, kend, false, res);
           den = err_.den;
           den[0] = err_.span(dims_);
@@ -1697,6 +1710,10 @@ class ReducedPairedSolve {
   }
   /// Whether run() got as far as a factorization (its answer is then the start refine_from takes).
   bool factored() const { return factored_; }
+  /// The sizes of run()'s answer per derivative (PathError::den, the span in [0]) when its
+  /// output was complete (also when refused for its estimate), else null: refine_from's first
+  /// stopping test.
+  const typename PathError<double, D>::Arr* sizes() const { return sized_ ? &sizes_ : nullptr; }
   /// f(k, x) for every interior vertex k with its unknowns x (the vertex scaling of
   /// ReducedFastSolve) from run()'s answer.
   template <class F>
@@ -2211,6 +2228,7 @@ class ReducedPairedSolve {
     err_ = PathError<double, D>();
     err_.add_position(position(0));
     finite_ = true;
+    sized_ = false;
     EndData left, first, last;
     block_data(-1, left, last);
     for (int b = 0; b <= nb_; ++b) {
@@ -2222,6 +2240,9 @@ class ReducedPairedSolve {
       left = last;
     }
     est_ = err_.value(jmax_, dims_);
+    sizes_ = err_.den;
+    sizes_[0] = err_.span(dims_);
+    sized_ = finite_ && sizes_.allFinite();
     if (!(est_ <= accept) || !finite_ || !std::isfinite(backward_)) return false;
     res.kkt_residual = backward_;
     res.refinement_steps = 1;
@@ -2241,8 +2262,9 @@ class ReducedPairedSolve {
   Blk* bl_ = nullptr;
   double binom_[S + 1][S + 1];  // pair_maps: C(i, j)
   double tref_ = 0, backward_ = 0, est_ = 0, sigma_scale_ = 1;
-  bool finite_ = true;
+  bool finite_ = true, sized_ = false;
   PathError<double, D> err_;
+  typename PathError<double, D>::Arr sizes_;
 };
 
 /// The fast reduced solve (ReducedFastSolve) with the vertex storage of ws.
@@ -2545,7 +2567,9 @@ void solve_reduced_impl(const Problem<Scalar>& pb, const std::vector<Scalar>& ti
       res = SolveResult<N, Scalar>();
       if (paired.factored()) {
         ReducedFastSolve<N, S, Scalar> fast(pb, times, pat, basis, ws);
-        if (fast.refine_from([&](const auto& set) { paired.each_vertex(set); }, Scalar(kFastAccept), res)) return;
+        if (fast.refine_from([&](const auto& set) { paired.each_vertex(set); }, Scalar(kFastAccept), res,
+                             paired.sizes()))
+          return;
         res = SolveResult<N, Scalar>();
         solve_reduced_precise<N, S, Scalar>(pb, times, pat, res);
         return;
