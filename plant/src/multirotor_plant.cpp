@@ -521,7 +521,11 @@ struct MultirotorPlant::Impl {
     const double dt_imu = 1.0 / config.imu.rate;
     gyro_bias_model.init(config.imu.gyro_bias_random_walk, config.imu.gyro_bias_correlation_time, dt_imu);
     accel_bias_model.init(config.imu.accel_bias_random_walk, config.imu.accel_bias_correlation_time, dt_imu);
-    vibration.reset(config.imu.vibration, n, config.seed);
+    // the tones' reference speed: all rotors alike at hover, sum_i k_n,i z_i n^2 = m g
+    double lift = 0.0;
+    for (int i = 0; i < n; ++i) lift += geometry.rotor(i).k_n * geometry.rotor(i).axis_B.z();
+    const double weight = geometry.mass * std::abs(config.gravity);
+    vibration.reset(config.imu.vibration, n, config.seed, lift > 0.0 && weight > 0.0 ? std::sqrt(weight / lift) : 0.0);
     next_imu = next_pose = next_rotor = config.step_size;  // first samples at the first tick
     pose_queue.clear();
     imu_queue.clear();

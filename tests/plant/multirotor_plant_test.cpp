@@ -6,6 +6,8 @@
 
 #include <gtest/gtest.h>
 
+#include "flatrate/plant/imu_vibration.hpp"
+
 #include <Eigen/Dense>
 #include <cmath>
 #include <cstdio>
@@ -442,6 +444,39 @@ TEST(MultirotorPlant, ImuVibrationAtTheRotorFrequency) {
   bad.imu.vibration.rms = 1.0;
   bad.imu.vibration.broadband_share = 0.9;
   EXPECT_FALSE(bad.validate(6).ok());
+}
+
+// A rotor's vibration tones scale with the square of its speed (an imbalance's force m e n^2):
+// all rotors at the reference speed give the configured RMS, at half of it a quarter, stopped
+// nothing (a failed rotor's tones once froze into a constant accelerometer error); one rotor
+// stopped takes its share out. Tones only (no broadband floor), 6 rotors, 1 kHz.
+TEST(MultirotorPlant, ImuVibrationScalesWithTheRotorSpeedSquared) {
+  fp::VibrationConfig c;
+  c.rms = 2.0;
+  c.broadband_share = 0.0;
+  const double n_ref = 540.0;
+  auto rms = [&](double n_all, int stopped) {
+    fp::ImuVibration v;
+    v.reset(c, 6, 7, n_ref);
+    std::array<double, flatrate::kMaxRotors> speeds{};
+    for (int i = 0; i < 6; ++i) speeds[i] = i == stopped ? 0.0 : n_all;
+    double s = 0.0;
+    const int N = 20000;
+    for (int k = 0; k < N; ++k) {
+      Vector3d f, w;
+      v.sample(speeds, 1e-3, &f, &w);
+      s += f.x() * f.x();
+    }
+    return std::sqrt(s / N);
+  };
+  EXPECT_NEAR(rms(n_ref, -1), 2.0, 0.1);
+  EXPECT_NEAR(rms(0.5 * n_ref, -1), 0.5, 0.025);
+  EXPECT_EQ(rms(0.0, -1), 0.0);
+  // five of six rotors: the coherent sum of the rest, between 4/6 and 5/6 of the RMS here
+  // (phases within +-60 deg of each other)
+  const double five = rms(n_ref, 2);
+  EXPECT_GT(five, 0.55 * 2.0);
+  EXPECT_LT(five, 0.95 * 2.0);
 }
 
 // Realistic sensing (issue 26 part 3): the IMU's own low-pass passes the rotor tone at the

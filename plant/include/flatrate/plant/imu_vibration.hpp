@@ -4,12 +4,17 @@
 // Real frames shake the IMU at the rotors' rotation frequencies and their harmonics on top of
 // a broadband floor (REFERENCES.md, "Vibration in flight logs"). The model, per axis of the
 // accelerometer and of the gyroscope:
-//   v(t) = Σ_i [ A1 sin(θ_i(t) + ψ1_i) + A2 sin(2 θ_i(t) + ψ2_i) ] + σ_b w_k,
+//   v(t) = Σ_i (n_i / n_ref)² [ A1 sin(θ_i(t) + ψ1_i) + A2 sin(2 θ_i(t) + ψ2_i) ] + σ_b w_k,
 // with θ_i the phase of rotor i (θ̇_i = n_i, its speed in rad/s: the tone is at n_i / 2π Hz, a
 // chirp when the speed changes), ψ random per axis, rotor and harmonic (seeded), w_k white
-// N(0, 1) per sample. The requested RMS σ per axis splits its variance into the fundamental,
+// N(0, 1) per sample. A rotor's tones grow with the square of its speed, as an imbalance's
+// force m e n² does, from the reference speed n_ref (the speed at which all rotors spinning
+// alike hover): a stopped rotor shakes nothing. (Without that factor a failed rotor's tones froze
+// at their last phase, a constant error of up to 1.3 m/s² on the accelerometer that no stopped
+// rotor makes: the rotor-failure flights with vibration were 9-13x worse than without,
+// bench/README.md.) The requested RMS σ per axis splits its variance into the fundamental,
 // the 2nd harmonic and the broadband floor (VibrationConfig shares). The phases of one axis lie
-// within ±60° of a common one, and A1, A2 are set so that with all rotors at one speed (hover)
+// within ±60° of a common one, and A1, A2 are set so that with all rotors at n_ref (hover)
 // the axis' RMS is σ exactly; rotors at different speeds beat, and the tones' RMS then averages
 // lower (between 1/2 and 1 of it for 4 to 12 rotors). The gyroscope's σ is gyro_ratio times the
 // accelerometer's (docs/flight.md, "Rotor vibration", for the values and where they come from).
@@ -55,8 +60,12 @@ class ImuVibration {
  public:
   /// Draw the phases for num_rotors rotors (1..kMaxRotors) from its own random stream of
   /// seed (the other sensors' streams are not touched), and start the rotor phases at 0.
-  void reset(const VibrationConfig& config, int num_rotors, std::uint64_t seed) {
+  /// reference_speed: n_ref [rad/s], the speed at which the tones have their configured
+  /// amplitude (see the file comment); <= 0 or not finite: every rotor's tones at full
+  /// amplitude whatever its speed.
+  void reset(const VibrationConfig& config, int num_rotors, std::uint64_t seed, double reference_speed) {
     config_ = config;
+    inv_ref2_ = std::isfinite(reference_speed) && reference_speed > 0.0 ? 1.0 / (reference_speed * reference_speed) : 0.0;
     n_ = num_rotors < 1 ? 1 : (num_rotors > kMaxRotors ? kMaxRotors : num_rotors);
     std::seed_seq seq{seed, std::uint64_t(4)};
     rng_.seed(seq);
@@ -91,11 +100,17 @@ class ImuVibration {
     for (int i = 0; i < n_; ++i) {
       theta_[i] = std::fmod(theta_[i] + speeds[static_cast<std::size_t>(i)] * dt, 2.0 * kPi);
     }
+    double scale[kMaxRotors];  // (n_i / n_ref)^2
+    for (int i = 0; i < n_; ++i) {
+      const double n = speeds[static_cast<std::size_t>(i)];
+      scale[i] = inv_ref2_ > 0.0 ? n * n * inv_ref2_ : 1.0;
+    }
     double v[6];
     for (int a = 0; a < 6; ++a) {
       double x = 0.0;
       for (int i = 0; i < n_; ++i)
-        x += amp_[a][0] * std::sin(theta_[i] + phase_[a][0][i]) + amp_[a][1] * std::sin(2.0 * theta_[i] + phase_[a][1][i]);
+        x += scale[i] * (amp_[a][0] * std::sin(theta_[i] + phase_[a][0][i]) +
+                         amp_[a][1] * std::sin(2.0 * theta_[i] + phase_[a][1][i]));
       v[a] = x + broadband_[a] * normal_(rng_);
     }
     *f_B = Eigen::Vector3d(v[0], v[1], v[2]);
@@ -108,6 +123,7 @@ class ImuVibration {
   static constexpr double kPi = 3.14159265358979323846;
   VibrationConfig config_;
   int n_ = 1;
+  double inv_ref2_ = 0.0;  // 1 / n_ref^2; 0: no speed scaling
   std::mt19937_64 rng_;
   std::normal_distribution<double> normal_{0.0, 1.0};
   double phase_[6][2][kMaxRotors] = {};
